@@ -1,0 +1,35 @@
+# Two commands on a fresh machine: `make demo` and `make test`.
+# Each bootstraps .venv from this project's own files (pyproject + constraints).
+
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: demo test venv bake assets clean
+
+$(STAMP): pyproject.toml constraints.txt
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade "pip>=24"
+	PIP_CONSTRAINT=$(CURDIR)/constraints.txt $(BIN)/pip install --quiet -c constraints.txt -e '.[all]'
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/penumbra bake assets_src --out assets_built
+	$(BIN)/penumbra inspect assets_built/demo.pack
+	$(BIN)/penumbra demo assets_built/demo.pack
+
+test: $(STAMP)
+	$(BIN)/python -m pytest
+
+bake: $(STAMP)
+	$(BIN)/penumbra bake assets_src --out assets_built
+
+# Regenerates the committed demo sources bit for bit (see assets_src/generate.py).
+assets: $(STAMP)
+	$(BIN)/python assets_src/generate.py
+
+clean:
+	rm -rf assets_built build *.egg-info
