@@ -19,7 +19,6 @@ venv: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/penumbra bake assets_src --out assets_built
 	$(BIN)/penumbra inspect assets_built/demo.pack
-	$(BIN)/penumbra demo assets_built/demo.pack
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

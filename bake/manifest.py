@@ -1,0 +1,395 @@
+"""Loading and validating ``scene.toml`` (schema: docs/scene-format.md).
+
+The manifest is parsed into frozen dataclasses. Every problem is reported as a
+:class:`ManifestError` whose message names the file, the field and the reason,
+e.g. ``assets_src/scene.toml: objects[2].caster.lod: must be in (0, 1], got 0``.
+Unknown keys are errors too: a typo must never be silently ignored.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from runtime.errors import PenumbraError
+from runtime.scene import LIGHT_TYPES, SHADOW_METHODS
+
+MESH_SUFFIXES = (".obj", ".ply", ".stl", ".gltf", ".glb")
+ENVIRONMENT_SUFFIXES = (".exr", ".hdr")
+TEXTURE_SUFFIXES = (".png", ".jpg", ".jpeg", ".exr", ".tif", ".tiff")
+TEXTURE_SLOTS = ("base_color_map", "metallic_roughness_map", "normal_map")
+
+
+class ManifestError(PenumbraError):
+    """A scene manifest that cannot be baked; the message is one line."""
+
+
+@dataclass(frozen=True)
+class MaterialSpec:
+    name: str
+    base_color: tuple[float, float, float]
+    metallic: float
+    roughness: float
+    maps: dict[str, Path]  # slot name -> absolute path of the texture file
+
+
+@dataclass(frozen=True)
+class CasterSpec:
+    lod_fraction: float | None  # exactly one of fraction / triangles is set
+    lod_triangles: int | None
+    center: tuple[float, float, float] | None  # None means "auto" (bounding-box centre)
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    name: str
+    mesh: Path  # absolute
+    material: str
+    position: tuple[float, float, float]
+    rotation: tuple[float, float, float]  # Euler XYZ, degrees
+    scale: tuple[float, float, float]
+    caster: CasterSpec | None
+
+
+@dataclass(frozen=True)
+class LightSpec:
+    name: str
+    type: str
+    position: tuple[float, float, float]
+    color: tuple[float, float, float]
+    intensity: float
+    radius: float
+    shadow: str
+    particles: int
+
+
+@dataclass(frozen=True)
+class ViewSpec:
+    name: str
+    eye: tuple[float, float, float]
+    target: tuple[float, float, float]
+    up: tuple[float, float, float]
+    fov: float
+    near: float
+
+
+@dataclass(frozen=True)
+class EnvironmentSpec:
+    map: Path  # absolute
+    cube_size: int
+
+
+@dataclass(frozen=True)
+class Manifest:
+    path: Path  # the scene.toml
+    root: Path  # the source folder every path is relative to
+    name: str
+    environment: EnvironmentSpec | None
+    materials: dict[str, MaterialSpec]
+    objects: tuple[ObjectSpec, ...]
+    lights: tuple[LightSpec, ...]
+    views: tuple[ViewSpec, ...]
+
+    def relative(self, path: Path) -> str:
+        """``path`` relative to the source folder, with forward slashes (stable in packs)."""
+        return path.relative_to(self.root).as_posix()
+
+
+class _Reader:
+    """Typed access to one TOML table, with errors that name the field."""
+
+    def __init__(self, file: Path, table: dict, where: str):
+        self.file = file
+        self.table = table
+        self.where = where
+        self.used: set[str] = set()
+
+    def error(self, key: str | None, reason: str) -> ManifestError:
+        field = self.where if key is None else (f"{self.where}.{key}" if self.where else key)
+        if not field:
+            return ManifestError(f"{self.file}: {reason}")
+        return ManifestError(f"{self.file}: {field}: {reason}")
+
+    def _get(self, key: str, default, required: bool):
+        self.used.add(key)
+        if key not in self.table:
+            if required:
+                raise self.error(key, "is required")
+            return default
+        return self.table[key]
+
+    def string(self, key: str, default: str | None = None, *, required: bool = False,
+               choices: tuple[str, ...] | None = None) -> str | None:
+        value = self._get(key, default, required)
+        if value is None:
+            return None
+        if not isinstance(value, str) or not value:
+            raise self.error(key, f"must be a non-empty string, got {value!r}")
+        if choices is not None and value not in choices:
+            raise self.error(key, f"must be one of {', '.join(choices)}; got {value!r}")
+        return value
+
+    def number(self, key: str, default: float | None = None, *, required: bool = False,
+               minimum: float | None = None, maximum: float | None = None,
+               exclusive_minimum: bool = False) -> float:
+        value = self._get(key, default, required)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.error(key, f"must be a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise self.error(key, f"must be finite, got {value}")
+        if minimum is not None and (value < minimum or (exclusive_minimum and value == minimum)):
+            bound = ">" if exclusive_minimum else "≥"
+            raise self.error(key, f"must be {bound} {minimum:g}, got {value:g}")
+        if maximum is not None and value > maximum:
+            raise self.error(key, f"must be ≤ {maximum:g}, got {value:g}")
+        return value
+
+    def integer(self, key: str, default: int | None = None, *, required: bool = False,
+                minimum: int | None = None) -> int:
+        value = self._get(key, default, required)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.error(key, f"must be an integer, got {value!r}")
+        if minimum is not None and value < minimum:
+            raise self.error(key, f"must be ≥ {minimum}, got {value}")
+        return value
+
+    def vec3(self, key: str, default=None, *, required: bool = False) -> tuple[float, float, float]:
+        value = self._get(key, default, required)
+        return self._as_vec3(key, value)
+
+    def _as_vec3(self, key: str, value) -> tuple[float, float, float]:
+        if (not isinstance(value, (list, tuple)) or len(value) != 3
+                or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value)):
+            raise self.error(key, f"must be an array of 3 numbers, got {value!r}")
+        if not all(math.isfinite(v) for v in value):
+            raise self.error(key, f"must be finite, got {value!r}")
+        return (float(value[0]), float(value[1]), float(value[2]))
+
+    def scale(self, key: str) -> tuple[float, float, float]:
+        value = self._get(key, 1.0, False)
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            value = [value, value, value]
+        vec = self._as_vec3(key, value)
+        if any(v == 0.0 for v in vec):
+            raise self.error(key, f"must not be zero, got {value!r}")
+        return vec
+
+    def table_of(self, key: str, *, required: bool = False) -> dict | None:
+        value = self._get(key, None, required)
+        if value is None:
+            return None
+        if not isinstance(value, dict):
+            raise self.error(key, f"must be a table, got {type(value).__name__}")
+        return value
+
+    def array_of_tables(self, key: str) -> list[dict]:
+        value = self._get(key, [], False)
+        if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+            raise self.error(key, "must be an array of tables ([[" + key + "]])")
+        return value
+
+    def path(self, key: str, root: Path, suffixes: tuple[str, ...], *, required: bool = False) -> Path | None:
+        """A file inside ``root``: refuses absolute paths, escapes via '..' or symlinks, and missing files."""
+        value = self.string(key, required=required)
+        if value is None:
+            return None
+        relative = Path(value)
+        if relative.is_absolute():
+            raise self.error(key, f"must be relative to the source folder, got {value!r}")
+        resolved = (root / relative).resolve()
+        if not resolved.is_relative_to(root):
+            raise self.error(key, f"{value!r} leaves the source folder {root}")
+        if resolved.suffix.lower() not in suffixes:
+            raise self.error(key, f"{value!r}: unsupported file type; expected one of {', '.join(suffixes)}")
+        if not resolved.is_file():
+            raise self.error(key, f"{value!r}: no such file")
+        return resolved
+
+    def finish(self) -> None:
+        """Reject keys nobody asked for (typos, fields from another version)."""
+        unknown = sorted(set(self.table) - self.used)
+        if unknown:
+            raise self.error(None, f"unknown key{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))}")
+
+    def child(self, key: str, table: dict) -> "_Reader":
+        where = f"{self.where}.{key}" if self.where else key
+        return _Reader(self.file, table, where)
+
+
+def _unique_name(reader: _Reader, names: set[str], what: str) -> str:
+    name = reader.string("name", required=True)
+    if name in names:
+        raise reader.error("name", f"duplicate {what} name {name!r}")
+    if not all(c.isalnum() or c in "_-." for c in name):
+        raise reader.error("name", f"{name!r}: use letters, digits, '_', '-' or '.' only")
+    names.add(name)
+    return name
+
+
+def load_manifest(path: str | Path) -> Manifest:
+    """Parse and validate a scene manifest; raises :class:`ManifestError`.
+
+    ``path`` may name the ``scene.toml`` or the source folder that holds it.
+    """
+    path = Path(path)
+    if path.is_dir():
+        path = path / "scene.toml"
+    if not path.is_file():
+        raise ManifestError(f"{path}: no such manifest")
+    path = path.resolve()
+    root = path.parent
+    try:
+        document = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ManifestError(f"{path}: not valid TOML: {exc}") from exc
+    except OSError as exc:
+        raise ManifestError(f"{path}: cannot read: {exc.strerror}") from exc
+
+    top = _Reader(path, document, "")
+    scene = top.child("scene", top.table_of("scene", required=True))
+    name = _unique_name(scene, set(), "scene")
+    scene.finish()
+
+    environment = None
+    env_table = top.table_of("environment")
+    if env_table is not None:
+        env = top.child("environment", env_table)
+        environment = EnvironmentSpec(
+            map=env.path("map", root, ENVIRONMENT_SUFFIXES, required=True),
+            cube_size=env.integer("cube_size", 256, minimum=4),
+        )
+        env.finish()
+
+    materials = _materials(top, root)
+    objects = _objects(top, root, materials)
+    lights = _lights(top)
+    views = _views(top)
+    top.finish()
+    return Manifest(path=path, root=root, name=name, environment=environment, materials=materials,
+                    objects=objects, lights=lights, views=views)
+
+
+def _materials(top: _Reader, root: Path) -> dict[str, MaterialSpec]:
+    table = top.table_of("materials") or {}
+    materials = {}
+    for mat_name, mat_table in table.items():
+        if not isinstance(mat_table, dict):
+            raise top.error(f"materials.{mat_name}", "must be a table")
+        mat = top.child(f"materials.{mat_name}", mat_table)
+        base_color = mat.vec3("base_color", (0.8, 0.8, 0.8))
+        if any(not 0.0 <= c <= 1.0 for c in base_color):
+            raise mat.error("base_color", f"components must be in [0, 1], got {list(base_color)}")
+        maps = {}
+        for slot in TEXTURE_SLOTS:
+            texture = mat.path(slot, root, TEXTURE_SUFFIXES)
+            if texture is not None:
+                maps[slot] = texture
+        materials[mat_name] = MaterialSpec(
+            name=mat_name,
+            base_color=base_color,
+            metallic=mat.number("metallic", 0.0, minimum=0.0, maximum=1.0),
+            roughness=mat.number("roughness", 0.5, minimum=0.0, maximum=1.0),
+            maps=maps,
+        )
+        mat.finish()
+    return materials
+
+
+def _objects(top: _Reader, root: Path, materials: dict[str, MaterialSpec]) -> tuple[ObjectSpec, ...]:
+    objects = []
+    names: set[str] = set()
+    for index, table in enumerate(top.array_of_tables("objects")):
+        obj = top.child(f"objects[{index}]", table)
+        name = _unique_name(obj, names, "object")
+        material = obj.string("material", required=True)
+        if material not in materials:
+            known = ", ".join(sorted(materials)) or "none defined"
+            raise obj.error("material", f"unknown material {material!r} (known: {known})")
+        caster = None
+        caster_table = obj.table_of("caster")
+        if caster_table is not None:
+            caster = _caster(obj.child("caster", caster_table))
+        objects.append(ObjectSpec(
+            name=name,
+            mesh=obj.path("mesh", root, MESH_SUFFIXES, required=True),
+            material=material,
+            position=obj.vec3("position", (0.0, 0.0, 0.0)),
+            rotation=obj.vec3("rotation", (0.0, 0.0, 0.0)),
+            scale=obj.scale("scale"),
+            caster=caster,
+        ))
+        obj.finish()
+    return tuple(objects)
+
+
+def _caster(caster: _Reader) -> CasterSpec:
+    has_fraction = "lod" in caster.table
+    has_count = "lod_triangles" in caster.table
+    if has_fraction and has_count:
+        raise caster.error("lod", "give either lod or lod_triangles, not both")
+    fraction = count = None
+    if has_count:
+        count = caster.integer("lod_triangles", minimum=4)
+    else:
+        fraction = caster.number("lod", 1.0, minimum=0.0, maximum=1.0, exclusive_minimum=True)
+    center_value = caster._get("center", "auto", False)
+    if center_value == "auto":
+        center = None
+    elif isinstance(center_value, str):
+        raise caster.error("center", f"must be \"auto\" or [x, y, z], got {center_value!r}")
+    else:
+        center = caster._as_vec3("center", center_value)
+    caster.finish()
+    return CasterSpec(lod_fraction=fraction, lod_triangles=count, center=center)
+
+
+def _lights(top: _Reader) -> tuple[LightSpec, ...]:
+    lights = []
+    names: set[str] = set()
+    for index, table in enumerate(top.array_of_tables("lights")):
+        light = top.child(f"lights[{index}]", table)
+        name = _unique_name(light, names, "light")
+        kind = light.string("type", "point", choices=LIGHT_TYPES)
+        radius = light.number("radius", 0.0, minimum=0.0)
+        if kind == "sphere" and radius <= 0.0:
+            raise light.error("radius", "a sphere light needs radius > 0")
+        color = light.vec3("color", (1.0, 1.0, 1.0))
+        if any(c < 0.0 for c in color):
+            raise light.error("color", f"must not be negative, got {list(color)}")
+        lights.append(LightSpec(
+            name=name,
+            type=kind,
+            position=light.vec3("position", required=True),
+            color=color,
+            intensity=light.number("intensity", 50.0, minimum=0.0),
+            radius=radius,
+            shadow=light.string("shadow", "volume", choices=SHADOW_METHODS),
+            particles=light.integer("particles", 0, minimum=0),
+        ))
+        light.finish()
+    return tuple(lights)
+
+
+def _views(top: _Reader) -> tuple[ViewSpec, ...]:
+    views = []
+    names: set[str] = set()
+    for index, table in enumerate(top.array_of_tables("views")):
+        view = top.child(f"views[{index}]", table)
+        name = _unique_name(view, names, "view")
+        eye = view.vec3("eye", required=True)
+        target = view.vec3("target", required=True)
+        if eye == target:
+            raise view.error("target", "must differ from eye")
+        views.append(ViewSpec(
+            name=name,
+            eye=eye,
+            target=target,
+            up=view.vec3("up", (0.0, 1.0, 0.0)),
+            fov=view.number("fov", 50.0, minimum=1.0, maximum=179.0),
+            near=view.number("near", 0.05, minimum=0.0, exclusive_minimum=True),
+        ))
+        view.finish()
+    return tuple(views)

@@ -1,0 +1,290 @@
+"""The bake pipeline: manifest → cached steps → one pack per scene.
+
+This module owns files: it hashes inputs, looks steps up in the cache, runs
+what is missing (optionally in parallel), assembles the pack and writes it
+atomically. The algorithms live in the step functions and below.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+
+import numpy as np
+
+from bake import steps
+from bake.cache import StepCache, StepResult, file_digest, step_key
+from bake.manifest import Manifest, load_manifest
+from bake.pack_writer import PackBuilder, write_pack_atomic
+from runtime.errors import PenumbraError
+from runtime.pack import PackError, open_pack
+
+#: Distributions whose versions shape the bytes of a pack; recorded in its metadata.
+TOOL_DISTRIBUTIONS = ("penumbra", "numpy", "trimesh", "fast-simplification", "pymeshlab", "openimageio")
+PACK_LAYOUT_VERSION = 1  # bump when the assembly below changes the bytes it writes
+
+
+def tool_versions() -> dict[str, str]:
+    """Installed versions of :data:`TOOL_DISTRIBUTIONS` (``"missing"`` when absent)."""
+    versions = {}
+    for name in TOOL_DISTRIBUTIONS:
+        try:
+            versions[name] = importlib_metadata.version(name)
+        except importlib_metadata.PackageNotFoundError:
+            versions[name] = "missing"
+    return versions
+
+
+class Progress:
+    """Prints one line per step to a stream (stderr by default); silent when ``quiet``."""
+
+    def __init__(self, total: int = 0, stream=None, quiet: bool = False):
+        self.total = total
+        self.done = 0
+        self.stream = stream if stream is not None else sys.stderr
+        self.quiet = quiet
+
+    def step(self, message: str) -> None:
+        self.done += 1
+        self.say(f"[{self.done}/{self.total}] {message}")
+
+    def say(self, message: str) -> None:
+        if not self.quiet:
+            print(message, file=self.stream, flush=True)
+
+
+@dataclass(frozen=True)
+class _Job:
+    """One step to run: what it is called, its cache key and how to run it."""
+
+    step: str  # cache folder: "render_mesh", "caster", "texture"
+    label: str  # what progress and errors call it
+    key: str
+    function: object
+    args: tuple
+
+
+@dataclass
+class BakeReport:
+    pack: Path
+    up_to_date: bool
+    ran: list[str] = field(default_factory=list)  # labels of steps that ran
+    cached: list[str] = field(default_factory=list)  # labels of steps taken from the cache
+    timings: dict[str, float] = field(default_factory=dict)  # stage → seconds (steps that ran)
+    step_seconds: dict[str, float] = field(default_factory=dict)  # step label → wall seconds
+    seconds: float = 0.0
+
+
+def _object_label(manifest: Manifest, index: int, what: str) -> str:
+    obj = manifest.objects[index]
+    return f"{manifest.path}: objects[{index}].{what} ({manifest.relative(obj.mesh)})"
+
+
+def _plan(manifest: Manifest, digests: dict[str, str]) -> list[_Job]:
+    jobs = []
+    for index, obj in enumerate(manifest.objects):
+        mesh_digest = digests[manifest.relative(obj.mesh)]
+        transform = {"position": obj.position, "rotation": obj.rotation, "scale": obj.scale}
+        jobs.append(_Job("render_mesh", f"render mesh {obj.name}",
+                         step_key("render_mesh", steps.RENDER_MESH_VERSION, mesh=mesh_digest, **transform),
+                         steps.bake_render_mesh, (obj, _object_label(manifest, index, "mesh"))))
+        if obj.caster is not None:
+            settings = {"lod": obj.caster.lod_fraction, "lod_triangles": obj.caster.lod_triangles,
+                        "center": obj.caster.center}
+            jobs.append(_Job("caster", f"caster {obj.name}",
+                             step_key("caster", steps.CASTER_VERSION, mesh=mesh_digest, **transform, **settings),
+                             steps.bake_caster, (obj, _object_label(manifest, index, "mesh"))))
+    for material in manifest.materials.values():
+        for slot, path in sorted(material.maps.items()):
+            relative = manifest.relative(path)
+            jobs.append(_Job("texture", f"texture {material.name}/{slot}",
+                             step_key("texture", steps.TEXTURE_VERSION, image=digests[relative]),
+                             steps.bake_texture,
+                             (path, f"{manifest.path}: materials.{material.name}.{slot} ({relative})")))
+    return jobs
+
+
+def input_digests(manifest: Manifest) -> dict[str, str]:
+    """SHA-256 of every input file, by path relative to the source folder."""
+    paths = {manifest.path}
+    paths.update(obj.mesh for obj in manifest.objects)
+    for material in manifest.materials.values():
+        paths.update(material.maps.values())
+    if manifest.environment is not None:
+        paths.add(manifest.environment.map)
+    return {manifest.relative(p): file_digest(p) for p in sorted(paths)}
+
+
+def _run_job(job: _Job) -> tuple[StepResult, dict[str, float]]:
+    timings: dict[str, float] = {}
+    return job.function(*job.args, timings=timings), timings
+
+
+def _run_jobs(jobs: list[_Job], cache: StepCache, jobs_count: int, progress: Progress,
+              report: BakeReport) -> dict[str, StepResult]:
+    results: dict[str, StepResult] = {}
+    missing = []
+    for job in jobs:
+        cached = cache.load(job.step, job.key)
+        if cached is None:
+            missing.append(job)
+        else:
+            results[job.key] = cached
+            report.cached.append(job.label)
+    progress.total = len(missing)
+
+    def finished(job: _Job, result: StepResult, timings: dict[str, float], seconds: float) -> None:
+        cache.store(job.step, job.key, result)
+        results[job.key] = result
+        report.ran.append(job.label)
+        report.step_seconds[job.label] = seconds
+        for stage, value in timings.items():
+            report.timings[stage] = report.timings.get(stage, 0.0) + value
+        progress.step(f"{job.label}: {_summary(result)} ({seconds:.2f} s)")
+
+    if jobs_count > 1 and len(missing) > 1:
+        with ProcessPoolExecutor(max_workers=jobs_count) as pool:
+            started = time.perf_counter()
+            futures = [(job, pool.submit(_run_job, job)) for job in missing]
+            for job, future in futures:
+                result, timings = future.result()
+                finished(job, result, timings, time.perf_counter() - started)
+    else:
+        for job in missing:
+            progress.say(f"      {job.label} ...")
+            started = time.perf_counter()
+            result, timings = _run_job(job)
+            finished(job, result, timings, time.perf_counter() - started)
+    return results
+
+
+def _summary(result: StepResult) -> str:
+    record = result.record
+    if "lod" in record:
+        return (f"{record['full']['triangles']} → {record['lod']['triangles']} triangles, "
+                f"{record['full']['open_edges']} open / {record['full']['non_manifold_edges']} non-manifold edges, "
+                f"Hausdorff {record['hausdorff']['symmetric']:.4g} m")
+    if "triangles" in record:
+        return f"{record['triangles']} triangles"
+    return f"{record.get('width')}×{record.get('height')}"
+
+
+def assemble(manifest: Manifest, digests: dict[str, str], jobs: list[_Job],
+             results: dict[str, StepResult], build_key: str) -> bytes:
+    """The pack bytes: sections in manifest order, JSON with sorted keys; no times, no absolute paths."""
+    builder = PackBuilder()
+    by_label = {job.label: results[job.key] for job in jobs}
+    scene_objects, scene_casters, centers = [], [], []
+    texture_keys: dict[tuple[str, str], str] = {}
+    for material in manifest.materials.values():
+        for slot in sorted(material.maps):
+            name = f"texture/{material.name}/{slot}"
+            builder.add_array(name, by_label[f"texture {material.name}/{slot}"].arrays["pixels"])
+            texture_keys[(material.name, slot)] = name
+    for obj in manifest.objects:
+        render = by_label[f"render mesh {obj.name}"]
+        prefix = f"mesh/{obj.name}"
+        for attribute in ("positions", "normals", "tangents", "uvs"):
+            builder.add_array(f"{prefix}/{attribute}", render.arrays[attribute])
+        builder.add_array(f"{prefix}/indices", render.arrays["indices"], kind="index", ref=f"{prefix}/positions")
+        scene_objects.append({
+            "name": obj.name, "material": obj.material, "mesh": prefix,
+            "source": manifest.relative(obj.mesh),
+            "position": list(obj.position), "rotation": list(obj.rotation), "scale": list(obj.scale),
+            "triangles": render.record["triangles"], "vertices": render.record["vertices"],
+        })
+        if obj.caster is None:
+            continue
+        caster = by_label[f"caster {obj.name}"]
+        for group, stem in (("caster", ""), ("caster_full", "full_")):
+            builder.add_array(f"{group}/{obj.name}/positions", caster.arrays[f"{stem}positions"])
+            builder.add_array(f"{group}/{obj.name}/adjacency", caster.arrays[f"{stem}adjacency"],
+                              kind="index", ref=f"{group}/{obj.name}/positions")
+        centers.append(caster.record["center"])
+        scene_casters.append({"name": obj.name, "object": obj.name, **caster.record})
+    builder.add_array("shadow_centers", np.asarray(centers, dtype=np.float32).reshape(-1, 3))
+
+    materials = {}
+    for material in manifest.materials.values():
+        materials[material.name] = {
+            "base_color": list(material.base_color), "metallic": material.metallic,
+            "roughness": material.roughness,
+            **{slot: texture_keys[(material.name, slot)] for slot in sorted(material.maps)},
+        }
+    scene = {
+        "name": manifest.name,
+        "materials": materials,
+        "objects": scene_objects,
+        "casters": scene_casters,
+        "lights": [vars(light) for light in manifest.lights],
+        "views": [vars(view) for view in manifest.views],
+        "environment": None if manifest.environment is None else {
+            "map": manifest.relative(manifest.environment.map),
+            "cube_size": manifest.environment.cube_size,
+        },
+    }
+    builder.add_json("scene", scene)
+    builder.add_json("metadata", {
+        "format": "penumbra-pack",
+        "build_key": build_key,
+        "inputs": digests,
+        "settings": {"layout_version": PACK_LAYOUT_VERSION,
+                     "steps": {"render_mesh": steps.RENDER_MESH_VERSION, "caster": steps.CASTER_VERSION,
+                               "texture": steps.TEXTURE_VERSION}},
+        "tools": tool_versions(),
+    })
+    return builder.to_bytes()
+
+
+def _existing_build_key(path: Path) -> str | None:
+    if not path.is_file():
+        return None
+    try:
+        with open_pack(path) as pack:
+            return pack.metadata.get("build_key")
+    except PackError:
+        return None  # a damaged pack is simply rebuilt
+
+
+def bake(source: str | Path = "assets_src", out: str | Path = "assets_built", *, jobs: int = 1,
+         use_cache: bool = True, progress: Progress | None = None) -> BakeReport:
+    """Bake ``source``'s scene into ``out/<scene>.pack``; incremental unless ``use_cache`` is False.
+
+    Raises :class:`PenumbraError` on bad input; the previous pack is then untouched.
+    """
+    started = time.perf_counter()
+    progress = progress or Progress()
+    manifest = load_manifest(source)
+    out = Path(out)
+    pack_path = out / f"{manifest.name}.pack"
+    digests = input_digests(manifest)
+    jobs_list = _plan(manifest, digests)
+    build_key = step_key("pack", PACK_LAYOUT_VERSION, steps=[job.key for job in jobs_list], inputs=digests,
+                         tools=tool_versions())
+    report = BakeReport(pack=pack_path, up_to_date=False)
+    if use_cache and _existing_build_key(pack_path) == build_key:
+        report.up_to_date = True
+        report.seconds = time.perf_counter() - started
+        return report
+
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise PenumbraError(f"{out}: cannot create output folder: {exc.strerror}") from exc
+    cache = StepCache(out / ".cache" if use_cache else None)
+    results = _run_jobs(jobs_list, cache, max(1, jobs), progress, report)
+    assembly_start = time.perf_counter()
+    data = assemble(manifest, digests, jobs_list, results, build_key)
+    write_pack_atomic(pack_path, data)
+    report.timings["assemble"] = time.perf_counter() - assembly_start
+    report.seconds = time.perf_counter() - started
+    return report
+
+
+def default_jobs() -> int:
+    return max(1, min(4, os.cpu_count() or 1))

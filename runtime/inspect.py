@@ -1,0 +1,110 @@
+"""``penumbra inspect``: what a pack holds, and its casters exported for outside tools."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from runtime.errors import PenumbraError
+from runtime.pack import FORMAT_VERSION, Pack
+
+
+def summarize(pack: Pack) -> dict:
+    """A JSON-able summary: sizes, sections, objects, casters with their edge statistics, lights, views."""
+    scene = pack.json("scene") if "scene" in pack.sections else {}
+    total = pack.path.stat().st_size
+    casters = []
+    for entry in scene.get("casters", []):
+        casters.append({
+            "name": entry["name"],
+            "triangles_full": entry["full"]["triangles"],
+            "triangles_lod": entry["lod"]["triangles"],
+            "open_edges": entry["full"]["open_edges"],
+            "non_manifold_edges": entry["full"]["non_manifold_edges"],
+            "open_edges_lod": entry["lod"]["open_edges"],
+            "degenerate_triangles": entry["full"]["degenerate_index"] + entry["full"]["degenerate_area"],
+            "duplicate_triangles": entry["full"]["duplicate"],
+            "hausdorff_m": entry["hausdorff"]["symmetric"],
+            "hausdorff_relative": entry["hausdorff"]["relative"],
+            "center": entry["center"],
+            "center_mode": entry["center_mode"],
+        })
+    return {
+        "pack": str(pack.path),
+        "bytes": total,
+        "format_version": FORMAT_VERSION,  # the reader accepts no other
+        "scene": scene.get("name"),
+        "sections": [{"name": info.name, "kind": info.kind, "dtype": info.dtype.str,
+                      "shape": list(info.shape), "bytes": info.length} for info in pack.sections.values()],
+        "objects": [{"name": o["name"], "triangles": o["triangles"], "material": o["material"]}
+                    for o in scene.get("objects", [])],
+        "casters": casters,
+        "lights": [{"name": l["name"], "type": l["type"], "shadow": l["shadow"]} for l in scene.get("lights", [])],
+        "views": [v["name"] for v in scene.get("views", [])],
+        "tools": pack.metadata.get("tools", {}),
+    }
+
+
+def format_summary(summary: dict) -> str:
+    """The human-readable table printed by ``penumbra inspect``."""
+    lines = [
+        f"{summary['pack']}: scene {summary['scene']!r}, format v{summary['format_version']}, "
+        f"{summary['bytes'] / 2**20:.2f} MiB in {len(summary['sections'])} sections",
+        "",
+        f"{'caster':<14}{'triangles':>10}{'lod':>9}{'open':>7}{'non-man.':>9}{'Hausdorff':>12}{'rel.':>9}  center",
+    ]
+    for c in summary["casters"]:
+        center = ", ".join(f"{v:.3f}" for v in c["center"])
+        lines.append(f"{c['name']:<14}{c['triangles_full']:>10}{c['triangles_lod']:>9}{c['open_edges']:>7}"
+                     f"{c['non_manifold_edges']:>9}{c['hausdorff_m']:>10.4f} m{c['hausdorff_relative']:>9.2%}"
+                     f"  ({center}) {c['center_mode']}")
+    lines.append("")
+    lines.append("objects: " + ", ".join(f"{o['name']} ({o['triangles']} tris)" for o in summary["objects"]))
+    lines.append("lights:  " + ", ".join(f"{l['name']} ({l['type']}, {l['shadow']})" for l in summary["lights"]))
+    lines.append("views:   " + ", ".join(summary["views"]))
+    lines.append("tools:   " + ", ".join(f"{k} {v}" for k, v in sorted(summary["tools"].items())))
+    return "\n".join(lines)
+
+
+def write_ply(path: Path, positions: np.ndarray, triangles: np.ndarray) -> None:
+    """Binary little-endian PLY: float32 x y z per vertex, uchar-counted uint32 faces."""
+    header = (
+        "ply\nformat binary_little_endian 1.0\ncomment written by penumbra inspect --export\n"
+        f"element vertex {len(positions)}\nproperty float x\nproperty float y\nproperty float z\n"
+        f"element face {len(triangles)}\nproperty list uchar uint vertex_indices\nend_header\n"
+    )
+    faces = np.zeros(len(triangles), dtype=[("n", "u1"), ("v", "<u4", (3,))])
+    faces["n"] = 3
+    faces["v"] = triangles
+    with open(path, "wb") as handle:
+        handle.write(header.encode("ascii"))
+        handle.write(np.ascontiguousarray(positions, dtype="<f4").tobytes())
+        handle.write(faces.tobytes())
+
+
+def export(pack: Pack, folder: Path) -> list[Path]:
+    """Write each LOD caster as ``<name>.ply`` (world space) and ``<name>_adjacency.npy``
+    (uint32, T×6), plus ``shadow_centers.json``. Returns the files written."""
+    scene = pack.json("scene")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise PenumbraError(f"{folder}: cannot create export folder: {exc.strerror}") from exc
+    written = []
+    centers = {}
+    for entry in scene.get("casters", []):
+        name = entry["name"]
+        positions = pack.array(f"caster/{name}/positions")
+        adjacency = pack.array(f"caster/{name}/adjacency")
+        ply = folder / f"{name}.ply"
+        write_ply(ply, positions, adjacency[:, 0::2])
+        npy = folder / f"{name}_adjacency.npy"
+        np.save(npy, np.ascontiguousarray(adjacency, dtype=np.uint32), allow_pickle=False)
+        centers[name] = {"center": entry["center"], "mode": entry["center_mode"]}
+        written += [ply, npy]
+    centers_path = folder / "shadow_centers.json"
+    centers_path.write_text(json.dumps(centers, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    written.append(centers_path)
+    return written

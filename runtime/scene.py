@@ -1,0 +1,169 @@
+"""The scene as the runtime sees it: plain arrays and records, no GL.
+
+A :class:`Scene` is built from a pack (:func:`Scene.from_pack`) or directly
+from numpy arrays (tests build generated scenes this way). Everything is in
+world space: right-handed, +Y up, metres, counter-clockwise front faces.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+SHADOW_METHODS = ("volume", "soft", "izb", "map", "pcss", "none")
+LIGHT_TYPES = ("point", "sphere")
+
+
+@dataclass(frozen=True)
+class Material:
+    """Metallic/roughness material; maps name texture keys in ``Scene.textures``."""
+
+    name: str
+    base_color: tuple[float, float, float] = (0.8, 0.8, 0.8)  # linear RGB
+    metallic: float = 0.0
+    roughness: float = 0.5  # perceptual roughness
+    base_color_map: str | None = None  # texture key; sRGB RGBA8
+    metallic_roughness_map: str | None = None  # texture key; glTF packing (G rough, B metal)
+    normal_map: str | None = None  # texture key; tangent space, +Y up (OpenGL)
+
+
+@dataclass(frozen=True)
+class RenderMesh:
+    """A drawable mesh in world space.
+
+    positions (V, 3) float32 metres; normals (V, 3) float32 unit;
+    tangents (V, 4) float32 (xyz unit, w = ±1 bitangent sign);
+    uvs (V, 2) float32; indices (T, 3) uint32, counter-clockwise.
+    """
+
+    name: str
+    positions: np.ndarray
+    normals: np.ndarray
+    tangents: np.ndarray
+    uvs: np.ndarray
+    indices: np.ndarray
+    material: str
+
+
+@dataclass(frozen=True)
+class Caster:
+    """A shadow caster: welded positions and a GL_TRIANGLES_ADJACENCY buffer.
+
+    positions (V, 3) float32 world metres; adjacency (T, 6) uint32 laid out
+    (v0, adj01, v1, adj12, v2, adj20). An open edge stores the triangle's own
+    opposite vertex in its adjacency slot (see docs/pack-format.md).
+    center (3,) float32 world: the shadow center used by the soft-shadow gradient.
+    """
+
+    name: str
+    positions: np.ndarray
+    adjacency: np.ndarray
+    center: np.ndarray
+    open_edges: int = 0
+
+    @property
+    def triangles(self) -> np.ndarray:
+        """(T, 3) uint32 vertex indices, the even slots of the adjacency buffer."""
+        return self.adjacency[:, 0::2]
+
+    @property
+    def closed(self) -> bool:
+        return self.open_edges == 0
+
+
+@dataclass(frozen=True)
+class Light:
+    name: str
+    type: str = "point"
+    position: tuple[float, float, float] = (0.0, 3.0, 0.0)
+    color: tuple[float, float, float] = (1.0, 1.0, 1.0)  # linear RGB
+    intensity: float = 50.0  # radiant intensity scale, W/sr-like; see docs/scene-format.md
+    radius: float = 0.0  # metres; > 0 for sphere lights
+    shadow: str = "volume"
+    particles: int = 0
+
+
+@dataclass(frozen=True)
+class View:
+    name: str
+    eye: tuple[float, float, float]
+    target: tuple[float, float, float]
+    up: tuple[float, float, float] = (0.0, 1.0, 0.0)
+    fov: float = 50.0  # vertical, degrees
+    near: float = 0.05  # metres; the far plane is at infinity
+
+
+@dataclass
+class Scene:
+    """Everything the runtime draws; arrays may be read-only views of a pack."""
+
+    name: str
+    meshes: list[RenderMesh] = field(default_factory=list)
+    materials: dict[str, Material] = field(default_factory=dict)
+    textures: dict[str, np.ndarray] = field(default_factory=dict)  # (H, W, 4) uint8 RGBA
+    casters: list[Caster] = field(default_factory=list)  # reduced LOD
+    full_casters: list[Caster] = field(default_factory=list)  # full resolution, same names
+    lights: list[Light] = field(default_factory=list)
+    views: list[View] = field(default_factory=list)
+
+    def light(self, name: str) -> Light:
+        for light in self.lights:
+            if light.name == name:
+                return light
+        raise KeyError(name)
+
+    def view(self, name: str) -> View:
+        for view in self.views:
+            if view.name == name:
+                return view
+        raise KeyError(name)
+
+
+def load_scene(pack) -> Scene:
+    """Build a :class:`Scene` from an open :class:`runtime.pack.Pack`.
+
+    Arrays are zero-copy read-only views of the mapped pack; keep the pack open
+    while the scene is in use. Raises :class:`runtime.pack.PackError` when the
+    pack lacks a section its ``scene`` record names.
+    """
+    from runtime.pack import PackError
+
+    record = pack.json("scene")
+
+    def array(name: str) -> np.ndarray:
+        if name not in pack.sections:
+            raise PackError(f"{pack.path}: section {name!r} named by the scene record is missing")
+        return pack.array(name)
+
+    try:
+        materials = {}
+        for name, mat in record["materials"].items():
+            materials[name] = Material(
+                name=name, base_color=tuple(mat["base_color"]), metallic=mat["metallic"],
+                roughness=mat["roughness"], base_color_map=mat.get("base_color_map"),
+                metallic_roughness_map=mat.get("metallic_roughness_map"), normal_map=mat.get("normal_map"))
+        textures = {key: array(key) for mat in materials.values()
+                    for key in (mat.base_color_map, mat.metallic_roughness_map, mat.normal_map) if key}
+        meshes = [RenderMesh(name=obj["name"], material=obj["material"],
+                             **{attr: array(f"{obj['mesh']}/{attr}")
+                                for attr in ("positions", "normals", "tangents", "uvs", "indices")})
+                  for obj in record["objects"]]
+        casters, full_casters = [], []
+        for entry in record["casters"]:
+            for group, target, stats in (("caster", casters, entry["lod"]), ("caster_full", full_casters, entry["full"])):
+                target.append(Caster(name=entry["name"], positions=array(f"{group}/{entry['name']}/positions"),
+                                     adjacency=array(f"{group}/{entry['name']}/adjacency"),
+                                     center=np.asarray(entry["center"], dtype=np.float32),
+                                     open_edges=int(stats["open_edges"])))
+        lights = [Light(**{**light, "position": tuple(light["position"]), "color": tuple(light["color"])})
+                  for light in record["lights"]]
+        views = [View(**{**view, "eye": tuple(view["eye"]), "target": tuple(view["target"]),
+                         "up": tuple(view["up"])}) for view in record["views"]]
+    except (KeyError, TypeError, ValueError) as exc:
+        raise PackError(f"{pack.path}: the scene record is malformed ({type(exc).__name__}: {exc})") from exc
+    for caster in casters + full_casters:
+        if caster.adjacency.ndim != 2 or caster.adjacency.shape[1] != 6:
+            raise PackError(f"{pack.path}: caster {caster.name!r} adjacency must have shape (T, 6)")
+    return Scene(name=record.get("name", "scene"), meshes=meshes, materials=materials, textures=textures,
+                 casters=casters, full_casters=full_casters, lights=lights, views=views)
