@@ -34,11 +34,11 @@ def bench_bake(source: str | Path = "assets_src") -> dict:
 
 def format_table(result: dict) -> str:
     lines = [f"bake of {result['source']} on {result['machine']['processor']} "
-             f"({result['machine']['cpus']} CPUs), wall time, no cache", "", f"{'stage':<28}{'seconds':>10}"]
-    lines += [f"{stage:<28}{seconds:>10.3f}" for stage, seconds in result["stages_s"].items()]
-    lines += ["", f"{'step':<28}{'seconds':>10}"]
-    lines += [f"{step:<28}{seconds:>10.3f}" for step, seconds in result["steps_s"].items()]
-    lines += ["", f"{'total':<28}{result['total_s']:>10.3f}", f"pack size: {result['pack_bytes']} bytes"]
+             f"({result['machine']['cpus']} CPUs), wall time, no cache", "", f"{'stage':<40}{'seconds':>10}"]
+    lines += [f"{stage:<40}{seconds:>10.3f}" for stage, seconds in result["stages_s"].items()]
+    lines += ["", f"{'step':<40}{'seconds':>10}"]
+    lines += [f"{step:<40}{seconds:>10.3f}" for step, seconds in result["steps_s"].items()]
+    lines += ["", f"{'total':<40}{result['total_s']:>10.3f}", f"pack size: {result['pack_bytes']} bytes"]
     return "\n".join(lines)
 
 

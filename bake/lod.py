@@ -81,7 +81,7 @@ def simplify(
     positions = np.asarray(positions)
     faces = np.asarray(faces)
     float_dtype = positions.dtype if positions.dtype in (np.float32, np.float64) else np.float64
-    target = _target_count(faces.shape[0], fraction, triangles)
+    target = target_count(faces.shape[0], fraction, triangles)
     if target >= faces.shape[0]:
         return positions.astype(float_dtype, copy=True), faces.astype(np.uint32, copy=True)
 
@@ -107,7 +107,7 @@ def simplify(
     return points.astype(float_dtype), kept
 
 
-def _target_count(count: int, fraction: float | None, triangles: int | None) -> int:
+def target_count(count: int, fraction: float | None, triangles: int | None) -> int:
     """The triangle target for ``count`` input triangles (see :func:`simplify`)."""
     if (fraction is None) == (triangles is None):
         raise ValueError("give exactly one of fraction and triangles")

@@ -120,6 +120,14 @@ class Scene:
         raise KeyError(name)
 
 
+def count_open_slots(adjacency: np.ndarray) -> int:
+    """Adjacency slots that name the triangle's own opposite vertex: edges the
+    geometry shader treats as always-silhouette (boundaries, non-manifold
+    leftovers, inconsistent winding, reversed duplicates)."""
+    triangles = adjacency[:, 0::2]
+    return int(np.count_nonzero(adjacency[:, 1::2] == triangles[:, [2, 0, 1]]))
+
+
 def load_scene(pack) -> Scene:
     """Build a :class:`Scene` from an open :class:`runtime.pack.Pack`.
 
@@ -151,19 +159,18 @@ def load_scene(pack) -> Scene:
                   for obj in record["objects"]]
         casters, full_casters = [], []
         for entry in record["casters"]:
-            for group, target, stats in (("caster", casters, entry["lod"]), ("caster_full", full_casters, entry["full"])):
+            for group, target in (("caster", casters), ("caster_full", full_casters)):
+                adjacency = array(f"{group}/{entry['name']}/adjacency")
+                if adjacency.ndim != 2 or adjacency.shape[1] != 6:
+                    raise PackError(f"{pack.path}: section '{group}/{entry['name']}/adjacency' must have shape (T, 6)")
                 target.append(Caster(name=entry["name"], positions=array(f"{group}/{entry['name']}/positions"),
-                                     adjacency=array(f"{group}/{entry['name']}/adjacency"),
-                                     center=np.asarray(entry["center"], dtype=np.float32),
-                                     open_edges=int(stats["open_edges"])))
+                                     adjacency=adjacency, center=np.asarray(entry["center"], dtype=np.float32),
+                                     open_edges=count_open_slots(adjacency)))
         lights = [Light(**{**light, "position": tuple(light["position"]), "color": tuple(light["color"])})
                   for light in record["lights"]]
         views = [View(**{**view, "eye": tuple(view["eye"]), "target": tuple(view["target"]),
                          "up": tuple(view["up"])}) for view in record["views"]]
     except (KeyError, TypeError, ValueError) as exc:
         raise PackError(f"{pack.path}: the scene record is malformed ({type(exc).__name__}: {exc})") from exc
-    for caster in casters + full_casters:
-        if caster.adjacency.ndim != 2 or caster.adjacency.shape[1] != 6:
-            raise PackError(f"{pack.path}: caster {caster.name!r} adjacency must have shape (T, 6)")
     return Scene(name=record.get("name", "scene"), meshes=meshes, materials=materials, textures=textures,
                  casters=casters, full_casters=full_casters, lights=lights, views=views)
