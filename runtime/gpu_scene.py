@@ -1,0 +1,151 @@
+"""A :class:`~runtime.scene.Scene` uploaded to GL buffers and textures.
+
+Render meshes: one interleaved VBO per mesh, 12 float32 per vertex
+(position xyz metres, normal xyz, tangent xyzw, uv), attribute names
+``in_position in_normal in_tangent in_uv``, and a uint32 IBO (T*3 indices).
+Casters: a positions VBO (``in_position``, 3 float32) and a uint32 IBO of the
+(T, 6) adjacency, drawn as ``GL_TRIANGLES_ADJACENCY`` (6 indices per triangle).
+Textures: ``Scene.textures`` (H, W, 4) uint8 RGBA, top row first, uploaded
+with row 0 at v = 1 (so glTF/OBJ uvs, v up, address them unflipped), mipmapped.
+
+Vertex arrays bind a program, so :meth:`GpuScene.mesh_vaos` /
+:meth:`GpuScene.caster_vaos` build them for a pass's program; the pass owns
+(and releases) what they return. :meth:`release` frees the buffers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import moderngl
+import numpy as np
+
+from runtime.errors import PenumbraError
+from runtime.scene import Caster, Material, RenderMesh, Scene
+
+MESH_FORMAT = "3f 3f 4f 2f"
+MESH_ATTRIBUTES = ("in_position", "in_normal", "in_tangent", "in_uv")
+
+
+@dataclass
+class GpuMesh:
+    mesh: RenderMesh
+    material: Material
+    vbo: moderngl.Buffer
+    ibo: moderngl.Buffer
+    index_count: int
+
+
+@dataclass
+class GpuCaster:
+    caster: Caster
+    vbo: moderngl.Buffer
+    ibo: moderngl.Buffer
+    index_count: int  # 6 per triangle
+
+    @property
+    def closed(self) -> bool:
+        return self.caster.closed
+
+
+def _f32(a, shape_tail, what) -> np.ndarray:
+    a = np.ascontiguousarray(a, dtype=np.float32)
+    if a.ndim != 2 or a.shape[1] != shape_tail:
+        raise PenumbraError(f"{what} must be (N, {shape_tail}), got {a.shape}")
+    return a
+
+
+class GpuScene:
+    """GL copies of a scene's render meshes, casters and textures (context passed in)."""
+
+    def __init__(self, ctx: moderngl.Context, scene: Scene):
+        self.ctx = ctx
+        self.scene = scene
+        self.meshes: list[GpuMesh] = []
+        self.casters: list[GpuCaster] = []
+        self.textures: dict[str, moderngl.Texture] = {}
+        try:
+            for key, image in scene.textures.items():
+                self.textures[key] = self._texture(image, key)
+            for mesh in scene.meshes:
+                self.meshes.append(self._mesh(mesh))
+            for caster in scene.casters:
+                self.casters.append(self._caster(caster))
+        except BaseException:
+            self.release()
+            raise
+
+    def _texture(self, image: np.ndarray, key: str) -> moderngl.Texture:
+        image = np.asarray(image)
+        if image.ndim != 3 or image.shape[2] != 4 or image.dtype != np.uint8:
+            raise PenumbraError(f"texture {key!r} must be (H, W, 4) uint8, got {image.shape} {image.dtype}")
+        h, w = image.shape[:2]
+        tex = self.ctx.texture((w, h), 4, np.ascontiguousarray(image[::-1]).tobytes())
+        tex.build_mipmaps()
+        tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        tex.repeat_x = tex.repeat_y = True
+        return tex
+
+    def _mesh(self, mesh: RenderMesh) -> GpuMesh:
+        pos = _f32(mesh.positions, 3, f"mesh {mesh.name!r} positions")
+        n = len(pos)
+        nor = _f32(mesh.normals, 3, f"mesh {mesh.name!r} normals")
+        tan = _f32(mesh.tangents, 4, f"mesh {mesh.name!r} tangents") if len(mesh.tangents) else np.zeros((n, 4), np.float32)
+        uv = _f32(mesh.uvs, 2, f"mesh {mesh.name!r} uvs") if len(mesh.uvs) else np.zeros((n, 2), np.float32)
+        if not (len(nor) == len(tan) == len(uv) == n):
+            raise PenumbraError(f"mesh {mesh.name!r}: attribute lengths differ")
+        idx = np.ascontiguousarray(mesh.indices, dtype=np.uint32).reshape(-1)
+        if idx.size and int(idx.max()) >= n:
+            raise PenumbraError(f"mesh {mesh.name!r}: index out of range")
+        material = self.scene.materials.get(mesh.material) or Material(name=mesh.material)
+        vbo = self.ctx.buffer(np.ascontiguousarray(np.hstack([pos, nor, tan, uv])).tobytes())
+        ibo = self.ctx.buffer(idx.tobytes() if idx.size else b"\0" * 4)
+        return GpuMesh(mesh, material, vbo, ibo, int(idx.size))
+
+    def _caster(self, caster: Caster) -> GpuCaster:
+        pos = _f32(caster.positions, 3, f"caster {caster.name!r} positions")
+        adj = np.ascontiguousarray(caster.adjacency, dtype=np.uint32)
+        if adj.ndim != 2 or adj.shape[1] != 6:
+            raise PenumbraError(f"caster {caster.name!r}: adjacency must be (T, 6), got {adj.shape}")
+        if adj.size and int(adj.max()) >= len(pos):
+            raise PenumbraError(f"caster {caster.name!r}: adjacency index out of range")
+        vbo = self.ctx.buffer(pos.tobytes() if pos.size else b"\0" * 12)
+        ibo = self.ctx.buffer(adj.tobytes() if adj.size else b"\0" * 4)
+        return GpuCaster(caster, vbo, ibo, int(adj.size))
+
+    def mesh_vaos(self, program: moderngl.Program) -> list[tuple[GpuMesh, moderngl.VertexArray]]:
+        """One vertex array per render mesh for ``program`` (attributes it lacks are skipped)."""
+        return [
+            (
+                m,
+                self.ctx.vertex_array(
+                    program, [(m.vbo, MESH_FORMAT, *MESH_ATTRIBUTES)], index_buffer=m.ibo,
+                    index_element_size=4, skip_errors=True,
+                ),
+            )
+            for m in self.meshes
+        ]
+
+    def caster_vaos(self, program: moderngl.Program) -> list[tuple[GpuCaster, moderngl.VertexArray]]:
+        """One vertex array per caster (``in_position`` + adjacency IBO) for ``program``."""
+        return [
+            (
+                c,
+                self.ctx.vertex_array(
+                    program, [(c.vbo, "3f", "in_position")], index_buffer=c.ibo, index_element_size=4,
+                    skip_errors=True,
+                ),
+            )
+            for c in self.casters
+        ]
+
+    def release(self) -> None:
+        for m in self.meshes:
+            m.vbo.release()
+            m.ibo.release()
+        for c in self.casters:
+            c.vbo.release()
+            c.ibo.release()
+        for t in self.textures.values():
+            t.release()
+        self.meshes, self.casters, self.textures = [], [], {}

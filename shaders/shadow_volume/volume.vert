@@ -1,0 +1,31 @@
+#version 450 core
+// Shadow volume, vertex stage: one caster vertex (world space, welded).
+// Everything a vertex contributes to a volume is computed here, once per
+// vertex, so the triangles sharing it (one geometry-shader invocation each)
+// use bit-identical clip positions and the volume stays watertight.
+uniform mat4 u_view_proj;   // world -> clip, infinite far plane
+uniform vec3 u_light;       // point light, world metres
+uniform float u_bias;       // metres: volumes start this far behind the caster, along light rays
+
+in vec3 in_position;
+
+out VS_OUT {
+    vec3 world;             // unmodified position: input of the facing test
+    flat int id;            // the vertex's index: orders the facing test, detects open edges
+    vec4 clip_near;         // the vertex pushed u_bias away from the light (caps and quad starts)
+    vec4 clip_far;          // the vertex projected from the light to infinity (w = 0)
+} o;
+
+void main()
+{
+    vec3 to_vertex = in_position - u_light;
+    vec3 dir = to_vertex / max(length(to_vertex), 1e-30);
+    o.world = in_position;
+    o.id = gl_VertexID;  // indexed draw: gl_VertexID is the index value
+    // Moving a vertex along its light ray keeps the shadow it casts unchanged
+    // (and the sign of every facing test): the bias only removes the slab
+    // between the caster and the start of its volume, i.e. self-shadow acne.
+    o.clip_near = u_view_proj * vec4(in_position + dir * u_bias, 1.0);
+    o.clip_far = u_view_proj * vec4(to_vertex, 0.0);
+    gl_Position = o.clip_near;
+}
