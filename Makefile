@@ -19,6 +19,7 @@ venv: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/penumbra bake assets_src --out assets_built
 	$(BIN)/penumbra inspect assets_built/demo.pack
+	$(BIN)/penumbra demo assets_built/demo.pack --out out/demo
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

@@ -35,6 +35,8 @@ def _verify(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
+    if args.target == "render":
+        return runtime_cli.bench_render(args)
     from bake import bench
 
     return bench.run(args.target, source=args.source, json_path=args.json)
@@ -54,12 +56,12 @@ def _register(commands: argparse._SubParsersAction) -> None:
     verify.add_argument("--quiet", action="store_true")
     verify.set_defaults(handler=_verify)
 
-    runtime_cli.add_runtime_commands(commands)
+    runtime_cli.add_runtime_commands(commands, with_bench=False)
 
-    bench = commands.add_parser("bench", help="benchmarks: bake stage times")
-    bench.add_argument("target", choices=["bake"])
-    bench.add_argument("--source", default="assets_src", type=Path)
-    bench.add_argument("--json", type=Path, help="also write the figures as JSON to this file")
+    bench = commands.add_parser("bench", help="benchmarks: bake stage times, per-pass render times")
+    bench.add_argument("target", choices=["bake", "render"])
+    bench.add_argument("--source", default="assets_src", type=Path, help="bake: the source folder")
+    runtime_cli.add_bench_render_options(bench)
     bench.set_defaults(handler=_bench)
 
 

@@ -33,7 +33,104 @@ def _inspect(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_runtime_commands(commands: argparse._SubParsersAction) -> None:
+def parse_size(text: str) -> tuple[int, int]:
+    width, sep, height = text.lower().partition("x")
+    if not sep or not width.isdigit() or not height.isdigit() or int(width) < 1 or int(height) < 1:
+        raise argparse.ArgumentTypeError(f"expected WxH in pixels (e.g. 640x360), got {text!r}")
+    return int(width), int(height)
+
+
+def parse_vec3(text: str) -> tuple[float, float, float]:
+    parts = text.split(",")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        values = ()
+    if len(values) != 3 or not all(v == v and abs(v) != float("inf") for v in values):
+        raise argparse.ArgumentTypeError(f"expected X,Y,Z (three finite numbers), got {text!r}")
+    return values
+
+
+def parse_shadow(text: str) -> tuple[str, str]:
+    light, sep, method = text.partition("=")
+    if not sep or not light or not method:
+        raise argparse.ArgumentTypeError(f"expected LIGHT=METHOD, got {text!r}")
+    return light, method
+
+
+def _render(args: argparse.Namespace) -> int:
+    from runtime.render import CameraRequest, render_to_folder
+
+    request = CameraRequest(view=args.view, eye=args.eye, target=args.target, fov=args.fov)
+    files, notes = render_to_folder(args.pack, args.out, size=args.size, aovs=args.aov or ["beauty", "ldr"],
+                                    shadows=dict(args.shadow or []), request=request, casters=args.casters,
+                                    exposure=args.exposure)
+    for note in notes:
+        print(f"note: {note}", file=sys.stderr)
+    for path in files:
+        print(path)
+    return 0
+
+
+def _add_render(commands: argparse._SubParsersAction) -> None:
+    render = commands.add_parser("render", help="render one frame of a pack and write AOVs")
+    render.add_argument("pack", type=Path)
+    render.add_argument("--view", help="a named view of the scene (default: its first view)")
+    render.add_argument("--eye", type=parse_vec3, metavar="X,Y,Z")
+    render.add_argument("--target", type=parse_vec3, metavar="X,Y,Z")
+    render.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view")
+    render.add_argument("--size", type=parse_size, default=(640, 360), metavar="WxH")
+    render.add_argument("--aov", nargs="+", action="extend", metavar="NAME",
+                        help="beauty ldr position normal depth albedo material mask:LIGHT visibility:LIGHT")
+    render.add_argument("--shadow", nargs="+", action="extend", type=parse_shadow, metavar="LIGHT=METHOD",
+                        help="override a light's shadow method (volume, soft, izb, map, pcss, none)")
+    render.add_argument("--casters", choices=("lod", "full"), default="lod",
+                        help="draw the reduced-LOD casters (default) or the full-resolution ones")
+    render.add_argument("--exposure", type=float, default=1.0)
+    render.add_argument("--out", type=Path, required=True, help="folder for the AOV files")
+    render.set_defaults(handler=_render)
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from runtime.demo import run_headless
+
+    run_headless(args.pack, args.out, size=args.size, frames=args.frames, shadows=dict(args.shadow or []))
+    return 0
+
+
+def _add_demo(commands: argparse._SubParsersAction) -> None:
+    demo = commands.add_parser("demo", help="the demo: renders its views and a camera orbit to PNG frames")
+    demo.add_argument("pack", nargs="?", type=Path, default=Path("assets_built/demo.pack"))
+    demo.add_argument("--out", type=Path, default=Path("out/demo"), help="folder for the frames (default out/demo)")
+    demo.add_argument("--size", type=parse_size, default=(960, 540), metavar="WxH")
+    demo.add_argument("--frames", type=int, default=24, help="frames in the orbit")
+    demo.add_argument("--shadow", nargs="+", action="extend", type=parse_shadow, metavar="LIGHT=METHOD")
+    demo.set_defaults(handler=_demo)
+
+
+def bench_render(args: argparse.Namespace) -> int:
+    from runtime import bench
+
+    return bench.run(args.pack, size=args.size, view=args.view, frames=args.frames, json_path=args.json)
+
+
+def add_bench_render_options(parser: argparse.ArgumentParser) -> None:
+    """Options of ``bench render`` (shared with ``penumbra bench``)."""
+    parser.add_argument("--pack", type=Path, default=Path("assets_built/demo.pack"))
+    parser.add_argument("--size", type=parse_size, default=(640, 360), metavar="WxH")
+    parser.add_argument("--view", help="named view (default: the first)")
+    parser.add_argument("--frames", type=int, default=5, help="measured frames per configuration")
+    parser.add_argument("--json", type=Path, help="also write the figures as JSON to this file")
+
+
+def _add_bench(commands: argparse._SubParsersAction) -> None:
+    bench = commands.add_parser("bench", help="benchmarks: per-pass render times")
+    bench.add_argument("target", choices=["render"])
+    add_bench_render_options(bench)
+    bench.set_defaults(handler=bench_render)
+
+
+def add_runtime_commands(commands: argparse._SubParsersAction, *, with_bench: bool = True) -> None:
     """Register the commands that need only the runtime."""
     inspect = commands.add_parser("inspect", help="summarize a pack; export its casters")
     inspect.add_argument("pack", type=Path)
@@ -41,6 +138,10 @@ def add_runtime_commands(commands: argparse._SubParsersAction) -> None:
     inspect.add_argument("--export", metavar="DIR", help="write casters (PLY, world space), their adjacency "
                          "(.npy uint32 T×6) and the shadow centers")
     inspect.set_defaults(handler=_inspect)
+    _add_render(commands)
+    _add_demo(commands)
+    if with_bench:
+        _add_bench(commands)
 
 
 def make_parser(prog: str, register) -> argparse.ArgumentParser:

@@ -154,6 +154,45 @@ def demo_source() -> Path:
     return DEMO_SOURCE
 
 
+@pytest.fixture(scope="session")
+def demo_pack(tmp_path_factory) -> Path:
+    """The demo scene baked once per test session (in this process)."""
+    from bake.pipeline import Progress, bake
+
+    return bake(DEMO_SOURCE, tmp_path_factory.mktemp("demo_pack"), progress=Progress(quiet=True)).pack
+
+
+@pytest.fixture(scope="session")
+def gl_context():
+    """One headless OpenGL 4.5 context for the session's render tests."""
+    from runtime.gl.context import create_context
+
+    context = create_context()
+    yield context
+    context.release()
+
+
+@pytest.fixture
+def simulate_gl33(monkeypatch):
+    """Make moderngl behave like a driver that offers only OpenGL 3.3 core."""
+    from runtime.gl import context as context_module
+
+    class FakeContext:
+        version_code = 330
+        info = {"GL_RENDERER": "llvmpipe (LLVM 12)", "GL_VERSION": "3.3 (Core Profile) Mesa 21",
+                "GL_CONTEXT_PROFILE_MASK": 1}
+
+        def release(self):
+            pass
+
+    def fake_create_context(standalone=True, backend=None, require=None):
+        if require is not None and require > 330:
+            raise Exception("requested OpenGL 4.5, got 3.3")
+        return FakeContext()
+
+    monkeypatch.setattr(context_module.moderngl, "create_context", fake_create_context)
+
+
 def copy_tree(source: Path, target: Path) -> Path:
     shutil.copytree(source, target)
     return target

@@ -144,3 +144,18 @@ def compare_hard(visibility_render, visibility_ref, covered, ignore=None) -> dic
         ignored=int((ignore & covered).sum()),
         ignored_mismatches=int((differ & ignore).sum()),
     )
+
+
+def hard_shadow_figures(position: np.ndarray, visibility_render: np.ndarray, casters, light, bias: float):
+    """Both hard-shadow comparisons used throughout the tests, as (by_bias, physical) figure dicts.
+
+    by_bias: rays start ``bias`` toward the light (the shadow volumes' own
+    convention). physical: rays start 1e-5 m off, and pixels whose nearest
+    occluder lies within 2 × bias (where the bias decides) are left out.
+    """
+    covered = position[..., 3] > 0.5
+    by_bias = compare_hard(visibility_render, visibility(position, casters, light, eps=bias), covered)
+    hit = first_hit(position, casters, light, eps=1e-5)
+    physical = compare_hard(visibility_render, np.where(np.isfinite(hit), 0.0, 1.0), covered,
+                            ignore=hit < 2.0 * bias)
+    return by_bias, physical

@@ -48,24 +48,10 @@ def test_missing_features_are_named():
     check_driver(DriverInfo((4, 6), "Some GPU", limits=_good_limits()))  # enough: no error
 
 
-def test_create_context_reports_what_an_old_driver_offers(monkeypatch):
+def test_create_context_reports_what_an_old_driver_offers(simulate_gl33):
     """moderngl refusing 4.5 turns into the same one-line error, naming the offered version."""
     from runtime.gl import context as context_module
 
-    class FakeContext:
-        version_code = 330
-        info = {"GL_RENDERER": "llvmpipe (LLVM 12)", "GL_VERSION": "3.3 (Core Profile) Mesa 21",
-                "GL_CONTEXT_PROFILE_MASK": 1}
-
-        def release(self):
-            pass
-
-    def fake_create_context(standalone=True, backend=None, require=None):
-        if require is not None and require > 330:
-            raise Exception("requested OpenGL 4.5, got 3.3")
-        return FakeContext()
-
-    monkeypatch.setattr(context_module.moderngl, "create_context", fake_create_context)
     with pytest.raises(PenumbraError, match=r"^OpenGL 4\.5 core is required; the driver offers 3\.3 \(llvmpipe"):
         context_module.create_context()
 

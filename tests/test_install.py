@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -40,9 +41,13 @@ def _run(*args, **kwargs) -> subprocess.CompletedProcess:
 
 
 def test_wheel_install_is_complete(tmp_path):
+    # Build from a clean copy: setuptools reuses an in-tree build/ folder, which may hold stale files.
+    source = tmp_path / "source"
+    shutil.copytree(REPO, source, ignore=shutil.ignore_patterns(
+        ".git", ".venv", "build", "dist", "*.egg-info", "assets_built", "out", ".hypothesis", "__pycache__"))
     environment = {**os.environ, "PIP_CONSTRAINT": str(REPO / "constraints.txt")}
     _run(sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--wheel-dir", str(tmp_path / "dist"),
-         str(REPO), env=environment)
+         str(source), env=environment)
     wheel = next((tmp_path / "dist").glob("penumbra-*.whl"))
     names = zipfile.ZipFile(wheel).namelist()
     repo_shaders = sorted(p.relative_to(REPO / "shaders").as_posix() for p in (REPO / "shaders").rglob("*")

@@ -130,11 +130,8 @@ def test_volume_matches_ray_tracing(ctx, name):
     covered = pos[..., 3] > 0.5
     light = scene.lights[0].position
     bias = out["bias"]
+    r, rp = raytrace.hard_shadow_figures(pos, out["visibility"], scene.casters, light, bias)
     ref = raytrace.visibility(pos, scene.casters, light, eps=bias)
-    r = raytrace.compare_hard(out["visibility"], ref, covered)
-    hit = raytrace.first_hit(pos, scene.casters, light, eps=1e-5)
-    ref_phys = np.where(np.isfinite(hit), 0.0, 1.0)
-    rp = raytrace.compare_hard(out["visibility"], ref_phys, covered, ignore=hit < 2.0 * bias)
     shadowed = float(((ref < 0.5) & covered).sum()) / max(r["covered"], 1)
     print(f"\n[{name}] covered={r['covered']} shadowed={shadowed:.1%} bias={bias:.4g} m "
           f"open_rule={[c.name for c in scene.casters if not c.closed] + list(extra.get('enclosing', ()))}\n"

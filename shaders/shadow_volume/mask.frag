@@ -9,16 +9,10 @@ uniform vec3 u_light;           // world metres
 uniform float u_falloff;        // metres: distance at which the strength is 0.5
 uniform int u_shadowed;
 
+#include "common/shadow_strength.glsl"
+
 layout(location = 0) out vec2 out_mask;
 layout(location = 1) out float out_visibility;
-
-// The original technique: the shadow is darker close to the light, paler far
-// from it. strength(d) = falloff / (falloff + d): 1 at the light, 0.5 at
-// d = falloff, -> 0 far away; smooth and monotonically decreasing.
-float shadow_strength(float d)
-{
-    return u_falloff / (u_falloff + d);
-}
 
 void main()
 {
@@ -28,6 +22,6 @@ void main()
         out_visibility = 1.0;
         return;
     }
-    out_mask = vec2(1.0, shadow_strength(distance(p.xyz, u_light)));
+    out_mask = vec2(1.0, shadow_strength(distance(p.xyz, u_light), u_falloff));
     out_visibility = 0.0;
 }

@@ -1,0 +1,284 @@
+"""The whole frame as users run it: the demo pack against ray tracing, the render
+and demo commands, several lights, errors, and no leaks."""
+
+from __future__ import annotations
+
+import gc
+import os
+import subprocess
+import sys
+
+import numpy as np
+import OpenImageIO as oiio
+import pytest
+import trimesh
+
+from runtime.errors import PenumbraError
+from runtime.pack import open_pack
+from runtime.renderer import Renderer
+from runtime.scene import Light, load_scene
+from tests import raytrace
+from tests import sv_scenes as S
+from tests.conftest import REPO
+
+SIZE = (256, 144)
+
+
+@pytest.fixture(scope="module")
+def demo_scene(demo_pack):
+    with open_pack(demo_pack) as pack:
+        yield load_scene(pack)
+
+
+def _render(ctx, scene, shadows, view=None, casters="lod", size=SIZE):
+    renderer = Renderer(ctx, scene, size, shadows=shadows, casters=casters)
+    try:
+        renderer.render(renderer.camera(view))
+        out = {name: renderer.aov(name) for name in renderer.aov_names()}
+        out["bias"] = {name: getattr(p, "bias", None) for name, p in renderer.shadow_passes.items()}
+        return out
+    finally:
+        renderer.release()
+
+
+def _report(label, by_bias, physical):
+    print(f"\n[{label}] covered={by_bias['covered']} "
+          f"by-bias: {by_bias['mismatches']} px ({by_bias['mismatch_fraction']:.3%}), "
+          f"far={by_bias['mismatches_far_from_boundary']}; "
+          f"physical: {physical['mismatches']} px ({physical['mismatch_fraction']:.3%}), "
+          f"far={physical['mismatches_far_from_boundary']}, slab={physical['ignored']}")
+
+
+VIEWS = ("main", "sculpture", "curtain", "door")
+
+
+@pytest.mark.parametrize("view", VIEWS)
+def test_demo_volumes_match_ray_tracing(gl_context, demo_scene, view):
+    out = _render(gl_context, demo_scene, {"key": "volume", "lamp": "none"}, view)
+    key = demo_scene.light("key")
+    by_bias, physical = raytrace.hard_shadow_figures(out["position"], out["visibility:key"], demo_scene.casters,
+                                                     key.position, out["bias"]["key"])
+    _report(f"volume {view}", by_bias, physical)
+    assert by_bias["covered"] > 0.5 * SIZE[0] * SIZE[1]
+    for figures in (by_bias, physical):
+        assert figures["mismatches_far_from_boundary"] == 0
+        assert figures["mismatch_fraction"] <= 0.005
+
+
+@pytest.mark.parametrize("view", VIEWS)
+def test_demo_shadow_map_baseline_is_measured(gl_context, demo_scene, view):
+    """No threshold beyond "it runs and is a shadow": the figures show what volumes gain."""
+    volume = _render(gl_context, demo_scene, {"key": "volume", "lamp": "none"}, view)
+    mapped = _render(gl_context, demo_scene, {"key": "map", "lamp": "none"}, view)
+    key = demo_scene.light("key")
+    bias = volume["bias"]["key"]
+    for label, out in (("volume", volume), ("map", mapped)):
+        by_bias, physical = raytrace.hard_shadow_figures(out["position"], out["visibility:key"],
+                                                         demo_scene.casters, key.position, bias)
+        _report(f"{label} {view}", by_bias, physical)
+    assert physical["mismatch_fraction"] < 0.10
+    np.testing.assert_array_equal(mapped["position"], volume["position"])
+
+
+def test_lod_casters_against_full_resolution_ray_tracing(gl_context, demo_scene):
+    """The LOD trade-off: LOD-caster shadows measured against the full casters' ray-traced shadows."""
+    key = demo_scene.light("key")
+    figures = {}
+    for casters in ("lod", "full"):
+        out = _render(gl_context, demo_scene, {"key": "volume", "lamp": "none"}, "sculpture", casters=casters)
+        figures[casters] = raytrace.hard_shadow_figures(out["position"], out["visibility:key"],
+                                                        demo_scene.full_casters, key.position, out["bias"]["key"])
+        _report(f"{casters} casters vs full-caster rays", *figures[casters])
+    # Full casters meet the hard-shadow criterion against their own rays...
+    assert figures["full"][1]["mismatches_far_from_boundary"] == 0
+    assert figures["full"][1]["mismatch_fraction"] <= 0.005
+    # ...and the LOD stays close: its error is confined to a thin band along the outline.
+    assert figures["lod"][1]["mismatch_fraction"] <= 0.02
+
+
+def test_position_aov_is_exact_enough_to_ray_trace_from(gl_context, demo_scene):
+    out = _render(gl_context, demo_scene, {"key": "none", "lamp": "none"}, "main")
+    from runtime.camera import Camera
+
+    camera = Camera.from_view(demo_scene.view("main"), SIZE)
+    meshes = [trimesh.Trimesh(np.asarray(m.positions, np.float64), np.asarray(m.indices, np.int64), process=False)
+              for m in demo_scene.meshes]
+    world = trimesh.util.concatenate(meshes)
+    directions = camera.pixel_rays().reshape(-1, 3)
+    origins = np.repeat(camera.eye[None, :], len(directions), axis=0)
+    hits, rays, _ = world.ray.intersects_location(origins, directions, multiple_hits=False)
+    distance = np.full(len(directions), np.inf)
+    distance[rays] = np.linalg.norm(hits - camera.eye, axis=1)
+    position = out["position"].reshape(-1, 4)
+    covered = position[:, 3] > 0.5
+    rendered = np.linalg.norm(position[:, :3] - camera.eye, axis=1)
+    # Leave out depth discontinuities, where a pixel centre may see either surface.
+    grid = np.where(np.isfinite(distance), distance, 1e6).reshape(SIZE[1], SIZE[0])
+    jump = np.zeros(grid.shape, bool)
+    for axis in (0, 1):
+        step = np.abs(np.diff(grid, axis=axis)) > 0.02 * np.minimum(np.delete(grid, 0, axis), np.delete(grid, -1, axis))
+        jump |= np.pad(step, [(1, 0) if a == axis else (0, 0) for a in (0, 1)])
+        jump |= np.pad(step, [(0, 1) if a == axis else (0, 0) for a in (0, 1)])
+    both = covered & np.isfinite(distance) & ~jump.reshape(-1)
+    assert both.sum() > 0.8 * covered.sum()
+    relative = np.abs(rendered[both] - distance[both]) / distance[both]
+    assert np.median(relative) < 1e-5 and np.percentile(relative, 99) < 1e-3
+
+
+def _two_light_scene():
+    scene = S.build_scene({"knot": S.torus_knot(center=(0.6, 1.4, 0.0)), "hull": S.random_hull(3, (-1.0, 1.0, -0.4))},
+                          (1.5, 4.0, 1.0), (2.8, 3.2, 4.0), (0.0, 0.5, 0.0))
+    scene.lights = [Light("key", position=(1.5, 4.0, 1.0), shadow="volume"),
+                    Light("fill", position=(-2.0, 3.0, 2.0), shadow="map", intensity=20.0)]
+    return scene
+
+
+def test_two_lights_each_with_its_own_method_have_independent_masks(gl_context):
+    scene = _two_light_scene()
+    both = _render(gl_context, scene, {})
+    key_alone = _render(gl_context, scene, {"fill": "none"})
+    fill_alone = _render(gl_context, scene, {"key": "none"})
+    np.testing.assert_array_equal(both["visibility:key"], key_alone["visibility:key"])
+    np.testing.assert_array_equal(both["visibility:fill"], fill_alone["visibility:fill"])
+    assert not np.array_equal(both["visibility:key"], both["visibility:fill"])
+    bias = both["bias"]["key"]
+    for name, limit in (("key", 0.005), ("fill", 0.05)):
+        light = scene.light(name)
+        by_bias, physical = raytrace.hard_shadow_figures(both["position"], both[f"visibility:{name}"],
+                                                         scene.casters, light.position, bias)
+        _report(f"two lights: {name} ({light.shadow})", by_bias, physical)
+        assert physical["mismatch_fraction"] <= limit
+    # The beauty sees both: where only the fill is blocked it is darker than fully lit, lighter than both blocked.
+    lum = both["beauty"][..., :3].sum(axis=2)
+    covered = both["position"][..., 3] > 0.5
+    only_fill = covered & (both["visibility:key"] > 0.5) & (both["visibility:fill"] < 0.5)
+    neither = covered & (both["visibility:key"] < 0.5) & (both["visibility:fill"] < 0.5)
+    assert only_fill.sum() > 50 and neither.sum() > 50
+    assert np.median(lum[only_fill]) > np.median(lum[neither])
+
+
+def _live_gl_objects() -> int:
+    import moderngl
+
+    gc.collect()
+    kinds = (moderngl.Buffer, moderngl.Texture, moderngl.Framebuffer, moderngl.VertexArray, moderngl.Program)
+    return sum(1 for o in gc.get_objects()
+               if isinstance(o, kinds) and not isinstance(o.mglo, moderngl.InvalidObject) and o.glo != 0)
+
+
+def _rss_mb() -> float:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def test_200_frames_leave_gl_objects_and_memory_flat(gl_context):
+    scene = _two_light_scene()
+    baseline = _live_gl_objects()
+    renderer = Renderer(gl_context, scene, (64, 36))
+    try:
+        camera = renderer.camera()
+        for _ in range(20):
+            renderer.render(camera)
+        gl_context.finish()
+        objects, rss = _live_gl_objects(), _rss_mb()
+        for _ in range(200):
+            renderer.render(camera)
+        gl_context.finish()
+        assert _live_gl_objects() == objects
+        assert _rss_mb() - rss < 8.0
+    finally:
+        renderer.release()
+    assert _live_gl_objects() == baseline
+
+
+def penumbra(*args) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "bake", *map(str, args)], capture_output=True, text=True,
+                          cwd=REPO, timeout=600)
+
+
+def _read_exr(path) -> dict[str, np.ndarray]:
+    """Channel name → (H, W) float32, read with OpenImageIO (independent of our writer)."""
+    image = oiio.ImageInput.open(str(path))
+    assert image is not None, oiio.geterror()
+    try:
+        names, pixels = list(image.spec().channelnames), image.read_image(format="float")
+    finally:
+        image.close()
+    return {name: pixels[:, :, k] for k, name in enumerate(names)}
+
+
+def test_render_command_writes_every_aov(demo_pack, tmp_path):
+    out = tmp_path / "frame"
+    result = penumbra("render", demo_pack, "--view", "main", "--size", "128x72", "--out", out,
+                      "--aov", "beauty", "ldr", "position", "normal", "depth", "--aov", "albedo", "material",
+                      "mask:key", "visibility:key", "visibility:lamp", "--shadow", "key=map", "lamp=volume")
+    assert result.returncode == 0, result.stderr
+    expected = ["albedo.exr", "beauty.exr", "depth.exr", "ldr.png", "mask_key.exr", "material.exr", "normal.exr",
+                "position.exr", "visibility_key.exr", "visibility_lamp.exr"]
+    assert sorted(p.name for p in out.iterdir()) == expected
+    position = _read_exr(out / "position.exr")
+    assert sorted(position) == ["A", "B", "G", "R"] and position["R"].shape == (72, 128)
+    covered = position["A"] > 0.5
+    depth = _read_exr(out / "depth.exr")["Z"]
+    from runtime.camera import Camera
+
+    with open_pack(demo_pack) as pack:
+        camera = Camera.from_view(load_scene(pack).view("main"), (128, 72))
+    xyz = np.stack([position[c] for c in "RGB"], axis=-1).astype(np.float64)
+    expected_depth = -(xyz @ camera.view[2, :3].astype(np.float64) + camera.view[2, 3])
+    assert np.isinf(depth[~covered]).all()
+    np.testing.assert_allclose(depth[covered], expected_depth[covered], rtol=1e-5)
+    visibility = _read_exr(out / "visibility_key.exr")["Y"]
+    assert visibility.min() >= 0.0 and visibility.max() <= 1.0
+    assert (visibility[covered] < 0.5).mean() > 0.01 and (visibility[covered] > 0.5).mean() > 0.5
+
+
+def test_render_explicit_camera(demo_pack, tmp_path):
+    result = penumbra("render", demo_pack, "--eye", "0,1.6,2.5", "--target", "0,0.8,-1", "--fov", "60",
+                      "--size", "64x36", "--aov", "depth", "--out", tmp_path)
+    assert result.returncode == 0, result.stderr
+    depth = _read_exr(tmp_path / "depth.exr")["Z"]
+    assert depth.shape == (36, 64) and np.all(depth > 0.0)
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["--shadow", "sun=map"], "--shadow sun=map: no light named 'sun' (lights: key, lamp)"),
+    (["--shadow", "key=raytraced"], "--shadow key=raytraced: unknown method 'raytraced'"),
+    (["--aov", "visibility:sun"], "--aov visibility:sun: unknown AOV"),
+    (["--view", "attic"], "--view attic: no such view"),
+])
+def test_render_errors_are_one_line(demo_pack, tmp_path, args, expected):
+    result = penumbra("render", demo_pack, "--size", "32x18", "--out", tmp_path / "x", *args)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"penumbra: error: {expected}")
+    assert not (tmp_path / "x").exists()
+
+
+def test_render_of_a_corrupt_pack_is_one_line(demo_pack, tmp_path):
+    data = bytearray(demo_pack.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    bad = tmp_path / "bad.pack"
+    bad.write_bytes(bytes(data))
+    result = penumbra("render", bad, "--out", tmp_path / "x")
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(bad) in lines[0] and "corrupted" in lines[0]
+
+
+def test_old_driver_is_one_line_and_nonzero(demo_pack, tmp_path, simulate_gl33, capsys):
+    """A driver offering only GL 3.3 (simulated): the command says so and exits 2."""
+    from bake.cli import main
+
+    assert main(["render", str(demo_pack), "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("penumbra: error: OpenGL 4.5 core is required")
+
+
+def test_demo_command_writes_views_and_orbit(demo_pack, tmp_path):
+    result = penumbra("demo", demo_pack, "--out", tmp_path / "demo", "--size", "96x54", "--frames", "3")
+    assert result.returncode == 0, result.stderr
+    names = sorted(p.name for p in (tmp_path / "demo").iterdir())
+    assert names == sorted([f"view_{v}.png" for v in VIEWS] + [f"orbit_{k:03d}.png" for k in range(3)])
+    assert f"7 frames in {tmp_path / 'demo'}" in result.stdout
+    assert "note: light 'lamp': shadow method 'soft' is not implemented yet" in result.stderr
