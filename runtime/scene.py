@@ -94,6 +94,26 @@ class View:
     near: float = 0.05  # metres; the far plane is at infinity
 
 
+@dataclass(frozen=True)
+class Environment:
+    """Image-based lighting data (conventions in runtime/ibl.py and docs/ibl.md).
+
+    skybox (6, N, N, 4) float16 linear radiance (faces +X −X +Y −Y +Z −Z);
+    irradiance_sh (9, 3) float32 radiance SH coefficients L_lm (l ≤ 2, real
+    basis of Ramamoorthi & Hanrahan); irradiance (6, M, M, 4) float16 holding
+    E/π (the radiance a white Lambertian reflects); specular: mip chain of
+    (6, n, n, 4) float16, mip m at perceptual roughness m/(levels−1);
+    brdf_lut (S, S, 2) float32 split-sum (scale A, bias B), x = NdotV,
+    y = perceptual roughness, row 0 at roughness 0.
+    """
+
+    skybox: np.ndarray
+    irradiance_sh: np.ndarray
+    irradiance: np.ndarray
+    specular: tuple[np.ndarray, ...]
+    brdf_lut: np.ndarray
+
+
 @dataclass
 class Scene:
     """Everything the runtime draws; arrays may be read-only views of a pack."""
@@ -106,6 +126,7 @@ class Scene:
     full_casters: list[Caster] = field(default_factory=list)  # full resolution, same names
     lights: list[Light] = field(default_factory=list)
     views: list[View] = field(default_factory=list)
+    environment: Environment | None = None
 
     def light(self, name: str) -> Light:
         for light in self.lights:
@@ -172,5 +193,13 @@ def load_scene(pack) -> Scene:
                          "up": tuple(view["up"])}) for view in record["views"]]
     except (KeyError, TypeError, ValueError) as exc:
         raise PackError(f"{pack.path}: the scene record is malformed ({type(exc).__name__}: {exc})") from exc
+    environment = None
+    if "env/skybox" in pack.sections:
+        levels = sorted(int(name.rsplit("/", 1)[1]) for name in pack.names("env/specular/"))
+        if levels != list(range(len(levels))) or not levels:
+            raise PackError(f"{pack.path}: env/specular mips must be numbered 0..n-1, found {levels}")
+        environment = Environment(
+            skybox=array("env/skybox"), irradiance_sh=array("env/irradiance_sh"), irradiance=array("env/irradiance"),
+            specular=tuple(array(f"env/specular/{m}") for m in levels), brdf_lut=array("env/brdf_lut"))
     return Scene(name=record.get("name", "scene"), meshes=meshes, materials=materials, textures=textures,
-                 casters=casters, full_casters=full_casters, lights=lights, views=views)
+                 casters=casters, full_casters=full_casters, lights=lights, views=views, environment=environment)
