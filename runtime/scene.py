@@ -195,8 +195,9 @@ def load_scene(pack) -> Scene:
         raise PackError(f"{pack.path}: the scene record is malformed ({type(exc).__name__}: {exc})") from exc
     environment = None
     if "env/skybox" in pack.sections:
-        levels = sorted(int(name.rsplit("/", 1)[1]) for name in pack.names("env/specular/"))
-        if levels != list(range(len(levels))) or not levels:
+        suffixes = [name.rsplit("/", 1)[1] for name in pack.names("env/specular/")]
+        levels = sorted(int(m) for m in suffixes if m.isdigit())
+        if len(levels) != len(suffixes) or levels != list(range(len(levels))) or not levels:
             raise PackError(f"{pack.path}: env/specular mips must be numbered 0..n-1, found {levels}")
         environment = Environment(
             skybox=array("env/skybox"), irradiance_sh=array("env/irradiance_sh"), irradiance=array("env/irradiance"),
