@@ -92,18 +92,32 @@ def _add_render(commands: argparse._SubParsersAction) -> None:
 
 
 def _demo(args: argparse.Namespace) -> int:
+    from runtime import window
     from runtime.demo import run_headless
 
-    run_headless(args.pack, args.out, size=args.size, frames=args.frames, shadows=dict(args.shadow or []))
-    return 0
+    shadows = dict(args.shadow or [])
+    if args.headless or not window.display_available():
+        run_headless(args.pack, args.out, size=args.size or (960, 540), frames=args.frames, shadows=shadows)
+        return 0
+    from runtime.pack import open_pack
+    from runtime.scene import load_scene
+
+    with open_pack(args.pack) as pack:
+        return window.run_window(load_scene(pack), size=args.size or (1280, 720), shadows=shadows,
+                                 max_frames=args.max_frames, screenshot=args.screenshot)
 
 
 def _add_demo(commands: argparse._SubParsersAction) -> None:
-    demo = commands.add_parser("demo", help="the demo: renders its views and a camera orbit to PNG frames")
+    demo = commands.add_parser("demo", help="the demo: a window when a display exists, else PNG frames "
+                               "of its views and a camera orbit")
     demo.add_argument("pack", nargs="?", type=Path, default=Path("assets_built/demo.pack"))
-    demo.add_argument("--out", type=Path, default=Path("out/demo"), help="folder for the frames (default out/demo)")
-    demo.add_argument("--size", type=parse_size, default=(960, 540), metavar="WxH")
-    demo.add_argument("--frames", type=int, default=24, help="frames in the orbit")
+    demo.add_argument("--headless", action="store_true", help="write frames even when a display exists")
+    demo.add_argument("--out", type=Path, default=Path("out/demo"), help="headless: folder for the frames "
+                      "(default out/demo)")
+    demo.add_argument("--size", type=parse_size, metavar="WxH", help="default 1280x720 window, 960x540 headless")
+    demo.add_argument("--frames", type=int, default=24, help="headless: frames in the orbit")
+    demo.add_argument("--max-frames", type=int, help="window: close after this many frames")
+    demo.add_argument("--screenshot", type=Path, help="window: with --max-frames, save the last frame as PNG")
     demo.add_argument("--shadow", nargs="+", action="extend", type=parse_shadow, metavar="LIGHT=METHOD")
     demo.set_defaults(handler=_demo)
 

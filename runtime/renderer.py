@@ -166,6 +166,11 @@ class Renderer:
                 timer.measure(name, run)
         self._camera = camera
 
+    @property
+    def display_texture(self) -> moderngl.Texture:
+        """The last frame's display image (RGBA8, sRGB-encoded), for presenting in a window."""
+        return self.tonemap.textures["ldr"]
+
     def aov_names(self) -> list[str]:
         return list(BASE_AOVS) + [f"{kind}:{light.name}" for kind in LIGHT_AOVS for light in self.scene.lights]
 

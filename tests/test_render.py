@@ -276,7 +276,7 @@ def test_old_driver_is_one_line_and_nonzero(demo_pack, tmp_path, simulate_gl33, 
 
 
 def test_demo_command_writes_views_and_orbit(demo_pack, tmp_path):
-    result = penumbra("demo", demo_pack, "--out", tmp_path / "demo", "--size", "96x54", "--frames", "3")
+    result = penumbra("demo", demo_pack, "--headless", "--out", tmp_path / "demo", "--size", "96x54", "--frames", "3")
     assert result.returncode == 0, result.stderr
     names = sorted(p.name for p in (tmp_path / "demo").iterdir())
     assert names == sorted([f"view_{v}.png" for v in VIEWS] + [f"orbit_{k:03d}.png" for k in range(3)])

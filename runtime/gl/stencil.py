@@ -210,18 +210,32 @@ def clear_stencil(fbo: moderngl.Framebuffer, value: int = 0) -> None:
         GL.glEnable(GL.GL_SCISSOR_TEST)
 
 
-def _read(fbo: moderngl.Framebuffer, fmt, gltype, dtype) -> np.ndarray:
-    w, h = fbo.size
+def _read_pixels(glo: int, size: tuple[int, int], fmt, gltype, dtype, components: int = 1,
+                 read_buffer=None) -> np.ndarray:
+    w, h = size
     previous = GL.glGetIntegerv(GL.GL_READ_FRAMEBUFFER_BINDING)
     alignment = GL.glGetIntegerv(GL.GL_PACK_ALIGNMENT)
     try:
-        GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, fbo.glo)
+        GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, glo)
+        if read_buffer is not None:
+            GL.glReadBuffer(read_buffer)
         GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 1)
         data = _call(GL.glReadPixels, 0, 0, w, h, fmt, gltype)
     finally:
         GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, int(np.asarray(alignment).ravel()[0]))
         GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, int(np.asarray(previous).ravel()[0]))
-    return np.frombuffer(bytes(data), dtype=dtype).reshape(h, w)[::-1].copy()
+    shape = (h, w) if components == 1 else (h, w, components)
+    return np.frombuffer(bytes(data), dtype=dtype).reshape(shape)[::-1].copy()
+
+
+def _read(fbo: moderngl.Framebuffer, fmt, gltype, dtype) -> np.ndarray:
+    return _read_pixels(fbo.glo, fbo.size, fmt, gltype, dtype)
+
+
+def read_window(size: tuple[int, int]) -> np.ndarray:
+    """(H, W, 3) uint8 of the window's back buffer, top row first (moderngl's screen
+    read selects a colour attachment the default framebuffer lacks)."""
+    return _read_pixels(0, size, GL.GL_RGB, GL.GL_UNSIGNED_BYTE, np.uint8, 3, GL.GL_BACK)
 
 
 def read_stencil(fbo: moderngl.Framebuffer) -> np.ndarray:
