@@ -31,14 +31,11 @@
 //    (8-bit wrapping: exact below 256 surfaces); != 0 means shadowed.
 //
 // Both rules need the facing of a triangle to be computed identically by the
-// triangle and by each neighbour (else a silhouette edge is seen by one side
-// only and the volume leaks): facing() rotates the vertices to start at the
-// smallest index and evaluates one `precise` expression, so every invocation
-// computes bit-identical results from identical inputs.
+// triangle and by each neighbour: see silhouette.glsl (shared with the
+// penumbra wedges of soft_shadow/wedge.geom).
 layout(triangles_adjacency) in;
 layout(triangle_strip, max_vertices = 18) out;
 
-uniform vec3 u_light;   // point light, world metres
 uniform int u_open;     // 0: closed caster rule, 1: open caster rule (see above)
 
 in VS_OUT {
@@ -48,18 +45,8 @@ in VS_OUT {
     vec4 clip_far;
 } v[];
 
-// True when the triangle (a, b, c), counter-clockwise, faces the light.
-bool facing(int ia, int ib, int ic, vec3 a, vec3 b, vec3 c)
-{
-    if (ib < ia && ib < ic) {
-        vec3 t = a; a = b; b = c; c = t;
-    } else if (ic < ia && ic < ib) {
-        vec3 t = c; c = b; b = a; a = t;
-    }
-    precise vec3 n = cross(b - a, c - a);
-    precise float d = dot(n, u_light - a);
-    return d > 0.0;
-}
+// u_light (the point light, world metres), facing(), triangle_facing(), edge_open(), neighbour_facing()
+#include "silhouette.glsl"
 
 void put(vec4 p) { gl_Position = p; EmitVertex(); }
 
@@ -75,7 +62,7 @@ void side(int p, int q)
 
 void main()
 {
-    bool f = facing(v[0].id, v[2].id, v[4].id, v[0].world, v[2].world, v[4].world);
+    bool f = triangle_facing();
     if (u_open == 0 && !f)
         return;
     bool flip = !f;
@@ -93,17 +80,8 @@ void main()
     // the edge is open when that slot holds this triangle's own opposite vertex.
     for (int k = 0; k < 3; ++k) {
         int p = 2 * k;
-        int s = 2 * k + 1;
         int q = (2 * k + 2) % 6;
-        int o = (2 * k + 4) % 6;
-        bool edge;
-        if (v[s].id == v[o].id) {
-            edge = true;
-        } else {
-            // The neighbour, counter-clockwise, is (q, p, s).
-            bool g = facing(v[q].id, v[p].id, v[s].id, v[q].world, v[p].world, v[s].world);
-            edge = (g != f);
-        }
+        bool edge = edge_open(k) || (neighbour_facing(k) != f);
         if (edge) {
             if (!flip) side(p, q); else side(q, p);
         }
