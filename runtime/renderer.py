@@ -1,8 +1,9 @@
 """The frame: an ordered list of passes wired by name.
 
 G-buffer → one shadow pass per light (its method: ``volume``, ``map``,
-``none``; see :data:`SHADOW_PASSES`) → lighting (each light × its
-visibility) → tonemap. :meth:`Renderer.aov` reads any AOV back as numpy.
+``none``; see :data:`SHADOW_PASSES`) → lighting (PBR: image based lighting
+plus each light × its visibility) → skybox → bloom → tonemap (docs/runtime.md).
+:meth:`Renderer.aov` reads any AOV back as numpy.
 The context is passed in; :meth:`Renderer.release` frees every GL object.
 """
 
@@ -18,12 +19,15 @@ import numpy as np
 from runtime.camera import Camera
 from runtime.errors import PenumbraError
 from runtime.gl.readback import read_texture
+from runtime.gpu_environment import GpuEnvironment
 from runtime.gpu_scene import GpuScene
+from runtime.passes.bloom import DEFAULT_STRENGTH, BloomPass
 from runtime.passes.gbuffer import GBufferPass
-from runtime.passes.lighting import LightingPass
+from runtime.passes.lighting import DEFAULT_AMBIENT, LightingPass
 from runtime.passes.no_shadow import NoShadowPass
 from runtime.passes.shadow_map import ShadowMapPass
 from runtime.passes.shadow_volume import ShadowVolumePass
+from runtime.passes.skybox import SkyboxPass
 from runtime.passes.tonemap import TonemapPass
 from runtime.scene import SHADOW_METHODS, Scene
 
@@ -36,7 +40,7 @@ SHADOW_PASSES: dict[str, Callable] = {
 #: methods not implemented yet, and the one drawn instead (with a note)
 SHADOW_FALLBACKS = {"soft": "volume", "izb": "volume", "pcss": "map"}
 
-BASE_AOVS = ("beauty", "ldr", "position", "normal", "depth", "albedo", "material")
+BASE_AOVS = ("beauty", "ldr", "position", "normal", "depth", "albedo", "material", "bloom")
 LIGHT_AOVS = ("mask", "visibility")
 
 
@@ -107,10 +111,14 @@ class Renderer:
     """Renders a scene at ``size`` = (W, H) with one shadow pass per light.
 
     ``casters``: ``"lod"`` (the pack's reduced casters, default) or ``"full"``.
+    ``bloom``: the fraction of light the tonemap takes from the bloom blur
+    (0 = none); ``ambient``: the uniform radiance lighting a scene without an
+    environment (ignored when ``scene.environment`` is set).
     """
 
     def __init__(self, ctx: moderngl.Context, scene: Scene, size: tuple[int, int], *,
-                 shadows: dict[str, str] | None = None, casters: str = "lod", exposure: float = 1.0):
+                 shadows: dict[str, str] | None = None, casters: str = "lod", exposure: float = 1.0,
+                 bloom: float = DEFAULT_STRENGTH, ambient=DEFAULT_AMBIENT):
         if casters not in ("lod", "full"):
             raise ValueError(casters)
         if casters == "full":
@@ -119,7 +127,8 @@ class Renderer:
         self.scene = scene
         self.size = (int(size[0]), int(size[1]))
         self.methods, self.notes = resolve_shadow_methods(scene, shadows)
-        self.gpu_scene = self.gbuffer = self.lighting = self.tonemap = None
+        self.gpu_scene = self.gpu_environment = self.gbuffer = self.lighting = self.tonemap = None
+        self.skybox = self.bloom = None
         self.shadow_passes: dict[str, object] = {}
         self._camera: Camera | None = None
         try:
@@ -128,8 +137,12 @@ class Renderer:
             for light in scene.lights:
                 factory = SHADOW_PASSES[self.methods[light.name]]
                 self.shadow_passes[light.name] = factory(ctx, self.gpu_scene, self.gbuffer, light)
-            self.lighting = LightingPass(ctx, self.gbuffer)
-            self.tonemap = TonemapPass(ctx, self.size, exposure=exposure)
+            if scene.environment is not None:
+                self.gpu_environment = GpuEnvironment(ctx, scene.environment)
+            self.lighting = LightingPass(ctx, self.gbuffer, self.gpu_environment, ambient=ambient)
+            self.skybox = SkyboxPass(ctx, self.gbuffer, self.lighting.textures["beauty"], self.gpu_environment)
+            self.bloom = BloomPass(ctx, self.size)
+            self.tonemap = TonemapPass(ctx, self.size, exposure=exposure, bloom_strength=bloom)
         except BaseException:
             self.release()
             raise
@@ -153,7 +166,10 @@ class Renderer:
             steps.append((f"shadow:{name}:{self.methods[name]}", lambda shadow=shadow: shadow.run(camera)))
         lit = [(light, self.shadow_passes[light.name].textures["visibility"]) for light in self.scene.lights]
         steps.append(("lighting", lambda: self.lighting.run(camera, lit)))
-        steps.append(("tonemap", lambda: self.tonemap.run(self.lighting.textures["beauty"])))
+        steps.append(("skybox", lambda: self.skybox.run(camera)))
+        steps.append(("bloom", lambda: self.bloom.run(self.lighting.textures["beauty"])))
+        steps.append(("tonemap", lambda: self.tonemap.run(self.lighting.textures["beauty"],
+                                                          self.bloom.textures["bloom"])))
         return steps
 
     def render(self, camera: Camera, timer: PassTimer | None = None) -> None:
@@ -188,6 +204,8 @@ class Renderer:
             return self.lighting.read()
         if name == "ldr":
             return self.tonemap.read()[:, :, :3]
+        if name == "bloom":
+            return self.bloom.read()
         if name in ("position", "normal"):
             return self.gbuffer.read(name).astype(np.float32)
         if name == "albedo":
@@ -202,7 +220,7 @@ class Renderer:
         for shadow in self.shadow_passes.values():
             shadow.release()
         self.shadow_passes = {}
-        for name in ("tonemap", "lighting", "gbuffer", "gpu_scene"):
+        for name in ("tonemap", "bloom", "skybox", "lighting", "gbuffer", "gpu_environment", "gpu_scene"):
             part = getattr(self, name)
             if part is not None:
                 part.release()

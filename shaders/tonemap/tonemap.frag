@@ -1,8 +1,11 @@
 #version 450 core
-// Linear HDR beauty -> display: exposure, ACES filmic fit (Narkowicz 2015),
-// then the sRGB transfer curve. The target is plain RGBA8 holding the encoded values.
-uniform sampler2D u_beauty;   // RGBA float linear radiance
-uniform float u_exposure;     // multiplier applied before the curve
+// Linear HDR -> display: bloom mixed in (lerp, so the total light is kept), exposure,
+// ACES filmic fit (Narkowicz 2015), then the sRGB transfer curve. The target is plain RGBA8
+// holding the encoded values.
+uniform sampler2D u_beauty;        // RGBA float linear radiance, pre-bloom
+uniform sampler2D u_bloom;         // RGBA float linear radiance, the blurred image (same size)
+uniform float u_bloom_strength;    // fraction of the light scattered into the blur
+uniform float u_exposure;          // multiplier applied before the curve
 
 layout(location = 0) out vec4 out_ldr;
 
@@ -21,6 +24,9 @@ vec3 linear_to_srgb(vec3 c)
 
 void main()
 {
-    vec3 hdr = texelFetch(u_beauty, ivec2(gl_FragCoord.xy), 0).rgb * u_exposure;
-    out_ldr = vec4(linear_to_srgb(aces_fitted(hdr)), 1.0);
+    ivec2 pixel = ivec2(gl_FragCoord.xy);
+    vec3 beauty = texelFetch(u_beauty, pixel, 0).rgb;
+    vec3 bloom = texelFetch(u_bloom, pixel, 0).rgb;
+    vec3 hdr = mix(beauty, bloom, u_bloom_strength) * u_exposure;
+    out_ldr = vec4(linear_to_srgb(aces_fitted(max(hdr, vec3(0.0)))), 1.0);
 }

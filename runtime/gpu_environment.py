@@ -1,0 +1,116 @@
+"""An :class:`~runtime.scene.Environment` uploaded to GL textures (context passed in).
+
+- ``skybox``: cube RGBA16F, one level, linear filtering (the background);
+- ``irradiance``: cube RGBA16F, one level, linear filtering, holding E/π;
+- ``specular``: cube RGBA16F with the whole prefiltered mip chain (mip m of
+  size N >> m, perceptual roughness m / (levels − 1), see runtime/ibl.py),
+  trilinear filtering, ``GL_TEXTURE_MAX_LEVEL`` = levels − 1;
+- ``brdf_lut``: 2D RG32F (A, B), x = NdotV, y = perceptual roughness,
+  texel centres at (j + 0.5)/S, row 0 at roughness 0, bilinear, clamped.
+
+Faces go up in GL order +X −X +Y −Y +Z −Z with the array's row 0 as the
+face's t = 0 row, which is the layout of :func:`runtime.ibl.face_directions`.
+moderngl writes only level 0 of a cube map, so the mips of ``specular`` are
+copied from a buffer by a small compute shader (``shaders/environment/upload_cube.comp``)
+through ``imageStore``; the levels are allocated by ``build_mipmaps(0, levels − 1)``
+first. Seamless cube filtering (``GL_TEXTURE_CUBE_MAP_SEAMLESS``) is enabled
+by :meth:`GpuEnvironment.enable_seamless`, which the passes sampling these
+cubes call before drawing (moderngl turns it on at context creation; the call
+makes it explicit and survives anyone turning it off).
+"""
+
+from __future__ import annotations
+
+import moderngl
+import numpy as np
+
+from runtime.errors import PenumbraError
+from runtime.scene import Environment
+from runtime.shaderlib import load_compute
+
+GL_TEXTURE_CUBE_MAP_SEAMLESS = 0x884F
+
+
+def _faces(array: np.ndarray, what: str, size: int | None = None) -> np.ndarray:
+    a = np.asarray(array)
+    if a.ndim != 4 or a.shape[0] != 6 or a.shape[1] != a.shape[2] or a.shape[3] != 4 or a.shape[1] < 1:
+        raise PenumbraError(f"environment {what} must be (6, N, N, 4), got {a.shape}")
+    if size is not None and a.shape[1] != size:
+        raise PenumbraError(f"environment {what} must be (6, {size}, {size}, 4), got {a.shape}")
+    if not np.issubdtype(a.dtype, np.floating):
+        raise PenumbraError(f"environment {what} must be float16 or float32, got {a.dtype}")
+    return np.ascontiguousarray(a, dtype=np.float16)
+
+
+class GpuEnvironment:
+    """GL copies of an environment's skybox, irradiance and specular cubes and BRDF LUT."""
+
+    def __init__(self, ctx: moderngl.Context, environment: Environment):
+        self.ctx = ctx
+        self.environment = environment
+        self.skybox = self.irradiance = self.specular = self.brdf_lut = None
+        self.levels = len(environment.specular)
+        try:
+            self.skybox = self._single_level_cube(_faces(environment.skybox, "skybox"))
+            self.irradiance = self._single_level_cube(_faces(environment.irradiance, "irradiance"))
+            self.specular = self._mip_cube(environment.specular)
+            self.brdf_lut = self._lut(environment.brdf_lut)
+        except BaseException:
+            self.release()
+            raise
+
+    def enable_seamless(self) -> None:
+        self.ctx.enable_direct(GL_TEXTURE_CUBE_MAP_SEAMLESS)
+
+    def _single_level_cube(self, faces: np.ndarray) -> moderngl.TextureCube:
+        n = faces.shape[1]
+        tex = self.ctx.texture_cube((n, n), 4, dtype="f2")
+        for face in range(6):
+            tex.write(face, faces[face].tobytes())
+        tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        return tex
+
+    def _mip_cube(self, mips) -> moderngl.TextureCube:
+        if not mips:
+            raise PenumbraError("environment specular has no mips")
+        base = _faces(mips[0], "specular mip 0").shape[1]
+        if base >> (len(mips) - 1) < 1:
+            raise PenumbraError(f"environment specular: {len(mips)} mips do not fit a {base}² cube")
+        levels = [_faces(mip, f"specular mip {m}", base >> m) for m, mip in enumerate(mips)]
+        tex = self.ctx.texture_cube((base, base), 4, dtype="f2")
+        tex.build_mipmaps(0, len(levels) - 1)  # allocates levels 0 .. levels-1 and sets MAX_LEVEL
+        program = load_compute(self.ctx, "environment/upload_cube.comp")
+        try:
+            for m, faces in enumerate(levels):
+                n = faces.shape[1]
+                buffer = self.ctx.buffer(faces.tobytes())
+                try:
+                    buffer.bind_to_storage_buffer(0)
+                    tex.bind_to_image(0, read=False, write=True, level=m)
+                    program["u_size"].value = n
+                    program.run((n + 7) // 8, (n + 7) // 8, 6)
+                    self.ctx.memory_barrier()
+                finally:
+                    buffer.release()
+        finally:
+            program.release()
+        tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        return tex
+
+    def _lut(self, lut: np.ndarray) -> moderngl.Texture:
+        lut = np.asarray(lut)
+        if lut.ndim != 3 or lut.shape[2] != 2 or lut.shape[0] < 2 or lut.shape[1] < 2:
+            raise PenumbraError(f"environment brdf_lut must be (S, S, 2), got {lut.shape}")
+        h, w = lut.shape[:2]
+        # Row 0 (roughness 0) goes to t = 0: no flip.
+        tex = self.ctx.texture((w, h), 2, np.ascontiguousarray(lut, dtype=np.float32).tobytes(), dtype="f4")
+        tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        tex.repeat_x = tex.repeat_y = False
+        return tex
+
+    def release(self) -> None:
+        for name in ("skybox", "irradiance", "specular", "brdf_lut"):
+            tex = getattr(self, name)
+            if tex is not None:
+                tex.release()
+                setattr(self, name, None)
