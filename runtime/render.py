@@ -19,7 +19,7 @@ from runtime.pack import open_pack
 from runtime.renderer import Renderer
 from runtime.scene import load_scene
 
-DISPLAY_AOVS = ("ldr",)
+DISPLAY_AOVS = ("ldr", "debug4")
 EXR_CHANNELS = {"depth": ("Z",), "material": ("R", "G"), "mask": ("R", "G"), "visibility": ("Y",)}
 
 

@@ -1,8 +1,11 @@
 """The frame: an ordered list of passes wired by name.
 
-G-buffer → one shadow pass per light (its method: ``volume``, ``map``,
-``none``; see :data:`SHADOW_PASSES`) → lighting (PBR: image based lighting
-plus each light × its visibility) → skybox → bloom → tonemap (docs/runtime.md).
+G-buffer → one shadow pass per light (its method: ``volume``, ``soft``,
+``map``, ``pcss``, ``none``; see :data:`SHADOW_PASSES`; a pass with
+``steps(camera)`` contributes each sub-step, e.g. ``shadow:lamp:soft:wedges``)
+→ lighting (PBR: image based lighting plus each light × its visibility) →
+skybox → ``particles`` (sphere lights with ``particles > 0``) → bloom →
+tonemap (docs/runtime.md). The AOV ``debug4`` is runtime/debug4.py.
 :meth:`Renderer.aov` reads any AOV back as numpy.
 The context is passed in; :meth:`Renderer.release` frees every GL object.
 """
@@ -25,9 +28,12 @@ from runtime.passes.bloom import DEFAULT_STRENGTH, BloomPass
 from runtime.passes.gbuffer import GBufferPass
 from runtime.passes.lighting import DEFAULT_AMBIENT, LightingPass
 from runtime.passes.no_shadow import NoShadowPass
+from runtime.passes.particles import ParticlePass, particle_lights
+from runtime.passes.pcss import PCSSPass
 from runtime.passes.shadow_map import ShadowMapPass
 from runtime.passes.shadow_volume import ShadowVolumePass
 from runtime.passes.skybox import SkyboxPass
+from runtime.passes.soft_shadow import SoftShadowPass
 from runtime.passes.tonemap import TonemapPass
 from runtime.scene import SHADOW_METHODS, Scene
 
@@ -35,13 +41,16 @@ from runtime.scene import SHADOW_METHODS, Scene
 SHADOW_PASSES: dict[str, Callable] = {
     "volume": lambda ctx, scene, gbuffer, light: ShadowVolumePass(ctx, scene, gbuffer, light),
     "map": lambda ctx, scene, gbuffer, light: ShadowMapPass(ctx, scene, gbuffer, light),
+    "soft": lambda ctx, scene, gbuffer, light: SoftShadowPass(ctx, scene, gbuffer, light),
+    "pcss": lambda ctx, scene, gbuffer, light: PCSSPass(ctx, scene, gbuffer, light),
     "none": lambda ctx, scene, gbuffer, light: NoShadowPass(ctx, gbuffer.size),
 }
 #: methods not implemented yet, and the one drawn instead (with a note)
-SHADOW_FALLBACKS = {"soft": "volume", "izb": "volume", "pcss": "map"}
+SHADOW_FALLBACKS = {"izb": "volume"}
 
 BASE_AOVS = ("beauty", "ldr", "position", "normal", "depth", "albedo", "material", "bloom")
 LIGHT_AOVS = ("mask", "visibility")
+DEBUG_AOVS = ("debug4",)  # runtime/debug4.py
 
 
 def resolve_shadow_methods(scene: Scene, overrides: dict[str, str] | None) -> tuple[dict[str, str], list[str]]:
@@ -130,6 +139,7 @@ class Renderer:
         self.gpu_scene = self.gpu_environment = self.gbuffer = self.lighting = self.tonemap = None
         self.skybox = self.bloom = None
         self.shadow_passes: dict[str, object] = {}
+        self.particles = None
         self._camera: Camera | None = None
         try:
             self.gpu_scene = GpuScene(ctx, scene)
@@ -137,6 +147,9 @@ class Renderer:
             for light in scene.lights:
                 factory = SHADOW_PASSES[self.methods[light.name]]
                 self.shadow_passes[light.name] = factory(ctx, self.gpu_scene, self.gbuffer, light)
+                self.notes += getattr(self.shadow_passes[light.name], "notes", [])
+            if particle_lights(scene.lights):
+                self.particles = ParticlePass(ctx, self.gbuffer, scene.lights)
             if scene.environment is not None:
                 self.gpu_environment = GpuEnvironment(ctx, scene.environment)
             self.lighting = LightingPass(ctx, self.gbuffer, self.gpu_environment, ambient=ambient)
@@ -163,13 +176,20 @@ class Renderer:
         """The ordered passes of one frame, as (name, run) pairs."""
         steps = [("gbuffer", lambda: self.gbuffer.run(camera))]
         for name, shadow in self.shadow_passes.items():
-            steps.append((f"shadow:{name}:{self.methods[name]}", lambda shadow=shadow: shadow.run(camera)))
+            label = f"shadow:{name}:{self.methods[name]}"
+            if hasattr(shadow, "steps"):  # a pass with sub-steps (soft): each is timed on its own
+                steps += [(f"{label}:{sub}", run) for sub, run in shadow.steps(camera)]
+            else:
+                steps.append((label, lambda shadow=shadow: shadow.run(camera)))
         lit = [(light, self.shadow_passes[light.name].textures["visibility"]) for light in self.scene.lights]
         steps.append(("lighting", lambda: self.lighting.run(camera, lit)))
         steps.append(("skybox", lambda: self.skybox.run(camera)))
         steps.append(("bloom", lambda: self.bloom.run(self.lighting.textures["beauty"])))
         steps.append(("tonemap", lambda: self.tonemap.run(self.lighting.textures["beauty"],
                                                           self.bloom.textures["bloom"])))
+        if self.particles is not None:  # sphere lights as particles, added to the beauty before bloom/tonemap
+            at = next(i for i, (name, _) in enumerate(steps) if name in ("bloom", "tonemap"))
+            steps.insert(at, ("particles", lambda: self.particles.run(camera, self.lighting.textures["beauty"])))
         return steps
 
     def render(self, camera: Camera, timer: PassTimer | None = None) -> None:
@@ -188,12 +208,17 @@ class Renderer:
         return self.tonemap.textures["ldr"]
 
     def aov_names(self) -> list[str]:
-        return list(BASE_AOVS) + [f"{kind}:{light.name}" for kind in LIGHT_AOVS for light in self.scene.lights]
+        return (list(BASE_AOVS) + [f"{kind}:{light.name}" for kind in LIGHT_AOVS for light in self.scene.lights]
+                + list(DEBUG_AOVS))
 
     def aov(self, name: str) -> np.ndarray:
         """An AOV of the last frame as numpy, top row first (see docs/aovs.md for each layout)."""
         if self._camera is None:
             raise RuntimeError("render a frame first")
+        if name == "debug4":
+            from runtime.debug4 import debug4
+
+            return debug4(self)
         kind, _, light = name.partition(":")
         if light:
             if kind not in LIGHT_AOVS or light not in self.shadow_passes:
@@ -220,6 +245,9 @@ class Renderer:
         for shadow in self.shadow_passes.values():
             shadow.release()
         self.shadow_passes = {}
+        if self.particles is not None:
+            self.particles.release()
+            self.particles = None
         for name in ("tonemap", "bloom", "skybox", "lighting", "gbuffer", "gpu_environment", "gpu_scene"):
             part = getattr(self, name)
             if part is not None:

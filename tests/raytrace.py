@@ -159,3 +159,160 @@ def hard_shadow_figures(position: np.ndarray, visibility_render: np.ndarray, cas
     physical = compare_hard(visibility_render, np.where(np.isfinite(hit), 0.0, 1.0), covered,
                             ignore=hit < 2.0 * bias)
     return by_bias, physical
+
+
+# --- Area lights: Monte-Carlo visibility of a sphere light -------------------------------------------------------
+
+
+def _embree_scene(casters):
+    """An embreex scene of all casters' triangles (float32), for occlusion queries with a ray length."""
+    from embreex import rtcore_scene
+    from embreex.mesh_construction import TriangleMesh
+
+    mesh = caster_mesh(casters)
+    scene = rtcore_scene.EmbreeScene()
+    TriangleMesh(scene=scene, vertices=np.asarray(mesh.vertices, np.float32),
+                 indices=np.asarray(mesh.faces, np.int32))
+    return scene
+
+
+def stratified_cap_samples(samples: int, rng: np.random.Generator, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """(count, samples) u, v in [0, 1): one jittered sample per cell of a g x g grid (g^2 = samples)."""
+    g = int(round(np.sqrt(samples)))
+    if g * g != samples:
+        raise ValueError(f"samples must be a perfect square, got {samples}")
+    cell = np.arange(samples)
+    i, j = (cell // g).astype(np.float32), (cell % g).astype(np.float32)
+    u = (i[None, :] + rng.random((count, samples), dtype=np.float32)) / np.float32(g)
+    v = (j[None, :] + rng.random((count, samples), dtype=np.float32)) / np.float32(g)
+    return u, v
+
+
+def area_light_visibility(position: np.ndarray, casters, center, radius: float, *, samples: int = 256,
+                          eps: float = 1e-4, normal: np.ndarray | None = None, seed: int = 0,
+                          chunk_rays: int = 1_000_000) -> np.ndarray:
+    """(H, W) float32: the fraction of a sphere light that each pixel's point sees past the casters.
+
+    The sphere (``center`` (3,) metres, ``radius`` > 0) seen from a point p at
+    distance D subtends a cone of half-angle asin(radius / D); ``samples``
+    directions (a perfect square, >= 256 for the tests) stratified uniformly
+    in solid angle over that cone (cos(theta) = 1 - u (1 - cos(theta_max)),
+    phi = 2 pi v, one jittered sample per cell of a g x g grid in (u, v),
+    fixed ``seed``), each a ray from p + eps toward the sphere that ends where it
+    meets the sphere; the result is the fraction no caster blocks (every
+    direction of the cone carries the same radiance for a uniformly
+    emitting sphere, so this is the light's visibility, without the
+    receiver's cosine). Embree occlusion queries against the casters'
+    triangles. Points inside the sphere and background pixels are 1.
+
+    ``normal`` (H, W, >= 3), optional: the receivers' normals (the ``normal``
+    AOV). Then directions below a point's tangent plane are left out and the
+    result is the unblocked fraction of the part of the light above it: the
+    receiver's own horizon is the lighting's cosine term, not a shadow, and
+    the runtime's visibility (one factor times the lighting of the light's
+    centre) does not contain it. Where no part of the light is above the
+    tangent plane (a surface turned away from the whole light, which the
+    lighting leaves dark whatever its visibility) the result is NaN, and
+    :func:`soft_errors` leaves those pixels out.
+    """
+    covered = position[..., 3] > 0.5
+    out = np.ones(position.shape[:2], np.float32)
+    p = position[covered][:, :3].astype(np.float64)
+    if not len(p):
+        return out
+    nrm = None
+    if normal is not None:
+        nrm = np.asarray(normal)[covered][:, :3].astype(np.float64)
+        nrm = nrm / np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-30)
+    c = np.asarray(center, np.float64)
+    w = c - p
+    dist = np.linalg.norm(w, axis=1)
+    inside = dist <= radius * (1.0 + 1e-9)
+    w = w / np.maximum(dist, 1e-30)[:, None]
+    # an orthonormal frame (t1, t2, w) per point
+    helper = np.where(np.abs(w[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]))
+    t1 = np.cross(helper, w)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(w, t1)
+    sin_max = np.minimum(radius / np.maximum(dist, 1e-30), 1.0)
+    cos_max = np.sqrt(np.maximum(1.0 - sin_max * sin_max, 0.0))
+    scene = _embree_scene(casters)
+    rng = np.random.default_rng(seed)
+    result = np.ones(len(p), np.float64)
+    per_chunk = max(1, chunk_rays // samples)
+    f32 = np.float32
+    p32, t1, t2, w = p.astype(f32), t1.astype(f32), t2.astype(f32), w.astype(f32)
+    for start in range(0, len(p), per_chunk):
+        s = slice(start, min(start + per_chunk, len(p)))
+        n = s.stop - s.start
+        u, v = stratified_cap_samples(samples, rng, n)
+        cos_t = (1.0 - u * (1.0 - cos_max[s, None])).astype(f32)
+        sin_t = np.sqrt(np.maximum(1.0 - cos_t * cos_t, 0.0))
+        phi = (2.0 * np.pi * v).astype(f32)
+        a, b = sin_t * np.cos(phi), sin_t * np.sin(phi)
+        d = a[..., None] * t1[s, None, :]
+        d += b[..., None] * t2[s, None, :]
+        d += cos_t[..., None] * w[s, None, :]
+        # distance to the sphere's near surface along d: D cos - sqrt(r^2 - D^2 sin^2)
+        dd = dist[s, None].astype(f32)
+        t_hit = dd * cos_t - np.sqrt(np.maximum(f32(radius * radius) - dd * dd * sin_t * sin_t, 0.0))
+        origins = p32[s, None, :] + d * f32(eps)
+        length = np.maximum(t_hit - f32(eps), f32(1e-9))
+        hit = scene.run(origins.reshape(-1, 3), d.reshape(-1, 3), dists=length.reshape(-1), query="OCCLUDED")
+        blocked = (np.asarray(hit) != -1).reshape(n, samples)
+        if nrm is None:
+            result[s] = 1.0 - blocked.mean(axis=1)
+        else:
+            above = np.einsum("nsk,nk->ns", d, nrm[s].astype(f32)) > 0.0
+            count = above.sum(axis=1)
+            free = (above & ~blocked).sum(axis=1)
+            result[s] = np.where(count > 0, free / np.maximum(count, 1), np.nan)
+    result[inside] = 1.0
+    out[covered] = result.astype(np.float32)
+    return out
+
+
+def dilate(mask: np.ndarray, pixels: int) -> np.ndarray:
+    """(H, W) bool: ``mask`` grown by ``pixels`` (square neighbourhood)."""
+    grown = np.asarray(mask, bool).copy()
+    h, w = grown.shape
+    for _ in range(int(pixels)):
+        pad = np.pad(grown, 1)
+        step = grown.copy()
+        for di in (0, 1, 2):
+            for dj in (0, 1, 2):
+                step |= pad[di : di + h, dj : dj + w]
+        grown = step
+    return grown
+
+
+def penumbra_region(reference: np.ndarray, covered: np.ndarray, *, low: float = 0.02, high: float = 0.98,
+                    grow: int = 2) -> np.ndarray:
+    """(H, W) bool: covered pixels whose reference visibility lies strictly in (low, high), grown by ``grow`` px."""
+    ref = np.asarray(reference)
+    core = covered & np.isfinite(ref) & (ref > low) & (ref < high)
+    return dilate(core, grow) & covered
+
+
+def soft_errors(visibility_render: np.ndarray, reference: np.ndarray, covered: np.ndarray,
+                region: np.ndarray | None = None) -> dict:
+    """MAE, RMSE and max error of a visibility against the reference, in the penumbra and on all covered pixels.
+
+    ``region``: the penumbra pixels (default :func:`penumbra_region`).
+    Pixels where the reference is NaN (facing away from the whole light) are left out.
+    Returns dict(mae_penumbra, rmse_penumbra, max_penumbra, mae_all, rmse_all, penumbra_pixels, covered).
+    """
+    covered = np.asarray(covered, bool) & np.isfinite(reference)
+    region = penumbra_region(reference, covered) if region is None else np.asarray(region, bool) & covered
+    err = np.asarray(visibility_render, np.float64) - np.asarray(reference, np.float64)
+
+    def stats(sel):
+        e = err[sel]
+        if not e.size:
+            return 0.0, 0.0, 0.0
+        return float(np.abs(e).mean()), float(np.sqrt((e * e).mean())), float(np.abs(e).max())
+
+    mae_p, rmse_p, max_p = stats(region)
+    mae_a, rmse_a, _ = stats(covered)
+    return dict(mae_penumbra=mae_p, rmse_penumbra=rmse_p, max_penumbra=max_p, mae_all=mae_a, rmse_all=rmse_a,
+                penumbra_pixels=int(region.sum()), covered=int(covered.sum()))

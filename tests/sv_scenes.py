@@ -215,3 +215,34 @@ def render_hard(ctx, scene: Scene, size=(256, 144), light_index: int = 0, view_i
         for p in (shadow, gbuffer, gpu):
             if p is not None:
                 p.release()
+
+
+def soft_scene(casters: dict[str, trimesh.Trimesh], light, radius: float, eye, target, fov=50.0, near=0.05,
+               ground_mesh: trimesh.Trimesh | None = None, name: str = "lamp", shadow: str = "soft") -> Scene:
+    """:func:`build_scene` lit by one sphere light ``name`` of ``radius`` metres at ``light`` (method ``shadow``)."""
+    scene = build_scene(casters, light, eye, target, fov=fov, near=near, ground_mesh=ground_mesh)
+    scene.lights = [Light(name, type="sphere", position=tuple(float(x) for x in light), radius=float(radius),
+                          shadow=shadow)]
+    return scene
+
+
+#: Generated soft-shadow scenes (tests/test_soft_shadow.py, tests/soft_sweep.py): name -> builder of a Scene
+#: lit by one sphere light "lamp" (flat-shaded boxes: split_box, so the shading normal is the face's).
+SOFT_SCENES = {
+    # a box floating over the ground: straight edges, one convex caster
+    "box_over_plane": lambda: soft_scene({"box": split_box((1.0, 0.2, 1.0), (0.0, 1.0, 0.0))},
+                                         (1.2, 3.0, 0.6), 0.25, (1.4, 2.4, 2.6), (-0.5, 0.0, -0.3)),
+    # two boxes at different heights whose shadows overlap (and the high one shades the low one)
+    "two_overlapping": lambda: soft_scene({"high": split_box((0.8, 0.2, 0.8), (-0.2, 1.6, 0.1)),
+                                           "low": split_box((0.7, 0.2, 0.7), (0.3, 0.6, -0.2))},
+                                          (1.0, 3.4, 0.6), 0.3, (1.4, 2.4, 2.6), (-0.3, 0.0, -0.3)),
+    # a thin pole standing on the ground: its penumbrae overlap, no umbra far from its foot
+    "thin_pole": lambda: soft_scene({"pole": split_box((0.08, 1.6, 0.08), (0.0, 0.8, 0.0))},
+                                    (1.2, 2.8, 0.6), 0.25, (0.6, 2.6, 2.8), (-0.9, 0.0, -0.4)),
+    # a caster far above the receiver (closer to the light than to the ground): wide penumbra
+    "far_above": lambda: soft_scene({"box": split_box((0.8, 0.2, 0.8), (0.0, 2.2, 0.0))},
+                                    (0.8, 4.0, 0.3), 0.25, (1.2, 2.4, 2.8), (-0.4, 0.0, -0.2)),
+    # the box of box_over_plane under a light almost three times as large
+    "large_light": lambda: soft_scene({"box": split_box((1.0, 0.2, 1.0), (0.0, 1.0, 0.0))},
+                                      (1.2, 3.2, 0.6), 0.7, (1.4, 2.4, 2.6), (-0.5, 0.0, -0.3)),
+}

@@ -281,4 +281,4 @@ def test_demo_command_writes_views_and_orbit(demo_pack, tmp_path):
     names = sorted(p.name for p in (tmp_path / "demo").iterdir())
     assert names == sorted([f"view_{v}.png" for v in VIEWS] + [f"orbit_{k:03d}.png" for k in range(3)])
     assert f"7 frames in {tmp_path / 'demo'}" in result.stdout
-    assert "note: light 'lamp': shadow method 'soft' is not implemented yet" in result.stderr
+    assert "not implemented yet" not in result.stderr  # the demo's lamp is drawn with its own method, soft

@@ -35,3 +35,13 @@ vec4 cube_face_clip(int f, vec3 r, float near)
     float ma = dot(r, FACE_A[f]);
     return vec4(dot(r, FACE_U[f]), dot(r, FACE_V[f]), ma - 2.0 * near, ma);
 }
+
+// Texel (column, row, layer) of the cube seen in direction r (nearest, clamped to the face).
+ivec3 cube_texel(vec3 r, float resolution)
+{
+    int f = cube_face(r);
+    float ma = dot(r, FACE_A[f]);
+    vec2 st = 0.5 * vec2(dot(r, FACE_U[f]), dot(r, FACE_V[f])) / ma + 0.5;
+    int n = int(resolution);
+    return ivec3(clamp(ivec2(floor(st * resolution)), ivec2(0), ivec2(n - 1)), f);
+}

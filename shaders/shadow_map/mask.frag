@@ -33,12 +33,7 @@ const float GOLDEN_ANGLE = 2.39996322972865332;
 
 float stored_distance(vec3 r)
 {
-    int f = cube_face(r);
-    float ma = dot(r, FACE_A[f]);
-    vec2 st = 0.5 * vec2(dot(r, FACE_U[f]), dot(r, FACE_V[f])) / ma + 0.5;
-    int n = int(u_resolution);
-    ivec2 texel = clamp(ivec2(floor(st * u_resolution)), ivec2(0), ivec2(n - 1));
-    return texelFetch(u_cube, ivec3(texel, f), 0).r;
+    return texelFetch(u_cube, cube_texel(r, u_resolution), 0).r;
 }
 
 void main()

@@ -1,0 +1,331 @@
+"""Soft shadows of sphere lights (penumbra wedges + screen-space gradient, PCSS, a blurred hard shadow)
+against Monte-Carlo area-light visibility with Embree (DESIGN.md, "How correctness is measured").
+
+Reference: tests/raytrace.py:area_light_visibility, 256 stratified samples
+of the cone the light subtends, from the ``position`` AOV, against the same
+casters the passes draw, rays starting ``bias`` (the volume pass's) off the
+point, the receiver's own horizon left out (the ``normal`` AOV). Figures:
+MAE / RMSE of ``visibility:lamp`` in the penumbra (reference strictly in
+(0.02, 0.98), grown by 2 px) and over all covered pixels; the table prints
+with ``pytest -s``. The bounds are the measured figures (llvmpipe, this
+size) plus a margin, see docs/soft-shadows.md; a change that moves them is a
+change of the method, to be measured and documented, not a reason to loosen them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from runtime.gl.readback import read_texture
+from runtime.pack import open_pack
+from runtime.passes.blur import BlurPass
+from runtime.passes.shadow_volume import default_bias
+from runtime.passes.soft_shadow import PROFILES, SoftShadowPass, shadow_centers, texture_reads_per_fragment
+from runtime.renderer import Renderer
+from runtime.scene import Caster, Light, load_scene
+from tests import raytrace
+from tests import sv_scenes as S
+
+SIZE = (240, 135)
+BLUR_SIGMAS = (0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0)  # pixels; the baseline gets the best one per scene
+DEMO_VIEWS = ("main", "sculpture")
+
+
+def _reference(scene, out, light_name="lamp"):
+    light = scene.light(light_name)
+    return raytrace.area_light_visibility(out["position"], scene.casters, light.position, light.radius,
+                                          eps=out["bias"], normal=out["normal"])
+
+
+def _render(ctx, scene, shadows, view=None, size=SIZE, blur=False, **soft_options):
+    """One frame; numpy copies of what the tests read (and the blurred hard visibilities when asked)."""
+    renderer = Renderer(ctx, scene, size, shadows=shadows)
+    try:
+        for name, shadow in renderer.shadow_passes.items():
+            for key, value in soft_options.items():
+                if isinstance(shadow, SoftShadowPass):
+                    setattr(shadow, key, value)
+        renderer.render(renderer.camera(view))
+        out = {"position": renderer.aov("position"), "normal": renderer.aov("normal"), "notes": renderer.notes}
+        for light in scene.lights:
+            out[f"visibility:{light.name}"] = renderer.aov(f"visibility:{light.name}")
+            out[f"mask:{light.name}"] = renderer.aov(f"mask:{light.name}")
+        lamp = renderer.shadow_passes.get("lamp")
+        out["bias"] = default_bias(renderer.gpu_scene)  # the volumes' (the reference's ray offset)
+        if isinstance(lamp, SoftShadowPass):
+            out["hard"] = read_texture(lamp.textures["hard_visibility"])[..., 0]
+            out["gradient"] = read_texture(lamp.textures["gradient"]).astype(np.float32)
+            out["stencil"] = lamp.read_stencil()
+            if blur:
+                out["blur"] = {}
+                for sigma in BLUR_SIGMAS:
+                    pass_ = BlurPass(renderer.ctx, size, sigma_px=sigma)
+                    try:
+                        pass_.run(lamp.textures["hard_visibility"])
+                        out["blur"][sigma] = read_texture(pass_.textures["visibility"])[..., 0]
+                    finally:
+                        pass_.release()
+        return out
+    finally:
+        renderer.release()
+
+
+def _measure(ctx, scene, view=None):
+    """soft / pcss / blurred figures of one scene and view against its reference."""
+    soft = _render(ctx, scene, {"lamp": "soft"}, view, blur=True)
+    pcss = _render(ctx, scene, {"lamp": "pcss"}, view)
+    np.testing.assert_array_equal(soft["position"], pcss["position"])
+    ref = _reference(scene, soft)
+    covered = soft["position"][..., 3] > 0.5
+    region = raytrace.penumbra_region(ref, covered)
+    figures = {"soft": raytrace.soft_errors(soft["visibility:lamp"], ref, covered, region),
+               "pcss": raytrace.soft_errors(pcss["visibility:lamp"], ref, covered, region)}
+    blurred = {s: raytrace.soft_errors(v, ref, covered, region) for s, v in soft["blur"].items()}
+    sigma = min(blurred, key=lambda s: blurred[s]["mae_penumbra"])
+    figures["blur"] = {**blurred[sigma], "sigma": sigma}
+    figures["hard"] = raytrace.soft_errors(soft["hard"], ref, covered, region)
+    return {"figures": figures, "ref": ref, "covered": covered, "soft": soft, "pcss": pcss, "region": region}
+
+
+@pytest.fixture(scope="module")
+def ctx():
+    from runtime.gl.context import create_context
+
+    context = create_context()
+    yield context
+    context.release()
+
+
+@pytest.fixture(scope="module")
+def demo_scene(demo_pack):
+    with open_pack(demo_pack) as pack:
+        yield load_scene(pack)
+
+
+@pytest.fixture(scope="module")
+def measured(ctx, demo_scene):
+    """scene label -> measurements, every generated scene and the demo's lamp in DEMO_VIEWS (computed once)."""
+    results = {name: _measure(ctx, build()) for name, build in S.SOFT_SCENES.items()}
+    demo = dataclasses.replace(demo_scene, lights=[demo_scene.light("lamp")])  # the lamp alone
+    for view in DEMO_VIEWS:
+        results[f"demo {view}"] = _measure(ctx, demo, view)
+    return results
+
+
+# Bounds: measured (soft, pcss, blur with its best sigma) at SIZE on llvmpipe, plus about 25 % (docs/soft-shadows.md):
+# label -> method -> (MAE in the penumbra, RMSE in the penumbra, MAE over all covered pixels)
+BOUNDS = {
+    "box_over_plane": {"soft": (0.033, 0.070, 0.0020), "pcss": (0.034, 0.063, 0.0022), "blur": (0.038, 0.076, 0.0050)},
+    "two_overlapping": {"soft": (0.053, 0.107, 0.0060), "pcss": (0.053, 0.085, 0.0062), "blur": (0.088, 0.142, 0.013)},
+    "thin_pole": {"soft": (0.062, 0.105, 0.0023), "pcss": (0.056, 0.088, 0.0022), "blur": (0.099, 0.159, 0.0038)},
+    "far_above": {"soft": (0.047, 0.074, 0.0064), "pcss": (0.038, 0.057, 0.0050), "blur": (0.052, 0.066, 0.0070)},
+    "large_light": {"soft": (0.055, 0.110, 0.0064), "pcss": (0.041, 0.062, 0.0048), "blur": (0.083, 0.149, 0.014)},
+    "demo main": {"soft": (0.091, 0.170, 0.014), "pcss": (0.051, 0.109, 0.0077), "blur": (0.119, 0.195, 0.020)},
+    "demo sculpture": {"soft": (0.097, 0.229, 0.0102), "pcss": (0.064, 0.214, 0.0054), "blur": (0.089, 0.154, 0.0087)},
+}
+
+
+def test_error_table(measured):
+    lines = [f"{'scene':<16} {'method':<6} {'pen MAE':>8} {'pen RMSE':>9} {'all MAE':>8} {'all RMSE':>9} "
+             f"{'pen px':>7}  note"]
+    for label, result in measured.items():
+        for method in ("soft", "pcss", "blur", "hard"):
+            f = result["figures"][method]
+            note = f"sigma = {f['sigma']} px (best)" if method == "blur" else ""
+            lines.append(f"{label:<16} {method:<6} {f['mae_penumbra']:>8.4f} {f['rmse_penumbra']:>9.4f} "
+                         f"{f['mae_all']:>8.4f} {f['rmse_all']:>9.4f} {f['penumbra_pixels']:>7}  {note}")
+    print("\n" + "\n".join(lines))
+    for label, bounds in BOUNDS.items():
+        figures = measured[label]["figures"]
+        assert figures["soft"]["penumbra_pixels"] > 300, label
+        for method, (mae, rmse, mae_all) in bounds.items():
+            f = figures[method]
+            assert f["mae_penumbra"] <= mae, (label, method, f)
+            assert f["rmse_penumbra"] <= rmse, (label, method, f)
+            assert f["mae_all"] <= mae_all, (label, method, f)
+
+
+@pytest.mark.parametrize("label", ["box_over_plane", "two_overlapping", "large_light"])
+def test_soft_beats_the_best_blur_on_simple_convex_casters(measured, label):
+    """The original claim, measured: the gradient beats a blur of the hard shadow, here even a blur
+    whose radius was picked with the reference in hand."""
+    figures = measured[label]["figures"]
+    assert figures["soft"]["mae_penumbra"] < 0.9 * figures["blur"]["mae_penumbra"]
+    assert figures["soft"]["rmse_penumbra"] < figures["blur"]["rmse_penumbra"]
+    assert figures["soft"]["mae_penumbra"] < 0.35 * figures["hard"]["mae_penumbra"]
+
+
+@pytest.mark.parametrize("label", ["box_over_plane", "two_overlapping", "far_above", "large_light"])
+def test_umbra_is_dark_and_lit_is_lit(measured, label):
+    """Reference fully occluded (every sample blocked) -> soft < 0.1; fully lit -> soft > 0.9;
+    except within 2 px of where the reference leaves 0 or 1."""
+    result = measured[label]
+    ref, covered, vis = result["ref"], result["covered"], result["soft"]["visibility:lamp"]
+    umbra, lit = covered & (ref == 0.0), covered & (ref == 1.0)
+    near_umbra = raytrace.dilate(covered & ~umbra, 2)
+    near_lit = raytrace.dilate(covered & ~lit, 2)
+    dark_wrong = umbra & ~near_umbra & (vis >= 0.1)
+    lit_wrong = lit & ~near_lit & (vis <= 0.9)
+    print(f"\n[{label}] umbra {umbra.sum()} px, wrong {dark_wrong.sum()}; lit {lit.sum()} px, wrong {lit_wrong.sum()}")
+    assert umbra.sum() > 200 and lit.sum() > 1000
+    assert dark_wrong.sum() <= 0.002 * umbra.sum()
+    assert lit_wrong.sum() <= 0.001 * lit.sum()
+
+
+def test_profile_default_is_the_measured_best(ctx):
+    """The original sin(pi t) (not monotonic) against the monotonic forms, on the generated scenes."""
+    scenes = {name: S.SOFT_SCENES[name]() for name in ("box_over_plane", "two_overlapping", "far_above")}
+    refs = {}
+    mae = {profile: [] for profile in PROFILES}
+    for name, scene in scenes.items():
+        for profile in PROFILES:
+            out = _render(ctx, scene, {"lamp": "soft"}, profile=profile)
+            if name not in refs:
+                refs[name] = _reference(scene, out)
+            covered = out["position"][..., 3] > 0.5
+            mae[profile].append(raytrace.soft_errors(out["visibility:lamp"], refs[name], covered)["mae_penumbra"])
+    mean = {profile: float(np.mean(v)) for profile, v in mae.items()}
+    print("\nmean penumbra MAE by profile:", {k: round(v, 4) for k, v in mean.items()})
+    assert min(mean, key=mean.get) == SoftShadowPass.__init__.__kwdefaults__["profile"] == "disc"
+    assert mean["sin"] > 1.5 * mean["disc"]
+
+
+def test_mask_classes_and_strength(measured):
+    result = measured["box_over_plane"]
+    soft = result["soft"]
+    mask, vis, covered = soft["mask:lamp"], soft["visibility:lamp"], result["covered"]
+    assert set(np.unique(mask[..., 0]).tolist()) == {0.0, 0.5, 1.0}
+    # penumbra = inside a wedge; umbra = in the hard shadow of the centre and in no wedge; lit = neither
+    in_wedge = soft["stencil"] != 0
+    assert np.array_equal(mask[..., 0] == 0.5, in_wedge & covered)
+    assert np.array_equal(mask[..., 0] == 1.0, (soft["hard"] < 0.5) & ~in_wedge & covered)
+    scene = S.SOFT_SCENES["box_over_plane"]()
+    d = np.linalg.norm(soft["position"][..., :3] - np.asarray(scene.light("lamp").position, np.float32), axis=-1)
+    shadowed = mask[..., 0] > 0
+    np.testing.assert_allclose(mask[..., 1][shadowed], (10.0 / (10.0 + d))[shadowed], atol=2e-3)
+    assert np.all(mask[..., 1][~shadowed] == 0.0)
+    assert np.all(vis[mask[..., 0] == 1.0] == 0.0) and np.all(vis[mask[..., 0] == 0.0] == 1.0)
+    pen = mask[..., 0] == 0.5
+    assert 0.0 <= vis[pen].min() and vis[pen].max() <= 1.0 and 0.2 < vis[pen].mean() < 0.8
+    # the gradient's record: reads per penumbra fragment within the algorithm's count
+    g = soft["gradient"]
+    assert g[..., 3][pen].max() <= texture_reads_per_fragment(3, 2, 4, "hard_disk") == 2 + 2 * 3 * (2 + 4) + 16
+    assert g[..., 3][pen].min() > 2
+
+
+def test_radius_zero_draws_the_hard_shadow(ctx):
+    scene = S.SOFT_SCENES["box_over_plane"]()
+    scene.lights = [dataclasses.replace(scene.lights[0], radius=0.0)]
+    soft = _render(ctx, scene, {"lamp": "soft"})
+    hard = _render(ctx, scene, {"lamp": "volume"})
+    np.testing.assert_array_equal(soft["visibility:lamp"], hard["visibility:lamp"])
+    np.testing.assert_array_equal(soft["mask:lamp"], hard["mask:lamp"])
+
+
+def test_hard_and_soft_lights_in_one_frame_are_independent(ctx):
+    scene = S.SOFT_SCENES["two_overlapping"]()
+    lamp = scene.light("lamp")
+    key = Light("key", position=(-1.0, 3.0, 1.2), shadow="volume")
+    scene.lights = [key, lamp]
+    both = _render(ctx, scene, {})
+    key_alone = _render(ctx, scene, {"lamp": "none"})
+    lamp_alone = _render(ctx, scene, {"key": "none"})
+    np.testing.assert_array_equal(both["visibility:key"], key_alone["visibility:key"])
+    np.testing.assert_array_equal(both["visibility:lamp"], lamp_alone["visibility:lamp"])
+    np.testing.assert_array_equal(both["mask:lamp"], lamp_alone["mask:lamp"])
+    by_bias, physical = raytrace.hard_shadow_figures(both["position"], both["visibility:key"], scene.casters,
+                                                     key.position, both["bias"])
+    assert by_bias["mismatches_far_from_boundary"] == 0 and by_bias["mismatch_fraction"] <= 0.005
+    covered = both["position"][..., 3] > 0.5
+    ref = _reference(scene, both)
+    figures = raytrace.soft_errors(both["visibility:lamp"], ref, covered)
+    assert figures["mae_penumbra"] <= BOUNDS["two_overlapping"]["soft"][0]
+    assert not np.array_equal(both["visibility:key"], both["visibility:lamp"])
+
+
+def test_demo_centers_auto_and_manual(demo_scene):
+    """The pack's centers: manual where the manifest gives one, else the bounding-box centre of the full caster."""
+    manual = {"sculpture": (-1.3, 0.591, -1.0)}
+    full = {c.name: c for c in demo_scene.full_casters}
+    for caster in demo_scene.casters:
+        if caster.name in manual:
+            np.testing.assert_allclose(caster.center, manual[caster.name], atol=1e-6)
+        else:
+            p = np.asarray(full[caster.name].positions, np.float64)
+            np.testing.assert_allclose(caster.center, 0.5 * (p.min(0) + p.max(0)), atol=1e-5)
+    centers, notes = shadow_centers(demo_scene.casters)
+    assert centers.shape == (len(demo_scene.casters), 4) and not notes
+    assert np.all(centers[:, 3] > 0)
+
+
+def _with_center(scene, center):
+    caster = scene.casters[0]
+    replaced = Caster(caster.name, caster.positions, caster.adjacency, np.asarray(center, np.float32),
+                      caster.open_edges)
+    return dataclasses.replace(scene, casters=[replaced], full_casters=[replaced])
+
+
+def test_auto_and_manual_centers_both_work(ctx, measured):
+    """Rendering with the bounding-box centre ("auto") and with a hand-placed one (its bottom face's
+    centre) both stay within the scene's bound; the center is used (the frames differ)."""
+    base = S.SOFT_SCENES["box_over_plane"]()
+    ref, covered = measured["box_over_plane"]["ref"], measured["box_over_plane"]["covered"]
+    p = np.asarray(base.casters[0].positions, np.float64)
+    auto = 0.5 * (p.min(0) + p.max(0))
+    manual = (auto[0], p.min(0)[1], auto[2])
+    results = {}
+    for label, center in (("auto", auto), ("manual", manual)):
+        out = _render(ctx, _with_center(base, center), {"lamp": "soft"})
+        results[label] = out["visibility:lamp"]
+        figures = raytrace.soft_errors(out["visibility:lamp"], ref, covered)
+        print(f"\n[center {label}] penumbra MAE {figures['mae_penumbra']:.4f}")
+        assert figures["mae_penumbra"] <= BOUNDS["box_over_plane"]["soft"][0]
+    assert not np.array_equal(results["auto"], results["manual"])
+
+
+def test_nan_center_falls_back_to_the_bounding_box_centre(ctx):
+    base = S.SOFT_SCENES["box_over_plane"]()
+    p = np.asarray(base.casters[0].positions, np.float64)
+    fallback = _render(ctx, _with_center(base, (np.nan, 0.0, 0.0)), {"lamp": "soft"})
+    explicit = _render(ctx, _with_center(base, 0.5 * (p.min(0) + p.max(0))), {"lamp": "soft"})
+    np.testing.assert_array_equal(fallback["visibility:lamp"], explicit["visibility:lamp"])
+    assert len(fallback["notes"]) == 1 and "shadow center is not finite" in fallback["notes"][0]
+    assert "bounding-box centre" in fallback["notes"][0] and not explicit["notes"]
+
+
+def test_monte_carlo_reference_of_a_half_plane():
+    """A point under the straight edge of a large occluding sheet sees half of the light; one well
+    to either side sees all or none of it."""
+    import trimesh
+
+    sheet = trimesh.Trimesh([[-5, 1, -5], [0, 1, -5], [0, 1, 5], [-5, 1, 5]], [[0, 2, 1], [0, 3, 2]], process=False)
+    caster = S.caster_from_trimesh(sheet, "sheet")
+    xs = np.array([-1.0, -0.05, 0.0, 0.05, 1.0])
+    position = np.zeros((1, len(xs), 4), np.float32)
+    position[0, :, 0], position[0, :, 3] = xs, 1.0
+    vis = raytrace.area_light_visibility(position, [caster], (0.0, 3.0, 0.0), 0.3)[0]
+    assert vis[0] == 0.0 and vis[-1] == 1.0
+    assert abs(vis[2] - 0.5) < 0.02
+    assert vis[1] < vis[2] < vis[3] and abs((vis[1] + vis[3]) - 1.0) < 0.03  # symmetric about the edge
+
+
+def test_soft_pass_releases_everything(ctx):
+    import gc
+
+    import moderngl
+
+    def live():
+        gc.collect()
+        kinds = (moderngl.Buffer, moderngl.Texture, moderngl.Framebuffer, moderngl.VertexArray, moderngl.Program)
+        return sum(1 for o in gc.get_objects()
+                   if isinstance(o, kinds) and not isinstance(o.mglo, moderngl.InvalidObject) and o.glo != 0)
+
+    before = live()
+    scene = S.SOFT_SCENES["box_over_plane"]()
+    scene.lights = [dataclasses.replace(scene.lights[0], particles=64)]
+    for method in ("soft", "pcss"):
+        _render(ctx, scene, {"lamp": method}, size=(64, 36))
+    assert live() == before
