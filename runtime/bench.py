@@ -5,17 +5,31 @@ rasterization) each pass is bracketed by ``ctx.finish()`` and timed with
 ``perf_counter``; on a real GPU, GL_TIME_ELAPSED queries. The JSON says which.
 Times are medians over the measured frames, after warm-up frames. Compare
 ratios from one run; absolute figures hold only for the machine that made them.
+
+Soft shadows (the first sphere light, others off): ``soft`` reports its
+sub-steps (``volume``, ``wedges``, ``mask``, ``gradient``) as passes of their
+own, and beside them, in the same run and on the same frame, a two-pass
+Gaussian blur of the light's hard visibility whose kernel radius is the
+gradient's mean search radius over the penumbra pixels (``blur (same
+radius)``), with the texture reads per fragment of both: the gradient's
+worst case 2 + 2 N (L + B) (+ the fallback's taps), the mean it made over the
+penumbra and over all pixels (counted by the shader), and 2 (2 radius + 1)
+for the blur. ``pcss`` is the shadow-map baseline of the same light.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import platform
 import statistics
 import time
 from pathlib import Path
 
+import numpy as np
+
 from runtime.gl.context import create_context
+from runtime.gl.readback import read_texture
 from runtime.pack import open_pack
 from runtime.renderer import PassTimer, Renderer, default_clock
 from runtime.scene import load_scene
@@ -27,12 +41,52 @@ def configurations(scene) -> list[dict]:
     """What is compared: each method alone on the first point light, LOD vs full casters."""
     point = next((light for light in scene.lights if light.type == "point"), scene.lights[0])
     others = {light.name: "none" for light in scene.lights if light.name != point.name}
-    return [
+    result = [
         {"name": f"{point.name}=volume (LOD casters)", "shadows": {point.name: "volume", **others}, "casters": "lod"},
         {"name": f"{point.name}=volume (full casters)", "shadows": {point.name: "volume", **others}, "casters": "full"},
         {"name": f"{point.name}=map", "shadows": {point.name: "map", **others}, "casters": "lod"},
-        {"name": "scene methods", "shadows": {}, "casters": "lod"},
     ]
+    sphere = next((light for light in scene.lights if light.type == "sphere" and light.radius > 0), None)
+    if sphere is not None:
+        off = {light.name: "none" for light in scene.lights if light.name != sphere.name}
+        for method in ("soft", "pcss"):
+            result.append({"name": f"{sphere.name}={method}", "shadows": {sphere.name: method, **off},
+                           "casters": "lod", "soft_light": sphere.name if method == "soft" else None})
+    result.append({"name": "scene methods", "shadows": {}, "casters": "lod"})
+    return result
+
+
+def blur_comparison(ctx, renderer, light: str, clock: str, frames: int) -> dict:
+    """The gradient of ``light``'s soft pass against a two-pass Gaussian of its hard visibility at the
+    gradient's mean search radius (last frame), timed ``frames`` times; reads per fragment of both."""
+    from runtime.passes.blur import BlurPass
+
+    soft = renderer.shadow_passes[light]
+    gradient = read_texture(soft.textures["gradient"]).astype(np.float64)
+    mask = read_texture(soft.textures["mask"])[:, :, 0]
+    penumbra = mask == 0.5
+    radius_px = float(gradient[:, :, 2][penumbra].mean()) if penumbra.any() else soft.min_search_px
+    radius = max(int(math.ceil(radius_px)), 1)
+    blur = BlurPass(ctx, renderer.size, sigma_px=radius / 3.0, radius_px=radius)
+    try:
+        times = []
+        for _ in range(frames + 1):
+            timer = PassTimer(ctx, clock)
+            timer.measure("blur", lambda: blur.run(soft.textures["hard_visibility"]))
+            times.append(timer.times["blur"])
+        reads = gradient[:, :, 3]
+        return {
+            "blur_ms": statistics.median(times[1:]),
+            "blur_radius_px": radius,
+            "gradient_mean_search_radius_px": radius_px,
+            "penumbra_fraction": float(penumbra.mean()),
+            "gradient_reads_worst_case": soft.reads_per_fragment,
+            "gradient_reads_mean_penumbra": float(reads[penumbra].mean()) if penumbra.any() else 0.0,
+            "gradient_reads_mean_all": float(reads.mean()),
+            "blur_reads_per_fragment": blur.reads_per_fragment,
+        }
+    finally:
+        blur.release()
 
 
 def bench_render(pack_path: Path, *, size=DEFAULT_SIZE, view: str | None = None, frames: int = 5,
@@ -60,14 +114,19 @@ def bench_render(pack_path: Path, *, size=DEFAULT_SIZE, view: str | None = None,
                         frame_ms.append((time.perf_counter() - start) * 1e3)
                         for name, ms in timer.times.items():
                             per_pass.setdefault(name, []).append(ms)
-                    results.append({
+                    entry = {
                         "configuration": config["name"],
                         "casters": config["casters"],
                         "caster_triangles": sum(len(c.adjacency) for c in renderer.scene.casters),
                         "methods": renderer.methods,
                         "passes_ms": {name: statistics.median(v) for name, v in per_pass.items()},
                         "frame_wall_ms": statistics.median(frame_ms),
-                    })
+                    }
+                    if config.get("soft_light"):
+                        comparison = blur_comparison(ctx, renderer, config["soft_light"], clock, frames)
+                        entry["passes_ms"]["blur (same radius)"] = comparison.pop("blur_ms")
+                        entry["gradient_vs_blur"] = comparison
+                    results.append(entry)
                 finally:
                     renderer.release()
         info = ctx.info
@@ -96,6 +155,13 @@ def format_table(result: dict) -> str:
         for name, ms in entry["passes_ms"].items():
             lines.append(f"    {name:<34}{ms:>10.2f} ms")
         lines.append(f"    {'frame (wall)':<34}{entry['frame_wall_ms']:>10.2f} ms")
+        if "gradient_vs_blur" in entry:
+            c = entry["gradient_vs_blur"]
+            lines.append(f"    gradient reads/fragment: worst {c['gradient_reads_worst_case']}, mean "
+                         f"{c['gradient_reads_mean_penumbra']:.1f} over the penumbra ({c['penumbra_fraction']:.1%} "
+                         f"of pixels), {c['gradient_reads_mean_all']:.2f} over all; blur radius "
+                         f"{c['blur_radius_px']} px (the gradient's mean search radius "
+                         f"{c['gradient_mean_search_radius_px']:.1f} px): {c['blur_reads_per_fragment']} reads/fragment")
     return "\n".join(lines)
 
 

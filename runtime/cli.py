@@ -97,14 +97,15 @@ def _demo(args: argparse.Namespace) -> int:
 
     shadows = dict(args.shadow or [])
     if args.headless or not window.display_available():
-        run_headless(args.pack, args.out, size=args.size or (960, 540), frames=args.frames, shadows=shadows)
+        run_headless(args.pack, args.out, size=args.size or (960, 540), frames=args.frames, shadows=shadows,
+                     debug4=args.debug4)
         return 0
     from runtime.pack import open_pack
     from runtime.scene import load_scene
 
     with open_pack(args.pack) as pack:
         return window.run_window(load_scene(pack), size=args.size or (1280, 720), shadows=shadows,
-                                 max_frames=args.max_frames, screenshot=args.screenshot)
+                                 max_frames=args.max_frames, screenshot=args.screenshot, debug4=args.debug4)
 
 
 def _add_demo(commands: argparse._SubParsersAction) -> None:
@@ -119,6 +120,8 @@ def _add_demo(commands: argparse._SubParsersAction) -> None:
     demo.add_argument("--max-frames", type=int, help="window: close after this many frames")
     demo.add_argument("--screenshot", type=Path, help="window: with --max-frames, save the last frame as PNG")
     demo.add_argument("--shadow", nargs="+", action="extend", type=parse_shadow, metavar="LIGHT=METHOD")
+    demo.add_argument("--debug4", action="store_true", help="headless: also write debug4_<view>.png, the "
+                      "four-textures view of each view; window: start with it on (F4 toggles it)")
     demo.set_defaults(handler=_demo)
 
 

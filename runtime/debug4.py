@@ -8,7 +8,7 @@ and S = the first light drawn with ``soft`` (else ``pcss``):
 |---|---|
 | top left | H's ``mask`` R: 1 (white) in its hard shadow, 0 lit |
 | top right | S's ``mask`` R: for ``soft`` the gradient's input, 1 umbra, 0.5 penumbra (the wedges), 0 lit |
-| bottom left | S's gradient distances (``soft`` only): red R_light, green R_shadow, each / the search radius, on penumbra pixels |
+| bottom left | S's gradient (``soft`` only), on penumbra pixels: red R_light, green R_shadow, each / the search radius; blue where no umbra was within reach and the hard-mask disk decided |
 | bottom right | S's ``visibility`` (1 white lit ... 0 black) |
 
 A missing light leaves its quadrants black. Each quadrant is its buffer
@@ -62,7 +62,8 @@ def quadrant_buffers(renderer) -> dict[str, np.ndarray | None]:
             radius = np.maximum(g[:, :, 2], 1e-6)
             rgb = np.zeros((height, width, 3), np.float32)
             rgb[:, :, 0] = np.where(g[:, :, 2] > 0, g[:, :, 0] / radius, 0.0)
-            rgb[:, :, 1] = np.where(g[:, :, 2] > 0, g[:, :, 1] / radius, 0.0)
+            rgb[:, :, 1] = np.where(g[:, :, 2] > 0, np.maximum(g[:, :, 1], 0.0) / radius, 0.0)
+            rgb[:, :, 2] = (g[:, :, 1] < 0).astype(np.float32)
             out["bottom_left"] = rgb
     return out
 

@@ -43,8 +43,11 @@ def orbit_cameras(scene: Scene, size: tuple[int, int], frames: int) -> list[Came
 
 
 def run_headless(pack_path: Path, out: Path, *, size=DEFAULT_SIZE, frames: int = DEFAULT_ORBIT_FRAMES,
-                 shadows: dict[str, str] | None = None, stream=sys.stdout) -> list[Path]:
-    """Write ``view_<name>.png`` for every view and ``orbit_<k>.png`` frames; returns the files."""
+                 shadows: dict[str, str] | None = None, debug4: bool = False, stream=sys.stdout) -> list[Path]:
+    """Write ``view_<name>.png`` for every view and ``orbit_<k>.png`` frames; returns the files.
+
+    ``debug4``: also ``debug4_<name>.png``, the four-textures view (runtime/debug4.py) of every view.
+    """
     written = []
     with open_pack(pack_path) as pack:
         scene = load_scene(pack)
@@ -64,6 +67,8 @@ def run_headless(pack_path: Path, out: Path, *, size=DEFAULT_SIZE, frames: int =
                 renderer.render(camera)
                 path = write_aov(out, "ldr", renderer.aov("ldr"), stem=name)
                 written.append(path)
+                if debug4 and name.startswith("view_"):
+                    written.append(write_aov(out, "debug4", renderer.aov("debug4"), stem="debug4_" + name[5:]))
                 print(f"[{index}/{len(shots)}] {path}", file=sys.stderr, flush=True)
         finally:
             if renderer is not None:

@@ -6,7 +6,8 @@ in ``penumbra render`` and :class:`~runtime.passes.present.PresentPass`
 draws the tonemapped image into the window.
 
 Controls: W A S D move, Q E down/up, Shift faster, drag with the left mouse
-button to look, 1–9 jump to the named views, O toggles the orbit, Esc quits.
+button to look, 1–9 jump to the named views, O toggles the orbit, F4 toggles
+the four-textures debug view (runtime/debug4.py), Esc quits.
 """
 
 from __future__ import annotations
@@ -88,8 +89,11 @@ def _orbit_camera(scene: Scene, seconds: float) -> FlyCamera:
 
 
 def run_window(scene: Scene, *, size=(1280, 720), shadows: dict[str, str] | None = None,
-               max_frames: int | None = None, screenshot: Path | None = None) -> int:
-    """Open the window and run until closed (or ``max_frames``, then write ``screenshot`` as PNG)."""
+               max_frames: int | None = None, screenshot: Path | None = None, debug4: bool = False) -> int:
+    """Open the window and run until closed (or ``max_frames``, then write ``screenshot`` as PNG).
+
+    ``debug4``: start with the four-textures view on (F4 toggles it).
+    """
     import moderngl
 
     from runtime import images
@@ -114,16 +118,19 @@ def run_window(scene: Scene, *, size=(1280, 720), shadows: dict[str, str] | None
         glfw.swap_interval(1)
         ctx = moderngl.create_context(require=450)
         check_context(ctx)
-        return _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, PresentPass, images)
+        return _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, PresentPass, images,
+                     debug4)
     finally:
         if window is not None:
             glfw.destroy_window(window)
         glfw.terminate()
 
 
-def _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, PresentPass, images) -> int:
+def _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, PresentPass, images,
+          debug4=False) -> int:
     fly = FlyCamera.from_view(scene.views[0])
     orbit = False
+    debug = {"on": bool(debug4), "texture": None}  # F4: the four-textures view, uploaded each frame
     state = {"drag": None}
     renderer = present = None
     frames = 0
@@ -137,6 +144,8 @@ def _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, P
             glfw.set_window_should_close(window, True)
         elif key == glfw.KEY_O:
             orbit = not orbit
+        elif key == glfw.KEY_F4:
+            debug["on"] = not debug["on"]
         elif glfw.KEY_1 <= key <= glfw.KEY_9 and key - glfw.KEY_1 < len(scene.views):
             fly, orbit = FlyCamera.from_view(scene.views[key - glfw.KEY_1]), False
 
@@ -171,7 +180,17 @@ def _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, P
             if orbit:
                 fly = _orbit_camera(scene, now - started)
             renderer.render(fly.camera(renderer.size))
-            present.run(renderer.display_texture, (width, height))
+            shown = renderer.display_texture
+            if debug["on"]:
+                image = renderer.aov("debug4")  # (H, W, 3) uint8, top row first
+                if debug["texture"] is None or debug["texture"].size != renderer.size:
+                    if debug["texture"] is not None:
+                        debug["texture"].release()
+                    debug["texture"] = ctx.texture(renderer.size, 4)
+                rgba = np.concatenate([image, np.full(image.shape[:2] + (1,), 255, np.uint8)], axis=2)
+                debug["texture"].write(np.ascontiguousarray(rgba[::-1]).tobytes())
+                shown = debug["texture"]
+            present.run(shown, (width, height))
             frames += 1
             if max_frames is not None and frames >= max_frames:
                 if screenshot is not None:
@@ -187,4 +206,6 @@ def _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, P
             renderer.release()
         if present is not None:
             present.release()
+        if debug["texture"] is not None:
+            debug["texture"].release()
         ctx.release()

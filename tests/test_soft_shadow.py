@@ -15,6 +15,7 @@ change of the method, to be measured and documented, not a reason to loosen them
 from __future__ import annotations
 
 import dataclasses
+import io
 
 import numpy as np
 import pytest
@@ -118,13 +119,13 @@ def measured(ctx, demo_scene):
 # Bounds: measured (soft, pcss, blur with its best sigma) at SIZE on llvmpipe, plus about 25 % (docs/soft-shadows.md):
 # label -> method -> (MAE in the penumbra, RMSE in the penumbra, MAE over all covered pixels)
 BOUNDS = {
-    "box_over_plane": {"soft": (0.033, 0.070, 0.0020), "pcss": (0.034, 0.063, 0.0022), "blur": (0.038, 0.076, 0.0050)},
-    "two_overlapping": {"soft": (0.053, 0.107, 0.0060), "pcss": (0.053, 0.085, 0.0062), "blur": (0.088, 0.142, 0.013)},
-    "thin_pole": {"soft": (0.062, 0.105, 0.0023), "pcss": (0.056, 0.088, 0.0022), "blur": (0.099, 0.159, 0.0038)},
-    "far_above": {"soft": (0.047, 0.074, 0.0064), "pcss": (0.038, 0.057, 0.0050), "blur": (0.052, 0.066, 0.0070)},
-    "large_light": {"soft": (0.055, 0.110, 0.0064), "pcss": (0.041, 0.062, 0.0048), "blur": (0.083, 0.149, 0.014)},
-    "demo main": {"soft": (0.091, 0.170, 0.014), "pcss": (0.051, 0.109, 0.0077), "blur": (0.119, 0.195, 0.020)},
-    "demo sculpture": {"soft": (0.097, 0.229, 0.0102), "pcss": (0.064, 0.214, 0.0054), "blur": (0.089, 0.154, 0.0087)},
+    "box_over_plane": {"soft": (0.031, 0.064, 0.0018), "pcss": (0.034, 0.063, 0.0022), "blur": (0.038, 0.076, 0.0050)},
+    "two_overlapping": {"soft": (0.051, 0.100, 0.0057), "pcss": (0.053, 0.085, 0.0062), "blur": (0.088, 0.142, 0.013)},
+    "thin_pole": {"soft": (0.059, 0.099, 0.0023), "pcss": (0.056, 0.088, 0.0022), "blur": (0.099, 0.159, 0.0038)},
+    "far_above": {"soft": (0.045, 0.072, 0.0060), "pcss": (0.038, 0.057, 0.0050), "blur": (0.052, 0.066, 0.0070)},
+    "large_light": {"soft": (0.053, 0.108, 0.0063), "pcss": (0.041, 0.062, 0.0048), "blur": (0.083, 0.149, 0.014)},
+    "demo main": {"soft": (0.090, 0.162, 0.014), "pcss": (0.051, 0.109, 0.0077), "blur": (0.119, 0.195, 0.020)},
+    "demo sculpture": {"soft": (0.076, 0.177, 0.0082), "pcss": (0.064, 0.214, 0.0054), "blur": (0.089, 0.154, 0.0087)},
 }
 
 
@@ -329,3 +330,85 @@ def test_soft_pass_releases_everything(ctx):
     for method in ("soft", "pcss"):
         _render(ctx, scene, {"lamp": method}, size=(64, 36))
     assert live() == before
+
+
+def test_particles_are_deterministic_inside_the_sphere_and_only_add_light(ctx):
+    from runtime.passes.particles import particle_positions
+
+    center, radius = (0.3, 2.0, -0.4), 0.2
+    a, phase = particle_positions(256, center, radius)
+    b, _ = particle_positions(256, center, radius)
+    np.testing.assert_array_equal(a, b)
+    assert a.shape == (256, 3) and np.all(np.linalg.norm(a - np.asarray(center), axis=1) <= radius)
+    assert np.all((0 <= phase) & (phase < 1)) and len(np.unique(np.round(a, 4), axis=0)) == 256
+    scene = S.SOFT_SCENES["box_over_plane"]()
+    plain = dataclasses.replace(scene.lights[0], particles=0)
+    views = [S.View("lamp", (0.0, 1.8, 3.0), scene.lights[0].position, fov=50.0)]
+    beauty = {}
+    for particles in (0, 128):
+        scene2 = dataclasses.replace(scene, lights=[dataclasses.replace(plain, particles=particles)], views=views)
+        renderer = Renderer(ctx, scene2, (96, 54), shadows={"lamp": "none"})
+        try:
+            renderer.render(renderer.camera())
+            beauty[particles] = renderer.aov("beauty")[..., :3]
+            if particles:
+                assert [name for name, _ in renderer.frame(renderer.camera())].index("particles") > \
+                    [name for name, _ in renderer.frame(renderer.camera())].index("lighting")
+        finally:
+            renderer.release()
+    added = beauty[128] - beauty[0]
+    assert added.min() >= -1e-4 and added.max() > 1.0
+    ys, xs = np.nonzero(added.sum(axis=2) > 1e-3)
+    assert abs(xs.mean() - 48) < 4 and abs(ys.mean() - 27) < 4  # around the light, which the view looks at
+
+
+def test_render_and_demo_write_the_four_textures_view(demo_pack, tmp_path):
+    import subprocess
+    import sys
+
+    from PIL import Image
+
+    from runtime.demo import run_headless
+    from tests.conftest import REPO
+
+    result = subprocess.run([sys.executable, "-m", "bake", "render", str(demo_pack), "--view", "main", "--size",
+                             "128x72", "--aov", "debug4", "--out", str(tmp_path / "r")], capture_output=True,
+                            text=True, cwd=REPO, timeout=300)
+    assert result.returncode == 0, result.stderr
+    image = np.asarray(Image.open(tmp_path / "r" / "debug4.png"))
+    assert image.shape == (72, 128, 3)
+    quadrants = [image[:36, :64], image[:36, 64:], image[36:, :64], image[36:, 64:]]
+    assert all(q.max() > 0 for q in quadrants)  # key's hard mask, lamp's mask, gradient, lamp's visibility
+    assert set(np.unique(quadrants[1])) <= {0, 128, 255}  # the soft mask's three classes
+    assert quadrants[3].mean() > 128  # the lamp's visibility: mostly lit
+    files = run_headless(demo_pack, tmp_path / "d", size=(64, 36), frames=0, debug4=True,
+                         stream=io.StringIO())
+    names = sorted(p.name for p in files)
+    with open_pack(demo_pack) as pack:
+        views = [v.name for v in load_scene(pack).views]
+    assert names == sorted([f"view_{v}.png" for v in views] + [f"debug4_{v}.png" for v in views])
+
+
+def test_bench_configurations_include_soft_and_pcss(demo_scene):
+    from runtime.bench import configurations
+
+    names = [c["name"] for c in configurations(demo_scene)]
+    assert "lamp=soft" in names and "lamp=pcss" in names
+    soft = next(c for c in configurations(demo_scene) if c["name"] == "lamp=soft")
+    assert soft["shadows"] == {"lamp": "soft", "key": "none"} and soft["soft_light"] == "lamp"
+
+
+def test_soft_sub_steps_are_timed_on_their_own(ctx):
+    from runtime.renderer import PassTimer
+
+    scene = S.SOFT_SCENES["box_over_plane"]()
+    renderer = Renderer(ctx, scene, (64, 36), shadows={"lamp": "soft"})
+    try:
+        camera = renderer.camera()
+        timer = PassTimer(ctx, "wall")
+        renderer.render(camera, timer)
+        subs = [n for n in timer.times if n.startswith("shadow:lamp:soft:")]
+        assert subs == [f"shadow:lamp:soft:{s}" for s in ("volume", "wedges", "mask", "gradient")]
+        assert all(timer.times[n] > 0 for n in subs)
+    finally:
+        renderer.release()

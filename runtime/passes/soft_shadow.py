@@ -40,17 +40,24 @@ Steps (each a sub-step of the frame, see :meth:`steps`):
    center on the screen, ``directions`` directions within ``alpha`` of it and
    as many opposite, a search along each for the nearest umbra (first
    group) and lit (second group) pixel, and f(R_light, R_shadow) by
-   ``profile`` (shaders/soft_shadow/gradient.frag has the formulas).
+   ``profile`` (shaders/soft_shadow/gradient.frag has the formulas); where
+   no umbra is within reach, ``fallback``.
 
 Parameters (attributes; change them between runs, except ``directions``,
 ``linear_steps`` and ``binary_steps``, compiled into the shader):
-``directions`` N per group, ``alpha_deg`` half-angle of each group's fan,
-``linear_steps`` and ``binary_steps`` per direction (texture reads per
-penumbra fragment at most 2 + 2 N (linear_steps + binary_steps)),
-``profile`` one of :data:`PROFILES`, ``center_mode`` one of
-:data:`CENTER_MODES`, ``search_scale`` (x the estimated penumbra width),
-``min_search_px`` / ``max_search_px`` (default ``max_search_fraction`` x
-the frame height). Defaults and why: docs/soft-shadows.md.
+``directions`` N per group (3), ``alpha_deg`` half-angle of each group's
+fan (45), ``linear_steps`` L (2) and ``binary_steps`` B (4) per direction
+(texture reads per penumbra fragment at most 2 + 2 N (L + B), plus
+:data:`FALLBACK_TAPS` with the fallback), ``profile`` one of
+:data:`PROFILES` (``"disc"``; ``"sin"`` is the original's form),
+``center_mode`` one of :data:`CENTER_MODES` (``"shadow"``; ``"object"`` is
+the original's), ``fallback`` one of :data:`FALLBACKS` (``"hard_disk"``;
+``"none"`` is the original's, ``"hard_disk_everywhere"`` a measurement
+variant that skips the gradient), ``search_scale`` (0.5 x the penumbra
+width estimated from the nearest caster's bounding sphere),
+``min_search_px`` (2) / ``max_search_px`` (default 0.2 x the frame height).
+Every default is the best of a measurement against Monte-Carlo ground
+truth (tests/soft_sweep.py; docs/soft-shadows.md has the tables).
 
 Shadow centers: one per caster, from the pack (``"auto"``, the bounding-box
 centre, or manual), with the caster's bounding radius about it. A center
@@ -89,7 +96,7 @@ DEFAULT_LINEAR_STEPS = 2
 DEFAULT_BINARY_STEPS = 4
 DEFAULT_PROFILE = "disc"
 DEFAULT_CENTER_MODE = "shadow"
-DEFAULT_SEARCH_SCALE = 1.0
+DEFAULT_SEARCH_SCALE = 0.5
 DEFAULT_MIN_SEARCH_PX = 2.0
 DEFAULT_MAX_SEARCH_FRACTION = 0.2
 FALLBACKS = ("none", "hard_disk", "hard_disk_everywhere")  # index = the shader's u_fallback
