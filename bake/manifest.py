@@ -78,7 +78,8 @@ class ViewSpec:
 @dataclass(frozen=True)
 class EnvironmentSpec:
     map: Path  # absolute
-    cube_size: int
+    cube_size: int  # a power of two, 16 … 4096
+    firefly_threshold: float = 16.0  # × mean brightness; 0 turns the bright-texel split off (docs/ibl.md)
 
 
 @dataclass(frozen=True)
@@ -257,9 +258,13 @@ def load_manifest(path: str | Path) -> Manifest:
     env_table = top.table_of("environment")
     if env_table is not None:
         env = top.child("environment", env_table)
+        cube_size = env.integer("cube_size", 256, minimum=16)
+        if cube_size & (cube_size - 1) or cube_size > 4096:
+            raise env.error("cube_size", f"must be a power of two from 16 to 4096, got {cube_size}")
         environment = EnvironmentSpec(
             map=env.path("map", root, ENVIRONMENT_SUFFIXES, required=True),
-            cube_size=env.integer("cube_size", 256, minimum=4),
+            cube_size=cube_size,
+            firefly_threshold=env.number("firefly_threshold", 16.0, minimum=0.0),
         )
         env.finish()
 

@@ -62,11 +62,12 @@ class Progress:
 class _Job:
     """One step to run: what it is called, its cache key and how to run it."""
 
-    step: str  # cache folder: "render_mesh", "caster", "texture"
+    step: str  # cache folder: "render_mesh", "caster", "texture", "environment", "brdf_lut"
     label: str  # what progress and errors call it
     key: str
     function: object
     args: tuple
+    reports_progress: bool = False  # the function takes progress=callable(message)
 
 
 @dataclass
@@ -106,6 +107,18 @@ def _plan(manifest: Manifest, digests: dict[str, str]) -> list[_Job]:
                              step_key("texture", steps.TEXTURE_VERSION, image=digests[relative]),
                              steps.bake_texture,
                              (path, f"{manifest.path}: materials.{material.name}.{slot} ({relative})")))
+    if manifest.environment is not None:
+        env = manifest.environment
+        relative = manifest.relative(env.map)
+        settings = steps.ibl_settings(env)
+        jobs.append(_Job("environment", "environment",
+                         step_key("environment", steps.ENVIRONMENT_VERSION, map=digests[relative],
+                                  cube_size=env.cube_size, settings=settings.as_dict()),
+                         steps.bake_environment, (env, f"{manifest.path}: environment.map ({relative})", settings),
+                         reports_progress=True))
+        lut_settings = {"lut_size": settings.lut_size, "lut_samples": settings.lut_samples}
+        jobs.append(_Job("brdf_lut", "brdf lut", step_key("brdf_lut", steps.BRDF_LUT_VERSION, **lut_settings),
+                         steps.bake_brdf_lut, (settings,)))
     return jobs
 
 
@@ -120,9 +133,15 @@ def input_digests(manifest: Manifest) -> dict[str, str]:
     return {manifest.relative(p): file_digest(p) for p in sorted(paths)}
 
 
-def _run_job(job: _Job) -> tuple[StepResult, dict[str, float]]:
+def _say_stderr(message: str) -> None:
+    """Progress from a worker process: straight to its (inherited) stderr."""
+    print(f"      {message}", file=sys.stderr, flush=True)
+
+
+def _run_job(job: _Job, say=None) -> tuple[StepResult, dict[str, float]]:
     timings: dict[str, float] = {}
-    return job.function(*job.args, timings=timings), timings
+    kwargs = {"progress": say} if job.reports_progress and say is not None else {}
+    return job.function(*job.args, timings=timings, **kwargs), timings
 
 
 def _run_jobs(jobs: list[_Job], cache: StepCache, jobs_count: int, progress: Progress,
@@ -150,7 +169,8 @@ def _run_jobs(jobs: list[_Job], cache: StepCache, jobs_count: int, progress: Pro
     if jobs_count > 1 and len(missing) > 1:
         with ProcessPoolExecutor(max_workers=jobs_count) as pool:
             started = time.perf_counter()
-            futures = [(job, pool.submit(_run_job, job)) for job in missing]
+            say = None if progress.quiet else _say_stderr
+            futures = [(job, pool.submit(_run_job, job, say)) for job in missing]
             for job, future in futures:
                 result, timings = future.result()
                 finished(job, result, timings, time.perf_counter() - started)
@@ -158,13 +178,15 @@ def _run_jobs(jobs: list[_Job], cache: StepCache, jobs_count: int, progress: Pro
         for job in missing:
             progress.say(f"      {job.label} ...")
             started = time.perf_counter()
-            result, timings = _run_job(job)
+            result, timings = _run_job(job, lambda message: progress.say(f"      {message}"))
             finished(job, result, timings, time.perf_counter() - started)
     return results
 
 
 def _summary(result: StepResult) -> str:
     record = result.record
+    if "summary" in record:
+        return record["summary"]
     if "lod" in record:
         return (f"{record['full']['triangles']} → {record['lod']['triangles']} triangles, "
                 f"{record['full']['open_edges']} open / {record['full']['non_manifold_edges']} non-manifold edges, "
@@ -208,6 +230,29 @@ def assemble(manifest: Manifest, digests: dict[str, str], jobs: list[_Job],
         centers.append(caster.record["center"])
         scene_casters.append({"name": obj.name, "object": obj.name, **caster.record})
     builder.add_array("shadow_centers", np.asarray(centers, dtype=np.float32).reshape(-1, 3))
+    environment = None
+    if manifest.environment is not None:
+        env, lut = by_label["environment"], by_label["brdf lut"]
+        builder.add_array("env/skybox", env.arrays["skybox"])
+        builder.add_array("env/irradiance_sh", env.arrays["irradiance_sh"])
+        builder.add_array("env/irradiance", env.arrays["irradiance"])
+        for m in range(env.record["levels"]):
+            builder.add_array(f"env/specular/{m}", env.arrays[f"specular/{m}"])
+        builder.add_array("env/brdf_lut", lut.arrays["brdf_lut"])
+        environment = {
+            "map": manifest.relative(manifest.environment.map),
+            "cube_size": manifest.environment.cube_size,
+            "levels": env.record["levels"],
+            "roughness": env.record["roughness"],
+            "samples": env.record["samples"],
+            "irradiance_size": env.record["irradiance_size"],
+            "lut_size": lut.record["size"],
+            "bright_texels": env.record["bright_texels"],
+            "bright_threshold": env.record["bright_threshold"],
+            "float16_clamped_texels": env.record["float16_clamped_texels"],
+            "source": env.record["source"],
+            "settings": env.record["settings"],
+        }
 
     materials = {}
     for material in manifest.materials.values():
@@ -223,10 +268,7 @@ def assemble(manifest: Manifest, digests: dict[str, str], jobs: list[_Job],
         "casters": scene_casters,
         "lights": [vars(light) for light in manifest.lights],
         "views": [vars(view) for view in manifest.views],
-        "environment": None if manifest.environment is None else {
-            "map": manifest.relative(manifest.environment.map),
-            "cube_size": manifest.environment.cube_size,
-        },
+        "environment": environment,
     }
     builder.add_json("scene", scene)
     builder.add_json("metadata", {
@@ -235,7 +277,8 @@ def assemble(manifest: Manifest, digests: dict[str, str], jobs: list[_Job],
         "inputs": digests,
         "settings": {"layout_version": PACK_LAYOUT_VERSION,
                      "steps": {"render_mesh": steps.RENDER_MESH_VERSION, "caster": steps.CASTER_VERSION,
-                               "texture": steps.TEXTURE_VERSION}},
+                               "texture": steps.TEXTURE_VERSION, "environment": steps.ENVIRONMENT_VERSION,
+                               "brdf_lut": steps.BRDF_LUT_VERSION}},
         "tools": tool_versions(),
     })
     return builder.to_bytes()

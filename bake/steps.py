@@ -13,13 +13,15 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from bake import adjacency, lod, mesh, meshio, images, render_mesh
+from bake import adjacency, ibl, lod, mesh, meshio, images, render_mesh
 from bake.cache import StepResult
-from bake.manifest import ObjectSpec
+from bake.manifest import EnvironmentSpec, ObjectSpec
 
 RENDER_MESH_VERSION = 1
 CASTER_VERSION = 1
 TEXTURE_VERSION = 1
+ENVIRONMENT_VERSION = 1
+BRDF_LUT_VERSION = 1
 
 
 @contextmanager
@@ -112,3 +114,81 @@ def bake_texture(path, label: str, timings: dict | None = None) -> StepResult:
     with _stage(timings, "textures"):
         pixels = images.read_texture(path, label)
     return StepResult(arrays={"pixels": pixels}, record={"width": pixels.shape[1], "height": pixels.shape[0]})
+
+
+FLOAT16_MAX = float(np.finfo(np.float16).max)
+
+
+def _rgba16(cube: np.ndarray) -> np.ndarray:
+    """(6, n, n, 3) float radiance → (6, n, n, 4) float16 with alpha 1 (values above the float16 maximum clamp to it)."""
+    rgba = np.concatenate([np.minimum(cube, FLOAT16_MAX), np.ones(cube.shape[:-1] + (1,), cube.dtype)], axis=-1)
+    return rgba.astype(np.float16)
+
+
+def ibl_settings(spec: EnvironmentSpec) -> ibl.IBLSettings:
+    """The IBL settings a manifest's ``[environment]`` asks for (the rest are the defaults)."""
+    return ibl.IBLSettings(firefly_threshold=spec.firefly_threshold)
+
+
+def bake_environment(spec: EnvironmentSpec, label: str, settings: ibl.IBLSettings, timings: dict | None = None,
+                     progress=None) -> StepResult:
+    """The environment's IBL maps (docs/ibl.md).
+
+    Arrays: ``skybox`` (6, N, N, 4) float16 linear radiance; ``irradiance_sh`` (9, 3)
+    float32 radiance SH L_lm; ``irradiance`` (6, M, M, 4) float16 E/π;
+    ``specular/<m>`` (6, N>>m, N>>m, 4) float16 at roughness m/(levels − 1), mip 0 a copy of
+    the skybox. ``progress(message)`` hears about each specular mip.
+    """
+    say = progress or (lambda message: None)
+    size = spec.cube_size
+    with _stage(timings, "ibl_cube"):
+        pixels = images.read_environment(spec.map, label)
+        layout = ibl.environment_layout(pixels.shape[1], pixels.shape[0])
+        cube = ibl.environment_to_cube(pixels, size)
+        mean = ibl.mean_brightness(cube)
+        if settings.firefly_threshold > 0:
+            clamped, bright = ibl.split_bright(cube, settings.firefly_threshold * mean, settings.firefly_max_texels)
+        else:
+            clamped, bright = cube, None
+        clamped_mips = ibl.box_mip_chain(clamped)
+    say(f"environment: {pixels.shape[1]}×{pixels.shape[0]} {layout} → {size}² cube, "
+        f"{0 if bright is None else bright.count} bright texels split off")
+    with _stage(timings, "ibl_sh"):
+        sh = ibl.project_sh9(cube).astype(np.float32)
+    with _stage(timings, "ibl_irradiance"):
+        irradiance = ibl.irradiance_cube(clamped_mips, settings.irradiance_size, settings.irradiance_source, bright)
+    levels = ibl.specular_levels(size, settings.smallest_mip)
+    with _stage(timings, "ibl_specular"):
+        specular = ibl.prefilter_chain(cube, clamped_mips, levels, base_samples=settings.base_samples,
+                                       max_samples=settings.max_samples, lod_offset=settings.lod_offset,
+                                       bright=bright, progress=say)
+    skybox = _rgba16(cube)
+    arrays = {"skybox": skybox, "irradiance_sh": sh, "irradiance": _rgba16(irradiance)}
+    for m, mip in enumerate(specular):
+        arrays[f"specular/{m}"] = skybox if m == 0 else _rgba16(mip)
+    record = {
+        "summary": f"{pixels.shape[1]}×{pixels.shape[0]} {layout} → {size}² cube, {levels} specular mips, "
+                   f"{settings.irradiance_size}² irradiance",
+        "source": {"width": int(pixels.shape[1]), "height": int(pixels.shape[0]), "layout": layout},
+        "cube_size": size,
+        "levels": levels,
+        "roughness": [float(r) for r in ibl.roughness_for_mip(np.arange(levels), levels)],
+        "samples": [0] + [ibl.specular_sample_count(m, settings.base_samples, settings.max_samples)
+                          for m in range(1, levels)],
+        "irradiance_size": settings.irradiance_size,
+        "mean_radiance": mean,
+        "bright_texels": 0 if bright is None else bright.count,
+        "bright_threshold": None if bright is None else bright.threshold,
+        "float16_clamped_texels": int(np.count_nonzero((cube > FLOAT16_MAX).any(axis=-1))),
+        "settings": settings.as_dict(),
+    }
+    return StepResult(arrays=arrays, record=record)
+
+
+def bake_brdf_lut(settings: ibl.IBLSettings, timings: dict | None = None) -> StepResult:
+    """The split-sum BRDF LUT (S, S, 2) float32 (:func:`bake.ibl.brdf_lut`); independent of the environment."""
+    with _stage(timings, "ibl_lut"):
+        lut = ibl.brdf_lut(settings.lut_size, settings.lut_samples)
+    return StepResult(arrays={"brdf_lut": lut},
+                      record={"summary": f"{settings.lut_size}² split-sum LUT, {settings.lut_samples} samples",
+                              "size": settings.lut_size, "samples": settings.lut_samples})
