@@ -107,4 +107,32 @@ def export(pack: Pack, folder: Path) -> list[Path]:
     centers_path = folder / "shadow_centers.json"
     centers_path.write_text(json.dumps(centers, indent=2, sort_keys=True) + "\n", encoding="utf-8")
     written.append(centers_path)
+    if "env/skybox" in pack.sections:
+        written += export_environment(pack, folder)
+    return written
+
+
+#: File-name spelling of the cube faces +X −X +Y −Y +Z −Z (runtime.ibl.FACE_NAMES).
+FACE_FILE_NAMES = ("px", "nx", "py", "ny", "pz", "nz")
+
+
+def export_environment(pack: Pack, folder: Path) -> list[Path]:
+    """Write the IBL cubes as float32 RGB EXR faces (row 0 = the face's top row, docs/ibl.md):
+    ``env_skybox_<face>.exr``, ``env_irradiance_<face>.exr`` (E/π), ``env_specular_<mip>_<face>.exr``,
+    and ``env_brdf_lut.exr`` (R = A, G = B; top row = roughness 0)."""
+    from runtime.images import exr_bytes, write_image
+
+    written = []
+    cubes = [("env_skybox", "env/skybox"), ("env_irradiance", "env/irradiance")]
+    cubes += [(f"env_specular_{name.rsplit('/', 1)[1]}", name) for name in pack.names("env/specular/")]
+    for stem, section in cubes:
+        cube = pack.array(section)
+        for face, face_name in enumerate(FACE_FILE_NAMES):
+            path = folder / f"{stem}_{face_name}.exr"
+            write_image(path, exr_bytes(cube[face, :, :, :3]))
+            written.append(path)
+    if "env/brdf_lut" in pack.sections:
+        path = folder / "env_brdf_lut.exr"
+        write_image(path, exr_bytes(pack.array("env/brdf_lut"), ("R", "G")))
+        written.append(path)
     return written
