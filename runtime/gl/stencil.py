@@ -200,6 +200,24 @@ def zfail_two_sided() -> None:
     stencil_write_mask(0xFF)
 
 
+def draw_split_by_stencil(draw) -> None:
+    """Call ``draw(0)`` for the pixels whose stencil is 0 and ``draw(1)`` for the rest.
+
+    A full-screen resolve drawn this way writes every pixel exactly once and
+    leaves the stencil untouched; the stencil test is off again afterwards.
+    """
+    set_stencil_test(True)
+    stencil_op("both", "keep", "keep", "keep")
+    stencil_write_mask(0x00)
+    try:
+        for flag, func in ((0, "equal"), (1, "notequal")):
+            stencil_func("both", func, 0, 0xFF)
+            draw(flag)
+    finally:
+        stencil_write_mask(0xFF)
+        set_stencil_test(False)
+
+
 def clear_stencil(fbo: moderngl.Framebuffer, value: int = 0) -> None:
     """Set every stencil value of ``fbo`` to ``value`` (all 8 bits; ignores scissor state)."""
     stencil_write_mask(0xFF)

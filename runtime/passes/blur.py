@@ -22,6 +22,7 @@ import math
 import moderngl
 
 from runtime.gl import stencil
+from runtime.passes.targets import screen_targets
 from runtime.shaderlib import load_program
 
 
@@ -39,11 +40,7 @@ class BlurPass:
         self._targets: dict[str, moderngl.Texture] = {}
         try:
             self.program = load_program(ctx, "common/fullscreen.vert", "blur/gaussian.frag")
-            for name in ("horizontal", "visibility"):
-                tex = ctx.texture(self.size, 1, dtype="f4")
-                tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-                tex.repeat_x = tex.repeat_y = False
-                self._targets[name] = tex
+            self._targets = screen_targets(ctx, self.size, (("horizontal", 1, "f4"), ("visibility", 1, "f4")))
             self._fbos = [ctx.framebuffer(color_attachments=[self._targets[n]]) for n in ("horizontal", "visibility")]
             self._vao = ctx.vertex_array(self.program, [])
         except BaseException:

@@ -26,6 +26,7 @@ from runtime.camera import Camera, gl_bytes
 from runtime.gl import stencil
 from runtime.gl.readback import read_texture
 from runtime.gpu_scene import GpuScene
+from runtime.passes.targets import screen_targets
 from runtime.shaderlib import load_program
 
 
@@ -44,13 +45,9 @@ class GBufferPass:
         self._vaos = []
         try:
             self.program = load_program(ctx, "gbuffer/gbuffer.vert", "gbuffer/gbuffer.frag")
-            for name, components, dtype in (
+            self._targets = screen_targets(ctx, self.size, (
                 ("position", 4, "f4"), ("normal", 4, "f2"), ("albedo", 4, "f2"), ("material", 4, "f1"),
-            ):
-                tex = ctx.texture(self.size, components, dtype=dtype)
-                tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-                tex.repeat_x = tex.repeat_y = False
-                self._targets[name] = tex
+            ))
             self.depth_stencil = stencil.DepthStencil(ctx, self.size)
             self.fbo = stencil.framebuffer(ctx, list(self._targets.values()), self.depth_stencil)
             self._vaos = gpu_scene.mesh_vaos(self.program)

@@ -78,6 +78,7 @@ from runtime.gl import stencil
 from runtime.gpu_scene import GpuScene
 from runtime.passes.gbuffer import GBufferPass
 from runtime.passes.shadow_volume import DEFAULT_FALLOFF
+from runtime.passes.targets import SHADOW_TARGETS, screen_targets
 from runtime.scene import Light
 from runtime.shaderlib import load_program
 
@@ -159,11 +160,7 @@ class ShadowMapPass:
             self.cube.filter = (moderngl.NEAREST, moderngl.NEAREST)
             self.cube.repeat_x = self.cube.repeat_y = False
             self.cube_fbo = ctx.framebuffer(color_attachments=[self.cube])  # layered: all 6 faces
-            for name, components, dtype in (("mask", 2, "f2"), ("visibility", 1, "f4")):
-                tex = ctx.texture(self.size, components, dtype=dtype)
-                tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-                tex.repeat_x = tex.repeat_y = False
-                self._targets[name] = tex
+            self._targets = screen_targets(ctx, self.size, SHADOW_TARGETS)
             self.fbo = ctx.framebuffer(color_attachments=list(self._targets.values()))
             self._vaos = gpu_scene.caster_vaos(self.distance_program)
             self._mask_vao = ctx.vertex_array(self.mask_program, [])

@@ -53,6 +53,7 @@ from runtime.camera import Camera, gl_bytes
 from runtime.gl import stencil
 from runtime.gpu_scene import GpuScene
 from runtime.passes.gbuffer import GBufferPass
+from runtime.passes.targets import SHADOW_TARGETS, screen_targets
 from runtime.scene import Light
 from runtime.shaderlib import load_program
 
@@ -134,11 +135,7 @@ class ShadowVolumePass:
                 ctx, "shadow_volume/volume.vert", "shadow_volume/volume.frag", "shadow_volume/volume.geom"
             )
             self.mask_program = load_program(ctx, "common/fullscreen.vert", "shadow_volume/mask.frag")
-            for name, components, dtype in (("mask", 2, "f2"), ("visibility", 1, "f4")):
-                tex = ctx.texture(self.size, components, dtype=dtype)
-                tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-                tex.repeat_x = tex.repeat_y = False
-                self._targets[name] = tex
+            self._targets = screen_targets(ctx, self.size, SHADOW_TARGETS)
             # Colour targets + the G-buffer's depth-stencil: the volumes are drawn
             # with colour writes off, the mask with the stencil test on.
             self.fbo = stencil.framebuffer(ctx, list(self._targets.values()), gbuffer.depth_stencil)
@@ -214,17 +211,14 @@ class ShadowVolumePass:
         prog["u_position"].value = 0
         prog["u_light"].value = tuple(float(x) for x in self.light.position)
         prog["u_falloff"].value = self.falloff
-        stencil.set_stencil_test(True)
-        stencil.stencil_op("both", "keep", "keep", "keep")
-        stencil.stencil_write_mask(0x00)
+
+        def draw(shadowed: int) -> None:
+            prog["u_shadowed"].value = shadowed
+            self._mask_vao.render(moderngl.TRIANGLES, vertices=3)
+
         try:
-            for shadowed, func in ((0, "equal"), (1, "notequal")):
-                stencil.stencil_func("both", func, 0, 0xFF)
-                prog["u_shadowed"].value = shadowed
-                self._mask_vao.render(moderngl.TRIANGLES, vertices=3)
+            stencil.draw_split_by_stencil(draw)
         finally:
-            stencil.stencil_write_mask(0xFF)
-            stencil.set_stencil_test(False)
             self.fbo.depth_mask = True
 
     def read_stencil(self) -> np.ndarray:

@@ -84,6 +84,7 @@ from runtime.gl import stencil
 from runtime.gpu_scene import GpuScene
 from runtime.passes.gbuffer import GBufferPass
 from runtime.passes.shadow_volume import DEFAULT_FALLOFF, ShadowVolumePass
+from runtime.passes.targets import SHADOW_TARGETS, screen_targets
 from runtime.scene import Light
 from runtime.shaderlib import load_program
 
@@ -198,11 +199,7 @@ class SoftShadowPass:
                 defines={"DIRECTIONS": directions, "LINEAR_STEPS": linear_steps, "BINARY_STEPS": binary_steps,
                          "FALLBACK_TAPS": FALLBACK_TAPS},
             )
-            for name, components, dtype in (("mask", 2, "f2"), ("visibility", 1, "f4"), ("gradient", 4, "f2")):
-                tex = ctx.texture(self.size, components, dtype=dtype)
-                tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-                tex.repeat_x = tex.repeat_y = False
-                self._targets[name] = tex
+            self._targets = screen_targets(ctx, self.size, SHADOW_TARGETS + (("gradient", 4, "f2"),))
             self.mask_fbo = stencil.framebuffer(ctx, [self._targets["mask"]], gbuffer.depth_stencil)
             self.gradient_fbo = ctx.framebuffer(color_attachments=[self._targets["visibility"],
                                                                    self._targets["gradient"]])
@@ -316,17 +313,14 @@ class SoftShadowPass:
         prog["u_hard"].value = 1
         prog["u_light"].value = tuple(float(x) for x in self.light.position)
         prog["u_falloff"].value = self.falloff
-        stencil.set_stencil_test(True)
-        stencil.stencil_op("both", "keep", "keep", "keep")
-        stencil.stencil_write_mask(0x00)
+
+        def draw(in_wedge: int) -> None:
+            prog["u_in_wedge"].value = in_wedge
+            self._mask_vao.render(moderngl.TRIANGLES, vertices=3)
+
         try:
-            for in_wedge, func in ((0, "equal"), (1, "notequal")):
-                stencil.stencil_func("both", func, 0, 0xFF)
-                prog["u_in_wedge"].value = in_wedge
-                self._mask_vao.render(moderngl.TRIANGLES, vertices=3)
+            stencil.draw_split_by_stencil(draw)
         finally:
-            stencil.stencil_write_mask(0xFF)
-            stencil.set_stencil_test(False)
             self.mask_fbo.depth_mask = True
 
     def resolve_gradient(self, camera: Camera) -> None:

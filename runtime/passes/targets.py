@@ -1,0 +1,28 @@
+"""Screen-sized render targets, made the same way by every pass that writes them."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import moderngl
+
+#: The outputs of every shadow pass: RG16F mask (R class, G strength) and R32F visibility.
+SHADOW_TARGETS = (("mask", 2, "f2"), ("visibility", 1, "f4"))
+
+
+def screen_targets(ctx: moderngl.Context, size: tuple[int, int],
+                   layout: Iterable[tuple[str, int, str]]) -> dict[str, moderngl.Texture]:
+    """One (W, H) texture per (name, components, dtype), nearest-filtered and clamped
+    (they are read texel by texel). The caller owns and releases them."""
+    targets: dict[str, moderngl.Texture] = {}
+    try:
+        for name, components, dtype in layout:
+            texture = ctx.texture(size, components, dtype=dtype)
+            texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            texture.repeat_x = texture.repeat_y = False
+            targets[name] = texture
+    except BaseException:
+        for texture in targets.values():
+            texture.release()
+        raise
+    return targets
