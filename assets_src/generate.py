@@ -872,11 +872,11 @@ def scene_document(sculpture_centroid: np.ndarray) -> dict:
     lights = [
         {
             "name": "key", "type": "point", "position": [1.2, 2.7, 1.2], "color": [1.0, 0.95, 0.88],
-            "intensity": 60.0, "radius": 0.0, "shadow": "volume", "particles": 0,
+            "intensity": 25.0, "radius": 0.0, "shadow": "volume", "particles": 0,
         },
         {
             "name": "lamp", "type": "sphere", "position": [-1.4, 2.5, 1.0], "color": [1.0, 0.8, 0.6],
-            "intensity": 40.0, "radius": 0.15, "shadow": "soft", "particles": 256,
+            "intensity": 15.0, "radius": 0.15, "shadow": "soft", "particles": 256,
         },
     ]
     views = [
@@ -887,7 +887,9 @@ def scene_document(sculpture_centroid: np.ndarray) -> dict:
     ]
     return {
         "scene": {"name": "demo"},
-        "environment": {"map": "env/sky.exr", "cube_size": 256},
+        # The sky lights the room through its open top, while IBL sees no walls:
+        # scaled down, it fills the shadows without washing them out.
+        "environment": {"map": "env/sky.exr", "cube_size": 256, "intensity": 0.2},
         "materials": MATERIALS,
         "objects": objects,
         "lights": lights,

@@ -80,6 +80,7 @@ class EnvironmentSpec:
     map: Path  # absolute
     cube_size: int  # a power of two, 16 … 4096
     firefly_threshold: float = 16.0  # × mean brightness; 0 turns the bright-texel split off (docs/ibl.md)
+    intensity: float = 1.0  # runtime scale of the environment's radiance (skybox and IBL)
 
 
 @dataclass(frozen=True)
@@ -265,6 +266,7 @@ def load_manifest(path: str | Path) -> Manifest:
             map=env.path("map", root, ENVIRONMENT_SUFFIXES, required=True),
             cube_size=cube_size,
             firefly_threshold=env.number("firefly_threshold", 16.0, minimum=0.0),
+            intensity=env.number("intensity", 1.0, minimum=0.0),
         )
         env.finish()
 

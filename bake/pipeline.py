@@ -242,6 +242,7 @@ def assemble(manifest: Manifest, digests: dict[str, str], jobs: list[_Job],
         environment = {
             "map": manifest.relative(manifest.environment.map),
             "cube_size": manifest.environment.cube_size,
+            "intensity": manifest.environment.intensity,
             "levels": env.record["levels"],
             "roughness": env.record["roughness"],
             "samples": env.record["samples"],

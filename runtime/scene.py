@@ -112,6 +112,7 @@ class Environment:
     irradiance: np.ndarray
     specular: tuple[np.ndarray, ...]
     brdf_lut: np.ndarray
+    intensity: float = 1.0  # scale applied to the environment's radiance at runtime (skybox and IBL)
 
 
 @dataclass
@@ -201,6 +202,7 @@ def load_scene(pack) -> Scene:
             raise PackError(f"{pack.path}: env/specular mips must be numbered 0..n-1, found {levels}")
         environment = Environment(
             skybox=array("env/skybox"), irradiance_sh=array("env/irradiance_sh"), irradiance=array("env/irradiance"),
-            specular=tuple(array(f"env/specular/{m}") for m in levels), brdf_lut=array("env/brdf_lut"))
+            specular=tuple(array(f"env/specular/{m}") for m in levels), brdf_lut=array("env/brdf_lut"),
+            intensity=float((record.get("environment") or {}).get("intensity", 1.0)))
     return Scene(name=record.get("name", "scene"), meshes=meshes, materials=materials, textures=textures,
                  casters=casters, full_casters=full_casters, lights=lights, views=views, environment=environment)

@@ -359,3 +359,17 @@ def test_sphere_grid_pictures(gl_context, lut, tmp_path):
                 write_aov(folder, name, out[name], stem=f"grid_{label}_{name}")
     assert (tmp_path / "grid_sky_ldr.png").stat().st_size > 1000
     print(f"\n[pictures] {', '.join(str(f) for f in folders)}")
+
+
+def test_environment_intensity_scales_ibl_and_skybox_linearly(gl_context, lut):
+    import dataclasses
+
+    env = P.constant_environment(1.0, lut=lut)
+    frames = {}
+    for intensity in (1.0, 0.25):
+        scene = _grid_scene(dataclasses.replace(env, intensity=intensity))
+        frames[intensity] = _render(gl_context, scene, (96, 72), aovs=["beauty", "position"])
+    full, quarter = frames[1.0]["beauty"][..., :3], frames[0.25]["beauty"][..., :3]
+    covered = frames[1.0]["position"][..., 3] > 0.5
+    assert covered.any() and (~covered).any()  # spheres and sky both in view
+    np.testing.assert_allclose(quarter, 0.25 * full, rtol=2e-3, atol=1e-6)

@@ -100,6 +100,7 @@ class LightingPass:
             env.specular.use(_ENV_UNITS["u_specular"])
             env.brdf_lut.use(_ENV_UNITS["u_brdf_lut"])
             program["u_specular_levels"].value = env.levels
+        program["u_environment_intensity"].value = 1.0 if env is None else float(env.environment.intensity)
         program["u_has_environment"].value = int(env is not None)
         program["u_ambient"].value = self.ambient
         program["u_eye"].value = tuple(float(c) for c in camera.eye)

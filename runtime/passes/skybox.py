@@ -60,6 +60,7 @@ class SkyboxPass:
         if "u_skybox" in program:
             program["u_skybox"].value = 1
         program["u_has_environment"].value = int(env is not None)
+        program["u_intensity"].value = 1.0 if env is None else float(env.environment.intensity)
         program["u_background"].value = self.background
         program["u_size"].value = tuple(float(c) for c in camera.size)
         program["u_inv_focal"].value = (1.0 / float(camera.proj[0, 0]), 1.0 / float(camera.proj[1, 1]))

@@ -21,6 +21,7 @@ uniform samplerCube u_specular;   // prefiltered radiance, mip m at roughness m 
 uniform sampler2D u_brdf_lut;     // RG split-sum (A, B)
 uniform int u_specular_levels;
 uniform int u_has_environment;
+uniform float u_environment_intensity;  // scale of the environment's radiance (manifest [environment] intensity)
 uniform vec3 u_ambient;           // uniform radiance used when there is no environment
 uniform vec3 u_eye;
 
@@ -47,9 +48,10 @@ void main()
     vec3 prefiltered;
     vec2 ab;
     if (u_has_environment != 0) {
-        irradiance_over_pi = texture(u_irradiance, n).rgb;
+        irradiance_over_pi = u_environment_intensity * texture(u_irradiance, n).rgb;
         vec3 r = reflect(-v, n);
-        prefiltered = textureLod(u_specular, r, specular_lod(roughness, u_specular_levels)).rgb;
+        prefiltered = u_environment_intensity
+                    * textureLod(u_specular, r, specular_lod(roughness, u_specular_levels)).rgb;
         ab = brdf_lut_lookup(u_brdf_lut, n_dot_v, roughness);
     } else {
         irradiance_over_pi = u_ambient;

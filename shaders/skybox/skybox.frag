@@ -4,6 +4,7 @@
 uniform sampler2D u_position;     // RGBA32F, a = covered
 uniform samplerCube u_skybox;     // linear radiance
 uniform int u_has_environment;
+uniform float u_intensity;        // scale of the environment's radiance (manifest [environment] intensity)
 uniform vec3 u_background;        // linear radiance when there is no environment
 uniform vec2 u_size;              // viewport (W, H) pixels
 uniform vec2 u_inv_focal;         // (1 / P[0][0], 1 / P[1][1]) of the projection
@@ -21,5 +22,5 @@ void main()
     }
     vec2 ndc = gl_FragCoord.xy / u_size * 2.0 - 1.0;
     vec3 direction = normalize(u_view_to_world * vec3(ndc * u_inv_focal, -1.0));
-    out_color = vec4(textureLod(u_skybox, direction, 0.0).rgb, 0.0);
+    out_color = vec4(u_intensity * textureLod(u_skybox, direction, 0.0).rgb, 0.0);
 }
