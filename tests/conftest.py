@@ -172,6 +172,12 @@ def gl_context():
     context.release()
 
 
+@pytest.fixture(scope="session")
+def ctx(gl_context):
+    """Short name for :func:`gl_context` in the GL tests."""
+    return gl_context
+
+
 @pytest.fixture
 def simulate_gl33(monkeypatch):
     """Make moderngl behave like a driver that offers only OpenGL 3.3 core."""

@@ -14,15 +14,6 @@ from runtime.gl.context import REQUIRED_LIMITS, DriverInfo, check_driver
 from tests import sv_scenes as S
 
 
-@pytest.fixture(scope="module")
-def ctx():
-    from runtime.gl.context import create_context
-
-    context = create_context()
-    yield context
-    context.release()
-
-
 # -- context ---------------------------------------------------------------------------------
 
 def _good_limits():

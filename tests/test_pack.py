@@ -516,7 +516,7 @@ POS, ADJ = "caster/box/positions", "caster/box/adjacency"
     ],
 )
 def test_hostile_entry(scratch, name, fields, match):
-    rejected(scratch, patch_entry(small_pack(), name, **fields), f"section", match)
+    rejected(scratch, patch_entry(small_pack(), name, **fields), "section", match)
 
 
 def test_name_errors_name_the_section(scratch):

@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 
 from runtime.camera import Camera
-from runtime.gl.readback import read_texture
 from runtime.passes.bloom import BloomPass, chain_sizes
 from runtime.render import write_aov
 from runtime.renderer import Renderer

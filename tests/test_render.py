@@ -13,7 +13,6 @@ import OpenImageIO as oiio
 import pytest
 import trimesh
 
-from runtime.errors import PenumbraError
 from runtime.pack import open_pack
 from runtime.renderer import Renderer
 from runtime.scene import Light, load_scene

@@ -23,15 +23,6 @@ from tests import sv_scenes as S
 SIZE = (256, 144)
 
 
-@pytest.fixture(scope="module")
-def ctx():
-    from runtime.gl.context import create_context
-
-    context = create_context()
-    yield context
-    context.release()
-
-
 def _placed(mesh, center, angle_deg=0.0, axis=(1.0, 0.0, 0.0)):
     mesh = mesh.copy()
     if angle_deg:

@@ -17,15 +17,6 @@ from tests import sv_scenes as S
 SIZE = (256, 144)
 
 
-@pytest.fixture(scope="module")
-def ctx():
-    from runtime.gl.context import create_context
-
-    context = create_context()
-    yield context
-    context.release()
-
-
 def _tilted(mesh, angle_deg, axis, center):
     mesh = mesh.copy()
     mesh.apply_transform(trimesh.transformations.rotation_matrix(np.radians(angle_deg), axis))

@@ -92,15 +92,6 @@ def _measure(ctx, scene, view=None):
 
 
 @pytest.fixture(scope="module")
-def ctx():
-    from runtime.gl.context import create_context
-
-    context = create_context()
-    yield context
-    context.release()
-
-
-@pytest.fixture(scope="module")
 def demo_scene(demo_pack):
     with open_pack(demo_pack) as pack:
         yield load_scene(pack)
