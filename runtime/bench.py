@@ -45,6 +45,7 @@ def configurations(scene) -> list[dict]:
         {"name": f"{point.name}=volume (LOD casters)", "shadows": {point.name: "volume", **others}, "casters": "lod"},
         {"name": f"{point.name}=volume (full casters)", "shadows": {point.name: "volume", **others}, "casters": "full"},
         {"name": f"{point.name}=map", "shadows": {point.name: "map", **others}, "casters": "lod"},
+        {"name": f"{point.name}=izb", "shadows": {point.name: "izb", **others}, "casters": "lod"},
     ]
     sphere = next((light for light in scene.lights if light.type == "sphere" and light.radius > 0), None)
     if sphere is not None:

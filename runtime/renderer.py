@@ -1,7 +1,7 @@
 """The frame: an ordered list of passes wired by name.
 
 G-buffer → one shadow pass per light (its method: ``volume``, ``soft``,
-``map``, ``pcss``, ``none``; see :data:`SHADOW_PASSES`; a pass with
+``izb``, ``map``, ``pcss``, ``none``; see :data:`SHADOW_PASSES`; a pass with
 ``steps(camera)`` contributes each sub-step, e.g. ``shadow:lamp:soft:wedges``)
 → lighting (PBR: image based lighting plus each light × its visibility) →
 skybox → ``particles`` (sphere lights with ``particles > 0``) → bloom →
@@ -30,6 +30,7 @@ from runtime.passes.lighting import DEFAULT_AMBIENT, LightingPass
 from runtime.passes.no_shadow import NoShadowPass
 from runtime.passes.particles import ParticlePass, particle_lights
 from runtime.passes.pcss import PCSSPass
+from runtime.passes.shadow_izb import IrregularZBufferPass
 from runtime.passes.shadow_map import ShadowMapPass
 from runtime.passes.shadow_volume import ShadowVolumePass
 from runtime.passes.skybox import SkyboxPass
@@ -41,12 +42,13 @@ from runtime.scene import SHADOW_METHODS, Scene
 SHADOW_PASSES: dict[str, Callable] = {
     "volume": lambda ctx, scene, gbuffer, light: ShadowVolumePass(ctx, scene, gbuffer, light),
     "map": lambda ctx, scene, gbuffer, light: ShadowMapPass(ctx, scene, gbuffer, light),
+    "izb": lambda ctx, scene, gbuffer, light: IrregularZBufferPass(ctx, scene, gbuffer, light),
     "soft": lambda ctx, scene, gbuffer, light: SoftShadowPass(ctx, scene, gbuffer, light),
     "pcss": lambda ctx, scene, gbuffer, light: PCSSPass(ctx, scene, gbuffer, light),
     "none": lambda ctx, scene, gbuffer, light: NoShadowPass(ctx, gbuffer.size),
 }
 #: methods not implemented yet, and the one drawn instead (with a note)
-SHADOW_FALLBACKS = {"izb": "volume"}
+SHADOW_FALLBACKS: dict[str, str] = {}
 
 BASE_AOVS = ("beauty", "ldr", "position", "normal", "depth", "albedo", "material", "bloom")
 LIGHT_AOVS = ("mask", "visibility")
