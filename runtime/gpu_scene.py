@@ -6,7 +6,9 @@ Render meshes: one interleaved VBO per mesh, 12 float32 per vertex
 Casters: a positions VBO (``in_position``, 3 float32) and a uint32 IBO of the
 (T, 6) adjacency, drawn as ``GL_TRIANGLES_ADJACENCY`` (6 indices per triangle).
 Textures: ``Scene.textures`` (H, W, 4) uint8 RGBA, top row first, uploaded
-with row 0 at v = 1 (so glTF/OBJ uvs, v up, address them unflipped), mipmapped.
+with row 0 at v = 1 (so glTF/OBJ uvs, v up, address them unflipped), mipmapped;
+base-colour maps are decoded from sRGB to linear float16 first, so filtering
+and mip averaging happen on linear values.
 
 Vertex arrays bind a program, so :meth:`GpuScene.mesh_vaos` /
 :meth:`GpuScene.caster_vaos` build them for a pass's program; the pass owns
@@ -21,6 +23,7 @@ import moderngl
 import numpy as np
 
 from runtime.errors import PenumbraError
+from runtime.images import srgb8_to_linear
 from runtime.scene import Caster, Material, RenderMesh, Scene
 
 MESH_FORMAT = "3f 3f 4f 2f"
@@ -65,8 +68,9 @@ class GpuScene:
         self.casters: list[GpuCaster] = []
         self.textures: dict[str, moderngl.Texture] = {}
         try:
+            srgb = {m.base_color_map for m in scene.materials.values() if m.base_color_map}
             for key, image in scene.textures.items():
-                self.textures[key] = self._texture(image, key)
+                self.textures[key] = self._texture(image, key, srgb=key in srgb)
             for mesh in scene.meshes:
                 self.meshes.append(self._mesh(mesh))
             for caster in scene.casters:
@@ -75,12 +79,19 @@ class GpuScene:
             self.release()
             raise
 
-    def _texture(self, image: np.ndarray, key: str) -> moderngl.Texture:
+    def _texture(self, image: np.ndarray, key: str, *, srgb: bool) -> moderngl.Texture:
+        """``srgb``: decoded to linear float16 here (exactly; llvmpipe's SRGB8_ALPHA8 decode is
+        off by up to 0.4 %), so that filtering and mipmaps average linear values."""
         image = np.asarray(image)
         if image.ndim != 3 or image.shape[2] != 4 or image.dtype != np.uint8:
             raise PenumbraError(f"texture {key!r} must be (H, W, 4) uint8, got {image.shape} {image.dtype}")
         h, w = image.shape[:2]
-        tex = self.ctx.texture((w, h), 4, np.ascontiguousarray(image[::-1]).tobytes())
+        rows = np.ascontiguousarray(image[::-1])
+        if srgb:
+            linear = np.concatenate([srgb8_to_linear(rows[..., :3]), rows[..., 3:] / 255.0], axis=2)
+            tex = self.ctx.texture((w, h), 4, linear.astype(np.float16).tobytes(), dtype="f2")
+        else:
+            tex = self.ctx.texture((w, h), 4, rows.tobytes())
         tex.build_mipmaps()
         tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
         tex.repeat_x = tex.repeat_y = True

@@ -102,6 +102,12 @@ def write_image(path: Path, data: bytes) -> None:
         raise PenumbraError(f"{path}: cannot write image: {exc.strerror}") from exc
 
 
+def srgb8_to_linear(encoded: np.ndarray) -> np.ndarray:
+    """sRGB-encoded uint8 → linear float64 in [0, 1] (IEC 61966-2-1 piecewise curve)."""
+    c = np.asarray(encoded, dtype=np.float64) / 255.0
+    return np.where(c <= 0.04045, c / 12.92, np.power((c + 0.055) / 1.055, 2.4))
+
+
 def linear_to_srgb8(linear: np.ndarray) -> np.ndarray:
     """Linear [0, 1] values → sRGB-encoded uint8 (IEC 61966-2-1 piecewise curve)."""
     x = np.clip(np.nan_to_num(linear, nan=0.0), 0.0, 1.0)

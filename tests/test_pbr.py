@@ -372,3 +372,23 @@ def test_environment_intensity_scales_ibl_and_skybox_linearly(gl_context, lut):
     covered = frames[1.0]["position"][..., 3] > 0.5
     assert covered.any() and (~covered).any()  # spheres and sky both in view
     np.testing.assert_allclose(quarter, 0.25 * full, rtol=2e-3, atol=1e-6)
+
+
+def test_base_colour_maps_filter_in_linear_space(gl_context):
+    """A black/white checker seen from far away averages to linear 0.5 (sRGB-space averaging would give 0.21)."""
+    repeats = 64.0
+    quad = RenderMesh(
+        "quad", positions=np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], np.float32),
+        normals=np.tile(np.array([0, 0, 1], np.float32), (4, 1)),
+        tangents=np.tile(np.array([1, 0, 0, 1], np.float32), (4, 1)),
+        uvs=np.array([[0, 0], [repeats, 0], [repeats, repeats], [0, repeats]], np.float32),
+        indices=np.array([[0, 1, 2], [0, 2, 3]], np.uint32), material="checker")
+    checker = (np.indices((8, 8)).sum(axis=0) % 2 * 255).astype(np.uint8)
+    texture = np.dstack([checker, checker, checker, np.full_like(checker, 255)])
+    scene = Scene("checker", meshes=[quad], textures={"c": texture},
+                  materials={"checker": Material("checker", (1.0, 1.0, 1.0), base_color_map="c")},
+                  views=[View("front", (0.0, 0.0, 3.0), (0.0, 0.0, 0.0), fov=30.0)])
+    out = _render(gl_context, scene, (32, 32), aovs=["albedo", "position"])
+    covered = out["position"][..., 3] > 0.5
+    assert covered.all()
+    np.testing.assert_allclose(out["albedo"][covered].mean(), 0.5, atol=0.02)

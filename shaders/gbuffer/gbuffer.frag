@@ -4,7 +4,6 @@
 //   1 normal   RGBA16F: world unit shading normal facing the camera, a = 1
 //   2 albedo   RGBA16F: linear base colour, a = 1
 //   3 material RGBA8:   r metallic, g perceptual roughness, b 0, a 1
-#include "common/color.glsl"
 
 in VS_OUT {
     vec3 world;
@@ -19,7 +18,7 @@ uniform float u_roughness;
 uniform int u_has_base_color_map;
 uniform int u_has_mr_map;
 uniform int u_has_normal_map;
-uniform sampler2D u_base_color_map; // sRGB RGBA8
+uniform sampler2D u_base_color_map; // linear RGBA16F (decoded from sRGB at upload, runtime/gpu_scene.py)
 uniform sampler2D u_mr_map;         // glTF packing: g roughness, b metallic (linear)
 uniform sampler2D u_normal_map;     // tangent space, +Y up (OpenGL)
 
@@ -42,7 +41,7 @@ void main()
 
     vec3 albedo = u_base_color;
     if (u_has_base_color_map != 0)
-        albedo *= srgb_to_linear(texture(u_base_color_map, i.uv).rgb);
+        albedo *= texture(u_base_color_map, i.uv).rgb;
     float metallic = u_metallic;
     float roughness = u_roughness;
     if (u_has_mr_map != 0) {
