@@ -27,25 +27,11 @@ from functools import lru_cache
 
 import numpy as np
 
-from runtime.ibl import face_directions, roughness_for_mip
+from runtime.ibl import FACE_AXES, face_directions, roughness_for_mip
 
-# --- face axes (derived from the shared convention, never restated) -------------------------
-
-
-@lru_cache(maxsize=1)
 def face_axes() -> np.ndarray:
-    """(6, 3, 3) float64: per face its (major axis, +column direction, +row direction).
-
-    Derived from :func:`runtime.ibl.face_directions` so that the bake can never
-    disagree with the shared convention: texel (i, j) of an n² face looks along
-    ``major + s·right + t·down`` with s = (j + 0.5)/n·2 − 1, t = (i + 0.5)/n·2 − 1.
-    """
-    d = face_directions(2) * math.sqrt(1.5)  # texel centres at s, t = ±1/2: major ± right/2 ± down/2
-    right = d[:, 0, 1] - d[:, 0, 0]
-    down = d[:, 1, 0] - d[:, 0, 0]
-    major = d.sum(axis=(1, 2)) / 4.0
-    axes = np.stack([major, right, down], axis=1)
-    return np.round(axes)  # exact ±1 / 0 entries
+    """(6, 3, 3) float64 per face (major axis, +column direction, +row direction): :data:`runtime.ibl.FACE_AXES`."""
+    return FACE_AXES
 
 
 def _face_grid(n: int, pad: int = 0) -> tuple[np.ndarray, np.ndarray]:

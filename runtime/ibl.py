@@ -18,9 +18,9 @@ import numpy as np
 
 FACE_NAMES = ("+X", "-X", "+Y", "-Y", "+Z", "-Z")
 
-# For each face: (major axis, direction of increasing s = column, direction of increasing t = row downward)
-# following the OpenGL cube-map table (s right, t down in the face image).
-_FACE_AXES = np.array([
+#: (6, 3, 3) float64: per face (major axis, direction of increasing column s, direction of
+#: increasing row t), following the OpenGL cube-map table (s right, t down in the face image).
+FACE_AXES = np.array([
     [[1, 0, 0], [0, 0, -1], [0, -1, 0]],   # +X
     [[-1, 0, 0], [0, 0, 1], [0, -1, 0]],   # -X
     [[0, 1, 0], [1, 0, 0], [0, 0, 1]],     # +Y
@@ -39,7 +39,7 @@ def face_directions(size: int) -> np.ndarray:
     """
     coords = (np.arange(size, dtype=np.float64) + 0.5) / size * 2.0 - 1.0
     t, s = np.meshgrid(coords, coords, indexing="ij")
-    major, right, down = _FACE_AXES[:, 0], _FACE_AXES[:, 1], _FACE_AXES[:, 2]
+    major, right, down = FACE_AXES[:, 0], FACE_AXES[:, 1], FACE_AXES[:, 2]
     d = (major[:, None, None, :] + s[None, :, :, None] * right[:, None, None, :]
          + t[None, :, :, None] * down[:, None, None, :])
     return d / np.linalg.norm(d, axis=-1, keepdims=True)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
-from runtime.ibl import face_directions, roughness_for_mip
+from runtime.ibl import FACE_AXES, face_directions, roughness_for_mip
 from runtime.scene import Environment, Material, RenderMesh
 
 MIN_PERCEPTUAL_ROUGHNESS = 0.045  # as in shaders/lighting/brdf.glsl
@@ -196,25 +196,13 @@ def sky_environment(size: int = 32, levels: int = 6, skybox_size: int = 64, irra
 
 # ----------------------------------------------------------------------------- cube lookup
 
-def face_axes() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(6, 3) major, right (increasing column), down (increasing row) of each face, from face_directions."""
-    d = face_directions(2)
-    major = d.sum(axis=(1, 2))
-    major /= np.linalg.norm(major, axis=-1, keepdims=True)
-    right = d[:, 0, 1] - d[:, 0, 0]
-    right /= np.linalg.norm(right, axis=-1, keepdims=True)
-    down = d[:, 1, 0] - d[:, 0, 0]
-    down /= np.linalg.norm(down, axis=-1, keepdims=True)
-    return np.round(major), np.round(right), np.round(down)
-
-
 def sample_cube_bilinear(faces: np.ndarray, dirs: np.ndarray, margin: float = 0.02):
     """Bilinear lookup of (6, N, N, C) ``faces`` along (..., 3) ``dirs``; returns (values, valid).
 
     ``valid`` is False where the four texels would straddle a face edge (seamless filtering
     there mixes faces; those pixels are left out of comparisons).
     """
-    major, right, down = face_axes()
+    major, right, down = FACE_AXES[:, 0], FACE_AXES[:, 1], FACE_AXES[:, 2]
     n = faces.shape[1]
     flat = dirs.reshape(-1, 3)
     face = np.argmax(flat @ major.T, axis=1)
