@@ -5,8 +5,10 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
+from runtime.passes.targets import ShadowOutputs
 
-class NoShadowPass:
+
+class NoShadowPass(ShadowOutputs):
     reads = ()
     writes = ("mask", "visibility")
 
@@ -18,10 +20,6 @@ class NoShadowPass:
         }
         for texture in self._targets.values():
             texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
-
-    @property
-    def textures(self) -> dict[str, moderngl.Texture]:
-        return dict(self._targets)
 
     def run(self, camera) -> None:
         """Nothing to do: the textures are constant."""

@@ -80,7 +80,7 @@ from runtime.gpu_scene import GpuScene
 from runtime.passes.gbuffer import GBufferPass
 from runtime.passes.shadow_map import default_near
 from runtime.passes.shadow_volume import DEFAULT_FALLOFF, default_bias
-from runtime.passes.targets import SHADOW_TARGETS, screen_targets
+from runtime.passes.targets import SHADOW_TARGETS, ShadowOutputs, screen_targets
 from runtime.scene import Light
 from runtime.shaderlib import load_compute, load_program
 
@@ -89,7 +89,7 @@ EMPTY = 0xFFFFFFFF  # light_depth where no occluder counts
 WALKS = ("fragment", "geometry")  # where the list walk of step 2 runs
 
 
-class IrregularZBufferPass:
+class IrregularZBufferPass(ShadowOutputs):
     """Shadow mask of ``light`` from the casters of ``gpu_scene`` by an irregular z-buffer (a sphere light: its centre).
 
     ``light``, ``bias`` and ``near`` may change between runs (every run
@@ -160,18 +160,12 @@ class IrregularZBufferPass:
             self.release()
             raise
 
-    @property
-    def textures(self) -> dict[str, moderngl.Texture]:
-        """name -> texture: ``mask`` (RG16F) and ``visibility`` (R32F)."""
-        return dict(self._targets)
-
     def run(self, camera: Camera) -> None:
         """Clear, build the lists from the G-buffer, rasterize the casters against them, resolve the mask.
 
         ``camera`` only fixes the frame size (the G-buffer holds world positions).
         """
-        if tuple(camera.size) != self.size:
-            raise ValueError(f"camera size {camera.size} != pass size {self.size}")
+        self.check_size(camera)
         self.build_lists()
         self.rasterize()
         self.resolve_mask()

@@ -78,7 +78,7 @@ from runtime.gl import stencil
 from runtime.gpu_scene import GpuScene
 from runtime.passes.gbuffer import GBufferPass
 from runtime.passes.shadow_volume import DEFAULT_FALLOFF
-from runtime.passes.targets import SHADOW_TARGETS, screen_targets
+from runtime.passes.targets import SHADOW_TARGETS, ShadowOutputs, screen_targets
 from runtime.scene import Light
 from runtime.shaderlib import load_program
 
@@ -95,7 +95,7 @@ def default_near(gpu_scene: GpuScene) -> float:
     return float(max(NEAR_FRACTION * np.linalg.norm(allp.max(0) - allp.min(0)), 1e-6))
 
 
-class ShadowMapPass:
+class ShadowMapPass(ShadowOutputs):
     """Shadow mask of ``light`` from the casters of ``gpu_scene`` by a cube shadow map (a sphere light: its centre).
 
     ``light`` may be reassigned between runs (a moving light): every run
@@ -168,18 +168,12 @@ class ShadowMapPass:
             self.release()
             raise
 
-    @property
-    def textures(self) -> dict[str, moderngl.Texture]:
-        """name -> texture: ``mask`` (RG16F) and ``visibility`` (R32F)."""
-        return dict(self._targets)
-
     def run(self, camera: Camera) -> None:
         """Render the distance cube around the light, then resolve the mask (PCF) per G-buffer pixel.
 
         ``camera`` only fixes the frame size (the G-buffer holds world positions).
         """
-        if tuple(camera.size) != self.size:
-            raise ValueError(f"camera size {camera.size} != pass size {self.size}")
+        self.check_size(camera)
         self.draw_cube()
         self.resolve_mask()
 

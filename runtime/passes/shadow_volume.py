@@ -53,7 +53,7 @@ from runtime.camera import Camera, gl_bytes
 from runtime.gl import stencil
 from runtime.gpu_scene import GpuScene
 from runtime.passes.gbuffer import GBufferPass
-from runtime.passes.targets import SHADOW_TARGETS, screen_targets
+from runtime.passes.targets import SHADOW_TARGETS, ShadowOutputs, screen_targets
 from runtime.scene import Light
 from runtime.shaderlib import load_program
 
@@ -98,7 +98,7 @@ def default_bias(gpu_scene: GpuScene) -> float:
     return float(max(BIAS_FRACTION * np.linalg.norm(allp.max(0) - allp.min(0)), 1e-6))
 
 
-class ShadowVolumePass:
+class ShadowVolumePass(ShadowOutputs):
     """Shadow mask of ``light`` from the casters of ``gpu_scene`` (a sphere light: of its centre).
 
     ``light`` may be reassigned between runs (a moving light); the stencil is
@@ -145,15 +145,9 @@ class ShadowVolumePass:
             self.release()
             raise
 
-    @property
-    def textures(self) -> dict[str, moderngl.Texture]:
-        """name -> texture: ``mask`` (RG16F) and ``visibility`` (R32F)."""
-        return dict(self._targets)
-
     def run(self, camera: Camera) -> None:
         """Clear the stencil, count the volumes of every caster, resolve the mask."""
-        if tuple(camera.size) != self.size:
-            raise ValueError(f"camera size {camera.size} != pass size {self.size}")
+        self.check_size(camera)
         self.fbo.use()
         stencil.clear_stencil(self.fbo, 0)
         self.draw_volumes(camera)

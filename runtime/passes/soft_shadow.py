@@ -84,7 +84,7 @@ from runtime.gl import stencil
 from runtime.gpu_scene import GpuScene
 from runtime.passes.gbuffer import GBufferPass
 from runtime.passes.shadow_volume import DEFAULT_FALLOFF, ShadowVolumePass
-from runtime.passes.targets import SHADOW_TARGETS, screen_targets
+from runtime.passes.targets import SHADOW_TARGETS, ShadowOutputs, screen_targets
 from runtime.scene import Light
 from runtime.shaderlib import load_program
 
@@ -131,7 +131,7 @@ def texture_reads_per_fragment(directions: int, linear_steps: int, binary_steps:
     return 2 + 2 * directions * (linear_steps + binary_steps) + (FALLBACK_TAPS if fallback != "none" else 0)
 
 
-class SoftShadowPass:
+class SoftShadowPass(ShadowOutputs):
     """Soft shadow mask of the sphere ``light`` from the casters of ``gpu_scene``.
 
     ``light`` may be reassigned between runs; every run clears the stencil,
@@ -263,8 +263,7 @@ class SoftShadowPass:
             step()
 
     def _check_size(self, camera: Camera) -> None:
-        if tuple(camera.size) != self.size:
-            raise ValueError(f"camera size {camera.size} != pass size {self.size}")
+        self.check_size(camera)
 
     def draw_wedges(self, camera: Camera) -> None:
         """Clear the stencil, then stencil += winding number of the wedges around each G-buffer point."""
