@@ -58,6 +58,15 @@ def _f32(a, shape_tail, what) -> np.ndarray:
     return a
 
 
+def caster_diagonal(casters) -> float | None:
+    """Diagonal (metres) of the bounding box of all vertices of ``casters`` (GpuCaster), None if there are none."""
+    points = [np.asarray(c.caster.positions, np.float64) for c in casters if len(c.caster.positions)]
+    if not points:
+        return None
+    every = np.concatenate(points)
+    return float(np.linalg.norm(every.max(0) - every.min(0)))
+
+
 class GpuScene:
     """GL copies of a scene's render meshes, casters and textures (context passed in)."""
 

@@ -75,7 +75,7 @@ import numpy as np
 
 from runtime.camera import Camera
 from runtime.gl import stencil
-from runtime.gpu_scene import GpuScene
+from runtime.gpu_scene import GpuScene, caster_diagonal
 from runtime.passes.gbuffer import GBufferPass
 from runtime.passes.shadow_volume import DEFAULT_FALLOFF
 from runtime.passes.targets import SHADOW_TARGETS, ShadowOutputs, screen_targets
@@ -88,11 +88,8 @@ EMPTY = float("inf")  # cube value where no caster is seen
 
 def default_near(gpu_scene: GpuScene) -> float:
     """NEAR_FRACTION x the diagonal (metres) of the bounding box of all caster vertices (>= 1e-6)."""
-    points = [np.asarray(c.caster.positions, np.float64) for c in gpu_scene.casters if len(c.caster.positions)]
-    if not points:
-        return 1e-3
-    allp = np.concatenate(points)
-    return float(max(NEAR_FRACTION * np.linalg.norm(allp.max(0) - allp.min(0)), 1e-6))
+    diagonal = caster_diagonal(gpu_scene.casters)
+    return 1e-3 if diagonal is None else max(NEAR_FRACTION * diagonal, 1e-6)
 
 
 class ShadowMapPass(ShadowOutputs):

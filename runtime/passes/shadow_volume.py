@@ -51,7 +51,7 @@ import numpy as np
 
 from runtime.camera import Camera, gl_bytes
 from runtime.gl import stencil
-from runtime.gpu_scene import GpuScene
+from runtime.gpu_scene import GpuScene, caster_diagonal
 from runtime.passes.gbuffer import GBufferPass
 from runtime.passes.targets import SHADOW_TARGETS, ShadowOutputs, screen_targets
 from runtime.scene import Light
@@ -91,11 +91,8 @@ def encloses(positions: np.ndarray, triangles: np.ndarray, point) -> bool:
 
 def default_bias(gpu_scene: GpuScene) -> float:
     """BIAS_FRACTION x the diagonal (metres) of the bounding box of all caster vertices."""
-    points = [np.asarray(c.caster.positions, np.float64) for c in gpu_scene.casters if len(c.caster.positions)]
-    if not points:
-        return 1e-4
-    allp = np.concatenate(points)
-    return float(max(BIAS_FRACTION * np.linalg.norm(allp.max(0) - allp.min(0)), 1e-6))
+    diagonal = caster_diagonal(gpu_scene.casters)
+    return 1e-4 if diagonal is None else max(BIAS_FRACTION * diagonal, 1e-6)
 
 
 class ShadowVolumePass(ShadowOutputs):
