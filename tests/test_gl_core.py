@@ -11,7 +11,7 @@ import pytest
 
 from runtime.errors import PenumbraError
 from runtime.gl.context import REQUIRED_LIMITS, DriverInfo, check_driver
-from tests import sv_scenes as S
+from tests.support import sv_scenes as S
 
 
 # -- context ---------------------------------------------------------------------------------

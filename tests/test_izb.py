@@ -14,7 +14,7 @@ import gc
 import numpy as np
 import pytest
 
-from tests import raytrace
+from tests.support import raytrace
 from tests.test_shadow_volume import SCENES, _build
 
 SIZE = (256, 144)

@@ -1,6 +1,6 @@
 """PBR lighting, IBL lookups, skybox, bloom and tonemap against numpy references.
 
-Environments are numpy arrays built in tests/pbr_env.py (no bake). Figures are
+Environments are numpy arrays built in tests/support/pbr_env.py (no bake). Figures are
 printed (run with ``-s`` to see them). Pictures of the sphere grid go to
 ``$PENUMBRA_PICTURES`` when that variable names a folder (docs/runtime.md).
 """
@@ -19,7 +19,7 @@ from runtime.passes.bloom import BloomPass, chain_sizes
 from runtime.render import write_aov
 from runtime.renderer import Renderer
 from runtime.scene import Light, Material, RenderMesh, Scene, View
-from tests import pbr_env as P
+from tests.support import pbr_env as P
 
 GRID_METALLIC = (0.0, 0.5, 1.0)
 GRID_ROUGHNESS = (0.0, 0.35, 0.7, 1.0)

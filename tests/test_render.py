@@ -16,8 +16,8 @@ import trimesh
 from runtime.pack import open_pack
 from runtime.renderer import Renderer
 from runtime.scene import Light, load_scene
-from tests import raytrace
-from tests import sv_scenes as S
+from tests.support import raytrace
+from tests.support import sv_scenes as S
 from tests.conftest import REPO
 
 SIZE = (256, 144)

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from tests import raytrace
-from tests import sv_scenes as S
+from tests.support import raytrace
+from tests.support import sv_scenes as S
 
 SIZE = (256, 144)
 

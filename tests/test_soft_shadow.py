@@ -1,7 +1,7 @@
 """Soft shadows of sphere lights (penumbra wedges + screen-space gradient, PCSS, a blurred hard shadow)
 against Monte-Carlo area-light visibility with Embree (DESIGN.md, "How correctness is measured").
 
-Reference: tests/raytrace.py:area_light_visibility, 256 stratified samples
+Reference: tests/support/raytrace.py:area_light_visibility, 256 stratified samples
 of the cone the light subtends, from the ``position`` AOV, against the same
 casters the passes draw, rays starting ``bias`` (the volume pass's) off the
 point, the receiver's own horizon left out (the ``normal`` AOV). Figures:
@@ -27,8 +27,8 @@ from runtime.passes.shadow_volume import default_bias
 from runtime.passes.soft_shadow import PROFILES, SoftShadowPass, shadow_centers, texture_reads_per_fragment
 from runtime.renderer import Renderer
 from runtime.scene import Caster, Light, load_scene
-from tests import raytrace
-from tests import sv_scenes as S
+from tests.support import raytrace
+from tests.support import sv_scenes as S
 
 SIZE = (240, 135)
 BLUR_SIGMAS = (0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0)  # pixels; the baseline gets the best one per scene

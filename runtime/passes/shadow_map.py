@@ -52,7 +52,7 @@ Defaults: ``resolution`` 1024, ``pcf_radius`` 1.5 texels, ``taps`` 16,
 1.0 texel per unit of tan t (with the normal offset: 1.5 tan t texels of
 clearance, the PCF radius), ``max_slope`` 8, ``near`` = 1e-3 x the diagonal
 of the casters' bounding box (caster parts closer than that to the light are
-clipped). They were picked on the generated test scenes (tests/sv_scenes.py)
+clipped). They were picked on the generated test scenes (tests/support/sv_scenes.py)
 among normal_offset 0-2, constant_bias 0.5-2, slope_bias 1-4: more offset
 or bias leaks light through thin and grazing caster parts, less brings back
 acne on lit caster faces.

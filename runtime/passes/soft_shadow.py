@@ -57,7 +57,7 @@ variant that skips the gradient), ``search_scale`` (0.5 x the penumbra
 width estimated from the nearest caster's bounding sphere),
 ``min_search_px`` (2) / ``max_search_px`` (default 0.2 x the frame height).
 Every default is the best of a measurement against Monte-Carlo ground
-truth (tests/soft_sweep.py; docs/soft-shadows.md has the tables).
+truth (scripts/soft_sweep.py; docs/soft-shadows.md has the tables).
 
 Shadow centers: one per caster, from the pack (``"auto"``, the bounding-box
 centre, or manual), with the caster's bounding radius about it. A center

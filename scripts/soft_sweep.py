@@ -1,7 +1,7 @@
-"""The measurements behind the soft-shadow defaults (docs/soft-shadows.md): ``python -m tests.soft_sweep``.
+"""The measurements behind the soft-shadow defaults (docs/soft-shadows.md): ``python -m scripts.soft_sweep``.
 
 Not a test (a few minutes on llvmpipe): renders the generated scenes of
-``tests.sv_scenes.SOFT_SCENES`` and the demo's lamp (views main, sculpture;
+``tests.support.sv_scenes.SOFT_SCENES`` and the demo's lamp (views main, sculpture;
 needs ``assets_built/demo.pack`` or ``--pack``) at the test size, and prints
 the penumbra MAE against the Monte-Carlo reference of tests/test_soft_shadow.py
 for each setting of the gradient, one at a time from the defaults, plus how
@@ -20,8 +20,8 @@ import numpy as np
 from runtime.gl.context import create_context
 from runtime.pack import open_pack
 from runtime.scene import load_scene
-from tests import raytrace
-from tests import sv_scenes as S
+from tests.support import raytrace
+from tests.support import sv_scenes as S
 from tests.test_soft_shadow import _reference, _render
 
 SETTINGS = [

@@ -226,7 +226,7 @@ def soft_scene(casters: dict[str, trimesh.Trimesh], light, radius: float, eye, t
     return scene
 
 
-#: Generated soft-shadow scenes (tests/test_soft_shadow.py, tests/soft_sweep.py): name -> builder of a Scene
+#: Generated soft-shadow scenes (tests/test_soft_shadow.py, scripts/soft_sweep.py): name -> builder of a Scene
 #: lit by one sphere light "lamp" (flat-shaded boxes: split_box, so the shading normal is the face's).
 SOFT_SCENES = {
     # a box floating over the ground: straight edges, one convex caster
