@@ -16,18 +16,18 @@ from runtime.errors import PenumbraError
 
 
 def _inspect(args: argparse.Namespace) -> int:
-    from runtime import inspect
+    from runtime import pack_summary
     from runtime.pack import open_pack
 
     with open_pack(args.pack) as pack:
-        summary = inspect.summarize(pack)
+        summary = pack_summary.summarize(pack)
         if args.export is not None:
-            written = inspect.export(pack, Path(args.export))
+            written = pack_summary.export(pack, Path(args.export))
             summary["exported"] = [str(p) for p in written]
     if args.json:
         print(json.dumps(summary, indent=2, sort_keys=True))
     else:
-        print(inspect.format_summary(summary))
+        print(pack_summary.format_summary(summary))
         if args.export is not None:
             print(f"exported {len(summary['exported'])} files to {args.export}")
     return 0

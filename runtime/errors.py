@@ -1,11 +1,9 @@
-"""The one exception family users see.
+"""The one exception family users see: :class:`PenumbraError`.
 
-Every error a user can cause (bad manifest, bad pack, bad command line, a
-driver that lacks a feature) is a :class:`PenumbraError` whose message is a
-single line naming the file, the field and the reason. The command line
-prints that line and exits non-zero; ``--debug`` adds the traceback.
+It lives in :mod:`penumbra_core.errors`, shared with the bake; this module
+keeps the runtime's own spelling, ``runtime.errors.PenumbraError``.
 """
 
+from penumbra_core.errors import PenumbraError
 
-class PenumbraError(Exception):
-    """A user-facing error: ``str(err)`` is one complete line."""
+__all__ = ["PenumbraError"]

@@ -12,7 +12,7 @@ BAKE_LIBRARIES = ("trimesh", "pymeshlab", "fast_simplification", "OpenImageIO", 
 
 def test_import_runtime_loads_no_bake_library():
     probe = (
-        "import sys, runtime, runtime.pack, runtime.scene, runtime.cli, runtime.inspect\n"
+        "import sys, runtime, runtime.pack, runtime.scene, runtime.cli, runtime.pack_summary\n"
         "import pkgutil, importlib\n"
         "for m in pkgutil.walk_packages(runtime.__path__, 'runtime.'):\n"
         "    if not m.name.endswith('__main__'):\n"

@@ -654,7 +654,7 @@ def test_pack_holds_the_ibl_sections_and_the_runtime_loads_them(env_bake):
 
 
 def test_inspect_exports_the_cube_faces_as_exr(env_bake, tmp_path):
-    from runtime.inspect import export
+    from runtime.pack_summary import export
     from runtime.pack import open_pack
 
     with open_pack(env_bake[0].pack) as pack:
