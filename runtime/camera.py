@@ -115,3 +115,11 @@ class Camera:
         ndc = clip[:, :2] / clip[:, 3:4]
         w, h = self.size
         return np.c_[(ndc[:, 0] + 1.0) * 0.5 * w, (1.0 - ndc[:, 1]) * 0.5 * h]
+
+
+def view_depth(position: np.ndarray, camera: Camera) -> np.ndarray:
+    """(H, W) float32 view-space depth in metres (distance along the view axis); +inf where uncovered."""
+    points = position[:, :, :3].astype(np.float64)
+    view = camera.view.astype(np.float64)
+    depth = -(points @ view[2, :3] + view[2, 3])
+    return np.where(position[:, :, 3] > 0.0, depth, np.inf).astype(np.float32)

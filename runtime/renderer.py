@@ -1,62 +1,51 @@
-"""The frame: an ordered list of passes wired by name.
+"""The frame: an ordered list of passes wired by name from what they declare.
 
-G-buffer → one shadow pass per light (its method: ``volume``, ``soft``,
-``izb``, ``map``, ``pcss``, ``none``; see :data:`SHADOW_PASSES`; a pass with
-``steps(camera)`` contributes each sub-step, e.g. ``shadow:lamp:soft:wedges``)
-→ lighting (PBR: image based lighting plus each light × its visibility) →
-skybox → ``particles`` (sphere lights with ``particles > 0``) → bloom →
-tonemap (docs/runtime.md). The AOV ``debug4`` is runtime/debug4.py.
-:meth:`Renderer.aov` reads any AOV back as numpy.
-The context is passed in; :meth:`Renderer.release` frees every GL object.
+:data:`FRAME` lists the passes of a frame in order, each as a builder that
+returns the pass (or None where the scene does not need it):
+
+G-buffer → one shadow pass per light (its method, see
+:data:`runtime.passes.shadows.SHADOW_PASSES`) → ``lighting`` (writes ``lit``
+and ``env_specular``) → ``skybox`` (adds the background to ``lit``) →
+``ssr`` (when on: Hi-Z, trace, mip chain) → ``composite`` (writes ``beauty``:
+``lit`` with its environment-specular term replaced by the reflection) →
+``particles`` (adds to ``beauty``) → ``bloom`` → ``tonemap`` (``ldr``).
+
+Each pass declares its ``inputs``, ``outputs`` and ``modifies``
+(:mod:`runtime.frame`); the renderer hands each builder the resource table
+built so far, so a pass that reads something no earlier pass writes stops
+the construction with one line, and so does a resource with two writers.
+Every declared output is an AOV by its name (docs/aovs.md), plus the derived
+AOVs of :data:`DERIVED_AOVS`. :meth:`Renderer.aov` reads any AOV back as
+numpy. The context is passed in; :meth:`Renderer.release` frees every GL
+object.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 
 import moderngl
 import numpy as np
 
+from penumbra_core.render_settings import SSRSettings
 from runtime.camera import Camera
 from runtime.errors import PenumbraError
-from runtime.gl.readback import read_texture
+from runtime.frame import FrameError, RenderPass, ResourceTable, Step
 from runtime.gpu_environment import GpuEnvironment
 from runtime.gpu_scene import GpuScene
 from runtime.passes.bloom import DEFAULT_STRENGTH, BloomPass
 from runtime.passes.gbuffer import GBufferPass
 from runtime.passes.lighting import DEFAULT_AMBIENT, LightingPass
-from runtime.passes.no_shadow import NoShadowPass
 from runtime.passes.particles import ParticlePass, particle_lights
-from runtime.passes.pcss import PCSSPass
-from runtime.passes.shadow_izb import IrregularZBufferPass
-from runtime.passes.shadow_map import ShadowMapPass
-from runtime.passes.shadow_volume import ShadowVolumePass
 from runtime.passes.skybox import SkyboxPass
-from runtime.passes.soft_shadow import SoftShadowPass
 from runtime.passes.tonemap import TonemapPass
 from runtime.scene import SHADOW_METHODS, Scene
 
-#: method -> factory(ctx, gpu_scene, gbuffer, light)
-SHADOW_PASSES: dict[str, Callable] = {
-    "volume": lambda ctx, scene, gbuffer, light: ShadowVolumePass(ctx, scene, gbuffer, light),
-    "map": lambda ctx, scene, gbuffer, light: ShadowMapPass(ctx, scene, gbuffer, light),
-    "izb": lambda ctx, scene, gbuffer, light: IrregularZBufferPass(ctx, scene, gbuffer, light),
-    "soft": lambda ctx, scene, gbuffer, light: SoftShadowPass(ctx, scene, gbuffer, light),
-    "pcss": lambda ctx, scene, gbuffer, light: PCSSPass(ctx, scene, gbuffer, light),
-    "none": lambda ctx, scene, gbuffer, light: NoShadowPass(ctx, gbuffer.size),
-}
-#: methods not implemented yet, and the one drawn instead (with a note)
-SHADOW_FALLBACKS: dict[str, str] = {}
 
-BASE_AOVS = ("beauty", "ldr", "position", "normal", "depth", "albedo", "material", "bloom")
-LIGHT_AOVS = ("mask", "visibility")
-DEBUG_AOVS = ("debug4",)  # runtime/debug4.py
-
-
-def resolve_shadow_methods(scene: Scene, overrides: dict[str, str] | None) -> tuple[dict[str, str], list[str]]:
-    """Light name → method actually drawn, and notes about substitutions.
+def resolve_shadow_methods(scene: Scene, overrides: dict[str, str] | None) -> dict[str, str]:
+    """Light name → the shadow method it is drawn with.
 
     ``overrides`` maps light names to methods (``--shadow key=map``); an
     unknown light or method is a :class:`PenumbraError`.
@@ -70,19 +59,11 @@ def resolve_shadow_methods(scene: Scene, overrides: dict[str, str] | None) -> tu
         if method not in SHADOW_METHODS:
             raise PenumbraError(f"--shadow {name}={method}: unknown method {method!r} "
                                 f"(methods: {', '.join(SHADOW_METHODS)})")
-    methods, notes = {}, []
-    for light in scene.lights:
-        requested = overrides.get(light.name, light.shadow)
-        used = SHADOW_FALLBACKS.get(requested, requested)
-        if used != requested:
-            notes.append(f"light {light.name!r}: shadow method {requested!r} is not implemented yet; "
-                         f"drawing {used!r}")
-        methods[light.name] = used
-    return methods, notes
+    return {light.name: overrides.get(light.name, light.shadow) for light in scene.lights}
 
 
 class PassTimer:
-    """Per-pass times in milliseconds.
+    """Per-step times in milliseconds.
 
     ``"wall"``: ``ctx.finish()`` before and after, perf_counter in between
     (llvmpipe, whose timer queries do not measure rasterization);
@@ -118,18 +99,160 @@ def default_clock(ctx: moderngl.Context) -> str:
     return "wall" if any(name in renderer for name in ("llvmpipe", "softpipe", "swrast")) else "query"
 
 
-class Renderer:
-    """Renders a scene at ``size`` = (W, H) with one shadow pass per light.
+class _PassResources(Mapping):
+    """The resource table as one pass under construction sees it: a missing name is a
+    one-line :class:`FrameError` naming the pass."""
 
-    ``casters``: ``"lod"`` (the pack's reduced casters, default) or ``"full"``.
-    ``bloom``: the fraction of light the tonemap takes from the bloom blur
-    (0 = none); ``ambient``: the uniform radiance lighting a scene without an
-    environment (ignored when ``scene.environment`` is set).
+    def __init__(self, table: ResourceTable, pass_name: str):
+        self.table, self.pass_name = table, pass_name
+
+    def __getitem__(self, name: str):
+        if name not in self.table:
+            self.table.check_inputs(self.pass_name, [name])
+        return self.table[name]
+
+    def get(self, name: str, default=None):
+        """The resource, or ``default`` for an optional input no earlier pass writes."""
+        return self.table[name] if name in self.table else default
+
+    def __iter__(self):
+        return iter(self.table)
+
+    def __len__(self) -> int:
+        return len(self.table)
+
+
+# ----------------------------------------------------------------------------- the frame, in order
+# Each builder: (renderer, resources) -> a RenderPass, a list of them, or None (not needed by this scene).
+
+def _gbuffer(r: "Renderer", resources) -> RenderPass:
+    return GBufferPass(r.ctx, r.gpu_scene, r.size)
+
+
+# --- transition: the shadow passes and the composite are being moved onto runtime.frame -------------
+from runtime.frame import Output, create_textures  # noqa: E402
+from runtime.passes.no_shadow import NoShadowPass  # noqa: E402
+from runtime.passes.pcss import PCSSPass  # noqa: E402
+from runtime.passes.shadow_izb import IrregularZBufferPass  # noqa: E402
+from runtime.passes.shadow_map import ShadowMapPass  # noqa: E402
+from runtime.passes.shadow_volume import ShadowVolumePass  # noqa: E402
+from runtime.passes.soft_shadow import SoftShadowPass  # noqa: E402
+
+_LEGACY = {"volume": ShadowVolumePass, "map": ShadowMapPass, "izb": IrregularZBufferPass,
+           "soft": SoftShadowPass, "pcss": PCSSPass}
+
+
+class _LegacyShadow(RenderPass):
+    def __init__(self, r, light):
+        method = r.methods[light.name]
+        gbuffer = r.pass_named("gbuffer")
+        self.inner = (NoShadowPass(r.ctx, r.size) if method == "none"
+                      else _LEGACY[method](r.ctx, r.gpu_scene, gbuffer, light))
+        self.name = f"shadow:{light.name}:{method}"
+        self.inputs = ("position",)
+        self.outputs = tuple(Output(k, 2 if k == "mask" else 1, "f2" if k == "mask" else "f4",
+                                    channels=None).scoped(light.name) for k in ("mask", "visibility"))
+        self._textures = {f"{k}:{light.name}": self.inner.textures[k] for k in ("mask", "visibility")}
+        self.notes = getattr(self.inner, "notes", [])
+        self.textures = self.inner.textures
+
+    def __getattr__(self, name):
+        return getattr(self.__dict__["inner"], name)
+
+    def steps(self, camera):
+        if hasattr(self.inner, "steps"):
+            return [(f"{self.name}:{sub}", run) for sub, run in self.inner.steps(camera)]
+        return [(self.name, lambda: self.inner.run(camera))]
+
+    def release(self):
+        self.inner.release()
+
+
+class _CopyComposite(RenderPass):
+    name = "composite"
+    inputs = ("lit",)
+
+    def __init__(self, ctx, resources):
+        self.ctx = ctx
+        self.lit = resources["lit"]
+        self.outputs = (Output("beauty", 4, "f4"),)
+        self._textures = create_textures(ctx, self.outputs, tuple(self.lit.size))
+        self.src = ctx.framebuffer(color_attachments=[self.lit])
+        self.dst = ctx.framebuffer(color_attachments=[self._textures["beauty"]])
+
+    def run(self, camera):
+        self.ctx.copy_framebuffer(self.dst, self.src)
+
+    def release(self):
+        self.src.release(); self.dst.release(); self._textures["beauty"].release()
+# --- end of transition -----------------------------------------------------------------------------------
+
+
+def _shadows(r: "Renderer", resources) -> list[RenderPass]:
+    built = []
+    for light in r.scene.lights:
+        shadow = _LegacyShadow(r, light)
+        r.shadow_passes[light.name] = shadow
+        built.append(shadow)
+    return built
+
+
+def _lighting(r: "Renderer", resources) -> RenderPass:
+    return LightingPass(r.ctx, resources, r.scene.lights, r.gpu_environment, ambient=r.ambient)
+
+
+def _skybox(r: "Renderer", resources) -> RenderPass:
+    return SkyboxPass(r.ctx, resources, r.gpu_environment)
+
+
+def _ssr(r: "Renderer", resources) -> RenderPass | None:
+    return None
+
+
+def _composite(r: "Renderer", resources) -> RenderPass:
+    return _CopyComposite(r.ctx, resources)
+
+
+def _particles(r: "Renderer", resources) -> RenderPass | None:
+    return ParticlePass(r.ctx, resources, r.scene.lights) if particle_lights(r.scene.lights) else None
+
+
+def _bloom(r: "Renderer", resources) -> RenderPass:
+    return BloomPass(r.ctx, resources)
+
+
+def _tonemap(r: "Renderer", resources) -> RenderPass:
+    return TonemapPass(r.ctx, resources, exposure=r.exposure, bloom_strength=r.bloom_strength)
+
+
+FRAME: tuple[Callable, ...] = (_gbuffer, _shadows, _lighting, _skybox, _ssr, _composite, _particles, _bloom,
+                               _tonemap)
+
+
+def _debug4(renderer: "Renderer") -> np.ndarray:
+    from runtime.debug4 import debug4
+
+    return debug4(renderer)
+
+
+#: AOVs computed from other AOVs rather than written by a pass: name -> f(renderer) -> array.
+DERIVED_AOVS: dict[str, Callable[["Renderer"], np.ndarray]] = {"debug4": _debug4}
+
+
+class Renderer:
+    """Renders a scene at ``size`` = (W, H): the passes of :data:`FRAME`.
+
+    ``shadows``: light name -> method overrides. ``casters``: ``"lod"`` (the
+    pack's reduced casters, default) or ``"full"``. ``bloom``: the fraction
+    of light the tonemap takes from the bloom blur (0 = none). ``ambient``:
+    the uniform radiance lighting a scene without an environment (ignored when
+    ``scene.environment`` is set). ``ssr``: screen-space reflection settings,
+    default the scene's own (``scene.render.ssr``, the manifest's ``[render]``).
     """
 
     def __init__(self, ctx: moderngl.Context, scene: Scene, size: tuple[int, int], *,
                  shadows: dict[str, str] | None = None, casters: str = "lod", exposure: float = 1.0,
-                 bloom: float = DEFAULT_STRENGTH, ambient=DEFAULT_AMBIENT):
+                 bloom: float = DEFAULT_STRENGTH, ambient=DEFAULT_AMBIENT, ssr: SSRSettings | None = None):
         if casters not in ("lod", "full"):
             raise ValueError(casters)
         if casters == "full":
@@ -137,30 +260,34 @@ class Renderer:
         self.ctx = ctx
         self.scene = scene
         self.size = (int(size[0]), int(size[1]))
-        self.methods, self.notes = resolve_shadow_methods(scene, shadows)
-        self.gpu_scene = self.gpu_environment = self.gbuffer = self.lighting = self.tonemap = None
-        self.skybox = self.bloom = None
-        self.shadow_passes: dict[str, object] = {}
-        self.particles = None
+        self.methods = resolve_shadow_methods(scene, shadows)
+        self.exposure, self.bloom_strength, self.ambient = float(exposure), float(bloom), ambient
+        self.ssr = ssr if ssr is not None else getattr(scene, "render", None) and scene.render.ssr or SSRSettings()
+        self.notes: list[str] = []
+        self.gpu_scene = self.gpu_environment = None
+        self.shadow_passes: dict[str, RenderPass] = {}
+        self.passes: list[RenderPass] = []
+        self.resources = ResourceTable(self.size)
         self._camera: Camera | None = None
         try:
             self.gpu_scene = GpuScene(ctx, scene)
-            self.gbuffer = GBufferPass(ctx, self.gpu_scene, self.size)
-            for light in scene.lights:
-                factory = SHADOW_PASSES[self.methods[light.name]]
-                self.shadow_passes[light.name] = factory(ctx, self.gpu_scene, self.gbuffer, light)
-                self.notes += getattr(self.shadow_passes[light.name], "notes", [])
-            if particle_lights(scene.lights):
-                self.particles = ParticlePass(ctx, self.gbuffer, scene.lights)
             if scene.environment is not None:
                 self.gpu_environment = GpuEnvironment(ctx, scene.environment)
-            self.lighting = LightingPass(ctx, self.gbuffer, self.gpu_environment, ambient=ambient)
-            self.skybox = SkyboxPass(ctx, self.gbuffer, self.lighting.textures["beauty"], self.gpu_environment)
-            self.bloom = BloomPass(ctx, self.size)
-            self.tonemap = TonemapPass(ctx, self.size, exposure=exposure, bloom_strength=bloom)
+            for build in FRAME:
+                built = build(self, _PassResources(self.resources, build.__name__.lstrip("_")))
+                for frame_pass in built if isinstance(built, list) else [built] if built is not None else []:
+                    self.passes.append(frame_pass)  # released by release() even if add() refuses it
+                    self.resources.add(frame_pass)
+                    self.notes += getattr(frame_pass, "notes", [])
         except BaseException:
             self.release()
             raise
+
+    def pass_named(self, name: str) -> RenderPass:
+        for frame_pass in self.passes:
+            if frame_pass.name == name:
+                return frame_pass
+        raise KeyError(name)
 
     def camera(self, view_name: str | None = None) -> Camera:
         """The camera of a named view (default: the scene's first view)."""
@@ -174,25 +301,9 @@ class Renderer:
             names = ", ".join(v.name for v in self.scene.views)
             raise PenumbraError(f"--view {view_name}: no such view (views: {names})") from None
 
-    def frame(self, camera: Camera) -> list[tuple[str, Callable[[], None]]]:
-        """The ordered passes of one frame, as (name, run) pairs."""
-        steps = [("gbuffer", lambda: self.gbuffer.run(camera))]
-        for name, shadow in self.shadow_passes.items():
-            label = f"shadow:{name}:{self.methods[name]}"
-            if hasattr(shadow, "steps"):  # a pass with sub-steps (soft): each is timed on its own
-                steps += [(f"{label}:{sub}", run) for sub, run in shadow.steps(camera)]
-            else:
-                steps.append((label, lambda shadow=shadow: shadow.run(camera)))
-        lit = [(light, self.shadow_passes[light.name].textures["visibility"]) for light in self.scene.lights]
-        steps.append(("lighting", lambda: self.lighting.run(camera, lit)))
-        steps.append(("skybox", lambda: self.skybox.run(camera)))
-        steps.append(("bloom", lambda: self.bloom.run(self.lighting.textures["beauty"])))
-        steps.append(("tonemap", lambda: self.tonemap.run(self.lighting.textures["beauty"],
-                                                          self.bloom.textures["bloom"])))
-        if self.particles is not None:  # sphere lights as particles, added to the beauty before bloom/tonemap
-            at = next(i for i, (name, _) in enumerate(steps) if name in ("bloom", "tonemap"))
-            steps.insert(at, ("particles", lambda: self.particles.run(camera, self.lighting.textures["beauty"])))
-        return steps
+    def frame(self, camera: Camera) -> list[Step]:
+        """The ordered steps of one frame, as (label, run) pairs (a pass may have several)."""
+        return [step for frame_pass in self.passes for step in frame_pass.steps(camera)]
 
     def render(self, camera: Camera, timer: PassTimer | None = None) -> None:
         if tuple(camera.size) != self.size:
@@ -207,59 +318,38 @@ class Renderer:
     @property
     def display_texture(self) -> moderngl.Texture:
         """The last frame's display image (RGBA8, sRGB-encoded), for presenting in a window."""
-        return self.tonemap.textures["ldr"]
+        return self.resources["ldr"]
+
+    def _aov_outputs(self) -> dict[str, str]:
+        """AOV name -> the resource it reads (aliases included)."""
+        names = {}
+        for resource, output in self.resources.output.items():
+            if output.aov:
+                names[resource] = resource
+                names.update({alias: resource for alias in output.aliases})
+        return names
 
     def aov_names(self) -> list[str]:
-        return (list(BASE_AOVS) + [f"{kind}:{light.name}" for kind in LIGHT_AOVS for light in self.scene.lights]
-                + list(DEBUG_AOVS))
+        return list(self._aov_outputs()) + list(DERIVED_AOVS)
 
     def aov(self, name: str) -> np.ndarray:
-        """An AOV of the last frame as numpy, top row first (see docs/aovs.md for each layout)."""
+        """An AOV of the last frame as numpy, top row first (docs/aovs.md has each layout)."""
         if self._camera is None:
             raise RuntimeError("render a frame first")
-        if name == "debug4":
-            from runtime.debug4 import debug4
-
-            return debug4(self)
-        kind, _, light = name.partition(":")
-        if light:
-            if kind not in LIGHT_AOVS or light not in self.shadow_passes:
-                raise PenumbraError(f"--aov {name}: unknown AOV (available: {', '.join(self.aov_names())})")
-            image = read_texture(self.shadow_passes[light].textures[kind]).astype(np.float32)
-            return image[:, :, 0] if kind == "visibility" else image
-        if name == "beauty":
-            return self.lighting.read()
-        if name == "ldr":
-            return self.tonemap.read()[:, :, :3]
-        if name == "bloom":
-            return self.bloom.read()
-        if name in ("position", "normal"):
-            return self.gbuffer.read(name).astype(np.float32)
-        if name == "albedo":
-            return self.gbuffer.read("albedo")[:, :, :3].astype(np.float32)
-        if name == "material":
-            return self.gbuffer.read("material")[:, :, :2].astype(np.float32) / 255.0
-        if name == "depth":
-            return view_depth(self.gbuffer.read("position"), self._camera)
-        raise PenumbraError(f"--aov {name}: unknown AOV (available: {', '.join(self.aov_names())})")
+        if name in DERIVED_AOVS:
+            return DERIVED_AOVS[name](self)
+        resource = self._aov_outputs().get(name)
+        if resource is None:
+            raise PenumbraError(f"--aov {name}: unknown AOV (available: {', '.join(self.aov_names())})")
+        writer = self.pass_named(self.resources.writer[resource])
+        return writer.read_aov(self.resources.output[resource], self._camera)
 
     def release(self) -> None:
-        for shadow in self.shadow_passes.values():
-            shadow.release()
-        self.shadow_passes = {}
-        if self.particles is not None:
-            self.particles.release()
-            self.particles = None
-        for name in ("tonemap", "bloom", "skybox", "lighting", "gbuffer", "gpu_environment", "gpu_scene"):
+        for frame_pass in reversed(self.passes):
+            frame_pass.release()
+        self.passes, self.shadow_passes = [], {}
+        for name in ("gpu_environment", "gpu_scene"):
             part = getattr(self, name)
             if part is not None:
                 part.release()
                 setattr(self, name, None)
-
-
-def view_depth(position: np.ndarray, camera: Camera) -> np.ndarray:
-    """(H, W) float32 view-space depth in metres (distance along the view axis); +inf where uncovered."""
-    points = position[:, :, :3].astype(np.float64)
-    view = camera.view.astype(np.float64)
-    depth = -(points @ view[2, :3] + view[2, 3])
-    return np.where(position[:, :, 3] > 0.0, depth, np.inf).astype(np.float32)

@@ -187,9 +187,11 @@ def load_program(
     stages = {"vertex_shader": vertex, "fragment_shader": fragment, "geometry_shader": geometry}
     sources = {k: preprocess(v, root, defines) for k, v in stages.items() if v is not None}
     try:
-        return ctx.program(**{k: s.text for k, s in sources.items()}, varyings=varyings)
+        program = ctx.program(**{k: s.text for k, s in sources.items()}, varyings=varyings)
     except moderngl.Error as exc:
         raise _shader_error(str(exc), sources) from None
+    program.extra = {"label": " + ".join(str(v) for v in stages.values() if v is not None)}
+    return program
 
 
 def load_compute(ctx: moderngl.Context, path: str | Path, *, root=None, defines=None) -> moderngl.ComputeShader:

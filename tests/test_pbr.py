@@ -209,9 +209,9 @@ def _bloom_of(ctx, image: np.ndarray, levels: int = 6) -> np.ndarray:
     rgba = np.concatenate([image, np.ones((h, w, 1))], axis=2).astype(np.float32)
     source = ctx.texture((w, h), 4, np.ascontiguousarray(rgba[::-1]).tobytes(), dtype="f4")
     source.filter = (moderngl.NEAREST, moderngl.NEAREST)
-    bloom = BloomPass(ctx, (w, h), levels=levels)
+    bloom = BloomPass(ctx, {"beauty": source}, levels=levels)
     try:
-        bloom.run(source)
+        bloom.run()
         assert source.filter == (moderngl.NEAREST, moderngl.NEAREST)  # sampled through its own sampler
         return bloom.read()
     finally:

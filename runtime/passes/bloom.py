@@ -1,7 +1,7 @@
 """Bloom: a physically based mip-chain blur of the linear radiance (no threshold).
 
-Reads: ``beauty`` (RGBA float linear HDR radiance). Writes, in :attr:`textures`:
-``bloom`` RGBA16F at full size, RGB = the blurred radiance, alpha 1.
+Input: ``beauty`` (RGBA float linear HDR radiance). Output: ``bloom``
+RGBA16F at full size, RGB = the blurred radiance, alpha 1.
 
 Operator (after Jimenez 2014, "Next generation post processing in Call of
 Duty: Advanced Warfare"): levels D_1 … D_n at 1/2 … 1/2ⁿ size, each the
@@ -28,8 +28,10 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
+from runtime.frame import Output, RenderPass, create_texture
 from runtime.gl import stencil
 from runtime.gl.readback import read_texture
+from runtime.gl.uniforms import set_uniforms
 from runtime.shaderlib import load_program
 
 DEFAULT_LEVELS = 6
@@ -47,13 +49,18 @@ def chain_sizes(size: tuple[int, int], levels: int) -> list[tuple[int, int]]:
     return sizes
 
 
-class BloomPass:
-    reads = ("beauty",)
-    writes = ("bloom",)
+OUTPUT = Output("bloom", 4, "f2", "the energy-preserving blur of beauty that the tonemap mixes in", channels=3)
 
-    def __init__(self, ctx: moderngl.Context, size: tuple[int, int], *, levels: int = DEFAULT_LEVELS):
+
+class BloomPass(RenderPass):
+    name = "bloom"
+    inputs = ("beauty",)
+    outputs = (OUTPUT,)
+
+    def __init__(self, ctx: moderngl.Context, resources, *, levels: int = DEFAULT_LEVELS):
         self.ctx = ctx
-        self.size = (int(size[0]), int(size[1]))
+        self.beauty = resources["beauty"]
+        self.size = tuple(self.beauty.size)
         self.sizes = chain_sizes(self.size, levels)
         self.down_program = self.up_program = self.sampler = None
         self.bloom = self.bloom_fbo = None
@@ -71,8 +78,7 @@ class BloomPass:
                 tex = ctx.texture(level_size, 4, dtype="f2")
                 self._chain.append(tex)
                 self._fbos.append(ctx.framebuffer(color_attachments=[tex]))
-            self.bloom = ctx.texture(self.size, 4, dtype="f2")
-            self.bloom.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            self.bloom = create_texture(ctx, OUTPUT, self.size)
             self.bloom_fbo = ctx.framebuffer(color_attachments=[self.bloom])
         except BaseException:
             self.release()
@@ -83,21 +89,22 @@ class BloomPass:
         return len(self.sizes)
 
     @property
-    def textures(self) -> dict[str, moderngl.Texture]:
+    def _textures(self) -> dict[str, moderngl.Texture]:
         return {"bloom": self.bloom}
+
+    @property
+    def textures(self) -> dict[str, moderngl.Texture]:
+        return self.resources
 
     def _draw(self, program, vao, fbo, source, target_size, **uniforms) -> None:
         fbo.use()
         source.use(0)
         self.sampler.use(0)
-        program["u_source"].value = 0
-        program["u_target_size"].value = tuple(float(c) for c in target_size)
-        for name, value in uniforms.items():
-            program[name].value = value
+        set_uniforms(program, {"u_source": 0, "u_target_size": tuple(float(c) for c in target_size), **uniforms})
         vao.render(moderngl.TRIANGLES, vertices=3)
 
-    def run(self, beauty: moderngl.Texture) -> None:
-        ctx = self.ctx
+    def run(self, camera=None) -> None:
+        ctx, beauty = self.ctx, self.beauty
         stencil.set_stencil_test(False)
         stencil.set_depth_clamp(False)
         ctx.enable_only(moderngl.NOTHING)

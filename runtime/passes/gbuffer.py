@@ -1,7 +1,8 @@
 """G-buffer pass: rasterizes every render mesh once into depth-stencil + four targets.
 
 Reads: scene render meshes, materials and textures (from a GpuScene).
-Writes, all (W, H) and exposed in :attr:`GBufferPass.textures`:
+Writes, all (W, H), declared in :data:`OUTPUTS` and exposed by name in
+:attr:`GBufferPass.resources` (the frame's resource table takes them from there):
 
 - ``depth_stencil``: GL_DEPTH24_STENCIL8 (:class:`runtime.gl.stencil.DepthStencil`),
   window depth of the infinite-far projection (1 = background), stencil 0;
@@ -22,17 +23,31 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
-from runtime.camera import Camera, gl_bytes
+from runtime.camera import Camera, gl_bytes, view_depth
 from runtime.gl import stencil
 from runtime.gl.readback import read_texture
 from runtime.gpu_scene import GpuScene
-from runtime.passes.targets import screen_targets
+from runtime.frame import Output, RenderPass, create_textures, read_output
+from runtime.gl.uniforms import set_uniforms
 from runtime.shaderlib import load_program
 
+#: The colour targets, in attachment order.
+TARGETS = (
+    Output("position", 4, "f4", "world xyz (metres), alpha 1 covered / 0 background (xyz 0)"),
+    Output("normal", 4, "f2", "world unit shading normal facing the camera, alpha 1 covered"),
+    Output("albedo", 4, "f2", "linear base colour", channels=3),
+    Output("material", 4, "f1", "metallic, perceptual roughness", channels=2),
+)
+OUTPUTS = TARGETS + (
+    Output("depth_stencil", 1, "depth24_stencil8", "depth-stencil buffer (window depth, 8-bit stencil)", aov=False),
+    Output("depth", 1, "f4", "view-space depth in metres along the view axis; +inf where uncovered"),
+)
 
-class GBufferPass:
-    reads = ("scene.meshes", "scene.materials", "scene.textures")
-    writes = ("depth_stencil", "position", "normal", "albedo", "material")
+
+class GBufferPass(RenderPass):
+    name = "gbuffer"
+    inputs = ()
+    outputs = OUTPUTS
 
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, size: tuple[int, int]):
         self.ctx = ctx
@@ -45,9 +60,7 @@ class GBufferPass:
         self._vaos = []
         try:
             self.program = load_program(ctx, "gbuffer/gbuffer.vert", "gbuffer/gbuffer.frag")
-            self._targets = screen_targets(ctx, self.size, (
-                ("position", 4, "f4"), ("normal", 4, "f2"), ("albedo", 4, "f2"), ("material", 4, "f1"),
-            ))
+            self._targets = create_textures(ctx, TARGETS, self.size)
             self.depth_stencil = stencil.DepthStencil(ctx, self.size)
             self.fbo = stencil.framebuffer(ctx, list(self._targets.values()), self.depth_stencil)
             self._vaos = gpu_scene.mesh_vaos(self.program)
@@ -56,9 +69,19 @@ class GBufferPass:
             raise
 
     @property
-    def textures(self) -> dict[str, moderngl.Texture]:
-        """name -> texture: position, normal, albedo, material, depth (sampling view of depth_stencil)."""
-        return {**self._targets, "depth": self.depth_stencil.depth_texture()}
+    def _textures(self) -> dict[str, object]:
+        return {**self._targets, "depth_stencil": self.depth_stencil, "depth": self.depth_stencil.depth_texture()}
+
+    @property
+    def textures(self) -> dict[str, object]:
+        """name -> GL object: position, normal, albedo, material, depth (sampling view of
+        depth_stencil) and depth_stencil; the same mapping as :attr:`resources`."""
+        return self.resources
+
+    def read_aov(self, output: Output, camera) -> np.ndarray:
+        if output.name == "depth":
+            return view_depth(self.read("position"), camera)
+        return read_output(self._targets[output.name], output)
 
     def run(self, camera: Camera) -> None:
         ctx = self.ctx
@@ -73,32 +96,28 @@ class GBufferPass:
         self.fbo.use()
         self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         stencil.clear_stencil(self.fbo, 0)
-        self.program["u_view_proj"].write(gl_bytes(camera.view_proj))
-        units = {"u_base_color_map": 0, "u_mr_map": 1, "u_normal_map": 2}
-        for name, unit in units.items():
-            if name in self.program:
-                self.program[name].value = unit
+        # The samplers are optional: a scene without any map lets the compiler keep them, but
+        # their units are constant, so nothing is lost if one is ever dropped.
+        set_uniforms(self.program, {"u_view_proj": gl_bytes(camera.view_proj),
+                                    "u_base_color_map": 0, "u_mr_map": 1, "u_normal_map": 2},
+                     optional=("u_base_color_map", "u_mr_map", "u_normal_map"))
         for gmesh, vao in self._vaos:
             if gmesh.index_count == 0:
                 continue
             m = gmesh.material
-            self._set("u_base_color", tuple(float(c) for c in m.base_color))
-            self._set("u_metallic", float(m.metallic))
-            self._set("u_roughness", float(m.roughness))
+            values = {"u_base_color": tuple(float(c) for c in m.base_color),
+                      "u_metallic": float(m.metallic), "u_roughness": float(m.roughness)}
             for flag, key, unit in (
                 ("u_has_base_color_map", m.base_color_map, 0),
                 ("u_has_mr_map", m.metallic_roughness_map, 1),
                 ("u_has_normal_map", m.normal_map, 2),
             ):
                 tex = self.scene.textures.get(key) if key else None
-                self._set(flag, int(tex is not None))
+                values[flag] = int(tex is not None)
                 if tex is not None:
                     tex.use(unit)
+            set_uniforms(self.program, values)
             vao.render(moderngl.TRIANGLES, vertices=gmesh.index_count)
-
-    def _set(self, name, value):
-        if name in self.program:
-            self.program[name].value = value
 
     def read(self, name: str) -> np.ndarray:
         """(H, W, C) numpy copy of a target, top row first (``depth``: (H, W) float32)."""

@@ -1,12 +1,19 @@
 """PBR lighting: image based lighting clear, then one additive full-screen draw per light.
 
-Reads: the G-buffer's ``position``, ``normal``, ``albedo``, ``material``;
-each light's ``visibility`` (R32F, from whatever shadow pass the light uses);
-the environment's ``irradiance`` and ``specular`` cubes and ``brdf_lut``
-(a :class:`~runtime.gpu_environment.GpuEnvironment`, or None).
-Writes, exposed in :attr:`textures`: ``beauty`` RGBA32F linear HDR radiance
-(alpha 1 covered, 0 background; the background's RGB is left 0 for the
-skybox pass), before bloom and tonemapping.
+Inputs: the G-buffer's ``position``, ``normal``, ``albedo``, ``material``;
+each light's ``visibility:<light>`` (R32F, from whatever shadow pass the
+light uses); the environment's ``irradiance`` and ``specular`` cubes and
+``brdf_lut`` (a :class:`~runtime.gpu_environment.GpuEnvironment`, or None).
+Outputs (:data:`OUTPUTS`):
+
+- ``lit`` RGBA32F linear HDR radiance of the covered pixels (alpha 1
+  covered, 0 background; the background's RGB is left 0 for the skybox
+  pass, which adds to ``lit``); the AOV ``ssr_source`` is this frame once the
+  skybox is in it, the colour that reflection rays read;
+- ``env_specular`` RGBA32F: RGB = the environment-specular term that ``lit``
+  contains (intensity × prefiltered cube × (F0·A + B)), kept apart so that
+  the reflection composite can replace it by the screen-space reflection
+  without counting it twice; alpha 1 covered.
 
 Model (formulas in docs/runtime.md, code in ``shaders/lighting/brdf.glsl``):
 Cook-Torrance with the GGX NDF (α = roughness², perceptual roughness clamped
@@ -32,42 +39,56 @@ import moderngl
 import numpy as np
 
 from runtime.camera import Camera
+from runtime.frame import Output, RenderPass, create_textures
 from runtime.gl import stencil
-from runtime.gl.readback import read_texture
+from runtime.gl.uniforms import set_uniforms
 from runtime.gpu_environment import GpuEnvironment
-from runtime.passes.gbuffer import GBufferPass
 from runtime.scene import Light
 from runtime.shaderlib import load_program
 
 DEFAULT_AMBIENT = (0.03, 0.03, 0.035)  # linear radiance of the stand-in uniform environment
 
-_GBUFFER_INPUTS = ("position", "normal", "albedo", "material")
+OUTPUTS = (
+    Output("lit", 4, "f4", "lighting (direct + image based) plus the skybox: linear HDR radiance",
+           channels=3, aliases=("ssr_source",)),
+    Output("env_specular", 4, "f4", "the environment-specular term inside lit (prefiltered x (F0 A + B))",
+           channels=3),
+)
+GBUFFER_INPUTS = ("position", "normal", "albedo", "material")
 _ENV_UNITS = {"u_irradiance": 4, "u_specular": 5, "u_brdf_lut": 6}
 _VISIBILITY_UNIT = 4
 
 
-class LightingPass:
-    reads = tuple(f"gbuffer.{name}" for name in _GBUFFER_INPUTS) + (
-        "visibility:<light>", "environment.irradiance", "environment.specular", "environment.brdf_lut")
-    writes = ("beauty",)
+def visibility_name(light: Light) -> str:
+    """The resource holding ``light``'s visibility (written by its shadow pass)."""
+    return f"visibility:{light.name}"
 
-    def __init__(self, ctx: moderngl.Context, gbuffer: GBufferPass, environment: GpuEnvironment | None = None, *,
+
+class LightingPass(RenderPass):
+    name = "lighting"
+    outputs = OUTPUTS
+
+    def __init__(self, ctx: moderngl.Context, resources, lights, environment: GpuEnvironment | None = None, *,
                  ambient=DEFAULT_AMBIENT):
         self.ctx = ctx
-        self.gbuffer = gbuffer
+        self.lights = list(lights)
+        self.inputs = GBUFFER_INPUTS + tuple(visibility_name(light) for light in self.lights)
+        self.gbuffer = {name: resources[name] for name in GBUFFER_INPUTS}
+        self.visibility = [resources[visibility_name(light)] for light in self.lights]
         self.environment = environment
-        self.size = gbuffer.size
+        self.size = tuple(self.gbuffer["position"].size)
         self.ambient = tuple(float(c) for c in ambient)
         self.environment_program = self.direct_program = None
-        self.beauty = self.fbo = None
+        self._textures = {}
+        self.environment_fbo = self.direct_fbo = None
         self._vaos: list[moderngl.VertexArray] = []
         try:
             self.environment_program = load_program(ctx, "common/fullscreen.vert", "lighting/environment.frag")
             self.direct_program = load_program(ctx, "common/fullscreen.vert", "lighting/direct.frag")
-            self.beauty = ctx.texture(self.size, 4, dtype="f4")
-            self.beauty.filter = (moderngl.NEAREST, moderngl.NEAREST)
-            self.beauty.repeat_x = self.beauty.repeat_y = False
-            self.fbo = ctx.framebuffer(color_attachments=[self.beauty])
+            self._textures = create_textures(ctx, OUTPUTS, self.size)
+            self.environment_fbo = ctx.framebuffer(
+                color_attachments=[self._textures["lit"], self._textures["env_specular"]])
+            self.direct_fbo = ctx.framebuffer(color_attachments=[self._textures["lit"]])
             self._environment_vao = ctx.vertex_array(self.environment_program, [])
             self._direct_vao = ctx.vertex_array(self.direct_program, [])
             self._vaos = [self._environment_vao, self._direct_vao]
@@ -77,68 +98,68 @@ class LightingPass:
 
     @property
     def textures(self) -> dict[str, moderngl.Texture]:
-        return {"beauty": self.beauty}
+        return dict(self._textures)
 
-    def _bind_gbuffer(self, program: moderngl.Program) -> None:
-        textures = self.gbuffer.textures
-        for unit, name in enumerate(_GBUFFER_INPUTS):
-            uniform = f"u_{name}"
-            if uniform in program:
-                textures[name].use(unit)
-                program[uniform].value = unit
+    def _bind_gbuffer(self, program: moderngl.Program, names) -> dict:
+        units = {}
+        for unit, name in enumerate(names):
+            self.gbuffer[name].use(unit)
+            units[f"u_{name}"] = unit
+        return units
 
     def _run_environment(self, camera: Camera) -> None:
         program = self.environment_program
-        self._bind_gbuffer(program)
-        for name, unit in _ENV_UNITS.items():
-            if name in program:
-                program[name].value = unit
+        values = self._bind_gbuffer(program, GBUFFER_INPUTS)
         env = self.environment
         if env is not None:
             env.enable_seamless()
             env.irradiance.use(_ENV_UNITS["u_irradiance"])
             env.specular.use(_ENV_UNITS["u_specular"])
             env.brdf_lut.use(_ENV_UNITS["u_brdf_lut"])
-            program["u_specular_levels"].value = env.levels
-        program["u_environment_intensity"].value = 1.0 if env is None else float(env.environment.intensity)
-        program["u_has_environment"].value = int(env is not None)
-        program["u_ambient"].value = self.ambient
-        program["u_eye"].value = tuple(float(c) for c in camera.eye)
+            values["u_specular_levels"] = env.levels
+        # The samplers get their units even without an environment: two sampler types left on
+        # unit 0 make the draw an invalid operation.
+        values.update(_ENV_UNITS)
+        values.update(u_environment_intensity=1.0 if env is None else float(env.environment.intensity),
+                      u_has_environment=int(env is not None), u_ambient=self.ambient,
+                      u_eye=tuple(float(c) for c in camera.eye))
+        set_uniforms(program, values, optional=() if env is not None else ("u_specular_levels",))
         self._environment_vao.render(moderngl.TRIANGLES, vertices=3)
 
-    def run(self, camera: Camera, lights: list[tuple[Light, moderngl.Texture]]) -> None:
-        """Image based lighting, then every (light, visibility texture) pair added on top."""
+    def run(self, camera: Camera) -> None:
+        """Image based lighting into ``lit`` and ``env_specular``, then every light added on top."""
         ctx = self.ctx
         stencil.set_stencil_test(False)
         stencil.set_depth_clamp(False)
         ctx.enable_only(moderngl.NOTHING)
-        self.fbo.use()
+        self.environment_fbo.use()
         self._run_environment(camera)
 
         program = self.direct_program
-        self._bind_gbuffer(program)
-        program["u_eye"].value = tuple(float(c) for c in camera.eye)
-        program["u_visibility"].value = _VISIBILITY_UNIT
+        values = self._bind_gbuffer(program, GBUFFER_INPUTS)
+        values.update(u_eye=tuple(float(c) for c in camera.eye), u_visibility=_VISIBILITY_UNIT)
+        set_uniforms(program, values)
+        self.direct_fbo.use()
         ctx.enable_only(moderngl.BLEND)
         ctx.blend_func = moderngl.ONE, moderngl.ONE
         ctx.blend_equation = moderngl.FUNC_ADD
-        for light, visibility in lights:
+        for light, visibility in zip(self.lights, self.visibility):
             visibility.use(_VISIBILITY_UNIT)
-            program["u_light_position"].value = tuple(float(c) for c in light.position)
-            program["u_light_radiance"].value = tuple(float(c) * light.intensity for c in light.color)
+            set_uniforms(program, {
+                "u_light_position": tuple(float(c) for c in light.position),
+                "u_light_radiance": tuple(float(c) * light.intensity for c in light.color)})
             self._direct_vao.render(moderngl.TRIANGLES, vertices=3)
         ctx.disable(moderngl.BLEND)
-
-    def read(self) -> np.ndarray:
-        """(H, W, 4) float32 beauty, top row first."""
-        return read_texture(self.beauty)
 
     def release(self) -> None:
         for vao in self._vaos:
             vao.release()
         self._vaos = []
-        stencil.release_framebuffer(self.ctx, self.fbo)
-        for obj in (self.beauty, self.environment_program, self.direct_program):
+        for fbo in (self.environment_fbo, self.direct_fbo):
+            stencil.release_framebuffer(self.ctx, fbo)
+        self.environment_fbo = self.direct_fbo = None
+        for obj in (*self._textures.values(), self.environment_program, self.direct_program):
             if obj is not None:
                 obj.release()
-        self.fbo = self.beauty = self.environment_program = self.direct_program = None
+        self._textures = {}
+        self.environment_program = self.direct_program = None

@@ -1,13 +1,13 @@
 """Sphere lights drawn as particle systems: additive point sprites inside each light's sphere.
 
-Purely visual (TECHNIQUES.md: the demo's area light "in the form of a
-particle system"): the particles light nothing and cast nothing; every
+Purely visual (the demo's area light is shown as a particle system,
+docs/techniques.md): the particles light nothing and cast nothing; every
 light with ``type = "sphere"``, ``radius > 0`` and ``particles > 0`` gets
 that many sprites, at fixed positions (:func:`particle_positions`), so every
 frame and every run shows the same cloud.
 
-Reads: the G-buffer's depth (depth test LESS, no depth writes: geometry in
-front hides the sprites). Writes: adds to the frame's linear HDR ``beauty``
+Inputs: the G-buffer's ``depth_stencil`` (depth test LESS, no depth writes:
+geometry in front hides the sprites). Modifies: adds to the frame's linear HDR ``beauty``
 (blending ONE + ONE), before bloom and tonemapping, so bright sprites bloom.
 Each sprite is a disc of diameter ``size`` metres (default
 3 radius / particles^(1/3), about twice the mean spacing) at its depth,
@@ -29,7 +29,8 @@ import numpy as np
 
 from runtime.camera import Camera, gl_bytes
 from runtime.gl import stencil
-from runtime.passes.gbuffer import GBufferPass
+from runtime.frame import RenderPass
+from runtime.gl.uniforms import set_uniforms
 from runtime.scene import Light
 from runtime.shaderlib import load_program
 
@@ -62,16 +63,18 @@ def particle_positions(count: int, center, radius: float) -> tuple[np.ndarray, n
     return positions.astype(np.float32), phase.astype(np.float32)
 
 
-class ParticlePass:
-    reads = ("gbuffer.depth",)
-    writes = ("beauty",)
+class ParticlePass(RenderPass):
+    name = "particles"
+    inputs = ("depth_stencil",)
+    modifies = ("beauty",)
 
-    def __init__(self, ctx: moderngl.Context, gbuffer: GBufferPass, lights):
+    def __init__(self, ctx: moderngl.Context, resources, lights):
         self.ctx = ctx
-        self.gbuffer = gbuffer
-        self.size = gbuffer.size
+        self.depth_stencil = resources["depth_stencil"]
+        self.beauty = resources["beauty"]
+        self.size = tuple(self.beauty.size)
+        self._textures = {}
         self.program = self.vbo = self.vao = self.fbo = None
-        self._fbo_target = None
         self.draws: list[tuple[Light, int, int]] = []  # (light, first vertex, count)
         try:
             self.program = load_program(ctx, "particles/particles.vert", "particles/particles.frag")
@@ -84,23 +87,17 @@ class ParticlePass:
             block = np.concatenate(data).astype(np.float32) if data else np.zeros((1, 4), np.float32)
             self.vbo = ctx.buffer(np.ascontiguousarray(block).tobytes())
             self.vao = ctx.vertex_array(self.program, [(self.vbo, "3f 1f", "in_position", "in_phase")])
+            self.fbo = stencil.framebuffer(ctx, [self.beauty], self.depth_stencil)
         except BaseException:
             self.release()
             raise
 
-    def _framebuffer(self, beauty: moderngl.Texture) -> moderngl.Framebuffer:
-        if self.fbo is None or self._fbo_target is not beauty:
-            stencil.release_framebuffer(self.ctx, self.fbo)
-            self.fbo = stencil.framebuffer(self.ctx, [beauty], self.gbuffer.depth_stencil)
-            self._fbo_target = beauty
-        return self.fbo
-
-    def run(self, camera: Camera, beauty: moderngl.Texture) -> None:
-        """Add every particle light's sprites to ``beauty`` (RGBA float, this pass's size)."""
+    def run(self, camera: Camera) -> None:
+        """Add every particle light's sprites to ``beauty``."""
         if not self.draws:
             return
         ctx = self.ctx
-        fbo = self._framebuffer(beauty)
+        fbo = self.fbo
         fbo.depth_mask = False
         fbo.use()
         stencil.set_stencil_test(False)
@@ -110,15 +107,15 @@ class ParticlePass:
         ctx.blend_func = moderngl.ONE, moderngl.ONE
         ctx.blend_equation = moderngl.FUNC_ADD
         prog = self.program
-        prog["u_view_proj"].write(gl_bytes(camera.view_proj))
-        prog["u_px_per_metre"].value = float(camera.proj[1, 1]) * self.size[1] / 2.0
-        prog["u_max_px"].value = MAX_SPRITE_PX
+        set_uniforms(prog, {"u_view_proj": gl_bytes(camera.view_proj),
+                            "u_px_per_metre": float(camera.proj[1, 1]) * self.size[1] / 2.0,
+                            "u_max_px": MAX_SPRITE_PX})
         try:
             for light, first, count in self.draws:
                 layers = max(count, 1) ** (1.0 / 3.0)
                 radiance = light.intensity / (math.pi * light.radius ** 2) / layers
-                prog["u_size"].value = 3.0 * light.radius / layers
-                prog["u_radiance"].value = tuple(float(c) * radiance for c in light.color)
+                set_uniforms(prog, {"u_size": 3.0 * light.radius / layers,
+                                    "u_radiance": tuple(float(c) * radiance for c in light.color)})
                 self.vao.render(moderngl.POINTS, vertices=count, first=first)
         finally:
             ctx.enable_only(moderngl.NOTHING)
@@ -126,7 +123,7 @@ class ParticlePass:
 
     def release(self) -> None:
         stencil.release_framebuffer(self.ctx, self.fbo)
-        self.fbo = self._fbo_target = None
+        self.fbo = None
         for obj in (self.vao, self.vbo, self.program):
             if obj is not None:
                 obj.release()

@@ -26,6 +26,7 @@ uniform vec3 u_ambient;           // uniform radiance used when there is no envi
 uniform vec3 u_eye;
 
 layout(location = 0) out vec4 out_color;
+layout(location = 1) out vec4 out_env_specular;  // the specular term alone, for the reflection composite
 
 void main()
 {
@@ -33,6 +34,7 @@ void main()
     vec4 position = texelFetch(u_position, pixel, 0);
     if (position.a == 0.0) {
         out_color = vec4(0.0);
+        out_env_specular = vec4(0.0);
         return;
     }
     vec3 n = normalize(texelFetch(u_normal, pixel, 0).xyz);
@@ -60,5 +62,7 @@ void main()
     }
     vec3 e_spec = f0 * ab.x + ab.y;
     vec3 diffuse = (1.0 - metallic) * (vec3(1.0) - e_spec) * base_color * irradiance_over_pi;
-    out_color = vec4(diffuse + prefiltered * e_spec, 1.0);
+    vec3 specular = prefiltered * e_spec;
+    out_color = vec4(diffuse + specular, 1.0);
+    out_env_specular = vec4(specular, 1.0);
 }
