@@ -1,5 +1,6 @@
 import sys
 
-from bake.cli import main
+# ``python -m bake`` is ``penumbra``: the one entry point, which adds the runtime's commands.
+from penumbra_cli import main
 
 sys.exit(main())

@@ -1,16 +1,15 @@
-"""``penumbra``: the one entry point (bake, verify, inspect, render, demo, bench).
+"""The bake's commands: ``bake``, ``verify`` and ``bench bake``.
 
-Only parses arguments and calls the pipeline; the runtime commands come from
-:mod:`runtime.cli`.
+Only parses arguments and calls the pipeline. :mod:`penumbra_cli` (the
+``penumbra`` entry point, and ``python -m bake``) puts these next to the
+runtime's commands from :mod:`runtime.cli`; this module imports nothing of
+the runtime.
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
-
-from runtime import cli as runtime_cli
 
 
 def _bake(args: argparse.Namespace) -> int:
@@ -34,15 +33,15 @@ def _verify(args: argparse.Namespace) -> int:
     return 0 if report.identical else 1
 
 
-def _bench(args: argparse.Namespace) -> int:
-    if args.target == "render":
-        return runtime_cli.bench_render(args)
+def bench_bake(args: argparse.Namespace) -> int:
+    """``bench bake``: ``args.source`` (:func:`add_bench_bake_options`) and ``args.json`` (the shared option)."""
     from bake import bench
 
     return bench.run(args.target, source=args.source, json_path=args.json)
 
 
-def _register(commands: argparse._SubParsersAction) -> None:
+def add_bake_commands(commands: argparse._SubParsersAction) -> None:
+    """Register ``bake`` and ``verify``."""
     bake = commands.add_parser("bake", help="build packs from a source folder (incremental)")
     bake.add_argument("source", nargs="?", default="assets_src", type=Path, help="source folder or scene.toml")
     bake.add_argument("--out", default="assets_built", type=Path, help="output folder (default assets_built)")
@@ -56,18 +55,7 @@ def _register(commands: argparse._SubParsersAction) -> None:
     verify.add_argument("--quiet", action="store_true")
     verify.set_defaults(handler=_verify)
 
-    runtime_cli.add_runtime_commands(commands, with_bench=False)
 
-    bench = commands.add_parser("bench", help="benchmarks: bake stage times, per-pass render times")
-    bench.add_argument("target", choices=["bake", "render"])
-    bench.add_argument("--source", default="assets_src", type=Path, help="bake: the source folder")
-    runtime_cli.add_bench_render_options(bench)
-    bench.set_defaults(handler=_bench)
-
-
-def main(argv: list[str] | None = None) -> int:
-    return runtime_cli.run(runtime_cli.make_parser("penumbra", _register), argv)
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+def add_bench_bake_options(parser: argparse.ArgumentParser) -> None:
+    """Options of ``bench bake`` that ``bench render`` lacks (``--json`` is common to both)."""
+    parser.add_argument("--source", default="assets_src", type=Path, help="bake: the source folder")

@@ -1,6 +1,6 @@
 """The runtime's commands (``python -m runtime``): inspect, render, demo, bench render.
 
-``penumbra`` (``bake.cli``) adds the bake commands on top of these. Every
+``penumbra`` (``penumbra_cli``) adds the bake commands on top of these. Every
 command reports user errors as one line on stderr and exits non-zero;
 ``--debug`` shows the traceback instead.
 """

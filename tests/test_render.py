@@ -267,7 +267,7 @@ def test_render_of_a_corrupt_pack_is_one_line(demo_pack, tmp_path):
 
 def test_old_driver_is_one_line_and_nonzero(demo_pack, tmp_path, simulate_gl33, capsys):
     """A driver offering only GL 3.3 (simulated): the command says so and exits 2."""
-    from bake.cli import main
+    from penumbra_cli import main
 
     assert main(["render", str(demo_pack), "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
