@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from bake.pack_writer import PackBuilder, write_pack_atomic
-from runtime.pack import PackError, open_pack
+from penumbra_core.pack import PackError, open_pack
 
 _RECORD = "record"
 

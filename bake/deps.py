@@ -7,7 +7,7 @@ with an install hint, never at import time.
 import importlib
 from types import ModuleType
 
-from runtime.errors import PenumbraError
+from penumbra_core.errors import PenumbraError
 
 _INSTALL_HINT = "pip install 'penumbra[bake]'"
 

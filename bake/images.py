@@ -8,7 +8,7 @@ import numpy as np
 
 from bake.deps import require
 from bake.ibl import environment_layout
-from runtime.errors import PenumbraError
+from penumbra_core.errors import PenumbraError
 
 
 def read_texture(path: Path, what: str) -> np.ndarray:

@@ -17,7 +17,7 @@ import numpy as np
 
 from bake.deps import require
 from bake.mesh import clean_triangles, drop_unused_vertices
-from runtime.errors import PenumbraError
+from penumbra_core.errors import PenumbraError
 
 # fast-simplification's default: the collapse threshold grows as
 # 1e-9 * (iteration + 3) ** 7, which reaches the targets we ask for within its

@@ -1,6 +1,10 @@
 """Loading and validating ``scene.toml`` (schema: docs/scene-format.md).
 
-The manifest is parsed into frozen dataclasses. Every problem is reported as a
+The manifest is parsed into frozen dataclasses: the bake's own (``ObjectSpec``,
+``MaterialSpec``, ...) and, for what the pack carries as it is, the shared
+records of :mod:`penumbra_core` (:class:`~penumbra_core.records.Light`,
+:class:`~penumbra_core.records.View`, :class:`~penumbra_core.records.Material`,
+:class:`~penumbra_core.render_settings.RenderSettings`). Every problem is reported as a
 :class:`ManifestError` whose message names the file, the field and the reason,
 e.g. ``assets_src/scene.toml: objects[2].caster.lod: must be in (0, 1], got 0``.
 Unknown keys are errors too: a typo must never be silently ignored.
@@ -13,13 +17,13 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from runtime.errors import PenumbraError
-from runtime.scene import LIGHT_TYPES, SHADOW_METHODS
+from penumbra_core.errors import PenumbraError
+from penumbra_core.records import LIGHT_TYPES, SHADOW_METHODS, TEXTURE_SLOTS, Light, Material, View
+from penumbra_core.render_settings import SSR_MANIFEST_KEYS, RenderSettings, SSRSettings, ssr_problem
 
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".gltf", ".glb")
 ENVIRONMENT_SUFFIXES = (".exr", ".hdr")
 TEXTURE_SUFFIXES = (".png", ".jpg", ".jpeg", ".exr", ".tif", ".tiff")
-TEXTURE_SLOTS = ("base_color_map", "metallic_roughness_map", "normal_map")
 
 
 class ManifestError(PenumbraError):
@@ -28,11 +32,18 @@ class ManifestError(PenumbraError):
 
 @dataclass(frozen=True)
 class MaterialSpec:
-    name: str
-    base_color: tuple[float, float, float]
-    metallic: float
-    roughness: float
-    maps: dict[str, Path]  # slot name -> absolute path of the texture file
+    """A material as the manifest gives it: its scalars, and the source file of each map.
+
+    ``material`` has no texture keys yet (the pack names them when it stores
+    the textures); ``maps`` is slot name → absolute path of the texture file.
+    """
+
+    material: Material
+    maps: dict[str, Path]
+
+    @property
+    def name(self) -> str:
+        return self.material.name
 
 
 @dataclass(frozen=True)
@@ -54,28 +65,6 @@ class ObjectSpec:
 
 
 @dataclass(frozen=True)
-class LightSpec:
-    name: str
-    type: str
-    position: tuple[float, float, float]
-    color: tuple[float, float, float]
-    intensity: float
-    radius: float
-    shadow: str
-    particles: int
-
-
-@dataclass(frozen=True)
-class ViewSpec:
-    name: str
-    eye: tuple[float, float, float]
-    target: tuple[float, float, float]
-    up: tuple[float, float, float]
-    fov: float
-    near: float
-
-
-@dataclass(frozen=True)
 class EnvironmentSpec:
     map: Path  # absolute
     cube_size: int  # a power of two, 16 … 4096
@@ -91,8 +80,9 @@ class Manifest:
     environment: EnvironmentSpec | None
     materials: dict[str, MaterialSpec]
     objects: tuple[ObjectSpec, ...]
-    lights: tuple[LightSpec, ...]
-    views: tuple[ViewSpec, ...]
+    lights: tuple[Light, ...]
+    views: tuple[View, ...]
+    render: RenderSettings = RenderSettings()
 
     def relative(self, path: Path) -> str:
         """``path`` relative to the source folder, with forward slashes (stable in packs)."""
@@ -274,9 +264,10 @@ def load_manifest(path: str | Path) -> Manifest:
     objects = _objects(top, root, materials)
     lights = _lights(top)
     views = _views(top)
+    render = _render(top)
     top.finish()
     return Manifest(path=path, root=root, name=name, environment=environment, materials=materials,
-                    objects=objects, lights=lights, views=views)
+                    objects=objects, lights=lights, views=views, render=render)
 
 
 def _materials(top: _Reader, root: Path) -> dict[str, MaterialSpec]:
@@ -286,7 +277,7 @@ def _materials(top: _Reader, root: Path) -> dict[str, MaterialSpec]:
         if not isinstance(mat_table, dict):
             raise top.error(f"materials.{mat_name}", "must be a table")
         mat = top.child(f"materials.{mat_name}", mat_table)
-        base_color = mat.vec3("base_color", (0.8, 0.8, 0.8))
+        base_color = mat.vec3("base_color", Material.base_color)
         if any(not 0.0 <= c <= 1.0 for c in base_color):
             raise mat.error("base_color", f"components must be in [0, 1], got {list(base_color)}")
         maps = {}
@@ -295,10 +286,12 @@ def _materials(top: _Reader, root: Path) -> dict[str, MaterialSpec]:
             if texture is not None:
                 maps[slot] = texture
         materials[mat_name] = MaterialSpec(
-            name=mat_name,
-            base_color=base_color,
-            metallic=mat.number("metallic", 0.0, minimum=0.0, maximum=1.0),
-            roughness=mat.number("roughness", 0.5, minimum=0.0, maximum=1.0),
+            material=Material(
+                name=mat_name,
+                base_color=base_color,
+                metallic=mat.number("metallic", Material.metallic, minimum=0.0, maximum=1.0),
+                roughness=mat.number("roughness", Material.roughness, minimum=0.0, maximum=1.0),
+            ),
             maps=maps,
         )
         mat.finish()
@@ -353,34 +346,34 @@ def _caster(caster: _Reader) -> CasterSpec:
     return CasterSpec(lod_fraction=fraction, lod_triangles=count, center=center)
 
 
-def _lights(top: _Reader) -> tuple[LightSpec, ...]:
+def _lights(top: _Reader) -> tuple[Light, ...]:
     lights = []
     names: set[str] = set()
     for index, table in enumerate(top.array_of_tables("lights")):
         light = top.child(f"lights[{index}]", table)
         name = _unique_name(light, names, "light")
-        kind = light.string("type", "point", choices=LIGHT_TYPES)
-        radius = light.number("radius", 0.0, minimum=0.0)
+        kind = light.string("type", Light.type, choices=LIGHT_TYPES)
+        radius = light.number("radius", Light.radius, minimum=0.0)
         if kind == "sphere" and radius <= 0.0:
             raise light.error("radius", "a sphere light needs radius > 0")
-        color = light.vec3("color", (1.0, 1.0, 1.0))
+        color = light.vec3("color", Light.color)
         if any(c < 0.0 for c in color):
             raise light.error("color", f"must not be negative, got {list(color)}")
-        lights.append(LightSpec(
+        lights.append(Light(
             name=name,
             type=kind,
             position=light.vec3("position", required=True),
             color=color,
-            intensity=light.number("intensity", 50.0, minimum=0.0),
+            intensity=light.number("intensity", Light.intensity, minimum=0.0),
             radius=radius,
-            shadow=light.string("shadow", "volume", choices=SHADOW_METHODS),
-            particles=light.integer("particles", 0, minimum=0),
+            shadow=light.string("shadow", Light.shadow, choices=SHADOW_METHODS),
+            particles=light.integer("particles", Light.particles, minimum=0),
         ))
         light.finish()
     return tuple(lights)
 
 
-def _views(top: _Reader) -> tuple[ViewSpec, ...]:
+def _views(top: _Reader) -> tuple[View, ...]:
     views = []
     names: set[str] = set()
     for index, table in enumerate(top.array_of_tables("views")):
@@ -390,13 +383,32 @@ def _views(top: _Reader) -> tuple[ViewSpec, ...]:
         target = view.vec3("target", required=True)
         if eye == target:
             raise view.error("target", "must differ from eye")
-        views.append(ViewSpec(
+        views.append(View(
             name=name,
             eye=eye,
             target=target,
-            up=view.vec3("up", (0.0, 1.0, 0.0)),
-            fov=view.number("fov", 50.0, minimum=1.0, maximum=179.0),
-            near=view.number("near", 0.05, minimum=0.0, exclusive_minimum=True),
+            up=view.vec3("up", View.up),
+            fov=view.number("fov", View.fov, minimum=1.0, maximum=179.0),
+            near=view.number("near", View.near, minimum=0.0, exclusive_minimum=True),
         ))
         view.finish()
     return tuple(views)
+
+
+def _render(top: _Reader) -> RenderSettings:
+    """The ``[render]`` table; absent, or any key left out, means the defaults of :class:`RenderSettings`."""
+    table = top.table_of("render")
+    if table is None:
+        return RenderSettings()
+    render = top.child("render", table)
+    ssr = {}
+    for key, field in SSR_MANIFEST_KEYS.items():
+        value = render._get(key, None, False)
+        if value is None:
+            continue
+        problem = ssr_problem(field, value)
+        if problem:
+            raise render.error(key, problem)
+        ssr[field] = value
+    render.finish()
+    return RenderSettings(ssr=SSRSettings.from_values(ssr))

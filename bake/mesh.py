@@ -13,7 +13,7 @@ import dataclasses
 import numpy as np
 
 from bake.adjacency import first_occurrences, half_edge_partners, rows_isin
-from runtime.errors import PenumbraError
+from penumbra_core.errors import PenumbraError
 
 # A triangle counts as zero-area when |e1 x e2| <= _AREA_TOLERANCE * |e1| |e2|,
 # i.e. the sine of its angle at v0 is below this. Exactly collinear float

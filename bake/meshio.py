@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from bake.deps import require
-from runtime.errors import PenumbraError
+from penumbra_core.errors import PenumbraError
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,7 @@
 """Writer of the Penumbra pack, binary format v1 (specification: docs/pack-format.md).
 
 :class:`PackBuilder` collects sections in order and lays them out exactly as
-the reader (:mod:`runtime.pack`, which owns the format constants) expects::
+the reader (:mod:`penumbra_core.pack`, which owns the format constants) expects::
 
     [header 64 B][table: count × 320 B][pad][section 0][pad][section 1]...[pad to 64]
 
@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from runtime.pack import (
+from penumbra_core.pack import (
     DTYPES,
     ENTRY,
     ENTRY_SIZE,
@@ -178,7 +178,7 @@ def _layout(sections: list[_Section], start: int) -> tuple[list[int], int]:
 
 
 def _encode_entry(section: _Section, offset: int) -> bytes:
-    """One 320-byte table entry (struct ``runtime.pack.ENTRY``); unused bytes zero."""
+    """One 320-byte table entry (struct ``penumbra_core.pack.ENTRY``); unused bytes zero."""
     name = section.name.encode("utf-8")
     ref = (section.ref or "").encode("utf-8")
     shape4 = section.shape + (0,) * (4 - len(section.shape))

@@ -11,7 +11,7 @@ import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 
@@ -21,12 +21,12 @@ from bake import steps
 from bake.cache import StepCache, StepResult, file_digest, step_key
 from bake.manifest import Manifest, load_manifest
 from bake.pack_writer import PackBuilder, write_pack_atomic
-from runtime.errors import PenumbraError
-from runtime.pack import PackError, open_pack
+from penumbra_core.errors import PenumbraError
+from penumbra_core.pack import PackError, open_pack
 
 #: Distributions whose versions shape the bytes of a pack; recorded in its metadata.
 TOOL_DISTRIBUTIONS = ("penumbra", "numpy", "trimesh", "fast-simplification", "pymeshlab", "openimageio")
-PACK_LAYOUT_VERSION = 1  # bump when the assembly below changes the bytes it writes
+PACK_LAYOUT_VERSION = 2  # bump when the assembly below changes the bytes it writes (2: scene.render)
 
 
 def tool_versions() -> dict[str, str]:
@@ -255,21 +255,20 @@ def assemble(manifest: Manifest, digests: dict[str, str], jobs: list[_Job],
             "settings": env.record["settings"],
         }
 
+    # The records go in as the shared dataclasses read them back (penumbra_core.records).
     materials = {}
-    for material in manifest.materials.values():
-        materials[material.name] = {
-            "base_color": list(material.base_color), "metallic": material.metallic,
-            "roughness": material.roughness,
-            **{slot: texture_keys[(material.name, slot)] for slot in sorted(material.maps)},
-        }
+    for spec in manifest.materials.values():
+        keys = {slot: texture_keys[(spec.name, slot)] for slot in sorted(spec.maps)}
+        materials[spec.name] = replace(spec.material, **keys).record()
     scene = {
         "name": manifest.name,
         "materials": materials,
         "objects": scene_objects,
         "casters": scene_casters,
-        "lights": [vars(light) for light in manifest.lights],
-        "views": [vars(view) for view in manifest.views],
+        "lights": [asdict(light) for light in manifest.lights],
+        "views": [asdict(view) for view in manifest.views],
         "environment": environment,
+        "render": manifest.render.record(),
     }
     builder.add_json("scene", scene)
     builder.add_json("metadata", {

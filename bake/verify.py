@@ -8,8 +8,8 @@ from pathlib import Path
 
 from bake.manifest import load_manifest
 from bake.pipeline import Progress, bake, tool_versions
-from runtime.errors import PenumbraError
-from runtime.pack import PackError, open_pack
+from penumbra_core.errors import PenumbraError
+from penumbra_core.pack import PackError, open_pack
 
 
 @dataclass

@@ -11,21 +11,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-SHADOW_METHODS = ("volume", "soft", "izb", "map", "pcss", "none")
-LIGHT_TYPES = ("point", "sphere")
+# The records the manifest and the pack share are defined once, in penumbra_core;
+# the runtime's names for them stay runtime.scene.Light, .View, .Material, .SHADOW_METHODS.
+from penumbra_core.records import LIGHT_TYPES, SHADOW_METHODS, Light, Material, View
+from penumbra_core.render_settings import RenderSettings
 
-
-@dataclass(frozen=True)
-class Material:
-    """Metallic/roughness material; maps name texture keys in ``Scene.textures``."""
-
-    name: str
-    base_color: tuple[float, float, float] = (0.8, 0.8, 0.8)  # linear RGB
-    metallic: float = 0.0
-    roughness: float = 0.5  # perceptual roughness
-    base_color_map: str | None = None  # texture key; sRGB RGBA8
-    metallic_roughness_map: str | None = None  # texture key; glTF packing (G rough, B metal)
-    normal_map: str | None = None  # texture key; tangent space, +Y up (OpenGL)
+__all__ = [
+    "SHADOW_METHODS", "LIGHT_TYPES", "Material", "Light", "View", "RenderSettings",
+    "RenderMesh", "Caster", "Environment", "Scene", "count_open_slots", "load_scene",
+]
 
 
 @dataclass(frozen=True)
@@ -73,28 +67,6 @@ class Caster:
 
 
 @dataclass(frozen=True)
-class Light:
-    name: str
-    type: str = "point"
-    position: tuple[float, float, float] = (0.0, 3.0, 0.0)
-    color: tuple[float, float, float] = (1.0, 1.0, 1.0)  # linear RGB
-    intensity: float = 50.0  # radiant intensity scale, W/sr-like; see docs/scene-format.md
-    radius: float = 0.0  # metres; > 0 for sphere lights
-    shadow: str = "volume"
-    particles: int = 0
-
-
-@dataclass(frozen=True)
-class View:
-    name: str
-    eye: tuple[float, float, float]
-    target: tuple[float, float, float]
-    up: tuple[float, float, float] = (0.0, 1.0, 0.0)
-    fov: float = 50.0  # vertical, degrees
-    near: float = 0.05  # metres; the far plane is at infinity
-
-
-@dataclass(frozen=True)
 class Environment:
     """Image-based lighting data (conventions in runtime/ibl.py and docs/ibl.md).
 
@@ -128,6 +100,7 @@ class Scene:
     lights: list[Light] = field(default_factory=list)
     views: list[View] = field(default_factory=list)
     environment: Environment | None = None
+    render: RenderSettings = field(default_factory=RenderSettings)  # the manifest's [render] table
 
     def light(self, name: str) -> Light:
         for light in self.lights:
@@ -167,12 +140,7 @@ def load_scene(pack) -> Scene:
         return pack.array(name)
 
     try:
-        materials = {}
-        for name, mat in record["materials"].items():
-            materials[name] = Material(
-                name=name, base_color=tuple(mat["base_color"]), metallic=mat["metallic"],
-                roughness=mat["roughness"], base_color_map=mat.get("base_color_map"),
-                metallic_roughness_map=mat.get("metallic_roughness_map"), normal_map=mat.get("normal_map"))
+        materials = {name: Material.from_record(name, mat) for name, mat in record["materials"].items()}
         textures = {key: array(key) for mat in materials.values()
                     for key in (mat.base_color_map, mat.metallic_roughness_map, mat.normal_map) if key}
         meshes = [RenderMesh(name=obj["name"], material=obj["material"],
@@ -188,10 +156,9 @@ def load_scene(pack) -> Scene:
                 target.append(Caster(name=entry["name"], positions=array(f"{group}/{entry['name']}/positions"),
                                      adjacency=adjacency, center=np.asarray(entry["center"], dtype=np.float32),
                                      open_edges=count_open_slots(adjacency)))
-        lights = [Light(**{**light, "position": tuple(light["position"]), "color": tuple(light["color"])})
-                  for light in record["lights"]]
-        views = [View(**{**view, "eye": tuple(view["eye"]), "target": tuple(view["target"]),
-                         "up": tuple(view["up"])}) for view in record["views"]]
+        lights = [Light.from_record(light) for light in record["lights"]]
+        views = [View.from_record(view) for view in record["views"]]
+        render = RenderSettings.from_record(record.get("render"))
     except (KeyError, TypeError, ValueError) as exc:
         raise PackError(f"{pack.path}: the scene record is malformed ({type(exc).__name__}: {exc})") from exc
     environment = None
@@ -205,4 +172,5 @@ def load_scene(pack) -> Scene:
             specular=tuple(array(f"env/specular/{m}") for m in levels), brdf_lut=array("env/brdf_lut"),
             intensity=float((record.get("environment") or {}).get("intensity", 1.0)))
     return Scene(name=record.get("name", "scene"), meshes=meshes, materials=materials, textures=textures,
-                 casters=casters, full_casters=full_casters, lights=lights, views=views, environment=environment)
+                 casters=casters, full_casters=full_casters, lights=lights, views=views, environment=environment,
+                 render=render)

@@ -2,9 +2,17 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 
 from bake.manifest import ManifestError, load_manifest
+from bake.pack_writer import PackBuilder, write_pack_atomic
+from bake.pipeline import Progress, bake
+from penumbra_core.records import Light, Material, View
+from penumbra_core.render_settings import RenderSettings, SSRSettings
+from runtime.pack import PackError, open_pack
+from runtime.scene import load_scene
 
 
 def test_small_scene_loads(small_scene):
@@ -78,3 +86,110 @@ def test_invalid_toml_and_missing_manifest(tmp_path):
     (tmp_path / "scene.toml").write_text("[scene\nname=")
     with pytest.raises(ManifestError, match="not valid TOML"):
         load_manifest(tmp_path)
+
+
+def _add_render_table(folder, body: str) -> None:
+    path = folder / "scene.toml"
+    path.write_text(path.read_text() + "\n[render]\n" + body + "\n")
+
+
+def test_manifest_gives_the_shared_records(small_scene):
+    """Lights and views are the runtime's records themselves (penumbra_core.records), with their defaults."""
+    manifest = load_manifest(small_scene)
+    assert all(type(light) is Light for light in manifest.lights)
+    assert all(type(view) is View for view in manifest.views)
+    assert type(manifest.materials["checker"].material) is Material
+    assert manifest.views[0].up == View.up and manifest.views[0].near == View.near
+
+
+def test_render_table_is_optional_and_every_key_defaults(small_scene):
+    assert load_manifest(small_scene).render == RenderSettings()
+    _add_render_table(small_scene, "ssr_steps = 32")
+    assert load_manifest(small_scene).render == RenderSettings(ssr=SSRSettings(steps=32))
+
+
+def test_render_table_sets_every_ssr_field(small_scene):
+    _add_render_table(small_scene, "\n".join([
+        "ssr = false", "ssr_roughness_cutoff = 1", "ssr_max_distance = 7.5", "ssr_thickness = 0.25",
+        "ssr_steps = 1024", 'ssr_trace = "linear"', 'ssr_mip_filter = "original"']))
+    ssr = load_manifest(small_scene).render.ssr
+    assert ssr == SSRSettings(enabled=False, roughness_cutoff=1.0, max_distance=7.5, thickness=0.25, steps=1024,
+                              trace="linear", mip_filter="original")
+    assert type(ssr.roughness_cutoff) is float  # a TOML integer where a number is expected
+
+
+@pytest.mark.parametrize("body, expected", [
+    ("ssr = 1", "render.ssr: must be true or false, got 1"),
+    ("ssr_roughness_cutoff = 0.0", "render.ssr_roughness_cutoff: must be in (0, 1], got 0"),
+    ("ssr_roughness_cutoff = 1.5", "render.ssr_roughness_cutoff: must be in (0, 1], got 1.5"),
+    ('ssr_max_distance = "far"', "render.ssr_max_distance: must be a number, got 'far'"),
+    ("ssr_max_distance = 0", "render.ssr_max_distance: must be > 0, got 0"),
+    ("ssr_max_distance = inf", "render.ssr_max_distance: must be finite, got inf"),
+    ("ssr_thickness = -0.1", "render.ssr_thickness: must be > 0, got -0.1"),
+    ("ssr_steps = 0", "render.ssr_steps: must be in [1, 1024], got 0"),
+    ("ssr_steps = 1025", "render.ssr_steps: must be in [1, 1024], got 1025"),
+    ("ssr_steps = 9.5", "render.ssr_steps: must be an integer, got 9.5"),
+    ('ssr_trace = "cone"', "render.ssr_trace: must be one of hiz, linear; got 'cone'"),
+    ('ssr_mip_filter = "box"', "render.ssr_mip_filter: must be one of premultiplied, original; got 'box'"),
+    ("ssr_stride = 2", "render: unknown key 'ssr_stride'"),
+    ("enabled = true", "render: unknown key 'enabled'"),
+])
+def test_render_table_errors_name_file_field_and_reason(small_scene, body, expected):
+    _add_render_table(small_scene, body)
+    with pytest.raises(ManifestError) as info:
+        load_manifest(small_scene)
+    message = str(info.value)
+    assert "\n" not in message
+    assert message == f"{small_scene / 'scene.toml'}: {expected}"
+
+
+def test_render_must_be_a_table(small_scene):
+    path = small_scene / "scene.toml"
+    path.write_text("render = 3\n" + path.read_text())
+    with pytest.raises(ManifestError, match=r"scene.toml: render: must be a table, got int$"):
+        load_manifest(small_scene)
+
+
+def test_records_and_render_settings_round_trip_through_a_bake(small_scene, tmp_path):
+    _add_render_table(small_scene, 'ssr = false\nssr_max_distance = 5\nssr_trace = "linear"')
+    manifest = load_manifest(small_scene)
+    report = bake(small_scene, tmp_path / "out", progress=Progress(quiet=True))
+    with open_pack(report.pack) as pack:
+        record = pack.json("scene")
+        scene = load_scene(pack)
+    assert record["render"]["ssr"] == {"enabled": False, "roughness_cutoff": 0.6, "max_distance": 5.0,
+                                       "thickness": 0.15, "steps": 96, "trace": "linear",
+                                       "mip_filter": "premultiplied"}
+    assert scene.render == manifest.render == RenderSettings(
+        ssr=SSRSettings(enabled=False, max_distance=5.0, trace="linear"))
+    assert scene.lights == list(manifest.lights) and scene.views == list(manifest.views)
+    checker = manifest.materials["checker"]
+    assert scene.materials["checker"] == replace(checker.material, base_color_map="texture/checker/base_color_map")
+    assert "name" not in record["materials"]["checker"] and "normal_map" not in record["materials"]["checker"]
+
+
+def _scene_pack(path, **extra):
+    builder = PackBuilder()
+    builder.add_json("scene", {"name": "bare", "materials": {}, "objects": [], "casters": [], "lights": [],
+                               "views": [], **extra})
+    write_pack_atomic(path, builder.to_bytes())
+    return path
+
+
+def test_a_pack_without_render_settings_gets_the_defaults(tmp_path):
+    with open_pack(_scene_pack(tmp_path / "old.pack")) as pack:
+        assert load_scene(pack).render == RenderSettings()
+
+
+@pytest.mark.parametrize("render, expected", [
+    ({"ssr": {"steps": 0}}, "ssr.steps: must be in [1, 1024], got 0"),
+    ({"ssr": {"stride": 2}}, "unknown SSR setting 'stride'"),
+    ({"bloom": {}}, "unknown render setting 'bloom'"),
+    ([], "the render record must be an object"),
+])
+def test_bad_render_settings_in_a_pack_are_one_line(tmp_path, render, expected):
+    path = _scene_pack(tmp_path / "bad.pack", render=render)
+    with open_pack(path) as pack, pytest.raises(PackError) as info:
+        load_scene(pack)
+    message = str(info.value)
+    assert "\n" not in message and message.startswith(f"{path}: the scene record is malformed") and expected in message
