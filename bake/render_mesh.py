@@ -11,10 +11,13 @@ import math
 
 import numpy as np
 
-# Corners whose faces bend by more than this against the position-averaged
-# normal keep their own normal: a box corner (54.7°) stays hard, a cylinder's
-# UV seam (≈ 0°) is smoothed across. See docs/bake.md.
-CREASE_ANGLE_DEG = 30.0
+# Two faces sharing an edge are shaded as one smooth surface when their normals
+# differ by less than this, and split along the edge (a crease) otherwise. Box
+# and slab edges (90°) and a pentagonal prism's (72°) stay hard; curved
+# surfaces sampled coarsely stay smooth: a 16-sided tube (22.5°), the demo
+# curtain's fold crests near the hem (up to 60°) and the sculpture's fine
+# ridges (up to 58°). See docs/bake.md, "Render mesh".
+CREASE_ANGLE_DEG = 65.0
 
 
 def object_to_world(position, rotation_deg, scale) -> np.ndarray:
@@ -57,27 +60,120 @@ def _normalize(vectors: np.ndarray, fallback: np.ndarray | None = None) -> np.nd
     return out
 
 
-def vertex_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """(N, 3) float64 unit normals, smooth across seams, hard at creases.
+def corner_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(T, 3, 3) float64 unit normal of each face corner: smooth across soft edges, flat at creases.
 
-    Each vertex first gets the area-weighted average of its own faces; vertices
-    at the same position then share their combined normal unless it bends by
-    more than :data:`CREASE_ANGLE_DEG` from the vertex's own one. Split vertices
-    at UV seams are thus shaded smoothly, split vertices at hard edges are not.
+    Vertices are welded by float32 position (what the GPU will see), so split
+    copies at UV seams count as one. An edge two faces share is *soft* when
+    their normals differ by less than :data:`CREASE_ANGLE_DEG`, a *crease*
+    otherwise. Around each welded vertex, the corners joined through soft edges
+    form one smooth fan; every corner of a fan gets the same normal, the
+    corner-angle-weighted mean of the fan's face normals. Creases are never
+    crossed, so a face whose edges are all creases (a box side) sees only
+    itself and the faces coplanar with it, and keeps its exact normal however
+    large or small the faces across the crease are. Weighting by corner angle
+    keeps the result independent of how a surface is triangulated. Faces of
+    zero area have no normal and join no fan; their corners take the mean of
+    the faces around the vertex, or +Y.
     """
-    count = len(positions)
-    weighted = face_normals(positions, faces)
-    own = np.zeros((count, 3))
-    for k in range(3):
-        np.add.at(own, faces[:, k], weighted)
-    _, group = np.unique(positions, axis=0, return_inverse=True)
-    group = group.reshape(-1)
-    shared = np.zeros((group.max() + 1, 3))
-    np.add.at(shared, group, own)
-    own_unit = _normalize(own, fallback=np.array([0.0, 1.0, 0.0]))
-    shared_unit = _normalize(shared[group], fallback=own_unit)
-    smooth = np.einsum("ij,ij->i", own_unit, shared_unit) >= math.cos(math.radians(CREASE_ANGLE_DEG))
-    return np.where(smooth[:, None], shared_unit, own_unit)
+    return _corner_fans(positions, faces)[0].reshape(-1, 3, 3)
+
+
+def _corner_fans(positions: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(3T, 3) unit corner normals and (3T,) fan of each corner (its fan's smallest corner number)."""
+    faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    count = len(faces) * 3
+    corners = positions[faces]  # (T, 3 corners, xyz)
+    unit = _normalize(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]))
+    to_next = np.roll(corners, -1, axis=1) - corners
+    to_prev = np.roll(corners, 1, axis=1) - corners
+    angle = np.arctan2(np.linalg.norm(np.cross(to_next, to_prev), axis=-1),
+                       np.einsum("tkj,tkj->tk", to_next, to_prev)).reshape(-1)
+    _, welded = np.unique(positions.astype(np.float32), axis=0, return_inverse=True)
+    at = welded.reshape(-1)[faces]  # (T, 3) welded vertex of each corner
+
+    # Every edge as (low vertex, high vertex) with the corners of its face at both ends.
+    here = np.arange(count).reshape(-1, 3)
+    there = np.roll(here, -1, axis=1)
+    a, b = at.reshape(-1), np.roll(at, -1, axis=1).reshape(-1)
+    low_first = a < b
+    key = np.stack([np.minimum(a, b), np.maximum(a, b)], axis=1)
+    corner_low = np.where(low_first, here.reshape(-1), there.reshape(-1))
+    corner_high = np.where(low_first, there.reshape(-1), here.reshape(-1))
+    keep = a != b  # an edge collapsed to a point joins nothing
+    key, corner_low, corner_high = key[keep], corner_low[keep], corner_high[keep]
+    order = np.lexsort((key[:, 1], key[:, 0]))
+    key, corner_low, corner_high = key[order], corner_low[order], corner_high[order]
+    # Pairs of faces on one edge: every pair within a run of equal keys.
+    starts = np.flatnonzero(np.r_[True, np.any(key[1:] != key[:-1], axis=1)])
+    sizes = np.diff(np.r_[starts, len(key)])
+    first, second = _pairs_within_runs(starts, sizes)
+    f1, f2 = corner_low[first] // 3, corner_low[second] // 3
+    soft = np.einsum("ij,ij->i", unit[f1], unit[f2]) >= math.cos(math.radians(CREASE_ANGLE_DEG))
+    soft &= np.any(unit[f1] != 0.0, axis=1) & np.any(unit[f2] != 0.0, axis=1)
+    links = np.concatenate([np.stack([corner_low[first], corner_low[second]], 1)[soft],
+                            np.stack([corner_high[first], corner_high[second]], 1)[soft]])
+    fan = _components(count, links)
+
+    weighted = unit.repeat(3, axis=0) * angle[:, None]
+    summed = np.stack([np.bincount(fan, weights=weighted[:, k], minlength=count) for k in range(3)], 1)[fan]
+    around = np.stack([np.bincount(at.reshape(-1), weights=weighted[:, k], minlength=len(positions))
+                       for k in range(3)], 1)[at.reshape(-1)]
+    around = _normalize(around, fallback=np.array([0.0, 1.0, 0.0]))
+    return _normalize(summed, fallback=around), fan
+
+
+def _pairs_within_runs(starts: np.ndarray, sizes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs (i, j), i < j, of every two rows within each run [start, start + size)."""
+    pair_counts = sizes * (sizes - 1) // 2
+    run = np.repeat(np.arange(len(sizes)), pair_counts)
+    rank = np.arange(int(pair_counts.sum())) - np.repeat(np.cumsum(pair_counts) - pair_counts, pair_counts)
+    # rank -> (i, j) in the upper triangle of a size x size matrix, row by row.
+    size = sizes[run]
+    i = np.zeros_like(rank)
+    remaining = rank.copy()
+    row_length = size - 1
+    while np.any(remaining >= row_length):
+        step = remaining >= row_length
+        remaining = np.where(step, remaining - row_length, remaining)
+        i = np.where(step, i + 1, i)
+        row_length = np.where(step, row_length - 1, row_length)
+    return starts[run] + i, starts[run] + i + 1 + remaining
+
+
+def _components(count: int, links: np.ndarray) -> np.ndarray:
+    """(count,) label of each node's connected component: its smallest node; links (L, 2)."""
+    labels = np.arange(count)
+    while True:
+        left, right = labels[links[:, 0]], labels[links[:, 1]]
+        if np.array_equal(left, right):
+            return labels
+        # Hook each root onto the smaller root across a link, then flatten every chain.
+        np.minimum.at(labels, np.maximum(left, right), np.minimum(left, right))
+        while True:
+            jumped = labels[labels]
+            if np.array_equal(jumped, labels):
+                break
+            labels = jumped
+
+
+def split_creases(positions: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Vertices split wherever the corners that share them disagree on the normal.
+
+    Returns ``source`` (V,) int64, the input vertex each output vertex copies;
+    ``faces`` (T, 3) int64 into the output vertices, same triangles and
+    winding; ``normals`` (V, 3) float64 unit, from :func:`corner_normals`.
+    A vertex whose corners all agree (a smooth surface, a box already split
+    per face) stays one vertex; an 8-vertex box becomes 24. Output vertices
+    are ordered by source vertex, so a mesh that needs no split keeps its
+    order; vertices no face uses are dropped.
+    """
+    faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    normals, fan = _corner_fans(positions, faces)
+    # Every corner of a fan has the same normal, so one output vertex per (vertex, fan).
+    key = faces.reshape(-1) * max(len(fan), 1) + fan
+    _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+    return faces.reshape(-1)[first], inverse.reshape(-1, 3).astype(np.int64), normals[first]
 
 
 def vertex_tangents(positions: np.ndarray, normals: np.ndarray, uvs: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -116,14 +212,17 @@ def build_render_mesh(positions: np.ndarray, faces: np.ndarray, uvs: np.ndarray 
                       matrix: np.ndarray) -> dict[str, np.ndarray]:
     """World-space render arrays for one object.
 
-    Returns ``positions`` (V,3) float32 metres, ``normals`` (V,3) float32 unit,
-    ``tangents`` (V,4) float32, ``uvs`` (V,2) float32 (zeros when the file has
-    none) and ``indices`` (T,3) uint32 counter-clockwise.
+    Vertices are split at creases (:func:`split_creases`), so V may exceed
+    the file's vertex count. Returns ``positions`` (V,3) float32 metres,
+    ``normals`` (V,3) float32 unit, ``tangents`` (V,4) float32, ``uvs`` (V,2)
+    float32 (zeros when the file has none) and ``indices`` (T,3) uint32
+    counter-clockwise.
     """
     world = transform_points(matrix, positions)
     faces = orient_faces(matrix, faces)
     uvs = np.zeros((len(positions), 2)) if uvs is None else uvs
-    normals = vertex_normals(world, faces)
+    source, faces, normals = split_creases(world, faces)
+    world, uvs = world[source], uvs[source]
     tangents = vertex_tangents(world, normals, uvs, faces)
     return {
         "positions": world.astype(np.float32),
