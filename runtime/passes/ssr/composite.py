@@ -1,0 +1,130 @@
+"""The reflection composite: the frame's specular reflection, SSR or not (always in the frame).
+
+Reads: ``lit`` (full lit radiance, including its environment-specular term),
+``env_specular`` (exactly that term: intensity × prefiltered(R,
+specular_lod(roughness)) × (F0·A + B)), ``position``, ``normal``,
+``albedo``, ``material``, and with SSR also ``ssr`` and ``ssr_hit`` (for the
+ordering; the ray length and the mip chains come from the
+:class:`~runtime.passes.ssr.trace.SSRPass` object itself) and the
+environment's ``specular`` cube and ``brdf_lut``.
+
+Writes (RGBA32F, frame size):
+
+- ``beauty`` = lit − env_specular + (F0·A + B) × reflection on covered pixels,
+  lit on the background (alpha as lit's);
+- ``reflection`` (AOV: RGB) = mix(cube, SSR colour at lod, SSR mask at lod),
+  cube = intensity × prefiltered(R, specular_lod(roughness)) (``ambient``
+  without an environment); the cube alone with SSR off and where roughness ≥
+  cutoff; 0 on the background.
+
+The SSR lod follows the GGX cone footprint at the hit (shaders/ssr/composite.frag,
+docs/ssr.md): radius_px = lod_scale · 2α·L·f_px / (|p − eye| + L).
+GL state set by :meth:`run`: no depth, stencil, culling or blending; seamless cube maps on.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import moderngl
+
+from runtime.camera import Camera
+from runtime.frame import Output, RenderPass, create_textures
+from runtime.gl import stencil
+from runtime.gl.uniforms import set_uniforms
+from runtime.gpu_environment import GpuEnvironment
+from runtime.shaderlib import load_program
+
+DEFAULT_AMBIENT = (0.03, 0.03, 0.035)  # as runtime.passes.lighting.DEFAULT_AMBIENT
+DEFAULT_LOD_SCALE = 2.0  # calibrated against the glossy reference (docs/ssr.md)
+
+OUTPUTS = (
+    Output("beauty", 4, "f4", "linear HDR radiance after the reflection composite (before particles, bloom)"),
+    Output("reflection", 4, "f4", "specular reflection radiance: SSR blended with the prefiltered environment",
+           channels=3),
+)
+_BASE_INPUTS = ("lit", "env_specular", "position", "normal", "albedo", "material")
+
+
+class ReflectionCompositePass(RenderPass):
+    name = "composite"
+    outputs = OUTPUTS
+
+    def __init__(self, ctx: moderngl.Context, resources: Mapping, environment: GpuEnvironment | None = None, *,
+                 ssr=None, ambient=DEFAULT_AMBIENT, lod_scale: float = DEFAULT_LOD_SCALE):
+        self.ctx = ctx
+        self.environment = environment
+        self.ssr = ssr
+        self.ambient = tuple(float(c) for c in ambient)
+        self.lod_scale = float(lod_scale)
+        self.inputs = _BASE_INPUTS + (("ssr", "ssr_hit") if ssr is not None else ())
+        self._inputs = {name: resources[name] for name in _BASE_INPUTS}
+        self.size = tuple(int(s) for s in self._inputs["lit"].size)
+        self.program = self.fbo = self._vao = None
+        self._textures = {}
+        try:
+            defines = {"SSR": int(ssr is not None),
+                       "PREMULTIPLIED": int(ssr is None or ssr.mips.premultiplied)}
+            self.program = load_program(ctx, "common/fullscreen.vert", "ssr/composite.frag", defines=defines)
+            self._textures = create_textures(ctx, OUTPUTS, self.size)
+            self.fbo = ctx.framebuffer(color_attachments=[self._textures["beauty"], self._textures["reflection"]])
+            self._vao = ctx.vertex_array(self.program, [])
+        except BaseException:
+            self.release()
+            raise
+
+    def run(self, camera: Camera) -> None:
+        ctx = self.ctx
+        stencil.set_stencil_test(False)
+        stencil.set_depth_clamp(False)
+        ctx.enable_only(moderngl.NOTHING)
+        values, optional = {}, ["u_specular", "u_brdf_lut", "u_specular_levels", "u_environment_intensity",
+                                "u_ambient"]
+        unit = 0
+        for name in _BASE_INPUTS:
+            self._inputs[name].use(unit)
+            values[f"u_{name}"] = unit
+            unit += 1
+        env = self.environment
+        values["u_specular"], values["u_brdf_lut"] = unit, unit + 1
+        if env is not None:
+            env.enable_seamless()
+            env.specular.use(unit)
+            env.brdf_lut.use(unit + 1)
+        unit += 2
+        values.update({
+            "u_specular_levels": 1 if env is None else int(env.levels),
+            "u_has_environment": int(env is not None),
+            "u_environment_intensity": 1.0 if env is None else float(env.environment.intensity),
+            "u_ambient": self.ambient,
+            "u_eye": tuple(float(c) for c in camera.eye),
+        })
+        ssr = self.ssr
+        if ssr is not None:
+            for name, tex in (("u_ssr", ssr.resources["ssr"]), ("u_ray", ssr.ray),
+                              ("u_colour_chain", ssr.mips.colour), ("u_aux_chain", ssr.mips.aux)):
+                tex.use(unit)
+                values[name] = unit
+                unit += 1
+            values.update({
+                "u_chain_max_lod": ssr.mips.max_lod,
+                "u_cutoff": float(ssr.settings.roughness_cutoff),
+                "u_focal_px": float(camera.proj[1, 1]) * 0.5 * self.size[1],
+                "u_lod_scale": self.lod_scale,
+                "u_size": tuple(float(c) for c in self.size),
+            })
+            optional += ["u_aux_chain"]
+        set_uniforms(self.program, values, optional=optional)
+        self.fbo.use()
+        self._vao.render(moderngl.TRIANGLES, vertices=3)
+
+    def release(self) -> None:
+        if self._vao is not None:
+            self._vao.release()
+        stencil.release_framebuffer(self.ctx, self.fbo)
+        for tex in self._textures.values():
+            tex.release()
+        self._textures = {}
+        if self.program is not None:
+            self.program.release()
+        self._vao = self.fbo = self.program = None

@@ -1,0 +1,89 @@
+"""Hi-Z: a min pyramid of linear view depth (metres along the view axis, positive in front).
+
+Level 0 is computed from the G-buffer's world positions (float32; not the
+24-bit window depth), background pixels hold ``BACKGROUND_DEPTH`` (1e30, never
+hit). Level 0 is padded to a multiple of 2^(levels − 1) with background, so
+every level halves exactly and texel (x, y) of level k covers pixels
+[x·2^k, (x+1)·2^k) × [y·2^k, (y+1)·2^k) (GL window coordinates, y up).
+Each level holds the minimum (nearest) depth of the 2×2 texels below it.
+Built by compute shaders (``shaders/ssr/hiz_level0.comp``, ``hiz_reduce.comp``)
+through ``imageStore``, since moderngl framebuffers cannot target a mip level.
+"""
+
+from __future__ import annotations
+
+import moderngl
+import numpy as np
+
+from runtime.gl.uniforms import set_uniforms
+from runtime.shaderlib import load_compute
+
+DEFAULT_LEVELS = 7
+BACKGROUND_DEPTH = 1e30  # shaders/ssr/common.glsl
+
+
+def pyramid_levels(size: tuple[int, int], levels: int = DEFAULT_LEVELS) -> int:
+    """Levels used for a (W, H) frame: at most ``levels``, and the top level at least 1 texel wide."""
+    w, h = int(size[0]), int(size[1])
+    n = 1
+    while n < levels and (max(w, h) >> n) >= 1:
+        n += 1
+    return n
+
+
+def padded_size(size: tuple[int, int], levels: int) -> tuple[int, int]:
+    block = 1 << (levels - 1)
+    return tuple(-(-int(s) // block) * block for s in size)
+
+
+class HiZPyramid:
+    """The pyramid texture (R32F with ``levels`` mips) and its build."""
+
+    def __init__(self, ctx: moderngl.Context, size: tuple[int, int], levels: int = DEFAULT_LEVELS):
+        self.ctx = ctx
+        self.size = (int(size[0]), int(size[1]))
+        self.levels = pyramid_levels(self.size, levels)
+        self.padded = padded_size(self.size, self.levels)
+        self.texture = self.level0 = self.reduce = None
+        try:
+            self.level0 = load_compute(ctx, "ssr/hiz_level0.comp")
+            self.reduce = load_compute(ctx, "ssr/hiz_reduce.comp")
+            self.texture = ctx.texture(self.padded, 1, dtype="f4")
+            self.texture.build_mipmaps(0, self.levels - 1)  # allocates the levels, MAX_LEVEL = levels - 1
+            self.texture.filter = (moderngl.NEAREST_MIPMAP_NEAREST, moderngl.NEAREST)
+            self.texture.repeat_x = self.texture.repeat_y = False
+        except BaseException:
+            self.release()
+            raise
+
+    def level_size(self, level: int) -> tuple[int, int]:
+        return (self.padded[0] >> level, self.padded[1] >> level)
+
+    def build(self, position: moderngl.Texture, camera) -> None:
+        ctx = self.ctx
+        view = np.asarray(camera.view, np.float64)
+        position.use(0)
+        self.texture.bind_to_image(0, read=False, write=True, level=0)
+        set_uniforms(self.level0, {"u_position": 0, "u_size": self.size, "u_padded": self.padded,
+                                   "u_view_row2": tuple(float(c) for c in view[2])})
+        self.level0.run(-(-self.padded[0] // 8), -(-self.padded[1] // 8), 1)
+        ctx.memory_barrier()
+        for level in range(1, self.levels):
+            w, h = self.level_size(level)
+            self.texture.bind_to_image(1, read=True, write=False, level=level - 1)
+            self.texture.bind_to_image(0, read=False, write=True, level=level)
+            set_uniforms(self.reduce, {"u_out_size": (w, h)})
+            self.reduce.run(-(-w // 8), -(-h // 8), 1)
+            ctx.memory_barrier()
+
+    def read(self, level: int = 0) -> np.ndarray:
+        """(H_k, W_k) float32 of one level, top row first (tests)."""
+        w, h = self.level_size(level)
+        data = np.frombuffer(self.texture.read(level=level, alignment=1), np.float32).reshape(h, w)
+        return data[::-1].copy()
+
+    def release(self) -> None:
+        for obj in (self.texture, self.level0, self.reduce):
+            if obj is not None:
+                obj.release()
+        self.texture = self.level0 = self.reduce = None

@@ -1,0 +1,101 @@
+"""The reflection mip chains: SSR colour and mask blurred together, level by level.
+
+Two RGBA16F textures of the frame size with ``levels`` mips (GL sizes, each
+level halved and rounded down):
+
+- ``colour``: level 0 = (ssr.rgb · m, m) with ``mip_filter="premultiplied"``
+  (mask-weighted), (ssr.rgb, m) with ``"original"``; m = the trace confidence;
+- ``aux``: level 0 = (s, L · m, 0, 0), s = 1 where the pixel sent a ray
+  (covered and roughness < cutoff: the reflecting surface), L the ray length.
+
+Level k is a separable [1 3 3 1]/8 blur of level k − 1 at half resolution
+(``shaders/ssr/mips_reduce.comp``). ``premultiplied`` blurs every texel and the
+composite divides (colour = C/M, mask = M/S): misses and non-reflecting pixels
+weigh nothing, so colour never darkens at a mask edge and the mask falls off
+smoothly across it. ``original`` copies a texel whose 2×2 block has mask 0 as
+it is and blurs the others as they are (the rule of the first SSR version:
+rough reflections stop sharply where the hits end, and darken inside the
+edge). Composite sampling is trilinear (``textureLod``).
+"""
+
+from __future__ import annotations
+
+import moderngl
+
+from runtime.gl.uniforms import set_uniforms
+from runtime.shaderlib import load_compute
+
+DEFAULT_LEVELS = 6
+MIP_FILTERS = ("premultiplied", "original")
+
+
+def chain_levels(size: tuple[int, int], levels: int = DEFAULT_LEVELS) -> int:
+    w, h = int(size[0]), int(size[1])
+    n = 1
+    while n < levels and min(w >> n, h >> n) >= 1:
+        n += 1
+    return n
+
+
+class ReflectionMips:
+    def __init__(self, ctx: moderngl.Context, size: tuple[int, int], mip_filter: str, cutoff: float,
+                 levels: int = DEFAULT_LEVELS):
+        if mip_filter not in MIP_FILTERS:
+            raise ValueError(f"ssr mip_filter {mip_filter!r}: expected one of {', '.join(MIP_FILTERS)}")
+        self.ctx = ctx
+        self.size = (int(size[0]), int(size[1]))
+        self.mip_filter = mip_filter
+        self.premultiplied = mip_filter == "premultiplied"
+        self.cutoff = float(cutoff)
+        self.levels = chain_levels(self.size, levels)
+        self.colour = self.aux = self.level0 = self.reduce = None
+        try:
+            defines = {"PREMULTIPLIED": int(self.premultiplied)}
+            self.level0 = load_compute(ctx, "ssr/mips_level0.comp", defines=defines)
+            self.reduce = load_compute(ctx, "ssr/mips_reduce.comp", defines=defines)
+            self.colour = self._chain()
+            self.aux = self._chain()
+        except BaseException:
+            self.release()
+            raise
+
+    def _chain(self) -> moderngl.Texture:
+        tex = self.ctx.texture(self.size, 4, dtype="f2")
+        tex.build_mipmaps(0, self.levels - 1)
+        tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+        tex.repeat_x = tex.repeat_y = False
+        return tex
+
+    def level_size(self, level: int) -> tuple[int, int]:
+        return (max(1, self.size[0] >> level), max(1, self.size[1] >> level))
+
+    @property
+    def max_lod(self) -> float:
+        return float(self.levels - 1)
+
+    def build(self, ssr: moderngl.Texture, ray: moderngl.Texture, position: moderngl.Texture,
+              material: moderngl.Texture) -> None:
+        ctx = self.ctx
+        for unit, tex in enumerate((ssr, ray, position, material)):
+            tex.use(unit)
+        self.colour.bind_to_image(0, read=False, write=True, level=0)
+        self.aux.bind_to_image(1, read=False, write=True, level=0)
+        set_uniforms(self.level0, {"u_ssr": 0, "u_ray": 1, "u_position": 2, "u_material": 3,
+                                   "u_size": self.size, "u_cutoff": self.cutoff})
+        self.level0.run(-(-self.size[0] // 8), -(-self.size[1] // 8), 1)
+        ctx.memory_barrier()
+        for level in range(1, self.levels):
+            w, h = self.level_size(level)
+            self.colour.bind_to_image(0, read=False, write=True, level=level)
+            self.aux.bind_to_image(1, read=False, write=True, level=level)
+            self.colour.bind_to_image(2, read=True, write=False, level=level - 1)
+            self.aux.bind_to_image(3, read=True, write=False, level=level - 1)
+            set_uniforms(self.reduce, {"u_out_size": (w, h), "u_in_size": self.level_size(level - 1)})
+            self.reduce.run(-(-w // 8), -(-h // 8), 1)
+            ctx.memory_barrier()
+
+    def release(self) -> None:
+        for obj in (self.colour, self.aux, self.level0, self.reduce):
+            if obj is not None:
+                obj.release()
+        self.colour = self.aux = self.level0 = self.reduce = None

@@ -1,0 +1,106 @@
+#version 450 core
+// Reflection composite (always in the frame; docs/ssr.md):
+//   cube       = intensity * prefiltered(R, specular_lod(roughness))   (u_ambient without environment)
+//   reflection = mix(cube, SSR colour at lod, SSR mask at lod)          (cube alone with SSR 0,
+//                                                                        or roughness >= cutoff)
+//   beauty     = lit - env_specular + (F0 A + B) reflection             (covered pixels)
+//   beauty     = lit, reflection = 0                                    (background)
+// reflection's alpha holds the SSR mask used (the AOV shows RGB only; tests read it).
+// The lighting pass's env_specular is exactly (F0 A + B) * cube, so with SSR off beauty = lit
+// to float rounding. The SSR lod follows the GGX cone footprint at the hit:
+//   radius_px = u_lod_scale * 2 alpha L f_px / (|p - eye| + L),  lod = log2(max(radius_px, 1)),
+// alpha = roughness^2, L the ray length (own hit, else the mask-weighted mean of the
+// neighbourhood at lod 2), f_px the focal length in pixels; the virtual image of the hit lies
+// |p - eye| + L from the eye.
+#include "lighting/brdf.glsl"
+#include "lighting/ibl.glsl"
+
+uniform sampler2D u_lit;
+uniform sampler2D u_env_specular;
+uniform sampler2D u_position;
+uniform sampler2D u_normal;
+uniform sampler2D u_albedo;
+uniform sampler2D u_material;
+uniform samplerCube u_specular;
+uniform sampler2D u_brdf_lut;
+uniform int u_specular_levels;
+uniform int u_has_environment;
+uniform float u_environment_intensity;
+uniform vec3 u_ambient;
+uniform vec3 u_eye;
+#if SSR
+uniform sampler2D u_ssr;        // RGBA32F (colour, confidence) of the trace
+uniform sampler2D u_ray;        // R32F hit distance
+uniform sampler2D u_colour_chain;  // mips, see mips_reduce.comp
+uniform sampler2D u_aux_chain;
+uniform float u_chain_max_lod;
+uniform float u_cutoff;
+uniform float u_focal_px;
+uniform float u_lod_scale;
+uniform vec2 u_size;
+#endif
+
+layout(location = 0) out vec4 out_beauty;
+layout(location = 1) out vec4 out_reflection;
+
+void main()
+{
+    ivec2 pixel = ivec2(gl_FragCoord.xy);
+    vec4 lit = texelFetch(u_lit, pixel, 0);
+    vec4 position = texelFetch(u_position, pixel, 0);
+    if (position.a < 0.5) {
+        out_beauty = lit;
+        out_reflection = vec4(0.0);
+        return;
+    }
+    vec3 n = normalize(texelFetch(u_normal, pixel, 0).xyz);
+    vec3 base_color = texelFetch(u_albedo, pixel, 0).rgb;
+    vec2 material = texelFetch(u_material, pixel, 0).rg;
+    float metallic = material.r;
+    float roughness = material.g;
+    vec3 v = normalize(u_eye - position.xyz);
+    float n_dot_v = max(dot(n, v), MIN_N_DOT_V);
+    vec3 f0 = specular_f0(base_color, metallic);
+    vec3 r = reflect(-v, n);
+    vec3 cube;
+    vec2 ab;
+    if (u_has_environment != 0) {
+        cube = u_environment_intensity * textureLod(u_specular, r, specular_lod(roughness, u_specular_levels)).rgb;
+        ab = brdf_lut_lookup(u_brdf_lut, n_dot_v, roughness);
+    } else {
+        cube = u_ambient;
+        ab = brdf_approx(n_dot_v, roughness);
+    }
+    vec3 reflection = cube;
+    float ssr_mask = 0.0;
+#if SSR
+    if (roughness < u_cutoff) {
+        vec2 uv = (vec2(pixel) + 0.5) / u_size;
+        float own = texelFetch(u_ssr, pixel, 0).a;
+        float ray = texelFetch(u_ray, pixel, 0).r;
+        if (own <= 0.0) {
+            float m2 = textureLod(u_colour_chain, uv, 2.0).a;
+            ray = m2 > 1e-4 ? textureLod(u_aux_chain, uv, 2.0).g / m2 : 0.0;
+        }
+        float alpha = roughness * roughness;
+        float radius = u_lod_scale * 2.0 * alpha * ray * u_focal_px / (length(u_eye - position.xyz) + ray);
+        float lod = clamp(log2(max(radius, 1.0)), 0.0, u_chain_max_lod);
+        vec4 c = textureLod(u_colour_chain, uv, lod);
+#if PREMULTIPLIED
+        float s = textureLod(u_aux_chain, uv, lod).r;
+        vec3 colour = c.rgb / max(c.a, 1e-6);
+        float mask = clamp(c.a / max(s, 1e-6), 0.0, 1.0);
+#else
+        vec3 colour = c.rgb;
+        float mask = clamp(c.a, 0.0, 1.0);
+#endif
+        if (mask > 0.0)
+            reflection = mix(cube, colour, mask);
+        ssr_mask = mask;
+    }
+#endif
+    vec3 env_specular = texelFetch(u_env_specular, pixel, 0).rgb;
+    vec3 e_spec = f0 * ab.x + ab.y;
+    out_beauty = vec4(lit.rgb - env_specular + e_spec * reflection, lit.a);
+    out_reflection = vec4(reflection, ssr_mask);  // alpha: the SSR mask used (not in the AOV)
+}
