@@ -12,7 +12,7 @@ It writes, under DIR:
 - ``textures/`` small procedural PNGs (albedo sRGB; metallic-roughness and
   normal maps linear);
 - ``env/sky.exr`` an analytic equirectangular sky (linear radiance, half float);
-- ``scene.toml`` the manifest placing all of it (see DESIGN.md, "Scene manifest").
+- ``scene.toml`` the manifest placing all of it (format: docs/scene-format.md).
 
 Running it twice gives the same bytes: there is no random number generator
 (per-plank and per-tile variation comes from an integer hash), no timestamp,
@@ -64,6 +64,7 @@ import numpy as np
 
 ROOM_SIZE = (8.0, 3.0, 6.0)  # x, y, z: the room spans [-4, 4] x [0, 3] x [-3, 3]
 FLOOR_TEXTURE_METRES = 1.2  # one repeat of floor_albedo.png (2 x 2 tiles of 0.6 m)
+FLOOR_POLISH = (0.06, 0.14)  # perceptual roughness range of the polished marble tiles
 TEXTURE_SIZE = 256  # texels per side of every PNG
 
 # Quantization steps: the outputs are rounded onto these grids so that a last-bit
@@ -71,6 +72,13 @@ TEXTURE_SIZE = 256  # texels per side of every PNG
 # only change a file if it lands exactly on a rounding boundary.
 POSITION_STEP = 1e-5  # metres (10 micrometres)
 UNIT_STEP = 1e-5  # normals and texture coordinates
+
+# The "reflections" view: eye 0.45 m above the floor near the front wall,
+# looking slightly down across the polished floor towards the back-left corner.
+# Every floor-standing object is in the frame with open floor in front of it
+# (curtain, sculpture, box, pillar, door), and the knot above.
+REFLECTIONS_EYE = [1.2, 0.45, 2.7]
+REFLECTIONS_TARGET = [-0.3, 0.3, -1.5]
 
 SUN_ELEVATION_DEG = 35.0
 SUN_U = 0.625  # longitude of the sun in the equirect map (u = 0.625: between -Z and +X)
@@ -409,8 +417,10 @@ def torus_knot_curve(
 def torus_knot(tube: float = 0.07, n_along: int = 256, n_around: int = 16) -> Mesh:
     """A (2, 3) torus knot tube, about 0.78 x 0.34 x 0.80 m, centred; 8192 triangles.
 
-    The tube follows the curve's Frenet frame (periodic, because the curve is
-    closed and its curvature never vanishes); tube = 0.07 m stays below the
+    The tube's rings follow a rotation-minimizing frame (rotation_minimizing_frame)
+    rather than the Frenet frame: where this knot's curvature is lowest, its
+    Frenet normal spins by up to 23 degrees per step, which shears the quads
+    into folds (faces up to 58 degrees off the surface). tube = 0.07 m stays below the
     smallest curvature radius (0.19 m) and half the closest approach of two
     strands (0.1 m), so the surface does not intersect itself. Both seams
     (along and around) repeat the first row/column at identical positions;
@@ -421,7 +431,8 @@ def torus_knot(tube: float = 0.07, n_along: int = 256, n_around: int = 16) -> Me
     c = torus_knot_curve(t)
     tangent = normalize(torus_knot_curve(t + h) - torus_knot_curve(t - h))
     bend = torus_knot_curve(t + h) - 2 * c + torus_knot_curve(t - h)
-    normal = normalize(bend - np.sum(bend * tangent, -1, keepdims=True) * tangent)
+    start = normalize(bend[0] - (bend[0] @ tangent[0]) * tangent[0])  # the Frenet normal at t = 0
+    normal = rotation_minimizing_frame(c, tangent, start)
     binormal = np.cross(tangent, normal)
     theta = 2 * np.pi * np.arange(n_around) / n_around
     # Rows go along the curve ("up" = T), columns around (right = B at theta = 0):
@@ -439,6 +450,38 @@ def torus_knot(tube: float = 0.07, n_along: int = 256, n_around: int = 16) -> Me
     return Mesh(
         positions.reshape(-1, 3), grid_faces(rows, cols), radial.reshape(-1, 3), uvs.reshape(-1, 2)
     )
+
+
+def rotation_minimizing_frame(points: np.ndarray, tangents: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """(N, 3) unit normals along a closed curve that twist as little as possible.
+
+    points, tangents: (N, 3) samples of a closed curve (the last joins the
+    first) and its unit tangents; start: (3,) unit normal at sample 0. Each
+    step carries the normal on by two reflections (Wang, Juettler, Zheng and
+    Liu 2008, "double reflection"), which turns it only as much as the tangent
+    turns. Back at the start the carried normal is off by some angle (the
+    curve's total twist); that angle is spread evenly over the samples so the
+    frame closes exactly.
+    """
+    n = len(points)
+    normals = np.zeros_like(points)
+    normals[0] = start
+    for i in range(n):
+        j = (i + 1) % n
+        v1 = points[j] - points[i]
+        r_left = normals[i] - (2.0 / (v1 @ v1)) * (v1 @ normals[i]) * v1
+        t_left = tangents[i] - (2.0 / (v1 @ v1)) * (v1 @ tangents[i]) * v1
+        v2 = tangents[j] - t_left
+        carried = r_left - (2.0 / (v2 @ v2)) * (v2 @ r_left) * v2 if v2 @ v2 > 0.0 else r_left
+        if j == 0:
+            closure = math.atan2(np.cross(start, carried) @ tangents[0], start @ carried)
+        else:
+            normals[j] = carried
+    # Undo the closure angle: sample i turns back by closure * i / n about its tangent.
+    angle = -closure * np.arange(n) / n
+    cross = np.cross(tangents, normals)
+    turned = normals * np.cos(angle)[:, None] + cross * np.sin(angle)[:, None]
+    return normalize(turned - np.sum(turned * tangents, -1, keepdims=True) * tangents)
 
 
 def _close_seams(grid: np.ndarray) -> np.ndarray:
@@ -648,9 +691,11 @@ def fabric_stripes() -> tuple[np.ndarray, np.ndarray]:
 
 
 def floor_tiles() -> tuple[np.ndarray, np.ndarray]:
-    """Floor: 2 x 2 marble tiles per repeat in a checker of two stones, with grout.
+    """Floor: 2 x 2 polished marble tiles per repeat in a checker of two stones, with grout.
 
-    Returns albedo (n, n, 3) linear and roughness (n, n); both tile.
+    Returns albedo (n, n, 3) linear and roughness (n, n); both tile. The
+    tiles are polished (roughness FLOOR_POLISH, a little more along the veins)
+    so that the floor mirrors the room; the grout stays matt (about 0.8).
     """
     u, v = texel_uv()
     tiles = 2
@@ -671,7 +716,9 @@ def floor_tiles() -> tuple[np.ndarray, np.ndarray]:
     grout_width = 0.012  # in tile units on each side of the edge: 3 texels in all
     grout = smoothstep(grout_width, grout_width * 0.5, np.minimum.reduce([fu, 1 - fu, fv, 1 - fv]))
     albedo = albedo + (np.array([0.30, 0.29, 0.27]) - albedo) * grout[..., None]
-    roughness = 0.18 + 0.08 * hash01(seed, 3) + 0.1 * veins + 0.67 * grout
+    lo, hi = FLOOR_POLISH
+    polish = lo + (hi - lo) * (0.6 * hash01(seed, 3) + 0.4 * veins)  # per tile, rougher veins
+    roughness = polish + (0.8 - polish) * grout
     return albedo, roughness
 
 
@@ -779,7 +826,7 @@ def sky_exr_bytes(width: int = 512, height: int = 256) -> bytes:
 
 SCENE_HEADER = """# Penumbra demo scene. GENERATED by assets_src/generate.py: do not edit by hand,
 # change the generator and run `make assets` (tests/test_assets.py checks that the
-# committed sources regenerate bit for bit). Format: DESIGN.md "Scene manifest".
+# committed sources regenerate bit for bit). Format: docs/scene-format.md.
 # Metres, degrees, +Y up; the room spans x [-4, 4], y [0, 3], z [-3, 3].
 # Material factors multiply their maps (glTF), so textured materials use 1.0."""
 
@@ -808,7 +855,8 @@ MATERIALS = {
         "base_color_map": "textures/floor_albedo.png",
         "metallic_roughness_map": "textures/floor_mr.png",
     },
-    "metal": {"base_color": [1.0, 0.77, 0.34], "metallic": 1.0, "roughness": 0.25},  # gold
+    # Gold, polished enough (0.2) that the knot mirrors the room around it.
+    "metal": {"base_color": [1.0, 0.77, 0.34], "metallic": 1.0, "roughness": 0.2},
     "paint": {"base_color": [0.60, 0.10, 0.07], "metallic": 0.0, "roughness": 0.45},
     "concrete": {"base_color": [0.55, 0.54, 0.52], "metallic": 0.0, "roughness": 0.8},
 }
@@ -884,12 +932,17 @@ def scene_document(sculpture_centroid: np.ndarray) -> dict:
         {"name": "sculpture", "eye": [0.3, 1.4, 1.2], "target": [-1.5, 0.4, -1.3], "fov": 50.0},
         {"name": "curtain", "eye": [0.4, 1.5, 2.4], "target": [-3.6, 0.9, -0.2], "fov": 55.0},
         {"name": "door", "eye": [-1.6, 1.6, 2.5], "target": [1.9, 0.7, -2.4], "fov": 55.0},
+        # Low over the polished floor, looking across it at what stands on it: once
+        # screen-space reflections run, their mirror images fill the lower half.
+        {"name": "reflections", "eye": REFLECTIONS_EYE, "target": REFLECTIONS_TARGET, "fov": 60.0},
     ]
     return {
         "scene": {"name": "demo"},
         # The sky lights the room through its open top, while IBL sees no walls:
         # scaled down, it fills the shadows without washing them out.
         "environment": {"map": "env/sky.exr", "cube_size": 256, "intensity": 0.2},
+        # Screen-space reflections on (the default, spelled out: the floor and the knot need them).
+        "render": {"ssr": True},
         "materials": MATERIALS,
         "objects": objects,
         "lights": lights,

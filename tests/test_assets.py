@@ -223,4 +223,50 @@ def test_lights_and_views_are_inside_the_room(manifest):
     assert (lights["key"]["type"], lights["key"]["shadow"]) == ("point", "volume")
     lamp = lights["lamp"]
     assert (lamp["type"], lamp["shadow"], lamp["radius"], lamp["particles"]) == ("sphere", "soft", 0.15, 256)
-    assert 3 <= len(manifest["views"]) <= 4
+    assert 3 <= len(manifest["views"]) <= 5
+
+
+def test_the_floor_and_the_knot_are_polished(manifest):
+    """The demo shows reflections: polished dielectric floor tiles, a glossy metal knot."""
+    floor = manifest["materials"]["floor"]
+    assert floor["metallic"] == 0.0 and floor["roughness"] == 1.0  # the map carries the roughness
+    _, packed = read_image(ASSETS / floor["metallic_roughness_map"])
+    roughness, metallic = packed[..., 1], packed[..., 2]
+    assert metallic.max() == 0.0
+    # Most of the floor (the tiles, not the grout lines) is polished stone.
+    polished = (roughness >= 0.05) & (roughness <= 0.15)
+    assert polished.mean() > 0.9, polished.mean()
+    assert roughness.max() <= 0.85  # the grout is matt, not rougher
+    knot = next(obj for obj in manifest["objects"] if obj["name"] == "knot")
+    metal = manifest["materials"][knot["material"]]
+    assert metal["metallic"] == 1.0 and 0.15 <= metal["roughness"] <= 0.25
+
+
+def test_reflections_view_looks_low_across_the_floor(manifest):
+    views = {view["name"]: view for view in manifest["views"]}
+    assert {"main", "sculpture", "curtain", "door"} <= set(views)  # other tests render these
+    view = views["reflections"]
+    eye, target = np.array(view["eye"]), np.array(view["target"])
+    assert 0.2 < eye[1] < 0.8  # low over the floor
+    forward = (target - eye) / np.linalg.norm(target - eye)
+    assert -0.2 < forward[1] < 0.0  # looking a little down, across the floor rather than at it
+    # The floor-standing props are in front of the camera, within the horizontal field of view.
+    vertical = np.radians(view["fov"]) / 2
+    horizontal = np.arctan(np.tan(vertical) * 16 / 9)
+    for obj in manifest["objects"]:
+        if obj["name"] in ("sculpture", "box", "pillar", "door"):
+            to = np.array(obj["position"]) + [0.0, 0.2, 0.0] - eye
+            flat = np.array([to[0], to[2]]) / np.linalg.norm([to[0], to[2]])
+            ahead = np.array([forward[0], forward[2]]) / np.linalg.norm([forward[0], forward[2]])
+            assert np.arccos(np.clip(flat @ ahead, -1, 1)) < horizontal, obj["name"]
+
+
+def test_knot_tube_does_not_twist(generator):
+    """Faces of the knot stay close to its analytic normals: no frame spin shearing the quads into folds."""
+    knot = generator.torus_knot()  # what torus_knot.ply holds (test_sources_regenerate_bit_for_bit)
+    p, faces = knot.positions, knot.faces
+    face_normals = np.cross(p[faces[:, 1]] - p[faces[:, 0]], p[faces[:, 2]] - p[faces[:, 0]])
+    face_normals /= np.linalg.norm(face_normals, axis=1, keepdims=True)
+    cosine = np.einsum("tkj,tj->tk", knot.normals[faces], face_normals).min(axis=1)
+    # A 16-sided tube's faces are 11.25 degrees from their corners' radial normals; a twist adds to that.
+    assert np.degrees(np.arccos(np.clip(cosine, -1, 1))).max() < 13.0
