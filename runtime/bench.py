@@ -60,7 +60,7 @@ def configurations(scene) -> list[dict]:
 def blur_comparison(ctx, renderer, light: str, clock: str, frames: int) -> dict:
     """The gradient of ``light``'s soft pass against a two-pass Gaussian of its hard visibility at the
     gradient's mean search radius (last frame), timed ``frames`` times; reads per fragment of both."""
-    from runtime.passes.blur import BlurPass
+    from runtime.passes.shadows.blur import BlurPass
 
     soft = renderer.shadow_passes[light]
     gradient = read_texture(soft.textures["gradient"]).astype(np.float64)

@@ -19,11 +19,11 @@ pytestmark = pytest.mark.slow
 
 PROBE = """
 import pathlib, sys
-import runtime, bake
+import runtime, bake, bake.ibl, penumbra_core.records
 import runtime.gl.context, runtime.gl.stencil, runtime.passes.gbuffer, runtime.passes.shadow_volume
 from runtime.shaderlib import preprocess, shaders_dir
 prefix = pathlib.Path(sys.prefix).resolve()
-for module in (runtime, bake):
+for module in (runtime, bake, bake.ibl, penumbra_core.records):
     assert prefix in pathlib.Path(module.__file__).resolve().parents, module.__file__
 folder = shaders_dir()
 assert prefix in folder.parents, folder
@@ -55,6 +55,8 @@ def test_wheel_install_is_complete(tmp_path):
     assert sorted(n.removeprefix("runtime/shaders/") for n in names if n.startswith("runtime/shaders/")) == repo_shaders
     assert not any(n.startswith(("tests/", "assets_src/")) for n in names)
     assert "bake/pipeline.py" in names and "runtime/pack.py" in names
+    # The shared package, the IBL subpackage and the entry-point module are listed in pyproject too.
+    assert {"penumbra_core/pack.py", "penumbra_core/records.py", "bake/ibl/prefilter.py", "penumbra_cli.py"} <= set(names)
 
     target = tmp_path / "venv"
     venv.create(target, with_pip=True)
