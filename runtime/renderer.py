@@ -39,6 +39,7 @@ from runtime.passes.bloom import DEFAULT_STRENGTH, BloomPass
 from runtime.passes.gbuffer import GBufferPass
 from runtime.passes.lighting import DEFAULT_AMBIENT, LightingPass
 from runtime.passes.particles import ParticlePass, particle_lights
+from runtime.passes.shadows import SHADOW_PASSES
 from runtime.passes.skybox import SkyboxPass
 from runtime.passes.tonemap import TonemapPass
 from runtime.scene import SHADOW_METHODS, Scene
@@ -129,45 +130,8 @@ def _gbuffer(r: "Renderer", resources) -> RenderPass:
     return GBufferPass(r.ctx, r.gpu_scene, r.size)
 
 
-# --- transition: the shadow passes and the composite are being moved onto runtime.frame -------------
+# --- transition: the composite is being moved onto runtime.frame ---------------------------------------
 from runtime.frame import Output, create_textures  # noqa: E402
-from runtime.passes.no_shadow import NoShadowPass  # noqa: E402
-from runtime.passes.pcss import PCSSPass  # noqa: E402
-from runtime.passes.shadow_izb import IrregularZBufferPass  # noqa: E402
-from runtime.passes.shadow_map import ShadowMapPass  # noqa: E402
-from runtime.passes.shadow_volume import ShadowVolumePass  # noqa: E402
-from runtime.passes.soft_shadow import SoftShadowPass  # noqa: E402
-
-_LEGACY = {"volume": ShadowVolumePass, "map": ShadowMapPass, "izb": IrregularZBufferPass,
-           "soft": SoftShadowPass, "pcss": PCSSPass}
-
-
-class _LegacyShadow(RenderPass):
-    def __init__(self, r, light):
-        method = r.methods[light.name]
-        gbuffer = r.pass_named("gbuffer")
-        self.inner = (NoShadowPass(r.ctx, r.size) if method == "none"
-                      else _LEGACY[method](r.ctx, r.gpu_scene, gbuffer, light))
-        self.name = f"shadow:{light.name}:{method}"
-        self.inputs = ("position",)
-        self.outputs = tuple(Output(k, 2 if k == "mask" else 1, "f2" if k == "mask" else "f4",
-                                    channels=None).scoped(light.name) for k in ("mask", "visibility"))
-        self._textures = {f"{k}:{light.name}": self.inner.textures[k] for k in ("mask", "visibility")}
-        self.notes = getattr(self.inner, "notes", [])
-        self.textures = self.inner.textures
-
-    def __getattr__(self, name):
-        return getattr(self.__dict__["inner"], name)
-
-    def steps(self, camera):
-        if hasattr(self.inner, "steps"):
-            return [(f"{self.name}:{sub}", run) for sub, run in self.inner.steps(camera)]
-        return [(self.name, lambda: self.inner.run(camera))]
-
-    def release(self):
-        self.inner.release()
-
-
 class _CopyComposite(RenderPass):
     name = "composite"
     inputs = ("lit",)
@@ -191,7 +155,7 @@ class _CopyComposite(RenderPass):
 def _shadows(r: "Renderer", resources) -> list[RenderPass]:
     built = []
     for light in r.scene.lights:
-        shadow = _LegacyShadow(r, light)
+        shadow = SHADOW_PASSES[r.methods[light.name]](r.ctx, r.gpu_scene, resources, light)
         r.shadow_passes[light.name] = shadow
         built.append(shadow)
     return built

@@ -83,7 +83,7 @@ def main(argv=None) -> int:
         values = [figure(name, scene, view, **options) for name, scene, view in scenes]
         rows.append((label, values))
         print(f"{label:<32}" + "".join(f"{v:>15.4f}" for v in values) + f"{np.mean(values):>9.4f}")
-    from runtime.passes.soft_shadow import SoftShadowPass, texture_reads_per_fragment
+    from runtime.passes.shadows.soft import SoftShadowPass, texture_reads_per_fragment
 
     print("\ncompiled (N, L, B), reads = worst case per penumbra fragment\n" + header)
     for n, l, b in COMPILED:

@@ -126,7 +126,7 @@ def test_shaders_dir_is_the_repository_folder():
     from runtime.shaderlib import shaders_dir
 
     d = shaders_dir()
-    assert (d / "shadow_volume" / "volume.geom").is_file()
+    assert (d / "shadows" / "volume" / "volume.geom").is_file()
     assert (d / "gbuffer" / "gbuffer.frag").is_file()
 
 
@@ -250,7 +250,7 @@ def test_frames_and_release_do_not_leak(ctx):
     from runtime.gl.readback import read_texture
     from runtime.gpu_scene import GpuScene
     from runtime.passes.gbuffer import GBufferPass
-    from runtime.passes.shadow_volume import ShadowVolumePass
+    from runtime.passes.shadows.volume import ShadowVolumePass
 
     scene = S.build_scene({"knot": S.torus_knot(segments=64, sides=8), "sheet": S.sheet()},
                           (0.5, 4.0, 1.0), (3.0, 3.0, 4.0), (0.0, 0.8, 0.0))
@@ -259,7 +259,7 @@ def test_frames_and_release_do_not_leak(ctx):
     for _ in range(2):  # build and release everything twice: back to the baseline
         gpu = GpuScene(ctx, scene)
         gb = GBufferPass(ctx, gpu, size)
-        sv = ShadowVolumePass(ctx, gpu, gb, scene.lights[0])
+        sv = ShadowVolumePass(ctx, gpu, gb.resources, scene.lights[0])
         ds_glo = gb.depth_stencil.glo
         sv.release()
         gb.release()
@@ -271,7 +271,7 @@ def test_frames_and_release_do_not_leak(ctx):
 
     gpu = GpuScene(ctx, scene)
     gb = GBufferPass(ctx, gpu, size)
-    sv = ShadowVolumePass(ctx, gpu, gb, scene.lights[0])
+    sv = ShadowVolumePass(ctx, gpu, gb.resources, scene.lights[0])
     cam = Camera.from_view(scene.views[0], size)
     try:
         def frames(n):

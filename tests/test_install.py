@@ -20,7 +20,7 @@ pytestmark = pytest.mark.slow
 PROBE = """
 import pathlib, sys
 import runtime, bake, bake.ibl, penumbra_core.records
-import runtime.gl.context, runtime.gl.stencil, runtime.passes.gbuffer, runtime.passes.shadow_volume
+import runtime.gl.context, runtime.gl.stencil, runtime.passes.gbuffer, runtime.passes.shadows.volume
 from runtime.shaderlib import preprocess, shaders_dir
 prefix = pathlib.Path(sys.prefix).resolve()
 for module in (runtime, bake, bake.ibl, penumbra_core.records):
@@ -28,7 +28,7 @@ for module in (runtime, bake, bake.ibl, penumbra_core.records):
 folder = shaders_dir()
 assert prefix in folder.parents, folder
 stages = sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.suffix in {".vert", ".geom", ".frag", ".glsl", ".comp"})
-source = preprocess("shadow_volume/volume.geom")
+source = preprocess("shadows/volume/volume.geom")
 assert source.text.startswith("#version 450"), source.text[:40]
 print(len(stages))
 """

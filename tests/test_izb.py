@@ -27,14 +27,14 @@ def render_izb(ctx, scene, size=SIZE, **kwargs) -> dict:
     from runtime.gl.readback import read_texture
     from runtime.gpu_scene import GpuScene
     from runtime.passes.gbuffer import GBufferPass
-    from runtime.passes.shadow_izb import IrregularZBufferPass
+    from runtime.passes.shadows.izb import IrregularZBufferPass
 
     camera = Camera.from_view(scene.views[0], size)
     gpu = GpuScene(ctx, scene)
     gbuffer = shadow = None
     try:
         gbuffer = GBufferPass(ctx, gpu, size)
-        shadow = IrregularZBufferPass(ctx, gpu, gbuffer, scene.lights[0], **kwargs)
+        shadow = IrregularZBufferPass(ctx, gpu, gbuffer.resources, scene.lights[0], **kwargs)
         gbuffer.run(camera)
         shadow.run(camera)
         return dict(position=gbuffer.read("position"),

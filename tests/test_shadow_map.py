@@ -69,17 +69,17 @@ class Frame:
         from runtime.camera import Camera
         from runtime.gpu_scene import GpuScene
         from runtime.passes.gbuffer import GBufferPass
-        from runtime.passes.shadow_map import ShadowMapPass
-        from runtime.passes.shadow_volume import ShadowVolumePass
+        from runtime.passes.shadows.map import ShadowMapPass
+        from runtime.passes.shadows.volume import ShadowVolumePass
 
         self.camera = Camera.from_view(scene.views[0], size)
         self.gpu = GpuScene(ctx, scene)
         self.gbuffer = self.volume = self.map = None
         try:
             self.gbuffer = GBufferPass(ctx, self.gpu, size)
-            self.map = ShadowMapPass(ctx, self.gpu, self.gbuffer, scene.lights[0], **map_kwargs)
+            self.map = ShadowMapPass(ctx, self.gpu, self.gbuffer.resources, scene.lights[0], **map_kwargs)
             if volume:
-                self.volume = ShadowVolumePass(ctx, self.gpu, self.gbuffer, scene.lights[0])
+                self.volume = ShadowVolumePass(ctx, self.gpu, self.gbuffer.resources, scene.lights[0])
         except BaseException:
             self.release()
             raise
@@ -252,7 +252,7 @@ def test_construct_run_release_does_not_leak(ctx):
     from runtime.gl.readback import read_texture
     from runtime.gpu_scene import GpuScene
     from runtime.passes.gbuffer import GBufferPass
-    from runtime.passes.shadow_map import ShadowMapPass
+    from runtime.passes.shadows.map import ShadowMapPass
 
     scene = _build("open_sheet_hemisphere")
     cam = Camera.from_view(scene.views[0], SIZE)
@@ -265,7 +265,7 @@ def test_construct_run_release_does_not_leak(ctx):
         with_scene = _live_gl_objects()
         means = []
         for _ in range(20):
-            sm = ShadowMapPass(ctx, gpu, gb, scene.lights[0], resolution=128)
+            sm = ShadowMapPass(ctx, gpu, gb.resources, scene.lights[0], resolution=128)
             try:
                 sm.run(cam)
                 means.append(float(read_texture(sm.textures["visibility"]).mean()))

@@ -151,13 +151,13 @@ def test_volume_matches_ray_tracing(ctx, name):
 def test_enclosure_selects_the_open_rule(ctx):
     from runtime.gpu_scene import GpuScene
     from runtime.passes.gbuffer import GBufferPass
-    from runtime.passes.shadow_volume import ShadowVolumePass, encloses
+    from runtime.passes.shadows.volume import ShadowVolumePass, encloses
 
     for name in ("light_inside_closed_room", "light_inside_closed_hull"):
         scene = _build(name)
         gpu = GpuScene(ctx, scene)
         gb = GBufferPass(ctx, gpu, (16, 16))
-        sv = ShadowVolumePass(ctx, gpu, gb, scene.lights[0])
+        sv = ShadowVolumePass(ctx, gpu, gb.resources, scene.lights[0])
         try:
             rule = {g.caster.name: sv.uses_open_rule(g) for g in gpu.casters}
         finally:

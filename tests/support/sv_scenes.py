@@ -191,14 +191,14 @@ def render_hard(ctx, scene: Scene, size=(256, 144), light_index: int = 0, view_i
     from runtime.gl.readback import read_texture
     from runtime.gpu_scene import GpuScene
     from runtime.passes.gbuffer import GBufferPass
-    from runtime.passes.shadow_volume import ShadowVolumePass
+    from runtime.passes.shadows.volume import ShadowVolumePass
 
     camera = Camera.from_view(scene.views[view_index], size)
     gpu = GpuScene(ctx, scene)
     gbuffer = shadow = None
     try:
         gbuffer = GBufferPass(ctx, gpu, size)
-        shadow = ShadowVolumePass(ctx, gpu, gbuffer, scene.lights[light_index])
+        shadow = ShadowVolumePass(ctx, gpu, gbuffer.resources, scene.lights[light_index])
         gbuffer.run(camera)
         shadow.run(camera)
         return dict(

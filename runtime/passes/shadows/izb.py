@@ -1,0 +1,197 @@
+"""Hard shadows of one point light, exact per pixel: an irregular z-buffer (IZB).
+
+After Johnson, Mark & Burns (2004) on OpenGL 4.5 SSBOs and atomics, with the
+list walk in the fragment stage behind a conservative rasterization (the
+fast variant docs/techniques.md suggests, after Wyman et al. 2015); docs/hard-
+shadows.md has the measurements.
+
+Reads (``inputs``): the G-buffer's ``position`` (alpha = covered); the
+scene's casters (positions + the even slots of the adjacency buffer, i.e.
+``Caster.triangles``: the triangles the shadow volumes extrude). Writes its
+own storage buffers (internal, not outputs) and the outputs of every shadow
+pass (runtime/passes/shadows/base.py), in :attr:`textures` as:
+
+- ``mask`` RG16F (W, H): R = 1 in shadow else 0; G = strength
+  ``falloff / (falloff + d)`` in shadow (d = distance from the shaded point to
+  the light, metres) else 0;
+- ``visibility`` R32F (W, H): 1 - R (1 lit, 0 shadowed; background 1).
+
+Light "screen": the 6 faces of a cube around the light, ``resolution`` ^ 2
+texels each, in the shadow map's conventions (shaders/shadows/common/cube.glsl).
+A cube needs no fitting to the receivers (no read-back, any receiver around
+the light is covered) and its texels only bucket the eye samples: the
+shadow test itself uses each sample's exact world point, so the resolution
+changes the speed (list lengths vs. fragments per triangle), never the
+result.
+
+Storage (shaders/shadows/izb/izb.glsl): ``data`` = counters[CLUST] +
+head_data[6 R^2] + nodes[CLUST x ceil(W H / CLUST)], node = {uint link;
+uvec2 vp_pos; vec2 lp_pos} (24 bytes, std430); ``light_depth`` = one uint
+per eye pixel. Every run:
+
+0. clear (compute): counters and heads 0, light_depth 0xFFFFFFFF;
+1. build (compute, one invocation per eye pixel): a covered pixel takes a
+   node from counter bank ``pixel % CLUST`` (bank b owns nodes [b B, (b+1)
+   B), B = ceil(W H / CLUST), so a bank never overflows) and links it into
+   the list of the light texel its point projects into (atomicExchange on
+   the head; link 0 = end, else 1 + node);
+2. irregular rasterization (one draw per caster from the light, no depth
+   test, no culling: both faces of every triangle): a geometry shader sends
+   each triangle to every cube face whose pyramid it may touch (trivial
+   reject on the face's 4 side planes), clips it to ``ma >= near`` there and
+   emits its texel bounding box as a quad (``gl_Layer`` = face; every texel
+   the triangle touches, any part of it, gets a fragment); the fragment
+   shader drops texels the projected triangle misses (2D edge test,
+   conservative) and walks the texel's list: per node, the G-buffer point p
+   (at vp_pos) is shadowed when the segment light -> p crosses the triangle
+   (p - light inside the triangle's cone, 3D edge functions of either
+   winding; hit at distance h from the light with 0 < h < |p - light| -
+   ``bias``); h is atomicMin'd into light_depth[eye pixel] as float bits
+   (positive floats order as their bits: exact, no 10^9 d scaling).
+   ``walk="geometry"`` runs the same walk in the geometry shader instead
+   (a loop over the box's texels, nothing rasterized): the paper's variant,
+   kept to measure against;
+3. resolve (full-screen triangle): shadowed where light_depth != 0xFFFFFFFF.
+
+Exact: the test is per eye pixel on its G-buffer point, against the caster
+triangles themselves, with the volumes' ``bias`` convention (occluders
+closer than ``bias`` to the receiver do not count; default
+:func:`~runtime.passes.shadows.volume.default_bias`), so it matches a ray
+cast from the position AOV (``lp_pos`` is stored as the layout has it,
+but the test reads the exact world point). Limits: caster parts closer than ``near`` to the
+light along a face's axis are ignored (default: the shadow map's
+``default_near``); the cost grows with the triangles' light-space area x the
+samples per texel (a large triangle near the light visits a whole face).
+
+GL state set by :meth:`run`: stencil test, depth clamp, depth test,
+culling, blending off.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import moderngl
+import numpy as np
+
+from runtime.camera import Camera
+from runtime.gl import stencil
+from runtime.gl.uniforms import set_uniforms
+from runtime.gpu_scene import GpuScene
+from runtime.passes.shadows.base import DEFAULT_FALLOFF, ShadowPass
+from runtime.passes.shadows.map import LIGHT_RELATIVE_VERTEX, default_near
+from runtime.passes.shadows.volume import default_bias
+from runtime.scene import Light
+
+NODE_BYTES = 24  # std430 struct node {uint link; uvec2 vp_pos; vec2 lp_pos;}: alignment 8
+EMPTY = 0xFFFFFFFF  # light_depth where no occluder counts
+WALKS = ("fragment", "geometry")  # where the list walk of step 2 runs
+
+
+class IrregularZBufferPass(ShadowPass):
+    """Shadow mask of ``light`` from the casters of ``gpu_scene`` by an irregular z-buffer (a sphere light: its centre).
+
+    ``light``, ``bias`` and ``near`` may change between runs (every run
+    rebuilds the lists); ``resolution``, ``clust`` and ``walk`` are fixed.
+    """
+
+    method = "izb"
+    inputs = ("position",)
+
+    def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping, light: Light, *,
+                 resolution: int = 256, clust: int = 32, walk: str = "fragment",
+                 bias: float | None = None, near: float | None = None, falloff: float = DEFAULT_FALLOFF):
+        resolution, clust = int(resolution), int(clust)
+        if not 1 <= resolution <= 4096:
+            raise ValueError(f"resolution must be in [1, 4096], got {resolution}")
+        if not 1 <= clust <= 1024:
+            raise ValueError(f"clust must be in [1, 1024], got {clust}")
+        if walk not in WALKS:
+            raise ValueError(f"walk must be one of {WALKS}, got {walk!r}")
+        super().__init__(ctx, gpu_scene, resources, light)
+        self.resolution = resolution
+        self.clust = clust
+        self.walk = walk
+        self.bias = default_bias(gpu_scene) if bias is None else float(bias)
+        self.near = default_near(gpu_scene) if near is None else float(near)
+        self.falloff = float(falloff)
+        w, h = self.size
+        self.bank = math.ceil(w * h / clust)
+        heads = 6 * resolution * resolution
+        nodes_offset = (4 * (clust + heads) + 7) // 8 * 8
+        defines = {"LIGHT_RES": resolution, "CLUST": clust}
+        raster_defines = dict(defines, **({"WALK_IN_GEOMETRY": 1} if walk == "geometry" else {}))
+        gl = self.gl
+        with gl.creating():
+            self.clear_program = gl.compute("shadows/izb/clear.comp", defines=defines)
+            self.build_program = gl.compute("shadows/izb/build.comp", defines=defines)
+            self.raster_program = gl.program(LIGHT_RELATIVE_VERTEX, "shadows/izb/raster.frag",
+                                             "shadows/izb/raster.geom", defines=raster_defines)
+            self._vaos = gl.caster_vaos(gpu_scene, self.raster_program)
+            self._mask_vao = gl.fullscreen("shadows/izb/mask.frag", defines=defines)
+            self.data = gl.buffer(reserve=nodes_offset + NODE_BYTES * clust * self.bank)
+            self.light_depth = gl.buffer(reserve=4 * w * h)
+            # The rasterization's target: only its size and layers matter (colour writes off).
+            self.layers = gl.texture_array((resolution, resolution, 6), 1, "f1")
+            self.layers_fbo = gl.framebuffer([self.layers])
+            self.fbo = self.create_targets()
+
+    def draw(self, camera: Camera) -> None:
+        """Steps 0 to 3: clear, build the lists from the G-buffer's world positions (``camera`` only
+        sets the frame size), rasterize the casters against them, resolve the mask."""
+        self.build_lists()
+        self.rasterize()
+        self.resolve_mask()
+
+    def _bind(self) -> None:
+        self.data.bind_to_storage_buffer(2)
+        self.light_depth.bind_to_storage_buffer(3)
+
+    def build_lists(self) -> None:
+        """Steps 0 and 1: empty storage, then one node per covered eye pixel in its light texel's list."""
+        w, h = self.size
+        self._bind()
+        clear = self.clear_program
+        set_uniforms(clear, {"u_pixels": w * h})
+        clear.run(math.ceil(max(6 * self.resolution ** 2, w * h, self.clust) / 256))
+        self.ctx.memory_barrier()
+        build = self.build_program
+        self.input["position"].use(0)
+        # u_bank is optimized out when CLUST = 1 (every pixel in bank 0).
+        set_uniforms(build, {"u_position": 0, "u_light": self.light_position(), "u_size": (w, h),
+                             "u_bank": self.bank}, optional=("u_bank",))
+        build.run(math.ceil(w / 8), math.ceil(h / 8))
+        self.ctx.memory_barrier()
+
+    def rasterize(self) -> None:
+        """Step 2: every caster triangle against the lists of the light texels it touches."""
+        ctx = self.ctx
+        self._bind()
+        self.input["position"].use(0)
+        set_uniforms(self.raster_program, {"u_position": 0, "u_light": self.light_position(), "u_bias": self.bias,
+                                           "u_near": self.near, "u_width": self.size[0]})
+        self.layers_fbo.color_mask = (False, False, False, False)
+        self.layers_fbo.use()  # viewport = one face
+        stencil.set_stencil_test(False)
+        stencil.set_depth_clamp(False)
+        ctx.enable_only(moderngl.NOTHING)  # no depth test, no culling: both faces of every triangle
+        try:
+            self.draw_casters(self._vaos)
+        finally:
+            self.layers_fbo.color_mask = (True, True, True, True)
+        ctx.memory_barrier()
+
+    def resolve_mask(self) -> None:
+        """Step 3: ``mask`` and ``visibility`` from light_depth (one full-screen triangle)."""
+        self._bind()
+        self.resolve(self.fbo, self._mask_vao, {"u_light": self.light_position(), "u_falloff": self.falloff,
+                                                "u_width": self.size[0]},
+                     samplers={"u_position": self.input["position"]})
+
+    def read_light_depth(self) -> np.ndarray:
+        """(H, W) float32, top row first: distance (metres) from the light to each pixel's nearest
+        counted occluder, +inf = lit."""
+        w, h = self.size
+        bits = np.frombuffer(self.light_depth.read(), np.uint32).reshape(h, w)
+        return np.where(bits == EMPTY, np.float32(np.inf), bits.view(np.float32))[::-1].copy()

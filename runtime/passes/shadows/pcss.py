@@ -1,0 +1,97 @@
+"""Soft shadows of one sphere light, the shadow-map baseline: percentage-closer soft shadows (PCSS).
+
+Fernando (2005) on the omnidirectional distance cube of
+:class:`~runtime.passes.shadows.map.ShadowMapPass` (the same cube,
+conventions, normal offset and slope-scaled bias: both are
+:class:`~runtime.passes.shadows.map.CubeShadowPass`, and PCSS compiles only
+its own resolve, shaders/shadows/pcss/mask.frag). Reads and writes as that
+pass; ``mask`` R is the shadowed fraction of the filter taps
+(0 lit ... 1 umbra), G the strength where R > 0, ``visibility`` = 1 - R.
+
+Per G-buffer point at distance d from the light's centre, light radius r,
+angles measured from the light's centre (one cube texel spans 2 / R rad at
+a face centre):
+
+1. blocker search: ``blocker_taps`` taps on a Vogel disk of angular radius
+   r (d - d_n) / (d d_n), the cone from the point to the light at the
+   nearest blocker distance allowed for, ``search_near`` = d_n (default:
+   the smallest distance from the light to a caster's bounding sphere
+   about its shadow center, at least 2 r; the centers are those of
+   runtime/passes/shadows/soft.py, computed again only when the casters
+   change);
+2. d_b = the mean distance of the taps nearer than the receiver (none: lit);
+3. filter radius r (d - d_b) / (d d_b): the same cone at the blockers;
+4. PCF with ``taps`` taps over that disk.
+
+Both radii are clamped to [``min_filter``, ``max_filter``] texels; taps
+compare against the shadow map's biased reference minus a receiver-plane
+term (``slope_bias`` x the tap's offset in metres x tan theta), so wide
+filters on tilted receivers do not shadow themselves. The disks turn per
+pixel by a fixed 4 x 4 table (banding becomes a stable pattern).
+
+Defaults: ``resolution`` 1024, ``blocker_taps`` 16, ``taps`` 32,
+``min_filter`` 1.5 texels (the hard map's PCF radius), ``max_filter`` 64
+texels; the bias settings of the shadow map. Limits: the blocker average
+mixes blockers at different distances (overlapping casters), the cube sees
+only the nearest caster (penumbrae of hidden casters are lost), and the
+light leaks where the bias exceeds a caster's thickness; measured in
+tests/test_soft_shadow.py and docs/soft-shadows.md.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import moderngl
+import numpy as np
+
+from runtime.gpu_scene import GpuScene
+from runtime.passes.shadows.map import CubeShadowPass
+from runtime.passes.shadows.soft import ShadowCenters
+from runtime.scene import Light
+
+
+def default_search_near(centers: np.ndarray, light: Light) -> float:
+    """Metres: the nearest distance from the light's centre to a caster's bounding sphere (>= 2 r, >= 1 mm),
+    from the (C, 4) shadow centers of :func:`~runtime.passes.shadows.soft.shadow_centers`."""
+    floor = max(2.0 * float(light.radius), 1e-3)
+    if not len(centers):
+        return floor
+    gaps = np.linalg.norm(centers[:, :3].astype(np.float64) - np.asarray(light.position, np.float64), axis=1)
+    return float(max((gaps - centers[:, 3]).min(), floor))
+
+
+class PCSSPass(CubeShadowPass):
+    """PCSS mask of the sphere ``light`` (``light`` and the parameters may change between runs)."""
+
+    method = "pcss"
+
+    def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping, light: Light, *,
+                 blocker_taps: int = 16, taps: int = 32, search_near: float | None = None,
+                 min_filter: float = 1.5, max_filter: float = 64.0, **cube_options):
+        blocker_taps = int(blocker_taps)
+        if not 1 <= blocker_taps <= 256:
+            raise ValueError(f"blocker_taps must be in [1, 256], got {blocker_taps}")
+        super().__init__(ctx, gpu_scene, resources, light, taps=taps, **cube_options)
+        self.blocker_taps = blocker_taps
+        self.search_near = search_near
+        self.min_filter = float(min_filter)
+        self.max_filter = float(max_filter)
+        self.shadow_centers = ShadowCenters()
+        with self.gl.creating():
+            self._mask_vao = self.gl.fullscreen("shadows/pcss/mask.frag",
+                                                defines={"PCF_TAPS": self.taps, "BLOCKER_TAPS": blocker_taps})
+
+    def resolve_mask(self) -> None:
+        """Write ``mask`` and ``visibility`` by PCSS from the cube (one full-screen triangle)."""
+        if self.search_near is None:
+            self.shadow_centers.update(self.scene.casters)
+            near = default_search_near(self.shadow_centers.centers, self.light)
+        else:
+            near = float(self.search_near)
+        self.resolve_cube(self._mask_vao, {
+            "u_radius": float(max(self.light.radius, 0.0)),
+            "u_search_near": near,
+            "u_min_filter": self.min_filter,
+            "u_max_filter": max(self.max_filter, self.min_filter),
+        })

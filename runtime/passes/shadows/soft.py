@@ -1,0 +1,342 @@
+"""Soft shadows of one sphere light: penumbra wedges plus the screen-space penumbra gradient.
+
+The technique of docs/techniques.md "Soft shadow volumes" (penumbra wedges after
+Akenine-Möller & Assarsson 2002, run entirely on the GPU, with a screen-space
+gradient instead of the paper's per-wedge visibility); docs/soft-shadows.md
+has the derivation, the measurements behind the defaults and the limits.
+
+Reads (``inputs``): the G-buffer's ``depth_stencil`` (depth test LESS, no
+depth writes) and ``position``; the scene's casters (positions + adjacency)
+and their shadow centers (``Caster.center``). Writes: the G-buffer's
+stencil, and, declared as outputs scoped to the light (``mask:<light>``,
+...; in :attr:`textures` by the local names below) -- ``mask`` and
+``visibility`` as every shadow pass (runtime/passes/shadows/base.py), and
+``hard``, ``hard_visibility`` and ``gradient`` as AOVs of their own (the
+blur baseline, ``penumbra bench`` and the ``debug4`` view read them):
+
+- ``hard`` RG16F (W, H): the hard mask of the light's centre (the shadow
+  volume pass's ``mask``); ``hard_visibility`` R32F: its ``visibility``;
+- ``mask`` RG16F (W, H): R = shadow class, 1 umbra (in the hard shadow and
+  in no wedge), 0.5 penumbra (inside a wedge), 0 lit; G = strength S_b =
+  ``falloff / (falloff + d)`` (d = distance from the point to the light's
+  centre, metres) where R > 0, else 0;
+- ``visibility`` R32F (W, H): 1 - f, f the shadow fraction from the
+  gradient (1 lit ... 0 umbra; background 1). The original's shadow value
+  is S = S_b · f; the visibility keeps the geometric part so that it can be
+  compared with ray-traced area-light visibility, and S_b stays in the
+  mask's G as for hard shadows (``1 - S = 1 - G · (1 - visibility)``);
+- ``gradient`` RGBA16F (W, H): per penumbra pixel R_light, R_shadow and the
+  search radius (pixels) and the texture reads the fragment made (debug and
+  benchmark; 0 elsewhere, reads in A everywhere).
+
+Steps (each a sub-step of the frame, see :meth:`steps`):
+
+1. ``volume``: the hard shadow volume of the light's centre
+   (:class:`~runtime.passes.shadows.volume.ShadowVolumePass`, the same volumes,
+   bias and rules), resolved into ``hard``.
+2. ``wedges``: clear the stencil; one penumbra wedge per silhouette edge,
+   built by a geometry shader from the same adjacency buffers
+   (shaders/shadows/soft/wedge.geom has the planes), counted z-fail with
+   two-sided stencil in one draw per caster like the volumes. Wedges are
+   independent (none knows its neighbours).
+3. ``mask``: stencil == 0 copies ``hard``; stencil != 0 writes R = 0.5.
+4. ``gradient``: per penumbra pixel, the direction to the nearest shadow
+   center on the screen, ``directions`` directions within ``alpha`` of it and
+   as many opposite, a search along each for the nearest umbra (first
+   group) and lit (second group) pixel, and f(R_light, R_shadow) by
+   ``profile`` (shaders/shadows/soft/gradient.frag has the formulas); where
+   no umbra is within reach, ``fallback``.
+
+Parameters (attributes; change them between runs, except ``directions``,
+``linear_steps`` and ``binary_steps``, compiled into the shader):
+``directions`` N per group (3), ``alpha_deg`` half-angle of each group's
+fan (45), ``linear_steps`` L (2) and ``binary_steps`` B (4) per direction
+(texture reads per penumbra fragment at most 2 + 2 N (L + B), plus
+:data:`FALLBACK_TAPS` with the fallback), ``profile`` one of
+:data:`PROFILES` (``"disc"``; ``"sin"`` is the original's form),
+``center_mode`` one of :data:`CENTER_MODES` (``"shadow"``; ``"object"`` is
+the original's), ``fallback`` one of :data:`FALLBACKS` (``"hard_disk"``;
+``"none"`` is the original's, ``"hard_disk_everywhere"`` a measurement
+variant that skips the gradient), ``search_scale`` (0.5 x the penumbra
+width estimated from the nearest caster's bounding sphere),
+``min_search_px`` (2) / ``max_search_px`` (default 0.2 x the frame height).
+Every default is the best of a measurement against Monte-Carlo ground
+truth (scripts/soft_sweep.py; docs/soft-shadows.md has the tables).
+
+Shadow centers: one per caster, from the pack (``"auto"``, the bounding-box
+centre, or manual), with the caster's bounding radius about it. A center
+that is not finite (a hand-built :class:`~runtime.scene.Caster` with NaN)
+falls back to the bounding-box centre of the caster's positions, with a
+note in :attr:`notes`; a caster without positions has no center. The
+centers are computed once and again only when the casters change
+(:class:`ShadowCenters`: the caster objects, their positions or centers
+replaced), not every frame.
+
+A light of radius 0 draws no wedges: the result is the hard shadow.
+
+GL state set by the steps: those of the volume pass for the volumes and
+the wedges (depth test LESS without writes, no culling, depth clamp,
+two-sided stencil); stencil test only for the mask; nothing for the gradient.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import moderngl
+import numpy as np
+
+from runtime.camera import Camera, gl_bytes
+from runtime.frame import Output
+from runtime.gl import stencil
+from runtime.gl.uniforms import set_uniforms
+from runtime.gpu_scene import GpuScene
+from runtime.passes.shadows.base import DEFAULT_FALLOFF, SHADOW_OUTPUTS, ShadowPass
+from runtime.passes.shadows.volume import VOLUME_FRAGMENT, VOLUME_VERTEX, ShadowVolumePass
+from runtime.scene import Light
+
+PROFILES = ("sin", "sin_half", "disc", "linear")  # index = the shader's u_profile
+CENTER_MODES = ("object", "shadow")  # index = the shader's u_center_mode
+
+DEFAULT_DIRECTIONS = 3
+DEFAULT_ALPHA_DEG = 45.0
+DEFAULT_LINEAR_STEPS = 2
+DEFAULT_BINARY_STEPS = 4
+DEFAULT_PROFILE = "disc"
+DEFAULT_CENTER_MODE = "shadow"
+DEFAULT_SEARCH_SCALE = 0.5
+DEFAULT_MIN_SEARCH_PX = 2.0
+DEFAULT_MAX_SEARCH_FRACTION = 0.2
+FALLBACKS = ("none", "hard_disk", "hard_disk_everywhere")  # index = the shader's u_fallback
+DEFAULT_FALLBACK = "hard_disk"
+FALLBACK_TAPS = 16
+
+
+#: The outputs soft declares besides ``mask`` and ``visibility`` (each scoped to the light).
+HARD = Output("hard", 2, "f2", "hard mask of the sphere light's centre (the shadow volumes' mask)")
+HARD_VISIBILITY = Output("hard_visibility", 1, "f4", "hard visibility of the sphere light's centre")
+GRADIENT = Output("gradient", 4, "f2", "penumbra pixels: R_light, R_shadow, search radius (px); A texture reads")
+
+
+def shadow_centers(casters) -> tuple[np.ndarray, list[str]]:
+    """(C, 4) float32 shadow centers (xyz world metres, w = bounding radius about it) and notes.
+
+    One row per caster with positions, in order; a non-finite center falls
+    back to the caster's bounding-box centre (noted).
+    """
+    rows, notes = [], []
+    for caster in casters:
+        positions = np.asarray(caster.positions, np.float64).reshape(-1, 3)
+        if not len(positions):
+            continue
+        center = np.asarray(caster.center, np.float64).reshape(-1)
+        if center.shape != (3,) or not np.all(np.isfinite(center)):
+            center = 0.5 * (positions.min(0) + positions.max(0))
+            notes.append(f"caster {caster.name!r}: shadow center is not finite; using its bounding-box centre "
+                         f"({center[0]:.3f}, {center[1]:.3f}, {center[2]:.3f})")
+        radius = float(np.sqrt(((positions - center) ** 2).sum(1).max()))
+        rows.append([*center, radius])
+    return np.asarray(rows, np.float32).reshape(-1, 4), notes
+
+
+def texture_reads_per_fragment(directions: int, linear_steps: int, binary_steps: int, fallback: str = "none") -> int:
+    """Worst-case texture reads of one penumbra fragment of the gradient: 2 + 2 N (L + B) (+ FALLBACK_TAPS)."""
+    return 2 + 2 * directions * (linear_steps + binary_steps) + (FALLBACK_TAPS if fallback != "none" else 0)
+
+
+class ShadowCenters:
+    """The shadow centers of a scene's casters (:func:`shadow_centers`), computed again only when the
+    casters change: another list of casters, or a caster whose positions or center were replaced."""
+
+    def __init__(self):
+        self._key: tuple | None = None
+        self.centers = np.zeros((0, 4), np.float32)
+        self.notes: list[str] = []
+
+    def update(self, gpu_casters) -> bool:
+        """Bring the centers up to date with ``gpu_casters`` (GpuCaster); True when they were recomputed."""
+        key = tuple((g.caster, g.caster.positions, g.caster.center) for g in gpu_casters)
+        if self._key is not None and len(key) == len(self._key) and all(
+                a is b for new, old in zip(key, self._key) for a, b in zip(new, old)):
+            return False
+        self._key = key
+        self.centers, self.notes = shadow_centers(caster for caster, _, _ in key)
+        return True
+
+
+def texture_reads_per_fragment(directions: int, linear_steps: int, binary_steps: int, fallback: str = "none") -> int:
+    """Worst-case texture reads of one penumbra fragment of the gradient: 2 + 2 N (L + B) (+ FALLBACK_TAPS)."""
+    return 2 + 2 * directions * (linear_steps + binary_steps) + (FALLBACK_TAPS if fallback != "none" else 0)
+
+
+class SoftShadowPass(ShadowPass):
+    """Soft shadow mask of the sphere ``light`` from the casters of ``gpu_scene``.
+
+    ``light`` may be reassigned between runs; every run clears the stencil,
+    so one pass instance serves one light per frame.
+    """
+
+    method = "soft"
+    inputs = ("depth_stencil", "position")
+    local_outputs = SHADOW_OUTPUTS + (HARD, HARD_VISIBILITY, GRADIENT)
+
+    def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping, light: Light, *,
+                 directions: int = DEFAULT_DIRECTIONS, alpha_deg: float = DEFAULT_ALPHA_DEG,
+                 linear_steps: int = DEFAULT_LINEAR_STEPS, binary_steps: int = DEFAULT_BINARY_STEPS,
+                 profile: str = DEFAULT_PROFILE, center_mode: str = DEFAULT_CENTER_MODE,
+                 search_scale: float = DEFAULT_SEARCH_SCALE, min_search_px: float = DEFAULT_MIN_SEARCH_PX,
+                 max_search_px: float | None = None, fallback: str = DEFAULT_FALLBACK,
+                 bias: float | None = None, falloff: float = DEFAULT_FALLOFF):
+        directions, linear_steps, binary_steps = int(directions), int(linear_steps), int(binary_steps)
+        if not 1 <= directions <= 32:
+            raise ValueError(f"directions must be in [1, 32], got {directions}")
+        if not 1 <= linear_steps <= 32 or not 0 <= binary_steps <= 16:
+            raise ValueError(f"linear_steps must be in [1, 32] and binary_steps in [0, 16], "
+                             f"got {linear_steps}, {binary_steps}")
+        self.volume = None
+        super().__init__(ctx, gpu_scene, resources, light)
+        self.directions, self.linear_steps, self.binary_steps = directions, linear_steps, binary_steps
+        self.alpha_deg = float(alpha_deg)
+        self.profile = profile
+        self.center_mode = center_mode
+        self.fallback = fallback
+        self.search_scale = float(search_scale)
+        self.min_search_px = float(min_search_px)
+        self.max_search_px = (DEFAULT_MAX_SEARCH_FRACTION * self.size[1] if max_search_px is None
+                              else float(max_search_px))
+        self._check_choices()
+        self.shadow_centers = ShadowCenters()
+        self.shadow_centers.update(gpu_scene.casters)
+        gl = self.gl
+        with gl.creating():
+            self.volume = gl.own(ShadowVolumePass(ctx, gpu_scene, resources, light, bias=bias, falloff=falloff))
+            self.wedge_program = gl.program(VOLUME_VERTEX, VOLUME_FRAGMENT, "shadows/soft/wedge.geom")
+            self._vaos = gl.caster_vaos(gpu_scene, self.wedge_program)
+            self._mask_vao = gl.fullscreen("shadows/soft/mask.frag")
+            self._gradient_vao = gl.fullscreen(
+                "shadows/soft/gradient.frag",
+                defines={"DIRECTIONS": directions, "LINEAR_STEPS": linear_steps, "BINARY_STEPS": binary_steps,
+                         "FALLBACK_TAPS": FALLBACK_TAPS},
+            )
+            targets = gl.textures((*SHADOW_OUTPUTS, GRADIENT), self.size)
+            self.mask_fbo = gl.framebuffer([targets["mask"]], self.input["depth_stencil"])
+            self.gradient_fbo = gl.framebuffer([targets["visibility"], targets["gradient"]])
+            self._centers = gl.buffer(self._center_bytes())
+        hard = self.volume.textures
+        self._targets = {**targets, "hard": hard["mask"], "hard_visibility": hard["visibility"]}
+
+    def _check_choices(self) -> None:
+        if self.profile not in PROFILES:
+            raise ValueError(f"profile must be one of {', '.join(PROFILES)}, got {self.profile!r}")
+        if self.center_mode not in CENTER_MODES:
+            raise ValueError(f"center_mode must be one of {', '.join(CENTER_MODES)}, got {self.center_mode!r}")
+        if self.fallback not in FALLBACKS:
+            raise ValueError(f"fallback must be one of {', '.join(FALLBACKS)}, got {self.fallback!r}")
+
+    @property
+    def light(self) -> Light:
+        return self._light
+
+    @light.setter
+    def light(self, light: Light) -> None:
+        self._light = light
+        if self.volume is not None:
+            self.volume.light = light
+
+    @property
+    def bias(self) -> float:
+        """The hard volume's bias (metres)."""
+        return self.volume.bias
+
+    @property
+    def falloff(self) -> float:
+        return self.volume.falloff
+
+    @property
+    def centers(self) -> np.ndarray:
+        """(C, 4) float32 shadow centers of the casters (xyz, bounding radius), see :class:`ShadowCenters`."""
+        return self.shadow_centers.centers
+
+    @property
+    def notes(self) -> list[str]:
+        """Notes about the shadow centers (a non-finite center replaced)."""
+        return self.shadow_centers.notes
+
+    def _center_bytes(self) -> bytes:
+        centers = self.centers
+        return centers.tobytes() if len(centers) else np.zeros(4, np.float32).tobytes()
+
+    @property
+    def reads_per_fragment(self) -> int:
+        """Worst-case texture reads of a penumbra fragment in the gradient step."""
+        return texture_reads_per_fragment(self.directions, self.linear_steps, self.binary_steps, self.fallback)
+
+    def _sub_steps(self, camera: Camera) -> list[tuple[str, callable]]:
+        return [
+            ("volume", lambda: self.volume.draw(camera)),
+            ("wedges", lambda: self.draw_wedges(camera)),
+            ("mask", self.resolve_mask),
+            ("gradient", lambda: self.resolve_gradient(camera)),
+        ]
+
+    def steps(self, camera: Camera) -> list[tuple[str, callable]]:
+        """The sub-steps of :meth:`run` as (label, run) pairs, in order (the frame times each):
+        ``<name>:volume``, ``<name>:wedges``, ``<name>:mask``, ``<name>:gradient``."""
+        self.check_size(camera)
+        return [(f"{self.name}:{sub}", step) for sub, step in self._sub_steps(camera)]
+
+    def draw(self, camera: Camera) -> None:
+        for _, step in self._sub_steps(camera):
+            step()
+
+    def draw_wedges(self, camera: Camera) -> None:
+        """Clear the stencil, then stencil += winding number of the wedges around each G-buffer point."""
+        self.mask_fbo.use()
+        stencil.clear_stencil(self.mask_fbo, 0)
+        radius = float(self.light.radius)
+        if radius <= 0.0:
+            return
+        # u_bias feeds only the volumes' caps, which the wedge geometry stage does not emit.
+        set_uniforms(self.wedge_program, {"u_view_proj": gl_bytes(camera.view_proj), "u_light": self.light_position(),
+                                          "u_radius": radius, "u_bias": 0.0}, optional=("u_bias",))
+        with self.zfail_counting(self.mask_fbo):
+            self.draw_casters(self._vaos, self.volume.open_rule_uniform)
+
+    def resolve_mask(self) -> None:
+        """Write ``mask`` from the wedge stencil and ``hard`` (stencil test only; the stencil is kept)."""
+        self.resolve(self.mask_fbo, self._mask_vao, {"u_light": self.light_position(), "u_falloff": self.falloff},
+                     samplers={"u_position": self.input["position"], "u_hard": self._targets["hard"]},
+                     split_by_stencil="u_in_wedge")
+
+    def resolve_gradient(self, camera: Camera) -> None:
+        """Write ``visibility`` and ``gradient`` from ``mask`` (one full-screen triangle)."""
+        self._check_choices()
+        if self.shadow_centers.update(self.scene.casters):
+            data = self._center_bytes()
+            self._centers.orphan(len(data))
+            self._centers.write(data)
+        self._centers.bind_to_storage_buffer(0)
+        w, h = self.size
+        values = {
+            "u_view_proj": gl_bytes(camera.view_proj),
+            "u_size": (float(w), float(h)),
+            "u_px_per_metre": float(camera.proj[1, 1]) * h / 2.0,
+            "u_light": self.light_position(),
+            "u_radius": float(max(self.light.radius, 0.0)),
+            "u_alpha": math.radians(self.alpha_deg),
+            "u_profile": PROFILES.index(self.profile),
+            "u_center_mode": CENTER_MODES.index(self.center_mode),
+            "u_search_scale": self.search_scale,
+            "u_min_search_px": self.min_search_px,
+            "u_max_search_px": max(self.max_search_px, self.min_search_px),
+            "u_center_count": int(len(self.centers)),
+            "u_fallback": FALLBACKS.index(self.fallback),
+        }
+        self.resolve(self.gradient_fbo, self._gradient_vao, values,
+                     samplers={"u_mask": self._targets["mask"], "u_position": self.input["position"],
+                               "u_hard": self._targets["hard"]})
+
+    def read_stencil(self) -> np.ndarray:
+        """(H, W) uint8 wedge counts (top row first) as the last run left them."""
+        return stencil.read_stencil(self.mask_fbo)

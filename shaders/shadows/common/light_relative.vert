@@ -1,0 +1,16 @@
+#version 450 core
+// Caster vertices (world metres) relative to the light, for the geometry
+// stages that project them onto the cube faces around the light: the shadow
+// map's distance pass (map/distance.geom) and the irregular z-buffer's
+// rasterization (izb/raster.geom).
+uniform vec3 u_light;   // point light (a sphere light's centre), world metres
+
+in vec3 in_position;
+
+out vec3 v_rel;         // vertex - light, world metres
+
+void main()
+{
+    v_rel = in_position - u_light;
+    gl_Position = vec4(v_rel, 1.0);
+}

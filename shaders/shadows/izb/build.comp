@@ -1,0 +1,34 @@
+#version 450 core
+// Irregular z-buffer, step 1: every covered eye pixel becomes a node in the
+// list of the light texel its exact world point projects into.
+layout(local_size_x = 8, local_size_y = 8) in;
+#include "shadows/common/cube.glsl"
+#include "izb.glsl"
+
+uniform sampler2D u_position;   // G-buffer RGBA32F: world xyz, a = covered
+uniform vec3 u_light;           // world metres
+uniform ivec2 u_size;           // eye W, H
+uniform uint u_bank;            // nodes per counter bank
+
+void main()
+{
+    ivec2 px = ivec2(gl_GlobalInvocationID.xy);
+    if (px.x >= u_size.x || px.y >= u_size.y)
+        return;
+    vec4 p = texelFetch(u_position, px, 0);
+    vec3 r = p.xyz - u_light;
+    if (p.a == 0.0 || r == vec3(0.0))
+        return;
+    int f = cube_face(r);
+    float ma = dot(r, FACE_A[f]);
+    vec2 lp = (0.5 * vec2(dot(r, FACE_U[f]), dot(r, FACE_V[f])) / ma + 0.5) * float(LIGHT_RES);
+    ivec2 t = clamp(ivec2(floor(lp)), ivec2(0), ivec2(LIGHT_RES - 1));
+    uint pixel = uint(px.y * u_size.x + px.x);
+    uint bank = pixel % uint(CLUST);
+    uint n = bank * u_bank + atomicAdd(counters[bank], 1u);
+    uint texel = uint((f * LIGHT_RES + t.y) * LIGHT_RES + t.x);
+    uint next = atomicExchange(head_data[texel], n + 1u);
+    nodes[n].link = next;
+    nodes[n].vp_pos = uvec2(px);
+    nodes[n].lp_pos = lp;
+}

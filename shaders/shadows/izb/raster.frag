@@ -1,0 +1,25 @@
+#version 450 core
+// Irregular z-buffer, step 2 (fragment): one light texel of a caster
+// triangle's box (raster.geom); texels the triangle misses are dropped, the
+// others' lists walked (walk.glsl). Nothing is written to the target.
+// Only the triangle and its face come from the geometry stage; the edge
+// functions are recomputed here (on llvmpipe no slower than 24 flat inputs).
+#define IZB_READONLY
+#include "shadows/common/cube.glsl"
+#include "izb.glsl"
+#include "triangle.glsl"
+#include "walk.glsl"
+
+uniform float u_near;   // metres (as in raster.geom)
+
+flat in vec3 g_v[3];    // the triangle's vertices - light, world metres
+flat in int g_face;
+
+void main()
+{
+    vec3 v[3] = g_v;
+    vec3 edge[3];
+    if (triangle_edges(g_face, v, u_near, edge) && !touches(edge, gl_FragCoord.xy))
+        return;
+    walk_texel(g_face, ivec2(gl_FragCoord.xy), v);
+}

@@ -1,0 +1,234 @@
+#version 450 core
+// Screen-space penumbra gradient (one full-screen triangle): turns the
+// three-class soft mask (1 umbra, 0.5 penumbra, 0 lit) into a smooth
+// visibility. See runtime/passes/shadows/soft.py for the parameters and
+// docs/soft-shadows.md for the derivation and its limits.
+//
+// Defines from the pass: DIRECTIONS (N, directions per group),
+// LINEAR_STEPS (L) and BINARY_STEPS (B) per direction.
+//
+// Per penumbra fragment (mask R = 0.5):
+// 1. S = the screen direction toward the nearest shadow center (the
+//    centres' screen positions; u_center_mode 1 moves each centre along its
+//    light ray to the fragment's distance from the light first: "where the
+//    centre's shadow falls", instead of the centre itself).
+// 2. N directions at angles alpha * (2 (k + j) / N - 1), k = 0..N-1, from S
+//    (j in [0, 1): a fixed 4x4 interleaved table, so frames are stable);
+//    the N opposite directions form the second group.
+// 3. Along each direction, up to L evenly spaced samples out to the search
+//    radius find the first sample of the wanted class (umbra for the first
+//    group, lit for the second), then B bisection steps refine it between
+//    that sample and the previous one. R_shadow, R_light = the smallest
+//    distances (pixels) found in each group; the search radius where none.
+// 4. t = (R_light - R_shadow) / (R_light + R_shadow) in [-1, 1] (1 at the
+//    umbra, -1 at the lit side); shadow fraction f(t) by u_profile:
+//      0 "sin"      0.5 + 0.5 sin(pi t)          the original form, not monotonic
+//      1 "sin_half" 0.5 + 0.5 sin(pi t / 2)      monotonic
+//      2 "disc"     0.5 + (t sqrt(1 - t^2) + asin t) / pi: the fraction of a
+//                   disc behind a straight edge at t (monotonic)
+//      3 "linear"   0.5 + 0.5 t
+//    visibility = 1 - f. Umbra: 0; lit and background: 1.
+// 5. Where no umbra pixel lies within the search radius along any direction
+//    (penumbrae of a thin or many-parted caster overlap and the wedges left
+//    no umbra: the original has nothing to search for), u_fallback 1 takes
+//    f = the shadowed fraction of FALLBACK_TAPS taps of the hard mask (the
+//    light's centre) on a Vogel disk of radius 2 r (d_p - d_c) / d_c / 2
+//    (the penumbra half-width for an occluder at the nearest centre's
+//    distance d_c), in pixels at the fragment's depth: the convolution of
+//    the hard shadow with the light's footprint, exact for a planar occluder
+//    parallel to a planar receiver. u_fallback 0 keeps the original
+//    (R_shadow = the search radius).
+// The search radius: the penumbra width 2 r (d_p - d_n) / d_n of an edge at
+// d_n = |centre - light| - (the caster's bounding radius) from the light,
+// seen on a receiver at d_p, in pixels at the fragment's depth, times
+// u_search_scale, clamped to [u_min_search_px, u_max_search_px].
+//
+// FALLBACK_TAPS (a define) taps for step 5.
+//
+// Outputs: visibility R32F; gradient RGBA16F (debug, AOV-free):
+// R_light px, R_shadow px, search radius px, texture reads of this fragment.
+uniform sampler2D u_mask;       // RG16F soft mask
+uniform sampler2D u_position;   // G-buffer RGBA32F: world xyz, a = covered
+uniform mat4 u_view_proj;       // world -> clip
+uniform vec2 u_size;            // W, H pixels
+uniform float u_px_per_metre;   // pixels per metre at view depth 1 m (proj[1][1] * H / 2)
+uniform vec3 u_light;           // light centre, world metres
+uniform float u_radius;         // light radius, metres
+uniform float u_alpha;          // radians
+uniform int u_profile;
+uniform int u_center_mode;      // 0: the centre; 1: the centre moved to the fragment's light distance
+uniform float u_search_scale;
+uniform float u_min_search_px;
+uniform float u_max_search_px;
+uniform int u_center_count;
+uniform sampler2D u_hard;       // RG16F hard mask of the light's centre (R = 1 shadowed)
+uniform int u_fallback;         // 0: none (the original), 1: hard-mask disk where no umbra is found
+
+// Shadow centres: xyz world metres, w = the caster's bounding radius (metres).
+layout(std430, binding = 0) readonly buffer Centers { vec4 centers[]; };
+
+layout(location = 0) out float out_visibility;
+layout(location = 1) out vec4 out_gradient;
+
+const float PI = 3.14159265358979;
+const float BAYER[16] = float[16](0.0, 8.0, 2.0, 10.0, 12.0, 4.0, 14.0, 6.0,
+                                  3.0, 11.0, 1.0, 9.0, 15.0, 7.0, 13.0, 5.0);
+
+int reads = 0;
+
+// Whether the mask at window position x (pixels) holds the wanted class:
+// want 1 umbra (R > 0.75), want 0 lit (R < 0.25; background is lit).
+// Off-screen samples match nothing.
+bool matches(vec2 x, int want)
+{
+    ivec2 q = ivec2(floor(x));
+    if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, ivec2(u_size))))
+        return false;
+    ++reads;
+    float r = texelFetch(u_mask, q, 0).r;
+    return want == 1 ? r > 0.75 : r < 0.25;
+}
+
+// Distance (pixels) from `origin` along unit `dir` to the first sample of
+// class `want`, or -1 when none lies within `radius`.
+float search(vec2 origin, vec2 dir, float radius, int want)
+{
+    float lo = 0.0;
+    float hi = -1.0;
+    for (int i = 1; i <= LINEAR_STEPS; ++i) {
+        float x = radius * float(i) / float(LINEAR_STEPS);
+        if (matches(origin + dir * x, want)) {
+            hi = x;
+            break;
+        }
+        lo = x;
+    }
+    if (hi < 0.0)
+        return -1.0;
+    for (int j = 0; j < BINARY_STEPS; ++j) {
+        float mid = 0.5 * (lo + hi);
+        if (matches(origin + dir * mid, want))
+            hi = mid;
+        else
+            lo = mid;
+    }
+    return 0.5 * (lo + hi);
+}
+
+float profile(float t)
+{
+    t = clamp(t, -1.0, 1.0);
+    if (u_profile == 0)
+        return 0.5 + 0.5 * sin(PI * t);
+    if (u_profile == 1)
+        return 0.5 + 0.5 * sin(0.5 * PI * t);
+    if (u_profile == 2)
+        return clamp(0.5 + (t * sqrt(max(1.0 - t * t, 0.0)) + asin(t)) / PI, 0.0, 1.0);
+    return 0.5 + 0.5 * t;
+}
+
+void main()
+{
+    ivec2 pixel = ivec2(gl_FragCoord.xy);
+    vec4 p = texelFetch(u_position, pixel, 0);
+    reads = 1;
+    if (p.a == 0.0) {
+        out_visibility = 1.0;
+        out_gradient = vec4(0.0, 0.0, 0.0, float(reads));
+        return;
+    }
+    float cls = texelFetch(u_mask, pixel, 0).r;
+    ++reads;
+    if (cls > 0.75 || cls < 0.25) {
+        out_visibility = cls > 0.75 ? 0.0 : 1.0;
+        out_gradient = vec4(0.0, 0.0, 0.0, float(reads));
+        return;
+    }
+
+    // 1. The nearest shadow centre on the screen.
+    vec2 frag = gl_FragCoord.xy;
+    float d_p = distance(p.xyz, u_light);
+    float best = 1e30;
+    int nearest = -1;
+    vec2 target = frag;
+    for (int i = 0; i < u_center_count; ++i) {
+        vec3 c = centers[i].xyz;
+        if (u_center_mode == 1) {
+            vec3 rel = c - u_light;
+            c = u_light + rel * (d_p / max(length(rel), 1e-6));
+        }
+        vec4 clip = u_view_proj * vec4(c, 1.0);
+        if (clip.w <= 1e-6)
+            continue;
+        vec2 s = (clip.xy / clip.w * 0.5 + 0.5) * u_size;
+        float dist2 = dot(s - frag, s - frag);
+        if (dist2 < best) {
+            best = dist2;
+            nearest = i;
+            target = s;
+        }
+    }
+    vec2 toward = vec2(1.0, 0.0);
+    float alpha = PI;
+    if (nearest >= 0 && best > 0.25) {
+        toward = (target - frag) / sqrt(best);
+        alpha = u_alpha;
+    }
+
+    // The search radius from the nearest caster's penumbra width; the
+    // fallback's disk from the penumbra width of an occluder at its centre.
+    float radius = u_max_search_px;
+    float half_width = 0.5 * u_max_search_px;
+    if (nearest >= 0) {
+        vec4 c = centers[nearest];
+        float d_c = max(distance(c.xyz, u_light), max(2.0 * u_radius, 1e-3));
+        float d_n = max(d_c - c.w, max(2.0 * u_radius, 1e-3));
+        float scale = u_px_per_metre / max((u_view_proj * vec4(p.xyz, 1.0)).w, 1e-6);
+        float width = 2.0 * u_radius * max(d_p - d_n, 0.0) / d_n;
+        radius = clamp(u_search_scale * width * scale, u_min_search_px, u_max_search_px);
+        half_width = clamp(u_radius * max(d_p - d_c, 0.0) / d_c * scale, 1.0, u_max_search_px);
+    }
+
+    // 2-3. Two groups of N directions, a search along each.
+    float jitter = (BAYER[(pixel.y & 3) * 4 + (pixel.x & 3)] + 0.5) / 16.0;
+    float r_shadow = 1e30;
+    float r_light = 1e30;
+    for (int k = 0; k < DIRECTIONS; ++k) {
+        float angle = alpha * (2.0 * (float(k) + jitter) / float(DIRECTIONS) - 1.0);
+        float ca = cos(angle), sa = sin(angle);
+        vec2 dir = vec2(ca * toward.x - sa * toward.y, sa * toward.x + ca * toward.y);
+        float s = search(frag, dir, radius, 1);
+        if (s >= 0.0)
+            r_shadow = min(r_shadow, s);
+        float l = search(frag, -dir, radius, 0);
+        if (l >= 0.0)
+            r_light = min(r_light, l);
+    }
+    bool umbra_found = r_shadow < 1e29;
+    r_shadow = min(r_shadow, radius);
+    r_light = min(r_light, radius);
+
+    // 4. The profile.
+    float sum = r_light + r_shadow;
+    float t = sum > 0.0 ? (r_light - r_shadow) / sum : 0.0;
+    float f = profile(t);
+
+    // 5. No umbra within reach: the hard shadow over the light's footprint.
+    if ((!umbra_found && u_fallback == 1) || u_fallback == 2) {
+        const float GOLDEN_ANGLE = 2.39996322972865332;
+        float turn = 2.0 * PI * jitter;
+        int shadowed = 0;
+        for (int i = 0; i < FALLBACK_TAPS; ++i) {
+            float rad = half_width * sqrt((float(i) + 0.5) / float(FALLBACK_TAPS));
+            float ang = float(i) * GOLDEN_ANGLE + turn;
+            ivec2 q = clamp(ivec2(floor(frag + rad * vec2(cos(ang), sin(ang)))), ivec2(0), ivec2(u_size) - 1);
+            ++reads;
+            if (texelFetch(u_hard, q, 0).r > 0.5)
+                ++shadowed;
+        }
+        f = float(shadowed) / float(FALLBACK_TAPS);
+        r_shadow = -half_width;  // recorded as negative: the fallback decided
+    }
+    out_visibility = 1.0 - f;
+    out_gradient = vec4(r_light, r_shadow, radius, float(reads));
+}

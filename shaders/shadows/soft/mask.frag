@@ -1,0 +1,34 @@
+#version 450 core
+// Soft shadow mask, drawn twice as a full-screen triangle after the wedges
+// filled the stencil: stencil EQUAL 0 (u_in_wedge = 0) copies the hard mask
+// of the light's centre (the shadow volume pass's output); NOTEQUAL 0
+// (u_in_wedge = 1), inside a wedge, writes the penumbra class. So every
+// pixel is written once:
+//   mask RG16F: R = 1 umbra (hard shadow outside every wedge), 0.5 penumbra
+//               (inside a wedge), 0 lit; G = shadow_strength(distance to
+//               the light's centre) where R > 0, else 0.
+// Background (position alpha 0): mask 0.
+uniform sampler2D u_position;   // G-buffer RGBA32F: world xyz, a = covered
+uniform sampler2D u_hard;       // RG16F hard mask of the light's centre
+uniform vec3 u_light;           // light centre, world metres
+uniform float u_falloff;        // metres: strength 0.5 at this distance
+uniform int u_in_wedge;
+
+#include "shadows/common/shadow_strength.glsl"
+
+layout(location = 0) out vec2 out_mask;
+
+void main()
+{
+    ivec2 pixel = ivec2(gl_FragCoord.xy);
+    vec4 p = texelFetch(u_position, pixel, 0);
+    if (p.a == 0.0) {
+        out_mask = vec2(0.0);
+        return;
+    }
+    if (u_in_wedge == 0) {
+        out_mask = texelFetch(u_hard, pixel, 0).rg;
+        return;
+    }
+    out_mask = vec2(0.5, shadow_strength(distance(p.xyz, u_light), u_falloff));
+}
