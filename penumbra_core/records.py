@@ -52,8 +52,18 @@ class Light:
 
     @classmethod
     def from_record(cls, record: dict) -> Light:
-        """The light of a pack ``scene.lights`` entry (``asdict`` of a Light)."""
-        return _from_record(cls, record, ("position", "color"))
+        """The light of a pack ``scene.lights`` entry (``asdict`` of a Light).
+
+        ``type`` and ``shadow`` are checked against :data:`LIGHT_TYPES` and
+        :data:`SHADOW_METHODS`, as the manifest checks them (``ValueError``).
+        """
+        light = _from_record(cls, record, ("position", "color"))
+        if light.type not in LIGHT_TYPES:
+            raise ValueError(f"light {light.name!r}: type must be one of {', '.join(LIGHT_TYPES)}; got {light.type!r}")
+        if light.shadow not in SHADOW_METHODS:
+            raise ValueError(f"light {light.name!r}: shadow must be one of {', '.join(SHADOW_METHODS)}; "
+                             f"got {light.shadow!r}")
+        return light
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import asdict, replace
 
 import pytest
 
@@ -193,3 +193,19 @@ def test_bad_render_settings_in_a_pack_are_one_line(tmp_path, render, expected):
         load_scene(pack)
     message = str(info.value)
     assert "\n" not in message and message.startswith(f"{path}: the scene record is malformed") and expected in message
+
+
+@pytest.mark.parametrize("light, expected", [
+    ({"shadow": "raytraced"}, "light 'key': shadow must be one of volume, soft, izb, map, pcss, none; got 'raytraced'"),
+    ({"type": "spot"}, "light 'key': type must be one of point, sphere; got 'spot'"),
+    ({"colour": [1, 1, 1]}, "unexpected keyword argument 'colour'"),
+])
+def test_the_scene_loader_checks_lights_as_the_manifest_does(tmp_path, light, expected):
+    """The loader holds a pack's lights to the same SHADOW_METHODS and LIGHT_TYPES as the manifest."""
+    record = {**asdict(Light(name="key")), **light}
+    path = _scene_pack(tmp_path / "bad.pack", lights=[record])
+    with open_pack(path) as pack, pytest.raises(PackError) as info:
+        load_scene(pack)
+    assert expected in str(info.value)
+    with open_pack(_scene_pack(tmp_path / "good.pack", lights=[asdict(Light(name="key", shadow="pcss"))])) as pack:
+        assert load_scene(pack).lights == [Light(name="key", shadow="pcss")]
