@@ -17,7 +17,7 @@ from bake import adjacency, ibl, lod, mesh, meshio, images, render_mesh
 from bake.cache import StepResult
 from bake.manifest import EnvironmentSpec, ObjectSpec
 
-RENDER_MESH_VERSION = 1
+RENDER_MESH_VERSION = 2  # 2: vertices split at creases so flat faces keep their exact normal
 CASTER_VERSION = 1
 TEXTURE_VERSION = 1
 ENVIRONMENT_VERSION = 1

@@ -15,10 +15,17 @@ radius)``), with the texture reads per fragment of both: the gradient's
 worst case 2 + 2 N (L + B) (+ the fallback's taps), the mean it made over the
 penumbra and over all pixels (counted by the shader), and 2 (2 radius + 1)
 for the blur. ``pcss`` is the shadow-map baseline of the same light.
+
+Reflections: the shadow configurations run with SSR off; the scene's own
+methods run three times, SSR off and on with each trace (``hiz``,
+``linear``), so the whole frame with and without SSR and the two traces sit
+side by side; SSR's steps (``ssr:hiz``, ``ssr:trace``, ``ssr:mips``,
+``composite``) are timed apart.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import platform
@@ -28,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from penumbra_core.render_settings import SSR_TRACES
 from runtime.gl.context import create_context
 from runtime.gl.readback import read_texture
 from runtime.pack import open_pack
@@ -53,7 +61,11 @@ def configurations(scene) -> list[dict]:
         for method in ("soft", "pcss"):
             result.append({"name": f"{sphere.name}={method}", "shadows": {sphere.name: method, **off},
                            "casters": "lod", "soft_light": sphere.name if method == "soft" else None})
-    result.append({"name": "scene methods", "shadows": {}, "casters": "lod"})
+    result.append({"name": "scene methods, SSR off", "shadows": {}, "casters": "lod",
+                   "ssr": dataclasses.replace(scene.render.ssr, enabled=False)})
+    for trace in SSR_TRACES:
+        result.append({"name": f"scene methods, SSR on ({trace} trace)", "shadows": {}, "casters": "lod",
+                       "ssr": dataclasses.replace(scene.render.ssr, enabled=True, trace=trace)})
     return result
 
 
@@ -99,7 +111,8 @@ def bench_render(pack_path: Path, *, size=DEFAULT_SIZE, view: str | None = None,
         with open_pack(pack_path) as pack:
             scene = load_scene(pack)
             for config in configurations(scene):
-                renderer = Renderer(ctx, scene, size, shadows=config["shadows"], casters=config["casters"])
+                renderer = Renderer(ctx, scene, size, shadows=config["shadows"], casters=config["casters"],
+                                    ssr=config.get("ssr", dataclasses.replace(scene.render.ssr, enabled=False)))
                 try:
                     camera = renderer.camera(view)
                     for _ in range(warmup):
@@ -120,6 +133,7 @@ def bench_render(pack_path: Path, *, size=DEFAULT_SIZE, view: str | None = None,
                         "casters": config["casters"],
                         "caster_triangles": sum(len(c.adjacency) for c in renderer.scene.casters),
                         "methods": renderer.methods,
+                        "ssr": dataclasses.asdict(renderer.ssr),
                         "passes_ms": {name: statistics.median(v) for name, v in per_pass.items()},
                         "frame_wall_ms": statistics.median(frame_ms),
                     }

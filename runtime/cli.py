@@ -58,13 +58,19 @@ def parse_shadow(text: str) -> tuple[str, str]:
     return light, method
 
 
+def parse_on_off(text: str) -> bool:
+    if text not in ("on", "off"):
+        raise argparse.ArgumentTypeError(f"expected on or off, got {text!r}")
+    return text == "on"
+
+
 def _render(args: argparse.Namespace) -> int:
     from runtime.render import CameraRequest, render_to_folder
 
     request = CameraRequest(view=args.view, eye=args.eye, target=args.target, fov=args.fov)
     files, notes = render_to_folder(args.pack, args.out, size=args.size, aovs=args.aov or ["beauty", "ldr"],
                                     shadows=dict(args.shadow or []), request=request, casters=args.casters,
-                                    exposure=args.exposure)
+                                    exposure=args.exposure, ssr=args.ssr)
     for note in notes:
         print(f"note: {note}", file=sys.stderr)
     for path in files:
@@ -81,12 +87,15 @@ def _add_render(commands: argparse._SubParsersAction) -> None:
     render.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view")
     render.add_argument("--size", type=parse_size, default=(640, 360), metavar="WxH")
     render.add_argument("--aov", nargs="+", action="extend", metavar="NAME",
-                        help="beauty ldr position normal depth albedo material mask:LIGHT visibility:LIGHT")
+                        help="beauty ldr position normal depth albedo material mask:LIGHT visibility:LIGHT "
+                        "ssr_source ssr ssr_hit reflection ... (docs/aovs.md)")
     render.add_argument("--shadow", nargs="+", action="extend", type=parse_shadow, metavar="LIGHT=METHOD",
                         help="override a light's shadow method (volume, soft, izb, map, pcss, none)")
     render.add_argument("--casters", choices=("lod", "full"), default="lod",
                         help="draw the reduced-LOD casters (default) or the full-resolution ones")
     render.add_argument("--exposure", type=float, default=1.0)
+    render.add_argument("--ssr", type=parse_on_off, metavar="on|off",
+                        help="screen-space reflections (default: the scene's [render] ssr)")
     render.add_argument("--out", type=Path, required=True, help="folder for the AOV files")
     render.set_defaults(handler=_render)
 
@@ -98,14 +107,18 @@ def _demo(args: argparse.Namespace) -> int:
     shadows = dict(args.shadow or [])
     if args.headless or not window.display_available():
         run_headless(args.pack, args.out, size=args.size or (960, 540), frames=args.frames, shadows=shadows,
-                     debug4=args.debug4)
+                     debug4=args.debug4, ssr=args.ssr)
         return 0
+    import dataclasses
+
     from runtime.pack import open_pack
     from runtime.scene import load_scene
 
     with open_pack(args.pack) as pack:
-        return window.run_window(load_scene(pack), size=args.size or (1280, 720), shadows=shadows,
-                                 max_frames=args.max_frames, screenshot=args.screenshot, debug4=args.debug4)
+        scene = load_scene(pack)
+        ssr = None if args.ssr is None else dataclasses.replace(scene.render.ssr, enabled=args.ssr)
+        return window.run_window(scene, size=args.size or (1280, 720), shadows=shadows,
+                                 max_frames=args.max_frames, screenshot=args.screenshot, debug4=args.debug4, ssr=ssr)
 
 
 def _add_demo(commands: argparse._SubParsersAction) -> None:
@@ -117,6 +130,8 @@ def _add_demo(commands: argparse._SubParsersAction) -> None:
                       "(default out/demo)")
     demo.add_argument("--size", type=parse_size, metavar="WxH", help="default 1280x720 window, 960x540 headless")
     demo.add_argument("--frames", type=int, default=24, help="headless: frames in the orbit")
+    demo.add_argument("--ssr", type=parse_on_off, metavar="on|off",
+                      help="screen-space reflections (default: the scene's [render] ssr; R toggles them in the window)")
     demo.add_argument("--max-frames", type=int, help="window: close after this many frames")
     demo.add_argument("--screenshot", type=Path, help="window: with --max-frames, save the last frame as PNG")
     demo.add_argument("--shadow", nargs="+", action="extend", type=parse_shadow, metavar="LIGHT=METHOD")
@@ -170,9 +185,26 @@ def make_parser(prog: str, register) -> argparse.ArgumentParser:
     return parser
 
 
+VECTOR_OPTIONS = ("--eye", "--target")
+
+
+def join_negative_vectors(argv: list[str]) -> list[str]:
+    """``--eye -4,2,3`` → ``--eye=-4,2,3``: argparse takes a value starting with '-' for an option."""
+    joined, i = [], 0
+    while i < len(argv):
+        value = argv[i + 1] if i + 1 < len(argv) else ""
+        if argv[i] in VECTOR_OPTIONS and value[:1] == "-" and (value[1:2].isdigit() or value[1:2] == "."):
+            joined.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+        else:
+            joined.append(argv[i])
+            i += 1
+    return joined
+
+
 def run(parser: argparse.ArgumentParser, argv: list[str] | None) -> int:
     """Parse ``argv``, dispatch, and turn user errors into one line and exit status 2."""
-    args = parser.parse_args(argv)
+    args = parser.parse_args(join_negative_vectors(sys.argv[1:] if argv is None else list(argv)))
     try:
         return args.handler(args)
     except PenumbraError as exc:

@@ -1,6 +1,6 @@
 """The "four textures" debug view (AOV ``debug4``): four buffers of the last frame in quadrants.
 
-TECHNIQUES.md: a mode that shows the shadow masks of both algorithms. With
+The debug mode that shows the shadow masks of both algorithms (docs/techniques.md, "The demo location"). With
 H = the first light drawn with a hard method (``volume``, ``map``, ``izb``)
 and S = the first light drawn with ``soft`` (else ``pcss``):
 

@@ -7,6 +7,7 @@ says where they are. The frames go through the same :class:`Renderer` as
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 from pathlib import Path
@@ -43,10 +44,12 @@ def orbit_cameras(scene: Scene, size: tuple[int, int], frames: int) -> list[Came
 
 
 def run_headless(pack_path: Path, out: Path, *, size=DEFAULT_SIZE, frames: int = DEFAULT_ORBIT_FRAMES,
-                 shadows: dict[str, str] | None = None, debug4: bool = False, stream=sys.stdout) -> list[Path]:
+                 shadows: dict[str, str] | None = None, debug4: bool = False, ssr: bool | None = None,
+                 stream=sys.stdout) -> list[Path]:
     """Write ``view_<name>.png`` for every view and ``orbit_<k>.png`` frames; returns the files.
 
     ``debug4``: also ``debug4_<name>.png``, the four-textures view (runtime/debug4.py) of every view.
+    ``ssr``: reflections on or off (None: the scene's ``[render] ssr``).
     """
     written = []
     with open_pack(pack_path) as pack:
@@ -54,7 +57,8 @@ def run_headless(pack_path: Path, out: Path, *, size=DEFAULT_SIZE, frames: int =
         ctx = create_context()
         renderer = None
         try:
-            renderer = Renderer(ctx, scene, size, shadows=shadows)
+            settings = None if ssr is None else dataclasses.replace(scene.render.ssr, enabled=bool(ssr))
+            renderer = Renderer(ctx, scene, size, shadows=shadows, ssr=settings)
             for note in renderer.notes:
                 print(f"note: {note}", file=sys.stderr)
             try:

@@ -6,6 +6,8 @@ AOV ``name`` is ``DIR/<name with ':' → '_'>.<ext>`` (docs/aovs.md).
 
 from __future__ import annotations
 
+import dataclasses
+
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -67,15 +69,19 @@ def write_aov(folder: Path, name: str, image: np.ndarray, stem: str | None = Non
 
 def render_to_folder(pack_path: Path, out: Path, *, size: tuple[int, int], aovs: list[str],
                      shadows: dict[str, str] | None = None, request: CameraRequest = CameraRequest(),
-                     casters: str = "lod", exposure: float = 1.0, ctx=None) -> tuple[list[Path], list[str]]:
-    """Render one frame and write the requested AOVs; returns (files, notes)."""
+                     casters: str = "lod", exposure: float = 1.0, ssr: bool | None = None,
+                     ctx=None) -> tuple[list[Path], list[str]]:
+    """Render one frame and write the requested AOVs; returns (files, notes).
+
+    ``ssr``: turn screen-space reflections on or off (None: the scene's ``[render] ssr``)."""
     own_context = ctx is None
     with open_pack(pack_path) as pack:
         scene = load_scene(pack)
         ctx = ctx or create_context()
         renderer = None
         try:
-            renderer = Renderer(ctx, scene, size, shadows=shadows, casters=casters, exposure=exposure)
+            settings = None if ssr is None else dataclasses.replace(scene.render.ssr, enabled=bool(ssr))
+            renderer = Renderer(ctx, scene, size, shadows=shadows, casters=casters, exposure=exposure, ssr=settings)
             unknown = [name for name in aovs if name not in renderer.aov_names()]
             if unknown:
                 raise PenumbraError(f"--aov {unknown[0]}: unknown AOV (available: {', '.join(renderer.aov_names())})")

@@ -41,6 +41,7 @@ from runtime.passes.lighting import DEFAULT_AMBIENT, LightingPass
 from runtime.passes.particles import ParticlePass, particle_lights
 from runtime.passes.shadows import SHADOW_PASSES
 from runtime.passes.skybox import SkyboxPass
+from runtime.passes.ssr import ReflectionCompositePass, SSRPass
 from runtime.passes.tonemap import TonemapPass
 from runtime.scene import SHADOW_METHODS, Scene
 
@@ -130,26 +131,6 @@ def _gbuffer(r: "Renderer", resources) -> RenderPass:
     return GBufferPass(r.ctx, r.gpu_scene, r.size)
 
 
-# --- transition: the composite is being moved onto runtime.frame ---------------------------------------
-from runtime.frame import Output, create_textures  # noqa: E402
-class _CopyComposite(RenderPass):
-    name = "composite"
-    inputs = ("lit",)
-
-    def __init__(self, ctx, resources):
-        self.ctx = ctx
-        self.lit = resources["lit"]
-        self.outputs = (Output("beauty", 4, "f4"),)
-        self._textures = create_textures(ctx, self.outputs, tuple(self.lit.size))
-        self.src = ctx.framebuffer(color_attachments=[self.lit])
-        self.dst = ctx.framebuffer(color_attachments=[self._textures["beauty"]])
-
-    def run(self, camera):
-        self.ctx.copy_framebuffer(self.dst, self.src)
-
-    def release(self):
-        self.src.release(); self.dst.release(); self._textures["beauty"].release()
-# --- end of transition -----------------------------------------------------------------------------------
 
 
 def _shadows(r: "Renderer", resources) -> list[RenderPass]:
@@ -170,11 +151,12 @@ def _skybox(r: "Renderer", resources) -> RenderPass:
 
 
 def _ssr(r: "Renderer", resources) -> RenderPass | None:
-    return None
+    return SSRPass(r.ctx, resources, r.ssr) if r.ssr.enabled else None
 
 
 def _composite(r: "Renderer", resources) -> RenderPass:
-    return _CopyComposite(r.ctx, resources)
+    ssr = r.pass_named("ssr") if r.ssr.enabled else None
+    return ReflectionCompositePass(r.ctx, resources, r.gpu_environment, ssr=ssr, ambient=r.ambient)
 
 
 def _particles(r: "Renderer", resources) -> RenderPass | None:
@@ -226,7 +208,7 @@ class Renderer:
         self.size = (int(size[0]), int(size[1]))
         self.methods = resolve_shadow_methods(scene, shadows)
         self.exposure, self.bloom_strength, self.ambient = float(exposure), float(bloom), ambient
-        self.ssr = ssr if ssr is not None else getattr(scene, "render", None) and scene.render.ssr or SSRSettings()
+        self.ssr = ssr if ssr is not None else scene.render.ssr
         self.notes: list[str] = []
         self.gpu_scene = self.gpu_environment = None
         self.shadow_passes: dict[str, RenderPass] = {}

@@ -6,8 +6,9 @@ in ``penumbra render`` and :class:`~runtime.passes.present.PresentPass`
 draws the tonemapped image into the window.
 
 Controls: W A S D move, Q E down/up, Shift faster, drag with the left mouse
-button to look, 1–9 jump to the named views, O toggles the orbit, F4 toggles
-the four-textures debug view (runtime/debug4.py), Esc quits.
+button to look, 1–9 jump to the named views, O toggles the orbit, R toggles
+screen-space reflections, F4 toggles the four-textures debug view
+(runtime/debug4.py), Esc quits.
 """
 
 from __future__ import annotations
@@ -20,8 +21,11 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import dataclasses
+
 import numpy as np
 
+from penumbra_core.render_settings import SSRSettings
 from runtime.camera import Camera
 from runtime.errors import PenumbraError
 from runtime.scene import Scene, View
@@ -88,11 +92,18 @@ def _orbit_camera(scene: Scene, seconds: float) -> FlyCamera:
     return FlyCamera.from_view(View("orbit", tuple(eye), tuple(center), fov=first.fov, near=first.near))
 
 
+def toggled_ssr(settings: SSRSettings) -> SSRSettings:
+    """The settings with screen-space reflections switched (the R key)."""
+    return dataclasses.replace(settings, enabled=not settings.enabled)
+
+
 def run_window(scene: Scene, *, size=(1280, 720), shadows: dict[str, str] | None = None,
-               max_frames: int | None = None, screenshot: Path | None = None, debug4: bool = False) -> int:
+               max_frames: int | None = None, screenshot: Path | None = None, debug4: bool = False,
+               ssr: SSRSettings | None = None) -> int:
     """Open the window and run until closed (or ``max_frames``, then write ``screenshot`` as PNG).
 
-    ``debug4``: start with the four-textures view on (F4 toggles it).
+    ``debug4``: start with the four-textures view on (F4 toggles it). ``ssr``: the
+    reflection settings to start with (default the scene's; R toggles them).
     """
     import moderngl
 
@@ -119,7 +130,7 @@ def run_window(scene: Scene, *, size=(1280, 720), shadows: dict[str, str] | None
         ctx = moderngl.create_context(require=450)
         check_context(ctx)
         return _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, PresentPass, images,
-                     debug4)
+                     debug4, ssr if ssr is not None else scene.render.ssr)
     finally:
         if window is not None:
             glfw.destroy_window(window)
@@ -127,9 +138,10 @@ def run_window(scene: Scene, *, size=(1280, 720), shadows: dict[str, str] | None
 
 
 def _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, PresentPass, images,
-          debug4=False) -> int:
+          debug4=False, ssr: SSRSettings = SSRSettings()) -> int:
     fly = FlyCamera.from_view(scene.views[0])
     orbit = False
+    settings = {"ssr": ssr, "rebuild": False}  # R: reflections on/off (the frame is rebuilt without the pass)
     debug = {"on": bool(debug4), "texture": None}  # F4: the four-textures view, uploaded each frame
     state = {"drag": None}
     renderer = present = None
@@ -146,6 +158,9 @@ def _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, P
             orbit = not orbit
         elif key == glfw.KEY_F4:
             debug["on"] = not debug["on"]
+        elif key == glfw.KEY_R:
+            settings["ssr"], settings["rebuild"] = toggled_ssr(settings["ssr"]), True
+            print(f"screen-space reflections {'on' if settings['ssr'].enabled else 'off'}", file=sys.stderr)
         elif glfw.KEY_1 <= key <= glfw.KEY_9 and key - glfw.KEY_1 < len(scene.views):
             fly, orbit = FlyCamera.from_view(scene.views[key - glfw.KEY_1]), False
 
@@ -157,10 +172,11 @@ def _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, P
             if width == 0 or height == 0:
                 glfw.wait_events()
                 continue
-            if renderer is None or renderer.size != (width, height):
+            if renderer is None or renderer.size != (width, height) or settings["rebuild"]:
                 if renderer is not None:
                     renderer.release()
-                renderer = Renderer(ctx, scene, (width, height), shadows=shadows)
+                renderer = Renderer(ctx, scene, (width, height), shadows=shadows, ssr=settings["ssr"])
+                settings["rebuild"] = False
                 for note in renderer.notes:
                     print(f"note: {note}", file=sys.stderr)
             now = time.perf_counter()

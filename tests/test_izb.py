@@ -1,6 +1,6 @@
 """Irregular z-buffer shadows (``izb``) against Embree ray casts, the demo pack, and GL object leaks.
 
-Criterion (DESIGN.md, "How correctness is measured"), the volumes' own: from
+Criterion (docs/techniques.md, "How correctness is measured"), the volumes' own: from
 the position AOV a ray per covered pixel to the light (rays start ``bias``
 toward the light, the passes' convention); no mismatch farther than 1 px
 from a reference shadow boundary and at most 0.5 % of covered pixels

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from runtime.camera import Camera
+from penumbra_core.render_settings import SSRSettings
 from runtime.passes.bloom import BloomPass, chain_sizes
 from runtime.render import write_aov
 from runtime.renderer import Renderer
@@ -23,6 +24,7 @@ from tests.support import pbr_env as P
 
 GRID_METALLIC = (0.0, 0.5, 1.0)
 GRID_ROUGHNESS = (0.0, 0.35, 0.7, 1.0)
+SSR_OFF = SSRSettings(enabled=False)
 GRID_VIEW = View("grid", (0.0, 0.0, 9.0), (0.0, 0.0, 0.0), fov=26.0)
 
 
@@ -31,8 +33,10 @@ def lut():
     return P.brdf_lut()
 
 
-def _render(ctx, scene, size, *, shadows=None, aovs=None, camera=None, **options):
-    renderer = Renderer(ctx, scene, size, shadows=shadows, **options)
+def _render(ctx, scene, size, *, shadows=None, aovs=None, camera=None, ssr=SSR_OFF, **options):
+    """Render and read AOVs. Reflections are off: these tests hold the lighting against its own
+    formulas, in which no sphere sees another (tests/test_ssr.py covers reflections)."""
+    renderer = Renderer(ctx, scene, size, shadows=shadows, ssr=ssr, **options)
     try:
         camera = camera or renderer.camera()
         renderer.render(camera)

@@ -48,7 +48,7 @@ def _report(label, by_bias, physical):
           f"far={physical['mismatches_far_from_boundary']}, slab={physical['ignored']}")
 
 
-VIEWS = ("main", "sculpture", "curtain", "door")
+VIEWS = ("main", "sculpture", "curtain", "door", "reflections")
 
 
 @pytest.mark.parametrize("view", VIEWS)
@@ -279,5 +279,5 @@ def test_demo_command_writes_views_and_orbit(demo_pack, tmp_path):
     assert result.returncode == 0, result.stderr
     names = sorted(p.name for p in (tmp_path / "demo").iterdir())
     assert names == sorted([f"view_{v}.png" for v in VIEWS] + [f"orbit_{k:03d}.png" for k in range(3)])
-    assert f"7 frames in {tmp_path / 'demo'}" in result.stdout
+    assert f"{len(VIEWS) + 3} frames in {tmp_path / 'demo'}" in result.stdout
     assert "not implemented yet" not in result.stderr  # the demo's lamp is drawn with its own method, soft

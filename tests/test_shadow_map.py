@@ -1,6 +1,6 @@
 """The shadow-map baseline (cube distance map + PCF) against Embree ray casts, beside the volumes.
 
-DESIGN.md, "How correctness is measured": from the position AOV a ray per
+docs/techniques.md, "How correctness is measured": from the position AOV a ray per
 covered pixel to the light; the fraction of mismatched pixels after
 thresholding visibility at 0.5, with those within 1 px of a reference shadow
 boundary counted apart. The map is a baseline: these tests print its figures

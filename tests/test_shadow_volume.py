@@ -1,6 +1,6 @@
 """Stencil shadow volumes (z-fail) against Embree ray casts on generated scenes.
 
-Criterion (DESIGN.md, "How correctness is measured"): from the position AOV
+Criterion (docs/techniques.md, "How correctness is measured"): from the position AOV
 a ray per covered pixel to the light; no mismatch farther than 1 px from a
 reference shadow boundary and at most 0.5 % of covered pixels mismatched.
 """

@@ -1,5 +1,5 @@
 """Soft shadows of sphere lights (penumbra wedges + screen-space gradient, PCSS, a blurred hard shadow)
-against Monte-Carlo area-light visibility with Embree (DESIGN.md, "How correctness is measured").
+against Monte-Carlo area-light visibility with Embree (docs/techniques.md, "How correctness is measured").
 
 Reference: tests/support/raytrace.py:area_light_visibility, 256 stratified samples
 of the cone the light subtends, from the ``position`` AOV, against the same
