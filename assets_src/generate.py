@@ -710,8 +710,8 @@ def floor_tiles() -> tuple[np.ndarray, np.ndarray]:
     )
     veins = (1 - np.abs(np.sin(np.pi * (1.5 * fu + 2.5 * fv + warp)))) ** 10
     light = ((tu + tv) % 2 == 0)[..., None]
-    base = np.where(light, [0.72, 0.68, 0.60], [0.10, 0.10, 0.11])
-    vein = np.where(light, [0.35, 0.33, 0.30], [0.45, 0.44, 0.42])
+    base = np.where(light, [0.72, 0.68, 0.60], [0.02, 0.02, 0.025])  # near-black granite shows reflections
+    vein = np.where(light, [0.35, 0.33, 0.30], [0.30, 0.29, 0.28])
     albedo = base + (vein - base) * (0.7 * veins)[..., None]
     grout_width = 0.012  # in tile units on each side of the edge: 3 texels in all
     grout = smoothstep(grout_width, grout_width * 0.5, np.minimum.reduce([fu, 1 - fu, fv, 1 - fv]))
