@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 #: Every shadow method a light may name (manifest ``shadow``, ``--shadow LIGHT=METHOD``).
-SHADOW_METHODS = ("volume", "soft", "izb", "map", "pcss", "none")
+SHADOW_METHODS = ("volume", "soft", "wedge", "izb", "map", "pcss", "none")
 #: Every light type: a point, or a sphere of ``radius`` > 0 (an area light).
 LIGHT_TYPES = ("point", "sphere")
 #: The texture slots of a material, in the order the manifest documents them.

@@ -58,7 +58,7 @@ def configurations(scene) -> list[dict]:
     sphere = next((light for light in scene.lights if light.type == "sphere" and light.radius > 0), None)
     if sphere is not None:
         off = {light.name: "none" for light in scene.lights if light.name != sphere.name}
-        for method in ("soft", "pcss"):
+        for method in ("soft", "wedge", "pcss"):
             result.append({"name": f"{sphere.name}={method}", "shadows": {sphere.name: method, **off},
                            "casters": "lod", "soft_light": sphere.name if method == "soft" else None})
     result.append({"name": "scene methods, SSR off", "shadows": {}, "casters": "lod",

@@ -20,11 +20,13 @@ import io
 import numpy as np
 import pytest
 
+from penumbra_core.render_settings import SSRSettings
 from runtime.gl.readback import read_texture
 from runtime.pack import open_pack
 from runtime.passes.shadows.blur import BlurPass
 from runtime.passes.shadows.soft import PROFILES, SoftShadowPass, shadow_centers, texture_reads_per_fragment
 from runtime.passes.shadows.volume import default_bias
+from runtime.passes.shadows.wedge import WedgeShadowPass
 from runtime.renderer import Renderer
 from runtime.scene import Caster, Light, load_scene
 from tests.support import raytrace
@@ -33,6 +35,7 @@ from tests.support import sv_scenes as S
 SIZE = (240, 135)
 BLUR_SIGMAS = (0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0)  # pixels; the baseline gets the best one per scene
 DEMO_VIEWS = ("main", "sculpture")
+NO_SSR = SSRSettings(enabled=False)
 
 
 def _reference(scene, out, light_name="lamp"):
@@ -41,37 +44,34 @@ def _reference(scene, out, light_name="lamp"):
                                           eps=out["bias"], normal=out["normal"])
 
 
-def _render(ctx, scene, shadows, view=None, size=SIZE, blur=False, **soft_options):
-    """One frame; numpy copies of what the tests read (and the blurred hard visibilities when asked)."""
-    renderer = Renderer(ctx, scene, size, shadows=shadows)
+def _render(ctx, scene, shadows, view=None, size=SIZE, blur=False, wedge=None, **soft_options):
+    """One frame of the G-buffer and the shadow passes (tests/support/sv_scenes.py:render_shadows); numpy
+    copies of what the tests read (and the blurred hard visibilities when asked). ``soft_options``: attributes
+    of a soft pass; ``wedge``: constructor keywords of a wedge pass."""
+    out = S.render_shadows(ctx, scene, shadows, view, size, params={"soft": soft_options, "wedge": wedge or {}})
     try:
-        for name, shadow in renderer.shadow_passes.items():
-            for key, value in soft_options.items():
-                if isinstance(shadow, SoftShadowPass):
-                    setattr(shadow, key, value)
-        renderer.render(renderer.camera(view))
-        out = {"position": renderer.aov("position"), "normal": renderer.aov("normal"), "notes": renderer.notes}
-        for light in scene.lights:
-            out[f"visibility:{light.name}"] = renderer.aov(f"visibility:{light.name}")
-            out[f"mask:{light.name}"] = renderer.aov(f"mask:{light.name}")
-        lamp = renderer.shadow_passes.get("lamp")
-        out["bias"] = default_bias(renderer.gpu_scene)  # the volumes' (the reference's ray offset)
+        lamp = out["passes"].get("lamp")
         if isinstance(lamp, SoftShadowPass):
             out["hard"] = read_texture(lamp.textures["hard_visibility"])[..., 0]
             out["gradient"] = read_texture(lamp.textures["gradient"]).astype(np.float32)
             out["stencil"] = lamp.read_stencil()
+            if hasattr(lamp, "read_counts"):
+                out["wedge_counts"] = lamp.read_counts()
             if blur:
                 out["blur"] = {}
                 for sigma in BLUR_SIGMAS:
-                    pass_ = BlurPass(renderer.ctx, size, sigma_px=sigma)
+                    pass_ = BlurPass(ctx, size, sigma_px=sigma)
                     try:
                         pass_.run(lamp.textures["hard_visibility"])
                         out["blur"][sigma] = read_texture(pass_.textures["visibility"])[..., 0]
                     finally:
                         pass_.release()
+        if isinstance(lamp, WedgeShadowPass):
+            out["coverage"] = lamp.read_coverage()
         return out
     finally:
-        renderer.release()
+        out.pop("release")()
+        out.pop("passes")
 
 
 def _measure(ctx, scene, view=None):

@@ -245,4 +245,71 @@ SOFT_SCENES = {
     # the box of box_over_plane under a light almost three times as large
     "large_light": lambda: soft_scene({"box": split_box((1.0, 0.2, 1.0), (0.0, 1.0, 0.0))},
                                       (1.2, 3.2, 0.6), 0.7, (1.4, 2.4, 2.6), (-0.5, 0.0, -0.3)),
+    # a detailed mesh with many silhouette edges (a closed torus-knot tube, 3200 triangles) over the ground
+    "knot": lambda: soft_scene({"knot": torus_knot(center=(0.0, 1.3, 0.0))},
+                               (0.9, 3.4, 0.5), 0.3, (1.6, 2.6, 3.0), (-0.3, 0.0, -0.3)),
+    # a large light (r = 0.5 m) close to the caster: 0.3 m from the sphere's surface to the box's top
+    "large_light_close": lambda: soft_scene({"box": split_box((0.8, 0.2, 0.8), (0.0, 1.0, 0.0))},
+                                            (0.3, 1.9, 0.2), 0.5, (1.4, 2.4, 2.6), (-0.3, 0.0, -0.3)),
+    # a receiver far below the caster (4 m under it, the caster 1.6 m under the light): a wide penumbra
+    "far_below": lambda: soft_scene({"box": split_box((1.0, 0.2, 1.0), (0.0, 1.0, 0.0))},
+                                    (0.6, 2.6, 0.3), 0.2, (3.0, 2.0, 6.5), (-0.8, -4.0, -1.0),
+                                    ground_mesh=ground(24.0, -4.0, 8)),
 }
+
+
+def render_shadows(ctx, scene: Scene, methods: dict[str, str], view: str | None = None, size=(240, 135),
+                   params: dict[str, dict] | None = None) -> dict:
+    """G-buffer plus one shadow pass per light of ``methods`` (light -> method), no lighting or later passes
+    (the shadow measurements need nothing else). ``params``: method -> constructor keywords
+    (``runtime.passes.shadows.SHADOW_PASSES``), or attributes set after construction for ``soft``.
+
+    Returns numpy copies: position, normal, ``visibility:<light>``, ``mask:<light>``, bias (the volumes'),
+    notes (the passes'), and ``passes``: light -> the live pass, released with everything else by the
+    ``release`` callable in the dict (call it when done).
+    """
+    from runtime.camera import Camera
+    from runtime.gl.readback import read_texture
+    from runtime.gpu_scene import GpuScene
+    from runtime.passes.gbuffer import GBufferPass
+    from runtime.passes.shadows import SHADOW_PASSES
+    from runtime.passes.shadows.volume import default_bias
+
+    params = params or {}
+    chosen = scene.view(view) if view is not None else scene.views[0]
+    camera = Camera.from_view(chosen, size)
+    gpu = GpuScene(ctx, scene)
+    made = []
+    try:
+        gbuffer = GBufferPass(ctx, gpu, size)
+        made.append(gbuffer)
+        gbuffer.run(camera)
+        out = {"position": gbuffer.read("position"), "normal": gbuffer.read("normal").astype(np.float32),
+               "bias": default_bias(gpu), "notes": [], "passes": {}, "camera": camera}
+        for light in scene.lights:
+            method = methods.get(light.name, light.shadow)
+            cls = SHADOW_PASSES[method]
+            options = dict(params.get(method, {}))
+            attributes = options if method == "soft" else {}
+            shadow = cls(ctx, gpu, gbuffer.resources, light, **({} if method == "soft" else options))
+            made.append(shadow)
+            for key, value in attributes.items():
+                setattr(shadow, key, value)
+            shadow.run(camera)
+            out[f"visibility:{light.name}"] = read_texture(shadow.textures["visibility"])[..., 0]
+            out[f"mask:{light.name}"] = read_texture(shadow.textures["mask"]).astype(np.float32)
+            out["notes"] += list(getattr(shadow, "notes", []))
+            out["passes"][light.name] = shadow
+    except BaseException:
+        for p in reversed(made):
+            p.release()
+        gpu.release()
+        raise
+
+    def release():
+        for p in reversed(made):
+            p.release()
+        gpu.release()
+
+    out["release"] = release
+    return out

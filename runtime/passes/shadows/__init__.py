@@ -15,11 +15,13 @@ from runtime.passes.shadows.none import NoShadowPass
 from runtime.passes.shadows.pcss import PCSSPass
 from runtime.passes.shadows.soft import SoftShadowPass
 from runtime.passes.shadows.volume import ShadowVolumePass
+from runtime.passes.shadows.wedge import WedgeShadowPass
 
 #: method -> pass class (keys: runtime.scene.SHADOW_METHODS, in that order)
 SHADOW_PASSES: dict[str, type[ShadowPass]] = {
     "volume": ShadowVolumePass,
     "soft": SoftShadowPass,
+    "wedge": WedgeShadowPass,
     "izb": IrregularZBufferPass,
     "map": ShadowMapPass,
     "pcss": PCSSPass,
