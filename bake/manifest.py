@@ -62,6 +62,10 @@ class ObjectSpec:
     rotation: tuple[float, float, float]  # Euler XYZ, degrees
     scale: tuple[float, float, float]
     caster: CasterSpec | None
+    # Imported objects (bake/scene_import.py): the object-to-world matrix (16 floats, row-major; it
+    # replaces position/rotation/scale) and the part of ``mesh`` (a glTF primitive, an OBJ material group).
+    matrix: tuple[float, ...] | None = None
+    part: object | None = None
 
 
 @dataclass(frozen=True)
@@ -83,6 +87,7 @@ class Manifest:
     lights: tuple[Light, ...]
     views: tuple[View, ...]
     render: RenderSettings = RenderSettings()
+    warnings: tuple[str, ...] = ()  # one line each: what an imported scene could not carry over
 
     def relative(self, path: Path) -> str:
         """``path`` relative to the source folder, with forward slashes (stable in packs)."""
@@ -227,6 +232,9 @@ def load_manifest(path: str | Path) -> Manifest:
     ``path`` may name the ``scene.toml`` or the source folder that holds it.
     """
     path = Path(path)
+    if path.suffix.lower() in (".gltf", ".glb", ".obj") and path.is_file():  # `penumbra bake model.glb`
+        from bake.scene_import import manifest_from_file
+        return manifest_from_file(path)
     if path.is_dir():
         path = path / "scene.toml"
     if not path.is_file():
@@ -241,9 +249,15 @@ def load_manifest(path: str | Path) -> Manifest:
         raise ManifestError(f"{path}: cannot read: {exc.strerror}") from exc
 
     top = _Reader(path, document, "")
-    scene = top.child("scene", top.table_of("scene", required=True))
-    name = _unique_name(scene, set(), "scene")
-    scene.finish()
+    imported = None
+    if isinstance(document.get("scene"), str):  # scene = "model.glb": bake/scene_import.py
+        from bake.scene_import import ManifestImport
+        imported = ManifestImport(top, root)
+        name = imported.name
+    else:
+        scene = top.child("scene", top.table_of("scene", required=True))
+        name = _unique_name(scene, set(), "scene")
+        scene.finish()
 
     environment = None
     env_table = top.table_of("environment")
@@ -265,9 +279,13 @@ def load_manifest(path: str | Path) -> Manifest:
     lights = _lights(top)
     views = _views(top)
     render = _render(top)
+    warnings = ()
+    if imported is not None:
+        materials, objects, lights, views = imported.merge(materials, objects, lights, views)
+        warnings = imported.warnings
     top.finish()
     return Manifest(path=path, root=root, name=name, environment=environment, materials=materials,
-                    objects=objects, lights=lights, views=views, render=render)
+                    objects=objects, lights=lights, views=views, render=render, warnings=warnings)
 
 
 def _materials(top: _Reader, root: Path) -> dict[str, MaterialSpec]:

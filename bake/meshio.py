@@ -46,3 +46,18 @@ def load_mesh(path: Path, what: str) -> SourceMesh:
     if uv is not None and len(uv) == len(positions):
         uvs = np.asarray(uv, dtype=np.float64)
     return SourceMesh(positions=positions, faces=faces, uvs=uvs)
+
+
+def load_object_mesh(obj, what: str) -> SourceMesh:
+    """The source mesh of a manifest object: its whole file, or the part an importer named.
+
+    ``obj.part`` (bake/gltf.py ``GltfPart``, bake/obj_mtl.py ``ObjPart``) reads one glTF
+    primitive or the faces of one OBJ material; its errors already name the file and the part.
+    """
+    part = getattr(obj, "part", None)
+    if part is None:
+        return load_mesh(obj.mesh, what)
+    source = part.load(what)
+    if len(source.faces) == 0 or len(source.positions) == 0:
+        raise PenumbraError(f"{what} {part.where}: the mesh is empty (no triangles)")
+    return source

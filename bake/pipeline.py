@@ -91,6 +91,9 @@ def _plan(manifest: Manifest, digests: dict[str, str]) -> list[_Job]:
     for index, obj in enumerate(manifest.objects):
         mesh_digest = digests[manifest.relative(obj.mesh)]
         transform = {"position": obj.position, "rotation": obj.rotation, "scale": obj.scale}
+        if obj.part is not None:  # an imported object: which part of the file, its matrix, its other files
+            transform = {"matrix": obj.matrix, "part": obj.part.key(),
+                         "inputs": [digests[manifest.relative(p)] for p in obj.part.inputs]}
         jobs.append(_Job("render_mesh", f"render mesh {obj.name}",
                          step_key("render_mesh", steps.RENDER_MESH_VERSION, mesh=mesh_digest, **transform),
                          steps.bake_render_mesh, (obj, _object_label(manifest, index, "mesh"))))
@@ -102,6 +105,9 @@ def _plan(manifest: Manifest, digests: dict[str, str]) -> list[_Job]:
                              steps.bake_caster, (obj, _object_label(manifest, index, "mesh"))))
     for material in manifest.materials.values():
         for slot, path in sorted(material.maps.items()):
+            if not isinstance(path, Path):  # a texture inside a glTF, or MTL maps combined
+                jobs.append(_imported_texture_job(manifest, digests, material.name, slot, path))
+                continue
             relative = manifest.relative(path)
             jobs.append(_Job("texture", f"texture {material.name}/{slot}",
                              step_key("texture", steps.TEXTURE_VERSION, image=digests[relative]),
@@ -122,12 +128,36 @@ def _plan(manifest: Manifest, digests: dict[str, str]) -> list[_Job]:
     return jobs
 
 
+def _imported_texture_job(manifest: Manifest, digests: dict[str, str], material: str, slot: str, source) -> _Job:
+    """The texture step of a glTF texture (bake/gltf.py TextureRef) or combined MTL maps (bake/obj_mtl.py)."""
+    from bake import gltf, obj_mtl
+
+    inputs = [digests[manifest.relative(p)] for p in source.inputs]
+    if isinstance(source, gltf.TextureRef):
+        inputs.insert(0, digests[manifest.relative(source.file)])
+        function, label = gltf.bake_texture_ref, f"{source.file}: {source.where}"
+    else:
+        function, label = obj_mtl.bake_combined_texture, source.where
+    return _Job("texture", f"texture {material}/{slot}",
+                step_key("texture", steps.TEXTURE_VERSION, inputs=inputs, source=source.key()),
+                function, (source, label))
+
+
 def input_digests(manifest: Manifest) -> dict[str, str]:
     """SHA-256 of every input file, by path relative to the source folder."""
     paths = {manifest.path}
     paths.update(obj.mesh for obj in manifest.objects)
+    for obj in manifest.objects:
+        if obj.part is not None:
+            paths.update(obj.part.inputs)
     for material in manifest.materials.values():
-        paths.update(material.maps.values())
+        for source in material.maps.values():
+            if isinstance(source, Path):
+                paths.add(source)
+            else:
+                paths.update(source.inputs)
+                if getattr(source, "file", None) is not None:
+                    paths.add(source.file)
     if manifest.environment is not None:
         paths.add(manifest.environment.map)
     return {manifest.relative(p): file_digest(p) for p in sorted(paths)}
@@ -214,12 +244,18 @@ def assemble(manifest: Manifest, digests: dict[str, str], jobs: list[_Job],
         for attribute in ("positions", "normals", "tangents", "uvs"):
             builder.add_array(f"{prefix}/{attribute}", render.arrays[attribute])
         builder.add_array(f"{prefix}/indices", render.arrays["indices"], kind="index", ref=f"{prefix}/positions")
-        scene_objects.append({
+        entry = {
             "name": obj.name, "material": obj.material, "mesh": prefix,
             "source": manifest.relative(obj.mesh),
             "position": list(obj.position), "rotation": list(obj.rotation), "scale": list(obj.scale),
             "triangles": render.record["triangles"], "vertices": render.record["vertices"],
-        })
+        }
+        if obj.part is not None:  # imported: the part of the file and its world matrix replace the TRS
+            entry = {key: value for key, value in entry.items() if key not in ("position", "rotation", "scale")}
+            entry["part"] = obj.part.where
+            if obj.matrix is not None:
+                entry["matrix"] = list(obj.matrix)
+        scene_objects.append(entry)
         if obj.caster is None:
             continue
         caster = by_label[f"caster {obj.name}"]
@@ -303,6 +339,8 @@ def bake(source: str | Path = "assets_src", out: str | Path = "assets_built", *,
     started = time.perf_counter()
     progress = progress or Progress()
     manifest = load_manifest(source)
+    for warning in manifest.warnings:
+        progress.say(f"warning: {warning}")
     out = Path(out)
     pack_path = out / f"{manifest.name}.pack"
     digests = input_digests(manifest)

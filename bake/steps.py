@@ -35,12 +35,14 @@ def _stage(timings: dict | None, name: str):
 
 
 def _matrix(obj: ObjectSpec) -> np.ndarray:
+    if obj.matrix is not None:  # an imported object (glTF node): its world matrix as given
+        return np.asarray(obj.matrix, dtype=np.float64).reshape(4, 4)
     return render_mesh.object_to_world(obj.position, obj.rotation, obj.scale)
 
 
 def _load(obj: ObjectSpec, label: str, timings) -> meshio.SourceMesh:
     with _stage(timings, "load"):
-        source = meshio.load_mesh(obj.mesh, label)
+        source = meshio.load_object_mesh(obj, label)
         mesh.check_finite(source.positions, label)
     return source
 

@@ -1,0 +1,718 @@
+"""glTF 2.0 scenes (``.gltf`` with its buffers and images, or ``.glb``) → Penumbra materials, objects, lights, views.
+
+The container and its JSON are read with ``pygltflib``; accessors, node
+transforms and texture references are decoded here with numpy, so that every
+problem names the file and the glTF path (``meshes[3].primitives[0].indices``)
+in one line. What the import keeps, what it changes and what it drops is listed
+in docs/scene-format.md, "glTF scenes"; every feature it drops is named in one
+warning line (:attr:`ImportedScene.warnings`), never dropped without a word.
+
+The import runs when the manifest is read (it needs the node tree, the
+materials and, for the default caster rule, each primitive's geometry). The
+bake steps later read each primitive again through :meth:`GltfPart.load` and
+each texture through :func:`bake_texture_ref`, in whatever process runs them.
+"""
+
+from __future__ import annotations
+
+import base64
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from bake.deps import require
+from penumbra_core.errors import PenumbraError
+from penumbra_core.records import Light, Material, View
+
+GLTF_SUFFIXES = (".gltf", ".glb")
+#: Extensions the import understands; any other one in ``extensionsUsed`` gets a warning line,
+#: any other one in ``extensionsRequired`` is an error.
+SUPPORTED_EXTENSIONS = ("KHR_texture_transform", "KHR_lights_punctual", "KHR_mesh_quantization")
+
+_COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
+_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
+_MIME_SUFFIX = {"image/png": ".png", "image/jpeg": ".jpg"}
+_TRIANGLES, _STRIP, _FAN = 4, 5, 6
+
+
+class GltfError(PenumbraError):
+    """A glTF file that cannot be imported; the message is one line naming the file and the glTF path."""
+
+
+# --------------------------------------------------------------------------------------------------
+# Reading the file
+
+
+class GltfDocument:
+    """One parsed glTF file: the pygltflib model plus its buffers, with checked access by glTF path."""
+
+    def __init__(self, path: Path, root: Path | None = None):
+        self.path = Path(path)
+        self.root = Path(root) if root is not None else self.path.parent
+        pygltflib = require("pygltflib", "reading glTF scenes")
+        try:
+            if self.path.suffix.lower() == ".glb":
+                model = pygltflib.GLTF2.load_binary(str(self.path))
+            else:
+                model = pygltflib.GLTF2.load_json(str(self.path))
+        except Exception as exc:  # noqa: BLE001 - pygltflib raises many types for a bad file
+            raise GltfError(f"{self.path}: not a readable glTF file ({type(exc).__name__}: {exc})") from exc
+        if model is None:
+            raise GltfError(f"{self.path}: not a readable glTF file")
+        self.model = model
+        self._buffers: dict[int, bytes] = {}
+        self.inputs: set[Path] = set()  # external files read (buffers, images), for the bake's input digests
+
+    def error(self, where: str, reason: str) -> GltfError:
+        return GltfError(f"{self.path}: {where}: {reason}")
+
+    def item(self, collection: str, index, where: str):
+        """``model.<collection>[index]``; ``where`` names the field that holds ``index``."""
+        items = getattr(self.model, collection) or []
+        if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(items):
+            raise self.error(where, f"{collection} index {index!r} out of range (the file has {len(items)})")
+        return items[index]
+
+    def resolve_uri(self, uri: str, where: str) -> Path:
+        """An external file named by a URI, inside the source folder (the manifest's path rules)."""
+        from urllib.parse import unquote
+
+        relative = Path(unquote(uri))
+        if relative.is_absolute() or "://" in uri:
+            raise self.error(where, f"{uri!r}: must be a relative path")
+        resolved = (self.path.parent / relative).resolve()
+        if not resolved.is_relative_to(self.root):
+            raise self.error(where, f"{uri!r} leaves the source folder {self.root}")
+        if not resolved.is_file():
+            raise self.error(where, f"{uri!r}: no such file")
+        return resolved
+
+    def _uri_bytes(self, uri: str, where: str) -> bytes:
+        if uri.startswith("data:"):
+            try:
+                header, data = uri.split(",", 1)
+                return base64.b64decode(data, validate=True) if header.endswith(";base64") else data.encode()
+            except Exception as exc:  # noqa: BLE001
+                raise self.error(where, f"undecodable data URI ({exc})") from exc
+        path = self.resolve_uri(uri, where)
+        self.inputs.add(path)
+        return path.read_bytes()
+
+    def buffer(self, index: int, where: str) -> bytes:
+        if index in self._buffers:
+            return self._buffers[index]
+        buffer = self.item("buffers", index, where)
+        where = f"buffers[{index}]"
+        if buffer.uri is None:
+            blob = self.model.binary_blob() if index == 0 and self.path.suffix.lower() == ".glb" else None
+            if blob is None:
+                raise self.error(where, "has no uri and there is no GLB binary chunk")
+            data = bytes(blob)
+        else:
+            data = self._uri_bytes(buffer.uri, f"{where}.uri")
+        if buffer.byteLength is not None and len(data) < buffer.byteLength:
+            raise self.error(where, f"holds {len(data)} bytes, byteLength says {buffer.byteLength}")
+        self._buffers[index] = data
+        return data
+
+    def buffer_view(self, index: int, where: str) -> bytes:
+        view = self.item("bufferViews", index, where)
+        here = f"bufferViews[{index}]"
+        data = self.buffer(view.buffer, f"{here}.buffer")
+        start = view.byteOffset or 0
+        end = start + (view.byteLength or 0)
+        if end > len(data):
+            raise self.error(here, f"bytes {start}..{end} lie outside buffers[{view.buffer}] ({len(data)} bytes)")
+        return data[start:end]
+
+    def accessor(self, index, where: str) -> np.ndarray:
+        """Accessor ``index`` as a (count, width) array (float64 when ``normalized`` or float, else int64)."""
+        accessor = self.item("accessors", index, where)
+        here = f"accessors[{index}]"
+        if accessor.componentType not in _COMPONENTS:
+            raise self.error(f"{here}.componentType", f"unknown component type {accessor.componentType!r}")
+        if accessor.type not in _WIDTH:
+            raise self.error(f"{here}.type", f"unknown type {accessor.type!r}")
+        dtype = np.dtype(_COMPONENTS[accessor.componentType]).newbyteorder("<")
+        width, count = _WIDTH[accessor.type], accessor.count or 0
+        element = dtype.itemsize * width
+        if accessor.bufferView is None:
+            values = np.zeros((count, width), dtype)
+        else:
+            view = self.item("bufferViews", accessor.bufferView, f"{here}.bufferView")
+            data = self.buffer_view(accessor.bufferView, f"{here}.bufferView")
+            stride = view.byteStride or element
+            start = accessor.byteOffset or 0
+            needed = start + stride * (count - 1) + element if count else 0
+            if needed > len(data):
+                raise self.error(here, f"needs {needed} bytes of bufferViews[{accessor.bufferView}], "
+                                       f"which holds {len(data)}")
+            values = np.ndarray((count, width), dtype, buffer=data, offset=start, strides=(stride, dtype.itemsize))
+            values = values.copy()
+        if accessor.sparse is not None and accessor.sparse.count:
+            values = self._sparse(accessor, values, here)
+        if accessor.normalized and dtype.kind in "iu":
+            scale = float(np.iinfo(dtype).max)
+            return np.maximum(values.astype(np.float64) / scale, -1.0)
+        return values.astype(np.float64 if dtype.kind == "f" else np.int64)
+
+    def _sparse(self, accessor, values: np.ndarray, here: str) -> np.ndarray:
+        sparse = accessor.sparse
+        values = values.copy()
+        idx_dtype = np.dtype(_COMPONENTS.get(sparse.indices.componentType, np.uint32)).newbyteorder("<")
+        idx_data = self.buffer_view(sparse.indices.bufferView, f"{here}.sparse.indices.bufferView")
+        off = sparse.indices.byteOffset or 0
+        indices = np.frombuffer(idx_data, idx_dtype, sparse.count, off).astype(np.int64)
+        val_data = self.buffer_view(sparse.values.bufferView, f"{here}.sparse.values.bufferView")
+        width = values.shape[1]
+        new = np.frombuffer(val_data, values.dtype, sparse.count * width, sparse.values.byteOffset or 0)
+        if indices.size and (indices.min() < 0 or indices.max() >= len(values)):
+            raise self.error(f"{here}.sparse.indices", f"index {int(indices.max())} out of range "
+                                                       f"({len(values)} elements)")
+        values[indices] = new.reshape(-1, width)
+        return values
+
+    def image_bytes(self, index: int, where: str) -> tuple[bytes, str]:
+        """The encoded bytes of ``images[index]`` and a file suffix for them."""
+        image = self.item("images", index, where)
+        here = f"images[{index}]"
+        if image.uri is not None:
+            if image.uri.startswith("data:"):
+                mime = image.uri[5:].split(";", 1)[0].split(",", 1)[0]
+                return self._uri_bytes(image.uri, f"{here}.uri"), _MIME_SUFFIX.get(mime, ".png")
+            path = self.resolve_uri(image.uri, f"{here}.uri")
+            self.inputs.add(path)
+            return path.read_bytes(), path.suffix.lower()
+        if image.bufferView is None:
+            raise self.error(here, "has neither uri nor bufferView")
+        return self.buffer_view(image.bufferView, f"{here}.bufferView"), _MIME_SUFFIX.get(image.mimeType, ".png")
+
+    def image_path(self, index: int) -> Path | None:
+        """The external file of ``images[index]``, when it is one (for input digests)."""
+        image = self.item("images", index, f"images[{index}]")
+        if image.uri is not None and not image.uri.startswith("data:"):
+            return self.resolve_uri(image.uri, f"images[{index}].uri")
+        return None
+
+    def buffer_paths(self) -> tuple[Path, ...]:
+        paths = []
+        for index, buffer in enumerate(self.model.buffers or []):
+            if buffer.uri is not None and not buffer.uri.startswith("data:"):
+                paths.append(self.resolve_uri(buffer.uri, f"buffers[{index}].uri"))
+        return tuple(sorted(set(paths)))
+
+
+# --------------------------------------------------------------------------------------------------
+# Geometry
+
+
+def _triangles(mode: int, indices: np.ndarray, where: str, doc: GltfDocument) -> np.ndarray:
+    if mode == _TRIANGLES:
+        if len(indices) % 3:
+            raise doc.error(where, f"{len(indices)} indices is not a whole number of triangles")
+        return indices.reshape(-1, 3)
+    if len(indices) < 3:
+        return np.zeros((0, 3), np.int64)
+    k = np.arange(len(indices) - 2)
+    if mode == _STRIP:
+        faces = np.stack([indices[k], indices[k + 1 + (k % 2)], indices[k + 2 - (k % 2)]], axis=1)
+    else:  # fan
+        faces = np.stack([np.full(len(k), indices[0]), indices[k + 1], indices[k + 2]], axis=1)
+    return faces
+
+
+def uv_matrix(transform: dict | None) -> np.ndarray:
+    """The 3×3 ``KHR_texture_transform`` matrix T · R · S (glTF's own sign convention for the rotation)."""
+    matrix = np.eye(3)
+    if not transform:
+        return matrix
+    ox, oy = transform.get("offset", [0.0, 0.0])
+    angle = float(transform.get("rotation", 0.0))
+    sx, sy = transform.get("scale", [1.0, 1.0])
+    c, s = math.cos(angle), math.sin(angle)
+    translation = np.array([[1.0, 0.0, ox], [0.0, 1.0, oy], [0.0, 0.0, 1.0]])
+    rotation = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    scale = np.diag([sx, sy, 1.0])
+    return translation @ rotation @ scale
+
+
+@dataclass(frozen=True)
+class GltfPart:
+    """One mesh primitive of a glTF file, as an object's source (``ObjectSpec.part``).
+
+    ``texcoord`` is the TEXCOORD_n set the material's textures use; ``uv_transform``
+    the 2×3 KHR_texture_transform matrix (row-major), or None.
+    """
+
+    file: Path
+    root: Path
+    mesh: int
+    primitive: int
+    texcoord: int = 0
+    uv_transform: tuple[float, ...] | None = None
+    inputs: tuple[Path, ...] = ()  # external buffers
+
+    @property
+    def where(self) -> str:
+        return f"meshes[{self.mesh}].primitives[{self.primitive}]"
+
+    def key(self) -> dict:
+        """What a cache key needs besides the file digests."""
+        return {"primitive": self.where, "texcoord": self.texcoord, "uv_transform": self.uv_transform}
+
+    def load(self, label: str | None = None):
+        """The primitive as a :class:`bake.meshio.SourceMesh` (object space, uvs with v up)."""
+        return load_primitive(GltfDocument(self.file, self.root), self.mesh, self.primitive, self.texcoord,
+                              self.uv_transform)
+
+
+def load_primitive(doc: GltfDocument, mesh_index: int, primitive_index: int, texcoord: int = 0,
+                   uv_transform=None):
+    from bake.meshio import SourceMesh
+
+    mesh = doc.item("meshes", mesh_index, f"meshes[{mesh_index}]")
+    where = f"meshes[{mesh_index}].primitives[{primitive_index}]"
+    if not 0 <= primitive_index < len(mesh.primitives or []):
+        raise doc.error(where, "no such primitive")
+    primitive = mesh.primitives[primitive_index]
+    attributes = primitive.attributes
+    if attributes.POSITION is None:
+        raise doc.error(f"{where}.attributes", "has no POSITION")
+    positions = doc.accessor(attributes.POSITION, f"{where}.attributes.POSITION")
+    if positions.shape[1] != 3:
+        raise doc.error(f"{where}.attributes.POSITION", "must be a VEC3 accessor")
+    if primitive.indices is None:
+        indices = np.arange(len(positions), dtype=np.int64)
+    else:
+        indices = doc.accessor(primitive.indices, f"{where}.indices").reshape(-1).astype(np.int64)
+        if indices.size and (indices.min() < 0 or indices.max() >= len(positions)):
+            bad = int(indices.max()) if indices.max() >= len(positions) else int(indices.min())
+            raise doc.error(f"{where}.indices", f"vertex index {bad} out of range ({len(positions)} vertices)")
+    mode = _TRIANGLES if primitive.mode is None else primitive.mode
+    faces = _triangles(mode, indices, f"{where}.indices", doc)
+    uvs = None
+    uv_accessor = getattr(attributes, f"TEXCOORD_{texcoord}", None)
+    if uv_accessor is not None:
+        uv = doc.accessor(uv_accessor, f"{where}.attributes.TEXCOORD_{texcoord}")
+        if uv.shape != (len(positions), 2):
+            raise doc.error(f"{where}.attributes.TEXCOORD_{texcoord}", "must be a VEC2 accessor with one uv per vertex")
+        uv = uv.astype(np.float64)
+        if uv_transform is not None:
+            matrix = np.asarray(uv_transform, dtype=np.float64).reshape(2, 3)
+            uv = uv @ matrix[:, :2].T + matrix[:, 2]
+        uvs = np.stack([uv[:, 0], 1.0 - uv[:, 1]], axis=1)  # glTF's v points down the image; Penumbra's up
+    return SourceMesh(positions=positions.astype(np.float64), faces=faces, uvs=uvs)
+
+
+# --------------------------------------------------------------------------------------------------
+# Textures
+
+
+@dataclass(frozen=True)
+class TextureRef:
+    """A texture that lives in a glTF file (embedded or by URI): ``MaterialSpec.maps`` values of imported materials.
+
+    ``where`` is the glTF path of the texture reference (e.g.
+    ``materials[0].normalTexture → images[2]``); ``normal_scale`` (normal maps
+    only) is applied to the pixels: n = normalize((2c − 1) · (s, s, 1)).
+    """
+
+    file: Path
+    root: Path
+    image: int
+    where: str
+    normal_scale: float | None = None
+    inputs: tuple[Path, ...] = ()  # external image or buffer files
+
+    def key(self) -> dict:
+        return {"image": self.image, "normal_scale": self.normal_scale}
+
+
+def bake_texture_ref(ref: TextureRef, label: str, timings: dict | None = None):
+    """The texture step for a :class:`TextureRef`: (H, W, 4) uint8, decoded by the same reader as file textures."""
+    import time
+
+    from bake.cache import StepResult
+
+    start = time.perf_counter()
+    doc = GltfDocument(ref.file, ref.root)
+    data, suffix = doc.image_bytes(ref.image, ref.where)
+    what = f"{ref.file}: {ref.where}"
+    handle, temp = tempfile.mkstemp(suffix=suffix, prefix="penumbra-gltf-")
+    try:
+        with os.fdopen(handle, "wb") as out:
+            out.write(data)
+        pixels = read_texture_unassociated(Path(temp), what)
+    except GltfError:
+        raise
+    except PenumbraError as exc:
+        raise GltfError(f"{what}: cannot decode the image") from exc
+    finally:
+        os.unlink(temp)
+    if ref.normal_scale is not None and ref.normal_scale != 1.0:
+        pixels = scale_normal_map(pixels, ref.normal_scale)
+    if timings is not None:
+        timings["textures"] = timings.get("textures", 0.0) + time.perf_counter() - start
+    return StepResult(arrays={"pixels": pixels}, record={"width": pixels.shape[1], "height": pixels.shape[0]})
+
+
+def read_texture_unassociated(path: Path, what: str) -> np.ndarray:
+    """(H, W, 4) uint8 RGBA as stored: like :func:`bake.images.read_texture`, but alpha is not premultiplied.
+
+    OpenImageIO associates (premultiplies) alpha by default; glTF colours are
+    unassociated, so the import asks for the file's own values (``oiio:UnassociatedAlpha``).
+    """
+    oiio = require("OpenImageIO", "reading textures")
+    config = oiio.ImageSpec()
+    config.attribute("oiio:UnassociatedAlpha", 1)
+    image = oiio.ImageInput.open(str(path), config)
+    if image is None:
+        raise GltfError(f"{what}: cannot decode the image ({oiio.geterror().strip()})")
+    try:
+        pixels = image.read_image(format="uint8")
+    finally:
+        image.close()
+    if pixels is None or pixels.ndim != 3 or pixels.shape[0] == 0 or pixels.shape[1] == 0:
+        raise GltfError(f"{what}: cannot decode the image pixels")
+    channels = pixels.shape[2]
+    if channels in (1, 2):
+        grey = pixels[..., :1]
+        pixels = np.concatenate([grey, grey, grey] + ([pixels[..., 1:2]] if channels == 2 else []), axis=2)
+    if pixels.shape[2] == 3:
+        pixels = np.concatenate([pixels, np.full(pixels.shape[:2] + (1,), 255, np.uint8)], axis=2)
+    return np.ascontiguousarray(pixels[..., :4], dtype=np.uint8)
+
+
+def scale_normal_map(pixels: np.ndarray, scale: float) -> np.ndarray:
+    """glTF's ``normalTexture.scale`` baked into the pixels: normalize((2c/255 − 1) · (s, s, 1)), re-encoded."""
+    n = pixels[..., :3].astype(np.float64) / 255.0 * 2.0 - 1.0
+    n[..., :2] *= scale
+    n /= np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)
+    out = pixels.copy()
+    out[..., :3] = np.clip(np.rint((n + 1.0) * 0.5 * 255.0), 0, 255).astype(np.uint8)
+    return out
+
+
+# --------------------------------------------------------------------------------------------------
+# Scene import
+
+
+#: Default caster rule (no caster information): closed meshes whose world bounding box has at least
+#: this diagonal cast shadow volumes (docs/scene-format.md, "Default casters").
+CASTER_MIN_DIAGONAL = 0.1  # metres
+#: ... at full detail up to this many triangles; above, at a quarter of them but never fewer than this.
+CASTER_FULL_DETAIL = 1000
+
+
+def default_caster(positions_world: np.ndarray, faces: np.ndarray):
+    """The :class:`~bake.manifest.CasterSpec` the default rule gives a mesh, or None (does not cast)."""
+    from bake.manifest import CasterSpec
+
+    if len(faces) == 0:
+        return None
+    diagonal = float(np.linalg.norm(positions_world.max(axis=0) - positions_world.min(axis=0)))
+    if diagonal < CASTER_MIN_DIAGONAL or not is_closed(positions_world, faces):
+        return None
+    if len(faces) <= CASTER_FULL_DETAIL:
+        return CasterSpec(lod_fraction=1.0, lod_triangles=None, center=None)
+    return CasterSpec(lod_fraction=None, lod_triangles=max(CASTER_FULL_DETAIL, len(faces) // 4), center=None)
+
+
+def is_closed(positions: np.ndarray, faces: np.ndarray) -> bool:
+    """Every edge, after welding vertices at equal float32 positions, is shared by exactly two triangles."""
+    _, weld = np.unique(positions.astype(np.float32), axis=0, return_inverse=True)
+    tri = weld.reshape(-1)[faces]
+    tri = tri[(tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 0] != tri[:, 2])]
+    if len(tri) == 0:
+        return False
+    edges = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    return bool(np.all(counts == 2))
+
+
+def node_matrix(node) -> np.ndarray:
+    """A node's local 4×4 matrix (float64, row-major): ``matrix`` or T · R · S."""
+    if node.matrix is not None and len(node.matrix) == 16 and list(node.matrix) != _IDENTITY16:
+        return np.asarray(node.matrix, dtype=np.float64).reshape(4, 4).T  # glTF stores column-major
+    matrix = np.eye(4)
+    if node.rotation is not None:
+        x, y, z, w = (float(v) for v in node.rotation)
+        matrix[:3, :3] = [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    if node.scale is not None:
+        matrix[:3, :3] = matrix[:3, :3] @ np.diag([float(v) for v in node.scale])
+    if node.translation is not None:
+        matrix[:3, 3] = [float(v) for v in node.translation]
+    return matrix
+
+
+_IDENTITY16 = [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+
+
+def safe_name(text: str | None, fallback: str) -> str:
+    name = "".join(c if c.isalnum() or c in "_-." else "_" for c in (text or "").strip())
+    return name or fallback
+
+
+def _unique(name: str, taken: set[str]) -> str:
+    candidate, n = name, 2
+    while candidate in taken:
+        candidate, n = f"{name}-{n}", n + 1
+    taken.add(candidate)
+    return candidate
+
+
+@dataclass
+class ImportedScene:
+    """What an importer (glTF or OBJ/MTL) gives the manifest."""
+
+    source: Path
+    name: str
+    materials: dict = field(default_factory=dict)  # name → MaterialSpec
+    objects: list = field(default_factory=list)  # ObjectSpec (caster None)
+    default_casters: dict = field(default_factory=dict)  # object name → CasterSpec | None (the default rule)
+    lights: list = field(default_factory=list)
+    views: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
+
+
+def _texture_info(doc: GltfDocument, info, where: str, normal_scale=None) -> tuple["TextureRef", int, dict | None]:
+    texture = doc.item("textures", info.index, f"{where}.index")
+    source = texture.source
+    extensions = texture.extensions or {}
+    if source is None:
+        raise doc.error(f"textures[{info.index}]", "has no source image"
+                        + (f" (only {', '.join(sorted(extensions))})" if extensions else ""))
+    doc.item("images", source, f"textures[{info.index}].source")
+    inputs = []
+    external = doc.image_path(source)
+    if external is not None:
+        inputs.append(external)
+    image = doc.model.images[source]
+    if image.bufferView is not None:
+        view = doc.item("bufferViews", image.bufferView, f"images[{source}].bufferView")
+        buffer = doc.item("buffers", view.buffer, f"bufferViews[{image.bufferView}].buffer")
+        if buffer.uri is not None and not buffer.uri.startswith("data:"):
+            inputs.append(doc.resolve_uri(buffer.uri, f"buffers[{view.buffer}].uri"))
+    transform = (info.extensions or {}).get("KHR_texture_transform")
+    texcoord = info.texCoord or 0
+    if transform and "texCoord" in transform:
+        texcoord = int(transform["texCoord"])
+    ref = TextureRef(file=doc.path, root=doc.root, image=source, where=f"images[{source}] ({where})",
+                     normal_scale=normal_scale, inputs=tuple(sorted(set(inputs))))
+    return ref, texcoord, transform
+
+
+def import_gltf(path: Path, root: Path | None = None) -> ImportedScene:
+    """Import a glTF/GLB file (see the module docstring); raises :class:`GltfError`."""
+    from bake.manifest import MaterialSpec, ObjectSpec
+
+    path = Path(path).resolve()
+    root = Path(root).resolve() if root is not None else path.parent
+    doc = GltfDocument(path, root)
+    model = doc.model
+    scene = ImportedScene(source=path, name=safe_name(path.stem, "scene"))
+    warn = scene.warnings.append
+
+    required = [e for e in (model.extensionsRequired or []) if e not in SUPPORTED_EXTENSIONS]
+    if required:
+        raise doc.error("extensionsRequired", f"needs {', '.join(required)}, which Penumbra does not support")
+    for extension in model.extensionsUsed or []:
+        if extension not in SUPPORTED_EXTENSIONS:
+            warn(f"{path}: extension {extension} is not supported: ignored")
+
+    # Materials: one Penumbra material per glTF material (plus the glTF default where a primitive has none).
+    materials: dict[int | None, tuple[str, int, tuple | None]] = {}
+    material_names: set[str] = set()
+    unsupported_maps: list[str] = []
+    alpha: dict[str, list[str]] = {}
+    texcoord_notes: list[str] = []
+    for index, material in enumerate(model.materials or []):
+        where = f"materials[{index}]"
+        name = _unique(safe_name(material.name, f"material{index}"), material_names)
+        pbr = material.pbrMetallicRoughness
+        factor = list(pbr.baseColorFactor) if pbr is not None and pbr.baseColorFactor is not None else [1.0] * 4
+        metallic = 1.0 if pbr is None or pbr.metallicFactor is None else float(pbr.metallicFactor)
+        roughness = 1.0 if pbr is None or pbr.roughnessFactor is None else float(pbr.roughnessFactor)
+        maps, sets = {}, []
+        slots = []
+        if pbr is not None and pbr.baseColorTexture is not None:
+            slots.append(("base_color_map", pbr.baseColorTexture, f"{where}.pbrMetallicRoughness.baseColorTexture",
+                          None))
+        if pbr is not None and pbr.metallicRoughnessTexture is not None:
+            slots.append(("metallic_roughness_map", pbr.metallicRoughnessTexture,
+                          f"{where}.pbrMetallicRoughness.metallicRoughnessTexture", None))
+        if material.normalTexture is not None:
+            scale = material.normalTexture.scale
+            slots.append(("normal_map", material.normalTexture, f"{where}.normalTexture",
+                          1.0 if scale is None else float(scale)))
+        for slot, info, slot_where, normal_scale in slots:
+            ref, texcoord, transform = _texture_info(doc, info, slot_where, normal_scale)
+            maps[slot] = ref
+            sets.append((slot_where, texcoord, transform))
+        texcoord, transform = (sets[0][1], sets[0][2]) if sets else (0, None)
+        for slot_where, other_set, other_transform in sets[1:]:
+            if other_set != texcoord or (other_transform or None) != (transform or None):
+                warn(f"{path}: {where} ({name}): {slot_where} uses another texture coordinate set or "
+                     f"KHR_texture_transform than {sets[0][0]}; all its maps use {sets[0][0]}'s")
+                break
+        if texcoord != 0:
+            texcoord_notes.append(f"{where} ({name}) uses TEXCOORD_{texcoord}")
+        uv_transform = None
+        if transform:
+            uv_transform = tuple(float(v) for v in uv_matrix(transform)[:2].reshape(-1))
+        if material.occlusionTexture is not None:
+            unsupported_maps.append(f"{where}.occlusionTexture")
+        if material.emissiveTexture is not None:
+            unsupported_maps.append(f"{where}.emissiveTexture")
+        if material.emissiveFactor is not None and any(float(v) != 0.0 for v in material.emissiveFactor):
+            unsupported_maps.append(f"{where}.emissiveFactor")
+        mode = material.alphaMode or "OPAQUE"
+        if mode != "OPAQUE":
+            alpha.setdefault(mode, []).append(f"{where} ({name})")
+        for extension in sorted(material.extensions or {}):
+            if extension not in SUPPORTED_EXTENSIONS and extension not in (model.extensionsUsed or []):
+                warn(f"{path}: extension {extension} ({where}) is not supported: ignored")
+        base = tuple(float(c) for c in factor[:3])
+        if any(not 0.0 <= c <= 1.0 for c in base):
+            raise doc.error(f"{where}.pbrMetallicRoughness.baseColorFactor", f"must be in [0, 1], got {factor}")
+        scene.materials[name] = MaterialSpec(
+            material=Material(name=name, base_color=base, metallic=min(max(metallic, 0.0), 1.0),
+                              roughness=min(max(roughness, 0.0), 1.0)),
+            maps=maps)
+        materials[index] = (name, texcoord, uv_transform)
+    if unsupported_maps:
+        warn(f"{path}: occlusion and emissive are not supported by the Penumbra runtime: dropped "
+             f"{', '.join(unsupported_maps)}")
+    for mode, where_list in sorted(alpha.items()):
+        what = "alpha blending" if mode == "BLEND" else "alpha masking (alphaCutoff)"
+        warn(f"{path}: alphaMode {mode} is not supported ({what}): rendered opaque: {', '.join(where_list)}")
+    if texcoord_notes:
+        warn(f"{path}: texture coordinate sets other than 0: {', '.join(texcoord_notes)}; imported from that set")
+
+    # Nodes: walk the scene's trees with world matrices.
+    scene_index = model.scene if model.scene is not None else 0
+    if model.scenes:
+        roots = list(doc.item("scenes", scene_index, "scene").nodes or [])
+    else:
+        children = {c for node in model.nodes or [] for c in (node.children or [])}
+        roots = [i for i in range(len(model.nodes or [])) if i not in children]
+    lights_ext = (model.extensions or {}).get("KHR_lights_punctual", {}).get("lights", [])
+    object_names: set[str] = set()
+    light_names: set[str] = set()
+    view_names: set[str] = set()
+    skipped: dict[str, list[str]] = {}
+    buffer_paths = doc.buffer_paths()
+
+    def visit(index: int, parent: np.ndarray, where: str, path_seen: tuple[int, ...]) -> None:
+        node = doc.item("nodes", index, where)
+        if index in path_seen:
+            raise doc.error(f"nodes[{index}]", "is its own ancestor (a cycle in children)")
+        world = parent @ node_matrix(node)
+        here = f"nodes[{index}]"
+        node_name = safe_name(node.name, f"node{index}")
+        if node.mesh is not None:
+            mesh = doc.item("meshes", node.mesh, f"{here}.mesh")
+            primitives = mesh.primitives or []
+            for p, primitive in enumerate(primitives):
+                pwhere = f"meshes[{node.mesh}].primitives[{p}]"
+                mode = _TRIANGLES if primitive.mode is None else primitive.mode
+                if mode not in (_TRIANGLES, _STRIP, _FAN):
+                    skipped.setdefault("points/lines", []).append(pwhere)
+                    continue
+                if primitive.targets:
+                    skipped.setdefault("morph targets", []).append(pwhere)
+                if primitive.material is None:
+                    if None not in materials:
+                        default = _unique("gltf_default", material_names)
+                        scene.materials[default] = MaterialSpec(
+                            material=Material(name=default, base_color=(1.0, 1.0, 1.0), metallic=1.0, roughness=1.0),
+                            maps={})
+                        materials[None] = (default, 0, None)
+                    material_name, texcoord, uv_transform = materials[None]
+                else:
+                    doc.item("materials", primitive.material, f"{pwhere}.material")
+                    material_name, texcoord, uv_transform = materials[primitive.material]
+                geometry = load_primitive(doc, node.mesh, p, texcoord, uv_transform)
+                if geometry.uvs is None and scene.materials[material_name].maps:
+                    raise doc.error(f"{pwhere}.attributes", f"has no TEXCOORD_{texcoord}, which its material's "
+                                                            f"textures need")
+                name = _unique(node_name if len(primitives) == 1 else f"{node_name}.{p}", object_names)
+                obj = ObjectSpec(
+                    name=name, mesh=path, material=material_name,
+                    position=tuple(float(v) for v in world[:3, 3]), rotation=(0.0, 0.0, 0.0), scale=(1.0, 1.0, 1.0),
+                    caster=None, matrix=tuple(float(v) for v in world.reshape(-1)),
+                    part=GltfPart(file=path, root=root, mesh=node.mesh, primitive=p, texcoord=texcoord,
+                                  uv_transform=uv_transform, inputs=buffer_paths))
+                scene.objects.append(obj)
+                world_positions = geometry.positions @ world[:3, :3].T + world[:3, 3]
+                scene.default_casters[name] = default_caster(world_positions, geometry.faces)
+        if node.camera is not None:
+            camera = doc.item("cameras", node.camera, f"{here}.camera")
+            scene.views.append(_view(camera, node.camera, world, node_name, view_names, warn, path))
+        light_ref = (node.extensions or {}).get("KHR_lights_punctual")
+        if light_ref is not None:
+            light_index = light_ref.get("light")
+            if not isinstance(light_index, int) or not 0 <= light_index < len(lights_ext):
+                raise doc.error(f"{here}.extensions.KHR_lights_punctual.light",
+                                f"index {light_index!r} out of range (the file has {len(lights_ext)} lights)")
+            light = _light(lights_ext[light_index], light_index, world, node_name, light_names, warn, path)
+            if light is not None:
+                scene.lights.append(light)
+        if node.skin is not None:
+            skipped.setdefault("skins", []).append(here)
+        for k, child in enumerate(node.children or []):
+            visit(child, world, f"{here}.children[{k}]", path_seen + (index,))
+
+    for k, index in enumerate(roots):
+        visit(index, np.eye(4), f"scenes[{scene_index}].nodes[{k}]", ())
+    for what, where_list in sorted(skipped.items()):
+        warn(f"{path}: {what} are not supported: ignored ({', '.join(where_list)})")
+    if model.animations:
+        warn(f"{path}: {len(model.animations)} animation(s) are not supported: the scene is imported at rest")
+    if not scene.objects:
+        raise doc.error("scenes" if model.scenes else "nodes", "the scene has no triangle meshes")
+    return scene
+
+
+def _view(camera, index: int, world: np.ndarray, node_name: str, names: set[str], warn, path: Path) -> View:
+    name = _unique(safe_name(camera.name, node_name), names)
+    eye = world[:3, 3]
+    forward = -world[:3, 2] / max(np.linalg.norm(world[:3, 2]), 1e-300)
+    up = world[:3, 1] / max(np.linalg.norm(world[:3, 1]), 1e-300)
+    fov, near = View.fov, View.near
+    if camera.type == "orthographic":
+        warn(f"{path}: cameras[{index}] ({name}) is orthographic, which Penumbra's views are not: "
+             f"imported as a perspective view from the same place, fov {View.fov:g}°")
+        if camera.orthographic is not None and camera.orthographic.znear:
+            near = float(camera.orthographic.znear)
+    elif camera.perspective is not None:
+        fov = math.degrees(float(camera.perspective.yfov))
+        if camera.perspective.znear:
+            near = float(camera.perspective.znear)
+    return View(name=name, eye=tuple(float(v) for v in eye), target=tuple(float(v) for v in eye + forward),
+                up=tuple(float(v) for v in up), fov=min(max(fov, 1.0), 179.0), near=near)
+
+
+def _light(spec: dict, index: int, world: np.ndarray, node_name: str, names: set[str], warn, path: Path):
+    kind = spec.get("type")
+    name = _unique(safe_name(spec.get("name"), node_name), names)
+    where = f"extensions.KHR_lights_punctual.lights[{index}] ({name})"
+    if kind == "directional":
+        warn(f"{path}: {where} is a directional light, which Penumbra does not have: not imported")
+        return None
+    if kind == "spot":
+        warn(f"{path}: {where} is a spot light: imported as a point light at its position (the cone is dropped)")
+    elif kind != "point":
+        warn(f"{path}: {where} has unknown type {kind!r}: not imported")
+        return None
+    color = tuple(float(c) for c in spec.get("color", [1.0, 1.0, 1.0]))
+    return Light(name=name, type="point", position=tuple(float(v) for v in world[:3, 3]), color=color,
+                 intensity=float(spec.get("intensity", 1.0)), shadow=Light.shadow)
