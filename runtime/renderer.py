@@ -194,17 +194,20 @@ class Renderer:
     the uniform radiance lighting a scene without an environment (ignored when
     ``scene.environment`` is set). ``ssr``: screen-space reflection settings,
     default the scene's own (``scene.render.ssr``, the manifest's ``[render]``).
+    ``ibl``: False draws the scene as if it had no environment (uniform
+    ``ambient`` light, plain background), to see what image based lighting adds.
     """
 
     def __init__(self, ctx: moderngl.Context, scene: Scene, size: tuple[int, int], *,
                  shadows: dict[str, str] | None = None, casters: str = "lod", exposure: float = 1.0,
-                 bloom: float = DEFAULT_STRENGTH, ambient=DEFAULT_AMBIENT, ssr: SSRSettings | None = None):
+                 bloom: float = DEFAULT_STRENGTH, ambient=DEFAULT_AMBIENT, ssr: SSRSettings | None = None,
+                 ibl: bool = True):
         if casters not in ("lod", "full"):
             raise ValueError(casters)
         if casters == "full":
             scene = dataclasses.replace(scene, casters=scene.full_casters)
         self.ctx = ctx
-        self.scene = scene
+        self.scene = dataclasses.replace(scene, lights=list(scene.lights))  # set_light changes only ours
         self.size = (int(size[0]), int(size[1]))
         self.methods = resolve_shadow_methods(scene, shadows)
         self.exposure, self.bloom_strength, self.ambient = float(exposure), float(bloom), ambient
@@ -217,7 +220,7 @@ class Renderer:
         self._camera: Camera | None = None
         try:
             self.gpu_scene = GpuScene(ctx, scene)
-            if scene.environment is not None:
+            if scene.environment is not None and ibl:
                 self.gpu_environment = GpuEnvironment(ctx, scene.environment)
             for build in FRAME:
                 built = build(self, _PassResources(self.resources, build.__name__.lstrip("_")))
@@ -234,6 +237,18 @@ class Renderer:
             if frame_pass.name == name:
                 return frame_pass
         raise KeyError(name)
+
+    def set_light(self, light) -> None:
+        """Replace the scene's light of the same name (moved, recoloured) for the next frames,
+        without rebuilding the frame; its shadow method stays (change methods with a new Renderer)."""
+        names = [old.name for old in self.scene.lights]
+        if light.name not in names:
+            raise PenumbraError(f"no light named {light.name!r} (lights: {', '.join(names) or 'none'})")
+        self.scene.lights = [light if old.name == light.name else old for old in self.scene.lights]
+        self.shadow_passes[light.name].light = light
+        for frame_pass in self.passes:
+            if hasattr(frame_pass, "set_light"):
+                frame_pass.set_light(light)
 
     def camera(self, view_name: str | None = None) -> Camera:
         """The camera of a named view (default: the scene's first view)."""

@@ -6,9 +6,11 @@ in ``penumbra render`` and :class:`~runtime.passes.present.PresentPass`
 draws the tonemapped image into the window.
 
 Controls: W A S D move, Q E down/up, Shift faster, drag with the left mouse
-button to look, 1–9 jump to the named views, O toggles the orbit, R toggles
-screen-space reflections, F4 toggles the four-textures debug view
-(runtime/debug4.py), Esc quits.
+button to look, Esc quits; the other keys (views, orbit, shadow method and
+position of a light, SSR, IBL, bloom, debug view, overlay, screenshot) are
+in :mod:`runtime.demo_controls`. The window title shows the frame time, the
+slowest passes, each light's method and the toggles, measured every
+:data:`OVERLAY_PERIOD` seconds while the overlay is on (H).
 """
 
 from __future__ import annotations
@@ -20,8 +22,6 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-
-import dataclasses
 
 import numpy as np
 
@@ -92,11 +92,6 @@ def _orbit_camera(scene: Scene, seconds: float) -> FlyCamera:
     return FlyCamera.from_view(View("orbit", tuple(eye), tuple(center), fov=first.fov, near=first.near))
 
 
-def toggled_ssr(settings: SSRSettings) -> SSRSettings:
-    """The settings with screen-space reflections switched (the R key)."""
-    return dataclasses.replace(settings, enabled=not settings.enabled)
-
-
 def run_window(scene: Scene, *, size=(1280, 720), shadows: dict[str, str] | None = None,
                max_frames: int | None = None, screenshot: Path | None = None, debug4: bool = False,
                ssr: SSRSettings | None = None) -> int:
@@ -130,39 +125,41 @@ def run_window(scene: Scene, *, size=(1280, 720), shadows: dict[str, str] | None
         ctx = moderngl.create_context(require=450)
         check_context(ctx)
         return _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, PresentPass, images,
-                     debug4, ssr if ssr is not None else scene.render.ssr)
+                     debug4, ssr)
     finally:
         if window is not None:
             glfw.destroy_window(window)
         glfw.terminate()
 
 
+_KEYS = {"KEY_O": "O", "KEY_L": "L", "KEY_M": "M", "KEY_R": "R", "KEY_I": "I", "KEY_B": "B", "KEY_F4": "F4",
+         "KEY_H": "H", "KEY_P": "P", **{f"KEY_{d}": str(d) for d in range(1, 10)}}
+OVERLAY_PERIOD = 0.5  # seconds between measured frames (and title updates) while the overlay is on
+
+
 def _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, PresentPass, images,
-          debug4=False, ssr: SSRSettings = SSRSettings()) -> int:
+          debug4=False, ssr: SSRSettings | None = None) -> int:
+    from runtime.demo_controls import LIGHT_SPEED, DemoControls
+    from runtime.renderer import PassTimer, default_clock
+
+    controls = DemoControls.for_scene(scene, shadows, ssr, debug4)
     fly = FlyCamera.from_view(scene.views[0])
-    orbit = False
-    settings = {"ssr": ssr, "rebuild": False}  # R: reflections on/off (the frame is rebuilt without the pass)
-    debug = {"on": bool(debug4), "texture": None}  # F4: the four-textures view, uploaded each frame
+    codes = {getattr(glfw, code): name for code, name in _KEYS.items()}
+    debug_texture = None  # F4: the four-textures view, uploaded each frame
     state = {"drag": None}
     renderer = present = None
-    frames = 0
-    started = last = time.perf_counter()
+    frames = shots = 0
+    started = last = last_measured = time.perf_counter()
+    clock = default_clock(ctx)
+    frame_ms, pass_ms = None, None
 
     def on_key(_window, key, _scancode, action, _mods):
-        nonlocal fly, orbit
         if action != glfw.PRESS:
             return
         if key == glfw.KEY_ESCAPE:
             glfw.set_window_should_close(window, True)
-        elif key == glfw.KEY_O:
-            orbit = not orbit
-        elif key == glfw.KEY_F4:
-            debug["on"] = not debug["on"]
-        elif key == glfw.KEY_R:
-            settings["ssr"], settings["rebuild"] = toggled_ssr(settings["ssr"]), True
-            print(f"screen-space reflections {'on' if settings['ssr'].enabled else 'off'}", file=sys.stderr)
-        elif glfw.KEY_1 <= key <= glfw.KEY_9 and key - glfw.KEY_1 < len(scene.views):
-            fly, orbit = FlyCamera.from_view(scene.views[key - glfw.KEY_1]), False
+        elif key in codes:
+            controls.press(codes[key])
 
     glfw.set_key_callback(window, on_key)
     try:
@@ -172,20 +169,32 @@ def _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, P
             if width == 0 or height == 0:
                 glfw.wait_events()
                 continue
-            if renderer is None or renderer.size != (width, height) or settings["rebuild"]:
+            for message in controls.messages:
+                print(message, file=sys.stderr)
+            controls.messages.clear()
+            if renderer is None or renderer.size != (width, height) or controls.rebuild:
                 if renderer is not None:
                     renderer.release()
-                renderer = Renderer(ctx, scene, (width, height), shadows=shadows, ssr=settings["ssr"])
-                settings["rebuild"] = False
+                renderer = Renderer(ctx, controls.scene, (width, height), shadows=controls.methods,
+                                    ssr=controls.ssr, ibl=controls.ibl)
+                controls.rebuild = controls.lights_moved = False
                 for note in renderer.notes:
                     print(f"note: {note}", file=sys.stderr)
+            if controls.view_requested is not None:
+                fly, controls.view_requested = FlyCamera.from_view(scene.views[controls.view_requested]), None
             now = time.perf_counter()
-            step, last = (now - last) * MOVE_SPEED, now
-            if glfw.get_key(window, glfw.KEY_LEFT_SHIFT) == glfw.PRESS:
-                step *= 4.0
-            pressed = {k: glfw.get_key(window, getattr(glfw, f"KEY_{k}")) == glfw.PRESS for k in "WASDQE"}
-            fly.move(step * (pressed["W"] - pressed["S"]), step * (pressed["D"] - pressed["A"]),
-                     step * (pressed["E"] - pressed["Q"]))
+            dt, last = now - last, now
+            step = dt * MOVE_SPEED * (4.0 if glfw.get_key(window, glfw.KEY_LEFT_SHIFT) == glfw.PRESS else 1.0)
+            held = {k: glfw.get_key(window, getattr(glfw, f"KEY_{k}")) == glfw.PRESS
+                    for k in ("W", "A", "S", "D", "Q", "E", "LEFT", "RIGHT", "UP", "DOWN", "PAGE_UP", "PAGE_DOWN")}
+            fly.move(step * (held["W"] - held["S"]), step * (held["D"] - held["A"]), step * (held["E"] - held["Q"]))
+            moved = dt * LIGHT_SPEED
+            controls.move_selected_light(moved * (held["RIGHT"] - held["LEFT"]), moved * (held["PAGE_UP"] - held["PAGE_DOWN"]),
+                                         moved * (held["DOWN"] - held["UP"]))
+            if controls.lights_moved:
+                renderer.set_light(controls.selected_light)
+                controls.lights_moved = False
+            renderer.pass_named("tonemap").bloom_strength = controls.bloom_strength
             x, y = glfw.get_cursor_pos(window)
             if glfw.get_mouse_button(window, glfw.MOUSE_BUTTON_LEFT) == glfw.PRESS:
                 if state["drag"] is not None:
@@ -193,21 +202,41 @@ def _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, P
                 state["drag"] = (x, y)
             else:
                 state["drag"] = None
-            if orbit:
+            if controls.orbit:
                 fly = _orbit_camera(scene, now - started)
-            renderer.render(fly.camera(renderer.size))
+            camera = fly.camera(renderer.size)
+            if controls.overlay and now - last_measured >= OVERLAY_PERIOD:
+                # One measured frame now and then: per-pass timing brackets every pass with a finish().
+                timer = PassTimer(ctx, clock)
+                ctx.finish()
+                begin = time.perf_counter()
+                renderer.render(camera, timer)
+                ctx.finish()
+                frame_ms, pass_ms, last_measured = (time.perf_counter() - begin) * 1e3, timer.times, now
+                glfw.set_window_title(window, f"Penumbra — {scene.name} — {controls.status_line(frame_ms, pass_ms)}")
+            else:
+                renderer.render(camera)
             shown = renderer.display_texture
-            if debug["on"]:
+            if controls.debug4:
                 image = renderer.aov("debug4")  # (H, W, 3) uint8, top row first
-                if debug["texture"] is None or debug["texture"].size != renderer.size:
-                    if debug["texture"] is not None:
-                        debug["texture"].release()
-                    debug["texture"] = ctx.texture(renderer.size, 4)
+                if debug_texture is None or debug_texture.size != renderer.size:
+                    if debug_texture is not None:
+                        debug_texture.release()
+                    debug_texture = ctx.texture(renderer.size, 4)
                 rgba = np.concatenate([image, np.full(image.shape[:2] + (1,), 255, np.uint8)], axis=2)
-                debug["texture"].write(np.ascontiguousarray(rgba[::-1]).tobytes())
-                shown = debug["texture"]
+                debug_texture.write(np.ascontiguousarray(rgba[::-1]).tobytes())
+                shown = debug_texture
             present.run(shown, (width, height))
             frames += 1
+            if controls.screenshot_requested:
+                from runtime.gl.stencil import read_window
+
+                shots += 1
+                path = Path("out/screenshots") / f"penumbra_{shots:03d}.png"
+                path.parent.mkdir(parents=True, exist_ok=True)
+                images.write_image(path, images.png_bytes(read_window((width, height))))
+                print(f"screenshot: {path}", file=sys.stderr)
+                controls.screenshot_requested = False
             if max_frames is not None and frames >= max_frames:
                 if screenshot is not None:
                     from runtime.gl.stencil import read_window
@@ -222,6 +251,6 @@ def _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, P
             renderer.release()
         if present is not None:
             present.release()
-        if debug["texture"] is not None:
-            debug["texture"].release()
+        if debug_texture is not None:
+            debug_texture.release()
         ctx.release()

@@ -16,24 +16,32 @@ Outputs (:data:`OUTPUTS`):
   without counting it twice; alpha 1 covered.
 
 Model (formulas in docs/runtime.md, code in ``shaders/lighting/brdf.glsl``):
-Cook-Torrance with the GGX NDF (α = roughness², perceptual roughness clamped
-to ≥ 0.045 for lights), height-correlated Smith visibility (Heitz 2014),
-Schlick Fresnel with F0 = mix(0.04, base colour, metallic), Lambert diffuse
-× (1 − metallic) × (1 − F(v·h)). A point light of ``color`` × ``intensity``
-gives irradiance ``color·intensity·n·l / d²`` at distance d, times its
-visibility. IBL (``shaders/lighting/environment.frag``): diffuse = (1 −
-metallic)(1 − E_spec) base colour × irradiance-cube(n) (which holds E/π),
-specular = prefiltered(reflect(−v, n), lod = roughness·(levels − 1)) × E_spec,
-E_spec = F0·A + B from the split-sum LUT. Without an environment the scene
-sits in a uniform environment of radiance ``ambient`` (default
-:data:`DEFAULT_AMBIENT`, dim grey-blue; (0, 0, 0) gives direct light only),
-with (A, B) from Karis' analytic fit.
+one BRDF for lights and environment: Cook-Torrance with the GGX NDF (α =
+roughness², perceptual roughness clamped to ≥ 0.045 for lights),
+height-correlated Smith visibility (Heitz 2014), Schlick Fresnel with F0 =
+mix(0.04, base colour, metallic); plus the Kulla–Conty multiple-scattering
+lobe F_ms (1 − E(n·v))(1 − E(n·l)) / (π (1 − E_avg)) and the reciprocal
+diffuse (1 − metallic) c/π (1 − e(n·v))(1 − e(n·l)) / (1 − e_avg), e the
+total specular albedo. The albedos come from the split-sum LUT (at n·v and
+n·l) and its per-roughness moments (a second, 1 × S texture). A point light of
+``color`` × ``intensity`` gives irradiance ``color·intensity·n·l / d²`` at
+distance d, times its visibility. IBL (``shaders/lighting/environment.frag``):
+specular = prefiltered(R, lod = r(2 − r)·(levels − 1)) × (F0·A + B),
+multiple = F_ms (1 − E) × irradiance-cube(n), diffuse = (1 − metallic)
+(1 − e) base colour × irradiance-cube(n) (which holds E/π). R is the mirror
+direction, or the specular dominant direction when ``dominant_direction``.
+Without an environment the scene sits in a uniform environment of radiance
+``ambient`` (default :data:`DEFAULT_AMBIENT`, dim grey-blue; (0, 0, 0)
+gives direct light only), with (A, B) at n·v from Karis' analytic fit and
+the lights' albedos from the pass's own small LUT (:func:`fallback_lut`).
 
 GL state set by :meth:`run`: no depth or stencil test, no culling, seamless
 cube maps on; blending off for the environment clear, ONE + ONE for the lights.
 """
 
 from __future__ import annotations
+
+from functools import lru_cache
 
 import moderngl
 import numpy as np
@@ -42,7 +50,7 @@ from runtime.camera import Camera
 from runtime.frame import Output, RenderPass, create_textures
 from runtime.gl import stencil
 from runtime.gl.uniforms import set_uniforms
-from runtime.gpu_environment import GpuEnvironment
+from runtime.gpu_environment import GpuEnvironment, lut_texture, moments_texture
 from runtime.scene import Light
 from runtime.shaderlib import load_program
 
@@ -55,8 +63,21 @@ OUTPUTS = (
            channels=3),
 )
 GBUFFER_INPUTS = ("position", "normal", "albedo", "material")
-_ENV_UNITS = {"u_irradiance": 4, "u_specular": 5, "u_brdf_lut": 6}
+_ENV_UNITS = {"u_irradiance": 4, "u_specular": 5, "u_brdf_lut": 6, "u_brdf_moments": 7}
 _VISIBILITY_UNIT = 4
+_DIRECT_LUT_UNITS = {"u_brdf_lut": 5, "u_brdf_moments": 6}
+#: Look the prefiltered cube up along the specular dominant direction (Lagarde & de Rousiers 2014)
+#: instead of the mirror direction. Off: the reflection composite looks its cube up along the mirror
+#: direction, and the two must agree (docs/runtime.md, "Dominant direction", gives the measurement).
+DOMINANT_DIRECTION = False
+
+
+@lru_cache(maxsize=1)
+def fallback_lut() -> np.ndarray:
+    """(32, 32, 2) split-sum LUT (bake.ibl.brdf_lut, 512 samples) for scenes without an environment."""
+    from bake.ibl.lut import brdf_lut
+
+    return brdf_lut(32, 512)
 
 
 def visibility_name(light: Light) -> str:
@@ -69,7 +90,7 @@ class LightingPass(RenderPass):
     outputs = OUTPUTS
 
     def __init__(self, ctx: moderngl.Context, resources, lights, environment: GpuEnvironment | None = None, *,
-                 ambient=DEFAULT_AMBIENT):
+                 ambient=DEFAULT_AMBIENT, dominant_direction: bool | None = None):
         self.ctx = ctx
         self.lights = list(lights)
         self.inputs = GBUFFER_INPUTS + tuple(visibility_name(light) for light in self.lights)
@@ -78,7 +99,9 @@ class LightingPass(RenderPass):
         self.environment = environment
         self.size = tuple(self.gbuffer["position"].size)
         self.ambient = tuple(float(c) for c in ambient)
+        self.dominant_direction = bool(DOMINANT_DIRECTION if dominant_direction is None else dominant_direction)
         self.environment_program = self.direct_program = None
+        self._own_lut = self._own_moments = None
         self._textures = {}
         self.environment_fbo = self.direct_fbo = None
         self._vaos: list[moderngl.VertexArray] = []
@@ -86,6 +109,9 @@ class LightingPass(RenderPass):
             self.environment_program = load_program(ctx, "common/fullscreen.vert", "lighting/environment.frag")
             self.direct_program = load_program(ctx, "common/fullscreen.vert", "lighting/direct.frag")
             self._textures = create_textures(ctx, OUTPUTS, self.size)
+            if environment is None:
+                self._own_lut = lut_texture(ctx, fallback_lut())
+                self._own_moments = moments_texture(ctx, fallback_lut())
             self.environment_fbo = ctx.framebuffer(
                 color_attachments=[self._textures["lit"], self._textures["env_specular"]])
             self.direct_fbo = ctx.framebuffer(color_attachments=[self._textures["lit"]])
@@ -117,14 +143,23 @@ class LightingPass(RenderPass):
             env.specular.use(_ENV_UNITS["u_specular"])
             env.brdf_lut.use(_ENV_UNITS["u_brdf_lut"])
             values["u_specular_levels"] = env.levels
+        self._lut_textures[1].use(_ENV_UNITS["u_brdf_moments"])
         # The samplers get their units even without an environment: two sampler types left on
         # unit 0 make the draw an invalid operation.
         values.update(_ENV_UNITS)
         values.update(u_environment_intensity=1.0 if env is None else float(env.environment.intensity),
                       u_has_environment=int(env is not None), u_ambient=self.ambient,
+                      u_dominant_direction=int(self.dominant_direction),
                       u_eye=tuple(float(c) for c in camera.eye))
         set_uniforms(program, values, optional=() if env is not None else ("u_specular_levels",))
         self._environment_vao.render(moderngl.TRIANGLES, vertices=3)
+
+    @property
+    def _lut_textures(self):
+        """(LUT, moments) textures: the environment's, or the pass's own without one."""
+        if self.environment is not None:
+            return self.environment.brdf_lut, self.environment.brdf_moments
+        return self._own_lut, self._own_moments
 
     def run(self, camera: Camera) -> None:
         """Image based lighting into ``lit`` and ``env_specular``, then every light added on top."""
@@ -137,6 +172,10 @@ class LightingPass(RenderPass):
 
         program = self.direct_program
         values = self._bind_gbuffer(program, GBUFFER_INPUTS)
+        lut, moments = self._lut_textures
+        lut.use(_DIRECT_LUT_UNITS["u_brdf_lut"])
+        moments.use(_DIRECT_LUT_UNITS["u_brdf_moments"])
+        values.update(_DIRECT_LUT_UNITS)
         values.update(u_eye=tuple(float(c) for c in camera.eye), u_visibility=_VISIBILITY_UNIT)
         set_uniforms(program, values)
         self.direct_fbo.use()
@@ -151,6 +190,10 @@ class LightingPass(RenderPass):
             self._direct_vao.render(moderngl.TRIANGLES, vertices=3)
         ctx.disable(moderngl.BLEND)
 
+    def set_light(self, light: Light) -> None:
+        """Light the next frames with ``light`` in place of the light of the same name."""
+        self.lights = [light if old.name == light.name else old for old in self.lights]
+
     def release(self) -> None:
         for vao in self._vaos:
             vao.release()
@@ -158,8 +201,10 @@ class LightingPass(RenderPass):
         for fbo in (self.environment_fbo, self.direct_fbo):
             stencil.release_framebuffer(self.ctx, fbo)
         self.environment_fbo = self.direct_fbo = None
-        for obj in (*self._textures.values(), self.environment_program, self.direct_program):
+        for obj in (*self._textures.values(), self._own_lut, self._own_moments, self.environment_program,
+                    self.direct_program):
             if obj is not None:
                 obj.release()
         self._textures = {}
+        self._own_lut = self._own_moments = None
         self.environment_program = self.direct_program = None

@@ -76,6 +76,7 @@ class ParticlePass(RenderPass):
         self._textures = {}
         self.program = self.vbo = self.vao = self.fbo = None
         self.draws: list[tuple[Light, int, int]] = []  # (light, first vertex, count)
+        self.placed_at: dict[str, tuple[float, float, float]] = {}  # light name -> centre the VBO was built at
         try:
             self.program = load_program(ctx, "particles/particles.vert", "particles/particles.frag")
             data, first = [], 0
@@ -83,6 +84,7 @@ class ParticlePass(RenderPass):
                 positions, phase = particle_positions(light.particles, light.position, light.radius)
                 data.append(np.hstack([positions, phase[:, None]]))
                 self.draws.append((light, first, len(positions)))
+                self.placed_at[light.name] = tuple(float(c) for c in light.position)
                 first += len(positions)
             block = np.concatenate(data).astype(np.float32) if data else np.zeros((1, 4), np.float32)
             self.vbo = ctx.buffer(np.ascontiguousarray(block).tobytes())
@@ -112,6 +114,8 @@ class ParticlePass(RenderPass):
                             "u_max_px": MAX_SPRITE_PX})
         try:
             for light, first, count in self.draws:
+                placed = self.placed_at[light.name]
+                set_uniforms(prog, {"u_offset": tuple(float(c) - p for c, p in zip(light.position, placed))})
                 layers = max(count, 1) ** (1.0 / 3.0)
                 radiance = light.intensity / (math.pi * light.radius ** 2) / layers
                 set_uniforms(prog, {"u_size": 3.0 * light.radius / layers,
@@ -120,6 +124,10 @@ class ParticlePass(RenderPass):
         finally:
             ctx.enable_only(moderngl.NOTHING)
             fbo.depth_mask = True
+
+    def set_light(self, light: Light) -> None:
+        """Follow a light that moved (same name): its sprites keep their places relative to it."""
+        self.draws = [(light if old.name == light.name else old, first, count) for old, first, count in self.draws]
 
     def release(self) -> None:
         stencil.release_framebuffer(self.ctx, self.fbo)

@@ -1,0 +1,135 @@
+"""What the demo window's keys do, apart from the window: a small state machine the tests drive.
+
+:class:`DemoControls` holds what the user steers — each light's shadow method,
+the selected light and its position, reflections, image based lighting,
+bloom, the four-textures view, the overlay — and :meth:`DemoControls.press`
+applies one key by name (``"M"``, ``"F4"``, ``"3"``, …). A change that needs a
+new frame (another shadow method, SSR or IBL on/off) sets ``rebuild``; one the
+current frame can take (a moved light, bloom strength) sets ``lights_moved``
+or is read by the window loop each frame. Key bindings (docs/aovs.md, "The
+demo"):
+
+| key | action |
+|---|---|
+| 1–9 | jump to the named views |
+| O | orbit on/off |
+| L | select the next light |
+| M | next shadow method for the selected light |
+| arrows, Page Up / Page Down | move the selected light (x / z, y) |
+| R | screen-space reflections on/off |
+| I | image based lighting on/off |
+| B | bloom on/off |
+| F4 | the four-textures debug view |
+| H | the overlay of frame and pass times |
+| P | screenshot (PNG) |
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+from penumbra_core.render_settings import SSRSettings
+from runtime.passes.bloom import DEFAULT_STRENGTH
+from runtime.scene import SHADOW_METHODS, Light, Scene
+
+LIGHT_SPEED = 1.0  # metres per second while an arrow key is held
+
+
+@dataclass
+class DemoControls:
+    """The steerable state of the demo; see the module docstring for the keys."""
+
+    scene: Scene
+    methods: dict[str, str]
+    ssr: SSRSettings
+    ibl: bool = True
+    bloom: bool = True
+    debug4: bool = False
+    overlay: bool = True
+    orbit: bool = False
+    selected: int = 0
+    rebuild: bool = False
+    lights_moved: bool = False
+    screenshot_requested: bool = False
+    view_requested: int | None = None
+    messages: list[str] = field(default_factory=list)
+
+    @classmethod
+    def for_scene(cls, scene: Scene, shadows: dict[str, str] | None = None, ssr: SSRSettings | None = None,
+                  debug4: bool = False) -> "DemoControls":
+        methods = {light.name: (shadows or {}).get(light.name, light.shadow) for light in scene.lights}
+        return cls(scene=dataclasses.replace(scene, lights=list(scene.lights)), methods=methods,
+                   ssr=ssr if ssr is not None else scene.render.ssr, debug4=debug4)
+
+    @property
+    def selected_light(self) -> Light | None:
+        return self.scene.lights[self.selected] if self.scene.lights else None
+
+    @property
+    def bloom_strength(self) -> float:
+        return DEFAULT_STRENGTH if self.bloom else 0.0
+
+    def _say(self, text: str) -> None:
+        self.messages.append(text)
+
+    def press(self, key: str) -> None:
+        """Apply one key press (a name as in the module docstring's table)."""
+        light = self.selected_light
+        if key.isdigit() and key != "0":
+            index = int(key) - 1
+            if index < len(self.scene.views):
+                self.view_requested, self.orbit = index, False
+        elif key == "O":
+            self.orbit = not self.orbit
+        elif key == "L" and light is not None:
+            self.selected = (self.selected + 1) % len(self.scene.lights)
+            self._say(f"selected light {self.selected_light.name!r} ({self.methods[self.selected_light.name]})")
+        elif key == "M" and light is not None:
+            current = self.methods[light.name]
+            self.methods[light.name] = SHADOW_METHODS[(SHADOW_METHODS.index(current) + 1) % len(SHADOW_METHODS)]
+            self.rebuild = True
+            self._say(f"light {light.name!r}: shadow method {self.methods[light.name]}")
+        elif key == "R":
+            self.ssr = dataclasses.replace(self.ssr, enabled=not self.ssr.enabled)
+            self.rebuild = True
+            self._say(f"screen-space reflections {'on' if self.ssr.enabled else 'off'}")
+        elif key == "I":
+            self.ibl, self.rebuild = not self.ibl, True
+            self._say(f"image based lighting {'on' if self.ibl else 'off'}")
+        elif key == "B":
+            self.bloom = not self.bloom
+            self._say(f"bloom {'on' if self.bloom else 'off'}")
+        elif key == "F4":
+            self.debug4 = not self.debug4
+        elif key == "H":
+            self.overlay = not self.overlay
+        elif key == "P":
+            self.screenshot_requested = True
+
+    def move_selected_light(self, dx: float, dy: float, dz: float) -> None:
+        """Move the selected light by (dx, dy, dz) metres (held arrow / page keys, times the frame time)."""
+        light = self.selected_light
+        if light is None or (dx, dy, dz) == (0.0, 0.0, 0.0):
+            return
+        moved = dataclasses.replace(light, position=tuple(p + d for p, d in zip(light.position, (dx, dy, dz))))
+        self.scene.lights[self.selected] = moved
+        self.lights_moved = True
+
+    def status_line(self, frame_ms: float | None = None, pass_ms: dict[str, float] | None = None,
+                    top: int = 4) -> str:
+        """One line for the overlay / title: frame time, the slowest passes, each light's method, toggles."""
+        parts = []
+        if frame_ms is not None:
+            parts.append(f"{frame_ms:.1f} ms ({1000.0 / max(frame_ms, 1e-6):.0f} fps)")
+        if pass_ms:
+            slowest = sorted(pass_ms.items(), key=lambda item: -item[1])[:top]
+            parts.append(", ".join(f"{name} {ms:.1f}" for name, ms in slowest))
+        lights = []
+        for index, light in enumerate(self.scene.lights):
+            mark = "*" if index == self.selected else ""
+            lights.append(f"{mark}{light.name}={self.methods[light.name]}")
+        parts.append(" ".join(lights))
+        parts.append(f"SSR {'on' if self.ssr.enabled else 'off'}, IBL {'on' if self.ibl else 'off'}, "
+                     f"bloom {'on' if self.bloom else 'off'}")
+        return " | ".join(parts)

@@ -1,0 +1,77 @@
+"""The demo's keys (runtime/demo_controls.py) and the renderer's live light updates they rely on."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from penumbra_core.render_settings import SSRSettings
+from runtime.demo_controls import DemoControls
+from runtime.renderer import Renderer
+from runtime.scene import SHADOW_METHODS, Light
+from tests.support import sv_scenes
+
+SIZE = (96, 54)
+
+
+def _scene():
+    scene = sv_scenes.SOFT_SCENES["box_over_plane"]()
+    scene.lights = [Light("key", position=(-1.0, 3.0, 1.0), shadow="volume"), *scene.lights]
+    return scene
+
+
+def test_keys_change_what_they_say_and_ask_for_a_rebuild_only_when_needed():
+    scene = _scene()
+    controls = DemoControls.for_scene(scene, {"lamp": "pcss"}, SSRSettings(enabled=True))
+    assert controls.methods == {"key": "volume", "lamp": "pcss"}
+    controls.press("M")  # the selected (first) light's next method
+    assert controls.methods["key"] == SHADOW_METHODS[SHADOW_METHODS.index("volume") + 1] and controls.rebuild
+    controls.rebuild = False
+    controls.press("L")
+    controls.press("M")
+    assert controls.methods["lamp"] == SHADOW_METHODS[(SHADOW_METHODS.index("pcss") + 1) % len(SHADOW_METHODS)]
+    controls.rebuild = False
+    for key, attribute in (("R", "ssr"), ("I", "ibl")):
+        before = getattr(controls, attribute)
+        controls.press(key)
+        assert getattr(controls, attribute) != before and controls.rebuild
+        controls.rebuild = False
+    controls.press("B")
+    assert controls.bloom_strength == 0.0 and not controls.rebuild
+    controls.press("2")
+    assert controls.view_requested is None  # the scene has one view
+    controls.press("1")
+    assert controls.view_requested == 0
+    controls.press("P")
+    assert controls.screenshot_requested
+    assert scene.lights[0].name == "key" and controls.scene.lights is not scene.lights  # the caller's scene untouched
+    line = controls.status_line(12.5, {"gbuffer": 2.0, "lighting": 3.0})
+    assert "12.5 ms" in line and "lighting 3.0" in line and "*lamp=" in line and "SSR off" in line
+
+
+def test_a_moved_light_renders_like_a_renderer_built_with_it(gl_context):
+    """Renderer.set_light (the arrow keys) gives the same frame as a fresh renderer at the new position."""
+    scene = _scene()
+    controls = DemoControls.for_scene(scene)
+    controls.move_selected_light(0.5, -0.4, 0.3)
+    assert controls.lights_moved
+    moved = controls.selected_light
+    np.testing.assert_allclose(moved.position, np.add(scene.lights[0].position, (0.5, -0.4, 0.3)))
+    off = SSRSettings(enabled=False)
+    live = Renderer(gl_context, scene, SIZE, ssr=off)
+    fresh = Renderer(gl_context, dataclasses.replace(scene, lights=[moved, *scene.lights[1:]]), SIZE, ssr=off)
+    try:
+        camera = live.camera()
+        live.render(camera)
+        before = live.aov("visibility:key")
+        live.set_light(moved)
+        live.render(camera)
+        fresh.render(camera)
+        assert np.abs(before - live.aov("visibility:key")).max() == 1.0  # the shadow moved
+        for name in ("visibility:key", "beauty"):
+            np.testing.assert_array_equal(live.aov(name), fresh.aov(name))
+        assert scene.lights[0].position == (-1.0, 3.0, 1.0)  # set_light changes the renderer's copy only
+    finally:
+        live.release()
+        fresh.release()
