@@ -289,19 +289,48 @@ def test_glossy_reflection_against_reference(frames, roughness):
     assert errors["premultiplied"]["error"] < 0.7 * errors["cube"]["error"]
 
 
+def _nearest_plane_depth(frame, min_fraction):
+    """Per pixel, the nearest view depth of its tangent plane at the 4 corners of its square (the eye rays
+    through the corners met with the plane), clamped to [min_fraction × centre depth, centre depth]."""
+    cam = frame.camera
+    w, h = cam.size
+    view = cam.view.astype(np.float64)
+    p = frame.aov["position"][..., :3].astype(np.float64) @ view[:3, :3].T + view[:3, 3]
+    n = frame.aov["normal"][..., :3].astype(np.float64)
+    n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12) @ view[:3, :3].T
+    zc = -p[..., 2]
+    pn = np.einsum("...k,...k->...", p, n)
+    j, i = np.meshgrid(np.arange(w), np.arange(h))
+    inv_max = np.full((h, w), -np.inf)
+    for dx in (0.0, 1.0):
+        for dy in (0.0, 1.0):
+            d = np.stack([(2.0 * (j + dx) / w - 1.0) / cam.proj[0, 0], (1.0 - 2.0 * (i + dy) / h) / cam.proj[1, 1],
+                          -np.ones((h, w))], axis=-1)  # eye ray through the corner, D.z = -1
+            with np.errstate(divide="ignore", invalid="ignore"):
+                inv_max = np.maximum(inv_max, np.einsum("...k,...k->...", d, n) / pn)  # 1 / depth there
+    with np.errstate(divide="ignore"):
+        return np.clip(1.0 / inv_max, min_fraction * zc, zc)
+
+
 def test_hiz_pyramid_is_the_min_of_view_depth(ctx, frames):
-    from runtime.passes.ssr.hiz import BACKGROUND_DEPTH, HiZPyramid
+    """Level 0: the nearest depth of each pixel's tangent plane over its square (what the trace may skip
+    by); each level above: the min of the 2×2 below."""
+    from runtime.passes.ssr.hiz import BACKGROUND_DEPTH, MIN_DEPTH_FRACTION, HiZPyramid
 
     frame = frames("mirror_floor", "main")
     hiz = HiZPyramid(ctx, frame.camera.size)
     try:
-        hiz.build(frame.resources["position"], frame.camera)
+        hiz.build(frame.resources["position"], frame.resources["normal"], frame.camera)
         w, h = frame.camera.size
         level0 = hiz.read(0)
         pw, ph = hiz.padded
         depth = R.view_depth(frame.aov["position"][..., :3], frame.camera)
-        expected = np.where(frame.covered, depth, BACKGROUND_DEPTH)
-        np.testing.assert_allclose(level0[ph - h:, :w], expected, rtol=1e-5)  # top row first: padding on top
+        nearest = _nearest_plane_depth(frame, MIN_DEPTH_FRACTION)
+        expected = np.where(frame.covered, nearest, BACKGROUND_DEPTH)
+        np.testing.assert_allclose(level0[ph - h:, :w], expected, rtol=1e-4)  # top row first: padding on top
+        covered = level0[ph - h:, :w][frame.covered]
+        assert np.all(covered <= depth[frame.covered] * (1 + 1e-5))  # never beyond the pixel's centre
+        assert (covered < depth[frame.covered] * (1 - 1e-3)).mean() > 0.5  # tilted planes reach nearer
         assert np.all(level0[:ph - h] == np.float32(BACKGROUND_DEPTH)) and np.all(level0[:, w:] == np.float32(BACKGROUND_DEPTH))
         previous = level0
         for level in range(1, hiz.levels):

@@ -79,8 +79,8 @@ void main()
         float own = texelFetch(u_ssr, pixel, 0).a;
         float ray = texelFetch(u_ray, pixel, 0).r;
         if (own <= 0.0) {
-            float m2 = textureLod(u_colour_chain, uv, 2.0).a;
-            ray = m2 > 1e-4 ? textureLod(u_aux_chain, uv, 2.0).g / m2 : 0.0;
+            vec4 aux2 = textureLod(u_aux_chain, uv, 2.0);
+            ray = aux2.b > 1e-4 ? aux2.g / aux2.b : 0.0;
         }
         float alpha = roughness * roughness;
         float radius = u_lod_scale * 2.0 * alpha * ray * u_focal_px / (length(u_eye - position.xyz) + ray);

@@ -1,33 +1,58 @@
 #version 450 core
-// Screen-space reflection trace: one ray per covered pixel with roughness < u_cutoff.
+// Screen-space reflection trace (docs/ssr.md, "Trace"): per covered pixel with roughness < u_cutoff,
+// the mirror ray (outputs 0-2) and, where roughness >= u_lobe_roughness, u_lobe_rays GGX lobe rays
+// (output 3).
 //
-// Ray: from the G-buffer position p along R = reflect(-V, N), V toward the eye, N the G-buffer
-// normal; u_max_distance metres long, clipped at the near plane. It is marched in screen space
-// (GL window pixels, y up) with perspective-correct depth: with k = 1/w linear along the
-// projected segment, the ray's linear view depth at parameter t in [0, 1] is 1 / mix(k0, k1, t).
-// The scene depth is the Hi-Z pyramid (linear view depth, min of each 2x2, level 0 exact).
+// Ray: from the G-buffer position p along a direction (the mirror ray: R = reflect(-V, N), V toward
+// the eye, N the G-buffer normal), u_max_distance metres long, clipped at the near plane. It is
+// marched in screen space (GL window pixels, y up) with perspective-correct depth: with k = 1/w
+// linear along the projected segment, the ray's linear view depth at parameter t in [0, 1] is
+// 1 / mix(k0, k1, t) and its view-space point mix(p0 k0, p1 k1, t) / mix(k0, k1, t).
+// The scene is the Hi-Z pyramid (level 0: the nearest depth of each pixel's tangent plane over
+// the pixel, hiz_level0.comp; min of each 2x2 above) and, per pixel, its tangent plane (G-buffer
+// position and normal).
 //
-// TRACE_HIZ 1: hierarchical traversal (cell by cell, one level up after a cell the ray passes
-//   in front of, one level down where it may be behind the cell's nearest surface, advancing to
-//   where it crosses that depth); a level-0 pixel the ray reaches is the hit candidate.
-// TRACE_HIZ 0: linear DDA-style march (McGuire & Mara 2014): fixed stride in pixels, at least
-//   1 + 3 roughness / cutoff and at least the clipped screen length / u_steps, then a binary
-//   search between the last sample in front and the first not in front.
+// TRACE_HIZ 1: hierarchical traversal (cell by cell, one level up after a cell the ray passes in
+//   front of, one level down where it may be behind the cell's nearest depth, advancing to where it
+//   crosses that depth); at the ray's finest level (0 for the mirror ray; rising with roughness,
+//   u_level_per_roughness) the pixel the ray is in is tested (classify()); after a passed pixel the
+//   walk continues past the cell of that level (the step grows with roughness).
+// TRACE_HIZ 0: linear march (McGuire & Mara 2014): fixed stride in pixels, at least
+//   1 + 3 roughness / cutoff and at least the clipped screen length / u_steps, then a binary search
+//   between the last sample in front of the Hi-Z level-0 depth and the first not in front.
 //
-// Validation of a candidate at pixel c with ray depth d and scene depth z (classify()):
-// background (BACKGROUND_DEPTH), d - z > u_thickness (linear view depth: the ray passes behind)
-// and hits within u_self_px of the start are passed, and the march goes on. Otherwise the ray
-// stops there: it is a hit only if the hit surface faces against the ray (dot(N_hit, R) < 0)
-// and the ray crosses the tangent plane of pixel c (its G-buffer position and normal) within
-// u_plane_px of that pixel; else it entered the depth slab through a discontinuity (it runs
-// into geometry the depth buffer does not show, e.g. an object's hidden underside) and is a
-// miss. Rays leaving the screen (t beyond the frame) or u_max_distance miss.
+// classify(): pixel c, the ray inside it on [t_in, t_out]; c's surface from the G-buffer (P_c, n_c;
+// n_c faces the eye) — "the hit must be the visible surface at its pixel":
+//   - in front of c's tangent plane over the whole pixel: PASS (march on);
+//   - c on the start's own surface within u_self_px pixels of the start: PASS (self-hit);
+//   - c curved (its normal turns more than u_min_turn per pixel against its same-surface
+//     neighbours; curvature() along the ray's screen direction): the ray meets c's osculating
+//     sphere (centre P_c - n_c / kappa). Its first intersection x, if it projects within
+//     u_plane_px of c's square, is the hit when x is on the sphere's side facing the eye; when it
+//     is on the far side the ray runs into the object's hidden side (the underside of a ball next
+//     to its contact with the floor): BLOCK. A ray beside the sphere and in front of c: PASS;
+//   - c flat: the ray's crossing of c's tangent plane is the hit if it lies inside c's square,
+//     up to u_edge_px beyond it (the edge of a face lies between two pixel centres), or up to
+//     u_plane_px beyond it into a neighbour showing the same surface (on c's plane, normals within
+//     acos(u_same_normal_cos));
+//   - otherwise the ray is behind c's surface, having come through a depth discontinuity: PASS if
+//     it is more than u_thickness behind (linear view depth), else BLOCK: it runs into geometry the
+//     depth buffer does not show; the ray stops as a miss.
+// Rays leaving the screen (t beyond the frame) or u_max_distance miss.
 // Confidence = edge fade (linear over u_edge_fade of the frame width/height from each border)
 // x distance fade (last 10 % of u_max_distance).
 //
-// Outputs: 0 ssr = (lit bilinear at the hit's screen point, confidence); 1 ssr_hit = (world
-// point where the ray crosses the hit pixel's tangent plane, confidence); 2 ray = world distance
-// from p to that point (0 on a miss).
+// Lobe rays (LOBE 1): K = u_lobe_rays directions L about R from the prefilter's scheme (GGX half
+// vectors with N = V = R, weights N.L), the Hammersley set of K points rotated per pixel
+// (Cranley-Patterson, by an interleaved-gradient-noise offset) so that neighbouring pixels' sets
+// interleave and the mip chain resolves them; each traced like the mirror ray (its finest Hi-Z
+// level from the roughness). Output 3 = (sum w A colour, sum w A) / sum w: the lobe's colour times
+// its on-screen share, and the share (the mask). Directions below the surface (L.N <= 0) count as
+// misses (the cube fills them).
+//
+// Outputs: 0 ssr = (lit bilinear at the mirror hit's screen point, confidence); 1 ssr_hit = (world
+// point of the hit: on the hit pixel's tangent plane or osculating sphere, confidence); 2 ray = world
+// distance from p to the hit (0 on a miss); 3 lobe (LOBE 1; else = ssr premultiplied by A).
 #include "ssr/common.glsl"
 
 uniform sampler2D u_position;   // RGBA32F world xyz, a covered
@@ -46,109 +71,212 @@ uniform float u_max_distance;
 uniform float u_thickness;
 uniform int u_steps;
 uniform float u_edge_fade;      // fraction of W (left/right) and H (top/bottom)
-uniform float u_self_px;        // hits closer than this to the start (pixels) are self-hits
-uniform float u_min_view_cos;   // hit pixels whose normal is more grazing to the eye are silhouettes
-uniform float u_plane_px;       // the ray must cross the hit pixel's tangent plane within this many pixels of it
+uniform float u_self_px;        // crossings closer than this to the start (pixels) are self-hits
+uniform float u_plane_px;       // a crossing before the hit pixel may lie this many pixels from it
+uniform float u_min_turn;       // surfaces whose normal turns more than this per pixel (radians) are curved
+uniform float u_edge_px;        // a crossing this close to the hit pixel's square counts (sub-pixel edges)
+uniform float u_same_normal_cos;  // neighbours on the same surface: normals at least this close
+uniform float u_level_per_roughness;  // Hi-Z finest level = floor(roughness * this)
+#if LOBE
+uniform int u_lobe_rays;
+uniform float u_lobe_roughness; // pixels at or above it send the lobe rays
+#endif
 
 layout(location = 0) out vec4 out_ssr;
 layout(location = 1) out vec4 out_hit;
 layout(location = 2) out float out_ray;
+layout(location = 3) out vec4 out_lobe;
 
 vec2 g_s0, g_ds;
-float g_k0, g_dk;
+float g_k0, g_dk, g_k1;
+vec3 g_p0v, g_p1v;
+ivec2 g_start_pixel;                // the ray's own pixel, its G-buffer point, normal and view depth
+vec3 g_start_p, g_start_n, g_r;
+float g_start_depth;
 
 float ray_depth(float t) { return 1.0 / (g_k0 + t * g_dk); }
 vec2 ray_screen(float t) { return g_s0 + t * g_ds; }
+vec3 ray_view(float t) { return mix(g_p0v * g_k0, g_p1v * g_k1, t) / (g_k0 + t * g_dk); }
+vec3 world_point(float t) { return g_start_p + g_r * length(ray_view(t) - g_p0v); }
 ivec2 ray_pixel(float t) { return clamp(ivec2(floor(ray_screen(t))), ivec2(0), ivec2(u_size) - 1); }
 float scene_depth(ivec2 c) { return texelFetch(u_hiz, c, 0).r; }
+float footprint(float depth) { return depth / (u_proj[1][1] * 0.5 * u_size.y); }  // one pixel, metres
 
-// The world point p + r s where the ray crosses the tangent plane of pixel c (G-buffer position
-// and normal there), and its screen position.
-vec2 g_plane_screen;
-vec3 g_plane_point;
-
-// Pixel c (world point p_c, normal n_c) lies on a silhouette when a 4-neighbour is background or
-// lies off c's tangent plane by more than two pixel footprints (depth / focal length in pixels).
-bool silhouette(ivec2 c, vec3 p_c, vec3 n_c)
+// [t_in, t_out] of the ray inside the square [lo, lo + size)^2 (screen pixels).
+vec2 cell_range(vec2 lo, float size)
 {
-    float footprint = 2.0 * scene_depth(c) / (u_proj[1][1] * 0.5 * u_size.y);
-    const ivec2 nb[4] = ivec2[4](ivec2(1, 0), ivec2(-1, 0), ivec2(0, 1), ivec2(0, -1));
-    for (int k = 0; k < 4; ++k) {
-        ivec2 q = clamp(c + nb[k], ivec2(0), ivec2(u_size) - 1);
-        vec4 p_q = texelFetch(u_position, q, 0);
-        if (p_q.a < 0.5 || abs(dot(p_q.xyz - p_c, n_c)) > footprint)
-            return true;
+    float t_in = -1e30, t_out = 1e30;
+    for (int a = 0; a < 2; ++a) {
+        if (g_ds[a] != 0.0) {
+            float ta = (lo[a] - g_s0[a]) / g_ds[a], tb = (lo[a] + size - g_s0[a]) / g_ds[a];
+            t_in = max(t_in, min(ta, tb));
+            t_out = min(t_out, max(ta, tb));
+        }
     }
-    return false;
+    return vec2(t_in, t_out);
 }
 
-// A candidate at ray parameter t in pixel c: ACCEPT (a valid hit), PASS (the ray passes behind
-// the surface beyond the thickness, or a self-hit: march on) or BLOCK (the ray is behind the
-// surface within the thickness but did not cross it there: it ran into geometry screen space
-// cannot see, e.g. the hidden underside of an object; the ray stops as a miss).
-const int ACCEPT = 0, PASS = 1, BLOCK = 2;
-int classify(float t, ivec2 c, vec3 p, vec3 r)
+// q lies on c's tangent plane: q's point within two pixel footprints of it (and, with normals,
+// q's normal within acos(u_same_normal_cos) of c's: the same surface).
+bool on_plane(ivec2 q, vec3 p_c, vec3 n_c, float depth_c, bool normals)
 {
-    float z = scene_depth(c);
-    if (z >= 0.5 * BACKGROUND_DEPTH)
+    if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, ivec2(u_size))))
+        return false;
+    vec4 p_q = texelFetch(u_position, q, 0);
+    return p_q.a > 0.5 && abs(dot(p_q.xyz - p_c, n_c)) <= 2.0 * footprint(depth_c)
+        && (!normals || dot(normalize(texelFetch(u_normal, q, 0).xyz), n_c) >= u_same_normal_cos);
+}
+
+// Does the crossing at screen point s of c's tangent plane lie on c's visible surface? Per axis,
+// toward the neighbour q the crossing leans to: if q shows the same surface (on c's plane, normals
+// close), up to u_plane_px outside c's square; else (a crease, a flat face's border: the edge lies
+// somewhere between the two pixel centres) up to u_edge_px outside c's square.
+bool visible_crossing(ivec2 c, vec3 p_c, vec3 n_c, float depth_c, vec2 s)
+{
+    vec2 o = s - (vec2(c) + 0.5);
+    if (max(abs(o.x), abs(o.y)) > 0.5 + u_plane_px)
+        return false;
+    for (int a = 0; a < 2; ++a) {
+        if (abs(o[a]) <= 0.5 + u_edge_px)
+            continue;
+        ivec2 step = ivec2(0);
+        step[a] = o[a] > 0.0 ? 1 : -1;
+        if (!on_plane(c + step, p_c, n_c, depth_c, true))
+            return false;
+    }
+    return true;
+}
+
+// Normal curvature of c's surface (1/m, > 0 convex) from its 4-neighbours on the same surface:
+// dot(n_e - n_c, p_e - p_c) / |p_e - p_c|^2, weighted by the ray's screen direction per axis.
+float curvature(ivec2 c, vec3 p_c, vec3 n_c, float depth_c)
+{
+    const ivec2 nb[4] = ivec2[4](ivec2(1, 0), ivec2(-1, 0), ivec2(0, 1), ivec2(0, -1));
+    vec2 w_axis = abs(g_ds) / (abs(g_ds.x) + abs(g_ds.y)) + 0.1;
+    float sum = 0.0, weight = 0.0;
+    for (int k = 0; k < 4; ++k) {
+        ivec2 e = c + nb[k];
+        if (!on_plane(e, p_c, n_c, depth_c, true))
+            continue;
+        vec3 d = texelFetch(u_position, e, 0).xyz - p_c;
+        vec3 n_e = normalize(texelFetch(u_normal, e, 0).xyz);
+        float w = w_axis[k / 2];
+        sum += w * dot(n_e - n_c, d) / max(dot(d, d), 1e-12);
+        weight += w;
+    }
+    return weight > 0.0 ? sum / weight : 0.0;
+}
+
+vec2 screen_of(vec3 x)
+{
+    vec4 h = u_proj * (u_view * vec4(x, 1.0));
+    return (h.xy / h.w * 0.5 + 0.5) * u_size;
+}
+
+const int ACCEPT = 0, PASS = 1, BLOCK = 2;
+vec3 g_hit_point;   // the accepted hit (world)
+#ifdef DEBUG
+vec4 g_debug;   // (reason, c.x, c.y, iterations) of the verdict that ended the ray
+#endif
+
+int classify(ivec2 c, float t_in, float t_out)
+{
+    vec4 pc = texelFetch(u_position, c, 0);
+    if (pc.a < 0.5)
         return PASS;
-    float d = ray_depth(t);
-    if (d - z > u_thickness)
-        return PASS;                // the ray passes behind the surface
-    if (length(ray_screen(t) - g_s0) < u_self_px)
-        return PASS;                // self-hit near the start
-    vec3 n_hit = texelFetch(u_normal, c, 0).xyz;
-    float facing = dot(n_hit, r);
-    if (facing >= 0.0)
-        return BLOCK;               // the back side of the surface: no visible hit
-    vec3 p_hit = texelFetch(u_position, c, 0).xyz;
-    if (dot(n_hit, normalize(u_eye - p_hit)) < u_min_view_cos && silhouette(c, p_hit, n_hit))
-        return BLOCK;               // a silhouette pixel: the ray may as well hit its hidden side
-    g_plane_point = p + r * (dot(p_hit - p, n_hit) / facing);
-    vec4 h = u_proj * (u_view * vec4(g_plane_point, 1.0));
-    if (h.w <= 0.0)
+    vec3 n_c = normalize(texelFetch(u_normal, c, 0).xyz);
+    vec3 pcv = (u_view * vec4(pc.xyz, 1.0)).xyz;
+    vec3 ncv = mat3(u_view) * n_c;
+    float depth_c = -pcv.z;
+    // signed distance to the plane (positive on the eye's side) times k: linear in t
+    float a0 = dot(g_p0v - pcv, ncv) * g_k0;
+    float a1 = dot(g_p1v - pcv, ncv) * g_k1;
+    float f_in = mix(a0, a1, t_in), f_out = mix(a0, a1, t_out);
+    if (f_in >= 0.0 && f_out >= 0.0)
+        return PASS;                                // in front of the tangent plane across the pixel
+    ivec2 ds = abs(c - g_start_pixel);
+    if (float(max(ds.x, ds.y)) <= u_self_px && on_plane(c, g_start_p, g_start_n, g_start_depth, true))
+        return PASS;                                // the start's own surface, next to it
+    bool crossing = false;
+    bool hidden = false;
+    float kappa = curvature(c, pc.xyz, n_c, depth_c);
+    if (kappa * footprint(depth_c) > u_min_turn) {
+        // curved (convex): the osculating sphere, centre p_c - n_c / kappa
+        vec3 centre = pc.xyz - n_c / kappa;
+        vec3 oc = g_start_p - centre;
+        float b = dot(g_r, oc);
+        float disc = b * b - (dot(oc, oc) - 1.0 / (kappa * kappa));
+        if (disc >= 0.0) {
+            float u = -b - sqrt(disc);
+            if (u > 0.0) {
+                vec3 x = g_start_p + g_r * u;
+                vec2 o = abs(screen_of(x) - (vec2(c) + 0.5));
+                if (max(o.x, o.y) <= 0.5 + u_plane_px) {
+                    if (dot(x - centre, u_eye - x) > 0.0) {
+                        crossing = true;            // the sphere's visible side
+                        g_hit_point = x;
+                    } else {
+                        hidden = true;              // its hidden side: the object's back or underside
+                    }
+                }
+            }
+        }
+        if (!crossing && !hidden && ray_depth(0.5 * (t_in + t_out)) < depth_c)
+            return PASS;                            // beside the sphere, in front of the surface
+    } else {
+        float t_plane = a1 < a0 ? a0 / (a0 - a1) : -1.0;
+        crossing = t_plane >= 0.0 && visible_crossing(c, pc.xyz, n_c, depth_c, ray_screen(t_plane));
+        if (crossing)
+            g_hit_point = world_point(t_plane);
+    }
+    if (hidden) {
+#ifdef DEBUG
+        g_debug = vec4(5.0, vec2(c), 0.0);
+#endif
         return BLOCK;
-    g_plane_screen = (h.xy / h.w * 0.5 + 0.5) * u_size;
-    vec2 off = abs(g_plane_screen - (vec2(c) + 0.5));
-    if (max(off.x, off.y) > 0.5 + u_plane_px)
-        return BLOCK;               // entered through a depth discontinuity, not a crossing
+    }
+    if (!crossing) {                                // behind the surface: through a discontinuity
+        float behind = min(ray_depth(t_in), ray_depth(t_out)) - depth_c;
+#ifdef DEBUG
+        g_debug = vec4(2.0, vec2(c), 0.0);
+#endif
+        return behind > u_thickness ? PASS : BLOCK;
+    }
+#ifdef DEBUG
+    g_debug = vec4(1.0, vec2(c), 0.0);
+#endif
     return ACCEPT;
 }
 
-void main()
+// Trace one ray from world point p (view point p0) along world direction r; finest Hi-Z level
+// min_level. Returns true on a hit: world point, screen point, distance.
+bool trace(vec3 p, vec3 p0, vec3 r, int min_level, float stride_px, out vec3 hit_point, out vec2 hit_screen,
+           out float hit_distance)
 {
-    ivec2 pixel = ivec2(gl_FragCoord.xy);
-    out_ssr = vec4(0.0);
-    out_hit = vec4(0.0);
-    out_ray = 0.0;
-    vec4 position = texelFetch(u_position, pixel, 0);
-    if (position.a < 0.5)
-        return;
-    float roughness = texelFetch(u_material, pixel, 0).g;
-    if (roughness >= u_cutoff)
-        return;
-    vec3 n = normalize(texelFetch(u_normal, pixel, 0).xyz);
-    vec3 v = normalize(u_eye - position.xyz);
-    vec3 r = reflect(-v, n);
-
-    vec3 p0 = (u_view * vec4(position.xyz, 1.0)).xyz;
+    hit_point = vec3(0.0);
+    hit_screen = vec2(0.0);
+    hit_distance = 0.0;
     vec3 dir = normalize(mat3(u_view) * r);
     float len = u_max_distance;
     if (p0.z + dir.z * len > -u_near)
         len = (-u_near - p0.z) / dir.z * 0.999;    // toward the camera: stop at the near plane
     if (len <= 0.0)
-        return;
+        return false;
     vec3 p1 = p0 + dir * len;
     vec4 h0 = u_proj * vec4(p0, 1.0);
     vec4 h1 = u_proj * vec4(p1, 1.0);
+    g_p0v = p0;
+    g_p1v = p1;
+    g_r = r;
     g_k0 = 1.0 / h0.w;
-    g_dk = 1.0 / h1.w - g_k0;
+    g_k1 = 1.0 / h1.w;
+    g_dk = g_k1 - g_k0;
     g_s0 = (h0.xy * g_k0 * 0.5 + 0.5) * u_size;
-    vec2 s1 = (h1.xy / h1.w * 0.5 + 0.5) * u_size;
+    vec2 s1 = (h1.xy * g_k1 * 0.5 + 0.5) * u_size;
     g_ds = s1 - g_s0;
     float px_len = length(g_ds);
     if (px_len < 1.0)
-        return;                     // along the view axis: screen space cannot resolve it
+        return false;                               // along the view axis: screen space cannot resolve it
     // Clip to the frame: beyond t_end the ray has left the screen (a miss).
     float t_end = 1.0;
     for (int a = 0; a < 2; ++a) {
@@ -158,14 +286,16 @@ void main()
             t_end = min(t_end, -g_s0[a] / g_ds[a]);
     }
     t_end = max(t_end - 1e-4 / px_len, 0.0);
-    float t_start = 1.0 / px_len;   // one pixel away from the start
+    float t_start = 1.0 / px_len;                   // one pixel away from the start
     bool found = false;
-    float t_hit = 0.0;
-    ivec2 c_hit = ivec2(0);
+#ifdef DEBUG
+    g_debug = vec4(0.0);
+#endif
 
 #if TRACE_HIZ
     int max_level = u_hiz_levels - 1;
-    int level = 0;
+    min_level = min(min_level, max_level);
+    int level = min_level;
     float t = t_start;
     float eps_t = 0.005 / max(abs(g_ds.x), abs(g_ds.y));
     for (int i = 0; i < u_steps && t < t_end; ++i) {
@@ -173,13 +303,7 @@ void main()
         ivec2 cell = ivec2(floor(s)) >> level;
         float zmin = texelFetch(u_hiz, cell, level).r;
         float size = float(1 << level);
-        float t_exit = t_end;
-        for (int a = 0; a < 2; ++a) {
-            if (g_ds[a] > 0.0)
-                t_exit = min(t_exit, ((float(cell[a]) + 1.0) * size - g_s0[a]) / g_ds[a]);
-            else if (g_ds[a] < 0.0)
-                t_exit = min(t_exit, (float(cell[a]) * size - g_s0[a]) / g_ds[a]);
-        }
+        float t_exit = min(cell_range(vec2(cell) * size, size).y, t_end);
         t_exit = max(t_exit, t);
         float d_here = ray_depth(t);
         float d_exit = ray_depth(t_exit);
@@ -191,22 +315,26 @@ void main()
         float t_cross = t;
         if (d_here < zmin && g_dk != 0.0)           // advance to the crossing of the nearest depth
             t_cross = clamp((1.0 / zmin - g_k0) / g_dk, t, t_exit);
-        if (level > 0) {
+        if (level > min_level) {
             t = t_cross;
             level -= 1;
             continue;
         }
-        int verdict = classify(t_cross, cell, position.xyz, r);
+        ivec2 c = clamp(ivec2(floor(ray_screen(t_cross))), ivec2(0), ivec2(u_size) - 1);
+        vec2 range = cell_range(vec2(c), 1.0);
+        int verdict = classify(c, t_cross, clamp(range.y, t_cross, t_end));
         if (verdict != PASS) {
             found = verdict == ACCEPT;
-            t_hit = t_cross;
-            c_hit = cell;
+#ifdef DEBUG
+            g_debug.w = float(i);
+#endif
             break;
         }
-        t = t_exit + eps_t;                         // hidden or rejected: walk on at level 0
+        t = t_exit + eps_t;                         // passed or behind: walk on past the cell
     }
 #else
-    float stride = max(1.0 + 3.0 * roughness / u_cutoff, (t_end - t_start) * px_len / float(u_steps));
+    float stride = max(stride_px, (t_end - t_start) * px_len / float(u_steps));
+    float eps_t = 0.005 / max(abs(g_ds.x), abs(g_ds.y));
     float dt = stride / px_len;
     float t_prev = t_start;
     bool prev_front = true;
@@ -215,7 +343,7 @@ void main()
         ivec2 c = ray_pixel(t);
         bool front = ray_depth(t) < scene_depth(c);
         if (!front) {
-            float th = t;
+            float th = t_prev;                      // behind since the last sample: test from there
             if (prev_front) {                       // binary search for the first t not in front
                 float lo = t_prev, hi = t;
                 for (int j = 0; j < 8; ++j) {
@@ -227,12 +355,19 @@ void main()
                 }
                 th = hi;
             }
-            ivec2 ch = ray_pixel(th);
-            int verdict = classify(th, ch, position.xyz, r);
+            // test the pixels from the candidate to the sample, one by one
+            int verdict = PASS;
+            float tc = th;
+            for (int j = 0; j < 32 && tc <= t; ++j) {
+                ivec2 ch = ray_pixel(tc);
+                float t_out = clamp(cell_range(vec2(ch), 1.0).y, tc, t_end);
+                verdict = classify(ch, tc, t_out);
+                if (verdict != PASS)
+                    break;
+                tc = t_out + eps_t;
+            }
             if (verdict != PASS) {
                 found = verdict == ACCEPT;
-                t_hit = th;
-                c_hit = ch;
                 break;
             }
         }
@@ -242,16 +377,109 @@ void main()
 #endif
 
     if (!found)
-        return;
-    vec3 hit_position = g_plane_point;
-    vec2 s = g_plane_screen;
+        return false;
+    hit_point = g_hit_point;
+    hit_distance = length(hit_point - p);
+    hit_screen = screen_of(hit_point);
+    return true;
+}
+
+float confidence(vec2 s, float distance)
+{
     vec2 edge = min(s, u_size - s) / (u_edge_fade * u_size);
-    float confidence = clamp(min(edge.x, edge.y), 0.0, 1.0);
-    float distance = length(hit_position - position.xyz);
-    confidence *= 1.0 - smoothstep(0.9, 1.0, distance / u_max_distance);
-    if (confidence <= 0.0)
+    float a = clamp(min(edge.x, edge.y), 0.0, 1.0);
+    return a * (1.0 - smoothstep(0.9, 1.0, distance / u_max_distance));
+}
+
+int finest_level(float roughness) { return int(floor(roughness * u_level_per_roughness)); }
+
+#if LOBE
+vec2 hammersley(int i, int n)
+{
+    uint b = uint(i);
+    b = (b << 16u) | (b >> 16u);
+    b = ((b & 0x55555555u) << 1u) | ((b & 0xAAAAAAAAu) >> 1u);
+    b = ((b & 0x33333333u) << 2u) | ((b & 0xCCCCCCCCu) >> 2u);
+    b = ((b & 0x0F0F0F0Fu) << 4u) | ((b & 0xF0F0F0F0u) >> 4u);
+    b = ((b & 0x00FF00FFu) << 8u) | ((b & 0xFF00FF00u) >> 8u);
+    return vec2((float(i) + 0.5) / float(n), float(b) * 2.3283064365386963e-10);
+}
+
+// Interleaved gradient noise (Jimenez 2014): a fixed per-pixel offset in [0, 1).
+float ign(vec2 pixel) { return fract(52.9829189 * fract(dot(pixel, vec2(0.06711056, 0.00583715)))); }
+#endif
+
+void main()
+{
+    ivec2 pixel = ivec2(gl_FragCoord.xy);
+    out_ssr = vec4(0.0);
+    out_hit = vec4(0.0);
+    out_ray = 0.0;
+    out_lobe = vec4(0.0);
+    vec4 position = texelFetch(u_position, pixel, 0);
+    if (position.a < 0.5)
         return;
-    out_ssr = vec4(textureLod(u_lit, s / u_size, 0.0).rgb, confidence);  // bilinear (u_lit's sampler)
-    out_hit = vec4(hit_position, confidence);
-    out_ray = distance;
+    float roughness = texelFetch(u_material, pixel, 0).g;
+    if (roughness >= u_cutoff)
+        return;
+    vec3 n = normalize(texelFetch(u_normal, pixel, 0).xyz);
+    vec3 v = normalize(u_eye - position.xyz);
+    vec3 r = reflect(-v, n);
+    vec3 p0 = (u_view * vec4(position.xyz, 1.0)).xyz;
+    float stride_px = 1.0 + 3.0 * roughness / u_cutoff;
+    g_start_pixel = pixel;
+    g_start_p = position.xyz;
+    g_start_n = n;
+    g_start_depth = -p0.z;
+
+    vec3 hit_point;
+    vec2 s;
+    float distance;
+    if (trace(position.xyz, p0, r, finest_level(roughness), stride_px, hit_point, s, distance)) {
+        float a = confidence(s, distance);
+        if (a > 0.0) {
+            vec3 colour = textureLod(u_lit, s / u_size, 0.0).rgb;  // bilinear (u_lit's sampler)
+            out_ssr = vec4(colour, a);
+            out_hit = vec4(hit_point, a);
+            out_ray = distance;
+        }
+    }
+    out_lobe = vec4(out_ssr.rgb * out_ssr.a, out_ssr.a);
+#ifdef DEBUG
+    out_lobe = g_debug;
+    return;
+#endif
+#if LOBE
+    if (roughness < u_lobe_roughness)
+        return;
+    // GGX lobe about R (the prefilter's N = V = R), per-pixel rotated Hammersley set
+    float alpha = max(roughness * roughness, 1e-4);
+    float a2 = alpha * alpha;
+    vec3 up = abs(r.z) < 0.999 ? vec3(0.0, 0.0, 1.0) : vec3(1.0, 0.0, 0.0);
+    vec3 tx = normalize(cross(up, r));
+    vec3 ty = cross(r, tx);
+    vec2 rot = vec2(ign(vec2(pixel)), ign(vec2(pixel) + vec2(47.0, 17.0)));
+    vec4 sum = vec4(0.0);
+    float weight = 0.0;
+    int level = finest_level(roughness);
+    for (int k = 0; k < u_lobe_rays; ++k) {
+        vec2 xi = fract(hammersley(k, u_lobe_rays) + rot);
+        float u = xi.x / (1.0 + a2);
+        float cos2 = (1.0 - u) / (1.0 + (a2 - 1.0) * u);
+        float hz = sqrt(cos2), sin_t = sqrt(max(0.0, 1.0 - cos2));
+        float phi = 6.283185307179586 * xi.y;
+        vec3 h = vec3(sin_t * cos(phi), sin_t * sin(phi), hz);
+        vec3 l = vec3(2.0 * hz * h.x, 2.0 * hz * h.y, 2.0 * hz * hz - 1.0);  // reflect(-R, h) in (tx, ty, R)
+        float w = l.z;
+        weight += w;
+        vec3 dir = normalize(l.x * tx + l.y * ty + l.z * r);
+        if (dot(dir, n) <= 0.0)
+            continue;
+        if (trace(position.xyz, p0, dir, level, stride_px, hit_point, s, distance)) {
+            float a = confidence(s, distance);
+            sum += w * a * vec4(textureLod(u_lit, s / u_size, 0.0).rgb, 1.0);
+        }
+    }
+    out_lobe = sum / max(weight, 1e-6);
+#endif
 }

@@ -1,8 +1,12 @@
 """Hi-Z: a min pyramid of linear view depth (metres along the view axis, positive in front).
 
-Level 0 is computed from the G-buffer's world positions (float32; not the
-24-bit window depth), background pixels hold ``BACKGROUND_DEPTH`` (1e30, never
-hit). Level 0 is padded to a multiple of 2^(levels − 1) with background, so
+Level 0 is, per pixel, the nearest view depth of the pixel's tangent plane
+over the pixel's square (from the G-buffer's float32 world position at the
+pixel centre and its normal; not the 24-bit window depth), clamped to
+[``MIN_DEPTH_FRACTION`` × the centre depth, the centre depth]; background
+pixels hold ``BACKGROUND_DEPTH`` (1e30, never hit). A ray in front of a
+texel's value is in front of every tangent plane below it, so the trace,
+which tests each pixel against its tangent plane, may skip the texel. Level 0 is padded to a multiple of 2^(levels − 1) with background, so
 every level halves exactly and texel (x, y) of level k covers pixels
 [x·2^k, (x+1)·2^k) × [y·2^k, (y+1)·2^k) (GL window coordinates, y up).
 Each level holds the minimum (nearest) depth of the 2×2 texels below it.
@@ -15,11 +19,13 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
+from runtime.camera import gl_bytes
 from runtime.gl.uniforms import set_uniforms
 from runtime.shaderlib import load_compute
 
 DEFAULT_LEVELS = 7
 BACKGROUND_DEPTH = 1e30  # shaders/ssr/common.glsl
+MIN_DEPTH_FRACTION = 0.5  # level 0 is at least this fraction of the pixel's centre depth (edge-on planes)
 
 
 def pyramid_levels(size: tuple[int, int], levels: int = DEFAULT_LEVELS) -> int:
@@ -59,13 +65,16 @@ class HiZPyramid:
     def level_size(self, level: int) -> tuple[int, int]:
         return (self.padded[0] >> level, self.padded[1] >> level)
 
-    def build(self, position: moderngl.Texture, camera) -> None:
+    def build(self, position: moderngl.Texture, normal: moderngl.Texture, camera) -> None:
         ctx = self.ctx
-        view = np.asarray(camera.view, np.float64)
         position.use(0)
+        normal.use(1)
         self.texture.bind_to_image(0, read=False, write=True, level=0)
-        set_uniforms(self.level0, {"u_position": 0, "u_size": self.size, "u_padded": self.padded,
-                                   "u_view_row2": tuple(float(c) for c in view[2])})
+        proj = np.asarray(camera.proj, np.float64)
+        set_uniforms(self.level0, {"u_position": 0, "u_normal": 1, "u_size": self.size, "u_padded": self.padded,
+                                   "u_view": gl_bytes(camera.view),
+                                   "u_ray_step": (2.0 / (self.size[0] * proj[0, 0]), 2.0 / (self.size[1] * proj[1, 1])),
+                                   "u_min_fraction": MIN_DEPTH_FRACTION})
         self.level0.run(-(-self.padded[0] // 8), -(-self.padded[1] // 8), 1)
         ctx.memory_barrier()
         for level in range(1, self.levels):

@@ -73,14 +73,14 @@ class ReflectionMips:
     def max_lod(self) -> float:
         return float(self.levels - 1)
 
-    def build(self, ssr: moderngl.Texture, ray: moderngl.Texture, position: moderngl.Texture,
-              material: moderngl.Texture) -> None:
+    def build(self, lobe: moderngl.Texture, ssr: moderngl.Texture, ray: moderngl.Texture,
+              position: moderngl.Texture, material: moderngl.Texture) -> None:
         ctx = self.ctx
-        for unit, tex in enumerate((ssr, ray, position, material)):
+        for unit, tex in enumerate((lobe, ssr, ray, position, material)):
             tex.use(unit)
         self.colour.bind_to_image(0, read=False, write=True, level=0)
         self.aux.bind_to_image(1, read=False, write=True, level=0)
-        set_uniforms(self.level0, {"u_ssr": 0, "u_ray": 1, "u_position": 2, "u_material": 3,
+        set_uniforms(self.level0, {"u_lobe": 0, "u_ssr": 1, "u_ray": 2, "u_position": 3, "u_material": 4,
                                    "u_size": self.size, "u_cutoff": self.cutoff})
         self.level0.run(-(-self.size[0] // 8), -(-self.size[1] // 8), 1)
         ctx.memory_barrier()
