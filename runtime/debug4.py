@@ -2,13 +2,13 @@
 
 The debug mode that shows the shadow masks of both algorithms (docs/techniques.md, "The demo location"). With
 H = the first light drawn with a hard method (``volume``, ``map``, ``izb``)
-and S = the first light drawn with ``soft`` (else ``pcss``):
+and S = the first light drawn with ``soft`` (else ``wedge``, else ``pcss``):
 
 | quadrant | buffer |
 |---|---|
 | top left | H's ``mask`` R: 1 (white) in its hard shadow, 0 lit |
-| top right | S's ``mask`` R: for ``soft`` the gradient's input, 1 umbra, 0.5 penumbra (the wedges), 0 lit |
-| bottom left | S's gradient (``soft`` only), on penumbra pixels: red R_light, green R_shadow, each / the search radius; blue where no umbra was within reach and the hard-mask disk decided |
+| top right | S's ``mask`` R: for ``soft`` the gradient's input, 1 umbra, 0.5 penumbra (the wedges), 0 lit; for ``wedge`` its coverage buffer, 0.5 + 0.5 x the wedges' summed occluded fraction (grey: no correction; brighter: the wedges darken around the hard shadow; darker: they lighten inside it) |
+| bottom left | S's gradient (``soft`` only), on penumbra pixels: red R_light, green R_shadow, each / the search radius; blue where no umbra was within reach and the hard-mask disk decided; for ``wedge`` its hard shadow (white where the centre's winding number is not 0) |
 | bottom right | S's ``visibility`` (1 white lit ... 0 black) |
 
 A missing light leaves its quadrants black. Each quadrant is its buffer
@@ -24,7 +24,7 @@ import numpy as np
 from runtime.gl.readback import read_texture
 
 HARD_METHODS = ("volume", "map", "izb")
-SOFT_METHODS = ("soft", "pcss")
+SOFT_METHODS = ("soft", "wedge", "pcss")
 
 
 def _pick(renderer, methods) -> str | None:
@@ -56,7 +56,13 @@ def quadrant_buffers(renderer) -> dict[str, np.ndarray | None]:
     if soft is not None:
         out["top_right"] = renderer.aov(f"mask:{soft}")[:, :, 0]
         out["bottom_right"] = renderer.aov(f"visibility:{soft}")
-        gradient = renderer.shadow_passes[soft].textures.get("gradient")
+        shadow = renderer.shadow_passes[soft]
+        gradient = shadow.textures.get("gradient")
+        coverage = getattr(shadow, "buffers", {}).get("coverage")
+        if coverage is not None:  # wedge: its coverage buffer and hard shadow
+            c = read_texture(coverage).astype(np.float32)
+            out["top_right"] = np.clip(0.5 + 0.5 * c[:, :, 0], 0.0, 1.0)
+            out["bottom_left"] = np.repeat((np.round(c[:, :, 1]) != 0).astype(np.float32)[:, :, None], 3, axis=2)
         if gradient is not None:
             g = read_texture(gradient).astype(np.float32)
             radius = np.maximum(g[:, :, 2], 1e-6)

@@ -59,7 +59,8 @@ def test_declarations_textures_and_release(ctx, method):
             assert set(shadow.textures) == set(local)
             assert set(shadow.resources) == {f"{name}:lamp" for name in local}
             assert all(shadow.resources[f"{n}:lamp"] is shadow.textures[n] for n in local)
-            subs = ("volume", "wedges", "mask", "gradient") if method == "soft" else ()
+            subs = {"soft": ("volume", "wedges", "mask", "gradient"), "wedge": ("volume", "wedges", "resolve")}.get(
+                method, ())
             labels = [label for label, _ in shadow.steps(camera)]
             assert labels == ([f"{shadow.name}:{s}" for s in subs] or [shadow.name])
             gbuffer.run(camera)

@@ -54,9 +54,7 @@ def _render(ctx, scene, shadows, view=None, size=SIZE, blur=False, wedge=None, *
         if isinstance(lamp, SoftShadowPass):
             out["hard"] = read_texture(lamp.textures["hard_visibility"])[..., 0]
             out["gradient"] = read_texture(lamp.textures["gradient"]).astype(np.float32)
-            out["stencil"] = lamp.read_stencil()
-            if hasattr(lamp, "read_counts"):
-                out["wedge_counts"] = lamp.read_counts()
+            out["wedge_counts"] = lamp.read_counts()
             if blur:
                 out["blur"] = {}
                 for sigma in BLUR_SIGMAS:
@@ -191,7 +189,7 @@ def test_mask_classes_and_strength(measured):
     mask, vis, covered = soft["mask:lamp"], soft["visibility:lamp"], result["covered"]
     assert set(np.unique(mask[..., 0]).tolist()) == {0.0, 0.5, 1.0}
     # penumbra = inside a wedge; umbra = in the hard shadow of the centre and in no wedge; lit = neither
-    in_wedge = soft["stencil"] != 0
+    in_wedge = soft["wedge_counts"] != 0
     assert np.array_equal(mask[..., 0] == 0.5, in_wedge & covered)
     assert np.array_equal(mask[..., 0] == 1.0, (soft["hard"] < 0.5) & ~in_wedge & covered)
     scene = S.SOFT_SCENES["box_over_plane"]()
@@ -403,3 +401,14 @@ def test_soft_sub_steps_are_timed_on_their_own(ctx):
         assert all(timer.times[n] > 0 for n in subs)
     finally:
         renderer.release()
+
+
+def test_wedge_counts_do_not_wrap(ctx, demo_scene):
+    """The wedges are counted in float: on the demo's main view (where the 8-bit stencil reached 253 of its
+    256) the counts are whole, non-negative numbers and nothing reads as outside that is inside."""
+    demo = dataclasses.replace(demo_scene, lights=[demo_scene.light("lamp")])
+    out = _render(ctx, demo, {"lamp": "soft"}, "main", size=(320, 180))
+    counts = out["wedge_counts"]
+    np.testing.assert_array_equal(counts, np.round(counts))
+    assert counts.min() >= 0 and counts.max() >= 100
+    print(f"\nmost overlapping wedges: {int(counts.max())}")

@@ -90,10 +90,11 @@ import numpy as np
 from runtime.camera import Camera, gl_bytes
 from runtime.frame import Output
 from runtime.gl import stencil
+from runtime.gl.readback import read_texture
 from runtime.gl.uniforms import set_uniforms
 from runtime.gpu_scene import GpuScene
 from runtime.passes.shadows.base import DEFAULT_FALLOFF, SHADOW_OUTPUTS, ShadowPass
-from runtime.passes.shadows.volume import VOLUME_FRAGMENT, VOLUME_VERTEX, ShadowVolumePass
+from runtime.passes.shadows.volume import VOLUME_VERTEX, ShadowVolumePass
 from runtime.scene import Light
 
 PROFILES = ("sin", "sin_half", "disc", "linear")  # index = the shader's u_profile
@@ -211,7 +212,7 @@ class SoftShadowPass(ShadowPass):
         gl = self.gl
         with gl.creating():
             self.volume = gl.own(ShadowVolumePass(ctx, gpu_scene, resources, light, bias=bias, falloff=falloff))
-            self.wedge_program = gl.program(VOLUME_VERTEX, VOLUME_FRAGMENT, "shadows/soft/wedge.geom")
+            self.wedge_program = gl.program(VOLUME_VERTEX, "shadows/soft/count.frag", "shadows/soft/wedge.geom")
             self._vaos = gl.caster_vaos(gpu_scene, self.wedge_program)
             self._mask_vao = gl.fullscreen("shadows/soft/mask.frag")
             self._gradient_vao = gl.fullscreen(
@@ -220,7 +221,11 @@ class SoftShadowPass(ShadowPass):
                          "FALLBACK_TAPS": FALLBACK_TAPS},
             )
             targets = gl.textures((*SHADOW_OUTPUTS, GRADIENT), self.size)
-            self.mask_fbo = gl.framebuffer([targets["mask"]], self.input["depth_stencil"])
+            self.mask_fbo = gl.framebuffer([targets["mask"]])
+            self._counts = gl.own(ctx.texture(self.size, 1, dtype="f4"))
+            self._counts.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            self.count_fbo = gl.framebuffer([self._counts], self.input["depth_stencil"])
+            self._count_clear_fbo = gl.framebuffer([self._counts])
             self.gradient_fbo = gl.framebuffer([targets["visibility"], targets["gradient"]])
             self._centers = gl.buffer(self._center_bytes())
         hard = self.volume.textures
@@ -291,23 +296,37 @@ class SoftShadowPass(ShadowPass):
             step()
 
     def draw_wedges(self, camera: Camera) -> None:
-        """Clear the stencil, then stencil += winding number of the wedges around each G-buffer point."""
-        self.mask_fbo.use()
-        stencil.clear_stencil(self.mask_fbo, 0)
+        """Clear the counts, then counts += winding number of the wedges around each G-buffer point
+        (additive float blending, z-fail: faces behind the point; exact, no 8-bit wrap)."""
+        self._count_clear_fbo.use()
+        self._count_clear_fbo.clear(0.0, 0.0, 0.0, 0.0)
         radius = float(self.light.radius)
         if radius <= 0.0:
             return
         # u_bias feeds only the volumes' caps, which the wedge geometry stage does not emit.
         set_uniforms(self.wedge_program, {"u_view_proj": gl_bytes(camera.view_proj), "u_light": self.light_position(),
                                           "u_radius": radius, "u_bias": 0.0}, optional=("u_bias",))
-        with self.zfail_counting(self.mask_fbo):
+        fbo = self.count_fbo
+        fbo.depth_mask = False
+        fbo.use()
+        self.ctx.enable_only(moderngl.DEPTH_TEST | moderngl.BLEND)
+        self.ctx.depth_func = ">"
+        self.ctx.blend_func = moderngl.ONE, moderngl.ONE
+        self.ctx.blend_equation = moderngl.FUNC_ADD
+        stencil.set_stencil_test(False)
+        stencil.set_depth_clamp(True)
+        try:
             self.draw_casters(self._vaos, self.volume.open_rule_uniform)
+        finally:
+            stencil.set_depth_clamp(False)
+            self.ctx.enable_only(moderngl.NOTHING)
+            fbo.depth_mask = True
 
     def resolve_mask(self) -> None:
-        """Write ``mask`` from the wedge stencil and ``hard`` (stencil test only; the stencil is kept)."""
+        """Write ``mask`` from the wedge counts and ``hard``."""
         self.resolve(self.mask_fbo, self._mask_vao, {"u_light": self.light_position(), "u_falloff": self.falloff},
-                     samplers={"u_position": self.input["position"], "u_hard": self._targets["hard"]},
-                     split_by_stencil="u_in_wedge")
+                     samplers={"u_position": self.input["position"], "u_hard": self._targets["hard"],
+                               "u_counts": self._counts})
 
     def resolve_gradient(self, camera: Camera) -> None:
         """Write ``visibility`` and ``gradient`` from ``mask`` (one full-screen triangle)."""
@@ -337,6 +356,10 @@ class SoftShadowPass(ShadowPass):
                      samplers={"u_mask": self._targets["mask"], "u_position": self.input["position"],
                                "u_hard": self._targets["hard"]})
 
+    def read_counts(self) -> np.ndarray:
+        """(H, W) float32 wedge counts (top row first) of the last run: exact, they cannot wrap."""
+        return read_texture(self._counts)[..., 0]
+
     def read_stencil(self) -> np.ndarray:
-        """(H, W) uint8 wedge counts (top row first) as the last run left them."""
-        return stencil.read_stencil(self.mask_fbo)
+        """(H, W) uint8 stencil as the hard volume step left it (the wedges no longer use it)."""
+        return stencil.read_stencil(self.volume.fbo)

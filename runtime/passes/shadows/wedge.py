@@ -15,7 +15,7 @@ scene's casters (positions + adjacency). Writes, scoped to the light:
   ... 0 lit), G = strength ``falloff / (falloff + d)`` where R > 0;
 - ``visibility`` R32F (W, H): 1 - R (background 1).
 
-Not outputs (the method's own buffers, in :attr:`textures` for debugging
+Not outputs (the method's own buffers, in :attr:`buffers` for debugging
 and ``debug4``): ``coverage`` RG32F, R = the sum over the wedges of the
 signed occluded fraction of each edge relative to the centre, G = the
 winding number of the centre's volumes; ``counts0`` ... RGBA32F, per light
@@ -116,7 +116,8 @@ class WedgeShadowPass(ShadowPass):
             self.volume_fbo = gl.framebuffer([coverage], self.input["depth_stencil"])
             self.count_fbo = gl.framebuffer(self._buffers, self.input["depth_stencil"])
             self.fbo = self.create_targets()
-        self._targets.update({"coverage": coverage, **{f"counts{i}": t for i, t in enumerate(counts)}})
+        #: The method's own buffers (not outputs): ``coverage``, ``counts0`` ... (debug, ``debug4``).
+        self.buffers = {"coverage": coverage, **{f"counts{i}": t for i, t in enumerate(counts)}}
 
     def _open_rule(self, gcaster) -> dict:
         """``u_open`` of a caster, by the volume pass's rule (``ShadowVolumePass.uses_open_rule``)."""

@@ -1,9 +1,8 @@
 #version 450 core
-// Soft shadow mask, drawn twice as a full-screen triangle after the wedges
-// filled the stencil: stencil EQUAL 0 (u_in_wedge = 0) copies the hard mask
-// of the light's centre (the shadow volume pass's output); NOTEQUAL 0
-// (u_in_wedge = 1), inside a wedge, writes the penumbra class. So every
-// pixel is written once:
+// Soft shadow mask, one full-screen triangle after the wedges were counted
+// (u_counts; a float count, so it cannot wrap): count 0 copies the hard mask
+// of the light's centre (the shadow volume pass's output); inside a wedge
+// (count != 0) writes the penumbra class:
 //   mask RG16F: R = 1 umbra (hard shadow outside every wedge), 0.5 penumbra
 //               (inside a wedge), 0 lit; G = shadow_strength(distance to
 //               the light's centre) where R > 0, else 0.
@@ -12,7 +11,7 @@ uniform sampler2D u_position;   // G-buffer RGBA32F: world xyz, a = covered
 uniform sampler2D u_hard;       // RG16F hard mask of the light's centre
 uniform vec3 u_light;           // light centre, world metres
 uniform float u_falloff;        // metres: strength 0.5 at this distance
-uniform int u_in_wedge;
+uniform sampler2D u_counts;     // R32F: the number of wedges around the point (wedges step)
 
 #include "shadows/common/shadow_strength.glsl"
 
@@ -26,7 +25,7 @@ void main()
         out_mask = vec2(0.0);
         return;
     }
-    if (u_in_wedge == 0) {
+    if (texelFetch(u_counts, pixel, 0).r == 0.0) {
         out_mask = texelFetch(u_hard, pixel, 0).rg;
         return;
     }
