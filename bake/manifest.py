@@ -8,17 +8,22 @@ records of :mod:`penumbra_core` (:class:`~penumbra_core.records.Light`,
 :class:`ManifestError` whose message names the file, the field and the reason,
 e.g. ``assets_src/scene.toml: objects[2].caster.lod: must be in (0, 1], got 0``.
 Unknown keys are errors too: a typo must never be silently ignored.
+
+Every field the pack carries on is held to the same rule as the pack loader
+holds it to (:mod:`penumbra_core.schema`: lights, views, material scalars,
+caster LOD targets and centers, placements, the environment's ``cube_size``
+and ``intensity``, names), so a manifest that bakes gives a pack that loads.
 """
 
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+from penumbra_core import schema
 from penumbra_core.errors import PenumbraError
-from penumbra_core.records import LIGHT_TYPES, SHADOW_METHODS, TEXTURE_SLOTS, Light, Material, View
+from penumbra_core.records import TEXTURE_SLOTS, Light, Material, View
 from penumbra_core.render_settings import SSR_MANIFEST_KEYS, RenderSettings, SSRSettings, ssr_problem
 
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".gltf", ".glb")
@@ -128,51 +133,37 @@ class _Reader:
             raise self.error(key, f"must be one of {', '.join(choices)}; got {value!r}")
         return value
 
+    def rule(self, key: str, rule: schema.Rule, default=None, *, required: bool = False):
+        """The value of ``key`` held to a :mod:`penumbra_core.schema` rule, converted by it."""
+        value = self._get(key, default, required)
+        reason = rule.problem(value)
+        if reason:
+            raise self.error(key, reason)
+        return rule.convert(value)
+
     def number(self, key: str, default: float | None = None, *, required: bool = False,
                minimum: float | None = None, maximum: float | None = None,
                exclusive_minimum: bool = False) -> float:
-        value = self._get(key, default, required)
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.error(key, f"must be a number, got {value!r}")
-        value = float(value)
-        if not math.isfinite(value):
-            raise self.error(key, f"must be finite, got {value}")
-        if minimum is not None and (value < minimum or (exclusive_minimum and value == minimum)):
-            bound = ">" if exclusive_minimum else "≥"
-            raise self.error(key, f"must be {bound} {minimum:g}, got {value:g}")
-        if maximum is not None and value > maximum:
-            raise self.error(key, f"must be ≤ {maximum:g}, got {value:g}")
-        return value
+        return self.rule(key, schema.Number(minimum, maximum, exclusive_minimum), default, required=required)
 
     def integer(self, key: str, default: int | None = None, *, required: bool = False,
                 minimum: int | None = None) -> int:
-        value = self._get(key, default, required)
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise self.error(key, f"must be an integer, got {value!r}")
-        if minimum is not None and value < minimum:
-            raise self.error(key, f"must be ≥ {minimum}, got {value}")
-        return value
+        return self.rule(key, schema.Integer(minimum), default, required=required)
 
-    def vec3(self, key: str, default=None, *, required: bool = False) -> tuple[float, float, float]:
-        value = self._get(key, default, required)
-        return self._as_vec3(key, value)
+    def vec3(self, key: str, default=None, *, required: bool = False, rule: schema.Vec3 = schema.POSITION):
+        return self.rule(key, rule, default, required=required)
 
-    def _as_vec3(self, key: str, value) -> tuple[float, float, float]:
-        if (not isinstance(value, (list, tuple)) or len(value) != 3
-                or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value)):
-            raise self.error(key, f"must be an array of 3 numbers, got {value!r}")
-        if not all(math.isfinite(v) for v in value):
-            raise self.error(key, f"must be finite, got {value!r}")
-        return (float(value[0]), float(value[1]), float(value[2]))
+    def _as_vec3(self, key: str, value, rule: schema.Vec3 = schema.POSITION) -> tuple[float, float, float]:
+        reason = rule.problem(value)
+        if reason:
+            raise self.error(key, reason)
+        return rule.convert(value)
 
     def scale(self, key: str) -> tuple[float, float, float]:
         value = self._get(key, 1.0, False)
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             value = [value, value, value]
-        vec = self._as_vec3(key, value)
-        if any(v == 0.0 for v in vec):
-            raise self.error(key, f"must not be zero, got {value!r}")
-        return vec
+        return self._as_vec3(key, value, schema.SCALE)
 
     def table_of(self, key: str, *, required: bool = False) -> dict | None:
         value = self._get(key, None, required)
@@ -217,11 +208,9 @@ class _Reader:
 
 
 def _unique_name(reader: _Reader, names: set[str], what: str) -> str:
-    name = reader.string("name", required=True)
+    name = reader.rule("name", schema.NAME, required=True)
     if name in names:
         raise reader.error("name", f"duplicate {what} name {name!r}")
-    if not all(c.isalnum() or c in "_-." for c in name):
-        raise reader.error("name", f"{name!r}: use letters, digits, '_', '-' or '.' only")
     names.add(name)
     return name
 
@@ -263,14 +252,12 @@ def load_manifest(path: str | Path) -> Manifest:
     env_table = top.table_of("environment")
     if env_table is not None:
         env = top.child("environment", env_table)
-        cube_size = env.integer("cube_size", 256, minimum=16)
-        if cube_size & (cube_size - 1) or cube_size > 4096:
-            raise env.error("cube_size", f"must be a power of two from 16 to 4096, got {cube_size}")
+        cube_size = env.rule("cube_size", schema.CUBE_SIZE, 256)
         environment = EnvironmentSpec(
             map=env.path("map", root, ENVIRONMENT_SUFFIXES, required=True),
             cube_size=cube_size,
-            firefly_threshold=env.number("firefly_threshold", 16.0, minimum=0.0),
-            intensity=env.number("intensity", 1.0, minimum=0.0),
+            firefly_threshold=env.rule("firefly_threshold", schema.FIREFLY_THRESHOLD, 16.0),
+            intensity=env.rule("intensity", schema.ENV_INTENSITY, 1.0),
         )
         env.finish()
 
@@ -295,9 +282,8 @@ def _materials(top: _Reader, root: Path) -> dict[str, MaterialSpec]:
         if not isinstance(mat_table, dict):
             raise top.error(f"materials.{mat_name}", "must be a table")
         mat = top.child(f"materials.{mat_name}", mat_table)
-        base_color = mat.vec3("base_color", Material.base_color)
-        if any(not 0.0 <= c <= 1.0 for c in base_color):
-            raise mat.error("base_color", f"components must be in [0, 1], got {list(base_color)}")
+        fields = schema.MATERIAL.fields
+        base_color = mat.rule("base_color", fields["base_color"], Material.base_color)
         maps = {}
         for slot in TEXTURE_SLOTS:
             texture = mat.path(slot, root, TEXTURE_SUFFIXES)
@@ -307,8 +293,8 @@ def _materials(top: _Reader, root: Path) -> dict[str, MaterialSpec]:
             material=Material(
                 name=mat_name,
                 base_color=base_color,
-                metallic=mat.number("metallic", Material.metallic, minimum=0.0, maximum=1.0),
-                roughness=mat.number("roughness", Material.roughness, minimum=0.0, maximum=1.0),
+                metallic=mat.rule("metallic", fields["metallic"], Material.metallic),
+                roughness=mat.rule("roughness", fields["roughness"], Material.roughness),
             ),
             maps=maps,
         )
@@ -334,8 +320,8 @@ def _objects(top: _Reader, root: Path, materials: dict[str, MaterialSpec]) -> tu
             name=name,
             mesh=obj.path("mesh", root, MESH_SUFFIXES, required=True),
             material=material,
-            position=obj.vec3("position", (0.0, 0.0, 0.0)),
-            rotation=obj.vec3("rotation", (0.0, 0.0, 0.0)),
+            position=obj.rule("position", schema.OBJECT.fields["position"], (0.0, 0.0, 0.0)),
+            rotation=obj.rule("rotation", schema.OBJECT.fields["rotation"], (0.0, 0.0, 0.0)),
             scale=obj.scale("scale"),
             caster=caster,
         ))
@@ -350,18 +336,34 @@ def _caster(caster: _Reader) -> CasterSpec:
         raise caster.error("lod", "give either lod or lod_triangles, not both")
     fraction = count = None
     if has_count:
-        count = caster.integer("lod_triangles", minimum=4)
+        count = caster.rule("lod_triangles", schema.LOD_TRIANGLES)
     else:
-        fraction = caster.number("lod", 1.0, minimum=0.0, maximum=1.0, exclusive_minimum=True)
+        fraction = caster.rule("lod", schema.LOD_FRACTION, 1.0)
     center_value = caster._get("center", "auto", False)
     if center_value == "auto":
         center = None
     elif isinstance(center_value, str):
         raise caster.error("center", f"must be \"auto\" or [x, y, z], got {center_value!r}")
     else:
-        center = caster._as_vec3("center", center_value)
+        center = caster._as_vec3("center", center_value, schema.CASTER.fields["center"])
     caster.finish()
     return CasterSpec(lod_fraction=fraction, lod_triangles=count, center=center)
+
+
+def _shared_record(reader: _Reader, rule: schema.Record, *, required: tuple[str, ...] = ()) -> dict:
+    """The fields of a shared record (all but ``name``) present in ``reader``'s table, each
+    held to its schema rule, then the record's cross-field rule; unknown keys refused."""
+    values = {}
+    for key, sub in rule.fields.items():
+        if key == "name":
+            continue
+        if key in reader.table or key in rule.required or key in required:
+            values[key] = reader.rule(key, sub, required=True)
+    found = rule.check(values) if rule.check is not None else None
+    if found:
+        raise reader.error(*found)
+    reader.finish()
+    return values
 
 
 def _lights(top: _Reader) -> tuple[Light, ...]:
@@ -370,24 +372,7 @@ def _lights(top: _Reader) -> tuple[Light, ...]:
     for index, table in enumerate(top.array_of_tables("lights")):
         light = top.child(f"lights[{index}]", table)
         name = _unique_name(light, names, "light")
-        kind = light.string("type", Light.type, choices=LIGHT_TYPES)
-        radius = light.number("radius", Light.radius, minimum=0.0)
-        if kind == "sphere" and radius <= 0.0:
-            raise light.error("radius", "a sphere light needs radius > 0")
-        color = light.vec3("color", Light.color)
-        if any(c < 0.0 for c in color):
-            raise light.error("color", f"must not be negative, got {list(color)}")
-        lights.append(Light(
-            name=name,
-            type=kind,
-            position=light.vec3("position", required=True),
-            color=color,
-            intensity=light.number("intensity", Light.intensity, minimum=0.0),
-            radius=radius,
-            shadow=light.string("shadow", Light.shadow, choices=SHADOW_METHODS),
-            particles=light.integer("particles", Light.particles, minimum=0),
-        ))
-        light.finish()
+        lights.append(Light(name=name, **_shared_record(light, schema.LIGHT, required=("position",))))
     return tuple(lights)
 
 
@@ -397,19 +382,7 @@ def _views(top: _Reader) -> tuple[View, ...]:
     for index, table in enumerate(top.array_of_tables("views")):
         view = top.child(f"views[{index}]", table)
         name = _unique_name(view, names, "view")
-        eye = view.vec3("eye", required=True)
-        target = view.vec3("target", required=True)
-        if eye == target:
-            raise view.error("target", "must differ from eye")
-        views.append(View(
-            name=name,
-            eye=eye,
-            target=target,
-            up=view.vec3("up", View.up),
-            fov=view.number("fov", View.fov, minimum=1.0, maximum=179.0),
-            near=view.number("near", View.near, minimum=0.0, exclusive_minimum=True),
-        ))
-        view.finish()
+        views.append(View(name=name, **_shared_record(view, schema.VIEW)))
     return tuple(views)
 
 

@@ -110,6 +110,7 @@ def bench_render(pack_path: Path, *, size=DEFAULT_SIZE, view: str | None = None,
         clock = clock or default_clock(ctx)
         with open_pack(pack_path) as pack:
             scene = load_scene(pack)
+            validation_ms = validation_cost(pack)
             for config in configurations(scene):
                 renderer = Renderer(ctx, scene, size, shadows=config["shadows"], casters=config["casters"],
                                     ssr=config.get("ssr", dataclasses.replace(scene.render.ssr, enabled=False)))
@@ -157,14 +158,30 @@ def bench_render(pack_path: Path, *, size=DEFAULT_SIZE, view: str | None = None,
         "frame_clock": "wall time bracketed by ctx.finish()",
         "gl_renderer": info.get("GL_RENDERER"),
         "machine": {"platform": platform.platform(), "processor": platform.processor() or platform.machine()},
+        "validate_scene_ms": validation_ms,
         "results": results,
     }
+
+
+def validation_cost(pack, repeats: int = 5) -> float:
+    """Median milliseconds of :func:`penumbra_core.schema.validate_scene_pack` (the load-time checks of the
+    scene record and of every array that reaches the GPU, on the mapped arrays) for an open pack."""
+    from penumbra_core.schema import validate_scene_pack
+
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        validate_scene_pack(pack)
+        times.append((time.perf_counter() - start) * 1e3)
+    return statistics.median(times)
 
 
 def format_table(result: dict) -> str:
     w, h = result["size"]
     lines = [f"render bench: {result['pack']} at {w}×{h}, {result['gl_renderer']}",
-             f"pass times: {result['pass_clock']}; median of {result['frames']} frames", ""]
+             f"pass times: {result['pass_clock']}; median of {result['frames']} frames",
+             f"validate scene (load-time checks of the record and the GPU arrays): "
+             f"{result.get('validate_scene_ms', float('nan')):.2f} ms", ""]
     for entry in result["results"]:
         lines.append(f"{entry['configuration']}  ({entry['caster_triangles']} caster triangles)")
         for name, ms in entry["passes_ms"].items():

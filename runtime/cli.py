@@ -8,10 +8,13 @@ command reports user errors as one line on stderr and exits non-zero;
 from __future__ import annotations
 
 import argparse
+import functools
 import json
+import re
 import sys
 from pathlib import Path
 
+from penumbra_core.records import SHADOW_METHODS
 from runtime.errors import PenumbraError
 
 
@@ -33,29 +36,95 @@ def _inspect(args: argparse.Namespace) -> int:
     return 0
 
 
+_DIGITS = re.compile(r"[0-9]{1,6}")
+
+
 def parse_size(text: str) -> tuple[int, int]:
+    """``WxH`` in pixels, each side 1 to :data:`~penumbra_core.schema.MAX_RENDER_SIZE`."""
+    from penumbra_core.schema import MAX_RENDER_SIZE
+
     width, sep, height = text.lower().partition("x")
-    if not sep or not width.isdigit() or not height.isdigit() or int(width) < 1 or int(height) < 1:
+    if not sep or not _DIGITS.fullmatch(width) or not _DIGITS.fullmatch(height):
         raise argparse.ArgumentTypeError(f"expected WxH in pixels (e.g. 640x360), got {text!r}")
-    return int(width), int(height)
+    size = int(width), int(height)
+    if not all(1 <= side <= MAX_RENDER_SIZE for side in size):
+        raise argparse.ArgumentTypeError(f"each side must be 1 to {MAX_RENDER_SIZE} pixels, got {text!r}")
+    return size
 
 
 def parse_vec3(text: str) -> tuple[float, float, float]:
-    parts = text.split(",")
+    """``X,Y,Z``: three finite numbers, held to the scene records' position rule (penumbra_core.schema)."""
+    from penumbra_core.schema import POSITION
+
     try:
-        values = tuple(float(p) for p in parts)
+        values = [float(p) for p in text.split(",")]
     except ValueError:
-        values = ()
-    if len(values) != 3 or not all(v == v and abs(v) != float("inf") for v in values):
-        raise argparse.ArgumentTypeError(f"expected X,Y,Z (three finite numbers), got {text!r}")
-    return values
+        values = []
+    if len(values) != 3 or POSITION.problem(values):
+        raise argparse.ArgumentTypeError(f"expected X,Y,Z (three finite numbers, each within "
+                                         f"±{POSITION.high:g}), got {text!r}")
+    return POSITION.convert(values)
+
+
+def _number(rule_of_view: str, what: str):
+    """An argparse type: a number held to the View record's rule ``rule_of_view`` (``fov``)."""
+
+    def parse(text: str) -> float:
+        from penumbra_core.schema import VIEW, Number
+
+        rule = VIEW.fields[rule_of_view] if rule_of_view else Number(0.0, exclusive_minimum=True)
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        reason = rule.problem(value)
+        if reason:
+            raise argparse.ArgumentTypeError(f"{what} {reason}")
+        return value
+
+    return parse
+
+
+parse_fov = _number("fov", "a field of view in degrees")
+parse_exposure = _number("", "a positive exposure")
+
+
+def parse_count(text: str) -> int:
+    if not _DIGITS.fullmatch(text) or int(text) < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number ≥ 1, got {text!r}")
+    return int(text)
 
 
 def parse_shadow(text: str) -> tuple[str, str]:
+    """``LIGHT=METHOD``, the method one of :data:`penumbra_core.records.SHADOW_METHODS`."""
+    from penumbra_core import records
+
     light, sep, method = text.partition("=")
     if not sep or not light or not method:
         raise argparse.ArgumentTypeError(f"expected LIGHT=METHOD, got {text!r}")
+    if method not in records.SHADOW_METHODS:
+        raise argparse.ArgumentTypeError(f"--shadow {text}: unknown method {method!r} "
+                                         f"(methods: {', '.join(records.SHADOW_METHODS)})")
     return light, method
+
+
+_AOV = re.compile(r"[a-z0-9_]+(:[A-Za-z0-9_.-]+)?")
+
+
+def parse_aov(text: str) -> str:
+    """An AOV name (``beauty``, ``mask:key``); whether the frame offers it is checked when it is built."""
+    if not _AOV.fullmatch(text):
+        raise argparse.ArgumentTypeError(f"expected an AOV name like beauty or mask:LIGHT, got {text!r}")
+    return text
+
+
+def parse_view(text: str) -> str:
+    from penumbra_core.schema import NAME
+
+    reason = NAME.problem(text)
+    if reason:
+        raise argparse.ArgumentTypeError(f"expected a view name, got {text!r}")
+    return text
 
 
 def parse_on_off(text: str) -> bool:
@@ -81,19 +150,19 @@ def _render(args: argparse.Namespace) -> int:
 def _add_render(commands: argparse._SubParsersAction) -> None:
     render = commands.add_parser("render", help="render one frame of a pack and write AOVs")
     render.add_argument("pack", type=Path)
-    render.add_argument("--view", help="a named view of the scene (default: its first view)")
+    render.add_argument("--view", type=parse_view, help="a named view of the scene (default: its first view)")
     render.add_argument("--eye", type=parse_vec3, metavar="X,Y,Z")
     render.add_argument("--target", type=parse_vec3, metavar="X,Y,Z")
-    render.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view")
+    render.add_argument("--fov", type=parse_fov, metavar="DEG", help="vertical field of view")
     render.add_argument("--size", type=parse_size, default=(640, 360), metavar="WxH")
-    render.add_argument("--aov", nargs="+", action="extend", metavar="NAME",
+    render.add_argument("--aov", nargs="+", action="extend", type=parse_aov, metavar="NAME",
                         help="beauty ldr position normal depth albedo material mask:LIGHT visibility:LIGHT "
                         "ssr_source ssr ssr_hit reflection ... (docs/aovs.md)")
     render.add_argument("--shadow", nargs="+", action="extend", type=parse_shadow, metavar="LIGHT=METHOD",
-                        help="override a light's shadow method (volume, soft, izb, map, pcss, none)")
+                        help=f"override a light's shadow method ({', '.join(SHADOW_METHODS)})")
     render.add_argument("--casters", choices=("lod", "full"), default="lod",
                         help="draw the reduced-LOD casters (default) or the full-resolution ones")
-    render.add_argument("--exposure", type=float, default=1.0)
+    render.add_argument("--exposure", type=parse_exposure, default=1.0)
     render.add_argument("--ssr", type=parse_on_off, metavar="on|off",
                         help="screen-space reflections (default: the scene's [render] ssr)")
     render.add_argument("--out", type=Path, required=True, help="folder for the AOV files")
@@ -129,10 +198,10 @@ def _add_demo(commands: argparse._SubParsersAction) -> None:
     demo.add_argument("--out", type=Path, default=Path("out/demo"), help="headless: folder for the frames "
                       "(default out/demo)")
     demo.add_argument("--size", type=parse_size, metavar="WxH", help="default 1280x720 window, 960x540 headless")
-    demo.add_argument("--frames", type=int, default=24, help="headless: frames in the orbit")
+    demo.add_argument("--frames", type=parse_count, default=24, help="headless: frames in the orbit")
     demo.add_argument("--ssr", type=parse_on_off, metavar="on|off",
                       help="screen-space reflections (default: the scene's [render] ssr; R toggles them in the window)")
-    demo.add_argument("--max-frames", type=int, help="window: close after this many frames")
+    demo.add_argument("--max-frames", type=parse_count, help="window: close after this many frames")
     demo.add_argument("--screenshot", type=Path, help="window: with --max-frames, save the last frame as PNG")
     demo.add_argument("--shadow", nargs="+", action="extend", type=parse_shadow, metavar="LIGHT=METHOD")
     demo.add_argument("--debug4", action="store_true", help="headless: also write debug4_<view>.png, the "
@@ -150,8 +219,8 @@ def add_bench_render_options(parser: argparse.ArgumentParser) -> None:
     """Options of ``bench render`` (shared with ``penumbra bench``)."""
     parser.add_argument("--pack", type=Path, default=Path("assets_built/demo.pack"))
     parser.add_argument("--size", type=parse_size, default=(640, 360), metavar="WxH")
-    parser.add_argument("--view", help="named view (default: the first)")
-    parser.add_argument("--frames", type=int, default=5, help="measured frames per configuration")
+    parser.add_argument("--view", type=parse_view, help="named view (default: the first)")
+    parser.add_argument("--frames", type=parse_count, default=5, help="measured frames per configuration")
     parser.add_argument("--json", type=Path, help="also write the figures as JSON to this file")
 
 
@@ -176,11 +245,28 @@ def add_runtime_commands(commands: argparse._SubParsersAction, *, with_bench: bo
         _add_bench(commands)
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line, like every other user error (exit status 2):
+    ``PROG: error: --size: expected WxH ...`` with the top-level PROG; ``--help`` still shows the usage."""
+
+    def __init__(self, *args, root: str | None = None, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.root = root or self.prog
+
+    def error(self, message: str):
+        message = " ".join(message.split())
+        if message.startswith("argument "):
+            option, _, reason = message[len("argument "):].partition(": ")
+            message = reason if reason.startswith(option.split("/")[-1] + " ") else f"{option}: {reason}"
+        self.exit(2, f"{self.root}: error: {message}\n")
+
+
 def make_parser(prog: str, register) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog=prog, description="Penumbra: shadow volumes, soft shadows and "
-                                     "PBR with IBL — bake and runtime.")
+    parser = OneLineParser(prog=prog, description="Penumbra: shadow volumes, soft shadows and "
+                           "PBR with IBL — bake and runtime.")
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
-    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                                     parser_class=functools.partial(OneLineParser, root=prog))
     register(commands)
     return parser
 

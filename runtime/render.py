@@ -35,8 +35,10 @@ class CameraRequest:
     fov: float | None = None
 
     def camera(self, renderer: Renderer) -> Camera:
+        if self.fov is not None and not 1.0 <= self.fov <= 179.0:
+            raise PenumbraError(f"--fov {self.fov:g}: must be in [1, 179] degrees")
         if self.eye is None and self.target is None:
-            camera = renderer.camera(self.view)
+            camera = renderer.camera(self.view)  # a one-line PenumbraError for an unknown view or none at all
             if self.fov is None:
                 return camera
             view = renderer.scene.view(self.view) if self.view else renderer.scene.views[0]
@@ -82,6 +84,8 @@ def render_to_folder(pack_path: Path, out: Path, *, size: tuple[int, int], aovs:
         try:
             settings = None if ssr is None else dataclasses.replace(scene.render.ssr, enabled=bool(ssr))
             renderer = Renderer(ctx, scene, size, shadows=shadows, casters=casters, exposure=exposure, ssr=settings)
+            if not aovs:
+                raise PenumbraError("--aov: give at least one AOV name")
             unknown = [name for name in aovs if name not in renderer.aov_names()]
             if unknown:
                 raise PenumbraError(f"--aov {unknown[0]}: unknown AOV (available: {', '.join(renderer.aov_names())})")

@@ -126,19 +126,23 @@ def count_open_slots(adjacency: np.ndarray) -> int:
 def load_scene(pack) -> Scene:
     """Build a :class:`Scene` from an open :class:`runtime.pack.Pack`.
 
-    Arrays are zero-copy read-only views of the mapped pack; keep the pack open
-    while the scene is in use. Raises :class:`runtime.pack.PackError` when the
-    pack lacks a section its ``scene`` record names.
+    The ``scene`` record and every section it names are validated first
+    (:func:`penumbra_core.schema.validate_scene_pack`: keys, types, ranges,
+    references, array dtypes and shapes against the record, finite values in
+    every array that reaches the GPU); any problem is one
+    :class:`runtime.pack.PackError` line naming the field, e.g.
+    ``demo.pack: scene: lights[1].radius: must be ≥ 0, got -1``.
+    Arrays are zero-copy read-only views of the mapped pack; keep the pack
+    open while the scene is in use.
     """
+    from penumbra_core.schema import SchemaError, validate_scene_pack
     from runtime.pack import PackError
 
-    record = pack.json("scene")
-
-    def array(name: str) -> np.ndarray:
-        if name not in pack.sections:
-            raise PackError(f"{pack.path}: section {name!r} named by the scene record is missing")
-        return pack.array(name)
-
+    try:
+        record = validate_scene_pack(pack)
+    except SchemaError as exc:
+        raise PackError(f"{pack.path}: scene: {exc}") from None
+    array = pack.array
     try:
         materials = {name: Material.from_record(name, mat) for name, mat in record["materials"].items()}
         textures = {key: array(key) for mat in materials.values()
@@ -151,26 +155,21 @@ def load_scene(pack) -> Scene:
         for entry in record["casters"]:
             for group, target in (("caster", casters), ("caster_full", full_casters)):
                 adjacency = array(f"{group}/{entry['name']}/adjacency")
-                if adjacency.ndim != 2 or adjacency.shape[1] != 6:
-                    raise PackError(f"{pack.path}: section '{group}/{entry['name']}/adjacency' must have shape (T, 6)")
                 target.append(Caster(name=entry["name"], positions=array(f"{group}/{entry['name']}/positions"),
                                      adjacency=adjacency, center=np.asarray(entry["center"], dtype=np.float32),
                                      open_edges=count_open_slots(adjacency)))
         lights = [Light.from_record(light) for light in record["lights"]]
         views = [View.from_record(view) for view in record["views"]]
         render = RenderSettings.from_record(record.get("render"))
-    except (KeyError, TypeError, ValueError) as exc:
+    except (KeyError, TypeError, ValueError) as exc:  # the schema above should leave nothing for this
         raise PackError(f"{pack.path}: the scene record is malformed ({type(exc).__name__}: {exc})") from exc
     environment = None
-    if "env/skybox" in pack.sections:
-        suffixes = [name.rsplit("/", 1)[1] for name in pack.names("env/specular/")]
-        levels = sorted(int(m) for m in suffixes if m.isdigit())
-        if len(levels) != len(suffixes) or levels != list(range(len(levels))) or not levels:
-            raise PackError(f"{pack.path}: env/specular mips must be numbered 0..n-1, found {levels}")
+    env = record.get("environment")
+    if env is not None:
         environment = Environment(
             skybox=array("env/skybox"), irradiance_sh=array("env/irradiance_sh"), irradiance=array("env/irradiance"),
-            specular=tuple(array(f"env/specular/{m}") for m in levels), brdf_lut=array("env/brdf_lut"),
-            intensity=float((record.get("environment") or {}).get("intensity", 1.0)))
+            specular=tuple(array(f"env/specular/{m}") for m in range(env["levels"])), brdf_lut=array("env/brdf_lut"),
+            intensity=float(env.get("intensity", 1.0)))
     return Scene(name=record.get("name", "scene"), meshes=meshes, materials=materials, textures=textures,
                  casters=casters, full_casters=full_casters, lights=lights, views=views, environment=environment,
                  render=render)

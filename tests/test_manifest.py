@@ -9,7 +9,7 @@ import pytest
 from bake.manifest import ManifestError, load_manifest
 from bake.pack_writer import PackBuilder, write_pack_atomic
 from bake.pipeline import Progress, bake
-from penumbra_core.records import Light, Material, View
+from penumbra_core.records import LIGHT_TYPES, SHADOW_METHODS, Light, Material, View
 from penumbra_core.render_settings import RenderSettings, SSRSettings
 from runtime.pack import PackError, open_pack
 from runtime.scene import load_scene
@@ -182,30 +182,48 @@ def test_a_pack_without_render_settings_gets_the_defaults(tmp_path):
 
 
 @pytest.mark.parametrize("render, expected", [
-    ({"ssr": {"steps": 0}}, "ssr.steps: must be in [1, 1024], got 0"),
-    ({"ssr": {"stride": 2}}, "unknown SSR setting 'stride'"),
-    ({"bloom": {}}, "unknown render setting 'bloom'"),
-    ([], "the render record must be an object"),
+    ({"ssr": {"steps": 0}}, "scene: render.ssr.steps: must be in [1, 1024], got 0"),
+    ({"ssr": {"stride": 2}}, "scene: render.ssr: unknown key 'stride'"),
+    ({"bloom": {}}, "scene: render: unknown key 'bloom'"),
+    ([], "scene: render: must be an object, got []"),
 ])
 def test_bad_render_settings_in_a_pack_are_one_line(tmp_path, render, expected):
     path = _scene_pack(tmp_path / "bad.pack", render=render)
     with open_pack(path) as pack, pytest.raises(PackError) as info:
         load_scene(pack)
-    message = str(info.value)
-    assert "\n" not in message and message.startswith(f"{path}: the scene record is malformed") and expected in message
+    assert str(info.value) == f"{path}: {expected}"
 
 
 @pytest.mark.parametrize("light, expected", [
-    ({"shadow": "raytraced"}, "light 'key': shadow must be one of volume, soft, izb, map, pcss, none; got 'raytraced'"),
-    ({"type": "spot"}, "light 'key': type must be one of point, sphere; got 'spot'"),
-    ({"colour": [1, 1, 1]}, "unexpected keyword argument 'colour'"),
+    ({"shadow": "raytraced"}, f"lights[0].shadow: must be one of {', '.join(SHADOW_METHODS)}; got 'raytraced'"),
+    ({"type": "spot"}, f"lights[0].type: must be one of {', '.join(LIGHT_TYPES)}; got 'spot'"),
+    ({"colour": [1, 1, 1]}, "lights[0]: unknown key 'colour'"),
+    ({"radius": -1.0}, "lights[0].radius: must be ≥ 0, got -1"),
+    ({"type": "sphere", "radius": 0.0}, "lights[0].radius: a sphere light needs radius > 0"),
+    ({"position": [0, float("1e300"), 0]}, "lights[0].position: components must be within ±1e+06"),
+    ({"particles": 2.5}, "lights[0].particles: must be an integer, got 2.5"),
 ])
 def test_the_scene_loader_checks_lights_as_the_manifest_does(tmp_path, light, expected):
-    """The loader holds a pack's lights to the same SHADOW_METHODS and LIGHT_TYPES as the manifest."""
+    """The loader holds a pack's lights to the same rules (penumbra_core.schema) as the manifest."""
     record = {**asdict(Light(name="key")), **light}
     path = _scene_pack(tmp_path / "bad.pack", lights=[record])
     with open_pack(path) as pack, pytest.raises(PackError) as info:
         load_scene(pack)
-    assert expected in str(info.value)
+    assert str(info.value).startswith(f"{path}: scene: {expected}")
     with open_pack(_scene_pack(tmp_path / "good.pack", lights=[asdict(Light(name="key", shadow="pcss"))])) as pack:
         assert load_scene(pack).lights == [Light(name="key", shadow="pcss")]
+
+
+@pytest.mark.parametrize("old, new, expected", [
+    ("radius = 0.2", "radius = -1.0", "lights[1].radius: must be ≥ 0, got -1"),
+    ("particles = 64", "particles = 99999999", "lights[1].particles: must be ≤ 65536"),
+    ("position = [1.0, 4.0, 1.0]", "position = [1.0, 4e300, 1.0]", "lights[0].position: components must be within"),
+    ('name = "key"', 'name = "k\u00e9y"', "lights[0].name: 'kéy': use letters, digits"),
+    ("fov = 50.0", "fov = 0.0", "views[0].fov: must be ≥ 1, got 0"),
+])
+def test_manifest_and_pack_share_the_wording(small_scene, edit_manifest, tmp_path, old, new, expected):
+    """The same mistake reads the same in scene.toml and in a pack's scene record."""
+    edit_manifest(small_scene, (old, new))
+    with pytest.raises(ManifestError) as info:
+        load_manifest(small_scene)
+    assert str(info.value).startswith(f"{small_scene / 'scene.toml'}: {expected}")
