@@ -9,11 +9,12 @@ import numpy as np
 
 from runtime.errors import PenumbraError
 from runtime.pack import FORMAT_VERSION, Pack
+from runtime.scene import validated_scene_record
 
 
 def summarize(pack: Pack) -> dict:
     """A JSON-able summary: sizes, sections, objects, casters with their edge statistics, lights, views."""
-    scene = pack.json("scene") if "scene" in pack.sections else {}
+    scene = validated_scene_record(pack) if "scene" in pack.sections else {}
     total = pack.path.stat().st_size
     casters = []
     for entry in scene.get("casters", []):
@@ -87,7 +88,7 @@ def write_ply(path: Path, positions: np.ndarray, triangles: np.ndarray) -> None:
 def export(pack: Pack, folder: Path) -> list[Path]:
     """Write each LOD caster as ``<name>.ply`` (world space) and ``<name>_adjacency.npy``
     (uint32, T×6), plus ``shadow_centers.json``. Returns the files written."""
-    scene = pack.json("scene")
+    scene = validated_scene_record(pack)
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

@@ -123,6 +123,18 @@ def count_open_slots(adjacency: np.ndarray) -> int:
     return int(np.count_nonzero(adjacency[:, 1::2] == triangles[:, [2, 0, 1]]))
 
 
+def validated_scene_record(pack) -> dict:
+    """The pack's ``scene`` record after the full semantic check
+    (:func:`penumbra_core.schema.validate_scene_pack`); a problem is one :class:`PackError` line."""
+    from penumbra_core.schema import SchemaError, validate_scene_pack
+    from runtime.pack import PackError
+
+    try:
+        return validate_scene_pack(pack)
+    except SchemaError as exc:
+        raise PackError(f"{pack.path}: scene: {exc}") from None
+
+
 def load_scene(pack) -> Scene:
     """Build a :class:`Scene` from an open :class:`runtime.pack.Pack`.
 
@@ -135,13 +147,9 @@ def load_scene(pack) -> Scene:
     Arrays are zero-copy read-only views of the mapped pack; keep the pack
     open while the scene is in use.
     """
-    from penumbra_core.schema import SchemaError, validate_scene_pack
     from runtime.pack import PackError
 
-    try:
-        record = validate_scene_pack(pack)
-    except SchemaError as exc:
-        raise PackError(f"{pack.path}: scene: {exc}") from None
+    record = validated_scene_record(pack)
     array = pack.array
     try:
         materials = {name: Material.from_record(name, mat) for name, mat in record["materials"].items()}

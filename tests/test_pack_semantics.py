@@ -217,3 +217,18 @@ def test_array_checks_read_the_mapping_without_copies(tmp_path):
 def test_messages_stay_short_for_huge_values(tmp_path):
     message = refusal(write(tmp_path, setter(["lights", 0, "intensity"], list(range(10_000)))))
     assert len(message) < 200, message
+
+
+def test_inspect_refuses_a_hostile_record_in_one_line(tmp_path):
+    """``penumbra inspect`` validates the scene record like the loader before summarising it."""
+    import subprocess
+    import sys
+
+    from tests.conftest import REPO
+
+    path = write(tmp_path, setter(["lights", 0, "radius"], -1.0))
+    result = subprocess.run([sys.executable, "-m", "runtime", "inspect", str(path)], capture_output=True,
+                            text=True, cwd=REPO, timeout=120)
+    assert result.returncode != 0
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "scene: lights[0].radius: must be ≥ 0" in lines[0], result.stderr
