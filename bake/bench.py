@@ -51,3 +51,79 @@ def run(target: str, *, source: str | Path = "assets_src", json_path: Path | Non
         json_path.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
         print(f"wrote {json_path}")
     return 0
+
+
+def make_copies(source: str | Path, folder: Path, scenes: int) -> list[Path]:
+    """``scenes`` copies of ``source`` named ``<name>_<k>``, each with its environment scaled by 1 + k/8
+    (so each environment step is its own work; meshes, textures and the LUT are shared steps)."""
+    import shutil
+
+    from bake.deps import require
+    from bake.manifest import load_manifest
+
+    manifest = load_manifest(source)
+    oiio = require("OpenImageIO", "writing bench environments")
+    copies = []
+    for k in range(scenes):
+        target = folder / f"scene_{k}"
+        shutil.copytree(manifest.root, target, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        toml = target / "scene.toml"
+        toml.write_text(toml.read_text().replace(f'name = "{manifest.name}"', f'name = "{manifest.name}_{k}"', 1))
+        if manifest.environment is not None:
+            env = target / manifest.relative(manifest.environment.map)
+            image = oiio.ImageBuf(str(env))
+            scaled = oiio.ImageBufAlgo.mul(image, 1.0 + k / 8.0)
+            scaled.write(str(env))
+        copies.append(target)
+    return copies
+
+
+def bench_throughput(source: str | Path = "assets_src", scenes: int = 4, worker_counts=(1, 2)) -> dict:
+    """Scenes per minute of a clean cluster bake (Dask LocalCluster, one thread per worker) per worker count."""
+    import time
+
+    from bake.cluster import bake_many
+
+    runs = []
+    with tempfile.TemporaryDirectory(prefix="penumbra-bench-") as scratch:
+        copies = make_copies(source, Path(scratch) / "src", scenes)
+        for workers in worker_counts:
+            out = Path(scratch) / f"out_{workers}"
+            started = time.perf_counter()
+            report = bake_many(copies, out, workers=workers, quiet=True)
+            seconds = time.perf_counter() - started  # includes starting the LocalCluster
+            if report.failed:
+                raise RuntimeError(f"bench bake failed: {report.failed[0].error}")
+            runs.append({"workers": workers, "seconds": seconds, "bake_seconds": report.seconds,
+                         "scenes_per_minute": 60.0 * scenes / seconds, "steps_run": report.steps_run})
+    base = runs[0]["scenes_per_minute"]
+    return {
+        "benchmark": "bake throughput",
+        "source": str(source),
+        "scenes": scenes,
+        "machine": {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
+                    "cpus": os.cpu_count(), "python": platform.python_version()},
+        "clock": "wall (time.perf_counter), cluster start included",
+        "runs": runs,
+        "scaling": {str(r["workers"]): r["scenes_per_minute"] / base for r in runs},
+    }
+
+
+def format_throughput(result: dict) -> str:
+    lines = [f"bake throughput: {result['scenes']} copies of {result['source']} with different environments, "
+             f"{result['machine']['cpus']} CPUs, clean cache", "",
+             f"{'workers':>8}{'seconds':>10}{'scenes/min':>12}{'steps':>8}{'scaling':>9}"]
+    for run in result["runs"]:
+        lines.append(f"{run['workers']:>8}{run['seconds']:>10.2f}{run['scenes_per_minute']:>12.2f}"
+                     f"{run['steps_run']:>8}{result['scaling'][str(run['workers'])]:>9.2f}")
+    return "\n".join(lines)
+
+
+def run_throughput(source: str | Path = "assets_src", *, scenes: int = 4, worker_counts=(1, 2),
+                   json_path: Path | None = None) -> int:
+    result = bench_throughput(source, scenes, worker_counts)
+    print(format_throughput(result))
+    if json_path is not None:
+        json_path.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+        print(f"wrote {json_path}")
+    return 0
