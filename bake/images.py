@@ -18,7 +18,11 @@ def read_texture(path: Path, what: str) -> np.ndarray:
     in the file: base colour maps stay sRGB-encoded, data maps stay linear.
     """
     oiio = require("OpenImageIO", "reading textures")
-    image = oiio.ImageInput.open(str(path))
+    # Keep the stored (unassociated) colour: by default OIIO premultiplies PNG colour by alpha,
+    # which would darken every texel that is not opaque.
+    config = oiio.ImageSpec()
+    config.attribute("oiio:UnassociatedAlpha", 1)
+    image = oiio.ImageInput.open(str(path), config)
     if image is None:
         raise PenumbraError(f"{what}: cannot read image: {oiio.geterror()}")
     try:

@@ -54,3 +54,17 @@ def test_srgb_encoding_matches_the_standard_curve():
     encoded = images.linear_to_srgb8(linear)
     # 0.0031308 is the knee (0.04045 encoded); 18 % grey encodes to 0.461 (118 of 255).
     assert encoded.tolist() == [0, 10, 118, 188, 255, 255]
+
+
+def test_a_texture_with_alpha_keeps_its_stored_colour(tmp_path):
+    """PNG colour is unassociated: reading must not premultiply it by alpha (a half-transparent
+    texel keeps its RGB)."""
+    from PIL import Image
+
+    from bake.images import read_texture
+
+    pixels = np.zeros((3, 5, 4), np.uint8)
+    pixels[...] = (200, 100, 50, 128)
+    pixels[0, 0, 3] = 0
+    Image.fromarray(pixels, "RGBA").save(tmp_path / "alpha.png")
+    np.testing.assert_array_equal(read_texture(tmp_path / "alpha.png", "alpha.png"), pixels)
