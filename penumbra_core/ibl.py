@@ -11,8 +11,11 @@ float16 in the pack.
 
 Roughness ↔ mip: mip ``m`` of the prefiltered specular cube (``levels`` mips,
 mip 0 the mirror copy at roughness 0) holds perceptual roughness
-``m / (levels − 1)``; the shader samples ``lod = roughness · (levels − 1)``.
-``shaders/lighting/ibl.glsl`` implements the same two lines.
+``r_m = 1 − √(1 − m / (levels − 1))``; the shader samples
+``lod = r (2 − r) · (levels − 1)`` (Filament's ``perceptualRoughnessToLod``
+idea: twice the mips per unit of roughness near the mirror, where the lobe
+changes fastest). ``shaders/lighting/ibl.glsl: specular_lod`` implements the
+same line. :data:`ROUGHNESS_MAPPING` names it (the IBL bake's cache key holds it).
 """
 
 from __future__ import annotations
@@ -48,11 +51,29 @@ def face_directions(size: int) -> np.ndarray:
     return d / np.linalg.norm(d, axis=-1, keepdims=True)
 
 
+#: The roughness ↔ mip mapping in use (``r(2-r)``; before issue 10 it was ``linear``, lod = r·(levels − 1)).
+ROUGHNESS_MAPPING = "r(2-r)"
+
+
 def roughness_for_mip(mip: int | np.ndarray, levels: int) -> np.ndarray:
-    """Perceptual roughness held by ``mip`` of a ``levels``-mip prefiltered cube."""
-    return np.asarray(mip, dtype=np.float64) / max(levels - 1, 1)
+    """Perceptual roughness held by ``mip`` of a ``levels``-mip prefiltered cube: 1 − √(1 − m/(levels − 1))."""
+    x = np.clip(np.asarray(mip, dtype=np.float64) / max(levels - 1, 1), 0.0, 1.0)
+    return 1.0 - np.sqrt(1.0 - x)
 
 
 def mip_for_roughness(roughness: float | np.ndarray, levels: int) -> np.ndarray:
-    """Fractional mip level to sample for perceptual ``roughness`` (inverse of :func:`roughness_for_mip`)."""
-    return np.clip(np.asarray(roughness, dtype=np.float64), 0.0, 1.0) * (levels - 1)
+    """Fractional mip level to sample for perceptual ``roughness``: r(2 − r)·(levels − 1), the inverse of
+    :func:`roughness_for_mip`."""
+    r = np.clip(np.asarray(roughness, dtype=np.float64), 0.0, 1.0)
+    return r * (2.0 - r) * (levels - 1)
+
+
+def brdf_lut_moments(lut: np.ndarray) -> np.ndarray:
+    """(S, 2) float32 cosine-weighted means (A_avg, B_avg) = 2∫(A, B)(μ) μ dμ of each roughness row of a
+    split-sum LUT (S, S', 2) (columns at μ = (j + 0.5)/S', midpoint rule): with them, E_avg = A_avg + B_avg
+    is the hemispherical albedo that the multiple-scattering compensation and the diffuse split need
+    (shaders/lighting/brdf.glsl)."""
+    lut = np.asarray(lut, dtype=np.float64)
+    cols = lut.shape[1]
+    mu = (np.arange(cols) + 0.5) / cols
+    return (2.0 / cols * np.einsum("rck,c->rk", lut, mu)).astype(np.float32)

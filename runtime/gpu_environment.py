@@ -6,7 +6,10 @@
   size N >> m, perceptual roughness m / (levels − 1), see runtime/ibl.py),
   trilinear filtering, ``GL_TEXTURE_MAX_LEVEL`` = levels − 1;
 - ``brdf_lut``: 2D RG32F (A, B), x = NdotV, y = perceptual roughness,
-  texel centres at (j + 0.5)/S, row 0 at roughness 0, bilinear, clamped.
+  texel centres at (j + 0.5)/S, row 0 at roughness 0, bilinear, clamped;
+- ``brdf_moments``: 2D RG32F 1 × S, row r the cosine-weighted means
+  (A_avg, B_avg) of the LUT's row r (:func:`penumbra_core.ibl.brdf_lut_moments`),
+  bilinear, clamped: the hemispherical albedos of the energy compensation.
 
 Faces go up in GL order +X −X +Y −Y +Z −Z with the array's row 0 as the
 face's t = 0 row, which is the layout of :func:`runtime.ibl.face_directions`.
@@ -24,6 +27,7 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
+from penumbra_core.ibl import brdf_lut_moments
 from runtime.errors import PenumbraError
 from runtime.scene import Environment
 from runtime.shaderlib import load_compute
@@ -48,13 +52,14 @@ class GpuEnvironment:
     def __init__(self, ctx: moderngl.Context, environment: Environment):
         self.ctx = ctx
         self.environment = environment
-        self.skybox = self.irradiance = self.specular = self.brdf_lut = None
+        self.skybox = self.irradiance = self.specular = self.brdf_lut = self.brdf_moments = None
         self.levels = len(environment.specular)
         try:
             self.skybox = self._single_level_cube(_faces(environment.skybox, "skybox"))
             self.irradiance = self._single_level_cube(_faces(environment.irradiance, "irradiance"))
             self.specular = self._mip_cube(environment.specular)
-            self.brdf_lut = self._lut(environment.brdf_lut)
+            self.brdf_lut = lut_texture(ctx, environment.brdf_lut)
+            self.brdf_moments = moments_texture(ctx, environment.brdf_lut)
         except BaseException:
             self.release()
             raise
@@ -97,20 +102,35 @@ class GpuEnvironment:
         tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
         return tex
 
-    def _lut(self, lut: np.ndarray) -> moderngl.Texture:
-        lut = np.asarray(lut)
-        if lut.ndim != 3 or lut.shape[2] != 2 or lut.shape[0] < 2 or lut.shape[1] < 2:
-            raise PenumbraError(f"environment brdf_lut must be (S, S, 2), got {lut.shape}")
-        h, w = lut.shape[:2]
-        # Row 0 (roughness 0) goes to t = 0: no flip.
-        tex = self.ctx.texture((w, h), 2, np.ascontiguousarray(lut, dtype=np.float32).tobytes(), dtype="f4")
-        tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
-        tex.repeat_x = tex.repeat_y = False
-        return tex
-
     def release(self) -> None:
-        for name in ("skybox", "irradiance", "specular", "brdf_lut"):
+        for name in ("skybox", "irradiance", "specular", "brdf_lut", "brdf_moments"):
             tex = getattr(self, name)
             if tex is not None:
                 tex.release()
                 setattr(self, name, None)
+
+
+def _check_lut(lut) -> np.ndarray:
+    lut = np.asarray(lut)
+    if lut.ndim != 3 or lut.shape[2] != 2 or lut.shape[0] < 2 or lut.shape[1] < 2:
+        raise PenumbraError(f"environment brdf_lut must be (S, S, 2), got {lut.shape}")
+    return lut
+
+
+def lut_texture(ctx: moderngl.Context, lut: np.ndarray) -> moderngl.Texture:
+    """The split-sum LUT (S, S, 2) as an RG32F texture: row 0 (roughness 0) at t = 0, bilinear, clamped."""
+    lut = _check_lut(lut)
+    h, w = lut.shape[:2]
+    tex = ctx.texture((w, h), 2, np.ascontiguousarray(lut, dtype=np.float32).tobytes(), dtype="f4")
+    tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+    tex.repeat_x = tex.repeat_y = False
+    return tex
+
+
+def moments_texture(ctx: moderngl.Context, lut: np.ndarray) -> moderngl.Texture:
+    """The LUT's per-roughness moments (A_avg, B_avg) as a 1 × S RG32F texture, bilinear, clamped."""
+    moments = brdf_lut_moments(_check_lut(lut))
+    tex = ctx.texture((1, len(moments)), 2, np.ascontiguousarray(moments, dtype=np.float32).tobytes(), dtype="f4")
+    tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+    tex.repeat_x = tex.repeat_y = False
+    return tex

@@ -636,7 +636,7 @@ def test_pack_holds_the_ibl_sections_and_the_runtime_loads_them(env_bake):
 
     report, log, _ = env_bake
     assert "environment" in report.ran and "brdf lut" in report.ran
-    assert "specular mip 1/2: 16² faces, roughness 0.500" in log and "specular mip 2/2: 8² faces" in log
+    assert "specular mip 1/2: 16² faces, roughness 0.293" in log and "specular mip 2/2: 8² faces" in log
     assert {"ibl_cube", "ibl_sh", "ibl_irradiance", "ibl_specular", "ibl_lut"} <= set(report.timings)
     with open_pack(report.pack) as pack:
         shapes = {name: (pack.array(name).shape, pack.array(name).dtype.str) for name in pack.names("env/")}
@@ -649,7 +649,7 @@ def test_pack_holds_the_ibl_sections_and_the_runtime_loads_them(env_bake):
         environment = load_scene(pack).environment
         assert len(environment.specular) == 3 and np.array_equal(environment.specular[0], environment.skybox)
         record = pack.json("scene")["environment"]
-        assert record["levels"] == 3 and record["roughness"] == [0.0, 0.5, 1.0] and record["bright_texels"] > 0
+        assert record["levels"] == 3 and record["roughness"] == [0.0, 1.0 - np.sqrt(0.5), 1.0] and record["bright_texels"] > 0
         assert pack.metadata["settings"]["steps"]["environment"] == steps.ENVIRONMENT_VERSION
 
 

@@ -75,18 +75,19 @@ def _sphere_of(position, meshes):
 # ----------------------------------------------------------------------------- energy conservation
 
 def test_sphere_grid_in_a_white_furnace_conserves_energy(gl_context, lut):
-    """Uniform environment L = 1, no lights: a white dielectric reflects exactly what it receives
-    (its diffuse layer takes the 1 − E_spec the specular layer leaves), metals F0 = 1 reflect A + B."""
-    scene = _grid_scene(P.constant_environment(1.0, lut=lut))
-    out = _render(gl_context, scene, (128, 96), aovs=["beauty", "position", "normal", "albedo", "material"])
+    """Uniform environment L = 1, no lights: every white sphere, dielectric, metal or in between, at
+    every roughness, reflects exactly what it receives: the multiple-scattering lobe returns the energy
+    single-scattering GGX loses (F_ms (1 − E) for F0 = 1), the diffuse layer takes the 1 − e the
+    specular layers leave. Also against the numpy mirror of the shader, pixel by pixel."""
+    roughness = (0.0, 0.2, 0.35, 0.65, 1.0)
+    scene = _grid_scene(P.constant_environment(1.0, lut=lut), roughness=roughness)
+    out = _render(gl_context, scene, (160, 96), aovs=["beauty", "position", "normal", "albedo", "material"])
     covered, s = _shading_inputs(out)
     beauty = out["beauty"][..., :3].astype(np.float64)[covered]
     n_dot_v = np.maximum(np.sum(s["n"] * s["v"], axis=1), P.MIN_N_DOT_V)
-    ab = P.lut_lookup(lut, n_dot_v, s["roughness"])
     m = s["metallic"]
-    f0 = 0.04 * (1 - m) + m  # white base colour
-    e_spec = f0 * ab[:, 0] + ab[:, 1]
-    expected = (1 - m) * (1 - e_spec) + e_spec
+    a = P.albedos(s["base"], m, P.lut_lookup(lut, n_dot_v, s["roughness"]), P.moments_lookup(lut, s["roughness"]))
+    expected = a["fss_ess"] + a["f_ms"] * (1 - a["e_v"])[:, None] + ((1 - m) * (1 - a["e_d"]))[:, None] * s["base"]
     sphere = _sphere_of(s["position"], scene.meshes)
     print()
     for k, mesh in enumerate(scene.meshes):
@@ -94,24 +95,46 @@ def test_sphere_grid_in_a_white_furnace_conserves_energy(gl_context, lut):
         mat = scene.materials[mesh.material]
         assert sel.sum() > 100, mesh.name
         lum = beauty[sel].mean(axis=1)
-        err = np.abs(beauty[sel] - expected[sel][:, None]).max()
+        err = np.abs(beauty[sel] - expected[sel]).max()
         print(f"[furnace] metallic {mat.metallic:.2f} roughness {mat.roughness:.2f}: reflected mean {lum.mean():.4f} "
-              f"min {lum.min():.4f} max {lum.max():.4f}; expected mean {expected[sel].mean():.4f}; "
-              f"max |error| {err:.5f} ({sel.sum()} px)")
-        assert err < 0.005
-        if mat.metallic == 0.0:
-            assert beauty[sel].max() <= 1.0 + 2e-3  # never more than received ...
-            assert beauty[sel].min() >= 0.99        # ... and all of it, at every roughness
-        if mat.metallic == 1.0:
-            np.testing.assert_allclose(lum, ab[sel].sum(axis=1), atol=0.005)
+              f"min {lum.min():.4f} max {lum.max():.4f}; max |error| vs numpy {err:.5f} ({sel.sum()} px)")
+        assert err < 2e-3
+        assert 0.999 <= lum.min() and lum.max() <= 1.001  # the issue's 0.98–1.02, met with room to spare
+
+
+def test_coloured_metals_saturate_in_the_furnace(gl_context, lut):
+    """Gold (F0 = (1, 0.78, 0.34)) in the white furnace: the multiply scattered light is F_avg² E_avg /
+    (1 − F_avg (1 − E_avg)) coloured, so at roughness 1 the compensation adds more to red than to blue,
+    relatively: the reflected colour is more saturated than the single-scattering (F0 A + B)."""
+    gold = (1.0, 0.78, 0.34)
+    scene = _grid_scene(P.constant_environment(1.0, lut=lut), base_color=gold, metallic=(1.0,), roughness=(0.2, 1.0))
+    scene.views = [View("row", (0.0, 0.0, 9.0), (0.0, 0.0, 0.0), fov=12.0)]
+    out = _render(gl_context, scene, (96, 48), aovs=["beauty", "position", "normal", "albedo", "material"])
+    covered, s = _shading_inputs(out)
+    beauty = out["beauty"][..., :3].astype(np.float64)[covered]
+    n_dot_v = np.maximum(np.sum(s["n"] * s["v"], axis=1), P.MIN_N_DOT_V)
+    ab = P.lut_lookup(lut, n_dot_v, s["roughness"])
+    single = np.asarray(gold)[None] * ab[:, :1] + ab[:, 1:]
+    rough = s["roughness"] > 0.9
+    gain = beauty[rough].mean(axis=0) / single[rough].mean(axis=0)
+    sat_single = single[rough].mean(axis=0)[2] / single[rough].mean(axis=0)[0]
+    sat = beauty[rough].mean(axis=0)[2] / beauty[rough].mean(axis=0)[0]
+    print(f"\n[gold furnace] roughness 1: reflected {np.round(beauty[rough].mean(axis=0), 4)}, single scattering "
+          f"{np.round(single[rough].mean(axis=0), 4)}, gain {np.round(gain, 3)}; blue/red {sat_single:.3f} → {sat:.3f}")
+    assert gain[0] > gain[1] > gain[2] > 1.0
+    assert sat < sat_single
+    assert np.all(beauty[rough].mean(axis=0) <= 1.0 + 1e-4)  # the red channel has F0 = 1: exactly 1
 
 
 def test_specular_mip_follows_the_shared_roughness_mapping(gl_context, lut):
     """Mip m of the specular cube filled with m + 1: a metal (F0 = 1) of roughness r shows
-    (1 + r (levels − 1)) (A + B), the trilinear lookup at lod = roughness · (levels − 1)."""
+    (1 + lod) (A + B) + F_ms (1 − E) (the compensation reads the irradiance cube, 1 here), the trilinear
+    lookup at lod = mip_for_roughness(r) = r (2 − r)(levels − 1)."""
+    from penumbra_core.ibl import mip_for_roughness, roughness_for_mip
+
     levels = 5
     env = P.constant_environment(1.0, size=16, levels=levels, lut=lut, mip_values=np.arange(1, levels + 1))
-    roughness = (0.25, 0.5, 0.8, 1.0)
+    roughness = (0.1, 0.25, 0.5, 0.8)
     scene = _grid_scene(env, metallic=(1.0,), roughness=roughness)
     view = View("row", (0.0, 0.0, 9.0), (0.0, 0.0, 0.0), fov=16.0)
     scene.views = [view]
@@ -119,11 +142,17 @@ def test_specular_mip_follows_the_shared_roughness_mapping(gl_context, lut):
     covered, s = _shading_inputs(out)
     beauty = out["beauty"][..., 0].astype(np.float64)[covered]
     n_dot_v = np.maximum(np.sum(s["n"] * s["v"], axis=1), P.MIN_N_DOT_V)
-    ab = P.lut_lookup(lut, n_dot_v, s["roughness"]).sum(axis=1)
-    expected = (1.0 + s["roughness"] * (levels - 1)) * ab
+    ab = P.lut_lookup(lut, n_dot_v, s["roughness"])
+    e = ab.sum(axis=1)
+    moments = P.moments_lookup(lut, s["roughness"])
+    a = P.albedos(s["base"], s["metallic"], ab, moments)
+    lod = mip_for_roughness(s["roughness"], levels)
+    expected = (1.0 + lod) * e + a["f_ms"][:, 0] * (1 - e)
     relative = np.abs(beauty - expected) / expected
     print(f"\n[specular lod] max relative error {relative.max():.5f} over {covered.sum()} px")
     assert relative.max() < 0.01
+    np.testing.assert_allclose(roughness_for_mip(mip_for_roughness(np.linspace(0, 1, 11), levels), levels),
+                               np.linspace(0, 1, 11), atol=1e-12)
 
 
 # ----------------------------------------------------------------------------- point light vs numpy
@@ -146,7 +175,9 @@ def test_point_light_matches_numpy_brdf(gl_context):
     to_light = np.asarray(light.position, np.float64) - s["position"]
     d2 = np.sum(to_light**2, axis=1)
     l = to_light / np.sqrt(d2)[:, None]
-    brdf_cos = P.cook_torrance_cos(s["n"], s["v"], l, s["base"], s["metallic"], s["roughness"])
+    from runtime.passes.lighting import fallback_lut
+
+    brdf_cos = P.cook_torrance_cos(s["n"], s["v"], l, s["base"], s["metallic"], s["roughness"], fallback_lut())
     expected = brdf_cos * (np.asarray(light.color) * light.intensity)[None, :] / d2[:, None]
     beauty = out["beauty"][..., :3].astype(np.float64)[covered]
     lit = expected.max(axis=1) > 1e-3 * expected.max()

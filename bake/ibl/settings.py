@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 from bake.ibl.prefilter import DEFAULT_LOD_OFFSET
+from penumbra_core.ibl import ROUGHNESS_MAPPING
 
 
 @dataclass(frozen=True)
@@ -21,6 +22,9 @@ class IBLSettings:
     firefly_max_texels: int = 1024  # at most this many texels are split off
     lut_size: int = 128  # S
     lut_samples: int = 1024
+    # the roughness ↔ mip mapping the specular chain is baked for (penumbra_core.ibl): not a knob, but
+    # part of the cache key, so that a chain baked for another mapping is baked again
+    roughness_mapping: str = ROUGHNESS_MAPPING
 
     def as_dict(self) -> dict:
         return asdict(self)

@@ -21,14 +21,14 @@ roughness², perceptual roughness clamped to ≥ 0.045 for lights),
 height-correlated Smith visibility (Heitz 2014), Schlick Fresnel with F0 =
 mix(0.04, base colour, metallic); plus the Kulla–Conty multiple-scattering
 lobe F_ms (1 − E(n·v))(1 − E(n·l)) / (π (1 − E_avg)) and the reciprocal
-diffuse (1 − metallic) c/π (1 − e(n·v))(1 − e(n·l)) / (1 − e_avg), e the
-total specular albedo. The albedos come from the split-sum LUT (at n·v and
+diffuse (1 − metallic) c/π (1 − e_d(n·v))(1 − e_d(n·l)) / (1 − e_d,avg), e_d
+the dielectric layer's whole specular albedo. The albedos come from the split-sum LUT (at n·v and
 n·l) and its per-roughness moments (a second, 1 × S texture). A point light of
 ``color`` × ``intensity`` gives irradiance ``color·intensity·n·l / d²`` at
 distance d, times its visibility. IBL (``shaders/lighting/environment.frag``):
 specular = prefiltered(R, lod = r(2 − r)·(levels − 1)) × (F0·A + B),
 multiple = F_ms (1 − E) × irradiance-cube(n), diffuse = (1 − metallic)
-(1 − e) base colour × irradiance-cube(n) (which holds E/π). R is the mirror
+(1 − e_d) base colour × irradiance-cube(n) (which holds E/π). R is the mirror
 direction, or the specular dominant direction when ``dominant_direction``.
 Without an environment the scene sits in a uniform environment of radiance
 ``ambient`` (default :data:`DEFAULT_AMBIENT`, dim grey-blue; (0, 0, 0)
@@ -68,7 +68,7 @@ _VISIBILITY_UNIT = 4
 _DIRECT_LUT_UNITS = {"u_brdf_lut": 5, "u_brdf_moments": 6}
 #: Look the prefiltered cube up along the specular dominant direction (Lagarde & de Rousiers 2014)
 #: instead of the mirror direction. Off: the reflection composite looks its cube up along the mirror
-#: direction, and the two must agree (docs/runtime.md, "Dominant direction", gives the measurement).
+#: direction, and the two must agree (docs/runtime.md, "Against a path-traced reference", measures it).
 DOMINANT_DIRECTION = False
 
 

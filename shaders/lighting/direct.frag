@@ -1,14 +1,18 @@
 #version 450 core
 // Direct lighting of one point light, added to the beauty target (blend ONE, ONE):
-// Cook-Torrance (lighting/brdf.glsl) x irradiance color * intensity * n.l / d^2 x the light's
-// visibility (its shadow mask, whatever the method). Linear HDR radiance out.
+// The BRDF of lighting/brdf.glsl (single + multiple scattering + diffuse) x irradiance
+// color * intensity * n.l / d^2 x the light's visibility (its shadow mask, whatever the method).
+// The albedos it needs come from the split-sum LUT at n.v and n.l and its moments. Linear HDR out.
 #include "lighting/brdf.glsl"
+#include "lighting/ibl.glsl"
 
 uniform sampler2D u_position;    // RGBA32F world xyz metres, a = covered
 uniform sampler2D u_normal;      // RGBA16F world unit normal
 uniform sampler2D u_albedo;      // RGBA16F linear base colour
 uniform sampler2D u_material;    // RGBA8 r metallic, g perceptual roughness
 uniform sampler2D u_visibility;  // R32F 1 lit .. 0 shadowed
+uniform sampler2D u_brdf_lut;    // RG split-sum (A, B): the environment's, or the pass's own
+uniform sampler2D u_brdf_moments; // RG (A_avg, B_avg) per roughness
 uniform vec3 u_eye;
 uniform vec3 u_light_position;
 uniform vec3 u_light_radiance;   // color * intensity: irradiance at 1 m, normal incidence
@@ -31,6 +35,12 @@ void main()
     float d2 = max(dot(to_light, to_light), 1e-8);
     vec3 l = to_light * inversesqrt(d2);
     vec3 v = normalize(u_eye - position.xyz);
-    vec3 brdf_cos = cook_torrance_cos(n, v, l, base_color, material.r, material.g);
+    float metallic = material.r;
+    float roughness = material.g;
+    float n_dot_v = max(dot(n, v), MIN_N_DOT_V);
+    Albedos albedos = brdf_albedos(base_color, metallic, brdf_lut_lookup(u_brdf_lut, n_dot_v, roughness),
+                                   brdf_moments_lookup(u_brdf_moments, roughness));
+    vec2 ab_l = brdf_lut_lookup(u_brdf_lut, max(dot(n, l), 0.0), roughness);
+    vec3 brdf_cos = cook_torrance_cos(n, v, l, base_color, metallic, roughness, albedos, ab_l);
     out_color = vec4(brdf_cos * (u_light_radiance / d2) * visibility, 0.0);
 }

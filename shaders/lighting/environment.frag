@@ -1,14 +1,19 @@
 #version 450 core
 // Clears the beauty target: image based lighting on covered pixels, (0, 0, 0, 0) elsewhere
-// (the skybox pass fills the background). Linear HDR radiance out.
+// (the skybox pass fills the background). Linear HDR radiance out. The BRDF of brdf.glsl, split sum:
 //
-// diffuse  = (1 - metallic) (1 - E_spec) base colour * irradiance(n)   (the cube holds E / pi)
-// specular = prefiltered(reflect(-v, n), lod = roughness (levels - 1)) * E_spec
-// E_spec   = F0 * A + B  (split-sum LUT at (n.v, roughness))
-// The diffuse layer receives what the specular layer does not reflect (1 - E_spec), so a white
-// dielectric under a uniform environment of radiance L reflects exactly L.
+// specular = prefiltered(R, lod = specular_lod(roughness)) * (F0 A + B)   single scattering; R the
+//            mirror direction (or the dominant direction with u_dominant_direction = 1)
+// multiple = F_ms (1 - E(n.v)) * irradiance(n)         the Kulla-Conty lobe (diffuse-shaped)
+// diffuse  = (1 - metallic) base colour (1 - e_d(n.v)) * irradiance(n)   (the cube holds E / pi)
+// with e_d = 0.04 A + B + F_ms(0.04) (1 - E): what the dielectric's specular layers do not reflect
+// enters its diffuse layer.
+// Both irradiance terms take the cosine-weighted (1 - E(n.l)) / (1 - E_avg) of the BRDF as 1,
+// which is exact in a uniform environment: a white dielectric and a white metal under radiance L
+// reflect L at every roughness. env_specular = the single-scattering term alone, the one the
+// reflection composite replaces by (F0 A + B) x reflection.
 // Without an environment (u_has_environment = 0) the environment is a uniform radiance
-// u_ambient and (A, B) come from the analytic fit brdf_approx.
+// u_ambient and (A, B) at n.v come from the analytic fit brdf_approx (as in the composite).
 #include "lighting/brdf.glsl"
 #include "lighting/ibl.glsl"
 
@@ -19,6 +24,8 @@ uniform sampler2D u_material;    // RGBA8 r metallic, g perceptual roughness
 uniform samplerCube u_irradiance; // E / pi, linear
 uniform samplerCube u_specular;   // prefiltered radiance, mip m at roughness m / (levels - 1)
 uniform sampler2D u_brdf_lut;     // RG split-sum (A, B)
+uniform sampler2D u_brdf_moments; // RG (A_avg, B_avg) per roughness
+uniform int u_dominant_direction; // 1: look the cube up along the dominant direction
 uniform int u_specular_levels;
 uniform int u_has_environment;
 uniform float u_environment_intensity;  // scale of the environment's radiance (manifest [environment] intensity)
@@ -44,7 +51,6 @@ void main()
     float roughness = material.g;
     vec3 v = normalize(u_eye - position.xyz);
     float n_dot_v = max(dot(n, v), MIN_N_DOT_V);
-    vec3 f0 = specular_f0(base_color, metallic);
 
     vec3 irradiance_over_pi;
     vec3 prefiltered;
@@ -52,6 +58,8 @@ void main()
     if (u_has_environment != 0) {
         irradiance_over_pi = u_environment_intensity * texture(u_irradiance, n).rgb;
         vec3 r = reflect(-v, n);
+        if (u_dominant_direction != 0)
+            r = specular_dominant_direction(n, r, roughness);
         prefiltered = u_environment_intensity
                     * textureLod(u_specular, r, specular_lod(roughness, u_specular_levels)).rgb;
         ab = brdf_lut_lookup(u_brdf_lut, n_dot_v, roughness);
@@ -60,9 +68,10 @@ void main()
         prefiltered = u_ambient;
         ab = brdf_approx(n_dot_v, roughness);
     }
-    vec3 e_spec = f0 * ab.x + ab.y;
-    vec3 diffuse = (1.0 - metallic) * (vec3(1.0) - e_spec) * base_color * irradiance_over_pi;
-    vec3 specular = prefiltered * e_spec;
-    out_color = vec4(diffuse + specular, 1.0);
+    Albedos albedos = brdf_albedos(base_color, metallic, ab, brdf_moments_lookup(u_brdf_moments, roughness));
+    vec3 specular = prefiltered * albedos.fss_ess;
+    vec3 multiple = albedos.f_ms * (1.0 - albedos.e_v) * irradiance_over_pi;
+    vec3 diffuse = (1.0 - metallic) * (1.0 - albedos.e_d) * base_color * irradiance_over_pi;
+    out_color = vec4(diffuse + multiple + specular, 1.0);
     out_env_specular = vec4(specular, 1.0);
 }

@@ -1,12 +1,27 @@
 // Image based lighting lookups. The conventions are the contract of runtime/ibl.py
 // (cube faces, roughness <-> mip) and of runtime.scene.Environment (what each map holds).
 
-// Roughness <-> mip, shared with runtime/ibl.py (roughness_for_mip / mip_for_roughness):
-// mip m of a `levels`-mip prefiltered specular cube holds perceptual roughness m / (levels - 1),
-// so the shader samples lod = roughness * (levels - 1). Keep the two in step.
+// Roughness <-> mip, shared with penumbra_core/ibl.py (roughness_for_mip / mip_for_roughness):
+// mip m of a `levels`-mip prefiltered specular cube holds perceptual roughness
+// r_m = 1 - sqrt(1 - m / (levels - 1)), i.e. the shader samples lod = r (2 - r) (levels - 1)
+// (the idea of Filament's perceptualRoughnessToLod): twice as many mips per unit of roughness
+// near the mirror as the linear mapping, so a near-mirror is not blended with a much rougher
+// level. Keep the two in step.
 float specular_lod(float perceptual_roughness, int levels)
 {
-    return clamp(perceptual_roughness, 0.0, 1.0) * float(levels - 1);
+    float r = clamp(perceptual_roughness, 0.0, 1.0);
+    return r * (2.0 - r) * float(levels - 1);
+}
+
+// The direction to look the prefiltered cube up along. The split sum prefilters with n = v = r;
+// away from normal incidence the real lobe leans from the mirror direction toward the normal
+// (shadowing/masking and n.l), more so the rougher (Lagarde & de Rousiers 2014, "Moving Frostbite
+// to PBR", section 4.9.3): r' = normalize(mix(n, r, s (sqrt(s) + alpha))), s = 1 - alpha.
+vec3 specular_dominant_direction(vec3 n, vec3 r, float perceptual_roughness)
+{
+    float alpha = perceptual_roughness * perceptual_roughness;
+    float s = 1.0 - alpha;
+    return normalize(mix(n, r, s * (sqrt(s) + alpha)));
 }
 
 // Split-sum BRDF LUT: RG = (A, B) with specular directional albedo F0 * A + B;
@@ -15,6 +30,13 @@ float specular_lod(float perceptual_roughness, int levels)
 vec2 brdf_lut_lookup(sampler2D lut, float n_dot_v, float perceptual_roughness)
 {
     return texture(lut, vec2(clamp(n_dot_v, 0.0, 1.0), clamp(perceptual_roughness, 0.0, 1.0))).rg;
+}
+
+// The LUT's moments (A_avg, B_avg) = 2 int (A, B)(mu) mu dmu per roughness row
+// (penumbra_core.ibl.brdf_lut_moments): a 1 x S RG32F texture, row 0 = roughness 0, bilinear.
+vec2 brdf_moments_lookup(sampler2D moments, float perceptual_roughness)
+{
+    return texture(moments, vec2(0.5, clamp(perceptual_roughness, 0.0, 1.0))).rg;
 }
 
 // Without an environment: the analytic fit of the same split-sum integral (Karis 2014,

@@ -5,9 +5,9 @@ Everything follows the contracts of runtime/ibl.py (cube faces via
 map holds). The BRDF LUT is a split-sum integration of height-correlated
 Smith GGX with a Hammersley set, at texel centres (x = NdotV = (j + 0.5)/S,
 y = roughness = (i + 0.5)/S, row 0 first), the convention the lighting shader
-samples with (shaders/lighting/ibl.glsl). Also a numpy Cook-Torrance that
-mirrors shaders/lighting/brdf.glsl formula by formula, and a bilinear cube
-lookup for the skybox test.
+samples with (shaders/lighting/ibl.glsl). Also a numpy BRDF that mirrors
+shaders/lighting/brdf.glsl formula by formula (LUT lookups included), and a
+bilinear cube lookup for the skybox test.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
+from penumbra_core.ibl import brdf_lut_moments
 from runtime.ibl import FACE_AXES, face_directions, roughness_for_mip
 from runtime.scene import Environment, Material, RenderMesh
 
@@ -41,8 +42,41 @@ def v_smith_correlated(n_dot_v, n_dot_l, alpha):
     return 0.5 / (gv + gl)
 
 
-def cook_torrance_cos(n, v, l, base_color, metallic, roughness):
-    """(..., 3) BRDF × n·l; n, v, l (..., 3) unit; base_color (..., 3); metallic, roughness (...)."""
+def moments_lookup(lut: np.ndarray, roughness) -> np.ndarray:
+    """(..., 2) the LUT's moments (A_avg, B_avg) at ``roughness``, linear between row centres, clamped
+    (what GL does with the 1 × S moments texture, shaders/lighting/ibl.glsl)."""
+    moments = brdf_lut_moments(lut).astype(np.float64)
+    rows = len(moments)
+    y = np.clip(np.clip(np.asarray(roughness, np.float64), 0, 1) * rows - 0.5, 0, rows - 1)
+    y0 = np.minimum(np.floor(y).astype(int), rows - 2)
+    fy = (y - y0)[..., None]
+    return (1 - fy) * moments[y0] + fy * moments[y0 + 1]
+
+
+def multiscatter_fresnel(f0, e_avg):
+    f_avg = f0 + (1 - f0) / 21.0
+    return f_avg * f_avg * e_avg / (1 - f_avg * (1 - e_avg))
+
+
+def albedos(base_color, metallic, ab_v, moments):
+    """The albedos of shaders/lighting/brdf.glsl (brdf_albedos): base_color (..., 3), metallic (...)."""
+    m = np.asarray(metallic, np.float64)[..., None]
+    f0 = 0.04 * (1 - m) + base_color * m
+    e_v = ab_v[..., 0] + ab_v[..., 1]
+    e_avg = moments[..., 0] + moments[..., 1]
+    f_ms_d = multiscatter_fresnel(0.04, e_avg)
+    f_ms = (1 - m) * f_ms_d[..., None] + m * multiscatter_fresnel(base_color, e_avg[..., None])
+    return dict(fss_ess=f0 * ab_v[..., 0:1] + ab_v[..., 1:2], e_v=e_v, e_avg=e_avg, f_ms=f_ms, f_ms_d=f_ms_d,
+                e_d=0.04 * ab_v[..., 0] + ab_v[..., 1] + f_ms_d * (1 - e_v),
+                e_d_avg=0.04 * moments[..., 0] + moments[..., 1] + f_ms_d * (1 - e_avg))
+
+
+def cook_torrance_cos(n, v, l, base_color, metallic, roughness, lut):
+    """(..., 3) BRDF × n·l (shaders/lighting/brdf.glsl): single + multiple scattering + diffuse.
+
+    n, v, l (..., 3) unit; base_color (..., 3); metallic, roughness (...); ``lut`` the split-sum LUT
+    the shader samples (its albedos at n·v and n·l and its moments).
+    """
     n_dot_l = np.sum(n * l, axis=-1)
     n_dot_v = np.maximum(np.sum(n * v, axis=-1), MIN_N_DOT_V)
     h = v + l
@@ -54,8 +88,13 @@ def cook_torrance_cos(n, v, l, base_color, metallic, roughness):
     f0 = 0.04 * (1.0 - m) + base_color * m
     f = f0 + (1.0 - f0) * ((1.0 - v_dot_h) ** 5)[..., None]
     spec = (d_ggx(n_dot_h, alpha) * v_smith_correlated(n_dot_v, np.maximum(n_dot_l, 0.0), alpha))[..., None] * f
-    diffuse = (1.0 - m) * (1.0 - f) * base_color / np.pi
-    return np.where((n_dot_l > 0.0)[..., None], (diffuse + spec) * np.maximum(n_dot_l, 0.0)[..., None], 0.0)
+    a = albedos(base_color, metallic, lut_lookup(lut, n_dot_v, roughness), moments_lookup(lut, roughness))
+    ab_l = lut_lookup(lut, np.maximum(n_dot_l, 0.0), roughness)
+    e_l = ab_l[..., 0] + ab_l[..., 1]
+    multiple = a["f_ms"] * ((1 - a["e_v"]) * (1 - e_l) / (np.pi * np.maximum(1 - a["e_avg"], 1e-4)))[..., None]
+    e_d_l = 0.04 * ab_l[..., 0] + ab_l[..., 1] + a["f_ms_d"] * (1 - e_l)
+    diffuse = (1.0 - m) * base_color * ((1 - a["e_d"]) * (1 - e_d_l) / (np.pi * np.maximum(1 - a["e_d_avg"], 1e-4)))[..., None]
+    return np.where((n_dot_l > 0.0)[..., None], (diffuse + multiple + spec) * np.maximum(n_dot_l, 0.0)[..., None], 0.0)
 
 
 # ----------------------------------------------------------------------------- split-sum LUT

@@ -1,0 +1,197 @@
+"""The lighting held against a Monte-Carlo reference of its own BRDF (tests/support/path_tracer.py).
+
+The reference integrates the documented BRDF exactly over the environment (no split sum, no
+prefiltered cube, no LUT); so what differs is only the real-time approximations. This is the
+small configuration (2 metallic × 4 roughness, a 64² probe, 512 samples per pixel on every
+other pixel); ``python -m scripts.pbr_reference`` runs the full one whose tables are in
+docs/runtime.md ("Against a path-traced reference"). Run with ``-s`` to see the tables.
+Bounds: what the small configuration measures, plus a margin of about a third (the reference
+is seeded, so the figures move only when the lighting does).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bake import ibl
+from runtime.scene import Light
+from tests.support import path_tracer as PT
+from tests.support import path_tracer_scenes as S
+from tests.support import pbr_env as P
+
+METALLIC = (0.0, 1.0)
+ROUGHNESS = (0.05, 0.2, 0.5, 1.0)
+LIGHT = Light("key", position=(3.0, 4.0, 8.0), color=(1.0, 0.95, 0.9), intensity=150.0, shadow="none")
+
+
+# ----------------------------------------------------------------------------- the reference itself
+
+@pytest.mark.parametrize("metallic", [0.0, 0.5, 1.0])
+@pytest.mark.parametrize("roughness", [0.05, 0.5, 1.0])
+def test_reference_brdf_is_white_in_the_furnace(metallic, roughness):
+    """The exact BRDF (not the LUT): a white sphere reflects all it receives at every n·v."""
+    mat = PT.Material((1.0, 1.0, 1.0), metallic, roughness)
+    for mu in (0.05, 0.3, 1.0):
+        albedo = PT.directional_albedo("v2", mat, mu, samples=100_000)
+        assert np.all(np.abs(albedo - 1.0) < 0.01), (mu, albedo)
+
+
+def test_reference_reproduces_the_old_models_excess_energy():
+    """The model before issue 10 (diffuse × (1 − F(v·h))) reflected 1.55 at n·v = 0.1, roughness 0.05."""
+    albedo = PT.directional_albedo("v1", PT.Material((1.0, 1.0, 1.0), 0.0, 0.05), 0.1, samples=100_000)
+    assert 1.50 < albedo[0] < 1.60
+
+
+def test_reference_integrator_in_a_constant_environment_gives_the_albedo():
+    """MIS over a constant cube: the estimate is the directional albedo × L, within its own error bars."""
+    env = PT.Environment(np.full((6, 8, 8, 3), 2.0))
+    mat = PT.Material((0.9, 0.6, 0.3), 1.0, 0.5)
+    mu = np.array([0.2, 0.6, 0.95])
+    n = np.tile([0.0, 0.0, 1.0], (3, 1))
+    v = np.stack([np.sqrt(1 - mu * mu), np.zeros(3), mu], axis=1)
+    got, err = PT.render_environment(env, mat, n, v, samples=4096)
+    for k in range(3):
+        expected = 2.0 * PT.directional_albedo("v2", mat, mu[k], samples=200_000)
+        assert np.all(np.abs(got[k] - expected) < 4 * err[k] + 0.005), (mu[k], got[k], expected, err[k])
+
+
+# ----------------------------------------------------------------------------- one BRDF, energy conserving
+
+def _importance_directions(fixed, roughness, count=200_000, seed=3):
+    """Directions (K, 3) around the reflection of unit ``fixed`` (n = +Z) and their pdf (K,): the
+    reference's mixture of GGX visible normals and the cosine (tests/support/path_tracer.py)."""
+    rng = np.random.default_rng(seed)
+    alpha = PT.alpha_of(roughness)
+    u = rng.random((1, count, 3))
+    v = fixed[None]
+    h = PT.sample_vndf(v, alpha, u[..., 0], u[..., 1])
+    spec = 2 * np.sum(v[:, None] * h, -1, keepdims=True) * h - v[:, None]
+    r = np.sqrt(u[..., 0])
+    phi = 2 * np.pi * u[..., 1]
+    cos = np.stack([r * np.cos(phi), r * np.sin(phi), np.sqrt(np.maximum(0, 1 - u[..., 0]))], -1)
+    d = np.where((u[..., 2] < 0.5)[..., None], spec, cos)
+    d = d / np.linalg.norm(d, axis=-1, keepdims=True)
+    pdf = PT._pdf_brdf(v, d, alpha, 0.5)
+    return d[0], pdf[0]
+
+
+@pytest.mark.parametrize("roughness", [0.05, 0.2, 0.5, 1.0])
+def test_white_dielectric_never_reflects_more_than_it_receives(roughness):
+    """The shader's BRDF (its numpy mirror, LUT lookups included), integrated by importance sampling:
+    for a light from any direction the power reflected into all view directions, and for any view
+    direction the albedo over all light directions, are ≤ 1 (and ≈ 1: nothing is lost either)."""
+    lut = ibl.brdf_lut(64, 512)
+    n = np.array([0.0, 0.0, 1.0])
+    white = np.ones(3)
+    most, least = 0.0, 2.0
+    for mu in (0.02, 0.1, 0.3, 0.6, 0.9, 1.0):
+        fixed = np.array([np.sqrt(1 - mu * mu), 0.0, mu])
+        d, pdf = _importance_directions(fixed, roughness)
+        k = len(d)
+        ok = (d[:, 2] > 0) & (pdf > 0)
+        d, pdf = d[ok], pdf[ok]
+        k = len(d)
+        common = (np.broadcast_to(n, (k, 3)), np.broadcast_to(white, (k, 3)), np.zeros(k), np.full(k, roughness), lut)
+        fixed_k = np.broadcast_to(fixed, (k, 3))
+        # light fixed: ∫ f(v, l) n·v dω_v per unit irradiance (cook_torrance_cos gives f·n·l)
+        f_l = P.cook_torrance_cos(common[0], d, fixed_k, *common[1:])[:, 0] / mu
+        out_power = (f_l * d[:, 2] / pdf).sum() / len(ok)
+        # view fixed: the directional albedo ∫ f(v, l) n·l dω_l
+        f_v = P.cook_torrance_cos(common[0], fixed_k, d, *common[1:])[:, 0]
+        albedo = (f_v / pdf).sum() / len(ok)
+        most, least = max(most, out_power, albedo), min(least, out_power, albedo)
+    print(f"\n[energy] white dielectric, roughness {roughness}: reflected energy from {least:.4f} to {most:.4f} "
+          f"(light or view direction n·l, n·v = 0.02 … 1)")
+    # 2·10⁵ samples: ±0.5 %; the old model's diffuse × (1 − F(v·h)) gave 1.55 at n·v = 0.1, roughness 0.05
+    assert most <= 1.01
+    assert least >= 0.98
+
+
+# ----------------------------------------------------------------------------- the lighting vs the reference
+
+@pytest.fixture(scope="module")
+def room():
+    environment = S.bake_room(64, ibl.IBLSettings(lut_size=64, lut_samples=512))
+    return environment, PT.Environment(environment.skybox[..., :3])
+
+
+#: (metallic, roughness) → bounds on the mean and 95th-percentile relative error of the sphere in the small
+#: configuration; measured 8.3 / 25.9 %, 7.7 / 23.3 %, 5.1 / 14.7 %, 4.6 / 11.5 % (dielectric) and
+#: 16.7 / 64.8 %, 11.8 / 38.6 %, 23.0 / 69.0 %, 22.4 / 59.7 % (metal) for roughness 0.05, 0.2, 0.5, 1.
+#: The metals are the split sum's limit under windows and a sun (docs/runtime.md).
+MEAN_BOUNDS = {(0.0, 0.05): 0.11, (0.0, 0.2): 0.10, (0.0, 0.5): 0.07, (0.0, 1.0): 0.065,
+               (1.0, 0.05): 0.22, (1.0, 0.2): 0.16, (1.0, 0.5): 0.30, (1.0, 1.0): 0.30}
+P95_BOUNDS = {(0.0, 0.05): 0.35, (0.0, 0.2): 0.32, (0.0, 0.5): 0.20, (0.0, 1.0): 0.16,
+              (1.0, 0.05): 0.85, (1.0, 0.2): 0.52, (1.0, 0.5): 0.90, (1.0, 1.0): 0.80}
+
+
+def test_environment_lighting_against_the_reference(gl_context, room):
+    environment, env = room
+    frame = S.sphere_grid_frame(gl_context, environment, METALLIC, ROUGHNESS, pixels_per_sphere=32, stride=2)
+    # with SSR off the composite leaves the lighting alone (mirror direction in both)
+    np.testing.assert_allclose(frame.beauty, frame.radiance, rtol=1e-5, atol=1e-6)
+    ref, err = S.reference(frame, env, samples=512)
+    rows = S.compare(frame, ref, err)
+    print("\n" + S.table(rows, "[reference] room probe with windows and sun, lit vs reference"))
+    for r in rows:
+        key = (round(r.material.metallic, 2), round(r.material.roughness, 2))
+        assert r.pixels > 100
+        assert r.noise < 0.06
+        assert r.mean <= MEAN_BOUNDS.get(key, 1.0), key
+        assert r.p95 <= P95_BOUNDS.get(key, 10.0), key
+
+
+def test_point_light_against_the_reference(gl_context):
+    """A point light needs no integral: the exact BRDF (albedos from dense integration) against the
+    shader's (albedos from the LUT): what is left is the LUT's interpolation."""
+    frame = S.sphere_grid_frame(gl_context, None, METALLIC, ROUGHNESS, pixels_per_sphere=32, stride=2, lights=[LIGHT])
+    ref, err = S.reference(frame, None, samples=0, lights=[LIGHT])
+    rows = S.compare(frame, ref, err)
+    print("\n" + S.table(rows, "[reference] point light, lit vs exact BRDF"))
+    # the largest, a smooth metal (roughness 0.2) away from its highlight, where only the multiple-scattering
+    # lobe is left: three small (1 − E) from a LUT (or, in the reference, a 4096-sample table) multiplied
+    for r in rows:
+        assert r.mean < (0.06 if r.material.metallic else 0.01), (r.material, r.mean)
+        assert r.p95 < (0.25 if r.material.metallic else 0.01), (r.material, r.p95)
+
+
+def test_dominant_direction_against_the_mirror_direction(gl_context, room, monkeypatch):
+    """The specular dominant direction (Lagarde & de Rousiers 2014) against the mirror direction, on the
+    rough metals where the split sum's n = v = r hurts most (measured: roughness 1, 22 % → 5 %)."""
+    from runtime.passes import lighting
+
+    environment, env = room
+    errors = {}
+    for dominant in (False, True):
+        monkeypatch.setattr(lighting, "DOMINANT_DIRECTION", dominant)
+        frame = S.sphere_grid_frame(gl_context, environment, (1.0,), (0.5, 1.0), pixels_per_sphere=32, stride=2)
+        ref, err = S.reference(frame, env, samples=512)
+        errors[dominant] = S.compare(frame, ref, err)
+    print()
+    for mirror, dominant in zip(errors[False], errors[True]):
+        print(f"[dominant direction] metal roughness {mirror.material.roughness:.2f}: mean {100 * mirror.mean:.1f} % → "
+              f"{100 * dominant.mean:.1f} %, N·V < 0.3 {100 * mirror.bands[S.NV_BANDS[0]]:.1f} % → "
+              f"{100 * dominant.bands[S.NV_BANDS[0]]:.1f} %")
+    rough_mirror, rough_dominant = errors[False][1], errors[True][1]
+    assert rough_dominant.mean < 0.5 * rough_mirror.mean
+    assert errors[True][0].mean <= errors[False][0].mean + 0.01
+
+
+@pytest.mark.parametrize("metallic, roughness, view", [(1.0, 0.5, (-0.6, 0.5, 0.3)), (0.0, 0.3, (0.3, 0.2, 0.9))])
+def test_mitsuba_path_tracer_checks_the_numpy_integrator(metallic, roughness, view):
+    """Mitsuba 3 (``path``, depth 2, its own emitter sampling) with Penumbra's BRDF as a Python plugin
+    against the numpy integrator, same (n, v), the room probe with windows and sun: the integrators agree
+    (measured 0.1–0.6 % at 16 k samples each; tests/support/path_tracer_mitsuba.py)."""
+    pytest.importorskip("mitsuba")
+    from tests.support import path_tracer_mitsuba as M
+
+    mat = PT.Material((0.8, 0.8, 0.8), metallic, roughness)
+    v = np.asarray(view, np.float64) / np.linalg.norm(view)
+    mitsuba = M.render(S.room_radiance, mat, v, spp=128, size=8, width=512)
+    env = PT.Environment(S.room_cube(128))
+    ours, err = PT.render_environment(env, mat, np.array([[0.0, 0.0, 1.0]]), v[None], samples=16384)
+    relative = np.abs(mitsuba - ours[0]) / ours[0]
+    print(f"\n[mitsuba] metallic {metallic} roughness {roughness}: Mitsuba {np.round(mitsuba, 4)}, numpy "
+          f"{np.round(ours[0], 4)} ± {np.round(err[0], 4)}: {100 * relative.max():.2f} %")
+    assert relative.max() < 0.03
