@@ -7,6 +7,8 @@ the penumbra MAE against the Monte-Carlo reference of tests/test_soft_shadow.py
 for each setting of the gradient, one at a time from the defaults, plus how
 well the independent wedges classify pixels (wedge pixels the reference sees
 fully occluded or fully lit, reference penumbra pixels outside every wedge).
+``--table`` prints instead the table of docs/soft-shadows.md: ``soft``, ``wedge``, ``pcss`` and the blurred
+hard shadow (its best sigma, chosen with the reference) on every scene, penumbra and all-pixel MAE / RMSE.
 """
 
 from __future__ import annotations
@@ -26,6 +28,15 @@ from tests.test_soft_shadow import _reference, _render
 
 SETTINGS = [
     ("defaults", {}),
+    ("before the fixes", {"center_mode": "shadow", "fallback_disk": "screen", "fallback_taps": 16,
+                          "fallback_rotate": True}),
+    ("center_mode shadow", {"center_mode": "shadow"}),
+    ("fallback_disk screen (16, turned)", {"fallback_disk": "screen", "fallback_taps": 16, "fallback_rotate": True}),
+    ("fallback_disk light", {"fallback_disk": "light"}),
+    ("fallback_disk light, shadow", {"fallback_disk": "light", "center_mode": "shadow", "fallback_taps": 32}),
+    ("fallback_taps 16", {"fallback_taps": 16}),
+    ("fallback_taps 32", {"fallback_taps": 32}),
+    ("fallback_rotate", {"fallback_rotate": True}),
     ("profile sin (original)", {"profile": "sin"}),
     ("profile sin_half", {"profile": "sin_half"}),
     ("profile linear", {"profile": "linear"}),
@@ -58,9 +69,14 @@ def cases(pack: Path | None):
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--pack", type=Path, default=Path("assets_built/demo.pack"))
+    parser.add_argument("--table", action="store_true", help="the methods' table against Monte Carlo only")
     args = parser.parse_args(argv)
     ctx = create_context()
     scenes = cases(args.pack)
+    if args.table:
+        table(ctx, scenes)
+        ctx.release()
+        return 0
     refs, rows = {}, []
     print(f"{'wedges':<18} {'wedge px':>8} {'ref umbra':>10} {'ref lit':>8} {'pen missed':>10}")
     for name, scene, view in scenes:
@@ -100,6 +116,24 @@ def main(argv=None) -> int:
               + f"{np.mean(values):>9.4f}")
     ctx.release()
     return 0
+
+
+def table(ctx, scenes) -> None:
+    """soft, wedge, pcss, blur (best sigma): penumbra MAE / RMSE and all-pixel MAE / RMSE per scene."""
+    from tests.test_soft_shadow import _measure
+
+    print(f"{'scene':<18} {'method':<6} {'pen MAE':>8} {'pen RMSE':>9} {'all MAE':>8} {'all RMSE':>9}  note")
+    for name, scene, view in scenes:
+        result = _measure(ctx, scene, view)
+        wedge = _render(ctx, scene, {"lamp": "wedge"}, view)
+        figures = dict(result["figures"])
+        figures["wedge"] = raytrace.soft_errors(wedge["visibility:lamp"], result["ref"], result["covered"],
+                                                result["region"])
+        for method in ("soft", "wedge", "pcss", "blur"):
+            f = figures[method]
+            note = f"sigma {f['sigma']} px" if method == "blur" else ""
+            print(f"{name:<18} {method:<6} {f['mae_penumbra']:>8.4f} {f['rmse_penumbra']:>9.4f} "
+                  f"{f['mae_all']:>8.4f} {f['rmse_all']:>9.4f}  {note}", flush=True)
 
 
 if __name__ == "__main__":

@@ -105,16 +105,20 @@ def measured(ctx, demo_scene):
     return results
 
 
-# Bounds: measured (soft, pcss, blur with its best sigma) at SIZE on llvmpipe, plus about 25 % (docs/soft-shadows.md):
+# Bounds: measured (soft after the fixes of issue 9, pcss, blur with its best sigma) at SIZE on llvmpipe,
+# plus 25 % rounded up (docs/soft-shadows.md; scripts/soft_sweep.py --table):
 # label -> method -> (MAE in the penumbra, RMSE in the penumbra, MAE over all covered pixels)
 BOUNDS = {
-    "box_over_plane": {"soft": (0.031, 0.064, 0.0018), "pcss": (0.034, 0.063, 0.0022), "blur": (0.038, 0.076, 0.0050)},
-    "two_overlapping": {"soft": (0.051, 0.100, 0.0057), "pcss": (0.053, 0.085, 0.0062), "blur": (0.088, 0.142, 0.013)},
-    "thin_pole": {"soft": (0.059, 0.099, 0.0023), "pcss": (0.056, 0.088, 0.0022), "blur": (0.099, 0.159, 0.0038)},
-    "far_above": {"soft": (0.045, 0.072, 0.0060), "pcss": (0.038, 0.057, 0.0050), "blur": (0.052, 0.066, 0.0070)},
-    "large_light": {"soft": (0.053, 0.108, 0.0063), "pcss": (0.041, 0.062, 0.0048), "blur": (0.083, 0.149, 0.014)},
-    "demo main": {"soft": (0.090, 0.162, 0.014), "pcss": (0.051, 0.109, 0.0077), "blur": (0.119, 0.195, 0.020)},
-    "demo sculpture": {"soft": (0.076, 0.177, 0.0082), "pcss": (0.064, 0.214, 0.0054), "blur": (0.089, 0.154, 0.0087)},
+    "box_over_plane": {"soft": (0.031, 0.064, 0.0018), "pcss": (0.034, 0.063, 0.0022), "blur": (0.039, 0.076, 0.0049)},
+    "two_overlapping": {"soft": (0.051, 0.11, 0.0057), "pcss": (0.053, 0.085, 0.0062), "blur": (0.089, 0.15, 0.013)},
+    "thin_pole": {"soft": (0.053, 0.091, 0.002), "pcss": (0.056, 0.088, 0.0022), "blur": (0.099, 0.16, 0.0038)},
+    "far_above": {"soft": (0.044, 0.071, 0.0058), "pcss": (0.039, 0.057, 0.005), "blur": (0.052, 0.066, 0.007)},
+    "large_light": {"soft": (0.053, 0.11, 0.0062), "pcss": (0.041, 0.062, 0.0048), "blur": (0.083, 0.15, 0.014)},
+    "knot": {"soft": (0.13, 0.23, 0.036), "pcss": (0.063, 0.13, 0.018), "blur": (0.096, 0.15, 0.032)},
+    "large_light_close": {"soft": (0.094, 0.18, 0.054), "pcss": (0.16, 0.22, 0.077), "blur": (0.1, 0.15, 0.057)},
+    "far_below": {"soft": (0.045, 0.084, 0.0058), "pcss": (0.042, 0.062, 0.0055), "blur": (0.045, 0.06, 0.0063)},
+    "demo main": {"soft": (0.082, 0.16, 0.013), "pcss": (0.05, 0.11, 0.0077), "blur": (0.12, 0.2, 0.02)},
+    "demo sculpture": {"soft": (0.076, 0.18, 0.008), "pcss": (0.066, 0.22, 0.0055), "blur": (0.092, 0.16, 0.0088)},
 }
 
 
@@ -146,6 +150,42 @@ def test_soft_beats_the_best_blur_on_simple_convex_casters(measured, label):
     assert figures["soft"]["mae_penumbra"] < 0.9 * figures["blur"]["mae_penumbra"]
     assert figures["soft"]["rmse_penumbra"] < figures["blur"]["rmse_penumbra"]
     assert figures["soft"]["mae_penumbra"] < 0.35 * figures["hard"]["mae_penumbra"]
+
+
+# The knot is the exception: soft 0.102 against the best blur's 0.076 (0.103 before the fixes: the gradient
+# searches across wedges that cross the tube's own umbra, docs/soft-shadows.md). far_below is close: 0.0354 / 0.0359.
+AHEAD_OF_BLUR = ["box_over_plane", "two_overlapping", "thin_pole", "far_above", "large_light", "large_light_close",
+                 "far_below", "demo main", "demo sculpture"]
+
+#: soft's penumbra MAE before the fixes of issue 9 (the caster between the point and the light; 48 bilinear,
+#: unturned fallback taps): the fixed method is no worse on any scene.
+SMOOTH_STEP = 0.06  # measured 0.057 (48 bilinear taps, unturned) against 0.065 before the fixes (16, turned)
+BEFORE_FIXES = {"box_over_plane": 0.0247, "two_overlapping": 0.0409, "thin_pole": 0.0472, "far_above": 0.0361,
+                "large_light": 0.0426, "knot": 0.1031, "large_light_close": 0.0784, "far_below": 0.0360,
+                "demo main": 0.0724, "demo sculpture": 0.0620}
+
+
+@pytest.mark.parametrize("label", AHEAD_OF_BLUR)
+def test_soft_is_ahead_of_the_best_blur(measured, label):
+    figures = measured[label]["figures"]
+    assert figures["soft"]["mae_penumbra"] < figures["blur"]["mae_penumbra"], (label, figures)
+
+
+def test_soft_is_no_worse_than_before_the_fixes(measured):
+    for label, before in BEFORE_FIXES.items():
+        assert measured[label]["figures"]["soft"]["mae_penumbra"] <= before + 2e-4, label
+
+
+def test_fallback_is_smooth_on_the_demo(measured):
+    """Neighbouring fallback pixels of the demo's main view (the pillar's shadow) differ little: the taps
+    are bilinear and their disk does not turn per pixel (the first fallback's 16 turned taps made blotches)."""
+    soft = measured["demo main"]["soft"]
+    fb = soft["gradient"][..., 1] < 0
+    vis = soft["visibility:lamp"]
+    both = fb[:, 1:] & fb[:, :-1]
+    step = np.abs(vis[:, 1:] - vis[:, :-1])[both]
+    print(f"\nfallback pixels {int(fb.sum())}, mean step between neighbours {step.mean():.4f}")
+    assert both.sum() > 200 and step.mean() < SMOOTH_STEP
 
 
 @pytest.mark.parametrize("label", ["box_over_plane", "two_overlapping", "far_above", "large_light"])
@@ -202,7 +242,7 @@ def test_mask_classes_and_strength(measured):
     assert 0.0 <= vis[pen].min() and vis[pen].max() <= 1.0 and 0.2 < vis[pen].mean() < 0.8
     # the gradient's record: reads per penumbra fragment within the algorithm's count
     g = soft["gradient"]
-    assert g[..., 3][pen].max() <= texture_reads_per_fragment(3, 2, 4, "hard_disk") == 2 + 2 * 3 * (2 + 4) + 16
+    assert g[..., 3][pen].max() <= texture_reads_per_fragment(3, 2, 4, "hard_disk") == 2 + 2 * 3 * (2 + 4) + 48 + 1
     assert g[..., 3][pen].min() > 2
 
 

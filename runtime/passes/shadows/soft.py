@@ -6,7 +6,7 @@ gradient instead of the paper's per-wedge visibility); docs/soft-shadows.md
 has the derivation, the measurements behind the defaults and the limits.
 
 Reads (``inputs``): the G-buffer's ``depth_stencil`` (depth test LESS, no
-depth writes) and ``position``; the scene's casters (positions + adjacency)
+depth writes), ``position`` and ``normal`` (the ``light`` fallback disk); the scene's casters (positions + adjacency)
 and their shadow centers (``Caster.center``). Writes: the G-buffer's
 stencil, and, declared as outputs scoped to the light (``mask:<light>``,
 ...; in :attr:`textures` by the local names below) -- ``mask`` and
@@ -40,8 +40,8 @@ Steps (each a sub-step of the frame, see :meth:`steps`):
    two-sided stencil in one draw per caster like the volumes. Wedges are
    independent (none knows its neighbours).
 3. ``mask``: stencil == 0 copies ``hard``; stencil != 0 writes R = 0.5.
-4. ``gradient``: per penumbra pixel, the direction to the nearest shadow
-   center on the screen, ``directions`` directions within ``alpha`` of it and
+4. ``gradient``: per penumbra pixel, the direction to the shadow center of
+   the caster between the point and the light (``center_mode``), ``directions`` directions within ``alpha`` of it and
    as many opposite, a search along each for the nearest umbra (first
    group) and lit (second group) pixel, and f(R_light, R_shadow) by
    ``profile`` (shaders/shadows/soft/gradient.frag has the formulas); where
@@ -52,12 +52,16 @@ Parameters (attributes; change them between runs, except ``directions``,
 ``directions`` N per group (3), ``alpha_deg`` half-angle of each group's
 fan (45), ``linear_steps`` L (2) and ``binary_steps`` B (4) per direction
 (texture reads per penumbra fragment at most 2 + 2 N (L + B), plus
-:data:`FALLBACK_TAPS` with the fallback), ``profile`` one of
+``fallback_taps`` (+ 1) with the fallback), ``profile`` one of
 :data:`PROFILES` (``"disc"``; ``"sin"`` is the original's form),
-``center_mode`` one of :data:`CENTER_MODES` (``"shadow"``; ``"object"`` is
+``center_mode`` one of :data:`CENTER_MODES` (``"between"``: the caster whose
+bounding sphere the segment point -> light passes through; ``"shadow"`` the
+nearest on the screen, both moved to the point's light distance; ``"object"`` is
 the original's), ``fallback`` one of :data:`FALLBACKS` (``"hard_disk"``;
 ``"none"`` is the original's, ``"hard_disk_everywhere"`` a measurement
-variant that skips the gradient), ``search_scale`` (0.5 x the penumbra
+variant that skips the gradient), ``fallback_taps`` (48), ``fallback_disk``
+one of :data:`FALLBACK_DISKS` (``"screen_bilinear"``), ``fallback_rotate``
+(False: the taps' disk does not turn per pixel), ``search_scale`` (0.5 x the penumbra
 width estimated from the nearest caster's bounding sphere),
 ``min_search_px`` (2) / ``max_search_px`` (default 0.2 x the frame height).
 Every default is the best of a measurement against Monte-Carlo ground
@@ -98,20 +102,25 @@ from runtime.passes.shadows.volume import VOLUME_VERTEX, ShadowVolumePass
 from runtime.scene import Light
 
 PROFILES = ("sin", "sin_half", "disc", "linear")  # index = the shader's u_profile
-CENTER_MODES = ("object", "shadow")  # index = the shader's u_center_mode
+CENTER_MODES = ("object", "shadow", "between")  # index = the shader's u_center_mode
 
 DEFAULT_DIRECTIONS = 3
 DEFAULT_ALPHA_DEG = 45.0
 DEFAULT_LINEAR_STEPS = 2
 DEFAULT_BINARY_STEPS = 4
 DEFAULT_PROFILE = "disc"
-DEFAULT_CENTER_MODE = "shadow"
+DEFAULT_CENTER_MODE = "between"
 DEFAULT_SEARCH_SCALE = 0.5
 DEFAULT_MIN_SEARCH_PX = 2.0
 DEFAULT_MAX_SEARCH_FRACTION = 0.2
 FALLBACKS = ("none", "hard_disk", "hard_disk_everywhere")  # index = the shader's u_fallback
 DEFAULT_FALLBACK = "hard_disk"
-FALLBACK_TAPS = 16
+FALLBACK_TAPS = 48  # default taps of the fallback's disk (the original fallback had 16)
+#: index = the shader's u_fallback_disk: the fallback's disk of hard-mask taps -- ``screen`` (a screen disk,
+#: nearest texel: the first fallback), ``light`` (the light's disc through the occluder, on the receiver's
+#: tangent plane, bilinear), ``screen_bilinear`` (the screen disk, bilinear taps)
+FALLBACK_DISKS = ("screen", "light", "screen_bilinear")
+DEFAULT_FALLBACK_DISK = "screen_bilinear"
 
 
 #: The outputs soft declares besides ``mask`` and ``visibility`` (each scoped to the light).
@@ -141,11 +150,6 @@ def shadow_centers(casters) -> tuple[np.ndarray, list[str]]:
     return np.asarray(rows, np.float32).reshape(-1, 4), notes
 
 
-def texture_reads_per_fragment(directions: int, linear_steps: int, binary_steps: int, fallback: str = "none") -> int:
-    """Worst-case texture reads of one penumbra fragment of the gradient: 2 + 2 N (L + B) (+ FALLBACK_TAPS)."""
-    return 2 + 2 * directions * (linear_steps + binary_steps) + (FALLBACK_TAPS if fallback != "none" else 0)
-
-
 class ShadowCenters:
     """The shadow centers of a scene's casters (:func:`shadow_centers`), computed again only when the
     casters change: another list of casters, or a caster whose positions or center were replaced."""
@@ -166,9 +170,11 @@ class ShadowCenters:
         return True
 
 
-def texture_reads_per_fragment(directions: int, linear_steps: int, binary_steps: int, fallback: str = "none") -> int:
-    """Worst-case texture reads of one penumbra fragment of the gradient: 2 + 2 N (L + B) (+ FALLBACK_TAPS)."""
-    return 2 + 2 * directions * (linear_steps + binary_steps) + (FALLBACK_TAPS if fallback != "none" else 0)
+def texture_reads_per_fragment(directions: int, linear_steps: int, binary_steps: int, fallback: str = "none",
+                               fallback_taps: int = FALLBACK_TAPS) -> int:
+    """Worst-case texture reads of one penumbra fragment of the gradient: 2 + 2 N (L + B) (+ the fallback's taps,
+    + 1 for the normal with the ``light`` disk)."""
+    return 2 + 2 * directions * (linear_steps + binary_steps) + (fallback_taps + 1 if fallback != "none" else 0)
 
 
 class SoftShadowPass(ShadowPass):
@@ -179,7 +185,7 @@ class SoftShadowPass(ShadowPass):
     """
 
     method = "soft"
-    inputs = ("depth_stencil", "position")
+    inputs = ("depth_stencil", "position", "normal")
     local_outputs = SHADOW_OUTPUTS + (HARD, HARD_VISIBILITY, GRADIENT)
 
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping, light: Light, *,
@@ -188,6 +194,8 @@ class SoftShadowPass(ShadowPass):
                  profile: str = DEFAULT_PROFILE, center_mode: str = DEFAULT_CENTER_MODE,
                  search_scale: float = DEFAULT_SEARCH_SCALE, min_search_px: float = DEFAULT_MIN_SEARCH_PX,
                  max_search_px: float | None = None, fallback: str = DEFAULT_FALLBACK,
+                 fallback_taps: int = FALLBACK_TAPS, fallback_disk: str = DEFAULT_FALLBACK_DISK,
+                 fallback_rotate: bool = False,
                  bias: float | None = None, falloff: float = DEFAULT_FALLOFF):
         directions, linear_steps, binary_steps = int(directions), int(linear_steps), int(binary_steps)
         if not 1 <= directions <= 32:
@@ -202,6 +210,9 @@ class SoftShadowPass(ShadowPass):
         self.profile = profile
         self.center_mode = center_mode
         self.fallback = fallback
+        self.fallback_taps = int(fallback_taps)
+        self.fallback_disk = fallback_disk
+        self.fallback_rotate = bool(fallback_rotate)
         self.search_scale = float(search_scale)
         self.min_search_px = float(min_search_px)
         self.max_search_px = (DEFAULT_MAX_SEARCH_FRACTION * self.size[1] if max_search_px is None
@@ -217,8 +228,7 @@ class SoftShadowPass(ShadowPass):
             self._mask_vao = gl.fullscreen("shadows/soft/mask.frag")
             self._gradient_vao = gl.fullscreen(
                 "shadows/soft/gradient.frag",
-                defines={"DIRECTIONS": directions, "LINEAR_STEPS": linear_steps, "BINARY_STEPS": binary_steps,
-                         "FALLBACK_TAPS": FALLBACK_TAPS},
+                defines={"DIRECTIONS": directions, "LINEAR_STEPS": linear_steps, "BINARY_STEPS": binary_steps},
             )
             targets = gl.textures((*SHADOW_OUTPUTS, GRADIENT), self.size)
             self.mask_fbo = gl.framebuffer([targets["mask"]])
@@ -229,6 +239,8 @@ class SoftShadowPass(ShadowPass):
             self.gradient_fbo = gl.framebuffer([targets["visibility"], targets["gradient"]])
             self._centers = gl.buffer(self._center_bytes())
         hard = self.volume.textures
+        hard["mask"].filter = (moderngl.LINEAR, moderngl.LINEAR)  # the fallback's bilinear taps (texelFetch elsewhere)
+        hard["mask"].repeat_x = hard["mask"].repeat_y = False
         self._targets = {**targets, "hard": hard["mask"], "hard_visibility": hard["visibility"]}
 
     def _check_choices(self) -> None:
@@ -238,6 +250,10 @@ class SoftShadowPass(ShadowPass):
             raise ValueError(f"center_mode must be one of {', '.join(CENTER_MODES)}, got {self.center_mode!r}")
         if self.fallback not in FALLBACKS:
             raise ValueError(f"fallback must be one of {', '.join(FALLBACKS)}, got {self.fallback!r}")
+        if self.fallback_disk not in FALLBACK_DISKS:
+            raise ValueError(f"fallback_disk must be one of {', '.join(FALLBACK_DISKS)}, got {self.fallback_disk!r}")
+        if not 1 <= int(self.fallback_taps) <= 256:
+            raise ValueError(f"fallback_taps must be in [1, 256], got {self.fallback_taps}")
 
     @property
     def light(self) -> Light:
@@ -275,7 +291,8 @@ class SoftShadowPass(ShadowPass):
     @property
     def reads_per_fragment(self) -> int:
         """Worst-case texture reads of a penumbra fragment in the gradient step."""
-        return texture_reads_per_fragment(self.directions, self.linear_steps, self.binary_steps, self.fallback)
+        return texture_reads_per_fragment(self.directions, self.linear_steps, self.binary_steps, self.fallback,
+                                          self.fallback_taps)
 
     def _sub_steps(self, camera: Camera) -> list[tuple[str, callable]]:
         return [
@@ -351,10 +368,14 @@ class SoftShadowPass(ShadowPass):
             "u_max_search_px": max(self.max_search_px, self.min_search_px),
             "u_center_count": int(len(self.centers)),
             "u_fallback": FALLBACKS.index(self.fallback),
+            "u_fallback_taps": int(self.fallback_taps),
+            "u_fallback_disk": FALLBACK_DISKS.index(self.fallback_disk),
+            "u_fallback_rotate": int(bool(self.fallback_rotate)),
         }
         self.resolve(self.gradient_fbo, self._gradient_vao, values,
                      samplers={"u_mask": self._targets["mask"], "u_position": self.input["position"],
-                               "u_hard": self._targets["hard"]})
+                               "u_hard": self._targets["hard"], "u_normal": self.input["normal"]},
+                     optional=("u_normal", "u_fallback_disk", "u_fallback_rotate"))
 
     def read_counts(self) -> np.ndarray:
         """(H, W) float32 wedge counts (top row first) of the last run: exact, they cannot wrap."""

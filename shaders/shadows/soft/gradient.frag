@@ -31,7 +31,7 @@
 // 5. Where no umbra pixel lies within the search radius along any direction
 //    (penumbrae of a thin or many-parted caster overlap and the wedges left
 //    no umbra: the original has nothing to search for), u_fallback 1 takes
-//    f = the shadowed fraction of FALLBACK_TAPS taps of the hard mask (the
+//    f = the shadowed fraction of u_fallback_taps taps of the hard mask (the
 //    light's centre) on a Vogel disk of radius 2 r (d_p - d_c) / d_c / 2
 //    (the penumbra half-width for an occluder at the nearest centre's
 //    distance d_c), in pixels at the fragment's depth: the convolution of
@@ -43,7 +43,7 @@
 // seen on a receiver at d_p, in pixels at the fragment's depth, times
 // u_search_scale, clamped to [u_min_search_px, u_max_search_px].
 //
-// FALLBACK_TAPS (a define) taps for step 5.
+// u_fallback_taps taps for step 5; u_fallback_disk chooses their disk (soft.py FALLBACK_DISKS).
 //
 // Outputs: visibility R32F; gradient RGBA16F (debug, AOV-free):
 // R_light px, R_shadow px, search radius px, texture reads of this fragment.
@@ -56,13 +56,17 @@ uniform vec3 u_light;           // light centre, world metres
 uniform float u_radius;         // light radius, metres
 uniform float u_alpha;          // radians
 uniform int u_profile;
-uniform int u_center_mode;      // 0: the centre; 1: the centre moved to the fragment's light distance
+uniform int u_center_mode;      // 0: the centre; 1: the centre moved to the fragment's light distance; 2: as 1, of the caster between the point and the light
 uniform float u_search_scale;
 uniform float u_min_search_px;
 uniform float u_max_search_px;
 uniform int u_center_count;
 uniform sampler2D u_hard;       // RG16F hard mask of the light's centre (R = 1 shadowed)
 uniform int u_fallback;         // 0: none (the original), 1: hard-mask disk where no umbra is found
+uniform sampler2D u_normal;     // G-buffer normal (xyz world, facing the camera)
+uniform int u_fallback_taps;    // taps of the fallback's disk
+uniform int u_fallback_disk;    // 0 screen disk, nearest texel; 1 the light's disc on the receiver's tangent plane, bilinear; 2 screen disk, bilinear
+uniform int u_fallback_rotate;  // 1: the disk turns per pixel by the 4x4 table
 
 // Shadow centres: xyz world metres, w = the caster's bounding radius (metres).
 layout(std430, binding = 0) readonly buffer Centers { vec4 centers[]; };
@@ -153,7 +157,7 @@ void main()
     vec2 target = frag;
     for (int i = 0; i < u_center_count; ++i) {
         vec3 c = centers[i].xyz;
-        if (u_center_mode == 1) {
+        if (u_center_mode >= 1) {
             vec3 rel = c - u_light;
             c = u_light + rel * (d_p / max(length(rel), 1e-6));
         }
@@ -168,6 +172,33 @@ void main()
             target = s;
         }
     }
+    if (u_center_mode == 2) {
+        // The caster between the point and the light: the bounding sphere nearest (relative to its radius
+        // plus the light cone's radius there) to the segment from the point to the light's centre.
+        vec3 seg = u_light - p.xyz;
+        float seg2 = max(dot(seg, seg), 1e-12);
+        float pick_score = 1.0;
+        int pick = -1;
+        for (int i = 0; i < u_center_count; ++i) {
+            vec4 c = centers[i];
+            float s = clamp(dot(c.xyz - p.xyz, seg) / seg2, 0.0, 1.0);
+            float score = distance(c.xyz, p.xyz + s * seg) / max(c.w + u_radius * s, 1e-6);
+            if (score < pick_score) {
+                pick_score = score;
+                pick = i;
+            }
+        }
+        if (pick >= 0) {
+            vec3 rel = centers[pick].xyz - u_light;
+            vec3 c = u_light + rel * (d_p / max(length(rel), 1e-6));
+            vec4 clip = u_view_proj * vec4(c, 1.0);
+            if (clip.w > 1e-6) {
+                nearest = pick;
+                target = (clip.xy / clip.w * 0.5 + 0.5) * u_size;
+                best = dot(target - frag, target - frag);
+            }
+        }
+    }
     vec2 toward = vec2(1.0, 0.0);
     float alpha = PI;
     if (nearest >= 0 && best > 0.25) {
@@ -179,6 +210,7 @@ void main()
     // fallback's disk from the penumbra width of an occluder at its centre.
     float radius = u_max_search_px;
     float half_width = 0.5 * u_max_search_px;
+    float d_c_fb = max(d_p, 1e-3);
     if (nearest >= 0) {
         vec4 c = centers[nearest];
         float d_c = max(distance(c.xyz, u_light), max(2.0 * u_radius, 1e-3));
@@ -187,6 +219,7 @@ void main()
         float width = 2.0 * u_radius * max(d_p - d_n, 0.0) / d_n;
         radius = clamp(u_search_scale * width * scale, u_min_search_px, u_max_search_px);
         half_width = clamp(u_radius * max(d_p - d_c, 0.0) / d_c * scale, 1.0, u_max_search_px);
+        d_c_fb = d_c;
     }
 
     // 2-3. Two groups of N directions, a search along each.
@@ -216,17 +249,53 @@ void main()
     // 5. No umbra within reach: the hard shadow over the light's footprint.
     if ((!umbra_found && u_fallback == 1) || u_fallback == 2) {
         const float GOLDEN_ANGLE = 2.39996322972865332;
-        float turn = 2.0 * PI * jitter;
-        int shadowed = 0;
-        for (int i = 0; i < FALLBACK_TAPS; ++i) {
-            float rad = half_width * sqrt((float(i) + 0.5) / float(FALLBACK_TAPS));
-            float ang = float(i) * GOLDEN_ANGLE + turn;
-            ivec2 q = clamp(ivec2(floor(frag + rad * vec2(cos(ang), sin(ang)))), ivec2(0), ivec2(u_size) - 1);
-            ++reads;
-            if (texelFetch(u_hard, q, 0).r > 0.5)
-                ++shadowed;
+        float turn = u_fallback_rotate == 1 ? 2.0 * PI * jitter : 0.0;
+        float shadowed = 0.0;
+        if (u_fallback_disk == 0) {
+            for (int i = 0; i < u_fallback_taps; ++i) {
+                float rad = half_width * sqrt((float(i) + 0.5) / float(u_fallback_taps));
+                float ang = float(i) * GOLDEN_ANGLE + turn;
+                ivec2 q = clamp(ivec2(floor(frag + rad * vec2(cos(ang), sin(ang)))), ivec2(0), ivec2(u_size) - 1);
+                ++reads;
+                if (texelFetch(u_hard, q, 0).r > 0.5)
+                    shadowed += 1.0;
+            }
         }
-        f = float(shadowed) / float(FALLBACK_TAPS);
+        if (u_fallback_disk == 2) {
+            for (int i = 0; i < u_fallback_taps; ++i) {
+                float rad = half_width * sqrt((float(i) + 0.5) / float(u_fallback_taps));
+                float ang = float(i) * GOLDEN_ANGLE + turn;
+                ++reads;
+                shadowed += texture(u_hard, clamp((frag + rad * vec2(cos(ang), sin(ang))) / u_size,
+                                                  0.5 / u_size, 1.0 - 0.5 / u_size)).r;
+            }
+        }
+        if (u_fallback_disk == 1) {
+            // The light's disc seen through an occluder at d_c, on the receiver's tangent plane: offsets of
+            // radius r (d_p - d_c) / d_c perpendicular to the light ray, each moved along its ray from the
+            // light's centre onto the tangent plane, projected and read bilinearly.
+            ++reads;
+            vec3 n = texelFetch(u_normal, pixel, 0).xyz;
+            vec3 ray = p.xyz - u_light;
+            vec3 w = ray / max(length(ray), 1e-6);
+            vec3 a = normalize(abs(w.y) < 0.9 ? cross(w, vec3(0.0, 1.0, 0.0)) : cross(w, vec3(1.0, 0.0, 0.0)));
+            vec3 b = cross(w, a);
+            float world = u_radius * max(d_p - d_c_fb, 0.0) / d_c_fb;
+            float plane = dot(n, ray);
+            for (int i = 0; i < u_fallback_taps; ++i) {
+                float rad = world * sqrt((float(i) + 0.5) / float(u_fallback_taps));
+                float ang = float(i) * GOLDEN_ANGLE + turn;
+                vec3 q = p.xyz + rad * (cos(ang) * a + sin(ang) * b);
+                float den = dot(n, q - u_light);
+                if (abs(den) > 1e-4 * abs(plane) && plane / den > 0.0)
+                    q = u_light + (q - u_light) * (plane / den);
+                vec4 clip = u_view_proj * vec4(q, 1.0);
+                vec2 s = (clip.xy / max(clip.w, 1e-6) * 0.5 + 0.5);
+                ++reads;
+                shadowed += texture(u_hard, clamp(s, 0.5 / u_size, 1.0 - 0.5 / u_size)).r;
+            }
+        }
+        f = shadowed / float(u_fallback_taps);
         r_shadow = -half_width;  // recorded as negative: the fallback decided
     }
     out_visibility = 1.0 - f;
