@@ -80,6 +80,9 @@ UNIT_STEP = 1e-5  # normals and texture coordinates
 REFLECTIONS_EYE = [1.2, 0.45, 2.7]
 REFLECTIONS_TARGET = [-0.3, 0.3, -1.5]
 
+KEY_POSITION = [-3.2, 2.2, 1.4]  # point light, front-left, low: long hard shadows
+LAMP_POSITION = [0.4, 2.6, -0.2]  # sphere light above the knot: a wide penumbra on the floor
+
 SUN_ELEVATION_DEG = 35.0
 SUN_U = 0.625  # longitude of the sun in the equirect map (u = 0.625: between -Z and +X)
 SUN_RADIANCE = 5.0e3  # linear radiance at the centre of the disc
@@ -710,7 +713,7 @@ def floor_tiles() -> tuple[np.ndarray, np.ndarray]:
     )
     veins = (1 - np.abs(np.sin(np.pi * (1.5 * fu + 2.5 * fv + warp)))) ** 10
     light = ((tu + tv) % 2 == 0)[..., None]
-    base = np.where(light, [0.72, 0.68, 0.60], [0.02, 0.02, 0.025])  # near-black granite shows reflections
+    base = np.where(light, [0.72, 0.68, 0.60], [0.07, 0.07, 0.075])  # dark granite: shows reflections, and still the shadows on it
     vein = np.where(light, [0.35, 0.33, 0.30], [0.30, 0.29, 0.28])
     albedo = base + (vein - base) * (0.7 * veins)[..., None]
     grout_width = 0.012  # in tile units on each side of the edge: 3 texels in all
@@ -917,14 +920,20 @@ def scene_document(sculpture_centroid: np.ndarray) -> dict:
         # an open caster: its border edges are always silhouettes.
         placed("curtain", "meshes/curtain.obj", "fabric", [-3.5, 0.1, 0.6], 90.0, auto_caster(lod=0.5)),
     ]
+    # The two lights stand on either side of the sculpture's floor so that their shadows cross
+    # there (the view "sculpture"), and each one is the stronger light where the other's shadow
+    # falls. The key is low in the front-left corner: its hard shadows run long across the
+    # floor towards the back wall (the sculpture's, the curtain's on the left wall). The lamp
+    # hangs 1.25 m above the floating knot (r = 0.15 m), so the knot's
+    # shadow on the floor is mostly penumbra. tests/test_demo_scene.py measures both in `ldr`.
     lights = [
         {
-            "name": "key", "type": "point", "position": [1.2, 2.7, 1.2], "color": [1.0, 0.95, 0.88],
-            "intensity": 25.0, "radius": 0.0, "shadow": "volume", "particles": 0,
+            "name": "key", "type": "point", "position": KEY_POSITION, "color": [1.0, 0.95, 0.88],
+            "intensity": 28.0, "radius": 0.0, "shadow": "volume", "particles": 0,
         },
         {
-            "name": "lamp", "type": "sphere", "position": [-1.4, 2.5, 1.0], "color": [1.0, 0.8, 0.6],
-            "intensity": 15.0, "radius": 0.15, "shadow": "soft", "particles": 256,
+            "name": "lamp", "type": "sphere", "position": LAMP_POSITION, "color": [1.0, 0.8, 0.6],
+            "intensity": 30.0, "radius": 0.15, "shadow": "soft", "particles": 256,
         },
     ]
     views = [
@@ -940,7 +949,7 @@ def scene_document(sculpture_centroid: np.ndarray) -> dict:
         "scene": {"name": "demo"},
         # The sky lights the room through its open top, while IBL sees no walls:
         # scaled down, it fills the shadows without washing them out.
-        "environment": {"map": "env/sky.exr", "cube_size": 256, "intensity": 0.2},
+        "environment": {"map": "env/sky.exr", "cube_size": 256, "intensity": 0.12},
         # Screen-space reflections on (the default, spelled out: the floor and the knot need them).
         "render": {"ssr": True},
         "materials": MATERIALS,

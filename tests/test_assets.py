@@ -223,6 +223,18 @@ def test_lights_and_views_are_inside_the_room(manifest):
     assert (lights["key"]["type"], lights["key"]["shadow"]) == ("point", "volume")
     lamp = lights["lamp"]
     assert (lamp["type"], lamp["shadow"], lamp["radius"], lamp["particles"]) == ("sphere", "soft", 0.15, 256)
+    # Placed to show their shadows (measured in ldr by tests/test_demo_scene.py): the key is low
+    # and to the side of every caster, so its hard shadows run long across the floor instead of
+    # falling under the props; the lamp hangs above the floating knot, whose shadow is mostly penumbra.
+    objects = {obj["name"]: np.array(obj["position"]) for obj in manifest["objects"]}
+    key = np.array(lights["key"]["position"])
+    assert key[1] < 2.5
+    for name in ("box", "sculpture", "pillar", "knot"):
+        # seen from the prop's base, the key is less than 45 degrees above the horizon
+        assert np.linalg.norm((objects[name] - key)[[0, 2]]) > key[1] - objects[name][1], name
+    lamp_position = np.array(lamp["position"])
+    assert np.linalg.norm((lamp_position - objects["knot"])[[0, 2]]) < 0.6
+    assert 1.0 < lamp_position[1] - objects["knot"][1] < 1.5
     assert 3 <= len(manifest["views"]) <= 5
 
 

@@ -1,7 +1,9 @@
 """The demo window (glfw on EGL) shows the same frame as headless rendering.
 
 Needs an X server: the test starts Xvfb when it is installed (Debian package
-``xvfb``) and is skipped, saying why, when it is not.
+``xvfb``) and is skipped, saying why, when it is not. The test that steers the
+window with key and mouse events also needs ``xdotool`` (``.ci/run`` installs
+both).
 """
 
 from __future__ import annotations
@@ -61,3 +63,66 @@ def test_window_shows_the_headless_frame(x_display, demo_pack, tmp_path):
     expected = np.asarray(Image.open(tmp_path / "frame" / "ldr.png"), dtype=np.int16)
     assert seen.shape == expected.shape == (90, 160, 3)
     assert np.abs(seen - expected).mean() < 1.0
+
+
+def _xdotool(display: str, *args: str, timeout: float = 60) -> str:
+    done = subprocess.run(["xdotool", *args], capture_output=True, text=True, timeout=timeout,
+                          env={**os.environ, "DISPLAY": display})
+    assert done.returncode == 0, (args, done.stderr)
+    return done.stdout
+
+
+def _wait_for(path, process, seconds: float = 120.0) -> None:
+    deadline = time.monotonic() + seconds
+    while not path.exists() or path.stat().st_size == 0:
+        assert process.poll() is None, process.communicate()[1]
+        assert time.monotonic() < deadline, f"no {path} after {seconds} s"
+        time.sleep(0.2)
+    time.sleep(0.3)  # the PNG is written in one call; let it land
+
+
+def test_window_steered_by_keys_and_mouse(x_display, demo_pack, tmp_path):
+    """Drive the window as a user: drag the mouse to look, screenshot (P), back to the first view (1),
+    select the lamp (L), switch its method (M: soft -> wedge), screenshot again, Esc. The second
+    screenshot is the headless render of that view with ``--shadow lamp=wedge``."""
+    if shutil.which("xdotool") is None:
+        pytest.skip("xdotool is not installed (apt-get install xdotool); it sends the key and mouse events")
+    env = {**os.environ, "DISPLAY": x_display}
+    window = subprocess.Popen([sys.executable, "-m", "bake", "demo", str(demo_pack), "--size", "160x90"],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path)
+    shots = tmp_path / "out" / "screenshots"
+    try:
+        wid = _xdotool(x_display, "search", "--sync", "--name", "Penumbra", timeout=120).split()[0]
+        _xdotool(x_display, "mousemove", "--window", wid, "80", "45")
+        time.sleep(2.0)  # a few frames
+        _xdotool(x_display, "mousedown", "1")
+        for x in range(84, 124, 4):  # drag 40 px to the right: the camera turns
+            _xdotool(x_display, "mousemove", "--window", wid, str(x), "45")
+            time.sleep(0.15)
+        _xdotool(x_display, "mouseup", "1")
+        time.sleep(0.5)
+        _xdotool(x_display, "key", "p")
+        _wait_for(shots / "penumbra_001.png", window)
+        _xdotool(x_display, "key", "1", "l", "m")
+        time.sleep(1.0)
+        _xdotool(x_display, "key", "p")
+        _wait_for(shots / "penumbra_002.png", window)
+        _xdotool(x_display, "key", "Escape")
+        _, stderr = window.communicate(timeout=120)
+    finally:
+        if window.poll() is None:
+            window.kill()
+            window.wait()
+    assert window.returncode == 0, stderr
+    assert "selected light 'lamp'" in stderr and "light 'lamp': shadow method wedge" in stderr, stderr
+    headless = subprocess.run([sys.executable, "-m", "bake", "render", str(demo_pack), "--size", "160x90",
+                               "--view", "main", "--aov", "ldr", "--shadow", "lamp=wedge",
+                               "--out", str(tmp_path / "frame")],
+                              capture_output=True, text=True, cwd=REPO, timeout=300)
+    assert headless.returncode == 0, headless.stderr
+    expected = np.asarray(Image.open(tmp_path / "frame" / "ldr.png"), dtype=np.int16)
+    turned = np.asarray(Image.open(shots / "penumbra_001.png"), dtype=np.int16)
+    steered = np.asarray(Image.open(shots / "penumbra_002.png"), dtype=np.int16)
+    assert turned.shape == steered.shape == expected.shape == (90, 160, 3)
+    assert np.abs(turned - expected).mean() > 5.0  # the drag turned the camera away from the view
+    assert np.abs(steered - expected).mean() < 1.0
