@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test venv bake assets clean
+.PHONY: demo test venv bake assets pictures clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -30,6 +30,16 @@ bake: $(STAMP)
 # Regenerates the committed demo sources bit for bit (see assets_src/generate.py).
 assets: $(STAMP)
 	$(BIN)/python assets_src/generate.py
+
+# The README's pictures (docs/images): the demo's main view, the four-textures view and the
+# plots of a short bench run (runtime/plots.py). tests/test_pictures.py runs it tiny, into a temp dir.
+PICTURES_PACK ?= assets_built/demo.pack
+PICTURES_OUT  ?= docs/images
+PICTURES_SIZE ?= 960x540
+BENCH_SIZE    ?= 320x180
+pictures: $(STAMP)
+	test -f $(PICTURES_PACK) || $(BIN)/penumbra bake assets_src --out $(dir $(PICTURES_PACK))
+	$(BIN)/python -m runtime.plots $(PICTURES_PACK) --out $(PICTURES_OUT) --size $(PICTURES_SIZE) --bench-size $(BENCH_SIZE)
 
 clean:
 	rm -rf assets_built build *.egg-info

@@ -204,4 +204,11 @@ def run(pack: Path, *, size=DEFAULT_SIZE, view=None, frames=5, json_path: Path |
         json_path.parent.mkdir(parents=True, exist_ok=True)
         json_path.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
         print(f"wrote {json_path}")
+        try:  # the plots beside the JSON, where matplotlib is installed (runtime/plots.py)
+            from runtime.plots import bench_plots
+
+            for path in bench_plots(result, json_path):
+                print(f"wrote {path}")
+        except RuntimeError as exc:
+            print(f"note: no plots: {exc}")
     return 0
