@@ -56,7 +56,8 @@ def test_wheel_install_is_complete(tmp_path):
     assert not any(n.startswith(("tests/", "assets_src/")) for n in names)
     assert "bake/pipeline.py" in names and "runtime/pack.py" in names
     # The shared package, the IBL subpackage and the entry-point module are listed in pyproject too.
-    assert {"penumbra_core/pack.py", "penumbra_core/records.py", "bake/ibl/prefilter.py", "penumbra_cli.py"} <= set(names)
+    assert {"penumbra_core/pack.py", "penumbra_core/records.py", "bake/ibl/prefilter.py", "penumbra_cli.py",
+            "runtime/data/brdf_lut_32.npy"} <= set(names)
 
     target = tmp_path / "venv"
     venv.create(target, with_pip=True)

@@ -427,3 +427,11 @@ def test_base_colour_maps_filter_in_linear_space(gl_context):
     covered = out["position"][..., 3] > 0.5
     assert covered.all()
     np.testing.assert_allclose(out["albedo"][covered].mean(), 0.5, atol=0.02)
+
+
+def test_the_shipped_fallback_lut_is_the_bakes():
+    """runtime/data/brdf_lut_32.npy (the LUT of scenes without an environment) is bake.ibl.brdf_lut(32, 512)."""
+    from bake.ibl.lut import brdf_lut
+    from runtime.passes.lighting import fallback_lut
+
+    np.testing.assert_array_equal(fallback_lut(), brdf_lut(32, 512))

@@ -43,6 +43,8 @@ from __future__ import annotations
 
 from functools import lru_cache
 
+from pathlib import Path
+
 import moderngl
 import numpy as np
 
@@ -72,12 +74,16 @@ _DIRECT_LUT_UNITS = {"u_brdf_lut": 5, "u_brdf_moments": 6}
 DOMINANT_DIRECTION = False
 
 
+FALLBACK_LUT = Path(__file__).resolve().parents[1] / "data" / "brdf_lut_32.npy"
+
+
 @lru_cache(maxsize=1)
 def fallback_lut() -> np.ndarray:
-    """(32, 32, 2) split-sum LUT (bake.ibl.brdf_lut, 512 samples) for scenes without an environment."""
-    from bake.ibl.lut import brdf_lut
-
-    return brdf_lut(32, 512)
+    """(32, 32, 2) float32 split-sum LUT for scenes without an environment: the bake's
+    ``bake.ibl.brdf_lut(32, 512)``, shipped as a file because the runtime never imports the bake
+    (tests/test_pbr.py checks the file against the bake's function; ``python -m scripts.fallback_lut``
+    writes it again)."""
+    return np.load(FALLBACK_LUT)
 
 
 def visibility_name(light: Light) -> str:
