@@ -697,3 +697,52 @@ def test_bad_environment_in_a_manifest_is_one_line(env_scene, tmp_path, edit_man
     with pytest.raises(PenumbraError) as info:
         bake(env_scene, tmp_path / "out", progress=Progress(quiet=True))
     assert expected in str(info.value) and "\n" not in str(info.value)
+
+
+# --- compiled kernels (bake/ibl/kernels.py): same integral as the numpy reference, same bytes on any thread count
+
+
+def _busy_cube(n: int, channels: int, seed: int = 3) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    cube = rng.uniform(0.05, 1.0, (6, n, n, channels)).astype(np.float32)
+    cube[2, n // 3, n // 2] = 400.0  # a sun, so the bright split has texels
+    return cube
+
+
+@pytest.mark.parametrize("channels", [1, 3, 4])
+def test_compiled_prefilter_matches_the_numpy_reference(channels):
+    from bake.ibl.prefilter import prefilter_specular_numpy
+
+    cube = _busy_cube(32, channels)
+    clamped, bright = ibl.split_bright(cube, 16.0 * ibl.mean_brightness(cube))
+    assert bright.count
+    chain = ibl.CubeChain.from_mips(ibl.box_mip_chain(clamped))
+    for roughness, size, samples in ((0.106, 16, 256), (0.5, 8, 1024), (1.0, 4, 1024)):
+        got = ibl.prefilter_specular(chain, roughness, size, samples, bright=bright)
+        ref = prefilter_specular_numpy(chain, roughness, size, samples, bright=bright)
+        assert got.shape == ref.shape and got.dtype == np.float32
+        # float64 per texel against float32 chunks: they differ by float32 rounding only
+        np.testing.assert_allclose(got, ref, rtol=2e-5, atol=1e-7)
+
+
+def test_compiled_kernels_give_the_same_bytes_on_one_thread_and_on_all():
+    import numba
+
+    cube = _busy_cube(32, 3)
+    clamped, bright = ibl.split_bright(cube, 16.0 * ibl.mean_brightness(cube))
+    mips = ibl.box_mip_chain(clamped)
+    threads = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        serial = [m.tobytes() for m in ibl.prefilter_chain(cube, mips, 3, bright=bright)] + [ibl.brdf_lut(32, 64).tobytes()]
+    finally:
+        numba.set_num_threads(threads)
+    parallel = [m.tobytes() for m in ibl.prefilter_chain(cube, mips, 3, bright=bright)] + [ibl.brdf_lut(32, 64).tobytes()]
+    assert serial == parallel
+
+
+def test_compiled_brdf_lut_has_the_numpy_reference_bytes():
+    from bake.ibl.lut import brdf_lut_numpy
+
+    for size, samples in ((32, 64), (16, 512)):
+        assert ibl.brdf_lut(size, samples).tobytes() == brdf_lut_numpy(size, samples).tobytes()

@@ -52,6 +52,25 @@ def ggx_visible_normals(v: np.ndarray, xi: np.ndarray, alpha: float) -> np.ndarr
 def brdf_lut(size: int = 128, samples: int = 1024) -> np.ndarray:
     """(size, size, 2) float32 split-sum scale A and bias B: ∫ f·cos = F0·A + B.
 
+    The integral of :func:`brdf_lut_numpy` (same samples, same formulas), compiled
+    (:func:`bake.ibl.kernels.brdf_lut_cells`): one cell per loop, its samples summed in order
+    in float64, rows split across threads; the bytes do not depend on the thread count.
+    Layout as :func:`brdf_lut_numpy` (what runtime/gpu_environment.py and
+    penumbra_core.ibl.brdf_lut_moments read), and the same float32 bytes at the sizes
+    tests/test_ibl.py checks and at the bake's 128²/1024, so brdf_lut step version 1 holds.
+    """
+    from bake.ibl import kernels
+
+    xi = hammersley(samples)
+    phi = 2.0 * np.pi * xi[:, 1]
+    out = np.empty((size, size, 2), dtype=np.float64)
+    kernels.brdf_lut_cells(np.sqrt(xi[:, 0]), np.cos(phi), np.sin(phi), out)
+    return out.astype(np.float32)
+
+
+def brdf_lut_numpy(size: int = 128, samples: int = 1024) -> np.ndarray:
+    """(size, size, 2) float32 split-sum scale A and bias B in numpy (brdf_lut step version 1; the reference).
+
     Row r ↔ perceptual roughness (r + 0.5)/size (α = roughness²), column c ↔
     N·V = (c + 0.5)/size. GGX NDF, height-correlated Smith G₂ (Heitz 2014),
     Schlick F = F0 + (1 − F0)(1 − V·H)⁵. ``samples`` Hammersley half vectors per

@@ -13,8 +13,9 @@ from functools import lru_cache
 
 import numpy as np
 
+from bake.ibl import kernels
 from bake.ibl.bright import BrightTexels
-from bake.ibl.cube import CubeChain, direction_to_face
+from bake.ibl.cube import CubeChain, _face_components, direction_to_face
 from bake.ibl.ggx import ggx_d, ggx_half_vectors, hammersley, tangent_frames
 from penumbra_core.ibl import face_directions, roughness_for_mip
 
@@ -74,12 +75,28 @@ def ggx_lobe_norm(alpha: float, steps: int = 200_000) -> float:
     return float(integrand.sum() * (np.pi / 4) / steps)
 
 
-def bright_specular(bright: BrightTexels, roughness: float, normals: np.ndarray, chunk: int = 1 << 20) -> np.ndarray:
+def bright_specular(bright: BrightTexels, roughness: float, normals: np.ndarray) -> np.ndarray:
     """(T, C) exact GGX prefilter of the sparse bright excess at unit directions (T, 3).
 
     Σ_i R_i D(N·h_i) max(0, N·l_i) ω_i / W(α), h_i = normalize(N + l_i): the
-    same integral the sampled part estimates, summed over every bright texel.
+    same integral the sampled part estimates, summed over every bright texel
+    (compiled, :func:`bake.ibl.kernels.bright_texels`; float64 throughout).
     """
+    alpha = max(float(roughness) ** 2, 1e-4)
+    out = np.zeros((len(normals), bright.radiance.shape[1]), dtype=np.float64)
+    if bright.count == 0:
+        return out
+    kernels.bright_texels(np.ascontiguousarray(normals, dtype=np.float64),
+                          np.ascontiguousarray(bright.directions, dtype=np.float64),
+                          np.ascontiguousarray(bright.solid_angle, dtype=np.float64),
+                          np.ascontiguousarray(bright.radiance, dtype=np.float64),
+                          alpha, 1.0 / ggx_lobe_norm(alpha), out)
+    return out
+
+
+def bright_specular_numpy(bright: BrightTexels, roughness: float, normals: np.ndarray,
+                          chunk: int = 1 << 20) -> np.ndarray:
+    """:func:`bright_specular` in chunked numpy (environment step version 1): the reference it is tested against."""
     alpha = max(float(roughness) ** 2, 1e-4)
     out = np.zeros((len(normals), bright.radiance.shape[1]), dtype=np.float64)
     if bright.count == 0:
@@ -96,10 +113,79 @@ def bright_specular(bright: BrightTexels, roughness: float, normals: np.ndarray,
     return out / ggx_lobe_norm(alpha)
 
 
+def _level_weights(plan: SpecularSamples, levels: int) -> tuple[np.ndarray, ...]:
+    """Per sample: the two chain levels it reads (lo, hi) and their weights (1 − frac)·w and frac·w."""
+    lod = np.clip(plan.lod, 0.0, levels - 1)
+    lo = np.floor(lod).astype(np.int64)
+    frac = lod - lo
+    hi = np.minimum(lo + 1, levels - 1)
+    return lo, hi, (1.0 - frac) * plan.weight, np.where(hi > lo, frac, 0.0) * plan.weight
+
+
 def prefilter_specular(chain: CubeChain, roughness: float, size: int, samples: int,
-                       lod_offset: float = DEFAULT_LOD_OFFSET, bright: BrightTexels | None = None,
-                       budget: int = 1 << 19) -> np.ndarray:
+                       lod_offset: float = DEFAULT_LOD_OFFSET, bright: BrightTexels | None = None) -> np.ndarray:
     """(6, size, size, C) float32 GGX-prefiltered radiance at perceptual ``roughness``.
+
+    For each texel direction N (= V = R): Σ_k L(l_k) N·l_k / Σ_k N·l_k over
+    ``samples`` Hammersley GGX half vectors, each radiance read from ``chain``
+    (the box mip chain of the source cube) at its filtered lod, trilinear and
+    seamless; plus, when given, the exact prefilter of the ``bright`` excess
+    that :func:`split_bright` took out of the chain's source.
+
+    The per-mip sample set (directions' coefficients, levels, weights) is built
+    once; the texel loop is compiled (:func:`bake.ibl.kernels.prefilter_texels`),
+    float64 per texel, parallel over texels and independent of the thread count.
+    Same integral as :func:`prefilter_specular_numpy` (the version-1 code), to float32 rounding.
+    """
+    plan = specular_samples(roughness, samples, int(chain.sizes[0]), lod_offset)
+    normals = face_directions(size).reshape(-1, 3).astype(np.float64)
+    tangents, bitangents = tangent_frames(normals)
+    lo, hi, w_lo, w_hi = _level_weights(plan, chain.levels)
+    s_axis, s_sign, t_axis, t_sign = _face_components()
+    channels = chain.texels.shape[0]
+    out = np.empty((len(normals), channels), dtype=np.float64)
+    tables = (s_axis.astype(np.int64), s_sign.astype(np.float64), t_axis.astype(np.int64), t_sign.astype(np.float64))
+    group = np.empty((len(normals), 3), dtype=np.float64)
+    for first in range(0, channels, 3):  # the kernel does three channels; each channel's sum is on its own
+        kernels.prefilter_texels(_texel_major(chain, first), chain.offsets.astype(np.int64),
+                                 chain.sizes.astype(np.int64), normals, np.ascontiguousarray(tangents),
+                                 np.ascontiguousarray(bitangents), np.ascontiguousarray(plan.coef, dtype=np.float64),
+                                 lo, hi, w_lo, w_hi, *tables, group)
+        out[:, first:first + 3] = group[:, :channels - first]
+    if bright is not None and bright.count:
+        out += bright_specular(bright, roughness, normals)
+    return out.astype(np.float32).reshape(6, size, size, -1)
+
+
+def _texel_major(chain: CubeChain, first: int = 0) -> np.ndarray:
+    """(P·3,) float32: channels first … first + 2 of the chain's texels (zeros past the last), texel-major.
+
+    One texel's three channels are adjacent, which is what the kernel's gathers want; the
+    last one built is kept (prefilter_chain reads one chain for every mip).
+    """
+    key = (id(chain), first)
+    cached = _TEXEL_MAJOR.get(key)
+    if cached is None or cached[0] is not chain:
+        part = np.zeros((chain.texels.shape[1], 3), dtype=np.float32)
+        rows = chain.texels[first:first + 3]
+        part[:, :len(rows)] = rows.T
+        cached = (chain, part.ravel())
+        if len(_TEXEL_MAJOR) > 4:
+            _TEXEL_MAJOR.clear()
+        _TEXEL_MAJOR[key] = cached
+    return cached[1]
+
+
+_TEXEL_MAJOR: dict[tuple[int, int], tuple[CubeChain, np.ndarray]] = {}
+
+
+def prefilter_specular_numpy(chain: CubeChain, roughness: float, size: int, samples: int,
+                             lod_offset: float = DEFAULT_LOD_OFFSET, bright: BrightTexels | None = None,
+                             budget: int = 1 << 19) -> np.ndarray:
+    """:func:`prefilter_specular` in chunked numpy, float32: the code of environment step version 1.
+
+    Kept as the reference the compiled kernel is tested against (tests/test_ibl.py) and
+    measured against (docs/bake.md); 3–4× slower.
 
     For each texel direction N (= V = R): Σ_k L(l_k) N·l_k / Σ_k N·l_k over
     ``samples`` Hammersley GGX half vectors, each radiance read from ``chain``
@@ -135,7 +221,7 @@ def prefilter_specular(chain: CubeChain, roughness: float, size: int, samples: i
                                                                  t[:, columns]), level_weight)
         out[sl] = accum.T
     if bright is not None and bright.count:
-        out += bright_specular(bright, roughness, face_directions(size).reshape(-1, 3)).astype(np.float32)
+        out += bright_specular_numpy(bright, roughness, face_directions(size).reshape(-1, 3)).astype(np.float32)
     return out.reshape(6, size, size, -1)
 
 
