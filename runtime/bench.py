@@ -39,6 +39,7 @@ from penumbra_core.render_settings import SSR_TRACES
 from runtime.gl.context import create_context
 from runtime.gl.readback import read_texture
 from runtime.pack import open_pack
+from runtime.progress import progress
 from runtime.renderer import PassTimer, Renderer, default_clock
 from runtime.scene import load_scene
 
@@ -111,7 +112,7 @@ def bench_render(pack_path: Path, *, size=DEFAULT_SIZE, view: str | None = None,
         with open_pack(pack_path) as pack:
             scene = load_scene(pack)
             validation_ms = validation_cost(pack)
-            for config in configurations(scene):
+            for config in progress(configurations(scene), desc="bench render", unit="config"):
                 renderer = Renderer(ctx, scene, size, shadows=config["shadows"], casters=config["casters"],
                                     ssr=config.get("ssr", dataclasses.replace(scene.render.ssr, enabled=False)))
                 try:

@@ -133,13 +133,81 @@ def parse_on_off(text: str) -> bool:
     return text == "on"
 
 
+def _named(text: str, what: str) -> tuple[str, str]:
+    name, sep, value = text.partition("=")
+    if not sep or not name or not value:
+        raise argparse.ArgumentTypeError(f"expected NAME={what}, got {text!r}")
+    return name, value
+
+
+def parse_light_position(text: str) -> tuple[str, tuple[float, float, float]]:
+    """``NAME=X,Y,Z``: move light NAME there (whether it exists is checked against the scene)."""
+    name, value = _named(text, "X,Y,Z")
+    try:
+        return name, parse_vec3(value)
+    except argparse.ArgumentTypeError as exc:
+        raise argparse.ArgumentTypeError(f"{name}=: {exc}") from None
+
+
+def _light_number(field_name: str, what: str):
+    """An argparse type: ``NAME=VALUE``, VALUE held to the Light record's rule ``field_name``."""
+
+    def parse(text: str) -> tuple[str, float]:
+        from penumbra_core.schema import LIGHT
+
+        name, value = _named(text, "VALUE")
+        try:
+            number = float(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected NAME={what}, got {text!r}") from None
+        reason = LIGHT.fields[field_name].problem(number)
+        if reason:
+            raise argparse.ArgumentTypeError(f"{text}: {what} {reason}")
+        return name, number
+
+    return parse
+
+
+parse_light_intensity = _light_number("intensity", "an intensity")
+parse_light_radius = _light_number("radius", "a radius in metres")
+
+
+def add_scene_options(parser: argparse.ArgumentParser) -> None:
+    """The settings ``render`` and ``demo`` share with the demo window's overlay."""
+    parser.add_argument("--light", action="append", type=parse_light_position, metavar="NAME=X,Y,Z",
+                        help="move a light (repeatable; negative coordinates work)")
+    parser.add_argument("--light-intensity", action="append", type=parse_light_intensity, metavar="NAME=VALUE",
+                        help="a light's intensity (radiance at 1 m = colour x intensity)")
+    parser.add_argument("--light-radius", action="append", type=parse_light_radius, metavar="NAME=METRES",
+                        help="a light's radius (sphere lights: the penumbra's size)")
+    parser.add_argument("--ibl", type=parse_on_off, default=True, metavar="on|off",
+                        help="image based lighting from the environment (default on)")
+    parser.add_argument("--bloom", type=parse_on_off, default=True, metavar="on|off", help="bloom (default on)")
+    parser.add_argument("--exposure", type=parse_exposure, default=1.0)
+    parser.add_argument("--ssr", type=parse_on_off, metavar="on|off",
+                        help="screen-space reflections (default: the scene's [render] ssr; R toggles them in "
+                        "the window)")
+
+
+def scene_edit(args: argparse.Namespace):
+    """scene -> scene with the light options applied (None when there are none)."""
+    positions, intensities, radii = (dict(getattr(args, name) or []) for name in
+                                     ("light", "light_intensity", "light_radius"))
+    if not (positions or intensities or radii):
+        return None
+    from runtime.demo_controls import edit_lights
+
+    return functools.partial(edit_lights, positions=positions, intensities=intensities, radii=radii)
+
+
 def _render(args: argparse.Namespace) -> int:
     from runtime.render import CameraRequest, render_to_folder
 
     request = CameraRequest(view=args.view, eye=args.eye, target=args.target, fov=args.fov)
     files, notes = render_to_folder(args.pack, args.out, size=args.size, aovs=args.aov or ["beauty", "ldr"],
                                     shadows=dict(args.shadow or []), request=request, casters=args.casters,
-                                    exposure=args.exposure, ssr=args.ssr)
+                                    exposure=args.exposure, ssr=args.ssr, ibl=args.ibl, bloom=args.bloom,
+                                    edit_scene=scene_edit(args))
     for note in notes:
         print(f"note: {note}", file=sys.stderr)
     for path in files:
@@ -162,9 +230,7 @@ def _add_render(commands: argparse._SubParsersAction) -> None:
                         help=f"override a light's shadow method ({', '.join(SHADOW_METHODS)})")
     render.add_argument("--casters", choices=("lod", "full"), default="lod",
                         help="draw the reduced-LOD casters (default) or the full-resolution ones")
-    render.add_argument("--exposure", type=parse_exposure, default=1.0)
-    render.add_argument("--ssr", type=parse_on_off, metavar="on|off",
-                        help="screen-space reflections (default: the scene's [render] ssr)")
+    add_scene_options(render)
     render.add_argument("--out", type=Path, required=True, help="folder for the AOV files")
     render.set_defaults(handler=_render)
 
@@ -174,9 +240,11 @@ def _demo(args: argparse.Namespace) -> int:
     from runtime.demo import run_headless
 
     shadows = dict(args.shadow or [])
+    edit = scene_edit(args)
     if args.headless or not window.display_available():
         run_headless(args.pack, args.out, size=args.size or (960, 540), frames=args.frames, shadows=shadows,
-                     debug4=args.debug4, ssr=args.ssr)
+                     debug4=args.debug4, ssr=args.ssr, ibl=args.ibl, bloom=args.bloom, exposure=args.exposure,
+                     edit_scene=edit)
         return 0
     import dataclasses
 
@@ -185,9 +253,13 @@ def _demo(args: argparse.Namespace) -> int:
 
     with open_pack(args.pack) as pack:
         scene = load_scene(pack)
+        if edit is not None:
+            scene = edit(scene)
         ssr = None if args.ssr is None else dataclasses.replace(scene.render.ssr, enabled=args.ssr)
         return window.run_window(scene, size=args.size or (1280, 720), shadows=shadows,
-                                 max_frames=args.max_frames, screenshot=args.screenshot, debug4=args.debug4, ssr=ssr)
+                                 max_frames=args.max_frames, screenshot=args.screenshot, debug4=args.debug4, ssr=ssr,
+                                 ibl=args.ibl, bloom=args.bloom, exposure=args.exposure,
+                                 overlay=not args.no_overlay)
 
 
 def _add_demo(commands: argparse._SubParsersAction) -> None:
@@ -199,8 +271,9 @@ def _add_demo(commands: argparse._SubParsersAction) -> None:
                       "(default out/demo)")
     demo.add_argument("--size", type=parse_size, metavar="WxH", help="default 1280x720 window, 960x540 headless")
     demo.add_argument("--frames", type=parse_count, default=24, help="headless: frames in the orbit")
-    demo.add_argument("--ssr", type=parse_on_off, metavar="on|off",
-                      help="screen-space reflections (default: the scene's [render] ssr; R toggles them in the window)")
+    add_scene_options(demo)
+    demo.add_argument("--no-overlay", action="store_true", help="window: start with the ImGui overlay hidden "
+                      "(H shows it)")
     demo.add_argument("--max-frames", type=parse_count, help="window: close after this many frames")
     demo.add_argument("--screenshot", type=Path, help="window: with --max-frames, save the last frame as PNG")
     demo.add_argument("--shadow", nargs="+", action="extend", type=parse_shadow, metavar="LIGHT=METHOD")
@@ -271,7 +344,8 @@ def make_parser(prog: str, register) -> argparse.ArgumentParser:
     return parser
 
 
-VECTOR_OPTIONS = ("--eye", "--target")
+#: Options whose value may start with '-' (a negative number): joined to it as ``--opt=-4,2,3``.
+VECTOR_OPTIONS = ("--eye", "--target", "--light", "--exposure", "--light-intensity", "--light-radius")
 
 
 def join_negative_vectors(argv: list[str]) -> list[str]:

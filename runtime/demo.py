@@ -45,20 +45,30 @@ def orbit_cameras(scene: Scene, size: tuple[int, int], frames: int) -> list[Came
 
 def run_headless(pack_path: Path, out: Path, *, size=DEFAULT_SIZE, frames: int = DEFAULT_ORBIT_FRAMES,
                  shadows: dict[str, str] | None = None, debug4: bool = False, ssr: bool | None = None,
+                 ibl: bool = True, bloom: bool = True, exposure: float = 1.0, edit_scene=None,
                  stream=sys.stdout) -> list[Path]:
     """Write ``view_<name>.png`` for every view and ``orbit_<k>.png`` frames; returns the files.
 
     ``debug4``: also ``debug4_<name>.png``, the four-textures view (runtime/debug4.py) of every view.
-    ``ssr``: reflections on or off (None: the scene's ``[render] ssr``).
+    ``ssr``: reflections on or off (None: the scene's ``[render] ssr``). ``ibl``, ``bloom``,
+    ``exposure``: as the window's overlay sets them. ``edit_scene``: scene -> scene after loading
+    (the light options, :func:`runtime.demo_controls.edit_lights`). Progress: a tqdm bar on a
+    terminal (:func:`runtime.progress.progress`), nothing otherwise.
     """
+    from runtime.passes.bloom import DEFAULT_STRENGTH
+    from runtime.progress import progress
+
     written = []
     with open_pack(pack_path) as pack:
         scene = load_scene(pack)
+        if edit_scene is not None:
+            scene = edit_scene(scene)
         ctx = create_context()
         renderer = None
         try:
             settings = None if ssr is None else dataclasses.replace(scene.render.ssr, enabled=bool(ssr))
-            renderer = Renderer(ctx, scene, size, shadows=shadows, ssr=settings)
+            renderer = Renderer(ctx, scene, size, shadows=shadows, ssr=settings, ibl=ibl,
+                                bloom=DEFAULT_STRENGTH if bloom else 0.0, exposure=exposure)
             for note in renderer.notes:
                 print(f"note: {note}", file=sys.stderr)
             try:
@@ -67,13 +77,12 @@ def run_headless(pack_path: Path, out: Path, *, size=DEFAULT_SIZE, frames: int =
                 raise PenumbraError(f"{out}: cannot create output folder: {exc.strerror}") from exc
             shots = [(f"view_{v.name}", Camera.from_view(v, renderer.size)) for v in scene.views]
             shots += [(f"orbit_{k:03d}", cam) for k, cam in enumerate(orbit_cameras(scene, renderer.size, frames))]
-            for index, (name, camera) in enumerate(shots, 1):
+            for name, camera in progress(shots, desc="demo", unit="frame"):
                 renderer.render(camera)
                 path = write_aov(out, "ldr", renderer.aov("ldr"), stem=name)
                 written.append(path)
                 if debug4 and name.startswith("view_"):
                     written.append(write_aov(out, "debug4", renderer.aov("debug4"), stem="debug4_" + name[5:]))
-                print(f"[{index}/{len(shots)}] {path}", file=sys.stderr, flush=True)
         finally:
             if renderer is not None:
                 renderer.release()

@@ -4,9 +4,12 @@
 the selected light and its position, reflections, image based lighting,
 bloom, the four-textures view, the overlay — and :meth:`DemoControls.press`
 applies one key by name (``"M"``, ``"F4"``, ``"3"``, …). A change that needs a
-new frame (another shadow method, SSR or IBL on/off) sets ``rebuild``; one the
-current frame can take (a moved light, bloom strength) sets ``lights_moved``
-or is read by the window loop each frame. Key bindings (docs/aovs.md, "The
+new frame (SSR or IBL on/off) sets ``rebuild``; another shadow method lists the
+light in ``methods_changed`` (the window calls
+:meth:`runtime.renderer.Renderer.set_shadow_method`, which rebuilds that light's
+pass only); one the current frame can take (a moved light, its intensity or
+radius, bloom strength, exposure) sets ``lights_moved`` or is read by the
+window loop each frame. Key bindings (docs/aovs.md, "The
 demo"):
 
 | key | action |
@@ -36,6 +39,29 @@ from runtime.scene import SHADOW_METHODS, Light, Scene
 LIGHT_SPEED = 1.0  # metres per second while an arrow key is held
 
 
+def edit_lights(scene: Scene, *, positions: dict | None = None, intensities: dict | None = None,
+                radii: dict | None = None) -> Scene:
+    """A copy of ``scene`` with lights moved (name -> (x, y, z)), their intensity or radius changed
+    (name -> value): the command-line ``--light``, ``--light-intensity`` and ``--light-radius``.
+    An unknown light, or radius 0 for a sphere light, is a one-line :class:`PenumbraError`."""
+    from runtime.errors import PenumbraError
+
+    names = [light.name for light in scene.lights]
+    lights = {light.name: light for light in scene.lights}
+    for option, field_name, edits in (("--light", "position", positions), ("--light-intensity", "intensity", intensities),
+                                      ("--light-radius", "radius", radii)):
+        for name, value in (edits or {}).items():
+            shown = ",".join(f"{v:g}" for v in value) if field_name == "position" else f"{value:g}"
+            if name not in lights:
+                raise PenumbraError(f"{option} {name}={shown}: no light named {name!r} "
+                                    f"(lights: {', '.join(names) or 'none'})")
+            if field_name == "radius" and lights[name].type == "sphere" and value <= 0.0:
+                raise PenumbraError(f"{option} {name}={shown}: a sphere light needs radius > 0")
+            value = tuple(float(v) for v in value) if field_name == "position" else float(value)
+            lights[name] = dataclasses.replace(lights[name], **{field_name: value})
+    return dataclasses.replace(scene, lights=[lights[name] for name in names])
+
+
 @dataclass
 class DemoControls:
     """The steerable state of the demo; see the module docstring for the keys."""
@@ -51,16 +77,21 @@ class DemoControls:
     selected: int = 0
     rebuild: bool = False
     lights_moved: bool = False
+    methods_changed: list[str] = field(default_factory=list)
+    exposure: float = 1.0
     screenshot_requested: bool = False
     view_requested: int | None = None
     messages: list[str] = field(default_factory=list)
+    changed_lights: set[int] = field(default_factory=set)
 
     @classmethod
     def for_scene(cls, scene: Scene, shadows: dict[str, str] | None = None, ssr: SSRSettings | None = None,
-                  debug4: bool = False) -> "DemoControls":
+                  debug4: bool = False, *, ibl: bool = True, bloom: bool = True, exposure: float = 1.0,
+                  overlay: bool = True) -> "DemoControls":
         methods = {light.name: (shadows or {}).get(light.name, light.shadow) for light in scene.lights}
         return cls(scene=dataclasses.replace(scene, lights=list(scene.lights)), methods=methods,
-                   ssr=ssr if ssr is not None else scene.render.ssr, debug4=debug4)
+                   ssr=ssr if ssr is not None else scene.render.ssr, debug4=debug4, ibl=bool(ibl),
+                   bloom=bool(bloom), exposure=float(exposure), overlay=bool(overlay))
 
     @property
     def selected_light(self) -> Light | None:
@@ -87,9 +118,7 @@ class DemoControls:
             self._say(f"selected light {self.selected_light.name!r} ({self.methods[self.selected_light.name]})")
         elif key == "M" and light is not None:
             current = self.methods[light.name]
-            self.methods[light.name] = SHADOW_METHODS[(SHADOW_METHODS.index(current) + 1) % len(SHADOW_METHODS)]
-            self.rebuild = True
-            self._say(f"light {light.name!r}: shadow method {self.methods[light.name]}")
+            self.set_method(light.name, SHADOW_METHODS[(SHADOW_METHODS.index(current) + 1) % len(SHADOW_METHODS)])
         elif key == "R":
             self.ssr = dataclasses.replace(self.ssr, enabled=not self.ssr.enabled)
             self.rebuild = True
@@ -107,6 +136,24 @@ class DemoControls:
         elif key == "P":
             self.screenshot_requested = True
 
+    def set_method(self, light_name: str, method: str) -> None:
+        """Draw ``light_name``'s shadow with ``method`` (the M key, the overlay's combo)."""
+        if self.methods[light_name] == method:
+            return
+        self.methods[light_name] = method
+        if light_name not in self.methods_changed:
+            self.methods_changed.append(light_name)
+        self._say(f"light {light_name!r}: shadow method {method}")
+
+    def update_light(self, index: int, **fields) -> None:
+        """Change light ``index``'s ``position``, ``intensity`` or ``radius`` (the overlay's sliders)."""
+        light = self.scene.lights[index]
+        changed = dataclasses.replace(light, **fields)
+        if changed != light:
+            self.scene.lights[index] = changed
+            self.changed_lights.add(index)
+            self.lights_moved = True
+
     def move_selected_light(self, dx: float, dy: float, dz: float) -> None:
         """Move the selected light by (dx, dy, dz) metres (held arrow / page keys, times the frame time)."""
         light = self.selected_light
@@ -114,6 +161,7 @@ class DemoControls:
             return
         moved = dataclasses.replace(light, position=tuple(p + d for p, d in zip(light.position, (dx, dy, dz))))
         self.scene.lights[self.selected] = moved
+        self.changed_lights.add(self.selected)
         self.lights_moved = True
 
     def status_line(self, frame_ms: float | None = None, pass_ms: dict[str, float] | None = None,

@@ -200,3 +200,30 @@ class ResourceTable(Mapping):
             self.output[output.name] = output
         for resource in frame_pass.modifies:
             self.modifiers.setdefault(resource, []).append(frame_pass.name)
+
+    def replace(self, old_pass: RenderPass, new_pass: RenderPass) -> None:
+        """Put ``new_pass`` in the place of ``old_pass`` (a shadow method switched live): the old pass's
+        outputs and modifications leave the table, the new pass's take their place (same position in
+        the table's order), checked as :meth:`add` checks them. On refusal the table is unchanged."""
+        old_names = [name for name, writer in self.writer.items() if writer == old_pass.name]
+        if not old_names and old_pass.name not in {m for ms in self.modifiers.values() for m in ms}:
+            raise FrameError(f"frame: pass {old_pass.name!r} is not in the table")
+        saved = (dict(self._objects), dict(self.writer), {k: list(v) for k, v in self.modifiers.items()},
+                 dict(self.output))
+        first = next((list(self._objects).index(name) for name in old_names), len(self._objects))
+        keep = [name for name in self._objects if name not in old_names]
+        before, after = keep[:first], keep[first:]
+        for name in old_names:
+            del self._objects[name], self.writer[name], self.output[name]
+        for resource, passes in self.modifiers.items():
+            self.modifiers[resource] = [p for p in passes if p != old_pass.name]
+        try:
+            self.add(new_pass)
+        except BaseException:
+            self._objects, self.writer, self.modifiers, self.output = saved
+            raise
+        added = [output.name for output in new_pass.outputs]
+        order = before + added + [name for name in after if name not in added]
+        self._objects = {name: self._objects[name] for name in order}
+        self.writer = {name: self.writer[name] for name in order}
+        self.output = {name: self.output[name] for name in order}

@@ -72,18 +72,26 @@ def write_aov(folder: Path, name: str, image: np.ndarray, stem: str | None = Non
 def render_to_folder(pack_path: Path, out: Path, *, size: tuple[int, int], aovs: list[str],
                      shadows: dict[str, str] | None = None, request: CameraRequest = CameraRequest(),
                      casters: str = "lod", exposure: float = 1.0, ssr: bool | None = None,
-                     ctx=None) -> tuple[list[Path], list[str]]:
+                     ctx=None, ibl: bool = True, bloom: bool = True,
+                     edit_scene=None) -> tuple[list[Path], list[str]]:
     """Render one frame and write the requested AOVs; returns (files, notes).
 
-    ``ssr``: turn screen-space reflections on or off (None: the scene's ``[render] ssr``)."""
+    ``ssr``: turn screen-space reflections on or off (None: the scene's ``[render] ssr``).
+    ``ibl``/``bloom``: image based lighting and bloom on or off. ``edit_scene``: scene -> scene,
+    applied after loading (the command line's light options, runtime.demo_controls.edit_lights)."""
     own_context = ctx is None
     with open_pack(pack_path) as pack:
         scene = load_scene(pack)
+        if edit_scene is not None:
+            scene = edit_scene(scene)
         ctx = ctx or create_context()
         renderer = None
         try:
+            from runtime.passes.bloom import DEFAULT_STRENGTH
+
             settings = None if ssr is None else dataclasses.replace(scene.render.ssr, enabled=bool(ssr))
-            renderer = Renderer(ctx, scene, size, shadows=shadows, casters=casters, exposure=exposure, ssr=settings)
+            renderer = Renderer(ctx, scene, size, shadows=shadows, casters=casters, exposure=exposure, ssr=settings,
+                                ibl=ibl, bloom=DEFAULT_STRENGTH if bloom else 0.0)
             if not aovs:
                 raise PenumbraError("--aov: give at least one AOV name")
             unknown = [name for name in aovs if name not in renderer.aov_names()]

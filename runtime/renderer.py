@@ -240,7 +240,7 @@ class Renderer:
 
     def set_light(self, light) -> None:
         """Replace the scene's light of the same name (moved, recoloured) for the next frames,
-        without rebuilding the frame; its shadow method stays (change methods with a new Renderer)."""
+        without rebuilding the frame; its shadow method stays (change it with :meth:`set_shadow_method`)."""
         names = [old.name for old in self.scene.lights]
         if light.name not in names:
             raise PenumbraError(f"no light named {light.name!r} (lights: {', '.join(names) or 'none'})")
@@ -249,6 +249,34 @@ class Renderer:
         for frame_pass in self.passes:
             if hasattr(frame_pass, "set_light"):
                 frame_pass.set_light(light)
+
+    def set_shadow_method(self, light_name: str, method: str) -> None:
+        """Draw ``light_name``'s shadow with ``method`` from the next frame on, rebuilding only that
+        light's shadow pass: the new pass takes the old one's place in :attr:`passes`,
+        :attr:`shadow_passes` and the resource table (its ``mask:``/``visibility:`` outputs and any
+        extras of the method), and the passes that hold its outputs (``rebind``) take them again.
+        The other lights' passes stay the same objects. An unknown light or method is a
+        :class:`PenumbraError`; the renderer is unchanged when the new pass cannot be built."""
+        resolve_shadow_methods(self.scene, {light_name: method})  # the one-line errors of --shadow
+        if self.methods[light_name] == method:
+            return
+        old = self.shadow_passes[light_name]
+        light = next(light for light in self.scene.lights if light.name == light_name)
+        new = SHADOW_PASSES[method](self.ctx, self.gpu_scene, _PassResources(self.resources, "shadows"), light)
+        try:
+            self.resources.replace(old, new)
+        except BaseException:
+            new.release()
+            raise
+        self.passes[self.passes.index(old)] = new
+        self.shadow_passes = {name: new if name == light_name else shadow
+                              for name, shadow in self.shadow_passes.items()}
+        self.methods[light_name] = method
+        self.notes += [note for note in getattr(new, "notes", []) if note not in self.notes]
+        for frame_pass in self.passes:
+            if hasattr(frame_pass, "rebind"):
+                frame_pass.rebind(self.resources)
+        old.release()
 
     def camera(self, view_name: str | None = None) -> Camera:
         """The camera of a named view (default: the scene's first view)."""

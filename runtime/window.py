@@ -94,11 +94,14 @@ def _orbit_camera(scene: Scene, seconds: float) -> FlyCamera:
 
 def run_window(scene: Scene, *, size=(1280, 720), shadows: dict[str, str] | None = None,
                max_frames: int | None = None, screenshot: Path | None = None, debug4: bool = False,
-               ssr: SSRSettings | None = None) -> int:
+               ssr: SSRSettings | None = None, ibl: bool = True, bloom: bool = True, exposure: float = 1.0,
+               overlay: bool = True) -> int:
     """Open the window and run until closed (or ``max_frames``, then write ``screenshot`` as PNG).
 
     ``debug4``: start with the four-textures view on (F4 toggles it). ``ssr``: the
-    reflection settings to start with (default the scene's; R toggles them).
+    reflection settings to start with (default the scene's; R toggles them). ``ibl``,
+    ``bloom``, ``exposure``: the settings to start with (the overlay changes them).
+    ``overlay``: start with the ImGui overlay shown (H toggles it).
     """
     import moderngl
 
@@ -124,8 +127,9 @@ def run_window(scene: Scene, *, size=(1280, 720), shadows: dict[str, str] | None
         glfw.swap_interval(1)
         ctx = moderngl.create_context(require=450)
         check_context(ctx)
+        settings = {"ibl": ibl, "bloom": bloom, "exposure": exposure, "overlay": overlay}
         return _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, PresentPass, images,
-                     debug4, ssr)
+                     debug4, ssr, settings)
     finally:
         if window is not None:
             glfw.destroy_window(window)
@@ -138,11 +142,11 @@ OVERLAY_PERIOD = 0.5  # seconds between measured frames (and title updates) whil
 
 
 def _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, PresentPass, images,
-          debug4=False, ssr: SSRSettings | None = None) -> int:
+          debug4=False, ssr: SSRSettings | None = None, settings: dict | None = None) -> int:
     from runtime.demo_controls import LIGHT_SPEED, DemoControls
     from runtime.renderer import PassTimer, default_clock
 
-    controls = DemoControls.for_scene(scene, shadows, ssr, debug4)
+    controls = DemoControls.for_scene(scene, shadows, ssr, debug4, **(settings or {}))
     fly = FlyCamera.from_view(scene.views[0])
     codes = {getattr(glfw, code): name for code, name in _KEYS.items()}
     debug_texture = None  # F4: the four-textures view, uploaded each frame
@@ -152,6 +156,7 @@ def _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, P
     started = last = last_measured = time.perf_counter()
     clock = default_clock(ctx)
     frame_ms, pass_ms = None, None
+    shown_notes: set[str] = set()
 
     def on_key(_window, key, _scancode, action, _mods):
         if action != glfw.PRESS:
@@ -176,10 +181,15 @@ def _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, P
                 if renderer is not None:
                     renderer.release()
                 renderer = Renderer(ctx, controls.scene, (width, height), shadows=controls.methods,
-                                    ssr=controls.ssr, ibl=controls.ibl)
+                                    ssr=controls.ssr, ibl=controls.ibl, exposure=controls.exposure,
+                                    bloom=controls.bloom_strength)
                 controls.rebuild = controls.lights_moved = False
+                controls.methods_changed.clear()
+                controls.changed_lights.clear()
                 for note in renderer.notes:
-                    print(f"note: {note}", file=sys.stderr)
+                    if note not in shown_notes:
+                        print(f"note: {note}", file=sys.stderr)
+                        shown_notes.add(note)
             if controls.view_requested is not None:
                 fly, controls.view_requested = FlyCamera.from_view(scene.views[controls.view_requested]), None
             now = time.perf_counter()
@@ -191,10 +201,20 @@ def _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, P
             moved = dt * LIGHT_SPEED
             controls.move_selected_light(moved * (held["RIGHT"] - held["LEFT"]), moved * (held["PAGE_UP"] - held["PAGE_DOWN"]),
                                          moved * (held["DOWN"] - held["UP"]))
+            for name in controls.methods_changed:
+                renderer.set_shadow_method(name, controls.methods[name])  # that light's pass only
+                for note in renderer.notes:
+                    if note not in shown_notes:
+                        print(f"note: {note}", file=sys.stderr)
+                        shown_notes.add(note)
+            controls.methods_changed.clear()
             if controls.lights_moved:
-                renderer.set_light(controls.selected_light)
+                for index in sorted(controls.changed_lights):
+                    renderer.set_light(controls.scene.lights[index])
+                controls.changed_lights.clear()
                 controls.lights_moved = False
-            renderer.pass_named("tonemap").bloom_strength = controls.bloom_strength
+            tonemap = renderer.pass_named("tonemap")
+            tonemap.bloom_strength, tonemap.exposure = controls.bloom_strength, controls.exposure
             x, y = glfw.get_cursor_pos(window)
             if glfw.get_mouse_button(window, glfw.MOUSE_BUTTON_LEFT) == glfw.PRESS:
                 if state["drag"] is not None:

@@ -5,9 +5,11 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pytest
 
 from penumbra_core.render_settings import SSRSettings
 from runtime.demo_controls import DemoControls
+from runtime.errors import PenumbraError
 from runtime.renderer import Renderer
 from runtime.scene import SHADOW_METHODS, Light
 from tests.support import sv_scenes
@@ -25,13 +27,17 @@ def test_keys_change_what_they_say_and_ask_for_a_rebuild_only_when_needed():
     scene = _scene()
     controls = DemoControls.for_scene(scene, {"lamp": "pcss"}, SSRSettings(enabled=True))
     assert controls.methods == {"key": "volume", "lamp": "pcss"}
-    controls.press("M")  # the selected (first) light's next method
-    assert controls.methods["key"] == SHADOW_METHODS[SHADOW_METHODS.index("volume") + 1] and controls.rebuild
-    controls.rebuild = False
+    controls.press("M")  # the selected (first) light's next method: that light's pass only, no rebuild
+    assert controls.methods["key"] == SHADOW_METHODS[SHADOW_METHODS.index("volume") + 1]
+    assert controls.methods_changed == ["key"] and not controls.rebuild
     controls.press("L")
     controls.press("M")
     assert controls.methods["lamp"] == SHADOW_METHODS[(SHADOW_METHODS.index("pcss") + 1) % len(SHADOW_METHODS)]
-    controls.rebuild = False
+    assert controls.methods_changed == ["key", "lamp"] and not controls.rebuild
+    controls.methods_changed.clear()
+    controls.update_light(1, intensity=7.0, radius=0.4)
+    assert controls.lights_moved and controls.changed_lights == {1}
+    assert (controls.scene.lights[1].intensity, controls.scene.lights[1].radius) == (7.0, 0.4)
     for key, attribute in (("R", "ssr"), ("I", "ibl")):
         before = getattr(controls, attribute)
         controls.press(key)
@@ -75,3 +81,41 @@ def test_a_moved_light_renders_like_a_renderer_built_with_it(gl_context):
     finally:
         live.release()
         fresh.release()
+
+
+def test_a_switched_shadow_method_renders_like_a_renderer_built_with_it(gl_context):
+    """Renderer.set_shadow_method (the M key, the overlay) rebuilds one light's pass only, and the frame
+    is the one a renderer built with that method from the start draws."""
+    scene = _scene()
+    off = SSRSettings(enabled=False)
+    live = Renderer(gl_context, scene, SIZE, ssr=off, shadows={"key": "volume", "lamp": "soft"})
+    try:
+        camera = live.camera()
+        live.render(camera)
+        others = {name: live.shadow_passes[name] for name in ("lamp",)}
+        other_ids = [id(p) for p in live.passes if p.name != "shadow:key:volume"]
+        for method in ("map", "soft", "none", "volume"):
+            live.set_shadow_method("key", method)
+            assert live.methods["key"] == method and live.shadow_passes["key"].name == f"shadow:key:{method}"
+            assert live.shadow_passes["lamp"] is others["lamp"]
+            assert [id(p) for p in live.passes if p is not live.shadow_passes["key"]] == other_ids
+            assert live.resources.writer["visibility:key"] == f"shadow:key:{method}"
+            assert ("hard:key" in live.resources) == (method == "soft")
+            live.render(camera)
+            fresh = Renderer(gl_context, scene, SIZE, ssr=off, shadows={"key": method, "lamp": "soft"})
+            try:
+                fresh.render(camera)
+                assert live.aov_names() == fresh.aov_names()
+                for name in ("visibility:key", "mask:key", "visibility:lamp", "beauty", "ldr"):
+                    assert np.array_equal(live.aov(name), fresh.aov(name)), (method, name)
+                assert np.array_equal(live.aov("debug4"), fresh.aov("debug4"))
+            finally:
+                fresh.release()
+        live.set_shadow_method("key", "volume")  # the same method: nothing rebuilt
+        assert [p.name for p in live.passes].count("shadow:key:volume") == 1
+        with pytest.raises(PenumbraError, match="unknown method"):
+            live.set_shadow_method("key", "nope")
+        with pytest.raises(PenumbraError, match="no light named"):
+            live.set_shadow_method("sun", "map")
+    finally:
+        live.release()

@@ -281,3 +281,100 @@ def test_demo_command_writes_views_and_orbit(demo_pack, tmp_path):
     assert names == sorted([f"view_{v}.png" for v in VIEWS] + [f"orbit_{k:03d}.png" for k in range(3)])
     assert f"{len(VIEWS) + 3} frames in {tmp_path / 'demo'}" in result.stdout
     assert "not implemented yet" not in result.stderr  # the demo's lamp is drawn with its own method, soft
+
+
+# ----------------------------------------------------------------------------- the overlay's settings as options
+# `penumbra render` / `penumbra demo --headless` take what the window's overlay sets (issue 11).
+
+SETTINGS = ["--light", "key=-1.5,2.5,1", "--light-intensity", "lamp=20", "--light-radius", "lamp=0.3",
+            "--ibl", "off", "--bloom", "off", "--exposure", "1.5"]
+
+
+def _png(path) -> np.ndarray:
+    from PIL import Image
+
+    return np.asarray(Image.open(path).convert("RGB"))
+
+
+def test_render_settings_options_match_a_renderer_with_those_settings(demo_pack, tmp_path, gl_context):
+    """--light (a negative coordinate), --light-intensity, --light-radius, --ibl, --bloom, --exposure
+    give the frame of a Renderer built in-process with the same settings."""
+    from runtime.demo_controls import edit_lights
+
+    out = tmp_path / "set"
+    result = penumbra("render", demo_pack, "--view", "main", "--size", "96x54", "--out", out, *SETTINGS,
+                      "--aov", "beauty", "ldr", "visibility:key", "visibility:lamp")
+    assert result.returncode == 0, result.stderr
+    with open_pack(demo_pack) as pack:
+        scene = edit_lights(load_scene(pack), positions={"key": (-1.5, 2.5, 1.0)}, intensities={"lamp": 20.0},
+                            radii={"lamp": 0.3})
+    assert scene.light("key").position == (-1.5, 2.5, 1.0) and scene.light("lamp").radius == 0.3
+    renderer = Renderer(gl_context, scene, (96, 54), ibl=False, bloom=0.0, exposure=1.5)
+    try:
+        renderer.render(renderer.camera("main"))
+        for name, channel in (("visibility:key", "Y"), ("visibility:lamp", "Y")):
+            np.testing.assert_array_equal(_read_exr(out / f"{name.replace(':', '_')}.exr")[channel],
+                                          renderer.aov(name))
+        beauty = _read_exr(out / "beauty.exr")
+        np.testing.assert_array_equal(np.stack([beauty[c] for c in "RGB"], -1), renderer.aov("beauty")[:, :, :3])
+        from runtime.render import write_aov
+
+        expected = write_aov(tmp_path, "ldr", renderer.aov("ldr"))
+        np.testing.assert_array_equal(_png(out / "ldr.png"), _png(expected))
+    finally:
+        renderer.release()
+
+
+@pytest.mark.parametrize("option, aov", [
+    (["--light", "key=-1.5,2.5,1"], "visibility:key"),
+    (["--light-intensity", "key=5"], "beauty"),
+    (["--light-radius", "lamp=0.05"], "visibility:lamp"),
+    (["--ibl", "off"], "beauty"),
+    (["--bloom", "off"], "ldr"),
+    (["--exposure", "2"], "ldr"),
+])
+def test_each_settings_option_changes_its_aov(demo_pack, tmp_path, option, aov):
+    frames = {}
+    for label, extra in (("default", []), ("set", option)):
+        out = tmp_path / label
+        result = penumbra("render", demo_pack, "--view", "main", "--size", "64x36", "--out", out, "--aov", aov,
+                          *extra)
+        assert result.returncode == 0, result.stderr
+        path = next(out.iterdir())
+        frames[label] = _png(path) if path.suffix == ".png" else np.stack(list(_read_exr(path).values()), -1)
+    assert not np.array_equal(frames["default"], frames["set"])
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["--light", "sun=0,1,0"], "--light sun=0,1,0: no light named 'sun' (lights: key, lamp)"),
+    (["--light", "key=1,2"], "--light: key=: expected X,Y,Z"),
+    (["--light", "key"], "--light: expected NAME=X,Y,Z"),
+    (["--light-intensity", "key=-3"], "--light-intensity: key=-3: an intensity must be"),
+    (["--light-intensity", "key=bright"], "--light-intensity: expected NAME=an intensity"),
+    (["--light-intensity", "sun=3"], "--light-intensity sun=3: no light named 'sun'"),
+    (["--light-radius", "lamp=0"], "--light-radius lamp=0: a sphere light needs radius > 0"),
+    (["--ibl", "maybe"], "--ibl: expected on or off, got 'maybe'"),
+    (["--bloom", "1"], "--bloom: expected on or off, got '1'"),
+    (["--exposure", "-1"], "--exposure: a positive exposure"),
+])
+def test_settings_option_errors_are_one_line(demo_pack, tmp_path, args, expected):
+    for command in (["render", demo_pack, "--out", tmp_path / "x"], ["demo", demo_pack, "--headless", "--out",
+                                                                     tmp_path / "x", "--frames", "1"]):
+        result = penumbra(*command, "--size", "32x18", *args)
+        assert result.returncode == 2, result.stderr
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith(f"penumbra: error: {expected}"), lines
+        assert not (tmp_path / "x").exists()
+
+
+def test_headless_demo_takes_the_settings_options(demo_pack, tmp_path):
+    """The headless demo's view frames are the render command's ldr with the same options, and quiet
+    (no progress bar) when stderr is not a terminal."""
+    demo = penumbra("demo", demo_pack, "--headless", "--out", tmp_path / "demo", "--size", "64x36", "--frames", "1",
+                    "--shadow", "key=map", *SETTINGS)
+    assert demo.returncode == 0, demo.stderr
+    assert "demo:" not in demo.stderr and "frame/s" not in demo.stderr and "%" not in demo.stderr
+    render = penumbra("render", demo_pack, "--view", "main", "--size", "64x36", "--out", tmp_path / "r",
+                      "--aov", "ldr", "--shadow", "key=map", *SETTINGS)
+    assert render.returncode == 0, render.stderr
+    np.testing.assert_array_equal(_png(tmp_path / "demo" / "view_main.png"), _png(tmp_path / "r" / "ldr.png"))

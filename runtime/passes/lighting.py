@@ -200,6 +200,11 @@ class LightingPass(RenderPass):
         """Light the next frames with ``light`` in place of the light of the same name."""
         self.lights = [light if old.name == light.name else old for old in self.lights]
 
+    def rebind(self, resources) -> None:
+        """Take the lights' ``visibility:<light>`` textures from ``resources`` again (a light's shadow
+        pass was replaced: :meth:`runtime.renderer.Renderer.set_shadow_method`)."""
+        self.visibility = [resources[visibility_name(light)] for light in self.lights]
+
     def release(self) -> None:
         for vao in self._vaos:
             vao.release()
