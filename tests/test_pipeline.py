@@ -51,6 +51,7 @@ def test_pack_holds_render_meshes_casters_and_scene(small_scene, tmp_path):
         assert set(pack.metadata["inputs"]) == {"scene.toml", "meshes/floor.obj", "meshes/ball.ply",
                                                 "meshes/crate.obj", "meshes/sheet.stl", "textures/checker.png"}
         assert pack.metadata["tools"]["trimesh"] not in ("", "missing")
+        assert pack.metadata["tools"]["numba"] not in ("", "missing")  # it shapes the prefilter's bytes
         assert str(small_scene) not in json.dumps(pack.json("scene")) + json.dumps(pack.metadata)
 
 
@@ -168,3 +169,17 @@ def test_inspect_of_a_corrupt_pack_is_one_line(tmp_path):
     result = penumbra("inspect", bad)
     assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
     assert str(bad) in result.stderr
+
+
+def test_verify_reports_a_numba_change(small_scene, tmp_path, monkeypatch):
+    import bake.verify as verify_module
+    from bake.pipeline import tool_versions
+
+    out = tmp_path / "out"
+    quiet_bake(small_scene, out)
+    installed = tool_versions()
+    monkeypatch.setattr(verify_module, "tool_versions", lambda: {**installed, "numba": "0.0.1"})
+    report = verify_module.verify(small_scene, out, progress=Progress(quiet=True))
+    assert report.identical
+    assert report.tool_changes == {"numba": (installed["numba"], "0.0.1")}
+    assert "note: the pack was baked with numba " in verify_module.format_report(report)
