@@ -23,8 +23,8 @@ demo"):
 | I | image based lighting on/off |
 | B | bloom on/off |
 | F4 | the four-textures debug view |
-| H | the overlay of frame and pass times |
-| P | screenshot (PNG) |
+| H | the overlay (runtime/overlay.py): methods, lights, toggles, frame and pass times |
+| P | screenshot (PNG; with the overlay's "+ EXR AOVs", the AOVs too) |
 """
 
 from __future__ import annotations
@@ -80,6 +80,7 @@ class DemoControls:
     methods_changed: list[str] = field(default_factory=list)
     exposure: float = 1.0
     screenshot_requested: bool = False
+    screenshot_aovs: bool = False  # the screenshot also writes the EXR AOVs (the overlay's checkbox)
     view_requested: int | None = None
     messages: list[str] = field(default_factory=list)
     changed_lights: set[int] = field(default_factory=set)

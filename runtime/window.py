@@ -8,9 +8,19 @@ draws the tonemapped image into the window.
 Controls: W A S D move, Q E down/up, Shift faster, drag with the left mouse
 button to look, Esc quits; the other keys (views, orbit, shadow method and
 position of a light, SSR, IBL, bloom, debug view, overlay, screenshot) are
-in :mod:`runtime.demo_controls`. The window title shows the frame time, the
-slowest passes, each light's method and the toggles, measured every
-:data:`OVERLAY_PERIOD` seconds while the overlay is on (H).
+in :mod:`runtime.demo_controls`. The overlay (:mod:`runtime.overlay`, Dear
+ImGui, drawn after the present pass; H shows or hides it) sets the same and
+more: each light's method, position, intensity and radius, exposure, the
+per-pass times. Without imgui-bundle the window runs without it. Keys and
+mouse reach the demo only when ImGui does not want them. The window title
+shows the frame time, the slowest passes, each light's method and the
+toggles, measured every :data:`OVERLAY_PERIOD` seconds while the overlay is on.
+
+Screenshots (P, the overlay's button) are the frame as presented, taken
+before the overlay is drawn (so they equal the headless render of the same
+settings): ``out/screenshots/penumbra_NNN.png``; while the overlay is shown
+also ``penumbra_NNN_overlay.png`` with it; with "+ EXR AOVs" every linear AOV
+of the frame in ``penumbra_NNN_aovs/`` (:func:`runtime.render.write_aov`).
 """
 
 from __future__ import annotations
@@ -136,6 +146,17 @@ def run_window(scene: Scene, *, size=(1280, 720), shadows: dict[str, str] | None
         glfw.terminate()
 
 
+def _write_aovs(renderer, folder: Path) -> None:
+    """Every linear AOV of the last frame as EXR (and ldr as PNG) into ``folder``."""
+    from runtime.render import DISPLAY_AOVS, write_aov
+
+    folder.mkdir(parents=True, exist_ok=True)
+    names = [name for name in renderer.aov_names() if name not in DISPLAY_AOVS]
+    for name in names:
+        write_aov(folder, name, renderer.aov(name))
+    print(f"screenshot: {len(names)} AOVs in {folder}/", file=sys.stderr)
+
+
 _KEYS = {"KEY_O": "O", "KEY_L": "L", "KEY_M": "M", "KEY_R": "R", "KEY_I": "I", "KEY_B": "B", "KEY_F4": "F4",
          "KEY_H": "H", "KEY_P": "P", **{f"KEY_{d}": str(d) for d in range(1, 10)}}
 OVERLAY_PERIOD = 0.5  # seconds between measured frames (and title updates) while the overlay is on
@@ -158,7 +179,16 @@ def _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, P
     frame_ms, pass_ms = None, None
     shown_notes: set[str] = set()
 
-    def on_key(_window, key, _scancode, action, _mods):
+    from runtime.overlay import clock_label, create_overlay
+
+    overlay = create_overlay(window)
+    label = clock_label(clock, ctx.info.get("GL_RENDERER", ""))
+
+    def on_key(_window, key, scancode, action, mods):
+        if overlay is not None:
+            overlay.key(_window, key, scancode, action, mods)
+            if overlay.wants_keyboard:
+                return
         if action != glfw.PRESS:
             return
         if key == glfw.KEY_ESCAPE:
@@ -167,6 +197,11 @@ def _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, P
             controls.press(codes[key])
 
     glfw.set_key_callback(window, on_key)
+    if overlay is not None:
+        glfw.set_char_callback(window, overlay.char)
+        glfw.set_cursor_pos_callback(window, overlay.cursor)
+        glfw.set_mouse_button_callback(window, overlay.mouse_button)
+        glfw.set_scroll_callback(window, overlay.scroll)
     try:
         present = PresentPass(ctx)
         while not glfw.window_should_close(window):
@@ -195,7 +230,8 @@ def _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, P
             now = time.perf_counter()
             dt, last = now - last, now
             step = dt * MOVE_SPEED * (4.0 if glfw.get_key(window, glfw.KEY_LEFT_SHIFT) == glfw.PRESS else 1.0)
-            held = {k: glfw.get_key(window, getattr(glfw, f"KEY_{k}")) == glfw.PRESS
+            keyboard = overlay is None or not overlay.wants_keyboard
+            held = {k: keyboard and glfw.get_key(window, getattr(glfw, f"KEY_{k}")) == glfw.PRESS
                     for k in ("W", "A", "S", "D", "Q", "E", "LEFT", "RIGHT", "UP", "DOWN", "PAGE_UP", "PAGE_DOWN")}
             fly.move(step * (held["W"] - held["S"]), step * (held["D"] - held["A"]), step * (held["E"] - held["Q"]))
             moved = dt * LIGHT_SPEED
@@ -216,7 +252,8 @@ def _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, P
             tonemap = renderer.pass_named("tonemap")
             tonemap.bloom_strength, tonemap.exposure = controls.bloom_strength, controls.exposure
             x, y = glfw.get_cursor_pos(window)
-            if glfw.get_mouse_button(window, glfw.MOUSE_BUTTON_LEFT) == glfw.PRESS:
+            if glfw.get_mouse_button(window, glfw.MOUSE_BUTTON_LEFT) == glfw.PRESS and (
+                    state["drag"] is not None or overlay is None or not overlay.wants_mouse):
                 if state["drag"] is not None:
                     fly.look(x - state["drag"][0], y - state["drag"][1])
                 state["drag"] = (x, y)
@@ -248,25 +285,40 @@ def _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, P
                 shown = debug_texture
             present.run(shown, (width, height))
             frames += 1
-            if controls.screenshot_requested:
-                from runtime.gl.stencil import read_window
+            from runtime.gl.stencil import read_window
 
+            shot_path = None
+            if controls.screenshot_requested:  # the frame without the overlay: the headless render's pixels
                 shots += 1
-                path = Path("out/screenshots") / f"penumbra_{shots:03d}.png"
-                path.parent.mkdir(parents=True, exist_ok=True)
-                images.write_image(path, images.png_bytes(read_window((width, height))))
-                print(f"screenshot: {path}", file=sys.stderr)
+                shot_path = Path("out/screenshots") / f"penumbra_{shots:03d}.png"
+                shot_path.parent.mkdir(parents=True, exist_ok=True)
+                images.write_image(shot_path, images.png_bytes(read_window((width, height))))
+                print(f"screenshot: {shot_path}", file=sys.stderr)
+                if controls.screenshot_aovs:
+                    _write_aovs(renderer, shot_path.with_name(shot_path.stem + "_aovs"))
                 controls.screenshot_requested = False
+            last_frame = None
+            if max_frames is not None and frames >= max_frames and screenshot is not None:
+                last_frame = read_window((width, height))
+            if overlay is not None:
+                if controls.overlay:
+                    overlay.draw(controls, frame_ms, pass_ms, label)
+                    if shot_path is not None:
+                        with_overlay = shot_path.with_name(shot_path.stem + "_overlay.png")
+                        images.write_image(with_overlay, images.png_bytes(read_window((width, height))))
+                        print(f"screenshot: {with_overlay}", file=sys.stderr)
+                else:
+                    overlay.shown = False
             if max_frames is not None and frames >= max_frames:
-                if screenshot is not None:
-                    from runtime.gl.stencil import read_window
-
-                    images.write_image(screenshot, images.png_bytes(read_window((width, height))))
+                if last_frame is not None:
+                    images.write_image(screenshot, images.png_bytes(last_frame))
                 break
             glfw.swap_buffers(window)
             glfw.poll_events()
         return 0
     finally:
+        if overlay is not None:
+            overlay.release()
         if renderer is not None:
             renderer.release()
         if present is not None:

@@ -119,3 +119,34 @@ def test_a_switched_shadow_method_renders_like_a_renderer_built_with_it(gl_conte
             live.set_shadow_method("sun", "map")
     finally:
         live.release()
+
+
+def test_the_overlay_is_optional_and_says_so_once(monkeypatch):
+    """Without imgui-bundle (its import raises ImportError) there is no overlay, and one note."""
+    import io
+    import sys
+
+    from runtime import overlay
+
+    monkeypatch.setitem(sys.modules, "imgui_bundle", None)
+    monkeypatch.setattr(overlay, "_said_missing", False)
+    stream = io.StringIO()
+    assert overlay.create_overlay(None, stream) is None and overlay.create_overlay(None, stream) is None
+    lines = stream.getvalue().splitlines()
+    assert len(lines) == 1 and "imgui-bundle" in lines[0] and "pip install 'penumbra[window]'" in lines[0]
+    assert overlay.clock_label("wall", "llvmpipe (LLVM 15.0.6, 256 bits)") == "wall clock (llvmpipe)"
+    assert overlay.clock_label("query", "NVIDIA H100") == "GPU timer queries"
+
+
+def test_screenshot_aovs_are_the_frame_s_linear_aovs(gl_context, tmp_path):
+    from runtime.window import _write_aovs
+
+    renderer = Renderer(gl_context, _scene(), SIZE, ssr=SSRSettings(enabled=False))
+    try:
+        renderer.render(renderer.camera())
+        _write_aovs(renderer, tmp_path / "aovs")
+        names = sorted(p.name for p in (tmp_path / "aovs").iterdir())
+        assert "beauty.exr" in names and "visibility_key.exr" in names and "mask_lamp.exr" in names
+        assert all(name.endswith(".exr") for name in names)
+    finally:
+        renderer.release()

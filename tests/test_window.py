@@ -8,6 +8,7 @@ both).
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import os
 import shutil
@@ -48,13 +49,29 @@ def x_display():
     server.wait(timeout=10)
 
 
-def test_window_shows_the_headless_frame(x_display, demo_pack, tmp_path):
+#: Runs the penumbra command with imgui-bundle hidden (an import of it raises ImportError).
+WITHOUT_IMGUI = ("import sys; sys.modules['imgui_bundle'] = None; from penumbra_cli import main; "
+                 "sys.exit(main(sys.argv[1:]))")
+
+
+@pytest.mark.parametrize("imgui", ["installed", "missing"])
+def test_window_shows_the_headless_frame(x_display, demo_pack, tmp_path, imgui):
+    """The window's frame (the --screenshot is taken before the overlay is drawn) is the headless
+    render, with the overlay on; without imgui-bundle the window runs and says so once."""
+    if imgui == "installed":
+        pytest.importorskip("imgui_bundle")
     env = {**os.environ, "DISPLAY": x_display}
     shot = tmp_path / "window.png"
-    window = subprocess.run([sys.executable, "-m", "bake", "demo", str(demo_pack), "--size", "160x90",
+    python = [sys.executable, "-m", "bake"] if imgui == "installed" else [sys.executable, "-c", WITHOUT_IMGUI]
+    window = subprocess.run([*python, "demo", str(demo_pack), "--size", "160x90",
                              "--max-frames", "3", "--screenshot", str(shot), "--shadow", "lamp=none"],
                             capture_output=True, text=True, env=env, cwd=REPO, timeout=300)
     assert window.returncode == 0, window.stderr
+    missing = [line for line in window.stderr.splitlines() if "no overlay: imgui-bundle" in line]
+    if imgui == "missing":
+        assert len(missing) == 1 and "pip install 'penumbra[window]'" in missing[0], window.stderr
+    else:
+        assert not missing, window.stderr
     headless = subprocess.run([sys.executable, "-m", "bake", "render", str(demo_pack), "--size", "160x90",
                                "--aov", "ldr", "--shadow", "lamp=none", "--out", str(tmp_path / "frame")],
                               capture_output=True, text=True, cwd=REPO, timeout=300)
@@ -82,19 +99,29 @@ def _wait_for(path, process, seconds: float = 120.0) -> None:
 
 
 def test_window_steered_by_keys_and_mouse(x_display, demo_pack, tmp_path):
-    """Drive the window as a user: drag the mouse to look, screenshot (P), back to the first view (1),
-    select the lamp (L), switch its method (M: soft -> wedge), screenshot again, Esc. The second
-    screenshot is the headless render of that view with ``--shadow lamp=wedge``."""
+    """Drive the window as a user: screenshot with the overlay shown (P: the frame, and the frame with
+    the overlay), hide the overlay (H), drag the mouse to look, screenshot, back to the first view
+    (1), select the lamp (L), switch its method (M: soft -> wedge, through Renderer.set_shadow_method),
+    screenshot again, Esc. The frames without the overlay are the headless render of that view."""
     if shutil.which("xdotool") is None:
         pytest.skip("xdotool is not installed (apt-get install xdotool); it sends the key and mouse events")
+    with_overlay = importlib.util.find_spec("imgui_bundle") is not None
     env = {**os.environ, "DISPLAY": x_display}
     window = subprocess.Popen([sys.executable, "-m", "bake", "demo", str(demo_pack), "--size", "160x90"],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path)
     shots = tmp_path / "out" / "screenshots"
     try:
         wid = _xdotool(x_display, "search", "--sync", "--name", "Penumbra", timeout=120).split()[0]
-        _xdotool(x_display, "mousemove", "--window", wid, "80", "45")
+        _xdotool(x_display, "mousemove", "--window", wid, "150", "85")
         time.sleep(2.0)  # a few frames
+        _xdotool(x_display, "key", "p")
+        _wait_for(shots / "penumbra_001.png", window)
+        if with_overlay:
+            _wait_for(shots / "penumbra_001_overlay.png", window)
+        _xdotool(x_display, "key", "h")  # hide the overlay: the drag below turns the camera, not the panel
+        time.sleep(1.0)
+        _xdotool(x_display, "mousemove", "--window", wid, "80", "45")
+        time.sleep(0.5)
         _xdotool(x_display, "mousedown", "1")
         for x in range(84, 124, 4):  # drag 40 px to the right: the camera turns
             _xdotool(x_display, "mousemove", "--window", wid, str(x), "45")
@@ -102,11 +129,11 @@ def test_window_steered_by_keys_and_mouse(x_display, demo_pack, tmp_path):
         _xdotool(x_display, "mouseup", "1")
         time.sleep(0.5)
         _xdotool(x_display, "key", "p")
-        _wait_for(shots / "penumbra_001.png", window)
+        _wait_for(shots / "penumbra_002.png", window)
         _xdotool(x_display, "key", "1", "l", "m")
         time.sleep(1.0)
         _xdotool(x_display, "key", "p")
-        _wait_for(shots / "penumbra_002.png", window)
+        _wait_for(shots / "penumbra_003.png", window)
         _xdotool(x_display, "key", "Escape")
         _, stderr = window.communicate(timeout=120)
     finally:
@@ -115,14 +142,22 @@ def test_window_steered_by_keys_and_mouse(x_display, demo_pack, tmp_path):
             window.wait()
     assert window.returncode == 0, stderr
     assert "selected light 'lamp'" in stderr and "light 'lamp': shadow method wedge" in stderr, stderr
-    headless = subprocess.run([sys.executable, "-m", "bake", "render", str(demo_pack), "--size", "160x90",
-                               "--view", "main", "--aov", "ldr", "--shadow", "lamp=wedge",
-                               "--out", str(tmp_path / "frame")],
-                              capture_output=True, text=True, cwd=REPO, timeout=300)
-    assert headless.returncode == 0, headless.stderr
-    expected = np.asarray(Image.open(tmp_path / "frame" / "ldr.png"), dtype=np.int16)
-    turned = np.asarray(Image.open(shots / "penumbra_001.png"), dtype=np.int16)
-    steered = np.asarray(Image.open(shots / "penumbra_002.png"), dtype=np.int16)
-    assert turned.shape == steered.shape == expected.shape == (90, 160, 3)
-    assert np.abs(turned - expected).mean() > 5.0  # the drag turned the camera away from the view
-    assert np.abs(steered - expected).mean() < 1.0
+    frames = {}
+    for method in ("soft", "wedge"):
+        headless = subprocess.run([sys.executable, "-m", "bake", "render", str(demo_pack), "--size", "160x90",
+                                   "--view", "main", "--aov", "ldr", "--shadow", f"lamp={method}",
+                                   "--out", str(tmp_path / method)],
+                                  capture_output=True, text=True, cwd=REPO, timeout=300)
+        assert headless.returncode == 0, headless.stderr
+        frames[method] = np.asarray(Image.open(tmp_path / method / "ldr.png"), dtype=np.int16)
+    first = np.asarray(Image.open(shots / "penumbra_001.png"), dtype=np.int16)
+    turned = np.asarray(Image.open(shots / "penumbra_002.png"), dtype=np.int16)
+    steered = np.asarray(Image.open(shots / "penumbra_003.png"), dtype=np.int16)
+    assert first.shape == turned.shape == steered.shape == frames["wedge"].shape == (90, 160, 3)
+    assert np.abs(first - frames["soft"]).mean() < 1.0  # the overlay is not in the screenshot
+    if with_overlay:
+        shown = np.asarray(Image.open(shots / "penumbra_001_overlay.png"), dtype=np.int16)
+        assert np.abs(shown - first)[:40, :80].mean() > 5.0  # the panel, top left
+        assert not (shots / "penumbra_002_overlay.png").exists()  # hidden by H
+    assert np.abs(turned - frames["wedge"]).mean() > 5.0  # the drag turned the camera away from the view
+    assert np.abs(steered - frames["wedge"]).mean() < 1.0
