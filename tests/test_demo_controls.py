@@ -150,3 +150,18 @@ def test_screenshot_aovs_are_the_frame_s_linear_aovs(gl_context, tmp_path):
         assert all(name.endswith(".exr") for name in names)
     finally:
         renderer.release()
+
+
+def test_progress_is_a_bar_on_a_terminal_and_quiet_elsewhere():
+    import io
+
+    from runtime.progress import progress
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    quiet, terminal = io.StringIO(), Terminal()
+    assert list(progress(range(3), desc="demo", stream=quiet)) == [0, 1, 2] and quiet.getvalue() == ""
+    assert list(progress(range(3), desc="demo", unit="frame", stream=terminal)) == [0, 1, 2]
+    assert "demo" in terminal.getvalue() and "3/3" in terminal.getvalue()
