@@ -51,8 +51,10 @@ def configurations(scene) -> list[dict]:
     point = next((light for light in scene.lights if light.type == "point"), scene.lights[0])
     others = {light.name: "none" for light in scene.lights if light.name != point.name}
     result = [
-        {"name": f"{point.name}=volume (LOD casters)", "shadows": {point.name: "volume", **others}, "casters": "lod"},
-        {"name": f"{point.name}=volume (full casters)", "shadows": {point.name: "volume", **others}, "casters": "full"},
+        {"name": f"{point.name}=volume (LOD casters)", "shadows": {point.name: "volume", **others}, "casters": "lod",
+         "lod_light": point.name},
+        {"name": f"{point.name}=volume (full casters)", "shadows": {point.name: "volume", **others}, "casters": "full",
+         "lod_light": point.name},
         {"name": f"{point.name}=map", "shadows": {point.name: "map", **others}, "casters": "lod"},
         {"name": f"{point.name}=izb", "shadows": {point.name: "izb", **others}, "casters": "lod"},
     ]
@@ -107,6 +109,7 @@ def bench_render(pack_path: Path, *, size=DEFAULT_SIZE, view: str | None = None,
                  warmup: int = 1, clock: str | None = None) -> dict:
     ctx = create_context()
     results = []
+    lod_visibility: dict[str, np.ndarray] = {}  # casters ("lod" / "full") -> the point light's visibility
     try:
         clock = clock or default_clock(ctx)
         with open_pack(pack_path) as pack:
@@ -139,6 +142,9 @@ def bench_render(pack_path: Path, *, size=DEFAULT_SIZE, view: str | None = None,
                         "passes_ms": {name: statistics.median(v) for name, v in per_pass.items()},
                         "frame_wall_ms": statistics.median(frame_ms),
                     }
+                    if config.get("lod_light"):
+                        lod_visibility[config["casters"]] = renderer.aov(f"visibility:{config['lod_light']}")
+                        lod_visibility["covered"] = renderer.aov("position")[:, :, 3] > 0
                     if config.get("soft_light"):
                         comparison = blur_comparison(ctx, renderer, config["soft_light"], clock, frames)
                         entry["passes_ms"]["blur (same radius)"] = comparison.pop("blur_ms")
@@ -146,6 +152,14 @@ def bench_render(pack_path: Path, *, size=DEFAULT_SIZE, view: str | None = None,
                     results.append(entry)
                 finally:
                     renderer.release()
+        if "lod" in lod_visibility and "full" in lod_visibility:
+            # The LOD casters' shadow error: covered pixels whose shadow class differs from the full casters'.
+            covered = lod_visibility["covered"]
+            differ = (lod_visibility["lod"] < 0.5) != (lod_visibility["full"] < 0.5)
+            for entry in results:
+                if entry["configuration"].endswith("casters)"):
+                    entry["shadow_mismatch_vs_full"] = (float(differ[covered].mean()) if entry["casters"] == "lod"
+                                                        else 0.0)
         info = ctx.info
     finally:
         ctx.release()
@@ -188,6 +202,8 @@ def format_table(result: dict) -> str:
         for name, ms in entry["passes_ms"].items():
             lines.append(f"    {name:<34}{ms:>10.2f} ms")
         lines.append(f"    {'frame (wall)':<34}{entry['frame_wall_ms']:>10.2f} ms")
+        if "shadow_mismatch_vs_full" in entry:
+            lines.append(f"    {'shadow pixels unlike full casters':<34}{entry['shadow_mismatch_vs_full']:>10.2%}")
         if "gradient_vs_blur" in entry:
             c = entry["gradient_vs_blur"]
             lines.append(f"    gradient reads/fragment: worst {c['gradient_reads_worst_case']}, mean "

@@ -85,7 +85,9 @@ def pass_breakdown(result: dict, path: Path) -> Path:
 
 
 def lod_tradeoff(result: dict, path: Path) -> Path | None:
-    """Caster triangles against the volume pass time, LOD vs full casters (None without both rows)."""
+    """Caster triangles against the volume pass time, LOD vs full casters, each point labelled with its
+    shadow error: the share of covered pixels whose shadow class differs from the full casters' (None
+    without both rows)."""
     rows = [e for e in result["results"] if "volume" in e["configuration"] and "casters)" in e["configuration"]]
     if len(rows) < 2:
         return None
@@ -94,7 +96,9 @@ def lod_tradeoff(result: dict, path: Path) -> Path | None:
     for entry in rows:
         volume = sum(ms for name, ms in entry["passes_ms"].items() if name.startswith("shadow") or "volume" in name)
         ax.scatter(entry["caster_triangles"], volume, s=40)
-        ax.annotate(entry["casters"], (entry["caster_triangles"], volume), textcoords="offset points",
+        error = entry.get("shadow_mismatch_vs_full")
+        label = entry["casters"] + ("" if error is None else f", {error:.2%} of pixels unlike full")
+        ax.annotate(label, (entry["caster_triangles"], volume), textcoords="offset points",
                     xytext=(6, 4), fontsize=8)
     ax.set_xscale("log")
     ax.set_xlabel("caster triangles")

@@ -1,0 +1,24 @@
+"""`penumbra bench render` times what it says: SSR's steps apart with SSR on only, and the LOD casters'
+shadow error against the full casters beside their volume-pass time."""
+
+from __future__ import annotations
+
+from runtime.bench import bench_render, format_table
+
+
+def test_bench_render_reports_ssr_steps_and_the_lod_error(demo_pack):
+    result = bench_render(demo_pack, size=(64, 36), frames=1, warmup=0)
+    by_name = {entry["configuration"]: entry for entry in result["results"]}
+    off, hiz, linear = (by_name["scene methods, SSR off"], by_name["scene methods, SSR on (hiz trace)"],
+                        by_name["scene methods, SSR on (linear trace)"])
+    for entry in (hiz, linear):
+        assert {"ssr:hiz", "ssr:trace", "ssr:mips", "composite"} <= set(entry["passes_ms"])
+    assert hiz["ssr"]["trace"] == "hiz" and linear["ssr"]["trace"] == "linear"
+    assert not any(name.startswith("ssr:") for name in off["passes_ms"]) and "composite" in off["passes_ms"]
+    lod, full = (entry for name, entry in by_name.items() if name.endswith("casters)"))
+    assert lod["casters"] == "lod" and full["casters"] == "full"
+    assert lod["caster_triangles"] < full["caster_triangles"]
+    assert full["shadow_mismatch_vs_full"] == 0.0
+    assert 0.0 <= lod["shadow_mismatch_vs_full"] < 0.05  # the reduced casters throw nearly the same shadow
+    table = format_table(result)
+    assert "shadow pixels unlike full casters" in table and "ssr:trace" in table
