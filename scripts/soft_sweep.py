@@ -9,6 +9,8 @@ well the independent wedges classify pixels (wedge pixels the reference sees
 fully occluded or fully lit, reference penumbra pixels outside every wedge).
 ``--table`` prints instead the table of docs/soft-shadows.md: ``soft``, ``wedge``, ``pcss`` and the blurred
 hard shadow (its best sigma, chosen with the reference) on every scene, penumbra and all-pixel MAE / RMSE.
+``--pictures FOLDER`` writes the before / after / Monte-Carlo pictures of docs/soft-shadows.md instead
+(``soft-demo-main.png``, ``soft_demo_main_before_after.png``, ``soft_knot_before_after.png``).
 """
 
 from __future__ import annotations
@@ -29,7 +31,11 @@ from tests.test_soft_shadow import _reference, _render
 SETTINGS = [
     ("defaults", {}),
     ("before the fixes", {"center_mode": "shadow", "fallback_disk": "screen", "fallback_taps": 16,
-                          "fallback_rotate": True}),
+                          "fallback_rotate": True, "pair_limit": 0.0}),
+    ("pair_limit 0 (no limit)", {"pair_limit": 0.0}),
+    ("pair_limit 1.0", {"pair_limit": 1.0}),
+    ("pair_limit 1.5", {"pair_limit": 1.5}),
+    ("pair_limit 2.0", {"pair_limit": 2.0}),
     ("center_mode shadow", {"center_mode": "shadow"}),
     ("fallback_disk screen (16, turned)", {"fallback_disk": "screen", "fallback_taps": 16, "fallback_rotate": True}),
     ("fallback_disk light", {"fallback_disk": "light"}),
@@ -70,8 +76,13 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--pack", type=Path, default=Path("assets_built/demo.pack"))
     parser.add_argument("--table", action="store_true", help="the methods' table against Monte Carlo only")
+    parser.add_argument("--pictures", type=Path, metavar="FOLDER", help="write the before / after pictures only")
     args = parser.parse_args(argv)
     ctx = create_context()
+    if args.pictures is not None:
+        pictures(ctx, args.pack, args.pictures)
+        ctx.release()
+        return 0
     scenes = cases(args.pack)
     if args.table:
         table(ctx, scenes)
@@ -134,6 +145,47 @@ def table(ctx, scenes) -> None:
             note = f"sigma {f['sigma']} px" if method == "blur" else ""
             print(f"{name:<18} {method:<6} {f['mae_penumbra']:>8.4f} {f['rmse_penumbra']:>9.4f} "
                   f"{f['mae_all']:>8.4f} {f['rmse_all']:>9.4f}  {note}", flush=True)
+
+
+def pictures(ctx, pack: Path, folder: Path) -> None:
+    """The lamp's visibility, ``soft`` with the settings before the fixes (tests/test_soft_shadow.py
+    BEFORE_SETTINGS), with the defaults, and the 256-sample Monte-Carlo reference, side by side (4 px apart),
+    rendered at twice the size written: the demo's main view 640x360, the knot 480x270."""
+    from PIL import Image
+
+    from tests.test_soft_shadow import BEFORE_SETTINGS
+
+    def half(v):
+        v = np.nan_to_num(np.asarray(v, np.float64), nan=1.0)
+        v = 0.25 * (v[0::2, 0::2] + v[1::2, 0::2] + v[0::2, 1::2] + v[1::2, 1::2])
+        return np.round(255 * np.clip(v, 0, 1)).astype(np.uint8)
+
+    folder.mkdir(parents=True, exist_ok=True)
+    demo = [case for case in cases(pack) if case[0] == "demo main"]
+    if not demo:
+        raise SystemExit(f"no demo pack at {pack}")
+    jobs = [("soft_demo_main_before_after.png", demo[0][1], "main", (640, 360)),
+            ("soft_knot_before_after.png", S.SOFT_SCENES["knot"](), None, (480, 270))]
+    for name, scene, view, size in jobs:
+        before = _render(ctx, scene, {"lamp": "soft"}, view, size=size, **BEFORE_SETTINGS)
+        after = _render(ctx, scene, {"lamp": "soft"}, view, size=size)
+        ref = _reference(scene, after)
+        panels = [half(before["visibility:lamp"]), half(after["visibility:lamp"]), half(ref)]
+        h, w = panels[0].shape
+        image = np.full((h, 3 * w + 8), 255, np.uint8)
+        for i, panel in enumerate(panels):
+            image[:, i * (w + 4):i * (w + 4) + w] = panel
+        Image.fromarray(image, "L").save(folder / name, optimize=True)
+        print(folder / name)
+        if view == "main":
+            Image.fromarray(panels[0], "L").save(folder / "soft-demo-main.png", optimize=True)
+            print(folder / "soft-demo-main.png")
+            covered = after["position"][..., 3] > 0.5
+            pen = (after["mask:lamp"][..., 0] == 0.5) & covered
+            reads = after["gradient"][..., 3]
+            print(f"demo main {size[0]}x{size[1]}: penumbra pixels {pen.mean():.1%} of the frame, texture reads "
+                  f"{reads[pen].mean():.1f} per penumbra pixel, {reads.mean():.1f} per pixel, "
+                  f"fallback on {(after['gradient'][..., 1] < 0)[pen].mean():.0%} of the penumbra pixels")
 
 
 if __name__ == "__main__":

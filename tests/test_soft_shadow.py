@@ -105,20 +105,20 @@ def measured(ctx, demo_scene):
     return results
 
 
-# Bounds: measured (soft after the fixes of issue 9, pcss, blur with its best sigma) at SIZE on llvmpipe,
-# plus 25 % rounded up (docs/soft-shadows.md; scripts/soft_sweep.py --table):
+# Bounds: measured (soft after the fixes of issues 9 and 11, pcss, blur with its best sigma) at SIZE on llvmpipe,
+# the demo with its lamp at (0.4, 2.6, -0.2) above the knot (issue 11), plus 25 % rounded up (docs/soft-shadows.md; scripts/soft_sweep.py --table):
 # label -> method -> (MAE in the penumbra, RMSE in the penumbra, MAE over all covered pixels)
 BOUNDS = {
-    "box_over_plane": {"soft": (0.031, 0.064, 0.0018), "pcss": (0.034, 0.063, 0.0022), "blur": (0.039, 0.076, 0.0049)},
-    "two_overlapping": {"soft": (0.051, 0.11, 0.0057), "pcss": (0.053, 0.085, 0.0062), "blur": (0.089, 0.15, 0.013)},
-    "thin_pole": {"soft": (0.053, 0.091, 0.002), "pcss": (0.056, 0.088, 0.0022), "blur": (0.099, 0.16, 0.0038)},
-    "far_above": {"soft": (0.044, 0.071, 0.0058), "pcss": (0.039, 0.057, 0.005), "blur": (0.052, 0.066, 0.007)},
-    "large_light": {"soft": (0.053, 0.11, 0.0062), "pcss": (0.041, 0.062, 0.0048), "blur": (0.083, 0.15, 0.014)},
-    "knot": {"soft": (0.13, 0.23, 0.036), "pcss": (0.063, 0.13, 0.018), "blur": (0.096, 0.15, 0.032)},
+    "box_over_plane": {"soft": (0.031, 0.063, 0.0018), "pcss": (0.034, 0.063, 0.0022), "blur": (0.039, 0.076, 0.0049)},
+    "two_overlapping": {"soft": (0.05, 0.11, 0.0055), "pcss": (0.053, 0.085, 0.0062), "blur": (0.089, 0.15, 0.013)},
+    "thin_pole": {"soft": (0.052, 0.088, 0.0019), "pcss": (0.056, 0.088, 0.0022), "blur": (0.099, 0.16, 0.0038)},
+    "far_above": {"soft": (0.042, 0.067, 0.0055), "pcss": (0.039, 0.057, 0.005), "blur": (0.052, 0.066, 0.007)},
+    "large_light": {"soft": (0.051, 0.11, 0.0059), "pcss": (0.041, 0.062, 0.0048), "blur": (0.083, 0.15, 0.014)},
+    "knot": {"soft": (0.074, 0.13, 0.018), "pcss": (0.063, 0.13, 0.018), "blur": (0.096, 0.15, 0.032)},
     "large_light_close": {"soft": (0.094, 0.18, 0.054), "pcss": (0.16, 0.22, 0.077), "blur": (0.1, 0.15, 0.057)},
-    "far_below": {"soft": (0.045, 0.084, 0.0058), "pcss": (0.042, 0.062, 0.0055), "blur": (0.045, 0.06, 0.0063)},
-    "demo main": {"soft": (0.082, 0.16, 0.013), "pcss": (0.05, 0.11, 0.0077), "blur": (0.12, 0.2, 0.02)},
-    "demo sculpture": {"soft": (0.076, 0.18, 0.008), "pcss": (0.066, 0.22, 0.0055), "blur": (0.092, 0.16, 0.0088)},
+    "far_below": {"soft": (0.037, 0.061, 0.0049), "pcss": (0.042, 0.062, 0.0055), "blur": (0.045, 0.06, 0.0063)},
+    "demo main": {"soft": (0.09, 0.18, 0.011), "pcss": (0.044, 0.11, 0.0054), "blur": (0.12, 0.2, 0.016)},
+    "demo sculpture": {"soft": (0.1, 0.16, 0.023), "pcss": (0.053, 0.14, 0.014), "blur": (0.13, 0.2, 0.041)},
 }
 
 
@@ -152,17 +152,21 @@ def test_soft_beats_the_best_blur_on_simple_convex_casters(measured, label):
     assert figures["soft"]["mae_penumbra"] < 0.35 * figures["hard"]["mae_penumbra"]
 
 
-# The knot is the exception: soft 0.102 against the best blur's 0.076 (0.103 before the fixes: the gradient
-# searches across wedges that cross the tube's own umbra, docs/soft-shadows.md). far_below is close: 0.0354 / 0.0359.
-AHEAD_OF_BLUR = ["box_over_plane", "two_overlapping", "thin_pole", "far_above", "large_light", "large_light_close",
-                 "far_below", "demo main", "demo sculpture"]
+# Every scene, the knot included since the pair limit (issue 11): 0.059 against the best blur's 0.076 (0.102
+# without it: the gradient searched across wedges that cross the tube's own umbra, docs/soft-shadows.md).
+# The closest: large_light_close, 0.0752 against 0.0798.
+AHEAD_OF_BLUR = ["box_over_plane", "two_overlapping", "thin_pole", "far_above", "large_light", "knot",
+                 "large_light_close", "far_below", "demo main", "demo sculpture"]
 
-#: soft's penumbra MAE before the fixes of issue 9 (the caster between the point and the light; 48 bilinear,
-#: unturned fallback taps): the fixed method is no worse on any scene.
-SMOOTH_STEP = 0.06  # measured 0.057 (48 bilinear taps, unturned) against 0.065 before the fixes (16, turned)
+#: The settings before the fixes of issues 9 and 11: the nearest shadow centre on the screen, 16 nearest-texel
+#: fallback taps turned per pixel, no pair limit.
+OLD_FALLBACK = {"fallback_disk": "screen", "fallback_taps": 16, "fallback_rotate": True}
+BEFORE_SETTINGS = {"center_mode": "shadow", "pair_limit": 0.0, **OLD_FALLBACK}
+#: soft's penumbra MAE with BEFORE_SETTINGS (the demo re-measured on its scene of issue 11: the lamp above the
+#: knot): the fixed method is no worse on any scene.
 BEFORE_FIXES = {"box_over_plane": 0.0247, "two_overlapping": 0.0409, "thin_pole": 0.0472, "far_above": 0.0361,
                 "large_light": 0.0426, "knot": 0.1031, "large_light_close": 0.0784, "far_below": 0.0360,
-                "demo main": 0.0724, "demo sculpture": 0.0620}
+                "demo main": 0.0801, "demo sculpture": 0.0974}
 
 
 @pytest.mark.parametrize("label", AHEAD_OF_BLUR)
@@ -171,21 +175,55 @@ def test_soft_is_ahead_of_the_best_blur(measured, label):
     assert figures["soft"]["mae_penumbra"] < figures["blur"]["mae_penumbra"], (label, figures)
 
 
-def test_soft_is_no_worse_than_before_the_fixes(measured):
-    for label, before in BEFORE_FIXES.items():
-        assert measured[label]["figures"]["soft"]["mae_penumbra"] <= before + 2e-4, label
+def test_soft_is_no_worse_than_before_the_fixes(ctx, demo_scene, measured):
+    """The pair measured now: BEFORE_SETTINGS against the defaults, on every scene (the recorded figures of
+    BEFORE_FIXES are those of this render)."""
+    demo = dataclasses.replace(demo_scene, lights=[demo_scene.light("lamp")])
+    lines = []
+    for label, recorded in BEFORE_FIXES.items():
+        scene, view = (demo, label.split()[1]) if label.startswith("demo ") else (S.SOFT_SCENES[label](), None)
+        result = measured[label]
+        old = _render(ctx, scene, {"lamp": "soft"}, view, **BEFORE_SETTINGS)
+        before = raytrace.soft_errors(old["visibility:lamp"], result["ref"], result["covered"],
+                                      result["region"])["mae_penumbra"]
+        after = result["figures"]["soft"]["mae_penumbra"]
+        lines.append(f"{label:<18} before {before:.4f}  after {after:.4f}")
+        assert abs(before - recorded) <= 2e-4, (label, before, recorded)
+        assert after <= before, (label, before, after)
+    print("\n" + "\n".join(lines))
 
 
-def test_fallback_is_smooth_on_the_demo(measured):
-    """Neighbouring fallback pixels of the demo's main view (the pillar's shadow) differ little: the taps
-    are bilinear and their disk does not turn per pixel (the first fallback's 16 turned taps made blotches)."""
-    soft = measured["demo main"]["soft"]
+#: view -> the largest allowed ratio of the mean step between neighbouring fallback pixels, the fallback's disk
+#: of now (48 bilinear taps, unturned) over the first one's (16 nearest-texel taps turned per pixel), on the same
+#: pixels, of the visibility and of its error. Measured: main 0.89 / 0.86 (1025 pairs, narrow penumbrae where
+#: the true visibility itself changes by 0.088 per pixel), sculpture 0.54 / 0.51 (6021 pairs, the knot's wide
+#: penumbra).
+SMOOTH_RATIO = {"main": 0.95, "sculpture": 0.65}
+
+
+@pytest.mark.parametrize("view", DEMO_VIEWS)
+def test_fallback_is_smooth_on_the_demo(ctx, demo_scene, measured, view):
+    """Neighbouring fallback pixels of the demo differ less with the taps bilinear on a disk that does not
+    turn per pixel than with the first fallback's 16 turned taps (blotches), both in the visibility and in
+    its error against the reference, and no more than the reference's own visibility does."""
+    result = measured[f"demo {view}"]
+    soft, ref = result["soft"], np.nan_to_num(result["ref"], nan=1.0)
+    demo = dataclasses.replace(demo_scene, lights=[demo_scene.light("lamp")])
+    old = _render(ctx, demo, {"lamp": "soft"}, view, **OLD_FALLBACK)["visibility:lamp"]
     fb = soft["gradient"][..., 1] < 0
-    vis = soft["visibility:lamp"]
     both = fb[:, 1:] & fb[:, :-1]
-    step = np.abs(vis[:, 1:] - vis[:, :-1])[both]
-    print(f"\nfallback pixels {int(fb.sum())}, mean step between neighbours {step.mean():.4f}")
-    assert both.sum() > 200 and step.mean() < SMOOTH_STEP
+
+    def step(v):
+        return float(np.abs(v[:, 1:] - v[:, :-1])[both].mean())
+
+    new = soft["visibility:lamp"]
+    print(f"\n[{view}] fallback pixels {int(fb.sum())}, pairs {int(both.sum())}; mean step: new {step(new):.4f}, "
+          f"old {step(old):.4f}, reference {step(ref):.4f}; of the error: new {step(new - ref):.4f}, "
+          f"old {step(old - ref):.4f}")
+    assert both.sum() > 500
+    assert step(new) < SMOOTH_RATIO[view] * step(old)
+    assert step(new - ref) < SMOOTH_RATIO[view] * step(old - ref)
+    assert step(new) <= step(ref)
 
 
 @pytest.mark.parametrize("label", ["box_over_plane", "two_overlapping", "far_above", "large_light"])
@@ -443,12 +481,85 @@ def test_soft_sub_steps_are_timed_on_their_own(ctx):
         renderer.release()
 
 
+def _fan_scene(strips: int):
+    """``strips`` thin strips (2 m x 2 cm x 2 mm) crossing over the origin like the spokes of a wheel, 4 mm
+    apart in height from 1 m, under the lamp (r = 0.3 m) 3 m above the origin: below the crossing the ground
+    lies inside the wedges of both long edges of every strip, 2 x ``strips`` of them."""
+    import trimesh
+
+    parts = []
+    for i in range(strips):
+        strip = S.split_box((2.0, 0.002, 0.02), (0.0, 1.0 + 0.004 * i, 0.0))
+        strip.apply_transform(trimesh.transformations.rotation_matrix(np.pi * i / strips, (0.0, 1.0, 0.0)))
+        parts.append(strip)
+    return S.soft_scene({"fan": trimesh.util.concatenate(parts)}, (0.0, 3.0, 0.0), 0.3,
+                        (1.4, 2.4, 2.6), (0.0, 0.0, 0.0))
+
+
+def _cpu_wedge_counts(points, caster, light, radius, margin=2e-3):
+    """An independent count, in float64 on the CPU, of the wedges around each of ``points`` (N, 3): the
+    silhouette edges of the light's centre (each owned by its light-facing triangle, or by its only one if open)
+    and each wedge's four planes as shaders/shadows/soft/wedge.geom defines them. Returns the counts and a mask
+    of the points within ``margin`` (metres) of a plane of some wedge (ambiguous, left out)."""
+    pos, adj = np.asarray(caster.positions, np.float64), np.asarray(caster.adjacency, np.int64)
+    c = np.asarray(light, np.float64)
+
+    def facing(a, b, d):
+        return np.einsum("ij,ij->i", np.cross(pos[b] - pos[a], pos[d] - pos[a]), c - pos[a]) > 0
+
+    def unit(v):
+        return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+    def dot(u, v):
+        return np.einsum("ij,ij->i", u, v)[:, None]
+
+    lit = facing(adj[:, 0], adj[:, 2], adj[:, 4])
+    edges = []
+    for k in range(3):
+        p, s, q, opposite = adj[:, 2 * k], adj[:, 2 * k + 1], adj[:, (2 * k + 2) % 6], adj[:, (2 * k + 4) % 6]
+        owned = lit & ((s == opposite) | ~facing(q, p, s))
+        edges.append(np.c_[p[owned], q[owned]])
+    edges = np.concatenate(edges)
+    e0, e1 = pos[edges[:, 0]], pos[edges[:, 1]]
+    d = unit(e1 - e0)
+    m = (c - e0) - dot(c - e0, d) * d
+    h = np.linalg.norm(m, axis=1, keepdims=True)
+    b, q = m / h, np.cross(d, m / h)
+    sb = radius / h
+    front, back = q * np.sqrt(1 - sb ** 2) - b * sb, -q * np.sqrt(1 - sb ** 2) - b * sb
+
+    def side(e, t):
+        a = unit(e - c)
+        s = radius / np.linalg.norm(e - c, axis=1, keepdims=True)
+        return unit(t - dot(t, a) * a) * np.sqrt(1 - s ** 2) + a * s
+
+    planes = ((front, e0), (back, e0), (side(e0, d), e0), (side(e1, -d), e1))
+    points = np.asarray(points, np.float64)
+    inside = np.minimum.reduce([points @ n.T - np.einsum("ij,ij->i", e, n)[None] for n, e in planes])
+    return (inside > margin).sum(1), (np.abs(inside) <= margin).any(1)
+
+
 def test_wedge_counts_do_not_wrap(ctx, demo_scene):
-    """The wedges are counted in float: on the demo's main view (where the 8-bit stencil reached 253 of its
-    256) the counts are whole, non-negative numbers and nothing reads as outside that is inside."""
+    """The wedges are counted in float, exactly: on a fan of 150 strips crossing over the ground (up to 300
+    wedges around a point, where the 8-bit stencil would have wrapped to 44) every ground pixel's count equals
+    an independent CPU count of the wedges around its G-buffer point (pixels within 2 mm of a wedge's plane
+    left out), and on the demo's views the counts are whole, non-negative numbers."""
+    scene = _fan_scene(150)
+    out = _render(ctx, scene, {"lamp": "soft"})
+    counts, position = out["wedge_counts"], out["position"]
+    ground = (position[..., 3] > 0.5) & (np.abs(position[..., 1]) < 1e-3)
+    lamp = scene.light("lamp")
+    expected, ambiguous = _cpu_wedge_counts(position[..., :3][ground], scene.casters[0], lamp.position, lamp.radius)
+    eye, _ = _cpu_wedge_counts(np.array([scene.views[0].eye]), scene.casters[0], lamp.position, lamp.radius)
+    assert eye[0] == 0  # z-fail counting: the eye outside every wedge
+    got = counts[ground][~ambiguous]
+    expected = expected[~ambiguous]
+    print(f"\nfan: ground pixels {int(ground.sum())}, compared {len(got)}, most wedges {int(counts.max())}, "
+          f"pixels over 255 {int((got > 255).sum())}")
+    assert len(got) > 10000 and got.max() == 300 and (got > 255).sum() > 50
+    np.testing.assert_array_equal(got, expected)
     demo = dataclasses.replace(demo_scene, lights=[demo_scene.light("lamp")])
-    out = _render(ctx, demo, {"lamp": "soft"}, "main", size=(320, 180))
-    counts = out["wedge_counts"]
-    np.testing.assert_array_equal(counts, np.round(counts))
-    assert counts.min() >= 0 and counts.max() >= 100
-    print(f"\nmost overlapping wedges: {int(counts.max())}")
+    for view in DEMO_VIEWS:  # measured at most 84 (main) and 104 (sculpture)
+        counts = _render(ctx, demo, {"lamp": "soft"}, view, size=(320, 180))["wedge_counts"]
+        np.testing.assert_array_equal(counts, np.round(counts))
+        assert counts.min() >= 0 and counts.max() >= 50, view

@@ -61,7 +61,9 @@ the original's), ``fallback`` one of :data:`FALLBACKS` (``"hard_disk"``;
 ``"none"`` is the original's, ``"hard_disk_everywhere"`` a measurement
 variant that skips the gradient), ``fallback_taps`` (48), ``fallback_disk``
 one of :data:`FALLBACK_DISKS` (``"screen_bilinear"``), ``fallback_rotate``
-(False: the taps' disk does not turn per pixel), ``search_scale`` (0.5 x the penumbra
+(False: the taps' disk does not turn per pixel), ``pair_limit`` (1.25: where R_light + R_shadow exceeds
+1.25 x the penumbra width of an occluder at the caster's centre, the pair is not trusted and the fallback
+decides; 0 = no limit), ``search_scale`` (0.5 x the penumbra
 width estimated from the nearest caster's bounding sphere),
 ``min_search_px`` (2) / ``max_search_px`` (default 0.2 x the frame height).
 Every default is the best of a measurement against Monte-Carlo ground
@@ -115,6 +117,10 @@ DEFAULT_MIN_SEARCH_PX = 2.0
 DEFAULT_MAX_SEARCH_FRACTION = 0.2
 FALLBACKS = ("none", "hard_disk", "hard_disk_everywhere")  # index = the shader's u_fallback
 DEFAULT_FALLBACK = "hard_disk"
+#: the gradient is trusted while R_light + R_shadow <= PAIR_LIMIT x the penumbra width of an occluder at the
+#: caster's centre; wider pairs (an umbra and a lit pixel found far apart: the wedges of a detailed caster cross
+#: its own umbra) take the fallback. 0: no limit (before issue 11).
+DEFAULT_PAIR_LIMIT = 1.25
 FALLBACK_TAPS = 48  # default taps of the fallback's disk (the original fallback had 16)
 #: index = the shader's u_fallback_disk: the fallback's disk of hard-mask taps -- ``screen`` (a screen disk,
 #: nearest texel: the first fallback), ``light`` (the light's disc through the occluder, on the receiver's
@@ -195,7 +201,7 @@ class SoftShadowPass(ShadowPass):
                  search_scale: float = DEFAULT_SEARCH_SCALE, min_search_px: float = DEFAULT_MIN_SEARCH_PX,
                  max_search_px: float | None = None, fallback: str = DEFAULT_FALLBACK,
                  fallback_taps: int = FALLBACK_TAPS, fallback_disk: str = DEFAULT_FALLBACK_DISK,
-                 fallback_rotate: bool = False,
+                 fallback_rotate: bool = False, pair_limit: float = DEFAULT_PAIR_LIMIT,
                  bias: float | None = None, falloff: float = DEFAULT_FALLOFF):
         directions, linear_steps, binary_steps = int(directions), int(linear_steps), int(binary_steps)
         if not 1 <= directions <= 32:
@@ -213,6 +219,7 @@ class SoftShadowPass(ShadowPass):
         self.fallback_taps = int(fallback_taps)
         self.fallback_disk = fallback_disk
         self.fallback_rotate = bool(fallback_rotate)
+        self.pair_limit = float(pair_limit)
         self.search_scale = float(search_scale)
         self.min_search_px = float(min_search_px)
         self.max_search_px = (DEFAULT_MAX_SEARCH_FRACTION * self.size[1] if max_search_px is None
@@ -254,6 +261,8 @@ class SoftShadowPass(ShadowPass):
             raise ValueError(f"fallback_disk must be one of {', '.join(FALLBACK_DISKS)}, got {self.fallback_disk!r}")
         if not 1 <= int(self.fallback_taps) <= 256:
             raise ValueError(f"fallback_taps must be in [1, 256], got {self.fallback_taps}")
+        if not (math.isfinite(float(self.pair_limit)) and float(self.pair_limit) >= 0.0):
+            raise ValueError(f"pair_limit must be a finite number >= 0 (0: no limit), got {self.pair_limit!r}")
 
     @property
     def light(self) -> Light:
@@ -371,11 +380,12 @@ class SoftShadowPass(ShadowPass):
             "u_fallback_taps": int(self.fallback_taps),
             "u_fallback_disk": FALLBACK_DISKS.index(self.fallback_disk),
             "u_fallback_rotate": int(bool(self.fallback_rotate)),
+            "u_pair_limit": float(self.pair_limit),
         }
         self.resolve(self.gradient_fbo, self._gradient_vao, values,
                      samplers={"u_mask": self._targets["mask"], "u_position": self.input["position"],
                                "u_hard": self._targets["hard"], "u_normal": self.input["normal"]},
-                     optional=("u_normal", "u_fallback_disk", "u_fallback_rotate"))
+                     optional=("u_normal", "u_fallback_disk", "u_fallback_rotate", "u_pair_limit"))
 
     def read_counts(self) -> np.ndarray:
         """(H, W) float32 wedge counts (top row first) of the last run: exact, they cannot wrap."""

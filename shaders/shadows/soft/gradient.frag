@@ -38,6 +38,12 @@
 //    the hard shadow with the light's footprint, exact for a planar occluder
 //    parallel to a planar receiver. u_fallback 0 keeps the original
 //    (R_shadow = the search radius).
+//    The fallback also decides where the pair is not to be trusted: where
+//    R_light + R_shadow > u_pair_limit * 2 * (that half-width), an umbra and
+//    a lit pixel found farther apart than the penumbra of an occluder at the
+//    centre could be (the wedges of a detailed caster cross its own umbra,
+//    and the searches meet pieces of umbra that belong to other edges).
+//    u_pair_limit <= 0: no limit.
 // The search radius: the penumbra width 2 r (d_p - d_n) / d_n of an edge at
 // d_n = |centre - light| - (the caster's bounding radius) from the light,
 // seen on a receiver at d_p, in pixels at the fragment's depth, times
@@ -67,6 +73,7 @@ uniform sampler2D u_normal;     // G-buffer normal (xyz world, facing the camera
 uniform int u_fallback_taps;    // taps of the fallback's disk
 uniform int u_fallback_disk;    // 0 screen disk, nearest texel; 1 the light's disc on the receiver's tangent plane, bilinear; 2 screen disk, bilinear
 uniform int u_fallback_rotate;  // 1: the disk turns per pixel by the 4x4 table
+uniform float u_pair_limit;     // > 0: the fallback also where R_light + R_shadow > u_pair_limit * 2 * half_width
 
 // Shadow centres: xyz world metres, w = the caster's bounding radius (metres).
 layout(std430, binding = 0) readonly buffer Centers { vec4 centers[]; };
@@ -240,6 +247,7 @@ void main()
     bool umbra_found = r_shadow < 1e29;
     r_shadow = min(r_shadow, radius);
     r_light = min(r_light, radius);
+    bool trusted = u_pair_limit <= 0.0 || r_light + r_shadow <= u_pair_limit * 2.0 * half_width;
 
     // 4. The profile.
     float sum = r_light + r_shadow;
@@ -247,7 +255,7 @@ void main()
     float f = profile(t);
 
     // 5. No umbra within reach: the hard shadow over the light's footprint.
-    if ((!umbra_found && u_fallback == 1) || u_fallback == 2) {
+    if (((!umbra_found || !trusted) && u_fallback == 1) || u_fallback == 2) {
         const float GOLDEN_ANGLE = 2.39996322972865332;
         float turn = u_fallback_rotate == 1 ? 2.0 * PI * jitter : 0.0;
         float shadowed = 0.0;
