@@ -57,9 +57,9 @@ class Frame:
         self._objects.append(obj)
         return obj
 
-    def ssr(self, **settings):
+    def ssr(self, pass_options=None, **settings):
         """(ssr, ssr_hit, ray length) of an SSR pass with these settings; the pass is released."""
-        ssr = SSRPass(self.ctx, self.resources, SSRSettings(**settings))
+        ssr = SSRPass(self.ctx, self.resources, SSRSettings(**settings), **(pass_options or {}))
         try:
             ssr.run(self.camera)
             return (ssr.read_aov(ssr.outputs[0], self.camera), ssr.read_aov(ssr.outputs[1], self.camera),
@@ -67,15 +67,19 @@ class Frame:
         finally:
             ssr.release()
 
-    def composite(self, ssr_settings: SSRSettings | None, **options):
-        """(beauty, reflection RGBA: alpha = the SSR mask used) of the composite, with SSR or without."""
-        ssr = SSRPass(self.ctx, self.resources, ssr_settings) if ssr_settings is not None else None
+    def composite(self, ssr_settings: SSRSettings | None, pass_options=None, **options):
+        """(beauty, reflection RGBA: alpha = the SSR mask used) of the composite, with SSR or without.
+
+        Built in the renderer's order: the composite before the first frame (it hands the SSR pass
+        the environment its missed lobe rays see)."""
+        ssr = SSRPass(self.ctx, self.resources, ssr_settings, **(pass_options or {})) \
+            if ssr_settings is not None else None
         composite = None
         try:
-            if ssr is not None:
-                ssr.run(self.camera)
             resources = {**self.resources, **(ssr.resources if ssr else {})}
             composite = ReflectionCompositePass(self.ctx, resources, self.environment, ssr=ssr, **options)
+            if ssr is not None:
+                ssr.run(self.camera)
             composite.run(self.camera)
             return (read_output(composite.resources["beauty"], _RGBA),
                     read_output(composite.resources["reflection"], _RGBA))
@@ -120,13 +124,16 @@ def _show(label, m):
           f"R {m['discontinuity']['recall']:.4f}")
 
 
-# (scene, view) -> measured floor of (precision, recall) away from the outer 2 % (docs/ssr.md, Hi-Z, defaults)
+# (scene, view) -> floor of (precision, recall) away from the outer 2 % (Hi-Z, defaults); measured on
+# llvmpipe (docs/ssr.md): main 0.990 / 0.981, grazing 0.992 / 0.992, high 0.985 / 0.965, thin slab
+# 0.995 / 0.995 and 0.997 / 0.986, screen edge 0.996 / 0.985. Issue 8's targets: P >= 0.98, R >= 0.95.
 MIRROR_BOUNDS = {
-    ("mirror_floor", "main"): (0.945, 0.95),
-    ("mirror_floor", "grazing"): (0.98, 0.88),
-    ("mirror_floor", "high"): (0.945, 0.955),
-    ("thin_slab", "main"): (0.99, 0.965),
-    ("screen_edge", "main"): (0.98, 0.95),
+    ("mirror_floor", "main"): (0.985, 0.97),
+    ("mirror_floor", "grazing"): (0.985, 0.98),
+    ("mirror_floor", "high"): (0.98, 0.955),
+    ("thin_slab", "main"): (0.99, 0.985),
+    ("thin_slab", "oblique"): (0.99, 0.975),
+    ("screen_edge", "main"): (0.99, 0.975),
 }
 
 
@@ -140,10 +147,47 @@ def test_mirror_against_reference(frames, scene_name, view):
     inside = m["inside"]
     assert inside["precision"] >= precision
     assert inside["recall"] >= recall
-    assert inside["colour_error"] <= 0.01  # measured ≤ 0.008 (brief: ≤ 0.02)
-    # Away from depth discontinuities SSR is (nearly) exact: the target figures hold there.
+    assert inside["colour_error"] <= 0.005  # measured <= 0.001 (brief: <= 0.02)
+    # away from depth discontinuities SSR is (nearly) exact; at them it is right 94-98 % of the time
     assert m["continuous"]["precision"] >= 0.99
-    assert m["continuous"]["recall"] >= 0.90
+    assert m["continuous"]["recall"] >= 0.94
+    assert m["discontinuity"]["precision"] >= 0.93
+
+
+def test_hits_are_the_visible_surface_at_their_pixel(ctx, frames):
+    """Every hit lies on the surface the G-buffer shows where it projects: its view depth within the depth
+    range of that pixel's tangent plane over the pixel (Hi-Z level 0: nearest, farthest), or of a
+    neighbour's (a crossing may lie up to PLANE_PX beyond the hit pixel, on the same surface), give or
+    take a pixel footprint. A ray that ran into an object's hidden side is no hit."""
+    from runtime.passes.ssr.hiz import HiZPyramid
+
+    for scene_name, view in (("mirror_floor", "main"), ("mirror_floor", "high"), ("screen_edge", "main")):
+        frame = frames(scene_name, view)
+        ssr, hit, _ = frame.ssr()
+        hiz = HiZPyramid(ctx, frame.camera.size)
+        try:
+            hiz.build(frame.resources["position"], frame.resources["normal"], frame.camera)
+            ph, w = hiz.padded[1], frame.camera.size[0]
+            h = frame.camera.size[1]
+            near, far = hiz.read(0, 0)[ph - h:, :w], hiz.read(0, 1)[ph - h:, :w]
+        finally:
+            hiz.release()
+        hits = ssr[..., 3] > 0.5
+        q = R.project(hit[..., :3], frame.camera)[hits]
+        depth = R.view_depth(hit[..., :3], frame.camera)[hits]
+        slack = 1.5 * depth / (frame.camera.proj[1, 1] * 0.5 * h)  # 1.5 pixel footprints
+        on_surface = np.zeros(len(q), bool)
+        for dy in (-1, 0, 1):
+            for dx in (-1, 0, 1):
+                x = np.clip(np.floor(q[:, 0]).astype(int) + dx, 0, w - 1)
+                y = np.clip(np.floor(q[:, 1]).astype(int) + dy, 0, h - 1)
+                covered = frame.covered[y, x]
+                on_surface |= covered & (depth >= near[y, x] - slack) & (depth <= far[y, x] + slack)
+        print(f"\n{scene_name}/{view}: {on_surface.mean():.4f} of {hits.sum()} hits on the visible surface")
+        assert on_surface.mean() >= 0.999
+        # the reference agrees: of the rays whose true hit is hidden or off screen, next to none hit
+        ref = frame.mirror_reference()
+        assert (hits & ref.hidden_or_offscreen).sum() <= 0.02 * hits.sum()
 
 
 def test_hiz_and_linear_agree(frames):
@@ -161,7 +205,8 @@ def test_hiz_and_linear_agree(frames):
     assert close.mean() >= 0.99
     ref = frame.mirror_reference()
     for a, h in ((a_hiz, h_hiz), (a_lin, h_lin)):
-        assert frame.metrics(a, h, ref)["inside"]["precision"] >= 0.945
+        inside = frame.metrics(a, h, ref)["inside"]
+        assert inside["precision"] >= 0.985 and inside["recall"] >= 0.97
 
 
 def test_misses_background_and_rough_pixels_have_zero_confidence(frames):
@@ -193,10 +238,11 @@ def test_rough_pixels_send_no_ray(frames):
 
 
 def test_thin_slab_thickness(frames):
-    """The slab is 2 cm thick. With the default 15 cm, rays passing just behind it stop (blocked: a miss,
-    never a wrong colour); with 1 cm they pass behind it, and behind every other surface too (measured
-    recall 0.976 → 0.895): precision stays ≥ 0.99 either way, and no hit lands on the wrong one of
-    slab and wall."""
+    """The slab is 2 cm thick. Rays that pass behind it cross neither its front nor its back in screen
+    space; with the default 15 cm they stop there (blocked: a miss, never a wrong colour), with 1 cm
+    they march on. Measured P 0.995 / R 0.995 with both (the tangent-plane test, not the thickness,
+    finds the hits): precision stays >= 0.99 either way, and no hit lands on the wrong one of slab
+    and wall."""
     frame = frames("thin_slab", "main")
     ref = frame.mirror_reference()
     figures = {}
@@ -265,33 +311,78 @@ def test_composite_with_ssr(frames):
     assert np.all(np.isfinite(beauty))
 
 
-# roughness -> measured bound of the glossy reflection error (premultiplied, lod scale 2; docs/ssr.md)
-GLOSSY_BOUNDS = {0.1: 0.025, 0.25: 0.075, 0.4: 0.135}
+# (roughness, view) -> bound of the glossy reflection error (defaults: 4 lobe rays a pixel from roughness
+# 0.15; docs/ssr.md). Measured: 0.1: 0.014 / 0.020 / 0.015 (main / wall / high), 0.25: 0.027 / 0.034 /
+# 0.027, 0.4: 0.020 / 0.026 / 0.034, 0.5: - / 0.029 / 0.042 (main at 0.5 judges 3 pixels: the lobe dips
+# under the floor). Issue 8's target: <= 0.05 for roughness 0.1-0.5.
+GLOSSY_BOUNDS = {
+    (0.1, "main"): 0.02, (0.1, "high"): 0.02,
+    (0.25, "main"): 0.035, (0.25, "high"): 0.035,
+    (0.4, "main"): 0.03, (0.4, "high"): 0.042,
+    (0.5, "wall"): 0.04, (0.5, "high"): 0.05,
+}
 
 
-@pytest.mark.parametrize("roughness", S.GLOSSY_ROUGHNESS)
-def test_glossy_reflection_against_reference(frames, roughness):
-    frame = frames(f"glossy_floor_{roughness:g}", "main")
-    floor = frame.covered & (np.abs(frame.roughness - roughness) < 0.01)
+@pytest.mark.parametrize("roughness,view", list(GLOSSY_BOUNDS))
+def test_glossy_reflection_against_reference(frames, roughness, view):
+    frame = frames(f"glossy_floor_{roughness:g}", view)
+    floor = frame.covered & (np.abs(frame.roughness - roughness) < 0.01) \
+        & (np.abs(frame.aov["position"][..., 1]) < 1e-3)  # floor pixels (the objects are 0.5 too)
     ref = R.glossy_reference(frame.aov["position"], frame.aov["normal"], frame.roughness, frame.camera,
                              frame.scene, frame.aov["lit"], frame.scene.environment, samples=128, pixels=1500,
                              covered=floor)
     judged = ref.evaluated & (ref.below_horizon_fraction < 0.05)
-    errors = {}
+    errors, masks = {}, {}
     for name, settings in (("cube", None), ("premultiplied", SSRSettings()),
                            ("original", SSRSettings(mip_filter="original"))):
         _, reflection = frame.composite(settings)
         errors[name] = R.reflection_error(reflection, ref, frame.roughness, judged, bins=((0.05, 0.6),))[(0.05, 0.6)]
-    print(f"\nglossy {roughness}: " + ", ".join(f"{k} {v['error']:.4f}" for k, v in errors.items())
-          + f" ({errors['cube']['pixels']} px)")
-    assert errors["premultiplied"]["error"] <= GLOSSY_BOUNDS[roughness]
+        masks[name] = float(reflection[..., 3][judged].mean())
+    fraction = float(ref.on_screen_fraction[judged].mean())
+    print(f"\nglossy {roughness} {view}: " + ", ".join(f"{k} {v['error']:.4f}" for k, v in errors.items())
+          + f" ({errors['cube']['pixels']} px); mask {masks['premultiplied']:.3f} vs on-screen lobe {fraction:.3f}")
+    assert errors["cube"]["pixels"] >= 100
+    assert errors["premultiplied"]["error"] <= GLOSSY_BOUNDS[(roughness, view)]
     assert errors["premultiplied"]["error"] <= errors["original"]["error"] + 1e-3
-    assert errors["premultiplied"]["error"] < 0.7 * errors["cube"]["error"]
+    assert errors["premultiplied"]["error"] < 0.3 * errors["cube"]["error"]
+    # mask calibration: the mask is the on-screen share of the lobe (measured within 0.025)
+    assert abs(masks["premultiplied"] - fraction) <= 0.035
 
 
-def _nearest_plane_depth(frame, min_fraction):
+def test_lobe_rays_against_the_mirror_ray_alone(frames):
+    """The departure from the single-ray technique, on the rough floor: with one mirror ray a pixel the
+    mask is a fraction of the lobe's on-screen share (measured 0.24 vs 0.34 at roughness 0.4, view
+    high) and the error 8.5 %; the lobe rays bring both to the reference (0.335, 3.4 %). The stride
+    growing with roughness changes the result by < 0.5 % of the reference."""
+    roughness = 0.4
+    frame = frames(f"glossy_floor_{roughness:g}", "high")
+    floor = frame.covered & (np.abs(frame.roughness - roughness) < 0.01) & (np.abs(frame.aov["position"][..., 1]) < 1e-3)
+    ref = R.glossy_reference(frame.aov["position"], frame.aov["normal"], frame.roughness, frame.camera,
+                             frame.scene, frame.aov["lit"], frame.scene.environment, samples=128, pixels=1500,
+                             covered=floor)
+    judged = ref.evaluated & (ref.below_horizon_fraction < 0.05)
+    fraction = float(ref.on_screen_fraction[judged].mean())
+    result = {}
+    for name, options in (("mirror", {"lobe_rays": 0}), ("lobe", {}), ("lobe, stride 1", {"hiz_stride_per_roughness": 0.0})):
+        _, reflection = frame.composite(SSRSettings(), pass_options=options)
+        error = R.reflection_error(reflection, ref, frame.roughness, judged, bins=((0.05, 0.6),))[(0.05, 0.6)]["error"]
+        result[name] = (error, float(reflection[..., 3][judged].mean()))
+    print("\n" + ", ".join(f"{k}: error {e:.4f} mask {m:.3f}" for k, (e, m) in result.items()) + f"; reference {fraction:.3f}")
+    assert result["mirror"][1] < fraction - 0.05 and result["mirror"][0] > 0.06
+    assert abs(result["lobe"][1] - fraction) <= 0.03 and result["lobe"][0] <= 0.042
+    assert abs(result["lobe"][0] - result["lobe, stride 1"][0]) <= 0.005
+    # the mirror-ray AOVs do not change with the lobe rays (where they are sent, the mirror ray walks
+    # pixel by pixel: here all pixels are rough)
+    a0, h0, _ = frame.ssr(pass_options={"lobe_rays": 0, "hiz_stride_per_roughness": 0.0})
+    a1, h1, _ = frame.ssr()
+    np.testing.assert_array_equal(a0, a1)
+    np.testing.assert_array_equal(h0, h1)
+
+
+def _nearest_plane_depth(frame, min_fraction, far=False):
     """Per pixel, the nearest view depth of its tangent plane at the 4 corners of its square (the eye rays
-    through the corners met with the plane), clamped to [min_fraction × centre depth, centre depth]."""
+    through the corners met with the plane), clamped to [min_fraction × centre depth, centre depth];
+    with ``far`` the farthest, clamped to [centre depth, centre depth / min_fraction]."""
     cam = frame.camera
     w, h = cam.size
     view = cam.view.astype(np.float64)
@@ -301,20 +392,24 @@ def _nearest_plane_depth(frame, min_fraction):
     zc = -p[..., 2]
     pn = np.einsum("...k,...k->...", p, n)
     j, i = np.meshgrid(np.arange(w), np.arange(h))
-    inv_max = np.full((h, w), -np.inf)
+    inv_max, inv_min = np.full((h, w), -np.inf), np.full((h, w), np.inf)
     for dx in (0.0, 1.0):
         for dy in (0.0, 1.0):
             d = np.stack([(2.0 * (j + dx) / w - 1.0) / cam.proj[0, 0], (1.0 - 2.0 * (i + dy) / h) / cam.proj[1, 1],
                           -np.ones((h, w))], axis=-1)  # eye ray through the corner, D.z = -1
             with np.errstate(divide="ignore", invalid="ignore"):
-                inv_max = np.maximum(inv_max, np.einsum("...k,...k->...", d, n) / pn)  # 1 / depth there
-    with np.errstate(divide="ignore"):
+                inv = np.einsum("...k,...k->...", d, n) / pn  # 1 / depth there
+            inv_max, inv_min = np.maximum(inv_max, inv), np.minimum(inv_min, inv)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if far:  # beyond the clamp (or receding to infinity, 1 / depth <= 0): the clamp
+            return np.where(inv_min > min_fraction / zc, 1.0 / inv_min, zc / min_fraction)
         return np.clip(1.0 / inv_max, min_fraction * zc, zc)
 
 
-def test_hiz_pyramid_is_the_min_of_view_depth(ctx, frames):
-    """Level 0: the nearest depth of each pixel's tangent plane over its square (what the trace may skip
-    by); each level above: the min of the 2×2 below."""
+def test_hiz_pyramid_is_the_min_and_max_of_view_depth(ctx, frames):
+    """Level 0: the nearest and farthest depth of each pixel's tangent plane over its square (what the
+    trace may skip by: a ray in front of the nearest, or beyond the farthest + thickness); each level
+    above: the min / max of the 2×2 below."""
     from runtime.passes.ssr.hiz import BACKGROUND_DEPTH, MIN_DEPTH_FRACTION, HiZPyramid
 
     frame = frames("mirror_floor", "main")
@@ -331,33 +426,41 @@ def test_hiz_pyramid_is_the_min_of_view_depth(ctx, frames):
         covered = level0[ph - h:, :w][frame.covered]
         assert np.all(covered <= depth[frame.covered] * (1 + 1e-5))  # never beyond the pixel's centre
         assert (covered < depth[frame.covered] * (1 - 1e-3)).mean() > 0.5  # tilted planes reach nearer
+        far0 = hiz.read(0, 1)
+        farthest = _nearest_plane_depth(frame, MIN_DEPTH_FRACTION, far=True)
+        np.testing.assert_allclose(far0[ph - h:, :w], np.where(frame.covered, farthest, 0.0), rtol=1e-4)
+        assert np.all(far0[ph - h:, :w][frame.covered] >= depth[frame.covered] * (1 - 1e-5))
         assert np.all(level0[:ph - h] == np.float32(BACKGROUND_DEPTH)) and np.all(level0[:, w:] == np.float32(BACKGROUND_DEPTH))
         previous = level0
+        previous_far = far0
         for level in range(1, hiz.levels):
-            current = hiz.read(level)
+            current, current_far = hiz.read(level), hiz.read(level, 1)
             k = previous.reshape(current.shape[0], 2, current.shape[1], 2).min(axis=(1, 3))
             np.testing.assert_array_equal(current, k)
-            previous = current
+            k = previous_far.reshape(current.shape[0], 2, current.shape[1], 2).max(axis=(1, 3))
+            np.testing.assert_array_equal(current_far, k)
+            previous, previous_far = current, current_far
     finally:
         hiz.release()
 
 
-def test_renderer_aovs(ctx):
-    """Once the renderer wires the SSR passes: the AOVs exist and agree with the passes built here."""
-    try:
-        from runtime.renderer import Renderer
-    except Exception as exc:  # the renderer is being rewritten
-        pytest.skip(f"runtime.renderer does not import: {exc}")
+def test_renderer_aovs(ctx, frames):
+    """The renderer wires the SSR passes: its AOVs are those of the passes built here, on the same frame."""
+    from runtime.renderer import Renderer
+
     scene = S.mirror_floor()
     renderer = Renderer(ctx, scene, S.SIZE, ssr=SSRSettings())
     try:
-        names = set(renderer.aov_names())
-        if not {"ssr", "ssr_hit", "reflection", "ssr_source"} <= names:
-            pytest.skip("the renderer does not wire the SSR passes yet")
+        assert {"ssr", "ssr_hit", "reflection", "ssr_source"} <= set(renderer.aov_names())
         renderer.render(renderer.camera("main"))
-        ssr = renderer.aov("ssr")
-        assert ssr.shape == (S.SIZE[1], S.SIZE[0], 4)
+        frame = frames("mirror_floor", "main")
+        ssr, hit, _ = frame.ssr()
+        _, reflection = frame.composite(SSRSettings())
+        np.testing.assert_allclose(renderer.aov("ssr_source")[..., :3], frame.aov["lit"], rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(renderer.aov("ssr"), ssr, rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(renderer.aov("ssr_hit"), hit, rtol=1e-5, atol=1e-6)
+        assert renderer.aov("reflection").shape == (S.SIZE[1], S.SIZE[0], 3)
+        np.testing.assert_allclose(renderer.aov("reflection"), reflection[..., :3], rtol=1e-3, atol=1e-4)
         assert (ssr[..., 3] > 0.5).sum() > 1000
-        assert renderer.aov("reflection").shape[-1] == 3
     finally:
         renderer.release()

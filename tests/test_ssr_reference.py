@@ -200,8 +200,8 @@ def test_glossy_floor_under_the_sky_is_the_prefiltered_cube(ctx):
                         floor_roughness=0.4, environment=env)
     out = _render(ctx, scene)
     cam = out["camera"]
-    for mip in (1, 2):  # roughness 0.2, 0.4
-        rough = mip / (levels - 1)
+    for mip in (1, 2):
+        rough = float(S.roughness_for_mip(mip, levels))  # the roughness the bake's mip holds (penumbra_core.ibl)
         glossy = R.glossy_reference(out["position"], out["normal"], np.full(SIZE[::-1], rough), cam, [],
                                     out["ssr_source"], env, samples=256, pixels=400)
         ev = glossy.evaluated
@@ -213,7 +213,7 @@ def test_glossy_floor_under_the_sky_is_the_prefiltered_cube(ctx):
         r = 2 * np.sum(n * v, axis=1, keepdims=True) * n - v
         cube = R.sample_cube(np.asarray(env.specular[mip], np.float64)[..., :3], r)
         err = np.abs(glossy.reflection[ev] - cube).sum() / cube.sum()
-        print(f"\nroughness {rough:.1f}: lobe mean vs prefiltered mip {mip}: {err:.4f}")
+        print(f"\nroughness {rough:.3f}: lobe mean vs prefiltered mip {mip}: {err:.4f}")
         assert err < 0.01
 
 

@@ -35,8 +35,12 @@ uniform sampler2D u_colour_chain;  // mips, see mips_reduce.comp
 uniform sampler2D u_aux_chain;
 uniform float u_chain_max_lod;
 uniform float u_cutoff;
+uniform float u_cutoff_fade;      // fraction of the cutoff over which SSR fades out below it
 uniform float u_focal_px;
 uniform float u_lod_scale;
+uniform float u_lobe_lod_scale;
+uniform float u_lobe_min_lod;     // the least blur of the lobe pixels' results (denoise: K rays a pixel)
+uniform float u_lobe_roughness;   // pixels at or above it hold the lobe's whole reflection (> 1: none)
 uniform vec2 u_size;
 #endif
 
@@ -83,20 +87,33 @@ void main()
             ray = aux2.b > 1e-4 ? aux2.g / aux2.b : 0.0;
         }
         float alpha = roughness * roughness;
-        float radius = u_lod_scale * 2.0 * alpha * ray * u_focal_px / (length(u_eye - position.xyz) + ray);
-        float lod = clamp(log2(max(radius, 1.0)), 0.0, u_chain_max_lod);
+        bool lobe = roughness >= u_lobe_roughness;
+        float radius = (lobe ? u_lobe_lod_scale : u_lod_scale)
+            * 2.0 * alpha * ray * u_focal_px / (length(u_eye - position.xyz) + ray);
+        float lod = clamp(max(log2(max(radius, 1.0)), lobe ? u_lobe_min_lod : 0.0), 0.0, u_chain_max_lod);
         vec4 c = textureLod(u_colour_chain, uv, lod);
+        vec4 aux = textureLod(u_aux_chain, uv, lod);
+        // SSR fades out over the last u_cutoff_fade of the roughness range below the cutoff, so
+        // surfaces whose roughness straddles the cutoff (a roughness map) show no seam
+        float weight = 1.0 - smoothstep((1.0 - u_cutoff_fade) * u_cutoff, u_cutoff, roughness);
+        if (lobe) {
+            // the lobe rays' whole reflection (environment included), averaged over the lobe pixels
+            if (c.a > 1e-4)
+                reflection = mix(cube, c.rgb / c.a, weight);
+            ssr_mask = weight * clamp(aux.a / max(aux.r, 1e-6), 0.0, 1.0);
+        } else {
 #if PREMULTIPLIED
-        float s = textureLod(u_aux_chain, uv, lod).r;
-        vec3 colour = c.rgb / max(c.a, 1e-6);
-        float mask = clamp(c.a / max(s, 1e-6), 0.0, 1.0);
+            vec3 colour = c.rgb / max(c.a, 1e-6);
+            float mask = clamp(c.a / max(aux.r, 1e-6), 0.0, 1.0);
 #else
-        vec3 colour = c.rgb;
-        float mask = clamp(c.a, 0.0, 1.0);
+            vec3 colour = c.rgb;
+            float mask = clamp(c.a, 0.0, 1.0);
 #endif
-        if (mask > 0.0)
-            reflection = mix(cube, colour, mask);
-        ssr_mask = mask;
+            mask *= weight;
+            if (mask > 0.0)
+                reflection = mix(cube, colour, mask);
+            ssr_mask = mask;
+        }
     }
 #endif
     vec3 env_specular = texelFetch(u_env_specular, pixel, 0).rgb;

@@ -8,18 +8,23 @@
 // marched in screen space (GL window pixels, y up) with perspective-correct depth: with k = 1/w
 // linear along the projected segment, the ray's linear view depth at parameter t in [0, 1] is
 // 1 / mix(k0, k1, t) and its view-space point mix(p0 k0, p1 k1, t) / mix(k0, k1, t).
-// The scene is the Hi-Z pyramid (level 0: the nearest depth of each pixel's tangent plane over
-// the pixel, hiz_level0.comp; min of each 2x2 above) and, per pixel, its tangent plane (G-buffer
-// position and normal).
+// The scene is the Hi-Z pyramid (level 0: the nearest and farthest depth of each pixel's tangent
+// plane over the pixel, hiz_level0.comp; min / max of each 2x2 above) and, per pixel, its surface:
+// G-buffer position and normal, and its curvature (hiz_level0.comp).
 //
-// TRACE_HIZ 1: hierarchical traversal (cell by cell, one level up after a cell the ray passes in
-//   front of, one level down where it may be behind the cell's nearest depth, advancing to where it
-//   crosses that depth); at the ray's finest level (0 for the mirror ray; rising with roughness,
-//   u_level_per_roughness) the pixel the ray is in is tested (classify()); after a passed pixel the
-//   walk continues past the cell of that level (the step grows with roughness).
+// TRACE_HIZ 1: hierarchical traversal (cell by cell: one level up after a cell the ray passes
+//   entirely in front of, or entirely more than u_thickness behind; one level down where it may
+//   cross a surface, advancing to where it crosses the cell's nearest depth). At level 0 the pixel
+//   the ray is in is tested: in_front() inside the walk, classify() outside it (the walk stops at
+//   each candidate, so the rays of a SIMD group run classify() together). After a passed pixel the
+//   walk goes on at level 0, at least 1 + u_hiz_stride_per_roughness * roughness pixels further
+//   for the rays that make a rough pixel's reflection (the step grows with roughness; a crossing
+//   skipped by the stride is still found from the next pixel on the same surface: u_plane_px
+//   grows to the stride).
 // TRACE_HIZ 0: linear march (McGuire & Mara 2014): fixed stride in pixels, at least
-//   1 + 3 roughness / cutoff and at least the clipped screen length / u_steps, then a binary search
-//   between the last sample in front of the Hi-Z level-0 depth and the first not in front.
+//   1 + 3 roughness / cutoff and at least the clipped screen length / u_steps; from the last sample
+//   in front of the Hi-Z level-0 depth (binary search for the first one not in front) to the
+//   sample, every pixel along the ray is tested with classify().
 //
 // classify(): pixel c, the ray inside it on [t_in, t_out]; c's surface from the G-buffer (P_c, n_c;
 // n_c faces the eye) — "the hit must be the visible surface at its pixel":
@@ -44,22 +49,30 @@
 //
 // Lobe rays (LOBE 1): K = u_lobe_rays directions L about R from the prefilter's scheme (GGX half
 // vectors with N = V = R, weights N.L), the Hammersley set of K points rotated per pixel
-// (Cranley-Patterson, by an interleaved-gradient-noise offset) so that neighbouring pixels' sets
-// interleave and the mip chain resolves them; each traced like the mirror ray (its finest Hi-Z
-// level from the roughness). Output 3 = (sum w A colour, sum w A) / sum w: the lobe's colour times
-// its on-screen share, and the share (the mask). Directions below the surface (L.N <= 0) count as
-// misses (the cube fills them).
+// (Cranley-Patterson, pixel_rotation(): 16 offsets over each 4 x 4 block) so that neighbouring
+// pixels' sets interleave and the mip chain resolves them; each traced like the mirror ray. A
+// missed ray (or the part 1 - A of a faded hit) sees the environment
+// along its own direction (the prefiltered cube at the roughness of a lobe K times narrower;
+// u_ambient without an environment). Output 3 = (sum w (A lit + (1 - A) env), sum w A) / sum w:
+// the lobe's whole reflection, and its on-screen share. Directions below the surface (L.N <= 0)
+// see the surface itself (lit at the pixel, counted on screen), as the reference's rays do.
+// Lobe rays fade out over u_lobe_edge_fade of the frame (the lobe itself spreads the frame's edge).
 //
 // Outputs: 0 ssr = (lit bilinear at the mirror hit's screen point, confidence); 1 ssr_hit = (world
 // point of the hit: on the hit pixel's tangent plane or osculating sphere, confidence); 2 ray = world
-// distance from p to the hit (0 on a miss); 3 lobe (LOBE 1; else = ssr premultiplied by A).
+// distance from p to the hit (0 on a miss); 3 lobe: where lobe rays were sent as above, else the
+// mirror ray's (colour A, A).
 #include "ssr/common.glsl"
+#if LOBE
+#include "lighting/ibl.glsl"
+#endif
 
 uniform sampler2D u_position;   // RGBA32F world xyz, a covered
 uniform sampler2D u_normal;     // RGBA16F world unit normal facing the camera
 uniform sampler2D u_material;   // RGBA8 g = perceptual roughness
 uniform sampler2D u_lit;        // RGBA32F lit radiance (ssr_source)
-uniform sampler2D u_hiz;        // R32F min linear view depth pyramid
+uniform sampler2D u_hiz;        // RG32F (nearest, farthest) linear view depth pyramid
+uniform sampler2D u_curvature;  // RG32F normal curvature per pixel along x and y (hiz_level0.comp)
 uniform int u_hiz_levels;
 uniform mat4 u_view;            // world -> view
 uniform mat4 u_proj;            // view -> clip
@@ -76,10 +89,16 @@ uniform float u_plane_px;       // a crossing before the hit pixel may lie this 
 uniform float u_min_turn;       // surfaces whose normal turns more than this per pixel (radians) are curved
 uniform float u_edge_px;        // a crossing this close to the hit pixel's square counts (sub-pixel edges)
 uniform float u_same_normal_cos;  // neighbours on the same surface: normals at least this close
-uniform float u_level_per_roughness;  // Hi-Z finest level = floor(roughness * this)
+uniform float u_hiz_stride_per_roughness;  // Hi-Z level-0 stride = 1 + roughness * this pixels
 #if LOBE
 uniform int u_lobe_rays;
 uniform float u_lobe_roughness; // pixels at or above it send the lobe rays
+uniform float u_lobe_edge_fade; // the lobe rays' edge fade (fraction of W / H)
+uniform samplerCube u_specular; // the environment's prefiltered cube (missed lobe rays see it)
+uniform int u_has_environment;
+uniform int u_specular_levels;
+uniform float u_environment_intensity;
+uniform vec3 u_ambient;         // the radiance of missed rays without an environment
 #endif
 
 layout(location = 0) out vec4 out_ssr;
@@ -89,6 +108,7 @@ layout(location = 3) out vec4 out_lobe;
 
 vec2 g_s0, g_ds;
 float g_k0, g_dk, g_k1;
+float g_plane_px;                   // u_plane_px, or the ray's Hi-Z stride where that is longer
 vec3 g_p0v, g_p1v;
 ivec2 g_start_pixel;                // the ray's own pixel, its G-buffer point, normal and view depth
 vec3 g_start_p, g_start_n, g_r;
@@ -134,7 +154,7 @@ bool on_plane(ivec2 q, vec3 p_c, vec3 n_c, float depth_c, bool normals)
 bool visible_crossing(ivec2 c, vec3 p_c, vec3 n_c, float depth_c, vec2 s)
 {
     vec2 o = s - (vec2(c) + 0.5);
-    if (max(abs(o.x), abs(o.y)) > 0.5 + u_plane_px)
+    if (max(abs(o.x), abs(o.y)) > 0.5 + g_plane_px)
         return false;
     for (int a = 0; a < 2; ++a) {
         if (abs(o[a]) <= 0.5 + u_edge_px)
@@ -147,24 +167,12 @@ bool visible_crossing(ivec2 c, vec3 p_c, vec3 n_c, float depth_c, vec2 s)
     return true;
 }
 
-// Normal curvature of c's surface (1/m, > 0 convex) from its 4-neighbours on the same surface:
-// dot(n_e - n_c, p_e - p_c) / |p_e - p_c|^2, weighted by the ray's screen direction per axis.
-float curvature(ivec2 c, vec3 p_c, vec3 n_c, float depth_c)
+// Normal curvature of c's surface (1/m, > 0 convex) along the ray's dominant screen axis
+// (hiz_level0.comp: from the two neighbours on that axis that show the same surface).
+float curvature(ivec2 c)
 {
-    const ivec2 nb[4] = ivec2[4](ivec2(1, 0), ivec2(-1, 0), ivec2(0, 1), ivec2(0, -1));
-    vec2 w_axis = abs(g_ds) / (abs(g_ds.x) + abs(g_ds.y)) + 0.1;
-    float sum = 0.0, weight = 0.0;
-    for (int k = 0; k < 4; ++k) {
-        ivec2 e = c + nb[k];
-        if (!on_plane(e, p_c, n_c, depth_c, true))
-            continue;
-        vec3 d = texelFetch(u_position, e, 0).xyz - p_c;
-        vec3 n_e = normalize(texelFetch(u_normal, e, 0).xyz);
-        float w = w_axis[k / 2];
-        sum += w * dot(n_e - n_c, d) / max(dot(d, d), 1e-12);
-        weight += w;
-    }
-    return weight > 0.0 ? sum / weight : 0.0;
+    vec2 k = texelFetch(u_curvature, c, 0).rg;
+    return abs(g_ds.x) >= abs(g_ds.y) ? k.x : k.y;
 }
 
 vec2 screen_of(vec3 x)
@@ -173,10 +181,29 @@ vec2 screen_of(vec3 x)
     return (h.xy / h.w * 0.5 + 0.5) * u_size;
 }
 
+// classify()'s first test alone: the ray is in front of c's tangent plane over the whole pixel
+// (or c is background).
+bool in_front(ivec2 c, float t_in, float t_out)
+{
+    vec4 pc = texelFetch(u_position, c, 0);
+    if (pc.a < 0.5)
+        return true;
+    vec3 pcv = (u_view * vec4(pc.xyz, 1.0)).xyz;
+    vec3 ncv = mat3(u_view) * texelFetch(u_normal, c, 0).xyz;
+    float a0 = dot(g_p0v - pcv, ncv) * g_k0;
+    float a1 = dot(g_p1v - pcv, ncv) * g_k1;
+    return mix(a0, a1, t_in) >= 0.0 && mix(a0, a1, t_out) >= 0.0;
+}
+
 const int ACCEPT = 0, PASS = 1, BLOCK = 2;
 vec3 g_hit_point;   // the accepted hit (world)
 #ifdef DEBUG
-vec4 g_debug;   // (reason, c.x, c.y, iterations) of the verdict that ended the ray
+// Instrumentation (define DEBUG; docs/ssr.md's counts): output 3 becomes (last verdict: 0 none,
+// 1 hit, 2 behind, 5 hidden side; classify() calls; the verdict's pixel y; walk iterations), summed
+// over the pixel's rays.
+vec4 g_debug;   // (reason, c.x, c.y, -) of the verdict that ended the ray
+float g_iterations = 0.0;  // summed over the pixel's rays
+float g_classify = 0.0;    // classify() calls, summed
 #endif
 
 int classify(ivec2 c, float t_in, float t_out)
@@ -184,10 +211,10 @@ int classify(ivec2 c, float t_in, float t_out)
     vec4 pc = texelFetch(u_position, c, 0);
     if (pc.a < 0.5)
         return PASS;
-    vec3 n_c = normalize(texelFetch(u_normal, c, 0).xyz);
     vec3 pcv = (u_view * vec4(pc.xyz, 1.0)).xyz;
-    vec3 ncv = mat3(u_view) * n_c;
     float depth_c = -pcv.z;
+    vec3 n_c = normalize(texelFetch(u_normal, c, 0).xyz);
+    vec3 ncv = mat3(u_view) * n_c;
     // signed distance to the plane (positive on the eye's side) times k: linear in t
     float a0 = dot(g_p0v - pcv, ncv) * g_k0;
     float a1 = dot(g_p1v - pcv, ncv) * g_k1;
@@ -195,11 +222,14 @@ int classify(ivec2 c, float t_in, float t_out)
     if (f_in >= 0.0 && f_out >= 0.0)
         return PASS;                                // in front of the tangent plane across the pixel
     ivec2 ds = abs(c - g_start_pixel);
-    if (float(max(ds.x, ds.y)) <= u_self_px && on_plane(c, g_start_p, g_start_n, g_start_depth, true))
+    if (float(max(ds.x, ds.y)) <= u_self_px
+            && abs(dot(pc.xyz - g_start_p, g_start_n)) <= 2.0 * footprint(g_start_depth)
+            && dot(n_c, g_start_n) >= u_same_normal_cos)
         return PASS;                                // the start's own surface, next to it
+    float t_plane = a1 < a0 ? a0 / (a0 - a1) : -1.0;
     bool crossing = false;
     bool hidden = false;
-    float kappa = curvature(c, pc.xyz, n_c, depth_c);
+    float kappa = curvature(c);
     if (kappa * footprint(depth_c) > u_min_turn) {
         // curved (convex): the osculating sphere, centre p_c - n_c / kappa
         vec3 centre = pc.xyz - n_c / kappa;
@@ -211,7 +241,7 @@ int classify(ivec2 c, float t_in, float t_out)
             if (u > 0.0) {
                 vec3 x = g_start_p + g_r * u;
                 vec2 o = abs(screen_of(x) - (vec2(c) + 0.5));
-                if (max(o.x, o.y) <= 0.5 + u_plane_px) {
+                if (max(o.x, o.y) <= 0.5 + g_plane_px) {
                     if (dot(x - centre, u_eye - x) > 0.0) {
                         crossing = true;            // the sphere's visible side
                         g_hit_point = x;
@@ -224,7 +254,6 @@ int classify(ivec2 c, float t_in, float t_out)
         if (!crossing && !hidden && ray_depth(0.5 * (t_in + t_out)) < depth_c)
             return PASS;                            // beside the sphere, in front of the surface
     } else {
-        float t_plane = a1 < a0 ? a0 / (a0 - a1) : -1.0;
         crossing = t_plane >= 0.0 && visible_crossing(c, pc.xyz, n_c, depth_c, ray_screen(t_plane));
         if (crossing)
             g_hit_point = world_point(t_plane);
@@ -248,9 +277,11 @@ int classify(ivec2 c, float t_in, float t_out)
     return ACCEPT;
 }
 
-// Trace one ray from world point p (view point p0) along world direction r; finest Hi-Z level
-// min_level. Returns true on a hit: world point, screen point, distance.
-bool trace(vec3 p, vec3 p0, vec3 r, int min_level, float stride_px, out vec3 hit_point, out vec2 hit_screen,
+// Trace one ray from world point p (view point p0) along world direction r; stride_px the linear
+// march's least stride, hiz_stride_px the Hi-Z walk's at level 0. Returns true on a hit: world
+// point, screen point, distance.
+bool trace(vec3 p, vec3 p0, vec3 r, float stride_px, float hiz_stride_px, out vec3 hit_point,
+           out vec2 hit_screen,
            out float hit_distance)
 {
     hit_point = vec3(0.0);
@@ -294,51 +325,81 @@ bool trace(vec3 p, vec3 p0, vec3 r, int min_level, float stride_px, out vec3 hit
 
 #if TRACE_HIZ
     int max_level = u_hiz_levels - 1;
-    min_level = min(min_level, max_level);
-    int level = min_level;
+    float hiz_stride_t = (hiz_stride_px - 1.0) / px_len;
+    g_plane_px = max(u_plane_px, hiz_stride_px);
+    int level = 0;
     float t = t_start;
     float eps_t = 0.005 / max(abs(g_ds.x), abs(g_ds.y));
-    for (int i = 0; i < u_steps && t < t_end; ++i) {
-        vec2 s = ray_screen(t);
-        ivec2 cell = ivec2(floor(s)) >> level;
-        float zmin = texelFetch(u_hiz, cell, level).r;
-        float size = float(1 << level);
-        float t_exit = min(cell_range(vec2(cell) * size, size).y, t_end);
-        t_exit = max(t_exit, t);
-        float d_here = ray_depth(t);
-        float d_exit = ray_depth(t_exit);
-        if (max(d_here, d_exit) < zmin) {          // in front of everything in the cell
-            t = t_exit + eps_t;
-            level = min(level + 1, max_level);
-            continue;
-        }
-        float t_cross = t;
-        if (d_here < zmin && g_dk != 0.0)           // advance to the crossing of the nearest depth
-            t_cross = clamp((1.0 / zmin - g_k0) / g_dk, t, t_exit);
-        if (level > min_level) {
-            t = t_cross;
-            level -= 1;
-            continue;
-        }
-        ivec2 c = clamp(ivec2(floor(ray_screen(t_cross))), ivec2(0), ivec2(u_size) - 1);
-        vec2 range = cell_range(vec2(c), 1.0);
-        int verdict = classify(c, t_cross, clamp(range.y, t_cross, t_end));
-        if (verdict != PASS) {
-            found = verdict == ACCEPT;
+    // The walk stops at each candidate pixel and classify() runs outside it: the rays of a SIMD
+    // group wait for each other at the candidate instead of running classify() on every step.
+    vec2 exit_side = vec2(greaterThan(g_ds, vec2(0.0)));
+    vec2 inv_ds = vec2(g_ds.x != 0.0 ? 1.0 / g_ds.x : 0.0, g_ds.y != 0.0 ? 1.0 / g_ds.y : 0.0);
+    vec2 no_axis = vec2(g_ds.x != 0.0 ? 0.0 : 1e30, g_ds.y != 0.0 ? 0.0 : 1e30);  // never exits along it
+    int i = 0;
+    while (i < u_steps && t < t_end) {
+        bool candidate = false;
+        ivec2 c = ivec2(0);
+        float t_cross = t, t_exit = t;
+        for (; i < u_steps && t < t_end; ++i) {
 #ifdef DEBUG
-            g_debug.w = float(i);
+            g_iterations += 1.0;
 #endif
+            vec2 s = ray_screen(t);
+            ivec2 cell = ivec2(floor(s)) >> level;
+            vec2 zrange = texelFetch(u_hiz, cell, level).rg;
+            float size = float(1 << level);
+            vec2 t_axis = ((vec2(cell) + exit_side) * size - g_s0) * inv_ds + no_axis;
+            t_exit = max(min(min(t_axis.x, t_axis.y), t_end), t);
+            // in 1/depth (k, linear in t): in front of a depth z <=> k > 1/z
+            float k_here = g_k0 + t * g_dk, k_exit = g_k0 + t_exit * g_dk;
+            float k_near = 1.0 / zrange.x;
+            if (min(k_here, k_exit) > k_near           // in front of everything in the cell
+                    || max(k_here, k_exit) * (zrange.y + u_thickness) < 1.0) {  // or behind it all, beyond the thickness
+                t = t_exit + eps_t;
+                level = min(level + 1, max_level);
+                continue;
+            }
+            t_cross = t;
+            if (k_here > k_near && g_dk != 0.0)         // advance to the crossing of the nearest depth
+                t_cross = clamp((k_near - g_k0) / g_dk, t, t_exit);
+            if (level > 0) {
+                t = t_cross;
+                level -= 1;
+                continue;
+            }
+            c = clamp(ivec2(floor(ray_screen(t_cross))), ivec2(0), ivec2(u_size) - 1);
+            if (in_front(c, t_cross, clamp(cell_range(vec2(c), 1.0).y, t_cross, t_end))) {
+                t = max(t_exit + eps_t, t_cross + hiz_stride_t);  // the cheap pass of classify(), here
+                continue;
+            }
+            candidate = true;
+            ++i;
             break;
         }
-        t = t_exit + eps_t;                         // passed or behind: walk on past the cell
+        if (!candidate)
+            break;
+        int verdict = classify(c, t_cross, clamp(cell_range(vec2(c), 1.0).y, t_cross, t_end));
+#ifdef DEBUG
+        g_classify += 1.0;
+#endif
+        if (verdict != PASS) {
+            found = verdict == ACCEPT;
+            break;
+        }
+        // passed or behind: walk on past the cell, at level 0 by at least the ray's stride
+        t = max(t_exit + eps_t, t_cross + hiz_stride_t);
     }
 #else
+    g_plane_px = u_plane_px;
     float stride = max(stride_px, (t_end - t_start) * px_len / float(u_steps));
     float eps_t = 0.005 / max(abs(g_ds.x), abs(g_ds.y));
     float dt = stride / px_len;
     float t_prev = t_start;
     bool prev_front = true;
     for (int i = 0; i < u_steps && t_prev < t_end; ++i) {
+#ifdef DEBUG
+        g_iterations += 1.0;
+#endif
         float t = min(t_prev + dt, t_end);
         ivec2 c = ray_pixel(t);
         bool front = ray_depth(t) < scene_depth(c);
@@ -362,6 +423,9 @@ bool trace(vec3 p, vec3 p0, vec3 r, int min_level, float stride_px, out vec3 hit
                 ivec2 ch = ray_pixel(tc);
                 float t_out = clamp(cell_range(vec2(ch), 1.0).y, tc, t_end);
                 verdict = classify(ch, tc, t_out);
+#ifdef DEBUG
+                g_classify += 1.0;
+#endif
                 if (verdict != PASS)
                     break;
                 tc = t_out + eps_t;
@@ -384,14 +448,13 @@ bool trace(vec3 p, vec3 p0, vec3 r, int min_level, float stride_px, out vec3 hit
     return true;
 }
 
-float confidence(vec2 s, float distance)
+float confidence(vec2 s, float distance, float edge_fade)
 {
-    vec2 edge = min(s, u_size - s) / (u_edge_fade * u_size);
+    vec2 edge = min(s, u_size - s) / (edge_fade * u_size);
     float a = clamp(min(edge.x, edge.y), 0.0, 1.0);
     return a * (1.0 - smoothstep(0.9, 1.0, distance / u_max_distance));
 }
 
-int finest_level(float roughness) { return int(floor(roughness * u_level_per_roughness)); }
 
 #if LOBE
 vec2 hammersley(int i, int n)
@@ -405,8 +468,14 @@ vec2 hammersley(int i, int n)
     return vec2((float(i) + 0.5) / float(n), float(b) * 2.3283064365386963e-10);
 }
 
-// Interleaved gradient noise (Jimenez 2014): a fixed per-pixel offset in [0, 1).
-float ign(vec2 pixel) { return fract(52.9829189 * fract(dot(pixel, vec2(0.06711056, 0.00583715)))); }
+// A fixed per-pixel 2D offset: the R2 sequence (Roberts 2018) indexed by the pixel's place in a
+// 4 x 4 Bayer matrix, so the 16 pixels of every 4 x 4 block rotate the set by 16 well-spread offsets.
+vec2 pixel_rotation(ivec2 pixel)
+{
+    const int bayer[16] = int[16](0, 8, 2, 10, 12, 4, 14, 6, 3, 11, 1, 9, 15, 7, 13, 5);
+    float b = float(bayer[(pixel.y & 3) * 4 + (pixel.x & 3)]);
+    return fract(vec2(0.5) + b * vec2(0.7548776662466927, 0.5698402909980532));
+}
 #endif
 
 void main()
@@ -435,8 +504,17 @@ void main()
     vec3 hit_point;
     vec2 s;
     float distance;
-    if (trace(position.xyz, p0, r, finest_level(roughness), stride_px, hit_point, s, distance)) {
-        float a = confidence(s, distance);
+    // the Hi-Z walk's level-0 stride grows with roughness for the rays that make the pixel's
+    // reflection: the lobe rays where they are sent (the mirror ray, for ssr / ssr_hit, then walks
+    // pixel by pixel), else the mirror ray
+    float hiz_stride_px = 1.0 + u_hiz_stride_per_roughness * roughness;
+    float mirror_stride_px = hiz_stride_px;
+#if LOBE
+    if (roughness >= u_lobe_roughness)
+        mirror_stride_px = 1.0;
+#endif
+    if (trace(position.xyz, p0, r, stride_px, mirror_stride_px, hit_point, s, distance)) {
+        float a = confidence(s, distance, u_edge_fade);
         if (a > 0.0) {
             vec3 colour = textureLod(u_lit, s / u_size, 0.0).rgb;  // bilinear (u_lit's sampler)
             out_ssr = vec4(colour, a);
@@ -445,8 +523,8 @@ void main()
         }
     }
     out_lobe = vec4(out_ssr.rgb * out_ssr.a, out_ssr.a);
-#ifdef DEBUG
-    out_lobe = g_debug;
+#if defined(DEBUG) && !LOBE
+    out_lobe = vec4(g_debug.x, g_classify, g_debug.z, g_iterations);
     return;
 #endif
 #if LOBE
@@ -458,10 +536,13 @@ void main()
     vec3 up = abs(r.z) < 0.999 ? vec3(0.0, 0.0, 1.0) : vec3(1.0, 0.0, 0.0);
     vec3 tx = normalize(cross(up, r));
     vec3 ty = cross(r, tx);
-    vec2 rot = vec2(ign(vec2(pixel)), ign(vec2(pixel) + vec2(47.0, 17.0)));
-    vec4 sum = vec4(0.0);
-    float weight = 0.0;
-    int level = finest_level(roughness);
+    vec2 rot = pixel_rotation(pixel);
+    vec3 own = texelFetch(u_lit, pixel, 0).rgb;
+    vec3 sum = vec3(0.0);
+    float share = 0.0, weight = 0.0;
+    // one sample stands for 1 / K of the lobe's solid angle: the cube at the roughness of a lobe
+    // that much narrower (width ~ alpha: perceptual roughness r K^(-1/4))
+    float env_lod = specular_lod(roughness * pow(float(u_lobe_rays), -0.25), u_specular_levels);
     for (int k = 0; k < u_lobe_rays; ++k) {
         vec2 xi = fract(hammersley(k, u_lobe_rays) + rot);
         float u = xi.x / (1.0 + a2);
@@ -473,13 +554,25 @@ void main()
         float w = l.z;
         weight += w;
         vec3 dir = normalize(l.x * tx + l.y * ty + l.z * r);
-        if (dot(dir, n) <= 0.0)
-            continue;
-        if (trace(position.xyz, p0, dir, level, stride_px, hit_point, s, distance)) {
-            float a = confidence(s, distance);
-            sum += w * a * vec4(textureLod(u_lit, s / u_size, 0.0).rgb, 1.0);
+        float a = 0.0;
+        if (dot(dir, n) <= 0.0) {
+            a = 1.0;                                // under the surface: it sees the surface itself
+            sum += w * own;
+            share += w;
+        } else if (trace(position.xyz, p0, dir, stride_px, hiz_stride_px, hit_point, s, distance)) {
+            a = confidence(s, distance, u_lobe_edge_fade);
+            sum += w * a * textureLod(u_lit, s / u_size, 0.0).rgb;
+            share += w * a;
+        }
+        if (a < 1.0) {
+            vec3 env = u_has_environment != 0
+                ? u_environment_intensity * textureLod(u_specular, dir, env_lod).rgb : u_ambient;
+            sum += w * (1.0 - a) * env;
         }
     }
-    out_lobe = sum / max(weight, 1e-6);
+    out_lobe = vec4(sum, share) / max(weight, 1e-6);
+#ifdef DEBUG
+    out_lobe = vec4(g_debug.x, g_classify, g_debug.z, g_iterations);
+#endif
 #endif
 }

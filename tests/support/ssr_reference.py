@@ -652,7 +652,9 @@ class GlossyReference:
     reflection (H, W, 3) float64 linear radiance (NaN where not evaluated);
     on_screen_fraction (H, W) float64 ∈ [0, 1]: the lobe weight whose ray hits a visible on-screen point (NaN where not evaluated);
     below_horizon_fraction (H, W) float64: the lobe weight with L·N ≤ 0 (N the G-buffer normal);
-    evaluated (H, W) bool; samples: per pixel.
+    evaluated (H, W) bool; samples: per pixel;
+    on_screen_radiance (H, W, 3) float64: the on-screen samples' part of ``reflection`` (Σ w·L over them;
+    ``reflection`` minus it is the environment's part), NaN where not evaluated.
     """
 
     reflection: np.ndarray
@@ -660,6 +662,7 @@ class GlossyReference:
     below_horizon_fraction: np.ndarray
     evaluated: np.ndarray
     samples: int
+    on_screen_radiance: np.ndarray | None = None
 
 
 def glossy_reference(position: np.ndarray, normal: np.ndarray, roughness: np.ndarray, camera, meshes_world,
@@ -695,14 +698,16 @@ def glossy_reference(position: np.ndarray, normal: np.ndarray, roughness: np.nda
     tracer = _tracer(meshes_world)
     source = np.asarray(ssr_source)[..., :3]
     reflection = np.full((h, w, 3), np.nan)
+    on_radiance = np.full((h, w, 3), np.nan)
     fraction = np.full((h, w), np.nan)
     below = np.full((h, w), np.nan)
     if not evaluated.any():
-        return GlossyReference(reflection, fraction, below, evaluated, samples)
+        return GlossyReference(reflection, fraction, below, evaluated, samples, on_radiance)
     p, n, r, origin = _gbuffer_rays(position, normal, camera, evaluated, eps)
     rough = np.asarray(roughness, np.float64)[evaluated]
     rng = np.random.default_rng(seed)
     out_rgb = np.empty((len(p), 3))
+    out_on_rgb = np.empty((len(p), 3))
     out_frac = np.empty(len(p))
     out_below = np.empty(len(p))
     per_chunk = max(1, _CHUNK_RAYS // samples)
@@ -727,12 +732,14 @@ def glossy_reference(position: np.ndarray, normal: np.ndarray, roughness: np.nda
             radiance[~on] = environment_radiance(environment, lf[~on], intensity)
         radiance = radiance.reshape(m, samples, 3)
         out_rgb[s] = np.einsum("pk,pkc->pc", wt, radiance)
+        out_on_rgb[s] = np.einsum("pk,pkc->pc", wt * on.reshape(m, samples), radiance)
         out_frac[s] = (wt * on.reshape(m, samples)).sum(axis=1)
         out_below[s] = (wt * (np.einsum("pkc,pc->pk", l, n[s]) <= 0.0)).sum(axis=1)
     reflection[evaluated] = out_rgb
+    on_radiance[evaluated] = out_on_rgb
     fraction[evaluated] = np.clip(out_frac, 0.0, 1.0)
     below[evaluated] = np.clip(out_below, 0.0, 1.0)
-    return GlossyReference(reflection, fraction, below, evaluated, samples)
+    return GlossyReference(reflection, fraction, below, evaluated, samples, on_radiance)
 
 
 # ----------------------------------------------------------------------------- glossy error

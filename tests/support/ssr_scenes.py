@@ -36,7 +36,7 @@ SH_Y00 = 0.28209479177387814
 
 SIZE = (256, 144)
 MIRROR_ROUGHNESS = 0.02
-GLOSSY_ROUGHNESS = (0.1, 0.25, 0.4)
+GLOSSY_ROUGHNESS = (0.1, 0.25, 0.4, 0.5)
 
 #: distinct linear base colours of the objects
 COLORS = {
@@ -249,16 +249,19 @@ def screen_edge() -> Scene:
 GLOSSY_VIEWS = [
     View("main", (0.0, 1.5, 4.0), (0.0, 0.4, -1.0), fov=50.0),
     View("wall", (-2.6, 1.1, -1.2), (-2.6, 0.3, -3.5), fov=50.0),
+    View("high", (0.0, 3.0, 1.5), (0.0, 0.0, -2.2), fov=50.0),
 ]
 
 
 def glossy_floor(roughness: float) -> Scene:
     """:func:`mirror_floor`'s objects on a floor of perceptual ``roughness``, with a striped back wall (z = −3.5).
 
-    Views: ``main`` (as the mirror floor's, the wall at the top of the frame)
-    and ``wall`` (1.2 m up, 2.3 m from the wall's white and orange panels,
+    Views: ``main`` (as the mirror floor's, the wall at the top of the frame),
+    ``wall`` (1.2 m up, 2.3 m from the wall's white and orange panels,
     nothing in between, looking at their foot: floor pixels near the wall
-    reflect onto it in view).
+    reflect onto it in view) and ``high`` (3 m up, looking steeply down at the
+    floor between the objects and the wall: steep reflection rays, so that
+    even the widest lobes stay above the floor's horizon).
     """
     return ssr_scene(f"glossy_floor_{roughness:g}", _objects_on_floor() + _panel_wall(), GLOSSY_VIEWS,
                      floor_roughness=roughness)

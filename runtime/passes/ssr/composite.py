@@ -37,6 +37,9 @@ from runtime.shaderlib import load_program
 
 DEFAULT_AMBIENT = (0.03, 0.03, 0.035)  # as runtime.passes.lighting.DEFAULT_AMBIENT
 DEFAULT_LOD_SCALE = 2.0  # calibrated against the glossy reference (docs/ssr.md)
+DEFAULT_LOBE_LOD_SCALE = 0.25  # the same for pixels that sent lobe rays (their spread is traced, the blur denoises)
+CUTOFF_FADE = 0.1  # SSR fades out over the last 10 % of the roughness range below the cutoff
+DEFAULT_LOBE_MIN_LOD = 2.0  # and at least this lod: the 4 × 4 pixel block whose 16 rotations of the K-ray set complete each other
 
 OUTPUTS = (
     Output("beauty", 4, "f4", "linear HDR radiance after the reflection composite (before particles, bloom)"),
@@ -51,12 +54,17 @@ class ReflectionCompositePass(RenderPass):
     outputs = OUTPUTS
 
     def __init__(self, ctx: moderngl.Context, resources: Mapping, environment: GpuEnvironment | None = None, *,
-                 ssr=None, ambient=DEFAULT_AMBIENT, lod_scale: float = DEFAULT_LOD_SCALE):
+                 ssr=None, ambient=DEFAULT_AMBIENT, lod_scale: float = DEFAULT_LOD_SCALE,
+                 lobe_lod_scale: float = DEFAULT_LOBE_LOD_SCALE, lobe_min_lod: float = DEFAULT_LOBE_MIN_LOD):
         self.ctx = ctx
         self.environment = environment
         self.ssr = ssr
         self.ambient = tuple(float(c) for c in ambient)
         self.lod_scale = float(lod_scale)
+        self.lobe_lod_scale = float(lobe_lod_scale)
+        self.lobe_min_lod = float(lobe_min_lod)
+        if ssr is not None:
+            ssr.use_environment(environment, self.ambient)  # missed lobe rays see the environment
         self.inputs = _BASE_INPUTS + (("ssr", "ssr_hit") if ssr is not None else ())
         self._inputs = {name: resources[name] for name in _BASE_INPUTS}
         self.size = tuple(int(s) for s in self._inputs["lit"].size)
@@ -108,9 +116,11 @@ class ReflectionCompositePass(RenderPass):
                 unit += 1
             values.update({
                 "u_chain_max_lod": ssr.mips.max_lod,
-                "u_cutoff": float(ssr.settings.roughness_cutoff),
+                "u_cutoff": float(ssr.settings.roughness_cutoff), "u_cutoff_fade": CUTOFF_FADE,
                 "u_focal_px": float(camera.proj[1, 1]) * 0.5 * self.size[1],
                 "u_lod_scale": self.lod_scale,
+                "u_lobe_lod_scale": self.lobe_lod_scale, "u_lobe_min_lod": self.lobe_min_lod,
+                "u_lobe_roughness": ssr.lobe_roughness if ssr.lobe_rays > 0 else 2.0,
                 "u_size": tuple(float(c) for c in self.size),
             })
             optional += ["u_aux_chain"]

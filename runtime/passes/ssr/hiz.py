@@ -25,6 +25,7 @@ from runtime.shaderlib import load_compute
 
 DEFAULT_LEVELS = 7
 BACKGROUND_DEPTH = 1e30  # shaders/ssr/common.glsl
+SAME_NORMAL_COS = 0.9  # neighbours on the same surface: normals within ~25° (as the trace's)
 MIN_DEPTH_FRACTION = 0.5  # level 0 is at least this fraction of the pixel's centre depth (edge-on planes)
 
 
@@ -43,21 +44,23 @@ def padded_size(size: tuple[int, int], levels: int) -> tuple[int, int]:
 
 
 class HiZPyramid:
-    """The pyramid texture (R32F with ``levels`` mips) and its build."""
+    """The pyramid texture (RG32F with ``levels`` mips: nearest, farthest depth) and its build."""
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], levels: int = DEFAULT_LEVELS):
         self.ctx = ctx
         self.size = (int(size[0]), int(size[1]))
         self.levels = pyramid_levels(self.size, levels)
         self.padded = padded_size(self.size, self.levels)
-        self.texture = self.level0 = self.reduce = None
+        self.texture = self.curvature = self.level0 = self.reduce = None
         try:
             self.level0 = load_compute(ctx, "ssr/hiz_level0.comp")
             self.reduce = load_compute(ctx, "ssr/hiz_reduce.comp")
-            self.texture = ctx.texture(self.padded, 1, dtype="f4")
+            self.texture = ctx.texture(self.padded, 2, dtype="f4")
             self.texture.build_mipmaps(0, self.levels - 1)  # allocates the levels, MAX_LEVEL = levels - 1
             self.texture.filter = (moderngl.NEAREST_MIPMAP_NEAREST, moderngl.NEAREST)
             self.texture.repeat_x = self.texture.repeat_y = False
+            self.curvature = ctx.texture(self.size, 2, dtype="f4")
+            self.curvature.filter = (moderngl.NEAREST, moderngl.NEAREST)
         except BaseException:
             self.release()
             raise
@@ -70,11 +73,14 @@ class HiZPyramid:
         position.use(0)
         normal.use(1)
         self.texture.bind_to_image(0, read=False, write=True, level=0)
+        self.curvature.bind_to_image(1, read=False, write=True)
         proj = np.asarray(camera.proj, np.float64)
         set_uniforms(self.level0, {"u_position": 0, "u_normal": 1, "u_size": self.size, "u_padded": self.padded,
                                    "u_view": gl_bytes(camera.view),
                                    "u_ray_step": (2.0 / (self.size[0] * proj[0, 0]), 2.0 / (self.size[1] * proj[1, 1])),
-                                   "u_min_fraction": MIN_DEPTH_FRACTION})
+                                   "u_min_fraction": MIN_DEPTH_FRACTION,
+                                   "u_focal_px": float(proj[1, 1]) * 0.5 * self.size[1],
+                                   "u_same_normal_cos": SAME_NORMAL_COS})
         self.level0.run(-(-self.padded[0] // 8), -(-self.padded[1] // 8), 1)
         ctx.memory_barrier()
         for level in range(1, self.levels):
@@ -85,14 +91,14 @@ class HiZPyramid:
             self.reduce.run(-(-w // 8), -(-h // 8), 1)
             ctx.memory_barrier()
 
-    def read(self, level: int = 0) -> np.ndarray:
-        """(H_k, W_k) float32 of one level, top row first (tests)."""
+    def read(self, level: int = 0, channel: int = 0) -> np.ndarray:
+        """(H_k, W_k) float32 of one level, top row first (tests): channel 0 the nearest depth, 1 the farthest."""
         w, h = self.level_size(level)
-        data = np.frombuffer(self.texture.read(level=level, alignment=1), np.float32).reshape(h, w)
-        return data[::-1].copy()
+        data = np.frombuffer(self.texture.read(level=level, alignment=1), np.float32).reshape(h, w, 2)
+        return data[::-1, :, channel].copy()
 
     def release(self) -> None:
-        for obj in (self.texture, self.level0, self.reduce):
+        for obj in (self.texture, self.curvature, self.level0, self.reduce):
             if obj is not None:
                 obj.release()
-        self.texture = self.level0 = self.reduce = None
+        self.texture = self.curvature = self.level0 = self.reduce = None

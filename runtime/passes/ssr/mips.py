@@ -3,10 +3,15 @@
 Two RGBA16F textures of the frame size with ``levels`` mips (GL sizes, each
 level halved and rounded down):
 
-- ``colour``: level 0 = (ssr.rgb · m, m) with ``mip_filter="premultiplied"``
-  (mask-weighted), (ssr.rgb, m) with ``"original"``; m = the trace confidence;
-- ``aux``: level 0 = (s, L · m, 0, 0), s = 1 where the pixel sent a ray
-  (covered and roughness < cutoff: the reflecting surface), L the ray length.
+- ``colour``: on mirror-ray pixels level 0 = (c · A, A) with
+  ``mip_filter="premultiplied"`` (mask-weighted), (c, A) with ``"original"``;
+  c the colour at the mirror ray's hit, A its confidence; on lobe pixels
+  (roughness ≥ ``lobe_roughness``) (E, 1), E the lobe rays' whole reflection
+  (environment included: the composite takes it as it is);
+- ``aux``: level 0 = (s, L · a, a, m), s = 1 where the pixel sent a ray
+  (covered and roughness < cutoff: the reflecting surface), L and a the mirror
+  ray's length and confidence, m the on-screen share (A, or the lobe rays'):
+  the mask AOV.
 
 Level k is a separable [1 3 3 1]/8 blur of level k − 1 at half resolution
 (``shaders/ssr/mips_reduce.comp``). ``premultiplied`` blurs every texel and the
@@ -39,7 +44,7 @@ def chain_levels(size: tuple[int, int], levels: int = DEFAULT_LEVELS) -> int:
 
 class ReflectionMips:
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], mip_filter: str, cutoff: float,
-                 levels: int = DEFAULT_LEVELS):
+                 levels: int = DEFAULT_LEVELS, lobe_roughness: float = 2.0):
         if mip_filter not in MIP_FILTERS:
             raise ValueError(f"ssr mip_filter {mip_filter!r}: expected one of {', '.join(MIP_FILTERS)}")
         self.ctx = ctx
@@ -47,6 +52,7 @@ class ReflectionMips:
         self.mip_filter = mip_filter
         self.premultiplied = mip_filter == "premultiplied"
         self.cutoff = float(cutoff)
+        self.lobe_roughness = float(lobe_roughness)  # pixels at or above it hold lobe results (> 1: none)
         self.levels = chain_levels(self.size, levels)
         self.colour = self.aux = self.level0 = self.reduce = None
         try:
@@ -81,7 +87,8 @@ class ReflectionMips:
         self.colour.bind_to_image(0, read=False, write=True, level=0)
         self.aux.bind_to_image(1, read=False, write=True, level=0)
         set_uniforms(self.level0, {"u_lobe": 0, "u_ssr": 1, "u_ray": 2, "u_position": 3, "u_material": 4,
-                                   "u_size": self.size, "u_cutoff": self.cutoff})
+                                   "u_size": self.size, "u_cutoff": self.cutoff,
+                                   "u_lobe_roughness": self.lobe_roughness})
         self.level0.run(-(-self.size[0] // 8), -(-self.size[1] // 8), 1)
         ctx.memory_barrier()
         for level in range(1, self.levels):

@@ -1,24 +1,31 @@
-"""The SSR pass: Hi-Z pyramid, one reflection ray per glossy pixel, reflection mip chains.
+"""The SSR pass: Hi-Z pyramid, the mirror ray (and GGX lobe rays on rough pixels), reflection mip chains.
 
 Reads: ``position``, ``normal``, ``material``, ``depth`` (declared for the
 frame's ordering; the trace takes its exact linear depth from ``position``,
 see :mod:`runtime.passes.ssr.hiz`) and ``lit`` (the lit frame, the AOV
-``ssr_source``). Writes (RGBA32F, frame size):
+``ssr_source``). Writes (RGBA32F, frame size), both from the mirror ray:
 
-- ``ssr``: RGB the raw colour of ``lit`` at the hit pixel (mip 0, not
+- ``ssr``: RGB the raw colour of ``lit`` at the hit (bilinear, mip 0, not
   multiplied by the confidence), A the confidence in [0, 1] (0 = miss;
   > 0.5 counts as a hit); 0 on background pixels and where roughness ≥ cutoff;
-- ``ssr_hit``: RGB the world position at the hit pixel, A the same confidence.
+- ``ssr_hit``: RGB the world position of the hit (on the hit pixel's tangent
+  plane, or its osculating sphere where the surface is curved), A the same
+  confidence.
 
 Internal (held here for :class:`~runtime.passes.ssr.composite.ReflectionCompositePass`):
-``ray`` R32F hit distance in metres (0 on a miss), ``hiz``
-(:class:`~runtime.passes.ssr.hiz.HiZPyramid`) and ``mips``
-(:class:`~runtime.passes.ssr.mips.ReflectionMips`).
+``ray`` R32F the mirror ray's hit distance in metres (0 on a miss); ``lobe``
+RGBA32F: on pixels with roughness ≥ ``lobe_roughness`` the mean over
+``lobe_rays`` GGX-sampled rays of what each sees (``lit`` at its hit, or the
+environment along it) and their on-screen share, elsewhere the mirror ray's
+(colour × A, A); ``hiz`` (:class:`~runtime.passes.ssr.hiz.HiZPyramid`) and
+``mips`` (:class:`~runtime.passes.ssr.mips.ReflectionMips`). The composite
+hands the pass the environment (:meth:`SSRPass.use_environment`).
 
-Steps, timed apart: ``ssr:hiz`` (pyramid), ``ssr:trace`` (the rays,
-``shaders/ssr/trace.frag``; ``settings.trace`` = ``"hiz"`` or ``"linear"``),
-``ssr:mips`` (the chains). GL state set by each step: no depth, stencil,
-culling or blending.
+Steps, timed apart: ``ssr:hiz`` (pyramid and curvature), ``ssr:trace`` (the
+rays, ``shaders/ssr/trace.frag``; ``settings.trace`` = ``"hiz"`` or
+``"linear"``), ``ssr:mips`` (the chains). GL state set by each step: no depth,
+stencil, culling or blending. The constants below are documented, with their
+measurements, in docs/ssr.md.
 """
 
 from __future__ import annotations
@@ -33,6 +40,8 @@ from runtime.camera import Camera, gl_bytes
 from runtime.frame import Output, RenderPass, create_texture, create_textures
 from runtime.gl import stencil
 from runtime.gl.uniforms import set_uniforms
+from runtime.gpu_environment import GpuEnvironment
+from runtime.passes.ssr import hiz
 from runtime.passes.ssr.hiz import HiZPyramid
 from runtime.passes.ssr.mips import ReflectionMips
 from runtime.shaderlib import load_program
@@ -45,14 +54,16 @@ _RAY = Output("ssr_ray", 1, "f4", aov=False)
 _LOBE = Output("ssr_lobe", 4, "f4", aov=False)
 
 EDGE_FADE = 0.03  # fraction of W / H over which the confidence fades to 0 at the frame border
-SELF_PX = 1.5  # hits closer than this many pixels to the ray's start are self-hits
+SELF_PX = 1.5  # crossings on the start's own surface within this many pixels of the start are self-hits
 PLANE_PX = 1.0  # a crossing before the hit pixel may lie this many pixels from it (on the same surface)
-EDGE_PX = 0.25  # a crossing up to this far outside the hit pixel's square counts (the surface's edge is sub-pixel)
+EDGE_PX = 0.1  # a crossing up to this far outside the hit pixel's square counts (the surface's edge is sub-pixel)
 MIN_TURN = 0.01  # a surface whose normal turns more than this per pixel (radians) is curved: sphere model
-SAME_NORMAL_COS = 0.9  # a neighbour shows the same surface: on the tangent plane and normals within ~25°
-LEVEL_PER_ROUGHNESS = 0.0  # the Hi-Z trace's finest level is floor(roughness × this)
-LOBE_RAYS = 0  # GGX lobe rays per pixel at roughness ≥ LOBE_ROUGHNESS (0: the mirror ray alone)
-LOBE_ROUGHNESS = 0.15
+SAME_NORMAL_COS = hiz.SAME_NORMAL_COS  # a neighbour shows the same surface: on the tangent plane, normals within ~25°
+HIZ_STRIDE_PER_ROUGHNESS = 8.0  # the Hi-Z walk's level-0 stride is 1 + roughness × this pixels
+LOBE_RAYS = 4  # GGX lobe rays per pixel at roughness ≥ LOBE_ROUGHNESS (0: the mirror ray alone)
+LOBE_ROUGHNESS = 0.15  # pixels at or above it send the lobe rays
+LOBE_EDGE_FADE = 0.01  # the lobe rays' edge fade (the mirror ray's: EDGE_FADE)
+DEFAULT_AMBIENT = (0.03, 0.03, 0.035)  # as runtime.passes.lighting.DEFAULT_AMBIENT
 
 
 class SSRPass(RenderPass):
@@ -62,7 +73,7 @@ class SSRPass(RenderPass):
 
     def __init__(self, ctx: moderngl.Context, resources: Mapping, settings: SSRSettings = SSRSettings(), *,
                  lobe_rays: int = LOBE_RAYS, lobe_roughness: float = LOBE_ROUGHNESS,
-                 level_per_roughness: float = LEVEL_PER_ROUGHNESS):
+                 hiz_stride_per_roughness: float = HIZ_STRIDE_PER_ROUGHNESS):
         if settings.trace not in SSR_TRACES:
             raise ValueError(f"ssr trace {settings.trace!r}: expected one of {', '.join(SSR_TRACES)}")
         if not 0.0 < settings.roughness_cutoff <= 1.0 or settings.max_distance <= 0 or settings.thickness < 0 \
@@ -72,7 +83,9 @@ class SSRPass(RenderPass):
         self.settings = settings
         self.lobe_rays = int(lobe_rays)
         self.lobe_roughness = float(lobe_roughness)
-        self.level_per_roughness = float(level_per_roughness)
+        self.hiz_stride_per_roughness = float(hiz_stride_per_roughness)
+        self.environment = None
+        self.ambient = DEFAULT_AMBIENT
         self._inputs = {name: resources[name] for name in self.inputs}
         self.size = tuple(int(s) for s in self._inputs["position"].size)
         self.program = self.fbo = self._vao = self.ray = self.lobe = self.hiz = self.mips = self.sampler = None
@@ -89,10 +102,17 @@ class SSRPass(RenderPass):
             self._vao = ctx.vertex_array(self.program, [])
             self.sampler = ctx.sampler(filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=False, repeat_y=False)
             self.hiz = HiZPyramid(ctx, self.size)
-            self.mips = ReflectionMips(ctx, self.size, settings.mip_filter, settings.roughness_cutoff)
+            self.mips = ReflectionMips(ctx, self.size, settings.mip_filter, settings.roughness_cutoff,
+                                       lobe_roughness=self.lobe_roughness if self.lobe_rays > 0 else 2.0)
         except BaseException:
             self.release()
             raise
+
+    def use_environment(self, environment: GpuEnvironment | None, ambient=DEFAULT_AMBIENT) -> None:
+        """What missed lobe rays see: the environment's prefiltered cube along their own direction
+        (``ambient`` without one). The composite, which is built with the environment, calls this."""
+        self.environment = environment
+        self.ambient = tuple(float(c) for c in ambient)
 
     def steps(self, camera: Camera):
         return [("ssr:hiz", lambda: self.run_hiz(camera)),
@@ -122,27 +142,41 @@ class SSRPass(RenderPass):
             self._inputs[name].use(unit)
         self.sampler.use(list(units).index("u_lit"))  # bilinear colour fetch; texelFetch ignores it
         self.hiz.texture.use(len(units))
+        self.hiz.curvature.use(len(units) + 2)
         values = {uniform: unit for unit, uniform in enumerate(units)}
         values.update({
-            "u_hiz": len(units), "u_hiz_levels": self.hiz.levels,
+            "u_hiz": len(units), "u_hiz_levels": self.hiz.levels, "u_curvature": len(units) + 2,
             "u_view": gl_bytes(camera.view), "u_proj": gl_bytes(camera.proj),
             "u_eye": tuple(float(c) for c in camera.eye), "u_size": tuple(float(c) for c in self.size),
             "u_near": float(camera.near), "u_cutoff": float(s.roughness_cutoff),
             "u_max_distance": float(s.max_distance), "u_thickness": float(s.thickness),
             "u_steps": int(s.steps), "u_edge_fade": EDGE_FADE, "u_self_px": SELF_PX, "u_plane_px": PLANE_PX,
-            "u_level_per_roughness": self.level_per_roughness,
+            "u_hiz_stride_per_roughness": self.hiz_stride_per_roughness,
             "u_same_normal_cos": SAME_NORMAL_COS, "u_edge_px": EDGE_PX, "u_min_turn": MIN_TURN,
         })
         if self.lobe_rays > 0:
-            values.update({"u_lobe_rays": self.lobe_rays, "u_lobe_roughness": self.lobe_roughness})
-        set_uniforms(self.program, values, optional=("u_hiz_levels", "u_level_per_roughness"))
+            env = self.environment
+            unit = len(units) + 1
+            if env is not None:
+                env.enable_seamless()
+                env.specular.use(unit)
+            values.update({"u_lobe_rays": self.lobe_rays, "u_lobe_roughness": self.lobe_roughness,
+                           "u_lobe_edge_fade": LOBE_EDGE_FADE,
+                           "u_specular": unit, "u_has_environment": int(env is not None),
+                           "u_specular_levels": 1 if env is None else int(env.levels),
+                           "u_environment_intensity": 1.0 if env is None else float(env.environment.intensity),
+                           "u_ambient": self.ambient})
+        set_uniforms(self.program, values, optional=("u_hiz_levels", "u_hiz_stride_per_roughness", "u_specular",
+                                                     "u_has_environment", "u_lobe_edge_fade",
+                                                     "u_specular_levels", "u_environment_intensity", "u_ambient"))
         self.fbo.use()
         self._vao.render(moderngl.TRIANGLES, vertices=3)
         self.sampler.clear(list(units).index("u_lit"))  # leave the unit to the texture's own filter
 
     def run_mips(self) -> None:
         self._state()
-        self.mips.build(self.lobe, self._textures["ssr"], self.ray, self._inputs["position"], self._inputs["material"])
+        self.mips.build(self.lobe, self._textures["ssr"], self.ray, self._inputs["position"],
+                        self._inputs["material"])
 
     def read_ray(self) -> np.ndarray:
         """(H, W) float32 hit distance in metres (0 on a miss), top row first."""
@@ -150,7 +184,8 @@ class SSRPass(RenderPass):
         return read_output(self.ray, _RAY)
 
     def read_lobe(self) -> np.ndarray:
-        """(H, W, 4) float32: (lobe colour × on-screen share, on-screen share), top row first."""
+        """(H, W, 4) float32, top row first: on lobe pixels (the lobe's whole reflection, its on-screen
+        share), elsewhere the mirror ray's (colour × A, A)."""
         from runtime.frame import read_output
         return read_output(self.lobe, _LOBE)
 
