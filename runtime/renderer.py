@@ -156,7 +156,8 @@ def _ssr(r: "Renderer", resources) -> RenderPass | None:
 
 def _composite(r: "Renderer", resources) -> RenderPass:
     ssr = r.pass_named("ssr") if r.ssr.enabled else None
-    return ReflectionCompositePass(r.ctx, resources, r.gpu_environment, ssr=ssr, ambient=r.ambient)
+    return ReflectionCompositePass(r.ctx, resources, r.gpu_environment, ssr=ssr, ambient=r.ambient,
+                                   dominant_direction=r.pass_named("lighting").dominant_direction)
 
 
 def _particles(r: "Renderer", resources) -> RenderPass | None:

@@ -69,9 +69,9 @@ _ENV_UNITS = {"u_irradiance": 4, "u_specular": 5, "u_brdf_lut": 6, "u_brdf_momen
 _VISIBILITY_UNIT = 4
 _DIRECT_LUT_UNITS = {"u_brdf_lut": 5, "u_brdf_moments": 6}
 #: Look the prefiltered cube up along the specular dominant direction (Lagarde & de Rousiers 2014)
-#: instead of the mirror direction. Off: the reflection composite looks its cube up along the mirror
-#: direction, and the two must agree (docs/runtime.md, "Against a path-traced reference", measures it).
-DOMINANT_DIRECTION = False
+#: instead of the mirror direction (on: it measures better against the path-traced reference,
+#: docs/runtime.md). The reflection composite follows the lighting pass's choice, so the two agree.
+DOMINANT_DIRECTION = True
 
 
 FALLBACK_LUT = Path(__file__).resolve().parents[1] / "data" / "brdf_lut_32.npy"

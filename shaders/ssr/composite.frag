@@ -25,6 +25,7 @@ uniform samplerCube u_specular;
 uniform sampler2D u_brdf_lut;
 uniform int u_specular_levels;
 uniform int u_has_environment;
+uniform int u_dominant_direction;  // 1: the cube is looked up along the dominant direction
 uniform float u_environment_intensity;
 uniform vec3 u_ambient;
 uniform vec3 u_eye;
@@ -66,6 +67,8 @@ void main()
     float n_dot_v = max(dot(n, v), MIN_N_DOT_V);
     vec3 f0 = specular_f0(base_color, metallic);
     vec3 r = reflect(-v, n);
+    if (u_dominant_direction != 0)  // the same lookup direction as the lighting pass's cube term
+        r = specular_dominant_direction(n, r, roughness);
     vec3 cube;
     vec2 ab;
     if (u_has_environment != 0) {

@@ -41,9 +41,9 @@ from runtime.frame import Output, RenderPass, create_textures
 from runtime.gl import stencil
 from runtime.gl.uniforms import set_uniforms
 from runtime.gpu_environment import GpuEnvironment
+from runtime.passes.lighting import DEFAULT_AMBIENT, DOMINANT_DIRECTION
 from runtime.shaderlib import load_program
 
-DEFAULT_AMBIENT = (0.03, 0.03, 0.035)  # as runtime.passes.lighting.DEFAULT_AMBIENT
 DEFAULT_LOD_SCALE = 2.0  # calibrated against the glossy reference (docs/ssr.md)
 DEFAULT_LOBE_LOD_SCALE = 0.25  # the same for pixels that sent lobe rays (their spread is traced, the blur denoises)
 CUTOFF_FADE = 0.1  # SSR fades out over the last 10 % of the roughness range below the cutoff
@@ -63,8 +63,12 @@ class ReflectionCompositePass(RenderPass):
 
     def __init__(self, ctx: moderngl.Context, resources: Mapping, environment: GpuEnvironment | None = None, *,
                  ssr=None, ambient=DEFAULT_AMBIENT, lod_scale: float = DEFAULT_LOD_SCALE,
-                 lobe_lod_scale: float = DEFAULT_LOBE_LOD_SCALE, lobe_min_lod: float = DEFAULT_LOBE_MIN_LOD):
+                 lobe_lod_scale: float = DEFAULT_LOBE_LOD_SCALE, lobe_min_lod: float = DEFAULT_LOBE_MIN_LOD,
+                 dominant_direction: bool | None = None):
         self.ctx = ctx
+        # Must match the lighting pass's choice (default: the same module default), because the
+        # composite replaces the cube term the lighting put in lit.
+        self.dominant_direction = bool(DOMINANT_DIRECTION if dominant_direction is None else dominant_direction)
         self.environment = environment
         self.ssr = ssr
         self.ambient = tuple(float(c) for c in ambient)
@@ -114,6 +118,7 @@ class ReflectionCompositePass(RenderPass):
             "u_environment_intensity": 1.0 if env is None else float(env.environment.intensity),
             "u_ambient": self.ambient,
             "u_eye": tuple(float(c) for c in camera.eye),
+            "u_dominant_direction": int(self.dominant_direction),
         })
         ssr = self.ssr
         if ssr is not None:
