@@ -22,12 +22,11 @@ import sys
 import tempfile
 import time
 import tomllib
-import traceback
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from scripts.fuzz_pack import ODD_VALUES, mutate_record
+from scripts.fuzz_pack import ODD_VALUES, mutate_record, record_failure
 
 #: TOML can say what JSON cannot: NaN and infinities, and it has no null.
 MANIFEST_ODD_VALUES = tuple(v for v in ODD_VALUES if v is not None and v != 10**400) + (
@@ -160,12 +159,7 @@ def run(cases: int, seed: int, folder: Path, *, bake_every: int = 0, log=None) -
         try:
             result = check_manifest(source, bake_too=bake_too)
         except Exception as exc:  # noqa: BLE001 - collecting every foreign exception is the point
-            frame = traceback.extract_tb(exc.__traceback__)[-1]
-            kind = f"{type(exc).__name__} at {Path(frame.filename).name}:{frame.lineno}"
-            outcome.kinds[kind] += 1
-            outcome.failures.append((number, notes, f"{kind}: {str(exc)[:200]}"))
-            if log:
-                log(f"case {number}: {notes}: {kind}: {str(exc)[:200]}")
+            record_failure(outcome, number, notes, exc, log)
             continue
         if result == "accepted":
             outcome.accepted += 1

@@ -295,6 +295,16 @@ def mutate_arrays(rng: random.Random, sections: dict[str, Section]) -> str:
 # ----------------------------------------------------------------------------- cases
 
 
+def record_failure(outcome, number: int, notes: str, exc: Exception, log=None) -> None:
+    """Count a foreign exception of case ``number`` by its kind (type and the line that raised it)."""
+    frame = traceback.extract_tb(exc.__traceback__)[-1]
+    kind = f"{type(exc).__name__} at {Path(frame.filename).name}:{frame.lineno}"
+    outcome.kinds[kind] += 1
+    outcome.failures.append((number, notes, f"{kind}: {str(exc)[:200]}"))
+    if log:
+        log(f"case {number}: {notes}: {kind}: {str(exc)[:200]}")
+
+
 @dataclass
 class Outcome:
     accepted: int = 0
@@ -381,12 +391,7 @@ def run(cases: int, seed: int, folder: Path, *, render_count: int = 0, ctx=None,
         try:
             result = check_pack(path, use_ctx)
         except Exception as exc:  # noqa: BLE001 - collecting every foreign exception is the point
-            frame = traceback.extract_tb(exc.__traceback__)[-1]
-            kind = f"{type(exc).__name__} at {Path(frame.filename).name}:{frame.lineno}"
-            outcome.kinds[kind] += 1
-            outcome.failures.append((number, notes, f"{kind}: {str(exc)[:200]}"))
-            if log:
-                log(f"case {number}: {notes}: {kind}: {str(exc)[:200]}")
+            record_failure(outcome, number, notes, exc, log)
             continue
         if result == "refused":
             outcome.refused += 1
