@@ -16,6 +16,7 @@ each texture through :func:`bake_texture_ref`, in whatever process runs them.
 from __future__ import annotations
 
 import base64
+import dataclasses
 import math
 import os
 import tempfile
@@ -26,6 +27,7 @@ import numpy as np
 
 from bake.deps import require
 from penumbra_core.errors import PenumbraError
+from penumbra_core import schema
 from penumbra_core.records import Light, Material, View
 
 GLTF_SUFFIXES = (".gltf", ".glb")
@@ -697,8 +699,9 @@ def _view(camera, index: int, world: np.ndarray, node_name: str, names: set[str]
         fov = math.degrees(float(camera.perspective.yfov))
         if camera.perspective.znear:
             near = float(camera.perspective.znear)
-    return View(name=name, eye=tuple(float(v) for v in eye), target=tuple(float(v) for v in eye + forward),
+    view = View(name=name, eye=tuple(float(v) for v in eye), target=tuple(float(v) for v in eye + forward),
                 up=tuple(float(v) for v in up), fov=min(max(fov, 1.0), 179.0), near=near)
+    return _held_to_schema(view, schema.VIEW, f"{path}: cameras[{index}] ({name})")
 
 
 def _light(spec: dict, index: int, world: np.ndarray, node_name: str, names: set[str], warn, path: Path):
@@ -714,5 +717,16 @@ def _light(spec: dict, index: int, world: np.ndarray, node_name: str, names: set
         warn(f"{path}: {where} has unknown type {kind!r}: not imported")
         return None
     color = tuple(float(c) for c in spec.get("color", [1.0, 1.0, 1.0]))
-    return Light(name=name, type="point", position=tuple(float(v) for v in world[:3, 3]), color=color,
-                 intensity=float(spec.get("intensity", 1.0)), shadow=Light.shadow)
+    light = Light(name=name, type="point", position=tuple(float(v) for v in world[:3, 3]), color=color,
+                  intensity=float(spec.get("intensity", 1.0)), shadow=Light.shadow)
+    return _held_to_schema(light, schema.LIGHT, f"{path}: {where}")
+
+
+def _held_to_schema(record, rule, where: str):
+    """``record`` (a Light or View) if the pack loader's rules accept it, else one GltfError line:
+    a glTF that bakes must give a pack that loads."""
+    try:
+        schema.check(dataclasses.asdict(record), rule, "")
+    except schema.SchemaError as exc:
+        raise GltfError(f"{where}: {exc}") from None
+    return record

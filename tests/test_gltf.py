@@ -407,3 +407,15 @@ def test_orthographic_camera_and_directional_light(tmp_path: Path):
     assert [l.name for l in manifest.lights] == ["Key"]
     assert sum("is orthographic" in w for w in manifest.warnings) == 1
     assert sum("is a directional light" in w for w in manifest.warnings) == 1
+
+
+def test_a_light_the_pack_loader_would_refuse_is_refused_at_import(tmp_path: Path):
+    """The importer holds lights and views to the loader's rules: a glTF that bakes gives a pack that loads."""
+    folder = tmp_path / "src"
+    folder.mkdir()
+    doc, blob = scene_document(folder)
+    doc["extensions"]["KHR_lights_punctual"]["lights"][0]["intensity"] = 1e12
+    with pytest.raises(PenumbraError) as info:
+        load_manifest(write_glb(folder / "bright.glb", doc, blob))
+    message = str(info.value)
+    assert "\n" not in message and "KHR_lights_punctual.lights[0]" in message and "intensity" in message, message
