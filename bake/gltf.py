@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bake import images
 from bake.deps import require
 from penumbra_core.errors import PenumbraError
 from penumbra_core import schema
@@ -348,9 +349,7 @@ def bake_texture_ref(ref: TextureRef, label: str, timings: dict | None = None):
     try:
         with os.fdopen(handle, "wb") as out:
             out.write(data)
-        pixels = read_texture_unassociated(Path(temp), what)
-    except GltfError:
-        raise
+        pixels = images.read_texture(Path(temp), what)  # colour as stored, like file textures
     except PenumbraError as exc:
         raise GltfError(f"{what}: cannot decode the image") from exc
     finally:
@@ -360,33 +359,6 @@ def bake_texture_ref(ref: TextureRef, label: str, timings: dict | None = None):
     if timings is not None:
         timings["textures"] = timings.get("textures", 0.0) + time.perf_counter() - start
     return StepResult(arrays={"pixels": pixels}, record={"width": pixels.shape[1], "height": pixels.shape[0]})
-
-
-def read_texture_unassociated(path: Path, what: str) -> np.ndarray:
-    """(H, W, 4) uint8 RGBA as stored: like :func:`bake.images.read_texture`, but alpha is not premultiplied.
-
-    OpenImageIO associates (premultiplies) alpha by default; glTF colours are
-    unassociated, so the import asks for the file's own values (``oiio:UnassociatedAlpha``).
-    """
-    oiio = require("OpenImageIO", "reading textures")
-    config = oiio.ImageSpec()
-    config.attribute("oiio:UnassociatedAlpha", 1)
-    image = oiio.ImageInput.open(str(path), config)
-    if image is None:
-        raise GltfError(f"{what}: cannot decode the image ({oiio.geterror().strip()})")
-    try:
-        pixels = image.read_image(format="uint8")
-    finally:
-        image.close()
-    if pixels is None or pixels.ndim != 3 or pixels.shape[0] == 0 or pixels.shape[1] == 0:
-        raise GltfError(f"{what}: cannot decode the image pixels")
-    channels = pixels.shape[2]
-    if channels in (1, 2):
-        grey = pixels[..., :1]
-        pixels = np.concatenate([grey, grey, grey] + ([pixels[..., 1:2]] if channels == 2 else []), axis=2)
-    if pixels.shape[2] == 3:
-        pixels = np.concatenate([pixels, np.full(pixels.shape[:2] + (1,), 255, np.uint8)], axis=2)
-    return np.ascontiguousarray(pixels[..., :4], dtype=np.uint8)
 
 
 def scale_normal_map(pixels: np.ndarray, scale: float) -> np.ndarray:
