@@ -35,6 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
+from tests.support.raytrace import dilate
+
 #: classes of :attr:`MirrorReference.classes`
 NOT_TRACED = -1  # not in ``covered`` (background, or left out by the caller)
 MISS = 0  # the mirror ray leaves the scene: it sees the environment
@@ -333,19 +335,6 @@ def mirror_reference(position: np.ndarray, normal: np.ndarray, camera, meshes_wo
 
 # ----------------------------------------------------------------------------- mirror metrics
 
-def _grow(mask: np.ndarray, pixels: int) -> np.ndarray:
-    grown = np.asarray(mask, bool).copy()
-    h, w = grown.shape
-    for _ in range(int(pixels)):
-        pad = np.pad(grown, 1)
-        step = grown.copy()
-        for di in (0, 1, 2):
-            for dj in (0, 1, 2):
-                step |= pad[di:di + h, dj:dj + w]
-        grown = step
-    return grown
-
-
 def depth_discontinuities(position: np.ndarray, camera, *, jump_fraction: float = 0.05,
                           grow: int = 2) -> np.ndarray:
     """(H, W) bool: pixels within ``grow`` px (square neighbourhood) of a depth jump.
@@ -371,7 +360,7 @@ def depth_discontinuities(position: np.ndarray, camera, *, jump_fraction: float 
         else:
             change[:, :-1] |= jump
             change[:, 1:] |= jump
-    return _grow(change, grow)
+    return dilate(change, grow)
 
 
 def screen_margin(size: tuple[int, int], margin_fraction: float = 0.02) -> np.ndarray:
