@@ -58,8 +58,6 @@ class ObjPart:
         return {"usemtl": self.material}
 
     def load(self, label: str | None = None):
-        from bake.meshio import SourceMesh
-
         parsed = _parse_obj_cached(str(self.file), self.file.stat().st_mtime_ns, self.file.stat().st_size)
         positions, uvs, groups = parsed
         corners = groups.get(self.material)

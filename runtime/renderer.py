@@ -32,7 +32,7 @@ import numpy as np
 from penumbra_core.render_settings import SSRSettings
 from runtime.camera import Camera
 from runtime.errors import PenumbraError
-from runtime.frame import FrameError, RenderPass, ResourceTable, Step
+from runtime.frame import RenderPass, ResourceTable, Step
 from runtime.gpu_environment import GpuEnvironment
 from runtime.gpu_scene import GpuScene
 from runtime.passes.bloom import DEFAULT_STRENGTH, BloomPass

@@ -8,7 +8,6 @@ reader accepts it and only ``load_scene``'s validation can refuse it: one
 from __future__ import annotations
 
 import copy
-import json
 import tracemalloc
 
 import numpy as np

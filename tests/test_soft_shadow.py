@@ -25,7 +25,6 @@ from runtime.gl.readback import read_texture
 from runtime.pack import open_pack
 from runtime.passes.shadows.blur import BlurPass
 from runtime.passes.shadows.soft import PROFILES, SoftShadowPass, shadow_centers, texture_reads_per_fragment
-from runtime.passes.shadows.volume import default_bias
 from runtime.passes.shadows.wedge import WedgeShadowPass
 from runtime.renderer import Renderer
 from runtime.scene import Caster, Light, load_scene

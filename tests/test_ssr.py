@@ -298,7 +298,7 @@ def test_ssr_off_beauty_equals_lit(frames):
 def test_composite_with_ssr(frames):
     frame = frames("mirror_floor", "main")
     beauty, reflection = frame.composite(SSRSettings())
-    lit, env = frame.aov["lit"], frame.aov["env_specular"]
+    lit = frame.aov["lit"]
     assert np.array_equal(beauty[~frame.covered][:, :3], lit[~frame.covered])
     # where SSR has no say (mask 0), beauty is lit
     none = frame.covered & (reflection[..., 3] == 0.0)
