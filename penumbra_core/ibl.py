@@ -20,6 +20,8 @@ same line. :data:`ROUGHNESS_MAPPING` names it (the IBL bake's cache key holds it
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 FACE_NAMES = ("+X", "-X", "+Y", "-Y", "+Z", "-Z")
@@ -77,3 +79,39 @@ def brdf_lut_moments(lut: np.ndarray) -> np.ndarray:
     cols = lut.shape[1]
     mu = (np.arange(cols) + 0.5) / cols
     return (2.0 / cols * np.einsum("rck,c->rk", lut, mu)).astype(np.float32)
+
+
+@lru_cache(maxsize=16)
+def texel_solid_angles(n: int) -> np.ndarray:
+    """(n, n) float64 solid angle (sr) of each texel of an n² face; the same for all six faces.
+
+    The standard exact formula: the solid angle of the face rectangle
+    [x0, x1] × [y0, y1] at distance 1 is A(x0,y0) − A(x0,y1) − A(x1,y0) + A(x1,y1)
+    with A(x, y) = atan2(xy, √(x² + y² + 1)). The six faces sum to 4π.
+    """
+    edges = np.arange(n + 1, dtype=np.float64) / n * 2.0 - 1.0
+    x, y = np.meshgrid(edges, edges, indexing="ij")
+    a = np.arctan2(x * y, np.sqrt(x * x + y * y + 1.0))
+    return a[:-1, :-1] - a[:-1, 1:] - a[1:, :-1] + a[1:, 1:]
+
+
+def box_mip_chain(cube: np.ndarray, smallest: int = 1) -> list[np.ndarray]:
+    """Mip chain of a (6, n, n, C) cube down to ``smallest``² faces (n a power of two).
+
+    Each level averages 2 × 2 children weighted by their solid angle, so every
+    level holds the same radiant power Σ L·ω as the one above (the box filter
+    that filtered importance sampling assumes). float32. The bake's prefilter reads it
+    (``bake.ibl``), and the runtime builds the radiance chain of the importance-sampled
+    environment specular with it (:class:`runtime.gpu_environment.GpuEnvironment`).
+    """
+    mips = [np.asarray(cube, dtype=np.float32)]
+    while mips[-1].shape[1] > smallest:
+        prev = mips[-1]
+        n = prev.shape[1]
+        if n % 2:
+            raise ValueError(f"cube face size {cube.shape[1]} is not a power of two")
+        w = texel_solid_angles(n)[None, :, :, None]
+        weighted = (prev * w).reshape(6, n // 2, 2, n // 2, 2, -1).sum(axis=(2, 4))
+        total = w.reshape(1, n // 2, 2, n // 2, 2, 1).sum(axis=(2, 4))
+        mips.append((weighted / total).astype(np.float32))
+    return mips

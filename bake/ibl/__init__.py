@@ -30,7 +30,7 @@ One module per concept; this package re-exports their public names, so
 """
 
 from bake.ibl.bright import BrightTexels, mean_brightness, split_bright
-from bake.ibl.cube import CubeChain, direction_to_face, face_axes, pad_cube, texel_solid_angles
+from bake.ibl.cube import CubeChain, direction_to_face, face_axes, pad_cube
 from bake.ibl.ggx import ggx_d, ggx_half_vectors, hammersley, tangent_frames
 from bake.ibl.irradiance import irradiance_cube
 from bake.ibl.lut import brdf_lut, ggx_visible_normals, smith_ggx_correlated_vis, smith_lambda
@@ -62,7 +62,7 @@ from bake.ibl.projection import (
 )
 from bake.ibl.settings import IBLSettings
 from bake.ibl.sh import SH_BANDS, SH_CONSTANTS, SH_COSINE_LOBE, project_sh9, sh9_basis, sh9_irradiance
-from penumbra_core.ibl import FACE_AXES, face_directions, roughness_for_mip
+from penumbra_core.ibl import FACE_AXES, face_directions, roughness_for_mip, texel_solid_angles
 
 __all__ = [
     "BrightTexels", "mean_brightness", "split_bright",

@@ -11,8 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bake.ibl.cube import texel_solid_angles
-from penumbra_core.ibl import face_directions
+from penumbra_core.ibl import face_directions, texel_solid_angles
 
 
 @dataclass(frozen=True)

@@ -55,20 +55,6 @@ def direction_to_face(d: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return face, s, t
 
 
-@lru_cache(maxsize=16)
-def texel_solid_angles(n: int) -> np.ndarray:
-    """(n, n) float64 solid angle (sr) of each texel of an n² face; the same for all six faces.
-
-    The standard exact formula: the solid angle of the face rectangle
-    [x0, x1] × [y0, y1] at distance 1 is A(x0,y0) − A(x0,y1) − A(x1,y0) + A(x1,y1)
-    with A(x, y) = atan2(xy, √(x² + y² + 1)). The six faces sum to 4π.
-    """
-    edges = np.arange(n + 1, dtype=np.float64) / n * 2.0 - 1.0
-    x, y = np.meshgrid(edges, edges, indexing="ij")
-    a = np.arctan2(x * y, np.sqrt(x * x + y * y + 1.0))
-    return a[:-1, :-1] - a[:-1, 1:] - a[1:, :-1] + a[1:, 1:]
-
-
 # --- seamless cube sampling -----------------------------------------------------------------------
 
 

@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from bake.ibl.bright import BrightTexels
-from bake.ibl.cube import texel_solid_angles
-from penumbra_core.ibl import face_directions
+from penumbra_core.ibl import face_directions, texel_solid_angles
 
 
 def irradiance_cube(mips: list[np.ndarray], size: int = 32, source_size: int = 32,

@@ -6,8 +6,7 @@ import math
 
 import numpy as np
 
-from bake.ibl.cube import texel_solid_angles
-from penumbra_core.ibl import face_directions
+from penumbra_core.ibl import face_directions, texel_solid_angles
 
 
 # Real spherical harmonics, l ≤ 2, in the order (0,0) (1,−1) (1,0) (1,1) (2,−2) (2,−1) (2,0) (2,1) (2,2)
