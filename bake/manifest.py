@@ -24,7 +24,8 @@ from pathlib import Path
 from penumbra_core import schema
 from penumbra_core.errors import PenumbraError
 from penumbra_core.records import TEXTURE_SLOTS, Light, Material, View
-from penumbra_core.render_settings import SSR_MANIFEST_KEYS, RenderSettings, SSRSettings, ssr_problem
+from penumbra_core.render_settings import (IBL_MANIFEST_KEYS, SSR_MANIFEST_KEYS, IBLSpecularSettings, RenderSettings,
+                                           SSRSettings, ibl_problem, ssr_problem)
 
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".gltf", ".glb")
 ENVIRONMENT_SUFFIXES = (".exr", ".hdr")
@@ -392,14 +393,22 @@ def _render(top: _Reader) -> RenderSettings:
     if table is None:
         return RenderSettings()
     render = top.child("render", table)
-    ssr = {}
-    for key, field in SSR_MANIFEST_KEYS.items():
+    ssr = _render_fields(render, SSR_MANIFEST_KEYS, ssr_problem)
+    ibl = _render_fields(render, IBL_MANIFEST_KEYS, ibl_problem)
+    render.finish()
+    return RenderSettings(ssr=SSRSettings.from_values(ssr), ibl=IBLSpecularSettings.from_values(ibl))
+
+
+def _render_fields(render: _Reader, keys: dict[str, str], problem_of) -> dict:
+    """``{field: value}`` of the ``[render]`` keys in ``keys`` (manifest key → field) that are present,
+    each held to ``problem_of(field, value)``."""
+    found = {}
+    for key, field in keys.items():
         value = render._get(key, None, False)
         if value is None:
             continue
-        problem = ssr_problem(field, value)
+        problem = problem_of(field, value)
         if problem:
             raise render.error(key, problem)
-        ssr[field] = value
-    render.finish()
-    return RenderSettings(ssr=SSRSettings.from_values(ssr))
+        found[field] = value
+    return found

@@ -5,7 +5,8 @@ runtime and the command line all use these classes, so a field is named,
 defaulted and range-checked in exactly one place (docs/scene-format.md
 documents them). The pack holds ``dataclasses.asdict(RenderSettings)`` under
 the ``scene`` record's ``"render"`` key; :meth:`RenderSettings.from_record`
-reads it back, and a pack without the key gets ``RenderSettings()``.
+reads it back, and a pack without the key (or without its ``"ibl"`` part, from
+before the importance-sampled specular) gets the defaults.
 """
 
 from __future__ import annotations
@@ -17,6 +18,10 @@ SSR_TRACES = ("hiz", "linear")
 SSR_MIP_FILTERS = ("premultiplied", "original")
 #: The most march iterations a ray may take (``SSRSettings.steps`` is in [1, SSR_MAX_STEPS]).
 SSR_MAX_STEPS = 1024
+#: How the lighting integrates the environment's specular term (``IBLSpecularSettings.specular``).
+IBL_SPECULAR_METHODS = ("split_sum", "importance")
+#: The most environment samples a pixel may take (``IBLSpecularSettings.samples`` is in [1, IBL_MAX_SAMPLES]).
+IBL_MAX_SAMPLES = 256
 
 
 @dataclass(frozen=True)
@@ -99,13 +104,61 @@ def ssr_problem(name: str, value: object) -> str | None:
 
 
 @dataclass(frozen=True)
+class IBLSpecularSettings:
+    """The environment's specular term (docs/runtime.md, "Filtered importance sampling").
+
+    ``specular``: manifest ``ibl_specular``, ``"split_sum"`` (default: the
+    prefiltered cube at one lod along the dominant direction) or
+    ``"importance"`` (filtered importance sampling of the box-filtered
+    radiance cube, ``samples`` GGX visible-normal samples a pixel).
+    ``samples``: manifest ``ibl_samples``, in [1, 256], default 32; used by
+    ``"importance"`` only.
+    """
+
+    specular: str = "split_sum"
+    samples: int = 32
+
+    @classmethod
+    def from_values(cls, values: dict) -> IBLSpecularSettings:
+        """Settings from ``{field: value}`` (missing fields default); ``ValueError`` names a bad one."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f"unknown IBL setting{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))}")
+        for name, value in values.items():
+            problem = ibl_problem(name, value)
+            if problem:
+                raise ValueError(f"ibl.{name}: {problem}")
+        return cls(**values)
+
+
+#: Manifest ``[render]`` key → :class:`IBLSpecularSettings` field.
+IBL_MANIFEST_KEYS = {f"ibl_{f.name}": f.name for f in fields(IBLSpecularSettings)}
+
+
+def ibl_problem(name: str, value: object) -> str | None:
+    """Why ``value`` cannot be :class:`IBLSpecularSettings` field ``name``, or ``None`` when it can
+    (worded like :func:`ssr_problem`)."""
+    if name == "samples":
+        if isinstance(value, bool) or not isinstance(value, int):
+            return f"must be an integer, got {value!r}"
+        return None if 1 <= value <= IBL_MAX_SAMPLES else f"must be in [1, {IBL_MAX_SAMPLES}], got {value}"
+    if name != "specular":
+        return "is not an IBL setting"
+    if value not in IBL_SPECULAR_METHODS:
+        return f"must be one of {', '.join(IBL_SPECULAR_METHODS)}; got {value!r}"
+    return None
+
+
+@dataclass(frozen=True)
 class RenderSettings:
     """The ``[render]`` table of a manifest."""
 
     ssr: SSRSettings = SSRSettings()
+    ibl: IBLSpecularSettings = IBLSpecularSettings()
 
     def record(self) -> dict:
-        """The pack's ``scene.render`` value: ``{"ssr": {field: value, ...}}``."""
+        """The pack's ``scene.render`` value: ``{"ssr": {field: value, ...}, "ibl": {field: value, ...}}``."""
         return asdict(self)
 
     @classmethod
@@ -118,10 +171,12 @@ class RenderSettings:
             return cls()
         if not isinstance(record, dict):
             raise TypeError(f"the render record must be an object, not {type(record).__name__}")
-        unknown = sorted(set(record) - {"ssr"})
+        unknown = sorted(set(record) - {"ssr", "ibl"})
         if unknown:
             raise ValueError(f"unknown render setting{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))}")
-        ssr = record.get("ssr", {})
-        if not isinstance(ssr, dict):
-            raise TypeError(f"the render record's ssr must be an object, not {type(ssr).__name__}")
-        return cls(ssr=SSRSettings.from_values(ssr))
+        tables = {}
+        for key in ("ssr", "ibl"):
+            tables[key] = record.get(key, {})
+            if not isinstance(tables[key], dict):
+                raise TypeError(f"the render record's {key} must be an object, not {type(tables[key]).__name__}")
+        return cls(ssr=SSRSettings.from_values(tables["ssr"]), ibl=IBLSpecularSettings.from_values(tables["ibl"]))

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from penumbra_core import records
-from penumbra_core.render_settings import RenderSettings, SSRSettings, ssr_problem
+from penumbra_core.render_settings import IBLSpecularSettings, RenderSettings, SSRSettings, ibl_problem, ssr_problem
 
 #: Largest coordinate, in metres, of anything placed in the world (record vectors and position arrays).
 MAX_COORDINATE = 1.0e6
@@ -415,6 +415,20 @@ class SSRField(Rule):
 SSR = Record({name: SSRField(name) for name in SSRSettings.__dataclass_fields__})
 
 
+@dataclass(frozen=True)
+class IBLField(Rule):
+    """One :class:`IBLSpecularSettings` field, held to :func:`ibl_problem` (the manifest's own rule)."""
+
+    name: str
+
+    def problem(self, value):
+        return ibl_problem(self.name, value)
+
+
+#: The pack's ``render.ibl`` object (the manifest's ``[render] ibl_*`` keys).
+IBL = Record({name: IBLField(name) for name in IBLSpecularSettings.__dataclass_fields__})
+
+
 _COUNT = Integer(0)
 _STATISTIC = Number(0.0, None)
 
@@ -463,7 +477,7 @@ ENVIRONMENT = Record({
                             for key in ("roughness", "samples") if key in env and len(env[key]) != env["levels"]),
                            None))
 
-RENDER = Record({"ssr": SSR})
+RENDER = Record({"ssr": SSR, "ibl": IBL})
 
 #: The pack's whole ``scene`` JSON record.
 SCENE = Record({

@@ -10,7 +10,7 @@ from bake.manifest import ManifestError, load_manifest
 from bake.pack_writer import PackBuilder, write_pack_atomic
 from bake.pipeline import Progress, bake
 from penumbra_core.records import LIGHT_TYPES, SHADOW_METHODS, Light, Material, View
-from penumbra_core.render_settings import RenderSettings, SSRSettings
+from penumbra_core.render_settings import IBLSpecularSettings, RenderSettings, SSRSettings
 from runtime.pack import PackError, open_pack
 from runtime.scene import load_scene
 
@@ -118,6 +118,13 @@ def test_render_table_sets_every_ssr_field(small_scene):
     assert type(ssr.roughness_cutoff) is float  # a TOML integer where a number is expected
 
 
+def test_render_table_sets_the_ibl_specular(small_scene):
+    _add_render_table(small_scene, 'ibl_specular = "importance"\nibl_samples = 64')
+    render = load_manifest(small_scene).render
+    assert render.ibl == IBLSpecularSettings(specular="importance", samples=64)
+    assert render.ssr == SSRSettings()
+
+
 @pytest.mark.parametrize("body, expected", [
     ("ssr = 1", "render.ssr: must be true or false, got 1"),
     ("ssr_roughness_cutoff = 0.0", "render.ssr_roughness_cutoff: must be in (0, 1], got 0"),
@@ -131,6 +138,10 @@ def test_render_table_sets_every_ssr_field(small_scene):
     ("ssr_steps = 9.5", "render.ssr_steps: must be an integer, got 9.5"),
     ('ssr_trace = "cone"', "render.ssr_trace: must be one of hiz, linear; got 'cone'"),
     ('ssr_mip_filter = "box"', "render.ssr_mip_filter: must be one of premultiplied, original; got 'box'"),
+    ('ibl_specular = "mc"', "render.ibl_specular: must be one of split_sum, importance; got 'mc'"),
+    ("ibl_samples = 0", "render.ibl_samples: must be in [1, 256], got 0"),
+    ("ibl_samples = 257", "render.ibl_samples: must be in [1, 256], got 257"),
+    ("ibl_samples = 8.0", "render.ibl_samples: must be an integer, got 8.0"),
     ("ssr_stride = 2", "render: unknown key 'ssr_stride'"),
     ("enabled = true", "render: unknown key 'enabled'"),
 ])
@@ -151,7 +162,7 @@ def test_render_must_be_a_table(small_scene):
 
 
 def test_records_and_render_settings_round_trip_through_a_bake(small_scene, tmp_path):
-    _add_render_table(small_scene, 'ssr = false\nssr_max_distance = 5\nssr_trace = "linear"')
+    _add_render_table(small_scene, 'ssr = false\nssr_max_distance = 5\nssr_trace = "linear"\nibl_samples = 16')
     manifest = load_manifest(small_scene)
     report = bake(small_scene, tmp_path / "out", progress=Progress(quiet=True))
     with open_pack(report.pack) as pack:
@@ -160,8 +171,9 @@ def test_records_and_render_settings_round_trip_through_a_bake(small_scene, tmp_
     assert record["render"]["ssr"] == {"enabled": False, "roughness_cutoff": 0.6, "max_distance": 5.0,
                                        "thickness": 0.15, "steps": 96, "trace": "linear",
                                        "mip_filter": "premultiplied"}
+    assert record["render"]["ibl"] == {"specular": "split_sum", "samples": 16}
     assert scene.render == manifest.render == RenderSettings(
-        ssr=SSRSettings(enabled=False, max_distance=5.0, trace="linear"))
+        ssr=SSRSettings(enabled=False, max_distance=5.0, trace="linear"), ibl=IBLSpecularSettings(samples=16))
     assert scene.lights == list(manifest.lights) and scene.views == list(manifest.views)
     checker = manifest.materials["checker"]
     assert scene.materials["checker"] == replace(checker.material, base_color_map="texture/checker/base_color_map")
@@ -184,6 +196,8 @@ def test_a_pack_without_render_settings_gets_the_defaults(tmp_path):
 @pytest.mark.parametrize("render, expected", [
     ({"ssr": {"steps": 0}}, "scene: render.ssr.steps: must be in [1, 1024], got 0"),
     ({"ssr": {"stride": 2}}, "scene: render.ssr: unknown key 'stride'"),
+    ({"ibl": {"samples": 1000}}, "scene: render.ibl.samples: must be in [1, 256], got 1000"),
+    ({"ibl": {"specular": "mc"}}, "scene: render.ibl.specular: must be one of split_sum, importance; got 'mc'"),
     ({"bloom": {}}, "scene: render: unknown key 'bloom'"),
     ([], "scene: render: must be an object, got []"),
 ])
