@@ -7,13 +7,18 @@
   trilinear filtering, ``GL_TEXTURE_MAX_LEVEL`` = levels − 1;
 - ``brdf_lut``: 2D RG32F (A, B), x = NdotV, y = perceptual roughness,
   texel centres at (j + 0.5)/S, row 0 at roughness 0, bilinear, clamped;
+- ``radiance`` (built on first use, :meth:`GpuEnvironment.radiance_cube`): cube
+  RGBA16F, the skybox radiance with its whole box-filtered mip chain (W² down
+  to 1², each level the solid-angle-weighted 2 × 2 mean of the one above,
+  :func:`penumbra_core.ibl.box_mip_chain`), trilinear: what the
+  importance-sampled environment specular reads (``lighting/ibl_importance.glsl``);
 - ``brdf_moments``: 2D RG32F 1 × S, row r the cosine-weighted means
   (A_avg, B_avg) of the LUT's row r (:func:`penumbra_core.ibl.brdf_lut_moments`),
   bilinear, clamped: the hemispherical albedos of the energy compensation.
 
 Faces go up in GL order +X −X +Y −Y +Z −Z with the array's row 0 as the
 face's t = 0 row, which is the layout of :func:`runtime.ibl.face_directions`.
-moderngl writes only level 0 of a cube map, so the mips of ``specular`` are
+moderngl writes only level 0 of a cube map, so the mips of ``specular`` (and ``radiance``) are
 copied from a buffer by a small compute shader (``shaders/environment/upload_cube.comp``)
 through ``imageStore``; the levels are allocated by ``build_mipmaps(0, levels − 1)``
 first. Seamless cube filtering (``GL_TEXTURE_CUBE_MAP_SEAMLESS``) is enabled
@@ -27,7 +32,7 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
-from penumbra_core.ibl import brdf_lut_moments
+from penumbra_core.ibl import box_mip_chain, brdf_lut_moments
 from runtime.errors import PenumbraError
 from runtime.scene import Environment
 from runtime.shaderlib import load_compute
@@ -53,7 +58,9 @@ class GpuEnvironment:
         self.ctx = ctx
         self.environment = environment
         self.skybox = self.irradiance = self.specular = self.brdf_lut = self.brdf_moments = None
+        self.radiance = None
         self.levels = len(environment.specular)
+        self.radiance_levels = 0
         try:
             self.skybox = self._single_level_cube(_faces(environment.skybox, "skybox"))
             self.irradiance = self._single_level_cube(_faces(environment.irradiance, "irradiance"))
@@ -63,6 +70,23 @@ class GpuEnvironment:
         except BaseException:
             self.release()
             raise
+
+    def radiance_cube(self) -> moderngl.TextureCube:
+        """The ``radiance`` cube (skybox radiance + box mip chain), built on the first call, then kept.
+
+        The chain is computed in float32 from the skybox (``environment.skybox``, (6, W, W, 4),
+        W a power of two) and stored as float16; :attr:`radiance_levels` = log2(W) + 1.
+        """
+        if self.radiance is None:
+            skybox = np.asarray(self.environment.skybox, dtype=np.float32)
+            try:
+                mips = box_mip_chain(skybox)
+            except ValueError as exc:
+                raise PenumbraError(f"environment skybox: {exc} (the importance-sampled specular needs "
+                                    "a power-of-two cube)") from None
+            self.radiance = self._mip_cube(mips, "radiance")
+            self.radiance_levels = len(mips)
+        return self.radiance
 
     def enable_seamless(self) -> None:
         self.ctx.enable_direct(GL_TEXTURE_CUBE_MAP_SEAMLESS)
@@ -75,13 +99,13 @@ class GpuEnvironment:
         tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
         return tex
 
-    def _mip_cube(self, mips) -> moderngl.TextureCube:
+    def _mip_cube(self, mips, what: str = "specular") -> moderngl.TextureCube:
         if not mips:
-            raise PenumbraError("environment specular has no mips")
-        base = _faces(mips[0], "specular mip 0").shape[1]
+            raise PenumbraError(f"environment {what} has no mips")
+        base = _faces(mips[0], f"{what} mip 0").shape[1]
         if base >> (len(mips) - 1) < 1:
-            raise PenumbraError(f"environment specular: {len(mips)} mips do not fit a {base}² cube")
-        levels = [_faces(mip, f"specular mip {m}", base >> m) for m, mip in enumerate(mips)]
+            raise PenumbraError(f"environment {what}: {len(mips)} mips do not fit a {base}² cube")
+        levels = [_faces(mip, f"{what} mip {m}", base >> m) for m, mip in enumerate(mips)]
         tex = self.ctx.texture_cube((base, base), 4, dtype="f2")
         tex.build_mipmaps(0, len(levels) - 1)  # allocates levels 0 .. levels-1 and sets MAX_LEVEL
         program = load_compute(self.ctx, "environment/upload_cube.comp")
@@ -103,7 +127,7 @@ class GpuEnvironment:
         return tex
 
     def release(self) -> None:
-        for name in ("skybox", "irradiance", "specular", "brdf_lut", "brdf_moments"):
+        for name in ("skybox", "irradiance", "specular", "radiance", "brdf_lut", "brdf_moments"):
             tex = getattr(self, name)
             if tex is not None:
                 tex.release()

@@ -29,7 +29,7 @@ from collections.abc import Callable, Mapping
 import moderngl
 import numpy as np
 
-from penumbra_core.render_settings import SSRSettings
+from penumbra_core.render_settings import IBLSpecularSettings, SSRSettings
 from runtime.camera import Camera
 from runtime.errors import PenumbraError
 from runtime.frame import RenderPass, ResourceTable, Step
@@ -143,7 +143,8 @@ def _shadows(r: "Renderer", resources) -> list[RenderPass]:
 
 
 def _lighting(r: "Renderer", resources) -> RenderPass:
-    return LightingPass(r.ctx, resources, r.scene.lights, r.gpu_environment, ambient=r.ambient)
+    return LightingPass(r.ctx, resources, r.scene.lights, r.gpu_environment, ambient=r.ambient,
+                        ibl_specular=r.ibl_specular)
 
 
 def _skybox(r: "Renderer", resources) -> RenderPass:
@@ -156,8 +157,10 @@ def _ssr(r: "Renderer", resources) -> RenderPass | None:
 
 def _composite(r: "Renderer", resources) -> RenderPass:
     ssr = r.pass_named("ssr") if r.ssr.enabled else None
+    lighting = r.pass_named("lighting")
     return ReflectionCompositePass(r.ctx, resources, r.gpu_environment, ssr=ssr, ambient=r.ambient,
-                                   dominant_direction=r.pass_named("lighting").dominant_direction)
+                                   dominant_direction=lighting.dominant_direction,
+                                   cube_from_lighting=lighting.importance)
 
 
 def _particles(r: "Renderer", resources) -> RenderPass | None:
@@ -197,12 +200,15 @@ class Renderer:
     default the scene's own (``scene.render.ssr``, the manifest's ``[render]``).
     ``ibl``: False draws the scene as if it had no environment (uniform
     ``ambient`` light, plain background), to see what image based lighting adds.
+    ``ibl_specular``: how the environment's specular term is integrated (split
+    sum or importance sampling, and the sample count), default the scene's own
+    (``scene.render.ibl``).
     """
 
     def __init__(self, ctx: moderngl.Context, scene: Scene, size: tuple[int, int], *,
                  shadows: dict[str, str] | None = None, casters: str = "lod", exposure: float = 1.0,
                  bloom: float = DEFAULT_STRENGTH, ambient=DEFAULT_AMBIENT, ssr: SSRSettings | None = None,
-                 ibl: bool = True):
+                 ibl: bool = True, ibl_specular: IBLSpecularSettings | None = None):
         if casters not in ("lod", "full"):
             raise ValueError(casters)
         if casters == "full":
@@ -213,6 +219,7 @@ class Renderer:
         self.methods = resolve_shadow_methods(scene, shadows)
         self.exposure, self.bloom_strength, self.ambient = float(exposure), float(bloom), ambient
         self.ssr = ssr if ssr is not None else scene.render.ssr
+        self.ibl_specular = ibl_specular if ibl_specular is not None else scene.render.ibl
         self.notes: list[str] = []
         self.gpu_scene = self.gpu_environment = None
         self.shadow_passes: dict[str, RenderPass] = {}

@@ -30,6 +30,14 @@ specular = prefiltered(R, lod = r(2 − r)·(levels − 1)) × (F0·A + B),
 multiple = F_ms (1 − E) × irradiance-cube(n), diffuse = (1 − metallic)
 (1 − e_d) base colour × irradiance-cube(n) (which holds E/π). R is the mirror
 direction, or the specular dominant direction when ``dominant_direction``.
+With ``ibl_specular.specular == "importance"`` (and an environment) the
+prefiltered lookup becomes filtered importance sampling
+(``shaders/lighting/ibl_importance.glsl``; Křivánek & Colbert 2008):
+``ibl_specular.samples`` fixed Hammersley GGX visible-normal samples of the
+environment's box-filtered ``radiance`` cube, each at the mip its pdf's solid
+angle asks for, averaged with the weights G2/G1 (× F(v·h) with
+:data:`IMPORTANCE_FRESNEL_WEIGHTS`), times (F0·A + B) as before; the
+multiple-scattering and diffuse terms stay as they are.
 Without an environment the scene sits in a uniform environment of radiance
 ``ambient`` (default :data:`DEFAULT_AMBIENT`, dim grey-blue; (0, 0, 0)
 gives direct light only), with (A, B) at n·v from Karis' analytic fit and
@@ -48,6 +56,7 @@ from pathlib import Path
 import moderngl
 import numpy as np
 
+from penumbra_core.render_settings import IBLSpecularSettings
 from runtime.camera import Camera
 from runtime.frame import Output, RenderPass, create_textures
 from runtime.gl import stencil
@@ -66,12 +75,20 @@ OUTPUTS = (
 )
 GBUFFER_INPUTS = ("position", "normal", "albedo", "material")
 _ENV_UNITS = {"u_irradiance": 4, "u_specular": 5, "u_brdf_lut": 6, "u_brdf_moments": 7}
+_RADIANCE_UNIT = 8
 _VISIBILITY_UNIT = 4
 _DIRECT_LUT_UNITS = {"u_brdf_lut": 5, "u_brdf_moments": 6}
 #: Look the prefiltered cube up along the specular dominant direction (Lagarde & de Rousiers 2014)
 #: instead of the mirror direction (on: it measures better against the path-traced reference,
 #: docs/runtime.md). The reflection composite follows the lighting pass's choice, so the two agree.
 DOMINANT_DIRECTION = True
+#: Importance-sampled specular: weight each sample by F(v·h) G2/G1 (True) or by G2/G1 alone, leaving all
+#: of F to the LUT's F0·A + B (False). Measured against the path-traced reference (docs/runtime.md).
+IMPORTANCE_FRESNEL_WEIGHTS = True
+#: Importance-sampled specular: the mip bias in lod = 0.5 log2(Ω_s / Ω_p) + bias. Křivánek & Colbert use +1;
+#: against the path-traced reference (small configuration, 16–64 samples) +1 blurs the windows and the sun
+#: over too many texels, 0 and −0.5 measure best, −0.5 at 16 samples (docs/runtime.md).
+IMPORTANCE_LOD_BIAS = -0.5
 
 
 FALLBACK_LUT = Path(__file__).resolve().parents[1] / "data" / "brdf_lut_32.npy"
@@ -96,7 +113,8 @@ class LightingPass(RenderPass):
     outputs = OUTPUTS
 
     def __init__(self, ctx: moderngl.Context, resources, lights, environment: GpuEnvironment | None = None, *,
-                 ambient=DEFAULT_AMBIENT, dominant_direction: bool | None = None):
+                 ambient=DEFAULT_AMBIENT, dominant_direction: bool | None = None,
+                 ibl_specular: IBLSpecularSettings | None = None):
         self.ctx = ctx
         self.lights = list(lights)
         self.inputs = GBUFFER_INPUTS + tuple(visibility_name(light) for light in self.lights)
@@ -106,13 +124,21 @@ class LightingPass(RenderPass):
         self.size = tuple(self.gbuffer["position"].size)
         self.ambient = tuple(float(c) for c in ambient)
         self.dominant_direction = bool(DOMINANT_DIRECTION if dominant_direction is None else dominant_direction)
+        self.ibl_specular = ibl_specular if ibl_specular is not None else IBLSpecularSettings()
+        #: True when the environment specular is importance sampled (an environment and the "importance"
+        #: method): env_specular is then not the prefiltered cube's term, and the composite takes its
+        #: cube fallback from env_specular itself.
+        self.importance = environment is not None and self.ibl_specular.specular == "importance"
         self.environment_program = self.direct_program = None
         self._own_lut = self._own_moments = None
         self._textures = {}
         self.environment_fbo = self.direct_fbo = None
         self._vaos: list[moderngl.VertexArray] = []
         try:
-            self.environment_program = load_program(ctx, "common/fullscreen.vert", "lighting/environment.frag")
+            self.environment_program = load_program(ctx, "common/fullscreen.vert", "lighting/environment.frag",
+                                                    defines={"IMPORTANCE": int(self.importance)})
+            if self.importance:
+                environment.radiance_cube()
             self.direct_program = load_program(ctx, "common/fullscreen.vert", "lighting/direct.frag")
             self._textures = create_textures(ctx, OUTPUTS, self.size)
             if environment is None:
@@ -157,7 +183,15 @@ class LightingPass(RenderPass):
                       u_has_environment=int(env is not None), u_ambient=self.ambient,
                       u_dominant_direction=int(self.dominant_direction),
                       u_eye=tuple(float(c) for c in camera.eye))
-        set_uniforms(program, values, optional=() if env is not None else ("u_specular_levels",))
+        optional = () if env is not None else ("u_specular_levels",)
+        if self.importance:
+            env.radiance.use(_RADIANCE_UNIT)
+            values.update(u_radiance=_RADIANCE_UNIT, u_radiance_levels=env.radiance_levels,
+                          u_samples=int(self.ibl_specular.samples),
+                          u_fresnel_weights=int(IMPORTANCE_FRESNEL_WEIGHTS), u_lod_bias=float(IMPORTANCE_LOD_BIAS))
+            # the prefiltered cube and the lookup direction are not read
+            optional = ("u_specular", "u_specular_levels", "u_dominant_direction")
+        set_uniforms(program, values, optional=optional)
         self._environment_vao.render(moderngl.TRIANGLES, vertices=3)
 
     @property

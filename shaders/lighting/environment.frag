@@ -12,10 +12,16 @@
 // which is exact in a uniform environment: a white dielectric and a white metal under radiance L
 // reflect L at every roughness. env_specular = the single-scattering term alone, the one the
 // reflection composite replaces by (F0 A + B) x reflection.
+// With IMPORTANCE = 1 the prefiltered lookup is replaced by filtered importance sampling of the
+// box-filtered radiance cube (lighting/ibl_importance.glsl), still times (F0 A + B):
+// specular = importance_sampled_radiance(n, v) * (F0 A + B); multiple and diffuse unchanged.
 // Without an environment (u_has_environment = 0) the environment is a uniform radiance
 // u_ambient and (A, B) at n.v come from the analytic fit brdf_approx (as in the composite).
 #include "lighting/brdf.glsl"
 #include "lighting/ibl.glsl"
+#if IMPORTANCE
+#include "lighting/ibl_importance.glsl"
+#endif
 
 uniform sampler2D u_position;    // RGBA32F world xyz metres, a = covered
 uniform sampler2D u_normal;      // RGBA16F world unit normal, facing the camera
@@ -31,6 +37,13 @@ uniform int u_has_environment;
 uniform float u_environment_intensity;  // scale of the environment's radiance (manifest [environment] intensity)
 uniform vec3 u_ambient;           // uniform radiance used when there is no environment
 uniform vec3 u_eye;
+#if IMPORTANCE
+uniform samplerCube u_radiance;   // the skybox radiance with its box-filtered mip chain (linear)
+uniform int u_radiance_levels;    // its mips, W^2 down to 1^2
+uniform int u_samples;            // GGX visible-normal samples per pixel
+uniform int u_fresnel_weights;    // 1: the weights carry F(v.h) (per channel)
+uniform float u_lod_bias;         // added to 0.5 log2(Omega_s / Omega_p)
+#endif
 
 layout(location = 0) out vec4 out_color;
 layout(location = 1) out vec4 out_env_specular;  // the specular term alone, for the reflection composite
@@ -60,8 +73,15 @@ void main()
         vec3 r = reflect(-v, n);
         if (u_dominant_direction != 0)
             r = specular_dominant_direction(n, r, roughness);
+#if IMPORTANCE
+        prefiltered = u_environment_intensity
+                    * importance_sampled_radiance(u_radiance, u_radiance_levels, n, v, roughness,
+                                                  specular_f0(base_color, metallic), u_samples,
+                                                  u_fresnel_weights != 0, u_lod_bias);
+#else
         prefiltered = u_environment_intensity
                     * textureLod(u_specular, r, specular_lod(roughness, u_specular_levels)).rgb;
+#endif
         ab = brdf_lut_lookup(u_brdf_lut, n_dot_v, roughness);
     } else {
         irradiance_over_pi = u_ambient;

@@ -7,7 +7,10 @@
 //   beauty     = lit, reflection = 0                                    (background)
 // reflection's alpha holds the SSR mask used (the AOV shows RGB only; tests read it).
 // The lighting pass's env_specular is exactly (F0 A + B) * cube, so with SSR off beauty = lit
-// to float rounding. The SSR lod follows the GGX cone footprint at the hit:
+// to float rounding. With u_cube_from_env_specular = 1 (the lighting importance-samples the
+// environment specular, which the composite does not repeat) cube = env_specular / (F0 A + B),
+// the lighting's own estimate, where F0 A + B > 1e-6 (the prefiltered lookup elsewhere: there
+// env_specular is 0 and so is what replaces it). The SSR lod follows the GGX cone footprint at the hit:
 //   radius_px = u_lod_scale * 2 alpha L f_px / (|p - eye| + L),  lod = log2(max(radius_px, 1)),
 // alpha = roughness^2, L the ray length (own hit, else the mask-weighted mean of the
 // neighbourhood at lod 2), f_px the focal length in pixels; the virtual image of the hit lies
@@ -26,6 +29,7 @@ uniform sampler2D u_brdf_lut;
 uniform int u_specular_levels;
 uniform int u_has_environment;
 uniform int u_dominant_direction;  // 1: the cube is looked up along the dominant direction
+uniform int u_cube_from_env_specular;  // 1: cube = env_specular / (F0 A + B) (importance-sampled lighting)
 uniform float u_environment_intensity;
 uniform vec3 u_ambient;
 uniform vec3 u_eye;
@@ -78,6 +82,10 @@ void main()
         cube = u_ambient;
         ab = brdf_approx(n_dot_v, roughness);
     }
+    vec3 env_specular = texelFetch(u_env_specular, pixel, 0).rgb;
+    vec3 e_spec = f0 * ab.x + ab.y;
+    if (u_cube_from_env_specular != 0 && u_has_environment != 0)
+        cube = mix(cube, env_specular / max(e_spec, vec3(1e-6)), greaterThan(e_spec, vec3(1e-6)));
     vec3 reflection = cube;
     float ssr_mask = 0.0;
 #if SSR
@@ -119,8 +127,6 @@ void main()
         }
     }
 #endif
-    vec3 env_specular = texelFetch(u_env_specular, pixel, 0).rgb;
-    vec3 e_spec = f0 * ab.x + ab.y;
     out_beauty = vec4(lit.rgb - env_specular + e_spec * reflection, lit.a);
     out_reflection = vec4(reflection, ssr_mask);  // alpha: the SSR mask used (not in the AOV)
 }

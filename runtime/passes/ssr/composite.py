@@ -25,6 +25,10 @@ The SSR lod follows the GGX cone footprint at the hit (shaders/ssr/composite.fra
 docs/ssr.md): radius_px = scale · 2α·L·f_px / (|p − eye| + L), scale =
 ``lod_scale`` (mirror-ray pixels) or ``lobe_lod_scale`` (lobe pixels, at least
 ``lobe_min_lod``: the 4 × 4 block over which the lobe rays' rotations repeat).
+With ``cube_from_lighting`` (the lighting pass importance-samples the
+environment specular: :attr:`~runtime.passes.lighting.LightingPass.importance`)
+cube = env_specular / (F0·A + B), the lighting's own estimate, so that beauty
+is still lit with SSR off and the reflection AOV is what lit holds.
 Built with SSR, it hands the SSR pass the environment its missed lobe rays see
 (:meth:`~runtime.passes.ssr.trace.SSRPass.use_environment`).
 GL state set by :meth:`run`: no depth, stencil, culling or blending; seamless cube maps on.
@@ -64,8 +68,9 @@ class ReflectionCompositePass(RenderPass):
     def __init__(self, ctx: moderngl.Context, resources: Mapping, environment: GpuEnvironment | None = None, *,
                  ssr=None, ambient=DEFAULT_AMBIENT, lod_scale: float = DEFAULT_LOD_SCALE,
                  lobe_lod_scale: float = DEFAULT_LOBE_LOD_SCALE, lobe_min_lod: float = DEFAULT_LOBE_MIN_LOD,
-                 dominant_direction: bool | None = None):
+                 dominant_direction: bool | None = None, cube_from_lighting: bool = False):
         self.ctx = ctx
+        self.cube_from_lighting = bool(cube_from_lighting)
         # Must match the lighting pass's choice (default: the same module default), because the
         # composite replaces the cube term the lighting put in lit.
         self.dominant_direction = bool(DOMINANT_DIRECTION if dominant_direction is None else dominant_direction)
@@ -119,6 +124,7 @@ class ReflectionCompositePass(RenderPass):
             "u_ambient": self.ambient,
             "u_eye": tuple(float(c) for c in camera.eye),
             "u_dominant_direction": int(self.dominant_direction),
+            "u_cube_from_env_specular": int(self.cube_from_lighting),
         })
         ssr = self.ssr
         if ssr is not None:
