@@ -98,8 +98,9 @@ class Frame:
 
 
 def sphere_grid_frame(ctx, environment, metallic, roughness, base_color=(0.8, 0.8, 0.8), pixels_per_sphere=40,
-                      lights=(), ambient=(0.0, 0.0, 0.0), stride: int = 1) -> Frame:
-    """Render the grid (rows ``metallic``, columns ``roughness``, radius 0.42, spacing 1) with SSR off."""
+                      lights=(), ambient=(0.0, 0.0, 0.0), stride: int = 1, ibl_specular=None) -> Frame:
+    """Render the grid (rows ``metallic``, columns ``roughness``, radius 0.42, spacing 1) with SSR off;
+    ``ibl_specular``: a :class:`~penumbra_core.render_settings.IBLSpecularSettings` (None: the split sum)."""
     meshes, mats, pt_mats = [], {}, []
     rows, cols = len(metallic), len(roughness)
     for i, m in enumerate(metallic):
@@ -115,7 +116,8 @@ def sphere_grid_frame(ctx, environment, metallic, roughness, base_color=(0.8, 0.
     size = (int(cols * pixels_per_sphere), int(rows * pixels_per_sphere))
     view = View("grid", (0.0, 0.0, distance), (0.0, 0.0, 0.0), fov=fov)
     scene = Scene("grid", meshes=meshes, materials=mats, lights=list(lights), views=[view], environment=environment)
-    renderer = Renderer(ctx, scene, size, ssr=SSRSettings(enabled=False), ambient=ambient, bloom=0.0)
+    renderer = Renderer(ctx, scene, size, ssr=SSRSettings(enabled=False), ambient=ambient, bloom=0.0,
+                        ibl_specular=ibl_specular)
     try:
         camera = renderer.camera()
         renderer.render(camera)
