@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 from penumbra_core.records import SHADOW_METHODS
+from penumbra_core.render_settings import IBL_MAX_SAMPLES, IBL_SPECULAR_METHODS
 from runtime.errors import PenumbraError
 
 
@@ -127,6 +128,17 @@ def parse_view(text: str) -> str:
     return text
 
 
+def parse_ibl_samples(text: str) -> int:
+    """A whole number held to the ``[render] ibl_samples`` rule (penumbra_core.render_settings)."""
+    from penumbra_core.render_settings import ibl_problem
+
+    count = parse_count(text)
+    problem = ibl_problem("samples", count)
+    if problem:
+        raise argparse.ArgumentTypeError(problem)
+    return count
+
+
 def parse_on_off(text: str) -> bool:
     if text not in ("on", "off"):
         raise argparse.ArgumentTypeError(f"expected on or off, got {text!r}")
@@ -207,7 +219,8 @@ def _render(args: argparse.Namespace) -> int:
     files, notes = render_to_folder(args.pack, args.out, size=args.size, aovs=args.aov or ["beauty", "ldr"],
                                     shadows=dict(args.shadow or []), request=request, casters=args.casters,
                                     exposure=args.exposure, ssr=args.ssr, ibl=args.ibl, bloom=args.bloom,
-                                    edit_scene=scene_edit(args))
+                                    edit_scene=scene_edit(args), ibl_specular=args.ibl_specular,
+                                    ibl_samples=args.ibl_samples)
     for note in notes:
         print(f"note: {note}", file=sys.stderr)
     for path in files:
@@ -231,6 +244,12 @@ def _add_render(commands: argparse._SubParsersAction) -> None:
     render.add_argument("--casters", choices=("lod", "full"), default="lod",
                         help="draw the reduced-LOD casters (default) or the full-resolution ones")
     add_scene_options(render)
+    render.add_argument("--ibl-specular", choices=IBL_SPECULAR_METHODS,
+                        help="environment specular: the split sum or filtered importance sampling "
+                        "(default: the scene's [render] ibl_specular)")
+    render.add_argument("--ibl-samples", type=parse_ibl_samples, metavar="N",
+                        help=f"samples per pixel of --ibl-specular importance, 1 to {IBL_MAX_SAMPLES} "
+                        "(default: the scene's [render] ibl_samples)")
     render.add_argument("--out", type=Path, required=True, help="folder for the AOV files")
     render.set_defaults(handler=_render)
 

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from penumbra_core.render_settings import IBLSpecularSettings
 from runtime import images
 from runtime.camera import Camera
 from runtime.errors import PenumbraError
@@ -73,11 +74,14 @@ def render_to_folder(pack_path: Path, out: Path, *, size: tuple[int, int], aovs:
                      shadows: dict[str, str] | None = None, request: CameraRequest = CameraRequest(),
                      casters: str = "lod", exposure: float = 1.0, ssr: bool | None = None,
                      ctx=None, ibl: bool = True, bloom: bool = True,
-                     edit_scene=None) -> tuple[list[Path], list[str]]:
+                     edit_scene=None, ibl_specular: str | None = None,
+                     ibl_samples: int | None = None) -> tuple[list[Path], list[str]]:
     """Render one frame and write the requested AOVs; returns (files, notes).
 
     ``ssr``: turn screen-space reflections on or off (None: the scene's ``[render] ssr``).
-    ``ibl``/``bloom``: image based lighting and bloom on or off. ``edit_scene``: scene -> scene,
+    ``ibl``/``bloom``: image based lighting and bloom on or off. ``ibl_specular`` / ``ibl_samples``:
+    the environment specular's method and sample count (None: the scene's ``[render]`` ones).
+    ``edit_scene``: scene -> scene,
     applied after loading (the command line's light options, runtime.demo_controls.edit_lights)."""
     own_context = ctx is None
     with open_pack(pack_path) as pack:
@@ -90,8 +94,12 @@ def render_to_folder(pack_path: Path, out: Path, *, size: tuple[int, int], aovs:
             from runtime.passes.bloom import DEFAULT_STRENGTH
 
             settings = None if ssr is None else dataclasses.replace(scene.render.ssr, enabled=bool(ssr))
+            specular = {name: value for name, value in (("specular", ibl_specular), ("samples", ibl_samples))
+                        if value is not None}
             renderer = Renderer(ctx, scene, size, shadows=shadows, casters=casters, exposure=exposure, ssr=settings,
-                                ibl=ibl, bloom=DEFAULT_STRENGTH if bloom else 0.0)
+                                ibl=ibl, bloom=DEFAULT_STRENGTH if bloom else 0.0,
+                                ibl_specular=IBLSpecularSettings.from_values(
+                                    {**dataclasses.asdict(scene.render.ibl), **specular}))
             if not aovs:
                 raise PenumbraError("--aov: give at least one AOV name")
             unknown = [name for name in aovs if name not in renderer.aov_names()]
