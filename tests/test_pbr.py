@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from runtime.camera import Camera
-from penumbra_core.render_settings import SSRSettings
+from penumbra_core.render_settings import IBLSpecularSettings, SSRSettings
 from runtime.passes.bloom import BloomPass, chain_sizes
 from runtime.render import write_aov
 from runtime.renderer import Renderer
@@ -26,6 +26,9 @@ GRID_METALLIC = (0.0, 0.5, 1.0)
 GRID_ROUGHNESS = (0.0, 0.35, 0.7, 1.0)
 SSR_OFF = SSRSettings(enabled=False)
 GRID_VIEW = View("grid", (0.0, 0.0, 9.0), (0.0, 0.0, 0.0), fov=26.0)
+#: The environment specular both ways: the split sum, and filtered importance sampling (whose ratio
+#: estimator gives exactly L in a uniform environment, so the furnace is as exact).
+IBL_SPECULAR = [IBLSpecularSettings(), IBLSpecularSettings(specular="importance", samples=16)]
 
 
 @pytest.fixture(scope="module")
@@ -74,14 +77,19 @@ def _sphere_of(position, meshes):
 
 # ----------------------------------------------------------------------------- energy conservation
 
-def test_sphere_grid_in_a_white_furnace_conserves_energy(gl_context, lut):
+@pytest.mark.parametrize("ibl_specular", IBL_SPECULAR, ids=lambda s: s.specular)
+def test_sphere_grid_in_a_white_furnace_conserves_energy(gl_context, lut, ibl_specular):
     """Uniform environment L = 1, no lights: every white sphere, dielectric, metal or in between, at
     every roughness, reflects exactly what it receives: the multiple-scattering lobe returns the energy
     single-scattering GGX loses (F_ms (1 − E) for F0 = 1), the diffuse layer takes the 1 − e the
-    specular layers leave. Also against the numpy mirror of the shader, pixel by pixel."""
+    specular layers leave. Also against the numpy mirror of the shader, pixel by pixel; the same with
+    the importance-sampled specular."""
     roughness = (0.0, 0.2, 0.35, 0.65, 1.0)
     scene = _grid_scene(P.constant_environment(1.0, lut=lut), roughness=roughness)
-    out = _render(gl_context, scene, (160, 96), aovs=["beauty", "position", "normal", "albedo", "material"])
+    out = _render(gl_context, scene, (160, 96), aovs=["beauty", "lit", "position", "normal", "albedo", "material"],
+                  ibl_specular=ibl_specular)
+    # SSR off: the composite leaves lit alone (to float rounding)
+    np.testing.assert_allclose(out["beauty"][..., :3], out["lit"], rtol=1e-5, atol=1e-6)
     covered, s = _shading_inputs(out)
     beauty = out["beauty"][..., :3].astype(np.float64)[covered]
     n_dot_v = np.maximum(np.sum(s["n"] * s["v"], axis=1), P.MIN_N_DOT_V)
@@ -96,20 +104,22 @@ def test_sphere_grid_in_a_white_furnace_conserves_energy(gl_context, lut):
         assert sel.sum() > 100, mesh.name
         lum = beauty[sel].mean(axis=1)
         err = np.abs(beauty[sel] - expected[sel]).max()
-        print(f"[furnace] metallic {mat.metallic:.2f} roughness {mat.roughness:.2f}: reflected mean {lum.mean():.4f} "
+        print(f"[furnace, {ibl_specular.specular}] metallic {mat.metallic:.2f} roughness {mat.roughness:.2f}: reflected mean {lum.mean():.4f} "
               f"min {lum.min():.4f} max {lum.max():.4f}; max |error| vs numpy {err:.5f} ({sel.sum()} px)")
         assert err < 2e-3
         assert 0.999 <= lum.min() and lum.max() <= 1.001  # the issue's 0.98–1.02, met with room to spare
 
 
-def test_coloured_metals_saturate_in_the_furnace(gl_context, lut):
+@pytest.mark.parametrize("ibl_specular", IBL_SPECULAR, ids=lambda s: s.specular)
+def test_coloured_metals_saturate_in_the_furnace(gl_context, lut, ibl_specular):
     """Gold (F0 = (1, 0.78, 0.34)) in the white furnace: the multiply scattered light is F_avg² E_avg /
     (1 − F_avg (1 − E_avg)) coloured, so at roughness 1 the compensation adds more to red than to blue,
     relatively: the reflected colour is more saturated than the single-scattering (F0 A + B)."""
     gold = (1.0, 0.78, 0.34)
     scene = _grid_scene(P.constant_environment(1.0, lut=lut), base_color=gold, metallic=(1.0,), roughness=(0.2, 1.0))
     scene.views = [View("row", (0.0, 0.0, 9.0), (0.0, 0.0, 0.0), fov=12.0)]
-    out = _render(gl_context, scene, (96, 48), aovs=["beauty", "position", "normal", "albedo", "material"])
+    out = _render(gl_context, scene, (96, 48), aovs=["beauty", "position", "normal", "albedo", "material"],
+                  ibl_specular=ibl_specular)
     covered, s = _shading_inputs(out)
     beauty = out["beauty"][..., :3].astype(np.float64)[covered]
     n_dot_v = np.maximum(np.sum(s["n"] * s["v"], axis=1), P.MIN_N_DOT_V)

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from bake import ibl
+from penumbra_core.render_settings import IBLSpecularSettings
 from runtime.scene import Light
 from tests.support import path_tracer as PT
 from tests.support import path_tracer_scenes as S
@@ -176,6 +177,46 @@ def test_dominant_direction_against_the_mirror_direction(gl_context, room, monke
     rough_mirror, rough_dominant = errors[False][1], errors[True][1]
     assert rough_dominant.mean < 0.5 * rough_mirror.mean
     assert errors[True][0].mean <= errors[False][0].mean + 0.01
+
+
+#: Filtered importance sampling at 64 samples (``ibl_specular = "importance"``), small configuration:
+#: (metallic, roughness) → bounds on mean / p95 / N·V < 0.3; measured 8.2 / 25.4 / 7.9 %, 7.5 / 22.9 / 7.2 %,
+#: 4.5 / 10.9 / 4.3 %, 4.2 / 10.4 / 7.1 % (dielectric) and 1.8 / 3.6 / 1.4 %, 10.3 / 29.5 / 8.5 %,
+#: 10.4 / 29.9 / 10.7 %, 9.8 / 29.0 / 8.9 % (metal) for roughness 0.05, 0.2, 0.5, 1 (docs/runtime.md,
+#: "Filtered importance sampling"); bounds about a third above.
+IMPORTANCE_BOUNDS = {(0.0, 0.05): (0.11, 0.34, 0.105), (0.0, 0.2): (0.10, 0.31, 0.096),
+                     (0.0, 0.5): (0.06, 0.145, 0.058), (0.0, 1.0): (0.056, 0.14, 0.095),
+                     (1.0, 0.05): (0.024, 0.048, 0.019), (1.0, 0.2): (0.137, 0.39, 0.113),
+                     (1.0, 0.5): (0.14, 0.40, 0.143), (1.0, 1.0): (0.13, 0.39, 0.12)}
+
+
+def test_importance_sampled_specular_against_the_reference(gl_context, room):
+    """Filtered importance sampling (64 samples) against the split sum (dominant direction), one reference:
+    it removes the split sum's error on the smooth and middling metals (roughness 0.05: 17 % → 2 %; 0.5: 20 %
+    → 10 %, N·V < 0.3 43 % → 11 %), leaves the dielectrics as they are, and is worse on the roughest metal
+    (6 % → 10 %), where 64 box-filtered lookups alias the sun."""
+    environment, env = room
+    frames = {}
+    for settings in (IBLSpecularSettings(), IBLSpecularSettings(specular="importance", samples=64)):
+        frame = S.sphere_grid_frame(gl_context, environment, METALLIC, ROUGHNESS, pixels_per_sphere=32, stride=2,
+                                    ibl_specular=settings)
+        # SSR off: the composite's cube fallback is the lighting's own term, so beauty is lit in both modes
+        np.testing.assert_allclose(frame.beauty, frame.radiance, rtol=1e-5, atol=1e-6)
+        frames[settings.specular] = frame
+    ref, err = S.reference(frames["split_sum"], env, samples=512)
+    rows = {name: S.compare(frame, ref, err) for name, frame in frames.items()}
+    print("\n" + S.table(rows["importance"], "[reference] room probe, importance-sampled specular (64) vs reference"))
+    low = S.NV_BANDS[0]
+    for split, fis in zip(rows["split_sum"], rows["importance"]):
+        key = (round(fis.material.metallic, 2), round(fis.material.roughness, 2))
+        print(f"[importance] metallic {key[0]} roughness {key[1]}: mean {100 * split.mean:.1f} % → {100 * fis.mean:.1f} %, "
+              f"N·V < 0.3 {100 * split.bands[low]:.1f} % → {100 * fis.bands[low]:.1f} %")
+        mean, p95, grazing = IMPORTANCE_BOUNDS[key]
+        assert fis.mean <= mean and fis.p95 <= p95 and fis.bands[low] <= grazing, key
+        if key[0] == 1.0 and key[1] < 0.9:  # the metals below roughness 1: better than the split sum
+            assert fis.mean < 0.9 * split.mean and fis.bands[low] < split.bands[low], key
+        if key[0] == 0.0:  # dielectrics: as good, to the reference's noise
+            assert fis.mean <= split.mean + 0.01, key
 
 
 @pytest.mark.parametrize("metallic, roughness, view", [(1.0, 0.5, (-0.6, 0.5, 0.3)), (0.0, 0.3, (0.3, 0.2, 0.9))])
