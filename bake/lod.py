@@ -2,14 +2,16 @@
 
 :func:`simplify` decimates a caster with fast-simplification (quadric error
 metrics); :func:`hausdorff` measures how far the result moved from the
-original with MeshLab's point-to-surface distance (pymeshlab). Both are pure
-and deterministic: the same arrays give the same bytes in every process,
+original: deterministic surface samples and an exact float64 closest-point
+query compiled with numba (:mod:`bake.lod_distance`). Both are pure and
+deterministic: the same arrays give the same bytes in every process,
 because the numbers end up in a pack that must be byte-identical.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Callable
 
@@ -31,7 +33,7 @@ TRIANGLE_TOLERANCE = 2
 TOLERANCE_MIN_TARGET = 16
 
 #: Default number of surface samples :func:`hausdorff` places on each mesh,
-#: on top of the mesh's vertices (about 0.5 s per direction for 200k samples).
+#: on top of the mesh's vertices (docs/bake.md gives the cost).
 DEFAULT_SAMPLES = 200_000
 
 # Faces are sampled with a barycentric lattice of at most this many steps per
@@ -176,31 +178,34 @@ def hausdorff(
     least one triangle each. A is the reference (the full-resolution caster):
     the relative values divide by its bounding-box diagonal.
 
-    Sampling (why it is deterministic): MeshLab's own face sampling
-    (``sampleface``) draws Monte-Carlo points from a process-wide RNG that has
-    no seed parameter; the sequence starts the same in every process but
-    advances with every call, so a result would depend on what ran before it
-    (a second call in one process already differs). Its vertex sampling
-    shuffles when ``samplenum`` is below the vertex count. So each mesh is
-    sampled here, in numpy: every referenced vertex, plus a barycentric
-    lattice on every face whose longest edge exceeds the spacing
-    (``ceil(longest / spacing)`` steps per edge, so every lattice cell has
-    edges <= spacing). ``spacing`` is the smallest value, found by a fixed
-    bisection, that keeps the lattice within ``samples`` points per mesh
-    (vertices not counted). The points go to pymeshlab as a point cloud with
-    vertex sampling of all of them (``samplenum`` = point count: no shuffle,
-    no RNG) and an exact float64 closest-point query against the other
-    mesh's triangles. The same arrays therefore give the same bits in any
-    process, in any order of calls.
+    Sampling (why it is deterministic): each mesh is sampled here, without
+    randomness: every referenced vertex, plus a barycentric lattice on every
+    face whose longest edge exceeds the spacing (``ceil(longest / spacing)``
+    steps per edge, so every lattice cell has edges <= spacing). ``spacing``
+    is the smallest value, found by a fixed bisection, that keeps the
+    lattice within ``samples`` points per mesh (vertices not counted).
+    (MeshLab's own samplers are not usable: its face sampling draws from a
+    process-wide RNG without a seed, its vertex sampling shuffles below the
+    vertex count.) A one-sided figure is the largest, over one mesh's
+    samples, of the minimum over all the other mesh's triangles of one
+    float64 point-triangle formula (:func:`bake.lod_distance.max_distance`:
+    a grid and an upper-bound test only prune, exactly), so the same arrays
+    give the same bits in any process, any order of calls and any thread
+    count.
 
     Accuracy: distance to a surface is 1-Lipschitz and every point of a face
     lies within ``cell edge / sqrt(3)`` of a lattice point, so each reported
     one-sided distance is at most ``spacing / sqrt(3)`` below the true one
-    (and never above it). Faces smaller than the spacing are sampled at their
-    corners only, so the spacing is at least the longest edge of the denser
-    mesh unless ``samples`` is about twice its triangle count or more.
+    (and never above it, beyond rounding). The rounding: each sample's
+    distance is within 1e-15 * (largest coordinate magnitude) of the exact
+    distance of the float64 sample to the float64 triangles (checked against
+    rational arithmetic in tests/test_lod.py; measured <= 1e-17 m on the
+    demo); MeshLab's ``get_hausdorff_distance`` on the same samples agrees
+    to its float32 output (docs/bake.md). Faces smaller than the spacing are
+    sampled at their corners only, so the spacing is at least the longest
+    edge of the denser mesh unless ``samples`` is about twice its triangle
+    count or more.
     """
-    pymeshlab = require("pymeshlab", "measuring the LOD error (Hausdorff distance)")
     a = _MeshArrays.of(positions_a, faces_a, "a")
     b = _MeshArrays.of(positions_b, faces_b, "b")
     diagonal = a.diagonal()
@@ -209,14 +214,8 @@ def hausdorff(
 
     samples_a, spacing_a = _surface_samples(a, samples)
     samples_b, spacing_b = _surface_samples(b, samples)
-    mesh_set = pymeshlab.MeshSet()
-    for vertices, faces in ((a.positions, a.faces), (b.positions, b.faces)):
-        mesh_set.add_mesh(pymeshlab.Mesh(vertex_matrix=vertices, face_matrix=faces))
-    # No distance can exceed the diagonal of everything together; MeshLab
-    # ignores samples farther than maxdist, so stay well above it.
-    reach = 2.0 * _diagonal(np.concatenate([a.positions, b.positions])) + 1.0
-    forward = _one_sided(pymeshlab, mesh_set, samples_a, target_id=1, reach=reach)
-    backward = _one_sided(pymeshlab, mesh_set, samples_b, target_id=0, reach=reach)
+    forward = _distance_module().max_distance(samples_a, b.triangles)
+    backward = _distance_module().max_distance(samples_b, a.triangles)
     return HausdorffResult(
         forward=forward,
         backward=backward,
@@ -228,7 +227,7 @@ def hausdorff(
 
 @dataclasses.dataclass(frozen=True)
 class _MeshArrays:
-    """A mesh as pymeshlab wants it: (N, 3) float64 and (T, 3) int32."""
+    """A checked mesh: (N, 3) float64 positions, (T, 3) int32 faces."""
 
     positions: np.ndarray
     faces: np.ndarray
@@ -239,6 +238,8 @@ class _MeshArrays:
         faces = np.asarray(faces)
         if positions.ndim != 2 or positions.shape[1] != 3:
             raise ValueError(f"positions_{name} must have shape (N, 3), got {positions.shape}")
+        if not np.isfinite(positions).all():
+            raise ValueError(f"positions_{name} must be finite")
         if faces.ndim != 2 or faces.shape[1] != 3 or faces.shape[0] == 0:
             raise ValueError(f"faces_{name} must have shape (T, 3) with T >= 1, got {faces.shape}")
         if not np.issubdtype(faces.dtype, np.integer):
@@ -247,51 +248,32 @@ class _MeshArrays:
             raise ValueError(f"faces_{name} indices must lie in [0, {positions.shape[0]})")
         return cls(positions, np.ascontiguousarray(faces, dtype=np.int32))
 
+    @functools.cached_property
+    def triangles(self):
+        """The mesh prepared for lattices and distance queries (:class:`bake.lod_distance.Triangles`)."""
+        return _distance_module().prepare(self.positions, self.faces)
+
+    def referenced(self) -> np.ndarray:
+        """(V, 3) float64 positions of the vertices some face uses, in index order."""
+        used = np.zeros(self.positions.shape[0], dtype=bool)
+        used[self.faces.ravel()] = True
+        return self.positions[used]
+
     def diagonal(self) -> float:
-        return _diagonal(self.positions[np.unique(self.faces)])
+        return _diagonal(self.referenced())
+
+
+def _distance_module():
+    """:mod:`bake.lod_distance`, imported on first use (numba is an optional dependency)."""
+    require("numba", "measuring the LOD error (Hausdorff distance)")
+    from bake import lod_distance
+
+    return lod_distance
 
 
 def _diagonal(points: np.ndarray) -> float:
     """Bounding-box diagonal of (n, 3) points, metres."""
     return float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
-
-
-def _one_sided(pymeshlab, mesh_set, points: np.ndarray, *, target_id: int, reach: float) -> float:
-    """Max distance from (n, 3) float64 points to mesh ``target_id`` of ``mesh_set``."""
-    mesh_set.add_mesh(pymeshlab.Mesh(vertex_matrix=points))
-    sampled_id = mesh_set.current_mesh_id()
-    result = mesh_set.get_hausdorff_distance(
-        sampledmesh=sampled_id,
-        targetmesh=target_id,
-        samplevert=True,
-        sampleedge=False,
-        samplefauxedge=False,
-        sampleface=False,
-        # samplenum >= vertex count: MeshLab uses every vertex, in order,
-        # instead of a random subset.
-        samplenum=points.shape[0],
-        maxdist=pymeshlab.PureValue(reach),
-    )
-    if result["n_samples"] != points.shape[0]:
-        raise RuntimeError(
-            f"pymeshlab measured {result['n_samples']} of {points.shape[0]} samples"
-        )
-    return float(result["max"])
-
-
-def _lattice_weights(level: int) -> np.ndarray:
-    """Barycentric weights (m, 3) float64 of a level-``level`` triangle lattice.
-
-    All points ``(i, j, k) / level`` with ``i + j + k = level``, except the
-    three corners (the mesh's vertices are sampled once, separately).
-    """
-    weights = [
-        (i, j, level - i - j)
-        for i in range(level + 1)
-        for j in range(level + 1 - i)
-        if max(i, j, level - i - j) < level
-    ]
-    return np.array(weights, dtype=np.float64).reshape(-1, 3) / level
 
 
 def _lattice_levels(longest: np.ndarray, spacing: float) -> np.ndarray:
@@ -300,9 +282,9 @@ def _lattice_levels(longest: np.ndarray, spacing: float) -> np.ndarray:
     return np.clip(levels, 1, _MAX_LATTICE_LEVEL).astype(np.int64)
 
 
-def _lattice_size(levels: np.ndarray) -> int:
-    """Lattice points of faces with these levels, corners excluded."""
-    return int(((levels + 1) * (levels + 2) // 2 - 3).sum())
+def _lattice_size(longest: np.ndarray, spacing: float) -> int:
+    """Lattice points, corners excluded, of faces with these longest edges at this spacing."""
+    return int(_distance_module().lattice_size(longest, spacing, _MAX_LATTICE_LEVEL))
 
 
 def _choose_spacing(longest: np.ndarray, budget: int) -> float:
@@ -315,11 +297,11 @@ def _choose_spacing(longest: np.ndarray, budget: int) -> float:
     if high == 0.0:
         return 1.0  # every face is a single point: nothing to subdivide
     low = high / _MAX_LATTICE_LEVEL  # the finest spacing no face needs clipping for
-    if _lattice_size(_lattice_levels(longest, low)) <= budget:
+    if _lattice_size(longest, low) <= budget:
         return low
     for _ in range(40):
         middle = math.sqrt(low * high)
-        if _lattice_size(_lattice_levels(longest, middle)) <= budget:
+        if _lattice_size(longest, middle) <= budget:
             high = middle
         else:
             low = middle
@@ -333,15 +315,19 @@ def _surface_samples(mesh: _MeshArrays, budget: int) -> tuple[np.ndarray, float]
     referenced vertex once, then the lattice points of each face, faces
     grouped by lattice level in ascending order.
     """
-    corners = mesh.positions[mesh.faces]
-    edges = corners[:, [1, 2, 0]] - corners
-    longest = np.linalg.norm(edges, axis=2).max(axis=1)
+    triangles = mesh.triangles
+    longest = triangles.longest
     levels = _lattice_levels(longest, _choose_spacing(longest, max(0, int(budget))))
     # The longest lattice-cell edge actually achieved is what bounds the error.
     spacing = float((longest / levels).max())
 
-    points = [mesh.positions[np.unique(mesh.faces)]]
-    for level in np.unique(levels[levels > 1]):
-        weights = _lattice_weights(int(level))
-        points.append(np.einsum("mk,fkd->fmd", weights, corners[levels == level]).reshape(-1, 3))
-    return np.concatenate(points), spacing
+    vertices = mesh.referenced()
+    # Faces grouped by level, ascending, each group in face order; level 1 has no lattice.
+    order = np.argsort(levels, kind="stable")
+    order = order[levels[order] > 1]
+    sizes = (levels[order] + 1) * (levels[order] + 2) // 2 - 3
+    offsets = np.concatenate([[0], np.cumsum(sizes)]) + vertices.shape[0]
+    points = np.empty((int(offsets[-1]), 3), dtype=np.float64)
+    points[: vertices.shape[0]] = vertices
+    _distance_module().lattice_points(triangles.corners, levels, order, offsets, points)
+    return points, spacing

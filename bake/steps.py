@@ -18,7 +18,7 @@ from bake.cache import StepResult
 from bake.manifest import EnvironmentSpec, ObjectSpec
 
 RENDER_MESH_VERSION = 2  # 2: vertices split at creases so flat faces keep their exact normal
-CASTER_VERSION = 1
+CASTER_VERSION = 2  # 2: Hausdorff distances from the float64 query (bake/lod_distance.py), not MeshLab's float32
 TEXTURE_VERSION = 2  # 2: colour of non-opaque texels kept as stored (no premultiplication)
 ENVIRONMENT_VERSION = 2  # 2: specular prefilter compiled (numba), float64 per texel: last-bit changes
 BRDF_LUT_VERSION = 1

@@ -5,12 +5,14 @@ import math
 import os
 import subprocess
 import sys
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
 import pytest
 import trimesh
 
+from bake import lod, lod_distance
 from bake.adjacency import build_adjacency, validate_adjacency
 from bake.lod import (
     TOLERANCE_MIN_TARGET,
@@ -277,9 +279,10 @@ print(json.dumps({"lod": digest, "hausdorff": [v.hex() for v in result.as_dict()
 def test_deterministic_across_processes():
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     outputs = [
-        subprocess.run([sys.executable, "-c", _DETERMINISM_SCRIPT, mode], cwd=REPO, env=env,
+        subprocess.run([sys.executable, "-c", _DETERMINISM_SCRIPT, mode], cwd=REPO,
+                       env={**env, "NUMBA_NUM_THREADS": threads},
                        capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1]
-        for mode in ("plain", "disturb")
+        for mode, threads in (("plain", "1"), ("disturb", str(os.cpu_count() or 1)))
     ]
     assert outputs[0] == outputs[1]
     # And the same in this process, after everything else that ran here.
@@ -288,3 +291,244 @@ def test_deterministic_across_processes():
     lod_positions, lod_faces = simplify(positions, mesh.faces, fraction=0.1)
     result = hausdorff(positions, mesh.faces, lod_positions, lod_faces, samples=20000)
     assert json.loads(outputs[0])["hausdorff"] == [v.hex() for v in result.as_dict().values()]
+
+
+# ------------------------------------------- the closest-point query (bake/lod_distance.py)
+
+
+def _exact_segment_sq(p, a, b):
+    u = [b[i] - a[i] for i in range(3)]
+    w = [p[i] - a[i] for i in range(3)]
+    uu = sum(x * x for x in u)
+    t = Fraction(0) if uu == 0 else min(max(sum(w[i] * u[i] for i in range(3)) / uu, Fraction(0)), Fraction(1))
+    return sum((w[i] - t * u[i]) ** 2 for i in range(3))
+
+
+def _exact_triangle_sq(p, a, b, c):
+    """Squared distance from p to triangle abc in rational arithmetic (exact).
+
+    Not Ericson's region walk: the unconstrained minimiser over the plane
+    (2x2 normal equations) if its barycentrics lie in the triangle, else the
+    nearest of the three edges.
+    """
+    ab = [b[i] - a[i] for i in range(3)]
+    ac = [c[i] - a[i] for i in range(3)]
+    ap = [p[i] - a[i] for i in range(3)]
+    m00, m01, m11 = (sum(x * y for x, y in zip(u, v)) for u, v in ((ab, ab), (ab, ac), (ac, ac)))
+    r0, r1 = sum(x * y for x, y in zip(ab, ap)), sum(x * y for x, y in zip(ac, ap))
+    det = m00 * m11 - m01 * m01
+    if det != 0:
+        v, w = (r0 * m11 - r1 * m01) / det, (m00 * r1 - m01 * r0) / det
+        if v >= 0 and w >= 0 and v + w <= 1:
+            return sum((ap[i] - v * ab[i] - w * ac[i]) ** 2 for i in range(3))
+    return min(_exact_segment_sq(p, a, b), _exact_segment_sq(p, b, c), _exact_segment_sq(p, c, a))
+
+
+def _exact_distance(point, positions, faces):
+    """Distance from a float64 point to the float64 mesh, exact up to the final rounding to float."""
+    p = [Fraction(float(x)) for x in point]
+    corners = [[Fraction(float(x)) for x in row] for row in positions]
+    return math.sqrt(float(min(_exact_triangle_sq(p, *(corners[k] for k in face)) for face in faces)))
+
+
+def _query_mesh():
+    """A small displaced sphere with a sliver, a zero-area and a single-point triangle added."""
+    positions, faces = _sphere(1)
+    positions = positions * (1.0 + 0.2 * np.sin(3.0 * positions[:, :1])) + [0.3, -1.2, 2.0]
+    extra = np.array([[0.0, 0.0, 0.0], [2.0, 1e-7, 0.0], [1.0, 0.0, 1e-9],    # sliver
+                      [0.0, 1.0, 0.0], [1.0, 2.0, 0.0], [2.0, 3.0, 0.0],      # collinear
+                      [-1.0, -1.0, -1.0]])                                     # a point
+    faces = np.concatenate([faces, len(positions) + np.array([[0, 1, 2], [3, 4, 5], [6, 6, 6]])])
+    return np.concatenate([positions, extra]), faces
+
+
+def _query_points(positions, faces, count, seed):
+    """Points on, near and far from the mesh: vertices, edge midpoints, face points pushed off, far ones."""
+    rng = np.random.default_rng(seed)
+    corners = positions[faces]
+    weights = rng.dirichlet([1.0, 1.0, 1.0], count)
+    on_faces = np.einsum("fk,fkd->fd", weights, corners[rng.integers(0, len(faces), count)])
+    return np.concatenate([
+        positions,
+        corners[:, :2].mean(axis=1),
+        on_faces + rng.normal(scale=0.05, size=on_faces.shape),
+        on_faces,
+        rng.normal(scale=5.0, size=(count // 4, 3)),
+    ])
+
+
+def test_query_matches_exact_rational_arithmetic():
+    positions, faces = _query_mesh()
+    points = _query_points(positions, faces, 30, seed=5)
+    ours = np.sqrt(lod_distance.distances_squared(points, lod_distance.prepare(positions, faces)))
+    scale = max(np.abs(positions).max(), np.abs(points).max())
+    for point, distance in zip(points, ours):
+        exact = _exact_distance(point, positions, faces)
+        # The stated per-sample accuracy (bake/lod.py): 1e-15 of the largest coordinate.
+        assert abs(distance - exact) <= 1e-15 * scale, (point, distance, exact)
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_grid_gives_the_bits_of_brute_force(seed):
+    # The grid only prunes: every distance is the minimum over all triangles of
+    # the same formula, bit for bit, for points inside, near and outside the grid.
+    positions, faces = DISPLACED
+    lod_positions, lod_faces = simplify(positions, faces, fraction=0.05)
+    for points_of, (target_positions, target_faces) in (
+        ((positions, faces), (lod_positions, lod_faces)),
+        ((lod_positions, lod_faces), (positions, faces)),
+        ((positions, faces), _query_mesh()),
+    ):
+        points = _query_points(*points_of, 3000, seed)
+        target = lod_distance.prepare(target_positions, target_faces)
+        fast = lod_distance.distances_squared(points, target)
+        brute = np.empty_like(fast)
+        lod_distance.brute_nearest_squared(points, target.corners, brute)
+        np.testing.assert_array_equal(fast, brute)
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_max_distance_is_the_max_of_every_distance(seed):
+    # max_distance skips points that provably cannot raise the maximum; the
+    # bits must be those of measuring every point.
+    positions, faces = DISPLACED
+    lod_positions, lod_faces = simplify(positions, faces, fraction=0.05)
+    for points_of, target in (((positions, faces), (lod_positions, lod_faces)),
+                              ((lod_positions, lod_faces), (positions, faces)),
+                              ((positions, faces), _query_mesh())):
+        mesh = lod_distance.prepare(*target)
+        for points in (_query_points(*points_of, 20_000, seed),
+                       lod._surface_samples(lod._MeshArrays.of(*points_of, "a"), 30_000)[0]):
+            every = float(np.sqrt(lod_distance.distances_squared(points, mesh).max()))
+            assert lod_distance.max_distance(points, mesh) == every
+            assert lod_distance.max_distance(points[::-1], mesh) == every
+
+
+def test_query_agrees_with_trimesh():
+    positions, faces = _query_mesh()
+    positions, faces = positions[: -7], faces[: -3]  # trimesh's formula wants triangles with area
+    points = _query_points(positions, faces, 400, seed=9)
+    corners = positions[faces]
+    # Every point against every triangle with trimesh's closest point on a triangle.
+    pairs_t, pairs_p = np.meshgrid(np.arange(len(faces)), np.arange(len(points)))
+    nearest = trimesh.triangles.closest_point(corners[pairs_t.ravel()], points[pairs_p.ravel()])
+    expected = np.linalg.norm(nearest - points[pairs_p.ravel()], axis=1).reshape(pairs_p.shape).min(axis=1)
+    ours = np.sqrt(lod_distance.distances_squared(points, lod_distance.prepare(positions, faces)))
+    np.testing.assert_allclose(ours, expected, rtol=1e-9, atol=1e-12)
+
+
+def _reference_samples(positions, faces, budget):
+    """lod._surface_samples rebuilt in plain numpy: vertices, then einsum over each level's weights."""
+    mesh = lod._MeshArrays.of(positions, faces, "a")
+    corners = mesh.positions[mesh.faces]
+    longest = np.linalg.norm(corners[:, [1, 2, 0]] - corners, axis=2).max(axis=1)
+    levels = lod._lattice_levels(longest, lod._choose_spacing(longest, budget))
+    points = [mesh.positions[np.unique(mesh.faces)]]
+    for level in np.unique(levels[levels > 1]):
+        level = int(level)
+        weights = np.array([(i, j, level - i - j) for i in range(level + 1) for j in range(level + 1 - i)
+                            if max(i, j, level - i - j) < level], dtype=np.float64) / level
+        points.append(np.einsum("mk,fkd->fmd", weights, corners[levels == level]).reshape(-1, 3))
+    return np.concatenate(points), float((longest / levels).max())
+
+
+@pytest.mark.parametrize("budget", [0, 1000, 50_000])
+def test_samples_are_the_numpy_lattice(budget):
+    for positions, faces in (DISPLACED, _torus(), _query_mesh()):
+        points, spacing = lod._surface_samples(lod._MeshArrays.of(positions, faces, "a"), budget)
+        expected, expected_spacing = _reference_samples(positions, faces, budget)
+        assert spacing == expected_spacing
+        np.testing.assert_array_equal(points, expected)
+
+
+def _pymeshlab_max(points, positions, faces):
+    """MeshLab's get_hausdorff_distance: max distance from every one of the points to the mesh."""
+    pymeshlab = pytest.importorskip("pymeshlab")
+    mesh_set = pymeshlab.MeshSet()
+    mesh_set.add_mesh(pymeshlab.Mesh(vertex_matrix=np.asarray(positions, np.float64),
+                                     face_matrix=np.asarray(faces, np.int32)))
+    mesh_set.add_mesh(pymeshlab.Mesh(vertex_matrix=points))
+    result = mesh_set.get_hausdorff_distance(
+        sampledmesh=1, targetmesh=0, samplevert=True, sampleedge=False, samplefauxedge=False,
+        sampleface=False, samplenum=len(points),  # every vertex, in order: no RNG
+        maxdist=pymeshlab.PureValue(1e3))
+    assert result["n_samples"] == len(points)
+    return result["max"]
+
+
+def _wavy_sheet():
+    """An open curtain-like sheet, 24 x 48 quads, folded in z."""
+    u, v = np.meshgrid(np.linspace(0.0, 1.6, 25), np.linspace(0.0, 2.4, 49), indexing="ij")
+    positions = np.stack([u, v, 0.1 * np.sin(6.0 * u) * (1.0 + 0.2 * v)], axis=-1).reshape(-1, 3)
+    index = np.arange(25 * 49).reshape(25, 49)
+    quads = np.stack([index[:-1, :-1], index[1:, :-1], index[1:, 1:], index[:-1, 1:]], axis=-1).reshape(-1, 4)
+    return positions, np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+
+
+def _box_pair():
+    """A box and the same box with every face split into a 4 x 4 grid (the same surface)."""
+    coarse = trimesh.creation.box([0.8, 0.6, 0.8])
+    fine = coarse.subdivide().subdivide()
+    return (np.asarray(fine.vertices), np.asarray(fine.faces)), (np.asarray(coarse.vertices),
+                                                                 np.asarray(coarse.faces))
+
+
+def _demo_like_pairs():
+    pairs = {"box": _box_pair()}
+    for name, full in (("displaced", DISPLACED), ("torus", _torus()), ("sheet", _wavy_sheet())):
+        pairs[name] = (full, simplify(*full, fraction=0.1))
+    return pairs
+
+
+@pytest.mark.parametrize("name", ["displaced", "torus", "sheet", "box"])
+def test_matches_pymeshlab_on_the_same_samples(name):
+    # MeshLab measures the same samples with its own closest-point code and
+    # reports the maximum rounded to float32; its float64 distances carry
+    # their own rounding, up to ~1e-8 of the diagonal on exactly coplanar
+    # surfaces (docs/bake.md). The stated tolerance: one float32 step
+    # relative, plus 1e-8 of the diagonal.
+    (positions, faces), (lod_positions, lod_faces) = _demo_like_pairs()[name]
+    result = hausdorff(positions, faces, lod_positions, lod_faces, samples=50_000)
+    samples_a, _ = lod._surface_samples(lod._MeshArrays.of(positions, faces, "a"), 50_000)
+    samples_b, _ = lod._surface_samples(lod._MeshArrays.of(lod_positions, lod_faces, "b"), 50_000)
+    for ours, points, target in ((result.forward, samples_a, (lod_positions, lod_faces)),
+                                 (result.backward, samples_b, (positions, faces))):
+        theirs = _pymeshlab_max(points, *target)
+        assert abs(ours - theirs) <= 2.0**-23 * theirs + 1e-8 * result.diagonal, (ours, theirs)
+
+
+def test_same_bits_on_one_thread_and_all():
+    numba = pytest.importorskip("numba")
+    positions, faces = DISPLACED
+    lod_positions, lod_faces = simplify(positions, faces, fraction=0.05)
+    points = _query_points(positions, faces, 20_000, seed=4)
+    threads = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = (hausdorff(positions, faces, lod_positions, lod_faces, samples=50_000),
+               lod_distance.distances_squared(points, lod_distance.prepare(lod_positions, lod_faces)))
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        every = (hausdorff(positions, faces, lod_positions, lod_faces, samples=50_000),
+                 lod_distance.distances_squared(points, lod_distance.prepare(lod_positions, lod_faces)))
+    finally:
+        numba.set_num_threads(threads)
+    assert one[0] == every[0]
+    np.testing.assert_array_equal(one[1], every[1])
+
+
+def test_order_of_points_does_not_change_a_distance():
+    positions, faces = DISPLACED
+    lod_positions, lod_faces = simplify(positions, faces, fraction=0.05)
+    points = _query_points(positions, faces, 5000, seed=6)
+    permutation = np.random.default_rng(6).permutation(len(points))
+    forward = lod_distance.distances_squared(points, lod_distance.prepare(lod_positions, lod_faces))
+    shuffled = lod_distance.distances_squared(points[permutation], lod_distance.prepare(lod_positions, lod_faces))
+    np.testing.assert_array_equal(forward[permutation], shuffled)
+
+
+def test_rejects_non_finite_positions():
+    positions, faces = _sphere(1)
+    bad = positions.copy()
+    bad[3, 1] = np.nan
+    with pytest.raises(ValueError):
+        hausdorff(bad, faces, positions, faces)
