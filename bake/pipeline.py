@@ -273,6 +273,8 @@ def assemble(manifest: Manifest, digests: dict[str, str], jobs: list[_Job],
         builder.add_array("env/skybox", env.arrays["skybox"])
         builder.add_array("env/irradiance_sh", env.arrays["irradiance_sh"])
         builder.add_array("env/irradiance", env.arrays["irradiance"])
+        for k in range(len(env.record["diffuse_roughness"])):
+            builder.add_array(f"env/diffuse/{k}", env.arrays[f"diffuse/{k}"])
         for m in range(env.record["levels"]):
             builder.add_array(f"env/specular/{m}", env.arrays[f"specular/{m}"])
         builder.add_array("env/brdf_lut", lut.arrays["brdf_lut"])
@@ -284,6 +286,7 @@ def assemble(manifest: Manifest, digests: dict[str, str], jobs: list[_Job],
             "roughness": env.record["roughness"],
             "samples": env.record["samples"],
             "irradiance_size": env.record["irradiance_size"],
+            "diffuse_roughness": env.record["diffuse_roughness"],
             "lut_size": lut.record["size"],
             "bright_texels": env.record["bright_texels"],
             "bright_threshold": env.record["bright_threshold"],

@@ -20,7 +20,8 @@ from bake.manifest import EnvironmentSpec, ObjectSpec
 RENDER_MESH_VERSION = 2  # 2: vertices split at creases so flat faces keep their exact normal
 CASTER_VERSION = 1
 TEXTURE_VERSION = 2  # 2: colour of non-opaque texels kept as stored (no premultiplication)
-ENVIRONMENT_VERSION = 2  # 2: specular prefilter compiled (numba), float64 per texel: last-bit changes
+ENVIRONMENT_VERSION = 3  # 2: specular prefilter compiled (numba), float64 per texel: last-bit changes;
+#                           3: diffuse irradiance cubes per roughness node
 BRDF_LUT_VERSION = 1
 
 
@@ -137,7 +138,8 @@ def bake_environment(spec: EnvironmentSpec, label: str, settings: ibl.IBLSetting
     """The environment's IBL maps (docs/ibl.md).
 
     Arrays: ``skybox`` (6, N, N, 4) float16 linear radiance; ``irradiance_sh`` (9, 3)
-    float32 radiance SH L_lm; ``irradiance`` (6, M, M, 4) float16 E/π;
+    float32 radiance SH L_lm; ``irradiance`` (6, M, M, 4) float16 E/π; ``diffuse/<k>`` (6, M, M, 4)
+    float16 the environment through the diffuse kernel of roughness node k (bake/ibl/diffuse.py);
     ``specular/<m>`` (6, N>>m, N>>m, 4) float16 at roughness m/(levels − 1), mip 0 a copy of
     the skybox. ``progress(message)`` hears about each specular mip.
     """
@@ -159,6 +161,9 @@ def bake_environment(spec: EnvironmentSpec, label: str, settings: ibl.IBLSetting
         sh = ibl.project_sh9(cube).astype(np.float32)
     with _stage(timings, "ibl_irradiance"):
         irradiance = ibl.irradiance_cube(clamped_mips, settings.irradiance_size, settings.irradiance_source, bright)
+    with _stage(timings, "ibl_diffuse"):
+        diffuse = ibl.diffuse_cubes(clamped_mips, settings.diffuse_roughness, settings.irradiance_size,
+                                    settings.irradiance_source, bright, settings.lut_size, settings.lut_samples)
     levels = ibl.specular_levels(size, settings.smallest_mip)
     with _stage(timings, "ibl_specular"):
         specular = ibl.prefilter_chain(cube, clamped_mips, levels, base_samples=settings.base_samples,
@@ -166,6 +171,8 @@ def bake_environment(spec: EnvironmentSpec, label: str, settings: ibl.IBLSetting
                                        bright=bright, progress=say)
     skybox = _rgba16(cube)
     arrays = {"skybox": skybox, "irradiance_sh": sh, "irradiance": _rgba16(irradiance)}
+    for k, cube in enumerate(diffuse):
+        arrays[f"diffuse/{k}"] = _rgba16(cube)
     for m, mip in enumerate(specular):
         arrays[f"specular/{m}"] = skybox if m == 0 else _rgba16(mip)
     record = {
@@ -178,6 +185,7 @@ def bake_environment(spec: EnvironmentSpec, label: str, settings: ibl.IBLSetting
         "samples": [0] + [ibl.specular_sample_count(m, settings.base_samples, settings.max_samples)
                           for m in range(1, levels)],
         "irradiance_size": settings.irradiance_size,
+        "diffuse_roughness": [float(r) for r in settings.diffuse_roughness],
         "mean_radiance": mean,
         "bright_texels": 0 if bright is None else bright.count,
         "bright_threshold": None if bright is None else bright.threshold,

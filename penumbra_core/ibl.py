@@ -70,6 +70,27 @@ def mip_for_roughness(roughness: float | np.ndarray, levels: int) -> np.ndarray:
     return r * (2.0 - r) * (levels - 1)
 
 
+#: The most diffuse irradiance cubes an environment may carry (texture units 8–13 of the lighting
+#: pass; ``MAX_DIFFUSE_CUBES`` in shaders/lighting/ibl.glsl).
+MAX_DIFFUSE_CUBES = 6
+
+
+def diffuse_roughness_problem(values) -> str | None:
+    """Why ``values`` cannot be the roughness nodes of the diffuse cubes, or ``None`` when they can:
+    1 to :data:`MAX_DIFFUSE_CUBES` numbers, strictly increasing, the first 0 and the last 1 (so every
+    roughness lies between two nodes)."""
+    values = list(values)
+    if not 1 <= len(values) <= MAX_DIFFUSE_CUBES:
+        return f"must have 1 to {MAX_DIFFUSE_CUBES} items, got {len(values)}"
+    if len(values) > 1 and (values[0] != 0.0 or values[-1] != 1.0):
+        return f"must start at 0 and end at 1, got {values[0]!r} … {values[-1]!r}"
+    if len(values) == 1 and values[0] != 0.0:
+        return f"a single node must be 0, got {values[0]!r}"
+    if any(b <= a for a, b in zip(values, values[1:])):
+        return f"must increase strictly, got {values!r}"
+    return None
+
+
 def brdf_lut_moments(lut: np.ndarray) -> np.ndarray:
     """(S, 2) float32 cosine-weighted means (A_avg, B_avg) = 2∫(A, B)(μ) μ dμ of each roughness row of a
     split-sum LUT (S, S', 2) (columns at μ = (j + 0.5)/S', midpoint rule): with them, E_avg = A_avg + B_avg

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from penumbra_core import records
+from penumbra_core.ibl import diffuse_roughness_problem
 from penumbra_core.render_settings import IBLSpecularSettings, RenderSettings, SSRSettings, ibl_problem, ssr_problem
 
 #: Largest coordinate, in metres, of anything placed in the world (record vectors and position arrays).
@@ -466,16 +467,17 @@ ENVIRONMENT = Record({
     "roughness": ListOf(Number(0.0, 1.0)),
     "samples": ListOf(_COUNT),
     "irradiance_size": Integer(1, MAX_TEXTURE_SIZE),
+    "diffuse_roughness": ListOf(Number(0.0, 1.0)),
     "lut_size": Integer(2, MAX_TEXTURE_SIZE),
     "bright_texels": _COUNT,
     "bright_threshold": Optional(_STATISTIC),
     "float16_clamped_texels": _COUNT,
     "source": Record({"width": Integer(1), "height": Integer(1), "layout": Text()}),
     "settings": Table(),
-}, required=("cube_size", "levels", "irradiance_size", "lut_size"),
+}, required=("cube_size", "levels", "irradiance_size", "diffuse_roughness", "lut_size"),
     check=lambda env: next(((key, f"must have {env['levels']} items (levels), got {len(env[key])}")
                             for key in ("roughness", "samples") if key in env and len(env[key]) != env["levels"]),
-                           None))
+                           None) or _diffuse_check(env))
 
 RENDER = Record({"ssr": SSR, "ibl": IBL})
 
@@ -616,6 +618,11 @@ def validate_scene_pack(pack) -> dict:
     return record
 
 
+def _diffuse_check(env: dict):
+    problem = diffuse_roughness_problem(env["diffuse_roughness"])
+    return None if problem is None else ("diffuse_roughness", problem)
+
+
 def _validate_environment(pack, env: dict | None, arrays: _PackCheck) -> None:
     sections = [name for name in pack.sections if name.startswith("env/")]
     if env is None:
@@ -627,12 +634,15 @@ def _validate_environment(pack, env: dict | None, arrays: _PackCheck) -> None:
         raise SchemaError("environment.levels", f"{levels} mips do not fit a {n}² cube")
     expected = {"env/skybox", "env/irradiance_sh", "env/irradiance", "env/brdf_lut"}
     expected |= {f"env/specular/{m}" for m in range(levels)}
+    expected |= {f"env/diffuse/{k}" for k in range(len(env["diffuse_roughness"]))}
     extra = sorted(set(sections) - expected)
     if extra:
-        raise SchemaError("environment.levels", f"section {extra[0]!r} is not one of the {levels} mips or maps")
+        raise SchemaError("environment.levels", f"section {extra[0]!r} is not one of the {levels} mips, "
+                          f"the {len(env['diffuse_roughness'])} diffuse cubes or the maps")
     largest = _FLOAT16_MAX
     cubes = [("env/skybox", n), ("env/irradiance", env["irradiance_size"])]
     cubes += [(f"env/specular/{m}", n >> m) for m in range(levels)]
+    cubes += [(f"env/diffuse/{k}", env["irradiance_size"]) for k in range(len(env["diffuse_roughness"]))]
     for name, size in cubes:
         cube = arrays.section("environment", name, "<f2", (6, size, size, 4))
         arrays.values("environment", name, cube, 0.0, largest)

@@ -2,6 +2,10 @@
 
 - ``skybox``: cube RGBA16F, one level, linear filtering (the background);
 - ``irradiance``: cube RGBA16F, one level, linear filtering, holding E/π;
+- ``diffuse``: K cubes like ``irradiance``, cube k the environment through the BRDF's
+  diffuse kernel at roughness ``diffuse_roughness[k]`` (:mod:`bake.ibl.diffuse`); an
+  environment without them gets the irradiance cube alone at roughness 0 (the cosine kernel
+  for every roughness);
 - ``specular``: cube RGBA16F with the whole prefiltered mip chain (mip m of
   size N >> m, perceptual roughness m / (levels − 1), see runtime/ibl.py),
   trilinear filtering, ``GL_TEXTURE_MAX_LEVEL`` = levels − 1;
@@ -32,7 +36,7 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
-from penumbra_core.ibl import box_mip_chain, brdf_lut_moments
+from penumbra_core.ibl import box_mip_chain, brdf_lut_moments, diffuse_roughness_problem
 from runtime.errors import PenumbraError
 from runtime.scene import Environment
 from runtime.shaderlib import load_compute
@@ -59,17 +63,41 @@ class GpuEnvironment:
         self.environment = environment
         self.skybox = self.irradiance = self.specular = self.brdf_lut = self.brdf_moments = None
         self.radiance = None
+        self.diffuse: list[moderngl.TextureCube] = []
+        self.diffuse_roughness: tuple[float, ...] = ()
         self.levels = len(environment.specular)
         self.radiance_levels = 0
         try:
             self.skybox = self._single_level_cube(_faces(environment.skybox, "skybox"))
             self.irradiance = self._single_level_cube(_faces(environment.irradiance, "irradiance"))
+            self._upload_diffuse(environment)
             self.specular = self._mip_cube(environment.specular)
             self.brdf_lut = lut_texture(ctx, environment.brdf_lut)
             self.brdf_moments = moments_texture(ctx, environment.brdf_lut)
         except BaseException:
             self.release()
             raise
+
+    def _upload_diffuse(self, environment: Environment) -> None:
+        roughness = tuple(float(r) for r in environment.diffuse_roughness)
+        if len(roughness) != len(environment.diffuse):
+            raise PenumbraError(f"environment has {len(environment.diffuse)} diffuse cubes but "
+                                f"{len(roughness)} diffuse_roughness values")
+        if not roughness:
+            self.diffuse_roughness = (0.0,)
+            return
+        problem = diffuse_roughness_problem(roughness)
+        if problem:
+            raise PenumbraError(f"environment diffuse_roughness {problem}")
+        size = self.irradiance.size[0]
+        for k, cube in enumerate(environment.diffuse):
+            self.diffuse.append(self._single_level_cube(_faces(cube, f"diffuse cube {k}", size)))
+        self.diffuse_roughness = roughness
+
+    @property
+    def diffuse_cubes(self) -> list[moderngl.TextureCube]:
+        """One cube per :attr:`diffuse_roughness` node (the irradiance cube when the environment has none)."""
+        return self.diffuse or [self.irradiance]
 
     def radiance_cube(self) -> moderngl.TextureCube:
         """The ``radiance`` cube (skybox radiance + box mip chain), built on the first call, then kept.
@@ -127,6 +155,9 @@ class GpuEnvironment:
         return tex
 
     def release(self) -> None:
+        for tex in self.diffuse:
+            tex.release()
+        self.diffuse = []
         for name in ("skybox", "irradiance", "specular", "radiance", "brdf_lut", "brdf_moments"):
             tex = getattr(self, name)
             if tex is not None:

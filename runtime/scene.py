@@ -76,7 +76,11 @@ class Environment:
     E/π (the radiance a white Lambertian reflects); specular: mip chain of
     (6, n, n, 4) float16, mip m at perceptual roughness m/(levels−1);
     brdf_lut (S, S, 2) float32 split-sum (scale A, bias B), x = NdotV,
-    y = perceptual roughness, row 0 at roughness 0.
+    y = perceptual roughness, row 0 at roughness 0; diffuse: K cubes (6, M, M, 4)
+    float16, cube k the environment through the BRDF's diffuse kernel at perceptual
+    roughness ``diffuse_roughness[k]`` (ascending, 0 first, 1 last; bake/ibl/diffuse.py),
+    which the lighting interpolates in roughness. Without them (``diffuse == ()``, e.g. a
+    hand-made environment) the diffuse is lit by ``irradiance`` at every roughness.
     """
 
     skybox: np.ndarray
@@ -85,6 +89,8 @@ class Environment:
     specular: tuple[np.ndarray, ...]
     brdf_lut: np.ndarray
     intensity: float = 1.0  # scale applied to the environment's radiance at runtime (skybox and IBL)
+    diffuse: tuple[np.ndarray, ...] = ()
+    diffuse_roughness: tuple[float, ...] = ()
 
 
 @dataclass
@@ -177,7 +183,9 @@ def load_scene(pack) -> Scene:
         environment = Environment(
             skybox=array("env/skybox"), irradiance_sh=array("env/irradiance_sh"), irradiance=array("env/irradiance"),
             specular=tuple(array(f"env/specular/{m}") for m in range(env["levels"])), brdf_lut=array("env/brdf_lut"),
-            intensity=float(env.get("intensity", 1.0)))
+            intensity=float(env.get("intensity", 1.0)),
+            diffuse=tuple(array(f"env/diffuse/{k}") for k in range(len(env["diffuse_roughness"]))),
+            diffuse_roughness=tuple(float(r) for r in env["diffuse_roughness"]))
     return Scene(name=record.get("name", "scene"), meshes=meshes, materials=materials, textures=textures,
                  casters=casters, full_casters=full_casters, lights=lights, views=views, environment=environment,
                  render=render)

@@ -123,6 +123,8 @@ def base_sections() -> dict[str, Section]:
     sections["env/skybox"] = Section(sky)
     sections["env/irradiance_sh"] = Section(rng.normal(0.0, 0.3, (9, 3)).astype(np.float32))
     sections["env/irradiance"] = Section(np.full((6, m, m, 4), 0.5, np.float16))
+    for k in range(2):
+        sections[f"env/diffuse/{k}"] = Section(np.full((6, m, m, 4), 0.4 + 0.1 * k, np.float16))
     sections["env/specular/0"] = Section(sky)
     sections["env/specular/1"] = Section(sky[:, ::2, ::2].copy())
     sections["env/brdf_lut"] = Section(rng.uniform(0.0, 1.0, (lut, lut, 2)).astype(np.float32))
@@ -141,7 +143,8 @@ def base_sections() -> dict[str, Section]:
                                             shadow="soft", particles=16))],
         "views": [dataclasses.asdict(View("main", eye=(0.0, 1.5, 4.0), target=(0.0, 0.5, 0.0)))],
         "environment": {"map": "env/sky.exr", "cube_size": n, "intensity": 0.5, "levels": 2,
-                        "roughness": [0.0, 1.0], "samples": [0, 64], "irradiance_size": m, "lut_size": lut,
+                        "roughness": [0.0, 1.0], "samples": [0, 64], "irradiance_size": m,
+                        "diffuse_roughness": [0.0, 1.0], "lut_size": lut,
                         "bright_texels": 0, "bright_threshold": None, "float16_clamped_texels": 0,
                         "source": {"width": 64, "height": 32, "layout": "equirect"},
                         "settings": {"base_samples": 64}},

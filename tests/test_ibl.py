@@ -294,6 +294,61 @@ def test_irradiance_cube_with_a_bright_split_matches_brute_force_over_all_texels
     assert mips_full[-1].shape == (6, 1, 1, 3)
 
 
+# --- diffuse irradiance cubes ------------------------------------------------------------------------------
+
+
+NODES = (0.0, 0.1, 0.35, 1.0)
+
+
+def test_diffuse_kernels_are_the_brdfs_diffuse_weight_and_keep_energy():
+    """w_r(μ) = (1 − e_d(μ))/(1 − e_d,avg) against the dense albedo integration of
+    tests/support/path_tracer.py (an independent estimator of the same split-sum albedos), and
+    2∫ w μ dμ = 1 (a uniform environment lights the diffuse exactly as the cosine alone)."""
+    from tests.support import path_tracer as PT
+
+    columns = 128
+    kernels = ibl.diffuse_kernels(NODES, columns, 1024)
+    mu = (np.arange(columns) + 0.5) / columns
+    np.testing.assert_allclose(2.0 / columns * (kernels * mu).sum(axis=1), 1.0, atol=1e-12)
+    for roughness, kernel in zip(NODES, kernels):
+        table = PT.albedo(max(roughness, PT.MIN_PERCEPTUAL_ROUGHNESS) ** 2 if roughness else 0.0)
+        e1, e_avg = table.a(mu) + table.b(mu), table.a_avg + table.b_avg
+        f_avg = 0.04 + 0.96 / 21
+        f_ms = f_avg * f_avg * e_avg / (1 - f_avg * (1 - e_avg))
+        e_d = 0.04 * table.a(mu) + table.b(mu) + f_ms * (1 - e1)
+        e_d_avg = 0.04 * table.a_avg + table.b_avg + f_ms * (1 - e_avg)
+        np.testing.assert_allclose(kernel, (1 - e_d) / (1 - e_d_avg), atol=0.01, err_msg=f"roughness {roughness}")
+    # a smooth dielectric's Fresnel takes most of the grazing light; a rough one's kernel is nearly flat
+    assert np.interp(0.05, mu, kernels[0]) < 0.3
+    assert 0.9 < np.interp(0.05, mu, kernels[-1]) < 1.0
+
+
+def test_diffuse_cubes_match_brute_force_and_keep_a_uniform_environment():
+    rng = np.random.default_rng(11)
+    n = 32
+    cube = (0.2 + rng.random((6, n, n, 3))).astype(np.float32)
+    cube[2, 5, 9] = 3000.0  # a sun, split off and summed exactly
+    clamped, bright = ibl.split_bright(cube, 16 * ibl.mean_brightness(cube))
+    got = ibl.diffuse_cubes(ibl.box_mip_chain(clamped), NODES, 8, 32, bright, 128, 512).reshape(len(NODES), -1, 3)
+    kernels = ibl.diffuse_kernels(NODES, 128, 512)
+    src = face_directions(n).reshape(-1, 3)
+    weights = texel_weights(n)
+    out = face_directions(8).reshape(-1, 3)
+    cos = np.maximum(out @ src.T, 0)
+    mu = (np.arange(128) + 0.5) / 128
+    for k, kernel in enumerate(kernels):
+        kernel_weight = cos * np.interp(cos, mu, kernel) * weights
+        truth = kernel_weight @ cube.reshape(-1, 3).astype(np.float64) / np.pi
+        np.testing.assert_allclose(got[k], truth, rtol=0.01, err_msg=f"node {k}")
+    # grazing light: the smooth node is darker than the rough one where the sun is low
+    sun = src[np.ravel_multi_index((2, 5, 9), (6, n, n))]
+    low = np.flatnonzero((out @ sun > 0.05) & (out @ sun < 0.25))
+    assert low.size and np.all(got[0, low, 0] < got[-1, low, 0])
+    uniform = np.full((6, 16, 16, 3), 0.7, np.float32)
+    flat = ibl.diffuse_cubes(ibl.box_mip_chain(uniform), NODES, 8, 16, None, 128, 512)
+    np.testing.assert_allclose(flat, 0.7, rtol=1e-5)
+
+
 # --- BRDF LUT -----------------------------------------------------------------------------------------------
 
 
@@ -637,7 +692,7 @@ def test_pack_holds_the_ibl_sections_and_the_runtime_loads_them(env_bake):
     report, log, _ = env_bake
     assert "environment" in report.ran and "brdf lut" in report.ran
     assert "specular mip 1/2: 16² faces, roughness 0.293" in log and "specular mip 2/2: 8² faces" in log
-    assert {"ibl_cube", "ibl_sh", "ibl_irradiance", "ibl_specular", "ibl_lut"} <= set(report.timings)
+    assert {"ibl_cube", "ibl_sh", "ibl_irradiance", "ibl_diffuse", "ibl_specular", "ibl_lut"} <= set(report.timings)
     with open_pack(report.pack) as pack:
         shapes = {name: (pack.array(name).shape, pack.array(name).dtype.str) for name in pack.names("env/")}
         assert shapes == {
@@ -645,9 +700,11 @@ def test_pack_holds_the_ibl_sections_and_the_runtime_loads_them(env_bake):
             "env/irradiance": ((6, 32, 32, 4), "<f2"), "env/specular/0": ((6, 32, 32, 4), "<f2"),
             "env/specular/1": ((6, 16, 16, 4), "<f2"), "env/specular/2": ((6, 8, 8, 4), "<f2"),
             "env/brdf_lut": ((128, 128, 2), "<f4"),
+            **{f"env/diffuse/{k}": ((6, 32, 32, 4), "<f2") for k in range(len(ibl.IBLSettings().diffuse_roughness))},
         }
         environment = load_scene(pack).environment
         assert len(environment.specular) == 3 and np.array_equal(environment.specular[0], environment.skybox)
+        assert environment.diffuse_roughness == ibl.IBLSettings().diffuse_roughness
         record = pack.json("scene")["environment"]
         assert record["levels"] == 3 and record["roughness"] == [0.0, 1.0 - np.sqrt(0.5), 1.0] and record["bright_texels"] > 0
         assert pack.metadata["settings"]["steps"]["environment"] == steps.ENVIRONMENT_VERSION
@@ -735,9 +792,11 @@ def test_compiled_kernels_give_the_same_bytes_on_one_thread_and_on_all():
     try:
         numba.set_num_threads(1)
         serial = [m.tobytes() for m in ibl.prefilter_chain(cube, mips, 3, bright=bright)] + [ibl.brdf_lut(32, 64).tobytes()]
+        serial.append(ibl.diffuse_cubes(mips, NODES, 8, 16, bright, 32, 64).tobytes())
     finally:
         numba.set_num_threads(threads)
     parallel = [m.tobytes() for m in ibl.prefilter_chain(cube, mips, 3, bright=bright)] + [ibl.brdf_lut(32, 64).tobytes()]
+    parallel.append(ibl.diffuse_cubes(mips, NODES, 8, 16, bright, 32, 64).tobytes())
     assert serial == parallel
 
 

@@ -88,6 +88,15 @@ RECORD_CASES = [
     (setter(["views", 0, "near"], 0), "views[0].near: must be > 0, got 0"),
     (setter(["render", "ssr", "steps"], 0), "render.ssr.steps: must be in [1, 1024], got 0"),
     (setter(["environment", "intensity"], -2), "environment.intensity: must be ≥ 0, got -2"),
+    (dropper(["environment", "diffuse_roughness"]), "environment.diffuse_roughness: is required"),
+    (setter(["environment", "diffuse_roughness"], [0.0, 0.5]),
+     "environment.diffuse_roughness: must start at 0 and end at 1, got 0.0 … 0.5"),
+    (setter(["environment", "diffuse_roughness"], [0.0, 1.0, 1.0]),
+     "environment.diffuse_roughness: must increase strictly"),
+    (setter(["environment", "diffuse_roughness"], [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 1.0]),
+     "environment.diffuse_roughness: must have 1 to 6 items, got 7"),
+    (setter(["environment", "diffuse_roughness"], [0.0, 0.3, 1.0]),
+     "environment: section 'env/diffuse/2' is missing"),
     (setter(["environment", "cube_size"], 48), "environment.cube_size: must be a power of two from 16 to 4096"),
     # keys
     (dropper(["lights", 0, "name"]), "lights[0].name: is required"),
@@ -158,7 +167,9 @@ ARRAY_CASES = [
     (_replace("shadow_centers", lambda a: a[:0]), "casters: section 'shadow_centers' must have shape (1, 3), got (0, 3)"),
     (lambda sections: sections.pop("env/brdf_lut"), "environment: section 'env/brdf_lut' is missing"),
     (lambda sections: sections.update({"env/specular/2": sections["env/specular/1"]}),
-     "environment.levels: section 'env/specular/2' is not one of the 2 mips or maps"),
+     "environment.levels: section 'env/specular/2' is not one of the 2 mips, the 2 diffuse cubes or the maps"),
+    (_poison("env/diffuse/1", 5, np.nan), "environment: section 'env/diffuse/1' holds NaN or infinite values"),
+    (_replace("env/diffuse/0", lambda a: a[:, :2, :2]), "environment: section 'env/diffuse/0' must have shape (6, 4, 4, 4)"),
 ]
 
 

@@ -165,6 +165,29 @@ def test_specular_mip_follows_the_shared_roughness_mapping(gl_context, lut):
                                np.linspace(0, 1, 11), atol=1e-12)
 
 
+def test_diffuse_cubes_are_interpolated_linearly_in_roughness(gl_context, lut):
+    """Diffuse cube k filled with k + 1 (nodes 0, 0.35, 1), everything else 1: a white dielectric of
+    roughness r shows the specular and multiple-scattering terms of a uniform environment plus
+    (1 − e_d) × D(r), D the hat-weighted mix of the two nodes around r."""
+    nodes = (0.0, 0.35, 1.0)
+    env = P.constant_environment(1.0, lut=lut, diffuse_roughness=nodes, diffuse_values=(1.0, 2.0, 3.0))
+    roughness = (0.1, 0.35, 0.6, 0.9)
+    scene = _grid_scene(env, metallic=(0.0,), roughness=roughness)
+    scene.views = [View("row", (0.0, 0.0, 9.0), (0.0, 0.0, 0.0), fov=16.0)]
+    out = _render(gl_context, scene, (128, 48), aovs=["beauty", "position", "normal", "albedo", "material"])
+    covered, s = _shading_inputs(out)
+    beauty = out["beauty"][..., 0].astype(np.float64)[covered]
+    n_dot_v = np.maximum(np.sum(s["n"] * s["v"], axis=1), P.MIN_N_DOT_V)
+    a = P.albedos(s["base"], s["metallic"], P.lut_lookup(lut, n_dot_v, s["roughness"]),
+                  P.moments_lookup(lut, s["roughness"]))
+    d = np.interp(s["roughness"], nodes, (1.0, 2.0, 3.0))
+    expected = a["fss_ess"][:, 0] + a["f_ms"][:, 0] * (1 - a["e_v"]) + (1 - a["e_d"]) * s["base"][:, 0] * d
+    relative = np.abs(beauty - expected) / expected
+    print(f"\n[diffuse nodes] max relative error {relative.max():.5f} over {covered.sum()} px")
+    assert relative.max() < 0.01
+    assert np.ptp(d) > 1.0  # the spheres really sit between different nodes
+
+
 # ----------------------------------------------------------------------------- point light vs numpy
 
 def test_point_light_matches_numpy_brdf(gl_context):

@@ -118,12 +118,13 @@ def room():
 
 
 #: (metallic, roughness) → bounds on the mean and 95th-percentile relative error of the sphere in the small
-#: configuration; measured 8.3 / 25.9 %, 7.7 / 23.3 %, 5.1 / 14.7 %, 4.6 / 11.5 % (dielectric) and
+#: configuration; measured 3.9 / 9.2 %, 3.4 / 8.6 %, 4.5 / 9.9 %, 4.2 / 11.4 % (dielectric, with the diffuse
+#: cubes; 8.3 / 25.9 %, 7.7 / 23.3 %, 5.1 / 14.7 %, 4.6 / 11.5 % with the plain irradiance) and
 #: 16.7 / 64.8 %, 11.8 / 38.6 %, 23.0 / 69.0 %, 22.4 / 59.7 % (metal) for roughness 0.05, 0.2, 0.5, 1.
 #: The metals are the split sum's limit under windows and a sun (docs/runtime.md).
-MEAN_BOUNDS = {(0.0, 0.05): 0.11, (0.0, 0.2): 0.10, (0.0, 0.5): 0.07, (0.0, 1.0): 0.065,
+MEAN_BOUNDS = {(0.0, 0.05): 0.052, (0.0, 0.2): 0.046, (0.0, 0.5): 0.06, (0.0, 1.0): 0.056,
                (1.0, 0.05): 0.22, (1.0, 0.2): 0.16, (1.0, 0.5): 0.30, (1.0, 1.0): 0.30}
-P95_BOUNDS = {(0.0, 0.05): 0.35, (0.0, 0.2): 0.32, (0.0, 0.5): 0.20, (0.0, 1.0): 0.16,
+P95_BOUNDS = {(0.0, 0.05): 0.123, (0.0, 0.2): 0.115, (0.0, 0.5): 0.132, (0.0, 1.0): 0.152,
               (1.0, 0.05): 0.85, (1.0, 0.2): 0.52, (1.0, 0.5): 0.90, (1.0, 1.0): 0.80}
 
 
@@ -141,6 +142,8 @@ def test_environment_lighting_against_the_reference(gl_context, room):
         assert r.noise < 0.06
         assert r.mean <= MEAN_BOUNDS.get(key, 1.0), key
         assert r.p95 <= P95_BOUNDS.get(key, 10.0), key
+        if key[0] == 0.0:  # the dielectrics are at the reference's own noise
+            assert r.mean < 1.1 * r.noise, (key, r.mean, r.noise)
 
 
 def test_point_light_against_the_reference(gl_context):
@@ -180,12 +183,12 @@ def test_dominant_direction_against_the_mirror_direction(gl_context, room, monke
 
 
 #: Filtered importance sampling at 64 samples (``ibl_specular = "importance"``), small configuration:
-#: (metallic, roughness) → bounds on mean / p95 / N·V < 0.3; measured 8.2 / 25.4 / 7.9 %, 7.5 / 22.9 / 7.2 %,
-#: 4.5 / 10.9 / 4.3 %, 4.2 / 10.4 / 7.1 % (dielectric) and 1.8 / 3.6 / 1.4 %, 10.3 / 29.5 / 8.5 %,
+#: (metallic, roughness) → bounds on mean / p95 / N·V < 0.3; measured 3.8 / 9.3 / 3.5 %, 3.0 / 8.3 / 1.6 %,
+#: 3.8 / 9.0 / 3.3 %, 4.2 / 10.6 / 6.7 % (dielectric, with the diffuse cubes) and 1.8 / 3.6 / 1.4 %, 10.3 / 29.5 / 8.5 %,
 #: 10.4 / 29.9 / 10.7 %, 9.8 / 29.0 / 8.9 % (metal) for roughness 0.05, 0.2, 0.5, 1 (docs/runtime.md,
 #: "Filtered importance sampling"); bounds about a third above.
-IMPORTANCE_BOUNDS = {(0.0, 0.05): (0.11, 0.34, 0.105), (0.0, 0.2): (0.10, 0.31, 0.096),
-                     (0.0, 0.5): (0.06, 0.145, 0.058), (0.0, 1.0): (0.056, 0.14, 0.095),
+IMPORTANCE_BOUNDS = {(0.0, 0.05): (0.051, 0.124, 0.047), (0.0, 0.2): (0.045, 0.11, 0.04),
+                     (0.0, 0.5): (0.051, 0.12, 0.045), (0.0, 1.0): (0.056, 0.141, 0.09),
                      (1.0, 0.05): (0.024, 0.048, 0.019), (1.0, 0.2): (0.137, 0.39, 0.113),
                      (1.0, 0.5): (0.14, 0.40, 0.143), (1.0, 1.0): (0.13, 0.39, 0.12)}
 

@@ -32,7 +32,8 @@ One module per concept; this package re-exports their public names, so
 from bake.ibl.bright import BrightTexels, mean_brightness, split_bright
 from bake.ibl.cube import CubeChain, direction_to_face, face_axes, pad_cube
 from bake.ibl.ggx import ggx_d, ggx_half_vectors, hammersley, tangent_frames
-from bake.ibl.irradiance import irradiance_cube
+from bake.ibl.diffuse import diffuse_cubes, diffuse_kernels
+from bake.ibl.irradiance import irradiance_cube, zonal_cubes
 from bake.ibl.lut import brdf_lut, ggx_visible_normals, smith_ggx_correlated_vis, smith_lambda
 from bake.ibl.mips import box_mip_chain
 from bake.ibl.prefilter import (
@@ -68,7 +69,8 @@ __all__ = [
     "BrightTexels", "mean_brightness", "split_bright",
     "CubeChain", "direction_to_face", "face_axes", "pad_cube", "texel_solid_angles",
     "ggx_d", "ggx_half_vectors", "hammersley", "tangent_frames",
-    "irradiance_cube",
+    "diffuse_cubes", "diffuse_kernels",
+    "irradiance_cube", "zonal_cubes",
     "brdf_lut", "ggx_visible_normals", "smith_ggx_correlated_vis", "smith_lambda",
     "box_mip_chain",
     "DEFAULT_LOD_OFFSET", "SpecularSamples", "bright_specular", "ggx_lobe_norm", "prefilter_chain",

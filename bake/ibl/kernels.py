@@ -1,4 +1,5 @@
-"""Compiled (numba) inner loops of the specular prefilter: one texel per iteration, a fixed order of operations.
+"""Compiled (numba) inner loops of the IBL bake (the specular prefilter, the LUT, the diffuse cubes): one
+texel per iteration, a fixed order of operations.
 
 Why numba and not bigger numpy arrays: the prefilter is a gather (two bilinear
 lookups per sample at a data-dependent face and level), and in numpy every
@@ -178,3 +179,36 @@ def brdf_lut_cells(r, cos_phi, sin_phi, out):
                     sum_b += fc * g
             out[row, col, 0] = sum_a / count
             out[row, col, 1] = sum_b / count
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def zonal_convolution(normals, directions, weights, radiance, kernels, out):
+    """out[k, o] = Σ_s L_s w_k(μ) μ ω_s / Σ_s w_k(μ) μ ω_s over the texels with μ = n_o·d_s > 0.
+
+    ``normals`` (O, 3) and ``directions`` (S, 3) float64 unit vectors, ``weights`` (S,) float64 solid
+    angles, ``radiance`` (S, C) float64, ``kernels`` (K, J) float64 w_k tabulated at μ = (j + 0.5)/J
+    (linear between the samples, clamped outside), ``out`` (K, O, C) float64. Every output texel sums
+    its sources in order, in float64, for all K kernels in one pass over them.
+    """
+    count, samples = kernels.shape
+    channels = radiance.shape[1]
+    for o in prange(normals.shape[0]):
+        nx, ny, nz = normals[o, 0], normals[o, 1], normals[o, 2]
+        total = np.zeros((count, channels))
+        norm = np.zeros(count)
+        for s in range(directions.shape[0]):
+            mu = nx * directions[s, 0] + ny * directions[s, 1] + nz * directions[s, 2]
+            if mu <= 0.0:
+                continue
+            position = min(max(mu * samples - 0.5, 0.0), samples - 1.0)
+            j = min(int(position), samples - 2)
+            frac = position - j
+            base = mu * weights[s]
+            for k in range(count):
+                w = base * (kernels[k, j] + frac * (kernels[k, j + 1] - kernels[k, j]))
+                norm[k] += w
+                for c in range(channels):
+                    total[k, c] += w * radiance[s, c]
+        for k in range(count):
+            for c in range(channels):
+                out[k, o, c] = total[k, c] / norm[k]

@@ -79,18 +79,23 @@ def brdf_lut_numpy(size: int = 128, samples: int = 1024) -> np.ndarray:
     B = mean[Fc G], Fc = (1 − V·H)⁵.
     """
     cells = (np.arange(size, dtype=np.float64) + 0.5) / size
-    n_dot_v = cells[:, None]  # columns, broadcast against samples
-    v = np.concatenate([np.sqrt(1.0 - n_dot_v * n_dot_v), np.zeros_like(n_dot_v), n_dot_v], axis=1)
-    xi = hammersley(samples)
     lut = np.empty((size, size, 2), dtype=np.float32)
     for row, roughness in enumerate(cells):
-        alpha = roughness * roughness
-        h = ggx_visible_normals(v, xi, alpha)  # (S, K, 3)
-        v_dot_h = np.maximum(np.einsum("sk,sjk->sj", v, h), 0.0)
-        n_dot_l = 2.0 * v_dot_h * h[..., 2] - n_dot_v
-        lambda_v = smith_lambda(n_dot_v, alpha)
-        g = np.where(n_dot_l > 0.0, (1.0 + lambda_v) / (1.0 + lambda_v + smith_lambda(n_dot_l, alpha)), 0.0)
-        fc = (1.0 - v_dot_h) ** 5
-        lut[row, :, 0] = ((1.0 - fc) * g).mean(axis=1)
-        lut[row, :, 1] = (fc * g).mean(axis=1)
+        lut[row] = split_sum_row(roughness, size, samples)
     return lut
+
+
+def split_sum_row(roughness: float, columns: int, samples: int) -> np.ndarray:
+    """(columns, 2) float64 (A, B) of :func:`brdf_lut_numpy` for one perceptual ``roughness``, at
+    N·V = (c + 0.5)/columns; ``samples`` Hammersley visible normals per cell (the LUT's own formulas,
+    for roughness values between its rows)."""
+    n_dot_v = ((np.arange(columns, dtype=np.float64) + 0.5) / columns)[:, None]  # broadcast against samples
+    v = np.concatenate([np.sqrt(1.0 - n_dot_v * n_dot_v), np.zeros_like(n_dot_v), n_dot_v], axis=1)
+    alpha = roughness * roughness
+    h = ggx_visible_normals(v, hammersley(samples), alpha)  # (S, K, 3)
+    v_dot_h = np.maximum(np.einsum("sk,sjk->sj", v, h), 0.0)
+    n_dot_l = 2.0 * v_dot_h * h[..., 2] - n_dot_v
+    lambda_v = smith_lambda(n_dot_v, alpha)
+    g = np.where(n_dot_l > 0.0, (1.0 + lambda_v) / (1.0 + lambda_v + smith_lambda(n_dot_l, alpha)), 0.0)
+    fc = (1.0 - v_dot_h) ** 5
+    return np.stack([((1.0 - fc) * g).mean(axis=1), (fc * g).mean(axis=1)], axis=-1)

@@ -22,6 +22,9 @@ class IBLSettings:
     firefly_max_texels: int = 1024  # at most this many texels are split off
     lut_size: int = 128  # S
     lut_samples: int = 1024
+    # perceptual roughness of each diffuse irradiance cube (bake/ibl/diffuse.py): 0 first, 1 last,
+    # closer together where the dielectric's kernel changes fastest
+    diffuse_roughness: tuple[float, ...] = (0.0, 0.1, 0.2, 0.35, 0.5, 1.0)
     # the roughness ↔ mip mapping the specular chain is baked for (penumbra_core.ibl): not a knob, but
     # part of the cache key, so that a chain baked for another mapping is baked again
     roughness_mapping: str = ROUGHNESS_MAPPING

@@ -2,7 +2,7 @@
 
 Inputs: the G-buffer's ``position``, ``normal``, ``albedo``, ``material``;
 each light's ``visibility:<light>`` (R32F, from whatever shadow pass the
-light uses); the environment's ``irradiance`` and ``specular`` cubes and
+light uses); the environment's ``irradiance``, ``diffuse`` and ``specular`` cubes and
 ``brdf_lut`` (a :class:`~runtime.gpu_environment.GpuEnvironment`, or None).
 Outputs (:data:`OUTPUTS`):
 
@@ -27,8 +27,9 @@ n·l) and its per-roughness moments (a second, 1 × S texture). A point light of
 ``color`` × ``intensity`` gives irradiance ``color·intensity·n·l / d²`` at
 distance d, times its visibility. IBL (``shaders/lighting/environment.frag``):
 specular = prefiltered(R, lod = r(2 − r)·(levels − 1)) × (F0·A + B),
-multiple = F_ms (1 − E) × irradiance-cube(n), diffuse = (1 − metallic)
-(1 − e_d) base colour × irradiance-cube(n) (which holds E/π). R is the mirror
+multiple = F_ms (1 − E) × irradiance-cube(n) (which holds E/π), diffuse = (1 − metallic)
+(1 − e_d) base colour × D_r(n), the environment's diffuse cubes (the radiance through the BRDF's
+diffuse kernel at roughness nodes, bake/ibl/diffuse.py) interpolated linearly in roughness. R is the mirror
 direction, or the specular dominant direction when ``dominant_direction``.
 With ``ibl_specular.specular == "importance"`` (and an environment) the
 prefiltered lookup becomes filtered importance sampling
@@ -56,6 +57,7 @@ from pathlib import Path
 import moderngl
 import numpy as np
 
+from penumbra_core.ibl import MAX_DIFFUSE_CUBES
 from penumbra_core.render_settings import IBLSpecularSettings
 from runtime.camera import Camera
 from runtime.frame import Output, RenderPass, create_textures
@@ -75,7 +77,9 @@ OUTPUTS = (
 )
 GBUFFER_INPUTS = ("position", "normal", "albedo", "material")
 _ENV_UNITS = {"u_irradiance": 4, "u_specular": 5, "u_brdf_lut": 6, "u_brdf_moments": 7}
-_RADIANCE_UNIT = 8
+#: Units of the diffuse irradiance cubes (``u_diffuse[k]``), one per roughness node.
+_DIFFUSE_UNITS = tuple(range(8, 8 + MAX_DIFFUSE_CUBES))
+_RADIANCE_UNIT = 8 + MAX_DIFFUSE_CUBES
 _VISIBILITY_UNIT = 4
 _DIRECT_LUT_UNITS = {"u_brdf_lut": 5, "u_brdf_moments": 6}
 #: Look the prefiltered cube up along the specular dominant direction (Lagarde & de Rousiers 2014)
@@ -175,10 +179,17 @@ class LightingPass(RenderPass):
             env.specular.use(_ENV_UNITS["u_specular"])
             env.brdf_lut.use(_ENV_UNITS["u_brdf_lut"])
             values["u_specular_levels"] = env.levels
+            cubes = env.diffuse_cubes
+            for k, unit in enumerate(_DIFFUSE_UNITS):
+                cubes[min(k, len(cubes) - 1)].use(unit)  # unused units get a cube too: one sampler type each
+            nodes = env.diffuse_roughness
+            values.update(u_diffuse_count=len(nodes),
+                          u_diffuse_roughness=tuple(nodes) + (1.0,) * (MAX_DIFFUSE_CUBES - len(nodes)))
         self._lut_textures[1].use(_ENV_UNITS["u_brdf_moments"])
         # The samplers get their units even without an environment: two sampler types left on
         # unit 0 make the draw an invalid operation.
         values.update(_ENV_UNITS)
+        values["u_diffuse"] = _DIFFUSE_UNITS
         values.update(u_environment_intensity=1.0 if env is None else float(env.environment.intensity),
                       u_has_environment=int(env is not None), u_ambient=self.ambient,
                       u_dominant_direction=int(self.dominant_direction),

@@ -5,12 +5,13 @@
 // specular = prefiltered(R, lod = specular_lod(roughness)) * (F0 A + B)   single scattering; R the
 //            mirror direction (or the dominant direction with u_dominant_direction = 1)
 // multiple = F_ms (1 - E(n.v)) * irradiance(n)         the Kulla-Conty lobe (diffuse-shaped)
-// diffuse  = (1 - metallic) base colour (1 - e_d(n.v)) * irradiance(n)   (the cube holds E / pi)
+// diffuse  = (1 - metallic) base colour (1 - e_d(n.v)) * D_r(n)   D_r: the environment through the
+//            diffuse kernel (1 - e_d(n.l)) / (1 - e_d_avg) of roughness r (the diffuse cubes, linear in r)
 // with e_d = 0.04 A + B + F_ms(0.04) (1 - E): what the dielectric's specular layers do not reflect
 // enters its diffuse layer.
-// Both irradiance terms take the cosine-weighted (1 - E(n.l)) / (1 - E_avg) of the BRDF as 1,
-// which is exact in a uniform environment: a white dielectric and a white metal under radiance L
-// reflect L at every roughness. env_specular = the single-scattering term alone, the one the
+// The multiple-scattering term takes its kernel (1 - E(n.l)) / (1 - E_avg) as 1 (measured: weighting
+// it does not help, docs/runtime.md). Both are exact in a uniform environment: a white dielectric and
+// a white metal under radiance L reflect L at every roughness. env_specular = the single-scattering term alone, the one the
 // reflection composite replaces by (F0 A + B) x reflection.
 // With IMPORTANCE = 1 the prefiltered lookup is replaced by filtered importance sampling of the
 // box-filtered radiance cube (lighting/ibl_importance.glsl), still times (F0 A + B):
@@ -28,6 +29,9 @@ uniform sampler2D u_normal;      // RGBA16F world unit normal, facing the camera
 uniform sampler2D u_albedo;      // RGBA16F linear base colour
 uniform sampler2D u_material;    // RGBA8 r metallic, g perceptual roughness
 uniform samplerCube u_irradiance; // E / pi, linear
+uniform samplerCube u_diffuse[MAX_DIFFUSE_CUBES];     // D_r / pi at roughness u_diffuse_roughness[k], linear
+uniform float u_diffuse_roughness[MAX_DIFFUSE_CUBES]; // ascending, 0 first, 1 last; unused ones ignored
+uniform int u_diffuse_count;                          // cubes in use, 1 .. MAX_DIFFUSE_CUBES
 uniform samplerCube u_specular;   // prefiltered radiance, mip m at roughness m / (levels - 1)
 uniform sampler2D u_brdf_lut;     // RG split-sum (A, B)
 uniform sampler2D u_brdf_moments; // RG (A_avg, B_avg) per roughness
@@ -44,6 +48,18 @@ uniform int u_samples;            // GGX visible-normal samples per pixel
 uniform int u_fresnel_weights;    // 1: the weights carry F(v.h) (per channel)
 uniform float u_lod_bias;         // added to 0.5 log2(Omega_s / Omega_p)
 #endif
+
+// The environment through the diffuse kernel of this roughness (its two nearest nodes, linearly).
+vec3 diffuse_irradiance(vec3 n, float roughness)
+{
+    vec3 sum = vec3(0.0);
+    for (int k = 0; k < MAX_DIFFUSE_CUBES; ++k) {
+        float w = diffuse_node_weight(k, roughness, u_diffuse_roughness, u_diffuse_count);
+        if (w > 0.0)
+            sum += w * textureLod(u_diffuse[k], n, 0.0).rgb;
+    }
+    return sum;
+}
 
 layout(location = 0) out vec4 out_color;
 layout(location = 1) out vec4 out_env_specular;  // the specular term alone, for the reflection composite
@@ -66,10 +82,12 @@ void main()
     float n_dot_v = max(dot(n, v), MIN_N_DOT_V);
 
     vec3 irradiance_over_pi;
+    vec3 diffuse_over_pi;
     vec3 prefiltered;
     vec2 ab;
     if (u_has_environment != 0) {
         irradiance_over_pi = u_environment_intensity * texture(u_irradiance, n).rgb;
+        diffuse_over_pi = u_environment_intensity * diffuse_irradiance(n, roughness);
         vec3 r = reflect(-v, n);
         if (u_dominant_direction != 0)
             r = specular_dominant_direction(n, r, roughness);
@@ -85,13 +103,14 @@ void main()
         ab = brdf_lut_lookup(u_brdf_lut, n_dot_v, roughness);
     } else {
         irradiance_over_pi = u_ambient;
+        diffuse_over_pi = u_ambient;
         prefiltered = u_ambient;
         ab = brdf_approx(n_dot_v, roughness);
     }
     Albedos albedos = brdf_albedos(base_color, metallic, ab, brdf_moments_lookup(u_brdf_moments, roughness));
     vec3 specular = prefiltered * albedos.fss_ess;
     vec3 multiple = albedos.f_ms * (1.0 - albedos.e_v) * irradiance_over_pi;
-    vec3 diffuse = (1.0 - metallic) * (1.0 - albedos.e_d) * base_color * irradiance_over_pi;
+    vec3 diffuse = (1.0 - metallic) * (1.0 - albedos.e_d) * base_color * diffuse_over_pi;
     out_color = vec4(diffuse + multiple + specular, 1.0);
     out_env_specular = vec4(specular, 1.0);
 }

@@ -49,3 +49,23 @@ vec2 brdf_approx(float n_dot_v, float perceptual_roughness)
     float a004 = min(r.x * r.x, exp2(-9.28 * n_dot_v)) * r.x + r.y;
     return vec2(-1.04, 1.04) * a004 + r.zw;
 }
+
+// Diffuse irradiance cubes (bake/ibl/diffuse.py): cube k holds D_r(n) = int L(l) w_r(n.l) (n.l)+ dl / pi
+// at perceptual roughness nodes[k] (ascending, 0 first, 1 last), w_r the BRDF's diffuse kernel
+// (1 - e_d(mu)) / (1 - e_d_avg). The lighting interpolates D linearly in roughness between the two
+// nodes around r: this is node k's weight. Keep MAX_DIFFUSE_CUBES in step with
+// penumbra_core.ibl.MAX_DIFFUSE_CUBES.
+const int MAX_DIFFUSE_CUBES = 6;
+
+float diffuse_node_weight(int k, float perceptual_roughness, float nodes[MAX_DIFFUSE_CUBES], int count)
+{
+    if (k >= count)
+        return 0.0;
+    if (count == 1)
+        return 1.0;
+    float r = clamp(perceptual_roughness, 0.0, 1.0);
+    float node = nodes[k];
+    if (r >= node)
+        return k == count - 1 ? 1.0 : max(0.0, 1.0 - (r - node) / (nodes[k + 1] - node));
+    return k == 0 ? 1.0 : max(0.0, 1.0 - (node - r) / (node - nodes[k - 1]));
+}

@@ -73,6 +73,8 @@ def bake_room(size: int = 64, settings: ibl.IBLSettings | None = None, lut: np.n
     clamped, bright = ibl.split_bright(cube, settings.firefly_threshold * mean, settings.firefly_max_texels)
     mips = ibl.box_mip_chain(clamped)
     irradiance = ibl.irradiance_cube(mips, settings.irradiance_size, settings.irradiance_source, bright)
+    diffuse = ibl.diffuse_cubes(mips, settings.diffuse_roughness, settings.irradiance_size,
+                                settings.irradiance_source, bright, settings.lut_size, settings.lut_samples)
     levels = ibl.specular_levels(size, settings.smallest_mip)
     specular = ibl.prefilter_chain(cube, mips, levels, base_samples=settings.base_samples,
                                    max_samples=settings.max_samples, lod_offset=settings.lod_offset, bright=bright)
@@ -80,7 +82,9 @@ def bake_room(size: int = 64, settings: ibl.IBLSettings | None = None, lut: np.n
     return Environment(skybox=skybox, irradiance_sh=ibl.project_sh9(cube).astype(np.float32),
                        irradiance=_rgba16(irradiance),
                        specular=tuple(skybox if m == 0 else _rgba16(mip) for m, mip in enumerate(specular)),
-                       brdf_lut=ibl.brdf_lut(settings.lut_size, settings.lut_samples) if lut is None else lut)
+                       brdf_lut=ibl.brdf_lut(settings.lut_size, settings.lut_samples) if lut is None else lut,
+                       diffuse=tuple(_rgba16(cube) for cube in diffuse),
+                       diffuse_roughness=tuple(settings.diffuse_roughness))
 
 
 # ----------------------------------------------------------------------------- frames

@@ -160,22 +160,30 @@ def _rgba(rgb: np.ndarray) -> np.ndarray:
 
 
 def constant_environment(radiance=1.0, size: int = 16, levels: int = 5, lut: np.ndarray | None = None,
-                         irradiance_size: int = 8, mip_values=None) -> Environment:
-    """A uniform environment of ``radiance`` (scalar or RGB): skybox, every specular mip and E/π all equal it.
+                         irradiance_size: int = 8, mip_values=None, diffuse_roughness=(0.0, 0.35, 1.0),
+                         diffuse_values=None) -> Environment:
+    """A uniform environment of ``radiance`` (scalar or RGB): skybox, every specular mip, E/π and the
+    diffuse cubes (one per ``diffuse_roughness`` node; any kernel gives L here) all equal it.
 
-    ``mip_values``: optional per-mip multipliers of the specular cube (to see which mip is sampled).
+    ``mip_values`` / ``diffuse_values``: optional per-mip / per-node multipliers of the specular and
+    diffuse cubes (to see which are sampled).
     """
     rgb = np.broadcast_to(np.asarray(radiance, np.float64), (3,))
     sh = np.zeros((9, 3), np.float32)
     sh[0] = 2.0 * np.sqrt(np.pi) * rgb
     mip_values = np.ones(levels) if mip_values is None else np.asarray(mip_values, np.float64)
+    nodes = tuple(float(r) for r in diffuse_roughness)
+    diffuse_values = np.ones(len(nodes)) if diffuse_values is None else np.asarray(diffuse_values, np.float64)
     return Environment(
         skybox=_rgba(np.broadcast_to(rgb, (6, size, size, 3))),
         irradiance_sh=sh,
         irradiance=_rgba(np.broadcast_to(rgb, (6, irradiance_size, irradiance_size, 3))),
         specular=tuple(_rgba(np.broadcast_to(rgb * mip_values[m], (6, size >> m, size >> m, 3)))
                        for m in range(levels)),
-        brdf_lut=brdf_lut() if lut is None else lut)
+        brdf_lut=brdf_lut() if lut is None else lut,
+        diffuse=tuple(_rgba(np.broadcast_to(rgb * value, (6, irradiance_size, irradiance_size, 3)))
+                      for value in diffuse_values),
+        diffuse_roughness=nodes)
 
 
 def sky_radiance(d: np.ndarray) -> np.ndarray:
