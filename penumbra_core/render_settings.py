@@ -56,15 +56,20 @@ class SSRSettings:
 
         Integers are accepted where a number is expected and stored as float.
         """
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f"unknown SSR setting{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))}")
-        for name, value in values.items():
-            problem = ssr_problem(name, value)
-            if problem:
-                raise ValueError(f"ssr.{name}: {problem}")
+        _check_values(cls, values, "SSR", "ssr", ssr_problem)
         return cls(**{name: float(value) if name in _SSR_NUMBERS else value for name, value in values.items()})
+
+
+def _check_values(cls, values: dict, label: str, prefix: str, problem_of) -> None:
+    """``ValueError`` naming the first unknown field of ``cls`` in ``values``, or the first bad value
+    (``problem_of(name, value)`` says why, as :func:`ssr_problem` does)."""
+    unknown = sorted(set(values) - {f.name for f in fields(cls)})
+    if unknown:
+        raise ValueError(f"unknown {label} setting{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))}")
+    for name, value in values.items():
+        problem = problem_of(name, value)
+        if problem:
+            raise ValueError(f"{prefix}.{name}: {problem}")
 
 
 #: Manifest ``[render]`` key → :class:`SSRSettings` field.
@@ -121,14 +126,7 @@ class IBLSpecularSettings:
     @classmethod
     def from_values(cls, values: dict) -> IBLSpecularSettings:
         """Settings from ``{field: value}`` (missing fields default); ``ValueError`` names a bad one."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f"unknown IBL setting{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))}")
-        for name, value in values.items():
-            problem = ibl_problem(name, value)
-            if problem:
-                raise ValueError(f"ibl.{name}: {problem}")
+        _check_values(cls, values, "IBL", "ibl", ibl_problem)
         return cls(**values)
 
 

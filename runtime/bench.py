@@ -105,6 +105,23 @@ def blur_comparison(ctx, renderer, light: str, clock: str, frames: int) -> dict:
         blur.release()
 
 
+def time_frames(ctx, renderer: Renderer, camera, frames: int, clock: str) -> tuple[list[float], dict[str, list[float]]]:
+    """Render ``frames`` frames: each frame's wall time (ms, ``ctx.finish()`` before and after) and
+    each step's times by label (:class:`PassTimer` with ``clock``)."""
+    frame_ms: list[float] = []
+    per_pass: dict[str, list[float]] = {}
+    for _ in range(frames):
+        timer = PassTimer(ctx, clock)
+        ctx.finish()
+        start = time.perf_counter()
+        renderer.render(camera, timer)
+        ctx.finish()
+        frame_ms.append((time.perf_counter() - start) * 1e3)
+        for name, ms in timer.times.items():
+            per_pass.setdefault(name, []).append(ms)
+    return frame_ms, per_pass
+
+
 def bench_render(pack_path: Path, *, size=DEFAULT_SIZE, view: str | None = None, frames: int = 5,
                  warmup: int = 1, clock: str | None = None) -> dict:
     ctx = create_context()
@@ -122,17 +139,7 @@ def bench_render(pack_path: Path, *, size=DEFAULT_SIZE, view: str | None = None,
                     camera = renderer.camera(view)
                     for _ in range(warmup):
                         renderer.render(camera)
-                    per_pass: dict[str, list[float]] = {}
-                    frame_ms = []
-                    for _ in range(frames):
-                        timer = PassTimer(ctx, clock)
-                        ctx.finish()
-                        start = time.perf_counter()
-                        renderer.render(camera, timer)
-                        ctx.finish()
-                        frame_ms.append((time.perf_counter() - start) * 1e3)
-                        for name, ms in timer.times.items():
-                            per_pass.setdefault(name, []).append(ms)
+                    frame_ms, per_pass = time_frames(ctx, renderer, camera, frames, clock)
                     entry = {
                         "configuration": config["name"],
                         "casters": config["casters"],

@@ -22,7 +22,8 @@ from runtime.cli import parse_count, parse_size
 from runtime.gl.context import create_context
 from runtime.gpu_environment import GpuEnvironment
 from runtime.pack import open_pack
-from runtime.renderer import PassTimer, Renderer, default_clock
+from runtime.bench import time_frames
+from runtime.renderer import Renderer, default_clock
 from runtime.scene import load_scene
 
 
@@ -51,16 +52,8 @@ def measure(pack: Path, size=(640, 360), samples=(16, 32, 64), frames: int = 5, 
             try:
                 camera = renderer.camera()
                 renderer.render(camera)
-                times: dict[str, list[float]] = {}
-                for _ in range(frames):
-                    timer = PassTimer(ctx, clock)
-                    ctx.finish()
-                    start = time.perf_counter()
-                    renderer.render(camera, timer)
-                    ctx.finish()
-                    times.setdefault("frame", []).append((time.perf_counter() - start) * 1e3)
-                    for name, ms in timer.times.items():
-                        times.setdefault(name, []).append(ms)
+                frame_ms, times = time_frames(ctx, renderer, camera, frames, clock)
+                times["frame"] = frame_ms
             finally:
                 renderer.release()
             row = {"method": ibl_specular.specular, "samples": ibl_specular.samples if ibl_specular.specular != "split_sum"
