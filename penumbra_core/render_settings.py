@@ -129,6 +129,20 @@ class IBLSpecularSettings:
         _check_values(cls, values, "IBL", "ibl", ibl_problem)
         return cls(**values)
 
+    def overridden(self, specular: str | None = None, samples: int | None = None) -> IBLSpecularSettings:
+        """These settings with ``specular`` / ``samples`` put in where given (the command line's
+        ``--ibl-specular`` / ``--ibl-samples``); ``ValueError`` names a bad one."""
+        given = {name: value for name, value in (("specular", specular), ("samples", samples)) if value is not None}
+        return type(self).from_values({**asdict(self), **given})
+
+    def toggled(self) -> IBLSpecularSettings:
+        """The other method, the sample count kept (the demo window's G key)."""
+        other = "importance" if self.specular == "split_sum" else "split_sum"
+        return type(self)(specular=other, samples=self.samples)
+
+    def label(self) -> str:
+        return "split sum" if self.specular == "split_sum" else f"importance, {self.samples} samples"
+
 
 #: Manifest ``[render]`` key → :class:`IBLSpecularSettings` field.
 IBL_MANIFEST_KEYS = {f"ibl_{f.name}": f.name for f in fields(IBLSpecularSettings)}

@@ -199,6 +199,12 @@ def add_scene_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ssr", type=parse_on_off, metavar="on|off",
                         help="screen-space reflections (default: the scene's [render] ssr; R toggles them in "
                         "the window)")
+    parser.add_argument("--ibl-specular", choices=IBL_SPECULAR_METHODS,
+                        help="environment specular: the split sum or filtered importance sampling "
+                        "(default: the scene's [render] ibl_specular; G toggles it in the window)")
+    parser.add_argument("--ibl-samples", type=parse_ibl_samples, metavar="N",
+                        help=f"samples per pixel of --ibl-specular importance, 1 to {IBL_MAX_SAMPLES} "
+                        "(default: the scene's [render] ibl_samples)")
 
 
 def scene_edit(args: argparse.Namespace):
@@ -244,12 +250,6 @@ def _add_render(commands: argparse._SubParsersAction) -> None:
     render.add_argument("--casters", choices=("lod", "full"), default="lod",
                         help="draw the reduced-LOD casters (default) or the full-resolution ones")
     add_scene_options(render)
-    render.add_argument("--ibl-specular", choices=IBL_SPECULAR_METHODS,
-                        help="environment specular: the split sum or filtered importance sampling "
-                        "(default: the scene's [render] ibl_specular)")
-    render.add_argument("--ibl-samples", type=parse_ibl_samples, metavar="N",
-                        help=f"samples per pixel of --ibl-specular importance, 1 to {IBL_MAX_SAMPLES} "
-                        "(default: the scene's [render] ibl_samples)")
     render.add_argument("--out", type=Path, required=True, help="folder for the AOV files")
     render.set_defaults(handler=_render)
 
@@ -263,7 +263,7 @@ def _demo(args: argparse.Namespace) -> int:
     if args.headless or not window.display_available():
         run_headless(args.pack, args.out, size=args.size or (960, 540), frames=args.frames, shadows=shadows,
                      debug4=args.debug4, ssr=args.ssr, ibl=args.ibl, bloom=args.bloom, exposure=args.exposure,
-                     edit_scene=edit)
+                     edit_scene=edit, ibl_specular=args.ibl_specular, ibl_samples=args.ibl_samples)
         return 0
     import dataclasses
 
@@ -278,7 +278,8 @@ def _demo(args: argparse.Namespace) -> int:
         return window.run_window(scene, size=args.size or (1280, 720), shadows=shadows,
                                  max_frames=args.max_frames, screenshot=args.screenshot, debug4=args.debug4, ssr=ssr,
                                  ibl=args.ibl, bloom=args.bloom, exposure=args.exposure,
-                                 overlay=not args.no_overlay)
+                                 overlay=not args.no_overlay,
+                                 ibl_specular=scene.render.ibl.overridden(args.ibl_specular, args.ibl_samples))
 
 
 def _add_demo(commands: argparse._SubParsersAction) -> None:

@@ -46,12 +46,13 @@ def orbit_cameras(scene: Scene, size: tuple[int, int], frames: int) -> list[Came
 def run_headless(pack_path: Path, out: Path, *, size=DEFAULT_SIZE, frames: int = DEFAULT_ORBIT_FRAMES,
                  shadows: dict[str, str] | None = None, debug4: bool = False, ssr: bool | None = None,
                  ibl: bool = True, bloom: bool = True, exposure: float = 1.0, edit_scene=None,
-                 stream=sys.stdout) -> list[Path]:
+                 stream=sys.stdout, ibl_specular: str | None = None, ibl_samples: int | None = None) -> list[Path]:
     """Write ``view_<name>.png`` for every view and ``orbit_<k>.png`` frames; returns the files.
 
     ``debug4``: also ``debug4_<name>.png``, the four-textures view (runtime/debug4.py) of every view.
     ``ssr``: reflections on or off (None: the scene's ``[render] ssr``). ``ibl``, ``bloom``,
-    ``exposure``: as the window's overlay sets them. ``edit_scene``: scene -> scene after loading
+    ``exposure``: as the window's overlay sets them. ``ibl_specular`` / ``ibl_samples``: the
+    environment specular's method and sample count (None: the scene's ``[render]``). ``edit_scene``: scene -> scene after loading
     (the light options, :func:`runtime.demo_controls.edit_lights`). Progress: a tqdm bar on a
     terminal (:func:`runtime.progress.progress`), nothing otherwise.
     """
@@ -68,7 +69,8 @@ def run_headless(pack_path: Path, out: Path, *, size=DEFAULT_SIZE, frames: int =
         try:
             settings = None if ssr is None else dataclasses.replace(scene.render.ssr, enabled=bool(ssr))
             renderer = Renderer(ctx, scene, size, shadows=shadows, ssr=settings, ibl=ibl,
-                                bloom=DEFAULT_STRENGTH if bloom else 0.0, exposure=exposure)
+                                bloom=DEFAULT_STRENGTH if bloom else 0.0, exposure=exposure,
+                                ibl_specular=scene.render.ibl.overridden(ibl_specular, ibl_samples))
             for note in renderer.notes:
                 print(f"note: {note}", file=sys.stderr)
             try:

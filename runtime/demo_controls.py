@@ -4,7 +4,7 @@
 the selected light and its position, reflections, image based lighting,
 bloom, the four-textures view, the overlay — and :meth:`DemoControls.press`
 applies one key by name (``"M"``, ``"F4"``, ``"3"``, …). A change that needs a
-new frame (SSR or IBL on/off) sets ``rebuild``; another shadow method lists the
+new frame (SSR or IBL on/off, the environment specular's method) sets ``rebuild``; another shadow method lists the
 light in ``methods_changed`` (the window calls
 :meth:`runtime.renderer.Renderer.set_shadow_method`, which rebuilds that light's
 pass only); one the current frame can take (a moved light, its intensity or
@@ -21,6 +21,7 @@ demo"):
 | arrows, Page Up / Page Down | move the selected light (x / z, y) |
 | R | screen-space reflections on/off |
 | I | image based lighting on/off |
+| G | environment specular: split sum ↔ filtered importance sampling |
 | B | bloom on/off |
 | F4 | the four-textures debug view |
 | H | the overlay (runtime/overlay.py): methods, lights, toggles, frame and pass times |
@@ -32,7 +33,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 
-from penumbra_core.render_settings import SSRSettings
+from penumbra_core.render_settings import IBLSpecularSettings, SSRSettings
 from runtime.passes.bloom import DEFAULT_STRENGTH
 from runtime.scene import SHADOW_METHODS, Light, Scene
 
@@ -70,6 +71,7 @@ class DemoControls:
     methods: dict[str, str]
     ssr: SSRSettings
     ibl: bool = True
+    ibl_specular: IBLSpecularSettings = IBLSpecularSettings()
     bloom: bool = True
     debug4: bool = False
     overlay: bool = True
@@ -88,10 +90,11 @@ class DemoControls:
     @classmethod
     def for_scene(cls, scene: Scene, shadows: dict[str, str] | None = None, ssr: SSRSettings | None = None,
                   debug4: bool = False, *, ibl: bool = True, bloom: bool = True, exposure: float = 1.0,
-                  overlay: bool = True) -> "DemoControls":
+                  overlay: bool = True, ibl_specular: IBLSpecularSettings | None = None) -> "DemoControls":
         methods = {light.name: (shadows or {}).get(light.name, light.shadow) for light in scene.lights}
         return cls(scene=dataclasses.replace(scene, lights=list(scene.lights)), methods=methods,
                    ssr=ssr if ssr is not None else scene.render.ssr, debug4=debug4, ibl=bool(ibl),
+                   ibl_specular=ibl_specular if ibl_specular is not None else scene.render.ibl,
                    bloom=bool(bloom), exposure=float(exposure), overlay=bool(overlay))
 
     @property
@@ -127,6 +130,9 @@ class DemoControls:
         elif key == "I":
             self.ibl, self.rebuild = not self.ibl, True
             self._say(f"image based lighting {'on' if self.ibl else 'off'}")
+        elif key == "G":
+            self.ibl_specular, self.rebuild = self.ibl_specular.toggled(), True
+            self._say(f"environment specular: {self.ibl_specular.label()}")
         elif key == "B":
             self.bloom = not self.bloom
             self._say(f"bloom {'on' if self.bloom else 'off'}")
@@ -136,6 +142,12 @@ class DemoControls:
             self.overlay = not self.overlay
         elif key == "P":
             self.screenshot_requested = True
+
+    def set_ibl_samples(self, samples: int) -> None:
+        """Importance-sample the environment specular with ``samples`` per pixel (the overlay's slider)."""
+        if samples != self.ibl_specular.samples:
+            self.ibl_specular = self.ibl_specular.overridden(samples=samples)
+            self.rebuild = True
 
     def set_method(self, light_name: str, method: str) -> None:
         """Draw ``light_name``'s shadow with ``method`` (the M key, the overlay's combo)."""
@@ -179,6 +191,6 @@ class DemoControls:
             mark = "*" if index == self.selected else ""
             lights.append(f"{mark}{light.name}={self.methods[light.name]}")
         parts.append(" ".join(lights))
-        parts.append(f"SSR {'on' if self.ssr.enabled else 'off'}, IBL {'on' if self.ibl else 'off'}, "
-                     f"bloom {'on' if self.bloom else 'off'}")
+        parts.append(f"SSR {'on' if self.ssr.enabled else 'off'}, IBL {'on' if self.ibl else 'off'} "
+                     f"({self.ibl_specular.label()}), bloom {'on' if self.bloom else 'off'}")
         return " | ".join(parts)

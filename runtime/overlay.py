@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import sys
 
+from penumbra_core.render_settings import IBL_MAX_SAMPLES
 from runtime.scene import SHADOW_METHODS
 
 INSTALL_HINT = "pip install 'penumbra[window]'"
@@ -153,6 +154,15 @@ class Overlay:
             changed, value = imgui.checkbox("image based lighting (I)", controls.ibl)
             if changed:
                 controls.press("I")
+            changed, value = imgui.checkbox("importance-sampled specular (G)",
+                                            controls.ibl_specular.specular == "importance")
+            if changed:
+                controls.press("G")
+            if controls.ibl_specular.specular == "importance":
+                changed, value = imgui.slider_int("samples", int(controls.ibl_specular.samples), 1,
+                                                  IBL_MAX_SAMPLES)
+                if changed:
+                    controls.set_ibl_samples(int(value))
             changed, value = imgui.checkbox("screen-space reflections (R)", controls.ssr.enabled)
             if changed:
                 controls.press("R")

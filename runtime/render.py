@@ -13,7 +13,6 @@ from pathlib import Path
 
 import numpy as np
 
-from penumbra_core.render_settings import IBLSpecularSettings
 from runtime import images
 from runtime.camera import Camera
 from runtime.errors import PenumbraError
@@ -94,12 +93,9 @@ def render_to_folder(pack_path: Path, out: Path, *, size: tuple[int, int], aovs:
             from runtime.passes.bloom import DEFAULT_STRENGTH
 
             settings = None if ssr is None else dataclasses.replace(scene.render.ssr, enabled=bool(ssr))
-            specular = {name: value for name, value in (("specular", ibl_specular), ("samples", ibl_samples))
-                        if value is not None}
             renderer = Renderer(ctx, scene, size, shadows=shadows, casters=casters, exposure=exposure, ssr=settings,
                                 ibl=ibl, bloom=DEFAULT_STRENGTH if bloom else 0.0,
-                                ibl_specular=IBLSpecularSettings.from_values(
-                                    {**dataclasses.asdict(scene.render.ibl), **specular}))
+                                ibl_specular=scene.render.ibl.overridden(ibl_specular, ibl_samples))
             if not aovs:
                 raise PenumbraError("--aov: give at least one AOV name")
             unknown = [name for name in aovs if name not in renderer.aov_names()]

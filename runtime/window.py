@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from penumbra_core.render_settings import SSRSettings
+from penumbra_core.render_settings import IBLSpecularSettings, SSRSettings
 from runtime.camera import Camera
 from runtime.errors import PenumbraError
 from runtime.scene import Scene, View
@@ -105,13 +105,14 @@ def _orbit_camera(scene: Scene, seconds: float) -> FlyCamera:
 def run_window(scene: Scene, *, size=(1280, 720), shadows: dict[str, str] | None = None,
                max_frames: int | None = None, screenshot: Path | None = None, debug4: bool = False,
                ssr: SSRSettings | None = None, ibl: bool = True, bloom: bool = True, exposure: float = 1.0,
-               overlay: bool = True) -> int:
+               overlay: bool = True, ibl_specular: IBLSpecularSettings | None = None) -> int:
     """Open the window and run until closed (or ``max_frames``, then write ``screenshot`` as PNG).
 
     ``debug4``: start with the four-textures view on (F4 toggles it). ``ssr``: the
     reflection settings to start with (default the scene's; R toggles them). ``ibl``,
     ``bloom``, ``exposure``: the settings to start with (the overlay changes them).
-    ``overlay``: start with the ImGui overlay shown (H toggles it).
+    ``overlay``: start with the ImGui overlay shown (H toggles it). ``ibl_specular``: the
+    environment specular to start with (default the scene's; G toggles the method).
     """
     import moderngl
 
@@ -137,7 +138,8 @@ def run_window(scene: Scene, *, size=(1280, 720), shadows: dict[str, str] | None
         glfw.swap_interval(1)
         ctx = moderngl.create_context(require=450)
         check_context(ctx)
-        settings = {"ibl": ibl, "bloom": bloom, "exposure": exposure, "overlay": overlay}
+        settings = {"ibl": ibl, "bloom": bloom, "exposure": exposure, "overlay": overlay,
+                    "ibl_specular": ibl_specular}
         return _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, PresentPass, images,
                      debug4, ssr, settings)
     finally:
@@ -157,7 +159,8 @@ def _write_aovs(renderer, folder: Path) -> None:
     print(f"screenshot: {len(names)} AOVs in {folder}/", file=sys.stderr)
 
 
-_KEYS = {"KEY_O": "O", "KEY_L": "L", "KEY_M": "M", "KEY_R": "R", "KEY_I": "I", "KEY_B": "B", "KEY_F4": "F4",
+_KEYS = {"KEY_O": "O", "KEY_L": "L", "KEY_M": "M", "KEY_R": "R", "KEY_I": "I", "KEY_G": "G", "KEY_B": "B",
+         "KEY_F4": "F4",
          "KEY_H": "H", "KEY_P": "P", **{f"KEY_{d}": str(d) for d in range(1, 10)}}
 OVERLAY_PERIOD = 0.5  # seconds between measured frames (and title updates) while the overlay is on
 
@@ -216,7 +219,8 @@ def _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, P
                 if renderer is not None:
                     renderer.release()
                 renderer = Renderer(ctx, controls.scene, (width, height), shadows=controls.methods,
-                                    ssr=controls.ssr, ibl=controls.ibl, exposure=controls.exposure,
+                                    ssr=controls.ssr, ibl=controls.ibl, ibl_specular=controls.ibl_specular,
+                                    exposure=controls.exposure,
                                     bloom=controls.bloom_strength)
                 controls.rebuild = controls.lights_moved = False
                 controls.methods_changed.clear()

@@ -38,7 +38,7 @@ def test_keys_change_what_they_say_and_ask_for_a_rebuild_only_when_needed():
     controls.update_light(1, intensity=7.0, radius=0.4)
     assert controls.lights_moved and controls.changed_lights == {1}
     assert (controls.scene.lights[1].intensity, controls.scene.lights[1].radius) == (7.0, 0.4)
-    for key, attribute in (("R", "ssr"), ("I", "ibl")):
+    for key, attribute in (("R", "ssr"), ("I", "ibl"), ("G", "ibl_specular")):
         before = getattr(controls, attribute)
         controls.press(key)
         assert getattr(controls, attribute) != before and controls.rebuild
@@ -54,6 +54,16 @@ def test_keys_change_what_they_say_and_ask_for_a_rebuild_only_when_needed():
     assert scene.lights[0].name == "key" and controls.scene.lights is not scene.lights  # the caller's scene untouched
     line = controls.status_line(12.5, {"gbuffer": 2.0, "lighting": 3.0})
     assert "12.5 ms" in line and "lighting 3.0" in line and "*lamp=" in line and "SSR off" in line
+    assert controls.ibl_specular.specular == "importance" and "importance, 32 samples" in line
+    assert "environment specular: importance, 32 samples" in controls.messages
+    controls.set_ibl_samples(32)
+    assert not controls.rebuild  # the same count: nothing to rebuild
+    controls.set_ibl_samples(64)
+    assert controls.rebuild and controls.ibl_specular.samples == 64
+    with pytest.raises(ValueError, match="ibl.samples"):
+        controls.set_ibl_samples(0)
+    controls.press("G")
+    assert controls.ibl_specular.specular == "split_sum" and controls.ibl_specular.samples == 64
 
 
 def test_a_moved_light_renders_like_a_renderer_built_with_it(gl_context):

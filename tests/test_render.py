@@ -283,6 +283,18 @@ def test_demo_command_writes_views_and_orbit(demo_pack, tmp_path):
     assert "not implemented yet" not in result.stderr  # the demo's lamp is drawn with its own method, soft
 
 
+def test_demo_takes_the_environment_specular_options(demo_pack, tmp_path):
+    """``penumbra demo --ibl-specular importance`` renders its frames with the importance-sampled
+    specular (the window's G key): the main view differs from the split sum's."""
+    views = {}
+    for label, extra in (("split", []), ("importance", ["--ibl-specular", "importance", "--ibl-samples", "8"])):
+        result = penumbra("demo", demo_pack, "--headless", "--out", tmp_path / label, "--size", "64x36",
+                          "--frames", "1", *extra)
+        assert result.returncode == 0, result.stderr
+        views[label] = _png(tmp_path / label / "view_main.png")
+    assert not np.array_equal(views["split"], views["importance"])
+
+
 # ----------------------------------------------------------------------------- the overlay's settings as options
 # `penumbra render` / `penumbra demo --headless` take what the window's overlay sets (issue 11).
 
@@ -332,6 +344,7 @@ def test_render_settings_options_match_a_renderer_with_those_settings(demo_pack,
     (["--ibl", "off"], "beauty"),
     (["--bloom", "off"], "ldr"),
     (["--exposure", "2"], "ldr"),
+    (["--ibl-specular", "importance", "--ibl-samples", "8"], "env_specular"),
 ])
 def test_each_settings_option_changes_its_aov(demo_pack, tmp_path, option, aov):
     frames = {}
