@@ -70,6 +70,19 @@ def mip_for_roughness(roughness: float | np.ndarray, levels: int) -> np.ndarray:
     return r * (2.0 - r) * (levels - 1)
 
 
+def specular_lookup_lod(roughness: float | np.ndarray, levels: int, size: int) -> np.ndarray:
+    """The lod the shader samples a ``levels``-mip prefiltered cube of mip-0 face ``size`` at
+    (``shaders/lighting/ibl.glsl: specular_lod``): :func:`mip_for_roughness` from mip 1's roughness
+    r_1 up; below it the lobe's footprint: 0 up to r_t = min(√(1/size), 3 r_1/4) (a lobe narrower than
+    a mip-0 texel, α ≤ 1/size, is exactly mip 0), then linear to 1 at r_1."""
+    r = np.clip(np.asarray(roughness, dtype=np.float64), 0.0, 1.0)
+    if levels < 2:
+        return np.zeros_like(r)
+    r_1 = float(roughness_for_mip(1, levels))
+    r_t = min(np.sqrt(1.0 / size), 0.75 * r_1)
+    return np.where(r >= r_1, mip_for_roughness(r, levels), np.clip((r - r_t) / (r_1 - r_t), 0.0, 1.0))
+
+
 #: The most diffuse irradiance cubes an environment may carry (texture units 8–13 of the lighting
 #: pass; ``MAX_DIFFUSE_CUBES`` in shaders/lighting/ibl.glsl).
 MAX_DIFFUSE_CUBES = 6

@@ -5,6 +5,8 @@ bake, so they live in :mod:`penumbra_core.ibl` (docs/ibl.md); this module
 re-exports them.
 """
 
-from penumbra_core.ibl import FACE_AXES, FACE_NAMES, face_directions, mip_for_roughness, roughness_for_mip
+from penumbra_core.ibl import (FACE_AXES, FACE_NAMES, face_directions, mip_for_roughness, roughness_for_mip,
+                               specular_lookup_lod)
 
-__all__ = ["FACE_AXES", "FACE_NAMES", "face_directions", "mip_for_roughness", "roughness_for_mip"]
+__all__ = ["FACE_AXES", "FACE_NAMES", "face_directions", "mip_for_roughness", "roughness_for_mip",
+           "specular_lookup_lod"]

@@ -139,8 +139,9 @@ def test_coloured_metals_saturate_in_the_furnace(gl_context, lut, ibl_specular):
 def test_specular_mip_follows_the_shared_roughness_mapping(gl_context, lut):
     """Mip m of the specular cube filled with m + 1: a metal (F0 = 1) of roughness r shows
     (1 + lod) (A + B) + F_ms (1 − E) (the compensation reads the irradiance cube, 1 here), the trilinear
-    lookup at lod = mip_for_roughness(r) = r (2 − r)(levels − 1)."""
-    from penumbra_core.ibl import mip_for_roughness, roughness_for_mip
+    lookup at lod = specular_lookup_lod(r): r (2 − r)(levels − 1) from mip 1's roughness up, the lobe's
+    footprint below it (roughness 0.1 sits there)."""
+    from penumbra_core.ibl import mip_for_roughness, roughness_for_mip, specular_lookup_lod
 
     levels = 5
     env = P.constant_environment(1.0, size=16, levels=levels, lut=lut, mip_values=np.arange(1, levels + 1))
@@ -156,7 +157,8 @@ def test_specular_mip_follows_the_shared_roughness_mapping(gl_context, lut):
     e = ab.sum(axis=1)
     moments = P.moments_lookup(lut, s["roughness"])
     a = P.albedos(s["base"], s["metallic"], ab, moments)
-    lod = mip_for_roughness(s["roughness"], levels)
+    lod = specular_lookup_lod(s["roughness"], levels, 16)
+    assert np.any(s["roughness"] < roughness_for_mip(1, levels))
     expected = (1.0 + lod) * e + a["f_ms"][:, 0] * (1 - e)
     relative = np.abs(beauty - expected) / expected
     print(f"\n[specular lod] max relative error {relative.max():.5f} over {covered.sum()} px")

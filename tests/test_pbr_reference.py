@@ -120,12 +120,13 @@ def room():
 #: (metallic, roughness) → bounds on the mean and 95th-percentile relative error of the sphere in the small
 #: configuration; measured 3.9 / 9.2 %, 3.4 / 8.6 %, 4.5 / 9.9 %, 4.2 / 11.4 % (dielectric, with the diffuse
 #: cubes; 8.3 / 25.9 %, 7.7 / 23.3 %, 5.1 / 14.7 %, 4.6 / 11.5 % with the plain irradiance) and
-#: 16.7 / 64.8 %, 11.8 / 38.6 %, 23.0 / 69.0 %, 22.4 / 59.7 % (metal) for roughness 0.05, 0.2, 0.5, 1.
+#: 2.3 / 5.0 % (16.7 / 64.8 % before the footprint lookup below mip 1), 12.2 / 36.8 %, 20.0 / 59.5 %,
+#: 5.7 / 16.0 % (metal) for roughness 0.05, 0.2, 0.5, 1.
 #: The metals are the split sum's limit under windows and a sun (docs/runtime.md).
 MEAN_BOUNDS = {(0.0, 0.05): 0.052, (0.0, 0.2): 0.046, (0.0, 0.5): 0.06, (0.0, 1.0): 0.056,
-               (1.0, 0.05): 0.22, (1.0, 0.2): 0.16, (1.0, 0.5): 0.30, (1.0, 1.0): 0.30}
+               (1.0, 0.05): 0.031, (1.0, 0.2): 0.16, (1.0, 0.5): 0.27, (1.0, 1.0): 0.076}
 P95_BOUNDS = {(0.0, 0.05): 0.123, (0.0, 0.2): 0.115, (0.0, 0.5): 0.132, (0.0, 1.0): 0.152,
-              (1.0, 0.05): 0.85, (1.0, 0.2): 0.52, (1.0, 0.5): 0.90, (1.0, 1.0): 0.80}
+              (1.0, 0.05): 0.067, (1.0, 0.2): 0.49, (1.0, 0.5): 0.79, (1.0, 1.0): 0.21}
 
 
 def test_environment_lighting_against_the_reference(gl_context, room):
@@ -195,9 +196,10 @@ IMPORTANCE_BOUNDS = {(0.0, 0.05): (0.051, 0.124, 0.047), (0.0, 0.2): (0.045, 0.1
 
 def test_importance_sampled_specular_against_the_reference(gl_context, room):
     """Filtered importance sampling (64 samples) against the split sum (dominant direction), one reference:
-    it removes the split sum's error on the smooth and middling metals (roughness 0.05: 17 % → 2 %; 0.5: 20 %
-    → 10 %, N·V < 0.3 43 % → 11 %), leaves the dielectrics as they are, and is worse on the roughest metal
-    (6 % → 10 %), where 64 box-filtered lookups alias the sun."""
+    it removes much of the split sum's error on the middling metals (0.5: 20 % → 10 %, N·V < 0.3 43 % → 11 %),
+    is as good on the smooth ones (0.05: 2.3 % → 1.8 %, both near the reference's noise since the split sum
+    looks mip 0 up for lobes narrower than its texels), leaves the dielectrics as they are, and is worse on
+    the roughest metal (6 % → 10 %), where 64 box-filtered lookups alias the sun."""
     environment, env = room
     frames = {}
     for settings in (IBLSpecularSettings(), IBLSpecularSettings(specular="importance", samples=64)):
@@ -216,7 +218,7 @@ def test_importance_sampled_specular_against_the_reference(gl_context, room):
               f"N·V < 0.3 {100 * split.bands[low]:.1f} % → {100 * fis.bands[low]:.1f} %")
         mean, p95, grazing = IMPORTANCE_BOUNDS[key]
         assert fis.mean <= mean and fis.p95 <= p95 and fis.bands[low] <= grazing, key
-        if key[0] == 1.0 and key[1] < 0.9:  # the metals below roughness 1: better than the split sum
+        if key[0] == 1.0 and 0.1 < key[1] < 0.9:  # the middling metals: better than the split sum
             assert fis.mean < 0.9 * split.mean and fis.bands[low] < split.bands[low], key
         if key[0] == 0.0:  # dielectrics: as good, to the reference's noise
             assert fis.mean <= split.mean + 0.01, key

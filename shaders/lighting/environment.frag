@@ -98,7 +98,8 @@ void main()
                                                   u_fresnel_weights != 0, u_lod_bias);
 #else
         prefiltered = u_environment_intensity
-                    * textureLod(u_specular, r, specular_lod(roughness, u_specular_levels)).rgb;
+                    * textureLod(u_specular, r, specular_lod(roughness, u_specular_levels,
+                                                       float(textureSize(u_specular, 0).x))).rgb;
 #endif
         ab = brdf_lut_lookup(u_brdf_lut, n_dot_v, roughness);
     } else {

@@ -1,16 +1,26 @@
 // Image based lighting lookups. The conventions are the contract of runtime/ibl.py
 // (cube faces, roughness <-> mip) and of runtime.scene.Environment (what each map holds).
 
-// Roughness <-> mip, shared with penumbra_core/ibl.py (roughness_for_mip / mip_for_roughness):
+// Roughness <-> mip, shared with penumbra_core/ibl.py (roughness_for_mip / specular_lookup_lod):
 // mip m of a `levels`-mip prefiltered specular cube holds perceptual roughness
 // r_m = 1 - sqrt(1 - m / (levels - 1)), i.e. the shader samples lod = r (2 - r) (levels - 1)
 // (the idea of Filament's perceptualRoughnessToLod): twice as many mips per unit of roughness
 // near the mirror as the linear mapping, so a near-mirror is not blended with a much rougher
-// level. Keep the two in step.
-float specular_lod(float perceptual_roughness, int levels)
+// level. Below r_1 (mip 1's roughness) the lookup follows the lobe's footprint instead: a lobe
+// narrower than a mip-0 texel (alpha <= 1 / size, i.e. r <= r_t = sqrt(1 / size)) is exactly mip 0,
+// and from r_t to r_1 the lod rises linearly from 0 to 1 (measured in docs/runtime.md: blending in
+// the rougher mip spread a sun and window edges into a glow on smooth metals). `size` is the
+// cube's mip-0 face size. Keep the two in step.
+float specular_lod(float perceptual_roughness, int levels, float size)
 {
     float r = clamp(perceptual_roughness, 0.0, 1.0);
-    return r * (2.0 - r) * float(levels - 1);
+    if (levels < 2)
+        return 0.0;
+    float r_1 = 1.0 - sqrt(1.0 - 1.0 / float(levels - 1));
+    if (r >= r_1)
+        return r * (2.0 - r) * float(levels - 1);
+    float r_t = min(sqrt(1.0 / size), 0.75 * r_1);  // a ramp at least a quarter of r_1 wide on small cubes
+    return clamp((r - r_t) / (r_1 - r_t), 0.0, 1.0);
 }
 
 // The direction to look the prefiltered cube up along. The split sum prefilters with n = v = r;

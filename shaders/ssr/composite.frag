@@ -76,7 +76,8 @@ void main()
     vec3 cube;
     vec2 ab;
     if (u_has_environment != 0) {
-        cube = u_environment_intensity * textureLod(u_specular, r, specular_lod(roughness, u_specular_levels)).rgb;
+        cube = u_environment_intensity * textureLod(u_specular, r, specular_lod(roughness, u_specular_levels,
+                                                                 float(textureSize(u_specular, 0).x))).rgb;
         ab = brdf_lut_lookup(u_brdf_lut, n_dot_v, roughness);
     } else {
         cube = u_ambient;

@@ -542,7 +542,8 @@ void main()
     float share = 0.0, weight = 0.0;
     // one sample stands for 1 / K of the lobe's solid angle: the cube at the roughness of a lobe
     // that much narrower (width ~ alpha: perceptual roughness r K^(-1/4))
-    float env_lod = specular_lod(roughness * pow(float(u_lobe_rays), -0.25), u_specular_levels);
+    float env_lod = specular_lod(roughness * pow(float(u_lobe_rays), -0.25), u_specular_levels,
+                                 float(textureSize(u_specular, 0).x));
     for (int k = 0; k < u_lobe_rays; ++k) {
         vec2 xi = fract(hammersley(k, u_lobe_rays) + rot);
         float u = xi.x / (1.0 + a2);
