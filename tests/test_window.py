@@ -102,7 +102,8 @@ def test_window_steered_by_keys_and_mouse(x_display, demo_pack, tmp_path):
     """Drive the window as a user: screenshot with the overlay shown (P: the frame, and the frame with
     the overlay), hide the overlay (H), drag the mouse to look, screenshot, back to the first view
     (1), select the lamp (L), switch its method (M: soft -> wedge, through Renderer.set_shadow_method),
-    screenshot again, Esc. The frames without the overlay are the headless render of that view."""
+    screenshot again, switch the environment specular (G: split sum -> importance), screenshot, Esc. The
+    frames without the overlay are the headless render of that view with the same settings."""
     if shutil.which("xdotool") is None:
         pytest.skip("xdotool is not installed (apt-get install xdotool); it sends the key and mouse events")
     with_overlay = importlib.util.find_spec("imgui_bundle") is not None
@@ -134,6 +135,10 @@ def test_window_steered_by_keys_and_mouse(x_display, demo_pack, tmp_path):
         time.sleep(1.0)
         _xdotool(x_display, "key", "p")
         _wait_for(shots / "penumbra_003.png", window)
+        _xdotool(x_display, "key", "g")
+        time.sleep(1.0)
+        _xdotool(x_display, "key", "p")
+        _wait_for(shots / "penumbra_004.png", window)
         _xdotool(x_display, "key", "Escape")
         _, stderr = window.communicate(timeout=120)
     finally:
@@ -142,14 +147,16 @@ def test_window_steered_by_keys_and_mouse(x_display, demo_pack, tmp_path):
             window.wait()
     assert window.returncode == 0, stderr
     assert "selected light 'lamp'" in stderr and "light 'lamp': shadow method wedge" in stderr, stderr
+    assert "environment specular: importance, 32 samples" in stderr, stderr
     frames = {}
-    for method in ("soft", "wedge"):
+    for label, method, extra in (("soft", "soft", []), ("wedge", "wedge", []),
+                                 ("importance", "wedge", ["--ibl-specular", "importance"])):
         headless = subprocess.run([sys.executable, "-m", "bake", "render", str(demo_pack), "--size", "160x90",
-                                   "--view", "main", "--aov", "ldr", "--shadow", f"lamp={method}",
-                                   "--out", str(tmp_path / method)],
+                                   "--view", "main", "--aov", "ldr", "--shadow", f"lamp={method}", *extra,
+                                   "--out", str(tmp_path / label)],
                                   capture_output=True, text=True, cwd=REPO, timeout=300)
         assert headless.returncode == 0, headless.stderr
-        frames[method] = np.asarray(Image.open(tmp_path / method / "ldr.png"), dtype=np.int16)
+        frames[label] = np.asarray(Image.open(tmp_path / label / "ldr.png"), dtype=np.int16)
     first = np.asarray(Image.open(shots / "penumbra_001.png"), dtype=np.int16)
     turned = np.asarray(Image.open(shots / "penumbra_002.png"), dtype=np.int16)
     steered = np.asarray(Image.open(shots / "penumbra_003.png"), dtype=np.int16)
@@ -161,3 +168,6 @@ def test_window_steered_by_keys_and_mouse(x_display, demo_pack, tmp_path):
         assert not (shots / "penumbra_002_overlay.png").exists()  # hidden by H
     assert np.abs(turned - frames["wedge"]).mean() > 5.0  # the drag turned the camera away from the view
     assert np.abs(steered - frames["wedge"]).mean() < 1.0
+    specular = np.asarray(Image.open(shots / "penumbra_004.png"), dtype=np.int16)
+    assert np.abs(specular - frames["importance"]).mean() < 1.0
+    assert np.abs(frames["importance"] - frames["wedge"]).max() > 0  # G changed the frame
