@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import gc
 import os
 
 import moderngl
@@ -12,6 +11,7 @@ import pytest
 from runtime.errors import PenumbraError
 from runtime.gl.context import REQUIRED_LIMITS, DriverInfo, check_driver
 from tests.support import sv_scenes as S
+from tests.support.leaks import live_gl_objects, rss_mb
 
 
 # -- context ---------------------------------------------------------------------------------
@@ -229,21 +229,6 @@ def test_gpu_scene_rejects_bad_adjacency(ctx):
 
 # -- resources -----------------------------------------------------------------------------
 
-_GL_TYPES = (moderngl.Buffer, moderngl.Texture, moderngl.Framebuffer, moderngl.VertexArray, moderngl.Program)
-
-
-def _live_gl_objects() -> int:
-    gc.collect()
-    return sum(
-        1 for o in gc.get_objects()
-        if isinstance(o, _GL_TYPES) and not isinstance(o.mglo, moderngl.InvalidObject) and o.glo != 0
-    )
-
-
-def _rss_mb() -> float:
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
-
 
 def test_frames_and_release_do_not_leak(ctx):
     from runtime.camera import Camera
@@ -255,7 +240,7 @@ def test_frames_and_release_do_not_leak(ctx):
     scene = S.build_scene({"knot": S.torus_knot(segments=64, sides=8), "sheet": S.sheet()},
                           (0.5, 4.0, 1.0), (3.0, 3.0, 4.0), (0.0, 0.8, 0.0))
     size = (256, 144)
-    base = _live_gl_objects()
+    base = live_gl_objects()
     for _ in range(2):  # build and release everything twice: back to the baseline
         gpu = GpuScene(ctx, scene)
         gb = GBufferPass(ctx, gpu, size)
@@ -264,7 +249,7 @@ def test_frames_and_release_do_not_leak(ctx):
         sv.release()
         gb.release()
         gpu.release()
-        assert _live_gl_objects() == base
+        assert live_gl_objects() == base
         from OpenGL import GL
 
         assert not GL.glIsTexture(ds_glo)
@@ -282,10 +267,10 @@ def test_frames_and_release_do_not_leak(ctx):
             return vis
 
         frames(10)
-        objects, rss = _live_gl_objects(), _rss_mb()
+        objects, rss = live_gl_objects(), rss_mb()
         vis = frames(50)
         assert ctx.error == "GL_NO_ERROR"
-        grown_objects, grown_rss = _live_gl_objects() - objects, _rss_mb() - rss
+        grown_objects, grown_rss = live_gl_objects() - objects, rss_mb() - rss
         print(f"\n[leaks] live GL objects {objects} -> +{grown_objects}; RSS {rss:.1f} MB -> +{grown_rss:.2f} MB over 50 frames")
         assert grown_objects == 0
         assert grown_rss < 8.0
@@ -294,4 +279,4 @@ def test_frames_and_release_do_not_leak(ctx):
         sv.release()
         gb.release()
         gpu.release()
-    assert _live_gl_objects() == base
+    assert live_gl_objects() == base

@@ -9,13 +9,12 @@ mismatched.
 
 from __future__ import annotations
 
-import gc
-
 import numpy as np
 import pytest
 
 from tests.support import raytrace
 from tests.test_shadow_volume import SCENES, _build
+from tests.support.leaks import live_gl_objects
 
 SIZE = (256, 144)
 IZB_SCENES = list(SCENES)  # every scene of the volumes' test
@@ -118,20 +117,10 @@ def _demo(gl_context, scene):
         renderer.release()
 
 
-def _live_gl_objects() -> int:
-    import moderngl
-
-    gc.collect()
-    kinds = (moderngl.Buffer, moderngl.Texture, moderngl.TextureArray, moderngl.Framebuffer,
-             moderngl.VertexArray, moderngl.Program, moderngl.ComputeShader)
-    return sum(1 for o in gc.get_objects()
-               if isinstance(o, kinds) and not isinstance(o.mglo, moderngl.InvalidObject) and o.glo != 0)
-
-
 def test_izb_release_leaks_nothing(ctx):
     scene = _build("convex")
-    baseline = _live_gl_objects()
+    baseline = live_gl_objects()
     for _ in range(10):
         render_izb(ctx, scene, size=(64, 36), resolution=64)
     ctx.finish()
-    assert _live_gl_objects() == baseline
+    assert live_gl_objects() == baseline

@@ -3,8 +3,6 @@ and demo commands, several lights, errors, and no leaks."""
 
 from __future__ import annotations
 
-import gc
-import os
 import subprocess
 import sys
 
@@ -19,6 +17,7 @@ from runtime.scene import Light, load_scene
 from tests.support import raytrace
 from tests.support import sv_scenes as S
 from tests.conftest import REPO
+from tests.support.leaks import live_gl_objects, rss_mb
 
 SIZE = (256, 144)
 
@@ -156,38 +155,24 @@ def test_two_lights_each_with_its_own_method_have_independent_masks(gl_context):
     assert np.median(lum[only_fill]) > np.median(lum[neither])
 
 
-def _live_gl_objects() -> int:
-    import moderngl
-
-    gc.collect()
-    kinds = (moderngl.Buffer, moderngl.Texture, moderngl.Framebuffer, moderngl.VertexArray, moderngl.Program)
-    return sum(1 for o in gc.get_objects()
-               if isinstance(o, kinds) and not isinstance(o.mglo, moderngl.InvalidObject) and o.glo != 0)
-
-
-def _rss_mb() -> float:
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
-
-
 def test_200_frames_leave_gl_objects_and_memory_flat(gl_context):
     scene = _two_light_scene()
-    baseline = _live_gl_objects()
+    baseline = live_gl_objects()
     renderer = Renderer(gl_context, scene, (64, 36))
     try:
         camera = renderer.camera()
         for _ in range(20):
             renderer.render(camera)
         gl_context.finish()
-        objects, rss = _live_gl_objects(), _rss_mb()
+        objects, rss = live_gl_objects(), rss_mb()
         for _ in range(200):
             renderer.render(camera)
         gl_context.finish()
-        assert _live_gl_objects() == objects
-        assert _rss_mb() - rss < 8.0
+        assert live_gl_objects() == objects
+        assert rss_mb() - rss < 8.0
     finally:
         renderer.release()
-    assert _live_gl_objects() == baseline
+    assert live_gl_objects() == baseline
 
 
 def penumbra(*args) -> subprocess.CompletedProcess:

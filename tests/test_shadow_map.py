@@ -10,8 +10,6 @@ sane; the volumes' own bounds live in test_shadow_volume.py.
 
 from __future__ import annotations
 
-import gc
-
 import moderngl
 import numpy as np
 import pytest
@@ -19,6 +17,7 @@ import trimesh
 
 from tests.support import raytrace
 from tests.support import sv_scenes as S
+from tests.support.leaks import live_gl_objects
 
 SIZE = (256, 144)
 
@@ -234,19 +233,6 @@ def test_sets_its_own_gl_state(ctx):
     assert np.array_equal(clean, dirty)
 
 
-_GL_TYPES = (moderngl.Buffer, moderngl.Texture, moderngl.TextureArray, moderngl.Framebuffer,
-             moderngl.VertexArray, moderngl.Program)
-
-
-def _live_gl_objects() -> int:
-    """Live moderngl objects (same count as test_gl_core's, plus array textures)."""
-    gc.collect()
-    return sum(
-        1 for o in gc.get_objects()
-        if isinstance(o, _GL_TYPES) and not isinstance(o.mglo, moderngl.InvalidObject) and o.glo != 0
-    )
-
-
 def test_construct_run_release_does_not_leak(ctx):
     from runtime.camera import Camera
     from runtime.gl.readback import read_texture
@@ -256,13 +242,13 @@ def test_construct_run_release_does_not_leak(ctx):
 
     scene = _build("open_sheet_hemisphere")
     cam = Camera.from_view(scene.views[0], SIZE)
-    base = _live_gl_objects()
+    base = live_gl_objects()
     gpu = GpuScene(ctx, scene)
     gb = GBufferPass(ctx, gpu, SIZE)
     try:
         gb.run(cam)
         gb.textures  # creates the G-buffer's (owned, lazily made) depth view before counting
-        with_scene = _live_gl_objects()
+        with_scene = live_gl_objects()
         means = []
         for _ in range(20):
             sm = ShadowMapPass(ctx, gpu, gb.resources, scene.lights[0], resolution=128)
@@ -272,10 +258,10 @@ def test_construct_run_release_does_not_leak(ctx):
             finally:
                 sm.release()
             assert sm.textures == {}
-            assert _live_gl_objects() == with_scene
+            assert live_gl_objects() == with_scene
         assert ctx.error == "GL_NO_ERROR"
         assert 0.0 < means[0] < 1.0 and len(set(means)) == 1  # fixed PCF pattern: identical frames
     finally:
         gb.release()
         gpu.release()
-    assert _live_gl_objects() == base
+    assert live_gl_objects() == base

@@ -4,25 +4,16 @@ and the shadow centers computed only when the casters change."""
 from __future__ import annotations
 
 import dataclasses
-import gc
 
-import moderngl
 import numpy as np
 import pytest
 
 from runtime.scene import SHADOW_METHODS
 from tests.support import sv_scenes as S
+from tests.support.leaks import live_gl_objects
 
 SIZE = (64, 36)
 EXTRA_OUTPUTS = {"soft": ("hard", "hard_visibility", "gradient")}
-
-
-def _live_gl_objects() -> int:
-    gc.collect()
-    kinds = (moderngl.Buffer, moderngl.Texture, moderngl.TextureArray, moderngl.Framebuffer,
-             moderngl.VertexArray, moderngl.Program, moderngl.ComputeShader)
-    return sum(1 for o in gc.get_objects()
-               if isinstance(o, kinds) and not isinstance(o.mglo, moderngl.InvalidObject) and o.glo != 0)
 
 
 def test_registry_holds_one_class_per_scene_method():
@@ -49,7 +40,7 @@ def test_declarations_textures_and_release(ctx, method):
     gbuffer = GBufferPass(ctx, gpu, SIZE)
     try:
         resources = gbuffer.resources
-        before = _live_gl_objects()
+        before = live_gl_objects()
         shadow = SHADOW_PASSES[method](ctx, gpu, resources, light)
         try:
             local = ("mask", "visibility", *EXTRA_OUTPUTS.get(method, ()))
@@ -72,7 +63,7 @@ def test_declarations_textures_and_release(ctx, method):
         finally:
             shadow.release()
         assert shadow.textures == {} and shadow.resources == {}
-        assert _live_gl_objects() == before
+        assert live_gl_objects() == before
         assert ctx.error == "GL_NO_ERROR"
     finally:
         gbuffer.release()

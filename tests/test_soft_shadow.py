@@ -30,6 +30,7 @@ from runtime.renderer import Renderer
 from runtime.scene import Caster, Light, load_scene
 from tests.support import raytrace
 from tests.support import sv_scenes as S
+from tests.support.leaks import live_gl_objects
 
 SIZE = (240, 135)
 BLUR_SIGMAS = (0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0)  # pixels; the baseline gets the best one per scene
@@ -380,22 +381,12 @@ def test_monte_carlo_reference_of_a_half_plane():
 
 
 def test_soft_pass_releases_everything(ctx):
-    import gc
-
-    import moderngl
-
-    def live():
-        gc.collect()
-        kinds = (moderngl.Buffer, moderngl.Texture, moderngl.Framebuffer, moderngl.VertexArray, moderngl.Program)
-        return sum(1 for o in gc.get_objects()
-                   if isinstance(o, kinds) and not isinstance(o.mglo, moderngl.InvalidObject) and o.glo != 0)
-
-    before = live()
+    before = live_gl_objects()
     scene = S.SOFT_SCENES["box_over_plane"]()
     scene.lights = [dataclasses.replace(scene.lights[0], particles=64)]
     for method in ("soft", "pcss"):
         _render(ctx, scene, {"lamp": method}, size=(64, 36))
-    assert live() == before
+    assert live_gl_objects() == before
 
 
 def test_particles_are_deterministic_inside_the_sphere_and_only_add_light(ctx):

@@ -20,6 +20,7 @@ from runtime.scene import load_scene
 from tests.support import raytrace
 from tests.support import sv_scenes as S
 from tests.test_soft_shadow import _reference, _render
+from tests.support.leaks import live_gl_objects
 
 DEMO_VIEWS = ("main", "sculpture")
 TARGET_PENUMBRA_MAE = 0.04
@@ -137,17 +138,7 @@ def test_samples_and_choices():
 
 
 def test_wedge_sub_steps_and_release(ctx):
-    import gc
-
-    import moderngl
-
-    def live():
-        gc.collect()
-        kinds = (moderngl.Buffer, moderngl.Texture, moderngl.Framebuffer, moderngl.VertexArray, moderngl.Program)
-        return sum(1 for o in gc.get_objects()
-                   if isinstance(o, kinds) and not isinstance(o.mglo, moderngl.InvalidObject) and o.glo != 0)
-
-    before = live()
+    before = live_gl_objects()
     scene = S.SOFT_SCENES["box_over_plane"]()
     out = S.render_shadows(ctx, scene, {"lamp": "wedge"}, size=(64, 36))
     try:
@@ -156,4 +147,4 @@ def test_wedge_sub_steps_and_release(ctx):
             f"shadow:lamp:wedge:{s}" for s in ("volume", "wedges", "resolve")]
     finally:
         out["release"]()
-    assert live() == before
+    assert live_gl_objects() == before
