@@ -41,6 +41,7 @@ from bake.pack_writer import PackBuilder
 from penumbra_core.errors import PenumbraError
 from penumbra_core.records import SHADOW_METHODS, Light, Material, View
 from penumbra_core.render_settings import RenderSettings
+from tests.support.geometry import box_faces
 
 RENDER_SIZE = (16, 16)
 
@@ -54,22 +55,9 @@ class Section:
 
 def _box(center, half) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """A box: 24 render vertices (positions, normals, uvs) and 12 triangles, counter-clockwise outside."""
-    positions, normals, uvs, faces = [], [], [], []
-    for axis in range(3):
-        for sign in (-1.0, 1.0):
-            normal = np.zeros(3)
-            normal[axis] = sign
-            u = np.zeros(3)
-            u[(axis + 1) % 3] = 1.0
-            v = np.cross(normal, u)
-            base = len(positions)
-            for du, dv in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
-                positions.append(np.asarray(center) + half * (normal + du * u + dv * v))
-                normals.append(normal)
-                uvs.append(((du + 1) / 2, (dv + 1) / 2))
-            faces += [(base, base + 1, base + 2), (base, base + 2, base + 3)]
-    return (np.asarray(positions, np.float32), np.asarray(normals, np.float32), np.asarray(uvs, np.float32),
-            np.asarray(faces, np.uint32))
+    corners, normals, uvs, faces = box_faces()
+    return (np.asarray([np.asarray(center) + half * corner for corner in corners], np.float32),
+            normals.astype(np.float32), uvs.astype(np.float32), faces.astype(np.uint32))
 
 
 def _tangents(normals: np.ndarray) -> np.ndarray:

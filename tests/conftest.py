@@ -9,6 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.support.geometry import box_faces
+
 REPO = Path(__file__).resolve().parents[1]
 DEMO_SOURCE = REPO / "assets_src"
 
@@ -79,20 +81,8 @@ fov = 50.0
 
 def _box_with_seams() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A unit cube with 24 vertices (4 per face, own UVs): UV seams on every edge."""
-    positions, uvs, faces = [], [], []
-    for axis in range(3):
-        for sign in (-1.0, 1.0):
-            normal = np.zeros(3)
-            normal[axis] = sign
-            u_axis = np.zeros(3)
-            u_axis[(axis + 1) % 3] = 1.0
-            v_axis = np.cross(normal, u_axis)
-            base = len(positions)
-            for du, dv in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
-                positions.append(0.5 * (normal + du * u_axis + dv * v_axis))
-                uvs.append(((du + 1) / 2, (dv + 1) / 2))
-            faces += [(base, base + 1, base + 2), (base, base + 2, base + 3)]
-    return np.array(positions), np.array(uvs), np.array(faces)
+    corners, _, uvs, faces = box_faces()
+    return 0.5 * corners, uvs, faces
 
 
 def write_obj(path: Path, positions, faces, uvs=None) -> None:

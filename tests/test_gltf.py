@@ -22,6 +22,7 @@ from bake.manifest import ManifestError, load_manifest
 from bake.pipeline import Progress, bake
 from penumbra_core.errors import PenumbraError
 from penumbra_core.pack import open_pack
+from tests.support.geometry import box_faces
 
 S = math.sqrt(0.5)
 
@@ -41,20 +42,8 @@ def pattern(seed: int, size=(8, 4)) -> np.ndarray:
 
 def box():
     """A closed unit cube: 24 vertices (own uvs per face), 12 triangles, counter-clockwise outside."""
-    positions, uvs, faces = [], [], []
-    for axis in range(3):
-        for sign in (-1.0, 1.0):
-            n = np.zeros(3)
-            n[axis] = sign
-            u = np.zeros(3)
-            u[(axis + 1) % 3] = 1.0
-            v = np.cross(n, u)
-            base = len(positions)
-            for du, dv in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
-                positions.append(0.5 * (n + du * u + dv * v))
-                uvs.append(((du + 1) / 2, (dv + 1) / 2))
-            faces += [(base, base + 1, base + 2), (base, base + 2, base + 3)]
-    return np.array(positions, np.float32), np.array(uvs, np.float32), np.array(faces, np.uint16)
+    corners, _, uvs, faces = box_faces()
+    return (0.5 * corners).astype(np.float32), uvs.astype(np.float32), faces.astype(np.uint16)
 
 
 QUAD_POSITIONS = np.array([[-1, 0, -1], [1, 0, -1], [1, 0, 1], [-1, 0, 1]], np.float32)

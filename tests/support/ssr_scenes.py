@@ -25,6 +25,7 @@ import numpy as np
 import trimesh
 
 from runtime.scene import Environment, Light, Material, RenderMesh, Scene, View
+from tests.support.geometry import box_faces
 from tests.support.sv_scenes import caster_from_trimesh
 
 try:  # the cube conventions (runtime/ibl.py, moving to the shared package)
@@ -68,20 +69,9 @@ def box_mesh(name: str, extents, center, material: str, yaw_deg: float = 0.0) ->
     ext = np.asarray(extents, np.float64) / 2.0
     c, s = np.cos(np.radians(yaw_deg)), np.sin(np.radians(yaw_deg))
     rot = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
-    pos, nrm, faces = [], [], []
-    for axis in range(3):
-        for sign in (-1.0, 1.0):
-            n = np.zeros(3)
-            n[axis] = sign
-            u = np.zeros(3)
-            u[(axis + 1) % 3] = 1.0
-            v = np.cross(n, u)
-            base = len(pos)
-            for du, dv in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
-                pos.append(rot @ ((n + du * u + dv * v) * ext) + np.asarray(center, np.float64))
-                nrm.append(rot @ n)
-            faces += [(base, base + 1, base + 2), (base, base + 2, base + 3)]
-    return _render_mesh(name, pos, nrm, faces, material)
+    corners, normals, _, faces = box_faces()
+    pos = [rot @ (corner * ext) + np.asarray(center, np.float64) for corner in corners]
+    return _render_mesh(name, pos, [rot @ n for n in normals], faces, material)
 
 
 def sphere_mesh(name: str, center, radius: float, material: str, subdivisions: int = 3) -> RenderMesh:
