@@ -37,6 +37,7 @@ from functools import lru_cache
 import numpy as np
 
 from bake.ibl.cube import CubeChain
+from bake.ibl.ggx import tangent_frames
 from penumbra_core.ibl import FACE_AXES
 
 MIN_PERCEPTUAL_ROUGHNESS = 0.045  # shaders/lighting/brdf.glsl
@@ -239,15 +240,6 @@ class Environment:
 
 # ----------------------------------------------------------------------------- the integrator
 
-def frames(n: np.ndarray):
-    """Duff et al. 2017 orthonormal bases (T, B) for unit normals (P, 3)."""
-    x, y, z = n[:, 0], n[:, 1], n[:, 2]
-    sign = np.where(z >= 0, 1.0, -1.0)
-    a = -1.0 / (sign + z)
-    b = x * y * a
-    return (np.stack([1 + sign * x * x * a, sign * b, -sign * x], -1), np.stack([b, sign + y * y * a, -y], -1))
-
-
 def lobe_probability(mat: Material) -> float:
     return 0.9 if mat.metallic >= 1.0 else 0.5 + 0.4 * mat.metallic
 
@@ -263,7 +255,7 @@ def render_environment(env: Environment, mat: Material, n: np.ndarray, v: np.nda
     for start in range(0, len(n), chunk):
         sl = slice(start, start + chunk)
         nn = n[sl]
-        t, b = frames(nn)
+        t, b = tangent_frames(nn)
         to_tangent = np.stack([t, b, nn], axis=1)  # (P, 3, 3): rows T, B, N
         vt = np.einsum("pij,pj->pi", to_tangent, v[sl])
         vt[:, 2] = np.maximum(vt[:, 2], 1e-4)
@@ -310,7 +302,7 @@ def _pdf_brdf(v, l, alpha, ps):
 
 def render_point_light(mat: Material, n, v, position, light_position, light_radiance, model: str = "v2"):
     """Exact radiance (P, 3) of a point light (irradiance light_radiance·n·l/d²) at pixels: no integral needed."""
-    t, b = frames(n)
+    t, b = tangent_frames(n)
     to_tangent = np.stack([t, b, n], axis=1)
     to_light = np.asarray(light_position, np.float64) - position
     d2 = np.sum(to_light ** 2, -1)

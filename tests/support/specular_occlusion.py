@@ -34,8 +34,9 @@ import numpy as np
 import trimesh
 from trimesh.ray.ray_pyembree import RayMeshIntersector
 
-from tests.support.path_tracer import (Environment, MIN_PERCEPTUAL_ROUGHNESS, frames, g2_correlated, ggx_d,
-                                       sample_vndf, smith_lambda)
+from bake.ibl.ggx import tangent_frames
+from tests.support.path_tracer import (Environment, MIN_PERCEPTUAL_ROUGHNESS, g2_correlated, ggx_d, sample_vndf,
+                                       smith_lambda)
 
 
 def _trimesh(meshes) -> tuple[trimesh.Trimesh, np.ndarray]:
@@ -124,7 +125,7 @@ def specular_reference(pixels: SurfacePixels, own: trimesh.Trimesh, environment:
         group = np.flatnonzero(pixels.roughness == roughness)
         alpha = float(np.clip(roughness, MIN_PERCEPTUAL_ROUGHNESS, 1.0)) ** 2
         n = pixels.shading_normal[group]
-        tangent, bitangent = frames(n)
+        tangent, bitangent = tangent_frames(n)
         to_tangent = np.stack([tangent, bitangent, n], axis=1)  # rows T, B, N
         v = np.einsum("pij,pj->pi", to_tangent, pixels.view[group])
         v[:, 2] = np.maximum(v[:, 2], 1e-4)

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
+from bake.ibl.ggx import hammersley, tangent_frames  # the bake's point set and frames: not what is under test
 from tests.support.raytrace import dilate
 
 #: classes of :attr:`MirrorReference.classes`
@@ -559,25 +560,6 @@ def environment_radiance(environment, dirs: np.ndarray, intensity: float | None 
 
 # ----------------------------------------------------------------------------- glossy reference
 
-def hammersley(count: int) -> np.ndarray:
-    """(count, 2) float64 Hammersley points ((i + 0.5)/count, base-2 radical inverse of i): the bake's set."""
-    i = np.arange(count, dtype=np.uint64)
-    bits = np.zeros(count, dtype=np.uint64)
-    for b in range(32):
-        bits |= ((i >> np.uint64(b)) & np.uint64(1)) << np.uint64(31 - b)
-    return np.stack([(np.arange(count) + 0.5) / count, bits.astype(np.float64) / 2.0**32], axis=1)
-
-
-def _frames(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Orthonormal T, B (..., 3) for unit n (Duff et al. 2017), as the bake's prefilter builds them."""
-    x, y, z = n[..., 0], n[..., 1], n[..., 2]
-    sign = np.where(z >= 0, 1.0, -1.0)
-    a = -1.0 / (sign + z)
-    b = x * y * a
-    return (np.stack([1.0 + sign * x * x * a, sign * b, -sign * x], axis=-1),
-            np.stack([b, sign + y * y * a, -y], axis=-1))
-
-
 def lobe_directions(r: np.ndarray, roughness: np.ndarray, samples: int, rng: np.random.Generator | None = None
                     ) -> tuple[np.ndarray, np.ndarray]:
     """GGX lobe samples about unit R (P, 3) at perceptual ``roughness`` (P,), the prefilter's scheme.
@@ -603,7 +585,7 @@ def lobe_directions(r: np.ndarray, roughness: np.ndarray, samples: int, rng: np.
     phi = 2.0 * np.pi * xi[..., 1]
     hx, hy = sin_t * np.cos(phi), sin_t * np.sin(phi)
     cx, cy, cz = 2 * hz * hx, 2 * hz * hy, 2 * hz * hz - 1
-    t, b = _frames(r)
+    t, b = tangent_frames(r)  # the bake's prefilter frames
     l = cx[..., None] * t[:, None, :] + cy[..., None] * b[:, None, :] + cz[..., None] * r[:, None, :]
     weight = cz / cz.sum(axis=1, keepdims=True)
     return _unit(l), weight
