@@ -7,7 +7,7 @@
   environment without them gets the irradiance cube alone at roughness 0 (the cosine kernel
   for every roughness);
 - ``specular``: cube RGBA16F with the whole prefiltered mip chain (mip m of
-  size N >> m, perceptual roughness m / (levels − 1), see runtime/ibl.py),
+  size N >> m, perceptual roughness 1 − √(1 − m / (levels − 1)), see runtime/ibl.py),
   trilinear filtering, ``GL_TEXTURE_MAX_LEVEL`` = levels − 1;
 - ``brdf_lut``: 2D RG32F (A, B), x = NdotV, y = perceptual roughness,
   texel centres at (j + 0.5)/S, row 0 at roughness 0, bilinear, clamped;

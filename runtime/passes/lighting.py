@@ -26,7 +26,8 @@ the dielectric layer's whole specular albedo. The albedos come from the split-su
 n·l) and its per-roughness moments (a second, 1 × S texture). A point light of
 ``color`` × ``intensity`` gives irradiance ``color·intensity·n·l / d²`` at
 distance d, times its visibility. IBL (``shaders/lighting/environment.frag``):
-specular = prefiltered(R, lod = r(2 − r)·(levels − 1)) × (F0·A + B),
+specular = prefiltered(R, lod = specular_lod(r)) × (F0·A + B) (r(2 − r)·(levels − 1), and below mip 1 the
+lobe's footprint: ``penumbra_core.ibl.specular_lookup_lod``),
 multiple = F_ms (1 − E) × irradiance-cube(n) (which holds E/π), diffuse = (1 − metallic)
 (1 − e_d) base colour × D_r(n), the environment's diffuse cubes (the radiance through the BRDF's
 diffuse kernel at roughness nodes, bake/ibl/diffuse.py) interpolated linearly in roughness. R is the mirror
