@@ -27,7 +27,8 @@ from penumbra_core.pack import PackError, open_pack
 #: Distributions whose versions shape the bytes of a pack; recorded in its metadata.
 #: numba compiles the IBL kernels (bake/ibl/kernels.py): its version can move the prefilter's last bits.
 TOOL_DISTRIBUTIONS = ("penumbra", "numpy", "numba", "trimesh", "fast-simplification", "openimageio")
-PACK_LAYOUT_VERSION = 2  # bump when the assembly below changes the bytes it writes (2: scene.render)
+PACK_LAYOUT_VERSION = 3  # bump when the assembly below changes the bytes it writes (2: scene.render;
+#                          3: env/diffuse/<k> sections and the environment record's diffuse_roughness)
 
 
 def tool_versions() -> dict[str, str]:
