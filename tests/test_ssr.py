@@ -12,93 +12,9 @@ import numpy as np
 import pytest
 
 from penumbra_core.render_settings import SSRSettings
-from runtime.camera import Camera
-from runtime.frame import Output, read_output
-from runtime.gpu_environment import GpuEnvironment
-from runtime.gpu_scene import GpuScene
-from runtime.passes.gbuffer import GBufferPass
-from runtime.passes.lighting import LightingPass, visibility_name
-from runtime.passes.skybox import SkyboxPass
-from runtime.passes.ssr import ReflectionCompositePass, SSRPass
 from tests.support import ssr_reference as R
 from tests.support import ssr_scenes as S
-
-CUTOFF = SSRSettings().roughness_cutoff
-_RGBA = Output("rgba", 4, "f4")
-
-
-class Frame:
-    """G-buffer + lighting + skybox of one view, with the AOVs the references read."""
-
-    def __init__(self, ctx, scene, view, size=S.SIZE):
-        self.ctx, self.scene = ctx, scene
-        self.camera = Camera.from_view(scene.view(view), size)
-        self._objects = []
-        self.gpu_scene = self._keep(GpuScene(ctx, scene))
-        self.environment = self._keep(GpuEnvironment(ctx, scene.environment)) if scene.environment else None
-        self.gbuffer = self._keep(GBufferPass(ctx, self.gpu_scene, size))
-        self.resources = dict(self.gbuffer.resources)
-        for light in scene.lights:
-            ones = np.ones(size[0] * size[1], np.float32).tobytes()
-            self.resources[visibility_name(light)] = self._keep(ctx.texture(size, 1, ones, dtype="f4"))
-        self.lighting = self._keep(LightingPass(ctx, self.resources, scene.lights, self.environment))
-        self.resources.update(self.lighting.resources)
-        self.skybox = self._keep(SkyboxPass(ctx, self.resources, self.environment))
-        for frame_pass in (self.gbuffer, self.lighting, self.skybox):
-            frame_pass.run(self.camera)
-        outputs = {o.name: o for o in self.gbuffer.outputs + self.lighting.outputs}
-        self.aov = {name: read_output(self.resources[name], outputs[name])
-                    for name in ("position", "normal", "material", "albedo", "lit", "env_specular")}
-        self.covered = self.aov["position"][..., 3] > 0.5
-        self.roughness = self.aov["material"][..., 1]
-        self.traced = self.covered & (self.roughness < CUTOFF)
-
-    def _keep(self, obj):
-        self._objects.append(obj)
-        return obj
-
-    def ssr(self, pass_options=None, **settings):
-        """(ssr, ssr_hit, ray length) of an SSR pass with these settings; the pass is released."""
-        ssr = SSRPass(self.ctx, self.resources, SSRSettings(**settings), **(pass_options or {}))
-        try:
-            ssr.run(self.camera)
-            return (ssr.read_aov(ssr.outputs[0], self.camera), ssr.read_aov(ssr.outputs[1], self.camera),
-                    ssr.read_ray())
-        finally:
-            ssr.release()
-
-    def composite(self, ssr_settings: SSRSettings | None, pass_options=None, **options):
-        """(beauty, reflection RGBA: alpha = the SSR mask used) of the composite, with SSR or without.
-
-        Built in the renderer's order: the composite before the first frame (it hands the SSR pass
-        the environment its missed lobe rays see)."""
-        ssr = SSRPass(self.ctx, self.resources, ssr_settings, **(pass_options or {})) \
-            if ssr_settings is not None else None
-        composite = None
-        try:
-            resources = {**self.resources, **(ssr.resources if ssr else {})}
-            composite = ReflectionCompositePass(self.ctx, resources, self.environment, ssr=ssr, **options)
-            if ssr is not None:
-                ssr.run(self.camera)
-            composite.run(self.camera)
-            return (read_output(composite.resources["beauty"], _RGBA),
-                    read_output(composite.resources["reflection"], _RGBA))
-        finally:
-            for frame_pass in (composite, ssr):
-                if frame_pass is not None:
-                    frame_pass.release()
-
-    def mirror_reference(self):
-        return R.mirror_reference(self.aov["position"], self.aov["normal"], self.camera, self.scene,
-                                  covered=self.traced)
-
-    def metrics(self, ssr, ssr_hit, reference):
-        return R.mirror_metrics(ssr, ssr_hit, self.aov["lit"], reference, self.camera, pixels_mask=self.traced,
-                                position=self.aov["position"])
-
-    def release(self):
-        for obj in reversed(self._objects):
-            obj.release()
+from tests.support.ssr_frame import CUTOFF, Frame
 
 
 @pytest.fixture(scope="module")
