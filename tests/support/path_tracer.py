@@ -245,8 +245,16 @@ def lobe_probability(mat: Material) -> float:
 
 
 def render_environment(env: Environment, mat: Material, n: np.ndarray, v: np.ndarray, samples: int = 512,
-                       model: str = "v2", seed: int = 0, chunk: int = 64):
-    """Reference radiance (P, 3) and its standard error (P, 3) at pixels with normals n and view directions v."""
+                       model: str = "v2", seed: int = 0, chunk: int = 64, incoming=None):
+    """Reference radiance (P, 3) and its standard error (P, 3) at pixels with normals n and view directions v.
+
+    ``incoming``: None (the environment alone), or a callable (pixels (p,) int64 indices into n,
+    dirs (p, K, 3) unit world directions, radiance (p, K, 3) the environment's along them) →
+    (p, K, 3) the radiance that really arrives along them (e.g. another object's where one is in
+    the way: tests/support/path_tracer_scenes.py::neighbour_aware_reference). It draws no random
+    numbers, so pixels where it returns the environment's radiance unchanged get the same result
+    bit for bit.
+    """
     rng = np.random.default_rng(seed)
     alpha = alpha_of(mat.roughness)
     ps = lobe_probability(mat)
@@ -281,6 +289,8 @@ def render_environment(env: Environment, mat: Material, n: np.ndarray, v: np.nda
             pdf_env = env.pdf(lw)
             f = brdf_cos(model, mat, vt, lt)
             radiance = env.radiance(lw)
+            if incoming is not None:
+                radiance = incoming(np.arange(start, start + p), lw, radiance)
             total += f * radiance / np.maximum(pdf_brdf + pdf_env, 1e-30)[..., None]
         out[sl] = total.mean(axis=1)
         err[sl] = total.std(axis=1) / np.sqrt(samples)

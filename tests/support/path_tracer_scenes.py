@@ -21,6 +21,7 @@ import numpy as np
 from bake import ibl
 from penumbra_core.ibl import face_directions
 from penumbra_core.render_settings import SSRSettings
+from runtime.frame import Output, read_output
 from runtime.renderer import Renderer
 from runtime.scene import Environment, Material, Scene, View
 from tests.support import path_tracer as PT
@@ -29,6 +30,7 @@ from tests.support.pbr_env import sphere_mesh
 SUN = np.array([0.45, 0.55, 0.70])
 SUN /= np.linalg.norm(SUN)
 NV_BANDS = ((0.0, 0.3), (0.3, 0.6), (0.6, 1.01))
+SPHERE_RADIUS = 0.42  # metres, the grid's spheres
 
 
 def room_radiance(d: np.ndarray, sun: bool = True) -> np.ndarray:
@@ -99,13 +101,24 @@ class Frame:
     materials: list  # PT.Material per sphere
     image: np.ndarray  # (H, W, 3) lit
     beauty: np.ndarray  # (P, 3) the composite's beauty at covered pixels
+    centres: np.ndarray | None = None  # (S, 3) float64 world metres: the sphere centres, in ``materials`` order
+    radius: float = 0.42  # metres, every sphere's
+    reflection: np.ndarray | None = None  # (P, 4) float32 the composite's reflection AOV (alpha: the SSR mask)
 
 
 def sphere_grid_frame(ctx, environment, metallic, roughness, base_color=(0.8, 0.8, 0.8), pixels_per_sphere=40,
-                      lights=(), ambient=(0.0, 0.0, 0.0), stride: int = 1, ibl_specular=None) -> Frame:
-    """Render the grid (rows ``metallic``, columns ``roughness``, radius 0.42, spacing 1) with SSR off;
-    ``ibl_specular``: a :class:`~penumbra_core.render_settings.IBLSpecularSettings` (None: the split sum)."""
-    meshes, mats, pt_mats = [], {}, []
+                      lights=(), ambient=(0.0, 0.0, 0.0), stride: int = 1, ibl_specular=None,
+                      ssr: bool | SSRSettings = False, spacing: float = 1.0) -> Frame:
+    """Render the grid (rows ``metallic``, columns ``roughness``, radius 0.42, ``spacing`` metres apart);
+    ``ibl_specular``: a :class:`~penumbra_core.render_settings.IBLSpecularSettings` (None: the split sum).
+
+    ``ssr``: False (default) renders with SSR off and ``radiance`` is the lighting pass's ``lit``;
+    True (``SSRSettings()``) or an :class:`SSRSettings` renders with it through the Renderer and
+    ``radiance`` is the composite's ``beauty`` (lit − env_specular + (F0·A + B) × reflection: the
+    spheres reflect their neighbours). The frame keeps ``pixels_per_sphere`` pixels per metre of
+    spacing 1 (size (cols, rows) × spacing × pixels_per_sphere), so a wider spacing makes a larger
+    image with spheres of the same size in pixels."""
+    meshes, mats, pt_mats, centres = [], {}, [], []
     rows, cols = len(metallic), len(roughness)
     for i, m in enumerate(metallic):
         for j, r in enumerate(roughness):
@@ -113,19 +126,23 @@ def sphere_grid_frame(ctx, environment, metallic, roughness, base_color=(0.8, 0.
             mats[name] = Material(name, base_color=tuple(base_color), metallic=float(m), roughness=float(r))
             # the G-buffer stores metallic and roughness in 8 bits: the reference shades what the runtime shades
             pt_mats.append(PT.Material(tuple(base_color), round(float(m) * 255) / 255, round(float(r) * 255) / 255))
-            centre = ((j - (cols - 1) / 2), ((rows - 1) / 2 - i), 0.0)
-            meshes.append(sphere_mesh(name, centre, 0.42, name, subdivisions=5))
-    distance = 12.0
-    fov = float(np.degrees(2 * np.arctan((rows / 2) / distance)))
-    size = (int(cols * pixels_per_sphere), int(rows * pixels_per_sphere))
+            centre = ((j - (cols - 1) / 2) * spacing, ((rows - 1) / 2 - i) * spacing, 0.0)
+            centres.append(centre)
+            meshes.append(sphere_mesh(name, centre, SPHERE_RADIUS, name, subdivisions=5))
+    distance = 12.0 * spacing
+    fov = float(np.degrees(2 * np.arctan((rows * spacing / 2) / distance)))
+    size = (int(round(cols * spacing * pixels_per_sphere)), int(round(rows * spacing * pixels_per_sphere)))
     view = View("grid", (0.0, 0.0, distance), (0.0, 0.0, 0.0), fov=fov)
     scene = Scene("grid", meshes=meshes, materials=mats, lights=list(lights), views=[view], environment=environment)
-    renderer = Renderer(ctx, scene, size, ssr=SSRSettings(enabled=False), ambient=ambient, bloom=0.0,
+    ssr_settings = ssr if isinstance(ssr, SSRSettings) else SSRSettings() if ssr else SSRSettings(enabled=False)
+    renderer = Renderer(ctx, scene, size, ssr=ssr_settings, ambient=ambient, bloom=0.0,
                         ibl_specular=ibl_specular)
     try:
         camera = renderer.camera()
         renderer.render(camera)
         aov = {k: renderer.aov(k) for k in ("lit", "beauty", "position", "normal")}
+        # the AOV drops the alpha (the SSR mask): read the composite's texture itself
+        reflection_rgba = read_output(renderer.pass_named("composite").resources["reflection"], Output("rgba", 4, "f4"))
     finally:
         renderer.release()
     covered = aov["position"][..., 3] > 0.5
@@ -138,12 +155,14 @@ def sphere_grid_frame(ctx, environment, metallic, roughness, base_color=(0.8, 0.
     n /= np.linalg.norm(n, axis=1, keepdims=True)
     v = np.asarray(camera.eye, np.float64)[None] - position
     v /= np.linalg.norm(v, axis=1, keepdims=True)
-    centres = np.array([mesh.positions.astype(np.float64).mean(axis=0) for mesh in meshes])
-    sphere = np.argmin(np.linalg.norm(position[:, None] - centres[None], axis=2), axis=1)
+    mesh_centres = np.array([mesh.positions.astype(np.float64).mean(axis=0) for mesh in meshes])
+    sphere = np.argmin(np.linalg.norm(position[:, None] - mesh_centres[None], axis=2), axis=1)
     # ``lit``: the lighting pass's own output (with SSR off the composite's beauty equals it while the
-    # lighting looks the cube up along the mirror direction, as the composite does)
-    return Frame(aov["lit"][..., :3].astype(np.float64)[covered], position, n, v, sphere, pt_mats,
-                 aov["lit"][..., :3], aov["beauty"][..., :3].astype(np.float64)[covered])
+    # lighting looks the cube up along the mirror direction, as the composite does); with SSR the beauty
+    beauty = aov["beauty"][..., :3].astype(np.float64)[covered]
+    radiance = beauty.copy() if ssr_settings.enabled else aov["lit"][..., :3].astype(np.float64)[covered]
+    return Frame(radiance, position, n, v, sphere, pt_mats, aov["lit"][..., :3], beauty,
+                 np.array(centres, np.float64), SPHERE_RADIUS, reflection_rgba[covered])
 
 
 # ----------------------------------------------------------------------------- comparison
@@ -172,6 +191,77 @@ def reference(frame: Frame, env: PT.Environment | None, samples: int, model: str
             ref[sel] += PT.render_point_light(mat, frame.n[sel], frame.v[sel], frame.position[sel], light.position,
                                               np.asarray(light.color) * light.intensity, model)
     return ref, err
+
+
+def first_sphere_hit(origins: np.ndarray, dirs: np.ndarray, centres: np.ndarray, radius: float,
+                     exclude: int) -> tuple[np.ndarray, np.ndarray]:
+    """The first sphere (other than ``exclude``) each ray meets: analytic ray-sphere tests.
+
+    origins (P, 3), dirs (P, K, 3) unit, world metres; centres (S, 3), one ``radius``.
+    Returns (index (P, K) int64, −1 where no sphere is hit; t (P, K) float64 metres, inf there).
+    """
+    best_t = np.full(dirs.shape[:2], np.inf)
+    best = np.full(dirs.shape[:2], -1, np.int64)
+    for j, centre in enumerate(centres):
+        if j == exclude:
+            continue
+        oc = origins - centre  # (P, 3)
+        b = np.einsum("pkc,pc->pk", dirs, oc)
+        c = np.einsum("pc,pc->p", oc, oc)[:, None] - radius * radius
+        disc = b * b - c
+        with np.errstate(invalid="ignore"):
+            t = -b - np.sqrt(disc)
+        hit = (disc > 0) & (t > 1e-6) & (t < best_t)
+        best_t = np.where(hit, t, best_t)
+        best = np.where(hit, j, best)
+    return best, best_t
+
+
+def neighbour_aware_reference(frame: Frame, env: PT.Environment, samples: int, neighbour_samples: int = 64,
+                              model: str = "v2") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The sphere grid's reference when the spheres see each other (what SSR adds), depth 3.
+
+    As :func:`reference` (the same estimator, samples and seeds: :func:`PT.render_environment`),
+    except that a sample direction from a pixel that meets another sphere of the grid
+    (:func:`first_sphere_hit`, the spheres ``frame.centres``, ``frame.radius``) takes that
+    sphere's own outgoing radiance at the hit point toward the pixel instead of the environment:
+    the same environment integral with ``neighbour_samples`` samples (its own inter-reflections
+    ignored: a path of at most three segments). Directions that meet no sphere see the
+    environment as in :func:`reference`, so a pixel none of whose samples meet a neighbour gets
+    :func:`reference`'s value bit for bit. Point lights are not included.
+
+    Returns (reference (P, 3) linear radiance, standard error (P, 3) — of the pixel's own estimator,
+    the neighbours' noise not counted —, neighbour_hits (P,) int64: how many of the pixel's
+    2 × ``samples`` directions above its horizon met a neighbour; the others leave the pixel's
+    value as :func:`reference` has it).
+    """
+    if frame.centres is None:
+        raise ValueError("the frame has no sphere centres (build it with sphere_grid_frame)")
+    ref = np.zeros_like(frame.radiance)
+    err = np.zeros_like(frame.radiance)
+    hits = np.zeros(len(frame.radiance), np.int64)
+    for k, mat in enumerate(frame.materials):
+        sel = np.flatnonzero(frame.sphere == k)
+        points, normals = frame.position[sel], frame.n[sel]
+
+        def incoming(pixels, dirs, radiance, points=points, normals=normals, k=k):
+            dirs = dirs / np.linalg.norm(dirs, axis=-1, keepdims=True)
+            which, t = first_sphere_hit(points[pixels], dirs, frame.centres, frame.radius, exclude=k)
+            above = np.einsum("pkc,pc->pk", dirs, normals[pixels]) > 0  # below: the BRDF is 0, nothing changes
+            np.add.at(hits, sel[pixels], ((which >= 0) & above).sum(axis=1))
+            out = radiance.copy()
+            for j in np.unique(which[which >= 0]):
+                on = which == j
+                x = points[pixels][:, None, :] + dirs * t[..., None]
+                normal = (x[on] - frame.centres[j]) / frame.radius
+                normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+                out[on], _ = PT.render_environment(env, frame.materials[j], normal, -dirs[on], neighbour_samples,
+                                                   model, seed=1000 + j)
+            return out
+
+        ref[sel], err[sel] = PT.render_environment(env, mat, frame.n[sel], frame.v[sel], samples, model, seed=k,
+                                                   incoming=incoming)
+    return ref, err, hits
 
 
 def compare(frame: Frame, ref: np.ndarray, err: np.ndarray) -> list[SphereError]:

@@ -221,3 +221,82 @@ def mirror_table(measurements: list[ViewMeasurement]) -> str:
             lines.append(f"| {m.scene}/{m.view} | {x['pixels']} | {x['precision']:.4f} | {x['recall']:.4f} | "
                          f"{x['colour_error']:.4f} |")
     return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- spheres under the probe
+
+#: issue 18's sphere rows: (label, metallic, base colour)
+SPHERE_ROWS = (("white metal", 1.0, (1.0, 1.0, 1.0)), ("grey dielectric", 0.0, (0.5, 0.5, 0.5)))
+SPHERE_ROUGHNESS = (0.05, 0.25, 0.5, 0.75, 1.0)
+
+
+@dataclass
+class SphereRow:
+    """One sphere of :func:`measure_spheres`: mean relative luminance error (compare()) against the
+    neighbour-aware reference with SSR on and off, the reference's noise, the share of its sample
+    directions that meet a neighbour, and the no-hit exactness (pixels where the SSR mask is 0:
+    Σ|reflection_on − reflection_off| / Σ|reflection_off|, NaN when there are none)."""
+
+    label: str
+    metallic: float
+    roughness: float
+    pixels: int
+    error_on: float
+    error_off: float
+    noise: float
+    neighbour_share: float
+    nohit_pixels: int
+    nohit_error: float
+
+
+def sphere_room(size: int = 64):
+    """(runtime Environment, path-tracer Environment) of ``bake_room(size, sun=False)``: the two windows alone."""
+    from bake import ibl
+    from tests.support import path_tracer as PT
+    from tests.support.path_tracer_scenes import bake_room
+
+    environment = bake_room(size, ibl.IBLSettings(lut_size=64, lut_samples=512), sun=False)
+    return environment, PT.Environment(environment.skybox[..., :3])
+
+
+def measure_spheres(ctx, room=None, *, samples: int = 256, neighbour_samples: int = 64, pixels_per_sphere: int = 32,
+                    stride: int = 2, ssr_settings: SSRSettings | None = None, spacing: float = 1.0) -> list[SphereRow]:
+    """Each row of :data:`SPHERE_ROWS` as a line of spheres at :data:`SPHERE_ROUGHNESS`, SSR on vs off.
+
+    ``room``: :func:`sphere_room`'s pair (built when None). Both frames are compared
+    (path_tracer_scenes.compare: mean |runtime / reference − 1| of luminance per sphere) with
+    :func:`path_tracer_scenes.neighbour_aware_reference` (``samples`` per strategy, the neighbours'
+    radiance with ``neighbour_samples``). ``ssr_settings``: the SSR-on settings (default SSRSettings()).
+    """
+    from tests.support import path_tracer_scenes as PS
+
+    environment, env = sphere_room() if room is None else room
+    rows = []
+    for label, metallic, colour in SPHERE_ROWS:
+        frames = {on: PS.sphere_grid_frame(ctx, environment, (metallic,), SPHERE_ROUGHNESS, base_color=colour,
+                                           pixels_per_sphere=pixels_per_sphere, stride=stride, spacing=spacing,
+                                           ssr=(ssr_settings or SSRSettings()) if on else False)
+                  for on in (True, False)}
+        ref, err, hits = PS.neighbour_aware_reference(frames[False], env, samples, neighbour_samples)
+        errors = {on: PS.compare(frame, ref, err) for on, frame in frames.items()}
+        on_reflection, off_reflection = frames[True].reflection, frames[False].reflection
+        for k, mat in enumerate(frames[False].materials):
+            sel = frames[False].sphere == k
+            nohit = sel & (on_reflection[:, 3] == 0.0)
+            nohit_error = float(np.abs(on_reflection[nohit, :3] - off_reflection[nohit, :3]).sum()
+                                / np.abs(off_reflection[nohit, :3]).sum()) if nohit.any() else float("nan")
+            rows.append(SphereRow(label, mat.metallic, mat.roughness, int(sel.sum()), errors[True][k].mean,
+                                  errors[False][k].mean, errors[False][k].noise,
+                                  float(hits[sel].sum() / (2 * samples * sel.sum())), int(nohit.sum()), nohit_error))
+    return rows
+
+
+def sphere_table(rows: list[SphereRow]) -> str:
+    """Markdown: one line per sphere."""
+    lines = ["| sphere | roughness | px | SSR on error | SSR off error | on − off | ref. noise | dirs to neighbours | "
+             "no-hit px | no-hit diff |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r.label} | {r.roughness:.2f} | {r.pixels} | {_pct(r.error_on)} | {_pct(r.error_off)} | "
+                     f"{100 * (r.error_on - r.error_off):+.2f} pt | {_pct(r.noise)} | {_pct(r.neighbour_share)} | "
+                     f"{r.nohit_pixels} | {_pct(r.nohit_error)} |")
+    return "\n".join(lines)

@@ -1,0 +1,177 @@
+"""Issue 18's targets for the SSR estimator, on the scenes of tests/support/ssr_scenes.py (256×144).
+
+- every roughness bin 0.1–0.5 on every view of ``roughness_strips`` and ``curved_receivers``:
+  ``reflection`` error ≤ 5 % against the glossy reference (tests/support/ssr_measure.py);
+- no-hit exactness: where SSR found nothing (mask 0) the reflection is the cube's, ≤ 1 % per bin
+  (curved receivers) and per sphere;
+- mirror precision ≥ 0.98 and recall ≥ 0.95 (inside) on the mirror pixels of every view of
+  ``mirror_floor`` and ``roughness_strips``;
+- spheres under the probe (``bake_room(sun=False)``): SSR on is no worse than SSR off (+0.5 points)
+  against the reference that knows the neighbouring spheres.
+
+Where today's SSR misses a target the case is marked ``xfail(strict=False)`` with today's figure
+(the estimator's rewrite removes the marks). Run with ``-s`` for the tables.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.support import path_tracer_scenes as PS
+from tests.support import ssr_measure as M
+from tests.support import ssr_scenes as S
+
+GLOSSY_SCENES = ("roughness_strips", "curved_receivers")
+MIRROR_SCENES = ("mirror_floor", "roughness_strips")
+MAX_GLOSSY_ERROR = 0.05
+MAX_NOHIT_ERROR = 0.01
+MIN_PRECISION, MIN_RECALL = 0.98, 0.95
+MAX_SSR_PENALTY = 0.005  # SSR-on error may exceed SSR-off error by half a point
+MIN_BIN_PIXELS = 20  # a bin with fewer judged pixels is printed, not judged
+#: the spheres' reference: samples per strategy, and for each neighbour hit
+SPHERE_SAMPLES, NEIGHBOUR_SAMPLES = 256, 32
+
+
+def _xfail(reason: str):
+    return pytest.mark.xfail(strict=False, reason=f"today's SSR: {reason}")
+
+
+# (scene, view, bin) -> today's error where it is above 5 % (docs/ssr.md, issue 18)
+GLOSSY_XFAIL = {
+    ("roughness_strips", "grazing", (0.1, 0.2)): "14.1 %",
+    ("roughness_strips", "grazing", (0.2, 0.35)): "5.4 %",
+    ("curved_receivers", "main", (0.1, 0.2)): "6.5 %",
+    ("curved_receivers", "main", (0.2, 0.35)): "14.3 %",
+    ("curved_receivers", "main", (0.35, 0.5)): "11.5 %",
+    ("curved_receivers", "low", (0.1, 0.2)): "5.7 %",
+    ("curved_receivers", "low", (0.2, 0.35)): "14.1 %",
+    ("curved_receivers", "low", (0.35, 0.5)): "10.3 %",
+    ("curved_receivers", "above", (0.1, 0.2)): "7.7 %",
+    ("curved_receivers", "above", (0.2, 0.35)): "17.9 %",
+    ("curved_receivers", "above", (0.35, 0.5)): "9.9 %",
+}
+NOHIT_XFAIL = {("curved_receivers", "above", (0.2, 0.35)): "5.3 % on 16 px (lobe rays' environment lookups)"}
+MIRROR_XFAIL = {("mirror_floor", "high"): "P 0.971 / R 0.941 on the floor pixels"}
+#: (row label, roughness) -> today's figure, SSR on vs off and no-hit exactness
+SPHERE_XFAIL = {("white metal", 0.05): "on − off +1.7 to +2.6 points",
+                ("white metal", 0.25): "on − off +67 points (lobe-ray noise on the windows)"}
+SPHERE_NOHIT_XFAIL = {("white metal", 0.25): "≈ 290 % on 8 px", ("grey dielectric", 0.25): "≈ 290 % on 8 px"}
+
+
+def _cases(scenes, xfail, with_bins=True):
+    out = []
+    for scene in scenes:
+        for view in S.SSR_VIEWS[scene]:
+            for b in (M.GLOSSY_BINS if with_bins else (None,)):
+                key = (scene, view, b) if with_bins else (scene, view)
+                marks = [_xfail(xfail[key])] if key in xfail else []
+                out.append(pytest.param(*key, marks=marks, id="-".join([scene, view] + ([f"{b[0]}-{b[1]}"] if b else []))))
+    return out
+
+
+@pytest.fixture(scope="module")
+def measured(ctx):
+    """(scene, view) -> ssr_measure.ViewMeasurement of today's defaults, each measured once (tables printed)."""
+    made, scenes = {}, {}
+
+    def get(scene_name, view):
+        if (scene_name, view) not in made:
+            scene = scenes.setdefault(scene_name, S.SSR_SCENES[scene_name]())
+            made[(scene_name, view)] = m = M.measure_view(ctx, scene, view)
+            print("\n" + M.glossy_table([m]) + ("\n" + M.mirror_table([m]) if m.mirror else ""))
+        return made[(scene_name, view)]
+
+    return get
+
+
+@pytest.mark.parametrize("scene_name,view,roughness_bin", _cases(GLOSSY_SCENES, GLOSSY_XFAIL))
+def test_glossy_bin_error(measured, scene_name, view, roughness_bin):
+    row = measured(scene_name, view).bins[roughness_bin]
+    if row.pixels < MIN_BIN_PIXELS:
+        pytest.skip(f"{row.pixels} judged pixels (the lobe dips under the horizon on the others)")
+    assert row.error_ssr <= MAX_GLOSSY_ERROR, row
+
+
+@pytest.mark.parametrize("scene_name,view,roughness_bin", _cases(("curved_receivers",), NOHIT_XFAIL))
+def test_nohit_reflection_is_the_cube(measured, scene_name, view, roughness_bin):
+    row = measured(scene_name, view).bins[roughness_bin]
+    if row.nohit_pixels == 0:
+        pytest.skip("SSR found something on every pixel of the bin")
+    assert row.nohit_error <= MAX_NOHIT_ERROR, row
+
+
+@pytest.mark.parametrize("scene_name,view", _cases(MIRROR_SCENES, MIRROR_XFAIL, with_bins=False))
+def test_mirror_precision_and_recall(measured, scene_name, view):
+    mirror = measured(scene_name, view).mirror
+    assert mirror is not None and mirror["pixels"] > 300
+    assert mirror["precision"] >= MIN_PRECISION and mirror["recall"] >= MIN_RECALL, mirror
+
+
+# ----------------------------------------------------------------------------- spheres under the probe
+
+@pytest.fixture(scope="module")
+def room():
+    return M.sphere_room(32)
+
+
+@pytest.fixture(scope="module")
+def sphere_rows(ctx, room):
+    rows = M.measure_spheres(ctx, room, samples=SPHERE_SAMPLES, neighbour_samples=NEIGHBOUR_SAMPLES)
+    print("\n" + M.sphere_table(rows))
+    return {(r.label, round(r.roughness, 2)): r for r in rows}  # 8-bit roughness, e.g. 13/255 -> 0.05
+
+
+def _sphere_cases(xfail):
+    return [pytest.param(label, r, marks=[_xfail(xfail[(label, r)])] if (label, r) in xfail else [],
+                         id=f"{label.replace(' ', '_')}-{r}")
+            for label, _, _ in M.SPHERE_ROWS for r in M.SPHERE_ROUGHNESS]
+
+
+@pytest.mark.parametrize("label,roughness", _sphere_cases(SPHERE_XFAIL))
+def test_sphere_ssr_on_no_worse_than_off(sphere_rows, label, roughness):
+    row = sphere_rows[(label, round(roughness, 2))]
+    assert row.pixels > 100
+    assert row.error_on <= row.error_off + MAX_SSR_PENALTY, row
+
+
+@pytest.mark.parametrize("label,roughness", _sphere_cases(SPHERE_NOHIT_XFAIL))
+def test_sphere_nohit_reflection_is_the_cube(sphere_rows, label, roughness):
+    row = sphere_rows[(label, round(roughness, 2))]
+    if row.nohit_pixels == 0:
+        pytest.skip("SSR found something on every pixel of the sphere")
+    assert row.nohit_error <= MAX_NOHIT_ERROR, row
+
+
+def test_neighbour_aware_reference(ctx, room):
+    """Far apart, the neighbour-aware reference is the plain one (bit for bit on every pixel none of whose
+    samples meets a neighbour, and nearly every pixel); 1 m apart it differs exactly on the pixels whose
+    samples meet a neighbour."""
+    environment, env = room
+    samples, neighbour = 64, 16
+    for spacing in (12.0, 1.0):
+        frame = PS.sphere_grid_frame(ctx, environment, (1.0,), (0.3, 0.6), base_color=(1.0, 1.0, 1.0),
+                                     pixels_per_sphere=12 if spacing > 1 else 32, stride=2, spacing=spacing)
+        plain, _ = PS.reference(frame, env, samples)
+        aware, _, hits = PS.neighbour_aware_reference(frame, env, samples, neighbour)
+        alone = hits == 0
+        changed = np.any(aware != plain, axis=1)
+        print(f"\nspacing {spacing}: {frame.sphere.size} px, {(~alone).sum()} see a neighbour, {changed.sum()} changed")
+        assert np.array_equal(aware[alone], plain[alone])
+        if spacing > 1:
+            assert alone.mean() >= 0.95
+            # the few samples that meet the far neighbour: the sphere's mean moves by < 1 %
+            assert abs(aware.mean() / plain.mean() - 1.0) < 0.01
+        else:
+            assert (~alone).mean() > 0.1
+            assert np.array_equal(changed, ~alone)
+
+
+def test_first_sphere_hit():
+    centres = np.array([[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [5.0, 0.0, 0.0]])
+    origins = np.array([[0.42, 0.0, 0.0], [0.0, 0.5, 0.0]])
+    dirs = np.array([[[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]])
+    which, t = PS.first_sphere_hit(origins, dirs, centres, 0.42, exclude=0)
+    np.testing.assert_array_equal(which, [[1, -1], [-1, -1]])  # the nearer of the two in line; none above
+    assert t[0, 0] == pytest.approx(2.0 - 0.42 - 0.42)
+    assert np.isinf(t[0, 1]) and np.isinf(t[1]).all()
