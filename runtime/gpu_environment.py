@@ -11,11 +11,22 @@
   trilinear filtering, ``GL_TEXTURE_MAX_LEVEL`` = levels − 1;
 - ``brdf_lut``: 2D RG32F (A, B), x = NdotV, y = perceptual roughness,
   texel centres at (j + 0.5)/S, row 0 at roughness 0, bilinear, clamped;
-- ``radiance`` (built on first use, :meth:`GpuEnvironment.radiance_cube`): cube
-  RGBA16F, the skybox radiance with its whole box-filtered mip chain (W² down
-  to 1², each level the solid-angle-weighted 2 × 2 mean of the one above,
-  :func:`penumbra_core.ibl.box_mip_chain`), trilinear: what the
-  importance-sampled environment specular reads (``lighting/ibl_importance.glsl``);
+- ``radiance`` and :attr:`GpuEnvironment.bright` (built on first use,
+  :meth:`GpuEnvironment.radiance_cube`): what the importance-sampled
+  environment specular reads (``lighting/ibl_importance.glsl``). The skybox
+  is split (:func:`penumbra_core.ibl.split_bright`) at :data:`BRIGHT_TIERS`
+  × its mean brightness into a low-dynamic-range remainder and two bright
+  tiers, each the excess between two thresholds (tier 0 above 64×: a sun;
+  tier 1 from 4× to 64×: windows). ``radiance``: cube RGBA16F, the
+  remainder with its whole box-filtered mip chain (W² down to 1², each level
+  the solid-angle-weighted 2 × 2 mean of the one above,
+  :func:`penumbra_core.ibl.box_mip_chain`), trilinear. Each
+  :class:`BrightTier`: the same chain of its excess (zero but at its texels;
+  remainder + tiers = the skybox's chain) and the excess as a list, 2D
+  RGBA32F (max(B, 1) × 2), column k texel k of the finest mip with at most
+  :data:`MAX_BRIGHT_TEXELS` non-zero texels, row 0 the power-weighted
+  centroid direction of its excess (xyz, unit) and its solid angle (w, sr),
+  row 1 its mean excess radiance (rgb, linear), nearest;
 - ``brdf_moments``: 2D RG32F 1 × S, row r the cosine-weighted means
   (A_avg, B_avg) of the LUT's row r (:func:`penumbra_core.ibl.brdf_lut_moments`),
   bilinear, clamped: the hemispherical albedos of the energy compensation.
@@ -33,15 +44,41 @@ makes it explicit and survives anyone turning it off).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import moderngl
 import numpy as np
 
-from penumbra_core.ibl import box_mip_chain, brdf_lut_moments, diffuse_roughness_problem
+from penumbra_core.ibl import (box_mip_chain, brdf_lut_moments, diffuse_roughness_problem, face_directions,
+                               mean_brightness, split_bright, texel_solid_angles)
 from runtime.errors import PenumbraError
 from runtime.scene import Environment
 from runtime.shaderlib import load_compute
 
 GL_TEXTURE_CUBE_MAP_SEAMLESS = 0x884F
+#: The importance-sampled specular's bright texels: those above this × the skybox's mean brightness
+#: (solid-angle-weighted, largest channel). High enough that only a sun-like source is split off
+#: (the room probe's windows, ≈ 16× the mean, stay in the sampled remainder), so the list stays short.
+#: The importance-sampled specular's bright tiers: the skybox's texels above each of these × its mean
+#: brightness (solid-angle-weighted, largest channel), the excess over the next threshold down. Two
+#: (the shader has two): one high enough for a sun alone, so that its list stays at mip 0 where the sun is
+#: sharp, and one that takes what is still far above the rest of the sky (the room probe's windows, ≈ 16×
+#: the mean) into a coarser list. (inf, inf) gives the plain sampler of before.
+BRIGHT_TIERS = (64.0, 4.0)
+#: The most texels a tier's list holds: it is coarsened a mip at a time until it fits; every list texel is
+#: evaluated at every pixel whose lobe is wide enough (bright_list_weight), so this bounds the cost.
+MAX_BRIGHT_TEXELS = 512
+
+
+@dataclass
+class BrightTier:
+    """One bright tier of the skybox (module docstring): its excess radiance as a cube chain and as a list."""
+
+    cube: moderngl.TextureCube  # RGBA16F, the excess and its box mip chain
+    texels: moderngl.Texture  # RGBA32F (max(count, 1) × 2), the list
+    count: int  # texels in the list
+    width: int  # face size of the mip the list's texels are from
+    threshold: float  # the brightness (largest channel) above which the skybox's texels went into it
 
 
 def _faces(array: np.ndarray, what: str, size: int | None = None) -> np.ndarray:
@@ -63,6 +100,7 @@ class GpuEnvironment:
         self.environment = environment
         self.skybox = self.irradiance = self.specular = self.brdf_lut = self.brdf_moments = None
         self.radiance = None
+        self.bright: list[BrightTier] = []
         self.diffuse: list[moderngl.TextureCube] = []
         self.diffuse_roughness: tuple[float, ...] = ()
         self.levels = len(environment.specular)
@@ -100,21 +138,63 @@ class GpuEnvironment:
         return self.diffuse or [self.irradiance]
 
     def radiance_cube(self) -> moderngl.TextureCube:
-        """The ``radiance`` cube (skybox radiance + box mip chain), built on the first call, then kept.
+        """The ``radiance`` cube (the skybox's remainder + box mip chain), built on the first call with
+        the bright tiers (:attr:`bright`, module docstring), then kept.
 
-        The chain is computed in float32 from the skybox (``environment.skybox``, (6, W, W, 4),
-        W a power of two) and stored as float16; :attr:`radiance_levels` = log2(W) + 1.
+        The split and the chains are computed in float64 / float32 from the skybox
+        (``environment.skybox``, (6, W, W, 4), W a power of two) and the cubes stored as float16;
+        :attr:`radiance_levels` = log2(W) + 1.
         """
         if self.radiance is None:
             skybox = np.asarray(self.environment.skybox, dtype=np.float32)
-            try:
-                mips = box_mip_chain(skybox)
-            except ValueError as exc:
-                raise PenumbraError(f"environment skybox: {exc} (the importance-sampled specular needs "
-                                    "a power-of-two cube)") from None
-            self.radiance = self._mip_cube(mips, "radiance")
-            self.radiance_levels = len(mips)
+            rgb = skybox[..., :3]
+            if rgb.shape[1] & (rgb.shape[1] - 1):
+                raise PenumbraError(f"environment skybox: cube face size {rgb.shape[1]} is not a power of two "
+                                    "(the importance-sampled specular needs a power-of-two cube)")
+            mean = mean_brightness(rgb)
+            remainder = rgb
+            alpha = skybox[..., 3:]
+            for ratio in BRIGHT_TIERS:
+                # no cap on the texels split off: the list is bounded by coarsening it instead
+                clamped, bright = split_bright(remainder, ratio * mean, rgb.size)
+                self.bright.append(self._bright_tier(remainder - clamped, bright.threshold))
+                remainder = clamped
+            self.radiance = self._mip_cube(box_mip_chain(np.concatenate([remainder, alpha], axis=-1)), "radiance")
+            self.radiance_levels = int(np.log2(rgb.shape[1])) + 1
         return self.radiance
+
+    def _bright_tier(self, excess: np.ndarray, threshold: float) -> BrightTier:
+        """One tier: ``excess`` (6, W, W, 3) as a cube chain and as a list of the texels of the finest
+        level where at most :data:`MAX_BRIGHT_TEXELS` are non-zero (each at the power-weighted centroid
+        of its excess, so the list's first moment is exact)."""
+        n = excess.shape[1]
+        cube = self._mip_cube(box_mip_chain(np.concatenate([excess, np.zeros(excess.shape[:-1] + (1,), np.float32)],
+                                                           axis=-1)), "radiance (bright part)")
+        omega = texel_solid_angles(n)[None, :, :, None]
+        power = excess.astype(np.float64) * omega  # (6, W, W, 3) radiance × sr of each texel
+        moment = power.max(axis=-1, keepdims=True) * face_directions(n)  # for the centroids
+        factor = 1  # mip-0 texels per list texel, along each axis
+        while True:
+            m = n // factor
+
+            def blocks(a):  # (6, n, n, C) → (6 m², C): sums over factor × factor blocks
+                return a.reshape(6, m, factor, m, factor, a.shape[-1]).sum(axis=(2, 4)).reshape(-1, a.shape[-1])
+
+            block_power, block_moment = blocks(power), blocks(moment)
+            block_omega = blocks(np.broadcast_to(omega, (6, n, n, 1)))[:, 0]
+            keep = np.flatnonzero(block_power.max(axis=1) > 0)
+            if len(keep) <= MAX_BRIGHT_TEXELS or m == 1:  # six 1² faces: at most 6 texels
+                break
+            factor *= 2
+        directions = block_moment[keep] / np.linalg.norm(block_moment[keep], axis=1, keepdims=True)
+        count = max(len(keep), 1)  # a texture needs a texel; count = 0 keeps it unread
+        data = np.zeros((2, count, 4), np.float32)
+        data[0, :len(keep), :3] = directions
+        data[0, :len(keep), 3] = block_omega[keep]
+        data[1, :len(keep), :3] = block_power[keep] / block_omega[keep, None]
+        texels = self.ctx.texture((count, 2), 4, data.tobytes(), dtype="f4")
+        texels.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        return BrightTier(cube, texels, len(keep), m, threshold)
 
     def enable_seamless(self) -> None:
         self.ctx.enable_direct(GL_TEXTURE_CUBE_MAP_SEAMLESS)
@@ -158,6 +238,10 @@ class GpuEnvironment:
         for tex in self.diffuse:
             tex.release()
         self.diffuse = []
+        for tier in self.bright:
+            tier.cube.release()
+            tier.texels.release()
+        self.bright = []
         for name in ("skybox", "irradiance", "specular", "radiance", "brdf_lut", "brdf_moments"):
             tex = getattr(self, name)
             if tex is not None:

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from bake import ibl
+from penumbra_core.ibl import texel_solid_angles
 from penumbra_core.render_settings import IBLSpecularSettings
 from runtime.scene import Light
 from tests.support import path_tracer as PT
@@ -183,23 +184,25 @@ def test_dominant_direction_against_the_mirror_direction(gl_context, room, monke
     assert errors[True][0].mean <= errors[False][0].mean + 0.01
 
 
-#: Filtered importance sampling at 64 samples (``ibl_specular = "importance"``), small configuration:
-#: (metallic, roughness) → bounds on mean / p95 / N·V < 0.3; measured 3.8 / 9.3 / 3.5 %, 3.0 / 8.3 / 1.6 %,
-#: 3.8 / 9.0 / 3.3 %, 4.2 / 10.6 / 6.7 % (dielectric, with the diffuse cubes) and 1.8 / 3.6 / 1.4 %, 10.3 / 29.5 / 8.5 %,
-#: 10.4 / 29.9 / 10.7 %, 9.8 / 29.0 / 8.9 % (metal) for roughness 0.05, 0.2, 0.5, 1 (docs/runtime.md,
-#: "Filtered importance sampling"); bounds about a third above.
-IMPORTANCE_BOUNDS = {(0.0, 0.05): (0.051, 0.124, 0.047), (0.0, 0.2): (0.045, 0.11, 0.04),
-                     (0.0, 0.5): (0.051, 0.12, 0.045), (0.0, 1.0): (0.056, 0.141, 0.09),
-                     (1.0, 0.05): (0.024, 0.048, 0.019), (1.0, 0.2): (0.137, 0.39, 0.113),
-                     (1.0, 0.5): (0.14, 0.40, 0.143), (1.0, 1.0): (0.13, 0.39, 0.12)}
+#: Filtered importance sampling at 64 samples (``ibl_specular = "importance"``) with the skybox's bright
+#: tiers as lists (runtime.gpu_environment), small configuration: (metallic, roughness) → bounds on mean / p95 /
+#: N·V < 0.3; measured 3.8 / 9.3 / 3.5 %, 3.0 / 8.3 / 1.6 %, 3.8 / 9.3 / 3.4 %, 4.1 / 10.6 / 7.0 % (dielectric)
+#: and 1.8 / 3.6 / 1.4 %, 8.2 / 22.4 / 8.2 %, 4.7 / 11.0 / 3.6 %, 7.0 / 19.5 / 7.4 % (metal) for roughness
+#: 0.05, 0.2, 0.5, 1 (before the bright tiers: metals 1.8, 10.3, 10.4, 9.8 %; docs/runtime.md, "Filtered
+#: importance sampling"). Bounds: the 5 % target where the measured mean is under it (the reference's own
+#: noise here is 1.6–5 %), else about a quarter above; p95 and N·V < 0.3 about a quarter above.
+IMPORTANCE_BOUNDS = {(0.0, 0.05): (0.05, 0.117, 0.045), (0.0, 0.2): (0.05, 0.104, 0.02),
+                     (0.0, 0.5): (0.05, 0.117, 0.043), (0.0, 1.0): (0.05, 0.133, 0.088),
+                     (1.0, 0.05): (0.05, 0.045, 0.018), (1.0, 0.2): (0.103, 0.28, 0.103),
+                     (1.0, 0.5): (0.05, 0.138, 0.045), (1.0, 1.0): (0.088, 0.244, 0.093)}
 
 
 def test_importance_sampled_specular_against_the_reference(gl_context, room):
-    """Filtered importance sampling (64 samples) against the split sum (dominant direction), one reference:
-    it removes much of the split sum's error on the middling metals (0.5: 20 % → 10 %, N·V < 0.3 43 % → 11 %),
-    is as good on the smooth ones (0.05: 2.3 % → 1.8 %, both near the reference's noise since the split sum
-    looks mip 0 up for lobes narrower than its texels), leaves the dielectrics as they are, and is worse on
-    the roughest metal (6 % → 10 %), where 64 box-filtered lookups alias the sun."""
+    """Filtered importance sampling (64 samples, the bright tiers as lists) against the split sum (dominant
+    direction), one reference: the middling metal goes to the target (0.5: 20 % → 4.7 %, N·V < 0.3 43 % →
+    3.6 %), the roughness-0.2 one most of the way (12.2 % → 8.2 %, the windows' list too coarse for its
+    lobe, so sampled), the smooth ones are as good (0.05: 2.3 % → 1.8 %), the dielectrics as they are;
+    the roughest metal stays above the split sum (5.7 % → 7.0 %, +2.4 % bias that no sample count moves)."""
     environment, env = room
     frames = {}
     for settings in (IBLSpecularSettings(), IBLSpecularSettings(specular="importance", samples=64)):
@@ -219,9 +222,39 @@ def test_importance_sampled_specular_against_the_reference(gl_context, room):
         mean, p95, grazing = IMPORTANCE_BOUNDS[key]
         assert fis.mean <= mean and fis.p95 <= p95 and fis.bands[low] <= grazing, key
         if key[0] == 1.0 and 0.1 < key[1] < 0.9:  # the middling metals: better than the split sum
-            assert fis.mean < 0.9 * split.mean and fis.bands[low] < split.bands[low], key
+            assert fis.mean < 0.7 * split.mean and fis.bands[low] < split.bands[low], key
         if key[0] == 0.0:  # dielectrics: as good, to the reference's noise
             assert fis.mean <= split.mean + 0.01, key
+
+
+def test_bright_tiers_keep_the_skybox_power(gl_context, room):
+    """The importance-sampled specular's split of the skybox (runtime.gpu_environment.BRIGHT_TIERS): the sun
+    alone in tier 0, listed at mip 0; the windows in tier 1, listed at a coarser mip within the cap; the two
+    lists hold, per channel, the power (Σ L ω) of everything above tier 1's threshold, at unit directions."""
+    from runtime import gpu_environment as G
+
+    environment, _ = room
+    gpu = G.GpuEnvironment(gl_context, environment)
+    try:
+        gpu.radiance_cube()
+        skybox = environment.skybox[..., :3].astype(np.float64)
+        size = skybox.shape[1]
+        brightness = skybox.max(axis=-1, keepdims=True)
+        listed = np.zeros(3)
+        for k, tier in enumerate(gpu.bright):
+            data = np.frombuffer(tier.texels.read(), np.float32).reshape(2, -1, 4)[:, :tier.count]
+            assert 0 < tier.count <= G.MAX_BRIGHT_TEXELS, k
+            np.testing.assert_allclose(np.linalg.norm(data[0, :, :3], axis=1), 1.0, atol=1e-5)
+            listed += (data[1, :, :3].astype(np.float64) * data[0, :, 3:4]).sum(axis=0)
+        sun = np.count_nonzero(brightness > G.BRIGHT_TIERS[0] * ibl.mean_brightness(skybox))
+        assert (gpu.bright[0].width, gpu.bright[0].count) == (size, sun)
+        assert gpu.bright[1].width < size
+        # split_bright scales a texel of brightness b above the threshold t by t / b: the rest is listed
+        excess = skybox * np.clip(1.0 - gpu.bright[1].threshold / np.maximum(brightness, 1e-12), 0.0, None)
+        omega = texel_solid_angles(size)[None, :, :, None]
+        np.testing.assert_allclose(listed, (excess * omega).sum(axis=(0, 1, 2)), rtol=1e-3)
+    finally:
+        gpu.release()
 
 
 @pytest.mark.parametrize("metallic, roughness, view", [(1.0, 0.5, (-0.6, 0.5, 0.3)), (0.0, 0.3, (0.3, 0.2, 0.9))])

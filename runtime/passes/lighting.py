@@ -81,6 +81,8 @@ _ENV_UNITS = {"u_irradiance": 4, "u_specular": 5, "u_brdf_lut": 6, "u_brdf_momen
 #: Units of the diffuse irradiance cubes (``u_diffuse[k]``), one per roughness node.
 _DIFFUSE_UNITS = tuple(range(8, 8 + MAX_DIFFUSE_CUBES))
 _RADIANCE_UNIT = 8 + MAX_DIFFUSE_CUBES
+_RADIANCE_BRIGHT_UNITS = (_RADIANCE_UNIT + 1, _RADIANCE_UNIT + 2)
+_BRIGHT_TEXELS_UNITS = (_RADIANCE_UNIT + 3, _RADIANCE_UNIT + 4)
 _VISIBILITY_UNIT = 4
 _DIRECT_LUT_UNITS = {"u_brdf_lut": 5, "u_brdf_moments": 6}
 #: Look the prefiltered cube up along the specular dominant direction (Lagarde & de Rousiers 2014)
@@ -198,7 +200,13 @@ class LightingPass(RenderPass):
         optional = () if env is not None else ("u_specular_levels",)
         if self.importance:
             env.radiance.use(_RADIANCE_UNIT)
-            values.update(u_radiance=_RADIANCE_UNIT, u_radiance_levels=env.radiance_levels,
+            for tier, cube_unit, list_unit in zip(env.bright, _RADIANCE_BRIGHT_UNITS, _BRIGHT_TEXELS_UNITS):
+                tier.cube.use(cube_unit)
+                tier.texels.use(list_unit)
+            values.update(u_radiance=_RADIANCE_UNIT, u_radiance_bright=_RADIANCE_BRIGHT_UNITS,
+                          u_bright_texels=_BRIGHT_TEXELS_UNITS, u_bright_count=tuple(t.count for t in env.bright),
+                          u_bright_width=tuple(float(t.width) for t in env.bright),
+                          u_radiance_levels=env.radiance_levels,
                           u_samples=int(self.ibl_specular.samples),
                           u_fresnel_weights=int(IMPORTANCE_FRESNEL_WEIGHTS), u_lod_bias=float(IMPORTANCE_LOD_BIAS))
             # the prefiltered cube and the lookup direction are not read

@@ -15,7 +15,8 @@
 // reflection composite replaces by (F0 A + B) x reflection.
 // With IMPORTANCE = 1 the prefiltered lookup is replaced by filtered importance sampling of the
 // box-filtered radiance cube (lighting/ibl_importance.glsl), still times (F0 A + B):
-// specular = importance_sampled_radiance(n, v) * (F0 A + B); multiple and diffuse unchanged.
+// specular = importance_sampled_radiance(n, v) * (F0 A + B) + the bright lists' exact specular (each
+// blended in by roughness, bright_list_weight); multiple and diffuse unchanged.
 // Without an environment (u_has_environment = 0) the environment is a uniform radiance
 // u_ambient and (A, B) at n.v come from the analytic fit brdf_approx (as in the composite).
 #include "lighting/brdf.glsl"
@@ -42,8 +43,13 @@ uniform float u_environment_intensity;  // scale of the environment's radiance (
 uniform vec3 u_ambient;           // uniform radiance used when there is no environment
 uniform vec3 u_eye;
 #if IMPORTANCE
-uniform samplerCube u_radiance;   // the skybox radiance with its box-filtered mip chain (linear)
-uniform int u_radiance_levels;    // its mips, W^2 down to 1^2
+uniform samplerCube u_radiance;   // the skybox's remainder (below both tiers) with its box-filtered mip chain
+// the two bright tiers (ibl_importance.glsl; runtime.gpu_environment.BRIGHT_TIERS)
+uniform samplerCube u_radiance_bright[2];  // each tier's excess with its chain (u_radiance + both = the skybox's)
+uniform sampler2D u_bright_texels[2];      // each tier as a list of texels
+uniform int u_bright_count[2];             // texels in each list (0: the list is not read)
+uniform float u_bright_width[2];           // face size of the mip each list's texels are from
+uniform int u_radiance_levels;    // mips of these cubes, W^2 down to 1^2
 uniform int u_samples;            // GGX visible-normal samples per pixel
 uniform int u_fresnel_weights;    // 1: the weights carry F(v.h) (per channel)
 uniform float u_lod_bias;         // added to 0.5 log2(Omega_s / Omega_p)
@@ -84,6 +90,7 @@ void main()
     vec3 irradiance_over_pi;
     vec3 diffuse_over_pi;
     vec3 prefiltered;
+    vec3 specular_extra = vec3(0.0);  // the importance-sampled mode's bright lists, BRDF applied
     vec2 ab;
     if (u_has_environment != 0) {
         irradiance_over_pi = u_environment_intensity * texture(u_irradiance, n).rgb;
@@ -92,10 +99,20 @@ void main()
         if (u_dominant_direction != 0)
             r = specular_dominant_direction(n, r, roughness);
 #if IMPORTANCE
+        vec3 f0 = specular_f0(base_color, metallic);
+        float list_weight_0 = u_bright_count[0] > 0 ? bright_list_weight(roughness, u_bright_width[0]) : 0.0;
+        float list_weight_1 = u_bright_count[1] > 0 ? bright_list_weight(roughness, u_bright_width[1]) : 0.0;
         prefiltered = u_environment_intensity
-                    * importance_sampled_radiance(u_radiance, u_radiance_levels, n, v, roughness,
-                                                  specular_f0(base_color, metallic), u_samples,
+                    * importance_sampled_radiance(u_radiance, u_radiance_bright[0], 1.0 - list_weight_0,
+                                                  u_radiance_bright[1], 1.0 - list_weight_1,
+                                                  u_radiance_levels, n, v, roughness, f0, u_samples,
                                                   u_fresnel_weights != 0, u_lod_bias);
+        if (list_weight_0 > 0.0)
+            specular_extra = (u_environment_intensity * list_weight_0)
+                           * bright_texel_specular(u_bright_texels[0], u_bright_count[0], n, v, roughness, f0);
+        if (list_weight_1 > 0.0)
+            specular_extra += (u_environment_intensity * list_weight_1)
+                           * bright_texel_specular(u_bright_texels[1], u_bright_count[1], n, v, roughness, f0);
 #else
         prefiltered = u_environment_intensity
                     * textureLod(u_specular, r, specular_lod(roughness, u_specular_levels,
@@ -109,7 +126,7 @@ void main()
         ab = brdf_approx(n_dot_v, roughness);
     }
     Albedos albedos = brdf_albedos(base_color, metallic, ab, brdf_moments_lookup(u_brdf_moments, roughness));
-    vec3 specular = prefiltered * albedos.fss_ess;
+    vec3 specular = prefiltered * albedos.fss_ess + specular_extra;
     vec3 multiple = albedos.f_ms * (1.0 - albedos.e_v) * irradiance_over_pi;
     vec3 diffuse = (1.0 - metallic) * (1.0 - albedos.e_d) * base_color * diffuse_over_pi;
     out_color = vec4(diffuse + multiple + specular, 1.0);

@@ -14,6 +14,18 @@
 // the LUT, so a uniform environment gives exactly L:
 //   radiance = sum_k L(l_k) w_k / sum_k w_k,   w_k = G2(v, l_k) / G1(v) [x F(v.h_k)], n.l_k > 0
 // (f n.l / pdf = F G2 / G1 for VNDF samples; with fresnel_weights the weights are per channel).
+//
+// The bright part. The runtime splits the skybox (runtime/gpu_environment.py) into a low-dynamic-range
+// remainder (`radiance`) and two bright tiers, each the excess above a threshold (tier 0: a sun; tier 1:
+// the rest of what is brighter than 4x the mean, e.g. windows). Each tier is kept twice: as a cube chain
+// (remainder + both tiers' chains = the skybox's chain) and as a list of texels (direction, solid angle,
+// mean excess radiance) at the finest mip where it has at most 512 non-zero texels, each at the
+// power-weighted centroid of its excess. Sampled, the 1.2 degree sun of radiance 3000 and the window
+// edges are what N fixed samples alias; as a list they are summed exactly,
+//   bright = sum_b dL_b f_ss(v, l_b) n.l_b omega_b,   f_ss n.l = D(h) V(v, l) F(v.h) n.l,
+// once the lobe is wider than the list's texels (it is a quadrature at their centroids). Narrower
+// lobes sample the tier's cube with the remainder as before (a mirror-like lobe needs the texels'
+// bilinear shape, not their centroids); bright_list_weight blends the two.
 
 // Radical inverse base 2 of i (Van der Corput), in [0, 1).
 float radical_inverse(uint i)
@@ -56,12 +68,46 @@ void tangent_frame(vec3 n, out vec3 t, out vec3 b)
     b = vec3(c, sign_z + n.y * n.y * a, -n.y);
 }
 
+// The weight in [0, 1] of a bright list (and 1 - it of its cube) for a lobe of this roughness and a list
+// of W^2-face texels: 0 while the lobe (about 2 alpha radians across in l) spans under 1 texel (2 / W
+// radians each), 1 from 2 texels on (measured: from 2 to 4 texels the roughness-0.2 metal of the
+// reference grid is 9.2 % at 64 samples, from 1 to 2 8.1 %, the smoother ones unchanged).
+float bright_list_weight(float perceptual_roughness, float width)
+{
+    return smoothstep(1.0, 2.0, ggx_alpha(perceptual_roughness) * width);
+}
+
+// The single-scattering specular reflected from the bright list: sum_b dL_b D V F n.l omega_b (above),
+// linear radiance without the environment intensity (the BRDF applied: not to be multiplied by
+// F0 A + B). list: texel k at column k, row 0 (direction xyz, solid angle sr), row 1 (excess rgb).
+vec3 bright_texel_specular(sampler2D list, int count, vec3 n, vec3 v, float perceptual_roughness, vec3 f0)
+{
+    float alpha = ggx_alpha(perceptual_roughness);
+    float n_dot_v = max(dot(n, v), MIN_N_DOT_V);
+    vec3 sum = vec3(0.0);
+    for (int k = 0; k < count; ++k) {
+        vec4 texel = texelFetch(list, ivec2(k, 0), 0);
+        vec3 l = texel.xyz;
+        float n_dot_l = dot(n, l);
+        if (n_dot_l <= 0.0)
+            continue;
+        vec3 h = normalize(v + l);
+        float d = d_ggx(n, h, max(dot(n, h), 0.0), alpha);
+        float vis = v_smith_ggx_correlated(n_dot_v, n_dot_l, alpha);
+        sum += texelFetch(list, ivec2(k, 1), 0).rgb * (d * vis * n_dot_l * texel.w) * f_schlick(f0, dot(v, h));
+    }
+    return sum;
+}
+
 // The GGX-weighted mean radiance of the environment around v's reflection: sum L w / sum w as
-// above. radiance: the box-filtered cube (mip 0 = W^2 faces, `levels` mips down to 1^2); n, v unit
-// world vectors (v towards the eye); f0 the Schlick F0 (used only when fresnel_weights);
+// above. radiance: the box-filtered cube of the remainder (mip 0 = W^2 faces, `levels` mips down to
+// 1^2), radiance_bright that of the excess, looked up with weight bright_weight (1 - the list's);
+// n, v unit world vectors (v towards the eye); f0 the Schlick F0 (used only when fresnel_weights);
 // lod_bias the +1 of Krivanek & Colbert. Linear radiance, without the environment intensity.
-vec3 importance_sampled_radiance(samplerCube radiance, int levels, vec3 n, vec3 v, float perceptual_roughness,
-                                 vec3 f0, int samples, bool fresnel_weights, float lod_bias)
+vec3 importance_sampled_radiance(samplerCube radiance, samplerCube radiance_bright_0, float bright_weight_0,
+                                 samplerCube radiance_bright_1, float bright_weight_1, int levels,
+                                 vec3 n, vec3 v, float perceptual_roughness, vec3 f0, int samples,
+                                 bool fresnel_weights, float lod_bias)
 {
     float alpha = ggx_alpha(perceptual_roughness);
     vec3 t, b;
@@ -92,12 +138,21 @@ vec3 importance_sampled_radiance(samplerCube radiance, int levels, vec3 n, vec3 
         // G2 / G1(v) of the height-correlated Smith: (1 + Lambda_v) / (1 + Lambda_v + Lambda_l)
         float g = (1.0 + lambda_v) / (1.0 + lambda_v + smith_lambda_ggx(l.z, alpha));
         vec3 w = fresnel_weights ? g * f_schlick(f0, dot(v_local, h)) : vec3(g);
-        sum += w * textureLod(radiance, l_world, lod).rgb;
+        // the remainder, plus each bright tier's cube where its list does not take its place
+        vec3 l_radiance = textureLod(radiance, l_world, lod).rgb;
+        if (bright_weight_0 > 0.0)
+            l_radiance += bright_weight_0 * textureLod(radiance_bright_0, l_world, lod).rgb;
+        if (bright_weight_1 > 0.0)
+            l_radiance += bright_weight_1 * textureLod(radiance_bright_1, l_world, lod).rgb;
+        sum += w * l_radiance;
         weight_sum += w;
     }
     if (weight_sum.x > 0.0 && weight_sum.y > 0.0 && weight_sum.z > 0.0)
         return sum / weight_sum;
     // no sample above the horizon (a normal facing away at a silhouette): the mirror direction at
     // the lobe's width
-    return textureLod(radiance, reflect(-v, n), clamp(log2(alpha * width) + lod_bias, 0.0, max_lod)).rgb;
+    float lod = clamp(log2(alpha * width) + lod_bias, 0.0, max_lod);
+    return textureLod(radiance, reflect(-v, n), lod).rgb
+         + bright_weight_0 * textureLod(radiance_bright_0, reflect(-v, n), lod).rgb
+         + bright_weight_1 * textureLod(radiance_bright_1, reflect(-v, n), lod).rgb;
 }
