@@ -38,8 +38,10 @@ prefiltered lookup becomes filtered importance sampling
 ``ibl_specular.samples`` fixed Hammersley GGX visible-normal samples of the
 environment's box-filtered ``radiance`` cube, each at the mip its pdf's solid
 angle asks for, averaged with the weights G2/G1 (× F(v·h) with
-:data:`IMPORTANCE_FRESNEL_WEIGHTS`), times (F0·A + B) as before; the
-multiple-scattering and diffuse terms stay as they are.
+:data:`IMPORTANCE_FRESNEL_WEIGHTS`), times (F0·A + B) as before, plus the
+skybox's two bright tiers (a sun, windows: :data:`runtime.gpu_environment.BRIGHT_TIERS`) summed exactly
+from their texel lists where the lobe is wider than their texels (sampled from their cubes where it is
+not); the multiple-scattering and diffuse terms stay as they are.
 Without an environment the scene sits in a uniform environment of radiance
 ``ambient`` (default :data:`DEFAULT_AMBIENT`, dim grey-blue; (0, 0, 0)
 gives direct light only), with (A, B) at n·v from Karis' analytic fit and
