@@ -38,8 +38,10 @@ prefiltered lookup becomes filtered importance sampling
 ``ibl_specular.samples`` fixed Hammersley GGX visible-normal samples of the
 environment's box-filtered ``radiance`` cube, each at the mip its pdf's solid
 angle asks for, averaged with the weights G2/G1 (× F(v·h) with
-:data:`IMPORTANCE_FRESNEL_WEIGHTS`), times (F0·A + B) as before; the
-multiple-scattering and diffuse terms stay as they are.
+:data:`IMPORTANCE_FRESNEL_WEIGHTS`), times (F0·A + B) as before, plus the
+skybox's two bright tiers (a sun, windows: :data:`runtime.gpu_environment.BRIGHT_TIERS`) summed exactly
+from their texel lists where the lobe is wider than their texels (sampled from their cubes where it is
+not); the multiple-scattering and diffuse terms stay as they are.
 Without an environment the scene sits in a uniform environment of radiance
 ``ambient`` (default :data:`DEFAULT_AMBIENT`, dim grey-blue; (0, 0, 0)
 gives direct light only), with (A, B) at n·v from Karis' analytic fit and
@@ -81,6 +83,8 @@ _ENV_UNITS = {"u_irradiance": 4, "u_specular": 5, "u_brdf_lut": 6, "u_brdf_momen
 #: Units of the diffuse irradiance cubes (``u_diffuse[k]``), one per roughness node.
 _DIFFUSE_UNITS = tuple(range(8, 8 + MAX_DIFFUSE_CUBES))
 _RADIANCE_UNIT = 8 + MAX_DIFFUSE_CUBES
+_RADIANCE_BRIGHT_UNITS = (_RADIANCE_UNIT + 1, _RADIANCE_UNIT + 2)
+_BRIGHT_TEXELS_UNITS = (_RADIANCE_UNIT + 3, _RADIANCE_UNIT + 4)
 _VISIBILITY_UNIT = 4
 _DIRECT_LUT_UNITS = {"u_brdf_lut": 5, "u_brdf_moments": 6}
 #: Look the prefiltered cube up along the specular dominant direction (Lagarde & de Rousiers 2014)
@@ -198,7 +202,13 @@ class LightingPass(RenderPass):
         optional = () if env is not None else ("u_specular_levels",)
         if self.importance:
             env.radiance.use(_RADIANCE_UNIT)
-            values.update(u_radiance=_RADIANCE_UNIT, u_radiance_levels=env.radiance_levels,
+            for tier, cube_unit, list_unit in zip(env.bright, _RADIANCE_BRIGHT_UNITS, _BRIGHT_TEXELS_UNITS):
+                tier.cube.use(cube_unit)
+                tier.texels.use(list_unit)
+            values.update(u_radiance=_RADIANCE_UNIT, u_radiance_bright=_RADIANCE_BRIGHT_UNITS,
+                          u_bright_texels=_BRIGHT_TEXELS_UNITS, u_bright_count=tuple(t.count for t in env.bright),
+                          u_bright_width=tuple(float(t.width) for t in env.bright),
+                          u_radiance_levels=env.radiance_levels,
                           u_samples=int(self.ibl_specular.samples),
                           u_fresnel_weights=int(IMPORTANCE_FRESNEL_WEIGHTS), u_lod_bias=float(IMPORTANCE_LOD_BIAS))
             # the prefiltered cube and the lookup direction are not read
