@@ -636,10 +636,19 @@ class GlossyReference:
     on_screen_radiance: np.ndarray | None = None
 
 
+def dominant_direction(n: np.ndarray, r: np.ndarray, roughness: np.ndarray) -> np.ndarray:
+    """(P, 3) unit: the split sum's lookup direction (shaders/lighting/ibl.glsl
+    ``specular_dominant_direction``, Lagarde & de Rousiers 2014): normalize(mix(n, r, s (√s + α))),
+    s = 1 − α, α = roughness² (perceptual roughness (P,), unit n and r (P, 3))."""
+    alpha = np.asarray(roughness, np.float64)[:, None] ** 2
+    s = 1.0 - alpha
+    return _unit(n + (r - n) * (s * (np.sqrt(s) + alpha)))
+
+
 def glossy_reference(position: np.ndarray, normal: np.ndarray, roughness: np.ndarray, camera, meshes_world,
                      ssr_source: np.ndarray, environment, *, samples: int = 256, intensity: float | None = None,
                      pixels=2000, covered: np.ndarray | None = None, seed: int = 0, eps: float = DEFAULT_EPS,
-                     visibility_tolerance=DEFAULT_VISIBILITY_TOLERANCE) -> GlossyReference:
+                     visibility_tolerance=DEFAULT_VISIBILITY_TOLERANCE, axis: str | None = None) -> GlossyReference:
     """Reference for the ``reflection`` AOV: the GGX-lobe mean of the radiance screen space could see.
 
     position (H, W, 4), normal (H, W, >= 3): the G-buffer AOVs; roughness
@@ -649,9 +658,13 @@ def glossy_reference(position: np.ndarray, normal: np.ndarray, roughness: np.nda
 
     Per evaluated pixel (``pixels``, see :func:`pixel_subset`, within
     ``covered``, default position alpha > 0.5): ``samples`` directions L about
-    R from :func:`lobe_directions` (the prefilter's D(h)-sampled half vectors
-    with N = V = R and weights N·L; a per-pixel Cranley–Patterson rotation
-    from ``seed``), each a ray from p + eps·N (the G-buffer normal) cast with
+    the lobe's axis from :func:`lobe_directions` (the prefilter's D(h)-sampled
+    half vectors with N = V = axis and weights N·L; a per-pixel
+    Cranley–Patterson rotation from ``seed``). The axis is the split sum's:
+    ``axis="dominant"`` (:func:`dominant_direction`) or ``"mirror"`` (R);
+    default the lighting's (``runtime.passes.lighting.DOMINANT_DIRECTION``),
+    so that a pixel whose rays all miss has the prefiltered cube's own lobe.
+    Each direction is a ray from p + eps·N (the G-buffer normal) cast with
     Embree. Its radiance is ssr_source bilinear at the hit's q where the hit
     is visible on screen (:func:`visible_on_screen`), else the environment
     along L (a miss, or a hit screen space cannot see). reflection = Σ w·L_i;
@@ -676,6 +689,13 @@ def glossy_reference(position: np.ndarray, normal: np.ndarray, roughness: np.nda
         return GlossyReference(reflection, fraction, below, evaluated, samples, on_radiance)
     p, n, r, origin = _gbuffer_rays(position, normal, camera, evaluated, eps)
     rough = np.asarray(roughness, np.float64)[evaluated]
+    if axis is None:
+        from runtime.passes.lighting import DOMINANT_DIRECTION
+        axis = "dominant" if DOMINANT_DIRECTION else "mirror"
+    if axis not in ("dominant", "mirror"):
+        raise ValueError(f"axis {axis!r}: expected 'dominant' or 'mirror'")
+    if axis == "dominant":
+        r = dominant_direction(n, r, rough)
     rng = np.random.default_rng(seed)
     out_rgb = np.empty((len(p), 3))
     out_on_rgb = np.empty((len(p), 3))

@@ -183,14 +183,16 @@ def sky_radiance(d: np.ndarray) -> np.ndarray:
 
 
 @lru_cache(maxsize=4)
-def sky_environment(size: int = 32, levels: int = 6, intensity: float = 1.0) -> Environment:
+def sky_environment(size: int = 64, levels: int = 5, intensity: float = 1.0) -> Environment:
     """:func:`sky_radiance` as an Environment (runtime/ibl.py layout), cached.
 
     skybox and specular mip 0: the radiance at the texel centres of a
     ``size``² cube; mip m ≥ 1 (roughness m/(levels−1)): the brute-force GGX
     prefilter ∫ L D(h) n·l dω / ∫ D(h) n·l dω over the mip-0 texels (n = v =
     r, α = max(roughness², 1e-4)); irradiance E/π by brute force; the BRDF
-    LUT of tests/support/pbr_env.py.
+    LUT of tests/support/pbr_env.py. The default 64² with 5 levels (smallest mip 4²) holds each
+    mip to < 1 % of a Monte-Carlo integral of its own lobe; 32² with 6 levels (mips down to 1²)
+    was 5–8 % off from roughness 0.37 up, more than the SSR errors the tests judge.
     """
     src_dirs = face_directions(size).reshape(-1, 3)
     src = sky_radiance(src_dirs)
@@ -202,10 +204,14 @@ def sky_environment(size: int = 32, levels: int = 6, intensity: float = 1.0) -> 
         n = max(size >> m, 1)
         alpha = max(float(roughness_for_mip(m, levels)) ** 2, 1e-4)
         out_dirs = face_directions(n).reshape(-1, 3)
-        n_dot_l = out_dirs @ src_dirs.T
-        n_dot_h = np.sqrt(np.clip((1.0 + n_dot_l) / 2.0, 0.0, 1.0))
-        w = np.where(n_dot_l > 0, d_ggx(n_dot_h, alpha) * n_dot_l, 0.0) * omega
-        mips.append(((w @ src) / w.sum(axis=1, keepdims=True)).reshape(6, n, n, 3))
+        mip = np.empty((len(out_dirs), 3))
+        for start in range(0, len(out_dirs), 1024):  # in chunks: the weight matrix of a 64² cube is large
+            n_dot_l = out_dirs[start:start + 1024] @ src_dirs.T
+            n_dot_h = np.sqrt(np.clip((1.0 + n_dot_l) / 2.0, 0.0, 1.0))
+            w = np.where(n_dot_l > 0, d_ggx(n_dot_h, alpha) * n_dot_l, 0.0) * omega
+            mip[start:start + 1024] = (w @ src) / w.sum(axis=1, keepdims=True)
+            del n_dot_l, n_dot_h, w
+        mips.append(mip.reshape(6, n, n, 3))
     irr_size = 8
     irr_dirs = face_directions(irr_size).reshape(-1, 3)
     irr = (np.clip(irr_dirs @ src_dirs.T, 0.0, None) * omega) @ src / np.pi
