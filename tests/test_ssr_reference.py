@@ -203,7 +203,7 @@ def test_glossy_floor_under_the_sky_is_the_prefiltered_cube(ctx):
     for mip in (1, 2):
         rough = float(S.roughness_for_mip(mip, levels))  # the roughness the bake's mip holds (penumbra_core.ibl)
         glossy = R.glossy_reference(out["position"], out["normal"], np.full(SIZE[::-1], rough), cam, [],
-                                    out["ssr_source"], env, samples=256, pixels=400)
+                                    out["ssr_source"], env, samples=256, pixels=400, axis="mirror")
         ev = glossy.evaluated
         assert ev.sum() > 300
         assert np.all(glossy.on_screen_fraction[ev] == 0.0)

@@ -17,6 +17,9 @@
 // |p - eye| + L from the eye.
 #include "lighting/brdf.glsl"
 #include "lighting/ibl.glsl"
+#if SSR
+#include "ssr/lobe.glsl"
+#endif
 
 uniform sampler2D u_lit;
 uniform sampler2D u_env_specular;
@@ -43,14 +46,57 @@ uniform float u_cutoff;
 uniform float u_cutoff_fade;      // fraction of the cutoff over which SSR fades out below it
 uniform float u_focal_px;
 uniform float u_lod_scale;
-uniform float u_lobe_lod_scale;
-uniform float u_lobe_min_lod;     // the least blur of the lobe pixels' results (denoise: K rays a pixel)
-uniform float u_lobe_roughness;   // pixels at or above it hold the lobe's whole reflection (> 1: none)
+uniform float u_lobe_roughness;   // pixels at or above it sent a glossy ray (> 1: none)
 uniform vec2 u_size;
+uniform sampler2D u_sample_ray;   // RGBA32F per glossy pixel: hit (world point, density) or miss (direction, -density)
+uniform sampler2D u_sample_value; // RGBA32F (A (lit at the hit - environment along the ray), A)
+uniform float u_same_normal_cos;  // a neighbour's ray is reused when its normal is at least this close
 #endif
 
 layout(location = 0) out vec4 out_beauty;
 layout(location = 1) out vec4 out_reflection;
+
+#if SSR
+// The glossy reflection's change from the cube, and its on-screen share, at a pixel (world point
+// p, unit normal n, the lobe's axis r (the cube lookup's), alpha) from the rays of the 4 x 4 block around it (offsets
+// -2 .. 1: each of the 16 points of pixel_sample() once), each reused from p (Stachowiak 2015):
+// direction l from p to the ray's hit (its own direction on a miss), weight = p's lobe at l / the
+// ray's density (a ratio estimator: the weights sum to one's own lobe). A ray is reused when its
+// pixel shows p's surface (normals within acos(u_same_normal_cos), within two pixel footprints of
+// p's tangent plane). What a hit changes: A (lit at the hit - the environment along it); a miss,
+// or a direction under p's surface, changes nothing (there the cube stands, as in the split sum).
+// Returns (sum w A (lit - env), sum w A) / sum w.
+vec4 resolve_glossy(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
+{
+    float footprint = length(u_eye - p) / u_focal_px;
+    vec4 sum = vec4(0.0);
+    float weight = 0.0;
+    for (int dy = -2; dy <= 1; ++dy) {
+        for (int dx = -2; dx <= 1; ++dx) {
+            ivec2 q = pixel + ivec2(dx, dy);
+            if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, ivec2(u_size))))
+                continue;
+            vec4 ray = texelFetch(u_sample_ray, q, 0);
+            if (ray.w == 0.0)
+                continue;                           // no glossy ray there
+            if (q != pixel) {
+                vec3 p_q = texelFetch(u_position, q, 0).xyz;
+                vec3 n_q = normalize(texelFetch(u_normal, q, 0).xyz);
+                if (dot(n_q, n) < u_same_normal_cos || abs(dot(p_q - p, n)) > 2.0 * footprint)
+                    continue;                       // another surface
+            }
+            bool hit = ray.w > 0.0;
+            vec3 l = hit ? normalize(ray.xyz - p) : ray.xyz;
+            float w = lobe_integrand(r, alpha, l) / abs(ray.w);
+            weight += w;
+            if (hit && dot(l, n) > 0.0)
+                sum += w * texelFetch(u_sample_value, q, 0);
+
+        }
+    }
+    return weight > 0.0 ? sum / weight : vec4(0.0);
+}
+#endif
 
 void main()
 {
@@ -100,19 +146,19 @@ void main()
         }
         float alpha = roughness * roughness;
         bool lobe = roughness >= u_lobe_roughness;
-        float radius = (lobe ? u_lobe_lod_scale : u_lod_scale)
-            * 2.0 * alpha * ray * u_focal_px / (length(u_eye - position.xyz) + ray);
-        float lod = clamp(max(log2(max(radius, 1.0)), lobe ? u_lobe_min_lod : 0.0), 0.0, u_chain_max_lod);
+        float radius = u_lod_scale * 2.0 * alpha * ray * u_focal_px / (length(u_eye - position.xyz) + ray);
+        float lod = clamp(log2(max(radius, 1.0)), 0.0, u_chain_max_lod);
         vec4 c = textureLod(u_colour_chain, uv, lod);
         vec4 aux = textureLod(u_aux_chain, uv, lod);
         // SSR fades out over the last u_cutoff_fade of the roughness range below the cutoff, so
         // surfaces whose roughness straddles the cutoff (a roughness map) show no seam
         float weight = 1.0 - smoothstep((1.0 - u_cutoff_fade) * u_cutoff, u_cutoff, roughness);
         if (lobe) {
-            // the lobe rays' whole reflection (environment included), averaged over the lobe pixels
-            if (c.a > 1e-4)
-                reflection = mix(cube, c.rgb / c.a, weight);
-            ssr_mask = weight * clamp(aux.a / max(aux.r, 1e-6), 0.0, 1.0);
+            // the glossy resolve: the split sum's cube plus what the rays of the 4 x 4 block that
+            // hit something on screen change in it (control variate; no hit: the cube exactly)
+            vec4 resolved = resolve_glossy(pixel, position.xyz, n, r, alpha);  // r: the cube's own axis
+            reflection = cube + weight * resolved.rgb;
+            ssr_mask = weight * resolved.a;
         } else {
 #if PREMULTIPLIED
             vec3 colour = c.rgb / max(c.a, 1e-6);

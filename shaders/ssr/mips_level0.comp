@@ -1,44 +1,35 @@
 #version 450 core
-// Level 0 of the reflection mip chains (docs/ssr.md, "Mip chain"), from the trace's lobe output:
-//   mirror-ray pixels (roughness < u_lobe_roughness), lobe = (c A, A), c the colour at the hit and
-//     A its confidence:  colour chain (c A, A) with PREMULTIPLIED 1, (c, A) with PREMULTIPLIED 0
-//     (the original rule); the composite mixes the cube in by 1 - mask;
-//   lobe pixels, lobe = (whole lobe radiance E, on-screen share M): colour chain (E, 1), the
-//     environment already in E;
+// Level 0 of the reflection mip chains (docs/ssr.md, "Mip chain"), from the trace's mirror ray
+// (ssr = (c, A): c the colour at the hit, A its confidence):
+//   colour chain (c A, A) with PREMULTIPLIED 1, (c, A) with PREMULTIPLIED 0 (the original rule);
+//     the composite mixes the cube in by 1 - mask on the pixels below the glossy rays' roughness;
 //   aux chain: (s, L a, a, m) with s = 1 where the pixel sent a ray (covered, roughness < cutoff;
 //     the reflecting surface), L and a the mirror ray's length and confidence (the composite's
-//     mean ray length is L a / a), m the pixel's on-screen share (A or M: the mask AOV).
+//     mean ray length is L a / a), m = A s.
 layout(local_size_x = 8, local_size_y = 8) in;
 layout(rgba16f, binding = 0) uniform writeonly image2D u_colour;
 layout(rgba16f, binding = 1) uniform writeonly image2D u_aux;
-uniform sampler2D u_lobe;       // RGBA32F lobe: (colour * m, m)
 uniform sampler2D u_ssr;        // RGBA32F mirror ray: (colour, confidence)
 uniform sampler2D u_ray;        // R32F hit distance
 uniform sampler2D u_position;
 uniform sampler2D u_material;
 uniform ivec2 u_size;
 uniform float u_cutoff;
-uniform float u_lobe_roughness;  // > 1 without lobe rays
 
 void main()
 {
     ivec2 p = ivec2(gl_GlobalInvocationID.xy);
     if (any(greaterThanEqual(p, u_size)))
         return;
-    vec4 lobe = texelFetch(u_lobe, p, 0);
+    vec4 mirror = texelFetch(u_ssr, p, 0);
     float roughness = texelFetch(u_material, p, 0).g;
     float s = float(texelFetch(u_position, p, 0).a > 0.5 && roughness < u_cutoff);
-    float m = lobe.a;
-    vec4 colour;
-    if (s > 0.0 && roughness >= u_lobe_roughness)
-        colour = vec4(lobe.rgb, 1.0);
-    else
+    float m = mirror.a;
 #if PREMULTIPLIED
-        colour = lobe;
+    vec4 colour = vec4(mirror.rgb * m, m);
 #else
-        colour = vec4(m > 0.0 ? lobe.rgb / m : vec3(0.0), m);
+    vec4 colour = mirror;
 #endif
     imageStore(u_colour, p, colour);
-    float a = texelFetch(u_ssr, p, 0).a;
-    imageStore(u_aux, p, vec4(s, texelFetch(u_ray, p, 0).r * a, a, m * s));
+    imageStore(u_aux, p, vec4(s, texelFetch(u_ray, p, 0).r * m, m, m * s));
 }

@@ -49,7 +49,7 @@
 //
 // Lobe rays (LOBE 1): K = u_lobe_rays directions L about R from the prefilter's scheme (GGX half
 // vectors with N = V = R, weights N.L), the Hammersley set of K points rotated per pixel
-// (Cranley-Patterson, pixel_rotation(): 16 offsets over each 4 x 4 block) so that neighbouring
+// (Cranley-Patterson, pixel_sample(): 16 offsets over each 4 x 4 block) so that neighbouring
 // pixels' sets interleave and the mip chain resolves them; each traced like the mirror ray. A
 // missed ray (or the part 1 - A of a faded hit) sees the environment
 // along its own direction (the prefiltered cube at the roughness of a lobe K times narrower;
@@ -65,6 +65,7 @@
 #include "ssr/common.glsl"
 #if LOBE
 #include "lighting/ibl.glsl"
+#include "ssr/lobe.glsl"
 #endif
 
 uniform sampler2D u_position;   // RGBA32F world xyz, a covered
@@ -98,13 +99,17 @@ uniform samplerCube u_specular; // the environment's prefiltered cube (missed lo
 uniform int u_has_environment;
 uniform int u_specular_levels;
 uniform float u_environment_intensity;
-uniform vec3 u_ambient;         // the radiance of missed rays without an environment
+uniform vec3 u_ambient;         // what a hit replaces without an environment
+uniform int u_dominant_direction;  // 1: the lobe is about the specular dominant direction (as the cube lookup)
 #endif
 
 layout(location = 0) out vec4 out_ssr;
 layout(location = 1) out vec4 out_hit;
 layout(location = 2) out float out_ray;
-layout(location = 3) out vec4 out_lobe;
+#if LOBE
+layout(location = 3) out vec4 out_sample_ray;    // hit: (world hit point, density); miss: (direction, -density)
+layout(location = 4) out vec4 out_sample_value;  // (A (lit at the hit - environment along the ray), A)
+#endif
 
 vec2 g_s0, g_ds;
 float g_k0, g_dk, g_k1;
@@ -456,27 +461,6 @@ float confidence(vec2 s, float distance, float edge_fade)
 }
 
 
-#if LOBE
-vec2 hammersley(int i, int n)
-{
-    uint b = uint(i);
-    b = (b << 16u) | (b >> 16u);
-    b = ((b & 0x55555555u) << 1u) | ((b & 0xAAAAAAAAu) >> 1u);
-    b = ((b & 0x33333333u) << 2u) | ((b & 0xCCCCCCCCu) >> 2u);
-    b = ((b & 0x0F0F0F0Fu) << 4u) | ((b & 0xF0F0F0F0u) >> 4u);
-    b = ((b & 0x00FF00FFu) << 8u) | ((b & 0xFF00FF00u) >> 8u);
-    return vec2((float(i) + 0.5) / float(n), float(b) * 2.3283064365386963e-10);
-}
-
-// A fixed per-pixel 2D offset: the R2 sequence (Roberts 2018) indexed by the pixel's place in a
-// 4 x 4 Bayer matrix, so the 16 pixels of every 4 x 4 block rotate the set by 16 well-spread offsets.
-vec2 pixel_rotation(ivec2 pixel)
-{
-    const int bayer[16] = int[16](0, 8, 2, 10, 12, 4, 14, 6, 3, 11, 1, 9, 15, 7, 13, 5);
-    float b = float(bayer[(pixel.y & 3) * 4 + (pixel.x & 3)]);
-    return fract(vec2(0.5) + b * vec2(0.7548776662466927, 0.5698402909980532));
-}
-#endif
 
 void main()
 {
@@ -484,7 +468,10 @@ void main()
     out_ssr = vec4(0.0);
     out_hit = vec4(0.0);
     out_ray = 0.0;
-    out_lobe = vec4(0.0);
+#if LOBE
+    out_sample_ray = vec4(0.0);
+    out_sample_value = vec4(0.0);
+#endif
     vec4 position = texelFetch(u_position, pixel, 0);
     if (position.a < 0.5)
         return;
@@ -504,16 +491,58 @@ void main()
     vec3 hit_point;
     vec2 s;
     float distance;
-    // the Hi-Z walk's level-0 stride grows with roughness for the rays that make the pixel's
-    // reflection: the lobe rays where they are sent (the mirror ray, for ssr / ssr_hit, then walks
-    // pixel by pixel), else the mirror ray
+    // the Hi-Z walk's level-0 stride grows with roughness
     float hiz_stride_px = 1.0 + u_hiz_stride_per_roughness * roughness;
-    float mirror_stride_px = hiz_stride_px;
 #if LOBE
-    if (roughness >= u_lobe_roughness)
-        mirror_stride_px = 1.0;
+    if (roughness >= u_lobe_roughness) {
+        // A glossy pixel sends one GGX lobe ray about R instead of the mirror ray (the prefilter's
+        // N = V = R scheme: h ~ D(h) (R.h) restricted to L.R > 0), its sample the pixel's point of
+        // the 4 x 4 block pattern (pixel_sample); the composite's resolve reuses the block's rays.
+        // Outputs 0-2 then describe this ray.
+        float alpha = max(roughness * roughness, 1e-4);
+        float a2 = alpha * alpha;
+        // the lobe's axis: the one the split sum's cube is looked up along (the composite's)
+        vec3 axis = u_dominant_direction != 0 ? specular_dominant_direction(n, r, roughness) : r;
+        vec3 up = abs(axis.z) < 0.999 ? vec3(0.0, 0.0, 1.0) : vec3(1.0, 0.0, 0.0);
+        vec3 tx = normalize(cross(up, axis));
+        vec3 ty = cross(axis, tx);
+        vec2 xi = pixel_sample(pixel);
+        float u = xi.x / (1.0 + a2);
+        float cos2 = (1.0 - u) / (1.0 + (a2 - 1.0) * u);
+        float hz = sqrt(cos2), sin_t = sqrt(max(0.0, 1.0 - cos2));
+        float phi = 6.283185307179586 * xi.y;
+        vec3 l = vec3(2.0 * hz * sin_t * cos(phi), 2.0 * hz * sin_t * sin(phi), 2.0 * cos2 - 1.0);  // reflect(-R, h)
+        vec3 dir = normalize(l.x * tx + l.y * ty + l.z * axis);
+        // the ray's density in L (up to the 1/4 all densities share, shaders/ssr/lobe.glsl)
+        float density = d_ggx_lobe(hz, alpha) * (1.0 + a2);
+        out_sample_ray = vec4(dir, -density);       // a miss: the direction, density negated
+        // under the surface the split sum's cube stands (the ray is not traced: nothing to correct)
+        if (dot(dir, n) > 0.0 && trace(position.xyz, p0, dir, stride_px, hiz_stride_px, hit_point, s, distance)) {
+            float a = confidence(s, distance, u_lobe_edge_fade);
+            if (a > 0.0) {
+                // what the hit replaces: the environment along the ray, prefiltered over the share
+                // of the lobe one of the resolve's RESOLVE_SAMPLES rays stands for (a lobe that many
+                // times narrower: width ~ alpha, perceptual roughness r N^(-1/4))
+                vec3 env = u_has_environment != 0
+                    ? u_environment_intensity * textureLod(u_specular, dir, specular_lod(
+                          roughness * pow(float(RESOLVE_SAMPLES), -0.25), u_specular_levels,
+                          float(textureSize(u_specular, 0).x))).rgb
+                    : u_ambient;
+                vec3 colour = textureLod(u_lit, s / u_size, 0.0).rgb;
+                out_ssr = vec4(colour, a);
+                out_hit = vec4(hit_point, a);
+                out_ray = distance;
+                out_sample_ray = vec4(hit_point, density);
+                out_sample_value = vec4(a * (colour - env), a);
+            }
+        }
+#ifdef DEBUG
+        out_hit = vec4(g_debug.x, g_classify, g_debug.z, g_iterations);
 #endif
-    if (trace(position.xyz, p0, r, stride_px, mirror_stride_px, hit_point, s, distance)) {
+        return;
+    }
+#endif
+    if (trace(position.xyz, p0, r, stride_px, hiz_stride_px, hit_point, s, distance)) {
         float a = confidence(s, distance, u_edge_fade);
         if (a > 0.0) {
             vec3 colour = textureLod(u_lit, s / u_size, 0.0).rgb;  // bilinear (u_lit's sampler)
@@ -522,58 +551,7 @@ void main()
             out_ray = distance;
         }
     }
-    out_lobe = vec4(out_ssr.rgb * out_ssr.a, out_ssr.a);
-#if defined(DEBUG) && !LOBE
-    out_lobe = vec4(g_debug.x, g_classify, g_debug.z, g_iterations);
-    return;
-#endif
-#if LOBE
-    if (roughness < u_lobe_roughness)
-        return;
-    // GGX lobe about R (the prefilter's N = V = R), per-pixel rotated Hammersley set
-    float alpha = max(roughness * roughness, 1e-4);
-    float a2 = alpha * alpha;
-    vec3 up = abs(r.z) < 0.999 ? vec3(0.0, 0.0, 1.0) : vec3(1.0, 0.0, 0.0);
-    vec3 tx = normalize(cross(up, r));
-    vec3 ty = cross(r, tx);
-    vec2 rot = pixel_rotation(pixel);
-    vec3 own = texelFetch(u_lit, pixel, 0).rgb;
-    vec3 sum = vec3(0.0);
-    float share = 0.0, weight = 0.0;
-    // one sample stands for 1 / K of the lobe's solid angle: the cube at the roughness of a lobe
-    // that much narrower (width ~ alpha: perceptual roughness r K^(-1/4))
-    float env_lod = specular_lod(roughness * pow(float(u_lobe_rays), -0.25), u_specular_levels,
-                                 float(textureSize(u_specular, 0).x));
-    for (int k = 0; k < u_lobe_rays; ++k) {
-        vec2 xi = fract(hammersley(k, u_lobe_rays) + rot);
-        float u = xi.x / (1.0 + a2);
-        float cos2 = (1.0 - u) / (1.0 + (a2 - 1.0) * u);
-        float hz = sqrt(cos2), sin_t = sqrt(max(0.0, 1.0 - cos2));
-        float phi = 6.283185307179586 * xi.y;
-        vec3 h = vec3(sin_t * cos(phi), sin_t * sin(phi), hz);
-        vec3 l = vec3(2.0 * hz * h.x, 2.0 * hz * h.y, 2.0 * hz * hz - 1.0);  // reflect(-R, h) in (tx, ty, R)
-        float w = l.z;
-        weight += w;
-        vec3 dir = normalize(l.x * tx + l.y * ty + l.z * r);
-        float a = 0.0;
-        if (dot(dir, n) <= 0.0) {
-            a = 1.0;                                // under the surface: it sees the surface itself
-            sum += w * own;
-            share += w;
-        } else if (trace(position.xyz, p0, dir, stride_px, hiz_stride_px, hit_point, s, distance)) {
-            a = confidence(s, distance, u_lobe_edge_fade);
-            sum += w * a * textureLod(u_lit, s / u_size, 0.0).rgb;
-            share += w * a;
-        }
-        if (a < 1.0) {
-            vec3 env = u_has_environment != 0
-                ? u_environment_intensity * textureLod(u_specular, dir, env_lod).rgb : u_ambient;
-            sum += w * (1.0 - a) * env;
-        }
-    }
-    out_lobe = vec4(sum, share) / max(weight, 1e-6);
 #ifdef DEBUG
-    out_lobe = vec4(g_debug.x, g_classify, g_debug.z, g_iterations);
-#endif
+    out_hit = vec4(g_debug.x, g_classify, g_debug.z, g_iterations);
 #endif
 }

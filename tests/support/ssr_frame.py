@@ -22,6 +22,7 @@ from tests.support import ssr_reference as R
 from tests.support import ssr_scenes as S
 
 CUTOFF = SSRSettings().roughness_cutoff
+LOBE_ROUGHNESS = SSRPass.LOBE_ROUGHNESS_DEFAULT  # below it a pixel sends the mirror ray (above: a lobe ray)
 _RGBA = Output("rgba", 4, "f4")
 
 
@@ -50,6 +51,8 @@ class Frame:
         self.covered = self.aov["position"][..., 3] > 0.5
         self.roughness = self.aov["material"][..., 1]
         self.traced = self.covered & (self.roughness < CUTOFF)
+        # the pixels whose ssr / ssr_hit hold the mirror ray (the glossy ones hold their lobe ray)
+        self.mirror_traced = self.covered & (self.roughness < LOBE_ROUGHNESS)
 
     def _keep(self, obj):
         self._objects.append(obj)
@@ -88,10 +91,10 @@ class Frame:
 
     def mirror_reference(self):
         return R.mirror_reference(self.aov["position"], self.aov["normal"], self.camera, self.scene,
-                                  covered=self.traced)
+                                  covered=self.mirror_traced)
 
     def metrics(self, ssr, ssr_hit, reference):
-        return R.mirror_metrics(ssr, ssr_hit, self.aov["lit"], reference, self.camera, pixels_mask=self.traced,
+        return R.mirror_metrics(ssr, ssr_hit, self.aov["lit"], reference, self.camera, pixels_mask=self.mirror_traced,
                                 position=self.aov["position"])
 
     def release(self):

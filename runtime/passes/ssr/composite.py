@@ -46,12 +46,11 @@ from runtime.gl import stencil
 from runtime.gl.uniforms import set_uniforms
 from runtime.gpu_environment import GpuEnvironment
 from runtime.passes.lighting import DEFAULT_AMBIENT, DOMINANT_DIRECTION
+from runtime.passes.ssr.trace import SAME_NORMAL_COS
 from runtime.shaderlib import load_program
 
 DEFAULT_LOD_SCALE = 2.0  # calibrated against the glossy reference (docs/ssr.md)
-DEFAULT_LOBE_LOD_SCALE = 0.25  # the same for pixels that sent lobe rays (their spread is traced, the blur denoises)
 CUTOFF_FADE = 0.1  # SSR fades out over the last 10 % of the roughness range below the cutoff
-DEFAULT_LOBE_MIN_LOD = 2.0  # and at least this lod: the 4 × 4 pixel block whose 16 rotations of the K-ray set complete each other
 
 OUTPUTS = (
     Output("beauty", 4, "f4", "linear HDR radiance after the reflection composite (before particles, bloom)"),
@@ -67,7 +66,6 @@ class ReflectionCompositePass(RenderPass):
 
     def __init__(self, ctx: moderngl.Context, resources: Mapping, environment: GpuEnvironment | None = None, *,
                  ssr=None, ambient=DEFAULT_AMBIENT, lod_scale: float = DEFAULT_LOD_SCALE,
-                 lobe_lod_scale: float = DEFAULT_LOBE_LOD_SCALE, lobe_min_lod: float = DEFAULT_LOBE_MIN_LOD,
                  dominant_direction: bool | None = None, cube_from_lighting: bool = False):
         self.ctx = ctx
         self.cube_from_lighting = bool(cube_from_lighting)
@@ -78,10 +76,8 @@ class ReflectionCompositePass(RenderPass):
         self.ssr = ssr
         self.ambient = tuple(float(c) for c in ambient)
         self.lod_scale = float(lod_scale)
-        self.lobe_lod_scale = float(lobe_lod_scale)
-        self.lobe_min_lod = float(lobe_min_lod)
         if ssr is not None:
-            ssr.use_environment(environment, self.ambient)  # missed lobe rays see the environment
+            ssr.use_environment(environment, self.ambient)  # what a lobe ray's hit replaces
         self.inputs = _BASE_INPUTS + (("ssr", "ssr_hit") if ssr is not None else ())
         self._inputs = {name: resources[name] for name in _BASE_INPUTS}
         self.size = tuple(int(s) for s in self._inputs["lit"].size)
@@ -128,8 +124,11 @@ class ReflectionCompositePass(RenderPass):
         })
         ssr = self.ssr
         if ssr is not None:
-            for name, tex in (("u_ssr", ssr.resources["ssr"]), ("u_ray", ssr.ray),
-                              ("u_colour_chain", ssr.mips.colour), ("u_aux_chain", ssr.mips.aux)):
+            textures = [("u_ssr", ssr.resources["ssr"]), ("u_ray", ssr.ray),
+                        ("u_colour_chain", ssr.mips.colour), ("u_aux_chain", ssr.mips.aux)]
+            if ssr.lobe_rays:
+                textures += [("u_sample_ray", ssr.sample_ray), ("u_sample_value", ssr.sample_value)]
+            for name, tex in textures:
                 tex.use(unit)
                 values[name] = unit
                 unit += 1
@@ -138,11 +137,11 @@ class ReflectionCompositePass(RenderPass):
                 "u_cutoff": float(ssr.settings.roughness_cutoff), "u_cutoff_fade": CUTOFF_FADE,
                 "u_focal_px": float(camera.proj[1, 1]) * 0.5 * self.size[1],
                 "u_lod_scale": self.lod_scale,
-                "u_lobe_lod_scale": self.lobe_lod_scale, "u_lobe_min_lod": self.lobe_min_lod,
                 "u_lobe_roughness": ssr.lobe_roughness if ssr.lobe_rays > 0 else 2.0,
+                "u_same_normal_cos": SAME_NORMAL_COS,
                 "u_size": tuple(float(c) for c in self.size),
             })
-            optional += ["u_aux_chain"]
+            optional += ["u_aux_chain", "u_sample_ray", "u_sample_value", "u_same_normal_cos"]
         set_uniforms(self.program, values, optional=optional)
         self.fbo.use()
         self._vao.render(moderngl.TRIANGLES, vertices=3)

@@ -3,15 +3,13 @@
 Two RGBA16F textures of the frame size with ``levels`` mips (GL sizes, each
 level halved and rounded down):
 
-- ``colour``: on mirror-ray pixels level 0 = (c · A, A) with
-  ``mip_filter="premultiplied"`` (mask-weighted), (c, A) with ``"original"``;
-  c the colour at the mirror ray's hit, A its confidence; on lobe pixels
-  (roughness ≥ ``lobe_roughness``) (E, 1), E the lobe rays' whole reflection
-  (environment included: the composite takes it as it is);
-- ``aux``: level 0 = (s, L · a, a, m), s = 1 where the pixel sent a ray
-  (covered and roughness < cutoff: the reflecting surface), L and a the mirror
-  ray's length and confidence, m the on-screen share (A, or the lobe rays'):
-  the mask AOV.
+- ``colour``: level 0 = (c · A, A) with ``mip_filter="premultiplied"``
+  (mask-weighted), (c, A) with ``"original"``; c the colour at the mirror ray's
+  hit, A its confidence (the composite reads the chain on the pixels below the
+  glossy rays' roughness);
+- ``aux``: level 0 = (s, L · A, A, A · s), s = 1 where the pixel sent a ray
+  (covered and roughness < cutoff: the reflecting surface), L the mirror ray's
+  length.
 
 Level k is a separable [1 3 3 1]/8 blur of level k − 1 at half resolution
 (``shaders/ssr/mips_reduce.comp``). ``premultiplied`` blurs every texel and the
@@ -44,7 +42,7 @@ def chain_levels(size: tuple[int, int], levels: int = DEFAULT_LEVELS) -> int:
 
 class ReflectionMips:
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], mip_filter: str, cutoff: float,
-                 levels: int = DEFAULT_LEVELS, lobe_roughness: float = 2.0):
+                 levels: int = DEFAULT_LEVELS):
         if mip_filter not in MIP_FILTERS:
             raise ValueError(f"ssr mip_filter {mip_filter!r}: expected one of {', '.join(MIP_FILTERS)}")
         self.ctx = ctx
@@ -52,7 +50,6 @@ class ReflectionMips:
         self.mip_filter = mip_filter
         self.premultiplied = mip_filter == "premultiplied"
         self.cutoff = float(cutoff)
-        self.lobe_roughness = float(lobe_roughness)  # pixels at or above it hold lobe results (> 1: none)
         self.levels = chain_levels(self.size, levels)
         self.colour = self.aux = self.level0 = self.reduce = None
         try:
@@ -79,16 +76,15 @@ class ReflectionMips:
     def max_lod(self) -> float:
         return float(self.levels - 1)
 
-    def build(self, lobe: moderngl.Texture, ssr: moderngl.Texture, ray: moderngl.Texture,
-              position: moderngl.Texture, material: moderngl.Texture) -> None:
+    def build(self, ssr: moderngl.Texture, ray: moderngl.Texture, position: moderngl.Texture,
+              material: moderngl.Texture) -> None:
         ctx = self.ctx
-        for unit, tex in enumerate((lobe, ssr, ray, position, material)):
+        for unit, tex in enumerate((ssr, ray, position, material)):
             tex.use(unit)
         self.colour.bind_to_image(0, read=False, write=True, level=0)
         self.aux.bind_to_image(1, read=False, write=True, level=0)
-        set_uniforms(self.level0, {"u_lobe": 0, "u_ssr": 1, "u_ray": 2, "u_position": 3, "u_material": 4,
-                                   "u_size": self.size, "u_cutoff": self.cutoff,
-                                   "u_lobe_roughness": self.lobe_roughness})
+        set_uniforms(self.level0, {"u_ssr": 0, "u_ray": 1, "u_position": 2, "u_material": 3,
+                                   "u_size": self.size, "u_cutoff": self.cutoff})
         self.level0.run(-(-self.size[0] // 8), -(-self.size[1] // 8), 1)
         ctx.memory_barrier()
         for level in range(1, self.levels):

@@ -1,4 +1,4 @@
-"""The SSR pass: Hi-Z pyramid, the mirror ray (and GGX lobe rays on rough pixels), reflection mip chains.
+"""The SSR pass: Hi-Z pyramid, the mirror ray (and a GGX lobe ray on glossy pixels), reflection mip chains.
 
 Reads: ``position``, ``normal``, ``material``, ``depth`` (declared for the
 frame's ordering; the trace takes its exact linear depth from ``position``,
@@ -13,13 +13,15 @@ see :mod:`runtime.passes.ssr.hiz`) and ``lit`` (the lit frame, the AOV
   confidence.
 
 Internal (held here for :class:`~runtime.passes.ssr.composite.ReflectionCompositePass`):
-``ray`` R32F the mirror ray's hit distance in metres (0 on a miss); ``lobe``
-RGBA32F: on pixels with roughness ≥ ``lobe_roughness`` the mean over
-``lobe_rays`` GGX-sampled rays of what each sees (``lit`` at its hit, or the
-environment along it) and their on-screen share, elsewhere the mirror ray's
-(colour × A, A); ``hiz`` (:class:`~runtime.passes.ssr.hiz.HiZPyramid`) and
-``mips`` (:class:`~runtime.passes.ssr.mips.ReflectionMips`). The composite
-hands the pass the environment (:meth:`SSRPass.use_environment`).
+``ray`` R32F the mirror ray's hit distance in metres (0 on a miss); on pixels
+with roughness ≥ ``lobe_roughness`` (the glossy pixels; with ``lobe_rays`` = 1)
+one GGX lobe ray each, for the composite's resolve: ``sample_ray`` RGBA32F
+(world hit point, density) on a hit, (unit direction, −density) on a miss, 0
+elsewhere, and ``sample_value`` RGBA32F (A · (``lit`` at the hit − the
+environment along the ray), A) (shaders/ssr/lobe.glsl gives the density);
+``hiz`` (:class:`~runtime.passes.ssr.hiz.HiZPyramid`) and ``mips``
+(:class:`~runtime.passes.ssr.mips.ReflectionMips`). The composite hands the
+pass the environment (:meth:`SSRPass.use_environment`).
 
 Steps, timed apart: ``ssr:hiz`` (pyramid and curvature), ``ssr:trace`` (the
 rays, ``shaders/ssr/trace.frag``; ``settings.trace`` = ``"hiz"`` or
@@ -41,6 +43,7 @@ from runtime.frame import Output, RenderPass, create_texture, create_textures
 from runtime.gl import stencil
 from runtime.gl.uniforms import set_uniforms
 from runtime.gpu_environment import GpuEnvironment
+from runtime.passes.lighting import DOMINANT_DIRECTION
 from runtime.passes.ssr import hiz
 from runtime.passes.ssr.hiz import HiZPyramid
 from runtime.passes.ssr.mips import ReflectionMips
@@ -51,7 +54,8 @@ OUTPUTS = (
     Output("ssr_hit", 4, "f4", "SSR: world xyz of the reflection hit (metres), confidence (A)"),
 )
 _RAY = Output("ssr_ray", 1, "f4", aov=False)
-_LOBE = Output("ssr_lobe", 4, "f4", aov=False)
+_SAMPLE_RAY = Output("ssr_sample_ray", 4, "f4", aov=False)
+_SAMPLE_VALUE = Output("ssr_sample_value", 4, "f4", aov=False)
 
 EDGE_FADE = 0.03  # fraction of W / H over which the confidence fades to 0 at the frame border
 SELF_PX = 1.5  # crossings on the start's own surface within this many pixels of the start are self-hits
@@ -60,35 +64,40 @@ EDGE_PX = 0.1  # a crossing up to this far outside the hit pixel's square counts
 MIN_TURN = 0.01  # a surface whose normal turns more than this per pixel (radians) is curved: sphere model
 SAME_NORMAL_COS = hiz.SAME_NORMAL_COS  # a neighbour shows the same surface: on the tangent plane, normals within ~25°
 HIZ_STRIDE_PER_ROUGHNESS = 8.0  # the Hi-Z walk's level-0 stride is 1 + roughness × this pixels
-LOBE_RAYS = 4  # GGX lobe rays per pixel at roughness ≥ LOBE_ROUGHNESS (0: the mirror ray alone)
-LOBE_ROUGHNESS = 0.15  # pixels at or above it send the lobe rays
+LOBE_RAYS = 1  # GGX lobe rays per pixel at roughness ≥ LOBE_ROUGHNESS: 1, or 0 (the mirror ray alone)
+LOBE_ROUGHNESS = 0.1  # pixels at or above it send a lobe ray instead of the mirror ray
 LOBE_EDGE_FADE = 0.01  # the lobe rays' edge fade (the mirror ray's: EDGE_FADE)
 DEFAULT_AMBIENT = (0.03, 0.03, 0.035)  # as runtime.passes.lighting.DEFAULT_AMBIENT
 
 
 class SSRPass(RenderPass):
+    LOBE_ROUGHNESS_DEFAULT = LOBE_ROUGHNESS
     name = "ssr"
     inputs = ("position", "normal", "material", "depth", "lit")
     outputs = OUTPUTS
 
     def __init__(self, ctx: moderngl.Context, resources: Mapping, settings: SSRSettings = SSRSettings(), *,
                  lobe_rays: int = LOBE_RAYS, lobe_roughness: float = LOBE_ROUGHNESS,
-                 hiz_stride_per_roughness: float = HIZ_STRIDE_PER_ROUGHNESS):
+                 hiz_stride_per_roughness: float = HIZ_STRIDE_PER_ROUGHNESS, dominant_direction: bool | None = None):
         if settings.trace not in SSR_TRACES:
             raise ValueError(f"ssr trace {settings.trace!r}: expected one of {', '.join(SSR_TRACES)}")
         if not 0.0 < settings.roughness_cutoff <= 1.0 or settings.max_distance <= 0 or settings.thickness < 0 \
                 or settings.steps < 1:
             raise ValueError(f"ssr settings out of range: {settings}")
+        if lobe_rays not in (0, 1):
+            raise ValueError(f"ssr lobe_rays {lobe_rays!r}: expected 0 or 1 (the resolve reuses the neighbours' rays)")
         self.ctx = ctx
         self.settings = settings
         self.lobe_rays = int(lobe_rays)
         self.lobe_roughness = float(lobe_roughness)
         self.hiz_stride_per_roughness = float(hiz_stride_per_roughness)
+        # the lobe rays' axis follows the cube lookup the composite corrects (the lighting's choice)
+        self.dominant_direction = bool(DOMINANT_DIRECTION if dominant_direction is None else dominant_direction)
         self.environment = None
         self.ambient = DEFAULT_AMBIENT
         self._inputs = {name: resources[name] for name in self.inputs}
         self.size = tuple(int(s) for s in self._inputs["position"].size)
-        self.program = self.fbo = self._vao = self.ray = self.lobe = self.hiz = self.mips = self.sampler = None
+        self.program = self.fbo = self._vao = self.ray = self.sample_ray = self.sample_value = self.hiz = self.mips = self.sampler = None
         self._textures = {}
         try:
             self.program = load_program(ctx, "common/fullscreen.vert", "ssr/trace.frag",
@@ -96,20 +105,22 @@ class SSRPass(RenderPass):
                                                  "LOBE": int(self.lobe_rays > 0)})
             self._textures = create_textures(ctx, OUTPUTS, self.size)
             self.ray = create_texture(ctx, _RAY, self.size)
-            self.lobe = create_texture(ctx, _LOBE, self.size)
-            self.fbo = ctx.framebuffer(color_attachments=[self._textures["ssr"], self._textures["ssr_hit"],
-                                                          self.ray, self.lobe])
+            attachments = [self._textures["ssr"], self._textures["ssr_hit"], self.ray]
+            if self.lobe_rays:
+                self.sample_ray = create_texture(ctx, _SAMPLE_RAY, self.size)
+                self.sample_value = create_texture(ctx, _SAMPLE_VALUE, self.size)
+                attachments += [self.sample_ray, self.sample_value]
+            self.fbo = ctx.framebuffer(color_attachments=attachments)
             self._vao = ctx.vertex_array(self.program, [])
             self.sampler = ctx.sampler(filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=False, repeat_y=False)
             self.hiz = HiZPyramid(ctx, self.size)
-            self.mips = ReflectionMips(ctx, self.size, settings.mip_filter, settings.roughness_cutoff,
-                                       lobe_roughness=self.lobe_roughness if self.lobe_rays > 0 else 2.0)
+            self.mips = ReflectionMips(ctx, self.size, settings.mip_filter, settings.roughness_cutoff)
         except BaseException:
             self.release()
             raise
 
     def use_environment(self, environment: GpuEnvironment | None, ambient=DEFAULT_AMBIENT) -> None:
-        """What missed lobe rays see: the environment's prefiltered cube along their own direction
+        """What a lobe ray's hit replaces: the environment's prefiltered cube along the ray
         (``ambient`` without one). The composite, which is built with the environment, calls this."""
         self.environment = environment
         self.ambient = tuple(float(c) for c in ambient)
@@ -160,7 +171,8 @@ class SSRPass(RenderPass):
             if env is not None:
                 env.enable_seamless()
                 env.specular.use(unit)
-            values.update({"u_lobe_rays": self.lobe_rays, "u_lobe_roughness": self.lobe_roughness,
+            values.update({"u_lobe_roughness": self.lobe_roughness,
+                           "u_dominant_direction": int(self.dominant_direction),
                            "u_lobe_edge_fade": LOBE_EDGE_FADE,
                            "u_specular": unit, "u_has_environment": int(env is not None),
                            "u_specular_levels": 1 if env is None else int(env.levels),
@@ -175,19 +187,21 @@ class SSRPass(RenderPass):
 
     def run_mips(self) -> None:
         self._state()
-        self.mips.build(self.lobe, self._textures["ssr"], self.ray, self._inputs["position"],
-                        self._inputs["material"])
+        self.mips.build(self._textures["ssr"], self.ray, self._inputs["position"], self._inputs["material"])
 
     def read_ray(self) -> np.ndarray:
         """(H, W) float32 hit distance in metres (0 on a miss), top row first."""
         from runtime.frame import read_output
         return read_output(self.ray, _RAY)
 
-    def read_lobe(self) -> np.ndarray:
-        """(H, W, 4) float32, top row first: on lobe pixels (the lobe's whole reflection, its on-screen
-        share), elsewhere the mirror ray's (colour × A, A)."""
+    def read_samples(self) -> tuple[np.ndarray, np.ndarray]:
+        """The glossy pixels' lobe rays, top row first: ``sample_ray`` and ``sample_value`` as (H, W, 4)
+        float32 (see the module docstring; zeros without lobe rays)."""
         from runtime.frame import read_output
-        return read_output(self.lobe, _LOBE)
+        if not self.lobe_rays:
+            zeros = np.zeros((self.size[1], self.size[0], 4), np.float32)
+            return zeros, zeros.copy()
+        return read_output(self.sample_ray, _SAMPLE_RAY), read_output(self.sample_value, _SAMPLE_VALUE)
 
     def release(self) -> None:
         if self._vao is not None:
@@ -196,7 +210,7 @@ class SSRPass(RenderPass):
         for tex in self._textures.values():
             tex.release()
         self._textures = {}
-        for obj in (self.ray, self.lobe, self.program, self.hiz, self.mips, self.sampler):
+        for obj in (self.ray, self.sample_ray, self.sample_value, self.program, self.hiz, self.mips, self.sampler):
             if obj is not None:
                 obj.release()
-        self._vao = self.fbo = self.ray = self.lobe = self.program = self.hiz = self.mips = self.sampler = None
+        self._vao = self.fbo = self.ray = self.sample_ray = self.sample_value = self.program = self.hiz = self.mips = self.sampler = None
