@@ -36,6 +36,10 @@ class SSRSettings:
     ``thickness`` > 0, default 0.15: metres of linear view depth a
     depth-buffer surface is assumed to extend behind itself; a ray passing
     further behind misses it.
+    ``back_layer``, default false: draw the scene a second time for the
+    nearest surface behind each visible one (its back, for a closed object),
+    which then bounds the surface instead of ``thickness`` where there is one
+    (runtime/passes/ssr/back_depth.py).
     ``steps`` in [1, 1024], default 96: the most march iterations per ray.
     ``trace``: ``"hiz"`` (min-depth pyramid, default) or ``"linear"`` (the baseline).
     ``mip_filter``: how the reflection mip chain blurs colour and mask,
@@ -46,6 +50,7 @@ class SSRSettings:
     roughness_cutoff: float = 0.6
     max_distance: float = 20.0
     thickness: float = 0.15
+    back_layer: bool = False
     steps: int = 96
     trace: str = "hiz"
     mip_filter: str = "premultiplied"
@@ -84,7 +89,7 @@ def ssr_problem(name: str, value: object) -> str | None:
     The reason is worded like the rest of the manifest's errors
     (``must be > 0, got 0``), so the manifest and the pack loader both use it.
     """
-    if name == "enabled":
+    if name in ("enabled", "back_layer"):
         return None if isinstance(value, bool) else f"must be true or false, got {value!r}"
     if name in _SSR_NUMBERS:
         if isinstance(value, bool) or not isinstance(value, (int, float)):

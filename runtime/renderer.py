@@ -152,7 +152,9 @@ def _skybox(r: "Renderer", resources) -> RenderPass:
 
 
 def _ssr(r: "Renderer", resources) -> RenderPass | None:
-    return SSRPass(r.ctx, resources, r.ssr) if r.ssr.enabled else None
+    if not r.ssr.enabled:
+        return None
+    return SSRPass(r.ctx, resources, r.ssr, gpu_scene=r.gpu_scene if r.ssr.back_layer else None)
 
 
 def _composite(r: "Renderer", resources) -> RenderPass:

@@ -127,6 +127,7 @@ def test_render_table_sets_the_ibl_specular(small_scene):
 
 @pytest.mark.parametrize("body, expected", [
     ("ssr = 1", "render.ssr: must be true or false, got 1"),
+    ("ssr_back_layer = 1", "render.ssr_back_layer: must be true or false, got 1"),
     ("ssr_roughness_cutoff = 0.0", "render.ssr_roughness_cutoff: must be in (0, 1], got 0"),
     ("ssr_roughness_cutoff = 1.5", "render.ssr_roughness_cutoff: must be in (0, 1], got 1.5"),
     ('ssr_max_distance = "far"', "render.ssr_max_distance: must be a number, got 'far'"),
@@ -169,7 +170,7 @@ def test_records_and_render_settings_round_trip_through_a_bake(small_scene, tmp_
         record = pack.json("scene")
         scene = load_scene(pack)
     assert record["render"]["ssr"] == {"enabled": False, "roughness_cutoff": 0.6, "max_distance": 5.0,
-                                       "thickness": 0.15, "steps": 96, "trace": "linear",
+                                       "thickness": 0.15, "back_layer": False, "steps": 96, "trace": "linear",
                                        "mip_filter": "premultiplied"}
     assert record["render"]["ibl"] == {"specular": "split_sum", "samples": 16}
     assert scene.render == manifest.render == RenderSettings(

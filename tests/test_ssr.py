@@ -55,14 +55,15 @@ MIRROR_BOUNDS = {
 #: objects, 0.5, send a lobe ray). Away from depth discontinuities: recall measured 0.92 on screen_edge
 #: (the floor by the cut boxes), 0.95-1.0 elsewhere.
 CONTINUOUS_RECALL = {("screen_edge", "main"): 0.91}
-#: mirror_floor/high: P 0.971 / R 0.941 on the floor alone: floor rays under the balls pass more than
-#: ``thickness`` behind their visible front and report what lies behind (issue 18, part 3: thickness that
-#: knows the back; not built yet).
+#: mirror_floor/high: P 0.971 / R 0.941 on the floor alone (695 hits inside the frame): 14 of the 20 wrong
+#: hits are rays that graze a box's edge where the truth is the sky, and the 40 missed hits land on the
+#: boxes' bottom edges at the floor (contacts within a pixel). Not a thickness case: the back layer
+#: changes neither figure.
 MIRROR_KNOWN_SHORT = {("mirror_floor", "high")}
 
 
 @pytest.mark.parametrize("scene_name,view", [
-    pytest.param(*key, marks=pytest.mark.xfail(strict=False, reason="thickness that knows the back (issue 18, part 3)"))
+    pytest.param(*key, marks=pytest.mark.xfail(strict=False, reason="grazing box edges and floor contacts within a pixel"))
     if key in MIRROR_KNOWN_SHORT else key for key in MIRROR_BOUNDS])
 def test_mirror_against_reference(frames, scene_name, view):
     frame = frames(scene_name, view)
@@ -403,3 +404,53 @@ def test_renderer_aovs(ctx, frames):
         assert (ssr[..., 3] > 0.5).sum() > 1000
     finally:
         renderer.release()
+
+
+def test_back_layer_is_the_nearest_surface_behind(ctx, frames):
+    """The second depth layer (runtime/passes/ssr/back_depth.py) against Embree: from each visible point, the
+    eye ray continued (1 mm on) meets the surface behind at the layer's depth (within 1 % of the depth on
+    99 % of the pixels: the layer rasterizes the same triangles), and where it meets nothing the layer is 0."""
+    from runtime.gl.readback import read_texture
+    from runtime.passes.ssr.back_depth import BackDepthLayer
+
+    frame = frames("mirror_floor", "main")
+    layer = BackDepthLayer(ctx, frame.gpu_scene, frame.camera.size)
+    try:
+        layer.run(frame.resources["position"], frame.camera)
+        back = read_texture(layer.texture)[..., 0].astype(np.float64)
+    finally:
+        layer.release()
+    front = frame.aov["position"][..., :3][frame.covered].astype(np.float64)
+    view = front - np.asarray(frame.camera.eye, np.float64)
+    view /= np.linalg.norm(view, axis=1, keepdims=True)
+    tracer = R._tracer(frame.scene)
+    t, _ = tracer.first_hit(front + 1e-3 * view, view)
+    behind = np.isfinite(t)
+    expected = R.view_depth(front + view * np.where(behind, t + 1e-3, 0.0)[:, None], frame.camera)
+    got = back[frame.covered]
+    close = np.abs(got - expected) <= 0.01 * expected
+    print(f"\nback layer: {behind.sum()} of {behind.size} visible points have a surface behind; "
+          f"{close[behind].mean():.4f} within 1 %, {(got[~behind] == 0).mean():.4f} of the rest 0")
+    assert behind.sum() > 1000 and (~behind).sum() > 1000  # the balls and boxes; the floor
+    assert close[behind].mean() >= 0.99
+    assert (got[~behind] == 0.0).mean() >= 0.99
+
+
+def test_back_layer_keeps_the_mirror_figures(frames):
+    """With the back layer the trace knows each ball's and box's back instead of assuming 15 cm: floor rays
+    that pass under a ball's visible front run into its hidden side instead of reporting what lies behind
+    (measured on mirror_floor/main: P 0.987 -> 0.990, R 0.981 both ways), and a ray behind the 2 cm slab
+    still passes it (thin_slab/main: P / R 0.9945 / 0.9940 both ways)."""
+    for scene_name, view in (("mirror_floor", "main"), ("thin_slab", "main")):
+        frame = frames(scene_name, view)
+        ref = frame.mirror_reference()
+        figures = {}
+        for back_layer in (False, True):
+            ssr, hit, _ = frame.ssr(back_layer=back_layer)
+            figures[back_layer] = frame.metrics(ssr, hit, ref)["inside"]
+        print(f"\n{scene_name}/{view}: P / R {figures[False]['precision']:.4f} / {figures[False]['recall']:.4f} "
+              f"with the thickness, {figures[True]['precision']:.4f} / {figures[True]['recall']:.4f} with the back layer")
+        assert figures[True]["precision"] >= figures[False]["precision"] - 0.001
+        assert figures[True]["recall"] >= figures[False]["recall"] - 0.001
+        if scene_name == "mirror_floor":
+            assert figures[True]["precision"] >= figures[False]["precision"] + 0.002

@@ -50,7 +50,7 @@ GLOSSY_XFAIL = {
     ("curved_receivers", "above", (0.35, 0.5)): "6.8 %",
 }
 NOHIT_XFAIL: dict = {}
-MIRROR_XFAIL = {("mirror_floor", "high"): "P 0.971 / R 0.941 on the floor pixels (thickness that knows the back: not built)"}
+MIRROR_XFAIL = {("mirror_floor", "high"): "P 0.971 / R 0.941 on the floor pixels (grazing box edges, floor contacts)"}
 #: (spacing, row label, roughness) -> why SSR on is worse than off there
 SPHERE_XFAIL = {(1.0, "white metal", 0.05): "+2.5 points: a mirror reflects its neighbours' radiance toward the "
                                             "camera, not toward itself (screen space has no other)"}
@@ -179,3 +179,13 @@ def test_first_sphere_hit():
     np.testing.assert_array_equal(which, [[1, -1], [-1, -1]])  # the nearer of the two in line; none above
     assert t[0, 0] == pytest.approx(2.0 - 0.42 - 0.42)
     assert np.isinf(t[0, 1]) and np.isinf(t[1]).all()
+
+
+def test_ssr_cost_script_runs():
+    """scripts.ssr_cost (the matte scene's SSR cost, docs/ssr.md) runs, tiny, and reports every step."""
+    from scripts import ssr_cost
+
+    rows = ssr_cost.measure((1,), size=(64, 36), frames=1, log=lambda line: None)
+    assert len(rows) == 1 and rows[0]["spheres"] == 1
+    assert set(rows[0]["steps_ms"]) == {*ssr_cost.SSR_STEPS, "composite (beyond SSR off)"}
+    assert rows[0]["frame_off_ms"] > 0 and rows[0]["frame_on_ms"] > 0 and rows[0]["ssr_ms"] > 0

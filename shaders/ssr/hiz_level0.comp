@@ -6,9 +6,10 @@
 //   1/z(corner) = 1/z_c + (+-gx +- gy) / 2,  g = d(1/z)/d(pixel) = dD/dpixel . n / (P . n)
 // (view space: P the centre point, n the normal, D(s) the eye ray through s with D.z = -1).
 // The value is clamped to [u_min_fraction z_c, z_c] (planes seen edge-on would reach the eye).
-// Channel g: the farthest depth of the plane over the square (the opposite corner), clamped to
-// [z_c, z_c / u_min_fraction]; 0 on the background. A ray more than the thickness behind it over a
-// cell passes behind every surface there.
+// Channel g: the farthest depth the pixel's surface may occupy: the farthest depth of the plane over
+// the square (the opposite corner, clamped to [z_c, z_c / u_min_fraction]) and, behind it, the
+// object's back where the second depth layer has one (u_back > z_c), else u_thickness more; 0 on the
+// background. A ray behind it over a cell passes behind every surface there.
 // A ray in front of this depth over a pixel is in front of the pixel's surface there, so the
 // traversal may skip a cell only where no tangent plane of it can be crossed.
 // Background pixels and the padding beyond the frame hold BACKGROUND_DEPTH: never hit.
@@ -30,6 +31,9 @@ uniform vec2 u_ray_step;        // (2 / (W P00), 2 / (H P11)): d(eye ray D)/d(pi
 uniform float u_min_fraction;   // lower clamp, fraction of the centre depth
 uniform float u_focal_px;       // focal length in pixels (a pixel's footprint = depth / u_focal_px)
 uniform float u_same_normal_cos;
+uniform sampler2D u_back;       // R32F linear view depth of the second depth layer (0: nothing behind)
+uniform int u_has_back;         // 0: no second layer, every surface is u_thickness thick
+uniform float u_thickness;      // metres a surface extends behind itself where no back is known
 
 float axis_curvature(ivec2 p, ivec2 step, vec3 pw, vec3 n, float footprint)
 {
@@ -72,6 +76,8 @@ void main()
             depth = max(1.0 / (1.0 / zc + spread), u_min_fraction * zc);
             float inv_far = 1.0 / zc - spread;
             far = inv_far > 1.0 / (zc / u_min_fraction) ? 1.0 / inv_far : zc / u_min_fraction;
+            float back = u_has_back != 0 ? texelFetch(u_back, p, 0).r : 0.0;
+            far = back > zc ? max(far, back) : far + u_thickness;
             float footprint = zc / u_focal_px;
             curvature = vec2(axis_curvature(p, ivec2(1, 0), position.xyz, n, footprint),
                              axis_curvature(p, ivec2(0, 1), position.xyz, n, footprint));

@@ -1,7 +1,7 @@
 #version 450 core
-// Screen-space reflection trace (docs/ssr.md, "Trace"): per covered pixel with roughness < u_cutoff,
-// the mirror ray (outputs 0-2) and, where roughness >= u_lobe_roughness, u_lobe_rays GGX lobe rays
-// (output 3).
+// Screen-space reflection trace (docs/ssr.md, "Trace"): per covered pixel with roughness < u_cutoff
+// one ray: the mirror ray, or where roughness >= u_lobe_roughness (LOBE 1) one GGX lobe ray
+// (outputs 0-2 describe it; outputs 3-4 keep it for the composite's resolve).
 //
 // Ray: from the G-buffer position p along a direction (the mirror ray: R = reflect(-V, N), V toward
 // the eye, N the G-buffer normal), u_max_distance metres long, clipped at the near plane. It is
@@ -13,7 +13,8 @@
 // G-buffer position and normal, and its curvature (hiz_level0.comp).
 //
 // TRACE_HIZ 1: hierarchical traversal (cell by cell: one level up after a cell the ray passes
-//   entirely in front of, or entirely more than u_thickness behind; one level down where it may
+//   entirely in front of, or entirely behind its farthest depth (the backs of the second depth
+//   layer, else the thickness behind the surface: hiz_level0.comp); one level down where it may
 //   cross a surface, advancing to where it crosses the cell's nearest depth). At level 0 the pixel
 //   the ray is in is tested: in_front() inside the walk, classify() outside it (the walk stops at
 //   each candidate, so the rays of a SIMD group run classify() together). After a passed pixel the
@@ -41,27 +42,23 @@
 //     u_plane_px beyond it into a neighbour showing the same surface (on c's plane, normals within
 //     acos(u_same_normal_cos));
 //   - otherwise the ray is behind c's surface, having come through a depth discontinuity: PASS if
-//     it is more than u_thickness behind (linear view depth), else BLOCK: it runs into geometry the
-//     depth buffer does not show; the ray stops as a miss.
+//     it is behind c's back (the second depth layer) or, where none is known, more than u_thickness
+//     behind c's depth, else BLOCK: it runs into geometry the depth buffer does not show; the ray
+//     stops as a miss.
 // Rays leaving the screen (t beyond the frame) or u_max_distance miss.
 // Confidence = edge fade (linear over u_edge_fade of the frame width/height from each border)
 // x distance fade (last 10 % of u_max_distance).
 //
-// Lobe rays (LOBE 1): K = u_lobe_rays directions L about R from the prefilter's scheme (GGX half
-// vectors with N = V = R, weights N.L), the Hammersley set of K points rotated per pixel
-// (Cranley-Patterson, pixel_sample(): 16 offsets over each 4 x 4 block) so that neighbouring
-// pixels' sets interleave and the mip chain resolves them; each traced like the mirror ray. A
-// missed ray (or the part 1 - A of a faded hit) sees the environment
-// along its own direction (the prefiltered cube at the roughness of a lobe K times narrower;
-// u_ambient without an environment). Output 3 = (sum w (A lit + (1 - A) env), sum w A) / sum w:
-// the lobe's whole reflection, and its on-screen share. Directions below the surface (L.N <= 0)
-// see the surface itself (lit at the pixel, counted on screen), as the reference's rays do.
-// Lobe rays fade out over u_lobe_edge_fade of the frame (the lobe itself spreads the frame's edge).
+// Lobe ray (LOBE 1; docs/ssr.md, "Glossy rays and the resolve"): one direction L from the split
+// sum's lobe (GGX half vectors with N = V = the cube's lookup axis, restricted to L.axis > 0), the
+// pixel's point of the 16-point set of its 4 x 4 block (lobe.glsl: pixel_sample), traced like the
+// mirror ray; directions below the surface (L.N <= 0) are not traced (the cube stands there). Lobe
+// rays fade out over u_lobe_edge_fade of the frame (the lobe itself spreads the frame's edge).
 //
-// Outputs: 0 ssr = (lit bilinear at the mirror hit's screen point, confidence); 1 ssr_hit = (world
-// point of the hit: on the hit pixel's tangent plane or osculating sphere, confidence); 2 ray = world
-// distance from p to the hit (0 on a miss); 3 lobe: where lobe rays were sent as above, else the
-// mirror ray's (colour A, A).
+// Outputs: 0 ssr = (lit bilinear at the hit's screen point, confidence); 1 ssr_hit = (world point of
+// the hit: on the hit pixel's tangent plane or osculating sphere, confidence); 2 ray = world distance
+// from p to the hit (0 on a miss); on glossy pixels 3 sample_ray = (hit point, density) or (direction,
+// -density) on a miss, 4 sample_value = (A (lit at the hit - env along L), A); 0 elsewhere.
 #include "ssr/common.glsl"
 #if LOBE
 #include "lighting/ibl.glsl"
@@ -82,8 +79,10 @@ uniform vec2 u_size;            // frame (W, H)
 uniform float u_near;
 uniform float u_cutoff;
 uniform float u_max_distance;
-uniform float u_thickness;
 uniform int u_steps;
+uniform float u_thickness;      // metres a surface extends behind its centre depth where no back is known
+uniform sampler2D u_back;       // R32F the second depth layer's linear view depth (0: nothing behind)
+uniform int u_has_back;
 uniform float u_edge_fade;      // fraction of W (left/right) and H (top/bottom)
 uniform float u_self_px;        // crossings closer than this to the start (pixels) are self-hits
 uniform float u_plane_px;       // a crossing before the hit pixel may lie this many pixels from it
@@ -92,10 +91,9 @@ uniform float u_edge_px;        // a crossing this close to the hit pixel's squa
 uniform float u_same_normal_cos;  // neighbours on the same surface: normals at least this close
 uniform float u_hiz_stride_per_roughness;  // Hi-Z level-0 stride = 1 + roughness * this pixels
 #if LOBE
-uniform int u_lobe_rays;
-uniform float u_lobe_roughness; // pixels at or above it send the lobe rays
+uniform float u_lobe_roughness; // pixels at or above it send a lobe ray (not the mirror ray)
 uniform float u_lobe_edge_fade; // the lobe rays' edge fade (fraction of W / H)
-uniform samplerCube u_specular; // the environment's prefiltered cube (missed lobe rays see it)
+uniform samplerCube u_specular; // the environment's prefiltered cube (what a hit replaces)
 uniform int u_has_environment;
 uniform int u_specular_levels;
 uniform float u_environment_intensity;
@@ -270,11 +268,14 @@ int classify(ivec2 c, float t_in, float t_out)
         return BLOCK;
     }
     if (!crossing) {                                // behind the surface: through a discontinuity
-        float behind = min(ray_depth(t_in), ray_depth(t_out)) - depth_c;
 #ifdef DEBUG
         g_debug = vec4(2.0, vec2(c), 0.0);
 #endif
-        return behind > u_thickness ? PASS : BLOCK;
+        // beyond c's back (the second depth layer) or, where none is known, more than the thickness
+        // behind c's centre depth: it passed behind
+        float back = u_has_back != 0 ? texelFetch(u_back, c, 0).r : 0.0;
+        float limit = back > depth_c ? back : depth_c + u_thickness;
+        return min(ray_depth(t_in), ray_depth(t_out)) > limit ? PASS : BLOCK;
     }
 #ifdef DEBUG
     g_debug = vec4(1.0, vec2(c), 0.0);
@@ -359,7 +360,7 @@ bool trace(vec3 p, vec3 p0, vec3 r, float stride_px, float hiz_stride_px, out ve
             float k_here = g_k0 + t * g_dk, k_exit = g_k0 + t_exit * g_dk;
             float k_near = 1.0 / zrange.x;
             if (min(k_here, k_exit) > k_near           // in front of everything in the cell
-                    || max(k_here, k_exit) * (zrange.y + u_thickness) < 1.0) {  // or behind it all, beyond the thickness
+                    || max(k_here, k_exit) * zrange.y < 1.0) {  // or behind it all (backs, thickness)
                 t = t_exit + eps_t;
                 level = min(level + 1, max_level);
                 continue;

@@ -54,13 +54,19 @@ class Frame:
         # the pixels whose ssr / ssr_hit hold the mirror ray (the glossy ones hold their lobe ray)
         self.mirror_traced = self.covered & (self.roughness < LOBE_ROUGHNESS)
 
+    def _pass_options(self, settings: SSRSettings, pass_options):
+        """SSRPass keywords as the renderer gives them (the scene's meshes for the second depth layer when
+        ``settings.back_layer``), then ``pass_options``."""
+        return {"gpu_scene": self.gpu_scene if settings.back_layer else None, **(pass_options or {})}
+
     def _keep(self, obj):
         self._objects.append(obj)
         return obj
 
     def ssr(self, pass_options=None, **settings):
         """(ssr, ssr_hit, ray length) of an SSR pass with these settings; the pass is released."""
-        ssr = SSRPass(self.ctx, self.resources, SSRSettings(**settings), **(pass_options or {}))
+        settings = SSRSettings(**settings)
+        ssr = SSRPass(self.ctx, self.resources, settings, **self._pass_options(settings, pass_options))
         try:
             ssr.run(self.camera)
             return (ssr.read_aov(ssr.outputs[0], self.camera), ssr.read_aov(ssr.outputs[1], self.camera),
@@ -73,7 +79,7 @@ class Frame:
 
         Built in the renderer's order: the composite before the first frame (it hands the SSR pass
         the environment its missed lobe rays see)."""
-        ssr = SSRPass(self.ctx, self.resources, ssr_settings, **(pass_options or {})) \
+        ssr = SSRPass(self.ctx, self.resources, ssr_settings, **self._pass_options(ssr_settings, pass_options)) \
             if ssr_settings is not None else None
         composite = None
         try:

@@ -1,10 +1,12 @@
 """Glossy screen-space reflections (docs/ssr.md).
 
-- :class:`SSRPass` (``"ssr"``): Hi-Z pyramid, trace, reflection mip chain;
-  writes ``ssr`` and ``ssr_hit``;
+- :class:`SSRPass` (``"ssr"``): Hi-Z pyramid, trace (the mirror ray, or one
+  GGX lobe ray on glossy pixels), reflection mip chain; writes ``ssr`` and
+  ``ssr_hit``;
 - :class:`ReflectionCompositePass` (``"composite"``, always in the frame):
-  blends the SSR mips with the prefiltered environment under the split-sum
-  weight and writes ``beauty`` and ``reflection``.
+  the prefiltered environment corrected by what the rays hit (mip-blended on
+  mirror-ray pixels, resolved over the 4 × 4 block on glossy ones) under the
+  split-sum weight; writes ``beauty`` and ``reflection``.
 """
 
 from runtime.passes.ssr.composite import ReflectionCompositePass

@@ -12,24 +12,24 @@ Writes (RGBA32F, frame size):
 
 - ``beauty`` = lit − env_specular + (F0·A + B) × reflection on covered pixels,
   lit on the background (alpha as lit's);
-- ``reflection`` (AOV: RGB; alpha the SSR mask used: the on-screen share) =
-  mix(cube, SSR colour at lod, SSR mask at lod) on mirror-ray pixels, the lobe
-  rays' whole reflection at lod on lobe pixels (roughness ≥ the SSR pass's
-  ``lobe_roughness``), either blended back to the cube over the last
-  ``CUTOFF_FADE`` of the roughness range below the cutoff; cube = intensity ×
-  prefiltered(R, specular_lod(roughness)) (``ambient`` without an
-  environment); the cube alone with SSR off and where roughness ≥ cutoff; 0 on
-  the background.
+- ``reflection`` (AOV: RGB; alpha the SSR mask used: the on-screen share):
+  cube = intensity × prefiltered(axis, specular_lod(roughness)) (``ambient``
+  without an environment; axis the lighting's lookup direction); below the SSR
+  pass's ``lobe_roughness`` (mirror-ray pixels) mix(cube, SSR colour at lod,
+  SSR mask at lod), from it up (glossy pixels) cube + the resolve of the 4 × 4
+  block's lobe rays (Σ w·A·(lit − env) / Σ w, w = the pixel's lobe / the ray's
+  density: shaders/ssr/composite.frag ``resolve_glossy``), so the cube exactly
+  where none of them hits anything; either blended back to the cube over the
+  last ``CUTOFF_FADE`` of the roughness range below the cutoff; the cube alone
+  with SSR off and where roughness ≥ cutoff; 0 on the background.
 
-The SSR lod follows the GGX cone footprint at the hit (shaders/ssr/composite.frag,
-docs/ssr.md): radius_px = scale · 2α·L·f_px / (|p − eye| + L), scale =
-``lod_scale`` (mirror-ray pixels) or ``lobe_lod_scale`` (lobe pixels, at least
-``lobe_min_lod``: the 4 × 4 block over which the lobe rays' rotations repeat).
+The mirror-ray lod follows the GGX cone footprint at the hit (shaders/ssr/composite.frag,
+docs/ssr.md): radius_px = ``lod_scale`` · 2α·L·f_px / (|p − eye| + L).
 With ``cube_from_lighting`` (the lighting pass importance-samples the
 environment specular: :attr:`~runtime.passes.lighting.LightingPass.importance`)
 cube = env_specular / (F0·A + B), the lighting's own estimate, so that beauty
 is still lit with SSR off and the reflection AOV is what lit holds.
-Built with SSR, it hands the SSR pass the environment its missed lobe rays see
+Built with SSR, it hands the SSR pass the environment a lobe ray's hit replaces
 (:meth:`~runtime.passes.ssr.trace.SSRPass.use_environment`).
 GL state set by :meth:`run`: no depth, stencil, culling or blending; seamless cube maps on.
 """

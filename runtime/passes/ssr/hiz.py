@@ -68,10 +68,16 @@ class HiZPyramid:
     def level_size(self, level: int) -> tuple[int, int]:
         return (self.padded[0] >> level, self.padded[1] >> level)
 
-    def build(self, position: moderngl.Texture, normal: moderngl.Texture, camera) -> None:
+    def build(self, position: moderngl.Texture, normal: moderngl.Texture, camera, *, thickness: float = 0.0,
+              back: moderngl.Texture | None = None) -> None:
+        """Level 0 from the G-buffer's ``position`` and ``normal``; its far depth reaches ``back`` (the
+        second depth layer, :class:`~runtime.passes.ssr.back_depth.BackDepthLayer`) where that has a
+        surface behind, else ``thickness`` metres behind the plane; then the levels above."""
         ctx = self.ctx
         position.use(0)
         normal.use(1)
+        if back is not None:
+            back.use(2)
         self.texture.bind_to_image(0, read=False, write=True, level=0)
         self.curvature.bind_to_image(1, read=False, write=True)
         proj = np.asarray(camera.proj, np.float64)
@@ -80,7 +86,8 @@ class HiZPyramid:
                                    "u_ray_step": (2.0 / (self.size[0] * proj[0, 0]), 2.0 / (self.size[1] * proj[1, 1])),
                                    "u_min_fraction": MIN_DEPTH_FRACTION,
                                    "u_focal_px": float(proj[1, 1]) * 0.5 * self.size[1],
-                                   "u_same_normal_cos": SAME_NORMAL_COS})
+                                   "u_same_normal_cos": SAME_NORMAL_COS, "u_back": 2,
+                                   "u_has_back": int(back is not None), "u_thickness": float(thickness)})
         self.level0.run(-(-self.padded[0] // 8), -(-self.padded[1] // 8), 1)
         ctx.memory_barrier()
         for level in range(1, self.levels):

@@ -45,6 +45,8 @@ from runtime.gl.uniforms import set_uniforms
 from runtime.gpu_environment import GpuEnvironment
 from runtime.passes.lighting import DOMINANT_DIRECTION
 from runtime.passes.ssr import hiz
+from runtime.gpu_scene import GpuScene
+from runtime.passes.ssr.back_depth import BackDepthLayer
 from runtime.passes.ssr.hiz import HiZPyramid
 from runtime.passes.ssr.mips import ReflectionMips
 from runtime.shaderlib import load_program
@@ -78,7 +80,8 @@ class SSRPass(RenderPass):
 
     def __init__(self, ctx: moderngl.Context, resources: Mapping, settings: SSRSettings = SSRSettings(), *,
                  lobe_rays: int = LOBE_RAYS, lobe_roughness: float = LOBE_ROUGHNESS,
-                 hiz_stride_per_roughness: float = HIZ_STRIDE_PER_ROUGHNESS, dominant_direction: bool | None = None):
+                 hiz_stride_per_roughness: float = HIZ_STRIDE_PER_ROUGHNESS, dominant_direction: bool | None = None,
+                 gpu_scene: GpuScene | None = None):
         if settings.trace not in SSR_TRACES:
             raise ValueError(f"ssr trace {settings.trace!r}: expected one of {', '.join(SSR_TRACES)}")
         if not 0.0 < settings.roughness_cutoff <= 1.0 or settings.max_distance <= 0 or settings.thickness < 0 \
@@ -97,7 +100,7 @@ class SSRPass(RenderPass):
         self.ambient = DEFAULT_AMBIENT
         self._inputs = {name: resources[name] for name in self.inputs}
         self.size = tuple(int(s) for s in self._inputs["position"].size)
-        self.program = self.fbo = self._vao = self.ray = self.sample_ray = self.sample_value = self.hiz = self.mips = self.sampler = None
+        self.program = self.fbo = self._vao = self.ray = self.sample_ray = self.sample_value = self.back = self.hiz = self.mips = self.sampler = None
         self._textures = {}
         try:
             self.program = load_program(ctx, "common/fullscreen.vert", "ssr/trace.frag",
@@ -114,6 +117,8 @@ class SSRPass(RenderPass):
             self._vao = ctx.vertex_array(self.program, [])
             self.sampler = ctx.sampler(filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=False, repeat_y=False)
             self.hiz = HiZPyramid(ctx, self.size)
+            if gpu_scene is not None:  # the surfaces' backs; without it every surface is `thickness` thick
+                self.back = BackDepthLayer(ctx, gpu_scene, self.size)
             self.mips = ReflectionMips(ctx, self.size, settings.mip_filter, settings.roughness_cutoff)
         except BaseException:
             self.release()
@@ -126,7 +131,8 @@ class SSRPass(RenderPass):
         self.ambient = tuple(float(c) for c in ambient)
 
     def steps(self, camera: Camera):
-        return [("ssr:hiz", lambda: self.run_hiz(camera)),
+        back = [("ssr:back", lambda: self.run_back(camera))] if self.back is not None else []
+        return back + [("ssr:hiz", lambda: self.run_hiz(camera)),
                 ("ssr:trace", lambda: self.run_trace(camera)),
                 ("ssr:mips", self.run_mips)]
 
@@ -139,11 +145,17 @@ class SSRPass(RenderPass):
         stencil.set_depth_clamp(False)
         self.ctx.enable_only(moderngl.NOTHING)
 
+    def run_back(self, camera: Camera) -> None:
+        if tuple(camera.size) != self.size:
+            raise ValueError(f"camera size {camera.size} != SSR size {self.size}")
+        self.back.run(self._inputs["position"], camera)
+
     def run_hiz(self, camera: Camera) -> None:
         if tuple(camera.size) != self.size:
             raise ValueError(f"camera size {camera.size} != SSR size {self.size}")
         self._state()
-        self.hiz.build(self._inputs["position"], self._inputs["normal"], camera)
+        self.hiz.build(self._inputs["position"], self._inputs["normal"], camera, thickness=self.settings.thickness,
+                       back=None if self.back is None else self.back.texture)
 
     def run_trace(self, camera: Camera) -> None:
         self._state()
@@ -154,6 +166,8 @@ class SSRPass(RenderPass):
         self.sampler.use(list(units).index("u_lit"))  # bilinear colour fetch; texelFetch ignores it
         self.hiz.texture.use(len(units))
         self.hiz.curvature.use(len(units) + 2)
+        if self.back is not None:
+            self.back.texture.use(len(units) + 3)
         values = {uniform: unit for unit, uniform in enumerate(units)}
         values.update({
             "u_hiz": len(units), "u_hiz_levels": self.hiz.levels, "u_curvature": len(units) + 2,
@@ -161,6 +175,7 @@ class SSRPass(RenderPass):
             "u_eye": tuple(float(c) for c in camera.eye), "u_size": tuple(float(c) for c in self.size),
             "u_near": float(camera.near), "u_cutoff": float(s.roughness_cutoff),
             "u_max_distance": float(s.max_distance), "u_thickness": float(s.thickness),
+            "u_back": len(units) + 3, "u_has_back": int(self.back is not None),
             "u_steps": int(s.steps), "u_edge_fade": EDGE_FADE, "u_self_px": SELF_PX, "u_plane_px": PLANE_PX,
             "u_hiz_stride_per_roughness": self.hiz_stride_per_roughness,
             "u_same_normal_cos": SAME_NORMAL_COS, "u_edge_px": EDGE_PX, "u_min_turn": MIN_TURN,
@@ -178,7 +193,7 @@ class SSRPass(RenderPass):
                            "u_specular_levels": 1 if env is None else int(env.levels),
                            "u_environment_intensity": 1.0 if env is None else float(env.environment.intensity),
                            "u_ambient": self.ambient})
-        set_uniforms(self.program, values, optional=("u_hiz_levels", "u_hiz_stride_per_roughness", "u_specular",
+        set_uniforms(self.program, values, optional=("u_back", "u_hiz_levels", "u_hiz_stride_per_roughness", "u_specular",
                                                      "u_has_environment", "u_lobe_edge_fade",
                                                      "u_specular_levels", "u_environment_intensity", "u_ambient"))
         self.fbo.use()
@@ -210,7 +225,8 @@ class SSRPass(RenderPass):
         for tex in self._textures.values():
             tex.release()
         self._textures = {}
-        for obj in (self.ray, self.sample_ray, self.sample_value, self.program, self.hiz, self.mips, self.sampler):
+        for obj in (self.ray, self.sample_ray, self.sample_value, self.program, self.back, self.hiz, self.mips,
+                    self.sampler):
             if obj is not None:
                 obj.release()
-        self._vao = self.fbo = self.ray = self.sample_ray = self.sample_value = self.program = self.hiz = self.mips = self.sampler = None
+        self._vao = self.fbo = self.ray = self.sample_ray = self.sample_value = self.back = self.program = self.hiz = self.mips = self.sampler = None
