@@ -59,7 +59,7 @@ def measure(counts=(1, 16), size=(640, 360), frames: int = 5, log=print) -> list
                     renderer.release()
                 result[name] = (statistics.median(frame_ms), {k: statistics.median(v) for k, v in per_pass.items()})
             (off, off_steps), (on, on_steps) = result["off"], result["on"]
-            steps = {k: on_steps[k] for k in SSR_STEPS}
+            steps = {k: on_steps[k] for k in SSR_STEPS if k in on_steps}  # ssr:back only with the back layer
             steps["composite (beyond SSR off)"] = on_steps["composite"] - off_steps["composite"]
             ssr = sum(steps.values())
             rows.append({"spheres": count, "frame_off_ms": off, "frame_on_ms": on, "ssr_ms": ssr, "steps_ms": steps})
