@@ -58,10 +58,11 @@ layout(location = 1) out vec4 out_reflection;
 
 #if SSR
 // The glossy reflection's change from the cube, and its on-screen share, at a pixel (world point
-// p, unit normal n, the lobe's axis r (the cube lookup's), alpha) from the rays of the 4 x 4 block around it (offsets
-// -2 .. 1: each of the 16 points of pixel_sample() once), each reused from p (Stachowiak 2015):
+// p, unit normal n, the lobe's axis r (the cube lookup's), alpha) from the rays of the 4 x 4 block
+// around it (offsets -2 .. 1: each of the 16 points of pixel_sample() once), each reused from p
+// (Stachowiak 2015):
 // direction l from p to the ray's hit (its own direction on a miss), weight = p's lobe at l / the
-// ray's density (a ratio estimator: the weights sum to one's own lobe). A ray is reused when its
+// ray's density (a ratio estimator: normalised by the weights' sum). A ray is reused when its
 // pixel shows p's surface (normals within acos(u_same_normal_cos), within two pixel footprints of
 // p's tangent plane). What a hit changes: A (lit at the hit - the environment along it); a miss,
 // or a direction under p's surface, changes nothing (there the cube stands, as in the split sum).
@@ -91,7 +92,6 @@ vec4 resolve_glossy(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
             weight += w;
             if (hit && dot(l, n) > 0.0)
                 sum += w * texelFetch(u_sample_value, q, 0);
-
         }
     }
     return weight > 0.0 ? sum / weight : vec4(0.0);
@@ -137,30 +137,29 @@ void main()
     float ssr_mask = 0.0;
 #if SSR
     if (roughness < u_cutoff) {
-        vec2 uv = (vec2(pixel) + 0.5) / u_size;
-        float own = texelFetch(u_ssr, pixel, 0).a;
-        float ray = texelFetch(u_ray, pixel, 0).r;
-        if (own <= 0.0) {
-            vec4 aux2 = textureLod(u_aux_chain, uv, 2.0);
-            ray = aux2.b > 1e-4 ? aux2.g / aux2.b : 0.0;
-        }
         float alpha = roughness * roughness;
-        bool lobe = roughness >= u_lobe_roughness;
-        float radius = u_lod_scale * 2.0 * alpha * ray * u_focal_px / (length(u_eye - position.xyz) + ray);
-        float lod = clamp(log2(max(radius, 1.0)), 0.0, u_chain_max_lod);
-        vec4 c = textureLod(u_colour_chain, uv, lod);
-        vec4 aux = textureLod(u_aux_chain, uv, lod);
         // SSR fades out over the last u_cutoff_fade of the roughness range below the cutoff, so
         // surfaces whose roughness straddles the cutoff (a roughness map) show no seam
         float weight = 1.0 - smoothstep((1.0 - u_cutoff_fade) * u_cutoff, u_cutoff, roughness);
-        if (lobe) {
+        if (roughness >= u_lobe_roughness) {
             // the glossy resolve: the split sum's cube plus what the rays of the 4 x 4 block that
             // hit something on screen change in it (control variate; no hit: the cube exactly)
             vec4 resolved = resolve_glossy(pixel, position.xyz, n, r, alpha);  // r: the cube's own axis
             reflection = cube + weight * resolved.rgb;
             ssr_mask = weight * resolved.a;
         } else {
+            // the mirror ray, blurred by the mip chain over the cone footprint at the hit
+            vec2 uv = (vec2(pixel) + 0.5) / u_size;
+            float ray = texelFetch(u_ray, pixel, 0).r;
+            if (texelFetch(u_ssr, pixel, 0).a <= 0.0) {
+                vec4 aux2 = textureLod(u_aux_chain, uv, 2.0);
+                ray = aux2.b > 1e-4 ? aux2.g / aux2.b : 0.0;
+            }
+            float radius = u_lod_scale * 2.0 * alpha * ray * u_focal_px / (length(u_eye - position.xyz) + ray);
+            float lod = clamp(log2(max(radius, 1.0)), 0.0, u_chain_max_lod);
+            vec4 c = textureLod(u_colour_chain, uv, lod);
 #if PREMULTIPLIED
+            vec4 aux = textureLod(u_aux_chain, uv, lod);
             vec3 colour = c.rgb / max(c.a, 1e-6);
             float mask = clamp(c.a / max(aux.r, 1e-6), 0.0, 1.0);
 #else
