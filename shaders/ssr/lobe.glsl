@@ -3,19 +3,12 @@
 // the mirror direction R with N = V = R, L = reflect(-R, h), restricted to L.R > 0, weighted by
 // L.R, so that with every ray missing the resolve gives the prefiltered cube exactly. A ray's
 // density in L is D(h) (1 + alpha^2) / 4 (h.R = h.L) and the lobe's integrand D(h) (L.R) / 4;
-// the common 1/4 is left out of both.
+// the common 1/4 is left out of both. D is brdf.glsl's d_ggx.
+#include "lighting/brdf.glsl"
 
 // The resolve reuses the rays of the 4 x 4 block of pixels around each pixel: one ray each, the 16
 // points of pixel_rotation().
 const int RESOLVE_SAMPLES = 16;
-
-// GGX normal distribution D at cos(theta_h) = cos_h, alpha = roughness^2 (1/sr).
-float d_ggx_lobe(float cos_h, float alpha)
-{
-    float a2 = alpha * alpha;
-    float k = cos_h * cos_h * (a2 - 1.0) + 1.0;
-    return a2 / (3.141592653589793 * k * k);
-}
 
 // A fixed per-pixel point of [0, 1)^2: the 16-point Hammersley set ((i + 0.5) / 16, radical
 // inverse of i) with i the pixel's place in a 4 x 4 Bayer matrix, so that every 4 x 4 block of
@@ -34,6 +27,6 @@ float lobe_integrand(vec3 r, float alpha, vec3 l)
     float l_dot_r = dot(l, r);
     if (l_dot_r <= 0.0)
         return 0.0;
-    float cos_h = dot(normalize(l + r), r);
-    return d_ggx_lobe(cos_h, alpha) * l_dot_r;
+    vec3 h = normalize(l + r);
+    return d_ggx(r, h, dot(h, r), alpha) * l_dot_r;
 }

@@ -494,15 +494,19 @@ void main()
     float distance;
     // the Hi-Z walk's level-0 stride grows with roughness
     float hiz_stride_px = 1.0 + u_hiz_stride_per_roughness * roughness;
+    vec3 dir = r;                                   // the mirror ray, or on a glossy pixel its lobe ray
+    float edge_fade = u_edge_fade;
+    bool traced = true;
 #if LOBE
-    if (roughness >= u_lobe_roughness) {
-        // A glossy pixel sends one GGX lobe ray about R instead of the mirror ray (the prefilter's
-        // N = V = R scheme: h ~ D(h) (R.h) restricted to L.R > 0), its sample the pixel's point of
-        // the 4 x 4 block pattern (pixel_sample); the composite's resolve reuses the block's rays.
-        // Outputs 0-2 then describe this ray.
+    bool glossy = roughness >= u_lobe_roughness;
+    float density = 0.0;
+    if (glossy) {
+        // One GGX lobe ray instead of the mirror ray, from the split sum's lobe (h ~ D(h) (axis.h),
+        // N = V = axis, restricted to L.axis > 0; the axis the composite's cube is looked up along),
+        // its sample the pixel's point of its 4 x 4 block's set (pixel_sample); the composite's
+        // resolve reuses the block's rays. Under the surface the split sum's cube stands: not traced.
         float alpha = max(roughness * roughness, 1e-4);
         float a2 = alpha * alpha;
-        // the lobe's axis: the one the split sum's cube is looked up along (the composite's)
         vec3 axis = u_dominant_direction != 0 ? specular_dominant_direction(n, r, roughness) : r;
         vec3 up = abs(axis.z) < 0.999 ? vec3(0.0, 0.0, 1.0) : vec3(1.0, 0.0, 0.0);
         vec3 tx = normalize(cross(up, axis));
@@ -512,15 +516,24 @@ void main()
         float cos2 = (1.0 - u) / (1.0 + (a2 - 1.0) * u);
         float hz = sqrt(cos2), sin_t = sqrt(max(0.0, 1.0 - cos2));
         float phi = 6.283185307179586 * xi.y;
-        vec3 l = vec3(2.0 * hz * sin_t * cos(phi), 2.0 * hz * sin_t * sin(phi), 2.0 * cos2 - 1.0);  // reflect(-R, h)
-        vec3 dir = normalize(l.x * tx + l.y * ty + l.z * axis);
+        vec3 h = sin_t * cos(phi) * tx + sin_t * sin(phi) * ty + hz * axis;
+        dir = normalize(2.0 * hz * h - axis);      // reflect(-axis, h)
         // the ray's density in L (up to the 1/4 all densities share, shaders/ssr/lobe.glsl)
-        float density = d_ggx_lobe(hz, alpha) * (1.0 + a2);
+        density = d_ggx(axis, h, hz, alpha) * (1.0 + a2);
         out_sample_ray = vec4(dir, -density);       // a miss: the direction, density negated
-        // under the surface the split sum's cube stands (the ray is not traced: nothing to correct)
-        if (dot(dir, n) > 0.0 && trace(position.xyz, p0, dir, stride_px, hiz_stride_px, hit_point, s, distance)) {
-            float a = confidence(s, distance, u_lobe_edge_fade);
-            if (a > 0.0) {
+        edge_fade = u_lobe_edge_fade;
+        traced = dot(dir, n) > 0.0;
+    }
+#endif
+    if (traced && trace(position.xyz, p0, dir, stride_px, hiz_stride_px, hit_point, s, distance)) {
+        float a = confidence(s, distance, edge_fade);
+        if (a > 0.0) {
+            vec3 colour = textureLod(u_lit, s / u_size, 0.0).rgb;  // bilinear (u_lit's sampler)
+            out_ssr = vec4(colour, a);
+            out_hit = vec4(hit_point, a);
+            out_ray = distance;
+#if LOBE
+            if (glossy) {
                 // what the hit replaces: the environment along the ray, prefiltered over the share
                 // of the lobe one of the resolve's RESOLVE_SAMPLES rays stands for (a lobe that many
                 // times narrower: width ~ alpha, perceptual roughness r N^(-1/4))
@@ -529,27 +542,10 @@ void main()
                           roughness * pow(float(RESOLVE_SAMPLES), -0.25), u_specular_levels,
                           float(textureSize(u_specular, 0).x))).rgb
                     : u_ambient;
-                vec3 colour = textureLod(u_lit, s / u_size, 0.0).rgb;
-                out_ssr = vec4(colour, a);
-                out_hit = vec4(hit_point, a);
-                out_ray = distance;
                 out_sample_ray = vec4(hit_point, density);
                 out_sample_value = vec4(a * (colour - env), a);
             }
-        }
-#ifdef DEBUG
-        out_hit = vec4(g_debug.x, g_classify, g_debug.z, g_iterations);
 #endif
-        return;
-    }
-#endif
-    if (trace(position.xyz, p0, r, stride_px, hiz_stride_px, hit_point, s, distance)) {
-        float a = confidence(s, distance, u_edge_fade);
-        if (a > 0.0) {
-            vec3 colour = textureLod(u_lit, s / u_size, 0.0).rgb;  // bilinear (u_lit's sampler)
-            out_ssr = vec4(colour, a);
-            out_hit = vec4(hit_point, a);
-            out_ray = distance;
         }
     }
 #ifdef DEBUG

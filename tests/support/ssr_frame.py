@@ -22,7 +22,7 @@ from tests.support import ssr_reference as R
 from tests.support import ssr_scenes as S
 
 CUTOFF = SSRSettings().roughness_cutoff
-LOBE_ROUGHNESS = SSRPass.LOBE_ROUGHNESS_DEFAULT  # below it a pixel sends the mirror ray (above: a lobe ray)
+from runtime.passes.ssr.trace import LOBE_ROUGHNESS  # below it a pixel sends the mirror ray (above: a lobe ray)
 _RGBA = Output("rgba", 4, "f4")
 
 

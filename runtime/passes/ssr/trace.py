@@ -43,9 +43,9 @@ from runtime.frame import Output, RenderPass, create_texture, create_textures
 from runtime.gl import stencil
 from runtime.gl.uniforms import set_uniforms
 from runtime.gpu_environment import GpuEnvironment
+from runtime.gpu_scene import GpuScene
 from runtime.passes.lighting import DOMINANT_DIRECTION
 from runtime.passes.ssr import hiz
-from runtime.gpu_scene import GpuScene
 from runtime.passes.ssr.back_depth import BackDepthLayer
 from runtime.passes.ssr.hiz import HiZPyramid
 from runtime.passes.ssr.mips import ReflectionMips
@@ -73,7 +73,6 @@ DEFAULT_AMBIENT = (0.03, 0.03, 0.035)  # as runtime.passes.lighting.DEFAULT_AMBI
 
 
 class SSRPass(RenderPass):
-    LOBE_ROUGHNESS_DEFAULT = LOBE_ROUGHNESS
     name = "ssr"
     inputs = ("position", "normal", "material", "depth", "lit")
     outputs = OUTPUTS
@@ -100,7 +99,8 @@ class SSRPass(RenderPass):
         self.ambient = DEFAULT_AMBIENT
         self._inputs = {name: resources[name] for name in self.inputs}
         self.size = tuple(int(s) for s in self._inputs["position"].size)
-        self.program = self.fbo = self._vao = self.ray = self.sample_ray = self.sample_value = self.back = self.hiz = self.mips = self.sampler = None
+        self.program = self.fbo = self._vao = self.ray = self.sample_ray = self.sample_value = None
+        self.back = self.hiz = self.mips = self.sampler = None
         self._textures = {}
         try:
             self.program = load_program(ctx, "common/fullscreen.vert", "ssr/trace.frag",
@@ -145,14 +145,16 @@ class SSRPass(RenderPass):
         stencil.set_depth_clamp(False)
         self.ctx.enable_only(moderngl.NOTHING)
 
-    def run_back(self, camera: Camera) -> None:
+    def _check_camera(self, camera: Camera) -> None:
         if tuple(camera.size) != self.size:
             raise ValueError(f"camera size {camera.size} != SSR size {self.size}")
+
+    def run_back(self, camera: Camera) -> None:
+        self._check_camera(camera)
         self.back.run(self._inputs["position"], camera)
 
     def run_hiz(self, camera: Camera) -> None:
-        if tuple(camera.size) != self.size:
-            raise ValueError(f"camera size {camera.size} != SSR size {self.size}")
+        self._check_camera(camera)
         self._state()
         self.hiz.build(self._inputs["position"], self._inputs["normal"], camera, thickness=self.settings.thickness,
                        back=None if self.back is None else self.back.texture)
