@@ -155,8 +155,7 @@ def sphere_grid_frame(ctx, environment, metallic, roughness, base_color=(0.8, 0.
     n /= np.linalg.norm(n, axis=1, keepdims=True)
     v = np.asarray(camera.eye, np.float64)[None] - position
     v /= np.linalg.norm(v, axis=1, keepdims=True)
-    mesh_centres = np.array([mesh.positions.astype(np.float64).mean(axis=0) for mesh in meshes])
-    sphere = np.argmin(np.linalg.norm(position[:, None] - mesh_centres[None], axis=2), axis=1)
+    sphere = np.argmin(np.linalg.norm(position[:, None] - np.array(centres)[None], axis=2), axis=1)
     # ``lit``: the lighting pass's own output (with SSR off the composite's beauty equals it while the
     # lighting looks the cube up along the mirror direction, as the composite does); with SSR the beauty
     beauty = aov["beauty"][..., :3].astype(np.float64)[covered]
@@ -250,9 +249,9 @@ def neighbour_aware_reference(frame: Frame, env: PT.Environment, samples: int, n
             above = np.einsum("pkc,pc->pk", dirs, normals[pixels]) > 0  # below: the BRDF is 0, nothing changes
             np.add.at(hits, sel[pixels], ((which >= 0) & above).sum(axis=1))
             out = radiance.copy()
+            x = points[pixels][:, None, :] + dirs * np.where(which >= 0, t, 0.0)[..., None]  # the hits
             for j in np.unique(which[which >= 0]):
                 on = which == j
-                x = points[pixels][:, None, :] + dirs * t[..., None]
                 normal = (x[on] - frame.centres[j]) / frame.radius
                 normal /= np.linalg.norm(normal, axis=1, keepdims=True)
                 out[on], _ = PT.render_environment(env, frame.materials[j], normal, -dirs[on], neighbour_samples,
