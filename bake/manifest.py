@@ -373,7 +373,9 @@ def _lights(top: _Reader) -> tuple[Light, ...]:
     for index, table in enumerate(top.array_of_tables("lights")):
         light = top.child(f"lights[{index}]", table)
         name = _unique_name(light, names, "light")
-        lights.append(Light(name=name, **_shared_record(light, schema.LIGHT, required=("position",))))
+        kind = table.get("type", Light.type)
+        required = schema.LIGHT_REQUIRED.get(kind, ("position",)) if isinstance(kind, str) else ("position",)
+        lights.append(Light(name=name, **_shared_record(light, schema.LIGHT, required=required)).normalized())
     return tuple(lights)
 
 

@@ -10,12 +10,18 @@ pack's ``scene`` JSON record with :func:`dataclasses.asdict` (and
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+import math
+from dataclasses import asdict, dataclass, replace
 
 #: Every shadow method a light may name (manifest ``shadow``, ``--shadow LIGHT=METHOD``).
 SHADOW_METHODS = ("volume", "soft", "wedge", "izb", "map", "pcss", "none")
-#: Every light type: a point, or a sphere of ``radius`` > 0 (an area light).
-LIGHT_TYPES = ("point", "sphere")
+#: Every light type: a point, a sphere of ``radius`` > 0 (an area light), a directional light (a sun:
+#: parallel rays from a disc of ``angular_radius``), a spot (a point or sphere with a cone).
+LIGHT_TYPES = ("point", "sphere", "directional", "spot")
+#: The light types that sit at a position (all but ``directional``, which is at infinity).
+POSITIONAL_LIGHT_TYPES = ("point", "sphere", "spot")
+#: Largest ``angular_radius`` of a directional light, degrees.
+MAX_ANGULAR_RADIUS = 10.0
 #: The texture slots of a material, in the order the manifest documents them.
 TEXTURE_SLOTS = ("base_color_map", "metallic_roughness_map", "normal_map")
 
@@ -35,10 +41,21 @@ def _from_record(cls, record: dict, vectors: tuple[str, ...]):
 class Light:
     """A light. ``position`` (3,) world metres; ``color`` (3,) linear RGB ≥ 0.
 
-    ``intensity``: radiant intensity scale, radiance at distance d is
-    ``color · intensity / d²``; ``radius`` metres, > 0 for ``"sphere"``;
-    ``shadow`` one of :data:`SHADOW_METHODS`; ``particles`` > 0 makes the demo
-    draw the light as that many particles.
+    ``intensity``: for ``point``, ``sphere`` and ``spot`` a radiant intensity
+    scale, the irradiance at distance d facing the light is ``color ·
+    intensity / d²``; for ``directional`` the irradiance on a surface facing
+    the light, ``color · intensity`` (W/m² in the scene's units).
+    ``radius`` metres, > 0 for ``"sphere"``, ≥ 0 for ``"spot"`` (its area for
+    the soft methods); ``shadow`` one of :data:`SHADOW_METHODS`;
+    ``particles`` > 0 makes the demo draw the light as that many particles.
+
+    ``direction`` (3,) the way the light travels (``directional``, ``spot``;
+    unit length once baked: :meth:`normalized`); ``angular_radius`` degrees in
+    [0, :data:`MAX_ANGULAR_RADIUS`], the half-angle of a directional light's
+    disc (the sun is about 0.27, 0 a hard parallel light); ``inner_cone`` <
+    ``outer_cone`` half-angles in degrees of a spot's cone, with glTF's smooth
+    falloff between them (:func:`spot_falloff`). A directional light has no
+    ``position`` (it is left at its default and never read).
     """
 
     name: str
@@ -49,6 +66,33 @@ class Light:
     radius: float = 0.0
     shadow: str = "volume"
     particles: int = 0
+    direction: tuple[float, float, float] = (0.0, -1.0, 0.0)
+    angular_radius: float = 0.0
+    inner_cone: float = 0.0
+    outer_cone: float = 45.0
+
+    @property
+    def is_directional(self) -> bool:
+        return self.type == "directional"
+
+    @property
+    def is_spot(self) -> bool:
+        return self.type == "spot"
+
+    def normalized(self) -> Light:
+        """This light with ``direction`` of unit length (the bake stores it so)."""
+        length = sum(c * c for c in self.direction) ** 0.5
+        if length == 0.0:
+            raise ValueError(f"light {self.name!r}: direction must not be the zero vector")
+        return replace(self, direction=tuple(float(c) / length for c in self.direction))
+
+    def homogeneous(self) -> tuple[float, float, float, float]:
+        """The light as a homogeneous point, the ``u_light`` (vec4) of the shaders: (position, 1) at a
+        position, (−direction, 0) for a directional light (the point at infinity the light comes from)."""
+        if self.is_directional:
+            d = self.normalized().direction
+            return (-d[0], -d[1], -d[2], 0.0)
+        return (*(float(c) for c in self.position), 1.0)
 
     @classmethod
     def from_record(cls, record: dict) -> Light:
@@ -57,13 +101,32 @@ class Light:
         ``type`` and ``shadow`` are checked against :data:`LIGHT_TYPES` and
         :data:`SHADOW_METHODS`, as the manifest checks them (``ValueError``).
         """
-        light = _from_record(cls, record, ("position", "color"))
+        light = _from_record(cls, record, ("position", "color", "direction"))
         if light.type not in LIGHT_TYPES:
             raise ValueError(f"light {light.name!r}: type must be one of {', '.join(LIGHT_TYPES)}; got {light.type!r}")
         if light.shadow not in SHADOW_METHODS:
             raise ValueError(f"light {light.name!r}: shadow must be one of {', '.join(SHADOW_METHODS)}; "
                              f"got {light.shadow!r}")
         return light
+
+
+def spot_falloff(cos_angle, inner_cone: float, outer_cone: float):
+    """glTF's (KHR_lights_punctual) smooth cone falloff at ``cos_angle`` (the cosine between the spot's
+    direction and the direction from the light to the point; float or array): 1 inside ``inner_cone``,
+    0 outside ``outer_cone`` (degrees), ``t²`` between with t linear in the cosine."""
+    scale, offset = spot_cone(inner_cone, outer_cone)
+    t = cos_angle * scale + offset
+    t = min(max(t, 0.0), 1.0) if isinstance(t, float) else t.clip(0.0, 1.0)
+    return t * t
+
+
+def spot_cone(inner_cone: float, outer_cone: float) -> tuple[float, float]:
+    """(scale, offset) of :func:`spot_falloff`: t = cos · scale + offset, scale = 1 / max(1e-3, cos inner −
+    cos outer), offset = −cos outer · scale (the shaders' ``u_spot_cone``)."""
+    cos_outer = math.cos(math.radians(outer_cone))
+    cos_inner = math.cos(math.radians(inner_cone))
+    scale = 1.0 / max(1e-3, cos_inner - cos_outer)
+    return scale, -cos_outer * scale
 
 
 @dataclass(frozen=True)

@@ -345,8 +345,15 @@ MAX_RADIUS = 1.0e3
 
 
 def _light_check(light: dict) -> tuple[str, str] | None:
-    if light.get("type", records.Light.type) == "sphere" and light.get("radius", records.Light.radius) <= 0.0:
+    kind = light.get("type", records.Light.type)
+    if kind == "sphere" and light.get("radius", records.Light.radius) <= 0.0:
         return "radius", "a sphere light needs radius > 0"
+    if all(float(c) == 0.0 for c in light.get("direction", (1.0,))):
+        return "direction", "must not be the zero vector"
+    inner = light.get("inner_cone", records.Light.inner_cone)
+    outer = light.get("outer_cone", records.Light.outer_cone)
+    if kind == "spot" and not inner < outer:
+        return "inner_cone", f"must be less than outer_cone ({outer:g}), got {inner:g}"
     return None
 
 
@@ -358,7 +365,7 @@ def _view_check(view: dict) -> tuple[str, str] | None:
     return None
 
 
-#: A light (:class:`penumbra_core.records.Light`); the manifest requires ``position`` too.
+#: A light (:class:`penumbra_core.records.Light`); the manifest requires more per type (:data:`LIGHT_REQUIRED`).
 LIGHT = Record({
     "name": NAME,
     "type": Text(records.LIGHT_TYPES),
@@ -368,7 +375,15 @@ LIGHT = Record({
     "radius": Number(0.0, MAX_RADIUS),
     "shadow": Text(records.SHADOW_METHODS),
     "particles": Integer(0, MAX_PARTICLES),
+    "direction": Vec3(),
+    "angular_radius": Number(0.0, records.MAX_ANGULAR_RADIUS),
+    "inner_cone": Number(0.0, 90.0),
+    "outer_cone": Number(0.0, 90.0, exclusive_minimum=True),
 }, required=("name",), check=_light_check)
+
+#: The light fields the manifest requires of each light type (besides ``name``).
+LIGHT_REQUIRED = {"point": ("position",), "sphere": ("position",), "spot": ("position", "direction"),
+                  "directional": ("direction",)}
 
 #: A view (:class:`penumbra_core.records.View`).
 VIEW = Record({

@@ -211,7 +211,7 @@ def test_bad_render_settings_in_a_pack_are_one_line(tmp_path, render, expected):
 
 @pytest.mark.parametrize("light, expected", [
     ({"shadow": "raytraced"}, f"lights[0].shadow: must be one of {', '.join(SHADOW_METHODS)}; got 'raytraced'"),
-    ({"type": "spot"}, f"lights[0].type: must be one of {', '.join(LIGHT_TYPES)}; got 'spot'"),
+    ({"type": "torch"}, f"lights[0].type: must be one of {', '.join(LIGHT_TYPES)}; got 'torch'"),
     ({"colour": [1, 1, 1]}, "lights[0]: unknown key 'colour'"),
     ({"radius": -1.0}, "lights[0].radius: must be ≥ 0, got -1"),
     ({"type": "sphere", "radius": 0.0}, "lights[0].radius: a sphere light needs radius > 0"),

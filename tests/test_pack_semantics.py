@@ -71,7 +71,7 @@ RECORD_CASES = [
     (setter(["lights", 1, "shadow"], "volumex"),
      f"lights[1].shadow: must be one of {', '.join(SHADOW_METHODS)}; got 'volumex'"),
     (setter(["lights", 0, "shadow"], "caster/none"), "lights[0].shadow: must be one of"),
-    (setter(["lights", 0, "type"], "spot"), "lights[0].type: must be one of point, sphere; got 'spot'"),
+    (setter(["lights", 0, "type"], "torch"), "lights[0].type: must be one of point, sphere, directional, spot; got 'torch'"),
     (setter(["views", 0, "fov"], 0), "views[0].fov: must be ≥ 1, got 0"),
     (setter(["views", 0, "eye"], [0.0, 0.5, 0.0]), "views[0].target: must differ from eye"),
     (setter(["views", 0, "up"], [0, 0, 0]), "views[0].up: must not be the zero vector"),

@@ -61,6 +61,7 @@ import moderngl
 import numpy as np
 
 from penumbra_core.ibl import MAX_DIFFUSE_CUBES
+from penumbra_core.records import spot_cone
 from penumbra_core.render_settings import IBLSpecularSettings
 from runtime.camera import Camera
 from runtime.frame import Output, RenderPass, create_textures
@@ -110,6 +111,17 @@ def fallback_lut() -> np.ndarray:
     (tests/test_pbr.py checks the file against the bake's function; ``python -m scripts.fallback_lut``
     writes it again)."""
     return np.load(FALLBACK_LUT)
+
+
+def light_uniforms(light: Light) -> dict:
+    """The uniforms of ``shaders/common/light.glsl`` and direct.frag for ``light``: ``u_light`` the
+    homogeneous light, ``u_light_radiance`` colour × intensity, ``u_spot_direction`` and ``u_spot_cone``
+    (scale, offset) of glTF's cone falloff ((0, 1), no falloff, unless a spot)."""
+    light = light.normalized()
+    cone = spot_cone(light.inner_cone, light.outer_cone) if light.is_spot else (0.0, 1.0)
+    return {"u_light": light.homogeneous(),
+            "u_light_radiance": tuple(float(c) * light.intensity for c in light.color),
+            "u_spot_direction": light.direction, "u_spot_cone": cone}
 
 
 def visibility_name(light: Light) -> str:
@@ -246,9 +258,7 @@ class LightingPass(RenderPass):
         ctx.blend_equation = moderngl.FUNC_ADD
         for light, visibility in zip(self.lights, self.visibility):
             visibility.use(_VISIBILITY_UNIT)
-            set_uniforms(program, {
-                "u_light_position": tuple(float(c) for c in light.position),
-                "u_light_radiance": tuple(float(c) * light.intensity for c in light.color)})
+            set_uniforms(program, light_uniforms(light))
             self._direct_vao.render(moderngl.TRIANGLES, vertices=3)
         ctx.disable(moderngl.BLEND)
 

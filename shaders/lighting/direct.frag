@@ -1,10 +1,12 @@
 #version 450 core
-// Direct lighting of one point light, added to the beauty target (blend ONE, ONE):
-// The BRDF of lighting/brdf.glsl (single + multiple scattering + diffuse) x irradiance
-// color * intensity * n.l / d^2 x the light's visibility (its shadow mask, whatever the method).
+// Direct lighting of one light, added to the beauty target (blend ONE, ONE):
+// The BRDF of lighting/brdf.glsl (single + multiple scattering + diffuse) x irradiance x the light's
+// visibility (its shadow mask, whatever the method). Irradiance: color * intensity * n.l / d^2 for a
+// light at a position (times the cone falloff of a spot), color * intensity * n.l for a directional one.
 // The albedos it needs come from the split-sum LUT at n.v and n.l and its moments. Linear HDR out.
 #include "lighting/brdf.glsl"
 #include "lighting/ibl.glsl"
+#include "common/light.glsl"
 
 uniform sampler2D u_position;    // RGBA32F world xyz metres, a = covered
 uniform sampler2D u_normal;      // RGBA16F world unit normal
@@ -14,8 +16,10 @@ uniform sampler2D u_visibility;  // R32F 1 lit .. 0 shadowed
 uniform sampler2D u_brdf_lut;    // RG split-sum (A, B): the environment's, or the pass's own
 uniform sampler2D u_brdf_moments; // RG (A_avg, B_avg) per roughness
 uniform vec3 u_eye;
-uniform vec3 u_light_position;
-uniform vec3 u_light_radiance;   // color * intensity: irradiance at 1 m, normal incidence
+uniform vec4 u_light;            // homogeneous: (position, 1), or (-direction, 0) for a directional light
+uniform vec3 u_light_radiance;   // color * intensity: irradiance at 1 m (directional: anywhere), normal incidence
+uniform vec3 u_spot_direction;   // unit, the way a spot points
+uniform vec2 u_spot_cone;        // (scale, offset) of spot_falloff; (0, 1) for lights without a cone
 
 layout(location = 0) out vec4 out_color;
 
@@ -31,9 +35,10 @@ void main()
     vec2 material = texelFetch(u_material, pixel, 0).rg;
     float visibility = texelFetch(u_visibility, pixel, 0).r;
 
-    vec3 to_light = u_light_position - position.xyz;
+    vec3 to_light = toward_light(u_light, position.xyz);
     float d2 = max(dot(to_light, to_light), 1e-8);
     vec3 l = to_light * inversesqrt(d2);
+    float attenuation = spot_falloff(u_spot_direction, u_spot_cone, -l) / (u_light.w == 0.0 ? 1.0 : d2);
     vec3 v = normalize(u_eye - position.xyz);
     float metallic = material.r;
     float roughness = material.g;
@@ -42,5 +47,5 @@ void main()
                                    brdf_moments_lookup(u_brdf_moments, roughness));
     vec2 ab_l = brdf_lut_lookup(u_brdf_lut, max(dot(n, l), 0.0), roughness);
     vec3 brdf_cos = cook_torrance_cos(n, v, l, base_color, metallic, roughness, albedos, ab_l);
-    out_color = vec4(brdf_cos * (u_light_radiance / d2) * visibility, 0.0);
+    out_color = vec4(brdf_cos * (u_light_radiance * attenuation) * visibility, 0.0);
 }

@@ -2,6 +2,11 @@
 
 Independent of the GL code: only the caster triangles (world space) and the
 G-buffer positions are shared with the render.
+
+``light`` is a position (3,) (a point or spot light, a sphere light's centre)
+or a homogeneous point (4,): (position, 1), or (−direction, 0) for a
+directional light, whose rays run along −direction without end
+(:meth:`penumbra_core.records.Light.homogeneous`).
 """
 
 from __future__ import annotations
@@ -22,12 +27,29 @@ def caster_mesh(casters) -> trimesh.Trimesh:
     return trimesh.Trimesh(np.concatenate(verts), np.concatenate(faces), process=False)
 
 
+#: Length of the rays toward a directional light, metres (as good as endless for any test scene).
+DIRECTIONAL_RAY_LENGTH = 1.0e6
+
+
+def toward_light(light, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 3) vectors from the points ``p`` toward ``light`` (see the module doc) and (N,) their lengths
+    to the light (:data:`DIRECTIONAL_RAY_LENGTH` for a directional light, whose vectors are unit)."""
+    light = np.asarray(light, np.float64)
+    if light.shape == (4,) and light[3] == 0.0:
+        toward = light[:3] / np.linalg.norm(light[:3])
+        return (np.broadcast_to(toward, p.shape).copy() * DIRECTIONAL_RAY_LENGTH,
+                np.full(len(p), DIRECTIONAL_RAY_LENGTH))
+    if light.shape == (4,):
+        light = light[:3] / light[3]
+    to_light = light - p
+    return to_light, np.linalg.norm(to_light, axis=1)
+
+
 def _rays(position: np.ndarray, light, eps: float):
     """Origins (N, 3), unit directions (N, 3), distances (N,) and pixel indices of covered pixels."""
     covered = position[..., 3] > 0.5
     p = position[covered][:, :3].astype(np.float64)
-    to_light = np.asarray(light, np.float64) - p
-    dist = np.linalg.norm(to_light, axis=1)
+    to_light, dist = toward_light(light, p)
     d = to_light / np.maximum(dist, 1e-30)[:, None]
     return p + d * eps, d, dist - eps, covered
 
@@ -73,7 +95,6 @@ def surface_counts(position: np.ndarray, casters, light, eps: float) -> np.ndarr
     """
     origins, dirs, dist, covered = _rays(position, light, eps)
     total = np.zeros(len(origins), np.int64)
-    light = np.asarray(light, np.float64)
     for c in casters:
         mesh = caster_mesh([c])
         inter = RayMeshIntersector(mesh)
@@ -85,7 +106,7 @@ def surface_counts(position: np.ndarray, casters, light, eps: float) -> np.ndarr
         if c.closed:
             v = mesh.vertices[mesh.faces[tri]]
             n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
-            hit &= np.einsum("ij,ij->i", n, light - v[:, 0]) > 0
+            hit &= np.einsum("ij,ij->i", n, toward_light(light, v[:, 0])[0]) > 0
         np.add.at(total, ray_index[hit], 1)
     out = np.zeros(position.shape[:2], np.int64)
     out[covered] = total
@@ -216,32 +237,73 @@ def area_light_visibility(position: np.ndarray, casters, center, radius: float, 
     :func:`soft_errors` leaves those pixels out.
     """
     covered = position[..., 3] > 0.5
-    out = np.ones(position.shape[:2], np.float32)
     p = position[covered][:, :3].astype(np.float64)
+    c = np.asarray(center, np.float64)
+    w = c - p
+    dist = np.linalg.norm(w, axis=1)
+    w = w / np.maximum(dist, 1e-30)[:, None]
+    sin_max = np.minimum(radius / np.maximum(dist, 1e-30), 1.0)
+
+    def sphere_distance(cos_t, sin_t, s):
+        # distance to the sphere's near surface along d: D cos - sqrt(r^2 - D^2 sin^2)
+        dd = dist[s, None].astype(np.float32)
+        return dd * cos_t - np.sqrt(np.maximum(np.float32(radius * radius) - dd * dd * sin_t * sin_t, 0.0))
+
+    result = _cone_visibility(position, covered, p, w, sin_max, sphere_distance, casters, samples=samples,
+                              eps=eps, normal=normal, seed=seed, chunk_rays=chunk_rays)
+    result[covered] = np.where(dist <= radius * (1.0 + 1e-9), 1.0, result[covered])
+    return result
+
+
+def disc_light_visibility(position: np.ndarray, casters, direction, angular_radius: float, *,
+                          samples: int = 256, eps: float = 1e-4, normal: np.ndarray | None = None,
+                          seed: int = 0, chunk_rays: int = 1_000_000) -> np.ndarray:
+    """(H, W) float32: the fraction of a directional light's disc that each pixel's point sees.
+
+    The light travels along ``direction`` (3,) from a disc of half-angle
+    ``angular_radius`` (radians, > 0) around −direction, the same from every
+    point: the directions are stratified uniformly in solid angle over that
+    cone exactly as in :func:`area_light_visibility`, each an endless ray
+    (:data:`DIRECTIONAL_RAY_LENGTH`). ``normal`` as there (directions below
+    the tangent plane left out, NaN where the whole disc is below it).
+    """
+    covered = position[..., 3] > 0.5
+    p = position[covered][:, :3].astype(np.float64)
+    toward = -np.asarray(direction, np.float64)
+    w = np.broadcast_to(toward / np.linalg.norm(toward), p.shape)
+    sin_max = np.full(len(p), np.sin(angular_radius))
+
+    def endless(cos_t, sin_t, s):
+        return np.full(cos_t.shape, DIRECTIONAL_RAY_LENGTH, np.float32)
+
+    return _cone_visibility(position, covered, p, w, sin_max, endless, casters, samples=samples, eps=eps,
+                            normal=normal, seed=seed, chunk_rays=chunk_rays)
+
+
+def _cone_visibility(position, covered, p, w, sin_max, ray_length, casters, *, samples, eps, normal, seed,
+                     chunk_rays) -> np.ndarray:
+    """The unblocked fraction of the cones of axis ``w`` (N, 3) and half-angle asin(``sin_max``) (N,) at the
+    points ``p`` (N, 3) of the ``covered`` pixels; ``ray_length(cos_t, sin_t, chunk)`` how far each sampled
+    ray goes. Background pixels 1; ``normal`` as in :func:`area_light_visibility`."""
+    out = np.ones(position.shape[:2], np.float32)
     if not len(p):
         return out
     nrm = None
     if normal is not None:
         nrm = np.asarray(normal)[covered][:, :3].astype(np.float64)
         nrm = nrm / np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-30)
-    c = np.asarray(center, np.float64)
-    w = c - p
-    dist = np.linalg.norm(w, axis=1)
-    inside = dist <= radius * (1.0 + 1e-9)
-    w = w / np.maximum(dist, 1e-30)[:, None]
     # an orthonormal frame (t1, t2, w) per point
     helper = np.where(np.abs(w[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]))
     t1 = np.cross(helper, w)
     t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
     t2 = np.cross(w, t1)
-    sin_max = np.minimum(radius / np.maximum(dist, 1e-30), 1.0)
     cos_max = np.sqrt(np.maximum(1.0 - sin_max * sin_max, 0.0))
     scene = _embree_scene(casters)
     rng = np.random.default_rng(seed)
     result = np.ones(len(p), np.float64)
     per_chunk = max(1, chunk_rays // samples)
     f32 = np.float32
-    p32, t1, t2, w = p.astype(f32), t1.astype(f32), t2.astype(f32), w.astype(f32)
+    p32, t1, t2, w = p.astype(f32), t1.astype(f32), t2.astype(f32), np.asarray(w).astype(f32)
     for start in range(0, len(p), per_chunk):
         s = slice(start, min(start + per_chunk, len(p)))
         n = s.stop - s.start
@@ -253,9 +315,7 @@ def area_light_visibility(position: np.ndarray, casters, center, radius: float, 
         d = a[..., None] * t1[s, None, :]
         d += b[..., None] * t2[s, None, :]
         d += cos_t[..., None] * w[s, None, :]
-        # distance to the sphere's near surface along d: D cos - sqrt(r^2 - D^2 sin^2)
-        dd = dist[s, None].astype(f32)
-        t_hit = dd * cos_t - np.sqrt(np.maximum(f32(radius * radius) - dd * dd * sin_t * sin_t, 0.0))
+        t_hit = ray_length(cos_t, sin_t, s)
         origins = p32[s, None, :] + d * f32(eps)
         length = np.maximum(t_hit - f32(eps), f32(1e-9))
         hit = scene.run(origins.reshape(-1, 3), d.reshape(-1, 3), dists=length.reshape(-1), query="OCCLUDED")
@@ -267,7 +327,6 @@ def area_light_visibility(position: np.ndarray, casters, center, radius: float, 
             count = above.sum(axis=1)
             free = (above & ~blocked).sum(axis=1)
             result[s] = np.where(count > 0, free / np.maximum(count, 1), np.nan)
-    result[inside] = 1.0
     out[covered] = result.astype(np.float32)
     return out
 

@@ -168,12 +168,17 @@ class ShadowPass(RenderPass):
     inputs: tuple[str, ...] = ()
     #: Declared outputs, unscoped; :attr:`outputs` has them scoped to the light.
     local_outputs: tuple[Output, ...] = SHADOW_OUTPUTS
+    #: The light types (runtime.scene.LIGHT_TYPES) the method can shadow.
+    light_types: tuple[str, ...] = ("point", "sphere", "spot")
 
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping[str, object], light: Light):
         missing = [name for name in (*self.inputs, "position") if name not in resources]
         if missing:
             raise FrameError(f"frame: shadow pass {self.method!r} of light {light.name!r} reads "
                              f"{', '.join(missing)}, missing from its resources ({', '.join(resources)})")
+        if light.type not in self.light_types:
+            raise FrameError(f"frame: shadow method {self.method!r} cannot shadow the {light.type} light "
+                             f"{light.name!r} (it takes {', '.join(self.light_types)} lights)")
         self.ctx = ctx
         self.scene = gpu_scene
         self.light = light
@@ -218,6 +223,11 @@ class ShadowPass(RenderPass):
     def light_position(self) -> tuple[float, float, float]:
         """The light's position (a sphere light's centre), world metres, as a uniform value."""
         return tuple(float(x) for x in self.light.position)
+
+    def light_homogeneous(self) -> tuple[float, float, float, float]:
+        """The light as the homogeneous ``u_light`` (vec4) of ``shaders/common/light.glsl``: (position, 1),
+        or (−direction, 0) for a directional light."""
+        return self.light.homogeneous()
 
     @staticmethod
     def draw_casters(vaos, uniforms: Callable[[object], dict] | None = None,
