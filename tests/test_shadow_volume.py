@@ -224,3 +224,43 @@ def test_stencil_counts_nested_and_overlapping(ctx, force_open):
         assert expected.max() >= 3
     assert int((wrong & ~near).sum()) == 0
     assert wrong.sum() <= 0.005 * covered.sum()
+
+
+#: Scenes of SCENES lit by a directional light instead: (name, direction the light travels).
+DIRECTIONAL = [
+    ("convex", (-0.3, -1.0, -0.2)),
+    ("concave", (0.4, -1.0, 0.3)),
+    ("concave_as_open", (-0.5, -1.0, 0.2)),
+    ("open_sheet_hemisphere", (0.3, -1.0, -0.4)),
+    ("uv_seams_box", (0.6, -0.8, 0.1)),
+    ("camera_inside_volume", (0.1, -1.0, 0.15)),
+    ("caster_crossing_near_plane", (-0.2, -1.0, -0.5)),
+    ("grazing", (1.0, -0.25, 0.3)),
+]
+
+
+@pytest.mark.parametrize("name, direction", DIRECTIONAL, ids=[name for name, _ in DIRECTIONAL])
+def test_directional_volume_matches_ray_tracing(ctx, name, direction):
+    """A directional light: the volumes extrude every vertex along the light's direction to one point at
+    infinity (w = 0). Against Embree rays along -direction without end, with the same two references as
+    the point light: mismatches only within 1 px of a boundary, at most 0.5 % of the covered pixels;
+    shadow strength 1 (no distance to a light at infinity)."""
+    from runtime.scene import Light
+
+    scene = _build("uv_seams_box" if name == "grazing" else name)
+    light = Light("sun", type="directional", direction=direction).normalized()
+    scene.lights = [light]
+    out = S.render_hard(ctx, scene, SIZE)
+    pos = out["position"]
+    covered = pos[..., 3] > 0.5
+    r, rp = raytrace.hard_shadow_figures(pos, out["visibility"], scene.casters, light.homogeneous(), out["bias"])
+    ref = raytrace.visibility(pos, scene.casters, light.homogeneous(), eps=out["bias"])
+    shadowed = float(((ref < 0.5) & covered).sum()) / max(r["covered"], 1)
+    print(f"\n[{name} directional] shadowed={shadowed:.1%} mismatches={r['mismatches']} "
+          f"far={r['mismatches_far_from_boundary']} physical={rp['mismatches']} far={rp['mismatches_far_from_boundary']}")
+    assert 0.01 < shadowed < 0.95, "the scene must show lit and shadowed pixels"
+    for figures in (r, rp):
+        assert figures["mismatches_far_from_boundary"] == 0
+        assert figures["mismatch_fraction"] <= 0.005
+    inside = (out["mask"][..., 0] > 0.5) & covered
+    assert inside.any() and np.allclose(out["mask"][..., 1][inside], 1.0, atol=1e-3)

@@ -330,7 +330,7 @@ class SoftShadowPass(ShadowPass):
         if radius <= 0.0:
             return
         # u_bias feeds only the volumes' caps, which the wedge geometry stage does not emit.
-        set_uniforms(self.wedge_program, {"u_view_proj": gl_bytes(camera.view_proj), "u_light": self.light_position(),
+        set_uniforms(self.wedge_program, {"u_view_proj": gl_bytes(camera.view_proj), "u_light": self.light_homogeneous(),
                                           "u_radius": radius, "u_bias": 0.0}, optional=("u_bias",))
         fbo = self.count_fbo
         fbo.depth_mask = False

@@ -106,6 +106,7 @@ class ShadowVolumePass(ShadowPass):
 
     method = "volume"
     inputs = ("depth_stencil", "position")
+    light_types = ("point", "sphere", "spot", "directional")
 
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping, light: Light, *,
                  bias: float | None = None, falloff: float = DEFAULT_FALLOFF):
@@ -132,7 +133,7 @@ class ShadowVolumePass(ShadowPass):
     def draw_volumes(self, camera: Camera) -> None:
         """Stencil += winding number of the volumes around each pixel's G-buffer point."""
         set_uniforms(self.volume_program, {"u_view_proj": gl_bytes(camera.view_proj),
-                                           "u_light": self.light_position(), "u_bias": self.bias})
+                                           "u_light": self.light_homogeneous(), "u_bias": self.bias})
         with self.zfail_counting(self.fbo):
             self.draw_casters(self._vaos, self.open_rule_uniform)
 
@@ -145,6 +146,8 @@ class ShadowVolumePass(ShadowPass):
         light-facing triangle there and would cast nothing), use the open-caster rule."""
         if not gcaster.closed:
             return True
+        if self.light.is_directional:  # a light at infinity is outside every caster
+            return False
         key = (id(gcaster), self.light_position())
         if key not in self._enclosure:
             c = gcaster.caster
@@ -155,7 +158,7 @@ class ShadowVolumePass(ShadowPass):
 
     def resolve_mask(self) -> None:
         """Write ``mask`` and ``visibility`` from the stencil (test only; the stencil is kept)."""
-        self.resolve(self.fbo, self._mask_vao, {"u_light": self.light_position(), "u_falloff": self.falloff},
+        self.resolve(self.fbo, self._mask_vao, {"u_light": self.light_homogeneous(), "u_falloff": self.falloff},
                      samplers={"u_position": self.input["position"]}, split_by_stencil="u_shadowed")
 
     def read_stencil(self) -> np.ndarray:

@@ -172,7 +172,7 @@ class WedgeShadowPass(ShadowPass):
         self.clear_fbo.use()
         self.clear_fbo.clear(0.0, 0.0, 0.0, 0.0)
         set_uniforms(self.count_program, {"u_view_proj": gl_bytes(camera.view_proj),
-                                          "u_light": self.light_position(), "u_bias": self.bias})
+                                          "u_light": self.light_homogeneous(), "u_bias": self.bias})
         # z-fail: a face behind the point counts (">": background, depth 1, gets nothing)
         self._additive(self.volume_fbo, ">", None)
         try:
@@ -186,7 +186,7 @@ class WedgeShadowPass(ShadowPass):
         if radius <= 0.0:
             return
         self.input["position"].use(0)
-        set_uniforms(self.wedge_program, {"u_view_proj": gl_bytes(camera.view_proj), "u_light": self.light_position(),
+        set_uniforms(self.wedge_program, {"u_view_proj": gl_bytes(camera.view_proj), "u_light": self.light_homogeneous(),
                                           "u_radius": radius, "u_position": 0, "u_bias": 0.0, "u_inside_pass": 0,
                                           "u_eye": tuple(float(x) for x in camera.eye)}, optional=("u_bias",))
         self._additive(self.count_fbo, "<", "back")  # entries in front of the point

@@ -5,8 +5,8 @@
 //
 // Include after `layout(triangles_adjacency) in;` and the input block
 //     in VS_OUT { vec3 world; flat int id; ... } v[];
-// (volume/volume.vert). Declares u_light, the point tested against
-// (a point light, or the centre of a sphere light).
+// (volume/volume.vert). Declares u_light, the homogeneous light tested against
+// (common/light.glsl: a point light or the centre of a sphere light (w = 1), a directional light (w = 0)).
 //
 // The facing of a triangle must be computed identically by the triangle and
 // by each neighbour (else a silhouette edge is seen by one side only and the
@@ -14,7 +14,9 @@
 // index and evaluates one `precise` expression, so every invocation computes
 // bit-identical results from identical inputs.
 
-uniform vec3 u_light;   // world metres
+uniform vec4 u_light;   // (position, 1) world metres, or (-direction, 0)
+
+#include "common/light.glsl"
 
 // True when the triangle (a, b, c), counter-clockwise, faces the light.
 bool facing(int ia, int ib, int ic, vec3 a, vec3 b, vec3 c)
@@ -25,7 +27,7 @@ bool facing(int ia, int ib, int ic, vec3 a, vec3 b, vec3 c)
         vec3 t = c; c = b; b = a; a = t;
     }
     precise vec3 n = cross(b - a, c - a);
-    precise float d = dot(n, u_light - a);
+    precise float d = dot(n, toward_light(u_light, a));
     return d > 0.0;
 }
 

@@ -70,7 +70,7 @@ void quad(vec4 a, vec4 b, vec4 c, vec4 d) { put(a); put(b); put(d); put(c); EndP
 // light-ray direction a through e. False where the plane is undefined.
 bool side_plane(vec3 e, vec3 t, out vec3 n, out vec3 a)
 {
-    a = e - u_light;
+    a = e - u_light.xyz;
     float dist = length(a);
     n = vec3(0.0);
     if (dist <= u_radius * MARGIN)
@@ -100,7 +100,7 @@ void wedge(vec3 e0, vec3 e1)
     if (len <= 0.0)
         return;
     d /= len;
-    vec3 m = u_light - e0;
+    vec3 m = u_light.xyz - e0;
     m -= dot(m, d) * d;
     float h = length(m);
     if (h <= u_radius * MARGIN)

@@ -4,7 +4,7 @@
 // vertex, so the triangles sharing it (one geometry-shader invocation each)
 // use bit-identical clip positions and the volume stays watertight.
 uniform mat4 u_view_proj;   // world -> clip, infinite far plane
-uniform vec3 u_light;       // point light, world metres
+uniform vec4 u_light;       // homogeneous light (common/light.glsl): (position, 1) or (-direction, 0)
 uniform float u_bias;       // metres: volumes start this far behind the caster, along light rays
 
 in vec3 in_position;
@@ -16,9 +16,13 @@ out VS_OUT {
     vec4 clip_far;          // the vertex projected from the light to infinity (w = 0)
 } o;
 
+#include "common/light.glsl"
+
 void main()
 {
-    vec3 to_vertex = in_position - u_light;
+    // A directional light sends every vertex to the same point at infinity: the far cap is degenerate
+    // and the side quads are triangles meeting there, which counts the same.
+    vec3 to_vertex = from_light(u_light, in_position);
     vec3 dir = to_vertex / max(length(to_vertex), 1e-30);
     o.world = in_position;
     o.id = gl_VertexID;  // indexed draw: gl_VertexID is the index value

@@ -26,7 +26,7 @@
 //    float channel (exact: integers < 2^24), 12 per RGBA32F target.
 // Everything adds (blending ONE, ONE): location 0 R = sum of -G / pi.
 uniform sampler2D u_position;   // G-buffer RGBA32F: world xyz, a = covered
-uniform vec3 u_light;           // light centre, world metres
+uniform vec4 u_light;           // homogeneous light (common/light.glsl); xyz = the light centre, world metres
 uniform float u_radius;         // light radius, metres
 
 in WEDGE { flat vec3 e0; flat vec3 e1; } w;
@@ -51,7 +51,7 @@ void main()
 {
     vec4 pw = texelFetch(u_position, ivec2(gl_FragCoord.xy), 0);
     vec3 P = pw.xyz;
-    vec3 toc = u_light - P;
+    vec3 toc = u_light.xyz - P;
     float D = length(toc);
     if (pw.a == 0.0 || D <= u_radius * 1.0001) {
         nothing();
