@@ -677,21 +677,32 @@ def _view(camera, index: int, world: np.ndarray, node_name: str, names: set[str]
 
 
 def _light(spec: dict, index: int, world: np.ndarray, node_name: str, names: set[str], warn, path: Path):
+    """The Light of a KHR_lights_punctual light on a node of world matrix ``world``, or None (warned).
+
+    The light points along the node's −Z. glTF's units carry over: a point or
+    spot light's intensity (candela) is Penumbra's ``intensity`` (irradiance
+    ``color · intensity / d²``), a directional light's (lux) its irradiance
+    ``color · intensity``; spot cone angles are radians in glTF, degrees here.
+    """
     kind = spec.get("type")
     name = _unique(safe_name(spec.get("name"), node_name), names)
     where = f"extensions.KHR_lights_punctual.lights[{index}] ({name})"
-    if kind == "directional":
-        warn(f"{path}: {where} is a directional light, which Penumbra does not have: not imported")
-        return None
-    if kind == "spot":
-        warn(f"{path}: {where} is a spot light: imported as a point light at its position (the cone is dropped)")
-    elif kind != "point":
+    if kind not in ("point", "spot", "directional"):
         warn(f"{path}: {where} has unknown type {kind!r}: not imported")
         return None
-    color = tuple(float(c) for c in spec.get("color", [1.0, 1.0, 1.0]))
-    light = Light(name=name, type="point", position=tuple(float(v) for v in world[:3, 3]), color=color,
-                  intensity=float(spec.get("intensity", 1.0)), shadow=Light.shadow)
-    return _held_to_schema(light, schema.LIGHT, f"{path}: {where}")
+    if "range" in spec:
+        warn(f"{path}: {where} has a range, which Penumbra's lights do not have: the light is unbounded")
+    axis = -world[:3, 2]
+    direction = tuple(float(v) for v in axis / max(float(np.linalg.norm(axis)), 1e-300))
+    fields = dict(name=name, type=kind, color=tuple(float(c) for c in spec.get("color", [1.0, 1.0, 1.0])),
+                  intensity=float(spec.get("intensity", 1.0)), shadow=Light.shadow, direction=direction)
+    if kind != "directional":
+        fields["position"] = tuple(float(v) for v in world[:3, 3])
+    if kind == "spot":
+        cone = spec.get("spot") or {}
+        fields["inner_cone"] = math.degrees(float(cone.get("innerConeAngle", 0.0)))
+        fields["outer_cone"] = math.degrees(float(cone.get("outerConeAngle", math.pi / 4.0)))
+    return _held_to_schema(Light(**fields), schema.LIGHT, f"{path}: {where}")
 
 
 def _held_to_schema(record, rule, where: str):

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from penumbra_core.records import Light
 from bake import gltf
 from bake.manifest import ManifestError, load_manifest
 from bake.pipeline import Progress, bake
@@ -97,7 +98,7 @@ def scene_document(folder: Path) -> tuple[dict, bytes]:
         "asset": {"version": "2.0", "generator": "penumbra tests"},
         "extensionsUsed": ["KHR_texture_transform", "KHR_lights_punctual", "KHR_materials_clearcoat"],
         "scene": 0,
-        "scenes": [{"nodes": [0, 3, 4, 5]}],
+        "scenes": [{"nodes": [0, 3, 4, 5, 6]}],
         "nodes": [
             {"name": "Root", "translation": [1.0, 2.0, 3.0], "scale": [2.0, 2.0, 2.0], "children": [1, 2]},
             {"name": "Box", "translation": [0.5, 0.0, 0.0], "rotation": [0.0, S, 0.0, S], "mesh": 0},
@@ -106,6 +107,8 @@ def scene_document(folder: Path) -> tuple[dict, bytes]:
             {"name": "KeyNode", "translation": [2.0, 4.0, 1.0], "extensions": {"KHR_lights_punctual": {"light": 0}}},
             {"name": "SpotNode", "translation": [-2.0, 3.0, 0.5], "rotation": [-S, 0.0, 0.0, S],
              "extensions": {"KHR_lights_punctual": {"light": 1}}},
+            {"name": "SunNode", "rotation": [-0.5, 0.5, 0.0, S], "translation": [9.0, 9.0, 9.0],
+             "extensions": {"KHR_lights_punctual": {"light": 2}}},
         ],
         "meshes": [{"name": "box", "primitives": [box_prim]},
                    {"name": "floor", "primitives": [floor_prim, glass_prim]}],
@@ -133,7 +136,8 @@ def scene_document(folder: Path) -> tuple[dict, bytes]:
                      "perspective": {"yfov": 0.75, "znear": 0.125, "aspectRatio": 1.5}}],
         "extensions": {"KHR_lights_punctual": {"lights": [
             {"name": "Key", "type": "point", "color": [1.0, 0.75, 0.5], "intensity": 40.0},
-            {"name": "Spot", "type": "spot", "intensity": 10.0, "spot": {"outerConeAngle": 0.5}}]}},
+            {"name": "Spot", "type": "spot", "intensity": 10.0, "spot": {"outerConeAngle": 0.5}},
+            {"name": "Sun", "type": "directional", "intensity": 3.0, "range": 5.0}]}},
         "accessors": b.accessors,
         "bufferViews": b.views,
         "buffers": [{"byteLength": len(b.blob)}],
@@ -207,14 +211,20 @@ def test_import_matches_what_was_written(glb: Path):
     (view,) = manifest.views
     assert view.name == "Main" and view.eye == (0.0, 1.5, 6.0) and view.target == (0.0, 1.5, 5.0)
     assert view.up == (0.0, 1.0, 0.0) and view.fov == math.degrees(0.75) and view.near == 0.125
-    key, spot = manifest.lights
+    key, spot, sun = manifest.lights
     assert (key.name, key.type, key.position, key.color, key.intensity, key.shadow) == \
         ("Key", "point", (2.0, 4.0, 1.0), (1.0, 0.75, 0.5), 40.0, "volume")
-    assert (spot.type, spot.position, spot.intensity) == ("point", (-2.0, 3.0, 0.5), 10.0)
+    # the spot node turns -Z down: the spot points along -Y, its cone half-angles in degrees (glTF: radians)
+    assert (spot.type, spot.position, spot.intensity) == ("spot", (-2.0, 3.0, 0.5), 10.0)
+    assert np.allclose(spot.direction, (0.0, -1.0, 0.0), atol=1e-6)
+    assert (spot.inner_cone, spot.outer_cone) == (0.0, math.degrees(0.5))
+    # the sun: -Z through the node's rotation (the quaternion's own matrix), no position
+    assert sun.type == "directional" and sun.intensity == 3.0 and sun.position == Light.position
+    assert np.allclose(sun.direction, -trs(q=(-0.5, 0.5, 0.0, S))[:3, 2], atol=1e-6)
 
     warnings = manifest.warnings
     assert all("\n" not in w and str(glb.resolve()) in w for w in warnings)
-    expected = ["KHR_materials_clearcoat", "occlusion and emissive", "alphaMode BLEND", "TEXCOORD_1", "spot light"]
+    expected = ["KHR_materials_clearcoat", "occlusion and emissive", "alphaMode BLEND", "TEXCOORD_1", "has a range"]
     for needle in expected:
         assert sum(needle in w for w in warnings) == 1, (needle, warnings)
     assert len(warnings) == len(expected)
@@ -267,7 +277,7 @@ def test_bake_glb_to_pack(glb: Path, tmp_path: Path):
         for p in world.astype(np.float32):
             assert np.any(np.all(np.abs(positions - p) < 1e-6, axis=1))
         assert [c["name"] for c in scene["casters"]] == ["Box"]
-        assert scene["views"][0]["name"] == "Main" and [l["name"] for l in scene["lights"]] == ["Key", "Spot"]
+        assert scene["views"][0]["name"] == "Main" and [l["name"] for l in scene["lights"]] == ["Key", "Spot", "Sun"]
     again = bake(glb, tmp_path / "out", progress=Progress(quiet=True))
     assert again.up_to_date
 
@@ -310,7 +320,8 @@ target = [0.0, 0.0, 0.0]
     assert manifest.name == "imported"
     casters = {o.name: o.caster for o in manifest.objects}
     assert casters["Box"] is None and casters["Floor.0"].lod_fraction == 0.5 and casters["Floor.1"] is None
-    assert [(l.name, l.shadow) for l in manifest.lights] == [("Key", "soft"), ("Spot", "volume"), ("fill", "volume")]
+    assert [(l.name, l.shadow) for l in manifest.lights] == [("Key", "soft"), ("Spot", "volume"), ("Sun", "volume"),
+                                                               ("fill", "volume")]
     assert [v.name for v in manifest.views] == ["Main", "top"]
     (glb.parent / "scene.toml").write_text('scene = "model.glb"\n[shadows]\nNope = "soft"\n')
     with pytest.raises(ManifestError, match=r"shadows\.Nope: no imported light 'Nope'"):
@@ -393,9 +404,12 @@ def test_orthographic_camera_and_directional_light(tmp_path: Path):
     manifest = load_manifest(write_glb(folder / "ortho.glb", doc, blob))
     (view,) = manifest.views
     assert view.fov == 50.0 and view.near == 0.5 and view.eye == (0.0, 1.5, 6.0)
-    assert [l.name for l in manifest.lights] == ["Key"]
+    # an unnamed directional light takes its node's name; it has a direction and nothing to warn about
+    assert [(l.name, l.type) for l in manifest.lights] == [("Key", "point"), ("SpotNode", "directional"),
+                                                           ("Sun", "directional")]
+    assert np.allclose(manifest.lights[1].direction, (0.0, -1.0, 0.0), atol=1e-6)
     assert sum("is orthographic" in w for w in manifest.warnings) == 1
-    assert sum("is a directional light" in w for w in manifest.warnings) == 1
+    assert not any("directional" in w for w in manifest.warnings)
 
 
 def test_a_light_the_pack_loader_would_refuse_is_refused_at_import(tmp_path: Path):

@@ -192,7 +192,23 @@ def test_diffuse_cubes_are_interpolated_linearly_in_roughness(gl_context, lut):
 
 # ----------------------------------------------------------------------------- point light vs numpy
 
-def test_point_light_matches_numpy_brdf(gl_context):
+#: The lights the direct lighting is held to numpy for: a point light; a directional light (irradiance
+#: color·intensity, no distance); a spot whose cone's edge (inner 8°, outer 30°) crosses the spheres.
+DIRECT_LIGHTS = {
+    "point": Light("key", position=(1.5, 2.5, 3.0), color=(1.0, 0.95, 0.9), intensity=20.0, shadow="none"),
+    "directional": Light("key", type="directional", direction=(-0.4, -0.6, -0.7), color=(1.0, 0.95, 0.9),
+                         intensity=1.5, shadow="none").normalized(),
+    "spot": Light("key", type="spot", position=(0.0, 3.0, 1.2), direction=(0.0, -3.0, -1.2), inner_cone=8.0,
+                  outer_cone=30.0, color=(1.0, 0.95, 0.9), intensity=20.0, shadow="none").normalized(),
+}
+
+
+@pytest.mark.parametrize("kind", list(DIRECT_LIGHTS))
+def test_direct_light_matches_numpy_brdf(gl_context, kind):
+    """Each light type's irradiance through the BRDF, pixel by pixel, against numpy: color · intensity ·
+    n·l / d² (point), color · intensity · n·l (directional), the point's times glTF's cone falloff (spot)."""
+    from penumbra_core.records import spot_falloff
+
     materials = {
         "plastic": Material("plastic", (0.9, 0.9, 0.9), metallic=0.0, roughness=0.3),
         "gold": Material("gold", (1.0, 0.78, 0.34), metallic=1.0, roughness=0.5),
@@ -200,30 +216,44 @@ def test_point_light_matches_numpy_brdf(gl_context):
         "glossy": Material("glossy", (0.2, 0.4, 0.9), metallic=0.0, roughness=0.15),
     }
     meshes = [P.sphere_mesh(name, ((k - 1.5) * 1.1, 0.0, 0.0), 0.5, name) for k, name in enumerate(materials)]
-    light = Light("key", position=(1.5, 2.5, 3.0), color=(1.0, 0.95, 0.9), intensity=20.0, shadow="none")
+    light = DIRECT_LIGHTS[kind]
     scene = Scene("point", meshes=meshes, materials=materials, lights=[light],
                   views=[View("main", (0.0, 0.6, 6.0), (0.0, 0.0, 0.0), fov=45.0)], environment=None)
     out = _render(gl_context, scene, (160, 96), ambient=(0.0, 0.0, 0.0),
                   aovs=["beauty", "position", "normal", "albedo", "material", "visibility:key"])
     assert np.all(out["visibility:key"] == 1.0)
     covered, s = _shading_inputs(out)
-    to_light = np.asarray(light.position, np.float64) - s["position"]
-    d2 = np.sum(to_light**2, axis=1)
-    l = to_light / np.sqrt(d2)[:, None]
+    if light.is_directional:
+        l = np.broadcast_to(-np.asarray(light.direction, np.float64), s["position"].shape)
+        attenuation = np.ones(len(l))
+    else:
+        to_light = np.asarray(light.position, np.float64) - s["position"]
+        d2 = np.sum(to_light**2, axis=1)
+        l = to_light / np.sqrt(d2)[:, None]
+        attenuation = 1.0 / d2
+        if light.is_spot:
+            attenuation = attenuation * spot_falloff(-l @ np.asarray(light.direction), light.inner_cone,
+                                                     light.outer_cone)
     from runtime.passes.lighting import fallback_lut
 
     brdf_cos = P.cook_torrance_cos(s["n"], s["v"], l, s["base"], s["metallic"], s["roughness"], fallback_lut())
-    expected = brdf_cos * (np.asarray(light.color) * light.intensity)[None, :] / d2[:, None]
+    expected = brdf_cos * (np.asarray(light.color) * light.intensity)[None, :] * attenuation[:, None]
     beauty = out["beauty"][..., :3].astype(np.float64)[covered]
     lit = expected.max(axis=1) > 1e-3 * expected.max()
     relative = np.abs(beauty[lit] - expected[lit]) / np.maximum(expected[lit], 1e-3 * expected.max())
     dark = np.abs(beauty[~lit]).max() if (~lit).any() else 0.0
-    print(f"\n[point light] {lit.sum()} lit px: relative error median {np.median(relative):.2e}, "
+    print(f"\n[{kind} light] {lit.sum()} lit px: relative error median {np.median(relative):.2e}, "
           f"99.9% {np.percentile(relative, 99.9):.2e}, max {relative.max():.2e}; unlit max {dark:.2e}; "
           f"peak radiance {expected.max():.3f}")
-    assert lit.sum() > 1000
+    assert lit.sum() > (500 if light.is_spot else 1000)
     assert relative.max() < 0.02
     assert dark <= 2e-3 * expected.max()
+    if light.is_spot:  # the cone's edge is in the picture: fully lit, falloff and dark pixels
+        cos_angle = -l @ np.asarray(light.direction)
+        inner, outer = np.cos(np.radians([light.inner_cone, light.outer_cone]))
+        counts = [(cos_angle > inner).sum(), ((cos_angle < inner) & (cos_angle > outer)).sum(), (cos_angle < outer).sum()]
+        print(f"    inside the inner cone {counts[0]} px, in the falloff {counts[1]}, outside {counts[2]}")
+        assert min(counts) > 100
     # The background has no environment and ambient 0 leaves covered pixels to the light alone:
     assert out["beauty"][..., 3][covered].min() == 1.0
 
