@@ -38,6 +38,7 @@ from runtime.passes.bloom import DEFAULT_STRENGTH
 from runtime.scene import SHADOW_METHODS, Light, Scene
 
 LIGHT_SPEED = 1.0  # metres per second while an arrow key is held
+SUN_TURN = 0.5  # a directional light's direction changes by this much per metre a positional light would move
 
 
 def edit_lights(scene: Scene, *, positions: dict | None = None, intensities: dict | None = None,
@@ -56,6 +57,9 @@ def edit_lights(scene: Scene, *, positions: dict | None = None, intensities: dic
             if name not in lights:
                 raise PenumbraError(f"{option} {name}={shown}: no light named {name!r} "
                                     f"(lights: {', '.join(names) or 'none'})")
+            if field_name in ("position", "radius") and lights[name].is_directional:
+                raise PenumbraError(f"{option} {name}={shown}: {name!r} is a directional light, which has no "
+                                    f"{field_name} (its direction and angular_radius are set in the manifest)")
             if field_name == "radius" and lights[name].type == "sphere" and value <= 0.0:
                 raise PenumbraError(f"{option} {name}={shown}: a sphere light needs radius > 0")
             value = tuple(float(v) for v in value) if field_name == "position" else float(value)
@@ -159,20 +163,30 @@ class DemoControls:
         self._say(f"light {light_name!r}: shadow method {method}")
 
     def update_light(self, index: int, **fields) -> None:
-        """Change light ``index``'s ``position``, ``intensity`` or ``radius`` (the overlay's sliders)."""
+        """Change fields of light ``index`` (the overlay's sliders: ``position``, ``direction``, ``intensity``,
+        ``radius``, ``angular_radius``, cones); a direction is normalised."""
         light = self.scene.lights[index]
-        changed = dataclasses.replace(light, **fields)
+        changed = dataclasses.replace(light, **fields).normalized()
         if changed != light:
             self.scene.lights[index] = changed
             self.changed_lights.add(index)
             self.lights_moved = True
 
     def move_selected_light(self, dx: float, dy: float, dz: float) -> None:
-        """Move the selected light by (dx, dy, dz) metres (held arrow / page keys, times the frame time)."""
+        """Move the selected light by (dx, dy, dz) metres (held arrow / page keys, times the frame time).
+
+        A directional light has no position: its direction turns instead, by (dx, dy, dz) × :data:`SUN_TURN`
+        added to it before normalising (the arrows swing the sun across the sky)."""
         light = self.selected_light
         if light is None or (dx, dy, dz) == (0.0, 0.0, 0.0):
             return
-        moved = dataclasses.replace(light, position=tuple(p + d for p, d in zip(light.position, (dx, dy, dz))))
+        if light.is_directional:
+            turned = tuple(c + SUN_TURN * d for c, d in zip(light.direction, (dx, dy, dz)))
+            if all(c == 0.0 for c in turned):
+                return
+            moved = dataclasses.replace(light, direction=turned).normalized()
+        else:
+            moved = dataclasses.replace(light, position=tuple(p + d for p, d in zip(light.position, (dx, dy, dz))))
         self.scene.lights[self.selected] = moved
         self.changed_lights.add(self.selected)
         self.lights_moved = True

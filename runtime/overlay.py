@@ -29,6 +29,7 @@ from __future__ import annotations
 import sys
 
 from penumbra_core.render_settings import IBL_MAX_SAMPLES
+from penumbra_core.records import MAX_ANGULAR_RADIUS
 from runtime.scene import SHADOW_METHODS
 
 INSTALL_HINT = "pip install 'penumbra[window]'"
@@ -117,6 +118,44 @@ class Overlay:
             self.backend.render(imgui.get_draw_data())
             self.shown = True
 
+    def _light_widgets(self, controls, index: int, light) -> None:
+        """The sliders of one light: where it is (position; a direction for directional and spot lights),
+        how bright, how large (radius; a directional light's angular radius) and a spot's cone."""
+        imgui = self.imgui
+        if not light.is_directional:
+            changed, position = imgui.drag_float3("position", [float(c) for c in light.position], 0.02)
+            if changed:
+                controls.update_light(index, position=tuple(float(c) for c in position))
+        if light.is_directional or light.is_spot:
+            changed, direction = imgui.drag_float3("direction", [float(c) for c in light.direction], 0.01)
+            if changed and any(float(c) != 0.0 for c in direction):
+                controls.update_light(index, direction=tuple(float(c) for c in direction))
+        top = 2000.0 if light.is_directional else 200.0
+        changed, intensity = imgui.slider_float("intensity", float(light.intensity), 0.0,
+                                                max(top, 2.0 * light.intensity), "%.1f")
+        if changed:
+            controls.update_light(index, intensity=float(intensity))
+        if light.is_directional:
+            changed, angle = imgui.slider_float("angular radius (deg)", float(light.angular_radius), 0.0,
+                                                MAX_ANGULAR_RADIUS, "%.2f")
+            if changed:
+                controls.update_light(index, angular_radius=float(angle))
+            return
+        low = 0.01 if light.type == "sphere" else 0.0
+        changed, radius = imgui.slider_float("radius (m)", float(light.radius), low,
+                                             max(1.0, 2.0 * light.radius), "%.3f")
+        if changed:
+            controls.update_light(index, radius=max(float(radius), low))
+        if light.is_spot:
+            changed, outer = imgui.slider_float("outer cone (deg)", float(light.outer_cone),
+                                                float(light.inner_cone) + 0.5, 90.0, "%.1f")
+            if changed:
+                controls.update_light(index, outer_cone=float(outer))
+            changed, inner = imgui.slider_float("inner cone (deg)", float(light.inner_cone), 0.0,
+                                                float(light.outer_cone) - 0.5, "%.1f")
+            if changed:
+                controls.update_light(index, inner_cone=float(inner))
+
     def _panel(self, controls, frame_ms, pass_ms, clock) -> None:
         imgui = self.imgui
         if frame_ms is not None:
@@ -136,18 +175,7 @@ class Overlay:
                 changed, picked = imgui.combo("shadow", SHADOW_METHODS.index(method), list(SHADOW_METHODS))
                 if changed:
                     controls.set_method(light.name, SHADOW_METHODS[picked])
-                changed, position = imgui.drag_float3("position", [float(c) for c in light.position], 0.02)
-                if changed:
-                    controls.update_light(index, position=tuple(float(c) for c in position))
-                changed, intensity = imgui.slider_float("intensity", float(light.intensity), 0.0,
-                                                        max(200.0, 2.0 * light.intensity), "%.1f")
-                if changed:
-                    controls.update_light(index, intensity=float(intensity))
-                low = 0.01 if light.type == "sphere" else 0.0
-                changed, radius = imgui.slider_float("radius (m)", float(light.radius), low,
-                                                     max(1.0, 2.0 * light.radius), "%.3f")
-                if changed:
-                    controls.update_light(index, radius=max(float(radius), low))
+                self._light_widgets(controls, index, light)
                 imgui.pop_id()
 
         if imgui.collapsing_header("frame", imgui.TreeNodeFlags_.default_open):
