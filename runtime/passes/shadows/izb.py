@@ -87,6 +87,7 @@ from runtime.scene import Light
 NODE_BYTES = 24  # std430 struct node {uint link; uvec2 vp_pos; vec2 lp_pos;}: alignment 8
 EMPTY = 0xFFFFFFFF  # light_depth where no occluder counts
 WALKS = ("fragment", "geometry")  # where the list walk of step 2 runs
+FITS = ("gpu", "readback")  # a directional light's grid: bounds reduced on the GPU, or by numpy on a read-back
 
 
 class IrregularZBufferPass(ShadowPass):
@@ -98,10 +99,12 @@ class IrregularZBufferPass(ShadowPass):
 
     method = "izb"
     inputs = ("position",)
+    light_types = ("point", "sphere", "spot", "directional")
 
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping, light: Light, *,
                  resolution: int = 256, clust: int = 32, walk: str = "fragment",
-                 bias: float | None = None, near: float | None = None, falloff: float = DEFAULT_FALLOFF):
+                 bias: float | None = None, near: float | None = None, falloff: float = DEFAULT_FALLOFF,
+                 fit: str = "gpu"):
         resolution, clust = int(resolution), int(clust)
         if not 1 <= resolution <= 4096:
             raise ValueError(f"resolution must be in [1, 4096], got {resolution}")
@@ -109,18 +112,24 @@ class IrregularZBufferPass(ShadowPass):
             raise ValueError(f"clust must be in [1, 1024], got {clust}")
         if walk not in WALKS:
             raise ValueError(f"walk must be one of {WALKS}, got {walk!r}")
+        if fit not in FITS:
+            raise ValueError(f"fit must be one of {FITS}, got {fit!r}")
         super().__init__(ctx, gpu_scene, resources, light)
         self.resolution = resolution
         self.clust = clust
         self.walk = walk
+        self.fit = fit
+        #: "ortho" (a directional light: one orthographic grid fitted to the receivers) or "cube".
+        self.screen = "ortho" if light.is_directional else "cube"
         self.bias = default_bias(gpu_scene) if bias is None else float(bias)
         self.near = default_near(gpu_scene) if near is None else float(near)
         self.falloff = float(falloff)
         w, h = self.size
         self.bank = math.ceil(w * h / clust)
-        heads = 6 * resolution * resolution
+        layers = 1 if self.screen == "ortho" else 6
+        heads = layers * resolution * resolution
         nodes_offset = (4 * (clust + heads) + 7) // 8 * 8
-        defines = {"LIGHT_RES": resolution, "CLUST": clust}
+        defines = {"LIGHT_RES": resolution, "CLUST": clust, **({"IZB_ORTHO": 1} if self.screen == "ortho" else {})}
         raster_defines = dict(defines, **({"WALK_IN_GEOMETRY": 1} if walk == "geometry" else {}))
         gl = self.gl
         with gl.creating():
@@ -132,14 +141,20 @@ class IrregularZBufferPass(ShadowPass):
             self._mask_vao = gl.fullscreen("shadows/izb/mask.frag", defines=defines)
             self.data = gl.buffer(reserve=nodes_offset + NODE_BYTES * clust * self.bank)
             self.light_depth = gl.buffer(reserve=4 * w * h)
+            if self.screen == "ortho":
+                self.fit_program = gl.compute("shadows/izb/fit.comp", defines=defines)
+                self.bounds = gl.buffer(reserve=16)  # ortho.glsl's ortho_bounds: 4 ordered uints
             # The rasterization's target: only its size and layers matter (colour writes off).
-            self.layers = gl.texture_array((resolution, resolution, 6), 1, "f1")
+            self.layers = gl.texture_array((resolution, resolution, layers), 1, "f1")
             self.layers_fbo = gl.framebuffer([self.layers])
             self.fbo = self.create_targets()
 
     def draw(self, camera: Camera) -> None:
         """Steps 0 to 3: clear, build the lists from the G-buffer's world positions (``camera`` only
         sets the frame size), rasterize the casters against them, resolve the mask."""
+        if self.light.is_directional != (self.screen == "ortho"):
+            raise ValueError(f"izb: light {self.light.name!r} is now {self.light.type}, the pass was made for "
+                             f"a {'directional' if self.screen == 'ortho' else 'positional'} light")
         self.build_lists()
         self.rasterize()
         self.resolve_mask()
@@ -147,20 +162,76 @@ class IrregularZBufferPass(ShadowPass):
     def _bind(self) -> None:
         self.data.bind_to_storage_buffer(2)
         self.light_depth.bind_to_storage_buffer(3)
+        if self.screen == "ortho":
+            self.bounds.bind_to_storage_buffer(4)
+
+    def light_axes(self) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+        """A directional light's frame: (u, v, direction), orthonormal unit 3-tuples (direction = the
+        way the light travels; u, v span the grid's plane: u = normalize(X x direction), or
+        normalize(Z x direction) when the light is within ~26 degrees of the Y axis)."""
+        d = np.asarray(self.light.normalized().direction, np.float64)
+        helper = np.array([1.0, 0.0, 0.0]) if abs(d[1]) < 0.9 else np.array([0.0, 0.0, 1.0])
+        u = np.cross(helper, d)
+        u /= np.linalg.norm(u)
+        v = np.cross(d, u)
+        return tuple(map(float, u)), tuple(map(float, v / np.linalg.norm(v))), tuple(map(float, d))
+
+    def _ortho_uniforms(self) -> dict:
+        u, v, _ = self.light_axes()
+        return {"u_axis_u": u, "u_axis_v": v}
+
+    def fit_bounds(self) -> None:
+        """A directional light's grid: the (x, y) light-space bounds of the covered G-buffer points into
+        ``bounds``. ``fit="gpu"``: a compute reduction (no read-back: the later stages read the bounds
+        from the buffer); ``fit="readback"``: the position texture read back and reduced by numpy (a stall)."""
+        w, h = self.size
+        if self.fit == "readback":
+            u, v, _ = self.light_axes()
+            pos = np.frombuffer(self.input["position"].read(), np.float32).reshape(-1, 4)
+            p = pos[pos[:, 3] != 0.0, :3]
+            if len(p):
+                xy = p @ np.array([u, v], np.float32).T
+                lo, hi = xy.min(axis=0), xy.max(axis=0)
+            else:
+                lo, hi = np.full(2, np.inf, np.float32), np.full(2, -np.inf, np.float32)
+            self.bounds.write(_ordered_bits(np.r_[lo, hi].astype(np.float32)).tobytes())
+            return
+        fit = self.fit_program
+        self.input["position"].use(0)
+        set_uniforms(fit, {"u_position": 0, "u_size": (w, h), **self._ortho_uniforms()})
+        fit.run(math.ceil(w / 8), math.ceil(h / 8))
+        self.ctx.memory_barrier()
+
+    def read_bounds(self) -> np.ndarray | None:
+        """A directional light's fitted bounds: (4,) float32 (min x, min y, max x, max y) in metres along
+        :meth:`light_axes` u, v (before the grid's padding); None when nothing was covered or not ortho."""
+        if self.screen != "ortho":
+            return None
+        o = np.frombuffer(self.bounds.read(), np.uint32)
+        bits = np.where(o & 0x80000000, o & 0x7FFFFFFF, ~o).astype(np.uint32)
+        b = bits.view(np.float32)
+        return None if not (b[0] <= b[2] and b[1] <= b[3]) else b.copy()
 
     def build_lists(self) -> None:
-        """Steps 0 and 1: empty storage, then one node per covered eye pixel in its light texel's list."""
+        """Steps 0 and 1: empty storage (a directional light: then its grid fitted), then one node per
+        covered eye pixel in its light texel's list."""
         w, h = self.size
         self._bind()
         clear = self.clear_program
         set_uniforms(clear, {"u_pixels": w * h})
-        clear.run(math.ceil(max(6 * self.resolution ** 2, w * h, self.clust) / 256))
+        heads = (1 if self.screen == "ortho" else 6) * self.resolution ** 2
+        clear.run(math.ceil(max(heads, w * h, self.clust) / 256))
         self.ctx.memory_barrier()
+        if self.screen == "ortho":
+            self.fit_bounds()
+            light = self._ortho_uniforms()
+        else:
+            light = {"u_light": self.light_position()}
         build = self.build_program
         self.input["position"].use(0)
         # u_bank is optimized out when CLUST = 1 (every pixel in bank 0).
-        set_uniforms(build, {"u_position": 0, "u_light": self.light_position(), "u_size": (w, h),
-                             "u_bank": self.bank}, optional=("u_bank",))
+        set_uniforms(build, {"u_position": 0, **light, "u_size": (w, h), "u_bank": self.bank},
+                     optional=("u_bank",))
         build.run(math.ceil(w / 8), math.ceil(h / 8))
         self.ctx.memory_barrier()
 
@@ -169,8 +240,13 @@ class IrregularZBufferPass(ShadowPass):
         ctx = self.ctx
         self._bind()
         self.input["position"].use(0)
-        set_uniforms(self.raster_program, {"u_position": 0, "u_light": self.light_position(), "u_bias": self.bias,
-                                           "u_near": self.near, "u_width": self.size[0]})
+        common = {"u_position": 0, "u_bias": self.bias, "u_width": self.size[0]}
+        if self.screen == "ortho":  # world vertices (u_light = 0 in the vertex stage), no near plane
+            uniforms = {**common, "u_light": (0.0, 0.0, 0.0), "u_direction": self.light_axes()[2],
+                        **self._ortho_uniforms()}
+        else:
+            uniforms = {**common, "u_light": self.light_position(), "u_near": self.near}
+        set_uniforms(self.raster_program, uniforms)
         self.layers_fbo.color_mask = (False, False, False, False)
         self.layers_fbo.use()  # viewport = one face
         stencil.set_stencil_test(False)
@@ -185,13 +261,20 @@ class IrregularZBufferPass(ShadowPass):
     def resolve_mask(self) -> None:
         """Step 3: ``mask`` and ``visibility`` from light_depth (one full-screen triangle)."""
         self._bind()
-        self.resolve(self.fbo, self._mask_vao, {"u_light": self.light_position(), "u_falloff": self.falloff,
-                                                "u_width": self.size[0]},
-                     samplers={"u_position": self.input["position"]})
+        values = {"u_falloff": self.falloff, "u_width": self.size[0]}
+        if self.screen == "cube":
+            values["u_light"] = self.light_position()
+        self.resolve(self.fbo, self._mask_vao, values, samplers={"u_position": self.input["position"]})
 
     def read_light_depth(self) -> np.ndarray:
         """(H, W) float32, top row first: distance (metres) from the light to each pixel's nearest
-        counted occluder, +inf = lit."""
+        counted occluder (a directional light: from the pixel's point to its nearest occluder), +inf = lit."""
         w, h = self.size
         bits = np.frombuffer(self.light_depth.read(), np.uint32).reshape(h, w)
         return np.where(bits == EMPTY, np.float32(np.inf), bits.view(np.float32))[::-1].copy()
+
+
+def _ordered_bits(x: np.ndarray) -> np.ndarray:
+    """float32 array -> uint32 with the same order (ortho.glsl's ordered_bits)."""
+    u = np.ascontiguousarray(x, np.float32).view(np.uint32)
+    return np.where(u & 0x80000000, ~u, u | 0x80000000).astype(np.uint32)

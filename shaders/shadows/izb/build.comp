@@ -1,12 +1,17 @@
 #version 450 core
 // Irregular z-buffer, step 1: every covered eye pixel becomes a node in the
-// list of the light texel its exact world point projects into.
+// list of the light texel its exact world point projects into (a cube face
+// around the light, or with IZB_ORTHO the directional light's one grid).
 layout(local_size_x = 8, local_size_y = 8) in;
 #include "shadows/common/cube.glsl"
 #include "izb.glsl"
+#ifdef IZB_ORTHO
+#include "ortho.glsl"
+#else
+uniform vec3 u_light;           // world metres
+#endif
 
 uniform sampler2D u_position;   // G-buffer RGBA32F: world xyz, a = covered
-uniform vec3 u_light;           // world metres
 uniform ivec2 u_size;           // eye W, H
 uniform uint u_bank;            // nodes per counter bank
 
@@ -16,12 +21,20 @@ void main()
     if (px.x >= u_size.x || px.y >= u_size.y)
         return;
     vec4 p = texelFetch(u_position, px, 0);
+#ifdef IZB_ORTHO
+    vec2 origin, scale;
+    if (p.a == 0.0 || !ortho_grid(origin, scale))
+        return;
+    int f = 0;
+    vec2 lp = (light_xy(p.xyz) - origin) * scale;
+#else
     vec3 r = p.xyz - u_light;
     if (p.a == 0.0 || r == vec3(0.0))
         return;
     int f = cube_face(r);
     float ma = dot(r, FACE_A[f]);
     vec2 lp = (0.5 * vec2(dot(r, FACE_U[f]), dot(r, FACE_V[f])) / ma + 0.5) * float(LIGHT_RES);
+#endif
     ivec2 t = clamp(ivec2(floor(lp)), ivec2(0), ivec2(LIGHT_RES - 1));
     uint pixel = uint(px.y * u_size.x + px.x);
     uint bank = pixel % uint(CLUST);

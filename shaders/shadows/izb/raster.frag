@@ -7,19 +7,20 @@
 #define IZB_READONLY
 #include "shadows/common/cube.glsl"
 #include "izb.glsl"
+#ifdef IZB_ORTHO
+#include "ortho.glsl"
+#endif
 #include "triangle.glsl"
 #include "walk.glsl"
 
-uniform float u_near;   // metres (as in raster.geom)
-
-flat in vec3 g_v[3];    // the triangle's vertices - light, world metres
+flat in vec3 g_v[3];    // the triangle's vertices - light (IZB_ORTHO: world), metres
 flat in int g_face;
 
 void main()
 {
     vec3 v[3] = g_v;
     vec3 edge[3];
-    if (triangle_edges(g_face, v, u_near, edge) && !touches(edge, gl_FragCoord.xy))
+    if (screen_edges(g_face, v, edge) && !touches(edge, gl_FragCoord.xy))
         return;
     walk_texel(g_face, ivec2(gl_FragCoord.xy), v);
 }

@@ -10,9 +10,17 @@
 // drops texels of the box that the triangle misses (2D edge test) and walks
 // the lists of the others. The exact test is in the fragment stage, in 3D,
 // from the flat outputs below.
+// IZB_ORTHO (a directional light): the vertices are world points (u_light = 0
+// in the vertex stage), there is one layer, the orthographic grid fitted to
+// the receivers (ortho.glsl): the triangle is projected with w = 1, nothing is
+// clipped (casters at any depth along the light count; only the box is
+// clamped to the grid).
 // WALK_IN_GEOMETRY (the paper's variant, kept for the measurement): this
 // stage loops over the box's texels and walks their lists itself, emitting nothing.
 #include "shadows/common/cube.glsl"
+#ifdef IZB_ORTHO
+#include "ortho.glsl"
+#endif
 #include "triangle.glsl"
 #ifdef WALK_IN_GEOMETRY
 #define IZB_READONLY
@@ -23,42 +31,16 @@
 layout(triangles_adjacency) in;
 layout(triangle_strip, max_vertices = 24) out;
 
-uniform float u_near;   // metres: triangle parts closer than this to the light's face plane are ignored
-
 in vec3 v_rel[];
-flat out vec3 g_v[3];             // the triangle's vertices - light, world metres
+flat out vec3 g_v[3];             // the triangle's vertices - light (IZB_ORTHO: world), metres
 flat out int g_face;
 
 const float MARGIN = 1e-2;        // texels added to the box (float noise of the projection)
 
-void face(int f, vec3 v[3])
+// The texel box [lo, hi) (light-screen texels of layer f, before widening) of the triangle v:
+// walked here (WALK_IN_GEOMETRY) or emitted as one quad.
+void emit_box(int f, vec3 v[3], vec2 lo, vec2 hi)
 {
-    // Trivial reject: all three vertices beyond one side plane of the face's pyramid.
-    vec3 sc = vec3(dot(v[0], FACE_U[f]), dot(v[1], FACE_U[f]), dot(v[2], FACE_U[f]));
-    vec3 tc = vec3(dot(v[0], FACE_V[f]), dot(v[1], FACE_V[f]), dot(v[2], FACE_V[f]));
-    vec3 ma = vec3(dot(v[0], FACE_A[f]), dot(v[1], FACE_A[f]), dot(v[2], FACE_A[f]));
-    if (all(greaterThan(sc, ma)) || all(lessThan(sc, -ma)) || all(greaterThan(tc, ma)) || all(lessThan(tc, -ma)))
-        return;
-    float m[3];
-    for (int k = 0; k < 3; ++k)
-        m[k] = dot(v[k], FACE_A[f]) - u_near;
-    if (m[0] < 0.0 && m[1] < 0.0 && m[2] < 0.0)
-        return;
-    // Clip against ma >= near; project; bounding box.
-    vec2 lo = vec2(1e30), hi = vec2(-1e30);
-    int count = 0;
-    for (int k = 0; k < 3; ++k) {
-        int j = (k + 1) % 3;
-        if (m[k] >= 0.0) {
-            vec2 q = project(f, v[k]);
-            lo = min(lo, q); hi = max(hi, q); ++count;
-        }
-        if ((m[k] >= 0.0) != (m[j] >= 0.0)) {
-            vec3 x = mix(v[k], v[j], m[k] / (m[k] - m[j]));
-            vec2 q = project(f, x);
-            lo = min(lo, q); hi = max(hi, q);
-        }
-    }
     vec2 r = vec2(float(LIGHT_RES));
     lo = clamp(floor(lo - MARGIN), vec2(0.0), r);
     hi = clamp(ceil(hi + MARGIN), vec2(0.0), r);
@@ -67,7 +49,7 @@ void face(int f, vec3 v[3])
 
 #ifdef WALK_IN_GEOMETRY
     vec3 edge[3];
-    bool prefilter = triangle_edges(f, v, u_near, edge);
+    bool prefilter = screen_edges(f, v, edge);
     for (int y = int(lo.y); y < int(hi.y); ++y)
         for (int x = int(lo.x); x < int(hi.x); ++x)
             if (!prefilter || touches(edge, vec2(x, y) + 0.5))
@@ -85,12 +67,53 @@ void face(int f, vec3 v[3])
     EndPrimitive();
 }
 
+#ifndef IZB_ORTHO
+void face(int f, vec3 v[3])
+{
+    // Trivial reject: all three vertices beyond one side plane of the face's pyramid.
+    vec3 sc = vec3(dot(v[0], FACE_U[f]), dot(v[1], FACE_U[f]), dot(v[2], FACE_U[f]));
+    vec3 tc = vec3(dot(v[0], FACE_V[f]), dot(v[1], FACE_V[f]), dot(v[2], FACE_V[f]));
+    vec3 ma = vec3(dot(v[0], FACE_A[f]), dot(v[1], FACE_A[f]), dot(v[2], FACE_A[f]));
+    if (all(greaterThan(sc, ma)) || all(lessThan(sc, -ma)) || all(greaterThan(tc, ma)) || all(lessThan(tc, -ma)))
+        return;
+    float m[3];
+    for (int k = 0; k < 3; ++k)
+        m[k] = dot(v[k], FACE_A[f]) - u_near;
+    if (m[0] < 0.0 && m[1] < 0.0 && m[2] < 0.0)
+        return;
+    // Clip against ma >= near; project; bounding box.
+    vec2 lo = vec2(1e30), hi = vec2(-1e30);
+    for (int k = 0; k < 3; ++k) {
+        int j = (k + 1) % 3;
+        if (m[k] >= 0.0) {
+            vec2 q = project(f, v[k]);
+            lo = min(lo, q); hi = max(hi, q);
+        }
+        if ((m[k] >= 0.0) != (m[j] >= 0.0)) {
+            vec3 x = mix(v[k], v[j], m[k] / (m[k] - m[j]));
+            vec2 q = project(f, x);
+            lo = min(lo, q); hi = max(hi, q);
+        }
+    }
+    emit_box(f, v, lo, hi);
+}
+#endif
+
 void main()
 {
     vec3 v[3] = vec3[3](v_rel[0], v_rel[2], v_rel[4]);
     vec3 n = cross(v[1] - v[0], v[2] - v[0]);
     if (n == vec3(0.0))
         return;
+#ifdef IZB_ORTHO
+    vec2 origin, scale;
+    if (!ortho_grid(origin, scale))
+        return;   // no receiver
+    vec2 q0 = ortho_project(v[0], origin, scale), q1 = ortho_project(v[1], origin, scale),
+         q2 = ortho_project(v[2], origin, scale);
+    emit_box(0, v, min(q0, min(q1, q2)), max(q0, max(q1, q2)));
+#else
     for (int f = 0; f < 6; ++f)
         face(f, v);
+#endif
 }

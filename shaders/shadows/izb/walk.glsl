@@ -9,20 +9,48 @@
 // on the triangle's plane is at s with 0 < s, s |p - light| < |p - light| -
 // u_bias. A hit keeps its distance from the light, atomicMin'd as float bits
 // into the node's eye pixel.
+//
+// IZB_ORTHO (a directional light; a, b, c are world points): the ray
+// p + s (-direction), s > 0, crosses the triangle when p lies inside the
+// triangle's prism along the direction (the three side planes parallel to it,
+// either winding) and the hit is at s > u_bias; the hit keeps s, the distance
+// from the receiver to the occluder.
 uniform sampler2D u_position;   // G-buffer RGBA32F: world xyz, a = covered
-uniform vec3 u_light;           // world metres
 uniform float u_bias;           // metres: occluders closer than this to the receiver do not count
 uniform int u_width;            // eye W
+#ifdef IZB_ORTHO
+uniform vec3 u_direction;       // unit: the way the light travels
+#else
+uniform vec3 u_light;           // world metres
+#endif
 
 void walk_texel(int face, ivec2 t, vec3 v[3])
 {
+#ifdef IZB_ORTHO
+    vec3 d = u_direction;
+    vec3 e0 = cross(d, v[1] - v[0]), e1 = cross(d, v[2] - v[1]), e2 = cross(d, v[0] - v[2]);
+    vec3 n = cross(v[1] - v[0], v[2] - v[0]);
+    float n_d = dot(n, d);
+    if (n_d == 0.0)
+        return;   // parallel to the rays: crossed by none of them (edge-on)
+#else
     vec3 e0 = cross(v[0], v[1]), e1 = cross(v[1], v[2]), e2 = cross(v[2], v[0]);
     vec3 n = cross(v[1] - v[0], v[2] - v[0]);
     vec4 plane = vec4(n, dot(n, v[0]));
+#endif
     uint link = head_data[(face * LIGHT_RES + t.y) * LIGHT_RES + t.x];
     while (link != 0u) {
         node nd = nodes[link - 1u];
         link = nd.link;
+#ifdef IZB_ORTHO
+        vec3 p = texelFetch(u_position, ivec2(nd.vp_pos), 0).xyz;
+        float d0 = dot(p - v[0], e0), d1 = dot(p - v[1], e1), d2 = dot(p - v[2], e2);
+        if (!((d0 >= 0.0 && d1 >= 0.0 && d2 >= 0.0) || (d0 <= 0.0 && d1 <= 0.0 && d2 <= 0.0)))
+            continue;
+        float s = dot(n, p - v[0]) / n_d;   // dot(n, p - s d - v0) = 0
+        if (s > u_bias)
+            atomicMin(depth[nd.vp_pos.y * uint(u_width) + nd.vp_pos.x], floatBitsToUint(s));
+#else
         vec3 p = texelFetch(u_position, ivec2(nd.vp_pos), 0).xyz - u_light;
         float d0 = dot(p, e0), d1 = dot(p, e1), d2 = dot(p, e2);
         if (!((d0 >= 0.0 && d1 >= 0.0 && d2 >= 0.0) || (d0 <= 0.0 && d1 <= 0.0 && d2 <= 0.0)))
@@ -35,5 +63,6 @@ void walk_texel(int face, ivec2 t, vec3 v[3])
         float hit = s * len;
         if (s > 0.0 && hit < len - u_bias)
             atomicMin(depth[nd.vp_pos.y * uint(u_width) + nd.vp_pos.x], floatBitsToUint(hit));
+#endif
     }
 }
