@@ -87,6 +87,10 @@ from runtime.scene import Light
 NODE_BYTES = 24  # std430 struct node {uint link; uvec2 vp_pos; vec2 lp_pos;}: alignment 8
 EMPTY = 0xFFFFFFFF  # light_depth where no occluder counts
 WALKS = ("fragment", "geometry")  # where the list walk of step 2 runs
+SCREENS = ("cube", "spot", "ortho")  # the light screen: 6 cube faces, one perspective face over a spot's cone, one ortho grid
+#: Widest spot outer cone (half-angle, degrees) shadowed through the one perspective face by default;
+#: wider spots use the cube (the face's edge texels stretch as 1 / cos^2 of the angle off its axis).
+SPOT_MAX_CONE = 75.0
 FITS = ("gpu", "readback")  # a directional light's grid: bounds reduced on the GPU, or by numpy on a read-back
 
 
@@ -104,7 +108,7 @@ class IrregularZBufferPass(ShadowPass):
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping, light: Light, *,
                  resolution: int = 256, clust: int = 32, walk: str = "fragment",
                  bias: float | None = None, near: float | None = None, falloff: float = DEFAULT_FALLOFF,
-                 fit: str = "gpu"):
+                 fit: str = "gpu", screen: str | None = None):
         resolution, clust = int(resolution), int(clust)
         if not 1 <= resolution <= 4096:
             raise ValueError(f"resolution must be in [1, 4096], got {resolution}")
@@ -114,22 +118,30 @@ class IrregularZBufferPass(ShadowPass):
             raise ValueError(f"walk must be one of {WALKS}, got {walk!r}")
         if fit not in FITS:
             raise ValueError(f"fit must be one of {FITS}, got {fit!r}")
+        if screen is None:
+            screen = default_screen(light)
+        if screen not in SCREENS:
+            raise ValueError(f"screen must be one of {SCREENS}, got {screen!r}")
+        if (screen == "ortho") != light.is_directional or (screen == "spot" and not light.is_spot):
+            raise ValueError(f"screen {screen!r} cannot shadow the {light.type} light {light.name!r}")
         super().__init__(ctx, gpu_scene, resources, light)
         self.resolution = resolution
         self.clust = clust
         self.walk = walk
         self.fit = fit
-        #: "ortho" (a directional light: one orthographic grid fitted to the receivers) or "cube".
-        self.screen = "ortho" if light.is_directional else "cube"
+        #: The light screen (SCREENS): "cube", "spot" (one perspective face over a spot's cone) or
+        #: "ortho" (a directional light: one orthographic grid fitted to the receivers).
+        self.screen = screen
         self.bias = default_bias(gpu_scene) if bias is None else float(bias)
         self.near = default_near(gpu_scene) if near is None else float(near)
         self.falloff = float(falloff)
         w, h = self.size
         self.bank = math.ceil(w * h / clust)
-        layers = 1 if self.screen == "ortho" else 6
+        layers = 6 if self.screen == "cube" else 1
         heads = layers * resolution * resolution
         nodes_offset = (4 * (clust + heads) + 7) // 8 * 8
-        defines = {"LIGHT_RES": resolution, "CLUST": clust, **({"IZB_ORTHO": 1} if self.screen == "ortho" else {})}
+        defines = {"LIGHT_RES": resolution, "CLUST": clust,
+                   **{"cube": {}, "spot": {"IZB_SPOT": 1}, "ortho": {"IZB_ORTHO": 1}}[self.screen]}
         raster_defines = dict(defines, **({"WALK_IN_GEOMETRY": 1} if walk == "geometry" else {}))
         gl = self.gl
         with gl.creating():
@@ -152,9 +164,9 @@ class IrregularZBufferPass(ShadowPass):
     def draw(self, camera: Camera) -> None:
         """Steps 0 to 3: clear, build the lists from the G-buffer's world positions (``camera`` only
         sets the frame size), rasterize the casters against them, resolve the mask."""
-        if self.light.is_directional != (self.screen == "ortho"):
-            raise ValueError(f"izb: light {self.light.name!r} is now {self.light.type}, the pass was made for "
-                             f"a {'directional' if self.screen == 'ortho' else 'positional'} light")
+        if self.light.is_directional != (self.screen == "ortho") or (self.screen == "spot" and not self.light.is_spot):
+            raise ValueError(f"izb: light {self.light.name!r} is now {self.light.type}, the pass's screen "
+                             f"{self.screen!r} cannot shadow it")
         self.build_lists()
         self.rasterize()
         self.resolve_mask()
@@ -167,18 +179,20 @@ class IrregularZBufferPass(ShadowPass):
 
     def light_axes(self) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
         """A directional light's frame: (u, v, direction), orthonormal unit 3-tuples (direction = the
-        way the light travels; u, v span the grid's plane: u = normalize(X x direction), or
-        normalize(Z x direction) when the light is within ~26 degrees of the Y axis)."""
-        d = np.asarray(self.light.normalized().direction, np.float64)
-        helper = np.array([1.0, 0.0, 0.0]) if abs(d[1]) < 0.9 else np.array([0.0, 0.0, 1.0])
-        u = np.cross(helper, d)
-        u /= np.linalg.norm(u)
-        v = np.cross(d, u)
-        return tuple(map(float, u)), tuple(map(float, v / np.linalg.norm(v))), tuple(map(float, d))
+        way the light travels; u, v span the grid's plane; :func:`_frame`)."""
+        return _frame(self.light.normalized().direction)
 
     def _ortho_uniforms(self) -> dict:
         u, v, _ = self.light_axes()
         return {"u_axis_u": u, "u_axis_v": v}
+
+    def _spot_uniforms(self) -> dict:
+        """The spot face's basis (faces.glsl): A = the spot's direction, U, V perpendicular / tan(outer cone)."""
+        if self.screen != "spot":
+            return {}
+        u, v, a = _frame(self.light.normalized().direction)
+        k = 1.0 / math.tan(math.radians(self.light.outer_cone))
+        return {"u_spot_axes": np.array([a, np.multiply(u, k), np.multiply(v, k)], np.float32)}
 
     def fit_bounds(self) -> None:
         """A directional light's grid: the (x, y) light-space bounds of the covered G-buffer points into
@@ -219,14 +233,14 @@ class IrregularZBufferPass(ShadowPass):
         self._bind()
         clear = self.clear_program
         set_uniforms(clear, {"u_pixels": w * h})
-        heads = (1 if self.screen == "ortho" else 6) * self.resolution ** 2
+        heads = (6 if self.screen == "cube" else 1) * self.resolution ** 2
         clear.run(math.ceil(max(heads, w * h, self.clust) / 256))
         self.ctx.memory_barrier()
         if self.screen == "ortho":
             self.fit_bounds()
             light = self._ortho_uniforms()
         else:
-            light = {"u_light": self.light_position()}
+            light = {"u_light": self.light_position(), **self._spot_uniforms()}
         build = self.build_program
         self.input["position"].use(0)
         # u_bank is optimized out when CLUST = 1 (every pixel in bank 0).
@@ -245,7 +259,7 @@ class IrregularZBufferPass(ShadowPass):
             uniforms = {**common, "u_light": (0.0, 0.0, 0.0), "u_direction": self.light_axes()[2],
                         **self._ortho_uniforms()}
         else:
-            uniforms = {**common, "u_light": self.light_position(), "u_near": self.near}
+            uniforms = {**common, "u_light": self.light_position(), "u_near": self.near, **self._spot_uniforms()}
         set_uniforms(self.raster_program, uniforms)
         self.layers_fbo.color_mask = (False, False, False, False)
         self.layers_fbo.use()  # viewport = one face
@@ -262,7 +276,7 @@ class IrregularZBufferPass(ShadowPass):
         """Step 3: ``mask`` and ``visibility`` from light_depth (one full-screen triangle)."""
         self._bind()
         values = {"u_falloff": self.falloff, "u_width": self.size[0]}
-        if self.screen == "cube":
+        if self.screen != "ortho":
             values["u_light"] = self.light_position()
         self.resolve(self.fbo, self._mask_vao, values, samplers={"u_position": self.input["position"]})
 
@@ -278,3 +292,25 @@ def _ordered_bits(x: np.ndarray) -> np.ndarray:
     """float32 array -> uint32 with the same order (ortho.glsl's ordered_bits)."""
     u = np.ascontiguousarray(x, np.float32).view(np.uint32)
     return np.where(u & 0x80000000, ~u, u | 0x80000000).astype(np.uint32)
+
+
+def default_screen(light: Light) -> str:
+    """The light screen the pass uses for ``light`` unless told: "ortho" for a directional light,
+    "spot" for a spot whose outer cone is at most :data:`SPOT_MAX_CONE` degrees, else "cube"."""
+    if light.is_directional:
+        return "ortho"
+    if light.is_spot and light.outer_cone <= SPOT_MAX_CONE:
+        return "spot"
+    return "cube"
+
+
+def _frame(direction) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+    """(u, v, d): an orthonormal frame around the unit ``direction`` d (3,): u = normalize(X x d), or
+    normalize(Z x d) when d is within ~26 degrees of the Y axis; v = d x u."""
+    d = np.asarray(direction, np.float64)
+    d = d / np.linalg.norm(d)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(d[1]) < 0.9 else np.array([0.0, 0.0, 1.0])
+    u = np.cross(helper, d)
+    u /= np.linalg.norm(u)
+    v = np.cross(d, u)
+    return tuple(map(float, u)), tuple(map(float, v / np.linalg.norm(v))), tuple(map(float, d))

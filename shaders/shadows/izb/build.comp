@@ -1,10 +1,11 @@
 #version 450 core
 // Irregular z-buffer, step 1: every covered eye pixel becomes a node in the
 // list of the light texel its exact world point projects into (a cube face
-// around the light, or with IZB_ORTHO the directional light's one grid).
+// around the light, the one face over a spot's cone with IZB_SPOT, or with IZB_ORTHO the directional light's one grid).
 layout(local_size_x = 8, local_size_y = 8) in;
 #include "shadows/common/cube.glsl"
 #include "izb.glsl"
+#include "faces.glsl"
 #ifdef IZB_ORTHO
 #include "ortho.glsl"
 #else
@@ -31,9 +32,11 @@ void main()
     vec3 r = p.xyz - u_light;
     if (p.a == 0.0 || r == vec3(0.0))
         return;
-    int f = cube_face(r);
-    float ma = dot(r, FACE_A[f]);
-    vec2 lp = (0.5 * vec2(dot(r, FACE_U[f]), dot(r, FACE_V[f])) / ma + 0.5) * float(LIGHT_RES);
+    int f = light_face(r);
+    if (f < 0)
+        return;
+    float ma = dot(r, face_a(f));
+    vec2 lp = (0.5 * vec2(dot(r, face_u(f)), dot(r, face_v(f))) / ma + 0.5) * float(LIGHT_RES);
 #endif
     ivec2 t = clamp(ivec2(floor(lp)), ivec2(0), ivec2(LIGHT_RES - 1));
     uint pixel = uint(px.y * u_size.x + px.x);

@@ -1,7 +1,8 @@
 // Irregular z-buffer: the storage shared by its stages (runtime/passes/shadows/izb.py).
 //
 // The light's "screen" is IZB_FACES layers of LIGHT_RES x LIGHT_RES texels:
-// the 6 faces of a cube around the light (common/cube.glsl conventions), or,
+// the 6 faces of a cube around the light (common/cube.glsl conventions), the
+// one perspective face over a spot's cone with IZB_SPOT (faces.glsl), or,
 // with IZB_ORTHO (a directional light), one orthographic grid fitted to the
 // receivers (ortho.glsl). Light texel (column, row, face) has index
 // (face * LIGHT_RES + row) * LIGHT_RES + column.
@@ -14,7 +15,7 @@
 //                     counts; IZB_ORTHO: distance receiver -> nearest occluder), 0xFFFFFFFF = none
 //                     (lit); positive floats order as their bits, so atomicMin on the uint keeps
 //                     the nearest.
-#ifdef IZB_ORTHO
+#if defined(IZB_ORTHO) || defined(IZB_SPOT)
 #define IZB_FACES 1
 #else
 #define IZB_FACES 6

@@ -10,6 +10,7 @@
 #ifdef IZB_ORTHO
 #include "ortho.glsl"
 #endif
+#include "faces.glsl"
 #include "triangle.glsl"
 #include "walk.glsl"
 

@@ -1,6 +1,7 @@
 #version 450 core
 // Irregular z-buffer, step 2 (geometry): conservative coverage of one caster
-// triangle on each cube face it touches (gl_Layer = face).
+// triangle on each cube face it touches (gl_Layer = face); IZB_SPOT: on the one
+// face over a spot's cone (faces.glsl).
 // Input: the shadow volumes' GL_TRIANGLES_ADJACENCY stream; the triangle is
 // the even slots. The triangle is clipped to the face's half-space
 // ma >= u_near (Sutherland-Hodgman, <= 4 vertices), projected onto the face
@@ -21,6 +22,7 @@
 #ifdef IZB_ORTHO
 #include "ortho.glsl"
 #endif
+#include "faces.glsl"
 #include "triangle.glsl"
 #ifdef WALK_IN_GEOMETRY
 #define IZB_READONLY
@@ -68,17 +70,24 @@ void emit_box(int f, vec3 v[3], vec2 lo, vec2 hi)
 }
 
 #ifndef IZB_ORTHO
+#ifndef IZB_FACES
+#ifdef IZB_SPOT
+#define IZB_FACES 1
+#else
+#define IZB_FACES 6
+#endif
+#endif
 void face(int f, vec3 v[3])
 {
     // Trivial reject: all three vertices beyond one side plane of the face's pyramid.
-    vec3 sc = vec3(dot(v[0], FACE_U[f]), dot(v[1], FACE_U[f]), dot(v[2], FACE_U[f]));
-    vec3 tc = vec3(dot(v[0], FACE_V[f]), dot(v[1], FACE_V[f]), dot(v[2], FACE_V[f]));
-    vec3 ma = vec3(dot(v[0], FACE_A[f]), dot(v[1], FACE_A[f]), dot(v[2], FACE_A[f]));
+    vec3 sc = vec3(dot(v[0], face_u(f)), dot(v[1], face_u(f)), dot(v[2], face_u(f)));
+    vec3 tc = vec3(dot(v[0], face_v(f)), dot(v[1], face_v(f)), dot(v[2], face_v(f)));
+    vec3 ma = vec3(dot(v[0], face_a(f)), dot(v[1], face_a(f)), dot(v[2], face_a(f)));
     if (all(greaterThan(sc, ma)) || all(lessThan(sc, -ma)) || all(greaterThan(tc, ma)) || all(lessThan(tc, -ma)))
         return;
     float m[3];
     for (int k = 0; k < 3; ++k)
-        m[k] = dot(v[k], FACE_A[f]) - u_near;
+        m[k] = dot(v[k], face_a(f)) - u_near;
     if (m[0] < 0.0 && m[1] < 0.0 && m[2] < 0.0)
         return;
     // Clip against ma >= near; project; bounding box.
@@ -113,7 +122,7 @@ void main()
          q2 = ortho_project(v[2], origin, scale);
     emit_box(0, v, min(q0, min(q1, q2)), max(q0, max(q1, q2)));
 #else
-    for (int f = 0; f < 6; ++f)
+    for (int f = 0; f < IZB_FACES; ++f)
         face(f, v);
 #endif
 }

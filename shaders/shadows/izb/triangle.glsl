@@ -1,5 +1,5 @@
-// Irregular z-buffer: a caster triangle on one light layer (needs common/cube.glsl; with IZB_ORTHO
-// also ortho.glsl): its light-screen projection and the conservative texel test.
+// Irregular z-buffer: a caster triangle on one light layer (needs faces.glsl; with IZB_ORTHO
+// ortho.glsl instead): its light-screen projection and the conservative texel test.
 #ifndef IZB_ORTHO
 uniform float u_near;   // metres: triangle parts closer than this to the light's face plane are ignored
 #endif
@@ -7,8 +7,8 @@ uniform float u_near;   // metres: triangle parts closer than this to the light'
 // Light-screen position (texels, face-local) of r = point - light on face f (ma > 0).
 vec2 project(int f, vec3 r)
 {
-    float ma = dot(r, FACE_A[f]);
-    return (0.5 * vec2(dot(r, FACE_U[f]), dot(r, FACE_V[f])) / ma + 0.5) * float(LIGHT_RES);
+    float ma = dot(r, face_a(f));
+    return (0.5 * vec2(dot(r, face_u(f)), dot(r, face_v(f))) / ma + 0.5) * float(LIGHT_RES);
 }
 
 // 2D edge functions (texels, >= 0 inside, either winding) of the light-screen triangle q; false
@@ -35,7 +35,7 @@ bool triangle_edges(int f, vec3 v[3], float near, out vec3 edge[3])
 {
     edge = vec3[3](vec3(0.0), vec3(0.0), vec3(0.0));
     for (int k = 0; k < 3; ++k)
-        if (dot(v[k], FACE_A[f]) < near)
+        if (dot(v[k], face_a(f)) < near)
             return false;
     vec2 q[3] = vec2[3](project(f, v[0]), project(f, v[1]), project(f, v[2]));
     return edges_2d(q, edge);
