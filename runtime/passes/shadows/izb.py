@@ -91,7 +91,8 @@ SCREENS = ("cube", "spot", "ortho")  # the light screen: 6 cube faces, one persp
 #: Widest spot outer cone (half-angle, degrees) shadowed through the one perspective face by default;
 #: wider spots use the cube (the face's edge texels stretch as 1 / cos^2 of the angle off its axis).
 SPOT_MAX_CONE = 75.0
-FITS = ("gpu", "readback")  # a directional light's grid: bounds reduced on the GPU, or by numpy on a read-back
+FITS = ("gpu", "readback")
+FIT_BLOCK = 8  # fit.comp: pixels per invocation along x and y (reduced in registers)  # a directional light's grid: bounds reduced on the GPU, or by numpy on a read-back
 
 
 class IrregularZBufferPass(ShadowPass):
@@ -154,7 +155,7 @@ class IrregularZBufferPass(ShadowPass):
             self.data = gl.buffer(reserve=nodes_offset + NODE_BYTES * clust * self.bank)
             self.light_depth = gl.buffer(reserve=4 * w * h)
             if self.screen == "ortho":
-                self.fit_program = gl.compute("shadows/izb/fit.comp", defines=defines)
+                self.fit_program = gl.compute("shadows/izb/fit.comp", defines=dict(defines, FIT_BLOCK=FIT_BLOCK))
                 self.bounds = gl.buffer(reserve=16)  # ortho.glsl's ortho_bounds: 4 ordered uints
             # The rasterization's target: only its size and layers matter (colour writes off).
             self.layers = gl.texture_array((resolution, resolution, layers), 1, "f1")
@@ -213,7 +214,7 @@ class IrregularZBufferPass(ShadowPass):
         fit = self.fit_program
         self.input["position"].use(0)
         set_uniforms(fit, {"u_position": 0, "u_size": (w, h), **self._ortho_uniforms()})
-        fit.run(math.ceil(w / 8), math.ceil(h / 8))
+        fit.run(math.ceil(w / (8 * FIT_BLOCK)), math.ceil(h / (8 * FIT_BLOCK)))
         self.ctx.memory_barrier()
 
     def read_bounds(self) -> np.ndarray | None:

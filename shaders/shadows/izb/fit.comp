@@ -1,7 +1,9 @@
 #version 450 core
 // Irregular z-buffer of a directional light, the fit: the light-space (x, y) bounds of every
-// covered G-buffer point, reduced per 8 x 8 work group in shared memory, then by one atomicMin /
-// atomicMax per group into ortho_bounds (emptied by clear.comp).
+// covered G-buffer point. Each invocation reduces a FIT_BLOCK x FIT_BLOCK block of pixels in
+// registers, each 8 x 8 work group its 64 results in shared memory, then one atomicMin /
+// atomicMax per group and bound goes into ortho_bounds (emptied by clear.comp): a work group
+// covers (8 FIT_BLOCK)^2 pixels.
 layout(local_size_x = 8, local_size_y = 8) in;
 #include "ortho.glsl"
 
@@ -18,15 +20,20 @@ void main()
         s_hi[0] = s_hi[1] = 0u;
     }
     barrier();
-    ivec2 px = ivec2(gl_GlobalInvocationID.xy);
-    if (px.x < u_size.x && px.y < u_size.y) {
-        vec4 p = texelFetch(u_position, px, 0);
-        if (p.a != 0.0) {
-            vec2 xy = light_xy(p.xyz);
-            uvec2 o = uvec2(ordered_bits(xy.x), ordered_bits(xy.y));
-            atomicMin(s_lo[0], o.x); atomicMin(s_lo[1], o.y);
-            atomicMax(s_hi[0], o.x); atomicMax(s_hi[1], o.y);
+    vec2 lo = vec2(uintBitsToFloat(0x7F800000u)), hi = -lo;
+    ivec2 first = ivec2(gl_GlobalInvocationID.xy) * FIT_BLOCK;
+    for (int y = first.y; y < min(first.y + FIT_BLOCK, u_size.y); ++y)
+        for (int x = first.x; x < min(first.x + FIT_BLOCK, u_size.x); ++x) {
+            vec4 p = texelFetch(u_position, ivec2(x, y), 0);
+            if (p.a != 0.0) {
+                vec2 xy = light_xy(p.xyz);
+                lo = min(lo, xy);
+                hi = max(hi, xy);
+            }
         }
+    if (lo.x <= hi.x) {
+        atomicMin(s_lo[0], ordered_bits(lo.x)); atomicMin(s_lo[1], ordered_bits(lo.y));
+        atomicMax(s_hi[0], ordered_bits(hi.x)); atomicMax(s_hi[1], ordered_bits(hi.y));
     }
     barrier();
     if (gl_LocalInvocationIndex == 0u && s_lo[0] != 0xFFFFFFFFu) {
