@@ -1,4 +1,18 @@
-"""Hard shadows of one point light, exact per pixel: an irregular z-buffer (IZB).
+"""Hard shadows of one light, exact per pixel: an irregular z-buffer (IZB).
+
+Lights: point (a sphere light: its centre), spot, directional. The light
+"screen" (``screen``, default :func:`default_screen`): "cube" (below), "spot"
+(one perspective face over a spot's outer cone, shaders/shadows/izb/faces.glsl:
+the cube's projection with the spot's direction as axis and the side axes
+divided by tan(outer cone); samples outside its pyramid are left lit), or
+"ortho" for a directional light (one orthographic grid, ortho.glsl, fitted
+each frame to the light-space (u, v) bounds of the covered G-buffer points by
+a compute reduction, fit.comp, whose result stays on the GPU; ``fit =
+"readback"`` reduces a read-back with numpy instead; casters are projected
+with w = 1 and clipped only to the grid's u, v range, never in depth; the test
+is the ray p + t (-direction), t > bias, and light_depth keeps t, the
+distance from the receiver to its nearest occluder; mask strength 1).
+docs/hard-shadows.md has the figures.
 
 After Johnson, Mark & Burns (2004) on OpenGL 4.5 SSBOs and atomics, with the
 list walk in the fragment stage behind a conservative rasterization (the
