@@ -75,11 +75,24 @@ class ObjectSpec:
 
 
 @dataclass(frozen=True)
+class SunSpec:
+    """``[environment] sun``: extract the sun (bake/ibl/sun.py) as a directional light named ``sun``."""
+
+    method: str = "volume"  # its shadow method (the exact hard one: no bias, no resolution to pick)
+    max_radius: float = 8.0  # degrees: the largest extent of a bright region that counts as a sun
+
+
+#: The name of the directional light an extracted sun becomes.
+SUN_LIGHT_NAME = "sun"
+
+
+@dataclass(frozen=True)
 class EnvironmentSpec:
     map: Path  # absolute
     cube_size: int  # a power of two, 16 … 4096
     firefly_threshold: float = 16.0  # × mean brightness; 0 turns the bright-texel split off (docs/ibl.md)
     intensity: float = 1.0  # runtime scale of the environment's radiance (skybox and IBL)
+    sun: SunSpec | None = None  # None: the sun (if any) stays in the maps
 
 
 @dataclass(frozen=True)
@@ -259,6 +272,7 @@ def load_manifest(path: str | Path) -> Manifest:
             cube_size=cube_size,
             firefly_threshold=env.rule("firefly_threshold", schema.FIREFLY_THRESHOLD, 16.0),
             intensity=env.rule("intensity", schema.ENV_INTENSITY, 1.0),
+            sun=_sun(env),
         )
         env.finish()
 
@@ -271,9 +285,32 @@ def load_manifest(path: str | Path) -> Manifest:
     if imported is not None:
         materials, objects, lights, views = imported.merge(materials, objects, lights, views)
         warnings = imported.warnings
+    if environment is not None and environment.sun is not None:
+        taken = next((k for k, light in enumerate(lights) if light.name == SUN_LIGHT_NAME), None)
+        if taken is not None:
+            raise top.error(f"lights[{taken}].name", f"{SUN_LIGHT_NAME!r} is the light [environment] sun "
+                                                     "extracts; name this one otherwise")
     top.finish()
     return Manifest(path=path, root=root, name=name, environment=environment, materials=materials,
                     objects=objects, lights=lights, views=views, render=render, warnings=warnings)
+
+
+def _sun(env: _Reader) -> SunSpec | None:
+    """``sun = "extract"`` (the defaults of :class:`SunSpec`), ``"none"`` (the default) or
+    ``{ method = ..., max_radius = ... }`` (extract, with these)."""
+    value = env._get("sun", "none", False)
+    if value == "none":
+        return None
+    if value == "extract":
+        return SunSpec()
+    if not isinstance(value, dict):
+        raise env.error("sun", f'must be "extract", "none" or a table {{ method = ..., max_radius = ... }}, '
+                               f"got {schema.show(value)}")
+    table = env.child("sun", value)
+    spec = SunSpec(method=table.rule("method", schema.SUN_METHOD, SunSpec.method),
+                   max_radius=table.rule("max_radius", schema.SUN_MAX_RADIUS, SunSpec.max_radius))
+    table.finish()
+    return spec
 
 
 def _materials(top: _Reader, root: Path) -> dict[str, MaterialSpec]:

@@ -19,16 +19,18 @@ import numpy as np
 
 from bake import steps
 from bake.cache import StepCache, StepResult, file_digest, step_key
-from bake.manifest import Manifest, load_manifest
+from bake.manifest import SUN_LIGHT_NAME, Manifest, load_manifest
 from bake.pack_writer import PackBuilder, write_pack_atomic
 from penumbra_core.errors import PenumbraError
 from penumbra_core.pack import PackError, open_pack
+from penumbra_core.records import Light
 
 #: Distributions whose versions shape the bytes of a pack; recorded in its metadata.
 #: numba compiles the IBL kernels (bake/ibl/kernels.py): its version can move the prefilter's last bits.
 TOOL_DISTRIBUTIONS = ("penumbra", "numpy", "numba", "trimesh", "fast-simplification", "openimageio")
-PACK_LAYOUT_VERSION = 3  # bump when the assembly below changes the bytes it writes (2: scene.render;
-#                          3: env/diffuse/<k> sections and the environment record's diffuse_roughness)
+PACK_LAYOUT_VERSION = 4  # bump when the assembly below changes the bytes it writes (2: scene.render;
+#                          3: env/diffuse/<k> sections and the environment record's diffuse_roughness;
+#                          4: the environment record's sun, and the sun light it makes)
 
 
 def tool_versions() -> dict[str, str]:
@@ -81,6 +83,7 @@ class BakeReport:
     timings: dict[str, float] = field(default_factory=dict)  # stage → seconds (steps that ran)
     step_seconds: dict[str, float] = field(default_factory=dict)  # step label → wall seconds
     seconds: float = 0.0
+    warnings: list[str] = field(default_factory=list)  # one line each, also printed as "warning: ..."
 
 
 def _object_label(manifest: Manifest, index: int, what: str) -> str:
@@ -294,6 +297,7 @@ def assemble(manifest: Manifest, digests: dict[str, str], jobs: list[_Job],
             "float16_clamped_texels": env.record["float16_clamped_texels"],
             "source": env.record["source"],
             "settings": env.record["settings"],
+            "sun": env.record["sun"],
         }
 
     # The records go in as the shared dataclasses read them back (penumbra_core.records).
@@ -306,7 +310,7 @@ def assemble(manifest: Manifest, digests: dict[str, str], jobs: list[_Job],
         "materials": materials,
         "objects": scene_objects,
         "casters": scene_casters,
-        "lights": [asdict(light) for light in manifest.lights],
+        "lights": [asdict(light) for light in manifest.lights + sun_lights(manifest, results, jobs)],
         "views": [asdict(view) for view in manifest.views],
         "environment": environment,
         "render": manifest.render.record(),
@@ -323,6 +327,19 @@ def assemble(manifest: Manifest, digests: dict[str, str], jobs: list[_Job],
         "tools": tool_versions(),
     })
     return builder.to_bytes()
+
+
+def sun_lights(manifest: Manifest, results: dict[str, StepResult], jobs: list[_Job]) -> tuple[Light, ...]:
+    """The directional light ``sun`` of an extracted sun (``[environment] sun``, bake/ibl/sun.py), with the
+    manifest's shadow method; none when extraction is off or found no sun."""
+    if manifest.environment is None or manifest.environment.sun is None:
+        return ()
+    found = results[next(job.key for job in jobs if job.label == "environment")].record["sun"]
+    if found is None:
+        return ()
+    return (Light(name=SUN_LIGHT_NAME, type="directional", direction=tuple(found["direction"]),
+                  color=tuple(found["color"]), intensity=found["intensity"],
+                  angular_radius=found["angular_radius"], shadow=manifest.environment.sun.method).normalized(),)
 
 
 def _existing_build_key(path: Path) -> str | None:
@@ -364,6 +381,10 @@ def bake(source: str | Path = "assets_src", out: str | Path = "assets_built", *,
         raise PenumbraError(f"{out}: cannot create output folder: {exc.strerror}") from exc
     cache = StepCache(out / ".cache" if use_cache else None)
     results = _run_jobs(jobs_list, cache, max(1, jobs), progress, report)
+    for job in jobs_list:  # a step's warnings, whether it ran or came from the cache
+        for warning in results[job.key].record.get("warnings", ()):
+            report.warnings.append(warning)
+            progress.say(f"warning: {warning}")
     assembly_start = time.perf_counter()
     data = assemble(manifest, digests, jobs_list, results, build_key)
     write_pack_atomic(pack_path, data)

@@ -20,8 +20,8 @@ from bake.manifest import EnvironmentSpec, ObjectSpec
 RENDER_MESH_VERSION = 2  # 2: vertices split at creases so flat faces keep their exact normal
 CASTER_VERSION = 2  # 2: Hausdorff distances from the float64 query (bake/lod_distance.py), not MeshLab's float32
 TEXTURE_VERSION = 2  # 2: colour of non-opaque texels kept as stored (no premultiplication)
-ENVIRONMENT_VERSION = 3  # 2: specular prefilter compiled (numba), float64 per texel: last-bit changes;
-#                           3: diffuse irradiance cubes per roughness node
+ENVIRONMENT_VERSION = 4  # 2: specular prefilter compiled (numba), float64 per texel: last-bit changes;
+#                           3: diffuse irradiance cubes per roughness node; 4: sun extraction (record "sun")
 BRDF_LUT_VERSION = 1
 
 
@@ -130,7 +130,10 @@ def _rgba16(cube: np.ndarray) -> np.ndarray:
 
 def ibl_settings(spec: EnvironmentSpec) -> ibl.IBLSettings:
     """The IBL settings a manifest's ``[environment]`` asks for (the rest are the defaults)."""
-    return ibl.IBLSettings(firefly_threshold=spec.firefly_threshold)
+    if spec.sun is None:
+        return ibl.IBLSettings(firefly_threshold=spec.firefly_threshold)
+    return ibl.IBLSettings(firefly_threshold=spec.firefly_threshold, sun="extract",
+                           sun_max_radius=spec.sun.max_radius)
 
 
 def bake_environment(spec: EnvironmentSpec, label: str, settings: ibl.IBLSettings, timings: dict | None = None,
@@ -142,13 +145,30 @@ def bake_environment(spec: EnvironmentSpec, label: str, settings: ibl.IBLSetting
     float16 the environment through the diffuse kernel of roughness node k (bake/ibl/diffuse.py);
     ``specular/<m>`` (6, N>>m, N>>m, 4) float16 at roughness m/(levels − 1), mip 0 a copy of
     the skybox. ``progress(message)`` hears about each specular mip.
+
+    With ``settings.sun == "extract"`` the sun is found and taken out first (bake/ibl/sun.py): the
+    record's ``sun`` holds it (direction, angular radius, colour, intensity; the pipeline makes it a
+    directional light) and every map but the skybox is the remainder's (specular mip 0 too, so a
+    mirror does not see the sun twice); no sun found: ``sun`` is None and ``warnings`` says why.
     """
     say = progress or (lambda message: None)
     size = spec.cube_size
+    warnings = []
+    sun = None
     with _stage(timings, "ibl_cube"):
         pixels = images.read_environment(spec.map, label)
         layout = ibl.environment_layout(pixels.shape[1], pixels.shape[0])
-        cube = ibl.environment_to_cube(pixels, size)
+        original = cube = ibl.environment_to_cube(pixels, size)
+    if settings.sun == "extract":
+        with _stage(timings, "ibl_sun"):
+            found = ibl.extract_sun(original, settings.sun_max_radius)
+        sun, cube = found.sun, found.remainder
+        if sun is None:
+            warnings.append(f"{label}: sun = \"extract\": {found.problem}; no sun light, the maps keep all of it")
+        else:
+            say(f"sun: direction {np.round(sun.direction, 4).tolist()}, angular radius {sun.angular_radius:.2f}°, "
+                f"intensity {sun.intensity:.4g}, {sun.texels} texels")
+    with _stage(timings, "ibl_cube"):
         mean = ibl.mean_brightness(cube)
         if settings.firefly_threshold > 0:
             clamped, bright = ibl.split_bright(cube, settings.firefly_threshold * mean, settings.firefly_max_texels)
@@ -169,15 +189,16 @@ def bake_environment(spec: EnvironmentSpec, label: str, settings: ibl.IBLSetting
         specular = ibl.prefilter_chain(cube, clamped_mips, levels, base_samples=settings.base_samples,
                                        max_samples=settings.max_samples, lod_offset=settings.lod_offset,
                                        bright=bright, progress=say)
-    skybox = _rgba16(cube)
+    skybox = _rgba16(original)
     arrays = {"skybox": skybox, "irradiance_sh": sh, "irradiance": _rgba16(irradiance)}
-    for k, cube in enumerate(diffuse):
-        arrays[f"diffuse/{k}"] = _rgba16(cube)
+    for k, diffuse_cube in enumerate(diffuse):
+        arrays[f"diffuse/{k}"] = _rgba16(diffuse_cube)
     for m, mip in enumerate(specular):
-        arrays[f"specular/{m}"] = skybox if m == 0 else _rgba16(mip)
+        arrays[f"specular/{m}"] = (skybox if sun is None else _rgba16(cube)) if m == 0 else _rgba16(mip)
     record = {
         "summary": f"{pixels.shape[1]}×{pixels.shape[0]} {layout} → {size}² cube, {levels} specular mips, "
-                   f"{settings.irradiance_size}² irradiance",
+                   f"{settings.irradiance_size}² irradiance"
+                   + ("" if sun is None else f", sun extracted ({sun.angular_radius:.2f}°, intensity {sun.intensity:.4g})"),
         "source": {"width": int(pixels.shape[1]), "height": int(pixels.shape[0]), "layout": layout},
         "cube_size": size,
         "levels": levels,
@@ -189,8 +210,10 @@ def bake_environment(spec: EnvironmentSpec, label: str, settings: ibl.IBLSetting
         "mean_radiance": mean,
         "bright_texels": 0 if bright is None else bright.count,
         "bright_threshold": None if bright is None else bright.threshold,
-        "float16_clamped_texels": int(np.count_nonzero((cube > FLOAT16_MAX).any(axis=-1))),
+        "float16_clamped_texels": int(np.count_nonzero((original > FLOAT16_MAX).any(axis=-1))),
         "settings": settings.as_dict(),
+        "sun": None if sun is None else sun.record(),
+        "warnings": warnings,
     }
     return StepResult(arrays=arrays, record=record)
 

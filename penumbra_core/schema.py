@@ -412,6 +412,19 @@ LOD_TRIANGLES = Integer(4)
 CUBE_SIZE = PowerOfTwo(*CUBE_SIZE_RANGE)
 ENV_INTENSITY = Number(0.0)
 FIREFLY_THRESHOLD = Number(0.0)
+#: ``[environment] sun = { method, max_radius }``: the extracted sun's shadow method and the largest
+#: extent (degrees) a bright region may have to count as a sun (bake/ibl/sun.py).
+SUN_METHOD = Text(records.SHADOW_METHODS)
+SUN_MAX_RADIUS = Number(0.0, records.MAX_ANGULAR_RADIUS, exclusive_minimum=True)
+#: The pack's ``environment.sun``: the sun the bake extracted (bake/ibl/sun.py ``Sun.record``).
+SUN = Record({
+    "direction": Vec3(-1.0, 1.0),
+    "angular_radius": Number(0.0, records.MAX_ANGULAR_RADIUS),
+    "color": Vec3(0.0, 1.0),
+    "intensity": Number(0.0),
+    "texels": Integer(1),
+    "extent": Number(0.0, 180.0),
+}, required=("direction", "angular_radius", "color", "intensity"))
 
 
 @dataclass(frozen=True)
@@ -489,6 +502,7 @@ ENVIRONMENT = Record({
     "float16_clamped_texels": _COUNT,
     "source": Record({"width": Integer(1), "height": Integer(1), "layout": Text()}),
     "settings": Table(),
+    "sun": Optional(SUN),
 }, required=("cube_size", "levels", "irradiance_size", "diffuse_roughness", "lut_size"),
     check=lambda env: next(((key, f"must have {env['levels']} items (levels), got {len(env[key])}")
                             for key in ("roughness", "samples") if key in env and len(env[key]) != env["levels"]),

@@ -141,12 +141,13 @@ class GpuEnvironment:
         """The ``radiance`` cube (the skybox's remainder + box mip chain), built on the first call with
         the bright tiers (:attr:`bright`, module docstring), then kept.
 
-        The split and the chains are computed in float64 / float32 from the skybox
-        (``environment.skybox``, (6, W, W, 4), W a power of two) and the cubes stored as float16;
-        :attr:`radiance_levels` = log2(W) + 1.
+        The split and the chains are computed in float64 / float32 from the specular chain's mip 0
+        (``environment.specular[0]``, (6, W, W, 4), W a power of two: the skybox, or its remainder when
+        the bake extracted the sun as a directional light, bake/ibl/sun.py) and the cubes stored as
+        float16; :attr:`radiance_levels` = log2(W) + 1.
         """
         if self.radiance is None:
-            skybox = np.asarray(self.environment.skybox, dtype=np.float32)
+            skybox = np.asarray(self.environment.specular[0], dtype=np.float32)
             rgb = skybox[..., :3]
             if rgb.shape[1] & (rgb.shape[1] - 1):
                 raise PenumbraError(f"environment skybox: cube face size {rgb.shape[1]} is not a power of two "

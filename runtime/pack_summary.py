@@ -43,9 +43,19 @@ def summarize(pack: Pack) -> dict:
                     for o in scene.get("objects", [])],
         "casters": casters,
         "lights": [{"name": l["name"], "type": l["type"], "shadow": l["shadow"]} for l in scene.get("lights", [])],
+        "sun": _sun(scene.get("environment")),
         "views": [v["name"] for v in scene.get("views", [])],
         "tools": pack.metadata.get("tools", {}),
     }
+
+
+def _sun(environment: dict | None) -> dict | None:
+    """What ``[environment] sun = "extract"`` found (the environment record's ``sun``), ``{"found": False}``
+    when it found none, None when the pack's bake did not look for one."""
+    if environment is None or environment.get("settings", {}).get("sun", "none") != "extract":
+        return None
+    sun = environment.get("sun")
+    return {"found": False} if sun is None else {"found": True, **sun}
 
 
 def format_summary(summary: dict) -> str:
@@ -64,6 +74,15 @@ def format_summary(summary: dict) -> str:
     lines.append("")
     lines.append("objects: " + ", ".join(f"{o['name']} ({o['triangles']} tris)" for o in summary["objects"]))
     lines.append("lights:  " + ", ".join(f"{l['name']} ({l['type']}, {l['shadow']})" for l in summary["lights"]))
+    sun = summary.get("sun")
+    if sun is not None:
+        if sun["found"]:
+            direction = ", ".join(f"{v:.4f}" for v in sun["direction"])
+            colour = ", ".join(f"{v:.3f}" for v in sun["color"])
+            lines.append(f"sun:     extracted: direction ({direction}), angular radius {sun['angular_radius']:.3f}°, "
+                         f"intensity {sun['intensity']:.4g} × colour ({colour})")
+        else:
+            lines.append("sun:     extraction found no compact bright region (the maps keep all the light)")
     lines.append("views:   " + ", ".join(summary["views"]))
     lines.append("tools:   " + ", ".join(f"{k} {v}" for k, v in sorted(summary["tools"].items())))
     return "\n".join(lines)

@@ -26,6 +26,7 @@ One module per concept; this package re-exports their public names, so
 ``prefilter``   the GGX-prefiltered specular chain
 ``lut``         the split-sum BRDF LUT
 ``settings``    IBLSettings, every knob of the environment step
+``sun``         sun extraction: the dominant compact bright region as a directional light
 =============== ==================================================================
 """
 
@@ -62,6 +63,7 @@ from bake.ibl.projection import (
     sample_equirect,
 )
 from bake.ibl.settings import IBLSettings
+from bake.ibl.sun import Sun, SunExtraction, extract_sun
 from bake.ibl.sh import SH_BANDS, SH_CONSTANTS, SH_COSINE_LOBE, project_sh9, sh9_basis, sh9_irradiance
 from penumbra_core.ibl import FACE_AXES, face_directions, roughness_for_mip, texel_solid_angles
 
@@ -79,6 +81,7 @@ __all__ = [
     "environment_layout", "environment_to_cube", "equirect_direction", "equirect_directions",
     "equirect_supersampling", "equirect_to_cube", "sample_equirect",
     "IBLSettings",
+    "Sun", "SunExtraction", "extract_sun",
     "SH_BANDS", "SH_CONSTANTS", "SH_COSINE_LOBE", "project_sh9", "sh9_basis", "sh9_irradiance",
     "FACE_AXES", "face_directions", "roughness_for_mip",
 ]

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 from bake.ibl.prefilter import DEFAULT_LOD_OFFSET
+from bake.ibl.sun import DEFAULT_MAX_RADIUS
 from penumbra_core.ibl import ROUGHNESS_MAPPING
 
 
@@ -28,6 +29,10 @@ class IBLSettings:
     # the roughness ↔ mip mapping the specular chain is baked for (penumbra_core.ibl): not a knob, but
     # part of the cache key, so that a chain baked for another mapping is baked again
     roughness_mapping: str = ROUGHNESS_MAPPING
+    # [environment] sun: "extract" takes the sun out of the maps (bake/ibl/sun.py), "none" leaves it;
+    # the largest extent (degrees) of a region that counts as a sun
+    sun: str = "none"
+    sun_max_radius: float = DEFAULT_MAX_RADIUS
 
     def as_dict(self) -> dict:
         return asdict(self)

@@ -19,11 +19,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from bake import ibl
+from bake.ibl import sun as sun_extraction
 from penumbra_core.ibl import face_directions
 from penumbra_core.render_settings import SSRSettings
 from runtime.frame import Output, read_output
 from runtime.renderer import Renderer
-from runtime.scene import Environment, Material, Scene, View
+from runtime.scene import Environment, Light, Material, Scene, View
 from tests.support import path_tracer as PT
 from tests.support.pbr_env import sphere_mesh
 
@@ -55,10 +56,34 @@ def room_radiance(d: np.ndarray, sun: bool = True) -> np.ndarray:
     return np.where(disc[..., None], np.array([3200.0, 2900.0, 2500.0]), out)
 
 
-def room_cube(size: int, supersample: int = 4, sun: bool = True) -> np.ndarray:
-    """(6, size, size, 3) float32: the probe box-filtered over each texel (supersample² directions)."""
+#: The outdoor probe's sun: where it is (toward it, unit) and its disc (half-angle, degrees, and radiance).
+SKY_SUN = np.array([-0.35, 0.62, 0.70]) / np.linalg.norm([-0.35, 0.62, 0.70])
+SKY_SUN_RADIUS = 0.8
+SKY_SUN_RADIANCE = np.array([30000.0, 27000.0, 22000.0])
+
+
+def sky_radiance(d: np.ndarray, sun: bool = True) -> np.ndarray:
+    """(..., 3) radiance of an outdoor probe along unit directions (..., 3), +Y up: a blue sky brighter
+    toward the horizon, a grey-green ground, and a sun disc of :data:`SKY_SUN_RADIUS` degrees whose
+    irradiance (≈ 18) is about six times the sky's on an upward surface (≈ 3), as on a clear day.
+    ``sun=False``: the sky alone."""
+    y = d[..., 1]
+    zenith, horizon = np.array([0.25, 0.45, 0.95]), np.array([0.85, 0.90, 1.0])
+    up = np.clip(y, 0.0, 1.0)[..., None]
+    sky = horizon + (zenith - horizon) * np.sqrt(up)
+    ground = np.array([0.16, 0.17, 0.12]) * (1.0 + 0.3 * np.cos(5 * np.arctan2(d[..., 0], d[..., 2])))[..., None]
+    out = np.where((y > 0)[..., None], sky, ground)
+    if not sun:
+        return out
+    disc = (d @ SKY_SUN) > np.cos(np.radians(SKY_SUN_RADIUS))
+    return np.where(disc[..., None], SKY_SUN_RADIANCE, out)
+
+
+def room_cube(size: int, supersample: int = 4, sun: bool = True, radiance=None) -> np.ndarray:
+    """(6, size, size, 3) float32: the probe box-filtered over each texel (supersample² directions);
+    ``radiance``: another probe function like :func:`room_radiance` (e.g. :func:`sky_radiance`)."""
     fine = face_directions(size * supersample)
-    rad = room_radiance(fine, sun).reshape(6, size, supersample, size, supersample, 3)
+    rad = (radiance or room_radiance)(fine, sun).reshape(6, size, supersample, size, supersample, 3)
     return rad.mean(axis=(2, 4)).astype(np.float32)
 
 
@@ -69,21 +94,43 @@ def _rgba16(cube):
 def bake_room(size: int = 64, settings: ibl.IBLSettings | None = None, lut: np.ndarray | None = None,
               sun: bool = True) -> Environment:
     """The probe through the IBL bake with ``settings`` (bake/steps.py: bake_environment, minus the file)."""
+    return bake_cube(room_cube(size, sun=sun), settings, lut)
+
+
+def bake_room_extracted(size: int = 64, settings: ibl.IBLSettings | None = None,
+                        lut: np.ndarray | None = None, radiance=None) -> tuple[Environment, Light]:
+    """The probe with its sun extracted (``[environment] sun = "extract"``, bake/ibl/sun.py): the IBL maps
+    of the remainder (the skybox keeps the original, sun included) and the sun as a directional light
+    (shadow "none": the spheres' visibility is 1). ``radiance``: another probe (:func:`sky_radiance`)."""
+    cube = room_cube(size, radiance=radiance)
+    found = sun_extraction.extract_sun(cube)
+    assert found.sun is not None, found.problem
+    s = found.sun
+    light = Light("sun", type="directional", direction=tuple(float(c) for c in s.direction),
+                  color=tuple(float(c) for c in s.color), intensity=float(s.intensity),
+                  angular_radius=float(s.angular_radius), shadow="none")
+    return bake_cube(found.remainder, settings, lut, skybox=cube), light
+
+
+def bake_cube(cube: np.ndarray, settings: ibl.IBLSettings | None = None, lut: np.ndarray | None = None,
+              skybox: np.ndarray | None = None) -> Environment:
+    """A (6, n, n, 3) radiance cube through the IBL bake; ``skybox``: the background when it is not ``cube``
+    (a sun extracted: the maps are the remainder's, specular mip 0 included)."""
     settings = settings or ibl.IBLSettings()
-    cube = room_cube(size, sun=sun)
     mean = ibl.mean_brightness(cube)
     clamped, bright = ibl.split_bright(cube, settings.firefly_threshold * mean, settings.firefly_max_texels)
     mips = ibl.box_mip_chain(clamped)
     irradiance = ibl.irradiance_cube(mips, settings.irradiance_size, settings.irradiance_source, bright)
     diffuse = ibl.diffuse_cubes(mips, settings.diffuse_roughness, settings.irradiance_size,
                                 settings.irradiance_source, bright, settings.lut_size, settings.lut_samples)
-    levels = ibl.specular_levels(size, settings.smallest_mip)
+    levels = ibl.specular_levels(cube.shape[1], settings.smallest_mip)
     specular = ibl.prefilter_chain(cube, mips, levels, base_samples=settings.base_samples,
                                    max_samples=settings.max_samples, lod_offset=settings.lod_offset, bright=bright)
-    skybox = _rgba16(cube)
-    return Environment(skybox=skybox, irradiance_sh=ibl.project_sh9(cube).astype(np.float32),
+    mirror = _rgba16(cube)
+    return Environment(skybox=mirror if skybox is None else _rgba16(skybox),
+                       irradiance_sh=ibl.project_sh9(cube).astype(np.float32),
                        irradiance=_rgba16(irradiance),
-                       specular=tuple(skybox if m == 0 else _rgba16(mip) for m, mip in enumerate(specular)),
+                       specular=tuple(mirror if m == 0 else _rgba16(mip) for m, mip in enumerate(specular)),
                        brdf_lut=ibl.brdf_lut(settings.lut_size, settings.lut_samples) if lut is None else lut,
                        diffuse=tuple(_rgba16(cube) for cube in diffuse),
                        diffuse_roughness=tuple(settings.diffuse_roughness))

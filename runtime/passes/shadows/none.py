@@ -14,12 +14,13 @@ import numpy as np
 
 from runtime.gpu_scene import GpuScene
 from runtime.passes.shadows.base import ShadowPass
-from runtime.scene import Light
+from runtime.scene import LIGHT_TYPES, Light
 
 
 class NoShadowPass(ShadowPass):
     method = "none"
     inputs = ()
+    light_types = LIGHT_TYPES  # every light is unshadowed alike
 
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene | None, resources: Mapping, light: Light):
         super().__init__(ctx, gpu_scene, resources, light)
