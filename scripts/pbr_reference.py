@@ -5,6 +5,9 @@
     .venv/bin/python -m scripts.pbr_reference --model v1 # against the BRDF before issue 10
     .venv/bin/python -m scripts.pbr_reference --ibl split_sum importance --ibl-samples 16 32 64
                                                          # the environment specular both ways, one reference
+    .venv/bin/python -m scripts.pbr_reference --small --sun-extract --probe sky
+                                                         # the whole probe's split sum against the sun
+                                                         # extracted as a directional light (docs/ibl.md)
 
 Prints one markdown table per scene (environment, point light) and the summary
 (mean over spheres, metals, dielectrics, N·V < 0.3). With several ``--ibl``
@@ -78,6 +81,34 @@ def side_by_side(results: dict[str, list]) -> str:
     return "\n".join(lines)
 
 
+def run_sun(config: dict, probe: str = "room", log=print) -> dict:
+    """The split sum of the whole probe (``room`` or ``sky``: tests/support/path_tracer_scenes.py) against the
+    sun extracted (bake/ibl/sun.py) and lit as a directional light (visibility 1) over the remainder's maps,
+    both held against the path tracer of the original probe; returns ``{label: rows}``."""
+    radiance = S.sky_radiance if probe == "sky" else S.room_radiance
+    ctx = create_context()
+    try:
+        settings = ibl.IBLSettings(lut_size=config["lut"][0], lut_samples=config["lut"][1])
+        cube = S.room_cube(config["cube"], radiance=radiance)
+        before = S.bake_cube(cube, settings)
+        after, light = S.bake_room_extracted(config["cube"], settings, radiance=radiance)
+        log(f"{probe} probe, {config['cube']}² cube: sun direction {np.round(light.direction, 4).tolist()}, "
+            f"angular radius {light.angular_radius:.3f}°, intensity {light.intensity:.4g} × {np.round(light.color, 3).tolist()}")
+        grid = dict(metallic=config["metallic"], roughness=config["roughness"], pixels_per_sphere=config["pixels"],
+                    stride=config["stride"])
+        frames = {"whole probe": S.sphere_grid_frame(ctx, before, **grid),
+                  "sun extracted": S.sphere_grid_frame(ctx, after, lights=[light], **grid)}
+        ref, err = S.reference(frames["whole probe"], PT.Environment(cube), config["samples"])
+        results = {label: S.compare(frame, ref, err) for label, frame in frames.items()}
+        for label, rows in results.items():
+            log(S.table(rows, f"\n{probe} probe, {label}"))
+            log("summary: " + ", ".join(f"{k} {100 * v:.1f} %" for k, v in summary(rows).items()))
+        log("\nmean / p95 / N·V < 0.3 side by side\n" + side_by_side(results))
+        return results
+    finally:
+        ctx.release()
+
+
 def run(config: dict, model: str = "v2", out=None, log=print, sun: bool = True, ibl_specular=None,
         point_light: bool = True):
     """Render the grid with each of ``ibl_specular`` (default: the split sum alone) and hold every one
@@ -146,6 +177,9 @@ def main(argv=None):
                         help="importance: weight the samples by G2/G1 alone (F stays in the LUT factor)")
     parser.add_argument("--lod-bias", type=float, help="importance: the mip bias (default lighting.IMPORTANCE_LOD_BIAS)")
     parser.add_argument("--no-point-light", action="store_true", help="skip the point-light scene")
+    parser.add_argument("--sun-extract", action="store_true",
+                        help="the whole probe against its sun extracted as a directional light (docs/ibl.md)")
+    parser.add_argument("--probe", choices=("room", "sky"), default="room", help="with --sun-extract: which probe")
     args = parser.parse_args(argv)
     from runtime.passes import lighting
     if args.dominant or args.mirror:
@@ -157,6 +191,9 @@ def main(argv=None):
     config = dict(SMALL if args.small else FULL)
     if args.samples:
         config["samples"] = args.samples
+    if args.sun_extract:
+        run_sun(config, args.probe)
+        return
     run(config, args.model, args.out, sun=not args.no_sun, ibl_specular=configurations(args.ibl, args.ibl_samples),
         point_light=not args.no_point_light)
 
