@@ -20,7 +20,7 @@ from runtime.scene import LIGHT_TYPES, Light
 class NoShadowPass(ShadowPass):
     method = "none"
     inputs = ()
-    light_types = LIGHT_TYPES  # every light is unshadowed alike
+    light_types = LIGHT_TYPES
 
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene | None, resources: Mapping, light: Light):
         super().__init__(ctx, gpu_scene, resources, light)
