@@ -87,7 +87,7 @@ SPOT_TARGET = [2.0, 0.6, -2.2]
 
 SUN_ELEVATION_DEG = 35.0
 SUN_U = 0.625  # longitude of the sun in the equirect map (u = 0.625: between -Z and +X)
-SUN_RADIANCE = 5.0e3  # linear radiance at the centre of the disc
+SUN_RADIANCE = 4.0e4  # linear radiance at the centre of the disc: extracted, the sun lights the room as strongly as the key
 SUN_ANGULAR_RADIUS_DEG = 0.75  # enlarged from the real 0.27 deg so it spans about 2 texels
 # The sky's level is modest (horizon ~0.5) because image-based lighting knows
 # nothing of the walls: a bright sky would light every shadow in the room.
@@ -961,7 +961,8 @@ def scene_document(sculpture_centroid: np.ndarray) -> dict:
         "scene": {"name": "demo"},
         # The sky lights the room through its open top, while IBL sees no walls:
         # scaled down, it fills the shadows without washing them out.
-        "environment": {"map": "env/sky.exr", "cube_size": 256, "intensity": 0.12},
+        # The sky's sun becomes a directional light that casts shadows (docs/ibl.md, "Sun extraction").
+        "environment": {"map": "env/sky.exr", "cube_size": 256, "intensity": 0.12, "sun": "extract"},
         # Screen-space reflections on (the default, spelled out: the floor and the knot need them).
         "render": {"ssr": True},
         "materials": MATERIALS,

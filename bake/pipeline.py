@@ -331,14 +331,15 @@ def assemble(manifest: Manifest, digests: dict[str, str], jobs: list[_Job],
 
 def sun_lights(manifest: Manifest, results: dict[str, StepResult], jobs: list[_Job]) -> tuple[Light, ...]:
     """The directional light ``sun`` of an extracted sun (``[environment] sun``, bake/ibl/sun.py), with the
-    manifest's shadow method; none when extraction is off or found no sun."""
+    manifest's shadow method; none when extraction is off or found no sun. Its intensity is scaled by the
+    environment's ``intensity``, as the runtime scales the maps it was taken from."""
     if manifest.environment is None or manifest.environment.sun is None:
         return ()
     found = results[next(job.key for job in jobs if job.label == "environment")].record["sun"]
     if found is None:
         return ()
     return (Light(name=SUN_LIGHT_NAME, type="directional", direction=tuple(found["direction"]),
-                  color=tuple(found["color"]), intensity=found["intensity"],
+                  color=tuple(found["color"]), intensity=found["intensity"] * manifest.environment.intensity,
                   angular_radius=found["angular_radius"], shadow=manifest.environment.sun.method).normalized(),)
 
 

@@ -179,7 +179,8 @@ def test_bake_writes_the_sun_light_and_the_remainders_maps(sun_bake):
         # the skybox keeps the sun, the maps do not; the light carries what they lost
         assert skybox.max() > 1e4 > 10 * mirror.max()
         lost = _totals(skybox) - _totals(mirror)
-        np.testing.assert_allclose(np.asarray(light.color) * light.intensity, lost, rtol=5e-3)
+        # (scaled as the runtime scales the maps: by the environment's intensity)
+        np.testing.assert_allclose(np.asarray(light.color) * light.intensity, lost * env.intensity, rtol=5e-3)
         text = format_summary(summarize(pack))
     assert "sun:     extracted: direction (" in text and "angular radius" in text and "intensity" in text
 
