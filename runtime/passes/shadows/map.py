@@ -84,6 +84,7 @@ from runtime.camera import Camera
 from runtime.gl import stencil
 from runtime.gl.uniforms import set_uniforms
 from runtime.gpu_scene import GpuScene
+from runtime.passes.shadows import planar
 from runtime.passes.shadows.base import DEFAULT_FALLOFF, ShadowPass, diagonal_fraction
 from runtime.scene import Light
 
@@ -98,30 +99,56 @@ def default_near(gpu_scene: GpuScene) -> float:
     return diagonal_fraction(gpu_scene, NEAR_FRACTION, 1e-3)
 
 
-class CubeShadowPass(ShadowPass):
-    """The omnidirectional distance cube around ``light`` and its lookup settings (normal offset,
-    slope-scaled bias), shared by :class:`ShadowMapPass` and :class:`~runtime.passes.shadows.pcss.PCSSPass`.
+def _pad(values, length: int) -> np.ndarray:
+    """``values`` as float32, padded with zeros (along the first axis) to ``length`` entries."""
+    values = np.asarray(values, np.float32)
+    out = np.zeros((length, *values.shape[1:]), np.float32)
+    out[: len(values)] = values
+    return out
 
-    Subclasses compile their resolve program and implement :meth:`resolve_mask` with
-    :meth:`resolve_cube`; they take ``taps`` with their own default and pass the cube's
-    settings through (``**cube_options``: ``resolution``, ``normal_offset``,
-    ``constant_bias``, ``slope_bias``, ``max_slope``, ``near``, ``falloff``; the defaults
-    here). ``resolution`` and ``taps`` are fixed; the other settings are attributes that
-    may change between runs.
+
+class DistanceMapPass(ShadowPass):
+    """The shadow map of ``light`` and its lookup settings (normal offset, slope-scaled bias), shared by
+    :class:`ShadowMapPass` and :class:`~runtime.passes.shadows.pcss.PCSSPass`.
+
+    The map (:attr:`projection`, fixed at construction by
+    :func:`~runtime.passes.shadows.planar.projection_of`): the omnidirectional distance
+    ``cube`` (point and sphere lights, spots wider than ``spot_max_cone``), a directional
+    light's ``orthographic`` cascades or a spot's ``perspective`` map (the planar maps:
+    runtime/passes/shadows/planar.py, a 2D array of ``max_cascades`` or 1 layers of R x R).
+
+    Subclasses compile their resolve program for :attr:`projection` (:meth:`planar_defines`
+    for the planar ones) and implement :meth:`resolve_mask` with :meth:`resolve_cube` or
+    :meth:`resolve_planar`; they take ``taps`` with their own default and pass the map's
+    settings through (``**map_options``: ``resolution``, ``normal_offset``, ``constant_bias``,
+    ``slope_bias``, ``max_slope``, ``near``, ``falloff``, and for the planar maps
+    ``max_cascades``, ``split_lambda``, ``texel_ratio``, ``cascade_blend``, ``spot_max_cone``;
+    the defaults here). ``resolution``, ``taps``, ``max_cascades`` and ``spot_max_cone`` are
+    fixed; the other settings are attributes that may change between runs. A light reassigned
+    between runs must keep the projection (else :meth:`run` raises ``ValueError``).
     """
 
     inputs = ("position", "normal")
+    light_types = ("point", "sphere", "spot", "directional")
 
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping, light: Light, *,
                  taps: int, resolution: int = 1024, normal_offset: float = 0.5, constant_bias: float = 1.0,
                  slope_bias: float = 1.0, max_slope: float = 8.0, near: float | None = None,
-                 falloff: float = DEFAULT_FALLOFF):
-        resolution, taps = int(resolution), int(taps)
+                 falloff: float = DEFAULT_FALLOFF, max_cascades: int = planar.MAX_CASCADES,
+                 split_lambda: float = 0.75, texel_ratio: float = 2.0, cascade_blend: float = 0.1,
+                 spot_max_cone: float = planar.SPOT_MAX_CONE):
+        resolution, taps, max_cascades = int(resolution), int(taps), int(max_cascades)
         max_size = int(ctx.info.get("GL_MAX_TEXTURE_SIZE", 16384) or 16384)
         if not 1 <= resolution <= max_size:
             raise ValueError(f"resolution must be in [1, {max_size}], got {resolution}")
         if not 1 <= taps <= 256:
             raise ValueError(f"taps must be in [1, 256], got {taps}")
+        if not 1 <= max_cascades <= planar.MAX_CASCADES:
+            raise ValueError(f"max_cascades must be in [1, {planar.MAX_CASCADES}], got {max_cascades}")
+        if not 0.0 <= split_lambda <= 1.0:
+            raise ValueError(f"split_lambda must be in [0, 1], got {split_lambda}")
+        if not 0.0 <= cascade_blend < 1.0:
+            raise ValueError(f"cascade_blend must be in [0, 1), got {cascade_blend}")
         super().__init__(ctx, gpu_scene, resources, light)
         self.resolution = resolution
         self.taps = taps
@@ -131,33 +158,66 @@ class CubeShadowPass(ShadowPass):
         self.max_slope = float(max_slope)
         self.near = default_near(gpu_scene) if near is None else float(near)
         self.falloff = float(falloff)
+        self.max_cascades = max_cascades
+        self.split_lambda = float(split_lambda)
+        self.texel_ratio = float(texel_ratio)
+        self.cascade_blend = float(cascade_blend)
+        self.spot_max_cone = float(spot_max_cone)
+        self.projection = planar.projection_of(light, self.spot_max_cone)
+        #: The planar layers of the last run (:class:`~runtime.passes.shadows.planar.PlanarLayout`), else None.
+        self.layout: planar.PlanarLayout | None = None
+        #: (lo, hi) metres: the box of every render mesh and caster vertex (the cascades' fit), or None.
+        self.bounds = planar.point_bounds([m.mesh.positions for m in gpu_scene.meshes]
+                                          + [c.caster.positions for c in gpu_scene.casters])
         gl = self.gl
         with gl.creating():
-            self.distance_program = gl.program(LIGHT_RELATIVE_VERTEX, "shadows/map/distance.frag",
-                                               "shadows/map/distance.geom")
+            if self.projection == planar.CUBE:
+                self.distance_program = gl.program(LIGHT_RELATIVE_VERTEX, "shadows/map/distance.frag",
+                                                   "shadows/map/distance.geom")
+                self.cube = gl.texture_array((resolution, resolution, 6), 1, "f4")
+                self.map_texture = self.cube
+            else:
+                self.layer_count = max_cascades if self.projection == planar.ORTHOGRAPHIC else 1
+                self.distance_program = gl.program("shadows/map/planar.vert", "shadows/map/planar.frag",
+                                                   "shadows/map/planar.geom", defines=self.planar_defines())
+                self.map_texture = gl.texture_array((resolution, resolution, self.layer_count), 1, "f4")
             self._vaos = gl.caster_vaos(gpu_scene, self.distance_program)
-            self.cube = gl.texture_array((resolution, resolution, 6), 1, "f4")
-            self.cube_fbo = gl.framebuffer([self.cube])  # layered: all 6 faces
+            self.map_fbo = gl.framebuffer([self.map_texture])  # layered: every layer
             self.fbo = self.create_targets()
 
-    def draw(self, camera: Camera) -> None:
-        """Render the distance cube around the light, then resolve the mask per G-buffer pixel.
+    def planar_defines(self) -> dict:
+        """The defines of the planar programs: MAX_LAYERS, and ORTHOGRAPHIC for a directional light."""
+        defines = {"MAX_LAYERS": self.layer_count}
+        if self.projection == planar.ORTHOGRAPHIC:
+            defines["ORTHOGRAPHIC"] = 1
+        return defines
 
-        ``camera`` only fixes the frame size (the G-buffer holds world positions).
+    def draw(self, camera: Camera) -> None:
+        """Render the map of the light, then resolve the mask per G-buffer pixel.
+
+        ``camera``: the frame's view (the cascades are fitted to it; the cube and the spot's map
+        only take the frame size from it, the G-buffer holds world positions).
         """
-        self.draw_cube()
+        kind = planar.projection_of(self.light, self.spot_max_cone)
+        if kind != self.projection:
+            raise ValueError(f"light {self.light.name!r} now needs the {kind} map; this pass was made "
+                             f"with the {self.projection} map (make a new pass)")
+        if self.projection == planar.CUBE:
+            self.draw_cube()
+        else:
+            self.draw_planar(camera)
         self.resolve_mask()
 
-    def draw_cube(self) -> None:
-        """Clear the cube to +inf and MIN-blend the light-to-caster distance of every caster into it."""
+    def _draw_map(self, uniforms: dict) -> None:
+        """Clear the map to +inf and MIN-blend every caster's value into it (``uniforms``: the distance program's)."""
         ctx = self.ctx
-        set_uniforms(self.distance_program, {"u_light": self.light_position(), "u_near": self.near})
-        self.cube_fbo.color_mask = (True, True, True, True)
-        self.cube_fbo.use()  # viewport = the whole face
+        set_uniforms(self.distance_program, uniforms)
+        self.map_fbo.color_mask = (True, True, True, True)
+        self.map_fbo.use()  # viewport = the whole layer
         stencil.set_stencil_test(False)
         stencil.set_depth_clamp(False)
         ctx.enable_only(moderngl.NOTHING)
-        self.cube_fbo.clear(EMPTY, EMPTY, EMPTY, EMPTY)
+        self.map_fbo.clear(EMPTY, EMPTY, EMPTY, EMPTY)
         ctx.enable_only(moderngl.BLEND)  # no depth test, no culling: both faces of every triangle
         ctx.blend_equation = moderngl.MIN
         ctx.blend_func = moderngl.ONE, moderngl.ONE  # ignored by MIN
@@ -167,14 +227,42 @@ class CubeShadowPass(ShadowPass):
             ctx.blend_equation = moderngl.FUNC_ADD
             ctx.enable_only(moderngl.NOTHING)
 
+    def draw_cube(self) -> None:
+        """Clear the cube to +inf and MIN-blend the light-to-caster distance of every caster into it."""
+        if self.projection != planar.CUBE:
+            raise ValueError(f"this pass draws the {self.projection} map, not a cube")
+        self._draw_map({"u_light": self.light_position(), "u_near": self.near})
+
+    def fit(self, camera: Camera) -> planar.PlanarLayout:
+        """The planar layers for ``camera``: the cascades fitted to its view (directional light; one layer
+        over the casters when the scene has no vertex), or the spot's perspective map."""
+        if self.projection == planar.PERSPECTIVE:
+            return planar.spot_layout(self.light.normalized(), self.resolution, self.near)
+        bounds = self.bounds if self.bounds is not None else (np.full(3, -1.0), np.full(3, 1.0))
+        return planar.fit_cascades(camera, bounds, self.light.normalized().direction, self.resolution,
+                                   max_cascades=self.max_cascades, split_lambda=self.split_lambda,
+                                   texel_ratio=self.texel_ratio, cascade_blend=self.cascade_blend)
+
+    def draw_planar(self, camera: Camera) -> None:
+        """Fit the layers to ``camera`` (:attr:`layout`) and draw the casters' values into them."""
+        self.layout = layout = self.fit(camera)
+        values = {"u_layer_clip": self._clip_bytes(layout), "u_layers": int(layout.layers)}
+        if self.projection == planar.ORTHOGRAPHIC:
+            values["u_depth_axis"] = tuple(float(x) for x in layout.depth_axis)
+        else:
+            values["u_light_position"] = self.light_position()
+            values["u_near"] = self.near
+        self._draw_map(values)
+
+    def _clip_bytes(self, layout: planar.PlanarLayout) -> bytes:
+        """The layers' clip matrices as a GLSL mat4[MAX_LAYERS] (column-major, zero-padded)."""
+        return np.ascontiguousarray(_pad(layout.clip, self.layer_count).transpose(0, 2, 1)).tobytes()
+
     def resolve_mask(self) -> None:
         raise NotImplementedError
 
-    def resolve_cube(self, vao: moderngl.VertexArray, values: dict) -> None:
-        """Write ``mask`` and ``visibility`` with ``vao``'s program (one full-screen triangle) from the
-        cube and the G-buffer: the lookup settings every cube resolve takes, plus ``values``."""
-        common = {
-            "u_light": self.light_position(),
+    def _bias_uniforms(self) -> dict:
+        return {
             "u_falloff": self.falloff,
             "u_resolution": float(self.resolution),
             "u_normal_offset": self.normal_offset,
@@ -182,8 +270,36 @@ class CubeShadowPass(ShadowPass):
             "u_slope_bias": self.slope_bias,
             "u_max_slope": self.max_slope,
         }
+
+    def resolve_cube(self, vao: moderngl.VertexArray, values: dict) -> None:
+        """Write ``mask`` and ``visibility`` with ``vao``'s program (one full-screen triangle) from the
+        cube and the G-buffer: the lookup settings every cube resolve takes, plus ``values``."""
+        common = {"u_light": self.light_position(), **self._bias_uniforms()}
         self.resolve(self.fbo, vao, {**common, **values},
                      samplers={"u_cube": self.cube, "u_position": self.input["position"],
+                               "u_normal": self.input["normal"]})
+
+    def resolve_planar(self, vao: moderngl.VertexArray, values: dict) -> None:
+        """Write ``mask`` and ``visibility`` with ``vao``'s program from the planar map of the last
+        :meth:`draw_planar` (its :attr:`layout`) and the G-buffer (shaders/shadows/common/planar.glsl's
+        uniforms and the bias settings, plus ``values``)."""
+        layout = self.layout
+        common = {
+            "u_light": self.light_homogeneous(),
+            "u_layer_clip": self._clip_bytes(layout),
+            "u_layer_texel": _pad(layout.texel, self.layer_count),
+            **self._bias_uniforms(),
+        }
+        if self.projection == planar.ORTHOGRAPHIC:
+            common.update({
+                "u_layers": int(layout.layers),
+                "u_depth_axis": tuple(float(x) for x in layout.depth_axis),
+                "u_view_axis": tuple(float(x) for x in layout.view_axis),
+                "u_split_far": _pad(np.minimum(layout.split_far, 3.0e38), self.layer_count),
+                "u_split_band": _pad(layout.split_band, self.layer_count),
+            })
+        self.resolve(self.fbo, vao, {**common, **values},
+                     samplers={"u_map": self.map_texture, "u_position": self.input["position"],
                                "u_normal": self.input["normal"]})
 
     def read_cube(self) -> np.ndarray:
@@ -193,29 +309,47 @@ class CubeShadowPass(ShadowPass):
         column = floor(s R) in the cube-map convention of shaders/shadows/common/cube.glsl
         (row 0 is t = 0, not flipped).
         """
+        if self.projection != planar.CUBE:
+            raise ValueError(f"this pass draws the {self.projection} map, not a cube")
         r = self.resolution
         return np.frombuffer(self.cube.read(alignment=1), np.float32).reshape(6, r, r).copy()
 
+    def read_map(self) -> np.ndarray:
+        """(L, R, R) float32 stored values of the planar map as the last run left them (metres, +inf =
+        no caster): light-view depth (orthographic) or distance to the light (perspective); [layer, row,
+        column] with row = floor(v R), column = floor(u R) of planar.glsl's map coordinates."""
+        r = self.resolution
+        return np.frombuffer(self.map_texture.read(alignment=1), np.float32).reshape(-1, r, r).copy()
 
-class ShadowMapPass(CubeShadowPass):
-    """Shadow mask of ``light`` from the casters of ``gpu_scene`` by a cube shadow map (a sphere light: its centre).
+
+class ShadowMapPass(DistanceMapPass):
+    """Hard shadow mask of ``light`` from the casters of ``gpu_scene`` by a shadow map + PCF: the cube
+    (point and sphere lights: the centre; wide spots), a directional light's orthographic cascades or a
+    spot's perspective map.
 
     ``light`` may be reassigned between runs (a moving light): every run
-    rebuilds the cube. Parameters are attributes and may be changed between
+    rebuilds the map. Parameters are attributes and may be changed between
     runs too, except ``resolution`` and ``taps``.
     """
 
     method = "map"
 
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping, light: Light, *,
-                 pcf_radius: float = 1.5, taps: int = 16, **cube_options):
+                 pcf_radius: float = 1.5, taps: int = 16, **map_options):
         if pcf_radius < 0:
             raise ValueError(f"pcf_radius must be >= 0, got {pcf_radius}")
-        super().__init__(ctx, gpu_scene, resources, light, taps=taps, **cube_options)
+        super().__init__(ctx, gpu_scene, resources, light, taps=taps, **map_options)
         self.pcf_radius = float(pcf_radius)
         with self.gl.creating():
-            self._mask_vao = self.gl.fullscreen("shadows/map/mask.frag", defines={"PCF_TAPS": self.taps})
+            if self.projection == planar.CUBE:
+                self._mask_vao = self.gl.fullscreen("shadows/map/mask.frag", defines={"PCF_TAPS": self.taps})
+            else:
+                self._mask_vao = self.gl.fullscreen("shadows/map/planar_mask.frag",
+                                                    defines={"PCF_TAPS": self.taps, **self.planar_defines()})
 
     def resolve_mask(self) -> None:
-        """Write ``mask`` and ``visibility`` from the cube by PCF (one full-screen triangle)."""
-        self.resolve_cube(self._mask_vao, {"u_pcf_radius": self.pcf_radius})
+        """Write ``mask`` and ``visibility`` from the map by PCF (one full-screen triangle)."""
+        if self.projection == planar.CUBE:
+            self.resolve_cube(self._mask_vao, {"u_pcf_radius": self.pcf_radius})
+        else:
+            self.resolve_planar(self._mask_vao, {"u_pcf_radius": self.pcf_radius})

@@ -42,11 +42,14 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+import math
+
 import moderngl
 import numpy as np
 
 from runtime.gpu_scene import GpuScene
-from runtime.passes.shadows.map import CubeShadowPass
+from runtime.passes.shadows import planar
+from runtime.passes.shadows.map import DistanceMapPass
 from runtime.passes.shadows.soft import ShadowCenters
 from runtime.scene import Light
 
@@ -61,37 +64,58 @@ def default_search_near(centers: np.ndarray, light: Light) -> float:
     return float(max((gaps - centers[:, 3]).min(), floor))
 
 
-class PCSSPass(CubeShadowPass):
-    """PCSS mask of the sphere ``light`` (``light`` and the parameters may change between runs)."""
+def default_search_depth(centers: np.ndarray, depth_axis: np.ndarray) -> float:
+    """Metres: the smallest light-view depth (dot(p, axis[:3]) + axis[3]) of a caster's bounding sphere,
+    from the (C, 4) shadow centers; -inf when there are none (no blocker: every pixel is lit anyway)."""
+    if not len(centers):
+        return -np.inf
+    c = centers.astype(np.float64)
+    return float((c[:, :3] @ depth_axis[:3] + depth_axis[3] - c[:, 3]).min())
+
+
+class PCSSPass(DistanceMapPass):
+    """PCSS mask of ``light``: a sphere light (or a spot) on the cube or a spot's perspective map, a
+    directional light's disc on its orthographic cascades (``light`` and the parameters may change
+    between runs)."""
 
     method = "pcss"
 
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping, light: Light, *,
                  blocker_taps: int = 16, taps: int = 32, search_near: float | None = None,
-                 min_filter: float = 1.5, max_filter: float = 64.0, **cube_options):
+                 min_filter: float = 1.5, max_filter: float = 64.0, **map_options):
         blocker_taps = int(blocker_taps)
         if not 1 <= blocker_taps <= 256:
             raise ValueError(f"blocker_taps must be in [1, 256], got {blocker_taps}")
-        super().__init__(ctx, gpu_scene, resources, light, taps=taps, **cube_options)
+        super().__init__(ctx, gpu_scene, resources, light, taps=taps, **map_options)
         self.blocker_taps = blocker_taps
         self.search_near = search_near
         self.min_filter = float(min_filter)
         self.max_filter = float(max_filter)
         self.shadow_centers = ShadowCenters()
+        defines = {"PCF_TAPS": self.taps, "BLOCKER_TAPS": blocker_taps}
         with self.gl.creating():
-            self._mask_vao = self.gl.fullscreen("shadows/pcss/mask.frag",
-                                                defines={"PCF_TAPS": self.taps, "BLOCKER_TAPS": blocker_taps})
+            if self.projection == planar.CUBE:
+                self._mask_vao = self.gl.fullscreen("shadows/pcss/mask.frag", defines=defines)
+            else:
+                self._mask_vao = self.gl.fullscreen("shadows/pcss/planar_mask.frag",
+                                                    defines={**defines, **self.planar_defines()})
 
     def resolve_mask(self) -> None:
-        """Write ``mask`` and ``visibility`` by PCSS from the cube (one full-screen triangle)."""
+        """Write ``mask`` and ``visibility`` by PCSS from the map (one full-screen triangle)."""
+        filters = {"u_min_filter": self.min_filter, "u_max_filter": max(self.max_filter, self.min_filter)}
         if self.search_near is None:
             self.shadow_centers.update(self.scene.casters)
-            near = default_search_near(self.shadow_centers.centers, self.light)
+        if self.projection == planar.ORTHOGRAPHIC:
+            near = (default_search_depth(self.shadow_centers.centers, self.layout.depth_axis)
+                    if self.search_near is None else float(self.search_near))
+            size = math.tan(math.radians(max(float(self.light.angular_radius), 0.0)))
+            self.resolve_planar(self._mask_vao, {"u_light_size": size, "u_search_near": max(near, -3.0e38),
+                                                 **filters})
+            return
+        near = (default_search_near(self.shadow_centers.centers, self.light)
+                if self.search_near is None else float(self.search_near))
+        radius = float(max(self.light.radius, 0.0))
+        if self.projection == planar.CUBE:
+            self.resolve_cube(self._mask_vao, {"u_radius": radius, "u_search_near": near, **filters})
         else:
-            near = float(self.search_near)
-        self.resolve_cube(self._mask_vao, {
-            "u_radius": float(max(self.light.radius, 0.0)),
-            "u_search_near": near,
-            "u_min_filter": self.min_filter,
-            "u_max_filter": max(self.max_filter, self.min_filter),
-        })
+            self.resolve_planar(self._mask_vao, {"u_light_size": radius, "u_search_near": near, **filters})
