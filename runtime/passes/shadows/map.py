@@ -1,4 +1,6 @@
-"""Hard shadows of one point light, the shadow-map baseline: an omnidirectional distance cube + PCF.
+"""Hard shadows of one light, the shadow-map baseline: an omnidirectional distance cube + PCF (point and
+sphere lights, wide spots); a directional light's orthographic cascades and a spot's perspective map are
+the planar maps of runtime/passes/shadows/planar.py (same bias and PCF, in texels of the layer).
 
 Reads (``inputs``): the G-buffer's ``position`` (alpha = covered) and
 ``normal``; the scene's casters (positions + the even slots of the adjacency
@@ -65,7 +67,7 @@ bias (terminators, grazing faces), and the bias trusts the G-buffer's
 *shading* normal: where render normals are smoothed across hard edges (an
 8-vertex box) the slope is mis-estimated and lit faces get acne.
 
-The cube, its draw and the bias settings are :class:`CubeShadowPass`, which
+The map, its draw and the bias settings are :class:`DistanceMapPass`, which
 PCSS (runtime/passes/shadows/pcss.py) shares; each of the two compiles only
 its own resolve program.
 

@@ -1,9 +1,13 @@
 """Soft shadows of one sphere light, the shadow-map baseline: percentage-closer soft shadows (PCSS).
 
+Directional lights (the disc of ``angular_radius``) and spots use the planar maps of
+runtime/passes/shadows/planar.py and shaders/shadows/pcss/planar_mask.frag (its header gives the
+penumbra widths); what follows is the cube.
+
 Fernando (2005) on the omnidirectional distance cube of
 :class:`~runtime.passes.shadows.map.ShadowMapPass` (the same cube,
 conventions, normal offset and slope-scaled bias: both are
-:class:`~runtime.passes.shadows.map.CubeShadowPass`, and PCSS compiles only
+:class:`~runtime.passes.shadows.map.DistanceMapPass`, and PCSS compiles only
 its own resolve, shaders/shadows/pcss/mask.frag). Reads and writes as that
 pass; ``mask`` R is the shadowed fraction of the filter taps
 (0 lit ... 1 umbra), G the strength where R > 0, ``visibility`` = 1 - R.
