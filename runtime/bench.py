@@ -16,6 +16,9 @@ worst case 2 + 2 N (L + B) (+ the fallback's taps), the mean it made over the
 penumbra and over all pixels (counted by the shader), and 2 (2 radius + 1)
 for the blur. ``pcss`` is the shadow-map baseline of the same light.
 
+Light types: the first directional and the first spot light, each alone with every method that takes
+its type (``sun=volume (directional)``, ...), beside the point light's configurations above.
+
 Reflections: the shadow configurations run with SSR off; the scene's own
 methods run three times, SSR off and on with each trace (``hiz``,
 ``linear``), so the whole frame with and without SSR and the two traces sit
@@ -64,11 +67,30 @@ def configurations(scene) -> list[dict]:
         for method in ("soft", "wedge", "pcss"):
             result.append({"name": f"{sphere.name}={method}", "shadows": {sphere.name: method, **off},
                            "casters": "lod", "soft_light": sphere.name if method == "soft" else None})
+    result += light_type_configurations(scene)
     result.append({"name": "scene methods, SSR off", "shadows": {}, "casters": "lod",
                    "ssr": dataclasses.replace(scene.render.ssr, enabled=False)})
     for trace in SSR_TRACES:
         result.append({"name": f"scene methods, SSR on ({trace} trace)", "shadows": {}, "casters": "lod",
                        "ssr": dataclasses.replace(scene.render.ssr, enabled=True, trace=trace)})
+    return result
+
+
+def light_type_configurations(scene) -> list[dict]:
+    """The first directional and the first spot light of ``scene``, each alone (the other lights off) with
+    every shadow method that takes its type: what a sun or a spot costs beside the point light above."""
+    from runtime.passes.shadows import SHADOW_PASSES
+
+    result = []
+    for kind in ("directional", "spot"):
+        light = next((light for light in scene.lights if light.type == kind), None)
+        if light is None:
+            continue
+        off = {other.name: "none" for other in scene.lights if other.name != light.name}
+        for method, cls in SHADOW_PASSES.items():
+            if method != "none" and kind in cls.light_types:
+                result.append({"name": f"{light.name}={method} ({kind})", "shadows": {light.name: method, **off},
+                               "casters": "lod"})
     return result
 
 
