@@ -1,4 +1,4 @@
-"""Soft shadows of one sphere light: penumbra wedges plus the screen-space penumbra gradient.
+"""Soft shadows of one sphere, spot or directional light: penumbra wedges plus the screen-space penumbra gradient.
 
 The technique of docs/techniques.md "Soft shadow volumes" (penumbra wedges after
 Akenine-Möller & Assarsson 2002, run entirely on the GPU, with a screen-space
@@ -18,7 +18,7 @@ blur baseline, ``penumbra bench`` and the ``debug4`` view read them):
   volume pass's ``mask``); ``hard_visibility`` R32F: its ``visibility``;
 - ``mask`` RG16F (W, H): R = shadow class, 1 umbra (in the hard shadow and
   in no wedge), 0.5 penumbra (inside a wedge), 0 lit; G = strength S_b =
-  ``falloff / (falloff + d)`` (d = distance from the point to the light's
+  ``falloff / (falloff + d)`` (1 for a directional light; d = distance from the point to the light's
   centre, metres) where R > 0, else 0;
 - ``visibility`` R32F (W, H): 1 - f, f the shadow fraction from the
   gradient (1 lit ... 0 umbra; background 1). The original's shadow value
@@ -79,6 +79,21 @@ centers are computed once and again only when the casters change
 replaced), not every frame.
 
 A light of radius 0 draws no wedges: the result is the hard shadow.
+
+Light types (:attr:`SoftShadowPass.light_types`): ``sphere`` and ``point``
+(radius 0); ``spot`` exactly as a sphere (or point) light of its ``radius``
+at its position -- its cone is the lighting pass's, the visibility is only
+meant to be right inside it; ``directional``: a disc of angular radius
+theta = ``angular_radius`` (degrees) around -direction, ``u_light`` =
+(-direction, 0). The hard volume of the disc's centre is the volume pass's
+(extruded to the point at infinity); the wedges are bounded by the planes
+through each silhouette edge tangent to the cone of half-angle theta (the
+wedge stage's sphere formulas with ``u_radius`` = sin theta, the limit of
+r / distance); the gradient sizes the penumbra as tan theta x the depth of
+the receiver behind the occluder along the light (``u_radius`` = tan theta,
+the sphere's r / d_c), with distances from the light replaced by depths
+along its direction (shaders/shadows/soft/gradient.frag). The strength G is
+1 (``light_distance`` is 0). theta = 0 draws no wedges (the hard shadow).
 
 GL state set by the steps: those of the volume pass for the volumes and
 the wedges (depth test LESS without writes, no culling, depth clamp,
@@ -184,13 +199,14 @@ def texture_reads_per_fragment(directions: int, linear_steps: int, binary_steps:
 
 
 class SoftShadowPass(ShadowPass):
-    """Soft shadow mask of the sphere ``light`` from the casters of ``gpu_scene``.
+    """Soft shadow mask of the sphere, point, spot or directional ``light`` from the casters of ``gpu_scene``.
 
     ``light`` may be reassigned between runs; every run clears the stencil,
     so one pass instance serves one light per frame.
     """
 
     method = "soft"
+    light_types = ("point", "sphere", "spot", "directional")
     inputs = ("depth_stencil", "position", "normal")
     local_outputs = SHADOW_OUTPUTS + (HARD, HARD_VISIBILITY, GRADIENT)
 
@@ -321,12 +337,30 @@ class SoftShadowPass(ShadowPass):
         for _, step in self._sub_steps(camera):
             step()
 
+    def angular_radius(self) -> float:
+        """A directional light's disc half-angle theta, radians (0 for the other types, and a hard sun)."""
+        return math.radians(max(float(self.light.angular_radius), 0.0)) if self.light.is_directional else 0.0
+
+    def wedge_radius(self) -> float:
+        """The wedges' ``u_radius``: the sphere's radius (metres) of a light at a position, sin(theta) of a
+        directional light's disc (the sphere's r / distance in the limit); 0 = no wedges (a hard shadow)."""
+        if self.light.is_directional:
+            return math.sin(self.angular_radius())
+        return float(self.light.radius)
+
+    def gradient_radius(self) -> float:
+        """The gradient's ``u_radius``: the sphere's radius (metres, >= 0), tan(theta) of a directional
+        light's disc (the penumbra's half-width per metre between occluder and receiver)."""
+        if self.light.is_directional:
+            return math.tan(self.angular_radius())
+        return float(max(self.light.radius, 0.0))
+
     def draw_wedges(self, camera: Camera) -> None:
         """Clear the counts, then counts += winding number of the wedges around each G-buffer point
         (additive float blending, z-fail: faces behind the point; exact, no 8-bit wrap)."""
         self._count_clear_fbo.use()
         self._count_clear_fbo.clear(0.0, 0.0, 0.0, 0.0)
-        radius = float(self.light.radius)
+        radius = self.wedge_radius()
         if radius <= 0.0:
             return
         # u_bias feeds only the volumes' caps, which the wedge geometry stage does not emit.
@@ -350,7 +384,7 @@ class SoftShadowPass(ShadowPass):
 
     def resolve_mask(self) -> None:
         """Write ``mask`` from the wedge counts and ``hard``."""
-        self.resolve(self.mask_fbo, self._mask_vao, {"u_light": self.light_position(), "u_falloff": self.falloff},
+        self.resolve(self.mask_fbo, self._mask_vao, {"u_light": self.light_homogeneous(), "u_falloff": self.falloff},
                      samplers={"u_position": self.input["position"], "u_hard": self._targets["hard"],
                                "u_counts": self._counts})
 
@@ -367,8 +401,8 @@ class SoftShadowPass(ShadowPass):
             "u_view_proj": gl_bytes(camera.view_proj),
             "u_size": (float(w), float(h)),
             "u_px_per_metre": float(camera.proj[1, 1]) * h / 2.0,
-            "u_light": self.light_position(),
-            "u_radius": float(max(self.light.radius, 0.0)),
+            "u_light": self.light_homogeneous(),
+            "u_radius": self.gradient_radius(),
             "u_alpha": math.radians(self.alpha_deg),
             "u_profile": PROFILES.index(self.profile),
             "u_center_mode": CENTER_MODES.index(self.center_mode),

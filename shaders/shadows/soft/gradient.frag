@@ -49,6 +49,18 @@
 // seen on a receiver at d_p, in pixels at the fragment's depth, times
 // u_search_scale, clamped to [u_min_search_px, u_max_search_px].
 //
+// A directional light (u_light.w = 0: a disc of angular radius theta around
+// -direction, u_radius = tan(theta)) has no distance: each formula takes its
+// limit for a sphere of radius D tan(theta) at D -> infinity. Distances from
+// the light become depths along the light's direction (depth(x) =
+// dot(x, direction)); "moved to the fragment's light distance" becomes "moved
+// along the light's direction to the fragment's depth"; the segment from the
+// point to the light becomes the ray from the point toward -direction, the
+// light's cone about it of radius t tan(theta) at t metres; the penumbra
+// width of an occluder at depth gap g in front of the receiver is 2 g
+// tan(theta) (r (d_p - d_c) / d_c -> tan(theta) (depth(p) - depth(c))).
+// The sphere path (w = 1) is computed exactly as before.
+//
 // u_fallback_taps taps for step 5; u_fallback_disk chooses their disk (soft.py FALLBACK_DISKS).
 //
 // Outputs: visibility R32F; gradient RGBA16F (debug, AOV-free):
@@ -58,8 +70,8 @@ uniform sampler2D u_position;   // G-buffer RGBA32F: world xyz, a = covered
 uniform mat4 u_view_proj;       // world -> clip
 uniform vec2 u_size;            // W, H pixels
 uniform float u_px_per_metre;   // pixels per metre at view depth 1 m (proj[1][1] * H / 2)
-uniform vec3 u_light;           // light centre, world metres
-uniform float u_radius;         // light radius, metres
+uniform vec4 u_light;           // homogeneous light (common/light.glsl): (centre, 1) or (-direction, 0)
+uniform float u_radius;         // w = 1: light radius, metres; w = 0: tan(theta) of the disc
 uniform float u_alpha;          // radians
 uniform int u_profile;
 uniform int u_center_mode;      // 0: the centre; 1: the centre moved to the fragment's light distance; 2: as 1, of the caster between the point and the light
@@ -158,15 +170,22 @@ void main()
 
     // 1. The nearest shadow centre on the screen.
     vec2 frag = gl_FragCoord.xy;
-    float d_p = distance(p.xyz, u_light);
+    bool directional = u_light.w == 0.0;
+    vec3 light_c = u_light.xyz;     // w = 1: the light's centre
+    vec3 travel = -u_light.xyz;     // w = 0: the unit direction the light travels
+    float d_p = directional ? 0.0 : distance(p.xyz, light_c);
     float best = 1e30;
     int nearest = -1;
     vec2 target = frag;
     for (int i = 0; i < u_center_count; ++i) {
         vec3 c = centers[i].xyz;
         if (u_center_mode >= 1) {
-            vec3 rel = c - u_light;
-            c = u_light + rel * (d_p / max(length(rel), 1e-6));
+            if (directional) {
+                c = c + travel * dot(p.xyz - c, travel);
+            } else {
+                vec3 rel = c - light_c;
+                c = light_c + rel * (d_p / max(length(rel), 1e-6));
+            }
         }
         vec4 clip = u_view_proj * vec4(c, 1.0);
         if (clip.w <= 1e-6)
@@ -182,22 +201,34 @@ void main()
     if (u_center_mode == 2) {
         // The caster between the point and the light: the bounding sphere nearest (relative to its radius
         // plus the light cone's radius there) to the segment from the point to the light's centre.
-        vec3 seg = u_light - p.xyz;
+        // Directional: the ray from the point toward the light, the cone's radius t tan(theta) at t metres.
+        vec3 seg = directional ? u_light.xyz : light_c - p.xyz;
         float seg2 = max(dot(seg, seg), 1e-12);
         float pick_score = 1.0;
         int pick = -1;
         for (int i = 0; i < u_center_count; ++i) {
             vec4 c = centers[i];
-            float s = clamp(dot(c.xyz - p.xyz, seg) / seg2, 0.0, 1.0);
-            float score = distance(c.xyz, p.xyz + s * seg) / max(c.w + u_radius * s, 1e-6);
+            float score;
+            if (directional) {
+                float t = max(dot(c.xyz - p.xyz, seg), 0.0);
+                score = distance(c.xyz, p.xyz + t * seg) / max(c.w + u_radius * t, 1e-6);
+            } else {
+                float s = clamp(dot(c.xyz - p.xyz, seg) / seg2, 0.0, 1.0);
+                score = distance(c.xyz, p.xyz + s * seg) / max(c.w + u_radius * s, 1e-6);
+            }
             if (score < pick_score) {
                 pick_score = score;
                 pick = i;
             }
         }
         if (pick >= 0) {
-            vec3 rel = centers[pick].xyz - u_light;
-            vec3 c = u_light + rel * (d_p / max(length(rel), 1e-6));
+            vec3 c = centers[pick].xyz;
+            if (directional) {
+                c = c + travel * dot(p.xyz - c, travel);
+            } else {
+                vec3 rel = c - light_c;
+                c = light_c + rel * (d_p / max(length(rel), 1e-6));
+            }
             vec4 clip = u_view_proj * vec4(c, 1.0);
             if (clip.w > 1e-6) {
                 nearest = pick;
@@ -218,15 +249,25 @@ void main()
     float radius = u_max_search_px;
     float half_width = 0.5 * u_max_search_px;
     float d_c_fb = max(d_p, 1e-3);
+    float gap_fb = 0.0;  // directional: depth of the receiver behind the nearest centre, metres
     if (nearest >= 0) {
         vec4 c = centers[nearest];
-        float d_c = max(distance(c.xyz, u_light), max(2.0 * u_radius, 1e-3));
-        float d_n = max(d_c - c.w, max(2.0 * u_radius, 1e-3));
         float scale = u_px_per_metre / max((u_view_proj * vec4(p.xyz, 1.0)).w, 1e-6);
-        float width = 2.0 * u_radius * max(d_p - d_n, 0.0) / d_n;
-        radius = clamp(u_search_scale * width * scale, u_min_search_px, u_max_search_px);
-        half_width = clamp(u_radius * max(d_p - d_c, 0.0) / d_c * scale, 1.0, u_max_search_px);
-        d_c_fb = d_c;
+        if (directional) {
+            // The sphere's r / d -> tan(theta), d_p - d_c -> the depth gap along the light.
+            float gap = dot(p.xyz - c.xyz, travel);
+            float width = 2.0 * u_radius * max(gap + c.w, 0.0);
+            radius = clamp(u_search_scale * width * scale, u_min_search_px, u_max_search_px);
+            half_width = clamp(u_radius * max(gap, 0.0) * scale, 1.0, u_max_search_px);
+            gap_fb = max(gap, 0.0);
+        } else {
+            float d_c = max(distance(c.xyz, light_c), max(2.0 * u_radius, 1e-3));
+            float d_n = max(d_c - c.w, max(2.0 * u_radius, 1e-3));
+            float width = 2.0 * u_radius * max(d_p - d_n, 0.0) / d_n;
+            radius = clamp(u_search_scale * width * scale, u_min_search_px, u_max_search_px);
+            half_width = clamp(u_radius * max(d_p - d_c, 0.0) / d_c * scale, 1.0, u_max_search_px);
+            d_c_fb = d_c;
+        }
     }
 
     // 2-3. Two groups of N directions, a search along each.
@@ -281,22 +322,28 @@ void main()
         if (u_fallback_disk == 1) {
             // The light's disc seen through an occluder at d_c, on the receiver's tangent plane: offsets of
             // radius r (d_p - d_c) / d_c perpendicular to the light ray, each moved along its ray from the
-            // light's centre onto the tangent plane, projected and read bilinearly.
+            // light's centre onto the tangent plane, projected and read bilinearly. Directional: radius
+            // tan(theta) x the depth gap, each offset moved along the light's direction onto the plane.
             ++reads;
             vec3 n = texelFetch(u_normal, pixel, 0).xyz;
-            vec3 ray = p.xyz - u_light;
+            vec3 ray = directional ? travel : p.xyz - light_c;
             vec3 w = ray / max(length(ray), 1e-6);
             vec3 a = normalize(abs(w.y) < 0.9 ? cross(w, vec3(0.0, 1.0, 0.0)) : cross(w, vec3(1.0, 0.0, 0.0)));
             vec3 b = cross(w, a);
-            float world = u_radius * max(d_p - d_c_fb, 0.0) / d_c_fb;
+            float world = directional ? u_radius * gap_fb : u_radius * max(d_p - d_c_fb, 0.0) / d_c_fb;
             float plane = dot(n, ray);
             for (int i = 0; i < u_fallback_taps; ++i) {
                 float rad = world * sqrt((float(i) + 0.5) / float(u_fallback_taps));
                 float ang = float(i) * GOLDEN_ANGLE + turn;
                 vec3 q = p.xyz + rad * (cos(ang) * a + sin(ang) * b);
-                float den = dot(n, q - u_light);
-                if (abs(den) > 1e-4 * abs(plane) && plane / den > 0.0)
-                    q = u_light + (q - u_light) * (plane / den);
+                if (directional) {
+                    if (abs(plane) > 1e-4)
+                        q += travel * (dot(n, p.xyz - q) / plane);
+                } else {
+                    float den = dot(n, q - light_c);
+                    if (abs(den) > 1e-4 * abs(plane) && plane / den > 0.0)
+                        q = light_c + (q - light_c) * (plane / den);
+                }
                 vec4 clip = u_view_proj * vec4(q, 1.0);
                 vec2 s = (clip.xy / max(clip.w, 1e-6) * 0.5 + 0.5);
                 ++reads;

@@ -5,15 +5,17 @@
 // (count != 0) writes the penumbra class:
 //   mask RG16F: R = 1 umbra (hard shadow outside every wedge), 0.5 penumbra
 //               (inside a wedge), 0 lit; G = shadow_strength(distance to
-//               the light's centre) where R > 0, else 0.
+//               the light's centre; 0 for a directional light: strength 1)
+//               where R > 0, else 0.
 // Background (position alpha 0): mask 0.
 uniform sampler2D u_position;   // G-buffer RGBA32F: world xyz, a = covered
 uniform sampler2D u_hard;       // RG16F hard mask of the light's centre
-uniform vec3 u_light;           // light centre, world metres
+uniform vec4 u_light;           // homogeneous light (common/light.glsl): (centre, 1) or (-direction, 0)
 uniform float u_falloff;        // metres: strength 0.5 at this distance
 uniform sampler2D u_counts;     // R32F: the number of wedges around the point (wedges step)
 
 #include "shadows/common/shadow_strength.glsl"
+#include "common/light.glsl"
 
 layout(location = 0) out vec2 out_mask;
 
@@ -29,5 +31,5 @@ void main()
         out_mask = texelFetch(u_hard, pixel, 0).rg;
         return;
     }
-    out_mask = vec2(0.5, shadow_strength(distance(p.xyz, u_light), u_falloff));
+    out_mask = vec2(0.5, shadow_strength(light_distance(u_light, p.xyz), u_falloff));
 }

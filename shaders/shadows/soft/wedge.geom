@@ -39,14 +39,27 @@
 // the front quad's normal d x F1 points inward, so faces are counter-
 // clockwise seen from outside.
 //
+// A directional light (u_light = (-direction, 0), a disc of angular radius
+// theta around -direction, u_radius = sin(theta)) is the limit of a sphere
+// of radius D sin(theta) at distance D -> infinity along -direction: every
+// formula above holds unchanged with c - e replaced by toward_light(u_light,
+// e) (the unit vector -direction, so r / |c - e| -> sin(theta)) and e - c by
+// from_light(u_light, e). Then the front and back planes are the planes
+// through the edge's line tangent to the cone of half-angle theta around
+// -direction (sin(beta) = sin(theta) / h, h the sine of the angle between
+// the edge and the light), and the side planes make the angle theta with
+// the light's direction. For w = 1 both helpers compute exactly c - e and
+// e - c (p * 1.0 is exact): the sphere's wedges are unchanged bit for bit.
+//
 // No wedge where it is undefined: an edge whose line passes through the
-// light sphere (h <= r), an end inside the sphere, an edge along a light ray.
+// light sphere (h <= r), an end inside the sphere, an edge along a light ray
+// (directional: an edge within theta of the light's direction, h <= sin(theta)).
 // Wedges are independent: each knows only its own edge (see docs/soft-shadows.md).
 layout(triangles_adjacency) in;
 layout(triangle_strip, max_vertices = 54) out;  // 3 wedges x (4 + 4 + 3 + 3 + 4)
 
 uniform mat4 u_view_proj;   // world -> clip, infinite far plane
-uniform float u_radius;     // light sphere radius, metres (> 0)
+uniform float u_radius;     // w = 1: light sphere radius, metres (> 0); w = 0: sin(theta) of the disc (> 0)
 uniform int u_open;         // 0: closed caster rule, 1: open caster rule
 
 in VS_OUT {
@@ -56,7 +69,8 @@ in VS_OUT {
     vec4 clip_far;
 } v[];
 
-// u_light (the light's centre), facing(), triangle_facing(), edge_open(), neighbour_facing()
+// u_light (the light's centre, homogeneous), facing(), triangle_facing(), edge_open(), neighbour_facing();
+// toward_light(), from_light() of common/light.glsl
 #include "shadows/common/silhouette.glsl"
 
 const float MARGIN = 1.001;  // keep clear of tangency to the sphere
@@ -70,7 +84,7 @@ void quad(vec4 a, vec4 b, vec4 c, vec4 d) { put(a); put(b); put(d); put(c); EndP
 // light-ray direction a through e. False where the plane is undefined.
 bool side_plane(vec3 e, vec3 t, out vec3 n, out vec3 a)
 {
-    a = e - u_light.xyz;
+    a = from_light(u_light, e);
     float dist = length(a);
     n = vec3(0.0);
     if (dist <= u_radius * MARGIN)
@@ -100,7 +114,7 @@ void wedge(vec3 e0, vec3 e1)
     if (len <= 0.0)
         return;
     d /= len;
-    vec3 m = u_light.xyz - e0;
+    vec3 m = toward_light(u_light, e0);
     m -= dot(m, d) * d;
     float h = length(m);
     if (h <= u_radius * MARGIN)
