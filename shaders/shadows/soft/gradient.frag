@@ -150,6 +150,14 @@ float profile(float t)
     return 0.5 + 0.5 * t;
 }
 
+// A caster whose bounding sphere holds the light (the walls of a room around a lamp) has no shadow centre
+// worth the name: it would win every pick and say nothing of where an occluder is. A directional light
+// lies outside every sphere.
+bool encloses_light(vec4 center, bool directional, vec3 light_c)
+{
+    return !directional && distance(center.xyz, light_c) < center.w;
+}
+
 void main()
 {
     ivec2 pixel = ivec2(gl_FragCoord.xy);
@@ -178,6 +186,8 @@ void main()
     int nearest = -1;
     vec2 target = frag;
     for (int i = 0; i < u_center_count; ++i) {
+        if (encloses_light(centers[i], directional, light_c))
+            continue;
         vec3 c = centers[i].xyz;
         if (u_center_mode >= 1) {
             if (directional) {
@@ -208,6 +218,8 @@ void main()
         int pick = -1;
         for (int i = 0; i < u_center_count; ++i) {
             vec4 c = centers[i];
+            if (encloses_light(c, directional, light_c))
+                continue;
             float score;
             if (directional) {
                 float t = max(dot(c.xyz - p.xyz, seg), 0.0);
