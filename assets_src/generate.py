@@ -83,7 +83,7 @@ REFLECTIONS_TARGET = [-0.3, 0.3, -1.5]
 KEY_POSITION = [-3.2, 2.2, 1.4]  # point light, front-left, low: long hard shadows
 LAMP_POSITION = [0.4, 2.6, -0.2]  # sphere light above the knot: a wide penumbra on the floor
 SPOT_POSITION = [3.4, 2.8, 1.2]  # spot high in the front-right corner, aimed past the pillar at the door
-SPOT_TARGET = [2.0, 0.6, -2.2]
+SPOT_TARGET = [1.2, 0.9, -2.95]  # on the back wall, so that the pillar stands in the middle of the cone
 
 SUN_ELEVATION_DEG = 35.0
 SUN_U = 0.625  # longitude of the sun in the equirect map (u = 0.625: between -Z and +X)
@@ -939,12 +939,12 @@ def scene_document(sculpture_centroid: np.ndarray) -> dict:
             "name": "lamp", "type": "sphere", "position": LAMP_POSITION, "color": [1.0, 0.8, 0.6],
             "intensity": 30.0, "radius": 0.15, "shadow": "soft", "particles": 256,
         },
-        # A spot in the front-right corner lights the pillar and the door: the pillar's shadow runs
+        # A spot in the front-right corner, aimed through the pillar at the back wall: the pillar's shadow runs
         # up the back wall beside the door (the view "door"), inside a cone with a soft edge.
         {
             "name": "spot", "type": "spot", "position": SPOT_POSITION,
             "direction": [round(t - p, 4) for p, t in zip(SPOT_POSITION, SPOT_TARGET)],
-            "color": [0.85, 0.9, 1.0], "intensity": 90.0, "radius": 0.0, "inner_cone": 12.0, "outer_cone": 20.0,
+            "color": [0.85, 0.9, 1.0], "intensity": 90.0, "radius": 0.0, "inner_cone": 14.0, "outer_cone": 24.0,
             "shadow": "map", "particles": 0,
         },
     ]

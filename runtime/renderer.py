@@ -250,12 +250,16 @@ class Renderer:
 
     def set_light(self, light) -> None:
         """Replace the scene's light of the same name (moved, recoloured) for the next frames,
-        without rebuilding the frame; its shadow method stays (change it with :meth:`set_shadow_method`)."""
+        without rebuilding the frame; its shadow method stays (change it with :meth:`set_shadow_method`).
+        Its shadow pass is rebuilt only when it cannot take the changed light (:meth:`ShadowPass.accepts`)."""
         names = [old.name for old in self.scene.lights]
         if light.name not in names:
             raise PenumbraError(f"no light named {light.name!r} (lights: {', '.join(names) or 'none'})")
         self.scene.lights = [light if old.name == light.name else old for old in self.scene.lights]
-        self.shadow_passes[light.name].light = light
+        if self.shadow_passes[light.name].accepts(light):
+            self.shadow_passes[light.name].light = light
+        else:  # e.g. a spot's cone widened past what one perspective map covers
+            self._replace_shadow_pass(light.name, self.methods[light.name])
         for frame_pass in self.passes:
             if hasattr(frame_pass, "set_light"):
                 frame_pass.set_light(light)
@@ -270,6 +274,10 @@ class Renderer:
         resolve_shadow_methods(self.scene, {light_name: method})  # the one-line errors of --shadow
         if self.methods[light_name] == method:
             return
+        self._replace_shadow_pass(light_name, method)
+
+    def _replace_shadow_pass(self, light_name: str, method: str) -> None:
+        """Build ``light_name``'s shadow pass anew with ``method`` and wire it in (:meth:`set_shadow_method`)."""
         old = self.shadow_passes[light_name]
         light = next(light for light in self.scene.lights if light.name == light_name)
         new = SHADOW_PASSES[method](self.ctx, self.gpu_scene, _PassResources(self.resources, "shadows"), light)

@@ -224,6 +224,12 @@ class ShadowPass(RenderPass):
         """The light's position (a sphere light's centre), world metres, as a uniform value."""
         return tuple(float(x) for x in self.light.position)
 
+    def accepts(self, light: Light) -> bool:
+        """Whether :attr:`light` may become ``light`` between runs (a moved or re-aimed light). A pass whose
+        GL objects depend on the light's kind (a map's projection, an irregular z-buffer's screen) says
+        no when that would change; the renderer then builds a new pass."""
+        return light.type in self.light_types
+
     def light_homogeneous(self) -> tuple[float, float, float, float]:
         """The light as the homogeneous ``u_light`` (vec4) of ``shaders/common/light.glsl``: (position, 1),
         or (−direction, 0) for a directional light."""

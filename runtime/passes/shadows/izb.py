@@ -176,10 +176,17 @@ class IrregularZBufferPass(ShadowPass):
             self.layers_fbo = gl.framebuffer([self.layers])
             self.fbo = self.create_targets()
 
+    def accepts(self, light: Light) -> bool:
+        """Also: ``light`` fits the light screen this pass was made with (the cube takes any light at a
+        position; the orthographic and the spot screens only the lights :func:`default_screen` gives them)."""
+        if self.screen == "cube":
+            return super().accepts(light) and not light.is_directional
+        return super().accepts(light) and default_screen(light) == self.screen
+
     def draw(self, camera: Camera) -> None:
         """Steps 0 to 3: clear, build the lists from the G-buffer's world positions (``camera`` only
         sets the frame size), rasterize the casters against them, resolve the mask."""
-        if self.light.is_directional != (self.screen == "ortho") or (self.screen == "spot" and not self.light.is_spot):
+        if not self.accepts(self.light):
             raise ValueError(f"izb: light {self.light.name!r} is now {self.light.type}, the pass's screen "
                              f"{self.screen!r} cannot shadow it")
         self.build_lists()

@@ -194,14 +194,18 @@ class DistanceMapPass(ShadowPass):
             defines["ORTHOGRAPHIC"] = 1
         return defines
 
+    def accepts(self, light: Light) -> bool:
+        """Also: ``light`` needs the projection this pass was made with."""
+        return super().accepts(light) and planar.projection_of(light, self.spot_max_cone) == self.projection
+
     def draw(self, camera: Camera) -> None:
         """Render the map of the light, then resolve the mask per G-buffer pixel.
 
         ``camera``: the frame's view (the cascades are fitted to it; the cube and the spot's map
         only take the frame size from it, the G-buffer holds world positions).
         """
-        kind = planar.projection_of(self.light, self.spot_max_cone)
-        if kind != self.projection:
+        if not self.accepts(self.light):
+            kind = planar.projection_of(self.light, self.spot_max_cone)
             raise ValueError(f"light {self.light.name!r} now needs the {kind} map; this pass was made "
                              f"with the {self.projection} map (make a new pass)")
         if self.projection == planar.CUBE:
