@@ -1,4 +1,4 @@
-"""Physically based soft shadows of one sphere light: soft shadow volumes with per-wedge coverage.
+"""Physically based soft shadows of one area light: soft shadow volumes with per-wedge coverage.
 
 After Assarsson & Akenine-Möller 2003, "A Geometry-Based Soft Shadow Volume
 Algorithm using Graphics Hardware" (docs/techniques.md, docs/soft-shadows.md):
@@ -36,15 +36,26 @@ Steps (:meth:`steps`, each timed by ``penumbra bench render``):
 3. ``resolve``: occluded = [w_c != 0] + coverage (+ the overlap correction
    with samples), clamped (shaders/shadows/wedge/resolve.frag).
 
+Lights: a sphere light (its ``radius``), a spot (its ``radius``, as a sphere;
+the cone is the lighting pass's) and a directional light, the disc of
+``angular_radius`` degrees around −direction: seen from every point the cone
+of a sphere of radius sin(angular_radius) at unit distance, so the shaders
+take ``u_radius`` = sin(angular_radius) with the homogeneous ``u_light`` =
+(−direction, 0) and run the sphere's formulas, the edge only not clipped at
+the light (docs/soft-shadows.md). Silhouettes are those of the light's centre
+(a directional light's direction). A light of radius 0 (angular radius 0)
+draws no wedges: the result is the hard shadow.
+
 Parameters: ``samples`` (0, 12, 24 or 36; compiled): light samples of the
 overlap correction (0: the paper's plain sum); ``bias`` / ``falloff`` as the
-volume pass. A light of radius 0 draws no wedges: the result is the hard
-shadow.
+volume pass.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
+
+import math
 
 import moderngl
 import numpy as np
@@ -77,10 +88,12 @@ def _glsl_points(points: np.ndarray) -> str:
 
 
 class WedgeShadowPass(ShadowPass):
-    """Soft shadow of the sphere ``light``: hard volume of the centre + per-wedge analytic coverage."""
+    """Soft shadow of the sphere, spot or directional ``light``: hard volume of the centre + per-wedge
+    analytic coverage."""
 
     method = "wedge"
     inputs = ("depth_stencil", "position")
+    light_types = ("point", "sphere", "spot", "directional")
 
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping, light: Light, *,
                  samples: int = DEFAULT_SAMPLES, bias: float | None = None, falloff: float = DEFAULT_FALLOFF):
@@ -123,6 +136,8 @@ class WedgeShadowPass(ShadowPass):
         """``u_open`` of a caster, by the volume pass's rule (``ShadowVolumePass.uses_open_rule``)."""
         if not gcaster.closed:
             return {"u_open": 1}
+        if self.light.is_directional:  # a light at infinity is outside every caster
+            return {"u_open": 0}
         key = (id(gcaster), self.light_position())
         if key not in self._enclosure:
             c = gcaster.caster
@@ -180,9 +195,16 @@ class WedgeShadowPass(ShadowPass):
         finally:
             self._done(self.volume_fbo)
 
+    def light_radius(self) -> float:
+        """``u_radius`` of the wedge shaders: the sphere's (or spot's) radius in metres; for a directional
+        light sin(angular_radius), the radius of a sphere at unit distance seen in the same cone."""
+        if self.light.is_directional:
+            return math.sin(math.radians(float(self.light.angular_radius)))
+        return float(self.light.radius)
+
     def draw_wedges(self, camera: Camera) -> None:
         """Add every wedge fragment's coverage (and sample crossings)."""
-        radius = float(self.light.radius)
+        radius = self.light_radius()
         if radius <= 0.0:
             return
         self.input["position"].use(0)
@@ -203,7 +225,8 @@ class WedgeShadowPass(ShadowPass):
 
     def _may_contain(self, gcaster, eye, radius: float) -> bool:
         """Whether a wedge of ``gcaster`` may contain ``eye``: the eye sees the light sphere within twice the
-        caster's bounding sphere (generous; a wedge's points see its edge in front of the light)."""
+        caster's bounding sphere (generous; a wedge's points see its edge in front of the light). A
+        directional light: its cone of half-angle asin(``radius``) around −direction, the same test."""
         key = id(gcaster.caster.positions)
         if key not in self._spheres:
             p = np.asarray(gcaster.caster.positions, np.float64).reshape(-1, 3)
@@ -211,7 +234,11 @@ class WedgeShadowPass(ShadowPass):
             self._spheres[key] = (c, float(np.sqrt(((p - c) ** 2).sum(1).max())) if len(p) else 0.0)
         center, r_c = self._spheres[key]
         eye = np.asarray(eye, np.float64)
-        to_c, to_l = center - eye, np.asarray(self.light_position(), np.float64) - eye
+        to_c = center - eye
+        if self.light.is_directional:
+            to_l = np.asarray(self.light_homogeneous()[:3], np.float64)  # unit: a sphere of `radius` at 1 m
+        else:
+            to_l = np.asarray(self.light_position(), np.float64) - eye
         d_c, d_l = np.linalg.norm(to_c), np.linalg.norm(to_l)
         if d_c <= 2.0 * r_c or d_l <= radius:
             return True
@@ -222,7 +249,7 @@ class WedgeShadowPass(ShadowPass):
         samplers = {"u_position": self.input["position"], "u_coverage": self._buffers[0]}
         for i, texture in enumerate(self._buffers[1:]):
             samplers[f"u_counts{i}"] = texture
-        self.resolve(self.fbo, self._resolve_vao, {"u_light": self.light_position(), "u_falloff": self.falloff},
+        self.resolve(self.fbo, self._resolve_vao, {"u_light": self.light_homogeneous(), "u_falloff": self.falloff},
                      samplers=samplers)
 
     def read_coverage(self) -> np.ndarray:

@@ -25,9 +25,21 @@
 //    centre -> sample crosses p -> q, packed 3 signed base-256 digits per
 //    float channel (exact: integers < 2^24), 12 per RGBA32F target.
 // Everything adds (blending ONE, ONE): location 0 R = sum of -G / pi.
+//
+// A directional light (u_light.w = 0, the disc of angular radius theta
+// around the unit u_light.xyz) is seen from P in the cone of a sphere of
+// radius sin(theta) (u_radius) at P + u_light.xyz: n = u_light.xyz, D = 1,
+// the disc's radius on the plane tan(theta), all by the same formulas. What
+// differs: the light lies at infinity, so the edge is not clipped at z = D
+// (every part in front of P, z > eps max(z of the ends), counts) -- the
+// sphere's clip would drop the parts more than 1 m away. The coordinates a,
+// b are then the edge's angles from the axis in units of tan(theta): the
+// coverage depends on P only through the edge's position relative to P,
+// exactly (no distant proxy sphere).
 uniform sampler2D u_position;   // G-buffer RGBA32F: world xyz, a = covered
-uniform vec4 u_light;           // homogeneous light (common/light.glsl); xyz = the light centre, world metres
-uniform float u_radius;         // light radius, metres
+uniform vec4 u_light;           // homogeneous light (common/light.glsl); xyz = the light centre, world metres,
+                                // or the unit direction toward a directional light (w = 0)
+uniform float u_radius;         // light radius, metres; directional: sin(angular radius)
 
 in WEDGE { flat vec3 e0; flat vec3 e1; } w;
 
@@ -40,6 +52,9 @@ const float DIGIT[3] = float[3](1.0, 256.0, 65536.0);
 
 const float PI = 3.14159265358979;
 const float EPS = 1e-3;
+const float ENDLESS = 3.0e38;  // the far clip of a light at infinity
+
+#include "common/light.glsl"
 
 // A fragment whose edge hides nothing adds nothing: dropped (no blending).
 void nothing()
@@ -51,23 +66,29 @@ void main()
 {
     vec4 pw = texelFetch(u_position, ivec2(gl_FragCoord.xy), 0);
     vec3 P = pw.xyz;
-    vec3 toc = u_light.xyz - P;
+    vec3 toc = toward_light(u_light, P);  // directional: the unit direction, D = 1
     float D = length(toc);
     if (pw.a == 0.0 || D <= u_radius * 1.0001) {
         nothing();
         return;
     }
     vec3 n = toc / D;
-    // 2. clip the edge to eps D <= z <= D
+    // 2. clip the edge to eps D <= z <= D (directional: eps max(za, zb) <= z)
     vec3 A = w.e0, B = w.e1;
     float za = dot(A - P, n), zb = dot(B - P, n);
-    float lo = EPS * D;
+    bool endless = u_light.w == 0.0;
+    float far = endless ? ENDLESS : D;
+    float lo = EPS * (endless ? max(za, zb) : D);
+    if (lo <= 0.0) {  // directional: the whole edge behind P
+        nothing();
+        return;
+    }
     float s0 = 0.0, s1 = 1.0;
     float dz = zb - za;
     if (abs(dz) < 1e-12) {
-        if (za < lo || za > D) { nothing(); return; }
+        if (za < lo || za > far) { nothing(); return; }
     } else {
-        float t_lo = (lo - za) / dz, t_hi = (D - za) / dz;
+        float t_lo = (lo - za) / dz, t_hi = (far - za) / dz;
         s0 = max(s0, min(t_lo, t_hi));
         s1 = min(s1, max(t_lo, t_hi));
     }

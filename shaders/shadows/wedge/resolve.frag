@@ -10,7 +10,8 @@
 // samples: 0 wherever no sample is covered twice and w_c is 0 or 1, so the
 // analytic sum stands exactly where it is right).
 // Outputs: mask RG16F R = occluded (clamped to [0, 1]), G = strength where
-// R > 0; visibility R32F = 1 - R; background: mask 0, visibility 1.
+// R > 0 (strength 1 for a directional light: light_distance 0); visibility
+// R32F = 1 - R; background: mask 0, visibility 1.
 uniform sampler2D u_position;
 uniform sampler2D u_coverage;   // RG32F: R = C, G = w_c
 #if TARGETS > 0
@@ -22,10 +23,11 @@ uniform sampler2D u_counts1;
 #if TARGETS > 2
 uniform sampler2D u_counts2;
 #endif
-uniform vec3 u_light;
+uniform vec4 u_light;           // homogeneous light (common/light.glsl)
 uniform float u_falloff;
 
 #include "shadows/common/shadow_strength.glsl"
+#include "common/light.glsl"
 
 layout(location = 0) out vec2 out_mask;
 layout(location = 1) out float out_visibility;
@@ -74,6 +76,6 @@ void main()
     occluded += union_count / k - (hard + total / k);
 #endif
     occluded = clamp(occluded, 0.0, 1.0);
-    out_mask = vec2(occluded, occluded > 0.0 ? shadow_strength(distance(p.xyz, u_light), u_falloff) : 0.0);
+    out_mask = vec2(occluded, occluded > 0.0 ? shadow_strength(light_distance(u_light, p.xyz), u_falloff) : 0.0);
     out_visibility = 1.0 - occluded;
 }

@@ -26,13 +26,24 @@
 // GREATER: where the exit lies behind the point. The pass runs the second
 // draw only for casters whose wedges may contain the eye.
 //
+// A directional light (u_light.w = 0) of angular radius theta is, seen from
+// every point, the cone of half-angle theta around u_light.xyz: exactly the
+// cone in which a sphere of radius sin(theta) at unit distance is seen. The
+// planes below are written in homogeneous form (toward_light / from_light of
+// common/light.glsl: the light's centre minus a point for a light at a
+// position, the unit vector u_light.xyz at infinity) with u_radius = sin(theta)
+// (the pass sets it), so one code path gives both: the front/back planes through
+// the edge tangent to the cone, the side planes at the end points tangent
+// to it; at w = 1 every expression is the sphere's, unchanged.
+//
 // No wedge where it is undefined: an edge whose line passes through the
-// light sphere, an end inside the sphere, an edge along a light ray.
+// light sphere (directional: an edge direction within theta of the light's),
+// an end inside the sphere, an edge along a light ray.
 layout(triangles_adjacency) in;
 layout(triangle_strip, max_vertices = 54) out;  // 3 wedges x (4 + 4 + 3 + 3 + 4)
 
 uniform mat4 u_view_proj;   // world -> clip, infinite far plane
-uniform float u_radius;     // light sphere radius, metres (> 0)
+uniform float u_radius;     // light sphere radius, metres (> 0); directional: sin(angular radius)
 uniform int u_open;         // 0: closed caster rule, 1: open caster rule
 uniform int u_inside_pass;  // 0: every wedge; 1: only wedges containing the eye
 uniform vec3 u_eye;         // the camera, world metres
@@ -58,7 +69,7 @@ void quad(vec4 a, vec4 b, vec4 c, vec4 d) { put(a); put(b); put(d); put(c); EndP
 
 bool side_plane(vec3 e, vec3 t, out vec3 n, out vec3 a)
 {
-    a = e - u_light.xyz;
+    a = from_light(u_light, e);  // directional: -u_light.xyz, dist 1
     float dist = length(a);
     n = vec3(0.0);
     if (dist <= u_radius * MARGIN)
@@ -90,7 +101,7 @@ void wedge(vec3 e0, vec3 e1)
     if (len <= 0.0)
         return;
     d /= len;
-    vec3 m = u_light.xyz - e0;
+    vec3 m = toward_light(u_light, e0);  // directional: the unit direction toward the light
     m -= dot(m, d) * d;
     float h = length(m);
     if (h <= u_radius * MARGIN)
