@@ -76,7 +76,8 @@ def measure(scenes=DEFAULT_SCENES, size=(640, 360), frames: int = 9, angular_rad
                 camera = Camera.from_view(scene.views[0], size)
                 gbuffer.run(camera)
                 row = {"scene": name, "angular_radius": sun.angular_radius}
-                passes = {label: WedgeShadowPass(ctx, gpu, gbuffer.resources, dataclasses.replace(light, shadow="wedge"))
+                passes = {label: WedgeShadowPass(ctx, gpu, gbuffer.resources,
+                                                 dataclasses.replace(light, shadow="wedge"))
                           for label, light in (("sphere", sphere), ("directional", sun))}
                 try:
                     for shadow in passes.values():  # warm-up: shader compilation, first uploads
