@@ -179,8 +179,8 @@ def test_light_types():
 
 
 # --- Against PCSS: the bar of issue 19, "wedge ahead of pcss on penumbra MAE" --------------------------------------
-# Enabled by itself once PCSSPass takes directional lights (the `pcss` directional path is another branch's work).
-# Measured on a trial merge with that branch: wedge / pcss penumbra MAE 0.0018 / 0.0088, 0.0034 / 0.0206,
+# Runs wherever PCSSPass takes directional lights (the `pcss` directional path is another branch's work, now on
+# main; skipped on this branch's base). Measured on a trial merge with it: wedge / pcss penumbra MAE 0.0018 / 0.0088, 0.0034 / 0.0206,
 # 0.0045 / 0.0166, 0.0096 / 0.0440 (CASES in order).
 
 
