@@ -53,9 +53,8 @@ volume pass.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-
 import math
+from collections.abc import Mapping
 
 import moderngl
 import numpy as np
