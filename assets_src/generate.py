@@ -82,8 +82,8 @@ REFLECTIONS_TARGET = [-0.3, 0.3, -1.5]
 
 KEY_POSITION = [-3.2, 2.2, 1.4]  # point light, front-left, low: long hard shadows
 LAMP_POSITION = [0.4, 2.6, -0.2]  # sphere light above the knot: a wide penumbra on the floor
-SPOT_POSITION = [3.4, 2.8, 1.2]  # spot high in the front-right corner, aimed past the pillar at the door
-SPOT_TARGET = [1.2, 0.9, -2.95]  # on the back wall, so that the pillar stands in the middle of the cone
+SPOT_POSITION = [3.4, 2.8, 1.2]  # spot high in the front-right corner, aimed at the pillar
+SPOT_TARGET = [1.9, 1.0, -1.6]  # the pillar's middle: its shadow falls on the back wall, in the cone
 
 SUN_ELEVATION_DEG = 35.0
 SUN_U = 0.625  # longitude of the sun in the equirect map (u = 0.625: between -Z and +X)
@@ -939,8 +939,8 @@ def scene_document(sculpture_centroid: np.ndarray) -> dict:
             "name": "lamp", "type": "sphere", "position": LAMP_POSITION, "color": [1.0, 0.8, 0.6],
             "intensity": 30.0, "radius": 0.15, "shadow": "soft", "particles": 256,
         },
-        # A spot in the front-right corner, aimed through the pillar at the back wall: the pillar's shadow runs
-        # up the back wall beside the door (the view "door"), inside a cone with a soft edge.
+        # A spot high in the front-right corner, aimed at the pillar: the pillar's shadow runs up the back
+        # wall beside the door (the view "door"), inside a cone whose edge is soft.
         {
             "name": "spot", "type": "spot", "position": SPOT_POSITION,
             "direction": [round(t - p, 4) for p, t in zip(SPOT_POSITION, SPOT_TARGET)],

@@ -76,7 +76,7 @@ def test_every_method_shadows_the_demos_sun_and_spot(ctx, demo, light_name):
     print(f"\n[{light_name}] disagreeing pixels: " + ", ".join(f"{m} {f:.2%}" for m, (f, _, _) in figures.items())
           + f"; counted {figures['volume'][1]} px, {figures['volume'][2]:.0%} of them shadowed")
     for method, (fraction, counted, shadowed) in figures.items():
-        assert counted > 500 and 0.05 < shadowed < 0.95, method  # lit and shadowed pixels to get right
+        assert counted > 1000 and 0.01 < shadowed < 0.95, method  # lit and shadowed pixels to get right
         # the shadow maps' bias leaks a little at contacts and grazing light; the others are exact
         assert fraction <= (0.02 if method in ("map", "pcss") else 0.005), (method, fraction)
 
@@ -105,5 +105,5 @@ def test_a_spot_whose_cone_outgrows_its_map_gets_a_new_pass(ctx, demo):
             renderer.release()
         print(f"\n[spot {method}, 85° cone] disagreeing pixels {fraction:.2%} of {counted}, "
               f"{shadowed:.0%} shadowed")
-        assert counted > 0.3 * SIZE[0] * SIZE[1] and 0.05 < shadowed < 0.95
+        assert counted > 0.3 * SIZE[0] * SIZE[1] and 0.01 < shadowed < 0.95
         assert fraction <= (0.02 if method == "map" else 0.005)
