@@ -95,6 +95,7 @@ from runtime.gl.uniforms import set_uniforms
 from runtime.gpu_scene import GpuScene
 from runtime.passes.shadows.base import DEFAULT_FALLOFF, ShadowPass
 from runtime.passes.shadows.map import LIGHT_RELATIVE_VERTEX, default_near
+from runtime.passes.shadows.planar import light_basis
 from runtime.passes.shadows.volume import default_bias
 from runtime.scene import Light
 
@@ -202,7 +203,7 @@ class IrregularZBufferPass(ShadowPass):
     def light_axes(self) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
         """A directional light's frame: (u, v, direction), orthonormal unit 3-tuples (direction = the
         way the light travels; u, v span the grid's plane; :func:`_frame`)."""
-        return _frame(self.light.normalized().direction)
+        return _frame(self.light)
 
     def _ortho_uniforms(self) -> dict:
         u, v, _ = self.light_axes()
@@ -212,7 +213,7 @@ class IrregularZBufferPass(ShadowPass):
         """The spot face's basis (faces.glsl): A = the spot's direction, U, V perpendicular / tan(outer cone)."""
         if self.screen != "spot":
             return {}
-        u, v, a = _frame(self.light.normalized().direction)
+        u, v, a = _frame(self.light)
         k = 1.0 / math.tan(math.radians(self.light.outer_cone))
         return {"u_spot_axes": np.array([a, np.multiply(u, k), np.multiply(v, k)], np.float32)}
 
@@ -326,13 +327,7 @@ def default_screen(light: Light) -> str:
     return "cube"
 
 
-def _frame(direction) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
-    """(u, v, d): an orthonormal frame around the unit ``direction`` d (3,): u = normalize(X x d), or
-    normalize(Z x d) when d is within ~26 degrees of the Y axis; v = d x u."""
-    d = np.asarray(direction, np.float64)
-    d = d / np.linalg.norm(d)
-    helper = np.array([1.0, 0.0, 0.0]) if abs(d[1]) < 0.9 else np.array([0.0, 0.0, 1.0])
-    u = np.cross(helper, d)
-    u /= np.linalg.norm(u)
-    v = np.cross(d, u)
-    return tuple(map(float, u)), tuple(map(float, v / np.linalg.norm(v))), tuple(map(float, d))
+def _frame(light: Light) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+    """(u, v, d): the orthonormal frame of the shadow maps' :func:`~runtime.passes.shadows.planar.light_basis`
+    around the light's unit direction d, as uniform values (v = d x u)."""
+    return tuple(tuple(float(c) for c in row) for row in light_basis(light.direction))
