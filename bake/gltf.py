@@ -27,6 +27,8 @@ import numpy as np
 
 from bake import images
 from bake.deps import require
+from bake.scene_records import (CasterSpec, ImportedScene, MaterialSpec, ObjectSpec, default_caster, is_closed,
+                                 safe_name, unique_name)
 from penumbra_core.errors import PenumbraError
 from penumbra_core import schema
 from penumbra_core.records import Light, Material, View
@@ -375,39 +377,6 @@ def scale_normal_map(pixels: np.ndarray, scale: float) -> np.ndarray:
 # Scene import
 
 
-#: Default caster rule (no caster information): closed meshes whose world bounding box has at least
-#: this diagonal cast shadow volumes (docs/scene-format.md, "Default casters").
-CASTER_MIN_DIAGONAL = 0.1  # metres
-#: ... at full detail up to this many triangles; above, at a quarter of them but never fewer than this.
-CASTER_FULL_DETAIL = 1000
-
-
-def default_caster(positions_world: np.ndarray, faces: np.ndarray):
-    """The :class:`~bake.manifest.CasterSpec` the default rule gives a mesh, or None (does not cast)."""
-    from bake.manifest import CasterSpec
-
-    if len(faces) == 0:
-        return None
-    diagonal = float(np.linalg.norm(positions_world.max(axis=0) - positions_world.min(axis=0)))
-    if diagonal < CASTER_MIN_DIAGONAL or not is_closed(positions_world, faces):
-        return None
-    if len(faces) <= CASTER_FULL_DETAIL:
-        return CasterSpec(lod_fraction=1.0, lod_triangles=None, center=None)
-    return CasterSpec(lod_fraction=None, lod_triangles=max(CASTER_FULL_DETAIL, len(faces) // 4), center=None)
-
-
-def is_closed(positions: np.ndarray, faces: np.ndarray) -> bool:
-    """Every edge, after welding vertices at equal float32 positions, is shared by exactly two triangles."""
-    _, weld = np.unique(positions.astype(np.float32), axis=0, return_inverse=True)
-    tri = weld.reshape(-1)[faces]
-    tri = tri[(tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 0] != tri[:, 2])]
-    if len(tri) == 0:
-        return False
-    edges = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1)
-    _, counts = np.unique(edges, axis=0, return_counts=True)
-    return bool(np.all(counts == 2))
-
-
 def node_matrix(node) -> np.ndarray:
     """A node's local 4×4 matrix (float64, row-major): ``matrix`` or T · R · S."""
     if node.matrix is not None and len(node.matrix) == 16 and list(node.matrix) != _IDENTITY16:
@@ -428,33 +397,6 @@ def node_matrix(node) -> np.ndarray:
 
 
 _IDENTITY16 = [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0]
-
-
-def safe_name(text: str | None, fallback: str) -> str:
-    name = "".join(c if c.isalnum() or c in "_-." else "_" for c in (text or "").strip())
-    return name or fallback
-
-
-def _unique(name: str, taken: set[str]) -> str:
-    candidate, n = name, 2
-    while candidate in taken:
-        candidate, n = f"{name}-{n}", n + 1
-    taken.add(candidate)
-    return candidate
-
-
-@dataclass
-class ImportedScene:
-    """What an importer (glTF or OBJ/MTL) gives the manifest."""
-
-    source: Path
-    name: str
-    materials: dict = field(default_factory=dict)  # name → MaterialSpec
-    objects: list = field(default_factory=list)  # ObjectSpec (caster None)
-    default_casters: dict = field(default_factory=dict)  # object name → CasterSpec | None (the default rule)
-    lights: list = field(default_factory=list)
-    views: list = field(default_factory=list)
-    warnings: list = field(default_factory=list)
 
 
 def _texture_info(doc: GltfDocument, info, where: str, normal_scale=None) -> tuple["TextureRef", int, dict | None]:
@@ -486,8 +428,6 @@ def _texture_info(doc: GltfDocument, info, where: str, normal_scale=None) -> tup
 
 def import_gltf(path: Path, root: Path | None = None) -> ImportedScene:
     """Import a glTF/GLB file (see the module docstring); raises :class:`GltfError`."""
-    from bake.manifest import MaterialSpec, ObjectSpec
-
     path = Path(path).resolve()
     root = Path(root).resolve() if root is not None else path.parent
     doc = GltfDocument(path, root)
@@ -510,7 +450,7 @@ def import_gltf(path: Path, root: Path | None = None) -> ImportedScene:
     texcoord_notes: list[str] = []
     for index, material in enumerate(model.materials or []):
         where = f"materials[{index}]"
-        name = _unique(safe_name(material.name, f"material{index}"), material_names)
+        name = unique_name(safe_name(material.name, f"material{index}"), material_names)
         pbr = material.pbrMetallicRoughness
         factor = list(pbr.baseColorFactor) if pbr is not None and pbr.baseColorFactor is not None else [1.0] * 4
         metallic = 1.0 if pbr is None or pbr.metallicFactor is None else float(pbr.metallicFactor)
@@ -605,7 +545,7 @@ def import_gltf(path: Path, root: Path | None = None) -> ImportedScene:
                     skipped.setdefault("morph targets", []).append(pwhere)
                 if primitive.material is None:
                     if None not in materials:
-                        default = _unique("gltf_default", material_names)
+                        default = unique_name("gltf_default", material_names)
                         scene.materials[default] = MaterialSpec(
                             material=Material(name=default, base_color=(1.0, 1.0, 1.0), metallic=1.0, roughness=1.0),
                             maps={})
@@ -618,7 +558,7 @@ def import_gltf(path: Path, root: Path | None = None) -> ImportedScene:
                 if geometry.uvs is None and scene.materials[material_name].maps:
                     raise doc.error(f"{pwhere}.attributes", f"has no TEXCOORD_{texcoord}, which its material's "
                                                             f"textures need")
-                name = _unique(node_name if len(primitives) == 1 else f"{node_name}.{p}", object_names)
+                name = unique_name(node_name if len(primitives) == 1 else f"{node_name}.{p}", object_names)
                 obj = ObjectSpec(
                     name=name, mesh=path, material=material_name,
                     position=tuple(float(v) for v in world[:3, 3]), rotation=(0.0, 0.0, 0.0), scale=(1.0, 1.0, 1.0),
@@ -657,7 +597,7 @@ def import_gltf(path: Path, root: Path | None = None) -> ImportedScene:
 
 
 def _view(camera, index: int, world: np.ndarray, node_name: str, names: set[str], warn, path: Path) -> View:
-    name = _unique(safe_name(camera.name, node_name), names)
+    name = unique_name(safe_name(camera.name, node_name), names)
     eye = world[:3, 3]
     forward = -world[:3, 2] / max(np.linalg.norm(world[:3, 2]), 1e-300)
     up = world[:3, 1] / max(np.linalg.norm(world[:3, 1]), 1e-300)
@@ -685,7 +625,7 @@ def _light(spec: dict, index: int, world: np.ndarray, node_name: str, names: set
     ``color · intensity``; spot cone angles are radians in glTF, degrees here.
     """
     kind = spec.get("type")
-    name = _unique(safe_name(spec.get("name"), node_name), names)
+    name = unique_name(safe_name(spec.get("name"), node_name), names)
     where = f"extensions.KHR_lights_punctual.lights[{index}] ({name})"
     if kind not in ("point", "spot", "directional"):
         warn(f"{path}: {where} has unknown type {kind!r}: not imported")

@@ -23,6 +23,8 @@ from pathlib import Path
 
 from penumbra_core import schema
 from penumbra_core.errors import PenumbraError
+from bake.scene_import import IMPORT_SUFFIXES, ManifestImport, file_scene
+from bake.scene_records import CasterSpec, MaterialSpec, ObjectSpec
 from penumbra_core.records import TEXTURE_SLOTS, Light, Material, View
 from penumbra_core.render_settings import (IBL_MANIFEST_KEYS, SSR_MANIFEST_KEYS, IBLSpecularSettings, RenderSettings,
                                            SSRSettings, ibl_problem, ssr_problem)
@@ -34,44 +36,6 @@ TEXTURE_SUFFIXES = (".png", ".jpg", ".jpeg", ".exr", ".tif", ".tiff")
 
 class ManifestError(PenumbraError):
     """A scene manifest that cannot be baked; the message is one line."""
-
-
-@dataclass(frozen=True)
-class MaterialSpec:
-    """A material as the manifest gives it: its scalars, and the source file of each map.
-
-    ``material`` has no texture keys yet (the pack names them when it stores
-    the textures); ``maps`` is slot name → absolute path of the texture file.
-    """
-
-    material: Material
-    maps: dict[str, Path]
-
-    @property
-    def name(self) -> str:
-        return self.material.name
-
-
-@dataclass(frozen=True)
-class CasterSpec:
-    lod_fraction: float | None  # exactly one of fraction / triangles is set
-    lod_triangles: int | None
-    center: tuple[float, float, float] | None  # None means "auto" (bounding-box centre)
-
-
-@dataclass(frozen=True)
-class ObjectSpec:
-    name: str
-    mesh: Path  # absolute
-    material: str
-    position: tuple[float, float, float]
-    rotation: tuple[float, float, float]  # Euler XYZ, degrees
-    scale: tuple[float, float, float]
-    caster: CasterSpec | None
-    # Imported objects (bake/scene_import.py): the object-to-world matrix (16 floats, row-major; it
-    # replaces position/rotation/scale) and the part of ``mesh`` (a glTF primitive, an OBJ material group).
-    matrix: tuple[float, ...] | None = None
-    part: object | None = None
 
 
 @dataclass(frozen=True)
@@ -235,9 +199,12 @@ def load_manifest(path: str | Path) -> Manifest:
     ``path`` may name the ``scene.toml`` or the source folder that holds it.
     """
     path = Path(path)
-    if path.suffix.lower() in (".gltf", ".glb", ".obj") and path.is_file():  # `penumbra bake model.glb`
-        from bake.scene_import import manifest_from_file
-        return manifest_from_file(path)
+    if path.suffix.lower() in IMPORT_SUFFIXES and path.is_file():  # `penumbra bake model.glb`
+        imported = file_scene(path)
+        return Manifest(path=imported.source, root=imported.source.parent, name=imported.name, environment=None,
+                        materials=dict(imported.materials), objects=tuple(imported.objects),
+                        lights=tuple(imported.lights), views=tuple(imported.views),
+                        warnings=tuple(imported.warnings))
     if path.is_dir():
         path = path / "scene.toml"
     if not path.is_file():
@@ -254,8 +221,7 @@ def load_manifest(path: str | Path) -> Manifest:
     top = _Reader(path, document, "")
     imported = None
     if isinstance(document.get("scene"), str):  # scene = "model.glb": bake/scene_import.py
-        from bake.scene_import import ManifestImport
-        imported = ManifestImport(top, root)
+        imported = ManifestImport(top, root, _caster)
         name = imported.name
     else:
         scene = top.child("scene", top.table_of("scene", required=True))

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bake.gltf import ImportedScene, _unique, safe_name
+from bake.scene_records import ImportedScene, MaterialSpec, ObjectSpec, default_caster, safe_name, unique_name
 from penumbra_core.errors import PenumbraError
 from penumbra_core.records import Material
 
@@ -287,8 +287,6 @@ def _material(name: str, statements: dict, mtl: Path, warn) -> tuple[Material, d
 
 def import_obj(path: Path, root: Path | None = None) -> ImportedScene:
     """An OBJ and its ``mtllib`` materials (see the module docstring); raises :class:`ObjError`."""
-    from bake.gltf import default_caster
-    from bake.manifest import MaterialSpec, ObjectSpec
 
     path = Path(path).resolve()
     root = Path(root).resolve() if root is not None else path.parent
@@ -317,12 +315,12 @@ def import_obj(path: Path, root: Path | None = None) -> ImportedScene:
                 scene.warnings.append(f"{path}: usemtl {usemtl}: no such material in "
                                       f"{', '.join(mtllibs) or 'any mtllib'}: the default material")
             if default_name is None:
-                default_name = _unique("obj_default", material_names)
+                default_name = unique_name("obj_default", material_names)
                 scene.materials[default_name] = MaterialSpec(material=Material(name=default_name), maps={})
             by_usemtl[usemtl] = default_name
             continue
         mtl, statements = mtl_statements[usemtl]
-        name = _unique(safe_name(usemtl, "material"), material_names)
+        name = unique_name(safe_name(usemtl, "material"), material_names)
         material, maps = _material(name, statements, mtl, scene.warnings.append)
         scene.materials[name] = MaterialSpec(material=material, maps=maps)
         by_usemtl[usemtl] = name
@@ -330,7 +328,7 @@ def import_obj(path: Path, root: Path | None = None) -> ImportedScene:
     for usemtl, corners in groups.items():
         material = by_usemtl[usemtl]
         stem = safe_name(path.stem, "mesh")
-        name = _unique(f"{stem}.{safe_name(usemtl, 'default')}" if several else stem, object_names)
+        name = unique_name(f"{stem}.{safe_name(usemtl, 'default')}" if several else stem, object_names)
         part = ObjPart(file=path, material=usemtl, inputs=tuple(mtl_files))
         geometry = _split(positions, uvs, corners)
         scene.objects.append(ObjectSpec(name=name, mesh=path, material=material, position=(0.0, 0.0, 0.0),

@@ -1,7 +1,7 @@
 """Scenes from other formats: a glTF/GLB or an OBJ (with MTL) baked directly, or named by a manifest.
 
 ``penumbra bake model.glb`` (or ``.gltf``, ``.obj``) bakes the file alone:
-:func:`manifest_from_file`. A manifest with a top-level ``scene = "model.glb"``
+:func:`file_scene`. A manifest with a top-level ``scene = "model.glb"``
 imports it and adds only what the file cannot say (:class:`ManifestImport`):
 
 - ``[casters]``: ``auto = true|false`` (the default caster rule for objects not named, default true),
@@ -10,7 +10,9 @@ imports it and adds only what the file cannot say (:class:`ManifestImport`):
 - ``[environment]``, ``[render]``, extra ``[materials.*]``, ``[[objects]]``, ``[[lights]]``, ``[[views]]``
   as in any manifest (their names must not clash with imported ones).
 
-docs/scene-format.md, "Imported scenes", documents all of it.
+docs/scene-format.md, "Imported scenes", documents all of it. The manifest
+(bake/manifest.py) imports this module; this module imports the format
+readers, which import only bake/scene_records.py: no circle.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ IMPORT_SUFFIXES = (".gltf", ".glb", ".obj")
 
 
 def import_scene(path: Path, root: Path):
-    """The :class:`~bake.gltf.ImportedScene` of a glTF/GLB or OBJ file."""
+    """The :class:`~bake.scene_records.ImportedScene` of a glTF/GLB or OBJ file."""
     if path.suffix.lower() == ".obj":
         from bake.obj_mtl import import_obj
 
@@ -39,25 +41,27 @@ def _with_default_casters(imported, auto: bool = True) -> list:
             for obj in imported.objects]
 
 
-def manifest_from_file(path: Path):
-    """The manifest of a glTF/GLB/OBJ baked on its own (``penumbra bake model.glb``)."""
-    from bake.manifest import Manifest
-
+def file_scene(path: Path) -> tuple:
+    """A glTF/GLB/OBJ baked on its own (``penumbra bake model.glb``): (the imported scene with its
+    objects given their default casters, the warnings), for :func:`bake.manifest.load_manifest`."""
     path = Path(path).resolve()
     imported = import_scene(path, path.parent)
     warnings = list(imported.warnings)
     if not imported.lights:
-        warnings.append(f"{path}: no lights (KHR_lights_punctual point or spot): the scene is lit by its "
-                        f"environment only; add [[lights]] in a manifest with scene = \"{path.name}\"")
-    return Manifest(path=path, root=path.parent, name=imported.name, environment=None,
-                    materials=dict(imported.materials), objects=tuple(_with_default_casters(imported)),
-                    lights=tuple(imported.lights), views=tuple(imported.views), warnings=tuple(warnings))
+        warnings.append(f"{path}: no lights (KHR_lights_punctual point, spot or directional): the scene is lit by "
+                        f"its environment only; add [[lights]] in a manifest with scene = \"{path.name}\"")
+    return replace(imported, objects=_with_default_casters(imported), warnings=warnings)
 
 
 class ManifestImport:
-    """The import a manifest names with ``scene = "model.glb"``; reads ``scene``, ``name``, ``casters``, ``shadows``."""
+    """The import a manifest names with ``scene = "model.glb"``; reads ``scene``, ``name``, ``casters``, ``shadows``.
 
-    def __init__(self, top, root: Path):
+    ``top`` is the manifest's reader of the top-level table and ``parse_caster`` its parser of a caster
+    table (a reader -> CasterSpec): this module reads the manifest's tables through them and never
+    imports the manifest module.
+    """
+
+    def __init__(self, top, root: Path, parse_caster):
         file = top.path("scene", root, IMPORT_SUFFIXES, required=True)
         self.imported = import_scene(file, root)
         self.file = file
@@ -67,6 +71,7 @@ class ManifestImport:
             raise top.error("name", f"{self.name!r}: use letters, digits, '_', '-' or '.' only")
         self.casters = top.table_of("casters")
         self.shadows = top.table_of("shadows")
+        self.parse_caster = parse_caster
 
     @property
     def warnings(self) -> tuple[str, ...]:
@@ -74,8 +79,6 @@ class ManifestImport:
 
     def merge(self, materials: dict, objects: tuple, lights: tuple, views: tuple):
         """Imported records first, then the manifest's own; caster and shadow settings applied."""
-        from bake.manifest import _caster
-
         top, imported = self.top, self.imported
         merged_materials = dict(imported.materials)
         for name, spec in materials.items():
@@ -99,7 +102,7 @@ class ManifestImport:
                 if value is False:
                     overrides[key] = None
                 elif isinstance(value, dict):
-                    overrides[key] = _caster(casters.child(key, value))
+                    overrides[key] = self.parse_caster(casters.child(key, value))
                 else:
                     raise casters.error(key, f"must be a caster table {{ lod = … }} or false, got {value!r}")
             casters.finish()
