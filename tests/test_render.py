@@ -226,9 +226,9 @@ def test_render_explicit_camera(demo_pack, tmp_path):
 
 
 @pytest.mark.parametrize("args, expected", [
-    (["--shadow", "sun=map"], "--shadow sun=map: no light named 'sun' (lights: key, lamp)"),
+    (["--shadow", "moon=map"], "--shadow moon=map: no light named 'moon' (lights: key, lamp, spot, sun)"),
     (["--shadow", "key=raytraced"], "--shadow key=raytraced: unknown method 'raytraced'"),
-    (["--aov", "visibility:sun"], "--aov visibility:sun: unknown AOV"),
+    (["--aov", "visibility:moon"], "--aov visibility:moon: unknown AOV"),
     (["--view", "attic"], "--view attic: no such view"),
 ])
 def test_render_errors_are_one_line(demo_pack, tmp_path, args, expected):
@@ -344,12 +344,13 @@ def test_each_settings_option_changes_its_aov(demo_pack, tmp_path, option, aov):
 
 
 @pytest.mark.parametrize("args, expected", [
-    (["--light", "sun=0,1,0"], "--light sun=0,1,0: no light named 'sun' (lights: key, lamp)"),
+    (["--light", "moon=0,1,0"], "--light moon=0,1,0: no light named 'moon' (lights: key, lamp, spot, sun)"),
+    (["--light", "sun=0,1,0"], "--light sun=0,1,0: 'sun' is a directional light, which has no position"),
     (["--light", "key=1,2"], "--light: key=: expected X,Y,Z"),
     (["--light", "key"], "--light: expected NAME=X,Y,Z"),
     (["--light-intensity", "key=-3"], "--light-intensity: key=-3: an intensity must be"),
     (["--light-intensity", "key=bright"], "--light-intensity: expected NAME=an intensity"),
-    (["--light-intensity", "sun=3"], "--light-intensity sun=3: no light named 'sun'"),
+    (["--light-intensity", "moon=3"], "--light-intensity moon=3: no light named 'moon'"),
     (["--light-radius", "lamp=0"], "--light-radius lamp=0: a sphere light needs radius > 0"),
     (["--ibl", "maybe"], "--ibl: expected on or off, got 'maybe'"),
     (["--bloom", "1"], "--bloom: expected on or off, got '1'"),
