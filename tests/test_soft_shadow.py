@@ -162,11 +162,11 @@ AHEAD_OF_BLUR = ["box_over_plane", "two_overlapping", "thin_pole", "far_above", 
 #: fallback taps turned per pixel, no pair limit.
 OLD_FALLBACK = {"fallback_disk": "screen", "fallback_taps": 16, "fallback_rotate": True}
 BEFORE_SETTINGS = {"center_mode": "shadow", "pair_limit": 0.0, **OLD_FALLBACK}
-#: soft's penumbra MAE with BEFORE_SETTINGS (the demo re-measured on its scene of issue 11: the lamp above the
+#: soft's penumbra MAE with BEFORE_SETTINGS (the demo re-measured on its scene of issue 19: the lamp above the
 #: knot): the fixed method is no worse on any scene.
 BEFORE_FIXES = {"box_over_plane": 0.0247, "two_overlapping": 0.0409, "thin_pole": 0.0472, "far_above": 0.0361,
                 "large_light": 0.0426, "knot": 0.1031, "large_light_close": 0.0784, "far_below": 0.0360,
-                "demo main": 0.0801, "demo sculpture": 0.0974}
+                "demo main": 0.0798, "demo sculpture": 0.0965}
 
 
 @pytest.mark.parametrize("label", AHEAD_OF_BLUR)
@@ -452,7 +452,8 @@ def test_bench_configurations_include_soft_and_pcss(demo_scene):
     names = [c["name"] for c in configurations(demo_scene)]
     assert "lamp=soft" in names and "lamp=pcss" in names
     soft = next(c for c in configurations(demo_scene) if c["name"] == "lamp=soft")
-    assert soft["shadows"] == {"lamp": "soft", "key": "none"} and soft["soft_light"] == "lamp"
+    assert soft["shadows"] == {"lamp": "soft", "key": "none", "spot": "none", "sun": "none"}
+    assert soft["soft_light"] == "lamp"
 
 
 def test_soft_sub_steps_are_timed_on_their_own(ctx):

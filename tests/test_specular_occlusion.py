@@ -96,7 +96,9 @@ def test_reference_takes_out_the_lobe_below_the_geometric_surface():
 def demo_figures(ctx, demo_pack):
     with open_pack(demo_pack) as pack:
         scene = load_scene(pack)
-    environment = Environment(scene.environment.skybox.astype(np.float32))
+    # what the lighting integrates: the remainder once the sky's sun is a light of its own (mip 0 of the
+    # specular cubes, roughness 0), not the skybox that still shows the sun
+    environment = Environment(scene.environment.specular[0].astype(np.float32))
     figures = {}
     for view, name in (("door", "door"), ("curtain", "curtain")):
         renderer = Renderer(ctx, scene, SIZE, ssr=SSRSettings(enabled=False))
@@ -139,8 +141,8 @@ def test_horizon_fading_would_change_nothing_on_the_demo(demo_figures):
 
 
 def test_the_curtains_folds_occlude_its_lobe(demo_figures):
-    """What is left: the folds (measured: 12 % of the lobe, +20 % bias against the occluded
-    reference, +6 % against the unoccluded one, which is the split sum's own)."""
+    """What is left: the folds (measured: 18 % of the lobe, +26 % bias against the occluded
+    reference, +3 % against the unoccluded one, which is the split sum's own)."""
     row = demo_figures["curtain"]
     assert row["kept"] < row["kept by the horizon"] - 0.05, row
     assert row["no fade"]["bias"] > row["split sum"]["bias"] + 0.05, row
