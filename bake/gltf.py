@@ -31,7 +31,7 @@ from bake.scene_records import (CasterSpec, ImportedScene, MaterialSpec, ObjectS
                                  safe_name, unique_name)
 from penumbra_core.errors import PenumbraError
 from penumbra_core import schema
-from penumbra_core.records import Light, Material, View
+from penumbra_core.records import ALPHA_MODES, BLEND_SHADOW_CUTOFF, Light, Material, View
 
 GLTF_SUFFIXES = (".gltf", ".glb")
 #: Extensions the import understands; any other one in ``extensionsUsed`` gets a warning line,
@@ -446,7 +446,6 @@ def import_gltf(path: Path, root: Path | None = None) -> ImportedScene:
     materials: dict[int | None, tuple[str, int, tuple | None]] = {}
     material_names: set[str] = set()
     unsupported_maps: list[str] = []
-    alpha: dict[str, list[str]] = {}
     texcoord_notes: list[str] = []
     for index, material in enumerate(model.materials or []):
         where = f"materials[{index}]"
@@ -488,9 +487,7 @@ def import_gltf(path: Path, root: Path | None = None) -> ImportedScene:
             unsupported_maps.append(f"{where}.emissiveTexture")
         if material.emissiveFactor is not None and any(float(v) != 0.0 for v in material.emissiveFactor):
             unsupported_maps.append(f"{where}.emissiveFactor")
-        mode = material.alphaMode or "OPAQUE"
-        if mode != "OPAQUE":
-            alpha.setdefault(mode, []).append(f"{where} ({name})")
+        alpha_fields = _alpha_fields(doc, material, factor, where)
         for extension in sorted(material.extensions or {}):
             if extension not in SUPPORTED_EXTENSIONS and extension not in (model.extensionsUsed or []):
                 warn(f"{path}: extension {extension} ({where}) is not supported: ignored")
@@ -499,15 +496,18 @@ def import_gltf(path: Path, root: Path | None = None) -> ImportedScene:
             raise doc.error(f"{where}.pbrMetallicRoughness.baseColorFactor", f"must be in [0, 1], got {factor}")
         scene.materials[name] = MaterialSpec(
             material=Material(name=name, base_color=base, metallic=min(max(metallic, 0.0), 1.0),
-                              roughness=min(max(roughness, 0.0), 1.0)),
+                              roughness=min(max(roughness, 0.0), 1.0), **alpha_fields),
             maps=maps)
         materials[index] = (name, texcoord, uv_transform)
     if unsupported_maps:
         warn(f"{path}: occlusion and emissive are not supported by the Penumbra runtime: dropped "
              f"{', '.join(unsupported_maps)}")
-    for mode, where_list in sorted(alpha.items()):
-        what = "alpha blending" if mode == "BLEND" else "alpha masking (alphaCutoff)"
-        warn(f"{path}: alphaMode {mode} is not supported ({what}): rendered opaque: {', '.join(where_list)}")
+    blended = [f"materials[{i}] ({scene.materials[materials[i][0]].name})"
+               for i in sorted(k for k in materials if k is not None)
+               if scene.materials[materials[i][0]].material.alpha_mode == "BLEND"]
+    if blended:
+        warn(f"{path}: alphaMode BLEND is approximated (dithered coverage in the G-buffer, shadows cut out at "
+             f"alpha {BLEND_SHADOW_CUTOFF:g}; docs/scene-format.md, \"Alpha\"): {', '.join(blended)}")
     if texcoord_notes:
         warn(f"{path}: texture coordinate sets other than 0: {', '.join(texcoord_notes)}; imported from that set")
 
@@ -594,6 +594,28 @@ def import_gltf(path: Path, root: Path | None = None) -> ImportedScene:
     if not scene.objects:
         raise doc.error("scenes" if model.scenes else "nodes", "the scene has no triangle meshes")
     return scene
+
+
+def _alpha_fields(doc: GltfDocument, material, factor: list, where: str) -> dict:
+    """The alpha fields of :class:`Material` for a glTF material: ``alphaMode`` (default OPAQUE),
+    ``alphaCutoff`` (default 0.5, only read for MASK, ≥ 0) and the base colour factor's alpha."""
+    mode = material.alphaMode or "OPAQUE"
+    if mode not in ALPHA_MODES:
+        raise doc.error(f"{where}.alphaMode", f"must be one of {', '.join(ALPHA_MODES)}, got {mode!r}")
+    fields = {"alpha_mode": mode}
+    if mode == "OPAQUE":
+        return fields  # glTF: the alpha is ignored
+    alpha = float(factor[3]) if len(factor) > 3 else 1.0
+    if not 0.0 <= alpha <= 1.0:
+        raise doc.error(f"{where}.pbrMetallicRoughness.baseColorFactor", f"must be in [0, 1], got {factor}")
+    fields["base_alpha"] = alpha
+    cutoff = material.alphaCutoff
+    if mode == "MASK":
+        cutoff = 0.5 if cutoff is None else float(cutoff)
+        if not (math.isfinite(cutoff) and cutoff >= 0.0):
+            raise doc.error(f"{where}.alphaCutoff", f"must be a number ≥ 0, got {material.alphaCutoff!r}")
+        fields["alpha_cutoff"] = cutoff
+    return fields
 
 
 def _view(camera, index: int, world: np.ndarray, node_name: str, names: set[str], warn, path: Path) -> View:

@@ -299,6 +299,9 @@ def _materials(top: _Reader, root: Path) -> dict[str, MaterialSpec]:
                 base_color=base_color,
                 metallic=mat.rule("metallic", fields["metallic"], Material.metallic),
                 roughness=mat.rule("roughness", fields["roughness"], Material.roughness),
+                alpha_mode=mat.rule("alpha_mode", fields["alpha_mode"], Material.alpha_mode),
+                alpha_cutoff=mat.rule("alpha_cutoff", fields["alpha_cutoff"], Material.alpha_cutoff),
+                base_alpha=mat.rule("base_alpha", fields["base_alpha"], Material.base_alpha),
             ),
             maps=maps,
         )

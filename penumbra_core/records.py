@@ -24,6 +24,11 @@ POSITIONAL_LIGHT_TYPES = ("point", "sphere", "spot")
 MAX_ANGULAR_RADIUS = 10.0
 #: The texture slots of a material, in the order the manifest documents them.
 TEXTURE_SLOTS = ("base_color_map", "metallic_roughness_map", "normal_map")
+#: A material's ``alpha_mode`` (glTF's ``alphaMode``): opaque, alpha-tested (cut out below
+#: ``alpha_cutoff``) or blended (the runtime's approximation: docs/scene-format.md, "Alpha").
+ALPHA_MODES = ("OPAQUE", "MASK", "BLEND")
+#: The cut-off a BLEND material's shadows are tested at (they are cut out, not blended: docs/hard-shadows.md).
+BLEND_SHADOW_CUTOFF = 0.5
 
 
 def _from_record(cls, record: dict, vectors: tuple[str, ...]):
@@ -156,6 +161,15 @@ class Material:
     section name, ``Scene.textures`` key) or ``None``: ``base_color_map`` sRGB
     RGBA8, ``metallic_roughness_map`` glTF packing (G rough, B metal),
     ``normal_map`` tangent space, +Y up (OpenGL).
+
+    Alpha (glTF ``alphaMode``): the coverage is ``base_alpha`` (the base colour
+    factor's alpha, [0, 1]) × the base colour map's alpha (level 0, bilinear).
+    ``alpha_mode`` is one of :data:`ALPHA_MODES`: ``"MASK"`` cuts out every
+    point whose coverage is below ``alpha_cutoff`` (≥ 0) in the G-buffer and in
+    the shadows that can take it; ``"BLEND"`` is drawn with stochastic
+    (ordered-dither) coverage in the G-buffer and cut out at
+    :data:`BLEND_SHADOW_CUTOFF` in the shadows. The three fields are left out of
+    :meth:`record` at their defaults, so an opaque material's record is unchanged.
     """
 
     name: str
@@ -165,15 +179,34 @@ class Material:
     base_color_map: str | None = None
     metallic_roughness_map: str | None = None
     normal_map: str | None = None
+    alpha_mode: str = "OPAQUE"
+    alpha_cutoff: float = 0.5
+    base_alpha: float = 1.0
+
+    @property
+    def alpha_tested(self) -> bool:
+        """Whether the material cuts out (``MASK``, or ``BLEND`` in the shadows)."""
+        return self.alpha_mode != "OPAQUE"
+
+    @property
+    def shadow_cutoff(self) -> float:
+        """The coverage below which a caster of this material lets light through (0: never)."""
+        if self.alpha_mode == "MASK":
+            return float(self.alpha_cutoff)
+        return BLEND_SHADOW_CUTOFF if self.alpha_mode == "BLEND" else 0.0
 
     def record(self) -> dict:
         """The pack's ``scene.materials[name]`` entry: the scalars, and the key of each map that is set.
 
-        The name is the entry's key, so it is left out; so are unset maps.
+        The name is the entry's key, so it is left out; so are unset maps and the alpha fields at
+        their defaults.
         """
         record = asdict(self)
         del record["name"]
-        return {key: value for key, value in record.items() if key not in TEXTURE_SLOTS or value is not None}
+        alpha_defaults = {"alpha_mode": "OPAQUE", "alpha_cutoff": 0.5, "base_alpha": 1.0}
+        return {key: value for key, value in record.items()
+                if (key not in TEXTURE_SLOTS or value is not None)
+                and not (key in alpha_defaults and value == alpha_defaults[key])}
 
     @classmethod
     def from_record(cls, name: str, record: dict) -> Material:

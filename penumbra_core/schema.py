@@ -401,6 +401,9 @@ MATERIAL = Record({
     "metallic": Number(0.0, 1.0),
     "roughness": Number(0.0, 1.0),
     **{slot: Optional(Text()) for slot in records.TEXTURE_SLOTS},
+    "alpha_mode": Text(records.ALPHA_MODES),
+    "alpha_cutoff": Number(0.0),
+    "base_alpha": Number(0.0, 1.0),
 })
 
 #: ``scale``: one number or three, none zero (the manifest allows the single number).

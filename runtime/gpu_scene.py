@@ -10,6 +10,12 @@ with row 0 at v = 1 (so glTF/OBJ uvs, v up, address them unflipped), mipmapped;
 base-colour maps are decoded from sRGB to linear float16 first, so filtering
 and mip averaging happen on linear values.
 
+Alpha-tested casters (:meth:`GpuScene.alpha_tested_casters`): a caster whose
+object's material is ``MASK`` or ``BLEND`` is cut out by the shadow methods that
+can take it (map, pcss, izb) by drawing its object's *render mesh* (positions
+and uvs, GL_TRIANGLES) with an alpha test instead of its caster triangles; those
+passes leave it out of their caster arrays (``caster_vaos(..., alpha_tested=False)``).
+
 Vertex arrays bind a program, so :meth:`GpuScene.mesh_vaos` /
 :meth:`GpuScene.caster_vaos` build them for a pass's program; the pass owns
 (and releases) what they return. :meth:`release` frees the buffers.
@@ -146,8 +152,38 @@ class GpuScene:
             for m in self.meshes
         ]
 
-    def caster_vaos(self, program: moderngl.Program) -> list[tuple[GpuCaster, moderngl.VertexArray]]:
-        """One vertex array per caster (``in_position`` + adjacency IBO) for ``program``."""
+    def caster_mesh(self, gcaster: GpuCaster) -> GpuMesh | None:
+        """The render mesh of ``gcaster``'s object when its material is alpha-tested, else None."""
+        name = gcaster.caster.object or gcaster.caster.name
+        for gmesh in self.meshes:
+            if gmesh.mesh.name == name:
+                return gmesh if gmesh.material.alpha_tested else None
+        return None
+
+    def alpha_tested_casters(self) -> list[GpuMesh]:
+        """The render meshes that stand in for the alpha-tested casters (:meth:`caster_mesh`), caster order."""
+        return [m for m in (self.caster_mesh(c) for c in self.casters) if m is not None]
+
+    def mesh_alpha(self, gmesh: GpuMesh) -> tuple[dict, moderngl.Texture | None]:
+        """The alpha-test uniforms of shaders/common/alpha_test.glsl for ``gmesh`` (cut-off
+        ``Material.shadow_cutoff``) and the texture whose alpha it reads (base colour map, or None)."""
+        m = gmesh.material
+        tex = self.textures.get(m.base_color_map) if m.base_color_map else None
+        return ({"u_has_alpha_map": int(tex is not None), "u_base_alpha": float(m.base_alpha),
+                 "u_alpha_cutoff": float(m.shadow_cutoff)}, tex)
+
+    def alpha_mesh_vaos(self, program: moderngl.Program) -> list[tuple[GpuMesh, moderngl.VertexArray]]:
+        """One vertex array per :meth:`alpha_tested_casters` mesh (``in_position``, ``in_uv``) for ``program``."""
+        return [
+            (m, self.ctx.vertex_array(program, [(m.vbo, MESH_FORMAT, *MESH_ATTRIBUTES)], index_buffer=m.ibo,
+                                      index_element_size=4, skip_errors=True))
+            for m in self.alpha_tested_casters()
+        ]
+
+    def caster_vaos(self, program: moderngl.Program, *,
+                    alpha_tested: bool = True) -> list[tuple[GpuCaster, moderngl.VertexArray]]:
+        """One vertex array per caster (``in_position`` + adjacency IBO) for ``program``;
+        ``alpha_tested=False`` leaves out the casters :meth:`caster_mesh` stands in for."""
         return [
             (
                 c,
@@ -157,6 +193,7 @@ class GpuScene:
                 ),
             )
             for c in self.casters
+            if alpha_tested or self.caster_mesh(c) is None
         ]
 
     def release(self) -> None:

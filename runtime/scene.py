@@ -55,6 +55,9 @@ class Caster:
     adjacency: np.ndarray
     center: np.ndarray
     open_edges: int = 0
+    #: The object (render mesh) this caster is made from; None: the one of the caster's own name.
+    #: Its material's alpha decides whether the shadows cut it out (runtime/gpu_scene.py).
+    object: str | None = None
 
     @property
     def triangles(self) -> np.ndarray:
@@ -171,7 +174,7 @@ def load_scene(pack) -> Scene:
                 adjacency = array(f"{group}/{entry['name']}/adjacency")
                 target.append(Caster(name=entry["name"], positions=array(f"{group}/{entry['name']}/positions"),
                                      adjacency=adjacency, center=np.asarray(entry["center"], dtype=np.float32),
-                                     open_edges=count_open_slots(adjacency)))
+                                     open_edges=count_open_slots(adjacency), object=entry.get("object")))
         lights = [Light.from_record(light) for light in record["lights"]]
         views = [View.from_record(view) for view in record["views"]]
         render = RenderSettings.from_record(record.get("render"))

@@ -14,6 +14,14 @@ Writes, all (W, H), declared in :data:`OUTPUTS` and exposed by name in
 - ``albedo``: RGBA16F linear base colour (maps decoded from sRGB);
 - ``material``: RGBA8, r metallic, g perceptual roughness.
 
+Alpha (``Material.alpha_mode``): a ``MASK`` material's fragments whose coverage
+(``base_alpha`` × the base colour map's alpha, level 0, bilinear) is below
+``alpha_cutoff`` are discarded (the pixel shows what is behind, or background);
+a ``BLEND`` material keeps a fragment where its coverage exceeds the 4×4 Bayer
+threshold of its pixel ((k + 0.5) / 16), so over every aligned 4×4 block the
+covered fraction is the coverage rounded to sixteenths: stochastic transparency
+(docs/scene-format.md, "Alpha").
+
 GL state set by :meth:`run`: depth test LESS with depth writes, no culling, no
 blending, stencil test and depth clamp off.
 """
@@ -30,6 +38,7 @@ from runtime.gpu_scene import GpuScene
 from runtime.frame import Output, RenderPass, create_textures, read_output
 from runtime.gl.uniforms import set_uniforms
 from runtime.shaderlib import load_program
+from penumbra_core.records import ALPHA_MODES
 
 #: The colour targets, in attachment order.
 TARGETS = (
@@ -106,7 +115,9 @@ class GBufferPass(RenderPass):
                 continue
             m = gmesh.material
             values = {"u_base_color": tuple(float(c) for c in m.base_color),
-                      "u_metallic": float(m.metallic), "u_roughness": float(m.roughness)}
+                      "u_metallic": float(m.metallic), "u_roughness": float(m.roughness),
+                      "u_alpha_mode": ALPHA_MODES.index(m.alpha_mode), "u_alpha_cutoff": float(m.alpha_cutoff),
+                      "u_base_alpha": float(m.base_alpha)}
             for flag, key, unit in (
                 ("u_has_base_color_map", m.base_color_map, 0),
                 ("u_has_mr_map", m.metallic_roughness_map, 1),

@@ -21,14 +21,32 @@ uniform int u_has_normal_map;
 uniform sampler2D u_base_color_map; // linear RGBA16F (decoded from sRGB at upload, runtime/gpu_scene.py)
 uniform sampler2D u_mr_map;         // glTF packing: g roughness, b metallic (linear)
 uniform sampler2D u_normal_map;     // tangent space, +Y up (OpenGL)
+// Alpha (docs/scene-format.md, "Alpha"): coverage = u_base_alpha x the base colour map's alpha at
+// level 0 (bilinear; the shadow passes test the same value). u_alpha_mode 0 OPAQUE, 1 MASK (cut out
+// below u_alpha_cutoff), 2 BLEND (ordered dither: kept where coverage > the 4x4 Bayer threshold).
+uniform int u_alpha_mode;
+uniform float u_alpha_cutoff;
+uniform float u_base_alpha;
 
 layout(location = 0) out vec4 out_position;
 layout(location = 1) out vec4 out_normal;
 layout(location = 2) out vec4 out_albedo;
 layout(location = 3) out vec4 out_material;
 
+const float BAYER4[16] = float[16](0.0, 8.0, 2.0, 10.0, 12.0, 4.0, 14.0, 6.0,
+                                   3.0, 11.0, 1.0, 9.0, 15.0, 7.0, 13.0, 5.0);
+
 void main()
 {
+    if (u_alpha_mode != 0) {
+        float coverage = u_base_alpha;
+        if (u_has_base_color_map != 0)
+            coverage *= textureLod(u_base_color_map, i.uv, 0.0).a;
+        ivec2 b = ivec2(gl_FragCoord.xy) & 3;
+        float threshold = u_alpha_mode == 1 ? u_alpha_cutoff : (BAYER4[b.y * 4 + b.x] + 0.5) / 16.0;
+        if (u_alpha_mode == 1 ? coverage < threshold : coverage <= threshold)
+            discard;
+    }
     vec3 n = normalize(i.normal);
     if (u_has_normal_map != 0) {
         vec3 t = normalize(i.tangent.xyz - n * dot(n, i.tangent.xyz));

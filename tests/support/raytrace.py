@@ -375,3 +375,48 @@ def soft_errors(visibility_render: np.ndarray, reference: np.ndarray, covered: n
     mae_a, rmse_a, _ = stats(covered)
     return dict(mae_penumbra=mae_p, rmse_penumbra=rmse_p, max_penumbra=max_p, mae_all=mae_a, rmse_all=rmse_a,
                 penumbra_pixels=int(region.sum()), covered=int(covered.sum()))
+
+
+# --- Alpha-tested casters: rays that pass through cut-out points ------------------------------------------------
+
+
+def bilinear_alpha(image: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """(N,) float64 alpha of an (H, W, 4) uint8 image (top row first) at uvs (N, 2), as the runtime
+    samples it for the alpha test: uploaded with row 0 at v = 1 (runtime/gpu_scene.py), level 0,
+    bilinear between texel centres, repeat wrap."""
+    h, w = image.shape[:2]
+    alpha = image[::-1, :, 3].astype(np.float64) / 255.0  # row j = GL texel row j (v up)
+    x = np.asarray(uv[:, 0], np.float64) * w - 0.5
+    y = np.asarray(uv[:, 1], np.float64) * h - 0.5
+    i0, j0 = np.floor(x).astype(np.int64), np.floor(y).astype(np.int64)
+    fx, fy = x - i0, y - j0
+    i0, i1, j0, j1 = i0 % w, (i0 + 1) % w, j0 % h, (j0 + 1) % h
+    return ((1 - fx) * (1 - fy) * alpha[j0, i0] + fx * (1 - fy) * alpha[j0, i1]
+            + (1 - fx) * fy * alpha[j1, i0] + fx * fy * alpha[j1, i1])
+
+
+def alpha_tested_visibility(position: np.ndarray, casters, alpha_meshes, light, eps: float) -> np.ndarray:
+    """(H, W) float64 1 lit / 0 shadowed toward ``light`` (see :func:`visibility`) where ``casters`` are
+    opaque and each of ``alpha_meshes`` — (positions (V, 3), uvs (V, 2), triangles (T, 3), cut(uv (N, 2))
+    -> (N,) bool) — lets a ray through at the points it cuts out: every hit (Embree, multiple hits) on
+    an alpha mesh gets its uv from the hit's barycentrics, and only hits not cut out block the ray."""
+    origins, dirs, dist, covered = _rays(position, light, eps)
+    lit = np.ones(len(origins), bool)
+    if len(origins):
+        if len(casters):
+            lit &= ~np.isfinite(first_hit(position, casters, light, eps)[covered])
+        for positions, uvs, triangles, cut in alpha_meshes:
+            mesh = trimesh.Trimesh(np.asarray(positions, np.float64), np.asarray(triangles, np.int64), process=False)
+            locations, ray_index, tri_index = RayMeshIntersector(mesh).intersects_location(
+                origins, dirs, multiple_hits=True)
+            if not len(ray_index):
+                continue
+            t = np.einsum("ij,ij->i", locations - origins[ray_index], dirs[ray_index])
+            corners = mesh.vertices[mesh.faces[tri_index]]
+            bary = trimesh.triangles.points_to_barycentric(corners, locations)
+            uv = np.einsum("nk,nkc->nc", bary, np.asarray(uvs, np.float64)[mesh.faces[tri_index]])
+            opaque = (t > 0.0) & (t < dist[ray_index]) & ~cut(uv)
+            lit[ray_index[opaque]] = False
+    out = np.ones(position.shape[:2])
+    out[covered] = lit.astype(np.float64)
+    return out

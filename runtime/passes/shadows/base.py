@@ -143,9 +143,17 @@ class GLObjects:
     def buffer(self, data: bytes | None = None, *, reserve: int = 0) -> moderngl.Buffer:
         return self.own(self.ctx.buffer(data, reserve=reserve))
 
-    def caster_vaos(self, gpu_scene: GpuScene, program: moderngl.Program) -> list:
-        """``gpu_scene.caster_vaos(program)``: one (GpuCaster, VertexArray) per caster, the arrays registered."""
-        vaos = gpu_scene.caster_vaos(program)
+    def caster_vaos(self, gpu_scene: GpuScene, program: moderngl.Program, *, alpha_tested: bool = True) -> list:
+        """``gpu_scene.caster_vaos(program, alpha_tested=...)``: one (GpuCaster, VertexArray) per caster,
+        the arrays registered."""
+        vaos = gpu_scene.caster_vaos(program, alpha_tested=alpha_tested)
+        for _, vao in vaos:
+            self.own(vao)
+        return vaos
+
+    def alpha_mesh_vaos(self, gpu_scene: GpuScene, program: moderngl.Program) -> list:
+        """``gpu_scene.alpha_mesh_vaos(program)``: one (GpuMesh, VertexArray) per alpha-tested caster, registered."""
+        vaos = gpu_scene.alpha_mesh_vaos(program)
         for _, vao in vaos:
             self.own(vao)
         return vaos
@@ -246,6 +254,20 @@ class ShadowPass(RenderPass):
             if uniforms is not None:
                 set_uniforms(vao.program, uniforms(gcaster))
             vao.render(mode, vertices=gcaster.index_count)
+
+    @staticmethod
+    def draw_alpha_tested(gpu_scene: GpuScene, vaos, uniforms: dict | None = None, unit: int = 7) -> None:
+        """Draw the alpha-tested casters' render meshes of ``vaos`` (from :meth:`GLObjects.alpha_mesh_vaos`)
+        as GL_TRIANGLES, each with its alpha uniforms (``u_alpha_map`` on texture ``unit``) and ``uniforms``."""
+        for gmesh, vao in vaos:
+            if gmesh.index_count == 0:
+                continue
+            values, tex = gpu_scene.mesh_alpha(gmesh)
+            if tex is not None:
+                tex.use(unit)
+            set_uniforms(vao.program, {**(uniforms or {}), **values, "u_alpha_map": unit},
+                         optional=("u_alpha_map",))
+            vao.render(moderngl.TRIANGLES, vertices=gmesh.index_count)
 
     @contextmanager
     def zfail_counting(self, fbo: moderngl.Framebuffer) -> Iterator[None]:

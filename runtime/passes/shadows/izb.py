@@ -67,6 +67,13 @@ per eye pixel. Every run:
    kept to measure against;
 3. resolve (full-screen triangle): shadowed where light_depth != 0xFFFFFFFF.
 
+Cut-outs: an alpha-tested caster (``MASK``, ``BLEND``:
+:meth:`runtime.gpu_scene.GpuScene.caster_mesh`) is rasterized from its render
+mesh (GL_TRIANGLES with uvs, the ``ALPHA_TESTED`` variant) and a hit counts
+only where the triangle is not cut out at the hit point: the uv interpolated
+with the hit's barycentrics (the walk's edge functions, normalized), tested as
+the G-buffer tests it (shaders/common/alpha_test.glsl).
+
 Exact: the test is per eye pixel on its G-buffer point, against the caster
 triangles themselves, with the volumes' ``bias`` convention (occluders
 closer than ``bias`` to the receiver do not count; default
@@ -165,7 +172,15 @@ class IrregularZBufferPass(ShadowPass):
             self.build_program = gl.compute("shadows/izb/build.comp", defines=defines)
             self.raster_program = gl.program(LIGHT_RELATIVE_VERTEX, "shadows/izb/raster.frag",
                                              "shadows/izb/raster.geom", defines=raster_defines)
-            self._vaos = gl.caster_vaos(gpu_scene, self.raster_program)
+            self._vaos = gl.caster_vaos(gpu_scene, self.raster_program, alpha_tested=False)
+            #: The program of the alpha-tested casters (their render meshes, each hit alpha-tested), or None.
+            self.alpha_program = None
+            self._alpha_vaos = []
+            if gpu_scene.alpha_tested_casters():
+                self.alpha_program = gl.program(LIGHT_RELATIVE_VERTEX, "shadows/izb/raster.frag",
+                                                "shadows/izb/raster.geom",
+                                                defines=dict(raster_defines, ALPHA_TESTED=1))
+                self._alpha_vaos = gl.alpha_mesh_vaos(gpu_scene, self.alpha_program)
             self._mask_vao = gl.fullscreen("shadows/izb/mask.frag", defines=defines)
             self.data = gl.buffer(reserve=nodes_offset + NODE_BYTES * clust * self.bank)
             self.light_depth = gl.buffer(reserve=4 * w * h)
@@ -291,6 +306,8 @@ class IrregularZBufferPass(ShadowPass):
         ctx.enable_only(moderngl.NOTHING)  # no depth test, no culling: both faces of every triangle
         try:
             self.draw_casters(self._vaos)
+            if self.alpha_program is not None:
+                self.draw_alpha_tested(self.scene, self._alpha_vaos, uniforms)
         finally:
             self.layers_fbo.color_mask = (True, True, True, True)
         ctx.memory_barrier()

@@ -60,6 +60,13 @@ among normal_offset 0-2, constant_bias 0.5-2, slope_bias 1-4: more offset
 or bias leaks light through thin and grazing caster parts, less brings back
 acne on lit caster faces.
 
+Cut-outs: the casters whose material is alpha-tested (``MASK``, ``BLEND``:
+:meth:`runtime.gpu_scene.GpuScene.caster_mesh`) are drawn from their render
+meshes (GL_TRIANGLES with uvs; the ``ALPHA_TESTED`` variant of the same stages)
+and a fragment whose coverage is below the cut-off (shaders/common/alpha_test.glsl)
+writes nothing, so the light passes through the hole; PCSS's blocker search
+reads the same map and so sees the same holes.
+
 Limits (what the comparison with the volumes measures): the shadow edge is
 as sharp as a cube texel seen from the camera (boundaries magnified near the
 eye), light leaks where a caster is thinner along the light ray than the
@@ -172,18 +179,26 @@ class DistanceMapPass(ShadowPass):
         self.bounds = planar.point_bounds([m.mesh.positions for m in gpu_scene.meshes]
                                           + [c.caster.positions for c in gpu_scene.casters])
         gl = self.gl
+        alpha_tested = bool(gpu_scene.alpha_tested_casters())
+        #: The program of the alpha-tested casters (their render meshes, cut out: docs/hard-shadows.md), or None.
+        self.alpha_program = None
         with gl.creating():
             if self.projection == planar.CUBE:
-                self.distance_program = gl.program(LIGHT_RELATIVE_VERTEX, "shadows/map/distance.frag",
-                                                   "shadows/map/distance.geom")
+                stages = (LIGHT_RELATIVE_VERTEX, "shadows/map/distance.frag", "shadows/map/distance.geom")
+                defines = {}
                 self.cube = gl.texture_array((resolution, resolution, 6), 1, "f4")
                 self.map_texture = self.cube
             else:
                 self.layer_count = max_cascades if self.projection == planar.ORTHOGRAPHIC else 1
-                self.distance_program = gl.program("shadows/map/planar.vert", "shadows/map/planar.frag",
-                                                   "shadows/map/planar.geom", defines=self.planar_defines())
+                stages = ("shadows/map/planar.vert", "shadows/map/planar.frag", "shadows/map/planar.geom")
+                defines = self.planar_defines()
                 self.map_texture = gl.texture_array((resolution, resolution, self.layer_count), 1, "f4")
-            self._vaos = gl.caster_vaos(gpu_scene, self.distance_program)
+            self.distance_program = gl.program(*stages, defines=defines)
+            self._vaos = gl.caster_vaos(gpu_scene, self.distance_program, alpha_tested=False)
+            self._alpha_vaos = []
+            if alpha_tested:
+                self.alpha_program = gl.program(*stages, defines={**defines, "ALPHA_TESTED": 1})
+                self._alpha_vaos = gl.alpha_mesh_vaos(gpu_scene, self.alpha_program)
             self.map_fbo = gl.framebuffer([self.map_texture])  # layered: every layer
             self.fbo = self.create_targets()
 
@@ -229,6 +244,8 @@ class DistanceMapPass(ShadowPass):
         ctx.blend_func = moderngl.ONE, moderngl.ONE  # ignored by MIN
         try:
             self.draw_casters(self._vaos)
+            if self.alpha_program is not None:
+                self.draw_alpha_tested(self.scene, self._alpha_vaos, uniforms)
         finally:
             ctx.blend_equation = moderngl.FUNC_ADD
             ctx.enable_only(moderngl.NOTHING)

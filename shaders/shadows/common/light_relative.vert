@@ -8,9 +8,17 @@ uniform vec3 u_light;   // point light (a sphere light's centre), world metres
 in vec3 in_position;
 
 out vec3 v_rel;         // vertex - light, world metres
+#ifdef ALPHA_TESTED
+// An alpha-tested caster (its render mesh, GL_TRIANGLES): the uvs of its alpha test.
+in vec2 in_uv;
+out vec2 v_uv;
+#endif
 
 void main()
 {
     v_rel = in_position - u_light;
+#ifdef ALPHA_TESTED
+    v_uv = in_uv;
+#endif
     gl_Position = vec4(v_rel, 1.0);
 }

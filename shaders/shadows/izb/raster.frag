@@ -16,6 +16,9 @@
 
 flat in vec3 g_v[3];    // the triangle's vertices - light (IZB_ORTHO: world), metres
 flat in int g_face;
+#ifdef ALPHA_TESTED
+flat in vec2 g_uv[3];   // an alpha-tested caster: the triangle's vertex uvs
+#endif
 
 void main()
 {
@@ -23,5 +26,8 @@ void main()
     vec3 edge[3];
     if (screen_edges(g_face, v, edge) && !touches(edge, gl_FragCoord.xy))
         return;
+#ifdef ALPHA_TESTED
+    walk_uv = g_uv;
+#endif
     walk_texel(g_face, ivec2(gl_FragCoord.xy), v);
 }

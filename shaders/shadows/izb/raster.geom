@@ -30,7 +30,17 @@
 #include "walk.glsl"
 #endif
 
+// ALPHA_TESTED: the input is an alpha-tested caster's render mesh (GL_TRIANGLES with uvs); the
+// vertex uvs go on to the walk (g_uv; walk_uv in the geometry-stage walk).
+#ifdef ALPHA_TESTED
+#define VERTEX(k) (k)
+layout(triangles) in;
+in vec2 v_uv[];
+flat out vec2 g_uv[3];
+#else
+#define VERTEX(k) (2 * (k))
 layout(triangles_adjacency) in;
+#endif
 layout(triangle_strip, max_vertices = 24) out;
 
 in vec3 v_rel[];
@@ -62,6 +72,9 @@ void emit_box(int f, vec3 v[3], vec2 lo, vec2 hi)
     for (int k = 0; k < 4; ++k) {
         g_v = v;
         g_face = f;
+#ifdef ALPHA_TESTED
+        g_uv = vec2[3](v_uv[0], v_uv[1], v_uv[2]);
+#endif
         gl_Layer = f;
         gl_Position = vec4(corner[k] / r * 2.0 - 1.0, 0.0, 1.0);
         EmitVertex();
@@ -110,7 +123,10 @@ void face(int f, vec3 v[3])
 
 void main()
 {
-    vec3 v[3] = vec3[3](v_rel[0], v_rel[2], v_rel[4]);
+    vec3 v[3] = vec3[3](v_rel[VERTEX(0)], v_rel[VERTEX(1)], v_rel[VERTEX(2)]);
+#if defined(ALPHA_TESTED) && defined(WALK_IN_GEOMETRY)
+    walk_uv = vec2[3](v_uv[0], v_uv[1], v_uv[2]);
+#endif
     vec3 n = cross(v[1] - v[0], v[2] - v[0]);
     if (n == vec3(0.0))
         return;

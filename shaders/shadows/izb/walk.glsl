@@ -15,7 +15,28 @@
 // triangle's prism along the direction (the three side planes parallel to it,
 // either winding) and the hit is at s > u_bias; the hit keeps s, the distance
 // from the receiver to the occluder.
+//
+// ALPHA_TESTED (an alpha-tested caster, docs/hard-shadows.md "Cut-outs"): a hit counts only where
+// the triangle is not cut out at it: its uv is walk_uv interpolated with the hit's barycentrics,
+// which are the three edge functions over their sum (each is the volume, or in IZB_ORTHO the
+// projected area, of the sub-triangle opposite one vertex), tested by common/alpha_test.glsl.
 uniform sampler2D u_position;   // G-buffer RGBA32F: world xyz, a = covered
+#ifdef ALPHA_TESTED
+#include "common/alpha_test.glsl"
+vec2 walk_uv[3];                // the triangle's vertex uvs (set by the caller before walk_texel)
+
+// d = (d0, d1, d2), the edge functions of edges (v0 v1), (v1 v2), (v2 v0) at the point.
+bool hit_cut_out(float d0, float d1, float d2)
+{
+    float sum = d0 + d1 + d2;
+    if (sum == 0.0)
+        return false;
+    return alpha_cut_out((d1 * walk_uv[0] + d2 * walk_uv[1] + d0 * walk_uv[2]) / sum);
+}
+#define CUT_OUT(d0, d1, d2) hit_cut_out(d0, d1, d2)
+#else
+#define CUT_OUT(d0, d1, d2) false
+#endif
 uniform float u_bias;           // metres: occluders closer than this to the receiver do not count
 uniform int u_width;            // eye W
 #ifdef IZB_ORTHO
@@ -48,7 +69,7 @@ void walk_texel(int face, ivec2 t, vec3 v[3])
         if (!((d0 >= 0.0 && d1 >= 0.0 && d2 >= 0.0) || (d0 <= 0.0 && d1 <= 0.0 && d2 <= 0.0)))
             continue;
         float s = dot(n, p - v[0]) / n_d;   // dot(n, p - s d - v0) = 0
-        if (s > u_bias)
+        if (s > u_bias && !CUT_OUT(d0, d1, d2))
             atomicMin(depth[nd.vp_pos.y * uint(u_width) + nd.vp_pos.x], floatBitsToUint(s));
 #else
         vec3 p = texelFetch(u_position, ivec2(nd.vp_pos), 0).xyz - u_light;
@@ -61,7 +82,7 @@ void walk_texel(int face, ivec2 t, vec3 v[3])
         float s = plane.w / np;
         float len = length(p);
         float hit = s * len;
-        if (s > 0.0 && hit < len - u_bias)
+        if (s > 0.0 && hit < len - u_bias && !CUT_OUT(d0, d1, d2))
             atomicMin(depth[nd.vp_pos.y * uint(u_width) + nd.vp_pos.x], floatBitsToUint(hit));
 #endif
     }

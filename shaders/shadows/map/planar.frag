@@ -8,9 +8,17 @@ in float g_value;
 in vec3 g_rel;
 #endif
 layout(location = 0) out float out_value;
+#ifdef ALPHA_TESTED
+#include "common/alpha_test.glsl"
+in vec2 g_uv;           // an alpha-tested caster: cut-out points write nothing
+#endif
 
 void main()
 {
+#ifdef ALPHA_TESTED
+    if (alpha_cut_out(g_uv))
+        discard;
+#endif
 #ifdef ORTHOGRAPHIC
     out_value = g_value;
 #else

@@ -10,7 +10,16 @@
 //     clip w = u_near); it stores the distance |p - light| (metres), as the cube does.
 // MAX_LAYERS (a define): the invocation count; invocations >= u_layers emit nothing.
 // A triangle entirely outside a layer's frustum is skipped for that layer.
+// ALPHA_TESTED: the input is an alpha-tested caster's render mesh (GL_TRIANGLES with uvs).
+#ifdef ALPHA_TESTED
+#define VERTEX(k) (k)
+layout(triangles, invocations = MAX_LAYERS) in;
+in vec2 v_uv[];
+out vec2 g_uv;
+#else
+#define VERTEX(k) (2 * (k))
 layout(triangles_adjacency, invocations = MAX_LAYERS) in;
+#endif
 layout(triangle_strip, max_vertices = 3) out;
 
 uniform mat4 u_layer_clip[MAX_LAYERS];  // world -> clip of each layer
@@ -33,7 +42,7 @@ void main()
         return;
     vec4 c[3];
     for (int k = 0; k < 3; ++k)
-        c[k] = u_layer_clip[layer] * vec4(v_world[2 * k], 1.0);
+        c[k] = u_layer_clip[layer] * vec4(v_world[VERTEX(k)], 1.0);
     if ((c[0].x > c[0].w && c[1].x > c[1].w && c[2].x > c[2].w) ||
         (c[0].x < -c[0].w && c[1].x < -c[1].w && c[2].x < -c[2].w) ||
         (c[0].y > c[0].w && c[1].y > c[1].w && c[2].y > c[2].w) ||
@@ -46,9 +55,12 @@ void main()
     for (int k = 0; k < 3; ++k) {
         gl_Layer = layer;
 #ifdef ORTHOGRAPHIC
-        g_value = dot(v_world[2 * k], u_depth_axis.xyz) + u_depth_axis.w;
+        g_value = dot(v_world[VERTEX(k)], u_depth_axis.xyz) + u_depth_axis.w;
 #else
-        g_rel = v_world[2 * k] - u_light_position;
+        g_rel = v_world[VERTEX(k)] - u_light_position;
+#endif
+#ifdef ALPHA_TESTED
+        g_uv = v_uv[k];
 #endif
         gl_Position = c[k];
         EmitVertex();
