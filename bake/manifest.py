@@ -23,6 +23,7 @@ from pathlib import Path
 
 from penumbra_core import schema
 from penumbra_core.errors import PenumbraError
+from bake import cutout_shadows
 from bake.scene_import import IMPORT_SUFFIXES, ManifestImport, file_scene
 from bake.scene_records import CasterSpec, MaterialSpec, ObjectSpec
 from penumbra_core.records import TEXTURE_SLOTS, Light, Material, View
@@ -201,10 +202,12 @@ def load_manifest(path: str | Path) -> Manifest:
     path = Path(path)
     if path.suffix.lower() in IMPORT_SUFFIXES and path.is_file():  # `penumbra bake model.glb`
         imported = file_scene(path)
+        lights, cutout_warnings = cutout_shadows.apply(imported.source, imported.materials, imported.objects,
+                                                       imported.lights, set())
         return Manifest(path=imported.source, root=imported.source.parent, name=imported.name, environment=None,
                         materials=dict(imported.materials), objects=tuple(imported.objects),
-                        lights=tuple(imported.lights), views=tuple(imported.views),
-                        warnings=tuple(imported.warnings))
+                        lights=lights, views=tuple(imported.views),
+                        warnings=tuple(imported.warnings) + cutout_warnings)
     if path.is_dir():
         path = path / "scene.toml"
     if not path.is_file():
@@ -257,6 +260,12 @@ def load_manifest(path: str | Path) -> Manifest:
             raise top.error(f"lights[{taken}].name", f"{SUN_LIGHT_NAME!r} is the light [environment] sun "
                                                      "extracts; name this one otherwise")
     top.finish()
+    # The lights whose method the manifest gives (its own [[lights]] come after the imported ones).
+    own = document.get("lights", [])
+    explicit = {light.name for light, table in zip(lights[len(lights) - len(own):], own) if "shadow" in table}
+    explicit |= set(document.get("shadows") or ())
+    lights, cutout_warnings = cutout_shadows.apply(path, materials, objects, lights, explicit)
+    warnings = tuple(warnings) + cutout_warnings
     return Manifest(path=path, root=root, name=name, environment=environment, materials=materials,
                     objects=objects, lights=lights, views=views, render=render, warnings=warnings)
 

@@ -145,3 +145,122 @@ def test_mask_shadow_matches_embree(ctx, method, light):
                                                              lambda uv: np.zeros(len(uv), bool))],
                                              light.homogeneous(), eps=bias)
     assert np.sum((solid[receiver] > 0.5) != (vis[receiver] > 0.5)) > 200
+
+
+# --- Import: glTF alphaMode / alphaCutoff, the manifest's keys, the default shadow method ----------------------
+
+
+def _masked_glb(tmp_path, cutoff=0.25, alpha=0.75):
+    from tests.test_gltf import scene_document, write_glb
+
+    folder = tmp_path / "src"
+    folder.mkdir()
+    doc, blob = scene_document(folder)
+    painted = doc["materials"][0]  # the box's material (the box casts by default: closed)
+    painted["alphaMode"] = "MASK"
+    if cutoff is not None:
+        painted["alphaCutoff"] = cutoff
+    painted["pbrMetallicRoughness"]["baseColorFactor"][3] = alpha
+    return write_glb(folder / "model.glb", doc, blob)
+
+
+def test_gltf_mask_imported_and_lights_default_to_map(tmp_path):
+    from bake.manifest import load_manifest
+
+    glb = _masked_glb(tmp_path)
+    manifest = load_manifest(glb)
+    painted = manifest.materials["Painted"].material
+    assert (painted.alpha_mode, painted.alpha_cutoff, painted.base_alpha) == ("MASK", 0.25, 0.75)
+    assert painted.record()["alpha_mode"] == "MASK" and "alpha_mode" not in manifest.materials["Floor"].material.record()
+    # the box is an alpha-tested caster: every light whose method the file does not give gets `map`
+    assert {o.name: o.caster is not None for o in manifest.objects}["Box"]
+    assert [light.shadow for light in manifest.lights] == ["map", "map", "map"]
+    assert not any("alpha-tested" in w for w in manifest.warnings)
+    # a manifest that asks for a volume method: kept, with one warning line naming it
+    (glb.parent / "scene.toml").write_text('scene = "model.glb"\n[shadows]\nKey = "volume"\nSpot = "izb"\n'
+                                           '[[lights]]\nname = "fill"\nposition = [0.0, 5.0, 0.0]\nshadow = "soft"\n'
+                                           '[[lights]]\nname = "rim"\nposition = [0.0, 5.0, 1.0]\n')
+    manifest = load_manifest(glb.parent)
+    assert [(l.name, l.shadow) for l in manifest.lights] == [("Key", "volume"), ("Spot", "izb"), ("Sun", "map"),
+                                                               ("fill", "soft"), ("rim", "map")]
+    lines = [w for w in manifest.warnings if "alpha-tested" in w]
+    assert len(lines) == 1 and "Key (volume)" in lines[0] and "fill (soft)" in lines[0] and "Spot" not in lines[0]
+
+
+def test_gltf_mask_default_cutoff_and_bad_cutoff(tmp_path):
+    from bake.gltf import GltfError, import_gltf
+    from tests.test_gltf import scene_document, write_glb
+
+    scene = import_gltf(_masked_glb(tmp_path, cutoff=None))
+    assert scene.materials["Painted"].material.alpha_cutoff == 0.5  # glTF's default
+    doc, blob = scene_document(tmp_path)
+    doc["materials"][0].update(alphaMode="MASK", alphaCutoff=-1.0)
+    with pytest.raises(GltfError) as err:
+        import_gltf(write_glb(tmp_path / "bad.glb", doc, blob))
+    message = str(err.value)
+    assert "\n" not in message and "bad.glb" in message and "materials[0].alphaCutoff" in message
+
+
+def test_manifest_material_alpha_keys(tmp_path):
+    from bake.manifest import ManifestError, load_manifest
+
+    (tmp_path / "scene.toml").write_text('[scene]\nname = "s"\n[materials.leaf]\nalpha_mode = "MASK"\n'
+                                         'alpha_cutoff = 0.3\nbase_alpha = 0.9\n')
+    leaf = load_manifest(tmp_path).materials["leaf"].material
+    assert (leaf.alpha_mode, leaf.alpha_cutoff, leaf.base_alpha) == ("MASK", 0.3, 0.9)
+    assert Material.from_record("leaf", leaf.record()) == leaf
+    (tmp_path / "scene.toml").write_text('[scene]\nname = "s"\n[materials.leaf]\nalpha_mode = "mask"\n')
+    with pytest.raises(ManifestError, match=r"materials\.leaf\.alpha_mode: must be one of OPAQUE, MASK, BLEND"):
+        load_manifest(tmp_path)
+
+
+# --- BLEND: dithered coverage, measured against the composite of the two layers rendered alone ----------------
+
+
+@pytest.mark.parametrize("alpha", [0.5, 0.3])
+def test_blend_matches_alpha_composite_over_4x4_blocks(ctx, alpha):
+    """Over every aligned 4×4 block inside a BLEND quad, the mean of ``lit`` is q·C_quad + (1 − q)·C_background
+    (each computed from a render of that layer alone), q = the covered fraction, α rounded to sixteenths;
+    and every pixel is exactly one of the two layers."""
+    import dataclasses
+
+    from penumbra_core.render_settings import SSRSettings
+    from runtime.renderer import Renderer
+
+    size = (128, 96)
+    light = Light("key", position=(0.5, 3.0, 0.5), shadow="none", intensity=20.0)
+    quad = Material("glass", base_color=(0.9, 0.2, 0.1), alpha_mode="BLEND", base_alpha=alpha)
+    scene, _ = alpha_scene(quad, light, checker())
+    scene = dataclasses.replace(scene, casters=[], full_casters=[],
+                                views=[View("down", (0.0, 4.0, 0.01), (0.0, 0.0, 0.0), fov=30.0)])
+
+    def lit(s):
+        renderer = Renderer(ctx, s, size, ssr=SSRSettings(enabled=False), bloom=0.0)
+        try:
+            renderer.render(renderer.camera())
+            return renderer.aov("lit")[..., :3].astype(np.float64), renderer.aov("position")
+        finally:
+            renderer.release()
+
+    blended, position = lit(scene)
+    alone, alone_position = lit(dataclasses.replace(scene, materials={
+        **scene.materials, "glass": dataclasses.replace(quad, alpha_mode="OPAQUE")}))
+    background, _ = lit(dataclasses.replace(scene, meshes=[m for m in scene.meshes if m.name != "quad"]))
+    on_quad = np.abs(alone_position[..., 1] - QUAD_Y) < 1e-3
+    h, w = size[1], size[0]
+    blocks = lambda a: a.reshape(h // 4, 4, w // 4, 4, *a.shape[2:])
+    inside = blocks(on_quad).all(axis=(1, 3))
+    assert inside.sum() >= 20
+    q = sum((k + 0.5) / 16 < alpha for k in range(16)) / 16
+    kept = blocks(np.abs(position[..., 1] - QUAD_Y) < 1e-3)
+    np.testing.assert_array_equal(kept.mean(axis=(1, 3))[inside], q)
+    # each pixel is the quad's or the background's own value
+    is_quad = np.abs(position[..., 1] - QUAD_Y) < 1e-3
+    np.testing.assert_allclose(blended[is_quad], alone[is_quad], rtol=1e-3, atol=1e-5)
+    np.testing.assert_allclose(blended[~is_quad], background[~is_quad], rtol=1e-3, atol=1e-5)
+    # the block means are the composite
+    expect = q * blocks(alone).mean(axis=(1, 3)) + (1 - q) * blocks(background).mean(axis=(1, 3))
+    got = blocks(blended).mean(axis=(1, 3))
+    error = np.abs(got - expect)[inside] / np.maximum(expect[inside], 1e-6)
+    assert error.max() < 0.02, error.max()
+    assert abs(q - alpha) <= 1 / 32

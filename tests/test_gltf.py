@@ -224,7 +224,11 @@ def test_import_matches_what_was_written(glb: Path):
 
     warnings = manifest.warnings
     assert all("\n" not in w and str(glb.resolve()) in w for w in warnings)
-    expected = ["KHR_materials_clearcoat", "occlusion and emissive", "alphaMode BLEND", "TEXCOORD_1", "has a range"]
+    # BLEND is imported (approximated: dithered coverage) with one line saying so; OPAQUE materials keep no alpha
+    glass, painted = manifest.materials["Glass"].material, manifest.materials["Painted"].material
+    assert (glass.alpha_mode, glass.base_alpha) == ("BLEND", 1.0) and painted.alpha_mode == "OPAQUE"
+    expected = ["KHR_materials_clearcoat", "occlusion and emissive", "alphaMode BLEND is approximated",
+                "TEXCOORD_1", "has a range"]
     for needle in expected:
         assert sum(needle in w for w in warnings) == 1, (needle, warnings)
     assert len(warnings) == len(expected)
