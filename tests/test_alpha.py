@@ -137,9 +137,9 @@ def test_mask_shadow_matches_embree(ctx, method, light):
         assert np.mean(np.abs(vis[far] - ref[far]) > 0.5) < 0.002
         return
     figures = raytrace.compare_hard(vis, ref, receiver)
-    limit = 0 if method == "izb" else 5
-    assert figures["mismatches_far_from_boundary"] <= limit, figures
-    assert figures["mismatch_fraction"] < (0.002 if method == "izb" else 0.02), figures
+    # measured: izb 0 mismatches; map (1 tap) about 22 (0.12 %), all within a pixel of an edge
+    assert figures["mismatches_far_from_boundary"] == 0, figures
+    assert figures["mismatch_fraction"] < (0.0005 if method == "izb" else 0.005), figures
     # the opaque quad's reference differs: the cut-out is really in the render, not a coincidence
     solid = raytrace.alpha_tested_visibility(position, [], [(quad.positions, quad.uvs, quad.indices,
                                                              lambda uv: np.zeros(len(uv), bool))],
