@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import base64
 import dataclasses
+import importlib.util
 import math
 import os
 import tempfile
@@ -37,6 +38,15 @@ GLTF_SUFFIXES = (".gltf", ".glb")
 #: Extensions the import understands; any other one in ``extensionsUsed`` gets a warning line,
 #: any other one in ``extensionsRequired`` is an error.
 SUPPORTED_EXTENSIONS = ("KHR_texture_transform", "KHR_lights_punctual", "KHR_mesh_quantization")
+#: Compressed geometry: extension → (the decoder's module, its distribution). A file whose
+#: ``extensionsUsed`` names one of them is decoded with it when it is installed; a file that
+#: *requires* one needs it (an install hint otherwise); a file that only uses one reads its
+#: uncompressed fallback when the decoder is missing (with a warning line).
+COMPRESSION_DECODERS = {"KHR_draco_mesh_compression": ("DracoPy", "DracoPy"),
+                        "EXT_meshopt_compression": ("meshoptimizer", "meshoptimizer")}
+DRACO, MESHOPT = "KHR_draco_mesh_compression", "EXT_meshopt_compression"
+_MESHOPT_MODES = ("ATTRIBUTES", "TRIANGLES", "INDICES")
+_MESHOPT_FILTERS = ("NONE", "OCTAHEDRAL", "QUATERNION", "EXPONENTIAL")
 
 _COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
@@ -70,7 +80,29 @@ class GltfDocument:
             raise GltfError(f"{self.path}: not a readable glTF file")
         self.model = model
         self._buffers: dict[int, bytes] = {}
+        self._decoded_views: dict[int, bytes] = {}
+        self._draco: dict[tuple[int, int], object] = {}
+        self.decoders = self._compression_decoders()
         self.inputs: set[Path] = set()  # external files read (buffers, images), for the bake's input digests
+
+    def _compression_decoders(self) -> dict[str, object]:
+        """The decoder module of each compression extension the file uses and that is available.
+
+        A required extension whose decoder is missing raises the install hint (bake/deps.py).
+        """
+        used = set(self.model.extensionsUsed or []) | set(self.model.extensionsRequired or [])
+        required = set(self.model.extensionsRequired or [])
+        decoders = {}
+        for extension, (module, _) in COMPRESSION_DECODERS.items():
+            if extension not in used:
+                continue
+            if extension in required or importlib.util.find_spec(module) is not None:
+                decoders[extension] = require(module, f"{self.path}: {extension} (compressed meshes)", extra="gltf")
+        return decoders
+
+    def supported_extensions(self) -> tuple[str, ...]:
+        """:data:`SUPPORTED_EXTENSIONS` and the compression extensions whose decoder is installed."""
+        return SUPPORTED_EXTENSIONS + tuple(sorted(self.decoders))
 
     def error(self, where: str, reason: str) -> GltfError:
         return GltfError(f"{self.path}: {where}: {reason}")
@@ -127,6 +159,10 @@ class GltfDocument:
     def buffer_view(self, index: int, where: str) -> bytes:
         view = self.item("bufferViews", index, where)
         here = f"bufferViews[{index}]"
+        if MESHOPT in (view.extensions or {}) and MESHOPT in self.decoders:
+            if index not in self._decoded_views:
+                self._decoded_views[index] = self._meshopt_view(index, view)
+            return self._decoded_views[index]
         data = self.buffer(view.buffer, f"{here}.buffer")
         start = view.byteOffset or 0
         end = start + (view.byteLength or 0)
@@ -134,16 +170,90 @@ class GltfDocument:
             raise self.error(here, f"bytes {start}..{end} lie outside buffers[{view.buffer}] ({len(data)} bytes)")
         return data[start:end]
 
-    def accessor(self, index, where: str) -> np.ndarray:
-        """Accessor ``index`` as a (count, width) array (float64 when ``normalized`` or float, else int64)."""
-        accessor = self.item("accessors", index, where)
-        here = f"accessors[{index}]"
+    def _meshopt_view(self, index: int, view) -> bytes:
+        """The bytes of a bufferView compressed with EXT_meshopt_compression, decoded by the
+        meshoptimizer package (``count`` × ``byteStride`` bytes; its filter applied)."""
+        meshopt = self.decoders[MESHOPT]
+        here = f"bufferViews[{index}].extensions.{MESHOPT}"
+        ext = view.extensions[MESHOPT]
+        if not isinstance(ext, dict):
+            raise self.error(here, f"must be an object, got {ext!r}")
+        mode, filt = ext.get("mode"), ext.get("filter", "NONE")
+        stride, count = ext.get("byteStride"), ext.get("count")
+        if mode not in _MESHOPT_MODES:
+            raise self.error(f"{here}.mode", f"must be one of {', '.join(_MESHOPT_MODES)}, got {mode!r}")
+        if filt not in _MESHOPT_FILTERS:
+            raise self.error(f"{here}.filter", f"must be one of {', '.join(_MESHOPT_FILTERS)}, got {filt!r}")
+        for key, value in (("byteStride", stride), ("count", count)):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise self.error(f"{here}.{key}", f"must be a non-negative integer, got {value!r}")
+        if mode == "ATTRIBUTES" and not (0 < stride <= 256 and stride % 4 == 0):
+            raise self.error(f"{here}.byteStride", f"must be a multiple of 4 up to 256 in mode ATTRIBUTES, got {stride}")
+        if mode != "ATTRIBUTES" and stride not in (2, 4):
+            raise self.error(f"{here}.byteStride", f"must be 2 or 4 in mode {mode}, got {stride}")
+        if mode == "TRIANGLES" and count % 3:
+            raise self.error(f"{here}.count", f"{count} is not a whole number of triangles (mode TRIANGLES)")
+        if mode != "ATTRIBUTES" and filt != "NONE":
+            raise self.error(f"{here}.filter", f"must be NONE in mode {mode}, got {filt}")
+        needs = {"OCTAHEDRAL": (4, 8), "QUATERNION": (8,)}.get(filt)
+        if needs is not None and stride not in needs:
+            raise self.error(f"{here}.byteStride", f"filter {filt} needs a byteStride of "
+                                                   f"{' or '.join(map(str, needs))}, got {stride}")
+        if view.byteLength != count * stride:
+            raise self.error(here, f"count {count} × byteStride {stride} = {count * stride} bytes, but the "
+                                   f"bufferView's byteLength is {view.byteLength}")
+        data = self.buffer(ext.get("buffer"), f"{here}.buffer")
+        start = ext.get("byteOffset", 0) or 0
+        end = start + (ext.get("byteLength") or 0)
+        if end > len(data):
+            raise self.error(here, f"bytes {start}..{end} lie outside buffers[{ext.get('buffer')}] ({len(data)} bytes)")
+        encoded = data[start:end]
+        try:
+            if mode == "ATTRIBUTES":
+                decoded = np.frombuffer(meshopt.decode_vertex_buffer(count, stride, encoded).tobytes(), np.uint8)
+                if filt == "OCTAHEDRAL":
+                    decoded = meshopt.decode_filter_oct(decoded, count, stride)
+                elif filt == "QUATERNION":
+                    decoded = meshopt.decode_filter_quat(decoded, count, stride)
+                elif filt == "EXPONENTIAL":
+                    decoded = meshopt.decode_filter_exp(decoded, count, stride)
+                out = decoded.tobytes()
+            else:
+                decode = meshopt.decode_index_buffer if mode == "TRIANGLES" else meshopt.decode_index_sequence
+                # the package returns a uint32 array of ``count`` items whose first count × stride bytes hold
+                # the indices at the width asked for
+                out = decode(count, stride, encoded).tobytes()[:count * stride]
+        except (RuntimeError, ValueError) as exc:
+            raise self.error(here, f"cannot decode mode {mode} ({exc})") from exc
+        return out
+
+    def _accessor_dtype(self, accessor, here: str) -> tuple[np.dtype, int]:
         if accessor.componentType not in _COMPONENTS:
             raise self.error(f"{here}.componentType", f"unknown component type {accessor.componentType!r}")
         if accessor.type not in _WIDTH:
             raise self.error(f"{here}.type", f"unknown type {accessor.type!r}")
-        dtype = np.dtype(_COMPONENTS[accessor.componentType]).newbyteorder("<")
-        width, count = _WIDTH[accessor.type], accessor.count or 0
+        return np.dtype(_COMPONENTS[accessor.componentType]).newbyteorder("<"), _WIDTH[accessor.type]
+
+    @staticmethod
+    def _finish(accessor, values: np.ndarray) -> np.ndarray:
+        """Stored values → float64 (``normalized`` or float components) or int64."""
+        dtype = values.dtype
+        if accessor.normalized and dtype.kind in "iu":
+            scale = float(np.iinfo(dtype).max)
+            return np.maximum(values.astype(np.float64) / scale, -1.0)
+        return values.astype(np.float64 if dtype.kind == "f" else np.int64)
+
+    def accessor(self, index, where: str) -> np.ndarray:
+        """Accessor ``index`` as a (count, width) array (float64 when ``normalized`` or float, else int64)."""
+        accessor = self.item("accessors", index, where)
+        return self._finish(accessor, self.accessor_raw(index, where))
+
+    def accessor_raw(self, index, where: str) -> np.ndarray:
+        """Accessor ``index`` as stored: a (count, width) array of its component type (sparse values applied)."""
+        accessor = self.item("accessors", index, where)
+        here = f"accessors[{index}]"
+        dtype, width = self._accessor_dtype(accessor, here)
+        count = accessor.count or 0
         element = dtype.itemsize * width
         if accessor.bufferView is None:
             values = np.zeros((count, width), dtype)
@@ -160,10 +270,72 @@ class GltfDocument:
             values = values.copy()
         if accessor.sparse is not None and accessor.sparse.count:
             values = self._sparse(accessor, values, here)
-        if accessor.normalized and dtype.kind in "iu":
-            scale = float(np.iinfo(dtype).max)
-            return np.maximum(values.astype(np.float64) / scale, -1.0)
-        return values.astype(np.float64 if dtype.kind == "f" else np.int64)
+        return values
+
+    def draco_mesh(self, mesh_index: int, primitive_index: int, where: str):
+        """The DracoPy mesh of a primitive's KHR_draco_mesh_compression (decoded once per document)."""
+        key = (mesh_index, primitive_index)
+        if key not in self._draco:
+            primitive = self.model.meshes[mesh_index].primitives[primitive_index]
+            here = f"{where}.extensions.{DRACO}"
+            ext = primitive.extensions[DRACO]
+            if not isinstance(ext, dict) or not isinstance(ext.get("attributes"), dict):
+                raise self.error(here, "needs a bufferView and an attributes object")
+            data = self.buffer_view(ext.get("bufferView"), f"{here}.bufferView")
+            draco = self.decoders[DRACO]
+            try:
+                decoded = draco.decode(data)
+            except Exception as exc:  # noqa: BLE001 - DracoPy raises FileTypeException, ValueError, RuntimeError
+                raise self.error(here, f"cannot decode the Draco data of bufferViews[{ext.get('bufferView')}] "
+                                       f"({type(exc).__name__}: {exc})") from exc
+            if not hasattr(decoded, "faces"):
+                raise self.error(here, "the Draco data is a point cloud, not a mesh")
+            self._draco[key] = decoded
+        return self._draco[key]
+
+    def primitive_attribute_raw(self, mesh_index: int, primitive_index: int, semantic: str) -> np.ndarray:
+        """A primitive's attribute (``"POSITION"``, ``"NORMAL"``, ``"TEXCOORD_0"``…) or its ``"indices"`` as
+        stored: (count, width) of the accessor's component type (indices (count, 1)). Draco-compressed
+        primitives give what DracoPy decodes for the attribute id the extension names (and its faces for
+        the indices), held to the accessor's count, width and component type."""
+        primitive = self.model.meshes[mesh_index].primitives[primitive_index]
+        where = f"meshes[{mesh_index}].primitives[{primitive_index}]"
+        field_where = f"{where}.indices" if semantic == "indices" else f"{where}.attributes.{semantic}"
+        index = primitive.indices if semantic == "indices" else getattr(primitive.attributes, semantic, None)
+        draco = (primitive.extensions or {}).get(DRACO)
+        if draco is None or DRACO not in self.decoders or index is None:
+            return self.accessor_raw(index, field_where)
+        here = f"{where}.extensions.{DRACO}"
+        accessor = self.item("accessors", index, field_where)
+        dtype, width = self._accessor_dtype(accessor, f"accessors[{index}]")
+        decoded = self.draco_mesh(mesh_index, primitive_index, where)
+        if semantic == "indices":
+            values = np.asarray(decoded.faces).reshape(-1, 1)
+            width = 1
+        else:
+            ids = draco.get("attributes", {}) if isinstance(draco, dict) else {}
+            if semantic not in ids:
+                return self.accessor_raw(index, field_where)
+            attribute = decoded.get_attribute_by_unique_id(ids[semantic])
+            if attribute is None:
+                raise self.error(f"{here}.attributes.{semantic}", f"the Draco data has no attribute id {ids[semantic]!r}")
+            values = np.asarray(attribute["data"])
+            values = values.reshape(len(values), -1)
+        if values.shape != ((accessor.count or 0), width):
+            raise self.error(field_where, f"the Draco data decodes to {values.shape[0]} × {values.shape[1]} values, "
+                                          f"the accessor says {accessor.count} × {width}")
+        cast = values.astype(dtype)
+        if not np.array_equal(cast, values):
+            raise self.error(field_where, f"the Draco data ({values.dtype}) does not fit the accessor's "
+                                          f"component type ({dtype})")
+        return cast
+
+    def primitive_attribute(self, mesh_index: int, primitive_index: int, semantic: str) -> np.ndarray:
+        """:meth:`primitive_attribute_raw` as float64 (normalized or float) or int64 (see :meth:`accessor`)."""
+        primitive = self.model.meshes[mesh_index].primitives[primitive_index]
+        index = primitive.indices if semantic == "indices" else getattr(primitive.attributes, semantic, None)
+        accessor = self.item("accessors", index, f"meshes[{mesh_index}].primitives[{primitive_index}].{semantic}")
+        return self._finish(accessor, self.primitive_attribute_raw(mesh_index, primitive_index, semantic))
 
     def _sparse(self, accessor, values: np.ndarray, here: str) -> np.ndarray:
         sparse = accessor.sparse
@@ -287,13 +459,13 @@ def load_primitive(doc: GltfDocument, mesh_index: int, primitive_index: int, tex
     attributes = primitive.attributes
     if attributes.POSITION is None:
         raise doc.error(f"{where}.attributes", "has no POSITION")
-    positions = doc.accessor(attributes.POSITION, f"{where}.attributes.POSITION")
+    positions = doc.primitive_attribute(mesh_index, primitive_index, "POSITION")
     if positions.shape[1] != 3:
         raise doc.error(f"{where}.attributes.POSITION", "must be a VEC3 accessor")
     if primitive.indices is None:
         indices = np.arange(len(positions), dtype=np.int64)
     else:
-        indices = doc.accessor(primitive.indices, f"{where}.indices").reshape(-1).astype(np.int64)
+        indices = doc.primitive_attribute(mesh_index, primitive_index, "indices").reshape(-1).astype(np.int64)
         if indices.size and (indices.min() < 0 or indices.max() >= len(positions)):
             bad = int(indices.max()) if indices.max() >= len(positions) else int(indices.min())
             raise doc.error(f"{where}.indices", f"vertex index {bad} out of range ({len(positions)} vertices)")
@@ -302,7 +474,7 @@ def load_primitive(doc: GltfDocument, mesh_index: int, primitive_index: int, tex
     uvs = None
     uv_accessor = getattr(attributes, f"TEXCOORD_{texcoord}", None)
     if uv_accessor is not None:
-        uv = doc.accessor(uv_accessor, f"{where}.attributes.TEXCOORD_{texcoord}")
+        uv = doc.primitive_attribute(mesh_index, primitive_index, f"TEXCOORD_{texcoord}")
         if uv.shape != (len(positions), 2):
             raise doc.error(f"{where}.attributes.TEXCOORD_{texcoord}", "must be a VEC2 accessor with one uv per vertex")
         uv = uv.astype(np.float64)
@@ -435,11 +607,15 @@ def import_gltf(path: Path, root: Path | None = None) -> ImportedScene:
     scene = ImportedScene(source=path, name=safe_name(path.stem, "scene"))
     warn = scene.warnings.append
 
-    required = [e for e in (model.extensionsRequired or []) if e not in SUPPORTED_EXTENSIONS]
+    supported = doc.supported_extensions()
+    required = [e for e in (model.extensionsRequired or []) if e not in supported]
     if required:
         raise doc.error("extensionsRequired", f"needs {', '.join(required)}, which Penumbra does not support")
     for extension in model.extensionsUsed or []:
-        if extension not in SUPPORTED_EXTENSIONS:
+        if extension in COMPRESSION_DECODERS and extension not in supported:
+            warn(f"{path}: extension {extension} needs {COMPRESSION_DECODERS[extension][1]}, which is not "
+                 f"installed: read the uncompressed fallback (pip install 'penumbra[gltf]')")
+        elif extension not in supported:
             warn(f"{path}: extension {extension} is not supported: ignored")
 
     # Materials: one Penumbra material per glTF material (plus the glTF default where a primitive has none).
@@ -492,7 +668,7 @@ def import_gltf(path: Path, root: Path | None = None) -> ImportedScene:
         if mode != "OPAQUE":
             alpha.setdefault(mode, []).append(f"{where} ({name})")
         for extension in sorted(material.extensions or {}):
-            if extension not in SUPPORTED_EXTENSIONS and extension not in (model.extensionsUsed or []):
+            if extension not in supported and extension not in (model.extensionsUsed or []):
                 warn(f"{path}: extension {extension} ({where}) is not supported: ignored")
         base = tuple(float(c) for c in factor[:3])
         if any(not 0.0 <= c <= 1.0 for c in base):

@@ -27,7 +27,9 @@ from penumbra_core.records import Light
 
 #: Distributions whose versions shape the bytes of a pack; recorded in its metadata.
 #: numba compiles the IBL kernels (bake/ibl/kernels.py): its version can move the prefilter's last bits.
-TOOL_DISTRIBUTIONS = ("penumbra", "numpy", "numba", "trimesh", "fast-simplification", "openimageio")
+#: DracoPy and meshoptimizer decode compressed glTF geometry (bake/gltf.py).
+TOOL_DISTRIBUTIONS = ("penumbra", "numpy", "numba", "trimesh", "fast-simplification", "openimageio",
+                      "DracoPy", "meshoptimizer")
 PACK_LAYOUT_VERSION = 4  # bump when the assembly below changes the bytes it writes (2: scene.render;
 #                          3: env/diffuse/<k> sections and the environment record's diffuse_roughness;
 #                          4: the environment record's sun, and the sun light it makes)

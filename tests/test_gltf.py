@@ -383,11 +383,11 @@ def test_required_extension_and_not_gltf(tmp_path: Path):
     folder = tmp_path / "src"
     folder.mkdir()
     doc, blob = scene_document(folder)
-    doc["extensionsRequired"] = ["KHR_draco_mesh_compression"]
-    path = write_glb(folder / "draco.glb", doc, blob)
+    doc["extensionsRequired"] = ["EXT_not_known_to_penumbra"]  # (Draco and meshopt: tests/test_gltf_compressed.py)
+    path = write_glb(folder / "required.glb", doc, blob)
     with pytest.raises(PenumbraError) as exc:
         load_manifest(path)
-    _one_line(exc, "extensionsRequired", "KHR_draco_mesh_compression")
+    _one_line(exc, "extensionsRequired", "EXT_not_known_to_penumbra")
     junk = folder / "junk.glb"
     junk.write_bytes(b"not a glb at all")
     with pytest.raises(PenumbraError) as exc:
