@@ -571,6 +571,30 @@ def node_matrix(node) -> np.ndarray:
 _IDENTITY16 = [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0]
 
 
+#: glTF sampler wrap modes (the GL enums) → :data:`penumbra_core.records.WRAP_MODES`.
+WRAP_ENUMS = {10497: "repeat", 33648: "mirrored_repeat", 33071: "clamp_to_edge"}
+
+
+def sampler_wrap(doc: GltfDocument, info, where: str) -> tuple[str, str]:
+    """``(wrap_s, wrap_t)`` of the sampler of the texture ``info`` references (REPEAT without a sampler).
+
+    The filters (magFilter, minFilter) are not read: the runtime filters every map trilinearly.
+    """
+    texture = doc.item("textures", info.index, f"{where}.index")
+    if texture.sampler is None:
+        return "repeat", "repeat"
+    sampler = doc.item("samplers", texture.sampler, f"textures[{info.index}].sampler")
+    modes = []
+    for key in ("wrapS", "wrapT"):
+        value = getattr(sampler, key)
+        value = 10497 if value is None else value
+        if value not in WRAP_ENUMS:
+            raise doc.error(f"samplers[{texture.sampler}].{key}", f"unknown wrap mode {value!r} (REPEAT 10497, "
+                                                                  f"MIRRORED_REPEAT 33648, CLAMP_TO_EDGE 33071)")
+        modes.append(WRAP_ENUMS[value])
+    return modes[0], modes[1]
+
+
 def _texture_info(doc: GltfDocument, info, where: str, normal_scale=None) -> tuple["TextureRef", int, dict | None]:
     texture = doc.item("textures", info.index, f"{where}.index")
     source = texture.source
@@ -643,10 +667,14 @@ def import_gltf(path: Path, root: Path | None = None) -> ImportedScene:
             scale = material.normalTexture.scale
             slots.append(("normal_map", material.normalTexture, f"{where}.normalTexture",
                           1.0 if scale is None else float(scale)))
+        wrap = []
         for slot, info, slot_where, normal_scale in slots:
             ref, texcoord, transform = _texture_info(doc, info, slot_where, normal_scale)
             maps[slot] = ref
             sets.append((slot_where, texcoord, transform))
+            modes = sampler_wrap(doc, info, slot_where)
+            if modes != ("repeat", "repeat"):
+                wrap.append((slot, *modes))
         texcoord, transform = (sets[0][1], sets[0][2]) if sets else (0, None)
         for slot_where, other_set, other_transform in sets[1:]:
             if other_set != texcoord or (other_transform or None) != (transform or None):
@@ -675,7 +703,7 @@ def import_gltf(path: Path, root: Path | None = None) -> ImportedScene:
             raise doc.error(f"{where}.pbrMetallicRoughness.baseColorFactor", f"must be in [0, 1], got {factor}")
         scene.materials[name] = MaterialSpec(
             material=Material(name=name, base_color=base, metallic=min(max(metallic, 0.0), 1.0),
-                              roughness=min(max(roughness, 0.0), 1.0)),
+                              roughness=min(max(roughness, 0.0), 1.0), wrap=tuple(sorted(wrap))),
             maps=maps)
         materials[index] = (name, texcoord, uv_transform)
     if unsupported_maps:

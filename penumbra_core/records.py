@@ -24,6 +24,10 @@ POSITIONAL_LIGHT_TYPES = ("point", "sphere", "spot")
 MAX_ANGULAR_RADIUS = 10.0
 #: The texture slots of a material, in the order the manifest documents them.
 TEXTURE_SLOTS = ("base_color_map", "metallic_roughness_map", "normal_map")
+#: How a texture coordinate outside [0, 1] samples a map (glTF samplers' wrapS/wrapT, GL's wrap modes):
+#: ``repeat`` the fractional part, ``mirrored_repeat`` every other repeat mirrored, ``clamp_to_edge``
+#: the edge texels. A map without an entry in ``Material.wrap`` repeats on both axes.
+WRAP_MODES = ("repeat", "mirrored_repeat", "clamp_to_edge")
 
 
 def _from_record(cls, record: dict, vectors: tuple[str, ...]):
@@ -165,17 +169,32 @@ class Material:
     base_color_map: str | None = None
     metallic_roughness_map: str | None = None
     normal_map: str | None = None
+    #: ``(slot, wrap_s, wrap_t)`` for each map that does not repeat on both axes, sorted by slot; the
+    #: modes are :data:`WRAP_MODES` (s along u, t along v).
+    wrap: tuple[tuple[str, str, str], ...] = ()
+
+    def wrap_of(self, slot: str) -> tuple[str, str]:
+        """``(wrap_s, wrap_t)`` of the map in ``slot``."""
+        for entry in self.wrap:
+            if entry[0] == slot:
+                return entry[1], entry[2]
+        return "repeat", "repeat"
 
     def record(self) -> dict:
         """The pack's ``scene.materials[name]`` entry: the scalars, and the key of each map that is set.
 
-        The name is the entry's key, so it is left out; so are unset maps.
+        The name is the entry's key, so it is left out; so are unset maps, and ``wrap`` when every map
+        repeats (else ``{"<slot>": [wrap_s, wrap_t]}``).
         """
         record = asdict(self)
         del record["name"]
-        return {key: value for key, value in record.items() if key not in TEXTURE_SLOTS or value is not None}
+        record["wrap"] = {slot: [s, t] for slot, s, t in self.wrap}
+        return {key: value for key, value in record.items()
+                if (key not in TEXTURE_SLOTS or value is not None) and (key != "wrap" or value)}
 
     @classmethod
     def from_record(cls, name: str, record: dict) -> Material:
         """The material named ``name`` from its :meth:`record`."""
+        if isinstance(record, dict) and isinstance(record.get("wrap"), dict):
+            record = {**record, "wrap": tuple((slot, *modes) for slot, modes in sorted(record["wrap"].items()))}
         return _from_record(cls, {**record, "name": name}, ("base_color",))

@@ -396,12 +396,21 @@ VIEW = Record({
 }, required=("name", "eye", "target"), check=_view_check)
 
 #: A material's scalars and its texture keys (the pack's ``Material.record()``; no name, it is the key).
+def _wrap_slots(material: dict) -> tuple[str, str] | None:
+    """A material's ``wrap`` may only name maps it has."""
+    for slot in material.get("wrap") or {}:
+        if material.get(slot) is None:
+            return "wrap", f"{show(slot)} is not a map of this material"
+    return None
+
+
 MATERIAL = Record({
     "base_color": Vec3(0.0, 1.0),
     "metallic": Number(0.0, 1.0),
     "roughness": Number(0.0, 1.0),
     **{slot: Optional(Text()) for slot in records.TEXTURE_SLOTS},
-})
+    "wrap": Optional(Table(ListOf(Text(records.WRAP_MODES), 2))),
+}, check=_wrap_slots)
 
 #: ``scale``: one number or three, none zero (the manifest allows the single number).
 SCALE = Vec3(nonzero=True)

@@ -6,7 +6,9 @@ Render meshes: one interleaved VBO per mesh, 12 float32 per vertex
 Casters: a positions VBO (``in_position``, 3 float32) and a uint32 IBO of the
 (T, 6) adjacency, drawn as ``GL_TRIANGLES_ADJACENCY`` (6 indices per triangle).
 Textures: ``Scene.textures`` (H, W, 4) uint8 RGBA, top row first, uploaded
-with row 0 at v = 1 (so glTF/OBJ uvs, v up, address them unflipped), mipmapped;
+with row 0 at v = 1 (so glTF/OBJ uvs, v up, address them unflipped), mipmapped,
+repeating on both axes unless a material's ``wrap`` says otherwise (mirrored
+repeat is set through runtime/gl/stencil.py, which moderngl cannot);
 base-colour maps are decoded from sRGB to linear float16 first, so filtering
 and mip averaging happen on linear values.
 
@@ -22,7 +24,9 @@ from dataclasses import dataclass
 import moderngl
 import numpy as np
 
+from penumbra_core.records import TEXTURE_SLOTS
 from runtime.errors import PenumbraError
+from runtime.gl.stencil import set_texture_wrap
 from runtime.images import srgb8_to_linear
 from runtime.scene import Caster, Material, RenderMesh, Scene
 
@@ -67,6 +71,24 @@ def caster_diagonal(casters) -> float | None:
     return float(np.linalg.norm(every.max(0) - every.min(0)))
 
 
+def texture_wraps(materials) -> dict[str, tuple[str, str]]:
+    """Texture key → ``(wrap_s, wrap_t)`` from the materials' ``wrap`` records (keys without one repeat).
+
+    A texture two materials use with different wraps is an error (each texture object has one wrap).
+    """
+    wraps: dict[str, tuple[str, str]] = {}
+    for material in materials:
+        for slot in TEXTURE_SLOTS:
+            key = getattr(material, slot, None)
+            if key is None:
+                continue
+            modes = material.wrap_of(slot)
+            if wraps.setdefault(key, modes) != modes:
+                raise PenumbraError(f"texture {key!r} is used with wraps {wraps[key]} and {modes} "
+                                    f"(material {material.name!r}); a texture has one wrap")
+    return wraps
+
+
 class GpuScene:
     """GL copies of a scene's render meshes, casters and textures (context passed in)."""
 
@@ -78,8 +100,11 @@ class GpuScene:
         self.textures: dict[str, moderngl.Texture] = {}
         try:
             srgb = {m.base_color_map for m in scene.materials.values() if m.base_color_map}
+            wraps = texture_wraps(scene.materials.values())
             for key, image in scene.textures.items():
                 self.textures[key] = self._texture(image, key, srgb=key in srgb)
+                if wraps.get(key, ("repeat", "repeat")) != ("repeat", "repeat"):
+                    set_texture_wrap(self.textures[key], *wraps[key])
             for mesh in scene.meshes:
                 self.meshes.append(self._mesh(mesh))
             for caster in scene.casters:

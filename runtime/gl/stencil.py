@@ -1,7 +1,8 @@
-"""The one module with raw OpenGL calls: stencil state and the depth-stencil attachment.
+"""The one module with raw OpenGL calls: stencil state, the depth-stencil attachment, mirrored wrap.
 
-moderngl (5.x) has no stencil state, no depth clamp and no DEPTH24_STENCIL8
-textures; this module adds exactly those, with PyOpenGL, and nothing else.
+moderngl (5.x) has no stencil state, no depth clamp, no DEPTH24_STENCIL8
+textures and no GL_MIRRORED_REPEAT (its textures only repeat or clamp); this
+module adds exactly those, with PyOpenGL, and nothing else.
 
 How the attachment reaches moderngl: :class:`DepthStencil` creates a
 ``GL_DEPTH24_STENCIL8`` texture with ``glTexStorage2D`` and
@@ -264,3 +265,23 @@ def read_stencil(fbo: moderngl.Framebuffer) -> np.ndarray:
 def read_depth(fbo: moderngl.Framebuffer) -> np.ndarray:
     """(H, W) float32 window-space depth [0, 1] of ``fbo``, top row first."""
     return _read(fbo, GL.GL_DEPTH_COMPONENT, GL.GL_FLOAT, np.float32)
+
+
+#: Texture wrap modes (penumbra_core.records.WRAP_MODES) → the GL enums.
+_WRAPS = {"repeat": GL.GL_REPEAT, "mirrored_repeat": GL.GL_MIRRORED_REPEAT, "clamp_to_edge": GL.GL_CLAMP_TO_EDGE}
+
+
+def set_texture_wrap(texture: moderngl.Texture, wrap_s: str, wrap_t: str) -> None:
+    """Set a 2D texture's GL_TEXTURE_WRAP_S / _T to ``repeat``, ``mirrored_repeat`` or ``clamp_to_edge``.
+
+    ``repeat`` and ``clamp_to_edge`` go through moderngl (``repeat_x`` / ``repeat_y``), so its view of the
+    texture stays right; ``mirrored_repeat``, which moderngl cannot set, through ``glTextureParameteri`` on
+    the texture's GL name (no binding changes). The texture's context must be current.
+    """
+    for axis, mode, pname in (("x", wrap_s, GL.GL_TEXTURE_WRAP_S), ("y", wrap_t, GL.GL_TEXTURE_WRAP_T)):
+        if mode not in _WRAPS:
+            raise PenumbraError(f"unknown texture wrap mode {mode!r} (known: {', '.join(_WRAPS)})")
+        if mode == "mirrored_repeat":
+            _call(GL.glTextureParameteri, texture.glo, pname, GL.GL_MIRRORED_REPEAT)
+        else:
+            setattr(texture, f"repeat_{axis}", mode == "repeat")
