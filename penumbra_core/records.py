@@ -29,6 +29,10 @@ TEXTURE_SLOTS = ("base_color_map", "metallic_roughness_map", "normal_map")
 ALPHA_MODES = ("OPAQUE", "MASK", "BLEND")
 #: The cut-off a BLEND material's shadows are tested at (they are cut out, not blended: docs/hard-shadows.md).
 BLEND_SHADOW_CUTOFF = 0.5
+#: How a texture coordinate outside [0, 1] samples a map (glTF samplers' wrapS/wrapT, GL's wrap modes):
+#: ``repeat`` the fractional part, ``mirrored_repeat`` every other repeat mirrored, ``clamp_to_edge``
+#: the edge texels. A map without an entry in ``Material.wrap`` repeats on both axes.
+WRAP_MODES = ("repeat", "mirrored_repeat", "clamp_to_edge")
 
 
 def _from_record(cls, record: dict, vectors: tuple[str, ...]):
@@ -182,6 +186,9 @@ class Material:
     alpha_mode: str = "OPAQUE"
     alpha_cutoff: float = 0.5
     base_alpha: float = 1.0
+    #: ``(slot, wrap_s, wrap_t)`` for each map that does not repeat on both axes, sorted by slot; the
+    #: modes are :data:`WRAP_MODES` (s along u, t along v).
+    wrap: tuple[tuple[str, str, str], ...] = ()
 
     @property
     def alpha_tested(self) -> bool:
@@ -195,20 +202,30 @@ class Material:
             return float(self.alpha_cutoff)
         return BLEND_SHADOW_CUTOFF if self.alpha_mode == "BLEND" else 0.0
 
+    def wrap_of(self, slot: str) -> tuple[str, str]:
+        """``(wrap_s, wrap_t)`` of the map in ``slot``."""
+        for entry in self.wrap:
+            if entry[0] == slot:
+                return entry[1], entry[2]
+        return "repeat", "repeat"
+
     def record(self) -> dict:
         """The pack's ``scene.materials[name]`` entry: the scalars, and the key of each map that is set.
 
-        The name is the entry's key, so it is left out; so are unset maps and the alpha fields at
-        their defaults.
+        The name is the entry's key, so it is left out; so are unset maps, the alpha fields at their
+        defaults, and ``wrap`` when every map repeats (else ``{"<slot>": [wrap_s, wrap_t]}``).
         """
         record = asdict(self)
         del record["name"]
+        record["wrap"] = {slot: [s, t] for slot, s, t in self.wrap}
         alpha_defaults = {"alpha_mode": "OPAQUE", "alpha_cutoff": 0.5, "base_alpha": 1.0}
         return {key: value for key, value in record.items()
-                if (key not in TEXTURE_SLOTS or value is not None)
+                if (key not in TEXTURE_SLOTS or value is not None) and (key != "wrap" or value)
                 and not (key in alpha_defaults and value == alpha_defaults[key])}
 
     @classmethod
     def from_record(cls, name: str, record: dict) -> Material:
         """The material named ``name`` from its :meth:`record`."""
+        if isinstance(record, dict) and isinstance(record.get("wrap"), dict):
+            record = {**record, "wrap": tuple((slot, *modes) for slot, modes in sorted(record["wrap"].items()))}
         return _from_record(cls, {**record, "name": name}, ("base_color",))
