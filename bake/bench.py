@@ -114,7 +114,7 @@ def make_copies(source: str | Path, folder: Path, scenes: int) -> list[Path]:
         shutil.copytree(manifest.root, target, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
         toml = target / "scene.toml"
         toml.write_text(toml.read_text().replace(f'name = "{manifest.name}"', f'name = "{manifest.name}_{k}"', 1))
-        if manifest.environment is not None:
+        if manifest.environment is not None and not manifest.environment.is_studio:
             env = target / manifest.relative(manifest.environment.map)
             image = oiio.ImageBuf(str(env))
             scaled = oiio.ImageBufAlgo.mul(image, 1.0 + k / 8.0)

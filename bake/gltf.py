@@ -28,7 +28,7 @@ import numpy as np
 from bake import images
 from bake.deps import require
 from bake.scene_records import (CasterSpec, ImportedScene, MaterialSpec, ObjectSpec, default_caster, is_closed,
-                                 safe_name, unique_name)
+                                object_shape, safe_name, unique_name)
 from penumbra_core.errors import PenumbraError
 from penumbra_core import schema
 from penumbra_core.records import Light, Material, View
@@ -568,6 +568,7 @@ def import_gltf(path: Path, root: Path | None = None) -> ImportedScene:
                 scene.objects.append(obj)
                 world_positions = geometry.positions @ world[:3, :3].T + world[:3, 3]
                 scene.default_casters[name] = default_caster(world_positions, geometry.faces)
+                scene.shapes[name] = object_shape(world_positions[np.unique(geometry.faces)])
         if node.camera is not None:
             camera = doc.item("cameras", node.camera, f"{here}.camera")
             scene.views.append(_view(camera, node.camera, world, node_name, view_names, warn, path))

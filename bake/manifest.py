@@ -23,6 +23,8 @@ from pathlib import Path
 
 from penumbra_core import schema
 from penumbra_core.errors import PenumbraError
+from bake.ibl.studio import STUDIO_CUBE_SIZE
+from bake.scene_defaults import DefaultsSpec, add_defaults, shape_of
 from bake.scene_import import IMPORT_SUFFIXES, ManifestImport, file_scene
 from bake.scene_records import CasterSpec, MaterialSpec, ObjectSpec
 from penumbra_core.records import TEXTURE_SLOTS, Light, Material, View
@@ -50,13 +52,26 @@ class SunSpec:
 SUN_LIGHT_NAME = "sun"
 
 
+#: ``[environment] map = "studio"``: the neutral studio made by code (bake/ibl/studio.py), no file.
+STUDIO_MAP = "studio"
+
+
 @dataclass(frozen=True)
 class EnvironmentSpec:
-    map: Path  # absolute
+    map: Path | None  # absolute; None: the studio environment (bake/ibl/studio.py)
     cube_size: int  # a power of two, 16 … 4096
     firefly_threshold: float = 16.0  # × mean brightness; 0 turns the bright-texel split off (docs/ibl.md)
     intensity: float = 1.0  # runtime scale of the environment's radiance (skybox and IBL)
     sun: SunSpec | None = None  # None: the sun (if any) stays in the maps
+
+    @property
+    def is_studio(self) -> bool:
+        return self.map is None
+
+
+def studio_environment() -> EnvironmentSpec:
+    """The environment added when a scene has none (bake/scene_defaults.py): the studio at its defaults."""
+    return EnvironmentSpec(map=None, cube_size=STUDIO_CUBE_SIZE)
 
 
 @dataclass(frozen=True)
@@ -71,6 +86,7 @@ class Manifest:
     views: tuple[View, ...]
     render: RenderSettings = RenderSettings()
     warnings: tuple[str, ...] = ()  # one line each: what an imported scene could not carry over
+    notes: tuple[str, ...] = ()  # one line each: the defaults added (bake/scene_defaults.py), printed as info
 
     def relative(self, path: Path) -> str:
         """``path`` relative to the source folder, with forward slashes (stable in packs)."""
@@ -193,18 +209,23 @@ def _unique_name(reader: _Reader, names: set[str], what: str) -> str:
     return name
 
 
-def load_manifest(path: str | Path) -> Manifest:
+def load_manifest(path: str | Path, *, ground: bool = True) -> Manifest:
     """Parse and validate a scene manifest; raises :class:`ManifestError`.
 
-    ``path`` may name the ``scene.toml`` or the source folder that holds it.
+    ``path`` may name the ``scene.toml`` or the source folder that holds it, or a glTF/GLB/OBJ file
+    baked on its own. An imported scene gets the defaults of bake/scene_defaults.py (its manifest's
+    ``[defaults]`` may turn each off); ``ground=False`` (``--no-ground``) turns the ground plane off.
     """
     path = Path(path)
     if path.suffix.lower() in IMPORT_SUFFIXES and path.is_file():  # `penumbra bake model.glb`
         imported = file_scene(path)
-        return Manifest(path=imported.source, root=imported.source.parent, name=imported.name, environment=None,
-                        materials=dict(imported.materials), objects=tuple(imported.objects),
-                        lights=tuple(imported.lights), views=tuple(imported.views),
-                        warnings=tuple(imported.warnings))
+        defaulted = add_defaults(imported.source, imported.shapes, imported.materials, imported.objects,
+                                 imported.lights, imported.views, has_environment=False, has_sun=False,
+                                 defaults=DefaultsSpec(ground=ground))
+        return Manifest(path=imported.source, root=imported.source.parent, name=imported.name,
+                        environment=studio_environment() if defaulted.studio else None,
+                        materials=defaulted.materials, objects=defaulted.objects, lights=defaulted.lights,
+                        views=defaulted.views, warnings=tuple(imported.warnings), notes=tuple(defaulted.notes))
     if path.is_dir():
         path = path / "scene.toml"
     if not path.is_file():
@@ -227,14 +248,20 @@ def load_manifest(path: str | Path) -> Manifest:
         scene = top.child("scene", top.table_of("scene", required=True))
         name = _unique_name(scene, set(), "scene")
         scene.finish()
+    defaults = _defaults(top, imported is not None)
+    if not ground:
+        defaults = DefaultsSpec(**{**{k: getattr(defaults, k) for k in DefaultsSpec.KEYS}, "ground": False})
 
     environment = None
     env_table = top.table_of("environment")
     if env_table is not None:
         env = top.child("environment", env_table)
-        cube_size = env.rule("cube_size", schema.CUBE_SIZE, 256)
+        studio = env_table.get("map") == STUDIO_MAP
+        if studio:
+            env.used.add("map")
+        cube_size = env.rule("cube_size", schema.CUBE_SIZE, STUDIO_CUBE_SIZE if studio else 256)
         environment = EnvironmentSpec(
-            map=env.path("map", root, ENVIRONMENT_SUFFIXES, required=True),
+            map=None if studio else env.path("map", root, ENVIRONMENT_SUFFIXES, required=True),
             cube_size=cube_size,
             firefly_threshold=env.rule("firefly_threshold", schema.FIREFLY_THRESHOLD, 16.0),
             intensity=env.rule("intensity", schema.ENV_INTENSITY, 1.0),
@@ -248,9 +275,25 @@ def load_manifest(path: str | Path) -> Manifest:
     views = _views(top)
     render = _render(top)
     warnings = ()
+    notes = ()
     if imported is not None:
+        own = {obj.name for obj in objects}
         materials, objects, lights, views = imported.merge(materials, objects, lights, views)
         warnings = imported.warnings
+        shapes = dict(imported.imported.shapes)
+        for index, obj in enumerate(objects):
+            if obj.name in own:
+                shapes[obj.name] = shape_of(obj, f"{path}: objects[{index - len(objects) + len(own)}].mesh")
+        defaulted = add_defaults(imported.file, shapes, materials, objects, lights, views,
+                                 has_environment=environment is not None,
+                                 has_sun=environment is not None and environment.sun is not None,
+                                 defaults=defaults,
+                                 environment_intensity=1.0 if environment is None else environment.intensity)
+        materials, objects, lights, views = (defaulted.materials, defaulted.objects, defaulted.lights,
+                                             defaulted.views)
+        if defaulted.studio:
+            environment = studio_environment()
+        notes = tuple(defaulted.notes)
     if environment is not None and environment.sun is not None:
         taken = next((k for k, light in enumerate(lights) if light.name == SUN_LIGHT_NAME), None)
         if taken is not None:
@@ -258,7 +301,26 @@ def load_manifest(path: str | Path) -> Manifest:
                                                      "extracts; name this one otherwise")
     top.finish()
     return Manifest(path=path, root=root, name=name, environment=environment, materials=materials,
-                    objects=objects, lights=lights, views=views, render=render, warnings=warnings)
+                    objects=objects, lights=lights, views=views, render=render, warnings=warnings, notes=notes)
+
+
+def _defaults(top: _Reader, imported: bool) -> DefaultsSpec:
+    """``[defaults]``: ``views``, ``environment``, ``light``, ``ground``, each true (the default: added when
+    absent) or false (never added); only with ``scene = "..."`` (bake/scene_defaults.py)."""
+    table = top.table_of("defaults")
+    if table is None:
+        return DefaultsSpec()
+    reader = top.child("defaults", table)
+    if not imported:
+        raise reader.error(None, 'only a manifest that imports a scene (scene = "model.glb") gets defaults')
+    values = {}
+    for key in DefaultsSpec.KEYS:
+        value = reader._get(key, True, False)
+        if not isinstance(value, bool):
+            raise reader.error(key, f"must be true or false, got {schema.show(value)}")
+        values[key] = value
+    reader.finish()
+    return DefaultsSpec(**values)
 
 
 def _sun(env: _Reader) -> SunSpec | None:

@@ -28,7 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from bake.scene_records import ImportedScene, MaterialSpec, ObjectSpec, default_caster, safe_name, unique_name
+from bake.scene_records import (ImportedScene, MaterialSpec, ObjectSpec, default_caster, object_shape, safe_name,
+                                unique_name)
 from penumbra_core.errors import PenumbraError
 from penumbra_core.records import Material
 
@@ -335,4 +336,5 @@ def import_obj(path: Path, root: Path | None = None) -> ImportedScene:
                                         rotation=(0.0, 0.0, 0.0), scale=(1.0, 1.0, 1.0), caster=None,
                                         part=part))
         scene.default_casters[name] = default_caster(geometry.positions, geometry.faces)
+        scene.shapes[name] = object_shape(geometry.positions[np.unique(geometry.faces)])
     return scene

@@ -19,7 +19,7 @@ import numpy as np
 
 from bake import steps
 from bake.cache import StepCache, StepResult, file_digest, step_key
-from bake.manifest import SUN_LIGHT_NAME, Manifest, load_manifest
+from bake.manifest import STUDIO_MAP, SUN_LIGHT_NAME, Manifest, load_manifest
 from bake.pack_writer import PackBuilder, write_pack_atomic
 from penumbra_core.errors import PenumbraError
 from penumbra_core.pack import PackError, open_pack
@@ -84,6 +84,7 @@ class BakeReport:
     step_seconds: dict[str, float] = field(default_factory=dict)  # step label → wall seconds
     seconds: float = 0.0
     warnings: list[str] = field(default_factory=list)  # one line each, also printed as "warning: ..."
+    notes: list[str] = field(default_factory=list)  # the defaults added, one line each, printed as "info: ..."
 
 
 def _object_label(manifest: Manifest, index: int, what: str) -> str:
@@ -120,10 +121,14 @@ def _plan(manifest: Manifest, digests: dict[str, str]) -> list[_Job]:
                              (path, f"{manifest.path}: materials.{material.name}.{slot} ({relative})")))
     if manifest.environment is not None:
         env = manifest.environment
-        relative = manifest.relative(env.map)
         settings = steps.ibl_settings(env)
+        if env.is_studio:  # made by code: its version stands for the file's digest
+            relative, source = STUDIO_MAP, {"studio": steps.studio_key()}
+        else:
+            relative = manifest.relative(env.map)
+            source = {"map": digests[relative]}
         jobs.append(_Job("environment", "environment",
-                         step_key("environment", steps.ENVIRONMENT_VERSION, map=digests[relative],
+                         step_key("environment", steps.ENVIRONMENT_VERSION, **source,
                                   cube_size=env.cube_size, settings=settings.as_dict()),
                          steps.bake_environment, (env, f"{manifest.path}: environment.map ({relative})", settings),
                          reports_progress=True))
@@ -163,7 +168,7 @@ def input_digests(manifest: Manifest) -> dict[str, str]:
                 paths.update(source.inputs)
                 if getattr(source, "file", None) is not None:
                     paths.add(source.file)
-    if manifest.environment is not None:
+    if manifest.environment is not None and not manifest.environment.is_studio:
         paths.add(manifest.environment.map)
     return {manifest.relative(p): file_digest(p) for p in sorted(paths)}
 
@@ -283,7 +288,7 @@ def assemble(manifest: Manifest, digests: dict[str, str], jobs: list[_Job],
             builder.add_array(f"env/specular/{m}", env.arrays[f"specular/{m}"])
         builder.add_array("env/brdf_lut", lut.arrays["brdf_lut"])
         environment = {
-            "map": manifest.relative(manifest.environment.map),
+            "map": STUDIO_MAP if manifest.environment.is_studio else manifest.relative(manifest.environment.map),
             "cube_size": manifest.environment.cube_size,
             "intensity": manifest.environment.intensity,
             "levels": env.record["levels"],
@@ -354,23 +359,29 @@ def _existing_build_key(path: Path) -> str | None:
 
 
 def bake(source: str | Path = "assets_src", out: str | Path = "assets_built", *, jobs: int = 1,
-         use_cache: bool = True, progress: Progress | None = None) -> BakeReport:
+         use_cache: bool = True, progress: Progress | None = None, ground: bool = True,
+         addressed: bool = False) -> BakeReport:
     """Bake ``source``'s scene into ``out/<scene>.pack``; incremental unless ``use_cache`` is False.
 
+    ``ground=False`` (``--no-ground``): no default ground plane (bake/scene_defaults.py).
+    ``addressed`` (``penumbra view``'s cache): the pack is ``out/<scene>-<build key>.pack``, so packs of
+    different inputs live side by side and a pack whose name matches is up to date.
     Raises :class:`PenumbraError` on bad input; the previous pack is then untouched.
     """
     started = time.perf_counter()
     progress = progress or Progress()
-    manifest = load_manifest(source)
+    manifest = load_manifest(source, ground=ground)
     for warning in manifest.warnings:
         progress.say(f"warning: {warning}")
+    for note in manifest.notes:
+        progress.say(f"info: {note}")
     out = Path(out)
-    pack_path = out / f"{manifest.name}.pack"
     digests = input_digests(manifest)
     jobs_list = _plan(manifest, digests)
     build_key = step_key("pack", PACK_LAYOUT_VERSION, steps=[job.key for job in jobs_list], inputs=digests,
                          tools=tool_versions())
-    report = BakeReport(pack=pack_path, up_to_date=False)
+    pack_path = out / (f"{manifest.name}-{build_key[:16]}.pack" if addressed else f"{manifest.name}.pack")
+    report = BakeReport(pack=pack_path, up_to_date=False, notes=list(manifest.notes))
     if use_cache and _existing_build_key(pack_path) == build_key:
         report.up_to_date = True
         report.seconds = time.perf_counter() - started

@@ -7,6 +7,8 @@ imports it and adds only what the file cannot say (:class:`ManifestImport`):
 - ``[casters]``: ``auto = true|false`` (the default caster rule for objects not named, default true),
   and ``"<object>" = { lod = 0.5 }`` (any ``[objects.caster]`` keys) or ``"<object>" = false``;
 - ``[shadows]``: ``"<light>" = "soft"`` for imported lights (default ``volume``);
+- ``[defaults]``: ``views``, ``environment``, ``light``, ``ground`` = ``false`` turn off what
+  bake/scene_defaults.py adds when the scene has none;
 - ``[environment]``, ``[render]``, extra ``[materials.*]``, ``[[objects]]``, ``[[lights]]``, ``[[views]]``
   as in any manifest (their names must not clash with imported ones).
 
@@ -41,16 +43,13 @@ def _with_default_casters(imported, auto: bool = True) -> list:
             for obj in imported.objects]
 
 
-def file_scene(path: Path) -> tuple:
-    """A glTF/GLB/OBJ baked on its own (``penumbra bake model.glb``): (the imported scene with its
-    objects given their default casters, the warnings), for :func:`bake.manifest.load_manifest`."""
+def file_scene(path: Path):
+    """A glTF/GLB/OBJ baked on its own (``penumbra bake model.glb``): the imported scene with its objects
+    given their default casters, for :func:`bake.manifest.load_manifest` (which adds the defaults of
+    bake/scene_defaults.py: views, environment, key light, ground)."""
     path = Path(path).resolve()
     imported = import_scene(path, path.parent)
-    warnings = list(imported.warnings)
-    if not imported.lights:
-        warnings.append(f"{path}: no lights (KHR_lights_punctual point, spot or directional): the scene is lit by "
-                        f"its environment only; add [[lights]] in a manifest with scene = \"{path.name}\"")
-    return replace(imported, objects=_with_default_casters(imported), warnings=warnings)
+    return replace(imported, objects=_with_default_casters(imported))
 
 
 class ManifestImport:

@@ -54,19 +54,70 @@ class ObjectSpec:
     part: object | None = None
 
 
-#: Default caster rule (no caster information): closed meshes whose world bounding box has at least
-#: this diagonal cast shadow volumes (docs/scene-format.md, "Default casters").
+#: Default caster rule (no caster information): meshes, open or closed, whose world bounding box has at
+#: least this diagonal and that are not planar (:func:`is_planar`) cast shadow volumes
+#: (docs/scene-format.md, "Default casters"). Open meshes cast exactly (docs/hard-shadows.md).
 CASTER_MIN_DIAGONAL = 0.1  # metres
 #: ... at full detail up to this many triangles; above, at a quarter of them but never fewer than this.
 CASTER_FULL_DETAIL = 1000
+#: A mesh is planar (a floor, a wall, a card) when the smallest extent of its principal-axis box is
+#: below this fraction of the largest: such meshes do not cast by default.
+PLANAR_FRACTION = 0.01
+
+
+@dataclass(frozen=True)
+class ObjectShape:
+    """What the defaults need of an object's world-space mesh (bake/scene_defaults.py).
+
+    ``low``, ``high`` (3,) float world metres: its axis-aligned bounds; ``extents`` (3,) the sizes of its
+    principal-axis (PCA) box, largest first, and ``axes`` (3, 3) those axes as rows (unit vectors);
+    ``planar`` :func:`is_planar` of it.
+    """
+
+    low: tuple[float, float, float]
+    high: tuple[float, float, float]
+    extents: tuple[float, float, float]
+    axes: tuple[tuple[float, float, float], ...]
+
+    @property
+    def planar(self) -> bool:
+        return self.extents[2] < PLANAR_FRACTION * self.extents[0]
+
+    @property
+    def normal(self) -> tuple[float, float, float]:
+        """The principal axis of least extent (a planar mesh's normal, up to sign)."""
+        return self.axes[2]
+
+
+def object_shape(positions_world: np.ndarray) -> ObjectShape:
+    """The :class:`ObjectShape` of a mesh's world vertices (N, 3) (N ≥ 1)."""
+    points = np.asarray(positions_world, dtype=np.float64).reshape(-1, 3)
+    centered = points - points.mean(axis=0)
+    _, vectors = np.linalg.eigh(centered.T @ centered)  # ascending eigenvalues: columns
+    axes = vectors[:, ::-1].T  # rows, largest variance first
+    projected = centered @ axes.T
+    extents = projected.max(axis=0) - projected.min(axis=0)
+    order = np.argsort(-extents, kind="stable")
+    return ObjectShape(low=tuple(float(v) for v in points.min(axis=0)),
+                       high=tuple(float(v) for v in points.max(axis=0)),
+                       extents=tuple(float(v) for v in extents[order]),
+                       axes=tuple(tuple(float(c) for c in axes[k]) for k in order))
+
+
+def is_planar(positions_world: np.ndarray) -> bool:
+    """Thickness below :data:`PLANAR_FRACTION` of the extent: the smallest extent of the principal-axis box
+    of the vertices is below that fraction of the largest."""
+    return object_shape(positions_world).planar
 
 
 def default_caster(positions_world: np.ndarray, faces: np.ndarray):
-    """The :class:`CasterSpec` the default rule gives a mesh, or None (does not cast)."""
+    """The :class:`CasterSpec` the default rule gives a mesh, or None (does not cast): large enough
+    (:data:`CASTER_MIN_DIAGONAL`) and not planar (:func:`is_planar`), open or closed."""
     if len(faces) == 0:
         return None
-    diagonal = float(np.linalg.norm(positions_world.max(axis=0) - positions_world.min(axis=0)))
-    if diagonal < CASTER_MIN_DIAGONAL or not is_closed(positions_world, faces):
+    used = np.asarray(positions_world)[np.unique(np.asarray(faces).reshape(-1))]
+    diagonal = float(np.linalg.norm(used.max(axis=0) - used.min(axis=0)))
+    if diagonal < CASTER_MIN_DIAGONAL or is_planar(used):
         return None
     if len(faces) <= CASTER_FULL_DETAIL:
         return CasterSpec(lod_fraction=1.0, lod_triangles=None, center=None)
@@ -109,6 +160,7 @@ class ImportedScene:
     materials: dict = field(default_factory=dict)  # name → MaterialSpec
     objects: list = field(default_factory=list)  # ObjectSpec (caster None)
     default_casters: dict = field(default_factory=dict)  # object name → CasterSpec | None (the default rule)
+    shapes: dict = field(default_factory=dict)  # object name → ObjectShape (world bounds, planarity)
     lights: list = field(default_factory=list)
     views: list = field(default_factory=list)
     warnings: list = field(default_factory=list)

@@ -128,6 +128,11 @@ def _rgba16(cube: np.ndarray) -> np.ndarray:
     return rgba.astype(np.float16)
 
 
+def studio_key() -> dict:
+    """What the environment step's cache key holds for the studio (``map = "studio"``) instead of a digest."""
+    return {"version": ibl.STUDIO_VERSION, "height": ibl.STUDIO_HEIGHT}
+
+
 def ibl_settings(spec: EnvironmentSpec) -> ibl.IBLSettings:
     """The IBL settings a manifest's ``[environment]`` asks for (the rest are the defaults)."""
     if spec.sun is None:
@@ -156,7 +161,7 @@ def bake_environment(spec: EnvironmentSpec, label: str, settings: ibl.IBLSetting
     warnings = []
     sun = None
     with _stage(timings, "ibl_cube"):
-        pixels = images.read_environment(spec.map, label)
+        pixels = ibl.studio_equirect() if spec.is_studio else images.read_environment(spec.map, label)
         layout = ibl.environment_layout(pixels.shape[1], pixels.shape[0])
         original = cube = ibl.environment_to_cube(pixels, size)
     if settings.sun == "extract":

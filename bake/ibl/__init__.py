@@ -27,6 +27,7 @@ One module per concept; this package re-exports their public names, so
 ``lut``         the split-sum BRDF LUT
 ``settings``    IBLSettings, every knob of the environment step
 ``sun``         sun extraction: the dominant compact bright region as a directional light
+``studio``      the neutral studio environment made by code (``map = "studio"``)
 =============== ==================================================================
 """
 
@@ -63,6 +64,8 @@ from bake.ibl.projection import (
     sample_equirect,
 )
 from bake.ibl.settings import IBLSettings
+from bake.ibl.studio import (STUDIO_CUBE_SIZE, STUDIO_HEIGHT, STUDIO_VERSION, studio_equirect, studio_irradiance,
+                             studio_radiance)
 from bake.ibl.sun import Sun, SunExtraction, extract_sun
 from bake.ibl.sh import SH_BANDS, SH_CONSTANTS, SH_COSINE_LOBE, project_sh9, sh9_basis, sh9_irradiance
 from penumbra_core.ibl import FACE_AXES, face_directions, roughness_for_mip, texel_solid_angles
