@@ -1,4 +1,4 @@
-"""``penumbra``: the one entry point (bake, verify, inspect, render, demo, bench).
+"""``penumbra``: the one entry point (bake, verify, inspect, render, demo, view, bench).
 
 The bake's commands come from :mod:`bake.cli`, the runtime's from
 :mod:`runtime.cli`; this module only puts them into one parser, so that
@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+import penumbra_view
 from bake import cli as bake_cli
 from runtime import cli as runtime_cli
 
@@ -26,6 +27,7 @@ def _bench(args: argparse.Namespace) -> int:
 def _register(commands: argparse._SubParsersAction) -> None:
     bake_cli.add_bake_commands(commands)
     runtime_cli.add_runtime_commands(commands, with_bench=False)
+    penumbra_view.add_view_command(commands)
 
     # One bench command for both sides; the bake's options, then the runtime's (``--json`` among them).
     bench = commands.add_parser("bench", help="benchmarks: bake stage times, per-pass render times")

@@ -348,6 +348,15 @@ def sun_lights(manifest: Manifest, results: dict[str, StepResult], jobs: list[_J
                   angular_radius=found["angular_radius"], shadow=manifest.environment.sun.method).normalized(),)
 
 
+def _record_key(manifest: Manifest) -> dict:
+    """The scene records that are not step outputs, for the build key: lights, views, material scalars and
+    the environment's intensity. A manifest's own are covered by its digest already; the defaults an
+    imported scene gets (bake/scene_defaults.py) come from code and must move the key when it changes."""
+    return {"lights": [asdict(light) for light in manifest.lights], "views": [asdict(view) for view in manifest.views],
+            "materials": {name: spec.material.record() for name, spec in sorted(manifest.materials.items())},
+            "environment": None if manifest.environment is None else manifest.environment.intensity}
+
+
 def _existing_build_key(path: Path) -> str | None:
     if not path.is_file():
         return None
@@ -379,7 +388,7 @@ def bake(source: str | Path = "assets_src", out: str | Path = "assets_built", *,
     digests = input_digests(manifest)
     jobs_list = _plan(manifest, digests)
     build_key = step_key("pack", PACK_LAYOUT_VERSION, steps=[job.key for job in jobs_list], inputs=digests,
-                         tools=tool_versions())
+                         tools=tool_versions(), records=_record_key(manifest))
     pack_path = out / (f"{manifest.name}-{build_key[:16]}.pack" if addressed else f"{manifest.name}.pack")
     report = BakeReport(pack=pack_path, up_to_date=False, notes=list(manifest.notes))
     if use_cache and _existing_build_key(pack_path) == build_key:

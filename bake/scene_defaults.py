@@ -51,7 +51,7 @@ GROUND_NAME = "ground"
 GROUND_GAP = 1e-3
 #: ... and is a square of half-side this × the bounding sphere's radius, centred under the bounds.
 GROUND_HALF_SIDE = 4.0
-GROUND_MATERIAL = Material(name=GROUND_NAME, base_color=(0.5, 0.5, 0.5), metallic=0.0, roughness=0.8)
+GROUND_MATERIAL = Material(name=GROUND_NAME, base_color=(0.4, 0.4, 0.4), metallic=0.0, roughness=0.8)
 #: Objects whose bounding boxes, grown by this fraction of the scene's diagonal, overlap are connected.
 CLUSTER_TOLERANCE = 0.01
 #: A planar object at the bottom of the bounds whose normal is within this many degrees of vertical is

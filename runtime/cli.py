@@ -286,20 +286,30 @@ def _add_demo(commands: argparse._SubParsersAction) -> None:
     demo = commands.add_parser("demo", help="the demo: a window when a display exists, else PNG frames "
                                "of its views and a camera orbit")
     demo.add_argument("pack", nargs="?", type=Path, default=Path("assets_built/demo.pack"))
-    demo.add_argument("--headless", action="store_true", help="write frames even when a display exists")
-    demo.add_argument("--out", type=Path, default=Path("out/demo"), help="headless: folder for the frames "
-                      "(default out/demo)")
-    demo.add_argument("--size", type=parse_size, metavar="WxH", help="default 1280x720 window, 960x540 headless")
-    demo.add_argument("--frames", type=parse_count, default=24, help="headless: frames in the orbit")
-    add_scene_options(demo)
-    demo.add_argument("--no-overlay", action="store_true", help="window: start with the ImGui overlay hidden "
-                      "(H shows it)")
-    demo.add_argument("--max-frames", type=parse_count, help="window: close after this many frames")
-    demo.add_argument("--screenshot", type=Path, help="window: with --max-frames, save the last frame as PNG")
-    demo.add_argument("--shadow", nargs="+", action="extend", type=parse_shadow, metavar="LIGHT=METHOD")
-    demo.add_argument("--debug4", action="store_true", help="headless: also write debug4_<view>.png, the "
-                      "four-textures view of each view; window: start with it on (F4 toggles it)")
+    add_show_options(demo, default_out=Path("out/demo"))
     demo.set_defaults(handler=_demo)
+
+
+def add_show_options(parser: argparse.ArgumentParser, *, default_out: Path) -> None:
+    """The options of showing a pack, in a window or headless (``demo``, and ``penumbra view``)."""
+    parser.add_argument("--headless", action="store_true", help="write frames even when a display exists")
+    parser.add_argument("--out", type=Path, default=default_out, help="headless: folder for the frames "
+                        f"(default {default_out})")
+    parser.add_argument("--size", type=parse_size, metavar="WxH", help="default 1280x720 window, 960x540 headless")
+    parser.add_argument("--frames", type=parse_count, default=24, help="headless: frames in the orbit")
+    add_scene_options(parser)
+    parser.add_argument("--no-overlay", action="store_true", help="window: start with the ImGui overlay hidden "
+                        "(H shows it)")
+    parser.add_argument("--max-frames", type=parse_count, help="window: close after this many frames")
+    parser.add_argument("--screenshot", type=Path, help="window: with --max-frames, save the last frame as PNG")
+    parser.add_argument("--shadow", nargs="+", action="extend", type=parse_shadow, metavar="LIGHT=METHOD")
+    parser.add_argument("--debug4", action="store_true", help="headless: also write debug4_<view>.png, the "
+                        "four-textures view of each view; window: start with it on (F4 toggles it)")
+
+
+def show_pack(pack: Path, args: argparse.Namespace) -> int:
+    """Show ``pack`` with the options of :func:`add_show_options`: the window, or headless frames."""
+    return _demo(argparse.Namespace(**{**vars(args), "pack": pack}))
 
 
 def bench_render(args: argparse.Namespace) -> int:
