@@ -263,3 +263,20 @@ def test_penumbra_view_headless_bakes_once(can_glb: Path, tmp_path: Path, monkey
     assert penumbra_cli.main(["view", str(tmp_path / "missing.glb"), "--headless"]) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "missing.glb: no such file or folder" in err
+
+
+def test_manifest_objects_count_in_the_bounds(can_glb: Path):
+    """A manifest's own [[objects]] join the imported ones in the bounds: a box 4 m away is a second
+    cluster (no ground), and the default views frame both."""
+    import trimesh
+
+    trimesh.creation.box(extents=(0.5, 0.5, 0.5)).export(can_glb.parent / "box.obj")
+    toml = can_glb.parent / "scene.toml"
+    toml.write_text('scene = "can.glb"\n[materials.m]\n[[objects]]\nname = "box"\nmesh = "box.obj"\n'
+                    'material = "m"\nposition = [4.0, 0.25, 0.0]\n')
+    manifest = load_manifest(toml)
+    assert [o.name for o in manifest.objects] == ["Part0", "box"]
+    low, high = np.array([-RADIUS, 0.0, -RADIUS]), np.array([4.25, HEIGHT, RADIUS])
+    for view in manifest.views:
+        xy, depth = _project(view, _corners(low, high), VIEW_ASPECT)
+        assert np.all(np.abs(xy) <= 1.0) and np.all(depth > view.near), (view.name, xy)
