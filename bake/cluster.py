@@ -29,7 +29,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from bake.cache import StepCache, step_key
+from bake.cache import StepCache
 from penumbra_core.errors import PenumbraError
 
 SCHEDULER_ENV = "PENUMBRA_SCHEDULER"
@@ -124,7 +124,7 @@ def bake_many(sources: list, out, *, scheduler: str | None = None, workers: int 
               client=None) -> ClusterReport:
     """Bake every source (folder, scene.toml, .glb/.gltf/.obj) into ``out/<scene>.pack`` on a Dask cluster."""
     from bake.manifest import load_manifest
-    from bake.pipeline import PACK_LAYOUT_VERSION, _existing_build_key, _plan, input_digests, tool_versions
+    from bake.pipeline import _existing_build_key, _plan, input_digests, pack_build_key
 
     stream = stream if stream is not None else sys.stderr
 
@@ -148,13 +148,14 @@ def bake_many(sources: list, out, *, scheduler: str | None = None, workers: int 
             manifest = load_manifest(source)
             for warning in manifest.warnings:
                 say(f"warning: {warning}")
+            for note in manifest.notes:
+                say(f"info: {note}")
             digests = input_digests(manifest)
             jobs = _plan(manifest, digests)
         except PenumbraError as exc:
             outcome.error = str(exc)
             continue
-        build_key = step_key("pack", PACK_LAYOUT_VERSION, steps=[job.key for job in jobs], inputs=digests,
-                             tools=tool_versions())
+        build_key = pack_build_key(manifest, digests, jobs)
         pack_path = out / f"{manifest.name}.pack"
         outcome.pack = pack_path
         outcome.steps = len(jobs)

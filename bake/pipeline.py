@@ -348,6 +348,12 @@ def sun_lights(manifest: Manifest, results: dict[str, StepResult], jobs: list[_J
                   angular_radius=found["angular_radius"], shadow=manifest.environment.sun.method).normalized(),)
 
 
+def pack_build_key(manifest: Manifest, digests: dict[str, str], jobs: list[_Job]) -> str:
+    """The pack's build key: its layout version, every step key, input digest, tool version and scene record."""
+    return step_key("pack", PACK_LAYOUT_VERSION, steps=[job.key for job in jobs], inputs=digests,
+                    tools=tool_versions(), records=_record_key(manifest))
+
+
 def _record_key(manifest: Manifest) -> dict:
     """The scene records that are not step outputs, for the build key: lights, views, material scalars and
     the environment's intensity. A manifest's own are covered by its digest already; the defaults an
@@ -387,8 +393,7 @@ def bake(source: str | Path = "assets_src", out: str | Path = "assets_built", *,
     out = Path(out)
     digests = input_digests(manifest)
     jobs_list = _plan(manifest, digests)
-    build_key = step_key("pack", PACK_LAYOUT_VERSION, steps=[job.key for job in jobs_list], inputs=digests,
-                         tools=tool_versions(), records=_record_key(manifest))
+    build_key = pack_build_key(manifest, digests, jobs_list)
     pack_path = out / (f"{manifest.name}-{build_key[:16]}.pack" if addressed else f"{manifest.name}.pack")
     report = BakeReport(pack=pack_path, up_to_date=False, notes=list(manifest.notes))
     if use_cache and _existing_build_key(pack_path) == build_key:
