@@ -23,6 +23,7 @@ from pathlib import Path
 
 from penumbra_core import schema
 from penumbra_core.errors import PenumbraError
+from bake import cutout_shadows
 from bake.ibl.studio import STUDIO_CUBE_SIZE
 from bake.scene_defaults import DefaultsSpec, add_defaults, shape_of
 from bake.scene_import import IMPORT_SUFFIXES, ManifestImport, file_scene
@@ -222,10 +223,13 @@ def load_manifest(path: str | Path, *, ground: bool = True) -> Manifest:
         defaulted = add_defaults(imported.source, imported.shapes, imported.materials, imported.objects,
                                  imported.lights, imported.views, has_environment=False, has_sun=False,
                                  defaults=DefaultsSpec(ground=ground))
+        lights, cutout_warnings = cutout_shadows.apply(imported.source, defaulted.materials, defaulted.objects,
+                                                       defaulted.lights, set())
         return Manifest(path=imported.source, root=imported.source.parent, name=imported.name,
                         environment=studio_environment() if defaulted.studio else None,
-                        materials=defaulted.materials, objects=defaulted.objects, lights=defaulted.lights,
-                        views=defaulted.views, warnings=tuple(imported.warnings), notes=tuple(defaulted.notes))
+                        materials=defaulted.materials, objects=defaulted.objects, lights=lights,
+                        views=defaulted.views, warnings=tuple(imported.warnings) + cutout_warnings,
+                        notes=tuple(defaulted.notes))
     if path.is_dir():
         path = path / "scene.toml"
     if not path.is_file():
@@ -300,6 +304,12 @@ def load_manifest(path: str | Path, *, ground: bool = True) -> Manifest:
             raise top.error(f"lights[{taken}].name", f"{SUN_LIGHT_NAME!r} is the light [environment] sun "
                                                      "extracts; name this one otherwise")
     top.finish()
+    # The lights whose method the manifest gives (its own [[lights]] come after the imported ones).
+    own = document.get("lights", [])
+    explicit = {light.name for light, table in zip(lights[len(lights) - len(own):], own) if "shadow" in table}
+    explicit |= set(document.get("shadows") or ())
+    lights, cutout_warnings = cutout_shadows.apply(path, materials, objects, lights, explicit)
+    warnings = tuple(warnings) + cutout_warnings
     return Manifest(path=path, root=root, name=name, environment=environment, materials=materials,
                     objects=objects, lights=lights, views=views, render=render, warnings=warnings, notes=notes)
 
@@ -361,6 +371,9 @@ def _materials(top: _Reader, root: Path) -> dict[str, MaterialSpec]:
                 base_color=base_color,
                 metallic=mat.rule("metallic", fields["metallic"], Material.metallic),
                 roughness=mat.rule("roughness", fields["roughness"], Material.roughness),
+                alpha_mode=mat.rule("alpha_mode", fields["alpha_mode"], Material.alpha_mode),
+                alpha_cutoff=mat.rule("alpha_cutoff", fields["alpha_cutoff"], Material.alpha_cutoff),
+                base_alpha=mat.rule("base_alpha", fields["base_alpha"], Material.base_alpha),
             ),
             maps=maps,
         )

@@ -24,6 +24,15 @@ POSITIONAL_LIGHT_TYPES = ("point", "sphere", "spot")
 MAX_ANGULAR_RADIUS = 10.0
 #: The texture slots of a material, in the order the manifest documents them.
 TEXTURE_SLOTS = ("base_color_map", "metallic_roughness_map", "normal_map")
+#: A material's ``alpha_mode`` (glTF's ``alphaMode``): opaque, alpha-tested (cut out below
+#: ``alpha_cutoff``) or blended (the runtime's approximation: docs/scene-format.md, "Alpha").
+ALPHA_MODES = ("OPAQUE", "MASK", "BLEND")
+#: The cut-off a BLEND material's shadows are tested at (they are cut out, not blended: docs/hard-shadows.md).
+BLEND_SHADOW_CUTOFF = 0.5
+#: How a texture coordinate outside [0, 1] samples a map (glTF samplers' wrapS/wrapT, GL's wrap modes):
+#: ``repeat`` the fractional part, ``mirrored_repeat`` every other repeat mirrored, ``clamp_to_edge``
+#: the edge texels. A map without an entry in ``Material.wrap`` repeats on both axes.
+WRAP_MODES = ("repeat", "mirrored_repeat", "clamp_to_edge")
 
 
 def _from_record(cls, record: dict, vectors: tuple[str, ...]):
@@ -156,6 +165,15 @@ class Material:
     section name, ``Scene.textures`` key) or ``None``: ``base_color_map`` sRGB
     RGBA8, ``metallic_roughness_map`` glTF packing (G rough, B metal),
     ``normal_map`` tangent space, +Y up (OpenGL).
+
+    Alpha (glTF ``alphaMode``): the coverage is ``base_alpha`` (the base colour
+    factor's alpha, [0, 1]) × the base colour map's alpha (level 0, bilinear).
+    ``alpha_mode`` is one of :data:`ALPHA_MODES`: ``"MASK"`` cuts out every
+    point whose coverage is below ``alpha_cutoff`` (≥ 0) in the G-buffer and in
+    the shadows that can take it; ``"BLEND"`` is drawn with stochastic
+    (ordered-dither) coverage in the G-buffer and cut out at
+    :data:`BLEND_SHADOW_CUTOFF` in the shadows. The three fields are left out of
+    :meth:`record` at their defaults, so an opaque material's record is unchanged.
     """
 
     name: str
@@ -165,17 +183,49 @@ class Material:
     base_color_map: str | None = None
     metallic_roughness_map: str | None = None
     normal_map: str | None = None
+    alpha_mode: str = "OPAQUE"
+    alpha_cutoff: float = 0.5
+    base_alpha: float = 1.0
+    #: ``(slot, wrap_s, wrap_t)`` for each map that does not repeat on both axes, sorted by slot; the
+    #: modes are :data:`WRAP_MODES` (s along u, t along v).
+    wrap: tuple[tuple[str, str, str], ...] = ()
+
+    @property
+    def alpha_tested(self) -> bool:
+        """Whether the material cuts out (``MASK``, or ``BLEND`` in the shadows)."""
+        return self.alpha_mode != "OPAQUE"
+
+    @property
+    def shadow_cutoff(self) -> float:
+        """The coverage below which a caster of this material lets light through (0: never)."""
+        if self.alpha_mode == "MASK":
+            return float(self.alpha_cutoff)
+        return BLEND_SHADOW_CUTOFF if self.alpha_mode == "BLEND" else 0.0
+
+    def wrap_of(self, slot: str) -> tuple[str, str]:
+        """``(wrap_s, wrap_t)`` of the map in ``slot``."""
+        for entry in self.wrap:
+            if entry[0] == slot:
+                return entry[1], entry[2]
+        return "repeat", "repeat"
 
     def record(self) -> dict:
         """The pack's ``scene.materials[name]`` entry: the scalars, and the key of each map that is set.
 
-        The name is the entry's key, so it is left out; so are unset maps.
+        The name is the entry's key, so it is left out; so are unset maps, the alpha fields at their
+        defaults, and ``wrap`` when every map repeats (else ``{"<slot>": [wrap_s, wrap_t]}``).
         """
         record = asdict(self)
         del record["name"]
-        return {key: value for key, value in record.items() if key not in TEXTURE_SLOTS or value is not None}
+        record["wrap"] = {slot: [s, t] for slot, s, t in self.wrap}
+        alpha_defaults = {"alpha_mode": "OPAQUE", "alpha_cutoff": 0.5, "base_alpha": 1.0}
+        return {key: value for key, value in record.items()
+                if (key not in TEXTURE_SLOTS or value is not None) and (key != "wrap" or value)
+                and not (key in alpha_defaults and value == alpha_defaults[key])}
 
     @classmethod
     def from_record(cls, name: str, record: dict) -> Material:
         """The material named ``name`` from its :meth:`record`."""
+        if isinstance(record, dict) and isinstance(record.get("wrap"), dict):
+            record = {**record, "wrap": tuple((slot, *modes) for slot, modes in sorted(record["wrap"].items()))}
         return _from_record(cls, {**record, "name": name}, ("base_color",))

@@ -224,7 +224,11 @@ def test_import_matches_what_was_written(glb: Path):
 
     warnings = manifest.warnings
     assert all("\n" not in w and str(glb.resolve()) in w for w in warnings)
-    expected = ["KHR_materials_clearcoat", "occlusion and emissive", "alphaMode BLEND", "TEXCOORD_1", "has a range"]
+    # BLEND is imported (approximated: dithered coverage) with one line saying so; OPAQUE materials keep no alpha
+    glass, painted = manifest.materials["Glass"].material, manifest.materials["Painted"].material
+    assert (glass.alpha_mode, glass.base_alpha) == ("BLEND", 1.0) and painted.alpha_mode == "OPAQUE"
+    expected = ["KHR_materials_clearcoat", "occlusion and emissive", "alphaMode BLEND is approximated",
+                "TEXCOORD_1", "has a range"]
     for needle in expected:
         assert sum(needle in w for w in warnings) == 1, (needle, warnings)
     assert len(warnings) == len(expected)
@@ -383,11 +387,11 @@ def test_required_extension_and_not_gltf(tmp_path: Path):
     folder = tmp_path / "src"
     folder.mkdir()
     doc, blob = scene_document(folder)
-    doc["extensionsRequired"] = ["KHR_draco_mesh_compression"]
-    path = write_glb(folder / "draco.glb", doc, blob)
+    doc["extensionsRequired"] = ["EXT_not_known_to_penumbra"]  # (Draco and meshopt: tests/test_gltf_compressed.py)
+    path = write_glb(folder / "required.glb", doc, blob)
     with pytest.raises(PenumbraError) as exc:
         load_manifest(path)
-    _one_line(exc, "extensionsRequired", "KHR_draco_mesh_compression")
+    _one_line(exc, "extensionsRequired", "EXT_not_known_to_penumbra")
     junk = folder / "junk.glb"
     junk.write_bytes(b"not a glb at all")
     with pytest.raises(PenumbraError) as exc:
