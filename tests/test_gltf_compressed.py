@@ -129,7 +129,7 @@ def test_draco_decodes_bit_identical_to_dracopy(tmp_path: Path):
     got_indices = doc.primitive_attribute_raw(0, 0, "indices").reshape(-1)
     assert np.array_equal(got_indices, np.asarray(reference.faces).reshape(-1))
     # the import and the bake's loader give the same vertices
-    manifest = load_manifest(path)
+    manifest = load_manifest(path, ground=False)  # the file alone, no default ground
     (obj,) = manifest.objects
     loaded = obj.part.load()
     assert np.array_equal(loaded.positions, np.asarray(reference.points, np.float64))
@@ -299,7 +299,7 @@ def test_meshopt_decodes_bit_identical_to_meshoptimizer(tmp_path: Path):
     # the NONE filter and the index codec are lossless: the decoded values are the encoded mesh's
     assert np.array_equal(reference["POSITION"], positions) and np.array_equal(reference["indices"][:, 0],
                                                                                faces.reshape(-1))
-    (obj,) = load_manifest(path).objects
+    (obj,) = load_manifest(path, ground=False).objects  # the file alone, no default ground
     loaded = obj.part.load()
     assert np.array_equal(loaded.positions, positions.astype(np.float64))
     uv = reference["TEXCOORD_0"].astype(np.float64)
