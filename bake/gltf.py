@@ -772,7 +772,8 @@ def import_gltf(path: Path, root: Path | None = None) -> ImportedScene:
                                   uv_transform=uv_transform, inputs=buffer_paths))
                 scene.objects.append(obj)
                 world_positions = geometry.positions @ world[:3, :3].T + world[:3, 3]
-                scene.default_casters[name] = default_caster(world_positions, geometry.faces)
+                cut_out = scene.materials[material_name].material.alpha_mode == "MASK"
+                scene.default_casters[name] = default_caster(world_positions, geometry.faces, cut_out=cut_out)
                 scene.shapes[name] = object_shape(world_positions[np.unique(geometry.faces)])
         if node.camera is not None:
             camera = doc.item("cameras", node.camera, f"{here}.camera")

@@ -335,6 +335,7 @@ def import_obj(path: Path, root: Path | None = None) -> ImportedScene:
         scene.objects.append(ObjectSpec(name=name, mesh=path, material=material, position=(0.0, 0.0, 0.0),
                                         rotation=(0.0, 0.0, 0.0), scale=(1.0, 1.0, 1.0), caster=None,
                                         part=part))
-        scene.default_casters[name] = default_caster(geometry.positions, geometry.faces)
+        scene.default_casters[name] = default_caster(geometry.positions, geometry.faces,
+                                                     cut_out=scene.materials[material].material.alpha_mode == "MASK")
         scene.shapes[name] = object_shape(geometry.positions[np.unique(geometry.faces)])
     return scene

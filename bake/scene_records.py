@@ -110,14 +110,16 @@ def is_planar(positions_world: np.ndarray) -> bool:
     return object_shape(positions_world).planar
 
 
-def default_caster(positions_world: np.ndarray, faces: np.ndarray):
+def default_caster(positions_world: np.ndarray, faces: np.ndarray, *, cut_out: bool = False):
     """The :class:`CasterSpec` the default rule gives a mesh, or None (does not cast): large enough
-    (:data:`CASTER_MIN_DIAGONAL`) and not planar (:func:`is_planar`), open or closed."""
+    (:data:`CASTER_MIN_DIAGONAL`) and not planar (:func:`is_planar`), open or closed. A planar mesh
+    whose material cuts out (``cut_out``: alpha ``MASK``, a leaf card, a fence) casts all the same: its
+    shadow is the shape of its alpha, not of the card. (A ``BLEND`` pane, glass, does not.)"""
     if len(faces) == 0:
         return None
     used = np.asarray(positions_world)[np.unique(np.asarray(faces).reshape(-1))]
     diagonal = float(np.linalg.norm(used.max(axis=0) - used.min(axis=0)))
-    if diagonal < CASTER_MIN_DIAGONAL or is_planar(used):
+    if diagonal < CASTER_MIN_DIAGONAL or (is_planar(used) and not cut_out):
         return None
     if len(faces) <= CASTER_FULL_DETAIL:
         return CasterSpec(lod_fraction=1.0, lod_triangles=None, center=None)

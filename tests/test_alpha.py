@@ -264,3 +264,16 @@ def test_blend_matches_alpha_composite_over_4x4_blocks(ctx, alpha):
     error = np.abs(got - expect)[inside] / np.maximum(expect[inside], 1e-6)
     assert error.max() < 0.02, error.max()
     assert abs(q - alpha) <= 1 / 32
+
+
+def test_a_cut_out_card_casts_by_default_where_a_plain_card_does_not():
+    """The default caster rule leaves planar meshes out, except those whose material cuts out: a leaf card's
+    shadow is the shape of its alpha (bake/scene_records.py default_caster)."""
+    from bake.scene_records import default_caster, is_planar
+
+    card = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
+    faces = np.array([[0, 1, 2], [0, 2, 3]])
+    assert is_planar(card)
+    assert default_caster(card, faces) is None
+    cast = default_caster(card, faces, cut_out=True)
+    assert cast is not None and cast.lod_fraction == 1.0
