@@ -47,6 +47,9 @@ COMPRESSION_DECODERS = {"KHR_draco_mesh_compression": ("DracoPy", "DracoPy"),
 DRACO, MESHOPT = "KHR_draco_mesh_compression", "EXT_meshopt_compression"
 _MESHOPT_MODES = ("ATTRIBUTES", "TRIANGLES", "INDICES")
 _MESHOPT_FILTERS = ("NONE", "OCTAHEDRAL", "QUATERNION", "EXPONENTIAL")
+#: Material extensions the import understands (:func:`emission_and_occlusion`).
+MATERIAL_EXTENSIONS = ("KHR_materials_emissive_strength",)
+SUPPORTED_EXTENSIONS = SUPPORTED_EXTENSIONS + MATERIAL_EXTENSIONS
 
 _COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
 _WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
@@ -622,6 +625,58 @@ def _texture_info(doc: GltfDocument, info, where: str, normal_scale=None) -> tup
     return ref, texcoord, transform
 
 
+def _finite(value, doc: GltfDocument, where: str, low: float, high: float | None = None) -> float:
+    """``value`` as a float in [low, high]; otherwise one error line naming ``where``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or value < low or (high is not None and value > high):
+        bounds = f"[{low:g}, {high:g}]" if high is not None else f"≥ {low:g}"
+        raise doc.error(where, f"must be a finite number {bounds}, got {value!r}")
+    return float(value)
+
+
+def emission_and_occlusion(doc: GltfDocument, material, where: str) -> tuple[dict, list]:
+    """A glTF material's emission and occlusion: (:class:`Material` fields, texture slots).
+
+    ``emissiveFactor`` (linear RGB ≥ 0) × ``KHR_materials_emissive_strength.emissiveStrength``
+    (≥ 0, default 1) gives ``emissive`` and ``emissive_strength``; a factor above 1 (the
+    specification's range is [0, 1]; some exporters write more) moves its largest component
+    into the strength, which leaves the product, the radiance, unchanged. ``emissiveTexture``
+    → ``emissive_map`` (sRGB), ``occlusionTexture`` → ``occlusion_map`` (R channel, linear) with
+    its ``strength`` (in [0, 1]) as ``occlusion_strength``. Each slot is (slot, textureInfo,
+    glTF path, normal scale None), as the other maps of :func:`import_gltf`.
+    """
+    fields, slots = {}, []
+    factor = material.emissiveFactor if material.emissiveFactor is not None else [0.0, 0.0, 0.0]
+    factor_where = f"{where}.emissiveFactor"
+    if not isinstance(factor, (list, tuple)) or len(factor) != 3:
+        raise doc.error(factor_where, f"must be an array of 3 numbers, got {factor!r}")
+    factor = [_finite(c, doc, factor_where, 0.0, schema.MAX_SCALAR) for c in factor]
+    strength = 1.0
+    extension = (material.extensions or {}).get("KHR_materials_emissive_strength")
+    if extension is not None:
+        ext_where = f"{where}.extensions.KHR_materials_emissive_strength"
+        if not isinstance(extension, dict):
+            raise doc.error(ext_where, f"must be an object, got {extension!r}")
+        strength = _finite(extension.get("emissiveStrength", 1.0), doc, f"{ext_where}.emissiveStrength", 0.0,
+                           schema.MAX_SCALAR)
+    largest = max(factor)
+    if largest > 1.0:
+        factor, strength = [c / largest for c in factor], min(strength * largest, schema.MAX_SCALAR)
+    if any(c != 0.0 for c in factor):
+        fields["emissive"] = tuple(factor)
+    if strength != 1.0:
+        fields["emissive_strength"] = strength
+    if material.emissiveTexture is not None:
+        slots.append(("emissive_map", material.emissiveTexture, f"{where}.emissiveTexture", None))
+    occlusion = material.occlusionTexture
+    if occlusion is not None:
+        occlusion_strength = 1.0 if occlusion.strength is None else occlusion.strength
+        fields["occlusion_strength"] = _finite(occlusion_strength, doc, f"{where}.occlusionTexture.strength",
+                                               0.0, 1.0)
+        slots.append(("occlusion_map", occlusion, f"{where}.occlusionTexture", None))
+    return fields, slots
+
+
 def import_gltf(path: Path, root: Path | None = None) -> ImportedScene:
     """Import a glTF/GLB file (see the module docstring); raises :class:`GltfError`."""
     path = Path(path).resolve()
@@ -645,7 +700,6 @@ def import_gltf(path: Path, root: Path | None = None) -> ImportedScene:
     # Materials: one Penumbra material per glTF material (plus the glTF default where a primitive has none).
     materials: dict[int | None, tuple[str, int, tuple | None]] = {}
     material_names: set[str] = set()
-    unsupported_maps: list[str] = []
     texcoord_notes: list[str] = []
     for index, material in enumerate(model.materials or []):
         where = f"materials[{index}]"
@@ -667,6 +721,8 @@ def import_gltf(path: Path, root: Path | None = None) -> ImportedScene:
             slots.append(("normal_map", material.normalTexture, f"{where}.normalTexture",
                           1.0 if scale is None else float(scale)))
         wrap = []
+        emission_fields, emission_slots = emission_and_occlusion(doc, material, where)
+        slots.extend(emission_slots)
         for slot, info, slot_where, normal_scale in slots:
             ref, texcoord, transform = _texture_info(doc, info, slot_where, normal_scale)
             maps[slot] = ref
@@ -685,12 +741,6 @@ def import_gltf(path: Path, root: Path | None = None) -> ImportedScene:
         uv_transform = None
         if transform:
             uv_transform = tuple(float(v) for v in uv_matrix(transform)[:2].reshape(-1))
-        if material.occlusionTexture is not None:
-            unsupported_maps.append(f"{where}.occlusionTexture")
-        if material.emissiveTexture is not None:
-            unsupported_maps.append(f"{where}.emissiveTexture")
-        if material.emissiveFactor is not None and any(float(v) != 0.0 for v in material.emissiveFactor):
-            unsupported_maps.append(f"{where}.emissiveFactor")
         alpha_fields = _alpha_fields(doc, material, factor, where)
         for extension in sorted(material.extensions or {}):
             if extension not in supported and extension not in (model.extensionsUsed or []):
@@ -701,12 +751,9 @@ def import_gltf(path: Path, root: Path | None = None) -> ImportedScene:
         scene.materials[name] = MaterialSpec(
             material=Material(name=name, base_color=base, metallic=min(max(metallic, 0.0), 1.0),
                               roughness=min(max(roughness, 0.0), 1.0), wrap=tuple(sorted(wrap)),
-                              **alpha_fields),
+                              **alpha_fields, **emission_fields),
             maps=maps)
         materials[index] = (name, texcoord, uv_transform)
-    if unsupported_maps:
-        warn(f"{path}: occlusion and emissive are not supported by the Penumbra runtime: dropped "
-             f"{', '.join(unsupported_maps)}")
     blended = [f"materials[{i}] ({scene.materials[materials[i][0]].name})"
                for i in sorted(k for k in materials if k is not None)
                if scene.materials[materials[i][0]].material.alpha_mode == "BLEND"]

@@ -374,6 +374,11 @@ def _materials(top: _Reader, root: Path) -> dict[str, MaterialSpec]:
                 alpha_mode=mat.rule("alpha_mode", fields["alpha_mode"], Material.alpha_mode),
                 alpha_cutoff=mat.rule("alpha_cutoff", fields["alpha_cutoff"], Material.alpha_cutoff),
                 base_alpha=mat.rule("base_alpha", fields["base_alpha"], Material.base_alpha),
+                emissive=mat.rule("emissive", fields["emissive"], Material.emissive),
+                emissive_strength=mat.rule("emissive_strength", fields["emissive_strength"],
+                                           Material.emissive_strength),
+                occlusion_strength=mat.rule("occlusion_strength", fields["occlusion_strength"],
+                                            Material.occlusion_strength),
             ),
             maps=maps,
         )

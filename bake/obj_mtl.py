@@ -13,14 +13,17 @@ by the bake), the MTL too. The mapping of MTL statements (docs/scene-format.md,
 - ``Pm`` → ``metallic`` (else 0);
 - ``map_Pr`` / ``map_Pm`` → one ``metallic_roughness_map`` (G from ``map_Pr``, B from ``map_Pm``, the other
   channel 255), so that the factors multiply them as in glTF;
-- transparency (``d`` < 1, ``Tr`` > 0, ``map_d``), emission (``Ke``, ``map_Ke``) and any other
-  statement are named in one warning line each.
+- ``Ke`` → ``emissive`` (linear RGB; a component above 1 moves the largest into
+  ``emissive_strength``, which keeps the radiance); ``map_Ke`` → ``emissive_map`` (sRGB; ``Ke``
+  multiplies it, 1 without ``Ke``);
+- transparency (``d`` < 1, ``Tr`` > 0, ``map_d``) and any other statement are named in one warning line each.
 
 Texture paths are relative to the MTL and must stay inside the source folder.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from functools import lru_cache
@@ -32,6 +35,7 @@ from bake.scene_records import (ImportedScene, MaterialSpec, ObjectSpec, default
                                 unique_name)
 from penumbra_core.errors import PenumbraError
 from penumbra_core.records import Material
+from penumbra_core.schema import MAX_SCALAR
 
 TEXTURE_SUFFIXES = (".png", ".jpg", ".jpeg", ".exr", ".tif", ".tiff")
 _KNOWN = {"newmtl", "Kd", "Ka", "Ks", "Ns", "Ni", "illum", "map_Kd", "map_Bump", "bump", "norm", "Pr", "Pm",
@@ -276,14 +280,40 @@ def _material(name: str, statements: dict, mtl: Path, warn) -> tuple[Material, d
     transparent = ("d" in statements and number("d", 1.0) < 1.0) or ("Tr" in statements and number("Tr", 0.0) > 0.0)
     if transparent or "map_d" in statements:
         warn(f"{mtl}: newmtl {name}: transparency (d / Tr / map_d) is not supported: rendered opaque")
-    if "map_Ke" in statements or ("Ke" in statements and any(float(v) for v in statements["Ke"][0].split())):
-        warn(f"{mtl}: newmtl {name}: emission (Ke / map_Ke) is not supported by the Penumbra runtime: dropped")
+    emission = _emission(statements, mtl)
+    if "map_Ke" in statements:
+        maps["emissive_map"] = statements["map_Ke"][0]
     unknown = sorted(set(statements) - _KNOWN)
     if unknown:
         warn(f"{mtl}: newmtl {name}: statements {', '.join(unknown)} are not supported: ignored")
     material = Material(name=name, base_color=base, metallic=min(max(metallic, 0.0), 1.0),
-                        roughness=min(max(roughness, 0.0), 1.0))
+                        roughness=min(max(roughness, 0.0), 1.0), **emission)
     return material, maps
+
+
+def _emission(statements: dict, mtl: Path) -> dict:
+    """The :class:`Material` emission fields of ``Ke`` (and ``map_Ke``): ``emissive`` in [0, 1] and
+    ``emissive_strength`` with ``emissive`` × ``emissive_strength`` = Ke; Ke (1, 1, 1) under a
+    ``map_Ke`` without ``Ke``; {} when there is no emission."""
+    if "Ke" in statements:
+        value, line = statements["Ke"]
+        try:
+            ke = [float(v) for v in value.split()[:3]]
+        except ValueError as exc:
+            raise ObjError(f"{mtl}: line {line}: Ke: not a colour: {value!r}") from exc
+        ke = ke * 3 if len(ke) == 1 else ke
+        if len(ke) != 3 or not all(math.isfinite(v) and v >= 0.0 for v in ke):
+            raise ObjError(f"{mtl}: line {line}: Ke: must be 1 or 3 finite numbers ≥ 0, got {value!r}")
+    elif "map_Ke" in statements:
+        ke = [1.0, 1.0, 1.0]
+    else:
+        return {}
+    largest = max(ke)
+    if largest == 0.0:
+        return {}
+    if largest <= 1.0:
+        return {"emissive": tuple(ke)}
+    return {"emissive": tuple(v / largest for v in ke), "emissive_strength": min(largest, MAX_SCALAR)}
 
 
 def import_obj(path: Path, root: Path | None = None) -> ImportedScene:

@@ -30,10 +30,11 @@ from penumbra_core.records import Light
 #: DracoPy and meshoptimizer decode compressed glTF geometry (bake/gltf.py).
 TOOL_DISTRIBUTIONS = ("penumbra", "numpy", "numba", "trimesh", "fast-simplification", "openimageio",
                       "DracoPy", "meshoptimizer")
-PACK_LAYOUT_VERSION = 5  # bump when the assembly below changes the bytes it writes (2: scene.render;
+PACK_LAYOUT_VERSION = 6  # bump when the assembly below changes the bytes it writes (2: scene.render;
 #                          3: env/diffuse/<k> sections and the environment record's diffuse_roughness;
 #                          4: the environment record's sun, and the sun light it makes;
-#                          5: materials' wrap, from glTF samplers)
+#                          5: materials' wrap, from glTF samplers;
+#                          6: materials' emission and occlusion, imported from glTF and MTL)
 
 
 def tool_versions() -> dict[str, str]:

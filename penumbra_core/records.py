@@ -33,6 +33,13 @@ BLEND_SHADOW_CUTOFF = 0.5
 #: ``repeat`` the fractional part, ``mirrored_repeat`` every other repeat mirrored, ``clamp_to_edge``
 #: the edge texels. A map without an entry in ``Material.wrap`` repeats on both axes.
 WRAP_MODES = ("repeat", "mirrored_repeat", "clamp_to_edge")
+#: The emission and occlusion maps (glTF ``emissiveTexture``, ``occlusionTexture``): texture slots too.
+TEXTURE_SLOTS = TEXTURE_SLOTS + ("emissive_map", "occlusion_map")
+#: The texture slots whose texels are sRGB-encoded colour (decoded to linear at upload); the others are linear data.
+SRGB_TEXTURE_SLOTS = ("base_color_map", "emissive_map")
+#: Material fields written into the pack's record only when they differ from their default, so that a
+#: material without emission or occlusion keeps the record (and the bytes) it had before these fields.
+OPTIONAL_MATERIAL_FIELDS = ("emissive", "emissive_strength", "occlusion_strength")
 
 
 def _from_record(cls, record: dict, vectors: tuple[str, ...]):
@@ -174,6 +181,16 @@ class Material:
     (ordered-dither) coverage in the G-buffer and cut out at
     :data:`BLEND_SHADOW_CUTOFF` in the shadows. The three fields are left out of
     :meth:`record` at their defaults, so an opaque material's record is unchanged.
+
+    Emission (glTF ``emissiveFactor``, ``emissiveTexture``,
+    ``KHR_materials_emissive_strength``): the surface emits the linear
+    radiance ``emissive`` × ``emissive_strength`` × the ``emissive_map``'s
+    texel (sRGB RGB, decoded to linear; 1 without a map), in the scene's
+    radiance units; ``emissive`` (3,) linear RGB in [0, 1], ``emissive_strength`` ≥ 0.
+    Occlusion (glTF ``occlusionTexture``): the ``occlusion_map``'s R channel
+    (linear) gives occlusion = 1 + ``occlusion_strength`` × (R − 1), which
+    multiplies the image-based lighting only, never the lights;
+    ``occlusion_strength`` in [0, 1] (without a map the occlusion is 1).
     """
 
     name: str
@@ -189,6 +206,11 @@ class Material:
     #: ``(slot, wrap_s, wrap_t)`` for each map that does not repeat on both axes, sorted by slot; the
     #: modes are :data:`WRAP_MODES` (s along u, t along v).
     wrap: tuple[tuple[str, str, str], ...] = ()
+    emissive: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    emissive_strength: float = 1.0
+    emissive_map: str | None = None
+    occlusion_strength: float = 1.0
+    occlusion_map: str | None = None
 
     @property
     def alpha_tested(self) -> bool:
@@ -209,23 +231,36 @@ class Material:
                 return entry[1], entry[2]
         return "repeat", "repeat"
 
+    @property
+    def emission_scale(self) -> tuple[float, float, float]:
+        """``emissive`` × ``emissive_strength``: the linear radiance the map's decoded texel multiplies."""
+        return tuple(float(c) * float(self.emissive_strength) for c in self.emissive)
+
     def record(self) -> dict:
         """The pack's ``scene.materials[name]`` entry: the scalars, and the key of each map that is set.
 
-        The name is the entry's key, so it is left out; so are unset maps, the alpha fields at their
-        defaults, and ``wrap`` when every map repeats (else ``{"<slot>": [wrap_s, wrap_t]}``).
+        The name is the entry's key, so it is left out; so are unset maps, the alpha fields and the
+        :data:`OPTIONAL_MATERIAL_FIELDS` (emission, occlusion) at their defaults, and ``wrap`` when every
+        map repeats (else ``{"<slot>": [wrap_s, wrap_t]}``).
         """
         record = asdict(self)
         del record["name"]
         record["wrap"] = {slot: [s, t] for slot, s, t in self.wrap}
         alpha_defaults = {"alpha_mode": "OPAQUE", "alpha_cutoff": 0.5, "base_alpha": 1.0}
+        defaults = {key: Material.__dataclass_fields__[key].default for key in OPTIONAL_MATERIAL_FIELDS}
         return {key: value for key, value in record.items()
                 if (key not in TEXTURE_SLOTS or value is not None) and (key != "wrap" or value)
-                and not (key in alpha_defaults and value == alpha_defaults[key])}
+                and not (key in alpha_defaults and value == alpha_defaults[key])
+                and not (key in defaults and _tuple_or_value(value) == _tuple_or_value(defaults[key]))}
 
     @classmethod
     def from_record(cls, name: str, record: dict) -> Material:
         """The material named ``name`` from its :meth:`record`."""
         if isinstance(record, dict) and isinstance(record.get("wrap"), dict):
             record = {**record, "wrap": tuple((slot, *modes) for slot, modes in sorted(record["wrap"].items()))}
-        return _from_record(cls, {**record, "name": name}, ("base_color",))
+        return _from_record(cls, {**record, "name": name}, ("base_color", "emissive"))
+
+
+def _tuple_or_value(value):
+    """A list or tuple as a tuple of floats (so that (0, 0, 0) and [0.0, 0.0, 0.0] compare equal), else the value."""
+    return tuple(float(v) for v in value) if isinstance(value, (list, tuple)) else value

@@ -413,7 +413,12 @@ MATERIAL = Record({
     "alpha_cutoff": Number(0.0),
     "base_alpha": Number(0.0, 1.0),
     "wrap": Optional(Table(ListOf(Text(records.WRAP_MODES), 2))),
+    # emission (linear RGB factor × strength × the sRGB map) and the image-based lighting's occlusion
+    "emissive": Vec3(0.0, 1.0),
+    "emissive_strength": Number(0.0),
+    "occlusion_strength": Number(0.0, 1.0),
 }, check=_wrap_slots)
+
 
 #: ``scale``: one number or three, none zero (the manifest allows the single number).
 SCALE = Vec3(nonzero=True)

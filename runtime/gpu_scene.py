@@ -9,7 +9,7 @@ Textures: ``Scene.textures`` (H, W, 4) uint8 RGBA, top row first, uploaded
 with row 0 at v = 1 (so glTF/OBJ uvs, v up, address them unflipped), mipmapped,
 repeating on both axes unless a material's ``wrap`` says otherwise (mirrored
 repeat is set through runtime/gl/stencil.py, which moderngl cannot);
-base-colour maps are decoded from sRGB to linear float16 first, so filtering
+base-colour and emissive maps are decoded from sRGB to linear float16 first, so filtering
 and mip averaging happen on linear values.
 
 Alpha-tested casters (:meth:`GpuScene.alpha_tested_casters`): a caster whose
@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import moderngl
 import numpy as np
 
-from penumbra_core.records import TEXTURE_SLOTS
+from penumbra_core.records import SRGB_TEXTURE_SLOTS, TEXTURE_SLOTS
 from runtime.errors import PenumbraError
 from runtime.gl.stencil import set_texture_wrap
 from runtime.images import srgb8_to_linear
@@ -105,7 +105,8 @@ class GpuScene:
         self.casters: list[GpuCaster] = []
         self.textures: dict[str, moderngl.Texture] = {}
         try:
-            srgb = {m.base_color_map for m in scene.materials.values() if m.base_color_map}
+            srgb = {getattr(m, slot) for m in scene.materials.values() for slot in SRGB_TEXTURE_SLOTS
+                    if getattr(m, slot)}
             wraps = texture_wraps(scene.materials.values())
             for key, image in scene.textures.items():
                 self.textures[key] = self._texture(image, key, srgb=key in srgb)

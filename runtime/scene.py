@@ -13,7 +13,7 @@ import numpy as np
 
 # The records the manifest and the pack share are defined once, in penumbra_core;
 # the runtime's names for them stay runtime.scene.Light, .View, .Material, .SHADOW_METHODS.
-from penumbra_core.records import LIGHT_TYPES, SHADOW_METHODS, Light, Material, View
+from penumbra_core.records import LIGHT_TYPES, SHADOW_METHODS, TEXTURE_SLOTS, Light, Material, View
 from penumbra_core.render_settings import RenderSettings
 
 __all__ = [
@@ -163,7 +163,7 @@ def load_scene(pack) -> Scene:
     try:
         materials = {name: Material.from_record(name, mat) for name, mat in record["materials"].items()}
         textures = {key: array(key) for mat in materials.values()
-                    for key in (mat.base_color_map, mat.metallic_roughness_map, mat.normal_map) if key}
+                    for key in (getattr(mat, slot) for slot in TEXTURE_SLOTS) if key}
         meshes = [RenderMesh(name=obj["name"], material=obj["material"],
                              **{attr: array(f"{obj['mesh']}/{attr}")
                                 for attr in ("positions", "normals", "tangents", "uvs", "indices")})

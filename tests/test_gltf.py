@@ -96,7 +96,8 @@ def scene_document(folder: Path) -> tuple[dict, bytes]:
     normal_uri = "data:image/png;base64," + base64.b64encode(png_bytes(NORMAL_PIXELS)).decode()
     doc = {
         "asset": {"version": "2.0", "generator": "penumbra tests"},
-        "extensionsUsed": ["KHR_texture_transform", "KHR_lights_punctual", "KHR_materials_clearcoat"],
+        "extensionsUsed": ["KHR_texture_transform", "KHR_lights_punctual", "KHR_materials_clearcoat",
+                           "KHR_materials_emissive_strength"],
         "scene": 0,
         "scenes": [{"nodes": [0, 3, 4, 5, 6]}],
         "nodes": [
@@ -122,7 +123,10 @@ def scene_document(folder: Path) -> tuple[dict, bytes]:
                      "offset": [0.25, 0.5], "scale": [2.0, 4.0]}}}},
              "normalTexture": {"index": 2, "scale": 0.5, "extensions": {"KHR_texture_transform": {
                  "offset": [0.25, 0.5], "scale": [2.0, 4.0]}}},
-             "occlusionTexture": {"index": 1}, "emissiveFactor": [1.0, 0.5, 0.0]},
+             "occlusionTexture": {"index": 1, "strength": 0.75, "extensions": {"KHR_texture_transform": {
+                 "offset": [0.25, 0.5], "scale": [2.0, 4.0]}}},
+             "emissiveFactor": [1.0, 0.5, 0.0],
+             "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 4.0}}},
             {"name": "Floor", "pbrMetallicRoughness": {"baseColorFactor": [0.5, 0.25, 0.125, 1.0],
                                                        "metallicFactor": 0.0, "roughnessFactor": 0.875}},
             {"name": "Glass", "alphaMode": "BLEND",
@@ -201,12 +205,16 @@ def test_import_matches_what_was_written(glb: Path):
     painted = manifest.materials["Painted"]
     assert painted.material.base_color == (0.75, 0.5, 0.25)
     assert (painted.material.metallic, painted.material.roughness) == (0.125, 0.625)
-    assert sorted(painted.maps) == ["base_color_map", "metallic_roughness_map", "normal_map"]
+    assert sorted(painted.maps) == ["base_color_map", "metallic_roughness_map", "normal_map", "occlusion_map"]
+    # emission and occlusion as written: factor, KHR_materials_emissive_strength, occlusionTexture.strength
+    assert (painted.material.emissive, painted.material.emissive_strength) == ((1.0, 0.5, 0.0), 4.0)
+    assert painted.material.occlusion_strength == 0.75 and painted.material.emissive_map is None
     assert painted.maps["normal_map"].normal_scale == 0.5
     floor = manifest.materials["Floor"].material
     assert (floor.base_color, floor.metallic, floor.roughness) == ((0.5, 0.25, 0.125), 0.0, 0.875)
     glass = manifest.materials["Glass"].material
     assert (glass.base_color, glass.metallic, glass.roughness) == ((1.0, 1.0, 1.0), 0.0, 1.0)
+    assert (glass.emissive, glass.emissive_strength, glass.occlusion_strength) == ((0.0, 0.0, 0.0), 1.0, 1.0)
 
     (view,) = manifest.views
     assert view.name == "Main" and view.eye == (0.0, 1.5, 6.0) and view.target == (0.0, 1.5, 5.0)
@@ -227,7 +235,7 @@ def test_import_matches_what_was_written(glb: Path):
     # BLEND is imported (approximated: dithered coverage) with one line saying so; OPAQUE materials keep no alpha
     glass, painted = manifest.materials["Glass"].material, manifest.materials["Painted"].material
     assert (glass.alpha_mode, glass.base_alpha) == ("BLEND", 1.0) and painted.alpha_mode == "OPAQUE"
-    expected = ["KHR_materials_clearcoat", "occlusion and emissive", "alphaMode BLEND is approximated",
+    expected = ["KHR_materials_clearcoat", "alphaMode BLEND is approximated",
                 "TEXCOORD_1", "has a range"]
     for needle in expected:
         assert sum(needle in w for w in warnings) == 1, (needle, warnings)
@@ -255,6 +263,7 @@ def test_geometry_uvs_and_texture_pixels_exact(glb: Path):
     pixels = {slot: gltf.bake_texture_ref(ref, "test").arrays["pixels"] for slot, ref in maps.items()}
     np.testing.assert_array_equal(pixels["base_color_map"], BASE_PIXELS)
     np.testing.assert_array_equal(pixels["metallic_roughness_map"], MR_PIXELS)
+    np.testing.assert_array_equal(pixels["occlusion_map"], MR_PIXELS)  # the same image: the glTF ORM packing
     np.testing.assert_array_equal(pixels["normal_map"], gltf.scale_normal_map(NORMAL_PIXELS, 0.5))
     unscaled = replace(maps["normal_map"], normal_scale=1.0)
     np.testing.assert_array_equal(gltf.bake_texture_ref(unscaled, "test").arrays["pixels"], NORMAL_PIXELS)
@@ -274,6 +283,11 @@ def test_bake_glb_to_pack(glb: Path, tmp_path: Path):
         assert painted["base_color"] == [0.75, 0.5, 0.25] and painted["roughness"] == 0.625
         np.testing.assert_array_equal(pack.array(painted["base_color_map"]), BASE_PIXELS)
         np.testing.assert_array_equal(pack.array(painted["metallic_roughness_map"]), MR_PIXELS)
+        np.testing.assert_array_equal(pack.array(painted["occlusion_map"]), MR_PIXELS)
+        assert (painted["emissive"], painted["emissive_strength"], painted["occlusion_strength"]) == \
+            ([1.0, 0.5, 0.0], 4.0, 0.75)
+        # a material without emission or occlusion keeps the record it had before those fields
+        assert set(scene["materials"]["Floor"]) == {"base_color", "metallic", "roughness"}
         positions = pack.array("mesh/Box/positions")
         bp, _, _ = box()
         world = bp.astype(np.float64) @ BOX_WORLD[:3, :3].T + BOX_WORLD[:3, 3]

@@ -1,4 +1,4 @@
-"""G-buffer pass: rasterizes every render mesh once into depth-stencil + four targets.
+"""G-buffer pass: rasterizes every render mesh once into depth-stencil + five targets.
 
 Reads: scene render meshes, materials and textures (from a GpuScene).
 Writes, all (W, H), declared in :data:`OUTPUTS` and exposed by name in
@@ -12,7 +12,11 @@ Writes, all (W, H), declared in :data:`OUTPUTS` and exposed by name in
 - ``normal``: RGBA16F world unit shading normal (normal-mapped), flipped to
   face the camera (meshes are drawn two-sided), alpha 1 covered;
 - ``albedo``: RGBA16F linear base colour (maps decoded from sRGB);
-- ``material``: RGBA8, r metallic, g perceptual roughness.
+- ``material``: RGBA8, r metallic, g perceptual roughness, b the occlusion of
+  the image-based lighting (1 + strength × (occlusion map R − 1); 1 without a map);
+- ``emission``: RGBA16F linear emitted radiance, ``emissive`` ×
+  ``emissive_strength`` × the emissive map's texel (decoded from sRGB), clamped
+  to the float16 maximum; 0 on the background.
 
 Alpha (``Material.alpha_mode``): a ``MASK`` material's fragments whose coverage
 (``base_alpha`` × the base colour map's alpha, level 0, bilinear) is below
@@ -46,6 +50,7 @@ TARGETS = (
     Output("normal", 4, "f2", "world unit shading normal facing the camera, alpha 1 covered"),
     Output("albedo", 4, "f2", "linear base colour", channels=3),
     Output("material", 4, "f1", "metallic, perceptual roughness", channels=2),
+    Output("emission", 4, "f2", "linear emitted radiance (emissive x strength x emissive map)", channels=3),
 )
 OUTPUTS = TARGETS + (
     Output("depth_stencil", 1, "depth24_stencil8", "depth-stencil buffer (window depth, 8-bit stencil)", aov=False),
@@ -83,7 +88,7 @@ class GBufferPass(RenderPass):
 
     @property
     def textures(self) -> dict[str, object]:
-        """name -> GL object: position, normal, albedo, material, depth (sampling view of
+        """name -> GL object: position, normal, albedo, material, emission, depth (sampling view of
         depth_stencil) and depth_stencil; the same mapping as :attr:`resources`."""
         return self.resources
 
@@ -108,8 +113,9 @@ class GBufferPass(RenderPass):
         # The samplers are optional: a scene without any map lets the compiler keep them, but
         # their units are constant, so nothing is lost if one is ever dropped.
         set_uniforms(self.program, {"u_view_proj": gl_bytes(camera.view_proj),
-                                    "u_base_color_map": 0, "u_mr_map": 1, "u_normal_map": 2},
-                     optional=("u_base_color_map", "u_mr_map", "u_normal_map"))
+                                    "u_base_color_map": 0, "u_mr_map": 1, "u_normal_map": 2,
+                                    "u_emissive_map": 3, "u_occlusion_map": 4},
+                     optional=("u_base_color_map", "u_mr_map", "u_normal_map", "u_emissive_map", "u_occlusion_map"))
         for gmesh, vao in self._vaos:
             if gmesh.index_count == 0:
                 continue
@@ -117,11 +123,14 @@ class GBufferPass(RenderPass):
             values = {"u_base_color": tuple(float(c) for c in m.base_color),
                       "u_metallic": float(m.metallic), "u_roughness": float(m.roughness),
                       "u_alpha_mode": ALPHA_MODES.index(m.alpha_mode), "u_alpha_cutoff": float(m.alpha_cutoff),
-                      "u_base_alpha": float(m.base_alpha)}
+                      "u_base_alpha": float(m.base_alpha),
+                      "u_emission": m.emission_scale, "u_occlusion_strength": float(m.occlusion_strength)}
             for flag, key, unit in (
                 ("u_has_base_color_map", m.base_color_map, 0),
                 ("u_has_mr_map", m.metallic_roughness_map, 1),
                 ("u_has_normal_map", m.normal_map, 2),
+                ("u_has_emissive_map", m.emissive_map, 3),
+                ("u_has_occlusion_map", m.occlusion_map, 4),
             ):
                 tex = self.scene.textures.get(key) if key else None
                 values[flag] = int(tex is not None)

@@ -1,6 +1,7 @@
 """PBR lighting: image based lighting clear, then one additive full-screen draw per light.
 
-Inputs: the G-buffer's ``position``, ``normal``, ``albedo``, ``material``;
+Inputs: the G-buffer's ``position``, ``normal``, ``albedo``, ``material`` (b: the occlusion of the
+image-based lighting) and ``emission``;
 each light's ``visibility:<light>`` (R32F, from whatever shadow pass the
 light uses); the environment's ``irradiance``, ``diffuse`` and ``specular`` cubes and
 ``brdf_lut`` (a :class:`~runtime.gpu_environment.GpuEnvironment`, or None).
@@ -9,7 +10,7 @@ Outputs (:data:`OUTPUTS`):
 - ``lit`` RGBA32F linear HDR radiance of the covered pixels (alpha 1
   covered, 0 background; the background's RGB is left 0 for the skybox
   pass, which adds to ``lit``); the AOV ``ssr_source`` is this frame once the
-  skybox is in it, the colour that reflection rays read;
+  skybox is in it, the colour that reflection rays read; the surfaces' emission is in it;
 - ``env_specular`` RGBA32F: RGB = the environment-specular term that ``lit``
   contains (intensity × prefiltered cube × (F0·A + B)), kept apart so that
   the reflection composite can replace it by the screen-space reflection
@@ -46,6 +47,10 @@ Without an environment the scene sits in a uniform environment of radiance
 ``ambient`` (default :data:`DEFAULT_AMBIENT`, dim grey-blue; (0, 0, 0)
 gives direct light only), with (A, B) at n·v from Karis' analytic fit and
 the lights' albedos from the pass's own small LUT (:func:`fallback_lut`).
+The material's occlusion (G-buffer ``material`` b: 1 + strength × (occlusion map R − 1), glTF's
+``occlusionTexture``) multiplies the specular, multiple-scattering and diffuse environment terms (and
+so ``env_specular``), never the lights; the G-buffer's ``emission`` is added to ``lit`` in the same
+draw, unoccluded and unshadowed (it blooms with the rest of ``beauty``).
 
 GL state set by :meth:`run`: no depth or stencil test, no culling, seamless
 cube maps on; blending off for the environment clear, ONE + ONE for the lights.
@@ -80,12 +85,15 @@ OUTPUTS = (
            channels=3),
 )
 GBUFFER_INPUTS = ("position", "normal", "albedo", "material")
+#: G-buffer targets only the environment (image-based) draw reads: the emission it adds to ``lit``.
+ENVIRONMENT_INPUTS = ("emission",)
 _ENV_UNITS = {"u_irradiance": 4, "u_specular": 5, "u_brdf_lut": 6, "u_brdf_moments": 7}
 #: Units of the diffuse irradiance cubes (``u_diffuse[k]``), one per roughness node.
 _DIFFUSE_UNITS = tuple(range(8, 8 + MAX_DIFFUSE_CUBES))
 _RADIANCE_UNIT = 8 + MAX_DIFFUSE_CUBES
 _RADIANCE_BRIGHT_UNITS = (_RADIANCE_UNIT + 1, _RADIANCE_UNIT + 2)
 _BRIGHT_TEXELS_UNITS = (_RADIANCE_UNIT + 3, _RADIANCE_UNIT + 4)
+_EMISSION_UNIT = _RADIANCE_UNIT + 5
 _VISIBILITY_UNIT = 4
 _DIRECT_LUT_UNITS = {"u_brdf_lut": 5, "u_brdf_moments": 6}
 #: Look the prefiltered cube up along the specular dominant direction (Lagarde & de Rousiers 2014)
@@ -138,8 +146,9 @@ class LightingPass(RenderPass):
                  ibl_specular: IBLSpecularSettings | None = None):
         self.ctx = ctx
         self.lights = list(lights)
-        self.inputs = GBUFFER_INPUTS + tuple(visibility_name(light) for light in self.lights)
+        self.inputs = GBUFFER_INPUTS + ENVIRONMENT_INPUTS + tuple(visibility_name(light) for light in self.lights)
         self.gbuffer = {name: resources[name] for name in GBUFFER_INPUTS}
+        self.emission = resources["emission"]
         self.visibility = [resources[visibility_name(light)] for light in self.lights]
         self.environment = environment
         self.size = tuple(self.gbuffer["position"].size)
@@ -189,6 +198,8 @@ class LightingPass(RenderPass):
     def _run_environment(self, camera: Camera) -> None:
         program = self.environment_program
         values = self._bind_gbuffer(program, GBUFFER_INPUTS)
+        self.emission.use(_EMISSION_UNIT)
+        values["u_emission"] = _EMISSION_UNIT
         env = self.environment
         if env is not None:
             env.enable_seamless()

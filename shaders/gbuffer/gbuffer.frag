@@ -3,7 +3,8 @@
 //   0 position RGBA32F: world xyz metres, a = 1 covered (cleared to 0 = background)
 //   1 normal   RGBA16F: world unit shading normal facing the camera, a = 1
 //   2 albedo   RGBA16F: linear base colour, a = 1
-//   3 material RGBA8:   r metallic, g perceptual roughness, b 0, a 1
+//   3 material RGBA8:   r metallic, g perceptual roughness, b occlusion of the image-based light, a 1
+//   4 emission RGBA16F: linear emitted radiance (factor x strength x sRGB-decoded map), a = 1
 
 in VS_OUT {
     vec3 world;
@@ -27,11 +28,20 @@ uniform sampler2D u_normal_map;     // tangent space, +Y up (OpenGL)
 uniform int u_alpha_mode;
 uniform float u_alpha_cutoff;
 uniform float u_base_alpha;
+uniform vec3 u_emission;            // linear radiance: emissiveFactor x emissive_strength
+uniform int u_has_emissive_map;
+uniform sampler2D u_emissive_map;   // linear RGBA16F (decoded from sRGB at upload)
+uniform int u_has_occlusion_map;
+uniform sampler2D u_occlusion_map;  // r = occlusion (linear)
+uniform float u_occlusion_strength; // occlusion = 1 + strength (r - 1)
 
 layout(location = 0) out vec4 out_position;
 layout(location = 1) out vec4 out_normal;
 layout(location = 2) out vec4 out_albedo;
 layout(location = 3) out vec4 out_material;
+layout(location = 4) out vec4 out_emission;
+
+const float FLOAT16_MAX = 65504.0;
 
 const float BAYER4[16] = float[16](0.0, 8.0, 2.0, 10.0, 12.0, 4.0, 14.0, 6.0,
                                    3.0, 11.0, 1.0, 9.0, 15.0, 7.0, 13.0, 5.0);
@@ -71,5 +81,13 @@ void main()
     out_position = vec4(i.world, 1.0);
     out_normal = vec4(n, 1.0);
     out_albedo = vec4(albedo, 1.0);
-    out_material = vec4(clamp(metallic, 0.0, 1.0), clamp(roughness, 0.0, 1.0), 0.0, 1.0);
+    float occlusion = 1.0;
+    if (u_has_occlusion_map != 0)
+        occlusion = 1.0 + u_occlusion_strength * (texture(u_occlusion_map, i.uv).r - 1.0);
+    vec3 emission = u_emission;
+    if (u_has_emissive_map != 0)
+        emission *= texture(u_emissive_map, i.uv).rgb;
+
+    out_material = vec4(clamp(metallic, 0.0, 1.0), clamp(roughness, 0.0, 1.0), clamp(occlusion, 0.0, 1.0), 1.0);
+    out_emission = vec4(min(emission, vec3(FLOAT16_MAX)), 1.0);
 }

@@ -19,6 +19,9 @@
 // blended in by roughness, bright_list_weight); multiple and diffuse unchanged.
 // Without an environment (u_has_environment = 0) the environment is a uniform radiance
 // u_ambient and (A, B) at n.v come from the analytic fit brdf_approx (as in the composite).
+// The material's occlusion (G-buffer material.b, from the occlusion map: glTF's occlusionTexture)
+// multiplies all three terms, and so env_specular; the surface's emission (the G-buffer's emission
+// target) is added to out_color unoccluded. The lights (direct.frag) see neither.
 #include "lighting/brdf.glsl"
 #include "lighting/ibl.glsl"
 #if IMPORTANCE
@@ -28,7 +31,8 @@
 uniform sampler2D u_position;    // RGBA32F world xyz metres, a = covered
 uniform sampler2D u_normal;      // RGBA16F world unit normal, facing the camera
 uniform sampler2D u_albedo;      // RGBA16F linear base colour
-uniform sampler2D u_material;    // RGBA8 r metallic, g perceptual roughness
+uniform sampler2D u_material;    // RGBA8 r metallic, g perceptual roughness, b occlusion of this light
+uniform sampler2D u_emission;    // RGBA16F linear emitted radiance
 uniform samplerCube u_irradiance; // E / pi, linear
 uniform samplerCube u_diffuse[MAX_DIFFUSE_CUBES];     // D_r / pi at roughness u_diffuse_roughness[k], linear
 uniform float u_diffuse_roughness[MAX_DIFFUSE_CUBES]; // ascending, 0 first, 1 last; unused ones ignored
@@ -81,9 +85,11 @@ void main()
     }
     vec3 n = normalize(texelFetch(u_normal, pixel, 0).xyz);
     vec3 base_color = texelFetch(u_albedo, pixel, 0).rgb;
-    vec2 material = texelFetch(u_material, pixel, 0).rg;
+    vec3 material = texelFetch(u_material, pixel, 0).rgb;
     float metallic = material.r;
     float roughness = material.g;
+    float occlusion = material.b;
+    vec3 emission = texelFetch(u_emission, pixel, 0).rgb;
     vec3 v = normalize(u_eye - position.xyz);
     float n_dot_v = max(dot(n, v), MIN_N_DOT_V);
 
@@ -126,9 +132,9 @@ void main()
         ab = brdf_approx(n_dot_v, roughness);
     }
     Albedos albedos = brdf_albedos(base_color, metallic, ab, brdf_moments_lookup(u_brdf_moments, roughness));
-    vec3 specular = prefiltered * albedos.fss_ess + specular_extra;
-    vec3 multiple = albedos.f_ms * (1.0 - albedos.e_v) * irradiance_over_pi;
-    vec3 diffuse = (1.0 - metallic) * (1.0 - albedos.e_d) * base_color * diffuse_over_pi;
-    out_color = vec4(diffuse + multiple + specular, 1.0);
+    vec3 specular = occlusion * (prefiltered * albedos.fss_ess + specular_extra);
+    vec3 multiple = occlusion * albedos.f_ms * (1.0 - albedos.e_v) * irradiance_over_pi;
+    vec3 diffuse = occlusion * (1.0 - metallic) * (1.0 - albedos.e_d) * base_color * diffuse_over_pi;
+    out_color = vec4(diffuse + multiple + specular + emission, 1.0);
     out_env_specular = vec4(specular, 1.0);
 }

@@ -3,14 +3,16 @@
 //   cube       = intensity * prefiltered(R, specular_lod(roughness))   (u_ambient without environment)
 //   reflection = mix(cube, SSR colour at lod, SSR mask at lod)          (cube alone with SSR 0,
 //                                                                        or roughness >= cutoff)
-//   beauty     = lit - env_specular + (F0 A + B) reflection             (covered pixels)
+//   beauty     = lit - env_specular + occlusion (F0 A + B) reflection   (covered pixels)
 //   beauty     = lit, reflection = 0                                    (background)
 // reflection's alpha holds the SSR mask used (the AOV shows RGB only; tests read it).
-// The lighting pass's env_specular is exactly (F0 A + B) * cube, so with SSR off beauty = lit
-// to float rounding. With u_cube_from_env_specular = 1 (the lighting importance-samples the
-// environment specular, which the composite does not repeat) cube = env_specular / (F0 A + B),
-// the lighting's own estimate, where F0 A + B > 1e-6 (the prefiltered lookup elsewhere: there
-// env_specular is 0 and so is what replaces it). The SSR lod follows the GGX cone footprint at the hit:
+// occlusion: the material's (G-buffer material.b), which multiplies every environment term of lit, and
+// so the whole reflection that replaces env_specular (the cube fallback and SSR alike: an occluded
+// texel is not brightened back). The lighting pass's env_specular is exactly occlusion (F0 A + B) * cube,
+// so with SSR off beauty = lit to float rounding. With u_cube_from_env_specular = 1 (the lighting
+// importance-samples the environment specular, which the composite does not repeat)
+// cube = env_specular / (occlusion (F0 A + B)), the lighting's own estimate, where that weight is
+// > 1e-6 (the prefiltered lookup elsewhere: there env_specular is 0 and so is what replaces it). The SSR lod follows the GGX cone footprint at the hit:
 //   radius_px = u_lod_scale * 2 alpha L f_px / (|p - eye| + L),  lod = log2(max(radius_px, 1)),
 // alpha = roughness^2, L the ray length (own hit, else the mask-weighted mean of the
 // neighbourhood at lod 2), f_px the focal length in pixels; the virtual image of the hit lies
@@ -110,9 +112,10 @@ void main()
     }
     vec3 n = normalize(texelFetch(u_normal, pixel, 0).xyz);
     vec3 base_color = texelFetch(u_albedo, pixel, 0).rgb;
-    vec2 material = texelFetch(u_material, pixel, 0).rg;
+    vec3 material = texelFetch(u_material, pixel, 0).rgb;
     float metallic = material.r;
     float roughness = material.g;
+    float occlusion = material.b;
     vec3 v = normalize(u_eye - position.xyz);
     float n_dot_v = max(dot(n, v), MIN_N_DOT_V);
     vec3 f0 = specular_f0(base_color, metallic);
@@ -130,7 +133,7 @@ void main()
         ab = brdf_approx(n_dot_v, roughness);
     }
     vec3 env_specular = texelFetch(u_env_specular, pixel, 0).rgb;
-    vec3 e_spec = f0 * ab.x + ab.y;
+    vec3 e_spec = occlusion * (f0 * ab.x + ab.y);  // the weight of the reflection in beauty
     if (u_cube_from_env_specular != 0 && u_has_environment != 0)
         cube = mix(cube, env_specular / max(e_spec, vec3(1e-6)), greaterThan(e_spec, vec3(1e-6)));
     vec3 reflection = cube;

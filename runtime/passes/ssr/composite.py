@@ -1,17 +1,18 @@
 """The reflection composite: the frame's specular reflection, SSR or not (always in the frame).
 
 Reads: ``lit`` (full lit radiance, including its environment-specular term),
-``env_specular`` (exactly that term: intensity × prefiltered(R,
+``env_specular`` (exactly that term: occlusion × intensity × prefiltered(R,
 specular_lod(roughness)) × (F0·A + B)), ``position``, ``normal``,
-``albedo``, ``material``, and with SSR also ``ssr`` and ``ssr_hit`` (for the
+``albedo``, ``material`` (b: the occlusion), and with SSR also ``ssr`` and ``ssr_hit`` (for the
 ordering; the ray length and the mip chains come from the
 :class:`~runtime.passes.ssr.trace.SSRPass` object itself) and the
 environment's ``specular`` cube and ``brdf_lut``.
 
 Writes (RGBA32F, frame size):
 
-- ``beauty`` = lit − env_specular + (F0·A + B) × reflection on covered pixels,
-  lit on the background (alpha as lit's);
+- ``beauty`` = lit − env_specular + occlusion × (F0·A + B) × reflection on covered
+  pixels, lit on the background (alpha as lit's); the material's occlusion weights
+  the whole reflection, SSR and cube fallback alike, as it weights env_specular;
 - ``reflection`` (AOV: RGB; alpha the SSR mask used: the on-screen share):
   cube = intensity × prefiltered(axis, specular_lod(roughness)) (``ambient``
   without an environment; axis the lighting's lookup direction); below the SSR
@@ -27,7 +28,7 @@ The mirror-ray lod follows the GGX cone footprint at the hit (shaders/ssr/compos
 docs/ssr.md): radius_px = ``lod_scale`` · 2α·L·f_px / (|p − eye| + L).
 With ``cube_from_lighting`` (the lighting pass importance-samples the
 environment specular: :attr:`~runtime.passes.lighting.LightingPass.importance`)
-cube = env_specular / (F0·A + B), the lighting's own estimate, so that beauty
+cube = env_specular / (occlusion × (F0·A + B)), the lighting's own estimate, so that beauty
 is still lit with SSR off and the reflection AOV is what lit holds.
 Built with SSR, it hands the SSR pass the environment a lobe ray's hit replaces
 (:meth:`~runtime.passes.ssr.trace.SSRPass.use_environment`).
