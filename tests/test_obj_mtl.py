@@ -41,6 +41,8 @@ Kd 1.0 0.5 0.25
 Ns 250
 map_Kd ../textures/tiles.png
 map_Bump -bm 1.0 ../textures/tiles_n.png
+Ke 2.0 1.0 0.5
+map_Ke ../textures/tiles.png
 
 newmtl Brushed
 Kd 0.9 0.9 0.9
@@ -50,6 +52,7 @@ map_Pr ../textures/rough.png
 map_Pm ../textures/metal.png
 norm ../textures/tiles_n.png
 d 0.5
+Ke 0.25 0.5 0.75
 
 newmtl Bare
 Kd 2.0 0.5 0.5
@@ -112,6 +115,14 @@ def test_mtl_mapping(obj_scene: Path):
     np.testing.assert_array_equal(combined[..., 2], np.repeat(np.repeat(metal, 2, 0), 2, 1))
     assert np.all(combined[..., [0, 3]] == 255)
     assert bare.material.base_color == (1.0, 0.5, 0.5)  # clamped to [0, 1]
+    # Ke → emissive × emissive_strength = Ke (the largest component above 1 moves into the strength);
+    # map_Ke → emissive_map; Ke 0 0 0 → no emission
+    assert (tiles.material.emissive, tiles.material.emissive_strength) == ((1.0, 0.5, 0.25), 2.0)
+    assert tiles.maps["emissive_map"] == textures / "tiles.png"
+    assert (brushed.material.emissive, brushed.material.emissive_strength) == ((0.25, 0.5, 0.75), 1.0)
+    assert "emissive_map" not in brushed.maps
+    assert (bare.material.emissive, bare.material.emissive_strength) == ((0.0, 0.0, 0.0), 1.0)
+    assert not any("emission" in w or "Ke" in w for w in manifest.warnings)
     assert "normal_map" not in bare.maps  # a grey bump map is a height map
     warnings = manifest.warnings
     assert sum("height (bump) map" in w and "Bare" in w for w in warnings) == 1
