@@ -8,6 +8,9 @@
 - :func:`soft_error`: penumbra MAE of each soft-shadow method by scene, from
   the table in docs/soft-shadows.md (read from that file; a JSON of the same
   shape, ``{scene: {method: mae}}``, works too);
+- :func:`scale_plots`: ``penumbra bench scale``'s curves (frame time of each
+  method against the copies in view, against the lights, with and without 4N
+  copies behind the camera; bake time and pack size against N) in one figure;
 - ``python -m runtime.plots PACK --out DIR [--size WxH]``: the README's
   pictures (``make pictures``): the demo's hero view, the four-textures view,
   and the plots of a short bench run.
@@ -149,6 +152,57 @@ def bench_plots(result: dict, json_path: Path) -> list[Path]:
     written = [pass_breakdown(result, Path(f"{stem}_passes.png"))]
     lod = lod_tradeoff(result, Path(f"{stem}_lod.png"))
     return written + ([lod] if lod is not None else [])
+
+
+def scale_plots(result: dict, path: Path) -> list[Path]:
+    """``penumbra bench scale``'s figure (one PNG, four panels): frame ms per method against N in view
+    (solid) and N in view + 4N behind (dashed); frame ms per method against lights; bake seconds and pack MiB
+    against the instances baked. Log-log where the series has more than one size."""
+    plt = _pyplot()
+    results = result["results"]
+    series = {name: [e for e in results if e["series"] == name] for name in ("in view", "behind", "lights")}
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
+    colours = plt.get_cmap("tab10")
+    for index, method in enumerate(result["methods"]):
+        for name, style in (("in view", "-"), ("behind", "--")):
+            rows = sorted(series[name], key=lambda e: e["n_view"])
+            if rows:
+                axes[0].plot([e["n_view"] for e in rows], [e["frame_ms"][method] for e in rows], style, marker="o",
+                             ms=3, color=colours(index), label=method if name == "in view" else None)
+        rows = sorted(series["lights"], key=lambda e: e["lights"])
+        if rows:
+            axes[1].plot([e["lights"] for e in rows], [e["frame_ms"][method] for e in rows], marker="o", ms=3,
+                         color=colours(index), label=method)
+    w, h = result["size"]
+    axes[0].set_xlabel("copies in view (dashed: + 4× as many behind the camera)")
+    axes[0].set_ylabel(f"frame ms at {w}×{h}")
+    axes[0].set_title(f"{result['mesh']['triangles']}-triangle copies, 1 light", fontsize=9)
+    lights_at = series["lights"][0]["n_view"] if series["lights"] else "?"
+    axes[1].set_xlabel("sphere lights, every one shadowed by the method")
+    axes[1].set_title(f"{lights_at} copies in view", fontsize=9)
+    for ax in axes[:2]:
+        ax.set_xscale("log", base=2)
+        ax.set_yscale("log")
+        ax.grid(alpha=0.3, which="both")
+    axes[0].legend(fontsize=7)
+    baked = sorted([e for e in results if e["lights"] == 1], key=lambda e: e["instances"])
+    ax = axes[2]
+    ax.plot([e["instances"] for e in baked], [e["bake_s"] for e in baked], marker="o", ms=3, color="k",
+            label="bake s")
+    ax.set_xscale("log", base=2)
+    ax.set_yscale("log")
+    ax.set_xlabel("copies baked")
+    ax.set_ylabel("clean bake, s")
+    ax.grid(alpha=0.3, which="both")
+    twin = ax.twinx()
+    twin.plot([e["instances"] for e in baked], [e["pack_bytes"] / 2**20 for e in baked], marker="s", ms=3,
+              color="tab:red", label="pack MiB")
+    twin.set_yscale("log")
+    twin.set_ylabel("pack MiB", color="tab:red")
+    ax.set_title("bake time (black) and pack size (red)", fontsize=9)
+    fig.suptitle(f"penumbra bench scale — wall clock, {result.get('gl_renderer') or '?'}", fontsize=9)
+    fig.tight_layout()
+    return [_save(fig, Path(path))]
 
 
 def _frame_png(renderer, aov: str, path: Path) -> Path:
