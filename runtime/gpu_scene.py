@@ -26,11 +26,13 @@ Vertex arrays bind a program, so :meth:`GpuScene.mesh_vaos` /
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import moderngl
 import numpy as np
 
 from penumbra_core.records import SRGB_TEXTURE_SLOTS, TEXTURE_SLOTS
+from runtime.culling import box_of
 from runtime.errors import PenumbraError
 from runtime.gl.stencil import set_texture_wrap
 from runtime.images import srgb8_to_linear
@@ -48,6 +50,11 @@ class GpuMesh:
     ibo: moderngl.Buffer
     index_count: int
 
+    @cached_property
+    def bounds(self) -> np.ndarray | None:
+        """(2, 3) float64 world box (lo, hi) of the mesh's positions, metres; None when empty."""
+        return box_of(self.mesh.positions)
+
 
 @dataclass
 class GpuCaster:
@@ -55,6 +62,11 @@ class GpuCaster:
     vbo: moderngl.Buffer
     ibo: moderngl.Buffer
     index_count: int  # 6 per triangle
+
+    @cached_property
+    def bounds(self) -> np.ndarray | None:
+        """(2, 3) float64 world box (lo, hi) of the caster's positions, metres; None when empty."""
+        return box_of(self.caster.positions)
 
     @property
     def closed(self) -> bool:

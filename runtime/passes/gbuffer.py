@@ -35,6 +35,7 @@ from __future__ import annotations
 import moderngl
 import numpy as np
 
+from runtime import culling
 from runtime.camera import Camera, gl_bytes, view_depth
 from runtime.gl import stencil
 from runtime.gl.readback import read_texture
@@ -63,6 +64,10 @@ class GBufferPass(RenderPass):
     inputs = ()
     outputs = OUTPUTS
 
+    #: Skip objects whose box lies wholly outside the view (runtime/culling.py box_in_view); False draws
+    #: every object (the off switch the tests compare against). Set per pass instance.
+    cull = True
+
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, size: tuple[int, int]):
         self.ctx = ctx
         self.scene = gpu_scene
@@ -72,6 +77,7 @@ class GBufferPass(RenderPass):
         self.depth_stencil = None
         self._targets: dict[str, moderngl.Texture] = {}
         self._vaos = []
+        self.culled = 0  # objects the last run skipped (outside the view)
         try:
             self.program = load_program(ctx, "gbuffer/gbuffer.vert", "gbuffer/gbuffer.frag")
             self._targets = create_textures(ctx, TARGETS, self.size)
@@ -116,8 +122,12 @@ class GBufferPass(RenderPass):
                                     "u_base_color_map": 0, "u_mr_map": 1, "u_normal_map": 2,
                                     "u_emissive_map": 3, "u_occlusion_map": 4},
                      optional=("u_base_color_map", "u_mr_map", "u_normal_map", "u_emissive_map", "u_occlusion_map"))
+        self.culled = 0
         for gmesh, vao in self._vaos:
             if gmesh.index_count == 0:
+                continue
+            if self.cull and not culling.box_in_view(gmesh.bounds, camera):
+                self.culled += 1
                 continue
             m = gmesh.material
             values = {"u_base_color": tuple(float(c) for c in m.base_color),

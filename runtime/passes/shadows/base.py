@@ -48,6 +48,7 @@ from contextlib import contextmanager
 
 import moderngl
 
+from runtime import culling
 from runtime.frame import FrameError, Output, RenderPass, create_textures
 from runtime.gl import stencil
 from runtime.gl.uniforms import set_uniforms
@@ -178,6 +179,9 @@ class ShadowPass(RenderPass):
     local_outputs: tuple[Output, ...] = SHADOW_OUTPUTS
     #: The light types (runtime.scene.LIGHT_TYPES) the method can shadow.
     light_types: tuple[str, ...] = ("point", "sphere", "spot")
+    #: Cull casters whose shadow cannot reach the view (runtime/culling.py); False draws every caster
+    #: (the off switch the tests compare against). Set per pass instance.
+    cull: bool = True
 
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping[str, object], light: Light):
         missing = [name for name in (*self.inputs, "position") if name not in resources]
@@ -196,6 +200,9 @@ class ShadowPass(RenderPass):
         self.outputs = tuple(output.scoped(light.name) for output in self.local_outputs)
         self.gl = GLObjects(ctx)
         self._targets: dict[str, object] = {}
+        self._camera = None  # the camera of the frame being drawn (set by check_size), for culling
+        #: Caster draws skipped this frame by the culling (a caster drawn twice, skipped twice, counts 2).
+        self.culled = 0
 
     @property
     def textures(self) -> dict[str, object]:
@@ -216,9 +223,29 @@ class ShadowPass(RenderPass):
         return self.gl.framebuffer(list(self._targets.values()), depth_stencil)
 
     def check_size(self, camera) -> None:
-        """Refuse a camera whose image size is not the one the pass's targets were made for."""
+        """Refuse a camera whose image size is not the one the pass's targets were made for; keep
+        ``camera`` as the frame's camera (the casters' culling tests against it)."""
         if tuple(camera.size) != tuple(self.size):
             raise ValueError(f"camera size {camera.size} != pass size {self.size}")
+        self._camera = camera
+        self.culled = 0
+
+    def cull_reach(self) -> tuple[float, float]:
+        """How far beyond the exact shadow ray the method reads, for the culling: (metres, radians)
+        (runtime/culling.py). Exact methods: (0, 0); the shadow maps widen it by their filter taps."""
+        return 0.0, 0.0
+
+    def reaches_view(self, box) -> bool:
+        """Whether a caster with world box ``box`` ((2, 3) float64 or None) must be drawn this frame:
+        :func:`runtime.culling.caster_reaches_view` for :attr:`light` and the frame's camera; always True
+        with :attr:`cull` off or before the first frame. The one culling call of every caster draw."""
+        if not self.cull or self._camera is None:
+            return True
+        metres, radians = self.cull_reach()
+        if culling.caster_reaches_view(box, self.light, self._camera, metres=metres, radians=radians):
+            return True
+        self.culled += 1
+        return False
 
     def run(self, camera) -> None:
         """One frame: the size check, then :meth:`draw`."""
@@ -243,24 +270,24 @@ class ShadowPass(RenderPass):
         or (−direction, 0) for a directional light."""
         return self.light.homogeneous()
 
-    @staticmethod
-    def draw_casters(vaos, uniforms: Callable[[object], dict] | None = None,
+    def draw_casters(self, vaos, uniforms: Callable[[object], dict] | None = None,
                      mode: int = moderngl.TRIANGLES_ADJACENCY) -> None:
         """Draw every caster of ``vaos`` (from :meth:`GLObjects.caster_vaos`) once as ``mode``,
-        skipping empty ones; ``uniforms(gcaster)`` gives per-caster uniforms of the array's program."""
+        skipping empty ones and those whose shadow cannot reach the view (:meth:`reaches_view`);
+        ``uniforms(gcaster)`` gives per-caster uniforms of the array's program."""
         for gcaster, vao in vaos:
-            if gcaster.index_count == 0:
+            if gcaster.index_count == 0 or not self.reaches_view(gcaster.bounds):
                 continue
             if uniforms is not None:
                 set_uniforms(vao.program, uniforms(gcaster))
             vao.render(mode, vertices=gcaster.index_count)
 
-    @staticmethod
-    def draw_alpha_tested(gpu_scene: GpuScene, vaos, uniforms: dict | None = None, unit: int = 7) -> None:
+    def draw_alpha_tested(self, gpu_scene: GpuScene, vaos, uniforms: dict | None = None, unit: int = 7) -> None:
         """Draw the alpha-tested casters' render meshes of ``vaos`` (from :meth:`GLObjects.alpha_mesh_vaos`)
-        as GL_TRIANGLES, each with its alpha uniforms (``u_alpha_map`` on texture ``unit``) and ``uniforms``."""
+        as GL_TRIANGLES, each with its alpha uniforms (``u_alpha_map`` on texture ``unit``) and ``uniforms``;
+        culled as :meth:`draw_casters` (by the render mesh's box)."""
         for gmesh, vao in vaos:
-            if gmesh.index_count == 0:
+            if gmesh.index_count == 0 or not self.reaches_view(gmesh.bounds):
                 continue
             values, tex = gpu_scene.mesh_alpha(gmesh)
             if tex is not None:

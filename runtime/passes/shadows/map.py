@@ -250,6 +250,25 @@ class DistanceMapPass(ShadowPass):
             ctx.blend_equation = moderngl.FUNC_ADD
             ctx.enable_only(moderngl.NOTHING)
 
+    def filter_texels(self) -> float:
+        """How many map texels from its own a receiver's lookup may read (the filter's radius); the cull
+        reach adds the normal offset and 2 texels of rounding (:meth:`cull_reach`)."""
+        raise NotImplementedError
+
+    def cull_reach(self) -> tuple[float, float]:
+        """The filter's reach for the casters' culling: (filter + normal offset + 2) texels, as an angle
+        (cube: a texel spans at most 2 / R rad; perspective layers: the layout's texel at 1 m) or in metres
+        (orthographic cascades: the widest layer's texel)."""
+        texels = self.filter_texels() + self.normal_offset + 2.0
+        if self.projection == planar.CUBE:
+            return 0.0, texels * 2.0 / self.resolution
+        if self.layout is None:
+            return 0.0, 0.0
+        texel = float(np.max(self.layout.texel))
+        if self.projection == planar.ORTHOGRAPHIC:
+            return texels * texel, 0.0
+        return 0.0, texels * texel
+
     def draw_cube(self) -> None:
         """Clear the cube to +inf and MIN-blend the light-to-caster distance of every caster into it."""
         if self.projection != planar.CUBE:
@@ -369,6 +388,10 @@ class ShadowMapPass(DistanceMapPass):
             else:
                 self._mask_vao = self.gl.fullscreen("shadows/map/planar_mask.frag",
                                                     defines={"PCF_TAPS": self.taps, **self.planar_defines()})
+
+    def filter_texels(self) -> float:
+        """The PCF disk's radius, texels."""
+        return self.pcf_radius
 
     def resolve_mask(self) -> None:
         """Write ``mask`` and ``visibility`` from the map by PCF (one full-screen triangle)."""

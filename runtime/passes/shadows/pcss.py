@@ -104,6 +104,10 @@ class PCSSPass(DistanceMapPass):
                 self._mask_vao = self.gl.fullscreen("shadows/pcss/planar_mask.frag",
                                                     defines={**defines, **self.planar_defines()})
 
+    def filter_texels(self) -> float:
+        """The widest blocker search or filter disk, texels (both are clamped to ``max_filter``)."""
+        return max(self.max_filter, self.min_filter)
+
     def resolve_mask(self) -> None:
         """Write ``mask`` and ``visibility`` by PCSS from the map (one full-screen triangle)."""
         filters = {"u_min_filter": self.min_filter, "u_max_filter": max(self.max_filter, self.min_filter)}

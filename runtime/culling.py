@@ -1,0 +1,134 @@
+"""Culling on the CPU: which casters can shadow what the camera sees, which objects it sees at all.
+
+One numpy test per caster per light per frame (the culling half of CC shadow
+volumes, Lloyd et al. 2004), conservative: a caster is culled only when no
+point the camera can see can be in its shadow, hard or soft, so culling never
+changes an image.
+
+The view region is the camera's pyramid with its apex at the eye: the four
+side planes of the (infinite-far) frustum and the eye plane (view z <= 0).
+The near plane is left out on purpose: the shadow methods draw with
+GL_DEPTH_CLAMP, which rasterizes geometry between the eye and the near plane.
+
+A caster's shadow region is written as a convex set ``conv(points) +
+cone(directions)`` (homogeneous: points w = 1, directions w = 0) and culled
+when one plane of the view region has all of it strictly outside. With the
+caster's world box B (lo, hi) grown by ``e`` metres on every side
+(:func:`widening`):
+
+- a light at a position L (point, spot, sphere of radius R): points = the
+  corners of B + e, directions = those corners − L. Every ray from a point
+  of the light sphere through the caster leaves it along such a direction
+  when e >= R (the ball of radius R around L is inside the cube of half-size
+  R, and B ⊕ cube(R) is the grown box), so the region holds the umbra and
+  the penumbra. L inside the grown box: never culled.
+- a directional light towards s (unit) with a disc of half-angle θ:
+  points = the corners of B + e, directions = −s + tan(θ + δ)·(±1, ±1, ±1)
+  (the cube around −s contains every direction within θ + δ of it); never
+  culled for θ + δ >= 60°.
+
+``e`` also carries what a method reads beside the exact shadow ray: the
+filter taps of a shadow map reach ``texels`` map texels away from the
+receiver's own, which is ``texels × texel`` metres (orthographic layers) or
+an angle ``δ`` (cube and perspective layers: e += D_max tan δ, D_max the
+farthest corner of the box from the light).
+
+A light ``range`` > 0 (KHR_lights_punctual; 0 = infinite) also culls a
+caster whose grown box lies farther than ``range + 2R + e`` from L: whatever
+it shadows is out of the light's reach, where the light adds nothing.
+
+Objects in the G-buffer: :func:`box_in_view` (the same planes, the box alone).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+#: Directional widening beyond which nothing is culled (the direction cube stops being a narrow cone).
+MAX_DIRECTIONAL_WIDENING_DEG = 60.0
+
+
+def box_of(points) -> np.ndarray | None:
+    """(2, 3) float64 (lo, hi) of ``points`` (N, 3) metres, None when there are none."""
+    p = np.asarray(points, np.float64).reshape(-1, 3)
+    if not len(p):
+        return None
+    return np.stack([p.min(0), p.max(0)])
+
+
+def _corners(box: np.ndarray) -> np.ndarray:
+    """(8, 3) float64 corners of the (2, 3) box."""
+    lo, hi = box
+    return np.array([[(lo, hi)[i][0], (lo, hi)[j][1], (lo, hi)[k][2]]
+                     for i in (0, 1) for j in (0, 1) for k in (0, 1)], np.float64)
+
+
+def view_planes(camera) -> np.ndarray:
+    """(5, 4) float64 planes (a, b, c, d) of the view region, inside where a x + b y + c z + d >= 0:
+    the four side planes of ``camera``'s frustum (clip rows w ± x, w ± y) and the eye plane (w >= 0)."""
+    m = camera.view_proj.astype(np.float64)
+    planes = np.stack([m[3] + m[0], m[3] - m[0], m[3] + m[1], m[3] - m[1], m[3]])
+    return planes / np.linalg.norm(planes[:, :3], axis=1, keepdims=True)
+
+
+def _outside(planes: np.ndarray, points: np.ndarray, directions: np.ndarray | None) -> bool:
+    """Whether one of ``planes`` has every point (N, 3) strictly outside and no direction (M, 3) pointing in."""
+    point_side = points @ planes[:, :3].T + planes[:, 3]
+    out = (point_side < 0.0).all(axis=0)
+    if directions is not None and len(directions):
+        out &= ((directions @ planes[:, :3].T) <= 0.0).all(axis=0)
+    return bool(out.any())
+
+
+def box_in_view(box: np.ndarray | None, camera) -> bool:
+    """Whether the (2, 3) world box may be seen by ``camera`` (False only when it is wholly outside one
+    plane of :func:`view_planes`); None (empty) -> False."""
+    if box is None:
+        return False
+    return not _outside(view_planes(camera), _corners(box), None)
+
+
+def widening(light, box: np.ndarray, metres: float = 0.0, radians: float = 0.0) -> float:
+    """``e`` (metres) for ``light`` and the (2, 3) box: the light's radius (positional lights), plus
+    ``metres``, plus D_max tan(``radians``) for a positional light (see the module doc)."""
+    e = float(metres)
+    if not light.is_directional:
+        e += float(light.radius)
+        if radians > 0.0:
+            d_max = float(np.linalg.norm(_corners(box) - np.asarray(light.position, np.float64), axis=1).max())
+            e += d_max * math.tan(min(float(radians), 1.5))
+    return e
+
+
+def caster_reaches_view(box: np.ndarray | None, light, camera, *, metres: float = 0.0,
+                        radians: float = 0.0) -> bool:
+    """Whether a caster with world box ``box`` ((2, 3) float64 lo, hi metres; None: empty) can shadow a
+    point ``camera`` sees when lit by ``light`` (a :class:`penumbra_core.records.Light`), the filter
+    reach of the method being ``metres`` (linear) and ``radians`` (angular; see the module doc).
+    Conservative: False only when no visible point can be in the caster's hard or soft shadow."""
+    if box is None:
+        return False
+    e = widening(light, box, metres, radians)
+    grown = np.stack([box[0] - e, box[1] + e])
+    corners = _corners(grown)
+    if light.is_directional:
+        theta = math.radians(float(light.angular_radius)) + float(radians)
+        if math.degrees(theta) >= MAX_DIRECTIONAL_WIDENING_DEG:
+            return True
+        h = light.homogeneous()
+        s = np.array(h[:3], np.float64)
+        k = math.tan(theta)
+        directions = -s + k * np.array([[i, j, l] for i in (-1, 1) for j in (-1, 1) for l in (-1, 1)], np.float64)
+    else:
+        position = np.asarray(light.position, np.float64)
+        if np.all(grown[0] <= position) and np.all(position <= grown[1]):
+            return True
+        light_range = float(getattr(light, "range", 0.0) or 0.0)
+        if light_range > 0.0:
+            nearest = np.clip(position, grown[0], grown[1])
+            if float(np.linalg.norm(nearest - position)) > light_range + 2.0 * float(light.radius) + e:
+                return False
+        directions = corners - position
+    return not _outside(view_planes(camera), corners, directions)
