@@ -898,7 +898,8 @@ def _light(spec: dict, index: int, world: np.ndarray, node_name: str, names: set
     The light points along the node's −Z. glTF's units carry over: a point or
     spot light's intensity (candela) is Penumbra's ``intensity`` (irradiance
     ``color · intensity / d²``), a directional light's (lux) its irradiance
-    ``color · intensity``; spot cone angles are radians in glTF, degrees here.
+    ``color · intensity``; spot cone angles are radians in glTF, degrees here;
+    a point or spot light's ``range`` is the Light's (a directional light's is ignored, warned).
     """
     kind = spec.get("type")
     name = unique_name(safe_name(spec.get("name"), node_name), names)
@@ -906,14 +907,20 @@ def _light(spec: dict, index: int, world: np.ndarray, node_name: str, names: set
     if kind not in ("point", "spot", "directional"):
         warn(f"{path}: {where} has unknown type {kind!r}: not imported")
         return None
-    if "range" in spec:
-        warn(f"{path}: {where} has a range, which Penumbra's lights do not have: the light is unbounded")
+    light_range = spec.get("range")
+    if light_range is not None and (not isinstance(light_range, (int, float)) or isinstance(light_range, bool)
+                                    or not light_range > 0.0):
+        raise GltfError(f"{path}: {where}.range must be a number > 0, got {light_range!r}")
     axis = -world[:3, 2]
     direction = tuple(float(v) for v in axis / max(float(np.linalg.norm(axis)), 1e-300))
     fields = dict(name=name, type=kind, color=tuple(float(c) for c in spec.get("color", [1.0, 1.0, 1.0])),
                   intensity=float(spec.get("intensity", 1.0)), shadow=Light.shadow, direction=direction)
     if kind != "directional":
         fields["position"] = tuple(float(v) for v in world[:3, 3])
+        if light_range is not None:
+            fields["range"] = float(light_range)
+    elif light_range is not None:
+        warn(f"{path}: {where} has a range, which only point and spot lights use: ignored")
     if kind == "spot":
         cone = spec.get("spot") or {}
         fields["inner_cone"] = math.degrees(float(cone.get("innerConeAngle", 0.0)))

@@ -72,6 +72,12 @@ class Light:
     ``outer_cone`` half-angles in degrees of a spot's cone, with glTF's smooth
     falloff between them (:func:`spot_falloff`). A directional light has no
     ``position`` (it is left at its default and never read).
+
+    ``range`` metres, ≥ 0: 0 (the default) is an unbounded light; > 0 bounds a
+    point, sphere or spot light (not a directional one, which ignores it) with
+    KHR_lights_punctual's smooth window, the irradiance times
+    :func:`range_window` (0 at and beyond ``range``); the runtime culls the
+    casters and the screen beyond it.
     """
 
     name: str
@@ -86,6 +92,7 @@ class Light:
     angular_radius: float = 0.0
     inner_cone: float = 0.0
     outer_cone: float = 45.0
+    range: float = 0.0
 
     @property
     def is_directional(self) -> bool:
@@ -124,6 +131,17 @@ class Light:
             raise ValueError(f"light {light.name!r}: shadow must be one of {', '.join(SHADOW_METHODS)}; "
                              f"got {light.shadow!r}")
         return light
+
+
+def range_window(distance, light_range: float):
+    """KHR_lights_punctual's recommended range window at ``distance`` metres (float or array) from a light
+    of ``range`` metres: clamp(1 − (d / range)⁴, 0, 1)², which multiplies the 1 / d² falloff; 1 everywhere
+    for ``range`` 0 (unbounded)."""
+    if light_range <= 0.0:
+        return 1.0 if isinstance(distance, float) else distance * 0.0 + 1.0
+    t = 1.0 - (distance / light_range) ** 4
+    t = min(max(t, 0.0), 1.0) if isinstance(t, float) else t.clip(0.0, 1.0)
+    return t * t
 
 
 def spot_falloff(cos_angle, inner_cone: float, outer_cone: float):

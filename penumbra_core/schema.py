@@ -379,6 +379,7 @@ LIGHT = Record({
     "angular_radius": Number(0.0, records.MAX_ANGULAR_RADIUS),
     "inner_cone": Number(0.0, 90.0),
     "outer_cone": Number(0.0, 90.0, exclusive_minimum=True),
+    "range": Number(0.0, MAX_COORDINATE),
 }, required=("name",), check=_light_check)
 
 #: The light fields the manifest requires of each light type (besides ``name``).

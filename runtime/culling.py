@@ -132,3 +132,26 @@ def caster_reaches_view(box: np.ndarray | None, light, camera, *, metres: float 
                 return False
         directions = corners - position
     return not _outside(view_planes(camera), corners, directions)
+
+
+def range_scissor(light, camera) -> tuple[int, int, int, int] | None:
+    """The GL scissor box (x, y, width, height) pixels, origin bottom left, that holds the screen image of
+    ``light``'s range sphere (centre ``position``, radius ``range``) for ``camera``, a pixel of margin
+    each side, clamped to the image; None (the whole image) for an unbounded or directional light or a
+    sphere reaching behind the eye plane; a zero width or height when it is off screen. Outside it a
+    light with a range adds exactly nothing (its window is 0 there)."""
+    light_range = float(getattr(light, "range", 0.0) or 0.0)
+    if light.is_directional or light_range <= 0.0:
+        return None
+    center = np.asarray(light.position, np.float64)
+    corners = _corners(np.stack([center - light_range, center + light_range]))
+    clip = np.c_[corners, np.ones(8)] @ camera.view_proj.astype(np.float64).T
+    if (clip[:, 3] <= 1e-6).any():
+        return None
+    ndc = clip[:, :2] / clip[:, 3:4]
+    w, h = camera.size
+    x0 = int(np.clip(np.floor((ndc[:, 0].min() + 1.0) * 0.5 * w) - 1, 0, w))
+    x1 = int(np.clip(np.ceil((ndc[:, 0].max() + 1.0) * 0.5 * w) + 1, 0, w))
+    y0 = int(np.clip(np.floor((ndc[:, 1].min() + 1.0) * 0.5 * h) - 1, 0, h))
+    y1 = int(np.clip(np.ceil((ndc[:, 1].max() + 1.0) * 0.5 * h) + 1, 0, h))
+    return x0, y0, max(x1 - x0, 0), max(y1 - y0, 0)

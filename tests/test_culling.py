@@ -33,6 +33,7 @@ def scene_for(kind: str, method: str):
         "side": S.split_box((0.6, 0.3, 0.6), (-5.0, 1.6, 0.5)),  # outside the view, its shadow inside
         "inside": S.split_box((0.5, 0.5, 0.5), (0.8, 0.5, -0.5)),  # in view
         "behind": S.split_box((0.8, 0.8, 0.8), (0.0, 0.8, 8.0)),  # behind the camera, shadow away from view
+        "far": S.split_box((0.5, 0.5, 0.5), (3.0, 0.5, -4.0)),  # in view, beyond the range test's light
     }
     scene = S.build_scene(casters, (0.0, 3.0, 0.0), EYE, TARGET, ground_mesh=S.ground(30.0, 0.0, 16))
     light = LIGHTS[kind]
@@ -125,3 +126,46 @@ def test_culled_hard_shadows_match_embree(ctx, method, kind):
     for figures in (r, rp):
         assert figures["mismatches_far_from_boundary"] == 0, figures
         assert figures["mismatch_fraction"] <= 0.005, figures
+
+
+def _lit(ctx, scene, cull: bool = True):
+    """The ``lit`` AOV (direct light only: no environment, no ambient) of one frame, and the pass counts."""
+    from penumbra_core.render_settings import SSRSettings
+    from runtime.renderer import Renderer
+
+    renderer = Renderer(ctx, scene, SIZE, ssr=SSRSettings(enabled=False), bloom=0.0, ambient=(0.0, 0.0, 0.0))
+    try:
+        for frame_pass in renderer.passes:
+            if hasattr(frame_pass, "cull"):
+                frame_pass.cull = cull
+        renderer.render(renderer.camera())
+        shadow = renderer.shadow_passes[scene.lights[0].name]
+        return renderer.aov("lit")[..., :3].copy(), renderer.aov("position").copy(), shadow.culled
+    finally:
+        renderer.release()
+
+
+def test_range_window_scissor_and_range_culling(ctx):
+    """A light with a range: the lit image is the unbounded one times KHR's window at every pixel
+    (exactly 0 beyond the range, though the light's draw is scissored to the range sphere's rectangle);
+    the caster beyond the range is culled, and the image is the same bit for bit without culling."""
+    from penumbra_core.records import range_window
+    from runtime.camera import Camera
+    from runtime.culling import range_scissor
+
+    scene = scene_for("point", "volume")
+    light = dataclasses.replace(scene.lights[0], position=(-2.0, 1.5, -3.0))
+    bounded = dataclasses.replace(light, range=3.0)
+    rect = range_scissor(bounded, Camera.from_view(scene.views[0], SIZE))
+    assert rect is not None and 0 < rect[2] * rect[3] < SIZE[0] * SIZE[1]  # the scissor is exercised
+    free, position, _ = _lit(ctx, dataclasses.replace(scene, lights=[light]))
+    lit, _, culled = _lit(ctx, dataclasses.replace(scene, lights=[bounded]))
+    unculled, _, none_culled = _lit(ctx, dataclasses.replace(scene, lights=[bounded]), cull=False)
+    covered = position[..., 3] > 0.5
+    d = np.linalg.norm(position[..., :3].astype(np.float64) - np.asarray(light.position), axis=-1)
+    window = range_window(d, bounded.range)
+    assert (covered & (d > bounded.range)).sum() > 100 and (covered & (d < 0.8 * bounded.range)).sum() > 100
+    assert np.all(lit[covered & (d >= bounded.range)] == 0.0)
+    np.testing.assert_allclose(lit[covered], free[covered] * window[covered][:, None], rtol=2e-3, atol=1e-6)
+    assert culled > none_culled == 0
+    assert np.array_equal(lit, unculled)

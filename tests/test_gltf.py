@@ -139,7 +139,7 @@ def scene_document(folder: Path) -> tuple[dict, bytes]:
         "cameras": [{"name": "Main", "type": "perspective",
                      "perspective": {"yfov": 0.75, "znear": 0.125, "aspectRatio": 1.5}}],
         "extensions": {"KHR_lights_punctual": {"lights": [
-            {"name": "Key", "type": "point", "color": [1.0, 0.75, 0.5], "intensity": 40.0},
+            {"name": "Key", "type": "point", "color": [1.0, 0.75, 0.5], "intensity": 40.0, "range": 12.5},
             {"name": "Spot", "type": "spot", "intensity": 10.0, "spot": {"outerConeAngle": 0.5}},
             {"name": "Sun", "type": "directional", "intensity": 3.0, "range": 5.0}]}},
         "accessors": b.accessors,
@@ -226,6 +226,7 @@ def test_import_matches_what_was_written(glb: Path):
     assert (spot.type, spot.position, spot.intensity) == ("spot", (-2.0, 3.0, 0.5), 10.0)
     assert np.allclose(spot.direction, (0.0, -1.0, 0.0), atol=1e-6)
     assert (spot.inner_cone, spot.outer_cone) == (0.0, math.degrees(0.5))
+    assert (key.range, spot.range, sun.range) == (12.5, 0.0, 0.0)  # KHR range; a directional one's ignored
     # the sun: -Z through the node's rotation (the quaternion's own matrix), no position
     assert sun.type == "directional" and sun.intensity == 3.0 and sun.position == Light.position
     assert np.allclose(sun.direction, -trs(q=(-0.5, 0.5, 0.0, S))[:3, 2], atol=1e-6)

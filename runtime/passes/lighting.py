@@ -68,6 +68,7 @@ import numpy as np
 from penumbra_core.ibl import MAX_DIFFUSE_CUBES
 from penumbra_core.records import spot_cone
 from penumbra_core.render_settings import IBLSpecularSettings
+from runtime import culling
 from runtime.camera import Camera
 from runtime.frame import Output, RenderPass, create_textures
 from runtime.gl import stencil
@@ -124,12 +125,14 @@ def fallback_lut() -> np.ndarray:
 def light_uniforms(light: Light) -> dict:
     """The uniforms of ``shaders/common/light.glsl`` and direct.frag for ``light``: ``u_light`` the
     homogeneous light, ``u_light_radiance`` colour × intensity, ``u_spot_direction`` and ``u_spot_cone``
-    (scale, offset) of glTF's cone falloff ((0, 1), no falloff, unless a spot)."""
+    (scale, offset) of glTF's cone falloff ((0, 1), no falloff, unless a spot), ``u_light_range`` the
+    range window's range in metres (0: unbounded; always 0 for a directional light)."""
     light = light.normalized()
     cone = spot_cone(light.inner_cone, light.outer_cone) if light.is_spot else (0.0, 1.0)
     return {"u_light": light.homogeneous(),
             "u_light_radiance": tuple(float(c) * light.intensity for c in light.color),
-            "u_spot_direction": light.direction, "u_spot_cone": cone}
+            "u_spot_direction": light.direction, "u_spot_cone": cone,
+            "u_light_range": 0.0 if light.is_directional else float(light.range)}
 
 
 def visibility_name(light: Light) -> str:
@@ -267,10 +270,17 @@ class LightingPass(RenderPass):
         ctx.enable_only(moderngl.BLEND)
         ctx.blend_func = moderngl.ONE, moderngl.ONE
         ctx.blend_equation = moderngl.FUNC_ADD
-        for light, visibility in zip(self.lights, self.visibility):
-            visibility.use(_VISIBILITY_UNIT)
-            set_uniforms(program, light_uniforms(light))
-            self._direct_vao.render(moderngl.TRIANGLES, vertices=3)
+        try:
+            for light, visibility in zip(self.lights, self.visibility):
+                rect = culling.range_scissor(light, camera)
+                if rect is not None and (rect[2] == 0 or rect[3] == 0):
+                    continue  # the range sphere is off screen: the light adds nothing
+                ctx.scissor = rect  # outside the range sphere's rectangle the window is 0: exact
+                visibility.use(_VISIBILITY_UNIT)
+                set_uniforms(program, light_uniforms(light))
+                self._direct_vao.render(moderngl.TRIANGLES, vertices=3)
+        finally:
+            ctx.scissor = None
         ctx.disable(moderngl.BLEND)
 
     def set_light(self, light: Light) -> None:

@@ -2,7 +2,8 @@
 // Direct lighting of one light, added to the beauty target (blend ONE, ONE):
 // The BRDF of lighting/brdf.glsl (single + multiple scattering + diffuse) x irradiance x the light's
 // visibility (its shadow mask, whatever the method). Irradiance: color * intensity * n.l / d^2 for a
-// light at a position (times the cone falloff of a spot), color * intensity * n.l for a directional one.
+// light at a position (times the cone falloff of a spot, and KHR_lights_punctual's range window
+// clamp(1 - (d / range)^4, 0, 1)^2 when u_light_range > 0), color * intensity * n.l for a directional one.
 // The albedos it needs come from the split-sum LUT at n.v and n.l and its moments. Linear HDR out.
 #include "lighting/brdf.glsl"
 #include "lighting/ibl.glsl"
@@ -20,6 +21,7 @@ uniform vec4 u_light;            // homogeneous: (position, 1), or (-direction, 
 uniform vec3 u_light_radiance;   // color * intensity: irradiance at 1 m (directional: anywhere), normal incidence
 uniform vec3 u_spot_direction;   // unit, the way a spot points
 uniform vec2 u_spot_cone;        // (scale, offset) of spot_falloff; (0, 1) for lights without a cone
+uniform float u_light_range;     // metres; 0 = unbounded (and always for a directional light)
 
 layout(location = 0) out vec4 out_color;
 
@@ -39,6 +41,11 @@ void main()
     float d2 = max(dot(to_light, to_light), 1e-8);
     vec3 l = to_light * inversesqrt(d2);
     float attenuation = spot_falloff(u_spot_direction, u_spot_cone, -l) / (u_light.w == 0.0 ? 1.0 : d2);
+    if (u_light_range > 0.0) {
+        float ratio2 = d2 / (u_light_range * u_light_range);
+        float window = clamp(1.0 - ratio2 * ratio2, 0.0, 1.0);
+        attenuation *= window * window;
+    }
     vec3 v = normalize(u_eye - position.xyz);
     float metallic = material.r;
     float roughness = material.g;

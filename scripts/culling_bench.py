@@ -1,0 +1,78 @@
+"""Frame cost of casters that cannot be seen: 16 copies of a mesh in view vs the same 16 plus 48 behind
+the camera (their shadows fall away from the view), every shadow method, culling on and off.
+
+Each frame is a whole Renderer.render bracketed by ctx.finish() (wall clock, llvmpipe); the three scenes
+are timed in interleaved rounds and the median per scene reported, with the ratios to "16 alone".
+
+    .venv/bin/python scripts/culling_bench.py [--size 640x360] [--rounds 5] [--methods volume,map]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+
+import numpy as np
+
+from penumbra_core.records import Light
+from penumbra_core.render_settings import SSRSettings
+from runtime.gl.context import create_context
+from runtime.renderer import Renderer
+from tests.support import sv_scenes as S
+
+METHODS = ("volume", "soft", "wedge", "izb", "map", "pcss")
+
+
+def scene(behind: int, method: str):
+    """16 knots (3.2k triangles each) on a 4 x 4 grid in view, ``behind`` more on a grid behind the eye."""
+    casters = {}
+    for i in range(16):
+        casters[f"in{i}"] = S.torus_knot(radius=0.35, tube=0.08, center=(-2.4 + 1.6 * (i % 4), 0.8, -1.6 * (i // 4)))
+    for i in range(behind):
+        casters[f"out{i}"] = S.torus_knot(radius=0.35, tube=0.08, center=(-4.0 + 1.6 * (i % 6), 0.8, 9.0 + 1.6 * (i // 6)))
+    s = S.build_scene(casters, (0.0, 6.0, -2.0), (0.0, 4.0, 6.0), (0.0, 0.0, -2.5), ground_mesh=S.ground(40.0, 0.0, 8))
+    light = Light("key", type="sphere", position=(1.0, 6.0, -4.0), radius=0.3, shadow=method)
+    return dataclasses.replace(s, lights=[light])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--size", default="640x360")
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--methods", default=",".join(METHODS))
+    args = parser.parse_args()
+    size = tuple(int(v) for v in args.size.split("x"))
+    ctx = create_context()
+    print(f"{ctx.info['GL_RENDERER']}, {size[0]}x{size[1]}, median of {args.rounds} interleaved rounds")
+    print("method   16 alone   16+48 culled   16+48 unculled   ratio culled   ratio unculled")
+    for method in args.methods.split(","):
+        cases = {"alone": (scene(0, method), True), "culled": (scene(48, method), True),
+                 "unculled": (scene(48, method), False)}
+        renderers = {}
+        for name, (s, cull) in cases.items():
+            r = Renderer(ctx, s, size, ssr=SSRSettings(enabled=False), bloom=0.0)
+            for frame_pass in r.passes:
+                if hasattr(frame_pass, "cull"):
+                    frame_pass.cull = cull
+            r.render(r.camera())  # warm-up (shader compiles, uploads)
+            ctx.finish()
+            renderers[name] = r
+        times = {name: [] for name in cases}
+        for _ in range(args.rounds):
+            for name, r in renderers.items():
+                camera = r.camera()
+                ctx.finish()
+                t0 = time.perf_counter()
+                r.render(camera)
+                ctx.finish()
+                times[name].append(time.perf_counter() - t0)
+        med = {name: 1e3 * float(np.median(t)) for name, t in times.items()}
+        print(f"{method:8s} {med['alone']:8.1f} ms {med['culled']:10.1f} ms {med['unculled']:12.1f} ms "
+              f"{med['culled'] / med['alone']:12.3f} {med['unculled'] / med['alone']:14.3f}")
+        for r in renderers.values():
+            r.release()
+
+
+if __name__ == "__main__":
+    main()
