@@ -19,14 +19,14 @@ def _bake(args: argparse.Namespace) -> int:
 
     sources = args.source or [Path("assets_src")]
     if len(sources) > 1 or args.scheduler or args.workers or os.environ.get("PENUMBRA_SCHEDULER"):
-        if args.no_ground:
+        if args.no_ground or args.no_instances:
             from penumbra_core.errors import PenumbraError
 
-            raise PenumbraError("--no-ground bakes one source on its own; write [defaults] ground = false "
+            raise PenumbraError("--no-ground and --no-instances bake one source on its own; write [defaults] ground = false "
                                 "in the manifests of a cluster bake")
         return _bake_cluster(args, sources)
     report = bake(sources[0], args.out, jobs=args.jobs, progress=Progress(quiet=args.quiet),
-                  ground=not args.no_ground)
+                  ground=not args.no_ground, instances=not args.no_instances)
     if report.up_to_date:
         print(f"{report.pack}: up to date, nothing to do ({report.seconds:.2f} s)")
     else:
@@ -81,6 +81,8 @@ def add_bake_commands(commands: argparse._SubParsersAction) -> None:
     bake.add_argument("--quiet", action="store_true", help="no progress lines")
     bake.add_argument("--no-ground", action="store_true",
                       help="an imported scene gets no default ground plane (docs/scene-format.md)")
+    bake.add_argument("--no-instances", action="store_true",
+                      help="objects of one mesh each bake their own world-space mesh (docs/bake.md, Instances)")
     bake.add_argument("--scheduler", default=None,
                       help="tcp://HOST:PORT of an existing Dask scheduler (or $PENUMBRA_SCHEDULER)")
     bake.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: one per core)")

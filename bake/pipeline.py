@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bake import steps
+from bake import render_mesh, steps
 from bake.cache import StepCache, StepResult, file_digest, step_key
 from bake.manifest import STUDIO_MAP, SUN_LIGHT_NAME, Manifest, load_manifest
 from bake.pack_writer import PackBuilder, write_pack_atomic
@@ -30,11 +30,12 @@ from penumbra_core.records import Light
 #: DracoPy and meshoptimizer decode compressed glTF geometry (bake/gltf.py).
 TOOL_DISTRIBUTIONS = ("penumbra", "numpy", "numba", "trimesh", "fast-simplification", "openimageio",
                       "DracoPy", "meshoptimizer")
-PACK_LAYOUT_VERSION = 6  # bump when the assembly below changes the bytes it writes (2: scene.render;
+PACK_LAYOUT_VERSION = 7  # bump when the assembly below changes the bytes it writes (2: scene.render;
 #                          3: env/diffuse/<k> sections and the environment record's diffuse_roughness;
 #                          4: the environment record's sun, and the sun light it makes;
 #                          5: materials' wrap, from glTF samplers;
-#                          6: materials' emission and occlusion, imported from glTF and MTL)
+#                          6: materials' emission and occlusion, imported from glTF and MTL;
+#                          7: instances: shared object-space mesh and caster sections, records' transform)
 
 
 def tool_versions() -> dict[str, str]:
@@ -96,23 +97,102 @@ def _object_label(manifest: Manifest, index: int, what: str) -> str:
     return f"{manifest.path}: objects[{index}].{what} ({manifest.relative(obj.mesh)})"
 
 
-def _plan(manifest: Manifest, digests: dict[str, str]) -> list[_Job]:
-    jobs = []
+IDENTITY16 = tuple(float(v) for v in np.eye(4).reshape(-1))
+
+
+def object_matrix(obj) -> np.ndarray:
+    """(4, 4) float64 object-to-world matrix of a manifest object (its ``matrix``, or T · R · S)."""
+    return steps.object_matrix(obj)
+
+
+def _source_key(manifest: Manifest, digests: dict[str, str], obj) -> dict:
+    """What a mesh step reads of an object's source: the file's digest, and the part of it with its inputs."""
+    key = {"mesh": digests[manifest.relative(obj.mesh)]}
+    if obj.part is not None:
+        key.update(part=obj.part.key(), inputs=[digests[manifest.relative(p)] for p in obj.part.inputs])
+    return key
+
+
+def _caster_settings(obj) -> dict:
+    return {"lod": obj.caster.lod_fraction, "lod_triangles": obj.caster.lod_triangles}
+
+
+@dataclass(frozen=True)
+class _Instance:
+    """How one object's mesh steps are shared (docs/bake.md, "Instances").
+
+    ``mesh``: the render-mesh group (pack section prefix ``mesh/<mesh>``); ``caster``: the caster
+    group (``caster/<caster>``, None: no caster); ``shared``: the steps run in object space and the
+    object keeps its matrix (False: one object's world-space steps, as before instancing)."""
+
+    mesh: str
+    caster: str | None
+    shared: bool
+
+
+def instance_groups(manifest: Manifest, digests: dict[str, str], *, instances: bool = True) -> dict[str, _Instance]:
+    """Object name → :class:`_Instance`. Objects are instances of one mesh when they read the same source
+    (file digest, and part of it) and their matrix keeps orientation (det > 0); two or more of them share the
+    render-mesh step, and those with the same LOD settings the caster step. ``instances=False``: none shared."""
+    by_mesh: dict[str, list] = {}
+    for obj in manifest.objects:
+        if instances and np.linalg.det(object_matrix(obj)[:3, :3]) > 0.0:
+            by_mesh.setdefault(step_key("instance", 1, **_source_key(manifest, digests, obj)), []).append(obj)
+    groups: dict[str, _Instance] = {}
+    for members in by_mesh.values():
+        if len(members) < 2:
+            continue
+        casters: dict[str, str] = {}
+        for obj in members:
+            caster = None
+            if obj.caster is not None:
+                caster = casters.setdefault(step_key("instance", 1, **_caster_settings(obj)), obj.name)
+            groups[obj.name] = _Instance(mesh=members[0].name, caster=caster, shared=True)
+    for obj in manifest.objects:
+        groups.setdefault(obj.name, _Instance(mesh=obj.name, caster=None if obj.caster is None else obj.name,
+                                              shared=False))
+    return groups
+
+
+def _object_space(obj):
+    """``obj`` as its shared steps read it: identity matrix, automatic center (each instance's comes later)."""
+    caster = None if obj.caster is None else replace(obj.caster, center=None)
+    return replace(obj, matrix=IDENTITY16, caster=caster)
+
+
+def _plan(manifest: Manifest, digests: dict[str, str], *, instances: bool = True) -> list[_Job]:
+    jobs: dict[str, _Job] = {}
+
+    def add(job: _Job) -> None:
+        jobs.setdefault(job.key, job)
+
+    groups = instance_groups(manifest, digests, instances=instances)
     for index, obj in enumerate(manifest.objects):
-        mesh_digest = digests[manifest.relative(obj.mesh)]
+        group = groups[obj.name]
+        source = _source_key(manifest, digests, obj)
+        label = _object_label(manifest, index, "mesh")
+        if group.shared:  # object space: no matrix, no name in the key
+            space = _object_space(obj)
+            add(_Job("render_mesh", f"render mesh {group.mesh}",
+                     step_key("render_mesh", steps.RENDER_MESH_VERSION, space="object", **source),
+                     steps.bake_render_mesh, (space, label)))
+            if obj.caster is not None:
+                add(_Job("caster", f"caster {group.caster}",
+                         step_key("caster", steps.CASTER_VERSION, space="object", **source, **_caster_settings(obj)),
+                         steps.bake_caster, (space, label)))
+            continue
         transform = {"position": obj.position, "rotation": obj.rotation, "scale": obj.scale}
         if obj.part is not None:  # an imported object: which part of the file, its matrix, its other files
-            transform = {"matrix": obj.matrix, "part": obj.part.key(),
-                         "inputs": [digests[manifest.relative(p)] for p in obj.part.inputs]}
-        jobs.append(_Job("render_mesh", f"render mesh {obj.name}",
-                         step_key("render_mesh", steps.RENDER_MESH_VERSION, mesh=mesh_digest, **transform),
-                         steps.bake_render_mesh, (obj, _object_label(manifest, index, "mesh"))))
+            transform = {"matrix": obj.matrix, "part": obj.part.key(), "inputs": source["inputs"]}
+        add(_Job("render_mesh", f"render mesh {obj.name}",
+                 step_key("render_mesh", steps.RENDER_MESH_VERSION, mesh=source["mesh"], **transform),
+                 steps.bake_render_mesh, (obj, label)))
         if obj.caster is not None:
-            settings = {"lod": obj.caster.lod_fraction, "lod_triangles": obj.caster.lod_triangles,
-                        "center": obj.caster.center}
-            jobs.append(_Job("caster", f"caster {obj.name}",
-                             step_key("caster", steps.CASTER_VERSION, mesh=mesh_digest, **transform, **settings),
-                             steps.bake_caster, (obj, _object_label(manifest, index, "mesh"))))
+            settings = {**_caster_settings(obj), "center": obj.caster.center}
+            add(_Job("caster", f"caster {obj.name}",
+                     step_key("caster", steps.CASTER_VERSION, mesh=source["mesh"], **transform, **settings),
+                     steps.bake_caster, (obj, label)))
+    jobs = list(jobs.values())
     for material in manifest.materials.values():
         for slot, path in sorted(material.maps.items()):
             if not isinstance(path, Path):  # a texture inside a glTF, or MTL maps combined
@@ -240,9 +320,22 @@ def _summary(result: StepResult) -> str:
     return f"{record.get('width')}×{record.get('height')}"
 
 
+def _instance_center(obj, matrix: np.ndarray, positions: np.ndarray) -> dict:
+    """An instance's shadow center (world): the manifest's, or the centre of the world bounds of its
+    full caster's vertices (``positions`` (V, 3) float32 object space), as a non-instanced bake finds it."""
+    if obj.caster.center is not None:
+        return {"center": [float(c) for c in np.asarray(obj.caster.center, np.float32)], "center_mode": "manual"}
+    world = render_mesh.transform_points(matrix, np.asarray(positions, np.float64)).astype(np.float32)
+    center = (world.min(axis=0).astype(np.float64) + world.max(axis=0)) * 0.5
+    return {"center": [float(c) for c in center.astype(np.float32)], "center_mode": "auto"}
+
+
 def assemble(manifest: Manifest, digests: dict[str, str], jobs: list[_Job],
-             results: dict[str, StepResult], build_key: str) -> bytes:
-    """The pack bytes: sections in manifest order, JSON with sorted keys; no times, no absolute paths."""
+             results: dict[str, StepResult], build_key: str, *, instances: bool = True) -> bytes:
+    """The pack bytes: sections in manifest order, JSON with sorted keys; no times, no absolute paths.
+
+    Instances (:func:`instance_groups`) share one copy of their mesh and caster sections; each keeps its
+    object and caster record, with its ``transform`` and world shadow center (docs/pack-format.md)."""
     builder = PackBuilder()
     by_label = {job.label: results[job.key] for job in jobs}
     scene_objects, scene_casters, centers = [], [], []
@@ -252,12 +345,17 @@ def assemble(manifest: Manifest, digests: dict[str, str], jobs: list[_Job],
             name = f"texture/{material.name}/{slot}"
             builder.add_array(name, by_label[f"texture {material.name}/{slot}"].arrays["pixels"])
             texture_keys[(material.name, slot)] = name
+    groups = instance_groups(manifest, digests, instances=instances)
+    stored: set[str] = set()  # section prefixes written (an instanced mesh or caster is stored once)
     for obj in manifest.objects:
-        render = by_label[f"render mesh {obj.name}"]
-        prefix = f"mesh/{obj.name}"
-        for attribute in ("positions", "normals", "tangents", "uvs"):
-            builder.add_array(f"{prefix}/{attribute}", render.arrays[attribute])
-        builder.add_array(f"{prefix}/indices", render.arrays["indices"], kind="index", ref=f"{prefix}/positions")
+        group = groups[obj.name]
+        render = by_label[f"render mesh {group.mesh}"]
+        prefix = f"mesh/{group.mesh}"
+        if prefix not in stored:
+            stored.add(prefix)
+            for attribute in ("positions", "normals", "tangents", "uvs"):
+                builder.add_array(f"{prefix}/{attribute}", render.arrays[attribute])
+            builder.add_array(f"{prefix}/indices", render.arrays["indices"], kind="index", ref=f"{prefix}/positions")
         entry = {
             "name": obj.name, "material": obj.material, "mesh": prefix,
             "source": manifest.relative(obj.mesh),
@@ -269,16 +367,26 @@ def assemble(manifest: Manifest, digests: dict[str, str], jobs: list[_Job],
             entry["part"] = obj.part.where
             if obj.matrix is not None:
                 entry["matrix"] = list(obj.matrix)
+        matrix = object_matrix(obj)
+        if group.shared:  # the mesh is in object space: the runtime applies this (row-major, float64 as JSON)
+            entry["transform"] = [float(v) for v in matrix.reshape(-1)]
         scene_objects.append(entry)
         if obj.caster is None:
             continue
-        caster = by_label[f"caster {obj.name}"]
-        for group, stem in (("caster", ""), ("caster_full", "full_")):
-            builder.add_array(f"{group}/{obj.name}/positions", caster.arrays[f"{stem}positions"])
-            builder.add_array(f"{group}/{obj.name}/adjacency", caster.arrays[f"{stem}adjacency"],
-                              kind="index", ref=f"{group}/{obj.name}/positions")
-        centers.append(caster.record["center"])
-        scene_casters.append({"name": obj.name, "object": obj.name, **caster.record})
+        caster = by_label[f"caster {group.caster}"]
+        record = dict(caster.record)
+        for group_name, stem in (("caster", ""), ("caster_full", "full_")):
+            name = f"{group_name}/{group.caster}"
+            if name not in stored:
+                stored.add(name)
+                builder.add_array(f"{name}/positions", caster.arrays[f"{stem}positions"])
+                builder.add_array(f"{name}/adjacency", caster.arrays[f"{stem}adjacency"],
+                                  kind="index", ref=f"{name}/positions")
+        if group.shared:
+            record.update(geometry=group.caster, transform=entry["transform"],
+                          **_instance_center(obj, matrix, caster.arrays["full_positions"]))
+        centers.append(record["center"])
+        scene_casters.append({"name": obj.name, "object": obj.name, **record})
     builder.add_array("shadow_centers", np.asarray(centers, dtype=np.float32).reshape(-1, 3))
     environment = None
     if manifest.environment is not None:
@@ -379,12 +487,14 @@ def _existing_build_key(path: Path) -> str | None:
 
 def bake(source: str | Path = "assets_src", out: str | Path = "assets_built", *, jobs: int = 1,
          use_cache: bool = True, progress: Progress | None = None, ground: bool = True,
-         addressed: bool = False) -> BakeReport:
+         addressed: bool = False, instances: bool = True) -> BakeReport:
     """Bake ``source``'s scene into ``out/<scene>.pack``; incremental unless ``use_cache`` is False.
 
     ``ground=False`` (``--no-ground``): no default ground plane (bake/scene_defaults.py).
     ``addressed`` (``penumbra view``'s cache): the pack is ``out/<scene>-<build key>.pack``, so packs of
     different inputs live side by side and a pack whose name matches is up to date.
+    ``instances=False`` (``--no-instances``): every object bakes its own world-space mesh steps, as packs
+    before instancing did (docs/bake.md, "Instances").
     Raises :class:`PenumbraError` on bad input; the previous pack is then untouched.
     """
     started = time.perf_counter()
@@ -396,7 +506,7 @@ def bake(source: str | Path = "assets_src", out: str | Path = "assets_built", *,
         progress.say(f"info: {note}")
     out = Path(out)
     digests = input_digests(manifest)
-    jobs_list = _plan(manifest, digests)
+    jobs_list = _plan(manifest, digests, instances=instances)
     build_key = pack_build_key(manifest, digests, jobs_list)
     pack_path = out / (f"{manifest.name}-{build_key[:16]}.pack" if addressed else f"{manifest.name}.pack")
     report = BakeReport(pack=pack_path, up_to_date=False, notes=list(manifest.notes))
@@ -416,7 +526,7 @@ def bake(source: str | Path = "assets_src", out: str | Path = "assets_built", *,
             report.warnings.append(warning)
             progress.say(f"warning: {warning}")
     assembly_start = time.perf_counter()
-    data = assemble(manifest, digests, jobs_list, results, build_key)
+    data = assemble(manifest, digests, jobs_list, results, build_key, instances=instances)
     write_pack_atomic(pack_path, data)
     report.timings["assemble"] = time.perf_counter() - assembly_start
     report.seconds = time.perf_counter() - started

@@ -35,7 +35,8 @@ def _stage(timings: dict | None, name: str):
             timings[name] = timings.get(name, 0.0) + time.perf_counter() - start
 
 
-def _matrix(obj: ObjectSpec) -> np.ndarray:
+def object_matrix(obj: ObjectSpec) -> np.ndarray:
+    """(4, 4) float64 object-to-world matrix: an imported object's ``matrix`` (row-major), else T · R · S."""
     if obj.matrix is not None:  # an imported object (glTF node): its world matrix as given
         return np.asarray(obj.matrix, dtype=np.float64).reshape(4, 4)
     return render_mesh.object_to_world(obj.position, obj.rotation, obj.scale)
@@ -52,7 +53,7 @@ def bake_render_mesh(obj: ObjectSpec, label: str, timings: dict | None = None) -
     """World-space render arrays of one object (see :func:`render_mesh.build_render_mesh`)."""
     source = _load(obj, label, timings)
     with _stage(timings, "render_mesh"):
-        arrays = render_mesh.build_render_mesh(source.positions, source.faces, source.uvs, _matrix(obj))
+        arrays = render_mesh.build_render_mesh(source.positions, source.faces, source.uvs, object_matrix(obj))
     record = {"vertices": len(arrays["positions"]), "triangles": len(arrays["indices"])}
     return StepResult(arrays=arrays, record=record)
 
@@ -65,7 +66,7 @@ def bake_caster(obj: ObjectSpec, label: str, timings: dict | None = None, progre
     Hausdorff distances (metres), the shadow center.
     """
     source = _load(obj, label, timings)
-    matrix = _matrix(obj)
+    matrix = object_matrix(obj)
     with _stage(timings, "weld"):
         world = render_mesh.transform_points(matrix, source.positions)
         faces = render_mesh.orient_faces(matrix, source.faces)

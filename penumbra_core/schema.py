@@ -478,6 +478,18 @@ IBL = Record({name: IBLField(name) for name in IBLSpecularSettings.__dataclass_f
 _COUNT = Integer(0)
 _STATISTIC = Number(0.0, None)
 
+class _Transform(Rule):
+    """An instance's object-to-world matrix: 16 numbers, row-major, affine."""
+
+    def problem(self, value):
+        reason = ListOf(Number(-MAX_SCALAR), 16).problem(value)
+        if reason is None and list(value[12:]) != [0.0, 0.0, 0.0, 1.0]:
+            return f"must be affine (last row [0, 0, 0, 1]), got last row {show(list(value[12:]))}"
+        return reason
+
+
+TRANSFORM = _Transform()
+
 OBJECT = Record({
     "name": NAME,
     "material": Text(),
@@ -491,6 +503,8 @@ OBJECT = Record({
     # an imported object (bake/scene_import.py): the part of the source file, its world matrix (row-major)
     "part": Text(),
     "matrix": ListOf(Number(-MAX_SCALAR), 16),
+    # an instance (docs/pack-format.md, "Instances"): the mesh is in object space, shared; this places it
+    "transform": TRANSFORM,
 }, required=("name", "material", "mesh"))
 
 CASTER = Record({
@@ -502,6 +516,9 @@ CASTER = Record({
     "lod": Table(_COUNT),
     "lod_target": Record({"fraction": Optional(LOD_FRACTION), "triangles": Optional(LOD_TRIANGLES)}),
     "hausdorff": Table(_STATISTIC),
+    # an instance: the shared (object-space) sections caster/<geometry>, caster_full/<geometry>, and its matrix
+    "geometry": NAME,
+    "transform": TRANSFORM,
 }, required=("name", "center"))
 
 ENVIRONMENT = Record({
@@ -630,8 +647,14 @@ def validate_scene_pack(pack) -> dict:
                 if not (1 <= height <= MAX_TEXTURE_SIZE and 1 <= width <= MAX_TEXTURE_SIZE):
                     raise SchemaError(where, f"texture {key!r} is {width}×{height}; each side must be "
                                              f"1 to {MAX_TEXTURE_SIZE}")
+    checked: dict[str, tuple[int, int]] = {}  # section prefix → (vertices, triangles): instances share one
     for index, obj in enumerate(record["objects"]):
         where, prefix = f"objects[{index}].mesh", obj["mesh"]
+        if prefix in checked:
+            for key, actual in zip(("vertices", "triangles"), checked[prefix]):
+                if key in obj and obj[key] != actual:
+                    raise SchemaError(f"objects[{index}].{key}", f"is {obj[key]}, but the mesh has {actual}")
+            continue
         positions = arrays.section(where, f"{prefix}/positions", "<f4", (None, 3))
         count = len(positions)
         normals = arrays.section(where, f"{prefix}/normals", "<f4", (count, 3))
@@ -642,21 +665,26 @@ def validate_scene_pack(pack) -> dict:
         for key, actual in (("vertices", count), ("triangles", len(indices))):
             if key in obj and obj[key] != actual:
                 raise SchemaError(f"objects[{index}].{key}", f"is {obj[key]}, but the mesh has {actual}")
+        checked[prefix] = (count, len(indices))
         arrays.values(where, f"{prefix}/positions", positions, -MAX_COORDINATE, MAX_COORDINATE)
         arrays.values(where, f"{prefix}/normals", normals, -UNIT_SLACK, UNIT_SLACK)
         arrays.values(where, f"{prefix}/tangents", tangents, -UNIT_SLACK, UNIT_SLACK)
         arrays.values(where, f"{prefix}/uvs", uvs, -MAX_COORDINATE, MAX_COORDINATE)
     for index, caster in enumerate(record["casters"]):
         for group, stats in (("caster", "lod"), ("caster_full", "full")):
-            where, prefix = f"casters[{index}]", f"{group}/{caster['name']}"
-            positions = arrays.section(where, f"{prefix}/positions", "<f4", (None, 3))
-            adjacency = arrays.section(where, f"{prefix}/adjacency", "<u4", (None, 6), kind="index",
-                                       ref=f"{prefix}/positions")
-            for key, actual in (("vertices", len(positions)), ("triangles", len(adjacency))):
+            where, prefix = f"casters[{index}]", f"{group}/{caster.get('geometry', caster['name'])}"
+            if prefix in checked:
+                sizes = checked[prefix]
+            else:
+                positions = arrays.section(where, f"{prefix}/positions", "<f4", (None, 3))
+                adjacency = arrays.section(where, f"{prefix}/adjacency", "<u4", (None, 6), kind="index",
+                                           ref=f"{prefix}/positions")
+                arrays.values(where, f"{prefix}/positions", positions, -MAX_COORDINATE, MAX_COORDINATE)
+                sizes = checked[prefix] = (len(positions), len(adjacency))
+            for key, actual in zip(("vertices", "triangles"), sizes):
                 claimed = caster.get(stats, {}).get(key)
                 if claimed is not None and claimed != actual:
                     raise SchemaError(f"{where}.{stats}.{key}", f"is {claimed}, but {prefix} has {actual}")
-            arrays.values(where, f"{prefix}/positions", positions, -MAX_COORDINATE, MAX_COORDINATE)
     if "shadow_centers" in pack.sections:
         centers = arrays.section("casters", "shadow_centers", "<f4", (len(record["casters"]), 3))
         arrays.values("casters", "shadow_centers", centers, -MAX_COORDINATE, MAX_COORDINATE)

@@ -2,7 +2,10 @@
 
 A :class:`Scene` is built from a pack (:func:`Scene.from_pack`) or directly
 from numpy arrays (tests build generated scenes this way). Everything is in
-world space: right-handed, +Y up, metres, counter-clockwise front faces.
+world space: right-handed, +Y up, metres, counter-clockwise front faces. A pack's
+instances (one object-space mesh and caster, many ``transform`` records) are placed
+in the world here, one RenderMesh and Caster each (:func:`place_mesh`,
+:func:`place_caster`), so every pass draws them as it draws any object.
 """
 
 from __future__ import annotations
@@ -144,6 +147,46 @@ def validated_scene_record(pack) -> dict:
         raise PackError(f"{pack.path}: scene: {exc}") from None
 
 
+def instance_matrix(values) -> np.ndarray:
+    """(4, 4) float64 object-to-world matrix of a record's ``transform`` (16 numbers, row-major)."""
+    return np.asarray(values, dtype=np.float64).reshape(4, 4)
+
+
+def place_mesh(mesh: RenderMesh, matrix: np.ndarray) -> RenderMesh:
+    """An object-space mesh placed in the world by ``matrix`` (4, 4) float64 (an instance, docs/pack-format.md):
+    positions through the matrix, normals through its inverse transpose and tangents through it, both
+    renormalised, all in float64 and rounded once to float32; a mirroring matrix (det < 0) reverses the
+    winding and the tangents' handedness, as a world-space bake does."""
+    linear, offset = matrix[:3, :3], matrix[:3, 3]
+    mirror = np.linalg.det(linear) < 0.0
+
+    def unit(vectors: np.ndarray) -> np.ndarray:
+        length = np.linalg.norm(vectors, axis=1, keepdims=True)
+        return (vectors / np.where(length > 0.0, length, 1.0)).astype(np.float32)
+
+    positions = (np.asarray(mesh.positions, np.float64) @ linear.T + offset).astype(np.float32)
+    normals = unit(np.asarray(mesh.normals, np.float64) @ np.linalg.inv(linear))  # (M^-T n)^T = n^T M^-1
+    tangents = np.asarray(mesh.tangents, np.float64)
+    if len(tangents):
+        w = tangents[:, 3:4] * (-1.0 if mirror else 1.0)
+        tangents = np.concatenate([unit(tangents[:, :3] @ linear.T), w.astype(np.float32)], axis=1)
+    indices = np.asarray(mesh.indices)[:, ::-1] if mirror else mesh.indices
+    return RenderMesh(name=mesh.name, positions=positions, normals=normals, tangents=tangents.astype(np.float32),
+                      uvs=mesh.uvs, indices=np.ascontiguousarray(indices), material=mesh.material)
+
+
+def place_caster(caster: Caster, matrix: np.ndarray) -> Caster:
+    """An object-space caster placed by ``matrix`` (4, 4) float64: positions as :func:`place_mesh` does
+    them; a mirroring matrix reverses each triangle, (v0, a01, v1, a12, v2, a20) → (v0, a20, v2, a12, v1, a01)."""
+    linear, offset = matrix[:3, :3], matrix[:3, 3]
+    positions = (np.asarray(caster.positions, np.float64) @ linear.T + offset).astype(np.float32)
+    adjacency = caster.adjacency
+    if np.linalg.det(linear) < 0.0:
+        adjacency = np.ascontiguousarray(np.asarray(adjacency)[:, [0, 5, 4, 3, 2, 1]])
+    return Caster(name=caster.name, positions=positions, adjacency=adjacency, center=caster.center,
+                  open_edges=caster.open_edges, object=caster.object)
+
+
 def load_scene(pack) -> Scene:
     """Build a :class:`Scene` from an open :class:`runtime.pack.Pack`.
 
@@ -164,17 +207,26 @@ def load_scene(pack) -> Scene:
         materials = {name: Material.from_record(name, mat) for name, mat in record["materials"].items()}
         textures = {key: array(key) for mat in materials.values()
                     for key in (getattr(mat, slot) for slot in TEXTURE_SLOTS) if key}
-        meshes = [RenderMesh(name=obj["name"], material=obj["material"],
-                             **{attr: array(f"{obj['mesh']}/{attr}")
-                                for attr in ("positions", "normals", "tangents", "uvs", "indices")})
-                  for obj in record["objects"]]
+        meshes = []
+        for obj in record["objects"]:
+            mesh = RenderMesh(name=obj["name"], material=obj["material"],
+                              **{attr: array(f"{obj['mesh']}/{attr}")
+                                 for attr in ("positions", "normals", "tangents", "uvs", "indices")})
+            meshes.append(mesh if "transform" not in obj else place_mesh(mesh, instance_matrix(obj["transform"])))
         casters, full_casters = [], []
+        open_slots: dict[str, int] = {}  # instances share their geometry's count
         for entry in record["casters"]:
+            geometry = entry.get("geometry", entry["name"])
             for group, target in (("caster", casters), ("caster_full", full_casters)):
-                adjacency = array(f"{group}/{entry['name']}/adjacency")
-                target.append(Caster(name=entry["name"], positions=array(f"{group}/{entry['name']}/positions"),
-                                     adjacency=adjacency, center=np.asarray(entry["center"], dtype=np.float32),
-                                     open_edges=count_open_slots(adjacency), object=entry.get("object")))
+                adjacency = array(f"{group}/{geometry}/adjacency")
+                if f"{group}/{geometry}" not in open_slots:
+                    open_slots[f"{group}/{geometry}"] = count_open_slots(adjacency)
+                caster = Caster(name=entry["name"], positions=array(f"{group}/{geometry}/positions"),
+                                adjacency=adjacency, center=np.asarray(entry["center"], dtype=np.float32),
+                                open_edges=open_slots[f"{group}/{geometry}"], object=entry.get("object"))
+                if "transform" in entry:
+                    caster = place_caster(caster, instance_matrix(entry["transform"]))
+                target.append(caster)
         lights = [Light.from_record(light) for light in record["lights"]]
         views = [View.from_record(view) for view in record["views"]]
         render = RenderSettings.from_record(record.get("render"))

@@ -1,0 +1,92 @@
+"""Instances: objects of one mesh baked and stored once, placed per object at load (docs/bake.md, Instances)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bake.pipeline import Progress, bake
+from runtime.pack import open_pack
+from runtime.scene import load_scene
+
+#: Four more objects of the small scene's ball and crate meshes: rotated, scaled, and one mirrored.
+EXTRA = """
+[[objects]]
+name = "ball-2"
+mesh = "meshes/ball.ply"
+material = "checker"
+position = [-1.0, 0.6, 1.2]
+rotation = [10.0, 40.0, 0.0]
+scale = 0.6
+[objects.caster]
+lod = 0.25
+
+[[objects]]
+name = "ball-3"
+mesh = "meshes/ball.ply"
+material = "grey"
+position = [0.8, 0.4, 1.5]
+scale = [0.4, 0.8, 0.4]
+[objects.caster]
+lod = 0.25
+
+[[objects]]
+name = "crate-2"
+mesh = "meshes/crate.obj"
+material = "grey"
+position = [-2.0, 0.3, -1.0]
+rotation = [0.0, -20.0, 0.0]
+scale = 0.3
+[objects.caster]
+lod = 1.0
+
+[[objects]]
+name = "crate-mirror"
+mesh = "meshes/crate.obj"
+material = "grey"
+position = [2.0, 0.3, -1.0]
+scale = [-0.3, 0.3, 0.3]
+[objects.caster]
+lod = 1.0
+"""
+
+
+@pytest.fixture(scope="module")
+def packs(tmp_path_factory):
+    """The instanced pack and the same scene baked without instances (every object its own world mesh)."""
+    from tests.conftest import make_small_scene
+
+    root = tmp_path_factory.mktemp("instances")
+    source = make_small_scene(root / "src")
+    (source / "scene.toml").write_text((source / "scene.toml").read_text().replace("[[lights]]", EXTRA + "\n[[lights]]", 1))
+    quiet = Progress(quiet=True)
+    shared = bake(source, root / "shared", progress=quiet)
+    single = bake(source, root / "single", progress=quiet, instances=False)
+    return shared, single
+
+
+def test_instances_bake_each_mesh_once_and_store_it_once(packs):
+    shared, single = packs
+    assert sorted(label for label in shared.ran if "mesh" in label or "caster" in label) == [
+        "caster ball", "caster crate", "caster crate-mirror", "caster sheet",
+        "render mesh ball", "render mesh crate", "render mesh crate-mirror", "render mesh floor", "render mesh sheet"]
+    assert len(single.ran) == len(shared.ran) + 6
+    with open_pack(shared.pack) as pack:
+        record = pack.json("scene")
+        objects = {o["name"]: o for o in record["objects"]}
+        assert objects["ball-2"]["mesh"] == objects["ball-3"]["mesh"] == objects["ball"]["mesh"] == "mesh/ball"
+        assert "transform" in objects["ball-3"] and "transform" not in objects["floor"]
+        assert "transform" not in objects["crate-mirror"]  # a mirroring matrix bakes its own world mesh
+        casters = {c["name"]: c for c in record["casters"]}
+        assert casters["ball-3"]["geometry"] == "ball" and "caster/ball-3/positions" not in pack.sections
+        assert not any(name.startswith("mesh/ball-") for name in pack.sections)
+
+
+def test_instances_load_as_the_world_space_bake(packs):
+    shared, single = packs
+    with open_pack(shared.pack) as a, open_pack(single.pack) as b:
+        ours, theirs = load_scene(a), load_scene(b)
+        assert [m.name for m in ours.meshes] == [m.name for m in theirs.meshes]
+        for mine, reference in zip(ours.meshes + ours.casters + ours.full_casters,
+                                   theirs.meshes + theirs.casters + theirs.full_casters):
+            print(mine.name, type(mine).__name__, np.abs(mine.positions.astype(np.float64) - reference.positions).max())
