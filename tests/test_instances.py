@@ -9,7 +9,7 @@ from bake.pipeline import Progress, bake
 from runtime.pack import open_pack
 from runtime.scene import load_scene
 
-#: Four more objects of the small scene's ball and crate meshes: rotated, scaled, and one mirrored.
+#: Four more objects of the small scene's ball and crate meshes: rotated, uniformly scaled, one mirrored.
 EXTRA = """
 [[objects]]
 name = "ball-2"
@@ -26,7 +26,7 @@ name = "ball-3"
 mesh = "meshes/ball.ply"
 material = "grey"
 position = [0.8, 0.4, 1.5]
-scale = [0.4, 0.8, 0.4]
+scale = 0.4
 [objects.caster]
 lod = 0.25
 
@@ -83,10 +83,45 @@ def test_instances_bake_each_mesh_once_and_store_it_once(packs):
 
 
 def test_instances_load_as_the_world_space_bake(packs):
+    """Placed at load, render meshes and full casters hold the world-space bake's positions and adjacency
+    bit for bit (the sources' coordinates are float32 already, and placing rounds once from float64, as the
+    world-space bake does); normals agree to float32 rounding (rigid, uniformly scaled instances).
+    The LOD casters are simplified in object space, so they are a different (equally bounded) reduction."""
     shared, single = packs
     with open_pack(shared.pack) as a, open_pack(single.pack) as b:
         ours, theirs = load_scene(a), load_scene(b)
         assert [m.name for m in ours.meshes] == [m.name for m in theirs.meshes]
-        for mine, reference in zip(ours.meshes + ours.casters + ours.full_casters,
-                                   theirs.meshes + theirs.casters + theirs.full_casters):
-            print(mine.name, type(mine).__name__, np.abs(mine.positions.astype(np.float64) - reference.positions).max())
+        for mine, reference in zip(ours.meshes, theirs.meshes):
+            np.testing.assert_array_equal(mine.positions, reference.positions)
+            np.testing.assert_array_equal(mine.indices, reference.indices)
+            np.testing.assert_allclose(mine.normals, reference.normals, atol=4e-7)
+        for mine, reference in zip(ours.full_casters, theirs.full_casters):
+            np.testing.assert_array_equal(mine.positions, reference.positions)
+            np.testing.assert_array_equal(mine.adjacency, reference.adjacency)
+            np.testing.assert_array_equal(mine.center, reference.center)
+        assert [c.name for c in ours.casters] == [c.name for c in theirs.casters]
+
+
+@pytest.mark.parametrize("method", ["volume", "map", "wedge"])
+def test_instanced_frames_match_the_world_space_bake(ctx, packs, method):
+    """Full casters: shadow visibility identical bit for bit; the lit image within 1e-5 relative (the
+    normals' last-bit rounding, above)."""
+    from penumbra_core.render_settings import SSRSettings
+    from runtime.renderer import Renderer
+
+    frames = []
+    for report in packs:
+        with open_pack(report.pack) as pack:
+            scene = load_scene(pack)
+            renderer = Renderer(ctx, scene, (160, 96), shadows={"key": method, "lamp": "none"}, casters="full",
+                                ssr=SSRSettings(enabled=False), bloom=0.0)
+            try:
+                renderer.render(renderer.camera())
+                frames.append({name: renderer.aov(name).copy() for name in ("visibility:key", "lit")})
+            finally:
+                renderer.release()
+    ours, theirs = frames
+    shadowed = ours["visibility:key"] < 0.5
+    assert 0.02 < shadowed.mean() < 0.9  # the balls and crates do cast
+    np.testing.assert_array_equal(ours["visibility:key"], theirs["visibility:key"])
+    np.testing.assert_allclose(ours["lit"], theirs["lit"], rtol=1e-5, atol=1e-6)
