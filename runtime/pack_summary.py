@@ -31,7 +31,12 @@ def summarize(pack: Pack) -> dict:
             "hausdorff_relative": entry["hausdorff"]["relative"],
             "center": entry["center"],
             "center_mode": entry["center_mode"],
+            "geometry": entry.get("geometry", entry["name"]),  # instances share their caster sections
         })
+    instances: dict[str, list[str]] = {}
+    for obj in scene.get("objects", []):
+        if "transform" in obj:
+            instances.setdefault(obj["mesh"], []).append(obj["name"])
     return {
         "pack": str(pack.path),
         "bytes": total,
@@ -42,6 +47,7 @@ def summarize(pack: Pack) -> dict:
         "objects": [{"name": o["name"], "triangles": o["triangles"], "material": o["material"]}
                     for o in scene.get("objects", [])],
         "casters": casters,
+        "instances": [{"mesh": mesh, "objects": names} for mesh, names in instances.items()],
         "lights": [{"name": l["name"], "type": l["type"], "shadow": l["shadow"]} for l in scene.get("lights", [])],
         "sun": _sun(scene.get("environment")),
         "views": [v["name"] for v in scene.get("views", [])],
@@ -73,6 +79,8 @@ def format_summary(summary: dict) -> str:
                      f"  ({center}) {c['center_mode']}")
     lines.append("")
     lines.append("objects: " + ", ".join(f"{o['name']} ({o['triangles']} tris)" for o in summary["objects"]))
+    for group in summary.get("instances", []):
+        lines.append(f"instances: {group['mesh']} × {len(group['objects'])} ({', '.join(group['objects'])})")
     lines.append("lights:  " + ", ".join(f"{l['name']} ({l['type']}, {l['shadow']})" for l in summary["lights"]))
     sun = summary.get("sun")
     if sun is not None:

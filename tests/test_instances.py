@@ -125,3 +125,22 @@ def test_instanced_frames_match_the_world_space_bake(ctx, packs, method):
     assert 0.02 < shadowed.mean() < 0.9  # the balls and crates do cast
     np.testing.assert_array_equal(ours["visibility:key"], theirs["visibility:key"])
     np.testing.assert_allclose(ours["lit"], theirs["lit"], rtol=1e-5, atol=1e-6)
+
+
+def test_inspect_shows_instances_and_verify_is_byte_exact(packs, tmp_path):
+    import subprocess
+    import sys
+
+    from runtime.pack_summary import format_summary, summarize
+    from tests.conftest import REPO
+
+    shared, _ = packs
+    with open_pack(shared.pack) as pack:
+        summary = summarize(pack)
+    groups = {g["mesh"]: g["objects"] for g in summary["instances"]}
+    assert groups == {"mesh/ball": ["ball", "ball-2", "ball-3"], "mesh/crate": ["crate", "crate-2"]}
+    assert "instances: mesh/ball × 3 (ball, ball-2, ball-3)" in format_summary(summary)
+    source = shared.pack.parent.parent / "src"
+    result = subprocess.run([sys.executable, "-m", "bake", "verify", source, "--out", shared.pack.parent, "--quiet"],
+                            capture_output=True, text=True, cwd=REPO, timeout=600)
+    assert result.returncode == 0, result.stdout + result.stderr
