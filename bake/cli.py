@@ -22,8 +22,8 @@ def _bake(args: argparse.Namespace) -> int:
         if args.no_ground or args.no_instances:
             from penumbra_core.errors import PenumbraError
 
-            raise PenumbraError("--no-ground and --no-instances bake one source on its own; write [defaults] ground = false "
-                                "in the manifests of a cluster bake")
+            raise PenumbraError("--no-ground and --no-instances bake one source on its own; write "
+                                "[defaults] ground = false in the manifests of a cluster bake")
         return _bake_cluster(args, sources)
     report = bake(sources[0], args.out, jobs=args.jobs, progress=Progress(quiet=args.quiet),
                   ground=not args.no_ground, instances=not args.no_instances)

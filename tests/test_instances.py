@@ -58,7 +58,8 @@ def packs(tmp_path_factory):
 
     root = tmp_path_factory.mktemp("instances")
     source = make_small_scene(root / "src")
-    (source / "scene.toml").write_text((source / "scene.toml").read_text().replace("[[lights]]", EXTRA + "\n[[lights]]", 1))
+    manifest = (source / "scene.toml").read_text()
+    (source / "scene.toml").write_text(manifest.replace("[[lights]]", EXTRA + "\n[[lights]]", 1))
     quiet = Progress(quiet=True)
     shared = bake(source, root / "shared", progress=quiet)
     single = bake(source, root / "single", progress=quiet, instances=False)
