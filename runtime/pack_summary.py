@@ -49,19 +49,24 @@ def summarize(pack: Pack) -> dict:
         "casters": casters,
         "instances": [{"mesh": mesh, "objects": names} for mesh, names in instances.items()],
         "lights": [{"name": l["name"], "type": l["type"], "shadow": l["shadow"]} for l in scene.get("lights", [])],
-        "sun": _sun(scene.get("environment")),
+        "sun": _sun(scene.get("environment"), scene.get("lights", [])),
         "views": [v["name"] for v in scene.get("views", [])],
         "tools": pack.metadata.get("tools", {}),
     }
 
 
-def _sun(environment: dict | None) -> dict | None:
-    """What ``[environment] sun = "extract"`` found (the environment record's ``sun``), ``{"found": False}``
-    when it found none, None when the pack's bake did not look for one."""
+def _sun(environment: dict | None, lights: list) -> dict | None:
+    """What ``[environment] sun = "extract"`` found (the environment record's ``sun``: the map's own
+    intensity), with ``light_intensity`` that of the light ``sun`` (scaled by the environment's
+    intensity, as the runtime scales the maps); ``{"found": False}`` when it found none, None when the
+    pack's bake did not look for one."""
     if environment is None or environment.get("settings", {}).get("sun", "none") != "extract":
         return None
     sun = environment.get("sun")
-    return {"found": False} if sun is None else {"found": True, **sun}
+    if sun is None:
+        return {"found": False}
+    light = next((light for light in lights if light.get("name") == "sun"), {})
+    return {"found": True, **sun, "light_intensity": light.get("intensity")}
 
 
 def format_summary(summary: dict) -> str:
@@ -88,7 +93,9 @@ def format_summary(summary: dict) -> str:
             direction = ", ".join(f"{v:.4f}" for v in sun["direction"])
             colour = ", ".join(f"{v:.3f}" for v in sun["color"])
             lines.append(f"sun:     extracted: direction ({direction}), angular radius {sun['angular_radius']:.3f}°, "
-                         f"intensity {sun['intensity']:.4g} × colour ({colour})")
+                         f"intensity {sun['intensity']:.4g} × colour ({colour}) in the map"
+                         + (f", {sun['light_intensity']:.4g} as the light (× the environment's intensity)"
+                            if sun.get("light_intensity") is not None else ""))
         else:
             lines.append("sun:     extraction found no compact bright region (the maps keep all the light)")
     lines.append("views:   " + ", ".join(summary["views"]))
