@@ -20,8 +20,9 @@ from bake.manifest import EnvironmentSpec, ObjectSpec
 RENDER_MESH_VERSION = 2  # 2: vertices split at creases so flat faces keep their exact normal
 CASTER_VERSION = 2  # 2: Hausdorff distances from the float64 query (bake/lod_distance.py), not MeshLab's float32
 TEXTURE_VERSION = 2  # 2: colour of non-opaque texels kept as stored (no premultiplication)
-ENVIRONMENT_VERSION = 4  # 2: specular prefilter compiled (numba), float64 per texel: last-bit changes;
-#                           3: diffuse irradiance cubes per roughness node; 4: sun extraction (record "sun")
+ENVIRONMENT_VERSION = 5  # 2: specular prefilter compiled (numba), float64 per texel: last-bit changes;
+#                           3: diffuse irradiance cubes per roughness node; 4: sun extraction (record "sun");
+#                           5: the sun's region grows through its fading edge
 BRDF_LUT_VERSION = 1
 
 

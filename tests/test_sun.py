@@ -227,3 +227,26 @@ def test_extracted_sun_brings_the_metals_to_the_path_tracer(gl_context):
         assert a.noise < 0.05
         assert a.mean <= SUN_TARGET, (a.material, a.mean)
         assert a.mean < 0.7 * b.mean, (a.material, b.mean, a.mean)
+
+
+def test_a_sun_on_a_dim_sky_leaves_no_bright_spot_in_the_remainder():
+    """A limb-darkened sun whose edge fades over three texels (the demo's sky, drawn antialiased in its
+    lat-long and resampled to the cube) on a dim sky: its edge texels lie below the region's threshold yet
+    far above the sky. The region grows ring by ring
+    until the sun has faded into the sky, so the remainder keeps nothing brighter than a few times the sky
+    there (a mirror would show what is left as a second, dimmer sun), and the energy still adds up."""
+    n = 128
+    d = face_directions(n)
+    toward = np.array([0.6, 0.5, -0.6]) / np.linalg.norm([0.6, 0.5, -0.6])
+    angle = np.degrees(np.arccos(np.clip(d @ toward, -1.0, 1.0)))
+    radius, texel = 0.75, 90.0 / n
+    coverage = np.clip((radius - angle) / (3.0 * texel) + 0.5, 0.0, 1.0)
+    mu = np.sqrt(np.clip(1.0 - (angle / radius) ** 2, 0.0, 1.0))
+    sky = 0.3
+    cube = (sky + 4.0e4 * (0.4 + 0.6 * mu) * coverage)[..., None] * np.array([1.0, 0.92, 0.8])
+    found = SN.extract_sun(cube.astype(np.float32))
+    assert found.sun is not None, found.problem
+    near = angle < 5.0
+    assert found.remainder[near].max() < 4.0 * sky, found.remainder[near].max()
+    np.testing.assert_allclose(_totals(found.remainder) + found.sun.irradiance, _totals(cube), rtol=5e-3)
+    assert _angle(-found.sun.direction, toward) < 0.1

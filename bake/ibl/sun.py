@@ -43,6 +43,9 @@ LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 PEAK_FRACTION = 0.02
 #: The peak (and the region's threshold) must be at least this many times the mean luminance.
 MIN_CONTRAST = 32.0
+#: The region grows by a ring of texels while that ring's mean luminance is more than this many times the
+#: next ring's: the sun's edge has not yet faded into the sky.
+FADE_RATIO = 1.5
 #: Default largest extent of a sun (the half-angle of the disc of the region's solid angle), degrees.
 DEFAULT_MAX_RADIUS = 8.0
 
@@ -148,7 +151,20 @@ def extract_sun(cube: np.ndarray, max_radius: float = DEFAULT_MAX_RADIUS) -> Sun
         if grown_count == count:
             break
         region, count = grown, grown_count
+    # The disc's antialiased edge (and a limb, a halo) lies below the threshold but far above the sky: grow
+    # the region ring by ring while each ring is still clearly brighter than the next one out, so that the
+    # background is taken where the sun has faded into the sky (else the remainder keeps a bright spot).
     ring = region[neighbours].any(axis=1) & ~region
+    while True:
+        outer = (region | ring)[neighbours].any(axis=1) & ~(region | ring)
+        if not outer.any() or omega[region | ring].sum() > limit:
+            break
+        ring_level = float((luminance[ring] * omega[ring]).sum() / omega[ring].sum())
+        outer_level = float((luminance[outer] * omega[outer]).sum() / omega[outer].sum())
+        if not ring_level > FADE_RATIO * outer_level:
+            break
+        region, ring = region | ring, outer
+    count = int(np.count_nonzero(region))
     background = (flat[ring] * omega[ring, None]).sum(axis=0) / omega[ring].sum()
     kept = np.minimum(flat[region], background[None, :])
     excess = flat[region] - kept

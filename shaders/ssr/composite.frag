@@ -148,7 +148,10 @@ void main()
             // the glossy resolve: the split sum's cube plus what the rays of the 4 x 4 block that
             // hit something on screen change in it (control variate; no hit: the cube exactly)
             vec4 resolved = resolve_glossy(pixel, position.xyz, n, r, alpha);  // r: the cube's own axis
-            reflection = cube + weight * resolved.rgb;
+            // A ray whose hit is darker than a sharp bright feature of the environment along it (what
+            // is left of an extracted sun) gives a negative correction larger than the cube: no
+            // radiance is negative, so the estimate is clamped there (it only ever moves toward the truth).
+            reflection = max(cube + weight * resolved.rgb, vec3(0.0));
             ssr_mask = weight * resolved.a;
         } else {
             // the mirror ray, blurred by the mip chain over the cone footprint at the hit
