@@ -141,8 +141,8 @@ def test_horizon_fading_would_change_nothing_on_the_demo(demo_figures):
 
 
 def test_the_curtains_folds_occlude_its_lobe(demo_figures):
-    """What is left: the folds (measured: 18 % of the lobe, +26 % bias against the occluded
-    reference, +3 % against the unoccluded one, which is the split sum's own)."""
+    """What is left: the folds (measured: 23 % of the lobe, +32 % bias against the occluded
+    reference, +1.5 % against the unoccluded one, which is the split sum's own)."""
     row = demo_figures["curtain"]
     assert row["kept"] < row["kept by the horizon"] - 0.05, row
     assert row["no fade"]["bias"] > row["split sum"]["bias"] + 0.05, row
