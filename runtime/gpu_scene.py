@@ -18,6 +18,15 @@ can take it (map, pcss, izb) by drawing its object's *render mesh* (positions
 and uvs, GL_TRIANGLES) with an alpha test instead of its caster triangles; those
 passes leave it out of their caster arrays (``caster_vaos(..., alpha_tested=False)``).
 
+Instances (``Scene.mesh_instances`` / ``Scene.caster_instances``): besides the
+expanded world-space copies above (which every other pass draws), each shared
+geometry is uploaded once more, in object space, as a :class:`GpuInstances`:
+its VBO and IBO (same layouts), the instances' matrices on the CPU (model and
+normal matrix, float32, rounded from float64) and one storage buffer of
+``INSTANCE_STRIDE`` bytes per instance that a pass fills each frame with the
+rows of the instances it draws (std430 ``mat4 model; mat4 normal;``, column-major;
+shaders read row ``u_first_instance + gl_InstanceID``).
+
 Vertex arrays bind a program, so :meth:`GpuScene.mesh_vaos` /
 :meth:`GpuScene.caster_vaos` build them for a pass's program; the pass owns
 (and releases) what they return. :meth:`release` frees the buffers.
@@ -36,10 +45,12 @@ from runtime.culling import box_of
 from runtime.errors import PenumbraError
 from runtime.gl.stencil import set_texture_wrap
 from runtime.images import srgb8_to_linear
-from runtime.scene import Caster, Material, RenderMesh, Scene
+from runtime.scene import Caster, InstanceGroup, Material, RenderMesh, Scene
 
 MESH_FORMAT = "3f 3f 4f 2f"
 MESH_ATTRIBUTES = ("in_position", "in_normal", "in_tangent", "in_uv")
+INSTANCE_STRIDE = 128  # bytes per instance row: two column-major float32 mat4 (model, normal)
+INSTANCE_BINDING = 3  # the storage-buffer binding of the instance rows (shaders/*/instances.glsl)
 
 
 @dataclass
@@ -71,6 +82,51 @@ class GpuCaster:
     @property
     def closed(self) -> bool:
         return self.caster.closed
+
+
+@dataclass
+class GpuInstances:
+    """One shared geometry uploaded once, with its instances (see the module docstring).
+
+    group: the scene's :class:`InstanceGroup`; vbo/ibo: the object-space geometry (a mesh's
+    interleaved layout, or a caster's positions + adjacency); index_count: indices per instance;
+    rows (N, 32) float32: per instance the model matrix then the normal matrix (inverse transpose of
+    the linear part, computed in float64), each column-major; expanded: the world-space GpuMesh or
+    GpuCaster of each instance (the same objects as ``GpuScene.meshes`` / ``casters``), whose boxes the
+    passes cull by and whose material (meshes) each instance is drawn with; storage: N rows of
+    INSTANCE_STRIDE bytes, rewritten by the pass each frame.
+    """
+
+    group: InstanceGroup
+    vbo: moderngl.Buffer
+    ibo: moderngl.Buffer
+    index_count: int
+    rows: np.ndarray
+    expanded: tuple
+    storage: moderngl.Buffer
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of GPU buffers this group holds (geometry + instance rows)."""
+        return self.vbo.size + self.ibo.size + self.storage.size
+
+    def upload(self, chosen) -> None:
+        """Write the rows of the instances ``chosen`` (indices into the group, draw order) to :attr:`storage`
+        (rows 0, 1, ...) and bind it to INSTANCE_BINDING."""
+        if len(chosen):
+            self.storage.write(np.ascontiguousarray(self.rows[np.asarray(chosen, np.int64)]).tobytes())
+        self.storage.bind_to_storage_buffer(INSTANCE_BINDING)
+
+
+def instance_rows(matrices: np.ndarray) -> np.ndarray:
+    """(N, 32) float32 instance rows of ``matrices`` (N, 4, 4) float64: model then normal matrix
+    (inverse transpose of the linear part, in float64, translation 0), each column-major."""
+    m = np.asarray(matrices, np.float64)
+    normal = np.zeros_like(m)
+    normal[:, :3, :3] = np.linalg.inv(m[:, :3, :3]).transpose(0, 2, 1)
+    normal[:, 3, 3] = 1.0
+    cols = lambda a: a.transpose(0, 2, 1).reshape(len(a), 16)  # noqa: E731 (column-major flattening)
+    return np.ascontiguousarray(np.concatenate([cols(m), cols(normal)], axis=1).astype(np.float32))
 
 
 def _f32(a, shape_tail, what) -> np.ndarray:
@@ -116,6 +172,8 @@ class GpuScene:
         self.meshes: list[GpuMesh] = []
         self.casters: list[GpuCaster] = []
         self.textures: dict[str, moderngl.Texture] = {}
+        self.mesh_instances: list[GpuInstances] = []
+        self.caster_instances: list[GpuInstances] = []
         try:
             srgb = {getattr(m, slot) for m in scene.materials.values() for slot in SRGB_TEXTURE_SLOTS
                     if getattr(m, slot)}
@@ -128,6 +186,12 @@ class GpuScene:
                 self.meshes.append(self._mesh(mesh))
             for caster in scene.casters:
                 self.casters.append(self._caster(caster))
+            for group in scene.mesh_instances:
+                self.mesh_instances.append(self._instances(group, self._mesh(group.geometry),
+                                                           [self.meshes[i] for i in group.members]))
+            for group in scene.caster_instances:
+                self.caster_instances.append(self._instances(group, self._caster(group.geometry),
+                                                             [self.casters[i] for i in group.members]))
         except BaseException:
             self.release()
             raise
@@ -176,6 +240,27 @@ class GpuScene:
         vbo = self.ctx.buffer(pos.tobytes() if pos.size else b"\0" * 12)
         ibo = self.ctx.buffer(adj.tobytes() if adj.size else b"\0" * 4)
         return GpuCaster(caster, vbo, ibo, int(adj.size))
+
+    def _instances(self, group: InstanceGroup, shared, expanded) -> GpuInstances:
+        rows = instance_rows(group.matrices)
+        storage = self.ctx.buffer(reserve=max(len(rows), 1) * INSTANCE_STRIDE)
+        return GpuInstances(group, shared.vbo, shared.ibo, shared.index_count, rows, tuple(expanded), storage)
+
+    def instance_members(self, groups) -> set[int]:
+        """ids of the expanded GpuMesh / GpuCaster objects ``groups`` (GpuInstances) draw instead."""
+        return {id(e) for g in groups for e in g.expanded}
+
+    def instanced_mesh_vaos(self, program: moderngl.Program) -> list[tuple[GpuInstances, moderngl.VertexArray]]:
+        """One vertex array per shared render mesh (object space, :data:`MESH_ATTRIBUTES`) for ``program``."""
+        return [(g, self.ctx.vertex_array(program, [(g.vbo, MESH_FORMAT, *MESH_ATTRIBUTES)], index_buffer=g.ibo,
+                                          index_element_size=4, skip_errors=True))
+                for g in self.mesh_instances]
+
+    def instanced_caster_vaos(self, program: moderngl.Program) -> list[tuple[GpuInstances, moderngl.VertexArray]]:
+        """One vertex array per shared caster (object-space ``in_position`` + adjacency IBO) for ``program``."""
+        return [(g, self.ctx.vertex_array(program, [(g.vbo, "3f", "in_position")], index_buffer=g.ibo,
+                                          index_element_size=4, skip_errors=True))
+                for g in self.caster_instances]
 
     def mesh_vaos(self, program: moderngl.Program) -> list[tuple[GpuMesh, moderngl.VertexArray]]:
         """One vertex array per render mesh for ``program`` (attributes it lacks are skipped)."""
@@ -241,6 +326,11 @@ class GpuScene:
         for c in self.casters:
             c.vbo.release()
             c.ibo.release()
+        for g in self.mesh_instances + self.caster_instances:
+            g.vbo.release()
+            g.ibo.release()
+            g.storage.release()
         for t in self.textures.values():
             t.release()
         self.meshes, self.casters, self.textures = [], [], {}
+        self.mesh_instances, self.caster_instances = [], []

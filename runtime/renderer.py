@@ -128,7 +128,7 @@ class _PassResources(Mapping):
 # Each builder: (renderer, resources) -> a RenderPass, a list of them, or None (not needed by this scene).
 
 def _gbuffer(r: "Renderer", resources) -> RenderPass:
-    return GBufferPass(r.ctx, r.gpu_scene, r.size)
+    return GBufferPass(r.ctx, r.gpu_scene, r.size, instanced=r.instanced)
 
 
 
@@ -136,7 +136,7 @@ def _gbuffer(r: "Renderer", resources) -> RenderPass:
 def _shadows(r: "Renderer", resources) -> list[RenderPass]:
     built = []
     for light in r.scene.lights:
-        shadow = SHADOW_PASSES[r.methods[light.name]](r.ctx, r.gpu_scene, resources, light)
+        shadow = r.shadow_pass(r.methods[light.name], resources, light)
         r.shadow_passes[light.name] = shadow
         built.append(shadow)
     return built
@@ -202,6 +202,9 @@ class Renderer:
     default the scene's own (``scene.render.ssr``, the manifest's ``[render]``).
     ``ibl``: False draws the scene as if it had no environment (uniform
     ``ambient`` light, plain background), to see what image based lighting adds.
+    ``instanced``: the G-buffer and the ``volume`` shadows draw each shared geometry of the scene's
+    instances with one instanced draw (default); False draws the expanded world-space copies, as
+    every other method always does (docs/runtime.md, "Instanced draws").
     ``ibl_specular``: how the environment's specular term is integrated (split
     sum or importance sampling, and the sample count), default the scene's own
     (``scene.render.ibl``).
@@ -210,12 +213,13 @@ class Renderer:
     def __init__(self, ctx: moderngl.Context, scene: Scene, size: tuple[int, int], *,
                  shadows: dict[str, str] | None = None, casters: str = "lod", exposure: float = 1.0,
                  bloom: float = DEFAULT_STRENGTH, ambient=DEFAULT_AMBIENT, ssr: SSRSettings | None = None,
-                 ibl: bool = True, ibl_specular: IBLSpecularSettings | None = None):
+                 ibl: bool = True, ibl_specular: IBLSpecularSettings | None = None, instanced: bool = True):
         if casters not in ("lod", "full"):
             raise ValueError(casters)
         if casters == "full":
-            scene = dataclasses.replace(scene, casters=scene.full_casters)
+            scene = dataclasses.replace(scene, casters=scene.full_casters, caster_instances=scene.full_caster_instances)
         self.ctx = ctx
+        self.instanced = bool(instanced)
         self.scene = dataclasses.replace(scene, lights=list(scene.lights))  # set_light changes only ours
         self.size = (int(size[0]), int(size[1]))
         self.methods = resolve_shadow_methods(scene, shadows)
@@ -247,6 +251,11 @@ class Renderer:
             if frame_pass.name == name:
                 return frame_pass
         raise KeyError(name)
+
+    def shadow_pass(self, method: str, resources, light) -> RenderPass:
+        """A new shadow pass of ``method`` for ``light`` (``volume`` with :attr:`instanced`)."""
+        params = {"instanced": self.instanced} if method == "volume" else {}
+        return SHADOW_PASSES[method](self.ctx, self.gpu_scene, resources, light, **params)
 
     def set_light(self, light) -> None:
         """Replace the scene's light of the same name (moved, recoloured) for the next frames,
@@ -280,7 +289,7 @@ class Renderer:
         """Build ``light_name``'s shadow pass anew with ``method`` and wire it in (:meth:`set_shadow_method`)."""
         old = self.shadow_passes[light_name]
         light = next(light for light in self.scene.lights if light.name == light_name)
-        new = SHADOW_PASSES[method](self.ctx, self.gpu_scene, _PassResources(self.resources, "shadows"), light)
+        new = self.shadow_pass(method, _PassResources(self.resources, "shadows"), light)
         try:
             self.resources.replace(old, new)
         except BaseException:

@@ -5,11 +5,16 @@ from numpy arrays (tests build generated scenes this way). Everything is in
 world space: right-handed, +Y up, metres, counter-clockwise front faces. A pack's
 instances (one object-space mesh and caster, many ``transform`` records) are placed
 in the world here, one RenderMesh and Caster each (:func:`place_mesh`,
-:func:`place_caster`), so every pass draws them as it draws any object.
+:func:`place_caster`), so every pass draws them as it draws any object. Beside
+those expanded lists the scene keeps each shared geometry once, in object space,
+with its instances' matrices (:class:`InstanceGroup`, ``Scene.mesh_instances``,
+``caster_instances``, ``full_caster_instances``): the G-buffer and the ``volume``
+shadows draw those with one instanced draw each (docs/runtime.md, "Instanced draws").
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -21,7 +26,7 @@ from penumbra_core.render_settings import RenderSettings
 
 __all__ = [
     "SHADOW_METHODS", "LIGHT_TYPES", "Material", "Light", "View", "RenderSettings",
-    "RenderMesh", "Caster", "Environment", "Scene", "count_open_slots", "load_scene",
+    "RenderMesh", "Caster", "InstanceGroup", "Environment", "Scene", "count_open_slots", "load_scene",
 ]
 
 
@@ -73,6 +78,22 @@ class Caster:
 
 
 @dataclass(frozen=True)
+class InstanceGroup:
+    """One shared geometry placed several times (an instance group of the pack).
+
+    geometry: the object-space :class:`RenderMesh` or :class:`Caster` (arrays as the pack stores them);
+    matrices (N, 4, 4) float64 object-to-world, every one with det > 0 (the bake shares no mirroring
+    matrix, bake/pipeline.py instance_groups); members (N,) the indices of the instances' expanded,
+    world-space copies in the scene's list (``meshes``, ``casters`` or ``full_casters``), in the order
+    of ``matrices``. A render mesh's per-instance material is its member's ``material``.
+    """
+
+    geometry: RenderMesh | Caster
+    matrices: np.ndarray
+    members: tuple[int, ...]
+
+
+@dataclass(frozen=True)
 class Environment:
     """Image-based lighting data (conventions in runtime/ibl.py and docs/ibl.md).
 
@@ -113,6 +134,10 @@ class Scene:
     views: list[View] = field(default_factory=list)
     environment: Environment | None = None
     render: RenderSettings = field(default_factory=RenderSettings)  # the manifest's [render] table
+    #: Shared geometries with their instances (:class:`InstanceGroup`); the members are also in the lists above.
+    mesh_instances: list[InstanceGroup] = field(default_factory=list)  # members index ``meshes``
+    caster_instances: list[InstanceGroup] = field(default_factory=list)  # members index ``casters``
+    full_caster_instances: list[InstanceGroup] = field(default_factory=list)  # members index ``full_casters``
 
     def light(self, name: str) -> Light:
         for light in self.lights:
@@ -208,11 +233,23 @@ def load_scene(pack) -> Scene:
         textures = {key: array(key) for mat in materials.values()
                     for key in (getattr(mat, slot) for slot in TEXTURE_SLOTS) if key}
         meshes = []
+        groups: dict[tuple, tuple[object, list, list]] = {}  # key -> (object-space geometry, matrices, members)
+
+        def share(key, geometry, matrix, member) -> None:
+            if np.linalg.det(matrix[:3, :3]) > 0.0:  # the bake shares none other; a mirror stays expanded only
+                entry = groups.setdefault(key, (geometry, [], []))
+                entry[1].append(matrix)
+                entry[2].append(member)
+
         for obj in record["objects"]:
             mesh = RenderMesh(name=obj["name"], material=obj["material"],
                               **{attr: array(f"{obj['mesh']}/{attr}")
                                  for attr in ("positions", "normals", "tangents", "uvs", "indices")})
-            meshes.append(mesh if "transform" not in obj else place_mesh(mesh, instance_matrix(obj["transform"])))
+            if "transform" in obj:
+                matrix = instance_matrix(obj["transform"])
+                share(("mesh", obj["mesh"]), dataclasses.replace(mesh, name=obj["mesh"]), matrix, len(meshes))
+                mesh = place_mesh(mesh, matrix)
+            meshes.append(mesh)
         casters, full_casters = [], []
         open_slots: dict[str, int] = {}  # instances share their geometry's count
         for entry in record["casters"]:
@@ -225,7 +262,9 @@ def load_scene(pack) -> Scene:
                                 adjacency=adjacency, center=np.asarray(entry["center"], dtype=np.float32),
                                 open_edges=open_slots[f"{group}/{geometry}"], object=entry.get("object"))
                 if "transform" in entry:
-                    caster = place_caster(caster, instance_matrix(entry["transform"]))
+                    matrix = instance_matrix(entry["transform"])
+                    share((group, geometry), dataclasses.replace(caster, name=geometry), matrix, len(target))
+                    caster = place_caster(caster, matrix)
                 target.append(caster)
         lights = [Light.from_record(light) for light in record["lights"]]
         views = [View.from_record(view) for view in record["views"]]
@@ -241,6 +280,10 @@ def load_scene(pack) -> Scene:
             intensity=float(env.get("intensity", 1.0)),
             diffuse=tuple(array(f"env/diffuse/{k}") for k in range(len(env["diffuse_roughness"]))),
             diffuse_roughness=tuple(float(r) for r in env["diffuse_roughness"]))
+    instances: dict[str, list[InstanceGroup]] = {"mesh": [], "caster": [], "caster_full": []}
+    for (kind, _), (geometry, matrices, members) in groups.items():
+        instances[kind].append(InstanceGroup(geometry=geometry, matrices=np.stack(matrices), members=tuple(members)))
     return Scene(name=record.get("name", "scene"), meshes=meshes, materials=materials, textures=textures,
                  casters=casters, full_casters=full_casters, lights=lights, views=views, environment=environment,
-                 render=render)
+                 render=render, mesh_instances=instances["mesh"], caster_instances=instances["caster"],
+                 full_caster_instances=instances["caster_full"])

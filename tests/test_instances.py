@@ -105,8 +105,9 @@ def test_instances_load_as_the_world_space_bake(packs):
 
 @pytest.mark.parametrize("method", ["volume", "map", "wedge"])
 def test_instanced_frames_match_the_world_space_bake(ctx, packs, method):
-    """Full casters: shadow visibility identical bit for bit; the lit image within 1e-5 relative (the
-    normals' last-bit rounding, above)."""
+    """Full casters, expanded draws (instanced=False: the world-space copies the pack's instances load as):
+    shadow visibility identical bit for bit; the lit image within 1e-5 relative (the normals' last-bit
+    rounding, above). Instanced draws are compared in tests/test_instanced_draw.py."""
     from penumbra_core.render_settings import SSRSettings
     from runtime.renderer import Renderer
 
@@ -115,7 +116,7 @@ def test_instanced_frames_match_the_world_space_bake(ctx, packs, method):
         with open_pack(report.pack) as pack:
             scene = load_scene(pack)
             renderer = Renderer(ctx, scene, (160, 96), shadows={"key": method, "lamp": "none"}, casters="full",
-                                ssr=SSRSettings(enabled=False), bloom=0.0)
+                                ssr=SSRSettings(enabled=False), bloom=0.0, instanced=False)
             try:
                 renderer.render(renderer.camera())
                 frames.append({name: renderer.aov(name).copy() for name in ("visibility:key", "lit")})

@@ -26,6 +26,14 @@ threshold of its pixel ((k + 0.5) / 16), so over every aligned 4×4 block the
 covered fraction is the coverage rounded to sixteenths: stochastic transparency
 (docs/scene-format.md, "Alpha").
 
+Instanced draws (``instanced=True``, the default): each shared render mesh of
+the scene (``GpuScene.mesh_instances``) is drawn with one instanced draw per
+material among its visible instances (program ``INSTANCED``: the model and normal
+matrices per instance from a storage buffer, common/instances.glsl), culled per
+instance by the instance's world box; every other mesh as before. ``instanced=False``
+draws the expanded world-space copies one by one. :attr:`draw_calls` counts the
+draws of the last run.
+
 GL state set by :meth:`run`: depth test LESS with depth writes, no culling, no
 blending, stencil test and depth clamp off.
 """
@@ -68,8 +76,13 @@ class GBufferPass(RenderPass):
     #: every object (the off switch the tests compare against). Set per pass instance.
     cull = True
 
-    def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, size: tuple[int, int]):
+    def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, size: tuple[int, int], *,
+                 instanced: bool = True):
         self.ctx = ctx
+        self.instanced = bool(instanced)
+        self.instanced_program = None
+        self._instanced_vaos = []
+        self.draw_calls = 0  # draws the last run issued
         self.scene = gpu_scene
         self.size = (int(size[0]), int(size[1]))
         self.program = None
@@ -84,6 +97,12 @@ class GBufferPass(RenderPass):
             self.depth_stencil = stencil.DepthStencil(ctx, self.size)
             self.fbo = stencil.framebuffer(ctx, list(self._targets.values()), self.depth_stencil)
             self._vaos = gpu_scene.mesh_vaos(self.program)
+            if self.instanced and gpu_scene.mesh_instances:
+                self.instanced_program = load_program(ctx, "gbuffer/gbuffer.vert", "gbuffer/gbuffer.frag",
+                                                      defines={"INSTANCED": 1})
+                self._instanced_vaos = gpu_scene.instanced_mesh_vaos(self.instanced_program)
+                covered = gpu_scene.instance_members(gpu_scene.mesh_instances)
+                self._vaos = [(m, vao) for m, vao in self._vaos if id(m) not in covered]
         except BaseException:
             self.release()
             raise
@@ -118,36 +137,65 @@ class GBufferPass(RenderPass):
         stencil.clear_stencil(self.fbo, 0)
         # The samplers are optional: a scene without any map lets the compiler keep them, but
         # their units are constant, so nothing is lost if one is ever dropped.
-        set_uniforms(self.program, {"u_view_proj": gl_bytes(camera.view_proj),
-                                    "u_base_color_map": 0, "u_mr_map": 1, "u_normal_map": 2,
-                                    "u_emissive_map": 3, "u_occlusion_map": 4},
-                     optional=("u_base_color_map", "u_mr_map", "u_normal_map", "u_emissive_map", "u_occlusion_map"))
-        self.culled = 0
+        self.culled = self.draw_calls = 0
+        for program in (self.program, self.instanced_program):
+            if program is None:
+                continue
+            # The samplers are optional: a scene without any map lets the compiler keep them, but
+            # their units are constant, so nothing is lost if one is ever dropped.
+            set_uniforms(program, {"u_view_proj": gl_bytes(camera.view_proj),
+                                   "u_base_color_map": 0, "u_mr_map": 1, "u_normal_map": 2,
+                                   "u_emissive_map": 3, "u_occlusion_map": 4},
+                         optional=("u_base_color_map", "u_mr_map", "u_normal_map", "u_emissive_map",
+                                   "u_occlusion_map"))
         for gmesh, vao in self._vaos:
             if gmesh.index_count == 0:
                 continue
             if self.cull and not culling.box_in_view(gmesh.bounds, camera):
                 self.culled += 1
                 continue
-            m = gmesh.material
-            values = {"u_base_color": tuple(float(c) for c in m.base_color),
-                      "u_metallic": float(m.metallic), "u_roughness": float(m.roughness),
-                      "u_alpha_mode": ALPHA_MODES.index(m.alpha_mode), "u_alpha_cutoff": float(m.alpha_cutoff),
-                      "u_base_alpha": float(m.base_alpha),
-                      "u_emission": m.emission_scale, "u_occlusion_strength": float(m.occlusion_strength)}
-            for flag, key, unit in (
-                ("u_has_base_color_map", m.base_color_map, 0),
-                ("u_has_mr_map", m.metallic_roughness_map, 1),
-                ("u_has_normal_map", m.normal_map, 2),
-                ("u_has_emissive_map", m.emissive_map, 3),
-                ("u_has_occlusion_map", m.occlusion_map, 4),
-            ):
-                tex = self.scene.textures.get(key) if key else None
-                values[flag] = int(tex is not None)
-                if tex is not None:
-                    tex.use(unit)
-            set_uniforms(self.program, values)
+            self._set_material(self.program, gmesh.material)
             vao.render(moderngl.TRIANGLES, vertices=gmesh.index_count)
+            self.draw_calls += 1
+        for group, vao in self._instanced_vaos:
+            if group.index_count == 0:
+                continue
+            visible = [k for k, e in enumerate(group.expanded)
+                       if not self.cull or culling.box_in_view(e.bounds, camera)]
+            self.culled += len(group.expanded) - len(visible)
+            visible.sort(key=lambda k: group.expanded[k].material.name)  # stable: one run per material
+            group.upload(visible)
+            first = 0
+            while first < len(visible):
+                material = group.expanded[visible[first]].material
+                count = 1
+                while first + count < len(visible) and group.expanded[visible[first + count]].material.name == material.name:
+                    count += 1
+                self._set_material(self.instanced_program, material, {"u_first_instance": first})
+                vao.render(moderngl.TRIANGLES, vertices=group.index_count, instances=count)
+                self.draw_calls += 1
+                first += count
+
+    def _set_material(self, program, m, extra: dict | None = None) -> None:
+        """The material uniforms of ``m`` (and ``extra``) on ``program``; binds its maps to units 0-4."""
+        values = {"u_base_color": tuple(float(c) for c in m.base_color),
+                  "u_metallic": float(m.metallic), "u_roughness": float(m.roughness),
+                  "u_alpha_mode": ALPHA_MODES.index(m.alpha_mode), "u_alpha_cutoff": float(m.alpha_cutoff),
+                  "u_base_alpha": float(m.base_alpha),
+                  "u_emission": m.emission_scale, "u_occlusion_strength": float(m.occlusion_strength),
+                  **(extra or {})}
+        for flag, key, unit in (
+            ("u_has_base_color_map", m.base_color_map, 0),
+            ("u_has_mr_map", m.metallic_roughness_map, 1),
+            ("u_has_normal_map", m.normal_map, 2),
+            ("u_has_emissive_map", m.emissive_map, 3),
+            ("u_has_occlusion_map", m.occlusion_map, 4),
+        ):
+            tex = self.scene.textures.get(key) if key else None
+            values[flag] = int(tex is not None)
+            if tex is not None:
+                tex.use(unit)
+        set_uniforms(program, values)
 
     def read(self, name: str) -> np.ndarray:
         """(H, W, C) numpy copy of a target, top row first (``depth``: (H, W) float32)."""
@@ -156,9 +204,12 @@ class GBufferPass(RenderPass):
         return read_texture(self._targets[name])
 
     def release(self) -> None:
-        for _, vao in self._vaos:
+        for _, vao in self._vaos + self._instanced_vaos:
             vao.release()
-        self._vaos = []
+        self._vaos, self._instanced_vaos = [], []
+        if self.instanced_program is not None:
+            self.instanced_program.release()
+            self.instanced_program = None
         stencil.release_framebuffer(self.ctx, self.fbo)
         self.fbo = None
         for tex in self._targets.values():

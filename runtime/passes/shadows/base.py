@@ -271,16 +271,19 @@ class ShadowPass(RenderPass):
         return self.light.homogeneous()
 
     def draw_casters(self, vaos, uniforms: Callable[[object], dict] | None = None,
-                     mode: int = moderngl.TRIANGLES_ADJACENCY) -> None:
+                     mode: int = moderngl.TRIANGLES_ADJACENCY) -> int:
         """Draw every caster of ``vaos`` (from :meth:`GLObjects.caster_vaos`) once as ``mode``,
         skipping empty ones and those whose shadow cannot reach the view (:meth:`reaches_view`);
-        ``uniforms(gcaster)`` gives per-caster uniforms of the array's program."""
+        ``uniforms(gcaster)`` gives per-caster uniforms of the array's program. Returns the draws issued."""
+        draws = 0
         for gcaster, vao in vaos:
             if gcaster.index_count == 0 or not self.reaches_view(gcaster.bounds):
                 continue
             if uniforms is not None:
                 set_uniforms(vao.program, uniforms(gcaster))
             vao.render(mode, vertices=gcaster.index_count)
+            draws += 1
+        return draws
 
     def draw_alpha_tested(self, gpu_scene: GpuScene, vaos, uniforms: dict | None = None, unit: int = 7) -> None:
         """Draw the alpha-tested casters' render meshes of ``vaos`` (from :meth:`GLObjects.alpha_mesh_vaos`)

@@ -28,6 +28,15 @@ classic rule would cast nothing: it uses the open rule, which is valid for
 any mesh (checked per caster and light position on the CPU with a ray-parity
 test, only when the light is inside the caster's bounding box).
 
+Instanced draws (``instanced=True``, the default): each shared caster
+(``GpuScene.caster_instances``) is drawn with one instanced adjacency draw per
+rule (closed / open) among its instances whose shadow reaches the view (culled
+per instance by its world box); the vertex stage (``INSTANCED``) moves every
+vertex to world space first, so the facing test and the extrusion are those of a
+world-space caster. Instances never mirror (det > 0), so the winding holds.
+``instanced=False`` draws the expanded world-space copies. :attr:`draw_calls`
+counts the volume draws of the last run.
+
 z-fail in one draw per caster with two-sided stencil: back faces INCR_WRAP
 and front faces DECR_WRAP where the depth test fails; colour and depth
 writes off; GL_DEPTH_CLAMP on, and the projection has an infinite far plane,
@@ -109,8 +118,11 @@ class ShadowVolumePass(ShadowPass):
     light_types = ("point", "sphere", "spot", "directional")
 
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping, light: Light, *,
-                 bias: float | None = None, falloff: float = DEFAULT_FALLOFF):
+                 bias: float | None = None, falloff: float = DEFAULT_FALLOFF, instanced: bool = True):
         super().__init__(ctx, gpu_scene, resources, light)
+        self.instanced = bool(instanced)
+        self.draw_calls = 0
+        self._instanced_vaos = []
         self.bias = default_bias(gpu_scene) if bias is None else float(bias)
         self.falloff = float(falloff)
         self._enclosure: dict = {}
@@ -118,6 +130,13 @@ class ShadowVolumePass(ShadowPass):
         with gl.creating():
             self.volume_program = gl.program(VOLUME_VERTEX, VOLUME_FRAGMENT, "shadows/volume/volume.geom")
             self._vaos = gl.caster_vaos(gpu_scene, self.volume_program)
+            if self.instanced and gpu_scene.caster_instances:
+                self.instanced_program = gl.program(VOLUME_VERTEX, VOLUME_FRAGMENT, "shadows/volume/volume.geom",
+                                                    defines={"INSTANCED": 1})
+                self._instanced_vaos = [(g, gl.own(vao)) for g, vao in
+                                        gpu_scene.instanced_caster_vaos(self.instanced_program)]
+                covered = gpu_scene.instance_members(gpu_scene.caster_instances)
+                self._vaos = [(c, vao) for c, vao in self._vaos if id(c) not in covered]
             self._mask_vao = gl.fullscreen("shadows/volume/mask.frag")
             # Colour targets + the G-buffer's depth-stencil: the volumes are drawn
             # with colour writes off, the mask with the stencil test on.
@@ -132,10 +151,25 @@ class ShadowVolumePass(ShadowPass):
 
     def draw_volumes(self, camera: Camera) -> None:
         """Stencil += winding number of the volumes around each pixel's G-buffer point."""
-        set_uniforms(self.volume_program, {"u_view_proj": gl_bytes(camera.view_proj),
-                                           "u_light": self.light_homogeneous(), "u_bias": self.bias})
+        values = {"u_view_proj": gl_bytes(camera.view_proj), "u_light": self.light_homogeneous(), "u_bias": self.bias}
+        set_uniforms(self.volume_program, values)
+        if self._instanced_vaos:
+            set_uniforms(self.instanced_program, values)
         with self.zfail_counting(self.fbo):
-            self.draw_casters(self._vaos, self.open_rule_uniform)
+            self.draw_calls = self.draw_casters(self._vaos, self.open_rule_uniform)
+            for group, vao in self._instanced_vaos:
+                if group.index_count == 0:
+                    continue
+                reaching = [k for k, e in enumerate(group.expanded) if self.reaches_view(e.bounds)]
+                runs = [[k for k in reaching if not self.uses_open_rule(group.expanded[k])],
+                        [k for k in reaching if self.uses_open_rule(group.expanded[k])]]
+                group.upload(runs[0] + runs[1])
+                for rule, run in enumerate(runs):
+                    if run:
+                        set_uniforms(self.instanced_program, {"u_open": rule,
+                                                              "u_first_instance": 0 if rule == 0 else len(runs[0])})
+                        vao.render(moderngl.TRIANGLES_ADJACENCY, vertices=group.index_count, instances=len(run))
+                        self.draw_calls += 1
 
     def open_rule_uniform(self, gcaster) -> dict:
         """The per-caster uniform of the volume and wedge programs: ``u_open`` (see :meth:`uses_open_rule`)."""

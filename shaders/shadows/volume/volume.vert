@@ -7,7 +7,7 @@ uniform mat4 u_view_proj;   // world -> clip, infinite far plane
 uniform vec4 u_light;       // homogeneous light (common/light.glsl): (position, 1) or (-direction, 0)
 uniform float u_bias;       // metres: volumes start this far behind the caster, along light rays
 
-in vec3 in_position;
+in vec3 in_position;        // world metres (INSTANCED: object metres, placed by common/instances.glsl)
 
 out VS_OUT {
     vec3 world;             // unmodified position: input of the facing test
@@ -17,19 +17,29 @@ out VS_OUT {
 } o;
 
 #include "common/light.glsl"
+#ifdef INSTANCED
+#include "common/instances.glsl"
+#endif
 
 void main()
 {
+#ifdef INSTANCED
+    // To world space first: the facing test and the extrusion below run on world positions as for a
+    // world-space caster (instances keep orientation, det > 0, so the winding is unchanged).
+    vec3 position = (instance_row().model * vec4(in_position, 1.0)).xyz;
+#else
+    vec3 position = in_position;
+#endif
     // A directional light sends every vertex to the same point at infinity: the far cap is degenerate
     // and the side quads are triangles meeting there, which counts the same.
-    vec3 to_vertex = from_light(u_light, in_position);
+    vec3 to_vertex = from_light(u_light, position);
     vec3 dir = to_vertex / max(length(to_vertex), 1e-30);
-    o.world = in_position;
+    o.world = position;
     o.id = gl_VertexID;  // indexed draw: gl_VertexID is the index value
     // Moving a vertex along its light ray keeps the shadow it casts unchanged
     // (and the sign of every facing test): the bias only removes the slab
     // between the caster and the start of its volume, i.e. self-shadow acne.
-    o.clip_near = u_view_proj * vec4(in_position + dir * u_bias, 1.0);
+    o.clip_near = u_view_proj * vec4(position + dir * u_bias, 1.0);
     o.clip_far = u_view_proj * vec4(to_vertex, 0.0);
     gl_Position = o.clip_near;
 }
