@@ -25,7 +25,11 @@ its VBO and IBO (same layouts), the instances' matrices on the CPU (model and
 normal matrix, float32, rounded from float64) and one storage buffer of
 ``INSTANCE_STRIDE`` bytes per instance that a pass fills each frame with the
 rows of the instances it draws (std430 ``mat4 model; mat4 normal;``, column-major;
-shaders read row ``u_first_instance + gl_InstanceID``).
+shaders read row ``u_first_instance + gl_InstanceID``). The expanded copies'
+buffers are uploaded only when a pass first asks for a vertex array of them
+(:meth:`GpuScene.mesh_vaos`, :meth:`GpuScene.caster_vaos`, ...): a frame whose
+passes all draw instanced (G-buffer and ``volume`` shadows) never holds them.
+:meth:`GpuScene.buffer_bytes` counts what is on the GPU.
 
 Vertex arrays bind a program, so :meth:`GpuScene.mesh_vaos` /
 :meth:`GpuScene.caster_vaos` build them for a pass's program; the pass owns
@@ -55,10 +59,13 @@ INSTANCE_BINDING = 3  # the storage-buffer binding of the instance rows (shaders
 
 @dataclass
 class GpuMesh:
+    """``vbo``/``ibo`` are None until :meth:`GpuScene.upload` for an instance's expanded copy (uploaded when a
+    pass first builds a vertex array of it)."""
+
     mesh: RenderMesh
     material: Material
-    vbo: moderngl.Buffer
-    ibo: moderngl.Buffer
+    vbo: moderngl.Buffer | None
+    ibo: moderngl.Buffer | None
     index_count: int
 
     @cached_property
@@ -69,9 +76,11 @@ class GpuMesh:
 
 @dataclass
 class GpuCaster:
+    """``vbo``/``ibo``: None until uploaded, as :class:`GpuMesh`."""
+
     caster: Caster
-    vbo: moderngl.Buffer
-    ibo: moderngl.Buffer
+    vbo: moderngl.Buffer | None
+    ibo: moderngl.Buffer | None
     index_count: int  # 6 per triangle
 
     @cached_property
@@ -182,10 +191,12 @@ class GpuScene:
                 self.textures[key] = self._texture(image, key, srgb=key in srgb)
                 if wraps.get(key, ("repeat", "repeat")) != ("repeat", "repeat"):
                     set_texture_wrap(self.textures[key], *wraps[key])
-            for mesh in scene.meshes:
-                self.meshes.append(self._mesh(mesh))
-            for caster in scene.casters:
-                self.casters.append(self._caster(caster))
+            lazy_meshes = {i for g in scene.mesh_instances for i in g.members}
+            lazy_casters = {i for g in scene.caster_instances for i in g.members}
+            for i, mesh in enumerate(scene.meshes):
+                self.meshes.append(self._mesh(mesh, upload=i not in lazy_meshes))
+            for i, caster in enumerate(scene.casters):
+                self.casters.append(self._caster(caster, upload=i not in lazy_casters))
             for group in scene.mesh_instances:
                 self.mesh_instances.append(self._instances(group, self._mesh(group.geometry),
                                                            [self.meshes[i] for i in group.members]))
@@ -214,7 +225,7 @@ class GpuScene:
         tex.repeat_x = tex.repeat_y = True
         return tex
 
-    def _mesh(self, mesh: RenderMesh) -> GpuMesh:
+    def _mesh(self, mesh: RenderMesh, *, upload: bool = True) -> GpuMesh:
         pos = _f32(mesh.positions, 3, f"mesh {mesh.name!r} positions")
         n = len(pos)
         nor = _f32(mesh.normals, 3, f"mesh {mesh.name!r} normals")
@@ -226,29 +237,46 @@ class GpuScene:
         if idx.size and int(idx.max()) >= n:
             raise PenumbraError(f"mesh {mesh.name!r}: index out of range")
         material = self.scene.materials.get(mesh.material) or Material(name=mesh.material)
+        if not upload:
+            return GpuMesh(mesh, material, None, None, int(idx.size))
         vbo = self.ctx.buffer(np.ascontiguousarray(np.hstack([pos, nor, tan, uv])).tobytes())
         ibo = self.ctx.buffer(idx.tobytes() if idx.size else b"\0" * 4)
         return GpuMesh(mesh, material, vbo, ibo, int(idx.size))
 
-    def _caster(self, caster: Caster) -> GpuCaster:
+    def _caster(self, caster: Caster, *, upload: bool = True) -> GpuCaster:
         pos = _f32(caster.positions, 3, f"caster {caster.name!r} positions")
         adj = np.ascontiguousarray(caster.adjacency, dtype=np.uint32)
         if adj.ndim != 2 or adj.shape[1] != 6:
             raise PenumbraError(f"caster {caster.name!r}: adjacency must be (T, 6), got {adj.shape}")
         if adj.size and int(adj.max()) >= len(pos):
             raise PenumbraError(f"caster {caster.name!r}: adjacency index out of range")
+        if not upload:
+            return GpuCaster(caster, None, None, int(adj.size))
         vbo = self.ctx.buffer(pos.tobytes() if pos.size else b"\0" * 12)
         ibo = self.ctx.buffer(adj.tobytes() if adj.size else b"\0" * 4)
         return GpuCaster(caster, vbo, ibo, int(adj.size))
+
+    def upload(self, item):
+        """``item`` (a GpuMesh or GpuCaster of this scene) with its buffers on the GPU (uploaded now if needed)."""
+        if item.vbo is None:
+            made = self._mesh(item.mesh) if isinstance(item, GpuMesh) else self._caster(item.caster)
+            item.vbo, item.ibo = made.vbo, made.ibo
+        return item
+
+    def buffer_bytes(self) -> int:
+        """Bytes of the vertex, index and instance buffers on the GPU now (textures left out)."""
+        items = [m for m in self.meshes + self.casters if m.vbo is not None]
+        return sum(m.vbo.size + m.ibo.size for m in items) + sum(
+            g.nbytes for g in self.mesh_instances + self.caster_instances)
 
     def _instances(self, group: InstanceGroup, shared, expanded) -> GpuInstances:
         rows = instance_rows(group.matrices)
         storage = self.ctx.buffer(reserve=max(len(rows), 1) * INSTANCE_STRIDE)
         return GpuInstances(group, shared.vbo, shared.ibo, shared.index_count, rows, tuple(expanded), storage)
 
-    def instance_members(self, groups) -> set[int]:
+    def instance_members(self, groups) -> frozenset[int]:
         """ids of the expanded GpuMesh / GpuCaster objects ``groups`` (GpuInstances) draw instead."""
-        return {id(e) for g in groups for e in g.expanded}
+        return frozenset(id(e) for g in groups for e in g.expanded)
 
     def instanced_mesh_vaos(self, program: moderngl.Program) -> list[tuple[GpuInstances, moderngl.VertexArray]]:
         """One vertex array per shared render mesh (object space, :data:`MESH_ATTRIBUTES`) for ``program``."""
@@ -262,8 +290,10 @@ class GpuScene:
                                           index_element_size=4, skip_errors=True))
                 for g in self.caster_instances]
 
-    def mesh_vaos(self, program: moderngl.Program) -> list[tuple[GpuMesh, moderngl.VertexArray]]:
-        """One vertex array per render mesh for ``program`` (attributes it lacks are skipped)."""
+    def mesh_vaos(self, program: moderngl.Program, *,
+                  exclude: frozenset[int] = frozenset()) -> list[tuple[GpuMesh, moderngl.VertexArray]]:
+        """One vertex array per render mesh for ``program`` (attributes it lacks are skipped), leaving out
+        the meshes whose ids are in ``exclude`` (e.g. :meth:`instance_members`: not uploaded for this)."""
         return [
             (
                 m,
@@ -272,7 +302,7 @@ class GpuScene:
                     index_element_size=4, skip_errors=True,
                 ),
             )
-            for m in self.meshes
+            for m in [self.upload(m) for m in self.meshes if id(m) not in exclude]
         ]
 
     def caster_mesh(self, gcaster: GpuCaster) -> GpuMesh | None:
@@ -300,13 +330,14 @@ class GpuScene:
         return [
             (m, self.ctx.vertex_array(program, [(m.vbo, MESH_FORMAT, *MESH_ATTRIBUTES)], index_buffer=m.ibo,
                                       index_element_size=4, skip_errors=True))
-            for m in self.alpha_tested_casters()
+            for m in map(self.upload, self.alpha_tested_casters())
         ]
 
-    def caster_vaos(self, program: moderngl.Program, *,
-                    alpha_tested: bool = True) -> list[tuple[GpuCaster, moderngl.VertexArray]]:
+    def caster_vaos(self, program: moderngl.Program, *, alpha_tested: bool = True,
+                    exclude: frozenset[int] = frozenset()) -> list[tuple[GpuCaster, moderngl.VertexArray]]:
         """One vertex array per caster (``in_position`` + adjacency IBO) for ``program``;
-        ``alpha_tested=False`` leaves out the casters :meth:`caster_mesh` stands in for."""
+        ``alpha_tested=False`` leaves out the casters :meth:`caster_mesh` stands in for, ``exclude``
+        those whose ids it holds."""
         return [
             (
                 c,
@@ -315,17 +346,15 @@ class GpuScene:
                     skip_errors=True,
                 ),
             )
-            for c in self.casters
-            if alpha_tested or self.caster_mesh(c) is None
+            for c in [self.upload(c) for c in self.casters
+                      if (alpha_tested or self.caster_mesh(c) is None) and id(c) not in exclude]
         ]
 
     def release(self) -> None:
-        for m in self.meshes:
-            m.vbo.release()
-            m.ibo.release()
-        for c in self.casters:
-            c.vbo.release()
-            c.ibo.release()
+        for m in self.meshes + self.casters:
+            if m.vbo is not None:
+                m.vbo.release()
+                m.ibo.release()
         for g in self.mesh_instances + self.caster_instances:
             g.vbo.release()
             g.ibo.release()

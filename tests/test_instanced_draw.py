@@ -41,7 +41,10 @@ def _frame(ctx, path, instanced: bool, view: View | None = None) -> dict:
             return {"scene": scene, "position": gbuffer.read("position"), "normal": gbuffer.read("normal"),
                     "visibility": renderer.aov("visibility:key").copy(), "bias": volume.bias,
                     "gbuffer_draws": gbuffer.draw_calls, "gbuffer_culled": gbuffer.culled,
-                    "volume_draws": volume.draw_calls, "volume_culled": volume.culled}
+                    "volume_draws": volume.draw_calls, "volume_culled": volume.culled,
+                    "bytes": renderer.gpu_scene.buffer_bytes(),
+                    "members_uploaded": [e.vbo is not None for g in renderer.gpu_scene.mesh_instances
+                                         + renderer.gpu_scene.caster_instances for e in g.expanded]}
         finally:
             renderer.release()
 
@@ -84,6 +87,10 @@ def test_instanced_gbuffer_and_volume_match_the_expanded_copies(ctx, packs, view
     else:  # some instances culled one by one
         assert ours["gbuffer_culled"] > 0 and any(
             0 < sum(scene.meshes[i].name in culled for i in g.members) < len(g.members) for g in scene.mesh_instances)
+
+    # GPU memory: instanced, the instances' expanded copies are never uploaded.
+    assert not any(ours["members_uploaded"]) and all(theirs["members_uploaded"])
+    assert ours["bytes"] < theirs["bytes"]
 
     # G-buffer: same coverage except where a silhouette moved by float32 rounding; positions within 1e-5 m.
     a, b = ours["position"], theirs["position"]

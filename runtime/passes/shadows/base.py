@@ -144,10 +144,11 @@ class GLObjects:
     def buffer(self, data: bytes | None = None, *, reserve: int = 0) -> moderngl.Buffer:
         return self.own(self.ctx.buffer(data, reserve=reserve))
 
-    def caster_vaos(self, gpu_scene: GpuScene, program: moderngl.Program, *, alpha_tested: bool = True) -> list:
-        """``gpu_scene.caster_vaos(program, alpha_tested=...)``: one (GpuCaster, VertexArray) per caster,
-        the arrays registered."""
-        vaos = gpu_scene.caster_vaos(program, alpha_tested=alpha_tested)
+    def caster_vaos(self, gpu_scene: GpuScene, program: moderngl.Program, *, alpha_tested: bool = True,
+                    exclude: frozenset[int] = frozenset()) -> list:
+        """``gpu_scene.caster_vaos(program, alpha_tested=..., exclude=...)``: one (GpuCaster, VertexArray) per
+        caster, the arrays registered."""
+        vaos = gpu_scene.caster_vaos(program, alpha_tested=alpha_tested, exclude=exclude)
         for _, vao in vaos:
             self.own(vao)
         return vaos

@@ -129,14 +129,14 @@ class ShadowVolumePass(ShadowPass):
         gl = self.gl
         with gl.creating():
             self.volume_program = gl.program(VOLUME_VERTEX, VOLUME_FRAGMENT, "shadows/volume/volume.geom")
-            self._vaos = gl.caster_vaos(gpu_scene, self.volume_program)
+            covered = frozenset()
             if self.instanced and gpu_scene.caster_instances:
                 self.instanced_program = gl.program(VOLUME_VERTEX, VOLUME_FRAGMENT, "shadows/volume/volume.geom",
                                                     defines={"INSTANCED": 1})
                 self._instanced_vaos = [(g, gl.own(vao)) for g, vao in
                                         gpu_scene.instanced_caster_vaos(self.instanced_program)]
                 covered = gpu_scene.instance_members(gpu_scene.caster_instances)
-                self._vaos = [(c, vao) for c, vao in self._vaos if id(c) not in covered]
+            self._vaos = gl.caster_vaos(gpu_scene, self.volume_program, exclude=covered)
             self._mask_vao = gl.fullscreen("shadows/volume/mask.frag")
             # Colour targets + the G-buffer's depth-stencil: the volumes are drawn
             # with colour writes off, the mask with the stencil test on.
@@ -186,7 +186,7 @@ class ShadowVolumePass(ShadowPass):
         if key not in self._enclosure:
             c = gcaster.caster
             self._enclosure[key] = encloses(c.positions, c.triangles, key[1])
-            if len(self._enclosure) > 4 * max(len(self._vaos), 1):  # a moving light: keep the cache small
+            if len(self._enclosure) > 4 * max(len(self._vaos) + sum(len(g.expanded) for g, _ in self._instanced_vaos), 1):  # a moving light: keep the cache small
                 self._enclosure = {key: self._enclosure[key]}
         return self._enclosure[key]
 
