@@ -204,7 +204,7 @@ class Renderer:
     ``ambient`` light, plain background), to see what image based lighting adds.
     ``instanced``: the G-buffer and the ``volume`` shadows draw each shared geometry of the scene's
     instances with one instanced draw (default); False draws the expanded world-space copies, as
-    every other method always does (docs/runtime.md, "Instanced draws").
+    every other method always does (docs/frame.md, "Instanced draws").
     ``ibl_specular``: how the environment's specular term is integrated (split
     sum or importance sampling, and the sample count), default the scene's own
     (``scene.render.ibl``).
