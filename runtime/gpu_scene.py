@@ -18,6 +18,19 @@ can take it (map, pcss, izb) by drawing its object's *render mesh* (positions
 and uvs, GL_TRIANGLES) with an alpha test instead of its caster triangles; those
 passes leave it out of their caster arrays (``caster_vaos(..., alpha_tested=False)``).
 
+Instances (``Scene.mesh_instances`` / ``Scene.caster_instances``): besides the
+expanded world-space copies above (which every other pass draws), each shared
+geometry is uploaded once more, in object space, as a :class:`GpuInstances`:
+its VBO and IBO (same layouts), the instances' matrices on the CPU (model and
+normal matrix, float32, rounded from float64) and one storage buffer of
+``INSTANCE_STRIDE`` bytes per instance that a pass fills each frame with the
+rows of the instances it draws (std430 ``mat4 model; mat4 normal;``, column-major;
+shaders read row ``u_first_instance + gl_InstanceID``). The expanded copies'
+buffers are uploaded only when a pass first asks for a vertex array of them
+(:meth:`GpuScene.mesh_vaos`, :meth:`GpuScene.caster_vaos`, ...): a frame whose
+passes all draw instanced (G-buffer and ``volume`` shadows) never holds them.
+:meth:`GpuScene.buffer_bytes` counts what is on the GPU.
+
 Vertex arrays bind a program, so :meth:`GpuScene.mesh_vaos` /
 :meth:`GpuScene.caster_vaos` build them for a pass's program; the pass owns
 (and releases) what they return. :meth:`release` frees the buffers.
@@ -36,18 +49,23 @@ from runtime.culling import box_of
 from runtime.errors import PenumbraError
 from runtime.gl.stencil import set_texture_wrap
 from runtime.images import srgb8_to_linear
-from runtime.scene import Caster, Material, RenderMesh, Scene
+from runtime.scene import Caster, InstanceGroup, Material, RenderMesh, Scene
 
 MESH_FORMAT = "3f 3f 4f 2f"
 MESH_ATTRIBUTES = ("in_position", "in_normal", "in_tangent", "in_uv")
+INSTANCE_STRIDE = 128  # bytes per instance row: two column-major float32 mat4 (model, normal)
+INSTANCE_BINDING = 3  # the storage-buffer binding of the instance rows (shaders/*/instances.glsl)
 
 
 @dataclass
 class GpuMesh:
+    """``vbo``/``ibo`` are None until :meth:`GpuScene.upload` for an instance's expanded copy (uploaded when a
+    pass first builds a vertex array of it)."""
+
     mesh: RenderMesh
     material: Material
-    vbo: moderngl.Buffer
-    ibo: moderngl.Buffer
+    vbo: moderngl.Buffer | None
+    ibo: moderngl.Buffer | None
     index_count: int
 
     @cached_property
@@ -58,9 +76,11 @@ class GpuMesh:
 
 @dataclass
 class GpuCaster:
+    """``vbo``/``ibo``: None until uploaded, as :class:`GpuMesh`."""
+
     caster: Caster
-    vbo: moderngl.Buffer
-    ibo: moderngl.Buffer
+    vbo: moderngl.Buffer | None
+    ibo: moderngl.Buffer | None
     index_count: int  # 6 per triangle
 
     @cached_property
@@ -71,6 +91,51 @@ class GpuCaster:
     @property
     def closed(self) -> bool:
         return self.caster.closed
+
+
+@dataclass
+class GpuInstances:
+    """One shared geometry uploaded once, with its instances (see the module docstring).
+
+    group: the scene's :class:`InstanceGroup`; vbo/ibo: the object-space geometry (a mesh's
+    interleaved layout, or a caster's positions + adjacency); index_count: indices per instance;
+    rows (N, 32) float32: per instance the model matrix then the normal matrix (inverse transpose of
+    the linear part, computed in float64), each column-major; expanded: the world-space GpuMesh or
+    GpuCaster of each instance (the same objects as ``GpuScene.meshes`` / ``casters``), whose boxes the
+    passes cull by and whose material (meshes) each instance is drawn with; storage: N rows of
+    INSTANCE_STRIDE bytes, rewritten by the pass each frame.
+    """
+
+    group: InstanceGroup
+    vbo: moderngl.Buffer
+    ibo: moderngl.Buffer
+    index_count: int
+    rows: np.ndarray
+    expanded: tuple
+    storage: moderngl.Buffer
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of GPU buffers this group holds (geometry + instance rows)."""
+        return self.vbo.size + self.ibo.size + self.storage.size
+
+    def upload(self, chosen) -> None:
+        """Write the rows of the instances ``chosen`` (indices into the group, draw order) to :attr:`storage`
+        (rows 0, 1, ...) and bind it to INSTANCE_BINDING."""
+        if len(chosen):
+            self.storage.write(np.ascontiguousarray(self.rows[np.asarray(chosen, np.int64)]).tobytes())
+        self.storage.bind_to_storage_buffer(INSTANCE_BINDING)
+
+
+def instance_rows(matrices: np.ndarray) -> np.ndarray:
+    """(N, 32) float32 instance rows of ``matrices`` (N, 4, 4) float64: model then normal matrix
+    (inverse transpose of the linear part, in float64, translation 0), each column-major."""
+    m = np.asarray(matrices, np.float64)
+    normal = np.zeros_like(m)
+    normal[:, :3, :3] = np.linalg.inv(m[:, :3, :3]).transpose(0, 2, 1)
+    normal[:, 3, 3] = 1.0
+    cols = lambda a: a.transpose(0, 2, 1).reshape(len(a), 16)  # noqa: E731 (column-major flattening)
+    return np.ascontiguousarray(np.concatenate([cols(m), cols(normal)], axis=1).astype(np.float32))
 
 
 def _f32(a, shape_tail, what) -> np.ndarray:
@@ -116,6 +181,8 @@ class GpuScene:
         self.meshes: list[GpuMesh] = []
         self.casters: list[GpuCaster] = []
         self.textures: dict[str, moderngl.Texture] = {}
+        self.mesh_instances: list[GpuInstances] = []
+        self.caster_instances: list[GpuInstances] = []
         try:
             srgb = {getattr(m, slot) for m in scene.materials.values() for slot in SRGB_TEXTURE_SLOTS
                     if getattr(m, slot)}
@@ -124,10 +191,18 @@ class GpuScene:
                 self.textures[key] = self._texture(image, key, srgb=key in srgb)
                 if wraps.get(key, ("repeat", "repeat")) != ("repeat", "repeat"):
                     set_texture_wrap(self.textures[key], *wraps[key])
-            for mesh in scene.meshes:
-                self.meshes.append(self._mesh(mesh))
-            for caster in scene.casters:
-                self.casters.append(self._caster(caster))
+            lazy_meshes = {i for g in scene.mesh_instances for i in g.members}
+            lazy_casters = {i for g in scene.caster_instances for i in g.members}
+            for i, mesh in enumerate(scene.meshes):
+                self.meshes.append(self._mesh(mesh, upload=i not in lazy_meshes))
+            for i, caster in enumerate(scene.casters):
+                self.casters.append(self._caster(caster, upload=i not in lazy_casters))
+            for group in scene.mesh_instances:
+                self.mesh_instances.append(self._instances(group, self._mesh(group.geometry),
+                                                           [self.meshes[i] for i in group.members]))
+            for group in scene.caster_instances:
+                self.caster_instances.append(self._instances(group, self._caster(group.geometry),
+                                                             [self.casters[i] for i in group.members]))
         except BaseException:
             self.release()
             raise
@@ -150,7 +225,7 @@ class GpuScene:
         tex.repeat_x = tex.repeat_y = True
         return tex
 
-    def _mesh(self, mesh: RenderMesh) -> GpuMesh:
+    def _mesh(self, mesh: RenderMesh, *, upload: bool = True) -> GpuMesh:
         pos = _f32(mesh.positions, 3, f"mesh {mesh.name!r} positions")
         n = len(pos)
         nor = _f32(mesh.normals, 3, f"mesh {mesh.name!r} normals")
@@ -162,23 +237,63 @@ class GpuScene:
         if idx.size and int(idx.max()) >= n:
             raise PenumbraError(f"mesh {mesh.name!r}: index out of range")
         material = self.scene.materials.get(mesh.material) or Material(name=mesh.material)
+        if not upload:
+            return GpuMesh(mesh, material, None, None, int(idx.size))
         vbo = self.ctx.buffer(np.ascontiguousarray(np.hstack([pos, nor, tan, uv])).tobytes())
         ibo = self.ctx.buffer(idx.tobytes() if idx.size else b"\0" * 4)
         return GpuMesh(mesh, material, vbo, ibo, int(idx.size))
 
-    def _caster(self, caster: Caster) -> GpuCaster:
+    def _caster(self, caster: Caster, *, upload: bool = True) -> GpuCaster:
         pos = _f32(caster.positions, 3, f"caster {caster.name!r} positions")
         adj = np.ascontiguousarray(caster.adjacency, dtype=np.uint32)
         if adj.ndim != 2 or adj.shape[1] != 6:
             raise PenumbraError(f"caster {caster.name!r}: adjacency must be (T, 6), got {adj.shape}")
         if adj.size and int(adj.max()) >= len(pos):
             raise PenumbraError(f"caster {caster.name!r}: adjacency index out of range")
+        if not upload:
+            return GpuCaster(caster, None, None, int(adj.size))
         vbo = self.ctx.buffer(pos.tobytes() if pos.size else b"\0" * 12)
         ibo = self.ctx.buffer(adj.tobytes() if adj.size else b"\0" * 4)
         return GpuCaster(caster, vbo, ibo, int(adj.size))
 
-    def mesh_vaos(self, program: moderngl.Program) -> list[tuple[GpuMesh, moderngl.VertexArray]]:
-        """One vertex array per render mesh for ``program`` (attributes it lacks are skipped)."""
+    def upload(self, item):
+        """``item`` (a GpuMesh or GpuCaster of this scene) with its buffers on the GPU (uploaded now if needed)."""
+        if item.vbo is None:
+            made = self._mesh(item.mesh) if isinstance(item, GpuMesh) else self._caster(item.caster)
+            item.vbo, item.ibo = made.vbo, made.ibo
+        return item
+
+    def buffer_bytes(self) -> int:
+        """Bytes of the vertex, index and instance buffers on the GPU now (textures left out)."""
+        items = [m for m in self.meshes + self.casters if m.vbo is not None]
+        return sum(m.vbo.size + m.ibo.size for m in items) + sum(
+            g.nbytes for g in self.mesh_instances + self.caster_instances)
+
+    def _instances(self, group: InstanceGroup, shared, expanded) -> GpuInstances:
+        rows = instance_rows(group.matrices)
+        storage = self.ctx.buffer(reserve=max(len(rows), 1) * INSTANCE_STRIDE)
+        return GpuInstances(group, shared.vbo, shared.ibo, shared.index_count, rows, tuple(expanded), storage)
+
+    def instance_members(self, groups) -> frozenset[int]:
+        """ids of the expanded GpuMesh / GpuCaster objects ``groups`` (GpuInstances) draw instead."""
+        return frozenset(id(e) for g in groups for e in g.expanded)
+
+    def instanced_mesh_vaos(self, program: moderngl.Program) -> list[tuple[GpuInstances, moderngl.VertexArray]]:
+        """One vertex array per shared render mesh (object space, :data:`MESH_ATTRIBUTES`) for ``program``."""
+        return [(g, self.ctx.vertex_array(program, [(g.vbo, MESH_FORMAT, *MESH_ATTRIBUTES)], index_buffer=g.ibo,
+                                          index_element_size=4, skip_errors=True))
+                for g in self.mesh_instances]
+
+    def instanced_caster_vaos(self, program: moderngl.Program) -> list[tuple[GpuInstances, moderngl.VertexArray]]:
+        """One vertex array per shared caster (object-space ``in_position`` + adjacency IBO) for ``program``."""
+        return [(g, self.ctx.vertex_array(program, [(g.vbo, "3f", "in_position")], index_buffer=g.ibo,
+                                          index_element_size=4, skip_errors=True))
+                for g in self.caster_instances]
+
+    def mesh_vaos(self, program: moderngl.Program, *,
+                  exclude: frozenset[int] = frozenset()) -> list[tuple[GpuMesh, moderngl.VertexArray]]:
+        """One vertex array per render mesh for ``program`` (attributes it lacks are skipped), leaving out
+        the meshes whose ids are in ``exclude`` (e.g. :meth:`instance_members`: not uploaded for this)."""
         return [
             (
                 m,
@@ -187,7 +302,7 @@ class GpuScene:
                     index_element_size=4, skip_errors=True,
                 ),
             )
-            for m in self.meshes
+            for m in [self.upload(m) for m in self.meshes if id(m) not in exclude]
         ]
 
     def caster_mesh(self, gcaster: GpuCaster) -> GpuMesh | None:
@@ -215,13 +330,14 @@ class GpuScene:
         return [
             (m, self.ctx.vertex_array(program, [(m.vbo, MESH_FORMAT, *MESH_ATTRIBUTES)], index_buffer=m.ibo,
                                       index_element_size=4, skip_errors=True))
-            for m in self.alpha_tested_casters()
+            for m in map(self.upload, self.alpha_tested_casters())
         ]
 
-    def caster_vaos(self, program: moderngl.Program, *,
-                    alpha_tested: bool = True) -> list[tuple[GpuCaster, moderngl.VertexArray]]:
+    def caster_vaos(self, program: moderngl.Program, *, alpha_tested: bool = True,
+                    exclude: frozenset[int] = frozenset()) -> list[tuple[GpuCaster, moderngl.VertexArray]]:
         """One vertex array per caster (``in_position`` + adjacency IBO) for ``program``;
-        ``alpha_tested=False`` leaves out the casters :meth:`caster_mesh` stands in for."""
+        ``alpha_tested=False`` leaves out the casters :meth:`caster_mesh` stands in for, ``exclude``
+        those whose ids it holds."""
         return [
             (
                 c,
@@ -230,17 +346,20 @@ class GpuScene:
                     skip_errors=True,
                 ),
             )
-            for c in self.casters
-            if alpha_tested or self.caster_mesh(c) is None
+            for c in [self.upload(c) for c in self.casters
+                      if (alpha_tested or self.caster_mesh(c) is None) and id(c) not in exclude]
         ]
 
     def release(self) -> None:
-        for m in self.meshes:
-            m.vbo.release()
-            m.ibo.release()
-        for c in self.casters:
-            c.vbo.release()
-            c.ibo.release()
+        for m in self.meshes + self.casters:
+            if m.vbo is not None:
+                m.vbo.release()
+                m.ibo.release()
+        for g in self.mesh_instances + self.caster_instances:
+            g.vbo.release()
+            g.ibo.release()
+            g.storage.release()
         for t in self.textures.values():
             t.release()
         self.meshes, self.casters, self.textures = [], [], {}
+        self.mesh_instances, self.caster_instances = [], []
