@@ -24,7 +24,6 @@ that neither package imports the other.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import platform
@@ -276,14 +275,7 @@ def run(*, quick: bool = False, counts=None, behind=None, lights=None, lights_at
                          triangles=triangles)
     print(format_table(result))
     if json_path is not None:
-        json_path.parent.mkdir(parents=True, exist_ok=True)
-        json_path.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
-        print(f"wrote {json_path}")
-        try:  # the plots beside the JSON, where matplotlib is installed (runtime/plots.py)
-            from runtime.plots import scale_plots
+        from runtime.bench import write_json_and_plots
 
-            for path in scale_plots(result, json_path.with_suffix(".png")):
-                print(f"wrote {path}")
-        except RuntimeError as exc:
-            print(f"note: no plots: {exc}")
+        write_json_and_plots(result, json_path, "scale_plots", json_path.with_suffix(".png"))
     return 0

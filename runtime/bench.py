@@ -247,14 +247,20 @@ def run(pack: Path, *, size=DEFAULT_SIZE, view=None, frames=5, json_path: Path |
     result = bench_render(pack, size=size, view=view, frames=frames)
     print(format_table(result))
     if json_path is not None:
-        json_path.parent.mkdir(parents=True, exist_ok=True)
-        json_path.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
-        print(f"wrote {json_path}")
-        try:  # the plots beside the JSON, where matplotlib is installed (runtime/plots.py)
-            from runtime.plots import bench_plots
-
-            for path in bench_plots(result, json_path):
-                print(f"wrote {path}")
-        except RuntimeError as exc:
-            print(f"note: no plots: {exc}")
+        write_json_and_plots(result, json_path, "bench_plots", json_path)
     return 0
+
+
+def write_json_and_plots(result: dict, json_path: Path, plots: str, plot_path: Path) -> None:
+    """Write ``result`` as JSON to ``json_path``, then the plots of ``runtime.plots.<plots>(result,
+    plot_path)`` beside it where matplotlib is installed (a note line where it is not)."""
+    json_path.parent.mkdir(parents=True, exist_ok=True)
+    json_path.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+    print(f"wrote {json_path}")
+    try:
+        from runtime import plots as plotting
+
+        for path in getattr(plotting, plots)(result, plot_path):
+            print(f"wrote {path}")
+    except RuntimeError as exc:
+        print(f"note: no plots: {exc}")
