@@ -117,15 +117,14 @@ def caster_reaches_view(box: np.ndarray | None, light, camera, *, metres: float 
         theta = math.radians(float(light.angular_radius)) + float(radians)
         if math.degrees(theta) >= MAX_DIRECTIONAL_WIDENING_DEG:
             return True
-        h = light.homogeneous()
-        s = np.array(h[:3], np.float64)
+        travel = np.array(light.normalized().direction, np.float64)
         k = math.tan(theta)
-        directions = -s + k * np.array([[i, j, l] for i in (-1, 1) for j in (-1, 1) for l in (-1, 1)], np.float64)
+        directions = travel + k * np.array([[i, j, l] for i in (-1, 1) for j in (-1, 1) for l in (-1, 1)], np.float64)
     else:
         position = np.asarray(light.position, np.float64)
         if np.all(grown[0] <= position) and np.all(position <= grown[1]):
             return True
-        light_range = float(getattr(light, "range", 0.0) or 0.0)
+        light_range = float(light.range)
         if light_range > 0.0:
             nearest = np.clip(position, grown[0], grown[1])
             if float(np.linalg.norm(nearest - position)) > light_range + 2.0 * float(light.radius) + e:
@@ -140,7 +139,7 @@ def range_scissor(light, camera) -> tuple[int, int, int, int] | None:
     each side, clamped to the image; None (the whole image) for an unbounded or directional light or a
     sphere reaching behind the eye plane; a zero width or height when it is off screen. Outside it a
     light with a range adds exactly nothing (its window is 0 there)."""
-    light_range = float(getattr(light, "range", 0.0) or 0.0)
+    light_range = float(light.range)
     if light.is_directional or light_range <= 0.0:
         return None
     center = np.asarray(light.position, np.float64)

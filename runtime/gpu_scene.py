@@ -278,40 +278,39 @@ class GpuScene:
         """ids of the expanded GpuMesh / GpuCaster objects ``groups`` (GpuInstances) draw instead."""
         return frozenset(id(e) for g in groups for e in g.expanded)
 
+    def _mesh_array(self, program: moderngl.Program, vbo, ibo) -> moderngl.VertexArray:
+        """A vertex array of a mesh layout (:data:`MESH_FORMAT`) for ``program`` (attributes it lacks skipped)."""
+        return self.ctx.vertex_array(program, [(vbo, MESH_FORMAT, *MESH_ATTRIBUTES)], index_buffer=ibo,
+                                     index_element_size=4, skip_errors=True)
+
+    def _caster_array(self, program: moderngl.Program, vbo, ibo) -> moderngl.VertexArray:
+        """A vertex array of a caster layout (``in_position`` + adjacency IBO) for ``program``."""
+        return self.ctx.vertex_array(program, [(vbo, "3f", "in_position")], index_buffer=ibo,
+                                     index_element_size=4, skip_errors=True)
+
     def instanced_mesh_vaos(self, program: moderngl.Program) -> list[tuple[GpuInstances, moderngl.VertexArray]]:
         """One vertex array per shared render mesh (object space, :data:`MESH_ATTRIBUTES`) for ``program``."""
-        return [(g, self.ctx.vertex_array(program, [(g.vbo, MESH_FORMAT, *MESH_ATTRIBUTES)], index_buffer=g.ibo,
-                                          index_element_size=4, skip_errors=True))
-                for g in self.mesh_instances]
+        return [(g, self._mesh_array(program, g.vbo, g.ibo)) for g in self.mesh_instances]
 
     def instanced_caster_vaos(self, program: moderngl.Program) -> list[tuple[GpuInstances, moderngl.VertexArray]]:
         """One vertex array per shared caster (object-space ``in_position`` + adjacency IBO) for ``program``."""
-        return [(g, self.ctx.vertex_array(program, [(g.vbo, "3f", "in_position")], index_buffer=g.ibo,
-                                          index_element_size=4, skip_errors=True))
-                for g in self.caster_instances]
+        return [(g, self._caster_array(program, g.vbo, g.ibo)) for g in self.caster_instances]
 
     def mesh_vaos(self, program: moderngl.Program, *,
                   exclude: frozenset[int] = frozenset()) -> list[tuple[GpuMesh, moderngl.VertexArray]]:
         """One vertex array per render mesh for ``program`` (attributes it lacks are skipped), leaving out
         the meshes whose ids are in ``exclude`` (e.g. :meth:`instance_members`: not uploaded for this)."""
-        return [
-            (
-                m,
-                self.ctx.vertex_array(
-                    program, [(m.vbo, MESH_FORMAT, *MESH_ATTRIBUTES)], index_buffer=m.ibo,
-                    index_element_size=4, skip_errors=True,
-                ),
-            )
-            for m in [self.upload(m) for m in self.meshes if id(m) not in exclude]
-        ]
+        return [(m, self._mesh_array(program, m.vbo, m.ibo))
+                for m in [self.upload(m) for m in self.meshes if id(m) not in exclude]]
+
+    @cached_property
+    def _meshes_by_name(self) -> dict[str, GpuMesh]:
+        return {gmesh.mesh.name: gmesh for gmesh in reversed(self.meshes)}  # the first of a name wins
 
     def caster_mesh(self, gcaster: GpuCaster) -> GpuMesh | None:
         """The render mesh of ``gcaster``'s object when its material is alpha-tested, else None."""
-        name = gcaster.caster.object or gcaster.caster.name
-        for gmesh in self.meshes:
-            if gmesh.mesh.name == name:
-                return gmesh if gmesh.material.alpha_tested else None
-        return None
+        gmesh = self._meshes_by_name.get(gcaster.caster.object or gcaster.caster.name)
+        return gmesh if gmesh is not None and gmesh.material.alpha_tested else None
 
     def alpha_tested_casters(self) -> list[GpuMesh]:
         """The render meshes that stand in for the alpha-tested casters (:meth:`caster_mesh`), caster order."""
@@ -327,28 +326,16 @@ class GpuScene:
 
     def alpha_mesh_vaos(self, program: moderngl.Program) -> list[tuple[GpuMesh, moderngl.VertexArray]]:
         """One vertex array per :meth:`alpha_tested_casters` mesh (``in_position``, ``in_uv``) for ``program``."""
-        return [
-            (m, self.ctx.vertex_array(program, [(m.vbo, MESH_FORMAT, *MESH_ATTRIBUTES)], index_buffer=m.ibo,
-                                      index_element_size=4, skip_errors=True))
-            for m in map(self.upload, self.alpha_tested_casters())
-        ]
+        return [(m, self._mesh_array(program, m.vbo, m.ibo)) for m in map(self.upload, self.alpha_tested_casters())]
 
     def caster_vaos(self, program: moderngl.Program, *, alpha_tested: bool = True,
                     exclude: frozenset[int] = frozenset()) -> list[tuple[GpuCaster, moderngl.VertexArray]]:
         """One vertex array per caster (``in_position`` + adjacency IBO) for ``program``;
         ``alpha_tested=False`` leaves out the casters :meth:`caster_mesh` stands in for, ``exclude``
         those whose ids it holds."""
-        return [
-            (
-                c,
-                self.ctx.vertex_array(
-                    program, [(c.vbo, "3f", "in_position")], index_buffer=c.ibo, index_element_size=4,
-                    skip_errors=True,
-                ),
-            )
-            for c in [self.upload(c) for c in self.casters
-                      if (alpha_tested or self.caster_mesh(c) is None) and id(c) not in exclude]
-        ]
+        return [(c, self._caster_array(program, c.vbo, c.ibo))
+                for c in [self.upload(c) for c in self.casters
+                          if (alpha_tested or self.caster_mesh(c) is None) and id(c) not in exclude]]
 
     def release(self) -> None:
         for m in self.meshes + self.casters:

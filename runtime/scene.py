@@ -177,19 +177,24 @@ def instance_matrix(values) -> np.ndarray:
     return np.asarray(values, dtype=np.float64).reshape(4, 4)
 
 
+def placed_points(points, matrix: np.ndarray) -> np.ndarray:
+    """(N, 3) float32: ``points`` (N, 3) through the (4, 4) float64 ``matrix``, in float64, rounded once."""
+    return (np.asarray(points, np.float64) @ matrix[:3, :3].T + matrix[:3, 3]).astype(np.float32)
+
+
 def place_mesh(mesh: RenderMesh, matrix: np.ndarray) -> RenderMesh:
     """An object-space mesh placed in the world by ``matrix`` (4, 4) float64 (an instance, docs/pack-format.md):
     positions through the matrix, normals through its inverse transpose and tangents through it, both
     renormalised, all in float64 and rounded once to float32; a mirroring matrix (det < 0) reverses the
     winding and the tangents' handedness, as a world-space bake does."""
-    linear, offset = matrix[:3, :3], matrix[:3, 3]
+    linear = matrix[:3, :3]
     mirror = np.linalg.det(linear) < 0.0
 
     def unit(vectors: np.ndarray) -> np.ndarray:
         length = np.linalg.norm(vectors, axis=1, keepdims=True)
         return (vectors / np.where(length > 0.0, length, 1.0)).astype(np.float32)
 
-    positions = (np.asarray(mesh.positions, np.float64) @ linear.T + offset).astype(np.float32)
+    positions = placed_points(mesh.positions, matrix)
     normals = unit(np.asarray(mesh.normals, np.float64) @ np.linalg.inv(linear))  # (M^-T n)^T = n^T M^-1
     tangents = np.asarray(mesh.tangents, np.float64)
     if len(tangents):
@@ -203,10 +208,9 @@ def place_mesh(mesh: RenderMesh, matrix: np.ndarray) -> RenderMesh:
 def place_caster(caster: Caster, matrix: np.ndarray) -> Caster:
     """An object-space caster placed by ``matrix`` (4, 4) float64: positions as :func:`place_mesh` does
     them; a mirroring matrix reverses each triangle, (v0, a01, v1, a12, v2, a20) → (v0, a20, v2, a12, v1, a01)."""
-    linear, offset = matrix[:3, :3], matrix[:3, 3]
-    positions = (np.asarray(caster.positions, np.float64) @ linear.T + offset).astype(np.float32)
+    positions = placed_points(caster.positions, matrix)
     adjacency = caster.adjacency
-    if np.linalg.det(linear) < 0.0:
+    if np.linalg.det(matrix[:3, :3]) < 0.0:
         adjacency = np.ascontiguousarray(np.asarray(adjacency)[:, [0, 5, 4, 3, 2, 1]])
     return Caster(name=caster.name, positions=positions, adjacency=adjacency, center=caster.center,
                   open_edges=caster.open_edges, object=caster.object)

@@ -148,14 +148,14 @@ class GLObjects:
                     exclude: frozenset[int] = frozenset()) -> list:
         """``gpu_scene.caster_vaos(program, alpha_tested=..., exclude=...)``: one (GpuCaster, VertexArray) per
         caster, the arrays registered."""
-        vaos = gpu_scene.caster_vaos(program, alpha_tested=alpha_tested, exclude=exclude)
-        for _, vao in vaos:
-            self.own(vao)
-        return vaos
+        return self.own_arrays(gpu_scene.caster_vaos(program, alpha_tested=alpha_tested, exclude=exclude))
 
     def alpha_mesh_vaos(self, gpu_scene: GpuScene, program: moderngl.Program) -> list:
         """``gpu_scene.alpha_mesh_vaos(program)``: one (GpuMesh, VertexArray) per alpha-tested caster, registered."""
-        vaos = gpu_scene.alpha_mesh_vaos(program)
+        return self.own_arrays(gpu_scene.alpha_mesh_vaos(program))
+
+    def own_arrays(self, vaos: list) -> list:
+        """Register the vertex array of every (item, VertexArray) pair of ``vaos``; returns ``vaos``."""
         for _, vao in vaos:
             self.own(vao)
         return vaos

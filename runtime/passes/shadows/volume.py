@@ -133,8 +133,7 @@ class ShadowVolumePass(ShadowPass):
             if self.instanced and gpu_scene.caster_instances:
                 self.instanced_program = gl.program(VOLUME_VERTEX, VOLUME_FRAGMENT, "shadows/volume/volume.geom",
                                                     defines={"INSTANCED": 1})
-                self._instanced_vaos = [(g, gl.own(vao)) for g, vao in
-                                        gpu_scene.instanced_caster_vaos(self.instanced_program)]
+                self._instanced_vaos = gl.own_arrays(gpu_scene.instanced_caster_vaos(self.instanced_program))
                 covered = gpu_scene.instance_members(gpu_scene.caster_instances)
             self._vaos = gl.caster_vaos(gpu_scene, self.volume_program, exclude=covered)
             self._mask_vao = gl.fullscreen("shadows/volume/mask.frag")
