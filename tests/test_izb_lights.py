@@ -151,14 +151,11 @@ def test_izb_spot_matches_ray_tracing(ctx, name, cone):
     light = scene.lights[0]
     assert default_screen(light) == "spot"
     assert default_screen(_spot(scene, 80.0)) == "cube"
-    p = np.asarray(light.position)
     visibilities = {}
     for screen in ("spot", "cube"):
         out = render_izb(ctx, scene, screen=screen)
         pos = out["position"]
-        to_point = pos[..., :3] - p
-        cos = to_point @ np.asarray(light.normalized().direction) / np.linalg.norm(to_point, axis=-1)
-        in_cone = (pos[..., 3] > 0.5) & (cos > np.cos(np.radians(cone)))
+        in_cone = raytrace.inside_outer_cone(pos, light)
         compared = pos.copy()
         compared[..., 3] = in_cone
         r, rp = raytrace.hard_shadow_figures(compared, out["visibility"], scene.casters, light.position, out["bias"])
@@ -172,7 +169,7 @@ def test_izb_spot_matches_ray_tracing(ctx, name, cone):
         for figures in (r, rp):
             assert figures["mismatches_far_from_boundary"] == 0
             assert figures["mismatch_fraction"] <= 0.005
-        d = np.linalg.norm(to_point, axis=-1)
+        d = np.linalg.norm(pos[..., :3] - np.asarray(light.position), axis=-1)
         inside = (vis < 0.5) & in_cone
         assert np.allclose(out["mask"][..., 1][inside], (out["falloff"] / (out["falloff"] + d))[inside], atol=2e-3)
         visibilities[screen] = np.where(in_cone, vis, 1.0)

@@ -32,14 +32,6 @@ def demo(demo_pack):
         return load_scene(pack)
 
 
-def _inside_cone(light, points: np.ndarray) -> np.ndarray:
-    if not light.is_spot:
-        return np.ones(len(points), bool)
-    rays = points - np.asarray(light.position)
-    cos = rays @ np.asarray(light.direction) / np.maximum(np.linalg.norm(rays, axis=1), 1e-12)
-    return cos > np.cos(np.radians(light.outer_cone))
-
-
 def _disagreement(renderer, light, bias: float) -> tuple[float, int, float]:
     """(fraction of the counted pixels where the method and Embree disagree, counted pixels, the
     reference's shadowed fraction of them)."""
@@ -47,8 +39,7 @@ def _disagreement(renderer, light, bias: float) -> tuple[float, int, float]:
     visibility = renderer.aov(f"visibility:{light.name}").reshape(SIZE[1], SIZE[0])
     reference = raytrace.visibility(position, renderer.scene.casters, light.homogeneous(), eps=bias)
     covered = position[..., 3] > 0.5
-    counted = covered & ~raytrace.boundary(reference, covered)
-    counted[counted] = _inside_cone(light, position[counted][:, :3].astype(np.float64))
+    counted = raytrace.inside_outer_cone(position, light) & ~raytrace.boundary(reference, covered)
     wrong = counted & (np.abs(visibility - reference) > 0.5)
     total = max(int(counted.sum()), 1)
     return float(wrong.sum()) / total, int(counted.sum()), float((counted & (reference < 0.5)).sum()) / total

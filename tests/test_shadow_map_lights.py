@@ -172,13 +172,6 @@ def _spot(scene, outer, radius=0.0, method="map"):
                  outer_cone=outer, shadow=method).normalized()
 
 
-def _inside_cone(position, light):
-    d = position[..., :3] - np.asarray(light.position, np.float32)
-    d /= np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-12)
-    return (position[..., 3] > 0.5) & (d @ np.asarray(light.direction, np.float32)
-                                        > np.cos(np.radians(light.outer_cone)))
-
-
 @pytest.mark.parametrize("outer, projection", [(45.0, planar.PERSPECTIVE), (80.0, planar.CUBE)])
 def test_spot_map_against_ray_tracing(ctx, outer, projection):
     """A 45-degree spot through one perspective map, an 80-degree one through the cube: the point-light
@@ -187,7 +180,7 @@ def test_spot_map_against_ray_tracing(ctx, outer, projection):
     light = _spot(scene, outer)
     scene.lights = [light]
     out = _render(ctx, scene)
-    inside = _inside_cone(out["position"], light)
+    inside = raytrace.inside_outer_cone(out["position"], light)
     f, _ = _hard_figures(out, scene, light.position, inside)
     print(f"\n[spot {outer:.0f} deg, {out['projection']}] inside={inside.mean():.1%}: mismatches="
           f"{f['mismatches']} ({f['mismatch_fraction']:.3%}) far_from_boundary={f['mismatches_far_from_boundary']}")
@@ -209,7 +202,7 @@ def test_spot_pcss_against_monte_carlo_sphere(ctx):
     on_spot = _render(ctx, scene, "pcss", size=size)
     scene.lights = [sphere]
     on_cube = _render(ctx, scene, "pcss", size=size)
-    inside = _inside_cone(on_spot["position"], spot)
+    inside = raytrace.inside_outer_cone(on_spot["position"], spot)
     ref = raytrace.area_light_visibility(on_spot["position"], scene.casters, sphere.position, sphere.radius,
                                          samples=256, normal=on_spot["normal"])
     fs = raytrace.soft_errors(on_spot["visibility"], ref, inside)

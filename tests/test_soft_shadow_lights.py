@@ -200,9 +200,7 @@ def test_spot_shadows_as_its_sphere_inside_the_cone(ctx):
     np.testing.assert_array_equal(spot_out["visibility:lamp"], sphere_out["visibility:lamp"])
     ref = raytrace.area_light_visibility(spot_out["position"], scene.casters, lamp.position, lamp.radius,
                                          eps=spot_out["bias"], normal=spot_out["normal"])
-    p = spot_out["position"][..., :3].astype(np.float64) - np.asarray(lamp.position)
-    cos = (p @ np.asarray(spot.direction)) / np.linalg.norm(p, axis=-1)
-    inside = (spot_out["position"][..., 3] > 0.5) & (cos > math.cos(math.radians(spot.outer_cone)))
+    inside = raytrace.inside_outer_cone(spot_out["position"], spot)
     figures = raytrace.soft_errors(spot_out["visibility:lamp"], ref, inside)
     print(f"\nspot inside its cone: {figures}")
     assert figures["penumbra_pixels"] > 300

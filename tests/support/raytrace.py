@@ -45,6 +45,18 @@ def toward_light(light, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return to_light, np.linalg.norm(to_light, axis=1)
 
 
+def inside_outer_cone(position: np.ndarray, light) -> np.ndarray:
+    """(H, W) bool: the covered pixels of the ``position`` AOV (H, W, 4) that ``light`` (a
+    :class:`penumbra_core.records.Light`) can reach: for a spot those inside its outer cone (where its
+    visibility is defined), for every other light all of them. float64."""
+    covered = position[..., 3] > 0.5
+    if not light.is_spot:
+        return covered
+    rays = position[..., :3].astype(np.float64) - np.asarray(light.position, np.float64)
+    cos = rays @ np.asarray(light.normalized().direction) / np.maximum(np.linalg.norm(rays, axis=-1), 1e-12)
+    return covered & (cos > np.cos(np.radians(light.outer_cone)))
+
+
 def _rays(position: np.ndarray, light, eps: float):
     """Origins (N, 3), unit directions (N, 3), distances (N,) and pixel indices of covered pixels."""
     covered = position[..., 3] > 0.5
