@@ -15,6 +15,7 @@ GL rasterization does: NDC x = (2 (j + 0.5) / W) - 1, y = 1 - 2 (i + 0.5) / H.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -96,6 +97,15 @@ class Camera:
     def view_proj(self) -> np.ndarray:
         """(4, 4) float32 world -> clip."""
         return (self.proj.astype(np.float64) @ self.view.astype(np.float64)).astype(np.float32)
+
+    @cached_property
+    def view_planes(self) -> np.ndarray:
+        """(5, 4) float64 planes (a, b, c, d) of the view region, inside where a x + b y + c z + d >= 0:
+        the four side planes of the frustum (clip rows w ± x, w ± y) and the eye plane (w >= 0); computed
+        once per camera (the culling tests every caster of every pass against them, runtime/culling.py)."""
+        m = self.view_proj.astype(np.float64)
+        planes = np.stack([m[3] + m[0], m[3] - m[0], m[3] + m[1], m[3] - m[1], m[3]])
+        return planes / np.linalg.norm(planes[:, :3], axis=1, keepdims=True)
 
     def pixel_rays(self) -> np.ndarray:
         """(H, W, 3) float64 unit world directions through the pixel centres, top row first."""

@@ -65,14 +65,6 @@ def _corners(box: np.ndarray) -> np.ndarray:
                      for i in (0, 1) for j in (0, 1) for k in (0, 1)], np.float64)
 
 
-def view_planes(camera) -> np.ndarray:
-    """(5, 4) float64 planes (a, b, c, d) of the view region, inside where a x + b y + c z + d >= 0:
-    the four side planes of ``camera``'s frustum (clip rows w ± x, w ± y) and the eye plane (w >= 0)."""
-    m = camera.view_proj.astype(np.float64)
-    planes = np.stack([m[3] + m[0], m[3] - m[0], m[3] + m[1], m[3] - m[1], m[3]])
-    return planes / np.linalg.norm(planes[:, :3], axis=1, keepdims=True)
-
-
 def _outside(planes: np.ndarray, points: np.ndarray, directions: np.ndarray | None) -> bool:
     """Whether one of ``planes`` has every point (N, 3) strictly outside and no direction (M, 3) pointing in."""
     point_side = points @ planes[:, :3].T + planes[:, 3]
@@ -84,10 +76,10 @@ def _outside(planes: np.ndarray, points: np.ndarray, directions: np.ndarray | No
 
 def box_in_view(box: np.ndarray | None, camera) -> bool:
     """Whether the (2, 3) world box may be seen by ``camera`` (False only when it is wholly outside one
-    plane of :func:`view_planes`); None (empty) -> False."""
+    plane of ``camera.view_planes``); None (empty) -> False."""
     if box is None:
         return False
-    return not _outside(view_planes(camera), _corners(box), None)
+    return not _outside(camera.view_planes, _corners(box), None)
 
 
 def widening(light, box: np.ndarray, metres: float = 0.0, radians: float = 0.0) -> float:
@@ -130,7 +122,7 @@ def caster_reaches_view(box: np.ndarray | None, light, camera, *, metres: float 
             if float(np.linalg.norm(nearest - position)) > light_range + 2.0 * float(light.radius) + e:
                 return False
         directions = corners - position
-    return not _outside(view_planes(camera), corners, directions)
+    return not _outside(camera.view_planes, corners, directions)
 
 
 def range_scissor(light, camera) -> tuple[int, int, int, int] | None:
