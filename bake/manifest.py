@@ -174,11 +174,15 @@ class _Reader:
             raise self.error(key, "must be an array of tables ([[" + key + "]])")
         return value
 
-    def path(self, key: str, root: Path, suffixes: tuple[str, ...], *, required: bool = False) -> Path | None:
-        """A file inside ``root``: refuses absolute paths, escapes via '..' or symlinks, and missing files."""
+    def path(self, key: str, root: Path, suffixes: tuple[str, ...], *, required: bool = False,
+             found: dict[str, Path] | None = None) -> Path | None:
+        """A file inside ``root``: refuses absolute paths, escapes via '..' or symlinks, and missing files.
+        ``found``: value → path of the values already checked (objects naming one mesh resolve it once)."""
         value = self.string(key, required=required)
         if value is None:
             return None
+        if found is not None and value in found:
+            return found[value]
         relative = Path(value)
         if relative.is_absolute():
             raise self.error(key, f"must be relative to the source folder, got {value!r}")
@@ -189,6 +193,8 @@ class _Reader:
             raise self.error(key, f"{value!r}: unsupported file type; expected one of {', '.join(suffixes)}")
         if not resolved.is_file():
             raise self.error(key, f"{value!r}: no such file")
+        if found is not None:
+            found[value] = resolved
         return resolved
 
     def finish(self) -> None:
@@ -389,6 +395,7 @@ def _materials(top: _Reader, root: Path) -> dict[str, MaterialSpec]:
 def _objects(top: _Reader, root: Path, materials: dict[str, MaterialSpec]) -> tuple[ObjectSpec, ...]:
     objects = []
     names: set[str] = set()
+    meshes: dict[str, Path] = {}  # the mesh paths checked so far
     for index, table in enumerate(top.array_of_tables("objects")):
         obj = top.child(f"objects[{index}]", table)
         name = _unique_name(obj, names, "object")
@@ -402,7 +409,7 @@ def _objects(top: _Reader, root: Path, materials: dict[str, MaterialSpec]) -> tu
             caster = _caster(obj.child("caster", caster_table))
         objects.append(ObjectSpec(
             name=name,
-            mesh=obj.path("mesh", root, MESH_SUFFIXES, required=True),
+            mesh=obj.path("mesh", root, MESH_SUFFIXES, required=True, found=meshes),
             material=material,
             position=obj.rule("position", schema.OBJECT.fields["position"], (0.0, 0.0, 0.0)),
             rotation=obj.rule("rotation", schema.OBJECT.fields["rotation"], (0.0, 0.0, 0.0)),

@@ -17,10 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from bake import render_mesh, steps
+from bake import steps
 from bake.cache import StepCache, StepResult, file_digest, step_key
 from bake.manifest import STUDIO_MAP, SUN_LIGHT_NAME, Manifest, load_manifest
 from bake.pack_writer import PackBuilder, write_pack_atomic
+from bake.placed_bounds import PlacedBounds
 from penumbra_core.errors import PenumbraError
 from penumbra_core.pack import PackError, open_pack
 from penumbra_core.records import Light
@@ -30,12 +31,13 @@ from penumbra_core.records import Light
 #: DracoPy and meshoptimizer decode compressed glTF geometry (bake/gltf.py).
 TOOL_DISTRIBUTIONS = ("penumbra", "numpy", "numba", "trimesh", "fast-simplification", "openimageio",
                       "DracoPy", "meshoptimizer")
-PACK_LAYOUT_VERSION = 7  # bump when the assembly below changes the bytes it writes (2: scene.render;
+PACK_LAYOUT_VERSION = 8  # bump when the assembly below changes the bytes it writes (2: scene.render;
 #                          3: env/diffuse/<k> sections and the environment record's diffuse_roughness;
 #                          4: the environment record's sun, and the sun light it makes;
 #                          5: materials' wrap, from glTF samplers;
 #                          6: materials' emission and occlusion, imported from glTF and MTL;
-#                          7: instances: shared object-space mesh and caster sections, records' transform)
+#                          7: instances: shared object-space mesh and caster sections, records' transform;
+#                          8: instances' records hold only their own fields, their mesh's and caster's in scene.shared)
 
 
 def tool_versions() -> dict[str, str]:
@@ -113,6 +115,18 @@ def _source_key(manifest: Manifest, digests: dict[str, str], obj) -> dict:
     return key
 
 
+def _source_keys(manifest: Manifest, digests: dict[str, str]) -> dict[str, dict]:
+    """Object name → :func:`_source_key`, made once per distinct source (file and part)."""
+    made: dict[tuple, dict] = {}  # (mesh path, part) → its key: objects of one source share the dict
+    keys = {}
+    for obj in manifest.objects:
+        source = (obj.mesh, obj.part)
+        if source not in made:
+            made[source] = _source_key(manifest, digests, obj)
+        keys[obj.name] = made[source]
+    return keys
+
+
 def _caster_settings(obj) -> dict:
     return {"lod": obj.caster.lod_fraction, "lod_triangles": obj.caster.lod_triangles}
 
@@ -130,23 +144,55 @@ class _Instance:
     shared: bool
 
 
-def instance_groups(manifest: Manifest, digests: dict[str, str], *, instances: bool = True) -> dict[str, _Instance]:
+@dataclass(frozen=True)
+class InstancePlan:
+    """What the plan and the assembly read of a scene's instances, worked out once per bake.
+
+    ``groups``: object name → :class:`_Instance` (:func:`instance_groups`); ``matrices``: object name →
+    (4, 4) float64 object-to-world matrix (:func:`object_matrix`); ``sources``: object name →
+    :func:`_source_key`."""
+
+    groups: dict[str, _Instance]
+    matrices: dict[str, np.ndarray]
+    sources: dict[str, dict]
+
+
+def plan_instances(manifest: Manifest, digests: dict[str, str], *, instances: bool = True) -> InstancePlan:
+    """The :class:`InstancePlan` of ``manifest``; ``instances=False``: no object shares its steps."""
+    matrices = {obj.name: object_matrix(obj) for obj in manifest.objects}
+    sources = _source_keys(manifest, digests)
+    return InstancePlan(groups=instance_groups(manifest, digests, instances=instances, matrices=matrices,
+                                               sources=sources), matrices=matrices, sources=sources)
+
+
+def instance_groups(manifest: Manifest, digests: dict[str, str], *, instances: bool = True,
+                    matrices: dict[str, np.ndarray] | None = None,
+                    sources: dict[str, dict] | None = None) -> dict[str, _Instance]:
     """Object name → :class:`_Instance`. Objects are instances of one mesh when they read the same source
     (file digest, and part of it) and their matrix keeps orientation (det > 0); two or more of them share the
-    render-mesh step, and those with the same LOD settings the caster step. ``instances=False``: none shared."""
+    render-mesh step, and those with the same LOD settings the caster step. ``instances=False``: none shared.
+    ``matrices`` and ``sources`` (object name → matrix, :func:`_source_key`) are made here when not given."""
     by_mesh: dict[str, list] = {}
-    for obj in manifest.objects:
-        if instances and np.linalg.det(object_matrix(obj)[:3, :3]) > 0.0:
-            by_mesh.setdefault(step_key("instance", 1, **_source_key(manifest, digests, obj)), []).append(obj)
+    if instances:
+        sources = sources if sources is not None else _source_keys(manifest, digests)
+        keys: dict[int, str] = {}  # id of a source key → its step key, hashed once per shared dict
+        for obj in manifest.objects:
+            matrix = matrices[obj.name] if matrices is not None else object_matrix(obj)
+            if np.linalg.det(matrix[:3, :3]) > 0.0:
+                source = sources[obj.name]
+                if id(source) not in keys:
+                    keys[id(source)] = step_key("instance", 1, **source)
+                by_mesh.setdefault(keys[id(source)], []).append(obj)
     groups: dict[str, _Instance] = {}
     for members in by_mesh.values():
         if len(members) < 2:
             continue
-        casters: dict[str, str] = {}
+        casters: dict[tuple, str] = {}
         for obj in members:
             caster = None
             if obj.caster is not None:
-                caster = casters.setdefault(step_key("instance", 1, **_caster_settings(obj)), obj.name)
+                settings = _caster_settings(obj)
+                caster = casters.setdefault((settings["lod"], settings["lod_triangles"]), obj.name)
             groups[obj.name] = _Instance(mesh=members[0].name, caster=caster, shared=True)
     for obj in manifest.objects:
         groups.setdefault(obj.name, _Instance(mesh=obj.name, caster=None if obj.caster is None else obj.name,
@@ -160,27 +206,32 @@ def _object_space(obj):
     return replace(obj, matrix=IDENTITY16, caster=caster)
 
 
-def _plan(manifest: Manifest, digests: dict[str, str], *, instances: bool = True) -> list[_Job]:
+def _plan(manifest: Manifest, digests: dict[str, str], *, instances: bool = True,
+          layout: InstancePlan | None = None) -> list[_Job]:
+    """The steps of ``manifest``, each once; ``layout``: its :func:`plan_instances` (made here when None)."""
     jobs: dict[str, _Job] = {}
 
     def add(job: _Job) -> None:
         jobs.setdefault(job.key, job)
 
-    groups = instance_groups(manifest, digests, instances=instances)
+    layout = layout if layout is not None else plan_instances(manifest, digests, instances=instances)
+    planned: set[tuple[str, str]] = set()  # the shared steps added: ("render_mesh" | "caster", group)
     for index, obj in enumerate(manifest.objects):
-        group = groups[obj.name]
-        source = _source_key(manifest, digests, obj)
-        label = _object_label(manifest, index, "mesh")
-        if group.shared:  # object space: no matrix, no name in the key
-            space = _object_space(obj)
-            add(_Job("render_mesh", f"render mesh {group.mesh}",
-                     step_key("render_mesh", steps.RENDER_MESH_VERSION, space="object", **source),
-                     steps.bake_render_mesh, (space, label)))
-            if obj.caster is not None:
+        group = layout.groups[obj.name]
+        source = layout.sources[obj.name]
+        if group.shared:  # object space: no matrix, no name in the key; the first member plans the group's
+            if ("render_mesh", group.mesh) not in planned:
+                planned.add(("render_mesh", group.mesh))
+                add(_Job("render_mesh", f"render mesh {group.mesh}",
+                         step_key("render_mesh", steps.RENDER_MESH_VERSION, space="object", **source),
+                         steps.bake_render_mesh, (_object_space(obj), _object_label(manifest, index, "mesh"))))
+            if obj.caster is not None and ("caster", group.caster) not in planned:
+                planned.add(("caster", group.caster))
                 add(_Job("caster", f"caster {group.caster}",
                          step_key("caster", steps.CASTER_VERSION, space="object", **source, **_caster_settings(obj)),
-                         steps.bake_caster, (space, label)))
+                         steps.bake_caster, (_object_space(obj), _object_label(manifest, index, "mesh"))))
             continue
+        label = _object_label(manifest, index, "mesh")
         transform = {"position": obj.position, "rotation": obj.rotation, "scale": obj.scale}
         if obj.part is not None:  # an imported object: which part of the file, its matrix, its other files
             transform = {"matrix": obj.matrix, "part": obj.part.key(), "inputs": source["inputs"]}
@@ -320,22 +371,52 @@ def _summary(result: StepResult) -> str:
     return f"{record.get('width')}×{record.get('height')}"
 
 
-def _instance_center(obj, matrix: np.ndarray, positions: np.ndarray) -> dict:
-    """An instance's shadow center (world): the manifest's, or the centre of the world bounds of its
-    full caster's vertices (``positions`` (V, 3) float32 object space), as a non-instanced bake finds it."""
-    if obj.caster.center is not None:
-        return {"center": [float(c) for c in np.asarray(obj.caster.center, np.float32)], "center_mode": "manual"}
-    world = render_mesh.transform_points(matrix, np.asarray(positions, np.float64)).astype(np.float32)
-    center = (world.min(axis=0).astype(np.float64) + world.max(axis=0)) * 0.5
-    return {"center": [float(c) for c in center.astype(np.float32)], "center_mode": "auto"}
+def instance_centers(manifest: Manifest, layout: InstancePlan, casters: dict[str, StepResult]) -> dict[str, dict]:
+    """Object name → ``{"center", "center_mode"}`` of every instance with a caster (world, float32 values):
+    the manifest's ``center``, or the centre of the world bounds of its placed full caster, as a non-instanced
+    bake finds it (:class:`bake.placed_bounds.PlacedBounds`: the bounds of placing every vertex, bit for bit,
+    from the few that can be extreme). ``casters``: caster group → its object-space step result."""
+    centers: dict[str, dict] = {}
+    automatic: dict[str, list[str]] = {}  # caster group → its instances with an automatic center
+    for obj in manifest.objects:
+        group = layout.groups[obj.name]
+        if not group.shared or obj.caster is None:
+            continue
+        if obj.caster.center is not None:
+            centers[obj.name] = {"center": np.asarray(obj.caster.center, np.float32).tolist(), "center_mode": "manual"}
+        else:
+            automatic.setdefault(group.caster, []).append(obj.name)
+    for caster, names in automatic.items():
+        bounds = PlacedBounds(casters[caster].arrays["full_positions"]).bounds(
+            np.stack([layout.matrices[name] for name in names]))
+        middle = ((bounds[:, 0].astype(np.float64) + bounds[:, 1]) * 0.5).astype(np.float32)
+        for name, center in zip(names, middle.tolist()):
+            centers[name] = {"center": center, "center_mode": "auto"}
+    return centers
+
+
+def _mesh_record(manifest: Manifest, obj, render: StepResult) -> dict:
+    """What a pack records of the mesh an object's render-mesh step made: its source file (and part), its size."""
+    record = {"source": manifest.relative(obj.mesh), "triangles": render.record["triangles"],
+              "vertices": render.record["vertices"]}
+    if obj.part is not None:
+        record["part"] = obj.part.where
+    return record
+
+
+#: The keys of a caster step's record that describe its geometry (shared by its instances, scene.shared).
+_GEOMETRY_KEYS = ("full", "lod", "lod_target", "hausdorff")
 
 
 def assemble(manifest: Manifest, digests: dict[str, str], jobs: list[_Job],
-             results: dict[str, StepResult], build_key: str, *, instances: bool = True) -> bytes:
+             results: dict[str, StepResult], build_key: str, *, instances: bool = True,
+             layout: InstancePlan | None = None) -> bytes:
     """The pack bytes: sections in manifest order, JSON with sorted keys; no times, no absolute paths.
 
-    Instances (:func:`instance_groups`) share one copy of their mesh and caster sections; each keeps its
-    object and caster record, with its ``transform`` and world shadow center (docs/pack-format.md)."""
+    Instances (:func:`instance_groups`; ``layout``: the bake's :func:`plan_instances`, made here when None)
+    share one copy of their mesh and caster sections and one record of each (``scene.shared``); each keeps
+    an object record (name, material, mesh, ``transform``) and a caster record (name, object, geometry,
+    its world shadow center) of its own (docs/pack-format.md, "Instances")."""
     builder = PackBuilder()
     by_label = {job.label: results[job.key] for job in jobs}
     scene_objects, scene_casters, centers = [], [], []
@@ -345,7 +426,12 @@ def assemble(manifest: Manifest, digests: dict[str, str], jobs: list[_Job],
             name = f"texture/{material.name}/{slot}"
             builder.add_array(name, by_label[f"texture {material.name}/{slot}"].arrays["pixels"])
             texture_keys[(material.name, slot)] = name
-    groups = instance_groups(manifest, digests, instances=instances)
+    layout = layout if layout is not None else plan_instances(manifest, digests, instances=instances)
+    groups = layout.groups
+    shared_casters = {group.caster: by_label[f"caster {group.caster}"] for group in groups.values()
+                      if group.shared and group.caster is not None}
+    instance_center = instance_centers(manifest, layout, shared_casters)
+    shared: dict[str, dict] = {"meshes": {}, "casters": {}}  # the records instances share, by prefix / geometry
     stored: set[str] = set()  # section prefixes written (an instanced mesh or caster is stored once)
     for obj in manifest.objects:
         group = groups[obj.name]
@@ -356,25 +442,21 @@ def assemble(manifest: Manifest, digests: dict[str, str], jobs: list[_Job],
             for attribute in ("positions", "normals", "tangents", "uvs"):
                 builder.add_array(f"{prefix}/{attribute}", render.arrays[attribute])
             builder.add_array(f"{prefix}/indices", render.arrays["indices"], kind="index", ref=f"{prefix}/positions")
-        entry = {
-            "name": obj.name, "material": obj.material, "mesh": prefix,
-            "source": manifest.relative(obj.mesh),
-            "position": list(obj.position), "rotation": list(obj.rotation), "scale": list(obj.scale),
-            "triangles": render.record["triangles"], "vertices": render.record["vertices"],
-        }
-        if obj.part is not None:  # imported: the part of the file and its world matrix replace the TRS
-            entry = {key: value for key, value in entry.items() if key not in ("position", "rotation", "scale")}
-            entry["part"] = obj.part.where
-            if obj.matrix is not None:
+        if group.shared:  # the mesh is in object space: the runtime applies the matrix (row-major, float64 as JSON)
+            if prefix not in shared["meshes"]:
+                shared["meshes"][prefix] = _mesh_record(manifest, obj, render)
+            entry = {"name": obj.name, "material": obj.material, "mesh": prefix,
+                     "transform": layout.matrices[obj.name].reshape(-1).tolist()}
+        else:
+            entry = {"name": obj.name, "material": obj.material, "mesh": prefix, **_mesh_record(manifest, obj, render)}
+            if obj.part is None:
+                entry.update(position=list(obj.position), rotation=list(obj.rotation), scale=list(obj.scale))
+            elif obj.matrix is not None:  # imported: the part of the file and its world matrix replace the TRS
                 entry["matrix"] = list(obj.matrix)
-        matrix = object_matrix(obj)
-        if group.shared:  # the mesh is in object space: the runtime applies this (row-major, float64 as JSON)
-            entry["transform"] = [float(v) for v in matrix.reshape(-1)]
         scene_objects.append(entry)
         if obj.caster is None:
             continue
         caster = by_label[f"caster {group.caster}"]
-        record = dict(caster.record)
         for group_name, stem in (("caster", ""), ("caster_full", "full_")):
             name = f"{group_name}/{group.caster}"
             if name not in stored:
@@ -382,9 +464,12 @@ def assemble(manifest: Manifest, digests: dict[str, str], jobs: list[_Job],
                 builder.add_array(f"{name}/positions", caster.arrays[f"{stem}positions"])
                 builder.add_array(f"{name}/adjacency", caster.arrays[f"{stem}adjacency"],
                                   kind="index", ref=f"{name}/positions")
-        if group.shared:
-            record.update(geometry=group.caster, transform=entry["transform"],
-                          **_instance_center(obj, matrix, caster.arrays["full_positions"]))
+        if group.shared:  # its geometry's report once, in scene.shared; its own center here
+            if group.caster not in shared["casters"]:
+                shared["casters"][group.caster] = {key: caster.record[key] for key in _GEOMETRY_KEYS}
+            record = {"geometry": group.caster, **instance_center[obj.name]}
+        else:
+            record = dict(caster.record)
         centers.append(record["center"])
         scene_casters.append({"name": obj.name, "object": obj.name, **record})
     builder.add_array("shadow_centers", np.asarray(centers, dtype=np.float32).reshape(-1, 3))
@@ -432,6 +517,8 @@ def assemble(manifest: Manifest, digests: dict[str, str], jobs: list[_Job],
         "environment": environment,
         "render": manifest.render.record(),
     }
+    if shared["meshes"]:  # only a scene with instances has the key (docs/pack-format.md, "Instances")
+        scene["shared"] = shared
     builder.add_json("scene", scene)
     builder.add_json("metadata", {
         "format": "penumbra-pack",
@@ -506,7 +593,8 @@ def bake(source: str | Path = "assets_src", out: str | Path = "assets_built", *,
         progress.say(f"info: {note}")
     out = Path(out)
     digests = input_digests(manifest)
-    jobs_list = _plan(manifest, digests, instances=instances)
+    layout = plan_instances(manifest, digests, instances=instances)
+    jobs_list = _plan(manifest, digests, layout=layout)
     build_key = pack_build_key(manifest, digests, jobs_list)
     pack_path = out / (f"{manifest.name}-{build_key[:16]}.pack" if addressed else f"{manifest.name}.pack")
     report = BakeReport(pack=pack_path, up_to_date=False, notes=list(manifest.notes))
@@ -526,7 +614,7 @@ def bake(source: str | Path = "assets_src", out: str | Path = "assets_built", *,
             report.warnings.append(warning)
             progress.say(f"warning: {warning}")
     assembly_start = time.perf_counter()
-    data = assemble(manifest, digests, jobs_list, results, build_key, instances=instances)
+    data = assemble(manifest, digests, jobs_list, results, build_key, layout=layout)
     write_pack_atomic(pack_path, data)
     report.timings["assemble"] = time.perf_counter() - assembly_start
     report.seconds = time.perf_counter() - started

@@ -491,36 +491,70 @@ class _Transform(Rule):
 
 TRANSFORM = _Transform()
 
+#: What an object records of its mesh; an instance's are its shared mesh's, in ``shared.meshes`` (SHARED).
+MESH_FIELDS = {
+    "source": Text(),
+    "triangles": _COUNT,
+    "vertices": _COUNT,
+    # an imported object (bake/scene_import.py): the part of the source file
+    "part": Text(),
+}
+
 OBJECT = Record({
     "name": NAME,
     "material": Text(),
     "mesh": Text(),
-    "source": Text(),
+    **MESH_FIELDS,
     "position": POSITION,
     "rotation": Vec3(),
     "scale": SCALE,
-    "triangles": _COUNT,
-    "vertices": _COUNT,
-    # an imported object (bake/scene_import.py): the part of the source file, its world matrix (row-major)
-    "part": Text(),
+    # an imported object: its world matrix (row-major)
     "matrix": ListOf(Number(-MAX_SCALAR), 16),
     # an instance (docs/pack-format.md, "Instances"): the mesh is in object space, shared; this places it
     "transform": TRANSFORM,
 }, required=("name", "material", "mesh"))
+
+#: What a caster records of its geometry (statistics, LOD target); an instance's are in ``shared.casters``.
+CASTER_FIELDS = {
+    "full": Table(_COUNT),
+    "lod": Table(_COUNT),
+    "lod_target": Record({"fraction": Optional(LOD_FRACTION), "triangles": Optional(LOD_TRIANGLES)}),
+    "hausdorff": Table(_STATISTIC),
+}
 
 CASTER = Record({
     "name": NAME,
     "object": NAME,
     "center": POSITION,
     "center_mode": Text(("auto", "manual")),
-    "full": Table(_COUNT),
-    "lod": Table(_COUNT),
-    "lod_target": Record({"fraction": Optional(LOD_FRACTION), "triangles": Optional(LOD_TRIANGLES)}),
-    "hausdorff": Table(_STATISTIC),
-    # an instance: the shared (object-space) sections caster/<geometry>, caster_full/<geometry>, and its matrix
+    **CASTER_FIELDS,
+    # an instance: the shared (object-space) sections caster/<geometry>, caster_full/<geometry>, placed by the
+    # ``transform`` of its ``object``
     "geometry": NAME,
-    "transform": TRANSFORM,
 }, required=("name", "center"))
+
+#: ``scene.shared`` (a scene with instances): the records its instances share, once each. ``meshes``: section
+#: prefix (``mesh/<first>``) → the mesh's MESH_FIELDS; ``casters``: geometry name → its CASTER_FIELDS.
+SHARED = Record({
+    "meshes": Table(Record(MESH_FIELDS)),
+    "casters": Table(Record(CASTER_FIELDS)),
+}, required=("meshes", "casters"))
+
+
+def object_report(record: dict, obj: dict) -> dict:
+    """``obj`` (an item of ``record["objects"]``) with its mesh's fields: an instance's from ``shared.meshes``."""
+    if "transform" not in obj:
+        return obj
+    return {**record.get("shared", {}).get("meshes", {}).get(obj["mesh"], {}), **obj}
+
+
+def caster_report(record: dict, caster: dict) -> dict:
+    """``caster`` (an item of ``record["casters"]``) with its geometry's fields: an instance's from
+    ``shared.casters``."""
+    if "geometry" not in caster:
+        return caster
+    return {**record.get("shared", {}).get("casters", {}).get(caster["geometry"], {}), **caster}
+
 
 ENVIRONMENT = Record({
     "map": Text(),
@@ -555,6 +589,7 @@ SCENE = Record({
     "views": Records(VIEW, "view"),
     "environment": Optional(ENVIRONMENT),
     "render": RENDER,
+    "shared": SHARED,
 }, required=("materials", "objects", "casters", "lights", "views"))
 
 
@@ -572,10 +607,22 @@ def check_scene_record(record: object) -> None:
         if obj["material"] not in record["materials"]:
             known = ", ".join(sorted(record["materials"])) or "none defined"
             raise SchemaError(f"objects[{index}].material", f"unknown material {show(obj['material'])} (known: {known})")
-    objects = {obj["name"] for obj in record["objects"]}
+    shared = record.get("shared", {"meshes": {}, "casters": {}})
+    for index, obj in enumerate(record["objects"]):
+        if "transform" in obj and obj["mesh"] not in shared["meshes"]:
+            raise SchemaError(f"objects[{index}].mesh", f"an instance's mesh {show(obj['mesh'])} has no record "
+                                                       "in shared.meshes")
+    objects = {obj["name"]: obj for obj in record["objects"]}
     for index, caster in enumerate(record["casters"]):
         if "object" in caster and caster["object"] not in objects:
             raise SchemaError(f"casters[{index}].object", f"no object named {show(caster['object'])}")
+        if "geometry" in caster:
+            if "transform" not in objects.get(caster.get("object"), {}):
+                raise SchemaError(f"casters[{index}].geometry", "an instance's caster must name its object, "
+                                                               "an instance (with a transform)")
+            if caster["geometry"] not in shared["casters"]:
+                raise SchemaError(f"casters[{index}].geometry", f"{show(caster['geometry'])} has no record in "
+                                                               "shared.casters")
 
 
 # ----------------------------------------------------------------------------- the pack's arrays
@@ -656,6 +703,7 @@ def validate_scene_pack(pack) -> dict:
                 if key in obj and obj[key] != actual:
                     raise SchemaError(f"objects[{index}].{key}", f"is {obj[key]}, but the mesh has {actual}")
             continue
+        claims = object_report(record, obj)  # an instance's: its shared mesh's, checked here once
         positions = arrays.section(where, f"{prefix}/positions", "<f4", (None, 3))
         count = len(positions)
         normals = arrays.section(where, f"{prefix}/normals", "<f4", (count, 3))
@@ -664,28 +712,33 @@ def validate_scene_pack(pack) -> dict:
         indices = arrays.section(where, f"{prefix}/indices", "<u4", (None, 3), kind="index",
                                  ref=f"{prefix}/positions")
         for key, actual in (("vertices", count), ("triangles", len(indices))):
-            if key in obj and obj[key] != actual:
-                raise SchemaError(f"objects[{index}].{key}", f"is {obj[key]}, but the mesh has {actual}")
+            if key in claims and claims[key] != actual:
+                field_path = f"objects[{index}].{key}" if key in obj else f"{key_path('shared.meshes', prefix)}.{key}"
+                raise SchemaError(field_path, f"is {claims[key]}, but the mesh has {actual}")
         checked[prefix] = (count, len(indices))
         arrays.values(where, f"{prefix}/positions", positions, -MAX_COORDINATE, MAX_COORDINATE)
         arrays.values(where, f"{prefix}/normals", normals, -UNIT_SLACK, UNIT_SLACK)
         arrays.values(where, f"{prefix}/tangents", tangents, -UNIT_SLACK, UNIT_SLACK)
         arrays.values(where, f"{prefix}/uvs", uvs, -MAX_COORDINATE, MAX_COORDINATE)
     for index, caster in enumerate(record["casters"]):
+        geometry = caster.get("geometry", caster["name"])
         for group, stats in (("caster", "lod"), ("caster_full", "full")):
-            where, prefix = f"casters[{index}]", f"{group}/{caster.get('geometry', caster['name'])}"
+            where, prefix = f"casters[{index}]", f"{group}/{geometry}"
             if prefix in checked:
-                sizes = checked[prefix]
+                sizes, claims = checked[prefix], caster.get(stats, {})  # a shared geometry's claims: checked once
             else:
                 positions = arrays.section(where, f"{prefix}/positions", "<f4", (None, 3))
                 adjacency = arrays.section(where, f"{prefix}/adjacency", "<u4", (None, 6), kind="index",
                                            ref=f"{prefix}/positions")
                 arrays.values(where, f"{prefix}/positions", positions, -MAX_COORDINATE, MAX_COORDINATE)
                 sizes = checked[prefix] = (len(positions), len(adjacency))
+                claims = caster_report(record, caster).get(stats, {})
             for key, actual in zip(("vertices", "triangles"), sizes):
-                claimed = caster.get(stats, {}).get(key)
+                claimed = claims.get(key)
                 if claimed is not None and claimed != actual:
-                    raise SchemaError(f"{where}.{stats}.{key}", f"is {claimed}, but {prefix} has {actual}")
+                    field_path = (f"{where}.{stats}.{key}" if stats in caster
+                                  else f"{key_path('shared.casters', geometry)}.{stats}.{key}")
+                    raise SchemaError(field_path, f"is {claimed}, but {prefix} has {actual}")
     if "shadow_centers" in pack.sections:
         centers = arrays.section("casters", "shadow_centers", "<f4", (len(record["casters"]), 3))
         arrays.values("casters", "shadow_centers", centers, -MAX_COORDINATE, MAX_COORDINATE)

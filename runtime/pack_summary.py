@@ -7,9 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
+from penumbra_core.schema import caster_report, object_report
 from runtime.errors import PenumbraError
 from runtime.pack import FORMAT_VERSION, Pack
-from runtime.scene import validated_scene_record
+from runtime.scene import Caster, instance_matrix, place_caster, validated_scene_record
 
 
 def summarize(pack: Pack) -> dict:
@@ -18,6 +19,7 @@ def summarize(pack: Pack) -> dict:
     total = pack.path.stat().st_size
     casters = []
     for entry in scene.get("casters", []):
+        entry = caster_report(scene, entry)  # an instance's statistics are its shared geometry's
         casters.append({
             "name": entry["name"],
             "triangles_full": entry["full"]["triangles"],
@@ -44,7 +46,7 @@ def summarize(pack: Pack) -> dict:
         "scene": scene.get("name"),
         "sections": [{"name": info.name, "kind": info.kind, "dtype": info.dtype.str,
                       "shape": list(info.shape), "bytes": info.length} for info in pack.sections.values()],
-        "objects": [{"name": o["name"], "triangles": o["triangles"], "material": o["material"]}
+        "objects": [{"name": o["name"], "triangles": object_report(scene, o)["triangles"], "material": o["material"]}
                     for o in scene.get("objects", [])],
         "casters": casters,
         "instances": [{"mesh": mesh, "objects": names} for mesh, names in instances.items()],
@@ -120,8 +122,8 @@ def write_ply(path: Path, positions: np.ndarray, triangles: np.ndarray) -> None:
 
 
 def export(pack: Pack, folder: Path) -> list[Path]:
-    """Write each LOD caster as ``<name>.ply`` (world space) and ``<name>_adjacency.npy``
-    (uint32, T×6), plus ``shadow_centers.json``. Returns the files written."""
+    """Write each LOD caster as ``<name>.ply`` (world space; an instance's placed by its transform) and
+    ``<name>_adjacency.npy`` (uint32, T×6), plus ``shadow_centers.json``. Returns the files written."""
     scene = validated_scene_record(pack)
     try:
         folder.mkdir(parents=True, exist_ok=True)
@@ -129,10 +131,16 @@ def export(pack: Pack, folder: Path) -> list[Path]:
         raise PenumbraError(f"{folder}: cannot create export folder: {exc.strerror}") from exc
     written = []
     centers = {}
+    transforms = {o["name"]: o["transform"] for o in scene.get("objects", []) if "transform" in o}
     for entry in scene.get("casters", []):
         name = entry["name"]
-        positions = pack.array(f"caster/{name}/positions")
-        adjacency = pack.array(f"caster/{name}/adjacency")
+        geometry = entry.get("geometry", name)
+        positions = pack.array(f"caster/{geometry}/positions")
+        adjacency = pack.array(f"caster/{geometry}/adjacency")
+        if "geometry" in entry:  # an instance: its shared object-space caster, placed as the runtime places it
+            placed = place_caster(Caster(name, positions, adjacency, center=np.asarray(entry["center"], np.float32)),
+                                  instance_matrix(transforms[entry["object"]]))
+            positions, adjacency = placed.positions, placed.adjacency
         ply = folder / f"{name}.ply"
         write_ply(ply, positions, adjacency[:, 0::2])
         npy = folder / f"{name}_adjacency.npy"

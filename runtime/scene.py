@@ -245,12 +245,13 @@ def load_scene(pack) -> Scene:
                 entry[1].append(matrix)
                 entry[2].append(member)
 
+        matrices: dict[str, np.ndarray] = {}  # instance name → its transform (its caster is placed by it too)
         for obj in record["objects"]:
             mesh = RenderMesh(name=obj["name"], material=obj["material"],
                               **{attr: array(f"{obj['mesh']}/{attr}")
                                  for attr in ("positions", "normals", "tangents", "uvs", "indices")})
             if "transform" in obj:
-                matrix = instance_matrix(obj["transform"])
+                matrix = matrices[obj["name"]] = instance_matrix(obj["transform"])
                 share(("mesh", obj["mesh"]), dataclasses.replace(mesh, name=obj["mesh"]), matrix, len(meshes))
                 mesh = place_mesh(mesh, matrix)
             meshes.append(mesh)
@@ -265,8 +266,8 @@ def load_scene(pack) -> Scene:
                 caster = Caster(name=entry["name"], positions=array(f"{group}/{geometry}/positions"),
                                 adjacency=adjacency, center=np.asarray(entry["center"], dtype=np.float32),
                                 open_edges=open_slots[f"{group}/{geometry}"], object=entry.get("object"))
-                if "transform" in entry:
-                    matrix = instance_matrix(entry["transform"])
+                if "geometry" in entry:  # an instance's: object space, placed by its object's transform
+                    matrix = matrices[entry["object"]]
                     share((group, geometry), dataclasses.replace(caster, name=geometry), matrix, len(target))
                     caster = place_caster(caster, matrix)
                 target.append(caster)
