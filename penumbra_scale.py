@@ -8,15 +8,17 @@ same while their triangles grow with N), optionally 4N more copies *behind* the
 camera (whose shadows fall away from the view), and L sphere lights of small
 radius above the square (the total intensity is split between them). The
 manifest and the mesh go into a temporary folder and are baked through the
-normal bake (:func:`bake.pipeline.bake`, no cache), then every method is timed
-on that pack with every light drawn by it.
+normal bake (:func:`bake.pipeline.bake`, no cache; one untimed warm-up bake
+first, so that no run pays for the imports), then every method is timed on
+that pack with every light drawn by it.
 
 Runs (:func:`plan_runs`): ``counts`` copies in view; each of ``behind``
 counts N in view plus 4N behind; each of ``lights`` light counts at N =
 ``lights_at``. Per run: bake seconds, pack bytes, render and caster triangles,
 silhouette edges of the LOD casters seen from each light, and per method the
 median frame wall time (``ctx.finish()`` before and after, perf_counter),
-after warm-up frames. Compare ratios from one run on one machine.
+after warm-up frames; overall, each in-view N's bake time over that of N = 1
+(:func:`bake_ratios`). Compare ratios from one run on one machine.
 
 This module joins the bake and the runtime (as :mod:`penumbra_cli` does), so
 that neither package imports the other.
@@ -214,6 +216,10 @@ def bench_scale(runs: list[dict], *, methods=METHODS, size=(640, 360), frames: i
     results = []
     renderer_name = None
     with tempfile.TemporaryDirectory(prefix="penumbra-scale-") as scratch:
+        if runs:  # untimed: the first bake of a process also imports the bake's libraries and loads its kernels
+            first = runs[0]
+            warm = write_scene(Path(scratch) / "warm", first["n_view"], first["n_behind"], first["lights"], triangles)
+            bake(warm, Path(scratch) / "warm-out", use_cache=False, jobs=jobs, progress=Progress(quiet=True))
         for index, run in enumerate(runs):
             folder = write_scene(Path(scratch) / f"run{index}", run["n_view"], run["n_behind"], run["lights"],
                                   triangles)
@@ -232,6 +238,7 @@ def bench_scale(runs: list[dict], *, methods=METHODS, size=(640, 360), frames: i
             report.pack.unlink()
     return {
         "benchmark": "scale",
+        "bake_ratio": bake_ratios(results),
         "mesh": {"kind": "(2, 3) torus knot tube", "triangles": int(len(knot_for(triangles)[1])), "caster_lod": 0.25},
         "size": list(size),
         "frames": frames,
@@ -247,6 +254,15 @@ def bench_scale(runs: list[dict], *, methods=METHODS, size=(640, 360), frames: i
     }
 
 
+def bake_ratios(results: list[dict]) -> dict[str, float]:
+    """N → bake seconds of the "in view" run of N copies over those of its run of 1 copy (issue 21's target:
+    256 copies ≤ 1.5×); empty without that run of 1."""
+    in_view = {e["n_view"]: e["bake_s"] for e in results if e["series"] == "in view"}
+    if 1 not in in_view:
+        return {}
+    return {str(n): seconds / in_view[1] for n, seconds in sorted(in_view.items())}
+
+
 def format_table(result: dict) -> str:
     w, h = result["size"]
     methods = result["methods"]
@@ -259,6 +275,9 @@ def format_table(result: dict) -> str:
                      f"{e['pack_bytes'] / 2**20:>9.1f}{e['caster_triangles']:>9}{sum(e['silhouette_edges']):>8}"
                      + "".join(f"{e['frame_ms'].get(m, float('nan')):>8.0f}" for m in methods))
     lines.append("(frame columns in ms; sil. = silhouette edges of the LOD casters, summed over the lights)")
+    if result.get("bake_ratio"):
+        lines.append("bake time against 1 copy (in view): "
+                     + ", ".join(f"N={n} {ratio:.2f}×" for n, ratio in result["bake_ratio"].items()))
     return "\n".join(lines)
 
 

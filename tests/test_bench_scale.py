@@ -36,10 +36,14 @@ def test_bench_scale_quick(tmp_path: Path, capsys):
         assert set(entry["frame_ms"]) == {"volume", "map"} and all(ms > 0 for ms in entry["frame_ms"].values())
         assert entry["render_triangles"] == (n_view + n_behind) * triangles + 2  # the copies and the floor
         assert len(entry["silhouette_edges"]) == lights and all(s > 0 for s in entry["silhouette_edges"])
-    # each copy is a pack section of its own today: the pack grows with the copies baked
+    # the copies share one mesh and caster: the pack grows by each copy's records only
     assert runs[("in view", 4, 0, 1)]["pack_bytes"] > runs[("in view", 1, 0, 1)]["pack_bytes"]
     assert runs[("behind", 1, 4, 1)]["pack_bytes"] > runs[("in view", 4, 0, 1)]["pack_bytes"]
-    assert "scale bench" in capsys.readouterr().out
+    ratios = result["bake_ratio"]
+    assert set(ratios) == {"1", "4"} and ratios["1"] == 1.0
+    assert ratios["4"] == runs[("in view", 4, 0, 1)]["bake_s"] / runs[("in view", 1, 0, 1)]["bake_s"]
+    out = capsys.readouterr().out
+    assert "scale bench" in out and f"N=4 {ratios['4']:.2f}×" in out
 
 
 def _adjacency(faces: np.ndarray) -> np.ndarray:
