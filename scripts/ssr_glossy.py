@@ -90,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
                                             "--ssr k=v: see the module docstring")
     parser.add_argument("--scenes", nargs="+", default=list(DEFAULT_SCENES), choices=sorted(S.SSR_SCENES))
     parser.add_argument("--samples", type=int, default=128, help="lobe samples of the glossy reference (≥ 128)")
-    parser.add_argument("--pixels", type=int, default=2000, help="most pixels the glossy reference evaluates")
+    parser.add_argument("--pixels", type=int, default=6000, help="most pixels the glossy reference evaluates")
     parser.add_argument("--no-spheres", action="store_true", help="skip the spheres under the probe")
     parser.add_argument("--sphere-samples", type=int, default=256)
     args = parser.parse_args(rest)

@@ -241,8 +241,10 @@ def test_composite_with_ssr(frames):
 
 # (roughness, view) -> bound of the glossy reflection error (defaults: one lobe ray a pixel from roughness
 # 0.1, the 4 x 4 resolve, the reference's lobe about the split sum's dominant direction; docs/ssr.md).
-# Measured: 0.1: 0.025 / 0.019 (main / high), 0.25: 0.039 / 0.036, 0.4: 0.039 / 0.037, 0.5: 0.044 / 0.037
-# (wall / high). Issue 18's target: <= 0.05 in every bin from 0.1 to 0.5.
+# Measured on pixel_subset's lattice (every position of the 4 x 4 sample pattern): 0.1: 0.023 / 0.018
+# (main / high), 0.25: 0.034 / 0.027, 0.4: 0.040 / 0.034, 0.5: 0.049 / 0.036 (wall / high); on the earlier
+# square lattice 0.025 / 0.019, 0.039 / 0.036, 0.039 / 0.037, 0.044 / 0.037. Issue 18's target: <= 0.05 in
+# every bin from 0.1 to 0.5.
 GLOSSY_BOUNDS = {
     (0.1, "main"): 0.031, (0.1, "high"): 0.025,
     (0.25, "main"): 0.045, (0.25, "high"): 0.042,
@@ -266,9 +268,9 @@ def test_glossy_reflection_against_reference(frames, roughness, view):
         _, reflection = frame.composite(settings)
         errors[name] = R.reflection_error(reflection, ref, frame.roughness, judged, bins=((0.05, 0.6),))[(0.05, 0.6)]
         masks[name] = float(reflection[..., 3][judged].mean())
-    # the reference counts its rays under the floor's horizon as on screen (they see the floor); the
-    # resolve leaves that part of the lobe to the split sum's cube, as the cube alone does
-    fraction = float(ref.on_screen_fraction[judged].mean() - ref.below_horizon_fraction[judged].mean())
+    # the reference's share on screen is above the floor's horizon (under it the split sum's cube stands, as in
+    # the resolve: ssr_reference.glossy_reference, below_horizon="environment")
+    fraction = float(ref.on_screen_fraction[judged].mean())
     print(f"\nglossy {roughness} {view}: " + ", ".join(f"{k} {v['error']:.4f}" for k, v in errors.items())
           + f" ({errors['cube']['pixels']} px); mask {masks['premultiplied']:.3f} vs on-screen lobe above the "
             f"horizon {fraction:.3f}")
@@ -282,10 +284,9 @@ def test_glossy_reflection_against_reference(frames, roughness, view):
 
 def test_lobe_rays_against_the_mirror_ray_alone(frames):
     """The departure from the single-ray technique, on the rough floor: with one mirror ray a pixel the
-    mask is a fraction of the lobe's on-screen share and the error 8.6 %; one lobe ray a pixel, resolved
-    over the 4 x 4 block, brings both near the reference (mask 0.30 vs 0.34: the lobe's tail under the
-    floor is the split sum's, not the floor seen again as the reference counts it; error 3.7 %). The
-    stride growing with roughness changes the result by < 0.5 % of the reference."""
+    mask is a fraction of the lobe's on-screen share and the error 6.3 %; one lobe ray a pixel, resolved
+    over the 4 x 4 block, brings both near the reference (mask 0.305 vs 0.314, error 3.4 %). The stride
+    growing with roughness changes the result by < 0.5 % of the reference."""
     roughness = 0.4
     frame = frames(f"glossy_floor_{roughness:g}", "high")
     floor = frame.covered & (np.abs(frame.roughness - roughness) < 0.01) & (np.abs(frame.aov["position"][..., 1]) < 1e-3)

@@ -40,14 +40,16 @@ def _xfail(reason: str):
 
 # (scene, view, bin) -> the error where it is above 5 % (one lobe ray a pixel, the 4 x 4 resolve; docs/ssr.md)
 GLOSSY_XFAIL = {
-    ("roughness_strips", "grazing", (0.1, 0.2)): "18.5 % (the 0.13 strip seen at grazing: the lobe half under the horizon)",
-    ("roughness_strips", "grazing", (0.2, 0.35)): "6.2 %",
+    ("roughness_strips", "grazing", (0.1, 0.2)): "19.2 % (the 0.13 strip seen at grazing: thin objects skipped by "
+                                                 "the stride, a tail sample under the horizon)",
+    ("roughness_strips", "grazing", (0.2, 0.35)): "6.4 %",
     ("roughness_strips", "wall_base", (0.2, 0.35)): "5.9 %",
-    ("curved_receivers", "main", (0.2, 0.35)): "7.4 % (cylinder 11.5 %, torus 14 %)",
-    ("curved_receivers", "main", (0.35, 0.5)): "5.8 %",
-    ("curved_receivers", "low", (0.2, 0.35)): "5.0 %",
-    ("curved_receivers", "above", (0.2, 0.35)): "9.1 % (cylinder 16 %, torus 18 %)",
-    ("curved_receivers", "above", (0.35, 0.5)): "6.8 %",
+    ("curved_receivers", "main", (0.2, 0.35)): "7.1 % (cylinder 10 %, torus 13 %)",
+    ("curved_receivers", "main", (0.35, 0.5)): "6.1 %",
+    ("curved_receivers", "above", (0.1, 0.2)): "9.1 % (torus 18 %: one ray a pixel where the normal turns more "
+                                               "per pixel than the lobe is wide)",
+    ("curved_receivers", "above", (0.2, 0.35)): "9.3 % (cylinder 18 %, torus 16 %)",
+    ("curved_receivers", "above", (0.35, 0.5)): "6.7 %",
 }
 NOHIT_XFAIL: dict = {}
 MIRROR_XFAIL = {("mirror_floor", "high"): "P 0.971 / R 0.941 on the floor pixels (grazing box edges, floor contacts)"}

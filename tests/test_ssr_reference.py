@@ -162,8 +162,9 @@ def test_glossy_at_zero_roughness_is_the_mirror_fetch(mirror_frame):
     print(f"\nroughness 0: {on[ev].sum()} on-screen of {ev.sum()}; rel err median {np.median(err[pure]):.1e} "
           f"max {err[pure].max():.1e}")
     # α is clamped to 1e-4 as in the bake: the samples spread ~1e-3 rad about R, up to ~0.15 px at the hits,
-    # which moves the bilinear fetch across sharp colour edges by up to a few per cent
-    assert np.median(err[pure]) < 1e-4 and np.percentile(err[pure], 95) < 1e-3 and err[pure].max() < 2e-2
+    # which moves the bilinear fetch across sharp colour edges by up to a few per cent (3.4 % on the worst of
+    # the 1328 pixels of pixel_subset's lattice)
+    assert np.median(err[pure]) < 1e-4 and np.percentile(err[pure], 95) < 1e-3 and err[pure].max() < 4e-2
 
 
 def test_glossy_without_geometry_is_the_constant_environment():
@@ -191,8 +192,11 @@ def test_glossy_without_geometry_is_the_constant_environment():
 def test_glossy_floor_under_the_sky_is_the_prefiltered_cube(ctx):
     """Floor alone: the lobe mean of the sky equals the environment's brute-force prefiltered mip at that roughness.
 
-    Traced against no triangles (the lobe's tail below the floor's horizon then sees the sky's ground, as
-    the prefilter does): this checks the sampling convention (directions and weights) against the cube.
+    This checks the sampling convention (directions and weights) against the cube, and the reference's
+    convention under the horizon: traced against the floor itself, the lobe's tail below the floor's horizon
+    takes the environment along it (``below_horizon="environment"``, the split sum's cube: the same figures
+    as against no triangles at all), where ``"traced"`` sees the floor again (on screen, the share under the
+    horizon).
     """
     env = S.sky_environment()
     levels = len(env.specular)
@@ -202,18 +206,30 @@ def test_glossy_floor_under_the_sky_is_the_prefiltered_cube(ctx):
     cam = out["camera"]
     for mip in (1, 2):
         rough = float(S.roughness_for_mip(mip, levels))  # the roughness the bake's mip holds (penumbra_core.ibl)
-        glossy = R.glossy_reference(out["position"], out["normal"], np.full(SIZE[::-1], rough), cam, [],
-                                    out["ssr_source"], env, samples=256, pixels=400, axis="mirror")
+        runs = {(name, below): R.glossy_reference(out["position"], out["normal"], np.full(SIZE[::-1], rough), cam,
+                                                  meshes, out["ssr_source"], env, samples=256, pixels=400,
+                                                  axis="mirror", below_horizon=below)
+                for name, meshes in (("nothing", []), ("floor", scene)) for below in ("environment", "traced")}
+        glossy = runs[("floor", "environment")]
         ev = glossy.evaluated
         assert ev.sum() > 300
         assert np.all(glossy.on_screen_fraction[ev] == 0.0)
+        np.testing.assert_array_equal(glossy.reflection[ev], runs[("nothing", "environment")].reflection[ev])
+        np.testing.assert_array_equal(glossy.reflection[ev], runs[("nothing", "traced")].reflection[ev])
+        traced = runs[("floor", "traced")]
+        below = glossy.below_horizon_fraction[ev]
+        assert below.max() > 0.01
+        seen_again = traced.on_screen_fraction[ev]  # the floor seen again (off the frame on a few pixels)
+        assert np.all(seen_again <= below + 1e-12) and np.mean(np.abs(seen_again - below) < 1e-12) > 0.98
         n = out["normal"][..., :3][ev].astype(np.float64)
         v = cam.eye - out["position"][..., :3][ev]
         v /= np.linalg.norm(v, axis=1, keepdims=True)
         r = 2 * np.sum(n * v, axis=1, keepdims=True) * n - v
         cube = R.sample_cube(np.asarray(env.specular[mip], np.float64)[..., :3], r)
         err = np.abs(glossy.reflection[ev] - cube).sum() / cube.sum()
-        print(f"\nroughness {rough:.3f}: lobe mean vs prefiltered mip {mip}: {err:.4f}")
+        err_traced = np.abs(traced.reflection[ev] - cube).sum() / cube.sum()
+        print(f"\nroughness {rough:.3f}: lobe mean vs prefiltered mip {mip}: {err:.4f} (below the horizon traced: "
+              f"{err_traced:.4f}; share under it up to {below.max():.3f})")
         assert err < 0.01
 
 
@@ -232,15 +248,17 @@ def test_lobe_fraction_is_one_onto_a_wall_in_view(glossy_wall):
     ev = glossy.evaluated
     frac = glossy.on_screen_fraction[ev]
     assert np.all((frac >= 0) & (frac <= 1))
-    # floor within 0.5 m of the wall (z = -3.5), central half of the frame: the lobe lands on the wall in view
-    # but for GGX's long tail (directions up to 90° from R reach the sky behind or the wall above the frame)
+    # floor within 0.5 m of the wall (z = -3.5), central half of the frame: the lobe above the floor's horizon
+    # lands on the wall in view but for GGX's long tail (directions up to 90° from R reach the sky behind or
+    # the wall above the frame); its share under the horizon is the environment's (below_horizon="environment")
     columns = np.abs(np.arange(SIZE[0]) + 0.5 - SIZE[0] / 2) < SIZE[0] / 4
     near_wall = ev & (out["position"][..., 2] < -3.0) & columns[None, :]
     assert near_wall.sum() > 50
-    near = glossy.on_screen_fraction[near_wall]
+    near = glossy.on_screen_fraction[near_wall] + glossy.below_horizon_fraction[near_wall]
     print(f"\nlobe fraction near the wall: min {near.min():.4f} median {np.median(near):.4f}; "
           f"all evaluated: mean {frac.mean():.3f}")
-    assert near.min() > 0.98 and np.median(near) > 0.999 and np.any(near > 1 - 1e-9)
+    # (measured on pixel_subset's lattice: min 0.987, median 0.9989)
+    assert near.min() > 0.98 and np.median(near) > 0.998 and np.any(near > 1 - 1e-9)
     # far from the wall the lobe reaches above the frame: fractions strictly between 0 and 1 exist
     assert np.any((frac > 0.05) & (frac < 0.95))
     assert np.all(np.isfinite(glossy.reflection[ev]))

@@ -101,7 +101,7 @@ def _frame_tracer(frame: Frame) -> R.Tracer:
     return frame._tracer
 
 
-def frame_reference(frame: Frame, *, samples: int = 128, pixels: int = 2000) -> R.GlossyReference:
+def frame_reference(frame: Frame, *, samples: int = 128, pixels: int = 6000) -> R.GlossyReference:
     """The glossy reference of a frame's glossy pixels (roughness in :data:`GLOSSY_BINS`), cached on the frame.
 
     ``samples`` lobe rays per pixel (≥ 128 for the issue's figures), at most ``pixels`` pixels
@@ -143,7 +143,7 @@ def _row(label, select, judged, reflection, cube, ref, roughness) -> GlossyRow:
 
 
 def measure_frame(frame: Frame, ssr_settings: SSRSettings | None = None, pass_options: dict | None = None,
-                  composite_options: dict | None = None, *, samples: int = 128, pixels: int = 2000,
+                  composite_options: dict | None = None, *, samples: int = 128, pixels: int = 6000,
                   scene_name: str = "", view_name: str = "") -> ViewMeasurement:
     """:class:`ViewMeasurement` of a built frame with these SSR settings (default ``SSRSettings()``).
 
@@ -182,7 +182,7 @@ def measure_frame(frame: Frame, ssr_settings: SSRSettings | None = None, pass_op
 
 
 def measure_view(ctx, scene, view: str, ssr_settings: SSRSettings | None = None, pass_options: dict | None = None,
-                 composite_options: dict | None = None, *, samples: int = 128, pixels: int = 2000) -> ViewMeasurement:
+                 composite_options: dict | None = None, *, samples: int = 128, pixels: int = 6000) -> ViewMeasurement:
     """Build the :class:`Frame` of ``scene`` (a runtime Scene) at ``view``, :func:`measure_frame` it, release it."""
     frame = Frame(ctx, scene, view)
     try:

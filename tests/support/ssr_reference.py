@@ -595,8 +595,16 @@ def pixel_subset(covered: np.ndarray, pixels) -> np.ndarray:
     """(H, W) bool: the pixels to evaluate.
 
     ``pixels``: None → all of ``covered``; an int k → a deterministic lattice
-    of covered pixels (rows and columns ≡ stride//2 mod stride, the smallest
-    stride giving at most k); an (H, W) bool mask → that mask & covered.
+    of covered pixels, every m-th pixel along each row with the rows shifted by
+    2 (row i, column j: (j − 2i) mod m = m // 2), m the smallest odd number
+    giving at most k; an (H, W) bool mask → that mask & covered.
+
+    Every row is kept and m is odd, so the lattice meets every position of the
+    glossy SSR's 4 × 4 sample pattern (shaders/ssr/lobe.glsl ``pixel_sample``)
+    equally often. The square lattice used before (rows and columns ≡ s//2 mod
+    s) kept, at s = 2, 4 of the 16 positions, and the error measured there is
+    not the frame's (curved_receivers/above, 0.1–0.2: 4.1 % on it, 9.2 % on
+    every pixel).
     """
     covered = np.asarray(covered, bool)
     if pixels is None:
@@ -606,13 +614,14 @@ def pixel_subset(covered: np.ndarray, pixels) -> np.ndarray:
         if covered.sum() <= k:
             return covered.copy()
         h, w = covered.shape
-        stride = max(1, int(np.floor(np.sqrt(covered.sum() / max(k, 1)))))
+        i, j = np.arange(h)[:, None], np.arange(w)[None, :]
+        m = max(1, int(covered.sum() // max(k, 1)))
+        m += 1 - m % 2
         while True:
-            i, j = np.arange(h)[:, None], np.arange(w)[None, :]
-            lattice = covered & (i % stride == stride // 2) & (j % stride == stride // 2)
+            lattice = covered & ((j - 2 * i) % m == m // 2)
             if lattice.sum() <= k:
                 return lattice
-            stride += 1
+            m += 2
     return np.asarray(pixels, bool) & covered
 
 
@@ -648,7 +657,8 @@ def dominant_direction(n: np.ndarray, r: np.ndarray, roughness: np.ndarray) -> n
 def glossy_reference(position: np.ndarray, normal: np.ndarray, roughness: np.ndarray, camera, meshes_world,
                      ssr_source: np.ndarray, environment, *, samples: int = 256, intensity: float | None = None,
                      pixels=2000, covered: np.ndarray | None = None, seed: int = 0, eps: float = DEFAULT_EPS,
-                     visibility_tolerance=DEFAULT_VISIBILITY_TOLERANCE, axis: str | None = None) -> GlossyReference:
+                     visibility_tolerance=DEFAULT_VISIBILITY_TOLERANCE, axis: str | None = None,
+                     below_horizon: str = "environment") -> GlossyReference:
     """Reference for the ``reflection`` AOV: the GGX-lobe mean of the radiance screen space could see.
 
     position (H, W, 4), normal (H, W, >= 3): the G-buffer AOVs; roughness
@@ -669,10 +679,19 @@ def glossy_reference(position: np.ndarray, normal: np.ndarray, roughness: np.nda
     is visible on screen (:func:`visible_on_screen`), else the environment
     along L (a miss, or a hit screen space cannot see). reflection = Σ w·L_i;
     on_screen_fraction = Σ w over on-screen samples, to compare with the SSR
-    mask. Samples below the G-buffer normal's horizon are traced like the
-    others (they usually hit the pixel's own surface, on screen); their
-    weight is ``below_horizon_fraction``, so tests can leave such pixels out.
+    mask.
+
+    Samples below the G-buffer normal's horizon (L·N ≤ 0; their weight is
+    ``below_horizon_fraction``): ``below_horizon="environment"`` (default) takes
+    the environment along L for them, untraced — what the split sum's prefiltered
+    cube counts there, and so what the ``reflection`` AOV stands for (the split
+    sum's lobe over the radiance the rays see; no ray leaves a surface into it);
+    ``"traced"`` traces them like the others (they hit the pixel's own surface,
+    on screen: the receiver seen again, which no estimator of the split sum's
+    lobe counts). docs/ssr.md, "Issue 18", measures the difference.
     """
+    if below_horizon not in ("environment", "traced"):
+        raise ValueError(f"below_horizon {below_horizon!r}: expected 'environment' or 'traced'")
     position = np.asarray(position)
     h, w = position.shape[:2]
     base = position[..., 3] > 0.5
@@ -709,7 +728,10 @@ def glossy_reference(position: np.ndarray, normal: np.ndarray, roughness: np.nda
         o = np.broadcast_to(origin[s, None, :], l.shape).reshape(-1, 3)
         pp = np.broadcast_to(p[s, None, :], l.shape).reshape(-1, 3)
         lf = l.reshape(-1, 3)
+        under = np.einsum("pkc,pc->pk", l, n[s]).reshape(-1) <= 0.0
         t, _ = tracer.first_hit(o, lf, points=pp)
+        if below_horizon == "environment":
+            t[under] = np.inf
         found = np.isfinite(t)
         on = np.zeros(len(t), bool)
         q = np.full((len(t), 2), np.nan)
