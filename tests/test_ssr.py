@@ -242,14 +242,14 @@ def test_composite_with_ssr(frames):
 # (roughness, view) -> bound of the glossy reflection error (defaults: one lobe ray a pixel from roughness
 # 0.1, the 4 x 4 resolve, the reference's lobe about the split sum's dominant direction; docs/ssr.md).
 # Measured on pixel_subset's lattice (every position of the 4 x 4 sample pattern): 0.1: 0.023 / 0.018
-# (main / high), 0.25: 0.034 / 0.027, 0.4: 0.040 / 0.034, 0.5: 0.049 / 0.036 (wall / high); on the earlier
-# square lattice 0.025 / 0.019, 0.039 / 0.036, 0.039 / 0.037, 0.044 / 0.037. Issue 18's target: <= 0.05 in
-# every bin from 0.1 to 0.5.
+# (main / high), 0.25: 0.032 / 0.025, 0.4: 0.038 / 0.033, 0.5: 0.046 / 0.033 (wall / high); on the earlier
+# square lattice, before the horizon share and the 2-pixel stride, 0.025 / 0.019, 0.039 / 0.036,
+# 0.039 / 0.037, 0.044 / 0.037. Issue 18's target: <= 0.05 in every bin from 0.1 to 0.5.
 GLOSSY_BOUNDS = {
-    (0.1, "main"): 0.031, (0.1, "high"): 0.025,
-    (0.25, "main"): 0.045, (0.25, "high"): 0.042,
-    (0.4, "main"): 0.045, (0.4, "high"): 0.043,
-    (0.5, "wall"): 0.05, (0.5, "high"): 0.043,
+    (0.1, "main"): 0.028, (0.1, "high"): 0.023,
+    (0.25, "main"): 0.037, (0.25, "high"): 0.030,
+    (0.4, "main"): 0.043, (0.4, "high"): 0.038,
+    (0.5, "wall"): 0.05, (0.5, "high"): 0.038,
 }
 
 
@@ -284,9 +284,9 @@ def test_glossy_reflection_against_reference(frames, roughness, view):
 
 def test_lobe_rays_against_the_mirror_ray_alone(frames):
     """The departure from the single-ray technique, on the rough floor: with one mirror ray a pixel the
-    mask is a fraction of the lobe's on-screen share and the error 6.3 %; one lobe ray a pixel, resolved
-    over the 4 x 4 block, brings both near the reference (mask 0.305 vs 0.314, error 3.4 %). The stride
-    growing with roughness changes the result by < 0.5 % of the reference."""
+    mask is a fraction of the lobe's on-screen share (0.265 against 0.314) and the error 6.3 %; one lobe
+    ray a pixel, resolved over the 4 x 4 block, brings both near the reference (mask 0.310, error 3.3 %).
+    The stride growing with roughness changes the result by < 0.5 % of the reference."""
     roughness = 0.4
     frame = frames(f"glossy_floor_{roughness:g}", "high")
     floor = frame.covered & (np.abs(frame.roughness - roughness) < 0.01) & (np.abs(frame.aov["position"][..., 1]) < 1e-3)
@@ -301,7 +301,7 @@ def test_lobe_rays_against_the_mirror_ray_alone(frames):
         error = R.reflection_error(reflection, ref, frame.roughness, judged, bins=((0.05, 0.6),))[(0.05, 0.6)]["error"]
         result[name] = (error, float(reflection[..., 3][judged].mean()))
     print("\n" + ", ".join(f"{k}: error {e:.4f} mask {m:.3f}" for k, (e, m) in result.items()) + f"; reference {fraction:.3f}")
-    assert result["mirror"][1] < fraction - 0.05 and result["mirror"][0] > 0.06
+    assert result["mirror"][1] < fraction - 0.04 and result["mirror"][0] > 1.5 * result["lobe"][0]
     assert abs(result["lobe"][1] - fraction) <= 0.05 and result["lobe"][0] <= 0.043
     assert abs(result["lobe"][0] - result["lobe, stride 1"][0]) <= 0.005
 

@@ -40,16 +40,16 @@ def _xfail(reason: str):
 
 # (scene, view, bin) -> the error where it is above 5 % (one lobe ray a pixel, the 4 x 4 resolve; docs/ssr.md)
 GLOSSY_XFAIL = {
-    ("roughness_strips", "grazing", (0.1, 0.2)): "19.2 % (the 0.13 strip seen at grazing: thin objects skipped by "
-                                                 "the stride, a tail sample under the horizon)",
-    ("roughness_strips", "grazing", (0.2, 0.35)): "6.4 %",
-    ("roughness_strips", "wall_base", (0.2, 0.35)): "5.9 %",
-    ("curved_receivers", "main", (0.2, 0.35)): "7.1 % (cylinder 10 %, torus 13 %)",
-    ("curved_receivers", "main", (0.35, 0.5)): "6.1 %",
-    ("curved_receivers", "above", (0.1, 0.2)): "9.1 % (torus 18 %: one ray a pixel where the normal turns more "
+    ("roughness_strips", "grazing", (0.1, 0.2)): "5.8 % (the 0.13 strip seen at grazing; 19.2 % before the "
+                                                 "stride and the horizon share)",
+    ("roughness_strips", "wall_base", (0.2, 0.35)): "5.5 % (rays passing under the 4 cm shelf are blocked by "
+                                                    "the thickness, those into its hidden underside pass it)",
+    ("curved_receivers", "main", (0.2, 0.35)): "6.9 % (cylinder 10 %, torus 13 %)",
+    ("curved_receivers", "main", (0.35, 0.5)): "5.9 %",
+    ("curved_receivers", "above", (0.1, 0.2)): "9.2 % (torus 18 %: one ray a pixel where the normal turns more "
                                                "per pixel than the lobe is wide)",
-    ("curved_receivers", "above", (0.2, 0.35)): "9.3 % (cylinder 18 %, torus 16 %)",
-    ("curved_receivers", "above", (0.35, 0.5)): "6.7 %",
+    ("curved_receivers", "above", (0.2, 0.35)): "9.2 % (cylinder 18 %, torus 16 %)",
+    ("curved_receivers", "above", (0.35, 0.5)): "6.5 %",
 }
 NOHIT_XFAIL: dict = {}
 MIRROR_XFAIL = {("mirror_floor", "high"): "P 0.971 / R 0.941 on the floor pixels (grazing box edges, floor contacts)"}
@@ -194,3 +194,44 @@ def test_ssr_cost_script_runs():
     # each SSR step is timed; the composite's extra over the SSR-off frame is a difference of two one-frame
     # timings, which a busy machine can make negative
     assert all(ms > 0 for step, ms in rows[0]["steps_ms"].items() if step != "composite (beyond SSR off)")
+
+
+def test_lobe_below_horizon_share(ctx, tmp_path):
+    """shaders/ssr/lobe.glsl ``lobe_below_horizon`` (the share of the split sum's lobe under the receiver's
+    horizon, which the resolve leaves to the cube) against a Monte-Carlo count over the glossy reference's
+    own lobe samples (ssr_reference.lobe_directions, 4096 rotated Hammersley points a case)."""
+    from runtime.shaderlib import load_compute
+    from tests.support import ssr_reference as R
+
+    rng = np.random.default_rng(7)
+    count = 96
+    roughness = rng.uniform(0.1, 0.6, count)
+    elevation = np.radians(rng.uniform(0.5, 60.0, count))  # of the axis above the horizon
+    n = np.tile([0.0, 1.0, 0.0], (count, 1))
+    azimuth = rng.uniform(0.0, 2.0 * np.pi, count)
+    axis = np.stack([np.cos(elevation) * np.cos(azimuth), np.sin(elevation), np.cos(elevation) * np.sin(azimuth)], 1)
+    l, weight = R.lobe_directions(axis, roughness, 4096, rng)
+    expected = (weight * (np.einsum("pkc,pc->pk", l, n) <= 0.0)).sum(axis=1)
+    shader = tmp_path / "below.comp"
+    shader.write_text('#version 450 core\n#include "ssr/lobe.glsl"\nlayout(local_size_x = 1) in;\n'
+                      'layout(std430, binding = 0) readonly buffer In { vec4 cases[]; };\n'
+                      'layout(std430, binding = 1) writeonly buffer Out { float share[]; };\n'
+                      'void main() { uint i = gl_GlobalInvocationID.x; vec4 c = cases[2u * i], m = cases[2u * i + 1u];\n'
+                      '    share[i] = lobe_below_horizon(c.xyz, m.xyz, c.w); }\n')
+    program = load_compute(ctx, shader)
+    cases = np.zeros((count, 2, 4), np.float32)
+    cases[:, 0, :3], cases[:, 0, 3], cases[:, 1, :3] = axis, roughness ** 2, n
+    source, result = ctx.buffer(cases.tobytes()), ctx.buffer(reserve=4 * count)
+    try:
+        source.bind_to_storage_buffer(0)
+        result.bind_to_storage_buffer(1)
+        program.run(count)
+        share = np.frombuffer(result.read(), np.float32)
+    finally:
+        for obj in (source, result, program):
+            obj.release()
+    error = np.abs(share - expected)
+    print(f"\nshare under the horizon: {expected.min():.4f}–{expected.max():.4f}; |shader − Monte Carlo| mean "
+          f"{error.mean():.4f}, max {error.max():.4f}")
+    assert expected.max() > 0.2 and expected.min() < 0.01
+    assert error.max() < 0.008 and error.mean() < 0.003  # measured: 0.005, 0.0016

@@ -66,9 +66,12 @@ layout(location = 1) out vec4 out_reflection;
 // direction l from p to the ray's hit (its own direction on a miss), weight = p's lobe at l / the
 // ray's density (a ratio estimator: normalised by the weights' sum). A ray is reused when its
 // pixel shows p's surface (normals within acos(u_same_normal_cos), within two pixel footprints of
-// p's tangent plane). What a hit changes: A (lit at the hit - the environment along it); a miss,
-// or a direction under p's surface, changes nothing (there the cube stands, as in the split sum).
-// Returns (sum w A (lit - env), sum w A) / sum w.
+// p's tangent plane). What a hit changes: A (lit at the hit - the environment along it); a miss
+// changes nothing. The lobe's part under p's horizon is the cube's (the split sum's; no ray leaves the
+// surface into it): the taps whose direction lies under it are left out, and the rays above estimate
+// the correction of the rest, its share 1 - lobe_below_horizon() (a tail sample under the horizon
+// would otherwise stand for 1/16 of the lobe; strips/grazing at 0.13: 9.5 -> 5.8 %, docs/ssr.md).
+// Returns (1 - below) (sum w A (lit - env), sum w A) / sum w, the sums over the taps above.
 vec4 resolve_glossy(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
 {
     float footprint = length(u_eye - p) / u_focal_px;
@@ -90,13 +93,15 @@ vec4 resolve_glossy(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
             }
             bool hit = ray.w > 0.0;
             vec3 l = hit ? normalize(ray.xyz - p) : ray.xyz;
+            if (dot(l, n) <= 0.0)
+                continue;                           // under p's horizon: the cube's share
             float w = lobe_integrand(r, alpha, l) / abs(ray.w);
             weight += w;
-            if (hit && dot(l, n) > 0.0)
+            if (hit)
                 sum += w * texelFetch(u_sample_value, q, 0);
         }
     }
-    return weight > 0.0 ? sum / weight : vec4(0.0);
+    return weight > 0.0 ? (1.0 - lobe_below_horizon(r, n, alpha)) * sum / weight : vec4(0.0);
 }
 #endif
 

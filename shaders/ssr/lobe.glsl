@@ -3,7 +3,9 @@
 // the mirror direction R with N = V = R, L = reflect(-R, h), restricted to L.R > 0, weighted by
 // L.R, so that with every ray missing the resolve gives the prefiltered cube exactly. A ray's
 // density in L is D(h) (1 + alpha^2) / 4 (h.R = h.L) and the lobe's integrand D(h) (L.R) / 4;
-// the common 1/4 is left out of both. D is brdf.glsl's d_ggx.
+// the common 1/4 is left out of both. D is brdf.glsl's d_ggx. The part of the lobe under the
+// receiver's horizon is the split sum's cube's (no ray leaves the surface into it):
+// lobe_below_horizon() gives its share, so that the resolve estimates the rest from the rays above.
 #include "lighting/brdf.glsl"
 
 // The resolve reuses the rays of the 4 x 4 block of pixels around each pixel: one ray each, the 16
@@ -29,4 +31,30 @@ float lobe_integrand(vec3 r, float alpha, vec3 l)
         return 0.0;
     vec3 h = normalize(l + r);
     return d_ggx(r, h, dot(h, r), alpha) * l_dot_r;
+}
+
+// The share of the lobe (unit axis r, alpha; weighted by L.r as the prefilter, restricted to L.r > 0)
+// under the plane of unit normal n (L.n <= 0): the midpoint rule over HORIZON_STRATA strata of the
+// sampling's first coordinate u (pixel_sample's x). The directions of one u lie on a cone of half-angle
+// gamma = 2 theta_h about r, weighted cos(gamma); with beta the elevation of r above the plane, the
+// share acos(tan(beta) / tan(gamma)) / pi of that cone lies under it (none when gamma <= beta).
+// Against a 4096-sample count of the glossy reference's lobe (tests/test_ssr_glossy.py): within 0.005
+// (mean 0.0016; 8 strata: 0.012).
+const int HORIZON_STRATA = 16;
+
+float lobe_below_horizon(vec3 r, vec3 n, float alpha)
+{
+    float sin_beta = clamp(dot(r, n), -1.0, 1.0);
+    float tan_beta = sin_beta / max(sqrt(1.0 - sin_beta * sin_beta), 1e-6);
+    float a2 = alpha * alpha;
+    float below = 0.0, total = 0.0;
+    for (int k = 0; k < HORIZON_STRATA; ++k) {
+        float u = (float(k) + 0.5) / (float(HORIZON_STRATA) * (1.0 + a2));
+        float cos_gamma = 2.0 * (1.0 - u) / (1.0 + (a2 - 1.0) * u) - 1.0;  // cos(2 theta_h) > 0
+        float tan_gamma = sqrt(max(1.0 - cos_gamma * cos_gamma, 0.0)) / max(cos_gamma, 1e-6);
+        float c = tan_beta / max(tan_gamma, 1e-6);
+        below += cos_gamma * (c >= 1.0 ? 0.0 : acos(max(c, -1.0)) / PI);
+        total += cos_gamma;
+    }
+    return below / total;
 }
