@@ -42,14 +42,14 @@ def _xfail(reason: str):
 GLOSSY_XFAIL = {
     ("roughness_strips", "grazing", (0.1, 0.2)): "5.8 % (the 0.13 strip seen at grazing; 19.2 % before the "
                                                  "stride and the horizon share)",
-    ("roughness_strips", "wall_base", (0.2, 0.35)): "5.5 % (rays passing under the 4 cm shelf are blocked by "
+    ("roughness_strips", "wall_base", (0.2, 0.35)): "5.3 % (rays passing under the 4 cm shelf are blocked by "
                                                     "the thickness, those into its hidden underside pass it)",
-    ("curved_receivers", "main", (0.2, 0.35)): "6.9 % (cylinder 10 %, torus 13 %)",
-    ("curved_receivers", "main", (0.35, 0.5)): "5.9 %",
-    ("curved_receivers", "above", (0.1, 0.2)): "9.2 % (torus 18 %: one ray a pixel where the normal turns more "
-                                               "per pixel than the lobe is wide)",
-    ("curved_receivers", "above", (0.2, 0.35)): "9.2 % (cylinder 18 %, torus 16 %)",
-    ("curved_receivers", "above", (0.35, 0.5)): "6.5 %",
+    ("curved_receivers", "main", (0.2, 0.35)): "6.1 % (cylinder 9.1 %, torus 12 %: one ray a pixel where the "
+                                               "normal turns more per pixel than the lobe is wide)",
+    ("curved_receivers", "main", (0.35, 0.5)): "5.1 % (cylinder 8.1 %)",
+    ("curved_receivers", "above", (0.1, 0.2)): "9.0 % (torus 18 %)",
+    ("curved_receivers", "above", (0.2, 0.35)): "8.2 % (cylinder 17 %, torus 14 %)",
+    ("curved_receivers", "above", (0.35, 0.5)): "5.7 % (cylinder 10 %)",
 }
 NOHIT_XFAIL: dict = {}
 MIRROR_XFAIL = {("mirror_floor", "high"): "P 0.971 / R 0.941 on the floor pixels (grazing box edges, floor contacts)"}

@@ -63,8 +63,9 @@ layout(location = 1) out vec4 out_reflection;
 // p, unit normal n, the lobe's axis r (the cube lookup's), alpha) from the rays of the 4 x 4 block
 // around it (offsets -2 .. 1: each of the 16 points of pixel_sample() once), each reused from p
 // (Stachowiak 2015):
-// direction l from p to the ray's hit (its own direction on a miss), weight = p's lobe at l / the
-// ray's density (a ratio estimator: normalised by the weights' sum). A ray is reused when its
+// direction l from p to the ray's hit (its own direction on a miss), weight = p's lobe at l over the
+// density of the mixture of the ray's own lobe (in its own direction) and p's lobe at l, half each
+// (reuse_weight(), lobe.glsl; a ratio estimator: normalised by the weights' sum). A ray is reused when its
 // pixel shows p's surface (normals within acos(u_same_normal_cos), within two pixel footprints of
 // p's tangent plane). What a hit changes: A (lit at the hit - the environment along it); a miss
 // changes nothing. The lobe's part under p's horizon is the cube's (the split sum's; no ray leaves the
@@ -95,7 +96,7 @@ vec4 resolve_glossy(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
             vec3 l = hit ? normalize(ray.xyz - p) : ray.xyz;
             if (dot(l, n) <= 0.0)
                 continue;                           // under p's horizon: the cube's share
-            float w = lobe_integrand(r, alpha, l) / abs(ray.w);
+            float w = reuse_weight(r, alpha, l, abs(ray.w));
             weight += w;
             if (hit)
                 sum += w * texelFetch(u_sample_value, q, 0);

@@ -9,7 +9,7 @@
 #include "lighting/brdf.glsl"
 
 // The resolve reuses the rays of the 4 x 4 block of pixels around each pixel: one ray each, the 16
-// points of pixel_rotation().
+// points of pixel_sample().
 const int RESOLVE_SAMPLES = 16;
 
 // A fixed per-pixel point of [0, 1)^2: the 16-point Hammersley set ((i + 0.5) / 16, radical
@@ -22,15 +22,22 @@ vec2 pixel_sample(ivec2 pixel)
     return vec2((float(i) + 0.5) / float(RESOLVE_SAMPLES), float(bitfieldReverse(i)) * 2.3283064365386963e-10);
 }
 
-// The lobe of a pixel (unit mirror direction r, alpha) at unit direction l: D(h) (l.r), 0 where
-// l.r <= 0.
-float lobe_integrand(vec3 r, float alpha, vec3 l)
+// The weight of a ray reused at a pixel whose lobe is about unit r with alpha, the ray's direction from
+// the pixel the unit l, its own density `density` (its pixel's lobe, along its own direction): the
+// pixel's lobe at l, D(h) (l.r), over the defensive mixture (density + the pixel's own density at l) / 2,
+// 0 where l.r <= 0. The plain ratio D(h) (l.r) / density lets a ray from a neighbour whose lobe is
+// turned away (a curved surface, another roughness) weigh without bound where its own lobe is thin and
+// the pixel's is not; the mixture bounds it by 2 (l.r) / (1 + alpha^2) and leaves rays of the pixel's
+// own lobe their weight. The full mixture of the block's 16 lobes (balance heuristic) was measured
+// too: a little more accurate, 40-60 % more resolve time (docs/ssr.md).
+float reuse_weight(vec3 r, float alpha, vec3 l, float density)
 {
     float l_dot_r = dot(l, r);
     if (l_dot_r <= 0.0)
         return 0.0;
     vec3 h = normalize(l + r);
-    return d_ggx(r, h, dot(h, r), alpha) * l_dot_r;
+    float d = d_ggx(r, h, dot(h, r), alpha);
+    return d * l_dot_r / (0.5 * (density + d * (1.0 + alpha * alpha)));
 }
 
 // The share of the lobe (unit axis r, alpha; weighted by L.r as the prefilter, restricted to L.r > 0)
