@@ -41,8 +41,9 @@ def _show(label, m):
 
 
 # (scene, view) -> floor of (precision, recall) away from the outer 2 % (Hi-Z, defaults); measured on
-# llvmpipe (docs/ssr.md): main 0.990 / 0.981, grazing 0.992 / 0.992, high 0.985 / 0.965, thin slab
-# 0.995 / 0.995 and 0.997 / 0.986, screen edge 0.996 / 0.985. Issue 8's targets: P >= 0.98, R >= 0.95.
+# llvmpipe (docs/ssr.md) on the floor pixels: main 0.987 / 0.982, grazing 0.991 / 0.994, high 0.972 / 0.953,
+# thin slab 0.9945 / 0.994 and 0.996 / 0.994, screen edge 0.993 / 0.989. Issue 8's targets: P >= 0.98,
+# R >= 0.95.
 MIRROR_BOUNDS = {
     ("mirror_floor", "main"): (0.985, 0.97),
     ("mirror_floor", "grazing"): (0.985, 0.98),
@@ -55,15 +56,16 @@ MIRROR_BOUNDS = {
 #: objects, 0.5, send a lobe ray). Away from depth discontinuities: recall measured 0.92 on screen_edge
 #: (the floor by the cut boxes), 0.95-1.0 elsewhere.
 CONTINUOUS_RECALL = {("screen_edge", "main"): 0.91}
-#: mirror_floor/high: P 0.971 / R 0.941 on the floor alone (695 hits inside the frame): 14 of the 20 wrong
-#: hits are rays that graze a box's edge where the truth is the sky, and the 40 missed hits land on the
-#: boxes' bottom edges at the floor (contacts within a pixel). Not a thickness case: the back layer
-#: changes neither figure.
+#: mirror_floor/high: P 0.972 / R 0.953 on the floor alone (703 hits inside the frame; R 0.941 before the
+#: crease rule of trace.frag's visible_crossing found the boxes' feet at the floor contacts): 14 of the 20
+#: wrong hits are rays that graze a box's silhouette within a pixel where the truth is the sky, and most
+#: of the 34 missed land on box faces seen edge-on, which no pixel shows. Not a thickness case: the back
+#: layer changes neither figure.
 MIRROR_KNOWN_SHORT = {("mirror_floor", "high")}
 
 
 @pytest.mark.parametrize("scene_name,view", [
-    pytest.param(*key, marks=pytest.mark.xfail(strict=False, reason="grazing box edges and floor contacts within a pixel"))
+    pytest.param(*key, marks=pytest.mark.xfail(strict=False, reason="box silhouettes and faces seen edge-on within a pixel"))
     if key in MIRROR_KNOWN_SHORT else key for key in MIRROR_BOUNDS])
 def test_mirror_against_reference(frames, scene_name, view):
     frame = frames(scene_name, view)

@@ -48,11 +48,12 @@ GLOSSY_XFAIL = {
                                                "normal turns more per pixel than the lobe is wide)",
     ("curved_receivers", "main", (0.35, 0.5)): "5.1 % (cylinder 8.1 %)",
     ("curved_receivers", "above", (0.1, 0.2)): "9.0 % (torus 18 %)",
-    ("curved_receivers", "above", (0.2, 0.35)): "8.2 % (cylinder 17 %, torus 14 %)",
+    ("curved_receivers", "above", (0.2, 0.35)): "8.1 % (cylinder 16.5 %, torus 14 %)",
     ("curved_receivers", "above", (0.35, 0.5)): "5.7 % (cylinder 10 %)",
 }
 NOHIT_XFAIL: dict = {}
-MIRROR_XFAIL = {("mirror_floor", "high"): "P 0.971 / R 0.941 on the floor pixels (grazing box edges, floor contacts)"}
+MIRROR_XFAIL = {("mirror_floor", "high"): "P 0.972 / R 0.953 on the floor pixels (box silhouettes and faces seen "
+                                          "edge-on within a pixel)"}
 #: (spacing, row label, roughness) -> why SSR on is worse than off there
 SPHERE_XFAIL = {(1.0, "white metal", 0.05): "+2.5 points: a mirror reflects its neighbours' radiance toward the "
                                             "camera, not toward itself (screen space has no other)"}

@@ -40,7 +40,8 @@
 //   - c flat: the ray's crossing of c's tangent plane is the hit if it lies inside c's square,
 //     up to u_edge_px beyond it (the edge of a face lies between two pixel centres), or up to
 //     u_plane_px beyond it into a neighbour showing the same surface (on c's plane, normals within
-//     acos(u_same_normal_cos));
+//     acos(u_same_normal_cos)) or the facet beyond a crease of it, on c's side of that facet's plane
+//     (visible_crossing());
 //   - otherwise the ray is behind c's surface, having come through a depth discontinuity: PASS if
 //     it is behind c's back (the second depth layer) or, where none is known, more than u_thickness
 //     behind c's depth, else BLOCK: it runs into geometry the depth buffer does not show; the ray
@@ -139,33 +140,43 @@ vec2 cell_range(vec2 lo, float size)
     return vec2(t_in, t_out);
 }
 
-// q lies on c's tangent plane: q's point within two pixel footprints of it (and, with normals,
-// q's normal within acos(u_same_normal_cos) of c's: the same surface).
-bool on_plane(ivec2 q, vec3 p_c, vec3 n_c, float depth_c, bool normals)
-{
-    if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, ivec2(u_size))))
-        return false;
-    vec4 p_q = texelFetch(u_position, q, 0);
-    return p_q.a > 0.5 && abs(dot(p_q.xyz - p_c, n_c)) <= 2.0 * footprint(depth_c)
-        && (!normals || dot(normalize(texelFetch(u_normal, q, 0).xyz), n_c) >= u_same_normal_cos);
-}
-
-// Does the crossing at screen point s of c's tangent plane lie on c's visible surface? Per axis,
-// toward the neighbour q the crossing leans to: if q shows the same surface (on c's plane, normals
-// close), up to u_plane_px outside c's square; else (a crease, a flat face's border: the edge lies
-// somewhere between the two pixel centres) up to u_edge_px outside c's square.
-bool visible_crossing(ivec2 c, vec3 p_c, vec3 n_c, float depth_c, vec2 s)
+// Does the crossing at screen point s (world point x) of c's tangent plane lie on c's visible surface?
+// Per axis, toward the neighbour q the crossing leans to:
+//   - q shows the same surface (on c's plane, normals close): up to u_plane_px outside c's square;
+//   - q shows the facet beyond a crease of c's surface (each pixel's point within CREASE_FOOTPRINTS
+//     footprints of the other's plane, on the same side of it as the other is of its own: both in front,
+//     a concave corner such as a box standing on the floor, or both behind, a convex edge): the edge is
+//     where the two planes meet, and a crossing on c's side of q's plane is on c's face up to u_plane_px
+//     outside c's square (the foot of a box's face at its floor contact, whose pixel shows the floor);
+//   - else (a silhouette, or a crossing beyond the crease): up to u_edge_px outside c's square (the edge
+//     lies somewhere between the two pixel centres).
+const float CREASE_FOOTPRINTS = 3.0;
+bool visible_crossing(ivec2 c, vec3 p_c, vec3 n_c, float depth_c, vec2 s, vec3 x)
 {
     vec2 o = s - (vec2(c) + 0.5);
     if (max(abs(o.x), abs(o.y)) > 0.5 + g_plane_px)
         return false;
+    float footprint_c = footprint(depth_c);
     for (int a = 0; a < 2; ++a) {
         if (abs(o[a]) <= 0.5 + u_edge_px)
             continue;
         ivec2 step = ivec2(0);
         step[a] = o[a] > 0.0 ? 1 : -1;
-        if (!on_plane(c + step, p_c, n_c, depth_c, true))
+        ivec2 q = c + step;
+        if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, ivec2(u_size))))
             return false;
+        vec4 p_q = texelFetch(u_position, q, 0);
+        if (p_q.a < 0.5)
+            return false;                           // background beyond: a silhouette
+        vec3 n_q = normalize(texelFetch(u_normal, q, 0).xyz);
+        float side_q = dot(p_q.xyz - p_c, n_c);     // q's point from c's plane
+        if (abs(side_q) <= 2.0 * footprint_c && dot(n_q, n_c) >= u_same_normal_cos)
+            continue;                               // the same surface
+        float side_c = dot(p_c - p_q.xyz, n_q);     // c's point from q's plane
+        bool crease = abs(side_q) <= CREASE_FOOTPRINTS * footprint_c && abs(side_c) <= CREASE_FOOTPRINTS * footprint_c
+                      && side_q * side_c > 1e-6 * footprint_c * footprint_c;
+        if (!crease || dot(x - p_q.xyz, n_q) * side_c <= 0.0)
+            return false;                           // a silhouette, or beyond the crease
     }
     return true;
 }
@@ -257,9 +268,10 @@ int classify(ivec2 c, float t_in, float t_out)
         if (!crossing && !hidden && ray_depth(0.5 * (t_in + t_out)) < depth_c)
             return PASS;                            // beside the sphere, in front of the surface
     } else {
-        crossing = t_plane >= 0.0 && visible_crossing(c, pc.xyz, n_c, depth_c, ray_screen(t_plane));
+        vec3 x = world_point(max(t_plane, 0.0));
+        crossing = t_plane >= 0.0 && visible_crossing(c, pc.xyz, n_c, depth_c, ray_screen(t_plane), x);
         if (crossing)
-            g_hit_point = world_point(t_plane);
+            g_hit_point = x;
     }
     if (hidden) {
 #ifdef DEBUG
