@@ -45,23 +45,25 @@ float reuse_weight(vec3 r, float alpha, vec3 l, float density)
 // sampling's first coordinate u (pixel_sample's x). The directions of one u lie on a cone of half-angle
 // gamma = 2 theta_h about r, weighted cos(gamma); with beta the elevation of r above the plane, the
 // share acos(tan(beta) / tan(gamma)) / pi of that cone lies under it (none when gamma <= beta).
-// Against a 4096-sample count of the glossy reference's lobe (tests/test_ssr_glossy.py): within 0.005
-// (mean 0.0016; 8 strata: 0.012).
-const int HORIZON_STRATA = 16;
+// Against a 4096-sample count of the glossy reference's lobe (tests/test_ssr_glossy.py): within 0.012
+// (mean 0.003; 16 strata: 0.005, the same reflection to 0.1 point and 5-10 % more composite time).
+const int HORIZON_STRATA = 8;
 
 float lobe_below_horizon(vec3 r, vec3 n, float alpha)
 {
     float sin_beta = clamp(dot(r, n), -1.0, 1.0);
-    float tan_beta = sin_beta / max(sqrt(1.0 - sin_beta * sin_beta), 1e-6);
+    float cos_beta = sqrt(1.0 - sin_beta * sin_beta);
     float a2 = alpha * alpha;
     float below = 0.0, total = 0.0;
-    for (int k = 0; k < HORIZON_STRATA; ++k) {
+    for (int k = HORIZON_STRATA - 1; k >= 0; --k) {  // the widest cone first: none under, none narrower
         float u = (float(k) + 0.5) / (float(HORIZON_STRATA) * (1.0 + a2));
         float cos_gamma = 2.0 * (1.0 - u) / (1.0 + (a2 - 1.0) * u) - 1.0;  // cos(2 theta_h) > 0
-        float tan_gamma = sqrt(max(1.0 - cos_gamma * cos_gamma, 0.0)) / max(cos_gamma, 1e-6);
-        float c = tan_beta / max(tan_gamma, 1e-6);
-        below += cos_gamma * (c >= 1.0 ? 0.0 : acos(max(c, -1.0)) / PI);
+        float sin_gamma = sqrt(max(1.0 - cos_gamma * cos_gamma, 0.0));
         total += cos_gamma;
+        if (sin_beta * cos_gamma < cos_beta * sin_gamma)  // tan(beta) / tan(gamma) < 1: under the plane too
+            below += cos_gamma * acos(max(sin_beta * cos_gamma / (cos_beta * sin_gamma), -1.0));
+        else if (below == 0.0)
+            return 0.0;
     }
-    return below / total;
+    return below / (PI * total);
 }
