@@ -91,6 +91,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scenes", nargs="+", default=list(DEFAULT_SCENES), choices=sorted(S.SSR_SCENES))
     parser.add_argument("--samples", type=int, default=128, help="lobe samples of the glossy reference (≥ 128)")
     parser.add_argument("--pixels", type=int, default=6000, help="most pixels the glossy reference evaluates")
+    parser.add_argument("--max-below-horizon", type=float, default=M.MAX_BELOW_HORIZON,
+                        help="judge the pixels with less of their lobe under the horizon (1: every pixel)")
     parser.add_argument("--no-spheres", action="store_true", help="skip the spheres under the probe")
     parser.add_argument("--sphere-samples", type=int, default=256)
     args = parser.parse_args(rest)
@@ -106,7 +108,8 @@ def main(argv: list[str] | None = None) -> int:
                 for c in candidates:
                     results[c.name].append(M.measure_frame(frame, c.settings(), c.pass_options, c.composite_options,
                                                            samples=args.samples, pixels=args.pixels,
-                                                           scene_name=scene_name, view_name=view))
+                                                           scene_name=scene_name, view_name=view,
+                                                           max_below_horizon=args.max_below_horizon))
             finally:
                 frame.release()
     for c in candidates:
