@@ -243,8 +243,8 @@ def test_composite_with_ssr(frames):
 
 # (roughness, view) -> bound of the glossy reflection error (defaults: one lobe ray a pixel from roughness
 # 0.1, the 4 x 4 resolve, the reference's lobe about the split sum's dominant direction; docs/ssr.md).
-# Measured on pixel_subset's lattice (every position of the 4 x 4 sample pattern): 0.1: 0.022 / 0.019
-# (main / high), 0.25: 0.031 / 0.024, 0.4: 0.037 / 0.031, 0.5: 0.046 / 0.033 (wall / high); on the earlier
+# Measured on pixel_subset's lattice (every position of the 4 x 4 sample pattern): 0.1: 0.022 / 0.018
+# (main / high), 0.25: 0.031 / 0.024, 0.4: 0.037 / 0.031, 0.5: 0.047 / 0.033 (wall / high); on the earlier
 # square lattice, before the horizon share and the 2-pixel stride, 0.025 / 0.019, 0.039 / 0.036,
 # 0.039 / 0.037, 0.044 / 0.037. Issue 18's target: <= 0.05 in every bin from 0.1 to 0.5.
 GLOSSY_BOUNDS = {

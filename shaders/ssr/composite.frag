@@ -71,7 +71,7 @@ layout(location = 1) out vec4 out_reflection;
 // changes nothing. The lobe's part under p's horizon is the cube's (the split sum's; no ray leaves the
 // surface into it): the taps whose direction lies under it are left out, and the rays above estimate
 // the correction of the rest, its share 1 - lobe_below_horizon() (a tail sample under the horizon
-// would otherwise stand for 1/16 of the lobe; strips/grazing at 0.13: 9.5 -> 5.8 %, docs/ssr.md).
+// would otherwise stand for 1/16 of the lobe; strips/grazing at 0.13: 9.5 -> 5.9 %, docs/ssr.md).
 // Returns (1 - below) (sum w A (lit - env), sum w A) / sum w, the sums over the taps above.
 vec4 resolve_glossy(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
 {
