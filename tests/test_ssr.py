@@ -41,8 +41,9 @@ def _show(label, m):
 
 
 # (scene, view) -> floor of (precision, recall) away from the outer 2 % (Hi-Z, defaults); measured on
-# llvmpipe (docs/ssr.md): main 0.990 / 0.981, grazing 0.992 / 0.992, high 0.985 / 0.965, thin slab
-# 0.995 / 0.995 and 0.997 / 0.986, screen edge 0.996 / 0.985. Issue 8's targets: P >= 0.98, R >= 0.95.
+# llvmpipe (docs/ssr.md) on the floor pixels: main 0.987 / 0.982, grazing 0.991 / 0.994, high 0.972 / 0.953,
+# thin slab 0.9945 / 0.994 and 0.996 / 0.994, screen edge 0.993 / 0.989. Issue 8's targets: P >= 0.98,
+# R >= 0.95.
 MIRROR_BOUNDS = {
     ("mirror_floor", "main"): (0.985, 0.97),
     ("mirror_floor", "grazing"): (0.985, 0.98),
@@ -55,15 +56,16 @@ MIRROR_BOUNDS = {
 #: objects, 0.5, send a lobe ray). Away from depth discontinuities: recall measured 0.92 on screen_edge
 #: (the floor by the cut boxes), 0.95-1.0 elsewhere.
 CONTINUOUS_RECALL = {("screen_edge", "main"): 0.91}
-#: mirror_floor/high: P 0.971 / R 0.941 on the floor alone (695 hits inside the frame): 14 of the 20 wrong
-#: hits are rays that graze a box's edge where the truth is the sky, and the 40 missed hits land on the
-#: boxes' bottom edges at the floor (contacts within a pixel). Not a thickness case: the back layer
-#: changes neither figure.
+#: mirror_floor/high: P 0.972 / R 0.953 on the floor alone (703 hits inside the frame; R 0.941 before the
+#: crease rule of trace.frag's visible_crossing found the boxes' feet at the floor contacts): 14 of the 20
+#: wrong hits are rays that graze a box's silhouette within a pixel where the truth is the sky, and most
+#: of the 34 missed land on box faces seen edge-on, which no pixel shows. Not a thickness case: the back
+#: layer changes neither figure.
 MIRROR_KNOWN_SHORT = {("mirror_floor", "high")}
 
 
 @pytest.mark.parametrize("scene_name,view", [
-    pytest.param(*key, marks=pytest.mark.xfail(strict=False, reason="grazing box edges and floor contacts within a pixel"))
+    pytest.param(*key, marks=pytest.mark.xfail(strict=False, reason="box silhouettes and faces seen edge-on within a pixel"))
     if key in MIRROR_KNOWN_SHORT else key for key in MIRROR_BOUNDS])
 def test_mirror_against_reference(frames, scene_name, view):
     frame = frames(scene_name, view)
@@ -241,13 +243,15 @@ def test_composite_with_ssr(frames):
 
 # (roughness, view) -> bound of the glossy reflection error (defaults: one lobe ray a pixel from roughness
 # 0.1, the 4 x 4 resolve, the reference's lobe about the split sum's dominant direction; docs/ssr.md).
-# Measured: 0.1: 0.025 / 0.019 (main / high), 0.25: 0.039 / 0.036, 0.4: 0.039 / 0.037, 0.5: 0.044 / 0.037
-# (wall / high). Issue 18's target: <= 0.05 in every bin from 0.1 to 0.5.
+# Measured on pixel_subset's lattice (every position of the 4 x 4 sample pattern): 0.1: 0.022 / 0.018
+# (main / high), 0.25: 0.031 / 0.024, 0.4: 0.037 / 0.031, 0.5: 0.047 / 0.033 (wall / high); on the earlier
+# square lattice, before the horizon share and the 2-pixel stride, 0.025 / 0.019, 0.039 / 0.036,
+# 0.039 / 0.037, 0.044 / 0.037. Issue 18's target: <= 0.05 in every bin from 0.1 to 0.5.
 GLOSSY_BOUNDS = {
-    (0.1, "main"): 0.031, (0.1, "high"): 0.025,
-    (0.25, "main"): 0.045, (0.25, "high"): 0.042,
-    (0.4, "main"): 0.045, (0.4, "high"): 0.043,
-    (0.5, "wall"): 0.05, (0.5, "high"): 0.043,
+    (0.1, "main"): 0.028, (0.1, "high"): 0.023,
+    (0.25, "main"): 0.037, (0.25, "high"): 0.030,
+    (0.4, "main"): 0.043, (0.4, "high"): 0.038,
+    (0.5, "wall"): 0.05, (0.5, "high"): 0.038,
 }
 
 
@@ -266,9 +270,9 @@ def test_glossy_reflection_against_reference(frames, roughness, view):
         _, reflection = frame.composite(settings)
         errors[name] = R.reflection_error(reflection, ref, frame.roughness, judged, bins=((0.05, 0.6),))[(0.05, 0.6)]
         masks[name] = float(reflection[..., 3][judged].mean())
-    # the reference counts its rays under the floor's horizon as on screen (they see the floor); the
-    # resolve leaves that part of the lobe to the split sum's cube, as the cube alone does
-    fraction = float(ref.on_screen_fraction[judged].mean() - ref.below_horizon_fraction[judged].mean())
+    # the reference's share on screen is above the floor's horizon (under it the split sum's cube stands, as in
+    # the resolve: ssr_reference.glossy_reference, below_horizon="environment")
+    fraction = float(ref.on_screen_fraction[judged].mean())
     print(f"\nglossy {roughness} {view}: " + ", ".join(f"{k} {v['error']:.4f}" for k, v in errors.items())
           + f" ({errors['cube']['pixels']} px); mask {masks['premultiplied']:.3f} vs on-screen lobe above the "
             f"horizon {fraction:.3f}")
@@ -282,10 +286,9 @@ def test_glossy_reflection_against_reference(frames, roughness, view):
 
 def test_lobe_rays_against_the_mirror_ray_alone(frames):
     """The departure from the single-ray technique, on the rough floor: with one mirror ray a pixel the
-    mask is a fraction of the lobe's on-screen share and the error 8.6 %; one lobe ray a pixel, resolved
-    over the 4 x 4 block, brings both near the reference (mask 0.30 vs 0.34: the lobe's tail under the
-    floor is the split sum's, not the floor seen again as the reference counts it; error 3.7 %). The
-    stride growing with roughness changes the result by < 0.5 % of the reference."""
+    mask is a fraction of the lobe's on-screen share (0.265 against 0.314) and the error 6.3 %; one lobe
+    ray a pixel, resolved over the 4 x 4 block, brings both near the reference (mask 0.309, error 3.1 %).
+    The stride growing with roughness changes the result by < 0.5 % of the reference."""
     roughness = 0.4
     frame = frames(f"glossy_floor_{roughness:g}", "high")
     floor = frame.covered & (np.abs(frame.roughness - roughness) < 0.01) & (np.abs(frame.aov["position"][..., 1]) < 1e-3)
@@ -300,7 +303,7 @@ def test_lobe_rays_against_the_mirror_ray_alone(frames):
         error = R.reflection_error(reflection, ref, frame.roughness, judged, bins=((0.05, 0.6),))[(0.05, 0.6)]["error"]
         result[name] = (error, float(reflection[..., 3][judged].mean()))
     print("\n" + ", ".join(f"{k}: error {e:.4f} mask {m:.3f}" for k, (e, m) in result.items()) + f"; reference {fraction:.3f}")
-    assert result["mirror"][1] < fraction - 0.05 and result["mirror"][0] > 0.06
+    assert result["mirror"][1] < fraction - 0.04 and result["mirror"][0] > 1.5 * result["lobe"][0]
     assert abs(result["lobe"][1] - fraction) <= 0.05 and result["lobe"][0] <= 0.043
     assert abs(result["lobe"][0] - result["lobe, stride 1"][0]) <= 0.005
 

@@ -101,7 +101,7 @@ def _frame_tracer(frame: Frame) -> R.Tracer:
     return frame._tracer
 
 
-def frame_reference(frame: Frame, *, samples: int = 128, pixels: int = 2000) -> R.GlossyReference:
+def frame_reference(frame: Frame, *, samples: int = 128, pixels: int = 6000) -> R.GlossyReference:
     """The glossy reference of a frame's glossy pixels (roughness in :data:`GLOSSY_BINS`), cached on the frame.
 
     ``samples`` lobe rays per pixel (≥ 128 for the issue's figures), at most ``pixels`` pixels
@@ -143,21 +143,24 @@ def _row(label, select, judged, reflection, cube, ref, roughness) -> GlossyRow:
 
 
 def measure_frame(frame: Frame, ssr_settings: SSRSettings | None = None, pass_options: dict | None = None,
-                  composite_options: dict | None = None, *, samples: int = 128, pixels: int = 2000,
-                  scene_name: str = "", view_name: str = "") -> ViewMeasurement:
+                  composite_options: dict | None = None, *, samples: int = 128, pixels: int = 6000,
+                  scene_name: str = "", view_name: str = "",
+                  max_below_horizon: float = MAX_BELOW_HORIZON) -> ViewMeasurement:
     """:class:`ViewMeasurement` of a built frame with these SSR settings (default ``SSRSettings()``).
 
     ``pass_options``: keyword arguments of :class:`runtime.passes.ssr.SSRPass` (e.g.
     ``{"lobe_rays": 8}``); ``composite_options``: of :class:`ReflectionCompositePass` (e.g.
     ``{"lod_scale": 1.0}``). The reference and the cube-only reflection are cached on the frame,
     so measuring several candidates on one frame costs one composite (and one mirror trace) each.
+    ``max_below_horizon``: the judged pixels keep less than this share of their lobe under the horizon
+    (1.0 or more: every evaluated pixel).
     """
     settings = SSRSettings() if ssr_settings is None else ssr_settings
     ref = frame_reference(frame, samples=samples, pixels=pixels)
     cube = cube_reflection(frame)
     _, reflection = frame.composite(settings, pass_options=pass_options, **(composite_options or {}))
     roughness = frame.roughness
-    judged = ref.evaluated & (ref.below_horizon_fraction < MAX_BELOW_HORIZON)
+    judged = ref.evaluated & ((ref.below_horizon_fraction < max_below_horizon) | (max_below_horizon >= 1.0))
     half = 0.5 / 255.0
     out = ViewMeasurement(scene_name or frame.scene.name, view_name)
     for lo, hi in GLOSSY_BINS:
@@ -182,7 +185,7 @@ def measure_frame(frame: Frame, ssr_settings: SSRSettings | None = None, pass_op
 
 
 def measure_view(ctx, scene, view: str, ssr_settings: SSRSettings | None = None, pass_options: dict | None = None,
-                 composite_options: dict | None = None, *, samples: int = 128, pixels: int = 2000) -> ViewMeasurement:
+                 composite_options: dict | None = None, *, samples: int = 128, pixels: int = 6000) -> ViewMeasurement:
     """Build the :class:`Frame` of ``scene`` (a runtime Scene) at ``view``, :func:`measure_frame` it, release it."""
     frame = Frame(ctx, scene, view)
     try:
