@@ -151,6 +151,7 @@ class Frame:
     centres: np.ndarray | None = None  # (S, 3) float64 world metres: the sphere centres, in ``materials`` order
     radius: float = 0.42  # metres, every sphere's
     reflection: np.ndarray | None = None  # (P, 4) float32 the composite's reflection AOV (alpha: the SSR mask)
+    env_specular: np.ndarray | None = None  # (P, 3) float64 the lighting's environment-specular term (in radiance)
 
 
 def sphere_grid_frame(ctx, environment, metallic, roughness, base_color=(0.8, 0.8, 0.8), pixels_per_sphere=40,
@@ -187,7 +188,7 @@ def sphere_grid_frame(ctx, environment, metallic, roughness, base_color=(0.8, 0.
     try:
         camera = renderer.camera()
         renderer.render(camera)
-        aov = {k: renderer.aov(k) for k in ("lit", "beauty", "position", "normal")}
+        aov = {k: renderer.aov(k) for k in ("lit", "beauty", "position", "normal", "env_specular")}
         # the AOV drops the alpha (the SSR mask): read the composite's texture itself
         reflection_rgba = read_output(renderer.pass_named("composite").resources["reflection"], Output("rgba", 4, "f4"))
     finally:
@@ -208,7 +209,8 @@ def sphere_grid_frame(ctx, environment, metallic, roughness, base_color=(0.8, 0.
     beauty = aov["beauty"][..., :3].astype(np.float64)[covered]
     radiance = beauty.copy() if ssr_settings.enabled else aov["lit"][..., :3].astype(np.float64)[covered]
     return Frame(radiance, position, n, v, sphere, pt_mats, aov["lit"][..., :3], beauty,
-                 np.array(centres, np.float64), SPHERE_RADIUS, reflection_rgba[covered])
+                 np.array(centres, np.float64), SPHERE_RADIUS, reflection_rgba[covered],
+                 aov["env_specular"][..., :3].astype(np.float64)[covered])
 
 
 # ----------------------------------------------------------------------------- comparison
