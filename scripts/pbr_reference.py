@@ -5,6 +5,9 @@
     .venv/bin/python -m scripts.pbr_reference --model v1 # against the BRDF before issue 10
     .venv/bin/python -m scripts.pbr_reference --ibl split_sum importance --ibl-samples 16 32 64
                                                          # the environment specular both ways, one reference
+    .venv/bin/python -m scripts.pbr_reference --spheres issue18 --ibl split_sum importance --ibl-samples 64
+                                                         # issue 18's spheres: white metal (F0 = 1) and grey
+                                                         # dielectric at roughness 0.05, 0.25, 0.5, 0.75, 1
     .venv/bin/python -m scripts.pbr_reference --small --sun-extract --probe sky
                                                          # the whole probe's split sum against the sun
                                                          # extracted as a directional light (docs/ibl.md)
@@ -30,11 +33,16 @@ from runtime.gl.context import create_context
 from runtime.scene import Light
 from tests.support import path_tracer as PT
 from tests.support import path_tracer_scenes as S
+from tests.support import ssr_measure as M
 
 FULL = dict(metallic=(0.0, 0.5, 1.0), roughness=(0.02, 0.05, 0.1, 0.2, 0.35, 0.5, 0.75, 1.0), cube=128,
             samples=1024, pixels=40, stride=1, lut=(128, 1024))
 SMALL = dict(metallic=(0.0, 1.0), roughness=(0.05, 0.2, 0.5, 1.0), cube=64, samples=256, pixels=32, stride=2,
              lut=(64, 512))
+#: Issue 18's spheres in place of the grid's (tests/support/ssr_measure.py: rows white metal, F0 = 1, and grey
+#: dielectric, base colour 0.5; roughness 0.05, 0.25, 0.5, 0.75, 1).
+ISSUE18_SPHERES = dict(metallic=tuple(m for _, m, _ in M.SPHERE_ROWS),
+                       base_color=tuple(c for _, _, c in M.SPHERE_ROWS), roughness=M.SPHERE_ROUGHNESS)
 LIGHT = Light("key", position=(3.0, 4.0, 8.0), color=(1.0, 0.95, 0.9), intensity=150.0, shadow="none")
 
 
@@ -123,7 +131,7 @@ def run(config: dict, model: str = "v2", out=None, log=print, sun: bool = True, 
             f"{time.perf_counter() - started:.1f} s")
         env = PT.Environment(environment.skybox[..., :3])
         grid = dict(metallic=config["metallic"], roughness=config["roughness"], pixels_per_sphere=config["pixels"],
-                    stride=config["stride"])
+                    stride=config["stride"], base_color=config.get("base_color", (0.8, 0.8, 0.8)))
         results = {"environment": {}}
         frames = {label_of(s): S.sphere_grid_frame(ctx, environment, ibl_specular=s, **grid) for s in ibl_specular}
         started = time.perf_counter()
@@ -180,6 +188,8 @@ def main(argv=None):
     parser.add_argument("--sun-extract", action="store_true",
                         help="the whole probe against its sun extracted as a directional light (docs/ibl.md)")
     parser.add_argument("--probe", choices=("room", "sky"), default="room", help="with --sun-extract: which probe")
+    parser.add_argument("--spheres", choices=("grid", "issue18"), default="grid",
+                        help="the grid (metallic × roughness, base colour 0.8) or issue 18's spheres")
     args = parser.parse_args(argv)
     from runtime.passes import lighting
     if args.dominant or args.mirror:
@@ -191,6 +201,8 @@ def main(argv=None):
     config = dict(SMALL if args.small else FULL)
     if args.samples:
         config["samples"] = args.samples
+    if args.spheres == "issue18":
+        config.update(ISSUE18_SPHERES)
     if args.sun_extract:
         run_sun(config, args.probe)
         return

@@ -154,26 +154,22 @@ class Frame:
     env_specular: np.ndarray | None = None  # (P, 3) float64 the lighting's environment-specular term (in radiance)
 
 
-def sphere_grid_frame(ctx, environment, metallic, roughness, base_color=(0.8, 0.8, 0.8), pixels_per_sphere=40,
-                      lights=(), ambient=(0.0, 0.0, 0.0), stride: int = 1, ibl_specular=None,
-                      ssr: bool | SSRSettings = False, spacing: float = 1.0) -> Frame:
-    """Render the grid (rows ``metallic``, columns ``roughness``, radius 0.42, ``spacing`` metres apart);
-    ``ibl_specular``: a :class:`~penumbra_core.render_settings.IBLSpecularSettings` (None: the split sum).
-
-    ``ssr``: False (default) renders with SSR off and ``radiance`` is the lighting pass's ``lit``;
-    True (``SSRSettings()``) or an :class:`SSRSettings` renders with it through the Renderer and
-    ``radiance`` is the composite's ``beauty`` (lit − env_specular + (F0·A + B) × reflection: the
-    spheres reflect their neighbours). The frame keeps ``pixels_per_sphere`` pixels per metre of
-    spacing 1 (size (cols, rows) × spacing × pixels_per_sphere), so a wider spacing makes a larger
-    image with spheres of the same size in pixels."""
+def sphere_grid_scene(environment, metallic, roughness, base_color=(0.8, 0.8, 0.8), pixels_per_sphere=40,
+                      lights=(), spacing: float = 1.0) -> tuple[Scene, tuple[int, int], list, list]:
+    """The grid of :func:`sphere_grid_frame` as a scene: (scene with one view ``grid``, image size (W, H) in
+    pixels, the path tracer's material per sphere (metallic and roughness rounded to the G-buffer's 8
+    bits), the sphere centres (x, y, z) in metres, both in row-major grid order). ``base_color``: one
+    linear RGB for every sphere, or one per row (per ``metallic`` entry)."""
     meshes, mats, pt_mats, centres = [], {}, [], []
     rows, cols = len(metallic), len(roughness)
+    colours = np.broadcast_to(np.asarray(base_color, np.float64), (rows, 3))
     for i, m in enumerate(metallic):
+        colour = tuple(float(c) for c in colours[i])
         for j, r in enumerate(roughness):
             name = f"m{i}r{j}"
-            mats[name] = Material(name, base_color=tuple(base_color), metallic=float(m), roughness=float(r))
+            mats[name] = Material(name, base_color=colour, metallic=float(m), roughness=float(r))
             # the G-buffer stores metallic and roughness in 8 bits: the reference shades what the runtime shades
-            pt_mats.append(PT.Material(tuple(base_color), round(float(m) * 255) / 255, round(float(r) * 255) / 255))
+            pt_mats.append(PT.Material(colour, round(float(m) * 255) / 255, round(float(r) * 255) / 255))
             centre = ((j - (cols - 1) / 2) * spacing, ((rows - 1) / 2 - i) * spacing, 0.0)
             centres.append(centre)
             meshes.append(sphere_mesh(name, centre, SPHERE_RADIUS, name, subdivisions=5))
@@ -182,6 +178,24 @@ def sphere_grid_frame(ctx, environment, metallic, roughness, base_color=(0.8, 0.
     size = (int(round(cols * spacing * pixels_per_sphere)), int(round(rows * spacing * pixels_per_sphere)))
     view = View("grid", (0.0, 0.0, distance), (0.0, 0.0, 0.0), fov=fov)
     scene = Scene("grid", meshes=meshes, materials=mats, lights=list(lights), views=[view], environment=environment)
+    return scene, size, pt_mats, centres
+
+
+def sphere_grid_frame(ctx, environment, metallic, roughness, base_color=(0.8, 0.8, 0.8), pixels_per_sphere=40,
+                      lights=(), ambient=(0.0, 0.0, 0.0), stride: int = 1, ibl_specular=None,
+                      ssr: bool | SSRSettings = False, spacing: float = 1.0) -> Frame:
+    """Render the grid (rows ``metallic``, columns ``roughness``, radius 0.42, ``spacing`` metres apart;
+    ``base_color`` one for all or one per row, :func:`sphere_grid_scene`);
+    ``ibl_specular``: a :class:`~penumbra_core.render_settings.IBLSpecularSettings` (None: the split sum).
+
+    ``ssr``: False (default) renders with SSR off and ``radiance`` is the lighting pass's ``lit``;
+    True (``SSRSettings()``) or an :class:`SSRSettings` renders with it through the Renderer and
+    ``radiance`` is the composite's ``beauty`` (lit − env_specular + (F0·A + B) × reflection: the
+    spheres reflect their neighbours). The frame keeps ``pixels_per_sphere`` pixels per metre of
+    spacing 1 (size (cols, rows) × spacing × pixels_per_sphere), so a wider spacing makes a larger
+    image with spheres of the same size in pixels."""
+    scene, size, pt_mats, centres = sphere_grid_scene(environment, metallic, roughness, base_color, pixels_per_sphere,
+                                                      lights, spacing)
     ssr_settings = ssr if isinstance(ssr, SSRSettings) else SSRSettings() if ssr else SSRSettings(enabled=False)
     renderer = Renderer(ctx, scene, size, ssr=ssr_settings, ambient=ambient, bloom=0.0,
                         ibl_specular=ibl_specular)
