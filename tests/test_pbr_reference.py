@@ -21,6 +21,7 @@ from runtime.scene import Light
 from tests.support import path_tracer as PT
 from tests.support import path_tracer_scenes as S
 from tests.support import pbr_env as P
+from tests.support import ssr_measure as M
 
 METALLIC = (0.0, 1.0)
 ROUGHNESS = (0.05, 0.2, 0.5, 1.0)
@@ -184,47 +185,65 @@ def test_dominant_direction_against_the_mirror_direction(gl_context, room, monke
     assert errors[True][0].mean <= errors[False][0].mean + 0.01
 
 
-#: Filtered importance sampling at 64 samples (``ibl_specular = "importance"``) with the skybox's bright
-#: tiers as lists (runtime.gpu_environment), small configuration: (metallic, roughness) → bounds on mean / p95 /
-#: N·V < 0.3; measured 3.8 / 9.3 / 3.5 %, 3.0 / 8.3 / 1.6 %, 3.8 / 9.3 / 3.4 %, 4.1 / 10.6 / 7.0 % (dielectric)
-#: and 1.8 / 3.6 / 1.4 %, 8.2 / 22.4 / 8.2 %, 4.7 / 11.0 / 3.6 %, 7.0 / 19.5 / 7.4 % (metal) for roughness
-#: 0.05, 0.2, 0.5, 1 (before the bright tiers: metals 1.8, 10.3, 10.4, 9.8 %; docs/runtime.md, "Filtered
-#: importance sampling"). Bounds: the 5 % target where the measured mean is under it (the reference's own
-#: noise here is 1.6–5 %), else about a quarter above; p95 and N·V < 0.3 about a quarter above.
-IMPORTANCE_BOUNDS = {(0.0, 0.05): (0.05, 0.117, 0.045), (0.0, 0.2): (0.05, 0.104, 0.02),
-                     (0.0, 0.5): (0.05, 0.117, 0.043), (0.0, 1.0): (0.05, 0.133, 0.088),
-                     (1.0, 0.05): (0.05, 0.045, 0.018), (1.0, 0.2): (0.103, 0.28, 0.103),
-                     (1.0, 0.5): (0.05, 0.138, 0.045), (1.0, 1.0): (0.088, 0.244, 0.093)}
+#: Filtered importance sampling (``ibl_specular = "importance"``) is held on issue 18's spheres (white metal,
+#: F0 = 1, and grey dielectric rows: tests/support/ssr_measure.py) at these roughnesses, 0.2 added (the
+#: windows' list is 1.3 of its texels across that lobe, the case that needed the list's weight moved).
+IMPORTANCE_ROUGHNESS = (0.05, 0.2, 0.25, 0.5, 0.75, 1.0)
+#: The target on every sphere: mean relative error against the path tracer, 64 samples. Measured here (64² probe,
+#: 1024 reference samples, noise 1.1–3.7 %): white metal 1.1 / 3.0 / 3.1 / 3.6 / 3.6 / 4.0 %, grey dielectric
+#: 2.5 / 2.6 / 2.6 / 3.1 / 2.8 / 2.6 % at roughness 0.05 / 0.2 / 0.25 / 0.5 / 0.75 / 1 (split sum: metal 1.1 /
+#: 12.0 / 21.9 / 19.4 / 12.9 / 5.5 %; multiple scattering from the irradiance cube: metal 0.75 / 1 5.4 / 8.0 %).
+IMPORTANCE_TARGET = 0.05
+#: (metallic, roughness) → bounds on p95 / N·V < 0.3 at 64 samples, about a quarter above what the small
+#: configuration measures (docs/runtime.md, "Filtered importance sampling").
+IMPORTANCE_BOUNDS = {(1.0, 0.05): (0.03, 0.014), (1.0, 0.2): (0.114, 0.03), (1.0, 0.25): (0.125, 0.059),
+                     (1.0, 0.5): (0.11, 0.051), (1.0, 0.75): (0.128, 0.063), (1.0, 1.0): (0.144, 0.044),
+                     (0.0, 0.05): (0.071, 0.03), (0.0, 0.2): (0.075, 0.039), (0.0, 0.25): (0.08, 0.04),
+                     (0.0, 0.5): (0.088, 0.05), (0.0, 0.75): (0.085, 0.035), (0.0, 1.0): (0.078, 0.045)}
 
 
-def test_importance_sampled_specular_against_the_reference(gl_context, room):
-    """Filtered importance sampling (64 samples, the bright tiers as lists) against the split sum (dominant
-    direction), one reference: the middling metal goes to the target (0.5: 20 % → 4.7 %, N·V < 0.3 43 % →
-    3.6 %), the roughness-0.2 one most of the way (12.2 % → 8.2 %, the windows' list too coarse for its
-    lobe, so sampled), the smooth ones are as good (0.05: 2.3 % → 1.8 %), the dielectrics as they are;
-    the roughest metal stays above the split sum (5.7 % → 7.0 %, +2.4 % bias that no sample count moves)."""
+def test_importance_sampled_specular_against_the_reference(gl_context, room, monkeypatch):
+    """Filtered importance sampling (64 samples: the bright tiers as lists, the multiple-scattering lobe sampled
+    through its own kernel) against the path tracer, one reference for it, the split sum (dominant direction)
+    and the sampler with the multiple-scattering lobe from the irradiance cube (as before): ≤ 5 % on every
+    sphere; the middling metals far better than the split sum, the dielectrics as good; the roughest metals'
+    bias (the irradiance cube's, +2.4 % on the 0.8 metal at roughness 1 before) is gone."""
+    from runtime.passes import lighting
+
     environment, env = room
+    rows_of = tuple(m for _, m, _ in M.SPHERE_ROWS)
+    colours = tuple(c for _, _, c in M.SPHERE_ROWS)
     frames = {}
-    for settings in (IBLSpecularSettings(), IBLSpecularSettings(specular="importance", samples=64)):
-        frame = S.sphere_grid_frame(gl_context, environment, METALLIC, ROUGHNESS, pixels_per_sphere=32, stride=2,
-                                    ibl_specular=settings)
-        # SSR off: the composite's cube fallback is the lighting's own term, so beauty is lit in both modes
+    for name, settings, divisor in (("split_sum", IBLSpecularSettings(), lighting.IMPORTANCE_MULTIPLE_DIVISOR),
+                                    ("importance", IBLSpecularSettings(specular="importance", samples=64),
+                                     lighting.IMPORTANCE_MULTIPLE_DIVISOR),
+                                    ("irradiance cube", IBLSpecularSettings(specular="importance", samples=64), 0)):
+        monkeypatch.setattr(lighting, "IMPORTANCE_MULTIPLE_DIVISOR", divisor)
+        frame = S.sphere_grid_frame(gl_context, environment, rows_of, IMPORTANCE_ROUGHNESS, base_color=colours,
+                                    pixels_per_sphere=32, stride=2, ibl_specular=settings)
+        # SSR off: the composite's cube fallback is the lighting's own term, so beauty is lit in every mode
         np.testing.assert_allclose(frame.beauty, frame.radiance, rtol=1e-5, atol=1e-6)
-        frames[settings.specular] = frame
-    ref, err = S.reference(frames["split_sum"], env, samples=512)
+        frames[name] = frame
+    ref, err = S.reference(frames["split_sum"], env, samples=1024)
     rows = {name: S.compare(frame, ref, err) for name, frame in frames.items()}
     print("\n" + S.table(rows["importance"], "[reference] room probe, importance-sampled specular (64) vs reference"))
     low = S.NV_BANDS[0]
-    for split, fis in zip(rows["split_sum"], rows["importance"]):
+    for split, fis, cube in zip(rows["split_sum"], rows["importance"], rows["irradiance cube"]):
         key = (round(fis.material.metallic, 2), round(fis.material.roughness, 2))
-        print(f"[importance] metallic {key[0]} roughness {key[1]}: mean {100 * split.mean:.1f} % → {100 * fis.mean:.1f} %, "
-              f"N·V < 0.3 {100 * split.bands[low]:.1f} % → {100 * fis.bands[low]:.1f} %")
-        mean, p95, grazing = IMPORTANCE_BOUNDS[key]
-        assert fis.mean <= mean and fis.p95 <= p95 and fis.bands[low] <= grazing, key
-        if key[0] == 1.0 and 0.1 < key[1] < 0.9:  # the middling metals: better than the split sum
-            assert fis.mean < 0.7 * split.mean and fis.bands[low] < split.bands[low], key
+        print(f"[importance] metallic {key[0]} roughness {key[1]}: mean {100 * split.mean:.1f} % (split sum) → "
+              f"{100 * cube.mean:.1f} % (multiple scattering from the irradiance cube, bias {100 * cube.bias:+.1f} %) → "
+              f"{100 * fis.mean:.1f} % (bias {100 * fis.bias:+.1f} %), N·V < 0.3 {100 * split.bands[low]:.1f} % → "
+              f"{100 * fis.bands[low]:.1f} %")
+        assert fis.pixels > 100 and fis.noise < 0.04, key  # the reference can hold a 5 % target
+        assert fis.mean <= IMPORTANCE_TARGET, key
+        p95, grazing = IMPORTANCE_BOUNDS[key]
+        assert fis.p95 <= p95 and fis.bands[low] <= grazing, key
+        if key[0] == 1.0 and 0.1 < key[1] < 0.9:  # the middling metals: far better than the split sum
+            assert fis.mean < 0.5 * split.mean and fis.bands[low] < split.bands[low], key
         if key[0] == 0.0:  # dielectrics: as good, to the reference's noise
-            assert fis.mean <= split.mean + 0.01, key
+            assert fis.mean <= split.mean + 0.005, key
+        if key[0] == 1.0 and key[1] >= 0.75:  # the multiple-scattering lobe through its own kernel: no bias
+            assert abs(fis.bias) < 0.01 and abs(fis.bias) < 0.5 * abs(cube.bias), (key, fis.bias, cube.bias)
 
 
 def test_bright_tiers_keep_the_skybox_power(gl_context, room):

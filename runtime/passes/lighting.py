@@ -41,8 +41,10 @@ environment's box-filtered ``radiance`` cube, each at the mip its pdf's solid
 angle asks for, averaged with the weights G2/G1 (× F(v·h) with
 :data:`IMPORTANCE_FRESNEL_WEIGHTS`), times (F0·A + B) as before, plus the
 skybox's two bright tiers (a sun, windows: :data:`runtime.gpu_environment.BRIGHT_TIERS`) summed exactly
-from their texel lists where the lobe is wider than their texels (sampled from their cubes where it is
-not); the multiple-scattering and diffuse terms stay as they are.
+from their texel lists where the lobe is about a texel wide or wider (sampled from their cubes where it is
+narrower); where the multiple-scattering lobe is a visible share of the light (the metals) its irradiance
+cube is replaced by the environment through the lobe's own kernel (1 − E(n·l)) / (1 − E_avg):
+:func:`multiple_samples` cosine samples plus the lists; the diffuse term stays as it is.
 Without an environment the scene sits in a uniform environment of radiance
 ``ambient`` (default :data:`DEFAULT_AMBIENT`, dim grey-blue; (0, 0, 0)
 gives direct light only), with (A, B) at n·v from Karis' analytic fit and
@@ -108,6 +110,16 @@ IMPORTANCE_FRESNEL_WEIGHTS = True
 #: against the path-traced reference (small configuration, 16–64 samples) +1 blurs the windows and the sun
 #: over too many texels, 0 and −0.5 measure best, −0.5 at 16 samples (docs/runtime.md).
 IMPORTANCE_LOD_BIAS = -0.5
+#: Importance sampling: the multiple-scattering lobe is sampled too, with one cosine-distributed sample of its
+#: own kernel (1 − E(n·l)) per this many specular samples (at least one), plus the bright lists summed
+#: exactly through it; 0: it is the irradiance cube's, as in the split sum (docs/runtime.md).
+IMPORTANCE_MULTIPLE_DIVISOR = 4
+
+
+def multiple_samples(samples: int) -> int:
+    """Cosine samples of the multiple-scattering lobe per pixel for ``samples`` specular samples
+    (:data:`IMPORTANCE_MULTIPLE_DIVISOR`; 0: the irradiance cube)."""
+    return max(1, samples // IMPORTANCE_MULTIPLE_DIVISOR) if IMPORTANCE_MULTIPLE_DIVISOR > 0 else 0
 
 
 FALLBACK_LUT = Path(__file__).resolve().parents[1] / "data" / "brdf_lut_32.npy"
@@ -236,7 +248,8 @@ class LightingPass(RenderPass):
                           u_bright_width=tuple(float(t.width) for t in env.bright),
                           u_radiance_levels=env.radiance_levels,
                           u_samples=int(self.ibl_specular.samples),
-                          u_fresnel_weights=int(IMPORTANCE_FRESNEL_WEIGHTS), u_lod_bias=float(IMPORTANCE_LOD_BIAS))
+                          u_fresnel_weights=int(IMPORTANCE_FRESNEL_WEIGHTS), u_lod_bias=float(IMPORTANCE_LOD_BIAS),
+                          u_multiple_samples=multiple_samples(int(self.ibl_specular.samples)))
             # the prefiltered cube and the lookup direction are not read
             optional = ("u_specular", "u_specular_levels", "u_dominant_direction")
         set_uniforms(program, values, optional=optional)

@@ -16,7 +16,10 @@
 // With IMPORTANCE = 1 the prefiltered lookup is replaced by filtered importance sampling of the
 // box-filtered radiance cube (lighting/ibl_importance.glsl), still times (F0 A + B):
 // specular = importance_sampled_radiance(n, v) * (F0 A + B) + the bright lists' exact specular (each
-// blended in by roughness, bright_list_weight); multiple and diffuse unchanged.
+// blended in by roughness, bright_list_weight); where the multiple-scattering lobe is a visible share
+// of the light (its albedo F_ms (1 - E(n.v)) from 0.3 % to 0.6 %, blended: the metals from roughness
+// about 0.2) the irradiance cube in it is replaced by the environment through its own kernel
+// (1 - E(n.l)) / (1 - E_avg): importance_sampled_multiple plus the lists; diffuse unchanged.
 // Without an environment (u_has_environment = 0) the environment is a uniform radiance
 // u_ambient and (A, B) at n.v come from the analytic fit brdf_approx (as in the composite).
 // The material's occlusion (G-buffer material.b, from the occlusion map: glTF's occlusionTexture)
@@ -57,6 +60,7 @@ uniform int u_radiance_levels;    // mips of these cubes, W^2 down to 1^2
 uniform int u_samples;            // GGX visible-normal samples per pixel
 uniform int u_fresnel_weights;    // 1: the weights carry F(v.h) (per channel)
 uniform float u_lod_bias;         // added to 0.5 log2(Omega_s / Omega_p)
+uniform int u_multiple_samples;   // cosine samples of the multiple-scattering lobe (0: the irradiance cube)
 #endif
 
 // The environment through the diffuse kernel of this roughness (its two nearest nodes, linearly).
@@ -93,47 +97,71 @@ void main()
     vec3 v = normalize(u_eye - position.xyz);
     float n_dot_v = max(dot(n, v), MIN_N_DOT_V);
 
+    vec2 ab = u_has_environment != 0 ? brdf_lut_lookup(u_brdf_lut, n_dot_v, roughness) : brdf_approx(n_dot_v, roughness);
+    vec2 moments = brdf_moments_lookup(u_brdf_moments, roughness);
+    Albedos albedos = brdf_albedos(base_color, metallic, ab, moments);
     vec3 irradiance_over_pi;
     vec3 diffuse_over_pi;
     vec3 prefiltered;
+    vec3 multiple_radiance;           // the environment through the multiple-scattering lobe's l-half
     vec3 specular_extra = vec3(0.0);  // the importance-sampled mode's bright lists, BRDF applied
-    vec2 ab;
     if (u_has_environment != 0) {
         irradiance_over_pi = u_environment_intensity * texture(u_irradiance, n).rgb;
         diffuse_over_pi = u_environment_intensity * diffuse_irradiance(n, roughness);
+        multiple_radiance = irradiance_over_pi;
+#if IMPORTANCE
+        vec3 f0 = specular_f0(base_color, metallic);
+        // the multiple-scattering lobe is sampled where it is a visible share of the light: its albedo
+        // F_ms (1 - E(n.v)) from 0.3 % to 0.6 % of what arrives (metals from roughness about 0.2; a
+        // dielectric's F_ms is under 0.008, so its lobe stays under 0.5 % and keeps the irradiance cube,
+        // whose kernel is off by at most the lobe itself; measured: from 1 % to 2 % left the white metal at
+        // roughness 0.25 at 3.5 % instead of 2.3 % at 256 samples)
+        vec3 ms_albedo = albedos.f_ms * (1.0 - albedos.e_v);
+        float ms_weight = u_multiple_samples > 0
+                        ? smoothstep(0.003, 0.006, max(ms_albedo.r, max(ms_albedo.g, ms_albedo.b))) : 0.0;
+        // each tier: its list's weight for this lobe (its cube takes what it leaves)
+        float list_weight[2];
+        for (int tier = 0; tier < 2; ++tier)
+            list_weight[tier] = u_bright_count[tier] > 0 ? bright_list_weight(roughness, u_bright_width[tier]) : 0.0;
+        prefiltered = u_environment_intensity
+                    * importance_sampled_radiance(u_radiance, u_radiance_bright[0], 1.0 - list_weight[0],
+                                                  u_radiance_bright[1], 1.0 - list_weight[1],
+                                                  u_radiance_levels, n, v, roughness, f0, u_samples,
+                                                  u_fresnel_weights != 0, u_lod_bias);
+        vec3 list_multiple = vec3(0.0);
+        for (int tier = 0; tier < 2; ++tier) {
+            if (list_weight[tier] > 0.0) {
+                vec3 tier_multiple = vec3(0.0);
+                specular_extra += (u_environment_intensity * list_weight[tier])
+                    * bright_texel_specular(u_bright_texels[tier], u_bright_count[tier], n, v, roughness, f0,
+                                            ms_weight > 0.0, u_brdf_lut, tier_multiple);
+                list_multiple += list_weight[tier] * tier_multiple;
+            }
+        }
+        if (ms_weight > 0.0) {
+            vec3 sampled = u_environment_intensity
+                * (importance_sampled_multiple(u_radiance, u_radiance_bright[0], 1.0 - list_weight[0],
+                                               u_radiance_bright[1], 1.0 - list_weight[1], u_radiance_levels,
+                                               u_brdf_lut, n, roughness, u_multiple_samples, u_lod_bias)
+                   + list_multiple / (PI * max(1.0 - albedos.e_avg, 1e-4)));
+            multiple_radiance = mix(irradiance_over_pi, sampled, ms_weight);
+        }
+#else
         vec3 r = reflect(-v, n);
         if (u_dominant_direction != 0)
             r = specular_dominant_direction(n, r, roughness);
-#if IMPORTANCE
-        vec3 f0 = specular_f0(base_color, metallic);
-        float list_weight_0 = u_bright_count[0] > 0 ? bright_list_weight(roughness, u_bright_width[0]) : 0.0;
-        float list_weight_1 = u_bright_count[1] > 0 ? bright_list_weight(roughness, u_bright_width[1]) : 0.0;
-        prefiltered = u_environment_intensity
-                    * importance_sampled_radiance(u_radiance, u_radiance_bright[0], 1.0 - list_weight_0,
-                                                  u_radiance_bright[1], 1.0 - list_weight_1,
-                                                  u_radiance_levels, n, v, roughness, f0, u_samples,
-                                                  u_fresnel_weights != 0, u_lod_bias);
-        if (list_weight_0 > 0.0)
-            specular_extra = (u_environment_intensity * list_weight_0)
-                           * bright_texel_specular(u_bright_texels[0], u_bright_count[0], n, v, roughness, f0);
-        if (list_weight_1 > 0.0)
-            specular_extra += (u_environment_intensity * list_weight_1)
-                           * bright_texel_specular(u_bright_texels[1], u_bright_count[1], n, v, roughness, f0);
-#else
         prefiltered = u_environment_intensity
                     * textureLod(u_specular, r, specular_lod(roughness, u_specular_levels,
                                                        float(textureSize(u_specular, 0).x))).rgb;
 #endif
-        ab = brdf_lut_lookup(u_brdf_lut, n_dot_v, roughness);
     } else {
         irradiance_over_pi = u_ambient;
         diffuse_over_pi = u_ambient;
+        multiple_radiance = u_ambient;
         prefiltered = u_ambient;
-        ab = brdf_approx(n_dot_v, roughness);
     }
-    Albedos albedos = brdf_albedos(base_color, metallic, ab, brdf_moments_lookup(u_brdf_moments, roughness));
     vec3 specular = occlusion * (prefiltered * albedos.fss_ess + specular_extra);
-    vec3 multiple = occlusion * albedos.f_ms * (1.0 - albedos.e_v) * irradiance_over_pi;
+    vec3 multiple = occlusion * albedos.f_ms * (1.0 - albedos.e_v) * multiple_radiance;
     vec3 diffuse = occlusion * (1.0 - metallic) * (1.0 - albedos.e_d) * base_color * diffuse_over_pi;
     out_color = vec4(diffuse + multiple + specular + emission, 1.0);
     out_env_specular = vec4(specular, 1.0);

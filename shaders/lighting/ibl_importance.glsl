@@ -23,9 +23,16 @@
 // power-weighted centroid of its excess. Sampled, the 1.2 degree sun of radiance 3000 and the window
 // edges are what N fixed samples alias; as a list they are summed exactly,
 //   bright = sum_b dL_b f_ss(v, l_b) n.l_b omega_b,   f_ss n.l = D(h) V(v, l) F(v.h) n.l,
-// once the lobe is wider than the list's texels (it is a quadrature at their centroids). Narrower
-// lobes sample the tier's cube with the remainder as before (a mirror-like lobe needs the texels'
-// bilinear shape, not their centroids); bright_list_weight blends the two.
+// once the lobe is about a texel wide (it is a quadrature at their centroids). Narrower lobes sample the
+// tier's cube with the remainder as before (a mirror-like lobe needs the texels' bilinear shape, not
+// their centroids); bright_list_weight blends the two.
+//
+// The multiple-scattering lobe (brdf.glsl: F_ms (1 - E(n.v)) (1 - E(n.l)) / (pi (1 - E_avg))) is
+// integrated the same way rather than taken from the irradiance cube, whose kernel is the cosine alone:
+// M = max(1, N / 4) cosine-distributed Hammersley samples of the remainder (and of the tiers' cubes where
+// their lists do not apply) with the weights 1 - E(n.l_k), as a ratio again, plus the lists through
+// (1 - E(n.l_b)) n.l_b omega_b / (pi (1 - E_avg)) (importance_sampled_multiple, bright_texel_specular),
+// so that the estimate tends to the path tracer's BRDF as N grows.
 
 // Radical inverse base 2 of i (Van der Corput), in [0, 1).
 float radical_inverse(uint i)
@@ -68,19 +75,25 @@ void tangent_frame(vec3 n, out vec3 t, out vec3 b)
     b = vec3(c, sign_z + n.y * n.y * a, -n.y);
 }
 
-// The weight in [0, 1] of a bright list (and 1 - it of its cube) for a lobe of this roughness and a list
-// of W^2-face texels: 0 while the lobe (about 2 alpha radians across in l) spans under 1 texel (2 / W
-// radians each), 1 from 2 texels on (measured: from 2 to 4 texels the roughness-0.2 metal of the
-// reference grid is 9.2 % at 64 samples, from 1 to 2 8.1 %, the smoother ones unchanged).
+// The weight in [0, 1] of a bright list (and 1 - it of its tier's cube) for a lobe of this roughness and a
+// list of W^2-face texels: 0 while the lobe (about 2 alpha radians across in l) spans under half a texel
+// (2 / W radians each), 1 from one texel on. Measured (docs/runtime.md): from 1 to 2 texels the
+// roughness-0.2 metal of the reference grid (1.3 of the windows' texels) was 8.1 % at 64 samples, from
+// 0.5 to 1 2.9 %: the list at its centroids is the better quadrature as soon as the lobe is about a texel
+// wide, the fixed samples of a narrow lobe alias the windows' edges; from 0.25 to 0.5 measures the same.
 float bright_list_weight(float perceptual_roughness, float width)
 {
-    return smoothstep(1.0, 2.0, ggx_alpha(perceptual_roughness) * width);
+    return smoothstep(0.5, 1.0, ggx_alpha(perceptual_roughness) * width);
 }
 
 // The single-scattering specular reflected from the bright list: sum_b dL_b D V F n.l omega_b (above),
 // linear radiance without the environment intensity (the BRDF applied: not to be multiplied by
 // F0 A + B). list: texel k at column k, row 0 (direction xyz, solid angle sr), row 1 (excess rgb).
-vec3 bright_texel_specular(sampler2D list, int count, vec3 n, vec3 v, float perceptual_roughness, vec3 f0)
+// With_multiple, multiple (accumulated): sum_b dL_b (1 - E(n.l_b)) n.l_b omega_b, the list through the
+// multiple-scattering lobe's l-half (E from the split-sum LUT at (n.l_b, roughness)), not yet divided by
+// pi (1 - E_avg).
+vec3 bright_texel_specular(sampler2D list, int count, vec3 n, vec3 v, float perceptual_roughness, vec3 f0,
+                           bool with_multiple, sampler2D lut, inout vec3 multiple)
 {
     float alpha = ggx_alpha(perceptual_roughness);
     float n_dot_v = max(dot(n, v), MIN_N_DOT_V);
@@ -91,12 +104,58 @@ vec3 bright_texel_specular(sampler2D list, int count, vec3 n, vec3 v, float perc
         float n_dot_l = dot(n, l);
         if (n_dot_l <= 0.0)
             continue;
+        vec3 excess = texelFetch(list, ivec2(k, 1), 0).rgb;
         vec3 h = normalize(v + l);
         float d = d_ggx(n, h, max(dot(n, h), 0.0), alpha);
         float vis = v_smith_ggx_correlated(n_dot_v, n_dot_l, alpha);
-        sum += texelFetch(list, ivec2(k, 1), 0).rgb * (d * vis * n_dot_l * texel.w) * f_schlick(f0, dot(v, h));
+        sum += excess * (d * vis * n_dot_l * texel.w) * f_schlick(f0, dot(v, h));
+        if (with_multiple) {
+            vec2 ab_l = brdf_lut_lookup(lut, n_dot_l, perceptual_roughness);
+            multiple += excess * ((1.0 - ab_l.x - ab_l.y) * n_dot_l * texel.w);
+        }
     }
     return sum;
+}
+
+// The environment through the multiple-scattering lobe's l-half (docs/runtime.md, "The BRDF"):
+//   int L(l) (1 - E(n.l)) (n.l)+ dl / (pi (1 - E_avg))
+// estimated from `samples` cosine-distributed Hammersley directions (pdf n.l / pi) of the remainder's box
+// chain plus each tier's cube with its weight (where its list does not take its place), each at the lod of
+// its pdf's solid angle, as the ratio sum L w / sum w, w = 1 - E(n.l_k) (E from the LUT; sum w / samples
+// tends to 1 - E_avg): a uniform environment gives exactly L. Linear radiance without the environment
+// intensity, to be multiplied by F_ms (1 - E(n.v)).
+vec3 importance_sampled_multiple(samplerCube radiance, samplerCube radiance_bright_0, float bright_weight_0,
+                                 samplerCube radiance_bright_1, float bright_weight_1, int levels,
+                                 sampler2D lut, vec3 n, float perceptual_roughness, int samples, float lod_bias)
+{
+    vec3 t, b;
+    tangent_frame(n, t, b);
+    float width = float(textureSize(radiance, 0).x);
+    float max_lod = float(levels - 1);
+    vec3 sum = vec3(0.0);
+    float weight_sum = 0.0;
+    for (int k = 0; k < samples; ++k) {
+        vec2 u = vec2((float(k) + 0.5) / float(samples), radical_inverse(uint(k)));
+        float r = sqrt(u.x);
+        float phi = 2.0 * PI * u.y;
+        float n_dot_l = sqrt(max(1.0 - u.x, 0.0));
+        vec3 l_world = (r * cos(phi)) * t + (r * sin(phi)) * b + n_dot_l * n;
+        vec3 a = abs(l_world);
+        float m = max(a.x, max(a.y, a.z));
+        float omega_p = 4.0 * m * m * m / (width * width);
+        float omega_s = PI / (float(samples) * max(n_dot_l, 1e-4));
+        float lod = clamp(0.5 * log2(omega_s / omega_p) + lod_bias, 0.0, max_lod);
+        vec3 l_radiance = textureLod(radiance, l_world, lod).rgb;
+        if (bright_weight_0 > 0.0)
+            l_radiance += bright_weight_0 * textureLod(radiance_bright_0, l_world, lod).rgb;
+        if (bright_weight_1 > 0.0)
+            l_radiance += bright_weight_1 * textureLod(radiance_bright_1, l_world, lod).rgb;
+        vec2 ab_l = brdf_lut_lookup(lut, n_dot_l, perceptual_roughness);
+        float w = max(1.0 - ab_l.x - ab_l.y, 0.0);
+        sum += w * l_radiance;
+        weight_sum += w;
+    }
+    return weight_sum > 0.0 ? sum / weight_sum : textureLod(radiance, n, max_lod).rgb;
 }
 
 // The GGX-weighted mean radiance of the environment around v's reflection: sum L w / sum w as
