@@ -113,9 +113,9 @@ void main()
         vec3 f0 = specular_f0(base_color, metallic);
         // the multiple-scattering lobe is sampled where it is a visible share of the light: its albedo
         // F_ms (1 - E(n.v)) from 0.3 % to 0.6 % of what arrives (metals from roughness about 0.2; a
-        // dielectric's F_ms is under 0.008, so its lobe stays under 0.5 % and keeps the irradiance cube,
-        // whose kernel is off by at most the lobe itself; measured: from 1 % to 2 % left the white metal at
-        // roughness 0.25 at 3.5 % instead of 2.3 % at 256 samples)
+        // dielectric's lobe, F_ms(0.04) <= 0.0073, stays under it, 0.22 % at most, and keeps the irradiance
+        // cube, whose kernel is off by at most the lobe itself; measured: from 1 % to 2 % left the white metal at
+        // roughness 0.25 at 3.5 % instead of 2.2 % at 256 samples)
         vec3 ms_albedo = albedos.f_ms * (1.0 - albedos.e_v);
         float ms_weight = u_multiple_samples > 0
                         ? smoothstep(0.003, 0.006, max(ms_albedo.r, max(ms_albedo.g, ms_albedo.b))) : 0.0;

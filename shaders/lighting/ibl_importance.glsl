@@ -117,6 +117,29 @@ vec3 bright_texel_specular(sampler2D list, int count, vec3 n, vec3 v, float perc
     return sum;
 }
 
+// The lod of a sample of solid angle omega_s (sr) along unit world direction l in a box chain of W^2-face
+// mip 0 (width) and max_lod + 1 levels: 0.5 log2(omega_s / omega_p) + lod_bias, clamped, omega_p = 4 m^3 / W^2
+// the mip-0 texel's solid angle along l (m = max |l_i|).
+float sample_lod(vec3 l, float omega_s, float width, float max_lod, float lod_bias)
+{
+    vec3 a = abs(l);
+    float m = max(a.x, max(a.y, a.z));
+    float omega_p = 4.0 * m * m * m / (width * width);
+    return clamp(0.5 * log2(omega_s / omega_p) + lod_bias, 0.0, max_lod);
+}
+
+// The remainder's radiance along l at lod, plus each bright tier's cube with its weight (1 - its list's).
+vec3 sampled_radiance(samplerCube radiance, samplerCube radiance_bright_0, float bright_weight_0,
+                      samplerCube radiance_bright_1, float bright_weight_1, vec3 l, float lod)
+{
+    vec3 l_radiance = textureLod(radiance, l, lod).rgb;
+    if (bright_weight_0 > 0.0)
+        l_radiance += bright_weight_0 * textureLod(radiance_bright_0, l, lod).rgb;
+    if (bright_weight_1 > 0.0)
+        l_radiance += bright_weight_1 * textureLod(radiance_bright_1, l, lod).rgb;
+    return l_radiance;
+}
+
 // The environment through the multiple-scattering lobe's l-half (docs/runtime.md, "The BRDF"):
 //   int L(l) (1 - E(n.l)) (n.l)+ dl / (pi (1 - E_avg))
 // estimated from `samples` cosine-distributed Hammersley directions (pdf n.l / pi) of the remainder's box
@@ -140,16 +163,9 @@ vec3 importance_sampled_multiple(samplerCube radiance, samplerCube radiance_brig
         float phi = 2.0 * PI * u.y;
         float n_dot_l = sqrt(max(1.0 - u.x, 0.0));
         vec3 l_world = (r * cos(phi)) * t + (r * sin(phi)) * b + n_dot_l * n;
-        vec3 a = abs(l_world);
-        float m = max(a.x, max(a.y, a.z));
-        float omega_p = 4.0 * m * m * m / (width * width);
-        float omega_s = PI / (float(samples) * max(n_dot_l, 1e-4));
-        float lod = clamp(0.5 * log2(omega_s / omega_p) + lod_bias, 0.0, max_lod);
-        vec3 l_radiance = textureLod(radiance, l_world, lod).rgb;
-        if (bright_weight_0 > 0.0)
-            l_radiance += bright_weight_0 * textureLod(radiance_bright_0, l_world, lod).rgb;
-        if (bright_weight_1 > 0.0)
-            l_radiance += bright_weight_1 * textureLod(radiance_bright_1, l_world, lod).rgb;
+        float lod = sample_lod(l_world, PI / (float(samples) * max(n_dot_l, 1e-4)), width, max_lod, lod_bias);
+        vec3 l_radiance = sampled_radiance(radiance, radiance_bright_0, bright_weight_0, radiance_bright_1,
+                                           bright_weight_1, l_world, lod);
         vec2 ab_l = brdf_lut_lookup(lut, n_dot_l, perceptual_roughness);
         float w = max(1.0 - ab_l.x - ab_l.y, 0.0);
         sum += w * l_radiance;
@@ -189,20 +205,13 @@ vec3 importance_sampled_radiance(samplerCube radiance, samplerCube radiance_brig
         float n_dot_h = h.z;
         float pdf = g1_v * d_ggx(up, h, n_dot_h, alpha) / (4.0 * n_dot_v);
         vec3 l_world = l.x * t + l.y * b + l.z * n;
-        vec3 a = abs(l_world);
-        float m = max(a.x, max(a.y, a.z));
-        float omega_p = 4.0 * m * m * m / (width * width);
-        float omega_s = 1.0 / (float(samples) * pdf);
-        float lod = clamp(0.5 * log2(omega_s / omega_p) + lod_bias, 0.0, max_lod);
+        float lod = sample_lod(l_world, 1.0 / (float(samples) * pdf), width, max_lod, lod_bias);
         // G2 / G1(v) of the height-correlated Smith: (1 + Lambda_v) / (1 + Lambda_v + Lambda_l)
         float g = (1.0 + lambda_v) / (1.0 + lambda_v + smith_lambda_ggx(l.z, alpha));
         vec3 w = fresnel_weights ? g * f_schlick(f0, dot(v_local, h)) : vec3(g);
         // the remainder, plus each bright tier's cube where its list does not take its place
-        vec3 l_radiance = textureLod(radiance, l_world, lod).rgb;
-        if (bright_weight_0 > 0.0)
-            l_radiance += bright_weight_0 * textureLod(radiance_bright_0, l_world, lod).rgb;
-        if (bright_weight_1 > 0.0)
-            l_radiance += bright_weight_1 * textureLod(radiance_bright_1, l_world, lod).rgb;
+        vec3 l_radiance = sampled_radiance(radiance, radiance_bright_0, bright_weight_0, radiance_bright_1,
+                                           bright_weight_1, l_world, lod);
         sum += w * l_radiance;
         weight_sum += w;
     }
@@ -211,7 +220,6 @@ vec3 importance_sampled_radiance(samplerCube radiance, samplerCube radiance_brig
     // no sample above the horizon (a normal facing away at a silhouette): the mirror direction at
     // the lobe's width
     float lod = clamp(log2(alpha * width) + lod_bias, 0.0, max_lod);
-    return textureLod(radiance, reflect(-v, n), lod).rgb
-         + bright_weight_0 * textureLod(radiance_bright_0, reflect(-v, n), lod).rgb
-         + bright_weight_1 * textureLod(radiance_bright_1, reflect(-v, n), lod).rgb;
+    return sampled_radiance(radiance, radiance_bright_0, bright_weight_0, radiance_bright_1, bright_weight_1,
+                            reflect(-v, n), lod);
 }
