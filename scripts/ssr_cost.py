@@ -28,7 +28,7 @@ from runtime.renderer import Renderer, default_clock
 from runtime.scene import View
 from tests.support import ssr_scenes as S
 
-SSR_STEPS = ("ssr:back", "ssr:hiz", "ssr:trace", "ssr:mips")
+SSR_STEPS = ("ssr:back", "ssr:hiz", "ssr:trace", "ssr:trace (half)", "ssr:mips")
 
 
 def matte_scene(count: int):

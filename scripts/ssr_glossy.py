@@ -9,7 +9,8 @@ SSR on vs off against the neighbour-aware path-tracer reference (``--no-spheres`
 Candidates: ``--pass-option key=value`` goes to :class:`runtime.passes.ssr.SSRPass`
 (``--pass-option lobe_rays=8``), ``--composite-option key=value`` to
 :class:`ReflectionCompositePass`, ``--ssr key=value`` to :class:`SSRSettings`
-(``--ssr trace=linear``); values are parsed as Python literals where they can be
+(``--ssr trace=linear``); ``--size WxH`` renders the scenes at another size than the tests' 256×144
+(the pixel classes depend on it: docs/ssr.md). Values are parsed as Python literals where they can be
 (``8``, ``0.25``, ``True``), else kept as strings. The scene frames and references are built
 once per view, so several ``--candidate`` runs compare cheaply: each ``--candidate NAME`` starts
 a new candidate, the options after it belong to it (without any, one candidate: the options given).
@@ -23,6 +24,7 @@ import dataclasses
 import time
 
 from penumbra_core.render_settings import SSRSettings
+from runtime.cli import parse_size
 from runtime.gl.context import create_context
 from tests.support import ssr_measure as M
 from tests.support import ssr_scenes as S
@@ -92,6 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--samples", type=int, default=128, help="lobe samples of the glossy reference (≥ 128)")
     parser.add_argument("--pixels", type=int, default=2000, help="most pixels the glossy reference evaluates")
     parser.add_argument("--no-spheres", action="store_true", help="skip the spheres under the probe")
+    parser.add_argument("--size", type=parse_size, default=S.SIZE, help="frame size of the scenes (default: the tests')")
     parser.add_argument("--sphere-samples", type=int, default=256)
     args = parser.parse_args(rest)
 
@@ -101,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
     for scene_name in args.scenes:
         scene = S.SSR_SCENES[scene_name]()
         for view in S.SSR_VIEWS[scene_name]:
-            frame = Frame(ctx, scene, view)
+            frame = Frame(ctx, scene, view, size=args.size)
             try:
                 for c in candidates:
                     results[c.name].append(M.measure_frame(frame, c.settings(), c.pass_options, c.composite_options,

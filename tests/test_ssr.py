@@ -85,7 +85,8 @@ def test_hits_are_the_visible_surface_at_their_pixel(ctx, frames):
     """Every hit lies on the surface the G-buffer shows where it projects: its view depth within the depth
     range of that pixel's tangent plane over the pixel (Hi-Z level 0: nearest, farthest), or of a
     neighbour's (a crossing may lie up to PLANE_PX beyond the hit pixel, on the same surface), give or
-    take a pixel footprint. A ray that ran into an object's hidden side is no hit."""
+    take a pixel footprint. A ray that ran into an object's hidden side is no hit. Every ray counts: the
+    full-resolution ones and the half-resolution pass's (the balls' and boxes' lobe rays)."""
     from runtime.passes.ssr.hiz import HiZPyramid
 
     for scene_name, view in (("mirror_floor", "main"), ("mirror_floor", "high"), ("screen_edge", "main")):
@@ -100,8 +101,9 @@ def test_hits_are_the_visible_surface_at_their_pixel(ctx, frames):
         finally:
             hiz.release()
         hits = ssr[..., 3] > 0.5
-        q = R.project(hit[..., :3], frame.camera)[hits]
-        depth = R.view_depth(hit[..., :3], frame.camera)[hits]
+        points = frame.hit_points()
+        q = R.project(points, frame.camera)
+        depth = R.view_depth(points, frame.camera)
         slack = 1.5 * depth / (frame.camera.proj[1, 1] * 0.5 * h)  # 1.5 pixel footprints
         on_surface = np.zeros(len(q), bool)
         for dy in (-1, 0, 1):
@@ -110,7 +112,8 @@ def test_hits_are_the_visible_surface_at_their_pixel(ctx, frames):
                 y = np.clip(np.floor(q[:, 1]).astype(int) + dy, 0, h - 1)
                 covered = frame.covered[y, x]
                 on_surface |= covered & (depth >= near[y, x] - slack) & (depth <= far[y, x] + slack)
-        print(f"\n{scene_name}/{view}: {on_surface.mean():.4f} of {hits.sum()} hits on the visible surface")
+        print(f"\n{scene_name}/{view}: {on_surface.mean():.4f} of {len(points)} hits on the visible surface "
+              f"({hits.sum()} at full resolution)")
         assert on_surface.mean() >= 0.999
         # the reference agrees: of the rays whose true hit is hidden or off screen, next to none hit
         ref = frame.mirror_reference()

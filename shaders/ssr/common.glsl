@@ -1,2 +1,19 @@
 // Shared by the SSR shaders (runtime/passes/ssr/, docs/ssr.md).
 const float BACKGROUND_DEPTH = 1e30;  // Hi-Z value of background pixels and padding (never hit)
+
+// Octahedral encoding of a unit vector into [-1, 1]^2 (the half-resolution rays' keys: packSnorm2x16
+// of it, 16 bits a component: the decoded normal is within ~0.01 degrees).
+vec2 oct_encode(vec3 n)
+{
+    vec2 e = n.xy / (abs(n.x) + abs(n.y) + abs(n.z));
+    return n.z >= 0.0 ? e : (1.0 - abs(e.yx)) * vec2(e.x >= 0.0 ? 1.0 : -1.0, e.y >= 0.0 ? 1.0 : -1.0);
+}
+
+vec3 oct_decode(vec2 e)
+{
+    vec3 n = vec3(e, 1.0 - abs(e.x) - abs(e.y));
+    if (n.z < 0.0)
+        n.xy = (1.0 - abs(n.yx)) * vec2(n.x >= 0.0 ? 1.0 : -1.0, n.y >= 0.0 ? 1.0 : -1.0);
+    return normalize(n);
+}
+

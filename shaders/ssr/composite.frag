@@ -20,7 +20,14 @@
 #include "lighting/brdf.glsl"
 #include "lighting/ibl.glsl"
 #if SSR
+#include "ssr/common.glsl"
 #include "ssr/lobe.glsl"
+#endif
+// With SSR the composite is drawn once per pixel class (runtime/passes/ssr/classes.py), each program
+// for its own class's pixels: PIXEL_CLASS 1 no ray (the cube), 2 the mirror ray (the mip chain),
+// 3 a full-resolution lobe ray (resolve_glossy), 4 a half-resolution one (resolve_half).
+#ifndef PIXEL_CLASS
+#define PIXEL_CLASS 1
 #endif
 
 uniform sampler2D u_lit;
@@ -48,11 +55,14 @@ uniform float u_cutoff;
 uniform float u_cutoff_fade;      // fraction of the cutoff over which SSR fades out below it
 uniform float u_focal_px;
 uniform float u_lod_scale;
-uniform float u_lobe_roughness;   // pixels at or above it sent a glossy ray (> 1: none)
 uniform vec2 u_size;
 uniform sampler2D u_sample_ray;   // RGBA32F per glossy pixel: hit (world point, density) or miss (direction, -density)
 uniform sampler2D u_sample_value; // RGBA32F (A (lit at the hit - environment along the ray), A)
 uniform float u_same_normal_cos;  // a neighbour's ray is reused when its normal is at least this close
+uniform usampler2D u_half_key;    // RGBA32UI per texel: the traced pixel (world xyz bits, packSnorm2x16(oct normal))
+uniform sampler2D u_half_ray;     // RGBA32F as u_sample_ray, the texel's ray
+uniform sampler2D u_half_value;   // RGBA32F as u_sample_value
+uniform sampler2D u_half_hits;    // R16F 1 where the texel's ray hit, mips 0-2 (box-averaged): > 0 where any did
 #endif
 
 layout(location = 0) out vec4 out_beauty;
@@ -60,15 +70,34 @@ layout(location = 1) out vec4 out_reflection;
 
 #if SSR
 // The glossy reflection's change from the cube, and its on-screen share, at a pixel (world point
-// p, unit normal n, the lobe's axis r (the cube lookup's), alpha) from the rays of the 4 x 4 block
-// around it (offsets -2 .. 1: each of the 16 points of pixel_sample() once), each reused from p
-// (Stachowiak 2015):
-// direction l from p to the ray's hit (its own direction on a miss), weight = p's lobe at l / the
-// ray's density (a ratio estimator: normalised by the weights' sum). A ray is reused when its
-// pixel shows p's surface (normals within acos(u_same_normal_cos), within two pixel footprints of
-// p's tangent plane). What a hit changes: A (lit at the hit - the environment along it); a miss,
-// or a direction under p's surface, changes nothing (there the cube stands, as in the split sum).
-// Returns (sum w A (lit - env), sum w A) / sum w.
+// p, unit normal n, the lobe's axis r (the cube lookup's), alpha) from the rays of the 16 pixels
+// (resolve_glossy) or half-resolution texels (resolve_half) around it, each reused from p
+// (Stachowiak 2015): direction l from p to the ray's hit (its own direction on a miss), weight = p's
+// lobe at l / the ray's density (a ratio estimator: normalised by the weights' sum). A ray is reused
+// when its origin shows p's surface (same_surface). What a hit changes: A (lit at the hit - the
+// environment along it); a miss, or a direction under p's surface, changes nothing (there the cube
+// stands, as in the split sum). Both return (sum w A (lit - env), sum w A) / sum w.
+
+// The ray's origin q (unit normal n_q) shows p's surface: normals within acos(u_same_normal_cos),
+// q within two pixel footprints of p's tangent plane.
+bool same_surface(vec3 p, vec3 n, float footprint, vec3 p_q, vec3 n_q)
+{
+    return dot(n_q, n) >= u_same_normal_cos && abs(dot(p_q - p, n)) <= 2.0 * footprint;
+}
+
+// A ray (hit point, density) or (direction, -density) reused at a pixel (unit normal n, lobe axis r,
+// alpha): its weight, and whether its value changes the sum (a hit above the pixel's surface). The
+// direction of a hit is taken from the point from (the pixel's own point, or the ray's origin).
+float reuse_weight(vec3 from, vec3 n, vec3 r, float alpha, vec4 ray, out bool changes)
+{
+    bool hit = ray.w > 0.0;
+    vec3 l = hit ? normalize(ray.xyz - from) : ray.xyz;
+    changes = hit && dot(l, n) > 0.0;
+    return lobe_integrand(r, alpha, l) / abs(ray.w);
+}
+
+// The rays of the 4 x 4 block of pixels around the pixel (offsets -2 .. 1: each of the 16 points of
+// pixel_sample() once).
 vec4 resolve_glossy(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
 {
     float footprint = length(u_eye - p) / u_focal_px;
@@ -82,18 +111,52 @@ vec4 resolve_glossy(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
             vec4 ray = texelFetch(u_sample_ray, q, 0);
             if (ray.w == 0.0)
                 continue;                           // no glossy ray there
-            if (q != pixel) {
-                vec3 p_q = texelFetch(u_position, q, 0).xyz;
-                vec3 n_q = normalize(texelFetch(u_normal, q, 0).xyz);
-                if (dot(n_q, n) < u_same_normal_cos || abs(dot(p_q - p, n)) > 2.0 * footprint)
-                    continue;                       // another surface
-            }
-            bool hit = ray.w > 0.0;
-            vec3 l = hit ? normalize(ray.xyz - p) : ray.xyz;
-            float w = lobe_integrand(r, alpha, l) / abs(ray.w);
+            if (q != pixel && !same_surface(p, n, footprint, texelFetch(u_position, q, 0).xyz,
+                                            normalize(texelFetch(u_normal, q, 0).xyz)))
+                continue;                           // another surface
+            bool changes;
+            float w = reuse_weight(p, n, r, alpha, ray, changes);
             weight += w;
-            if (hit && dot(l, n) > 0.0)
+            if (changes)
                 sum += w * texelFetch(u_sample_value, q, 0);
+        }
+    }
+    return weight > 0.0 ? sum / weight : vec4(0.0);
+}
+
+// The rays of the 4 x 4 half-resolution texels around the pixel (each of the 16 points of
+// pixel_sample() once): the window of texels nearest the pixel's centre (on each axis texels -2 .. 1
+// from its own on an even pixel, -1 .. 2 on an odd one). Where none of them hit anything (u_half_hits
+// at level 2, bilinear over the window: 0) the sum is 0 without reading them. A hit's direction is
+// the ray's own (from its origin, up to 4 px away: taken from p, a nearby hit would leave the narrow
+// lobes of the rays it came from, and the hits would weigh less than the misses: the mask came out
+// low, docs/ssr.md).
+vec4 resolve_half(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
+{
+    ivec2 size = textureSize(u_half_ray, 0);
+    ivec2 lo = (pixel >> 1) - 2 + (pixel & 1);
+    if (textureLod(u_half_hits, (vec2(lo) + 2.0) / vec2(textureSize(u_half_hits, 0)), 2.0).r <= 0.0)
+        return vec4(0.0);
+    float footprint = length(u_eye - p) / u_focal_px;
+    vec4 sum = vec4(0.0);
+    float weight = 0.0;
+    for (int dy = 0; dy < 4; ++dy) {
+        for (int dx = 0; dx < 4; ++dx) {
+            ivec2 t = lo + ivec2(dx, dy);
+            if (any(lessThan(t, ivec2(0))) || any(greaterThanEqual(t, size)))
+                continue;
+            vec4 ray = texelFetch(u_half_ray, t, 0);
+            if (ray.w == 0.0)
+                continue;                           // no ray there
+            uvec4 key = texelFetch(u_half_key, t, 0);
+            vec3 origin = uintBitsToFloat(key.xyz);
+            if (!same_surface(p, n, footprint, origin, oct_decode(unpackSnorm2x16(key.w))))
+                continue;                           // another surface
+            bool changes;
+            float w = reuse_weight(origin, n, r, alpha, ray, changes);
+            weight += w;
+            if (changes)
+                sum += w * texelFetch(u_half_value, t, 0);
         }
     }
     return weight > 0.0 ? sum / weight : vec4(0.0);
@@ -138,22 +201,29 @@ void main()
         cube = mix(cube, env_specular / max(e_spec, vec3(1e-6)), greaterThan(e_spec, vec3(1e-6)));
     vec3 reflection = cube;
     float ssr_mask = 0.0;
-#if SSR
-    if (roughness < u_cutoff) {
+#if SSR && PIXEL_CLASS != 1
+    {
         float alpha = roughness * roughness;
         // SSR fades out over the last u_cutoff_fade of the roughness range below the cutoff, so
         // surfaces whose roughness straddles the cutoff (a roughness map) show no seam
         float weight = 1.0 - smoothstep((1.0 - u_cutoff_fade) * u_cutoff, u_cutoff, roughness);
-        if (roughness >= u_lobe_roughness) {
+#if PIXEL_CLASS != 2
+        {
             // the glossy resolve: the split sum's cube plus what the rays of the 4 x 4 block that
             // hit something on screen change in it (control variate; no hit: the cube exactly)
-            vec4 resolved = resolve_glossy(pixel, position.xyz, n, r, alpha);  // r: the cube's own axis
+#if PIXEL_CLASS == 4
+            vec4 resolved = resolve_half(pixel, position.xyz, n, r, alpha);  // r: the cube's own axis
+#else
+            vec4 resolved = resolve_glossy(pixel, position.xyz, n, r, alpha);
+#endif
             // A ray whose hit is darker than a sharp bright feature of the environment along it (what
             // is left of an extracted sun) gives a negative correction larger than the cube: no
             // radiance is negative, so the estimate is clamped there (it only ever moves toward the truth).
             reflection = max(cube + weight * resolved.rgb, vec3(0.0));
             ssr_mask = weight * resolved.a;
-        } else {
+        }
+#else
+        {
             // the mirror ray, blurred by the mip chain over the cone footprint at the hit
             vec2 uv = (vec2(pixel) + 0.5) / u_size;
             float ray = texelFetch(u_ray, pixel, 0).r;
@@ -177,6 +247,7 @@ void main()
                 reflection = mix(cube, colour, mask);
             ssr_mask = mask;
         }
+#endif
     }
 #endif
     out_beauty = vec4(lit.rgb - env_specular + e_spec * reflection, lit.a);

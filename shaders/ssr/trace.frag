@@ -60,6 +60,7 @@
 // from p to the hit (0 on a miss); on glossy pixels 3 sample_ray = (hit point, density) or (direction,
 // -density) on a miss, 4 sample_value = (A (lit at the hit - env along L), A); 0 elsewhere.
 #include "ssr/common.glsl"
+#include "ssr/classes.glsl"
 #if LOBE
 #include "lighting/ibl.glsl"
 #include "ssr/lobe.glsl"
@@ -70,7 +71,7 @@ uniform sampler2D u_normal;     // RGBA16F world unit normal facing the camera
 uniform sampler2D u_material;   // RGBA8 g = perceptual roughness
 uniform sampler2D u_lit;        // RGBA32F lit radiance (ssr_source)
 uniform sampler2D u_hiz;        // RG32F (nearest, farthest) linear view depth pyramid
-uniform sampler2D u_curvature;  // RG32F normal curvature per pixel along x and y (hiz_level0.comp)
+uniform sampler2D u_curvature;  // RG32F normal curvature per pixel along x and y (hiz_level0.frag)
 uniform int u_hiz_levels;
 uniform mat4 u_view;            // world -> view
 uniform mat4 u_proj;            // view -> clip
@@ -100,13 +101,24 @@ uniform float u_environment_intensity;
 uniform vec3 u_ambient;         // what a hit replaces without an environment
 uniform int u_dominant_direction;  // 1: the lobe is about the specular dominant direction (as the cube lookup)
 #endif
+#if HALF
+uniform sampler2D u_classes;    // the frame's class buffer (depth, read without comparison: ssr/classes.glsl)
+#endif
 
+#if HALF
+// The half-resolution pass (one texel per 2 x 2 pixels): the lobe ray of one pixel of the block.
+layout(location = 0) out uvec4 out_key;          // the traced pixel: (world xyz bits, packSnorm2x16(oct normal))
+layout(location = 1) out vec4 out_sample_ray;    // hit: (world hit point, density); miss: (direction, -density)
+layout(location = 2) out vec4 out_sample_value;  // (A (lit at the hit - environment along the ray), A)
+layout(location = 3) out float out_hits;         // 1 where the ray hit something (A > 0), else 0
+#else
 layout(location = 0) out vec4 out_ssr;
 layout(location = 1) out vec4 out_hit;
 layout(location = 2) out float out_ray;
 #if LOBE
 layout(location = 3) out vec4 out_sample_ray;    // hit: (world hit point, density); miss: (direction, -density)
 layout(location = 4) out vec4 out_sample_value;  // (A (lit at the hit - environment along the ray), A)
+#endif
 #endif
 
 vec2 g_s0, g_ds;
@@ -463,9 +475,45 @@ float confidence(vec2 s, float distance, float edge_fade)
 
 
 
+#if HALF
+// The pixel of texel t's 2 x 2 block whose lobe ray t traces: the first of the block's pixels, in an
+// order that starts at another corner on each texel of a 2 x 2 of texels (so every 4 x 4 block of
+// pixels has one ray from each corner), whose class is CLASS_HALF. False where none is (the class
+// test of the pass only shades texels where one is).
+bool half_pixel(ivec2 t, out ivec2 pixel, out vec4 position, out float roughness)
+{
+    const ivec2 corners[4] = ivec2[4](ivec2(0, 0), ivec2(1, 1), ivec2(1, 0), ivec2(0, 1));
+    int first = (t.y & 1) * 2 + (t.x & 1);
+    for (int k = 0; k < 4; ++k) {
+        pixel = 2 * t + corners[(first + k) & 3];
+        if (any(greaterThanEqual(pixel, ivec2(u_size))))
+            continue;
+        if (is_class(texelFetch(u_classes, pixel, 0).r, CLASS_HALF)) {
+            position = texelFetch(u_position, pixel, 0);
+            roughness = texelFetch(u_material, pixel, 0).g;
+            return true;
+        }
+    }
+    return false;
+}
+#endif
+
 void main()
 {
+#if HALF
+    ivec2 cell = ivec2(gl_FragCoord.xy);             // the texel: its point of the sample set
+    out_key = uvec4(0u);
+    out_sample_ray = vec4(0.0);
+    out_sample_value = vec4(0.0);
+    out_hits = 0.0;
+    ivec2 pixel;
+    vec4 position;
+    float roughness;
+    if (!half_pixel(cell, pixel, position, roughness))
+        return;
+#else
     ivec2 pixel = ivec2(gl_FragCoord.xy);
+    ivec2 cell = pixel;
     out_ssr = vec4(0.0);
     out_hit = vec4(0.0);
     out_ray = 0.0;
@@ -474,11 +522,12 @@ void main()
     out_sample_value = vec4(0.0);
 #endif
     vec4 position = texelFetch(u_position, pixel, 0);
+    float roughness = texelFetch(u_material, pixel, 0).g;
     if (position.a < 0.5)
         return;
-    float roughness = texelFetch(u_material, pixel, 0).g;
     if (roughness >= u_cutoff)
         return;
+#endif
     vec3 n = normalize(texelFetch(u_normal, pixel, 0).xyz);
     vec3 v = normalize(u_eye - position.xyz);
     vec3 r = reflect(-v, n);
@@ -503,15 +552,16 @@ void main()
     if (glossy) {
         // One GGX lobe ray instead of the mirror ray, from the split sum's lobe (h ~ D(h) (axis.h),
         // N = V = axis, restricted to L.axis > 0; the axis the composite's cube is looked up along),
-        // its sample the pixel's point of its 4 x 4 block's set (pixel_sample); the composite's
-        // resolve reuses the block's rays. Under the surface the split sum's cube stands: not traced.
+        // its sample the cell's point of its 4 x 4 block's set (pixel_sample; the cell is the pixel,
+        // or in the half-resolution pass its texel); the composite's resolve reuses the block's rays.
+        // Under the surface the split sum's cube stands: not traced.
         float alpha = max(roughness * roughness, 1e-4);
         float a2 = alpha * alpha;
         vec3 axis = u_dominant_direction != 0 ? specular_dominant_direction(n, r, roughness) : r;
         vec3 up = abs(axis.z) < 0.999 ? vec3(0.0, 0.0, 1.0) : vec3(1.0, 0.0, 0.0);
         vec3 tx = normalize(cross(up, axis));
         vec3 ty = cross(axis, tx);
-        vec2 xi = pixel_sample(pixel);
+        vec2 xi = pixel_sample(cell);
         float u = xi.x / (1.0 + a2);
         float cos2 = (1.0 - u) / (1.0 + (a2 - 1.0) * u);
         float hz = sqrt(cos2), sin_t = sqrt(max(0.0, 1.0 - cos2));
@@ -525,13 +575,18 @@ void main()
         traced = dot(dir, n) > 0.0;
     }
 #endif
+#if HALF
+    out_key = uvec4(floatBitsToUint(position.xyz), packSnorm2x16(oct_encode(n)));
+#endif
     if (traced && trace(position.xyz, p0, dir, stride_px, hiz_stride_px, hit_point, s, distance)) {
         float a = confidence(s, distance, edge_fade);
         if (a > 0.0) {
             vec3 colour = textureLod(u_lit, s / u_size, 0.0).rgb;  // bilinear (u_lit's sampler)
+#if !HALF
             out_ssr = vec4(colour, a);
             out_hit = vec4(hit_point, a);
             out_ray = distance;
+#endif
 #if LOBE
             if (glossy) {
                 // what the hit replaces: the environment along the ray, prefiltered over the share
@@ -544,11 +599,14 @@ void main()
                     : u_ambient;
                 out_sample_ray = vec4(hit_point, density);
                 out_sample_value = vec4(a * (colour - env), a);
+#if HALF
+                out_hits = 1.0;
+#endif
             }
 #endif
         }
     }
-#ifdef DEBUG
+#if defined(DEBUG) && !HALF
     out_hit = vec4(g_debug.x, g_classify, g_debug.z, g_iterations);
 #endif
 }

@@ -74,6 +74,20 @@ class Frame:
         finally:
             ssr.release()
 
+    def hit_points(self, pass_options=None, **settings) -> np.ndarray:
+        """(N, 3) world points of every hit (confidence > 0.5) of an SSR pass with these settings: the
+        full-resolution rays' (``ssr_hit``) and the half-resolution pass's; the pass is released."""
+        settings = SSRSettings(**settings)
+        ssr = SSRPass(self.ctx, self.resources, settings, **self._pass_options(settings, pass_options))
+        try:
+            ssr.run(self.camera)
+            a, hit = ssr.read_aov(ssr.outputs[0], self.camera), ssr.read_aov(ssr.outputs[1], self.camera)
+            _, ray, value = ssr.read_half()
+        finally:
+            ssr.release()
+        half = (ray[..., 3] > 0.0) & (value[..., 3] > 0.5)
+        return np.concatenate([hit[a[..., 3] > 0.5][:, :3], ray[half][:, :3]])
+
     def composite(self, ssr_settings: SSRSettings | None, pass_options=None, **options):
         """(beauty, reflection RGBA: alpha = the SSR mask used) of the composite, with SSR or without.
 

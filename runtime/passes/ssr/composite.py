@@ -44,14 +44,17 @@ import moderngl
 from runtime.camera import Camera
 from runtime.frame import Output, RenderPass, create_textures
 from runtime.gl import stencil
-from runtime.gl.uniforms import set_uniforms
+from runtime.gl.uniforms import UniformError, set_uniforms
 from runtime.gpu_environment import GpuEnvironment
 from runtime.passes.lighting import DEFAULT_AMBIENT, DOMINANT_DIRECTION
+from runtime.passes.ssr import classes
 from runtime.passes.ssr.trace import SAME_NORMAL_COS
 from runtime.shaderlib import load_program
 
 DEFAULT_LOD_SCALE = 2.0  # calibrated against the glossy reference (docs/ssr.md)
 CUTOFF_FADE = 0.1  # SSR fades out over the last 10 % of the roughness range below the cutoff
+#: with SSR, the program of each pixel class (shaders/ssr/composite.frag's PIXEL_CLASS)
+CLASS_PROGRAMS = {classes.NONE: 1, classes.MIRROR: 2, classes.GLOSSY: 3, classes.HALF: 4}
 
 OUTPUTS = (
     Output("beauty", 4, "f4", "linear HDR radiance after the reflection composite (before particles, bloom)"),
@@ -83,14 +86,22 @@ class ReflectionCompositePass(RenderPass):
         self._inputs = {name: resources[name] for name in _BASE_INPUTS}
         self.size = tuple(int(s) for s in self._inputs["lit"].size)
         self.program = self.fbo = self._vao = None
+        self._class_programs = {}  # class code -> (program, vao), with SSR
         self._textures = {}
         try:
             defines = {"SSR": int(ssr is not None),
                        "PREMULTIPLIED": int(ssr is None or ssr.mips.premultiplied)}
-            self.program = load_program(ctx, "common/fullscreen.vert", "ssr/composite.frag", defines=defines)
             self._textures = create_textures(ctx, OUTPUTS, self.size)
-            self.fbo = ctx.framebuffer(color_attachments=[self._textures["beauty"], self._textures["reflection"]])
-            self._vao = ctx.vertex_array(self.program, [])
+            colours = [self._textures["beauty"], self._textures["reflection"]]
+            if ssr is None:
+                self.program = load_program(ctx, "common/fullscreen.vert", "ssr/composite.frag", defines=defines)
+                self._vao = ctx.vertex_array(self.program, [])
+                self.fbo = ctx.framebuffer(color_attachments=colours)
+            else:  # one program per pixel class, each drawn over its class's pixels
+                for code, index in CLASS_PROGRAMS.items():
+                    program = classes.fullscreen_at(ctx, "ssr/composite.frag", {**defines, "PIXEL_CLASS": index})
+                    self._class_programs[code] = (program, ctx.vertex_array(program, []))
+                self.fbo = ctx.framebuffer(color_attachments=colours, depth_attachment=ssr.classes.depth)
         except BaseException:
             self.release()
             raise
@@ -129,6 +140,9 @@ class ReflectionCompositePass(RenderPass):
                         ("u_colour_chain", ssr.mips.colour), ("u_aux_chain", ssr.mips.aux)]
             if ssr.lobe_rays:
                 textures += [("u_sample_ray", ssr.sample_ray), ("u_sample_value", ssr.sample_value)]
+            if ssr.half is not None:
+                textures += [("u_half_key", ssr.half.key), ("u_half_ray", ssr.half.ray),
+                             ("u_half_value", ssr.half.value), ("u_half_hits", ssr.half.hits)]
             for name, tex in textures:
                 tex.use(unit)
                 values[name] = unit
@@ -138,18 +152,31 @@ class ReflectionCompositePass(RenderPass):
                 "u_cutoff": float(ssr.settings.roughness_cutoff), "u_cutoff_fade": CUTOFF_FADE,
                 "u_focal_px": float(camera.proj[1, 1]) * 0.5 * self.size[1],
                 "u_lod_scale": self.lod_scale,
-                "u_lobe_roughness": ssr.lobe_roughness if ssr.lobe_rays > 0 else 2.0,
                 "u_same_normal_cos": SAME_NORMAL_COS,
                 "u_size": tuple(float(c) for c in self.size),
             })
-            optional += ["u_aux_chain", "u_sample_ray", "u_sample_value", "u_same_normal_cos"]
-        set_uniforms(self.program, values, optional=optional)
-        self.fbo.use()
-        self._vao.render(moderngl.TRIANGLES, vertices=3)
+        if ssr is None:
+            set_uniforms(self.program, values, optional=optional)
+            self.fbo.use()
+            self._vao.render(moderngl.TRIANGLES, vertices=3)
+            return
+        # each class's program uses some of the values: every name must be used by one of them
+        unused = set(values) - {name for program, _ in self._class_programs.values() for name in values
+                                if name in program} - set(optional)
+        if unused:
+            raise UniformError(f"ssr/composite.frag: no active uniform {sorted(unused)[0]!r} in any class program")
+        classes.clear_colours(self.fbo)
+        for code, (program, vao) in self._class_programs.items():
+            set_uniforms(program, values, optional=values)
+            classes.draw_class(ctx, self.fbo, vao, code, "==")
 
     def release(self) -> None:
         if self._vao is not None:
             self._vao.release()
+        for program, vao in self._class_programs.values():
+            vao.release()
+            program.release()
+        self._class_programs = {}
         stencil.release_framebuffer(self.ctx, self.fbo)
         for tex in self._textures.values():
             tex.release()

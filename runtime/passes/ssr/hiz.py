@@ -1,17 +1,21 @@
-"""Hi-Z: a min pyramid of linear view depth (metres along the view axis, positive in front).
+"""Hi-Z: a min-max pyramid of linear view depth (metres along the view axis, positive in front), the
+curvature image and (with :class:`~runtime.passes.ssr.classes.PixelClasses`) the pixel classes.
 
 Level 0 is, per pixel, the nearest view depth of the pixel's tangent plane
 over the pixel's square (from the G-buffer's float32 world position at the
 pixel centre and its normal; not the 24-bit window depth), clamped to
-[``MIN_DEPTH_FRACTION`` × the centre depth, the centre depth]; background
-pixels hold ``BACKGROUND_DEPTH`` (1e30, never hit). A ray in front of a
-texel's value is in front of every tangent plane below it, so the trace,
-which tests each pixel against its tangent plane, may skip the texel. Level 0 is padded to a multiple of 2^(levels − 1) with background, so
-every level halves exactly and texel (x, y) of level k covers pixels
+[``MIN_DEPTH_FRACTION`` × the centre depth, the centre depth], and the farthest (see
+``shaders/ssr/hiz_level0.frag``); background pixels hold ``BACKGROUND_DEPTH``
+(1e30, never hit). A ray in front of a texel's value is in front of every tangent
+plane below it, so the trace, which tests each pixel against its tangent plane, may skip
+the texel. Level 0 is padded to a multiple of 2^(levels − 1) with background (written once,
+at construction), so every level halves exactly and texel (x, y) of level k covers pixels
 [x·2^k, (x+1)·2^k) × [y·2^k, (y+1)·2^k) (GL window coordinates, y up).
-Each level holds the minimum (nearest) depth of the 2×2 texels below it.
-Built by compute shaders (``shaders/ssr/hiz_level0.comp``, ``hiz_reduce.comp``)
-through ``imageStore``, since moderngl framebuffers cannot target a mip level.
+Each level holds the minimum (nearest) and maximum (farthest) depth of the 2×2 texels below it.
+Level 0, the curvature image (RG32F, frame size) and the class buffer come from one fragment
+pass over the frame (``hiz_level0.frag``: level 0 through ``imageStore``, the curvature as its
+colour output, the class as its depth); the levels above from a compute shader
+(``hiz_reduce.comp``), since moderngl framebuffers cannot target a mip level.
 """
 
 from __future__ import annotations
@@ -20,8 +24,9 @@ import moderngl
 import numpy as np
 
 from runtime.camera import gl_bytes
+from runtime.gl import stencil
 from runtime.gl.uniforms import set_uniforms
-from runtime.shaderlib import load_compute
+from runtime.shaderlib import load_compute, load_program
 
 DEFAULT_LEVELS = 7
 BACKGROUND_DEPTH = 1e30  # shaders/ssr/common.glsl
@@ -44,23 +49,32 @@ def padded_size(size: tuple[int, int], levels: int) -> tuple[int, int]:
 
 
 class HiZPyramid:
-    """The pyramid texture (RG32F with ``levels`` mips: nearest, farthest depth) and its build."""
+    """The pyramid texture (RG32F with ``levels`` mips: nearest, farthest depth), the curvature image
+    and their build; with ``classes`` the build also writes the pixel classes into it."""
 
-    def __init__(self, ctx: moderngl.Context, size: tuple[int, int], levels: int = DEFAULT_LEVELS):
+    def __init__(self, ctx: moderngl.Context, size: tuple[int, int], levels: int = DEFAULT_LEVELS,
+                 classes=None):
         self.ctx = ctx
         self.size = (int(size[0]), int(size[1]))
         self.levels = pyramid_levels(self.size, levels)
         self.padded = padded_size(self.size, self.levels)
-        self.texture = self.curvature = self.level0 = self.reduce = None
+        self.classes = classes
+        self.texture = self.curvature = self.level0 = self.reduce = self.fbo = self.vao = None
         try:
-            self.level0 = load_compute(ctx, "ssr/hiz_level0.comp")
+            self.level0 = load_program(ctx, "common/fullscreen.vert", "ssr/hiz_level0.frag")
             self.reduce = load_compute(ctx, "ssr/hiz_reduce.comp")
             self.texture = ctx.texture(self.padded, 2, dtype="f4")
             self.texture.build_mipmaps(0, self.levels - 1)  # allocates the levels, MAX_LEVEL = levels - 1
             self.texture.filter = (moderngl.NEAREST_MIPMAP_NEAREST, moderngl.NEAREST)
             self.texture.repeat_x = self.texture.repeat_y = False
+            background = np.zeros((self.padded[1], self.padded[0], 2), np.float32)
+            background[..., 0] = BACKGROUND_DEPTH  # the padding keeps it; the frame is rewritten each build
+            self.texture.write(background.tobytes(), level=0)
             self.curvature = ctx.texture(self.size, 2, dtype="f4")
             self.curvature.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            self.fbo = ctx.framebuffer(color_attachments=[self.curvature],
+                                       depth_attachment=None if classes is None else classes.depth)
+            self.vao = ctx.vertex_array(self.level0, [])
         except BaseException:
             self.release()
             raise
@@ -69,26 +83,41 @@ class HiZPyramid:
         return (self.padded[0] >> level, self.padded[1] >> level)
 
     def build(self, position: moderngl.Texture, normal: moderngl.Texture, camera, *, thickness: float = 0.0,
-              back: moderngl.Texture | None = None) -> None:
+              back: moderngl.Texture | None = None, material: moderngl.Texture | None = None,
+              class_values: dict | None = None) -> None:
         """Level 0 from the G-buffer's ``position`` and ``normal``; its far depth reaches ``back`` (the
         second depth layer, :class:`~runtime.passes.ssr.back_depth.BackDepthLayer`) where that has a
-        surface behind, else ``thickness`` metres behind the plane; then the levels above."""
+        surface behind, else ``thickness`` metres behind the plane; then the levels above. With the
+        pixel classes: ``material`` and ``class_values`` (``u_cutoff``, ``u_lobe_roughness``,
+        ``u_half_roughness``, ``u_half_turn``: shaders/ssr/classes.glsl) decide each pixel's class."""
         ctx = self.ctx
         position.use(0)
         normal.use(1)
         if back is not None:
             back.use(2)
+        classify = self.classes is not None
+        if classify:
+            material.use(3)
+            self.classes.reset_flags()
+            self.classes.flags.bind_to_storage_buffer(0)
         self.texture.bind_to_image(0, read=False, write=True, level=0)
-        self.curvature.bind_to_image(1, read=False, write=True)
         proj = np.asarray(camera.proj, np.float64)
-        set_uniforms(self.level0, {"u_position": 0, "u_normal": 1, "u_size": self.size, "u_padded": self.padded,
-                                   "u_view": gl_bytes(camera.view),
-                                   "u_ray_step": (2.0 / (self.size[0] * proj[0, 0]), 2.0 / (self.size[1] * proj[1, 1])),
-                                   "u_min_fraction": MIN_DEPTH_FRACTION,
-                                   "u_focal_px": float(proj[1, 1]) * 0.5 * self.size[1],
-                                   "u_same_normal_cos": SAME_NORMAL_COS, "u_back": 2,
-                                   "u_has_back": int(back is not None), "u_thickness": float(thickness)})
-        self.level0.run(-(-self.padded[0] // 8), -(-self.padded[1] // 8), 1)
+        values = {"u_position": 0, "u_normal": 1, "u_size": self.size,
+                  "u_view": gl_bytes(camera.view),
+                  "u_ray_step": (2.0 / (self.size[0] * proj[0, 0]), 2.0 / (self.size[1] * proj[1, 1])),
+                  "u_min_fraction": MIN_DEPTH_FRACTION,
+                  "u_focal_px": float(proj[1, 1]) * 0.5 * self.size[1],
+                  "u_same_normal_cos": SAME_NORMAL_COS, "u_back": 2,
+                  "u_has_back": int(back is not None), "u_thickness": float(thickness),
+                  "u_classify": int(classify), "u_material": 3, **(class_values or {})}
+        set_uniforms(self.level0, values, optional=("u_back", "u_material", "u_cutoff", "u_lobe_roughness",
+                                                    "u_half_roughness", "u_half_turn"))
+        ctx.enable_only(moderngl.DEPTH_TEST if classify else moderngl.NOTHING)
+        ctx.depth_func = "1"
+        self.fbo.depth_mask = classify
+        self.fbo.use()
+        self.vao.render(moderngl.TRIANGLES, vertices=3)
+        ctx.enable_only(moderngl.NOTHING)
         ctx.memory_barrier()
         for level in range(1, self.levels):
             w, h = self.level_size(level)
@@ -105,7 +134,10 @@ class HiZPyramid:
         return data[::-1, :, channel].copy()
 
     def release(self) -> None:
+        if self.vao is not None:
+            self.vao.release()
+        stencil.release_framebuffer(self.ctx, self.fbo)
         for obj in (self.texture, self.curvature, self.level0, self.reduce):
             if obj is not None:
                 obj.release()
-        self.texture = self.curvature = self.level0 = self.reduce = None
+        self.texture = self.curvature = self.level0 = self.reduce = self.fbo = self.vao = None

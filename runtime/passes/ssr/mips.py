@@ -19,11 +19,17 @@ smoothly across it. ``original`` copies a texel whose 2×2 block has mask 0 as
 it is and blurs the others as they are (the rule of the first SSR version:
 rough reflections stop sharply where the hits end, and darken inside the
 edge). Composite sampling is trilinear (``textureLod``).
+
+Only the pixels of class MIRROR read the chains (runtime/passes/ssr/classes.py). With the classes'
+``flags`` buffer (1 when any pixel is MIRROR, set on the GPU by the Hi-Z level-0 pass) every level is
+dispatched indirectly, with 0 work groups on a frame without such pixels: the chains are then left as
+they were, and nothing reads them.
 """
 
 from __future__ import annotations
 
 import moderngl
+import numpy as np
 
 from runtime.gl.uniforms import set_uniforms
 from runtime.shaderlib import load_compute
@@ -51,13 +57,16 @@ class ReflectionMips:
         self.premultiplied = mip_filter == "premultiplied"
         self.cutoff = float(cutoff)
         self.levels = chain_levels(self.size, levels)
-        self.colour = self.aux = self.level0 = self.reduce = None
+        self.colour = self.aux = self.level0 = self.reduce = self.dispatch = None
         try:
             defines = {"PREMULTIPLIED": int(self.premultiplied)}
             self.level0 = load_compute(ctx, "ssr/mips_level0.comp", defines=defines)
             self.reduce = load_compute(ctx, "ssr/mips_reduce.comp", defines=defines)
             self.colour = self._chain()
             self.aux = self._chain()
+            # per level (work groups x, y, z); z is set to the mirror flag (0 or 1) on each build
+            groups = [(-(-w // 8), -(-h // 8), 1) for w, h in map(self.level_size, range(self.levels))]
+            self.dispatch = ctx.buffer(np.array(groups, np.uint32).tobytes())
         except BaseException:
             self.release()
             raise
@@ -77,15 +86,22 @@ class ReflectionMips:
         return float(self.levels - 1)
 
     def build(self, ssr: moderngl.Texture, ray: moderngl.Texture, position: moderngl.Texture,
-              material: moderngl.Texture) -> None:
+              material: moderngl.Texture, flags: moderngl.Buffer | None = None) -> None:
+        """The chains from the trace's ``ssr`` and ``ray``; with ``flags`` (uint: any mirror-ray pixel) only
+        when that is 1."""
         ctx = self.ctx
+        for level in range(self.levels):
+            if flags is not None:
+                ctx.copy_buffer(self.dispatch, flags, 4, 0, 12 * level + 8)
+            else:
+                self.dispatch.write(np.uint32(1).tobytes(), offset=12 * level + 8)
         for unit, tex in enumerate((ssr, ray, position, material)):
             tex.use(unit)
         self.colour.bind_to_image(0, read=False, write=True, level=0)
         self.aux.bind_to_image(1, read=False, write=True, level=0)
         set_uniforms(self.level0, {"u_ssr": 0, "u_ray": 1, "u_position": 2, "u_material": 3,
                                    "u_size": self.size, "u_cutoff": self.cutoff})
-        self.level0.run(-(-self.size[0] // 8), -(-self.size[1] // 8), 1)
+        self.level0.run_indirect(self.dispatch, 0)
         ctx.memory_barrier()
         for level in range(1, self.levels):
             w, h = self.level_size(level)
@@ -94,11 +110,11 @@ class ReflectionMips:
             self.colour.bind_to_image(2, read=True, write=False, level=level - 1)
             self.aux.bind_to_image(3, read=True, write=False, level=level - 1)
             set_uniforms(self.reduce, {"u_out_size": (w, h), "u_in_size": self.level_size(level - 1)})
-            self.reduce.run(-(-w // 8), -(-h // 8), 1)
+            self.reduce.run_indirect(self.dispatch, 12 * level)
             ctx.memory_barrier()
 
     def release(self) -> None:
-        for obj in (self.colour, self.aux, self.level0, self.reduce):
+        for obj in (self.colour, self.aux, self.level0, self.reduce, self.dispatch):
             if obj is not None:
                 obj.release()
-        self.colour = self.aux = self.level0 = self.reduce = None
+        self.colour = self.aux = self.level0 = self.reduce = self.dispatch = None

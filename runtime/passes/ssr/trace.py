@@ -45,11 +45,10 @@ from runtime.gl.uniforms import set_uniforms
 from runtime.gpu_environment import GpuEnvironment
 from runtime.gpu_scene import GpuScene
 from runtime.passes.lighting import DOMINANT_DIRECTION
-from runtime.passes.ssr import hiz
+from runtime.passes.ssr import classes, hiz
 from runtime.passes.ssr.back_depth import BackDepthLayer
 from runtime.passes.ssr.hiz import HiZPyramid
 from runtime.passes.ssr.mips import ReflectionMips
-from runtime.shaderlib import load_program
 
 OUTPUTS = (
     Output("ssr", 4, "f4", "SSR: lit colour at the reflection hit (RGB), confidence (A; 0 = miss, > 0.5 hit)"),
@@ -58,6 +57,9 @@ OUTPUTS = (
 _RAY = Output("ssr_ray", 1, "f4", aov=False)
 _SAMPLE_RAY = Output("ssr_sample_ray", 4, "f4", aov=False)
 _SAMPLE_VALUE = Output("ssr_sample_value", 4, "f4", aov=False)
+_HALF_KEY = Output("ssr_half_key", 4, "u4", aov=False)
+_HALF_HITS = Output("ssr_half_hits", 1, "f2", aov=False)
+HALF_HITS_LOD = 2  # the composite reads the half-resolution hit mask at this mip (4 x 4 texels)
 
 EDGE_FADE = 0.03  # fraction of W / H over which the confidence fades to 0 at the frame border
 SELF_PX = 1.5  # crossings on the start's own surface within this many pixels of the start are self-hits
@@ -69,6 +71,8 @@ HIZ_STRIDE_PER_ROUGHNESS = 8.0  # the Hi-Z walk's level-0 stride is 1 + roughnes
 LOBE_RAYS = 1  # GGX lobe rays per pixel at roughness ≥ LOBE_ROUGHNESS: 1, or 0 (the mirror ray alone)
 LOBE_ROUGHNESS = 0.1  # pixels at or above it send a lobe ray instead of the mirror ray
 LOBE_EDGE_FADE = 0.01  # the lobe rays' edge fade (the mirror ray's: EDGE_FADE)
+HALF_ROUGHNESS = 0.3  # glossy pixels at or above it send their lobe ray from the half-resolution pass ...
+HALF_TURN = 0.1  # ... where their surface turns by at most this × alpha radians per pixel
 DEFAULT_AMBIENT = (0.03, 0.03, 0.035)  # as runtime.passes.lighting.DEFAULT_AMBIENT
 
 
@@ -80,7 +84,7 @@ class SSRPass(RenderPass):
     def __init__(self, ctx: moderngl.Context, resources: Mapping, settings: SSRSettings = SSRSettings(), *,
                  lobe_rays: int = LOBE_RAYS, lobe_roughness: float = LOBE_ROUGHNESS,
                  hiz_stride_per_roughness: float = HIZ_STRIDE_PER_ROUGHNESS, dominant_direction: bool | None = None,
-                 gpu_scene: GpuScene | None = None):
+                 half_roughness: float = HALF_ROUGHNESS, half_turn: float = HALF_TURN, gpu_scene: GpuScene | None = None):
         if settings.trace not in SSR_TRACES:
             raise ValueError(f"ssr trace {settings.trace!r}: expected one of {', '.join(SSR_TRACES)}")
         if not 0.0 < settings.roughness_cutoff <= 1.0 or settings.max_distance <= 0 or settings.thickness < 0 \
@@ -93,6 +97,10 @@ class SSRPass(RenderPass):
         self.lobe_rays = int(lobe_rays)
         self.lobe_roughness = float(lobe_roughness)
         self.hiz_stride_per_roughness = float(hiz_stride_per_roughness)
+        # glossy pixels from half_roughness up trace at half resolution (none without lobe rays, or at 2)
+        self.half_turn = float(half_turn)
+        self.half_roughness = float(half_roughness) if self.lobe_rays and half_roughness < settings.roughness_cutoff \
+            else 2.0
         # the lobe rays' axis follows the cube lookup the composite corrects (the lighting's choice)
         self.dominant_direction = bool(DOMINANT_DIRECTION if dominant_direction is None else dominant_direction)
         self.environment = None
@@ -101,11 +109,13 @@ class SSRPass(RenderPass):
         self.size = tuple(int(s) for s in self._inputs["position"].size)
         self.program = self.fbo = self._vao = self.ray = self.sample_ray = self.sample_value = None
         self.back = self.hiz = self.mips = self.sampler = None
+        self.half = self.classes = None
         self._textures = {}
         try:
-            self.program = load_program(ctx, "common/fullscreen.vert", "ssr/trace.frag",
-                                        defines={"TRACE_HIZ": int(settings.trace == "hiz"),
-                                                 "LOBE": int(self.lobe_rays > 0)})
+            defines = {"TRACE_HIZ": int(settings.trace == "hiz"), "LOBE": int(self.lobe_rays > 0), "HALF": 0}
+            self.program = classes.fullscreen_at(ctx, "ssr/trace.frag", defines)
+            self.classes = classes.PixelClasses(ctx, self.size, half_size(self.size) if self.half_roughness <= 1.0
+                                                else None)
             self._textures = create_textures(ctx, OUTPUTS, self.size)
             self.ray = create_texture(ctx, _RAY, self.size)
             attachments = [self._textures["ssr"], self._textures["ssr_hit"], self.ray]
@@ -113,13 +123,15 @@ class SSRPass(RenderPass):
                 self.sample_ray = create_texture(ctx, _SAMPLE_RAY, self.size)
                 self.sample_value = create_texture(ctx, _SAMPLE_VALUE, self.size)
                 attachments += [self.sample_ray, self.sample_value]
-            self.fbo = ctx.framebuffer(color_attachments=attachments)
+            self.fbo = ctx.framebuffer(color_attachments=attachments, depth_attachment=self.classes.depth)
             self._vao = ctx.vertex_array(self.program, [])
             self.sampler = ctx.sampler(filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=False, repeat_y=False)
-            self.hiz = HiZPyramid(ctx, self.size)
+            self.hiz = HiZPyramid(ctx, self.size, classes=self.classes)
             if gpu_scene is not None:  # the surfaces' backs; without it every surface is `thickness` thick
                 self.back = BackDepthLayer(ctx, gpu_scene, self.size)
             self.mips = ReflectionMips(ctx, self.size, settings.mip_filter, settings.roughness_cutoff)
+            if self.half_roughness <= 1.0:
+                self.half = HalfTrace(ctx, self.size, {**defines, "HALF": 1}, self.classes.half_depth)
         except BaseException:
             self.release()
             raise
@@ -132,9 +144,9 @@ class SSRPass(RenderPass):
 
     def steps(self, camera: Camera):
         back = [("ssr:back", lambda: self.run_back(camera))] if self.back is not None else []
+        half = [("ssr:trace (half)", lambda: self.run_trace(camera, half=True))] if self.half is not None else []
         return back + [("ssr:hiz", lambda: self.run_hiz(camera)),
-                ("ssr:trace", lambda: self.run_trace(camera)),
-                ("ssr:mips", self.run_mips)]
+                       ("ssr:trace", lambda: self.run_trace(camera))] + half + [("ssr:mips", self.run_mips)]
 
     def run(self, camera: Camera) -> None:
         for _, step in self.steps(camera):
@@ -157,10 +169,23 @@ class SSRPass(RenderPass):
         self._check_camera(camera)
         self._state()
         self.hiz.build(self._inputs["position"], self._inputs["normal"], camera, thickness=self.settings.thickness,
-                       back=None if self.back is None else self.back.texture)
+                       back=None if self.back is None else self.back.texture, material=self._inputs["material"],
+                       class_values=self.class_values())
+        if self.half is not None:
+            self.classes.build_half()
 
-    def run_trace(self, camera: Camera) -> None:
+    def class_values(self) -> dict:
+        """The pixel classes' thresholds (shaders/ssr/classes.glsl) as uniforms."""
+        return {"u_cutoff": float(self.settings.roughness_cutoff),
+                "u_lobe_roughness": self.lobe_roughness if self.lobe_rays else 2.0,
+                "u_half_roughness": self.half_roughness, "u_half_turn": self.half_turn}
+
+    def run_trace(self, camera: Camera, half: bool = False) -> None:
+        """The full-resolution rays (the pixels of class MIRROR and GLOSSY), or with ``half`` the
+        half-resolution pass's lobe rays (class HALF). Each draws only its classes' pixels (the class
+        buffer of ``run_hiz``) into targets cleared first."""
         self._state()
+        program = self.half.program if half else self.program
         s = self.settings
         units = {"u_position": "position", "u_normal": "normal", "u_material": "material", "u_lit": "lit"}
         for unit, (uniform, name) in enumerate(units.items()):
@@ -170,6 +195,7 @@ class SSRPass(RenderPass):
         self.hiz.curvature.use(len(units) + 2)
         if self.back is not None:
             self.back.texture.use(len(units) + 3)
+        self.classes.depth.use(len(units) + 4)
         values = {uniform: unit for unit, uniform in enumerate(units)}
         values.update({
             "u_hiz": len(units), "u_hiz_levels": self.hiz.levels, "u_curvature": len(units) + 2,
@@ -181,6 +207,7 @@ class SSRPass(RenderPass):
             "u_steps": int(s.steps), "u_edge_fade": EDGE_FADE, "u_self_px": SELF_PX, "u_plane_px": PLANE_PX,
             "u_hiz_stride_per_roughness": self.hiz_stride_per_roughness,
             "u_same_normal_cos": SAME_NORMAL_COS, "u_edge_px": EDGE_PX, "u_min_turn": MIN_TURN,
+            "u_classes": len(units) + 4,
         })
         if self.lobe_rays > 0:
             env = self.environment
@@ -195,16 +222,23 @@ class SSRPass(RenderPass):
                            "u_specular_levels": 1 if env is None else int(env.levels),
                            "u_environment_intensity": 1.0 if env is None else float(env.environment.intensity),
                            "u_ambient": self.ambient})
-        set_uniforms(self.program, values, optional=("u_back", "u_hiz_levels", "u_hiz_stride_per_roughness", "u_specular",
-                                                     "u_has_environment", "u_lobe_edge_fade",
-                                                     "u_specular_levels", "u_environment_intensity", "u_ambient"))
-        self.fbo.use()
-        self._vao.render(moderngl.TRIANGLES, vertices=3)
+        set_uniforms(program, values, optional=("u_back", "u_hiz_levels", "u_hiz_stride_per_roughness", "u_specular",
+                                                "u_has_environment", "u_lobe_edge_fade", "u_lobe_roughness",
+                                                "u_specular_levels", "u_environment_intensity", "u_ambient",
+                                                "u_edge_fade", "u_classes", "u_cutoff"))
+        if half:
+            classes.clear_colours(self.half.fbo)
+            classes.draw_class(self.ctx, self.half.fbo, self.half.vao, classes.HALF, "==")
+            self.half.hits.build_mipmaps(0, HALF_HITS_LOD)
+        else:
+            classes.clear_colours(self.fbo)
+            classes.draw_class(self.ctx, self.fbo, self._vao, classes.FULL_RAYS, ">")
         self.sampler.clear(list(units).index("u_lit"))  # leave the unit to the texture's own filter
 
     def run_mips(self) -> None:
         self._state()
-        self.mips.build(self._textures["ssr"], self.ray, self._inputs["position"], self._inputs["material"])
+        self.mips.build(self._textures["ssr"], self.ray, self._inputs["position"], self._inputs["material"],
+                        self.classes.flags)
 
     def read_ray(self) -> np.ndarray:
         """(H, W) float32 hit distance in metres (0 on a miss), top row first."""
@@ -220,6 +254,19 @@ class SSRPass(RenderPass):
             return zeros, zeros.copy()
         return read_output(self.sample_ray, _SAMPLE_RAY), read_output(self.sample_value, _SAMPLE_VALUE)
 
+    def read_half(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The half-resolution pass's rays, top row first, (H/2, W/2) padded to :func:`half_size`: the
+        traced pixel's world xyz (H', W', 3) float32, ``ray`` and ``value`` (H', W', 4) float32 (as
+        ``sample_ray`` and ``sample_value``; 0 where the texel traced nothing). Empty without the pass."""
+        if self.half is None:
+            return np.zeros((0, 0, 3), np.float32), np.zeros((0, 0, 4), np.float32), np.zeros((0, 0, 4), np.float32)
+        w, h = self.half.size
+        key = np.frombuffer(self.half.key.read(alignment=1), np.uint32).reshape(h, w, 4)[::-1]
+        origin = np.ascontiguousarray(key[..., :3]).view(np.float32)
+        ray = np.frombuffer(self.half.ray.read(alignment=1), np.float32).reshape(h, w, 4)[::-1]
+        value = np.frombuffer(self.half.value.read(alignment=1), np.float32).reshape(h, w, 4)[::-1]
+        return origin.copy(), ray.copy(), value.copy()
+
     def release(self) -> None:
         if self._vao is not None:
             self._vao.release()
@@ -228,7 +275,52 @@ class SSRPass(RenderPass):
             tex.release()
         self._textures = {}
         for obj in (self.ray, self.sample_ray, self.sample_value, self.program, self.back, self.hiz, self.mips,
-                    self.sampler):
+                    self.sampler, self.half, self.classes):
             if obj is not None:
                 obj.release()
         self._vao = self.fbo = self.ray = self.sample_ray = self.sample_value = self.back = self.program = self.hiz = self.mips = self.sampler = None
+        self.half = self.classes = None
+
+
+def half_size(size: tuple[int, int]) -> tuple[int, int]:
+    """The half-resolution targets' (W, H): one texel per 2 × 2 pixels, padded to a multiple of
+    2^``HALF_HITS_LOD`` (so that each texel of the hit mask's mip ``HALF_HITS_LOD`` covers whole texels)."""
+    block = 2 << HALF_HITS_LOD
+    return tuple(-(-int(s) // block) * (block // 2) for s in size)
+
+
+class HalfTrace:
+    """The half-resolution pass of the glossy rays (``shaders/ssr/trace.frag`` with ``HALF`` 1): per texel
+    of :func:`half_size`, the lobe ray of one pixel of its 2 × 2 block (roughness in [``half_roughness``,
+    cutoff)). Textures (nearest-filtered; texels beyond the frame, or whose block sends no such ray, 0):
+    ``key`` RGBA32UI (the traced pixel's world xyz as float bits, ``packSnorm2x16`` of its octahedral
+    normal), ``ray`` and ``value`` RGBA32F (as the pass's ``sample_ray`` and ``sample_value``), ``hits``
+    R16F (1 where the ray hit, else 0) with mips 0 … ``HALF_HITS_LOD`` (box-averaged after each trace)."""
+
+    def __init__(self, ctx: moderngl.Context, size: tuple[int, int], defines: dict, class_depth: moderngl.Texture):
+        self.ctx = ctx
+        self.size = half_size(size)
+        self.program = self.fbo = self.vao = self.key = self.ray = self.value = self.hits = None
+        try:
+            self.program = classes.fullscreen_at(ctx, "ssr/trace.frag", defines)
+            self.key = create_texture(ctx, _HALF_KEY, self.size)
+            self.ray = create_texture(ctx, _SAMPLE_RAY, self.size)
+            self.value = create_texture(ctx, _SAMPLE_VALUE, self.size)
+            self.hits = create_texture(ctx, _HALF_HITS, self.size)
+            self.hits.build_mipmaps(0, HALF_HITS_LOD)
+            self.hits.filter = (moderngl.LINEAR_MIPMAP_NEAREST, moderngl.LINEAR)
+            self.fbo = ctx.framebuffer(color_attachments=[self.key, self.ray, self.value, self.hits],
+                                       depth_attachment=class_depth)
+            self.vao = ctx.vertex_array(self.program, [])
+        except BaseException:
+            self.release()
+            raise
+
+    def release(self) -> None:
+        if self.vao is not None:
+            self.vao.release()
+        stencil.release_framebuffer(self.ctx, self.fbo)
+        for obj in (self.key, self.ray, self.value, self.hits, self.program):
+            if obj is not None:
+                obj.release()
+        self.program = self.fbo = self.vao = self.key = self.ray = self.value = self.hits = None

@@ -1,0 +1,37 @@
+// The SSR pixel classes (docs/ssr.md, "Pixel classes"; runtime/passes/ssr/classes.py): what a pixel
+// needs, decided once per frame (hiz_level0.frag) and kept as the depth of the class buffer, against
+// which each later pass draws its full-screen triangle at its class's depth, so that llvmpipe (and any
+// GPU) shades only the pixels of that class (the early depth test drops the others before shading;
+// a branch inside a full-screen pass would still cost every pixel the whole shader).
+//   CLASS_NONE:   no ray (background, roughness >= cutoff): reflection = the cube;
+//   CLASS_MIRROR: the mirror ray (roughness < lobe roughness), full resolution, read through the mips;
+//   CLASS_GLOSSY: a lobe ray traced at full resolution, resolved from the 4 x 4 pixels around;
+//   CLASS_HALF:   a lobe ray traced at half resolution (one pixel per 2 x 2 traces), resolved from
+//                 the 4 x 4 half-resolution texels around: roughness >= half roughness, and a surface
+//                 that turns by at most half_turn * alpha radians per pixel (the reused rays come
+//                 from up to 4 px away: their lobes must be nearly the pixel's own).
+// Codes are dyadic so that the window depth of a triangle at the code and the code written by
+// gl_FragDepth reach the buffer's 24 bits the same way (depth test EQUAL). Read back (is_class) they
+// are within 1e-7 of the code.
+const float CLASS_NONE = 0.5;
+const float CLASS_MIRROR = 0.125;
+const float CLASS_GLOSSY = 0.25;
+const float CLASS_HALF = 0.375;
+
+bool is_class(float depth, float code)
+{
+    return abs(depth - code) < 1e-3;
+}
+
+// kappa: the curvature image's (1/m, along x and y), footprint: metres per pixel at the pixel.
+float pixel_class(bool covered, float roughness, vec2 kappa, float footprint, float cutoff, float lobe_roughness,
+                  float half_roughness, float half_turn)
+{
+    if (!covered || roughness >= cutoff)
+        return CLASS_NONE;
+    if (roughness < lobe_roughness)
+        return CLASS_MIRROR;
+    bool half_res = roughness >= half_roughness
+        && max(abs(kappa.x), abs(kappa.y)) * footprint <= half_turn * roughness * roughness;
+    return half_res ? CLASS_HALF : CLASS_GLOSSY;
+}

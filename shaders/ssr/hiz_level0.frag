@@ -1,0 +1,108 @@
+#version 450 core
+// Hi-Z level 0 and the pixel classes, one fragment per frame pixel (docs/ssr.md, "Hi-Z" and
+// "Pixel classes").
+//
+// Level 0 (imageStore into u_hiz, RG32F): per pixel, the nearest linear view depth (metres along the
+// view axis, positive in front) of the pixel's tangent plane over the pixel's square. The G-buffer
+// gives the plane: the float32 world position at the pixel centre and the normal; 1/depth is affine
+// in screen space on a plane, so the nearest point of the square is a corner:
+//   1/z(corner) = 1/z_c + (+-gx +- gy) / 2,  g = d(1/z)/d(pixel) = dD/dpixel . n / (P . n)
+// (view space: P the centre point, n the normal, D(s) the eye ray through s with D.z = -1).
+// The value is clamped to [u_min_fraction z_c, z_c] (planes seen edge-on would reach the eye).
+// Channel g: the farthest depth the pixel's surface may occupy: the farthest depth of the plane over
+// the square (the opposite corner, clamped to [z_c, z_c / u_min_fraction]) and, behind it, the
+// object's back where the second depth layer has one (u_back > z_c), else u_thickness more; 0 on the
+// background. A ray behind it over a cell passes behind every surface there.
+// A ray in front of this depth over a pixel is in front of the pixel's surface there, so the
+// traversal may skip a cell only where no tangent plane of it can be crossed.
+// Background pixels hold BACKGROUND_DEPTH: never hit; so does the padding beyond the frame (written
+// once, runtime/passes/ssr/hiz.py).
+//
+// Output 0 (RG32F): the normal curvature of the pixel's surface along x and y (1/m, > 0 convex; 0
+// where no neighbour on that axis shows the same surface): the mean over the two neighbours e on the
+// axis that lie within two pixel footprints of the pixel's tangent plane with normals within
+// acos(u_same_normal_cos) of its own of dot(n_e - n, p_e - p) / |p_e - p|^2.
+//
+// Depth (with u_classify 1): the pixel's class (ssr/classes.glsl), which the later SSR passes draw
+// against; a pixel that sends the mirror ray also sets u_flags' mirror flag (the mip chain's
+// dispatch, runtime/passes/ssr/mips.py).
+#include "ssr/common.glsl"
+#include "ssr/classes.glsl"
+layout(rg32f, binding = 0) uniform writeonly image2D u_hiz;
+layout(std430, binding = 0) buffer Flags { uint u_mirror_flag; };
+uniform sampler2D u_position;   // RGBA32F world xyz, a = covered
+uniform sampler2D u_normal;     // RGBA16F world unit normal
+uniform sampler2D u_material;   // RGBA8 g = perceptual roughness
+uniform ivec2 u_size;           // frame (W, H)
+uniform mat4 u_view;            // world -> view
+uniform vec2 u_ray_step;        // (2 / (W P00), 2 / (H P11)): d(eye ray D)/d(pixel) in view space
+uniform float u_min_fraction;   // lower clamp, fraction of the centre depth
+uniform float u_focal_px;       // focal length in pixels (a pixel's footprint = depth / u_focal_px)
+uniform float u_same_normal_cos;
+uniform sampler2D u_back;       // R32F linear view depth of the second depth layer (0: nothing behind)
+uniform int u_has_back;         // 0: no second layer, every surface is u_thickness thick
+uniform float u_thickness;      // metres a surface extends behind itself where no back is known
+uniform int u_classify;         // 1: write the class (depth) and the mirror flag
+uniform float u_cutoff;         // the classes' thresholds (ssr/classes.glsl)
+uniform float u_lobe_roughness;
+uniform float u_half_roughness;
+uniform float u_half_turn;
+
+layout(location = 0) out vec2 out_curvature;
+
+float axis_curvature(ivec2 p, ivec2 step, vec3 pw, vec3 n, float footprint)
+{
+    float sum = 0.0, count = 0.0;
+    for (int k = 0; k < 2; ++k) {
+        ivec2 e = k == 0 ? p + step : p - step;
+        if (any(lessThan(e, ivec2(0))) || any(greaterThanEqual(e, u_size)))
+            continue;
+        vec4 p_e = texelFetch(u_position, e, 0);
+        vec3 d = p_e.xyz - pw;
+        if (p_e.a < 0.5 || abs(dot(d, n)) > 2.0 * footprint)
+            continue;
+        vec3 n_e = normalize(texelFetch(u_normal, e, 0).xyz);
+        if (dot(n_e, n) < u_same_normal_cos)
+            continue;
+        sum += dot(n_e - n, d) / max(dot(d, d), 1e-12);
+        count += 1.0;
+    }
+    return count > 0.0 ? sum / count : 0.0;
+}
+
+void main()
+{
+    ivec2 p = ivec2(gl_FragCoord.xy);
+    float depth = BACKGROUND_DEPTH;
+    float far = 0.0;                // background: nothing to pass behind
+    vec4 position = texelFetch(u_position, p, 0);
+    vec2 curvature = vec2(0.0);
+    float footprint = 0.0;
+    if (position.a > 0.5) {
+        vec3 n = normalize(texelFetch(u_normal, p, 0).xyz);
+        vec3 pv = (u_view * vec4(position.xyz, 1.0)).xyz;
+        vec3 nv = mat3(u_view) * n;
+        float zc = -pv.z;
+        float pn = dot(pv, nv);
+        float spread = abs(pn) > 1e-12
+            ? 0.5 * (abs(u_ray_step.x * nv.x) + abs(u_ray_step.y * nv.y)) / abs(pn) : 0.0;
+        depth = max(1.0 / (1.0 / zc + spread), u_min_fraction * zc);
+        float inv_far = 1.0 / zc - spread;
+        far = inv_far > 1.0 / (zc / u_min_fraction) ? 1.0 / inv_far : zc / u_min_fraction;
+        float back = u_has_back != 0 ? texelFetch(u_back, p, 0).r : 0.0;
+        far = back > zc ? max(far, back) : far + u_thickness;
+        footprint = zc / u_focal_px;
+        curvature = vec2(axis_curvature(p, ivec2(1, 0), position.xyz, n, footprint),
+                         axis_curvature(p, ivec2(0, 1), position.xyz, n, footprint));
+    }
+    out_curvature = curvature;
+    imageStore(u_hiz, p, vec4(depth, far, 0.0, 0.0));
+    float code = CLASS_NONE;
+    if (u_classify != 0) {
+        code = pixel_class(position.a > 0.5, texelFetch(u_material, p, 0).g, curvature, footprint,
+                           u_cutoff, u_lobe_roughness, u_half_roughness, u_half_turn);
+        if (code == CLASS_MIRROR)
+            u_mirror_flag = 1u;     // the same value from every writer: no atomics needed
+    }
+    gl_FragDepth = code;
+}
