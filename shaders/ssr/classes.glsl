@@ -23,15 +23,14 @@ bool is_class(float depth, float code)
     return abs(depth - code) < 1e-3;
 }
 
-// kappa: the curvature image's (1/m, along x and y), footprint: metres per pixel at the pixel.
-float pixel_class(bool covered, float roughness, vec2 kappa, float footprint, float cutoff, float lobe_roughness,
+// turn: how far the surface's normal turns per pixel (radians; NaN or large across a silhouette).
+float pixel_class(bool covered, float roughness, float turn, float cutoff, float lobe_roughness,
                   float half_roughness, float half_turn)
 {
     if (!covered || roughness >= cutoff)
         return CLASS_NONE;
     if (roughness < lobe_roughness)
         return CLASS_MIRROR;
-    bool half_res = roughness >= half_roughness
-        && max(abs(kappa.x), abs(kappa.y)) * footprint <= half_turn * roughness * roughness;
+    bool half_res = roughness >= half_roughness && turn <= half_turn * roughness * roughness;
     return half_res ? CLASS_HALF : CLASS_GLOSSY;
 }

@@ -127,7 +127,7 @@ vec4 resolve_glossy(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
 // The rays of the 4 x 4 half-resolution texels around the pixel (each of the 16 points of
 // pixel_sample() once): the window of texels nearest the pixel's centre (on each axis texels -2 .. 1
 // from its own on an even pixel, -1 .. 2 on an odd one). Where none of them hit anything (u_half_hits
-// at level 2, bilinear over the window: 0) the sum is 0 without reading them. A hit's direction is
+// at level 2, bilinear over the window: 0) the sum is 0 (the taps are not read). A hit's direction is
 // the ray's own (from its origin, up to 4 px away: taken from p, a nearby hit would leave the narrow
 // lobes of the rays it came from, and the hits would weigh less than the misses: the mask came out
 // low, docs/ssr.md).
@@ -135,14 +135,16 @@ vec4 resolve_half(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
 {
     ivec2 size = textureSize(u_half_ray, 0);
     ivec2 lo = (pixel >> 1) - 2 + (pixel & 1);
-    if (textureLod(u_half_hits, (vec2(lo) + 2.0) / vec2(textureSize(u_half_hits, 0)), 2.0).r <= 0.0)
-        return vec4(0.0);
+    // the taps: a loop of a per-pixel count, 0 where no ray of the window hit anything (u_half_hits at
+    // level 2, bilinear over the window), which llvmpipe leaves as soon as none of its lanes goes on
+    // (a 4 x 4 loop after an early return it unrolls and runs masked: 17 % slower, docs/ssr.md)
+    int taps = textureLod(u_half_hits, (vec2(lo) + 2.0) / vec2(textureSize(u_half_hits, 0)), 2.0).r > 0.0 ? 16 : 0;
     float footprint = length(u_eye - p) / u_focal_px;
     vec4 sum = vec4(0.0);
     float weight = 0.0;
-    for (int dy = 0; dy < 4; ++dy) {
-        for (int dx = 0; dx < 4; ++dx) {
-            ivec2 t = lo + ivec2(dx, dy);
+    for (int k = 0; k < taps; ++k) {
+        {
+            ivec2 t = lo + ivec2(k & 3, k >> 2);
             if (any(lessThan(t, ivec2(0))) || any(greaterThanEqual(t, size)))
                 continue;
             vec4 ray = texelFetch(u_half_ray, t, 0);

@@ -18,14 +18,10 @@
 // Background pixels hold BACKGROUND_DEPTH: never hit; so does the padding beyond the frame (written
 // once, runtime/passes/ssr/hiz.py).
 //
-// Output 0 (RG32F): the normal curvature of the pixel's surface along x and y (1/m, > 0 convex; 0
-// where no neighbour on that axis shows the same surface): the mean over the two neighbours e on the
-// axis that lie within two pixel footprints of the pixel's tangent plane with normals within
-// acos(u_same_normal_cos) of its own of dot(n_e - n, p_e - p) / |p_e - p|^2.
-//
 // Depth (with u_classify 1): the pixel's class (ssr/classes.glsl), which the later SSR passes draw
 // against; a pixel that sends the mirror ray also sets u_flags' mirror flag (the mip chain's
-// dispatch, runtime/passes/ssr/mips.py).
+// dispatch, runtime/passes/ssr/mips.py). The class's turn of the surface per pixel: the larger of the
+// normal's differences to its 2 x 2 quad's neighbours along x and y (the fine derivatives: no fetches).
 #include "ssr/common.glsl"
 #include "ssr/classes.glsl"
 layout(rg32f, binding = 0) uniform writeonly image2D u_hiz;
@@ -33,12 +29,9 @@ layout(std430, binding = 0) buffer Flags { uint u_mirror_flag; };
 uniform sampler2D u_position;   // RGBA32F world xyz, a = covered
 uniform sampler2D u_normal;     // RGBA16F world unit normal
 uniform sampler2D u_material;   // RGBA8 g = perceptual roughness
-uniform ivec2 u_size;           // frame (W, H)
 uniform mat4 u_view;            // world -> view
 uniform vec2 u_ray_step;        // (2 / (W P00), 2 / (H P11)): d(eye ray D)/d(pixel) in view space
 uniform float u_min_fraction;   // lower clamp, fraction of the centre depth
-uniform float u_focal_px;       // focal length in pixels (a pixel's footprint = depth / u_focal_px)
-uniform float u_same_normal_cos;
 uniform sampler2D u_back;       // R32F linear view depth of the second depth layer (0: nothing behind)
 uniform int u_has_back;         // 0: no second layer, every surface is u_thickness thick
 uniform float u_thickness;      // metres a surface extends behind itself where no back is known
@@ -48,38 +41,18 @@ uniform float u_lobe_roughness;
 uniform float u_half_roughness;
 uniform float u_half_turn;
 
-layout(location = 0) out vec2 out_curvature;
-
-float axis_curvature(ivec2 p, ivec2 step, vec3 pw, vec3 n, float footprint)
-{
-    float sum = 0.0, count = 0.0;
-    for (int k = 0; k < 2; ++k) {
-        ivec2 e = k == 0 ? p + step : p - step;
-        if (any(lessThan(e, ivec2(0))) || any(greaterThanEqual(e, u_size)))
-            continue;
-        vec4 p_e = texelFetch(u_position, e, 0);
-        vec3 d = p_e.xyz - pw;
-        if (p_e.a < 0.5 || abs(dot(d, n)) > 2.0 * footprint)
-            continue;
-        vec3 n_e = normalize(texelFetch(u_normal, e, 0).xyz);
-        if (dot(n_e, n) < u_same_normal_cos)
-            continue;
-        sum += dot(n_e - n, d) / max(dot(d, d), 1e-12);
-        count += 1.0;
-    }
-    return count > 0.0 ? sum / count : 0.0;
-}
-
 void main()
 {
     ivec2 p = ivec2(gl_FragCoord.xy);
     float depth = BACKGROUND_DEPTH;
     float far = 0.0;                // background: nothing to pass behind
     vec4 position = texelFetch(u_position, p, 0);
-    vec2 curvature = vec2(0.0);
-    float footprint = 0.0;
+    vec3 n = normalize(texelFetch(u_normal, p, 0).xyz);
+    // radians per pixel: the normal's differences to the quad's neighbours (large across a silhouette,
+    // NaN next to the background: no half resolution there; measured: excluding such neighbours, as
+    // the resolve does, made the curved receivers' silhouettes 0.1-0.3 points worse, docs/ssr.md)
+    float turn = max(length(dFdxFine(n)), length(dFdyFine(n)));
     if (position.a > 0.5) {
-        vec3 n = normalize(texelFetch(u_normal, p, 0).xyz);
         vec3 pv = (u_view * vec4(position.xyz, 1.0)).xyz;
         vec3 nv = mat3(u_view) * n;
         float zc = -pv.z;
@@ -91,16 +64,12 @@ void main()
         far = inv_far > 1.0 / (zc / u_min_fraction) ? 1.0 / inv_far : zc / u_min_fraction;
         float back = u_has_back != 0 ? texelFetch(u_back, p, 0).r : 0.0;
         far = back > zc ? max(far, back) : far + u_thickness;
-        footprint = zc / u_focal_px;
-        curvature = vec2(axis_curvature(p, ivec2(1, 0), position.xyz, n, footprint),
-                         axis_curvature(p, ivec2(0, 1), position.xyz, n, footprint));
     }
-    out_curvature = curvature;
     imageStore(u_hiz, p, vec4(depth, far, 0.0, 0.0));
     float code = CLASS_NONE;
     if (u_classify != 0) {
-        code = pixel_class(position.a > 0.5, texelFetch(u_material, p, 0).g, curvature, footprint,
-                           u_cutoff, u_lobe_roughness, u_half_roughness, u_half_turn);
+        code = pixel_class(position.a > 0.5, texelFetch(u_material, p, 0).g, turn, u_cutoff, u_lobe_roughness,
+                           u_half_roughness, u_half_turn);
         if (code == CLASS_MIRROR)
             u_mirror_flag = 1u;     // the same value from every writer: no atomics needed
     }

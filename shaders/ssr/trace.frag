@@ -61,6 +61,7 @@
 // -density) on a miss, 4 sample_value = (A (lit at the hit - env along L), A); 0 elsewhere.
 #include "ssr/common.glsl"
 #include "ssr/classes.glsl"
+#include "ssr/curvature.glsl"
 #if LOBE
 #include "lighting/ibl.glsl"
 #include "ssr/lobe.glsl"
@@ -71,7 +72,6 @@ uniform sampler2D u_normal;     // RGBA16F world unit normal facing the camera
 uniform sampler2D u_material;   // RGBA8 g = perceptual roughness
 uniform sampler2D u_lit;        // RGBA32F lit radiance (ssr_source)
 uniform sampler2D u_hiz;        // RG32F (nearest, farthest) linear view depth pyramid
-uniform sampler2D u_curvature;  // RG32F normal curvature per pixel along x and y (hiz_level0.frag)
 uniform int u_hiz_levels;
 uniform mat4 u_view;            // world -> view
 uniform mat4 u_proj;            // view -> clip
@@ -182,12 +182,16 @@ bool visible_crossing(ivec2 c, vec3 p_c, vec3 n_c, float depth_c, vec2 s)
     return true;
 }
 
-// Normal curvature of c's surface (1/m, > 0 convex) along the ray's dominant screen axis
-// (hiz_level0.comp: from the two neighbours on that axis that show the same surface).
+// Normal curvature of c's surface (1/m, > 0 convex) along the ray's dominant screen axis, from the
+// two neighbours on that axis that show the same surface (ssr/curvature.glsl). Computed here, for
+// the candidates that reach it, rather than for every pixel in the Hi-Z pass (docs/ssr.md, "Cost").
 float curvature(ivec2 c)
 {
-    vec2 k = texelFetch(u_curvature, c, 0).rg;
-    return abs(g_ds.x) >= abs(g_ds.y) ? k.x : k.y;
+    vec3 p_c = texelFetch(u_position, c, 0).xyz;
+    vec3 n_c = normalize(texelFetch(u_normal, c, 0).xyz);
+    float depth_c = -(u_view * vec4(p_c, 1.0)).z;
+    ivec2 step = abs(g_ds.x) >= abs(g_ds.y) ? ivec2(1, 0) : ivec2(0, 1);
+    return axis_curvature(u_position, u_normal, ivec2(u_size), c, step, p_c, n_c, footprint(depth_c), u_same_normal_cos);
 }
 
 vec2 screen_of(vec3 x)

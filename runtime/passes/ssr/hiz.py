@@ -1,5 +1,5 @@
-"""Hi-Z: a min-max pyramid of linear view depth (metres along the view axis, positive in front), the
-curvature image and (with :class:`~runtime.passes.ssr.classes.PixelClasses`) the pixel classes.
+"""Hi-Z: a min-max pyramid of linear view depth (metres along the view axis, positive in front) and
+(with :class:`~runtime.passes.ssr.classes.PixelClasses`) the pixel classes.
 
 Level 0 is, per pixel, the nearest view depth of the pixel's tangent plane
 over the pixel's square (from the G-buffer's float32 world position at the
@@ -12,10 +12,11 @@ the texel. Level 0 is padded to a multiple of 2^(levels − 1) with background (
 at construction), so every level halves exactly and texel (x, y) of level k covers pixels
 [x·2^k, (x+1)·2^k) × [y·2^k, (y+1)·2^k) (GL window coordinates, y up).
 Each level holds the minimum (nearest) and maximum (farthest) depth of the 2×2 texels below it.
-Level 0, the curvature image (RG32F, frame size) and the class buffer come from one fragment
-pass over the frame (``hiz_level0.frag``: level 0 through ``imageStore``, the curvature as its
-colour output, the class as its depth); the levels above from a compute shader
-(``hiz_reduce.comp``), since moderngl framebuffers cannot target a mip level.
+Level 0 and the class buffer come from one fragment pass over the frame (``hiz_level0.frag``:
+level 0 through ``imageStore``, the class as its depth); the levels above from a compute shader
+(``hiz_reduce.comp``), since moderngl framebuffers cannot target a mip level. (The surfaces'
+curvature, which this pass computed for every pixel until the cost work of issue 18, is computed by
+the trace at its candidates: ``shaders/ssr/curvature.glsl``.)
 """
 
 from __future__ import annotations
@@ -49,8 +50,8 @@ def padded_size(size: tuple[int, int], levels: int) -> tuple[int, int]:
 
 
 class HiZPyramid:
-    """The pyramid texture (RG32F with ``levels`` mips: nearest, farthest depth), the curvature image
-    and their build; with ``classes`` the build also writes the pixel classes into it."""
+    """The pyramid texture (RG32F with ``levels`` mips: nearest, farthest depth) and its build; with
+    ``classes`` the build also writes the pixel classes into it."""
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], levels: int = DEFAULT_LEVELS,
                  classes=None):
@@ -59,7 +60,7 @@ class HiZPyramid:
         self.levels = pyramid_levels(self.size, levels)
         self.padded = padded_size(self.size, self.levels)
         self.classes = classes
-        self.texture = self.curvature = self.level0 = self.reduce = self.fbo = self.vao = None
+        self.texture = self.depth = self.level0 = self.reduce = self.fbo = self.vao = None
         try:
             self.level0 = load_program(ctx, "common/fullscreen.vert", "ssr/hiz_level0.frag")
             self.reduce = load_compute(ctx, "ssr/hiz_reduce.comp")
@@ -70,10 +71,9 @@ class HiZPyramid:
             background = np.zeros((self.padded[1], self.padded[0], 2), np.float32)
             background[..., 0] = BACKGROUND_DEPTH  # the padding keeps it; the frame is rewritten each build
             self.texture.write(background.tobytes(), level=0)
-            self.curvature = ctx.texture(self.size, 2, dtype="f4")
-            self.curvature.filter = (moderngl.NEAREST, moderngl.NEAREST)
-            self.fbo = ctx.framebuffer(color_attachments=[self.curvature],
-                                       depth_attachment=None if classes is None else classes.depth)
+            if classes is None:  # the pass needs a target: a depth buffer of its own, unused
+                self.depth = ctx.depth_renderbuffer(self.size)
+            self.fbo = ctx.framebuffer(depth_attachment=self.depth if classes is None else classes.depth)
             self.vao = ctx.vertex_array(self.level0, [])
         except BaseException:
             self.release()
@@ -102,12 +102,10 @@ class HiZPyramid:
             self.classes.flags.bind_to_storage_buffer(0)
         self.texture.bind_to_image(0, read=False, write=True, level=0)
         proj = np.asarray(camera.proj, np.float64)
-        values = {"u_position": 0, "u_normal": 1, "u_size": self.size,
+        values = {"u_position": 0, "u_normal": 1,
                   "u_view": gl_bytes(camera.view),
                   "u_ray_step": (2.0 / (self.size[0] * proj[0, 0]), 2.0 / (self.size[1] * proj[1, 1])),
-                  "u_min_fraction": MIN_DEPTH_FRACTION,
-                  "u_focal_px": float(proj[1, 1]) * 0.5 * self.size[1],
-                  "u_same_normal_cos": SAME_NORMAL_COS, "u_back": 2,
+                  "u_min_fraction": MIN_DEPTH_FRACTION, "u_back": 2,
                   "u_has_back": int(back is not None), "u_thickness": float(thickness),
                   "u_classify": int(classify), "u_material": 3, **(class_values or {})}
         set_uniforms(self.level0, values, optional=("u_back", "u_material", "u_cutoff", "u_lobe_roughness",
@@ -137,7 +135,7 @@ class HiZPyramid:
         if self.vao is not None:
             self.vao.release()
         stencil.release_framebuffer(self.ctx, self.fbo)
-        for obj in (self.texture, self.curvature, self.level0, self.reduce):
+        for obj in (self.texture, self.depth, self.level0, self.reduce):
             if obj is not None:
                 obj.release()
-        self.texture = self.curvature = self.level0 = self.reduce = self.fbo = self.vao = None
+        self.texture = self.depth = self.level0 = self.reduce = self.fbo = self.vao = None

@@ -171,7 +171,7 @@ class SSRPass(RenderPass):
         self.hiz.build(self._inputs["position"], self._inputs["normal"], camera, thickness=self.settings.thickness,
                        back=None if self.back is None else self.back.texture, material=self._inputs["material"],
                        class_values=self.class_values())
-        if self.half is not None:
+        if self.classes.half is not None:
             self.classes.build_half()
 
     def class_values(self) -> dict:
@@ -192,13 +192,12 @@ class SSRPass(RenderPass):
             self._inputs[name].use(unit)
         self.sampler.use(list(units).index("u_lit"))  # bilinear colour fetch; texelFetch ignores it
         self.hiz.texture.use(len(units))
-        self.hiz.curvature.use(len(units) + 2)
         if self.back is not None:
             self.back.texture.use(len(units) + 3)
         self.classes.depth.use(len(units) + 4)
         values = {uniform: unit for unit, uniform in enumerate(units)}
         values.update({
-            "u_hiz": len(units), "u_hiz_levels": self.hiz.levels, "u_curvature": len(units) + 2,
+            "u_hiz": len(units), "u_hiz_levels": self.hiz.levels,
             "u_view": gl_bytes(camera.view), "u_proj": gl_bytes(camera.proj),
             "u_eye": tuple(float(c) for c in camera.eye), "u_size": tuple(float(c) for c in self.size),
             "u_near": float(camera.near), "u_cutoff": float(s.roughness_cutoff),
@@ -289,6 +288,15 @@ def half_size(size: tuple[int, int]) -> tuple[int, int]:
     return tuple(-(-int(s) // block) * (block // 2) for s in size)
 
 
+def hit_mask(ctx: moderngl.Context, size: tuple[int, int]) -> moderngl.Texture:
+    """An R16F mask of ``size`` (1 where a ray hit) with box-filtered mips 0 … ``HALF_HITS_LOD``, read
+    bilinearly (the resolve's test for a hit in a window)."""
+    texture = create_texture(ctx, _HALF_HITS, size)
+    texture.build_mipmaps(0, HALF_HITS_LOD)
+    texture.filter = (moderngl.LINEAR_MIPMAP_NEAREST, moderngl.LINEAR)
+    return texture
+
+
 class HalfTrace:
     """The half-resolution pass of the glossy rays (``shaders/ssr/trace.frag`` with ``HALF`` 1): per texel
     of :func:`half_size`, the lobe ray of one pixel of its 2 × 2 block (roughness in [``half_roughness``,
@@ -306,9 +314,7 @@ class HalfTrace:
             self.key = create_texture(ctx, _HALF_KEY, self.size)
             self.ray = create_texture(ctx, _SAMPLE_RAY, self.size)
             self.value = create_texture(ctx, _SAMPLE_VALUE, self.size)
-            self.hits = create_texture(ctx, _HALF_HITS, self.size)
-            self.hits.build_mipmaps(0, HALF_HITS_LOD)
-            self.hits.filter = (moderngl.LINEAR_MIPMAP_NEAREST, moderngl.LINEAR)
+            self.hits = hit_mask(ctx, self.size)
             self.fbo = ctx.framebuffer(color_attachments=[self.key, self.ray, self.value, self.hits],
                                        depth_attachment=class_depth)
             self.vao = ctx.vertex_array(self.program, [])
