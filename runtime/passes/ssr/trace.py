@@ -73,6 +73,7 @@ LOBE_ROUGHNESS = 0.1  # pixels at or above it send a lobe ray instead of the mir
 LOBE_EDGE_FADE = 0.01  # the lobe rays' edge fade (the mirror ray's: EDGE_FADE)
 HALF_ROUGHNESS = 0.3  # glossy pixels at or above it send their lobe ray from the half-resolution pass ...
 HALF_TURN = 0.1  # ... where their surface turns by at most this × alpha radians per pixel
+HALF_STEPS = 64  # the half-resolution rays' most walk iterations (at most settings.steps)
 DEFAULT_AMBIENT = (0.03, 0.03, 0.035)  # as runtime.passes.lighting.DEFAULT_AMBIENT
 
 
@@ -84,7 +85,7 @@ class SSRPass(RenderPass):
     def __init__(self, ctx: moderngl.Context, resources: Mapping, settings: SSRSettings = SSRSettings(), *,
                  lobe_rays: int = LOBE_RAYS, lobe_roughness: float = LOBE_ROUGHNESS,
                  hiz_stride_per_roughness: float = HIZ_STRIDE_PER_ROUGHNESS, dominant_direction: bool | None = None,
-                 half_roughness: float = HALF_ROUGHNESS, half_turn: float = HALF_TURN, gpu_scene: GpuScene | None = None):
+                 half_roughness: float = HALF_ROUGHNESS, half_turn: float = HALF_TURN, half_steps: int = HALF_STEPS, gpu_scene: GpuScene | None = None):
         if settings.trace not in SSR_TRACES:
             raise ValueError(f"ssr trace {settings.trace!r}: expected one of {', '.join(SSR_TRACES)}")
         if not 0.0 < settings.roughness_cutoff <= 1.0 or settings.max_distance <= 0 or settings.thickness < 0 \
@@ -99,6 +100,7 @@ class SSRPass(RenderPass):
         self.hiz_stride_per_roughness = float(hiz_stride_per_roughness)
         # glossy pixels from half_roughness up trace at half resolution (none without lobe rays, or at 2)
         self.half_turn = float(half_turn)
+        self.half_steps = int(half_steps)
         self.half_roughness = float(half_roughness) if self.lobe_rays and half_roughness < settings.roughness_cutoff \
             else 2.0
         # the lobe rays' axis follows the cube lookup the composite corrects (the lighting's choice)
@@ -109,7 +111,7 @@ class SSRPass(RenderPass):
         self.size = tuple(int(s) for s in self._inputs["position"].size)
         self.program = self.fbo = self._vao = self.ray = self.sample_ray = self.sample_value = None
         self.back = self.hiz = self.mips = self.sampler = None
-        self.half = self.classes = None
+        self.half = self.classes = self._clear_fbo = None
         self._textures = {}
         try:
             defines = {"TRACE_HIZ": int(settings.trace == "hiz"), "LOBE": int(self.lobe_rays > 0), "HALF": 0}
@@ -124,6 +126,8 @@ class SSRPass(RenderPass):
                 self.sample_value = create_texture(ctx, _SAMPLE_VALUE, self.size)
                 attachments += [self.sample_ray, self.sample_value]
             self.fbo = ctx.framebuffer(color_attachments=attachments, depth_attachment=self.classes.depth)
+            # cleared before each trace: all but sample_value, which is read only where sample_ray holds a ray
+            self._clear_fbo = ctx.framebuffer(color_attachments=attachments[:4])
             self._vao = ctx.vertex_array(self.program, [])
             self.sampler = ctx.sampler(filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=False, repeat_y=False)
             self.hiz = HiZPyramid(ctx, self.size, classes=self.classes)
@@ -203,7 +207,7 @@ class SSRPass(RenderPass):
             "u_near": float(camera.near), "u_cutoff": float(s.roughness_cutoff),
             "u_max_distance": float(s.max_distance), "u_thickness": float(s.thickness),
             "u_back": len(units) + 3, "u_has_back": int(self.back is not None),
-            "u_steps": int(s.steps), "u_edge_fade": EDGE_FADE, "u_self_px": SELF_PX, "u_plane_px": PLANE_PX,
+            "u_steps": min(int(s.steps), self.half_steps) if half else int(s.steps), "u_edge_fade": EDGE_FADE, "u_self_px": SELF_PX, "u_plane_px": PLANE_PX,
             "u_hiz_stride_per_roughness": self.hiz_stride_per_roughness,
             "u_same_normal_cos": SAME_NORMAL_COS, "u_edge_px": EDGE_PX, "u_min_turn": MIN_TURN,
             "u_classes": len(units) + 4,
@@ -226,11 +230,11 @@ class SSRPass(RenderPass):
                                                 "u_specular_levels", "u_environment_intensity", "u_ambient",
                                                 "u_edge_fade", "u_classes", "u_cutoff"))
         if half:
-            classes.clear_colours(self.half.fbo)
+            self.half.clear_fbo.clear()
             classes.draw_class(self.ctx, self.half.fbo, self.half.vao, classes.HALF, "==")
             self.half.hits.build_mipmaps(0, HALF_HITS_LOD)
         else:
-            classes.clear_colours(self.fbo)
+            self._clear_fbo.clear()
             classes.draw_class(self.ctx, self.fbo, self._vao, classes.FULL_RAYS, ">")
         self.sampler.clear(list(units).index("u_lit"))  # leave the unit to the texture's own filter
 
@@ -256,7 +260,8 @@ class SSRPass(RenderPass):
     def read_half(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The half-resolution pass's rays, top row first, (H/2, W/2) padded to :func:`half_size`: the
         traced pixel's world xyz (H', W', 3) float32, ``ray`` and ``value`` (H', W', 4) float32 (as
-        ``sample_ray`` and ``sample_value``; 0 where the texel traced nothing). Empty without the pass."""
+        ``sample_ray`` and ``sample_value``; ``ray`` is 0 where the texel traced nothing, and the other two
+        are then left from an earlier frame). Empty without the pass."""
         if self.half is None:
             return np.zeros((0, 0, 3), np.float32), np.zeros((0, 0, 4), np.float32), np.zeros((0, 0, 4), np.float32)
         w, h = self.half.size
@@ -270,6 +275,7 @@ class SSRPass(RenderPass):
         if self._vao is not None:
             self._vao.release()
         stencil.release_framebuffer(self.ctx, self.fbo)
+        stencil.release_framebuffer(self.ctx, self._clear_fbo)
         for tex in self._textures.values():
             tex.release()
         self._textures = {}
@@ -277,7 +283,7 @@ class SSRPass(RenderPass):
                     self.sampler, self.half, self.classes):
             if obj is not None:
                 obj.release()
-        self._vao = self.fbo = self.ray = self.sample_ray = self.sample_value = self.back = self.program = self.hiz = self.mips = self.sampler = None
+        self._vao = self.fbo = self._clear_fbo = self.ray = self.sample_ray = self.sample_value = self.back = self.program = self.hiz = self.mips = self.sampler = None
         self.half = self.classes = None
 
 
@@ -300,15 +306,17 @@ def hit_mask(ctx: moderngl.Context, size: tuple[int, int]) -> moderngl.Texture:
 class HalfTrace:
     """The half-resolution pass of the glossy rays (``shaders/ssr/trace.frag`` with ``HALF`` 1): per texel
     of :func:`half_size`, the lobe ray of one pixel of its 2 × 2 block (roughness in [``half_roughness``,
-    cutoff)). Textures (nearest-filtered; texels beyond the frame, or whose block sends no such ray, 0):
-    ``key`` RGBA32UI (the traced pixel's world xyz as float bits, ``packSnorm2x16`` of its octahedral
-    normal), ``ray`` and ``value`` RGBA32F (as the pass's ``sample_ray`` and ``sample_value``), ``hits``
-    R16F (1 where the ray hit, else 0) with mips 0 … ``HALF_HITS_LOD`` (box-averaged after each trace)."""
+    cutoff)). Textures (nearest-filtered): ``key`` RGBA32UI (the traced pixel's world xyz as float bits,
+    ``packSnorm2x16`` of its octahedral normal), ``ray`` and ``value`` RGBA32F (as the pass's
+    ``sample_ray`` and ``sample_value``), ``hits`` R16F (1 where the ray hit, else 0) with mips 0 …
+    ``HALF_HITS_LOD`` (box-averaged after each trace). Texels beyond the frame, or whose block sends no
+    such ray, have ``ray`` and ``hits`` 0 (cleared before each trace; ``key`` and ``value`` are read only
+    where ``ray`` holds a ray)."""
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], defines: dict, class_depth: moderngl.Texture):
         self.ctx = ctx
         self.size = half_size(size)
-        self.program = self.fbo = self.vao = self.key = self.ray = self.value = self.hits = None
+        self.program = self.fbo = self.clear_fbo = self.vao = self.key = self.ray = self.value = self.hits = None
         try:
             self.program = classes.fullscreen_at(ctx, "ssr/trace.frag", defines)
             self.key = create_texture(ctx, _HALF_KEY, self.size)
@@ -317,6 +325,8 @@ class HalfTrace:
             self.hits = hit_mask(ctx, self.size)
             self.fbo = ctx.framebuffer(color_attachments=[self.key, self.ray, self.value, self.hits],
                                        depth_attachment=class_depth)
+            # cleared before each trace: ray and hits (key and value are read only where ray holds a ray)
+            self.clear_fbo = ctx.framebuffer(color_attachments=[self.ray, self.hits])
             self.vao = ctx.vertex_array(self.program, [])
         except BaseException:
             self.release()
@@ -326,7 +336,8 @@ class HalfTrace:
         if self.vao is not None:
             self.vao.release()
         stencil.release_framebuffer(self.ctx, self.fbo)
+        stencil.release_framebuffer(self.ctx, self.clear_fbo)
         for obj in (self.key, self.ray, self.value, self.hits, self.program):
             if obj is not None:
                 obj.release()
-        self.program = self.fbo = self.vao = self.key = self.ray = self.value = self.hits = None
+        self.program = self.fbo = self.clear_fbo = self.vao = self.key = self.ray = self.value = self.hits = None
