@@ -22,8 +22,11 @@ its type (``sun=volume (directional)``, ...), beside the point light's configura
 Reflections: the shadow configurations run with SSR off; the scene's own
 methods run three times, SSR off and on with each trace (``hiz``,
 ``linear``), so the whole frame with and without SSR and the two traces sit
-side by side; SSR's steps (``ssr:hiz``, ``ssr:trace``, ``ssr:mips``,
-``composite``) are timed apart.
+side by side; SSR's steps (``ssr:hiz``, ``ssr:trace``, ``ssr:trace (half)``,
+``ssr:mips``, ``composite``) are timed apart. Each SSR-on entry also has
+``ssr_cost``: what SSR adds (its steps and the composite's time beyond the
+SSR-off run's) against the rest of the frame (the SSR-off frame), and issue
+18's target for that ratio on the demo views (:data:`SSR_COST_TARGET`).
 """
 
 from __future__ import annotations
@@ -47,6 +50,15 @@ from runtime.renderer import PassTimer, Renderer, default_clock
 from runtime.scene import load_scene
 
 DEFAULT_SIZE = (640, 360)
+SSR_COST_TARGET = 0.25  # issue 18: SSR costs at most this fraction of the rest of the frame on the demo views
+
+
+def ssr_steps_ms(on_passes: dict[str, float], off_passes: dict[str, float]) -> dict[str, float]:
+    """What SSR costs in a frame, by step (ms): every ``ssr:`` step of the SSR-on frame, and
+    ``composite (beyond SSR off)``, the composite's time beyond that of the same frame with SSR off."""
+    steps = {name: ms for name, ms in on_passes.items() if name.startswith("ssr:")}
+    steps["composite (beyond SSR off)"] = on_passes["composite"] - off_passes["composite"]
+    return steps
 
 
 def configurations(scene) -> list[dict]:
@@ -181,6 +193,13 @@ def bench_render(pack_path: Path, *, size=DEFAULT_SIZE, view: str | None = None,
                     results.append(entry)
                 finally:
                     renderer.release()
+        off = next((e for e in results if e["configuration"] == "scene methods, SSR off"), None)
+        for entry in results:
+            if off is not None and entry["configuration"].startswith("scene methods, SSR on"):
+                steps = ssr_steps_ms(entry["passes_ms"], off["passes_ms"])
+                total = sum(steps.values())
+                entry["ssr_cost"] = {"ssr_ms": total, "steps_ms": steps, "frame_off_ms": off["frame_wall_ms"],
+                                     "ratio": total / off["frame_wall_ms"], "target": SSR_COST_TARGET}
         if "lod" in lod_visibility and "full" in lod_visibility:
             # The LOD casters' shadow error: covered pixels whose shadow class differs from the full casters'.
             covered = lod_visibility["covered"]
@@ -233,6 +252,11 @@ def format_table(result: dict) -> str:
         lines.append(f"    {'frame (wall)':<34}{entry['frame_wall_ms']:>10.2f} ms")
         if "shadow_mismatch_vs_full" in entry:
             lines.append(f"    {'shadow pixels unlike full casters':<34}{entry['shadow_mismatch_vs_full']:>10.2%}")
+        if "ssr_cost" in entry:
+            c = entry["ssr_cost"]
+            verdict = "met" if c["ratio"] <= c["target"] else "not met"
+            lines.append(f"    SSR cost {c['ssr_ms']:.1f} ms = {c['ratio']:.2f}× the SSR-off frame "
+                         f"({c['frame_off_ms']:.1f} ms); target ≤ {c['target']:g}× (issue 18): {verdict}")
         if "gradient_vs_blur" in entry:
             c = entry["gradient_vs_blur"]
             lines.append(f"    gradient reads/fragment: worst {c['gradient_reads_worst_case']}, mean "

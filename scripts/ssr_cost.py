@@ -7,8 +7,8 @@ The scene is generated, no pack needed: N spheres of 20k triangles (dielectric, 
 grid on a grey dielectric floor of roughness 0.5 under the SSR tests' sky, one point light without
 shadows: everything on screen sends a glossy ray, and little of it shows. Each scene renders with SSR
 off and on (defaults); the medians over ``--frames`` frames (after one warm-up frame) of the whole
-frame and of the SSR steps (``ssr:back``, ``ssr:hiz``, ``ssr:trace``, ``ssr:mips``, and what the composite costs
-beyond its SSR-off self), in milliseconds, each bracketed by ``ctx.finish()``
+frame and of the SSR steps (``ssr:back``, ``ssr:hiz``, ``ssr:trace``, ``ssr:trace (half)``, ``ssr:mips``, and
+what the composite costs beyond its SSR-off self: :func:`runtime.bench.ssr_steps_ms`), in milliseconds, each bracketed by ``ctx.finish()``
 (:class:`runtime.renderer.PassTimer`, wall clock: llvmpipe's timer queries do not measure
 rasterization). The ratio SSR / the SSR-off frame is the figure issue 18 sets a target for (≤ 0.5).
 """
@@ -21,7 +21,7 @@ import statistics
 import numpy as np
 
 from penumbra_core.render_settings import SSRSettings
-from runtime.bench import time_frames
+from runtime.bench import ssr_steps_ms, time_frames
 from runtime.cli import parse_count, parse_size
 from runtime.gl.context import create_context
 from runtime.renderer import Renderer, default_clock
@@ -59,8 +59,7 @@ def measure(counts=(1, 16), size=(640, 360), frames: int = 5, log=print) -> list
                     renderer.release()
                 result[name] = (statistics.median(frame_ms), {k: statistics.median(v) for k, v in per_pass.items()})
             (off, off_steps), (on, on_steps) = result["off"], result["on"]
-            steps = {k: on_steps[k] for k in SSR_STEPS if k in on_steps}  # ssr:back only with the back layer
-            steps["composite (beyond SSR off)"] = on_steps["composite"] - off_steps["composite"]
+            steps = ssr_steps_ms(on_steps, off_steps)
             ssr = sum(steps.values())
             rows.append({"spheres": count, "frame_off_ms": off, "frame_on_ms": on, "ssr_ms": ssr, "steps_ms": steps})
             log(f"{count} spheres: frame {off:.0f} ms SSR off, {on:.0f} ms on; SSR {ssr:.0f} ms = {ssr / off:.2f}× "

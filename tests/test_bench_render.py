@@ -1,5 +1,6 @@
-"""`penumbra bench render` times what it says: SSR's steps apart with SSR on only, and the LOD casters'
-shadow error against the full casters beside their volume-pass time."""
+"""`penumbra bench render` times what it says: SSR's steps apart with SSR on only (and what they add
+against the SSR-off frame: issue 18's ratio), and the LOD casters' shadow error against the full
+casters beside their volume-pass time."""
 
 from __future__ import annotations
 
@@ -15,10 +16,16 @@ def test_bench_render_reports_ssr_steps_and_the_lod_error(demo_pack):
         assert {"ssr:hiz", "ssr:trace", "ssr:mips", "composite"} <= set(entry["passes_ms"])
     assert hiz["ssr"]["trace"] == "hiz" and linear["ssr"]["trace"] == "linear"
     assert not any(name.startswith("ssr:") for name in off["passes_ms"]) and "composite" in off["passes_ms"]
+    for entry in (hiz, linear):  # issue 18's figure: what SSR adds against the SSR-off frame of the same run
+        cost = entry["ssr_cost"]
+        assert set(cost["steps_ms"]) == {n for n in entry["passes_ms"] if n.startswith("ssr:")} | {"composite (beyond SSR off)"}
+        assert cost["ssr_ms"] == sum(cost["steps_ms"].values()) and cost["frame_off_ms"] == off["frame_wall_ms"]
+        assert cost["ratio"] == cost["ssr_ms"] / cost["frame_off_ms"] and cost["target"] == 0.25
+    assert "ssr_cost" not in off
     lod, full = (entry for name, entry in by_name.items() if name.endswith("casters)"))
     assert lod["casters"] == "lod" and full["casters"] == "full"
     assert lod["caster_triangles"] < full["caster_triangles"]
     assert full["shadow_mismatch_vs_full"] == 0.0
     assert 0.0 <= lod["shadow_mismatch_vs_full"] < 0.05  # the reduced casters throw nearly the same shadow
     table = format_table(result)
-    assert "shadow pixels unlike full casters" in table and "ssr:trace" in table
+    assert "shadow pixels unlike full casters" in table and "ssr:trace" in table and "the SSR-off frame" in table
