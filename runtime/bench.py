@@ -21,8 +21,8 @@ its type (``sun=volume (directional)``, ...), beside the point light's configura
 
 Reflections: the shadow configurations run with SSR off; the scene's own
 methods run three times, SSR off and on with each trace (``hiz``,
-``linear``), so the whole frame with and without SSR and the two traces sit
-side by side; SSR's steps (``ssr:hiz``, ``ssr:trace``, ``ssr:trace (half)``,
+``linear``), their frames interleaved (:func:`config_groups`), so the whole
+frame with and without SSR and the two traces sit side by side; SSR's steps (``ssr:hiz``, ``ssr:trace``, ``ssr:trace (half)``,
 ``ssr:mips``, ``composite``) are timed apart. Each SSR-on entry also has
 ``ssr_cost``: what SSR adds (its steps and the composite's time beyond the
 SSR-off run's) against the rest of the frame (the SSR-off frame), and issue
@@ -80,12 +80,25 @@ def configurations(scene) -> list[dict]:
             result.append({"name": f"{sphere.name}={method}", "shadows": {sphere.name: method, **off},
                            "casters": "lod", "soft_light": sphere.name if method == "soft" else None})
     result += light_type_configurations(scene)
-    result.append({"name": "scene methods, SSR off", "shadows": {}, "casters": "lod",
+    result.append({"name": "scene methods, SSR off", "shadows": {}, "casters": "lod", "interleave": "ssr",
                    "ssr": dataclasses.replace(scene.render.ssr, enabled=False)})
     for trace in SSR_TRACES:
         result.append({"name": f"scene methods, SSR on ({trace} trace)", "shadows": {}, "casters": "lod",
-                       "ssr": dataclasses.replace(scene.render.ssr, enabled=True, trace=trace)})
+                       "interleave": "ssr", "ssr": dataclasses.replace(scene.render.ssr, enabled=True, trace=trace)})
     return result
+
+
+def config_groups(configs: list[dict]) -> list[list[dict]]:
+    """The configurations in runs of one, except consecutive ones of the same ``"interleave"`` key, which
+    form one group whose frames are timed in turn (the SSR off / on comparison)."""
+    groups: list[list[dict]] = []
+    for config in configs:
+        key = config.get("interleave")
+        if key is not None and groups and groups[-1][0].get("interleave") == key:
+            groups[-1].append(config)
+        else:
+            groups.append([config])
+    return groups
 
 
 def light_type_configurations(scene) -> list[dict]:
@@ -166,33 +179,44 @@ def bench_render(pack_path: Path, *, size=DEFAULT_SIZE, view: str | None = None,
         with open_pack(pack_path) as pack:
             scene = load_scene(pack)
             validation_ms = validation_cost(pack)
-            for config in progress(configurations(scene), desc="bench render", unit="config"):
-                renderer = Renderer(ctx, scene, size, shadows=config["shadows"], casters=config["casters"],
-                                    ssr=config.get("ssr", dataclasses.replace(scene.render.ssr, enabled=False)))
+            for group in progress(config_groups(configurations(scene)), desc="bench render", unit="group"):
+                renderers = []
                 try:
-                    camera = renderer.camera(view)
-                    for _ in range(warmup):
-                        renderer.render(camera)
-                    frame_ms, per_pass = time_frames(ctx, renderer, camera, frames, clock)
-                    entry = {
-                        "configuration": config["name"],
-                        "casters": config["casters"],
-                        "caster_triangles": sum(len(c.adjacency) for c in renderer.scene.casters),
-                        "methods": renderer.methods,
-                        "ssr": dataclasses.asdict(renderer.ssr),
-                        "passes_ms": {name: statistics.median(v) for name, v in per_pass.items()},
-                        "frame_wall_ms": statistics.median(frame_ms),
-                    }
-                    if config.get("lod_light"):
-                        lod_visibility[config["casters"]] = renderer.aov(f"visibility:{config['lod_light']}")
-                        lod_visibility["covered"] = renderer.aov("position")[:, :, 3] > 0
-                    if config.get("soft_light"):
-                        comparison = blur_comparison(ctx, renderer, config["soft_light"], clock, frames)
-                        entry["passes_ms"]["blur (same radius)"] = comparison.pop("blur_ms")
-                        entry["gradient_vs_blur"] = comparison
-                    results.append(entry)
+                    for config in group:
+                        renderers.append(Renderer(ctx, scene, size, shadows=config["shadows"], casters=config["casters"],
+                                                  ssr=config.get("ssr", dataclasses.replace(scene.render.ssr, enabled=False))))
+                    camera = renderers[0].camera(view)
+                    for renderer in renderers:
+                        for _ in range(warmup):
+                            renderer.render(camera)
+                    timed = [([], {}) for _ in renderers]
+                    for _ in range(frames):  # the group's frames interleaved: the host's load moves them alike
+                        for renderer, (frame_ms, per_pass) in zip(renderers, timed):
+                            ms, passes = time_frames(ctx, renderer, camera, 1, clock)
+                            frame_ms.extend(ms)
+                            for name, v in passes.items():
+                                per_pass.setdefault(name, []).extend(v)
+                    for config, renderer, (frame_ms, per_pass) in zip(group, renderers, timed):
+                        entry = {
+                            "configuration": config["name"],
+                            "casters": config["casters"],
+                            "caster_triangles": sum(len(c.adjacency) for c in renderer.scene.casters),
+                            "methods": renderer.methods,
+                            "ssr": dataclasses.asdict(renderer.ssr),
+                            "passes_ms": {name: statistics.median(v) for name, v in per_pass.items()},
+                            "frame_wall_ms": statistics.median(frame_ms),
+                        }
+                        if config.get("lod_light"):
+                            lod_visibility[config["casters"]] = renderer.aov(f"visibility:{config['lod_light']}")
+                            lod_visibility["covered"] = renderer.aov("position")[:, :, 3] > 0
+                        if config.get("soft_light"):
+                            comparison = blur_comparison(ctx, renderer, config["soft_light"], clock, frames)
+                            entry["passes_ms"]["blur (same radius)"] = comparison.pop("blur_ms")
+                            entry["gradient_vs_blur"] = comparison
+                        results.append(entry)
                 finally:
-                    renderer.release()
+                    for renderer in renderers:
+                        renderer.release()
         off = next((e for e in results if e["configuration"] == "scene methods, SSR off"), None)
         for entry in results:
             if off is not None and entry["configuration"].startswith("scene methods, SSR on"):

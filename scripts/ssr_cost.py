@@ -6,11 +6,12 @@
 The scene is generated, no pack needed: N spheres of 20k triangles (dielectric, roughness 0.5) in a
 grid on a grey dielectric floor of roughness 0.5 under the SSR tests' sky, one point light without
 shadows: everything on screen sends a glossy ray, and little of it shows. Each scene renders with SSR
-off and on (defaults); the medians over ``--frames`` frames (after one warm-up frame) of the whole
-frame and of the SSR steps (``ssr:back``, ``ssr:hiz``, ``ssr:trace``, ``ssr:trace (half)``, ``ssr:mips``, and
-what the composite costs beyond its SSR-off self: :func:`runtime.bench.ssr_steps_ms`), in milliseconds, each bracketed by ``ctx.finish()``
-(:class:`runtime.renderer.PassTimer`, wall clock: llvmpipe's timer queries do not measure
-rasterization). The ratio SSR / the SSR-off frame is the figure issue 18 sets a target for (≤ 0.5).
+off and on (defaults), their frames interleaved (the shared host's load moves both alike); the medians
+over ``--frames`` frames (after one warm-up frame each) of the whole frame and of the SSR steps
+(``ssr:back``, ``ssr:hiz``, ``ssr:trace``, ``ssr:trace (half)``, ``ssr:mips``, and what the composite
+costs beyond its SSR-off self: :func:`runtime.bench.ssr_steps_ms`), in milliseconds, each bracketed by
+``ctx.finish()`` (:class:`runtime.renderer.PassTimer`, wall clock: llvmpipe's timer queries do not
+measure rasterization). The ratio SSR / the SSR-off frame is the figure issue 18 sets a target for (≤ 0.5).
 """
 
 from __future__ import annotations
@@ -48,16 +49,25 @@ def measure(counts=(1, 16), size=(640, 360), frames: int = 5, log=print) -> list
         clock = default_clock(ctx)
         for count in counts:
             scene = matte_scene(count)
-            result = {}
-            for name, settings in (("off", SSRSettings(enabled=False)), ("on", SSRSettings())):
-                renderer = Renderer(ctx, scene, size, ssr=settings)
-                try:
-                    camera = renderer.camera()
-                    renderer.render(camera)
-                    frame_ms, per_pass = time_frames(ctx, renderer, camera, frames, clock)
-                finally:
+            renderers = {}
+            try:
+                for name, settings in (("off", SSRSettings(enabled=False)), ("on", SSRSettings())):
+                    renderers[name] = Renderer(ctx, scene, size, ssr=settings)
+                camera = renderers["on"].camera()
+                times = {name: ([], {}) for name in renderers}
+                for renderer in renderers.values():
+                    renderer.render(camera)  # warm-up
+                for _ in range(frames):  # off and on frames interleaved: the host's load moves both alike
+                    for name, renderer in renderers.items():
+                        frame_ms, per_pass = time_frames(ctx, renderer, camera, 1, clock)
+                        times[name][0].extend(frame_ms)
+                        for step, ms in per_pass.items():
+                            times[name][1].setdefault(step, []).extend(ms)
+            finally:
+                for renderer in renderers.values():
                     renderer.release()
-                result[name] = (statistics.median(frame_ms), {k: statistics.median(v) for k, v in per_pass.items()})
+            result = {name: (statistics.median(frame_ms), {k: statistics.median(v) for k, v in per_pass.items()})
+                      for name, (frame_ms, per_pass) in times.items()}
             (off, off_steps), (on, on_steps) = result["off"], result["on"]
             steps = ssr_steps_ms(on_steps, off_steps)
             ssr = sum(steps.values())

@@ -29,3 +29,11 @@ def test_bench_render_reports_ssr_steps_and_the_lod_error(demo_pack):
     assert 0.0 <= lod["shadow_mismatch_vs_full"] < 0.05  # the reduced casters throw nearly the same shadow
     table = format_table(result)
     assert "shadow pixels unlike full casters" in table and "ssr:trace" in table and "the SSR-off frame" in table
+
+
+def test_config_groups_interleave_only_runs_of_one_key():
+    from runtime.bench import config_groups
+
+    configs = [{"name": "a"}, {"name": "b", "interleave": "ssr"}, {"name": "c", "interleave": "ssr"},
+               {"name": "d"}, {"name": "e", "interleave": "ssr"}, {"name": "f", "interleave": "x"}]
+    assert [[c["name"] for c in g] for g in config_groups(configs)] == [["a"], ["b", "c"], ["d"], ["e"], ["f"]]
