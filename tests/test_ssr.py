@@ -311,7 +311,8 @@ def test_lobe_rays_against_the_mirror_ray_alone(frames):
 def test_mirror_pixels_keep_their_mirror_ray(frames):
     """Pixels below the lobe roughness (the mirror floor) send the mirror ray whether or not the glossy
     pixels (the balls and boxes, 0.5) send lobe rays: their ssr / ssr_hit are the same to the bit; the
-    glossy pixels' hold the lobe ray's hit with it, the mirror ray's without."""
+    glossy pixels' hold the full-resolution lobe ray's hit with them (0 where the lobe ray is the
+    half-resolution pass's), the mirror ray's without."""
     frame = frames("mirror_floor", "main")
     a0, h0, _ = frame.ssr(pass_options={"lobe_rays": 0})
     a1, h1, _ = frame.ssr()
@@ -457,3 +458,129 @@ def test_back_layer_keeps_the_mirror_figures(frames):
         assert figures[True]["recall"] >= figures[False]["recall"] - 0.001
         if scene_name == "mirror_floor":
             assert figures[True]["precision"] >= figures[False]["precision"] + 0.002
+
+
+# ----------------------------------------------------------------------------- pixel classes (issue 18's cost)
+
+def _expected_classes(frame, cutoff=CUTOFF):
+    """The pixel classes of runtime/passes/ssr/classes.py from the G-buffer, in numpy: none (background,
+    roughness >= cutoff), mirror (< lobe roughness), half (>= half roughness, the normal turning by at
+    most HALF_TURN * alpha against its 2 x 2 quad's covered neighbours along x and y, in GL window
+    pixels), else glossy. Top row first."""
+    from runtime.passes.ssr import classes as C
+    from runtime.passes.ssr import trace as T
+
+    w, h = frame.camera.size
+    n = frame.aov["normal"][::-1, :, :3].astype(np.float32)  # GL rows (bottom first): the quads' pairing
+    covered = frame.covered[::-1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        n = n / np.linalg.norm(n, axis=-1, keepdims=True)
+    x, y = np.arange(w) ^ 1, np.arange(h) ^ 1
+    turn_x = np.where(covered[:, x], np.linalg.norm(n - n[:, x], axis=-1), 0.0)  # a background neighbour: 0
+    turn_y = np.where(covered[y], np.linalg.norm(n - n[y], axis=-1), 0.0)
+    turn = np.maximum(turn_x, turn_y)[::-1]
+    r = frame.roughness
+    half = (r >= T.HALF_ROUGHNESS) & (turn <= T.HALF_TURN * r * r)
+    expected = np.where(half, C.HALF, C.GLOSSY)
+    expected = np.where(r < T.LOBE_ROUGHNESS, C.MIRROR, expected)
+    return np.where(frame.covered & (r < cutoff), expected, C.NONE).astype(np.float32)
+
+
+@pytest.fixture(scope="module")
+def classified(ctx, frames):
+    """(scene, view) -> (frame, classes, half classes, (origin, ray, value) of the half-resolution pass,
+    mirror flag) of the default SSR pass."""
+    from runtime.passes.ssr import SSRPass
+
+    made = {}
+
+    def get(scene_name, view):
+        if (scene_name, view) not in made:
+            frame = frames(scene_name, view)
+            ssr = SSRPass(ctx, frame.resources, SSRSettings())
+            try:
+                ssr.run(frame.camera)
+                made[(scene_name, view)] = (frame, ssr.classes.read(), ssr.classes.read(half=True), ssr.read_half(),
+                                            int(np.frombuffer(ssr.classes.flags.read(), np.uint32)[0]))
+            finally:
+                ssr.release()
+        return made[(scene_name, view)]
+
+    return get
+
+
+CLASS_VIEWS = [("curved_receivers", "main"), ("roughness_strips", "high"), ("mirror_floor", "main")]
+
+
+@pytest.mark.parametrize("scene_name,view", CLASS_VIEWS)
+def test_pixel_classes_follow_roughness_and_the_surface_turn(classified, scene_name, view):
+    """The class buffer (depth codes) holds each pixel's class as the G-buffer decides it (numpy), up to
+    float rounding at the turn threshold; the half-resolution buffer is HALF exactly where a pixel of
+    the texel's 2 x 2 block is; the mirror flag is set exactly when a pixel sends the mirror ray."""
+    from runtime.passes.ssr import classes as C
+
+    frame, codes, half_codes, _, flag = classified(scene_name, view)
+    expected = _expected_classes(frame)
+    agree = np.isclose(codes, expected, atol=1e-3)
+    shares = {C.NAMES[c]: float(np.isclose(codes, c, atol=1e-3).mean()) for c in C.NAMES}
+    print(f"\n{scene_name}/{view}: classes agree on {agree.mean():.5f}; shares {shares}")
+    assert agree.mean() >= 0.999 and np.all(agree[~frame.covered])
+    assert shares["half"] > 0.01 and shares["glossy"] > 0.01
+    assert flag == int(shares["mirror"] > 0)
+    h, w = codes.shape
+    gl = np.isclose(codes[::-1], C.HALF, atol=1e-3)  # GL rows: texel t holds pixels 2t + {0, 1}^2
+    blocks = np.zeros(half_codes.shape, bool)
+    for dy in (0, 1):
+        for dx in (0, 1):
+            blocks[: (h - dy + 1) // 2, : (w - dx + 1) // 2] |= gl[dy::2, dx::2]
+    assert np.array_equal(np.isclose(half_codes[::-1], C.HALF, atol=1e-3), blocks)
+
+
+@pytest.mark.parametrize("scene_name,view", CLASS_VIEWS[:2])
+def test_half_resolution_texels_trace_a_half_pixel_of_their_block(classified, scene_name, view):
+    """Each texel whose block holds a HALF pixel traces one (its ray record is set), from the world
+    point of the first HALF pixel of its block in the order that starts at another corner on each
+    texel of a 2 x 2 of texels ((0,0), (1,1), (1,0), (0,1)); no other texel traces; and within
+    every 2 x 2 of texels whose blocks are all HALF the four rays leave from four different corners."""
+    from runtime.passes.ssr import classes as C
+
+    frame, codes, half_codes, (origin, ray, _), _ = classified(scene_name, view)
+    h, w = codes.shape
+    gl_half = np.isclose(codes[::-1], C.HALF, atol=1e-3)
+    position = frame.aov["position"][::-1, :, :3]
+    origin, ray = origin[::-1], ray[::-1]
+    traced = ray[..., 3] != 0.0
+    assert np.array_equal(traced, np.isclose(half_codes[::-1], C.HALF, atol=1e-3))
+    corners = [(0, 0), (1, 1), (1, 0), (0, 1)]
+    chosen = np.full(traced.shape, -1)
+    for ty, tx in zip(*np.nonzero(traced)):
+        first = (ty & 1) * 2 + (tx & 1)
+        for k in range(4):
+            cx, cy = corners[(first + k) & 3]
+            x, y = 2 * tx + cx, 2 * ty + cy
+            if x < w and y < h and gl_half[y, x]:
+                chosen[ty, tx] = (first + k) & 3
+                np.testing.assert_array_equal(origin[ty, tx], position[y, x])
+                break
+    assert np.all(chosen[traced] >= 0)
+    full = np.isclose(half_codes[::-1], C.HALF, atol=1e-3)
+    quads = 0
+    for ty in range(0, chosen.shape[0] - 1, 2):
+        for tx in range(0, chosen.shape[1] - 1, 2):
+            block = gl_half[2 * ty:2 * ty + 4, 2 * tx:2 * tx + 4]
+            if block.shape == (4, 4) and block.all():
+                quads += 1
+                assert sorted(chosen[ty:ty + 2, tx:tx + 2].ravel()) == [0, 1, 2, 3]
+    assert quads > 20 and full.any()
+
+
+def test_composite_of_pixels_without_rays_is_the_ssr_off_composite(frames):
+    """The composite draws each class's pixels with that class's program: the pixels that send no ray
+    (background, roughness >= cutoff) get exactly what SSR off gives them."""
+    frame = frames("roughness_strips", "high")
+    beauty_off, reflection_off = frame.composite(None)
+    beauty, reflection = frame.composite(SSRSettings())
+    none = ~frame.traced
+    assert none.sum() > 1000 and (frame.covered & none).sum() > 1000  # the matte floor, the background
+    assert np.array_equal(beauty[none], beauty_off[none]) and np.array_equal(reflection[none], reflection_off[none])
+    assert np.all(np.isfinite(beauty)) and np.all(reflection[frame.traced][:, 3] >= 0.0)

@@ -3,7 +3,7 @@
 - every roughness bin 0.1–0.5 on every view of ``roughness_strips`` and ``curved_receivers``:
   ``reflection`` error ≤ 5 % against the glossy reference (tests/support/ssr_measure.py);
 - no-hit exactness: where SSR found nothing (mask 0) the reflection is the cube's, ≤ 1 % per bin
-  (curved receivers) and per sphere;
+  (curved receivers; the strips, whose rough pixels resolve the half-resolution rays) and per sphere;
 - mirror precision ≥ 0.98 and recall ≥ 0.95 (inside) on the mirror pixels of every view of
   ``mirror_floor`` and ``roughness_strips``;
 - spheres under the probe (``bake_room(sun=False)``): SSR on is no worse than SSR off (+0.5 points)
@@ -92,7 +92,7 @@ def test_glossy_bin_error(measured, scene_name, view, roughness_bin):
     assert row.error_ssr <= MAX_GLOSSY_ERROR, row
 
 
-@pytest.mark.parametrize("scene_name,view,roughness_bin", _cases(("curved_receivers",), NOHIT_XFAIL))
+@pytest.mark.parametrize("scene_name,view,roughness_bin", _cases(GLOSSY_SCENES, NOHIT_XFAIL))
 def test_nohit_reflection_is_the_cube(measured, scene_name, view, roughness_bin):
     row = measured(scene_name, view).bins[roughness_bin]
     if row.nohit_pixels == 0:

@@ -21,7 +21,8 @@
 // Depth (with u_classify 1): the pixel's class (ssr/classes.glsl), which the later SSR passes draw
 // against; a pixel that sends the mirror ray also sets u_flags' mirror flag (the mip chain's
 // dispatch, runtime/passes/ssr/mips.py). The class's turn of the surface per pixel: the larger of the
-// normal's differences to its 2 x 2 quad's neighbours along x and y (the fine derivatives: no fetches).
+// normal's differences to its 2 x 2 quad's neighbours along x and y that are covered (the fine
+// derivatives: no fetches).
 #include "ssr/common.glsl"
 #include "ssr/classes.glsl"
 layout(rg32f, binding = 0) uniform writeonly image2D u_hiz;
@@ -48,10 +49,12 @@ void main()
     float far = 0.0;                // background: nothing to pass behind
     vec4 position = texelFetch(u_position, p, 0);
     vec3 n = normalize(texelFetch(u_normal, p, 0).xyz);
-    // radians per pixel: the normal's differences to the quad's neighbours (large across a silhouette,
-    // NaN next to the background: no half resolution there; measured: excluding such neighbours, as
-    // the resolve does, made the curved receivers' silhouettes 0.1-0.3 points worse, docs/ssr.md)
-    float turn = max(length(dFdxFine(n)), length(dFdyFine(n)));
+    // radians per pixel: the normal's differences to the quad's neighbours along x and y (large across
+    // a silhouette against another surface; a neighbour on the background does not count. Measured:
+    // not counting the other surfaces either, as the resolve does, made the curved receivers'
+    // silhouettes 0.1-0.3 points worse, docs/ssr.md)
+    bvec2 background = notEqual(vec2(dFdxFine(position.a), dFdyFine(position.a)), vec2(0.0));
+    float turn = max(background.x ? 0.0 : length(dFdxFine(n)), background.y ? 0.0 : length(dFdyFine(n)));
     if (position.a > 0.5) {
         vec3 pv = (u_view * vec4(position.xyz, 1.0)).xyz;
         vec3 nv = mat3(u_view) * n;
