@@ -1,7 +1,10 @@
 #version 450 core
-// Screen-space reflection trace (docs/ssr.md, "Trace"): per covered pixel with roughness < u_cutoff
-// one ray: the mirror ray, or where roughness >= u_lobe_roughness (LOBE 1) one GGX lobe ray
-// (outputs 0-2 describe it; outputs 3-4 keep it for the composite's resolve).
+// Screen-space reflection trace (docs/ssr.md, "Trace"): per pixel of class CLASS_MIRROR or
+// CLASS_GLOSSY (the pass draws against the class buffer, ssr/classes.glsl) one ray: the mirror ray,
+// or where roughness >= u_lobe_roughness (LOBE 1) one GGX lobe ray (outputs 0-2 describe it;
+// outputs 3-4 keep it for the composite's resolve). With HALF 1, the half-resolution pass: per texel
+// whose 2 x 2 block holds a CLASS_HALF pixel, the lobe ray of one of them (half_pixel()), for the
+// composite's resolve (outputs 0-3).
 //
 // Ray: from the G-buffer position p along a direction (the mirror ray: R = reflect(-V, N), V toward
 // the eye, N the G-buffer normal), u_max_distance metres long, clipped at the near plane. It is
@@ -9,12 +12,12 @@
 // linear along the projected segment, the ray's linear view depth at parameter t in [0, 1] is
 // 1 / mix(k0, k1, t) and its view-space point mix(p0 k0, p1 k1, t) / mix(k0, k1, t).
 // The scene is the Hi-Z pyramid (level 0: the nearest and farthest depth of each pixel's tangent
-// plane over the pixel, hiz_level0.comp; min / max of each 2x2 above) and, per pixel, its surface:
-// G-buffer position and normal, and its curvature (hiz_level0.comp).
+// plane over the pixel, hiz_level0.frag; min / max of each 2x2 above) and, per pixel, its surface:
+// G-buffer position and normal, and its curvature (computed where classify() asks: ssr/curvature.glsl).
 //
 // TRACE_HIZ 1: hierarchical traversal (cell by cell: one level up after a cell the ray passes
 //   entirely in front of, or entirely behind its farthest depth (the backs of the second depth
-//   layer, else the thickness behind the surface: hiz_level0.comp); one level down where it may
+//   layer, else the thickness behind the surface: hiz_level0.frag); one level down where it may
 //   cross a surface, advancing to where it crosses the cell's nearest depth). At level 0 the pixel
 //   the ray is in is tested: in_front() inside the walk, classify() outside it (the walk stops at
 //   each candidate, so the rays of a SIMD group run classify() together). After a passed pixel the

@@ -1,12 +1,14 @@
 """Glossy screen-space reflections (docs/ssr.md).
 
-- :class:`SSRPass` (``"ssr"``): Hi-Z pyramid, trace (the mirror ray, or one
-  GGX lobe ray on glossy pixels), reflection mip chain; writes ``ssr`` and
-  ``ssr_hit``;
+- :class:`SSRPass` (``"ssr"``): pixel classes and Hi-Z pyramid, trace (the
+  mirror ray, or one GGX lobe ray on glossy pixels; on rough, nearly flat ones
+  one per 2 × 2 pixels at half resolution), reflection mip chain; writes ``ssr``
+  and ``ssr_hit``;
 - :class:`ReflectionCompositePass` (``"composite"``, always in the frame):
   the prefiltered environment corrected by what the rays hit (mip-blended on
-  mirror-ray pixels, resolved over the 4 × 4 block on glossy ones) under the
-  split-sum weight; writes ``beauty`` and ``reflection``.
+  mirror-ray pixels, resolved over the 4 × 4 block of pixels or of
+  half-resolution texels on glossy ones) under the split-sum weight, one
+  program per pixel class; writes ``beauty`` and ``reflection``.
 """
 
 from runtime.passes.ssr.composite import ReflectionCompositePass

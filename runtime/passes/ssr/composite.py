@@ -19,7 +19,8 @@ Writes (RGBA32F, frame size):
   pass's ``lobe_roughness`` (mirror-ray pixels) mix(cube, SSR colour at lod,
   SSR mask at lod), from it up (glossy pixels) cube + the resolve of the 4 × 4
   block's lobe rays (Σ w·A·(lit − env) / Σ w, w = the pixel's lobe / the ray's
-  density: shaders/ssr/composite.frag ``resolve_glossy``), so the cube exactly
+  density: shaders/ssr/composite.frag ``resolve_glossy``; ``resolve_half`` from
+  the 4 × 4 half-resolution texels on the pixels of class HALF), so the cube exactly
   where none of them hits anything; either blended back to the cube over the
   last ``CUTOFF_FADE`` of the roughness range below the cutoff; the cube alone
   with SSR off and where roughness ≥ cutoff; 0 on the background.
@@ -32,7 +33,10 @@ cube = env_specular / (occlusion × (F0·A + B)), the lighting's own estimate, s
 is still lit with SSR off and the reflection AOV is what lit holds.
 Built with SSR, it hands the SSR pass the environment a lobe ray's hit replaces
 (:meth:`~runtime.passes.ssr.trace.SSRPass.use_environment`).
-GL state set by :meth:`run`: no depth, stencil, culling or blending; seamless cube maps on.
+With SSR the composite is drawn once per pixel class (``CLASS_PROGRAMS``: the same shader with
+``PIXEL_CLASS``), each draw over its class's pixels (the SSR pass's class buffer as depth attachment,
+test EQUAL, no writes; runtime/passes/ssr/classes.py), so that every pixel runs only its own path.
+GL state set by :meth:`run`: no stencil, culling or blending, depth test as said; seamless cube maps on.
 """
 
 from __future__ import annotations

@@ -1,9 +1,11 @@
-"""The SSR pass: Hi-Z pyramid, the mirror ray (and a GGX lobe ray on glossy pixels), reflection mip chains.
+"""The SSR pass: pixel classes and Hi-Z pyramid, the mirror ray (and a GGX lobe ray on glossy pixels, at
+half resolution on rough, nearly flat ones), reflection mip chains.
 
 Reads: ``position``, ``normal``, ``material``, ``depth`` (declared for the
 frame's ordering; the trace takes its exact linear depth from ``position``,
 see :mod:`runtime.passes.ssr.hiz`) and ``lit`` (the lit frame, the AOV
-``ssr_source``). Writes (RGBA32F, frame size), both from the mirror ray:
+``ssr_source``). Writes (RGBA32F, frame size), both from the full-resolution ray of the pixel (the
+mirror ray, or the lobe ray of a pixel of class GLOSSY; 0 on the other classes):
 
 - ``ssr``: RGB the raw colour of ``lit`` at the hit (bilinear, mip 0, not
   multiplied by the confidence), A the confidence in [0, 1] (0 = miss;
@@ -19,15 +21,19 @@ one GGX lobe ray each, for the composite's resolve: ``sample_ray`` RGBA32F
 (world hit point, density) on a hit, (unit direction, −density) on a miss, 0
 elsewhere, and ``sample_value`` RGBA32F (A · (``lit`` at the hit − the
 environment along the ray), A) (shaders/ssr/lobe.glsl gives the density);
-``hiz`` (:class:`~runtime.passes.ssr.hiz.HiZPyramid`) and ``mips``
+``half`` (:class:`HalfTrace`, the half-resolution rays of the pixels of class HALF), ``classes``
+(:class:`~runtime.passes.ssr.classes.PixelClasses`), ``hiz``
+(:class:`~runtime.passes.ssr.hiz.HiZPyramid`) and ``mips``
 (:class:`~runtime.passes.ssr.mips.ReflectionMips`). The composite hands the
 pass the environment (:meth:`SSRPass.use_environment`).
 
-Steps, timed apart: ``ssr:hiz`` (pyramid and curvature), ``ssr:trace`` (the
-rays, ``shaders/ssr/trace.frag``; ``settings.trace`` = ``"hiz"`` or
-``"linear"``), ``ssr:mips`` (the chains). GL state set by each step: no depth,
-stencil, culling or blending. The constants below are documented, with their
-measurements, in docs/ssr.md.
+Steps, timed apart: ``ssr:hiz`` (pyramid and pixel classes), ``ssr:trace`` (the
+full-resolution rays, ``shaders/ssr/trace.frag``; ``settings.trace`` = ``"hiz"`` or
+``"linear"``), ``ssr:trace (half)`` (the half-resolution rays; with lobe rays and
+``half_roughness`` < cutoff), ``ssr:mips`` (the chains; no work without mirror-ray
+pixels). Each draws only its classes' pixels (depth test against the class buffer, no
+depth writes); GL state otherwise: no stencil, culling or blending. The constants
+below are documented, with their measurements, in docs/ssr.md.
 """
 
 from __future__ import annotations
