@@ -21,9 +21,12 @@ its type (``sun=volume (directional)``, ...), beside the point light's configura
 
 Reflections: the shadow configurations run with SSR off; the scene's own
 methods run three times, SSR off and on with each trace (``hiz``,
-``linear``), so the whole frame with and without SSR and the two traces sit
-side by side; SSR's steps (``ssr:hiz``, ``ssr:trace``, ``ssr:mips``,
-``composite``) are timed apart.
+``linear``), their frames interleaved (:func:`config_groups`), so the whole
+frame with and without SSR and the two traces sit side by side; SSR's steps (``ssr:hiz``, ``ssr:trace``, ``ssr:trace (half)``,
+``ssr:mips``, ``composite``) are timed apart. Each SSR-on entry also has
+``ssr_cost``: what SSR adds (its steps and the composite's time beyond the
+SSR-off run's) against the rest of the frame (the SSR-off frame), and issue
+18's target for that ratio on the demo views (:data:`SSR_COST_TARGET`).
 """
 
 from __future__ import annotations
@@ -47,6 +50,15 @@ from runtime.renderer import PassTimer, Renderer, default_clock
 from runtime.scene import load_scene
 
 DEFAULT_SIZE = (640, 360)
+SSR_COST_TARGET = 0.25  # issue 18: SSR costs at most this fraction of the rest of the frame on the demo views
+
+
+def ssr_steps_ms(on_passes: dict[str, float], off_passes: dict[str, float]) -> dict[str, float]:
+    """What SSR costs in a frame, by step (ms): every ``ssr:`` step of the SSR-on frame, and
+    ``composite (beyond SSR off)``, the composite's time beyond that of the same frame with SSR off."""
+    steps = {name: ms for name, ms in on_passes.items() if name.startswith("ssr:")}
+    steps["composite (beyond SSR off)"] = on_passes["composite"] - off_passes["composite"]
+    return steps
 
 
 def configurations(scene) -> list[dict]:
@@ -68,12 +80,25 @@ def configurations(scene) -> list[dict]:
             result.append({"name": f"{sphere.name}={method}", "shadows": {sphere.name: method, **off},
                            "casters": "lod", "soft_light": sphere.name if method == "soft" else None})
     result += light_type_configurations(scene)
-    result.append({"name": "scene methods, SSR off", "shadows": {}, "casters": "lod",
+    result.append({"name": "scene methods, SSR off", "shadows": {}, "casters": "lod", "interleave": "ssr",
                    "ssr": dataclasses.replace(scene.render.ssr, enabled=False)})
     for trace in SSR_TRACES:
         result.append({"name": f"scene methods, SSR on ({trace} trace)", "shadows": {}, "casters": "lod",
-                       "ssr": dataclasses.replace(scene.render.ssr, enabled=True, trace=trace)})
+                       "interleave": "ssr", "ssr": dataclasses.replace(scene.render.ssr, enabled=True, trace=trace)})
     return result
+
+
+def config_groups(configs: list[dict]) -> list[list[dict]]:
+    """The configurations in runs of one, except consecutive ones of the same ``"interleave"`` key, which
+    form one group whose frames are timed in turn (the SSR off / on comparison)."""
+    groups: list[list[dict]] = []
+    for config in configs:
+        key = config.get("interleave")
+        if key is not None and groups and groups[-1][0].get("interleave") == key:
+            groups[-1].append(config)
+        else:
+            groups.append([config])
+    return groups
 
 
 def light_type_configurations(scene) -> list[dict]:
@@ -154,33 +179,51 @@ def bench_render(pack_path: Path, *, size=DEFAULT_SIZE, view: str | None = None,
         with open_pack(pack_path) as pack:
             scene = load_scene(pack)
             validation_ms = validation_cost(pack)
-            for config in progress(configurations(scene), desc="bench render", unit="config"):
-                renderer = Renderer(ctx, scene, size, shadows=config["shadows"], casters=config["casters"],
-                                    ssr=config.get("ssr", dataclasses.replace(scene.render.ssr, enabled=False)))
+            for group in progress(config_groups(configurations(scene)), desc="bench render", unit="group"):
+                renderers = []
                 try:
-                    camera = renderer.camera(view)
-                    for _ in range(warmup):
-                        renderer.render(camera)
-                    frame_ms, per_pass = time_frames(ctx, renderer, camera, frames, clock)
-                    entry = {
-                        "configuration": config["name"],
-                        "casters": config["casters"],
-                        "caster_triangles": sum(len(c.adjacency) for c in renderer.scene.casters),
-                        "methods": renderer.methods,
-                        "ssr": dataclasses.asdict(renderer.ssr),
-                        "passes_ms": {name: statistics.median(v) for name, v in per_pass.items()},
-                        "frame_wall_ms": statistics.median(frame_ms),
-                    }
-                    if config.get("lod_light"):
-                        lod_visibility[config["casters"]] = renderer.aov(f"visibility:{config['lod_light']}")
-                        lod_visibility["covered"] = renderer.aov("position")[:, :, 3] > 0
-                    if config.get("soft_light"):
-                        comparison = blur_comparison(ctx, renderer, config["soft_light"], clock, frames)
-                        entry["passes_ms"]["blur (same radius)"] = comparison.pop("blur_ms")
-                        entry["gradient_vs_blur"] = comparison
-                    results.append(entry)
+                    for config in group:
+                        renderers.append(Renderer(ctx, scene, size, shadows=config["shadows"], casters=config["casters"],
+                                                  ssr=config.get("ssr", dataclasses.replace(scene.render.ssr, enabled=False))))
+                    camera = renderers[0].camera(view)
+                    for renderer in renderers:
+                        for _ in range(warmup):
+                            renderer.render(camera)
+                    timed = [([], {}) for _ in renderers]
+                    for _ in range(frames):  # the group's frames interleaved: the host's load moves them alike
+                        for renderer, (frame_ms, per_pass) in zip(renderers, timed):
+                            ms, passes = time_frames(ctx, renderer, camera, 1, clock)
+                            frame_ms.extend(ms)
+                            for name, v in passes.items():
+                                per_pass.setdefault(name, []).extend(v)
+                    for config, renderer, (frame_ms, per_pass) in zip(group, renderers, timed):
+                        entry = {
+                            "configuration": config["name"],
+                            "casters": config["casters"],
+                            "caster_triangles": sum(len(c.adjacency) for c in renderer.scene.casters),
+                            "methods": renderer.methods,
+                            "ssr": dataclasses.asdict(renderer.ssr),
+                            "passes_ms": {name: statistics.median(v) for name, v in per_pass.items()},
+                            "frame_wall_ms": statistics.median(frame_ms),
+                        }
+                        if config.get("lod_light"):
+                            lod_visibility[config["casters"]] = renderer.aov(f"visibility:{config['lod_light']}")
+                            lod_visibility["covered"] = renderer.aov("position")[:, :, 3] > 0
+                        if config.get("soft_light"):
+                            comparison = blur_comparison(ctx, renderer, config["soft_light"], clock, frames)
+                            entry["passes_ms"]["blur (same radius)"] = comparison.pop("blur_ms")
+                            entry["gradient_vs_blur"] = comparison
+                        results.append(entry)
                 finally:
-                    renderer.release()
+                    for renderer in renderers:
+                        renderer.release()
+        off = next((e for e in results if e["configuration"] == "scene methods, SSR off"), None)
+        for entry in results:
+            if off is not None and entry["configuration"].startswith("scene methods, SSR on"):
+                steps = ssr_steps_ms(entry["passes_ms"], off["passes_ms"])
+                total = sum(steps.values())
+                entry["ssr_cost"] = {"ssr_ms": total, "steps_ms": steps, "frame_off_ms": off["frame_wall_ms"],
+                                     "ratio": total / off["frame_wall_ms"], "target": SSR_COST_TARGET}
         if "lod" in lod_visibility and "full" in lod_visibility:
             # The LOD casters' shadow error: covered pixels whose shadow class differs from the full casters'.
             covered = lod_visibility["covered"]
@@ -233,6 +276,11 @@ def format_table(result: dict) -> str:
         lines.append(f"    {'frame (wall)':<34}{entry['frame_wall_ms']:>10.2f} ms")
         if "shadow_mismatch_vs_full" in entry:
             lines.append(f"    {'shadow pixels unlike full casters':<34}{entry['shadow_mismatch_vs_full']:>10.2%}")
+        if "ssr_cost" in entry:
+            c = entry["ssr_cost"]
+            verdict = "met" if c["ratio"] <= c["target"] else "not met"
+            lines.append(f"    SSR cost {c['ssr_ms']:.1f} ms = {c['ratio']:.2f}× the SSR-off frame "
+                         f"({c['frame_off_ms']:.1f} ms); target ≤ {c['target']:g}× (issue 18): {verdict}")
         if "gradient_vs_blur" in entry:
             c = entry["gradient_vs_blur"]
             lines.append(f"    gradient reads/fragment: worst {c['gradient_reads_worst_case']}, mean "
