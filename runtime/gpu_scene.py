@@ -19,16 +19,18 @@ and uvs, GL_TRIANGLES) with an alpha test instead of its caster triangles; those
 passes leave it out of their caster arrays (``caster_vaos(..., alpha_tested=False)``).
 
 Instances (``Scene.mesh_instances`` / ``Scene.caster_instances``): besides the
-expanded world-space copies above (which every other pass draws), each shared
-geometry is uploaded once more, in object space, as a :class:`GpuInstances`:
-its VBO and IBO (same layouts), the instances' matrices on the CPU (model and
-normal matrix, float32, rounded from float64) and one storage buffer of
-``INSTANCE_STRIDE`` bytes per instance that a pass fills each frame with the
-rows of the instances it draws (std430 ``mat4 model; mat4 normal;``, column-major;
-shaders read row ``u_first_instance + gl_InstanceID``). The expanded copies'
-buffers are uploaded only when a pass first asks for a vertex array of them
-(:meth:`GpuScene.mesh_vaos`, :meth:`GpuScene.caster_vaos`, ...): a frame whose
-passes all draw instanced (G-buffer and ``volume`` shadows) never holds them.
+expanded world-space copies above (which the ``instanced=False`` passes draw, and
+SSR's back layer), each shared geometry is uploaded once more, in object space, as a
+:class:`GpuInstances`: its VBO and IBO (same layouts), the instances' matrices on the
+CPU (model and normal matrix, float32, rounded from float64) and one storage buffer of
+``INSTANCE_STRIDE`` bytes per instance that a pass fills each frame with the rows of the
+instances it draws (std430 ``mat4 model; mat4 normal;``, column-major, binding
+``INSTANCE_BINDING``; shaders read row ``u_first_instance + gl_InstanceID``).
+:func:`draw_instance_groups` is the one instanced draw loop (per-instance choice, runs
+of equal uniforms, rows written once). The expanded copies' buffers are uploaded only
+when a pass first asks for a vertex array of them (:meth:`GpuScene.mesh_vaos`,
+:meth:`GpuScene.caster_vaos`, ...): a frame whose passes all draw instanced (the
+G-buffer and every shadow method, alpha-tested stand-ins included) never holds them.
 :meth:`GpuScene.buffer_bytes` counts what is on the GPU.
 
 Vertex arrays bind a program, so :meth:`GpuScene.mesh_vaos` /
@@ -38,6 +40,7 @@ Vertex arrays bind a program, so :meth:`GpuScene.mesh_vaos` /
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -47,6 +50,7 @@ import numpy as np
 from penumbra_core.records import SRGB_TEXTURE_SLOTS, TEXTURE_SLOTS
 from runtime.culling import box_of
 from runtime.errors import PenumbraError
+from runtime.gl.uniforms import set_uniforms
 from runtime.gl.stencil import set_texture_wrap
 from runtime.images import srgb8_to_linear
 from runtime.scene import Caster, InstanceGroup, Material, RenderMesh, Scene
@@ -54,7 +58,9 @@ from runtime.scene import Caster, InstanceGroup, Material, RenderMesh, Scene
 MESH_FORMAT = "3f 3f 4f 2f"
 MESH_ATTRIBUTES = ("in_position", "in_normal", "in_tangent", "in_uv")
 INSTANCE_STRIDE = 128  # bytes per instance row: two column-major float32 mat4 (model, normal)
-INSTANCE_BINDING = 3  # the storage-buffer binding of the instance rows (shaders/*/instances.glsl)
+#: The storage-buffer binding of the instance rows (shaders/common/instances.glsl says the same number); clear of
+#: the bindings the shadow passes use for their own buffers (soft's centres 0, izb's 2, 3 and 4).
+INSTANCE_BINDING = 5
 
 
 @dataclass
@@ -114,6 +120,9 @@ class GpuInstances:
     expanded: tuple
     storage: moderngl.Buffer
 
+    #: The instances whose rows :attr:`storage` holds now (a tuple of indices), None before the first write.
+    written: tuple | None = None
+
     @property
     def nbytes(self) -> int:
         """Bytes of GPU buffers this group holds (geometry + instance rows)."""
@@ -121,10 +130,42 @@ class GpuInstances:
 
     def upload(self, chosen) -> None:
         """Write the rows of the instances ``chosen`` (indices into the group, draw order) to :attr:`storage`
-        (rows 0, 1, ...) and bind it to INSTANCE_BINDING."""
-        if len(chosen):
+        (rows 0, 1, ...) unless it holds them already, and bind it to INSTANCE_BINDING."""
+        chosen = tuple(int(k) for k in chosen)
+        if chosen and chosen != self.written:
             self.storage.write(np.ascontiguousarray(self.rows[np.asarray(chosen, np.int64)]).tobytes())
+            self.written = chosen
         self.storage.bind_to_storage_buffer(INSTANCE_BINDING)
+
+
+def draw_instance_groups(pairs, mode: int, chosen: Callable[[object], bool],
+                         key: Callable[[object], object] | None = None, setup: Callable[[object], dict] | None = None,
+                         optional: tuple[str, ...] = ()) -> int:
+    """Draw each instance group of ``pairs`` ((GpuInstances, VertexArray) of an ``INSTANCED`` program) instanced:
+    the instances whose expanded copy ``e`` (GpuMesh / GpuCaster) passes ``chosen(e)`` (a pass's culling; called
+    once per instance, in order), in runs of equal ``key(e)`` (first-seen order; one run when None). Per run the
+    uniforms ``setup(e)`` of its first instance (may bind textures; ``optional`` names those the compiler may
+    drop) and ``u_first_instance`` are set on the array's program, then one ``vao.render(mode, instances=n)``.
+    The chosen rows go to the group's storage in run order (:meth:`GpuInstances.upload`). Returns the draws."""
+    draws = 0
+    for group, vao in pairs:
+        if group.index_count == 0:
+            continue
+        runs: dict = {}
+        for k, e in enumerate(group.expanded):
+            if chosen(e):
+                runs.setdefault(None if key is None else key(e), []).append(k)
+        if not runs:
+            continue
+        group.upload([k for run in runs.values() for k in run])
+        first = 0
+        for run in runs.values():
+            values = dict(setup(group.expanded[run[0]])) if setup is not None else {}
+            set_uniforms(vao.program, {**values, "u_first_instance": first}, optional)
+            vao.render(mode, vertices=group.index_count, instances=len(run))
+            first += len(run)
+            draws += 1
+    return draws
 
 
 def instance_rows(matrices: np.ndarray) -> np.ndarray:
@@ -279,18 +320,30 @@ class GpuScene:
         return frozenset(id(e) for g in groups for e in g.expanded)
 
     def _mesh_array(self, program: moderngl.Program, vbo, ibo) -> moderngl.VertexArray:
-        """A vertex array of a mesh layout (:data:`MESH_FORMAT`) for ``program`` (attributes it lacks skipped)."""
-        return self.ctx.vertex_array(program, [(vbo, MESH_FORMAT, *MESH_ATTRIBUTES)], index_buffer=ibo,
-                                     index_element_size=4, skip_errors=True)
+        """A vertex array of a mesh layout (:data:`MESH_FORMAT`) for ``program``: the attributes it lacks are
+        padding in the format. (Not moderngl's ``skip_errors``: a program that reads ``gl_InstanceID`` lists it
+        as an attribute at location -1, which ``skip_errors`` then binds, a GL_INVALID_VALUE on Mesa.)"""
+        parts, names = [], []
+        for part, name in zip(MESH_FORMAT.split(), MESH_ATTRIBUTES):
+            if isinstance(program.get(name, None), moderngl.Attribute):
+                parts.append(part)
+                names.append(name)
+            else:
+                parts.append(f"{4 * int(part[:-1])}x")
+        return self.ctx.vertex_array(program, [(vbo, " ".join(parts), *names)], index_buffer=ibo,
+                                     index_element_size=4)
 
     def _caster_array(self, program: moderngl.Program, vbo, ibo) -> moderngl.VertexArray:
         """A vertex array of a caster layout (``in_position`` + adjacency IBO) for ``program``."""
         return self.ctx.vertex_array(program, [(vbo, "3f", "in_position")], index_buffer=ibo,
                                      index_element_size=4, skip_errors=True)
 
-    def instanced_mesh_vaos(self, program: moderngl.Program) -> list[tuple[GpuInstances, moderngl.VertexArray]]:
-        """One vertex array per shared render mesh (object space, :data:`MESH_ATTRIBUTES`) for ``program``."""
-        return [(g, self._mesh_array(program, g.vbo, g.ibo)) for g in self.mesh_instances]
+    def instanced_mesh_vaos(self, program: moderngl.Program,
+                            groups=None) -> list[tuple[GpuInstances, moderngl.VertexArray]]:
+        """One vertex array per shared render mesh (object space, :data:`MESH_ATTRIBUTES`) for ``program``
+        (``groups``: only those of :attr:`mesh_instances`)."""
+        groups = self.mesh_instances if groups is None else groups
+        return [(g, self._mesh_array(program, g.vbo, g.ibo)) for g in groups]
 
     def instanced_caster_vaos(self, program: moderngl.Program) -> list[tuple[GpuInstances, moderngl.VertexArray]]:
         """One vertex array per shared caster (object-space ``in_position`` + adjacency IBO) for ``program``."""
@@ -324,9 +377,12 @@ class GpuScene:
         return ({"u_has_alpha_map": int(tex is not None), "u_base_alpha": float(m.base_alpha),
                  "u_alpha_cutoff": float(m.shadow_cutoff)}, tex)
 
-    def alpha_mesh_vaos(self, program: moderngl.Program) -> list[tuple[GpuMesh, moderngl.VertexArray]]:
-        """One vertex array per :meth:`alpha_tested_casters` mesh (``in_position``, ``in_uv``) for ``program``."""
-        return [(m, self._mesh_array(program, m.vbo, m.ibo)) for m in map(self.upload, self.alpha_tested_casters())]
+    def alpha_mesh_vaos(self, program: moderngl.Program, *,
+                        exclude: frozenset[int] = frozenset()) -> list[tuple[GpuMesh, moderngl.VertexArray]]:
+        """One vertex array per :meth:`alpha_tested_casters` mesh (``in_position``, ``in_uv``) for ``program``,
+        leaving out those whose ids are in ``exclude`` (drawn instanced: not uploaded for this)."""
+        return [(m, self._mesh_array(program, m.vbo, m.ibo))
+                for m in [self.upload(m) for m in self.alpha_tested_casters() if id(m) not in exclude]]
 
     def caster_vaos(self, program: moderngl.Program, *, alpha_tested: bool = True,
                     exclude: frozenset[int] = frozenset()) -> list[tuple[GpuCaster, moderngl.VertexArray]]:

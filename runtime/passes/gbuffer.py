@@ -47,7 +47,7 @@ from runtime import culling
 from runtime.camera import Camera, gl_bytes, view_depth
 from runtime.gl import stencil
 from runtime.gl.readback import read_texture
-from runtime.gpu_scene import GpuScene
+from runtime.gpu_scene import GpuScene, draw_instance_groups
 from runtime.frame import Output, RenderPass, create_textures, read_output
 from runtime.gl.uniforms import set_uniforms
 from runtime.shaderlib import load_program
@@ -91,6 +91,7 @@ class GBufferPass(RenderPass):
         self._targets: dict[str, moderngl.Texture] = {}
         self._vaos = []
         self.culled = 0  # objects the last run skipped (outside the view)
+        self._camera = None  # the camera of the run in progress
         try:
             self.program = load_program(ctx, "gbuffer/gbuffer.vert", "gbuffer/gbuffer.frag")
             self._targets = create_textures(ctx, TARGETS, self.size)
@@ -138,6 +139,7 @@ class GBufferPass(RenderPass):
         # The samplers are optional: a scene without any map lets the compiler keep them, but
         # their units are constant, so nothing is lost if one is ever dropped.
         self.culled = self.draw_calls = 0
+        self._camera = camera
         for program in (self.program, self.instanced_program):
             if program is None:
                 continue
@@ -157,33 +159,30 @@ class GBufferPass(RenderPass):
             self._set_material(self.program, gmesh.material)
             vao.render(moderngl.TRIANGLES, vertices=gmesh.index_count)
             self.draw_calls += 1
-        for group, vao in self._instanced_vaos:
-            if group.index_count == 0:
-                continue
-            visible = [k for k, e in enumerate(group.expanded)
-                       if not self.cull or culling.box_in_view(e.bounds, camera)]
-            self.culled += len(group.expanded) - len(visible)
-            visible.sort(key=lambda k: group.expanded[k].material.name)  # stable: one run per material
-            group.upload(visible)
-            first = 0
-            while first < len(visible):
-                material = group.expanded[visible[first]].material
-                count = 1
-                while first + count < len(visible) and group.expanded[visible[first + count]].material.name == material.name:
-                    count += 1
-                self._set_material(self.instanced_program, material, {"u_first_instance": first})
-                vao.render(moderngl.TRIANGLES, vertices=group.index_count, instances=count)
-                self.draw_calls += 1
-                first += count
+        if self._instanced_vaos:
+            self.draw_calls += draw_instance_groups(self._instanced_vaos, moderngl.TRIANGLES, self._visible,
+                                                    key=lambda gmesh: gmesh.material.name,
+                                                    setup=lambda gmesh: self._material_values(gmesh.material))
 
-    def _set_material(self, program, m, extra: dict | None = None) -> None:
-        """The material uniforms of ``m`` (and ``extra``) on ``program``; binds its maps to units 0-4."""
+    def _visible(self, gmesh) -> bool:
+        """Whether an instance (its expanded GpuMesh) is drawn this frame: in view, or culling off; a skipped one
+        counts in :attr:`culled`."""
+        if not self.cull or culling.box_in_view(gmesh.bounds, self._camera):
+            return True
+        self.culled += 1
+        return False
+
+    def _set_material(self, program, m) -> None:
+        """The material uniforms of ``m`` on ``program`` (:meth:`_material_values`)."""
+        set_uniforms(program, self._material_values(m))
+
+    def _material_values(self, m) -> dict:
+        """The material uniforms of ``m``; binds its maps to units 0-4."""
         values = {"u_base_color": tuple(float(c) for c in m.base_color),
                   "u_metallic": float(m.metallic), "u_roughness": float(m.roughness),
                   "u_alpha_mode": ALPHA_MODES.index(m.alpha_mode), "u_alpha_cutoff": float(m.alpha_cutoff),
                   "u_base_alpha": float(m.base_alpha),
-                  "u_emission": m.emission_scale, "u_occlusion_strength": float(m.occlusion_strength),
-                  **(extra or {})}
+                  "u_emission": m.emission_scale, "u_occlusion_strength": float(m.occlusion_strength)}
         for flag, key, unit in (
             ("u_has_base_color_map", m.base_color_map, 0),
             ("u_has_mr_map", m.metallic_roughness_map, 1),
@@ -195,7 +194,7 @@ class GBufferPass(RenderPass):
             values[flag] = int(tex is not None)
             if tex is not None:
                 tex.use(unit)
-        set_uniforms(program, values)
+        return values
 
     def read(self, name: str) -> np.ndarray:
         """(H, W, C) numpy copy of a target, top row first (``depth``: (H, W) float32)."""
