@@ -202,9 +202,9 @@ class Renderer:
     default the scene's own (``scene.render.ssr``, the manifest's ``[render]``).
     ``ibl``: False draws the scene as if it had no environment (uniform
     ``ambient`` light, plain background), to see what image based lighting adds.
-    ``instanced``: the G-buffer and the ``volume`` shadows draw each shared geometry of the scene's
-    instances with one instanced draw (default); False draws the expanded world-space copies, as
-    every other method always does (docs/frame.md, "Instanced draws").
+    ``instanced``: the G-buffer and every shadow method draw each shared geometry of the scene's
+    instances with instanced draws (default); False draws the expanded world-space copies
+    (docs/frame.md, "Instanced draws").
     ``ibl_specular``: how the environment's specular term is integrated (split
     sum or importance sampling, and the sample count), default the scene's own
     (``scene.render.ibl``).
@@ -253,9 +253,8 @@ class Renderer:
         raise KeyError(name)
 
     def shadow_pass(self, method: str, resources, light) -> RenderPass:
-        """A new shadow pass of ``method`` for ``light`` (``volume`` with :attr:`instanced`)."""
-        params = {"instanced": self.instanced} if method == "volume" else {}
-        return SHADOW_PASSES[method](self.ctx, self.gpu_scene, resources, light, **params)
+        """A new shadow pass of ``method`` for ``light``, drawing instanced as :attr:`instanced` says."""
+        return SHADOW_PASSES[method](self.ctx, self.gpu_scene, resources, light, instanced=self.instanced)
 
     def set_light(self, light) -> None:
         """Replace the scene's light of the same name (moved, recoloured) for the next frames,

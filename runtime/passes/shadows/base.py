@@ -28,8 +28,15 @@ The base gives each method:
 - one registry of GL objects (:class:`GLObjects`, ``self.gl``): everything
   made through it is released by :meth:`ShadowPass.release`, and by
   :meth:`GLObjects.creating` when construction fails half-way;
+- the casters' vertex arrays (:meth:`GLObjects.caster_arrays`,
+  :meth:`GLObjects.alpha_arrays`: a :class:`CasterArrays` of the expanded
+  world-space casters and, with ``instanced``, of the shared geometries of the
+  scene's instances, drawn by an ``INSTANCED`` variant of the same stages);
 - the draws the methods have in common: :meth:`ShadowPass.draw_casters`
-  (every caster once), :meth:`ShadowPass.zfail_counting` (the two-sided
+  (every caster once: the expanded ones one draw each, each instance group in
+  instanced runs, both culled per caster or instance by :meth:`ShadowPass.reaches_view`),
+  :meth:`ShadowPass.draw_alpha_tested` (the alpha-tested stand-ins, likewise),
+  :meth:`ShadowPass.zfail_counting` (the two-sided
   z-fail stencil state of shadow volumes and penumbra wedges) and
   :meth:`ShadowPass.resolve` (the full-screen mask resolve, optionally split
   by the stencil).
@@ -45,6 +52,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
+from dataclasses import dataclass, field
 
 import moderngl
 
@@ -52,7 +60,7 @@ from runtime import culling
 from runtime.frame import FrameError, Output, RenderPass, create_textures
 from runtime.gl import stencil
 from runtime.gl.uniforms import set_uniforms
-from runtime.gpu_scene import GpuScene, caster_diagonal
+from runtime.gpu_scene import GpuScene, caster_diagonal, draw_instance_groups
 from runtime.scene import Light
 from runtime.shaderlib import load_compute, load_program
 
@@ -79,6 +87,44 @@ def set_color_mask(fbo: moderngl.Framebuffer, enabled: bool) -> None:
     mask = (bool(enabled),) * 4
     count = len(fbo.color_attachments)
     fbo.color_mask = mask if count == 1 else (mask,) * count
+
+
+@dataclass
+class CasterArrays:
+    """The vertex arrays one shadow program draws the casters from (:meth:`GLObjects.caster_arrays`,
+    :meth:`GLObjects.alpha_arrays`), drawn by :meth:`ShadowPass.draw_casters` / :meth:`ShadowPass.draw_alpha_tested`.
+
+    ``expanded``: (GpuCaster or GpuMesh, VertexArray of ``program``) per world-space item, one draw each;
+    ``instanced``: (GpuInstances, VertexArray of ``instanced_program``, the same stages compiled with
+    ``INSTANCED``) per shared geometry, whose members are drawn instanced (none when the pass is not
+    instanced or the scene has no instances); ``members``: the ids of the groups' members this program
+    draws (None: every member; the opaque casters of a caster group, the alpha-tested stand-ins of a mesh
+    group). A member is never also in ``expanded``, so its world-space copy is never uploaded for it.
+    """
+
+    program: moderngl.Program
+    expanded: list
+    instanced_program: moderngl.Program | None = None
+    instanced: list = field(default_factory=list)
+    members: frozenset | None = None
+
+    @property
+    def programs(self) -> list[moderngl.Program]:
+        """The programs the arrays draw with (the instanced variant second, when there is one)."""
+        return [p for p in (self.program, self.instanced_program) if p is not None]
+
+    def set_uniforms(self, values: dict, optional: Iterable[str] = ()) -> None:
+        """``values`` on every program of :attr:`programs` (strict: see runtime/gl/uniforms.py)."""
+        for program in self.programs:
+            set_uniforms(program, values, optional)
+
+    def drawn(self, e) -> bool:
+        """Whether the group member ``e`` (an expanded GpuCaster / GpuMesh) is one this program draws."""
+        return self.members is None or id(e) in self.members
+
+    def items(self) -> list:
+        """Every caster (or stand-in mesh) drawn: the expanded ones, then the groups' members."""
+        return [e for e, _ in self.expanded] + [e for g, _ in self.instanced for e in g.expanded if self.drawn(e)]
 
 
 class GLObjects:
@@ -150,9 +196,47 @@ class GLObjects:
         caster, the arrays registered."""
         return self.own_arrays(gpu_scene.caster_vaos(program, alpha_tested=alpha_tested, exclude=exclude))
 
-    def alpha_mesh_vaos(self, gpu_scene: GpuScene, program: moderngl.Program) -> list:
-        """``gpu_scene.alpha_mesh_vaos(program)``: one (GpuMesh, VertexArray) per alpha-tested caster, registered."""
-        return self.own_arrays(gpu_scene.alpha_mesh_vaos(program))
+    def caster_arrays(self, gpu_scene: GpuScene, stages: Sequence[str], *, defines: dict | None = None,
+                      instanced: bool = False, alpha_tested: bool = True) -> CasterArrays:
+        """The casters for the program of ``stages`` (vertex, fragment[, geometry]) with ``defines``:
+        with ``instanced`` (and instances in the scene) each shared caster of ``gpu_scene.caster_instances``
+        through the ``INSTANCED`` variant of the stages, every other caster expanded (:meth:`caster_vaos`).
+        ``alpha_tested=False`` leaves out the casters an alpha-tested render mesh stands in for (expanded or
+        group members). Programs and arrays registered."""
+        program = self.program(*stages, defines=defines)
+        arrays = CasterArrays(program, [])
+        covered = frozenset()
+        if instanced and gpu_scene.caster_instances:
+            arrays.instanced_program = self.program(*stages, defines={**(defines or {}), "INSTANCED": 1})
+            arrays.instanced = self.own_arrays(gpu_scene.instanced_caster_vaos(arrays.instanced_program))
+            covered = gpu_scene.instance_members(gpu_scene.caster_instances)
+            if not alpha_tested:
+                arrays.members = frozenset(id(c) for g in gpu_scene.caster_instances for c in g.expanded
+                                           if gpu_scene.caster_mesh(c) is None)
+        arrays.expanded = self.caster_vaos(gpu_scene, program, alpha_tested=alpha_tested, exclude=covered)
+        return arrays
+
+    def alpha_arrays(self, gpu_scene: GpuScene, stages: Sequence[str], *, defines: dict | None = None,
+                     instanced: bool = False) -> CasterArrays | None:
+        """The alpha-tested casters' stand-in render meshes (:meth:`GpuScene.alpha_tested_casters`) for the
+        ``ALPHA_TESTED`` variant of ``stages``; None when the scene has none. With ``instanced``, the stand-ins
+        that are members of a shared render mesh (``gpu_scene.mesh_instances``) are drawn from it through the
+        ``ALPHA_TESTED`` + ``INSTANCED`` variant, the others expanded (:meth:`GpuScene.alpha_mesh_vaos`)."""
+        stand_ins = {id(m) for m in gpu_scene.alpha_tested_casters()}
+        if not stand_ins:
+            return None
+        defines = {**(defines or {}), "ALPHA_TESTED": 1}
+        arrays = CasterArrays(self.program(*stages, defines=defines), [])
+        groups = [g for g in gpu_scene.mesh_instances
+                  if instanced and any(id(e) in stand_ins for e in g.expanded)]
+        covered = frozenset()
+        if groups:
+            arrays.instanced_program = self.program(*stages, defines={**defines, "INSTANCED": 1})
+            arrays.instanced = self.own_arrays(gpu_scene.instanced_mesh_vaos(arrays.instanced_program, groups))
+            covered = gpu_scene.instance_members(groups)
+            arrays.members = frozenset(stand_ins & covered)
+        arrays.expanded = self.own_arrays(gpu_scene.alpha_mesh_vaos(arrays.program, exclude=covered))
+        return arrays
 
     def own_arrays(self, vaos: list) -> list:
         """Register the vertex array of every (item, VertexArray) pair of ``vaos``; returns ``vaos``."""
@@ -184,7 +268,8 @@ class ShadowPass(RenderPass):
     #: (the off switch the tests compare against). Set per pass instance.
     cull: bool = True
 
-    def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping[str, object], light: Light):
+    def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping[str, object], light: Light, *,
+                 instanced: bool = True):
         missing = [name for name in (*self.inputs, "position") if name not in resources]
         if missing:
             raise FrameError(f"frame: shadow pass {self.method!r} of light {light.name!r} reads "
@@ -200,6 +285,12 @@ class ShadowPass(RenderPass):
         self.name = f"shadow:{light.name}:{self.method}"
         self.outputs = tuple(output.scoped(light.name) for output in self.local_outputs)
         self.gl = GLObjects(ctx)
+        #: Draw the shared geometries of the scene's instances instanced (:class:`CasterArrays`); False: their
+        #: expanded world-space copies (what the equivalence tests compare against). Fixed at construction.
+        self.instanced = bool(instanced)
+        #: Caster draws issued by the last run (an instanced run counts one).
+        self.draw_calls = 0
+        self._reach: dict[int, tuple] = {}  # id(box) -> (box, answer) of this frame's culling tests
         self._targets: dict[str, object] = {}
         self._camera = None  # the camera of the frame being drawn (set by check_size), for culling
         #: Caster draws skipped this frame by the culling (a caster drawn twice, skipped twice, counts 2).
@@ -229,21 +320,35 @@ class ShadowPass(RenderPass):
         if tuple(camera.size) != tuple(self.size):
             raise ValueError(f"camera size {camera.size} != pass size {self.size}")
         self._camera = camera
+        self._reach = {}
         self.culled = 0
+        self.draw_calls = 0
 
     def cull_reach(self) -> tuple[float, float]:
         """How far beyond the exact shadow ray the method reads, for the culling: (metres, radians)
         (runtime/culling.py). Exact methods: (0, 0); the shadow maps widen it by their filter taps."""
         return 0.0, 0.0
 
+    def shadow_reaches_view(self, box) -> bool:
+        """The culling test itself, whatever :attr:`cull` says: whether a caster with world box ``box``
+        ((2, 3) float64 or None) can shadow what the frame's camera sees (:func:`runtime.culling.caster_reaches_view`
+        for :attr:`light`); True before the first frame. Answered once per box and frame."""
+        if self._camera is None:
+            return True
+        known = self._reach.get(id(box))
+        if known is None:
+            metres, radians = self.cull_reach()
+            known = self._reach[id(box)] = (box, culling.caster_reaches_view(box, self.light, self._camera,
+                                                                             metres=metres, radians=radians))
+        return known[1]
+
     def reaches_view(self, box) -> bool:
         """Whether a caster with world box ``box`` ((2, 3) float64 or None) must be drawn this frame:
-        :func:`runtime.culling.caster_reaches_view` for :attr:`light` and the frame's camera; always True
-        with :attr:`cull` off or before the first frame. The one culling call of every caster draw."""
+        :meth:`shadow_reaches_view`; always True with :attr:`cull` off or before the first frame; a False
+        counts in :attr:`culled`. The one culling call of every caster draw (expanded or an instance)."""
         if not self.cull or self._camera is None:
             return True
-        metres, radians = self.cull_reach()
-        if culling.caster_reaches_view(box, self.light, self._camera, metres=metres, radians=radians):
+        if self.shadow_reaches_view(box):
             return True
         self.culled += 1
         return False
@@ -271,34 +376,51 @@ class ShadowPass(RenderPass):
         or (−direction, 0) for a directional light."""
         return self.light.homogeneous()
 
-    def draw_casters(self, vaos, uniforms: Callable[[object], dict] | None = None,
-                     mode: int = moderngl.TRIANGLES_ADJACENCY) -> int:
-        """Draw every caster of ``vaos`` (from :meth:`GLObjects.caster_vaos`) once as ``mode``,
-        skipping empty ones and those whose shadow cannot reach the view (:meth:`reaches_view`);
-        ``uniforms(gcaster)`` gives per-caster uniforms of the array's program. Returns the draws issued."""
+    def draw_casters(self, arrays: CasterArrays, uniforms: Callable[[object], dict] | None = None,
+                     mode: int = moderngl.TRIANGLES_ADJACENCY, *, keep: Callable[[object], bool] | None = None,
+                     key: Callable[[object], object] | None = None, optional: Iterable[str] = ()) -> int:
+        """Draw every caster of ``arrays`` once as ``mode``: skipping empty ones, those ``keep(caster)`` refuses
+        (when given) and those whose shadow cannot reach the view (:meth:`reaches_view`). An expanded caster is
+        one draw with ``uniforms(gcaster)`` (per-caster uniforms of its program); the members of an instance
+        group are chosen one by one the same way and drawn in instanced runs of equal ``key(caster)`` (default:
+        equal ``uniforms(caster)``), each run with the ``uniforms`` of its first member
+        (:func:`runtime.gpu_scene.draw_instance_groups`). Adds the draws issued to :attr:`draw_calls`; returns them."""
+        optional = tuple(optional)
         draws = 0
-        for gcaster, vao in vaos:
-            if gcaster.index_count == 0 or not self.reaches_view(gcaster.bounds):
+        for gcaster, vao in arrays.expanded:
+            if gcaster.index_count == 0 or (keep is not None and not keep(gcaster)) \
+                    or not self.reaches_view(gcaster.bounds):
                 continue
             if uniforms is not None:
-                set_uniforms(vao.program, uniforms(gcaster))
+                set_uniforms(vao.program, uniforms(gcaster), optional)
             vao.render(mode, vertices=gcaster.index_count)
             draws += 1
+        if arrays.instanced:
+            if key is None and uniforms is not None:
+                key = lambda e: tuple(sorted(uniforms(e).items()))  # noqa: E731 (runs of equal uniforms)
+
+            def chosen(e) -> bool:
+                return arrays.drawn(e) and (keep is None or keep(e)) and self.reaches_view(e.bounds)
+
+            draws += draw_instance_groups(arrays.instanced, mode, chosen, key, uniforms, optional)
+        self.draw_calls += draws
         return draws
 
-    def draw_alpha_tested(self, gpu_scene: GpuScene, vaos, uniforms: dict | None = None, unit: int = 7) -> None:
-        """Draw the alpha-tested casters' render meshes of ``vaos`` (from :meth:`GLObjects.alpha_mesh_vaos`)
-        as GL_TRIANGLES, each with its alpha uniforms (``u_alpha_map`` on texture ``unit``) and ``uniforms``;
-        culled as :meth:`draw_casters` (by the render mesh's box)."""
-        for gmesh, vao in vaos:
-            if gmesh.index_count == 0 or not self.reaches_view(gmesh.bounds):
-                continue
-            values, tex = gpu_scene.mesh_alpha(gmesh)
+    def draw_alpha_tested(self, arrays: CasterArrays | None, uniforms: dict | None = None, unit: int = 7) -> int:
+        """Draw the alpha-tested casters' render meshes of ``arrays`` (:meth:`GLObjects.alpha_arrays`; None:
+        nothing) as GL_TRIANGLES, each with its alpha uniforms (``u_alpha_map`` on texture ``unit``) and
+        ``uniforms``; culled as :meth:`draw_casters` (by the render mesh's box); instanced runs per material."""
+        if arrays is None:
+            return 0
+
+        def values(gmesh) -> dict:
+            alpha, tex = self.scene.mesh_alpha(gmesh)
             if tex is not None:
                 tex.use(unit)
-            set_uniforms(vao.program, {**(uniforms or {}), **values, "u_alpha_map": unit},
-                         optional=("u_alpha_map",))
-            vao.render(moderngl.TRIANGLES, vertices=gmesh.index_count)
+            return {**(uniforms or {}), **alpha, "u_alpha_map": unit}
+
+        return self.draw_casters(arrays, values, moderngl.TRIANGLES, key=lambda gmesh: gmesh.material.name,
+                                 optional=("u_alpha_map",))
 
     @contextmanager
     def zfail_counting(self, fbo: moderngl.Framebuffer) -> Iterator[None]:

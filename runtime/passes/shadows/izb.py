@@ -131,7 +131,7 @@ class IrregularZBufferPass(ShadowPass):
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping, light: Light, *,
                  resolution: int = 256, clust: int = 32, walk: str = "fragment",
                  bias: float | None = None, near: float | None = None, falloff: float = DEFAULT_FALLOFF,
-                 fit: str = "gpu", screen: str | None = None):
+                 fit: str = "gpu", screen: str | None = None, instanced: bool = True):
         resolution, clust = int(resolution), int(clust)
         if not 1 <= resolution <= 4096:
             raise ValueError(f"resolution must be in [1, 4096], got {resolution}")
@@ -147,7 +147,7 @@ class IrregularZBufferPass(ShadowPass):
             raise ValueError(f"screen must be one of {SCREENS}, got {screen!r}")
         if (screen == "ortho") != light.is_directional or (screen == "spot" and not light.is_spot):
             raise ValueError(f"screen {screen!r} cannot shadow the {light.type} light {light.name!r}")
-        super().__init__(ctx, gpu_scene, resources, light)
+        super().__init__(ctx, gpu_scene, resources, light, instanced=instanced)
         self.resolution = resolution
         self.clust = clust
         self.walk = walk
@@ -170,17 +170,11 @@ class IrregularZBufferPass(ShadowPass):
         with gl.creating():
             self.clear_program = gl.compute("shadows/izb/clear.comp", defines=defines)
             self.build_program = gl.compute("shadows/izb/build.comp", defines=defines)
-            self.raster_program = gl.program(LIGHT_RELATIVE_VERTEX, "shadows/izb/raster.frag",
-                                             "shadows/izb/raster.geom", defines=raster_defines)
-            self._vaos = gl.caster_vaos(gpu_scene, self.raster_program, alpha_tested=False)
-            #: The program of the alpha-tested casters (their render meshes, each hit alpha-tested), or None.
-            self.alpha_program = None
-            self._alpha_vaos = []
-            if gpu_scene.alpha_tested_casters():
-                self.alpha_program = gl.program(LIGHT_RELATIVE_VERTEX, "shadows/izb/raster.frag",
-                                                "shadows/izb/raster.geom",
-                                                defines=dict(raster_defines, ALPHA_TESTED=1))
-                self._alpha_vaos = gl.alpha_mesh_vaos(gpu_scene, self.alpha_program)
+            stages = (LIGHT_RELATIVE_VERTEX, "shadows/izb/raster.frag", "shadows/izb/raster.geom")
+            self.casters = gl.caster_arrays(gpu_scene, stages, defines=raster_defines, instanced=self.instanced,
+                                            alpha_tested=False)
+            #: The alpha-tested casters' stand-ins (their render meshes, each hit alpha-tested), or None.
+            self.alpha_casters = gl.alpha_arrays(gpu_scene, stages, defines=raster_defines, instanced=self.instanced)
             self._mask_vao = gl.fullscreen("shadows/izb/mask.frag", defines=defines)
             self.data = gl.buffer(reserve=nodes_offset + NODE_BYTES * clust * self.bank)
             self.light_depth = gl.buffer(reserve=4 * w * h)
@@ -298,16 +292,15 @@ class IrregularZBufferPass(ShadowPass):
                         **self._ortho_uniforms()}
         else:
             uniforms = {**common, "u_light": self.light_position(), "u_near": self.near, **self._spot_uniforms()}
-        set_uniforms(self.raster_program, uniforms)
+        self.casters.set_uniforms(uniforms)
         self.layers_fbo.color_mask = (False, False, False, False)
         self.layers_fbo.use()  # viewport = one face
         stencil.set_stencil_test(False)
         stencil.set_depth_clamp(False)
         ctx.enable_only(moderngl.NOTHING)  # no depth test, no culling: both faces of every triangle
         try:
-            self.draw_casters(self._vaos)
-            if self.alpha_program is not None:
-                self.draw_alpha_tested(self.scene, self._alpha_vaos, uniforms)
+            self.draw_casters(self.casters)
+            self.draw_alpha_tested(self.alpha_casters, uniforms)
         finally:
             self.layers_fbo.color_mask = (True, True, True, True)
         ctx.memory_barrier()

@@ -91,7 +91,6 @@ import numpy as np
 
 from runtime.camera import Camera
 from runtime.gl import stencil
-from runtime.gl.uniforms import set_uniforms
 from runtime.gpu_scene import GpuScene
 from runtime.passes.shadows import planar
 from runtime.passes.shadows.base import DEFAULT_FALLOFF, ShadowPass, diagonal_fraction
@@ -145,7 +144,7 @@ class DistanceMapPass(ShadowPass):
                  slope_bias: float = 1.0, max_slope: float = 8.0, near: float | None = None,
                  falloff: float = DEFAULT_FALLOFF, max_cascades: int = planar.MAX_CASCADES,
                  split_lambda: float = 0.75, texel_ratio: float = 2.0, cascade_blend: float = 0.1,
-                 spot_max_cone: float = planar.SPOT_MAX_CONE):
+                 spot_max_cone: float = planar.SPOT_MAX_CONE, instanced: bool = True):
         resolution, taps, max_cascades = int(resolution), int(taps), int(max_cascades)
         max_size = int(ctx.info.get("GL_MAX_TEXTURE_SIZE", 16384) or 16384)
         if not 1 <= resolution <= max_size:
@@ -158,7 +157,7 @@ class DistanceMapPass(ShadowPass):
             raise ValueError(f"split_lambda must be in [0, 1], got {split_lambda}")
         if not 0.0 <= cascade_blend < 1.0:
             raise ValueError(f"cascade_blend must be in [0, 1), got {cascade_blend}")
-        super().__init__(ctx, gpu_scene, resources, light)
+        super().__init__(ctx, gpu_scene, resources, light, instanced=instanced)
         self.resolution = resolution
         self.taps = taps
         self.normal_offset = float(normal_offset)
@@ -179,9 +178,6 @@ class DistanceMapPass(ShadowPass):
         self.bounds = planar.point_bounds([m.mesh.positions for m in gpu_scene.meshes]
                                           + [c.caster.positions for c in gpu_scene.casters])
         gl = self.gl
-        alpha_tested = bool(gpu_scene.alpha_tested_casters())
-        #: The program of the alpha-tested casters (their render meshes, cut out: docs/hard-shadows.md), or None.
-        self.alpha_program = None
         with gl.creating():
             if self.projection == planar.CUBE:
                 stages = (LIGHT_RELATIVE_VERTEX, "shadows/map/distance.frag", "shadows/map/distance.geom")
@@ -193,12 +189,10 @@ class DistanceMapPass(ShadowPass):
                 stages = ("shadows/map/planar.vert", "shadows/map/planar.frag", "shadows/map/planar.geom")
                 defines = self.planar_defines()
                 self.map_texture = gl.texture_array((resolution, resolution, self.layer_count), 1, "f4")
-            self.distance_program = gl.program(*stages, defines=defines)
-            self._vaos = gl.caster_vaos(gpu_scene, self.distance_program, alpha_tested=False)
-            self._alpha_vaos = []
-            if alpha_tested:
-                self.alpha_program = gl.program(*stages, defines={**defines, "ALPHA_TESTED": 1})
-                self._alpha_vaos = gl.alpha_mesh_vaos(gpu_scene, self.alpha_program)
+            self.casters = gl.caster_arrays(gpu_scene, stages, defines=defines, instanced=self.instanced,
+                                            alpha_tested=False)
+            #: The alpha-tested casters' stand-ins (their render meshes, cut out: docs/hard-shadows.md), or None.
+            self.alpha_casters = gl.alpha_arrays(gpu_scene, stages, defines=defines, instanced=self.instanced)
             self.map_fbo = gl.framebuffer([self.map_texture])  # layered: every layer
             self.fbo = self.create_targets()
 
@@ -232,7 +226,7 @@ class DistanceMapPass(ShadowPass):
     def _draw_map(self, uniforms: dict) -> None:
         """Clear the map to +inf and MIN-blend every caster's value into it (``uniforms``: the distance program's)."""
         ctx = self.ctx
-        set_uniforms(self.distance_program, uniforms)
+        self.casters.set_uniforms(uniforms)
         self.map_fbo.color_mask = (True, True, True, True)
         self.map_fbo.use()  # viewport = the whole layer
         stencil.set_stencil_test(False)
@@ -243,9 +237,8 @@ class DistanceMapPass(ShadowPass):
         ctx.blend_equation = moderngl.MIN
         ctx.blend_func = moderngl.ONE, moderngl.ONE  # ignored by MIN
         try:
-            self.draw_casters(self._vaos)
-            if self.alpha_program is not None:
-                self.draw_alpha_tested(self.scene, self._alpha_vaos, uniforms)
+            self.draw_casters(self.casters)
+            self.draw_alpha_tested(self.alpha_casters, uniforms)
         finally:
             ctx.blend_equation = moderngl.FUNC_ADD
             ctx.enable_only(moderngl.NOTHING)

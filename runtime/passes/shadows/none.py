@@ -22,8 +22,9 @@ class NoShadowPass(ShadowPass):
     inputs = ()
     light_types = LIGHT_TYPES
 
-    def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene | None, resources: Mapping, light: Light):
-        super().__init__(ctx, gpu_scene, resources, light)
+    def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene | None, resources: Mapping, light: Light, *,
+                 instanced: bool = True):
+        super().__init__(ctx, gpu_scene, resources, light, instanced=instanced)  # draws nothing either way
         w, h = self.size
         with self.gl.creating():
             self._targets = self.gl.textures(self.local_outputs, self.size)

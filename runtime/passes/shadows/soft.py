@@ -112,7 +112,6 @@ from runtime.camera import Camera, gl_bytes
 from runtime.frame import Output
 from runtime.gl import stencil
 from runtime.gl.readback import read_texture
-from runtime.gl.uniforms import set_uniforms
 from runtime.gpu_scene import GpuScene
 from runtime.passes.shadows.base import DEFAULT_FALLOFF, SHADOW_OUTPUTS, ShadowPass
 from runtime.passes.shadows.volume import VOLUME_VERTEX, ShadowVolumePass
@@ -218,7 +217,7 @@ class SoftShadowPass(ShadowPass):
                  max_search_px: float | None = None, fallback: str = DEFAULT_FALLBACK,
                  fallback_taps: int = FALLBACK_TAPS, fallback_disk: str = DEFAULT_FALLBACK_DISK,
                  fallback_rotate: bool = False, pair_limit: float = DEFAULT_PAIR_LIMIT,
-                 bias: float | None = None, falloff: float = DEFAULT_FALLOFF):
+                 bias: float | None = None, falloff: float = DEFAULT_FALLOFF, instanced: bool = True):
         directions, linear_steps, binary_steps = int(directions), int(linear_steps), int(binary_steps)
         if not 1 <= directions <= 32:
             raise ValueError(f"directions must be in [1, 32], got {directions}")
@@ -226,7 +225,7 @@ class SoftShadowPass(ShadowPass):
             raise ValueError(f"linear_steps must be in [1, 32] and binary_steps in [0, 16], "
                              f"got {linear_steps}, {binary_steps}")
         self.volume = None
-        super().__init__(ctx, gpu_scene, resources, light)
+        super().__init__(ctx, gpu_scene, resources, light, instanced=instanced)
         self.directions, self.linear_steps, self.binary_steps = directions, linear_steps, binary_steps
         self.alpha_deg = float(alpha_deg)
         self.profile = profile
@@ -245,9 +244,10 @@ class SoftShadowPass(ShadowPass):
         self.shadow_centers.update(gpu_scene.casters)
         gl = self.gl
         with gl.creating():
-            self.volume = gl.own(ShadowVolumePass(ctx, gpu_scene, resources, light, bias=bias, falloff=falloff))
-            self.wedge_program = gl.program(VOLUME_VERTEX, "shadows/soft/count.frag", "shadows/soft/wedge.geom")
-            self._vaos = gl.caster_vaos(gpu_scene, self.wedge_program)
+            self.volume = gl.own(ShadowVolumePass(ctx, gpu_scene, resources, light, bias=bias, falloff=falloff,
+                                                  instanced=self.instanced))
+            self.wedges = gl.caster_arrays(gpu_scene, (VOLUME_VERTEX, "shadows/soft/count.frag",
+                                                       "shadows/soft/wedge.geom"), instanced=self.instanced)
             self._mask_vao = gl.fullscreen("shadows/soft/mask.frag")
             self._gradient_vao = gl.fullscreen(
                 "shadows/soft/gradient.frag",
@@ -364,8 +364,8 @@ class SoftShadowPass(ShadowPass):
         if radius <= 0.0:
             return
         # u_bias feeds only the volumes' caps, which the wedge geometry stage does not emit.
-        set_uniforms(self.wedge_program, {"u_view_proj": gl_bytes(camera.view_proj), "u_light": self.light_homogeneous(),
-                                          "u_radius": radius, "u_bias": 0.0}, optional=("u_bias",))
+        self.wedges.set_uniforms({"u_view_proj": gl_bytes(camera.view_proj), "u_light": self.light_homogeneous(),
+                                  "u_radius": radius, "u_bias": 0.0}, optional=("u_bias",))
         fbo = self.count_fbo
         fbo.depth_mask = False
         fbo.use()
@@ -376,7 +376,7 @@ class SoftShadowPass(ShadowPass):
         stencil.set_stencil_test(False)
         stencil.set_depth_clamp(True)
         try:
-            self.draw_casters(self._vaos, self.volume.open_rule_uniform)
+            self.draw_casters(self.wedges, self.volume.open_rule_uniform)
         finally:
             stencil.set_depth_clamp(False)
             self.ctx.enable_only(moderngl.NOTHING)

@@ -28,7 +28,8 @@ classic rule would cast nothing: it uses the open rule, which is valid for
 any mesh (checked per caster and light position on the CPU with a ray-parity
 test, only when the light is inside the caster's bounding box).
 
-Instanced draws (``instanced=True``, the default): each shared caster
+Instanced draws (``instanced=True``, the default; every shadow method the same way,
+runtime/passes/shadows/base.py ``CasterArrays``): each shared caster
 (``GpuScene.caster_instances``) is drawn with one instanced adjacency draw per
 rule (closed / open) among its instances whose shadow reaches the view (culled
 per instance by its world box); the vertex stage (``INSTANCED``) moves every
@@ -72,6 +73,7 @@ from runtime.scene import Light
 BIAS_FRACTION = 2e-3  # default bias as a fraction of the casters' bounding-box diagonal
 #: The vertex and fragment stages of the volume program (the penumbra wedges of soft.py share them).
 VOLUME_VERTEX, VOLUME_FRAGMENT = "shadows/volume/volume.vert", "shadows/volume/volume.frag"
+VOLUME_STAGES = (VOLUME_VERTEX, VOLUME_FRAGMENT, "shadows/volume/volume.geom")
 
 _PARITY_DIRECTION = np.array([0.5773491, 0.5773553, 0.5773459])  # any direction unlikely to graze an edge
 
@@ -119,23 +121,13 @@ class ShadowVolumePass(ShadowPass):
 
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping, light: Light, *,
                  bias: float | None = None, falloff: float = DEFAULT_FALLOFF, instanced: bool = True):
-        super().__init__(ctx, gpu_scene, resources, light)
-        self.instanced = bool(instanced)
-        self.draw_calls = 0
-        self._instanced_vaos = []
+        super().__init__(ctx, gpu_scene, resources, light, instanced=instanced)
         self.bias = default_bias(gpu_scene) if bias is None else float(bias)
         self.falloff = float(falloff)
         self._enclosure: dict = {}
         gl = self.gl
         with gl.creating():
-            self.volume_program = gl.program(VOLUME_VERTEX, VOLUME_FRAGMENT, "shadows/volume/volume.geom")
-            covered = frozenset()
-            if self.instanced and gpu_scene.caster_instances:
-                self.instanced_program = gl.program(VOLUME_VERTEX, VOLUME_FRAGMENT, "shadows/volume/volume.geom",
-                                                    defines={"INSTANCED": 1})
-                self._instanced_vaos = gl.own_arrays(gpu_scene.instanced_caster_vaos(self.instanced_program))
-                covered = gpu_scene.instance_members(gpu_scene.caster_instances)
-            self._vaos = gl.caster_vaos(gpu_scene, self.volume_program, exclude=covered)
+            self.casters = gl.caster_arrays(gpu_scene, VOLUME_STAGES, instanced=self.instanced)
             self._mask_vao = gl.fullscreen("shadows/volume/mask.frag")
             # Colour targets + the G-buffer's depth-stencil: the volumes are drawn
             # with colour writes off, the mask with the stencil test on.
@@ -150,25 +142,10 @@ class ShadowVolumePass(ShadowPass):
 
     def draw_volumes(self, camera: Camera) -> None:
         """Stencil += winding number of the volumes around each pixel's G-buffer point."""
-        values = {"u_view_proj": gl_bytes(camera.view_proj), "u_light": self.light_homogeneous(), "u_bias": self.bias}
-        set_uniforms(self.volume_program, values)
-        if self._instanced_vaos:
-            set_uniforms(self.instanced_program, values)
+        self.casters.set_uniforms({"u_view_proj": gl_bytes(camera.view_proj), "u_light": self.light_homogeneous(),
+                                   "u_bias": self.bias})
         with self.zfail_counting(self.fbo):
-            self.draw_calls = self.draw_casters(self._vaos, self.open_rule_uniform)
-            for group, vao in self._instanced_vaos:
-                if group.index_count == 0:
-                    continue
-                reaching = [k for k, e in enumerate(group.expanded) if self.reaches_view(e.bounds)]
-                runs = [[k for k in reaching if not self.uses_open_rule(group.expanded[k])],
-                        [k for k in reaching if self.uses_open_rule(group.expanded[k])]]
-                group.upload(runs[0] + runs[1])
-                for rule, run in enumerate(runs):
-                    if run:
-                        set_uniforms(self.instanced_program, {"u_open": rule,
-                                                              "u_first_instance": 0 if rule == 0 else len(runs[0])})
-                        vao.render(moderngl.TRIANGLES_ADJACENCY, vertices=group.index_count, instances=len(run))
-                        self.draw_calls += 1
+            self.draw_casters(self.casters, self.open_rule_uniform)
 
     def open_rule_uniform(self, gcaster) -> dict:
         """The per-caster uniform of the volume and wedge programs: ``u_open`` (see :meth:`uses_open_rule`)."""
@@ -185,7 +162,7 @@ class ShadowVolumePass(ShadowPass):
         if key not in self._enclosure:
             c = gcaster.caster
             self._enclosure[key] = encloses(c.positions, c.triangles, key[1])
-            if len(self._enclosure) > 4 * max(len(self._vaos) + sum(len(g.expanded) for g, _ in self._instanced_vaos), 1):  # a moving light: keep the cache small
+            if len(self._enclosure) > 4 * max(len(self.casters.items()), 1):  # a moving light: keep the cache small
                 self._enclosure = {key: self._enclosure[key]}
         return self._enclosure[key]
 

@@ -62,7 +62,6 @@ import numpy as np
 from runtime.camera import Camera, gl_bytes
 from runtime.gl import stencil
 from runtime.gl.readback import read_texture
-from runtime.gl.uniforms import set_uniforms
 from runtime.gpu_scene import GpuScene
 from runtime.passes.shadows.base import DEFAULT_FALLOFF, ShadowPass, set_color_mask
 from runtime.passes.shadows.volume import VOLUME_VERTEX, default_bias, encloses
@@ -95,11 +94,12 @@ class WedgeShadowPass(ShadowPass):
     light_types = ("point", "sphere", "spot", "directional")
 
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping, light: Light, *,
-                 samples: int = DEFAULT_SAMPLES, bias: float | None = None, falloff: float = DEFAULT_FALLOFF):
+                 samples: int = DEFAULT_SAMPLES, bias: float | None = None, falloff: float = DEFAULT_FALLOFF,
+                 instanced: bool = True):
         samples = int(samples)
         if samples not in SAMPLE_CHOICES:
             raise ValueError(f"samples must be one of {', '.join(map(str, SAMPLE_CHOICES))}, got {samples}")
-        super().__init__(ctx, gpu_scene, resources, light)
+        super().__init__(ctx, gpu_scene, resources, light, instanced=instanced)
         self.samples = samples
         self.targets = samples // SAMPLES_PER_TARGET
         self.bias = default_bias(gpu_scene) if bias is None else float(bias)
@@ -112,11 +112,11 @@ class WedgeShadowPass(ShadowPass):
             defines["SAMPLE_POINTS"] = _glsl_points(sample_points(samples))
         gl = self.gl
         with gl.creating():
-            self.count_program = gl.program(VOLUME_VERTEX, "shadows/wedge/count.frag", "shadows/volume/volume.geom")
-            self._count_vaos = gl.caster_vaos(gpu_scene, self.count_program)
-            self.wedge_program = gl.program(VOLUME_VERTEX, "shadows/wedge/coverage.frag",
-                                            "shadows/wedge/wedge.geom", defines=defines)
-            self._wedge_vaos = gl.caster_vaos(gpu_scene, self.wedge_program)
+            self.volumes = gl.caster_arrays(gpu_scene, (VOLUME_VERTEX, "shadows/wedge/count.frag",
+                                                        "shadows/volume/volume.geom"), instanced=self.instanced)
+            self.wedges = gl.caster_arrays(gpu_scene, (VOLUME_VERTEX, "shadows/wedge/coverage.frag",
+                                                       "shadows/wedge/wedge.geom"), defines=defines,
+                                           instanced=self.instanced)
             self._resolve_vao = gl.fullscreen("shadows/wedge/resolve.frag", defines=defines)
             w, h = self.size
             coverage = gl.own(ctx.texture((w, h), 2, dtype="f4"))
@@ -140,7 +140,7 @@ class WedgeShadowPass(ShadowPass):
         key = (id(gcaster), self.light_position())
         if key not in self._enclosure:
             c = gcaster.caster
-            if len(self._enclosure) > 4 * max(len(self._count_vaos), 1):  # a moving light: keep the cache small
+            if len(self._enclosure) > 4 * max(len(self.volumes.items()), 1):  # a moving light: keep the cache small
                 self._enclosure = {}
             self._enclosure[key] = encloses(c.positions, c.triangles, key[1])
         return {"u_open": 1 if self._enclosure[key] else 0}
@@ -185,12 +185,12 @@ class WedgeShadowPass(ShadowPass):
         """Clear the buffers, then add the winding number of the centre's volumes (float, exact)."""
         self.clear_fbo.use()
         self.clear_fbo.clear(0.0, 0.0, 0.0, 0.0)
-        set_uniforms(self.count_program, {"u_view_proj": gl_bytes(camera.view_proj),
-                                          "u_light": self.light_homogeneous(), "u_bias": self.bias})
+        self.volumes.set_uniforms({"u_view_proj": gl_bytes(camera.view_proj), "u_light": self.light_homogeneous(),
+                                   "u_bias": self.bias})
         # z-fail: a face behind the point counts (">": background, depth 1, gets nothing)
         self._additive(self.volume_fbo, ">", None)
         try:
-            self.draw_casters(self._count_vaos, self._open_rule)
+            self.draw_casters(self.volumes, self._open_rule)
         finally:
             self._done(self.volume_fbo)
 
@@ -207,18 +207,18 @@ class WedgeShadowPass(ShadowPass):
         if radius <= 0.0:
             return
         self.input["position"].use(0)
-        set_uniforms(self.wedge_program, {"u_view_proj": gl_bytes(camera.view_proj), "u_light": self.light_homogeneous(),
-                                          "u_radius": radius, "u_position": 0, "u_bias": 0.0, "u_inside_pass": 0,
-                                          "u_eye": tuple(float(x) for x in camera.eye)}, optional=("u_bias",))
+        self.wedges.set_uniforms({"u_view_proj": gl_bytes(camera.view_proj), "u_light": self.light_homogeneous(),
+                                  "u_radius": radius, "u_position": 0, "u_bias": 0.0, "u_inside_pass": 0,
+                                  "u_eye": tuple(float(x) for x in camera.eye)}, optional=("u_bias",))
         self._additive(self.count_fbo, "<", "back")  # entries in front of the point
         try:
-            self.draw_casters(self._wedge_vaos, self._open_rule)
-            inside = [(g, vao) for g, vao in self._wedge_vaos if self._may_contain(g, camera.eye, radius)]
+            self.draw_casters(self.wedges, self._open_rule)
+            inside = {id(g) for g in self.wedges.items() if self._may_contain(g, camera.eye, radius)}
             self.inside_casters = len(inside)
             if inside:
-                set_uniforms(self.wedge_program, {"u_inside_pass": 1})
+                self.wedges.set_uniforms({"u_inside_pass": 1})
                 self._additive(self.count_fbo, ">", "front")  # wedges around the eye: exits behind the point
-                self.draw_casters(inside, self._open_rule)
+                self.draw_casters(self.wedges, self._open_rule, keep=lambda g: id(g) in inside)
         finally:
             self._done(self.count_fbo)
 
