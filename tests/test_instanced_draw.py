@@ -8,6 +8,8 @@ against Embree ray casts as tests/test_shadow_volume.py does.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -123,3 +125,225 @@ def test_instanced_gbuffer_and_volume_match_the_expanded_copies(ctx, packs, view
     assert (differ & covered).sum() <= 0.002 * covered.sum()
     if view is None:
         assert 0.02 < shadowed < 0.9  # the balls and crates do cast
+
+
+# --- Every shadow method, instanced vs expanded, on a generated scene of instances -------------------------------
+
+#: The generated scene's views: everything in view; a corner, where the instances on the far side are culled
+#: (outside the view, and their shadows fall away from it).
+VIEWS = {"all": View("all", eye=(0.0, 7.5, 7.0), target=(0.0, 0.0, 0.3), fov=55.0),
+         "aside": View("aside", eye=(0.5, 3.0, 0.5), target=(4.0, 0.0, 2.0), fov=40.0)}
+METHOD_SIZE = (160, 90)
+LAMP = (0.0, 4.0, 0.0)
+SUN = (-0.35, -1.0, -0.25)  # the way the directional light travels: the shadows of the instances behind the
+#                             aside view's camera fall away from it
+AREA_METHODS = ("soft", "wedge", "pcss")
+
+
+def _rotation(yaw_deg: float, pitch_deg: float = 0.0) -> np.ndarray:
+    (a, b) = np.radians([yaw_deg, pitch_deg])
+    yaw = np.array([[np.cos(a), 0.0, np.sin(a)], [0.0, 1.0, 0.0], [-np.sin(a), 0.0, np.cos(a)]])
+    pitch = np.array([[1.0, 0.0, 0.0], [0.0, np.cos(b), -np.sin(b)], [0.0, np.sin(b), np.cos(b)]])
+    return yaw @ pitch
+
+
+def _placement(position, yaw_deg: float, pitch_deg: float, scale: float) -> np.ndarray:
+    m = np.eye(4)
+    m[:3, :3] = scale * _rotation(yaw_deg, pitch_deg)
+    m[:3, 3] = position
+    return m
+
+
+def instanced_scene(method: str, kind: str = "point"):
+    """A lamp over a ring of 8 torus-knot instances (closed), 2 open sheets, 2 alpha-tested quads (MASK,
+    a checker with a hole: cut out by map, pcss and izb; opaque for the volume methods) and one box that is no
+    instance; lit by a point light (``kind`` "point"; a sphere light of 0.25 m for the soft methods) or a
+    directional one ("directional"; a disc of 2 degrees for the soft methods)."""
+    from runtime.scene import Caster, InstanceGroup, Light, Material, Scene, place_caster, place_mesh
+    from tests.support import sv_scenes as S
+    from tests.test_alpha import checker, mask_material, quad_mesh
+    import trimesh
+
+    knot = S.torus_knot(radius=0.45, tube=0.1, segments=60, sides=8, center=(0.0, 0.0, 0.0))
+    sheet = S.sheet(size=0.8, divisions=2, center=(0.0, 0.0, 0.0), tilt_deg=0.0)
+    quad = dataclasses.replace(quad_mesh("cutout"), positions=quad_mesh().positions - np.float32([0.0, 1.0, 0.0]))
+    quad_caster = S.caster_from_trimesh(trimesh.Trimesh(quad.positions, quad.indices, process=False), "quad")
+    shared = {
+        "knot": (S.render_mesh_from_trimesh(knot, "knot"), S.caster_from_trimesh(knot, "knot"),
+                 [_placement((2.6 * np.cos(a), 0.55, 2.6 * np.sin(a)), 37.0 * i, 15.0 * (i % 3), 0.9 + 0.05 * i)
+                  for i, a in enumerate(np.radians(np.arange(8) * 45.0 + 10.0))]),
+        "sheet": (S.render_mesh_from_trimesh(sheet, "sheet"), S.caster_from_trimesh(sheet, "sheet"),
+                  [_placement((-1.1, 1.6, -1.2), 20.0, 25.0, 1.0), _placement((1.3, 1.4, -1.0), -30.0, -20.0, 0.8)]),
+        "quad": (quad, quad_caster,
+                 [_placement((-1.2, 2.0, 1.0), 10.0, 10.0, 0.55), _placement((1.1, 1.8, 1.1), -25.0, 0.0, 0.5)]),
+    }
+    box = S.split_box((0.5, 0.5, 0.5), (0.0, 0.25, 1.6))
+    meshes = [S.render_mesh_from_trimesh(S.ground(16.0, 0.0, 8), "ground"), S.render_mesh_from_trimesh(box, "box")]
+    casters = [S.caster_from_trimesh(box, "box")]
+    mesh_groups, caster_groups = [], []
+    for name, (mesh, caster, matrices) in shared.items():
+        members_m, members_c = [], []
+        for i, m in enumerate(matrices):
+            placed = place_mesh(dataclasses.replace(mesh, name=f"{name}-{i}"), m)
+            members_m.append(len(meshes))
+            meshes.append(placed)
+            members_c.append(len(casters))
+            casters.append(dataclasses.replace(place_caster(caster, m), name=f"{name}-{i}"))
+        mesh_groups.append(InstanceGroup(mesh, np.stack(matrices), tuple(members_m)))
+        caster_groups.append(InstanceGroup(caster, np.stack(matrices), tuple(members_c)))
+    area = method in AREA_METHODS
+    if kind == "directional":
+        light = Light("key", type="directional", direction=SUN, angular_radius=2.0 if area else 0.0, shadow=method)
+    elif area:
+        light = Light("key", type="sphere", position=LAMP, radius=0.25, shadow=method)
+    else:
+        light = Light("key", type="point", position=LAMP, shadow=method)
+    return Scene(name="instances", meshes=meshes, materials={"grey": Material("grey"), "cutout": mask_material()},
+                 textures={"checker": checker()}, casters=casters, full_casters=casters, lights=[light],
+                 views=list(VIEWS.values()), mesh_instances=mesh_groups, caster_instances=caster_groups,
+                 full_caster_instances=caster_groups)
+
+
+def _shadow_frame(ctx, gpu, gbuffer, light, method: str, camera, instanced: bool) -> dict:
+    from runtime.gl.readback import read_texture
+    from runtime.passes.shadows import SHADOW_PASSES
+
+    shadow = SHADOW_PASSES[method](ctx, gpu, gbuffer.resources, light, instanced=instanced)
+    try:
+        uploaded = [e.vbo is not None for g in gpu.mesh_instances + gpu.caster_instances for e in g.expanded]
+        nbytes = gpu.buffer_bytes()
+        shadow.run(camera)
+        return {"visibility": read_texture(shadow.textures["visibility"])[..., 0].copy(),
+                "mask": read_texture(shadow.textures["mask"]).astype(np.float32), "draws": shadow.draw_calls,
+                "culled": shadow.culled, "uploaded": uploaded, "bytes": nbytes,
+                "bias": float(getattr(shadow, "bias", 0.0) or 0.0)}
+    finally:
+        shadow.release()
+
+
+def render_pair(ctx, scene, method: str, view: str) -> dict:
+    """One G-buffer (instanced) and the shadow of ``method`` drawn from it twice: instanced (built first, so
+    the expanded copies are not on the GPU yet) and expanded. Both read the same G-buffer, so whatever differs
+    comes from the shadow pass's own placement of the casters."""
+    from runtime.gpu_scene import GpuScene
+    from runtime.passes.gbuffer import GBufferPass
+
+    camera = Camera.from_view(scene.view(view), METHOD_SIZE)
+    gpu = GpuScene(ctx, scene)
+    gbuffer = None
+    try:
+        gbuffer = GBufferPass(ctx, gpu, METHOD_SIZE, instanced=True)
+        gbuffer.run(camera)
+        out = {"position": gbuffer.read("position"), "gbuffer_culled": gbuffer.culled}
+        for instanced in (True, False):
+            out["instanced" if instanced else "expanded"] = _shadow_frame(ctx, gpu, gbuffer, scene.lights[0], method,
+                                                                          camera, instanced)
+        return out
+    finally:
+        if gbuffer is not None:
+            gbuffer.release()
+        gpu.release()
+
+
+#: |instanced - expanded| allowed in visibility and mask away from the reference's boundaries. 0: identical;
+#: wedge sums per-fragment coverages of edges whose end points moved by float32 rounding (measured: 2.7e-4).
+TOLERANCE = {"volume": 0.0, "soft": 0.0, "wedge": 1e-3, "izb": 0.0, "map": 0.0, "pcss": 0.0}
+#: Pixels that may differ beyond TOLERANCE far from a boundary, as a fraction of the covered ones, and only on a
+#: caster's own surface: wedge's coverage of a receiver lying on the caster next to its silhouette edge flips
+#: with the edge's last float32 bit (measured: 1 of 13,356 px in the "all" view of the directional light; the same
+#: pixel flips when the expanded copies are placed in float32 on the CPU instead of float64, so it is the method's
+#: conditioning there, not the instanced draw). 0 for every other method.
+SELF_SHADOW_SPECKLES = {"wedge": 0.0005}
+CUT_OUT = ("izb", "map", "pcss")  # the methods that cut the alpha-tested casters out
+
+
+def _references(scene, method: str, position: np.ndarray, eps: float) -> tuple[np.ndarray, np.ndarray]:
+    """The Embree hard visibility of the light's centre (direction) and the reference's classes (H, W): 1 lit,
+    0 in shadow, and for the area methods 0.5 where some of K = 16 points of the light (a sphere light: on its
+    surface; a disc: on its rim, and the centre) are hidden and others not (the penumbra). The alpha-tested quads
+    are cut out for the methods that cut them out (tests/support/raytrace.py ``alpha_tested_visibility``)."""
+    from tests.test_alpha import checker, cut
+
+    light = scene.lights[0]
+    quads = [m for m in scene.meshes if m.material == "cutout"]
+    if method in CUT_OUT:
+        opaque = [c for c in scene.casters if not c.name.startswith("quad")]
+        alpha = [(m.positions, m.uvs, m.indices, cut(checker())) for m in quads]
+    else:
+        opaque, alpha = scene.casters, []
+
+    def hard(toward) -> np.ndarray:
+        return raytrace.alpha_tested_visibility(position, opaque, alpha, toward, eps=eps)
+
+    centre = hard(np.asarray(light.homogeneous(), np.float64))
+    if method not in AREA_METHODS:
+        return centre, centre
+    k = np.arange(15) + 0.5
+    z, phi = 1.0 - 2.0 * k / 15.0, np.pi * (1.0 + 5.0 ** 0.5) * k  # a Fibonacci sphere
+    spread = np.c_[np.sqrt(1.0 - z * z) * np.cos(phi), z, np.sqrt(1.0 - z * z) * np.sin(phi)]
+    if light.is_directional:
+        d = -np.asarray(light.normalized().direction, np.float64)
+        spread -= np.outer(spread @ d, d)  # onto the disc's plane, out to its rim
+        spread /= np.linalg.norm(spread, axis=1, keepdims=True)
+        points = [np.r_[d + np.tan(np.radians(light.angular_radius)) * s, 0.0] for s in spread]
+    else:
+        points = [np.r_[np.asarray(light.position) + light.radius * s, 1.0] for s in spread]
+    lit = np.stack([centre] + [hard(p) for p in points])
+    classes = np.where(lit.min(0) > 0.5, 1.0, np.where(lit.max(0) < 0.5, 0.0, 0.5))
+    return centre, classes
+
+
+@pytest.mark.parametrize("kind", ["point", "directional"])
+@pytest.mark.parametrize("view", tuple(VIEWS))
+@pytest.mark.parametrize("method", ("volume", "soft", "wedge", "izb", "map", "pcss"))
+def test_every_method_draws_instances_as_the_expanded_copies(ctx, method, view, kind):
+    """Instanced vs expanded shadow of each method from one G-buffer: the expanded copies never uploaded for the
+    instanced pass, fewer draws, the same culled instances, visibility and mask equal (within TOLERANCE) except
+    within 1 px of a boundary of the Embree reference; the hard methods against Embree directly."""
+    scene = instanced_scene(method, kind)
+    out = render_pair(ctx, scene, method, view)
+    ours, theirs = out["instanced"], out["expanded"]
+
+    # The instanced pass never made the expanded copies' buffers; the expanded one uploaded what it draws.
+    assert not any(ours["uploaded"]) and any(theirs["uploaded"]) and ours["bytes"] < theirs["bytes"]
+    # The same instances culled one by one; fewer draws (one per group and rule among the drawn instances).
+    assert ours["culled"] == theirs["culled"]
+    assert (ours["culled"] == 0) if view == "all" else (ours["culled"] > 0)
+    assert ours["draws"] < theirs["draws"]
+
+    position = out["position"]
+    covered = position[..., 3] > 0.5
+    eps = ours["bias"] or 1e-3
+    centre, classes = _references(scene, method, position, eps)
+    near = raytrace.boundary(classes, covered) | raytrace.boundary(centre, covered)
+    tolerance = TOLERANCE[method]
+    differ = np.abs(ours["visibility"] - theirs["visibility"]) > tolerance
+    differ |= (np.abs(ours["mask"] - theirs["mask"]) > tolerance).any(-1)
+    print(f"\n[{method} {view} {kind}] draws {ours['draws']} vs {theirs['draws']}, culled {ours['culled']}; "
+          f"bytes {ours['bytes']} vs {theirs['bytes']}; differ > {tolerance}: {int((differ & covered).sum())} px "
+          f"(far from a boundary {int((differ & covered & ~near).sum())}); max |dv| "
+          f"{float(np.abs(ours['visibility'] - theirs['visibility']).max()):.3g}; "
+          f"shadowed {float(((centre < 0.5) & covered).mean()):.1%}")
+    far = differ & covered & ~near
+    on_caster = position[..., 1] > 1e-3  # the ground is the plane y = 0; every caster lies above it
+    assert not (far & ~on_caster).any()
+    assert far.sum() <= SELF_SHADOW_SPECKLES.get(method, 0.0) * covered.sum()
+    assert (differ & covered).sum() <= 0.002 * covered.sum()
+    assert ((centre < 0.5) & covered).sum() > 100  # something is shadowed in every view
+
+    if method in ("volume", "izb", "map"):  # the hard methods: the instanced shadow against Embree itself
+        figures = raytrace.compare_hard(ours["visibility"], centre, covered)
+        print(f"    against Embree: {figures}")
+        assert figures["mismatches_far_from_boundary"] == 0, figures
+        assert figures["mismatch_fraction"] <= 0.005, figures
+
+
+def test_instance_binding_matches_the_shader():
+    """The instance rows' storage binding of runtime/gpu_scene.py is the one shaders/common/instances.glsl reads."""
+    import re
+
+    from runtime.gpu_scene import INSTANCE_BINDING
+    from runtime.shaderlib import shaders_dir
+
+    text = (shaders_dir() / "common" / "instances.glsl").read_text()
+    assert re.search(r"binding\s*=\s*(\d+)\)\s*readonly buffer Instances", text).group(1) == str(INSTANCE_BINDING)
