@@ -110,6 +110,47 @@ def test_culling_changes_nothing(ctx, method, kind):
     assert (on["visibility"][shadow_of_side] < 0.99).mean() > 0.9  # soft: penumbra values
 
 
+def test_soft_searches_the_centres_of_the_casters_that_reach_the_view(ctx):
+    """The gradient's shadow centres are those of the casters whose shadow can reach the view, in caster order,
+    whatever the culling switch says (so that it cannot change the image): with an empty caster first, the
+    centres' rows and the casters' indices differ by one, and the behind-the-camera box's row is left out."""
+    from runtime.camera import Camera
+    from runtime.culling import box_of, caster_reaches_view
+    from runtime.gpu_scene import GpuScene
+    from runtime.passes.gbuffer import GBufferPass
+    from runtime.passes.shadows.soft import SoftShadowPass
+    from runtime.scene import Caster
+
+    scene = scene_for("point", "soft")
+    empty = Caster("empty", np.zeros((0, 3), np.float32), np.zeros((0, 6), np.uint32), np.zeros(3, np.float32))
+    scene.casters = scene.full_casters = [empty, *scene.casters]
+    camera = Camera.from_view(scene.views[0], SIZE)
+    light = scene.lights[0]
+    reaching = [c.name for c in scene.casters[1:] if caster_reaches_view(box_of(c.positions), light, camera)]
+    assert "behind" not in reaching and "side" in reaching
+    gpu = GpuScene(ctx, scene)
+    gbuffer = shadow = None
+    try:
+        gbuffer = GBufferPass(ctx, gpu, SIZE)
+        shadow = SoftShadowPass(ctx, gpu, gbuffer.resources, light)
+        gbuffer.run(camera)
+        for cull in (True, False):
+            shadow.cull = cull
+            assert shadow.volume.cull == cull  # the hard volume step follows the switch
+            shadow.run(camera)
+            rows = shadow.center_rows()
+            assert shadow.shadow_centers.caster_index == list(range(1, len(scene.casters)))
+            assert [scene.casters[shadow.shadow_centers.caster_index[r]].name for r in rows] == reaching
+            stored = np.frombuffer(shadow._centers.read(), np.float32)[: 4 * len(rows)].reshape(-1, 4)
+            np.testing.assert_array_equal(stored, shadow.centers[rows])
+            away = len(scene.casters) - 1 - len(reaching)  # the empty caster draws nothing, so it is not culled
+            assert away >= 1 and shadow.culled == (2 * away if cull else 0)  # each one's volume and its wedges
+    finally:
+        for p in (shadow, gbuffer, gpu):
+            if p is not None:
+                p.release()
+
+
 def _reference_light(light):
     """What tests/support/raytrace.py takes for a light: the homogeneous light (a directional one: w = 0)."""
     return np.asarray(light.homogeneous(), np.float64)

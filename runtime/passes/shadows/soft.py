@@ -76,7 +76,11 @@ falls back to the bounding-box centre of the caster's positions, with a
 note in :attr:`notes`; a caster without positions has no center. The
 centers are computed once and again only when the casters change
 (:class:`ShadowCenters`: the caster objects, their positions or centers
-replaced), not every frame.
+replaced), not every frame. The gradient searches only the centres of the
+casters whose shadow can reach the view (:meth:`SoftShadowPass.center_rows`:
+the culling test of runtime/culling.py, in caster order, applied with culling
+on or off alike, so the image never depends on the switch); their rows are
+written to the storage buffer again only when that set changes.
 
 A light of radius 0 draws no wedges: the result is the hard shadow.
 
@@ -177,6 +181,9 @@ class ShadowCenters:
     def __init__(self):
         self._key: tuple | None = None
         self.centers = np.zeros((0, 4), np.float32)
+        #: Per row of :attr:`centers`, the index of its caster in the list ``update`` was given (casters
+        #: without positions have no row, so rows and casters need not line up).
+        self.caster_index: list[int] = []
         self.notes: list[str] = []
 
     def update(self, gpu_casters) -> bool:
@@ -187,6 +194,7 @@ class ShadowCenters:
             return False
         self._key = key
         self.centers, self.notes = shadow_centers(caster for caster, _, _ in key)
+        self.caster_index = [i for i, (_, positions, _) in enumerate(key) if len(np.asarray(positions).reshape(-1, 3))]
         return True
 
 
@@ -246,6 +254,7 @@ class SoftShadowPass(ShadowPass):
         with gl.creating():
             self.volume = gl.own(ShadowVolumePass(ctx, gpu_scene, resources, light, bias=bias, falloff=falloff,
                                                   instanced=self.instanced))
+            self.volume.cull = self.cull
             self.wedges = gl.caster_arrays(gpu_scene, (VOLUME_VERTEX, "shadows/soft/count.frag",
                                                        "shadows/soft/wedge.geom"), instanced=self.instanced)
             self._mask_vao = gl.fullscreen("shadows/soft/mask.frag")
@@ -260,7 +269,8 @@ class SoftShadowPass(ShadowPass):
             self.count_fbo = gl.framebuffer([self._counts], self.input["depth_stencil"])
             self._count_clear_fbo = gl.framebuffer([self._counts])
             self.gradient_fbo = gl.framebuffer([targets["visibility"], targets["gradient"]])
-            self._centers = gl.buffer(self._center_bytes())
+            self._centers = gl.buffer(reserve=16 * max(len(self.centers), 1))
+            self._centers_written: tuple | None = None  # the centre rows the buffer holds, in order
         hard = self.volume.textures
         hard["mask"].filter = (moderngl.LINEAR, moderngl.LINEAR)  # the fallback's bilinear taps (texelFetch elsewhere)
         hard["mask"].repeat_x = hard["mask"].repeat_y = False
@@ -290,6 +300,19 @@ class SoftShadowPass(ShadowPass):
         if self.volume is not None:
             self.volume.light = light
 
+    _cull = True
+
+    @property
+    def cull(self) -> bool:
+        """The culling switch of the wedges and of the hard volume step alike (base.py ``ShadowPass.cull``)."""
+        return self._cull
+
+    @cull.setter
+    def cull(self, on: bool) -> None:
+        self._cull = bool(on)
+        if self.volume is not None:
+            self.volume.cull = self._cull
+
     @property
     def bias(self) -> float:
         """The hard volume's bias (metres)."""
@@ -309,9 +332,26 @@ class SoftShadowPass(ShadowPass):
         """Notes about the shadow centers (a non-finite center replaced)."""
         return self.shadow_centers.notes
 
-    def _center_bytes(self) -> bytes:
-        centers = self.centers
-        return centers.tobytes() if len(centers) else np.zeros(4, np.float32).tobytes()
+    def center_rows(self) -> list[int]:
+        """The rows of :attr:`centers` the gradient searches this frame: those of the casters whose shadow can
+        reach the view (:meth:`ShadowPass.shadow_reaches_view`, the culling test, applied whether :attr:`cull` is
+        on or off so that culling never changes the image), in caster order; every row before the first frame."""
+        casters = self.scene.casters
+        return [row for row, i in enumerate(self.shadow_centers.caster_index)
+                if self.shadow_reaches_view(casters[i].bounds)]
+
+    def _upload_centers(self) -> int:
+        """Bring the centres' storage buffer up to :meth:`center_rows` (rewritten only when those change);
+        returns how many rows it holds."""
+        changed = self.shadow_centers.update(self.scene.casters)
+        rows = tuple(self.center_rows())
+        if changed or rows != self._centers_written:
+            data = self.centers[list(rows)].tobytes() if rows else np.zeros(4, np.float32).tobytes()
+            if len(data) > self._centers.size:
+                self._centers.orphan(len(data))
+            self._centers.write(data)
+            self._centers_written = rows
+        return len(rows)
 
     @property
     def reads_per_fragment(self) -> int:
@@ -321,7 +361,7 @@ class SoftShadowPass(ShadowPass):
 
     def _sub_steps(self, camera: Camera) -> list[tuple[str, callable]]:
         return [
-            ("volume", lambda: self.volume.draw(camera)),
+            ("volume", lambda: self._draw_volume(camera)),
             ("wedges", lambda: self.draw_wedges(camera)),
             ("mask", self.resolve_mask),
             ("gradient", lambda: self.resolve_gradient(camera)),
@@ -336,6 +376,13 @@ class SoftShadowPass(ShadowPass):
     def draw(self, camera: Camera) -> None:
         for _, step in self._sub_steps(camera):
             step()
+
+    def _draw_volume(self, camera: Camera) -> None:
+        """Step 1: the hard volume pass, a frame of its own (its culling tests against ``camera``); its
+        culled casters and draws count in this pass's :attr:`culled` and :attr:`draw_calls`."""
+        self.volume.run(camera)
+        self.culled += self.volume.culled
+        self.draw_calls += self.volume.draw_calls
 
     def angular_radius(self) -> float:
         """A directional light's disc half-angle theta, radians (0 for the other types, and a hard sun)."""
@@ -391,10 +438,7 @@ class SoftShadowPass(ShadowPass):
     def resolve_gradient(self, camera: Camera) -> None:
         """Write ``visibility`` and ``gradient`` from ``mask`` (one full-screen triangle)."""
         self._check_choices()
-        if self.shadow_centers.update(self.scene.casters):
-            data = self._center_bytes()
-            self._centers.orphan(len(data))
-            self._centers.write(data)
+        center_count = self._upload_centers()
         self._centers.bind_to_storage_buffer(0)
         w, h = self.size
         values = {
@@ -409,7 +453,7 @@ class SoftShadowPass(ShadowPass):
             "u_search_scale": self.search_scale,
             "u_min_search_px": self.min_search_px,
             "u_max_search_px": max(self.max_search_px, self.min_search_px),
-            "u_center_count": int(len(self.centers)),
+            "u_center_count": center_count,
             "u_fallback": FALLBACKS.index(self.fallback),
             "u_fallback_taps": int(self.fallback_taps),
             "u_fallback_disk": FALLBACK_DISKS.index(self.fallback_disk),
