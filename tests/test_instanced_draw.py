@@ -347,3 +347,38 @@ def test_instance_binding_matches_the_shader():
 
     text = (shaders_dir() / "common" / "instances.glsl").read_text()
     assert re.search(r"binding\s*=\s*(\d+)\)\s*readonly buffer Instances", text).group(1) == str(INSTANCE_BINDING)
+
+
+def test_a_frame_of_instanced_passes_never_holds_the_expanded_copies(ctx):
+    """A whole frame (Renderer, SSR off) with one light per shadow method: no instance's expanded copy is ever
+    uploaded, and GpuScene.buffer_bytes() is the non-instanced objects plus each shared geometry once with its
+    rows; the same frame drawn expanded holds every copy."""
+    from penumbra_core.render_settings import SSRSettings
+    from runtime.renderer import Renderer
+
+    base = instanced_scene("volume")
+    lights = []
+    for i, method in enumerate(("volume", "soft", "wedge", "izb", "map", "pcss")):
+        light = instanced_scene(method).lights[0]
+        lights.append(dataclasses.replace(light, name=f"light-{method}", position=(0.3 * i - 0.8, 4.0, 0.2 * i)))
+    scene = dataclasses.replace(base, lights=lights)
+    held = {}
+    for instanced in (True, False):
+        renderer = Renderer(ctx, scene, METHOD_SIZE, ssr=SSRSettings(enabled=False), bloom=0.0, instanced=instanced)
+        try:
+            renderer.render(renderer.camera())
+            gpu = renderer.gpu_scene
+            members = [e for g in gpu.mesh_instances + gpu.caster_instances for e in g.expanded]
+            uploaded = [e.vbo is not None for e in members]
+            single = [m for m in gpu.meshes + gpu.casters if not any(m is e for e in members)]
+            shared = sum(g.nbytes for g in gpu.mesh_instances + gpu.caster_instances)
+            held[instanced] = gpu.buffer_bytes()
+            if instanced:
+                assert not any(uploaded)
+                assert held[instanced] == shared + sum(m.vbo.size + m.ibo.size for m in single)
+            else:
+                assert all(uploaded)
+        finally:
+            renderer.release()
+    print(f"\nbuffer bytes: instanced {held[True]}, expanded {held[False]}")
+    assert held[True] < held[False]
