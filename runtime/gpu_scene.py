@@ -22,12 +22,16 @@ Instances (``Scene.mesh_instances`` / ``Scene.caster_instances``): besides the
 expanded world-space copies above (which the ``instanced=False`` passes draw, and
 SSR's back layer), each shared geometry is uploaded once more, in object space, as a
 :class:`GpuInstances`: its VBO and IBO (same layouts), the instances' matrices on the
-CPU (model and normal matrix, float32, rounded from float64) and one storage buffer of
+CPU (model and normal matrix, float32, rounded from float64), one row buffer of
 ``INSTANCE_STRIDE`` bytes per instance that a pass fills each frame with the rows of the
-instances it draws (std430 ``mat4 model; mat4 normal;``, column-major, binding
-``INSTANCE_BINDING``; shaders read row ``u_first_instance + gl_InstanceID``).
+instances it draws (two column-major mat4, model then normal), read by the vertex stage as
+per-instance attributes (``INSTANCE_ATTRIBUTES``, divisor 1: shaders/common/instances.glsl),
+and a buffer of indirect draw commands (one per run, whose ``baseInstance`` is the run's
+first row: moderngl's ``render`` has no base instance, ``render_indirect`` has).
 :func:`draw_instance_groups` is the one instanced draw loop (per-instance choice, runs
-of equal uniforms, rows written once). The expanded copies' buffers are uploaded only
+of equal uniforms, rows written once). Attributes rather than a storage buffer: llvmpipe
+reads a vertex stage's storage buffer per vertex and lane, which made a 64-instance frame
+1.5-1.8x slower than the expanded one (docs/frame.md). The expanded copies' buffers are uploaded only
 when a pass first asks for a vertex array of them (:meth:`GpuScene.mesh_vaos`,
 :meth:`GpuScene.caster_vaos`, ...): a frame whose passes all draw instanced (the
 G-buffer and every shadow method, alpha-tested stand-ins included) never holds them.
@@ -58,9 +62,10 @@ from runtime.scene import Caster, InstanceGroup, Material, RenderMesh, Scene
 MESH_FORMAT = "3f 3f 4f 2f"
 MESH_ATTRIBUTES = ("in_position", "in_normal", "in_tangent", "in_uv")
 INSTANCE_STRIDE = 128  # bytes per instance row: two column-major float32 mat4 (model, normal)
-#: The storage-buffer binding of the instance rows (shaders/common/instances.glsl says the same number); clear of
-#: the bindings the shadow passes use for their own buffers (soft's centres 0, izb's 2, 3 and 4).
-INSTANCE_BINDING = 5
+#: The per-instance attributes of the instance rows (shaders/common/instances.glsl) and their layout in a row.
+INSTANCE_ATTRIBUTES = ("in_instance_model", "in_instance_normal")
+INSTANCE_FORMAT = "16f 16f"
+COMMAND_BYTES = 20  # one DrawElementsIndirectCommand: count, instanceCount, firstIndex, baseVertex, baseInstance
 
 
 @dataclass
@@ -108,8 +113,9 @@ class GpuInstances:
     rows (N, 32) float32: per instance the model matrix then the normal matrix (inverse transpose of
     the linear part, computed in float64), each column-major; expanded: the world-space GpuMesh or
     GpuCaster of each instance (the same objects as ``GpuScene.meshes`` / ``casters``), whose boxes the
-    passes cull by and whose material (meshes) each instance is drawn with; storage: N rows of
-    INSTANCE_STRIDE bytes, rewritten by the pass each frame.
+    passes cull by and whose material (meshes) each instance is drawn with; row_buffer: N rows of
+    INSTANCE_STRIDE bytes, rewritten by the passes when the instances they draw change; commands: N indirect
+    draw commands of COMMAND_BYTES (at most one run per instance).
     """
 
     group: InstanceGroup
@@ -118,24 +124,31 @@ class GpuInstances:
     index_count: int
     rows: np.ndarray
     expanded: tuple
-    storage: moderngl.Buffer
+    row_buffer: moderngl.Buffer
+    commands: moderngl.Buffer
 
-    #: The instances whose rows :attr:`storage` holds now (a tuple of indices), None before the first write.
+    #: What :attr:`row_buffer` and :attr:`commands` hold now: (instances in row order, run lengths), None at first.
     written: tuple | None = None
 
     @property
     def nbytes(self) -> int:
-        """Bytes of GPU buffers this group holds (geometry + instance rows)."""
-        return self.vbo.size + self.ibo.size + self.storage.size
+        """Bytes of GPU buffers this group holds (geometry, instance rows, draw commands)."""
+        return self.vbo.size + self.ibo.size + self.row_buffer.size + self.commands.size
 
-    def upload(self, chosen) -> None:
-        """Write the rows of the instances ``chosen`` (indices into the group, draw order) to :attr:`storage`
-        (rows 0, 1, ...) unless it holds them already, and bind it to INSTANCE_BINDING."""
-        chosen = tuple(int(k) for k in chosen)
-        if chosen and chosen != self.written:
-            self.storage.write(np.ascontiguousarray(self.rows[np.asarray(chosen, np.int64)]).tobytes())
-            self.written = chosen
-        self.storage.bind_to_storage_buffer(INSTANCE_BINDING)
+    def upload(self, runs) -> None:
+        """Write the rows of ``runs`` (lists of instance indices into the group, draw order) to :attr:`row_buffer`
+        (rows 0, 1, ...) and one draw command per run (its instances from its first row) to :attr:`commands`,
+        unless they hold them already."""
+        chosen = tuple(int(k) for run in runs for k in run)
+        lengths = tuple(len(run) for run in runs)
+        if not chosen or (chosen, lengths) == self.written:
+            return
+        self.row_buffer.write(np.ascontiguousarray(self.rows[np.asarray(chosen, np.int64)]).tobytes())
+        first = np.cumsum((0,) + lengths[:-1])
+        commands = np.zeros((len(lengths), 5), np.uint32)
+        commands[:, 0], commands[:, 1], commands[:, 4] = self.index_count, lengths, first
+        self.commands.write(commands.tobytes())
+        self.written = (chosen, lengths)
 
 
 def draw_instance_groups(pairs, mode: int, chosen: Callable[[object], bool],
@@ -145,8 +158,9 @@ def draw_instance_groups(pairs, mode: int, chosen: Callable[[object], bool],
     the instances whose expanded copy ``e`` (GpuMesh / GpuCaster) passes ``chosen(e)`` (a pass's culling; called
     once per instance, in order), in runs of equal ``key(e)`` (first-seen order; one run when None). Per run the
     uniforms ``setup(e)`` of its first instance (may bind textures; ``optional`` names those the compiler may
-    drop) and ``u_first_instance`` are set on the array's program, then one ``vao.render(mode, instances=n)``.
-    The chosen rows go to the group's storage in run order (:meth:`GpuInstances.upload`). Returns the draws."""
+    drop) are set on the array's program, then one indirect draw of the run's instances. The chosen rows go to
+    the group's row buffer in run order, with a draw command per run (:meth:`GpuInstances.upload`). Returns the
+    draws."""
     draws = 0
     for group, vao in pairs:
         if group.index_count == 0:
@@ -157,13 +171,11 @@ def draw_instance_groups(pairs, mode: int, chosen: Callable[[object], bool],
                 runs.setdefault(None if key is None else key(e), []).append(k)
         if not runs:
             continue
-        group.upload([k for run in runs.values() for k in run])
-        first = 0
-        for run in runs.values():
-            values = dict(setup(group.expanded[run[0]])) if setup is not None else {}
-            set_uniforms(vao.program, {**values, "u_first_instance": first}, optional)
-            vao.render(mode, vertices=group.index_count, instances=len(run))
-            first += len(run)
+        group.upload(list(runs.values()))
+        for index, run in enumerate(runs.values()):
+            if setup is not None:
+                set_uniforms(vao.program, setup(group.expanded[run[0]]), optional)
+            vao.render_indirect(group.commands, mode, count=1, first=index)
             draws += 1
     return draws
 
@@ -312,42 +324,56 @@ class GpuScene:
 
     def _instances(self, group: InstanceGroup, shared, expanded) -> GpuInstances:
         rows = instance_rows(group.matrices)
-        storage = self.ctx.buffer(reserve=max(len(rows), 1) * INSTANCE_STRIDE)
-        return GpuInstances(group, shared.vbo, shared.ibo, shared.index_count, rows, tuple(expanded), storage)
+        count = max(len(rows), 1)
+        row_buffer = self.ctx.buffer(reserve=count * INSTANCE_STRIDE)
+        commands = self.ctx.buffer(reserve=count * COMMAND_BYTES)
+        return GpuInstances(group, shared.vbo, shared.ibo, shared.index_count, rows, tuple(expanded), row_buffer,
+                            commands)
 
     def instance_members(self, groups) -> frozenset[int]:
         """ids of the expanded GpuMesh / GpuCaster objects ``groups`` (GpuInstances) draw instead."""
         return frozenset(id(e) for g in groups for e in g.expanded)
 
-    def _mesh_array(self, program: moderngl.Program, vbo, ibo) -> moderngl.VertexArray:
-        """A vertex array of a mesh layout (:data:`MESH_FORMAT`) for ``program``: the attributes it lacks are
-        padding in the format. (Not moderngl's ``skip_errors``: a program that reads ``gl_InstanceID`` lists it
-        as an attribute at location -1, which ``skip_errors`` then binds, a GL_INVALID_VALUE on Mesa.)"""
-        parts, names = [], []
-        for part, name in zip(MESH_FORMAT.split(), MESH_ATTRIBUTES):
-            if isinstance(program.get(name, None), moderngl.Attribute):
-                parts.append(part)
-                names.append(name)
-            else:
-                parts.append(f"{4 * int(part[:-1])}x")
-        return self.ctx.vertex_array(program, [(vbo, " ".join(parts), *names)], index_buffer=ibo,
+    def _array(self, program: moderngl.Program, vbo, layout: str, attributes, ibo,
+               row_buffer=None) -> moderngl.VertexArray:
+        """A vertex array for ``program`` of ``vbo`` (``layout`` of float attributes named ``attributes``) and
+        ``ibo`` (uint32), with ``row_buffer``'s instance rows as per-instance attributes when given: the
+        attributes the program lacks are padding in the formats. (Not moderngl's ``skip_errors``, which binds
+        a built-in input such as ``gl_VertexID`` or ``gl_InstanceID``, listed at location -1: GL_INVALID_VALUE.)"""
+        def entry(buffer, parts, names, suffix=""):
+            kept, fmt = [], []
+            for part, name in zip(parts.split(), names):
+                if isinstance(program.get(name, None), moderngl.Attribute):
+                    fmt.append(part)
+                    kept.append(name)
+                else:
+                    fmt.append(f"{4 * int(part[:-1])}x")
+            return (buffer, " ".join(fmt) + suffix, *kept) if kept else None
+
+        content = [entry(vbo, layout, attributes)]
+        if row_buffer is not None:
+            content.append(entry(row_buffer, INSTANCE_FORMAT, INSTANCE_ATTRIBUTES, "/i"))
+        return self.ctx.vertex_array(program, [c for c in content if c is not None], index_buffer=ibo,
                                      index_element_size=4)
 
-    def _caster_array(self, program: moderngl.Program, vbo, ibo) -> moderngl.VertexArray:
-        """A vertex array of a caster layout (``in_position`` + adjacency IBO) for ``program``."""
-        return self.ctx.vertex_array(program, [(vbo, "3f", "in_position")], index_buffer=ibo,
-                                     index_element_size=4, skip_errors=True)
+    def _mesh_array(self, program: moderngl.Program, vbo, ibo, row_buffer=None) -> moderngl.VertexArray:
+        """A vertex array of a mesh layout (:data:`MESH_FORMAT`) for ``program`` (:meth:`_array`)."""
+        return self._array(program, vbo, MESH_FORMAT, MESH_ATTRIBUTES, ibo, row_buffer)
+
+    def _caster_array(self, program: moderngl.Program, vbo, ibo, row_buffer=None) -> moderngl.VertexArray:
+        """A vertex array of a caster layout (``in_position`` + adjacency IBO) for ``program`` (:meth:`_array`)."""
+        return self._array(program, vbo, "3f", ("in_position",), ibo, row_buffer)
 
     def instanced_mesh_vaos(self, program: moderngl.Program,
                             groups=None) -> list[tuple[GpuInstances, moderngl.VertexArray]]:
         """One vertex array per shared render mesh (object space, :data:`MESH_ATTRIBUTES`) for ``program``
         (``groups``: only those of :attr:`mesh_instances`)."""
         groups = self.mesh_instances if groups is None else groups
-        return [(g, self._mesh_array(program, g.vbo, g.ibo)) for g in groups]
+        return [(g, self._mesh_array(program, g.vbo, g.ibo, g.row_buffer)) for g in groups]
 
     def instanced_caster_vaos(self, program: moderngl.Program) -> list[tuple[GpuInstances, moderngl.VertexArray]]:
         """One vertex array per shared caster (object-space ``in_position`` + adjacency IBO) for ``program``."""
-        return [(g, self._caster_array(program, g.vbo, g.ibo)) for g in self.caster_instances]
+        return [(g, self._caster_array(program, g.vbo, g.ibo, g.row_buffer)) for g in self.caster_instances]
 
     def mesh_vaos(self, program: moderngl.Program, *,
                   exclude: frozenset[int] = frozenset()) -> list[tuple[GpuMesh, moderngl.VertexArray]]:
@@ -401,7 +427,8 @@ class GpuScene:
         for g in self.mesh_instances + self.caster_instances:
             g.vbo.release()
             g.ibo.release()
-            g.storage.release()
+            g.row_buffer.release()
+            g.commands.release()
         for t in self.textures.values():
             t.release()
         self.meshes, self.casters, self.textures = [], [], {}

@@ -159,7 +159,7 @@ def instanced_scene(method: str, kind: str = "point"):
     a checker with a hole: cut out by map, pcss and izb; opaque for the volume methods) and one box that is no
     instance; lit by a point light (``kind`` "point"; a sphere light of 0.25 m for the soft methods) or a
     directional one ("directional"; a disc of 2 degrees for the soft methods)."""
-    from runtime.scene import Caster, InstanceGroup, Light, Material, Scene, place_caster, place_mesh
+    from runtime.scene import Light, Material, Scene
     from tests.support import sv_scenes as S
     from tests.test_alpha import checker, mask_material, quad_mesh
     import trimesh
@@ -167,30 +167,23 @@ def instanced_scene(method: str, kind: str = "point"):
     knot = S.torus_knot(radius=0.45, tube=0.1, segments=60, sides=8, center=(0.0, 0.0, 0.0))
     sheet = S.sheet(size=0.8, divisions=2, center=(0.0, 0.0, 0.0), tilt_deg=0.0)
     quad = dataclasses.replace(quad_mesh("cutout"), positions=quad_mesh().positions - np.float32([0.0, 1.0, 0.0]))
+    knot_mesh, sheet_mesh = S.render_mesh_from_trimesh(knot, "knot"), S.render_mesh_from_trimesh(sheet, "sheet")
     quad_caster = S.caster_from_trimesh(trimesh.Trimesh(quad.positions, quad.indices, process=False), "quad")
-    shared = {
-        "knot": (S.render_mesh_from_trimesh(knot, "knot"), S.caster_from_trimesh(knot, "knot"),
-                 [_placement((2.6 * np.cos(a), 0.55, 2.6 * np.sin(a)), 37.0 * i, 15.0 * (i % 3), 0.9 + 0.05 * i)
-                  for i, a in enumerate(np.radians(np.arange(8) * 45.0 + 10.0))]),
-        "sheet": (S.render_mesh_from_trimesh(sheet, "sheet"), S.caster_from_trimesh(sheet, "sheet"),
-                  [_placement((-1.1, 1.6, -1.2), 20.0, 25.0, 1.0), _placement((1.3, 1.4, -1.0), -30.0, -20.0, 0.8)]),
-        "quad": (quad, quad_caster,
-                 [_placement((-1.2, 2.0, 1.0), 10.0, 10.0, 0.55), _placement((1.1, 1.8, 1.1), -25.0, 0.0, 0.5)]),
-    }
+    shared = [  # (object-space mesh, caster, instance matrices)
+        (knot_mesh, S.caster_from_trimesh(knot, "knot"),
+         [_placement((2.6 * np.cos(a), 0.55, 2.6 * np.sin(a)), 37.0 * i, 15.0 * (i % 3), 0.9 + 0.05 * i)
+          for i, a in enumerate(np.radians(np.arange(8) * 45.0 + 10.0))]),
+        (sheet_mesh, S.caster_from_trimesh(sheet, "sheet"),
+         [_placement((-1.1, 1.6, -1.2), 20.0, 25.0, 1.0), _placement((1.3, 1.4, -1.0), -30.0, -20.0, 0.8)]),
+        (quad, quad_caster, [_placement((-1.2, 2.0, 1.0), 10.0, 10.0, 0.55), _placement((1.1, 1.8, 1.1), -25.0, 0.0, 0.5)]),
+    ]
     box = S.split_box((0.5, 0.5, 0.5), (0.0, 0.25, 1.6))
-    meshes = [S.render_mesh_from_trimesh(S.ground(16.0, 0.0, 8), "ground"), S.render_mesh_from_trimesh(box, "box")]
-    casters = [S.caster_from_trimesh(box, "box")]
-    mesh_groups, caster_groups = [], []
-    for name, (mesh, caster, matrices) in shared.items():
-        members_m, members_c = [], []
-        for i, m in enumerate(matrices):
-            placed = place_mesh(dataclasses.replace(mesh, name=f"{name}-{i}"), m)
-            members_m.append(len(meshes))
-            meshes.append(placed)
-            members_c.append(len(casters))
-            casters.append(dataclasses.replace(place_caster(caster, m), name=f"{name}-{i}"))
-        mesh_groups.append(InstanceGroup(mesh, np.stack(matrices), tuple(members_m)))
-        caster_groups.append(InstanceGroup(caster, np.stack(matrices), tuple(members_c)))
+    scene = Scene(name="instances", meshes=[S.render_mesh_from_trimesh(S.ground(16.0, 0.0, 8), "ground"),
+                                            S.render_mesh_from_trimesh(box, "box")],
+                  materials={"grey": Material("grey"), "cutout": mask_material()}, textures={"checker": checker()},
+                  casters=[S.caster_from_trimesh(box, "box")], views=list(VIEWS.values()))
+    for mesh, caster, matrices in shared:
+        S.add_instances(scene, mesh, caster, matrices)
     area = method in AREA_METHODS
     if kind == "directional":
         light = Light("key", type="directional", direction=SUN, angular_radius=2.0 if area else 0.0, shadow=method)
@@ -198,10 +191,8 @@ def instanced_scene(method: str, kind: str = "point"):
         light = Light("key", type="sphere", position=LAMP, radius=0.25, shadow=method)
     else:
         light = Light("key", type="point", position=LAMP, shadow=method)
-    return Scene(name="instances", meshes=meshes, materials={"grey": Material("grey"), "cutout": mask_material()},
-                 textures={"checker": checker()}, casters=casters, full_casters=casters, lights=[light],
-                 views=list(VIEWS.values()), mesh_instances=mesh_groups, caster_instances=caster_groups,
-                 full_caster_instances=caster_groups)
+    scene.lights = [light]
+    return scene
 
 
 def _shadow_frame(ctx, gpu, gbuffer, light, method: str, camera, instanced: bool) -> dict:
@@ -336,17 +327,6 @@ def test_every_method_draws_instances_as_the_expanded_copies(ctx, method, view, 
         print(f"    against Embree: {figures}")
         assert figures["mismatches_far_from_boundary"] == 0, figures
         assert figures["mismatch_fraction"] <= 0.005, figures
-
-
-def test_instance_binding_matches_the_shader():
-    """The instance rows' storage binding of runtime/gpu_scene.py is the one shaders/common/instances.glsl reads."""
-    import re
-
-    from runtime.gpu_scene import INSTANCE_BINDING
-    from runtime.shaderlib import shaders_dir
-
-    text = (shaders_dir() / "common" / "instances.glsl").read_text()
-    assert re.search(r"binding\s*=\s*(\d+)\)\s*readonly buffer Instances", text).group(1) == str(INSTANCE_BINDING)
 
 
 def test_a_frame_of_instanced_passes_never_holds_the_expanded_copies(ctx):

@@ -29,7 +29,7 @@ covered fraction is the coverage rounded to sixteenths: stochastic transparency
 Instanced draws (``instanced=True``, the default): each shared render mesh of
 the scene (``GpuScene.mesh_instances``) is drawn with one instanced draw per
 material among its visible instances (program ``INSTANCED``: the model and normal
-matrices per instance from a storage buffer, common/instances.glsl), culled per
+matrices per instance as per-instance attributes, common/instances.glsl), culled per
 instance by the instance's world box; every other mesh as before. ``instanced=False``
 draws the expanded world-space copies one by one. :attr:`draw_calls` counts the
 draws of the last run.

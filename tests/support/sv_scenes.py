@@ -181,6 +181,29 @@ def build_scene(casters: dict[str, trimesh.Trimesh], light, eye, target, fov=50.
     )
 
 
+def add_instances(scene: Scene, mesh: RenderMesh, caster: Caster, matrices) -> None:
+    """Add instances of the object-space ``mesh`` and ``caster`` to ``scene``, one per (4, 4) float64 matrix of
+    ``matrices`` (det > 0), as a pack's instances load (runtime/scene.py): each placed copy (``place_mesh`` /
+    ``place_caster``, named ``<mesh name>-<i>``) appended to ``meshes`` and ``casters`` (the same list as
+    ``full_casters``), and one InstanceGroup each to ``mesh_instances`` and ``caster_instances`` (=
+    ``full_caster_instances``)."""
+    import dataclasses
+
+    from runtime.scene import InstanceGroup, place_caster, place_mesh
+
+    matrices = np.stack([np.asarray(m, np.float64) for m in matrices])
+    first_mesh, first_caster = len(scene.meshes), len(scene.casters)
+    for i, m in enumerate(matrices):
+        name = f"{mesh.name}-{i}"
+        scene.meshes.append(dataclasses.replace(place_mesh(mesh, m), name=name))
+        scene.casters.append(dataclasses.replace(place_caster(caster, m), name=name))
+    scene.full_casters = scene.casters
+    count = len(matrices)
+    scene.mesh_instances.append(InstanceGroup(mesh, matrices, tuple(range(first_mesh, first_mesh + count))))
+    scene.caster_instances.append(InstanceGroup(caster, matrices, tuple(range(first_caster, first_caster + count))))
+    scene.full_caster_instances = scene.caster_instances
+
+
 def render_hard(ctx, scene: Scene, size=(256, 144), light_index: int = 0, view_index: int = 0) -> dict:
     """Run G-buffer + shadow volume passes once; return numpy copies and the pass settings.
 
