@@ -175,7 +175,8 @@ def instanced_scene(method: str, kind: str = "point"):
           for i, a in enumerate(np.radians(np.arange(8) * 45.0 + 10.0))]),
         (sheet_mesh, S.caster_from_trimesh(sheet, "sheet"),
          [_placement((-1.1, 1.6, -1.2), 20.0, 25.0, 1.0), _placement((1.3, 1.4, -1.0), -30.0, -20.0, 0.8)]),
-        (quad, quad_caster, [_placement((-1.2, 2.0, 1.0), 10.0, 10.0, 0.55), _placement((1.1, 1.8, 1.1), -25.0, 0.0, 0.5)]),
+        (quad, quad_caster,
+         [_placement((-1.2, 2.0, 1.0), 10.0, 10.0, 0.55), _placement((1.1, 1.8, 1.1), -25.0, 0.0, 0.5)]),
     ]
     box = S.split_box((0.5, 0.5, 0.5), (0.0, 0.25, 1.6))
     scene = Scene(name="instances", meshes=[S.render_mesh_from_trimesh(S.ground(16.0, 0.0, 8), "ground"),
