@@ -2,7 +2,8 @@
 the camera (their shadows fall away from the view), every shadow method, culling on and off.
 
 Each frame is a whole Renderer.render bracketed by ctx.finish() (wall clock, llvmpipe); the three scenes
-are timed in interleaved rounds and the median per scene reported, with the ratios to "16 alone".
+are timed in interleaved rounds, each round starting with the next scene in turn (so that none is always
+the first after another's frame), and the median per scene reported, with the ratios to "16 alone".
 ``--instances``: the copies are the instances of one knot (one shared mesh and caster, drawn instanced and
 culled per instance) instead of 64 separate objects.
 
@@ -70,8 +71,10 @@ def main() -> None:
             ctx.finish()
             renderers[name] = r
         times = {name: [] for name in cases}
-        for _ in range(args.rounds):
-            for name, r in renderers.items():
+        for round_index in range(args.rounds):
+            names = list(renderers)
+            for name in names[round_index % 3:] + names[:round_index % 3]:
+                r = renderers[name]
                 camera = r.camera()
                 ctx.finish()
                 t0 = time.perf_counter()

@@ -3,7 +3,8 @@
 Per method, both draw paths run on one GpuScene: a G-buffer and a shadow pass with ``instanced=True``, and the
 same pair with ``instanced=False`` (the expanded copies are uploaded when the first expanded pass is built).
 Each frame is ``GBufferPass.run`` + the shadow pass's ``run``, each bracketed by ``ctx.finish()`` (wall clock,
-llvmpipe); the two paths are timed in interleaved rounds after a warm-up round, median reported. The light is
+llvmpipe); the two paths are timed in interleaved rounds after a warm-up round, the first path alternating
+from round to round, median reported. The light is
 a sphere light of 0.3 m (the hard methods shadow its centre). Buffer bytes: ``GpuScene.buffer_bytes()`` with
 only the instanced passes built (the shared geometry once + the per-instance rows, plus the ground), and what
 the expanded passes add (the 64 world-space VBOs + IBOs of meshes and casters).
@@ -88,13 +89,14 @@ def main() -> None:
         print(f"{ctx.info['GL_RENDERER']}; {args.count} instances x {triangles} triangles, {size[0]}x{size[1]}, "
               f"median of {args.rounds} interleaved rounds (+1 warm-up)")
         print(f"GpuScene buffer bytes: instanced passes only {instanced_only / 2**20:.2f} MiB (shared geometry + "
-              f"rows {shared / 2**20:.2f} MiB); the expanded copies add {(everything - instanced_only) / 2**20:.1f} MiB")
+              f"rows {shared / 2**20:.2f} MiB); the expanded copies add "
+              f"{(everything - instanced_only) / 2**20:.1f} MiB")
         print("method   path       G-buffer ms  shadow ms  frame ms  draws (G-buffer/shadow)  instanced/expanded"
               "  visibility px differing")
         for method in methods:
             times = {True: [], False: []}
-            for _ in range(args.rounds + 1):
-                for instanced in (True, False):
+            for round_index in range(args.rounds + 1):
+                for instanced in ((True, False) if round_index % 2 else (False, True)):
                     gb, sv = passes[method, instanced]
                     times[instanced].append(timed(ctx, gb, sv, camera))
             median = {k: np.median(np.asarray(v[1:]), axis=0) for k, v in times.items()}
