@@ -4,7 +4,8 @@ Per method, both draw paths run on one GpuScene: a G-buffer and a shadow pass wi
 same pair with ``instanced=False`` (the expanded copies are uploaded when the first expanded pass is built).
 Each frame is ``GBufferPass.run`` + the shadow pass's ``run``, each bracketed by ``ctx.finish()`` (wall clock,
 llvmpipe); the two paths are timed in interleaved rounds after a warm-up round, the first path alternating
-from round to round, median reported. The light is
+from round to round, medians reported, and the ratio as the median of each round's own ratio (the two frames
+of a round are close in time, so a change of the shared host's load between rounds cancels). The light is
 a sphere light of 0.3 m (the hard methods shadow its centre). Buffer bytes: ``GpuScene.buffer_bytes()`` with
 only the instanced passes built (the shared geometry once + the per-instance rows, plus the ground), and what
 the expanded passes add (the 64 world-space VBOs + IBOs of meshes and casters).
@@ -92,7 +93,7 @@ def main() -> None:
               f"rows {shared / 2**20:.2f} MiB); the expanded copies add "
               f"{(everything - instanced_only) / 2**20:.1f} MiB")
         print("method   path       G-buffer ms  shadow ms  frame ms  draws (G-buffer/shadow)  instanced/expanded"
-              "  visibility px differing")
+              " (per round)  visibility px differing")
         for method in methods:
             times = {True: [], False: []}
             for round_index in range(args.rounds + 1):
@@ -103,11 +104,12 @@ def main() -> None:
             visibility = {k: np.frombuffer(passes[method, k][1].textures["visibility"].read(), np.float32)
                           for k in (True, False)}
             differ = int(np.count_nonzero(np.abs(visibility[True] - visibility[False]) > 1e-3))
-            ratio = median[True].sum() / median[False].sum()
+            frames = {k: np.asarray(v[1:]).sum(axis=1) for k, v in times.items()}
+            ratio = float(np.median(frames[True] / frames[False]))  # each round's own ratio: load drift cancels
             for instanced in (True, False):
                 gb, sv = passes[method, instanced]
                 g, t = median[instanced] * 1e3
-                tail = f"{ratio:18.3f}  {differ} of {visibility[True].size}" if instanced else ""
+                tail = f"{ratio:30.3f}  {differ} of {visibility[True].size}" if instanced else ""
                 print(f"{method:8s} {'instanced' if instanced else 'expanded':9s} {g:12.1f} {t:10.1f} {g + t:9.1f}"
                       f"  {gb.draw_calls:>10d} / {sv.draw_calls:<10d} {tail}")
     finally:
