@@ -58,71 +58,105 @@ def box_of(points) -> np.ndarray | None:
     return np.stack([p.min(0), p.max(0)])
 
 
-def _corners(box: np.ndarray) -> np.ndarray:
-    """(8, 3) float64 corners of the (2, 3) box."""
-    lo, hi = box
-    return np.array([[(lo, hi)[i][0], (lo, hi)[j][1], (lo, hi)[k][2]]
-                     for i in (0, 1) for j in (0, 1) for k in (0, 1)], np.float64)
+#: (8, 3) the corner selectors of a box: 0 takes lo, 1 takes hi, per axis.
+_CORNER_BITS = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], bool)
+#: The 8 directions (±1, ±1, ±1) of the directional light's widening cube.
+_SIGNS = np.where(_CORNER_BITS, 1.0, -1.0)
 
 
-def _outside(planes: np.ndarray, points: np.ndarray, directions: np.ndarray | None) -> bool:
-    """Whether one of ``planes`` has every point (N, 3) strictly outside and no direction (M, 3) pointing in."""
-    point_side = points @ planes[:, :3].T + planes[:, 3]
-    out = (point_side < 0.0).all(axis=0)
-    if directions is not None and len(directions):
-        out &= ((directions @ planes[:, :3].T) <= 0.0).all(axis=0)
-    return bool(out.any())
+def _corners(boxes: np.ndarray) -> np.ndarray:
+    """(..., 8, 3) float64 corners of the (..., 2, 3) boxes."""
+    boxes = np.asarray(boxes, np.float64)
+    return np.where(_CORNER_BITS, boxes[..., 1:2, :], boxes[..., 0:1, :])
+
+
+def _outside(planes: np.ndarray, points: np.ndarray, directions: np.ndarray | None) -> np.ndarray:
+    """(N,) bool: whether one of ``planes`` (P, 4) has every point of a set (N, M, 3) strictly outside and
+    no direction of it ((N, K, 3), or (K, 3) shared by all) pointing in."""
+    out = ((points @ planes[:, :3].T + planes[:, 3]) < 0.0).all(axis=-2)
+    if directions is not None and directions.shape[-2]:
+        inward = ((directions @ planes[:, :3].T) <= 0.0).all(axis=-2)
+        out &= inward
+    return out.any(axis=-1)
+
+
+def _stacked(boxes) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 2, 3) float64 of the non-empty ``boxes`` (a sequence of (2, 3) or None) and (N,) their indices."""
+    index = np.array([i for i, b in enumerate(boxes) if b is not None], np.int64)
+    stack = np.array([boxes[i] for i in index], np.float64).reshape(-1, 2, 3)
+    return stack, index
+
+
+def boxes_in_view(boxes, camera) -> np.ndarray:
+    """(N,) bool for a sequence of N world boxes ((2, 3) lo, hi, or None = empty): whether each may be seen by
+    ``camera`` (False only when it is wholly outside one plane of ``camera.view_planes``; None -> False)."""
+    stack, index = _stacked(boxes)
+    result = np.zeros(len(boxes), bool)
+    result[index] = ~_outside(camera.view_planes, _corners(stack), None)
+    return result
 
 
 def box_in_view(box: np.ndarray | None, camera) -> bool:
-    """Whether the (2, 3) world box may be seen by ``camera`` (False only when it is wholly outside one
-    plane of ``camera.view_planes``); None (empty) -> False."""
-    if box is None:
-        return False
-    return not _outside(camera.view_planes, _corners(box), None)
+    """:func:`boxes_in_view` of one box."""
+    return bool(boxes_in_view([box], camera)[0])
 
 
-def widening(light, box: np.ndarray, metres: float = 0.0, radians: float = 0.0) -> float:
-    """``e`` (metres) for ``light`` and the (2, 3) box: the light's radius (positional lights), plus
-    ``metres``, plus D_max tan(``radians``) for a positional light (see the module doc)."""
-    e = float(metres)
+def widening(light, boxes: np.ndarray, metres: float = 0.0, radians: float = 0.0) -> np.ndarray:
+    """``e`` (metres, (...) float64) for ``light`` and the (..., 2, 3) boxes: the light's radius (positional
+    lights), plus ``metres``, plus D_max tan(``radians``) for a positional light (see the module doc)."""
+    boxes = np.asarray(boxes, np.float64)
+    e = np.full(boxes.shape[:-2], float(metres))
     if not light.is_directional:
         e += float(light.radius)
         if radians > 0.0:
-            d_max = float(np.linalg.norm(_corners(box) - np.asarray(light.position, np.float64), axis=1).max())
+            d_max = np.linalg.norm(_corners(boxes) - np.asarray(light.position, np.float64), axis=-1).max(axis=-1)
             e += d_max * math.tan(min(float(radians), 1.5))
     return e
 
 
-def caster_reaches_view(box: np.ndarray | None, light, camera, *, metres: float = 0.0,
-                        radians: float = 0.0) -> bool:
-    """Whether a caster with world box ``box`` ((2, 3) float64 lo, hi metres; None: empty) can shadow a
-    point ``camera`` sees when lit by ``light`` (a :class:`penumbra_core.records.Light`), the filter
-    reach of the method being ``metres`` (linear) and ``radians`` (angular; see the module doc).
-    Conservative: False only when no visible point can be in the caster's hard or soft shadow."""
-    if box is None:
-        return False
-    e = widening(light, box, metres, radians)
-    grown = np.stack([box[0] - e, box[1] + e])
+def casters_reach_view(boxes, light, camera, *, metres: float = 0.0, radians: float = 0.0) -> np.ndarray:
+    """(N,) bool for a sequence of N caster world boxes ((2, 3) float64 lo, hi metres, or None = empty): whether
+    each can shadow a point ``camera`` sees when lit by ``light`` (a :class:`penumbra_core.records.Light`), the
+    filter reach of the method being ``metres`` (linear) and ``radians`` (angular; see the module doc).
+    Conservative: False only when no visible point can be in the caster's hard or soft shadow. One numpy
+    evaluation for all the boxes (a pass tests all its casters, or all the instances of a group, at once)."""
+    stack, index = _stacked(boxes)
+    result = np.zeros(len(boxes), bool)
+    if not len(index):
+        return result
+    e = widening(light, stack, metres, radians)[:, None]
+    grown = np.stack([stack[:, 0] - e, stack[:, 1] + e], axis=1)
     corners = _corners(grown)
+    reach = np.zeros(len(index), bool)
     if light.is_directional:
         theta = math.radians(float(light.angular_radius)) + float(radians)
         if math.degrees(theta) >= MAX_DIRECTIONAL_WIDENING_DEG:
-            return True
+            result[index] = True
+            return result
         travel = np.array(light.normalized().direction, np.float64)
-        k = math.tan(theta)
-        directions = travel + k * np.array([[i, j, l] for i in (-1, 1) for j in (-1, 1) for l in (-1, 1)], np.float64)
+        directions = travel + math.tan(theta) * _SIGNS
+        test = np.ones(len(index), bool)
     else:
         position = np.asarray(light.position, np.float64)
-        if np.all(grown[0] <= position) and np.all(position <= grown[1]):
-            return True
+        inside = np.all((grown[:, 0] <= position) & (position <= grown[:, 1]), axis=1)
+        reach |= inside  # a light inside the grown box: never culled
+        test = ~inside
         light_range = float(light.range)
         if light_range > 0.0:
-            nearest = np.clip(position, grown[0], grown[1])
-            if float(np.linalg.norm(nearest - position)) > light_range + 2.0 * float(light.radius) + e:
-                return False
+            nearest = np.clip(position, grown[:, 0], grown[:, 1])
+            test &= np.linalg.norm(nearest - position, axis=1) <= light_range + 2.0 * float(light.radius) + e[:, 0]
         directions = corners - position
-    return not _outside(camera.view_planes, corners, directions)
+    if test.any():
+        shared = directions if directions.ndim == 2 else directions[test]
+        reach[test] = ~_outside(camera.view_planes, corners[test], shared)
+    result[index] = reach
+    return result
+
+
+def caster_reaches_view(box: np.ndarray | None, light, camera, *, metres: float = 0.0,
+                        radians: float = 0.0) -> bool:
+    """:func:`casters_reach_view` of one box."""
+    return bool(casters_reach_view([box], light, camera, metres=metres, radians=radians)[0])
 
 
 def range_scissor(light, camera) -> tuple[int, int, int, int] | None:

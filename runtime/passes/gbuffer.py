@@ -92,6 +92,8 @@ class GBufferPass(RenderPass):
         self._vaos = []
         self.culled = 0  # objects the last run skipped (outside the view)
         self._camera = None  # the camera of the run in progress
+        self._in_view: dict[int, bool] = {}  # id(GpuMesh) -> in view, this run
+        self._listed: list | None = None
         try:
             self.program = load_program(ctx, "gbuffer/gbuffer.vert", "gbuffer/gbuffer.frag")
             self._targets = create_textures(ctx, TARGETS, self.size)
@@ -150,11 +152,13 @@ class GBufferPass(RenderPass):
                                    "u_emissive_map": 3, "u_occlusion_map": 4},
                          optional=("u_base_color_map", "u_mr_map", "u_normal_map", "u_emissive_map",
                                    "u_occlusion_map"))
+        if self.cull:  # every object's box against the view at once
+            items = self._items()
+            self._in_view = dict(zip(map(id, items), culling.boxes_in_view([m.bounds for m in items], camera)))
         for gmesh, vao in self._vaos:
             if gmesh.index_count == 0:
                 continue
-            if self.cull and not culling.box_in_view(gmesh.bounds, camera):
-                self.culled += 1
+            if not self._visible(gmesh):
                 continue
             self._set_material(self.program, gmesh.material)
             vao.render(moderngl.TRIANGLES, vertices=gmesh.index_count)
@@ -165,12 +169,18 @@ class GBufferPass(RenderPass):
                                                     setup=lambda gmesh: self._material_values(gmesh.material))
 
     def _visible(self, gmesh) -> bool:
-        """Whether an instance (its expanded GpuMesh) is drawn this frame: in view, or culling off; a skipped one
+        """Whether a mesh (expanded, or an instance's copy) is drawn this run: in view, or culling off; a skipped one
         counts in :attr:`culled`."""
-        if not self.cull or culling.box_in_view(gmesh.bounds, self._camera):
+        if not self.cull or self._in_view[id(gmesh)]:
             return True
         self.culled += 1
         return False
+
+    def _items(self) -> list:
+        """Every GpuMesh the pass may draw: the expanded ones, then the instances' (listed once)."""
+        if self._listed is None:
+            self._listed = [m for m, _ in self._vaos] + [e for g, _ in self._instanced_vaos for e in g.expanded]
+        return self._listed
 
     def _set_material(self, program, m) -> None:
         """The material uniforms of ``m`` on ``program`` (:meth:`_material_values`)."""

@@ -107,6 +107,7 @@ class CasterArrays:
     instanced_program: moderngl.Program | None = None
     instanced: list = field(default_factory=list)
     members: frozenset | None = None
+    _boxes: list | None = field(default=None, repr=False)
 
     @property
     def programs(self) -> list[moderngl.Program]:
@@ -125,6 +126,19 @@ class CasterArrays:
     def items(self) -> list:
         """Every caster (or stand-in mesh) drawn: the expanded ones, then the groups' members."""
         return [e for e, _ in self.expanded] + [e for g, _ in self.instanced for e in g.expanded if self.drawn(e)]
+
+    @property
+    def count(self) -> int:
+        """How many casters (or stand-in meshes) the arrays draw: ``len(items())``, counted once."""
+        return len(self.boxes)
+
+    @property
+    def boxes(self) -> list:
+        """The world boxes ((2, 3) float64 or None) of :meth:`items`, listed once (the culling tests them all at
+        once: :meth:`ShadowPass.prime_reach`)."""
+        if self._boxes is None:
+            self._boxes = [e.bounds for e in self.items()]
+        return self._boxes
 
 
 class GLObjects:
@@ -337,10 +351,21 @@ class ShadowPass(RenderPass):
             return True
         known = self._reach.get(id(box))
         if known is None:
-            metres, radians = self.cull_reach()
-            known = self._reach[id(box)] = (box, culling.caster_reaches_view(box, self.light, self._camera,
-                                                                             metres=metres, radians=radians))
+            self.prime_reach([box])
+            known = self._reach[id(box)]
         return known[1]
+
+    def prime_reach(self, boxes) -> None:
+        """Answer :meth:`shadow_reaches_view` for every box of ``boxes`` not answered yet this frame, with one
+        :func:`runtime.culling.casters_reach_view` (one numpy evaluation for them all, not one per caster)."""
+        if self._camera is None:
+            return
+        missing = list({id(b): b for b in boxes if id(b) not in self._reach}.values())
+        if missing:
+            metres, radians = self.cull_reach()
+            answers = culling.casters_reach_view(missing, self.light, self._camera, metres=metres, radians=radians)
+            for box, answer in zip(missing, answers):
+                self._reach[id(box)] = (box, bool(answer))
 
     def reaches_view(self, box) -> bool:
         """Whether a caster with world box ``box`` ((2, 3) float64 or None) must be drawn this frame:
@@ -386,6 +411,8 @@ class ShadowPass(RenderPass):
         equal ``uniforms(caster)``), each run with the ``uniforms`` of its first member
         (:func:`runtime.gpu_scene.draw_instance_groups`). Adds the draws issued to :attr:`draw_calls`; returns them."""
         optional = tuple(optional)
+        if self.cull:
+            self.prime_reach(arrays.boxes)
         draws = 0
         for gcaster, vao in arrays.expanded:
             if gcaster.index_count == 0 or (keep is not None and not keep(gcaster)) \

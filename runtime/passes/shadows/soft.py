@@ -337,6 +337,7 @@ class SoftShadowPass(ShadowPass):
         reach the view (:meth:`ShadowPass.shadow_reaches_view`, the culling test, applied whether :attr:`cull` is
         on or off so that culling never changes the image), in caster order; every row before the first frame."""
         casters = self.scene.casters
+        self.prime_reach([casters[i].bounds for i in self.shadow_centers.caster_index])
         return [row for row, i in enumerate(self.shadow_centers.caster_index)
                 if self.shadow_reaches_view(casters[i].bounds)]
 

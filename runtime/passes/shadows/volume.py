@@ -162,7 +162,7 @@ class ShadowVolumePass(ShadowPass):
         if key not in self._enclosure:
             c = gcaster.caster
             self._enclosure[key] = encloses(c.positions, c.triangles, key[1])
-            if len(self._enclosure) > 4 * max(len(self.casters.items()), 1):  # a moving light: keep the cache small
+            if len(self._enclosure) > 4 * max(self.casters.count, 1):  # a moving light: keep the cache small
                 self._enclosure = {key: self._enclosure[key]}
         return self._enclosure[key]
 

@@ -140,7 +140,7 @@ class WedgeShadowPass(ShadowPass):
         key = (id(gcaster), self.light_position())
         if key not in self._enclosure:
             c = gcaster.caster
-            if len(self._enclosure) > 4 * max(len(self.volumes.items()), 1):  # a moving light: keep the cache small
+            if len(self._enclosure) > 4 * max(self.volumes.count, 1):  # a moving light: keep the cache small
                 self._enclosure = {}
             self._enclosure[key] = encloses(c.positions, c.triangles, key[1])
         return {"u_open": 1 if self._enclosure[key] else 0}
