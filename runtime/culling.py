@@ -1,9 +1,10 @@
 """Culling on the CPU: which casters can shadow what the camera sees, which objects it sees at all.
 
-One numpy test per caster per light per frame (the culling half of CC shadow
-volumes, Lloyd et al. 2004), conservative: a caster is culled only when no
-point the camera can see can be in its shadow, hard or soft, so culling never
-changes an image.
+A test per caster per light per frame (the culling half of CC shadow volumes,
+Lloyd et al. 2004), evaluated by numpy for all the boxes of a pass at once
+(:func:`casters_reach_view`, :func:`boxes_in_view`; the one-box functions call
+them), conservative: a caster is culled only when no point the camera can see
+can be in its shadow, hard or soft, so culling never changes an image.
 
 The view region is the camera's pyramid with its apex at the eye: the four
 side planes of the (infinite-far) frustum and the eye plane (view z <= 0).

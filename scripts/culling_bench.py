@@ -4,8 +4,8 @@ the camera (their shadows fall away from the view), every shadow method, culling
 Each frame is a whole Renderer.render bracketed by ctx.finish() (wall clock, llvmpipe); the three scenes
 are timed in interleaved rounds, each round starting with the next scene in turn (so that none is always
 the first after another's frame), and the median per scene reported, with the ratios to "16 alone": of the
-medians, the median of each round's own ratio (the frames of a round are seconds apart, so a change of the
-shared host's load between rounds cancels), and of the minima (the least disturbed frame of each scene).
+medians, and the median of each round's own ratio (the frames of a round are seconds apart, so a change of
+the shared host's load between rounds cancels).
 ``--instances``: the copies are the instances of one knot (one shared mesh and caster, drawn instanced and
 culled per instance) instead of 64 separate objects.
 
@@ -60,7 +60,7 @@ def main() -> None:
     print(f"{ctx.info['GL_RENDERER']}, {size[0]}x{size[1]}, median of {args.rounds} interleaved rounds, "
           f"{'instances of one knot' if args.instances else 'separate knots'}")
     print("method   16 alone   16+48 culled   16+48 unculled   ratio culled   ratio unculled   "
-          "per round: culled  unculled   minima: culled  unculled")
+          "per round: culled  unculled")
     for method in args.methods.split(","):
         cases = {"alone": (scene(0, method, args.instances), True), "culled": (scene(48, method, args.instances), True),
                  "unculled": (scene(48, method, args.instances), False)}
@@ -87,10 +87,9 @@ def main() -> None:
         med = {name: 1e3 * float(np.median(t)) for name, t in times.items()}
         paired = {name: float(np.median(np.asarray(times[name]) / np.asarray(times["alone"])))
                   for name in ("culled", "unculled")}
-        low = {name: min(t) / min(times["alone"]) for name, t in times.items()}
         print(f"{method:8s} {med['alone']:8.1f} ms {med['culled']:10.1f} ms {med['unculled']:12.1f} ms "
               f"{med['culled'] / med['alone']:12.3f} {med['unculled'] / med['alone']:14.3f} "
-              f"{paired['culled']:12.3f} {paired['unculled']:12.3f} {low['culled']:10.3f} {low['unculled']:10.3f}")
+              f"{paired['culled']:12.3f} {paired['unculled']:12.3f}")
         for r in renderers.values():
             r.release()
 
