@@ -8,8 +8,8 @@ in the world here, one RenderMesh and Caster each (:func:`place_mesh`,
 :func:`place_caster`), so every pass draws them as it draws any object. Beside
 those expanded lists the scene keeps each shared geometry once, in object space,
 with its instances' matrices (:class:`InstanceGroup`, ``Scene.mesh_instances``,
-``caster_instances``, ``full_caster_instances``): the G-buffer and the ``volume``
-shadows draw those with one instanced draw each (docs/frame.md, "Instanced draws").
+``caster_instances``, ``full_caster_instances``): the G-buffer and every shadow method
+draw those instanced (docs/frame.md, "Instanced draws").
 """
 
 from __future__ import annotations
