@@ -25,7 +25,8 @@
 #endif
 // With SSR the composite is drawn once per pixel class (runtime/passes/ssr/classes.py), each program
 // for its own class's pixels: PIXEL_CLASS 1 no ray (the cube), 2 the mirror ray (the mip chain),
-// 3 a full-resolution lobe ray (resolve_glossy), 4 a half-resolution one (resolve_half).
+// 3 a full-resolution lobe ray (resolve_glossy), 4 a half-resolution one (resolve_half), 5 several
+// full-resolution lobe rays (resolve_multi).
 #ifndef PIXEL_CLASS
 #define PIXEL_CLASS 1
 #endif
@@ -63,6 +64,11 @@ uniform usampler2D u_half_key;    // RGBA32UI per texel: the traced pixel (world
 uniform sampler2D u_half_ray;     // RGBA32F as u_sample_ray, the texel's ray
 uniform sampler2D u_half_value;   // RGBA32F as u_sample_value
 uniform sampler2D u_half_hits;    // R16F 1 where the texel's ray hit, mips 0-2 (box-averaged): > 0 where any did
+#if PIXEL_CLASS == 5
+uniform sampler2D u_multi_ray;    // RGBA32F (W, K H): a MULTI pixel's ray k at (x, y + k H), as u_sample_ray
+uniform sampler2D u_multi_value;  // as u_sample_value
+uniform float u_multi_neighbour_weight;  // the block's rays' weight against the pixel's own
+#endif
 #endif
 
 layout(location = 0) out vec4 out_beauty;
@@ -101,17 +107,22 @@ float tap_weight(vec3 from, vec3 n, vec3 r, float alpha, vec4 ray, out bool hit)
     return reuse_weight(r, alpha, l, abs(ray.w));
 }
 
-// The rays of the 4 x 4 block of pixels around the pixel (offsets -2 .. 1: each of the 16 points of
-// pixel_sample() once).
-vec4 resolve_glossy(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
+// (1 - the lobe's share under the horizon) (sum w A (lit - env), sum w A) / sum w: what the resolves return.
+vec4 resolve_sums(vec4 sum, float weight, vec3 n, vec3 r, float alpha)
+{
+    return weight > 0.0 ? (1.0 - lobe_below_horizon(r, n, alpha)) * sum / weight : vec4(0.0);
+}
+
+// Adds the rays of the 4 x 4 block of pixels around the pixel (offsets -2 .. 1: each of the 16 points of
+// pixel_sample() once; the pixel's own unless `own`), each weight times `scale`, to sum and weight.
+void add_block_rays(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha, bool own, float scale, inout vec4 sum,
+                    inout float weight)
 {
     float footprint = length(u_eye - p) / u_focal_px;
-    vec4 sum = vec4(0.0);
-    float weight = 0.0;
     for (int dy = -2; dy <= 1; ++dy) {
         for (int dx = -2; dx <= 1; ++dx) {
             ivec2 q = pixel + ivec2(dx, dy);
-            if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, ivec2(u_size))))
+            if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, ivec2(u_size))) || (!own && q == pixel))
                 continue;
             vec4 ray = texelFetch(u_sample_ray, q, 0);
             if (ray.w == 0.0)
@@ -120,14 +131,49 @@ vec4 resolve_glossy(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
                                             normalize(texelFetch(u_normal, q, 0).xyz)))
                 continue;                           // another surface
             bool hit;
-            float w = tap_weight(p, n, r, alpha, ray, hit);
+            float w = scale * tap_weight(p, n, r, alpha, ray, hit);
             weight += w;
             if (hit)
                 sum += w * texelFetch(u_sample_value, q, 0);
         }
     }
-    return weight > 0.0 ? (1.0 - lobe_below_horizon(r, n, alpha)) * sum / weight : vec4(0.0);
 }
+
+// The rays of the 4 x 4 block of pixels around the pixel.
+vec4 resolve_glossy(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
+{
+    vec4 sum = vec4(0.0);
+    float weight = 0.0;
+    add_block_rays(pixel, p, n, r, alpha, true, 1.0, sum, weight);
+    return resolve_sums(sum, weight, n, r, alpha);
+}
+
+#if PIXEL_CLASS == 5
+// A MULTI pixel (its surface turns fast: the block's rays sample lobes turned away from its own): its own
+// K rays (u_multi_ray, the first of them the one the block's pixels reuse) at full weight, the block's
+// other rays at u_multi_neighbour_weight.
+vec4 resolve_multi(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
+{
+    vec4 sum = vec4(0.0);
+    float weight = 0.0;
+    int height = int(u_size.y);
+    int rays = textureSize(u_multi_ray, 0).y / height;
+    for (int k = 0; k < rays; ++k) {
+        ivec2 slot = ivec2(pixel.x, pixel.y + k * height);
+        vec4 ray = texelFetch(u_multi_ray, slot, 0);
+        if (ray.w == 0.0)
+            continue;
+        bool hit;
+        float w = tap_weight(p, n, r, alpha, ray, hit);
+        weight += w;
+        if (hit)
+            sum += w * texelFetch(u_multi_value, slot, 0);
+    }
+    if (u_multi_neighbour_weight > 0.0)
+        add_block_rays(pixel, p, n, r, alpha, false, u_multi_neighbour_weight, sum, weight);
+    return resolve_sums(sum, weight, n, r, alpha);
+}
+#endif
 
 // The rays of the 4 x 4 half-resolution texels around the pixel (each of the 16 points of
 // pixel_sample() once): the window of texels nearest the pixel's centre (on each axis texels -2 .. 1
@@ -166,7 +212,7 @@ vec4 resolve_half(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
                 sum += w * texelFetch(u_half_value, t, 0);
         }
     }
-    return weight > 0.0 ? (1.0 - lobe_below_horizon(r, n, alpha)) * sum / weight : vec4(0.0);
+    return resolve_sums(sum, weight, n, r, alpha);
 }
 #endif
 
@@ -220,6 +266,8 @@ void main()
             // hit something on screen change in it (control variate; no hit: the cube exactly)
 #if PIXEL_CLASS == 4
             vec4 resolved = resolve_half(pixel, position.xyz, n, r, alpha);  // r: the cube's own axis
+#elif PIXEL_CLASS == 5
+            vec4 resolved = resolve_multi(pixel, position.xyz, n, r, alpha);
 #else
             vec4 resolved = resolve_glossy(pixel, position.xyz, n, r, alpha);
 #endif

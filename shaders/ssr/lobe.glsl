@@ -15,11 +15,36 @@ const int RESOLVE_SAMPLES = 16;
 // A fixed per-pixel point of [0, 1)^2: the 16-point Hammersley set ((i + 0.5) / 16, radical
 // inverse of i) with i the pixel's place in a 4 x 4 Bayer matrix, so that every 4 x 4 block of
 // pixels holds the whole set (the prefilter's own stratification) and neighbouring points differ.
-vec2 pixel_sample(ivec2 pixel)
+vec2 hammersley16(uint i)
+{
+    return vec2((float(i) + 0.5) / float(RESOLVE_SAMPLES), float(bitfieldReverse(i)) * 2.3283064365386963e-10);
+}
+
+uint bayer_index(ivec2 pixel)
 {
     const int bayer[16] = int[16](0, 8, 2, 10, 12, 4, 14, 6, 3, 11, 1, 9, 15, 7, 13, 5);
-    uint i = uint(bayer[(pixel.y & 3) * 4 + (pixel.x & 3)]);
-    return vec2((float(i) + 0.5) / float(RESOLVE_SAMPLES), float(bitfieldReverse(i)) * 2.3283064365386963e-10);
+    return uint(bayer[(pixel.y & 3) * 4 + (pixel.x & 3)]);
+}
+
+vec2 pixel_sample(ivec2 pixel)
+{
+    return hammersley16(bayer_index(pixel));
+}
+
+// The k-th point of a pixel that traces several lobe rays (class MULTI, runtime/passes/ssr/multi.py): the
+// set's point i XOR the k-th element of the group spanned by 11, 10, 4, 2 (k's bits pick them), i the
+// pixel's Bayer index, so that k = 0 is pixel_sample()'s point and a pixel's first 2, 4, 8 points are
+// stratified (2: opposite quadrants of [0, 1)^2; 4: one a quadrant; 8: one in each quarter of x times half
+// of y; 16: the whole set); with 4, the four pixels of a 2 x 2 block share no point (every element but 0
+// changes the index's two low bits, which the Bayer matrix keeps within the block).
+vec2 pixel_sample_k(ivec2 pixel, int k)
+{
+    const uint generators[4] = uint[4](11u, 10u, 4u, 2u);
+    uint i = bayer_index(pixel);
+    for (int b = 0; b < 4; ++b)
+        if ((k & (1 << b)) != 0)
+            i ^= generators[b];
+    return hammersley16(i);
 }
 
 // The weight of a ray reused at a pixel whose lobe is about unit r with alpha, the ray's direction from

@@ -4,7 +4,10 @@
 // or where roughness >= u_lobe_roughness (LOBE 1) one GGX lobe ray (outputs 0-2 describe it;
 // outputs 3-4 keep it for the composite's resolve). With HALF 1, the half-resolution pass: per texel
 // whose 2 x 2 block holds a CLASS_HALF pixel, the lobe ray of one of them (half_pixel()), for the
-// composite's resolve (outputs 0-3).
+// composite's resolve (outputs 0-3). With MULTI 1, the multi pass (class CLASS_MULTI: glossy pixels whose
+// surface turns fast, runtime/passes/ssr/multi.py): MULTI_RAYS lobe rays a pixel (pixel_sample_k), the
+// first written as a glossy pixel's one (outputs 0-4, which the neighbours' resolve reuses), every one into
+// u_multi_ray / u_multi_value (row y + k H), which the pixel's own resolve reads.
 //
 // Ray: from the G-buffer position p along a direction (the mirror ray: R = reflect(-V, N), V toward
 // the eye, N the G-buffer normal), u_max_distance metres long, clipped at the near plane. It is
@@ -104,6 +107,19 @@ uniform int u_specular_levels;
 uniform float u_environment_intensity;
 uniform vec3 u_ambient;         // what a hit replaces without an environment
 uniform int u_dominant_direction;  // 1: the lobe is about the specular dominant direction (as the cube lookup)
+#endif
+#ifndef MULTI
+#define MULTI 0
+#endif
+#if MULTI
+#define PIXEL_RAYS MULTI_RAYS
+// the class buffer's depth test before shading: a shader that stores to images is otherwise depth-tested
+// after it runs (every pixel of the frame would run the multi pass)
+layout(early_fragment_tests) in;
+layout(rgba32f, binding = 0) uniform writeonly image2D u_multi_ray;    // (W, MULTI_RAYS H): as out_sample_ray
+layout(rgba32f, binding = 1) uniform writeonly image2D u_multi_value;  // as out_sample_value
+#else
+#define PIXEL_RAYS 1
 #endif
 #if HALF
 uniform sampler2D u_classes;    // the frame's class buffer (depth, read without comparison: ssr/classes.glsl)
@@ -562,68 +578,91 @@ void main()
     float distance;
     // the Hi-Z walk's level-0 stride grows with roughness
     float hiz_stride_px = 1.0 + u_hiz_stride_per_roughness * roughness;
-    vec3 dir = r;                                   // the mirror ray, or on a glossy pixel its lobe ray
-    float edge_fade = u_edge_fade;
-    bool traced = true;
-#if LOBE
-    bool glossy = roughness >= u_lobe_roughness;
-    float density = 0.0;
-    if (glossy) {
-        // One GGX lobe ray instead of the mirror ray, from the split sum's lobe (h ~ D(h) (axis.h),
-        // N = V = axis, restricted to L.axis > 0; the axis the composite's cube is looked up along),
-        // its sample the cell's point of its 4 x 4 block's set (pixel_sample; the cell is the pixel,
-        // or in the half-resolution pass its texel); the composite's resolve reuses the block's rays.
-        // Under the surface the split sum's cube stands: not traced.
-        float alpha = max(roughness * roughness, 1e-4);
-        float a2 = alpha * alpha;
-        vec3 axis = u_dominant_direction != 0 ? specular_dominant_direction(n, r, roughness) : r;
-        vec3 up = abs(axis.z) < 0.999 ? vec3(0.0, 0.0, 1.0) : vec3(1.0, 0.0, 0.0);
-        vec3 tx = normalize(cross(up, axis));
-        vec3 ty = cross(axis, tx);
-        vec2 xi = pixel_sample(cell);
-        float u = xi.x / (1.0 + a2);
-        float cos2 = (1.0 - u) / (1.0 + (a2 - 1.0) * u);
-        float hz = sqrt(cos2), sin_t = sqrt(max(0.0, 1.0 - cos2));
-        float phi = 6.283185307179586 * xi.y;
-        vec3 h = sin_t * cos(phi) * tx + sin_t * sin(phi) * ty + hz * axis;
-        dir = normalize(2.0 * hz * h - axis);      // reflect(-axis, h)
-        // the ray's density in L (up to the 1/4 all densities share, shaders/ssr/lobe.glsl)
-        density = d_ggx(axis, h, hz, alpha) * (1.0 + a2);
-        out_sample_ray = vec4(dir, -density);       // a miss: the direction, density negated
-        edge_fade = u_lobe_edge_fade;
-        traced = dot(dir, n) > 0.0;
-    }
-#endif
 #if HALF
     out_key = uvec4(floatBitsToUint(position.xyz), packSnorm2x16(oct_encode(n)));
 #endif
-    if (traced && trace(position.xyz, p0, dir, stride_px, hiz_stride_px, hit_point, s, distance)) {
-        float a = confidence(s, distance, edge_fade);
-        if (a > 0.0) {
-            vec3 colour = textureLod(u_lit, s / u_size, 0.0).rgb;  // bilinear (u_lit's sampler)
+    // The mirror ray, or on a glossy pixel its lobe rays: one (MULTI_RAYS in the multi pass, whose first is
+    // the one a glossy pixel sends; the others only its own resolve reads).
+    for (int k = 0; k < PIXEL_RAYS; ++k) {
+        vec3 dir = r;
+        float edge_fade = u_edge_fade;
+        bool traced = true;
+#if LOBE
+        bool glossy = roughness >= u_lobe_roughness;
+        float density = 0.0;
+        vec4 sample_ray = vec4(0.0), sample_value = vec4(0.0);
+        if (glossy) {
+            // One GGX lobe ray instead of the mirror ray, from the split sum's lobe (h ~ D(h) (axis.h),
+            // N = V = axis, restricted to L.axis > 0; the axis the composite's cube is looked up along),
+            // its sample the cell's point of its 4 x 4 block's set (pixel_sample; the cell is the pixel,
+            // or in the half-resolution pass its texel; pixel_sample_k for the multi pass's k-th ray); the
+            // composite's resolve reuses the block's rays. Under the surface the split sum's cube stands:
+            // not traced.
+            float alpha = max(roughness * roughness, 1e-4);
+            float a2 = alpha * alpha;
+            vec3 axis = u_dominant_direction != 0 ? specular_dominant_direction(n, r, roughness) : r;
+            vec3 up = abs(axis.z) < 0.999 ? vec3(0.0, 0.0, 1.0) : vec3(1.0, 0.0, 0.0);
+            vec3 tx = normalize(cross(up, axis));
+            vec3 ty = cross(axis, tx);
+#if MULTI
+            vec2 xi = pixel_sample_k(cell, k);
+#else
+            vec2 xi = pixel_sample(cell);
+#endif
+            float u = xi.x / (1.0 + a2);
+            float cos2 = (1.0 - u) / (1.0 + (a2 - 1.0) * u);
+            float hz = sqrt(cos2), sin_t = sqrt(max(0.0, 1.0 - cos2));
+            float phi = 6.283185307179586 * xi.y;
+            vec3 h = sin_t * cos(phi) * tx + sin_t * sin(phi) * ty + hz * axis;
+            dir = normalize(2.0 * hz * h - axis);      // reflect(-axis, h)
+            // the ray's density in L (up to the 1/4 all densities share, shaders/ssr/lobe.glsl)
+            density = d_ggx(axis, h, hz, alpha) * (1.0 + a2);
+            sample_ray = vec4(dir, -density);          // a miss: the direction, density negated
+            edge_fade = u_lobe_edge_fade;
+            traced = dot(dir, n) > 0.0;
+        }
+#endif
+        if (traced && trace(position.xyz, p0, dir, stride_px, hiz_stride_px, hit_point, s, distance)) {
+            float a = confidence(s, distance, edge_fade);
+            if (a > 0.0) {
+                vec3 colour = textureLod(u_lit, s / u_size, 0.0).rgb;  // bilinear (u_lit's sampler)
 #if !HALF
-            out_ssr = vec4(colour, a);
-            out_hit = vec4(hit_point, a);
-            out_ray = distance;
+                if (k == 0) {
+                    out_ssr = vec4(colour, a);
+                    out_hit = vec4(hit_point, a);
+                    out_ray = distance;
+                }
 #endif
 #if LOBE
-            if (glossy) {
-                // what the hit replaces: the environment along the ray, prefiltered over the share
-                // of the lobe one of the resolve's RESOLVE_SAMPLES rays stands for (a lobe that many
-                // times narrower: width ~ alpha, perceptual roughness r N^(-1/4))
-                vec3 env = u_has_environment != 0
-                    ? u_environment_intensity * textureLod(u_specular, dir, specular_lod(
-                          roughness * pow(float(RESOLVE_SAMPLES), -0.25), u_specular_levels,
-                          float(textureSize(u_specular, 0).x))).rgb
-                    : u_ambient;
-                out_sample_ray = vec4(hit_point, density);
-                out_sample_value = vec4(a * (colour - env), a);
+                if (glossy) {
+                    // what the hit replaces: the environment along the ray, prefiltered over the share
+                    // of the lobe one of the resolve's RESOLVE_SAMPLES rays stands for (a lobe that many
+                    // times narrower: width ~ alpha, perceptual roughness r N^(-1/4))
+                    vec3 env = u_has_environment != 0
+                        ? u_environment_intensity * textureLod(u_specular, dir, specular_lod(
+                              roughness * pow(float(RESOLVE_SAMPLES), -0.25), u_specular_levels,
+                              float(textureSize(u_specular, 0).x))).rgb
+                        : u_ambient;
+                    sample_ray = vec4(hit_point, density);
+                    sample_value = vec4(a * (colour - env), a);
 #if HALF
-                out_hits = 1.0;
+                    out_hits = 1.0;
+#endif
+                }
 #endif
             }
-#endif
         }
+#if LOBE
+        if (k == 0) {
+            out_sample_ray = sample_ray;
+            out_sample_value = sample_value;
+        }
+#endif
+#if MULTI
+        ivec2 slot = ivec2(pixel.x, pixel.y + k * int(u_size.y));  // ray k of the pixel: rows k H ... (k + 1) H - 1
+        imageStore(u_multi_ray, slot, sample_ray);
+        imageStore(u_multi_value, slot, sample_value);
+#endif
     }
 #if defined(DEBUG) && !HALF
     out_hit = vec4(g_debug.x, g_classify, g_debug.z, g_iterations);

@@ -58,7 +58,7 @@ from runtime.shaderlib import load_program
 DEFAULT_LOD_SCALE = 2.0  # calibrated against the glossy reference (docs/ssr.md)
 CUTOFF_FADE = 0.1  # SSR fades out over the last 10 % of the roughness range below the cutoff
 #: with SSR, the program of each pixel class (shaders/ssr/composite.frag's PIXEL_CLASS)
-CLASS_PROGRAMS = {classes.NONE: 1, classes.MIRROR: 2, classes.GLOSSY: 3, classes.HALF: 4}
+CLASS_PROGRAMS = {classes.NONE: 1, classes.MIRROR: 2, classes.GLOSSY: 3, classes.HALF: 4, classes.MULTI: 5}
 
 OUTPUTS = (
     Output("beauty", 4, "f4", "linear HDR radiance after the reflection composite (before particles, bloom)"),
@@ -147,6 +147,9 @@ class ReflectionCompositePass(RenderPass):
             if ssr.half is not None:
                 textures += [("u_half_key", ssr.half.key), ("u_half_ray", ssr.half.ray),
                              ("u_half_value", ssr.half.value), ("u_half_hits", ssr.half.hits)]
+            if ssr.multi is not None:
+                textures += [("u_multi_ray", ssr.multi.ray), ("u_multi_value", ssr.multi.value)]
+                values["u_multi_neighbour_weight"] = ssr.multi_neighbour_weight
             for name, tex in textures:
                 tex.use(unit)
                 values[name] = unit

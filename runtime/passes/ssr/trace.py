@@ -51,7 +51,7 @@ from runtime.gl.uniforms import set_uniforms
 from runtime.gpu_environment import GpuEnvironment
 from runtime.gpu_scene import GpuScene
 from runtime.passes.lighting import DOMINANT_DIRECTION
-from runtime.passes.ssr import classes, hiz
+from runtime.passes.ssr import classes, hiz, multi
 from runtime.passes.ssr.back_depth import BackDepthLayer
 from runtime.passes.ssr.hiz import HiZPyramid
 from runtime.passes.ssr.mips import ReflectionMips
@@ -91,7 +91,9 @@ class SSRPass(RenderPass):
     def __init__(self, ctx: moderngl.Context, resources: Mapping, settings: SSRSettings = SSRSettings(), *,
                  lobe_rays: int = LOBE_RAYS, lobe_roughness: float = LOBE_ROUGHNESS,
                  hiz_stride_per_roughness: float = HIZ_STRIDE_PER_ROUGHNESS, dominant_direction: bool | None = None,
-                 half_roughness: float = HALF_ROUGHNESS, half_turn: float = HALF_TURN, half_steps: int = HALF_STEPS, gpu_scene: GpuScene | None = None):
+                 half_roughness: float = HALF_ROUGHNESS, half_turn: float = HALF_TURN, half_steps: int = HALF_STEPS, gpu_scene: GpuScene | None = None,
+                 multi_rays: int = multi.RAYS, multi_turn: float = multi.TURN,
+                 multi_neighbour_weight: float = multi.NEIGHBOUR_WEIGHT):
         if settings.trace not in SSR_TRACES:
             raise ValueError(f"ssr trace {settings.trace!r}: expected one of {', '.join(SSR_TRACES)}")
         if not 0.0 < settings.roughness_cutoff <= 1.0 or settings.max_distance <= 0 or settings.thickness < 0 \
@@ -109,6 +111,10 @@ class SSRPass(RenderPass):
         self.half_steps = int(half_steps)
         self.half_roughness = float(half_roughness) if self.lobe_rays and half_roughness < settings.roughness_cutoff \
             else 2.0
+        # glossy pixels turning by more than multi_turn x alpha per pixel send multi_rays lobe rays (none
+        # without lobe rays, or with multi_rays 0)
+        self.multi_turn = float(multi_turn) if self.lobe_rays and multi_rays > 0 else 1e30
+        self.multi_neighbour_weight = float(multi_neighbour_weight)
         # the lobe rays' axis follows the cube lookup the composite corrects (the lighting's choice)
         self.dominant_direction = bool(DOMINANT_DIRECTION if dominant_direction is None else dominant_direction)
         self.environment = None
@@ -117,7 +123,7 @@ class SSRPass(RenderPass):
         self.size = tuple(int(s) for s in self._inputs["position"].size)
         self.program = self.fbo = self._vao = self.ray = self.sample_ray = self.sample_value = None
         self.back = self.hiz = self.mips = self.sampler = None
-        self.half = self.classes = self._clear_fbo = None
+        self.half = self.classes = self._clear_fbo = self.multi = None
         self._textures = {}
         try:
             defines = {"TRACE_HIZ": int(settings.trace == "hiz"), "LOBE": int(self.lobe_rays > 0), "HALF": 0}
@@ -142,6 +148,8 @@ class SSRPass(RenderPass):
             self.mips = ReflectionMips(ctx, self.size, settings.mip_filter, settings.roughness_cutoff)
             if self.half_roughness <= 1.0:
                 self.half = HalfTrace(ctx, self.size, {**defines, "HALF": 1}, self.classes.half_depth)
+            if self.multi_turn < 1e30:
+                self.multi = multi.MultiTrace(ctx, self.size, defines, int(multi_rays))
         except BaseException:
             self.release()
             raise
@@ -155,8 +163,10 @@ class SSRPass(RenderPass):
     def steps(self, camera: Camera):
         back = [("ssr:back", lambda: self.run_back(camera))] if self.back is not None else []
         half = [("ssr:trace (half)", lambda: self.run_trace(camera, half=True))] if self.half is not None else []
+        several = [("ssr:trace (multi)", lambda: self.run_trace(camera, several=True))] if self.multi is not None \
+            else []
         return back + [("ssr:hiz", lambda: self.run_hiz(camera)),
-                       ("ssr:trace", lambda: self.run_trace(camera))] + half + [("ssr:mips", self.run_mips)]
+                       ("ssr:trace", lambda: self.run_trace(camera))] + several + half + [("ssr:mips", self.run_mips)]
 
     def run(self, camera: Camera) -> None:
         for _, step in self.steps(camera):
@@ -188,14 +198,17 @@ class SSRPass(RenderPass):
         """The pixel classes' thresholds (shaders/ssr/classes.glsl) as uniforms."""
         return {"u_cutoff": float(self.settings.roughness_cutoff),
                 "u_lobe_roughness": self.lobe_roughness if self.lobe_rays else 2.0,
-                "u_half_roughness": self.half_roughness, "u_half_turn": self.half_turn}
+                "u_half_roughness": self.half_roughness, "u_half_turn": self.half_turn,
+                "u_multi_turn": self.multi_turn}
 
-    def run_trace(self, camera: Camera, half: bool = False) -> None:
+    def run_trace(self, camera: Camera, half: bool = False, several: bool = False) -> None:
         """The full-resolution rays (the pixels of class MIRROR and GLOSSY), or with ``half`` the
-        half-resolution pass's lobe rays (class HALF). Each draws only its classes' pixels (the class
-        buffer of ``run_hiz``) into targets cleared first."""
+        half-resolution pass's lobe rays (class HALF), or with ``several`` the multi pass (class MULTI,
+        after the full-resolution rays, into their targets: :mod:`runtime.passes.ssr.multi`). Each draws
+        only its classes' pixels (the class buffer of ``run_hiz``) into targets cleared first (the multi
+        pass: by the full-resolution trace)."""
         self._state()
-        program = self.half.program if half else self.program
+        program = self.half.program if half else self.multi.program if several else self.program
         s = self.settings
         units = {"u_position": "position", "u_normal": "normal", "u_material": "material", "u_lit": "lit"}
         for unit, (uniform, name) in enumerate(units.items()):
@@ -235,7 +248,9 @@ class SSRPass(RenderPass):
                                                 "u_has_environment", "u_lobe_edge_fade", "u_lobe_roughness",
                                                 "u_specular_levels", "u_environment_intensity", "u_ambient",
                                                 "u_edge_fade", "u_classes", "u_cutoff"))
-        if half:
+        if several:
+            self.multi.draw(self.fbo)
+        elif half:
             self.half.clear_fbo.clear()
             classes.draw_class(self.ctx, self.half.fbo, self.half.vao, classes.HALF, "==")
             self.half.hits.build_mipmaps(0, HALF_HITS_LOD)
@@ -286,11 +301,11 @@ class SSRPass(RenderPass):
             tex.release()
         self._textures = {}
         for obj in (self.ray, self.sample_ray, self.sample_value, self.program, self.back, self.hiz, self.mips,
-                    self.sampler, self.half, self.classes):
+                    self.sampler, self.half, self.multi, self.classes):
             if obj is not None:
                 obj.release()
         self._vao = self.fbo = self._clear_fbo = self.ray = self.sample_ray = self.sample_value = self.back = self.program = self.hiz = self.mips = self.sampler = None
-        self.half = self.classes = None
+        self.half = self.classes = self.multi = None
 
 
 def half_size(size: tuple[int, int]) -> tuple[int, int]:

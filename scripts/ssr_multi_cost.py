@@ -1,0 +1,127 @@
+"""What the multi pass of the glossy rays costs (docs/ssr.md, "Several rays where the surface turns fast").
+
+    .venv/bin/python -m scripts.ssr_multi_cost --pack assets_built/demo.pack              # every demo view
+    .venv/bin/python -m scripts.ssr_multi_cost --scene curved_receivers --rays 0 4 8      # a test scene
+
+Per view, at ``--size`` (640×360): the frame is rendered once with SSR on (G-buffer, lighting: what SSR
+reads); then SSR passes with ``multi_rays`` = each of ``--rays`` (0: no MULTI class, the estimator before),
+each with its composite, and the SSR-off frame of the same view run interleaved, ``--frames`` rounds after
+one warm-up (the shared host's load moves them alike). Each SSR candidate's time is its steps (``ssr:``) and
+its composite, each bracketed by ``ctx.finish()`` (wall clock); the figures are medians over the rounds, and
+what a candidate adds is its median per-round difference to the first candidate (``--rays``' first), also as
+a fraction of the SSR-off frame (issue 18's cost targets are fractions of it). The share of the covered
+pixels of class MULTI is printed with each.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import statistics
+import time
+
+import numpy as np
+
+from runtime.cli import parse_size
+from runtime.gl.context import create_context
+from runtime.pack import open_pack
+from runtime.passes.ssr import ReflectionCompositePass, SSRPass
+from runtime.passes.ssr import classes as C
+from runtime.renderer import Renderer
+from runtime.scene import load_scene
+from tests.support import ssr_scenes as S
+
+_COMPOSITE_INPUTS = ("lit", "env_specular", "position", "normal", "albedo", "material")
+
+
+def _timed(ctx, run) -> float:
+    ctx.finish()
+    start = time.perf_counter()
+    run()
+    ctx.finish()
+    return (time.perf_counter() - start) * 1e3
+
+
+def measure_view(ctx, scene, view: str, rays, size, frames: int, log=print) -> dict:
+    """{"off_ms", "candidates": {rays: {"ms", "steps_ms", "added_ms", "multi_share"}}} for one view (medians)."""
+    settings = dataclasses.replace(scene.render.ssr, enabled=True)
+    off = Renderer(ctx, scene, size, ssr=dataclasses.replace(settings, enabled=False))
+    on = Renderer(ctx, scene, size, ssr=settings)
+    built = []
+    try:
+        camera = on.camera(view)
+        on.render(camera)
+        lighting = on.pass_named("lighting")
+        for k in rays:
+            ssr = SSRPass(ctx, {name: on.resources[name] for name in SSRPass.inputs}, settings, multi_rays=k,
+                          gpu_scene=on.gpu_scene if settings.back_layer else None)
+            built.append(ssr)
+            composite = ReflectionCompositePass(
+                ctx, {**{name: on.resources[name] for name in _COMPOSITE_INPUTS}, **ssr.resources},
+                on.gpu_environment, ssr=ssr, ambient=on.ambient, dominant_direction=lighting.dominant_direction,
+                cube_from_lighting=lighting.importance)
+            built.append(composite)
+        pairs = list(zip(rays, built[0::2], built[1::2]))
+        times = {k: [] for k in rays}
+        steps = {k: {} for k in rays}
+        off_ms = []
+        for round_ in range(frames + 1):
+            frame_ms = _timed(ctx, lambda: off.render(camera))
+            for k, ssr, composite in pairs:
+                per = {name: _timed(ctx, run) for name, run in ssr.steps(camera)}
+                per["composite"] = _timed(ctx, lambda: composite.run(camera))
+                if round_ > 0:  # the first round warms up
+                    times[k].append(sum(per.values()))
+                    for name, ms in per.items():
+                        steps[k].setdefault(name, []).append(ms)
+            if round_ > 0:
+                off_ms.append(frame_ms)
+        out = {"off_ms": statistics.median(off_ms), "candidates": {}}
+        for k, ssr, _ in pairs:
+            codes = ssr.classes.read()
+            share = float(np.isclose(codes, C.MULTI, atol=1e-3).sum() / max(np.count_nonzero(
+                ~np.isclose(codes, C.NONE, atol=1e-3)), 1))
+            added = statistics.median(a - b for a, b in zip(times[k], times[rays[0]]))
+            out["candidates"][k] = {"ms": statistics.median(times[k]), "added_ms": added, "multi_share": share,
+                                    "steps_ms": {name: statistics.median(v) for name, v in steps[k].items()}}
+            c = out["candidates"][k]
+            log(f"{view}: multi_rays {k}: SSR + composite {c['ms']:.1f} ms, adds {added:+.1f} ms = "
+                f"{added / out['off_ms']:+.3f}× the SSR-off frame ({out['off_ms']:.0f} ms); MULTI "
+                f"{100 * share:.1f} % of the pixels that SSR serves; "
+                + ", ".join(f"{name} {ms:.1f}" for name, ms in c["steps_ms"].items()))
+        return out
+    finally:
+        for obj in reversed(built):
+            obj.release()
+        on.release()
+        off.release()
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--pack", help="a baked pack (its views)")
+    source.add_argument("--scene", choices=sorted(S.SSR_SCENES), help="a scene of tests/support/ssr_scenes.py")
+    parser.add_argument("--views", nargs="+", help="views to time (default: all)")
+    parser.add_argument("--rays", nargs="+", type=int, default=[0, 4], help="multi_rays candidates (first: the base)")
+    parser.add_argument("--size", type=parse_size, default=(640, 360))
+    parser.add_argument("--frames", type=int, default=5)
+    args = parser.parse_args(argv)
+    ctx = create_context()
+    try:
+        if args.pack:
+            with open_pack(args.pack) as pack:
+                scene = load_scene(pack)
+                for view in args.views or [v.name for v in scene.views]:
+                    measure_view(ctx, scene, view, args.rays, args.size, args.frames)
+        else:
+            scene = S.SSR_SCENES[args.scene]()
+            for view in args.views or S.SSR_VIEWS[args.scene]:
+                measure_view(ctx, scene, view, args.rays, args.size, args.frames)
+    finally:
+        ctx.release()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
