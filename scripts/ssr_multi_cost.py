@@ -1,16 +1,17 @@
 """What the multi pass of the glossy rays costs (docs/ssr.md, "Several rays where the surface turns fast").
 
     .venv/bin/python -m scripts.ssr_multi_cost --pack assets_built/demo.pack              # every demo view
-    .venv/bin/python -m scripts.ssr_multi_cost --scene curved_receivers --rays 0 4 8      # a test scene
+    .venv/bin/python -m scripts.ssr_multi_cost --scene curved_receivers --rays 0,0 4,16 4,8   # a test scene
 
 Per view, at ``--size`` (640×360): the frame is rendered once with SSR on (G-buffer, lighting: what SSR
-reads); then SSR passes with ``multi_rays`` = each of ``--rays`` (0: no MULTI class, the estimator before),
+reads); then SSR passes with ``multi_rays`` = each of ``--rays`` (the rays of a MULTI and a MULTI_FAST pixel;
+``0,0``: no multi classes, the estimator before),
 each with its composite, and the SSR-off frame of the same view run interleaved, ``--frames`` rounds after
 one warm-up (the shared host's load moves them alike). Each SSR candidate's time is its steps (``ssr:``) and
 its composite, each bracketed by ``ctx.finish()`` (wall clock); the figures are medians over the rounds, and
 what a candidate adds is its median per-round difference to the first candidate (``--rays``' first), also as
-a fraction of the SSR-off frame (issue 18's cost targets are fractions of it). The share of the covered
-pixels of class MULTI is printed with each.
+a fraction of the SSR-off frame (issue 18's cost targets are fractions of it). The share of the pixels SSR
+serves (not class NONE) that are of the multi classes is printed with each.
 """
 
 from __future__ import annotations
@@ -79,15 +80,15 @@ def measure_view(ctx, scene, view: str, rays, size, frames: int, log=print) -> d
         out = {"off_ms": statistics.median(off_ms), "candidates": {}}
         for k, ssr, _ in pairs:
             codes = ssr.classes.read()
-            share = float(np.isclose(codes, C.MULTI, atol=1e-3).sum() / max(np.count_nonzero(
-                ~np.isclose(codes, C.NONE, atol=1e-3)), 1))
+            served = max(np.count_nonzero(~np.isclose(codes, C.NONE, atol=1e-3)), 1)
+            share = tuple(float(np.isclose(codes, c, atol=1e-3).sum() / served) for c in (C.MULTI, C.MULTI_FAST))
             added = statistics.median(a - b for a, b in zip(times[k], times[rays[0]]))
             out["candidates"][k] = {"ms": statistics.median(times[k]), "added_ms": added, "multi_share": share,
                                     "steps_ms": {name: statistics.median(v) for name, v in steps[k].items()}}
             c = out["candidates"][k]
-            log(f"{view}: multi_rays {k}: SSR + composite {c['ms']:.1f} ms, adds {added:+.1f} ms = "
-                f"{added / out['off_ms']:+.3f}× the SSR-off frame ({out['off_ms']:.0f} ms); MULTI "
-                f"{100 * share:.1f} % of the pixels that SSR serves; "
+            log(f"{view}: multi_rays {k[0]},{k[1]}: SSR + composite {c['ms']:.1f} ms, adds {added:+.1f} ms = "
+                f"{added / out['off_ms']:+.3f}× the SSR-off frame ({out['off_ms']:.0f} ms); MULTI / MULTI_FAST "
+                f"{100 * share[0]:.1f} / {100 * share[1]:.1f} % of the pixels SSR serves; "
                 + ", ".join(f"{name} {ms:.1f}" for name, ms in c["steps_ms"].items()))
         return out
     finally:
@@ -97,13 +98,22 @@ def measure_view(ctx, scene, view: str, rays, size, frames: int, log=print) -> d
         off.release()
 
 
+def _rays(text: str) -> tuple[int, int]:
+    try:
+        k1, k2 = (int(k) for k in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--rays {text!r}: expected two counts K1,K2") from None
+    return k1, k2
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument("--pack", help="a baked pack (its views)")
     source.add_argument("--scene", choices=sorted(S.SSR_SCENES), help="a scene of tests/support/ssr_scenes.py")
     parser.add_argument("--views", nargs="+", help="views to time (default: all)")
-    parser.add_argument("--rays", nargs="+", type=int, default=[0, 4], help="multi_rays candidates (first: the base)")
+    parser.add_argument("--rays", nargs="+", type=_rays, default=[(0, 0), (4, 16)],
+                        help="multi_rays candidates K1,K2 (MULTI, MULTI_FAST; first: the base)")
     parser.add_argument("--size", type=parse_size, default=(640, 360))
     parser.add_argument("--frames", type=int, default=5)
     args = parser.parse_args(argv)

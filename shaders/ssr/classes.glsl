@@ -12,7 +12,9 @@
 //                 from up to 4 px away: their lobes must be nearly the pixel's own);
 //   CLASS_MULTI:  several lobe rays traced at full resolution (runtime/passes/ssr/multi.py), resolved
 //                 mostly from its own: a glossy pixel whose surface turns by more than multi_turn * alpha
-//                 radians per pixel (the 4 x 4 block's rays then sample other lobes than its own).
+//                 radians per pixel against its quad neighbours that show the same surface (the 4 x 4
+//                 block's rays then sample other lobes than its own);
+//   CLASS_MULTI_FAST: more of them, where it turns by more than fast_turn * alpha.
 // Codes are dyadic so that the window depth of a triangle at the code and the code written by
 // gl_FragDepth reach the buffer's 24 bits the same way (depth test EQUAL). Read back (is_class) they
 // are within 1e-7 of the code.
@@ -21,15 +23,17 @@ const float CLASS_MIRROR = 0.125;
 const float CLASS_GLOSSY = 0.25;
 const float CLASS_HALF = 0.375;
 const float CLASS_MULTI = 0.4375;
+const float CLASS_MULTI_FAST = 0.46875;
 
 bool is_class(float depth, float code)
 {
     return abs(depth - code) < 1e-3;
 }
 
-// turn: how far the surface's normal turns per pixel (radians; NaN or large across a silhouette).
+// turn: how far the surface's normal turns per pixel (radians; NaN or large across a silhouette); same_turn:
+// the same against the neighbours that show the same surface only (0 where none does).
 float pixel_class(bool covered, float roughness, float turn, float cutoff, float lobe_roughness,
-                  float half_roughness, float half_turn, float multi_turn)
+                  float half_roughness, float half_turn, float same_turn, float multi_turn, float fast_turn)
 {
     if (!covered || roughness >= cutoff)
         return CLASS_NONE;
@@ -38,5 +42,7 @@ float pixel_class(bool covered, float roughness, float turn, float cutoff, float
     bool half_res = roughness >= half_roughness && turn <= half_turn * roughness * roughness;
     if (half_res)
         return CLASS_HALF;
-    return turn > multi_turn * roughness * roughness ? CLASS_MULTI : CLASS_GLOSSY;
+    float alpha = roughness * roughness;
+    return same_turn > fast_turn * alpha ? CLASS_MULTI_FAST : same_turn > multi_turn * alpha ? CLASS_MULTI
+                                                                                         : CLASS_GLOSSY;
 }

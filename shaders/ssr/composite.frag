@@ -65,8 +65,8 @@ uniform sampler2D u_half_ray;     // RGBA32F as u_sample_ray, the texel's ray
 uniform sampler2D u_half_value;   // RGBA32F as u_sample_value
 uniform sampler2D u_half_hits;    // R16F 1 where the texel's ray hit, mips 0-2 (box-averaged): > 0 where any did
 #if PIXEL_CLASS == 5
-uniform sampler2D u_multi_ray;    // RGBA32F (W, K H): a MULTI pixel's ray k at (x, y + k H), as u_sample_ray
-uniform sampler2D u_multi_value;  // as u_sample_value
+uniform sampler2D u_multi_sum;    // RGBA32F per pixel of the multi classes: sum over its rays of w (A (lit - env), A)
+uniform sampler2D u_multi_weight; // R32F ... and of w
 uniform float u_multi_neighbour_weight;  // the block's rays' weight against the pixel's own
 #endif
 #endif
@@ -93,18 +93,6 @@ layout(location = 1) out vec4 out_reflection;
 bool same_surface(vec3 p, vec3 n, float footprint, vec3 p_q, vec3 n_q)
 {
     return dot(n_q, n) >= u_same_normal_cos && abs(dot(p_q - p, n)) <= 2.0 * footprint;
-}
-
-// A ray (hit point, density) or (direction, -density) reused at a pixel (unit normal n, lobe axis r,
-// alpha), the direction of a hit taken from `from` (the pixel's own point, or the ray's origin): its
-// weight, 0 under the pixel's horizon (the cube's share), and whether it hit.
-float tap_weight(vec3 from, vec3 n, vec3 r, float alpha, vec4 ray, out bool hit)
-{
-    hit = ray.w > 0.0;
-    vec3 l = hit ? normalize(ray.xyz - from) : ray.xyz;
-    if (dot(l, n) <= 0.0)
-        return 0.0;
-    return reuse_weight(r, alpha, l, abs(ray.w));
 }
 
 // (1 - the lobe's share under the horizon) (sum w A (lit - env), sum w A) / sum w: what the resolves return.
@@ -149,26 +137,13 @@ vec4 resolve_glossy(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
 }
 
 #if PIXEL_CLASS == 5
-// A MULTI pixel (its surface turns fast: the block's rays sample lobes turned away from its own): its own
-// K rays (u_multi_ray, the first of them the one the block's pixels reuse) at full weight, the block's
-// other rays at u_multi_neighbour_weight.
+// A pixel of the multi classes (its surface turns fast: the block's rays sample lobes turned away from its
+// own): the sums over its own rays (u_multi_sum, u_multi_weight: the multi pass's, the first of those rays
+// the one the block's pixels reuse) at full weight, the block's other rays at u_multi_neighbour_weight.
 vec4 resolve_multi(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
 {
-    vec4 sum = vec4(0.0);
-    float weight = 0.0;
-    int height = int(u_size.y);
-    int rays = textureSize(u_multi_ray, 0).y / height;
-    for (int k = 0; k < rays; ++k) {
-        ivec2 slot = ivec2(pixel.x, pixel.y + k * height);
-        vec4 ray = texelFetch(u_multi_ray, slot, 0);
-        if (ray.w == 0.0)
-            continue;
-        bool hit;
-        float w = tap_weight(p, n, r, alpha, ray, hit);
-        weight += w;
-        if (hit)
-            sum += w * texelFetch(u_multi_value, slot, 0);
-    }
+    vec4 sum = texelFetch(u_multi_sum, pixel, 0);
+    float weight = texelFetch(u_multi_weight, pixel, 0).r;
     if (u_multi_neighbour_weight > 0.0)
         add_block_rays(pixel, p, n, r, alpha, false, u_multi_neighbour_weight, sum, weight);
     return resolve_sums(sum, weight, n, r, alpha);

@@ -41,7 +41,34 @@ uniform float u_cutoff;         // the classes' thresholds (ssr/classes.glsl)
 uniform float u_lobe_roughness;
 uniform float u_half_roughness;
 uniform float u_half_turn;
-uniform float u_multi_turn;     // glossy pixels turning faster (x alpha, radians per pixel) are CLASS_MULTI
+uniform float u_multi_turn;     // glossy pixels turning faster (x alpha, radians per pixel) are CLASS_MULTI,
+uniform float u_fast_turn;      // ... or faster than this CLASS_MULTI_FAST
+uniform float u_footprint;      // one pixel's footprint at unit depth (metres): the same-surface test
+uniform float u_same_normal_cos;  // ... normals within acos(this) (runtime/passes/ssr/hiz.SAME_NORMAL_COS)
+
+// How far the normal n of the surface at pixel p (world point x) turns toward a neighbour along the screen
+// axis e that shows the same surface (within two footprints of the tangent plane, normals within
+// acos(u_same_normal_cos)), 0 where none does: the quad's partner along e (dx, dn: the fine derivatives of the
+// position and the normal along e; partner_background: it is background), or where that shows another
+// surface the pixel on the other side (a flat surface's silhouette keeps its block's rays on its own side,
+// which have its own lobe; a curved one's turns against its inner side).
+float same_surface_turn(ivec2 p, ivec2 e, vec3 x, vec3 n, vec3 dx, vec3 dn, bool partner_background, float footprint)
+{
+    // the pair's difference is the same on both of its pixels: toward the partner, + on the even pixel
+    float toward = (dot(vec2(p & e), vec2(1.0)) == 0.0) ? 1.0 : -1.0;
+    vec3 n_e = n + toward * dn;
+    if (!partner_background && abs(dot(toward * dx, n)) <= 2.0 * footprint
+            && dot(n_e, n) >= u_same_normal_cos * length(n_e))
+        return length(n_e - n);
+    ivec2 q = p - int(toward) * e;
+    if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, textureSize(u_position, 0))))
+        return 0.0;
+    vec4 position_q = texelFetch(u_position, q, 0);
+    n_e = normalize(texelFetch(u_normal, q, 0).xyz);
+    bool same = position_q.a > 0.5 && abs(dot(position_q.xyz - x, n)) <= 2.0 * footprint
+                && dot(n_e, n) >= u_same_normal_cos;
+    return same ? length(n_e - n) : 0.0;
+}
 
 void main()
 {
@@ -56,6 +83,14 @@ void main()
     // silhouettes 0.1-0.3 points worse, docs/ssr.md)
     bvec2 background = notEqual(vec2(dFdxFine(position.a), dFdyFine(position.a)), vec2(0.0));
     float turn = max(background.x ? 0.0 : length(dFdxFine(n)), background.y ? 0.0 : length(dFdyFine(n)));
+    // the multi classes' turn: against the neighbours that show the same surface (same_surface_turn)
+    float footprint = u_footprint * -(u_view * vec4(position.xyz, 1.0)).z;
+    float same_turn = position.a > 0.5
+        ? max(same_surface_turn(p, ivec2(1, 0), position.xyz, n, dFdxFine(position.xyz), dFdxFine(n), background.x,
+                                footprint),
+              same_surface_turn(p, ivec2(0, 1), position.xyz, n, dFdyFine(position.xyz), dFdyFine(n), background.y,
+                                footprint))
+        : 0.0;
     if (position.a > 0.5) {
         vec3 pv = (u_view * vec4(position.xyz, 1.0)).xyz;
         vec3 nv = mat3(u_view) * n;
@@ -73,7 +108,7 @@ void main()
     float code = CLASS_NONE;
     if (u_classify != 0) {
         code = pixel_class(position.a > 0.5, texelFetch(u_material, p, 0).g, turn, u_cutoff, u_lobe_roughness,
-                           u_half_roughness, u_half_turn, u_multi_turn);
+                           u_half_roughness, u_half_turn, same_turn, u_multi_turn, u_fast_turn);
         if (code == CLASS_MIRROR)
             u_mirror_flag = 1u;     // the same value from every writer: no atomics needed
     }

@@ -65,6 +65,18 @@ float reuse_weight(vec3 r, float alpha, vec3 l, float density)
     return d * l_dot_r / (0.5 * (density + d * (1.0 + alpha * alpha)));
 }
 
+// A ray (hit point, density) or (direction, -density) reused at a pixel (the resolves, composite.frag; the multi pass's own rays, trace.frag) (unit normal n, lobe axis r,
+// alpha), the direction of a hit taken from `from` (the pixel's own point, or the ray's origin): its
+// weight, 0 under the pixel's horizon (the cube's share), and whether it hit.
+float tap_weight(vec3 from, vec3 n, vec3 r, float alpha, vec4 ray, out bool hit)
+{
+    hit = ray.w > 0.0;
+    vec3 l = hit ? normalize(ray.xyz - from) : ray.xyz;
+    if (dot(l, n) <= 0.0)
+        return 0.0;
+    return reuse_weight(r, alpha, l, abs(ray.w));
+}
+
 // The share of the lobe (unit axis r, alpha; weighted by L.r as the prefilter, restricted to L.r > 0)
 // under the plane of unit normal n (L.n <= 0): the midpoint rule over HORIZON_STRATA strata of the
 // sampling's first coordinate u (pixel_sample's x). The directions of one u lie on a cone of half-angle

@@ -4,10 +4,11 @@
 // or where roughness >= u_lobe_roughness (LOBE 1) one GGX lobe ray (outputs 0-2 describe it;
 // outputs 3-4 keep it for the composite's resolve). With HALF 1, the half-resolution pass: per texel
 // whose 2 x 2 block holds a CLASS_HALF pixel, the lobe ray of one of them (half_pixel()), for the
-// composite's resolve (outputs 0-3). With MULTI 1, the multi pass (class CLASS_MULTI: glossy pixels whose
-// surface turns fast, runtime/passes/ssr/multi.py): MULTI_RAYS lobe rays a pixel (pixel_sample_k), the
-// first written as a glossy pixel's one (outputs 0-4, which the neighbours' resolve reuses), every one into
-// u_multi_ray / u_multi_value (row y + k H), which the pixel's own resolve reads.
+// composite's resolve (outputs 0-3). With MULTI 1, the multi pass (classes CLASS_MULTI and
+// CLASS_MULTI_FAST: glossy pixels whose surface turns fast, runtime/passes/ssr/multi.py): u_pixel_rays lobe
+// rays a pixel (pixel_sample_k), the first written as a glossy pixel's one (outputs 0-4, which the
+// neighbours' resolve reuses), and the sums of the resolve over all of them (outputs 5-6: the pixel's own
+// rays, which only its own resolve reads).
 //
 // Ray: from the G-buffer position p along a direction (the mirror ray: R = reflect(-V, N), V toward
 // the eye, N the G-buffer normal), u_max_distance metres long, clipped at the near plane. It is
@@ -112,14 +113,7 @@ uniform int u_dominant_direction;  // 1: the lobe is about the specular dominant
 #define MULTI 0
 #endif
 #if MULTI
-#define PIXEL_RAYS MULTI_RAYS
-// the class buffer's depth test before shading: a shader that stores to images is otherwise depth-tested
-// after it runs (every pixel of the frame would run the multi pass)
-layout(early_fragment_tests) in;
-layout(rgba32f, binding = 0) uniform writeonly image2D u_multi_ray;    // (W, MULTI_RAYS H): as out_sample_ray
-layout(rgba32f, binding = 1) uniform writeonly image2D u_multi_value;  // as out_sample_value
-#else
-#define PIXEL_RAYS 1
+uniform int u_pixel_rays;       // lobe rays a pixel of the class drawn (1-16: pixel_sample_k)
 #endif
 #if HALF
 uniform sampler2D u_classes;    // the frame's class buffer (depth, read without comparison: ssr/classes.glsl)
@@ -138,6 +132,10 @@ layout(location = 2) out float out_ray;
 #if LOBE
 layout(location = 3) out vec4 out_sample_ray;    // hit: (world hit point, density); miss: (direction, -density)
 layout(location = 4) out vec4 out_sample_value;  // (A (lit at the hit - environment along the ray), A)
+#endif
+#if MULTI
+layout(location = 5) out vec4 out_multi_sum;     // sum over the pixel's rays of w (A (lit - env), A) ...
+layout(location = 6) out float out_multi_weight; // ... and of w (lobe.glsl: tap_weight from the pixel)
 #endif
 #endif
 
@@ -581,9 +579,16 @@ void main()
 #if HALF
     out_key = uvec4(floatBitsToUint(position.xyz), packSnorm2x16(oct_encode(n)));
 #endif
-    // The mirror ray, or on a glossy pixel its lobe rays: one (MULTI_RAYS in the multi pass, whose first is
-    // the one a glossy pixel sends; the others only its own resolve reads).
-    for (int k = 0; k < PIXEL_RAYS; ++k) {
+    // The mirror ray, or on a glossy pixel its lobe rays: one (u_pixel_rays in the multi pass, whose first
+    // is the one a glossy pixel sends; the others only its own resolve counts).
+#if MULTI
+    int pixel_rays = u_pixel_rays;
+    out_multi_sum = vec4(0.0);
+    out_multi_weight = 0.0;
+#else
+    const int pixel_rays = 1;
+#endif
+    for (int k = 0; k < pixel_rays; ++k) {
         vec3 dir = r;
         float edge_fade = u_edge_fade;
         bool traced = true;
@@ -659,9 +664,14 @@ void main()
         }
 #endif
 #if MULTI
-        ivec2 slot = ivec2(pixel.x, pixel.y + k * int(u_size.y));  // ray k of the pixel: rows k H ... (k + 1) H - 1
-        imageStore(u_multi_ray, slot, sample_ray);
-        imageStore(u_multi_value, slot, sample_value);
+        {   // the resolve's sums over the pixel's own rays (composite.frag's resolve_multi adds the block's)
+            vec3 axis = u_dominant_direction != 0 ? specular_dominant_direction(n, r, roughness) : r;
+            bool hit;
+            float w = tap_weight(position.xyz, n, axis, roughness * roughness, sample_ray, hit);
+            out_multi_weight += w;
+            if (hit)
+                out_multi_sum += w * sample_value;
+        }
 #endif
     }
 #if defined(DEBUG) && !HALF

@@ -11,8 +11,8 @@ shading (the way a GPU renderer masks a full-screen pass with stencil).
 Codes (window depth, dyadic so that a triangle at the code and ``gl_FragDepth = code`` agree exactly;
 ``shaders/ssr/classes.glsl``): :data:`NONE` (no ray: background, roughness ≥ cutoff), :data:`MIRROR`
 (the mirror ray), :data:`GLOSSY` (a lobe ray at full resolution), :data:`HALF` (a lobe ray at half
-resolution), :data:`MULTI` (several lobe rays at full resolution: a glossy pixel whose surface turns fast,
-:mod:`runtime.passes.ssr.multi`). ``depth`` (frame size) is written by the Hi-Z level-0 pass
+resolution), :data:`MULTI` and :data:`MULTI_FAST` (several lobe rays at full resolution, more on the second:
+a glossy pixel whose surface turns fast, :mod:`runtime.passes.ssr.multi`). ``depth`` (frame size) is written by the Hi-Z level-0 pass
 (:class:`~runtime.passes.ssr.hiz.HiZPyramid`), which also sets the mirror flag (``flags``, one uint:
 1 when any pixel is :data:`MIRROR`) that the mip chain's indirect dispatch reads; ``half_depth``
 (:func:`~runtime.passes.ssr.trace.half_size`) by :meth:`PixelClasses.build_half`: :data:`HALF` where
@@ -28,10 +28,10 @@ from runtime.gl import stencil
 from runtime.gl.uniforms import set_uniforms
 from runtime.shaderlib import load_program
 
-NONE, MIRROR, GLOSSY, HALF, MULTI = 0.5, 0.125, 0.25, 0.375, 0.4375  # shaders/ssr/classes.glsl
+NONE, MIRROR, GLOSSY, HALF, MULTI, MULTI_FAST = 0.5, 0.125, 0.25, 0.375, 0.4375, 0.46875  # shaders/ssr/classes.glsl
 #: a triangle at this depth passes ``>`` exactly where the class is MIRROR or GLOSSY (the full-resolution rays)
 FULL_RAYS = 0.3125
-NAMES = {NONE: "none", MIRROR: "mirror", GLOSSY: "glossy", HALF: "half", MULTI: "multi"}
+NAMES = {NONE: "none", MIRROR: "mirror", GLOSSY: "glossy", HALF: "half", MULTI: "multi", MULTI_FAST: "multi_fast"}
 
 
 def depth_texture(ctx: moderngl.Context, size: tuple[int, int]) -> moderngl.Texture:

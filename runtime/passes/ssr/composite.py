@@ -58,7 +58,8 @@ from runtime.shaderlib import load_program
 DEFAULT_LOD_SCALE = 2.0  # calibrated against the glossy reference (docs/ssr.md)
 CUTOFF_FADE = 0.1  # SSR fades out over the last 10 % of the roughness range below the cutoff
 #: with SSR, the program of each pixel class (shaders/ssr/composite.frag's PIXEL_CLASS)
-CLASS_PROGRAMS = {classes.NONE: 1, classes.MIRROR: 2, classes.GLOSSY: 3, classes.HALF: 4, classes.MULTI: 5}
+CLASS_PROGRAMS = {classes.NONE: 1, classes.MIRROR: 2, classes.GLOSSY: 3, classes.HALF: 4, classes.MULTI: 5,
+                  classes.MULTI_FAST: 5}
 
 OUTPUTS = (
     Output("beauty", 4, "f4", "linear HDR radiance after the reflection composite (before particles, bloom)"),
@@ -102,9 +103,12 @@ class ReflectionCompositePass(RenderPass):
                 self._vao = ctx.vertex_array(self.program, [])
                 self.fbo = ctx.framebuffer(color_attachments=colours)
             else:  # one program per pixel class, each drawn over its class's pixels
+                built = {}  # PIXEL_CLASS -> (program, vao): classes that share a program draw it each
                 for code, index in CLASS_PROGRAMS.items():
-                    program = classes.fullscreen_at(ctx, "ssr/composite.frag", {**defines, "PIXEL_CLASS": index})
-                    self._class_programs[code] = (program, ctx.vertex_array(program, []))
+                    if index not in built:
+                        program = classes.fullscreen_at(ctx, "ssr/composite.frag", {**defines, "PIXEL_CLASS": index})
+                        built[index] = (program, ctx.vertex_array(program, []))
+                    self._class_programs[code] = built[index]
                 self.fbo = ctx.framebuffer(color_attachments=colours, depth_attachment=ssr.classes.depth)
         except BaseException:
             self.release()
@@ -148,7 +152,7 @@ class ReflectionCompositePass(RenderPass):
                 textures += [("u_half_key", ssr.half.key), ("u_half_ray", ssr.half.ray),
                              ("u_half_value", ssr.half.value), ("u_half_hits", ssr.half.hits)]
             if ssr.multi is not None:
-                textures += [("u_multi_ray", ssr.multi.ray), ("u_multi_value", ssr.multi.value)]
+                textures += [("u_multi_sum", ssr.multi.sum), ("u_multi_weight", ssr.multi.weight)]
                 values["u_multi_neighbour_weight"] = ssr.multi_neighbour_weight
             for name, tex in textures:
                 tex.use(unit)
@@ -180,7 +184,7 @@ class ReflectionCompositePass(RenderPass):
     def release(self) -> None:
         if self._vao is not None:
             self._vao.release()
-        for program, vao in self._class_programs.values():
+        for program, vao in {id(pair[0]): pair for pair in self._class_programs.values()}.values():
             vao.release()
             program.release()
         self._class_programs = {}

@@ -89,7 +89,7 @@ class HiZPyramid:
         second depth layer, :class:`~runtime.passes.ssr.back_depth.BackDepthLayer`) where that has a
         surface behind, else ``thickness`` metres behind the plane; then the levels above. With the
         pixel classes: ``material`` and ``class_values`` (``u_cutoff``, ``u_lobe_roughness``,
-        ``u_half_roughness``, ``u_half_turn``, ``u_multi_turn``: shaders/ssr/classes.glsl) decide each pixel's class."""
+        ``u_half_roughness``, ``u_half_turn``, ``u_multi_turn``, ``u_fast_turn``: shaders/ssr/classes.glsl) decide each pixel's class."""
         ctx = self.ctx
         position.use(0)
         normal.use(1)
@@ -107,9 +107,12 @@ class HiZPyramid:
                   "u_ray_step": (2.0 / (self.size[0] * proj[0, 0]), 2.0 / (self.size[1] * proj[1, 1])),
                   "u_min_fraction": MIN_DEPTH_FRACTION, "u_back": 2,
                   "u_has_back": int(back is not None), "u_thickness": float(thickness),
-                  "u_classify": int(classify), "u_material": 3, **(class_values or {})}
+                  "u_classify": int(classify), "u_material": 3,
+                  "u_footprint": 2.0 / (self.size[1] * proj[1, 1]), "u_same_normal_cos": SAME_NORMAL_COS,
+                  **(class_values or {})}
         set_uniforms(self.level0, values, optional=("u_back", "u_material", "u_cutoff", "u_lobe_roughness",
-                                                    "u_half_roughness", "u_half_turn", "u_multi_turn"))
+                                                    "u_half_roughness", "u_half_turn", "u_multi_turn",
+                                                    "u_fast_turn", "u_footprint", "u_same_normal_cos"))
         ctx.enable_only(moderngl.DEPTH_TEST if classify else moderngl.NOTHING)
         ctx.depth_func = "1"
         self.fbo.depth_mask = classify

@@ -92,7 +92,7 @@ class SSRPass(RenderPass):
                  lobe_rays: int = LOBE_RAYS, lobe_roughness: float = LOBE_ROUGHNESS,
                  hiz_stride_per_roughness: float = HIZ_STRIDE_PER_ROUGHNESS, dominant_direction: bool | None = None,
                  half_roughness: float = HALF_ROUGHNESS, half_turn: float = HALF_TURN, half_steps: int = HALF_STEPS, gpu_scene: GpuScene | None = None,
-                 multi_rays: int = multi.RAYS, multi_turn: float = multi.TURN,
+                 multi_rays: tuple[int, int] = multi.RAYS, multi_turn: tuple[float, float] = multi.TURN,
                  multi_neighbour_weight: float = multi.NEIGHBOUR_WEIGHT):
         if settings.trace not in SSR_TRACES:
             raise ValueError(f"ssr trace {settings.trace!r}: expected one of {', '.join(SSR_TRACES)}")
@@ -111,9 +111,10 @@ class SSRPass(RenderPass):
         self.half_steps = int(half_steps)
         self.half_roughness = float(half_roughness) if self.lobe_rays and half_roughness < settings.roughness_cutoff \
             else 2.0
-        # glossy pixels turning by more than multi_turn x alpha per pixel send multi_rays lobe rays (none
-        # without lobe rays, or with multi_rays 0)
-        self.multi_turn = float(multi_turn) if self.lobe_rays and multi_rays > 0 else 1e30
+        # glossy pixels whose surface turns by more than multi_turn[i] x alpha per pixel send multi_rays[i] lobe
+        # rays (classes MULTI, MULTI_FAST; none without lobe rays, or for a count of 0)
+        self.multi_rays = tuple(int(k) for k in multi_rays) if self.lobe_rays else (0, 0)
+        self.multi_turn = tuple(float(t) if k > 0 else 1e30 for t, k in zip(multi_turn, self.multi_rays))
         self.multi_neighbour_weight = float(multi_neighbour_weight)
         # the lobe rays' axis follows the cube lookup the composite corrects (the lighting's choice)
         self.dominant_direction = bool(DOMINANT_DIRECTION if dominant_direction is None else dominant_direction)
@@ -148,8 +149,8 @@ class SSRPass(RenderPass):
             self.mips = ReflectionMips(ctx, self.size, settings.mip_filter, settings.roughness_cutoff)
             if self.half_roughness <= 1.0:
                 self.half = HalfTrace(ctx, self.size, {**defines, "HALF": 1}, self.classes.half_depth)
-            if self.multi_turn < 1e30:
-                self.multi = multi.MultiTrace(ctx, self.size, defines, int(multi_rays))
+            if any(self.multi_rays):
+                self.multi = multi.MultiTrace(ctx, self.size, defines, attachments, self.classes.depth, self.multi_rays)
         except BaseException:
             self.release()
             raise
@@ -199,14 +200,14 @@ class SSRPass(RenderPass):
         return {"u_cutoff": float(self.settings.roughness_cutoff),
                 "u_lobe_roughness": self.lobe_roughness if self.lobe_rays else 2.0,
                 "u_half_roughness": self.half_roughness, "u_half_turn": self.half_turn,
-                "u_multi_turn": self.multi_turn}
+                "u_multi_turn": self.multi_turn[0], "u_fast_turn": self.multi_turn[1]}
 
     def run_trace(self, camera: Camera, half: bool = False, several: bool = False) -> None:
         """The full-resolution rays (the pixels of class MIRROR and GLOSSY), or with ``half`` the
-        half-resolution pass's lobe rays (class HALF), or with ``several`` the multi pass (class MULTI,
-        after the full-resolution rays, into their targets: :mod:`runtime.passes.ssr.multi`). Each draws
-        only its classes' pixels (the class buffer of ``run_hiz``) into targets cleared first (the multi
-        pass: by the full-resolution trace)."""
+        half-resolution pass's lobe rays (class HALF), or with ``several`` the multi pass (classes MULTI and
+        MULTI_FAST, after the full-resolution rays, into their targets: :mod:`runtime.passes.ssr.multi`).
+        Each draws only its classes' pixels (the class buffer of ``run_hiz``) into targets cleared first (by
+        the full-resolution trace for the multi pass's; its own sums are written on every pixel it draws)."""
         self._state()
         program = self.half.program if half else self.multi.program if several else self.program
         s = self.settings
@@ -247,9 +248,9 @@ class SSRPass(RenderPass):
         set_uniforms(program, values, optional=("u_back", "u_hiz_levels", "u_hiz_stride_per_roughness", "u_specular",
                                                 "u_has_environment", "u_lobe_edge_fade", "u_lobe_roughness",
                                                 "u_specular_levels", "u_environment_intensity", "u_ambient",
-                                                "u_edge_fade", "u_classes", "u_cutoff"))
+                                                "u_edge_fade", "u_classes", "u_cutoff", "u_pixel_rays"))
         if several:
-            self.multi.draw(self.fbo)
+            self.multi.draw()
         elif half:
             self.half.clear_fbo.clear()
             classes.draw_class(self.ctx, self.half.fbo, self.half.vao, classes.HALF, "==")
