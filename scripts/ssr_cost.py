@@ -8,7 +8,7 @@ grid on a grey dielectric floor of roughness 0.5 under the SSR tests' sky, one p
 shadows: everything on screen sends a glossy ray, and little of it shows. Each scene renders with SSR
 off and on (defaults), their frames interleaved (the shared host's load moves both alike); the medians
 over ``--frames`` frames (after one warm-up frame each) of the whole frame and of the SSR steps
-(``ssr:back``, ``ssr:hiz``, ``ssr:trace``, ``ssr:trace (half)``, ``ssr:mips``, and what the composite
+(``ssr:back``, ``ssr:hiz``, ``ssr:trace``, ``ssr:trace (multi)``, ``ssr:trace (half)``, ``ssr:mips``, and what the composite
 costs beyond its SSR-off self: :func:`runtime.bench.ssr_steps_ms`), in milliseconds, each bracketed by
 ``ctx.finish()`` (:class:`runtime.renderer.PassTimer`, wall clock: llvmpipe's timer queries do not
 measure rasterization). The ratio SSR / the SSR-off frame is the figure issue 18 sets a target for (≤ 0.5).
@@ -29,7 +29,7 @@ from runtime.renderer import Renderer, default_clock
 from runtime.scene import View
 from tests.support import ssr_scenes as S
 
-SSR_STEPS = ("ssr:back", "ssr:hiz", "ssr:trace", "ssr:trace (half)", "ssr:mips")
+SSR_STEPS = ("ssr:back", "ssr:hiz", "ssr:trace", "ssr:trace (multi)", "ssr:trace (half)", "ssr:mips")
 
 
 def matte_scene(count: int):

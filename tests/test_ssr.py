@@ -465,12 +465,49 @@ def test_back_layer_keeps_the_mirror_figures(frames):
 
 # ----------------------------------------------------------------------------- pixel classes (issue 18's cost)
 
+def _same_surface_turn(frame):
+    """(H, W) GL rows (bottom first): the multi classes' turn of the surface per pixel (shaders/ssr/hiz_level0.frag
+    ``same_surface_turn``), max over x and y of |n_e - n| for the quad partner e along the axis when it shows
+    the same surface (covered, within two pixel footprints of the pixel's tangent plane, normals within
+    acos(SAME_NORMAL_COS)), else for the pixel on the other side when that does; 0 where neither does."""
+    from runtime.passes.ssr import hiz
+
+    w, h = frame.camera.size
+    n = frame.aov["normal"][::-1, :, :3].astype(np.float64)
+    x = frame.aov["position"][::-1, :, :3].astype(np.float64)
+    covered = frame.covered[::-1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        n = n / np.linalg.norm(n, axis=-1, keepdims=True)
+    view = np.asarray(frame.camera.view, np.float64)
+    depth = -(x @ view[:3, :3].T + view[:3, 3])[..., 2]
+    footprint = depth * 2.0 / (h * float(frame.camera.proj[1, 1]))
+    turn = np.zeros((h, w))
+    ys, xs = np.mgrid[0:h, 0:w]
+    for axis in (0, 1):  # along x (columns), along y (rows)
+        coord, size = (xs, w) if axis == 0 else (ys, h)
+        best = np.zeros((h, w))
+        found = np.zeros((h, w), bool)
+        for side in (coord ^ 1, coord - np.where(coord % 2 == 0, 1, -1)):  # the partner, then the other side
+            inside = (side >= 0) & (side < size)
+            side = np.clip(side, 0, size - 1)
+            qy, qx = (ys, side) if axis == 0 else (side, xs)
+            n_q, x_q = n[qy, qx], x[qy, qx]
+            same = inside & covered[qy, qx] & (np.abs(np.einsum("hwc,hwc->hw", x_q - x, n)) <= 2.0 * footprint) \
+                & (np.einsum("hwc,hwc->hw", n_q, n) >= hiz.SAME_NORMAL_COS) & ~found
+            best = np.where(same, np.linalg.norm(n_q - n, axis=-1), best)
+            found |= same
+        turn = np.maximum(turn, np.where(covered, best, 0.0))
+    return turn
+
+
 def _expected_classes(frame, cutoff=CUTOFF):
     """The pixel classes of runtime/passes/ssr/classes.py from the G-buffer, in numpy: none (background,
     roughness >= cutoff), mirror (< lobe roughness), half (>= half roughness, the normal turning by at
     most HALF_TURN * alpha against its 2 x 2 quad's covered neighbours along x and y, in GL window
-    pixels), else glossy. Top row first."""
+    pixels), multi_fast / multi (the surface turning by more than multi.TURN[1] / [0] * alpha against the
+    neighbours that show it: :func:`_same_surface_turn`), else glossy. Top row first."""
     from runtime.passes.ssr import classes as C
+    from runtime.passes.ssr import multi as MT
     from runtime.passes.ssr import trace as T
 
     w, h = frame.camera.size
@@ -482,9 +519,13 @@ def _expected_classes(frame, cutoff=CUTOFF):
     turn_x = np.where(covered[:, x], np.linalg.norm(n - n[:, x], axis=-1), 0.0)  # a background neighbour: 0
     turn_y = np.where(covered[y], np.linalg.norm(n - n[y], axis=-1), 0.0)
     turn = np.maximum(turn_x, turn_y)[::-1]
+    same_turn = _same_surface_turn(frame)[::-1]
     r = frame.roughness
-    half = (r >= T.HALF_ROUGHNESS) & (turn <= T.HALF_TURN * r * r)
-    expected = np.where(half, C.HALF, C.GLOSSY)
+    alpha = r * r
+    half = (r >= T.HALF_ROUGHNESS) & (turn <= T.HALF_TURN * alpha)
+    expected = np.where(same_turn > MT.TURN[1] * alpha, C.MULTI_FAST,
+                        np.where(same_turn > MT.TURN[0] * alpha, C.MULTI, C.GLOSSY))
+    expected = np.where(half, C.HALF, expected)
     expected = np.where(r < T.LOBE_ROUGHNESS, C.MIRROR, expected)
     return np.where(frame.covered & (r < cutoff), expected, C.NONE).astype(np.float32)
 
@@ -529,6 +570,8 @@ def test_pixel_classes_follow_roughness_and_the_surface_turn(classified, scene_n
     print(f"\n{scene_name}/{view}: classes agree on {agree.mean():.5f}; shares {shares}")
     assert agree.mean() >= 0.999 and np.all(agree[~frame.covered])
     assert shares["half"] > 0.01 and shares["glossy"] > 0.01
+    if scene_name == "curved_receivers":
+        assert shares["multi"] > 0.01 and shares["multi_fast"] > 0.01
     assert flag == int(shares["mirror"] > 0)
     h, w = codes.shape
     gl = np.isclose(codes[::-1], C.HALF, atol=1e-3)  # GL rows: texel t holds pixels 2t + {0, 1}^2
@@ -575,6 +618,37 @@ def test_half_resolution_texels_trace_a_half_pixel_of_their_block(classified, sc
                 quads += 1
                 assert sorted(chosen[ty:ty + 2, tx:tx + 2].ravel()) == [0, 1, 2, 3]
     assert quads > 20 and full.any()
+
+
+def test_multi_pass_with_one_ray_is_the_one_ray_estimator(ctx, frames):
+    """The multi classes (runtime/passes/ssr/multi.py): their first ray is the one a glossy pixel sends (the
+    neighbours' resolve reads the same rays with and without the multi pass: sample_ray and sample_value
+    bit for bit, on every pixel), and with one ray a pixel (``multi_rays=(1, 1)``) the pass's own sums and
+    ``resolve_multi`` give the reflection of the single-ray resolve (``multi_rays=(0, 0)``: those pixels are
+    glossy), to float rounding on the multi pixels and exactly elsewhere."""
+    from runtime.passes.ssr import SSRPass
+    from runtime.passes.ssr import classes as C
+
+    frame = frames("curved_receivers", "above")
+    samples, codes = {}, None
+    for rays in ((0, 0), (4, 16)):
+        ssr = SSRPass(ctx, frame.resources, SSRSettings(), multi_rays=rays)
+        try:
+            ssr.run(frame.camera)
+            samples[rays] = ssr.read_samples()
+            if rays != (0, 0):
+                codes = ssr.classes.read()
+        finally:
+            ssr.release()
+    several = np.isclose(codes, C.MULTI, atol=1e-3) | np.isclose(codes, C.MULTI_FAST, atol=1e-3)
+    assert several.sum() > 1000
+    for one, many in zip(samples[(0, 0)], samples[(4, 16)]):
+        assert np.array_equal(one, many)
+    _, single = frame.composite(SSRSettings(), pass_options={"multi_rays": (0, 0)})
+    _, one_ray = frame.composite(SSRSettings(), pass_options={"multi_rays": (1, 1)})
+    assert np.array_equal(single[~several], one_ray[~several])
+    np.testing.assert_allclose(one_ray[several], single[several], rtol=1e-5, atol=1e-6)
+    assert single[several][:, 3].max() > 0.5  # the pixels' rays hit things
 
 
 def test_composite_of_pixels_without_rays_is_the_ssr_off_composite(frames):
