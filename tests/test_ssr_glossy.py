@@ -38,18 +38,13 @@ def _xfail(reason: str):
     return pytest.mark.xfail(strict=False, reason=f"SSR: {reason}")
 
 
-# (scene, view, bin) -> the error where it is above 5 % (one lobe ray a pixel, the 4 x 4 resolve; docs/ssr.md)
+# (scene, view, bin) -> the error where it is above 5 % (the 4 x 4 resolve; on the curved receivers the multi
+# classes' own rays bring every bin under 5 %: docs/ssr.md)
 GLOSSY_XFAIL = {
-    ("roughness_strips", "grazing", (0.1, 0.2)): "5.8 % (the 0.13 strip seen at grazing; 19.2 % before the "
-                                                 "stride and the horizon share)",
-    ("roughness_strips", "wall_base", (0.2, 0.35)): "5.3 % (rays passing under the 4 cm shelf are blocked by "
+    ("roughness_strips", "grazing", (0.1, 0.2)): "5.9 % (the 0.13 strip seen at grazing; 19.2 % before the "
+                                                 "stride and the horizon share; 16 exact rays a pixel: 5.0 %)",
+    ("roughness_strips", "wall_base", (0.2, 0.35)): "5.2 % (rays passing under the 4 cm shelf are blocked by "
                                                     "the thickness, those into its hidden underside pass it)",
-    ("curved_receivers", "main", (0.2, 0.35)): "6.1 % (cylinder 9.1 %, torus 12 %: one ray a pixel where the "
-                                               "normal turns more per pixel than the lobe is wide)",
-    ("curved_receivers", "main", (0.35, 0.5)): "5.1 % (cylinder 8.1 %)",
-    ("curved_receivers", "above", (0.1, 0.2)): "9.0 % (torus 18 %)",
-    ("curved_receivers", "above", (0.2, 0.35)): "8.1 % (cylinder 16.5 %, torus 14 %)",
-    ("curved_receivers", "above", (0.35, 0.5)): "5.7 % (cylinder 10 %)",
 }
 NOHIT_XFAIL: dict = {}
 MIRROR_XFAIL = {("mirror_floor", "high"): "P 0.972 / R 0.953 on the floor pixels (box silhouettes and faces seen "
