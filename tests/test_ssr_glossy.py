@@ -38,13 +38,12 @@ def _xfail(reason: str):
     return pytest.mark.xfail(strict=False, reason=f"SSR: {reason}")
 
 
-# (scene, view, bin) -> the error where it is above 5 % (the 4 x 4 resolve; on the curved receivers the multi
-# classes' own rays bring every bin under 5 %: docs/ssr.md)
+# (scene, view, bin) -> the error where it is above 5 % (docs/ssr.md; the curved receivers' bins pass since the
+# multi classes, strips/grazing 0.1-0.2 since the lobe rays' edge fade of 0.2 %)
 GLOSSY_XFAIL = {
-    ("roughness_strips", "grazing", (0.1, 0.2)): "5.9 % (the 0.13 strip seen at grazing; 19.2 % before the "
-                                                 "stride and the horizon share; 16 exact rays a pixel: 5.0 %)",
     ("roughness_strips", "wall_base", (0.2, 0.35)): "5.2 % (rays passing under the 4 cm shelf are blocked by "
-                                                    "the thickness, those into its hidden underside pass it)",
+                                                    "the thickness, those into its hidden underside pass it; "
+                                                    "16 rays a pixel: 4.5 %)",
 }
 NOHIT_XFAIL: dict = {}
 MIRROR_XFAIL = {("mirror_floor", "high"): "P 0.972 / R 0.953 on the floor pixels (box silhouettes and faces seen "
