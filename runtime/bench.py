@@ -22,7 +22,7 @@ its type (``sun=volume (directional)``, ...), beside the point light's configura
 Reflections: the shadow configurations run with SSR off; the scene's own
 methods run three times, SSR off and on with each trace (``hiz``,
 ``linear``), their frames interleaved (:func:`config_groups`), so the whole
-frame with and without SSR and the two traces sit side by side; SSR's steps (``ssr:hiz``, ``ssr:trace``, ``ssr:trace (half)``,
+frame with and without SSR and the two traces sit side by side; SSR's steps (``ssr:hiz``, ``ssr:trace``, ``ssr:trace (multi)``, ``ssr:trace (half)``,
 ``ssr:mips``, ``composite``) are timed apart. Each SSR-on entry also has
 ``ssr_cost``: what SSR adds (its steps and the composite's time beyond the
 SSR-off run's) against the rest of the frame (the SSR-off frame), and issue

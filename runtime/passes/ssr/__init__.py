@@ -2,7 +2,8 @@
 
 - :class:`SSRPass` (``"ssr"``): pixel classes and Hi-Z pyramid, trace (the
   mirror ray, or one GGX lobe ray on glossy pixels; on rough, nearly flat ones
-  one per 2 × 2 pixels at half resolution), reflection mip chain; writes ``ssr``
+  one per 2 × 2 pixels at half resolution; 4 or 16 on those whose surface turns fast,
+  :mod:`runtime.passes.ssr.multi`), reflection mip chain; writes ``ssr``
   and ``ssr_hit``;
 - :class:`ReflectionCompositePass` (``"composite"``, always in the frame):
   the prefiltered environment corrected by what the rays hit (mip-blended on

@@ -29,7 +29,9 @@ pass the environment (:meth:`SSRPass.use_environment`).
 
 Steps, timed apart: ``ssr:hiz`` (pyramid and pixel classes), ``ssr:trace`` (the
 full-resolution rays, ``shaders/ssr/trace.frag``; ``settings.trace`` = ``"hiz"`` or
-``"linear"``), ``ssr:trace (half)`` (the half-resolution rays; with lobe rays and
+``"linear"``), ``ssr:trace (multi)`` (the multi classes' several lobe rays a pixel,
+:mod:`runtime.passes.ssr.multi`; with lobe rays and ``multi_rays`` not (0, 0)),
+``ssr:trace (half)`` (the half-resolution rays; with lobe rays and
 ``half_roughness`` < cutoff), ``ssr:mips`` (the chains; no work without mirror-ray
 pixels). Each draws only its classes' pixels (depth test against the class buffer, no
 depth writes); GL state otherwise: no stencil, culling or blending. The constants
