@@ -43,7 +43,7 @@ def _xfail(reason: str):
 GLOSSY_XFAIL = {
     ("roughness_strips", "wall_base", (0.2, 0.35)): "5.2 % (rays passing under the 4 cm shelf are blocked by "
                                                     "the thickness, those into its hidden underside pass it; "
-                                                    "16 rays a pixel: 4.5 %)",
+                                                    "16 rays a pixel: 4.4 %)",
 }
 NOHIT_XFAIL: dict = {}
 MIRROR_XFAIL = {("mirror_floor", "high"): "P 0.972 / R 0.953 on the floor pixels (box silhouettes and faces seen "
