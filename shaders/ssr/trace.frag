@@ -588,6 +588,10 @@ void main()
 #else
     const int pixel_rays = 1;
 #endif
+#if LOBE
+    // the lobe's axis: the one the composite's cube is looked up along
+    vec3 axis = u_dominant_direction != 0 ? specular_dominant_direction(n, r, roughness) : r;
+#endif
     for (int k = 0; k < pixel_rays; ++k) {
         vec3 dir = r;
         float edge_fade = u_edge_fade;
@@ -605,7 +609,6 @@ void main()
             // not traced.
             float alpha = max(roughness * roughness, 1e-4);
             float a2 = alpha * alpha;
-            vec3 axis = u_dominant_direction != 0 ? specular_dominant_direction(n, r, roughness) : r;
             vec3 up = abs(axis.z) < 0.999 ? vec3(0.0, 0.0, 1.0) : vec3(1.0, 0.0, 0.0);
             vec3 tx = normalize(cross(up, axis));
             vec3 ty = cross(axis, tx);
@@ -665,7 +668,6 @@ void main()
 #endif
 #if MULTI
         {   // the resolve's sums over the pixel's own rays (composite.frag's resolve_multi adds the block's)
-            vec3 axis = u_dominant_direction != 0 ? specular_dominant_direction(n, r, roughness) : r;
             bool hit;
             float w = tap_weight(position.xyz, n, axis, roughness * roughness, sample_ray, hit);
             out_multi_weight += w;
