@@ -154,7 +154,8 @@ def _skybox(r: "Renderer", resources) -> RenderPass:
 def _ssr(r: "Renderer", resources) -> RenderPass | None:
     if not r.ssr.enabled:
         return None
-    return SSRPass(r.ctx, resources, r.ssr, gpu_scene=r.gpu_scene if r.ssr.back_layer else None)
+    return SSRPass(r.ctx, resources, r.ssr, gpu_scene=r.gpu_scene if r.ssr.back_layer else None,
+                   instanced=r.instanced)
 
 
 def _composite(r: "Renderer", resources) -> RenderPass:

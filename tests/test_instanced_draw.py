@@ -158,7 +158,8 @@ def instanced_scene(method: str, kind: str = "point"):
     """A lamp over a ring of 8 torus-knot instances (closed), 2 open sheets, 2 alpha-tested quads (MASK,
     a checker with a hole: cut out by map, pcss and izb; opaque for the volume methods) and one box that is no
     instance; lit by a point light (``kind`` "point"; a sphere light of 0.25 m for the soft methods) or a
-    directional one ("directional"; a disc of 2 degrees for the soft methods)."""
+    directional one ("directional"; a disc of 2 degrees for the soft methods) or a spot at the lamp aiming down
+    ("spot"; of 0.25 m for the soft methods), its cone wider than the ground seen from it."""
     from runtime.scene import Light, Material, Scene
     from tests.support import sv_scenes as S
     from tests.test_alpha import checker, mask_material, quad_mesh
@@ -186,7 +187,10 @@ def instanced_scene(method: str, kind: str = "point"):
     for mesh, caster, matrices in shared:
         S.add_instances(scene, mesh, caster, matrices)
     area = method in AREA_METHODS
-    if kind == "directional":
+    if kind == "spot":  # the cone holds the whole ground (75 degrees from 4 m: 14.9 m; its farthest corner 11.3 m)
+        light = Light("key", type="spot", position=LAMP, direction=(0.0, -1.0, 0.0), inner_cone=60.0,
+                      outer_cone=75.0, radius=0.25 if area else 0.0, shadow=method)
+    elif kind == "directional":
         light = Light("key", type="directional", direction=SUN, angular_radius=2.0 if area else 0.0, shadow=method)
     elif area:
         light = Light("key", type="sphere", position=LAMP, radius=0.25, shadow=method)
@@ -196,11 +200,11 @@ def instanced_scene(method: str, kind: str = "point"):
     return scene
 
 
-def _shadow_frame(ctx, gpu, gbuffer, light, method: str, camera, instanced: bool) -> dict:
+def _shadow_frame(ctx, gpu, gbuffer, light, method: str, camera, instanced: bool, params: dict) -> dict:
     from runtime.gl.readback import read_texture
     from runtime.passes.shadows import SHADOW_PASSES
 
-    shadow = SHADOW_PASSES[method](ctx, gpu, gbuffer.resources, light, instanced=instanced)
+    shadow = SHADOW_PASSES[method](ctx, gpu, gbuffer.resources, light, instanced=instanced, **params)
     try:
         uploaded = [e.vbo is not None for g in gpu.mesh_instances + gpu.caster_instances for e in g.expanded]
         nbytes = gpu.buffer_bytes()
@@ -213,8 +217,8 @@ def _shadow_frame(ctx, gpu, gbuffer, light, method: str, camera, instanced: bool
         shadow.release()
 
 
-def render_pair(ctx, scene, method: str, view: str) -> dict:
-    """One G-buffer (instanced) and the shadow of ``method`` drawn from it twice: instanced (built first, so
+def render_pair(ctx, scene, method: str, view: str, params: dict | None = None) -> dict:
+    """One G-buffer (instanced) and the shadow of ``method`` (with ``params``) drawn from it twice: instanced (built first, so
     the expanded copies are not on the GPU yet) and expanded. Both read the same G-buffer, so whatever differs
     comes from the shadow pass's own placement of the casters."""
     from runtime.gpu_scene import GpuScene
@@ -229,7 +233,7 @@ def render_pair(ctx, scene, method: str, view: str) -> dict:
         out = {"position": gbuffer.read("position"), "gbuffer_culled": gbuffer.culled}
         for instanced in (True, False):
             out["instanced" if instanced else "expanded"] = _shadow_frame(ctx, gpu, gbuffer, scene.lights[0], method,
-                                                                          camera, instanced)
+                                                                          camera, instanced, params or {})
         return out
     finally:
         if gbuffer is not None:
@@ -285,15 +289,26 @@ def _references(scene, method: str, position: np.ndarray, eps: float) -> tuple[n
     return centre, classes
 
 
-@pytest.mark.parametrize("kind", ["point", "directional"])
+@pytest.mark.parametrize("kind", ["point", "directional", "spot"])
 @pytest.mark.parametrize("view", tuple(VIEWS))
 @pytest.mark.parametrize("method", ("volume", "soft", "wedge", "izb", "map", "pcss"))
 def test_every_method_draws_instances_as_the_expanded_copies(ctx, method, view, kind):
     """Instanced vs expanded shadow of each method from one G-buffer: the expanded copies never uploaded for the
     instanced pass, fewer draws, the same culled instances, visibility and mask equal (within TOLERANCE) except
     within 1 px of a boundary of the Embree reference; the hard methods against Embree directly."""
+    _check_instanced_method(ctx, method, view, kind)
+
+
+@pytest.mark.parametrize("kind", ["point", "directional", "spot"])
+@pytest.mark.parametrize("view", tuple(VIEWS))
+def test_izb_geometry_walk_draws_instances_as_the_expanded_copies(ctx, view, kind):
+    """izb with its list walk in the geometry shader (``walk="geometry"``), instanced vs expanded: as above."""
+    _check_instanced_method(ctx, "izb", view, kind, {"walk": "geometry"})
+
+
+def _check_instanced_method(ctx, method: str, view: str, kind: str, params: dict | None = None) -> None:
     scene = instanced_scene(method, kind)
-    out = render_pair(ctx, scene, method, view)
+    out = render_pair(ctx, scene, method, view, params)
     ours, theirs = out["instanced"], out["expanded"]
 
     # The instanced pass never made the expanded copies' buffers; the expanded one uploaded what it draws.
@@ -311,7 +326,7 @@ def test_every_method_draws_instances_as_the_expanded_copies(ctx, method, view, 
     tolerance = TOLERANCE[method]
     differ = np.abs(ours["visibility"] - theirs["visibility"]) > tolerance
     differ |= (np.abs(ours["mask"] - theirs["mask"]) > tolerance).any(-1)
-    print(f"\n[{method} {view} {kind}] draws {ours['draws']} vs {theirs['draws']}, culled {ours['culled']}; "
+    print(f"\n[{method} {view} {kind} {params or ''}] draws {ours['draws']} vs {theirs['draws']}, culled {ours['culled']}; "
           f"bytes {ours['bytes']} vs {theirs['bytes']}; differ > {tolerance}: {int((differ & covered).sum())} px "
           f"(far from a boundary {int((differ & covered & ~near).sum())}); max |dv| "
           f"{float(np.abs(ours['visibility'] - theirs['visibility']).max()):.3g}; "
@@ -363,3 +378,94 @@ def test_a_frame_of_instanced_passes_never_holds_the_expanded_copies(ctx):
             renderer.release()
     print(f"\nbuffer bytes: instanced {held[True]}, expanded {held[False]}")
     assert held[True] < held[False]
+
+
+# --- SSR's back layer, instanced vs expanded ------------------------------------------------------------------------
+
+def _back_layers(ctx, scene, camera, size) -> dict:
+    """SSR's second depth layer (runtime/passes/ssr/back_depth.py) of ``scene`` drawn instanced (built first, so
+    the expanded copies are not on the GPU yet) and expanded, both from one instanced G-buffer: per path the
+    (H, W) float32 depths, the draws and whether each instance's expanded copy was uploaded."""
+    from runtime.gl.readback import read_texture
+    from runtime.gpu_scene import GpuScene
+    from runtime.passes.ssr.back_depth import BackDepthLayer
+
+    gpu = GpuScene(ctx, scene)
+    gbuffer, layers, out = None, [], {}
+    try:
+        gbuffer = GBufferPass(ctx, gpu, size, instanced=True)
+        gbuffer.run(camera)
+        for instanced in (True, False):
+            layer = BackDepthLayer(ctx, gpu, size, instanced=instanced)
+            layers.append(layer)
+            uploaded = [e.vbo is not None for g in gpu.mesh_instances for e in g.expanded]
+            layer.run(gbuffer.resources["position"], camera)
+            out["instanced" if instanced else "expanded"] = {
+                "depth": read_texture(layer.texture)[..., 0].copy(), "draws": layer.draw_calls, "uploaded": uploaded}
+        return out
+    finally:
+        for layer in layers:
+            layer.release()
+        if gbuffer is not None:
+            gbuffer.release()
+        gpu.release()
+
+
+def _check_back_layers(scene, out: dict, label: str) -> tuple[np.ndarray, np.ndarray]:
+    ours, theirs = out["instanced"], out["expanded"]
+    a, b = ours["depth"], theirs["depth"]
+    print(f"\n[back layer {label}] draws {ours['draws']} vs {theirs['draws']}; {int((b > 0).sum())} px with a surface "
+          f"behind; differ {int((a != b).sum())} px, max |d| {float(np.abs(a - b).max()):.3g} m")
+    assert not any(ours["uploaded"]) and all(theirs["uploaded"])  # the instanced layer never made the copies
+    members = sum(len(g.members) for g in scene.mesh_instances)
+    assert ours["draws"] == len(scene.meshes) - members + len(scene.mesh_instances) < theirs["draws"] \
+        == len(scene.meshes)
+    return a, b
+
+
+@pytest.mark.parametrize("view", [None, ASIDE], ids=["scene-view", "aside"])
+def test_back_depth_layer_draws_instances_as_the_expanded_copies(ctx, packs, view):  # noqa: F811
+    """The instanced pack's back layer, instanced vs expanded: fewer draws, no expanded copy uploaded, and the same
+    depths up to float32 placement (the instanced vertex stage multiplies by the rotated instance matrix in float32,
+    the copies were placed in float64 and rounded once, as for the G-buffer above: bit-identical depths are not to
+    be had for rotated instances; the next test has them for matrices that float32 applies exactly)."""
+    shared, _ = packs
+    with open_pack(shared.pack) as pack:
+        scene = load_scene(pack)
+    a, b = _check_back_layers(scene, _back_layers(ctx, scene, Camera.from_view(view or scene.views[0], SIZE), SIZE),
+                              view.name if view else "scene")
+    both, either = (a > 0) & (b > 0), (a > 0) | (b > 0)
+    assert (b > 0).mean() > 0.02  # the balls and crates have backs in view (measured 3.6 % of the scene view)
+    assert (either & ~both).sum() <= 0.002 * either.sum()  # a back's coverage moved by float32 rounding
+    assert np.abs(a - b)[both].max() <= 1e-5 * max(float(b.max()), 1.0)
+
+
+def test_back_depth_layer_of_exactly_placed_instances_is_bit_for_bit(ctx):
+    """Instances whose matrices float32 applies exactly (quarter-turn rotations, scales 1 and 0.5, translations in
+    quarter metres: each world coordinate is one product by a power of two plus a translation, rounded once in
+    either path): the instanced back layer is bit for bit the expanded one."""
+    from runtime.scene import Light, Material, Scene
+    from tests.support import sv_scenes as S
+
+    knot = S.torus_knot(radius=0.45, tube=0.12, segments=60, sides=8, center=(0.0, 0.0, 0.0))
+    box = S.split_box((0.6, 0.6, 0.6), (0.0, 0.0, 0.0))
+    quarter = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])  # yaw 90 degrees, exact
+
+    def place(position, turns: int, scale: float) -> np.ndarray:
+        m = np.eye(4)
+        m[:3, :3] = scale * np.linalg.matrix_power(quarter, turns)
+        m[:3, 3] = position
+        return m
+
+    scene = Scene(name="exact", meshes=[S.render_mesh_from_trimesh(S.ground(12.0, 0.0, 4), "ground")],
+                  materials={"grey": Material("grey")}, textures={},
+                  views=[View("v", eye=(0.0, 4.5, 5.5), target=(0.0, 0.5, 0.0), fov=50.0)],
+                  lights=[Light("key", type="point", position=(0.0, 4.0, 0.0), shadow="none")])
+    for mesh, matrices in ((knot, [place((-1.5, 0.75, -0.5), 0, 1.0), place((1.25, 0.5, 0.25), 1, 0.5),
+                                   place((0.0, 0.75, -1.75), 3, 1.0)]),
+                           (box, [place((-0.5, 0.5, 1.25), 2, 1.0), place((1.75, 0.25, -1.5), 1, 0.5)])):
+        name = "knot" if mesh is knot else "box"
+        S.add_instances(scene, S.render_mesh_from_trimesh(mesh, name), S.caster_from_trimesh(mesh, name), matrices)
+    a, b = _check_back_layers(scene, _back_layers(ctx, scene, Camera.from_view(scene.views[0], SIZE), SIZE), "exact")
+    assert (b > 0).mean() > 0.02
+    assert np.array_equal(a, b)

@@ -1,14 +1,25 @@
 #version 450 core
-// The second depth layer (docs/ssr.md, "Thickness"): render meshes are in world space.
+// The second depth layer (docs/ssr.md, "Thickness"): render meshes are in world space, or, with INSTANCED
+// defined, in object space with one row of common/instances.glsl per instance (an instanced draw, placed
+// as the G-buffer places them).
 uniform mat4 u_view_proj;   // world -> clip, infinite far plane
 uniform mat4 u_view;        // world -> view
 
-in vec3 in_position;        // world metres
+in vec3 in_position;        // world (INSTANCED: object) metres
 
 out float v_depth;          // linear view depth, metres (positive in front)
 
+#ifdef INSTANCED
+#include "common/instances.glsl"
+#endif
+
 void main()
 {
-    v_depth = -(u_view * vec4(in_position, 1.0)).z;
-    gl_Position = u_view_proj * vec4(in_position, 1.0);
+#ifdef INSTANCED
+    vec3 world = (instance_row().model * vec4(in_position, 1.0)).xyz;
+#else
+    vec3 world = in_position;
+#endif
+    v_depth = -(u_view * vec4(world, 1.0)).z;
+    gl_Position = u_view_proj * vec4(world, 1.0);
 }

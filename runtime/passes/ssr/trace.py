@@ -91,7 +91,8 @@ class SSRPass(RenderPass):
     def __init__(self, ctx: moderngl.Context, resources: Mapping, settings: SSRSettings = SSRSettings(), *,
                  lobe_rays: int = LOBE_RAYS, lobe_roughness: float = LOBE_ROUGHNESS,
                  hiz_stride_per_roughness: float = HIZ_STRIDE_PER_ROUGHNESS, dominant_direction: bool | None = None,
-                 half_roughness: float = HALF_ROUGHNESS, half_turn: float = HALF_TURN, half_steps: int = HALF_STEPS, gpu_scene: GpuScene | None = None):
+                 half_roughness: float = HALF_ROUGHNESS, half_turn: float = HALF_TURN, half_steps: int = HALF_STEPS, gpu_scene: GpuScene | None = None,
+                 instanced: bool = True):
         if settings.trace not in SSR_TRACES:
             raise ValueError(f"ssr trace {settings.trace!r}: expected one of {', '.join(SSR_TRACES)}")
         if not 0.0 < settings.roughness_cutoff <= 1.0 or settings.max_distance <= 0 or settings.thickness < 0 \
@@ -138,7 +139,7 @@ class SSRPass(RenderPass):
             self.sampler = ctx.sampler(filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=False, repeat_y=False)
             self.hiz = HiZPyramid(ctx, self.size, classes=self.classes)
             if gpu_scene is not None:  # the surfaces' backs; without it every surface is `thickness` thick
-                self.back = BackDepthLayer(ctx, gpu_scene, self.size)
+                self.back = BackDepthLayer(ctx, gpu_scene, self.size, instanced=instanced)
             self.mips = ReflectionMips(ctx, self.size, settings.mip_filter, settings.roughness_cutoff)
             if self.half_roughness <= 1.0:
                 self.half = HalfTrace(ctx, self.size, {**defines, "HALF": 1}, self.classes.half_depth)
