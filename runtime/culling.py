@@ -181,3 +181,46 @@ def range_scissor(light, camera) -> tuple[int, int, int, int] | None:
     y0 = int(np.clip(np.floor((ndc[:, 1].min() + 1.0) * 0.5 * h) - 1, 0, h))
     y1 = int(np.clip(np.ceil((ndc[:, 1].max() + 1.0) * 0.5 * h) + 1, 0, h))
     return x0, y0, max(x1 - x0, 0), max(y1 - y0, 0)
+
+
+def box_planes(box: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """(6, 4) float64 planes (a, b, c, d), unit normals, of the box ``box`` (2, 3) (lo, hi) metres grown by
+    ``margin`` metres on every side: inside where a x + b y + c z + d >= 0 (the form of ``Camera.view_planes``)."""
+    box = np.asarray(box, np.float64)
+    lo, hi = box[0] - margin, box[1] + margin
+    eye = np.eye(3)
+    return np.concatenate([np.c_[eye, -lo], np.c_[-eye, hi]])
+
+
+def clamp_planes(boxes, light, planes: np.ndarray, clearance: float) -> np.ndarray:
+    """(N, 4) float64: per caster world box ((2, 3) float64 lo, hi metres, or None) the plane (a, b, c, d) of
+    ``planes`` (P, 4), inside where a x + b y + c z + d >= 0, at which its shadow volume may end (the clamping of
+    CC shadow volumes, Lloyd et al. 2004), or 0 (no clamping: extrude to infinity).
+
+    A plane qualifies when every corner of the box lies more than ``clearance`` metres inside it (the volume
+    starts ``bias`` behind the caster) and every light ray through a corner heads out through it (a · ray < 0,
+    ray = corner − position, or the light's direction): then every ray through any point of the caster crosses
+    the plane beyond that point, and the volume cut there (the far cap on the plane) is closed and holds every
+    point of the infinite one that lies inside. Of those qualifying, the one the corners' rays reach soonest
+    (the smallest largest distance along the rays) is chosen. The caller's planes must hold every receiver point
+    the pass counts (inside the scene's receivers, the view), so the cut changes no count there."""
+    stack, index = _stacked(boxes)
+    result = np.zeros((len(boxes), 4))
+    planes = np.asarray(planes, np.float64).reshape(-1, 4)
+    if not len(index) or not len(planes):
+        return result
+    corners = _corners(stack)  # (N, 8, 3)
+    if light.is_directional:
+        rays = np.broadcast_to(np.array(light.normalized().direction, np.float64), corners.shape)
+    else:
+        rays = corners - np.asarray(light.position, np.float64)
+    rays = rays / np.maximum(np.linalg.norm(rays, axis=-1, keepdims=True), 1e-300)
+    inside = corners @ planes[:, :3].T + planes[:, 3]  # (N, 8, P): distance inside each plane
+    heading = rays @ planes[:, :3].T  # (N, 8, P): cosine toward the plane's outward side, negated
+    ok = (inside > clearance).all(axis=1) & (heading < -1e-6).all(axis=1)  # (N, P)
+    reach = np.where(heading < -1e-6, inside / np.maximum(-heading, 1e-6), np.inf).max(axis=1)  # (N, P)
+    reach = np.where(ok, reach, np.inf)
+    best = reach.argmin(axis=1)
+    chosen = np.isfinite(reach[np.arange(len(index)), best])
+    result[index[chosen]] = planes[best[chosen]]
+    return result

@@ -55,6 +55,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import moderngl
+import numpy as np
 
 from runtime import culling
 from runtime.frame import FrameError, Output, RenderPass, create_textures
@@ -73,6 +74,38 @@ VISIBILITY = Output("visibility", 1, "f4", "visibility of the light: 1 lit ... 0
 SHADOW_OUTPUTS = (MASK, VISIBILITY)
 
 FULLSCREEN_VERTEX = "common/fullscreen.vert"
+#: The clamping planes lie this fraction of the receivers' bounding-box diagonal outside the receivers and the
+#: view (float32 positions, 24-bit depth: a far cap must stay behind every receiver point it must not count).
+CLAMP_MARGIN_FRACTION = 2e-3
+#: No clamping: the ``u_clamp`` of a volume extruded to infinity.
+NO_CLAMP = (0.0, 0.0, 0.0, 0.0)
+
+_PARITY_DIRECTION = np.array([0.5773491, 0.5773553, 0.5773459])  # any direction unlikely to graze an edge
+
+
+def encloses(positions: np.ndarray, triangles: np.ndarray, point) -> bool:
+    """Whether ``point`` (3,) metres lies inside the closed mesh (positions (V, 3), triangles (T, 3)).
+
+    Parity of the crossings of one ray (Moller-Trumbore in float64, numpy);
+    answers False at once when the point is outside the bounding box.
+    """
+    p = np.asarray(point, np.float64)
+    v = np.asarray(positions, np.float64)
+    if not len(v) or np.any(p < v.min(0)) or np.any(p > v.max(0)):
+        return False
+    tri = v[np.asarray(triangles, np.int64)]
+    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    pv = np.cross(_PARITY_DIRECTION, e2)
+    det = np.einsum("ij,ij->i", e1, pv)
+    ok = np.abs(det) > 1e-300
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    tv = p - tri[:, 0]
+    u = np.einsum("ij,ij->i", tv, pv) * inv
+    qv = np.cross(tv, e1)
+    w = (qv @ _PARITY_DIRECTION) * inv
+    t = np.einsum("ij,ij->i", e2, qv) * inv
+    hits = ok & (u >= 0) & (w >= 0) & (u + w <= 1) & (t > 0)
+    return bool(int(hits.sum()) % 2)
 
 
 def diagonal_fraction(gpu_scene: GpuScene, fraction: float, without_casters: float) -> float:
@@ -281,6 +314,14 @@ class ShadowPass(RenderPass):
     #: Cull casters whose shadow cannot reach the view (runtime/culling.py); False draws every caster
     #: (the off switch the tests compare against). Set per pass instance.
     cull: bool = True
+    #: Clamp the shadow volumes (and wedges) of the methods that draw them to the receivers: each caster's
+    #: volume ends at one plane of the receivers' box, of the view or of the light's range box
+    #: (:meth:`clamp_plane`, docs/hard-shadows.md "Clamping"); False extrudes every volume to infinity.
+    clamp: bool = True
+    #: Whether the light's range box is a clamping plane: only for a method whose result at a pixel beyond the
+    #: range (where the light adds nothing) feeds no other pixel (not ``soft``'s hard volume, whose umbra its
+    #: gradient searches across the screen).
+    clamp_to_range: bool = False
 
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping[str, object], light: Light, *,
                  instanced: bool = True):
@@ -309,6 +350,9 @@ class ShadowPass(RenderPass):
         self._camera = None  # the camera of the frame being drawn (set by check_size), for culling
         #: Caster draws skipped this frame by the culling (a caster drawn twice, skipped twice, counts 2).
         self.culled = 0
+        self._enclosure: dict = {}  # (id(caster), light position) -> whether the closed caster encloses it
+        self._clamps: dict[int, tuple] = {}  # id(box) -> (box, plane) of this frame's clamping choices
+        self._receivers: np.ndarray | None = None
 
     @property
     def textures(self) -> dict[str, object]:
@@ -335,6 +379,7 @@ class ShadowPass(RenderPass):
             raise ValueError(f"camera size {camera.size} != pass size {self.size}")
         self._camera = camera
         self._reach = {}
+        self._clamps = {}
         self.culled = 0
         self.draw_calls = 0
 
@@ -377,6 +422,76 @@ class ShadowPass(RenderPass):
             return True
         self.culled += 1
         return False
+
+    def uses_open_rule(self, gcaster) -> bool:
+        """Whether the volumes (and wedges) of ``gcaster`` use the open-caster rule: open casters, and closed ones
+        enclosing the light (the classic rule sees no light-facing triangle there and would cast nothing;
+        a ray-parity test on the CPU, cached per caster and light position)."""
+        if not gcaster.closed:
+            return True
+        if self.light.is_directional:  # a light at infinity is outside every caster
+            return False
+        key = (id(gcaster), self.light_position())
+        if key not in self._enclosure:
+            c = gcaster.caster
+            if len(self._enclosure) > 4 * max(len(self.scene.casters), 1):  # a moving light: keep the cache small
+                self._enclosure = {}
+            self._enclosure[key] = encloses(c.positions, c.triangles, key[1])
+        return self._enclosure[key]
+
+    def caster_uniforms(self, gcaster) -> dict:
+        """The per-caster uniforms of the volume and wedge programs: ``u_open`` (:meth:`uses_open_rule`) and
+        ``u_clamp`` (:meth:`clamp_plane` of the caster's box)."""
+        return {"u_open": 1 if self.uses_open_rule(gcaster) else 0, "u_clamp": self.clamp_plane(gcaster.bounds)}
+
+    def receiver_box(self) -> np.ndarray | None:
+        """(2, 3) float64 world box of every render mesh (what the G-buffer can hold), None without meshes."""
+        if self._receivers is None:
+            boxes = [m.bounds for m in self.scene.meshes if m.bounds is not None]
+            self._receivers = np.stack([np.min([b[0] for b in boxes], 0), np.max([b[1] for b in boxes], 0)]) \
+                if boxes else np.zeros((0, 3))
+        return self._receivers if len(self._receivers) else None
+
+    def clamp_candidates(self) -> np.ndarray:
+        """(P, 4) float64 planes inside which every point the pass counts lies, grown by
+        CLAMP_MARGIN_FRACTION x the receivers' diagonal: the faces of the receivers' box, the side and eye
+        planes of the frame's view and, with :attr:`clamp_to_range`, the faces of the light's range box."""
+        box = self.receiver_box()
+        if box is None or self._camera is None:
+            return np.zeros((0, 4))
+        margin = max(CLAMP_MARGIN_FRACTION * float(np.linalg.norm(box[1] - box[0])), 1e-4)
+        view = np.array(self._camera.view_planes, np.float64)
+        view[:, 3] += margin  # unit normals: grown by margin metres
+        planes = [culling.box_planes(box, margin), view]
+        light_range = float(self.light.range)
+        if self.clamp_to_range and light_range > 0.0 and not self.light.is_directional:
+            center = np.asarray(self.light.position, np.float64)
+            reach = light_range * (1.0 + 1e-3) + margin  # the window is 0 from d = range on (float32)
+            planes.append(culling.box_planes(np.stack([center, center]), reach))
+        return np.concatenate(planes)
+
+    def clamp_plane(self, box) -> tuple[float, float, float, float]:
+        """``u_clamp`` of a caster with world box ``box``: the plane (a, b, c, d) its volume ends at
+        (:func:`runtime.culling.clamp_planes` among :meth:`clamp_candidates`), NO_CLAMP with :attr:`clamp` off,
+        before the first frame or where no plane qualifies. Answered once per box and frame."""
+        if not self.clamp or self._camera is None or box is None:
+            return NO_CLAMP
+        known = self._clamps.get(id(box))
+        if known is None:
+            self.prime_clamp([box])
+            known = self._clamps[id(box)]
+        return known[1]
+
+    def prime_clamp(self, boxes) -> None:
+        """Answer :meth:`clamp_plane` for every box of ``boxes`` not answered yet this frame, in one evaluation."""
+        if not self.clamp or self._camera is None:
+            return
+        missing = list({id(b): b for b in boxes if b is not None and id(b) not in self._clamps}.values())
+        if missing:
+            clearance = 2.0 * float(getattr(self, "bias", 0.0) or 0.0) + 1e-6
+            planes = culling.clamp_planes(missing, self.light, self.clamp_candidates(), clearance)
+            for box, plane in zip(missing, planes):
+                self._clamps[id(box)] = (box, tuple(float(x) for x in plane))
 
     def run(self, camera) -> None:
         """One frame: the size check, then :meth:`draw`."""

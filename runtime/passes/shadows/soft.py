@@ -255,6 +255,8 @@ class SoftShadowPass(ShadowPass):
             self.volume = gl.own(ShadowVolumePass(ctx, gpu_scene, resources, light, bias=bias, falloff=falloff,
                                                   instanced=self.instanced))
             self.volume.cull = self.cull
+            self.volume.clamp = self.clamp
+            self.volume.clamp_to_range = False  # the gradient searches the hard umbra across the screen
             self.wedges = gl.caster_arrays(gpu_scene, (VOLUME_VERTEX, "shadows/soft/count.frag",
                                                        "shadows/soft/wedge.geom"), instanced=self.instanced)
             self._mask_vao = gl.fullscreen("shadows/soft/mask.frag")
@@ -312,6 +314,19 @@ class SoftShadowPass(ShadowPass):
         self._cull = bool(on)
         if self.volume is not None:
             self.volume.cull = self._cull
+
+    _clamp = True
+
+    @property
+    def clamp(self) -> bool:
+        """The clamping switch of the wedges and of the hard volume step alike (base.py ``ShadowPass.clamp``)."""
+        return self._clamp
+
+    @clamp.setter
+    def clamp(self, on: bool) -> None:
+        self._clamp = bool(on)
+        if self.volume is not None:
+            self.volume.clamp = self._clamp
 
     @property
     def bias(self) -> float:
@@ -424,7 +439,8 @@ class SoftShadowPass(ShadowPass):
         stencil.set_stencil_test(False)
         stencil.set_depth_clamp(True)
         try:
-            self.draw_casters(self.wedges, self.volume.open_rule_uniform)
+            self.prime_clamp(self.wedges.boxes)
+            self.draw_casters(self.wedges, self.caster_uniforms)
         finally:
             stencil.set_depth_clamp(False)
             self.ctx.enable_only(moderngl.NOTHING)

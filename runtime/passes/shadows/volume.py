@@ -67,41 +67,13 @@ from runtime.camera import Camera, gl_bytes
 from runtime.gl import stencil
 from runtime.gl.uniforms import set_uniforms
 from runtime.gpu_scene import GpuScene
-from runtime.passes.shadows.base import DEFAULT_FALLOFF, ShadowPass, diagonal_fraction
+from runtime.passes.shadows.base import DEFAULT_FALLOFF, ShadowPass, diagonal_fraction, encloses  # noqa: F401
 from runtime.scene import Light
 
 BIAS_FRACTION = 2e-3  # default bias as a fraction of the casters' bounding-box diagonal
 #: The vertex and fragment stages of the volume program (the penumbra wedges of soft.py share them).
 VOLUME_VERTEX, VOLUME_FRAGMENT = "shadows/volume/volume.vert", "shadows/volume/volume.frag"
 VOLUME_STAGES = (VOLUME_VERTEX, VOLUME_FRAGMENT, "shadows/volume/volume.geom")
-
-_PARITY_DIRECTION = np.array([0.5773491, 0.5773553, 0.5773459])  # any direction unlikely to graze an edge
-
-
-def encloses(positions: np.ndarray, triangles: np.ndarray, point) -> bool:
-    """Whether ``point`` (3,) metres lies inside the closed mesh (positions (V, 3), triangles (T, 3)).
-
-    Parity of the crossings of one ray (Moller-Trumbore in float64, numpy);
-    answers False at once when the point is outside the bounding box.
-    """
-    p = np.asarray(point, np.float64)
-    v = np.asarray(positions, np.float64)
-    if not len(v) or np.any(p < v.min(0)) or np.any(p > v.max(0)):
-        return False
-    tri = v[np.asarray(triangles, np.int64)]
-    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
-    pv = np.cross(_PARITY_DIRECTION, e2)
-    det = np.einsum("ij,ij->i", e1, pv)
-    ok = np.abs(det) > 1e-300
-    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-    tv = p - tri[:, 0]
-    u = np.einsum("ij,ij->i", tv, pv) * inv
-    qv = np.cross(tv, e1)
-    w = (qv @ _PARITY_DIRECTION) * inv
-    t = np.einsum("ij,ij->i", e2, qv) * inv
-    hits = ok & (u >= 0) & (w >= 0) & (u + w <= 1) & (t > 0)
-    return bool(int(hits.sum()) % 2)
-
 
 def default_bias(gpu_scene: GpuScene) -> float:
     """BIAS_FRACTION x the diagonal (metres) of the bounding box of all caster vertices (>= 1e-6)."""
@@ -118,13 +90,13 @@ class ShadowVolumePass(ShadowPass):
     method = "volume"
     inputs = ("depth_stencil", "position")
     light_types = ("point", "sphere", "spot", "directional")
+    clamp_to_range = True
 
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping, light: Light, *,
                  bias: float | None = None, falloff: float = DEFAULT_FALLOFF, instanced: bool = True):
         super().__init__(ctx, gpu_scene, resources, light, instanced=instanced)
         self.bias = default_bias(gpu_scene) if bias is None else float(bias)
         self.falloff = float(falloff)
-        self._enclosure: dict = {}
         gl = self.gl
         with gl.creating():
             self.casters = gl.caster_arrays(gpu_scene, VOLUME_STAGES, instanced=self.instanced)
@@ -145,26 +117,8 @@ class ShadowVolumePass(ShadowPass):
         self.casters.set_uniforms({"u_view_proj": gl_bytes(camera.view_proj), "u_light": self.light_homogeneous(),
                                    "u_bias": self.bias})
         with self.zfail_counting(self.fbo):
-            self.draw_casters(self.casters, self.open_rule_uniform)
-
-    def open_rule_uniform(self, gcaster) -> dict:
-        """The per-caster uniform of the volume and wedge programs: ``u_open`` (see :meth:`uses_open_rule`)."""
-        return {"u_open": 1 if self.uses_open_rule(gcaster) else 0}
-
-    def uses_open_rule(self, gcaster) -> bool:
-        """Open casters, and closed ones enclosing the light (the classic rule sees no
-        light-facing triangle there and would cast nothing), use the open-caster rule."""
-        if not gcaster.closed:
-            return True
-        if self.light.is_directional:  # a light at infinity is outside every caster
-            return False
-        key = (id(gcaster), self.light_position())
-        if key not in self._enclosure:
-            c = gcaster.caster
-            self._enclosure[key] = encloses(c.positions, c.triangles, key[1])
-            if len(self._enclosure) > 4 * max(self.casters.count, 1):  # a moving light: keep the cache small
-                self._enclosure = {key: self._enclosure[key]}
-        return self._enclosure[key]
+            self.prime_clamp(self.casters.boxes)
+            self.draw_casters(self.casters, self.caster_uniforms)
 
     def resolve_mask(self) -> None:
         """Write ``mask`` and ``visibility`` from the stencil (test only; the stencil is kept)."""

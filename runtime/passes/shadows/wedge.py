@@ -64,7 +64,7 @@ from runtime.gl import stencil
 from runtime.gl.readback import read_texture
 from runtime.gpu_scene import GpuScene
 from runtime.passes.shadows.base import DEFAULT_FALLOFF, ShadowPass, set_color_mask
-from runtime.passes.shadows.volume import VOLUME_VERTEX, default_bias, encloses
+from runtime.passes.shadows.volume import VOLUME_VERTEX, default_bias
 from runtime.scene import Light
 
 SAMPLE_CHOICES = (0, 12, 24, 36)
@@ -92,6 +92,7 @@ class WedgeShadowPass(ShadowPass):
     method = "wedge"
     inputs = ("depth_stencil", "position")
     light_types = ("point", "sphere", "spot", "directional")
+    clamp_to_range = True
 
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping, light: Light, *,
                  samples: int = DEFAULT_SAMPLES, bias: float | None = None, falloff: float = DEFAULT_FALLOFF,
@@ -104,7 +105,6 @@ class WedgeShadowPass(ShadowPass):
         self.targets = samples // SAMPLES_PER_TARGET
         self.bias = default_bias(gpu_scene) if bias is None else float(bias)
         self.falloff = float(falloff)
-        self._enclosure: dict = {}
         self._spheres: dict = {}
         self.inside_casters = 0  # casters whose wedges may contain the eye, last frame (the second wedge draw)
         defines = {"TARGETS": self.targets, "SAMPLES": max(samples, 1)}
@@ -130,20 +130,6 @@ class WedgeShadowPass(ShadowPass):
             self.fbo = self.create_targets()
         #: The method's own buffers (not outputs): ``coverage``, ``counts0`` ... (debug, ``debug4``).
         self.buffers = {"coverage": coverage, **{f"counts{i}": t for i, t in enumerate(counts)}}
-
-    def _open_rule(self, gcaster) -> dict:
-        """``u_open`` of a caster, by the volume pass's rule (``ShadowVolumePass.uses_open_rule``)."""
-        if not gcaster.closed:
-            return {"u_open": 1}
-        if self.light.is_directional:  # a light at infinity is outside every caster
-            return {"u_open": 0}
-        key = (id(gcaster), self.light_position())
-        if key not in self._enclosure:
-            c = gcaster.caster
-            if len(self._enclosure) > 4 * max(self.volumes.count, 1):  # a moving light: keep the cache small
-                self._enclosure = {}
-            self._enclosure[key] = encloses(c.positions, c.triangles, key[1])
-        return {"u_open": 1 if self._enclosure[key] else 0}
 
     def _sub_steps(self, camera: Camera):
         return [("volume", lambda: self.draw_volumes(camera)),
@@ -190,7 +176,8 @@ class WedgeShadowPass(ShadowPass):
         # z-fail: a face behind the point counts (">": background, depth 1, gets nothing)
         self._additive(self.volume_fbo, ">", None)
         try:
-            self.draw_casters(self.volumes, self._open_rule)
+            self.prime_clamp(self.volumes.boxes)
+            self.draw_casters(self.volumes, self.caster_uniforms)
         finally:
             self._done(self.volume_fbo)
 
@@ -212,13 +199,13 @@ class WedgeShadowPass(ShadowPass):
                                   "u_eye": tuple(float(x) for x in camera.eye)}, optional=("u_bias",))
         self._additive(self.count_fbo, "<", "back")  # entries in front of the point
         try:
-            self.draw_casters(self.wedges, self._open_rule)
+            self.draw_casters(self.wedges, self.caster_uniforms)
             inside = {id(g) for g in self.wedges.items() if self._may_contain(g, camera.eye, radius)}
             self.inside_casters = len(inside)
             if inside:
                 self.wedges.set_uniforms({"u_inside_pass": 1})
                 self._additive(self.count_fbo, ">", "front")  # wedges around the eye: exits behind the point
-                self.draw_casters(self.wedges, self._open_rule, keep=lambda g: id(g) in inside)
+                self.draw_casters(self.wedges, self.caster_uniforms, keep=lambda g: id(g) in inside)
         finally:
             self._done(self.count_fbo)
 

@@ -1,7 +1,8 @@
 #version 450 core
 // Penumbra wedges, geometry stage: one caster triangle with its neighbours
 // (GL_TRIANGLES_ADJACENCY, as the shadow volumes read it) -> one closed wedge
-// per silhouette edge it owns, extruded to infinity (w = 0), for z-fail
+// per silhouette edge it owns, extruded to infinity (w = 0) or cut at its caster's clamping plane
+// (common/wedge_clamp.glsl), for z-fail
 // counting in the stencil exactly like the volumes (two-sided: back faces +1,
 // front faces -1 where the depth test fails). A pixel whose G-buffer point
 // lies inside at least one wedge ends with stencil != 0 (8-bit wrapping:
@@ -72,6 +73,7 @@ in VS_OUT {
 // u_light (the light's centre, homogeneous), facing(), triangle_facing(), edge_open(), neighbour_facing();
 // toward_light(), from_light() of common/light.glsl
 #include "shadows/common/silhouette.glsl"
+#include "shadows/common/wedge_clamp.glsl"
 
 const float MARGIN = 1.001;  // keep clear of tangency to the sphere
 
@@ -130,17 +132,20 @@ void wedge(vec3 e0, vec3 e1)
         return;
     vec4 E0 = u_view_proj * vec4(e0, 1.0);
     vec4 E1 = u_view_proj * vec4(e1, 1.0);
-    vec3 f1 = ray(n_front, n1, a1);
-    vec4 F0 = u_view_proj * vec4(ray(n_front, n0, a0), 0.0);
-    vec4 F1 = u_view_proj * vec4(f1, 0.0);
-    vec4 B0 = u_view_proj * vec4(ray(n_back, n0, a0), 0.0);
-    vec4 B1 = u_view_proj * vec4(ray(n_back, n1, a1), 0.0);
+    vec3 f0 = ray(n_front, n0, a0), f1 = ray(n_front, n1, a1);
+    vec3 b0 = ray(n_back, n0, a0), b1 = ray(n_back, n1, a1);
+    // Clamped to u_clamp (common/wedge_clamp.glsl): the cut wedge is closed, its winding unchanged inside.
+    bool clamped = wedge_clamped(e0, e1, f0, b0, f1, b1);
+    vec4 F0 = wedge_far(u_view_proj, e0, f0, clamped);
+    vec4 F1 = wedge_far(u_view_proj, e1, f1, clamped);
+    vec4 B0 = wedge_far(u_view_proj, e0, b0, clamped);
+    vec4 B1 = wedge_far(u_view_proj, e1, b1, clamped);
     if (dot(cross(d, f1), n_front) < 0.0) {
         quad(E0, E1, F1, F0);  // front
         quad(E1, E0, B0, B1);  // back
         tri(E0, F0, B0);       // side at e0
         tri(E1, B1, F1);       // side at e1
-        quad(F0, F1, B1, B0);  // at infinity
+        quad(F0, F1, B1, B0);  // at infinity (or on the clamping plane)
     } else {
         quad(F0, F1, E1, E0);
         quad(B1, B0, E0, E1);

@@ -6,6 +6,9 @@
 uniform mat4 u_view_proj;   // world -> clip, infinite far plane
 uniform vec4 u_light;       // homogeneous light (common/light.glsl): (position, 1) or (-direction, 0)
 uniform float u_bias;       // metres: volumes start this far behind the caster, along light rays
+uniform vec4 u_clamp;       // the plane (n, d), unit n, inside n.x + d >= 0, the volume ends at; (0, 0, 0, 0): at
+                            // infinity (runtime/culling.py clamp_planes: every light ray through the caster heads
+                            // out through it, the caster lies inside it)
 
 in vec3 in_position;        // world metres (INSTANCED: object metres, placed by common/instances.glsl)
 
@@ -13,7 +16,7 @@ out VS_OUT {
     vec3 world;             // unmodified position: input of the facing test
     flat int id;            // the vertex's index: orders the facing test, detects open edges
     vec4 clip_near;         // the vertex pushed u_bias away from the light (caps and quad starts)
-    vec4 clip_far;          // the vertex projected from the light to infinity (w = 0)
+    vec4 clip_far;          // the vertex projected from the light to infinity (w = 0), or to u_clamp
 } o;
 
 #include "common/light.glsl"
@@ -40,6 +43,13 @@ void main()
     // (and the sign of every facing test): the bias only removes the slab
     // between the caster and the start of its volume, i.e. self-shadow acne.
     o.clip_near = u_view_proj * vec4(position + dir * u_bias, 1.0);
-    o.clip_far = u_view_proj * vec4(to_vertex, 0.0);
+    // Clamped (Lloyd et al.'s CC shadow volumes): the vertex moved along its light ray onto the plane. Every
+    // triangle's far points then lie on that one plane, so the far cap is the cut of the infinite volume there
+    // and the volume stays closed; what it loses lies outside the plane, where no counted point is.
+    float heading = dot(u_clamp.xyz, dir);
+    if (heading < 0.0)
+        o.clip_far = u_view_proj * vec4(position + dir * ((dot(u_clamp.xyz, position) + u_clamp.w) / -heading), 1.0);
+    else
+        o.clip_far = u_view_proj * vec4(to_vertex, 0.0);
     gl_Position = o.clip_near;
 }

@@ -59,6 +59,7 @@ out WEDGE { flat vec3 e0; flat vec3 e1; } o;
 
 // u_light (the light's centre), facing(), triangle_facing(), edge_open(), neighbour_facing()
 #include "shadows/common/silhouette.glsl"
+#include "shadows/common/wedge_clamp.glsl"
 
 const float MARGIN = 1.001;  // keep clear of tangency to the sphere
 
@@ -121,11 +122,16 @@ void wedge(vec3 e0, vec3 e1)
         return;
     vec4 E0 = u_view_proj * vec4(e0, 1.0);
     vec4 E1 = u_view_proj * vec4(e1, 1.0);
-    vec3 f1 = ray(n_front, n1, a1);
-    vec4 F0 = u_view_proj * vec4(ray(n_front, n0, a0), 0.0);
-    vec4 F1 = u_view_proj * vec4(f1, 0.0);
-    vec4 B0 = u_view_proj * vec4(ray(n_back, n0, a0), 0.0);
-    vec4 B1 = u_view_proj * vec4(ray(n_back, n1, a1), 0.0);
+    vec3 f0 = ray(n_front, n0, a0), f1 = ray(n_front, n1, a1);
+    vec3 b0 = ray(n_back, n0, a0), b1 = ray(n_back, n1, a1);
+    // Clamped to u_clamp (common/wedge_clamp.glsl) only with the eye inside the plane too: then the eye ray
+    // to a G-buffer point stays inside it, and meets the cut wedge in front of the point exactly where it
+    // met the whole wedge there (one entry, one exit: the wedge stays convex).
+    bool clamped = wedge_clamped(e0, e1, f0, b0, f1, b1) && dot(u_clamp.xyz, u_eye) + u_clamp.w > 0.0;
+    vec4 F0 = wedge_far(u_view_proj, e0, f0, clamped);
+    vec4 F1 = wedge_far(u_view_proj, e1, f1, clamped);
+    vec4 B0 = wedge_far(u_view_proj, e0, b0, clamped);
+    vec4 B1 = wedge_far(u_view_proj, e1, b1, clamped);
     if (dot(cross(d, f1), n_front) < 0.0) {
         quad(E0, E1, F1, F0);
         quad(E1, E0, B0, B1);
