@@ -99,7 +99,8 @@ def test_clamped_volumes_count_as_the_infinite_ones(ctx, kind):
 
 
 def test_range_clamp_leaves_the_lit_image(ctx):
-    """A point light with a range (its window 0 from there on): the volumes may end at the range box. The
+    """A point light with a range (its window 0 from there on), ``clamp_to_range`` on: the volumes may end at the
+    range box. The
     visibility changes only beyond the range (where the light adds nothing) or within 1 px of a boundary, and
     the lit image of a whole frame only within 1 px of a shadow boundary; some volume ends at a range plane."""
     from penumbra_core.render_settings import SSRSettings
@@ -114,6 +115,7 @@ def test_range_clamp_leaves_the_lit_image(ctx):
     try:
         camera = renderer.camera()
         shadow = renderer.shadow_passes["key"]
+        shadow.clamp_to_range = True  # off by default (it did not pay); exact where the light reaches
         for clamp in (False, True):
             shadow.clamp = clamp
             renderer.render(camera)

@@ -318,9 +318,11 @@ class ShadowPass(RenderPass):
     #: volume ends at one plane of the receivers' box, of the view or of the light's range box
     #: (:meth:`clamp_plane`, docs/hard-shadows.md "Clamping"); False extrudes every volume to infinity.
     clamp: bool = True
-    #: Whether the light's range box is a clamping plane: only for a method whose result at a pixel beyond the
-    #: range (where the light adds nothing) feeds no other pixel (not ``soft``'s hard volume, whose umbra its
-    #: gradient searches across the screen).
+    #: Whether the faces of the light's range box are clamping planes too (off by default: measured, it did not
+    #: pay beyond the receivers' box and the view, docs/hard-shadows.md "Clamping", and it turns the
+    #: ``visibility`` and ``mask`` AOVs lit beyond the range, where the light adds nothing). Only for a method whose
+    #: result at a pixel beyond the range feeds no other pixel: not ``soft``, whose gradient searches the hard
+    #: umbra across the screen.
     clamp_to_range: bool = False
 
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping[str, object], light: Light, *,

@@ -255,8 +255,7 @@ class SoftShadowPass(ShadowPass):
             self.volume = gl.own(ShadowVolumePass(ctx, gpu_scene, resources, light, bias=bias, falloff=falloff,
                                                   instanced=self.instanced))
             self.volume.cull = self.cull
-            self.volume.clamp = self.clamp
-            self.volume.clamp_to_range = False  # the gradient searches the hard umbra across the screen
+            self.volume.clamp = self.clamp  # never to the range box: the gradient searches the umbra across the screen
             self.wedges = gl.caster_arrays(gpu_scene, (VOLUME_VERTEX, "shadows/soft/count.frag",
                                                        "shadows/soft/wedge.geom"), instanced=self.instanced)
             self._mask_vao = gl.fullscreen("shadows/soft/mask.frag")

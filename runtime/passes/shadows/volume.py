@@ -14,7 +14,11 @@ left holding the counts afterwards) and the outputs of every shadow pass
 
 Volumes (shaders/shadows/volume/volume.geom has the derivation): every caster
 is drawn once with GL_TRIANGLES_ADJACENCY; a geometry shader emits its caps
-and silhouette quads, extruded to infinity (w = 0). Closed casters
+and silhouette quads, extruded to infinity (w = 0) or, clamped (``clamp``, the
+default: base.py ``ShadowPass.clamp_plane``), to the plane of the receivers' box
+or the view (with ``clamp_to_range``, off by default: also the light's range box)
+that its light rays leave through soonest,
+where its far cap then lies (docs/hard-shadows.md, "Clamping"). Closed casters
 (``Caster.closed``) use the classic rule: light-facing triangles give caps, a
 side quad on each edge toward a non-light-facing neighbour; the stencil
 counts entries into the caster along the ray from the point to the light.
@@ -90,7 +94,6 @@ class ShadowVolumePass(ShadowPass):
     method = "volume"
     inputs = ("depth_stencil", "position")
     light_types = ("point", "sphere", "spot", "directional")
-    clamp_to_range = True
 
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping, light: Light, *,
                  bias: float | None = None, falloff: float = DEFAULT_FALLOFF, instanced: bool = True):

@@ -92,7 +92,6 @@ class WedgeShadowPass(ShadowPass):
     method = "wedge"
     inputs = ("depth_stencil", "position")
     light_types = ("point", "sphere", "spot", "directional")
-    clamp_to_range = True
 
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping, light: Light, *,
                  samples: int = DEFAULT_SAMPLES, bias: float | None = None, falloff: float = DEFAULT_FALLOFF,
