@@ -98,7 +98,8 @@ def test_clamped_volumes_count_as_the_infinite_ones(ctx, kind):
     assert clamped >= total // 2
 
 
-def test_range_clamp_leaves_the_lit_image(ctx):
+@pytest.mark.parametrize("method", ["volume", "wedge"])
+def test_range_clamp_leaves_the_lit_image(ctx, method):
     """A point light with a range (its window 0 from there on), ``clamp_to_range`` on: the volumes may end at the
     range box. The
     visibility changes only beyond the range (where the light adds nothing) or within 1 px of a boundary, and
@@ -108,14 +109,16 @@ def test_range_clamp_leaves_the_lit_image(ctx):
     from tests.test_shadow_volume import _build
 
     scene = _build("concave")
-    light = dataclasses.replace(scene.lights[0], range=3.4)  # its box ends 0.6 m above the ground, under the torus
+    # its box ends 0.6 m above the ground, under the torus; wedge: a sphere light of 0.15 m
+    light = dataclasses.replace(scene.lights[0], range=3.4, **({"type": "sphere", "radius": 0.15}
+                                                                 if method == "wedge" else {}))
     scene.lights = [light]
     frames = {}
-    renderer = Renderer(ctx, scene, SIZE, shadows={"key": "volume"}, ssr=SSRSettings(enabled=False), bloom=0.0)
+    renderer = Renderer(ctx, scene, SIZE, shadows={"key": method}, ssr=SSRSettings(enabled=False), bloom=0.0)
     try:
         camera = renderer.camera()
         shadow = renderer.shadow_passes["key"]
-        shadow.clamp_to_range = True  # off by default (it did not pay); exact where the light reaches
+        shadow.clamp_to_range = True  # volume: off by default (it did not pay); exact where the light reaches
         for clamp in (False, True):
             shadow.clamp = clamp
             renderer.render(camera)
@@ -131,7 +134,7 @@ def test_range_clamp_leaves_the_lit_image(ctx):
     beyond = np.linalg.norm(position[..., :3] - np.asarray(light.position), axis=-1) >= light.range
     vis_differ = (frames[False]["visibility"] != frames[True]["visibility"]) & covered
     lit_differ = (frames[False]["lit"] != frames[True]["lit"]).any(-1)
-    print(f"\n[range {light.range} m] ends {ends}; visibility differs {int(vis_differ.sum())} px "
+    print(f"\n[{method}, range {light.range} m] ends {ends}; visibility differs {int(vis_differ.sum())} px "
           f"({int((vis_differ & beyond).sum())} beyond the range, far from a boundary within it "
           f"{int((vis_differ & ~beyond & ~near).sum())}); lit differs {int(lit_differ.sum())} px "
           f"(far from a boundary {int((lit_differ & ~near).sum())}); beyond the range {beyond[covered].mean():.1%}")

@@ -46,6 +46,11 @@ the light (docs/soft-shadows.md). Silhouettes are those of the light's centre
 (a directional light's direction). A light of radius 0 (angular radius 0)
 draws no wedges: the result is the hard shadow.
 
+Clamping (base.py ``ShadowPass.clamp``, on by default; ``clamp_to_range`` on): the volumes and the wedges of a
+caster end at its clamping plane (the receivers' box, the view or the light's range box;
+shaders/shadows/common/wedge_clamp.glsl cuts a wedge only where both its edge's ends and the eye lie inside
+the plane and its four rays leave through it), docs/hard-shadows.md "Clamping".
+
 Parameters: ``samples`` (0, 12, 24 or 36; compiled): light samples of the
 overlap correction (0: the paper's plain sum); ``bias`` / ``falloff`` as the
 volume pass.
@@ -92,6 +97,8 @@ class WedgeShadowPass(ShadowPass):
     method = "wedge"
     inputs = ("depth_stencil", "position")
     light_types = ("point", "sphere", "spot", "directional")
+    #: The range box bounds the clamping too: measured, it pays for the wedges (docs/hard-shadows.md "Clamping").
+    clamp_to_range = True
 
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping, light: Light, *,
                  samples: int = DEFAULT_SAMPLES, bias: float | None = None, falloff: float = DEFAULT_FALLOFF,
