@@ -382,6 +382,17 @@ class GpuScene:
         return [(m, self._mesh_array(program, m.vbo, m.ibo))
                 for m in [self.upload(m) for m in self.meshes if id(m) not in exclude]]
 
+    def mesh_arrays(self, program: moderngl.Program, instanced_program: moderngl.Program | None = None) -> tuple:
+        """The vertex arrays a pass draws every render mesh from: ``(expanded, instanced)``. With an
+        ``instanced_program`` (the same stages compiled with ``INSTANCED``), ``instanced`` has one array per
+        shared render mesh (:meth:`instanced_mesh_vaos`) and ``expanded`` the other meshes' arrays for
+        ``program`` (the instances' copies are not uploaded for it); without, every mesh expanded and no
+        instanced array."""
+        if instanced_program is None or not self.mesh_instances:
+            return self.mesh_vaos(program), []
+        instanced = self.instanced_mesh_vaos(instanced_program)
+        return self.mesh_vaos(program, exclude=self.instance_members(self.mesh_instances)), instanced
+
     @cached_property
     def _meshes_by_name(self) -> dict[str, GpuMesh]:
         return {gmesh.mesh.name: gmesh for gmesh in reversed(self.meshes)}  # the first of a name wins

@@ -99,13 +99,11 @@ class GBufferPass(RenderPass):
             self._targets = create_textures(ctx, TARGETS, self.size)
             self.depth_stencil = stencil.DepthStencil(ctx, self.size)
             self.fbo = stencil.framebuffer(ctx, list(self._targets.values()), self.depth_stencil)
-            covered = frozenset()
             if self.instanced and gpu_scene.mesh_instances:
                 self.instanced_program = load_program(ctx, "gbuffer/gbuffer.vert", "gbuffer/gbuffer.frag",
                                                       defines={"INSTANCED": 1})
-                self._instanced_vaos = gpu_scene.instanced_mesh_vaos(self.instanced_program)
-                covered = gpu_scene.instance_members(gpu_scene.mesh_instances)
-            self._vaos = gpu_scene.mesh_vaos(self.program, exclude=covered)  # the instances' copies stay off the GPU
+            # the instances' copies stay off the GPU when they are drawn instanced
+            self._vaos, self._instanced_vaos = gpu_scene.mesh_arrays(self.program, self.instanced_program)
         except BaseException:
             self.release()
             raise

@@ -122,6 +122,16 @@ def set_color_mask(fbo: moderngl.Framebuffer, enabled: bool) -> None:
     fbo.color_mask = mask if count == 1 else (mask,) * count
 
 
+def _answer(cache: dict, boxes, evaluate: Callable[[list], list]) -> None:
+    """Store ``(box, answer)`` in ``cache`` under ``id(box)`` for every box of ``boxes`` (world boxes or None) not
+    answered yet, ``evaluate`` giving the answers of all of them in one call (a frame's culling and clamping
+    tests, one numpy evaluation for every box of a pass)."""
+    missing = list({id(b): b for b in boxes if id(b) not in cache}.values())
+    if missing:
+        for box, answer in zip(missing, evaluate(missing)):
+            cache[id(box)] = (box, answer)
+
+
 @dataclass
 class CasterArrays:
     """The vertex arrays one shadow program draws the casters from (:meth:`GLObjects.caster_arrays`,
@@ -407,12 +417,9 @@ class ShadowPass(RenderPass):
         :func:`runtime.culling.casters_reach_view` (one numpy evaluation for them all, not one per caster)."""
         if self._camera is None:
             return
-        missing = list({id(b): b for b in boxes if id(b) not in self._reach}.values())
-        if missing:
-            metres, radians = self.cull_reach()
-            answers = culling.casters_reach_view(missing, self.light, self._camera, metres=metres, radians=radians)
-            for box, answer in zip(missing, answers):
-                self._reach[id(box)] = (box, bool(answer))
+        metres, radians = self.cull_reach()
+        _answer(self._reach, boxes, lambda missing: [bool(a) for a in culling.casters_reach_view(
+            missing, self.light, self._camera, metres=metres, radians=radians)])
 
     def reaches_view(self, box) -> bool:
         """Whether a caster with world box ``box`` ((2, 3) float64 or None) must be drawn this frame:
@@ -488,12 +495,9 @@ class ShadowPass(RenderPass):
         """Answer :meth:`clamp_plane` for every box of ``boxes`` not answered yet this frame, in one evaluation."""
         if not self.clamp or self._camera is None:
             return
-        missing = list({id(b): b for b in boxes if b is not None and id(b) not in self._clamps}.values())
-        if missing:
-            clearance = 2.0 * float(getattr(self, "bias", 0.0) or 0.0) + 1e-6
-            planes = culling.clamp_planes(missing, self.light, self.clamp_candidates(), clearance)
-            for box, plane in zip(missing, planes):
-                self._clamps[id(box)] = (box, tuple(float(x) for x in plane))
+        clearance = 2.0 * float(getattr(self, "bias", 0.0) or 0.0) + 1e-6  # the volumes start bias behind
+        _answer(self._clamps, boxes, lambda missing: [tuple(float(x) for x in plane) for plane in culling.clamp_planes(
+            missing, self.light, self.clamp_candidates(), clearance)])
 
     def run(self, camera) -> None:
         """One frame: the size check, then :meth:`draw`."""

@@ -43,17 +43,14 @@ class BackDepthLayer:
         self.draw_calls = 0
         try:
             self.program = load_program(ctx, "ssr/back_depth.vert", "ssr/back_depth.frag")
-            covered = frozenset()
             if instanced and gpu_scene.mesh_instances:
                 self.instanced_program = load_program(ctx, "ssr/back_depth.vert", "ssr/back_depth.frag",
                                                       defines={"INSTANCED": 1})
-                self._instanced_vaos = gpu_scene.instanced_mesh_vaos(self.instanced_program)
-                covered = gpu_scene.instance_members(gpu_scene.mesh_instances)
             self.texture = ctx.texture(self.size, 1, dtype="f4")
             self.texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
             self.depth = ctx.depth_renderbuffer(self.size)
             self.fbo = ctx.framebuffer(color_attachments=[self.texture], depth_attachment=self.depth)
-            self._vaos = gpu_scene.mesh_vaos(self.program, exclude=covered)  # the instances' copies stay off the GPU
+            self._vaos, self._instanced_vaos = gpu_scene.mesh_arrays(self.program, self.instanced_program)
         except BaseException:
             self.release()
             raise
