@@ -39,6 +39,10 @@ caster whose grown box lies farther than ``range + 2R + e`` from L: whatever
 it shadows is out of the light's reach, where the light adds nothing.
 
 Objects in the G-buffer: :func:`box_in_view` (the same planes, the box alone).
+
+Clamping (the other half of CC shadow volumes): :func:`clamp_planes` picks, per caster box, a plane at which
+its shadow volume may end instead of at infinity, among planes the caller knows every counted point to lie
+inside (:func:`box_planes` of the receivers' box, the view's planes); docs/hard-shadows.md "Clamping".
 """
 
 from __future__ import annotations
