@@ -164,14 +164,18 @@ def range_scissor(light, camera) -> tuple[int, int, int, int] | None:
     """The GL scissor box (x, y, width, height) pixels, origin bottom left, that holds the screen image of
     ``light``'s range sphere (centre ``position``, radius ``range``) for ``camera``, a pixel of margin
     each side, clamped to the image; None (the whole image) for an unbounded or directional light or a
-    sphere reaching behind the eye plane; a zero width or height when it is off screen. Outside it a
-    light with a range adds exactly nothing (its window is 0 there)."""
+    sphere reaching across the eye plane; a zero width or height when it is off screen (also when its
+    bounding cube lies wholly behind the eye plane). Outside it a light with a range adds exactly nothing
+    (its window is 0 there). The shadow passes limit their screen-space steps to the same rectangle
+    (runtime/passes/shadows/base.py ``ShadowPass.range_rect``)."""
     light_range = float(light.range)
     if light.is_directional or light_range <= 0.0:
         return None
     center = np.asarray(light.position, np.float64)
     corners = _corners(np.stack([center - light_range, center + light_range]))
     clip = np.c_[corners, np.ones(8)] @ camera.view_proj.astype(np.float64).T
+    if (clip[:, 3] <= 0.0).all():
+        return 0, 0, 0, 0  # behind the eye: w = -z_view <= 0 is never seen
     if (clip[:, 3] <= 1e-6).any():
         return None
     ndc = clip[:, :2] / clip[:, 3:4]

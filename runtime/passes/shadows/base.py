@@ -39,7 +39,13 @@ The base gives each method:
   :meth:`ShadowPass.zfail_counting` (the two-sided
   z-fail stencil state of shadow volumes and penumbra wedges) and
   :meth:`ShadowPass.resolve` (the full-screen mask resolve, optionally split
-  by the stencil).
+  by the stencil);
+- the range limit (:meth:`ShadowPass.range_rect`, :meth:`ShadowPass.screen_framebuffer`): every
+  screen-space framebuffer of the pass is scissored to the screen rectangle of the light's range
+  sphere (:func:`runtime.culling.range_scissor`, the lighting pass's own rectangle), the compute
+  passes dispatch only its groups (:meth:`ShadowPass.dispatch_rect`), the outputs hold their lit
+  value (:data:`OUTSIDE_VALUES`) outside it, and a light whose rectangle is empty runs no step at all
+  (:meth:`ShadowPass.out_of_range`). Light-space targets (maps, the light screen) are never limited.
 
 Subclasses set ``method`` and ``inputs``, extend ``local_outputs`` where they
 have more, build their GL objects inside ``with self.gl.creating():`` and
@@ -71,6 +77,12 @@ MASK = Output("mask", 2, "f2", "R in shadow (1 umbra ... 0 lit; soft: 0.5 penumb
 VISIBILITY = Output("visibility", 1, "f4", "visibility of the light: 1 lit ... 0 shadowed (background 1)")
 #: The outputs of every shadow method, unscoped (a pass declares them as ``name:<light>``).
 SHADOW_OUTPUTS = (MASK, VISIBILITY)
+#: What an output holds outside its range rectangle (local name -> value of every channel; 0 when not
+#: listed): the value where the light is unshadowed, that of ``shadow = "none"`` (mask 0, visibility 1).
+OUTSIDE_VALUES = {"visibility": 1.0, "hard_visibility": 1.0}
+
+#: A scissor box (x, y, width, height) pixels, origin bottom left; None = the whole image.
+Rect = tuple[int, int, int, int]
 
 FULLSCREEN_VERTEX = "common/fullscreen.vert"
 
@@ -87,6 +99,29 @@ def set_color_mask(fbo: moderngl.Framebuffer, enabled: bool) -> None:
     mask = (bool(enabled),) * 4
     count = len(fbo.color_attachments)
     fbo.color_mask = mask if count == 1 else (mask,) * count
+
+
+def grow_rect(rect: Rect | None, pixels: int, size: tuple[int, int]) -> Rect | None:
+    """``rect`` grown by ``pixels`` on every side and clamped to the image ``size`` (W, H); None stays None
+    (the whole image) and an empty rect stays empty."""
+    if rect is None or rect[2] <= 0 or rect[3] <= 0:
+        return rect
+    x0, y0 = max(rect[0] - pixels, 0), max(rect[1] - pixels, 0)
+    x1, y1 = min(rect[0] + rect[2] + pixels, size[0]), min(rect[1] + rect[3] + pixels, size[1])
+    return x0, y0, x1 - x0, y1 - y0
+
+
+def rect_contains(outer: Rect | None, inner: Rect | None) -> bool:
+    """Whether every pixel of ``inner`` lies in ``outer`` (None: the whole image; an empty ``inner`` lies
+    in anything)."""
+    if inner is not None and (inner[2] <= 0 or inner[3] <= 0):
+        return True
+    if outer is None:
+        return True
+    if inner is None:
+        return False
+    return (outer[0] <= inner[0] and outer[1] <= inner[1] and inner[0] + inner[2] <= outer[0] + outer[2]
+            and inner[1] + inner[3] <= outer[1] + outer[3])
 
 
 @dataclass
@@ -281,6 +316,12 @@ class ShadowPass(RenderPass):
     #: Cull casters whose shadow cannot reach the view (runtime/culling.py); False draws every caster
     #: (the off switch the tests compare against). Set per pass instance.
     cull: bool = True
+    #: Limit the screen-space steps to the screen rectangle of the light's range sphere (:meth:`range_rect`);
+    #: False: the whole image for every light (the switch tests/test_range_limit.py and
+    #: scripts/range_bench.py compare against; the lit image is the same either way). Set per pass instance.
+    range_limit: bool = True
+    #: Pixels the range rectangle is grown by on every side (soft's hard volume step: its gradient's reach).
+    margin_px: int = 0
 
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping[str, object], light: Light, *,
                  instanced: bool = True):
@@ -309,6 +350,11 @@ class ShadowPass(RenderPass):
         self._camera = None  # the camera of the frame being drawn (set by check_size), for culling
         #: Caster draws skipped this frame by the culling (a caster drawn twice, skipped twice, counts 2).
         self.culled = 0
+        #: This frame's range rectangle (:meth:`range_rect`): None = the whole image, zero area = no step runs.
+        self.rect: Rect | None = None
+        self._screen_fbos: list[tuple[moderngl.Framebuffer, bool]] = []  # (framebuffer, limited to the reach)
+        self._written: dict[str, Rect | None] = {}  # output -> where it may differ from OUTSIDE_VALUES
+        self._clear_fbos: dict[str, moderngl.Framebuffer] = {}  # output -> a framebuffer of it alone
 
     @property
     def textures(self) -> dict[str, object]:
@@ -326,7 +372,73 @@ class ShadowPass(RenderPass):
         """The declared outputs as screen textures (:attr:`textures`) and one framebuffer writing all of
         them in declaration order (``depth_stencil`` attached when given); all in the registry."""
         self._targets = self.gl.textures(self.local_outputs, self.size)
-        return self.gl.framebuffer(list(self._targets.values()), depth_stencil)
+        return self.screen_framebuffer(list(self._targets.values()), depth_stencil)
+
+    def screen_framebuffer(self, colors: Sequence[moderngl.Texture], depth_stencil: stencil.DepthStencil | None = None,
+                           *, reach: bool = False) -> moderngl.Framebuffer:
+        """A framebuffer of screen-sized ``colors`` (:meth:`GLObjects.framebuffer`) scissored every frame to the
+        range rectangle (:meth:`range_rect`; with ``reach``, that rectangle grown by :meth:`reach_px`): its draws
+        and clears touch only those pixels. Never for a light-space target (a map, the light screen)."""
+        fbo = self.gl.framebuffer(colors, depth_stencil)
+        self._screen_fbos.append((fbo, bool(reach)))
+        return fbo
+
+    def range_rect(self, camera) -> Rect | None:
+        """The scissor box (x, y, width, height) of the light's range sphere for ``camera``
+        (:func:`runtime.culling.range_scissor`, the lighting pass's rectangle, outside which the light adds
+        exactly nothing) grown by :attr:`margin_px`; None (the whole image) with :attr:`range_limit` off or for
+        a light without a range; zero width or height when the sphere is off screen."""
+        if not self.range_limit:
+            return None
+        return grow_rect(culling.range_scissor(self.light, camera), int(self.margin_px), self.size)
+
+    def reach_px(self) -> int:
+        """How far (pixels) a screen-space step reads the results of the steps before it around a pixel: those
+        steps run on the range rectangle grown by it (framebuffers made with ``reach=True``). 0: every step is
+        per pixel."""
+        return 0
+
+    @property
+    def out_of_range(self) -> bool:
+        """Whether this frame's range rectangle is empty: the light adds nothing on screen, no step runs."""
+        return self.rect is not None and (self.rect[2] <= 0 or self.rect[3] <= 0)
+
+    def dispatch_rect(self, local_size: tuple[int, int]) -> tuple[tuple[int, int, int, int], tuple[int, int]]:
+        """For a compute pass over screen pixels (compute ignores the scissor): this frame's range rectangle as
+        ``u_rect`` (x0, y0, x1, y1) pixels, the end exclusive (the whole image without one), and the (x, y) work
+        groups of ``local_size`` pixels that cover it."""
+        w, h = self.size
+        x, y, rw, rh = self.rect if self.rect is not None else (0, 0, w, h)
+        groups = (-(-rw // local_size[0]), -(-rh // local_size[1]))
+        return (x, y, x + rw, y + rh), groups
+
+    def _limit(self) -> None:
+        """Scissor the screen framebuffers to this frame's rectangles and clear each output to its
+        :data:`OUTSIDE_VALUES` entry wherever an earlier frame may have written outside them."""
+        reach = grow_rect(self.rect, self.reach_px(), self.size)
+        regions: dict[int, Rect | None] = {}
+        for fbo, grown in self._screen_fbos:
+            region = reach if grown else self.rect
+            fbo.scissor = region
+            for texture in fbo.color_attachments:
+                regions[id(texture)] = region
+        for name, texture in self._targets.items():
+            if id(texture) not in regions:
+                continue  # written by a nested pass, which limits it itself
+            region = regions[id(texture)]
+            if not rect_contains(region, self._written.get(name)):
+                self.clear_output(name)
+            self._written[name] = region
+
+    def clear_output(self, name: str) -> None:
+        """Set every pixel of the output ``name`` (local) to its :data:`OUTSIDE_VALUES` entry (0 if none)."""
+        fbo = self._clear_fbos.get(name)
+        if fbo is None:
+            fbo = self._clear_fbos[name] = self.gl.framebuffer([self._targets[name]])
+        value = float(OUTSIDE_VALUES.get(name, 0.0))
+        fbo.scissor = None
+        fbo.use()
+        fbo.clear(value, value, value, value)
 
     def check_size(self, camera) -> None:
         """Refuse a camera whose image size is not the one the pass's targets were made for; keep
@@ -337,6 +449,8 @@ class ShadowPass(RenderPass):
         self._reach = {}
         self.culled = 0
         self.draw_calls = 0
+        self.rect = self.range_rect(camera)
+        self._limit()
 
     def cull_reach(self) -> tuple[float, float]:
         """How far beyond the exact shadow ray the method reads, for the culling: (metres, radians)
@@ -379,9 +493,19 @@ class ShadowPass(RenderPass):
         return False
 
     def run(self, camera) -> None:
-        """One frame: the size check, then :meth:`draw`."""
+        """One frame: the size check (and the range limit), then :meth:`draw` unless the light is
+        :attr:`out_of_range`."""
         self.check_size(camera)
-        self.draw(camera)
+        if not self.out_of_range:
+            self.draw(camera)
+
+    def limited_steps(self, camera, sub_steps: Callable[[object], list]) -> list[tuple[str, Callable]]:
+        """The frame's steps of a pass with sub-steps: the size check and the range limit, then
+        ``sub_steps(camera)`` ((sub-label, run) pairs) as ``<name>:<sub>``; none when :attr:`out_of_range`."""
+        self.check_size(camera)
+        if self.out_of_range:
+            return []
+        return [(f"{self.name}:{sub}", step) for sub, step in sub_steps(camera)]
 
     def draw(self, camera) -> None:
         raise NotImplementedError

@@ -275,10 +275,11 @@ class IrregularZBufferPass(ShadowPass):
             light = {"u_light": self.light_position(), **self._spot_uniforms()}
         build = self.build_program
         self.input["position"].use(0)
+        rect, groups = self.dispatch_rect((8, 8))  # only the pixels of the range rectangle become nodes
         # u_bank is optimized out when CLUST = 1 (every pixel in bank 0).
-        set_uniforms(build, {"u_position": 0, **light, "u_size": (w, h), "u_bank": self.bank},
+        set_uniforms(build, {"u_position": 0, **light, "u_size": (w, h), "u_rect": rect, "u_bank": self.bank},
                      optional=("u_bank",))
-        build.run(math.ceil(w / 8), math.ceil(h / 8))
+        build.run(*groups)
         self.ctx.memory_barrier()
 
     def rasterize(self) -> None:

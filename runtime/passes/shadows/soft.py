@@ -263,12 +263,14 @@ class SoftShadowPass(ShadowPass):
                 defines={"DIRECTIONS": directions, "LINEAR_STEPS": linear_steps, "BINARY_STEPS": binary_steps},
             )
             targets = gl.textures((*SHADOW_OUTPUTS, GRADIENT), self.size)
-            self.mask_fbo = gl.framebuffer([targets["mask"]])
+            # The gradient reads the mask around each pixel: the steps before it run on the range rectangle
+            # grown by that reach (reach=True; the hard volume step by its margin_px), the gradient on the rectangle.
+            self.mask_fbo = self.screen_framebuffer([targets["mask"]], reach=True)
             self._counts = gl.own(ctx.texture(self.size, 1, dtype="f4"))
             self._counts.filter = (moderngl.NEAREST, moderngl.NEAREST)
-            self.count_fbo = gl.framebuffer([self._counts], self.input["depth_stencil"])
-            self._count_clear_fbo = gl.framebuffer([self._counts])
-            self.gradient_fbo = gl.framebuffer([targets["visibility"], targets["gradient"]])
+            self.count_fbo = self.screen_framebuffer([self._counts], self.input["depth_stencil"], reach=True)
+            self._count_clear_fbo = self.screen_framebuffer([self._counts], reach=True)
+            self.gradient_fbo = self.screen_framebuffer([targets["visibility"], targets["gradient"]])
             self._centers = gl.buffer(reserve=16 * max(len(self.centers), 1))
             self._centers_written: tuple | None = None  # the centre rows the buffer holds, in order
         hard = self.volume.textures
@@ -371,16 +373,26 @@ class SoftShadowPass(ShadowPass):
     def steps(self, camera: Camera) -> list[tuple[str, callable]]:
         """The sub-steps of :meth:`run` as (label, run) pairs, in order (the frame times each):
         ``<name>:volume``, ``<name>:wedges``, ``<name>:mask``, ``<name>:gradient``."""
-        self.check_size(camera)
-        return [(f"{self.name}:{sub}", step) for sub, step in self._sub_steps(camera)]
+        return self.limited_steps(camera, self._sub_steps)
 
     def draw(self, camera: Camera) -> None:
         for _, step in self._sub_steps(camera):
             step()
 
+    def reach_px(self) -> int:
+        """How far (pixels) the gradient reads ``mask`` and ``hard`` around a pixel: the search radius (at most
+        ``max_search_px``) and the screen fallback disks (at most as wide), + 2 for rounding and bilinear taps;
+        the whole image with the ``light`` fallback disk, whose taps are projected world points."""
+        if self.fallback != "none" and self.fallback_disk == "light":
+            return max(self.size)
+        return int(math.ceil(max(self.max_search_px, self.min_search_px))) + 2
+
     def _draw_volume(self, camera: Camera) -> None:
-        """Step 1: the hard volume pass, a frame of its own (its culling tests against ``camera``); its
-        culled casters and draws count in this pass's :attr:`culled` and :attr:`draw_calls`."""
+        """Step 1: the hard volume pass, a frame of its own (its culling tests against ``camera``, its range
+        rectangle this pass's grown by :meth:`reach_px`); its culled casters and draws count in this pass's
+        :attr:`culled` and :attr:`draw_calls`."""
+        self.volume.range_limit = self.range_limit
+        self.volume.margin_px = self.reach_px()
         self.volume.run(camera)
         self.culled += self.volume.culled
         self.draw_calls += self.volume.draw_calls

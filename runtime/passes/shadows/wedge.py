@@ -124,9 +124,9 @@ class WedgeShadowPass(ShadowPass):
             for texture in (coverage, *counts):
                 texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
             self._buffers = [coverage, *counts]
-            self.clear_fbo = gl.framebuffer(self._buffers)
-            self.volume_fbo = gl.framebuffer([coverage], self.input["depth_stencil"])
-            self.count_fbo = gl.framebuffer(self._buffers, self.input["depth_stencil"])
+            self.clear_fbo = self.screen_framebuffer(self._buffers)
+            self.volume_fbo = self.screen_framebuffer([coverage], self.input["depth_stencil"])
+            self.count_fbo = self.screen_framebuffer(self._buffers, self.input["depth_stencil"])
             self.fbo = self.create_targets()
         #: The method's own buffers (not outputs): ``coverage``, ``counts0`` ... (debug, ``debug4``).
         self.buffers = {"coverage": coverage, **{f"counts{i}": t for i, t in enumerate(counts)}}
@@ -152,8 +152,7 @@ class WedgeShadowPass(ShadowPass):
 
     def steps(self, camera: Camera):
         """``<name>:volume``, ``<name>:wedges``, ``<name>:resolve`` as (label, run) pairs."""
-        self.check_size(camera)
-        return [(f"{self.name}:{sub}", step) for sub, step in self._sub_steps(camera)]
+        return self.limited_steps(camera, self._sub_steps)
 
     def draw(self, camera: Camera) -> None:
         for _, step in self._sub_steps(camera):

@@ -14,12 +14,13 @@ uniform vec3 u_light;           // world metres
 
 uniform sampler2D u_position;   // G-buffer RGBA32F: world xyz, a = covered
 uniform ivec2 u_size;           // eye W, H
+uniform ivec4 u_rect;           // the pixels dispatched: x0, y0, x1, y1 (end exclusive; the light's range rectangle)
 uniform uint u_bank;            // nodes per counter bank
 
 void main()
 {
-    ivec2 px = ivec2(gl_GlobalInvocationID.xy);
-    if (px.x >= u_size.x || px.y >= u_size.y)
+    ivec2 px = u_rect.xy + ivec2(gl_GlobalInvocationID.xy);
+    if (px.x >= u_rect.z || px.y >= u_rect.w)
         return;
     vec4 p = texelFetch(u_position, px, 0);
 #ifdef IZB_ORTHO
