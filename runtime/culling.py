@@ -164,24 +164,34 @@ def range_scissor(light, camera) -> tuple[int, int, int, int] | None:
     """The GL scissor box (x, y, width, height) pixels, origin bottom left, that holds the screen image of
     ``light``'s range sphere (centre ``position``, radius ``range``) for ``camera``, a pixel of margin
     each side, clamped to the image; None (the whole image) for an unbounded or directional light or a
-    sphere reaching across the eye plane; a zero width or height when it is off screen (also when its
-    bounding cube lies wholly behind the eye plane). Outside it a light with a range adds exactly nothing
-    (its window is 0 there). The shadow passes limit their screen-space steps to the same rectangle
-    (runtime/passes/shadows/base.py ``ShadowPass.range_rect``)."""
+    sphere reaching across the eye plane; a zero width or height when it is off screen (also when it lies
+    wholly behind the eye plane). Outside it a light with a range adds exactly nothing (its window is 0
+    there). The shadow passes limit their screen-space steps to the same rectangle
+    (runtime/passes/shadows/base.py ``ShadowPass.range_rect``).
+
+    The bounds are the sphere's own, not its bounding cube's: per image axis a, in the plane of a and the
+    view direction, the two tangents from the eye to the circle of the sphere's centre (a, d) (d the depth in
+    front of the eye, > range) have slopes (a t -+ r d) / (d t +- r a), t = sqrt(a^2 + d^2 - r^2), both
+    denominators > 0 when d > r; the projection scales a slope by proj[a, a] (a symmetric frustum)."""
     light_range = float(light.range)
     if light.is_directional or light_range <= 0.0:
         return None
-    center = np.asarray(light.position, np.float64)
-    corners = _corners(np.stack([center - light_range, center + light_range]))
-    clip = np.c_[corners, np.ones(8)] @ camera.view_proj.astype(np.float64).T
-    if (clip[:, 3] <= 0.0).all():
-        return 0, 0, 0, 0  # behind the eye: w = -z_view <= 0 is never seen
-    if (clip[:, 3] <= 1e-6).any():
-        return None
-    ndc = clip[:, :2] / clip[:, 3:4]
-    w, h = camera.size
-    x0 = int(np.clip(np.floor((ndc[:, 0].min() + 1.0) * 0.5 * w) - 1, 0, w))
-    x1 = int(np.clip(np.ceil((ndc[:, 0].max() + 1.0) * 0.5 * w) + 1, 0, w))
-    y0 = int(np.clip(np.floor((ndc[:, 1].min() + 1.0) * 0.5 * h) - 1, 0, h))
-    y1 = int(np.clip(np.ceil((ndc[:, 1].max() + 1.0) * 0.5 * h) + 1, 0, h))
+    center = camera.view.astype(np.float64) @ np.r_[np.asarray(light.position, np.float64), 1.0]
+    depth = -center[2]  # in front of the eye: > 0
+    if depth + light_range <= 0.0:
+        return 0, 0, 0, 0  # wholly behind the eye plane: never seen
+    if depth <= light_range * (1.0 + 1e-9):
+        return None  # the sphere crosses the eye plane
+    size = tuple(int(s) for s in camera.size)
+    box = []
+    for axis in (0, 1):
+        a, r = center[axis], light_range
+        t = math.sqrt(a * a + depth * depth - r * r)
+        scale = float(camera.proj[axis, axis])
+        lo = scale * (a * t - r * depth) / (depth * t + r * a)
+        hi = scale * (a * t + r * depth) / (depth * t - r * a)
+        n = size[axis]
+        box.append((int(np.clip(math.floor((lo + 1.0) * 0.5 * n) - 1, 0, n)),
+                    int(np.clip(math.ceil((hi + 1.0) * 0.5 * n) + 1, 0, n))))
+    (x0, x1), (y0, y1) = box
     return x0, y0, max(x1 - x0, 0), max(y1 - y0, 0)

@@ -153,4 +153,7 @@ def test_the_rectangle_holds_the_sphere(light):
     x, y, w, h = rect
     assert np.all((pixels[:, 0] >= x) & (pixels[:, 0] < x + w) & (pixels[:, 1] >= y) & (pixels[:, 1] < y + h))
     span = pixels.max(0) - pixels.min(0) + 1
-    assert w * h <= 4.0 * (span[0] + 4) * (span[1] + 4)  # the sphere's bounding cube, not the whole image
+    lo = pixels.min(0)
+    clipped = (x == 0 or x + w == SIZE[0]), (y == 0 or y + h == SIZE[1])  # clamped to the image
+    assert (clipped[0] or x >= lo[0] - 3) and (clipped[1] or y >= lo[1] - 3)  # tight: the margin and rounding
+    assert (clipped[0] or w <= span[0] + 6) and (clipped[1] or h <= span[1] + 6)
