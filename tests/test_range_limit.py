@@ -89,11 +89,13 @@ def test_the_range_limit_changes_no_lit_pixel(ctx, method):
         off = _frame(renderer, False)
         on = _frame(renderer, True)  # after a whole-image frame: what lies outside must be cleared
         again = _frame(renderer, True)
+        position = renderer.aov("position").astype(np.float64)
         reach = {name: p.reach_px() for name, p in renderer.shadow_passes.items()}
     finally:
         renderer.release()
     assert np.array_equal(on["lit"], off["lit"]) and np.array_equal(again["lit"], off["lit"])
     assert np.abs(off["lit"]).max() > 0.0
+    covered = position[..., 3] > 0.5
     shadowed_in_rect = 0
     for light in scene.lights:
         a, b = on[light.name], off[light.name]
@@ -107,15 +109,21 @@ def test_the_range_limit_changes_no_lit_pixel(ctx, method):
             assert rect is not None and 0 < rect[2] * rect[3] < SIZE[0] * SIZE[1], (light.name, rect)
         inside = _inside(rect, SIZE)
         grown = _inside(grow_rect(rect, reach[light.name], SIZE), SIZE)
-        for local in ("mask", "visibility"):
-            assert np.array_equal(a[local][inside], b[local][inside]), (light.name, local)
-            assert np.array_equal(again[light.name][local], a[local]), (light.name, local)
-        shadowed_in_rect += int((b["visibility"][inside] < 0.5).sum()) if rect is not None else 0
+        d = np.linalg.norm(position[..., :3] - np.asarray(light.position, np.float64), axis=-1)
+        within = ~covered | (d <= light.range) if light.range > 0 else np.ones_like(covered)
+        beyond = covered & (d > light.range * (1.0 + 1e-3)) if light.range > 0 else np.zeros_like(covered)
         for local, values in a.items():
             if local in ("rect", "draws"):
                 continue
-            region = grown if method == "soft" and local in ("mask", "hard", "hard_visibility") else inside
-            assert np.all(values[~region] == OUTSIDE_VALUES.get(local, 0.0)), (light.name, local)
+            # soft's steps before the gradient: real values over the rectangle grown by its reach, no range test
+            before_gradient = method == "soft" and local in ("mask", "hard", "hard_visibility")
+            region = grown if before_gradient else inside
+            same = region if before_gradient else region & within
+            lit = ~region if before_gradient else ~region | (region & beyond)
+            assert np.array_equal(values[same], b[local][same]), (light.name, local)
+            assert np.all(values[lit] == OUTSIDE_VALUES.get(local, 0.0)), (light.name, local)
+            assert np.array_equal(again[light.name][local], values), (light.name, local)
+        shadowed_in_rect += int((b["visibility"][inside & within & covered] < 0.5).sum()) if rect is not None else 0
     assert shadowed_in_rect > 20  # the rectangles hold shadows, so the comparison inside means something
 
 

@@ -81,6 +81,9 @@ SHADOW_OUTPUTS = (MASK, VISIBILITY)
 #: listed): the value where the light is unshadowed, that of ``shadow = "none"`` (mask 0, visibility 1).
 OUTSIDE_VALUES = {"visibility": 1.0, "hard_visibility": 1.0}
 
+#: The range test's slack on the squared range (shaders/shadows/common/range.glsl).
+RANGE_TEST_SLACK = 1e-3
+
 #: A scissor box (x, y, width, height) pixels, origin bottom left; None = the whole image.
 Rect = tuple[int, int, int, int]
 
@@ -320,6 +323,9 @@ class ShadowPass(RenderPass):
     #: False: the whole image for every light (the switch tests/test_range_limit.py and
     #: scripts/range_bench.py compare against; the lit image is the same either way). Set per pass instance.
     range_limit: bool = True
+    #: Inside the rectangle, also skip the pixels whose G-buffer point lies beyond the range sphere
+    #: (:meth:`range_uniforms`; with :attr:`range_limit` only). Set per pass instance.
+    range_test: bool = True
     #: Pixels the range rectangle is grown by on every side (soft's hard volume step: its gradient's reach).
     margin_px: int = 0
 
@@ -397,6 +403,14 @@ class ShadowPass(RenderPass):
         steps run on the range rectangle grown by it (framebuffers made with ``reach=True``). 0: every step is
         per pixel."""
         return 0
+
+    def range_uniforms(self) -> dict:
+        """``u_range_sphere`` of shaders/shadows/common/range.glsl: (the light's centre, its squared range x
+        (1 + :data:`RANGE_TEST_SLACK`)), w = 0 (no test) without a range or with :attr:`range_limit` or
+        :attr:`range_test` off."""
+        r = 0.0 if self.light.is_directional else float(self.light.range)
+        on = self.range_limit and self.range_test and r > 0.0
+        return {"u_range_sphere": (*self.light_position(), r * r * (1.0 + RANGE_TEST_SLACK) if on else 0.0)}
 
     @property
     def out_of_range(self) -> bool:

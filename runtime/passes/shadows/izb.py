@@ -277,7 +277,8 @@ class IrregularZBufferPass(ShadowPass):
         self.input["position"].use(0)
         rect, groups = self.dispatch_rect((8, 8))  # only the pixels of the range rectangle become nodes
         # u_bank is optimized out when CLUST = 1 (every pixel in bank 0).
-        set_uniforms(build, {"u_position": 0, **light, "u_size": (w, h), "u_rect": rect, "u_bank": self.bank},
+        set_uniforms(build, {"u_position": 0, **light, "u_size": (w, h), "u_rect": rect, "u_bank": self.bank,
+                             **self.range_uniforms()},
                      optional=("u_bank",))
         build.run(*groups)
         self.ctx.memory_barrier()

@@ -309,7 +309,7 @@ class DistanceMapPass(ShadowPass):
     def resolve_cube(self, vao: moderngl.VertexArray, values: dict) -> None:
         """Write ``mask`` and ``visibility`` with ``vao``'s program (one full-screen triangle) from the
         cube and the G-buffer: the lookup settings every cube resolve takes, plus ``values``."""
-        common = {"u_light": self.light_position(), **self._bias_uniforms()}
+        common = {"u_light": self.light_position(), **self._bias_uniforms(), **self.range_uniforms()}
         self.resolve(self.fbo, vao, {**common, **values},
                      samplers={"u_cube": self.cube, "u_position": self.input["position"],
                                "u_normal": self.input["normal"]})
@@ -324,6 +324,7 @@ class DistanceMapPass(ShadowPass):
             "u_layer_clip": self._clip_bytes(layout),
             "u_layer_texel": _pad(layout.texel, self.layer_count),
             **self._bias_uniforms(),
+            **self.range_uniforms(),
         }
         if self.projection == planar.ORTHOGRAPHIC:
             common.update({

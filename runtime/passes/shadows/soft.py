@@ -392,6 +392,7 @@ class SoftShadowPass(ShadowPass):
         rectangle this pass's grown by :meth:`reach_px`); its culled casters and draws count in this pass's
         :attr:`culled` and :attr:`draw_calls`."""
         self.volume.range_limit = self.range_limit
+        self.volume.range_test = False  # the gradient reads the hard mask beyond the range sphere too
         self.volume.margin_px = self.reach_px()
         self.volume.run(camera)
         self.culled += self.volume.culled
@@ -472,6 +473,7 @@ class SoftShadowPass(ShadowPass):
             "u_fallback_disk": FALLBACK_DISKS.index(self.fallback_disk),
             "u_fallback_rotate": int(bool(self.fallback_rotate)),
             "u_pair_limit": float(self.pair_limit),
+            **self.range_uniforms(),
         }
         self.resolve(self.gradient_fbo, self._gradient_vao, values,
                      samplers={"u_mask": self._targets["mask"], "u_position": self.input["position"],

@@ -168,7 +168,8 @@ class ShadowVolumePass(ShadowPass):
 
     def resolve_mask(self) -> None:
         """Write ``mask`` and ``visibility`` from the stencil (test only; the stencil is kept)."""
-        self.resolve(self.fbo, self._mask_vao, {"u_light": self.light_homogeneous(), "u_falloff": self.falloff},
+        self.resolve(self.fbo, self._mask_vao, {"u_light": self.light_homogeneous(), "u_falloff": self.falloff,
+                                                **self.range_uniforms()},
                      samplers={"u_position": self.input["position"]}, split_by_stencil="u_shadowed")
 
     def read_stencil(self) -> np.ndarray:

@@ -208,7 +208,8 @@ class WedgeShadowPass(ShadowPass):
         self.input["position"].use(0)
         self.wedges.set_uniforms({"u_view_proj": gl_bytes(camera.view_proj), "u_light": self.light_homogeneous(),
                                   "u_radius": radius, "u_position": 0, "u_bias": 0.0, "u_inside_pass": 0,
-                                  "u_eye": tuple(float(x) for x in camera.eye)}, optional=("u_bias",))
+                                  "u_eye": tuple(float(x) for x in camera.eye), **self.range_uniforms()},
+                                 optional=("u_bias",))
         self._additive(self.count_fbo, "<", "back")  # entries in front of the point
         try:
             self.draw_casters(self.wedges, self._open_rule)
@@ -247,7 +248,8 @@ class WedgeShadowPass(ShadowPass):
         samplers = {"u_position": self.input["position"], "u_coverage": self._buffers[0]}
         for i, texture in enumerate(self._buffers[1:]):
             samplers[f"u_counts{i}"] = texture
-        self.resolve(self.fbo, self._resolve_vao, {"u_light": self.light_homogeneous(), "u_falloff": self.falloff},
+        self.resolve(self.fbo, self._resolve_vao, {"u_light": self.light_homogeneous(), "u_falloff": self.falloff,
+                                                   **self.range_uniforms()},
                      samplers=samplers)
 
     def read_coverage(self) -> np.ndarray:

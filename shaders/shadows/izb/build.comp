@@ -6,6 +6,7 @@ layout(local_size_x = 8, local_size_y = 8) in;
 #include "shadows/common/cube.glsl"
 #include "izb.glsl"
 #include "faces.glsl"
+#include "shadows/common/range.glsl"
 #ifdef IZB_ORTHO
 #include "ortho.glsl"
 #else
@@ -23,6 +24,8 @@ void main()
     if (px.x >= u_rect.z || px.y >= u_rect.w)
         return;
     vec4 p = texelFetch(u_position, px, 0);
+    if (beyond_range(p.xyz))
+        return;  // the light adds nothing there: no node
 #ifdef IZB_ORTHO
     vec2 origin, scale;
     if (p.a == 0.0 || !ortho_grid(origin, scale))

@@ -12,6 +12,7 @@
 //   visibility R32F:  1 - R; background (position alpha 0) is lit.
 #include "shadows/common/planar.glsl"
 #include "shadows/common/shadow_strength.glsl"
+#include "shadows/common/range.glsl"
 
 uniform sampler2D u_position;   // G-buffer RGBA32F: world xyz, a = covered
 uniform sampler2D u_normal;     // G-buffer RGBA16F: world unit normal (faces the camera)
@@ -47,7 +48,7 @@ void main()
 {
     ivec2 pixel = ivec2(gl_FragCoord.xy);
     vec4 p = texelFetch(u_position, pixel, 0);
-    if (p.a == 0.0) {
+    if (p.a == 0.0 || beyond_range(p.xyz)) {
         out_mask = vec2(0.0);
         out_visibility = 1.0;
         return;

@@ -21,6 +21,7 @@
 // Both disks are turned per pixel by a fixed 4x4 interleaved table (stable frames).
 #include "shadows/common/cube.glsl"
 #include "shadows/common/shadow_strength.glsl"
+#include "shadows/common/range.glsl"
 
 uniform sampler2DArray u_cube;  // R32F (R, R, 6): distance light -> nearest caster, +inf = none
 uniform sampler2D u_position;   // G-buffer RGBA32F: world xyz, a = covered
@@ -60,7 +61,7 @@ void main()
 {
     ivec2 pixel = ivec2(gl_FragCoord.xy);
     vec4 p = texelFetch(u_position, pixel, 0);
-    if (p.a == 0.0) {
+    if (p.a == 0.0 || beyond_range(p.xyz)) {
         out_mask = vec2(0.0);
         out_visibility = 1.0;
         return;

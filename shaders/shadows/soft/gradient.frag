@@ -78,6 +78,7 @@ uniform int u_center_mode;      // 0: the centre; 1: the centre moved to the fra
 uniform float u_search_scale;
 uniform float u_min_search_px;
 uniform float u_max_search_px;
+#include "shadows/common/range.glsl"
 uniform int u_center_count;
 uniform sampler2D u_hard;       // RG16F hard mask of the light's centre (R = 1 shadowed)
 uniform int u_fallback;         // 0: none (the original), 1: hard-mask disk where no umbra is found
@@ -166,6 +167,11 @@ void main()
     if (p.a == 0.0) {
         out_visibility = 1.0;
         out_gradient = vec4(0.0, 0.0, 0.0, float(reads));
+        return;
+    }
+    if (beyond_range(p.xyz)) {  // the light adds nothing here: lit, no reads recorded
+        out_visibility = 1.0;
+        out_gradient = vec4(0.0);
         return;
     }
     float cls = texelFetch(u_mask, pixel, 0).r;

@@ -12,6 +12,7 @@ uniform int u_shadowed;
 
 #include "shadows/common/shadow_strength.glsl"
 #include "common/light.glsl"
+#include "shadows/common/range.glsl"
 
 layout(location = 0) out vec2 out_mask;
 layout(location = 1) out float out_visibility;
@@ -19,7 +20,7 @@ layout(location = 1) out float out_visibility;
 void main()
 {
     vec4 p = texelFetch(u_position, ivec2(gl_FragCoord.xy), 0);
-    if (u_shadowed == 0 || p.a == 0.0) {
+    if (u_shadowed == 0 || p.a == 0.0 || beyond_range(p.xyz)) {
         out_mask = vec2(0.0);
         out_visibility = 1.0;
         return;

@@ -55,6 +55,7 @@ const float EPS = 1e-3;
 const float ENDLESS = 3.0e38;  // the far clip of a light at infinity
 
 #include "common/light.glsl"
+#include "shadows/common/range.glsl"
 
 // A fragment whose edge hides nothing adds nothing: dropped (no blending).
 void nothing()
@@ -68,7 +69,7 @@ void main()
     vec3 P = pw.xyz;
     vec3 toc = toward_light(u_light, P);  // directional: the unit direction, D = 1
     float D = length(toc);
-    if (pw.a == 0.0 || D <= u_radius * 1.0001) {
+    if (pw.a == 0.0 || D <= u_radius * 1.0001 || beyond_range(P)) {
         nothing();
         return;
     }

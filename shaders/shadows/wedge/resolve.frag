@@ -25,6 +25,7 @@ uniform sampler2D u_counts2;
 #endif
 uniform vec4 u_light;           // homogeneous light (common/light.glsl)
 uniform float u_falloff;
+#include "shadows/common/range.glsl"
 
 #include "shadows/common/shadow_strength.glsl"
 #include "common/light.glsl"
@@ -54,7 +55,7 @@ void main()
 {
     ivec2 pixel = ivec2(gl_FragCoord.xy);
     vec4 p = texelFetch(u_position, pixel, 0);
-    if (p.a == 0.0) {
+    if (p.a == 0.0 || beyond_range(p.xyz)) {
         out_mask = vec2(0.0);
         out_visibility = 1.0;
         return;
