@@ -121,7 +121,8 @@ def light_type_configurations(scene) -> list[dict]:
 
 def blur_comparison(ctx, renderer, light: str, clock: str, frames: int) -> dict:
     """The gradient of ``light``'s soft pass against a two-pass Gaussian of its hard visibility at the
-    gradient's mean search radius (last frame), timed ``frames`` times; reads per fragment of both."""
+    gradient's mean search radius (last frame), over the pass's range rectangle (``ShadowPass.rect``), timed
+    ``frames`` times; reads per fragment of both."""
     from runtime.passes.shadows.blur import BlurPass
 
     soft = renderer.shadow_passes[light]
@@ -135,7 +136,7 @@ def blur_comparison(ctx, renderer, light: str, clock: str, frames: int) -> dict:
         times = []
         for _ in range(frames + 1):
             timer = PassTimer(ctx, clock)
-            timer.measure("blur", lambda: blur.run(soft.textures["hard_visibility"]))
+            timer.measure("blur", lambda: blur.run(soft.textures["hard_visibility"], soft.rect))
             times.append(timer.times["blur"])
         reads = gradient[:, :, 3]
         return {

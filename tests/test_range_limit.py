@@ -165,3 +165,28 @@ def test_the_rectangle_holds_the_sphere(light):
     clipped = (x == 0 or x + w == SIZE[0]), (y == 0 or y + h == SIZE[1])  # clamped to the image
     assert (clipped[0] or x >= lo[0] - 3) and (clipped[1] or y >= lo[1] - 3)  # tight: the margin and rounding
     assert (clipped[0] or w <= span[0] + 6) and (clipped[1] or h <= span[1] + 6)
+
+
+def test_the_blur_baseline_over_a_rectangle(ctx):
+    """BlurPass with a rectangle: inside it the whole image's blur bit for bit, outside it 1."""
+    from runtime.gl.readback import read_texture
+    from runtime.passes.shadows.base import OUTSIDE_VALUES
+    from runtime.passes.shadows.blur import BlurPass
+
+    rng = np.random.default_rng(4)
+    source = ctx.texture(SIZE, 1, rng.random((SIZE[1], SIZE[0])).astype(np.float32).tobytes(), dtype="f4")
+    blur = BlurPass(ctx, SIZE, sigma_px=2.0)
+    try:
+        rect = (20, 9, 50, 30)
+        blur.run(source)
+        whole = read_texture(blur.textures["visibility"])[..., 0].copy()
+        blur.run(source, rect)
+        limited = read_texture(blur.textures["visibility"])[..., 0].copy()
+        blur.run(source, (0, 0, 0, 0))
+        empty = read_texture(blur.textures["visibility"])[..., 0].copy()
+    finally:
+        blur.release()
+        source.release()
+    inside = _inside(rect, SIZE)
+    assert np.array_equal(limited[inside], whole[inside])
+    assert np.all(limited[~inside] == OUTSIDE_VALUES["visibility"]) and np.all(empty == 1.0)

@@ -45,7 +45,10 @@ The base gives each method:
   sphere (:func:`runtime.culling.range_scissor`, the lighting pass's own rectangle), the compute
   passes dispatch only its groups (:meth:`ShadowPass.dispatch_rect`), the outputs hold their lit
   value (:data:`OUTSIDE_VALUES`) outside it, and a light whose rectangle is empty runs no step at all
-  (:meth:`ShadowPass.out_of_range`). Light-space targets (maps, the light screen) are never limited.
+  (:meth:`ShadowPass.out_of_range`). Inside the rectangle the screen-space shaders also skip the
+  points beyond the range sphere (:meth:`ShadowPass.range_uniforms`, shaders/shadows/common/range.glsl;
+  the stand-in for depth bounds, which llvmpipe lacks). Light-space targets (maps, the light screen)
+  are never limited. The lit image is the same bit for bit (tests/test_range_limit.py).
 
 Subclasses set ``method`` and ``inputs``, extend ``local_outputs`` where they
 have more, build their GL objects inside ``with self.gl.creating():`` and

@@ -25,7 +25,7 @@ import moderngl
 from runtime.frame import Output
 from runtime.gl import stencil
 from runtime.gl.uniforms import set_uniforms
-from runtime.passes.shadows.base import GLObjects
+from runtime.passes.shadows.base import OUTSIDE_VALUES, GLObjects, Rect, grow_rect
 
 TARGETS = (Output("horizontal", 1, "f4"), Output("visibility", 1, "f4"))
 
@@ -59,12 +59,29 @@ class BlurPass:
     def textures(self) -> dict[str, moderngl.Texture]:
         return {"visibility": self._targets["visibility"]} if self._targets else {}
 
-    def run(self, source: moderngl.Texture) -> None:
-        """Blur ``source`` (R32F, this pass's size) horizontally, then vertically, into ``visibility``."""
+    def run(self, source: moderngl.Texture, rect: Rect | None = None) -> None:
+        """Blur ``source`` (R32F, this pass's size) horizontally, then vertically, into ``visibility``.
+
+        ``rect``: a light's range rectangle (``ShadowPass.rect``; None: the whole image): the vertical pass
+        writes only its pixels, the horizontal one that rectangle grown by the radius along y (what the
+        vertical taps read), and ``visibility`` is 1 outside it. Inside it the result is the whole image's
+        wherever ``source`` is right over the rectangle grown by the radius."""
         if tuple(source.size) != self.size:
             raise ValueError(f"source size {source.size} != pass size {self.size}")
         stencil.set_stencil_test(False)
         self.ctx.enable_only(moderngl.NOTHING)
+        if rect is not None:
+            outside = float(OUTSIDE_VALUES["visibility"])
+            self._fbos[1].scissor = None
+            self._fbos[1].use()
+            self._fbos[1].clear(outside, outside, outside, outside)
+            if rect[2] <= 0 or rect[3] <= 0:
+                return
+            tall = grow_rect(rect, self.radius, self.size)
+            self._fbos[0].scissor = (rect[0], tall[1], rect[2], tall[3])
+        else:
+            self._fbos[0].scissor = None
+        self._fbos[1].scissor = rect
         prog = self._vao.program
         set_uniforms(prog, {"u_source": 0, "u_radius": self.radius, "u_sigma": max(self.sigma_px, 1e-3)})
         for fbo, texture, direction in ((self._fbos[0], source, (1, 0)),

@@ -44,7 +44,9 @@ uvec2 vp_pos; vec2 lp_pos} (24 bytes, std430); ``light_depth`` = one uint
 per eye pixel. Every run:
 
 0. clear (compute): counters and heads 0, light_depth 0xFFFFFFFF;
-1. build (compute, one invocation per eye pixel): a covered pixel takes a
+1. build (compute, one invocation per eye pixel of the light's range rectangle,
+   base.py ``ShadowPass.dispatch_rect``; a point beyond the range is skipped,
+   shaders/shadows/common/range.glsl): a covered pixel takes a
    node from counter bank ``pixel % CLUST`` (bank b owns nodes [b B, (b+1)
    B), B = ceil(W H / CLUST), so a bank never overflows) and links it into
    the list of the light texel its point projects into (atomicExchange on
@@ -276,10 +278,11 @@ class IrregularZBufferPass(ShadowPass):
         build = self.build_program
         self.input["position"].use(0)
         rect, groups = self.dispatch_rect((8, 8))  # only the pixels of the range rectangle become nodes
-        # u_bank is optimized out when CLUST = 1 (every pixel in bank 0).
+        # u_bank and u_size (only the bank's pixel index reads it) are optimized out when CLUST = 1 (every
+        # pixel in bank 0).
         set_uniforms(build, {"u_position": 0, **light, "u_size": (w, h), "u_rect": rect, "u_bank": self.bank,
                              **self.range_uniforms()},
-                     optional=("u_bank",))
+                     optional=("u_bank", "u_size"))
         build.run(*groups)
         self.ctx.memory_barrier()
 

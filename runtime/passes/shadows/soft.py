@@ -84,6 +84,11 @@ written to the storage buffer again only when that set changes.
 
 A light of radius 0 draws no wedges: the result is the hard shadow.
 
+A light with a range (base.py, the range limit): the gradient runs over the range rectangle and skips the
+points beyond the range; the steps before it (volume, wedges, mask) run over that rectangle grown by
+:meth:`SoftShadowPass.reach_px`, the farthest the gradient reads them, and without the per-pixel range
+test, so that every value the gradient reads is the one a whole-image frame has.
+
 Light types (:attr:`SoftShadowPass.light_types`): ``sphere`` and ``point``
 (radius 0); ``spot`` exactly as a sphere (or point) light of its ``radius``
 at its position -- its cone is the lighting pass's, the visibility is only
