@@ -10,8 +10,12 @@ state). Reported per method: the medians, the ratio of the medians (limited / wh
 of each round's own ratio, for the frame and for the shadow steps alone, and the mean share of the image
 the rectangles cover.
 
+``--test-steps``: instead, only the steps the per-pixel range test changes (each light's resolve; wedge's
+volumes, wedges and resolve; izb's whole pass; soft's gradient), all 8 lights together, rectangle vs
+rectangle + test, interleaved, with the share of the rectangles' pixels that lie beyond the range.
+
     PYTHONPATH=. .venv/bin/python scripts/range_bench.py [--size 640x360] [--rounds 7] [--range 1.5]
-        [--methods volume,map]
+        [--methods volume,map] [--test-steps]
 """
 
 from __future__ import annotations
@@ -51,15 +55,69 @@ def _set(renderer: Renderer, state) -> None:
         shadow.range_limit, shadow.range_test = state[1], state[2]
 
 
+def _tested_steps(method: str, shadow, camera) -> None:
+    """The steps of ``shadow`` whose shaders hold the per-pixel range test, after its size check."""
+    shadow.check_size(camera)
+    if method in ("volume", "map", "pcss"):
+        shadow.resolve_mask()
+    elif method == "wedge":
+        shadow.draw_volumes(camera)
+        shadow.draw_wedges(camera)
+        shadow.resolve_visibility()
+    elif method == "izb":
+        shadow.draw(camera)
+    else:
+        shadow.resolve_gradient(camera)
+
+
+def time_tested_steps(ctx, size, method: str, rounds: int, light_range: float) -> None:
+    """Print the ``--test-steps`` line of ``method``."""
+    r = Renderer(ctx, scene(method, light_range), size, ssr=SSRSettings(enabled=False), bloom=0.0)
+    camera = r.camera()
+    r.render(camera)
+    passes = list(r.shadow_passes.values())
+    times = {False: [], True: []}
+    for round_index in range(rounds + 1):
+        for test in ((False, True) if round_index % 2 == 0 else (True, False)):
+            for shadow in passes:
+                shadow.range_test = test
+            ctx.finish()
+            t0 = time.perf_counter()
+            for shadow in passes:
+                _tested_steps(method, shadow, camera)
+            ctx.finish()
+            if round_index:  # the first round warms up
+                times[test].append(time.perf_counter() - t0)
+    position = r.aov("position")
+    beyond = []
+    for shadow in passes:
+        x, y, w, h = shadow.rect
+        sub = position[size[1] - (y + h): size[1] - y, x: x + w]
+        d = np.linalg.norm(sub[..., :3] - np.asarray(shadow.light.position), axis=-1)
+        beyond.append(float(((d > shadow.light.range) | (sub[..., 3] == 0)).mean()))
+    r.release()
+    off, on = np.asarray(times[False]), np.asarray(times[True])
+    print(f"{method:8s} {1e3 * np.median(off):9.1f} ms {1e3 * np.median(on):9.1f} ms "
+          f"{np.median(on) / np.median(off):14.3f} {float(np.median(on / off)):17.3f}   {np.mean(beyond):9.3f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--size", default="640x360")
     parser.add_argument("--rounds", type=int, default=7)
     parser.add_argument("--range", type=float, default=1.5, dest="light_range")
     parser.add_argument("--methods", default=",".join(METHODS))
+    parser.add_argument("--test-steps", action="store_true", help="time only the steps the range test changes")
     args = parser.parse_args()
     size = tuple(int(v) for v in args.size.split("x"))
     ctx = create_context()
+    if args.test_steps:
+        print(f"{ctx.info['GL_RENDERER']}, {size[0]}x{size[1]}, 8 lights of range {args.light_range} m, the steps "
+              f"with the range test, median of {args.rounds} interleaved rounds")
+        print("method      rect      rect+test   ratio (medians)  ratio (per round)   beyond range")
+        for method in args.methods.split(","):
+            time_tested_steps(ctx, size, method, args.rounds, args.light_range)
+        return
     print(f"{ctx.info['GL_RENDERER']}, {size[0]}x{size[1]}, 8 lights of range {args.light_range} m, "
           f"median of {args.rounds} interleaved rounds")
     print("method    state       frame ms  ratio (medians)  ratio (per round)   shadow ms  ratio (medians)  "
