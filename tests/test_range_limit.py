@@ -1,12 +1,14 @@
 """A light's shadow passes limited to the screen rectangle of its range (runtime/passes/shadows/base.py).
 
-Every method draws one frame of five lights, point and spot, with small ranges in view, partly off the
-screen's edge, wholly off screen, behind the eye, and without a range, once with the limit
-(``ShadowPass.range_limit``) and once without. The lit image must be the same bit for bit; inside each
-light's rectangle its mask and visibility too; outside it every shadow output holds its documented lit
-value (base.py ``OUTSIDE_VALUES``: mask 0, visibility 1; soft's steps before the gradient hold their real
-values over the rectangle grown by the gradient's reach); a light whose rectangle is empty runs no step.
-The rectangle itself is checked against the projection of points sampled on the range sphere.
+Every method draws one frame of six lights, point and spot (sphere lights for the soft methods), with small
+ranges in view, across the left edge of the image, off screen to the side, behind the eye, and one without a
+range, once with the limit (``ShadowPass.range_limit``) and once without. The lit image must be the same bit
+for bit. Inside each light's rectangle, wherever the point lies within the range, every shadow output must
+be that of the whole-image frame. Everywhere else it must hold its documented lit value (base.py
+``OUTSIDE_VALUES``: mask 0, visibility 1; beyond the range inside the rectangle too, by the per-pixel range
+test). soft's steps before the gradient hold their real values over the rectangle grown by the gradient's
+reach. A light whose rectangle is empty draws no caster. The rectangle itself is checked against the
+projection of points sampled on and in the range sphere.
 """
 
 from __future__ import annotations
@@ -77,8 +79,8 @@ def _inside(rect, size) -> np.ndarray:
 
 @pytest.mark.parametrize("method", METHODS)
 def test_the_range_limit_changes_no_lit_pixel(ctx, method):
-    """Lit image bit for bit, limit on vs off; inside each rectangle mask and visibility bit for bit; outside
-    it the documented lit values; no caster drawn for a light whose rectangle is empty."""
+    """Lit image bit for bit, limit on vs off; inside each rectangle, within the range, every shadow output bit
+    for bit; elsewhere the documented lit values; no caster drawn for a light whose rectangle is empty."""
     from penumbra_core.render_settings import SSRSettings
     from runtime.passes.shadows.base import OUTSIDE_VALUES, grow_rect
     from runtime.renderer import Renderer

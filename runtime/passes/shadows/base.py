@@ -80,8 +80,9 @@ MASK = Output("mask", 2, "f2", "R in shadow (1 umbra ... 0 lit; soft: 0.5 penumb
 VISIBILITY = Output("visibility", 1, "f4", "visibility of the light: 1 lit ... 0 shadowed (background 1)")
 #: The outputs of every shadow method, unscoped (a pass declares them as ``name:<light>``).
 SHADOW_OUTPUTS = (MASK, VISIBILITY)
-#: What an output holds outside its range rectangle (local name -> value of every channel; 0 when not
-#: listed): the value where the light is unshadowed, that of ``shadow = "none"`` (mask 0, visibility 1).
+#: What an output holds outside the light's range, beyond its rectangle and inside it beyond the range sphere
+#: (local name -> value of every channel; 0 when not listed; docs/aovs.md): the value where the light is
+#: unshadowed, that of ``shadow = "none"`` (mask 0, visibility 1).
 OUTSIDE_VALUES = {"visibility": 1.0, "hard_visibility": 1.0}
 
 #: The range test's slack on the squared range (shaders/shadows/common/range.glsl).
