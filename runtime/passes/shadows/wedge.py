@@ -130,9 +130,9 @@ class WedgeShadowPass(ShadowPass):
             for texture in (coverage, *counts):
                 texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
             self._buffers = [coverage, *counts]
-            self.clear_fbo = gl.framebuffer(self._buffers)
-            self.volume_fbo = gl.framebuffer([coverage], self.input["depth_stencil"])
-            self.count_fbo = gl.framebuffer(self._buffers, self.input["depth_stencil"])
+            self.clear_fbo = self.screen_framebuffer(self._buffers)
+            self.volume_fbo = self.screen_framebuffer([coverage], self.input["depth_stencil"])
+            self.count_fbo = self.screen_framebuffer(self._buffers, self.input["depth_stencil"])
             self.fbo = self.create_targets()
         #: The method's own buffers (not outputs): ``coverage``, ``counts0`` ... (debug, ``debug4``).
         self.buffers = {"coverage": coverage, **{f"counts{i}": t for i, t in enumerate(counts)}}
@@ -144,8 +144,7 @@ class WedgeShadowPass(ShadowPass):
 
     def steps(self, camera: Camera):
         """``<name>:volume``, ``<name>:wedges``, ``<name>:resolve`` as (label, run) pairs."""
-        self.check_size(camera)
-        return [(f"{self.name}:{sub}", step) for sub, step in self._sub_steps(camera)]
+        return self.limited_steps(camera, self._sub_steps)
 
     def draw(self, camera: Camera) -> None:
         for _, step in self._sub_steps(camera):
@@ -202,7 +201,8 @@ class WedgeShadowPass(ShadowPass):
         self.input["position"].use(0)
         self.wedges.set_uniforms({"u_view_proj": gl_bytes(camera.view_proj), "u_light": self.light_homogeneous(),
                                   "u_radius": radius, "u_position": 0, "u_bias": 0.0, "u_inside_pass": 0,
-                                  "u_eye": tuple(float(x) for x in camera.eye)}, optional=("u_bias",))
+                                  "u_eye": tuple(float(x) for x in camera.eye), **self.range_uniforms()},
+                                 optional=("u_bias",))
         self._additive(self.count_fbo, "<", "back")  # entries in front of the point
         try:
             self.draw_casters(self.wedges, self.caster_uniforms)
@@ -241,7 +241,8 @@ class WedgeShadowPass(ShadowPass):
         samplers = {"u_position": self.input["position"], "u_coverage": self._buffers[0]}
         for i, texture in enumerate(self._buffers[1:]):
             samplers[f"u_counts{i}"] = texture
-        self.resolve(self.fbo, self._resolve_vao, {"u_light": self.light_homogeneous(), "u_falloff": self.falloff},
+        self.resolve(self.fbo, self._resolve_vao, {"u_light": self.light_homogeneous(), "u_falloff": self.falloff,
+                                                   **self.range_uniforms()},
                      samplers=samplers)
 
     def read_coverage(self) -> np.ndarray:
