@@ -9,11 +9,7 @@
 //   CLASS_HALF:   a lobe ray traced at half resolution (one pixel per 2 x 2 traces), resolved from
 //                 the 4 x 4 half-resolution texels around: roughness >= half roughness, and a surface
 //                 that turns by at most half_turn * alpha radians per pixel (the reused rays come
-//                 from up to 4 px away: their lobes must be nearly the pixel's own);
-//   CLASS_QUARTER: a lobe ray traced at quarter resolution (one pixel per 4 x 4 traces), resolved from
-//                 the 4 x 4 quarter-resolution texels around: the widest lobes (roughness >= quarter
-//                 roughness) on surfaces that turn by at most quarter_turn * alpha radians per pixel
-//                 (the reused rays come from up to 8 px away).
+//                 from up to 4 px away: their lobes must be nearly the pixel's own).
 // Codes are dyadic so that the window depth of a triangle at the code and the code written by
 // gl_FragDepth reach the buffer's 24 bits the same way (depth test EQUAL). Read back (is_class) they
 // are within 1e-7 of the code.
@@ -21,7 +17,6 @@ const float CLASS_NONE = 0.5;
 const float CLASS_MIRROR = 0.125;
 const float CLASS_GLOSSY = 0.25;
 const float CLASS_HALF = 0.375;
-const float CLASS_QUARTER = 0.4375;
 
 bool is_class(float depth, float code)
 {
@@ -30,15 +25,12 @@ bool is_class(float depth, float code)
 
 // turn: how far the surface's normal turns per pixel (radians; NaN or large across a silhouette).
 float pixel_class(bool covered, float roughness, float turn, float cutoff, float lobe_roughness,
-                  float half_roughness, float half_turn, float quarter_roughness, float quarter_turn)
+                  float half_roughness, float half_turn)
 {
     if (!covered || roughness >= cutoff)
         return CLASS_NONE;
     if (roughness < lobe_roughness)
         return CLASS_MIRROR;
-    float alpha = roughness * roughness;
-    if (roughness >= quarter_roughness && turn <= quarter_turn * alpha)
-        return CLASS_QUARTER;
-    bool half_res = roughness >= half_roughness && turn <= half_turn * alpha;
+    bool half_res = roughness >= half_roughness && turn <= half_turn * roughness * roughness;
     return half_res ? CLASS_HALF : CLASS_GLOSSY;
 }

@@ -25,37 +25,9 @@
 #endif
 // With SSR the composite is drawn once per pixel class (runtime/passes/ssr/classes.py), each program
 // for its own class's pixels: PIXEL_CLASS 1 no ray (the cube), 2 the mirror ray (the mip chain),
-// 3 a full-resolution lobe ray (resolve_glossy), 4 a half-resolution one (resolve_half), 5 a
-// quarter-resolution one (resolve_half with HALF_SHIFT 2, its own rays the u_quarter_* textures).
-// QUARTER_RAYS 1: the SSR pass has the quarter-resolution rays (u_quarter_*).
+// 3 a full-resolution lobe ray (resolve_glossy), 4 a half-resolution one (resolve_half).
 #ifndef PIXEL_CLASS
 #define PIXEL_CLASS 1
-#endif
-#ifndef QUARTER_RAYS
-#define QUARTER_RAYS 0
-#endif
-// resolve_half's own rays (OWN_*, a texel per 2^HALF_SHIFT pixels) and, with QUARTER_RAYS, those of the
-// other reduced pass (OTHER_*), which stand in for its own where a texel of the window has none
-#if PIXEL_CLASS == 5
-#define HALF_SHIFT 2    // a texel per 4 x 4 pixels
-#define OWN_KEY u_quarter_key
-#define OWN_RAY u_quarter_ray
-#define OWN_VALUE u_quarter_value
-#define OWN_HITS u_quarter_hits
-#define OTHER_KEY u_half_key
-#define OTHER_RAY u_half_ray
-#define OTHER_VALUE u_half_value
-#define OTHER_HITS u_half_hits
-#else
-#define HALF_SHIFT 1    // a texel per 2 x 2 pixels
-#define OWN_KEY u_half_key
-#define OWN_RAY u_half_ray
-#define OWN_VALUE u_half_value
-#define OWN_HITS u_half_hits
-#define OTHER_KEY u_quarter_key
-#define OTHER_RAY u_quarter_ray
-#define OTHER_VALUE u_quarter_value
-#define OTHER_HITS u_quarter_hits
 #endif
 
 uniform sampler2D u_lit;
@@ -91,12 +63,6 @@ uniform usampler2D u_half_key;    // RGBA32UI per texel: the traced pixel (world
 uniform sampler2D u_half_ray;     // RGBA32F as u_sample_ray, the texel's ray
 uniform sampler2D u_half_value;   // RGBA32F as u_sample_value
 uniform sampler2D u_half_hits;    // R16F 1 where the texel's ray hit, mips 0-2 (box-averaged): > 0 where any did
-#if QUARTER_RAYS
-uniform usampler2D u_quarter_key; // the same four of the quarter-resolution rays (a texel per 4 x 4 pixels)
-uniform sampler2D u_quarter_ray;
-uniform sampler2D u_quarter_value;
-uniform sampler2D u_quarter_hits;
-#endif
 #endif
 
 layout(location = 0) out vec4 out_beauty;
@@ -165,59 +131,19 @@ vec4 resolve_glossy(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
 
 // The rays of the 4 x 4 half-resolution texels around the pixel (each of the 16 points of
 // pixel_sample() once): the window of texels nearest the pixel's centre (on each axis texels -2 .. 1
-// from its own on an even pixel, -1 .. 2 on an odd one; at quarter resolution, HALF_SHIFT 2: on a pixel
-// in the first half of its texel, -2 .. 1, else -1 .. 2). A texel of the window without a ray of its own
-// takes one of the other reduced pass's (QUARTER_RAYS; other_texel()): where a surface's HALF and
-// QUARTER pixels meet (a roughness map across quarter_roughness), each side's pixels keep rays of the
-// other side, as with the half-resolution pass alone (docs/ssr.md, "Cost"). Where none of the rays it
-// may read hit anything (the hit masks at level 2, bilinear over the window: 0) the sum is 0 (the taps
-// are not read). A hit's direction is the ray's own (from its origin, up to 4 px away, 8 at quarter
-// resolution: taken from p, a nearby hit would leave the narrow lobes of the rays it came from, and the
-// hits would weigh less than the misses: the mask came out low, docs/ssr.md).
-#if QUARTER_RAYS
-// The other pass's texel that stands in for texel t (the k-th of the window) of one's own, or -1: at half
-// resolution the quarter texel t / 2 where t is even on both axes (each quarter ray once a window), at
-// quarter resolution one of the four half texels of t (which one varies over the window).
-ivec2 other_texel(ivec2 t, int k)
-{
-#if HALF_SHIFT == 2
-    return 2 * t + ivec2(k & 1, (k >> 2) & 1);
-#else
-    return any(notEqual(t & 1, ivec2(0))) ? ivec2(-1) : t >> 1;
-#endif
-}
-
-// Whether any ray of the other pass that the window centred at pixel point c may read hit: the other
-// hit mask at level 2 (bilinear: it covers at least its level-2 texel's width around each point read) at
-// c (quarter texels: 16 px, the half window's 8 px and the quarter rays it reads within 6 px), or at
-// four points 4 px from c on each axis (half texels: 8 px; the quarter window's 16 px).
-bool other_hits(vec2 c)
-{
-    vec2 extent = vec2(textureSize(OTHER_HITS, 0)) * float(1 << (3 - HALF_SHIFT));  // the mask's width in pixels
-#if HALF_SHIFT == 2
-    float any_hit = 0.0;
-    for (int k = 0; k < 4; ++k)
-        any_hit += textureLod(OTHER_HITS, (c + 8.0 * vec2(k & 1, k >> 1) - 4.0) / extent, 2.0).r;
-    return any_hit > 0.0;
-#else
-    return textureLod(OTHER_HITS, c / extent, 2.0).r > 0.0;
-#endif
-}
-#endif
-
+// from its own on an even pixel, -1 .. 2 on an odd one). Where none of them hit anything (u_half_hits
+// at level 2, bilinear over the window: 0) the sum is 0 (the taps are not read). A hit's direction is
+// the ray's own (from its origin, up to 4 px away: taken from p, a nearby hit would leave the narrow
+// lobes of the rays it came from, and the hits would weigh less than the misses: the mask came out
+// low, docs/ssr.md).
 vec4 resolve_half(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
 {
-    ivec2 size = textureSize(OWN_RAY, 0);
-    ivec2 lo = (pixel >> HALF_SHIFT) - 2 + ((pixel >> (HALF_SHIFT - 1)) & 1);
-    // the taps: a loop of a per-pixel count, 0 where no ray of the window hit anything (the hit masks at
+    ivec2 size = textureSize(u_half_ray, 0);
+    ivec2 lo = (pixel >> 1) - 2 + (pixel & 1);
+    // the taps: a loop of a per-pixel count, 0 where no ray of the window hit anything (u_half_hits at
     // level 2, bilinear over the window), which llvmpipe leaves as soon as none of its lanes goes on
     // (a 4 x 4 loop after an early return it unrolls and runs masked: 17 % slower, docs/ssr.md)
-    bool window_hits = textureLod(OWN_HITS, (vec2(lo) + 2.0) / vec2(textureSize(OWN_HITS, 0)), 2.0).r > 0.0;
-#if QUARTER_RAYS
-    ivec2 other_size = textureSize(OTHER_RAY, 0);
-    window_hits = window_hits || other_hits(vec2(lo + 2) * float(1 << HALF_SHIFT));
-#endif
-    int taps = window_hits ? 16 : 0;
+    int taps = textureLod(u_half_hits, (vec2(lo) + 2.0) / vec2(textureSize(u_half_hits, 0)), 2.0).r > 0.0 ? 16 : 0;
     float footprint = length(u_eye - p) / u_focal_px;
     vec4 sum = vec4(0.0);
     float weight = 0.0;
@@ -226,33 +152,18 @@ vec4 resolve_half(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
             ivec2 t = lo + ivec2(k & 3, k >> 2);
             if (any(lessThan(t, ivec2(0))) || any(greaterThanEqual(t, size)))
                 continue;
-            vec4 ray = texelFetch(OWN_RAY, t, 0);
-            bool own = ray.w != 0.0;
-#if QUARTER_RAYS
-            ivec2 u = other_texel(t, k);
-            if (!own && all(greaterThanEqual(u, ivec2(0))) && all(lessThan(u, other_size)))
-                ray = texelFetch(OTHER_RAY, u, 0);
-#endif
+            vec4 ray = texelFetch(u_half_ray, t, 0);
             if (ray.w == 0.0)
                 continue;                           // no ray there
-#if QUARTER_RAYS
-            uvec4 key = own ? texelFetch(OWN_KEY, t, 0) : texelFetch(OTHER_KEY, u, 0);
-#else
-            uvec4 key = texelFetch(OWN_KEY, t, 0);
-#endif
+            uvec4 key = texelFetch(u_half_key, t, 0);
             vec3 origin = uintBitsToFloat(key.xyz);
             if (!same_surface(p, n, footprint, origin, oct_decode(unpackSnorm2x16(key.w))))
                 continue;                           // another surface
             bool hit;
             float w = tap_weight(origin, n, r, alpha, ray, hit);
             weight += w;
-#if QUARTER_RAYS
             if (hit)
-                sum += w * (own ? texelFetch(OWN_VALUE, t, 0) : texelFetch(OTHER_VALUE, u, 0));
-#else
-            if (hit)
-                sum += w * texelFetch(OWN_VALUE, t, 0);
-#endif
+                sum += w * texelFetch(u_half_value, t, 0);
         }
     }
     return weight > 0.0 ? (1.0 - lobe_below_horizon(r, n, alpha)) * sum / weight : vec4(0.0);
@@ -307,7 +218,7 @@ void main()
         {
             // the glossy resolve: the split sum's cube plus what the rays of the 4 x 4 block that
             // hit something on screen change in it (control variate; no hit: the cube exactly)
-#if PIXEL_CLASS >= 4
+#if PIXEL_CLASS == 4
             vec4 resolved = resolve_half(pixel, position.xyz, n, r, alpha);  // r: the cube's own axis
 #else
             vec4 resolved = resolve_glossy(pixel, position.xyz, n, r, alpha);

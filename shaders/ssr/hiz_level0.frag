@@ -41,8 +41,6 @@ uniform float u_cutoff;         // the classes' thresholds (ssr/classes.glsl)
 uniform float u_lobe_roughness;
 uniform float u_half_roughness;
 uniform float u_half_turn;
-uniform float u_quarter_roughness;
-uniform float u_quarter_turn;
 
 void main()
 {
@@ -74,7 +72,7 @@ void main()
     float code = CLASS_NONE;
     if (u_classify != 0) {
         code = pixel_class(position.a > 0.5, texelFetch(u_material, p, 0).g, turn, u_cutoff, u_lobe_roughness,
-                           u_half_roughness, u_half_turn, u_quarter_roughness, u_quarter_turn);
+                           u_half_roughness, u_half_turn);
         if (code == CLASS_MIRROR)
             u_mirror_flag = 1u;     // the same value from every writer: no atomics needed
     }

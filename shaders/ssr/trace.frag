@@ -4,8 +4,7 @@
 // or where roughness >= u_lobe_roughness (LOBE 1) one GGX lobe ray (outputs 0-2 describe it;
 // outputs 3-4 keep it for the composite's resolve). With HALF 1, the half-resolution pass: per texel
 // whose 2 x 2 block holds a CLASS_HALF pixel, the lobe ray of one of them (half_pixel()), for the
-// composite's resolve (outputs 0-3); with HALF 1 and QUARTER 1 the quarter-resolution pass, the same
-// per texel whose 4 x 4 block holds a CLASS_QUARTER pixel.
+// composite's resolve (outputs 0-3).
 //
 // Ray: from the G-buffer position p along a direction (the mirror ray: R = reflect(-V, N), V toward
 // the eye, N the G-buffer normal), u_max_distance metres long, clipped at the near plane. It is
@@ -496,36 +495,19 @@ float confidence(vec2 s, float distance, float edge_fade)
 
 
 #if HALF
-#ifndef QUARTER
-#define QUARTER 0
-#endif
 // The pixel of texel t's 2 x 2 block whose lobe ray t traces: the first of the block's pixels, in an
 // order that starts at another corner on each texel of a 2 x 2 of texels (so every 4 x 4 block of
 // pixels has one ray from each corner), whose class is CLASS_HALF. False where none is (the class
-// test of the pass only shades texels where one is). With QUARTER, of texel t's 4 x 4 block: the
-// first CLASS_QUARTER pixel in the order of a 4 x 4 Bayer matrix (pixels 0 .. 15: (0,0), (2,2), (2,0),
-// (0,2), ...) that starts at the texel's place in its 4 x 4 of texels (so every 16 x 16 block of pixels
-// has one ray from each of the 16 places).
+// test of the pass only shades texels where one is).
 bool half_pixel(ivec2 t, out ivec2 pixel, out vec4 position, out float roughness)
 {
-#if QUARTER
-    const int places = 16;
-    const ivec2 corners[16] = ivec2[16](ivec2(0, 0), ivec2(2, 2), ivec2(2, 0), ivec2(0, 2), ivec2(1, 1), ivec2(3, 3),
-                                        ivec2(3, 1), ivec2(1, 3), ivec2(1, 0), ivec2(3, 2), ivec2(3, 0), ivec2(1, 2),
-                                        ivec2(0, 1), ivec2(2, 3), ivec2(2, 1), ivec2(0, 3));
-    int first = (t.y & 3) * 4 + (t.x & 3);
-    const float code = CLASS_QUARTER;
-#else
-    const int places = 4;
     const ivec2 corners[4] = ivec2[4](ivec2(0, 0), ivec2(1, 1), ivec2(1, 0), ivec2(0, 1));
     int first = (t.y & 1) * 2 + (t.x & 1);
-    const float code = CLASS_HALF;
-#endif
-    for (int k = 0; k < places; ++k) {
-        pixel = (QUARTER != 0 ? 4 : 2) * t + corners[(first + k) % places];
+    for (int k = 0; k < 4; ++k) {
+        pixel = 2 * t + corners[(first + k) & 3];
         if (any(greaterThanEqual(pixel, ivec2(u_size))))
             continue;
-        if (is_class(texelFetch(u_classes, pixel, 0).r, code)) {
+        if (is_class(texelFetch(u_classes, pixel, 0).r, CLASS_HALF)) {
             position = texelFetch(u_position, pixel, 0);
             roughness = texelFetch(u_material, pixel, 0).g;
             return true;

@@ -76,19 +76,17 @@ class Frame:
 
     def hit_points(self, pass_options=None, **settings) -> np.ndarray:
         """(N, 3) world points of every hit (confidence > 0.5) of an SSR pass with these settings: the
-        full-resolution rays' (``ssr_hit``) and the half- and quarter-resolution passes'; the pass is released."""
+        full-resolution rays' (``ssr_hit``) and the half-resolution pass's; the pass is released."""
         settings = SSRSettings(**settings)
         ssr = SSRPass(self.ctx, self.resources, settings, **self._pass_options(settings, pass_options))
         try:
             ssr.run(self.camera)
             a, hit = ssr.read_aov(ssr.outputs[0], self.camera), ssr.read_aov(ssr.outputs[1], self.camera)
-            reduced = [ssr.read_half(), ssr.read_half(quarter=True)]
+            _, ray, value = ssr.read_half()
         finally:
             ssr.release()
-        points = [hit[a[..., 3] > 0.5][:, :3]]
-        for _, ray, value in reduced:
-            points.append(ray[(ray[..., 3] > 0.0) & (value[..., 3] > 0.5)][:, :3])
-        return np.concatenate(points)
+        half = (ray[..., 3] > 0.0) & (value[..., 3] > 0.5)
+        return np.concatenate([hit[a[..., 3] > 0.5][:, :3], ray[half][:, :3]])
 
     def composite(self, ssr_settings: SSRSettings | None, pass_options=None, **options):
         """(beauty, reflection RGBA: alpha = the SSR mask used) of the composite, with SSR or without.

@@ -11,12 +11,11 @@ shading (the way a GPU renderer masks a full-screen pass with stencil).
 Codes (window depth, dyadic so that a triangle at the code and ``gl_FragDepth = code`` agree exactly;
 ``shaders/ssr/classes.glsl``): :data:`NONE` (no ray: background, roughness ≥ cutoff), :data:`MIRROR`
 (the mirror ray), :data:`GLOSSY` (a lobe ray at full resolution), :data:`HALF` (a lobe ray at half
-resolution), :data:`QUARTER` (a lobe ray at quarter resolution: the widest lobes on flat surfaces). ``depth`` (frame size) is written by the Hi-Z level-0 pass
+resolution). ``depth`` (frame size) is written by the Hi-Z level-0 pass
 (:class:`~runtime.passes.ssr.hiz.HiZPyramid`), which also sets the mirror flag (``flags``, one uint:
 1 when any pixel is :data:`MIRROR`) that the mip chain's indirect dispatch reads; ``half_depth``
 (:func:`~runtime.passes.ssr.trace.half_size`) by :meth:`PixelClasses.build_half`: :data:`HALF` where
-any pixel of the texel's 2 × 2 block is, else :data:`NONE`, and ``quarter_depth`` (``half_size(size, 4)``):
-:data:`QUARTER` where any pixel of the texel's 4 × 4 block is.
+any pixel of the texel's 2 × 2 block is, else :data:`NONE`.
 """
 
 from __future__ import annotations
@@ -28,10 +27,10 @@ from runtime.gl import stencil
 from runtime.gl.uniforms import set_uniforms
 from runtime.shaderlib import load_program
 
-NONE, MIRROR, GLOSSY, HALF, QUARTER = 0.5, 0.125, 0.25, 0.375, 0.4375  # shaders/ssr/classes.glsl
+NONE, MIRROR, GLOSSY, HALF = 0.5, 0.125, 0.25, 0.375  # shaders/ssr/classes.glsl
 #: a triangle at this depth passes ``>`` exactly where the class is MIRROR or GLOSSY (the full-resolution rays)
 FULL_RAYS = 0.3125
-NAMES = {NONE: "none", MIRROR: "mirror", GLOSSY: "glossy", HALF: "half", QUARTER: "quarter"}
+NAMES = {NONE: "none", MIRROR: "mirror", GLOSSY: "glossy", HALF: "half"}
 
 
 def depth_texture(ctx: moderngl.Context, size: tuple[int, int]) -> moderngl.Texture:
@@ -69,32 +68,21 @@ def draw_class(ctx: moderngl.Context, fbo: moderngl.Framebuffer, vao: moderngl.V
 
 
 class PixelClasses:
-    """The class buffers of a frame of ``size`` = (W, H), of its half-resolution targets ``half`` and of
-    its quarter-resolution targets ``quarter`` (each None: none)."""
+    """The class buffers of a frame of ``size`` = (W, H) and of its half-resolution targets ``half``."""
 
-    def __init__(self, ctx: moderngl.Context, size: tuple[int, int], half: tuple[int, int] | None,
-                 quarter: tuple[int, int] | None = None):
+    def __init__(self, ctx: moderngl.Context, size: tuple[int, int], half: tuple[int, int] | None):
         self.ctx = ctx
         self.size = (int(size[0]), int(size[1]))
         self.half = None if half is None else (int(half[0]), int(half[1]))
-        self.quarter = None if quarter is None else (int(quarter[0]), int(quarter[1]))
-        self.depth = self.half_depth = self.quarter_depth = self.flags = None
-        self._builds = []  # (program, vao, fbo) of the reduced class buffers
+        self.depth = self.half_depth = self.flags = self.program = self.vao = self.fbo = None
         try:
             self.depth = depth_texture(ctx, self.size)
             self.flags = ctx.buffer(np.zeros(1, np.uint32).tobytes())
-            for reduced, quarter_flag in ((self.half, 0), (self.quarter, 1)):
-                if reduced is None:
-                    continue
-                texture = depth_texture(ctx, reduced)
-                if quarter_flag:
-                    self.quarter_depth = texture
-                else:
-                    self.half_depth = texture
-                program = load_program(ctx, "common/fullscreen.vert", "ssr/classes_half.frag",
-                                       defines={"QUARTER": quarter_flag})
-                self._builds.append((program, ctx.vertex_array(program, []),
-                                     ctx.framebuffer(depth_attachment=texture)))
+            if self.half is not None:
+                self.half_depth = depth_texture(ctx, self.half)
+                self.program = load_program(ctx, "common/fullscreen.vert", "ssr/classes_half.frag")
+                self.vao = ctx.vertex_array(self.program, [])
+                self.fbo = ctx.framebuffer(depth_attachment=self.half_depth)
         except BaseException:
             self.release()
             raise
@@ -104,33 +92,28 @@ class PixelClasses:
         self.flags.write(np.zeros(1, np.uint32).tobytes())
 
     def build_half(self) -> None:
-        """``half_depth`` and ``quarter_depth`` (where there are such targets) from ``depth`` (after the
-        level-0 pass)."""
+        """``half_depth`` from ``depth`` (after the level-0 pass)."""
         ctx = self.ctx
         ctx.enable_only(moderngl.DEPTH_TEST)
         ctx.depth_func = "1"
+        self.fbo.depth_mask = True
+        self.fbo.use()
         self.depth.use(0)
-        for program, vao, fbo in self._builds:
-            fbo.depth_mask = True
-            fbo.use()
-            set_uniforms(program, {"u_classes": 0, "u_size": self.size})
-            vao.render(moderngl.TRIANGLES, vertices=3)
+        set_uniforms(self.program, {"u_classes": 0, "u_size": self.size})
+        self.vao.render(moderngl.TRIANGLES, vertices=3)
         ctx.enable_only(moderngl.NOTHING)
 
-    def read(self, half: bool = False, quarter: bool = False) -> np.ndarray:
-        """(H, W) float32 class codes, top row first (tests): the frame's, or with ``half`` / ``quarter``
-        the reduced buffer's."""
-        texture = self.quarter_depth if quarter else self.half_depth if half else self.depth
+    def read(self, half: bool = False) -> np.ndarray:
+        """(H, W) float32 class codes, top row first (tests)."""
+        texture = self.half_depth if half else self.depth
         w, h = texture.size
         return np.frombuffer(texture.read(alignment=1), np.float32).reshape(h, w)[::-1].copy()
 
     def release(self) -> None:
-        for program, vao, fbo in self._builds:
-            vao.release()
-            stencil.release_framebuffer(self.ctx, fbo)
-            program.release()
-        self._builds = []
-        for obj in (self.depth, self.half_depth, self.quarter_depth, self.flags):
+        if self.vao is not None:
+            self.vao.release()
+        stencil.release_framebuffer(self.ctx, self.fbo)
+        for obj in (self.depth, self.half_depth, self.flags, self.program):
             if obj is not None:
                 obj.release()
-        self.depth = self.half_depth = self.quarter_depth = self.flags = None
+        self.depth = self.half_depth = self.flags = self.program = self.vao = self.fbo = None

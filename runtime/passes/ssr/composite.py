@@ -58,7 +58,7 @@ from runtime.shaderlib import load_program
 DEFAULT_LOD_SCALE = 2.0  # calibrated against the glossy reference (docs/ssr.md)
 CUTOFF_FADE = 0.1  # SSR fades out over the last 10 % of the roughness range below the cutoff
 #: with SSR, the program of each pixel class (shaders/ssr/composite.frag's PIXEL_CLASS)
-CLASS_PROGRAMS = {classes.NONE: 1, classes.MIRROR: 2, classes.GLOSSY: 3, classes.HALF: 4, classes.QUARTER: 5}
+CLASS_PROGRAMS = {classes.NONE: 1, classes.MIRROR: 2, classes.GLOSSY: 3, classes.HALF: 4}
 
 OUTPUTS = (
     Output("beauty", 4, "f4", "linear HDR radiance after the reflection composite (before particles, bloom)"),
@@ -93,7 +93,7 @@ class ReflectionCompositePass(RenderPass):
         self._class_programs = {}  # class code -> (program, vao), with SSR
         self._textures = {}
         try:
-            defines = {"SSR": int(ssr is not None), "QUARTER_RAYS": int(ssr is not None and ssr.quarter is not None),
+            defines = {"SSR": int(ssr is not None),
                        "PREMULTIPLIED": int(ssr is None or ssr.mips.premultiplied)}
             self._textures = create_textures(ctx, OUTPUTS, self.size)
             colours = [self._textures["beauty"], self._textures["reflection"]]
@@ -103,8 +103,6 @@ class ReflectionCompositePass(RenderPass):
                 self.fbo = ctx.framebuffer(color_attachments=colours)
             else:  # one program per pixel class, each drawn over its class's pixels
                 for code, index in CLASS_PROGRAMS.items():
-                    if code == classes.QUARTER and ssr.quarter is None:
-                        continue
                     program = classes.fullscreen_at(ctx, "ssr/composite.frag", {**defines, "PIXEL_CLASS": index})
                     self._class_programs[code] = (program, ctx.vertex_array(program, []))
                 self.fbo = ctx.framebuffer(color_attachments=colours, depth_attachment=ssr.classes.depth)
@@ -149,9 +147,6 @@ class ReflectionCompositePass(RenderPass):
             if ssr.half is not None:
                 textures += [("u_half_key", ssr.half.key), ("u_half_ray", ssr.half.ray),
                              ("u_half_value", ssr.half.value), ("u_half_hits", ssr.half.hits)]
-            if ssr.quarter is not None:
-                textures += [("u_quarter_key", ssr.quarter.key), ("u_quarter_ray", ssr.quarter.ray),
-                             ("u_quarter_value", ssr.quarter.value), ("u_quarter_hits", ssr.quarter.hits)]
             for name, tex in textures:
                 tex.use(unit)
                 values[name] = unit

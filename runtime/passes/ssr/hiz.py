@@ -89,8 +89,7 @@ class HiZPyramid:
         second depth layer, :class:`~runtime.passes.ssr.back_depth.BackDepthLayer`) where that has a
         surface behind, else ``thickness`` metres behind the plane; then the levels above. With the
         pixel classes: ``material`` and ``class_values`` (``u_cutoff``, ``u_lobe_roughness``,
-        ``u_half_roughness``, ``u_half_turn``, ``u_quarter_roughness``, ``u_quarter_turn``:
-        shaders/ssr/classes.glsl) decide each pixel's class."""
+        ``u_half_roughness``, ``u_half_turn``: shaders/ssr/classes.glsl) decide each pixel's class."""
         ctx = self.ctx
         position.use(0)
         normal.use(1)
@@ -110,8 +109,7 @@ class HiZPyramid:
                   "u_has_back": int(back is not None), "u_thickness": float(thickness),
                   "u_classify": int(classify), "u_material": 3, **(class_values or {})}
         set_uniforms(self.level0, values, optional=("u_back", "u_material", "u_cutoff", "u_lobe_roughness",
-                                                    "u_half_roughness", "u_half_turn", "u_quarter_roughness",
-                                                    "u_quarter_turn"))
+                                                    "u_half_roughness", "u_half_turn"))
         ctx.enable_only(moderngl.DEPTH_TEST if classify else moderngl.NOTHING)
         ctx.depth_func = "1"
         self.fbo.depth_mask = classify

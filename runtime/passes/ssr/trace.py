@@ -21,8 +21,7 @@ one GGX lobe ray each, for the composite's resolve: ``sample_ray`` RGBA32F
 (world hit point, density) on a hit, (unit direction, −density) on a miss, 0
 elsewhere, and ``sample_value`` RGBA32F (A · (``lit`` at the hit − the
 environment along the ray), A) (shaders/ssr/lobe.glsl gives the density);
-``half`` (:class:`HalfTrace`, the half-resolution rays of the pixels of class HALF), ``quarter`` (a
-:class:`HalfTrace` of scale 4: the quarter-resolution rays of the pixels of class QUARTER), ``classes``
+``half`` (:class:`HalfTrace`, the half-resolution rays of the pixels of class HALF), ``classes``
 (:class:`~runtime.passes.ssr.classes.PixelClasses`), ``hiz``
 (:class:`~runtime.passes.ssr.hiz.HiZPyramid`) and ``mips``
 (:class:`~runtime.passes.ssr.mips.ReflectionMips`). The composite hands the
@@ -31,8 +30,7 @@ pass the environment (:meth:`SSRPass.use_environment`).
 Steps, timed apart: ``ssr:hiz`` (pyramid and pixel classes), ``ssr:trace`` (the
 full-resolution rays, ``shaders/ssr/trace.frag``; ``settings.trace`` = ``"hiz"`` or
 ``"linear"``), ``ssr:trace (half)`` (the half-resolution rays; with lobe rays and
-``half_roughness`` < cutoff), ``ssr:trace (quarter)`` (the quarter-resolution rays; with
-``quarter_roughness`` < cutoff), ``ssr:mips`` (the chains; no work without mirror-ray
+``half_roughness`` < cutoff), ``ssr:mips`` (the chains; no work without mirror-ray
 pixels). Each draws only its classes' pixels (depth test against the class buffer, no
 depth writes); GL state otherwise: no stencil, culling or blending. The constants
 below are documented, with their measurements, in docs/ssr.md.
@@ -82,8 +80,6 @@ LOBE_EDGE_FADE = 0.01  # the lobe rays' edge fade (the mirror ray's: EDGE_FADE)
 HALF_ROUGHNESS = 0.3  # glossy pixels at or above it send their lobe ray from the half-resolution pass ...
 HALF_TURN = 0.1  # ... where their surface turns by at most this × alpha radians per pixel
 HALF_STEPS = 64  # the half-resolution rays' most walk iterations (at most settings.steps)
-QUARTER_ROUGHNESS = 0.4  # half-resolution pixels at or above it send their lobe ray from the quarter-resolution pass ...
-QUARTER_TURN = 0.05  # ... where their surface turns by at most this × alpha radians per pixel (its steps: HALF_STEPS)
 DEFAULT_AMBIENT = (0.03, 0.03, 0.035)  # as runtime.passes.lighting.DEFAULT_AMBIENT
 
 
@@ -95,9 +91,7 @@ class SSRPass(RenderPass):
     def __init__(self, ctx: moderngl.Context, resources: Mapping, settings: SSRSettings = SSRSettings(), *,
                  lobe_rays: int = LOBE_RAYS, lobe_roughness: float = LOBE_ROUGHNESS,
                  hiz_stride_per_roughness: float = HIZ_STRIDE_PER_ROUGHNESS, dominant_direction: bool | None = None,
-                 half_roughness: float = HALF_ROUGHNESS, half_turn: float = HALF_TURN, half_steps: int = HALF_STEPS,
-                 quarter_roughness: float = QUARTER_ROUGHNESS, quarter_turn: float = QUARTER_TURN,
-                 gpu_scene: GpuScene | None = None):
+                 half_roughness: float = HALF_ROUGHNESS, half_turn: float = HALF_TURN, half_steps: int = HALF_STEPS, gpu_scene: GpuScene | None = None):
         if settings.trace not in SSR_TRACES:
             raise ValueError(f"ssr trace {settings.trace!r}: expected one of {', '.join(SSR_TRACES)}")
         if not 0.0 < settings.roughness_cutoff <= 1.0 or settings.max_distance <= 0 or settings.thickness < 0 \
@@ -115,10 +109,6 @@ class SSRPass(RenderPass):
         self.half_steps = int(half_steps)
         self.half_roughness = float(half_roughness) if self.lobe_rays and half_roughness < settings.roughness_cutoff \
             else 2.0
-        # ... and from quarter_roughness up (on flatter surfaces) at quarter resolution (none at 2)
-        self.quarter_turn = float(quarter_turn)
-        self.quarter_roughness = float(quarter_roughness) if self.half_roughness <= 1.0 \
-            and quarter_roughness < settings.roughness_cutoff else 2.0
         # the lobe rays' axis follows the cube lookup the composite corrects (the lighting's choice)
         self.dominant_direction = bool(DOMINANT_DIRECTION if dominant_direction is None else dominant_direction)
         self.environment = None
@@ -127,14 +117,13 @@ class SSRPass(RenderPass):
         self.size = tuple(int(s) for s in self._inputs["position"].size)
         self.program = self.fbo = self._vao = self.ray = self.sample_ray = self.sample_value = None
         self.back = self.hiz = self.mips = self.sampler = None
-        self.half = self.quarter = self.classes = self._clear_fbo = None
+        self.half = self.classes = self._clear_fbo = None
         self._textures = {}
         try:
             defines = {"TRACE_HIZ": int(settings.trace == "hiz"), "LOBE": int(self.lobe_rays > 0), "HALF": 0}
             self.program = classes.fullscreen_at(ctx, "ssr/trace.frag", defines)
             self.classes = classes.PixelClasses(ctx, self.size, half_size(self.size) if self.half_roughness <= 1.0
-                                                else None,
-                                                half_size(self.size, 4) if self.quarter_roughness <= 1.0 else None)
+                                                else None)
             self._textures = create_textures(ctx, OUTPUTS, self.size)
             self.ray = create_texture(ctx, _RAY, self.size)
             attachments = [self._textures["ssr"], self._textures["ssr_hit"], self.ray]
@@ -153,9 +142,6 @@ class SSRPass(RenderPass):
             self.mips = ReflectionMips(ctx, self.size, settings.mip_filter, settings.roughness_cutoff)
             if self.half_roughness <= 1.0:
                 self.half = HalfTrace(ctx, self.size, {**defines, "HALF": 1}, self.classes.half_depth)
-            if self.quarter_roughness <= 1.0:
-                self.quarter = HalfTrace(ctx, self.size, {**defines, "HALF": 1, "QUARTER": 1},
-                                         self.classes.quarter_depth, scale=4)
         except BaseException:
             self.release()
             raise
@@ -169,8 +155,6 @@ class SSRPass(RenderPass):
     def steps(self, camera: Camera):
         back = [("ssr:back", lambda: self.run_back(camera))] if self.back is not None else []
         half = [("ssr:trace (half)", lambda: self.run_trace(camera, half=True))] if self.half is not None else []
-        if self.quarter is not None:
-            half.append(("ssr:trace (quarter)", lambda: self.run_trace(camera, quarter=True)))
         return back + [("ssr:hiz", lambda: self.run_hiz(camera)),
                        ("ssr:trace", lambda: self.run_trace(camera))] + half + [("ssr:mips", self.run_mips)]
 
@@ -197,24 +181,21 @@ class SSRPass(RenderPass):
         self.hiz.build(self._inputs["position"], self._inputs["normal"], camera, thickness=self.settings.thickness,
                        back=None if self.back is None else self.back.texture, material=self._inputs["material"],
                        class_values=self.class_values())
-        if self.classes.half is not None or self.classes.quarter is not None:
+        if self.classes.half is not None:
             self.classes.build_half()
 
     def class_values(self) -> dict:
         """The pixel classes' thresholds (shaders/ssr/classes.glsl) as uniforms."""
         return {"u_cutoff": float(self.settings.roughness_cutoff),
                 "u_lobe_roughness": self.lobe_roughness if self.lobe_rays else 2.0,
-                "u_half_roughness": self.half_roughness, "u_half_turn": self.half_turn,
-                "u_quarter_roughness": self.quarter_roughness, "u_quarter_turn": self.quarter_turn}
+                "u_half_roughness": self.half_roughness, "u_half_turn": self.half_turn}
 
-    def run_trace(self, camera: Camera, half: bool = False, quarter: bool = False) -> None:
+    def run_trace(self, camera: Camera, half: bool = False) -> None:
         """The full-resolution rays (the pixels of class MIRROR and GLOSSY), or with ``half`` the
-        half-resolution pass's lobe rays (class HALF), with ``quarter`` the quarter-resolution pass's
-        (class QUARTER). Each draws only its classes' pixels (the class buffer of ``run_hiz``) into
-        targets cleared first."""
+        half-resolution pass's lobe rays (class HALF). Each draws only its classes' pixels (the class
+        buffer of ``run_hiz``) into targets cleared first."""
         self._state()
-        reduced = self.quarter if quarter else self.half if half else None
-        program = self.program if reduced is None else reduced.program
+        program = self.half.program if half else self.program
         s = self.settings
         units = {"u_position": "position", "u_normal": "normal", "u_material": "material", "u_lit": "lit"}
         for unit, (uniform, name) in enumerate(units.items()):
@@ -232,7 +213,7 @@ class SSRPass(RenderPass):
             "u_near": float(camera.near), "u_cutoff": float(s.roughness_cutoff),
             "u_max_distance": float(s.max_distance), "u_thickness": float(s.thickness),
             "u_back": len(units) + 3, "u_has_back": int(self.back is not None),
-            "u_steps": min(int(s.steps), self.half_steps) if reduced is not None else int(s.steps), "u_edge_fade": EDGE_FADE, "u_self_px": SELF_PX, "u_plane_px": PLANE_PX,
+            "u_steps": min(int(s.steps), self.half_steps) if half else int(s.steps), "u_edge_fade": EDGE_FADE, "u_self_px": SELF_PX, "u_plane_px": PLANE_PX,
             "u_hiz_stride_per_roughness": self.hiz_stride_per_roughness,
             "u_same_normal_cos": SAME_NORMAL_COS, "u_edge_px": EDGE_PX, "u_min_turn": MIN_TURN,
             "u_classes": len(units) + 4,
@@ -254,10 +235,10 @@ class SSRPass(RenderPass):
                                                 "u_has_environment", "u_lobe_edge_fade", "u_lobe_roughness",
                                                 "u_specular_levels", "u_environment_intensity", "u_ambient",
                                                 "u_edge_fade", "u_classes", "u_cutoff"))
-        if reduced is not None:
-            reduced.clear_fbo.clear()
-            classes.draw_class(self.ctx, reduced.fbo, reduced.vao, classes.QUARTER if quarter else classes.HALF, "==")
-            reduced.hits.build_mipmaps(0, HALF_HITS_LOD)
+        if half:
+            self.half.clear_fbo.clear()
+            classes.draw_class(self.ctx, self.half.fbo, self.half.vao, classes.HALF, "==")
+            self.half.hits.build_mipmaps(0, HALF_HITS_LOD)
         else:
             self._clear_fbo.clear()
             classes.draw_class(self.ctx, self.fbo, self._vao, classes.FULL_RAYS, ">")
@@ -282,20 +263,18 @@ class SSRPass(RenderPass):
             return zeros, zeros.copy()
         return read_output(self.sample_ray, _SAMPLE_RAY), read_output(self.sample_value, _SAMPLE_VALUE)
 
-    def read_half(self, quarter: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The half-resolution pass's rays (with ``quarter`` the quarter-resolution pass's), top row first,
-        (H/2, W/2) (or (H/4, W/4)) padded to :func:`half_size`: the traced pixel's world xyz (H', W', 3)
-        float32, ``ray`` and ``value`` (H', W', 4) float32 (as ``sample_ray`` and ``sample_value``; ``ray``
-        is 0 where the texel traced nothing, and the other two are then left from an earlier frame). Empty
-        without the pass."""
-        reduced = self.quarter if quarter else self.half
-        if reduced is None:
+    def read_half(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The half-resolution pass's rays, top row first, (H/2, W/2) padded to :func:`half_size`: the
+        traced pixel's world xyz (H', W', 3) float32, ``ray`` and ``value`` (H', W', 4) float32 (as
+        ``sample_ray`` and ``sample_value``; ``ray`` is 0 where the texel traced nothing, and the other two
+        are then left from an earlier frame). Empty without the pass."""
+        if self.half is None:
             return np.zeros((0, 0, 3), np.float32), np.zeros((0, 0, 4), np.float32), np.zeros((0, 0, 4), np.float32)
-        w, h = reduced.size
-        key = np.frombuffer(reduced.key.read(alignment=1), np.uint32).reshape(h, w, 4)[::-1]
+        w, h = self.half.size
+        key = np.frombuffer(self.half.key.read(alignment=1), np.uint32).reshape(h, w, 4)[::-1]
         origin = np.ascontiguousarray(key[..., :3]).view(np.float32)
-        ray = np.frombuffer(reduced.ray.read(alignment=1), np.float32).reshape(h, w, 4)[::-1]
-        value = np.frombuffer(reduced.value.read(alignment=1), np.float32).reshape(h, w, 4)[::-1]
+        ray = np.frombuffer(self.half.ray.read(alignment=1), np.float32).reshape(h, w, 4)[::-1]
+        value = np.frombuffer(self.half.value.read(alignment=1), np.float32).reshape(h, w, 4)[::-1]
         return origin.copy(), ray.copy(), value.copy()
 
     def release(self) -> None:
@@ -307,19 +286,18 @@ class SSRPass(RenderPass):
             tex.release()
         self._textures = {}
         for obj in (self.ray, self.sample_ray, self.sample_value, self.program, self.back, self.hiz, self.mips,
-                    self.sampler, self.half, self.quarter, self.classes):
+                    self.sampler, self.half, self.classes):
             if obj is not None:
                 obj.release()
         self._vao = self.fbo = self._clear_fbo = self.ray = self.sample_ray = self.sample_value = self.back = self.program = self.hiz = self.mips = self.sampler = None
-        self.half = self.quarter = self.classes = None
+        self.half = self.classes = None
 
 
-def half_size(size: tuple[int, int], scale: int = 2) -> tuple[int, int]:
-    """The half-resolution targets' (W, H) (with ``scale`` 4 the quarter-resolution ones'): one texel per
-    ``scale`` × ``scale`` pixels, padded to a multiple of 2^``HALF_HITS_LOD`` (so that each texel of the hit
-    mask's mip ``HALF_HITS_LOD`` covers whole texels)."""
-    block = scale << HALF_HITS_LOD
-    return tuple(-(-int(s) // block) * (block // scale) for s in size)
+def half_size(size: tuple[int, int]) -> tuple[int, int]:
+    """The half-resolution targets' (W, H): one texel per 2 × 2 pixels, padded to a multiple of
+    2^``HALF_HITS_LOD`` (so that each texel of the hit mask's mip ``HALF_HITS_LOD`` covers whole texels)."""
+    block = 2 << HALF_HITS_LOD
+    return tuple(-(-int(s) // block) * (block // 2) for s in size)
 
 
 def hit_mask(ctx: moderngl.Context, size: tuple[int, int]) -> moderngl.Texture:
@@ -334,19 +312,16 @@ def hit_mask(ctx: moderngl.Context, size: tuple[int, int]) -> moderngl.Texture:
 class HalfTrace:
     """The half-resolution pass of the glossy rays (``shaders/ssr/trace.frag`` with ``HALF`` 1): per texel
     of :func:`half_size`, the lobe ray of one pixel of its 2 × 2 block (roughness in [``half_roughness``,
-    cutoff)); with ``scale`` 4 (``defines`` with ``QUARTER`` 1) the quarter-resolution pass: of its 4 × 4
-    block (class QUARTER). Textures (nearest-filtered): ``key`` RGBA32UI (the traced pixel's world xyz as float bits,
+    cutoff)). Textures (nearest-filtered): ``key`` RGBA32UI (the traced pixel's world xyz as float bits,
     ``packSnorm2x16`` of its octahedral normal), ``ray`` and ``value`` RGBA32F (as the pass's
     ``sample_ray`` and ``sample_value``), ``hits`` R16F (1 where the ray hit, else 0) with mips 0 …
     ``HALF_HITS_LOD`` (box-averaged after each trace). Texels beyond the frame, or whose block sends no
     such ray, have ``ray`` and ``hits`` 0 (cleared before each trace; ``key`` and ``value`` are read only
     where ``ray`` holds a ray)."""
 
-    def __init__(self, ctx: moderngl.Context, size: tuple[int, int], defines: dict, class_depth: moderngl.Texture,
-                 scale: int = 2):
+    def __init__(self, ctx: moderngl.Context, size: tuple[int, int], defines: dict, class_depth: moderngl.Texture):
         self.ctx = ctx
-        self.scale = int(scale)
-        self.size = half_size(size, self.scale)
+        self.size = half_size(size)
         self.program = self.fbo = self.clear_fbo = self.vao = self.key = self.ray = self.value = self.hits = None
         try:
             self.program = classes.fullscreen_at(ctx, "ssr/trace.frag", defines)
