@@ -39,6 +39,10 @@ caster whose grown box lies farther than ``range + 2R + e`` from L: whatever
 it shadows is out of the light's reach, where the light adds nothing.
 
 Objects in the G-buffer: :func:`box_in_view` (the same planes, the box alone).
+
+Clamping (the other half of CC shadow volumes): :func:`clamp_planes` picks, per caster box, a plane at which
+its shadow volume may end instead of at infinity, among planes the caller knows every counted point to lie
+inside (:func:`box_planes` of the receivers' box, the view's planes); docs/hard-shadows.md "Clamping".
 """
 
 from __future__ import annotations
@@ -164,20 +168,77 @@ def range_scissor(light, camera) -> tuple[int, int, int, int] | None:
     """The GL scissor box (x, y, width, height) pixels, origin bottom left, that holds the screen image of
     ``light``'s range sphere (centre ``position``, radius ``range``) for ``camera``, a pixel of margin
     each side, clamped to the image; None (the whole image) for an unbounded or directional light or a
-    sphere reaching behind the eye plane; a zero width or height when it is off screen. Outside it a
-    light with a range adds exactly nothing (its window is 0 there)."""
+    sphere reaching across the eye plane; a zero width or height when it is off screen (also when it lies
+    wholly behind the eye plane). Outside it a light with a range adds exactly nothing (its window is 0
+    there). The shadow passes limit their screen-space steps to the same rectangle
+    (runtime/passes/shadows/base.py ``ShadowPass.range_rect``).
+
+    The bounds are the sphere's own, not its bounding cube's: per image axis a, in the plane of a and the
+    view direction, the two tangents from the eye to the circle of the sphere's centre (a, d) (d the depth in
+    front of the eye, > range) have slopes (a t -+ r d) / (d t +- r a), t = sqrt(a^2 + d^2 - r^2), both
+    denominators > 0 when d > r; the projection scales a slope by proj[a, a] (a symmetric frustum)."""
     light_range = float(light.range)
     if light.is_directional or light_range <= 0.0:
         return None
-    center = np.asarray(light.position, np.float64)
-    corners = _corners(np.stack([center - light_range, center + light_range]))
-    clip = np.c_[corners, np.ones(8)] @ camera.view_proj.astype(np.float64).T
-    if (clip[:, 3] <= 1e-6).any():
-        return None
-    ndc = clip[:, :2] / clip[:, 3:4]
-    w, h = camera.size
-    x0 = int(np.clip(np.floor((ndc[:, 0].min() + 1.0) * 0.5 * w) - 1, 0, w))
-    x1 = int(np.clip(np.ceil((ndc[:, 0].max() + 1.0) * 0.5 * w) + 1, 0, w))
-    y0 = int(np.clip(np.floor((ndc[:, 1].min() + 1.0) * 0.5 * h) - 1, 0, h))
-    y1 = int(np.clip(np.ceil((ndc[:, 1].max() + 1.0) * 0.5 * h) + 1, 0, h))
+    center = camera.view.astype(np.float64) @ np.r_[np.asarray(light.position, np.float64), 1.0]
+    depth = -center[2]  # in front of the eye: > 0
+    if depth + light_range <= 0.0:
+        return 0, 0, 0, 0  # wholly behind the eye plane: never seen
+    if depth <= light_range * (1.0 + 1e-9):
+        return None  # the sphere crosses the eye plane
+    size = tuple(int(s) for s in camera.size)
+    box = []
+    for axis in (0, 1):
+        a, r = center[axis], light_range
+        t = math.sqrt(a * a + depth * depth - r * r)
+        scale = float(camera.proj[axis, axis])
+        lo = scale * (a * t - r * depth) / (depth * t + r * a)
+        hi = scale * (a * t + r * depth) / (depth * t - r * a)
+        n = size[axis]
+        box.append((int(np.clip(math.floor((lo + 1.0) * 0.5 * n) - 1, 0, n)),
+                    int(np.clip(math.ceil((hi + 1.0) * 0.5 * n) + 1, 0, n))))
+    (x0, x1), (y0, y1) = box
     return x0, y0, max(x1 - x0, 0), max(y1 - y0, 0)
+
+
+def box_planes(box: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """(6, 4) float64 planes (a, b, c, d), unit normals, of the box ``box`` (2, 3) (lo, hi) metres grown by
+    ``margin`` metres on every side: inside where a x + b y + c z + d >= 0 (the form of ``Camera.view_planes``)."""
+    box = np.asarray(box, np.float64)
+    lo, hi = box[0] - margin, box[1] + margin
+    eye = np.eye(3)
+    return np.concatenate([np.c_[eye, -lo], np.c_[-eye, hi]])
+
+
+def clamp_planes(boxes, light, planes: np.ndarray, clearance: float) -> np.ndarray:
+    """(N, 4) float64: per caster world box ((2, 3) float64 lo, hi metres, or None) the plane (a, b, c, d) of
+    ``planes`` (P, 4), inside where a x + b y + c z + d >= 0, at which its shadow volume may end (the clamping of
+    CC shadow volumes, Lloyd et al. 2004), or 0 (no clamping: extrude to infinity).
+
+    A plane qualifies when every corner of the box lies more than ``clearance`` metres inside it (the volume
+    starts ``bias`` behind the caster) and every light ray through a corner heads out through it (a · ray < 0,
+    ray = corner − position, or the light's direction): then every ray through any point of the caster crosses
+    the plane beyond that point, and the volume cut there (the far cap on the plane) is closed and holds every
+    point of the infinite one that lies inside. Of those qualifying, the one the corners' rays reach soonest
+    (the smallest largest distance along the rays) is chosen. The caller's planes must hold every receiver point
+    the pass counts (inside the scene's receivers, the view), so the cut changes no count there."""
+    stack, index = _stacked(boxes)
+    result = np.zeros((len(boxes), 4))
+    planes = np.asarray(planes, np.float64).reshape(-1, 4)
+    if not len(index) or not len(planes):
+        return result
+    corners = _corners(stack)  # (N, 8, 3)
+    if light.is_directional:
+        rays = np.broadcast_to(np.array(light.normalized().direction, np.float64), corners.shape)
+    else:
+        rays = corners - np.asarray(light.position, np.float64)
+    rays = rays / np.maximum(np.linalg.norm(rays, axis=-1, keepdims=True), 1e-300)
+    inside = corners @ planes[:, :3].T + planes[:, 3]  # (N, 8, P): distance inside each plane
+    heading = rays @ planes[:, :3].T  # (N, 8, P): cosine toward the plane's outward side, negated
+    ok = (inside > clearance).all(axis=1) & (heading < -1e-6).all(axis=1)  # (N, P)
+    reach = np.where(heading < -1e-6, inside / np.maximum(-heading, 1e-6), np.inf).max(axis=1)  # (N, P)
+    reach = np.where(ok, reach, np.inf)
+    best = reach.argmin(axis=1)
+    chosen = np.isfinite(reach[np.arange(len(index)), best])
+    result[index[chosen]] = planes[best[chosen]]
+    return result

@@ -39,7 +39,16 @@ The base gives each method:
   :meth:`ShadowPass.zfail_counting` (the two-sided
   z-fail stencil state of shadow volumes and penumbra wedges) and
   :meth:`ShadowPass.resolve` (the full-screen mask resolve, optionally split
-  by the stencil).
+  by the stencil);
+- the range limit (:meth:`ShadowPass.range_rect`, :meth:`ShadowPass.screen_framebuffer`): every
+  screen-space framebuffer of the pass is scissored to the screen rectangle of the light's range
+  sphere (:func:`runtime.culling.range_scissor`, the lighting pass's own rectangle), the compute
+  passes dispatch only its groups (:meth:`ShadowPass.dispatch_rect`), the outputs hold their lit
+  value (:data:`OUTSIDE_VALUES`) outside it, and a light whose rectangle is empty runs no step at all
+  (:meth:`ShadowPass.out_of_range`). Inside the rectangle the screen-space shaders also skip the
+  points beyond the range sphere (:meth:`ShadowPass.range_uniforms`, shaders/shadows/common/range.glsl;
+  the stand-in for depth bounds, which llvmpipe lacks). Light-space targets (maps, the light screen)
+  are never limited. The lit image is the same bit for bit (tests/test_range_limit.py).
 
 Subclasses set ``method`` and ``inputs``, extend ``local_outputs`` where they
 have more, build their GL objects inside ``with self.gl.creating():`` and
@@ -55,6 +64,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import moderngl
+import numpy as np
 
 from runtime import culling
 from runtime.frame import FrameError, Output, RenderPass, create_textures
@@ -71,8 +81,50 @@ MASK = Output("mask", 2, "f2", "R in shadow (1 umbra ... 0 lit; soft: 0.5 penumb
 VISIBILITY = Output("visibility", 1, "f4", "visibility of the light: 1 lit ... 0 shadowed (background 1)")
 #: The outputs of every shadow method, unscoped (a pass declares them as ``name:<light>``).
 SHADOW_OUTPUTS = (MASK, VISIBILITY)
+#: What an output holds outside the light's range, beyond its rectangle and inside it beyond the range sphere
+#: (local name -> value of every channel; 0 when not listed; docs/aovs.md): the value where the light is
+#: unshadowed, that of ``shadow = "none"`` (mask 0, visibility 1).
+OUTSIDE_VALUES = {"visibility": 1.0, "hard_visibility": 1.0}
+
+#: The range test's slack on the squared range (shaders/shadows/common/range.glsl).
+RANGE_TEST_SLACK = 1e-3
+
+#: A scissor box (x, y, width, height) pixels, origin bottom left; None = the whole image.
+Rect = tuple[int, int, int, int]
 
 FULLSCREEN_VERTEX = "common/fullscreen.vert"
+#: The clamping planes lie this fraction of the receivers' bounding-box diagonal outside the receivers and the
+#: view (float32 positions, 24-bit depth: a far cap must stay behind every receiver point it must not count).
+CLAMP_MARGIN_FRACTION = 2e-3
+#: No clamping: the ``u_clamp`` of a volume extruded to infinity.
+NO_CLAMP = (0.0, 0.0, 0.0, 0.0)
+
+_PARITY_DIRECTION = np.array([0.5773491, 0.5773553, 0.5773459])  # any direction unlikely to graze an edge
+
+
+def encloses(positions: np.ndarray, triangles: np.ndarray, point) -> bool:
+    """Whether ``point`` (3,) metres lies inside the closed mesh (positions (V, 3), triangles (T, 3)).
+
+    Parity of the crossings of one ray (Moller-Trumbore in float64, numpy);
+    answers False at once when the point is outside the bounding box.
+    """
+    p = np.asarray(point, np.float64)
+    v = np.asarray(positions, np.float64)
+    if not len(v) or np.any(p < v.min(0)) or np.any(p > v.max(0)):
+        return False
+    tri = v[np.asarray(triangles, np.int64)]
+    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    pv = np.cross(_PARITY_DIRECTION, e2)
+    det = np.einsum("ij,ij->i", e1, pv)
+    ok = np.abs(det) > 1e-300
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    tv = p - tri[:, 0]
+    u = np.einsum("ij,ij->i", tv, pv) * inv
+    qv = np.cross(tv, e1)
+    w = (qv @ _PARITY_DIRECTION) * inv
+    t = np.einsum("ij,ij->i", e2, qv) * inv
+    hits = ok & (u >= 0) & (w >= 0) & (u + w <= 1) & (t > 0)
+    return bool(int(hits.sum()) % 2)
 
 
 def diagonal_fraction(gpu_scene: GpuScene, fraction: float, without_casters: float) -> float:
@@ -87,6 +139,39 @@ def set_color_mask(fbo: moderngl.Framebuffer, enabled: bool) -> None:
     mask = (bool(enabled),) * 4
     count = len(fbo.color_attachments)
     fbo.color_mask = mask if count == 1 else (mask,) * count
+
+
+def _answer(cache: dict, boxes, evaluate: Callable[[list], list]) -> None:
+    """Store ``(box, answer)`` in ``cache`` under ``id(box)`` for every box of ``boxes`` (world boxes or None) not
+    answered yet, ``evaluate`` giving the answers of all of them in one call (a frame's culling and clamping
+    tests, one numpy evaluation for every box of a pass)."""
+    missing = list({id(b): b for b in boxes if id(b) not in cache}.values())
+    if missing:
+        for box, answer in zip(missing, evaluate(missing)):
+            cache[id(box)] = (box, answer)
+
+
+def grow_rect(rect: Rect | None, pixels: int, size: tuple[int, int]) -> Rect | None:
+    """``rect`` grown by ``pixels`` on every side and clamped to the image ``size`` (W, H); None stays None
+    (the whole image) and an empty rect stays empty."""
+    if rect is None or rect[2] <= 0 or rect[3] <= 0:
+        return rect
+    x0, y0 = max(rect[0] - pixels, 0), max(rect[1] - pixels, 0)
+    x1, y1 = min(rect[0] + rect[2] + pixels, size[0]), min(rect[1] + rect[3] + pixels, size[1])
+    return x0, y0, x1 - x0, y1 - y0
+
+
+def rect_contains(outer: Rect | None, inner: Rect | None) -> bool:
+    """Whether every pixel of ``inner`` lies in ``outer`` (None: the whole image; an empty ``inner`` lies
+    in anything)."""
+    if inner is not None and (inner[2] <= 0 or inner[3] <= 0):
+        return True
+    if outer is None:
+        return True
+    if inner is None:
+        return False
+    return (outer[0] <= inner[0] and outer[1] <= inner[1] and inner[0] + inner[2] <= outer[0] + outer[2]
+            and inner[1] + inner[3] <= outer[1] + outer[3])
 
 
 @dataclass
@@ -281,6 +366,25 @@ class ShadowPass(RenderPass):
     #: Cull casters whose shadow cannot reach the view (runtime/culling.py); False draws every caster
     #: (the off switch the tests compare against). Set per pass instance.
     cull: bool = True
+    #: Clamp the shadow volumes (and wedges) of the methods that draw them to the receivers: each caster's
+    #: volume ends at one plane of the receivers' box, of the view or of the light's range box
+    #: (:meth:`clamp_plane`, docs/hard-shadows.md "Clamping"); False extrudes every volume to infinity.
+    clamp: bool = True
+    #: Whether the faces of the light's range box are clamping planes too (off by default: measured, it did not
+    #: pay beyond the receivers' box and the view, docs/hard-shadows.md "Clamping", and it turns the
+    #: ``visibility`` and ``mask`` AOVs lit beyond the range, where the light adds nothing). Only for a method whose
+    #: result at a pixel beyond the range feeds no other pixel: not ``soft``, whose gradient searches the hard
+    #: umbra across the screen.
+    clamp_to_range: bool = False
+    #: Limit the screen-space steps to the screen rectangle of the light's range sphere (:meth:`range_rect`);
+    #: False: the whole image for every light (the switch tests/test_range_limit.py and
+    #: scripts/range_bench.py compare against; the lit image is the same either way). Set per pass instance.
+    range_limit: bool = True
+    #: Inside the rectangle, also skip the pixels whose G-buffer point lies beyond the range sphere
+    #: (:meth:`range_uniforms`; with :attr:`range_limit` only). Set per pass instance.
+    range_test: bool = True
+    #: Pixels the range rectangle is grown by on every side (soft's hard volume step: its gradient's reach).
+    margin_px: int = 0
 
     def __init__(self, ctx: moderngl.Context, gpu_scene: GpuScene, resources: Mapping[str, object], light: Light, *,
                  instanced: bool = True):
@@ -309,6 +413,14 @@ class ShadowPass(RenderPass):
         self._camera = None  # the camera of the frame being drawn (set by check_size), for culling
         #: Caster draws skipped this frame by the culling (a caster drawn twice, skipped twice, counts 2).
         self.culled = 0
+        self._enclosure: dict = {}  # (id(caster), light position) -> whether the closed caster encloses it
+        self._clamps: dict[int, tuple] = {}  # id(box) -> (box, plane) of this frame's clamping choices
+        self._receivers: np.ndarray | None = None
+        #: This frame's range rectangle (:meth:`range_rect`): None = the whole image, zero area = no step runs.
+        self.rect: Rect | None = None
+        self._screen_fbos: list[tuple[moderngl.Framebuffer, bool]] = []  # (framebuffer, limited to the reach)
+        self._written: dict[str, Rect | None] = {}  # output -> where it may differ from OUTSIDE_VALUES
+        self._clear_fbos: dict[str, moderngl.Framebuffer] = {}  # output -> a framebuffer of it alone
 
     @property
     def textures(self) -> dict[str, object]:
@@ -326,7 +438,81 @@ class ShadowPass(RenderPass):
         """The declared outputs as screen textures (:attr:`textures`) and one framebuffer writing all of
         them in declaration order (``depth_stencil`` attached when given); all in the registry."""
         self._targets = self.gl.textures(self.local_outputs, self.size)
-        return self.gl.framebuffer(list(self._targets.values()), depth_stencil)
+        return self.screen_framebuffer(list(self._targets.values()), depth_stencil)
+
+    def screen_framebuffer(self, colors: Sequence[moderngl.Texture], depth_stencil: stencil.DepthStencil | None = None,
+                           *, reach: bool = False) -> moderngl.Framebuffer:
+        """A framebuffer of screen-sized ``colors`` (:meth:`GLObjects.framebuffer`) scissored every frame to the
+        range rectangle (:meth:`range_rect`; with ``reach``, that rectangle grown by :meth:`reach_px`): its draws
+        and clears touch only those pixels. Never for a light-space target (a map, the light screen)."""
+        fbo = self.gl.framebuffer(colors, depth_stencil)
+        self._screen_fbos.append((fbo, bool(reach)))
+        return fbo
+
+    def range_rect(self, camera) -> Rect | None:
+        """The scissor box (x, y, width, height) of the light's range sphere for ``camera``
+        (:func:`runtime.culling.range_scissor`, the lighting pass's rectangle, outside which the light adds
+        exactly nothing) grown by :attr:`margin_px`; None (the whole image) with :attr:`range_limit` off or for
+        a light without a range; zero width or height when the sphere is off screen."""
+        if not self.range_limit:
+            return None
+        return grow_rect(culling.range_scissor(self.light, camera), int(self.margin_px), self.size)
+
+    def reach_px(self) -> int:
+        """How far (pixels) a screen-space step reads the results of the steps before it around a pixel: those
+        steps run on the range rectangle grown by it (framebuffers made with ``reach=True``). 0: every step is
+        per pixel."""
+        return 0
+
+    def range_uniforms(self) -> dict:
+        """``u_range_sphere`` of shaders/shadows/common/range.glsl: (the light's centre, its squared range x
+        (1 + :data:`RANGE_TEST_SLACK`)), w = 0 (no test) without a range or with :attr:`range_limit` or
+        :attr:`range_test` off."""
+        r = 0.0 if self.light.is_directional else float(self.light.range)
+        on = self.range_limit and self.range_test and r > 0.0
+        return {"u_range_sphere": (*self.light_position(), r * r * (1.0 + RANGE_TEST_SLACK) if on else 0.0)}
+
+    @property
+    def out_of_range(self) -> bool:
+        """Whether this frame's range rectangle is empty: the light adds nothing on screen, no step runs."""
+        return self.rect is not None and (self.rect[2] <= 0 or self.rect[3] <= 0)
+
+    def dispatch_rect(self, local_size: tuple[int, int]) -> tuple[tuple[int, int, int, int], tuple[int, int]]:
+        """For a compute pass over screen pixels (compute ignores the scissor): this frame's range rectangle as
+        ``u_rect`` (x0, y0, x1, y1) pixels, the end exclusive (the whole image without one), and the (x, y) work
+        groups of ``local_size`` pixels that cover it."""
+        w, h = self.size
+        x, y, rw, rh = self.rect if self.rect is not None else (0, 0, w, h)
+        groups = (-(-rw // local_size[0]), -(-rh // local_size[1]))
+        return (x, y, x + rw, y + rh), groups
+
+    def _limit(self) -> None:
+        """Scissor the screen framebuffers to this frame's rectangles and clear each output to its
+        :data:`OUTSIDE_VALUES` entry wherever an earlier frame may have written outside them."""
+        reach = grow_rect(self.rect, self.reach_px(), self.size)
+        regions: dict[int, Rect | None] = {}
+        for fbo, grown in self._screen_fbos:
+            region = reach if grown else self.rect
+            fbo.scissor = region
+            for texture in fbo.color_attachments:
+                regions[id(texture)] = region
+        for name, texture in self._targets.items():
+            if id(texture) not in regions:
+                continue  # written by a nested pass, which limits it itself
+            region = regions[id(texture)]
+            if not rect_contains(region, self._written.get(name)):
+                self.clear_output(name)
+            self._written[name] = region
+
+    def clear_output(self, name: str) -> None:
+        """Set every pixel of the output ``name`` (local) to its :data:`OUTSIDE_VALUES` entry (0 if none)."""
+        fbo = self._clear_fbos.get(name)
+        if fbo is None:
+            fbo = self._clear_fbos[name] = self.gl.framebuffer([self._targets[name]])
+        value = float(OUTSIDE_VALUES.get(name, 0.0))
+        fbo.scissor = None
+        fbo.use()
+        fbo.clear(value, value, value, value)
 
     def check_size(self, camera) -> None:
         """Refuse a camera whose image size is not the one the pass's targets were made for; keep
@@ -335,8 +521,11 @@ class ShadowPass(RenderPass):
             raise ValueError(f"camera size {camera.size} != pass size {self.size}")
         self._camera = camera
         self._reach = {}
+        self._clamps = {}
         self.culled = 0
         self.draw_calls = 0
+        self.rect = self.range_rect(camera)
+        self._limit()
 
     def cull_reach(self) -> tuple[float, float]:
         """How far beyond the exact shadow ray the method reads, for the culling: (metres, radians)
@@ -360,12 +549,9 @@ class ShadowPass(RenderPass):
         :func:`runtime.culling.casters_reach_view` (one numpy evaluation for them all, not one per caster)."""
         if self._camera is None:
             return
-        missing = list({id(b): b for b in boxes if id(b) not in self._reach}.values())
-        if missing:
-            metres, radians = self.cull_reach()
-            answers = culling.casters_reach_view(missing, self.light, self._camera, metres=metres, radians=radians)
-            for box, answer in zip(missing, answers):
-                self._reach[id(box)] = (box, bool(answer))
+        metres, radians = self.cull_reach()
+        _answer(self._reach, boxes, lambda missing: [bool(a) for a in culling.casters_reach_view(
+            missing, self.light, self._camera, metres=metres, radians=radians)])
 
     def reaches_view(self, box) -> bool:
         """Whether a caster with world box ``box`` ((2, 3) float64 or None) must be drawn this frame:
@@ -378,10 +564,87 @@ class ShadowPass(RenderPass):
         self.culled += 1
         return False
 
+    def uses_open_rule(self, gcaster) -> bool:
+        """Whether the volumes (and wedges) of ``gcaster`` use the open-caster rule: open casters, and closed ones
+        enclosing the light (the classic rule sees no light-facing triangle there and would cast nothing;
+        a ray-parity test on the CPU, cached per caster and light position)."""
+        if not gcaster.closed:
+            return True
+        if self.light.is_directional:  # a light at infinity is outside every caster
+            return False
+        key = (id(gcaster), self.light_position())
+        if key not in self._enclosure:
+            c = gcaster.caster
+            if len(self._enclosure) > 4 * max(len(self.scene.casters), 1):  # a moving light: keep the cache small
+                self._enclosure = {}
+            self._enclosure[key] = encloses(c.positions, c.triangles, key[1])
+        return self._enclosure[key]
+
+    def caster_uniforms(self, gcaster) -> dict:
+        """The per-caster uniforms of the volume and wedge programs: ``u_open`` (:meth:`uses_open_rule`) and
+        ``u_clamp`` (:meth:`clamp_plane` of the caster's box)."""
+        return {"u_open": 1 if self.uses_open_rule(gcaster) else 0, "u_clamp": self.clamp_plane(gcaster.bounds)}
+
+    def receiver_box(self) -> np.ndarray | None:
+        """(2, 3) float64 world box of every render mesh (what the G-buffer can hold), None without meshes."""
+        if self._receivers is None:
+            boxes = [m.bounds for m in self.scene.meshes if m.bounds is not None]
+            self._receivers = np.stack([np.min([b[0] for b in boxes], 0), np.max([b[1] for b in boxes], 0)]) \
+                if boxes else np.zeros((0, 3))
+        return self._receivers if len(self._receivers) else None
+
+    def clamp_candidates(self) -> np.ndarray:
+        """(P, 4) float64 planes inside which every point the pass counts lies, grown by
+        CLAMP_MARGIN_FRACTION x the receivers' diagonal: the faces of the receivers' box, the side and eye
+        planes of the frame's view and, with :attr:`clamp_to_range`, the faces of the light's range box."""
+        box = self.receiver_box()
+        if box is None or self._camera is None:
+            return np.zeros((0, 4))
+        margin = max(CLAMP_MARGIN_FRACTION * float(np.linalg.norm(box[1] - box[0])), 1e-4)
+        view = np.array(self._camera.view_planes, np.float64)
+        view[:, 3] += margin  # unit normals: grown by margin metres
+        planes = [culling.box_planes(box, margin), view]
+        light_range = float(self.light.range)
+        if self.clamp_to_range and light_range > 0.0 and not self.light.is_directional:
+            center = np.asarray(self.light.position, np.float64)
+            reach = light_range * (1.0 + 1e-3) + margin  # the window is 0 from d = range on (float32)
+            planes.append(culling.box_planes(np.stack([center, center]), reach))
+        return np.concatenate(planes)
+
+    def clamp_plane(self, box) -> tuple[float, float, float, float]:
+        """``u_clamp`` of a caster with world box ``box``: the plane (a, b, c, d) its volume ends at
+        (:func:`runtime.culling.clamp_planes` among :meth:`clamp_candidates`), NO_CLAMP with :attr:`clamp` off,
+        before the first frame or where no plane qualifies. Answered once per box and frame."""
+        if not self.clamp or self._camera is None or box is None:
+            return NO_CLAMP
+        known = self._clamps.get(id(box))
+        if known is None:
+            self.prime_clamp([box])
+            known = self._clamps[id(box)]
+        return known[1]
+
+    def prime_clamp(self, boxes) -> None:
+        """Answer :meth:`clamp_plane` for every box of ``boxes`` not answered yet this frame, in one evaluation."""
+        if not self.clamp or self._camera is None:
+            return
+        clearance = 2.0 * float(getattr(self, "bias", 0.0) or 0.0) + 1e-6  # the volumes start bias behind
+        _answer(self._clamps, boxes, lambda missing: [tuple(float(x) for x in plane) for plane in culling.clamp_planes(
+            missing, self.light, self.clamp_candidates(), clearance)])
+
     def run(self, camera) -> None:
-        """One frame: the size check, then :meth:`draw`."""
+        """One frame: the size check (and the range limit), then :meth:`draw` unless the light is
+        :attr:`out_of_range`."""
         self.check_size(camera)
-        self.draw(camera)
+        if not self.out_of_range:
+            self.draw(camera)
+
+    def limited_steps(self, camera, sub_steps: Callable[[object], list]) -> list[tuple[str, Callable]]:
+        """The frame's steps of a pass with sub-steps: the size check and the range limit, then
+        ``sub_steps(camera)`` ((sub-label, run) pairs) as ``<name>:<sub>``; none when :attr:`out_of_range`."""
+        self.check_size(camera)
+        if self.out_of_range:
+            return []
+        return [(f"{self.name}:{sub}", step) for sub, step in sub_steps(camera)]
 
     def draw(self, camera) -> None:
         raise NotImplementedError

@@ -84,6 +84,11 @@ written to the storage buffer again only when that set changes.
 
 A light of radius 0 draws no wedges: the result is the hard shadow.
 
+A light with a range (base.py, the range limit): the gradient runs over the range rectangle and skips the
+points beyond the range; the steps before it (volume, wedges, mask) run over that rectangle grown by
+:meth:`SoftShadowPass.reach_px`, the farthest the gradient reads them, and without the per-pixel range
+test, so that every value the gradient reads is the one a whole-image frame has.
+
 Light types (:attr:`SoftShadowPass.light_types`): ``sphere`` and ``point``
 (radius 0); ``spot`` exactly as a sphere (or point) light of its ``radius``
 at its position -- its cone is the lighting pass's, the visibility is only
@@ -255,6 +260,7 @@ class SoftShadowPass(ShadowPass):
             self.volume = gl.own(ShadowVolumePass(ctx, gpu_scene, resources, light, bias=bias, falloff=falloff,
                                                   instanced=self.instanced))
             self.volume.cull = self.cull
+            self.volume.clamp = self.clamp  # never to the range box: the gradient searches the umbra across the screen
             self.wedges = gl.caster_arrays(gpu_scene, (VOLUME_VERTEX, "shadows/soft/count.frag",
                                                        "shadows/soft/wedge.geom"), instanced=self.instanced)
             self._mask_vao = gl.fullscreen("shadows/soft/mask.frag")
@@ -263,12 +269,14 @@ class SoftShadowPass(ShadowPass):
                 defines={"DIRECTIONS": directions, "LINEAR_STEPS": linear_steps, "BINARY_STEPS": binary_steps},
             )
             targets = gl.textures((*SHADOW_OUTPUTS, GRADIENT), self.size)
-            self.mask_fbo = gl.framebuffer([targets["mask"]])
+            # The gradient reads the mask around each pixel: the steps before it run on the range rectangle
+            # grown by that reach (reach=True; the hard volume step by its margin_px), the gradient on the rectangle.
+            self.mask_fbo = self.screen_framebuffer([targets["mask"]], reach=True)
             self._counts = gl.own(ctx.texture(self.size, 1, dtype="f4"))
             self._counts.filter = (moderngl.NEAREST, moderngl.NEAREST)
-            self.count_fbo = gl.framebuffer([self._counts], self.input["depth_stencil"])
-            self._count_clear_fbo = gl.framebuffer([self._counts])
-            self.gradient_fbo = gl.framebuffer([targets["visibility"], targets["gradient"]])
+            self.count_fbo = self.screen_framebuffer([self._counts], self.input["depth_stencil"], reach=True)
+            self._count_clear_fbo = self.screen_framebuffer([self._counts], reach=True)
+            self.gradient_fbo = self.screen_framebuffer([targets["visibility"], targets["gradient"]])
             self._centers = gl.buffer(reserve=16 * max(len(self.centers), 1))
             self._centers_written: tuple | None = None  # the centre rows the buffer holds, in order
         hard = self.volume.textures
@@ -312,6 +320,19 @@ class SoftShadowPass(ShadowPass):
         self._cull = bool(on)
         if self.volume is not None:
             self.volume.cull = self._cull
+
+    _clamp = True
+
+    @property
+    def clamp(self) -> bool:
+        """The clamping switch of the wedges and of the hard volume step alike (base.py ``ShadowPass.clamp``)."""
+        return self._clamp
+
+    @clamp.setter
+    def clamp(self, on: bool) -> None:
+        self._clamp = bool(on)
+        if self.volume is not None:
+            self.volume.clamp = self._clamp
 
     @property
     def bias(self) -> float:
@@ -371,16 +392,27 @@ class SoftShadowPass(ShadowPass):
     def steps(self, camera: Camera) -> list[tuple[str, callable]]:
         """The sub-steps of :meth:`run` as (label, run) pairs, in order (the frame times each):
         ``<name>:volume``, ``<name>:wedges``, ``<name>:mask``, ``<name>:gradient``."""
-        self.check_size(camera)
-        return [(f"{self.name}:{sub}", step) for sub, step in self._sub_steps(camera)]
+        return self.limited_steps(camera, self._sub_steps)
 
     def draw(self, camera: Camera) -> None:
         for _, step in self._sub_steps(camera):
             step()
 
+    def reach_px(self) -> int:
+        """How far (pixels) the gradient reads ``mask`` and ``hard`` around a pixel: the search radius (at most
+        ``max_search_px``) and the screen fallback disks (at most as wide), + 2 for rounding and bilinear taps;
+        the whole image with the ``light`` fallback disk, whose taps are projected world points."""
+        if self.fallback != "none" and self.fallback_disk == "light":
+            return max(self.size)
+        return int(math.ceil(max(self.max_search_px, self.min_search_px))) + 2
+
     def _draw_volume(self, camera: Camera) -> None:
-        """Step 1: the hard volume pass, a frame of its own (its culling tests against ``camera``); its
-        culled casters and draws count in this pass's :attr:`culled` and :attr:`draw_calls`."""
+        """Step 1: the hard volume pass, a frame of its own (its culling tests against ``camera``, its range
+        rectangle this pass's grown by :meth:`reach_px`); its culled casters and draws count in this pass's
+        :attr:`culled` and :attr:`draw_calls`."""
+        self.volume.range_limit = self.range_limit
+        self.volume.range_test = False  # the gradient reads the hard mask beyond the range sphere too
+        self.volume.margin_px = self.reach_px()
         self.volume.run(camera)
         self.culled += self.volume.culled
         self.draw_calls += self.volume.draw_calls
@@ -424,7 +456,8 @@ class SoftShadowPass(ShadowPass):
         stencil.set_stencil_test(False)
         stencil.set_depth_clamp(True)
         try:
-            self.draw_casters(self.wedges, self.volume.open_rule_uniform)
+            self.prime_clamp(self.wedges.boxes)
+            self.draw_casters(self.wedges, self.caster_uniforms)
         finally:
             stencil.set_depth_clamp(False)
             self.ctx.enable_only(moderngl.NOTHING)
@@ -460,6 +493,7 @@ class SoftShadowPass(ShadowPass):
             "u_fallback_disk": FALLBACK_DISKS.index(self.fallback_disk),
             "u_fallback_rotate": int(bool(self.fallback_rotate)),
             "u_pair_limit": float(self.pair_limit),
+            **self.range_uniforms(),
         }
         self.resolve(self.gradient_fbo, self._gradient_vao, values,
                      samplers={"u_mask": self._targets["mask"], "u_position": self.input["position"],
