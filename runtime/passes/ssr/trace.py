@@ -29,7 +29,9 @@ pass the environment (:meth:`SSRPass.use_environment`).
 
 Steps, timed apart: ``ssr:hiz`` (pyramid and pixel classes), ``ssr:trace`` (the
 full-resolution rays, ``shaders/ssr/trace.frag``; ``settings.trace`` = ``"hiz"`` or
-``"linear"``), ``ssr:trace (half)`` (the half-resolution rays; with lobe rays and
+``"linear"``), ``ssr:trace (multi)`` (the multi classes' several lobe rays a pixel,
+:mod:`runtime.passes.ssr.multi`; with lobe rays and ``multi_rays`` not (0, 0)),
+``ssr:trace (half)`` (the half-resolution rays; with lobe rays and
 ``half_roughness`` < cutoff), ``ssr:mips`` (the chains; no work without mirror-ray
 pixels). Each draws only its classes' pixels (depth test against the class buffer, no
 depth writes); GL state otherwise: no stencil, culling or blending. The constants
@@ -51,7 +53,7 @@ from runtime.gl.uniforms import set_uniforms
 from runtime.gpu_environment import GpuEnvironment
 from runtime.gpu_scene import GpuScene
 from runtime.passes.lighting import DOMINANT_DIRECTION
-from runtime.passes.ssr import classes, hiz
+from runtime.passes.ssr import classes, hiz, multi
 from runtime.passes.ssr.back_depth import BackDepthLayer
 from runtime.passes.ssr.hiz import HiZPyramid
 from runtime.passes.ssr.mips import ReflectionMips
@@ -76,7 +78,7 @@ SAME_NORMAL_COS = hiz.SAME_NORMAL_COS  # a neighbour shows the same surface: on 
 HIZ_STRIDE_PER_ROUGHNESS = 2.0  # the Hi-Z walk's level-0 stride is 1 + roughness × this pixels (≤ 2 px: a wider one skips thin objects)
 LOBE_RAYS = 1  # GGX lobe rays per pixel at roughness ≥ LOBE_ROUGHNESS: 1, or 0 (the mirror ray alone)
 LOBE_ROUGHNESS = 0.1  # pixels at or above it send a lobe ray instead of the mirror ray
-LOBE_EDGE_FADE = 0.01  # the lobe rays' edge fade (the mirror ray's: EDGE_FADE)
+LOBE_EDGE_FADE = 0.002  # the lobe rays' edge fade (the mirror ray's: EDGE_FADE)
 HALF_ROUGHNESS = 0.3  # glossy pixels at or above it send their lobe ray from the half-resolution pass ...
 HALF_TURN = 0.1  # ... where their surface turns by at most this × alpha radians per pixel
 HALF_STEPS = 64  # the half-resolution rays' most walk iterations (at most settings.steps)
@@ -92,7 +94,8 @@ class SSRPass(RenderPass):
                  lobe_rays: int = LOBE_RAYS, lobe_roughness: float = LOBE_ROUGHNESS,
                  hiz_stride_per_roughness: float = HIZ_STRIDE_PER_ROUGHNESS, dominant_direction: bool | None = None,
                  half_roughness: float = HALF_ROUGHNESS, half_turn: float = HALF_TURN, half_steps: int = HALF_STEPS, gpu_scene: GpuScene | None = None,
-                 instanced: bool = True):
+                 instanced: bool = True, multi_rays: tuple[int, int] = multi.RAYS,
+                 multi_turn: tuple[float, float] = multi.TURN, multi_neighbour_weight: float = multi.NEIGHBOUR_WEIGHT):
         if settings.trace not in SSR_TRACES:
             raise ValueError(f"ssr trace {settings.trace!r}: expected one of {', '.join(SSR_TRACES)}")
         if not 0.0 < settings.roughness_cutoff <= 1.0 or settings.max_distance <= 0 or settings.thickness < 0 \
@@ -110,6 +113,11 @@ class SSRPass(RenderPass):
         self.half_steps = int(half_steps)
         self.half_roughness = float(half_roughness) if self.lobe_rays and half_roughness < settings.roughness_cutoff \
             else 2.0
+        # glossy pixels whose surface turns by more than multi_turn[i] x alpha per pixel send multi_rays[i] lobe
+        # rays (classes MULTI, MULTI_FAST; none without lobe rays, or for a count of 0)
+        self.multi_rays = tuple(int(k) for k in multi_rays) if self.lobe_rays else (0, 0)
+        self.multi_turn = tuple(float(t) if k > 0 else 1e30 for t, k in zip(multi_turn, self.multi_rays))
+        self.multi_neighbour_weight = float(multi_neighbour_weight)
         # the lobe rays' axis follows the cube lookup the composite corrects (the lighting's choice)
         self.dominant_direction = bool(DOMINANT_DIRECTION if dominant_direction is None else dominant_direction)
         self.environment = None
@@ -118,7 +126,7 @@ class SSRPass(RenderPass):
         self.size = tuple(int(s) for s in self._inputs["position"].size)
         self.program = self.fbo = self._vao = self.ray = self.sample_ray = self.sample_value = None
         self.back = self.hiz = self.mips = self.sampler = None
-        self.half = self.classes = self._clear_fbo = None
+        self.half = self.classes = self._clear_fbo = self.multi = None
         self._textures = {}
         try:
             defines = {"TRACE_HIZ": int(settings.trace == "hiz"), "LOBE": int(self.lobe_rays > 0), "HALF": 0}
@@ -143,6 +151,8 @@ class SSRPass(RenderPass):
             self.mips = ReflectionMips(ctx, self.size, settings.mip_filter, settings.roughness_cutoff)
             if self.half_roughness <= 1.0:
                 self.half = HalfTrace(ctx, self.size, {**defines, "HALF": 1}, self.classes.half_depth)
+            if any(self.multi_rays):
+                self.multi = multi.MultiTrace(ctx, self.size, defines, attachments, self.classes.depth, self.multi_rays)
         except BaseException:
             self.release()
             raise
@@ -156,8 +166,10 @@ class SSRPass(RenderPass):
     def steps(self, camera: Camera):
         back = [("ssr:back", lambda: self.run_back(camera))] if self.back is not None else []
         half = [("ssr:trace (half)", lambda: self.run_trace(camera, half=True))] if self.half is not None else []
+        several = [("ssr:trace (multi)", lambda: self.run_trace(camera, several=True))] if self.multi is not None \
+            else []
         return back + [("ssr:hiz", lambda: self.run_hiz(camera)),
-                       ("ssr:trace", lambda: self.run_trace(camera))] + half + [("ssr:mips", self.run_mips)]
+                       ("ssr:trace", lambda: self.run_trace(camera))] + several + half + [("ssr:mips", self.run_mips)]
 
     def run(self, camera: Camera) -> None:
         for _, step in self.steps(camera):
@@ -189,14 +201,17 @@ class SSRPass(RenderPass):
         """The pixel classes' thresholds (shaders/ssr/classes.glsl) as uniforms."""
         return {"u_cutoff": float(self.settings.roughness_cutoff),
                 "u_lobe_roughness": self.lobe_roughness if self.lobe_rays else 2.0,
-                "u_half_roughness": self.half_roughness, "u_half_turn": self.half_turn}
+                "u_half_roughness": self.half_roughness, "u_half_turn": self.half_turn,
+                "u_multi_turn": self.multi_turn[0], "u_fast_turn": self.multi_turn[1]}
 
-    def run_trace(self, camera: Camera, half: bool = False) -> None:
+    def run_trace(self, camera: Camera, half: bool = False, several: bool = False) -> None:
         """The full-resolution rays (the pixels of class MIRROR and GLOSSY), or with ``half`` the
-        half-resolution pass's lobe rays (class HALF). Each draws only its classes' pixels (the class
-        buffer of ``run_hiz``) into targets cleared first."""
+        half-resolution pass's lobe rays (class HALF), or with ``several`` the multi pass (classes MULTI and
+        MULTI_FAST, after the full-resolution rays, into their targets: :mod:`runtime.passes.ssr.multi`).
+        Each draws only its classes' pixels (the class buffer of ``run_hiz``) into targets cleared first (by
+        the full-resolution trace for the multi pass's; its own sums are written on every pixel it draws)."""
         self._state()
-        program = self.half.program if half else self.program
+        program = self.half.program if half else self.multi.program if several else self.program
         s = self.settings
         units = {"u_position": "position", "u_normal": "normal", "u_material": "material", "u_lit": "lit"}
         for unit, (uniform, name) in enumerate(units.items()):
@@ -235,8 +250,10 @@ class SSRPass(RenderPass):
         set_uniforms(program, values, optional=("u_back", "u_hiz_levels", "u_hiz_stride_per_roughness", "u_specular",
                                                 "u_has_environment", "u_lobe_edge_fade", "u_lobe_roughness",
                                                 "u_specular_levels", "u_environment_intensity", "u_ambient",
-                                                "u_edge_fade", "u_classes", "u_cutoff"))
-        if half:
+                                                "u_edge_fade", "u_classes", "u_cutoff", "u_pixel_rays"))
+        if several:
+            self.multi.draw()
+        elif half:
             self.half.clear_fbo.clear()
             classes.draw_class(self.ctx, self.half.fbo, self.half.vao, classes.HALF, "==")
             self.half.hits.build_mipmaps(0, HALF_HITS_LOD)
@@ -287,11 +304,11 @@ class SSRPass(RenderPass):
             tex.release()
         self._textures = {}
         for obj in (self.ray, self.sample_ray, self.sample_value, self.program, self.back, self.hiz, self.mips,
-                    self.sampler, self.half, self.classes):
+                    self.sampler, self.half, self.multi, self.classes):
             if obj is not None:
                 obj.release()
         self._vao = self.fbo = self._clear_fbo = self.ray = self.sample_ray = self.sample_value = self.back = self.program = self.hiz = self.mips = self.sampler = None
-        self.half = self.classes = None
+        self.half = self.classes = self.multi = None
 
 
 def half_size(size: tuple[int, int]) -> tuple[int, int]:
