@@ -39,24 +39,29 @@ def _xfail(reason: str):
 
 
 # (scene, view, bin) -> the error where it is above 5 % (one lobe ray a pixel, the 4 x 4 resolve; docs/ssr.md)
+# (figures against the hits' radiance toward the rays, ssr_reference.HitShading; docs/ssr.md "The hit's radiance
+# toward the ray")
 GLOSSY_XFAIL = {
-    ("roughness_strips", "grazing", (0.1, 0.2)): "5.8 % (the 0.13 strip seen at grazing; 19.2 % before the "
+    ("roughness_strips", "grazing", (0.1, 0.2)): "6.0 % (the 0.13 strip seen at grazing; 19.2 % before the "
                                                  "stride and the horizon share)",
-    ("roughness_strips", "wall_base", (0.2, 0.35)): "5.3 % (rays passing under the 4 cm shelf are blocked by "
+    ("roughness_strips", "wall_base", (0.2, 0.35)): "5.4 % (rays passing under the 4 cm shelf are blocked by "
                                                     "the thickness, those into its hidden underside pass it)",
-    ("curved_receivers", "main", (0.2, 0.35)): "6.1 % (cylinder 9.1 %, torus 12 %: one ray a pixel where the "
-                                               "normal turns more per pixel than the lobe is wide)",
-    ("curved_receivers", "main", (0.35, 0.5)): "5.1 % (cylinder 8.1 %)",
-    ("curved_receivers", "above", (0.1, 0.2)): "9.0 % (torus 18 %)",
-    ("curved_receivers", "above", (0.2, 0.35)): "8.1 % (cylinder 16.5 %, torus 14 %)",
-    ("curved_receivers", "above", (0.35, 0.5)): "5.7 % (cylinder 10 %)",
+    ("curved_receivers", "main", (0.1, 0.2)): "5.4 % (6.8 % with lit, the radiance toward the camera: the metal "
+                                              "receivers see each other; one ray a pixel on fast-turning normals)",
+    ("curved_receivers", "main", (0.2, 0.35)): "6.5 % (one ray a pixel where the normal turns more per pixel than "
+                                               "the lobe is wide)",
+    ("curved_receivers", "main", (0.35, 0.5)): "5.1 %",
+    ("curved_receivers", "above", (0.1, 0.2)): "9.8 % (12.3 % with lit toward the camera)",
+    ("curved_receivers", "above", (0.2, 0.35)): "8.3 % (10.8 % with lit toward the camera)",
+    ("curved_receivers", "above", (0.35, 0.5)): "5.7 %",
 }
 NOHIT_XFAIL: dict = {}
 MIRROR_XFAIL = {("mirror_floor", "high"): "P 0.972 / R 0.953 on the floor pixels (box silhouettes and faces seen "
                                           "edge-on within a pixel)"}
 #: (spacing, row label, roughness) -> why SSR on is worse than off there
-SPHERE_XFAIL = {(1.0, "white metal", 0.05): "+2.5 points: a mirror reflects its neighbours' radiance toward the "
-                                            "camera, not toward itself (screen space has no other)"}
+SPHERE_XFAIL = {(1.0, "white metal", 0.05): "+0.95 points (+2.5 before the hits were re-shaded toward the ray): "
+                                            "6 hit pixels on the neighbour's side, seen near its silhouette, where "
+                                            "the split sum's own error on the 0.25 neighbour is what is left"}
 SPHERE_NOHIT_XFAIL: dict = {}
 SPACINGS = (2.5, 1.0)  # isolated; side by side
 

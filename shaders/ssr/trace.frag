@@ -66,8 +66,9 @@
 #include "ssr/common.glsl"
 #include "ssr/classes.glsl"
 #include "ssr/curvature.glsl"
-#if LOBE
+#include "lighting/brdf.glsl"
 #include "lighting/ibl.glsl"
+#if LOBE
 #include "ssr/lobe.glsl"
 #endif
 
@@ -75,6 +76,9 @@ uniform sampler2D u_position;   // RGBA32F world xyz, a covered
 uniform sampler2D u_normal;     // RGBA16F world unit normal facing the camera
 uniform sampler2D u_material;   // RGBA8 g = perceptual roughness
 uniform sampler2D u_lit;        // RGBA32F lit radiance (ssr_source)
+uniform sampler2D u_env_specular;  // RGBA32F the environment's specular term of lit (toward the camera)
+uniform sampler2D u_albedo;     // RGBA16F linear base colour
+uniform sampler2D u_brdf_lut;   // RG split-sum (A, B) (with an environment)
 uniform sampler2D u_hiz;        // RG32F (nearest, farthest) linear view depth pyramid
 uniform int u_hiz_levels;
 uniform mat4 u_view;            // world -> view
@@ -95,15 +99,15 @@ uniform float u_min_turn;       // surfaces whose normal turns more than this pe
 uniform float u_edge_px;        // a crossing this close to the hit pixel's square counts (sub-pixel edges)
 uniform float u_same_normal_cos;  // neighbours on the same surface: normals at least this close
 uniform float u_hiz_stride_per_roughness;  // Hi-Z level-0 stride = 1 + roughness * this pixels
-#if LOBE
-uniform float u_lobe_roughness; // pixels at or above it send a lobe ray (not the mirror ray)
-uniform float u_lobe_edge_fade; // the lobe rays' edge fade (fraction of W / H)
-uniform samplerCube u_specular; // the environment's prefiltered cube (what a hit replaces)
+uniform samplerCube u_specular; // the environment's prefiltered cube (what a hit replaces; the hit's re-shading)
 uniform int u_has_environment;
 uniform int u_specular_levels;
 uniform float u_environment_intensity;
-uniform vec3 u_ambient;         // what a hit replaces without an environment
-uniform int u_dominant_direction;  // 1: the lobe is about the specular dominant direction (as the cube lookup)
+uniform vec3 u_ambient;         // the uniform environment without a cube
+uniform int u_dominant_direction;  // 1: the cube is looked up along the specular dominant direction (as the lighting)
+#if LOBE
+uniform float u_lobe_roughness; // pixels at or above it send a lobe ray (not the mirror ray)
+uniform float u_lobe_edge_fade; // the lobe rays' edge fade (fraction of W / H)
 #endif
 #if HALF
 uniform sampler2D u_classes;    // the frame's class buffer (depth, read without comparison: ssr/classes.glsl)
@@ -230,6 +234,8 @@ bool in_front(ivec2 c, float t_in, float t_out)
 
 const int ACCEPT = 0, PASS = 1, BLOCK = 2;
 vec3 g_hit_point;   // the accepted hit (world)
+vec3 g_hit_normal;  // its surface normal: the osculating sphere's at the point, or the flat pixel's
+ivec2 g_hit_pixel;  // the pixel whose surface it lies on (classify()'s c; the point may project onto a neighbour)
 #ifdef DEBUG
 // Instrumentation (define DEBUG; docs/ssr.md's counts): output 3 becomes (last verdict: 0 none,
 // 1 hit, 2 behind, 5 hidden side; classify() calls; the verdict's pixel y; walk iterations), summed
@@ -278,6 +284,7 @@ int classify(ivec2 c, float t_in, float t_out)
                     if (dot(x - centre, u_eye - x) > 0.0) {
                         crossing = true;            // the sphere's visible side
                         g_hit_point = x;
+                        g_hit_normal = normalize(x - centre);
                     } else {
                         hidden = true;              // its hidden side: the object's back or underside
                     }
@@ -289,8 +296,10 @@ int classify(ivec2 c, float t_in, float t_out)
     } else {
         vec3 x = world_point(max(t_plane, 0.0));
         crossing = t_plane >= 0.0 && visible_crossing(c, pc.xyz, n_c, depth_c, ray_screen(t_plane), x);
-        if (crossing)
+        if (crossing) {
             g_hit_point = x;
+            g_hit_normal = n_c;
+        }
     }
     if (hidden) {
 #ifdef DEBUG
@@ -311,6 +320,7 @@ int classify(ivec2 c, float t_in, float t_out)
 #ifdef DEBUG
     g_debug = vec4(1.0, vec2(c), 0.0);
 #endif
+    g_hit_pixel = c;
     return ACCEPT;
 }
 
@@ -494,6 +504,38 @@ float confidence(vec2 s, float distance, float edge_fade)
 
 
 
+// The hit's radiance toward the ray's origin (docs/ssr.md, "The hit's radiance toward the ray"). lit at
+// the hit (`colour`, bilinear at screen point s) is its radiance toward the camera; its environment
+// specular term (the split sum: prefiltered cube along the lobe's axis times F0 A + B at n.v), the most
+// view-dependent one, is replaced by the same term for v = -d, d the ray's world direction (the lighting
+// pass's formula, environment.frag), with the hit's own normal (g_hit_normal: on a curved pixel the
+// osculating sphere's at the hit point, not the pixel centre's) and the material of the pixel whose
+// surface classify() accepted (g_hit_pixel). The multiple-scattering and diffuse terms and the lights'
+// (direct.frag) are left as seen from the camera.
+vec3 toward_ray(vec3 colour, vec2 s, vec3 d)
+{
+    ivec2 c = g_hit_pixel;
+    vec3 n = g_hit_normal;
+    vec3 material = texelFetch(u_material, c, 0).rgb;  // metallic, roughness, occlusion
+    vec3 base_color = texelFetch(u_albedo, c, 0).rgb;
+    vec3 v = -d;
+    float n_dot_v = max(dot(n, v), MIN_N_DOT_V);
+    float roughness = material.g;
+    vec2 ab = u_has_environment != 0 ? brdf_lut_lookup(u_brdf_lut, n_dot_v, roughness) : brdf_approx(n_dot_v, roughness);
+    vec3 prefiltered = u_ambient;
+    if (u_has_environment != 0) {
+        vec3 r = reflect(-v, n);
+        if (u_dominant_direction != 0)
+            r = specular_dominant_direction(n, r, roughness);
+        prefiltered = u_environment_intensity
+                    * textureLod(u_specular, r, specular_lod(roughness, u_specular_levels,
+                                                       float(textureSize(u_specular, 0).x))).rgb;
+    }
+    vec3 f0 = specular_f0(base_color, material.r);
+    vec3 toward_camera = textureLod(u_env_specular, s / u_size, 0.0).rgb;  // bilinear, as colour
+    return max(colour - toward_camera, vec3(0.0)) + material.b * prefiltered * (f0 * ab.x + ab.y);
+}
+
 #if HALF
 // The pixel of texel t's 2 x 2 block whose lobe ray t traces: the first of the block's pixels, in an
 // order that starts at another corner on each texel of a 2 x 2 of texels (so every 4 x 4 block of
@@ -601,6 +643,9 @@ void main()
         float a = confidence(s, distance, edge_fade);
         if (a > 0.0) {
             vec3 colour = textureLod(u_lit, s / u_size, 0.0).rgb;  // bilinear (u_lit's sampler)
+#if TOWARD_RAY
+            colour = toward_ray(colour, s, dir);
+#endif
 #if !HALF
             out_ssr = vec4(colour, a);
             out_hit = vec4(hit_point, a);

@@ -68,6 +68,7 @@ class Frame:
         settings = SSRSettings(**settings)
         ssr = SSRPass(self.ctx, self.resources, settings, **self._pass_options(settings, pass_options))
         try:
+            ssr.use_environment(self.environment)  # as the composite hands it (the hits' re-shading reads it)
             ssr.run(self.camera)
             return (ssr.read_aov(ssr.outputs[0], self.camera), ssr.read_aov(ssr.outputs[1], self.camera),
                     ssr.read_ray())
@@ -80,6 +81,7 @@ class Frame:
         settings = SSRSettings(**settings)
         ssr = SSRPass(self.ctx, self.resources, settings, **self._pass_options(settings, pass_options))
         try:
+            ssr.use_environment(self.environment)
             ssr.run(self.camera)
             a, hit = ssr.read_aov(ssr.outputs[0], self.camera), ssr.read_aov(ssr.outputs[1], self.camera)
             _, ray, value = ssr.read_half()
@@ -113,9 +115,16 @@ class Frame:
         return R.mirror_reference(self.aov["position"], self.aov["normal"], self.camera, self.scene,
                                   covered=self.mirror_traced)
 
+    def hit_shading(self) -> R.HitShading:
+        """What an on-screen hit sends back along its ray (ssr_reference.HitShading), cached: the SSR re-shades
+        its hits toward the ray (runtime.passes.ssr.trace.TOWARD_RAY)."""
+        if not hasattr(self, "_hit_shading"):
+            self._hit_shading = R.HitShading(self.scene, self.aov["lit"], self.aov["env_specular"], self.camera)
+        return self._hit_shading
+
     def metrics(self, ssr, ssr_hit, reference):
         return R.mirror_metrics(ssr, ssr_hit, self.aov["lit"], reference, self.camera, pixels_mask=self.mirror_traced,
-                                position=self.aov["position"])
+                                position=self.aov["position"], hit_radiance=self.hit_shading())
 
     def release(self):
         for obj in reversed(self._objects):

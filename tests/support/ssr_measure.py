@@ -115,7 +115,8 @@ def frame_reference(frame: Frame, *, samples: int = 128, pixels: int = 6000) -> 
         glossy = frame.traced & (frame.roughness >= lo - half) & (frame.roughness < hi - half)
         cache[key] = R.glossy_reference(frame.aov["position"], frame.aov["normal"], frame.roughness, frame.camera,
                                         _frame_tracer(frame), frame.aov["lit"], frame.scene.environment,
-                                        samples=samples, pixels=pixels, covered=glossy)
+                                        samples=samples, pixels=pixels, covered=glossy,
+                                        hit_radiance=frame.hit_shading())
     return cache[key]
 
 
@@ -178,7 +179,8 @@ def measure_frame(frame: Frame, ssr_settings: SSRSettings | None = None, pass_op
         ssr, hit, _ = frame.ssr(pass_options, **dataclasses.asdict(settings))
         reference = R.mirror_reference(frame.aov["position"], frame.aov["normal"], frame.camera,
                                        _frame_tracer(frame), covered=mirror)
-        inside = R.mirror_metrics(ssr, hit, frame.aov["lit"], reference, frame.camera, pixels_mask=mirror)["inside"]
+        inside = R.mirror_metrics(ssr, hit, frame.aov["lit"], reference, frame.camera, pixels_mask=mirror,
+                                  hit_radiance=frame.hit_shading())["inside"]
         out.mirror = {"pixels": int(mirror.sum()), "precision": float(inside["precision"]),
                       "recall": float(inside["recall"]), "colour_error": float(inside["colour_error"])}
     return out

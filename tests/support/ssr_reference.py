@@ -405,7 +405,7 @@ def _stats(sel, ssr_hit_mask, right, ref, colour_err, colour_ref) -> dict:
 def mirror_metrics(ssr: np.ndarray, ssr_hit: np.ndarray, ssr_source: np.ndarray, reference: MirrorReference,
                    camera, *, pixels_mask: np.ndarray, margin_fraction: float = 0.02,
                    position: np.ndarray | None = None, tolerance_px: float = 1.5,
-                   jump_fraction: float = 0.05, discontinuity_px: int = 2) -> dict:
+                   jump_fraction: float = 0.05, discontinuity_px: int = 2, hit_radiance=None) -> dict:
     """Figures of a mirror SSR frame against :func:`mirror_reference`, on the pixels of ``pixels_mask``.
 
     Inputs: ssr (H, W, 4) float (RGB linear colour fetched at the hit, A the
@@ -416,7 +416,7 @@ def mirror_metrics(ssr: np.ndarray, ssr_hit: np.ndarray, ssr_source: np.ndarray,
     roughness < cutoff; pixels the reference did not trace are left out).
     ``position`` (H, W, 4), the ``position``
     AOV, is needed only for the depth-discontinuity split (without it those
-    two groups are absent).
+    two groups are absent). ``hit_radiance``: as :func:`glossy_reference`'s, S below (None: ssr_source).
 
     Definitions:
 
@@ -461,8 +461,9 @@ def mirror_metrics(ssr: np.ndarray, ssr_hit: np.ndarray, ssr_source: np.ndarray,
         right = hit_mask & reference.on_screen & (offset <= tolerance_px)
     sample = np.zeros(ssr.shape[:2] + (3,))
     if reference.on_screen.any():
-        sample[reference.on_screen] = sample_image(np.asarray(ssr_source)[..., :3],
-                                                   reference.q[reference.on_screen])
+        on = reference.on_screen
+        sample[on] = sample_image(np.asarray(ssr_source)[..., :3], reference.q[on]) if hit_radiance is None \
+            else hit_radiance(reference.q[on], reference.hit[on], reference.direction[on])
     colour_err = np.abs(ssr[..., :3] - sample).mean(axis=-1)
     colour_ref = sample.mean(axis=-1)
 
@@ -658,7 +659,7 @@ def glossy_reference(position: np.ndarray, normal: np.ndarray, roughness: np.nda
                      ssr_source: np.ndarray, environment, *, samples: int = 256, intensity: float | None = None,
                      pixels=2000, covered: np.ndarray | None = None, seed: int = 0, eps: float = DEFAULT_EPS,
                      visibility_tolerance=DEFAULT_VISIBILITY_TOLERANCE, axis: str | None = None,
-                     below_horizon: str = "environment") -> GlossyReference:
+                     below_horizon: str = "environment", hit_radiance=None) -> GlossyReference:
     """Reference for the ``reflection`` AOV: the GGX-lobe mean of the radiance screen space could see.
 
     position (H, W, 4), normal (H, W, >= 3): the G-buffer AOVs; roughness
@@ -689,6 +690,10 @@ def glossy_reference(position: np.ndarray, normal: np.ndarray, roughness: np.nda
     ``"traced"`` traces them like the others (they hit the pixel's own surface,
     on screen: the receiver seen again, which no estimator of the split sum's
     lobe counts). docs/ssr.md, "Issue 18", measures the difference.
+
+    ``hit_radiance``: a callable (q (N, 2), hit points (N, 3), unit directions (N, 3)) → (N, 3) radiance
+    of the on-screen hits toward the rays (:class:`HitShading`); None: ssr_source at q (their radiance
+    toward the camera).
     """
     if below_horizon not in ("environment", "traced"):
         raise ValueError(f"below_horizon {below_horizon!r}: expected 'environment' or 'traced'")
@@ -740,7 +745,8 @@ def glossy_reference(position: np.ndarray, normal: np.ndarray, roughness: np.nda
                                                     visibility_tolerance=visibility_tolerance)
         radiance = np.empty((len(t), 3))
         if on.any():
-            radiance[on] = sample_image(source, q[on])
+            radiance[on] = sample_image(source, q[on]) if hit_radiance is None else \
+                hit_radiance(q[on], pp[on] + lf[on] * t[on, None], lf[on])
         if (~on).any():
             radiance[~on] = environment_radiance(environment, lf[~on], intensity)
         radiance = radiance.reshape(m, samples, 3)
@@ -787,3 +793,102 @@ def reflection_error(reflection: np.ndarray, reference, roughness: np.ndarray, p
             err = float("nan")
         out[(lo, hi)] = {"error": err, "pixels": count}
     return out
+
+
+# ----------------------------------------------------------------------------- the hit's radiance toward the ray
+
+class HitShading:
+    """The radiance an on-screen hit sends back along the ray that found it (what a reflection sees).
+
+    ``ssr_source`` at the hit is its radiance toward the *camera*; toward the reflecting point (−d, d
+    the ray's unit direction) its view-dependent terms differ. Per hit (world point x, q its pixel
+    coordinates, d): L = source(q) − env_specular(q) + S(x, −d) + Σ lights [D(x, −d) − D(x, v_cam)],
+    where (both bilinear at q, as the source) env_specular is the lighting's environment-specular term
+    (toward the camera), S the same split-sum term (docs/runtime.md: occlusion 1, prefiltered cube
+    along the dominant direction at the shader's lod, trilinear, times F0·A + B from the LUT at n·v)
+    and D a point light's BRDF (tests/support/pbr_env.py ``cook_torrance_cos``, no shadow) — evaluated
+    here from the scene itself: the hit triangle's mesh (Embree) for the material, and the normal
+    interpolated from its vertex normals, turned toward the camera. The multiple-scattering and diffuse
+    terms of the environment are left as seen from the camera (their change with n·v is the split
+    sum's E(n·v) weighting; not counted). Point lights without a range window only (the scenes have no other).
+
+    scene: a runtime Scene (meshes, materials, lights, environment); ssr_source, env_specular
+    (H, W, >= 3) linear HDR; camera: its eye. Call with q (N, 2), points (N, 3), dirs (N, 3) unit →
+    (N, 3) float64 radiance.
+    """
+
+    def __init__(self, scene, ssr_source: np.ndarray, env_specular: np.ndarray, camera, tracer=None):
+        self.scene, self.camera = scene, camera
+        self.source = np.asarray(ssr_source)[..., :3]
+        self.env_specular = np.asarray(env_specular)[..., :3]
+        self.tracer = tracer if tracer is not None else Tracer(scene)
+        self.normals = np.concatenate([np.asarray(m.normals, np.float64) for m in scene.meshes])
+        self.faces = self.tracer.faces
+        materials = [scene.materials[m.material] for m in scene.meshes]
+        counts = [len(np.asarray(m.indices).reshape(-1, 3)) for m in scene.meshes]
+        self.base_color = np.repeat(np.array([m.base_color[:3] for m in materials], np.float64), counts, axis=0)
+        self.metallic = np.repeat(np.array([m.metallic for m in materials], np.float64), counts)
+        self.roughness = np.repeat(np.array([m.roughness for m in materials], np.float64), counts)
+        self.lights = [light for light in scene.lights if light.type == "point" and not light.range]
+
+    def _triangle_normal(self, points, dirs):
+        back = points - dirs * 1e-3
+        t, tri = self.tracer.first_hit(back, dirs)
+        tri = np.where(tri >= 0, tri, 0)
+        corners = self.tracer.vertices[self.faces[tri]]
+        bary = trimesh.triangles.points_to_barycentric(corners, points)
+        n = np.einsum("pk,pkc->pc", bary, self.normals[self.faces[tri]])
+        n = _unit(n)
+        eye = np.asarray(self.camera.eye, np.float64)
+        n = np.where((np.einsum("pc,pc->p", n, eye - points) < 0)[:, None], -n, n)
+        return n, tri
+
+    def _env_specular(self, n, v, tri):
+        from tests.support.pbr_env import lut_lookup
+        from penumbra_core.ibl import specular_lookup_lod
+
+        env = self.scene.environment
+        rough = self.roughness[tri]
+        r = _unit(2.0 * np.einsum("pc,pc->p", n, v)[:, None] * n - v)
+        r = dominant_direction(n, r, rough)
+        mips = env.specular
+        lod = specular_lookup_lod(rough, len(mips), int(np.asarray(mips[0]).shape[1]))
+        lo = np.clip(np.floor(lod).astype(int), 0, len(mips) - 1)
+        hi = np.minimum(lo + 1, len(mips) - 1)
+        prefiltered = np.zeros((len(n), 3))
+        for level in np.unique(np.concatenate([lo, hi])):
+            faces = np.asarray(mips[level])[..., :3]
+            weight = np.where(lo == level, 1.0 - (lod - lo), 0.0) + np.where((hi == level) & (hi != lo), lod - lo, 0.0)
+            weight = np.where((lo == level) & (hi == lo), 1.0, weight)
+            on = weight > 0
+            if on.any():
+                prefiltered[on] += weight[on, None] * sample_cube(faces, r[on])
+        ab = lut_lookup(np.asarray(env.brdf_lut), np.maximum(np.einsum("pc,pc->p", n, v), 1e-4), rough)
+        m = self.metallic[tri][:, None]
+        f0 = 0.04 * (1.0 - m) + self.base_color[tri] * m
+        return env.intensity * prefiltered * (f0 * ab[:, :1] + ab[:, 1:])
+
+    def _direct(self, n, v, points, tri):
+        from tests.support.pbr_env import cook_torrance_cos
+
+        out = np.zeros((len(n), 3))
+        for light in self.lights:
+            to_light = np.asarray(light.position, np.float64) - points
+            d2 = np.einsum("pc,pc->p", to_light, to_light)
+            l = to_light / np.sqrt(d2)[:, None]
+            brdf = cook_torrance_cos(n, v, l, self.base_color[tri], self.metallic[tri], self.roughness[tri],
+                                     np.asarray(self.scene.environment.brdf_lut))
+            out += brdf * (np.asarray(light.color, np.float64) * light.intensity) / d2[:, None]
+        return out
+
+    def __call__(self, q, points, dirs) -> np.ndarray:
+        q, points, dirs = (np.asarray(a, np.float64) for a in (q, points, dirs))
+        lit = sample_image(self.source, q)
+        if len(points) == 0:
+            return lit
+        n, tri = self._triangle_normal(points, dirs)
+        v_ray = -dirs
+        v_cam = _unit(np.asarray(self.camera.eye, np.float64)[None] - points)
+        out = (np.maximum(lit - sample_image(self.env_specular, q), 0.0) + self._env_specular(n, v_ray, tri)
+               + self._direct(n, v_ray, points, tri) - self._direct(n, v_cam, points, tri))
+        return out

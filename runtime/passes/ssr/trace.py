@@ -81,17 +81,19 @@ HALF_ROUGHNESS = 0.3  # glossy pixels at or above it send their lobe ray from th
 HALF_TURN = 0.1  # ... where their surface turns by at most this × alpha radians per pixel
 HALF_STEPS = 64  # the half-resolution rays' most walk iterations (at most settings.steps)
 DEFAULT_AMBIENT = (0.03, 0.03, 0.035)  # as runtime.passes.lighting.DEFAULT_AMBIENT
+TOWARD_RAY = True  # a hit's environment specular re-shaded toward the ray (False: lit, its radiance toward the camera)
 
 
 class SSRPass(RenderPass):
     name = "ssr"
-    inputs = ("position", "normal", "material", "depth", "lit")
+    inputs = ("position", "normal", "material", "depth", "lit", "env_specular", "albedo")
     outputs = OUTPUTS
 
     def __init__(self, ctx: moderngl.Context, resources: Mapping, settings: SSRSettings = SSRSettings(), *,
                  lobe_rays: int = LOBE_RAYS, lobe_roughness: float = LOBE_ROUGHNESS,
                  hiz_stride_per_roughness: float = HIZ_STRIDE_PER_ROUGHNESS, dominant_direction: bool | None = None,
-                 half_roughness: float = HALF_ROUGHNESS, half_turn: float = HALF_TURN, half_steps: int = HALF_STEPS, gpu_scene: GpuScene | None = None):
+                 half_roughness: float = HALF_ROUGHNESS, half_turn: float = HALF_TURN, half_steps: int = HALF_STEPS, gpu_scene: GpuScene | None = None,
+                 toward_ray: bool = TOWARD_RAY):
         if settings.trace not in SSR_TRACES:
             raise ValueError(f"ssr trace {settings.trace!r}: expected one of {', '.join(SSR_TRACES)}")
         if not 0.0 < settings.roughness_cutoff <= 1.0 or settings.max_distance <= 0 or settings.thickness < 0 \
@@ -120,7 +122,8 @@ class SSRPass(RenderPass):
         self.half = self.classes = self._clear_fbo = None
         self._textures = {}
         try:
-            defines = {"TRACE_HIZ": int(settings.trace == "hiz"), "LOBE": int(self.lobe_rays > 0), "HALF": 0}
+            defines = {"TRACE_HIZ": int(settings.trace == "hiz"), "LOBE": int(self.lobe_rays > 0), "HALF": 0,
+                       "TOWARD_RAY": int(bool(toward_ray))}
             self.program = classes.fullscreen_at(ctx, "ssr/trace.frag", defines)
             self.classes = classes.PixelClasses(ctx, self.size, half_size(self.size) if self.half_roughness <= 1.0
                                                 else None)
@@ -197,10 +200,13 @@ class SSRPass(RenderPass):
         self._state()
         program = self.half.program if half else self.program
         s = self.settings
-        units = {"u_position": "position", "u_normal": "normal", "u_material": "material", "u_lit": "lit"}
+        units = {"u_position": "position", "u_normal": "normal", "u_material": "material", "u_lit": "lit",
+                 "u_env_specular": "env_specular", "u_albedo": "albedo"}
         for unit, (uniform, name) in enumerate(units.items()):
             self._inputs[name].use(unit)
-        self.sampler.use(list(units).index("u_lit"))  # bilinear colour fetch; texelFetch ignores it
+        bilinear = [list(units).index("u_lit"), list(units).index("u_env_specular")]
+        for unit in bilinear:
+            self.sampler.use(unit)  # bilinear colour fetches; texelFetch ignores the sampler
         self.hiz.texture.use(len(units))
         if self.back is not None:
             self.back.texture.use(len(units) + 3)
@@ -218,23 +224,25 @@ class SSRPass(RenderPass):
             "u_same_normal_cos": SAME_NORMAL_COS, "u_edge_px": EDGE_PX, "u_min_turn": MIN_TURN,
             "u_classes": len(units) + 4,
         })
+        # the environment: what a lobe ray's hit replaces, and what re-shades a hit toward its ray
+        env = self.environment
+        unit = len(units) + 1
+        if env is not None:
+            env.enable_seamless()
+            env.specular.use(unit)
+            env.brdf_lut.use(len(units) + 2)
+        values.update({"u_dominant_direction": int(self.dominant_direction),
+                       "u_specular": unit, "u_brdf_lut": len(units) + 2, "u_has_environment": int(env is not None),
+                       "u_specular_levels": 1 if env is None else int(env.levels),
+                       "u_environment_intensity": 1.0 if env is None else float(env.environment.intensity),
+                       "u_ambient": self.ambient})
         if self.lobe_rays > 0:
-            env = self.environment
-            unit = len(units) + 1
-            if env is not None:
-                env.enable_seamless()
-                env.specular.use(unit)
-            values.update({"u_lobe_roughness": self.lobe_roughness,
-                           "u_dominant_direction": int(self.dominant_direction),
-                           "u_lobe_edge_fade": LOBE_EDGE_FADE,
-                           "u_specular": unit, "u_has_environment": int(env is not None),
-                           "u_specular_levels": 1 if env is None else int(env.levels),
-                           "u_environment_intensity": 1.0 if env is None else float(env.environment.intensity),
-                           "u_ambient": self.ambient})
+            values.update({"u_lobe_roughness": self.lobe_roughness, "u_lobe_edge_fade": LOBE_EDGE_FADE})
         set_uniforms(program, values, optional=("u_back", "u_hiz_levels", "u_hiz_stride_per_roughness", "u_specular",
                                                 "u_has_environment", "u_lobe_edge_fade", "u_lobe_roughness",
                                                 "u_specular_levels", "u_environment_intensity", "u_ambient",
-                                                "u_edge_fade", "u_classes", "u_cutoff"))
+                                                "u_edge_fade", "u_classes", "u_cutoff", "u_brdf_lut", "u_env_specular",
+                                                "u_albedo", "u_dominant_direction"))
         if half:
             self.half.clear_fbo.clear()
             classes.draw_class(self.ctx, self.half.fbo, self.half.vao, classes.HALF, "==")
@@ -242,7 +250,8 @@ class SSRPass(RenderPass):
         else:
             self._clear_fbo.clear()
             classes.draw_class(self.ctx, self.fbo, self._vao, classes.FULL_RAYS, ">")
-        self.sampler.clear(list(units).index("u_lit"))  # leave the unit to the texture's own filter
+        for unit in bilinear:
+            self.sampler.clear(unit)  # leave the unit to the texture's own filter
 
     def run_mips(self) -> None:
         self._state()
