@@ -268,7 +268,7 @@ def test_glossy_reflection_against_reference(frames, roughness, view):
         & (np.abs(frame.aov["position"][..., 1]) < 1e-3)  # floor pixels (the objects are 0.5 too)
     ref = R.glossy_reference(frame.aov["position"], frame.aov["normal"], frame.roughness, frame.camera,
                              frame.scene, frame.aov["lit"], frame.scene.environment, samples=128, pixels=1500,
-                             covered=floor)
+                             covered=floor, hit_radiance=frame.hit_shading())
     judged = ref.evaluated & (ref.below_horizon_fraction < 0.05)
     errors, masks = {}, {}
     for name, settings in (("cube", None), ("premultiplied", SSRSettings()),
@@ -300,7 +300,7 @@ def test_lobe_rays_against_the_mirror_ray_alone(frames):
     floor = frame.covered & (np.abs(frame.roughness - roughness) < 0.01) & (np.abs(frame.aov["position"][..., 1]) < 1e-3)
     ref = R.glossy_reference(frame.aov["position"], frame.aov["normal"], frame.roughness, frame.camera,
                              frame.scene, frame.aov["lit"], frame.scene.environment, samples=128, pixels=1500,
-                             covered=floor)
+                             covered=floor, hit_radiance=frame.hit_shading())
     judged = ref.evaluated & (ref.below_horizon_fraction < 0.05)
     fraction = float(ref.on_screen_fraction[judged].mean())
     result = {}

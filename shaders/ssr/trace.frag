@@ -533,6 +533,10 @@ vec3 toward_ray(vec3 colour, vec2 s, vec3 d)
     }
     vec3 f0 = specular_f0(base_color, material.r);
     vec3 toward_camera = textureLod(u_env_specular, s / u_size, 0.0).rgb;  // bilinear, as colour
+#ifdef HIT_NEAREST
+    colour = texelFetch(u_lit, c, 0).rgb;
+    toward_camera = texelFetch(u_env_specular, c, 0).rgb;
+#endif
     return max(colour - toward_camera, vec3(0.0)) + material.b * prefiltered * (f0 * ab.x + ab.y);
 }
 
