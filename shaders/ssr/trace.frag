@@ -79,6 +79,8 @@ uniform sampler2D u_lit;        // RGBA32F lit radiance (ssr_source)
 uniform sampler2D u_env_specular;  // RGBA32F the environment's specular term of lit (toward the camera)
 uniform sampler2D u_albedo;     // RGBA16F linear base colour
 uniform sampler2D u_brdf_lut;   // RG split-sum (A, B) (with an environment)
+uniform sampler2D u_brdf_moments;  // RG (A_avg, B_avg) per roughness (the lighting's: the environment's or its own)
+uniform samplerCube u_irradiance;  // E / pi (with an environment)
 uniform sampler2D u_hiz;        // RG32F (nearest, farthest) linear view depth pyramid
 uniform int u_hiz_levels;
 uniform mat4 u_view;            // world -> view
@@ -518,26 +520,34 @@ vec3 toward_ray(vec3 colour, vec2 s, vec3 d)
     vec3 n = g_hit_normal;
     vec3 material = texelFetch(u_material, c, 0).rgb;  // metallic, roughness, occlusion
     vec3 base_color = texelFetch(u_albedo, c, 0).rgb;
-    vec3 v = -d;
-    float n_dot_v = max(dot(n, v), MIN_N_DOT_V);
     float roughness = material.g;
-    vec2 ab = u_has_environment != 0 ? brdf_lut_lookup(u_brdf_lut, n_dot_v, roughness) : brdf_approx(n_dot_v, roughness);
-    vec3 prefiltered = u_ambient;
-    if (u_has_environment != 0) {
+    vec3 v = -d;
+    vec3 v_camera = normalize(u_eye - g_hit_point);
+    float n_dot_v = max(dot(n, v), MIN_N_DOT_V);
+    float n_dot_c = max(dot(n, v_camera), MIN_N_DOT_V);
+    bool env = u_has_environment != 0;
+    vec2 ab = env ? brdf_lut_lookup(u_brdf_lut, n_dot_v, roughness) : brdf_approx(n_dot_v, roughness);
+    vec2 ab_c = env ? brdf_lut_lookup(u_brdf_lut, n_dot_c, roughness) : brdf_approx(n_dot_c, roughness);
+    vec2 moments = brdf_moments_lookup(u_brdf_moments, roughness);
+    Albedos a = brdf_albedos(base_color, material.r, ab, moments);
+    Albedos a_c = brdf_albedos(base_color, material.r, ab_c, moments);
+    vec3 prefiltered = u_ambient, irradiance = u_ambient;
+    if (env) {
         vec3 r = reflect(-v, n);
         if (u_dominant_direction != 0)
             r = specular_dominant_direction(n, r, roughness);
         prefiltered = u_environment_intensity
                     * textureLod(u_specular, r, specular_lod(roughness, u_specular_levels,
                                                        float(textureSize(u_specular, 0).x))).rgb;
+        irradiance = u_environment_intensity * texture(u_irradiance, n).rgb;
     }
-    vec3 f0 = specular_f0(base_color, material.r);
     vec3 toward_camera = textureLod(u_env_specular, s / u_size, 0.0).rgb;  // bilinear, as colour
-#ifdef HIT_NEAREST
-    colour = texelFetch(u_lit, c, 0).rgb;
-    toward_camera = texelFetch(u_env_specular, c, 0).rgb;
-#endif
-    return max(colour - toward_camera, vec3(0.0)) + material.b * prefiltered * (f0 * ab.x + ab.y);
+    // the multiple-scattering and diffuse terms' change with n.v (their (1 - E) and (1 - e_d) weights; the
+    // diffuse cubes' kernel taken as the irradiance cube's); without an environment (a uniform radiance; the
+    // lighting's own LUT and moments are not at hand) they stay as seen from the camera
+    vec3 change = env ? (a.f_ms * (a_c.e_v - a.e_v) + (1.0 - material.r) * (a_c.e_d - a.e_d) * base_color) * irradiance
+                      : vec3(0.0);
+    return max(colour - toward_camera + material.b * change, vec3(0.0)) + material.b * prefiltered * a.fss_ess;
 }
 
 #if HALF

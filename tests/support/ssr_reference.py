@@ -802,15 +802,16 @@ class HitShading:
 
     ``ssr_source`` at the hit is its radiance toward the *camera*; toward the reflecting point (−d, d
     the ray's unit direction) its view-dependent terms differ. Per hit (world point x, q its pixel
-    coordinates, d): L = source(q) − env_specular(q) + S(x, −d) + Σ lights [D(x, −d) − D(x, v_cam)],
+    coordinates, d): L = source(q) − env_specular(q) + M(x, −d) + S(x, −d) + Σ lights [D(x, −d) − D(x, v_cam)],
     where (both bilinear at q, as the source) env_specular is the lighting's environment-specular term
     (toward the camera), S the same split-sum term (docs/runtime.md: occlusion 1, prefiltered cube
     along the dominant direction at the shader's lod, trilinear, times F0·A + B from the LUT at n·v)
     and D a point light's BRDF (tests/support/pbr_env.py ``cook_torrance_cos``, no shadow) — evaluated
     here from the scene itself: the hit triangle's mesh (Embree) for the material, and the normal
-    interpolated from its vertex normals, turned toward the camera. The multiple-scattering and diffuse
-    terms of the environment are left as seen from the camera (their change with n·v is the split
-    sum's E(n·v) weighting; not counted). Point lights without a range window only (the scenes have no other).
+    interpolated from its vertex normals, turned toward the camera; M is the environment's
+    multiple-scattering and diffuse terms' change from v_cam to −d (:meth:`_ibl_change`: their (1 − E(n·v)) and
+    (1 − e_d(n·v)) weights, the irradiance cube standing for the diffuse cubes). Point lights without a
+    range window only (the scenes have no other).
 
     scene: a runtime Scene (meshes, materials, lights, environment); ssr_source, env_specular
     (H, W, >= 3) linear HDR; camera: its eye. Call with q (N, 2), points (N, 3), dirs (N, 3) unit →
@@ -842,6 +843,25 @@ class HitShading:
         eye = np.asarray(self.camera.eye, np.float64)
         n = np.where((np.einsum("pc,pc->p", n, eye - points) < 0)[:, None], -n, n)
         return n, tri
+
+    def _ibl_change(self, n, v, v_camera, tri):
+        """(N, 3) the multiple-scattering and diffuse terms toward v minus toward v_camera: the irradiance cube
+        E/π at n (bilinear, mip 0) times F_ms (E(v_camera) − E(v)) + (1 − metallic) base colour (e_d(v_camera) −
+        e_d(v)) (docs/runtime.md; the diffuse cubes' kernel taken as the irradiance cube's)."""
+        from tests.support.pbr_env import albedos, lut_lookup, moments_lookup
+
+        env = self.scene.environment
+        lut = np.asarray(env.brdf_lut)
+        rough, metallic, base = self.roughness[tri], self.metallic[tri], self.base_color[tri]
+        moments = moments_lookup(lut, rough)
+        a = {}
+        for key, w in (("v", v), ("c", v_camera)):
+            mu = np.maximum(np.einsum("pc,pc->p", n, w), 1e-4)
+            a[key] = albedos(base, metallic, lut_lookup(lut, mu, rough), moments)
+        irradiance = env.intensity * sample_cube(np.asarray(env.irradiance)[..., :3], n)
+        weight = a["v"]["f_ms"] * (a["c"]["e_v"] - a["v"]["e_v"])[:, None] \
+            + (1.0 - metallic)[:, None] * base * (a["c"]["e_d"] - a["v"]["e_d"])[:, None]
+        return weight * irradiance
 
     def _env_specular(self, n, v, tri):
         from tests.support.pbr_env import lut_lookup
@@ -889,6 +909,7 @@ class HitShading:
         n, tri = self._triangle_normal(points, dirs)
         v_ray = -dirs
         v_cam = _unit(np.asarray(self.camera.eye, np.float64)[None] - points)
-        out = (np.maximum(lit - sample_image(self.env_specular, q), 0.0) + self._env_specular(n, v_ray, tri)
+        out = (np.maximum(lit - sample_image(self.env_specular, q) + self._ibl_change(n, v_ray, v_cam, tri), 0.0)
+               + self._env_specular(n, v_ray, tri)
                + self._direct(n, v_ray, points, tri) - self._direct(n, v_cam, points, tri))
         return out

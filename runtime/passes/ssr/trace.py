@@ -231,8 +231,11 @@ class SSRPass(RenderPass):
             env.enable_seamless()
             env.specular.use(unit)
             env.brdf_lut.use(len(units) + 2)
+            env.irradiance.use(len(units) + 5)
+            env.brdf_moments.use(len(units) + 6)
         values.update({"u_dominant_direction": int(self.dominant_direction),
-                       "u_specular": unit, "u_brdf_lut": len(units) + 2, "u_has_environment": int(env is not None),
+                       "u_specular": unit, "u_brdf_lut": len(units) + 2, "u_irradiance": len(units) + 5,
+                       "u_brdf_moments": len(units) + 6, "u_has_environment": int(env is not None),
                        "u_specular_levels": 1 if env is None else int(env.levels),
                        "u_environment_intensity": 1.0 if env is None else float(env.environment.intensity),
                        "u_ambient": self.ambient})
@@ -242,7 +245,7 @@ class SSRPass(RenderPass):
                                                 "u_has_environment", "u_lobe_edge_fade", "u_lobe_roughness",
                                                 "u_specular_levels", "u_environment_intensity", "u_ambient",
                                                 "u_edge_fade", "u_classes", "u_cutoff", "u_brdf_lut", "u_env_specular",
-                                                "u_albedo", "u_dominant_direction"))
+                                                "u_albedo", "u_dominant_direction", "u_irradiance", "u_brdf_moments"))
         if half:
             self.half.clear_fbo.clear()
             classes.draw_class(self.ctx, self.half.fbo, self.half.vao, classes.HALF, "==")
