@@ -46,22 +46,21 @@ GLOSSY_XFAIL = {
                                                  "stride and the horizon share)",
     ("roughness_strips", "wall_base", (0.2, 0.35)): "5.4 % (rays passing under the 4 cm shelf are blocked by "
                                                     "the thickness, those into its hidden underside pass it)",
-    ("curved_receivers", "main", (0.1, 0.2)): "5.4 % (6.8 % with lit, the radiance toward the camera: the metal "
-                                              "receivers see each other; one ray a pixel on fast-turning normals)",
+    ("curved_receivers", "main", (0.1, 0.2)): "5.4 % (6.6 % with lit, the radiance toward the camera; 3.6 % "
+                                              "against a reference without the point light's change, which the trace "
+                                              "does not re-shade)",
     ("curved_receivers", "main", (0.2, 0.35)): "6.5 % (one ray a pixel where the normal turns more per pixel than "
                                                "the lobe is wide)",
-    ("curved_receivers", "main", (0.35, 0.5)): "5.1 %",
-    ("curved_receivers", "above", (0.1, 0.2)): "9.8 % (12.3 % with lit toward the camera)",
-    ("curved_receivers", "above", (0.2, 0.35)): "8.3 % (10.8 % with lit toward the camera)",
+    ("curved_receivers", "main", (0.35, 0.5)): "5.2 %",
+    ("curved_receivers", "above", (0.1, 0.2)): "9.7 % (12.2 % with lit toward the camera)",
+    ("curved_receivers", "above", (0.2, 0.35)): "8.2 % (10.7 % with lit toward the camera)",
     ("curved_receivers", "above", (0.35, 0.5)): "5.7 %",
 }
 NOHIT_XFAIL: dict = {}
 MIRROR_XFAIL = {("mirror_floor", "high"): "P 0.972 / R 0.953 on the floor pixels (box silhouettes and faces seen "
                                           "edge-on within a pixel)"}
 #: (spacing, row label, roughness) -> why SSR on is worse than off there
-SPHERE_XFAIL = {(1.0, "white metal", 0.05): "+0.95 points (+2.5 before the hits were re-shaded toward the ray): "
-                                            "6 hit pixels on the neighbour's side, seen near its silhouette, where "
-                                            "the split sum's own error on the 0.25 neighbour is what is left"}
+SPHERE_XFAIL: dict = {}  # the white metal at 0.05 side by side: +2.5 points before the hits were re-shaded toward the ray, +0.2 now
 SPHERE_NOHIT_XFAIL: dict = {}
 SPACINGS = (2.5, 1.0)  # isolated; side by side
 
