@@ -41,13 +41,14 @@ def _show(label, m):
 
 
 # (scene, view) -> floor of (precision, recall) away from the outer 2 % (Hi-Z, defaults); measured on
-# llvmpipe (docs/ssr.md) on the floor pixels: main 0.987 / 0.982, grazing 0.991 / 0.994, high 0.972 / 0.953,
-# thin slab 0.9945 / 0.994 and 0.996 / 0.994, screen edge 0.993 / 0.989. Issue 8's targets: P >= 0.98,
-# R >= 0.95.
+# llvmpipe (docs/ssr.md) on the floor pixels: main 0.988 / 0.982, grazing 0.991 / 0.994, high 0.983 / 0.953
+# (0.972 / 0.953 before the silhouette fit of trace.frag's visible_crossing), thin slab 0.995 / 0.994 and
+# 0.996 / 0.994, screen edge 0.993 / 0.989. Issue 8's targets: P >= 0.98, R >= 0.95 (high: the targets
+# themselves).
 MIRROR_BOUNDS = {
     ("mirror_floor", "main"): (0.985, 0.97),
     ("mirror_floor", "grazing"): (0.985, 0.98),
-    ("mirror_floor", "high"): (0.98, 0.955),
+    ("mirror_floor", "high"): (0.98, 0.95),
     ("thin_slab", "main"): (0.99, 0.985),
     ("thin_slab", "oblique"): (0.99, 0.975),
     ("screen_edge", "main"): (0.99, 0.975),
@@ -56,12 +57,12 @@ MIRROR_BOUNDS = {
 #: objects, 0.5, send a lobe ray). Away from depth discontinuities: recall measured 0.92 on screen_edge
 #: (the floor by the cut boxes), 0.95-1.0 elsewhere.
 CONTINUOUS_RECALL = {("screen_edge", "main"): 0.91}
-#: mirror_floor/high: P 0.972 / R 0.953 on the floor alone (703 hits inside the frame; R 0.941 before the
-#: crease rule of trace.frag's visible_crossing found the boxes' feet at the floor contacts): 14 of the 20
-#: wrong hits are rays that graze a box's silhouette within a pixel where the truth is the sky, and most
-#: of the 34 missed land on box faces seen edge-on, which no pixel shows. Not a thickness case: the back
-#: layer changes neither figure.
-MIRROR_KNOWN_SHORT = {("mirror_floor", "high")}
+#: mirror_floor/high: P 0.983 / R 0.953 on the floor alone (695 hits inside the frame, 12 wrong; before the
+#: silhouette fit 0.972 / 0.953, 20 wrong: rays grazing a box's silhouette within a pixel where the truth is the
+#: sky). What is left: rays grazing a straight silhouette inside the pixel (the 3 x 3 fit cannot place it
+#: closer than the pixel grid there), and most of the 33 missed land on box faces seen edge-on, which no
+#: pixel shows. Not a thickness case: the back layer changes neither figure.
+MIRROR_KNOWN_SHORT: set = set()
 
 
 @pytest.mark.parametrize("scene_name,view", [

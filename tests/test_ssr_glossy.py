@@ -57,8 +57,7 @@ GLOSSY_XFAIL = {
     ("curved_receivers", "above", (0.35, 0.5)): "5.7 %",
 }
 NOHIT_XFAIL: dict = {}
-MIRROR_XFAIL = {("mirror_floor", "high"): "P 0.972 / R 0.953 on the floor pixels (box silhouettes and faces seen "
-                                          "edge-on within a pixel)"}
+MIRROR_XFAIL: dict = {}  # mirror_floor/high: P 0.972 / R 0.953 before the silhouette fit, 0.983 / 0.953 now
 #: (spacing, row label, roughness) -> why SSR on is worse than off there
 SPHERE_XFAIL: dict = {}  # the white metal at 0.05 side by side: +2.5 points before the hits were re-shaded toward the ray, +0.2 now
 SPHERE_NOHIT_XFAIL: dict = {}

@@ -172,12 +172,72 @@ vec2 cell_range(vec2 lo, float size)
 //   - else (a silhouette, or a crossing beyond the crease): up to u_edge_px outside c's square (the edge
 //     lies somewhere between the two pixel centres).
 const float CREASE_FOOTPRINTS = 3.0;
+const float SILHOUETTE_FIT_PX = 0.05;
+// How the surface at q (point p_q, normal n_q) relates to c's: SAME_SURFACE (on c's tangent plane, normals
+// close), CREASE (each point within CREASE_FOOTPRINTS footprints of the other's plane, on matching sides of it:
+// the facet beyond a crease), else OTHER_SURFACE; side_c: c's point from q's plane.
+const int OTHER_SURFACE = 0, SAME_SURFACE = 1, CREASE = 2;
+int surface_relation(vec3 p_c, vec3 n_c, vec3 p_q, vec3 n_q, float footprint_c, out float side_c)
+{
+    float side_q = dot(p_q - p_c, n_c);          // q's point from c's plane
+    side_c = dot(p_c - p_q, n_q);
+    if (abs(side_q) <= 2.0 * footprint_c && dot(n_q, n_c) >= u_same_normal_cos)
+        return SAME_SURFACE;
+    return abs(side_q) <= CREASE_FOOTPRINTS * footprint_c && abs(side_c) <= CREASE_FOOTPRINTS * footprint_c
+           && side_q * side_c > 1e-6 * footprint_c * footprint_c ? CREASE : OTHER_SURFACE;
+}
+
+// Does q continue c's surface for the silhouette fit of visible_crossing()? Yes where it shows the same
+// surface or the facet beyond a crease, and where it shows another surface no farther from the eye than c
+// (an occluder or a neighbour in front says nothing about where c's surface ends); no for the background and
+// for surfaces behind c (a silhouette of c's object).
+bool continues(ivec2 q, vec3 p_c, vec3 n_c, float footprint_c)
+{
+    if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, ivec2(u_size))))
+        return false;
+    vec4 p_q = texelFetch(u_position, q, 0);
+    if (p_q.a < 0.5)
+        return false;
+    float side_c;
+    return surface_relation(p_c, n_c, p_q.xyz, normalize(texelFetch(u_normal, q, 0).xyz), footprint_c, side_c)
+               != OTHER_SURFACE
+           || distance(p_q.xyz, u_eye) <= distance(p_c, u_eye) + CREASE_FOOTPRINTS * footprint_c;
+}
+
 bool visible_crossing(ivec2 c, vec3 p_c, vec3 n_c, float depth_c, vec2 s, vec3 x)
 {
     vec2 o = s - (vec2(c) + 0.5);
     if (max(abs(o.x), abs(o.y)) > 0.5 + g_plane_px)
         return false;
     float footprint_c = footprint(depth_c);
+    // The silhouette at sub-pixel precision (since issue 18's second pass): where some of c's 3 x 3 neighbours
+    // do not continue its surface (continues()), the edge is taken as a line across the block, its outward
+    // normal g the sum of those neighbours' offsets, its distance from c's centre midway between the farthest
+    // centre along g that continues (c's own at least) and the nearest one ahead that does not; a crossing
+    // within c's square (+ u_edge_px) more than SILHOUETTE_FIT_PX beyond that line is off the surface.
+    if (max(abs(o.x), abs(o.y)) <= 0.5 + u_edge_px) {
+        vec2 g = vec2(0.0);
+        bool cont[9];
+        for (int k = 0; k < 9; ++k) {
+            ivec2 off = ivec2(k % 3 - 1, k / 3 - 1);
+            cont[k] = k == 4 || continues(c + off, p_c, n_c, footprint_c);
+            if (!cont[k])
+                g += vec2(off);
+        }
+        if (dot(g, g) > 0.0) {
+            vec2 gn = normalize(g);
+            float d_in = 0.0, d_out = 2.0;
+            for (int k = 0; k < 9; ++k) {
+                float t = dot(vec2(k % 3 - 1, k / 3 - 1), gn);
+                if (cont[k])
+                    d_in = max(d_in, t);
+                else if (t > 0.01)
+                    d_out = min(d_out, t);
+            }
+            if (dot(o, gn) > 0.5 * (d_in + d_out) + SILHOUETTE_FIT_PX)
+                return false;
+        }
+    }
     for (int a = 0; a < 2; ++a) {
         if (abs(o[a]) <= 0.5 + u_edge_px)
             continue;
@@ -190,13 +250,11 @@ bool visible_crossing(ivec2 c, vec3 p_c, vec3 n_c, float depth_c, vec2 s, vec3 x
         if (p_q.a < 0.5)
             return false;                           // background beyond: a silhouette
         vec3 n_q = normalize(texelFetch(u_normal, q, 0).xyz);
-        float side_q = dot(p_q.xyz - p_c, n_c);     // q's point from c's plane
-        if (abs(side_q) <= 2.0 * footprint_c && dot(n_q, n_c) >= u_same_normal_cos)
+        float side_c;                               // c's point from q's plane
+        int relation = surface_relation(p_c, n_c, p_q.xyz, n_q, footprint_c, side_c);
+        if (relation == SAME_SURFACE)
             continue;                               // the same surface
-        float side_c = dot(p_c - p_q.xyz, n_q);     // c's point from q's plane
-        bool crease = abs(side_q) <= CREASE_FOOTPRINTS * footprint_c && abs(side_c) <= CREASE_FOOTPRINTS * footprint_c
-                      && side_q * side_c > 1e-6 * footprint_c * footprint_c;
-        if (!crease || dot(x - p_q.xyz, n_q) * side_c <= 0.0)
+        if (relation != CREASE || dot(x - p_q.xyz, n_q) * side_c <= 0.0)
             return false;                           // a silhouette, or beyond the crease
     }
     return true;
