@@ -59,7 +59,8 @@
 // mirror ray; directions below the surface (L.N <= 0) are not traced (the cube stands there). Lobe
 // rays fade out over u_lobe_edge_fade of the frame (the lobe itself spreads the frame's edge).
 //
-// Outputs: 0 ssr = (lit bilinear at the hit's screen point, confidence); 1 ssr_hit = (world point of
+// Outputs: 0 ssr = (lit bilinear at the hit's screen point, re-shaded toward the ray with TOWARD_RAY 1:
+// toward_ray(), confidence); 1 ssr_hit = (world point of
 // the hit: on the hit pixel's tangent plane or osculating sphere, confidence); 2 ray = world distance
 // from p to the hit (0 on a miss); on glossy pixels 3 sample_ray = (hit point, density) or (direction,
 // -density) on a miss, 4 sample_value = (A (lit at the hit - env along L), A); 0 elsewhere.

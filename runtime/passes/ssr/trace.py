@@ -3,12 +3,14 @@ half resolution on rough, nearly flat ones), reflection mip chains.
 
 Reads: ``position``, ``normal``, ``material``, ``depth`` (declared for the
 frame's ordering; the trace takes its exact linear depth from ``position``,
-see :mod:`runtime.passes.ssr.hiz`) and ``lit`` (the lit frame, the AOV
-``ssr_source``). Writes (RGBA32F, frame size), both from the full-resolution ray of the pixel (the
+see :mod:`runtime.passes.ssr.hiz`), ``lit`` (the lit frame, the AOV
+``ssr_source``), ``env_specular`` and ``albedo`` (with ``material`` and the environment: the hit re-shaded
+toward the ray, ``toward_ray``). Writes (RGBA32F, frame size), both from the full-resolution ray of the pixel (the
 mirror ray, or the lobe ray of a pixel of class GLOSSY; 0 on the other classes):
 
-- ``ssr``: RGB the raw colour of ``lit`` at the hit (bilinear, mip 0, not
-  multiplied by the confidence), A the confidence in [0, 1] (0 = miss;
+- ``ssr``: RGB the hit's radiance toward the ray (``lit`` at the hit, bilinear, mip 0, with its
+  environment terms re-shaded for the ray's direction: docs/ssr.md "The hit's radiance toward the ray";
+  ``toward_ray=False``: ``lit`` itself), not multiplied by the confidence, A the confidence in [0, 1] (0 = miss;
   > 0.5 counts as a hit); 0 on background pixels and where roughness ≥ cutoff;
 - ``ssr_hit``: RGB the world position of the hit (on the hit pixel's tangent
   plane, or its osculating sphere where the surface is curved), A the same
