@@ -566,13 +566,13 @@ float confidence(vec2 s, float distance, float edge_fade)
 
 
 // The hit's radiance toward the ray's origin (docs/ssr.md, "The hit's radiance toward the ray"). lit at
-// the hit (`colour`, bilinear at screen point s) is its radiance toward the camera; its environment
-// specular term (the split sum: prefiltered cube along the lobe's axis times F0 A + B at n.v), the most
-// view-dependent one, is replaced by the same term for v = -d, d the ray's world direction (the lighting
-// pass's formula, environment.frag), with the hit's own normal (g_hit_normal: on a curved pixel the
-// osculating sphere's at the hit point, not the pixel centre's) and the material of the pixel whose
-// surface classify() accepted (g_hit_pixel). The multiple-scattering and diffuse terms and the lights'
-// (direct.frag) are left as seen from the camera.
+// the hit (`colour`, bilinear at screen point s) is its radiance toward the camera. Its environment terms
+// are re-shaded for v = -d, d the ray's world direction, with the lighting pass's formulas
+// (environment.frag): the specular (the split sum: prefiltered cube along the lobe's axis times F0 A + B
+// at n.v; env_specular, bilinear as colour, is what lit holds of it) replaced, the multiple-scattering and
+// diffuse terms changed by their n.v weights. The normal is the hit's own (g_hit_normal: on a curved pixel
+// the osculating sphere's at the hit point, not the pixel centre's), the material that of the pixel whose
+// surface classify() accepted (g_hit_pixel). The lights' terms (direct.frag) stay as seen from the camera.
 vec3 toward_ray(vec3 colour, vec2 s, vec3 d)
 {
     ivec2 c = g_hit_pixel;

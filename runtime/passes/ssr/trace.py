@@ -83,7 +83,7 @@ HALF_ROUGHNESS = 0.3  # glossy pixels at or above it send their lobe ray from th
 HALF_TURN = 0.1  # ... where their surface turns by at most this × alpha radians per pixel
 HALF_STEPS = 64  # the half-resolution rays' most walk iterations (at most settings.steps)
 DEFAULT_AMBIENT = (0.03, 0.03, 0.035)  # as runtime.passes.lighting.DEFAULT_AMBIENT
-TOWARD_RAY = True  # a hit's environment specular re-shaded toward the ray (False: lit, its radiance toward the camera)
+TOWARD_RAY = True  # a hit's environment terms re-shaded toward the ray (False: lit, its radiance toward the camera)
 
 
 class SSRPass(RenderPass):
