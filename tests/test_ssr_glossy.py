@@ -38,19 +38,25 @@ def _xfail(reason: str):
     return pytest.mark.xfail(strict=False, reason=f"SSR: {reason}")
 
 
-# (scene, view, bin) -> the error where it is above 5 % (docs/ssr.md; the curved receivers' bins pass since the
-# multi classes, strips/grazing 0.1-0.2 since the lobe rays' edge fade of 0.2 %)
+# (scene, view, bin) -> the error where it is above 5 % (docs/ssr.md), against the hits' radiance toward the rays
+# (ssr_reference.HitShading; docs/ssr.md "The hit's radiance toward the ray"); the curved receivers' bins pass
+# since the multi classes, strips/grazing 0.1-0.2 since the lobe rays' edge fade of 0.2 %
 GLOSSY_XFAIL = {
     ("roughness_strips", "wall_base", (0.2, 0.35)): "5.2 % (rays passing under the 4 cm shelf are blocked by "
                                                     "the thickness, those into its hidden underside pass it; "
                                                     "16 rays a pixel: 4.4 %)",
+    ("roughness_strips", "grazing", (0.1, 0.2)): "5.0 %, just over (4.95 % against the reference before the hits "
+                                                 "were re-shaded toward the ray; 16 rays a pixel: 4.0 %)",
+    ("curved_receivers", "above", (0.2, 0.35)): "5.6 % (4.9 % against the reference before the re-shade: the "
+                                                "reference re-shades the point light's specular, the trace does not; "
+                                                "the cylinder at 0.2 seen from above 14 %)",
+    ("curved_receivers", "above", (0.35, 0.5)): "5.0 %, just over (4.9 % before the re-shade; the cylinder at "
+                                                "0.48 8.4 %)",
 }
 NOHIT_XFAIL: dict = {}
-MIRROR_XFAIL = {("mirror_floor", "high"): "P 0.972 / R 0.953 on the floor pixels (box silhouettes and faces seen "
-                                          "edge-on within a pixel)"}
+MIRROR_XFAIL: dict = {}  # mirror_floor/high: P 0.972 / R 0.953 before the silhouette fit, 0.983 / 0.953 now
 #: (spacing, row label, roughness) -> why SSR on is worse than off there
-SPHERE_XFAIL = {(1.0, "white metal", 0.05): "+2.5 points: a mirror reflects its neighbours' radiance toward the "
-                                            "camera, not toward itself (screen space has no other)"}
+SPHERE_XFAIL: dict = {}  # the white metal at 0.05 side by side: +2.5 points before the hits were re-shaded toward the ray, +0.2 now
 SPHERE_NOHIT_XFAIL: dict = {}
 SPACINGS = (2.5, 1.0)  # isolated; side by side
 

@@ -63,15 +63,17 @@
 // mirror ray; directions below the surface (L.N <= 0) are not traced (the cube stands there). Lobe
 // rays fade out over u_lobe_edge_fade of the frame (the lobe itself spreads the frame's edge).
 //
-// Outputs: 0 ssr = (lit bilinear at the hit's screen point, confidence); 1 ssr_hit = (world point of
+// Outputs: 0 ssr = (lit bilinear at the hit's screen point, re-shaded toward the ray with TOWARD_RAY 1:
+// toward_ray(), confidence); 1 ssr_hit = (world point of
 // the hit: on the hit pixel's tangent plane or osculating sphere, confidence); 2 ray = world distance
 // from p to the hit (0 on a miss); on glossy pixels 3 sample_ray = (hit point, density) or (direction,
 // -density) on a miss, 4 sample_value = (A (lit at the hit - env along L), A); 0 elsewhere.
 #include "ssr/common.glsl"
 #include "ssr/classes.glsl"
 #include "ssr/curvature.glsl"
-#if LOBE
+#include "lighting/brdf.glsl"
 #include "lighting/ibl.glsl"
+#if LOBE
 #include "ssr/lobe.glsl"
 #endif
 
@@ -79,6 +81,11 @@ uniform sampler2D u_position;   // RGBA32F world xyz, a covered
 uniform sampler2D u_normal;     // RGBA16F world unit normal facing the camera
 uniform sampler2D u_material;   // RGBA8 g = perceptual roughness
 uniform sampler2D u_lit;        // RGBA32F lit radiance (ssr_source)
+uniform sampler2D u_env_specular;  // RGBA32F the environment's specular term of lit (toward the camera)
+uniform sampler2D u_albedo;     // RGBA16F linear base colour
+uniform sampler2D u_brdf_lut;   // RG split-sum (A, B) (with an environment)
+uniform sampler2D u_brdf_moments;  // RG (A_avg, B_avg) per roughness (the lighting's: the environment's or its own)
+uniform samplerCube u_irradiance;  // E / pi (with an environment)
 uniform sampler2D u_hiz;        // RG32F (nearest, farthest) linear view depth pyramid
 uniform int u_hiz_levels;
 uniform mat4 u_view;            // world -> view
@@ -99,15 +106,15 @@ uniform float u_min_turn;       // surfaces whose normal turns more than this pe
 uniform float u_edge_px;        // a crossing this close to the hit pixel's square counts (sub-pixel edges)
 uniform float u_same_normal_cos;  // neighbours on the same surface: normals at least this close
 uniform float u_hiz_stride_per_roughness;  // Hi-Z level-0 stride = 1 + roughness * this pixels
-#if LOBE
-uniform float u_lobe_roughness; // pixels at or above it send a lobe ray (not the mirror ray)
-uniform float u_lobe_edge_fade; // the lobe rays' edge fade (fraction of W / H)
-uniform samplerCube u_specular; // the environment's prefiltered cube (what a hit replaces)
+uniform samplerCube u_specular; // the environment's prefiltered cube (what a hit replaces; the hit's re-shading)
 uniform int u_has_environment;
 uniform int u_specular_levels;
 uniform float u_environment_intensity;
-uniform vec3 u_ambient;         // what a hit replaces without an environment
-uniform int u_dominant_direction;  // 1: the lobe is about the specular dominant direction (as the cube lookup)
+uniform vec3 u_ambient;         // the uniform environment without a cube
+uniform int u_dominant_direction;  // 1: the cube is looked up along the specular dominant direction (as the lighting)
+#if LOBE
+uniform float u_lobe_roughness; // pixels at or above it send a lobe ray (not the mirror ray)
+uniform float u_lobe_edge_fade; // the lobe rays' edge fade (fraction of W / H)
 #endif
 #ifndef MULTI
 #define MULTI 0
@@ -180,12 +187,72 @@ vec2 cell_range(vec2 lo, float size)
 //   - else (a silhouette, or a crossing beyond the crease): up to u_edge_px outside c's square (the edge
 //     lies somewhere between the two pixel centres).
 const float CREASE_FOOTPRINTS = 3.0;
+const float SILHOUETTE_FIT_PX = 0.05;
+// How the surface at q (point p_q, normal n_q) relates to c's: SAME_SURFACE (on c's tangent plane, normals
+// close), CREASE (each point within CREASE_FOOTPRINTS footprints of the other's plane, on matching sides of it:
+// the facet beyond a crease), else OTHER_SURFACE; side_c: c's point from q's plane.
+const int OTHER_SURFACE = 0, SAME_SURFACE = 1, CREASE = 2;
+int surface_relation(vec3 p_c, vec3 n_c, vec3 p_q, vec3 n_q, float footprint_c, out float side_c)
+{
+    float side_q = dot(p_q - p_c, n_c);          // q's point from c's plane
+    side_c = dot(p_c - p_q, n_q);
+    if (abs(side_q) <= 2.0 * footprint_c && dot(n_q, n_c) >= u_same_normal_cos)
+        return SAME_SURFACE;
+    return abs(side_q) <= CREASE_FOOTPRINTS * footprint_c && abs(side_c) <= CREASE_FOOTPRINTS * footprint_c
+           && side_q * side_c > 1e-6 * footprint_c * footprint_c ? CREASE : OTHER_SURFACE;
+}
+
+// Does q continue c's surface for the silhouette fit of visible_crossing()? Yes where it shows the same
+// surface or the facet beyond a crease, and where it shows another surface no farther from the eye than c
+// (an occluder or a neighbour in front says nothing about where c's surface ends); no for the background and
+// for surfaces behind c (a silhouette of c's object).
+bool continues(ivec2 q, vec3 p_c, vec3 n_c, float footprint_c)
+{
+    if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, ivec2(u_size))))
+        return false;
+    vec4 p_q = texelFetch(u_position, q, 0);
+    if (p_q.a < 0.5)
+        return false;
+    float side_c;
+    return surface_relation(p_c, n_c, p_q.xyz, normalize(texelFetch(u_normal, q, 0).xyz), footprint_c, side_c)
+               != OTHER_SURFACE
+           || distance(p_q.xyz, u_eye) <= distance(p_c, u_eye) + CREASE_FOOTPRINTS * footprint_c;
+}
+
 bool visible_crossing(ivec2 c, vec3 p_c, vec3 n_c, float depth_c, vec2 s, vec3 x)
 {
     vec2 o = s - (vec2(c) + 0.5);
     if (max(abs(o.x), abs(o.y)) > 0.5 + g_plane_px)
         return false;
     float footprint_c = footprint(depth_c);
+    // The silhouette at sub-pixel precision (since issue 18's second pass): where some of c's 3 x 3 neighbours
+    // do not continue its surface (continues()), the edge is taken as a line across the block, its outward
+    // normal g the sum of those neighbours' offsets, its distance from c's centre midway between the farthest
+    // centre along g that continues (c's own at least) and the nearest one ahead that does not; a crossing
+    // within c's square (+ u_edge_px) more than SILHOUETTE_FIT_PX beyond that line is off the surface.
+    if (max(abs(o.x), abs(o.y)) <= 0.5 + u_edge_px) {
+        vec2 g = vec2(0.0);
+        bool cont[9];
+        for (int k = 0; k < 9; ++k) {
+            ivec2 off = ivec2(k % 3 - 1, k / 3 - 1);
+            cont[k] = k == 4 || continues(c + off, p_c, n_c, footprint_c);
+            if (!cont[k])
+                g += vec2(off);
+        }
+        if (dot(g, g) > 0.0) {
+            vec2 gn = normalize(g);
+            float d_in = 0.0, d_out = 2.0;
+            for (int k = 0; k < 9; ++k) {
+                float t = dot(vec2(k % 3 - 1, k / 3 - 1), gn);
+                if (cont[k])
+                    d_in = max(d_in, t);
+                else if (t > 0.01)
+                    d_out = min(d_out, t);
+            }
+            if (dot(o, gn) > 0.5 * (d_in + d_out) + SILHOUETTE_FIT_PX)
+                return false;
+        }
+    }
     for (int a = 0; a < 2; ++a) {
         if (abs(o[a]) <= 0.5 + u_edge_px)
             continue;
@@ -198,13 +265,11 @@ bool visible_crossing(ivec2 c, vec3 p_c, vec3 n_c, float depth_c, vec2 s, vec3 x
         if (p_q.a < 0.5)
             return false;                           // background beyond: a silhouette
         vec3 n_q = normalize(texelFetch(u_normal, q, 0).xyz);
-        float side_q = dot(p_q.xyz - p_c, n_c);     // q's point from c's plane
-        if (abs(side_q) <= 2.0 * footprint_c && dot(n_q, n_c) >= u_same_normal_cos)
+        float side_c;                               // c's point from q's plane
+        int relation = surface_relation(p_c, n_c, p_q.xyz, n_q, footprint_c, side_c);
+        if (relation == SAME_SURFACE)
             continue;                               // the same surface
-        float side_c = dot(p_c - p_q.xyz, n_q);     // c's point from q's plane
-        bool crease = abs(side_q) <= CREASE_FOOTPRINTS * footprint_c && abs(side_c) <= CREASE_FOOTPRINTS * footprint_c
-                      && side_q * side_c > 1e-6 * footprint_c * footprint_c;
-        if (!crease || dot(x - p_q.xyz, n_q) * side_c <= 0.0)
+        if (relation != CREASE || dot(x - p_q.xyz, n_q) * side_c <= 0.0)
             return false;                           // a silhouette, or beyond the crease
     }
     return true;
@@ -244,6 +309,8 @@ bool in_front(ivec2 c, float t_in, float t_out)
 
 const int ACCEPT = 0, PASS = 1, BLOCK = 2;
 vec3 g_hit_point;   // the accepted hit (world)
+vec3 g_hit_normal;  // its surface normal: the osculating sphere's at the point, or the flat pixel's
+ivec2 g_hit_pixel;  // the pixel whose surface it lies on (classify()'s c; the point may project onto a neighbour)
 #ifdef DEBUG
 // Instrumentation (define DEBUG; docs/ssr.md's counts): output 3 becomes (last verdict: 0 none,
 // 1 hit, 2 behind, 5 hidden side; classify() calls; the verdict's pixel y; walk iterations), summed
@@ -292,6 +359,7 @@ int classify(ivec2 c, float t_in, float t_out)
                     if (dot(x - centre, u_eye - x) > 0.0) {
                         crossing = true;            // the sphere's visible side
                         g_hit_point = x;
+                        g_hit_normal = normalize(x - centre);
                     } else {
                         hidden = true;              // its hidden side: the object's back or underside
                     }
@@ -303,8 +371,10 @@ int classify(ivec2 c, float t_in, float t_out)
     } else {
         vec3 x = world_point(max(t_plane, 0.0));
         crossing = t_plane >= 0.0 && visible_crossing(c, pc.xyz, n_c, depth_c, ray_screen(t_plane), x);
-        if (crossing)
+        if (crossing) {
             g_hit_point = x;
+            g_hit_normal = n_c;
+        }
     }
     if (hidden) {
 #ifdef DEBUG
@@ -325,6 +395,7 @@ int classify(ivec2 c, float t_in, float t_out)
 #ifdef DEBUG
     g_debug = vec4(1.0, vec2(c), 0.0);
 #endif
+    g_hit_pixel = c;
     return ACCEPT;
 }
 
@@ -508,6 +579,50 @@ float confidence(vec2 s, float distance, float edge_fade)
 
 
 
+// The hit's radiance toward the ray's origin (docs/ssr.md, "The hit's radiance toward the ray"). lit at
+// the hit (`colour`, bilinear at screen point s) is its radiance toward the camera. Its environment terms
+// are re-shaded for v = -d, d the ray's world direction, with the lighting pass's formulas
+// (environment.frag): the specular (the split sum: prefiltered cube along the lobe's axis times F0 A + B
+// at n.v; env_specular, bilinear as colour, is what lit holds of it) replaced, the multiple-scattering and
+// diffuse terms changed by their n.v weights. The normal is the hit's own (g_hit_normal: on a curved pixel
+// the osculating sphere's at the hit point, not the pixel centre's), the material that of the pixel whose
+// surface classify() accepted (g_hit_pixel). The lights' terms (direct.frag) stay as seen from the camera.
+vec3 toward_ray(vec3 colour, vec2 s, vec3 d)
+{
+    ivec2 c = g_hit_pixel;
+    vec3 n = g_hit_normal;
+    vec3 material = texelFetch(u_material, c, 0).rgb;  // metallic, roughness, occlusion
+    vec3 base_color = texelFetch(u_albedo, c, 0).rgb;
+    float roughness = material.g;
+    vec3 v = -d;
+    vec3 v_camera = normalize(u_eye - g_hit_point);
+    float n_dot_v = max(dot(n, v), MIN_N_DOT_V);
+    float n_dot_c = max(dot(n, v_camera), MIN_N_DOT_V);
+    bool env = u_has_environment != 0;
+    vec2 ab = env ? brdf_lut_lookup(u_brdf_lut, n_dot_v, roughness) : brdf_approx(n_dot_v, roughness);
+    vec2 ab_c = env ? brdf_lut_lookup(u_brdf_lut, n_dot_c, roughness) : brdf_approx(n_dot_c, roughness);
+    vec2 moments = brdf_moments_lookup(u_brdf_moments, roughness);
+    Albedos a = brdf_albedos(base_color, material.r, ab, moments);
+    Albedos a_c = brdf_albedos(base_color, material.r, ab_c, moments);
+    vec3 prefiltered = u_ambient, irradiance = u_ambient;
+    if (env) {
+        vec3 r = reflect(-v, n);
+        if (u_dominant_direction != 0)
+            r = specular_dominant_direction(n, r, roughness);
+        prefiltered = u_environment_intensity
+                    * textureLod(u_specular, r, specular_lod(roughness, u_specular_levels,
+                                                       float(textureSize(u_specular, 0).x))).rgb;
+        irradiance = u_environment_intensity * texture(u_irradiance, n).rgb;
+    }
+    vec3 toward_camera = textureLod(u_env_specular, s / u_size, 0.0).rgb;  // bilinear, as colour
+    // the multiple-scattering and diffuse terms' change with n.v (their (1 - E) and (1 - e_d) weights; the
+    // diffuse cubes' kernel taken as the irradiance cube's); without an environment (a uniform radiance; the
+    // lighting's own LUT and moments are not at hand) they stay as seen from the camera
+    vec3 change = env ? (a.f_ms * (a_c.e_v - a.e_v) + (1.0 - material.r) * (a_c.e_d - a.e_d) * base_color) * irradiance
+                      : vec3(0.0);
+    return max(colour - toward_camera + material.b * change, vec3(0.0)) + material.b * prefiltered * a.fss_ess;
+}
+
 #if HALF
 // The pixel of texel t's 2 x 2 block whose lobe ray t traces: the first of the block's pixels, in an
 // order that starts at another corner on each texel of a 2 x 2 of texels (so every 4 x 4 block of
@@ -634,6 +749,9 @@ void main()
             float a = confidence(s, distance, edge_fade);
             if (a > 0.0) {
                 vec3 colour = textureLod(u_lit, s / u_size, 0.0).rgb;  // bilinear (u_lit's sampler)
+#if TOWARD_RAY
+                colour = toward_ray(colour, s, dir);
+#endif
 #if !HALF
                 if (k == 0) {
                     out_ssr = vec4(colour, a);
