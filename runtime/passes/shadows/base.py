@@ -151,6 +151,13 @@ def _answer(cache: dict, boxes, evaluate: Callable[[list], list]) -> None:
             cache[id(box)] = (box, answer)
 
 
+def _answered(cache: dict, box, prime: Callable[[list], None]):
+    """The answer :func:`_answer` stored in ``cache`` for ``box``, ``prime([box])`` computing it first if needed."""
+    if id(box) not in cache:
+        prime([box])
+    return cache[id(box)][1]
+
+
 def grow_rect(rect: Rect | None, pixels: int, size: tuple[int, int]) -> Rect | None:
     """``rect`` grown by ``pixels`` on every side and clamped to the image ``size`` (W, H); None stays None
     (the whole image) and an empty rect stays empty."""
@@ -538,11 +545,7 @@ class ShadowPass(RenderPass):
         for :attr:`light`); True before the first frame. Answered once per box and frame."""
         if self._camera is None:
             return True
-        known = self._reach.get(id(box))
-        if known is None:
-            self.prime_reach([box])
-            known = self._reach[id(box)]
-        return known[1]
+        return _answered(self._reach, box, self.prime_reach)
 
     def prime_reach(self, boxes) -> None:
         """Answer :meth:`shadow_reaches_view` for every box of ``boxes`` not answered yet this frame, with one
@@ -617,11 +620,7 @@ class ShadowPass(RenderPass):
         before the first frame or where no plane qualifies. Answered once per box and frame."""
         if not self.clamp or self._camera is None or box is None:
             return NO_CLAMP
-        known = self._clamps.get(id(box))
-        if known is None:
-            self.prime_clamp([box])
-            known = self._clamps[id(box)]
-        return known[1]
+        return _answered(self._clamps, box, self.prime_clamp)
 
     def prime_clamp(self, boxes) -> None:
         """Answer :meth:`clamp_plane` for every box of ``boxes`` not answered yet this frame, in one evaluation."""

@@ -179,6 +179,23 @@ def shadow_centers(casters) -> tuple[np.ndarray, list[str]]:
     return np.asarray(rows, np.float32).reshape(-1, 4), notes
 
 
+
+class _SharedSwitch:
+    """A boolean switch of the soft pass that its hard volume step shares: setting it sets the step's too
+    (base.py ``ShadowPass.cull`` / ``ShadowPass.clamp``)."""
+
+    def __init__(self, name: str, what: str):
+        self._name, self._slot = name, f"_{name}_switch"
+        self.__doc__ = f"The {what} switch of the wedges and of the hard volume step alike (base.py ``ShadowPass.{name}``)."
+
+    def __get__(self, owner, owner_type=None):
+        return self if owner is None else getattr(owner, self._slot, True)
+
+    def __set__(self, owner, on) -> None:
+        setattr(owner, self._slot, bool(on))
+        if getattr(owner, "volume", None) is not None:
+            setattr(owner.volume, self._name, bool(on))
+
 class ShadowCenters:
     """The shadow centers of a scene's casters (:func:`shadow_centers`), computed again only when the
     casters change: another list of casters, or a caster whose positions or center were replaced."""
@@ -308,31 +325,8 @@ class SoftShadowPass(ShadowPass):
         if self.volume is not None:
             self.volume.light = light
 
-    _cull = True
-
-    @property
-    def cull(self) -> bool:
-        """The culling switch of the wedges and of the hard volume step alike (base.py ``ShadowPass.cull``)."""
-        return self._cull
-
-    @cull.setter
-    def cull(self, on: bool) -> None:
-        self._cull = bool(on)
-        if self.volume is not None:
-            self.volume.cull = self._cull
-
-    _clamp = True
-
-    @property
-    def clamp(self) -> bool:
-        """The clamping switch of the wedges and of the hard volume step alike (base.py ``ShadowPass.clamp``)."""
-        return self._clamp
-
-    @clamp.setter
-    def clamp(self, on: bool) -> None:
-        self._clamp = bool(on)
-        if self.volume is not None:
-            self.volume.clamp = self._clamp
+    cull = _SharedSwitch("cull", "culling")
+    clamp = _SharedSwitch("clamp", "clamping")
 
     @property
     def bias(self) -> float:
