@@ -155,7 +155,7 @@ def _ssr(r: "Renderer", resources) -> RenderPass | None:
     if not r.ssr.enabled:
         return None
     return SSRPass(r.ctx, resources, r.ssr, gpu_scene=r.gpu_scene if r.ssr.back_layer else None,
-                   instanced=r.instanced)
+                   instanced=r.instanced, lights=r.scene.lights)
 
 
 def _composite(r: "Renderer", resources) -> RenderPass:

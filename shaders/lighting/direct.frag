@@ -8,6 +8,7 @@
 #include "lighting/brdf.glsl"
 #include "lighting/ibl.glsl"
 #include "common/light.glsl"
+#include "lighting/direct_light.glsl"
 
 uniform sampler2D u_position;    // RGBA32F world xyz metres, a = covered
 uniform sampler2D u_normal;      // RGBA16F world unit normal
@@ -37,22 +38,15 @@ void main()
     vec2 material = texelFetch(u_material, pixel, 0).rg;
     float visibility = texelFetch(u_visibility, pixel, 0).r;
 
-    vec3 to_light = toward_light(u_light, position.xyz);
-    float d2 = max(dot(to_light, to_light), 1e-8);
-    vec3 l = to_light * inversesqrt(d2);
-    float attenuation = spot_falloff(u_spot_direction, u_spot_cone, -l) / (u_light.w == 0.0 ? 1.0 : d2);
-    if (u_light_range > 0.0) {
-        float ratio2 = d2 / (u_light_range * u_light_range);
-        float window = clamp(1.0 - ratio2 * ratio2, 0.0, 1.0);
-        attenuation *= window * window;
-    }
+    vec3 l;
+    bool reached;
+    vec3 incident = light_incident(u_light, u_light_radiance, u_spot_direction, u_spot_cone, u_light_range,
+                                   position.xyz, l, reached);
     vec3 v = normalize(u_eye - position.xyz);
     float metallic = material.r;
     float roughness = material.g;
-    float n_dot_v = max(dot(n, v), MIN_N_DOT_V);
-    Albedos albedos = brdf_albedos(base_color, metallic, brdf_lut_lookup(u_brdf_lut, n_dot_v, roughness),
-                                   brdf_moments_lookup(u_brdf_moments, roughness));
+    Albedos albedos = direct_albedos(u_brdf_lut, u_brdf_moments, n, v, base_color, metallic, roughness);
     vec2 ab_l = brdf_lut_lookup(u_brdf_lut, max(dot(n, l), 0.0), roughness);
     vec3 brdf_cos = cook_torrance_cos(n, v, l, base_color, metallic, roughness, albedos, ab_l);
-    out_color = vec4(brdf_cos * (u_light_radiance * attenuation) * visibility, 0.0);
+    out_color = vec4(brdf_cos * incident * visibility, 0.0);
 }

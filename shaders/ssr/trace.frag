@@ -76,6 +76,13 @@
 #if LOBE
 #include "ssr/lobe.glsl"
 #endif
+#ifndef LIGHTS
+#define LIGHTS 0
+#endif
+#if LIGHTS > 0
+#include "common/light.glsl"
+#include "lighting/direct_light.glsl"
+#endif
 
 uniform sampler2D u_position;   // RGBA32F world xyz, a covered
 uniform sampler2D u_normal;     // RGBA16F world unit normal facing the camera
@@ -112,6 +119,18 @@ uniform int u_specular_levels;
 uniform float u_environment_intensity;
 uniform vec3 u_ambient;         // the uniform environment without a cube
 uniform int u_dominant_direction;  // 1: the cube is looked up along the specular dominant direction (as the lighting)
+#if LIGHTS > 0
+// The scene's lights (LIGHTS of them), for the re-shade of a hit toward its ray: the first u_light_count hold
+// those that can reach the frame (runtime/passes/ssr/trace.py), as lighting/direct.frag's uniforms of one light
+// (light_uniforms), with their visibility (the shadow pass's visibility:<light>, R32F, 1 lit .. 0 shadowed).
+uniform int u_light_count;
+uniform vec4 u_lights[LIGHTS];
+uniform vec3 u_light_radiance[LIGHTS];
+uniform vec3 u_spot_direction[LIGHTS];
+uniform vec2 u_spot_cone[LIGHTS];
+uniform float u_light_range[LIGHTS];
+uniform sampler2D u_light_visibility[LIGHTS];
+#endif
 #if LOBE
 uniform float u_lobe_roughness; // pixels at or above it send a lobe ray (not the mirror ray)
 uniform float u_lobe_edge_fade; // the lobe rays' edge fade (fraction of W / H)
@@ -586,7 +605,36 @@ float confidence(vec2 s, float distance, float edge_fade)
 // at n.v; env_specular, bilinear as colour, is what lit holds of it) replaced, the multiple-scattering and
 // diffuse terms changed by their n.v weights. The normal is the hit's own (g_hit_normal: on a curved pixel
 // the osculating sphere's at the hit point, not the pixel centre's), the material that of the pixel whose
-// surface classify() accepted (g_hit_pixel). The lights' terms (direct.frag) stay as seen from the camera.
+// surface classify() accepted (g_hit_pixel). With LIGHTS > 0 the lights' terms (direct.frag) are re-shaded
+// too (lights_change()).
+#if LIGHTS > 0
+// The lights' view-dependent terms at the hit (point p, normal n, the pixel c's material) for v instead of
+// v_camera: per light that reaches p (light_incident(): the range window), its BRDF x n.l toward v minus toward
+// v_camera (direct.frag's cook_torrance_cos: single scattering, multiple scattering and diffuse all change with
+// n.v; a, a_c the albedos at n.v and n.v_camera from the lighting's LUT) times its irradiance and its visibility
+// at c (the shadow pass's, which lit holds). Lights never carry the material's occlusion.
+vec3 lights_change(ivec2 c, vec3 p, vec3 n, vec3 v, vec3 v_camera, vec3 base_color, float metallic,
+                   float roughness, Albedos a, Albedos a_c)
+{
+    vec3 change = vec3(0.0);
+    for (int i = 0; i < u_light_count; ++i) {
+        vec3 l;
+        bool reached;
+        vec3 incident = light_incident(u_lights[i], u_light_radiance[i], u_spot_direction[i], u_spot_cone[i],
+                                       u_light_range[i], p, l, reached);
+        float n_dot_l = dot(n, l);
+        if (!reached || n_dot_l <= 0.0)
+            continue;
+        float visibility = texelFetch(u_light_visibility[i], c, 0).r;
+        vec2 ab_l = brdf_lut_lookup(u_brdf_lut, n_dot_l, roughness);
+        change += (cook_torrance_cos(n, v, l, base_color, metallic, roughness, a, ab_l)
+                   - cook_torrance_cos(n, v_camera, l, base_color, metallic, roughness, a_c, ab_l))
+                * incident * visibility;
+    }
+    return change;
+}
+#endif
+
 vec3 toward_ray(vec3 colour, vec2 s, vec3 d)
 {
     ivec2 c = g_hit_pixel;
@@ -620,7 +668,18 @@ vec3 toward_ray(vec3 colour, vec2 s, vec3 d)
     // lighting's own LUT and moments are not at hand) they stay as seen from the camera
     vec3 change = env ? (a.f_ms * (a_c.e_v - a.e_v) + (1.0 - material.r) * (a_c.e_d - a.e_d) * base_color) * irradiance
                       : vec3(0.0);
-    return max(colour - toward_camera + material.b * change, vec3(0.0)) + material.b * prefiltered * a.fss_ess;
+    change *= material.b;
+#if LIGHTS > 0
+    // the lights' albedos come from the lighting's LUT: the environment's (a, a_c above), or without one the
+    // lighting pass's own (bound to u_brdf_lut and u_brdf_moments then), not the analytic fit
+    Albedos la = a, la_c = a_c;
+    if (!env) {
+        la = direct_albedos(u_brdf_lut, u_brdf_moments, n, v, base_color, material.r, roughness);
+        la_c = direct_albedos(u_brdf_lut, u_brdf_moments, n, v_camera, base_color, material.r, roughness);
+    }
+    change += lights_change(c, g_hit_point, n, v, v_camera, base_color, material.r, roughness, la, la_c);
+#endif
+    return max(colour - toward_camera + change, vec3(0.0)) + material.b * prefiltered * a.fss_ess;
 }
 
 #if HALF

@@ -56,8 +56,9 @@ class Frame:
 
     def _pass_options(self, settings: SSRSettings, pass_options):
         """SSRPass keywords as the renderer gives them (the scene's meshes for the second depth layer when
-        ``settings.back_layer``), then ``pass_options``."""
-        return {"gpu_scene": self.gpu_scene if settings.back_layer else None, **(pass_options or {})}
+        ``settings.back_layer``, the scene's lights), then ``pass_options``."""
+        return {"gpu_scene": self.gpu_scene if settings.back_layer else None, "lights": self.scene.lights,
+                **(pass_options or {})}
 
     def _keep(self, obj):
         self._objects.append(obj)

@@ -5,11 +5,12 @@ Reads: ``position``, ``normal``, ``material``, ``depth`` (declared for the
 frame's ordering; the trace takes its exact linear depth from ``position``,
 see :mod:`runtime.passes.ssr.hiz`), ``lit`` (the lit frame, the AOV
 ``ssr_source``), ``env_specular`` and ``albedo`` (with ``material`` and the environment: the hit re-shaded
-toward the ray, ``toward_ray``). Writes (RGBA32F, frame size), both from the full-resolution ray of the pixel (the
+toward the ray, ``toward_ray``), and with ``lights`` each light's ``visibility:<light>`` (R32F, its shadow pass's:
+the lights' terms re-shaded toward the ray too, ``toward_ray_lights``). Writes (RGBA32F, frame size), both from the full-resolution ray of the pixel (the
 mirror ray, or the lobe ray of a pixel of class GLOSSY; 0 on the other classes):
 
 - ``ssr``: RGB the hit's radiance toward the ray (``lit`` at the hit, bilinear, mip 0, with its
-  environment terms re-shaded for the ray's direction: docs/ssr.md "The hit's radiance toward the ray";
+  environment terms and the lights' re-shaded for the ray's direction: docs/ssr.md "The hit's radiance toward the ray";
   ``toward_ray=False``: ``lit`` itself), not multiplied by the confidence, A the confidence in [0, 1] (0 = miss;
   > 0.5 counts as a hit); 0 on background pixels and where roughness ≥ cutoff;
 - ``ssr_hit``: RGB the world position of the hit (on the hit pixel's tangent
@@ -54,7 +55,9 @@ from runtime.gl import stencil
 from runtime.gl.uniforms import set_uniforms
 from runtime.gpu_environment import GpuEnvironment
 from runtime.gpu_scene import GpuScene
-from runtime.passes.lighting import DOMINANT_DIRECTION
+from runtime import culling
+from runtime.gpu_environment import lut_texture, moments_texture
+from runtime.passes.lighting import DOMINANT_DIRECTION, fallback_lut, light_uniforms, visibility_name
 from runtime.passes.ssr import classes, hiz, multi
 from runtime.passes.ssr.back_depth import BackDepthLayer
 from runtime.passes.ssr.hiz import HiZPyramid
@@ -86,11 +89,14 @@ HALF_TURN = 0.1  # ... where their surface turns by at most this × alpha radian
 HALF_STEPS = 64  # the half-resolution rays' most walk iterations (at most settings.steps)
 DEFAULT_AMBIENT = (0.03, 0.03, 0.035)  # as runtime.passes.lighting.DEFAULT_AMBIENT
 TOWARD_RAY = True  # a hit's environment terms re-shaded toward the ray (False: lit, its radiance toward the camera)
+TOWARD_RAY_LIGHTS = True  # ... and its lights' terms (False: the lights' as seen from the camera)
+LIGHT_UNIT = 16  # the lights' visibility textures take the texture units from this one up (one a light)
+INPUTS = ("position", "normal", "material", "depth", "lit", "env_specular", "albedo")
 
 
 class SSRPass(RenderPass):
     name = "ssr"
-    inputs = ("position", "normal", "material", "depth", "lit", "env_specular", "albedo")
+    inputs = INPUTS  # the instance's add the lights' visibility:<light> (``lights``)
     outputs = OUTPUTS
 
     def __init__(self, ctx: moderngl.Context, resources: Mapping, settings: SSRSettings = SSRSettings(), *,
@@ -99,7 +105,7 @@ class SSRPass(RenderPass):
                  half_roughness: float = HALF_ROUGHNESS, half_turn: float = HALF_TURN, half_steps: int = HALF_STEPS, gpu_scene: GpuScene | None = None,
                  instanced: bool = True, multi_rays: tuple[int, int] = multi.RAYS,
                  multi_turn: tuple[float, float] = multi.TURN, multi_neighbour_weight: float = multi.NEIGHBOUR_WEIGHT,
-                 toward_ray: bool = TOWARD_RAY):
+                 toward_ray: bool = TOWARD_RAY, lights=(), toward_ray_lights: bool = TOWARD_RAY_LIGHTS):
         if settings.trace not in SSR_TRACES:
             raise ValueError(f"ssr trace {settings.trace!r}: expected one of {', '.join(SSR_TRACES)}")
         if not 0.0 < settings.roughness_cutoff <= 1.0 or settings.max_distance <= 0 or settings.thickness < 0 \
@@ -126,15 +132,27 @@ class SSRPass(RenderPass):
         self.dominant_direction = bool(DOMINANT_DIRECTION if dominant_direction is None else dominant_direction)
         self.environment = None
         self.ambient = DEFAULT_AMBIENT
-        self._inputs = {name: resources[name] for name in self.inputs}
+        # the lights whose terms a hit's re-shade toward its ray changes (none without the re-shade)
+        self.lights = list(lights) if toward_ray and toward_ray_lights else []
+        most = int(ctx.info["GL_MAX_TEXTURE_IMAGE_UNITS"]) - LIGHT_UNIT
+        if len(self.lights) > most:
+            raise ValueError(f"ssr: {len(self.lights)} lights, the re-shade toward the ray takes at most {most} "
+                             f"(one texture unit a light); build the pass with toward_ray_lights=False")
+        self.inputs = INPUTS + tuple(visibility_name(light) for light in self.lights)
+        self._inputs = {name: resources[name] for name in INPUTS}
+        self.visibility = [resources[visibility_name(light)] for light in self.lights]
         self.size = tuple(int(s) for s in self._inputs["position"].size)
         self.program = self.fbo = self._vao = self.ray = self.sample_ray = self.sample_value = None
         self.back = self.hiz = self.mips = self.sampler = None
         self.half = self.classes = self._clear_fbo = self.multi = None
+        self._own_lut = self._own_moments = None
         self._textures = {}
         try:
             defines = {"TRACE_HIZ": int(settings.trace == "hiz"), "LOBE": int(self.lobe_rays > 0), "HALF": 0,
-                       "TOWARD_RAY": int(bool(toward_ray))}
+                       "TOWARD_RAY": int(bool(toward_ray)), "LIGHTS": len(self.lights)}
+            if self.lights:  # the lights' albedos without an environment: the lighting pass's own LUT
+                self._own_lut = lut_texture(ctx, fallback_lut())
+                self._own_moments = moments_texture(ctx, fallback_lut())
             self.program = classes.fullscreen_at(ctx, "ssr/trace.frag", defines)
             self.classes = classes.PixelClasses(ctx, self.size, half_size(self.size) if self.half_roughness <= 1.0
                                                 else None)
@@ -167,6 +185,36 @@ class SSRPass(RenderPass):
         (``ambient`` without one). The composite, which is built with the environment, calls this."""
         self.environment = environment
         self.ambient = tuple(float(c) for c in ambient)
+
+    def set_light(self, light) -> None:
+        """Re-shade the next frames' hits with ``light`` in place of the light of the same name."""
+        self.lights = [light if old.name == light.name else old for old in self.lights]
+
+    def rebind(self, resources) -> None:
+        """Take the lights' ``visibility:<light>`` textures from ``resources`` again (a light's shadow pass was
+        replaced: :meth:`runtime.renderer.Renderer.set_shadow_method`)."""
+        self.visibility = [resources[visibility_name(light)] for light in self.lights]
+
+    def light_values(self, camera: Camera) -> dict:
+        """The trace's light uniforms (shaders/ssr/trace.frag, ``LIGHTS``) for ``camera``, binding the lights'
+        visibility textures: the lights that can reach the frame first (a light whose range sphere is off
+        screen, :func:`runtime.culling.range_scissor`, adds nothing to any hit, as the lighting pass skips it),
+        ``u_light_count`` of them; the arrays' other entries are padding."""
+        count = len(self.lights)
+        active = [(light, visibility) for light, visibility in zip(self.lights, self.visibility)
+                  if (rect := culling.range_scissor(light, camera)) is None or (rect[2] > 0 and rect[3] > 0)]
+        arrays = {"u_lights": np.zeros((count, 4)), "u_light_radiance": np.zeros((count, 3)),
+                  "u_spot_direction": np.zeros((count, 3)), "u_spot_cone": np.zeros((count, 2)),
+                  "u_light_range": np.zeros(count)}
+        for i, (light, visibility) in enumerate(active):
+            one = light_uniforms(light)
+            for name in arrays:
+                arrays[name][i] = one["u_light" if name == "u_lights" else name]
+            visibility.use(LIGHT_UNIT + i)
+        for i in range(len(active), count):  # every unit of the sampler array holds a 2D texture
+            self.visibility[0].use(LIGHT_UNIT + i)
+        return {**arrays, "u_light_count": len(active),
+                "u_light_visibility": np.arange(LIGHT_UNIT, LIGHT_UNIT + count, dtype=np.int32).tobytes()}
 
     def steps(self, camera: Camera):
         back = [("ssr:back", lambda: self.run_back(camera))] if self.back is not None else []
@@ -251,6 +299,9 @@ class SSRPass(RenderPass):
             env.brdf_lut.use(len(units) + 2)
             env.irradiance.use(len(units) + 5)
             env.brdf_moments.use(len(units) + 6)
+        elif self.lights:  # the lights' albedos: the lighting pass's own LUT and moments
+            self._own_lut.use(len(units) + 2)
+            self._own_moments.use(len(units) + 6)
         values.update({"u_dominant_direction": int(self.dominant_direction),
                        "u_specular": unit, "u_brdf_lut": len(units) + 2, "u_irradiance": len(units) + 5,
                        "u_brdf_moments": len(units) + 6, "u_has_environment": int(env is not None),
@@ -259,6 +310,8 @@ class SSRPass(RenderPass):
                        "u_ambient": self.ambient})
         if self.lobe_rays > 0:
             values.update({"u_lobe_roughness": self.lobe_roughness, "u_lobe_edge_fade": LOBE_EDGE_FADE})
+        if self.lights:
+            values.update(self.light_values(camera))
         set_uniforms(program, values, optional=("u_back", "u_hiz_levels", "u_hiz_stride_per_roughness", "u_specular",
                                                 "u_has_environment", "u_lobe_edge_fade", "u_lobe_roughness",
                                                 "u_specular_levels", "u_environment_intensity", "u_ambient",
@@ -319,9 +372,10 @@ class SSRPass(RenderPass):
             tex.release()
         self._textures = {}
         for obj in (self.ray, self.sample_ray, self.sample_value, self.program, self.back, self.hiz, self.mips,
-                    self.sampler, self.half, self.multi, self.classes):
+                    self.sampler, self.half, self.multi, self.classes, self._own_lut, self._own_moments):
             if obj is not None:
                 obj.release()
+        self._own_lut = self._own_moments = None
         self._vao = self.fbo = self._clear_fbo = self.ray = self.sample_ray = self.sample_value = self.back = self.program = self.hiz = self.mips = self.sampler = None
         self.half = self.classes = self.multi = None
 
