@@ -143,8 +143,9 @@ def _shadows(r: "Renderer", resources) -> list[RenderPass]:
 
 
 def _lighting(r: "Renderer", resources) -> RenderPass:
+    # the lights' term apart (direct) for the SSR trace, which re-shades a hit's lights toward its ray
     return LightingPass(r.ctx, resources, r.scene.lights, r.gpu_environment, ambient=r.ambient,
-                        ibl_specular=r.ibl_specular)
+                        ibl_specular=r.ibl_specular, direct=r.ssr.enabled and bool(r.scene.lights))
 
 
 def _skybox(r: "Renderer", resources) -> RenderPass:

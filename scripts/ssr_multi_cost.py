@@ -54,7 +54,7 @@ def measure_view(ctx, scene, view: str, rays, size, frames: int, log=print) -> d
         on.render(camera)
         lighting = on.pass_named("lighting")
         for k in rays:
-            ssr = SSRPass(ctx, {name: on.resources[name] for name in SSRPass.inputs}, settings, multi_rays=k,
+            ssr = SSRPass(ctx, on.resources, settings, multi_rays=k, lights=on.scene.lights,
                           gpu_scene=on.gpu_scene if settings.back_layer else None)
             built.append(ssr)
             composite = ReflectionCompositePass(

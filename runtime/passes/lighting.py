@@ -14,7 +14,10 @@ Outputs (:data:`OUTPUTS`):
 - ``env_specular`` RGBA32F: RGB = the environment-specular term that ``lit``
   contains (intensity × prefiltered cube × (F0·A + B)), kept apart so that
   the reflection composite can replace it by the screen-space reflection
-  without counting it twice; alpha 1 covered.
+  without counting it twice; alpha 1 covered;
+- ``direct`` RGBA32F (with ``direct=True``: :data:`DIRECT`): RGB = the lights' term that ``lit`` contains (the sum
+  over the lights of BRDF × irradiance × visibility), kept apart so that the SSR trace can re-shade a hit's
+  lights toward its ray (docs/ssr.md, "The hit's radiance toward the ray"); 0 on the background.
 
 Model (formulas in docs/runtime.md, code in ``shaders/lighting/brdf.glsl``):
 one BRDF for lights and environment: Cook-Torrance with the GGX NDF (α =
@@ -87,6 +90,9 @@ OUTPUTS = (
     Output("env_specular", 4, "f4", "the environment-specular term inside lit (prefiltered x (F0 A + B))",
            channels=3),
 )
+#: the lights' term alone (``LightingPass(direct=True)``: the SSR trace re-shades it toward its rays)
+DIRECT = Output("direct", 4, "f4", "the lights' direct term inside lit (BRDF x irradiance x visibility, all lights)",
+                channels=3)
 GBUFFER_INPUTS = ("position", "normal", "albedo", "material")
 #: G-buffer targets only the environment (image-based) draw reads: the emission it adds to ``lit``.
 ENVIRONMENT_INPUTS = ("emission",)
@@ -154,12 +160,13 @@ def visibility_name(light: Light) -> str:
 
 class LightingPass(RenderPass):
     name = "lighting"
-    outputs = OUTPUTS
+    outputs = OUTPUTS  # the instance's add DIRECT with ``direct``
 
     def __init__(self, ctx: moderngl.Context, resources, lights, environment: GpuEnvironment | None = None, *,
                  ambient=DEFAULT_AMBIENT, dominant_direction: bool | None = None,
-                 ibl_specular: IBLSpecularSettings | None = None):
+                 ibl_specular: IBLSpecularSettings | None = None, direct: bool = False):
         self.ctx = ctx
+        self.outputs = OUTPUTS + ((DIRECT,) if direct else ())
         self.lights = list(lights)
         self.inputs = GBUFFER_INPUTS + ENVIRONMENT_INPUTS + tuple(visibility_name(light) for light in self.lights)
         self.gbuffer = {name: resources[name] for name in GBUFFER_INPUTS}
@@ -177,7 +184,7 @@ class LightingPass(RenderPass):
         self.environment_program = self.direct_program = None
         self._own_lut = self._own_moments = None
         self._textures = {}
-        self.environment_fbo = self.direct_fbo = None
+        self.environment_fbo = self.direct_fbo = self._direct_clear_fbo = None
         self._vaos: list[moderngl.VertexArray] = []
         try:
             self.environment_program = load_program(ctx, "common/fullscreen.vert", "lighting/environment.frag",
@@ -185,13 +192,16 @@ class LightingPass(RenderPass):
             if self.importance:
                 environment.radiance_cube()
             self.direct_program = load_program(ctx, "common/fullscreen.vert", "lighting/direct.frag")
-            self._textures = create_textures(ctx, OUTPUTS, self.size)
+            self._textures = create_textures(ctx, self.outputs, self.size)
             if environment is None:
                 self._own_lut = lut_texture(ctx, fallback_lut())
                 self._own_moments = moments_texture(ctx, fallback_lut())
             self.environment_fbo = ctx.framebuffer(
                 color_attachments=[self._textures["lit"], self._textures["env_specular"]])
-            self.direct_fbo = ctx.framebuffer(color_attachments=[self._textures["lit"]])
+            lights_targets = [self._textures["lit"]] + ([self._textures["direct"]] if direct else [])
+            self.direct_fbo = ctx.framebuffer(color_attachments=lights_targets)  # direct.frag: outputs 0, 1
+            if direct:
+                self._direct_clear_fbo = ctx.framebuffer(color_attachments=[self._textures["direct"]])
             self._environment_vao = ctx.vertex_array(self.environment_program, [])
             self._direct_vao = ctx.vertex_array(self.direct_program, [])
             self._vaos = [self._environment_vao, self._direct_vao]
@@ -270,6 +280,8 @@ class LightingPass(RenderPass):
         ctx.enable_only(moderngl.NOTHING)
         self.environment_fbo.use()
         self._run_environment(camera)
+        if self._direct_clear_fbo is not None:
+            self._direct_clear_fbo.clear()  # the lights add to it as to lit
 
         program = self.direct_program
         values = self._bind_gbuffer(program, GBUFFER_INPUTS)
@@ -309,9 +321,9 @@ class LightingPass(RenderPass):
         for vao in self._vaos:
             vao.release()
         self._vaos = []
-        for fbo in (self.environment_fbo, self.direct_fbo):
+        for fbo in (self.environment_fbo, self.direct_fbo, self._direct_clear_fbo):
             stencil.release_framebuffer(self.ctx, fbo)
-        self.environment_fbo = self.direct_fbo = None
+        self.environment_fbo = self.direct_fbo = self._direct_clear_fbo = None
         for obj in (*self._textures.values(), self._own_lut, self._own_moments, self.environment_program,
                     self.direct_program):
             if obj is not None:

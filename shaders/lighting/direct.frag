@@ -1,5 +1,5 @@
 #version 450 core
-// Direct lighting of one light, added to the beauty target (blend ONE, ONE):
+// Direct lighting of one light, added to lit (and to the lights' own target, direct) (blend ONE, ONE):
 // The BRDF of lighting/brdf.glsl (single + multiple scattering + diffuse) x irradiance x the light's
 // visibility (its shadow mask, whatever the method). Irradiance: color * intensity * n.l / d^2 for a
 // light at a position (times the cone falloff of a spot, and KHR_lights_punctual's range window
@@ -25,6 +25,7 @@ uniform vec2 u_spot_cone;        // (scale, offset) of spot_falloff; (0, 1) for 
 uniform float u_light_range;     // metres; 0 = unbounded (and always for a directional light)
 
 layout(location = 0) out vec4 out_color;
+layout(location = 1) out vec4 out_direct;  // the same, into the lights' own target (LightingPass(direct=True))
 
 void main()
 {
@@ -49,4 +50,5 @@ void main()
     vec2 ab_l = brdf_lut_lookup(u_brdf_lut, max(dot(n, l), 0.0), roughness);
     vec3 brdf_cos = cook_torrance_cos(n, v, l, base_color, metallic, roughness, albedos, ab_l);
     out_color = vec4(brdf_cos * incident * visibility, 0.0);
+    out_direct = out_color;
 }

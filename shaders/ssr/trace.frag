@@ -124,6 +124,7 @@ uniform int u_dominant_direction;  // 1: the cube is looked up along the specula
 // those that can reach the frame (runtime/passes/ssr/trace.py), as lighting/direct.frag's uniforms of one light
 // (light_uniforms), with their visibility (the shadow pass's visibility:<light>, R32F, 1 lit .. 0 shadowed).
 uniform int u_light_count;
+uniform sampler2D u_direct;     // RGBA32F the lights' term of lit (toward the camera), read bilinear as lit
 uniform vec4 u_lights[LIGHTS];
 uniform vec3 u_light_radiance[LIGHTS];
 uniform vec3 u_spot_direction[LIGHTS];
@@ -606,17 +607,16 @@ float confidence(vec2 s, float distance, float edge_fade)
 // diffuse terms changed by their n.v weights. The normal is the hit's own (g_hit_normal: on a curved pixel
 // the osculating sphere's at the hit point, not the pixel centre's), the material that of the pixel whose
 // surface classify() accepted (g_hit_pixel). With LIGHTS > 0 the lights' terms (direct.frag) are re-shaded
-// too (lights_change()).
+// too: lit's (u_direct, the lighting's own sum of them, bilinear as colour) replaced by lights_toward().
 #if LIGHTS > 0
-// The lights' view-dependent terms at the hit (point p, normal n, the pixel c's material) for v instead of
-// v_camera: per light that reaches p (light_incident(): the range window), its BRDF x n.l toward v minus toward
-// v_camera (direct.frag's cook_torrance_cos: single scattering, multiple scattering and diffuse all change with
-// n.v; a, a_c the albedos at n.v and n.v_camera from the lighting's LUT) times its irradiance and its visibility
-// at c (the shadow pass's, which lit holds). Lights never carry the material's occlusion.
-vec3 lights_change(ivec2 c, vec3 p, vec3 n, vec3 v, vec3 v_camera, vec3 base_color, float metallic,
-                   float roughness, Albedos a, Albedos a_c)
+// The lights' terms at the hit (point p, normal n, the pixel c's material) toward v: per light that reaches p
+// (light_incident(): the range window), its BRDF x n.l toward v (direct.frag's cook_torrance_cos: single
+// scattering, multiple scattering and diffuse, all of which change with n.v; a the albedos at n.v from the
+// lighting's LUT) times its irradiance and its visibility at c (the shadow pass's, which lit holds). Lights
+// never carry the material's occlusion.
+vec3 lights_toward(ivec2 c, vec3 p, vec3 n, vec3 v, vec3 base_color, float metallic, float roughness, Albedos a)
 {
-    vec3 change = vec3(0.0);
+    vec3 sum = vec3(0.0);
     for (int i = 0; i < u_light_count; ++i) {
         vec3 l;
         bool reached;
@@ -627,11 +627,9 @@ vec3 lights_change(ivec2 c, vec3 p, vec3 n, vec3 v, vec3 v_camera, vec3 base_col
             continue;
         float visibility = texelFetch(u_light_visibility[i], c, 0).r;
         vec2 ab_l = brdf_lut_lookup(u_brdf_lut, n_dot_l, roughness);
-        change += (cook_torrance_cos(n, v, l, base_color, metallic, roughness, a, ab_l)
-                   - cook_torrance_cos(n, v_camera, l, base_color, metallic, roughness, a_c, ab_l))
-                * incident * visibility;
+        sum += cook_torrance_cos(n, v, l, base_color, metallic, roughness, a, ab_l) * incident * visibility;
     }
-    return change;
+    return sum;
 }
 #endif
 
@@ -670,14 +668,16 @@ vec3 toward_ray(vec3 colour, vec2 s, vec3 d)
                       : vec3(0.0);
     change *= material.b;
 #if LIGHTS > 0
-    // the lights' albedos come from the lighting's LUT: the environment's (a, a_c above), or without one the
-    // lighting pass's own (bound to u_brdf_lut and u_brdf_moments then), not the analytic fit
-    Albedos la = a, la_c = a_c;
-    if (!env) {
+    // the lights' terms: lit's own toward the camera taken out (direct, bilinear as colour: what the bilinear
+    // colour holds of them, however sharp a highlight), theirs at the hit toward the ray put back; their albedos
+    // come from the lighting's LUT, the environment's (a above) or without one the lighting pass's own (bound to
+    // u_brdf_lut and u_brdf_moments then), not the analytic fit
+    Albedos la = a;
+    if (!env)
         la = direct_albedos(u_brdf_lut, u_brdf_moments, n, v, base_color, material.r, roughness);
-        la_c = direct_albedos(u_brdf_lut, u_brdf_moments, n, v_camera, base_color, material.r, roughness);
-    }
-    change += lights_change(c, g_hit_point, n, v, v_camera, base_color, material.r, roughness, la, la_c);
+    change -= textureLod(u_direct, s / u_size, 0.0).rgb;
+    vec3 lights = lights_toward(c, g_hit_point, n, v, base_color, material.r, roughness, la);
+    return max(colour - toward_camera + change, vec3(0.0)) + lights + material.b * prefiltered * a.fss_ess;
 #endif
     return max(colour - toward_camera + change, vec3(0.0)) + material.b * prefiltered * a.fss_ess;
 }

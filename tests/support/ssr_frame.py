@@ -2,7 +2,7 @@
 
 Moved here from tests/test_ssr.py so that tests/support/ssr_measure.py, tests/test_ssr_glossy.py and
 scripts/ssr_glossy.py build the same frame. Shadows are left out (visibility 1): they do not matter
-to the reflection.
+to the reflection (``visibility`` gives a light another visibility image).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from runtime.frame import Output, read_output
 from runtime.gpu_environment import GpuEnvironment
 from runtime.gpu_scene import GpuScene
 from runtime.passes.gbuffer import GBufferPass
-from runtime.passes.lighting import LightingPass, visibility_name
+from runtime.passes.lighting import DEFAULT_AMBIENT, LightingPass, visibility_name
 from runtime.passes.skybox import SkyboxPass
 from runtime.passes.ssr import ReflectionCompositePass, SSRPass
 from tests.support import ssr_reference as R
@@ -27,10 +27,16 @@ _RGBA = Output("rgba", 4, "f4")
 
 
 class Frame:
-    """G-buffer + lighting + skybox of one view, with the AOVs the references read."""
+    """G-buffer + lighting + skybox of one view, with the AOVs the references read.
 
-    def __init__(self, ctx, scene, view, size=S.SIZE):
+    ``ambient``: the uniform environment's radiance without an environment (the lighting's and the SSR's);
+    ``visibility``: light name → (H, W) float32 visibility in [0, 1], top row first, that light's
+    ``visibility:<light>`` (default 1 everywhere)."""
+
+    def __init__(self, ctx, scene, view, size=S.SIZE, *, ambient=DEFAULT_AMBIENT, visibility: dict | None = None):
         self.ctx, self.scene = ctx, scene
+        self.ambient = tuple(float(c) for c in ambient)
+        self.visibility = dict(visibility or {})
         self.camera = Camera.from_view(scene.view(view), size)
         self._objects = []
         self.gpu_scene = self._keep(GpuScene(ctx, scene))
@@ -38,9 +44,12 @@ class Frame:
         self.gbuffer = self._keep(GBufferPass(ctx, self.gpu_scene, size))
         self.resources = dict(self.gbuffer.resources)
         for light in scene.lights:
-            ones = np.ones(size[0] * size[1], np.float32).tobytes()
-            self.resources[visibility_name(light)] = self._keep(ctx.texture(size, 1, ones, dtype="f4"))
-        self.lighting = self._keep(LightingPass(ctx, self.resources, scene.lights, self.environment))
+            image = self.visibility.get(light.name)
+            image = np.ones((size[1], size[0]), np.float32) if image is None else np.asarray(image, np.float32)
+            data = np.ascontiguousarray(image[::-1]).tobytes()  # GL: bottom row first
+            self.resources[visibility_name(light)] = self._keep(ctx.texture(size, 1, data, dtype="f4"))
+        self.lighting = self._keep(LightingPass(ctx, self.resources, scene.lights, self.environment,
+                                                ambient=self.ambient, direct=bool(scene.lights)))
         self.resources.update(self.lighting.resources)
         self.skybox = self._keep(SkyboxPass(ctx, self.resources, self.environment))
         for frame_pass in (self.gbuffer, self.lighting, self.skybox):
@@ -69,7 +78,7 @@ class Frame:
         settings = SSRSettings(**settings)
         ssr = SSRPass(self.ctx, self.resources, settings, **self._pass_options(settings, pass_options))
         try:
-            ssr.use_environment(self.environment)  # as the composite hands it (the hits' re-shading reads it)
+            ssr.use_environment(self.environment, self.ambient)  # as the composite hands it (the hits' re-shading reads it)
             ssr.run(self.camera)
             return (ssr.read_aov(ssr.outputs[0], self.camera), ssr.read_aov(ssr.outputs[1], self.camera),
                     ssr.read_ray())
@@ -82,7 +91,7 @@ class Frame:
         settings = SSRSettings(**settings)
         ssr = SSRPass(self.ctx, self.resources, settings, **self._pass_options(settings, pass_options))
         try:
-            ssr.use_environment(self.environment)
+            ssr.use_environment(self.environment, self.ambient)
             ssr.run(self.camera)
             a, hit = ssr.read_aov(ssr.outputs[0], self.camera), ssr.read_aov(ssr.outputs[1], self.camera)
             _, ray, value = ssr.read_half()
@@ -101,7 +110,8 @@ class Frame:
         composite = None
         try:
             resources = {**self.resources, **(ssr.resources if ssr else {})}
-            composite = ReflectionCompositePass(self.ctx, resources, self.environment, ssr=ssr, **options)
+            composite = ReflectionCompositePass(self.ctx, resources, self.environment, ssr=ssr,
+                                                **{"ambient": self.ambient, **options})
             if ssr is not None:
                 ssr.run(self.camera)
             composite.run(self.camera)
@@ -120,7 +130,8 @@ class Frame:
         """What an on-screen hit sends back along its ray (ssr_reference.HitShading), cached: the SSR re-shades
         its hits toward the ray (runtime.passes.ssr.trace.TOWARD_RAY)."""
         if not hasattr(self, "_hit_shading"):
-            self._hit_shading = R.HitShading(self.scene, self.aov["lit"], self.aov["env_specular"], self.camera)
+            self._hit_shading = R.HitShading(self.scene, self.aov["lit"], self.aov["env_specular"], self.camera,
+                                             gbuffer=self.aov, visibility=self.visibility)
         return self._hit_shading
 
     def metrics(self, ssr, ssr_hit, reference):

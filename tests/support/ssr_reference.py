@@ -802,26 +802,45 @@ class HitShading:
 
     ``ssr_source`` at the hit is its radiance toward the *camera*; toward the reflecting point (−d, d
     the ray's unit direction) its view-dependent terms differ. Per hit (world point x, q its pixel
-    coordinates, d): L = source(q) − env_specular(q) + M(x, −d) + S(x, −d) + Σ lights [D(x, −d) − D(x, v_cam)],
-    where (both bilinear at q, as the source) env_specular is the lighting's environment-specular term
-    (toward the camera), S the same split-sum term (docs/runtime.md: occlusion 1, prefiltered cube
+    coordinates, d): L = max(source(q) − env_specular(q) − direct(q) + M(x, −d), 0) + S(x, −d) + Σ lights D(x, −d),
+    where (all three bilinear at q, as the source) env_specular is the lighting's environment-specular term
+    (toward the camera), direct the lights' term the source holds (:meth:`_direct_image`: Σ lights D toward the
+    camera at each pixel's G-buffer point, normal and material, as the lighting pass shades it, evaluated here in
+    numpy; bilinear, it is what the bilinear source holds of them however sharp a highlight), S the same
+    split-sum term (docs/runtime.md: occlusion 1, prefiltered cube
     along the dominant direction at the shader's lod, trilinear, times F0·A + B from the LUT at n·v)
-    and D a point light's BRDF (tests/support/pbr_env.py ``cook_torrance_cos``, no shadow) — evaluated
-    here from the scene itself: the hit triangle's mesh (Embree) for the material, and the normal
+    and D a light's BRDF × n·l (tests/support/pbr_env.py ``cook_torrance_cos``) times its irradiance
+    (:meth:`_irradiance`: 1 / d², a spot's cone falloff and the range window of penumbra_core.records; a
+    directional light's colour × intensity) and its visibility at q's pixel (``visibility``, default 1) —
+    evaluated here from the scene itself: the hit triangle's mesh (Embree) for the material, and the normal
     interpolated from its vertex normals, turned toward the camera; M is the environment's
     multiple-scattering and diffuse terms' change from v_cam to −d (:meth:`_ibl_change`: their (1 − E(n·v)) and
-    (1 − e_d(n·v)) weights, the irradiance cube standing for the diffuse cubes). Point lights without a
-    range window only (the scenes have no other).
+    (1 − e_d(n·v)) weights, the irradiance cube standing for the diffuse cubes). Every light type (point and
+    sphere lights from their centre, as the lighting pass shades them). Without an environment the frame must
+    be lit by the lights alone (ambient (0, 0, 0): env_specular 0, else ValueError): L = source(q) − direct(q) +
+    Σ lights D(x, −d).
 
     scene: a runtime Scene (meshes, materials, lights, environment); ssr_source, env_specular
-    (H, W, >= 3) linear HDR; camera: its eye. Call with q (N, 2), points (N, 3), dirs (N, 3) unit →
-    (N, 3) float64 radiance.
+    (H, W, >= 3) linear HDR; camera: its eye; gbuffer: the frame's ``position``, ``normal``, ``material`` and
+    ``albedo`` AOVs (name → (H, W, >= 3), top row first; needed with lights); visibility: light name → (H, W) the
+    light's visibility, top row first (absent: 1); lut: the split-sum LUT (S, S, 2) of the lights' albedos (default the environment's;
+    without one the lighting pass's own, ``runtime.passes.lighting.fallback_lut``). Call with q (N, 2),
+    points (N, 3), dirs (N, 3) unit → (N, 3) float64 radiance.
     """
 
-    def __init__(self, scene, ssr_source: np.ndarray, env_specular: np.ndarray, camera, tracer=None):
+    def __init__(self, scene, ssr_source: np.ndarray, env_specular: np.ndarray, camera, tracer=None, *,
+                 gbuffer: dict | None = None, visibility: dict | None = None, lut: np.ndarray | None = None):
         self.scene, self.camera = scene, camera
         self.source = np.asarray(ssr_source)[..., :3]
         self.env_specular = np.asarray(env_specular)[..., :3]
+        if scene.environment is None and np.abs(self.env_specular).max() > 0.0:
+            raise ValueError("HitShading: without an environment the frame must be lit by its lights alone "
+                             "(ambient (0, 0, 0)); its env_specular is not 0")
+        if lut is None:
+            from runtime.passes.lighting import fallback_lut
+            lut = fallback_lut() if scene.environment is None else scene.environment.brdf_lut
+        self.lut = np.asarray(lut)
+        self.visibility = {name: np.asarray(v, np.float64) for name, v in (visibility or {}).items()}
         self.tracer = tracer if tracer is not None else Tracer(scene)
         self.normals = np.concatenate([np.asarray(m.normals, np.float64) for m in scene.meshes])
         self.faces = self.tracer.faces
@@ -830,7 +849,10 @@ class HitShading:
         self.base_color = np.repeat(np.array([m.base_color[:3] for m in materials], np.float64), counts, axis=0)
         self.metallic = np.repeat(np.array([m.metallic for m in materials], np.float64), counts)
         self.roughness = np.repeat(np.array([m.roughness for m in materials], np.float64), counts)
-        self.lights = [light for light in scene.lights if light.type == "point" and not light.range]
+        self.lights = [light.normalized() for light in scene.lights]
+        if self.lights and gbuffer is None:
+            raise ValueError("HitShading: a scene with lights needs the frame's gbuffer (the lights' term of the source)")
+        self.direct_image = self._direct_image(gbuffer) if self.lights else np.zeros_like(self.source, np.float64)
 
     def _triangle_normal(self, points, dirs):
         back = points - dirs * 1e-3
@@ -888,17 +910,61 @@ class HitShading:
         f0 = 0.04 * (1.0 - m) + self.base_color[tri] * m
         return env.intensity * prefiltered * (f0 * ab[:, :1] + ab[:, 1:])
 
-    def _direct(self, n, v, points, tri):
+    def _irradiance(self, light, points, q):
+        """(unit directions toward ``light`` (N, 3), (N, 3) its irradiance at normal incidence times its
+        visibility at q's pixel)."""
+        from penumbra_core.records import range_window, spot_falloff
+
+        radiance = np.asarray(light.color, np.float64) * light.intensity
+        if light.is_directional:
+            l = np.broadcast_to(-np.asarray(light.direction, np.float64), points.shape)
+            attenuation = np.ones(len(points))
+        else:
+            to_light = np.asarray(light.position, np.float64) - points
+            d = np.linalg.norm(to_light, axis=1)
+            l = to_light / d[:, None]
+            attenuation = range_window(d, float(light.range)) / d ** 2
+            if light.is_spot:
+                attenuation = attenuation * spot_falloff(-(l @ np.asarray(light.direction, np.float64)),
+                                                         light.inner_cone, light.outer_cone)
+        if light.name in self.visibility:
+            vis = self.visibility[light.name]
+            h, w = vis.shape
+            px = np.clip(np.floor(q).astype(int), 0, [w - 1, h - 1])
+            attenuation = attenuation * vis[px[:, 1], px[:, 0]]  # q: pixel coordinates, top row first
+        return l, attenuation[:, None] * radiance
+
+    def _direct_image(self, gbuffer) -> np.ndarray:
+        """(H, W, 3) the lights' term of the source at every covered pixel: Σ lights D toward the camera at the
+        pixel's G-buffer point, normal (normalised) and material (metallic, roughness: ``material`` R, G; base colour
+        ``albedo``), with the light's visibility at the pixel (0 on the background)."""
+        from tests.support.pbr_env import cook_torrance_cos
+
+        position = np.asarray(gbuffer["position"], np.float64)
+        h, w = position.shape[:2]
+        covered = position[..., 3] > 0.5
+        points = position[..., :3][covered]
+        n = _unit(np.asarray(gbuffer["normal"], np.float64)[..., :3][covered])
+        v = _unit(np.asarray(self.camera.eye, np.float64)[None] - points)
+        material = np.asarray(gbuffer["material"], np.float64)[covered]
+        base = np.asarray(gbuffer["albedo"], np.float64)[..., :3][covered]
+        rows, cols = np.nonzero(covered)
+        centres = np.c_[cols + 0.5, rows + 0.5]
+        out = np.zeros((h, w, 3))
+        for light in self.lights:
+            l, irradiance = self._irradiance(light, points, centres)
+            out[covered] += cook_torrance_cos(n, v, l, base, material[:, 0], material[:, 1], self.lut) * irradiance
+        return out
+
+    def _direct(self, n, v, points, tri, q):
         from tests.support.pbr_env import cook_torrance_cos
 
         out = np.zeros((len(n), 3))
         for light in self.lights:
-            to_light = np.asarray(light.position, np.float64) - points
-            d2 = np.einsum("pc,pc->p", to_light, to_light)
-            l = to_light / np.sqrt(d2)[:, None]
+            l, irradiance = self._irradiance(light, points, q)
             brdf = cook_torrance_cos(n, v, l, self.base_color[tri], self.metallic[tri], self.roughness[tri],
-                                     np.asarray(self.scene.environment.brdf_lut))
-            out += brdf * (np.asarray(light.color, np.float64) * light.intensity) / d2[:, None]
+                                     self.lut)
+            out += brdf * irradiance
         return out
 
     def __call__(self, q, points, dirs) -> np.ndarray:
@@ -909,7 +975,10 @@ class HitShading:
         n, tri = self._triangle_normal(points, dirs)
         v_ray = -dirs
         v_cam = _unit(np.asarray(self.camera.eye, np.float64)[None] - points)
-        out = (np.maximum(lit - sample_image(self.env_specular, q) + self._ibl_change(n, v_ray, v_cam, tri), 0.0)
-               + self._env_specular(n, v_ray, tri)
-               + self._direct(n, v_ray, points, tri) - self._direct(n, v_cam, points, tri))
+        rest = lit - sample_image(self.direct_image, q)
+        lights = self._direct(n, v_ray, points, tri, q)
+        if self.scene.environment is None:
+            return rest + lights
+        out = (np.maximum(rest - sample_image(self.env_specular, q) + self._ibl_change(n, v_ray, v_cam, tri), 0.0)
+               + self._env_specular(n, v_ray, tri) + lights)
         return out

@@ -5,8 +5,9 @@ Reads: ``position``, ``normal``, ``material``, ``depth`` (declared for the
 frame's ordering; the trace takes its exact linear depth from ``position``,
 see :mod:`runtime.passes.ssr.hiz`), ``lit`` (the lit frame, the AOV
 ``ssr_source``), ``env_specular`` and ``albedo`` (with ``material`` and the environment: the hit re-shaded
-toward the ray, ``toward_ray``), and with ``lights`` each light's ``visibility:<light>`` (R32F, its shadow pass's:
-the lights' terms re-shaded toward the ray too, ``toward_ray_lights``). Writes (RGBA32F, frame size), both from the full-resolution ray of the pixel (the
+toward the ray, ``toward_ray``), and with ``lights`` the lighting's ``direct`` (the lights' term of ``lit``,
+``LightingPass(direct=True)``) and each light's ``visibility:<light>`` (R32F, its shadow pass's): the lights'
+terms re-shaded toward the ray too, ``toward_ray_lights``. Writes (RGBA32F, frame size), both from the full-resolution ray of the pixel (the
 mirror ray, or the lobe ray of a pixel of class GLOSSY; 0 on the other classes):
 
 - ``ssr``: RGB the hit's radiance toward the ray (``lit`` at the hit, bilinear, mip 0, with its
@@ -91,6 +92,7 @@ DEFAULT_AMBIENT = (0.03, 0.03, 0.035)  # as runtime.passes.lighting.DEFAULT_AMBI
 TOWARD_RAY = True  # a hit's environment terms re-shaded toward the ray (False: lit, its radiance toward the camera)
 TOWARD_RAY_LIGHTS = True  # ... and its lights' terms (False: the lights' as seen from the camera)
 LIGHT_UNIT = 16  # the lights' visibility textures take the texture units from this one up (one a light)
+DIRECT_UNIT = LIGHT_UNIT - 1  # the lighting's direct (the lights' term of lit), with the lights
 INPUTS = ("position", "normal", "material", "depth", "lit", "env_specular", "albedo")
 
 
@@ -138,8 +140,10 @@ class SSRPass(RenderPass):
         if len(self.lights) > most:
             raise ValueError(f"ssr: {len(self.lights)} lights, the re-shade toward the ray takes at most {most} "
                              f"(one texture unit a light); build the pass with toward_ray_lights=False")
-        self.inputs = INPUTS + tuple(visibility_name(light) for light in self.lights)
+        self.inputs = INPUTS + (("direct",) if self.lights else ()) \
+            + tuple(visibility_name(light) for light in self.lights)
         self._inputs = {name: resources[name] for name in INPUTS}
+        self.direct = resources["direct"] if self.lights else None
         self.visibility = [resources[visibility_name(light)] for light in self.lights]
         self.size = tuple(int(s) for s in self._inputs["position"].size)
         self.program = self.fbo = self._vao = self.ray = self.sample_ray = self.sample_value = None
@@ -199,7 +203,7 @@ class SSRPass(RenderPass):
         """The trace's light uniforms (shaders/ssr/trace.frag, ``LIGHTS``) for ``camera``, binding the lights'
         visibility textures: the lights that can reach the frame first (a light whose range sphere is off
         screen, :func:`runtime.culling.range_scissor`, adds nothing to any hit, as the lighting pass skips it),
-        ``u_light_count`` of them; the arrays' other entries are padding."""
+        ``u_light_count`` of them; the arrays' other entries are padding. Binds ``direct`` too (bilinear)."""
         count = len(self.lights)
         active = [(light, visibility) for light, visibility in zip(self.lights, self.visibility)
                   if (rect := culling.range_scissor(light, camera)) is None or (rect[2] > 0 and rect[3] > 0)]
@@ -213,7 +217,8 @@ class SSRPass(RenderPass):
             visibility.use(LIGHT_UNIT + i)
         for i in range(len(active), count):  # every unit of the sampler array holds a 2D texture
             self.visibility[0].use(LIGHT_UNIT + i)
-        return {**arrays, "u_light_count": len(active),
+        self.direct.use(DIRECT_UNIT)
+        return {**arrays, "u_light_count": len(active), "u_direct": DIRECT_UNIT,
                 "u_light_visibility": np.arange(LIGHT_UNIT, LIGHT_UNIT + count, dtype=np.int32).tobytes()}
 
     def steps(self, camera: Camera):
@@ -270,7 +275,8 @@ class SSRPass(RenderPass):
                  "u_env_specular": "env_specular", "u_albedo": "albedo"}
         for unit, (uniform, name) in enumerate(units.items()):
             self._inputs[name].use(unit)
-        bilinear = [list(units).index("u_lit"), list(units).index("u_env_specular")]
+        bilinear = [list(units).index("u_lit"), list(units).index("u_env_specular")] \
+            + ([DIRECT_UNIT] if self.lights else [])
         for unit in bilinear:
             self.sampler.use(unit)  # bilinear colour fetches; texelFetch ignores the sampler
         self.hiz.texture.use(len(units))
