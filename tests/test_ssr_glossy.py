@@ -236,3 +236,107 @@ def test_lobe_below_horizon_share(ctx, tmp_path):
           f"{error.mean():.4f}, max {error.max():.4f}")
     assert expected.max() > 0.2 and expected.min() < 0.01
     assert error.max() < 0.015 and error.mean() < 0.004  # measured: 0.0117, 0.0032 (8 strata)
+
+
+# ----------------------------------------------------------------------------- the lights' re-shade toward the ray
+
+#: the direct-only re-shade test's lights: one of each type, a range window on the point light, each with a
+#: visibility of its own (light name -> visibility at pixel (x, y) of a W × H frame)
+RESHADE_LIGHTS = (
+    ("key", dict(type="point", position=(1.5, 4.0, 7.0), intensity=30.0, range=12.0),
+     lambda x, y, w, h: 0.3 + 0.7 * x / w),
+    ("lamp", dict(type="sphere", position=(-1.0, 1.6, 1.2), intensity=4.0, radius=0.1),
+     lambda x, y, w, h: 1.0 - 0.6 * y / h),
+    ("spot", dict(type="spot", position=(2.5, 3.0, 2.0), direction=(-0.5, -0.6, -0.6), intensity=40.0,
+                  inner_cone=15.0, outer_cone=40.0), lambda x, y, w, h: np.full_like(x, 0.5)),
+    ("sun", dict(type="directional", direction=(0.3, -0.8, -0.5), intensity=1.5), lambda x, y, w, h: np.ones_like(x)),
+)
+RESHADE_VIEWS = (("curved_receivers", "main"), ("curved_receivers", "above"), ("roughness_strips", "main"))
+MAX_RESHADE_ERROR = 0.01  # Σ|SSR − reference| / Σ|reference| over a path's hits
+
+
+def _reshade_hits(ctx, scene_name, view, toward_ray_lights):
+    """{path: (colour (N, 3), q (N, 2), hit points (N, 3), directions (N, 3))} of the SSR's on-screen hits by
+    trace path ("full": the mirror and glossy pixels' rays, "multi": the multi pass's first rays, "half": the
+    half-resolution rays), and the HitShading of the frame, on ``scene_name`` lit by RESHADE_LIGHTS alone."""
+    import dataclasses
+
+    from penumbra_core.render_settings import SSRSettings
+    from runtime.passes.ssr import SSRPass
+    from runtime.passes.ssr import classes as C
+    from runtime.scene import Light
+    from tests.support import ssr_reference as R
+    from tests.support.ssr_frame import Frame
+
+    base = S.SSR_SCENES[scene_name]()
+    lights = [Light(name, shadow="none", **record) for name, record, _ in RESHADE_LIGHTS]
+    scene = dataclasses.replace(base, environment=None, lights=lights)
+    w, h = S.SIZE
+    x, y = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
+    visibility = {name: pattern(x, y, w, h).astype(np.float32) for name, _, pattern in RESHADE_LIGHTS}
+    frame = Frame(ctx, scene, view, ambient=(0.0, 0.0, 0.0), visibility=visibility)
+    ssr = None
+    try:
+        ssr = SSRPass(ctx, frame.resources, SSRSettings(), lights=scene.lights, toward_ray_lights=toward_ray_lights)
+        ssr.use_environment(None, (0.0, 0.0, 0.0))
+        ssr.run(frame.camera)
+        colour = ssr.read_aov(ssr.outputs[0], frame.camera)
+        hit = ssr.read_aov(ssr.outputs[1], frame.camera)
+        codes = ssr.classes.read()
+        origin, ray, value = ssr.read_half()
+        position = frame.aov["position"][..., :3]
+        out = {}
+        multi = np.isclose(codes, C.MULTI, atol=1e-3) | np.isclose(codes, C.MULTI_FAST, atol=1e-3)
+        for path, pixels in (("full", ~multi), ("multi", multi)):
+            sel = pixels & (colour[..., 3] > 0.5)
+            out[path] = (colour[sel][:, :3], hit[sel][:, :3], position[sel])
+        sel = (ray[..., 3] > 0.0) & (value[..., 3] > 0.5)  # no environment: value = A · colour
+        out["half"] = (value[sel][:, :3] / value[sel][:, 3:], ray[sel][:, :3], origin[sel])
+        hit_shading = frame.hit_shading()
+        result = {}
+        for path, (got, points, starts) in out.items():
+            d = points.astype(np.float64) - starts
+            d /= np.linalg.norm(d, axis=1, keepdims=True)
+            q = R.project(points, frame.camera)
+            result[path] = (got.astype(np.float64), hit_shading(q, points, d), R.sample_image(frame.aov["lit"], q),
+                            hit_shading.on_flat_triangle(points, d))
+        return result
+    finally:
+        if ssr is not None:
+            ssr.release()
+        frame.release()
+
+
+def test_hit_reshade_of_the_lights(ctx):
+    """The lights' re-shade toward the ray on its own (no environment, ambient 0: the frame is the lights'
+    alone): each on-screen hit's radiance, on every trace path, against ssr_reference.HitShading (numpy: lit −
+    the lights' term lit holds + Σ lights BRDF × irradiance × visibility toward −d at the exact hit, the hit
+    triangle's material and interpolated normal), with a point light with a range window, a sphere light, a
+    spot and a directional light, each with a visibility image of its own; the same hits without the re-shade
+    (their radiance toward the camera) are far off."""
+    per_path: dict = {}
+    for toward_ray_lights in (True, False):
+        for scene_name, view in RESHADE_VIEWS:
+            for path, arrays in _reshade_hits(ctx, scene_name, view, toward_ray_lights).items():
+                per_path.setdefault((path, toward_ray_lights), []).append(arrays)
+    figures = {}
+    for (path, toward_ray_lights), parts in sorted(per_path.items()):
+        got, ref, lit, flat = (np.concatenate(a) for a in zip(*parts))
+        for surface, sel in (("flat", flat), ("curved", ~flat)):
+            error = np.abs(got[sel] - ref[sel]).sum() / np.abs(ref[sel]).sum()
+            change = np.abs(ref[sel] - lit[sel]).sum() / np.abs(ref[sel]).sum()
+            per_hit = np.abs(got[sel] - ref[sel]).sum(axis=1) / np.maximum(np.abs(ref[sel]).sum(axis=1), 1e-6)
+            print(f"\n{path}, {surface} (re-shade {'on' if toward_ray_lights else 'off'}): {sel.sum()} hits, error "
+                  f"{100 * error:.2f} %, the lights' change {100 * change:.1f} %, per hit p50 / p90 / p99 "
+                  + " / ".join(f"{100 * v:.2f}" for v in np.percentile(per_hit, [50, 90, 99])) + " %")
+            figures[(path, surface, toward_ray_lights)] = (int(sel.sum()), error, change)
+    for path in ("full", "multi", "half"):
+        hits, error, change = figures[(path, "flat", True)]
+        _, error_off, _ = figures[(path, "flat", False)]
+        assert hits >= 100, path
+        assert change > 0.03, path  # the lights' change toward the ray is large: the test can fail
+        assert error <= MAX_RESHADE_ERROR and error_off > 10 * error, (path, error, error_off)
+        # on curved surfaces the hit's normal is the trace's osculating sphere, not the mesh's
+        _, error, _ = figures[(path, "curved", True)]
+        _, error_off, _ = figures[(path, "curved", False)]
+        assert error < 0.5 * error_off, path

@@ -331,6 +331,7 @@ const int ACCEPT = 0, PASS = 1, BLOCK = 2;
 vec3 g_hit_point;   // the accepted hit (world)
 vec3 g_hit_normal;  // its surface normal: the osculating sphere's at the point, or the flat pixel's
 ivec2 g_hit_pixel;  // the pixel whose surface it lies on (classify()'s c; the point may project onto a neighbour)
+float g_hit_curvature;  // the osculating sphere's 1 / radius (1/m) at a curved hit, 0 at a flat one
 #ifdef DEBUG
 // Instrumentation (define DEBUG; docs/ssr.md's counts): output 3 becomes (last verdict: 0 none,
 // 1 hit, 2 behind, 5 hidden side; classify() calls; the verdict's pixel y; walk iterations), summed
@@ -380,6 +381,7 @@ int classify(ivec2 c, float t_in, float t_out)
                         crossing = true;            // the sphere's visible side
                         g_hit_point = x;
                         g_hit_normal = normalize(x - centre);
+                        g_hit_curvature = kappa;
                     } else {
                         hidden = true;              // its hidden side: the object's back or underside
                     }
@@ -394,6 +396,7 @@ int classify(ivec2 c, float t_in, float t_out)
         if (crossing) {
             g_hit_point = x;
             g_hit_normal = n_c;
+            g_hit_curvature = 0.0;
         }
     }
     if (hidden) {
@@ -614,8 +617,12 @@ float confidence(vec2 s, float distance, float edge_fade)
 // scattering, multiple scattering and diffuse, all of which change with n.v; a the albedos at n.v from the
 // lighting's LUT) times its irradiance and its visibility at c (the shadow pass's, which lit holds). Lights
 // never carry the material's occlusion.
-vec3 lights_toward(ivec2 c, vec3 p, vec3 n, vec3 v, vec3 base_color, float metallic, float roughness, Albedos a)
+vec3 lights_toward(ivec2 c, vec3 p, vec3 n, vec3 v, vec3 base_color, float metallic, float roughness, Albedos a,
+                   float spread)
 {
+    // the lobe widened by the spread of half vectors the ray stands for (toward_ray()): alpha^2 + spread^2
+    float alpha = ggx_alpha(roughness);
+    float lobe_roughness = min(sqrt(sqrt(alpha * alpha + spread * spread)), 1.0);
     vec3 sum = vec3(0.0);
     for (int i = 0; i < u_light_count; ++i) {
         vec3 l;
@@ -627,13 +634,13 @@ vec3 lights_toward(ivec2 c, vec3 p, vec3 n, vec3 v, vec3 base_color, float metal
             continue;
         float visibility = texelFetch(u_light_visibility[i], c, 0).r;
         vec2 ab_l = brdf_lut_lookup(u_brdf_lut, n_dot_l, roughness);
-        sum += cook_torrance_cos(n, v, l, base_color, metallic, roughness, a, ab_l) * incident * visibility;
+        sum += cook_torrance_cos(n, v, l, base_color, metallic, lobe_roughness, a, ab_l) * incident * visibility;
     }
     return sum;
 }
 #endif
 
-vec3 toward_ray(vec3 colour, vec2 s, vec3 d)
+vec3 toward_ray(vec3 colour, vec2 s, vec3 d, float cone, float distance)
 {
     ivec2 c = g_hit_pixel;
     vec3 n = g_hit_normal;
@@ -676,7 +683,13 @@ vec3 toward_ray(vec3 colour, vec2 s, vec3 d)
     if (!env)
         la = direct_albedos(u_brdf_lut, u_brdf_moments, n, v, base_color, material.r, roughness);
     change -= textureLod(u_direct, s / u_size, 0.0).rgb;
-    vec3 lights = lights_toward(c, g_hit_point, n, v, base_color, material.r, roughness, la);
+    // The ray stands for a cone of directions `cone` radians wide (its share of the receiver's lobe): across it
+    // the view direction at the hit turns by cone (its half vectors by half that) and the hit point moves by
+    // distance * cone over a surface whose normal turns by its curvature per metre. A light's highlight is
+    // averaged over those half vectors (the lobe widened by their spread), as the environment along a lobe ray
+    // is the cube prefiltered over its share: a highlight sharper than the cone is not one ray's alone.
+    float spread = 0.5 * cone + distance * cone * g_hit_curvature;
+    vec3 lights = lights_toward(c, g_hit_point, n, v, base_color, material.r, roughness, la, spread);
     return max(colour - toward_camera + change, vec3(0.0)) + lights + material.b * prefiltered * a.fss_ess;
 #endif
     return max(colour - toward_camera + change, vec3(0.0)) + material.b * prefiltered * a.fss_ess;
@@ -809,7 +822,9 @@ void main()
             if (a > 0.0) {
                 vec3 colour = textureLod(u_lit, s / u_size, 0.0).rgb;  // bilinear (u_lit's sampler)
 #if TOWARD_RAY
-                colour = toward_ray(colour, s, dir);
+                // the share of the receiver's lobe the ray stands for: one of RESOLVE_SAMPLES, its directions
+                // about alpha / 2 wide (the mirror ray: alpha / 2 of the receiver's near-mirror lobe too)
+                colour = toward_ray(colour, s, dir, 0.5 * ggx_alpha(roughness), distance);
 #endif
 #if !HALF
                 if (k == 0) {

@@ -866,6 +866,17 @@ class HitShading:
         n = np.where((np.einsum("pc,pc->p", n, eye - points) < 0)[:, None], -n, n)
         return n, tri
 
+    def on_flat_triangle(self, points, dirs, tolerance: float = 1e-3) -> np.ndarray:
+        """(N,) bool: the hit points (N, 3) (found along the unit directions dirs (N, 3)) lie on a flat triangle
+        (its three vertex normals equal: a box's face, a panel, the floor) within ``tolerance`` metres of its
+        plane, where a trace's hit normal is exact (a curved surface's is the trace's local model)."""
+        points, dirs = np.asarray(points, np.float64), np.asarray(dirs, np.float64)
+        t, tri = self.tracer.first_hit(points - dirs * 1e-3, dirs)
+        found = tri >= 0
+        normals = self.normals[self.faces[np.where(found, tri, 0)]]
+        flat = found & np.all(np.abs(normals - normals[:, :1]) < 1e-6, axis=(1, 2))
+        return flat & (np.abs(np.where(found, t, np.inf) - 1e-3) < tolerance)
+
     def _ibl_change(self, n, v, v_camera, tri):
         """(N, 3) the multiple-scattering and diffuse terms toward v minus toward v_camera: the irradiance cube
         E/π at n (bilinear, mip 0) times F_ms (E(v_camera) − E(v)) + (1 − metallic) base colour (e_d(v_camera) −
