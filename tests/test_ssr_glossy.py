@@ -255,10 +255,11 @@ RESHADE_VIEWS = (("curved_receivers", "main"), ("curved_receivers", "above"), ("
 MAX_RESHADE_ERROR = 0.01  # Σ|SSR − reference| / Σ|reference| over a path's hits
 
 
-def _reshade_hits(ctx, scene_name, view, toward_ray_lights):
+def _reshade_hits(ctx, scene_name, view, toward_ray_lights, light_cone=0.0):
     """{path: (colour (N, 3), q (N, 2), hit points (N, 3), directions (N, 3))} of the SSR's on-screen hits by
     trace path ("full": the mirror and glossy pixels' rays, "multi": the multi pass's first rays, "half": the
-    half-resolution rays), and the HitShading of the frame, on ``scene_name`` lit by RESHADE_LIGHTS alone."""
+    half-resolution rays), and the HitShading of the frame, on ``scene_name`` lit by RESHADE_LIGHTS alone;
+    ``light_cone``: the pass's (0: each light at the hit point itself, what HitShading evaluates)."""
     import dataclasses
 
     from penumbra_core.render_settings import SSRSettings
@@ -277,7 +278,8 @@ def _reshade_hits(ctx, scene_name, view, toward_ray_lights):
     frame = Frame(ctx, scene, view, ambient=(0.0, 0.0, 0.0), visibility=visibility)
     ssr = None
     try:
-        ssr = SSRPass(ctx, frame.resources, SSRSettings(), lights=scene.lights, toward_ray_lights=toward_ray_lights)
+        ssr = SSRPass(ctx, frame.resources, SSRSettings(), lights=scene.lights, toward_ray_lights=toward_ray_lights,
+                      light_cone=light_cone)
         ssr.use_environment(None, (0.0, 0.0, 0.0))
         ssr.run(frame.camera)
         colour = ssr.read_aov(ssr.outputs[0], frame.camera)
@@ -313,7 +315,9 @@ def test_hit_reshade_of_the_lights(ctx):
     the lights' term lit holds + Σ lights BRDF × irradiance × visibility toward −d at the exact hit, the hit
     triangle's material and interpolated normal), with a point light with a range window, a sphere light, a
     spot and a directional light, each with a visibility image of its own; the same hits without the re-shade
-    (their radiance toward the camera) are far off."""
+    (their radiance toward the camera) are far off. The trace's averaging of a highlight over the ray's cone is
+    off here (``light_cone=0``: the hit point's own BRDF, what HitShading evaluates); the per-bin tests measure
+    it."""
     per_path: dict = {}
     for toward_ray_lights in (True, False):
         for scene_name, view in RESHADE_VIEWS:

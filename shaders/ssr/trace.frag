@@ -124,6 +124,7 @@ uniform int u_dominant_direction;  // 1: the cube is looked up along the specula
 // those that can reach the frame (runtime/passes/ssr/trace.py), as lighting/direct.frag's uniforms of one light
 // (light_uniforms), with their visibility (the shadow pass's visibility:<light>, R32F, 1 lit .. 0 shadowed).
 uniform int u_light_count;
+uniform float u_light_cone;     // a ray's cone (radians) per alpha of its receiver, over which a highlight is averaged
 uniform sampler2D u_direct;     // RGBA32F the lights' term of lit (toward the camera), read bilinear as lit
 uniform vec4 u_lights[LIGHTS];
 uniform vec3 u_light_radiance[LIGHTS];
@@ -822,9 +823,14 @@ void main()
             if (a > 0.0) {
                 vec3 colour = textureLod(u_lit, s / u_size, 0.0).rgb;  // bilinear (u_lit's sampler)
 #if TOWARD_RAY
+#if LIGHTS > 0
                 // the share of the receiver's lobe the ray stands for: one of RESOLVE_SAMPLES, its directions
-                // about alpha / 2 wide (the mirror ray: alpha / 2 of the receiver's near-mirror lobe too)
-                colour = toward_ray(colour, s, dir, 0.5 * ggx_alpha(roughness), distance);
+                // about alpha / 2 wide (u_light_cone 0.5; the mirror ray: of the receiver's near-mirror lobe too)
+                float cone = u_light_cone * ggx_alpha(roughness);
+#else
+                float cone = 0.0;
+#endif
+                colour = toward_ray(colour, s, dir, cone, distance);
 #endif
 #if !HALF
                 if (k == 0) {

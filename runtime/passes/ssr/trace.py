@@ -93,6 +93,7 @@ TOWARD_RAY = True  # a hit's environment terms re-shaded toward the ray (False: 
 TOWARD_RAY_LIGHTS = True  # ... and its lights' terms (False: the lights' as seen from the camera)
 LIGHT_UNIT = 16  # the lights' visibility textures take the texture units from this one up (one a light)
 DIRECT_UNIT = LIGHT_UNIT - 1  # the lighting's direct (the lights' term of lit), with the lights
+LIGHT_CONE = 0.5  # a ray's cone, radians per alpha of its receiver, over which a light's highlight at its hit is averaged
 INPUTS = ("position", "normal", "material", "depth", "lit", "env_specular", "albedo")
 
 
@@ -107,7 +108,8 @@ class SSRPass(RenderPass):
                  half_roughness: float = HALF_ROUGHNESS, half_turn: float = HALF_TURN, half_steps: int = HALF_STEPS, gpu_scene: GpuScene | None = None,
                  instanced: bool = True, multi_rays: tuple[int, int] = multi.RAYS,
                  multi_turn: tuple[float, float] = multi.TURN, multi_neighbour_weight: float = multi.NEIGHBOUR_WEIGHT,
-                 toward_ray: bool = TOWARD_RAY, lights=(), toward_ray_lights: bool = TOWARD_RAY_LIGHTS):
+                 toward_ray: bool = TOWARD_RAY, lights=(), toward_ray_lights: bool = TOWARD_RAY_LIGHTS,
+                 light_cone: float = LIGHT_CONE):
         if settings.trace not in SSR_TRACES:
             raise ValueError(f"ssr trace {settings.trace!r}: expected one of {', '.join(SSR_TRACES)}")
         if not 0.0 < settings.roughness_cutoff <= 1.0 or settings.max_distance <= 0 or settings.thickness < 0 \
@@ -136,6 +138,7 @@ class SSRPass(RenderPass):
         self.ambient = DEFAULT_AMBIENT
         # the lights whose terms a hit's re-shade toward its ray changes (none without the re-shade)
         self.lights = list(lights) if toward_ray and toward_ray_lights else []
+        self.light_cone = float(light_cone)
         most = int(ctx.info["GL_MAX_TEXTURE_IMAGE_UNITS"]) - LIGHT_UNIT
         if len(self.lights) > most:
             raise ValueError(f"ssr: {len(self.lights)} lights, the re-shade toward the ray takes at most {most} "
@@ -218,7 +221,7 @@ class SSRPass(RenderPass):
         for i in range(len(active), count):  # every unit of the sampler array holds a 2D texture
             self.visibility[0].use(LIGHT_UNIT + i)
         self.direct.use(DIRECT_UNIT)
-        return {**arrays, "u_light_count": len(active), "u_direct": DIRECT_UNIT,
+        return {**arrays, "u_light_count": len(active), "u_direct": DIRECT_UNIT, "u_light_cone": self.light_cone,
                 "u_light_visibility": np.arange(LIGHT_UNIT, LIGHT_UNIT + count, dtype=np.int32).tobytes()}
 
     def steps(self, camera: Camera):
