@@ -77,10 +77,9 @@ def test_mirror_against_reference(frames, scene_name, view):
     inside = m["inside"]
     assert inside["precision"] >= precision
     assert inside["recall"] >= recall
-    # against the hit's radiance toward the ray (ssr_reference.HitShading, the point light's change included,
-    # which the trace does not re-shade): measured 0.009 grazing, 0.036 main, 0.046 high (brief: <= 0.02 was
-    # judged against lit, the radiance toward the camera: <= 0.001 then)
-    assert inside["colour_error"] <= 0.05
+    # against the hit's radiance toward the ray (ssr_reference.HitShading): measured 0.0019 grazing, 0.0023
+    # main, 0.0033 high since the trace re-shades the lights too (0.009 / 0.036 / 0.046 before); issue 8's <= 2 %
+    assert inside["colour_error"] <= 0.02
     # away from depth discontinuities SSR is (nearly) exact; at them it is right 94-98 % of the time
     assert m["continuous"]["precision"] >= 0.99
     assert m["continuous"]["recall"] >= CONTINUOUS_RECALL.get((scene_name, view), 0.94)

@@ -40,18 +40,15 @@ def _xfail(reason: str):
 
 # (scene, view, bin) -> the error where it is above 5 % (docs/ssr.md), against the hits' radiance toward the rays
 # (ssr_reference.HitShading; docs/ssr.md "The hit's radiance toward the ray"); the curved receivers' bins pass
-# since the multi classes, strips/grazing 0.1-0.2 since the lobe rays' edge fade of 0.2 %
+# since the multi classes, curved/above 0.2-0.35 since the lights' re-shade (5.5 -> 4.8 %)
 GLOSSY_XFAIL = {
     ("roughness_strips", "wall_base", (0.2, 0.35)): "5.2 % (rays passing under the 4 cm shelf are blocked by "
                                                     "the thickness, those into its hidden underside pass it; "
                                                     "16 rays a pixel: 4.4 %)",
-    ("roughness_strips", "grazing", (0.1, 0.2)): "5.0 %, just over (4.95 % against the reference before the hits "
-                                                 "were re-shaded toward the ray; 16 rays a pixel: 4.0 %)",
-    ("curved_receivers", "above", (0.2, 0.35)): "5.6 % (4.9 % against the reference before the re-shade: the "
-                                                "reference re-shades the point light's specular, the trace does not; "
-                                                "the cylinder at 0.2 seen from above 14 %)",
-    ("curved_receivers", "above", (0.35, 0.5)): "5.0 %, just over (4.9 % before the re-shade; the cylinder at "
-                                                "0.48 8.4 %)",
+    ("roughness_strips", "grazing", (0.1, 0.2)): "5.0 %, just over (5.02 %, the lights' re-shade does not move it; "
+                                                 "16 rays a pixel: 4.0 %)",
+    ("curved_receivers", "above", (0.35, 0.5)): "5.0 %, just over (5.01 %; 5.04 % without the lights' re-shade; "
+                                                "the cylinder at 0.48 8.4 %)",
 }
 NOHIT_XFAIL: dict = {}
 MIRROR_XFAIL: dict = {}  # mirror_floor/high: P 0.972 / R 0.953 before the silhouette fit, 0.983 / 0.953 now

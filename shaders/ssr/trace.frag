@@ -631,8 +631,8 @@ vec3 lights_toward(ivec2 c, vec3 p, vec3 n, vec3 v, vec3 base_color, float metal
         vec3 incident = light_incident(u_lights[i], u_light_radiance[i], u_spot_direction[i], u_spot_cone[i],
                                        u_light_range[i], p, l, reached);
         float n_dot_l = dot(n, l);
-        if (!reached || n_dot_l <= 0.0)
-            continue;
+        if (!reached || n_dot_l <= 0.0 || max(incident.r, max(incident.g, incident.b)) <= 0.0)
+            continue;  // beyond the range, behind the surface, outside a spot's cone: nothing to fetch
         float visibility = texelFetch(u_light_visibility[i], c, 0).r;
         vec2 ab_l = brdf_lut_lookup(u_brdf_lut, n_dot_l, roughness);
         sum += cook_torrance_cos(n, v, l, base_color, metallic, lobe_roughness, a, ab_l) * incident * visibility;
