@@ -416,6 +416,41 @@ def test_renderer_aovs(ctx, frames):
         renderer.release()
 
 
+def test_ssr_follows_the_lights(ctx):
+    """The SSR pass re-shades its hits with the renderer's lights: it reads the lighting's ``direct`` and each
+    light's visibility, takes a moved light (``Renderer.set_light``: its hits' radiance changes, and equals a
+    renderer built with the moved light) and a replaced shadow pass's visibility (``set_shadow_method``)."""
+    import dataclasses
+
+    from runtime.renderer import Renderer
+
+    scene = S.mirror_floor()
+    size = (128, 72)
+    renderer = Renderer(ctx, scene, size, ssr=SSRSettings())
+    moved = dataclasses.replace(scene.lights[0], position=(-2.0, 2.0, 1.0))
+    fresh = Renderer(ctx, dataclasses.replace(scene, lights=[moved]), size, ssr=SSRSettings())
+    try:
+        ssr = renderer.pass_named("ssr")
+        assert {"direct", "visibility:key"} <= set(ssr.inputs)
+        camera = renderer.camera("main")
+        renderer.render(camera)
+        before = renderer.aov("ssr")
+        renderer.set_light(moved)
+        assert ssr.lights == [moved]
+        renderer.render(camera)
+        after = renderer.aov("ssr")
+        hits = after[..., 3] > 0.5
+        assert hits.sum() > 300 and np.abs(after[hits] - before[hits]).max() > 0.01
+        fresh.render(camera)
+        np.testing.assert_allclose(after, fresh.aov("ssr"), rtol=1e-5, atol=1e-6)
+        renderer.set_shadow_method("key", "volume")
+        assert ssr.visibility[0] is renderer.resources["visibility:key"]
+        renderer.render(camera)
+    finally:
+        fresh.release()
+        renderer.release()
+
+
 def test_back_layer_is_the_nearest_surface_behind(ctx, frames):
     """The second depth layer (runtime/passes/ssr/back_depth.py) against Embree: from each visible point, the
     eye ray continued (1 mm on) meets the surface behind at the layer's depth (within 1 % of the depth on

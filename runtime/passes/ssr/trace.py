@@ -139,10 +139,13 @@ class SSRPass(RenderPass):
         # the lights whose terms a hit's re-shade toward its ray changes (none without the re-shade)
         self.lights = list(lights) if toward_ray and toward_ray_lights else []
         self.light_cone = float(light_cone)
+        self.notes: list[str] = []  # the renderer prints them
         most = int(ctx.info["GL_MAX_TEXTURE_IMAGE_UNITS"]) - LIGHT_UNIT
         if len(self.lights) > most:
-            raise ValueError(f"ssr: {len(self.lights)} lights, the re-shade toward the ray takes at most {most} "
-                             f"(one texture unit a light); build the pass with toward_ray_lights=False")
+            self.notes.append(f"ssr: {len(self.lights)} lights, more than the {most} the re-shade of the hits toward "
+                              f"the ray takes (one texture unit a light): the hits keep the lights' terms as the "
+                              f"camera sees them")
+            self.lights = []
         self.inputs = INPUTS + (("direct",) if self.lights else ()) \
             + tuple(visibility_name(light) for light in self.lights)
         self._inputs = {name: resources[name] for name in INPUTS}
