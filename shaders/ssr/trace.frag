@@ -625,7 +625,9 @@ vec3 lights_toward(ivec2 c, vec3 p, vec3 n, vec3 v, vec3 base_color, float metal
     float alpha = ggx_alpha(roughness);
     float lobe_roughness = min(sqrt(sqrt(alpha * alpha + spread * spread)), 1.0);
     vec3 sum = vec3(0.0);
-    for (int i = 0; i < u_light_count; ++i) {
+    for (int i = 0; i < LIGHTS; ++i) {  // a constant bound: unrolled, each sampler indexed by a constant
+        if (i >= u_light_count)
+            break;
         vec3 l;
         bool reached;
         vec3 incident = light_incident(u_lights[i], u_light_radiance[i], u_spot_direction[i], u_spot_cone[i],
