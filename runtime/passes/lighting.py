@@ -17,7 +17,7 @@ Outputs (:data:`OUTPUTS`):
   without counting it twice; alpha 1 covered;
 - ``direct`` RGBA32F (with ``direct=True``: :data:`DIRECT`): RGB = the lights' term that ``lit`` contains (the sum
   over the lights of BRDF × irradiance × visibility), kept apart so that the SSR trace can re-shade a hit's
-  lights toward its ray (docs/ssr.md, "The hit's radiance toward the ray"); 0 on the background.
+  lights toward its ray (docs/ssr.md, "The lights toward the ray"); 0 on the background.
 
 Model (formulas in docs/runtime.md, code in ``shaders/lighting/brdf.glsl``):
 one BRDF for lights and environment: Cook-Torrance with the GGX NDF (α =

@@ -50,14 +50,13 @@ import moderngl
 import numpy as np
 
 from penumbra_core.render_settings import SSR_TRACES, SSRSettings
+from runtime import culling
 from runtime.camera import Camera, gl_bytes
 from runtime.frame import Output, RenderPass, create_texture, create_textures
 from runtime.gl import stencil
 from runtime.gl.uniforms import set_uniforms
-from runtime.gpu_environment import GpuEnvironment
+from runtime.gpu_environment import GpuEnvironment, lut_texture, moments_texture
 from runtime.gpu_scene import GpuScene
-from runtime import culling
-from runtime.gpu_environment import lut_texture, moments_texture
 from runtime.passes.lighting import DOMINANT_DIRECTION, fallback_lut, light_uniforms, visibility_name
 from runtime.passes.ssr import classes, hiz, multi
 from runtime.passes.ssr.back_depth import BackDepthLayer
@@ -99,7 +98,7 @@ INPUTS = ("position", "normal", "material", "depth", "lit", "env_specular", "alb
 
 class SSRPass(RenderPass):
     name = "ssr"
-    inputs = INPUTS  # the instance's add the lights' visibility:<light> (``lights``)
+    inputs = INPUTS  # the instance's add ``direct`` and the lights' visibility:<light> (``lights``)
     outputs = OUTPUTS
 
     def __init__(self, ctx: moderngl.Context, resources: Mapping, settings: SSRSettings = SSRSettings(), *,
