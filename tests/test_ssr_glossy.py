@@ -8,7 +8,9 @@
   ``mirror_floor`` and ``roughness_strips``;
 - spheres under the probe (``bake_room(sun=False)``): SSR on is no worse than SSR off (+0.5 points)
   against the reference that knows the neighbouring spheres, isolated (2.5 m apart) and side by side
-  (1 m apart, 0.42 m radius).
+  (1 m apart, 0.42 m radius);
+- the lights' re-shade toward the ray on its own: without an environment, each hit of every trace path against
+  ``ssr_reference.HitShading`` (≤ 1 % on flat hits, and far better than without it).
 
 Where the SSR misses a target the case is marked ``xfail(strict=False)`` with its figure and why
 (docs/ssr.md, "Where SSR cannot be right"). Run with ``-s`` for the tables.
