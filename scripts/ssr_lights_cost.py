@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import statistics
-import time
 
 from runtime.cli import parse_size
 from runtime.gl.context import create_context
@@ -27,14 +26,7 @@ from runtime.passes.lighting import LightingPass
 from runtime.passes.ssr import SSRPass
 from runtime.renderer import Renderer
 from runtime.scene import load_scene
-
-
-def _timed(ctx, run) -> float:
-    ctx.finish()
-    start = time.perf_counter()
-    run()
-    ctx.finish()
-    return (time.perf_counter() - start) * 1e3
+from scripts.ssr_multi_cost import _timed  # ctx.finish()-bracketed wall clock, ms
 
 
 def measure_view(ctx, scene, view: str, size, frames: int, log=print) -> dict:
