@@ -143,8 +143,9 @@ def _shadows(r: "Renderer", resources) -> list[RenderPass]:
 
 
 def _lighting(r: "Renderer", resources) -> RenderPass:
+    # the lights' term apart (direct) for the SSR trace, which re-shades a hit's lights toward its ray
     return LightingPass(r.ctx, resources, r.scene.lights, r.gpu_environment, ambient=r.ambient,
-                        ibl_specular=r.ibl_specular)
+                        ibl_specular=r.ibl_specular, direct=r.ssr.enabled and bool(r.scene.lights))
 
 
 def _skybox(r: "Renderer", resources) -> RenderPass:
@@ -155,7 +156,7 @@ def _ssr(r: "Renderer", resources) -> RenderPass | None:
     if not r.ssr.enabled:
         return None
     return SSRPass(r.ctx, resources, r.ssr, gpu_scene=r.gpu_scene if r.ssr.back_layer else None,
-                   instanced=r.instanced)
+                   instanced=r.instanced, lights=r.scene.lights)
 
 
 def _composite(r: "Renderer", resources) -> RenderPass:

@@ -77,10 +77,9 @@ def test_mirror_against_reference(frames, scene_name, view):
     inside = m["inside"]
     assert inside["precision"] >= precision
     assert inside["recall"] >= recall
-    # against the hit's radiance toward the ray (ssr_reference.HitShading, the point light's change included,
-    # which the trace does not re-shade): measured 0.009 grazing, 0.036 main, 0.046 high (brief: <= 0.02 was
-    # judged against lit, the radiance toward the camera: <= 0.001 then)
-    assert inside["colour_error"] <= 0.05
+    # against the hit's radiance toward the ray (ssr_reference.HitShading): measured 0.0019 grazing, 0.0023
+    # main, 0.0033 high since the trace re-shades the lights too (0.009 / 0.036 / 0.046 before); issue 8's <= 2 %
+    assert inside["colour_error"] <= 0.02
     # away from depth discontinuities SSR is (nearly) exact; at them it is right 94-98 % of the time
     assert m["continuous"]["precision"] >= 0.99
     assert m["continuous"]["recall"] >= CONTINUOUS_RECALL.get((scene_name, view), 0.94)
@@ -414,6 +413,41 @@ def test_renderer_aovs(ctx, frames):
         np.testing.assert_allclose(renderer.aov("reflection"), reflection[..., :3], rtol=1e-3, atol=1e-4)
         assert (ssr[..., 3] > 0.5).sum() > 1000
     finally:
+        renderer.release()
+
+
+def test_ssr_follows_the_lights(ctx):
+    """The SSR pass re-shades its hits with the renderer's lights: it reads the lighting's ``direct`` and each
+    light's visibility, takes a moved light (``Renderer.set_light``: its hits' radiance changes, and equals a
+    renderer built with the moved light) and a replaced shadow pass's visibility (``set_shadow_method``)."""
+    import dataclasses
+
+    from runtime.renderer import Renderer
+
+    scene = S.mirror_floor()
+    size = (128, 72)
+    renderer = Renderer(ctx, scene, size, ssr=SSRSettings())
+    moved = dataclasses.replace(scene.lights[0], position=(-2.0, 2.0, 1.0))
+    fresh = Renderer(ctx, dataclasses.replace(scene, lights=[moved]), size, ssr=SSRSettings())
+    try:
+        ssr = renderer.pass_named("ssr")
+        assert {"direct", "visibility:key"} <= set(ssr.inputs)
+        camera = renderer.camera("main")
+        renderer.render(camera)
+        before = renderer.aov("ssr")
+        renderer.set_light(moved)
+        assert ssr.lights == [moved]
+        renderer.render(camera)
+        after = renderer.aov("ssr")
+        hits = after[..., 3] > 0.5
+        assert hits.sum() > 300 and np.abs(after[hits] - before[hits]).max() > 0.01
+        fresh.render(camera)
+        np.testing.assert_allclose(after, fresh.aov("ssr"), rtol=1e-5, atol=1e-6)
+        renderer.set_shadow_method("key", "volume")
+        assert ssr.visibility[0] is renderer.resources["visibility:key"]
+        renderer.render(camera)
+    finally:
+        fresh.release()
         renderer.release()
 
 

@@ -76,6 +76,13 @@
 #if LOBE
 #include "ssr/lobe.glsl"
 #endif
+#ifndef LIGHTS
+#define LIGHTS 0
+#endif
+#if LIGHTS > 0
+#include "common/light.glsl"
+#include "lighting/direct_light.glsl"
+#endif
 
 uniform sampler2D u_position;   // RGBA32F world xyz, a covered
 uniform sampler2D u_normal;     // RGBA16F world unit normal facing the camera
@@ -112,6 +119,20 @@ uniform int u_specular_levels;
 uniform float u_environment_intensity;
 uniform vec3 u_ambient;         // the uniform environment without a cube
 uniform int u_dominant_direction;  // 1: the cube is looked up along the specular dominant direction (as the lighting)
+#if LIGHTS > 0
+// The scene's lights (LIGHTS of them), for the re-shade of a hit toward its ray: the first u_light_count hold
+// those that can reach the frame (runtime/passes/ssr/trace.py), as lighting/direct.frag's uniforms of one light
+// (light_uniforms), with their visibility (the shadow pass's visibility:<light>, R32F, 1 lit .. 0 shadowed).
+uniform int u_light_count;
+uniform float u_light_cone;     // a ray's cone (radians) per alpha of its receiver, over which a highlight is averaged
+uniform sampler2D u_direct;     // RGBA32F the lights' term of lit (toward the camera), read bilinear as lit
+uniform vec4 u_lights[LIGHTS];
+uniform vec3 u_light_radiance[LIGHTS];
+uniform vec3 u_spot_direction[LIGHTS];
+uniform vec2 u_spot_cone[LIGHTS];
+uniform float u_light_range[LIGHTS];
+uniform sampler2D u_light_visibility[LIGHTS];
+#endif
 #if LOBE
 uniform float u_lobe_roughness; // pixels at or above it send a lobe ray (not the mirror ray)
 uniform float u_lobe_edge_fade; // the lobe rays' edge fade (fraction of W / H)
@@ -311,6 +332,7 @@ const int ACCEPT = 0, PASS = 1, BLOCK = 2;
 vec3 g_hit_point;   // the accepted hit (world)
 vec3 g_hit_normal;  // its surface normal: the osculating sphere's at the point, or the flat pixel's
 ivec2 g_hit_pixel;  // the pixel whose surface it lies on (classify()'s c; the point may project onto a neighbour)
+float g_hit_curvature;  // the osculating sphere's 1 / radius (1/m) at a curved hit, 0 at a flat one
 #ifdef DEBUG
 // Instrumentation (define DEBUG; docs/ssr.md's counts): output 3 becomes (last verdict: 0 none,
 // 1 hit, 2 behind, 5 hidden side; classify() calls; the verdict's pixel y; walk iterations), summed
@@ -360,6 +382,7 @@ int classify(ivec2 c, float t_in, float t_out)
                         crossing = true;            // the sphere's visible side
                         g_hit_point = x;
                         g_hit_normal = normalize(x - centre);
+                        g_hit_curvature = kappa;
                     } else {
                         hidden = true;              // its hidden side: the object's back or underside
                     }
@@ -374,6 +397,7 @@ int classify(ivec2 c, float t_in, float t_out)
         if (crossing) {
             g_hit_point = x;
             g_hit_normal = n_c;
+            g_hit_curvature = 0.0;
         }
     }
     if (hidden) {
@@ -586,8 +610,40 @@ float confidence(vec2 s, float distance, float edge_fade)
 // at n.v; env_specular, bilinear as colour, is what lit holds of it) replaced, the multiple-scattering and
 // diffuse terms changed by their n.v weights. The normal is the hit's own (g_hit_normal: on a curved pixel
 // the osculating sphere's at the hit point, not the pixel centre's), the material that of the pixel whose
-// surface classify() accepted (g_hit_pixel). The lights' terms (direct.frag) stay as seen from the camera.
-vec3 toward_ray(vec3 colour, vec2 s, vec3 d)
+// surface classify() accepted (g_hit_pixel). With LIGHTS > 0 the lights' terms (direct.frag) are re-shaded
+// too: lit's (u_direct, the lighting's own sum of them, bilinear as colour) replaced by lights_toward().
+#if LIGHTS > 0
+// The lights' terms at the hit (point p, normal n, the pixel c's material) toward v: per light that reaches p
+// (light_incident(): the range window), its BRDF x n.l toward v (direct.frag's cook_torrance_cos: single
+// scattering, multiple scattering and diffuse, all of which change with n.v; a the albedos at n.v from the
+// lighting's LUT) times its irradiance and its visibility at c (the shadow pass's, which lit holds). Lights
+// never carry the material's occlusion.
+vec3 lights_toward(ivec2 c, vec3 p, vec3 n, vec3 v, vec3 base_color, float metallic, float roughness, Albedos a,
+                   float spread)
+{
+    // the lobe widened by the spread of half vectors the ray stands for (toward_ray()): alpha^2 + spread^2
+    float alpha = ggx_alpha(roughness);
+    float lobe_roughness = min(sqrt(sqrt(alpha * alpha + spread * spread)), 1.0);
+    vec3 sum = vec3(0.0);
+    for (int i = 0; i < LIGHTS; ++i) {  // a constant bound: unrolled, each sampler indexed by a constant
+        if (i >= u_light_count)
+            break;
+        vec3 l;
+        bool reached;
+        vec3 incident = light_incident(u_lights[i], u_light_radiance[i], u_spot_direction[i], u_spot_cone[i],
+                                       u_light_range[i], p, l, reached);
+        float n_dot_l = dot(n, l);
+        if (!reached || n_dot_l <= 0.0 || max(incident.r, max(incident.g, incident.b)) <= 0.0)
+            continue;  // beyond the range, behind the surface, outside a spot's cone: nothing to fetch
+        float visibility = texelFetch(u_light_visibility[i], c, 0).r;
+        vec2 ab_l = brdf_lut_lookup(u_brdf_lut, n_dot_l, roughness);
+        sum += cook_torrance_cos(n, v, l, base_color, metallic, lobe_roughness, a, ab_l) * incident * visibility;
+    }
+    return sum;
+}
+#endif
+
+vec3 toward_ray(vec3 colour, vec2 s, vec3 d, float cone, float distance)
 {
     ivec2 c = g_hit_pixel;
     vec3 n = g_hit_normal;
@@ -620,7 +676,26 @@ vec3 toward_ray(vec3 colour, vec2 s, vec3 d)
     // lighting's own LUT and moments are not at hand) they stay as seen from the camera
     vec3 change = env ? (a.f_ms * (a_c.e_v - a.e_v) + (1.0 - material.r) * (a_c.e_d - a.e_d) * base_color) * irradiance
                       : vec3(0.0);
-    return max(colour - toward_camera + material.b * change, vec3(0.0)) + material.b * prefiltered * a.fss_ess;
+    change *= material.b;
+#if LIGHTS > 0
+    // the lights' terms: lit's own toward the camera taken out (direct, bilinear as colour: what the bilinear
+    // colour holds of them, however sharp a highlight), theirs at the hit toward the ray put back; their albedos
+    // come from the lighting's LUT, the environment's (a above) or without one the lighting pass's own (bound to
+    // u_brdf_lut and u_brdf_moments then), not the analytic fit
+    Albedos la = a;
+    if (!env)
+        la = direct_albedos(u_brdf_lut, u_brdf_moments, n, v, base_color, material.r, roughness);
+    change -= textureLod(u_direct, s / u_size, 0.0).rgb;
+    // The ray stands for a cone of directions `cone` radians wide (its share of the receiver's lobe): across it
+    // the view direction at the hit turns by cone (its half vectors by half that) and the hit point moves by
+    // distance * cone over a surface whose normal turns by its curvature per metre. A light's highlight is
+    // averaged over those half vectors (the lobe widened by their spread), as the environment along a lobe ray
+    // is the cube prefiltered over its share: a highlight sharper than the cone is not one ray's alone.
+    float spread = 0.5 * cone + distance * cone * g_hit_curvature;
+    vec3 lights = lights_toward(c, g_hit_point, n, v, base_color, material.r, roughness, la, spread);
+    return max(colour - toward_camera + change, vec3(0.0)) + lights + material.b * prefiltered * a.fss_ess;
+#endif
+    return max(colour - toward_camera + change, vec3(0.0)) + material.b * prefiltered * a.fss_ess;
 }
 
 #if HALF
@@ -750,7 +825,14 @@ void main()
             if (a > 0.0) {
                 vec3 colour = textureLod(u_lit, s / u_size, 0.0).rgb;  // bilinear (u_lit's sampler)
 #if TOWARD_RAY
-                colour = toward_ray(colour, s, dir);
+#if LIGHTS > 0
+                // the share of the receiver's lobe the ray stands for: one of RESOLVE_SAMPLES, its directions
+                // about alpha / 2 wide (u_light_cone 0.5; the mirror ray: of the receiver's near-mirror lobe too)
+                float cone = u_light_cone * ggx_alpha(roughness);
+#else
+                float cone = 0.0;
+#endif
+                colour = toward_ray(colour, s, dir, cone, distance);
 #endif
 #if !HALF
                 if (k == 0) {
