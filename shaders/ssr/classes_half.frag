@@ -1,14 +1,17 @@
 #version 450 core
 // The half-resolution class buffer (ssr/classes.glsl): per texel t, CLASS_HALF where any pixel of its
 // 2 x 2 block (2t + {0, 1}^2, inside the frame) is CLASS_HALF, else CLASS_NONE; the half-resolution
-// trace draws against it.
+// trace draws against it, laid out as its fragments (sample-major: fragment f holds texel
+// half_texel_of_fragment(f), ssr/half_window.glsl).
 #include "ssr/classes.glsl"
+#include "ssr/half_window.glsl"
 uniform sampler2D u_classes;    // the frame's class buffer (depth, read without comparison)
 uniform ivec2 u_size;           // frame (W, H)
+uniform ivec2 u_half_size;      // the half-resolution targets' (W, H), multiples of 4
 
 void main()
 {
-    ivec2 t = ivec2(gl_FragCoord.xy);
+    ivec2 t = half_texel_of_fragment(ivec2(gl_FragCoord.xy), u_half_size);
     float code = CLASS_NONE;
     for (int k = 0; k < 4; ++k) {
         ivec2 pixel = 2 * t + ivec2(k & 1, k >> 1);

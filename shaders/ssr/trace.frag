@@ -110,11 +110,20 @@ uniform sampler2D u_classes;    // the frame's class buffer (depth, read without
 #endif
 
 #if HALF
-// The half-resolution pass (one texel per 2 x 2 pixels): the lobe ray of one pixel of the block.
-layout(location = 0) out uvec4 out_key;          // the traced pixel: (world xyz bits, packSnorm2x16(oct normal))
-layout(location = 1) out vec4 out_sample_ray;    // hit: (world hit point, density); miss: (direction, -density)
-layout(location = 2) out vec4 out_sample_value;  // (A (lit at the hit - environment along the ray), A)
-layout(location = 3) out float out_hits;         // 1 where the ray hit something (A > 0), else 0
+// The half-resolution pass (one texel per 2 x 2 pixels): the lobe ray of one pixel of the block. Its
+// fragments are laid out sample-major (ssr/half_window.glsl: fragment f traces texel
+// half_texel_of_fragment(f), against a class buffer laid out alike); each writes its texel's own place
+// of the targets (imageStore, after the early depth test against the class buffer).
+#include "ssr/half_window.glsl"
+layout(early_fragment_tests) in;
+layout(rgba32ui, binding = 0) uniform writeonly uimage2D u_key_image;
+layout(rgba32f, binding = 1) uniform writeonly image2D u_ray_image;
+layout(rgba32f, binding = 2) uniform writeonly image2D u_value_image;
+layout(r16f, binding = 3) uniform writeonly image2D u_hits_image;
+uvec4 out_key;          // the traced pixel: (world xyz bits, packSnorm2x16(oct normal))
+vec4 out_sample_ray;    // hit: (world hit point, density); miss: (direction, -density)
+vec4 out_sample_value;  // (A (lit at the hit - environment along the ray), A)
+float out_hits;         // 1 where the ray hit something (A > 0), else 0
 #else
 layout(location = 0) out vec4 out_ssr;
 layout(location = 1) out vec4 out_hit;
@@ -517,10 +526,10 @@ bool half_pixel(ivec2 t, out ivec2 pixel, out vec4 position, out float roughness
 }
 #endif
 
-void main()
-{
 #if HALF
-    ivec2 cell = ivec2(gl_FragCoord.xy);             // the texel: its point of the sample set
+void trace_texel(ivec2 cell)
+{
+    // cell: the texel, its point of the sample set
     out_key = uvec4(0u);
     out_sample_ray = vec4(0.0);
     out_sample_value = vec4(0.0);
@@ -531,6 +540,8 @@ void main()
     if (!half_pixel(cell, pixel, position, roughness))
         return;
 #else
+void main()
+{
     ivec2 pixel = ivec2(gl_FragCoord.xy);
     ivec2 cell = pixel;
     out_ssr = vec4(0.0);
@@ -629,3 +640,15 @@ void main()
     out_hit = vec4(g_debug.x, g_classify, g_debug.z, g_iterations);
 #endif
 }
+
+#if HALF
+void main()
+{
+    ivec2 cell = half_texel_of_fragment(ivec2(gl_FragCoord.xy), imageSize(u_ray_image));
+    trace_texel(cell);
+    imageStore(u_key_image, cell, out_key);
+    imageStore(u_ray_image, cell, out_sample_ray);
+    imageStore(u_value_image, cell, out_sample_value);
+    imageStore(u_hits_image, cell, vec4(out_hits));
+}
+#endif

@@ -28,9 +28,12 @@ from runtime.gl.uniforms import set_uniforms
 from runtime.shaderlib import load_program
 
 NONE, MIRROR, GLOSSY, HALF = 0.5, 0.125, 0.25, 0.375  # shaders/ssr/classes.glsl
+#: a HALF pixel none of whose resolve window's rays hit anything, set after the traces by
+#: :meth:`PixelClasses.split_half_no_hit` (the composite's cube-only program draws it)
+HALF_NO_HIT = 0.4375
 #: a triangle at this depth passes ``>`` exactly where the class is MIRROR or GLOSSY (the full-resolution rays)
 FULL_RAYS = 0.3125
-NAMES = {NONE: "none", MIRROR: "mirror", GLOSSY: "glossy", HALF: "half"}
+NAMES = {NONE: "none", MIRROR: "mirror", GLOSSY: "glossy", HALF: "half", HALF_NO_HIT: "half, no hit"}
 
 
 def depth_texture(ctx: moderngl.Context, size: tuple[int, int]) -> moderngl.Texture:
@@ -67,22 +70,37 @@ def draw_class(ctx: moderngl.Context, fbo: moderngl.Framebuffer, vao: moderngl.V
     ctx.enable_only(moderngl.NOTHING)
 
 
+def half_texel_of_fragment(y, x, size_hw: tuple[int, int]):
+    """The texel (y, x) that fragment (y, x) of the half-resolution trace (targets of (H, W), multiples
+    of 4) traces: shaders/ssr/half_window.glsl's sample-major layout, per axis 4 (f mod q) + f // q with
+    q = size / 4 (numpy arrays or ints, GL rows)."""
+    qy, qx = size_hw[0] // 4, size_hw[1] // 4
+    return 4 * (y % qy) + y // qy, 4 * (x % qx) + x // qx
+
+
 class PixelClasses:
     """The class buffers of a frame of ``size`` = (W, H) and of its half-resolution targets ``half``."""
 
-    def __init__(self, ctx: moderngl.Context, size: tuple[int, int], half: tuple[int, int] | None):
+    def __init__(self, ctx: moderngl.Context, size: tuple[int, int], half: tuple[int, int] | None,
+                 sample_major: bool = True):
         self.ctx = ctx
+        self.sample_major = bool(sample_major)  # the half-size buffer's layout (half_texel_of_fragment)
         self.size = (int(size[0]), int(size[1]))
         self.half = None if half is None else (int(half[0]), int(half[1]))
         self.depth = self.half_depth = self.flags = self.program = self.vao = self.fbo = None
+        self.no_hit_program = self.no_hit_vao = self.no_hit_fbo = None
         try:
             self.depth = depth_texture(ctx, self.size)
             self.flags = ctx.buffer(np.zeros(1, np.uint32).tobytes())
             if self.half is not None:
                 self.half_depth = depth_texture(ctx, self.half)
-                self.program = load_program(ctx, "common/fullscreen.vert", "ssr/classes_half.frag")
+                self.program = load_program(ctx, "common/fullscreen.vert", "ssr/classes_half.frag",
+                                            defines={"SAMPLE_MAJOR": int(self.sample_major)})
                 self.vao = ctx.vertex_array(self.program, [])
                 self.fbo = ctx.framebuffer(depth_attachment=self.half_depth)
+                self.no_hit_program = fullscreen_at(ctx, "ssr/classes_no_hit.frag")
+                self.no_hit_vao = ctx.vertex_array(self.no_hit_program, [])
+                self.no_hit_fbo = ctx.framebuffer(depth_attachment=self.depth)
         except BaseException:
             self.release()
             raise
@@ -99,21 +117,49 @@ class PixelClasses:
         self.fbo.depth_mask = True
         self.fbo.use()
         self.depth.use(0)
-        set_uniforms(self.program, {"u_classes": 0, "u_size": self.size})
+        set_uniforms(self.program, {"u_classes": 0, "u_size": self.size, "u_half_size": self.half},
+                     optional=() if self.sample_major else ("u_half_size",))
         self.vao.render(moderngl.TRIANGLES, vertices=3)
         ctx.enable_only(moderngl.NOTHING)
 
+    def split_half_no_hit(self, hits: moderngl.Texture) -> None:
+        """After the half-resolution trace: the HALF pixels none of whose resolve window's rays hit
+        anything (``hits``: the half-resolution hit mask with its mips, shaders/ssr/half_window.glsl)
+        become :data:`HALF_NO_HIT` (``shaders/ssr/classes_no_hit.frag``; only the classes below it are
+        shaded: MIRROR, GLOSSY, HALF)."""
+        ctx = self.ctx
+        ctx.enable_only(moderngl.DEPTH_TEST)
+        ctx.depth_func = ">"
+        self.no_hit_fbo.depth_mask = True
+        self.no_hit_fbo.use()
+        self.depth.use(0)
+        hits.use(1)
+        set_uniforms(self.no_hit_program, {"u_classes": 0, "u_half_hits": 1, "u_depth": HALF_NO_HIT})
+        self.no_hit_vao.render(moderngl.TRIANGLES, vertices=3)
+        self.no_hit_fbo.depth_mask = False
+        ctx.enable_only(moderngl.NOTHING)
+
     def read(self, half: bool = False) -> np.ndarray:
-        """(H, W) float32 class codes, top row first (tests)."""
+        """(H, W) float32 class codes, top row first (tests); with ``half`` the half-size buffer in the
+        texels' own layout (the buffer itself is laid out sample-major: :func:`half_texel_of_fragment`)."""
         texture = self.half_depth if half else self.depth
         w, h = texture.size
-        return np.frombuffer(texture.read(alignment=1), np.float32).reshape(h, w)[::-1].copy()
+        codes = np.frombuffer(texture.read(alignment=1), np.float32).reshape(h, w)
+        if half and self.sample_major:
+            ty, tx = half_texel_of_fragment(*np.mgrid[0:h, 0:w], (h, w))
+            texels = np.empty_like(codes)
+            texels[ty, tx] = codes
+            codes = texels
+        return codes[::-1].copy()
 
     def release(self) -> None:
-        if self.vao is not None:
-            self.vao.release()
+        for vao in (self.vao, self.no_hit_vao):
+            if vao is not None:
+                vao.release()
         stencil.release_framebuffer(self.ctx, self.fbo)
-        for obj in (self.depth, self.half_depth, self.flags, self.program):
+        stencil.release_framebuffer(self.ctx, self.no_hit_fbo)
+        for obj in (self.depth, self.half_depth, self.flags, self.program, self.no_hit_program):
             if obj is not None:
                 obj.release()
         self.depth = self.half_depth = self.flags = self.program = self.vao = self.fbo = None
+        self.no_hit_program = self.no_hit_vao = self.no_hit_fbo = None

@@ -80,6 +80,9 @@ LOBE_EDGE_FADE = 0.01  # the lobe rays' edge fade (the mirror ray's: EDGE_FADE)
 HALF_ROUGHNESS = 0.3  # glossy pixels at or above it send their lobe ray from the half-resolution pass ...
 HALF_TURN = 0.1  # ... where their surface turns by at most this × alpha radians per pixel
 HALF_STEPS = 64  # the half-resolution rays' most walk iterations (at most settings.steps)
+#: the half-resolution trace's fragments laid out sample-major (shaders/ssr/half_window.glsl): the same
+#: rays, traced by SIMD groups of one direction each (False: the texel layout, for comparison)
+HALF_SAMPLE_MAJOR = True
 DEFAULT_AMBIENT = (0.03, 0.03, 0.035)  # as runtime.passes.lighting.DEFAULT_AMBIENT
 
 
@@ -124,7 +127,7 @@ class SSRPass(RenderPass):
             defines = {"TRACE_HIZ": int(settings.trace == "hiz"), "LOBE": int(self.lobe_rays > 0), "HALF": 0}
             self.program = classes.fullscreen_at(ctx, "ssr/trace.frag", defines)
             self.classes = classes.PixelClasses(ctx, self.size, half_size(self.size) if self.half_roughness <= 1.0
-                                                else None)
+                                                else None, sample_major=HALF_SAMPLE_MAJOR)
             self._textures = create_textures(ctx, OUTPUTS, self.size)
             self.ray = create_texture(ctx, _RAY, self.size)
             attachments = [self._textures["ssr"], self._textures["ssr_hit"], self.ray]
@@ -142,7 +145,8 @@ class SSRPass(RenderPass):
                 self.back = BackDepthLayer(ctx, gpu_scene, self.size, instanced=instanced)
             self.mips = ReflectionMips(ctx, self.size, settings.mip_filter, settings.roughness_cutoff)
             if self.half_roughness <= 1.0:
-                self.half = HalfTrace(ctx, self.size, {**defines, "HALF": 1}, self.classes.half_depth)
+                self.half = HalfTrace(ctx, self.size, {**defines, "HALF": 1, "SAMPLE_MAJOR": int(HALF_SAMPLE_MAJOR)},
+                                      self.classes.half_depth)
         except BaseException:
             self.release()
             raise
@@ -238,7 +242,9 @@ class SSRPass(RenderPass):
                                                 "u_edge_fade", "u_classes", "u_cutoff"))
         if half:
             self.half.clear_fbo.clear()
+            self.half.bind_images()
             classes.draw_class(self.ctx, self.half.fbo, self.half.vao, classes.HALF, "==")
+            self.ctx.memory_barrier()
             self.half.hits.build_mipmaps(0, HALF_HITS_LOD)
         else:
             self._clear_fbo.clear()
@@ -330,14 +336,20 @@ class HalfTrace:
             self.ray = create_texture(ctx, _SAMPLE_RAY, self.size)
             self.value = create_texture(ctx, _SAMPLE_VALUE, self.size)
             self.hits = hit_mask(ctx, self.size)
-            self.fbo = ctx.framebuffer(color_attachments=[self.key, self.ray, self.value, self.hits],
-                                       depth_attachment=class_depth)
+            # the trace writes its targets through images (its fragments are laid out sample-major:
+            # shaders/ssr/half_window.glsl), the class buffer (laid out alike) its only attachment
+            self.fbo = ctx.framebuffer(depth_attachment=class_depth)
             # cleared before each trace: ray and hits (key and value are read only where ray holds a ray)
             self.clear_fbo = ctx.framebuffer(color_attachments=[self.ray, self.hits])
             self.vao = ctx.vertex_array(self.program, [])
         except BaseException:
             self.release()
             raise
+
+    def bind_images(self) -> None:
+        """The targets as the trace's image units 0-3 (key, ray, value, hits; level 0)."""
+        for unit, texture in enumerate((self.key, self.ray, self.value, self.hits)):
+            texture.bind_to_image(unit, read=False, write=True, level=0)
 
     def release(self) -> None:
         if self.vao is not None:
