@@ -9,9 +9,7 @@
 //   CLASS_HALF:   a lobe ray traced at half resolution (one pixel per 2 x 2 traces), resolved from
 //                 the 4 x 4 half-resolution texels around: roughness >= half roughness, and a surface
 //                 that turns by at most half_turn * alpha radians per pixel (the reused rays come
-//                 from up to 4 px away: their lobes must be nearly the pixel's own);
-//   CLASS_HALF_NO_HIT: a CLASS_HALF pixel none of whose resolve window's rays hit anything, set after
-//                 the traces (classes_no_hit.frag): the composite gives it the cube, its exact resolve.
+//                 from up to 4 px away: their lobes must be nearly the pixel's own).
 // Codes are dyadic so that the window depth of a triangle at the code and the code written by
 // gl_FragDepth reach the buffer's 24 bits the same way (depth test EQUAL). Read back (is_class) they
 // are within 1e-7 of the code.
@@ -19,7 +17,6 @@ const float CLASS_NONE = 0.5;
 const float CLASS_MIRROR = 0.125;
 const float CLASS_GLOSSY = 0.25;
 const float CLASS_HALF = 0.375;
-const float CLASS_HALF_NO_HIT = 0.4375;
 
 bool is_class(float depth, float code)
 {

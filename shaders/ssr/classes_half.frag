@@ -2,9 +2,9 @@
 // The half-resolution class buffer (ssr/classes.glsl): per texel t, CLASS_HALF where any pixel of its
 // 2 x 2 block (2t + {0, 1}^2, inside the frame) is CLASS_HALF, else CLASS_NONE; the half-resolution
 // trace draws against it, laid out as its fragments (sample-major: fragment f holds texel
-// half_texel_of_fragment(f), ssr/half_window.glsl).
+// half_texel_of_fragment(f), ssr/half_layout.glsl).
 #include "ssr/classes.glsl"
-#include "ssr/half_window.glsl"
+#include "ssr/half_layout.glsl"
 uniform sampler2D u_classes;    // the frame's class buffer (depth, read without comparison)
 uniform ivec2 u_size;           // frame (W, H)
 uniform ivec2 u_half_size;      // the half-resolution targets' (W, H), multiples of 4

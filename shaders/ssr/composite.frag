@@ -22,12 +22,10 @@
 #if SSR
 #include "ssr/common.glsl"
 #include "ssr/lobe.glsl"
-#include "ssr/half_window.glsl"
 #endif
 // With SSR the composite is drawn once per pixel class (runtime/passes/ssr/classes.py), each program
 // for its own class's pixels: PIXEL_CLASS 1 no ray (the cube), 2 the mirror ray (the mip chain),
-// 3 a full-resolution lobe ray (resolve_glossy), 4 a half-resolution one (resolve_half), 5 a
-// half-resolution one none of whose window's rays hit anything (the cube: resolve_half's sum is 0 there).
+// 3 a full-resolution lobe ray (resolve_glossy), 4 a half-resolution one (resolve_half).
 #ifndef PIXEL_CLASS
 #define PIXEL_CLASS 1
 #endif
@@ -141,12 +139,11 @@ vec4 resolve_glossy(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
 vec4 resolve_half(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
 {
     ivec2 size = textureSize(u_half_ray, 0);
-    ivec2 lo = half_window(pixel);
+    ivec2 lo = (pixel >> 1) - 2 + (pixel & 1);
     // the taps: a loop of a per-pixel count, 0 where no ray of the window hit anything (u_half_hits at
-    // level 2, bilinear over the window: ssr/half_window.glsl), which llvmpipe leaves as soon as none of
-    // its lanes goes on (a 4 x 4 loop after an early return it unrolls and runs masked: 17 % slower,
-    // docs/ssr.md). Such pixels are mostly class HALF_NO_HIT by now (the split after the traces).
-    int taps = half_window_hit(u_half_hits, lo) ? 16 : 0;
+    // level 2, bilinear over the window), which llvmpipe leaves as soon as none of its lanes goes on
+    // (a 4 x 4 loop after an early return it unrolls and runs masked: 17 % slower, docs/ssr.md)
+    int taps = textureLod(u_half_hits, (vec2(lo) + 2.0) / vec2(textureSize(u_half_hits, 0)), 2.0).r > 0.0 ? 16 : 0;
     float footprint = length(u_eye - p) / u_focal_px;
     vec4 sum = vec4(0.0);
     float weight = 0.0;
@@ -221,9 +218,7 @@ void main()
         {
             // the glossy resolve: the split sum's cube plus what the rays of the 4 x 4 block that
             // hit something on screen change in it (control variate; no hit: the cube exactly)
-#if PIXEL_CLASS == 5
-            vec4 resolved = vec4(0.0);  // what resolve_half gives where no ray of the window hit
-#elif PIXEL_CLASS == 4
+#if PIXEL_CLASS == 4
             vec4 resolved = resolve_half(pixel, position.xyz, n, r, alpha);  // r: the cube's own axis
 #else
             vec4 resolved = resolve_glossy(pixel, position.xyz, n, r, alpha);

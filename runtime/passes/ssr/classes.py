@@ -15,7 +15,8 @@ resolution). ``depth`` (frame size) is written by the Hi-Z level-0 pass
 (:class:`~runtime.passes.ssr.hiz.HiZPyramid`), which also sets the mirror flag (``flags``, one uint:
 1 when any pixel is :data:`MIRROR`) that the mip chain's indirect dispatch reads; ``half_depth``
 (:func:`~runtime.passes.ssr.trace.half_size`) by :meth:`PixelClasses.build_half`: :data:`HALF` where
-any pixel of the texel's 2 × 2 block is, else :data:`NONE`.
+any pixel of the texel's 2 × 2 block is, else :data:`NONE`, laid out as the half-resolution trace's
+fragments (sample-major: :func:`half_texel_of_fragment`).
 """
 
 from __future__ import annotations
@@ -28,12 +29,9 @@ from runtime.gl.uniforms import set_uniforms
 from runtime.shaderlib import load_program
 
 NONE, MIRROR, GLOSSY, HALF = 0.5, 0.125, 0.25, 0.375  # shaders/ssr/classes.glsl
-#: a HALF pixel none of whose resolve window's rays hit anything, set after the traces by
-#: :meth:`PixelClasses.split_half_no_hit` (the composite's cube-only program draws it)
-HALF_NO_HIT = 0.4375
 #: a triangle at this depth passes ``>`` exactly where the class is MIRROR or GLOSSY (the full-resolution rays)
 FULL_RAYS = 0.3125
-NAMES = {NONE: "none", MIRROR: "mirror", GLOSSY: "glossy", HALF: "half", HALF_NO_HIT: "half, no hit"}
+NAMES = {NONE: "none", MIRROR: "mirror", GLOSSY: "glossy", HALF: "half"}
 
 
 def depth_texture(ctx: moderngl.Context, size: tuple[int, int]) -> moderngl.Texture:
@@ -72,7 +70,7 @@ def draw_class(ctx: moderngl.Context, fbo: moderngl.Framebuffer, vao: moderngl.V
 
 def half_texel_of_fragment(y, x, size_hw: tuple[int, int]):
     """The texel (y, x) that fragment (y, x) of the half-resolution trace (targets of (H, W), multiples
-    of 4) traces: shaders/ssr/half_window.glsl's sample-major layout, per axis 4 (f mod q) + f // q with
+    of 4) traces: shaders/ssr/half_layout.glsl's sample-major layout, per axis 4 (f mod q) + f // q with
     q = size / 4 (numpy arrays or ints, GL rows)."""
     qy, qx = size_hw[0] // 4, size_hw[1] // 4
     return 4 * (y % qy) + y // qy, 4 * (x % qx) + x // qx
@@ -88,7 +86,6 @@ class PixelClasses:
         self.size = (int(size[0]), int(size[1]))
         self.half = None if half is None else (int(half[0]), int(half[1]))
         self.depth = self.half_depth = self.flags = self.program = self.vao = self.fbo = None
-        self.no_hit_program = self.no_hit_vao = self.no_hit_fbo = None
         try:
             self.depth = depth_texture(ctx, self.size)
             self.flags = ctx.buffer(np.zeros(1, np.uint32).tobytes())
@@ -98,9 +95,6 @@ class PixelClasses:
                                             defines={"SAMPLE_MAJOR": int(self.sample_major)})
                 self.vao = ctx.vertex_array(self.program, [])
                 self.fbo = ctx.framebuffer(depth_attachment=self.half_depth)
-                self.no_hit_program = fullscreen_at(ctx, "ssr/classes_no_hit.frag")
-                self.no_hit_vao = ctx.vertex_array(self.no_hit_program, [])
-                self.no_hit_fbo = ctx.framebuffer(depth_attachment=self.depth)
         except BaseException:
             self.release()
             raise
@@ -122,23 +116,6 @@ class PixelClasses:
         self.vao.render(moderngl.TRIANGLES, vertices=3)
         ctx.enable_only(moderngl.NOTHING)
 
-    def split_half_no_hit(self, hits: moderngl.Texture) -> None:
-        """After the half-resolution trace: the HALF pixels none of whose resolve window's rays hit
-        anything (``hits``: the half-resolution hit mask with its mips, shaders/ssr/half_window.glsl)
-        become :data:`HALF_NO_HIT` (``shaders/ssr/classes_no_hit.frag``; only the classes below it are
-        shaded: MIRROR, GLOSSY, HALF)."""
-        ctx = self.ctx
-        ctx.enable_only(moderngl.DEPTH_TEST)
-        ctx.depth_func = ">"
-        self.no_hit_fbo.depth_mask = True
-        self.no_hit_fbo.use()
-        self.depth.use(0)
-        hits.use(1)
-        set_uniforms(self.no_hit_program, {"u_classes": 0, "u_half_hits": 1, "u_depth": HALF_NO_HIT})
-        self.no_hit_vao.render(moderngl.TRIANGLES, vertices=3)
-        self.no_hit_fbo.depth_mask = False
-        ctx.enable_only(moderngl.NOTHING)
-
     def read(self, half: bool = False) -> np.ndarray:
         """(H, W) float32 class codes, top row first (tests); with ``half`` the half-size buffer in the
         texels' own layout (the buffer itself is laid out sample-major: :func:`half_texel_of_fragment`)."""
@@ -153,13 +130,10 @@ class PixelClasses:
         return codes[::-1].copy()
 
     def release(self) -> None:
-        for vao in (self.vao, self.no_hit_vao):
-            if vao is not None:
-                vao.release()
+        if self.vao is not None:
+            self.vao.release()
         stencil.release_framebuffer(self.ctx, self.fbo)
-        stencil.release_framebuffer(self.ctx, self.no_hit_fbo)
-        for obj in (self.depth, self.half_depth, self.flags, self.program, self.no_hit_program):
+        for obj in (self.depth, self.half_depth, self.flags, self.program):
             if obj is not None:
                 obj.release()
         self.depth = self.half_depth = self.flags = self.program = self.vao = self.fbo = None
-        self.no_hit_program = self.no_hit_vao = self.no_hit_fbo = None

@@ -58,10 +58,7 @@ from runtime.shaderlib import load_program
 DEFAULT_LOD_SCALE = 2.0  # calibrated against the glossy reference (docs/ssr.md)
 CUTOFF_FADE = 0.1  # SSR fades out over the last 10 % of the roughness range below the cutoff
 #: with SSR, the program of each pixel class (shaders/ssr/composite.frag's PIXEL_CLASS)
-CLASS_PROGRAMS = {classes.NONE: 1, classes.MIRROR: 2, classes.GLOSSY: 3, classes.HALF: 4, classes.HALF_NO_HIT: 5}
-#: with the half-resolution rays, split the HALF pixels by whether a ray of their window hit anything
-#: before drawing (classes.PixelClasses.split_half_no_hit): the same output, the taps only where needed
-SPLIT_NO_HIT = True
+CLASS_PROGRAMS = {classes.NONE: 1, classes.MIRROR: 2, classes.GLOSSY: 3, classes.HALF: 4}
 
 OUTPUTS = (
     Output("beauty", 4, "f4", "linear HDR radiance after the reflection composite (before particles, bloom)"),
@@ -77,12 +74,8 @@ class ReflectionCompositePass(RenderPass):
 
     def __init__(self, ctx: moderngl.Context, resources: Mapping, environment: GpuEnvironment | None = None, *,
                  ssr=None, ambient=DEFAULT_AMBIENT, lod_scale: float = DEFAULT_LOD_SCALE,
-                 dominant_direction: bool | None = None, cube_from_lighting: bool = False,
-                 split_no_hit: bool | None = None):
+                 dominant_direction: bool | None = None, cube_from_lighting: bool = False):
         self.ctx = ctx
-        # only with the half-resolution rays (the HALF class)
-        self.split_no_hit = bool(SPLIT_NO_HIT if split_no_hit is None else split_no_hit) and ssr is not None \
-            and ssr.half is not None
         self.cube_from_lighting = bool(cube_from_lighting)
         # Must match the lighting pass's choice (default: the same module default), because the
         # composite replaces the cube term the lighting put in lit.
@@ -110,8 +103,6 @@ class ReflectionCompositePass(RenderPass):
                 self.fbo = ctx.framebuffer(color_attachments=colours)
             else:  # one program per pixel class, each drawn over its class's pixels
                 for code, index in CLASS_PROGRAMS.items():
-                    if code == classes.HALF_NO_HIT and not self.split_no_hit:
-                        continue
                     program = classes.fullscreen_at(ctx, "ssr/composite.frag", {**defines, "PIXEL_CLASS": index})
                     self._class_programs[code] = (program, ctx.vertex_array(program, []))
                 self.fbo = ctx.framebuffer(color_attachments=colours, depth_attachment=ssr.classes.depth)
@@ -124,8 +115,6 @@ class ReflectionCompositePass(RenderPass):
         stencil.set_stencil_test(False)
         stencil.set_depth_clamp(False)
         ctx.enable_only(moderngl.NOTHING)
-        if self.split_no_hit:  # first: it binds texture units of its own
-            self.ssr.classes.split_half_no_hit(self.ssr.half.hits)
         values, optional = {}, ["u_specular", "u_brdf_lut", "u_specular_levels", "u_environment_intensity",
                                 "u_ambient"]
         unit = 0

@@ -324,7 +324,10 @@ class HalfTrace:
     ``sample_ray`` and ``sample_value``), ``hits`` R16F (1 where the ray hit, else 0) with mips 0 …
     ``HALF_HITS_LOD`` (box-averaged after each trace). Texels beyond the frame, or whose block sends no
     such ray, have ``ray`` and ``hits`` 0 (cleared before each trace; ``key`` and ``value`` are read only
-    where ``ray`` holds a ray)."""
+    where ``ray`` holds a ray). The trace's fragments are laid out sample-major (``HALF_SAMPLE_MAJOR``,
+    shaders/ssr/half_layout.glsl: neighbouring fragments trace the same point of the sample set, so their
+    walks diverge less) against the class buffer laid out alike, and store into the targets at the
+    texels' own places (image units 0-3), so the targets are laid out as the texels."""
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], defines: dict, class_depth: moderngl.Texture):
         self.ctx = ctx
