@@ -1,7 +1,7 @@
 #version 450 core
 // The half-resolution class buffer (ssr/classes.glsl): per texel t, CLASS_HALF where any pixel of its
 // 2 x 2 block (2t + {0, 1}^2, inside the frame) is CLASS_HALF, else CLASS_NONE; the half-resolution
-// trace draws against it, laid out as its fragments (sample-major: fragment f holds texel
+// trace draws against it, laid out as its fragments (sample-major within tiles: fragment f holds texel
 // half_texel_of_fragment(f), ssr/half_layout.glsl).
 #include "ssr/classes.glsl"
 #include "ssr/half_layout.glsl"

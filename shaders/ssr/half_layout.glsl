@@ -1,18 +1,21 @@
-// The half-resolution trace's layout (runtime/passes/ssr/trace.py, HalfTrace): the fragments of the pass
-// are laid out sample-major, so that neighbouring fragments (one SIMD group of llvmpipe's) trace rays of
-// the same point of the 16-point set (texels 4 apart, the same place in their 4 x 4 blocks) rather than
-// the 16 different directions of one block: their walks diverge less. Fragment f of a target of
-// `size` (multiples of 4; quarter q = size / 4) traces texel 4 (f mod q) + f / q; the trace writes the
-// texel's own place (imageStore), so what the resolve reads is laid out as before.
-// (SAMPLE_MAJOR 0: fragment f traces texel f, the layout before, kept for comparison.)
-#ifndef SAMPLE_MAJOR
-#define SAMPLE_MAJOR 1
+// The half-resolution trace's layout (runtime/passes/ssr/trace.py, HalfTrace; docs/ssr.md, "Cost"): within
+// each complete tile of HALF_TILE x HALF_TILE texels the fragments of the pass are laid out sample-major,
+// so that neighbouring fragments (one SIMD group of llvmpipe's) trace rays of the same point of the
+// 16-point set (texels 4 apart, the same place in their 4 x 4 blocks) rather than the 16 directions of
+// one block: their walks diverge less. Per axis, fragment offset o in its tile traces texel offset
+// 4 (o mod HALF_TILE / 4) + o / (HALF_TILE / 4); fragments outside the complete tiles, and every fragment
+// with HALF_TILE 0, trace their own texel. The trace stores into the texel's own place (imageStore), so
+// what the resolve reads is laid out as the texels; the half class buffer the trace draws against is
+// laid out as its fragments (classes_half.frag).
+#ifndef HALF_TILE
+#define HALF_TILE 0
 #endif
 ivec2 half_texel_of_fragment(ivec2 f, ivec2 size)
 {
-#if SAMPLE_MAJOR
-    ivec2 q = size >> 2;
-    return 4 * (f % q) + f / q;
+#if HALF_TILE > 0
+    ivec2 o = f % HALF_TILE;
+    ivec2 t = f - o + 4 * (o % (HALF_TILE / 4)) + o / (HALF_TILE / 4);
+    return mix(f, t, lessThan(f - o, (size / HALF_TILE) * HALF_TILE));
 #else
     return f;
 #endif

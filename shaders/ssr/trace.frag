@@ -111,7 +111,7 @@ uniform sampler2D u_classes;    // the frame's class buffer (depth, read without
 
 #if HALF
 // The half-resolution pass (one texel per 2 x 2 pixels): the lobe ray of one pixel of the block. Its
-// fragments are laid out sample-major (ssr/half_layout.glsl: fragment f traces texel
+// fragments are laid out sample-major within tiles (ssr/half_layout.glsl: fragment f traces texel
 // half_texel_of_fragment(f), against a class buffer laid out alike); each writes its texel's own place
 // of the targets (imageStore, after the early depth test against the class buffer).
 #include "ssr/half_layout.glsl"

@@ -16,7 +16,7 @@ resolution). ``depth`` (frame size) is written by the Hi-Z level-0 pass
 1 when any pixel is :data:`MIRROR`) that the mip chain's indirect dispatch reads; ``half_depth``
 (:func:`~runtime.passes.ssr.trace.half_size`) by :meth:`PixelClasses.build_half`: :data:`HALF` where
 any pixel of the texel's 2 × 2 block is, else :data:`NONE`, laid out as the half-resolution trace's
-fragments (sample-major: :func:`half_texel_of_fragment`).
+fragments (sample-major within tiles: :func:`half_texel_of_fragment`).
 """
 
 from __future__ import annotations
@@ -68,21 +68,23 @@ def draw_class(ctx: moderngl.Context, fbo: moderngl.Framebuffer, vao: moderngl.V
     ctx.enable_only(moderngl.NOTHING)
 
 
-def half_texel_of_fragment(y, x, size_hw: tuple[int, int]):
-    """The texel (y, x) that fragment (y, x) of the half-resolution trace (targets of (H, W), multiples
-    of 4) traces: shaders/ssr/half_layout.glsl's sample-major layout, per axis 4 (f mod q) + f // q with
-    q = size / 4 (numpy arrays or ints, GL rows)."""
-    qy, qx = size_hw[0] // 4, size_hw[1] // 4
-    return 4 * (y % qy) + y // qy, 4 * (x % qx) + x // qx
+def half_texel_of_fragment(f: np.ndarray, n: int, tile: int) -> np.ndarray:
+    """Per axis, the texel that fragment ``f`` of the half-resolution trace (``n`` texels on that axis)
+    traces: shaders/ssr/half_layout.glsl's layout, sample-major within each complete tile of ``tile``
+    texels (0: the texel itself)."""
+    if not tile:
+        return f
+    o = f % tile
+    return np.where(f - o < (n // tile) * tile, f - o + 4 * (o % (tile // 4)) + o // (tile // 4), f)
 
 
 class PixelClasses:
     """The class buffers of a frame of ``size`` = (W, H) and of its half-resolution targets ``half``."""
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], half: tuple[int, int] | None,
-                 sample_major: bool = True):
+                 half_tile: int = 0):
         self.ctx = ctx
-        self.sample_major = bool(sample_major)  # the half-size buffer's layout (half_texel_of_fragment)
+        self.half_tile = int(half_tile)  # the half-size buffer's layout (half_texel_of_fragment)
         self.size = (int(size[0]), int(size[1]))
         self.half = None if half is None else (int(half[0]), int(half[1]))
         self.depth = self.half_depth = self.flags = self.program = self.vao = self.fbo = None
@@ -92,7 +94,7 @@ class PixelClasses:
             if self.half is not None:
                 self.half_depth = depth_texture(ctx, self.half)
                 self.program = load_program(ctx, "common/fullscreen.vert", "ssr/classes_half.frag",
-                                            defines={"SAMPLE_MAJOR": int(self.sample_major)})
+                                            defines={"HALF_TILE": self.half_tile})
                 self.vao = ctx.vertex_array(self.program, [])
                 self.fbo = ctx.framebuffer(depth_attachment=self.half_depth)
         except BaseException:
@@ -112,20 +114,21 @@ class PixelClasses:
         self.fbo.use()
         self.depth.use(0)
         set_uniforms(self.program, {"u_classes": 0, "u_size": self.size, "u_half_size": self.half},
-                     optional=() if self.sample_major else ("u_half_size",))
+                     optional=("u_half_size",))
         self.vao.render(moderngl.TRIANGLES, vertices=3)
         ctx.enable_only(moderngl.NOTHING)
 
     def read(self, half: bool = False) -> np.ndarray:
         """(H, W) float32 class codes, top row first (tests); with ``half`` the half-size buffer in the
-        texels' own layout (the buffer itself is laid out sample-major: :func:`half_texel_of_fragment`)."""
+        texels' own layout (the buffer itself is laid out as the half-resolution trace's fragments:
+        :func:`half_texel_of_fragment`)."""
         texture = self.half_depth if half else self.depth
         w, h = texture.size
         codes = np.frombuffer(texture.read(alignment=1), np.float32).reshape(h, w)
-        if half and self.sample_major:
-            ty, tx = half_texel_of_fragment(*np.mgrid[0:h, 0:w], (h, w))
+        if half and self.half_tile:
             texels = np.empty_like(codes)
-            texels[ty, tx] = codes
+            y, x = np.mgrid[0:h, 0:w]
+            texels[half_texel_of_fragment(y, h, self.half_tile), half_texel_of_fragment(x, w, self.half_tile)] = codes
             codes = texels
         return codes[::-1].copy()
 

@@ -80,9 +80,10 @@ LOBE_EDGE_FADE = 0.01  # the lobe rays' edge fade (the mirror ray's: EDGE_FADE)
 HALF_ROUGHNESS = 0.3  # glossy pixels at or above it send their lobe ray from the half-resolution pass ...
 HALF_TURN = 0.1  # ... where their surface turns by at most this × alpha radians per pixel
 HALF_STEPS = 64  # the half-resolution rays' most walk iterations (at most settings.steps)
-#: the half-resolution trace's fragments laid out sample-major (shaders/ssr/half_window.glsl): the same
-#: rays, traced by SIMD groups of one direction each (False: the texel layout, for comparison)
-HALF_SAMPLE_MAJOR = True
+#: the half-resolution trace's fragments laid out sample-major within tiles of this many texels a side
+#: (shaders/ssr/half_layout.glsl): the same rays, traced by SIMD groups of one direction each (0: the
+#: texel layout)
+HALF_TILE = 16
 DEFAULT_AMBIENT = (0.03, 0.03, 0.035)  # as runtime.passes.lighting.DEFAULT_AMBIENT
 
 
@@ -127,7 +128,7 @@ class SSRPass(RenderPass):
             defines = {"TRACE_HIZ": int(settings.trace == "hiz"), "LOBE": int(self.lobe_rays > 0), "HALF": 0}
             self.program = classes.fullscreen_at(ctx, "ssr/trace.frag", defines)
             self.classes = classes.PixelClasses(ctx, self.size, half_size(self.size) if self.half_roughness <= 1.0
-                                                else None, sample_major=HALF_SAMPLE_MAJOR)
+                                                else None, half_tile=HALF_TILE)
             self._textures = create_textures(ctx, OUTPUTS, self.size)
             self.ray = create_texture(ctx, _RAY, self.size)
             attachments = [self._textures["ssr"], self._textures["ssr_hit"], self.ray]
@@ -145,7 +146,7 @@ class SSRPass(RenderPass):
                 self.back = BackDepthLayer(ctx, gpu_scene, self.size, instanced=instanced)
             self.mips = ReflectionMips(ctx, self.size, settings.mip_filter, settings.roughness_cutoff)
             if self.half_roughness <= 1.0:
-                self.half = HalfTrace(ctx, self.size, {**defines, "HALF": 1, "SAMPLE_MAJOR": int(HALF_SAMPLE_MAJOR)},
+                self.half = HalfTrace(ctx, self.size, {**defines, "HALF": 1, "HALF_TILE": HALF_TILE},
                                       self.classes.half_depth)
         except BaseException:
             self.release()
@@ -324,9 +325,9 @@ class HalfTrace:
     ``sample_ray`` and ``sample_value``), ``hits`` R16F (1 where the ray hit, else 0) with mips 0 …
     ``HALF_HITS_LOD`` (box-averaged after each trace). Texels beyond the frame, or whose block sends no
     such ray, have ``ray`` and ``hits`` 0 (cleared before each trace; ``key`` and ``value`` are read only
-    where ``ray`` holds a ray). The trace's fragments are laid out sample-major (``HALF_SAMPLE_MAJOR``,
-    shaders/ssr/half_layout.glsl: neighbouring fragments trace the same point of the sample set, so their
-    walks diverge less) against the class buffer laid out alike, and store into the targets at the
+    where ``ray`` holds a ray). The trace's fragments are laid out sample-major within tiles of
+    ``HALF_TILE`` texels (shaders/ssr/half_layout.glsl: neighbouring fragments trace the same point of the
+    sample set, so their walks diverge less) against the class buffer laid out alike, and store into the targets at the
     texels' own places (image units 0-3), so the targets are laid out as the texels."""
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], defines: dict, class_depth: moderngl.Texture):
@@ -340,7 +341,7 @@ class HalfTrace:
             self.value = create_texture(ctx, _SAMPLE_VALUE, self.size)
             self.hits = hit_mask(ctx, self.size)
             # the trace writes its targets through images (its fragments are laid out sample-major:
-            # shaders/ssr/half_window.glsl), the class buffer (laid out alike) its only attachment
+            # shaders/ssr/half_layout.glsl), the class buffer (laid out alike) its only attachment
             self.fbo = ctx.framebuffer(depth_attachment=class_depth)
             # cleared before each trace: ray and hits (key and value are read only where ray holds a ray)
             self.clear_fbo = ctx.framebuffer(color_attachments=[self.ray, self.hits])
