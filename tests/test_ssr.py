@@ -577,6 +577,33 @@ def test_half_resolution_texels_trace_a_half_pixel_of_their_block(classified, sc
     assert quads > 20 and full.any()
 
 
+@pytest.mark.parametrize("scene_name,view", [("roughness_strips", "high"), ("curved_receivers", "main")])
+def test_half_resolution_layout_traces_the_same_rays(ctx, frames, monkeypatch, scene_name, view):
+    """The half-resolution trace's sample-major layout (trace.HALF_TILE, shaders/ssr/half_layout.glsl)
+    only changes which fragment traces which texel: against the texel layout (HALF_TILE 0) the same
+    texels trace, each the same ray (origin, hit or direction, density, value bit for bit: without an
+    environment no lookup depends on the SIMD neighbours), and the half class buffer reads back the
+    same. The 256 x 144 frame's 128 x 72 texels hold complete 16-texel tiles and a partial row of them."""
+    from runtime.passes.ssr import SSRPass
+    from runtime.passes.ssr import trace as T
+
+    frame = frames(scene_name, view)
+    made = {}
+    for tile in (0, T.HALF_TILE):
+        monkeypatch.setattr(T, "HALF_TILE", tile)
+        ssr = SSRPass(ctx, frame.resources, SSRSettings())
+        try:
+            ssr.run(frame.camera)
+            made[tile] = (ssr.classes.read(half=True), *ssr.read_half())
+        finally:
+            ssr.release()
+    (codes, origin, ray, value), (codes_t, origin_t, ray_t, value_t) = made[0], made[T.HALF_TILE]
+    traced = ray[..., 3] != 0.0
+    assert T.HALF_TILE >= 4 and traced.sum() > 500 and np.array_equal(codes, codes_t)
+    assert np.array_equal(ray, ray_t) and np.array_equal(origin[traced], origin_t[traced])
+    assert np.array_equal(value[traced], value_t[traced])
+
+
 def test_composite_of_pixels_without_rays_is_the_ssr_off_composite(frames):
     """The composite draws each class's pixels with that class's program: the pixels that send no ray
     (background, roughness >= cutoff) get exactly what SSR off gives them."""
