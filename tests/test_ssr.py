@@ -583,7 +583,8 @@ def test_half_resolution_layout_traces_the_same_rays(ctx, frames, monkeypatch, s
     only changes which fragment traces which texel: against the texel layout (HALF_TILE 0) the same
     texels trace, each the same ray (origin, hit or direction, density, value bit for bit: without an
     environment no lookup depends on the SIMD neighbours), and the half class buffer reads back the
-    same. The 256 x 144 frame's 128 x 72 texels hold complete 16-texel tiles and a partial row of them."""
+    same. The sample-major tiles (those whose pixels are all HALF: 4-5 of the 8 x 4 complete 16-texel
+    tiles of the 256 x 144 frame's 128 x 72 texels) sit beside partly HALF ones and a partial row."""
     from runtime.passes.ssr import SSRPass
     from runtime.passes.ssr import trace as T
 
@@ -595,11 +596,12 @@ def test_half_resolution_layout_traces_the_same_rays(ctx, frames, monkeypatch, s
         try:
             ssr.run(frame.camera)
             made[tile] = (ssr.classes.read(half=True), *ssr.read_half())
+            full = int((np.frombuffer(ssr.classes.tiles.read(alignment=1), np.uint8) > 127).sum())
         finally:
             ssr.release()
     (codes, origin, ray, value), (codes_t, origin_t, ray_t, value_t) = made[0], made[T.HALF_TILE]
     traced = ray[..., 3] != 0.0
-    assert T.HALF_TILE >= 4 and traced.sum() > 500 and np.array_equal(codes, codes_t)
+    assert T.HALF_TILE >= 4 and full >= 3 and traced.sum() > 500 and np.array_equal(codes, codes_t)
     assert np.array_equal(ray, ray_t) and np.array_equal(origin[traced], origin_t[traced])
     assert np.array_equal(value[traced], value_t[traced])
 

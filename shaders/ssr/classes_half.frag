@@ -7,11 +7,11 @@
 #include "ssr/half_layout.glsl"
 uniform sampler2D u_classes;    // the frame's class buffer (depth, read without comparison)
 uniform ivec2 u_size;           // frame (W, H)
-uniform ivec2 u_half_size;      // the half-resolution targets' (W, H), multiples of 4
+uniform sampler2D u_half_tiles; // the tiles laid out sample-major (classes_tiles.frag)
 
 void main()
 {
-    ivec2 t = half_texel_of_fragment(ivec2(gl_FragCoord.xy), u_half_size);
+    ivec2 t = half_texel_of_fragment(ivec2(gl_FragCoord.xy), u_half_tiles);
     float code = CLASS_NONE;
     for (int k = 0; k < 4; ++k) {
         ivec2 pixel = 2 * t + ivec2(k & 1, k >> 1);

@@ -1,21 +1,24 @@
 // The half-resolution trace's layout (runtime/passes/ssr/trace.py, HalfTrace; docs/ssr.md, "Cost"): within
-// each complete tile of HALF_TILE x HALF_TILE texels the fragments of the pass are laid out sample-major,
-// so that neighbouring fragments (one SIMD group of llvmpipe's) trace rays of the same point of the
-// 16-point set (texels 4 apart, the same place in their 4 x 4 blocks) rather than the 16 directions of
-// one block: their walks diverge less. Per axis, fragment offset o in its tile traces texel offset
-// 4 (o mod HALF_TILE / 4) + o / (HALF_TILE / 4); fragments outside the complete tiles, and every fragment
-// with HALF_TILE 0, trace their own texel. The trace stores into the texel's own place (imageStore), so
-// what the resolve reads is laid out as the texels; the half class buffer the trace draws against is
-// laid out as its fragments (classes_half.frag).
+// each tile of HALF_TILE x HALF_TILE texels whose pixels are all CLASS_HALF (`tiles`: 1 there,
+// classes_tiles.frag) the fragments of the pass are laid out sample-major, so that neighbouring fragments
+// (one SIMD group of llvmpipe's) trace rays of the same point of the 16-point set (texels 4 apart, the
+// same place in their 4 x 4 blocks) rather than the 16 directions of one block: their walks diverge less.
+// Per axis, fragment offset o in its tile traces texel offset 4 (o mod HALF_TILE / 4) + o / (HALF_TILE / 4).
+// Fragments of the other tiles (partly HALF: scattered half pixels would spread over more SIMD groups),
+// and every fragment with HALF_TILE 0, trace their own texel. The trace stores into the texel's own place
+// (imageStore), so what the resolve reads is laid out as the texels; the half class buffer the trace
+// draws against is laid out as its fragments (classes_half.frag).
 #ifndef HALF_TILE
 #define HALF_TILE 0
 #endif
-ivec2 half_texel_of_fragment(ivec2 f, ivec2 size)
+ivec2 half_texel_of_fragment(ivec2 f, sampler2D tiles)
 {
 #if HALF_TILE > 0
+    ivec2 tile = f / HALF_TILE;
+    if (any(greaterThanEqual(tile, textureSize(tiles, 0))) || texelFetch(tiles, tile, 0).r < 0.5)
+        return f;
     ivec2 o = f % HALF_TILE;
-    ivec2 t = f - o + 4 * (o % (HALF_TILE / 4)) + o / (HALF_TILE / 4);
-    return mix(f, t, lessThan(f - o, (size / HALF_TILE) * HALF_TILE));
+    return f - o + 4 * (o % (HALF_TILE / 4)) + o / (HALF_TILE / 4);
 #else
     return f;
 #endif

@@ -107,6 +107,7 @@ uniform int u_dominant_direction;  // 1: the lobe is about the specular dominant
 #endif
 #if HALF
 uniform sampler2D u_classes;    // the frame's class buffer (depth, read without comparison: ssr/classes.glsl)
+uniform sampler2D u_half_tiles; // the tiles laid out sample-major (ssr/half_layout.glsl, classes_tiles.frag)
 #endif
 
 #if HALF
@@ -644,7 +645,7 @@ void main()
 #if HALF
 void main()
 {
-    ivec2 cell = half_texel_of_fragment(ivec2(gl_FragCoord.xy), imageSize(u_ray_image));
+    ivec2 cell = half_texel_of_fragment(ivec2(gl_FragCoord.xy), u_half_tiles);
     trace_texel(cell);
     imageStore(u_key_image, cell, out_key);
     imageStore(u_ray_image, cell, out_sample_ray);

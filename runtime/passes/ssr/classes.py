@@ -68,14 +68,18 @@ def draw_class(ctx: moderngl.Context, fbo: moderngl.Framebuffer, vao: moderngl.V
     ctx.enable_only(moderngl.NOTHING)
 
 
-def half_texel_of_fragment(f: np.ndarray, n: int, tile: int) -> np.ndarray:
-    """Per axis, the texel that fragment ``f`` of the half-resolution trace (``n`` texels on that axis)
-    traces: shaders/ssr/half_layout.glsl's layout, sample-major within each complete tile of ``tile``
-    texels (0: the texel itself)."""
+def half_texel_of_fragment(f: np.ndarray, tiles: np.ndarray, tile: int) -> np.ndarray:
+    """The texels (y, x), a (2, ...) int array, that the half-resolution trace's fragments ``f`` (the same,
+    GL rows) trace: shaders/ssr/half_layout.glsl's layout, sample-major within the tiles of ``tile`` texels
+    a side where ``tiles`` (per tile, GL rows) is true, the fragment's own texel elsewhere and with
+    ``tile`` 0."""
     if not tile:
         return f
+    t = f // tile
+    inside = (t[0] < tiles.shape[0]) & (t[1] < tiles.shape[1])
+    full = inside & tiles[np.minimum(t[0], tiles.shape[0] - 1), np.minimum(t[1], tiles.shape[1] - 1)]
     o = f % tile
-    return np.where(f - o < (n // tile) * tile, f - o + 4 * (o % (tile // 4)) + o // (tile // 4), f)
+    return np.where(full, f - o + 4 * (o % (tile // 4)) + o // (tile // 4), f)
 
 
 class PixelClasses:
@@ -88,6 +92,7 @@ class PixelClasses:
         self.size = (int(size[0]), int(size[1]))
         self.half = None if half is None else (int(half[0]), int(half[1]))
         self.depth = self.half_depth = self.flags = self.program = self.vao = self.fbo = None
+        self.tiles = self.tiles_program = self.tiles_vao = self.tiles_fbo = None
         try:
             self.depth = depth_texture(ctx, self.size)
             self.flags = ctx.buffer(np.zeros(1, np.uint32).tobytes())
@@ -97,6 +102,16 @@ class PixelClasses:
                                             defines={"HALF_TILE": self.half_tile})
                 self.vao = ctx.vertex_array(self.program, [])
                 self.fbo = ctx.framebuffer(depth_attachment=self.half_depth)
+                # which tiles of the half-resolution trace are laid out sample-major (1 texel a tile)
+                count = tuple(max(1, n // self.half_tile) for n in self.half) if self.half_tile else (1, 1)
+                self.tiles = ctx.texture(count, 1, dtype="f1")
+                self.tiles.filter = (moderngl.NEAREST, moderngl.NEAREST)
+                self.tiles.write(np.zeros(count[0] * count[1], np.uint8).tobytes())
+                if self.half_tile:
+                    self.tiles_program = load_program(ctx, "common/fullscreen.vert", "ssr/classes_tiles.frag",
+                                                      defines={"HALF_TILE": self.half_tile})
+                    self.tiles_vao = ctx.vertex_array(self.tiles_program, [])
+                    self.tiles_fbo = ctx.framebuffer(color_attachments=[self.tiles])
         except BaseException:
             self.release()
             raise
@@ -110,11 +125,18 @@ class PixelClasses:
         ctx = self.ctx
         ctx.enable_only(moderngl.DEPTH_TEST)
         ctx.depth_func = "1"
+        self.depth.use(0)
+        self.tiles.use(1)
+        if self.tiles_program is not None and all(n >= self.half_tile for n in self.half):
+            ctx.enable_only(moderngl.NOTHING)
+            self.tiles_fbo.use()
+            set_uniforms(self.tiles_program, {"u_classes": 0, "u_size": self.size})
+            self.tiles_vao.render(moderngl.TRIANGLES, vertices=3)
+            ctx.enable_only(moderngl.DEPTH_TEST)
         self.fbo.depth_mask = True
         self.fbo.use()
-        self.depth.use(0)
-        set_uniforms(self.program, {"u_classes": 0, "u_size": self.size, "u_half_size": self.half},
-                     optional=("u_half_size",))
+        set_uniforms(self.program, {"u_classes": 0, "u_size": self.size, "u_half_tiles": 1},
+                     optional=("u_half_tiles",))
         self.vao.render(moderngl.TRIANGLES, vertices=3)
         ctx.enable_only(moderngl.NOTHING)
 
@@ -126,17 +148,22 @@ class PixelClasses:
         w, h = texture.size
         codes = np.frombuffer(texture.read(alignment=1), np.float32).reshape(h, w)
         if half and self.half_tile:
+            tw, th = self.tiles.size
+            tiles = np.frombuffer(self.tiles.read(alignment=1), np.uint8).reshape(th, tw) > 127
+            ty, tx = half_texel_of_fragment(np.mgrid[0:h, 0:w], tiles, self.half_tile)
             texels = np.empty_like(codes)
-            y, x = np.mgrid[0:h, 0:w]
-            texels[half_texel_of_fragment(y, h, self.half_tile), half_texel_of_fragment(x, w, self.half_tile)] = codes
+            texels[ty, tx] = codes
             codes = texels
         return codes[::-1].copy()
 
     def release(self) -> None:
-        if self.vao is not None:
-            self.vao.release()
+        for vao in (self.vao, self.tiles_vao):
+            if vao is not None:
+                vao.release()
         stencil.release_framebuffer(self.ctx, self.fbo)
-        for obj in (self.depth, self.half_depth, self.flags, self.program):
+        stencil.release_framebuffer(self.ctx, self.tiles_fbo)
+        for obj in (self.depth, self.half_depth, self.flags, self.program, self.tiles, self.tiles_program):
             if obj is not None:
                 obj.release()
         self.depth = self.half_depth = self.flags = self.program = self.vao = self.fbo = None
+        self.tiles = self.tiles_program = self.tiles_vao = self.tiles_fbo = None

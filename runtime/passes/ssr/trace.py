@@ -211,6 +211,8 @@ class SSRPass(RenderPass):
         if self.back is not None:
             self.back.texture.use(len(units) + 3)
         self.classes.depth.use(len(units) + 4)
+        if half:
+            self.classes.tiles.use(len(units) + 5)
         values = {uniform: unit for unit, uniform in enumerate(units)}
         values.update({
             "u_hiz": len(units), "u_hiz_levels": self.hiz.levels,
@@ -222,7 +224,7 @@ class SSRPass(RenderPass):
             "u_steps": min(int(s.steps), self.half_steps) if half else int(s.steps), "u_edge_fade": EDGE_FADE, "u_self_px": SELF_PX, "u_plane_px": PLANE_PX,
             "u_hiz_stride_per_roughness": self.hiz_stride_per_roughness,
             "u_same_normal_cos": SAME_NORMAL_COS, "u_edge_px": EDGE_PX, "u_min_turn": MIN_TURN,
-            "u_classes": len(units) + 4,
+            "u_classes": len(units) + 4, "u_half_tiles": len(units) + 5,
         })
         if self.lobe_rays > 0:
             env = self.environment
@@ -240,7 +242,7 @@ class SSRPass(RenderPass):
         set_uniforms(program, values, optional=("u_back", "u_hiz_levels", "u_hiz_stride_per_roughness", "u_specular",
                                                 "u_has_environment", "u_lobe_edge_fade", "u_lobe_roughness",
                                                 "u_specular_levels", "u_environment_intensity", "u_ambient",
-                                                "u_edge_fade", "u_classes", "u_cutoff"))
+                                                "u_edge_fade", "u_classes", "u_cutoff", "u_half_tiles"))
         if half:
             self.half.clear_fbo.clear()
             self.half.bind_images()
