@@ -56,19 +56,15 @@ def clear_colours(fbo: moderngl.Framebuffer) -> None:
 
 
 def draw_class(ctx: moderngl.Context, fbo: moderngl.Framebuffer, vao: moderngl.VertexArray, code: float,
-               func: str = "==", indirect: moderngl.Buffer | None = None) -> None:
+               func: str = "==") -> None:
     """Draw ``vao``'s full-screen triangle into ``fbo`` (whose depth attachment is a class buffer) at depth
-    ``code``, shading only the pixels whose class passes ``code func class`` (no depth writes); with
-    ``indirect`` (a draw-arrays command: 3 vertices, its instance count 0 or 1) as that command says."""
+    ``code``, shading only the pixels whose class passes ``code func class`` (no depth writes)."""
     ctx.enable_only(moderngl.DEPTH_TEST)
     ctx.depth_func = func
     fbo.depth_mask = False
     fbo.use()
     set_uniforms(vao.program, {"u_depth": float(code)})
-    if indirect is None:
-        vao.render(moderngl.TRIANGLES, vertices=3)
-    else:
-        vao.render_indirect(indirect, moderngl.TRIANGLES, count=1)
+    vao.render(moderngl.TRIANGLES, vertices=3)
     ctx.enable_only(moderngl.NOTHING)
 
 

@@ -44,7 +44,6 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import moderngl
-import numpy as np
 
 from runtime.camera import Camera
 from runtime.frame import Output, RenderPass, create_textures
@@ -60,9 +59,6 @@ DEFAULT_LOD_SCALE = 2.0  # calibrated against the glossy reference (docs/ssr.md)
 CUTOFF_FADE = 0.1  # SSR fades out over the last 10 % of the roughness range below the cutoff
 #: with SSR, the program of each pixel class (shaders/ssr/composite.frag's PIXEL_CLASS)
 CLASS_PROGRAMS = {classes.NONE: 1, classes.MIRROR: 2, classes.GLOSSY: 3, classes.HALF: 4}
-#: the MIRROR draw is indirect, drawn only on frames with such pixels (the classes' mirror flag): an empty
-#: full-screen draw still depth-tests every tile (0.4-0.6 ms at 640×360)
-MIRROR_INDIRECT = True
 
 OUTPUTS = (
     Output("beauty", 4, "f4", "linear HDR radiance after the reflection composite (before particles, bloom)"),
@@ -93,7 +89,7 @@ class ReflectionCompositePass(RenderPass):
         self.inputs = _BASE_INPUTS + (("ssr", "ssr_hit") if ssr is not None else ())
         self._inputs = {name: resources[name] for name in _BASE_INPUTS}
         self.size = tuple(int(s) for s in self._inputs["lit"].size)
-        self.program = self.fbo = self._vao = self._mirror_draw = None
+        self.program = self.fbo = self._vao = None
         self._class_programs = {}  # class code -> (program, vao), with SSR
         self._textures = {}
         try:
@@ -110,8 +106,6 @@ class ReflectionCompositePass(RenderPass):
                     program = classes.fullscreen_at(ctx, "ssr/composite.frag", {**defines, "PIXEL_CLASS": index})
                     self._class_programs[code] = (program, ctx.vertex_array(program, []))
                 self.fbo = ctx.framebuffer(color_attachments=colours, depth_attachment=ssr.classes.depth)
-                if MIRROR_INDIRECT:  # (count 3, instances = the mirror flag, first 0, base instance 0)
-                    self._mirror_draw = ctx.buffer(np.array([3, 1, 0, 0], np.uint32).tobytes())
         except BaseException:
             self.release()
             raise
@@ -176,18 +170,13 @@ class ReflectionCompositePass(RenderPass):
         if unused:
             raise UniformError(f"ssr/composite.frag: no active uniform {sorted(unused)[0]!r} in any class program")
         classes.clear_colours(self.fbo)
-        if self._mirror_draw is not None:
-            ctx.copy_buffer(self._mirror_draw, ssr.classes.flags, 4, 0, 4)
         for code, (program, vao) in self._class_programs.items():
             set_uniforms(program, values, optional=values)
-            classes.draw_class(ctx, self.fbo, vao, code, "==",
-                               indirect=self._mirror_draw if code == classes.MIRROR else None)
+            classes.draw_class(ctx, self.fbo, vao, code, "==")
 
     def release(self) -> None:
         if self._vao is not None:
             self._vao.release()
-        if self._mirror_draw is not None:
-            self._mirror_draw.release()
         for program, vao in self._class_programs.values():
             vao.release()
             program.release()
@@ -198,4 +187,4 @@ class ReflectionCompositePass(RenderPass):
         self._textures = {}
         if self.program is not None:
             self.program.release()
-        self._vao = self.fbo = self.program = self._mirror_draw = None
+        self._vao = self.fbo = self.program = None
