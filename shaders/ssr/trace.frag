@@ -4,7 +4,8 @@
 // or where roughness >= u_lobe_roughness (LOBE 1) one GGX lobe ray (outputs 0-2 describe it;
 // outputs 3-4 keep it for the composite's resolve). With HALF 1, the half-resolution pass: per texel
 // whose 2 x 2 block holds a CLASS_HALF pixel, the lobe ray of one of them (half_pixel()), for the
-// composite's resolve (outputs 0-3).
+// composite's resolve (images 0-3, at the texel's place: its fragments are laid out sample-major
+// within tiles, ssr/half_layout.glsl).
 //
 // Ray: from the G-buffer position p along a direction (the mirror ray: R = reflect(-V, N), V toward
 // the eye, N the G-buffer normal), u_max_distance metres long, clipped at the near plane. It is

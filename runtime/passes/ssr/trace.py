@@ -80,9 +80,9 @@ LOBE_EDGE_FADE = 0.01  # the lobe rays' edge fade (the mirror ray's: EDGE_FADE)
 HALF_ROUGHNESS = 0.3  # glossy pixels at or above it send their lobe ray from the half-resolution pass ...
 HALF_TURN = 0.1  # ... where their surface turns by at most this × alpha radians per pixel
 HALF_STEPS = 64  # the half-resolution rays' most walk iterations (at most settings.steps)
-#: the half-resolution trace's fragments laid out sample-major within tiles of this many texels a side
-#: (shaders/ssr/half_layout.glsl): the same rays, traced by SIMD groups of one direction each (0: the
-#: texel layout)
+#: the half-resolution trace's fragments laid out sample-major within the tiles of this many texels a side
+#: whose pixels are all HALF (shaders/ssr/half_layout.glsl): the same rays, traced by SIMD groups of one
+#: direction each (0: the texel layout)
 HALF_TILE = 16
 DEFAULT_AMBIENT = (0.03, 0.03, 0.035)  # as runtime.passes.lighting.DEFAULT_AMBIENT
 
@@ -327,10 +327,11 @@ class HalfTrace:
     ``sample_ray`` and ``sample_value``), ``hits`` R16F (1 where the ray hit, else 0) with mips 0 …
     ``HALF_HITS_LOD`` (box-averaged after each trace). Texels beyond the frame, or whose block sends no
     such ray, have ``ray`` and ``hits`` 0 (cleared before each trace; ``key`` and ``value`` are read only
-    where ``ray`` holds a ray). The trace's fragments are laid out sample-major within tiles of
-    ``HALF_TILE`` texels (shaders/ssr/half_layout.glsl: neighbouring fragments trace the same point of the
-    sample set, so their walks diverge less) against the class buffer laid out alike, and store into the targets at the
-    texels' own places (image units 0-3), so the targets are laid out as the texels."""
+    where ``ray`` holds a ray). The trace's fragments are laid out sample-major within the tiles of
+    ``HALF_TILE`` texels whose pixels are all HALF (shaders/ssr/half_layout.glsl: neighbouring fragments
+    trace the same point of the sample set, so their walks diverge less), against the class buffer laid
+    out alike, and store into the targets at the texels' own places (image units 0-3), so the targets are
+    laid out as the texels."""
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], defines: dict, class_depth: moderngl.Texture):
         self.ctx = ctx
