@@ -16,7 +16,8 @@ a glossy pixel whose surface turns fast, :mod:`runtime.passes.ssr.multi`). ``dep
 (:class:`~runtime.passes.ssr.hiz.HiZPyramid`), which also sets the mirror flag (``flags``, one uint:
 1 when any pixel is :data:`MIRROR`) that the mip chain's indirect dispatch reads; ``half_depth``
 (:func:`~runtime.passes.ssr.trace.half_size`) by :meth:`PixelClasses.build_half`: :data:`HALF` where
-any pixel of the texel's 2 × 2 block is, else :data:`NONE`.
+any pixel of the texel's 2 × 2 block is, else :data:`NONE`, laid out as the half-resolution trace's
+fragments (sample-major within tiles: :func:`half_texel_of_fragment`).
 """
 
 from __future__ import annotations
@@ -68,22 +69,50 @@ def draw_class(ctx: moderngl.Context, fbo: moderngl.Framebuffer, vao: moderngl.V
     ctx.enable_only(moderngl.NOTHING)
 
 
+def half_texel_of_fragment(f: np.ndarray, tiles: np.ndarray, tile: int) -> np.ndarray:
+    """The texels (y, x), a (2, ...) int array, that the half-resolution trace's fragments ``f`` (the same,
+    GL rows) trace: shaders/ssr/half_layout.glsl's layout, sample-major within the tiles of ``tile`` texels
+    a side where ``tiles`` (per tile, GL rows) is true, the fragment's own texel elsewhere and with
+    ``tile`` 0."""
+    if not tile:
+        return f
+    t = f // tile
+    inside = (t[0] < tiles.shape[0]) & (t[1] < tiles.shape[1])
+    full = inside & tiles[np.minimum(t[0], tiles.shape[0] - 1), np.minimum(t[1], tiles.shape[1] - 1)]
+    o = f % tile
+    return np.where(full, f - o + 4 * (o % (tile // 4)) + o // (tile // 4), f)
+
+
 class PixelClasses:
     """The class buffers of a frame of ``size`` = (W, H) and of its half-resolution targets ``half``."""
 
-    def __init__(self, ctx: moderngl.Context, size: tuple[int, int], half: tuple[int, int] | None):
+    def __init__(self, ctx: moderngl.Context, size: tuple[int, int], half: tuple[int, int] | None,
+                 half_tile: int = 0):
         self.ctx = ctx
+        self.half_tile = int(half_tile)  # the half-size buffer's layout (half_texel_of_fragment)
         self.size = (int(size[0]), int(size[1]))
         self.half = None if half is None else (int(half[0]), int(half[1]))
         self.depth = self.half_depth = self.flags = self.program = self.vao = self.fbo = None
+        self.tiles = self.tiles_program = self.tiles_vao = self.tiles_fbo = None
         try:
             self.depth = depth_texture(ctx, self.size)
             self.flags = ctx.buffer(np.zeros(1, np.uint32).tobytes())
             if self.half is not None:
                 self.half_depth = depth_texture(ctx, self.half)
-                self.program = load_program(ctx, "common/fullscreen.vert", "ssr/classes_half.frag")
+                self.program = load_program(ctx, "common/fullscreen.vert", "ssr/classes_half.frag",
+                                            defines={"HALF_TILE": self.half_tile})
                 self.vao = ctx.vertex_array(self.program, [])
                 self.fbo = ctx.framebuffer(depth_attachment=self.half_depth)
+                # which tiles of the half-resolution trace are laid out sample-major (1 texel a tile)
+                count = tuple(max(1, n // self.half_tile) for n in self.half) if self.half_tile else (1, 1)
+                self.tiles = ctx.texture(count, 1, dtype="f1")
+                self.tiles.filter = (moderngl.NEAREST, moderngl.NEAREST)
+                self.tiles.write(np.zeros(count[0] * count[1], np.uint8).tobytes())
+                if self.half_tile:
+                    self.tiles_program = load_program(ctx, "common/fullscreen.vert", "ssr/classes_tiles.frag",
+                                                      defines={"HALF_TILE": self.half_tile})
+                    self.tiles_vao = ctx.vertex_array(self.tiles_program, [])
+                    self.tiles_fbo = ctx.framebuffer(color_attachments=[self.tiles])
         except BaseException:
             self.release()
             raise
@@ -97,24 +126,45 @@ class PixelClasses:
         ctx = self.ctx
         ctx.enable_only(moderngl.DEPTH_TEST)
         ctx.depth_func = "1"
+        self.depth.use(0)
+        self.tiles.use(1)
+        if self.tiles_program is not None and all(n >= self.half_tile for n in self.half):
+            ctx.enable_only(moderngl.NOTHING)
+            self.tiles_fbo.use()
+            set_uniforms(self.tiles_program, {"u_classes": 0, "u_size": self.size})
+            self.tiles_vao.render(moderngl.TRIANGLES, vertices=3)
+            ctx.enable_only(moderngl.DEPTH_TEST)
         self.fbo.depth_mask = True
         self.fbo.use()
-        self.depth.use(0)
-        set_uniforms(self.program, {"u_classes": 0, "u_size": self.size})
+        set_uniforms(self.program, {"u_classes": 0, "u_size": self.size, "u_half_tiles": 1},
+                     optional=("u_half_tiles",))
         self.vao.render(moderngl.TRIANGLES, vertices=3)
         ctx.enable_only(moderngl.NOTHING)
 
     def read(self, half: bool = False) -> np.ndarray:
-        """(H, W) float32 class codes, top row first (tests)."""
+        """(H, W) float32 class codes, top row first (tests); with ``half`` the half-size buffer in the
+        texels' own layout (the buffer itself is laid out as the half-resolution trace's fragments:
+        :func:`half_texel_of_fragment`)."""
         texture = self.half_depth if half else self.depth
         w, h = texture.size
-        return np.frombuffer(texture.read(alignment=1), np.float32).reshape(h, w)[::-1].copy()
+        codes = np.frombuffer(texture.read(alignment=1), np.float32).reshape(h, w)
+        if half and self.half_tile:
+            tw, th = self.tiles.size
+            tiles = np.frombuffer(self.tiles.read(alignment=1), np.uint8).reshape(th, tw) > 127
+            ty, tx = half_texel_of_fragment(np.mgrid[0:h, 0:w], tiles, self.half_tile)
+            texels = np.empty_like(codes)
+            texels[ty, tx] = codes
+            codes = texels
+        return codes[::-1].copy()
 
     def release(self) -> None:
-        if self.vao is not None:
-            self.vao.release()
+        for vao in (self.vao, self.tiles_vao):
+            if vao is not None:
+                vao.release()
         stencil.release_framebuffer(self.ctx, self.fbo)
-        for obj in (self.depth, self.half_depth, self.flags, self.program):
+        stencil.release_framebuffer(self.ctx, self.tiles_fbo)
+        for obj in (self.depth, self.half_depth, self.flags, self.program, self.tiles, self.tiles_program):
             if obj is not None:
                 obj.release()
         self.depth = self.half_depth = self.flags = self.program = self.vao = self.fbo = None
+        self.tiles = self.tiles_program = self.tiles_vao = self.tiles_fbo = None

@@ -87,6 +87,10 @@ LOBE_EDGE_FADE = 0.002  # the lobe rays' edge fade (the mirror ray's: EDGE_FADE)
 HALF_ROUGHNESS = 0.3  # glossy pixels at or above it send their lobe ray from the half-resolution pass ...
 HALF_TURN = 0.1  # ... where their surface turns by at most this × alpha radians per pixel
 HALF_STEPS = 64  # the half-resolution rays' most walk iterations (at most settings.steps)
+#: the half-resolution trace's fragments laid out sample-major within the tiles of this many texels a side
+#: whose pixels are all HALF (shaders/ssr/half_layout.glsl): the same rays, traced by SIMD groups of one
+#: direction each (0: the texel layout)
+HALF_TILE = 16
 DEFAULT_AMBIENT = (0.03, 0.03, 0.035)  # as runtime.passes.lighting.DEFAULT_AMBIENT
 TOWARD_RAY = True  # a hit's environment terms re-shaded toward the ray (False: lit, its radiance toward the camera)
 TOWARD_RAY_LIGHTS = True  # ... and its lights' terms (False: the lights' as seen from the camera)
@@ -164,7 +168,7 @@ class SSRPass(RenderPass):
                 self._own_moments = moments_texture(ctx, fallback_lut())
             self.program = classes.fullscreen_at(ctx, "ssr/trace.frag", defines)
             self.classes = classes.PixelClasses(ctx, self.size, half_size(self.size) if self.half_roughness <= 1.0
-                                                else None)
+                                                else None, half_tile=HALF_TILE)
             self._textures = create_textures(ctx, OUTPUTS, self.size)
             self.ray = create_texture(ctx, _RAY, self.size)
             attachments = [self._textures["ssr"], self._textures["ssr_hit"], self.ray]
@@ -182,7 +186,8 @@ class SSRPass(RenderPass):
                 self.back = BackDepthLayer(ctx, gpu_scene, self.size, instanced=instanced)
             self.mips = ReflectionMips(ctx, self.size, settings.mip_filter, settings.roughness_cutoff)
             if self.half_roughness <= 1.0:
-                self.half = HalfTrace(ctx, self.size, {**defines, "HALF": 1}, self.classes.half_depth)
+                self.half = HalfTrace(ctx, self.size, {**defines, "HALF": 1, "HALF_TILE": HALF_TILE},
+                                      self.classes.half_depth)
             if any(self.multi_rays):
                 self.multi = multi.MultiTrace(ctx, self.size, defines, attachments, self.classes.depth, self.multi_rays)
         except BaseException:
@@ -288,6 +293,8 @@ class SSRPass(RenderPass):
         if self.back is not None:
             self.back.texture.use(len(units) + 3)
         self.classes.depth.use(len(units) + 4)
+        if half:
+            self.classes.tiles.use(len(units) + 7)  # + 5 is the irradiance cube's
         values = {uniform: unit for unit, uniform in enumerate(units)}
         values.update({
             "u_hiz": len(units), "u_hiz_levels": self.hiz.levels,
@@ -299,7 +306,7 @@ class SSRPass(RenderPass):
             "u_steps": min(int(s.steps), self.half_steps) if half else int(s.steps), "u_edge_fade": EDGE_FADE, "u_self_px": SELF_PX, "u_plane_px": PLANE_PX,
             "u_hiz_stride_per_roughness": self.hiz_stride_per_roughness,
             "u_same_normal_cos": SAME_NORMAL_COS, "u_edge_px": EDGE_PX, "u_min_turn": MIN_TURN,
-            "u_classes": len(units) + 4,
+            "u_classes": len(units) + 4, "u_half_tiles": len(units) + 7,
         })
         # the environment: what a lobe ray's hit replaces, and what re-shades a hit toward its ray
         env = self.environment
@@ -328,12 +335,14 @@ class SSRPass(RenderPass):
                                                 "u_specular_levels", "u_environment_intensity", "u_ambient",
                                                 "u_edge_fade", "u_classes", "u_cutoff", "u_pixel_rays", "u_brdf_lut",
                                                 "u_env_specular", "u_albedo", "u_dominant_direction", "u_irradiance",
-                                                "u_brdf_moments"))
+                                                "u_brdf_moments", "u_half_tiles"))
         if several:
             self.multi.draw()
         elif half:
             self.half.clear_fbo.clear()
+            self.half.bind_images()
             classes.draw_class(self.ctx, self.half.fbo, self.half.vao, classes.HALF, "==")
+            self.ctx.memory_barrier()
             self.half.hits.build_mipmaps(0, HALF_HITS_LOD)
         else:
             self._clear_fbo.clear()
@@ -415,7 +424,11 @@ class HalfTrace:
     ``sample_ray`` and ``sample_value``), ``hits`` R16F (1 where the ray hit, else 0) with mips 0 …
     ``HALF_HITS_LOD`` (box-averaged after each trace). Texels beyond the frame, or whose block sends no
     such ray, have ``ray`` and ``hits`` 0 (cleared before each trace; ``key`` and ``value`` are read only
-    where ``ray`` holds a ray)."""
+    where ``ray`` holds a ray). The trace's fragments are laid out sample-major within the tiles of
+    ``HALF_TILE`` texels whose pixels are all HALF (shaders/ssr/half_layout.glsl: neighbouring fragments
+    trace the same point of the sample set, so their walks diverge less), against the class buffer laid
+    out alike, and store into the targets at the texels' own places (image units 0-3), so the targets are
+    laid out as the texels."""
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], defines: dict, class_depth: moderngl.Texture):
         self.ctx = ctx
@@ -427,14 +440,20 @@ class HalfTrace:
             self.ray = create_texture(ctx, _SAMPLE_RAY, self.size)
             self.value = create_texture(ctx, _SAMPLE_VALUE, self.size)
             self.hits = hit_mask(ctx, self.size)
-            self.fbo = ctx.framebuffer(color_attachments=[self.key, self.ray, self.value, self.hits],
-                                       depth_attachment=class_depth)
+            # the trace writes its targets through images (its fragments are laid out sample-major:
+            # shaders/ssr/half_layout.glsl), the class buffer (laid out alike) its only attachment
+            self.fbo = ctx.framebuffer(depth_attachment=class_depth)
             # cleared before each trace: ray and hits (key and value are read only where ray holds a ray)
             self.clear_fbo = ctx.framebuffer(color_attachments=[self.ray, self.hits])
             self.vao = ctx.vertex_array(self.program, [])
         except BaseException:
             self.release()
             raise
+
+    def bind_images(self) -> None:
+        """The targets as the trace's image units 0-3 (key, ray, value, hits; level 0)."""
+        for unit, texture in enumerate((self.key, self.ray, self.value, self.hits)):
+            texture.bind_to_image(unit, read=False, write=True, level=0)
 
     def release(self) -> None:
         if self.vao is not None:
