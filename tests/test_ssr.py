@@ -509,7 +509,8 @@ def _expected_classes(frame, cutoff=CUTOFF):
     roughness >= cutoff), mirror (< lobe roughness), half (>= half roughness, the normal turning by at
     most HALF_TURN * alpha against its 2 x 2 quad's covered neighbours along x and y, in GL window
     pixels), multi_fast / multi (the surface turning by more than multi.TURN[1] / [0] * alpha against the
-    neighbours that show it: :func:`_same_surface_turn`), else glossy. Top row first."""
+    neighbours that show it: :func:`_same_surface_turn`; multi_fast also where one pixel's footprint at unit
+    depth over |n.v| exceeds multi.GRAZING * alpha, v the eye ray), else glossy. Top row first."""
     from runtime.passes.ssr import classes as C
     from runtime.passes.ssr import multi as MT
     from runtime.passes.ssr import trace as T
@@ -527,7 +528,12 @@ def _expected_classes(frame, cutoff=CUTOFF):
     r = frame.roughness
     alpha = r * r
     half = (r >= T.HALF_ROUGHNESS) & (turn <= T.HALF_TURN * alpha)
-    expected = np.where(same_turn > MT.TURN[1] * alpha, C.MULTI_FAST,
+    eye_ray = frame.aov["position"][..., :3].astype(np.float64) - np.asarray(frame.camera.eye, np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cos_view = np.abs(np.einsum("hwc,hwc->hw", eye_ray, frame.aov["normal"][..., :3].astype(np.float64))) \
+            / (np.linalg.norm(eye_ray, axis=-1) * np.linalg.norm(frame.aov["normal"][..., :3], axis=-1))
+    oblique = 2.0 / (h * float(frame.camera.proj[1, 1])) / np.maximum(cos_view, 1e-3)
+    expected = np.where((same_turn > MT.TURN[1] * alpha) | (oblique > MT.GRAZING * alpha), C.MULTI_FAST,
                         np.where(same_turn > MT.TURN[0] * alpha, C.MULTI, C.GLOSSY))
     expected = np.where(half, C.HALF, expected)
     expected = np.where(r < T.LOBE_ROUGHNESS, C.MIRROR, expected)
@@ -557,7 +563,8 @@ def classified(ctx, frames):
     return get
 
 
-CLASS_VIEWS = [("curved_receivers", "main"), ("roughness_strips", "high"), ("mirror_floor", "main")]
+CLASS_VIEWS = [("curved_receivers", "main"), ("roughness_strips", "high"), ("mirror_floor", "main"),
+               ("roughness_strips", "grazing")]
 
 
 @pytest.mark.parametrize("scene_name,view", CLASS_VIEWS)
@@ -576,6 +583,8 @@ def test_pixel_classes_follow_roughness_and_the_surface_turn(classified, scene_n
     assert shares["half"] > 0.01 and shares["glossy"] > 0.01
     if scene_name == "curved_receivers":
         assert shares["multi"] > 0.01 and shares["multi_fast"] > 0.01
+    if view == "grazing":  # the 0.13 strip seen at grazing: multi_fast for its obliqueness alone
+        assert shares["multi_fast"] > 0.01 and shares["multi"] == 0.0
     assert flag == int(shares["mirror"] > 0)
     h, w = codes.shape
     gl = np.isclose(codes[::-1], C.HALF, atol=1e-3)  # GL rows: texel t holds pixels 2t + {0, 1}^2

@@ -14,7 +14,10 @@
 //                 mostly from its own: a glossy pixel whose surface turns by more than multi_turn * alpha
 //                 radians per pixel against its quad neighbours that show the same surface (the 4 x 4
 //                 block's rays then sample other lobes than its own);
-//   CLASS_MULTI_FAST: more of them, where it turns by more than fast_turn * alpha.
+//   CLASS_MULTI_FAST: more of them, where it turns by more than fast_turn * alpha, or where the surface is
+//                 seen so obliquely that its obliqueness (one pixel's footprint at unit depth over |n.v|: how far
+//                 apart along the surface, per metre of depth, the block's rays start) exceeds grazing * alpha
+//                 (a glossy floor at grazing: strips/grazing 0.1-0.2, docs/ssr.md).
 // Codes are dyadic so that the window depth of a triangle at the code and the code written by
 // gl_FragDepth reach the buffer's 24 bits the same way (depth test EQUAL). Read back (is_class) they
 // are within 1e-7 of the code.
@@ -31,9 +34,11 @@ bool is_class(float depth, float code)
 }
 
 // turn: how far the surface's normal turns per pixel (radians; NaN or large across a silhouette); same_turn:
-// the same against the neighbours that show the same surface only (0 where none does).
+// the same against the neighbours that show the same surface only (0 where none does); oblique: the pixel's
+// footprint at unit depth over |n.v|.
 float pixel_class(bool covered, float roughness, float turn, float cutoff, float lobe_roughness,
-                  float half_roughness, float half_turn, float same_turn, float multi_turn, float fast_turn)
+                  float half_roughness, float half_turn, float same_turn, float multi_turn, float fast_turn,
+                  float oblique, float grazing)
 {
     if (!covered || roughness >= cutoff)
         return CLASS_NONE;
@@ -43,6 +48,7 @@ float pixel_class(bool covered, float roughness, float turn, float cutoff, float
     if (half_res)
         return CLASS_HALF;
     float alpha = roughness * roughness;
-    return same_turn > fast_turn * alpha ? CLASS_MULTI_FAST : same_turn > multi_turn * alpha ? CLASS_MULTI
-                                                                                         : CLASS_GLOSSY;
+    if (same_turn > fast_turn * alpha || oblique > grazing * alpha)
+        return CLASS_MULTI_FAST;
+    return same_turn > multi_turn * alpha ? CLASS_MULTI : CLASS_GLOSSY;
 }

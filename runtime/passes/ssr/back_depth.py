@@ -67,7 +67,8 @@ class BackDepthLayer:
         for program in (self.program, self.instanced_program):
             if program is not None:
                 set_uniforms(program, {"u_view_proj": gl_bytes(camera.view_proj), "u_view": gl_bytes(camera.view),
-                                       "u_position": 0, "u_separation": SEPARATION})
+                                       "u_eye": tuple(float(v) for v in camera.eye), "u_position": 0,
+                                       "u_separation": SEPARATION})
         self.draw_calls = 0
         for gmesh, vao in self._vaos:
             if gmesh.index_count:
