@@ -5,7 +5,8 @@
 
 Per view, at ``--size`` (640×360): the frame is rendered once with SSR on (G-buffer, lighting: what SSR
 reads); then SSR passes with ``multi_rays`` = each of ``--rays`` (the rays of a MULTI and a MULTI_FAST pixel;
-``0,0``: no multi classes, the estimator before),
+``0,0``: no multi classes, the estimator before; ``4,16:0``: with ``multi_grazing`` 0), ``--back-layer on`` the
+second depth layer for all of them,
 each with its composite, and the SSR-off frame of the same view run interleaved, ``--frames`` rounds after
 one warm-up (the shared host's load moves them alike). Each SSR candidate's time is its steps (``ssr:``) and
 its composite, each bracketed by ``ctx.finish()`` (wall clock); the figures are medians over the rounds, and
@@ -28,6 +29,7 @@ from runtime.gl.context import create_context
 from runtime.pack import open_pack
 from runtime.passes.ssr import ReflectionCompositePass, SSRPass
 from runtime.passes.ssr import classes as C
+from runtime.passes.ssr import multi as MT
 from runtime.renderer import Renderer
 from runtime.scene import load_scene
 from tests.support import ssr_scenes as S
@@ -43,9 +45,13 @@ def _timed(ctx, run) -> float:
     return (time.perf_counter() - start) * 1e3
 
 
-def measure_view(ctx, scene, view: str, rays, size, frames: int, log=print) -> dict:
-    """{"off_ms", "candidates": {rays: {"ms", "steps_ms", "added_ms", "multi_share"}}} for one view (medians)."""
+def measure_view(ctx, scene, view: str, rays, size, frames: int, log=print, back_layer: bool | None = None) -> dict:
+    """{"off_ms", "candidates": {rays: {"ms", "steps_ms", "added_ms", "multi_share"}}} for one view (medians).
+    ``rays``: (K1, K2) or (K1, K2, multi_grazing) per candidate; ``back_layer``: the SSR setting for all
+    candidates (None: the scene's)."""
     settings = dataclasses.replace(scene.render.ssr, enabled=True)
+    if back_layer is not None:
+        settings = dataclasses.replace(settings, back_layer=back_layer)
     off = Renderer(ctx, scene, size, ssr=dataclasses.replace(settings, enabled=False))
     on = Renderer(ctx, scene, size, ssr=settings)
     built = []
@@ -54,7 +60,8 @@ def measure_view(ctx, scene, view: str, rays, size, frames: int, log=print) -> d
         on.render(camera)
         lighting = on.pass_named("lighting")
         for k in rays:
-            ssr = SSRPass(ctx, {name: on.resources[name] for name in SSRPass.inputs}, settings, multi_rays=k,
+            ssr = SSRPass(ctx, {name: on.resources[name] for name in SSRPass.inputs}, settings, multi_rays=k[:2],
+                          multi_grazing=k[2] if len(k) > 2 else MT.GRAZING,
                           gpu_scene=on.gpu_scene if settings.back_layer else None)
             built.append(ssr)
             composite = ReflectionCompositePass(
@@ -86,7 +93,7 @@ def measure_view(ctx, scene, view: str, rays, size, frames: int, log=print) -> d
             out["candidates"][k] = {"ms": statistics.median(times[k]), "added_ms": added, "multi_share": share,
                                     "steps_ms": {name: statistics.median(v) for name, v in steps[k].items()}}
             c = out["candidates"][k]
-            log(f"{view}: multi_rays {k[0]},{k[1]}: SSR + composite {c['ms']:.1f} ms, adds {added:+.1f} ms = "
+            log(f"{view}: multi_rays {k[0]},{k[1]}" + (f", multi_grazing {k[2]:g}" if len(k) > 2 else "") + ": SSR + composite {c['ms']:.1f} ms, adds {added:+.1f} ms = "
                 f"{added / out['off_ms']:+.3f}× the SSR-off frame ({out['off_ms']:.0f} ms); MULTI / MULTI_FAST "
                 f"{100 * share[0]:.1f} / {100 * share[1]:.1f} % of the pixels SSR serves; "
                 + ", ".join(f"{name} {ms:.1f}" for name, ms in c["steps_ms"].items()))
@@ -98,12 +105,13 @@ def measure_view(ctx, scene, view: str, rays, size, frames: int, log=print) -> d
         off.release()
 
 
-def _rays(text: str) -> tuple[int, int]:
+def _rays(text: str) -> tuple:
     try:
-        k1, k2 = (int(k) for k in text.split(","))
+        counts, _, grazing = text.partition(":")
+        k1, k2 = (int(k) for k in counts.split(","))
+        return (k1, k2, float(grazing)) if grazing else (k1, k2)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"--rays {text!r}: expected two counts K1,K2") from None
-    return k1, k2
+        raise argparse.ArgumentTypeError(f"--rays {text!r}: expected two counts K1,K2 (and :G, multi_grazing)") from None
 
 
 def main(argv=None) -> int:
@@ -113,21 +121,25 @@ def main(argv=None) -> int:
     source.add_argument("--scene", choices=sorted(S.SSR_SCENES), help="a scene of tests/support/ssr_scenes.py")
     parser.add_argument("--views", nargs="+", help="views to time (default: all)")
     parser.add_argument("--rays", nargs="+", type=_rays, default=[(0, 0), (4, 16)],
-                        help="multi_rays candidates K1,K2 (MULTI, MULTI_FAST; first: the base)")
+                        help="multi_rays candidates K1,K2 (MULTI, MULTI_FAST; first: the base), K1,K2:G with "
+                             "multi_grazing G (default multi.GRAZING)")
+    parser.add_argument("--back-layer", choices=("on", "off"), help="[render] ssr_back_layer for every candidate "
+                        "(default: the scene's)")
     parser.add_argument("--size", type=parse_size, default=(640, 360))
     parser.add_argument("--frames", type=int, default=5)
     args = parser.parse_args(argv)
+    back_layer = None if args.back_layer is None else args.back_layer == "on"
     ctx = create_context()
     try:
         if args.pack:
             with open_pack(args.pack) as pack:
                 scene = load_scene(pack)
                 for view in args.views or [v.name for v in scene.views]:
-                    measure_view(ctx, scene, view, args.rays, args.size, args.frames)
+                    measure_view(ctx, scene, view, args.rays, args.size, args.frames, back_layer=back_layer)
         else:
             scene = S.SSR_SCENES[args.scene]()
             for view in args.views or S.SSR_VIEWS[args.scene]:
-                measure_view(ctx, scene, view, args.rays, args.size, args.frames)
+                measure_view(ctx, scene, view, args.rays, args.size, args.frames, back_layer=back_layer)
     finally:
         ctx.release()
     return 0

@@ -51,8 +51,8 @@
 //     (visible_crossing());
 //   - otherwise the ray is behind c's surface, having come through a depth discontinuity: PASS if
 //     it is behind c's back (the second depth layer) or, where none is known, more than u_thickness
-//     behind c's depth, or in front of c's depth across the pixel (behind only the plane's extension
-//     toward the eye), else BLOCK: it runs into geometry the depth buffer does not show; the ray
+//     behind c's depth, or more than a footprint in front of c's depth across the pixel (behind only the
+//     plane's extension toward the eye), else BLOCK: it runs into geometry the depth buffer does not show; the ray
 //     stops as a miss.
 // Rays leaving the screen (t beyond the frame) or u_max_distance miss.
 // Confidence = edge fade (linear over u_edge_fade of the frame width/height from each border)
@@ -388,15 +388,16 @@ int classify(ivec2 c, float t_in, float t_out)
         g_debug = vec4(2.0, vec2(c), 0.0);
 #endif
         // beyond c's back (the second depth layer) or, where none is known, more than the thickness
-        // behind c's centre depth: it passed behind. In front of c's centre depth across the pixel it is
+        // behind c's centre depth: it passed behind. In front of c's centre depth across the pixel (by more
+        // than one footprint: a margin that keeps thin_slab/main's precision) it is
         // behind only the extension of c's tangent plane toward the eye, which a surface seen at grazing
         // makes long: c's surface is taken to lie at or behind its depth (the thickness model), so the ray
         // passes in front of it (a 4 cm shelf a pixel tall: rays over its front edge were blocked)
         float back = u_has_back != 0 ? texelFetch(u_back, c, 0).r : 0.0;
         float limit = back > depth_c ? back : depth_c + u_thickness;
         float z_in = ray_depth(t_in), z_out = ray_depth(t_out);
-        if (max(z_in, z_out) < depth_c)
-            return PASS;    // in front of c's depth, behind only its plane's extension toward the eye (below)
+        if (max(z_in, z_out) < depth_c - footprint(depth_c))
+            return PASS;    // in front of c's depth (by a footprint), behind only its plane's extension (above)
         return min(z_in, z_out) > limit ? PASS : BLOCK;
     }
 #ifdef DEBUG
