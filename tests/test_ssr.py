@@ -417,14 +417,19 @@ def test_renderer_aovs(ctx, frames):
         renderer.release()
 
 
-def test_back_layer_is_the_nearest_surface_behind(ctx, frames):
+@pytest.mark.parametrize("scene_name,view", [("mirror_floor", "main"), ("roughness_strips", "high")])
+def test_back_layer_is_the_nearest_surface_behind(ctx, frames, scene_name, view):
     """The second depth layer (runtime/passes/ssr/back_depth.py) against Embree: from each visible point, the
-    eye ray continued (1 mm on) meets the surface behind at the layer's depth (within 1 % of the depth on
-    99 % of the pixels: the layer rasterizes the same triangles), and where it meets nothing the layer is 0."""
+    eye ray continued (1 mm on) meets the surface behind. Where that surface faces away from the eye (its
+    triangle's vertex normals, outward: the object's back) the layer holds its depth; where it faces the eye
+    (another object's front: the visible one ended within the layer's separation, as at the shelf's front edge
+    on strips/high with the floor 1.7 m behind) the visible depth x (1 + SEPARATION), or the surface's own depth
+    where a back face lies on it (a box's bottom on the floor, which the layer prefers); each within 1 % of the
+    depth on 99 % of the pixels (the layer rasterizes the same triangles). Where it meets nothing, 0."""
     from runtime.gl.readback import read_texture
-    from runtime.passes.ssr.back_depth import BackDepthLayer
+    from runtime.passes.ssr.back_depth import SEPARATION, BackDepthLayer
 
-    frame = frames("mirror_floor", "main")
+    frame = frames(scene_name, view)
     layer = BackDepthLayer(ctx, frame.gpu_scene, frame.camera.size)
     try:
         layer.run(frame.resources["position"], frame.camera)
@@ -435,16 +440,24 @@ def test_back_layer_is_the_nearest_surface_behind(ctx, frames):
     view = front - np.asarray(frame.camera.eye, np.float64)
     view /= np.linalg.norm(view, axis=1, keepdims=True)
     tracer = R._tracer(frame.scene)
-    t, _ = tracer.first_hit(front + 1e-3 * view, view)
+    t, triangle = tracer.first_hit(front + 1e-3 * view, view)
     behind = np.isfinite(t)
-    expected = R.view_depth(front + view * np.where(behind, t + 1e-3, 0.0)[:, None], frame.camera)
+    normals = np.concatenate([np.asarray(m.normals, np.float64) for m in frame.scene.meshes])
+    faces_away = np.einsum("nc,nc->n", normals[tracer.faces[np.maximum(triangle, 0)]].sum(axis=1), view) > 0.0
+    surface = R.view_depth(front + view * np.where(behind, t + 1e-3, 0.0)[:, None], frame.camera)
+    ended = R.view_depth(front, frame.camera) * (1.0 + SEPARATION)
     got = back[frame.covered]
-    close = np.abs(got - expected) <= 0.01 * expected
-    print(f"\nback layer: {behind.sum()} of {behind.size} visible points have a surface behind; "
-          f"{close[behind].mean():.4f} within 1 %, {(got[~behind] == 0).mean():.4f} of the rest 0")
+    at_surface = np.abs(got - surface) <= 0.01 * surface
+    at_front = np.abs(got - ended) <= 0.01 * ended
+    close = np.where(faces_away, at_surface, at_surface | at_front)
+    print(f"\nback layer: {behind.sum()} of {behind.size} visible points have a surface behind "
+          f"({(behind & ~faces_away).sum()} facing the eye, {(behind & ~faces_away & at_front).sum()} of them ended "
+          f"at the front); {close[behind].mean():.4f} within 1 %, {(got[~behind] == 0).mean():.4f} of the rest 0")
     assert behind.sum() > 1000 and (~behind).sum() > 1000  # the balls and boxes; the floor
     assert close[behind].mean() >= 0.99
     assert (got[~behind] == 0.0).mean() >= 0.99
+    if scene_name == "roughness_strips":  # the shelf's and the boxes' edges seen from above
+        assert (behind & ~faces_away & at_front & ~at_surface).sum() > 10
 
 
 def test_back_layer_keeps_the_mirror_figures(frames):
@@ -509,8 +522,8 @@ def _expected_classes(frame, cutoff=CUTOFF):
     roughness >= cutoff), mirror (< lobe roughness), half (>= half roughness, the normal turning by at
     most HALF_TURN * alpha against its 2 x 2 quad's covered neighbours along x and y, in GL window
     pixels), multi_fast / multi (the surface turning by more than multi.TURN[1] / [0] * alpha against the
-    neighbours that show it: :func:`_same_surface_turn`; multi_fast also where one pixel's footprint at unit
-    depth over |n.v| exceeds multi.GRAZING * alpha, v the eye ray), else glossy. Top row first."""
+    neighbours that show it: :func:`_same_surface_turn`; multi_fast also where alpha < multi.LOBE_PX times one
+    pixel's footprint at unit depth), else glossy. Top row first."""
     from runtime.passes.ssr import classes as C
     from runtime.passes.ssr import multi as MT
     from runtime.passes.ssr import trace as T
@@ -528,12 +541,8 @@ def _expected_classes(frame, cutoff=CUTOFF):
     r = frame.roughness
     alpha = r * r
     half = (r >= T.HALF_ROUGHNESS) & (turn <= T.HALF_TURN * alpha)
-    eye_ray = frame.aov["position"][..., :3].astype(np.float64) - np.asarray(frame.camera.eye, np.float64)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        cos_view = np.abs(np.einsum("hwc,hwc->hw", eye_ray, frame.aov["normal"][..., :3].astype(np.float64))) \
-            / (np.linalg.norm(eye_ray, axis=-1) * np.linalg.norm(frame.aov["normal"][..., :3], axis=-1))
-    oblique = 2.0 / (h * float(frame.camera.proj[1, 1])) / np.maximum(cos_view, 1e-3)
-    expected = np.where((same_turn > MT.TURN[1] * alpha) | (oblique > MT.GRAZING * alpha), C.MULTI_FAST,
+    pixel_angle = 2.0 / (h * float(frame.camera.proj[1, 1]))
+    expected = np.where((same_turn > MT.TURN[1] * alpha) | (alpha < MT.LOBE_PX * pixel_angle), C.MULTI_FAST,
                         np.where(same_turn > MT.TURN[0] * alpha, C.MULTI, C.GLOSSY))
     expected = np.where(half, C.HALF, expected)
     expected = np.where(r < T.LOBE_ROUGHNESS, C.MIRROR, expected)
@@ -583,7 +592,7 @@ def test_pixel_classes_follow_roughness_and_the_surface_turn(classified, scene_n
     assert shares["half"] > 0.01 and shares["glossy"] > 0.01
     if scene_name == "curved_receivers":
         assert shares["multi"] > 0.01 and shares["multi_fast"] > 0.01
-    if view == "grazing":  # the 0.13 strip seen at grazing: multi_fast for its obliqueness alone
+    if scene_name == "roughness_strips":  # the 0.13 strip: multi_fast for its lobe's width alone (flat)
         assert shares["multi_fast"] > 0.01 and shares["multi"] == 0.0
     assert flag == int(shares["mirror"] > 0)
     h, w = codes.shape

@@ -6,8 +6,8 @@
 // the nearest of the rest. A back-facing one (its outward normal away from the eye) is the object's back:
 // its depth. A front-facing one is another object's front: the visible object ended within the separation
 // (the eye ray left it at once, near its silhouette, or it is a sheet), so its back is its front:
-// the visible depth (1 + u_separation). Output: linear view depth in metres; the clear value 0 where
-// nothing lies behind.
+// the visible depth (1 + u_separation); at the same depth the back face wins (4 steps of the 24-bit depth
+// buffer nearer). Output: linear view depth in metres; the clear value 0 where nothing lies behind.
 uniform sampler2D u_position;   // RGBA32F world xyz, a = covered
 uniform mat4 u_view;
 uniform vec3 u_eye;             // world
@@ -28,4 +28,6 @@ void main()
         discard;                                    // the visible surface itself, or in front of it
     bool back_facing = dot(v_normal, v_world - u_eye) > 0.0;
     out_back = back_facing ? v_depth : front_depth * (1.0 + u_separation);
+    // a back face wins the depth test against a front face at the same depth (a box's bottom on the floor)
+    gl_FragDepth = back_facing ? gl_FragCoord.z - 4.0 / 16777216.0 : gl_FragCoord.z;
 }

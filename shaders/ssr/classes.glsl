@@ -14,10 +14,10 @@
 //                 mostly from its own: a glossy pixel whose surface turns by more than multi_turn * alpha
 //                 radians per pixel against its quad neighbours that show the same surface (the 4 x 4
 //                 block's rays then sample other lobes than its own);
-//   CLASS_MULTI_FAST: more of them, where it turns by more than fast_turn * alpha, or where the surface is
-//                 seen so obliquely that its obliqueness (one pixel's footprint at unit depth over |n.v|: how far
-//                 apart along the surface, per metre of depth, the block's rays start) exceeds grazing * alpha
-//                 (a glossy floor at grazing: strips/grazing 0.1-0.2, docs/ssr.md).
+//   CLASS_MULTI_FAST: more of them, where it turns by more than fast_turn * alpha, or where the lobe is
+//                 narrower than lobe_px pixels (alpha < lobe_px * the angle of a pixel: the view direction
+//                 turns by a pixel's angle per pixel, so the block's lobes are offset from the pixel's own by
+//                 up to 2-3 pixel angles; the 0.13 strips at 256 x 144, docs/ssr.md).
 // Codes are dyadic so that the window depth of a triangle at the code and the code written by
 // gl_FragDepth reach the buffer's 24 bits the same way (depth test EQUAL). Read back (is_class) they
 // are within 1e-7 of the code.
@@ -34,11 +34,11 @@ bool is_class(float depth, float code)
 }
 
 // turn: how far the surface's normal turns per pixel (radians; NaN or large across a silhouette); same_turn:
-// the same against the neighbours that show the same surface only (0 where none does); oblique: the pixel's
-// footprint at unit depth over |n.v|.
+// the same against the neighbours that show the same surface only (0 where none does); pixel_angle: one pixel's
+// footprint at unit depth (radians).
 float pixel_class(bool covered, float roughness, float turn, float cutoff, float lobe_roughness,
                   float half_roughness, float half_turn, float same_turn, float multi_turn, float fast_turn,
-                  float oblique, float grazing)
+                  float pixel_angle, float lobe_px)
 {
     if (!covered || roughness >= cutoff)
         return CLASS_NONE;
@@ -48,7 +48,7 @@ float pixel_class(bool covered, float roughness, float turn, float cutoff, float
     if (half_res)
         return CLASS_HALF;
     float alpha = roughness * roughness;
-    if (same_turn > fast_turn * alpha || oblique > grazing * alpha)
+    if (same_turn > fast_turn * alpha || alpha < lobe_px * pixel_angle)
         return CLASS_MULTI_FAST;
     return same_turn > multi_turn * alpha ? CLASS_MULTI : CLASS_GLOSSY;
 }

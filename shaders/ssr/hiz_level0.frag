@@ -22,8 +22,7 @@
 // against; a pixel that sends the mirror ray also sets u_flags' mirror flag (the mip chain's
 // dispatch, runtime/passes/ssr/mips.py). The class's turn of the surface per pixel: the larger of the
 // normal's differences to its 2 x 2 quad's neighbours along x and y that are covered (the fine
-// derivatives: no fetches); its obliqueness: one pixel's footprint at unit depth over |n.v| (n the normal,
-// v the eye ray), how far apart along the surface, per metre of depth, the 4 x 4 block's rays start.
+// derivatives: no fetches).
 #include "ssr/common.glsl"
 #include "ssr/classes.glsl"
 layout(rg32f, binding = 0) uniform writeonly image2D u_hiz;
@@ -44,7 +43,7 @@ uniform float u_half_roughness;
 uniform float u_half_turn;
 uniform float u_multi_turn;     // glossy pixels turning faster (x alpha, radians per pixel) are CLASS_MULTI,
 uniform float u_fast_turn;      // ... or faster than this CLASS_MULTI_FAST
-uniform float u_multi_grazing;  // glossy pixels seen so obliquely that footprint / |n.v| > this x alpha: CLASS_MULTI_FAST
+uniform float u_multi_lobe_px;  // glossy pixels whose alpha is below this x u_footprint (a lobe that few pixels wide): CLASS_MULTI_FAST
 uniform float u_footprint;      // one pixel's footprint at unit depth (metres): the same-surface test
 uniform float u_same_normal_cos;  // ... normals within acos(this) (runtime/passes/ssr/hiz.SAME_NORMAL_COS)
 
@@ -93,7 +92,6 @@ void main()
               same_surface_turn(p, ivec2(0, 1), position.xyz, n, dFdyFine(position.xyz), dFdyFine(n), background.y,
                                 footprint))
         : 0.0;
-    float oblique = 0.0;
     if (position.a > 0.5) {
         vec3 pv = (u_view * vec4(position.xyz, 1.0)).xyz;
         vec3 nv = mat3(u_view) * n;
@@ -104,8 +102,6 @@ void main()
         depth = max(1.0 / (1.0 / zc + spread), u_min_fraction * zc);
         float inv_far = 1.0 / zc - spread;
         far = inv_far > 1.0 / (zc / u_min_fraction) ? 1.0 / inv_far : zc / u_min_fraction;
-        // the pixel's footprint on its surface per metre of depth, stretched along the view at grazing
-        oblique = u_footprint / max(abs(dot(normalize(pv), normalize(nv))), 1e-3);
         float back = u_has_back != 0 ? texelFetch(u_back, p, 0).r : 0.0;
         far = back > zc ? max(far, back) : far + u_thickness;
     }
@@ -113,8 +109,8 @@ void main()
     float code = CLASS_NONE;
     if (u_classify != 0) {
         code = pixel_class(position.a > 0.5, texelFetch(u_material, p, 0).g, turn, u_cutoff, u_lobe_roughness,
-                           u_half_roughness, u_half_turn, same_turn, u_multi_turn, u_fast_turn, oblique,
-                           u_multi_grazing);
+                           u_half_roughness, u_half_turn, same_turn, u_multi_turn, u_fast_turn, u_footprint,
+                           u_multi_lobe_px);
         if (code == CLASS_MIRROR)
             u_mirror_flag = 1u;     // the same value from every writer: no atomics needed
     }

@@ -89,7 +89,7 @@ class HiZPyramid:
         second depth layer, :class:`~runtime.passes.ssr.back_depth.BackDepthLayer`) where that has a
         surface behind, else ``thickness`` metres behind the plane; then the levels above. With the
         pixel classes: ``material`` and ``class_values`` (``u_cutoff``, ``u_lobe_roughness``,
-        ``u_half_roughness``, ``u_half_turn``, ``u_multi_turn``, ``u_fast_turn``, ``u_multi_grazing``: shaders/ssr/classes.glsl) decide each pixel's class."""
+        ``u_half_roughness``, ``u_half_turn``, ``u_multi_turn``, ``u_fast_turn``, ``u_multi_lobe_px``: shaders/ssr/classes.glsl) decide each pixel's class."""
         ctx = self.ctx
         position.use(0)
         normal.use(1)
@@ -112,7 +112,7 @@ class HiZPyramid:
                   **(class_values or {})}
         set_uniforms(self.level0, values, optional=("u_back", "u_material", "u_cutoff", "u_lobe_roughness",
                                                     "u_half_roughness", "u_half_turn", "u_multi_turn",
-                                                    "u_fast_turn", "u_multi_grazing", "u_footprint",
+                                                    "u_fast_turn", "u_multi_lobe_px", "u_footprint",
                                                     "u_same_normal_cos"))
         ctx.enable_only(moderngl.DEPTH_TEST if classify else moderngl.NOTHING)
         ctx.depth_func = "1"

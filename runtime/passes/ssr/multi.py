@@ -2,7 +2,7 @@
 
 A glossy pixel whose surface turns by more than ``turn[0]`` · α radians per pixel against its quad neighbours
 that show the same surface (class :data:`~runtime.passes.ssr.classes.MULTI`; more than ``turn[1]`` · α, or
-seen so obliquely that one pixel's footprint at unit depth over |n·v| exceeds :data:`GRAZING` · α:
+a lobe narrower than :data:`LOBE_PX` pixels, α < LOBE_PX × one pixel's angle:
 :data:`~runtime.passes.ssr.classes.MULTI_FAST`; decided with the other classes by the Hi-Z level-0 pass) sends
 ``rays[0]`` (``rays[1]``) GGX lobe rays instead of one (``shaders/ssr/trace.frag`` with ``MULTI`` 1, drawn
 over each class's pixels after the full-resolution trace, into its targets): on such a surface the 4 × 4
@@ -27,10 +27,10 @@ from runtime.passes.ssr import classes
 
 RAYS = (4, 16)  # lobe rays a pixel of class MULTI, MULTI_FAST sends (1-16; 0: no such class)
 TURN = (0.5, 2.0)  # ... whose surface turns by more than this × alpha radians per pixel
-#: MULTI_FAST also takes the glossy pixels whose footprint at unit depth over |n·v| (n the normal, v the eye ray:
-#: how far apart along the surface, per metre of depth, the 4 × 4 block's rays start) exceeds this × alpha
-#: (a 0.13 floor at grazing; 0: none)
-GRAZING = 2.0
+#: MULTI_FAST also takes the glossy pixels whose lobe is narrower than this many pixels (alpha below it × one
+#: pixel's angle: the 4 × 4 block's lobes are then offset from the pixel's own by up to about one lobe width;
+#: the 0.13 strips at 256 × 144, none below 1280 × 720 or 640 × 360 at a 55° field of view; 0: none)
+LOBE_PX = 3.0
 NEIGHBOUR_WEIGHT = 1.0  # the resolve's weight of the 4 × 4 block's rays against the pixel's own
 _SUM = Output("ssr_multi_sum", 4, "f4", aov=False)
 _WEIGHT = Output("ssr_multi_weight", 1, "f4", aov=False)

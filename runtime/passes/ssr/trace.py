@@ -99,7 +99,7 @@ class SSRPass(RenderPass):
                  half_roughness: float = HALF_ROUGHNESS, half_turn: float = HALF_TURN, half_steps: int = HALF_STEPS, gpu_scene: GpuScene | None = None,
                  instanced: bool = True, multi_rays: tuple[int, int] = multi.RAYS,
                  multi_turn: tuple[float, float] = multi.TURN, multi_neighbour_weight: float = multi.NEIGHBOUR_WEIGHT,
-                 multi_grazing: float = multi.GRAZING, toward_ray: bool = TOWARD_RAY):
+                 multi_lobe_px: float = multi.LOBE_PX, toward_ray: bool = TOWARD_RAY):
         if settings.trace not in SSR_TRACES:
             raise ValueError(f"ssr trace {settings.trace!r}: expected one of {', '.join(SSR_TRACES)}")
         if not 0.0 < settings.roughness_cutoff <= 1.0 or settings.max_distance <= 0 or settings.thickness < 0 \
@@ -122,9 +122,9 @@ class SSRPass(RenderPass):
         self.multi_rays = tuple(int(k) for k in multi_rays) if self.lobe_rays else (0, 0)
         self.multi_turn = tuple(float(t) if k > 0 else 1e30 for t, k in zip(multi_turn, self.multi_rays))
         self.multi_neighbour_weight = float(multi_neighbour_weight)
-        # ... and those seen so obliquely that their footprint at unit depth over |n.v| exceeds multi_grazing x
-        # alpha send multi_rays[1] (MULTI_FAST; none for a count of 0, or at multi_grazing 0)
-        self.multi_grazing = float(multi_grazing) if self.multi_rays[1] > 0 and multi_grazing > 0 else 1e30
+        # ... and those whose lobe is narrower than multi_lobe_px pixels (alpha below multi_lobe_px x a pixel's
+        # angle) send multi_rays[1] (MULTI_FAST; none for a count of 0, or at multi_lobe_px 0)
+        self.multi_lobe_px = float(multi_lobe_px) if self.multi_rays[1] > 0 else 0.0
         # the lobe rays' axis follows the cube lookup the composite corrects (the lighting's choice)
         self.dominant_direction = bool(DOMINANT_DIRECTION if dominant_direction is None else dominant_direction)
         self.environment = None
@@ -211,7 +211,7 @@ class SSRPass(RenderPass):
                 "u_lobe_roughness": self.lobe_roughness if self.lobe_rays else 2.0,
                 "u_half_roughness": self.half_roughness, "u_half_turn": self.half_turn,
                 "u_multi_turn": self.multi_turn[0], "u_fast_turn": self.multi_turn[1],
-                "u_multi_grazing": self.multi_grazing}
+                "u_multi_lobe_px": self.multi_lobe_px}
 
     def run_trace(self, camera: Camera, half: bool = False, several: bool = False) -> None:
         """The full-resolution rays (the pixels of class MIRROR and GLOSSY), or with ``half`` the
