@@ -101,18 +101,16 @@ vec4 resolve_sums(vec4 sum, float weight, vec3 n, vec3 r, float alpha)
     return weight > 0.0 ? (1.0 - lobe_below_horizon(r, n, alpha)) * sum / weight : vec4(0.0);
 }
 
-// Adds the rays of the 4 x 4 block of pixels around the pixel (offsets -2 .. 1, the block moved inside the
-// frame where it would reach beyond it: each of the 16 points of pixel_sample() once, at the border too;
-// the pixel's own unless `own`), each weight times `scale`, to sum and weight.
+// Adds the rays of the 4 x 4 block of pixels around the pixel (offsets -2 .. 1: each of the 16 points of
+// pixel_sample() once; the pixel's own unless `own`), each weight times `scale`, to sum and weight.
 void add_block_rays(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha, bool own, float scale, inout vec4 sum,
                     inout float weight)
 {
     float footprint = length(u_eye - p) / u_focal_px;
-    ivec2 first = clamp(pixel - 2, ivec2(0), max(ivec2(u_size) - 4, ivec2(0)));
-    for (int dy = 0; dy < 4; ++dy) {
-        for (int dx = 0; dx < 4; ++dx) {
-            ivec2 q = first + ivec2(dx, dy);
-            if (any(greaterThanEqual(q, ivec2(u_size))) || (!own && q == pixel))
+    for (int dy = -2; dy <= 1; ++dy) {
+        for (int dx = -2; dx <= 1; ++dx) {
+            ivec2 q = pixel + ivec2(dx, dy);
+            if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, ivec2(u_size))) || (!own && q == pixel))
                 continue;
             vec4 ray = texelFetch(u_sample_ray, q, 0);
             if (ray.w == 0.0)
