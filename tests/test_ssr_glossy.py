@@ -41,8 +41,8 @@ def _xfail(reason: str):
 # (scene, view, bin) -> the error where it is above 5 % (docs/ssr.md), against the hits' radiance toward the rays
 # (ssr_reference.HitShading; docs/ssr.md "The hit's radiance toward the ray"); the curved receivers' bins pass
 # since the multi classes, strips/wall_base 0.2-0.35 (5.3 -> 4.5 %) since a ray in front of a pixel's depth passes
-# it, strips/grazing 0.1-0.2 (5.0 -> 4.0 %) since the oblique glossy pixels are multi_fast ("Thin objects and
-# oblique glossy floors")
+# it, strips/grazing 0.1-0.2 (5.0 -> 4.1 %) since glossy lobes narrower than 3 pixels are multi_fast ("Thin
+# objects and oblique glossy floors")
 GLOSSY_XFAIL = {
     ("curved_receivers", "above", (0.2, 0.35)): "5.6 % (4.9 % against the reference before the re-shade: the "
                                                 "reference re-shades the point light's specular, the trace does not; "
