@@ -29,7 +29,7 @@ RAYS = (4, 16)  # lobe rays a pixel of class MULTI, MULTI_FAST sends (1-16; 0: n
 TURN = (0.5, 2.0)  # ... whose surface turns by more than this × alpha radians per pixel
 #: MULTI_FAST also takes the glossy pixels whose lobe is narrower than this many pixels (alpha below it × one
 #: pixel's angle: the 4 × 4 block's lobes are then offset from the pixel's own by up to about one lobe width;
-#: the 0.13 strips at 256 × 144, none below 1280 × 720 or 640 × 360 at a 55° field of view; 0: none)
+#: the 0.13 strips at 256 × 144, none at 640 × 360 or more with a 55° field of view; 0: none)
 LOBE_PX = 3.0
 NEIGHBOUR_WEIGHT = 1.0  # the resolve's weight of the 4 × 4 block's rays against the pixel's own
 _SUM = Output("ssr_multi_sum", 4, "f4", aov=False)
