@@ -42,13 +42,10 @@ def _xfail(reason: str):
 
 # (scene, view, bin) -> the error where it is above 5 % (docs/ssr.md), against the hits' radiance toward the rays
 # (ssr_reference.HitShading; docs/ssr.md "The hit's radiance toward the ray"); the curved receivers' bins pass
-# since the multi classes, curved/above 0.2-0.35 since the lights' re-shade (5.5 -> 4.8 %)
+# since the multi classes, curved/above 0.2-0.35 since the lights' re-shade (5.5 -> 4.8 %), strips/wall_base
+# 0.2-0.35 (5.3 -> 4.5 %) since a ray in front of a pixel's depth passes it, strips/grazing 0.1-0.2 (5.0 -> 4.1 %)
+# since glossy lobes narrower than 3 pixels are multi_fast ("Thin objects and oblique glossy floors")
 GLOSSY_XFAIL = {
-    ("roughness_strips", "wall_base", (0.2, 0.35)): "5.2 % (rays passing under the 4 cm shelf are blocked by "
-                                                    "the thickness, those into its hidden underside pass it; "
-                                                    "16 rays a pixel: 4.4 %)",
-    ("roughness_strips", "grazing", (0.1, 0.2)): "5.0 %, just over (5.02 %, the lights' re-shade does not move it; "
-                                                 "16 rays a pixel: 4.0 %)",
     ("curved_receivers", "above", (0.35, 0.5)): "5.0 %, just over (5.01 %; 5.04 % without the lights' re-shade; "
                                                 "the cylinder at 0.48 8.4 %)",
 }

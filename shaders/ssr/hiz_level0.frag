@@ -43,6 +43,7 @@ uniform float u_half_roughness;
 uniform float u_half_turn;
 uniform float u_multi_turn;     // glossy pixels turning faster (x alpha, radians per pixel) are CLASS_MULTI,
 uniform float u_fast_turn;      // ... or faster than this CLASS_MULTI_FAST
+uniform float u_multi_lobe_px;  // glossy pixels whose alpha is below this x u_footprint (a lobe that few pixels wide): CLASS_MULTI_FAST
 uniform float u_footprint;      // one pixel's footprint at unit depth (metres): the same-surface test
 uniform float u_same_normal_cos;  // ... normals within acos(this) (runtime/passes/ssr/hiz.SAME_NORMAL_COS)
 
@@ -108,7 +109,8 @@ void main()
     float code = CLASS_NONE;
     if (u_classify != 0) {
         code = pixel_class(position.a > 0.5, texelFetch(u_material, p, 0).g, turn, u_cutoff, u_lobe_roughness,
-                           u_half_roughness, u_half_turn, same_turn, u_multi_turn, u_fast_turn);
+                           u_half_roughness, u_half_turn, same_turn, u_multi_turn, u_fast_turn, u_footprint,
+                           u_multi_lobe_px);
         if (code == CLASS_MIRROR)
             u_mirror_flag = 1u;     // the same value from every writer: no atomics needed
     }
