@@ -44,11 +44,9 @@ def _xfail(reason: str):
 # (ssr_reference.HitShading; docs/ssr.md "The hit's radiance toward the ray"); the curved receivers' bins pass
 # since the multi classes, curved/above 0.2-0.35 since the lights' re-shade (5.5 -> 4.8 %), strips/wall_base
 # 0.2-0.35 (5.3 -> 4.5 %) since a ray in front of a pixel's depth passes it, strips/grazing 0.1-0.2 (5.0 -> 4.1 %)
-# since glossy lobes narrower than 3 pixels are multi_fast ("Thin objects and oblique glossy floors")
-GLOSSY_XFAIL = {
-    ("curved_receivers", "above", (0.35, 0.5)): "5.0 %, just over (5.01 %; 5.04 % without the lights' re-shade; "
-                                                "the cylinder at 0.48 8.4 %)",
-}
+# since glossy lobes narrower than 3 pixels are multi_fast ("Thin objects and oblique glossy floors"),
+# curved/above 0.35-0.5 (5.01 -> 4.92 %) since a light's highlight at a hit is averaged over a cone of 1.0 alpha
+GLOSSY_XFAIL: dict = {}
 NOHIT_XFAIL: dict = {}
 MIRROR_XFAIL: dict = {}  # mirror_floor/high: P 0.972 / R 0.953 before the silhouette fit, 0.983 / 0.953 now
 #: (spacing, row label, roughness) -> why SSR on is worse than off there

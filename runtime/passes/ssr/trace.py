@@ -96,7 +96,8 @@ TOWARD_RAY = True  # a hit's environment terms re-shaded toward the ray (False: 
 TOWARD_RAY_LIGHTS = True  # ... and its lights' terms (False: the lights' as seen from the camera)
 LIGHT_UNIT = 16  # the lights' visibility textures take the texture units from this one up (one a light)
 DIRECT_UNIT = LIGHT_UNIT - 1  # the lighting's direct (the lights' term of lit), with the lights
-LIGHT_CONE = 0.5  # a ray's cone, radians per alpha of its receiver, over which a light's highlight at its hit is averaged
+LIGHT_CONE = 1.0  # a ray's cone, radians per alpha of its receiver, over which a light's highlight at its hit is averaged
+# (1.0 measured best per bin against 0 and 0.5: docs/ssr.md "The lights toward the ray")
 INPUTS = ("position", "normal", "material", "depth", "lit", "env_specular", "albedo")
 
 
