@@ -26,17 +26,13 @@ from runtime.passes.lighting import LightingPass
 from runtime.passes.ssr import SSRPass
 from runtime.renderer import Renderer
 from runtime.scene import load_scene
-from scripts.ssr_multi_cost import _timed  # ctx.finish()-bracketed wall clock, ms
+from scripts.ssr_multi_cost import _timed, ssr_renderers  # _timed: ctx.finish()-bracketed wall clock, ms
 
 
 def measure_view(ctx, scene, view: str, size, frames: int, log=print) -> dict:
     """{"off_ms", "lights", "ssr_ms": {flag: median}, "lighting_ms": {flag: median}, "added_ms", "added"} for
     one view (``flag``: the lights re-shaded / the lighting's direct target)."""
-    settings = dataclasses.replace(scene.render.ssr, enabled=True)
-    off = Renderer(ctx, scene, size, ssr=dataclasses.replace(settings, enabled=False))
-    on = Renderer(ctx, scene, size, ssr=settings)
-    built = []
-    try:
+    with ssr_renderers(ctx, scene, size) as (settings, off, on, built):
         camera = on.camera(view)
         on.render(camera)
         lighting = on.pass_named("lighting")
@@ -74,11 +70,6 @@ def measure_view(ctx, scene, view: str, size, frames: int, log=print) -> dict:
             f"{out['added_ms']:+.1f} ms = {out['added']:+.3f}× the SSR-off frame ({out['off_ms']:.0f} ms; per round "
             + ", ".join(f"{r:+.3f}" for r in ratios) + f"); {out['lights']} lights")
         return out
-    finally:
-        for obj in reversed(built):
-            obj.release()
-        on.release()
-        off.release()
 
 
 def main(argv=None) -> int:

@@ -18,6 +18,7 @@ serves (not class NONE) that are of the multi classes is printed with each.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import statistics
 import time
@@ -45,17 +46,32 @@ def _timed(ctx, run) -> float:
     return (time.perf_counter() - start) * 1e3
 
 
-def measure_view(ctx, scene, view: str, rays, size, frames: int, log=print, back_layer: bool | None = None) -> dict:
-    """{"off_ms", "candidates": {rays: {"ms", "steps_ms", "added_ms", "multi_share"}}} for one view (medians).
-    ``rays``: (K1, K2) or (K1, K2, multi_lobe_px) per candidate; ``back_layer``: the SSR setting for all
-    candidates (None: the scene's)."""
+@contextlib.contextmanager
+def ssr_renderers(ctx, scene, size, back_layer: bool | None = None):
+    """Yield (settings, off, on, built): the scene's SSR settings switched on (``back_layer`` in place of the
+    scene's unless None), a Renderer of ``scene`` at ``size`` without SSR and one with it, and a list for the
+    caller's own GL objects; all of them are released on leaving, ``built`` in reverse order."""
     settings = dataclasses.replace(scene.render.ssr, enabled=True)
     if back_layer is not None:
         settings = dataclasses.replace(settings, back_layer=back_layer)
     off = Renderer(ctx, scene, size, ssr=dataclasses.replace(settings, enabled=False))
-    on = Renderer(ctx, scene, size, ssr=settings)
-    built = []
+    on, built = None, []
     try:
+        on = Renderer(ctx, scene, size, ssr=settings)
+        yield settings, off, on, built
+    finally:
+        for obj in reversed(built):
+            obj.release()
+        if on is not None:
+            on.release()
+        off.release()
+
+
+def measure_view(ctx, scene, view: str, rays, size, frames: int, log=print, back_layer: bool | None = None) -> dict:
+    """{"off_ms", "candidates": {rays: {"ms", "steps_ms", "added_ms", "multi_share"}}} for one view (medians).
+    ``rays``: (K1, K2) or (K1, K2, multi_lobe_px) per candidate; ``back_layer``: the SSR setting for all
+    candidates (None: the scene's)."""
+    with ssr_renderers(ctx, scene, size, back_layer) as (settings, off, on, built):
         camera = on.camera(view)
         on.render(camera)
         lighting = on.pass_named("lighting")
@@ -99,11 +115,6 @@ def measure_view(ctx, scene, view: str, rays, size, frames: int, log=print, back
                 f"{100 * share[0]:.1f} / {100 * share[1]:.1f} % of the pixels SSR serves; "
                 + ", ".join(f"{name} {ms:.1f}" for name, ms in c["steps_ms"].items()))
         return out
-    finally:
-        for obj in reversed(built):
-            obj.release()
-        on.release()
-        off.release()
 
 
 def _rays(text: str) -> tuple:
