@@ -11,7 +11,7 @@ rounds it compares the last frames: the display image (RGBA8) and the HDR lit im
 light's visibility (pixels that differ, and how many of them lie beyond the light's range, where it adds
 nothing).
 
-    PYTHONPATH=. .venv/bin/python scripts/clamp_bench.py --pack /work/main/assets_built/demo.pack
+    python -m scripts.clamp_bench --pack assets_built/demo.pack
         [--methods volume,wedge,soft] [--rounds 5] [--size 640x360] [--range 2.5] [--range-box] [--view main]
 """
 
