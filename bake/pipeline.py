@@ -23,6 +23,7 @@ from bake.manifest import STUDIO_MAP, SUN_LIGHT_NAME, Manifest, load_manifest
 from bake.pack_writer import PackBuilder, write_pack_atomic
 from bake.placed_bounds import PlacedBounds
 from penumbra_core.errors import PenumbraError
+from penumbra_core import schema
 from penumbra_core.pack import PackError, open_pack
 from penumbra_core.records import Light
 
@@ -161,24 +162,21 @@ def plan_instances(manifest: Manifest, digests: dict[str, str], *, instances: bo
     """The :class:`InstancePlan` of ``manifest``; ``instances=False``: no object shares its steps."""
     matrices = {obj.name: object_matrix(obj) for obj in manifest.objects}
     sources = _source_keys(manifest, digests)
-    return InstancePlan(groups=instance_groups(manifest, digests, instances=instances, matrices=matrices,
-                                               sources=sources), matrices=matrices, sources=sources)
+    return InstancePlan(groups=instance_groups(manifest, matrices, sources, instances=instances),
+                        matrices=matrices, sources=sources)
 
 
-def instance_groups(manifest: Manifest, digests: dict[str, str], *, instances: bool = True,
-                    matrices: dict[str, np.ndarray] | None = None,
-                    sources: dict[str, dict] | None = None) -> dict[str, _Instance]:
+def instance_groups(manifest: Manifest, matrices: dict[str, np.ndarray], sources: dict[str, dict], *,
+                    instances: bool = True) -> dict[str, _Instance]:
     """Object name → :class:`_Instance`. Objects are instances of one mesh when they read the same source
     (file digest, and part of it) and their matrix keeps orientation (det > 0); two or more of them share the
     render-mesh step, and those with the same LOD settings the caster step. ``instances=False``: none shared.
-    ``matrices`` and ``sources`` (object name → matrix, :func:`_source_key`) are made here when not given."""
+    ``matrices``, ``sources``: object name → matrix (:func:`object_matrix`), :func:`_source_key`."""
     by_mesh: dict[str, list] = {}
     if instances:
-        sources = sources if sources is not None else _source_keys(manifest, digests)
         keys: dict[int, str] = {}  # id of a source key → its step key, hashed once per shared dict
         for obj in manifest.objects:
-            matrix = matrices[obj.name] if matrices is not None else object_matrix(obj)
-            if np.linalg.det(matrix[:3, :3]) > 0.0:
+            if np.linalg.det(matrices[obj.name][:3, :3]) > 0.0:
                 source = sources[obj.name]
                 if id(source) not in keys:
                     keys[id(source)] = step_key("instance", 1, **source)
@@ -206,15 +204,14 @@ def _object_space(obj):
     return replace(obj, matrix=IDENTITY16, caster=caster)
 
 
-def _plan(manifest: Manifest, digests: dict[str, str], *, instances: bool = True,
-          layout: InstancePlan | None = None) -> list[_Job]:
+def _plan(manifest: Manifest, digests: dict[str, str], *, layout: InstancePlan | None = None) -> list[_Job]:
     """The steps of ``manifest``, each once; ``layout``: its :func:`plan_instances` (made here when None)."""
     jobs: dict[str, _Job] = {}
 
     def add(job: _Job) -> None:
         jobs.setdefault(job.key, job)
 
-    layout = layout if layout is not None else plan_instances(manifest, digests, instances=instances)
+    layout = layout if layout is not None else plan_instances(manifest, digests)
     planned: set[tuple[str, str]] = set()  # the shared steps added: ("render_mesh" | "caster", group)
     for index, obj in enumerate(manifest.objects):
         group = layout.groups[obj.name]
@@ -405,12 +402,11 @@ def _mesh_record(manifest: Manifest, obj, render: StepResult) -> dict:
 
 
 #: The keys of a caster step's record that describe its geometry (shared by its instances, scene.shared).
-_GEOMETRY_KEYS = ("full", "lod", "lod_target", "hausdorff")
+_GEOMETRY_KEYS = tuple(schema.CASTER_FIELDS)
 
 
 def assemble(manifest: Manifest, digests: dict[str, str], jobs: list[_Job],
-             results: dict[str, StepResult], build_key: str, *, instances: bool = True,
-             layout: InstancePlan | None = None) -> bytes:
+             results: dict[str, StepResult], build_key: str, *, layout: InstancePlan | None = None) -> bytes:
     """The pack bytes: sections in manifest order, JSON with sorted keys; no times, no absolute paths.
 
     Instances (:func:`instance_groups`; ``layout``: the bake's :func:`plan_instances`, made here when None)
@@ -426,7 +422,7 @@ def assemble(manifest: Manifest, digests: dict[str, str], jobs: list[_Job],
             name = f"texture/{material.name}/{slot}"
             builder.add_array(name, by_label[f"texture {material.name}/{slot}"].arrays["pixels"])
             texture_keys[(material.name, slot)] = name
-    layout = layout if layout is not None else plan_instances(manifest, digests, instances=instances)
+    layout = layout if layout is not None else plan_instances(manifest, digests)
     groups = layout.groups
     shared_casters = {group.caster: by_label[f"caster {group.caster}"] for group in groups.values()
                       if group.shared and group.caster is not None}
