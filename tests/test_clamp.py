@@ -57,17 +57,23 @@ def render_clamped(ctx, scene, method: str, size=SIZE, params: dict | None = Non
         gpu.release()
 
 
-def _hard_check(label, scene, light, out) -> int:
-    """Clamped vs infinite volumes of one scene: mismatches only within 1 px of an Embree boundary, the clamped
-    shadow against Embree as tests/test_shadow_volume.py asserts; returns how many casters were clamped."""
-    position = out["position"]
-    covered = position[..., 3] > 0.5
-    toward = light.homogeneous() if light.is_directional else light.position
-    reference = raytrace.visibility(position, scene.casters, toward, eps=out["bias"])
+def _differences(scene, light, out):
+    """(covered, reference, near, differ, clamped) of a :func:`render_clamped` result: the G-buffer's covered
+    pixels, the Embree visibility of ``light`` (its centre), the pixels within 1 px of its boundary, the pixels
+    whose visibility or mask differ between the infinite and the clamped pass, and the clamped casters' count."""
+    covered = out["position"][..., 3] > 0.5
+    reference = raytrace.visibility(out["position"], scene.casters, light.homogeneous(), eps=out["bias"])
     near = raytrace.boundary(reference > 0.5, covered)
     off, on = out[False], out[True]
     differ = ((off["visibility"] != on["visibility"]) | (off["mask"] != on["mask"]).any(-1)) & covered
-    clamped = sum(plane != NO_CLAMP for plane in on["planes"].values())
+    return covered, reference, near, differ, sum(plane != NO_CLAMP for plane in on["planes"].values())
+
+
+def _hard_check(label, scene, light, out) -> int:
+    """Clamped vs infinite volumes of one scene: mismatches only within 1 px of an Embree boundary, the clamped
+    shadow against Embree as tests/test_shadow_volume.py asserts; returns how many casters were clamped."""
+    covered, reference, near, differ, clamped = _differences(scene, light, out)
+    off, on = out[False], out[True]
     assert all(plane == NO_CLAMP for plane in off["planes"].values())
     figures = raytrace.compare_hard(on["visibility"], reference, covered)
     print(f"\n[{label}] clamped {clamped} of {len(on['planes'])} casters; differ {int(differ.sum())} px (far from a "
@@ -152,13 +158,8 @@ def test_clamped_wedges_match_the_infinite_ones(ctx, method, name):
     outline pixel may flip (measured: one pixel of far_below's, in ``wedge``)."""
     scene = S.SOFT_SCENES[name]()
     out = render_clamped(ctx, scene, method, size=(240, 135))
-    position = out["position"]
-    covered = position[..., 3] > 0.5
-    reference = raytrace.visibility(position, scene.casters, scene.lights[0].position, eps=out["bias"])
-    near = raytrace.boundary(reference > 0.5, covered)
+    covered, _, near, differ, clamped = _differences(scene, scene.lights[0], out)
     off, on = out[False], out[True]
-    differ = ((off["visibility"] != on["visibility"]) | (off["mask"] != on["mask"]).any(-1)) & covered
-    clamped = sum(plane != NO_CLAMP for plane in on["planes"].values())
     print(f"\n[{method} {name}] clamped {clamped} of {len(on['planes'])}; differ {int(differ.sum())} px (far from a "
           f"boundary {int((differ & ~near).sum())}); max |dv| {float(np.abs(off['visibility'] - on['visibility']).max()):.3g}")
     assert clamped == len(on["planes"])  # over a ground, every caster here gets one

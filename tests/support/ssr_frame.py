@@ -126,12 +126,18 @@ class Frame:
         return R.mirror_reference(self.aov["position"], self.aov["normal"], self.camera, self.scene,
                                   covered=self.mirror_traced)
 
+    def tracer(self) -> R.Tracer:
+        """The Embree tracer of the frame's scene, built once (the glossy reference and the hit shading share it)."""
+        if not hasattr(self, "_tracer"):
+            self._tracer = R.Tracer(self.scene)
+        return self._tracer
+
     def hit_shading(self) -> R.HitShading:
         """What an on-screen hit sends back along its ray (ssr_reference.HitShading), cached: the SSR re-shades
         its hits toward the ray (runtime.passes.ssr.trace.TOWARD_RAY)."""
         if not hasattr(self, "_hit_shading"):
             self._hit_shading = R.HitShading(self.scene, self.aov["lit"], self.aov["env_specular"], self.camera,
-                                             gbuffer=self.aov, visibility=self.visibility)
+                                             self.tracer(), gbuffer=self.aov, visibility=self.visibility)
         return self._hit_shading
 
     def metrics(self, ssr, ssr_hit, reference):

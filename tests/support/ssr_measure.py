@@ -85,7 +85,7 @@ def pixel_materials(frame: Frame) -> np.ndarray:
     eye = np.asarray(frame.camera.eye, np.float64)
     dirs = points - eye
     dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
-    tracer = _frame_tracer(frame)
+    tracer = frame.tracer()
     _, triangle = tracer.first_hit(np.broadcast_to(eye, points.shape).copy(), dirs)
     first_triangle = np.cumsum([0] + [len(m.indices) for m in frame.scene.meshes])
     mesh_index = np.searchsorted(first_triangle, triangle, side="right") - 1
@@ -93,12 +93,6 @@ def pixel_materials(frame: Frame) -> np.ndarray:
     out = np.full(covered.shape, None, dtype=object)
     out[covered] = names[np.where(triangle >= 0, mesh_index, -1)]
     return out
-
-
-def _frame_tracer(frame: Frame) -> R.Tracer:
-    if not hasattr(frame, "_tracer"):
-        frame._tracer = R.Tracer(frame.scene)
-    return frame._tracer
 
 
 def frame_reference(frame: Frame, *, samples: int = 128, pixels: int = 6000) -> R.GlossyReference:
@@ -114,7 +108,7 @@ def frame_reference(frame: Frame, *, samples: int = 128, pixels: int = 6000) -> 
         half = 0.5 / 255.0
         glossy = frame.traced & (frame.roughness >= lo - half) & (frame.roughness < hi - half)
         cache[key] = R.glossy_reference(frame.aov["position"], frame.aov["normal"], frame.roughness, frame.camera,
-                                        _frame_tracer(frame), frame.aov["lit"], frame.scene.environment,
+                                        frame.tracer(), frame.aov["lit"], frame.scene.environment,
                                         samples=samples, pixels=pixels, covered=glossy,
                                         hit_radiance=frame.hit_shading())
     return cache[key]
@@ -178,7 +172,7 @@ def measure_frame(frame: Frame, ssr_settings: SSRSettings | None = None, pass_op
     if mirror.any():
         ssr, hit, _ = frame.ssr(pass_options, **dataclasses.asdict(settings))
         reference = R.mirror_reference(frame.aov["position"], frame.aov["normal"], frame.camera,
-                                       _frame_tracer(frame), covered=mirror)
+                                       frame.tracer(), covered=mirror)
         inside = R.mirror_metrics(ssr, hit, frame.aov["lit"], reference, frame.camera, pixels_mask=mirror,
                                   hit_radiance=frame.hit_shading())["inside"]
         out.mirror = {"pixels": int(mirror.sum()), "precision": float(inside["precision"]),
