@@ -151,7 +151,8 @@ def test_volume_matches_ray_tracing(ctx, name):
 def test_enclosure_selects_the_open_rule(ctx):
     from runtime.gpu_scene import GpuScene
     from runtime.passes.gbuffer import GBufferPass
-    from runtime.passes.shadows.volume import ShadowVolumePass, encloses
+    from runtime.passes.shadows.base import encloses
+    from runtime.passes.shadows.volume import ShadowVolumePass
 
     for name in ("light_inside_closed_room", "light_inside_closed_hull"):
         scene = _build(name)

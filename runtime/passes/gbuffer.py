@@ -91,7 +91,6 @@ class GBufferPass(RenderPass):
         self._targets: dict[str, moderngl.Texture] = {}
         self._vaos = []
         self.culled = 0  # objects the last run skipped (outside the view)
-        self._camera = None  # the camera of the run in progress
         self._in_view: dict[int, bool] = {}  # id(GpuMesh) -> in view, this run
         self._listed: list | None = None
         try:
@@ -139,7 +138,6 @@ class GBufferPass(RenderPass):
         # The samplers are optional: a scene without any map lets the compiler keep them, but
         # their units are constant, so nothing is lost if one is ever dropped.
         self.culled = self.draw_calls = 0
-        self._camera = camera
         for program in (self.program, self.instanced_program):
             if program is None:
                 continue

@@ -54,6 +54,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from runtime import culling
 from runtime.camera import Camera
 from runtime.scene import Light
 
@@ -99,10 +100,8 @@ def point_bounds(point_sets) -> tuple[np.ndarray, np.ndarray] | None:
 
 
 def box_planes(lo, hi) -> np.ndarray:
-    """(6, 4) half-spaces a . x + b >= 0 of the box [lo, hi]."""
-    lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
-    eye = np.identity(3)
-    return np.concatenate([np.c_[eye, -lo], np.c_[-eye, hi]])
+    """(6, 4) half-spaces a . x + b >= 0 of the box [lo, hi] (:func:`runtime.culling.box_planes`)."""
+    return culling.box_planes(np.stack([np.asarray(lo, np.float64), np.asarray(hi, np.float64)]))
 
 
 def view_axis(camera: Camera) -> np.ndarray:

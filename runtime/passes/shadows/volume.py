@@ -69,9 +69,8 @@ import numpy as np
 
 from runtime.camera import Camera, gl_bytes
 from runtime.gl import stencil
-from runtime.gl.uniforms import set_uniforms
 from runtime.gpu_scene import GpuScene
-from runtime.passes.shadows.base import DEFAULT_FALLOFF, ShadowPass, diagonal_fraction, encloses  # noqa: F401
+from runtime.passes.shadows.base import DEFAULT_FALLOFF, ShadowPass, diagonal_fraction
 from runtime.scene import Light
 
 BIAS_FRACTION = 2e-3  # default bias as a fraction of the casters' bounding-box diagonal
