@@ -164,6 +164,11 @@ def caster_reaches_view(box: np.ndarray | None, light, camera, *, metres: float 
     return bool(casters_reach_view([box], light, camera, metres=metres, radians=radians)[0])
 
 
+def rect_is_empty(rect: tuple[int, int, int, int] | None) -> bool:
+    """Whether the scissor box ``rect`` (x, y, width, height) holds no pixel; None (the whole image) does."""
+    return rect is not None and (rect[2] <= 0 or rect[3] <= 0)
+
+
 def range_scissor(light, camera) -> tuple[int, int, int, int] | None:
     """The GL scissor box (x, y, width, height) pixels, origin bottom left, that holds the screen image of
     ``light``'s range sphere (centre ``position``, radius ``range``) for ``camera``, a pixel of margin

@@ -158,7 +158,22 @@ def visibility_name(light: Light) -> str:
     return f"visibility:{light.name}"
 
 
-class LightingPass(RenderPass):
+class FollowsLights:
+    """What a pass that reads the lights and their ``visibility:<light>`` textures (attributes ``lights`` and
+    ``visibility``, in one order) does when a light moves or its shadow pass is replaced: the lighting pass and
+    the SSR trace, which re-shades its hits with the same lights."""
+
+    def set_light(self, light: Light) -> None:
+        """Use ``light`` in the next frames in place of the light of the same name."""
+        self.lights = [light if old.name == light.name else old for old in self.lights]
+
+    def rebind(self, resources) -> None:
+        """Take the lights' ``visibility:<light>`` textures from ``resources`` again (a light's shadow
+        pass was replaced: :meth:`runtime.renderer.Renderer.set_shadow_method`)."""
+        self.visibility = [resources[visibility_name(light)] for light in self.lights]
+
+
+class LightingPass(FollowsLights, RenderPass):
     name = "lighting"
     outputs = OUTPUTS  # the instance's add DIRECT with ``direct``
 
@@ -298,7 +313,7 @@ class LightingPass(RenderPass):
         try:
             for light, visibility in zip(self.lights, self.visibility):
                 rect = culling.range_scissor(light, camera)
-                if rect is not None and (rect[2] == 0 or rect[3] == 0):
+                if culling.rect_is_empty(rect):
                     continue  # the range sphere is off screen: the light adds nothing
                 ctx.scissor = rect  # outside the range sphere's rectangle the window is 0: exact
                 visibility.use(_VISIBILITY_UNIT)
@@ -307,15 +322,6 @@ class LightingPass(RenderPass):
         finally:
             ctx.scissor = None
         ctx.disable(moderngl.BLEND)
-
-    def set_light(self, light: Light) -> None:
-        """Light the next frames with ``light`` in place of the light of the same name."""
-        self.lights = [light if old.name == light.name else old for old in self.lights]
-
-    def rebind(self, resources) -> None:
-        """Take the lights' ``visibility:<light>`` textures from ``resources`` again (a light's shadow
-        pass was replaced: :meth:`runtime.renderer.Renderer.set_shadow_method`)."""
-        self.visibility = [resources[visibility_name(light)] for light in self.lights]
 
     def release(self) -> None:
         for vao in self._vaos:

@@ -161,7 +161,7 @@ def _answered(cache: dict, box, prime: Callable[[list], None]):
 def grow_rect(rect: Rect | None, pixels: int, size: tuple[int, int]) -> Rect | None:
     """``rect`` grown by ``pixels`` on every side and clamped to the image ``size`` (W, H); None stays None
     (the whole image) and an empty rect stays empty."""
-    if rect is None or rect[2] <= 0 or rect[3] <= 0:
+    if rect is None or culling.rect_is_empty(rect):
         return rect
     x0, y0 = max(rect[0] - pixels, 0), max(rect[1] - pixels, 0)
     x1, y1 = min(rect[0] + rect[2] + pixels, size[0]), min(rect[1] + rect[3] + pixels, size[1])
@@ -171,7 +171,7 @@ def grow_rect(rect: Rect | None, pixels: int, size: tuple[int, int]) -> Rect | N
 def rect_contains(outer: Rect | None, inner: Rect | None) -> bool:
     """Whether every pixel of ``inner`` lies in ``outer`` (None: the whole image; an empty ``inner`` lies
     in anything)."""
-    if inner is not None and (inner[2] <= 0 or inner[3] <= 0):
+    if culling.rect_is_empty(inner):
         return True
     if outer is None:
         return True
@@ -218,11 +218,6 @@ class CasterArrays:
     def items(self) -> list:
         """Every caster (or stand-in mesh) drawn: the expanded ones, then the groups' members."""
         return [e for e, _ in self.expanded] + [e for g, _ in self.instanced for e in g.expanded if self.drawn(e)]
-
-    @property
-    def count(self) -> int:
-        """How many casters (or stand-in meshes) the arrays draw: ``len(items())``, counted once."""
-        return len(self.boxes)
 
     @property
     def boxes(self) -> list:
@@ -482,7 +477,7 @@ class ShadowPass(RenderPass):
     @property
     def out_of_range(self) -> bool:
         """Whether this frame's range rectangle is empty: the light adds nothing on screen, no step runs."""
-        return self.rect is not None and (self.rect[2] <= 0 or self.rect[3] <= 0)
+        return culling.rect_is_empty(self.rect)
 
     def dispatch_rect(self, local_size: tuple[int, int]) -> tuple[tuple[int, int, int, int], tuple[int, int]]:
         """For a compute pass over screen pixels (compute ignores the scissor): this frame's range rectangle as

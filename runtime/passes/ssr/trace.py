@@ -57,7 +57,8 @@ from runtime.gl import stencil
 from runtime.gl.uniforms import set_uniforms
 from runtime.gpu_environment import GpuEnvironment, lut_texture, moments_texture
 from runtime.gpu_scene import GpuScene
-from runtime.passes.lighting import DOMINANT_DIRECTION, fallback_lut, light_uniforms, visibility_name
+from runtime.passes.lighting import (DOMINANT_DIRECTION, FollowsLights, fallback_lut, light_uniforms,
+                                     visibility_name)
 from runtime.passes.ssr import classes, hiz, multi
 from runtime.passes.ssr.back_depth import BackDepthLayer
 from runtime.passes.ssr.hiz import HiZPyramid
@@ -101,7 +102,7 @@ LIGHT_CONE = 1.0  # a ray's cone, radians per alpha of its receiver, over which 
 INPUTS = ("position", "normal", "material", "depth", "lit", "env_specular", "albedo")
 
 
-class SSRPass(RenderPass):
+class SSRPass(FollowsLights, RenderPass):
     name = "ssr"
     inputs = INPUTS  # the instance's add ``direct`` and the lights' visibility:<light> (``lights``)
     outputs = OUTPUTS
@@ -204,15 +205,6 @@ class SSRPass(RenderPass):
         self.environment = environment
         self.ambient = tuple(float(c) for c in ambient)
 
-    def set_light(self, light) -> None:
-        """Re-shade the next frames' hits with ``light`` in place of the light of the same name."""
-        self.lights = [light if old.name == light.name else old for old in self.lights]
-
-    def rebind(self, resources) -> None:
-        """Take the lights' ``visibility:<light>`` textures from ``resources`` again (a light's shadow pass was
-        replaced: :meth:`runtime.renderer.Renderer.set_shadow_method`)."""
-        self.visibility = [resources[visibility_name(light)] for light in self.lights]
-
     def light_values(self, camera: Camera) -> dict:
         """The trace's light uniforms (shaders/ssr/trace.frag, ``LIGHTS``) for ``camera``, binding the lights'
         visibility textures: the lights that can reach the frame first (a light whose range sphere is off
@@ -220,7 +212,7 @@ class SSRPass(RenderPass):
         ``u_light_count`` of them; the arrays' other entries are padding. Binds ``direct`` too (bilinear)."""
         count = len(self.lights)
         active = [(light, visibility) for light, visibility in zip(self.lights, self.visibility)
-                  if (rect := culling.range_scissor(light, camera)) is None or (rect[2] > 0 and rect[3] > 0)]
+                  if not culling.rect_is_empty(culling.range_scissor(light, camera))]
         arrays = {"u_lights": np.zeros((count, 4)), "u_light_radiance": np.zeros((count, 3)),
                   "u_spot_direction": np.zeros((count, 3)), "u_spot_cone": np.zeros((count, 2)),
                   "u_light_range": np.zeros(count)}
@@ -338,7 +330,7 @@ class SSRPass(RenderPass):
         set_uniforms(program, values, optional=("u_back", "u_hiz_levels", "u_hiz_stride_per_roughness", "u_specular",
                                                 "u_has_environment", "u_lobe_edge_fade", "u_lobe_roughness",
                                                 "u_specular_levels", "u_environment_intensity", "u_ambient",
-                                                "u_edge_fade", "u_classes", "u_cutoff", "u_pixel_rays", "u_brdf_lut",
+                                                "u_edge_fade", "u_classes", "u_cutoff", "u_brdf_lut",
                                                 "u_env_specular", "u_albedo", "u_dominant_direction", "u_irradiance",
                                                 "u_brdf_moments", "u_half_tiles"))
         if several:
