@@ -21,7 +21,6 @@ import argparse
 import contextlib
 import dataclasses
 import statistics
-import time
 
 import numpy as np
 
@@ -31,7 +30,7 @@ from runtime.pack import open_pack
 from runtime.passes.ssr import ReflectionCompositePass, SSRPass
 from runtime.passes.ssr import classes as C
 from runtime.passes.ssr import multi as MT
-from runtime.renderer import Renderer
+from runtime.renderer import PassTimer, Renderer
 from runtime.scene import load_scene
 from tests.support import ssr_scenes as S
 
@@ -39,11 +38,10 @@ _COMPOSITE_INPUTS = ("lit", "env_specular", "position", "normal", "albedo", "mat
 
 
 def _timed(ctx, run) -> float:
-    ctx.finish()
-    start = time.perf_counter()
-    run()
-    ctx.finish()
-    return (time.perf_counter() - start) * 1e3
+    """``run()``'s wall time in ms, ``ctx.finish()``-bracketed (:class:`runtime.renderer.PassTimer`'s clock)."""
+    timer = PassTimer(ctx, "wall")
+    timer.measure("run", run)
+    return timer.times["run"]
 
 
 @contextlib.contextmanager

@@ -169,23 +169,21 @@ vec4 resolve_half(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
     vec4 sum = vec4(0.0);
     float weight = 0.0;
     for (int k = 0; k < taps; ++k) {
-        {
-            ivec2 t = lo + ivec2(k & 3, k >> 2);
-            if (any(lessThan(t, ivec2(0))) || any(greaterThanEqual(t, size)))
-                continue;
-            vec4 ray = texelFetch(u_half_ray, t, 0);
-            if (ray.w == 0.0)
-                continue;                           // no ray there
-            uvec4 key = texelFetch(u_half_key, t, 0);
-            vec3 origin = uintBitsToFloat(key.xyz);
-            if (!same_surface(p, n, footprint, origin, oct_decode(unpackSnorm2x16(key.w))))
-                continue;                           // another surface
-            bool hit;
-            float w = tap_weight(origin, n, r, alpha, ray, hit);
-            weight += w;
-            if (hit)
-                sum += w * texelFetch(u_half_value, t, 0);
-        }
+        ivec2 t = lo + ivec2(k & 3, k >> 2);
+        if (any(lessThan(t, ivec2(0))) || any(greaterThanEqual(t, size)))
+            continue;
+        vec4 ray = texelFetch(u_half_ray, t, 0);
+        if (ray.w == 0.0)
+            continue;                           // no ray there
+        uvec4 key = texelFetch(u_half_key, t, 0);
+        vec3 origin = uintBitsToFloat(key.xyz);
+        if (!same_surface(p, n, footprint, origin, oct_decode(unpackSnorm2x16(key.w))))
+            continue;                           // another surface
+        bool hit;
+        float w = tap_weight(origin, n, r, alpha, ray, hit);
+        weight += w;
+        if (hit)
+            sum += w * texelFetch(u_half_value, t, 0);
     }
     return resolve_sums(sum, weight, n, r, alpha);
 }

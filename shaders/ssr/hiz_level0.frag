@@ -31,7 +31,8 @@ uniform sampler2D u_position;   // RGBA32F world xyz, a = covered
 uniform sampler2D u_normal;     // RGBA16F world unit normal
 uniform sampler2D u_material;   // RGBA8 g = perceptual roughness
 uniform mat4 u_view;            // world -> view
-uniform vec2 u_ray_step;        // (2 / (W P00), 2 / (H P11)): d(eye ray D)/d(pixel) in view space
+uniform vec2 u_ray_step;        // (2 / (W P00), 2 / (H P11)): d(eye ray D)/d(pixel) in view space; .y one
+                                // pixel's footprint at unit depth (metres), the same-surface test's
 uniform float u_min_fraction;   // lower clamp, fraction of the centre depth
 uniform sampler2D u_back;       // R32F linear view depth of the second depth layer (0: nothing behind)
 uniform int u_has_back;         // 0: no second layer, every surface is u_thickness thick
@@ -43,8 +44,7 @@ uniform float u_half_roughness;
 uniform float u_half_turn;
 uniform float u_multi_turn;     // glossy pixels turning faster (x alpha, radians per pixel) are CLASS_MULTI,
 uniform float u_fast_turn;      // ... or faster than this CLASS_MULTI_FAST
-uniform float u_multi_lobe_px;  // glossy pixels whose alpha is below this x u_footprint (a lobe that few pixels wide): CLASS_MULTI_FAST
-uniform float u_footprint;      // one pixel's footprint at unit depth (metres): the same-surface test
+uniform float u_multi_lobe_px;  // glossy pixels whose alpha is below this x u_ray_step.y (a lobe that few pixels wide): CLASS_MULTI_FAST
 uniform float u_same_normal_cos;  // ... normals within acos(this) (runtime/passes/ssr/hiz.SAME_NORMAL_COS)
 
 // How far the normal n of the surface at pixel p (world point x) turns toward a neighbour along the screen
@@ -85,7 +85,7 @@ void main()
     bvec2 background = notEqual(vec2(dFdxFine(position.a), dFdyFine(position.a)), vec2(0.0));
     float turn = max(background.x ? 0.0 : length(dFdxFine(n)), background.y ? 0.0 : length(dFdyFine(n)));
     // the multi classes' turn: against the neighbours that show the same surface (same_surface_turn)
-    float footprint = u_footprint * -(u_view * vec4(position.xyz, 1.0)).z;
+    float footprint = u_ray_step.y * -(u_view * vec4(position.xyz, 1.0)).z;
     float same_turn = position.a > 0.5
         ? max(same_surface_turn(p, ivec2(1, 0), position.xyz, n, dFdxFine(position.xyz), dFdxFine(n), background.x,
                                 footprint),
@@ -109,7 +109,7 @@ void main()
     float code = CLASS_NONE;
     if (u_classify != 0) {
         code = pixel_class(position.a > 0.5, texelFetch(u_material, p, 0).g, turn, u_cutoff, u_lobe_roughness,
-                           u_half_roughness, u_half_turn, same_turn, u_multi_turn, u_fast_turn, u_footprint,
+                           u_half_roughness, u_half_turn, same_turn, u_multi_turn, u_fast_turn, u_ray_step.y,
                            u_multi_lobe_px);
         if (code == CLASS_MIRROR)
             u_mirror_flag = 1u;     // the same value from every writer: no atomics needed

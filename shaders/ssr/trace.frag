@@ -312,11 +312,9 @@ bool visible_crossing(ivec2 c, vec3 p_c, vec3 n_c, float depth_c, vec2 s, vec3 x
 // Normal curvature of c's surface (1/m, > 0 convex) along the ray's dominant screen axis, from the
 // two neighbours on that axis that show the same surface (ssr/curvature.glsl). Computed here, for
 // the candidates that reach it, rather than for every pixel in the Hi-Z pass (docs/ssr.md, "Cost").
-float curvature(ivec2 c)
+// p_c, n_c, depth_c: c's point, unit normal and view depth, as classify() has fetched them.
+float curvature(ivec2 c, vec3 p_c, vec3 n_c, float depth_c)
 {
-    vec3 p_c = texelFetch(u_position, c, 0).xyz;
-    vec3 n_c = normalize(texelFetch(u_normal, c, 0).xyz);
-    float depth_c = -(u_view * vec4(p_c, 1.0)).z;
     ivec2 step = abs(g_ds.x) >= abs(g_ds.y) ? ivec2(1, 0) : ivec2(0, 1);
     return axis_curvature(u_position, u_normal, ivec2(u_size), c, step, p_c, n_c, footprint(depth_c), u_same_normal_cos);
 }
@@ -378,7 +376,7 @@ int classify(ivec2 c, float t_in, float t_out)
     float t_plane = a1 < a0 ? a0 / (a0 - a1) : -1.0;
     bool crossing = false;
     bool hidden = false;
-    float kappa = curvature(c);
+    float kappa = curvature(c, pc.xyz, n_c, depth_c);
     if (kappa * footprint(depth_c) > u_min_turn) {
         // curved (convex): the osculating sphere, centre p_c - n_c / kappa
         vec3 centre = pc.xyz - n_c / kappa;
@@ -697,6 +695,7 @@ vec3 toward_ray(vec3 colour, vec2 s, vec3 d, float cone, float distance)
     vec3 change = env ? (a.f_ms * (a_c.e_v - a.e_v) + (1.0 - material.r) * (a_c.e_d - a.e_d) * base_color) * irradiance
                       : vec3(0.0);
     change *= material.b;
+    vec3 lights = vec3(0.0);
 #if LIGHTS > 0
     // the lights' terms: lit's own toward the camera taken out (direct, bilinear as colour: what the bilinear
     // colour holds of them, however sharp a highlight), theirs at the hit toward the ray put back; their albedos
@@ -712,10 +711,9 @@ vec3 toward_ray(vec3 colour, vec2 s, vec3 d, float cone, float distance)
     // averaged over those half vectors (the lobe widened by their spread), as the environment along a lobe ray
     // is the cube prefiltered over its share: a highlight sharper than the cone is not one ray's alone.
     float spread = 0.5 * cone + distance * cone * g_hit_curvature;
-    vec3 lights = lights_toward(c, g_hit_point, n, v, base_color, material.r, roughness, la, spread);
-    return max(colour - toward_camera + change, vec3(0.0)) + lights + material.b * prefiltered * a.fss_ess;
+    lights = lights_toward(c, g_hit_point, n, v, base_color, material.r, roughness, la, spread);
 #endif
-    return max(colour - toward_camera + change, vec3(0.0)) + material.b * prefiltered * a.fss_ess;
+    return max(colour - toward_camera + change, vec3(0.0)) + lights + material.b * prefiltered * a.fss_ess;
 }
 
 #if HALF

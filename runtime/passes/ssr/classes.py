@@ -108,7 +108,7 @@ class PixelClasses:
                 self.tiles = ctx.texture(count, 1, dtype="f1")
                 self.tiles.filter = (moderngl.NEAREST, moderngl.NEAREST)
                 self.tiles.write(np.zeros(count[0] * count[1], np.uint8).tobytes())
-                if self.half_tile:
+                if self.half_tile and all(n >= self.half_tile for n in self.half):  # a whole tile fits
                     self.tiles_program = load_program(ctx, "common/fullscreen.vert", "ssr/classes_tiles.frag",
                                                       defines={"HALF_TILE": self.half_tile})
                     self.tiles_vao = ctx.vertex_array(self.tiles_program, [])
@@ -128,7 +128,7 @@ class PixelClasses:
         ctx.depth_func = "1"
         self.depth.use(0)
         self.tiles.use(1)
-        if self.tiles_program is not None and all(n >= self.half_tile for n in self.half):
+        if self.tiles_program is not None:
             ctx.enable_only(moderngl.NOTHING)
             self.tiles_fbo.use()
             set_uniforms(self.tiles_program, {"u_classes": 0, "u_size": self.size})

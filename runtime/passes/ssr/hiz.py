@@ -108,11 +108,11 @@ class HiZPyramid:
                   "u_min_fraction": MIN_DEPTH_FRACTION, "u_back": 2,
                   "u_has_back": int(back is not None), "u_thickness": float(thickness),
                   "u_classify": int(classify), "u_material": 3,
-                  "u_footprint": 2.0 / (self.size[1] * proj[1, 1]), "u_same_normal_cos": SAME_NORMAL_COS,
+                  "u_same_normal_cos": SAME_NORMAL_COS,
                   **(class_values or {})}
         set_uniforms(self.level0, values, optional=("u_back", "u_material", "u_cutoff", "u_lobe_roughness",
                                                     "u_half_roughness", "u_half_turn", "u_multi_turn",
-                                                    "u_fast_turn", "u_multi_lobe_px", "u_footprint",
+                                                    "u_fast_turn", "u_multi_lobe_px",
                                                     "u_same_normal_cos"))
         ctx.enable_only(moderngl.DEPTH_TEST if classify else moderngl.NOTHING)
         ctx.depth_func = "1"
