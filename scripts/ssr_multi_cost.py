@@ -5,7 +5,8 @@
 
 Per view, at ``--size`` (640×360): the frame is rendered once with SSR on (G-buffer, lighting: what SSR
 reads); then SSR passes with ``multi_rays`` = each of ``--rays`` (the rays of a MULTI and a MULTI_FAST pixel;
-``0,0``: no multi classes, the estimator before; ``4,16:0``: with ``multi_lobe_px`` 0), ``--back-layer on`` the
+``0,0``: no multi classes, the estimator before; ``4,16:0``: with ``multi_lobe_px`` 0; ``4,16/0,0``: with
+``multi_miss_stop`` (0, 0), no stop after misses), ``--back-layer on`` the
 second depth layer for all of them,
 each with its composite, and the SSR-off frame of the same view run interleaved, ``--frames`` rounds after
 one warm-up (the shared host's load moves them alike). Each SSR candidate's time is its steps (``ssr:``) and
@@ -67,7 +68,8 @@ def ssr_renderers(ctx, scene, size, back_layer: bool | None = None):
 
 def measure_view(ctx, scene, view: str, rays, size, frames: int, log=print, back_layer: bool | None = None) -> dict:
     """{"off_ms", "candidates": {rays: {"ms", "steps_ms", "added_ms", "multi_share"}}} for one view (medians).
-    ``rays``: (K1, K2) or (K1, K2, multi_lobe_px) per candidate; ``back_layer``: the SSR setting for all
+    ``rays``: (K1, K2), (K1, K2, multi_lobe_px) or (K1, K2, multi_lobe_px, S1, S2: multi_miss_stop) per
+    candidate; ``back_layer``: the SSR setting for all
     candidates (None: the scene's)."""
     with ssr_renderers(ctx, scene, size, back_layer) as (settings, off, on, built):
         camera = on.camera(view)
@@ -76,6 +78,7 @@ def measure_view(ctx, scene, view: str, rays, size, frames: int, log=print, back
         for k in rays:
             ssr = SSRPass(ctx, on.resources, settings, multi_rays=k[:2], lights=on.scene.lights,
                           multi_lobe_px=k[2] if len(k) > 2 else MT.LOBE_PX,
+                          multi_miss_stop=k[3:5] if len(k) > 3 else MT.MISS_STOP,
                           gpu_scene=on.gpu_scene if settings.back_layer else None)
             built.append(ssr)
             composite = ReflectionCompositePass(
@@ -107,7 +110,8 @@ def measure_view(ctx, scene, view: str, rays, size, frames: int, log=print, back
             out["candidates"][k] = {"ms": statistics.median(times[k]), "added_ms": added, "multi_share": share,
                                     "steps_ms": {name: statistics.median(v) for name, v in steps[k].items()}}
             c = out["candidates"][k]
-            lobe_px = f", multi_lobe_px {k[2]:g}" if len(k) > 2 else ""
+            lobe_px = (f", multi_lobe_px {k[2]:g}" if len(k) > 2 else "") \
+                + (f", multi_miss_stop {k[3]},{k[4]}" if len(k) > 3 else "")
             log(f"{view}: multi_rays {k[0]},{k[1]}{lobe_px}: SSR + composite {c['ms']:.1f} ms, adds {added:+.1f} ms = "
                 f"{added / out['off_ms']:+.3f}× the SSR-off frame ({out['off_ms']:.0f} ms); MULTI / MULTI_FAST "
                 f"{100 * share[0]:.1f} / {100 * share[1]:.1f} % of the pixels SSR serves; "
@@ -117,11 +121,16 @@ def measure_view(ctx, scene, view: str, rays, size, frames: int, log=print, back
 
 def _rays(text: str) -> tuple:
     try:
+        text, _, stop = text.partition("/")
         counts, _, lobe_px = text.partition(":")
         k1, k2 = (int(k) for k in counts.split(","))
+        if stop:
+            s1, s2 = (int(k) for k in stop.split(","))
+            return k1, k2, float(lobe_px) if lobe_px else MT.LOBE_PX, s1, s2
         return (k1, k2, float(lobe_px)) if lobe_px else (k1, k2)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"--rays {text!r}: expected two counts K1,K2 (and :P, multi_lobe_px)") from None
+        raise argparse.ArgumentTypeError(f"--rays {text!r}: expected two counts K1,K2 (and :P, multi_lobe_px; "
+                                         "/S1,S2, multi_miss_stop)") from None
 
 
 def main(argv=None) -> int:
@@ -132,7 +141,8 @@ def main(argv=None) -> int:
     parser.add_argument("--views", nargs="+", help="views to time (default: all)")
     parser.add_argument("--rays", nargs="+", type=_rays, default=[(0, 0), (4, 16)],
                         help="multi_rays candidates K1,K2 (MULTI, MULTI_FAST; first: the base), K1,K2:P with "
-                             "multi_lobe_px P (default multi.LOBE_PX)")
+                             "multi_lobe_px P (default multi.LOBE_PX), K1,K2/S1,S2 with multi_miss_stop S1,S2 "
+                             "(default multi.MISS_STOP)")
     parser.add_argument("--back-layer", choices=("on", "off"), help="[render] ssr_back_layer for every candidate "
                         "(default: the scene's)")
     parser.add_argument("--size", type=parse_size, default=(640, 360))

@@ -707,6 +707,45 @@ def test_multi_pass_with_one_ray_is_the_one_ray_estimator(ctx, frames):
     assert single[several][:, 3].max() > 0.5  # the pixels' rays hit things
 
 
+def test_multi_pass_stops_after_misses(ctx, frames):
+    """The stop after misses (multi.MISS_STOP): against the multi pass without it (``multi_miss_stop=(0, 0)``),
+    a multi pixel's own sums change exactly where none of its first n rays (n its class's stop) added a hit
+    to the sum, which the pass with n rays a pixel and no stop shows (``multi_rays=MISS_STOP``: the k-th ray
+    of a pixel is the same whatever its count); there the sum is 0 and the weight that of the first n rays
+    times rays / n, and every other pixel keeps its sums bit for bit."""
+    from runtime.passes.ssr import SSRPass
+    from runtime.passes.ssr import classes as C
+    from runtime.passes.ssr import multi as MT
+
+    frame = frames("curved_receivers", "above")
+    sums, codes = {}, None
+    for name, rays, stop in (("full", MT.RAYS, (0, 0)), ("stopped", MT.RAYS, MT.MISS_STOP),
+                             ("first", MT.MISS_STOP, (0, 0))):
+        ssr = SSRPass(ctx, frame.resources, SSRSettings(), multi_rays=rays, multi_miss_stop=stop)
+        try:
+            ssr.run(frame.camera)
+            w, h = ssr.multi.sum.size
+            sums[name] = (np.frombuffer(ssr.multi.sum.read(), np.float32).reshape(h, w, 4),
+                          np.frombuffer(ssr.multi.weight.read(), np.float32).reshape(h, w))
+            codes = ssr.classes.read()[::-1]  # GL rows, as the sums
+        finally:
+            ssr.release()
+    stops = np.zeros(codes.shape, bool)
+    scale = np.zeros(codes.shape)
+    for code, rays, n in zip((C.MULTI, C.MULTI_FAST), MT.RAYS, MT.MISS_STOP):
+        pixels = np.isclose(codes, code, atol=1e-3) & (0 < n < rays)
+        stops |= pixels & (sums["first"][0][..., 3] == 0.0)
+        scale[pixels] = rays / n
+    assert stops.sum() > 300  # in both classes
+    assert all((stops & np.isclose(codes, c, atol=1e-3)).any() for c in (C.MULTI, C.MULTI_FAST))
+    (sum_full, weight_full), (sum_stop, weight_stop) = sums["full"], sums["stopped"]
+    assert np.array_equal(sum_stop[~stops], sum_full[~stops])
+    assert np.array_equal(weight_stop[~stops], weight_full[~stops])
+    assert np.all(sum_stop[stops] == 0.0)
+    np.testing.assert_allclose(weight_stop[stops], sums["first"][1][stops] * scale[stops], rtol=1e-6)
+    assert np.any(weight_stop[stops] != weight_full[stops])  # the stop changed something
+
+
 @pytest.mark.parametrize("scene_name,view", [("roughness_strips", "high"), ("curved_receivers", "main")])
 def test_half_resolution_layout_traces_the_same_rays(ctx, frames, monkeypatch, scene_name, view):
     """The half-resolution trace's sample-major layout (trace.HALF_TILE, shaders/ssr/half_layout.glsl)

@@ -10,7 +10,7 @@
 // CLASS_MULTI_FAST: glossy pixels whose surface turns fast, runtime/passes/ssr/multi.py): u_pixel_rays lobe
 // rays a pixel (pixel_sample_k), the first written as a glossy pixel's one (outputs 0-4, which the
 // neighbours' resolve reuses), and the sums of the resolve over all of them (outputs 5-6: the pixel's own
-// rays, which only its own resolve reads).
+// rays, which only its own resolve reads); a pixel none of whose first u_miss_stop rays hit stops there.
 //
 // Ray: from the G-buffer position p along a direction (the mirror ray: R = reflect(-V, N), V toward
 // the eye, N the G-buffer normal), u_max_distance metres long, clipped at the near plane. It is
@@ -145,6 +145,7 @@ uniform float u_lobe_edge_fade; // the lobe rays' edge fade (fraction of W / H)
 #endif
 #if MULTI
 uniform int u_pixel_rays;       // lobe rays a pixel of the class drawn (1-16: pixel_sample_k)
+uniform int u_miss_stop;        // a pixel none of whose first this many rays hit traces no more (0: never)
 #endif
 #if HALF
 uniform sampler2D u_classes;    // the frame's class buffer (depth, read without comparison: ssr/classes.glsl)
@@ -795,6 +796,7 @@ void main()
     int pixel_rays = u_pixel_rays;
     out_multi_sum = vec4(0.0);
     out_multi_weight = 0.0;
+    int multi_hits = 0;             // the pixel's rays so far that hit and weigh (enter the sum)
 #else
     const int pixel_rays = 1;
 #endif
@@ -893,6 +895,16 @@ void main()
             out_multi_weight += w;
             if (hit)
                 out_multi_sum += w * sample_value;
+            if (hit && w > 0.0)
+                multi_hits += 1;
+        }
+        // The stop after misses (multi.py, MISS_STOP): where none of the first u_miss_stop rays (a stratified
+        // subset of the pixel's: pixel_sample_k) added a hit to the sum, the others are taken to miss too, at
+        // the traced rays' mean weight (the weight scaled by rays / traced, so that the pixel's own rays keep
+        // their share against the block's in resolve_multi; the sum holds no hit to scale).
+        if (k + 1 == u_miss_stop && multi_hits == 0 && k + 1 < pixel_rays) {
+            out_multi_weight *= float(pixel_rays) / float(k + 1);
+            break;
         }
 #endif
     }

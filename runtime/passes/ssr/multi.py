@@ -10,7 +10,9 @@ block's rays sample lobes turned away from the pixel's own. Ray k's sample is ``
 (``shaders/ssr/lobe.glsl``: stratified subsets of the 16-point set); the first is the one a glossy pixel
 sends (written to ``ssr``, ``ssr_hit``, ``ray``, ``sample_ray``, ``sample_value``: the neighbours' resolve
 is unchanged). The pass also sums the resolve's terms over the pixel's own rays (``tap_weight`` from the
-pixel), and the composite (``resolve_multi``) adds the block's other rays at ``neighbour_weight``.
+pixel), and the composite (``resolve_multi``) adds the block's other rays at ``neighbour_weight``. A pixel
+none of whose first :data:`MISS_STOP` rays hit stops there (the stop after misses: its weight scaled by
+rays / traced).
 
 Textures (frame size, nearest; written on the multi classes' pixels every frame, read only there): ``sum``
 RGBA32F Σ w·(A·(``lit`` at the hit − env along the ray), A) and ``weight`` R32F Σ w over the pixel's rays.
@@ -32,6 +34,13 @@ TURN = (0.5, 2.0)  # ... whose surface turns by more than this × alpha radians 
 #: the 0.13 strips at 256 × 144, none at 640 × 360 or more with a 55° field of view; 0: none)
 LOBE_PX = 3.0
 NEIGHBOUR_WEIGHT = 1.0  # the resolve's weight of the 4 × 4 block's rays against the pixel's own
+#: A pixel of class MULTI (MULTI_FAST) none of whose first 3 (5) rays hit anything traces no more of them (0: never):
+#: the others are taken to miss too, at the traced rays' mean weight. Those first rays are spread over the lobe
+#: (``pixel_sample_k``); a lobe that all of them leave without a hit rarely holds one elsewhere, and where none
+#: does the cube stands for it exactly. Measured (docs/ssr.md, "The stop after misses"): the multi pass 0.81-0.86x
+#: on the demo views, every bin of the curved receivers and the strips within 0.07 points (256 x 144, 640 x 360);
+#: after 2 rays of a MULTI pixel curved/above 0.35-0.5 goes over 5 %, after 4 of a MULTI_FAST one +0.10 points.
+MISS_STOP = (3, 5)
 _SUM = Output("ssr_multi_sum", 4, "f4", aov=False)
 _WEIGHT = Output("ssr_multi_weight", 1, "f4", aov=False)
 
@@ -40,14 +49,19 @@ class MultiTrace:
     """The program, targets and framebuffer of the multi pass. ``attachments``: the full-resolution trace's
     colour targets (``ssr``, ``ssr_hit``, ``ray``, ``sample_ray``, ``sample_value``), ``class_depth`` the
     class buffer, ``defines`` the full-resolution trace's (``MULTI`` is added); ``rays``: per class (MULTI,
-    MULTI_FAST) its rays a pixel."""
+    MULTI_FAST) its rays a pixel; ``miss_stop``: per class the rays after which a pixel whose rays all missed
+    stops (:data:`MISS_STOP`)."""
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], defines: dict, attachments: list,
-                 class_depth: moderngl.Texture, rays: tuple[int, int] = RAYS):
+                 class_depth: moderngl.Texture, rays: tuple[int, int] = RAYS,
+                 miss_stop: tuple[int, int] = MISS_STOP):
         if len(rays) != 2 or not all(0 <= int(k) <= 16 for k in rays):
             raise ValueError(f"ssr multi_rays {rays!r}: expected two counts of 0-16 (MULTI, MULTI_FAST)")
+        if len(miss_stop) != 2 or not all(0 <= int(k) <= 16 for k in miss_stop):
+            raise ValueError(f"ssr multi_miss_stop {miss_stop!r}: expected two counts of 0-16 (MULTI, MULTI_FAST)")
         self.ctx = ctx
         self.rays = tuple(int(k) for k in rays)
+        self.miss_stop = tuple(int(k) for k in miss_stop)
         self.program = self.vao = self.sum = self.weight = self.fbo = None
         try:
             self.program = classes.fullscreen_at(ctx, "ssr/trace.frag", {**defines, "MULTI": 1})
@@ -62,9 +76,9 @@ class MultiTrace:
 
     def draw(self) -> None:
         """Trace each multi class's pixels with its rays (the program's other uniforms set)."""
-        for code, rays in zip((classes.MULTI, classes.MULTI_FAST), self.rays):
+        for code, rays, stop in zip((classes.MULTI, classes.MULTI_FAST), self.rays, self.miss_stop):
             if rays > 0:
-                set_uniforms(self.program, {"u_pixel_rays": rays})
+                set_uniforms(self.program, {"u_pixel_rays": rays, "u_miss_stop": stop})
                 classes.draw_class(self.ctx, self.fbo, self.vao, code, "==")
 
     def release(self) -> None:

@@ -113,7 +113,8 @@ class SSRPass(FollowsLights, RenderPass):
                  half_roughness: float = HALF_ROUGHNESS, half_turn: float = HALF_TURN, half_steps: int = HALF_STEPS, gpu_scene: GpuScene | None = None,
                  instanced: bool = True, multi_rays: tuple[int, int] = multi.RAYS,
                  multi_turn: tuple[float, float] = multi.TURN, multi_neighbour_weight: float = multi.NEIGHBOUR_WEIGHT,
-                 multi_lobe_px: float = multi.LOBE_PX, toward_ray: bool = TOWARD_RAY, lights=(),
+                 multi_lobe_px: float = multi.LOBE_PX, multi_miss_stop: tuple[int, int] = multi.MISS_STOP,
+                 toward_ray: bool = TOWARD_RAY, lights=(),
                  toward_ray_lights: bool = TOWARD_RAY_LIGHTS, light_cone: float = LIGHT_CONE):
         if settings.trace not in SSR_TRACES:
             raise ValueError(f"ssr trace {settings.trace!r}: expected one of {', '.join(SSR_TRACES)}")
@@ -194,7 +195,8 @@ class SSRPass(FollowsLights, RenderPass):
                 self.half = HalfTrace(ctx, self.size, {**defines, "HALF": 1, "HALF_TILE": HALF_TILE},
                                       self.classes.half_depth)
             if any(self.multi_rays):
-                self.multi = multi.MultiTrace(ctx, self.size, defines, attachments, self.classes.depth, self.multi_rays)
+                self.multi = multi.MultiTrace(ctx, self.size, defines, attachments, self.classes.depth, self.multi_rays,
+                                              multi_miss_stop)
         except BaseException:
             self.release()
             raise
