@@ -121,8 +121,8 @@ def measure_view(ctx, scene, view: str, rays, size, frames: int, log=print, back
 
 def _rays(text: str) -> tuple:
     try:
-        text, _, stop = text.partition("/")
-        counts, _, lobe_px = text.partition(":")
+        rays, _, stop = text.partition("/")
+        counts, _, lobe_px = rays.partition(":")
         k1, k2 = (int(k) for k in counts.split(","))
         if stop:
             s1, s2 = (int(k) for k in stop.split(","))
