@@ -37,7 +37,7 @@ NEIGHBOUR_WEIGHT = 1.0  # the resolve's weight of the 4 × 4 block's rays agains
 #: A pixel of class MULTI (MULTI_FAST) none of whose first 3 (5) rays hit anything traces no more of them (0: never):
 #: the others are taken to miss too, at the traced rays' mean weight. Those first rays are spread over the lobe
 #: (``pixel_sample_k``); a lobe that all of them leave without a hit rarely holds one elsewhere, and where none
-#: does the cube stands for it exactly. Measured (docs/ssr.md, "The stop after misses"): the multi pass 0.81-0.86x
+#: does the cube stands for it exactly. Measured (docs/ssr.md, "The multi pass's cost"): the multi pass 0.81-0.90x
 #: on the demo views, every bin of the curved receivers and the strips within 0.07 points (256 x 144, 640 x 360);
 #: after 2 rays of a MULTI pixel curved/above 0.35-0.5 goes over 5 %, after 4 of a MULTI_FAST one +0.10 points.
 MISS_STOP = (3, 5)
@@ -49,8 +49,8 @@ class MultiTrace:
     """The program, targets and framebuffer of the multi pass. ``attachments``: the full-resolution trace's
     colour targets (``ssr``, ``ssr_hit``, ``ray``, ``sample_ray``, ``sample_value``), ``class_depth`` the
     class buffer, ``defines`` the full-resolution trace's (``MULTI`` is added); ``rays``: per class (MULTI,
-    MULTI_FAST) its rays a pixel; ``miss_stop``: per class the rays after which a pixel whose rays all missed
-    stops (:data:`MISS_STOP`)."""
+    MULTI_FAST) its rays a pixel; ``miss_stop``: per class the rays after which a pixel none of whose rays
+    hit stops (:data:`MISS_STOP`)."""
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], defines: dict, attachments: list,
                  class_depth: moderngl.Texture, rays: tuple[int, int] = RAYS,
