@@ -18,6 +18,8 @@ SSR_TRACES = ("hiz", "linear")
 SSR_MIP_FILTERS = ("premultiplied", "original")
 #: The most march iterations a ray may take (``SSRSettings.steps`` is in [1, SSR_MAX_STEPS]).
 SSR_MAX_STEPS = 1024
+#: The longest reuse period over frames (``SSRSettings.temporal_frames`` is in [1, SSR_MAX_TEMPORAL_FRAMES]).
+SSR_MAX_TEMPORAL_FRAMES = 16
 #: How the lighting integrates the environment's specular term (``IBLSpecularSettings.specular``).
 IBL_SPECULAR_METHODS = ("split_sum", "importance")
 #: The most environment samples a pixel may take (``IBLSpecularSettings.samples`` is in [1, IBL_MAX_SAMPLES]).
@@ -44,6 +46,9 @@ class SSRSettings:
     ``trace``: ``"hiz"`` (min-depth pyramid, default) or ``"linear"`` (the baseline).
     ``mip_filter``: how the reflection mip chain blurs colour and mask,
     ``"premultiplied"`` (default) or ``"original"``.
+    ``temporal_frames`` in [1, 16], default 4: each pixel that sends rays traces and resolves them once
+    every this many frames and reuses its previous result in between where that is still valid
+    (docs/ssr.md, "Reuse over frames"); 1: every pixel every frame.
     """
 
     enabled: bool = True
@@ -54,6 +59,7 @@ class SSRSettings:
     steps: int = 96
     trace: str = "hiz"
     mip_filter: str = "premultiplied"
+    temporal_frames: int = 4
 
     @classmethod
     def from_values(cls, values: dict) -> SSRSettings:
@@ -105,6 +111,11 @@ def ssr_problem(name: str, value: object) -> str | None:
         if isinstance(value, bool) or not isinstance(value, int):
             return f"must be an integer, got {value!r}"
         return None if 1 <= value <= SSR_MAX_STEPS else f"must be in [1, {SSR_MAX_STEPS}], got {value}"
+    if name == "temporal_frames":
+        if isinstance(value, bool) or not isinstance(value, int):
+            return f"must be an integer, got {value!r}"
+        return None if 1 <= value <= SSR_MAX_TEMPORAL_FRAMES \
+            else f"must be in [1, {SSR_MAX_TEMPORAL_FRAMES}], got {value}"
     choices = {"trace": SSR_TRACES, "mip_filter": SSR_MIP_FILTERS}.get(name)
     if choices is None:
         return "is not an SSR setting"

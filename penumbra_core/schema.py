@@ -452,7 +452,7 @@ class SSRField(Rule):
     name: str
 
     def problem(self, value):
-        if (self.name != "steps" and isinstance(value, int) and not isinstance(value, bool)
+        if (self.name not in ("steps", "temporal_frames") and isinstance(value, int) and not isinstance(value, bool)
                 and _as_float(value) is None):
             return f"must be finite, got {show(value)}"  # ssr_problem's float() would overflow
         return ssr_problem(self.name, value)

@@ -21,16 +21,27 @@
 // Codes are dyadic so that the window depth of a triangle at the code and the code written by
 // gl_FragDepth reach the buffer's 24 bits the same way (depth test EQUAL). Read back (is_class) they
 // are within 1e-7 of the code.
+bool is_class(float depth, float code)
+{
+    return abs(depth - code) < 1e-3;
+}
+
 const float CLASS_NONE = 0.5;
 const float CLASS_MIRROR = 0.125;
 const float CLASS_GLOSSY = 0.25;
 const float CLASS_HALF = 0.375;
 const float CLASS_MULTI = 0.4375;
 const float CLASS_MULTI_FAST = 0.46875;
+// Reuse over frames (ssr/reuse.glsl): a pixel of a class that sends rays whose previous result is still
+// valid, and which does not trace this frame, takes the class's code + CLASS_REUSED (all above CLASS_NONE:
+// no trace pass draws them; a triangle at CLASS_NONE with depth test LESS draws every reused pixel).
+const float CLASS_REUSED = 0.5;
 
-bool is_class(float depth, float code)
+// The class's index in the history keys (0 none, 1 mirror, 2 glossy, 3 half, 4 multi, 5 multi fast).
+uint class_index(float code)
 {
-    return abs(depth - code) < 1e-3;
+    return is_class(code, CLASS_MIRROR) ? 1u : is_class(code, CLASS_GLOSSY) ? 2u : is_class(code, CLASS_HALF) ? 3u
+        : is_class(code, CLASS_MULTI) ? 4u : is_class(code, CLASS_MULTI_FAST) ? 5u : 0u;
 }
 
 // turn: how far the surface's normal turns per pixel (radians; NaN or large across a silhouette); same_turn:

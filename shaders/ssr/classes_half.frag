@@ -1,6 +1,7 @@
 #version 450 core
 // The half-resolution class buffer (ssr/classes.glsl): per texel t, CLASS_HALF where any pixel of its
-// 2 x 2 block (2t + {0, 1}^2, inside the frame) is CLASS_HALF, else CLASS_NONE; the half-resolution
+// 2 x 2 block (2t + {0, 1}^2, inside the frame) is CLASS_HALF, else CLASS_HALF + CLASS_REUSED where any is
+// that (reuse over frames: the texel's history is copied, runtime/passes/ssr/reuse.py), else CLASS_NONE; the half-resolution
 // trace draws against it, laid out as its fragments (sample-major within tiles: fragment f holds texel
 // half_texel_of_fragment(f), ssr/half_layout.glsl).
 #include "ssr/classes.glsl"
@@ -15,8 +16,13 @@ void main()
     float code = CLASS_NONE;
     for (int k = 0; k < 4; ++k) {
         ivec2 pixel = 2 * t + ivec2(k & 1, k >> 1);
-        if (all(lessThan(pixel, u_size)) && is_class(texelFetch(u_classes, pixel, 0).r, CLASS_HALF))
+        if (!all(lessThan(pixel, u_size)))
+            continue;
+        float pixel_code = texelFetch(u_classes, pixel, 0).r;
+        if (is_class(pixel_code, CLASS_HALF))
             code = CLASS_HALF;
+        else if (is_class(pixel_code, CLASS_HALF + CLASS_REUSED) && code != CLASS_HALF)
+            code = CLASS_HALF + CLASS_REUSED;
     }
     gl_FragDepth = code;
 }

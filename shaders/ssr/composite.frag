@@ -26,7 +26,8 @@
 // With SSR the composite is drawn once per pixel class (runtime/passes/ssr/classes.py), each program
 // for its own class's pixels: PIXEL_CLASS 1 no ray (the cube), 2 the mirror ray (the mip chain),
 // 3 a full-resolution lobe ray (resolve_glossy), 4 a half-resolution one (resolve_half), 5 several
-// full-resolution lobe rays (resolve_multi).
+// full-resolution lobe rays (resolve_multi), 6 a reused pixel of any class (reuse over frames: the history's
+// reflection at the texel its point reprojects to, ssr/reuse.glsl; runtime/passes/ssr/reuse.py).
 #ifndef PIXEL_CLASS
 #define PIXEL_CLASS 1
 #endif
@@ -64,6 +65,10 @@ uniform usampler2D u_half_key;    // RGBA32UI per texel: the traced pixel (world
 uniform sampler2D u_half_ray;     // RGBA32F as u_sample_ray, the texel's ray
 uniform sampler2D u_half_value;   // RGBA32F as u_sample_value
 uniform sampler2D u_half_hits;    // R16F 1 where the texel's ray hit, mips 0-2 (box-averaged): > 0 where any did
+#if PIXEL_CLASS == 6
+#include "ssr/reuse.glsl"
+uniform sampler2D u_prev_reflection;  // RGBA32F the previous frame's reflection (RGB, SSR mask)
+#endif
 #if PIXEL_CLASS == 5
 uniform sampler2D u_multi_sum;    // RGBA32F per pixel of the multi classes: sum over its rays of w (A (lit - env), A)
 uniform sampler2D u_multi_weight; // R32F ... and of w
@@ -227,7 +232,15 @@ void main()
         cube = mix(cube, env_specular / max(e_spec, vec3(1e-6)), greaterThan(e_spec, vec3(1e-6)));
     vec3 reflection = cube;
     float ssr_mask = 0.0;
-#if SSR && PIXEL_CLASS != 1
+#if SSR && PIXEL_CLASS == 6
+    {
+        ivec2 q;
+        reproject(position.xyz, u_size, q);
+        vec4 previous = texelFetch(u_prev_reflection, q, 0);
+        reflection = previous.rgb;
+        ssr_mask = previous.a;
+    }
+#elif SSR && PIXEL_CLASS != 1
     {
         float alpha = roughness * roughness;
         // SSR fades out over the last u_cutoff_fade of the roughness range below the cutoff, so

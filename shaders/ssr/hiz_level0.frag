@@ -23,8 +23,18 @@
 // dispatch, runtime/passes/ssr/mips.py). The class's turn of the surface per pixel: the larger of the
 // normal's differences to its 2 x 2 quad's neighbours along x and y that are covered (the fine
 // derivatives: no fetches).
+//
+// With REUSE 1 (reuse over frames, ssr/reuse.glsl; runtime/passes/ssr/reuse.py) a pixel of a class that
+// sends rays takes the class's reused code (+ CLASS_REUSED) where its history is valid (reusable()) and
+// its phase is not this frame's; every pixel writes its key for the next frame (u_key_point, u_key_view).
+#ifndef REUSE
+#define REUSE 0
+#endif
 #include "ssr/common.glsl"
 #include "ssr/classes.glsl"
+#if REUSE
+#include "ssr/reuse.glsl"
+#endif
 layout(rg32f, binding = 0) uniform writeonly image2D u_hiz;
 layout(std430, binding = 0) buffer Flags { uint u_mirror_flag; };
 uniform sampler2D u_position;   // RGBA32F world xyz, a = covered
@@ -46,6 +56,42 @@ uniform float u_multi_turn;     // glossy pixels turning faster (x alpha, radian
 uniform float u_fast_turn;      // ... or faster than this CLASS_MULTI_FAST
 uniform float u_multi_lobe_px;  // glossy pixels whose alpha is below this x u_ray_step.y (a lobe that few pixels wide): CLASS_MULTI_FAST
 uniform float u_same_normal_cos;  // ... normals within acos(this) (runtime/passes/ssr/hiz.SAME_NORMAL_COS)
+#if REUSE
+// the keys, per pixel: point (world xyz as float bits, class_index | age << 3, age the frames since the
+// result was computed) and view (the unit direction to the eye when it was computed, float bits;
+// packSnorm2x16 of the octahedral normal); written for this frame, read from the previous one's
+layout(rgba32ui, binding = 1) uniform writeonly uimage2D u_key_point;
+layout(rgba32ui, binding = 2) uniform writeonly uimage2D u_key_view;
+uniform usampler2D u_prev_key_point;
+uniform usampler2D u_prev_key_view;
+uniform int u_has_history;      // 0: nothing to reuse (first frame, or reset)
+uniform int u_period;           // the reuse period N (frames): each pixel traces at least once every N
+uniform int u_phase;            // this frame's phase: the frame counter mod N
+uniform float u_reuse_turn;     // a result is reused while the view direction turned by at most this x alpha
+uniform vec3 u_eye;             // world eye (metres)
+
+// The previous result at pixel p (world point x, unit normal n, class index index, alpha) may be reused:
+// p's point reprojects into the previous frame onto a texel of the same class, younger than N - 1 frames,
+// that showed the same surface (its point within two footprints of p's tangent plane, normals within
+// acos(u_same_normal_cos)), and the view direction at x turned by at most u_reuse_turn * alpha since that
+// result was computed. age and view: the texel's.
+bool reusable(vec3 x, vec3 n, uint index, float alpha, float footprint, out uint age, out vec3 view)
+{
+    age = 0u;
+    view = vec3(0.0);
+    ivec2 q;
+    if (u_has_history == 0 || !reproject(x, vec2(textureSize(u_position, 0)), q))
+        return false;
+    uvec4 point = texelFetch(u_prev_key_point, q, 0);
+    uvec4 key_view = texelFetch(u_prev_key_view, q, 0);
+    age = point.w >> 3;
+    view = uintBitsToFloat(key_view.xyz);
+    vec3 n_q = oct_decode(unpackSnorm2x16(key_view.w));
+    return (point.w & 7u) == index && int(age) + 1 < u_period
+        && abs(dot(uintBitsToFloat(point.xyz) - x, n)) <= 2.0 * footprint && dot(n_q, n) >= u_same_normal_cos
+        && length(normalize(u_eye - x) - view) <= u_reuse_turn * alpha;
+}
+#endif
 
 // How far the normal n of the surface at pixel p (world point x) turns toward a neighbour along the screen
 // axis e that shows the same surface (within two footprints of the tangent plane, normals within
@@ -108,9 +154,27 @@ void main()
     imageStore(u_hiz, p, vec4(depth, far, 0.0, 0.0));
     float code = CLASS_NONE;
     if (u_classify != 0) {
-        code = pixel_class(position.a > 0.5, texelFetch(u_material, p, 0).g, turn, u_cutoff, u_lobe_roughness,
+        float roughness = texelFetch(u_material, p, 0).g;
+        code = pixel_class(position.a > 0.5, roughness, turn, u_cutoff, u_lobe_roughness,
                            u_half_roughness, u_half_turn, same_turn, u_multi_turn, u_fast_turn, u_ray_step.y,
                            u_multi_lobe_px);
+#if REUSE
+        uint index = class_index(code);
+        uint age = 0u;
+        vec3 view = normalize(u_eye - position.xyz);
+        // half-resolution pixels take their texel's phase (the texel traces for all four)
+        int phase = reuse_phase(index == 3u ? p >> 1 : p, u_period);
+        uint prev_age;
+        vec3 prev_view;
+        if (index != 0u && phase != u_phase
+                && reusable(position.xyz, n, index, roughness * roughness, footprint, prev_age, prev_view)) {
+            code += CLASS_REUSED;
+            age = prev_age + 1u;
+            view = prev_view;
+        }
+        imageStore(u_key_point, p, uvec4(floatBitsToUint(position.xyz), index | (age << 3)));
+        imageStore(u_key_view, p, uvec4(floatBitsToUint(view), packSnorm2x16(oct_encode(n))));
+#endif
         if (code == CLASS_MIRROR)
             u_mirror_flag = 1u;     // the same value from every writer: no atomics needed
     }

@@ -36,6 +36,9 @@ Built with SSR, it hands the SSR pass the environment a lobe ray's hit replaces
 With SSR the composite is drawn once per pixel class (``CLASS_PROGRAMS``: the same shader with
 ``PIXEL_CLASS``), each draw over its class's pixels (the SSR pass's class buffer as depth attachment,
 test EQUAL, no writes; runtime/passes/ssr/classes.py), so that every pixel runs only its own path.
+With the SSR pass's reuse over frames (:mod:`runtime.passes.ssr.reuse`) the reused pixels are drawn once more
+(``REUSED_PROGRAM``: the history's reflection), and the run ends by saving the reflection and committing the
+frame as the next one's history.
 GL state set by :meth:`run`: no stencil, culling or blending, depth test as said; seamless cube maps on.
 """
 
@@ -60,6 +63,7 @@ CUTOFF_FADE = 0.1  # SSR fades out over the last 10 % of the roughness range bel
 #: with SSR, the program of each pixel class (shaders/ssr/composite.frag's PIXEL_CLASS)
 CLASS_PROGRAMS = {classes.NONE: 1, classes.MIRROR: 2, classes.GLOSSY: 3, classes.HALF: 4, classes.MULTI: 5,
                   classes.MULTI_FAST: 5}
+REUSED_PROGRAM = 6  # with reuse over frames: every reused pixel's (drawn at NONE, depth test "<")
 
 OUTPUTS = (
     Output("beauty", 4, "f4", "linear HDR radiance after the reflection composite (before particles, bloom)"),
@@ -92,6 +96,7 @@ class ReflectionCompositePass(RenderPass):
         self.size = tuple(int(s) for s in self._inputs["lit"].size)
         self.program = self.fbo = self._vao = None
         self._class_programs = {}  # class code -> (program, vao), with SSR
+        self._reused = None  # (program, vao) of the reused pixels, with SSR's reuse over frames
         self._textures = {}
         try:
             defines = {"SSR": int(ssr is not None),
@@ -109,6 +114,11 @@ class ReflectionCompositePass(RenderPass):
                         program = classes.fullscreen_at(ctx, "ssr/composite.frag", {**defines, "PIXEL_CLASS": index})
                         built[index] = (program, ctx.vertex_array(program, []))
                     self._class_programs[code] = built[index]
+                self._reused = None
+                if ssr.reuse is not None:  # the reused pixels: the history's reflection
+                    program = classes.fullscreen_at(ctx, "ssr/composite.frag", {**defines, "PIXEL_CLASS": REUSED_PROGRAM})
+                    self._reused = (program, ctx.vertex_array(program, []))
+                    ssr.reuse.use_reflection(self._textures["reflection"])
                 self.fbo = ctx.framebuffer(color_attachments=colours, depth_attachment=ssr.classes.depth)
         except BaseException:
             self.release()
@@ -158,6 +168,9 @@ class ReflectionCompositePass(RenderPass):
                 tex.use(unit)
                 values[name] = unit
                 unit += 1
+            if ssr.reuse is not None:
+                values.update(ssr.reuse.composite_values(unit))
+                unit += 1
             values.update({
                 "u_chain_max_lod": ssr.mips.max_lod,
                 "u_cutoff": float(ssr.settings.roughness_cutoff), "u_cutoff_fade": CUTOFF_FADE,
@@ -172,7 +185,8 @@ class ReflectionCompositePass(RenderPass):
             self._vao.render(moderngl.TRIANGLES, vertices=3)
             return
         # each class's program uses some of the values: every name must be used by one of them
-        unused = set(values) - {name for program, _ in self._class_programs.values() for name in values
+        programs = list(self._class_programs.values()) + ([self._reused] if self._reused is not None else [])
+        unused = set(values) - {name for program, _ in programs for name in values
                                 if name in program} - set(optional)
         if unused:
             raise UniformError(f"ssr/composite.frag: no active uniform {sorted(unused)[0]!r} in any class program")
@@ -180,6 +194,13 @@ class ReflectionCompositePass(RenderPass):
         for code, (program, vao) in self._class_programs.items():
             set_uniforms(program, values, optional=values)
             classes.draw_class(ctx, self.fbo, vao, code, "==")
+        if ssr.reuse is not None:
+            if ssr.reuse.use_history:
+                program, vao = self._reused
+                set_uniforms(program, values, optional=values)
+                classes.draw_class(ctx, self.fbo, vao, classes.NONE, "<")
+            ssr.reuse.save_reflection()
+            ssr.reuse.commit(camera)  # this frame is the next one's history
 
     def release(self) -> None:
         if self._vao is not None:
@@ -188,6 +209,10 @@ class ReflectionCompositePass(RenderPass):
             vao.release()
             program.release()
         self._class_programs = {}
+        if self._reused is not None:
+            self._reused[1].release()
+            self._reused[0].release()
+            self._reused = None
         stencil.release_framebuffer(self.ctx, self.fbo)
         for tex in self._textures.values():
             tex.release()

@@ -54,7 +54,7 @@ class HiZPyramid:
     ``classes`` the build also writes the pixel classes into it."""
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], levels: int = DEFAULT_LEVELS,
-                 classes=None):
+                 classes=None, reuse: bool = False):
         self.ctx = ctx
         self.size = (int(size[0]), int(size[1]))
         self.levels = pyramid_levels(self.size, levels)
@@ -62,7 +62,9 @@ class HiZPyramid:
         self.classes = classes
         self.texture = self.depth = self.level0 = self.reduce = self.fbo = self.vao = None
         try:
-            self.level0 = load_program(ctx, "common/fullscreen.vert", "ssr/hiz_level0.frag")
+            # with reuse over frames the pass also decides which pixels take their previous result
+            self.level0 = load_program(ctx, "common/fullscreen.vert", "ssr/hiz_level0.frag",
+                                       defines={"REUSE": 1} if reuse else None)
             self.reduce = load_compute(ctx, "ssr/hiz_reduce.comp")
             self.texture = ctx.texture(self.padded, 2, dtype="f4")
             self.texture.build_mipmaps(0, self.levels - 1)  # allocates the levels, MAX_LEVEL = levels - 1
@@ -89,7 +91,8 @@ class HiZPyramid:
         second depth layer, :class:`~runtime.passes.ssr.back_depth.BackDepthLayer`) where that has a
         surface behind, else ``thickness`` metres behind the plane; then the levels above. With the
         pixel classes: ``material`` and ``class_values`` (``u_cutoff``, ``u_lobe_roughness``,
-        ``u_half_roughness``, ``u_half_turn``, ``u_multi_turn``, ``u_fast_turn``, ``u_multi_lobe_px``: shaders/ssr/classes.glsl) decide each pixel's class."""
+        ``u_half_roughness``, ``u_half_turn``, ``u_multi_turn``, ``u_fast_turn``, ``u_multi_lobe_px``: shaders/ssr/classes.glsl) decide each pixel's class
+        (and with ``reuse`` the uniforms of :meth:`runtime.passes.ssr.reuse.FrameReuse.level0_values`)."""
         ctx = self.ctx
         position.use(0)
         normal.use(1)

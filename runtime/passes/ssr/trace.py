@@ -59,7 +59,7 @@ from runtime.gpu_environment import GpuEnvironment, lut_texture, moments_texture
 from runtime.gpu_scene import GpuScene
 from runtime.passes.lighting import (DOMINANT_DIRECTION, FollowsLights, fallback_lut, light_uniforms,
                                      visibility_name)
-from runtime.passes.ssr import classes, hiz, multi
+from runtime.passes.ssr import classes, hiz, multi, reuse
 from runtime.passes.ssr.back_depth import BackDepthLayer
 from runtime.passes.ssr.hiz import HiZPyramid
 from runtime.passes.ssr.mips import ReflectionMips
@@ -114,7 +114,8 @@ class SSRPass(FollowsLights, RenderPass):
                  instanced: bool = True, multi_rays: tuple[int, int] = multi.RAYS,
                  multi_turn: tuple[float, float] = multi.TURN, multi_neighbour_weight: float = multi.NEIGHBOUR_WEIGHT,
                  multi_lobe_px: float = multi.LOBE_PX, toward_ray: bool = TOWARD_RAY, lights=(),
-                 toward_ray_lights: bool = TOWARD_RAY_LIGHTS, light_cone: float = LIGHT_CONE):
+                 toward_ray_lights: bool = TOWARD_RAY_LIGHTS, light_cone: float = LIGHT_CONE,
+                 reuse_turn: float = reuse.TURN):
         if settings.trace not in SSR_TRACES:
             raise ValueError(f"ssr trace {settings.trace!r}: expected one of {', '.join(SSR_TRACES)}")
         if not 0.0 < settings.roughness_cutoff <= 1.0 or settings.max_distance <= 0 or settings.thickness < 0 \
@@ -162,7 +163,7 @@ class SSRPass(FollowsLights, RenderPass):
         self.size = tuple(int(s) for s in self._inputs["position"].size)
         self.program = self.fbo = self._vao = self.ray = self.sample_ray = self.sample_value = None
         self.back = self.hiz = self.mips = self.sampler = None
-        self.half = self.classes = self._clear_fbo = self.multi = None
+        self.half = self.classes = self._clear_fbo = self.multi = self.reuse = None
         self._own_lut = self._own_moments = None
         self._textures = {}
         try:
@@ -186,7 +187,7 @@ class SSRPass(FollowsLights, RenderPass):
             self._clear_fbo = ctx.framebuffer(color_attachments=attachments[:4])
             self._vao = ctx.vertex_array(self.program, [])
             self.sampler = ctx.sampler(filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=False, repeat_y=False)
-            self.hiz = HiZPyramid(ctx, self.size, classes=self.classes)
+            self.hiz = HiZPyramid(ctx, self.size, classes=self.classes, reuse=settings.temporal_frames > 1)
             if gpu_scene is not None:  # the surfaces' backs; without it every surface is `thickness` thick
                 self.back = BackDepthLayer(ctx, gpu_scene, self.size, instanced=instanced)
             self.mips = ReflectionMips(ctx, self.size, settings.mip_filter, settings.roughness_cutoff)
@@ -195,6 +196,9 @@ class SSRPass(FollowsLights, RenderPass):
                                       self.classes.half_depth)
             if any(self.multi_rays):
                 self.multi = multi.MultiTrace(ctx, self.size, defines, attachments, self.classes.depth, self.multi_rays)
+            if settings.temporal_frames > 1:  # reuse over frames (1: every pixel every frame, as without it)
+                self.reuse = reuse.FrameReuse(ctx, self.size, settings.temporal_frames, attachments, self.fbo,
+                                              self.classes, self.half, turn=reuse_turn)
         except BaseException:
             self.release()
             raise
@@ -204,6 +208,21 @@ class SSRPass(FollowsLights, RenderPass):
         (``ambient`` without one). The composite, which is built with the environment, calls this."""
         self.environment = environment
         self.ambient = tuple(float(c) for c in ambient)
+        self.reset_history()
+
+    def reset_history(self) -> None:
+        """The next frame traces every pixel anew (with reuse over frames; the lights, their shadows or the
+        environment changed: what the history holds is stale)."""
+        if self.reuse is not None:
+            self.reuse.reset()
+
+    def set_light(self, light) -> None:
+        super().set_light(light)
+        self.reset_history()  # the hits' radiance (lit) changes, whether or not the trace re-shades them
+
+    def rebind(self, resources) -> None:
+        super().rebind(resources)
+        self.reset_history()
 
     def light_values(self, camera: Camera) -> dict:
         """The trace's light uniforms (shaders/ssr/trace.frag, ``LIGHTS``) for ``camera``, binding the lights'
@@ -232,8 +251,10 @@ class SSRPass(FollowsLights, RenderPass):
         half = [("ssr:trace (half)", lambda: self.run_trace(camera, half=True))] if self.half is not None else []
         several = [("ssr:trace (multi)", lambda: self.run_trace(camera, several=True))] if self.multi is not None \
             else []
+        history = [("ssr:history", self.reuse.save_trace)] if self.reuse is not None else []
         return back + [("ssr:hiz", lambda: self.run_hiz(camera)),
-                       ("ssr:trace", lambda: self.run_trace(camera))] + several + half + [("ssr:mips", self.run_mips)]
+                       ("ssr:trace", lambda: self.run_trace(camera))] + several + half + [("ssr:mips", self.run_mips)] \
+            + history
 
     def run(self, camera: Camera) -> None:
         for _, step in self.steps(camera):
@@ -255,9 +276,15 @@ class SSRPass(FollowsLights, RenderPass):
     def run_hiz(self, camera: Camera) -> None:
         self._check_camera(camera)
         self._state()
+        values = self.class_values()
+        if self.reuse is not None:
+            self.reuse.begin()
+            values.update(self.reuse.level0_values(camera))
         self.hiz.build(self._inputs["position"], self._inputs["normal"], camera, thickness=self.settings.thickness,
                        back=None if self.back is None else self.back.texture, material=self._inputs["material"],
-                       class_values=self.class_values())
+                       class_values=values)
+        if self.reuse is not None:
+            self.reuse.level0_done()
         if self.classes.half is not None:
             self.classes.build_half()
 
@@ -339,11 +366,15 @@ class SSRPass(FollowsLights, RenderPass):
             self.half.clear_fbo.clear()
             self.half.bind_images()
             classes.draw_class(self.ctx, self.half.fbo, self.half.vao, classes.HALF, "==")
+            if self.reuse is not None:  # the reused texels' targets from the history
+                self.reuse.copy_half(self._inputs["position"])
             self.ctx.memory_barrier()
             self.half.hits.build_mipmaps(0, HALF_HITS_LOD)
         else:
             self._clear_fbo.clear()
             classes.draw_class(self.ctx, self.fbo, self._vao, classes.FULL_RAYS, ">")
+            if self.reuse is not None:  # the reused pixels' targets from the history
+                self.reuse.copy_full(self._inputs["position"])
         for unit in bilinear:
             self.sampler.clear(unit)  # leave the unit to the texture's own filter
 
@@ -389,12 +420,12 @@ class SSRPass(FollowsLights, RenderPass):
             tex.release()
         self._textures = {}
         for obj in (self.ray, self.sample_ray, self.sample_value, self.program, self.back, self.hiz, self.mips,
-                    self.sampler, self.half, self.multi, self.classes, self._own_lut, self._own_moments):
+                    self.sampler, self.reuse, self.half, self.multi, self.classes, self._own_lut, self._own_moments):
             if obj is not None:
                 obj.release()
         self._own_lut = self._own_moments = None
         self._vao = self.fbo = self._clear_fbo = self.ray = self.sample_ray = self.sample_value = self.back = self.program = self.hiz = self.mips = self.sampler = None
-        self.half = self.classes = self.multi = None
+        self.half = self.classes = self.multi = self.reuse = None
 
 
 def half_size(size: tuple[int, int]) -> tuple[int, int]:

@@ -1,0 +1,207 @@
+"""Reuse over frames (docs/ssr.md, "Reuse over frames"): each pixel that sends rays traces and resolves them
+once every ``period`` frames (``SSRSettings.temporal_frames``) and takes its previous result in between,
+where that result is still valid.
+
+Per frame, with a history (the previous frame completed, :meth:`FrameReuse.commit`, and nothing reset it):
+
+1. the Hi-Z level-0 pass (``shaders/ssr/hiz_level0.frag`` with ``REUSE`` 1) classifies every pixel as before
+   and gives a pixel of a class that sends rays its reused code (the class + ``CLASS_REUSED``) where its
+   phase (``shaders/ssr/reuse.glsl``: the 2 × 2 Bayer index of the pixel, of its half-resolution texel on
+   class HALF) is not this frame's and its history is valid: its point reprojects into the previous frame
+   onto a texel of the same class, younger than ``period`` − 1 frames, that showed the same surface, and the
+   view direction at the point turned by at most ``turn`` × α since the result was computed. It writes
+   each pixel's key for the next frame (``key_point``, ``key_view``: RGBA32UI, a ping-pong pair each);
+2. the trace passes skip the reused pixels (their codes are above every class they draw); :meth:`copy_full`
+   writes the reused pixels' full-resolution targets from the history at the texel they reproject to, and
+   :meth:`copy_half` the reused half-resolution texels' (the neighbours' resolves and the mip chain read
+   them);
+3. the composite draws the reused pixels with its program of class 6: the history's ``reflection`` at the
+   reprojected texel (nearest), ``beauty`` from it as for the other classes;
+4. :meth:`save_trace` (step ``ssr:history``) and :meth:`save_reflection` copy this frame's targets and
+   reflection into the history, and :meth:`commit` takes the camera as the history's.
+
+Without a history every pixel is fresh, so the first frame is today's frame; with a still camera every
+reused value is the one the pixel would compute (the same samples, inputs and neighbours), so every frame is.
+"""
+
+from __future__ import annotations
+
+import moderngl
+import numpy as np
+
+from runtime.camera import Camera, gl_bytes
+from runtime.gl import stencil
+from runtime.gl.uniforms import set_uniforms
+from runtime.passes.ssr import classes
+from runtime.shaderlib import load_program
+
+#: a result is reused while the view direction at its point turned by at most this × α (radians) since it
+#: was computed (α = roughness²; docs/ssr.md "Reuse over frames" gives the measurements)
+TURN = 0.5
+KEY_UNITS = (4, 5)  # the level-0 pass reads the previous keys from these texture units (0-3 are its own)
+KEY_IMAGES = (1, 2)  # ... and writes this frame's through these image units (0 is the pyramid's level 0)
+
+
+def _like(ctx: moderngl.Context, texture: moderngl.Texture) -> moderngl.Texture:
+    """A nearest-filtered texture of ``texture``'s size, components and dtype (level 0 only)."""
+    copy = ctx.texture(texture.size, texture.components, dtype=texture.dtype)
+    copy.filter = (moderngl.NEAREST, moderngl.NEAREST)
+    copy.repeat_x = copy.repeat_y = False
+    return copy
+
+
+class FrameReuse:
+    """The history of an :class:`~runtime.passes.ssr.trace.SSRPass` and its copy passes.
+
+    ``targets``: the full-resolution trace's colour targets (``ssr``, ``ssr_hit``, ``ray`` and with lobe rays
+    ``sample_ray``, ``sample_value``) and ``trace_fbo`` theirs (with the class buffer); ``half``: the
+    :class:`~runtime.passes.ssr.trace.HalfTrace` or None; ``pixel_classes`` the
+    :class:`~runtime.passes.ssr.classes.PixelClasses`."""
+
+    def __init__(self, ctx: moderngl.Context, size: tuple[int, int], period: int, targets: list,
+                 trace_fbo: moderngl.Framebuffer, pixel_classes, half=None, turn: float = TURN):
+        if int(period) < 2:
+            raise ValueError(f"ssr temporal_frames {period!r}: reuse needs a period of at least 2")
+        self.ctx = ctx
+        self.size = (int(size[0]), int(size[1]))
+        self.period = int(period)
+        self.turn = float(turn)
+        self.targets = list(targets)
+        self.trace_fbo = trace_fbo
+        self.pixel_classes = pixel_classes
+        self.half = half
+        self.frame = 0  # frames committed
+        self.current = 0  # which key of each pair this frame writes
+        self.valid = False  # a committed frame's history, not reset since
+        self.use_history = False  # this frame's: valid at begin()
+        self.prev_view_proj = np.eye(4, dtype=np.float32)
+        self._objects = []
+        try:
+            # bound to the units of the integer textures read (a sampler object another pass left bound there,
+            # e.g. a linear one, would make them incomplete: they would read 0)
+            self.nearest = self._own(ctx.sampler(filter=(moderngl.NEAREST, moderngl.NEAREST), repeat_x=False,
+                                                 repeat_y=False))
+            self.keys = [[self._own(ctx.texture(self.size, 4, dtype="u4")) for _ in range(2)] for _ in range(2)]
+            for pair in self.keys:
+                for key in pair:
+                    key.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            self.prev_targets = [self._own(_like(ctx, t)) for t in self.targets]
+            lobe = len(self.targets) > 3
+            self.copy_program = self._own(classes.fullscreen_at(ctx, "ssr/reuse_copy.frag", {"LOBE": int(lobe)}))
+            self.copy_vao = self._own(ctx.vertex_array(self.copy_program, []))
+            self._saves = [self._pair(src, dst) for src, dst in zip(self.targets, self.prev_targets)]
+            if half is not None:
+                self.prev_half = [self._own(_like(ctx, t)) for t in (half.key, half.ray, half.value, half.hits)]
+                self.half_program = self._own(classes.fullscreen_at(ctx, "ssr/reuse_copy_half.frag",
+                                                                    {"HALF_TILE": pixel_classes.half_tile}))
+                self.half_vao = self._own(ctx.vertex_array(self.half_program, []))
+                self._saves += [self._pair(src, dst) for src, dst in
+                                zip((half.key, half.ray, half.value, half.hits), self.prev_half)]
+            self.prev_reflection = None
+            self._reflection_save = None
+        except BaseException:
+            self.release()
+            raise
+
+    def _own(self, obj):
+        self._objects.append(obj)
+        return obj
+
+    def _pair(self, src: moderngl.Texture, dst: moderngl.Texture) -> tuple:
+        """Framebuffers of one attachment each: what :meth:`save_trace` blits from ``src`` to ``dst``."""
+        return self._own(self.ctx.framebuffer([src])), self._own(self.ctx.framebuffer([dst]))
+
+    def reset(self) -> None:
+        """The next frame traces every pixel (lights, shadows or the environment changed)."""
+        self.valid = False
+
+    def begin(self) -> None:
+        """A frame starts (before the level-0 pass): it reuses only a history committed since the last
+        reset; until this frame commits there is none (a frame that stops before its composite leaves none)."""
+        self.use_history = self.valid
+        self.valid = False
+
+    def level0_values(self, camera: Camera) -> dict:
+        """The level-0 pass's reuse uniforms (``hiz_level0.frag``, ``REUSE`` 1), binding the keys."""
+        for unit, pair in zip(KEY_UNITS, self.keys):
+            pair[1 - self.current].use(unit)
+            self.nearest.use(unit)
+        for image, pair in zip(KEY_IMAGES, self.keys):
+            pair[self.current].bind_to_image(image, read=False, write=True)
+        return {"u_prev_key_point": KEY_UNITS[0], "u_prev_key_view": KEY_UNITS[1],
+                "u_has_history": int(self.use_history), "u_period": self.period,
+                "u_phase": self.frame % self.period, "u_reuse_turn": self.turn,
+                "u_eye": tuple(float(c) for c in camera.eye), "u_prev_view_proj": gl_bytes(self.prev_view_proj)}
+
+    def level0_done(self) -> None:
+        """After the level-0 pass: the key units' sampler unbound."""
+        for unit in KEY_UNITS:
+            self.nearest.clear(unit)
+
+    def copy_full(self, position: moderngl.Texture) -> None:
+        """The reused pixels' full-resolution targets from the history (after the trace cleared them)."""
+        if not self.use_history:
+            return
+        position.use(0)
+        for unit, texture in enumerate(self.prev_targets, start=1):
+            texture.use(unit)
+        names = ("u_prev_ssr", "u_prev_hit", "u_prev_ray", "u_prev_sample_ray", "u_prev_sample_value")
+        set_uniforms(self.copy_program, {"u_position": 0, "u_prev_view_proj": gl_bytes(self.prev_view_proj),
+                                         **{name: unit for unit, name in enumerate(names[:len(self.prev_targets)],
+                                                                                   start=1)}})
+        classes.draw_class(self.ctx, self.trace_fbo, self.copy_vao, classes.NONE, "<")
+
+    def copy_half(self, position: moderngl.Texture) -> None:
+        """The reused half-resolution texels' targets from the history (after the half trace; before its
+        hit mask's mips)."""
+        if not self.use_history or self.half is None:
+            return
+        half = self.half
+        position.use(0)
+        self.pixel_classes.depth.use(1)
+        self.pixel_classes.tiles.use(2)
+        for unit, texture in enumerate(self.prev_half, start=3):
+            texture.use(unit)
+            self.nearest.use(unit)
+        half.bind_images()
+        set_uniforms(self.half_program, {"u_position": 0, "u_classes": 1, "u_half_tiles": 2, "u_prev_key": 3,
+                                         "u_prev_ray": 4, "u_prev_value": 5, "u_prev_hits": 6,
+                                         "u_prev_view_proj": gl_bytes(self.prev_view_proj)})
+        classes.draw_class(self.ctx, half.fbo, self.half_vao, classes.HALF + classes.REUSED, "==")
+        for unit in range(3, 3 + len(self.prev_half)):
+            self.nearest.clear(unit)
+
+    def save_trace(self) -> None:
+        """This frame's trace targets (full and half resolution) into the history."""
+        for src, dst in self._saves:
+            self.ctx.copy_framebuffer(dst, src)
+
+    def composite_values(self, unit: int) -> dict:
+        """The composite's reused-pixel program's uniforms, its history reflection bound to ``unit``."""
+        self.prev_reflection.use(unit)
+        return {"u_prev_reflection": unit, "u_prev_view_proj": gl_bytes(self.prev_view_proj)}
+
+    def use_reflection(self, reflection: moderngl.Texture) -> None:
+        """The composite's ``reflection`` target, whose history the reused pixels read (its construction)."""
+        if self.prev_reflection is None:
+            self.prev_reflection = self._own(_like(self.ctx, reflection))
+            self._reflection_save = self._pair(reflection, self.prev_reflection)
+
+    def save_reflection(self) -> None:
+        """This frame's reflection into the history (after the composite)."""
+        self.ctx.copy_framebuffer(self._reflection_save[1], self._reflection_save[0])
+
+    def commit(self, camera: Camera) -> None:
+        """The frame is complete: its targets, reflection and keys are the next frame's history."""
+        self.prev_view_proj = np.array(camera.view_proj, np.float32)
+        self.frame += 1
+        self.current = 1 - self.current
+        self.valid = True
+
+    def release(self) -> None:
+        for obj in reversed(self._objects):
+            if isinstance(obj, moderngl.Framebuffer):
+                stencil.release_framebuffer(self.ctx, obj)
+            else:
+                obj.release()
+        self._objects = []

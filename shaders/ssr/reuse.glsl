@@ -1,0 +1,31 @@
+// Reuse over frames (docs/ssr.md, "Reuse over frames"; runtime/passes/ssr/reuse.py): where a pixel that
+// sends rays takes its previous result instead of tracing and resolving again. One function of the
+// reprojection, shared by the Hi-Z level-0 pass (which decides), the copy passes and the composite (which
+// take the history at the texel it gives), so that all agree to the bit.
+uniform mat4 u_prev_view_proj;  // the history's camera: world -> clip
+
+// The texel of the previous frame (frame size `size`) that showed world point x; false where x was
+// behind that camera or outside its frame.
+bool reproject(vec3 x, vec2 size, out ivec2 q)
+{
+    vec4 clip = u_prev_view_proj * vec4(x, 1.0);
+    q = ivec2(0);
+    if (clip.w <= 0.0)
+        return false;
+    vec2 s = (clip.xy / clip.w * 0.5 + 0.5) * size;
+    if (any(lessThan(s, vec2(0.0))) || any(greaterThanEqual(s, size)))
+        return false;
+    q = ivec2(floor(s));
+    return true;
+}
+
+// The frame (mod the reuse period) on which the pixel (or half-resolution texel) c traces and resolves
+// afresh: the 2 x 2 Bayer index of c, plus 4 x that of c / 2 (for periods above 4), mod the period, so
+// that with a period of 4 one pixel of each 2 x 2 block does each frame.
+int reuse_phase(ivec2 c, int period)
+{
+    ivec2 b = c >> 1;
+    int low = ((c.x ^ c.y) & 1) * 2 + (c.y & 1);
+    int high = ((b.x ^ b.y) & 1) * 2 + (b.y & 1);
+    return (low + 4 * high) % period;
+}
