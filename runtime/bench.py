@@ -42,6 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from penumbra_core.render_settings import SSR_TRACES
+from runtime.camera import Camera
 from runtime.gl.context import create_context
 from runtime.gl.readback import read_texture
 from runtime.pack import open_pack
@@ -51,6 +52,7 @@ from runtime.scene import load_scene
 
 DEFAULT_SIZE = (640, 360)
 SSR_COST_TARGET = 0.25  # issue 18: SSR costs at most this fraction of the rest of the frame on the demo views
+ORBIT_DEG = 0.5  # the moving-camera SSR cost: the view orbited by this many degrees a frame about its target
 
 
 def ssr_steps_ms(on_passes: dict[str, float], off_passes: dict[str, float]) -> dict[str, float]:
@@ -59,6 +61,54 @@ def ssr_steps_ms(on_passes: dict[str, float], off_passes: dict[str, float]) -> d
     steps = {name: ms for name, ms in on_passes.items() if name.startswith("ssr:")}
     steps["composite (beyond SSR off)"] = on_passes["composite"] - off_passes["composite"]
     return steps
+
+
+def orbited(view, size, degrees: float) -> Camera:
+    """The camera of ``view`` (a :class:`runtime.scene.View`) for a (W, H) image, its eye turned by ``degrees``
+    about the vertical axis through the view's target (the moving-camera figures)."""
+    angle = math.radians(degrees)
+    offset = np.asarray(view.eye, np.float64) - np.asarray(view.target, np.float64)
+    c, s = math.cos(angle), math.sin(angle)
+    eye = np.asarray(view.target, np.float64) + (c * offset[0] + s * offset[2], offset[1], -s * offset[0] + c * offset[2])
+    return Camera.look(eye, view.target, size, view.fov, view.near, view.up)
+
+
+def time_interleaved(ctx, renderers: list[Renderer], cameras, clock: str, before=None) -> list[tuple[list, dict]]:
+    """Per renderer, (frame times, step times by label) over ``cameras`` (one frame each, the renderers'
+    frames interleaved: the host's load moves them alike); ``before(renderer)`` runs ahead of each frame,
+    untimed."""
+    timed = [([], {}) for _ in renderers]
+    for camera in cameras:
+        for renderer, (frame_ms, per_pass) in zip(renderers, timed):
+            if before is not None:
+                before(renderer)
+            ms, passes = time_frames(ctx, renderer, camera, 1, clock)
+            frame_ms.extend(ms)
+            for name, v in passes.items():
+                per_pass.setdefault(name, []).extend(v)
+    return timed
+
+
+def ssr_cost(on: tuple[list, dict], off: tuple[list, dict]) -> dict:
+    """What SSR costs (medians of :func:`time_interleaved`'s SSR-on and SSR-off results): ``ssr_ms``,
+    ``steps_ms``, ``frame_off_ms`` and ``ratio`` (SSR / the SSR-off frame)."""
+    medians = [{name: statistics.median(v) for name, v in passes.items()} for _, passes in (on, off)]
+    steps = ssr_steps_ms(*medians)
+    total = sum(steps.values())
+    frame_off = statistics.median(off[0])
+    return {"ssr_ms": total, "steps_ms": steps, "frame_off_ms": frame_off, "ratio": total / frame_off}
+
+
+def shares_of(renderer: Renderer) -> dict[str, float] | None:
+    """Per class that sends rays, the share of its pixels that took their previous result in the last frame
+    (:meth:`runtime.passes.ssr.trace.SSRPass.reused_share`); None with SSR off."""
+    return renderer.pass_named("ssr").reused_share() if renderer.ssr.enabled else None
+
+
+def reset_reuse(renderer: Renderer) -> None:
+    """Drop the SSR pass's history (the next frame traces every pixel: the first-frame cost)."""
+    if renderer.ssr.enabled:
+        renderer.pass_named("ssr").reset_history()
 
 
 def configurations(scene) -> list[dict]:
@@ -187,17 +237,26 @@ def bench_render(pack_path: Path, *, size=DEFAULT_SIZE, view: str | None = None,
                         renderers.append(Renderer(ctx, scene, size, shadows=config["shadows"], casters=config["casters"],
                                                   ssr=config.get("ssr", dataclasses.replace(scene.render.ssr, enabled=False))))
                     camera = renderers[0].camera(view)
+                    # SSR's steady state: its reuse over frames has a full period of history
+                    reuse = max([r.ssr.temporal_frames for r in renderers if r.ssr.enabled], default=1)
                     for renderer in renderers:
-                        for _ in range(warmup):
+                        for _ in range(max(warmup, reuse) if renderer.ssr.enabled else warmup):
                             renderer.render(camera)
-                    timed = [([], {}) for _ in renderers]
-                    for _ in range(frames):  # the group's frames interleaved: the host's load moves them alike
-                        for renderer, (frame_ms, per_pass) in zip(renderers, timed):
-                            ms, passes = time_frames(ctx, renderer, camera, 1, clock)
-                            frame_ms.extend(ms)
-                            for name, v in passes.items():
-                                per_pass.setdefault(name, []).extend(v)
-                    for config, renderer, (frame_ms, per_pass) in zip(group, renderers, timed):
+                    # the group's frames interleaved: the host's load moves them alike
+                    timed = time_interleaved(ctx, renderers, [camera] * frames, clock)
+                    shares = [{"steady": shares_of(r)} for r in renderers]
+                    first = moving = None
+                    if group[0].get("interleave") == "ssr":  # SSR without history, and with the camera moving
+                        first = time_interleaved(ctx, renderers, [camera] * frames, clock, before=reset_reuse)
+                        scene_view = scene.view(view) if view else scene.views[0]
+                        path = [orbited(scene_view, size, ORBIT_DEG * (k + 1)) for k in range(reuse + frames)]
+                        for orbit_camera in path[:reuse]:
+                            for renderer in renderers:
+                                renderer.render(orbit_camera)
+                        moving = time_interleaved(ctx, renderers, path[reuse:], clock)
+                        for share, renderer in zip(shares, renderers):
+                            share["moving"] = shares_of(renderer)
+                    for index, (config, renderer, (frame_ms, per_pass)) in enumerate(zip(group, renderers, timed)):
                         entry = {
                             "configuration": config["name"],
                             "casters": config["casters"],
@@ -207,6 +266,10 @@ def bench_render(pack_path: Path, *, size=DEFAULT_SIZE, view: str | None = None,
                             "passes_ms": {name: statistics.median(v) for name, v in per_pass.items()},
                             "frame_wall_ms": statistics.median(frame_ms),
                         }
+                        if first is not None:
+                            entry["_first"], entry["_moving"] = first[index], moving[index]
+                        if renderer.ssr.enabled and renderer.ssr.temporal_frames > 1:
+                            entry["ssr_reused_share"] = shares[index]
                         if config.get("lod_light"):
                             lod_visibility[config["casters"]] = renderer.aov(f"visibility:{config['lod_light']}")
                             lod_visibility["covered"] = renderer.aov("position")[:, :, 3] > 0
@@ -225,6 +288,13 @@ def bench_render(pack_path: Path, *, size=DEFAULT_SIZE, view: str | None = None,
                 total = sum(steps.values())
                 entry["ssr_cost"] = {"ssr_ms": total, "steps_ms": steps, "frame_off_ms": off["frame_wall_ms"],
                                      "ratio": total / off["frame_wall_ms"], "target": SSR_COST_TARGET}
+                if "_first" in entry:  # the same against the SSR-off frames timed beside them
+                    entry["ssr_cost_first_frame"] = ssr_cost(entry["_first"], off["_first"])
+                    entry["ssr_cost_moving"] = {**ssr_cost(entry["_moving"], off["_moving"]),
+                                                "orbit_deg_per_frame": ORBIT_DEG}
+        for entry in results:
+            entry.pop("_first", None)
+            entry.pop("_moving", None)
         if "lod" in lod_visibility and "full" in lod_visibility:
             # The LOD casters' shadow error: covered pixels whose shadow class differs from the full casters'.
             covered = lod_visibility["covered"]
@@ -282,6 +352,15 @@ def format_table(result: dict) -> str:
             verdict = "met" if c["ratio"] <= c["target"] else "not met"
             lines.append(f"    SSR cost {c['ssr_ms']:.1f} ms = {c['ratio']:.2f}× the SSR-off frame "
                          f"({c['frame_off_ms']:.1f} ms); target ≤ {c['target']:g}× (issue 18): {verdict}")
+            for key, label in (("ssr_cost_first_frame", "first frame (no history)"),
+                               ("ssr_cost_moving", f"camera orbiting {ORBIT_DEG:g}°/frame")):
+                if key in entry:
+                    c = entry[key]
+                    lines.append(f"    SSR cost, {label}: {c['ssr_ms']:.1f} ms = {c['ratio']:.2f}× the SSR-off "
+                                 f"frame ({c['frame_off_ms']:.1f} ms)")
+        for when, share in entry.get("ssr_reused_share", {}).items():
+            lines.append(f"    SSR pixels reused ({when}): " + ", ".join(
+                f"{name} {value:.0%}" for name, value in share.items()))
         if "gradient_vs_blur" in entry:
             c = entry["gradient_vs_blur"]
             lines.append(f"    gradient reads/fragment: worst {c['gradient_reads_worst_case']}, mean "

@@ -111,10 +111,10 @@ def test_render_table_is_optional_and_every_key_defaults(small_scene):
 def test_render_table_sets_every_ssr_field(small_scene):
     _add_render_table(small_scene, "\n".join([
         "ssr = false", "ssr_roughness_cutoff = 1", "ssr_max_distance = 7.5", "ssr_thickness = 0.25",
-        "ssr_steps = 1024", 'ssr_trace = "linear"', 'ssr_mip_filter = "original"']))
+        "ssr_steps = 1024", 'ssr_trace = "linear"', 'ssr_mip_filter = "original"', "ssr_temporal_frames = 1"]))
     ssr = load_manifest(small_scene).render.ssr
     assert ssr == SSRSettings(enabled=False, roughness_cutoff=1.0, max_distance=7.5, thickness=0.25, steps=1024,
-                              trace="linear", mip_filter="original")
+                              trace="linear", mip_filter="original", temporal_frames=1)
     assert type(ssr.roughness_cutoff) is float  # a TOML integer where a number is expected
 
 
@@ -137,6 +137,9 @@ def test_render_table_sets_the_ibl_specular(small_scene):
     ("ssr_steps = 0", "render.ssr_steps: must be in [1, 1024], got 0"),
     ("ssr_steps = 1025", "render.ssr_steps: must be in [1, 1024], got 1025"),
     ("ssr_steps = 9.5", "render.ssr_steps: must be an integer, got 9.5"),
+    ("ssr_temporal_frames = 0", "render.ssr_temporal_frames: must be in [1, 16], got 0"),
+    ("ssr_temporal_frames = 17", "render.ssr_temporal_frames: must be in [1, 16], got 17"),
+    ("ssr_temporal_frames = 2.0", "render.ssr_temporal_frames: must be an integer, got 2.0"),
     ('ssr_trace = "cone"', "render.ssr_trace: must be one of hiz, linear; got 'cone'"),
     ('ssr_mip_filter = "box"', "render.ssr_mip_filter: must be one of premultiplied, original; got 'box'"),
     ('ibl_specular = "mc"', "render.ibl_specular: must be one of split_sum, importance; got 'mc'"),
@@ -171,7 +174,7 @@ def test_records_and_render_settings_round_trip_through_a_bake(small_scene, tmp_
         scene = load_scene(pack)
     assert record["render"]["ssr"] == {"enabled": False, "roughness_cutoff": 0.6, "max_distance": 5.0,
                                        "thickness": 0.15, "back_layer": False, "steps": 96, "trace": "linear",
-                                       "mip_filter": "premultiplied"}
+                                       "mip_filter": "premultiplied", "temporal_frames": 4}
     assert record["render"]["ibl"] == {"specular": "split_sum", "samples": 16}
     assert scene.render == manifest.render == RenderSettings(
         ssr=SSRSettings(enabled=False, max_distance=5.0, trace="linear"), ibl=IBLSpecularSettings(samples=16))

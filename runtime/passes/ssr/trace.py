@@ -383,6 +383,18 @@ class SSRPass(FollowsLights, RenderPass):
         self.mips.build(self._textures["ssr"], self.ray, self._inputs["position"], self._inputs["material"],
                         self.classes.flags)
 
+    def reused_share(self) -> dict[str, float]:
+        """Per class that sends rays and has pixels in the last frame, the share of them (0-1) that took
+        their previous result (reuse over frames; 0 without it)."""
+        codes = self.classes.read()
+        result = {}
+        for code in classes.RAY_CLASSES:
+            fresh = int(np.count_nonzero(np.abs(codes - code) < 1e-3))
+            reused = int(np.count_nonzero(np.abs(codes - (code + classes.REUSED)) < 1e-3))
+            if fresh + reused:
+                result[classes.NAMES[code]] = reused / (fresh + reused)
+        return result
+
     def read_ray(self) -> np.ndarray:
         """(H, W) float32 hit distance in metres (0 on a miss), top row first."""
         from runtime.frame import read_output
