@@ -7,7 +7,8 @@ The scene is generated, no pack needed: N spheres of 20k triangles (dielectric, 
 grid on a grey dielectric floor of roughness 0.5 under the SSR tests' sky, one point light without
 shadows: everything on screen sends a glossy ray, and little of it shows. Each scene renders with SSR
 off and on (defaults), their frames interleaved (the shared host's load moves both alike); the medians
-over ``--frames`` frames (after one warm-up frame each) of the whole frame and of the SSR steps
+over ``--frames`` frames (after a reuse period of warm-up frames each: SSR's steady state with its reuse
+over frames; then as many frames again with SSR's history dropped before each, the first-frame cost) of the whole frame and of the SSR steps
 (``ssr:back``, ``ssr:hiz``, ``ssr:trace``, ``ssr:trace (multi)``, ``ssr:trace (half)``, ``ssr:mips``, and what the composite
 costs beyond its SSR-off self: :func:`runtime.bench.ssr_steps_ms`), in milliseconds, each bracketed by
 ``ctx.finish()`` (:class:`runtime.renderer.PassTimer`, wall clock: llvmpipe's timer queries do not
@@ -22,7 +23,7 @@ import statistics
 import numpy as np
 
 from penumbra_core.render_settings import SSRSettings
-from runtime.bench import ssr_steps_ms, time_frames
+from runtime.bench import reset_reuse, ssr_cost, time_interleaved
 from runtime.cli import parse_count, parse_size
 from runtime.gl.context import create_context
 from runtime.renderer import Renderer, default_clock
@@ -42,7 +43,8 @@ def matte_scene(count: int):
 
 
 def measure(counts=(1, 16), size=(640, 360), frames: int = 5, log=print) -> list[dict]:
-    """``[{"spheres", "frame_off_ms", "frame_on_ms", "ssr_ms", "steps_ms"}]`` (medians, ms)."""
+    """``[{"spheres", "frame_off_ms", "frame_on_ms", "ssr_ms", "steps_ms", "first_frame"}]`` (medians, ms;
+    ``first_frame``: :func:`runtime.bench.ssr_cost` of the frames without history)."""
     ctx = create_context()
     rows = []
     try:
@@ -54,26 +56,26 @@ def measure(counts=(1, 16), size=(640, 360), frames: int = 5, log=print) -> list
                 for name, settings in (("off", SSRSettings(enabled=False)), ("on", SSRSettings())):
                     renderers[name] = Renderer(ctx, scene, size, ssr=settings)
                 camera = renderers["on"].camera()
-                times = {name: ([], {}) for name in renderers}
-                for renderer in renderers.values():
-                    renderer.render(camera)  # warm-up
-                for _ in range(frames):  # off and on frames interleaved: the host's load moves both alike
-                    for name, renderer in renderers.items():
-                        frame_ms, per_pass = time_frames(ctx, renderer, camera, 1, clock)
-                        times[name][0].extend(frame_ms)
-                        for step, ms in per_pass.items():
-                            times[name][1].setdefault(step, []).extend(ms)
+                for renderer in renderers.values():  # warm-up: a reuse period of history (steady state)
+                    for _ in range(max(1, renderer.ssr.temporal_frames)):
+                        renderer.render(camera)
+                # off and on frames interleaved: the host's load moves both alike
+                steady = dict(zip(renderers, time_interleaved(ctx, list(renderers.values()), [camera] * frames,
+                                                              clock)))
+                first = dict(zip(renderers, time_interleaved(ctx, list(renderers.values()), [camera] * frames,
+                                                             clock, before=reset_reuse)))
             finally:
                 for renderer in renderers.values():
                     renderer.release()
-            result = {name: (statistics.median(frame_ms), {k: statistics.median(v) for k, v in per_pass.items()})
-                      for name, (frame_ms, per_pass) in times.items()}
-            (off, off_steps), (on, on_steps) = result["off"], result["on"]
-            steps = ssr_steps_ms(on_steps, off_steps)
-            ssr = sum(steps.values())
-            rows.append({"spheres": count, "frame_off_ms": off, "frame_on_ms": on, "ssr_ms": ssr, "steps_ms": steps})
+            cost = ssr_cost(steady["on"], steady["off"])
+            first_cost = ssr_cost(first["on"], first["off"])
+            off, on = cost["frame_off_ms"], statistics.median(steady["on"][0])
+            ssr, steps = cost["ssr_ms"], cost["steps_ms"]
+            rows.append({"spheres": count, "frame_off_ms": off, "frame_on_ms": on, "ssr_ms": ssr, "steps_ms": steps,
+                         "first_frame": first_cost})
             log(f"{count} spheres: frame {off:.0f} ms SSR off, {on:.0f} ms on; SSR {ssr:.0f} ms = {ssr / off:.2f}× "
-                f"the SSR-off frame ({', '.join(f'{k} {v:.0f}' for k, v in steps.items())})")
+                f"the SSR-off frame ({', '.join(f'{k} {v:.0f}' for k, v in steps.items())}); first frame (no "
+                f"history) {first_cost['ssr_ms']:.0f} ms = {first_cost['ratio']:.2f}×")
     finally:
         ctx.release()
     return rows

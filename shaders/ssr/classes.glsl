@@ -33,15 +33,27 @@ const float CLASS_HALF = 0.375;
 const float CLASS_MULTI = 0.4375;
 const float CLASS_MULTI_FAST = 0.46875;
 // Reuse over frames (ssr/reuse.glsl): a pixel of a class that sends rays whose previous result is still
-// valid, and which does not trace this frame, takes the class's code + CLASS_REUSED (all above CLASS_NONE:
-// no trace pass draws them; a triangle at CLASS_NONE with depth test LESS draws every reused pixel).
-const float CLASS_REUSED = 0.5;
+// valid, and which does not trace this frame, takes the class's reused code (reused_code; all above
+// CLASS_NONE: no trace pass draws them; a triangle at CLASS_NONE with depth test LESS draws every reused
+// pixel, one at CLASS_REUSED_HALF every reused pixel with full-resolution targets).
+const float CLASS_REUSED_HALF = 0.5625;
+const float CLASS_REUSED_MIRROR = 0.625;
+const float CLASS_REUSED_GLOSSY = 0.75;
+const float CLASS_REUSED_MULTI = 0.875;
+const float CLASS_REUSED_MULTI_FAST = 0.9375;
 
 // The class's index in the history keys (0 none, 1 mirror, 2 glossy, 3 half, 4 multi, 5 multi fast).
 uint class_index(float code)
 {
     return is_class(code, CLASS_MIRROR) ? 1u : is_class(code, CLASS_GLOSSY) ? 2u : is_class(code, CLASS_HALF) ? 3u
         : is_class(code, CLASS_MULTI) ? 4u : is_class(code, CLASS_MULTI_FAST) ? 5u : 0u;
+}
+
+// The reused code of the class of index `index` (1-5).
+float reused_code(uint index)
+{
+    return index == 1u ? CLASS_REUSED_MIRROR : index == 2u ? CLASS_REUSED_GLOSSY : index == 3u ? CLASS_REUSED_HALF
+        : index == 4u ? CLASS_REUSED_MULTI : CLASS_REUSED_MULTI_FAST;
 }
 
 // turn: how far the surface's normal turns per pixel (radians; NaN or large across a silhouette); same_turn:

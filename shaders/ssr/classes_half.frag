@@ -1,6 +1,6 @@
 #version 450 core
 // The half-resolution class buffer (ssr/classes.glsl): per texel t, CLASS_HALF where any pixel of its
-// 2 x 2 block (2t + {0, 1}^2, inside the frame) is CLASS_HALF, else CLASS_HALF + CLASS_REUSED where any is
+// 2 x 2 block (2t + {0, 1}^2, inside the frame) is CLASS_HALF, else CLASS_REUSED_HALF where any is
 // that (reuse over frames: the texel's history is copied, runtime/passes/ssr/reuse.py), else CLASS_NONE; the half-resolution
 // trace draws against it, laid out as its fragments (sample-major within tiles: fragment f holds texel
 // half_texel_of_fragment(f), ssr/half_layout.glsl).
@@ -21,8 +21,8 @@ void main()
         float pixel_code = texelFetch(u_classes, pixel, 0).r;
         if (is_class(pixel_code, CLASS_HALF))
             code = CLASS_HALF;
-        else if (is_class(pixel_code, CLASS_HALF + CLASS_REUSED) && code != CLASS_HALF)
-            code = CLASS_HALF + CLASS_REUSED;
+        else if (is_class(pixel_code, CLASS_REUSED_HALF) && code != CLASS_HALF)
+            code = CLASS_REUSED_HALF;
     }
     gl_FragDepth = code;
 }

@@ -25,7 +25,7 @@
 // derivatives: no fetches).
 //
 // With REUSE 1 (reuse over frames, ssr/reuse.glsl; runtime/passes/ssr/reuse.py) a pixel of a class that
-// sends rays takes the class's reused code (+ CLASS_REUSED) where its history is valid (reusable()) and
+// sends rays takes the class's reused code (ssr/classes.glsl) where its history is valid (reusable()) and
 // its phase is not this frame's; every pixel writes its key for the next frame (u_key_point, u_key_view).
 #ifndef REUSE
 #define REUSE 0
@@ -83,12 +83,13 @@ bool reusable(vec3 x, vec3 n, uint index, float alpha, float footprint, out uint
     if (u_has_history == 0 || !reproject(x, vec2(textureSize(u_position, 0)), q))
         return false;
     uvec4 point = texelFetch(u_prev_key_point, q, 0);
-    uvec4 key_view = texelFetch(u_prev_key_view, q, 0);
     age = point.w >> 3;
+    if ((point.w & 7u) != index || int(age) + 1 >= u_period
+            || abs(dot(uintBitsToFloat(point.xyz) - x, n)) > 2.0 * footprint)
+        return false;
+    uvec4 key_view = texelFetch(u_prev_key_view, q, 0);  // written where the class sends rays
     view = uintBitsToFloat(key_view.xyz);
-    vec3 n_q = oct_decode(unpackSnorm2x16(key_view.w));
-    return (point.w & 7u) == index && int(age) + 1 < u_period
-        && abs(dot(uintBitsToFloat(point.xyz) - x, n)) <= 2.0 * footprint && dot(n_q, n) >= u_same_normal_cos
+    return dot(oct_decode(unpackSnorm2x16(key_view.w)), n) >= u_same_normal_cos
         && length(normalize(u_eye - x) - view) <= u_reuse_turn * alpha;
 }
 #endif
@@ -168,12 +169,13 @@ void main()
         vec3 prev_view;
         if (index != 0u && phase != u_phase
                 && reusable(position.xyz, n, index, roughness * roughness, footprint, prev_age, prev_view)) {
-            code += CLASS_REUSED;
+            code = reused_code(index);
             age = prev_age + 1u;
             view = prev_view;
         }
         imageStore(u_key_point, p, uvec4(floatBitsToUint(position.xyz), index | (age << 3)));
-        imageStore(u_key_view, p, uvec4(floatBitsToUint(view), packSnorm2x16(oct_encode(n))));
+        if (index != 0u)  // read only where the class matches (reusable())
+            imageStore(u_key_view, p, uvec4(floatBitsToUint(view), packSnorm2x16(oct_encode(n))));
 #endif
         if (code == CLASS_MIRROR)
             u_mirror_flag = 1u;     // the same value from every writer: no atomics needed

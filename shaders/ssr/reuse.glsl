@@ -20,10 +20,14 @@ bool reproject(vec3 x, vec2 size, out ivec2 q)
 }
 
 // The frame (mod the reuse period) on which the pixel (or half-resolution texel) c traces and resolves
-// afresh: the 2 x 2 Bayer index of c, plus 4 x that of c / 2 (for periods above 4), mod the period, so
-// that with a period of 4 one pixel of each 2 x 2 block does each frame.
+// afresh: over tiles of 2^shift texels a side (shift = u_phase_shift), the 2 x 2 Bayer index of the tile,
+// plus 4 x that of the tile / 2 (for periods above 4), mod the period, so that with a period of 4 one tile
+// of each 2 x 2 does each frame. Whole tiles, not single pixels: llvmpipe shades 4 x 4 blocks of pixels
+// (a GPU 2 x 2 quads) together, and a lane whose pixel is reused still costs its group the whole shader.
+uniform int u_phase_shift;
 int reuse_phase(ivec2 c, int period)
 {
+    c >>= u_phase_shift;
     ivec2 b = c >> 1;
     int low = ((c.x ^ c.y) & 1) * 2 + (c.y & 1);
     int high = ((b.x ^ b.y) & 1) * 2 + (b.y & 1);

@@ -2,7 +2,8 @@
 // Reuse over frames (runtime/passes/ssr/reuse.py): a reused pixel's full-resolution trace targets from the
 // history at the texel its point reprojects to (ssr/reuse.glsl; the level-0 pass found it valid there), so
 // that its neighbours' resolves and the mip chain read them as if it had traced. Drawn over the reused
-// pixels of the class buffer (depth test LESS at CLASS_NONE) into the trace's framebuffer.
+// pixels of the classes with full-resolution targets (depth test LESS at CLASS_REUSED_HALF: the reused
+// half-resolution pixels have none) into the trace's framebuffer.
 #include "ssr/reuse.glsl"
 #ifndef LOBE
 #define LOBE 1

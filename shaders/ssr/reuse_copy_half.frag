@@ -2,7 +2,7 @@
 // Reuse over frames (runtime/passes/ssr/reuse.py): a reused half-resolution texel's targets (key, ray,
 // value, hits) from the history at the texel that the first reused pixel of its 2 x 2 block (in the
 // half trace's order, trace.frag's half_pixel) reprojects into (ssr/reuse.glsl), stored at the texel's
-// own place. Drawn over the half class buffer's reused texels (CLASS_HALF + CLASS_REUSED, depth test
+// own place. Drawn over the half class buffer's reused texels (CLASS_REUSED_HALF, depth test
 // EQUAL), laid out as the half trace's fragments (ssr/half_layout.glsl).
 #include "ssr/classes.glsl"
 #include "ssr/half_layout.glsl"
@@ -29,7 +29,7 @@ void main()
     ivec2 q = ivec2(0);
     for (int k = 0; k < 4; ++k) {
         ivec2 pixel = 2 * t + corners[(first + k) & 3];
-        if (all(lessThan(pixel, size)) && is_class(texelFetch(u_classes, pixel, 0).r, CLASS_HALF + CLASS_REUSED)) {
+        if (all(lessThan(pixel, size)) && is_class(texelFetch(u_classes, pixel, 0).r, CLASS_REUSED_HALF)) {
             reproject(texelFetch(u_position, pixel, 0).xyz, vec2(size), q);
             break;
         }

@@ -13,11 +13,11 @@ Codes (window depth, dyadic so that a triangle at the code and ``gl_FragDepth = 
 (the mirror ray), :data:`GLOSSY` (a lobe ray at full resolution), :data:`HALF` (a lobe ray at half
 resolution), :data:`MULTI` and :data:`MULTI_FAST` (several lobe rays at full resolution, more on the second:
 a glossy pixel whose surface turns fast, :mod:`runtime.passes.ssr.multi`), and with reuse over frames each
-of the last five + :data:`REUSED` (the pixel takes its previous result: :mod:`runtime.passes.ssr.reuse`). ``depth`` (frame size) is written by the Hi-Z level-0 pass
+of the last five's reused code (:data:`REUSED`; the pixel takes its previous result: :mod:`runtime.passes.ssr.reuse`). ``depth`` (frame size) is written by the Hi-Z level-0 pass
 (:class:`~runtime.passes.ssr.hiz.HiZPyramid`), which also sets the mirror flag (``flags``, one uint:
 1 when any pixel is :data:`MIRROR`) that the mip chain's indirect dispatch reads; ``half_depth``
 (:func:`~runtime.passes.ssr.trace.half_size`) by :meth:`PixelClasses.build_half`: :data:`HALF` where
-any pixel of the texel's 2 × 2 block is, else HALF + REUSED where any is that, else :data:`NONE`, laid out as the half-resolution trace's
+any pixel of the texel's 2 × 2 block is, else REUSED[HALF] where any is that, else :data:`NONE`, laid out as the half-resolution trace's
 fragments (sample-major within tiles: :func:`half_texel_of_fragment`).
 """
 
@@ -33,14 +33,13 @@ from runtime.shaderlib import load_program
 NONE, MIRROR, GLOSSY, HALF, MULTI, MULTI_FAST = 0.5, 0.125, 0.25, 0.375, 0.4375, 0.46875  # shaders/ssr/classes.glsl
 #: a triangle at this depth passes ``>`` exactly where the class is MIRROR or GLOSSY (the full-resolution rays)
 FULL_RAYS = 0.3125
-#: reuse over frames (runtime/passes/ssr/reuse.py): a pixel that takes its previous result has its class's code
-#: + REUSED (above NONE: no trace pass draws it; a triangle at NONE with depth test ``<`` draws every reused pixel)
-REUSED = 0.5
 RAY_CLASSES = (MIRROR, GLOSSY, HALF, MULTI, MULTI_FAST)
-NAMES = {NONE: "none", MIRROR: "mirror", GLOSSY: "glossy", HALF: "half", MULTI: "multi", MULTI_FAST: "multi_fast",
-         **{code + REUSED: f"{name} (reused)" for code, name in ((MIRROR, "mirror"), (GLOSSY, "glossy"),
-                                                               (HALF, "half"), (MULTI, "multi"),
-                                                               (MULTI_FAST, "multi_fast"))}}
+#: reuse over frames (runtime/passes/ssr/reuse.py): a pixel that takes its previous result has its class's reused
+#: code, all above NONE (no trace pass draws it; a triangle at NONE with depth test ``<`` draws every reused pixel,
+#: one at REUSED[HALF] every reused pixel with full-resolution targets)
+REUSED = dict(zip(RAY_CLASSES, (0.625, 0.75, 0.5625, 0.875, 0.9375)))
+NAMES = {NONE: "none", MIRROR: "mirror", GLOSSY: "glossy", HALF: "half", MULTI: "multi", MULTI_FAST: "multi_fast"}
+NAMES.update({REUSED[code]: f"{NAMES[code]} (reused)" for code in RAY_CLASSES})
 
 
 def depth_texture(ctx: moderngl.Context, size: tuple[int, int]) -> moderngl.Texture:

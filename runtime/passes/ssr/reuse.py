@@ -5,7 +5,7 @@ where that result is still valid.
 Per frame, with a history (the previous frame completed, :meth:`FrameReuse.commit`, and nothing reset it):
 
 1. the Hi-Z level-0 pass (``shaders/ssr/hiz_level0.frag`` with ``REUSE`` 1) classifies every pixel as before
-   and gives a pixel of a class that sends rays its reused code (the class + ``CLASS_REUSED``) where its
+   and gives a pixel of a class that sends rays its reused code (``classes.REUSED``) where its
    phase (``shaders/ssr/reuse.glsl``: the 2 × 2 Bayer index of the pixel, of its half-resolution texel on
    class HALF) is not this frame's and its history is valid: its point reprojects into the previous frame
    onto a texel of the same class, younger than ``period`` − 1 frames, that showed the same surface, and the
@@ -38,6 +38,9 @@ from runtime.shaderlib import load_program
 #: a result is reused while the view direction at its point turned by at most this × α (radians) since it
 #: was computed (α = roughness²; docs/ssr.md "Reuse over frames" gives the measurements)
 TURN = 0.5
+#: the pixels (and half-resolution texels) share their phase over tiles of this many a side (a power of 2):
+#: llvmpipe shades blocks of 4 x 4 pixels together, so a phase per pixel would save no shading at all
+PHASE_TILE = 4
 KEY_UNITS = (4, 5)  # the level-0 pass reads the previous keys from these texture units (0-3 are its own)
 KEY_IMAGES = (1, 2)  # ... and writes this frame's through these image units (0 is the pyramid's level 0)
 
@@ -59,12 +62,16 @@ class FrameReuse:
     :class:`~runtime.passes.ssr.classes.PixelClasses`."""
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], period: int, targets: list,
-                 trace_fbo: moderngl.Framebuffer, pixel_classes, half=None, turn: float = TURN):
+                 trace_fbo: moderngl.Framebuffer, pixel_classes, half=None, turn: float = TURN,
+                 phase_tile: int = PHASE_TILE):
         if int(period) < 2:
             raise ValueError(f"ssr temporal_frames {period!r}: reuse needs a period of at least 2")
         self.ctx = ctx
         self.size = (int(size[0]), int(size[1]))
         self.period = int(period)
+        if int(phase_tile) < 1 or int(phase_tile) & (int(phase_tile) - 1):
+            raise ValueError(f"ssr reuse phase_tile {phase_tile!r}: expected a power of 2")
+        self.phase_shift = int(phase_tile).bit_length() - 1
         self.turn = float(turn)
         self.targets = list(targets)
         self.trace_fbo = trace_fbo
@@ -130,7 +137,7 @@ class FrameReuse:
             pair[self.current].bind_to_image(image, read=False, write=True)
         return {"u_prev_key_point": KEY_UNITS[0], "u_prev_key_view": KEY_UNITS[1],
                 "u_has_history": int(self.use_history), "u_period": self.period,
-                "u_phase": self.frame % self.period, "u_reuse_turn": self.turn,
+                "u_phase": self.frame % self.period, "u_phase_shift": self.phase_shift, "u_reuse_turn": self.turn,
                 "u_eye": tuple(float(c) for c in camera.eye), "u_prev_view_proj": gl_bytes(self.prev_view_proj)}
 
     def level0_done(self) -> None:
@@ -149,7 +156,7 @@ class FrameReuse:
         set_uniforms(self.copy_program, {"u_position": 0, "u_prev_view_proj": gl_bytes(self.prev_view_proj),
                                          **{name: unit for unit, name in enumerate(names[:len(self.prev_targets)],
                                                                                    start=1)}})
-        classes.draw_class(self.ctx, self.trace_fbo, self.copy_vao, classes.NONE, "<")
+        classes.draw_class(self.ctx, self.trace_fbo, self.copy_vao, classes.REUSED[classes.HALF], "<")
 
     def copy_half(self, position: moderngl.Texture) -> None:
         """The reused half-resolution texels' targets from the history (after the half trace; before its
@@ -167,7 +174,7 @@ class FrameReuse:
         set_uniforms(self.half_program, {"u_position": 0, "u_classes": 1, "u_half_tiles": 2, "u_prev_key": 3,
                                          "u_prev_ray": 4, "u_prev_value": 5, "u_prev_hits": 6,
                                          "u_prev_view_proj": gl_bytes(self.prev_view_proj)})
-        classes.draw_class(self.ctx, half.fbo, self.half_vao, classes.HALF + classes.REUSED, "==")
+        classes.draw_class(self.ctx, half.fbo, self.half_vao, classes.REUSED[classes.HALF], "==")
         for unit in range(3, 3 + len(self.prev_half)):
             self.nearest.clear(unit)
 

@@ -115,7 +115,7 @@ class SSRPass(FollowsLights, RenderPass):
                  multi_turn: tuple[float, float] = multi.TURN, multi_neighbour_weight: float = multi.NEIGHBOUR_WEIGHT,
                  multi_lobe_px: float = multi.LOBE_PX, toward_ray: bool = TOWARD_RAY, lights=(),
                  toward_ray_lights: bool = TOWARD_RAY_LIGHTS, light_cone: float = LIGHT_CONE,
-                 reuse_turn: float = reuse.TURN):
+                 reuse_turn: float = reuse.TURN, reuse_tile: int = reuse.PHASE_TILE):
         if settings.trace not in SSR_TRACES:
             raise ValueError(f"ssr trace {settings.trace!r}: expected one of {', '.join(SSR_TRACES)}")
         if not 0.0 < settings.roughness_cutoff <= 1.0 or settings.max_distance <= 0 or settings.thickness < 0 \
@@ -198,7 +198,7 @@ class SSRPass(FollowsLights, RenderPass):
                 self.multi = multi.MultiTrace(ctx, self.size, defines, attachments, self.classes.depth, self.multi_rays)
             if settings.temporal_frames > 1:  # reuse over frames (1: every pixel every frame, as without it)
                 self.reuse = reuse.FrameReuse(ctx, self.size, settings.temporal_frames, attachments, self.fbo,
-                                              self.classes, self.half, turn=reuse_turn)
+                                              self.classes, self.half, turn=reuse_turn, phase_tile=reuse_tile)
         except BaseException:
             self.release()
             raise
@@ -251,10 +251,15 @@ class SSRPass(FollowsLights, RenderPass):
         half = [("ssr:trace (half)", lambda: self.run_trace(camera, half=True))] if self.half is not None else []
         several = [("ssr:trace (multi)", lambda: self.run_trace(camera, several=True))] if self.multi is not None \
             else []
-        history = [("ssr:history", self.reuse.save_trace)] if self.reuse is not None else []
-        return back + [("ssr:hiz", lambda: self.run_hiz(camera)),
-                       ("ssr:trace", lambda: self.run_trace(camera))] + several + half + [("ssr:mips", self.run_mips)] \
-            + history
+        trace = [("ssr:trace", lambda: self.run_trace(camera))]
+        history = []
+        if self.reuse is not None:  # reuse over frames: the reused pixels' targets copied, the history saved
+            trace.append(("ssr:reuse", self.run_reuse))
+            if half:
+                half.append(("ssr:reuse (half)", lambda: self.run_reuse(half=True)))
+            history = [("ssr:history", self.reuse.save_trace)]
+        return back + [("ssr:hiz", lambda: self.run_hiz(camera))] + trace + several + half \
+            + [("ssr:mips", self.run_mips)] + history
 
     def run(self, camera: Camera) -> None:
         for _, step in self.steps(camera):
@@ -366,17 +371,29 @@ class SSRPass(FollowsLights, RenderPass):
             self.half.clear_fbo.clear()
             self.half.bind_images()
             classes.draw_class(self.ctx, self.half.fbo, self.half.vao, classes.HALF, "==")
-            if self.reuse is not None:  # the reused texels' targets from the history
-                self.reuse.copy_half(self._inputs["position"])
-            self.ctx.memory_barrier()
-            self.half.hits.build_mipmaps(0, HALF_HITS_LOD)
+            if self.reuse is None:  # (with reuse: after the reused texels' copy, run_reuse)
+                self.finish_half()
         else:
             self._clear_fbo.clear()
             classes.draw_class(self.ctx, self.fbo, self._vao, classes.FULL_RAYS, ">")
-            if self.reuse is not None:  # the reused pixels' targets from the history
-                self.reuse.copy_full(self._inputs["position"])
         for unit in bilinear:
             self.sampler.clear(unit)  # leave the unit to the texture's own filter
+
+    def finish_half(self) -> None:
+        """After the half-resolution targets are written: their hit mask's mips."""
+        self.ctx.memory_barrier()
+        self.half.hits.build_mipmaps(0, HALF_HITS_LOD)
+
+    def run_reuse(self, half: bool = False) -> None:
+        """Reuse over frames: the reused pixels' full-resolution targets from the history (after the
+        full-resolution trace cleared them), or with ``half`` the reused half-resolution texels' (after the
+        half trace; then the hit mask's mips)."""
+        self._state()
+        if half:
+            self.reuse.copy_half(self._inputs["position"])
+            self.finish_half()
+        else:
+            self.reuse.copy_full(self._inputs["position"])
 
     def run_mips(self) -> None:
         self._state()
@@ -390,7 +407,7 @@ class SSRPass(FollowsLights, RenderPass):
         result = {}
         for code in classes.RAY_CLASSES:
             fresh = int(np.count_nonzero(np.abs(codes - code) < 1e-3))
-            reused = int(np.count_nonzero(np.abs(codes - (code + classes.REUSED)) < 1e-3))
+            reused = int(np.count_nonzero(np.abs(codes - classes.REUSED[code]) < 1e-3))
             if fresh + reused:
                 result[classes.NAMES[code]] = reused / (fresh + reused)
         return result

@@ -1,0 +1,102 @@
+"""SSR reuse over frames (runtime/passes/ssr/reuse.py, docs/ssr.md "Reuse over frames").
+
+The reuse skips recomputing values that a full frame would compute alike: with a still camera every
+frame must equal, bit for bit, the frame of the same settings without reuse (temporal_frames 1), the
+first frame included, while most of the pixels that send rays take their previous result; whatever
+resets the history (a light, a shadow method, the environment) makes the next frame trace every pixel.
+The 256×144 scenes of tests/support/ssr_scenes.py, rendered by the Renderer (its own passes and order).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from penumbra_core.render_settings import SSRSettings
+from runtime.passes.ssr import classes
+from runtime.renderer import Renderer
+from tests.support import ssr_scenes as S
+
+AOVS = ("reflection", "beauty", "ssr", "ssr_hit")
+
+
+def _renderers(ctx, scene, periods=(1, 4)):
+    return {n: Renderer(ctx, scene, S.SIZE, ssr=SSRSettings(temporal_frames=n)) for n in periods}
+
+
+def _reused(renderer) -> float:
+    """The share of the pixels that send rays which took their previous result in the last frame."""
+    codes = renderer.pass_named("ssr").classes.read()
+    rays = sum(np.count_nonzero(np.abs(codes - c) < 1e-3) for c in classes.RAY_CLASSES)
+    reused = sum(np.count_nonzero(np.abs(codes - classes.REUSED[c]) < 1e-3) for c in classes.RAY_CLASSES)
+    return reused / max(rays + reused, 1)
+
+
+@pytest.mark.parametrize("scene_name", ["curved_receivers", "roughness_strips"])
+def test_a_still_camera_renders_the_full_frame_bit_for_bit(ctx, scene_name):
+    renderers = _renderers(ctx, S.SSR_SCENES[scene_name]())
+    try:
+        camera = renderers[1].camera()
+        for frame in range(6):
+            images = {}
+            for n, renderer in renderers.items():
+                renderer.render(camera)
+                images[n] = {name: renderer.aov(name) for name in AOVS}
+            for name in AOVS:
+                assert np.array_equal(images[1][name], images[4][name]), (scene_name, frame, name)
+            share = _reused(renderers[4])
+            # the first frame has no history; then 3 pixels in 4 take theirs (the phases of the 2 x 2 blocks)
+            assert share == 0.0 if frame == 0 else share > 0.7, (frame, share)
+            assert _reused(renderers[1]) == 0.0
+    finally:
+        for renderer in renderers.values():
+            renderer.release()
+
+
+def test_without_reuse_the_frame_has_no_history_step(ctx):
+    renderers = _renderers(ctx, S.roughness_strips())
+    try:
+        camera = renderers[1].camera()
+        labels = {n: [label for label, _ in r.frame(camera)] for n, r in renderers.items()}
+        assert "ssr:history" not in labels[1] and "ssr:history" in labels[4]
+        assert renderers[1].pass_named("ssr").reuse is None
+    finally:
+        for renderer in renderers.values():
+            renderer.release()
+
+
+def test_lights_shadows_and_the_environment_reset_the_history(ctx):
+    scene = S.curved_receivers()
+    renderer = Renderer(ctx, scene, S.SIZE, ssr=SSRSettings(temporal_frames=4))
+    try:
+        camera = renderer.camera()
+        ssr = renderer.pass_named("ssr")
+        light = scene.lights[0]
+        resets = [lambda: renderer.set_light(dataclasses.replace(light, intensity=light.intensity * 0.5)),
+                  lambda: renderer.set_shadow_method(light.name, "map" if renderer.methods[light.name] != "map"
+                                                     else "volume"),
+                  lambda: ssr.use_environment(ssr.environment, ssr.ambient)]
+        renderer.render(camera)
+        for reset in resets:
+            renderer.render(camera)
+            assert _reused(renderer) > 0.7
+            reset()
+            renderer.render(camera)
+            assert _reused(renderer) == 0.0
+    finally:
+        renderer.release()
+
+
+def test_a_frame_that_stops_before_the_composite_leaves_no_history(ctx):
+    renderer = Renderer(ctx, S.roughness_strips(), S.SIZE, ssr=SSRSettings(temporal_frames=4))
+    try:
+        camera = renderer.camera()
+        renderer.render(camera)
+        ssr = renderer.pass_named("ssr")
+        ssr.run(camera)  # no composite: the history is not this frame's
+        ssr.run(camera)
+        assert _reused(renderer) == 0.0
+    finally:
+        renderer.release()
