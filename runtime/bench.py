@@ -63,14 +63,14 @@ def ssr_steps_ms(on_passes: dict[str, float], off_passes: dict[str, float]) -> d
     return steps
 
 
-def orbited(view, size, degrees: float) -> Camera:
-    """The camera of ``view`` (a :class:`runtime.scene.View`) for a (W, H) image, its eye turned by ``degrees``
-    about the vertical axis through the view's target (the moving-camera figures)."""
+def orbited(view, degrees: float):
+    """``view`` (a :class:`runtime.scene.View`) with its eye turned by ``degrees`` about the vertical axis
+    through its target (the moving-camera figures)."""
     angle = math.radians(degrees)
     offset = np.asarray(view.eye, np.float64) - np.asarray(view.target, np.float64)
     c, s = math.cos(angle), math.sin(angle)
     eye = np.asarray(view.target, np.float64) + (c * offset[0] + s * offset[2], offset[1], -s * offset[0] + c * offset[2])
-    return Camera.look(eye, view.target, size, view.fov, view.near, view.up)
+    return dataclasses.replace(view, eye=tuple(float(x) for x in eye))
 
 
 def time_interleaved(ctx, renderers: list[Renderer], cameras, clock: str, before=None) -> list[tuple[list, dict]]:
@@ -249,7 +249,8 @@ def bench_render(pack_path: Path, *, size=DEFAULT_SIZE, view: str | None = None,
                     if group[0].get("interleave") == "ssr":  # SSR without history, and with the camera moving
                         first = time_interleaved(ctx, renderers, [camera] * frames, clock, before=reset_reuse)
                         scene_view = scene.view(view) if view else scene.views[0]
-                        path = [orbited(scene_view, size, ORBIT_DEG * (k + 1)) for k in range(reuse + frames)]
+                        path = [Camera.from_view(orbited(scene_view, ORBIT_DEG * (k + 1)), size)
+                                for k in range(reuse + frames)]
                         for orbit_camera in path[:reuse]:
                             for renderer in renderers:
                                 renderer.render(orbit_camera)
