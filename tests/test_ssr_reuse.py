@@ -100,3 +100,29 @@ def test_a_frame_that_stops_before_the_composite_leaves_no_history(ctx):
         assert _reused(renderer) == 0.0
     finally:
         renderer.release()
+
+
+#: the largest bin error against the Embree glossy reference on the last frame of an orbit of 0.5° a frame
+#: over 8 frames, with the default k (reuse.TURN 0.5), measured (scripts.ssr_reuse_motion): strips 3.1 / 3.9 /
+#: 3.4 %, curved 2.6 / 4.8 / 4.7 % (the full frames 3.1 / 3.7 / 2.3 % and 2.6 / 3.4 / 3.5 %); issue 18's
+#: target is 5 % in every bin, moving or not. Against the full frame of the same camera, over the frames:
+#: at most 2.5 % (strips) and 4.5 % (curved) per bin.
+MOTION_DEG = 0.5
+
+
+@pytest.mark.parametrize("scene_name", ["roughness_strips", "curved_receivers"])
+def test_an_orbiting_camera_keeps_every_bin_within_the_target(ctx, scene_name):
+    from runtime.passes.ssr import reuse
+    from scripts.ssr_reuse_motion import motion
+    from tests.support import ssr_measure as M
+
+    scene = S.SSR_SCENES[scene_name]()
+    result = motion(ctx, scene, scene.views[0].name, MOTION_DEG, 8, [reuse.TURN])
+    reused = result[f"k={reuse.TURN:g}"]
+    for b in M.GLOSSY_BINS:
+        print(f"\n{scene_name} {b}: vs reference {reused['vs_reference'][b]:.4f} (full frame "
+              f"{result['full']['vs_reference'][b]:.4f}), vs full max {max(reused['vs_full'][b]):.4f}")
+        assert reused["vs_reference"][b] <= 0.05, b
+        assert max(reused["vs_full"][b]) <= 0.05, b
+    # the reuse is not idle while the camera moves: most rough pixels keep their result
+    assert np.mean(reused["reused"]["half"]) > 0.5

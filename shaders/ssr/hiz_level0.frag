@@ -26,7 +26,8 @@
 //
 // With REUSE 1 (reuse over frames, ssr/reuse.glsl; runtime/passes/ssr/reuse.py) a pixel of a class that
 // sends rays takes the class's reused code (ssr/classes.glsl) where its history is valid (reusable()) and
-// its phase is not this frame's; every pixel writes its key for the next frame (u_key_point, u_key_view).
+// its phase is not this frame's; every pixel writes its key for the next frame (out_key_point,
+// out_key_view: colour outputs, which llvmpipe writes a SIMD group at a time, where image stores go lane by lane).
 #ifndef REUSE
 #define REUSE 0
 #endif
@@ -60,8 +61,8 @@ uniform float u_same_normal_cos;  // ... normals within acos(this) (runtime/pass
 // the keys, per pixel: point (world xyz as float bits, class_index | age << 3, age the frames since the
 // result was computed) and view (the unit direction to the eye when it was computed, float bits;
 // packSnorm2x16 of the octahedral normal); written for this frame, read from the previous one's
-layout(rgba32ui, binding = 1) uniform writeonly uimage2D u_key_point;
-layout(rgba32ui, binding = 2) uniform writeonly uimage2D u_key_view;
+layout(location = 0) out uvec4 out_key_point;
+layout(location = 1) out uvec4 out_key_view;
 uniform usampler2D u_prev_key_point;
 uniform usampler2D u_prev_key_view;
 uniform int u_has_history;      // 0: nothing to reuse (first frame, or reset)
@@ -173,9 +174,8 @@ void main()
             age = prev_age + 1u;
             view = prev_view;
         }
-        imageStore(u_key_point, p, uvec4(floatBitsToUint(position.xyz), index | (age << 3)));
-        if (index != 0u)  // read only where the class matches (reusable())
-            imageStore(u_key_view, p, uvec4(floatBitsToUint(view), packSnorm2x16(oct_encode(n))));
+        out_key_point = uvec4(floatBitsToUint(position.xyz), index | (age << 3));
+        out_key_view = uvec4(floatBitsToUint(view), packSnorm2x16(oct_encode(n)));
 #endif
         if (code == CLASS_MIRROR)
             u_mirror_flag = 1u;     // the same value from every writer: no atomics needed

@@ -86,13 +86,14 @@ class HiZPyramid:
 
     def build(self, position: moderngl.Texture, normal: moderngl.Texture, camera, *, thickness: float = 0.0,
               back: moderngl.Texture | None = None, material: moderngl.Texture | None = None,
-              class_values: dict | None = None) -> None:
+              class_values: dict | None = None, target: moderngl.Framebuffer | None = None) -> None:
         """Level 0 from the G-buffer's ``position`` and ``normal``; its far depth reaches ``back`` (the
         second depth layer, :class:`~runtime.passes.ssr.back_depth.BackDepthLayer`) where that has a
         surface behind, else ``thickness`` metres behind the plane; then the levels above. With the
         pixel classes: ``material`` and ``class_values`` (``u_cutoff``, ``u_lobe_roughness``,
         ``u_half_roughness``, ``u_half_turn``, ``u_multi_turn``, ``u_fast_turn``, ``u_multi_lobe_px``: shaders/ssr/classes.glsl) decide each pixel's class
-        (and with ``reuse`` the uniforms of :meth:`runtime.passes.ssr.reuse.FrameReuse.level0_values`)."""
+        (and with ``reuse`` the uniforms of :meth:`runtime.passes.ssr.reuse.FrameReuse.level0_values`, and
+        ``target`` the framebuffer of its keys and the class buffer, :meth:`~runtime.passes.ssr.reuse.FrameReuse.level0_target`)."""
         ctx = self.ctx
         position.use(0)
         normal.use(1)
@@ -119,8 +120,9 @@ class HiZPyramid:
                                                     "u_same_normal_cos"))
         ctx.enable_only(moderngl.DEPTH_TEST if classify else moderngl.NOTHING)
         ctx.depth_func = "1"
-        self.fbo.depth_mask = classify
-        self.fbo.use()
+        fbo = self.fbo if target is None else target
+        fbo.depth_mask = classify
+        fbo.use()
         self.vao.render(moderngl.TRIANGLES, vertices=3)
         ctx.enable_only(moderngl.NOTHING)
         ctx.memory_barrier()

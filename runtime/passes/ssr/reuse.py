@@ -10,7 +10,7 @@ Per frame, with a history (the previous frame completed, :meth:`FrameReuse.commi
    class HALF) is not this frame's and its history is valid: its point reprojects into the previous frame
    onto a texel of the same class, younger than ``period`` − 1 frames, that showed the same surface, and the
    view direction at the point turned by at most ``turn`` × α since the result was computed. It writes
-   each pixel's key for the next frame (``key_point``, ``key_view``: RGBA32UI, a ping-pong pair each);
+   each pixel's key for the next frame (``key_point``, ``key_view``: RGBA32UI colour targets, a ping-pong pair each);
 2. the trace passes skip the reused pixels (their codes are above every class they draw); :meth:`copy_full`
    writes the reused pixels' full-resolution targets from the history at the texel they reproject to, and
    :meth:`copy_half` the reused half-resolution texels' (the neighbours' resolves and the mip chain read
@@ -42,7 +42,6 @@ TURN = 0.5
 #: llvmpipe shades blocks of 4 x 4 pixels together, so a phase per pixel would save no shading at all
 PHASE_TILE = 4
 KEY_UNITS = (4, 5)  # the level-0 pass reads the previous keys from these texture units (0-3 are its own)
-KEY_IMAGES = (1, 2)  # ... and writes this frame's through these image units (0 is the pyramid's level 0)
 
 
 def _like(ctx: moderngl.Context, texture: moderngl.Texture) -> moderngl.Texture:
@@ -92,6 +91,9 @@ class FrameReuse:
             for pair in self.keys:
                 for key in pair:
                     key.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            # the level-0 pass's targets: this frame's keys (colour) and the class buffer, per key of the pairs
+            self._level0_fbos = [self._own(ctx.framebuffer([self.keys[0][i], self.keys[1][i]],
+                                                           pixel_classes.depth)) for i in range(2)]
             self.prev_targets = [self._own(_like(ctx, t)) for t in self.targets]
             lobe = len(self.targets) > 3
             self.copy_program = self._own(classes.fullscreen_at(ctx, "ssr/reuse_copy.frag", {"LOBE": int(lobe)}))
@@ -133,12 +135,14 @@ class FrameReuse:
         for unit, pair in zip(KEY_UNITS, self.keys):
             pair[1 - self.current].use(unit)
             self.nearest.use(unit)
-        for image, pair in zip(KEY_IMAGES, self.keys):
-            pair[self.current].bind_to_image(image, read=False, write=True)
         return {"u_prev_key_point": KEY_UNITS[0], "u_prev_key_view": KEY_UNITS[1],
                 "u_has_history": int(self.use_history), "u_period": self.period,
                 "u_phase": self.frame % self.period, "u_phase_shift": self.phase_shift, "u_reuse_turn": self.turn,
                 "u_eye": tuple(float(c) for c in camera.eye), "u_prev_view_proj": gl_bytes(self.prev_view_proj)}
+
+    def level0_target(self) -> moderngl.Framebuffer:
+        """The level-0 pass's framebuffer: this frame's keys and the class buffer."""
+        return self._level0_fbos[self.current]
 
     def level0_done(self) -> None:
         """After the level-0 pass: the key units' sampler unbound."""
