@@ -26,7 +26,12 @@ frame with and without SSR and the two traces sit side by side; SSR's steps (``s
 ``ssr:mips``, ``composite``) are timed apart. Each SSR-on entry also has
 ``ssr_cost``: what SSR adds (its steps and the composite's time beyond the
 SSR-off run's) against the rest of the frame (the SSR-off frame), and issue
-18's target for that ratio on the demo views (:data:`SSR_COST_TARGET`).
+18's target for that ratio on the demo views (:data:`SSR_COST_TARGET`). With SSR's reuse over frames
+(``temporal_frames`` > 1) the SSR configurations warm up a whole reuse period first (the steady state), and
+their group is timed twice more, interleaved alike: with SSR's history dropped before each frame
+(``ssr_cost_first_frame``: the first frame, or one after a reset) and with the view orbited by
+:data:`ORBIT_DEG` a frame about its target (``ssr_cost_moving``), each against the SSR-off frames timed
+beside it; ``ssr_reused_share`` gives the share of each class's pixels reused (steady, moving).
 """
 
 from __future__ import annotations

@@ -11,6 +11,16 @@
 #ifndef HALF_TILE
 #define HALF_TILE 0
 #endif
+
+// The k-th pixel (k = 0 .. 3) of texel t's 2 x 2 block in the order the half trace looks for the pixel it
+// traces (trace.frag's half_pixel; the reuse's copy, reuse_copy_half.frag, takes the same): a corner that
+// depends on the texel's parity first, so that neighbouring texels trace pixels spread over their blocks.
+ivec2 half_block_pixel(ivec2 t, int k)
+{
+    const ivec2 corners[4] = ivec2[4](ivec2(0, 0), ivec2(1, 1), ivec2(1, 0), ivec2(0, 1));
+    int first = (t.y & 1) * 2 + (t.x & 1);
+    return 2 * t + corners[(first + k) & 3];
+}
 ivec2 half_texel_of_fragment(ivec2 f, sampler2D tiles)
 {
 #if HALF_TILE > 0

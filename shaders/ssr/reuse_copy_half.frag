@@ -24,11 +24,9 @@ void main()
 {
     ivec2 t = half_texel_of_fragment(ivec2(gl_FragCoord.xy), u_half_tiles);
     ivec2 size = textureSize(u_position, 0);
-    const ivec2 corners[4] = ivec2[4](ivec2(0, 0), ivec2(1, 1), ivec2(1, 0), ivec2(0, 1));
-    int first = (t.y & 1) * 2 + (t.x & 1);
     ivec2 q = ivec2(0);
     for (int k = 0; k < 4; ++k) {
-        ivec2 pixel = 2 * t + corners[(first + k) & 3];
+        ivec2 pixel = half_block_pixel(t, k);
         if (all(lessThan(pixel, size)) && is_class(texelFetch(u_classes, pixel, 0).r, CLASS_REUSED_HALF)) {
             reproject(texelFetch(u_position, pixel, 0).xyz, vec2(size), q);
             break;

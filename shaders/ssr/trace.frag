@@ -723,10 +723,8 @@ vec3 toward_ray(vec3 colour, vec2 s, vec3 d, float cone, float distance)
 // test of the pass only shades texels where one is).
 bool half_pixel(ivec2 t, out ivec2 pixel, out vec4 position, out float roughness)
 {
-    const ivec2 corners[4] = ivec2[4](ivec2(0, 0), ivec2(1, 1), ivec2(1, 0), ivec2(0, 1));
-    int first = (t.y & 1) * 2 + (t.x & 1);
     for (int k = 0; k < 4; ++k) {
-        pixel = 2 * t + corners[(first + k) & 3];
+        pixel = half_block_pixel(t, k);
         if (any(greaterThanEqual(pixel, ivec2(u_size))))
             continue;
         if (is_class(texelFetch(u_classes, pixel, 0).r, CLASS_HALF)) {
