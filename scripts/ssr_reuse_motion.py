@@ -44,9 +44,11 @@ def _errors(reflection, reference, roughness, pixels) -> dict:
                                                             bins=M.GLOSSY_BINS).items()}
 
 
-def motion(ctx, scene, view_name: str, degrees: float, frames: int, turns, period: int = 4) -> dict:
+def motion(ctx, scene, view_name: str, degrees: float, frames: int, turns, period: int = 4,
+           extra: dict | None = None) -> dict:
     """{candidate: {"vs_full": {bin: [error per frame]}, "vs_reference": {bin: error}, "reused": {class:
-    [share per frame]}}} over the orbit (candidates: "full" and one per k in ``turns``)."""
+    [share per frame]}}} over the orbit (candidates: "full", one per k in ``turns``, and ``extra``: name ->
+    SSRPass options, with reuse over ``period`` frames)."""
     view = scene.view(view_name)
     path = [orbited(view, degrees * k) for k in range(frames)]
     last = dataclasses.replace(path[-1], name="last")
@@ -56,6 +58,8 @@ def motion(ctx, scene, view_name: str, degrees: float, frames: int, turns, perio
     try:
         candidates = {"full": (SSRSettings(temporal_frames=1), {})}
         candidates.update({f"k={k:g}": (SSRSettings(temporal_frames=period), {"reuse_turn": k}) for k in turns})
+        candidates.update({name: (SSRSettings(temporal_frames=period), options)
+                           for name, options in (extra or {}).items()})
         passes = {}
         for name, (settings, options) in candidates.items():
             ssr = SSRPass(ctx, frame.resources, settings, **frame._pass_options(settings, options))
@@ -107,6 +111,8 @@ def main(argv=None) -> int:
     parser.add_argument("--deg", type=float, nargs="+", default=[0.25, 0.5, 1.0])
     parser.add_argument("--turn", type=float, nargs="+", default=[0.5])
     parser.add_argument("--frames", type=parse_count, default=8)
+    parser.add_argument("--nearest", action="store_true",
+                        help="also the default k with the history reflection read at its texel (reuse_bilinear=False)")
     args = parser.parse_args(argv)
     ctx = create_context()
     try:
@@ -114,7 +120,8 @@ def main(argv=None) -> int:
             scene = S.SSR_SCENES[scene_name]()
             view = args.view or scene.views[0].name
             for degrees in args.deg:
-                result = motion(ctx, scene, view, degrees, args.frames, args.turn)
+                extra = {"nearest": {"reuse_bilinear": False}} if args.nearest else None
+                result = motion(ctx, scene, view, degrees, args.frames, args.turn, extra=extra)
                 print(f"\n{scene_name}/{view}, orbit {degrees:g}°/frame, {args.frames} frames")
                 print(f"  {'candidate':<9} {'bin':<9} {'vs full mean':>12} {'max':>7} {'last vs ref':>11}")
                 for name, row in result.items():

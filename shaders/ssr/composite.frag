@@ -27,7 +27,7 @@
 // for its own class's pixels: PIXEL_CLASS 1 no ray (the cube), 2 the mirror ray (the mip chain),
 // 3 a full-resolution lobe ray (resolve_glossy), 4 a half-resolution one (resolve_half), 5 several
 // full-resolution lobe rays (resolve_multi), 6 a reused pixel of any class (reuse over frames: the history's
-// reflection at the texel its point reprojects to, ssr/reuse.glsl; runtime/passes/ssr/reuse.py).
+// reflection where its point reprojects to, ssr/reuse.glsl; runtime/passes/ssr/reuse.py).
 #ifndef PIXEL_CLASS
 #define PIXEL_CLASS 1
 #endif
@@ -68,6 +68,7 @@ uniform sampler2D u_half_hits;    // R16F 1 where the texel's ray hit, mips 0-2 
 #if PIXEL_CLASS == 6
 #include "ssr/reuse.glsl"
 uniform sampler2D u_prev_reflection;  // RGBA32F the previous frame's reflection (RGB, SSR mask)
+uniform int u_reuse_bilinear;         // 1: read it bilinearly (the camera moved), 0: its texel
 #endif
 #if PIXEL_CLASS == 5
 uniform sampler2D u_multi_sum;    // RGBA32F per pixel of the multi classes: sum over its rays of w (A (lit - env), A)
@@ -235,8 +236,12 @@ void main()
 #if SSR && PIXEL_CLASS == 6
     {
         ivec2 q;
-        reproject(position.xyz, u_size, q);
-        vec4 previous = texelFetch(u_prev_reflection, q, 0);
+        vec2 s;
+        reproject(position.xyz, u_size, q, s);
+        // bilinear over the 2 x 2 texels around s where the camera moved, else the texel (a still camera's
+        // point lands on its own texel's centre up to rounding, which a bilinear fetch would pass on)
+        vec4 previous = u_reuse_bilinear != 0 ? textureLod(u_prev_reflection, s / u_size, 0.0)
+                                              : texelFetch(u_prev_reflection, q, 0);
         reflection = previous.rgb;
         ssr_mask = previous.a;
     }

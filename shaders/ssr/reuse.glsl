@@ -4,19 +4,26 @@
 // take the history at the texel it gives), so that all agree to the bit.
 uniform mat4 u_prev_view_proj;  // the history's camera: world -> clip
 
-// The texel of the previous frame (frame size `size`) that showed world point x; false where x was
-// behind that camera or outside its frame.
-bool reproject(vec3 x, vec2 size, out ivec2 q)
+// Where world point x was in the previous frame (frame size `size`): s its window position (pixels), q the
+// texel there; false where x was behind that camera or outside its frame.
+bool reproject(vec3 x, vec2 size, out ivec2 q, out vec2 s)
 {
     vec4 clip = u_prev_view_proj * vec4(x, 1.0);
     q = ivec2(0);
+    s = vec2(0.0);
     if (clip.w <= 0.0)
         return false;
-    vec2 s = (clip.xy / clip.w * 0.5 + 0.5) * size;
+    s = (clip.xy / clip.w * 0.5 + 0.5) * size;
     if (any(lessThan(s, vec2(0.0))) || any(greaterThanEqual(s, size)))
         return false;
     q = ivec2(floor(s));
     return true;
+}
+
+bool reproject(vec3 x, vec2 size, out ivec2 q)
+{
+    vec2 s;
+    return reproject(x, size, q, s);
 }
 
 // The frame (mod the reuse period) on which the pixel (or half-resolution texel) c traces and resolves

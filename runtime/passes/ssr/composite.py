@@ -169,7 +169,7 @@ class ReflectionCompositePass(RenderPass):
                 values[name] = unit
                 unit += 1
             if ssr.reuse is not None:
-                values.update(ssr.reuse.composite_values(unit))
+                values.update(ssr.reuse.composite_values(unit, camera))
                 unit += 1
             values.update({
                 "u_chain_max_lod": ssr.mips.max_lod,

@@ -15,8 +15,9 @@ Per frame, with a history (the previous frame completed, :meth:`FrameReuse.commi
    writes the reused pixels' full-resolution targets from the history at the texel they reproject to, and
    :meth:`copy_half` the reused half-resolution texels' (the neighbours' resolves and the mip chain read
    them);
-3. the composite draws the reused pixels with its program of class 6: the history's ``reflection`` at the
-   reprojected texel (nearest), ``beauty`` from it as for the other classes;
+3. the composite draws the reused pixels with its program of class 6: the history's ``reflection`` where
+   the point reprojects to (bilinear where the camera moved, ``bilinear``; else the texel), ``beauty`` from
+   it as for the other classes;
 4. :meth:`save_trace` (step ``ssr:history``) and :meth:`save_reflection` copy this frame's targets and
    reflection into the history, and :meth:`commit` takes the camera as the history's.
 
@@ -41,6 +42,9 @@ TURN = 0.5
 #: the pixels (and half-resolution texels) share their phase over tiles of this many a side (a power of 2):
 #: llvmpipe shades blocks of 4 x 4 pixels together, so a phase per pixel would save no shading at all
 PHASE_TILE = 4
+#: the composite reads a reused pixel's history reflection bilinearly where the camera moved (False: the texel
+#: alone; with a still camera always the texel, so that the frame stays exact)
+BILINEAR = True
 KEY_UNITS = (4, 5)  # the level-0 pass reads the previous keys from these texture units (0-3 are its own)
 
 
@@ -62,7 +66,7 @@ class FrameReuse:
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], period: int, targets: list,
                  trace_fbo: moderngl.Framebuffer, pixel_classes, half=None, turn: float = TURN,
-                 phase_tile: int = PHASE_TILE):
+                 phase_tile: int = PHASE_TILE, bilinear: bool = BILINEAR):
         if int(period) < 2:
             raise ValueError(f"ssr temporal_frames {period!r}: reuse needs a period of at least 2")
         self.ctx = ctx
@@ -72,6 +76,7 @@ class FrameReuse:
             raise ValueError(f"ssr reuse phase_tile {phase_tile!r}: expected a power of 2")
         self.phase_shift = int(phase_tile).bit_length() - 1
         self.turn = float(turn)
+        self.bilinear = bool(bilinear)
         self.targets = list(targets)
         self.trace_fbo = trace_fbo
         self.pixel_classes = pixel_classes
@@ -187,15 +192,20 @@ class FrameReuse:
         for src, dst in self._saves:
             self.ctx.copy_framebuffer(dst, src)
 
-    def composite_values(self, unit: int) -> dict:
-        """The composite's reused-pixel program's uniforms, its history reflection bound to ``unit``."""
+    def composite_values(self, unit: int, camera: Camera) -> dict:
+        """The composite's reused-pixel program's uniforms for ``camera``, its history reflection bound to
+        ``unit``."""
         self.prev_reflection.use(unit)
-        return {"u_prev_reflection": unit, "u_prev_view_proj": gl_bytes(self.prev_view_proj)}
+        moved = not np.array_equal(np.asarray(camera.view_proj, np.float32), self.prev_view_proj)
+        return {"u_prev_reflection": unit, "u_prev_view_proj": gl_bytes(self.prev_view_proj),
+                "u_reuse_bilinear": int(self.bilinear and moved)}
 
     def use_reflection(self, reflection: moderngl.Texture) -> None:
         """The composite's ``reflection`` target, whose history the reused pixels read (its construction)."""
         if self.prev_reflection is None:
             self.prev_reflection = self._own(_like(self.ctx, reflection))
+            if self.bilinear:
+                self.prev_reflection.filter = (moderngl.LINEAR, moderngl.LINEAR)
             self._reflection_save = self._pair(reflection, self.prev_reflection)
 
     def save_reflection(self) -> None:

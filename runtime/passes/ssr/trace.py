@@ -38,7 +38,10 @@ full-resolution rays, ``shaders/ssr/trace.frag``; ``settings.trace`` = ``"hiz"``
 ``ssr:trace (half)`` (the half-resolution rays; with lobe rays and
 ``half_roughness`` < cutoff), ``ssr:mips`` (the chains; no work without mirror-ray
 pixels). Each draws only its classes' pixels (depth test against the class buffer, no
-depth writes); GL state otherwise: no stencil, culling or blending. The constants
+depth writes); GL state otherwise: no stencil, culling or blending. With ``settings.temporal_frames`` > 1
+(reuse over frames, :mod:`runtime.passes.ssr.reuse`, ``reuse``) the level-0 pass marks the pixels that take
+their previous result, which no trace draws: ``ssr:reuse`` and ``ssr:reuse (half)`` copy their targets from
+the history, ``ssr:history`` saves this frame's. The constants
 below are documented, with their measurements, in docs/ssr.md.
 """
 
@@ -115,7 +118,7 @@ class SSRPass(FollowsLights, RenderPass):
                  multi_turn: tuple[float, float] = multi.TURN, multi_neighbour_weight: float = multi.NEIGHBOUR_WEIGHT,
                  multi_lobe_px: float = multi.LOBE_PX, toward_ray: bool = TOWARD_RAY, lights=(),
                  toward_ray_lights: bool = TOWARD_RAY_LIGHTS, light_cone: float = LIGHT_CONE,
-                 reuse_turn: float = reuse.TURN, reuse_tile: int = reuse.PHASE_TILE):
+                 reuse_turn: float = reuse.TURN, reuse_tile: int = reuse.PHASE_TILE, reuse_bilinear: bool = reuse.BILINEAR):
         if settings.trace not in SSR_TRACES:
             raise ValueError(f"ssr trace {settings.trace!r}: expected one of {', '.join(SSR_TRACES)}")
         if not 0.0 < settings.roughness_cutoff <= 1.0 or settings.max_distance <= 0 or settings.thickness < 0 \
@@ -198,7 +201,8 @@ class SSRPass(FollowsLights, RenderPass):
                 self.multi = multi.MultiTrace(ctx, self.size, defines, attachments, self.classes.depth, self.multi_rays)
             if settings.temporal_frames > 1:  # reuse over frames (1: every pixel every frame, as without it)
                 self.reuse = reuse.FrameReuse(ctx, self.size, settings.temporal_frames, attachments, self.fbo,
-                                              self.classes, self.half, turn=reuse_turn, phase_tile=reuse_tile)
+                                              self.classes, self.half, turn=reuse_turn, phase_tile=reuse_tile,
+                                              bilinear=reuse_bilinear)
         except BaseException:
             self.release()
             raise
