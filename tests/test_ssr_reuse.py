@@ -126,3 +126,32 @@ def test_an_orbiting_camera_keeps_every_bin_within_the_target(ctx, scene_name):
         assert max(reused["vs_full"][b]) <= 0.05, b
     # the reuse is not idle while the camera moves: most rough pixels keep their result
     assert np.mean(reused["reused"]["half"]) > 0.5
+
+
+def test_a_still_camera_keeps_the_mip_chains_at_most_a_period(ctx):
+    """The mirror pixels' mip chains are built from values a still camera does not change: they are kept,
+    but rebuilt once every temporal_frames frames (at most that minus 1 frames old, as a reused result), and every frame
+    the camera moves."""
+    from runtime.bench import orbited
+    from runtime.camera import Camera
+
+    scene = S.roughness_strips()
+    renderer = Renderer(ctx, scene, S.SIZE, ssr=SSRSettings(temporal_frames=4))
+    try:
+        mips = renderer.pass_named("ssr").mips
+        built = []
+        original = mips.build
+        mips.build = lambda *args, **kwargs: (built.append(1), original(*args, **kwargs))
+        camera = renderer.camera()
+        pattern = []
+        for _ in range(9):
+            count = len(built)
+            renderer.render(camera)
+            pattern.append(len(built) - count)
+        assert pattern == [1, 0, 0, 0, 1, 0, 0, 0, 1]  # at most 3 frames old, as a reused pixel
+        count = len(built)
+        for k in range(1, 4):
+            renderer.render(Camera.from_view(orbited(scene.views[0], 0.5 * k), S.SIZE))
+        assert len(built) - count == 3
+    finally:
+        renderer.release()

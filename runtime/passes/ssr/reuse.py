@@ -85,6 +85,10 @@ class FrameReuse:
         self.current = 0  # which key of each pair this frame writes
         self.valid = False  # a committed frame's history, not reset since
         self.use_history = False  # this frame's: valid at begin()
+        self.still = False  # this frame's: a history, and the camera where the history's was
+        self.chain_age = None  # frames since the mip chains were built (committed frames; None: unknown)
+        self._chain_built = False  # ... built this frame
+        self.prev_eye = None
         self.prev_view_proj = np.eye(4, dtype=np.float32)
         self._objects = []
         try:
@@ -128,6 +132,24 @@ class FrameReuse:
     def reset(self) -> None:
         """The next frame traces every pixel (lights, shadows or the environment changed)."""
         self.valid = False
+        self.chain_age = None
+
+    def begin_camera(self, camera: Camera) -> None:
+        """:meth:`begin` with this frame's camera: whether it stands where the history's stood."""
+        self.begin()
+        self.still = self.use_history and self.prev_eye is not None \
+            and np.array_equal(np.asarray(camera.view_proj, np.float32), self.prev_view_proj) \
+            and np.array_equal(np.asarray(camera.eye, np.float64), self.prev_eye)
+
+    def chains_current(self) -> bool:
+        """The reflection mip chains may be kept as they are this frame: the camera stands still, and they
+        were built fewer than ``period`` − 1 frames ago (on a still camera every value they are built from is
+        the one of that frame, the same bound on staleness as every reused pixel's). Else the caller builds
+        them (:meth:`chains_built`)."""
+        return self.still and self.chain_age is not None and self.chain_age + 1 < self.period
+
+    def chains_built(self) -> None:
+        self._chain_built = True
 
     def begin(self) -> None:
         """A frame starts (before the level-0 pass): it reuses only a history committed since the last
@@ -215,6 +237,9 @@ class FrameReuse:
     def commit(self, camera: Camera) -> None:
         """The frame is complete: its targets, reflection and keys are the next frame's history."""
         self.prev_view_proj = np.array(camera.view_proj, np.float32)
+        self.prev_eye = np.array(camera.eye, np.float64)
+        self.chain_age = 0 if self._chain_built else None if self.chain_age is None else self.chain_age + 1
+        self._chain_built = False
         self.frame += 1
         self.current = 1 - self.current
         self.valid = True

@@ -287,7 +287,7 @@ class SSRPass(FollowsLights, RenderPass):
         self._state()
         values = self.class_values()
         if self.reuse is not None:
-            self.reuse.begin()
+            self.reuse.begin_camera(camera)
             values.update(self.reuse.level0_values(camera))
         self.hiz.build(self._inputs["position"], self._inputs["normal"], camera, thickness=self.settings.thickness,
                        back=None if self.back is None else self.back.texture, material=self._inputs["material"],
@@ -401,6 +401,10 @@ class SSRPass(FollowsLights, RenderPass):
 
     def run_mips(self) -> None:
         self._state()
+        if self.reuse is not None:
+            if self.reuse.chains_current():  # a still camera: the chains of a recent frame (reuse over frames)
+                return
+            self.reuse.chains_built()
         self.mips.build(self._textures["ssr"], self.ray, self._inputs["position"], self._inputs["material"],
                         self.classes.flags)
 
