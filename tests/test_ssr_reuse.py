@@ -155,3 +155,31 @@ def test_a_still_camera_keeps_the_mip_chains_at_most_a_period(ctx):
         assert len(built) - count == 3
     finally:
         renderer.release()
+
+
+def test_a_camera_that_stops_renders_the_full_frame_again(ctx):
+    """After a moving camera stops, the reused results of the motion are refreshed within two reuse periods
+    (each pixel traces within one, its resolve reads its neighbours' rays), and from then on every frame is
+    the full frame bit for bit, while the history copies and the mip chains are skipped as settled."""
+    from runtime.bench import orbited
+    from runtime.camera import Camera
+
+    scene = S.roughness_strips()
+    renderers = _renderers(ctx, scene)
+    try:
+        moving = [Camera.from_view(orbited(scene.views[0], 0.5 * k), S.SIZE) for k in range(4)]
+        for camera in moving:
+            for renderer in renderers.values():
+                renderer.render(camera)
+        for frame in range(12):
+            images = {}
+            for n, renderer in renderers.items():
+                renderer.render(moving[-1])
+                images[n] = {name: renderer.aov(name) for name in AOVS}
+            if frame >= 8:  # 2 periods of 4 after the stop
+                for name in AOVS:
+                    assert np.array_equal(images[1][name], images[4][name]), (frame, name)
+        assert renderers[4].pass_named("ssr").reuse.settled
+    finally:
+        for renderer in renderers.values():
+            renderer.release()

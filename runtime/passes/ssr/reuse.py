@@ -86,8 +86,11 @@ class FrameReuse:
         self.valid = False  # a committed frame's history, not reset since
         self.use_history = False  # this frame's: valid at begin()
         self.still = False  # this frame's: a history, and the camera where the history's was
+        self.still_count = 0  # this frame's: how many frames, this one included, the camera has stood still
+        # (counted from a frame that moved; a frame without history counts as 2 periods)
         self.chain_age = None  # frames since the mip chains were built (committed frames; None: unknown)
-        self._chain_built = False  # ... built this frame
+        self.chain_still = 0  # ... the still_count of the frame that built them
+        self._chain_built = None  # the still_count of this frame if it built them
         self.prev_eye = None
         self.prev_view_proj = np.eye(4, dtype=np.float32)
         self._objects = []
@@ -140,16 +143,38 @@ class FrameReuse:
         self.still = self.use_history and self.prev_eye is not None \
             and np.array_equal(np.asarray(camera.view_proj, np.float32), self.prev_view_proj) \
             and np.array_equal(np.asarray(camera.eye, np.float64), self.prev_eye)
+        # a frame without history computes every value for its camera: as settled as a long still stretch
+        self.still_count = self.still_count + 1 if self.still else 0 if self.use_history else 2 * self.period + 1
+
+    # With the camera still since frame m + 1 (still_count = frame - m), every pixel traces afresh within
+    # any `period` frames: from the end of frame m + period every trace target holds the value this camera
+    # gives it (a ray depends on its own pixel alone), and from the end of frame m + 2 period every reflection
+    # too (a resolve reads its neighbours' rays). Past those points the frames repeat themselves exactly.
+
+    @property
+    def settled(self) -> bool:
+        """Every value of the last frame is the one this camera gives (still for more than 2 periods): the
+        history copies (:meth:`save_trace`, :meth:`save_reflection`) would write what the history holds."""
+        return self.still and self.still_count > 2 * self.period
 
     def chains_current(self) -> bool:
-        """The reflection mip chains may be kept as they are this frame: the camera stands still, and they
-        were built fewer than ``period`` − 1 frames ago (on a still camera every value they are built from is
-        the one of that frame, the same bound on staleness as every reused pixel's). Else the caller builds
-        them (:meth:`chains_built`)."""
-        return self.still and self.chain_age is not None and self.chain_age + 1 < self.period
+        """The reflection mip chains may be kept as they are this frame: the camera stands still, they were
+        built fewer than ``period`` − 1 frames ago (the bound on staleness of every reused result), from
+        trace targets that held this camera's values (built with the camera still for ``period`` frames or
+        more). Else the caller builds them (:meth:`chains_built`)."""
+        return self.still and self.chain_age is not None and self.chain_age + 1 < self.period \
+            and self.chain_still >= self.period
+
+    @property
+    def keeps_targets(self) -> bool:
+        """The traces leave their targets uncleared this frame: with a still camera every reused pixel's
+        values there are last frame's, which the history holds too (saved after it, or settled), and which
+        the copy would write (the fresh ones are written anew; the others were cleared or copied by the frames
+        before, back to the last one that moved or had no history)."""
+        return self.still
 
     def chains_built(self) -> None:
-        self._chain_built = True
+        self._chain_built = self.still_count
 
     def begin(self) -> None:
         """A frame starts (before the level-0 pass): it reuses only a history committed since the last
@@ -177,8 +202,9 @@ class FrameReuse:
             self.nearest.clear(unit)
 
     def copy_full(self, position: moderngl.Texture) -> None:
-        """The reused pixels' full-resolution targets from the history (after the trace cleared them)."""
-        if not self.use_history:
+        """The reused pixels' full-resolution targets from the history (after the trace cleared them; with a
+        still camera the trace keeps them as they are, the history's values: nothing to copy)."""
+        if not self.use_history or self.still:
             return
         position.use(0)
         for unit, texture in enumerate(self.prev_targets, start=1):
@@ -191,8 +217,8 @@ class FrameReuse:
 
     def copy_half(self, position: moderngl.Texture) -> None:
         """The reused half-resolution texels' targets from the history (after the half trace; before its
-        hit mask's mips)."""
-        if not self.use_history or self.half is None:
+        hit mask's mips; nothing with a still camera, as :meth:`copy_full`)."""
+        if not self.use_history or self.half is None or self.still:
             return
         half = self.half
         position.use(0)
@@ -210,7 +236,10 @@ class FrameReuse:
             self.nearest.clear(unit)
 
     def save_trace(self) -> None:
-        """This frame's trace targets (full and half resolution) into the history."""
+        """This frame's trace targets (full and half resolution) into the history (nothing once
+        :attr:`settled`: they are the history's values already)."""
+        if self.settled:
+            return
         for src, dst in self._saves:
             self.ctx.copy_framebuffer(dst, src)
 
@@ -231,15 +260,20 @@ class FrameReuse:
             self._reflection_save = self._pair(reflection, self.prev_reflection)
 
     def save_reflection(self) -> None:
-        """This frame's reflection into the history (after the composite)."""
+        """This frame's reflection into the history (after the composite; as :meth:`save_trace`)."""
+        if self.settled:
+            return
         self.ctx.copy_framebuffer(self._reflection_save[1], self._reflection_save[0])
 
     def commit(self, camera: Camera) -> None:
         """The frame is complete: its targets, reflection and keys are the next frame's history."""
         self.prev_view_proj = np.array(camera.view_proj, np.float32)
         self.prev_eye = np.array(camera.eye, np.float64)
-        self.chain_age = 0 if self._chain_built else None if self.chain_age is None else self.chain_age + 1
-        self._chain_built = False
+        if self._chain_built is not None:
+            self.chain_age, self.chain_still = 0, self._chain_built
+        elif self.chain_age is not None:
+            self.chain_age += 1
+        self._chain_built = None
         self.frame += 1
         self.current = 1 - self.current
         self.valid = True

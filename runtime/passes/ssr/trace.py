@@ -372,13 +372,15 @@ class SSRPass(FollowsLights, RenderPass):
         if several:
             self.multi.draw()
         elif half:
-            self.half.clear_fbo.clear()
+            if self.reuse is None or not self.reuse.keeps_targets:
+                self.half.clear_fbo.clear()
             self.half.bind_images()
             classes.draw_class(self.ctx, self.half.fbo, self.half.vao, classes.HALF, "==")
             if self.reuse is None:  # (with reuse: after the reused texels' copy, run_reuse)
                 self.finish_half()
         else:
-            self._clear_fbo.clear()
+            if self.reuse is None or not self.reuse.keeps_targets:
+                self._clear_fbo.clear()
             classes.draw_class(self.ctx, self.fbo, self._vao, classes.FULL_RAYS, ">")
         for unit in bilinear:
             self.sampler.clear(unit)  # leave the unit to the texture's own filter
