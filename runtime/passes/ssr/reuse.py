@@ -20,6 +20,10 @@ Per frame, with a history (the previous frame completed, :meth:`FrameReuse.commi
    it as for the other classes;
 4. :meth:`save_trace` (step ``ssr:history``) and :meth:`save_reflection` copy this frame's targets and
    reflection into the history, and :meth:`commit` takes the camera as the history's.
+5. with a still camera (:attr:`FrameReuse.still`) the traces keep their targets (:attr:`FrameReuse.keeps_targets`:
+   no clear, no copy), the history copies are skipped once the frames repeat themselves
+   (:attr:`FrameReuse.settled`), and the mip chains are kept for up to ``period`` − 1 frames
+   (:meth:`FrameReuse.chains_current`).
 
 Without a history every pixel is fresh, so the first frame is today's frame; with a still camera every
 reused value is the one the pixel would compute (the same samples, inputs and neighbours), so every frame is.
