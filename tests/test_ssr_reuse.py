@@ -34,9 +34,15 @@ def _reused(renderer) -> float:
     return reused / max(rays + reused, 1)
 
 
-@pytest.mark.parametrize("scene_name", ["curved_receivers", "roughness_strips"])
+def _matte():
+    from scripts.ssr_cost import matte_scene
+
+    return matte_scene(1)  # the cost figures' matte scene: a sphere on a rough floor, nearly all class half
+
+
+@pytest.mark.parametrize("scene_name", ["curved_receivers", "roughness_strips", "matte"])
 def test_a_still_camera_renders_the_full_frame_bit_for_bit(ctx, scene_name):
-    renderers = _renderers(ctx, S.SSR_SCENES[scene_name]())
+    renderers = _renderers(ctx, _matte() if scene_name == "matte" else S.SSR_SCENES[scene_name]())
     try:
         camera = renderers[1].camera()
         for frame in range(6):

@@ -216,7 +216,9 @@ class SSRPass(FollowsLights, RenderPass):
 
     def reset_history(self) -> None:
         """The next frame traces every pixel anew (with reuse over frames; the lights, their shadows or the
-        environment changed: what the history holds is stale)."""
+        environment changed: what the history holds is stale). Whoever changes the pass's inputs otherwise
+        than through the camera (another scene in the G-buffer, a visibility texture rewritten) calls it too:
+        with a still camera the reuse takes the frames to repeat (docs/ssr.md, "Reuse over frames")."""
         if self.reuse is not None:
             self.reuse.reset()
 
