@@ -94,14 +94,18 @@ def time_interleaved(ctx, renderers: list[Renderer], cameras, clock: str, before
     return timed
 
 
-def ssr_cost(on: tuple[list, dict], off: tuple[list, dict]) -> dict:
-    """What SSR costs (medians of :func:`time_interleaved`'s SSR-on and SSR-off results): ``ssr_ms``,
-    ``steps_ms``, ``frame_off_ms`` and ``ratio`` (SSR / the SSR-off frame)."""
-    medians = [{name: statistics.median(v) for name, v in passes.items()} for _, passes in (on, off)]
-    steps = ssr_steps_ms(*medians)
+def ssr_cost_of(on_passes: dict[str, float], off_passes: dict[str, float], frame_off_ms: float) -> dict:
+    """What SSR costs from the SSR-on and SSR-off frames' step times (ms) and the SSR-off frame's: ``ssr_ms``
+    (:func:`ssr_steps_ms` summed), ``steps_ms``, ``frame_off_ms`` and ``ratio`` (SSR / the SSR-off frame)."""
+    steps = ssr_steps_ms(on_passes, off_passes)
     total = sum(steps.values())
-    frame_off = statistics.median(off[0])
-    return {"ssr_ms": total, "steps_ms": steps, "frame_off_ms": frame_off, "ratio": total / frame_off}
+    return {"ssr_ms": total, "steps_ms": steps, "frame_off_ms": frame_off_ms, "ratio": total / frame_off_ms}
+
+
+def ssr_cost(on: tuple[list, dict], off: tuple[list, dict]) -> dict:
+    """:func:`ssr_cost_of` the medians of :func:`time_interleaved`'s SSR-on and SSR-off results."""
+    medians = [{name: statistics.median(v) for name, v in passes.items()} for _, passes in (on, off)]
+    return ssr_cost_of(*medians, statistics.median(off[0]))
 
 
 def shares_of(renderer: Renderer) -> dict[str, float] | None:
@@ -290,10 +294,8 @@ def bench_render(pack_path: Path, *, size=DEFAULT_SIZE, view: str | None = None,
         off = next((e for e in results if e["configuration"] == "scene methods, SSR off"), None)
         for entry in results:
             if off is not None and entry["configuration"].startswith("scene methods, SSR on"):
-                steps = ssr_steps_ms(entry["passes_ms"], off["passes_ms"])
-                total = sum(steps.values())
-                entry["ssr_cost"] = {"ssr_ms": total, "steps_ms": steps, "frame_off_ms": off["frame_wall_ms"],
-                                     "ratio": total / off["frame_wall_ms"], "target": SSR_COST_TARGET}
+                entry["ssr_cost"] = {**ssr_cost_of(entry["passes_ms"], off["passes_ms"], off["frame_wall_ms"]),
+                                     "target": SSR_COST_TARGET}
                 if "_first" in entry:  # the same against the SSR-off frames timed beside them
                     entry["ssr_cost_first_frame"] = ssr_cost(entry["_first"], off["_first"])
                     entry["ssr_cost_moving"] = {**ssr_cost(entry["_moving"], off["_moving"]),
