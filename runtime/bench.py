@@ -74,7 +74,8 @@ def orbited(view, degrees: float):
     angle = math.radians(degrees)
     offset = np.asarray(view.eye, np.float64) - np.asarray(view.target, np.float64)
     c, s = math.cos(angle), math.sin(angle)
-    eye = np.asarray(view.target, np.float64) + (c * offset[0] + s * offset[2], offset[1], -s * offset[0] + c * offset[2])
+    turned = (c * offset[0] + s * offset[2], offset[1], -s * offset[0] + c * offset[2])
+    eye = np.asarray(view.target, np.float64) + turned
     return dataclasses.replace(view, eye=tuple(float(x) for x in eye))
 
 

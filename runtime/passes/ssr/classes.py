@@ -13,7 +13,8 @@ Codes (window depth, dyadic so that a triangle at the code and ``gl_FragDepth = 
 (the mirror ray), :data:`GLOSSY` (a lobe ray at full resolution), :data:`HALF` (a lobe ray at half
 resolution), :data:`MULTI` and :data:`MULTI_FAST` (several lobe rays at full resolution, more on the second:
 a glossy pixel whose surface turns fast, :mod:`runtime.passes.ssr.multi`), and with reuse over frames each
-of the last five's reused code (:data:`REUSED`; the pixel takes its previous result: :mod:`runtime.passes.ssr.reuse`). ``depth`` (frame size) is written by the Hi-Z level-0 pass
+of the last five's reused code (:data:`REUSED`; the pixel takes its previous result:
+:mod:`runtime.passes.ssr.reuse`). ``depth`` (frame size) is written by the Hi-Z level-0 pass
 (:class:`~runtime.passes.ssr.hiz.HiZPyramid`), which also sets the mirror flag (``flags``, one uint:
 1 when any pixel is :data:`MIRROR`) that the mip chain's indirect dispatch reads; ``half_depth``
 (:func:`~runtime.passes.ssr.trace.half_size`) by :meth:`PixelClasses.build_half`: :data:`HALF` where

@@ -116,7 +116,8 @@ class ReflectionCompositePass(RenderPass):
                     self._class_programs[code] = built[index]
                 self._reused = None
                 if ssr.reuse is not None:  # the reused pixels: the history's reflection
-                    program = classes.fullscreen_at(ctx, "ssr/composite.frag", {**defines, "PIXEL_CLASS": REUSED_PROGRAM})
+                    program = classes.fullscreen_at(ctx, "ssr/composite.frag",
+                                                    {**defines, "PIXEL_CLASS": REUSED_PROGRAM})
                     self._reused = (program, ctx.vertex_array(program, []))
                     ssr.reuse.use_reflection(self._textures["reflection"])
                 self.fbo = ctx.framebuffer(color_attachments=colours, depth_attachment=ssr.classes.depth)
