@@ -18,8 +18,8 @@ of the last five's reused code (:data:`REUSED`; the pixel takes its previous res
 (:class:`~runtime.passes.ssr.hiz.HiZPyramid`), which also sets the mirror flag (``flags``, one uint:
 1 when any pixel is :data:`MIRROR`) that the mip chain's indirect dispatch reads; ``half_depth``
 (:func:`~runtime.passes.ssr.trace.half_size`) by :meth:`PixelClasses.build_half`: :data:`HALF` where
-any pixel of the texel's 2 × 2 block is, else REUSED[HALF] where any is that, else :data:`NONE`, laid out as the half-resolution trace's
-fragments (sample-major within tiles: :func:`half_texel_of_fragment`).
+any pixel of the texel's 2 × 2 block is, else REUSED[HALF] where any is that, else :data:`NONE`,
+laid out as the half-resolution trace's fragments (sample-major within tiles: :func:`half_texel_of_fragment`).
 """
 
 from __future__ import annotations

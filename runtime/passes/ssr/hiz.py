@@ -93,7 +93,8 @@ class HiZPyramid:
         pixel classes: ``material`` and ``class_values`` (``u_cutoff``, ``u_lobe_roughness``,
         ``u_half_roughness``, ``u_half_turn``, ``u_multi_turn``, ``u_fast_turn``, ``u_multi_lobe_px``: shaders/ssr/classes.glsl) decide each pixel's class
         (and with ``reuse`` the uniforms of :meth:`runtime.passes.ssr.reuse.FrameReuse.level0_values`, and
-        ``target`` the framebuffer of its keys and the class buffer, :meth:`~runtime.passes.ssr.reuse.FrameReuse.level0_target`)."""
+        ``target`` the framebuffer of its keys and the class buffer,
+        :meth:`~runtime.passes.ssr.reuse.FrameReuse.level0_target`)."""
         ctx = self.ctx
         position.use(0)
         normal.use(1)

@@ -118,7 +118,8 @@ class SSRPass(FollowsLights, RenderPass):
                  multi_turn: tuple[float, float] = multi.TURN, multi_neighbour_weight: float = multi.NEIGHBOUR_WEIGHT,
                  multi_lobe_px: float = multi.LOBE_PX, toward_ray: bool = TOWARD_RAY, lights=(),
                  toward_ray_lights: bool = TOWARD_RAY_LIGHTS, light_cone: float = LIGHT_CONE,
-                 reuse_turn: float = reuse.TURN, reuse_tile: int = reuse.PHASE_TILE, reuse_bilinear: bool = reuse.BILINEAR):
+                 reuse_turn: float = reuse.TURN, reuse_tile: int = reuse.PHASE_TILE,
+                 reuse_bilinear: bool = reuse.BILINEAR):
         if settings.trace not in SSR_TRACES:
             raise ValueError(f"ssr trace {settings.trace!r}: expected one of {', '.join(SSR_TRACES)}")
         if not 0.0 < settings.roughness_cutoff <= 1.0 or settings.max_distance <= 0 or settings.thickness < 0 \
