@@ -26,8 +26,8 @@
 //
 // With REUSE 1 (reuse over frames, ssr/reuse.glsl; runtime/passes/ssr/reuse.py) a pixel of a class that
 // sends rays takes the class's reused code (ssr/classes.glsl) where its history is valid (reusable()) and
-// its phase is not this frame's; every pixel writes its key for the next frame (out_key_point,
-// out_key_view: colour outputs, which llvmpipe writes a SIMD group at a time, where image stores go lane by lane).
+// its phase is not this frame's; every pixel writes its key for the next frame (out_key: a colour output,
+// which llvmpipe writes a SIMD group at a time, where image stores go lane by lane).
 #ifndef REUSE
 #define REUSE 0
 #endif
@@ -58,13 +58,12 @@ uniform float u_fast_turn;      // ... or faster than this CLASS_MULTI_FAST
 uniform float u_multi_lobe_px;  // glossy pixels whose alpha is below this x u_ray_step.y (a lobe that few pixels wide): CLASS_MULTI_FAST
 uniform float u_same_normal_cos;  // ... normals within acos(this) (runtime/passes/ssr/hiz.SAME_NORMAL_COS)
 #if REUSE
-// the keys, per pixel: point (world xyz as float bits, class_index | age << 3, age the frames since the
-// result was computed) and view (the unit direction to the eye when it was computed, float bits;
-// packSnorm2x16 of the octahedral normal); written for this frame, read from the previous one's
-layout(location = 0) out uvec4 out_key_point;
-layout(location = 1) out uvec4 out_key_view;
-uniform usampler2D u_prev_key_point;
-uniform usampler2D u_prev_key_view;
+// the key, per pixel: world xyz as float bits, and class_index | age << 3 | the octahedral normal in 2 x 12
+// bits << 7 (age: the frames since the result was computed, < 16); written for this frame, read from the
+// previous one's
+layout(location = 0) out uvec4 out_key;
+uniform usampler2D u_prev_key;
+uniform vec3 u_eyes[16];        // the eyes of the frames before this one: u_eyes[a] a + 1 frames ago
 uniform int u_has_history;      // 0: nothing to reuse (first frame, or reset)
 uniform int u_period;           // the reuse period N (frames): each pixel traces at least once every N
 uniform int u_phase;            // this frame's phase: the frame counter mod N
@@ -75,23 +74,20 @@ uniform vec3 u_eye;             // world eye (metres)
 // p's point reprojects into the previous frame onto a texel of the same class, younger than N - 1 frames,
 // that showed the same surface (its point within two footprints of p's tangent plane, normals within
 // acos(u_same_normal_cos)), and the view direction at x turned by at most u_reuse_turn * alpha since that
-// result was computed. age and view: the texel's.
-bool reusable(vec3 x, vec3 n, uint index, float alpha, float footprint, out uint age, out vec3 view)
+// result was computed (the eye then: u_eyes[age]). age: the texel's.
+bool reusable(vec3 x, vec3 n, uint index, float alpha, float footprint, out uint age)
 {
     age = 0u;
-    view = vec3(0.0);
     ivec2 q;
     if (u_has_history == 0 || !reproject(x, vec2(textureSize(u_position, 0)), q))
         return false;
-    uvec4 point = texelFetch(u_prev_key_point, q, 0);
-    age = point.w >> 3;
-    if ((point.w & 7u) != index || int(age) + 1 >= u_period
-            || abs(dot(uintBitsToFloat(point.xyz) - x, n)) > 2.0 * footprint)
-        return false;
-    uvec4 key_view = texelFetch(u_prev_key_view, q, 0);  // written where the class sends rays
-    view = uintBitsToFloat(key_view.xyz);
-    return dot(oct_decode(unpackSnorm2x16(key_view.w)), n) >= u_same_normal_cos
-        && length(normalize(u_eye - x) - view) <= u_reuse_turn * alpha;
+    uvec4 key = texelFetch(u_prev_key, q, 0);
+    age = (key.w >> 3) & 15u;
+    vec2 e = vec2(uvec2(key.w >> 7, key.w >> 19) & 4095u) / 2047.5 - 1.0;
+    return (key.w & 7u) == index && int(age) + 1 < u_period
+        && abs(dot(uintBitsToFloat(key.xyz) - x, n)) <= 2.0 * footprint
+        && dot(oct_decode(e), n) >= u_same_normal_cos
+        && length(normalize(u_eye - x) - normalize(u_eyes[age] - x)) <= u_reuse_turn * alpha;
 }
 #endif
 
@@ -163,19 +159,16 @@ void main()
 #if REUSE
         uint index = class_index(code);
         uint age = 0u;
-        vec3 view = normalize(u_eye - position.xyz);
         // half-resolution pixels take their texel's phase (the texel traces for all four)
         int phase = reuse_phase(index == 3u ? p >> 1 : p, u_period);
         uint prev_age;
-        vec3 prev_view;
         if (index != 0u && phase != u_phase
-                && reusable(position.xyz, n, index, roughness * roughness, footprint, prev_age, prev_view)) {
+                && reusable(position.xyz, n, index, roughness * roughness, footprint, prev_age)) {
             code = reused_code(index);
             age = prev_age + 1u;
-            view = prev_view;
         }
-        out_key_point = uvec4(floatBitsToUint(position.xyz), index | (age << 3));
-        out_key_view = uvec4(floatBitsToUint(view), packSnorm2x16(oct_encode(n)));
+        uvec2 e = uvec2(round((oct_encode(n) * 0.5 + 0.5) * 4095.0));
+        out_key = uvec4(floatBitsToUint(position.xyz), index | (age << 3) | (e.x << 7) | (e.y << 19));
 #endif
         if (code == CLASS_MIRROR)
             u_mirror_flag = 1u;     // the same value from every writer: no atomics needed

@@ -10,7 +10,8 @@ Per frame, with a history (the previous frame completed, :meth:`FrameReuse.commi
    class HALF) is not this frame's and its history is valid: its point reprojects into the previous frame
    onto a texel of the same class, younger than ``period`` − 1 frames, that showed the same surface, and the
    view direction at the point turned by at most ``turn`` × α since the result was computed. It writes
-   each pixel's key for the next frame (``key_point``, ``key_view``: RGBA32UI colour targets, a ping-pong pair each);
+   each pixel's key for the next frame (``keys``: an RGBA32UI colour target, a ping-pong pair: the point,
+   the class, the result's age and the normal; the eyes of the last frames are uniforms);
 2. the trace passes skip the reused pixels (their codes are above every class they draw); :meth:`copy_full`
    writes the reused pixels' full-resolution targets from the history at the texel they reproject to, and
    :meth:`copy_half` the reused half-resolution texels' (the neighbours' resolves and the mip chain read
@@ -49,7 +50,8 @@ PHASE_TILE = 4
 #: the composite reads a reused pixel's history reflection bilinearly where the camera moved (False: the texel
 #: alone; with a still camera always the texel, so that the frame stays exact)
 BILINEAR = True
-KEY_UNITS = (4, 5)  # the level-0 pass reads the previous keys from these texture units (0-3 are its own)
+KEY_UNIT = 4  # the level-0 pass reads the previous keys from this texture unit (0-3 are its own)
+EYES = 16  # the level-0 pass knows the eyes of this many frames before (the most a result's age reaches)
 
 
 def _like(ctx: moderngl.Context, texture: moderngl.Texture) -> moderngl.Texture:
@@ -96,6 +98,7 @@ class FrameReuse:
         self.chain_still = 0  # ... the still_count of the frame that built them
         self._chain_built = None  # the still_count of this frame if it built them
         self.prev_eye = None
+        self.eyes = []  # the committed frames' eyes, the last first (at most EYES)
         self.prev_view_proj = np.eye(4, dtype=np.float32)
         self._objects = []
         try:
@@ -103,13 +106,11 @@ class FrameReuse:
             # e.g. a linear one, would make them incomplete: they would read 0)
             self.nearest = self._own(ctx.sampler(filter=(moderngl.NEAREST, moderngl.NEAREST), repeat_x=False,
                                                  repeat_y=False))
-            self.keys = [[self._own(ctx.texture(self.size, 4, dtype="u4")) for _ in range(2)] for _ in range(2)]
-            for pair in self.keys:
-                for key in pair:
-                    key.filter = (moderngl.NEAREST, moderngl.NEAREST)
-            # the level-0 pass's targets: this frame's keys (colour) and the class buffer, per key of the pairs
-            self._level0_fbos = [self._own(ctx.framebuffer([self.keys[0][i], self.keys[1][i]],
-                                                           pixel_classes.depth)) for i in range(2)]
+            self.keys = [self._own(ctx.texture(self.size, 4, dtype="u4")) for _ in range(2)]
+            for key in self.keys:
+                key.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            # the level-0 pass's targets: this frame's key (colour) and the class buffer, per key of the pair
+            self._level0_fbos = [self._own(ctx.framebuffer([key], pixel_classes.depth)) for key in self.keys]
             self.prev_targets = [self._own(_like(ctx, t)) for t in self.targets]
             lobe = len(self.targets) > 3
             self.copy_program = self._own(classes.fullscreen_at(ctx, "ssr/reuse_copy.frag", {"LOBE": int(lobe)}))
@@ -188,10 +189,12 @@ class FrameReuse:
 
     def level0_values(self, camera: Camera) -> dict:
         """The level-0 pass's reuse uniforms (``hiz_level0.frag``, ``REUSE`` 1), binding the keys."""
-        for unit, pair in zip(KEY_UNITS, self.keys):
-            pair[1 - self.current].use(unit)
-            self.nearest.use(unit)
-        return {"u_prev_key_point": KEY_UNITS[0], "u_prev_key_view": KEY_UNITS[1],
+        self.keys[1 - self.current].use(KEY_UNIT)
+        self.nearest.use(KEY_UNIT)
+        eyes = np.zeros((EYES, 3), np.float32)
+        if self.eyes:
+            eyes[:len(self.eyes)] = np.array(self.eyes, np.float32)
+        return {"u_prev_key": KEY_UNIT, "u_eyes": eyes,
                 "u_has_history": int(self.use_history), "u_period": self.period,
                 "u_phase": self.frame % self.period, "u_phase_shift": self.phase_shift, "u_reuse_turn": self.turn,
                 "u_eye": tuple(float(c) for c in camera.eye), "u_prev_view_proj": gl_bytes(self.prev_view_proj)}
@@ -201,9 +204,8 @@ class FrameReuse:
         return self._level0_fbos[self.current]
 
     def level0_done(self) -> None:
-        """After the level-0 pass: the key units' sampler unbound."""
-        for unit in KEY_UNITS:
-            self.nearest.clear(unit)
+        """After the level-0 pass: the key unit's sampler unbound."""
+        self.nearest.clear(KEY_UNIT)
 
     def copy_full(self, position: moderngl.Texture) -> None:
         """The reused pixels' full-resolution targets from the history (after the trace cleared them; with a
@@ -273,6 +275,7 @@ class FrameReuse:
         """The frame is complete: its targets, reflection and keys are the next frame's history."""
         self.prev_view_proj = np.array(camera.view_proj, np.float32)
         self.prev_eye = np.array(camera.eye, np.float64)
+        self.eyes = [self.prev_eye.astype(np.float32)] + self.eyes[:EYES - 1]
         if self._chain_built is not None:
             self.chain_age, self.chain_still = 0, self._chain_built
         elif self.chain_age is not None:
