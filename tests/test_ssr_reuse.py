@@ -112,7 +112,7 @@ def test_a_frame_that_stops_before_the_composite_leaves_no_history(ctx):
 #: frames, with the defaults (k = reuse.TURN 0.5, bilinear), measured (scripts.ssr_reuse_motion): strips
 #: 3.2 / 3.7 / 3.2 %, curved 2.6 / 3.9 / 3.7 % (the full frames 3.1 / 3.7 / 2.3 % and 2.6 / 3.4 / 3.5 %); issue
 #: 18's target is 5 % in every bin, moving or not. Against the full frame of the same camera, over the frames:
-#: at most 2.5 % (strips) and 4.0 % (curved) per bin.
+#: at most 2.5 % (strips) and 4.1 % (curved) per bin.
 MOTION_DEG = 0.5
 
 
