@@ -189,3 +189,80 @@ def test_a_camera_that_stops_renders_the_full_frame_again(ctx):
     finally:
         for renderer in renderers.values():
             renderer.release()
+
+
+def test_the_half_trace_keeps_its_sample_major_tiles_under_reuse(ctx):
+    """The reuse's phase of the half-resolution texels (2 × 2 texels a phase, docs/ssr.md "Reuse over frames")
+    leaves the half trace its sample-major tiles: the tiles laid out so are those of the frame without reuse,
+    and in each of them the fresh texels of a frame fill whole 8 × 8 blocks of the pass's fragments (a SIMD
+    group walks one point of the sample set), not fragments scattered among reused ones."""
+    from runtime.passes.ssr import trace
+
+    renderers = _renderers(ctx, _matte())
+    try:
+        camera = renderers[1].camera()
+        for frame in range(5):
+            tiles = {}
+            for n, renderer in renderers.items():
+                renderer.render(camera)
+                pixel_classes = renderer.pass_named("ssr").classes
+                w, h = pixel_classes.tiles.size
+                tiles[n] = np.frombuffer(pixel_classes.tiles.read(alignment=1), np.uint8).reshape(h, w) > 127
+            assert tiles[1].sum() >= 4 and np.array_equal(tiles[1], tiles[4]), frame
+            if frame == 0:
+                continue
+            pixel_classes = renderers[4].pass_named("ssr").classes
+            w, h = pixel_classes.half_depth.size
+            codes = np.frombuffer(pixel_classes.half_depth.read(alignment=1), np.float32).reshape(h, w)
+            side = trace.HALF_TILE
+            fresh_blocks = 0
+            for ty, tx in zip(*np.nonzero(tiles[4])):
+                tile = codes[ty * side:(ty + 1) * side, tx * side:(tx + 1) * side]
+                fresh = np.abs(tile - classes.HALF) < 1e-3
+                reused = np.abs(tile - classes.REUSED[classes.HALF]) < 1e-3
+                assert np.all(fresh | reused), (frame, ty, tx)
+                blocks = fresh.reshape(2, side // 2, 2, side // 2).transpose(0, 2, 1, 3).reshape(4, -1)
+                assert np.all(blocks.all(axis=1) | ~blocks.any(axis=1)), (frame, ty, tx)
+                fresh_blocks += int(blocks.all(axis=1).sum())
+            assert fresh_blocks == tiles[4].sum(), frame  # one block in four traces each frame
+    finally:
+        for renderer in renderers.values():
+            renderer.release()
+
+
+def test_a_settled_frame_decides_as_the_history_checks_would(ctx, monkeypatch):
+    """A settled frame (the camera still for more than 2 periods, or since a frame without history) skips the
+    level-0 pass's history checks and key writes, and keeps the hit mask's mips (reuse.SETTLED_SHORTCUT); the
+    next frame that moves derives the ages of the older keys from the phases. Over still and moving stretches,
+    every frame's classes and images equal, bit for bit, those of the checks and keys every frame."""
+    from runtime.bench import orbited
+    from runtime.camera import Camera
+    from runtime.passes.ssr import reuse
+
+    scene = S.curved_receivers()
+    renderers = {}
+    try:
+        for shortcut in (False, True):
+            monkeypatch.setattr(reuse, "SETTLED_SHORTCUT", shortcut)
+            renderers[shortcut] = Renderer(ctx, scene, S.SIZE, ssr=SSRSettings(temporal_frames=4))
+        still = Camera.from_view(scene.views[0], S.SIZE)
+        moving = [Camera.from_view(orbited(scene.views[0], 0.5 * k), S.SIZE) for k in range(1, 7)]
+        cameras = [still] * 3 + moving[:3] + [moving[2]] * 11 + moving[3:] + [moving[-1]] * 2
+        taken = []
+        for frame, camera in enumerate(cameras):
+            images = {}
+            for shortcut, renderer in renderers.items():
+                renderer.render(camera)
+                images[shortcut] = {name: renderer.aov(name) for name in AOVS}
+                images[shortcut]["classes"] = renderer.pass_named("ssr").classes.read()
+            taken.append(renderers[True].pass_named("ssr").reuse.shortcut)
+            assert not renderers[False].pass_named("ssr").reuse.shortcut
+            for name in images[True]:
+                assert np.array_equal(images[False][name], images[True][name]), (frame, name)
+            if frame in (3, 17):  # the first moving frames after settled ones reuse what the keys allow
+                assert _reused(renderers[True]) > 0.3, frame
+        # frames 1-2 (after the frame without history) and 14-16 (still since frame 6) take it
+        assert taken == [False] + [True] * 2 + [False] * 11 + [True] * 3 + [False] * 5, taken
+    finally:
+        for renderer in renderers.values():
+            renderer.release()

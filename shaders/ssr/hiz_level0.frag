@@ -69,6 +69,24 @@ uniform int u_period;           // the reuse period N (frames): each pixel trace
 uniform int u_phase;            // this frame's phase: the frame counter mod N
 uniform float u_reuse_turn;     // a result is reused while the view direction turned by at most this x alpha
 uniform vec3 u_eye;             // world eye (metres)
+uniform int u_settled;          // 1: the camera settled where the history's stood (reuse.py, FrameReuse.shortcut):
+                                // every pixel that sends rays and is not of this frame's phase takes its previous
+                                // result (what reusable() finds there), and no key is written (no key target)
+uniform int u_key_gap;          // frames from the one that wrote u_prev_key to the history's (> 0 after settled
+                                // frames, which write none: the keys' points, classes and normals are this
+                                // camera's, their ages are derived, key_age)
+
+// The age of the result at the previous frame's texel q of class index `index` whose key says `stored`:
+// the stored age, or after settled frames (u_key_gap > 0) the younger of the stored age carried over the gap
+// and the frames since q's phase last came (settled frames trace every pixel at its phase and reuse it at the
+// others, so one of the two is when it last traced).
+uint key_age(uint stored, ivec2 q, uint index)
+{
+    if (u_key_gap == 0)
+        return stored;
+    int since_phase = ((u_phase - 1 - reuse_phase(index == 3u ? q & ~1 : q, u_period)) % u_period + u_period) % u_period;
+    return min(stored + uint(u_key_gap), uint(since_phase));
+}
 
 // The previous result at pixel p (world point x, unit normal n, class index index, alpha) may be reused:
 // p's point reprojects into the previous frame onto a texel of the same class, younger than N - 1 frames,
@@ -82,7 +100,7 @@ bool reusable(vec3 x, vec3 n, uint index, float alpha, float footprint, out uint
     if (u_has_history == 0 || !reproject(x, vec2(textureSize(u_position, 0)), q))
         return false;
     uvec4 key = texelFetch(u_prev_key, q, 0);
-    age = (key.w >> 3) & 15u;
+    age = key_age((key.w >> 3) & 15u, q, key.w & 7u);
     vec2 e = vec2(uvec2(key.w >> 7, key.w >> 19) & 4095u) / 2047.5 - 1.0;
     return (key.w & 7u) == index && int(age) + 1 < u_period
         && abs(dot(uintBitsToFloat(key.xyz) - x, n)) <= 2.0 * footprint
@@ -159,16 +177,22 @@ void main()
 #if REUSE
         uint index = class_index(code);
         uint age = 0u;
-        // half-resolution pixels take their texel's phase (the texel traces for all four)
-        int phase = reuse_phase(index == 3u ? p >> 1 : p, u_period);
+        // half-resolution pixels take their texel's phase, that of its first pixel (the texel traces for all
+        // four; with phase tiles of 2 pixels or more, every pixel's own)
+        int phase = reuse_phase(index == 3u ? p & ~1 : p, u_period);
         uint prev_age;
-        if (index != 0u && phase != u_phase
-                && reusable(position.xyz, n, index, roughness * roughness, footprint, prev_age)) {
-            code = reused_code(index);
-            age = prev_age + 1u;
+        if (u_settled != 0) {
+            if (index != 0u && phase != u_phase)
+                code = reused_code(index);
+        } else {
+            if (index != 0u && phase != u_phase
+                    && reusable(position.xyz, n, index, roughness * roughness, footprint, prev_age)) {
+                code = reused_code(index);
+                age = prev_age + 1u;
+            }
+            uvec2 e = uvec2(round((oct_encode(n) * 0.5 + 0.5) * 4095.0));
+            out_key = uvec4(floatBitsToUint(position.xyz), index | (age << 3) | (e.x << 7) | (e.y << 19));
         }
-        uvec2 e = uvec2(round((oct_encode(n) * 0.5 + 0.5) * 4095.0));
-        out_key = uvec4(floatBitsToUint(position.xyz), index | (age << 3) | (e.x << 7) | (e.y << 19));
 #endif
         if (code == CLASS_MIRROR)
             u_mirror_flag = 1u;     // the same value from every writer: no atomics needed

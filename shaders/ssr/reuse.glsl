@@ -31,6 +31,10 @@ bool reproject(vec3 x, vec2 size, out ivec2 q)
 // plus 4 x that of the tile / 2 (for periods above 4), mod the period, so that with a period of 4 one tile
 // of each 2 x 2 does each frame. Whole tiles, not single pixels: llvmpipe shades 4 x 4 blocks of pixels
 // (a GPU 2 x 2 quads) together, and a lane whose pixel is reused still costs its group the whole shader.
+// The level-0 pass gives a half-resolution pixel its texel's first pixel's phase: with tiles of 4 pixels (2
+// texels), the fresh texels of a sample-major tile of the half trace (ssr/half_layout.glsl: texel offset bit 1
+// is fragment offset bit 3) are quadrants of 8 x 8 fragments, which walk together; tiles of 8 pixels would
+// alternate fresh and reused fragments there.
 uniform int u_phase_shift;
 int reuse_phase(ivec2 c, int period)
 {

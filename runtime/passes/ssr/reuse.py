@@ -6,8 +6,9 @@ Per frame, with a history (the previous frame completed, :meth:`FrameReuse.commi
 
 1. the Hi-Z level-0 pass (``shaders/ssr/hiz_level0.frag`` with ``REUSE`` 1) classifies every pixel as before
    and gives a pixel of a class that sends rays its reused code (``classes.REUSED``) where its
-   phase (``shaders/ssr/reuse.glsl``: the 2 × 2 Bayer index of the pixel, of its half-resolution texel on
-   class HALF) is not this frame's and its history is valid: its point reprojects into the previous frame
+   phase (``shaders/ssr/reuse.glsl``: the 2 × 2 Bayer index of the pixel's tile; on class HALF that of its
+   half-resolution texel's first pixel, so that the fresh texels of a sample-major tile of the half trace are
+   whole blocks of its fragments) is not this frame's and its history is valid: its point reprojects into the previous frame
    onto a texel of the same class, younger than ``period`` − 1 frames, that showed the same surface, and the
    view direction at the point turned by at most ``turn`` × α since the result was computed. It writes
    each pixel's key for the next frame (``keys``: an RGBA32UI colour target, a ping-pong pair: the point,
@@ -50,6 +51,12 @@ PHASE_TILE = 4
 #: the composite reads a reused pixel's history reflection bilinearly where the camera moved (False: the texel
 #: alone; with a still camera always the texel, so that the frame stays exact)
 BILINEAR = True
+#: a settled frame (:attr:`FrameReuse.settled`) takes every pixel that sends rays and is not of this frame's phase
+#: to be valid (what the history's checks find there, frames repeating themselves) and writes no keys (the
+#: last ones written hold this camera's points, classes and normals; the next frame that reads them derives the
+#: ages from the phases); and keeps the half trace's hit mask's mips (False: the checks, keys and mips every
+#: frame, the same output: tests/test_ssr_reuse.py)
+SETTLED_SHORTCUT = True
 KEY_UNIT = 4  # the level-0 pass reads the previous keys from this texture unit (0-3 are its own)
 EYES = 16  # the level-0 pass knows the eyes of this many frames before (the most a result's age reaches)
 
@@ -72,7 +79,7 @@ class FrameReuse:
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], period: int, targets: list,
                  trace_fbo: moderngl.Framebuffer, pixel_classes, half=None, turn: float = TURN,
-                 phase_tile: int = PHASE_TILE, bilinear: bool = BILINEAR):
+                 phase_tile: int = PHASE_TILE, bilinear: bool = BILINEAR, settled_shortcut: bool | None = None):
         if int(period) < 2:
             raise ValueError(f"ssr temporal_frames {period!r}: reuse needs a period of at least 2")
         self.ctx = ctx
@@ -83,12 +90,14 @@ class FrameReuse:
         self.phase_shift = int(phase_tile).bit_length() - 1
         self.turn = float(turn)
         self.bilinear = bool(bilinear)
+        self.settled_shortcut = SETTLED_SHORTCUT if settled_shortcut is None else bool(settled_shortcut)
         self.targets = list(targets)
         self.trace_fbo = trace_fbo
         self.pixel_classes = pixel_classes
         self.half = half
         self.frame = 0  # frames committed
         self.current = 0  # which key of each pair this frame writes
+        self.keys_frame = 0  # the committed frame (0, 1, ...) that wrote the keys the next frame reads
         self.valid = False  # a committed frame's history, not reset since
         self.use_history = False  # this frame's: valid at begin()
         self.still = False  # this frame's: a history, and the camera where the history's was
@@ -111,6 +120,7 @@ class FrameReuse:
                 key.filter = (moderngl.NEAREST, moderngl.NEAREST)
             # the level-0 pass's targets: this frame's key (colour) and the class buffer, per key of the pair
             self._level0_fbos = [self._own(ctx.framebuffer([key], pixel_classes.depth)) for key in self.keys]
+            self._classes_fbo = self._own(ctx.framebuffer(depth_attachment=pixel_classes.depth))  # no keys
             self.prev_targets = [self._own(_like(ctx, t)) for t in self.targets]
             lobe = len(self.targets) > 3
             self.copy_program = self._own(classes.fullscreen_at(ctx, "ssr/reuse_copy.frag", {"LOBE": int(lobe)}))
@@ -162,6 +172,12 @@ class FrameReuse:
         history copies (:meth:`save_trace`, :meth:`save_reflection`) would write what the history holds."""
         return self.still and self.still_count > 2 * self.period
 
+    @property
+    def shortcut(self) -> bool:
+        """This frame is :attr:`settled` and takes its shortcut (:data:`SETTLED_SHORTCUT`): no history checks, no
+        keys written, the hit mask's mips kept."""
+        return self.settled_shortcut and self.settled
+
     def chains_current(self) -> bool:
         """The reflection mip chains may be kept as they are this frame: the camera stands still, they were
         built fewer than ``period`` − 1 frames ago (the bound on staleness of every reused result), from
@@ -195,13 +211,15 @@ class FrameReuse:
         if self.eyes:
             eyes[:len(self.eyes)] = np.array(self.eyes, np.float32)
         return {"u_prev_key": KEY_UNIT, "u_eyes": eyes,
-                "u_has_history": int(self.use_history), "u_period": self.period,
+                "u_has_history": int(self.use_history), "u_period": self.period, "u_settled": int(self.shortcut),
+                "u_key_gap": self.frame - 1 - self.keys_frame if self.use_history else 0,
                 "u_phase": self.frame % self.period, "u_phase_shift": self.phase_shift, "u_reuse_turn": self.turn,
                 "u_eye": tuple(float(c) for c in camera.eye), "u_prev_view_proj": gl_bytes(self.prev_view_proj)}
 
     def level0_target(self) -> moderngl.Framebuffer:
-        """The level-0 pass's framebuffer: this frame's keys and the class buffer."""
-        return self._level0_fbos[self.current]
+        """The level-0 pass's framebuffer: this frame's keys and the class buffer (the class buffer alone on
+        a :attr:`shortcut` frame)."""
+        return self._classes_fbo if self.shortcut else self._level0_fbos[self.current]
 
     def level0_done(self) -> None:
         """After the level-0 pass: the key unit's sampler unbound."""
@@ -281,8 +299,10 @@ class FrameReuse:
         elif self.chain_age is not None:
             self.chain_age += 1
         self._chain_built = None
+        if not self.shortcut:  # it wrote its keys (else the last ones written stay the next frame's)
+            self.keys_frame = self.frame
+            self.current = 1 - self.current
         self.frame += 1
-        self.current = 1 - self.current
         self.valid = True
 
     def release(self) -> None:

@@ -398,11 +398,12 @@ class SSRPass(FollowsLights, RenderPass):
     def run_reuse(self, half: bool = False) -> None:
         """Reuse over frames: the reused pixels' full-resolution targets from the history (after the
         full-resolution trace cleared them), or with ``half`` the reused half-resolution texels' (after the
-        half trace; then the hit mask's mips)."""
+        half trace; then the hit mask's mips, except on a settled frame: :attr:`reuse.FrameReuse.shortcut`)."""
         self._state()
         if half:
             self.reuse.copy_half(self._inputs["position"])
-            self.finish_half()
+            if not self.reuse.shortcut:  # (a settled frame's hit mask is the last frame's: its mips too)
+                self.finish_half()
         else:
             self.reuse.copy_full(self._inputs["position"])
 
