@@ -204,14 +204,17 @@ class FrameReuse:
         self.valid = False
 
     def level0_values(self, camera: Camera) -> dict:
-        """The level-0 pass's reuse uniforms (``hiz_level0.frag``, ``REUSE`` 1), binding the keys."""
+        """The level-0 pass's reuse uniforms (``hiz_level0.frag``, ``REUSE`` 1), binding the keys (on a
+        :attr:`shortcut` frame those of its program with ``SETTLED`` 1, which reads no keys)."""
+        if self.shortcut:
+            return {"u_period": self.period, "u_phase": self.frame % self.period, "u_phase_shift": self.phase_shift}
         self.keys[1 - self.current].use(KEY_UNIT)
         self.nearest.use(KEY_UNIT)
         eyes = np.zeros((EYES, 3), np.float32)
         if self.eyes:
             eyes[:len(self.eyes)] = np.array(self.eyes, np.float32)
         return {"u_prev_key": KEY_UNIT, "u_eyes": eyes,
-                "u_has_history": int(self.use_history), "u_period": self.period, "u_settled": int(self.shortcut),
+                "u_has_history": int(self.use_history), "u_period": self.period,
                 "u_key_gap": self.frame - 1 - self.keys_frame if self.use_history else 0,
                 "u_phase": self.frame % self.period, "u_phase_shift": self.phase_shift, "u_reuse_turn": self.turn,
                 "u_eye": tuple(float(c) for c in camera.eye), "u_prev_view_proj": gl_bytes(self.prev_view_proj)}

@@ -296,7 +296,8 @@ class SSRPass(FollowsLights, RenderPass):
             values.update(self.reuse.level0_values(camera))
         self.hiz.build(self._inputs["position"], self._inputs["normal"], camera, thickness=self.settings.thickness,
                        back=None if self.back is None else self.back.texture, material=self._inputs["material"],
-                       class_values=values, target=None if self.reuse is None else self.reuse.level0_target())
+                       class_values=values, target=None if self.reuse is None else self.reuse.level0_target(),
+                       settled=self.reuse is not None and self.reuse.shortcut)
         if self.reuse is not None:
             self.reuse.level0_done()
         if self.classes.half is not None:
