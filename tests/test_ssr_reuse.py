@@ -45,6 +45,7 @@ def test_a_still_camera_renders_the_full_frame_bit_for_bit(ctx, scene_name):
     renderers = _renderers(ctx, _matte() if scene_name == "matte" else S.SSR_SCENES[scene_name]())
     try:
         camera = renderers[1].camera()
+        shares = []
         for frame in range(6):
             images = {}
             for n, renderer in renderers.items():
@@ -52,10 +53,12 @@ def test_a_still_camera_renders_the_full_frame_bit_for_bit(ctx, scene_name):
                 images[n] = {name: renderer.aov(name) for name in AOVS}
             for name in AOVS:
                 assert np.array_equal(images[1][name], images[4][name]), (scene_name, frame, name)
-            share = _reused(renderers[4])
-            # the first frame has no history; then 3 pixels in 4 take theirs (the phases of the 2 x 2 blocks)
-            assert share == 0.0 if frame == 0 else share > 0.7, (frame, share)
+            shares.append(_reused(renderers[4]))
             assert _reused(renderers[1]) == 0.0
+        # the first frame has no history; then each pixel traces once in every 4 frames (its phase tile's turn)
+        # and takes its previous result on the other 3: a share that varies by frame with the tiles (those of
+        # the half pixels are 32 px wide), 3 in 4 over a period
+        assert shares[0] == 0.0 and min(shares[1:]) > 0.6 and abs(np.mean(shares[1:5]) - 0.75) < 1e-6, shares
     finally:
         for renderer in renderers.values():
             renderer.release()
@@ -87,7 +90,7 @@ def test_lights_shadows_and_the_environment_reset_the_history(ctx):
         renderer.render(camera)
         for reset in resets:
             renderer.render(camera)
-            assert _reused(renderer) > 0.7
+            assert _reused(renderer) > 0.6  # 3 in 4 over a period, 0.70-0.81 by frame (the phase tiles)
             reset()
             renderer.render(camera)
             assert _reused(renderer) == 0.0
@@ -192,16 +195,17 @@ def test_a_camera_that_stops_renders_the_full_frame_again(ctx):
 
 
 def test_the_half_trace_keeps_its_sample_major_tiles_under_reuse(ctx):
-    """The reuse's phase of the half-resolution texels (2 × 2 texels a phase, docs/ssr.md "Reuse over frames")
-    leaves the half trace its sample-major tiles: the tiles laid out so are those of the frame without reuse,
-    and in each of them the fresh texels of a frame fill whole 8 × 8 blocks of the pass's fragments (a SIMD
-    group walks one point of the sample set), not fragments scattered among reused ones."""
+    """The reuse's phase of the half-resolution texels (one per tile of the half trace's layout, docs/ssr.md
+    "Reuse over frames") leaves the half trace its sample-major tiles: the tiles laid out so are those of the
+    frame without reuse, and each of them is fresh or reused as a whole (its SIMD groups walk one point of the
+    sample set each, none a mix of fresh and reused fragments), fresh once in every 4 frames."""
     from runtime.passes.ssr import trace
 
     renderers = _renderers(ctx, _matte())
     try:
         camera = renderers[1].camera()
-        for frame in range(5):
+        fresh_count = None
+        for frame in range(9):
             tiles = {}
             for n, renderer in renderers.items():
                 renderer.render(camera)
@@ -215,16 +219,16 @@ def test_the_half_trace_keeps_its_sample_major_tiles_under_reuse(ctx):
             w, h = pixel_classes.half_depth.size
             codes = np.frombuffer(pixel_classes.half_depth.read(alignment=1), np.float32).reshape(h, w)
             side = trace.HALF_TILE
-            fresh_blocks = 0
+            fresh_tiles = np.zeros_like(tiles[4])
             for ty, tx in zip(*np.nonzero(tiles[4])):
                 tile = codes[ty * side:(ty + 1) * side, tx * side:(tx + 1) * side]
                 fresh = np.abs(tile - classes.HALF) < 1e-3
                 reused = np.abs(tile - classes.REUSED[classes.HALF]) < 1e-3
-                assert np.all(fresh | reused), (frame, ty, tx)
-                blocks = fresh.reshape(2, side // 2, 2, side // 2).transpose(0, 2, 1, 3).reshape(4, -1)
-                assert np.all(blocks.all(axis=1) | ~blocks.any(axis=1)), (frame, ty, tx)
-                fresh_blocks += int(blocks.all(axis=1).sum())
-            assert fresh_blocks == tiles[4].sum(), frame  # one block in four traces each frame
+                assert np.all(fresh | reused) and (fresh.all() or reused.all()), (frame, ty, tx)
+                fresh_tiles[ty, tx] = fresh.all()
+            fresh_count = fresh_tiles.astype(int) if (frame - 1) % 4 == 0 else fresh_count + fresh_tiles
+            if frame % 4 == 0:  # frames 1-4, 5-8: every tile traced once
+                assert np.array_equal(fresh_count, tiles[4].astype(int)), frame
     finally:
         for renderer in renderers.values():
             renderer.release()

@@ -90,7 +90,7 @@ uint key_age(uint stored, ivec2 q, uint index)
 {
     if (u_key_gap == 0)
         return stored;
-    int since_phase = ((u_phase - 1 - reuse_phase(index == 3u ? q & ~1 : q, u_period)) % u_period + u_period) % u_period;
+    int since_phase = ((u_phase - 1 - reuse_phase(q, index, u_period)) % u_period + u_period) % u_period;
     return min(stored + uint(u_key_gap), uint(since_phase));
 }
 
@@ -183,9 +183,7 @@ void main()
 #if REUSE
         uint index = class_index(code);
         uint age = 0u;
-        // half-resolution pixels take their texel's phase, that of its first pixel (the texel traces for all
-        // four; with phase tiles of 2 pixels or more, every pixel's own)
-        int phase = reuse_phase(index == 3u ? p & ~1 : p, u_period);
+        int phase = reuse_phase(p, index, u_period);  // a half-resolution pixel its texel's
 #if SETTLED
         if (index != 0u && phase != u_phase)
             code = reused_code(index);

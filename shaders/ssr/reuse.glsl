@@ -26,19 +26,21 @@ bool reproject(vec3 x, vec2 size, out ivec2 q)
     return reproject(x, size, q, s);
 }
 
-// The frame (mod the reuse period) on which the pixel (or half-resolution texel) c traces and resolves
-// afresh: over tiles of 2^shift texels a side (shift = u_phase_shift), the 2 x 2 Bayer index of the tile,
-// plus 4 x that of the tile / 2 (for periods above 4), mod the period, so that with a period of 4 one tile
-// of each 2 x 2 does each frame. Whole tiles, not single pixels: llvmpipe shades 4 x 4 blocks of pixels
-// (a GPU 2 x 2 quads) together, and a lane whose pixel is reused still costs its group the whole shader.
-// The level-0 pass gives a half-resolution pixel its texel's first pixel's phase: with tiles of 4 pixels (2
-// texels), the fresh texels of a sample-major tile of the half trace (ssr/half_layout.glsl: texel offset bit 1
-// is fragment offset bit 3) are quadrants of 8 x 8 fragments, which walk together; tiles of 8 pixels would
-// alternate fresh and reused fragments there.
+// The frame (mod the reuse period) on which the pixel c traces and resolves afresh: over tiles of
+// 2^u_phase_shift pixels a side, the 2 x 2 Bayer index of the tile, plus 4 x that of the tile / 2 (for periods
+// above 4), mod the period, so that with a period of 4 one tile of each 2 x 2 does each frame. Whole tiles,
+// not single pixels: llvmpipe shades 4 x 4 blocks of pixels (a GPU 2 x 2 quads) together, and a lane whose
+// pixel is reused still costs its group the whole shader. A pixel of class HALF (class index 3) takes its
+// half-resolution texel's phase, over tiles of 2^u_half_phase_shift texels (reuse.py, half_phase_shift: the half
+// trace's layout tiles, ssr/half_layout.glsl): the fragments of a sample-major tile walk rays of texels 4 apart
+// (one point of the sample set), those of the other tiles 4 x 4 texels, and a whole tile fresh together keeps
+// both kinds of SIMD group fresh or reused as a whole (a phase over 2 x 2 texels would leave every group of the
+// texel layout a quarter fresh; over 4 x 4 texels, every group of the sample-major layout).
 uniform int u_phase_shift;
-int reuse_phase(ivec2 c, int period)
+uniform int u_half_phase_shift;
+int reuse_phase(ivec2 pixel, uint index, int period)
 {
-    c >>= u_phase_shift;
+    ivec2 c = index == 3u ? (pixel >> 1) >> u_half_phase_shift : pixel >> u_phase_shift;
     ivec2 b = c >> 1;
     int low = ((c.x ^ c.y) & 1) * 2 + (c.y & 1);
     int high = ((b.x ^ b.y) & 1) * 2 + (b.y & 1);

@@ -7,8 +7,8 @@ Per frame, with a history (the previous frame completed, :meth:`FrameReuse.commi
 1. the Hi-Z level-0 pass (``shaders/ssr/hiz_level0.frag`` with ``REUSE`` 1) classifies every pixel as before
    and gives a pixel of a class that sends rays its reused code (``classes.REUSED``) where its
    phase (``shaders/ssr/reuse.glsl``: the 2 × 2 Bayer index of the pixel's tile; on class HALF that of its
-   half-resolution texel's first pixel, so that the fresh texels of a sample-major tile of the half trace are
-   whole blocks of its fragments) is not this frame's and its history is valid: its point reprojects into the previous frame
+   half-resolution texel's tile of the half trace's layout, so that each SIMD group of the half trace is fresh
+   or reused as a whole in either layout) is not this frame's and its history is valid: its point reprojects into the previous frame
    onto a texel of the same class, younger than ``period`` − 1 frames, that showed the same surface, and the
    view direction at the point turned by at most ``turn`` × α since the result was computed. It writes
    each pixel's key for the next frame (``keys``: an RGBA32UI colour target, a ping-pong pair: the point,
@@ -88,6 +88,12 @@ class FrameReuse:
         if int(phase_tile) < 1 or int(phase_tile) & (int(phase_tile) - 1):
             raise ValueError(f"ssr reuse phase_tile {phase_tile!r}: expected a power of 2")
         self.phase_shift = int(phase_tile).bit_length() - 1
+        # the half-resolution texels' phase tiles (texels a side, log2): the half trace's layout tiles
+        # (shaders/ssr/reuse.glsl), or without them (half_tile 0) the pixels' tiles counted in texels
+        half_tile = int(pixel_classes.half_tile)
+        if half_tile & (half_tile - 1):
+            raise ValueError(f"ssr half_tile {half_tile!r}: expected a power of 2")
+        self.half_phase_shift = half_tile.bit_length() - 1 if half_tile else self.phase_shift
         self.turn = float(turn)
         self.bilinear = bool(bilinear)
         self.settled_shortcut = SETTLED_SHORTCUT if settled_shortcut is None else bool(settled_shortcut)
@@ -207,7 +213,8 @@ class FrameReuse:
         """The level-0 pass's reuse uniforms (``hiz_level0.frag``, ``REUSE`` 1), binding the keys (on a
         :attr:`shortcut` frame those of its program with ``SETTLED`` 1, which reads no keys)."""
         if self.shortcut:
-            return {"u_period": self.period, "u_phase": self.frame % self.period, "u_phase_shift": self.phase_shift}
+            return {"u_period": self.period, "u_phase": self.frame % self.period, "u_phase_shift": self.phase_shift,
+                    "u_half_phase_shift": self.half_phase_shift}
         self.keys[1 - self.current].use(KEY_UNIT)
         self.nearest.use(KEY_UNIT)
         eyes = np.zeros((EYES, 3), np.float32)
@@ -216,7 +223,8 @@ class FrameReuse:
         return {"u_prev_key": KEY_UNIT, "u_eyes": eyes,
                 "u_has_history": int(self.use_history), "u_period": self.period,
                 "u_key_gap": self.frame - 1 - self.keys_frame if self.use_history else 0,
-                "u_phase": self.frame % self.period, "u_phase_shift": self.phase_shift, "u_reuse_turn": self.turn,
+                "u_phase": self.frame % self.period, "u_phase_shift": self.phase_shift,
+                "u_half_phase_shift": self.half_phase_shift, "u_reuse_turn": self.turn,
                 "u_eye": tuple(float(c) for c in camera.eye), "u_prev_view_proj": gl_bytes(self.prev_view_proj)}
 
     def level0_target(self) -> moderngl.Framebuffer:
