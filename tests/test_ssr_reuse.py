@@ -235,10 +235,11 @@ def test_the_half_trace_keeps_its_sample_major_tiles_under_reuse(ctx):
 
 
 def test_a_settled_frame_decides_as_the_history_checks_would(ctx, monkeypatch):
-    """A settled frame (the camera still for more than 2 periods, or since a frame without history) skips the
-    level-0 pass's history checks and key writes, and keeps the hit mask's mips (reuse.SETTLED_SHORTCUT); the
-    next frame that moves derives the ages of the older keys from the phases. Over still and moving stretches,
-    every frame's classes and images equal, bit for bit, those of the checks and keys every frame."""
+    """A settled frame (the camera still for more than 2 periods, or since a frame without history) keeps the last
+    frame's Hi-Z pyramid, writes its classes from the last keys and the phases, writes no keys, and keeps the hit
+    mask's mips (reuse.SETTLED_SHORTCUT); the next frame that moves derives the ages of the older keys from the
+    phases. Over still and moving stretches, every frame's classes, pyramid and images equal, bit for bit, those
+    of the level-0 pass, its checks and keys every frame."""
     from runtime.bench import orbited
     from runtime.camera import Camera
     from runtime.passes.ssr import reuse
@@ -258,7 +259,9 @@ def test_a_settled_frame_decides_as_the_history_checks_would(ctx, monkeypatch):
             for shortcut, renderer in renderers.items():
                 renderer.render(camera)
                 images[shortcut] = {name: renderer.aov(name) for name in AOVS}
-                images[shortcut]["classes"] = renderer.pass_named("ssr").classes.read()
+                ssr = renderer.pass_named("ssr")
+                images[shortcut]["classes"] = ssr.classes.read()
+                images[shortcut].update({f"hiz {level}": ssr.hiz.read(level, 1) for level in (0, 3)})
             taken.append(renderers[True].pass_named("ssr").reuse.shortcut)
             assert not renderers[False].pass_named("ssr").reuse.shortcut
             for name in images[True]:

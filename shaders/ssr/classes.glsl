@@ -49,6 +49,13 @@ uint class_index(float code)
         : is_class(code, CLASS_MULTI) ? 4u : is_class(code, CLASS_MULTI_FAST) ? 5u : 0u;
 }
 
+// The code of the class of index `index` (0-5).
+float class_code(uint index)
+{
+    return index == 1u ? CLASS_MIRROR : index == 2u ? CLASS_GLOSSY : index == 3u ? CLASS_HALF
+        : index == 4u ? CLASS_MULTI : index == 5u ? CLASS_MULTI_FAST : CLASS_NONE;
+}
+
 // The reused code of the class of index `index` (1-5).
 float reused_code(uint index)
 {

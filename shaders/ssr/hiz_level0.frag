@@ -27,16 +27,10 @@
 // With REUSE 1 (reuse over frames, ssr/reuse.glsl; runtime/passes/ssr/reuse.py) a pixel of a class that
 // sends rays takes the class's reused code (ssr/classes.glsl) where its history is valid (reusable()) and
 // its phase is not this frame's; every pixel writes its key for the next frame (out_key: a colour output,
-// which llvmpipe writes a SIMD group at a time, where image stores go lane by lane). With SETTLED 1 as well
-// (a settled frame, FrameReuse.shortcut: the camera still where the history's stood for more than 2 periods),
-// every such pixel whose phase is not this frame's takes it (what reusable() finds there when the frames repeat
-// themselves) and no key is written (the framebuffer has none). A program of its own, not a uniform branch:
-// llvmpipe runs both sides of a branch under a lane mask, so the checks would cost as much skipped.
+// which llvmpipe writes a SIMD group at a time, where image stores go lane by lane). A settled frame
+// (FrameReuse.shortcut) does not run this pass: ssr/reuse_classes.frag.
 #ifndef REUSE
 #define REUSE 0
-#endif
-#ifndef SETTLED
-#define SETTLED 0
 #endif
 #include "ssr/common.glsl"
 #include "ssr/classes.glsl"
@@ -65,10 +59,6 @@ uniform float u_fast_turn;      // ... or faster than this CLASS_MULTI_FAST
 uniform float u_multi_lobe_px;  // glossy pixels whose alpha is below this x u_ray_step.y (a lobe that few pixels wide): CLASS_MULTI_FAST
 uniform float u_same_normal_cos;  // ... normals within acos(this) (runtime/passes/ssr/hiz.SAME_NORMAL_COS)
 #if REUSE
-uniform int u_period;           // the reuse period N (frames): each pixel traces at least once every N
-uniform int u_phase;            // this frame's phase: the frame counter mod N
-#endif
-#if REUSE && !SETTLED
 // the key, per pixel: world xyz as float bits, and class_index | age << 3 | the octahedral normal in 2 x 12
 // bits << 7 (age: the frames since the result was computed, < 16); written for this frame, read from the
 // previous one's
@@ -76,6 +66,8 @@ layout(location = 0) out uvec4 out_key;
 uniform usampler2D u_prev_key;
 uniform vec3 u_eyes[16];        // the eyes of the frames before this one: u_eyes[a] a + 1 frames ago
 uniform int u_has_history;      // 0: nothing to reuse (first frame, or reset)
+uniform int u_period;           // the reuse period N (frames): each pixel traces at least once every N
+uniform int u_phase;            // this frame's phase: the frame counter mod N
 uniform float u_reuse_turn;     // a result is reused while the view direction turned by at most this x alpha
 uniform vec3 u_eye;             // world eye (metres)
 uniform int u_key_gap;          // frames from the one that wrote u_prev_key to the history's (> 0 after settled
@@ -184,10 +176,6 @@ void main()
         uint index = class_index(code);
         uint age = 0u;
         int phase = reuse_phase(p, index, u_period);  // a half-resolution pixel its texel's
-#if SETTLED
-        if (index != 0u && phase != u_phase)
-            code = reused_code(index);
-#else
         uint prev_age;
         if (index != 0u && phase != u_phase
                 && reusable(position.xyz, n, index, roughness * roughness, footprint, prev_age)) {
@@ -196,7 +184,6 @@ void main()
         }
         uvec2 e = uvec2(round((oct_encode(n) * 0.5 + 0.5) * 4095.0));
         out_key = uvec4(floatBitsToUint(position.xyz), index | (age << 3) | (e.x << 7) | (e.y << 19));
-#endif
 #endif
         if (code == CLASS_MIRROR)
             u_mirror_flag = 1u;     // the same value from every writer: no atomics needed

@@ -51,11 +51,12 @@ PHASE_TILE = 4
 #: the composite reads a reused pixel's history reflection bilinearly where the camera moved (False: the texel
 #: alone; with a still camera always the texel, so that the frame stays exact)
 BILINEAR = True
-#: a settled frame (:attr:`FrameReuse.settled`) takes every pixel that sends rays and is not of this frame's phase
-#: to be valid (what the history's checks find there, frames repeating themselves) and writes no keys (the
-#: last ones written hold this camera's points, classes and normals; the next frame that reads them derives the
-#: ages from the phases); and keeps the half trace's hit mask's mips (False: the checks, keys and mips every
-#: frame, the same output: tests/test_ssr_reuse.py)
+#: a settled frame (:attr:`FrameReuse.settled`) keeps the Hi-Z pyramid the last frame built and writes the class
+#: buffer from the last keys' classes and the phases (:meth:`FrameReuse.settled_classes`: every pixel that sends
+#: rays and is not of this frame's phase is reused, what the history's checks find there while the frames repeat
+#: themselves), writes no keys (the last ones written hold this camera's points, classes and normals; the next
+#: frame that reads them derives the ages from the phases) and keeps the half trace's hit mask's mips (False:
+#: the level-0 pass, its checks and keys, and the mips every frame; the same output: tests/test_ssr_reuse.py)
 SETTLED_SHORTCUT = True
 KEY_UNIT = 4  # the level-0 pass reads the previous keys from this texture unit (0-3 are its own)
 EYES = 16  # the level-0 pass knows the eyes of this many frames before (the most a result's age reaches)
@@ -126,7 +127,10 @@ class FrameReuse:
                 key.filter = (moderngl.NEAREST, moderngl.NEAREST)
             # the level-0 pass's targets: this frame's key (colour) and the class buffer, per key of the pair
             self._level0_fbos = [self._own(ctx.framebuffer([key], pixel_classes.depth)) for key in self.keys]
-            self._classes_fbo = self._own(ctx.framebuffer(depth_attachment=pixel_classes.depth))  # no keys
+            # a settled frame's class buffer (settled_classes)
+            self._classes_fbo = self._own(ctx.framebuffer(depth_attachment=pixel_classes.depth))
+            self.classes_program = self._own(load_program(ctx, "common/fullscreen.vert", "ssr/reuse_classes.frag"))
+            self.classes_vao = self._own(ctx.vertex_array(self.classes_program, []))
             self.prev_targets = [self._own(_like(ctx, t)) for t in self.targets]
             lobe = len(self.targets) > 3
             self.copy_program = self._own(classes.fullscreen_at(ctx, "ssr/reuse_copy.frag", {"LOBE": int(lobe)}))
@@ -180,8 +184,8 @@ class FrameReuse:
 
     @property
     def shortcut(self) -> bool:
-        """This frame is :attr:`settled` and takes its shortcut (:data:`SETTLED_SHORTCUT`): no history checks, no
-        keys written, the hit mask's mips kept."""
+        """This frame is :attr:`settled` and takes its shortcut (:data:`SETTLED_SHORTCUT`): no level-0 pass (the
+        last frame's pyramid, :meth:`settled_classes`), no keys written, the hit mask's mips kept."""
         return self.settled_shortcut and self.settled
 
     def chains_current(self) -> bool:
@@ -210,11 +214,7 @@ class FrameReuse:
         self.valid = False
 
     def level0_values(self, camera: Camera) -> dict:
-        """The level-0 pass's reuse uniforms (``hiz_level0.frag``, ``REUSE`` 1), binding the keys (on a
-        :attr:`shortcut` frame those of its program with ``SETTLED`` 1, which reads no keys)."""
-        if self.shortcut:
-            return {"u_period": self.period, "u_phase": self.frame % self.period, "u_phase_shift": self.phase_shift,
-                    "u_half_phase_shift": self.half_phase_shift}
+        """The level-0 pass's reuse uniforms (``hiz_level0.frag``, ``REUSE`` 1), binding the keys."""
         self.keys[1 - self.current].use(KEY_UNIT)
         self.nearest.use(KEY_UNIT)
         eyes = np.zeros((EYES, 3), np.float32)
@@ -228,9 +228,27 @@ class FrameReuse:
                 "u_eye": tuple(float(c) for c in camera.eye), "u_prev_view_proj": gl_bytes(self.prev_view_proj)}
 
     def level0_target(self) -> moderngl.Framebuffer:
-        """The level-0 pass's framebuffer: this frame's keys and the class buffer (the class buffer alone on
-        a :attr:`shortcut` frame)."""
-        return self._classes_fbo if self.shortcut else self._level0_fbos[self.current]
+        """The level-0 pass's framebuffer: this frame's keys and the class buffer."""
+        return self._level0_fbos[self.current]
+
+    def settled_classes(self) -> None:
+        """A :attr:`shortcut` frame's class buffer and mirror flag, in place of the level-0 pass (whose pyramid,
+        the last frame's, is this frame's): ``shaders/ssr/reuse_classes.frag``."""
+        ctx = self.ctx
+        self.pixel_classes.reset_flags()
+        self.pixel_classes.flags.bind_to_storage_buffer(0)
+        self.keys[1 - self.current].use(KEY_UNIT)  # the last written: a settled frame writes none
+        self.nearest.use(KEY_UNIT)
+        set_uniforms(self.classes_program, {"u_prev_key": KEY_UNIT, "u_period": self.period,
+                                            "u_phase": self.frame % self.period, "u_phase_shift": self.phase_shift,
+                                            "u_half_phase_shift": self.half_phase_shift})
+        ctx.enable_only(moderngl.DEPTH_TEST)
+        ctx.depth_func = "1"
+        self._classes_fbo.depth_mask = True
+        self._classes_fbo.use()
+        self.classes_vao.render(moderngl.TRIANGLES, vertices=3)
+        ctx.enable_only(moderngl.NOTHING)
+        self.nearest.clear(KEY_UNIT)
 
     def level0_done(self) -> None:
         """After the level-0 pass: the key unit's sampler unbound."""

@@ -290,16 +290,20 @@ class SSRPass(FollowsLights, RenderPass):
     def run_hiz(self, camera: Camera) -> None:
         self._check_camera(camera)
         self._state()
-        values = self.class_values()
         if self.reuse is not None:
             self.reuse.begin_camera(camera)
-            values.update(self.reuse.level0_values(camera))
-        self.hiz.build(self._inputs["position"], self._inputs["normal"], camera, thickness=self.settings.thickness,
-                       back=None if self.back is None else self.back.texture, material=self._inputs["material"],
-                       class_values=values, target=None if self.reuse is None else self.reuse.level0_target(),
-                       settled=self.reuse is not None and self.reuse.shortcut)
-        if self.reuse is not None:
-            self.reuse.level0_done()
+        if self.reuse is not None and self.reuse.shortcut:  # the frames repeat: the last frame's pyramid
+            self.reuse.settled_classes()
+        else:
+            values = self.class_values()
+            if self.reuse is not None:
+                values.update(self.reuse.level0_values(camera))
+            self.hiz.build(self._inputs["position"], self._inputs["normal"], camera,
+                           thickness=self.settings.thickness, back=None if self.back is None else self.back.texture,
+                           material=self._inputs["material"], class_values=values,
+                           target=None if self.reuse is None else self.reuse.level0_target())
+            if self.reuse is not None:
+                self.reuse.level0_done()
         if self.classes.half is not None:
             self.classes.build_half()
 
