@@ -185,6 +185,7 @@ vec2 g_s0, g_ds;
 float g_k0, g_dk, g_k1;
 float g_plane_px;                   // u_plane_px, or the ray's Hi-Z stride where that is longer
 vec3 g_p0v, g_p1v;
+vec3 g_p1w;                         // the segment's far end, world (its near end: g_start_p)
 ivec2 g_start_pixel;                // the ray's own pixel, its G-buffer point, normal and view depth
 vec3 g_start_p, g_start_n, g_r;
 float g_start_depth;
@@ -327,16 +328,17 @@ vec2 screen_of(vec3 x)
 }
 
 // classify()'s first test alone: the ray is in front of c's tangent plane over the whole pixel
-// (or c is background).
+// (or c is background). In world space (the segment's ends g_start_p, g_p1w): the view transform is
+// rigid, so the distances to the plane are those classify() takes in view space, without transforming
+// c's point and normal at each level-0 step of the walk.
 bool in_front(ivec2 c, float t_in, float t_out)
 {
     vec4 pc = texelFetch(u_position, c, 0);
     if (pc.a < 0.5)
         return true;
-    vec3 pcv = (u_view * vec4(pc.xyz, 1.0)).xyz;
-    vec3 ncv = mat3(u_view) * texelFetch(u_normal, c, 0).xyz;
-    float a0 = dot(g_p0v - pcv, ncv) * g_k0;
-    float a1 = dot(g_p1v - pcv, ncv) * g_k1;
+    vec3 nc = texelFetch(u_normal, c, 0).xyz;
+    float a0 = dot(g_start_p - pc.xyz, nc) * g_k0;
+    float a1 = dot(g_p1w - pc.xyz, nc) * g_k1;
     return mix(a0, a1, t_in) >= 0.0 && mix(a0, a1, t_out) >= 0.0;
 }
 
@@ -463,6 +465,7 @@ bool trace(vec3 p, vec3 p0, vec3 r, float stride_px, float hiz_stride_px, out ve
     vec4 h1 = u_proj * vec4(p1, 1.0);
     g_p0v = p0;
     g_p1v = p1;
+    g_p1w = p + r * len;
     g_r = r;
     g_k0 = 1.0 / h0.w;
     g_k1 = 1.0 / h1.w;
@@ -500,11 +503,12 @@ bool trace(vec3 p, vec3 p0, vec3 r, float stride_px, float hiz_stride_px, out ve
     vec2 exit_side = vec2(greaterThan(g_ds, vec2(0.0)));
     vec2 inv_ds = vec2(g_ds.x != 0.0 ? 1.0 / g_ds.x : 0.0, g_ds.y != 0.0 ? 1.0 / g_ds.y : 0.0);
     vec2 no_axis = vec2(g_ds.x != 0.0 ? 0.0 : 1e30, g_ds.y != 0.0 ? 0.0 : 1e30);  // never exits along it
+    float inv_dk = g_dk != 0.0 ? 1.0 / g_dk : 0.0;
     int i = 0;
     while (i < u_steps && t < t_end) {
         bool candidate = false;
         ivec2 c = ivec2(0);
-        float t_cross = t, t_exit = t;
+        float t_cross = t, t_exit = t, t_out = t;  // the candidate's [t_cross, t_out] in pixel c
         for (; i < u_steps && t < t_end; ++i) {
 #ifdef DEBUG
             g_iterations += 1.0;
@@ -515,25 +519,28 @@ bool trace(vec3 p, vec3 p0, vec3 r, float stride_px, float hiz_stride_px, out ve
             float size = float(1 << level);
             vec2 t_axis = ((vec2(cell) + exit_side) * size - g_s0) * inv_ds + no_axis;
             t_exit = max(min(min(t_axis.x, t_axis.y), t_end), t);
-            // in 1/depth (k, linear in t): in front of a depth z <=> k > 1/z
+            // in 1/depth (k, linear in t): in front of a depth z <=> k z > 1 (no reciprocal per step)
             float k_here = g_k0 + t * g_dk, k_exit = g_k0 + t_exit * g_dk;
-            float k_near = 1.0 / zrange.x;
-            if (min(k_here, k_exit) > k_near           // in front of everything in the cell
+            if (min(k_here, k_exit) * zrange.x > 1.0   // in front of everything in the cell
                     || max(k_here, k_exit) * zrange.y < 1.0) {  // or behind it all (backs, thickness)
                 t = t_exit + eps_t;
                 level = min(level + 1, max_level);
                 continue;
             }
             t_cross = t;
-            if (k_here > k_near && g_dk != 0.0)         // advance to the crossing of the nearest depth
-                t_cross = clamp((k_near - g_k0) / g_dk, t, t_exit);
+            if (k_here * zrange.x > 1.0 && g_dk != 0.0)  // advance to the crossing of the nearest depth
+                t_cross = clamp((1.0 / zrange.x - g_k0) * inv_dk, t, t_exit);
             if (level > 0) {
                 t = t_cross;
                 level -= 1;
                 continue;
             }
             c = clamp(ivec2(floor(ray_screen(t_cross))), ivec2(0), ivec2(u_size) - 1);
-            if (in_front(c, t_cross, clamp(cell_range(vec2(c), 1.0).y, t_cross, t_end))) {
+            // the ray's exit from c, in closed form as the cell's above (c is the cell, or where t_cross
+            // reached the cell's far side, the next pixel)
+            vec2 c_axis = (vec2(c) + exit_side - g_s0) * inv_ds + no_axis;
+            t_out = clamp(min(c_axis.x, c_axis.y), t_cross, t_end);
+            if (in_front(c, t_cross, t_out)) {
                 t = max(t_exit + eps_t, t_cross + hiz_stride_t);  // the cheap pass of classify(), here
                 continue;
             }
@@ -543,7 +550,7 @@ bool trace(vec3 p, vec3 p0, vec3 r, float stride_px, float hiz_stride_px, out ve
         }
         if (!candidate)
             break;
-        int verdict = classify(c, t_cross, clamp(cell_range(vec2(c), 1.0).y, t_cross, t_end));
+        int verdict = classify(c, t_cross, t_out);
 #ifdef DEBUG
         g_classify += 1.0;
 #endif
