@@ -199,6 +199,13 @@ ivec2 ray_pixel(float t) { return clamp(ivec2(floor(ray_screen(t))), ivec2(0), i
 float scene_depth(ivec2 c) { return texelFetch(u_hiz, c, 0).r; }
 float footprint(float depth) { return depth / (u_proj[1][1] * 0.5 * u_size.y); }  // one pixel, metres
 
+// Per screen axis, the t at which the ray leaves the cell `cell` (index) of `size` pixels a side: exit_side 1
+// where the ray runs toward +, inv_ds 1 / g_ds, no_axis 1e30 on an axis the ray does not move along (else 0).
+vec2 exit_axes(vec2 cell, float size, vec2 exit_side, vec2 inv_ds, vec2 no_axis)
+{
+    return ((cell + exit_side) * size - g_s0) * inv_ds + no_axis;
+}
+
 // [t_in, t_out] of the ray inside the square [lo, lo + size)^2 (screen pixels).
 vec2 cell_range(vec2 lo, float size)
 {
@@ -518,7 +525,7 @@ bool trace(vec3 p, vec3 p0, vec3 r, float stride_px, float hiz_stride_px, out ve
             ivec2 cell = ivec2(floor(s)) >> level;
             vec2 zrange = texelFetch(u_hiz, cell, level).rg;
             float size = float(1 << level);
-            vec2 t_axis = ((vec2(cell) + exit_side) * size - g_s0) * inv_ds + no_axis;
+            vec2 t_axis = exit_axes(vec2(cell), size, exit_side, inv_ds, no_axis);
             t_exit = max(min(min(t_axis.x, t_axis.y), t_end), t);
             // in 1/depth (k, linear in t): in front of a depth z <=> k z > 1 (no reciprocal per step)
             float k_here = g_k0 + t * g_dk, k_exit = g_k0 + t_exit * g_dk;
@@ -543,7 +550,7 @@ bool trace(vec3 p, vec3 p0, vec3 r, float stride_px, float hiz_stride_px, out ve
             c = clamp(ivec2(floor(ray_screen(t_cross))), ivec2(0), ivec2(u_size) - 1);
             // the ray's exit from c, in closed form as the cell's above (c is the cell, or where t_cross
             // reached the cell's far side, the next pixel)
-            vec2 c_axis = (vec2(c) + exit_side - g_s0) * inv_ds + no_axis;
+            vec2 c_axis = exit_axes(vec2(c), 1.0, exit_side, inv_ds, no_axis);
             t_out = clamp(min(c_axis.x, c_axis.y), t_cross, t_end);
             if (in_front(c, t_cross, t_out)) {
                 t = max(t_exit + eps_t, t_cross + hiz_stride_t);  // the cheap pass of classify(), here
