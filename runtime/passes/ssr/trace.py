@@ -38,7 +38,10 @@ full-resolution rays, ``shaders/ssr/trace.frag``; ``settings.trace`` = ``"hiz"``
 ``ssr:trace (half)`` (the half-resolution rays; with lobe rays and
 ``half_roughness`` < cutoff), ``ssr:mips`` (the chains; no work without mirror-ray
 pixels). Each draws only its classes' pixels (depth test against the class buffer, no
-depth writes); GL state otherwise: no stencil, culling or blending. The constants
+depth writes); GL state otherwise: no stencil, culling or blending. With ``settings.temporal_frames`` > 1
+(reuse over frames, :mod:`runtime.passes.ssr.reuse`, ``reuse``) the level-0 pass marks the pixels that take
+their previous result, which no trace draws: ``ssr:reuse`` and ``ssr:reuse (half)`` copy their targets from
+the history, ``ssr:history`` saves this frame's. The constants
 below are documented, with their measurements, in docs/ssr.md.
 """
 
@@ -59,7 +62,7 @@ from runtime.gpu_environment import GpuEnvironment, lut_texture, moments_texture
 from runtime.gpu_scene import GpuScene
 from runtime.passes.lighting import (DOMINANT_DIRECTION, FollowsLights, fallback_lut, light_uniforms,
                                      visibility_name)
-from runtime.passes.ssr import classes, hiz, multi
+from runtime.passes.ssr import classes, hiz, multi, reuse
 from runtime.passes.ssr.back_depth import BackDepthLayer
 from runtime.passes.ssr.hiz import HiZPyramid
 from runtime.passes.ssr.mips import ReflectionMips
@@ -118,7 +121,9 @@ class SSRPass(FollowsLights, RenderPass):
                  multi_turn: tuple[float, float] = multi.TURN, multi_neighbour_weight: float = multi.NEIGHBOUR_WEIGHT,
                  multi_lobe_px: float = multi.LOBE_PX, multi_miss_stop: tuple[int, int] = multi.MISS_STOP,
                  toward_ray: bool = TOWARD_RAY, lights=(),
-                 toward_ray_lights: bool = TOWARD_RAY_LIGHTS, light_cone: float = LIGHT_CONE):
+                 toward_ray_lights: bool = TOWARD_RAY_LIGHTS, light_cone: float = LIGHT_CONE,
+                 reuse_turn: float = reuse.TURN, reuse_tile: int = reuse.PHASE_TILE,
+                 reuse_bilinear: bool = reuse.BILINEAR):
         if settings.trace not in SSR_TRACES:
             raise ValueError(f"ssr trace {settings.trace!r}: expected one of {', '.join(SSR_TRACES)}")
         if not 0.0 < settings.roughness_cutoff <= 1.0 or settings.max_distance <= 0 or settings.thickness < 0 \
@@ -166,7 +171,7 @@ class SSRPass(FollowsLights, RenderPass):
         self.size = tuple(int(s) for s in self._inputs["position"].size)
         self.program = self.fbo = self._vao = self.ray = self.sample_ray = self.sample_value = None
         self.back = self.hiz = self.mips = self.sampler = None
-        self.half = self.classes = self._clear_fbo = self.multi = None
+        self.half = self.classes = self._clear_fbo = self.multi = self.reuse = None
         self._own_lut = self._own_moments = None
         self._textures = {}
         try:
@@ -191,7 +196,7 @@ class SSRPass(FollowsLights, RenderPass):
             self._clear_fbo = ctx.framebuffer(color_attachments=attachments[:4])
             self._vao = ctx.vertex_array(self.program, [])
             self.sampler = ctx.sampler(filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=False, repeat_y=False)
-            self.hiz = HiZPyramid(ctx, self.size, classes=self.classes)
+            self.hiz = HiZPyramid(ctx, self.size, classes=self.classes, reuse=settings.temporal_frames > 1)
             if gpu_scene is not None:  # the surfaces' backs; without it every surface is `thickness` thick
                 self.back = BackDepthLayer(ctx, gpu_scene, self.size, instanced=instanced)
             self.mips = ReflectionMips(ctx, self.size, settings.mip_filter, settings.roughness_cutoff)
@@ -201,6 +206,10 @@ class SSRPass(FollowsLights, RenderPass):
             if any(self.multi_rays):
                 self.multi = multi.MultiTrace(ctx, self.size, defines, attachments, self.classes.depth, self.multi_rays,
                                               multi_miss_stop)
+            if settings.temporal_frames > 1:  # reuse over frames (1: every pixel every frame, as without it)
+                self.reuse = reuse.FrameReuse(ctx, self.size, settings.temporal_frames, attachments, self.fbo,
+                                              self.classes, self.half, turn=reuse_turn, phase_tile=reuse_tile,
+                                              bilinear=reuse_bilinear)
         except BaseException:
             self.release()
             raise
@@ -210,6 +219,23 @@ class SSRPass(FollowsLights, RenderPass):
         (``ambient`` without one). The composite, which is built with the environment, calls this."""
         self.environment = environment
         self.ambient = tuple(float(c) for c in ambient)
+        self.reset_history()
+
+    def reset_history(self) -> None:
+        """The next frame traces every pixel anew (with reuse over frames; the lights, their shadows or the
+        environment changed: what the history holds is stale). Whoever changes the pass's inputs otherwise
+        than through the camera (another scene in the G-buffer, a visibility texture rewritten) calls it too:
+        with a still camera the reuse takes the frames to repeat (docs/ssr.md, "Reuse over frames")."""
+        if self.reuse is not None:
+            self.reuse.reset()
+
+    def set_light(self, light) -> None:
+        super().set_light(light)
+        self.reset_history()  # the hits' radiance (lit) changes, whether or not the trace re-shades them
+
+    def rebind(self, resources) -> None:
+        super().rebind(resources)
+        self.reset_history()
 
     def light_values(self, camera: Camera) -> dict:
         """The trace's light uniforms (shaders/ssr/trace.frag, ``LIGHTS``) for ``camera``, binding the lights'
@@ -238,8 +264,15 @@ class SSRPass(FollowsLights, RenderPass):
         half = [("ssr:trace (half)", lambda: self.run_trace(camera, half=True))] if self.half is not None else []
         several = [("ssr:trace (multi)", lambda: self.run_trace(camera, several=True))] if self.multi is not None \
             else []
-        return back + [("ssr:hiz", lambda: self.run_hiz(camera)),
-                       ("ssr:trace", lambda: self.run_trace(camera))] + several + half + [("ssr:mips", self.run_mips)]
+        trace = [("ssr:trace", lambda: self.run_trace(camera))]
+        history = []
+        if self.reuse is not None:  # reuse over frames: the reused pixels' targets copied, the history saved
+            trace.append(("ssr:reuse", self.run_reuse))
+            if half:
+                half.append(("ssr:reuse (half)", lambda: self.run_reuse(half=True)))
+            history = [("ssr:history", self.reuse.save_trace)]
+        return back + [("ssr:hiz", lambda: self.run_hiz(camera))] + trace + several + half \
+            + [("ssr:mips", self.run_mips)] + history
 
     def run(self, camera: Camera) -> None:
         for _, step in self.steps(camera):
@@ -261,9 +294,15 @@ class SSRPass(FollowsLights, RenderPass):
     def run_hiz(self, camera: Camera) -> None:
         self._check_camera(camera)
         self._state()
+        values = self.class_values()
+        if self.reuse is not None:
+            self.reuse.begin_camera(camera)
+            values.update(self.reuse.level0_values(camera))
         self.hiz.build(self._inputs["position"], self._inputs["normal"], camera, thickness=self.settings.thickness,
                        back=None if self.back is None else self.back.texture, material=self._inputs["material"],
-                       class_values=self.class_values())
+                       class_values=values, target=None if self.reuse is None else self.reuse.level0_target())
+        if self.reuse is not None:
+            self.reuse.level0_done()
         if self.classes.half is not None:
             self.classes.build_half()
 
@@ -342,21 +381,55 @@ class SSRPass(FollowsLights, RenderPass):
         if several:
             self.multi.draw()
         elif half:
-            self.half.clear_fbo.clear()
+            if self.reuse is None or not self.reuse.keeps_targets:
+                self.half.clear_fbo.clear()
             self.half.bind_images()
             classes.draw_class(self.ctx, self.half.fbo, self.half.vao, classes.HALF, "==")
-            self.ctx.memory_barrier()
-            self.half.hits.build_mipmaps(0, HALF_HITS_LOD)
+            if self.reuse is None:  # (with reuse: after the reused texels' copy, run_reuse)
+                self.finish_half()
         else:
-            self._clear_fbo.clear()
+            if self.reuse is None or not self.reuse.keeps_targets:
+                self._clear_fbo.clear()
             classes.draw_class(self.ctx, self.fbo, self._vao, classes.FULL_RAYS, ">")
         for unit in bilinear:
             self.sampler.clear(unit)  # leave the unit to the texture's own filter
 
+    def finish_half(self) -> None:
+        """After the half-resolution targets are written: their hit mask's mips."""
+        self.ctx.memory_barrier()
+        self.half.hits.build_mipmaps(0, HALF_HITS_LOD)
+
+    def run_reuse(self, half: bool = False) -> None:
+        """Reuse over frames: the reused pixels' full-resolution targets from the history (after the
+        full-resolution trace cleared them), or with ``half`` the reused half-resolution texels' (after the
+        half trace; then the hit mask's mips)."""
+        self._state()
+        if half:
+            self.reuse.copy_half(self._inputs["position"])
+            self.finish_half()
+        else:
+            self.reuse.copy_full(self._inputs["position"])
+
     def run_mips(self) -> None:
         self._state()
+        if self.reuse is not None:
+            if self.reuse.chains_current():  # a still camera: the chains of a recent frame (reuse over frames)
+                return
+            self.reuse.chains_built()
         self.mips.build(self._textures["ssr"], self.ray, self._inputs["position"], self._inputs["material"],
                         self.classes.flags)
+
+    def reused_share(self) -> dict[str, float]:
+        """Per class that sends rays and has pixels in the last frame, the share of them (0-1) that took
+        their previous result (reuse over frames; 0 without it)."""
+        codes = self.classes.read()
+        result = {}
+        for code in classes.RAY_CLASSES:
+            fresh = int(np.count_nonzero(np.abs(codes - code) < 1e-3))
+            reused = int(np.count_nonzero(np.abs(codes - classes.REUSED[code]) < 1e-3))
+            if fresh + reused:
+                result[classes.NAMES[code]] = reused / (fresh + reused)
+        return result
 
     def read_ray(self) -> np.ndarray:
         """(H, W) float32 hit distance in metres (0 on a miss), top row first."""
@@ -395,12 +468,12 @@ class SSRPass(FollowsLights, RenderPass):
             tex.release()
         self._textures = {}
         for obj in (self.ray, self.sample_ray, self.sample_value, self.program, self.back, self.hiz, self.mips,
-                    self.sampler, self.half, self.multi, self.classes, self._own_lut, self._own_moments):
+                    self.sampler, self.reuse, self.half, self.multi, self.classes, self._own_lut, self._own_moments):
             if obj is not None:
                 obj.release()
         self._own_lut = self._own_moments = None
         self._vao = self.fbo = self._clear_fbo = self.ray = self.sample_ray = self.sample_value = self.back = self.program = self.hiz = self.mips = self.sampler = None
-        self.half = self.classes = self.multi = None
+        self.half = self.classes = self.multi = self.reuse = None
 
 
 def half_size(size: tuple[int, int]) -> tuple[int, int]:

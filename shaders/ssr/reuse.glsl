@@ -1,0 +1,42 @@
+// Reuse over frames (docs/ssr.md, "Reuse over frames"; runtime/passes/ssr/reuse.py): where a pixel that
+// sends rays takes its previous result instead of tracing and resolving again. One function of the
+// reprojection, shared by the Hi-Z level-0 pass (which decides), the copy passes and the composite (which
+// take the history at the texel it gives), so that all agree to the bit.
+uniform mat4 u_prev_view_proj;  // the history's camera: world -> clip
+
+// Where world point x was in the previous frame (frame size `size`): s its window position (pixels), q the
+// texel there; false where x was behind that camera or outside its frame.
+bool reproject(vec3 x, vec2 size, out ivec2 q, out vec2 s)
+{
+    vec4 clip = u_prev_view_proj * vec4(x, 1.0);
+    q = ivec2(0);
+    s = vec2(0.0);
+    if (clip.w <= 0.0)
+        return false;
+    s = (clip.xy / clip.w * 0.5 + 0.5) * size;
+    if (any(lessThan(s, vec2(0.0))) || any(greaterThanEqual(s, size)))
+        return false;
+    q = ivec2(floor(s));
+    return true;
+}
+
+bool reproject(vec3 x, vec2 size, out ivec2 q)
+{
+    vec2 s;
+    return reproject(x, size, q, s);
+}
+
+// The frame (mod the reuse period) on which the pixel (or half-resolution texel) c traces and resolves
+// afresh: over tiles of 2^shift texels a side (shift = u_phase_shift), the 2 x 2 Bayer index of the tile,
+// plus 4 x that of the tile / 2 (for periods above 4), mod the period, so that with a period of 4 one tile
+// of each 2 x 2 does each frame. Whole tiles, not single pixels: llvmpipe shades 4 x 4 blocks of pixels
+// (a GPU 2 x 2 quads) together, and a lane whose pixel is reused still costs its group the whole shader.
+uniform int u_phase_shift;
+int reuse_phase(ivec2 c, int period)
+{
+    c >>= u_phase_shift;
+    ivec2 b = c >> 1;
+    int low = ((c.x ^ c.y) & 1) * 2 + (c.y & 1);
+    int high = ((b.x ^ b.y) & 1) * 2 + (b.y & 1);
+    return (low + 4 * high) % period;
+}
