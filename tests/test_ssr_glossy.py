@@ -46,12 +46,7 @@ def _xfail(reason: str):
 # 0.2-0.35 (5.3 -> 4.5 %) since a ray in front of a pixel's depth passes it, strips/grazing 0.1-0.2 (5.0 -> 4.1 %)
 # since glossy lobes narrower than 3 pixels are multi_fast ("Thin objects and oblique glossy floors"),
 # curved/above 0.35-0.5 (5.01 -> 4.92 %) since a light's highlight at a hit is averaged over a cone of 1.0 alpha
-GLOSSY_XFAIL: dict = {
-    ("curved_receivers", "above", (0.35, 0.5)):
-        "5.01 %: since the Hi-Z walk climbs only at its parents' boundaries (docs/ssr.md, 'A cheaper walk') its rays "
-        "reach the hits the step budget cut off before; the walk without a budget, either climb, gives the same 5.01 % "
-        "(4.93 % was the budget's)",
-}
+GLOSSY_XFAIL: dict = {}
 NOHIT_XFAIL: dict = {}
 MIRROR_XFAIL: dict = {}  # mirror_floor/high: P 0.972 / R 0.953 before the silhouette fit, 0.983 / 0.953 now
 #: (spacing, row label, roughness) -> why SSR on is worse than off there

@@ -23,8 +23,8 @@
 //
 // TRACE_HIZ 1: hierarchical traversal (cell by cell: after a cell the ray passes entirely in front
 //   of, or entirely behind its farthest depth (the backs of the second depth layer, else the
-//   thickness behind the surface: hiz_level0.frag), up as many levels as the cell's exit is a
-//   boundary of, at most HIZ_UP_LEVELS (trace.py), else on to the next cell; one level down where it may
+//   thickness behind the surface: hiz_level0.frag), one level up (HIZ_ALIGNED_CLIMB 1: as many as the
+//   cell's exit is a boundary of, at most HIZ_UP_LEVELS, trace.py, else on to the next cell); one level down where it may
 //   cross a surface, advancing to where it crosses the cell's nearest depth). At level 0 the pixel
 //   the ray is in is tested: in_front() inside the walk, classify() outside it (the walk stops at
 //   each candidate, so the rays of a SIMD group run classify() together). After a passed pixel the
@@ -535,8 +535,12 @@ bool trace(vec3 p, vec3 p0, vec3 r, float stride_px, float hiz_stride_px, out ve
                 // Up as many levels as the cell's exit is a boundary of (at most HIZ_UP_LEVELS): leaving
                 // the last of its parent's cells along the ray the walk goes on at the parent's level (the
                 // grandparent's, leaving that too); inside the parent, at this level with the next cell.
+#if HIZ_ALIGNED_CLIMB
                 int b = t_axis.x <= t_axis.y ? cell.x + int(exit_side.x) : cell.y + int(exit_side.y);
                 level = min(level + (b == 0 ? HIZ_UP_LEVELS : min(findLSB(b), HIZ_UP_LEVELS)), max_level);
+#else
+                level = min(level + min(1, HIZ_UP_LEVELS), max_level);  // one level up after every passed cell
+#endif
                 continue;
             }
             t_cross = t;

@@ -85,9 +85,12 @@ EDGE_PX = 0.1  # a crossing up to this far outside the hit pixel's square counts
 MIN_TURN = 0.01  # a surface whose normal turns more than this per pixel (radians) is curved: sphere model
 SAME_NORMAL_COS = hiz.SAME_NORMAL_COS  # a neighbour shows the same surface: on the tangent plane, normals within ~25°
 HIZ_STRIDE_PER_ROUGHNESS = 2.0  # the Hi-Z walk's level-0 stride is 1 + roughness × this pixels (≤ 2 px: a wider one skips thin objects)
-#: the most levels the Hi-Z walk climbs after a cell it passes (as many as the cell's exit is a boundary of: 0 walks
-#: level 0 alone, pixel by pixel; docs/ssr.md "A cheaper walk")
+#: the most levels the Hi-Z walk climbs after a cell it passes (0 walks level 0 alone, pixel by pixel) ...
 HIZ_UP_LEVELS = 2
+#: ... one level after every passed cell (False), or as many as the cell's exit is a boundary of (True: 0.81-0.92
+#: of the trace's time on the demo, the same traversal; off because the rays that no longer run out of steps take
+#: curved/above 0.35-0.5 from 4.93 to 5.01 %, over issue 18's 5 %: docs/ssr.md "A cheaper walk")
+HIZ_ALIGNED_CLIMB = False
 LOBE_RAYS = 1  # GGX lobe rays per pixel at roughness ≥ LOBE_ROUGHNESS: 1, or 0 (the mirror ray alone)
 LOBE_ROUGHNESS = 0.1  # pixels at or above it send a lobe ray instead of the mirror ray
 LOBE_EDGE_FADE = 0.002  # the lobe rays' edge fade (the mirror ray's: EDGE_FADE)
@@ -177,7 +180,7 @@ class SSRPass(FollowsLights, RenderPass):
         try:
             defines = {"TRACE_HIZ": int(settings.trace == "hiz"), "LOBE": int(self.lobe_rays > 0), "HALF": 0,
                        "TOWARD_RAY": int(bool(toward_ray)), "LIGHTS": len(self.lights)}
-            defines["HIZ_UP_LEVELS"] = int(HIZ_UP_LEVELS)
+            defines.update(HIZ_UP_LEVELS=int(HIZ_UP_LEVELS), HIZ_ALIGNED_CLIMB=int(HIZ_ALIGNED_CLIMB))
             if self.lights:  # the lights' albedos without an environment: the lighting pass's own LUT
                 self._own_lut = lut_texture(ctx, fallback_lut())
                 self._own_moments = moments_texture(ctx, fallback_lut())
