@@ -21,9 +21,10 @@
 // plane over the pixel, hiz_level0.frag; min / max of each 2x2 above) and, per pixel, its surface:
 // G-buffer position and normal, and its curvature (computed where classify() asks: ssr/curvature.glsl).
 //
-// TRACE_HIZ 1: hierarchical traversal (cell by cell: one level up after a cell the ray passes
-//   entirely in front of, or entirely behind its farthest depth (the backs of the second depth
-//   layer, else the thickness behind the surface: hiz_level0.frag); one level down where it may
+// TRACE_HIZ 1: hierarchical traversal (cell by cell: after a cell the ray passes entirely in front
+//   of, or entirely behind its farthest depth (the backs of the second depth layer, else the
+//   thickness behind the surface: hiz_level0.frag), one level up (HIZ_ALIGNED_CLIMB 1: as many as the
+//   cell's exit is a boundary of, at most HIZ_UP_LEVELS, trace.py, else on to the next cell); one level down where it may
 //   cross a surface, advancing to where it crosses the cell's nearest depth). At level 0 the pixel
 //   the ray is in is tested: in_front() inside the walk, classify() outside it (the walk stops at
 //   each candidate, so the rays of a SIMD group run classify() together). After a passed pixel the
@@ -185,6 +186,7 @@ vec2 g_s0, g_ds;
 float g_k0, g_dk, g_k1;
 float g_plane_px;                   // u_plane_px, or the ray's Hi-Z stride where that is longer
 vec3 g_p0v, g_p1v;
+vec3 g_p1w;                         // the segment's far end, world (its near end: g_start_p)
 ivec2 g_start_pixel;                // the ray's own pixel, its G-buffer point, normal and view depth
 vec3 g_start_p, g_start_n, g_r;
 float g_start_depth;
@@ -196,6 +198,13 @@ vec3 world_point(float t) { return g_start_p + g_r * length(ray_view(t) - g_p0v)
 ivec2 ray_pixel(float t) { return clamp(ivec2(floor(ray_screen(t))), ivec2(0), ivec2(u_size) - 1); }
 float scene_depth(ivec2 c) { return texelFetch(u_hiz, c, 0).r; }
 float footprint(float depth) { return depth / (u_proj[1][1] * 0.5 * u_size.y); }  // one pixel, metres
+
+// Per screen axis, the t at which the ray leaves the cell `cell` (index) of `size` pixels a side: exit_side 1
+// where the ray runs toward +, inv_ds 1 / g_ds, no_axis 1e30 on an axis the ray does not move along (else 0).
+vec2 exit_axes(vec2 cell, float size, vec2 exit_side, vec2 inv_ds, vec2 no_axis)
+{
+    return ((cell + exit_side) * size - g_s0) * inv_ds + no_axis;
+}
 
 // [t_in, t_out] of the ray inside the square [lo, lo + size)^2 (screen pixels).
 vec2 cell_range(vec2 lo, float size)
@@ -327,16 +336,17 @@ vec2 screen_of(vec3 x)
 }
 
 // classify()'s first test alone: the ray is in front of c's tangent plane over the whole pixel
-// (or c is background).
+// (or c is background). In world space (the segment's ends g_start_p, g_p1w): the view transform is
+// rigid, so the distances to the plane are those classify() takes in view space, without transforming
+// c's point and normal at each level-0 step of the walk.
 bool in_front(ivec2 c, float t_in, float t_out)
 {
     vec4 pc = texelFetch(u_position, c, 0);
     if (pc.a < 0.5)
         return true;
-    vec3 pcv = (u_view * vec4(pc.xyz, 1.0)).xyz;
-    vec3 ncv = mat3(u_view) * texelFetch(u_normal, c, 0).xyz;
-    float a0 = dot(g_p0v - pcv, ncv) * g_k0;
-    float a1 = dot(g_p1v - pcv, ncv) * g_k1;
+    vec3 nc = texelFetch(u_normal, c, 0).xyz;
+    float a0 = dot(g_start_p - pc.xyz, nc) * g_k0;
+    float a1 = dot(g_p1w - pc.xyz, nc) * g_k1;
     return mix(a0, a1, t_in) >= 0.0 && mix(a0, a1, t_out) >= 0.0;
 }
 
@@ -463,6 +473,7 @@ bool trace(vec3 p, vec3 p0, vec3 r, float stride_px, float hiz_stride_px, out ve
     vec4 h1 = u_proj * vec4(p1, 1.0);
     g_p0v = p0;
     g_p1v = p1;
+    g_p1w = p + r * len;
     g_r = r;
     g_k0 = 1.0 / h0.w;
     g_k1 = 1.0 / h1.w;
@@ -500,11 +511,12 @@ bool trace(vec3 p, vec3 p0, vec3 r, float stride_px, float hiz_stride_px, out ve
     vec2 exit_side = vec2(greaterThan(g_ds, vec2(0.0)));
     vec2 inv_ds = vec2(g_ds.x != 0.0 ? 1.0 / g_ds.x : 0.0, g_ds.y != 0.0 ? 1.0 / g_ds.y : 0.0);
     vec2 no_axis = vec2(g_ds.x != 0.0 ? 0.0 : 1e30, g_ds.y != 0.0 ? 0.0 : 1e30);  // never exits along it
+    float inv_dk = g_dk != 0.0 ? 1.0 / g_dk : 0.0;
     int i = 0;
     while (i < u_steps && t < t_end) {
         bool candidate = false;
         ivec2 c = ivec2(0);
-        float t_cross = t, t_exit = t;
+        float t_cross = t, t_exit = t, t_out = t;  // the candidate's [t_cross, t_out] in pixel c
         for (; i < u_steps && t < t_end; ++i) {
 #ifdef DEBUG
             g_iterations += 1.0;
@@ -513,27 +525,38 @@ bool trace(vec3 p, vec3 p0, vec3 r, float stride_px, float hiz_stride_px, out ve
             ivec2 cell = ivec2(floor(s)) >> level;
             vec2 zrange = texelFetch(u_hiz, cell, level).rg;
             float size = float(1 << level);
-            vec2 t_axis = ((vec2(cell) + exit_side) * size - g_s0) * inv_ds + no_axis;
+            vec2 t_axis = exit_axes(vec2(cell), size, exit_side, inv_ds, no_axis);
             t_exit = max(min(min(t_axis.x, t_axis.y), t_end), t);
-            // in 1/depth (k, linear in t): in front of a depth z <=> k > 1/z
+            // in 1/depth (k, linear in t): in front of a depth z <=> k z > 1 (no reciprocal per step)
             float k_here = g_k0 + t * g_dk, k_exit = g_k0 + t_exit * g_dk;
-            float k_near = 1.0 / zrange.x;
-            if (min(k_here, k_exit) > k_near           // in front of everything in the cell
+            if (min(k_here, k_exit) * zrange.x > 1.0   // in front of everything in the cell
                     || max(k_here, k_exit) * zrange.y < 1.0) {  // or behind it all (backs, thickness)
                 t = t_exit + eps_t;
-                level = min(level + 1, max_level);
+                // Up as many levels as the cell's exit is a boundary of (at most HIZ_UP_LEVELS): leaving
+                // the last of its parent's cells along the ray the walk goes on at the parent's level (the
+                // grandparent's, leaving that too); inside the parent, at this level with the next cell.
+#if HIZ_ALIGNED_CLIMB
+                int b = t_axis.x <= t_axis.y ? cell.x + int(exit_side.x) : cell.y + int(exit_side.y);
+                level = min(level + (b == 0 ? HIZ_UP_LEVELS : min(findLSB(b), HIZ_UP_LEVELS)), max_level);
+#else
+                level = min(level + min(1, HIZ_UP_LEVELS), max_level);  // one level up after every passed cell
+#endif
                 continue;
             }
             t_cross = t;
-            if (k_here > k_near && g_dk != 0.0)         // advance to the crossing of the nearest depth
-                t_cross = clamp((k_near - g_k0) / g_dk, t, t_exit);
+            if (k_here * zrange.x > 1.0 && g_dk != 0.0)  // advance to the crossing of the nearest depth
+                t_cross = clamp((1.0 / zrange.x - g_k0) * inv_dk, t, t_exit);
             if (level > 0) {
                 t = t_cross;
                 level -= 1;
                 continue;
             }
             c = clamp(ivec2(floor(ray_screen(t_cross))), ivec2(0), ivec2(u_size) - 1);
-            if (in_front(c, t_cross, clamp(cell_range(vec2(c), 1.0).y, t_cross, t_end))) {
+            // the ray's exit from c, in closed form as the cell's above (c is the cell, or where t_cross
+            // reached the cell's far side, the next pixel)
+            vec2 c_axis = exit_axes(vec2(c), 1.0, exit_side, inv_ds, no_axis);
+            t_out = clamp(min(c_axis.x, c_axis.y), t_cross, t_end);
+            if (in_front(c, t_cross, t_out)) {
                 t = max(t_exit + eps_t, t_cross + hiz_stride_t);  // the cheap pass of classify(), here
                 continue;
             }
@@ -543,7 +566,7 @@ bool trace(vec3 p, vec3 p0, vec3 r, float stride_px, float hiz_stride_px, out ve
         }
         if (!candidate)
             break;
-        int verdict = classify(c, t_cross, clamp(cell_range(vec2(c), 1.0).y, t_cross, t_end));
+        int verdict = classify(c, t_cross, t_out);
 #ifdef DEBUG
         g_classify += 1.0;
 #endif
