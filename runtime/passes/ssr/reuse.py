@@ -8,8 +8,8 @@ Per frame, with a history (the previous frame completed, :meth:`FrameReuse.commi
    and gives a pixel of a class that sends rays its reused code (``classes.REUSED``) where its
    phase (``shaders/ssr/reuse.glsl``: the 2 × 2 Bayer index of the pixel's tile; on class HALF that of its
    half-resolution texel's tile of the half trace's layout, so that each SIMD group of the half trace is fresh
-   or reused as a whole in either layout) is not this frame's and its history is valid: its point reprojects into the previous frame
-   onto a texel of the same class, younger than ``period`` − 1 frames, that showed the same surface, and the
+   or reused as a whole in either layout) is not this frame's and its history is valid: its point
+   reprojects into the previous frame onto a texel of the same class, younger than ``period`` − 1 frames, that showed the same surface, and the
    view direction at the point turned by at most ``turn`` × α since the result was computed. It writes
    each pixel's key for the next frame (``keys``: an RGBA32UI colour target, a ping-pong pair: the point,
    the class, the result's age and the normal; the eyes of the last frames are uniforms);
@@ -26,6 +26,9 @@ Per frame, with a history (the previous frame completed, :meth:`FrameReuse.commi
    no clear, no copy), the history copies are skipped once the frames repeat themselves
    (:attr:`FrameReuse.settled`), and the mip chains are kept for up to ``period`` − 1 frames
    (:meth:`FrameReuse.chains_current`).
+6. a settled frame (:attr:`FrameReuse.shortcut`) runs no level-0 pass: it keeps the last frame's pyramid and
+   writes the class buffer from the last keys' classes and the phases (:meth:`FrameReuse.settled_classes`),
+   writes no keys (the next frame that moves derives their ages) and keeps the hit mask's mips.
 
 Without a history every pixel is fresh, so the first frame is today's frame; with a still camera every
 reused value is the one the pixel would compute (the same samples, inputs and neighbours), so every frame is.
