@@ -9,8 +9,9 @@ Per frame, with a history (the previous frame completed, :meth:`FrameReuse.commi
    phase (``shaders/ssr/reuse.glsl``: the 2 × 2 Bayer index of the pixel's tile; on class HALF that of its
    half-resolution texel's tile of the half trace's layout, so that each SIMD group of the half trace is fresh
    or reused as a whole in either layout) is not this frame's and its history is valid: its point
-   reprojects into the previous frame onto a texel of the same class, younger than ``period`` − 1 frames, that showed the same surface, and the
-   view direction at the point turned by at most ``turn`` × α since the result was computed. It writes
+   reprojects into the previous frame onto a texel of the same class, younger than ``period`` − 1 frames,
+   that showed the same surface, and the view direction at the point turned by at most ``turn`` × α since
+   the result was computed. It writes
    each pixel's key for the next frame (``keys``: an RGBA32UI colour target, a ping-pong pair: the point,
    the class, the result's age and the normal; the eyes of the last frames are uniforms);
 2. the trace passes skip the reused pixels (their codes are above every class they draw); :meth:`copy_full`
