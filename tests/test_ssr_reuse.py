@@ -262,6 +262,8 @@ def test_a_settled_frame_decides_as_the_history_checks_would(ctx, monkeypatch):
                 ssr = renderer.pass_named("ssr")
                 images[shortcut]["classes"] = ssr.classes.read()
                 images[shortcut].update({f"hiz {level}": ssr.hiz.read(level, 1) for level in (0, 3)})
+                images[shortcut]["tiles"] = np.frombuffer(ssr.classes.tiles.read(alignment=1), np.uint8)
+                images[shortcut]["half classes"] = ssr.classes.read(half=True)
             taken.append(renderers[True].pass_named("ssr").reuse.shortcut)
             assert not renderers[False].pass_named("ssr").reuse.shortcut
             for name in images[True]:

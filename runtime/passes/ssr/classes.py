@@ -129,14 +129,15 @@ class PixelClasses:
         """Clear the mirror flag before the level-0 pass sets it."""
         self.flags.write(np.zeros(1, np.uint32).tobytes())
 
-    def build_half(self) -> None:
-        """``half_depth`` from ``depth`` (after the level-0 pass)."""
+    def build_half(self, tiles: bool = True) -> None:
+        """``half_depth`` from ``depth`` (after the level-0 pass), and first the ``tiles`` laid out sample-major
+        (False: they are the last frame's, whose classes before the reuse were this frame's)."""
         ctx = self.ctx
         ctx.enable_only(moderngl.DEPTH_TEST)
         ctx.depth_func = "1"
         self.depth.use(0)
         self.tiles.use(1)
-        if self.tiles_program is not None:
+        if self.tiles_program is not None and tiles:
             ctx.enable_only(moderngl.NOTHING)
             self.tiles_fbo.use()
             set_uniforms(self.tiles_program, {"u_classes": 0, "u_size": self.size})

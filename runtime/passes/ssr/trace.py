@@ -311,8 +311,8 @@ class SSRPass(FollowsLights, RenderPass):
                            target=None if self.reuse is None else self.reuse.level0_target())
             if self.reuse is not None:
                 self.reuse.level0_done()
-        if self.classes.half is not None:
-            self.classes.build_half()
+        if self.classes.half is not None:  # (a settled frame's tiles are the last frame's)
+            self.classes.build_half(tiles=self.reuse is None or not self.reuse.shortcut)
 
     def class_values(self) -> dict:
         """The pixel classes' thresholds (shaders/ssr/classes.glsl) as uniforms."""
