@@ -45,6 +45,7 @@ def test_a_still_camera_renders_the_full_frame_bit_for_bit(ctx, scene_name):
     renderers = _renderers(ctx, _matte() if scene_name == "matte" else S.SSR_SCENES[scene_name]())
     try:
         camera = renderers[1].camera()
+        shares = []
         for frame in range(6):
             images = {}
             for n, renderer in renderers.items():
@@ -52,10 +53,12 @@ def test_a_still_camera_renders_the_full_frame_bit_for_bit(ctx, scene_name):
                 images[n] = {name: renderer.aov(name) for name in AOVS}
             for name in AOVS:
                 assert np.array_equal(images[1][name], images[4][name]), (scene_name, frame, name)
-            share = _reused(renderers[4])
-            # the first frame has no history; then 3 pixels in 4 take theirs (the phases of the 2 x 2 blocks)
-            assert share == 0.0 if frame == 0 else share > 0.7, (frame, share)
+            shares.append(_reused(renderers[4]))
             assert _reused(renderers[1]) == 0.0
+        # the first frame has no history; then each pixel traces once in every 4 frames (its phase tile's turn)
+        # and takes its previous result on the other 3: a share that varies by frame with the tiles (those of
+        # the half pixels are 32 px wide), 3 in 4 over a period
+        assert shares[0] == 0.0 and min(shares[1:]) > 0.6 and abs(np.mean(shares[1:5]) - 0.75) < 1e-6, shares
     finally:
         for renderer in renderers.values():
             renderer.release()
@@ -87,7 +90,7 @@ def test_lights_shadows_and_the_environment_reset_the_history(ctx):
         renderer.render(camera)
         for reset in resets:
             renderer.render(camera)
-            assert _reused(renderer) > 0.7
+            assert _reused(renderer) > 0.6  # 3 in 4 over a period, 0.70-0.81 by frame (the phase tiles)
             reset()
             renderer.render(camera)
             assert _reused(renderer) == 0.0
@@ -186,6 +189,89 @@ def test_a_camera_that_stops_renders_the_full_frame_again(ctx):
                 for name in AOVS:
                     assert np.array_equal(images[1][name], images[4][name]), (frame, name)
         assert renderers[4].pass_named("ssr").reuse.settled
+    finally:
+        for renderer in renderers.values():
+            renderer.release()
+
+
+def test_the_half_trace_keeps_its_sample_major_tiles_under_reuse(ctx):
+    """The reuse's phase of the half-resolution texels (one per tile of the half trace's layout, docs/ssr.md
+    "Reuse over frames") leaves the half trace its sample-major tiles: the tiles laid out so are those of the
+    frame without reuse, and each of them is fresh or reused as a whole (its SIMD groups walk one point of the
+    sample set each, none a mix of fresh and reused fragments), fresh once in every 4 frames."""
+    from runtime.passes.ssr import trace
+
+    renderers = _renderers(ctx, _matte())
+    try:
+        camera = renderers[1].camera()
+        fresh_count = None
+        for frame in range(9):
+            tiles = {}
+            for n, renderer in renderers.items():
+                renderer.render(camera)
+                pixel_classes = renderer.pass_named("ssr").classes
+                w, h = pixel_classes.tiles.size
+                tiles[n] = np.frombuffer(pixel_classes.tiles.read(alignment=1), np.uint8).reshape(h, w) > 127
+            assert tiles[1].sum() >= 4 and np.array_equal(tiles[1], tiles[4]), frame
+            if frame == 0:
+                continue
+            pixel_classes = renderers[4].pass_named("ssr").classes
+            w, h = pixel_classes.half_depth.size
+            codes = np.frombuffer(pixel_classes.half_depth.read(alignment=1), np.float32).reshape(h, w)
+            side = trace.HALF_TILE
+            fresh_tiles = np.zeros_like(tiles[4])
+            for ty, tx in zip(*np.nonzero(tiles[4])):
+                tile = codes[ty * side:(ty + 1) * side, tx * side:(tx + 1) * side]
+                fresh = np.abs(tile - classes.HALF) < 1e-3
+                reused = np.abs(tile - classes.REUSED[classes.HALF]) < 1e-3
+                assert np.all(fresh | reused) and (fresh.all() or reused.all()), (frame, ty, tx)
+                fresh_tiles[ty, tx] = fresh.all()
+            fresh_count = fresh_tiles.astype(int) if (frame - 1) % 4 == 0 else fresh_count + fresh_tiles
+            if frame % 4 == 0:  # frames 1-4, 5-8: every tile traced once
+                assert np.array_equal(fresh_count, tiles[4].astype(int)), frame
+    finally:
+        for renderer in renderers.values():
+            renderer.release()
+
+
+def test_a_settled_frame_decides_as_the_history_checks_would(ctx, monkeypatch):
+    """A settled frame (the camera still for more than 2 periods, or since a frame without history) keeps the last
+    frame's Hi-Z pyramid, writes its classes from the last keys and the phases, writes no keys, and keeps the hit
+    mask's mips (reuse.SETTLED_SHORTCUT); the next frame that moves derives the ages of the older keys from the
+    phases. Over still and moving stretches, every frame's classes, pyramid and images equal, bit for bit, those
+    of the level-0 pass, its checks and keys every frame."""
+    from runtime.bench import orbited
+    from runtime.camera import Camera
+    from runtime.passes.ssr import reuse
+
+    scene = S.curved_receivers()
+    renderers = {}
+    try:
+        for shortcut in (False, True):
+            monkeypatch.setattr(reuse, "SETTLED_SHORTCUT", shortcut)
+            renderers[shortcut] = Renderer(ctx, scene, S.SIZE, ssr=SSRSettings(temporal_frames=4))
+        still = Camera.from_view(scene.views[0], S.SIZE)
+        moving = [Camera.from_view(orbited(scene.views[0], 0.5 * k), S.SIZE) for k in range(1, 7)]
+        cameras = [still] * 3 + moving[:3] + [moving[2]] * 11 + moving[3:] + [moving[-1]] * 2
+        taken = []
+        for frame, camera in enumerate(cameras):
+            images = {}
+            for shortcut, renderer in renderers.items():
+                renderer.render(camera)
+                images[shortcut] = {name: renderer.aov(name) for name in AOVS}
+                ssr = renderer.pass_named("ssr")
+                images[shortcut]["classes"] = ssr.classes.read()
+                images[shortcut].update({f"hiz {level}": ssr.hiz.read(level, 1) for level in (0, 3)})
+                images[shortcut]["tiles"] = np.frombuffer(ssr.classes.tiles.read(alignment=1), np.uint8)
+                images[shortcut]["half classes"] = ssr.classes.read(half=True)
+            taken.append(renderers[True].pass_named("ssr").reuse.shortcut)
+            assert not renderers[False].pass_named("ssr").reuse.shortcut
+            for name in images[True]:
+                assert np.array_equal(images[False][name], images[True][name]), (frame, name)
+            if frame in (3, 17):  # the first moving frames after settled ones reuse what the keys allow
+                assert _reused(renderers[True]) > 0.3, frame
+        # frames 1-2 (after the frame without history) and 14-16 (still since frame 6) take it
+        assert taken == [False] + [True] * 2 + [False] * 11 + [True] * 3 + [False] * 5, taken
     finally:
         for renderer in renderers.values():
             renderer.release()

@@ -27,7 +27,8 @@
 // With REUSE 1 (reuse over frames, ssr/reuse.glsl; runtime/passes/ssr/reuse.py) a pixel of a class that
 // sends rays takes the class's reused code (ssr/classes.glsl) where its history is valid (reusable()) and
 // its phase is not this frame's; every pixel writes its key for the next frame (out_key: a colour output,
-// which llvmpipe writes a SIMD group at a time, where image stores go lane by lane).
+// which llvmpipe writes a SIMD group at a time, where image stores go lane by lane). A settled frame
+// (FrameReuse.shortcut) does not run this pass: ssr/reuse_classes.frag.
 #ifndef REUSE
 #define REUSE 0
 #endif
@@ -69,6 +70,21 @@ uniform int u_period;           // the reuse period N (frames): each pixel trace
 uniform int u_phase;            // this frame's phase: the frame counter mod N
 uniform float u_reuse_turn;     // a result is reused while the view direction turned by at most this x alpha
 uniform vec3 u_eye;             // world eye (metres)
+uniform int u_key_gap;          // frames from the one that wrote u_prev_key to the history's (> 0 after settled
+                                // frames, which write none: the keys' points, classes and normals are this
+                                // camera's, their ages are derived, key_age)
+
+// The age of the result at the previous frame's texel q of class index `index` whose key says `stored`:
+// the stored age, or after settled frames (u_key_gap > 0) the younger of the stored age carried over the gap
+// and the frames since q's phase last came (settled frames trace every pixel at its phase and reuse it at the
+// others, so one of the two is when it last traced).
+uint key_age(uint stored, ivec2 q, uint index)
+{
+    if (u_key_gap == 0)
+        return stored;
+    int since_phase = ((u_phase - 1 - reuse_phase(q, index, u_period)) % u_period + u_period) % u_period;
+    return min(stored + uint(u_key_gap), uint(since_phase));
+}
 
 // The previous result at pixel p (world point x, unit normal n, class index index, alpha) may be reused:
 // p's point reprojects into the previous frame onto a texel of the same class, younger than N - 1 frames,
@@ -82,7 +98,7 @@ bool reusable(vec3 x, vec3 n, uint index, float alpha, float footprint, out uint
     if (u_has_history == 0 || !reproject(x, vec2(textureSize(u_position, 0)), q))
         return false;
     uvec4 key = texelFetch(u_prev_key, q, 0);
-    age = (key.w >> 3) & 15u;
+    age = key_age((key.w >> 3) & 15u, q, key.w & 7u);
     vec2 e = vec2(uvec2(key.w >> 7, key.w >> 19) & 4095u) / 2047.5 - 1.0;
     return (key.w & 7u) == index && int(age) + 1 < u_period
         && abs(dot(uintBitsToFloat(key.xyz) - x, n)) <= 2.0 * footprint
@@ -159,8 +175,7 @@ void main()
 #if REUSE
         uint index = class_index(code);
         uint age = 0u;
-        // half-resolution pixels take their texel's phase (the texel traces for all four)
-        int phase = reuse_phase(index == 3u ? p >> 1 : p, u_period);
+        int phase = reuse_phase(p, index, u_period);  // a half-resolution pixel its texel's
         uint prev_age;
         if (index != 0u && phase != u_phase
                 && reusable(position.xyz, n, index, roughness * roughness, footprint, prev_age)) {

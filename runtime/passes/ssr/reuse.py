@@ -6,10 +6,12 @@ Per frame, with a history (the previous frame completed, :meth:`FrameReuse.commi
 
 1. the Hi-Z level-0 pass (``shaders/ssr/hiz_level0.frag`` with ``REUSE`` 1) classifies every pixel as before
    and gives a pixel of a class that sends rays its reused code (``classes.REUSED``) where its
-   phase (``shaders/ssr/reuse.glsl``: the 2 × 2 Bayer index of the pixel, of its half-resolution texel on
-   class HALF) is not this frame's and its history is valid: its point reprojects into the previous frame
-   onto a texel of the same class, younger than ``period`` − 1 frames, that showed the same surface, and the
-   view direction at the point turned by at most ``turn`` × α since the result was computed. It writes
+   phase (``shaders/ssr/reuse.glsl``: the 2 × 2 Bayer index of the pixel's tile; on class HALF that of its
+   half-resolution texel's tile of the half trace's layout, so that each SIMD group of the half trace is fresh
+   or reused as a whole in either layout) is not this frame's and its history is valid: its point
+   reprojects into the previous frame onto a texel of the same class, younger than ``period`` − 1 frames,
+   that showed the same surface, and the view direction at the point turned by at most ``turn`` × α since
+   the result was computed. It writes
    each pixel's key for the next frame (``keys``: an RGBA32UI colour target, a ping-pong pair: the point,
    the class, the result's age and the normal; the eyes of the last frames are uniforms);
 2. the trace passes skip the reused pixels (their codes are above every class they draw); :meth:`copy_full`
@@ -25,6 +27,9 @@ Per frame, with a history (the previous frame completed, :meth:`FrameReuse.commi
    no clear, no copy), the history copies are skipped once the frames repeat themselves
    (:attr:`FrameReuse.settled`), and the mip chains are kept for up to ``period`` − 1 frames
    (:meth:`FrameReuse.chains_current`).
+6. a settled frame (:attr:`FrameReuse.shortcut`) runs no level-0 pass: it keeps the last frame's pyramid and
+   writes the class buffer from the last keys' classes and the phases (:meth:`FrameReuse.settled_classes`),
+   writes no keys (the next frame that moves derives their ages) and keeps the hit mask's mips.
 
 Without a history every pixel is fresh, so the first frame is today's frame; with a still camera every
 reused value is the one the pixel would compute (the same samples, inputs and neighbours), so every frame is.
@@ -50,6 +55,13 @@ PHASE_TILE = 4
 #: the composite reads a reused pixel's history reflection bilinearly where the camera moved (False: the texel
 #: alone; with a still camera always the texel, so that the frame stays exact)
 BILINEAR = True
+#: a settled frame (:attr:`FrameReuse.settled`) keeps the Hi-Z pyramid the last frame built and writes the class
+#: buffer from the last keys' classes and the phases (:meth:`FrameReuse.settled_classes`: every pixel that sends
+#: rays and is not of this frame's phase is reused, what the history's checks find there while the frames repeat
+#: themselves), writes no keys (the last ones written hold this camera's points, classes and normals; the next
+#: frame that reads them derives the ages from the phases) and keeps the half trace's hit mask's mips (False:
+#: the level-0 pass, its checks and keys, and the mips every frame; the same output: tests/test_ssr_reuse.py)
+SETTLED_SHORTCUT = True
 KEY_UNIT = 4  # the level-0 pass reads the previous keys from this texture unit (0-3 are its own)
 EYES = 16  # the level-0 pass knows the eyes of this many frames before (the most a result's age reaches)
 
@@ -72,7 +84,7 @@ class FrameReuse:
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], period: int, targets: list,
                  trace_fbo: moderngl.Framebuffer, pixel_classes, half=None, turn: float = TURN,
-                 phase_tile: int = PHASE_TILE, bilinear: bool = BILINEAR):
+                 phase_tile: int = PHASE_TILE, bilinear: bool = BILINEAR, settled_shortcut: bool | None = None):
         if int(period) < 2:
             raise ValueError(f"ssr temporal_frames {period!r}: reuse needs a period of at least 2")
         self.ctx = ctx
@@ -81,14 +93,22 @@ class FrameReuse:
         if int(phase_tile) < 1 or int(phase_tile) & (int(phase_tile) - 1):
             raise ValueError(f"ssr reuse phase_tile {phase_tile!r}: expected a power of 2")
         self.phase_shift = int(phase_tile).bit_length() - 1
+        # the half-resolution texels' phase tiles (texels a side, log2): the half trace's layout tiles
+        # (shaders/ssr/reuse.glsl), or without them (half_tile 0) the pixels' tiles counted in texels
+        half_tile = int(pixel_classes.half_tile)
+        if half_tile & (half_tile - 1):
+            raise ValueError(f"ssr half_tile {half_tile!r}: expected a power of 2")
+        self.half_phase_shift = half_tile.bit_length() - 1 if half_tile else self.phase_shift
         self.turn = float(turn)
         self.bilinear = bool(bilinear)
+        self.settled_shortcut = SETTLED_SHORTCUT if settled_shortcut is None else bool(settled_shortcut)
         self.targets = list(targets)
         self.trace_fbo = trace_fbo
         self.pixel_classes = pixel_classes
         self.half = half
         self.frame = 0  # frames committed
         self.current = 0  # which key of each pair this frame writes
+        self.keys_frame = 0  # the committed frame (0, 1, ...) that wrote the keys the next frame reads
         self.valid = False  # a committed frame's history, not reset since
         self.use_history = False  # this frame's: valid at begin()
         self.still = False  # this frame's: a history, and the camera where the history's was
@@ -111,6 +131,10 @@ class FrameReuse:
                 key.filter = (moderngl.NEAREST, moderngl.NEAREST)
             # the level-0 pass's targets: this frame's key (colour) and the class buffer, per key of the pair
             self._level0_fbos = [self._own(ctx.framebuffer([key], pixel_classes.depth)) for key in self.keys]
+            # a settled frame's class buffer (settled_classes)
+            self._classes_fbo = self._own(ctx.framebuffer(depth_attachment=pixel_classes.depth))
+            self.classes_program = self._own(load_program(ctx, "common/fullscreen.vert", "ssr/reuse_classes.frag"))
+            self.classes_vao = self._own(ctx.vertex_array(self.classes_program, []))
             self.prev_targets = [self._own(_like(ctx, t)) for t in self.targets]
             lobe = len(self.targets) > 3
             self.copy_program = self._own(classes.fullscreen_at(ctx, "ssr/reuse_copy.frag", {"LOBE": int(lobe)}))
@@ -162,6 +186,12 @@ class FrameReuse:
         history copies (:meth:`save_trace`, :meth:`save_reflection`) would write what the history holds."""
         return self.still and self.still_count > 2 * self.period
 
+    @property
+    def shortcut(self) -> bool:
+        """This frame is :attr:`settled` and takes its shortcut (:data:`SETTLED_SHORTCUT`): no level-0 pass (the
+        last frame's pyramid, :meth:`settled_classes`), no keys written, the hit mask's mips kept."""
+        return self.settled_shortcut and self.settled
+
     def chains_current(self) -> bool:
         """The reflection mip chains may be kept as they are this frame: the camera stands still, they were
         built fewer than ``period`` − 1 frames ago (the bound on staleness of every reused result), from
@@ -196,12 +226,33 @@ class FrameReuse:
             eyes[:len(self.eyes)] = np.array(self.eyes, np.float32)
         return {"u_prev_key": KEY_UNIT, "u_eyes": eyes,
                 "u_has_history": int(self.use_history), "u_period": self.period,
-                "u_phase": self.frame % self.period, "u_phase_shift": self.phase_shift, "u_reuse_turn": self.turn,
+                "u_key_gap": self.frame - 1 - self.keys_frame if self.use_history else 0,
+                "u_phase": self.frame % self.period, "u_phase_shift": self.phase_shift,
+                "u_half_phase_shift": self.half_phase_shift, "u_reuse_turn": self.turn,
                 "u_eye": tuple(float(c) for c in camera.eye), "u_prev_view_proj": gl_bytes(self.prev_view_proj)}
 
     def level0_target(self) -> moderngl.Framebuffer:
         """The level-0 pass's framebuffer: this frame's keys and the class buffer."""
         return self._level0_fbos[self.current]
+
+    def settled_classes(self) -> None:
+        """A :attr:`shortcut` frame's class buffer and mirror flag, in place of the level-0 pass (whose pyramid,
+        the last frame's, is this frame's): ``shaders/ssr/reuse_classes.frag``."""
+        ctx = self.ctx
+        self.pixel_classes.reset_flags()
+        self.pixel_classes.flags.bind_to_storage_buffer(0)
+        self.keys[1 - self.current].use(KEY_UNIT)  # the last written: a settled frame writes none
+        self.nearest.use(KEY_UNIT)
+        set_uniforms(self.classes_program, {"u_prev_key": KEY_UNIT, "u_period": self.period,
+                                            "u_phase": self.frame % self.period, "u_phase_shift": self.phase_shift,
+                                            "u_half_phase_shift": self.half_phase_shift})
+        ctx.enable_only(moderngl.DEPTH_TEST)
+        ctx.depth_func = "1"
+        self._classes_fbo.depth_mask = True
+        self._classes_fbo.use()
+        self.classes_vao.render(moderngl.TRIANGLES, vertices=3)
+        ctx.enable_only(moderngl.NOTHING)
+        self.nearest.clear(KEY_UNIT)
 
     def level0_done(self) -> None:
         """After the level-0 pass: the key unit's sampler unbound."""
@@ -281,8 +332,10 @@ class FrameReuse:
         elif self.chain_age is not None:
             self.chain_age += 1
         self._chain_built = None
+        if not self.shortcut:  # it wrote its keys (else the last ones written stay the next frame's)
+            self.keys_frame = self.frame
+            self.current = 1 - self.current
         self.frame += 1
-        self.current = 1 - self.current
         self.valid = True
 
     def release(self) -> None:

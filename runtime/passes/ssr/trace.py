@@ -297,17 +297,22 @@ class SSRPass(FollowsLights, RenderPass):
     def run_hiz(self, camera: Camera) -> None:
         self._check_camera(camera)
         self._state()
-        values = self.class_values()
         if self.reuse is not None:
             self.reuse.begin_camera(camera)
-            values.update(self.reuse.level0_values(camera))
-        self.hiz.build(self._inputs["position"], self._inputs["normal"], camera, thickness=self.settings.thickness,
-                       back=None if self.back is None else self.back.texture, material=self._inputs["material"],
-                       class_values=values, target=None if self.reuse is None else self.reuse.level0_target())
-        if self.reuse is not None:
-            self.reuse.level0_done()
-        if self.classes.half is not None:
-            self.classes.build_half()
+        if self.reuse is not None and self.reuse.shortcut:  # the frames repeat: the last frame's pyramid
+            self.reuse.settled_classes()
+        else:
+            values = self.class_values()
+            if self.reuse is not None:
+                values.update(self.reuse.level0_values(camera))
+            self.hiz.build(self._inputs["position"], self._inputs["normal"], camera,
+                           thickness=self.settings.thickness, back=None if self.back is None else self.back.texture,
+                           material=self._inputs["material"], class_values=values,
+                           target=None if self.reuse is None else self.reuse.level0_target())
+            if self.reuse is not None:
+                self.reuse.level0_done()
+        if self.classes.half is not None:  # (a settled frame's tiles are the last frame's)
+            self.classes.build_half(tiles=self.reuse is None or not self.reuse.shortcut)
 
     def class_values(self) -> dict:
         """The pixel classes' thresholds (shaders/ssr/classes.glsl) as uniforms."""
@@ -405,11 +410,12 @@ class SSRPass(FollowsLights, RenderPass):
     def run_reuse(self, half: bool = False) -> None:
         """Reuse over frames: the reused pixels' full-resolution targets from the history (after the
         full-resolution trace cleared them), or with ``half`` the reused half-resolution texels' (after the
-        half trace; then the hit mask's mips)."""
+        half trace; then the hit mask's mips, except on a settled frame: :attr:`reuse.FrameReuse.shortcut`)."""
         self._state()
         if half:
             self.reuse.copy_half(self._inputs["position"])
-            self.finish_half()
+            if not self.reuse.shortcut:  # (a settled frame's hit mask is the last frame's: its mips too)
+                self.finish_half()
         else:
             self.reuse.copy_full(self._inputs["position"])
 
