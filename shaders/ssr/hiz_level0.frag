@@ -59,9 +59,8 @@ uniform float u_fast_turn;      // ... or faster than this CLASS_MULTI_FAST
 uniform float u_multi_lobe_px;  // glossy pixels whose alpha is below this x u_ray_step.y (a lobe that few pixels wide): CLASS_MULTI_FAST
 uniform float u_same_normal_cos;  // ... normals within acos(this) (runtime/passes/ssr/hiz.SAME_NORMAL_COS)
 #if REUSE
-// the key, per pixel: world xyz as float bits, and class_index | age << 3 | the octahedral normal in 2 x 12
-// bits << 7 (age: the frames since the result was computed, < 16); written for this frame, read from the
-// previous one's
+// the key, per pixel (ssr/reuse.glsl, key_class; age: the frames since the result was computed, < 16); written
+// for this frame, read from the previous one's
 layout(location = 0) out uvec4 out_key;
 uniform usampler2D u_prev_key;
 uniform vec3 u_eyes[16];        // the eyes of the frames before this one: u_eyes[a] a + 1 frames ago
@@ -98,9 +97,9 @@ bool reusable(vec3 x, vec3 n, uint index, float alpha, float footprint, out uint
     if (u_has_history == 0 || !reproject(x, vec2(textureSize(u_position, 0)), q))
         return false;
     uvec4 key = texelFetch(u_prev_key, q, 0);
-    age = key_age((key.w >> 3) & 15u, q, key.w & 7u);
+    age = key_age((key.w >> 3) & 15u, q, key_class(key));
     vec2 e = vec2(uvec2(key.w >> 7, key.w >> 19) & 4095u) / 2047.5 - 1.0;
-    return (key.w & 7u) == index && int(age) + 1 < u_period
+    return key_class(key) == index && int(age) + 1 < u_period
         && abs(dot(uintBitsToFloat(key.xyz) - x, n)) <= 2.0 * footprint
         && dot(oct_decode(e), n) >= u_same_normal_cos
         && length(normalize(u_eye - x) - normalize(u_eyes[age] - x)) <= u_reuse_turn * alpha;

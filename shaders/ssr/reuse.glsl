@@ -46,3 +46,10 @@ int reuse_phase(ivec2 pixel, uint index, int period)
     int high = ((b.x ^ b.y) & 1) * 2 + (b.y & 1);
     return (low + 4 * high) % period;
 }
+
+// A pixel's key (hiz_level0.frag's out_key, read back by it and by reuse_classes.frag): world xyz as float
+// bits, and w = class_index | age << 3 | the octahedral normal in 2 x 12 bits << 7. The class index:
+uint key_class(uvec4 key)
+{
+    return key.w & 7u;
+}

@@ -9,14 +9,14 @@
 #include "ssr/classes.glsl"
 #include "ssr/reuse.glsl"
 layout(std430, binding = 0) buffer Flags { uint u_mirror_flag; };
-uniform usampler2D u_prev_key;  // RGBA32UI the last keys written: w & 7 the class index (ssr/classes.glsl)
+uniform usampler2D u_prev_key;  // RGBA32UI the last keys written (ssr/reuse.glsl, key_class)
 uniform int u_period;           // the reuse period N (frames)
 uniform int u_phase;            // this frame's phase: the frame counter mod N
 
 void main()
 {
     ivec2 p = ivec2(gl_FragCoord.xy);
-    uint index = texelFetch(u_prev_key, p, 0).w & 7u;
+    uint index = key_class(texelFetch(u_prev_key, p, 0));
     float code = class_code(index);
     if (index != 0u && reuse_phase(p, index, u_period) != u_phase)
         code = reused_code(index);

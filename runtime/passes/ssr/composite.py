@@ -170,7 +170,7 @@ class ReflectionCompositePass(RenderPass):
                 values[name] = unit
                 unit += 1
             if ssr.reuse is not None:
-                values.update(ssr.reuse.composite_values(unit, camera))
+                values.update(ssr.reuse.composite_values(unit))
                 unit += 1
             values.update({
                 "u_chain_max_lod": ssr.mips.max_lod,

@@ -300,13 +300,12 @@ class FrameReuse:
         for src, dst in self._saves:
             self.ctx.copy_framebuffer(dst, src)
 
-    def composite_values(self, unit: int, camera: Camera) -> dict:
-        """The composite's reused-pixel program's uniforms for ``camera``, its history reflection bound to
-        ``unit``."""
+    def composite_values(self, unit: int) -> dict:
+        """The composite's reused-pixel program's uniforms, its history reflection bound to ``unit`` (read
+        bilinearly unless the camera stands still: :attr:`still`, decided by :meth:`begin_camera`)."""
         self.prev_reflection.use(unit)
-        moved = not np.array_equal(np.asarray(camera.view_proj, np.float32), self.prev_view_proj)
         return {"u_prev_reflection": unit, "u_prev_view_proj": gl_bytes(self.prev_view_proj),
-                "u_reuse_bilinear": int(self.bilinear and moved)}
+                "u_reuse_bilinear": int(self.bilinear and not self.still)}
 
     def use_reflection(self, reflection: moderngl.Texture) -> None:
         """The composite's ``reflection`` target, whose history the reused pixels read (its construction)."""
