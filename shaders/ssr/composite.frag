@@ -27,7 +27,7 @@
 // for its own class's pixels: PIXEL_CLASS 1 no ray (the cube), 2 the mirror ray (the mip chain),
 // 3 a full-resolution lobe ray (resolve_glossy), 4 a half-resolution one (resolve_half), 5 several
 // full-resolution lobe rays (resolve_multi), 6 a reused pixel of any class (reuse over frames: the history's
-// reflection where its point reprojects to, ssr/reuse.glsl; runtime/passes/ssr/reuse.py).
+// reflection at the texel ssr/reuse.glsl's reuse_source() gives; runtime/passes/ssr/reuse.py).
 #ifndef PIXEL_CLASS
 #define PIXEL_CLASS 1
 #endif
@@ -237,7 +237,7 @@ void main()
     {
         ivec2 q;
         vec2 s;
-        reproject(position.xyz, u_size, q, s);
+        reuse_source(position.xyz, u_eye, reuse_follow(pixel), u_size, q, s);
         // bilinear over the 2 x 2 texels around s where the camera moved, else the texel (a still camera's
         // point lands on its own texel's centre up to rounding, which a bilinear fetch would pass on)
         vec4 previous = u_reuse_bilinear != 0 ? textureLod(u_prev_reflection, s / u_size, 0.0)

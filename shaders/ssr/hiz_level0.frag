@@ -85,24 +85,85 @@ uint key_age(uint stored, ivec2 q, uint index)
     return min(stored + uint(u_key_gap), uint(since_phase));
 }
 
-// The previous result at pixel p (world point x, unit normal n, class index index, alpha) may be reused:
-// p's point reprojects into the previous frame onto a texel of the same class, younger than N - 1 frames,
-// that showed the same surface (its point within two footprints of p's tangent plane, normals within
-// acos(u_same_normal_cos)), and the view direction at x turned by at most u_reuse_turn * alpha since that
-// result was computed (the eye then: u_eyes[age]). age: the texel's.
-bool reusable(vec3 x, vec3 n, uint index, float alpha, float footprint, out uint age)
+uniform sampler2D u_prev_hit;   // RGBA32F the history's ssr_hit: world xyz of the hit, a its confidence (0 miss)
+uniform int u_reuse_follow_classes;  // bit i: class index i follows the reflection (never 3, half)
+uniform float u_reuse_px;       // the tolerance of a followed result's hit, in pixels at the hit
+uniform mat4 u_view_proj;       // this frame's camera: world -> clip
+
+// The previous result at pixel p (world point x, unit normal n, class index index, alpha) may be reused at the
+// texel q that reuse_source() gives with `follow` (0: the surface point's reprojection; else the reflection's
+// virtual image's): q is of the same class, younger than N - 1 frames, and showed the same surface (its point
+// within two footprints of p's tangent plane, normals within acos(u_same_normal_cos)); and its result is p's:
+// - follow 0: the view direction at x turned by at most u_reuse_turn * alpha since that result was computed (the
+//   eye then: u_eyes[age]);
+// - else: where the history's hit h at q (u_prev_hit) is, p's ray finds it. A mirror ray (class index 1): h on
+//   screen and visible now (as a fresh ray would find it), and p's ray meets h's tangent plane (this frame's
+//   G-buffer at h's pixel) within u_reuse_px pixels of h. A lobe ray: its sample keeps its place in the lobe,
+//   h's direction from x less p's mirror direction r within u_reuse_turn * alpha (or u_reuse_px pixels at h)
+//   of h's direction from q's point x_q less x_q's mirror direction r_q (from the history's eye). A miss at q: r
+//   within as much of r_q (a pixel's angle for the footprint).
+// age: the texel's.
+bool reusable_at(vec3 x, vec3 n, uint index, float alpha, float footprint, int follow, out uint age)
 {
     age = 0u;
     ivec2 q;
-    if (u_has_history == 0 || !reproject(x, vec2(textureSize(u_position, 0)), q))
+    if (!reuse_source(x, u_eye, follow, vec2(textureSize(u_position, 0)), q))
         return false;
     uvec4 key = texelFetch(u_prev_key, q, 0);
     age = key_age((key.w >> 3) & 15u, q, key_class(key));
     vec2 e = vec2(uvec2(key.w >> 7, key.w >> 19) & 4095u) / 2047.5 - 1.0;
-    return key_class(key) == index && int(age) + 1 < u_period
-        && abs(dot(uintBitsToFloat(key.xyz) - x, n)) <= 2.0 * footprint
-        && dot(oct_decode(e), n) >= u_same_normal_cos
-        && length(normalize(u_eye - x) - normalize(u_eyes[age] - x)) <= u_reuse_turn * alpha;
+    vec3 x_q = uintBitsToFloat(key.xyz);
+    vec3 n_q = oct_decode(e);
+    bool same = key_class(key) == index && int(age) + 1 < u_period
+        && abs(dot(x_q - x, n)) <= 2.0 * footprint && dot(n_q, n) >= u_same_normal_cos;
+    if (!same)
+        return false;
+    if (follow == 0)
+        return length(normalize(u_eye - x) - normalize(u_eyes[age] - x)) <= u_reuse_turn * alpha;
+    vec4 hit = texelFetch(u_prev_hit, q, 0);
+    vec3 r = reflect(normalize(x - u_eye), n);
+    vec3 r_q = reflect(normalize(x_q - u_eyes[0]), n_q);
+    if (hit.a <= 0.0)
+        return length(r - r_q) <= max(u_reuse_turn * alpha, u_reuse_px * u_ray_step.y);
+    if (index != 1u) {
+        float distance = max(length(hit.xyz - x), 1e-6);
+        float tolerance = max(u_reuse_turn * alpha, u_reuse_px * u_ray_step.y * -(u_view * vec4(hit.xyz, 1.0)).z
+                                                    / distance);
+        return length((normalize(hit.xyz - x) - r) - (normalize(hit.xyz - x_q) - r_q)) <= tolerance;
+    }
+    vec2 size = vec2(textureSize(u_position, 0));
+    vec4 clip = u_view_proj * vec4(hit.xyz, 1.0);
+    if (clip.w <= 0.0)
+        return false;
+    vec2 s_h = (clip.xy / clip.w * 0.5 + 0.5) * size;
+    if (any(lessThan(s_h, vec2(0.0))) || any(greaterThanEqual(s_h, size)))
+        return false;
+    ivec2 p_h = ivec2(floor(s_h));
+    vec4 position_h = texelFetch(u_position, p_h, 0);
+    vec3 n_h = normalize(texelFetch(u_normal, p_h, 0).xyz);
+    float along = dot(r, n_h);
+    if (position_h.a < 0.5 || abs(along) < 1e-4
+            || abs(dot(position_h.xyz - hit.xyz, n_h)) > 2.0 * u_ray_step.y * -(u_view * vec4(hit.xyz, 1.0)).z)
+        return false;
+    float t = dot(hit.xyz - x, n_h) / along;
+    vec4 clip_t = u_view_proj * vec4(x + t * r, 1.0);
+    return t > 0.0 && clip_t.w > 0.0 && length((clip_t.xy / clip_t.w * 0.5 + 0.5) * size - s_h) <= u_reuse_px;
+}
+
+// reusable_at() where the reflection is followed (u_reuse_follow > 0 for the classes of u_reuse_follow_classes;
+// followed: true), else at the surface point's texel.
+bool reusable(vec3 x, vec3 n, uint index, float alpha, float footprint, out uint age, out bool followed)
+{
+    followed = false;
+    age = 0u;
+    if (u_has_history == 0)
+        return false;
+    if (u_reuse_follow > 0 && ((u_reuse_follow_classes >> index) & 1) != 0
+            && reusable_at(x, n, index, alpha, footprint, u_reuse_follow, age)) {
+        followed = true;
+        return true;
+    }
+    return reusable_at(x, n, index, alpha, footprint, 0, age);
 }
 #endif
 
@@ -176,13 +237,15 @@ void main()
         uint age = 0u;
         int phase = reuse_phase(p, index, u_period);  // a half-resolution pixel its texel's
         uint prev_age;
+        bool followed = false;
         if (index != 0u && phase != u_phase
-                && reusable(position.xyz, n, index, roughness * roughness, footprint, prev_age)) {
+                && reusable(position.xyz, n, index, roughness * roughness, footprint, prev_age, followed)) {
             code = reused_code(index);
             age = prev_age + 1u;
         }
         uvec2 e = uvec2(round((oct_encode(n) * 0.5 + 0.5) * 4095.0));
-        out_key = uvec4(floatBitsToUint(position.xyz), index | (age << 3) | (e.x << 7) | (e.y << 19));
+        out_key = uvec4(floatBitsToUint(position.xyz), index | (age << 3) | (e.x << 7) | (e.y << 19)
+                                                       | (uint(followed) << 31));
 #endif
         if (code == CLASS_MIRROR)
             u_mirror_flag = 1u;     // the same value from every writer: no atomics needed

@@ -4,11 +4,12 @@
 // take the history at the texel it gives), so that all agree to the bit.
 uniform mat4 u_prev_view_proj;  // the history's camera: world -> clip
 
-// Where world point x was in the previous frame (frame size `size`): s its window position (pixels), q the
-// texel there; false where x was behind that camera or outside its frame.
-bool reproject(vec3 x, vec2 size, out ivec2 q, out vec2 s)
+// Where the homogeneous world point x (w = 1 a point, w = 0 a direction: a point at infinity) was in the previous
+// frame (frame size `size`): s its window position (pixels), q the texel there; false where x was behind that
+// camera or outside its frame.
+bool reproject(vec4 x, vec2 size, out ivec2 q, out vec2 s)
 {
-    vec4 clip = u_prev_view_proj * vec4(x, 1.0);
+    vec4 clip = u_prev_view_proj * x;
     q = ivec2(0);
     s = vec2(0.0);
     if (clip.w <= 0.0)
@@ -20,10 +21,52 @@ bool reproject(vec3 x, vec2 size, out ivec2 q, out vec2 s)
     return true;
 }
 
+bool reproject(vec3 x, vec2 size, out ivec2 q, out vec2 s)
+{
+    return reproject(vec4(x, 1.0), size, q, s);
+}
+
 bool reproject(vec3 x, vec2 size, out ivec2 q)
 {
     vec2 s;
     return reproject(x, size, q, s);
+}
+
+// The history texel whose result showed the reflection that the pixel at world point x, seen from `eye`, shows
+// (docs/ssr.md "Under a moving camera"): with follow 0 where x's surface point reprojects to (a still camera,
+// the half-resolution classes); else the reflection's virtual image x + d L (d = normalize(x - eye), L the ray
+// length the history holds at the texel found so far, u_prev_ray_length; a miss, L = 0 there: the direction d,
+// a point at infinity) reprojected, `follow` times from the surface point's texel. A planar mirror's virtual
+// image stands still in the world, so its reprojection is the texel that showed the same reflected point.
+// Every pass that reads the history of a reused pixel calls this one function (the level-0 pass that decides,
+// the copy, the composite), so that all read the same texel.
+uniform sampler2D u_prev_ray_length;  // R32F the history's `ray` target: hit distance (metres), 0 no hit
+bool reuse_source(vec3 x, vec3 eye, int follow, vec2 size, out ivec2 q, out vec2 s)
+{
+    if (!reproject(x, size, q, s))
+        return false;
+    vec3 d = normalize(x - eye);
+    for (int k = 0; k < follow; ++k) {
+        float length_q = texelFetch(u_prev_ray_length, q, 0).r;
+        if (!reproject(length_q > 0.0 ? vec4(x + d * length_q, 1.0) : vec4(d, 0.0), size, q, s))
+            return false;
+    }
+    return true;
+}
+
+bool reuse_source(vec3 x, vec3 eye, int follow, vec2 size, out ivec2 q)
+{
+    vec2 s;
+    return reuse_source(x, eye, follow, size, q, s);
+}
+
+// The follow with which the reused pixel p takes its history this frame (reuse_source's): u_reuse_follow where
+// the level-0 pass found the followed result valid (bit 31 of the key it wrote for p, hiz_level0.frag), else 0.
+uniform usampler2D u_reuse_keys;  // RGBA32UI this frame's keys (hiz_level0.frag's out_key)
+uniform int u_reuse_follow;       // the followed passes' follow (0 with a still camera)
+int reuse_follow(ivec2 p)
+{
+    return (texelFetch(u_reuse_keys, p, 0).w >> 31) != 0u ? u_reuse_follow : 0;
 }
 
 // The frame (mod the reuse period) on which the pixel c traces and resolves afresh: over tiles of
@@ -48,7 +91,8 @@ int reuse_phase(ivec2 pixel, uint index, int period)
 }
 
 // A pixel's key (hiz_level0.frag's out_key, read back by it and by reuse_classes.frag): world xyz as float
-// bits, and w = class_index | age << 3 | the octahedral normal in 2 x 12 bits << 7. The class index:
+// bits, and w = class_index | age << 3 | the octahedral normal in 2 x 12 bits << 7 | followed << 31 (this
+// frame's result taken where the reflection's virtual image reprojects to: reuse_follow). The class index:
 uint key_class(uvec4 key)
 {
     return key.w & 7u;

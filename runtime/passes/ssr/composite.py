@@ -171,7 +171,7 @@ class ReflectionCompositePass(RenderPass):
                 unit += 1
             if ssr.reuse is not None:
                 values.update(ssr.reuse.composite_values(unit))
-                unit += 1
+                unit += ssr.reuse.COMPOSITE_UNITS
             values.update({
                 "u_chain_max_lod": ssr.mips.max_lod,
                 "u_cutoff": float(ssr.settings.roughness_cutoff), "u_cutoff_fade": CUTOFF_FADE,
@@ -200,6 +200,7 @@ class ReflectionCompositePass(RenderPass):
                 program, vao = self._reused
                 set_uniforms(program, values, optional=values)
                 classes.draw_class(ctx, self.fbo, vao, classes.NONE, "<")
+            ssr.reuse.composite_done()
             ssr.reuse.save_reflection()
             ssr.reuse.commit(camera)  # this frame is the next one's history
 

@@ -49,6 +49,18 @@ from runtime.shaderlib import load_program
 #: a result is reused while the view direction at its point turned by at most this × α (radians) since it
 #: was computed (α = roughness²; docs/ssr.md "Reuse over frames" gives the measurements)
 TURN = 0.5
+#: with the camera moving, a full-resolution class's result is taken where its reflection's virtual image (the
+#: surface point + the view direction × the history's ray length) reprojects to, found this many times from the
+#: surface point's texel (shaders/ssr/reuse.glsl, reuse_source; 0: the surface point's texel, the view-turn test)
+FOLLOW = 1
+#: a followed result is reused while its hit lies within this many pixels (at the hit) of where this pixel's ray
+#: would find it, or within TURN × α in angle (hiz_level0.frag, reusable)
+REUSE_PX = 0.5
+#: the classes whose reused results follow the reflection with the camera moving (FOLLOW) where that result is
+#: valid (else, and always for class half, whose texels have no ray length: the surface point's texel and the
+#: view-turn test; the level-0 pass marks its choice in bit 31 of the pixel's key, which the copy and the
+#: composite read)
+FOLLOW_CLASSES = (classes.MIRROR, classes.GLOSSY, classes.MULTI, classes.MULTI_FAST)
 #: the pixels (and half-resolution texels) share their phase over tiles of this many a side (a power of 2):
 #: llvmpipe shades blocks of 4 x 4 pixels together, so a phase per pixel would save no shading at all
 PHASE_TILE = 4
@@ -84,7 +96,8 @@ class FrameReuse:
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], period: int, targets: list,
                  trace_fbo: moderngl.Framebuffer, pixel_classes, half=None, turn: float = TURN,
-                 phase_tile: int = PHASE_TILE, bilinear: bool = BILINEAR, settled_shortcut: bool | None = None):
+                 phase_tile: int = PHASE_TILE, bilinear: bool = BILINEAR, settled_shortcut: bool | None = None,
+                 follow: int = FOLLOW, reuse_px: float = REUSE_PX, follow_classes=FOLLOW_CLASSES):
         if int(period) < 2:
             raise ValueError(f"ssr temporal_frames {period!r}: reuse needs a period of at least 2")
         self.ctx = ctx
@@ -100,6 +113,14 @@ class FrameReuse:
             raise ValueError(f"ssr half_tile {half_tile!r}: expected a power of 2")
         self.half_phase_shift = half_tile.bit_length() - 1 if half_tile else self.phase_shift
         self.turn = float(turn)
+        if int(follow) < 0 or reuse_px < 0:
+            raise ValueError(f"ssr reuse follow {follow!r} / reuse_px {reuse_px!r}: expected >= 0")
+        self.follow = int(follow)
+        self.reuse_px = float(reuse_px)
+        if any(c not in classes.RAY_CLASSES for c in follow_classes) or classes.HALF in follow_classes:
+            raise ValueError(f"ssr reuse follow_classes {follow_classes!r}: expected full-resolution ray classes")
+        self.follow_classes = tuple(follow_classes)
+        self.eye = None  # this frame's eye (begin_camera)
         self.bilinear = bool(bilinear)
         self.settled_shortcut = SETTLED_SHORTCUT if settled_shortcut is None else bool(settled_shortcut)
         self.targets = list(targets)
@@ -169,6 +190,7 @@ class FrameReuse:
     def begin_camera(self, camera: Camera) -> None:
         """:meth:`begin` with this frame's camera: whether it stands where the history's stood."""
         self.begin()
+        self.eye = tuple(float(c) for c in camera.eye)
         self.still = self.use_history and self.prev_eye is not None \
             and np.array_equal(np.asarray(camera.view_proj, np.float32), self.prev_view_proj) \
             and np.array_equal(np.asarray(camera.eye, np.float64), self.prev_eye)
@@ -217,10 +239,20 @@ class FrameReuse:
         self.use_history = self.valid
         self.valid = False
 
+    @property
+    def follow_now(self) -> int:
+        """This frame's ``follow`` of the full-resolution classes (shaders/ssr/reuse.glsl, reuse_source): 0 with a
+        still camera (the surface point's texel: every rule of a still camera as without it)."""
+        return 0 if self.still else self.follow
+
     def level0_values(self, camera: Camera) -> dict:
-        """The level-0 pass's reuse uniforms (``hiz_level0.frag``, ``REUSE`` 1), binding the keys."""
+        """The level-0 pass's reuse uniforms (``hiz_level0.frag``, ``REUSE`` 1), binding the keys and the
+        history's ``ssr_hit`` and ``ray`` (units KEY_UNIT + 1, + 2)."""
         self.keys[1 - self.current].use(KEY_UNIT)
         self.nearest.use(KEY_UNIT)
+        for unit, texture in ((KEY_UNIT + 1, self.prev_targets[1]), (KEY_UNIT + 2, self.prev_targets[2])):
+            texture.use(unit)
+            self.nearest.use(unit)
         eyes = np.zeros((EYES, 3), np.float32)
         if self.eyes:
             eyes[:len(self.eyes)] = np.array(self.eyes, np.float32)
@@ -229,7 +261,10 @@ class FrameReuse:
                 "u_key_gap": self.frame - 1 - self.keys_frame if self.use_history else 0,
                 "u_phase": self.frame % self.period, "u_phase_shift": self.phase_shift,
                 "u_half_phase_shift": self.half_phase_shift, "u_reuse_turn": self.turn,
-                "u_eye": tuple(float(c) for c in camera.eye), "u_prev_view_proj": gl_bytes(self.prev_view_proj)}
+                "u_eye": tuple(float(c) for c in camera.eye), "u_prev_view_proj": gl_bytes(self.prev_view_proj),
+                "u_prev_hit": KEY_UNIT + 1, "u_prev_ray_length": KEY_UNIT + 2, "u_reuse_follow": self.follow_now,
+                "u_reuse_follow_classes": sum(1 << classes.RAY_CLASSES.index(c) + 1 for c in self.follow_classes),
+                "u_reuse_px": self.reuse_px, "u_view_proj": gl_bytes(np.asarray(camera.view_proj, np.float32))}
 
     def level0_target(self) -> moderngl.Framebuffer:
         """The level-0 pass's framebuffer: this frame's keys and the class buffer."""
@@ -255,8 +290,9 @@ class FrameReuse:
         self.nearest.clear(KEY_UNIT)
 
     def level0_done(self) -> None:
-        """After the level-0 pass: the key unit's sampler unbound."""
-        self.nearest.clear(KEY_UNIT)
+        """After the level-0 pass: the key unit's sampler unbound (and the history's)."""
+        for unit in (KEY_UNIT, KEY_UNIT + 1, KEY_UNIT + 2):
+            self.nearest.clear(unit)
 
     def copy_full(self, position: moderngl.Texture) -> None:
         """The reused pixels' full-resolution targets from the history (after the trace cleared them; with a
@@ -266,11 +302,15 @@ class FrameReuse:
         position.use(0)
         for unit, texture in enumerate(self.prev_targets, start=1):
             texture.use(unit)
-        names = ("u_prev_ssr", "u_prev_hit", "u_prev_ray", "u_prev_sample_ray", "u_prev_sample_value")
-        set_uniforms(self.copy_program, {"u_position": 0, "u_prev_view_proj": gl_bytes(self.prev_view_proj),
-                                         **{name: unit for unit, name in enumerate(names[:len(self.prev_targets)],
-                                                                                   start=1)}})
+        names = ("u_prev_ssr", "u_prev_hit", "u_prev_ray_length", "u_prev_sample_ray", "u_prev_sample_value")
+        values = {"u_position": 0, "u_prev_view_proj": gl_bytes(self.prev_view_proj), "u_eye": self.eye,
+                  **{name: unit for unit, name in enumerate(names[:len(self.prev_targets)], start=1)}}
+        keys_unit = 1 + len(self.prev_targets)
+        self.keys[self.current].use(keys_unit)
+        self.nearest.use(keys_unit)
+        set_uniforms(self.copy_program, {**values, "u_reuse_keys": keys_unit, "u_reuse_follow": self.follow_now})
         classes.draw_class(self.ctx, self.trace_fbo, self.copy_vao, classes.REUSED[classes.HALF], "<")
+        self.nearest.clear(keys_unit)
 
     def copy_half(self, position: moderngl.Texture) -> None:
         """The reused half-resolution texels' targets from the history (after the half trace; before its
@@ -300,12 +340,26 @@ class FrameReuse:
         for src, dst in self._saves:
             self.ctx.copy_framebuffer(dst, src)
 
+    #: texture units composite_values binds
+    COMPOSITE_UNITS = 3
+
     def composite_values(self, unit: int) -> dict:
         """The composite's reused-pixel program's uniforms, its history reflection bound to ``unit`` (read
-        bilinearly unless the camera stands still: :attr:`still`, decided by :meth:`begin_camera`)."""
+        bilinearly unless the camera stands still: :attr:`still`, decided by :meth:`begin_camera`) and the
+        history's ``ray`` to ``unit`` + 1 and this frame's keys to ``unit`` + 2 (reuse_source's; unbound again by
+        :meth:`composite_done`)."""
         self.prev_reflection.use(unit)
-        return {"u_prev_reflection": unit, "u_prev_view_proj": gl_bytes(self.prev_view_proj),
+        self.prev_targets[2].use(unit + 1)
+        self.keys[self.current].use(unit + 2)
+        self.nearest.use(unit + 2)
+        self._composite_keys_unit = unit + 2
+        return {"u_prev_reflection": unit, "u_prev_ray_length": unit + 1, "u_reuse_keys": unit + 2,
+                "u_prev_view_proj": gl_bytes(self.prev_view_proj), "u_reuse_follow": self.follow_now,
                 "u_reuse_bilinear": int(self.bilinear and not self.still)}
+
+    def composite_done(self) -> None:
+        """After the composite's draws: the keys' unit's sampler unbound."""
+        self.nearest.clear(self._composite_keys_unit)
 
     def use_reflection(self, reflection: moderngl.Texture) -> None:
         """The composite's ``reflection`` target, whose history the reused pixels read (its construction)."""

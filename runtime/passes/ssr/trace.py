@@ -126,7 +126,8 @@ class SSRPass(FollowsLights, RenderPass):
                  toward_ray: bool = TOWARD_RAY, lights=(),
                  toward_ray_lights: bool = TOWARD_RAY_LIGHTS, light_cone: float = LIGHT_CONE,
                  reuse_turn: float = reuse.TURN, reuse_tile: int = reuse.PHASE_TILE,
-                 reuse_bilinear: bool = reuse.BILINEAR):
+                 reuse_bilinear: bool = reuse.BILINEAR, reuse_follow: int = reuse.FOLLOW,
+                 reuse_px: float = reuse.REUSE_PX, reuse_follow_classes=reuse.FOLLOW_CLASSES):
         if settings.trace not in SSR_TRACES:
             raise ValueError(f"ssr trace {settings.trace!r}: expected one of {', '.join(SSR_TRACES)}")
         if not 0.0 < settings.roughness_cutoff <= 1.0 or settings.max_distance <= 0 or settings.thickness < 0 \
@@ -212,7 +213,8 @@ class SSRPass(FollowsLights, RenderPass):
             if settings.temporal_frames > 1:  # reuse over frames (1: every pixel every frame, as without it)
                 self.reuse = reuse.FrameReuse(ctx, self.size, settings.temporal_frames, attachments, self.fbo,
                                               self.classes, self.half, turn=reuse_turn, phase_tile=reuse_tile,
-                                              bilinear=reuse_bilinear)
+                                              bilinear=reuse_bilinear, follow=reuse_follow, reuse_px=reuse_px,
+                                              follow_classes=reuse_follow_classes)
         except BaseException:
             self.release()
             raise
