@@ -112,10 +112,11 @@ def test_a_frame_that_stops_before_the_composite_leaves_no_history(ctx):
 
 
 #: the bin errors against the Embree glossy reference on the last frame of an orbit of 0.5° a frame over 8
-#: frames, with the defaults (k = reuse.TURN 0.5, bilinear), measured (scripts.ssr_reuse_motion): strips
-#: 3.2 / 3.7 / 3.2 %, curved 2.6 / 3.9 / 3.7 % (the full frames 3.1 / 3.7 / 2.3 % and 2.6 / 3.4 / 3.5 %); issue
-#: 18's target is 5 % in every bin, moving or not. Against the full frame of the same camera, over the frames:
-#: at most 2.5 % (strips) and 4.1 % (curved) per bin.
+#: frames, with the defaults (k = reuse.TURN 0.5, bilinear, the results following the reflection: reuse.FOLLOW),
+#: measured (scripts.ssr_reuse_motion): strips 4.4 / 3.9 / 2.9 %, curved 2.6 / 4.0 / 3.9 % (the full frames
+#: 2.9 / 3.7 / 2.3 % and 2.4 / 3.5 / 3.5 %); issue 18's target is 5 % in every bin, moving or not. Against the
+#: full frame of the same camera, over the frames: at most 3.6 % (strips) and 4.1 % (curved) per bin. Reused on
+#: the strips: glossy 66 %, multi_fast 66 % (53 % and 2 % before the reuse followed the reflection).
 MOTION_DEG = 0.5
 
 
@@ -133,8 +134,29 @@ def test_an_orbiting_camera_keeps_every_bin_within_the_target(ctx, scene_name):
               f"{result['full']['vs_reference'][b]:.4f}), vs full max {max(reused['vs_full'][b]):.4f}")
         assert reused["vs_reference"][b] <= 0.05, b
         assert max(reused["vs_full"][b]) <= 0.05, b
-    # the reuse is not idle while the camera moves: most rough pixels keep their result
+    # the reuse is not idle while the camera moves: most rough pixels keep their result, and on the planar strips
+    # most narrow-lobe ones (whose reflection moves with parallax: reused as they follow it)
     assert np.mean(reused["reused"]["half"]) > 0.5
+    if scene_name == "roughness_strips":
+        assert np.mean(reused["reused"]["glossy"]) > 0.5 and np.mean(reused["reused"]["multi_fast"]) > 0.5
+
+
+#: mirror_floor/main orbited 0.5° a frame over 8 frames (scripts.ssr_reuse_motion), measured: mirror pixels reused
+#: 59 % (before the reuse followed the reflection: 0 %), the last frame's mirror precision / recall against Embree
+#: 0.9835 / 0.9851 (the full frame 0.9851 / 0.9848), reflection against the full frame 0.4 % (max over frames)
+def test_mirror_pixels_are_reused_under_motion_at_the_targets(ctx):
+    from runtime.passes.ssr import reuse
+    from scripts.ssr_reuse_motion import motion
+
+    scene = S.mirror_floor()
+    result = motion(ctx, scene, "main", MOTION_DEG, 8, [reuse.TURN])
+    reused = result[f"k={reuse.TURN:g}"]
+    print(f"\nmirror: reused {np.mean(reused['reused']['mirror']):.3f}, P {reused['mirror']['precision']:.4f} "
+          f"R {reused['mirror']['recall']:.4f} (full frame {result['full']['mirror']}), vs full max "
+          f"{max(reused['mirror_vs_full']):.4f}")
+    assert np.mean(reused["reused"]["mirror"]) > 0.5
+    assert reused["mirror"]["precision"] >= 0.98 and reused["mirror"]["recall"] >= 0.95
+    assert max(reused["mirror_vs_full"]) <= 0.01
 
 
 def test_a_still_camera_keeps_the_mip_chains_at_most_a_period(ctx):
