@@ -123,8 +123,14 @@ bool reusable_at(vec3 x, vec3 n, uint index, float alpha, float footprint, int f
     vec4 hit = texelFetch(u_prev_hit, q, 0);
     vec3 r = reflect(normalize(x - u_eye), n);
     vec3 r_q = reflect(normalize(x_q - u_eyes[0]), n_q);
-    if (hit.a <= 0.0)
+    if (hit.a <= 0.0) {
+        for (int k = 0; k < 4; ++k) {   // not by a reflected silhouette: q's neighbours missed too
+            ivec2 o = q + ivec2(k == 0 ? -1 : k == 1 ? 1 : 0, k == 2 ? -1 : k == 3 ? 1 : 0);
+            if (texelFetch(u_prev_ray_length, clamp(o, ivec2(0), textureSize(u_position, 0) - 1), 0).r > 0.0)
+                return false;
+        }
         return length(r - r_q) <= max(u_reuse_turn * alpha, u_reuse_px * u_ray_step.y);
+    }
     if (index != 1u) {
         float distance = max(length(hit.xyz - x), 1e-6);
         float tolerance = max(u_reuse_turn * alpha, u_reuse_px * u_ray_step.y * -(u_view * vec4(hit.xyz, 1.0)).z
@@ -145,6 +151,13 @@ bool reusable_at(vec3 x, vec3 n, uint index, float alpha, float footprint, int f
     if (position_h.a < 0.5 || abs(along) < 1e-4
             || abs(dot(position_h.xyz - hit.xyz, n_h)) > 2.0 * u_ray_step.y * -(u_view * vec4(hit.xyz, 1.0)).z)
         return false;
+    for (int k = 0; k < 4; ++k) {   // h not by a silhouette (where a ray beside it may meet what is hidden)
+        ivec2 o = p_h + ivec2(k == 0 ? -1 : k == 1 ? 1 : 0, k == 2 ? -1 : k == 3 ? 1 : 0);
+        vec4 position_o = texelFetch(u_position, clamp(o, ivec2(0), ivec2(size) - 1), 0);
+        if (position_o.a < 0.5
+                || abs(dot(position_o.xyz - hit.xyz, n_h)) > 2.0 * u_ray_step.y * -(u_view * vec4(hit.xyz, 1.0)).z)
+            return false;
+    }
     float t = dot(hit.xyz - x, n_h) / along;
     vec4 clip_t = u_view_proj * vec4(x + t * r, 1.0);
     return t > 0.0 && clip_t.w > 0.0 && length((clip_t.xy / clip_t.w * 0.5 + 0.5) * size - s_h) <= u_reuse_px;

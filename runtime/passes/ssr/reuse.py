@@ -11,7 +11,11 @@ Per frame, with a history (the previous frame completed, :meth:`FrameReuse.commi
    or reused as a whole in either layout) is not this frame's and its history is valid: its point
    reprojects into the previous frame onto a texel of the same class, younger than ``period`` − 1 frames,
    that showed the same surface, and the view direction at the point turned by at most ``turn`` × α since
-   the result was computed. It writes
+   the result was computed. With the camera moving, a pixel of the ``follow_classes`` first tries the texel
+   its reflection's virtual image reprojects to (``reuse.glsl``'s ``reuse_source``: the surface point plus the
+   view direction times the history's ray length there, ``follow`` times), valid where the history's hit there
+   is where this pixel's ray finds it (``reuse_px`` pixels; a lobe ray's ``turn`` × α); it marks that choice
+   in bit 31 of its key, which the copy and the composite read, so that all take the same texel. It writes
    each pixel's key for the next frame (``keys``: an RGBA32UI colour target, a ping-pong pair: the point,
    the class, the result's age and the normal; the eyes of the last frames are uniforms);
 2. the trace passes skip the reused pixels (their codes are above every class they draw); :meth:`copy_full`
@@ -55,7 +59,7 @@ TURN = 0.5
 FOLLOW = 1
 #: a followed result is reused while its hit lies within this many pixels (at the hit) of where this pixel's ray
 #: would find it, or within TURN × α in angle (hiz_level0.frag, reusable)
-REUSE_PX = 0.5
+REUSE_PX = 1.0
 #: the classes whose reused results follow the reflection with the camera moving (FOLLOW) where that result is
 #: valid (else, and always for class half, whose texels have no ray length: the surface point's texel and the
 #: view-turn test; the level-0 pass marks its choice in bit 31 of the pixel's key, which the copy and the
