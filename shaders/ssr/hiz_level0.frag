@@ -97,11 +97,12 @@ uniform mat4 u_view_proj;       // this frame's camera: world -> clip
 // - follow 0: the view direction at x turned by at most u_reuse_turn * alpha since that result was computed (the
 //   eye then: u_eyes[age]);
 // - else: where the history's hit h at q (u_prev_hit) is, p's ray finds it. A mirror ray (class index 1): h on
-//   screen and visible now (as a fresh ray would find it), and p's ray meets h's tangent plane (this frame's
-//   G-buffer at h's pixel) within u_reuse_px pixels of h. A lobe ray: its sample keeps its place in the lobe,
-//   h's direction from x less p's mirror direction r within u_reuse_turn * alpha (or u_reuse_px pixels at h)
-//   of h's direction from q's point x_q less x_q's mirror direction r_q (from the history's eye). A miss at q: r
-//   within as much of r_q (a pixel's angle for the footprint).
+//   screen and visible now (as a fresh ray would find it), not by a silhouette (its 4 neighbours on its tangent
+//   plane: a ray beside it may meet what is hidden), and p's ray meets h's tangent plane (this frame's G-buffer
+//   at h's pixel) within u_reuse_px pixels of h. A lobe ray: its sample keeps its place in the lobe, h's
+//   direction from x less p's mirror direction r within u_reuse_turn * alpha of h's direction from q's point x_q
+//   less x_q's mirror direction r_q (from the history's eye). A miss at q, away from a reflected silhouette (q's
+//   4 neighbours missed too): r within u_reuse_turn * alpha, or u_reuse_px pixels' angle, of r_q.
 // age: the texel's.
 bool reusable_at(vec3 x, vec3 n, uint index, float alpha, float footprint, int follow, out uint age)
 {
@@ -131,12 +132,8 @@ bool reusable_at(vec3 x, vec3 n, uint index, float alpha, float footprint, int f
         }
         return length(r - r_q) <= max(u_reuse_turn * alpha, u_reuse_px * u_ray_step.y);
     }
-    if (index != 1u) {
-        float distance = max(length(hit.xyz - x), 1e-6);
-        float tolerance = max(u_reuse_turn * alpha, u_reuse_px * u_ray_step.y * -(u_view * vec4(hit.xyz, 1.0)).z
-                                                    / distance);
-        return length((normalize(hit.xyz - x) - r) - (normalize(hit.xyz - x_q) - r_q)) <= tolerance;
-    }
+    if (index != 1u)
+        return length((normalize(hit.xyz - x) - r) - (normalize(hit.xyz - x_q) - r_q)) <= u_reuse_turn * alpha;
     vec2 size = vec2(textureSize(u_position, 0));
     vec4 clip = u_view_proj * vec4(hit.xyz, 1.0);
     if (clip.w <= 0.0)
