@@ -69,6 +69,7 @@ uniform sampler2D u_half_hits;    // R16F 1 where the texel's ray hit, mips 0-2 
 #include "ssr/reuse.glsl"
 uniform sampler2D u_prev_reflection;  // RGBA32F the previous frame's reflection (RGB, SSR mask)
 uniform int u_reuse_bilinear;         // 1: read it bilinearly (the camera moved), 0: its texel
+uniform usampler2D u_prev_keys;       // RGBA32UI the history's keys (ssr/reuse.glsl): its texels' points, normals
 #endif
 #if PIXEL_CLASS == 5
 uniform sampler2D u_multi_sum;    // RGBA32F per pixel of the multi classes: sum over its rays of w (A (lit - env), A)
@@ -238,10 +239,30 @@ void main()
         ivec2 q;
         vec2 s;
         reuse_source(position.xyz, u_eye, reuse_follow(pixel), u_size, q, s);
-        // bilinear over the 2 x 2 texels around s where the camera moved, else the texel (a still camera's
-        // point lands on its own texel's centre up to rounding, which a bilinear fetch would pass on)
-        vec4 previous = u_reuse_bilinear != 0 ? textureLod(u_prev_reflection, s / u_size, 0.0)
-                                              : texelFetch(u_prev_reflection, q, 0);
+        // bilinear over the 2 x 2 texels around s where the camera moved, of those that showed the pixel's
+        // surface (same_surface: a silhouette's texels of another surface weigh 0; none: the texel q), else the
+        // texel (a still camera's point lands on its own texel's centre up to rounding, which a bilinear fetch
+        // would pass on)
+        vec4 previous = texelFetch(u_prev_reflection, q, 0);
+        if (u_reuse_bilinear != 0) {
+            vec2 f = s - 0.5;
+            ivec2 base = ivec2(floor(f));
+            f -= vec2(base);
+            float footprint = length(u_eye - position.xyz) / u_focal_px;
+            vec4 sum = vec4(0.0);
+            float weight = 0.0;
+            for (int k = 0; k < 4; ++k) {
+                ivec2 t = clamp(base + ivec2(k & 1, k >> 1), ivec2(0), ivec2(u_size) - 1);
+                uvec4 key = texelFetch(u_prev_keys, t, 0);
+                float w = ((k & 1) != 0 ? f.x : 1.0 - f.x) * ((k >> 1) != 0 ? f.y : 1.0 - f.y);
+                if (w > 0.0 && same_surface(position.xyz, n, footprint, key_point(key), key_normal(key))) {
+                    sum += w * texelFetch(u_prev_reflection, t, 0);
+                    weight += w;
+                }
+            }
+            if (weight > 0.0)
+                previous = sum / weight;
+        }
         reflection = previous.rgb;
         ssr_mask = previous.a;
     }

@@ -112,9 +112,8 @@ bool reusable_at(vec3 x, vec3 n, uint index, float alpha, float footprint, int f
         return false;
     uvec4 key = texelFetch(u_prev_key, q, 0);
     age = key_age((key.w >> 3) & 15u, q, key_class(key));
-    vec2 e = vec2(uvec2(key.w >> 7, key.w >> 19) & 4095u) / 2047.5 - 1.0;
-    vec3 x_q = uintBitsToFloat(key.xyz);
-    vec3 n_q = oct_decode(e);
+    vec3 x_q = key_point(key);
+    vec3 n_q = key_normal(key);
     bool same = key_class(key) == index && int(age) + 1 < u_period
         && abs(dot(x_q - x, n)) <= 2.0 * footprint && dot(n_q, n) >= u_same_normal_cos;
     if (!same)

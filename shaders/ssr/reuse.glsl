@@ -2,6 +2,7 @@
 // sends rays takes its previous result instead of tracing and resolving again. One function of the
 // reprojection, shared by the Hi-Z level-0 pass (which decides), the copy passes and the composite (which
 // take the history at the texel it gives), so that all agree to the bit.
+#include "ssr/common.glsl"
 uniform mat4 u_prev_view_proj;  // the history's camera: world -> clip
 
 // Where the homogeneous world point x (w = 1 a point, w = 0 a direction: a point at infinity) was in the previous
@@ -96,4 +97,15 @@ int reuse_phase(ivec2 pixel, uint index, int period)
 uint key_class(uvec4 key)
 {
     return key.w & 7u;
+}
+
+// ... its world point and unit normal
+vec3 key_point(uvec4 key)
+{
+    return uintBitsToFloat(key.xyz);
+}
+
+vec3 key_normal(uvec4 key)
+{
+    return oct_decode(vec2(uvec2(key.w >> 7, key.w >> 19) & 4095u) / 2047.5 - 1.0);
 }

@@ -26,7 +26,8 @@ Per frame, with a history (the previous frame completed, :meth:`FrameReuse.commi
    the point reprojects to (bilinear where the camera moved, ``bilinear``; else the texel), ``beauty`` from
    it as for the other classes;
 4. :meth:`save_trace` (step ``ssr:history``) and :meth:`save_reflection` copy this frame's targets and
-   reflection into the history, and :meth:`commit` takes the camera as the history's.
+   reflection into the history (the ray length after the composite, which reads its history too), and
+   :meth:`commit` takes the camera as the history's.
 5. with a still camera (:attr:`FrameReuse.still`) the traces keep their targets (:attr:`FrameReuse.keeps_targets`:
    no clear, no copy), the history copies are skipped once the frames repeat themselves
    (:attr:`FrameReuse.settled`), and the mip chains are kept for up to ``period`` − 1 frames
@@ -165,6 +166,9 @@ class FrameReuse:
             self.copy_program = self._own(classes.fullscreen_at(ctx, "ssr/reuse_copy.frag", {"LOBE": int(lobe)}))
             self.copy_vao = self._own(ctx.vertex_array(self.copy_program, []))
             self._saves = [self._pair(src, dst) for src, dst in zip(self.targets, self.prev_targets)]
+            # the ray length's history is saved after the composite (save_reflection), which reads it as the
+            # level-0 pass and the copy did (reuse_source)
+            self._ray_save = self._saves.pop(2)
             if half is not None:
                 self.prev_half = [self._own(_like(ctx, t)) for t in (half.key, half.ray, half.value, half.hits)]
                 self.half_program = self._own(classes.fullscreen_at(ctx, "ssr/reuse_copy_half.frag",
@@ -337,47 +341,51 @@ class FrameReuse:
             self.nearest.clear(unit)
 
     def save_trace(self) -> None:
-        """This frame's trace targets (full and half resolution) into the history (nothing once
-        :attr:`settled`: they are the history's values already)."""
+        """This frame's trace targets (full and half resolution; ``ray`` after the composite, by
+        :meth:`save_reflection`) into the history (nothing once :attr:`settled`: they are the history's values
+        already)."""
         if self.settled:
             return
         for src, dst in self._saves:
             self.ctx.copy_framebuffer(dst, src)
 
     #: texture units composite_values binds
-    COMPOSITE_UNITS = 3
+    COMPOSITE_UNITS = 4
 
     def composite_values(self, unit: int) -> dict:
         """The composite's reused-pixel program's uniforms, its history reflection bound to ``unit`` (read
         bilinearly unless the camera stands still: :attr:`still`, decided by :meth:`begin_camera`) and the
-        history's ``ray`` to ``unit`` + 1 and this frame's keys to ``unit`` + 2 (reuse_source's; unbound again by
-        :meth:`composite_done`)."""
+        history's ``ray`` to ``unit`` + 1, this frame's keys to ``unit`` + 2 (reuse_source's) and the history's to
+        ``unit`` + 3 (the bilinear read's surface test; both unbound again by :meth:`composite_done`)."""
         self.prev_reflection.use(unit)
         self.prev_targets[2].use(unit + 1)
         self.keys[self.current].use(unit + 2)
-        self.nearest.use(unit + 2)
-        self._composite_keys_unit = unit + 2
+        self.keys[1 - self.current].use(unit + 3)
+        for key_unit in (unit + 2, unit + 3):
+            self.nearest.use(key_unit)
+        self._composite_keys_units = (unit + 2, unit + 3)
         return {"u_prev_reflection": unit, "u_prev_ray_length": unit + 1, "u_reuse_keys": unit + 2,
+                "u_prev_keys": unit + 3,
                 "u_prev_view_proj": gl_bytes(self.prev_view_proj), "u_reuse_follow": self.follow_now,
                 "u_reuse_bilinear": int(self.bilinear and not self.still)}
 
     def composite_done(self) -> None:
-        """After the composite's draws: the keys' unit's sampler unbound."""
-        self.nearest.clear(self._composite_keys_unit)
+        """After the composite's draws: the keys' units' sampler unbound."""
+        for unit in self._composite_keys_units:
+            self.nearest.clear(unit)
 
     def use_reflection(self, reflection: moderngl.Texture) -> None:
         """The composite's ``reflection`` target, whose history the reused pixels read (its construction)."""
         if self.prev_reflection is None:
             self.prev_reflection = self._own(_like(self.ctx, reflection))
-            if self.bilinear:
-                self.prev_reflection.filter = (moderngl.LINEAR, moderngl.LINEAR)
             self._reflection_save = self._pair(reflection, self.prev_reflection)
 
     def save_reflection(self) -> None:
-        """This frame's reflection into the history (after the composite; as :meth:`save_trace`)."""
+        """This frame's reflection and ray length into the history (after the composite; as :meth:`save_trace`)."""
         if self.settled:
             return
-        self.ctx.copy_framebuffer(self._reflection_save[1], self._reflection_save[0])
+        for src, dst in (self._reflection_save, self._ray_save):
+            self.ctx.copy_framebuffer(dst, src)
 
     def commit(self, camera: Camera) -> None:
         """The frame is complete: its targets, reflection and keys are the next frame's history."""
