@@ -32,6 +32,12 @@
 #ifndef REUSE
 #define REUSE 0
 #endif
+// FOLLOW 1 (with REUSE): the frame's camera moved since the history's, and the full-resolution classes' results may
+// follow the reflection (reusable_at with follow > 0); 0: the surface point's texel alone (a first frame, a still
+// camera: llvmpipe runs both sides of a branch under a lane mask, so those frames take a program without it)
+#ifndef FOLLOW
+#define FOLLOW 0
+#endif
 #include "ssr/common.glsl"
 #include "ssr/classes.glsl"
 #if REUSE
@@ -85,10 +91,12 @@ uint key_age(uint stored, ivec2 q, uint index)
     return min(stored + uint(u_key_gap), uint(since_phase));
 }
 
+#if FOLLOW
 uniform sampler2D u_prev_hit;   // RGBA32F the history's ssr_hit: world xyz of the hit, a its confidence (0 miss)
 uniform int u_reuse_follow_classes;  // bit i: class index i follows the reflection (never 3, half)
 uniform float u_reuse_px;       // the tolerance of a followed result's hit, in pixels at the hit
 uniform mat4 u_view_proj;       // this frame's camera: world -> clip
+#endif
 
 // The previous result at pixel p (world point x, unit normal n, class index index, alpha) may be reused at the
 // texel q that reuse_source() gives with `follow` (0: the surface point's reprojection; else the reflection's
@@ -118,8 +126,11 @@ bool reusable_at(vec3 x, vec3 n, uint index, float alpha, float footprint, int f
         && abs(dot(x_q - x, n)) <= 2.0 * footprint && dot(n_q, n) >= u_same_normal_cos;
     if (!same)
         return false;
+#if FOLLOW
     if (follow == 0)
+#endif
         return length(normalize(u_eye - x) - normalize(u_eyes[age] - x)) <= u_reuse_turn * alpha;
+#if FOLLOW
     vec4 hit = texelFetch(u_prev_hit, q, 0);
     vec3 r = reflect(normalize(x - u_eye), n);
     vec3 r_q = reflect(normalize(x_q - u_eyes[0]), n_q);
@@ -157,6 +168,7 @@ bool reusable_at(vec3 x, vec3 n, uint index, float alpha, float footprint, int f
     float t = dot(hit.xyz - x, n_h) / along;
     vec4 clip_t = u_view_proj * vec4(x + t * r, 1.0);
     return t > 0.0 && clip_t.w > 0.0 && length((clip_t.xy / clip_t.w * 0.5 + 0.5) * size - s_h) <= u_reuse_px;
+#endif
 }
 
 // reusable_at() where the reflection is followed (u_reuse_follow > 0 for the classes of u_reuse_follow_classes;
@@ -167,11 +179,13 @@ bool reusable(vec3 x, vec3 n, uint index, float alpha, float footprint, out uint
     age = 0u;
     if (u_has_history == 0)
         return false;
+#if FOLLOW
     if (u_reuse_follow > 0 && ((u_reuse_follow_classes >> index) & 1) != 0
             && reusable_at(x, n, index, alpha, footprint, u_reuse_follow, age)) {
         followed = true;
         return true;
     }
+#endif
     return reusable_at(x, n, index, alpha, footprint, 0, age);
 }
 #endif

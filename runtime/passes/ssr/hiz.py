@@ -61,10 +61,15 @@ class HiZPyramid:
         self.padded = padded_size(self.size, self.levels)
         self.classes = classes
         self.texture = self.depth = self.level0 = self.reduce = self.fbo = self.vao = None
+        self.level0_follow = self.vao_follow = None
         try:
             # with reuse over frames the pass also decides which pixels take their previous result
             self.level0 = load_program(ctx, "common/fullscreen.vert", "ssr/hiz_level0.frag",
                                        defines={"REUSE": 1} if reuse else None)
+            if reuse:  # ... and a moving camera's, whose results may follow the reflection (build's follow)
+                self.level0_follow = load_program(ctx, "common/fullscreen.vert", "ssr/hiz_level0.frag",
+                                                  defines={"REUSE": 1, "FOLLOW": 1})
+                self.vao_follow = ctx.vertex_array(self.level0_follow, [])
             self.reduce = load_compute(ctx, "ssr/hiz_reduce.comp")
             self.texture = ctx.texture(self.padded, 2, dtype="f4")
             self.texture.build_mipmaps(0, self.levels - 1)  # allocates the levels, MAX_LEVEL = levels - 1
@@ -86,7 +91,8 @@ class HiZPyramid:
 
     def build(self, position: moderngl.Texture, normal: moderngl.Texture, camera, *, thickness: float = 0.0,
               back: moderngl.Texture | None = None, material: moderngl.Texture | None = None,
-              class_values: dict | None = None, target: moderngl.Framebuffer | None = None) -> None:
+              class_values: dict | None = None, target: moderngl.Framebuffer | None = None,
+              follow: bool = False) -> None:
         """Level 0 from the G-buffer's ``position`` and ``normal``; its far depth reaches ``back`` (the
         second depth layer, :class:`~runtime.passes.ssr.back_depth.BackDepthLayer`) where that has a
         surface behind, else ``thickness`` metres behind the plane; then the levels above. With the
@@ -94,7 +100,8 @@ class HiZPyramid:
         ``u_half_roughness``, ``u_half_turn``, ``u_multi_turn``, ``u_fast_turn``, ``u_multi_lobe_px``: shaders/ssr/classes.glsl) decide each pixel's class
         (and with ``reuse`` the uniforms of :meth:`runtime.passes.ssr.reuse.FrameReuse.level0_values`, and
         ``target`` the framebuffer of its keys and the class buffer,
-        :meth:`~runtime.passes.ssr.reuse.FrameReuse.level0_target`)."""
+        :meth:`~runtime.passes.ssr.reuse.FrameReuse.level0_target`; ``follow``: the program whose results may
+        follow the reflection, :attr:`~runtime.passes.ssr.reuse.FrameReuse.follows`)."""
         ctx = self.ctx
         position.use(0)
         normal.use(1)
@@ -115,7 +122,8 @@ class HiZPyramid:
                   "u_classify": int(classify), "u_material": 3,
                   "u_same_normal_cos": SAME_NORMAL_COS,
                   **(class_values or {})}
-        set_uniforms(self.level0, values, optional=("u_back", "u_material", "u_cutoff", "u_lobe_roughness",
+        program, vao = (self.level0_follow, self.vao_follow) if follow else (self.level0, self.vao)
+        set_uniforms(program, values, optional=("u_back", "u_material", "u_cutoff", "u_lobe_roughness",
                                                     "u_half_roughness", "u_half_turn", "u_multi_turn",
                                                     "u_fast_turn", "u_multi_lobe_px",
                                                     "u_same_normal_cos"))
@@ -124,7 +132,7 @@ class HiZPyramid:
         fbo = self.fbo if target is None else target
         fbo.depth_mask = classify
         fbo.use()
-        self.vao.render(moderngl.TRIANGLES, vertices=3)
+        vao.render(moderngl.TRIANGLES, vertices=3)
         ctx.enable_only(moderngl.NOTHING)
         ctx.memory_barrier()
         for level in range(1, self.levels):
@@ -142,10 +150,12 @@ class HiZPyramid:
         return data[::-1, :, channel].copy()
 
     def release(self) -> None:
-        if self.vao is not None:
-            self.vao.release()
+        for vao in (self.vao, self.vao_follow):
+            if vao is not None:
+                vao.release()
         stencil.release_framebuffer(self.ctx, self.fbo)
-        for obj in (self.texture, self.depth, self.level0, self.reduce):
+        for obj in (self.texture, self.depth, self.level0, self.level0_follow, self.reduce):
             if obj is not None:
                 obj.release()
         self.texture = self.depth = self.level0 = self.reduce = self.fbo = self.vao = None
+        self.level0_follow = self.vao_follow = None

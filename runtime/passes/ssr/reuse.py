@@ -253,26 +253,36 @@ class FrameReuse:
         still camera (the surface point's texel: every rule of a still camera as without it)."""
         return 0 if self.still else self.follow
 
+    @property
+    def follows(self) -> bool:
+        """This frame's level-0 pass is the program whose results may follow the reflection (``FOLLOW`` 1): a
+        history, and the camera moved (:attr:`follow_now`); else the program without that test (llvmpipe would
+        run it under a lane mask on every pixel: a first frame and a still camera cost what they did)."""
+        return self.use_history and self.follow_now > 0
+
     def level0_values(self, camera: Camera) -> dict:
-        """The level-0 pass's reuse uniforms (``hiz_level0.frag``, ``REUSE`` 1), binding the keys and the
-        history's ``ssr_hit`` and ``ray`` (units KEY_UNIT + 1, + 2)."""
+        """The level-0 pass's reuse uniforms (``hiz_level0.frag``, ``REUSE`` 1), binding the keys and, where it
+        :attr:`follows`, the history's ``ssr_hit`` and ``ray`` (units KEY_UNIT + 1, + 2)."""
         self.keys[1 - self.current].use(KEY_UNIT)
         self.nearest.use(KEY_UNIT)
-        for unit, texture in ((KEY_UNIT + 1, self.prev_targets[1]), (KEY_UNIT + 2, self.prev_targets[2])):
-            texture.use(unit)
-            self.nearest.use(unit)
+        follow = {}
+        if self.follows:
+            for unit, texture in ((KEY_UNIT + 1, self.prev_targets[1]), (KEY_UNIT + 2, self.prev_targets[2])):
+                texture.use(unit)
+                self.nearest.use(unit)
+            follow = {"u_prev_hit": KEY_UNIT + 1, "u_prev_ray_length": KEY_UNIT + 2,
+                      "u_reuse_follow": self.follow_now,
+                      "u_reuse_follow_classes": sum(1 << classes.RAY_CLASSES.index(c) + 1 for c in self.follow_classes),
+                      "u_reuse_px": self.reuse_px, "u_view_proj": gl_bytes(np.asarray(camera.view_proj, np.float32))}
         eyes = np.zeros((EYES, 3), np.float32)
         if self.eyes:
             eyes[:len(self.eyes)] = np.array(self.eyes, np.float32)
-        return {"u_prev_key": KEY_UNIT, "u_eyes": eyes,
+        return {**follow, "u_prev_key": KEY_UNIT, "u_eyes": eyes,
                 "u_has_history": int(self.use_history), "u_period": self.period,
                 "u_key_gap": self.frame - 1 - self.keys_frame if self.use_history else 0,
                 "u_phase": self.frame % self.period, "u_phase_shift": self.phase_shift,
                 "u_half_phase_shift": self.half_phase_shift, "u_reuse_turn": self.turn,
-                "u_eye": tuple(float(c) for c in camera.eye), "u_prev_view_proj": gl_bytes(self.prev_view_proj),
-                "u_prev_hit": KEY_UNIT + 1, "u_prev_ray_length": KEY_UNIT + 2, "u_reuse_follow": self.follow_now,
-                "u_reuse_follow_classes": sum(1 << classes.RAY_CLASSES.index(c) + 1 for c in self.follow_classes),
-                "u_reuse_px": self.reuse_px, "u_view_proj": gl_bytes(np.asarray(camera.view_proj, np.float32))}
+                "u_eye": tuple(float(c) for c in camera.eye), "u_prev_view_proj": gl_bytes(self.prev_view_proj)}
 
     def level0_target(self) -> moderngl.Framebuffer:
         """The level-0 pass's framebuffer: this frame's keys and the class buffer."""
