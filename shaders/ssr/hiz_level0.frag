@@ -136,8 +136,7 @@ bool reusable_at(vec3 x, vec3 n, uint index, float alpha, float footprint, int f
     vec3 r_q = reflect(normalize(x_q - u_eyes[0]), n_q);
     if (hit.a <= 0.0) {
         for (int k = 0; k < 4; ++k) {   // not by a reflected silhouette: q's neighbours missed too
-            ivec2 o = q + ivec2(k == 0 ? -1 : k == 1 ? 1 : 0, k == 2 ? -1 : k == 3 ? 1 : 0);
-            if (texelFetch(u_prev_ray_length, clamp(o, ivec2(0), textureSize(u_position, 0) - 1), 0).r > 0.0)
+            if (texelFetch(u_prev_ray_length, edge_neighbour(q, k, textureSize(u_position, 0)), 0).r > 0.0)
                 return false;
         }
         return length(r - r_q) <= max(u_reuse_turn * alpha, u_reuse_px * u_ray_step.y);
@@ -145,13 +144,10 @@ bool reusable_at(vec3 x, vec3 n, uint index, float alpha, float footprint, int f
     if (index != 1u)
         return length((normalize(hit.xyz - x) - r) - (normalize(hit.xyz - x_q) - r_q)) <= u_reuse_turn * alpha;
     vec2 size = vec2(textureSize(u_position, 0));
-    vec4 clip = u_view_proj * vec4(hit.xyz, 1.0);
-    if (clip.w <= 0.0)
+    ivec2 p_h;
+    vec2 s_h;
+    if (!project_point(u_view_proj, vec4(hit.xyz, 1.0), size, p_h, s_h))
         return false;
-    vec2 s_h = (clip.xy / clip.w * 0.5 + 0.5) * size;
-    if (any(lessThan(s_h, vec2(0.0))) || any(greaterThanEqual(s_h, size)))
-        return false;
-    ivec2 p_h = ivec2(floor(s_h));
     vec4 position_h = texelFetch(u_position, p_h, 0);
     vec3 n_h = normalize(texelFetch(u_normal, p_h, 0).xyz);
     float along = dot(r, n_h);
@@ -159,15 +155,16 @@ bool reusable_at(vec3 x, vec3 n, uint index, float alpha, float footprint, int f
             || abs(dot(position_h.xyz - hit.xyz, n_h)) > 2.0 * u_ray_step.y * -(u_view * vec4(hit.xyz, 1.0)).z)
         return false;
     for (int k = 0; k < 4; ++k) {   // h not by a silhouette (where a ray beside it may meet what is hidden)
-        ivec2 o = p_h + ivec2(k == 0 ? -1 : k == 1 ? 1 : 0, k == 2 ? -1 : k == 3 ? 1 : 0);
-        vec4 position_o = texelFetch(u_position, clamp(o, ivec2(0), ivec2(size) - 1), 0);
+        vec4 position_o = texelFetch(u_position, edge_neighbour(p_h, k, ivec2(size)), 0);
         if (position_o.a < 0.5
                 || abs(dot(position_o.xyz - hit.xyz, n_h)) > 2.0 * u_ray_step.y * -(u_view * vec4(hit.xyz, 1.0)).z)
             return false;
     }
     float t = dot(hit.xyz - x, n_h) / along;
-    vec4 clip_t = u_view_proj * vec4(x + t * r, 1.0);
-    return t > 0.0 && clip_t.w > 0.0 && length((clip_t.xy / clip_t.w * 0.5 + 0.5) * size - s_h) <= u_reuse_px;
+    ivec2 p_t;
+    vec2 s_t;
+    return t > 0.0 && project_point(u_view_proj, vec4(x + t * r, 1.0), size, p_t, s_t)
+        && length(s_t - s_h) <= u_reuse_px;
 #endif
 }
 

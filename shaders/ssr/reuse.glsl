@@ -5,12 +5,12 @@
 #include "ssr/common.glsl"
 uniform mat4 u_prev_view_proj;  // the history's camera: world -> clip
 
-// Where the homogeneous world point x (w = 1 a point, w = 0 a direction: a point at infinity) was in the previous
-// frame (frame size `size`): s its window position (pixels), q the texel there; false where x was behind that
-// camera or outside its frame.
-bool reproject(vec4 x, vec2 size, out ivec2 q, out vec2 s)
+// Where the homogeneous world point x (w = 1 a point, w = 0 a direction: a point at infinity) is seen by the
+// camera of world -> clip matrix view_proj (frame size `size`): s its window position (pixels), q the texel
+// there; false where x is behind that camera or outside its frame.
+bool project_point(mat4 view_proj, vec4 x, vec2 size, out ivec2 q, out vec2 s)
 {
-    vec4 clip = u_prev_view_proj * x;
+    vec4 clip = view_proj * x;
     q = ivec2(0);
     s = vec2(0.0);
     if (clip.w <= 0.0)
@@ -22,9 +22,22 @@ bool reproject(vec4 x, vec2 size, out ivec2 q, out vec2 s)
     return true;
 }
 
+// ... in the previous frame (the history's camera)
+bool reproject(vec4 x, vec2 size, out ivec2 q, out vec2 s)
+{
+    return project_point(u_prev_view_proj, x, size, q, s);
+}
+
 bool reproject(vec3 x, vec2 size, out ivec2 q, out vec2 s)
 {
     return reproject(vec4(x, 1.0), size, q, s);
+}
+
+// The k-th (0-3) of the 4 texels that share an edge with texel t, clamped to the frame of `size` texels.
+ivec2 edge_neighbour(ivec2 t, int k, ivec2 size)
+{
+    ivec2 o = t + ivec2(k == 0 ? -1 : k == 1 ? 1 : 0, k == 2 ? -1 : k == 3 ? 1 : 0);
+    return clamp(o, ivec2(0), size - 1);
 }
 
 bool reproject(vec3 x, vec2 size, out ivec2 q)
