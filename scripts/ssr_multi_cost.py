@@ -104,8 +104,8 @@ def measure_view(ctx, scene, view: str, rays, size, frames: int, log=print, back
         out = {"off_ms": statistics.median(off_ms), "candidates": {}}
         for k, ssr, _ in pairs:
             codes = ssr.classes.read()
-            served = max(np.count_nonzero(~np.isclose(codes, C.NONE, atol=1e-3)), 1)
-            share = tuple(float(np.isclose(codes, c, atol=1e-3).sum() / served) for c in (C.MULTI, C.MULTI_FAST))
+            served = max(np.count_nonzero(~C.is_class(codes, C.NONE)), 1)
+            share = tuple(float(C.is_class(codes, c).sum() / served) for c in (C.MULTI, C.MULTI_FAST))
             added = statistics.median(a - b for a, b in zip(times[k], times[rays[0]]))
             out["candidates"][k] = {"ms": statistics.median(times[k]), "added_ms": added, "multi_share": share,
                                     "steps_ms": {name: statistics.median(v) for name, v in steps[k].items()}}

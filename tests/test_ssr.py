@@ -649,7 +649,7 @@ def test_pixel_classes_follow_roughness_and_the_surface_turn(classified, scene_n
     frame, codes, half_codes, _, flag = classified(scene_name, view)
     expected = _expected_classes(frame)
     agree = np.isclose(codes, expected, atol=1e-3)
-    shares = {C.NAMES[c]: float(np.isclose(codes, c, atol=1e-3).mean()) for c in C.NAMES}
+    shares = {C.NAMES[c]: float(C.is_class(codes, c).mean()) for c in C.NAMES}
     print(f"\n{scene_name}/{view}: classes agree on {agree.mean():.5f}; shares {shares}")
     assert agree.mean() >= 0.999 and np.all(agree[~frame.covered])
     assert shares["half"] > 0.01 and shares["glossy"] > 0.01
@@ -659,7 +659,7 @@ def test_pixel_classes_follow_roughness_and_the_surface_turn(classified, scene_n
         assert shares["multi_fast"] > 0.01 and shares["multi"] == 0.0
     assert flag == int(shares["mirror"] > 0)
     h, w = codes.shape
-    gl = np.isclose(codes[::-1], C.HALF, atol=1e-3)  # GL rows: texel t holds pixels 2t + {0, 1}^2
+    gl = C.is_class(codes[::-1], C.HALF)  # GL rows: texel t holds pixels 2t + {0, 1}^2
     blocks = np.zeros(half_codes.shape, bool)
     for dy in (0, 1):
         for dx in (0, 1):
@@ -677,7 +677,7 @@ def test_half_resolution_texels_trace_a_half_pixel_of_their_block(classified, sc
 
     frame, codes, half_codes, (origin, ray, _), _ = classified(scene_name, view)
     h, w = codes.shape
-    gl_half = np.isclose(codes[::-1], C.HALF, atol=1e-3)
+    gl_half = C.is_class(codes[::-1], C.HALF)
     position = frame.aov["position"][::-1, :, :3]
     origin, ray = origin[::-1], ray[::-1]
     traced = ray[..., 3] != 0.0
@@ -725,7 +725,7 @@ def test_multi_pass_with_one_ray_is_the_one_ray_estimator(ctx, frames):
                 codes = ssr.classes.read()
         finally:
             ssr.release()
-    several = np.isclose(codes, C.MULTI, atol=1e-3) | np.isclose(codes, C.MULTI_FAST, atol=1e-3)
+    several = C.is_class(codes, C.MULTI, C.MULTI_FAST)
     assert several.sum() > 1000
     for one, many in zip(samples[(0, 0)], samples[(4, 16)]):
         assert np.array_equal(one, many)
@@ -762,11 +762,11 @@ def test_multi_pass_stops_after_misses(ctx, frames):
     stops = np.zeros(codes.shape, bool)
     scale = np.zeros(codes.shape)
     for code, rays, n in zip((C.MULTI, C.MULTI_FAST), MT.RAYS, MT.MISS_STOP):
-        pixels = np.isclose(codes, code, atol=1e-3) & (0 < n < rays)
+        pixels = C.is_class(codes, code) & (0 < n < rays)
         stops |= pixels & (sums["first"][0][..., 3] == 0.0)
         scale[pixels] = rays / n
     assert stops.sum() > 300  # in both classes
-    assert all((stops & np.isclose(codes, c, atol=1e-3)).any() for c in (C.MULTI, C.MULTI_FAST))
+    assert all((stops & C.is_class(codes, c)).any() for c in (C.MULTI, C.MULTI_FAST))
     (sum_full, weight_full), (sum_stop, weight_stop) = sums["full"], sums["stopped"]
     assert np.array_equal(sum_stop[~stops], sum_full[~stops])
     assert np.array_equal(weight_stop[~stops], weight_full[~stops])

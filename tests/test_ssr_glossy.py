@@ -282,7 +282,7 @@ def _reshade_hits(ctx, scene_name, view, toward_ray_lights, light_cone=0.0):
         origin, ray, value = ssr.read_half()
         position = frame.aov["position"][..., :3]
         out = {}
-        multi = np.isclose(codes, C.MULTI, atol=1e-3) | np.isclose(codes, C.MULTI_FAST, atol=1e-3)
+        multi = C.is_class(codes, C.MULTI, C.MULTI_FAST)
         for path, pixels in (("full", ~multi), ("multi", multi)):
             sel = pixels & (colour[..., 3] > 0.5)
             out[path] = (colour[sel][:, :3], hit[sel][:, :3], position[sel])

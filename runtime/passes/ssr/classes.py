@@ -43,6 +43,17 @@ NAMES = {NONE: "none", MIRROR: "mirror", GLOSSY: "glossy", HALF: "half", MULTI: 
 NAMES.update({REUSED[code]: f"{NAMES[code]} (reused)" for code in RAY_CLASSES})
 
 
+def is_class(codes: np.ndarray, *wanted: float) -> np.ndarray:
+    """Bool mask, the shape of ``codes`` (class codes as :meth:`PixelClasses.read` gives them), of the pixels
+    whose class is any of ``wanted``. The codes are written exactly; the tolerance (well below the codes'
+    spacing, 1/32) only keeps the test safe for codes that went through another format."""
+    codes = np.asarray(codes)
+    mask = np.zeros(codes.shape, bool)
+    for code in wanted:
+        mask |= np.abs(codes - code) < 1e-3
+    return mask
+
+
 def depth_texture(ctx: moderngl.Context, size: tuple[int, int]) -> moderngl.Texture:
     """A depth texture read with texelFetch (no comparison), nearest."""
     texture = ctx.depth_texture(tuple(int(s) for s in size))

@@ -434,8 +434,8 @@ class SSRPass(FollowsLights, RenderPass):
         codes = self.classes.read()
         result = {}
         for code in classes.RAY_CLASSES:
-            fresh = int(np.count_nonzero(np.abs(codes - code) < 1e-3))
-            reused = int(np.count_nonzero(np.abs(codes - classes.REUSED[code]) < 1e-3))
+            fresh = int(np.count_nonzero(classes.is_class(codes, code)))
+            reused = int(np.count_nonzero(classes.is_class(codes, classes.REUSED[code])))
             if fresh + reused:
                 result[classes.NAMES[code]] = reused / (fresh + reused)
         return result
