@@ -423,6 +423,59 @@ def test_hiz_pyramid_is_the_min_and_max_of_view_depth(ctx, frames):
         hiz.release()
 
 
+@pytest.mark.parametrize("mip_filter", ["premultiplied", "original"])
+def test_mip_chains_are_the_mirror_rays_blurred_level_by_level(ctx, frames, mip_filter):
+    """The reflection mip chains (runtime/passes/ssr/mips.py; level 0 from a fragment pass into both chains'
+    level 0, the levels above from the compute blur): level 0 is, per pixel, (c A, A) (premultiplied) or (c, A)
+    and (s, L A, A, A s) from the trace's mirror ray (c, A), its length L and the reflecting surface s, to
+    RGBA16F's rounding (one ulp); each level above the separable [1 3 3 1] / 8 blur of the one below (its 4 x 4 source
+    texels clamped to the edge; the original rule: a 2 x 2 block of mask 0 copied), to float16 accumulation."""
+    from runtime.passes.ssr import SSRPass
+
+    frame = frames("mirror_floor", "main")
+    ssr = SSRPass(ctx, frame.resources, SSRSettings(mip_filter=mip_filter))
+    try:
+        ssr.run(frame.camera)
+        mips = ssr.mips
+        w, h = frame.camera.size
+
+        def level(chain, k):
+            lw, lh = mips.level_size(k)
+            return np.frombuffer(chain.read(level=k), np.float16).reshape(lh, lw, 4).astype(np.float32)
+
+        mirror = np.frombuffer(ssr.resources["ssr"].read(), np.float32).reshape(h, w, 4)
+        length = ssr.read_ray()[::-1]  # GL rows, as the chains
+        material = frame.aov["material"][::-1]
+        covered = frame.aov["position"][::-1, :, 3] > 0.5
+        surface = (covered & (material[..., 1] < SSRSettings().roughness_cutoff)).astype(np.float32)
+        m = mirror[..., 3]
+        colour0 = np.dstack([mirror[..., :3] * m[..., None], m]) if mip_filter == "premultiplied" else mirror
+        aux0 = np.dstack([surface, length * m, m, m * surface])
+        assert (m > 0.5).sum() > 1000  # the mirror floor's hits
+        half_ulp = 2.0 ** -10  # llvmpipe's float -> half conversion rounds toward zero: within one half-float ulp
+        np.testing.assert_allclose(level(mips.colour, 0), colour0, rtol=half_ulp, atol=2.0 ** -24)
+        np.testing.assert_allclose(level(mips.aux, 0), aux0, rtol=half_ulp, atol=2.0 ** -24)
+        weights = np.array([0.125, 0.375, 0.375, 0.125], np.float32)
+        for k in range(1, mips.levels):
+            (lw, lh), (iw, ih) = mips.level_size(k), mips.level_size(k - 1)
+            ys, xs = np.mgrid[0:lh, 0:lw]
+            for chain in (mips.colour, mips.aux):
+                below = level(chain, k - 1)
+                blurred = np.zeros((lh, lw, 4), np.float32)
+                box = np.zeros((lh, lw, 4), np.float32)
+                for j in range(4):
+                    for i in range(4):
+                        texel = below[np.clip(2 * ys + j - 1, 0, ih - 1), np.clip(2 * xs + i - 1, 0, iw - 1)]
+                        blurred += weights[i] * weights[j] * texel
+                        if i in (1, 2) and j in (1, 2):
+                            box += 0.25 * texel
+                if chain is mips.colour and mip_filter == "original":
+                    blurred = np.where(box[..., 3:] == 0.0, box, blurred)
+                np.testing.assert_allclose(level(chain, k), blurred, rtol=2e-3, atol=1e-4)
+    finally:
+        ssr.release()
+
+
 def test_renderer_aovs(ctx, frames):
     """The renderer wires the SSR passes: its AOVs are those of the passes built here, on the same frame."""
     from runtime.renderer import Renderer

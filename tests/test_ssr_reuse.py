@@ -275,3 +275,43 @@ def test_a_settled_frame_decides_as_the_history_checks_would(ctx, monkeypatch):
     finally:
         for renderer in renderers.values():
             renderer.release()
+
+
+def test_a_frame_without_history_writes_what_the_history_checks_would(ctx, monkeypatch):
+    """A frame without history (the first, or after a reset) runs the level-0 program without the history
+    checks (hiz.FRESH_PROGRAM: ``HISTORY`` 0, keys only), which never reuse there: its classes, pyramid and
+    keys, and every frame after it (whose checks read those keys), equal bit for bit those of the program
+    with the checks, over a still stretch, a reset, and an orbit."""
+    from runtime.bench import orbited
+    from runtime.camera import Camera
+    from runtime.passes.ssr import hiz
+
+    scene = S.curved_receivers()
+    renderers = {}
+    try:
+        for fresh in (False, True):
+            monkeypatch.setattr(hiz, "FRESH_PROGRAM", fresh)
+            renderers[fresh] = Renderer(ctx, scene, S.SIZE, ssr=SSRSettings(temporal_frames=4))
+        assert renderers[True].pass_named("ssr").hiz.fresh is not None
+        assert renderers[False].pass_named("ssr").hiz.fresh is None
+        still = Camera.from_view(scene.views[0], S.SIZE)
+        moving = [Camera.from_view(orbited(scene.views[0], 0.5 * k), S.SIZE) for k in range(1, 5)]
+        cameras = [still] * 3 + moving[:2] + moving[2:]
+        for frame, camera in enumerate(cameras):
+            images = {}
+            for fresh, renderer in renderers.items():
+                ssr = renderer.pass_named("ssr")
+                if frame in (2, 4):  # a reset: the next frame has no history
+                    ssr.reset_history()
+                renderer.render(camera)
+                images[fresh] = {name: renderer.aov(name) for name in AOVS}
+                images[fresh]["classes"] = ssr.classes.read()
+                images[fresh].update({f"hiz {level}": ssr.hiz.read(level, 1) for level in (0, 3)})
+                images[fresh]["key"] = np.frombuffer(ssr.reuse.keys[1 - ssr.reuse.current].read(), np.uint32)
+            for name in images[True]:
+                assert np.array_equal(images[False][name], images[True][name]), (frame, name)
+            if frame in (1, 3, 5):  # the frames after one without history reuse its keys
+                assert _reused(renderers[True]) > 0.3, frame
+    finally:
+        for renderer in renderers.values():
+            renderer.release()

@@ -1,8 +1,10 @@
-"""The one module with raw OpenGL calls: stencil state, the depth-stencil attachment, mirrored wrap.
+"""The one module with raw OpenGL calls: stencil state, the depth-stencil attachment, mirrored wrap,
+framebuffers of a texture larger than the others.
 
 moderngl (5.x) has no stencil state, no depth clamp, no DEPTH24_STENCIL8
-textures and no GL_MIRRORED_REPEAT (its textures only repeat or clamp); this
-module adds exactly those, with PyOpenGL, and nothing else.
+textures, no GL_MIRRORED_REPEAT (its textures only repeat or clamp) and no
+framebuffer attachments of different sizes; this module adds exactly those,
+with PyOpenGL, and nothing else.
 
 How the attachment reaches moderngl: :class:`DepthStencil` creates a
 ``GL_DEPTH24_STENCIL8`` texture with ``glTexStorage2D`` and
@@ -146,6 +148,30 @@ def framebuffer(
         fbo.release()
         raise PenumbraError(f"framebuffer with a DEPTH24_STENCIL8 attachment is incomplete (status 0x{int(status):04x})")
     fbo.depth_mask = True
+    return fbo
+
+
+def framebuffer_with_larger(ctx: moderngl.Context, color_attachments: list, depth_attachment,
+                            larger: moderngl.Texture) -> moderngl.Framebuffer:
+    """A moderngl framebuffer of ``color_attachments`` and ``depth_attachment`` (one size: the framebuffer's and
+    its viewport) plus, as the last colour attachment, level 0 of ``larger`` (a texture at least that large,
+    e.g. a padded one: the draws write its first rows and columns only). moderngl takes attachments of one size
+    only, so it is built with a placeholder of that size in ``larger``'s place, re-pointed at ``larger``
+    (raw ``glNamedFramebufferTexture``; moderngl's draw buffers stay as they are) and released. The caller
+    releases the framebuffer. Raises PenumbraError if GL reports it incomplete."""
+    size = depth_attachment.size if depth_attachment is not None else color_attachments[0].size
+    placeholder = ctx.texture(size, larger.components, dtype=larger.dtype)
+    try:
+        fbo = ctx.framebuffer(color_attachments=list(color_attachments) + [placeholder],
+                              depth_attachment=depth_attachment)
+        _call(GL.glNamedFramebufferTexture, fbo.glo, GL.GL_COLOR_ATTACHMENT0 + len(color_attachments),
+              larger.glo, 0)
+    finally:
+        placeholder.release()
+    status = GL.glCheckNamedFramebufferStatus(fbo.glo, GL.GL_FRAMEBUFFER)
+    if status != GL.GL_FRAMEBUFFER_COMPLETE:
+        fbo.release()
+        raise PenumbraError(f"framebuffer with a larger attachment is incomplete (status 0x{int(status):04x})")
     return fbo
 
 

@@ -2,7 +2,7 @@
 // Hi-Z level 0 and the pixel classes, one fragment per frame pixel (docs/ssr.md, "Hi-Z" and
 // "Pixel classes").
 //
-// Level 0 (imageStore into u_hiz, RG32F): per pixel, the nearest linear view depth (metres along the
+// Level 0 (out_hiz, RG32F): per pixel, the nearest linear view depth (metres along the
 // view axis, positive in front) of the pixel's tangent plane over the pixel's square. The G-buffer
 // gives the plane: the float32 world position at the pixel centre and the normal; 1/depth is affine
 // in screen space on a plane, so the nearest point of the square is a corner:
@@ -32,12 +32,23 @@
 #ifndef REUSE
 #define REUSE 0
 #endif
+// HISTORY 0 (with REUSE 1): a frame without history (the first, or after a reset), where no pixel is reused
+// (reusable() is false): the pass writes the keys only. A program of its own, since llvmpipe runs the checks
+// behind a uniform branch on u_has_history under a lane mask all the same (docs/ssr.md, "The fixed overhead").
+#ifndef HISTORY
+#define HISTORY 1
+#endif
 #include "ssr/common.glsl"
 #include "ssr/classes.glsl"
 #if REUSE
 #include "ssr/reuse.glsl"
 #endif
-layout(rg32f, binding = 0) uniform writeonly image2D u_hiz;
+// level 0 (RG32F: nearest, farthest), a colour output (after the key with REUSE 1)
+#if REUSE
+layout(location = 1) out vec4 out_hiz;
+#else
+layout(location = 0) out vec4 out_hiz;
+#endif
 layout(std430, binding = 0) buffer Flags { uint u_mirror_flag; };
 uniform sampler2D u_position;   // RGBA32F world xyz, a = covered
 uniform sampler2D u_normal;     // RGBA16F world unit normal
@@ -164,7 +175,7 @@ void main()
         float back = u_has_back != 0 ? texelFetch(u_back, p, 0).r : 0.0;
         far = back > zc ? max(far, back) : far + u_thickness;
     }
-    imageStore(u_hiz, p, vec4(depth, far, 0.0, 0.0));
+    out_hiz = vec4(depth, far, 0.0, 0.0);
     float code = CLASS_NONE;
     if (u_classify != 0) {
         float roughness = texelFetch(u_material, p, 0).g;
@@ -174,6 +185,7 @@ void main()
 #if REUSE
         uint index = class_index(code);
         uint age = 0u;
+#if HISTORY
         int phase = reuse_phase(p, index, u_period);  // a half-resolution pixel its texel's
         uint prev_age;
         if (index != 0u && phase != u_phase
@@ -181,6 +193,7 @@ void main()
             code = reused_code(index);
             age = prev_age + 1u;
         }
+#endif
         uvec2 e = uvec2(round((oct_encode(n) * 0.5 + 0.5) * 4095.0));
         out_key = uvec4(floatBitsToUint(position.xyz), index | (age << 3) | (e.x << 7) | (e.y << 19));
 #endif

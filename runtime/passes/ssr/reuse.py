@@ -129,8 +129,6 @@ class FrameReuse:
             self.keys = [self._own(ctx.texture(self.size, 4, dtype="u4")) for _ in range(2)]
             for key in self.keys:
                 key.filter = (moderngl.NEAREST, moderngl.NEAREST)
-            # the level-0 pass's targets: this frame's key (colour) and the class buffer, per key of the pair
-            self._level0_fbos = [self._own(ctx.framebuffer([key], pixel_classes.depth)) for key in self.keys]
             # a settled frame's class buffer (settled_classes)
             self._classes_fbo = self._own(ctx.framebuffer(depth_attachment=pixel_classes.depth))
             self.classes_program = self._own(load_program(ctx, "common/fullscreen.vert", "ssr/reuse_classes.frag"))
@@ -231,9 +229,9 @@ class FrameReuse:
                 "u_half_phase_shift": self.half_phase_shift, "u_reuse_turn": self.turn,
                 "u_eye": tuple(float(c) for c in camera.eye), "u_prev_view_proj": gl_bytes(self.prev_view_proj)}
 
-    def level0_target(self) -> moderngl.Framebuffer:
-        """The level-0 pass's framebuffer: this frame's keys and the class buffer."""
-        return self._level0_fbos[self.current]
+    def level0_key(self) -> moderngl.Texture:
+        """The key the level-0 pass writes this frame (one of the pair)."""
+        return self.keys[self.current]
 
     def settled_classes(self) -> None:
         """A :attr:`shortcut` frame's class buffer and mirror flag, in place of the level-0 pass (whose pyramid,

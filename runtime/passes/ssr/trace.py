@@ -308,7 +308,7 @@ class SSRPass(FollowsLights, RenderPass):
             self.hiz.build(self._inputs["position"], self._inputs["normal"], camera,
                            thickness=self.settings.thickness, back=None if self.back is None else self.back.texture,
                            material=self._inputs["material"], class_values=values,
-                           target=None if self.reuse is None else self.reuse.level0_target())
+                           key=None if self.reuse is None else self.reuse.level0_key())
             if self.reuse is not None:
                 self.reuse.level0_done()
         if self.classes.half is not None:  # (a settled frame's tiles are the last frame's)
