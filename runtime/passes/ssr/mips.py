@@ -16,8 +16,8 @@ Level 0 comes from a fragment pass into both chains' level 0 as colour targets
 time, where a compute shader's image stores go lane by lane; docs/ssr.md, "The fixed
 overhead"). Level k is a separable [1 3 3 1]/8 blur of level k − 1 at half resolution
 (``shaders/ssr/mips_reduce.comp``: a compute shader, since moderngl framebuffers cannot
-target a mip level; as fragment passes into level framebuffers it measured no cheaper). ``premultiplied`` blurs every texel and the
-composite divides (colour = C/M, mask = M/S): misses and non-reflecting pixels
+target a mip level; as fragment passes into level framebuffers it measured no cheaper).
+``premultiplied`` blurs every texel and the composite divides (colour = C/M, mask = M/S): misses and non-reflecting pixels
 weigh nothing, so colour never darkens at a mask edge and the mask falls off
 smoothly across it. ``original`` copies a texel whose 2×2 block has mask 0 as
 it is and blurs the others as they are (the rule of the first SSR version:
@@ -26,8 +26,8 @@ edge). Composite sampling is trilinear (``textureLod``).
 
 Only the pixels of class MIRROR read the chains (runtime/passes/ssr/classes.py). With the classes'
 ``flags`` buffer (1 when any pixel is MIRROR, set on the GPU by the Hi-Z level-0 pass) every level is
-drawn (level 0: 0 instances) or dispatched (0 work groups) indirectly on a frame without such pixels: the chains are then left as
-they were, and nothing reads them.
+drawn (level 0: 0 instances) or dispatched (the others: 0 work groups) indirectly on a frame without such
+pixels: the chains are then left as they were, and nothing reads them.
 """
 
 from __future__ import annotations
