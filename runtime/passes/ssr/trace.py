@@ -310,7 +310,7 @@ class SSRPass(FollowsLights, RenderPass):
             self.hiz.build(self._inputs["position"], self._inputs["normal"], camera,
                            thickness=self.settings.thickness, back=None if self.back is None else self.back.texture,
                            material=self._inputs["material"], class_values=values,
-                           target=None if self.reuse is None else self.reuse.level0_target(),
+                           key=None if self.reuse is None else self.reuse.level0_key(),
                            follow=self.reuse is not None and self.reuse.follows)
             if self.reuse is not None:
                 self.reuse.level0_done()
@@ -437,8 +437,8 @@ class SSRPass(FollowsLights, RenderPass):
         codes = self.classes.read()
         result = {}
         for code in classes.RAY_CLASSES:
-            fresh = int(np.count_nonzero(np.abs(codes - code) < 1e-3))
-            reused = int(np.count_nonzero(np.abs(codes - classes.REUSED[code]) < 1e-3))
+            fresh = int(np.count_nonzero(classes.is_class(codes, code)))
+            reused = int(np.count_nonzero(classes.is_class(codes, classes.REUSED[code])))
             if fresh + reused:
                 result[classes.NAMES[code]] = reused / (fresh + reused)
         return result
