@@ -31,6 +31,11 @@
 #ifndef PIXEL_CLASS
 #define PIXEL_CLASS 1
 #endif
+// PIXEL_CLASS 6 with REUSE_MOVING 0: the program of a still camera (FrameReuse.still), the history's texel where the
+// point reprojects to and nothing else (llvmpipe would run the moving camera's reads under a lane mask all the same)
+#ifndef REUSE_MOVING
+#define REUSE_MOVING 1
+#endif
 
 uniform sampler2D u_lit;
 uniform sampler2D u_env_specular;
@@ -238,12 +243,17 @@ void main()
     {
         ivec2 q;
         vec2 s;
+#if REUSE_MOVING
         reuse_source(position.xyz, u_eye, reuse_follow(pixel), u_size, q, s);
+#else
+        reproject(position.xyz, u_size, q, s);
+#endif
         // bilinear over the 2 x 2 texels around s where the camera moved, of those that showed the pixel's
         // surface (same_surface: a silhouette's texels of another surface weigh 0; none: the texel q), else the
         // texel (a still camera's point lands on its own texel's centre up to rounding, which a bilinear fetch
         // would pass on)
         vec4 previous = texelFetch(u_prev_reflection, q, 0);
+#if REUSE_MOVING
         if (u_reuse_bilinear != 0) {
             vec2 f = s - 0.5;
             ivec2 base = ivec2(floor(f));
@@ -263,6 +273,7 @@ void main()
             if (weight > 0.0)
                 previous = sum / weight;
         }
+#endif
         reflection = previous.rgb;
         ssr_mask = previous.a;
     }

@@ -96,7 +96,8 @@ class ReflectionCompositePass(RenderPass):
         self.size = tuple(int(s) for s in self._inputs["lit"].size)
         self.program = self.fbo = self._vao = None
         self._class_programs = {}  # class code -> (program, vao), with SSR
-        self._reused = None  # (program, vao) of the reused pixels, with SSR's reuse over frames
+        self._reused = None  # (program, vao) of the reused pixels, with SSR's reuse over frames (a moving camera's)
+        self._reused_still = None  # ... a still camera's (REUSE_MOVING 0)
         self._textures = {}
         try:
             defines = {"SSR": int(ssr is not None),
@@ -114,11 +115,14 @@ class ReflectionCompositePass(RenderPass):
                         program = classes.fullscreen_at(ctx, "ssr/composite.frag", {**defines, "PIXEL_CLASS": index})
                         built[index] = (program, ctx.vertex_array(program, []))
                     self._class_programs[code] = built[index]
-                self._reused = None
+                self._reused = self._reused_still = None
                 if ssr.reuse is not None:  # the reused pixels: the history's reflection
                     program = classes.fullscreen_at(ctx, "ssr/composite.frag",
                                                     {**defines, "PIXEL_CLASS": REUSED_PROGRAM})
                     self._reused = (program, ctx.vertex_array(program, []))
+                    program = classes.fullscreen_at(ctx, "ssr/composite.frag",
+                                                    {**defines, "PIXEL_CLASS": REUSED_PROGRAM, "REUSE_MOVING": 0})
+                    self._reused_still = (program, ctx.vertex_array(program, []))
                     ssr.reuse.use_reflection(self._textures["reflection"])
                 self.fbo = ctx.framebuffer(color_attachments=colours, depth_attachment=ssr.classes.depth)
         except BaseException:
@@ -186,7 +190,8 @@ class ReflectionCompositePass(RenderPass):
             self._vao.render(moderngl.TRIANGLES, vertices=3)
             return
         # each class's program uses some of the values: every name must be used by one of them
-        programs = list(self._class_programs.values()) + ([self._reused] if self._reused is not None else [])
+        programs = list(self._class_programs.values()) \
+            + ([self._reused, self._reused_still] if self._reused is not None else [])
         unused = set(values) - {name for program, _ in programs for name in values
                                 if name in program} - set(optional)
         if unused:
@@ -197,7 +202,7 @@ class ReflectionCompositePass(RenderPass):
             classes.draw_class(ctx, self.fbo, vao, code, "==")
         if ssr.reuse is not None:
             if ssr.reuse.use_history:
-                program, vao = self._reused
+                program, vao = self._reused_still if ssr.reuse.still else self._reused
                 set_uniforms(program, values, optional=values)
                 classes.draw_class(ctx, self.fbo, vao, classes.NONE, "<")
             ssr.reuse.composite_done()
@@ -211,10 +216,11 @@ class ReflectionCompositePass(RenderPass):
             vao.release()
             program.release()
         self._class_programs = {}
-        if self._reused is not None:
-            self._reused[1].release()
-            self._reused[0].release()
-            self._reused = None
+        for pair in (self._reused, self._reused_still):
+            if pair is not None:
+                pair[1].release()
+                pair[0].release()
+        self._reused = self._reused_still = None
         stencil.release_framebuffer(self.ctx, self.fbo)
         for tex in self._textures.values():
             tex.release()
