@@ -162,13 +162,12 @@ bool reusable_at(vec3 x, vec3 n, uint index, float alpha, float footprint, int f
     vec4 position_h = texelFetch(u_position, p_h, 0);
     vec3 n_h = normalize(texelFetch(u_normal, p_h, 0).xyz);
     float along = dot(r, n_h);
-    if (position_h.a < 0.5 || abs(along) < 1e-4
-            || abs(dot(position_h.xyz - hit.xyz, n_h)) > 2.0 * u_ray_step.y * -(u_view * vec4(hit.xyz, 1.0)).z)
+    float plane = 2.0 * u_ray_step.y * -(u_view * vec4(hit.xyz, 1.0)).z;  // two footprints at h
+    if (position_h.a < 0.5 || abs(along) < 1e-4 || abs(dot(position_h.xyz - hit.xyz, n_h)) > plane)
         return false;
     for (int k = 0; k < 4; ++k) {   // h not by a silhouette (where a ray beside it may meet what is hidden)
         vec4 position_o = texelFetch(u_position, edge_neighbour(p_h, k, ivec2(size)), 0);
-        if (position_o.a < 0.5
-                || abs(dot(position_o.xyz - hit.xyz, n_h)) > 2.0 * u_ray_step.y * -(u_view * vec4(hit.xyz, 1.0)).z)
+        if (position_o.a < 0.5 || abs(dot(position_o.xyz - hit.xyz, n_h)) > plane)
             return false;
     }
     float t = dot(hit.xyz - x, n_h) / along;
