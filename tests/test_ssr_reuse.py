@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from penumbra_core.render_settings import SSRSettings
-from runtime.passes.ssr import classes
+from runtime.passes.ssr import classes, reuse
 from runtime.renderer import Renderer
 from tests.support import ssr_scenes as S
 
@@ -112,7 +112,8 @@ def test_a_frame_that_stops_before_the_composite_leaves_no_history(ctx):
 
 
 #: the bin errors against the Embree glossy reference on the last frame of an orbit of 0.5° a frame over 8
-#: frames, with the defaults (k = reuse.TURN 0.5, bilinear, the results following the reflection: reuse.FOLLOW),
+#: frames, with k = reuse.TURN 0.5, bilinear, and the results following the reflection (reuse_follow 1; the default
+#: reuse.FOLLOW 0 is the surface point's texel, whose figures are in docs/ssr.md),
 #: measured (scripts.ssr_reuse_motion): strips 4.4 / 3.9 / 2.9 %, curved 2.6 / 4.0 / 3.9 % (the full frames
 #: 2.9 / 3.7 / 2.3 % and 2.4 / 3.5 / 3.5 %); issue 18's target is 5 % in every bin, moving or not. Against the
 #: full frame of the same camera, over the frames: at most 3.6 % (strips) and 4.1 % (curved) per bin. Reused on
@@ -120,15 +121,16 @@ def test_a_frame_that_stops_before_the_composite_leaves_no_history(ctx):
 MOTION_DEG = 0.5
 
 
+@pytest.mark.parametrize("follow", [reuse.FOLLOW, 1], ids=["default", "follow"])
 @pytest.mark.parametrize("scene_name", ["roughness_strips", "curved_receivers"])
-def test_an_orbiting_camera_keeps_every_bin_within_the_target(ctx, scene_name):
-    from runtime.passes.ssr import reuse
+def test_an_orbiting_camera_keeps_every_bin_within_the_target(ctx, scene_name, follow):
     from scripts.ssr_reuse_motion import motion
     from tests.support import ssr_measure as M
 
     scene = S.SSR_SCENES[scene_name]()
-    result = motion(ctx, scene, scene.views[0].name, MOTION_DEG, 8, [reuse.TURN])
-    reused = result[f"k={reuse.TURN:g}"]
+    result = motion(ctx, scene, scene.views[0].name, MOTION_DEG, 8, [],
+                    extra={"reused": {"reuse_turn": reuse.TURN, "reuse_follow": follow}})
+    reused = result["reused"]
     for b in M.GLOSSY_BINS:
         print(f"\n{scene_name} {b}: vs reference {reused['vs_reference'][b]:.4f} (full frame "
               f"{result['full']['vs_reference'][b]:.4f}), vs full max {max(reused['vs_full'][b]):.4f}")
@@ -137,20 +139,21 @@ def test_an_orbiting_camera_keeps_every_bin_within_the_target(ctx, scene_name):
     # the reuse is not idle while the camera moves: most rough pixels keep their result, and on the planar strips
     # most narrow-lobe ones (whose reflection moves with parallax: reused as they follow it)
     assert np.mean(reused["reused"]["half"]) > 0.5
-    if scene_name == "roughness_strips":
+    if scene_name == "roughness_strips" and follow:
         assert np.mean(reused["reused"]["glossy"]) > 0.5 and np.mean(reused["reused"]["multi_fast"]) > 0.5
 
 
 #: mirror_floor/main orbited 0.5° a frame over 8 frames (scripts.ssr_reuse_motion), measured: mirror pixels reused
 #: 59 % (before the reuse followed the reflection: 0 %), the last frame's mirror precision / recall against Embree
 #: 0.9835 / 0.9851 (the full frame 0.9851 / 0.9848), reflection against the full frame 0.4 % (max over frames)
-def test_mirror_pixels_are_reused_under_motion_at_the_targets(ctx):
+def test_followed_mirror_pixels_are_reused_under_motion_at_the_targets(ctx):
     from runtime.passes.ssr import reuse
     from scripts.ssr_reuse_motion import motion
 
     scene = S.mirror_floor()
-    result = motion(ctx, scene, "main", MOTION_DEG, 8, [reuse.TURN])
-    reused = result[f"k={reuse.TURN:g}"]
+    result = motion(ctx, scene, "main", MOTION_DEG, 8, [],
+                    extra={"followed": {"reuse_turn": reuse.TURN, "reuse_follow": 1}})
+    reused = result["followed"]
     print(f"\nmirror: reused {np.mean(reused['reused']['mirror']):.3f}, P {reused['mirror']['precision']:.4f} "
           f"R {reused['mirror']['recall']:.4f} (full frame {result['full']['mirror']}), vs full max "
           f"{max(reused['mirror_vs_full']):.4f}")
