@@ -38,6 +38,12 @@
 #ifndef HISTORY
 #define HISTORY 1
 #endif
+// FOLLOW 1 (with REUSE): the frame's camera moved since the history's, and the full-resolution classes' results may
+// follow the reflection (reusable_at with follow > 0); 0: the surface point's texel alone (a first frame, a still
+// camera: llvmpipe runs both sides of a branch under a lane mask, so those frames take a program without it)
+#ifndef FOLLOW
+#define FOLLOW 0
+#endif
 #include "ssr/common.glsl"
 #include "ssr/classes.glsl"
 #if REUSE
@@ -96,24 +102,98 @@ uint key_age(uint stored, ivec2 q, uint index)
     return min(stored + uint(u_key_gap), uint(since_phase));
 }
 
-// The previous result at pixel p (world point x, unit normal n, class index index, alpha) may be reused:
-// p's point reprojects into the previous frame onto a texel of the same class, younger than N - 1 frames,
-// that showed the same surface (its point within two footprints of p's tangent plane, normals within
-// acos(u_same_normal_cos)), and the view direction at x turned by at most u_reuse_turn * alpha since that
-// result was computed (the eye then: u_eyes[age]). age: the texel's.
-bool reusable(vec3 x, vec3 n, uint index, float alpha, float footprint, out uint age)
+#if FOLLOW
+uniform sampler2D u_prev_hit;   // RGBA32F the history's ssr_hit: world xyz of the hit, a its confidence (0 miss)
+uniform int u_reuse_follow_classes;  // bit i: class index i follows the reflection (never 3, half)
+uniform float u_reuse_px;       // the tolerance of a followed result's hit, in pixels at the hit
+uniform mat4 u_view_proj;       // this frame's camera: world -> clip
+#endif
+
+// The previous result at pixel p (world point x, unit normal n, class index index, alpha) may be reused at the
+// texel q that reuse_source() gives with `follow` (0: the surface point's reprojection; else the reflection's
+// virtual image's): q is of the same class, younger than N - 1 frames, and showed the same surface (its point
+// within two footprints of p's tangent plane, normals within acos(u_same_normal_cos)); and its result is p's:
+// - follow 0: the view direction at x turned by at most u_reuse_turn * alpha since that result was computed (the
+//   eye then: u_eyes[age]);
+// - else: where the history's hit h at q (u_prev_hit) is, p's ray finds it. A mirror ray (class index 1): h on
+//   screen and visible now (as a fresh ray would find it), not by a silhouette (its 4 neighbours on its tangent
+//   plane: a ray beside it may meet what is hidden), and p's ray meets h's tangent plane (this frame's G-buffer
+//   at h's pixel) within u_reuse_px pixels of h. A lobe ray: its sample keeps its place in the lobe, h's
+//   direction from x less p's mirror direction r within u_reuse_turn * alpha of h's direction from q's point x_q
+//   less x_q's mirror direction r_q (from the history's eye). A miss at q, away from a reflected silhouette (q's
+//   4 neighbours missed too): r within u_reuse_turn * alpha, or u_reuse_px pixels' angle, of r_q.
+// age: the texel's.
+bool reusable_at(vec3 x, vec3 n, uint index, float alpha, float footprint, int follow, out uint age)
 {
     age = 0u;
     ivec2 q;
-    if (u_has_history == 0 || !reproject(x, vec2(textureSize(u_position, 0)), q))
+    if (!reuse_source(x, u_eye, follow, vec2(textureSize(u_position, 0)), q))
         return false;
     uvec4 key = texelFetch(u_prev_key, q, 0);
     age = key_age((key.w >> 3) & 15u, q, key_class(key));
-    vec2 e = vec2(uvec2(key.w >> 7, key.w >> 19) & 4095u) / 2047.5 - 1.0;
-    return key_class(key) == index && int(age) + 1 < u_period
-        && abs(dot(uintBitsToFloat(key.xyz) - x, n)) <= 2.0 * footprint
-        && dot(oct_decode(e), n) >= u_same_normal_cos
-        && length(normalize(u_eye - x) - normalize(u_eyes[age] - x)) <= u_reuse_turn * alpha;
+    vec3 x_q = key_point(key);
+    vec3 n_q = key_normal(key);
+    bool same = key_class(key) == index && int(age) + 1 < u_period
+        && abs(dot(x_q - x, n)) <= 2.0 * footprint && dot(n_q, n) >= u_same_normal_cos;
+    if (!same)
+        return false;
+#if FOLLOW
+    if (follow == 0)
+#endif
+        return length(normalize(u_eye - x) - normalize(u_eyes[age] - x)) <= u_reuse_turn * alpha;
+#if FOLLOW
+    vec4 hit = texelFetch(u_prev_hit, q, 0);
+    vec3 r = reflect(normalize(x - u_eye), n);
+    vec3 r_q = reflect(normalize(x_q - u_eyes[0]), n_q);
+    if (hit.a <= 0.0) {
+        for (int k = 0; k < 4; ++k) {   // not by a reflected silhouette: q's neighbours missed too
+            if (texelFetch(u_prev_ray_length, edge_neighbour(q, k, textureSize(u_position, 0)), 0).r > 0.0)
+                return false;
+        }
+        return length(r - r_q) <= max(u_reuse_turn * alpha, u_reuse_px * u_ray_step.y);
+    }
+    if (index != 1u)
+        return length((normalize(hit.xyz - x) - r) - (normalize(hit.xyz - x_q) - r_q)) <= u_reuse_turn * alpha;
+    vec2 size = vec2(textureSize(u_position, 0));
+    ivec2 p_h;
+    vec2 s_h;
+    if (!project_point(u_view_proj, vec4(hit.xyz, 1.0), size, p_h, s_h))
+        return false;
+    vec4 position_h = texelFetch(u_position, p_h, 0);
+    vec3 n_h = normalize(texelFetch(u_normal, p_h, 0).xyz);
+    float along = dot(r, n_h);
+    float plane = 2.0 * u_ray_step.y * -(u_view * vec4(hit.xyz, 1.0)).z;  // two footprints at h
+    if (position_h.a < 0.5 || abs(along) < 1e-4 || abs(dot(position_h.xyz - hit.xyz, n_h)) > plane)
+        return false;
+    for (int k = 0; k < 4; ++k) {   // h not by a silhouette (where a ray beside it may meet what is hidden)
+        vec4 position_o = texelFetch(u_position, edge_neighbour(p_h, k, ivec2(size)), 0);
+        if (position_o.a < 0.5 || abs(dot(position_o.xyz - hit.xyz, n_h)) > plane)
+            return false;
+    }
+    float t = dot(hit.xyz - x, n_h) / along;
+    ivec2 p_t;
+    vec2 s_t;
+    return t > 0.0 && project_point(u_view_proj, vec4(x + t * r, 1.0), size, p_t, s_t)
+        && length(s_t - s_h) <= u_reuse_px;
+#endif
+}
+
+// reusable_at() where the reflection is followed (u_reuse_follow > 0 for the classes of u_reuse_follow_classes;
+// followed: true), else at the surface point's texel.
+bool reusable(vec3 x, vec3 n, uint index, float alpha, float footprint, out uint age, out bool followed)
+{
+    followed = false;
+    age = 0u;
+    if (u_has_history == 0)
+        return false;
+#if FOLLOW
+    if (u_reuse_follow > 0 && ((u_reuse_follow_classes >> index) & 1) != 0
+            && reusable_at(x, n, index, alpha, footprint, u_reuse_follow, age)) {
+        followed = true;
+        return true;
+    }
+#endif
+    return reusable_at(x, n, index, alpha, footprint, 0, age);
 }
 #endif
 
@@ -185,17 +265,19 @@ void main()
 #if REUSE
         uint index = class_index(code);
         uint age = 0u;
+        bool followed = false;
 #if HISTORY
         int phase = reuse_phase(p, index, u_period);  // a half-resolution pixel its texel's
         uint prev_age;
         if (index != 0u && phase != u_phase
-                && reusable(position.xyz, n, index, roughness * roughness, footprint, prev_age)) {
+                && reusable(position.xyz, n, index, roughness * roughness, footprint, prev_age, followed)) {
             code = reused_code(index);
             age = prev_age + 1u;
         }
 #endif
         uvec2 e = uvec2(round((oct_encode(n) * 0.5 + 0.5) * 4095.0));
-        out_key = uvec4(floatBitsToUint(position.xyz), index | (age << 3) | (e.x << 7) | (e.y << 19));
+        out_key = uvec4(floatBitsToUint(position.xyz), index | (age << 3) | (e.x << 7) | (e.y << 19)
+                                                       | (uint(followed) << 31));
 #endif
         if (code == CLASS_MIRROR)
             u_mirror_flag = 1u;     // the same value from every writer: no atomics needed

@@ -70,6 +70,7 @@ class HiZPyramid:
         self.classes = classes
         self.texture = self.depth = self.level0 = self.reduce = self.fbo = self.vao = None
         self.fresh = self.fresh_vao = None
+        self.follow = self.follow_vao = None
         self._key_fbos = {}  # with reuse: the level-0 pass's framebuffer per key texture (the pair's)
         try:
             # with reuse over frames the pass also decides which pixels take their previous result
@@ -79,6 +80,10 @@ class HiZPyramid:
                 self.fresh = load_program(ctx, "common/fullscreen.vert", "ssr/hiz_level0.frag",
                                           defines={"REUSE": 1, "HISTORY": 0})
                 self.fresh_vao = ctx.vertex_array(self.fresh, [])
+            if reuse:  # ... and a moving camera's, whose results may follow the reflection (build's follow)
+                self.follow = load_program(ctx, "common/fullscreen.vert", "ssr/hiz_level0.frag",
+                                           defines={"REUSE": 1, "FOLLOW": 1})
+                self.follow_vao = ctx.vertex_array(self.follow, [])
             self.reduce = load_compute(ctx, "ssr/hiz_reduce.comp")
             self.texture = ctx.texture(self.padded, 2, dtype="f4")
             self.texture.build_mipmaps(0, self.levels - 1)  # allocates the levels, MAX_LEVEL = levels - 1
@@ -104,14 +109,16 @@ class HiZPyramid:
 
     def build(self, position: moderngl.Texture, normal: moderngl.Texture, camera, *, thickness: float = 0.0,
               back: moderngl.Texture | None = None, material: moderngl.Texture | None = None,
-              class_values: dict | None = None, key: moderngl.Texture | None = None) -> None:
+              class_values: dict | None = None, key: moderngl.Texture | None = None,
+              follow: bool = False) -> None:
         """Level 0 from the G-buffer's ``position`` and ``normal``; its far depth reaches ``back`` (the
         second depth layer, :class:`~runtime.passes.ssr.back_depth.BackDepthLayer`) where that has a
         surface behind, else ``thickness`` metres behind the plane; then the levels above. With the
         pixel classes: ``material`` and ``class_values`` (``u_cutoff``, ``u_lobe_roughness``,
         ``u_half_roughness``, ``u_half_turn``, ``u_multi_turn``, ``u_fast_turn``, ``u_multi_lobe_px``: shaders/ssr/classes.glsl) decide each pixel's class
         (and with ``reuse`` the uniforms of :meth:`runtime.passes.ssr.reuse.FrameReuse.level0_values`, and
-        ``key`` the keys' texture it writes, :meth:`~runtime.passes.ssr.reuse.FrameReuse.level0_key`)."""
+        ``key`` the keys' texture it writes, :meth:`~runtime.passes.ssr.reuse.FrameReuse.level0_key`; ``follow``:
+        the program whose results may follow the reflection, :attr:`~runtime.passes.ssr.reuse.FrameReuse.follows`)."""
         ctx = self.ctx
         position.use(0)
         normal.use(1)
@@ -132,7 +139,8 @@ class HiZPyramid:
                   "u_same_normal_cos": SAME_NORMAL_COS,
                   **(class_values or {})}
         fresh = self.fresh is not None and values.get("u_has_history", 1) == 0
-        program, vao = (self.fresh, self.fresh_vao) if fresh else (self.level0, self.vao)
+        program, vao = (self.fresh, self.fresh_vao) if fresh else (self.follow, self.follow_vao) if follow \
+            else (self.level0, self.vao)
         set_uniforms(program, values, optional=("u_back", "u_material", "u_cutoff", "u_lobe_roughness",
                                                 "u_half_roughness", "u_half_turn", "u_multi_turn",
                                                 "u_fast_turn", "u_multi_lobe_px",
@@ -162,14 +170,14 @@ class HiZPyramid:
         return data[::-1, :, channel].copy()
 
     def release(self) -> None:
-        for vao in (self.vao, self.fresh_vao):
+        for vao in (self.vao, self.fresh_vao, self.follow_vao):
             if vao is not None:
                 vao.release()
         for fbo in [self.fbo] + list(self._key_fbos.values()):
             stencil.release_framebuffer(self.ctx, fbo)
         self._key_fbos = {}
-        for obj in (self.texture, self.depth, self.level0, self.fresh, self.reduce):
+        for obj in (self.texture, self.depth, self.level0, self.fresh, self.follow, self.reduce):
             if obj is not None:
                 obj.release()
         self.texture = self.depth = self.level0 = self.reduce = self.fbo = self.vao = None
-        self.fresh = self.fresh_vao = None
+        self.fresh = self.fresh_vao = self.follow = self.follow_vao = None

@@ -11,7 +11,11 @@ Per frame, with a history (the previous frame completed, :meth:`FrameReuse.commi
    or reused as a whole in either layout) is not this frame's and its history is valid: its point
    reprojects into the previous frame onto a texel of the same class, younger than ``period`` − 1 frames,
    that showed the same surface, and the view direction at the point turned by at most ``turn`` × α since
-   the result was computed. It writes
+   the result was computed. With the camera moving, a pixel of the ``follow_classes`` first tries the texel
+   its reflection's virtual image reprojects to (``reuse.glsl``'s ``reuse_source``: the surface point plus the
+   view direction times the history's ray length there, ``follow`` times), valid where the history's hit there
+   is where this pixel's ray finds it (``reuse_px`` pixels; a lobe ray's ``turn`` × α); it marks that choice
+   in bit 31 of its key, which the copy and the composite read, so that all take the same texel. It writes
    each pixel's key for the next frame (``keys``: an RGBA32UI colour target, a ping-pong pair: the point,
    the class, the result's age and the normal; the eyes of the last frames are uniforms);
 2. the trace passes skip the reused pixels (their codes are above every class they draw); :meth:`copy_full`
@@ -22,7 +26,8 @@ Per frame, with a history (the previous frame completed, :meth:`FrameReuse.commi
    the point reprojects to (bilinear where the camera moved, ``bilinear``; else the texel), ``beauty`` from
    it as for the other classes;
 4. :meth:`save_trace` (step ``ssr:history``) and :meth:`save_reflection` copy this frame's targets and
-   reflection into the history, and :meth:`commit` takes the camera as the history's.
+   reflection into the history (the ray length after the composite, which reads its history too), and
+   :meth:`commit` takes the camera as the history's.
 5. with a still camera (:attr:`FrameReuse.still`) the traces keep their targets (:attr:`FrameReuse.keeps_targets`:
    no clear, no copy), the history copies are skipped once the frames repeat themselves
    (:attr:`FrameReuse.settled`), and the mip chains are kept for up to ``period`` − 1 frames
@@ -49,6 +54,21 @@ from runtime.shaderlib import load_program
 #: a result is reused while the view direction at its point turned by at most this × α (radians) since it
 #: was computed (α = roughness²; docs/ssr.md "Reuse over frames" gives the measurements)
 TURN = 0.5
+#: with the camera moving, a full-resolution class's result is taken where its reflection's virtual image (the
+#: surface point + the view direction × the history's ray length) reprojects to, found this many times from the
+#: surface point's texel (shaders/ssr/reuse.glsl, reuse_source; 0: the surface point's texel, the view-turn test).
+#: Off by default: on llvmpipe the follow test costs every pixel of a moving frame more than the traces it saves
+#: (demo main moving 0.66x against 0.56x the SSR-off frame, reflections 0.61x against 0.47x; docs/ssr.md
+#: "Under a moving camera"), though it keeps the accuracy targets; pass reuse_follow=1 to use it
+FOLLOW = 0
+#: a followed result is reused while its hit lies within this many pixels (at the hit) of where this pixel's ray
+#: would find it, or within TURN × α in angle (hiz_level0.frag, reusable)
+REUSE_PX = 1.0
+#: the classes whose reused results follow the reflection with the camera moving (FOLLOW) where that result is
+#: valid (else, and always for class half, whose texels have no ray length: the surface point's texel and the
+#: view-turn test; the level-0 pass marks its choice in bit 31 of the pixel's key, which the copy and the
+#: composite read)
+FOLLOW_CLASSES = (classes.MIRROR, classes.GLOSSY, classes.MULTI, classes.MULTI_FAST)
 #: the pixels (and half-resolution texels) share their phase over tiles of this many a side (a power of 2):
 #: llvmpipe shades blocks of 4 x 4 pixels together, so a phase per pixel would save no shading at all
 PHASE_TILE = 4
@@ -84,7 +104,8 @@ class FrameReuse:
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], period: int, targets: list,
                  trace_fbo: moderngl.Framebuffer, pixel_classes, half=None, turn: float = TURN,
-                 phase_tile: int = PHASE_TILE, bilinear: bool = BILINEAR, settled_shortcut: bool | None = None):
+                 phase_tile: int = PHASE_TILE, bilinear: bool = BILINEAR, settled_shortcut: bool | None = None,
+                 follow: int = FOLLOW, reuse_px: float = REUSE_PX, follow_classes=FOLLOW_CLASSES):
         if int(period) < 2:
             raise ValueError(f"ssr temporal_frames {period!r}: reuse needs a period of at least 2")
         self.ctx = ctx
@@ -100,6 +121,14 @@ class FrameReuse:
             raise ValueError(f"ssr half_tile {half_tile!r}: expected a power of 2")
         self.half_phase_shift = half_tile.bit_length() - 1 if half_tile else self.phase_shift
         self.turn = float(turn)
+        if int(follow) < 0 or reuse_px < 0:
+            raise ValueError(f"ssr reuse follow {follow!r} / reuse_px {reuse_px!r}: expected >= 0")
+        self.follow = int(follow)
+        self.reuse_px = float(reuse_px)
+        if any(c not in classes.RAY_CLASSES for c in follow_classes) or classes.HALF in follow_classes:
+            raise ValueError(f"ssr reuse follow_classes {follow_classes!r}: expected full-resolution ray classes")
+        self.follow_classes = tuple(follow_classes)
+        self.eye = None  # this frame's eye (begin_camera)
         self.bilinear = bool(bilinear)
         self.settled_shortcut = SETTLED_SHORTCUT if settled_shortcut is None else bool(settled_shortcut)
         self.targets = list(targets)
@@ -138,6 +167,9 @@ class FrameReuse:
             self.copy_program = self._own(classes.fullscreen_at(ctx, "ssr/reuse_copy.frag", {"LOBE": int(lobe)}))
             self.copy_vao = self._own(ctx.vertex_array(self.copy_program, []))
             self._saves = [self._pair(src, dst) for src, dst in zip(self.targets, self.prev_targets)]
+            # the ray length's history is saved after the composite (save_reflection), which reads it as the
+            # level-0 pass and the copy did (reuse_source)
+            self._ray_save = self._saves.pop(2)
             if half is not None:
                 self.prev_half = [self._own(_like(ctx, t)) for t in (half.key, half.ray, half.value, half.hits)]
                 self.half_program = self._own(classes.fullscreen_at(ctx, "ssr/reuse_copy_half.frag",
@@ -167,6 +199,7 @@ class FrameReuse:
     def begin_camera(self, camera: Camera) -> None:
         """:meth:`begin` with this frame's camera: whether it stands where the history's stood."""
         self.begin()
+        self.eye = tuple(float(c) for c in camera.eye)
         self.still = self.use_history and self.prev_eye is not None \
             and np.array_equal(np.asarray(camera.view_proj, np.float32), self.prev_view_proj) \
             and np.array_equal(np.asarray(camera.eye, np.float64), self.prev_eye)
@@ -215,14 +248,37 @@ class FrameReuse:
         self.use_history = self.valid
         self.valid = False
 
+    @property
+    def follow_now(self) -> int:
+        """This frame's ``follow`` of the full-resolution classes (shaders/ssr/reuse.glsl, reuse_source): 0 with a
+        still camera (the surface point's texel: every rule of a still camera as without it)."""
+        return 0 if self.still else self.follow
+
+    @property
+    def follows(self) -> bool:
+        """This frame's level-0 pass is the program whose results may follow the reflection (``FOLLOW`` 1): a
+        history, and the camera moved (:attr:`follow_now`); else the program without that test (llvmpipe would
+        run it under a lane mask on every pixel: a first frame and a still camera cost what they did)."""
+        return self.use_history and self.follow_now > 0
+
     def level0_values(self, camera: Camera) -> dict:
-        """The level-0 pass's reuse uniforms (``hiz_level0.frag``, ``REUSE`` 1), binding the keys."""
+        """The level-0 pass's reuse uniforms (``hiz_level0.frag``, ``REUSE`` 1), binding the keys and, where it
+        :attr:`follows`, the history's ``ssr_hit`` and ``ray`` (units KEY_UNIT + 1, + 2)."""
         self.keys[1 - self.current].use(KEY_UNIT)
         self.nearest.use(KEY_UNIT)
+        follow = {}
+        if self.follows:
+            for unit, texture in ((KEY_UNIT + 1, self.prev_targets[1]), (KEY_UNIT + 2, self.prev_targets[2])):
+                texture.use(unit)
+                self.nearest.use(unit)
+            follow = {"u_prev_hit": KEY_UNIT + 1, "u_prev_ray_length": KEY_UNIT + 2,
+                      "u_reuse_follow": self.follow_now,
+                      "u_reuse_follow_classes": sum(1 << classes.RAY_CLASSES.index(c) + 1 for c in self.follow_classes),
+                      "u_reuse_px": self.reuse_px, "u_view_proj": gl_bytes(np.asarray(camera.view_proj, np.float32))}
         eyes = np.zeros((EYES, 3), np.float32)
         if self.eyes:
             eyes[:len(self.eyes)] = np.array(self.eyes, np.float32)
-        return {"u_prev_key": KEY_UNIT, "u_eyes": eyes,
+        return {**follow, "u_prev_key": KEY_UNIT, "u_eyes": eyes,
                 "u_has_history": int(self.use_history), "u_period": self.period,
                 "u_key_gap": self.frame - 1 - self.keys_frame if self.use_history else 0,
                 "u_phase": self.frame % self.period, "u_phase_shift": self.phase_shift,
@@ -253,8 +309,9 @@ class FrameReuse:
         self.nearest.clear(KEY_UNIT)
 
     def level0_done(self) -> None:
-        """After the level-0 pass: the key unit's sampler unbound."""
-        self.nearest.clear(KEY_UNIT)
+        """After the level-0 pass: the key unit's sampler unbound (and the history's)."""
+        for unit in (KEY_UNIT, KEY_UNIT + 1, KEY_UNIT + 2):
+            self.nearest.clear(unit)
 
     def copy_full(self, position: moderngl.Texture) -> None:
         """The reused pixels' full-resolution targets from the history (after the trace cleared them; with a
@@ -264,11 +321,15 @@ class FrameReuse:
         position.use(0)
         for unit, texture in enumerate(self.prev_targets, start=1):
             texture.use(unit)
-        names = ("u_prev_ssr", "u_prev_hit", "u_prev_ray", "u_prev_sample_ray", "u_prev_sample_value")
-        set_uniforms(self.copy_program, {"u_position": 0, "u_prev_view_proj": gl_bytes(self.prev_view_proj),
-                                         **{name: unit for unit, name in enumerate(names[:len(self.prev_targets)],
-                                                                                   start=1)}})
+        names = ("u_prev_ssr", "u_prev_hit", "u_prev_ray_length", "u_prev_sample_ray", "u_prev_sample_value")
+        values = {"u_position": 0, "u_prev_view_proj": gl_bytes(self.prev_view_proj), "u_eye": self.eye,
+                  **{name: unit for unit, name in enumerate(names[:len(self.prev_targets)], start=1)}}
+        keys_unit = 1 + len(self.prev_targets)
+        self.keys[self.current].use(keys_unit)
+        self.nearest.use(keys_unit)
+        set_uniforms(self.copy_program, {**values, "u_reuse_keys": keys_unit, "u_reuse_follow": self.follow_now})
         classes.draw_class(self.ctx, self.trace_fbo, self.copy_vao, classes.REUSED[classes.HALF], "<")
+        self.nearest.clear(keys_unit)
 
     def copy_half(self, position: moderngl.Texture) -> None:
         """The reused half-resolution texels' targets from the history (after the half trace; before its
@@ -291,33 +352,51 @@ class FrameReuse:
             self.nearest.clear(unit)
 
     def save_trace(self) -> None:
-        """This frame's trace targets (full and half resolution) into the history (nothing once
-        :attr:`settled`: they are the history's values already)."""
+        """This frame's trace targets (full and half resolution; ``ray`` after the composite, by
+        :meth:`save_reflection`) into the history (nothing once :attr:`settled`: they are the history's values
+        already)."""
         if self.settled:
             return
         for src, dst in self._saves:
             self.ctx.copy_framebuffer(dst, src)
 
+    #: texture units composite_values binds
+    COMPOSITE_UNITS = 4
+
     def composite_values(self, unit: int) -> dict:
         """The composite's reused-pixel program's uniforms, its history reflection bound to ``unit`` (read
-        bilinearly unless the camera stands still: :attr:`still`, decided by :meth:`begin_camera`)."""
+        bilinearly unless the camera stands still: :attr:`still`, decided by :meth:`begin_camera`) and the
+        history's ``ray`` to ``unit`` + 1, this frame's keys to ``unit`` + 2 (reuse_source's) and the history's to
+        ``unit`` + 3 (the bilinear read's surface test; both unbound again by :meth:`composite_done`)."""
         self.prev_reflection.use(unit)
-        return {"u_prev_reflection": unit, "u_prev_view_proj": gl_bytes(self.prev_view_proj),
+        self.prev_targets[2].use(unit + 1)
+        self.keys[self.current].use(unit + 2)
+        self.keys[1 - self.current].use(unit + 3)
+        for key_unit in (unit + 2, unit + 3):
+            self.nearest.use(key_unit)
+        self._composite_keys_units = (unit + 2, unit + 3)
+        return {"u_prev_reflection": unit, "u_prev_ray_length": unit + 1, "u_reuse_keys": unit + 2,
+                "u_prev_keys": unit + 3,
+                "u_prev_view_proj": gl_bytes(self.prev_view_proj), "u_reuse_follow": self.follow_now,
                 "u_reuse_bilinear": int(self.bilinear and not self.still)}
+
+    def composite_done(self) -> None:
+        """After the composite's draws: the keys' units' sampler unbound."""
+        for unit in self._composite_keys_units:
+            self.nearest.clear(unit)
 
     def use_reflection(self, reflection: moderngl.Texture) -> None:
         """The composite's ``reflection`` target, whose history the reused pixels read (its construction)."""
         if self.prev_reflection is None:
             self.prev_reflection = self._own(_like(self.ctx, reflection))
-            if self.bilinear:
-                self.prev_reflection.filter = (moderngl.LINEAR, moderngl.LINEAR)
             self._reflection_save = self._pair(reflection, self.prev_reflection)
 
     def save_reflection(self) -> None:
-        """This frame's reflection into the history (after the composite; as :meth:`save_trace`)."""
+        """This frame's reflection and ray length into the history (after the composite; as :meth:`save_trace`)."""
         if self.settled:
             return
-        self.ctx.copy_framebuffer(self._reflection_save[1], self._reflection_save[0])
+        for src, dst in (self._reflection_save, self._ray_save):
+            self.ctx.copy_framebuffer(dst, src)
 
     def commit(self, camera: Camera) -> None:
         """The frame is complete: its targets, reflection and keys are the next frame's history."""
