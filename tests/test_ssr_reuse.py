@@ -34,6 +34,31 @@ def _reused(renderer) -> float:
     return reused / max(rays + reused, 1)
 
 
+def _renderers_by_flag(ctx, monkeypatch, scene, module, flag: str) -> dict[bool, Renderer]:
+    """Two renderers of ``scene`` with reuse over 4 frames, built with ``module.flag`` False and True (the flag is
+    read when the passes are built)."""
+    renderers = {}
+    try:
+        for value in (False, True):
+            monkeypatch.setattr(module, flag, value)
+            renderers[value] = Renderer(ctx, scene, S.SIZE, ssr=SSRSettings(temporal_frames=4))
+    except BaseException:
+        for renderer in renderers.values():
+            renderer.release()
+        raise
+    return renderers
+
+
+def _frame_state(renderer) -> dict[str, np.ndarray]:
+    """What a frame leaves that the exactness tests compare: the SSR AOVs, the class buffer and Hi-Z levels 0
+    and 3 (both channels)."""
+    ssr = renderer.pass_named("ssr")
+    state = {name: renderer.aov(name) for name in AOVS}
+    state["classes"] = ssr.classes.read()
+    state.update({f"hiz {level}": ssr.hiz.read(level, 1) for level in (0, 3)})
+    return state
+
+
 def _matte():
     from scripts.ssr_cost import matte_scene
 
@@ -270,11 +295,8 @@ def test_a_settled_frame_decides_as_the_history_checks_would(ctx, monkeypatch):
     from runtime.passes.ssr import reuse
 
     scene = S.curved_receivers()
-    renderers = {}
+    renderers = _renderers_by_flag(ctx, monkeypatch, scene, reuse, "SETTLED_SHORTCUT")
     try:
-        for shortcut in (False, True):
-            monkeypatch.setattr(reuse, "SETTLED_SHORTCUT", shortcut)
-            renderers[shortcut] = Renderer(ctx, scene, S.SIZE, ssr=SSRSettings(temporal_frames=4))
         still = Camera.from_view(scene.views[0], S.SIZE)
         moving = [Camera.from_view(orbited(scene.views[0], 0.5 * k), S.SIZE) for k in range(1, 7)]
         cameras = [still] * 3 + moving[:3] + [moving[2]] * 11 + moving[3:] + [moving[-1]] * 2
@@ -283,10 +305,8 @@ def test_a_settled_frame_decides_as_the_history_checks_would(ctx, monkeypatch):
             images = {}
             for shortcut, renderer in renderers.items():
                 renderer.render(camera)
-                images[shortcut] = {name: renderer.aov(name) for name in AOVS}
+                images[shortcut] = _frame_state(renderer)
                 ssr = renderer.pass_named("ssr")
-                images[shortcut]["classes"] = ssr.classes.read()
-                images[shortcut].update({f"hiz {level}": ssr.hiz.read(level, 1) for level in (0, 3)})
                 images[shortcut]["tiles"] = np.frombuffer(ssr.classes.tiles.read(alignment=1), np.uint8)
                 images[shortcut]["half classes"] = ssr.classes.read(half=True)
             taken.append(renderers[True].pass_named("ssr").reuse.shortcut)
@@ -312,11 +332,8 @@ def test_a_frame_without_history_writes_what_the_history_checks_would(ctx, monke
     from runtime.passes.ssr import hiz
 
     scene = S.curved_receivers()
-    renderers = {}
+    renderers = _renderers_by_flag(ctx, monkeypatch, scene, hiz, "FRESH_PROGRAM")
     try:
-        for fresh in (False, True):
-            monkeypatch.setattr(hiz, "FRESH_PROGRAM", fresh)
-            renderers[fresh] = Renderer(ctx, scene, S.SIZE, ssr=SSRSettings(temporal_frames=4))
         assert renderers[True].pass_named("ssr").hiz.fresh is not None
         assert renderers[False].pass_named("ssr").hiz.fresh is None
         still = Camera.from_view(scene.views[0], S.SIZE)
@@ -329,9 +346,7 @@ def test_a_frame_without_history_writes_what_the_history_checks_would(ctx, monke
                 if frame in (2, 4):  # a reset: the next frame has no history
                     ssr.reset_history()
                 renderer.render(camera)
-                images[fresh] = {name: renderer.aov(name) for name in AOVS}
-                images[fresh]["classes"] = ssr.classes.read()
-                images[fresh].update({f"hiz {level}": ssr.hiz.read(level, 1) for level in (0, 3)})
+                images[fresh] = _frame_state(renderer)
                 images[fresh]["key"] = np.frombuffer(ssr.reuse.keys[1 - ssr.reuse.current].read(), np.uint32)
             for name in images[True]:
                 assert np.array_equal(images[False][name], images[True][name]), (frame, name)
