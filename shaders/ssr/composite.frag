@@ -100,13 +100,6 @@ layout(location = 1) out vec4 out_reflection;
 // otherwise stand for 1/16 of the lobe; strips/grazing at 0.13: 9.5 -> 5.9 %, docs/ssr.md).
 // Both return (1 - below) (sum w A (lit - env), sum w A) / sum w, the sums over the taps above.
 
-// The ray's origin q (unit normal n_q) shows p's surface: normals within acos(u_same_normal_cos),
-// q within two pixel footprints of p's tangent plane.
-bool same_surface(vec3 p, vec3 n, float footprint, vec3 p_q, vec3 n_q)
-{
-    return dot(n_q, n) >= u_same_normal_cos && abs(dot(p_q - p, n)) <= 2.0 * footprint;
-}
-
 // (1 - the lobe's share under the horizon) (sum w A (lit - env), sum w A) / sum w: what the resolves return.
 vec4 resolve_sums(vec4 sum, float weight, vec3 n, vec3 r, float alpha)
 {
@@ -128,7 +121,7 @@ void add_block_rays(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha, bool own, 
             if (ray.w == 0.0)
                 continue;                           // no glossy ray there
             if (q != pixel && !same_surface(p, n, footprint, texelFetch(u_position, q, 0).xyz,
-                                            normalize(texelFetch(u_normal, q, 0).xyz)))
+                                            normalize(texelFetch(u_normal, q, 0).xyz), u_same_normal_cos))
                 continue;                           // another surface
             bool hit;
             float w = scale * tap_weight(p, n, r, alpha, ray, hit);
@@ -189,7 +182,7 @@ vec4 resolve_half(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
             continue;                           // no ray there
         uvec4 key = texelFetch(u_half_key, t, 0);
         vec3 origin = uintBitsToFloat(key.xyz);
-        if (!same_surface(p, n, footprint, origin, oct_decode(unpackSnorm2x16(key.w))))
+        if (!same_surface(p, n, footprint, origin, oct_decode(unpackSnorm2x16(key.w)), u_same_normal_cos))
             continue;                           // another surface
         bool hit;
         float w = tap_weight(origin, n, r, alpha, ray, hit);
@@ -265,7 +258,8 @@ void main()
                 ivec2 t = clamp(base + ivec2(k & 1, k >> 1), ivec2(0), ivec2(u_size) - 1);
                 uvec4 key = texelFetch(u_prev_keys, t, 0);
                 float w = ((k & 1) != 0 ? f.x : 1.0 - f.x) * ((k >> 1) != 0 ? f.y : 1.0 - f.y);
-                if (w > 0.0 && same_surface(position.xyz, n, footprint, key_point(key), key_normal(key))) {
+                if (w > 0.0 && same_surface(position.xyz, n, footprint, key_point(key), key_normal(key),
+                                            u_same_normal_cos)) {
                     sum += w * texelFetch(u_prev_reflection, t, 0);
                     weight += w;
                 }

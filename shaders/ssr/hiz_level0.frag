@@ -134,7 +134,7 @@ bool reusable_at(vec3 x, vec3 n, uint index, float alpha, float footprint, int f
     vec3 x_q = key_point(key);
     vec3 n_q = key_normal(key);
     bool same = key_class(key) == index && int(age) + 1 < u_period
-        && abs(dot(x_q - x, n)) <= 2.0 * footprint && dot(n_q, n) >= u_same_normal_cos;
+        && same_surface(x, n, footprint, x_q, n_q, u_same_normal_cos);
     if (!same)
         return false;
 #if FOLLOW
@@ -216,8 +216,7 @@ float same_surface_turn(ivec2 p, ivec2 e, vec3 x, vec3 n, vec3 dx, vec3 dn, bool
         return 0.0;
     vec4 position_q = texelFetch(u_position, q, 0);
     n_e = normalize(texelFetch(u_normal, q, 0).xyz);
-    bool same = position_q.a > 0.5 && abs(dot(position_q.xyz - x, n)) <= 2.0 * footprint
-                && dot(n_e, n) >= u_same_normal_cos;
+    bool same = position_q.a > 0.5 && same_surface(x, n, footprint, position_q.xyz, n_e, u_same_normal_cos);
     return same ? length(n_e - n) : 0.0;
 }
 

@@ -240,7 +240,7 @@ int surface_relation(vec3 p_c, vec3 n_c, vec3 p_q, vec3 n_q, float footprint_c, 
 {
     float side_q = dot(p_q - p_c, n_c);          // q's point from c's plane
     side_c = dot(p_c - p_q, n_q);
-    if (abs(side_q) <= 2.0 * footprint_c && dot(n_q, n_c) >= u_same_normal_cos)
+    if (same_surface(p_c, n_c, footprint_c, p_q, n_q, u_same_normal_cos))
         return SAME_SURFACE;
     return abs(side_q) <= CREASE_FOOTPRINTS * footprint_c && abs(side_c) <= CREASE_FOOTPRINTS * footprint_c
            && side_q * side_c > 1e-6 * footprint_c * footprint_c ? CREASE : OTHER_SURFACE;
@@ -381,8 +381,7 @@ int classify(ivec2 c, float t_in, float t_out)
         return PASS;                                // in front of the tangent plane across the pixel
     ivec2 ds = abs(c - g_start_pixel);
     if (float(max(ds.x, ds.y)) <= u_self_px
-            && abs(dot(pc.xyz - g_start_p, g_start_n)) <= 2.0 * footprint(g_start_depth)
-            && dot(n_c, g_start_n) >= u_same_normal_cos)
+            && same_surface(g_start_p, g_start_n, footprint(g_start_depth), pc.xyz, n_c, u_same_normal_cos))
         return PASS;                                // the start's own surface, next to it
     float t_plane = a1 < a0 ? a0 / (a0 - a1) : -1.0;
     bool crossing = false;
