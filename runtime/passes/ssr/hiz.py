@@ -62,7 +62,7 @@ class HiZPyramid:
     ``classes`` the build also writes the pixel classes into it."""
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], levels: int = DEFAULT_LEVELS,
-                 classes=None, reuse: bool = False):
+                 classes=None, reuse: bool = False, follow: bool = False):
         self.ctx = ctx
         self.size = (int(size[0]), int(size[1]))
         self.levels = pyramid_levels(self.size, levels)
@@ -80,7 +80,7 @@ class HiZPyramid:
                 self.fresh = load_program(ctx, "common/fullscreen.vert", "ssr/hiz_level0.frag",
                                           defines={"REUSE": 1, "HISTORY": 0})
                 self.fresh_vao = ctx.vertex_array(self.fresh, [])
-            if reuse:  # ... and a moving camera's, whose results may follow the reflection (build's follow)
+            if reuse and follow:  # ... and a moving camera's, whose results may follow the reflection (build's follow)
                 self.follow = load_program(ctx, "common/fullscreen.vert", "ssr/hiz_level0.frag",
                                            defines={"REUSE": 1, "FOLLOW": 1})
                 self.follow_vao = ctx.vertex_array(self.follow, [])
@@ -110,15 +110,19 @@ class HiZPyramid:
     def build(self, position: moderngl.Texture, normal: moderngl.Texture, camera, *, thickness: float = 0.0,
               back: moderngl.Texture | None = None, material: moderngl.Texture | None = None,
               class_values: dict | None = None, key: moderngl.Texture | None = None,
-              follow: bool = False) -> None:
+              history: bool = True, follow: bool = False) -> None:
         """Level 0 from the G-buffer's ``position`` and ``normal``; its far depth reaches ``back`` (the
         second depth layer, :class:`~runtime.passes.ssr.back_depth.BackDepthLayer`) where that has a
         surface behind, else ``thickness`` metres behind the plane; then the levels above. With the
         pixel classes: ``material`` and ``class_values`` (``u_cutoff``, ``u_lobe_roughness``,
         ``u_half_roughness``, ``u_half_turn``, ``u_multi_turn``, ``u_fast_turn``, ``u_multi_lobe_px``: shaders/ssr/classes.glsl) decide each pixel's class
         (and with ``reuse`` the uniforms of :meth:`runtime.passes.ssr.reuse.FrameReuse.level0_values`, and
-        ``key`` the keys' texture it writes, :meth:`~runtime.passes.ssr.reuse.FrameReuse.level0_key`; ``follow``:
-        the program whose results may follow the reflection, :attr:`~runtime.passes.ssr.reuse.FrameReuse.follows`)."""
+        ``key`` the keys' texture it writes, :meth:`~runtime.passes.ssr.reuse.FrameReuse.level0_key`; ``history``
+        False: a frame without history, the keys-only program where built (:data:`FRESH_PROGRAM`); ``follow``:
+        the program whose results may follow the reflection, :attr:`~runtime.passes.ssr.reuse.FrameReuse.follows`,
+        built with ``follow``)."""
+        if follow and self.follow is None:
+            raise ValueError("HiZPyramid.build(follow=True): the pyramid was built without follow")
         ctx = self.ctx
         position.use(0)
         normal.use(1)
@@ -138,7 +142,7 @@ class HiZPyramid:
                   "u_classify": int(classify), "u_material": 3,
                   "u_same_normal_cos": SAME_NORMAL_COS,
                   **(class_values or {})}
-        fresh = self.fresh is not None and values.get("u_has_history", 1) == 0
+        fresh = self.fresh is not None and not history
         program, vao = (self.fresh, self.fresh_vao) if fresh else (self.follow, self.follow_vao) if follow \
             else (self.level0, self.vao)
         set_uniforms(program, values, optional=("u_back", "u_material", "u_cutoff", "u_lobe_roughness",

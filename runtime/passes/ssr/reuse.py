@@ -283,7 +283,7 @@ class FrameReuse:
                 "u_key_gap": self.frame - 1 - self.keys_frame if self.use_history else 0,
                 "u_phase": self.frame % self.period, "u_phase_shift": self.phase_shift,
                 "u_half_phase_shift": self.half_phase_shift, "u_reuse_turn": self.turn,
-                "u_eye": tuple(float(c) for c in camera.eye), "u_prev_view_proj": gl_bytes(self.prev_view_proj)}
+                "u_eye": self.eye, "u_prev_view_proj": gl_bytes(self.prev_view_proj)}
 
     def level0_key(self) -> moderngl.Texture:
         """The key the level-0 pass writes this frame (one of the pair)."""

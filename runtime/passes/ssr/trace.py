@@ -200,7 +200,8 @@ class SSRPass(FollowsLights, RenderPass):
             self._clear_fbo = ctx.framebuffer(color_attachments=attachments[:4])
             self._vao = ctx.vertex_array(self.program, [])
             self.sampler = ctx.sampler(filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=False, repeat_y=False)
-            self.hiz = HiZPyramid(ctx, self.size, classes=self.classes, reuse=settings.temporal_frames > 1)
+            self.hiz = HiZPyramid(ctx, self.size, classes=self.classes, reuse=settings.temporal_frames > 1,
+                                  follow=int(reuse_follow) > 0)
             if gpu_scene is not None:  # the surfaces' backs; without it every surface is `thickness` thick
                 self.back = BackDepthLayer(ctx, gpu_scene, self.size, instanced=instanced)
             self.mips = ReflectionMips(ctx, self.size, settings.mip_filter, settings.roughness_cutoff)
@@ -311,6 +312,7 @@ class SSRPass(FollowsLights, RenderPass):
                            thickness=self.settings.thickness, back=None if self.back is None else self.back.texture,
                            material=self._inputs["material"], class_values=values,
                            key=None if self.reuse is None else self.reuse.level0_key(),
+                           history=self.reuse is None or self.reuse.use_history,
                            follow=self.reuse is not None and self.reuse.follows)
             if self.reuse is not None:
                 self.reuse.level0_done()
