@@ -106,12 +106,19 @@ vec4 resolve_sums(vec4 sum, float weight, vec3 n, vec3 r, float alpha)
     return weight > 0.0 ? (1.0 - lobe_below_horizon(r, n, alpha)) * sum / weight : vec4(0.0);
 }
 
+// One pixel's footprint (metres) at world point p, as the same-surface tests take it: the distance from the eye
+// over the focal length in pixels.
+float pixel_footprint(vec3 p)
+{
+    return length(u_eye - p) / u_focal_px;
+}
+
 // Adds the rays of the 4 x 4 block of pixels around the pixel (offsets -2 .. 1: each of the 16 points of
 // pixel_sample() once; the pixel's own unless `own`), each weight times `scale`, to sum and weight.
 void add_block_rays(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha, bool own, float scale, inout vec4 sum,
                     inout float weight)
 {
-    float footprint = length(u_eye - p) / u_focal_px;
+    float footprint = pixel_footprint(p);
     for (int dy = -2; dy <= 1; ++dy) {
         for (int dx = -2; dx <= 1; ++dx) {
             ivec2 q = pixel + ivec2(dx, dy);
@@ -170,7 +177,7 @@ vec4 resolve_half(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
     // level 2, bilinear over the window), which llvmpipe leaves as soon as none of its lanes goes on
     // (a 4 x 4 loop after an early return it unrolls and runs masked: 17 % slower, docs/ssr.md)
     int taps = textureLod(u_half_hits, (vec2(lo) + 2.0) / vec2(textureSize(u_half_hits, 0)), 2.0).r > 0.0 ? 16 : 0;
-    float footprint = length(u_eye - p) / u_focal_px;
+    float footprint = pixel_footprint(p);
     vec4 sum = vec4(0.0);
     float weight = 0.0;
     for (int k = 0; k < taps; ++k) {
@@ -251,7 +258,7 @@ void main()
             vec2 f = s - 0.5;
             ivec2 base = ivec2(floor(f));
             f -= vec2(base);
-            float footprint = length(u_eye - position.xyz) / u_focal_px;
+            float footprint = pixel_footprint(position.xyz);
             vec4 sum = vec4(0.0);
             float weight = 0.0;
             for (int k = 0; k < 4; ++k) {
