@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 from penumbra_core.render_settings import IBLSpecularSettings, SSRSettings
-from runtime.bench import time_frames
+from runtime.bench import time_interleaved
 from runtime.cli import parse_count, parse_size
 from runtime.gl.context import create_context
 from runtime.gpu_environment import GpuEnvironment
@@ -76,13 +76,10 @@ def measure(scene, size=(640, 360), samples=(16, 32, 64), frames: int = 5, log=p
             renderers.append(renderer)
             camera = renderer.camera()
             renderer.render(camera)  # warm-up: shader compilation, the radiance chain
-        times = [{"lighting": [], "composite": [], "frame": []} for _ in renderers]
-        for _ in range(frames):
-            for renderer, record in zip(renderers, times):
-                frame_ms, per_pass = time_frames(ctx, renderer, renderer.camera(), 1, clock)
-                record["frame"] += frame_ms
-                record["lighting"] += per_pass["lighting"]
-                record["composite"] += per_pass["composite"]
+        # round k renders each configuration once (one scene, one camera)
+        timed = time_interleaved(ctx, renderers, [renderers[0].camera()] * frames, clock)
+        times = [{"lighting": per_pass["lighting"], "composite": per_pass["composite"], "frame": frame_ms}
+                 for frame_ms, per_pass in timed]
         rows = []
         for ibl_specular, record in zip(settings, times):
             ratios = [a / b for a, b in zip(record["lighting"], times[0]["lighting"])]
