@@ -277,27 +277,30 @@ bool visible_crossing(ivec2 c, vec3 p_c, vec3 n_c, float depth_c, vec2 s, vec3 x
     if (max(abs(o.x), abs(o.y)) <= 0.5 + u_edge_px) {
         vec2 g = vec2(0.0);
         bool cont[9];
-        for (int k = 0; k < 9; ++k) {
+        int k = 0;
+        do {
             ivec2 off = ivec2(k % 3 - 1, k / 3 - 1);
             cont[k] = k == 4 || continues(c + off, p_c, n_c, footprint_c);
             if (!cont[k])
                 g += vec2(off);
-        }
+        } while (++k < 9);
         if (dot(g, g) > 0.0) {
             vec2 gn = normalize(g);
             float d_in = 0.0, d_out = 2.0;
-            for (int k = 0; k < 9; ++k) {
+            k = 0;
+            do {
                 float t = dot(vec2(k % 3 - 1, k / 3 - 1), gn);
                 if (cont[k])
                     d_in = max(d_in, t);
                 else if (t > 0.01)
                     d_out = min(d_out, t);
-            }
+            } while (++k < 9);
             if (dot(o, gn) > 0.5 * (d_in + d_out) + SILHOUETTE_FIT_PX)
                 return false;
         }
     }
-    for (int a = 0; a < 2; ++a) {
+    int a = 0;
+    do {
         if (abs(o[a]) <= 0.5 + u_edge_px)
             continue;
         ivec2 step = ivec2(0);
@@ -315,7 +318,7 @@ bool visible_crossing(ivec2 c, vec3 p_c, vec3 n_c, float depth_c, vec2 s, vec3 x
             continue;                               // the same surface
         if (relation != CREASE || dot(x - p_q.xyz, n_q) * side_c <= 0.0)
             return false;                           // a silhouette, or beyond the crease
-    }
+    } while (++a < 2);
     return true;
 }
 
@@ -511,58 +514,70 @@ bool trace(vec3 p, vec3 p0, vec3 r, float stride_px, float hiz_stride_px, out ve
     vec2 inv_ds = vec2(g_ds.x != 0.0 ? 1.0 / g_ds.x : 0.0, g_ds.y != 0.0 ? 1.0 / g_ds.y : 0.0);
     vec2 no_axis = vec2(g_ds.x != 0.0 ? 0.0 : 1e30, g_ds.y != 0.0 ? 0.0 : 1e30);  // never exits along it
     float inv_dk = g_dk != 0.0 ? 1.0 / g_dk : 0.0;
+    // Three loops, each a do-while (llvmpipe runs a loop's body once more, under an empty lane mask, when its
+    // lanes leave through the loop's condition) and each as small as it can be (llvmpipe runs every line of a
+    // loop's body for all of its SIMD group's lanes, whichever path they take): the Hi-Z steps to the next
+    // level-0 cell the min-max test does not pass; that cell's tangent-plane test (in_front(), the cheap pass
+    // of classify(): about 2 per ray against about 22 steps); classify() at a candidate. The iteration count i
+    // and every step are those of the walk as one loop (docs/ssr.md, "Masked execution").
     int i = 0;
-    while (i < u_steps && t < t_end) {
+    if (i < u_steps && t < t_end) do {
         bool candidate = false;
         ivec2 c = ivec2(0);
         float t_cross = t, t_exit = t, t_out = t;  // the candidate's [t_cross, t_out] in pixel c
-        for (; i < u_steps && t < t_end; ++i) {
+        do {
+            bool at_level0 = false;
+            if (i < u_steps && t < t_end) do {
 #ifdef DEBUG
-            g_iterations += 1.0;
+                g_iterations += 1.0;
 #endif
-            vec2 s = ray_screen(t);
-            ivec2 cell = ivec2(floor(s)) >> level;
-            vec2 zrange = texelFetch(u_hiz, cell, level).rg;
-            float size = float(1 << level);
-            vec2 t_axis = exit_axes(vec2(cell), size, exit_side, inv_ds, no_axis);
-            t_exit = max(min(min(t_axis.x, t_axis.y), t_end), t);
-            // in 1/depth (k, linear in t): in front of a depth z <=> k z > 1 (no reciprocal per step)
-            float k_here = g_k0 + t * g_dk, k_exit = g_k0 + t_exit * g_dk;
-            if (min(k_here, k_exit) * zrange.x > 1.0   // in front of everything in the cell
-                    || max(k_here, k_exit) * zrange.y < 1.0) {  // or behind it all (backs, thickness)
-                t = t_exit + eps_t;
-                // Up as many levels as the cell's exit is a boundary of (at most HIZ_UP_LEVELS): leaving
-                // the last of its parent's cells along the ray the walk goes on at the parent's level (the
-                // grandparent's, leaving that too); inside the parent, at this level with the next cell.
+                vec2 s = ray_screen(t);
+                ivec2 cell = ivec2(floor(s)) >> level;
+                vec2 zrange = texelFetch(u_hiz, cell, level).rg;
+                float size = float(1 << level);
+                vec2 t_axis = exit_axes(vec2(cell), size, exit_side, inv_ds, no_axis);
+                t_exit = max(min(min(t_axis.x, t_axis.y), t_end), t);
+                // in 1/depth (k, linear in t): in front of a depth z <=> k z > 1 (no reciprocal per step)
+                float k_here = g_k0 + t * g_dk, k_exit = g_k0 + t_exit * g_dk;
+                if (min(k_here, k_exit) * zrange.x > 1.0   // in front of everything in the cell
+                        || max(k_here, k_exit) * zrange.y < 1.0) {  // or behind it all (backs, thickness)
+                    t = t_exit + eps_t;
+                    // Up as many levels as the cell's exit is a boundary of (at most HIZ_UP_LEVELS): leaving
+                    // the last of its parent's cells along the ray the walk goes on at the parent's level (the
+                    // grandparent's, leaving that too); inside the parent, at this level with the next cell.
 #if HIZ_ALIGNED_CLIMB
-                int b = t_axis.x <= t_axis.y ? cell.x + int(exit_side.x) : cell.y + int(exit_side.y);
-                level = min(level + (b == 0 ? HIZ_UP_LEVELS : min(findLSB(b), HIZ_UP_LEVELS)), max_level);
+                    int b = t_axis.x <= t_axis.y ? cell.x + int(exit_side.x) : cell.y + int(exit_side.y);
+                    level = min(level + (b == 0 ? HIZ_UP_LEVELS : min(findLSB(b), HIZ_UP_LEVELS)), max_level);
 #else
-                level = min(level + min(1, HIZ_UP_LEVELS), max_level);  // one level up after every passed cell
+                    level = min(level + min(1, HIZ_UP_LEVELS), max_level);  // one level up after every passed cell
 #endif
-                continue;
-            }
-            t_cross = t;
-            if (k_here * zrange.x > 1.0 && g_dk != 0.0)  // advance to the crossing of the nearest depth
-                t_cross = clamp((1.0 / zrange.x - g_k0) * inv_dk, t, t_exit);
-            if (level > 0) {
-                t = t_cross;
-                level -= 1;
-                continue;
-            }
+                    continue;
+                }
+                t_cross = t;
+                if (k_here * zrange.x > 1.0 && g_dk != 0.0)  // advance to the crossing of the nearest depth
+                    t_cross = clamp((1.0 / zrange.x - g_k0) * inv_dk, t, t_exit);
+                if (level > 0) {
+                    t = t_cross;
+                    level -= 1;
+                    continue;
+                }
+                at_level0 = true;
+                break;
+            } while (++i < u_steps && t < t_end);
+            if (!at_level0)
+                break;                              // the walk ended: no candidate
             c = clamp(ivec2(floor(ray_screen(t_cross))), ivec2(0), ivec2(u_size) - 1);
             // the ray's exit from c, in closed form as the cell's above (c is the cell, or where t_cross
             // reached the cell's far side, the next pixel)
             vec2 c_axis = exit_axes(vec2(c), 1.0, exit_side, inv_ds, no_axis);
             t_out = clamp(min(c_axis.x, c_axis.y), t_cross, t_end);
-            if (in_front(c, t_cross, t_out)) {
-                t = max(t_exit + eps_t, t_cross + hiz_stride_t);  // the cheap pass of classify(), here
-                continue;
+            ++i;                                    // (the step that reached c)
+            if (!in_front(c, t_cross, t_out)) {
+                candidate = true;
+                break;
             }
-            candidate = true;
-            ++i;
-            break;
-        }
+            t = max(t_exit + eps_t, t_cross + hiz_stride_t);  // the cheap pass of classify(), here
+        } while (i < u_steps && t < t_end);
         if (!candidate)
             break;
         int verdict = classify(c, t_cross, t_out);
@@ -575,7 +590,7 @@ bool trace(vec3 p, vec3 p0, vec3 r, float stride_px, float hiz_stride_px, out ve
         }
         // passed or behind: walk on past the cell, at level 0 by at least the ray's stride
         t = max(t_exit + eps_t, t_cross + hiz_stride_t);
-    }
+    } while (i < u_steps && t < t_end);
 #else
     g_plane_px = u_plane_px;
     float stride = max(stride_px, (t_end - t_start) * px_len / float(u_steps));
@@ -824,7 +839,8 @@ void main()
     // the lobe's axis: the one the composite's cube is looked up along
     vec3 axis = u_dominant_direction != 0 ? specular_dominant_direction(n, r, roughness) : r;
 #endif
-    for (int k = 0; k < pixel_rays; ++k) {
+    int k = 0;
+    do {
         vec3 dir = r;
         float edge_fade = u_edge_fade;
         bool traced = true;
@@ -927,7 +943,7 @@ void main()
             break;
         }
 #endif
-    }
+    } while (++k < pixel_rays);
 #if defined(DEBUG) && !HALF
     out_hit = vec4(g_debug.x, g_classify, g_debug.z, g_iterations);
 #endif
