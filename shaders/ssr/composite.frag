@@ -119,24 +119,23 @@ void add_block_rays(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha, bool own, 
                     inout float weight)
 {
     float footprint = pixel_footprint(p);
-    for (int dy = -2; dy <= 1; ++dy) {
-        for (int dx = -2; dx <= 1; ++dx) {
-            ivec2 q = pixel + ivec2(dx, dy);
-            if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, ivec2(u_size))) || (!own && q == pixel))
-                continue;
-            vec4 ray = texelFetch(u_sample_ray, q, 0);
-            if (ray.w == 0.0)
-                continue;                           // no glossy ray there
-            if (q != pixel && !same_surface(p, n, footprint, texelFetch(u_position, q, 0).xyz,
-                                            normalize(texelFetch(u_normal, q, 0).xyz), u_same_normal_cos))
-                continue;                           // another surface
-            bool hit;
-            float w = scale * tap_weight(p, n, r, alpha, ray, hit);
-            weight += w;
-            if (hit)
-                sum += w * texelFetch(u_sample_value, q, 0);
-        }
-    }
+    int k = 0;
+    do {
+        ivec2 q = pixel + ivec2(k & 3, k >> 2) - 2;
+        if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, ivec2(u_size))) || (!own && q == pixel))
+            continue;
+        vec4 ray = texelFetch(u_sample_ray, q, 0);
+        if (ray.w == 0.0)
+            continue;                           // no glossy ray there
+        if (q != pixel && !same_surface(p, n, footprint, texelFetch(u_position, q, 0).xyz,
+                                        normalize(texelFetch(u_normal, q, 0).xyz), u_same_normal_cos))
+            continue;                           // another surface
+        bool hit;
+        float w = scale * tap_weight(p, n, r, alpha, ray, hit);
+        weight += w;
+        if (hit)
+            sum += w * texelFetch(u_sample_value, q, 0);
+    } while (++k < RESOLVE_SAMPLES);
 }
 
 // The rays of the 4 x 4 block of pixels around the pixel.
@@ -180,7 +179,8 @@ vec4 resolve_half(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
     float footprint = pixel_footprint(p);
     vec4 sum = vec4(0.0);
     float weight = 0.0;
-    for (int k = 0; k < taps; ++k) {
+    int k = 0;
+    if (taps > 0) do {
         ivec2 t = lo + ivec2(k & 3, k >> 2);
         if (any(lessThan(t, ivec2(0))) || any(greaterThanEqual(t, size)))
             continue;
@@ -196,7 +196,7 @@ vec4 resolve_half(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
         weight += w;
         if (hit)
             sum += w * texelFetch(u_half_value, t, 0);
-    }
+    } while (++k < taps);
     return resolve_sums(sum, weight, n, r, alpha);
 }
 #endif
