@@ -180,7 +180,9 @@ vec4 resolve_half(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
     vec4 sum = vec4(0.0);
     float weight = 0.0;
     int k = 0;
-    if (taps > 0) do {
+    do {
+        if (k >= taps)
+            break;
         ivec2 t = lo + ivec2(k & 3, k >> 2);
         if (any(lessThan(t, ivec2(0))) || any(greaterThanEqual(t, size)))
             continue;

@@ -514,20 +514,22 @@ bool trace(vec3 p, vec3 p0, vec3 r, float stride_px, float hiz_stride_px, out ve
     vec2 inv_ds = vec2(g_ds.x != 0.0 ? 1.0 / g_ds.x : 0.0, g_ds.y != 0.0 ? 1.0 / g_ds.y : 0.0);
     vec2 no_axis = vec2(g_ds.x != 0.0 ? 0.0 : 1e30, g_ds.y != 0.0 ? 0.0 : 1e30);  // never exits along it
     float inv_dk = g_dk != 0.0 ? 1.0 / g_dk : 0.0;
-    // Three loops, each a do-while (llvmpipe runs a loop's body once more, under an empty lane mask, when its
-    // lanes leave through the loop's condition) and each as small as it can be (llvmpipe runs every line of a
+    // Three nested loops, each a do-while (llvmpipe runs a loop's body once more, under an empty lane mask, when
+    // its lanes leave through the loop's condition) and each as small as it can be (llvmpipe runs every line of a
     // loop's body for all of its SIMD group's lanes, whichever path they take): the Hi-Z steps to the next
     // level-0 cell the min-max test does not pass; that cell's tangent-plane test (in_front(), the cheap pass
     // of classify(): about 2 per ray against about 22 steps); classify() at a candidate. The iteration count i
-    // and every step are those of the walk as one loop (docs/ssr.md, "Masked execution").
+    // and every step are those of the walk as one loop (docs/llvmpipe.md).
     int i = 0;
-    if (i < u_steps && t < t_end) do {
+    do {
+        if (!(i < u_steps && t < t_end))
+            break;
         bool candidate = false;
         ivec2 c = ivec2(0);
         float t_cross = t, t_exit = t, t_out = t;  // the candidate's [t_cross, t_out] in pixel c
-        do {
+        do {  // (entered where the walk goes on: the outer loop's test, or this loop's, has just passed)
             bool at_level0 = false;
-            if (i < u_steps && t < t_end) do {
+            do {
 #ifdef DEBUG
                 g_iterations += 1.0;
 #endif
