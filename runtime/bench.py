@@ -24,8 +24,8 @@ methods run three times, SSR off and on with each trace (``hiz``,
 ``linear``), their frames interleaved (:func:`config_groups`), so the whole
 frame with and without SSR and the two traces sit side by side; SSR's steps (``ssr:hiz``, ``ssr:trace``, ``ssr:trace (multi)``, ``ssr:trace (half)``,
 ``ssr:mips``, ``composite``) are timed apart. Each SSR-on entry also has
-``ssr_cost``: what SSR adds (its steps and the composite's time beyond the
-SSR-off run's) against the rest of the frame (the SSR-off frame), and issue
+``ssr_cost``: what SSR adds (its steps, and the lighting's and the composite's time beyond the
+SSR-off run's: :data:`BEYOND_SSR_OFF`) against the rest of the frame (the SSR-off frame), and issue
 18's target for that ratio on the demo views (:data:`SSR_COST_TARGET`). With SSR's reuse over frames
 (``temporal_frames`` > 1) the SSR configurations warm up a whole reuse period first (the steady state), and
 their group is timed twice more, interleaved alike: with SSR's history dropped before each frame
@@ -60,11 +60,19 @@ SSR_COST_TARGET = 0.25  # issue 18: SSR costs at most this fraction of the rest 
 ORBIT_DEG = 0.5  # the moving-camera SSR cost: the view orbited by this many degrees a frame about its target
 
 
+#: the passes of the frame that do more with SSR on: the lighting writes the lights' term (``direct``) the trace
+#: re-shades its hits with, the composite resolves the rays
+BEYOND_SSR_OFF = ("lighting", "composite")
+
+
 def ssr_steps_ms(on_passes: dict[str, float], off_passes: dict[str, float]) -> dict[str, float]:
-    """What SSR costs in a frame, by step (ms): every ``ssr:`` step of the SSR-on frame, and
-    ``composite (beyond SSR off)``, the composite's time beyond that of the same frame with SSR off."""
+    """What SSR costs in a frame, by step (ms): every ``ssr:`` step of the SSR-on frame, and for each pass of
+    :data:`BEYOND_SSR_OFF` in both frames ``"<pass> (beyond SSR off)"``, its time beyond that of the same frame
+    with SSR off."""
     steps = {name: ms for name, ms in on_passes.items() if name.startswith("ssr:")}
-    steps["composite (beyond SSR off)"] = on_passes["composite"] - off_passes["composite"]
+    for name in BEYOND_SSR_OFF:
+        if name in on_passes and name in off_passes:
+            steps[f"{name} (beyond SSR off)"] = on_passes[name] - off_passes[name]
     return steps
 
 

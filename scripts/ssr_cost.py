@@ -9,7 +9,7 @@ shadows: everything on screen sends a glossy ray, and little of it shows. Each s
 off and on (defaults), their frames interleaved (the shared host's load moves both alike); the medians
 over ``--frames`` frames (after a reuse period of warm-up frames each: SSR's steady state with its reuse
 over frames; then as many frames again with SSR's history dropped before each, the first-frame cost) of
-the whole frame and of the SSR steps (:data:`SSR_STEPS`, and what the composite costs beyond its SSR-off self: :func:`runtime.bench.ssr_steps_ms`), in milliseconds, each bracketed by
+the whole frame and of the SSR steps (:data:`SSR_STEPS`, and what the lighting and the composite cost beyond their SSR-off selves: :func:`runtime.bench.ssr_steps_ms`), in milliseconds, each bracketed by
 ``ctx.finish()`` (:class:`runtime.renderer.PassTimer`, wall clock: llvmpipe's timer queries do not
 measure rasterization). The ratio SSR / the SSR-off frame is the figure issue 18 sets a target for (≤ 0.5).
 """

@@ -18,7 +18,8 @@ def test_bench_render_reports_ssr_steps_and_the_lod_error(demo_pack):
     assert not any(name.startswith("ssr:") for name in off["passes_ms"]) and "composite" in off["passes_ms"]
     for entry in (hiz, linear):  # issue 18's figure: what SSR adds against the SSR-off frame of the same run
         cost = entry["ssr_cost"]
-        assert set(cost["steps_ms"]) == {n for n in entry["passes_ms"] if n.startswith("ssr:")} | {"composite (beyond SSR off)"}
+        assert set(cost["steps_ms"]) == {n for n in entry["passes_ms"] if n.startswith("ssr:")} \
+            | {"lighting (beyond SSR off)", "composite (beyond SSR off)"}
         assert cost["ssr_ms"] == sum(cost["steps_ms"].values()) and cost["frame_off_ms"] == off["frame_wall_ms"]
         assert cost["ratio"] == cost["ssr_ms"] / cost["frame_off_ms"] and cost["target"] == 0.25
     assert "ssr_cost" not in off

@@ -180,15 +180,17 @@ def test_first_sphere_hit():
 
 def test_ssr_cost_script_runs():
     """scripts.ssr_cost (the matte scene's SSR cost, docs/ssr.md) runs, tiny, and reports every step."""
+    from runtime.bench import BEYOND_SSR_OFF
     from scripts import ssr_cost
 
     rows = ssr_cost.measure((1,), size=(64, 36), frames=1, log=lambda line: None)
     assert len(rows) == 1 and rows[0]["spheres"] == 1
-    assert set(rows[0]["steps_ms"]) == {*ssr_cost.SSR_STEPS, "composite (beyond SSR off)"} - {"ssr:back"}
+    beyond = {f"{name} (beyond SSR off)" for name in BEYOND_SSR_OFF}
+    assert set(rows[0]["steps_ms"]) == {*ssr_cost.SSR_STEPS, *beyond} - {"ssr:back"}
     assert rows[0]["frame_off_ms"] > 0 and rows[0]["frame_on_ms"] > 0
-    # each SSR step is timed; the composite's extra over the SSR-off frame is a difference of two one-frame
-    # timings, which a busy machine can make negative
-    assert all(ms > 0 for step, ms in rows[0]["steps_ms"].items() if step != "composite (beyond SSR off)")
+    # each SSR step is timed; a pass's extra over the SSR-off frame is a difference of two one-frame timings,
+    # which a busy machine can make negative
+    assert all(ms > 0 for step, ms in rows[0]["steps_ms"].items() if step not in beyond)
 
 
 def test_lobe_below_horizon_share(ctx, tmp_path):
