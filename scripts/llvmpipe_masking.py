@@ -5,7 +5,7 @@
 
 Draws a full-screen triangle with each program of ``shaders/probe/masked_execution.frag``: a fixed block of
 straight-line work behind one construct (an ``if``, a ``for`` loop of 1 or 2 iterations, the same count as a
-do-while, an early ``return``) whose condition holds everywhere, nowhere (per pixel, or from a uniform) or on
+do-while behind an ``if`` or leaving through a ``break``, an early ``return``) whose condition holds everywhere, nowhere (per pixel, or from a uniform) or on
 every other column. All programs are drawn once per round, interleaved, each bracketed by ``ctx.finish()``
 (wall clock: llvmpipe's timer queries do not measure rasterization); printed per program is the median over
 the rounds in milliseconds and in units of the block run once, less the empty program's floor. A GPU skips a
@@ -28,11 +28,12 @@ from runtime.shaderlib import load_program
 SHADER = "probe/masked_execution.frag"
 CONSTRUCTS = {0: "the block, unconditionally", 1: "if (c) block", 2: "for (i < (c ? 1 : 0)) block",
               3: "for (i < (c ? 2 : 0)) block", 4: "if (n > 0) do block while (++i < n), n = c ? 2 : 0",
-              5: "if (!c) return; block", 6: "nothing (the floor)"}
+              5: "if (!c) return; block", 6: "nothing (the floor)",
+              7: "do { if (i >= n) break; block } while (++i < n), n = c ? 2 : 0"}
 CONDITIONS = {0: "true everywhere", 1: "false everywhere (per pixel)", 2: "false everywhere (a uniform)",
               3: "true on every other column"}
 #: what is measured: (construct, condition)
-PROGRAMS = [(0, 0), (6, 0)] + [(construct, condition) for construct in (1, 2, 3, 4, 5) for condition in (0, 1, 2, 3)]
+PROGRAMS = [(0, 0), (6, 0)] + [(construct, condition) for construct in (1, 2, 3, 4, 7, 5) for condition in (0, 1, 2, 3)]
 
 
 def measure(ctx: moderngl.Context, size: tuple[int, int], rounds: int) -> dict[tuple[int, int], float]:
@@ -80,10 +81,12 @@ def main(argv=None) -> int:
         ctx.release()
     floor = ms[(6, 0)]
     unit = ms[(0, 0)] - floor
-    print(f"{'program':58s} {'ms':>7s} {'blocks':>7s}")
-    for (construct, condition), value in ms.items():
-        label = CONSTRUCTS[construct] if construct in (0, 6) else f"{CONSTRUCTS[construct]}, c {CONDITIONS[condition]}"
-        print(f"{label:58s} {value:7.1f} {(value - floor) / unit:7.2f}")
+    labels = {key: CONSTRUCTS[key[0]] if key[0] in (0, 6) else f"{CONSTRUCTS[key[0]]}, c {CONDITIONS[key[1]]}"
+              for key in ms}
+    width = max(len(label) for label in labels.values())
+    print(f"{'program':{width}s} {'ms':>7s} {'blocks':>7s}")
+    for key, value in ms.items():
+        print(f"{labels[key]:{width}s} {value:7.1f} {(value - floor) / unit:7.2f}")
     return 0
 
 
