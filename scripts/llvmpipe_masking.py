@@ -21,6 +21,7 @@ import time
 import moderngl
 
 from runtime.cli import parse_count, parse_size
+from runtime.gl import stencil
 from runtime.gl.context import create_context
 from runtime.gl.uniforms import set_uniforms
 from runtime.shaderlib import load_program
@@ -62,7 +63,7 @@ def measure(ctx: moderngl.Context, size: tuple[int, int], rounds: int) -> dict[t
             vao.release()
         for program in programs.values():
             program.release()
-        fbo.release()
+        stencil.release_framebuffer(ctx, fbo)  # bound: moderngl would re-bind the deleted name
         target.release()
     return {key: statistics.median(v) for key, v in times.items()}
 

@@ -9,6 +9,7 @@ import moderngl
 import numpy as np
 import pytest
 
+from runtime.gl import stencil
 from runtime.gl.uniforms import set_uniforms
 from runtime.shaderlib import load_program
 from scripts import llvmpipe_masking as probe
@@ -30,7 +31,10 @@ def render(ctx, construct: int, condition: int) -> np.ndarray:
         vao.render(moderngl.TRIANGLES, vertices=3)
         return np.frombuffer(target.read(), np.float32).reshape(SIZE[1], SIZE[0], 4).copy()
     finally:
-        vao.release(); fbo.release(); target.release(); program.release()
+        vao.release()
+        stencil.release_framebuffer(ctx, fbo)  # bound: moderngl would re-bind the deleted name
+        target.release()
+        program.release()
 
 
 @pytest.mark.parametrize("construct, runs", [(0, 1), (6, 0), (1, 1), (2, 1), (3, 2), (4, 2), (7, 2), (5, 1)])
