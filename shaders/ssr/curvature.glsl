@@ -7,8 +7,7 @@ float axis_curvature(sampler2D position, sampler2D normal, ivec2 size, ivec2 p, 
                      float footprint, float same_normal_cos)
 {
     float sum = 0.0, count = 0.0;
-    int k = 0;
-    do {
+    for (int k = 0; k < 2; ++k) {
         ivec2 e = k == 0 ? p + step : p - step;
         if (any(lessThan(e, ivec2(0))) || any(greaterThanEqual(e, size)))
             continue;
@@ -21,6 +20,6 @@ float axis_curvature(sampler2D position, sampler2D normal, ivec2 size, ivec2 p, 
             continue;
         sum += dot(n_e - n, d) / max(dot(d, d), 1e-12);
         count += 1.0;
-    } while (++k < 2);
+    }
     return count > 0.0 ? sum / count : 0.0;
 }

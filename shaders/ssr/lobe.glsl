@@ -92,8 +92,7 @@ float lobe_below_horizon(vec3 r, vec3 n, float alpha)
     float cos_beta = sqrt(1.0 - sin_beta * sin_beta);
     float a2 = alpha * alpha;
     float below = 0.0, total = 0.0;
-    int k = HORIZON_STRATA - 1;
-    do {  // the widest cone first: none under, none narrower
+    for (int k = HORIZON_STRATA - 1; k >= 0; --k) {  // the widest cone first: none under, none narrower
         float u = (float(k) + 0.5) / (float(HORIZON_STRATA) * (1.0 + a2));
         float cos_gamma = 2.0 * (1.0 - u) / (1.0 + (a2 - 1.0) * u) - 1.0;  // cos(2 theta_h) > 0
         float sin_gamma = sqrt(max(1.0 - cos_gamma * cos_gamma, 0.0));
@@ -102,6 +101,6 @@ float lobe_below_horizon(vec3 r, vec3 n, float alpha)
             below += cos_gamma * acos(max(sin_beta * cos_gamma / (cos_beta * sin_gamma), -1.0));
         else if (below == 0.0)
             return 0.0;
-    } while (--k >= 0);
+    }
     return below / (PI * total);
 }

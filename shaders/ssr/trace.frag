@@ -277,30 +277,27 @@ bool visible_crossing(ivec2 c, vec3 p_c, vec3 n_c, float depth_c, vec2 s, vec3 x
     if (max(abs(o.x), abs(o.y)) <= 0.5 + u_edge_px) {
         vec2 g = vec2(0.0);
         bool cont[9];
-        int k = 0;
-        do {
+        for (int k = 0; k < 9; ++k) {
             ivec2 off = ivec2(k % 3 - 1, k / 3 - 1);
             cont[k] = k == 4 || continues(c + off, p_c, n_c, footprint_c);
             if (!cont[k])
                 g += vec2(off);
-        } while (++k < 9);
+        }
         if (dot(g, g) > 0.0) {
             vec2 gn = normalize(g);
             float d_in = 0.0, d_out = 2.0;
-            k = 0;
-            do {
+            for (int k = 0; k < 9; ++k) {
                 float t = dot(vec2(k % 3 - 1, k / 3 - 1), gn);
                 if (cont[k])
                     d_in = max(d_in, t);
                 else if (t > 0.01)
                     d_out = min(d_out, t);
-            } while (++k < 9);
+            }
             if (dot(o, gn) > 0.5 * (d_in + d_out) + SILHOUETTE_FIT_PX)
                 return false;
         }
     }
-    int a = 0;
-    do {
+    for (int a = 0; a < 2; ++a) {
         if (abs(o[a]) <= 0.5 + u_edge_px)
             continue;
         ivec2 step = ivec2(0);
@@ -318,7 +315,7 @@ bool visible_crossing(ivec2 c, vec3 p_c, vec3 n_c, float depth_c, vec2 s, vec3 x
             continue;                               // the same surface
         if (relation != CREASE || dot(x - p_q.xyz, n_q) * side_c <= 0.0)
             return false;                           // a silhouette, or beyond the crease
-    } while (++a < 2);
+    }
     return true;
 }
 
