@@ -129,6 +129,14 @@ class DepthStencil:
             self.glo = 0
 
 
+def _check_complete(fbo: moderngl.Framebuffer, what: str) -> None:
+    """Release ``fbo`` and raise PenumbraError naming ``what`` unless GL reports it complete."""
+    status = GL.glCheckNamedFramebufferStatus(fbo.glo, GL.GL_FRAMEBUFFER)
+    if status != GL.GL_FRAMEBUFFER_COMPLETE:
+        fbo.release()
+        raise PenumbraError(f"framebuffer with {what} is incomplete (status 0x{int(status):04x})")
+
+
 def framebuffer(
     ctx: moderngl.Context,
     color_attachments: list[moderngl.Texture],
@@ -143,10 +151,7 @@ def framebuffer(
     _call(
         GL.glNamedFramebufferTexture, fbo.glo, GL.GL_DEPTH_STENCIL_ATTACHMENT, depth_stencil.glo, 0
     )
-    status = GL.glCheckNamedFramebufferStatus(fbo.glo, GL.GL_FRAMEBUFFER)
-    if status != GL.GL_FRAMEBUFFER_COMPLETE:
-        fbo.release()
-        raise PenumbraError(f"framebuffer with a DEPTH24_STENCIL8 attachment is incomplete (status 0x{int(status):04x})")
+    _check_complete(fbo, "a DEPTH24_STENCIL8 attachment")
     fbo.depth_mask = True
     return fbo
 
@@ -168,10 +173,7 @@ def framebuffer_with_larger(ctx: moderngl.Context, color_attachments: list, dept
               larger.glo, 0)
     finally:
         placeholder.release()
-    status = GL.glCheckNamedFramebufferStatus(fbo.glo, GL.GL_FRAMEBUFFER)
-    if status != GL.GL_FRAMEBUFFER_COMPLETE:
-        fbo.release()
-        raise PenumbraError(f"framebuffer with a larger attachment is incomplete (status 0x{int(status):04x})")
+    _check_complete(fbo, "a larger attachment")
     return fbo
 
 
