@@ -31,7 +31,8 @@ SSR-off run's: :data:`BEYOND_SSR_OFF`) against the rest of the frame (the SSR-of
 their group is timed twice more, interleaved alike: with SSR's history dropped before each frame
 (``ssr_cost_first_frame``: the first frame, or one after a reset) and with the view orbited by
 :data:`ORBIT_DEG` a frame about its target (``ssr_cost_moving``), each against the SSR-off frames timed
-beside it; ``ssr_reused_share`` gives the share of each class's pixels reused (steady, moving).
+beside it, each with the same target (the table gives each one's verdict: a still camera alone meeting it
+is not the target met); ``ssr_reused_share`` gives the share of each class's pixels reused (steady, moving).
 """
 
 from __future__ import annotations
@@ -306,9 +307,10 @@ def bench_render(pack_path: Path, *, size=DEFAULT_SIZE, view: str | None = None,
                 entry["ssr_cost"] = {**ssr_cost_of(entry["passes_ms"], off["passes_ms"], off["frame_wall_ms"]),
                                      "target": SSR_COST_TARGET}
                 if "_first" in entry:  # the same against the SSR-off frames timed beside them
-                    entry["ssr_cost_first_frame"] = ssr_cost(entry["_first"], off["_first"])
+                    entry["ssr_cost_first_frame"] = {**ssr_cost(entry["_first"], off["_first"]),
+                                                     "target": SSR_COST_TARGET}
                     entry["ssr_cost_moving"] = {**ssr_cost(entry["_moving"], off["_moving"]),
-                                                "orbit_deg_per_frame": ORBIT_DEG}
+                                                "orbit_deg_per_frame": ORBIT_DEG, "target": SSR_COST_TARGET}
         for entry in results:
             entry.pop("_first", None)
             entry.pop("_moving", None)
@@ -364,17 +366,13 @@ def format_table(result: dict) -> str:
         lines.append(f"    {'frame (wall)':<34}{entry['frame_wall_ms']:>10.2f} ms")
         if "shadow_mismatch_vs_full" in entry:
             lines.append(f"    {'shadow pixels unlike full casters':<34}{entry['shadow_mismatch_vs_full']:>10.2%}")
-        if "ssr_cost" in entry:
-            c = entry["ssr_cost"]
-            verdict = "met" if c["ratio"] <= c["target"] else "not met"
-            lines.append(f"    SSR cost {c['ssr_ms']:.1f} ms = {c['ratio']:.2f}× the SSR-off frame "
-                         f"({c['frame_off_ms']:.1f} ms); target ≤ {c['target']:g}× (issue 18): {verdict}")
-            for key, label in (("ssr_cost_first_frame", "first frame (no history)"),
-                               ("ssr_cost_moving", f"camera orbiting {ORBIT_DEG:g}°/frame")):
-                if key in entry:
-                    c = entry[key]
-                    lines.append(f"    SSR cost, {label}: {c['ssr_ms']:.1f} ms = {c['ratio']:.2f}× the SSR-off "
-                                 f"frame ({c['frame_off_ms']:.1f} ms)")
+        for key, label in (("ssr_cost", "camera still"), ("ssr_cost_first_frame", "first frame (no history)"),
+                           ("ssr_cost_moving", f"camera orbiting {ORBIT_DEG:g}°/frame")):
+            if key in entry:
+                c = entry[key]
+                verdict = "met" if c["ratio"] <= c["target"] else "not met"
+                lines.append(f"    SSR cost, {label}: {c['ssr_ms']:.1f} ms = {c['ratio']:.2f}× the SSR-off frame "
+                             f"({c['frame_off_ms']:.1f} ms); target ≤ {c['target']:g}× (issue 18): {verdict}")
         for when, share in entry.get("ssr_reused_share", {}).items():
             lines.append(f"    SSR pixels reused ({when}): " + ", ".join(
                 f"{name} {value:.0%}" for name, value in share.items()))

@@ -22,6 +22,8 @@ def test_bench_render_reports_ssr_steps_and_the_lod_error(demo_pack):
             | {"lighting (beyond SSR off)", "composite (beyond SSR off)"}
         assert cost["ssr_ms"] == sum(cost["steps_ms"].values()) and cost["frame_off_ms"] == off["frame_wall_ms"]
         assert cost["ratio"] == cost["ssr_ms"] / cost["frame_off_ms"] and cost["target"] == 0.25
+        for key in ("ssr_cost_first_frame", "ssr_cost_moving"):  # the same target on a first and a moving frame
+            assert entry[key]["target"] == 0.25 and entry[key]["ratio"] > 0.0
     assert "ssr_cost" not in off
     lod, full = (entry for name, entry in by_name.items() if name.endswith("casters)"))
     assert lod["casters"] == "lod" and full["casters"] == "full"
@@ -30,6 +32,9 @@ def test_bench_render_reports_ssr_steps_and_the_lod_error(demo_pack):
     assert 0.0 <= lod["shadow_mismatch_vs_full"] < 0.05  # the reduced casters throw nearly the same shadow
     table = format_table(result)
     assert "shadow pixels unlike full casters" in table and "ssr:trace" in table and "the SSR-off frame" in table
+    for label in ("camera still", "first frame (no history)", "camera orbiting"):  # each with its verdict
+        line = next(line for line in table.splitlines() if f"SSR cost, {label}" in line)
+        assert line.endswith(": met") or line.endswith(": not met")
 
 
 def test_config_groups_interleave_only_runs_of_one_key():
