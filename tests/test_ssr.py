@@ -8,10 +8,13 @@ with a small margin; run with ``-s`` to see them.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from penumbra_core.render_settings import SSRSettings
+from runtime.bench import orbited
 from tests.support import ssr_reference as R
 from tests.support import ssr_scenes as S
 from tests.support.ssr_frame import CUTOFF, Frame
@@ -41,8 +44,9 @@ def _show(label, m):
 
 
 # (scene, view) -> floor of (precision, recall) away from the outer 2 % (Hi-Z, defaults); measured on
-# llvmpipe (docs/ssr.md) on the floor pixels: main 0.988 / 0.982, grazing 0.991 / 0.994, high 0.983 / 0.953
-# (0.972 / 0.953 before the silhouette fit of trace.frag's visible_crossing), thin slab 0.995 / 0.994 and
+# llvmpipe (docs/ssr.md) on the floor pixels: main 0.989 / 0.985, grazing 0.991 / 0.994, high 0.986 / 0.960
+# (0.983 / 0.960 before the convex-crease test inside the hit pixel, 0.972 / 0.953 before the silhouette fit
+# of trace.frag's visible_crossing), thin slab 0.995 / 0.994 and
 # 0.996 / 0.994, screen edge 0.993 / 0.989. Issue 8's targets: P >= 0.98, R >= 0.95 (high: the targets
 # themselves).
 MIRROR_BOUNDS = {
@@ -84,6 +88,29 @@ def test_mirror_against_reference(frames, scene_name, view):
     assert m["continuous"]["precision"] >= 0.99
     assert m["continuous"]["recall"] >= CONTINUOUS_RECALL.get((scene_name, view), 0.94)
     assert m["discontinuity"]["precision"] >= 0.93
+
+
+def test_mirror_precision_holds_around_the_high_view(ctx):
+    """mirror_floor/high meets the targets near the view as well as at it: its ~700 hits put a box's edges behind
+    many reflected rays, so that 7 wrong hits more fail P >= 0.98. Orbited by -1.5 … 1.5° about its target, the
+    precision pooled over the four views is >= 0.98 and each view's >= 0.975, the recall >= 0.95 (measured
+    0.9787 / 0.9814 / 0.9802 / 0.9829, pooled 0.981, R 0.954-0.972; before visible_crossing()'s convex-crease
+    test inside the hit pixel 0.9745 / 0.9703 / 0.9747 / 0.9774, pooled 0.974: rays passing just beyond a box's
+    edge crossed its face's plane inside the edge pixel)."""
+    scene = S.SSR_SCENES["mirror_floor"]()
+    right = hits = 0
+    for degrees in (-1.5, -0.5, 0.5, 1.5):
+        view = dataclasses.replace(orbited(scene.view("high"), degrees), name="orbited")
+        frame = Frame(ctx, dataclasses.replace(scene, views=[view]), "orbited")
+        try:
+            ssr, hit, _ = frame.ssr()
+            m = frame.metrics(ssr, hit, frame.mirror_reference())["inside"]
+        finally:
+            frame.release()
+        print(f"\nmirror_floor/high orbited {degrees:+g}°: inside P {m['precision']:.4f} R {m['recall']:.4f}")
+        assert m["precision"] >= 0.975 and m["recall"] >= 0.95
+        right, hits = right + m["right"], hits + m["ssr_hits"]
+    assert right / hits >= 0.98
 
 
 def test_hits_are_the_visible_surface_at_their_pixel(ctx, frames):

@@ -51,7 +51,8 @@
 //     up to u_edge_px beyond it (the edge of a face lies between two pixel centres), or up to
 //     u_plane_px beyond it into a neighbour showing the same surface (on c's plane, normals within
 //     acos(u_same_normal_cos)) or the facet beyond a crease of it, on c's side of that facet's plane
-//     (visible_crossing());
+//     (visible_crossing()); inside c's square a flat facet beyond a convex crease ends c's face too, and the
+//     ray beyond it hits that facet where it enters its plane (crossing_beyond_crease());
 //   - otherwise the ray is behind c's surface, having come through a depth discontinuity: PASS if
 //     it is behind c's back (the second depth layer) or, where none is known, more than u_thickness
 //     behind c's depth, or more than a footprint in front of c's depth across the pixel (behind only the
@@ -229,8 +230,12 @@ vec2 cell_range(vec2 lo, float size)
 //     where the two planes meet, and a crossing on c's side of q's plane is on c's face up to u_plane_px
 //     outside c's square (the foot of a box's face at its floor contact, whose pixel shows the floor);
 //   - else (a silhouette, or a crossing beyond the crease): up to u_edge_px outside c's square (the edge
-//     lies somewhere between the two pixel centres).
+//     lies somewhere between the two pixel centres);
+//   - a crossing beyond a crease (on the far side of q's plane from c) is off c's face: outside c's square at
+//     any crease, inside it at a convex one (c behind q's plane: the edge may cross the pixel); where q is flat
+//     crossing_beyond_crease() then looks for the hit on q's face.
 const float CREASE_FOOTPRINTS = 3.0;
+const float CREASE_HIT_PX = 1.5;  // crossing_beyond_crease(): the hit on q's face lies this close to c's square
 const float SILHOUETTE_FIT_PX = 0.05;
 // How the surface at q (point p_q, normal n_q) relates to c's: SAME_SURFACE (on c's tangent plane, normals
 // close), CREASE (each point within CREASE_FOOTPRINTS footprints of the other's plane, on matching sides of it:
@@ -263,8 +268,39 @@ bool continues(ivec2 q, vec3 p_c, vec3 n_c, float footprint_c)
            || distance(p_q.xyz, u_eye) <= distance(p_c, u_eye) + CREASE_FOOTPRINTS * footprint_c;
 }
 
-bool visible_crossing(ivec2 c, vec3 p_c, vec3 n_c, float depth_c, vec2 s, vec3 x)
+vec2 screen_of(vec3 x)
 {
+    vec4 h = u_proj * (u_view * vec4(x, 1.0));
+    return (h.xy / h.w * 0.5 + 0.5) * u_size;
+}
+
+// A crossing of c's plane beyond the crease with q's facet (p_q, n_q) is off c's face; the ray then meets q's
+// facet where it enters q's plane, if that point lies on q's side of c's plane (the part of q's plane that is
+// q's face, a box's edge seen nearly edge-on, whose pixels alternate between its two faces) within CREASE_HIT_PX
+// of c's centre;
+// else it passes the edge (or runs under it) and the crossing is no hit. On a hit x, n_x, pixel_x become q's.
+bool crossing_beyond_crease(ivec2 c, vec3 p_c, vec3 n_c, vec3 p_q, vec3 n_q, ivec2 q, inout vec3 x,
+                            inout vec3 n_x, inout ivec2 pixel_x)
+{
+    float approach = dot(g_r, n_q);
+    if (approach >= 0.0)
+        return false;                               // leaving q's plane toward the eye's side: it passes the edge
+    float u = dot(p_q - g_start_p, n_q) / approach;
+    vec3 x_q = g_start_p + g_r * u;
+    vec2 o_q = screen_of(x_q) - (vec2(c) + 0.5);
+    if (u <= 0.0 || dot(x_q - p_c, n_c) * dot(p_q - p_c, n_c) <= 0.0 || max(abs(o_q.x), abs(o_q.y)) > CREASE_HIT_PX)
+        return false;
+    x = x_q;
+    n_x = n_q;
+    pixel_x = q;
+    return true;
+}
+
+bool visible_crossing(ivec2 c, vec3 p_c, vec3 n_c, float depth_c, vec2 s, inout vec3 x, out vec3 n_x,
+                      out ivec2 pixel_x)
+{
+    n_x = n_c;
+    pixel_x = c;
     vec2 o = s - (vec2(c) + 0.5);
     if (max(abs(o.x), abs(o.y)) > 0.5 + g_plane_px)
         return false;
@@ -298,23 +334,45 @@ bool visible_crossing(ivec2 c, vec3 p_c, vec3 n_c, float depth_c, vec2 s, vec3 x
         }
     }
     for (int a = 0; a < 2; ++a) {
-        if (abs(o[a]) <= 0.5 + u_edge_px)
-            continue;
+        // inside c's square (+ u_edge_px) only a convex crease ends c's face (side_c < 0: c behind q's plane):
+        // the edge, where the two planes meet, may cross the pixel (a box's face ends a fraction of a pixel
+        // from c's centre, and a ray passing just beyond the edge crosses c's plane inside c's square). A
+        // concave one is left alone there: a curved neighbour's tangent plane (a ball's foot on the floor)
+        // does not bound c's face, and the glossy bins of the curved receivers moved by up to 0.3 points
+        bool inside = abs(o[a]) <= 0.5 + u_edge_px;
         ivec2 step = ivec2(0);
         step[a] = o[a] > 0.0 ? 1 : -1;
         ivec2 q = c + step;
-        if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, ivec2(u_size))))
+        if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, ivec2(u_size)))) {
+            if (inside)
+                continue;
             return false;
+        }
         vec4 p_q = texelFetch(u_position, q, 0);
-        if (p_q.a < 0.5)
+        if (p_q.a < 0.5) {
+            if (inside)
+                continue;
             return false;                           // background beyond: a silhouette
+        }
         vec3 n_q = normalize(texelFetch(u_normal, q, 0).xyz);
         float side_c;                               // c's point from q's plane
         int relation = surface_relation(p_c, n_c, p_q.xyz, n_q, footprint_c, side_c);
         if (relation == SAME_SURFACE)
             continue;                               // the same surface
-        if (relation != CREASE || dot(x - p_q.xyz, n_q) * side_c <= 0.0)
-            return false;                           // a silhouette, or beyond the crease
+        if (relation == CREASE && dot(x - p_q.xyz, n_q) * side_c <= 0.0) {  // beyond the crease
+            // q's plane bounds c's face where q is flat; a curved q's tangent plane does not (a cylinder's rim)
+            float depth_q = -(u_view * vec4(p_q.xyz, 1.0)).z;
+            bool flat_q = abs(axis_curvature(u_position, u_normal, ivec2(u_size), q, step, p_q.xyz, n_q,
+                                             footprint(depth_q), u_same_normal_cos)) * footprint(depth_q)
+                          <= u_min_turn;
+            if (!inside)
+                return flat_q && crossing_beyond_crease(c, p_c, n_c, p_q.xyz, n_q, q, x, n_x, pixel_x);
+            if (side_c < 0.0 && flat_q)
+                return crossing_beyond_crease(c, p_c, n_c, p_q.xyz, n_q, q, x, n_x, pixel_x);
+            continue;
+        }
+        if (relation != CREASE && !inside)
+            return false;                           // a silhouette
     }
     return true;
 }
@@ -327,12 +385,6 @@ float curvature(ivec2 c, vec3 p_c, vec3 n_c, float depth_c)
 {
     ivec2 step = abs(g_ds.x) >= abs(g_ds.y) ? ivec2(1, 0) : ivec2(0, 1);
     return axis_curvature(u_position, u_normal, ivec2(u_size), c, step, p_c, n_c, footprint(depth_c), u_same_normal_cos);
-}
-
-vec2 screen_of(vec3 x)
-{
-    vec4 h = u_proj * (u_view * vec4(x, 1.0));
-    return (h.xy / h.w * 0.5 + 0.5) * u_size;
 }
 
 // classify()'s first test alone: the ray is in front of c's tangent plane over the whole pixel
@@ -386,6 +438,7 @@ int classify(ivec2 c, float t_in, float t_out)
     float t_plane = a1 < a0 ? a0 / (a0 - a1) : -1.0;
     bool crossing = false;
     bool hidden = false;
+    ivec2 hit_pixel = c;
     float kappa = curvature(c, pc.xyz, n_c, depth_c);
     if (kappa * footprint(depth_c) > u_min_turn) {
         // curved (convex): the osculating sphere, centre p_c - n_c / kappa
@@ -414,10 +467,11 @@ int classify(ivec2 c, float t_in, float t_out)
             return PASS;                            // beside the sphere, in front of the surface
     } else {
         vec3 x = world_point(max(t_plane, 0.0));
-        crossing = t_plane >= 0.0 && visible_crossing(c, pc.xyz, n_c, depth_c, ray_screen(t_plane), x);
+        vec3 n_x;
+        crossing = t_plane >= 0.0 && visible_crossing(c, pc.xyz, n_c, depth_c, ray_screen(t_plane), x, n_x, hit_pixel);
         if (crossing) {
             g_hit_point = x;
-            g_hit_normal = n_c;
+            g_hit_normal = n_x;
             g_hit_curvature = 0.0;
         }
     }
@@ -447,7 +501,7 @@ int classify(ivec2 c, float t_in, float t_out)
 #ifdef DEBUG
     g_debug = vec4(1.0, vec2(c), 0.0);
 #endif
-    g_hit_pixel = c;
+    g_hit_pixel = hit_pixel;
     return ACCEPT;
 }
 
