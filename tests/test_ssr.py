@@ -61,11 +61,12 @@ MIRROR_BOUNDS = {
 #: objects, 0.5, send a lobe ray). Away from depth discontinuities: recall measured 0.92 on screen_edge
 #: (the floor by the cut boxes), 0.95-1.0 elsewhere.
 CONTINUOUS_RECALL = {("screen_edge", "main"): 0.91}
-#: mirror_floor/high: P 0.983 / R 0.953 on the floor alone (695 hits inside the frame, 12 wrong; before the
-#: silhouette fit 0.972 / 0.953, 20 wrong: rays grazing a box's silhouette within a pixel where the truth is the
-#: sky). What is left: rays grazing a straight silhouette inside the pixel (the 3 x 3 fit cannot place it
-#: closer than the pixel grid there), and most of the 33 missed land on box faces seen edge-on, which no
-#: pixel shows. Not a thickness case: the back layer changes neither figure.
+#: mirror_floor/high: P 0.986 / R 0.960 on the floor alone (698 hits inside the frame, 10 wrong; before the
+#: convex-crease test inside the hit pixel 0.983, 12 wrong; before the silhouette fit 0.972 / 0.953, 20 wrong:
+#: rays grazing a box's silhouette within a pixel where the truth is the sky). What is left: rays grazing a
+#: straight silhouette inside the pixel (the 3 x 3 fit cannot place it closer than the pixel grid there), and
+#: most of the 29 missed land on box faces seen edge-on, which no pixel shows. Not a thickness case: the back
+#: layer changes neither figure.
 MIRROR_KNOWN_SHORT: set = set()
 
 
