@@ -378,13 +378,24 @@ bool visible_crossing(ivec2 c, vec3 p_c, vec3 n_c, float depth_c, vec2 s, inout 
 }
 
 // Normal curvature of c's surface (1/m, > 0 convex) along the ray's dominant screen axis, from the
-// two neighbours on that axis that show the same surface (ssr/curvature.glsl). Computed here, for
+// two neighbours on that axis that show the same surface (ssr/curvature.glsl), or along the other axis
+// where neither does (a ball's limb pixel, whose tangent plane alone would take it for flat). Computed here, for
 // the candidates that reach it, rather than for every pixel in the Hi-Z pass (docs/ssr.md, "Cost").
 // p_c, n_c, depth_c: c's point, unit normal and view depth, as classify() has fetched them.
 float curvature(ivec2 c, vec3 p_c, vec3 n_c, float depth_c)
 {
+    // where no neighbour on that axis shows c's surface (a limb across the axis), the other axis; a do-while
+    // leaving at its end, so that a SIMD group none of whose lanes needs the second axis runs one body
+    // (docs/llvmpipe.md)
     ivec2 step = abs(g_ds.x) >= abs(g_ds.y) ? ivec2(1, 0) : ivec2(0, 1);
-    return axis_curvature(u_position, u_normal, ivec2(u_size), c, step, p_c, n_c, footprint(depth_c), u_same_normal_cos);
+    float kappa;
+    int axis = 0;
+    do {
+        kappa = axis_curvature(u_position, u_normal, ivec2(u_size), c, step, p_c, n_c, footprint(depth_c),
+                               u_same_normal_cos);
+        step = step.yx;
+    } while (kappa == 0.0 && ++axis < 2);
+    return kappa;
 }
 
 // classify()'s first test alone: the ray is in front of c's tangent plane over the whole pixel
