@@ -3,10 +3,12 @@
 // within two pixel footprints of p's tangent plane with normals within acos(same_normal_cos) of its own
 // of dot(n_e - n, p_e - p) / |p_e - p|^2 (1/m, > 0 convex; 0 where neither shows the same surface).
 // p's world point pw and unit normal n; position: RGBA32F world xyz, a covered; normal: world normals.
+// `count`: how many of the two showed p's surface (0: the curvature is unknown along that axis, not 0).
 float axis_curvature(sampler2D position, sampler2D normal, ivec2 size, ivec2 p, ivec2 step, vec3 pw, vec3 n,
-                     float footprint, float same_normal_cos)
+                     float footprint, float same_normal_cos, out float count)
 {
-    float sum = 0.0, count = 0.0;
+    float sum = 0.0;
+    count = 0.0;
     for (int k = 0; k < 2; ++k) {
         ivec2 e = k == 0 ? p + step : p - step;
         if (any(lessThan(e, ivec2(0))) || any(greaterThanEqual(e, size)))

@@ -362,8 +362,9 @@ bool visible_crossing(ivec2 c, vec3 p_c, vec3 n_c, float depth_c, vec2 s, inout 
         if (relation == CREASE && dot(x - p_q.xyz, n_q) * side_c <= 0.0) {  // beyond the crease
             // q's plane bounds c's face where q is flat; a curved q's tangent plane does not (a cylinder's rim)
             float depth_q = -(u_view * vec4(p_q.xyz, 1.0)).z;
+            float shown;
             bool flat_q = abs(axis_curvature(u_position, u_normal, ivec2(u_size), q, step, p_q.xyz, n_q,
-                                             footprint(depth_q), u_same_normal_cos)) * footprint(depth_q)
+                                             footprint(depth_q), u_same_normal_cos, shown)) * footprint(depth_q)
                           <= u_min_turn;
             if (!inside)
                 return flat_q && crossing_beyond_crease(c, p_c, n_c, p_q.xyz, n_q, q, x, n_x, pixel_x);
@@ -388,13 +389,13 @@ float curvature(ivec2 c, vec3 p_c, vec3 n_c, float depth_c)
     // leaving at its end, so that a SIMD group none of whose lanes needs the second axis runs one body
     // (docs/llvmpipe.md)
     ivec2 step = abs(g_ds.x) >= abs(g_ds.y) ? ivec2(1, 0) : ivec2(0, 1);
-    float kappa;
+    float kappa, shown;
     int axis = 0;
     do {
         kappa = axis_curvature(u_position, u_normal, ivec2(u_size), c, step, p_c, n_c, footprint(depth_c),
-                               u_same_normal_cos);
+                               u_same_normal_cos, shown);
         step = step.yx;
-    } while (kappa == 0.0 && ++axis < 2);
+    } while (shown == 0.0 && ++axis < 2);
     return kappa;
 }
 
