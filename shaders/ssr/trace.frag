@@ -277,8 +277,8 @@ vec2 screen_of(vec3 x)
 // A crossing of c's plane beyond the crease with q's facet (p_q, n_q) is off c's face; the ray then meets q's
 // facet where it enters q's plane, if that point lies on q's side of c's plane (the part of q's plane that is
 // q's face, a box's edge seen nearly edge-on, whose pixels alternate between its two faces) within CREASE_HIT_PX
-// of c's centre;
-// else it passes the edge (or runs under it) and the crossing is no hit. On a hit x, n_x, pixel_x become q's.
+// of c's centre; else it passes the edge (or runs under it) and the crossing is no hit. On a hit x, n_x, pixel_x
+// become q's.
 bool crossing_beyond_crease(ivec2 c, vec3 p_c, vec3 n_c, vec3 p_q, vec3 n_q, ivec2 q, inout vec3 x,
                             inout vec3 n_x, inout ivec2 pixel_x)
 {
@@ -360,17 +360,17 @@ bool visible_crossing(ivec2 c, vec3 p_c, vec3 n_c, float depth_c, vec2 s, inout 
         if (relation == SAME_SURFACE)
             continue;                               // the same surface
         if (relation == CREASE && dot(x - p_q.xyz, n_q) * side_c <= 0.0) {  // beyond the crease
+            if (inside && side_c >= 0.0)
+                continue;                           // a concave crease inside c's square: left alone
             // q's plane bounds c's face where q is flat; a curved q's tangent plane does not (a cylinder's rim)
-            float depth_q = -(u_view * vec4(p_q.xyz, 1.0)).z;
+            float footprint_q = footprint(-(u_view * vec4(p_q.xyz, 1.0)).z);
             float shown;
-            bool flat_q = abs(axis_curvature(u_position, u_normal, ivec2(u_size), q, step, p_q.xyz, n_q,
-                                             footprint(depth_q), u_same_normal_cos, shown)) * footprint(depth_q)
-                          <= u_min_turn;
-            if (!inside)
-                return flat_q && crossing_beyond_crease(c, p_c, n_c, p_q.xyz, n_q, q, x, n_x, pixel_x);
-            if (side_c < 0.0 && flat_q)
+            if (abs(axis_curvature(u_position, u_normal, ivec2(u_size), q, step, p_q.xyz, n_q, footprint_q,
+                                   u_same_normal_cos, shown)) * footprint_q <= u_min_turn)
                 return crossing_beyond_crease(c, p_c, n_c, p_q.xyz, n_q, q, x, n_x, pixel_x);
-            continue;
+            if (inside)
+                continue;
+            return false;
         }
         if (relation != CREASE && !inside)
             return false;                           // a silhouette
@@ -385,9 +385,8 @@ bool visible_crossing(ivec2 c, vec3 p_c, vec3 n_c, float depth_c, vec2 s, inout 
 // p_c, n_c, depth_c: c's point, unit normal and view depth, as classify() has fetched them.
 float curvature(ivec2 c, vec3 p_c, vec3 n_c, float depth_c)
 {
-    // where no neighbour on that axis shows c's surface (a limb across the axis), the other axis; a do-while
-    // leaving at its end, so that a SIMD group none of whose lanes needs the second axis runs one body
-    // (docs/llvmpipe.md)
+    // the other axis in a do-while that leaves at its end: a SIMD group none of whose lanes needs it runs one
+    // body (docs/llvmpipe.md)
     ivec2 step = abs(g_ds.x) >= abs(g_ds.y) ? ivec2(1, 0) : ivec2(0, 1);
     float kappa, shown;
     int axis = 0;
