@@ -88,6 +88,23 @@ def orbited(view, degrees: float):
     return dataclasses.replace(view, eye=tuple(float(x) for x in eye))
 
 
+def tilted(view, degrees: float):
+    """``view`` with its eye turned by ``degrees`` about the horizontal axis through its target that is
+    perpendicular to the view's offset (eye − target): positive raises the eye, so the view looks down more
+    steeply. With :func:`orbited`, the views around a test view (``python -m scripts.ssr_views``)."""
+    offset = np.asarray(view.eye, np.float64) - np.asarray(view.target, np.float64)
+    axis = np.cross(offset, (0.0, 1.0, 0.0))
+    norm = np.linalg.norm(axis)
+    if norm < 1e-12:
+        raise ValueError(f"view {view.name!r}: the eye is straight above or below its target, no tilt axis")
+    axis /= norm
+    angle = math.radians(degrees)
+    # Rodrigues' rotation of the offset about the unit axis (perpendicular to it: no axial term)
+    turned = offset * math.cos(angle) + np.cross(axis, offset) * math.sin(angle)
+    eye = np.asarray(view.target, np.float64) + turned
+    return dataclasses.replace(view, eye=tuple(float(x) for x in eye))
+
+
 def time_interleaved(ctx, renderers: list[Renderer], cameras, clock: str, before=None) -> list[tuple[list, dict]]:
     """Per renderer, (frame times, step times by label) over ``cameras`` (one frame each, the renderers'
     frames interleaved: the host's load moves them alike); ``before(renderer)`` runs ahead of each frame,

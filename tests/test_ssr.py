@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from penumbra_core.render_settings import SSRSettings
-from runtime.bench import orbited
+from runtime.bench import orbited, tilted
 from tests.support import ssr_reference as R
 from tests.support import ssr_scenes as S
 from tests.support.ssr_frame import CUTOFF, Frame
@@ -115,6 +115,54 @@ def test_mirror_precision_holds_around_the_high_view(ctx):
         right, hits = right + m["right"], hits + m["ssr_hits"]
     print(f"pooled P {right / hits:.4f}")
     assert right / hits >= 0.979
+
+
+def test_tilted_turns_the_eye_about_its_target():
+    """runtime.bench.tilted: the eye keeps its distance to the target and turns by the angle asked, in the
+    vertical plane through the view's offset (orbited turns about the vertical axis instead); positive raises
+    it. The views around a test view (scripts/ssr_views.py) are these turns."""
+    view = S.SSR_SCENES["mirror_floor"]().view("high")
+    offset = np.subtract(view.eye, view.target)
+    for degrees in (-3.0, 0.5, 2.0):
+        turned = np.subtract(tilted(view, degrees).eye, view.target)
+        angle = np.degrees(np.arccos(np.dot(offset, turned) / (np.linalg.norm(offset) * np.linalg.norm(turned))))
+        assert np.linalg.norm(turned) == pytest.approx(np.linalg.norm(offset), rel=1e-12)
+        assert angle == pytest.approx(abs(degrees), abs=1e-9)
+        assert np.dot(turned, (-offset[2], 0.0, offset[0])) == pytest.approx(0.0, abs=1e-9)  # no sideways turn
+        assert (turned[1] > offset[1]) == (degrees > 0)
+    with pytest.raises(ValueError, match="straight above"):
+        tilted(dataclasses.replace(view, eye=(0.0, 5.0, -0.3)), 1.0)
+
+
+def test_views_script_marks_the_views_that_miss(ctx):
+    """scripts/ssr_views.py at mirror_floor/high: turned by 0° it is the test view (the same P / R as the frame of
+    the view itself); a turned view is marked where its own figures miss a target (orbited by -1.25° it did when
+    this was written: P 0.974, the box edges of test_mirror_precision_holds_around_the_high_view), and the
+    summary counts the views that meet each target."""
+    from scripts import ssr_views
+
+    scene = S.SSR_SCENES["mirror_floor"]()
+    at_view = ssr_views.measure_turned(ctx, scene, "high", "tilt", 0.0)
+    frame = Frame(ctx, scene, "high")
+    try:
+        ssr, hit, _ = frame.ssr()
+        own = frame.metrics(ssr, hit, frame.mirror_reference())["inside"]
+    finally:
+        frame.release()
+    assert at_view.measurement.mirror["precision"] == own["precision"]
+    assert at_view.measurement.mirror["recall"] == own["recall"]
+    assert at_view.mirror_met() and at_view.glossy_met() is None  # no glossy pixel on the mirror floor
+    turned = ssr_views.measure_turned(ctx, scene, "high", "orbit", -1.25)
+    print(f"\n{ssr_views.format_line(at_view)}\n{ssr_views.format_line(turned)}")
+    mirror = turned.measurement.mirror
+    meets = mirror["precision"] >= ssr_views.MIN_PRECISION and mirror["recall"] >= ssr_views.MIN_RECALL
+    assert turned.mirror_met() == meets and ("misses mirror" in ssr_views.format_line(turned)) == (not meets)
+    worse = dataclasses.replace(turned, measurement=dataclasses.replace(
+        turned.measurement, mirror={**mirror, "precision": ssr_views.MIN_PRECISION - 1e-4}))
+    assert "misses mirror" in ssr_views.format_line(worse) and "misses" not in ssr_views.format_line(at_view)
+    assert ssr_views.summary([at_view, worse]) == [
+        "mirror_floor/high tilt: mirror P ≥ 0.98, R ≥ 0.95 on 1 of 1 views",
+        "mirror_floor/high orbit: mirror P ≥ 0.98, R ≥ 0.95 on 0 of 1 views"]
 
 
 def test_hits_are_the_visible_surface_at_their_pixel(ctx, frames):
