@@ -11,7 +11,8 @@ view has mirror-ray pixels, the mirror precision / recall (inside). Each line th
 
 ``--samples``: the glossy reference's lobe samples. The tests' 128 add their own noise to the figure (on
 curved_receivers/above about 0.7 points in the 0.2–0.35 bin, docs/ssr.md "Accuracy around the views"): a
-figure near 5 % is worth re-measuring at 512.
+figure near 5 % is worth re-measuring at 512. ``--pass-option key=value`` measures a candidate (an
+:class:`runtime.passes.ssr.SSRPass` keyword argument, as in ``scripts.ssr_glossy``).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import time
 from runtime.bench import orbited, tilted
 from runtime.cli import parse_size
 from runtime.gl.context import create_context
+from scripts.ssr_glossy import _option
 from tests.support import ssr_measure as M
 from tests.support import ssr_scenes as S
 from tests.support.ssr_frame import Frame
@@ -59,13 +61,15 @@ class TurnedView:
 
 
 def measure_turned(ctx, scene, view_name: str, turn: str, degrees: float, *, size=S.SIZE, samples: int = 128,
-                   pixels: int = 6000) -> TurnedView:
+                   pixels: int = 6000, pass_options: dict | None = None) -> TurnedView:
     """The :class:`TurnedView` of ``scene``'s view ``view_name`` turned by ``degrees`` (``turn``: "orbit" or
-    "tilt"), rendered at ``size``, the glossy reference at ``samples`` lobe samples."""
+    "tilt"), rendered at ``size``, the glossy reference at ``samples`` lobe samples; ``pass_options``: keyword
+    arguments of :class:`runtime.passes.ssr.SSRPass` (a candidate; default its defaults)."""
     view = dataclasses.replace(TURNS[turn](scene.view(view_name), degrees), name=f"{view_name}~{turn}")
     frame = Frame(ctx, dataclasses.replace(scene, views=[view]), view.name, size=size)
     try:
-        measurement = M.measure_frame(frame, samples=samples, pixels=pixels, scene_name=scene.name,
+        measurement = M.measure_frame(frame, pass_options=pass_options, samples=samples, pixels=pixels,
+                                      scene_name=scene.name,
                                       view_name=view_name)
     finally:
         frame.release()
@@ -113,6 +117,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--samples", type=int, default=128, help="lobe samples of the glossy reference (≥ 128)")
     parser.add_argument("--pixels", type=int, default=6000, help="most pixels the glossy reference evaluates")
     parser.add_argument("--size", type=parse_size, default=S.SIZE, help="frame size (default: the tests')")
+    parser.add_argument("--pass-option", type=_option, action="append", default=[], metavar="KEY=VALUE",
+                        help="an SSRPass keyword argument (a candidate), e.g. multi_rays=(8,16); repeatable")
     args = parser.parse_args(argv)
     if any(not math.isfinite(a) for a in args.angles):
         parser.error("--angles: finite degrees expected")
@@ -128,7 +134,8 @@ def main(argv: list[str] | None = None) -> int:
                 for turn in args.turns:
                     for degrees in args.angles:
                         result = measure_turned(ctx, scene, view_name, turn, degrees, size=args.size,
-                                                samples=args.samples, pixels=args.pixels)
+                                                samples=args.samples, pixels=args.pixels,
+                                                pass_options=dict(args.pass_option) or None)
                         results.append(result)
                         print(format_line(result), flush=True)
     finally:
