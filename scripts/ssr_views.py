@@ -7,7 +7,8 @@ target, by every angle of ``--angles`` (degrees), orbited about the vertical axi
 raises the eye), with the measurement of ``python -m scripts.ssr_glossy`` (``tests/support/ssr_measure.py``):
 per view, the ``reflection`` error of every roughness bin against the Embree-traced GGX lobes and, where the
 view has mirror-ray pixels, the mirror precision / recall (inside). Each line that misses a target (every bin
-≤ 5 %, P ≥ 0.98, R ≥ 0.95) is marked, and a summary counts the views that meet each target.
+≤ 5 %, P ≥ 0.98, R ≥ 0.95) is marked, and a summary counts the views that meet each target. As in the tests, a
+bin with fewer than ``MIN_BIN_PIXELS`` (20) judged pixels is printed, not judged.
 
 ``--samples``: the glossy reference's lobe samples. The tests' 128 add their own noise to the figure (on
 curved_receivers/above about 0.7 points in the 0.2–0.35 bin, docs/ssr.md "Accuracy around the views"): a
@@ -47,8 +48,9 @@ class TurnedView:
     measurement: M.ViewMeasurement
 
     def glossy_met(self) -> bool | None:
-        """Every bin with judged pixels ≤ :data:`GLOSSY_MAX` (None: no glossy pixel)."""
-        errors = [row.error_ssr for row in self.measurement.bins.values() if row.pixels]
+        """Every bin with :data:`~tests.support.ssr_measure.MIN_BIN_PIXELS` judged pixels or more (as the tests
+        judge them) ≤ :data:`GLOSSY_MAX` (None: no such bin)."""
+        errors = [row.error_ssr for row in self.measurement.bins.values() if row.pixels >= M.MIN_BIN_PIXELS]
         return None if not errors else max(errors) <= GLOSSY_MAX
 
     def mirror_met(self) -> bool | None:
@@ -78,13 +80,14 @@ def measure_turned(ctx, scene, view_name: str, turn: str, degrees: float, *, siz
 
 def format_line(result: TurnedView) -> str:
     bins = " / ".join("–" if not row.pixels else f"{100 * row.error_ssr:.1f} %"
+                      + ("" if row.pixels >= M.MIN_BIN_PIXELS else f" ({row.pixels} px: not judged)")
                       for row in result.measurement.bins.values())
     mirror = result.measurement.mirror
     parts = [f"{result.scene}/{result.view} {result.turn} {result.degrees:+.2f}°:"]
-    if result.glossy_met() is not None:
+    if any(row.pixels for row in result.measurement.bins.values()):
         parts.append(f"bins {bins}")
     if mirror is not None:
-        parts.append(f"P {mirror['precision']:.4f} R {mirror['recall']:.4f}")
+        parts.append(f"P {mirror['precision']:.4f} R {mirror['recall']:.4f} ({mirror['pixels']} px)")
     missed = [name for name, met in (("glossy", result.glossy_met()), ("mirror", result.mirror_met()))
               if met is False]
     if missed:

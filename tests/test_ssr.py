@@ -15,6 +15,7 @@ import pytest
 
 from penumbra_core.render_settings import SSRSettings
 from runtime.bench import orbited, tilted
+from tests.support import ssr_measure as M
 from tests.support import ssr_reference as R
 from tests.support import ssr_scenes as S
 from tests.support.ssr_frame import CUTOFF, Frame
@@ -163,6 +164,15 @@ def test_views_script_marks_the_views_that_miss(ctx):
     assert ssr_views.summary([at_view, worse]) == [
         "mirror_floor/high tilt: mirror P ≥ 0.98, R ≥ 0.95 on 1 of 1 views",
         "mirror_floor/high orbit: mirror P ≥ 0.98, R ≥ 0.95 on 0 of 1 views"]
+    # a bin is judged as the tests judge it: from MIN_BIN_PIXELS judged pixels up
+    for count in (M.MIN_BIN_PIXELS - 1, M.MIN_BIN_PIXELS):
+        row = M.GlossyRow("0.1–0.2", count, 2 * ssr_views.GLOSSY_MAX, 1.0, 0.5, 0.5, 0, float("nan"))
+        glossy = dataclasses.replace(at_view, measurement=dataclasses.replace(
+            at_view.measurement, bins={**at_view.measurement.bins, (0.1, 0.2): row}))
+        line = ssr_views.format_line(glossy)
+        judged = count >= M.MIN_BIN_PIXELS
+        assert glossy.glossy_met() is (False if judged else None), line
+        assert ("misses glossy" in line) == judged and ("not judged" in line) == (not judged), line
 
 
 def test_hits_are_the_visible_surface_at_their_pixel(ctx, frames):

@@ -31,7 +31,6 @@ MAX_GLOSSY_ERROR = 0.05
 MAX_NOHIT_ERROR = 0.01
 MIN_PRECISION, MIN_RECALL = 0.98, 0.95
 MAX_SSR_PENALTY = 0.005  # SSR-on error may exceed SSR-off error by half a point
-MIN_BIN_PIXELS = 20  # a bin with fewer judged pixels is printed, not judged
 #: the spheres' reference: samples per strategy, and for each neighbour hit
 SPHERE_SAMPLES, NEIGHBOUR_SAMPLES = 256, 32
 
@@ -84,7 +83,7 @@ def measured(ctx):
 @pytest.mark.parametrize("scene_name,view,roughness_bin", _cases(GLOSSY_SCENES, GLOSSY_XFAIL))
 def test_glossy_bin_error(measured, scene_name, view, roughness_bin):
     row = measured(scene_name, view).bins[roughness_bin]
-    if row.pixels < MIN_BIN_PIXELS:
+    if row.pixels < M.MIN_BIN_PIXELS:
         pytest.skip(f"{row.pixels} judged pixels (the lobe dips under the horizon on the others)")
     assert row.error_ssr <= MAX_GLOSSY_ERROR, row
 

@@ -35,6 +35,8 @@ GLOSSY_BINS = ((0.1, 0.2), (0.2, 0.35), (0.35, 0.5))
 MIRROR_MAX = 0.05
 #: judged pixels keep less than this share of their lobe below the horizon
 MAX_BELOW_HORIZON = 0.05
+#: a bin with fewer judged pixels is printed, not judged (a glint on one of a few pixels is the bin's figure)
+MIN_BIN_PIXELS = 20
 
 
 @dataclass
