@@ -62,6 +62,7 @@ MIRROR_BOUNDS = {
 #: objects, 0.5, send a lobe ray). Away from depth discontinuities: recall measured 0.92 on screen_edge
 #: (the floor by the cut boxes), 0.95-1.0 elsewhere.
 CONTINUOUS_RECALL = {("screen_edge", "main"): 0.91}
+NO_WIDE = (2.0, 0)  # SSRPass multi_wide: no pixel sends more rays for its lobe's width (multi.WIDE)
 #: mirror_floor/high: P 0.986 / R 0.960 on the floor alone (698 hits inside the frame, 10 wrong; before the
 #: convex-crease test inside the hit pixel 0.983, 12 wrong; before the silhouette fit 0.972 / 0.953, 20 wrong:
 #: rays grazing a box's silhouette within a pixel where the truth is the sky). What is left: rays grazing a
@@ -850,7 +851,7 @@ def test_half_resolution_texels_trace_a_half_pixel_of_their_block(classified, sc
 def test_multi_pass_with_one_ray_is_the_one_ray_estimator(ctx, frames):
     """The multi classes (runtime/passes/ssr/multi.py): their first ray is the one a glossy pixel sends (the
     neighbours' resolve reads the same rays with and without the multi pass: sample_ray and sample_value
-    bit for bit, on every pixel), and with one ray a pixel (``multi_rays=(1, 1)``) the pass's own sums and
+    bit for bit, on every pixel), and with one ray a pixel (``multi_rays=(1, 1)``, no more on wide lobes) the pass's own sums and
     ``resolve_multi`` give the reflection of the single-ray resolve (``multi_rays=(0, 0)``: those pixels are
     glossy), to float rounding on the multi pixels and exactly elsewhere."""
     from runtime.passes.ssr import SSRPass
@@ -872,10 +873,49 @@ def test_multi_pass_with_one_ray_is_the_one_ray_estimator(ctx, frames):
     for one, many in zip(samples[(0, 0)], samples[(4, 16)]):
         assert np.array_equal(one, many)
     _, single = frame.composite(SSRSettings(), pass_options={"multi_rays": (0, 0)})
-    _, one_ray = frame.composite(SSRSettings(), pass_options={"multi_rays": (1, 1)})
+    _, one_ray = frame.composite(SSRSettings(), pass_options={"multi_rays": (1, 1), "multi_wide": NO_WIDE})
     assert np.array_equal(single[~several], one_ray[~several])
     np.testing.assert_allclose(one_ray[several], single[several], rtol=1e-5, atol=1e-6)
     assert single[several][:, 3].max() > 0.5  # the pixels' rays hit things
+
+
+def _multi_sums(ctx, frame, **options):
+    """(sum (H, W, 4), weight (H, W), class codes (H, W)), GL rows: the multi pass's sums with these SSRPass options."""
+    from runtime.passes.ssr import SSRPass
+
+    ssr = SSRPass(ctx, frame.resources, SSRSettings(), **options)
+    try:
+        ssr.run(frame.camera)
+        w, h = ssr.multi.sum.size
+        return (np.frombuffer(ssr.multi.sum.read(), np.float32).reshape(h, w, 4),
+                np.frombuffer(ssr.multi.weight.read(), np.float32).reshape(h, w), ssr.classes.read()[::-1])
+    finally:
+        ssr.release()
+
+
+def test_multi_pass_sends_more_rays_on_wide_lobes(ctx, frames):
+    """multi.WIDE: a pixel of either multi class whose roughness is WIDE[0] or more has the sums of the pass whose
+    classes send at least WIDE[1] rays (max(multi.RAYS[i], WIDE[1])); every other pixel those of the pass without WIDE, bit for bit (the k-th ray
+    of a pixel is the same whatever its count). On the curved receivers seen from above, the torus at 0.33 and
+    the cylinder at 0.48 are such pixels."""
+    from runtime.passes.ssr import classes as C
+    from runtime.passes.ssr import multi as MT
+
+    frame = frames("curved_receivers", "above")
+    assert 0.0 < MT.WIDE[0] <= 1.0 and MT.WIDE[1] > max(MT.RAYS[0], 1)
+    sum_wide, weight_wide, codes = _multi_sums(ctx, frame)
+    sum_narrow, weight_narrow, _ = _multi_sums(ctx, frame, multi_wide=NO_WIDE)
+    many = tuple(max(rays, MT.WIDE[1]) for rays in MT.RAYS)
+    sum_many, weight_many, _ = _multi_sums(ctx, frame, multi_rays=many, multi_wide=NO_WIDE)
+    roughness = frame.roughness[::-1]  # GL rows, as the sums
+    multi = C.is_class(codes, C.MULTI, C.MULTI_FAST)
+    wide = multi & (roughness >= MT.WIDE[0])
+    assert (wide & C.is_class(codes, C.MULTI)).sum() > 200 and (multi & ~wide).sum() > 200
+    assert np.array_equal(sum_wide[wide], sum_many[wide]) and np.array_equal(weight_wide[wide], weight_many[wide])
+    assert np.array_equal(sum_wide[~wide], sum_narrow[~wide])
+    assert np.array_equal(weight_wide[~wide], weight_narrow[~wide])
+    changed = wide & np.any(sum_narrow != sum_many, axis=-1)
+    assert changed.sum() > 100  # the extra rays add hits
 
 
 def test_multi_pass_stops_after_misses(ctx, frames):
@@ -883,24 +923,17 @@ def test_multi_pass_stops_after_misses(ctx, frames):
     a multi pixel's own sums change exactly where none of its first n rays (n its class's stop) added a hit
     to the sum, which the pass with n rays a pixel and no stop shows (``multi_rays=MISS_STOP``: the k-th ray
     of a pixel is the same whatever its count); there the sum is 0 and the weight that of the first n rays
-    times rays / n, and every other pixel keeps its sums bit for bit."""
-    from runtime.passes.ssr import SSRPass
+    times rays / n, and every other pixel keeps its sums bit for bit (without multi.WIDE's rays on wide lobes, so
+    that each class's pixels send its count)."""
     from runtime.passes.ssr import classes as C
     from runtime.passes.ssr import multi as MT
 
     frame = frames("curved_receivers", "above")
-    sums, codes = {}, None
+    sums = {}
     for name, rays, stop in (("full", MT.RAYS, (0, 0)), ("stopped", MT.RAYS, MT.MISS_STOP),
                              ("first", MT.MISS_STOP, (0, 0))):
-        ssr = SSRPass(ctx, frame.resources, SSRSettings(), multi_rays=rays, multi_miss_stop=stop)
-        try:
-            ssr.run(frame.camera)
-            w, h = ssr.multi.sum.size
-            sums[name] = (np.frombuffer(ssr.multi.sum.read(), np.float32).reshape(h, w, 4),
-                          np.frombuffer(ssr.multi.weight.read(), np.float32).reshape(h, w))
-            codes = ssr.classes.read()[::-1]  # GL rows, as the sums
-        finally:
-            ssr.release()
+        total, weight, codes = _multi_sums(ctx, frame, multi_rays=rays, multi_miss_stop=stop, multi_wide=NO_WIDE)
+        sums[name] = (total, weight)
     stops = np.zeros(codes.shape, bool)
     scale = np.zeros(codes.shape)
     for code, rays, n in zip((C.MULTI, C.MULTI_FAST), MT.RAYS, MT.MISS_STOP):

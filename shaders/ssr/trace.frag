@@ -148,6 +148,8 @@ uniform float u_lobe_edge_fade; // the lobe rays' edge fade (fraction of W / H)
 #if MULTI
 uniform int u_pixel_rays;       // lobe rays a pixel of the class drawn (1-16: pixel_sample_k)
 uniform int u_miss_stop;        // a pixel none of whose first this many rays hit traces no more (0: never)
+uniform float u_wide_roughness; // a pixel of at least this roughness sends u_wide_rays instead (multi.py, WIDE)
+uniform int u_wide_rays;
 #endif
 #if HALF
 uniform sampler2D u_classes;    // the frame's class buffer (depth, read without comparison: ssr/classes.glsl)
@@ -892,7 +894,7 @@ void main()
     // The mirror ray, or on a glossy pixel its lobe rays: one (u_pixel_rays in the multi pass, whose first
     // is the one a glossy pixel sends; the others only its own resolve counts).
 #if MULTI
-    int pixel_rays = u_pixel_rays;
+    int pixel_rays = roughness >= u_wide_roughness ? u_wide_rays : u_pixel_rays;
     out_multi_sum = vec4(0.0);
     out_multi_weight = 0.0;
     int multi_hits = 0;             // the pixel's rays so far that hit and weigh (enter the sum)

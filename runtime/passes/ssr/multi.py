@@ -41,6 +41,11 @@ NEIGHBOUR_WEIGHT = 1.0  # the resolve's weight of the 4 × 4 block's rays agains
 #: on the demo views, every bin of the curved receivers and the strips within 0.07 points (256 x 144, 640 x 360);
 #: after 2 rays of a MULTI pixel curved/above 0.35-0.5 goes over 5 %, after 4 of a MULTI_FAST one +0.10 points.
 MISS_STOP = (3, 5)
+#: A pixel of either multi class whose roughness is at least WIDE[0] sends at least WIDE[1] rays: a wide lobe's
+#: estimate from a few rays is noisy where the block's rays, from lobes turned away, weigh little (the cylinder
+#: at 0.48 seen from above). No demo view has such pixels to speak of (docs/ssr.md, "Wide lobes on fast-turning
+#: surfaces"). (2.0, 0): none.
+WIDE = (0.3, 8)
 _SUM = Output("ssr_multi_sum", 4, "f4", aov=False)
 _WEIGHT = Output("ssr_multi_weight", 1, "f4", aov=False)
 
@@ -49,19 +54,22 @@ class MultiTrace:
     """The program, targets and framebuffer of the multi pass. ``attachments``: the full-resolution trace's
     colour targets (``ssr``, ``ssr_hit``, ``ray``, ``sample_ray``, ``sample_value``), ``class_depth`` the
     class buffer, ``defines`` the full-resolution trace's (``MULTI`` is added); ``rays``: per class (MULTI,
-    MULTI_FAST) its rays a pixel; ``miss_stop``: per class the rays after which a pixel none of whose rays
+    MULTI_FAST) its rays a pixel; ``wide``: (roughness, rays) the least a pixel from that roughness up sends; ``miss_stop``: per class the rays after which a pixel none of whose rays
     hit stops (:data:`MISS_STOP`)."""
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], defines: dict, attachments: list,
                  class_depth: moderngl.Texture, rays: tuple[int, int] = RAYS,
-                 miss_stop: tuple[int, int] = MISS_STOP):
+                 miss_stop: tuple[int, int] = MISS_STOP, wide: tuple[float, int] = WIDE):
         if len(rays) != 2 or not all(0 <= int(k) <= 16 for k in rays):
             raise ValueError(f"ssr multi_rays {rays!r}: expected two counts of 0-16 (MULTI, MULTI_FAST)")
         if len(miss_stop) != 2 or not all(0 <= int(k) <= 16 for k in miss_stop):
             raise ValueError(f"ssr multi_miss_stop {miss_stop!r}: expected two counts of 0-16 (MULTI, MULTI_FAST)")
+        if len(wide) != 2 or not 0 <= int(wide[1]) <= 16:
+            raise ValueError(f"ssr multi_wide {wide!r}: expected a roughness and a count of 0-16")
         self.ctx = ctx
         self.rays = tuple(int(k) for k in rays)
         self.miss_stop = tuple(int(k) for k in miss_stop)
+        self.wide = (float(wide[0]), int(wide[1]))
         self.program = self.vao = self.sum = self.weight = self.fbo = None
         try:
             self.program = classes.fullscreen_at(ctx, "ssr/trace.frag", {**defines, "MULTI": 1})
@@ -78,7 +86,8 @@ class MultiTrace:
         """Trace each multi class's pixels with its rays (the program's other uniforms set)."""
         for code, rays, stop in zip((classes.MULTI, classes.MULTI_FAST), self.rays, self.miss_stop):
             if rays > 0:
-                set_uniforms(self.program, {"u_pixel_rays": rays, "u_miss_stop": stop})
+                set_uniforms(self.program, {"u_pixel_rays": rays, "u_miss_stop": stop,
+                                            "u_wide_roughness": self.wide[0], "u_wide_rays": max(rays, self.wide[1])})
                 classes.draw_class(self.ctx, self.fbo, self.vao, code, "==")
 
     def release(self) -> None:

@@ -123,6 +123,7 @@ class SSRPass(FollowsLights, RenderPass):
                  instanced: bool = True, multi_rays: tuple[int, int] = multi.RAYS,
                  multi_turn: tuple[float, float] = multi.TURN, multi_neighbour_weight: float = multi.NEIGHBOUR_WEIGHT,
                  multi_lobe_px: float = multi.LOBE_PX, multi_miss_stop: tuple[int, int] = multi.MISS_STOP,
+                 multi_wide: tuple[float, int] = multi.WIDE,
                  toward_ray: bool = TOWARD_RAY, lights=(),
                  toward_ray_lights: bool = TOWARD_RAY_LIGHTS, light_cone: float = LIGHT_CONE,
                  reuse_turn: float = reuse.TURN, reuse_tile: int = reuse.PHASE_TILE,
@@ -210,7 +211,7 @@ class SSRPass(FollowsLights, RenderPass):
                                       self.classes.half_depth)
             if any(self.multi_rays):
                 self.multi = multi.MultiTrace(ctx, self.size, defines, attachments, self.classes.depth, self.multi_rays,
-                                              multi_miss_stop)
+                                              multi_miss_stop, multi_wide)
             if settings.temporal_frames > 1:  # reuse over frames (1: every pixel every frame, as without it)
                 self.reuse = reuse.FrameReuse(ctx, self.size, settings.temporal_frames, attachments, self.fbo,
                                               self.classes, self.half, turn=reuse_turn, phase_tile=reuse_tile,
