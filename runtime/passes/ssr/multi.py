@@ -54,8 +54,9 @@ class MultiTrace:
     """The program, targets and framebuffer of the multi pass. ``attachments``: the full-resolution trace's
     colour targets (``ssr``, ``ssr_hit``, ``ray``, ``sample_ray``, ``sample_value``), ``class_depth`` the
     class buffer, ``defines`` the full-resolution trace's (``MULTI`` is added); ``rays``: per class (MULTI,
-    MULTI_FAST) its rays a pixel; ``wide``: (roughness, rays) the least a pixel from that roughness up sends; ``miss_stop``: per class the rays after which a pixel none of whose rays
-    hit stops (:data:`MISS_STOP`)."""
+    MULTI_FAST) its rays a pixel; ``miss_stop``: per class the rays after which a pixel none of whose rays
+    hit stops (:data:`MISS_STOP`); ``wide``: (roughness, rays), the fewest rays a pixel of either class from that
+    roughness up sends (:data:`WIDE`)."""
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], defines: dict, attachments: list,
                  class_depth: moderngl.Texture, rays: tuple[int, int] = RAYS,
