@@ -851,9 +851,9 @@ def test_half_resolution_texels_trace_a_half_pixel_of_their_block(classified, sc
 def test_multi_pass_with_one_ray_is_the_one_ray_estimator(ctx, frames):
     """The multi classes (runtime/passes/ssr/multi.py): their first ray is the one a glossy pixel sends (the
     neighbours' resolve reads the same rays with and without the multi pass: sample_ray and sample_value
-    bit for bit, on every pixel), and with one ray a pixel (``multi_rays=(1, 1)``, no more on wide lobes) the pass's own sums and
-    ``resolve_multi`` give the reflection of the single-ray resolve (``multi_rays=(0, 0)``: those pixels are
-    glossy), to float rounding on the multi pixels and exactly elsewhere."""
+    bit for bit, on every pixel), and with one ray a pixel (``multi_rays=(1, 1)``, no more on wide lobes) the
+    pass's own sums and ``resolve_multi`` give the reflection of the single-ray resolve (``multi_rays=(0, 0)``:
+    those pixels are glossy), to float rounding on the multi pixels and exactly elsewhere."""
     from runtime.passes.ssr import SSRPass
     from runtime.passes.ssr import classes as C
 
@@ -895,8 +895,8 @@ def _multi_sums(ctx, frame, **options):
 
 def test_multi_pass_sends_more_rays_on_wide_lobes(ctx, frames):
     """multi.WIDE: a pixel of either multi class whose roughness is WIDE[0] or more has the sums of the pass whose
-    classes send at least WIDE[1] rays (max(multi.RAYS[i], WIDE[1])); every other pixel those of the pass without WIDE, bit for bit (the k-th ray
-    of a pixel is the same whatever its count). On the curved receivers seen from above, the torus at 0.33 and
+    classes send at least WIDE[1] rays (max(multi.RAYS[i], WIDE[1])); every other pixel those of the pass without
+    WIDE, bit for bit (the k-th ray of a pixel is the same whatever its count). On the curved receivers seen from above, the torus at 0.33 and
     the cylinder at 0.48 are such pixels."""
     from runtime.passes.ssr import classes as C
     from runtime.passes.ssr import multi as MT
