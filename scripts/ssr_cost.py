@@ -1,4 +1,4 @@
-"""The cost of SSR on a matte scene (docs/ssr.md, "Issue 18", Cost).
+"""The cost of SSR on a matte scene (docs/ssr-measurements.md, "Cost").
 
     .venv/bin/python -m scripts.ssr_cost                        # 1 and 16 spheres, 640×360, 5 frames
     .venv/bin/python -m scripts.ssr_cost --spheres 1 4 16 --size 1280x720 --frames 9

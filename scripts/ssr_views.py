@@ -11,7 +11,7 @@ view has mirror-ray pixels, the mirror precision / recall (inside). Each line th
 bin with fewer than ``MIN_BIN_PIXELS`` (20) judged pixels is printed, not judged.
 
 ``--samples``: the glossy reference's lobe samples. The tests' 128 add their own noise to the figure (on
-curved_receivers/above about 0.7 points in the 0.2–0.35 bin, docs/ssr.md "Accuracy around the views"): a
+curved_receivers/above about 0.7 points in the 0.2–0.35 bin, docs/ssr-measurements.md "Accuracy around the views"): a
 figure near 5 % is worth re-measuring at 512. ``--pass-option key=value`` measures a candidate (an
 :class:`runtime.passes.ssr.SSRPass` keyword argument, as in ``scripts.ssr_glossy``).
 """

@@ -138,7 +138,7 @@ def test_a_frame_that_stops_before_the_composite_leaves_no_history(ctx):
 
 #: the bin errors against the Embree glossy reference on the last frame of an orbit of 0.5° a frame over 8
 #: frames, with k = reuse.TURN 0.5, bilinear, and the results following the reflection (reuse_follow 1; the default
-#: reuse.FOLLOW 0 is the surface point's texel, whose figures are in docs/ssr.md),
+#: reuse.FOLLOW 0 is the surface point's texel, whose figures are in docs/ssr-measurements.md),
 #: measured (scripts.ssr_reuse_motion): strips 4.4 / 3.9 / 2.9 %, curved 2.6 / 4.0 / 3.9 % (the full frames
 #: 2.9 / 3.7 / 2.3 % and 2.4 / 3.5 / 3.5 %); issue 18's target is 5 % in every bin, moving or not. Against the
 #: full frame of the same camera, over the frames: at most 3.6 % (strips) and 4.1 % (curved) per bin. Reused on

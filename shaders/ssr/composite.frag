@@ -174,7 +174,7 @@ vec4 resolve_half(ivec2 pixel, vec3 p, vec3 n, vec3 r, float alpha)
     ivec2 lo = (pixel >> 1) - 2 + (pixel & 1);
     // the taps: a loop of a per-pixel count, 0 where no ray of the window hit anything (u_half_hits at
     // level 2, bilinear over the window), which llvmpipe leaves after one body where none of its lanes has a
-    // tap (a 4 x 4 loop after an early return it unrolls and runs masked: 17 % slower, docs/ssr.md); a
+    // tap (a 4 x 4 loop after an early return it unrolls and runs masked: 17 % slower, docs/ssr-measurements.md); a
     // do-while leaving through a break at its top, which costs no body more than the count (docs/llvmpipe.md)
     int taps = textureLod(u_half_hits, (vec2(lo) + 2.0) / vec2(textureSize(u_half_hits, 0)), 2.0).r > 0.0 ? 16 : 0;
     float footprint = pixel_footprint(p);

@@ -1,4 +1,4 @@
-// The half-resolution trace's layout (runtime/passes/ssr/trace.py, HalfTrace; docs/ssr.md, "Cost"): within
+// The half-resolution trace's layout (runtime/passes/ssr/trace.py, HalfTrace; docs/ssr-measurements.md, "Cost"): within
 // each tile of HALF_TILE x HALF_TILE texels whose pixels are all CLASS_HALF (`tiles`: 1 there,
 // classes_tiles.frag) the fragments of the pass are laid out sample-major, so that neighbouring fragments
 // (one SIMD group of llvmpipe's) trace rays of the same point of the 16-point set (texels 4 apart, the

@@ -34,7 +34,8 @@
 #endif
 // HISTORY 0 (with REUSE 1): a frame without history (the first, or after a reset), where no pixel is reused
 // (reusable() is false): the pass writes the keys only. A program of its own, since llvmpipe runs the checks
-// behind a uniform branch on u_has_history under a lane mask all the same (docs/ssr.md, "The fixed overhead").
+// behind a uniform branch on u_has_history under a lane mask all the same (docs/ssr-measurements.md, "The fixed
+// overhead").
 #ifndef HISTORY
 #define HISTORY 1
 #endif
@@ -230,7 +231,7 @@ void main()
     // radians per pixel: the normal's differences to the quad's neighbours along x and y (large across
     // a silhouette against another surface; a neighbour on the background does not count. Measured:
     // not counting the other surfaces either, as the resolve does, made the curved receivers'
-    // silhouettes 0.1-0.3 points worse, docs/ssr.md)
+    // silhouettes 0.1-0.3 points worse, docs/ssr-measurements.md)
     bvec2 background = notEqual(vec2(dFdxFine(position.a), dFdyFine(position.a)), vec2(0.0));
     float turn = max(background.x ? 0.0 : length(dFdxFine(n)), background.y ? 0.0 : length(dFdyFine(n)));
     // the multi classes' turn: against the neighbours that show the same surface (same_surface_turn)

@@ -54,7 +54,7 @@ vec2 pixel_sample_k(ivec2 pixel, int k)
 // turned away (a curved surface, another roughness) weigh without bound where its own lobe is thin and
 // the pixel's is not; the mixture bounds it by 2 (l.r) / (1 + alpha^2) and leaves rays of the pixel's
 // own lobe their weight. The full mixture of the block's 16 lobes (balance heuristic) was measured
-// too: a little more accurate, 40-60 % more resolve time (docs/ssr.md).
+// too: a little more accurate, 40-60 % more resolve time (docs/ssr-measurements.md).
 float reuse_weight(vec3 r, float alpha, vec3 l, float density)
 {
     float l_dot_r = dot(l, r);

@@ -1,7 +1,7 @@
 #version 450 core
 // Level 0 of the reflection mip chains (docs/ssr.md, "Mip chain"), one fragment per frame pixel, into
 // the two chains' level 0 as colour targets (llvmpipe writes colour outputs a SIMD group at a time, where a
-// compute shader's image stores go lane by lane: docs/ssr.md, "The fixed overhead"), from the trace's
+// compute shader's image stores go lane by lane: docs/ssr-measurements.md, "The fixed overhead"), from the trace's
 // mirror ray (ssr = (c, A): c the colour at the hit, A its confidence):
 //   colour chain (c A, A) with PREMULTIPLIED 1, (c, A) with PREMULTIPLIED 0 (the original rule);
 //     the composite mixes the cube in by 1 - mask on the pixels below the glossy rays' roughness;

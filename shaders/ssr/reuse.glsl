@@ -47,8 +47,8 @@ bool reproject(vec3 x, vec2 size, out ivec2 q)
 }
 
 // The history texel whose result showed the reflection that the pixel at world point x, seen from `eye`, shows
-// (docs/ssr.md "Under a moving camera"): with follow 0 where x's surface point reprojects to (a still camera,
-// the half-resolution classes); else the reflection's virtual image x + d L (d = normalize(x - eye), L the ray
+// (docs/ssr-measurements.md "Under a moving camera"): with follow 0 where x's surface point reprojects to (a still
+// camera, the half-resolution classes); else the reflection's virtual image x + d L (d = normalize(x - eye), L the ray
 // length the history holds at the texel found so far, u_prev_ray_length; a miss, L = 0 there: the direction d,
 // a point at infinity) reprojected, `follow` times from the surface point's texel. A planar mirror's virtual
 // image stands still in the world, so its reprojection is the texel that showed the same reflected point.

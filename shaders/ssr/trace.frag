@@ -383,7 +383,7 @@ bool visible_crossing(ivec2 c, vec3 p_c, vec3 n_c, float depth_c, vec2 s, inout 
 // Normal curvature of c's surface (1/m, > 0 convex) along the ray's dominant screen axis, from the
 // two neighbours on that axis that show the same surface (ssr/curvature.glsl), or along the other axis
 // where neither does (a ball's limb pixel, whose tangent plane alone would take it for flat). Computed here, for
-// the candidates that reach it, rather than for every pixel in the Hi-Z pass (docs/ssr.md, "Cost").
+// the candidates that reach it, rather than for every pixel in the Hi-Z pass (docs/ssr-measurements.md, "Cost").
 // p_c, n_c, depth_c: c's point, unit normal and view depth, as classify() has fetched them.
 float curvature(ivec2 c, vec3 p_c, vec3 n_c, float depth_c)
 {
@@ -421,7 +421,7 @@ vec3 g_hit_normal;  // its surface normal: the osculating sphere's at the point,
 ivec2 g_hit_pixel;  // the pixel whose surface it lies on (classify()'s c; the point may project onto a neighbour)
 float g_hit_curvature;  // the osculating sphere's 1 / radius (1/m) at a curved hit, 0 at a flat one
 #ifdef DEBUG
-// Instrumentation (define DEBUG; docs/ssr.md's counts): output 3 becomes (last verdict: 0 none,
+// Instrumentation (define DEBUG; docs/ssr-measurements.md's counts): output 3 becomes (last verdict: 0 none,
 // 1 hit, 2 behind, 5 hidden side; classify() calls; the verdict's pixel y; walk iterations), summed
 // over the pixel's rays.
 vec4 g_debug;   // (reason, c.x, c.y, -) of the verdict that ended the ray

@@ -689,7 +689,7 @@ def glossy_reference(position: np.ndarray, normal: np.ndarray, roughness: np.nda
     sum's lobe over the radiance the rays see; no ray leaves a surface into it);
     ``"traced"`` traces them like the others (they hit the pixel's own surface,
     on screen: the receiver seen again, which no estimator of the split sum's
-    lobe counts). docs/ssr.md, "Issue 18", measures the difference.
+    lobe counts). docs/ssr-measurements.md, "Issue 18", measures the difference.
 
     ``hit_radiance``: a callable (q (N, 2), hit points (N, 3), unit directions (N, 3)) → (N, 3) radiance
     of the on-screen hits toward the rays (:class:`HitShading`); None: ssr_source at q (their radiance

@@ -15,8 +15,8 @@ Each level holds the minimum (nearest) and maximum (farthest) depth of the 2×2 
 Level 0 and the class buffer come from one fragment pass over the frame (``hiz_level0.frag``:
 level 0 as a colour output, the padded texture's level 0 attached beside the frame-size targets by
 :func:`runtime.gl.stencil.framebuffer_with_larger`, and the class as its depth; an ``imageStore`` of it, as
-before, cost about 2 ms more at 640×360: docs/ssr.md, "The fixed overhead"); the levels above from a compute shader
-(``hiz_reduce.comp``), since moderngl framebuffers cannot target a mip level. (The surfaces'
+before, cost about 2 ms more at 640×360: docs/ssr-measurements.md, "The fixed overhead"); the levels above
+from a compute shader (``hiz_reduce.comp``), since moderngl framebuffers cannot target a mip level. (The surfaces'
 curvature, which this pass computed for every pixel until the cost work of issue 18, is computed by
 the trace at its candidates: ``shaders/ssr/curvature.glsl``.)
 """

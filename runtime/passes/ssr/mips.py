@@ -13,7 +13,7 @@ level halved and rounded down):
 
 Level 0 comes from a fragment pass into both chains' level 0 as colour targets
 (``shaders/ssr/mips_level0.frag``: llvmpipe writes colour outputs a SIMD group at a
-time, where a compute shader's image stores go lane by lane; docs/ssr.md, "The fixed
+time, where a compute shader's image stores go lane by lane; docs/ssr-measurements.md, "The fixed
 overhead"). Level k is a separable [1 3 3 1]/8 blur of level k − 1 at half resolution
 (``shaders/ssr/mips_reduce.comp``: a compute shader, since moderngl framebuffers cannot
 target a mip level; as fragment passes into level framebuffers it measured no cheaper).

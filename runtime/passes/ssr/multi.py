@@ -37,14 +37,15 @@ NEIGHBOUR_WEIGHT = 1.0  # the resolve's weight of the 4 × 4 block's rays agains
 #: A pixel of class MULTI (MULTI_FAST) none of whose first 3 (5) rays hit anything traces no more of them (0: never):
 #: the others are taken to miss too, at the traced rays' mean weight. Those first rays are spread over the lobe
 #: (``pixel_sample_k``); a lobe that all of them leave without a hit rarely holds one elsewhere, and where none
-#: does the cube stands for it exactly. Measured (docs/ssr.md, "The multi pass's cost"): the multi pass 0.81-0.90x
-#: on the demo views, every bin of the curved receivers and the strips within 0.07 points (256 x 144, 640 x 360);
-#: after 2 rays of a MULTI pixel curved/above 0.35-0.5 goes over 5 %, after 4 of a MULTI_FAST one +0.10 points.
+#: does the cube stands for it exactly. Measured (docs/ssr-measurements.md, "The multi pass's cost"): the multi
+#: pass 0.81-0.90x on the demo views, every bin of the curved receivers and the strips within 0.07 points (256 x 144,
+#: 640 x 360); after 2 rays of a MULTI pixel curved/above 0.35-0.5 goes over 5 %, after 4 of a MULTI_FAST one +0.10
+#: points.
 MISS_STOP = (3, 5)
 #: A pixel of either multi class whose roughness is at least WIDE[0] sends at least WIDE[1] rays: a wide lobe's
 #: estimate from a few rays is noisy where the block's rays, from lobes turned away, weigh little (the cylinder
-#: at 0.48 seen from above). No demo view has such pixels to speak of (docs/ssr.md, "Wide lobes on fast-turning
-#: surfaces"). (2.0, 0): none.
+#: at 0.48 seen from above). No demo view has such pixels to speak of (docs/ssr-measurements.md, "Wide
+#: lobes on fast-turning surfaces"). (2.0, 0): none.
 WIDE = (0.3, 8)
 _SUM = Output("ssr_multi_sum", 4, "f4", aov=False)
 _WEIGHT = Output("ssr_multi_weight", 1, "f4", aov=False)

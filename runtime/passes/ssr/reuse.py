@@ -52,14 +52,15 @@ from runtime.passes.ssr import classes
 from runtime.shaderlib import load_program
 
 #: a result is reused while the view direction at its point turned by at most this × α (radians) since it
-#: was computed (α = roughness²; docs/ssr.md "Reuse over frames" gives the measurements)
+#: was computed (α = roughness²; docs/ssr-measurements.md "Reuse over frames" gives the measurements)
 TURN = 0.5
 #: with the camera moving, a full-resolution class's result is taken where its reflection's virtual image (the
 #: surface point + the view direction × the history's ray length) reprojects to, found this many times from the
 #: surface point's texel (shaders/ssr/reuse.glsl, reuse_source; 0: the surface point's texel, the view-turn test).
 #: Off by default: on llvmpipe the follow test costs every pixel of a moving frame more than the traces it saves
-#: (demo main moving 0.66x against 0.56x the SSR-off frame, reflections 0.61x against 0.47x; docs/ssr.md
-#: "Under a moving camera"), though it keeps the accuracy targets; pass reuse_follow=1 to use it
+#: (demo main moving 0.66x against 0.56x the SSR-off frame, reflections 0.61x against 0.47x;
+#: docs/ssr-measurements.md "Under a moving camera"), though it keeps the accuracy targets; pass reuse_follow=1
+#: to use it
 FOLLOW = 0
 #: a followed result is reused while its hit lies within this many pixels (at the hit) of where this pixel's ray
 #: would find it, or within TURN × α in angle (hiz_level0.frag, reusable)

@@ -42,7 +42,7 @@ depth writes); GL state otherwise: no stencil, culling or blending. With ``setti
 (reuse over frames, :mod:`runtime.passes.ssr.reuse`, ``reuse``) the level-0 pass marks the pixels that take
 their previous result, which no trace draws: ``ssr:reuse`` and ``ssr:reuse (half)`` copy their targets from
 the history, ``ssr:history`` saves this frame's. The constants
-below are documented, with their measurements, in docs/ssr.md.
+below are documented in docs/ssr.md, their measurements in docs/ssr-measurements.md.
 """
 
 from __future__ import annotations
@@ -89,7 +89,7 @@ HIZ_STRIDE_PER_ROUGHNESS = 2.0  # the Hi-Z walk's level-0 stride is 1 + roughnes
 HIZ_UP_LEVELS = 2
 #: ... one level after every passed cell (False), or as many as the cell's exit is a boundary of (True: 0.81-0.92
 #: of the trace's time on the demo, the same traversal; off because the rays that no longer run out of steps take
-#: curved/above 0.35-0.5 from 4.93 to 5.01 %, over issue 18's 5 %: docs/ssr.md "A cheaper walk")
+#: curved/above 0.35-0.5 from 4.93 to 5.01 %, over issue 18's 5 %: docs/ssr-measurements.md "A cheaper walk")
 HIZ_ALIGNED_CLIMB = False
 LOBE_RAYS = 1  # GGX lobe rays per pixel at roughness ≥ LOBE_ROUGHNESS: 1, or 0 (the mirror ray alone)
 LOBE_ROUGHNESS = 0.1  # pixels at or above it send a lobe ray instead of the mirror ray
