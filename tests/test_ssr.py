@@ -45,10 +45,10 @@ def _show(label, m):
 
 
 # (scene, view) -> floor of (precision, recall) away from the outer 2 % (Hi-Z, defaults); measured on
-# llvmpipe (docs/ssr.md) on the floor pixels: main 0.989 / 0.985, grazing 0.991 / 0.994, high 0.986 / 0.960
-# (0.983 / 0.960 before the convex-crease test inside the hit pixel, 0.972 / 0.953 before the silhouette fit
-# of trace.frag's visible_crossing), thin slab 0.995 / 0.994 and
-# 0.996 / 0.994, screen edge 0.993 / 0.989. Issue 8's targets: P >= 0.98, R >= 0.95 (high: the targets
+# llvmpipe (docs/ssr.md) on the floor pixels: main 0.989 / 0.985, grazing 0.992 / 0.994, high 0.987 / 0.957
+# (0.986 / 0.960 with trace.EDGE_PX 0.1 before issue 18's tenth pass, 0.983 / 0.960 before the convex-crease test
+# inside the hit pixel, 0.972 / 0.953 before the silhouette fit of trace.frag's visible_crossing), thin slab
+# 0.995 / 0.994 and 0.996 / 0.994, screen edge 0.994 / 0.988. Issue 8's targets: P >= 0.98, R >= 0.95 (high: the targets
 # themselves).
 MIRROR_BOUNDS = {
     ("mirror_floor", "main"): (0.985, 0.97),
@@ -63,11 +63,11 @@ MIRROR_BOUNDS = {
 #: (the floor by the cut boxes), 0.95-1.0 elsewhere.
 CONTINUOUS_RECALL = {("screen_edge", "main"): 0.91}
 NO_WIDE = (2.0, 0)  # SSRPass multi_wide: no pixel sends more rays for its lobe's width (multi.WIDE)
-#: mirror_floor/high: P 0.986 / R 0.960 on the floor alone (698 hits inside the frame, 10 wrong; before the
-#: convex-crease test inside the hit pixel 0.983, 12 wrong; before the silhouette fit 0.972 / 0.953, 20 wrong:
-#: rays grazing a box's silhouette within a pixel where the truth is the sky). What is left: rays grazing a
-#: straight silhouette inside the pixel (the 3 x 3 fit cannot place it closer than the pixel grid there), and
-#: most of the 29 missed land on box faces seen edge-on, which no pixel shows. Not a thickness case: the back
+#: mirror_floor/high: P 0.987 / R 0.957 on the floor alone (695 hits inside the frame, 9 wrong; with trace.EDGE_PX
+#: 0.1 0.986 / 0.960, 698 hits, 10 wrong; before the convex-crease test inside the hit pixel 0.983, 12 wrong; before
+#: the silhouette fit 0.972 / 0.953, 20 wrong: rays grazing a box's silhouette within a pixel where the truth is the
+#: sky). What is left: rays grazing a straight silhouette inside the pixel (the 3 x 3 fit cannot place it closer
+#: than the pixel grid there), and most of the 31 missed land on box faces seen edge-on, which no pixel shows. Not a thickness case: the back
 #: layer changes neither figure.
 MIRROR_KNOWN_SHORT: set = set()
 
@@ -95,28 +95,30 @@ def test_mirror_against_reference(frames, scene_name, view):
 
 def test_mirror_precision_holds_around_the_high_view(ctx):
     """mirror_floor/high meets the targets near the view as well as at it: its ~700 hits put a box's edges behind
-    many reflected rays, so that 7 wrong hits more fail P >= 0.98. Orbited by -1.5 … 1.75° about its target, the
-    precision pooled over the views is >= 0.979 and each view's >= 0.975, the recall >= 0.95 (measured at
-    -1.5 / -0.5 / 0.5 / 1.5 / 1.75°: 0.9787 / 0.9814 / 0.9802 / 0.9829 / 0.9772, R 0.954-0.972; before
-    visible_crossing()'s convex-crease test inside the hit pixel 0.9745 / 0.9703 / 0.9747 / 0.9774 / 0.9513:
-    rays passing just beyond a box's edge crossed its face's plane inside the edge pixel; 1.75° before the
-    curvature's other axis at a limb 0.9593: a ball's limb pixel, with no neighbour on the ray's axis, taken
-    for flat)."""
+    many reflected rays, so that 7 wrong hits more fail P >= 0.98. Orbited by -1.5 … 1.75° about its target and
+    tilted by +0.5° and -2°, each view's precision is >= 0.978 and the precision pooled over the views >= 0.981,
+    the recall >= 0.95 (measured: orbited -1.5 / -0.5 / 0.5 / 1.5 / 1.75° 0.9815 / 0.9856 / 0.9830 / 0.9843 /
+    0.9799, tilted 0.9813 / 0.9824, R 0.951-0.969; with trace.EDGE_PX 0.1 before issue 18's tenth pass 0.9787 /
+    0.9814 / 0.9802 / 0.9829 / 0.9772 and 0.9771 / 0.9798: a crossing up to 0.1 px beyond the hit pixel's square
+    counted, past a box's edge; before visible_crossing()'s convex-crease test inside the hit pixel 0.9745 /
+    0.9703 / 0.9747 / 0.9774 / 0.9513 orbited: rays passing just beyond a box's edge crossed its face's plane
+    inside the edge pixel; 1.75° before the curvature's other axis at a limb 0.9593: a ball's limb pixel, with
+    no neighbour on the ray's axis, taken for flat)."""
     scene = S.SSR_SCENES["mirror_floor"]()
     right = hits = 0
-    for degrees in (-1.5, -0.5, 0.5, 1.5, 1.75):
-        view = dataclasses.replace(orbited(scene.view("high"), degrees), name="orbited")
-        frame = Frame(ctx, dataclasses.replace(scene, views=[view]), "orbited")
+    for turn, degrees in (*((orbited, d) for d in (-1.5, -0.5, 0.5, 1.5, 1.75)), (tilted, 0.5), (tilted, -2.0)):
+        view = dataclasses.replace(turn(scene.view("high"), degrees), name="turned")
+        frame = Frame(ctx, dataclasses.replace(scene, views=[view]), "turned")
         try:
             ssr, hit, _ = frame.ssr()
             m = frame.metrics(ssr, hit, frame.mirror_reference())["inside"]
         finally:
             frame.release()
-        print(f"\nmirror_floor/high orbited {degrees:+g}°: inside P {m['precision']:.4f} R {m['recall']:.4f}")
-        assert m["precision"] >= 0.975 and m["recall"] >= 0.95
+        print(f"\nmirror_floor/high {turn.__name__} {degrees:+g}°: inside P {m['precision']:.4f} R {m['recall']:.4f}")
+        assert m["precision"] >= 0.978 and m["recall"] >= 0.95
         right, hits = right + m["right"], hits + m["ssr_hits"]
     print(f"pooled P {right / hits:.4f}")
-    assert right / hits >= 0.979
+    assert right / hits >= 0.981
 
 
 def test_tilted_turns_the_eye_about_its_target():

@@ -81,7 +81,11 @@ HALF_HITS_LOD = 2  # the composite reads the half-resolution hit mask at this mi
 EDGE_FADE = 0.03  # fraction of W / H over which the confidence fades to 0 at the frame border
 SELF_PX = 1.5  # crossings on the start's own surface within this many pixels of the start are self-hits
 PLANE_PX = 1.0  # a crossing before the hit pixel may lie this many pixels from it (on the same surface)
-EDGE_PX = 0.1  # a crossing up to this far outside the hit pixel's square counts (the surface's edge is sub-pixel)
+#: a crossing up to this far outside the hit pixel's square counts (the surface's edge is sub-pixel). 0 since issue
+#: 18's tenth pass: the silhouette fit of visible_crossing() places an edge inside the square, and the slack beyond
+#: it took rays that pass beyond a box's edge for hits (mirror_floor/high turned by -3 ... 3°: 10 of 38 views under
+#: P 0.98 at 0.1, 3 at 0; recall 0.0-0.4 points lower, the glossy bins within 0.1 point; docs/ssr-measurements.md)
+EDGE_PX = 0.0
 MIN_TURN = 0.01  # a surface whose normal turns more than this per pixel (radians) is curved: sphere model
 SAME_NORMAL_COS = hiz.SAME_NORMAL_COS  # a neighbour shows the same surface: on the tangent plane, normals within ~25°
 HIZ_STRIDE_PER_ROUGHNESS = 2.0  # the Hi-Z walk's level-0 stride is 1 + roughness × this pixels (≤ 2 px: a wider one skips thin objects)
