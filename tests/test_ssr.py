@@ -67,8 +67,8 @@ NO_WIDE = (2.0, 0)  # SSRPass multi_wide: no pixel sends more rays for its lobe'
 #: 0.1 0.986 / 0.960, 698 hits, 10 wrong; before the convex-crease test inside the hit pixel 0.983, 12 wrong; before
 #: the silhouette fit 0.972 / 0.953, 20 wrong: rays grazing a box's silhouette within a pixel where the truth is the
 #: sky). What is left: rays grazing a straight silhouette inside the pixel (the 3 x 3 fit cannot place it closer
-#: than the pixel grid there), and most of the 31 missed land on box faces seen edge-on, which no pixel shows. Not a thickness case: the back
-#: layer changes neither figure.
+#: than the pixel grid there), and most of the 31 missed land on box faces seen edge-on, which no pixel shows. Not
+#: a thickness case: the back layer changes neither figure.
 MIRROR_KNOWN_SHORT: set = set()
 
 
