@@ -31,8 +31,6 @@ from tests.support import ssr_measure as M
 from tests.support import ssr_scenes as S
 from tests.support.ssr_frame import Frame
 
-GLOSSY_MAX = 0.05  # issue 18: every roughness bin from 0.1 to 0.5
-MIN_PRECISION, MIN_RECALL = 0.98, 0.95  # issue 18 (and issue 8 before it): every view
 DEFAULT_ANGLES = (-2.0, -1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0)
 TURNS = {"orbit": orbited, "tilt": tilted}
 
@@ -49,17 +47,17 @@ class TurnedView:
 
     def glossy_met(self) -> bool | None:
         """Every bin with :data:`~tests.support.ssr_measure.MIN_BIN_PIXELS` judged pixels or more (as the tests
-        judge them) ≤ :data:`GLOSSY_MAX` (None: no such bin)."""
+        judge them) ≤ :data:`~tests.support.ssr_measure.MAX_GLOSSY_ERROR` (None: no such bin)."""
         errors = [row.error_ssr for row in self.measurement.bins.values() if row.pixels >= M.MIN_BIN_PIXELS]
-        return None if not errors else max(errors) <= GLOSSY_MAX
+        return None if not errors else max(errors) <= M.MAX_GLOSSY_ERROR
 
     def mirror_met(self) -> bool | None:
-        """P ≥ :data:`MIN_PRECISION` and R ≥ :data:`MIN_RECALL` (None: no mirror pixel, or nothing to judge: no
-        hit and no reference on screen, as from an eye turned under the floor)."""
+        """P ≥ :data:`~tests.support.ssr_measure.MIN_PRECISION` and R ≥ its ``MIN_RECALL`` (None: no mirror
+        pixel, or nothing to judge: no hit and no reference on screen, as from an eye turned under the floor)."""
         mirror = self.measurement.mirror
         if mirror is None or not (math.isfinite(mirror["precision"]) and math.isfinite(mirror["recall"])):
             return None
-        return mirror["precision"] >= MIN_PRECISION and mirror["recall"] >= MIN_RECALL
+        return mirror["precision"] >= M.MIN_PRECISION and mirror["recall"] >= M.MIN_RECALL
 
 
 def measure_turned(ctx, scene, view_name: str, turn: str, degrees: float, *, size=S.SIZE, samples: int = 128,
@@ -71,8 +69,7 @@ def measure_turned(ctx, scene, view_name: str, turn: str, degrees: float, *, siz
     frame = Frame(ctx, dataclasses.replace(scene, views=[view]), view.name, size=size)
     try:
         measurement = M.measure_frame(frame, pass_options=pass_options, samples=samples, pixels=pixels,
-                                      scene_name=scene.name,
-                                      view_name=view_name)
+                                      scene_name=scene.name, view_name=view_name)
     finally:
         frame.release()
     return TurnedView(scene.name, view_name, turn, float(degrees), measurement)
@@ -126,6 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     if any(not math.isfinite(a) for a in args.angles):
         parser.error("--angles: finite degrees expected")
 
+    pass_options = dict(args.pass_option) or None
     ctx = create_context()
     start = time.perf_counter()
     results = []
@@ -138,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
                     for degrees in args.angles:
                         result = measure_turned(ctx, scene, view_name, turn, degrees, size=args.size,
                                                 samples=args.samples, pixels=args.pixels,
-                                                pass_options=dict(args.pass_option) or None)
+                                                pass_options=pass_options)
                         results.append(result)
                         print(format_line(result), flush=True)
     finally:

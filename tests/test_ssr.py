@@ -159,17 +159,17 @@ def test_views_script_marks_the_views_that_miss(ctx):
     turned = ssr_views.measure_turned(ctx, scene, "high", "orbit", -1.25)
     print(f"\n{ssr_views.format_line(at_view)}\n{ssr_views.format_line(turned)}")
     mirror = turned.measurement.mirror
-    meets = mirror["precision"] >= ssr_views.MIN_PRECISION and mirror["recall"] >= ssr_views.MIN_RECALL
+    meets = mirror["precision"] >= M.MIN_PRECISION and mirror["recall"] >= M.MIN_RECALL
     assert turned.mirror_met() == meets and ("misses mirror" in ssr_views.format_line(turned)) == (not meets)
     worse = dataclasses.replace(turned, measurement=dataclasses.replace(
-        turned.measurement, mirror={**mirror, "precision": ssr_views.MIN_PRECISION - 1e-4}))
+        turned.measurement, mirror={**mirror, "precision": M.MIN_PRECISION - 1e-4}))
     assert "misses mirror" in ssr_views.format_line(worse) and "misses" not in ssr_views.format_line(at_view)
     assert ssr_views.summary([at_view, worse]) == [
         "mirror_floor/high tilt: mirror P ≥ 0.98, R ≥ 0.95 on 1 of 1 views",
         "mirror_floor/high orbit: mirror P ≥ 0.98, R ≥ 0.95 on 0 of 1 views"]
     # a bin is judged as the tests judge it: from MIN_BIN_PIXELS judged pixels up
     for count in (M.MIN_BIN_PIXELS - 1, M.MIN_BIN_PIXELS):
-        row = M.GlossyRow("0.1–0.2", count, 2 * ssr_views.GLOSSY_MAX, 1.0, 0.5, 0.5, 0, float("nan"))
+        row = M.GlossyRow("0.1–0.2", count, 2 * M.MAX_GLOSSY_ERROR, 1.0, 0.5, 0.5, 0, float("nan"))
         glossy = dataclasses.replace(at_view, measurement=dataclasses.replace(
             at_view.measurement, bins={**at_view.measurement.bins, (0.1, 0.2): row}))
         line = ssr_views.format_line(glossy)

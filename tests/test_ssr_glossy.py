@@ -27,9 +27,7 @@ from tests.support import ssr_scenes as S
 
 GLOSSY_SCENES = ("roughness_strips", "curved_receivers")
 MIRROR_SCENES = ("mirror_floor", "roughness_strips")
-MAX_GLOSSY_ERROR = 0.05
 MAX_NOHIT_ERROR = 0.01
-MIN_PRECISION, MIN_RECALL = 0.98, 0.95
 MAX_SSR_PENALTY = 0.005  # SSR-on error may exceed SSR-off error by half a point
 #: the spheres' reference: samples per strategy, and for each neighbour hit
 SPHERE_SAMPLES, NEIGHBOUR_SAMPLES = 256, 32
@@ -85,7 +83,7 @@ def test_glossy_bin_error(measured, scene_name, view, roughness_bin):
     row = measured(scene_name, view).bins[roughness_bin]
     if row.pixels < M.MIN_BIN_PIXELS:
         pytest.skip(f"{row.pixels} judged pixels (the lobe dips under the horizon on the others)")
-    assert row.error_ssr <= MAX_GLOSSY_ERROR, row
+    assert row.error_ssr <= M.MAX_GLOSSY_ERROR, row
 
 
 @pytest.mark.parametrize("scene_name,view,roughness_bin", _cases(GLOSSY_SCENES, NOHIT_XFAIL))
@@ -100,7 +98,7 @@ def test_nohit_reflection_is_the_cube(measured, scene_name, view, roughness_bin)
 def test_mirror_precision_and_recall(measured, scene_name, view):
     mirror = measured(scene_name, view).mirror
     assert mirror is not None and mirror["pixels"] > 300
-    assert mirror["precision"] >= MIN_PRECISION and mirror["recall"] >= MIN_RECALL, mirror
+    assert mirror["precision"] >= M.MIN_PRECISION and mirror["recall"] >= M.MIN_RECALL, mirror
 
 
 # ----------------------------------------------------------------------------- spheres under the probe

@@ -37,6 +37,9 @@ MIRROR_MAX = 0.05
 MAX_BELOW_HORIZON = 0.05
 #: a bin with fewer judged pixels is printed, not judged (a glint on one of a few pixels is the bin's figure)
 MIN_BIN_PIXELS = 20
+#: issue 18's targets, every view: each glossy bin's error, the mirror precision and recall (issue 8's before it)
+MAX_GLOSSY_ERROR = 0.05
+MIN_PRECISION, MIN_RECALL = 0.98, 0.95
 
 
 @dataclass
