@@ -326,3 +326,96 @@ def test_reflection_error_bins():
     assert errors[(0.2, 0.35)]["error"] == pytest.approx(0.2)
     assert errors[(0.35, 0.5)]["error"] == pytest.approx(0.3)
     assert np.isnan(R.reflection_error(ref, ref, rough, pixels, bins=((0.8, 0.9),))[(0.8, 0.9)]["error"])
+
+
+# ----------------------------------------------------------------------------- a baked scene: maps and an extracted sun
+
+DEMO_SIZE = (256, 144)
+
+
+@pytest.fixture(scope="module")
+def demo_scene(demo_pack):
+    """The demo as the runtime loads it: base-colour, metallic-roughness and normal maps, a sun the bake took out
+    of the probe as a directional light."""
+    from runtime.pack import open_pack
+    from runtime.scene import load_scene
+
+    with open_pack(demo_pack) as pack:
+        return load_scene(pack)
+
+
+def _demo_frame(ctx, scene, view):
+    from tests.support.ssr_frame import Frame
+
+    return Frame(ctx, scene, view, DEMO_SIZE)
+
+
+@pytest.mark.parametrize("view", ["main", "door"])
+def test_hit_shading_samples_the_maps_as_the_gbuffer_does(ctx, demo_scene, view):
+    """Toward the camera, the re-shade of every covered pixel's own point must give back the lit frame: its
+    material, maps and all, is the G-buffer's. Measured per material ≤ 0.7 % (main) and ≤ 1.6 % (door: the
+    floor, whose 8-bit roughness map the G-buffer rounds); with the maps ignored, 155–380 % on the floor, the
+    door and the curtain."""
+    import dataclasses
+
+    from tests.support.ssr_measure import pixel_materials
+
+    frame = _demo_frame(ctx, demo_scene, view)
+    try:
+        covered = frame.covered
+        rows, cols = np.nonzero(covered)
+        q = np.c_[cols + 0.5, rows + 0.5]
+        points = frame.aov["position"][..., :3][covered].astype(np.float64)
+        toward_eye = points - np.asarray(frame.camera.eye)
+        toward_eye /= np.linalg.norm(toward_eye, axis=1, keepdims=True)
+        source = frame.aov["lit"][..., :3][covered].astype(np.float64)
+        materials = pixel_materials(frame)[covered]
+        bare = dataclasses.replace(demo_scene, materials={
+            name: dataclasses.replace(m, base_color_map=None, metallic_roughness_map=None, normal_map=None)
+            for name, m in demo_scene.materials.items()})
+        errors = {}
+        for label, scene in (("maps", demo_scene), ("factors only", bare)):
+            shading = R.HitShading(scene, frame.aov["lit"], frame.aov["env_specular"], frame.camera, frame.tracer(),
+                                   gbuffer=frame.aov)
+            radiance = shading(q, points, toward_eye)
+            errors[label] = {name: float(np.abs(radiance[materials == name] - source[materials == name]).sum()
+                                         / np.abs(source[materials == name]).sum())
+                             for name in sorted({m for m in materials if m is not None})}
+        print(f"\n{view}: " + ", ".join(f"{name} {100 * e:.2f} % (factors only {100 * errors['factors only'][name]:.0f} %)"
+                                        for name, e in errors["maps"].items()))
+        assert max(errors["maps"].values()) <= 0.025
+        mapped = [name for name, m in demo_scene.materials.items() if m.base_color_map and name in errors["maps"]]
+        assert mapped and all(errors["factors only"][name] > 0.5 for name in mapped)
+    finally:
+        frame.release()
+
+
+def test_missed_rays_see_the_probe_without_its_sun(ctx, demo_scene):
+    """The bake moves the probe's sun into a directional light whose specular term is in the lit frame; a glossy
+    lobe that meets nothing on screen therefore sees the probe without it, which is what the split sum's cube
+    holds. On the pixels whose reference lobe is all environment the cube alone must match the reference (measured
+    4.1 % on the reflections view); the raw skybox, sun and all, would count the sun a second time (measured
+    67 %)."""
+    from tests.support.ssr_measure import cube_reflection, frame_reference
+
+    assert any(light.type == "directional" and light.name == "sun" for light in demo_scene.lights)
+    frame = _demo_frame(ctx, demo_scene, "reflections")
+    try:
+        ref = frame_reference(frame)
+        env = demo_scene.environment
+        sky = R.glossy_reference(frame.aov["position"], frame.aov["normal"], frame.roughness, frame.camera,
+                                 frame.tracer(), frame.aov["lit"],
+                                 lambda d: env.intensity * R.sample_cube(np.asarray(env.skybox)[..., :3], d),
+                                 samples=128, pixels=6000, covered=ref.evaluated, hit_radiance=frame.hit_shading())
+        environment_only = ref.evaluated & (ref.on_screen_fraction < 0.01) & (ref.below_horizon_fraction < 0.05)
+        cube = cube_reflection(frame)
+        bins = ((0.0, 2.0),)
+        error = R.reflection_error(cube, ref, frame.roughness, environment_only, bins=bins)[bins[0]]
+        with_sun = R.reflection_error(cube, sky, frame.roughness, environment_only, bins=bins)[bins[0]]
+        print(f"\n{error['pixels']} pixels: the cube against the reference {100 * error['error']:.1f} %, "
+              f"against the skybox's lobe {100 * with_sun['error']:.1f} %")
+        assert error["pixels"] >= 30
+        assert error["error"] <= 0.08
+        assert with_sun["error"] >= 0.3
+    finally:
+        frame.release()

@@ -396,15 +396,10 @@ def bilinear_alpha(image: np.ndarray, uv: np.ndarray) -> np.ndarray:
     """(N,) float64 alpha of an (H, W, 4) uint8 image (top row first) at uvs (N, 2), as the runtime
     samples it for the alpha test: uploaded with row 0 at v = 1 (runtime/gpu_scene.py), level 0,
     bilinear between texel centres, repeat wrap."""
-    h, w = image.shape[:2]
-    alpha = image[::-1, :, 3].astype(np.float64) / 255.0  # row j = GL texel row j (v up)
-    x = np.asarray(uv[:, 0], np.float64) * w - 0.5
-    y = np.asarray(uv[:, 1], np.float64) * h - 0.5
-    i0, j0 = np.floor(x).astype(np.int64), np.floor(y).astype(np.int64)
-    fx, fy = x - i0, y - j0
-    i0, i1, j0, j1 = i0 % w, (i0 + 1) % w, j0 % h, (j0 + 1) % h
-    return ((1 - fx) * (1 - fy) * alpha[j0, i0] + fx * (1 - fy) * alpha[j0, i1]
-            + (1 - fx) * fy * alpha[j1, i0] + fx * fy * alpha[j1, i1])
+    from tests.support.surface_textures import bilinear
+
+    alpha = image[::-1, :, 3:].astype(np.float64) / 255.0  # row j = GL texel row j (v up)
+    return bilinear(alpha, np.asarray(uv, np.float64))[:, 0]
 
 
 def alpha_tested_visibility(position: np.ndarray, casters, alpha_meshes, light, eps: float) -> np.ndarray:

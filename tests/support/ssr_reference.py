@@ -37,6 +37,7 @@ import trimesh
 
 from bake.ibl.ggx import hammersley, tangent_frames  # the bake's point set and frames: not what is under test
 from tests.support.raytrace import dilate
+from tests.support.surface_textures import Surface, SurfaceTextures
 
 #: classes of :attr:`MirrorReference.classes`
 NOT_TRACED = -1  # not in ``covered`` (background, or left out by the caller)
@@ -160,6 +161,16 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 def _forward(camera) -> np.ndarray:
     return -camera.view[2, :3].astype(np.float64)
+
+
+def _pixel_directions(camera, q: np.ndarray) -> np.ndarray:
+    """(N, 3) unit world directions from the eye through pixel coordinates q (N, 2) (continuous; centres at
+    + 0.5), as :meth:`runtime.camera.Camera.pixel_rays` at the centres."""
+    w, h = camera.size
+    x = (np.asarray(q[:, 0], np.float64) / w * 2.0 - 1.0) / camera.proj[0, 0]
+    y = (1.0 - np.asarray(q[:, 1], np.float64) / h * 2.0) / camera.proj[1, 1]
+    d = np.stack([x, y, -np.ones_like(x)], axis=-1) @ camera.view[:3, :3].astype(np.float64)
+    return _unit(d)
 
 
 def view_depth(points: np.ndarray, camera) -> np.ndarray:
@@ -542,17 +553,21 @@ def sample_cube(faces: np.ndarray, dirs: np.ndarray) -> np.ndarray:
 def environment_radiance(environment, dirs: np.ndarray, intensity: float | None = None) -> np.ndarray:
     """(..., 3) float64 linear radiance of the environment along unit directions (..., 3).
 
-    ``environment``: a :class:`runtime.scene.Environment` (its skybox cube,
+    ``environment``: a :class:`runtime.scene.Environment` (the specular chain's
     mip 0, :func:`sample_cube`, times ``intensity``, default the
-    environment's own ``intensity`` — what the skybox pass shows and what a
-    missed reflection ray sees), a callable dirs (..., 3) → (..., 3)
-    radiance, or a constant (scalar or RGB); ``intensity`` defaults to 1 for
-    the last two.
+    environment's own ``intensity``: what a missed reflection ray sees), a
+    callable dirs (..., 3) → (..., 3) radiance, or a constant (scalar or
+    RGB); ``intensity`` defaults to 1 for the last two.
+
+    Mip 0 is the skybox itself unless the bake extracted a sun from the probe:
+    then it is the probe without the sun (docs/ibl.md, "Sun extraction"), whose share
+    of a reflection is the directional light's specular term in the lit frame,
+    not the environment's. The skybox keeps the sun for the background only.
     """
     d = np.asarray(dirs, np.float64)
-    if hasattr(environment, "skybox"):
+    if hasattr(environment, "specular"):
         scale = environment.intensity if intensity is None else intensity
-        return scale * sample_cube(np.asarray(environment.skybox)[..., :3], d)
+        return scale * sample_cube(np.asarray(environment.specular[0])[..., :3], d)
     scale = 1.0 if intensity is None else intensity
     if callable(environment):
         return scale * np.asarray(environment(d), np.float64)
@@ -812,8 +827,10 @@ class HitShading:
     and D a light's BRDF × n·l (tests/support/pbr_env.py ``cook_torrance_cos``) times its irradiance
     (:meth:`_irradiance`: 1 / d², a spot's cone falloff and the range window of penumbra_core.records; a
     directional light's colour × intensity) and its visibility at q's pixel (``visibility``, default 1) —
-    evaluated here from the scene itself: the hit triangle's mesh (Embree) for the material, and the normal
-    interpolated from its vertex normals, turned toward the camera; M is the environment's
+    evaluated here from the scene itself: the hit triangle's mesh (Embree) for the material, its maps sampled
+    at the hit's uv as the G-buffer samples them (trilinear over the footprint of the pixel at q:
+    tests/support/surface_textures.py), and the normal interpolated from its vertex normals (the normal map
+    applied), turned toward the camera; M is the environment's
     multiple-scattering and diffuse terms' change from v_cam to −d (:meth:`_ibl_change`: their (1 − E(n·v)) and
     (1 − e_d(n·v)) weights, the irradiance cube standing for the diffuse cubes). Every light type (point and
     sphere lights from their centre, as the lighting pass shades them). Without an environment the frame must
@@ -844,27 +861,35 @@ class HitShading:
         self.tracer = tracer if tracer is not None else Tracer(scene)
         self.normals = np.concatenate([np.asarray(m.normals, np.float64) for m in scene.meshes])
         self.faces = self.tracer.faces
-        materials = [scene.materials[m.material] for m in scene.meshes]
-        counts = [len(np.asarray(m.indices).reshape(-1, 3)) for m in scene.meshes]
-        self.base_color = np.repeat(np.array([m.base_color[:3] for m in materials], np.float64), counts, axis=0)
-        self.metallic = np.repeat(np.array([m.metallic for m in materials], np.float64), counts)
-        self.roughness = np.repeat(np.array([m.roughness for m in materials], np.float64), counts)
+        self.textures = SurfaceTextures(scene)
         self.lights = [light.normalized() for light in scene.lights]
         if self.lights and gbuffer is None:
             raise ValueError("HitShading: a scene with lights needs the frame's gbuffer (the lights' term of the source)")
         self.direct_image = self._direct_image(gbuffer) if self.lights else np.zeros_like(self.source, np.float64)
 
-    def _triangle_normal(self, points, dirs):
-        back = points - dirs * 1e-3
-        t, tri = self.tracer.first_hit(back, dirs)
+    def _surface(self, q, points, dirs) -> Surface:
+        """The G-buffer's :class:`tests.support.surface_textures.Surface` at hit points (N, 3) found along unit
+        directions (N, 3), seen at pixel coordinates q (N, 2): the hit triangle's (Embree) material with its maps
+        at the hit's uv, filtered over the pixel's footprint at q, and the normal interpolated from its vertex
+        normals (the normal map applied), turned toward the camera."""
+        t, tri = self.tracer.first_hit(points - dirs * 1e-3, dirs)
         tri = np.where(tri >= 0, tri, 0)
-        corners = self.tracer.vertices[self.faces[tri]]
+        faces = self.faces[tri]
+        corners = self.tracer.vertices[faces]
         bary = trimesh.triangles.points_to_barycentric(corners, points)
-        n = np.einsum("pk,pkc->pc", bary, self.normals[self.faces[tri]])
-        n = _unit(n)
+        n = _unit(np.einsum("pk,pkc->pc", bary, self.normals[faces]))
         eye = np.asarray(self.camera.eye, np.float64)
-        n = np.where((np.einsum("pc,pc->p", n, eye - points) < 0)[:, None], -n, n)
-        return n, tri
+        back = np.einsum("pc,pc->p", n, eye - points) < 0
+        footprint = np.zeros((len(points), 2, 2))
+        if self.textures.mapped(tri).any():
+            plane_n = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+            uv = self.textures.uv_at(faces, bary)
+            for axis in range(2):
+                d = _pixel_directions(self.camera, q + np.eye(2)[axis])
+                along = np.einsum("pc,pc->p", plane_n, points - eye) / np.einsum("pc,pc->p", plane_n, d)
+                step_bary = trimesh.triangles.points_to_barycentric(corners, eye + d * along[:, None])
+                footprint[:, axis] = self.textures.uv_at(faces, step_bary) - uv
+        return self.textures.surface(tri, faces, bary, n, back, footprint)
 
     def on_flat_triangle(self, points, dirs, tolerance: float = 1e-3) -> np.ndarray:
         """(N,) bool: the hit points (N, 3) (found along the unit directions dirs (N, 3)) lie on a flat triangle
@@ -877,7 +902,7 @@ class HitShading:
         flat = found & np.all(np.abs(normals - normals[:, :1]) < 1e-6, axis=(1, 2))
         return flat & (np.abs(np.where(found, t, np.inf) - 1e-3) < tolerance)
 
-    def _ibl_change(self, n, v, v_camera, tri):
+    def _ibl_change(self, surface: Surface, v, v_camera):
         """(N, 3) the multiple-scattering and diffuse terms toward v minus toward v_camera: the irradiance cube
         E/π at n (bilinear, mip 0) times F_ms (E(v_camera) − E(v)) + (1 − metallic) base colour (e_d(v_camera) −
         e_d(v)) (docs/runtime.md; the diffuse cubes' kernel taken as the irradiance cube's)."""
@@ -885,7 +910,7 @@ class HitShading:
 
         env = self.scene.environment
         lut = np.asarray(env.brdf_lut)
-        rough, metallic, base = self.roughness[tri], self.metallic[tri], self.base_color[tri]
+        n, rough, metallic, base = surface.normal, surface.roughness, surface.metallic, surface.base_color
         moments = moments_lookup(lut, rough)
         a = {}
         for key, w in (("v", v), ("c", v_camera)):
@@ -896,12 +921,12 @@ class HitShading:
             + (1.0 - metallic)[:, None] * base * (a["c"]["e_d"] - a["v"]["e_d"])[:, None]
         return weight * irradiance
 
-    def _env_specular(self, n, v, tri):
+    def _env_specular(self, surface: Surface, v):
         from tests.support.pbr_env import lut_lookup
         from penumbra_core.ibl import specular_lookup_lod
 
         env = self.scene.environment
-        rough = self.roughness[tri]
+        n, rough = surface.normal, surface.roughness
         r = _unit(2.0 * np.einsum("pc,pc->p", n, v)[:, None] * n - v)
         r = dominant_direction(n, r, rough)
         mips = env.specular
@@ -917,8 +942,8 @@ class HitShading:
             if on.any():
                 prefiltered[on] += weight[on, None] * sample_cube(faces, r[on])
         ab = lut_lookup(np.asarray(env.brdf_lut), np.maximum(np.einsum("pc,pc->p", n, v), 1e-4), rough)
-        m = self.metallic[tri][:, None]
-        f0 = 0.04 * (1.0 - m) + self.base_color[tri] * m
+        m = surface.metallic[:, None]
+        f0 = 0.04 * (1.0 - m) + surface.base_color * m
         return env.intensity * prefiltered * (f0 * ab[:, :1] + ab[:, 1:])
 
     def _irradiance(self, light, points, q):
@@ -967,13 +992,13 @@ class HitShading:
             out[covered] += cook_torrance_cos(n, v, l, base, material[:, 0], material[:, 1], self.lut) * irradiance
         return out
 
-    def _direct(self, n, v, points, tri, q):
+    def _direct(self, surface: Surface, v, points, q):
         from tests.support.pbr_env import cook_torrance_cos
 
-        out = np.zeros((len(n), 3))
+        out = np.zeros((len(points), 3))
         for light in self.lights:
             l, irradiance = self._irradiance(light, points, q)
-            brdf = cook_torrance_cos(n, v, l, self.base_color[tri], self.metallic[tri], self.roughness[tri],
+            brdf = cook_torrance_cos(surface.normal, v, l, surface.base_color, surface.metallic, surface.roughness,
                                      self.lut)
             out += brdf * irradiance
         return out
@@ -983,13 +1008,13 @@ class HitShading:
         lit = sample_image(self.source, q)
         if len(points) == 0:
             return lit
-        n, tri = self._triangle_normal(points, dirs)
+        surface = self._surface(q, points, dirs)
         v_ray = -dirs
         v_cam = _unit(np.asarray(self.camera.eye, np.float64)[None] - points)
         rest = lit - sample_image(self.direct_image, q)
-        lights = self._direct(n, v_ray, points, tri, q)
+        lights = self._direct(surface, v_ray, points, q)
         if self.scene.environment is None:
             return rest + lights
-        out = (np.maximum(rest - sample_image(self.env_specular, q) + self._ibl_change(n, v_ray, v_cam, tri), 0.0)
-               + self._env_specular(n, v_ray, tri) + lights)
+        out = (np.maximum(rest - sample_image(self.env_specular, q) + self._ibl_change(surface, v_ray, v_cam), 0.0)
+               + self._env_specular(surface, v_ray) + lights)
         return out
