@@ -6,6 +6,11 @@ the cube alone, the SSR mask against the reference's on-screen fraction, the no-
 the mirror precision / recall (tests/support/ssr_measure.py); then the spheres under the probe,
 SSR on vs off against the neighbour-aware path-tracer reference (``--no-spheres`` skips them).
 
+``--pack PATH`` measures a baked pack's views instead of the suite's scenes (``--views`` picks some; add
+``--scenes`` for both): its maps, lights and environment as the runtime loads them, e.g.
+``python -m scripts.ssr_glossy --pack assets_built/demo.pack --size 640x360 --samples 256 --no-spheres``
+for the demo (docs/ssr.md, "Where it stands").
+
 Candidates: ``--pass-option key=value`` goes to :class:`runtime.passes.ssr.SSRPass`
 (``--pass-option lobe_rays=8``), ``--composite-option key=value`` to
 :class:`ReflectionCompositePass`, ``--ssr key=value`` to :class:`SSRSettings`
@@ -22,10 +27,13 @@ import argparse
 import ast
 import dataclasses
 import time
+from pathlib import Path
 
 from penumbra_core.render_settings import SSRSettings
 from runtime.cli import parse_size
 from runtime.gl.context import create_context
+from runtime.pack import open_pack
+from runtime.scene import load_scene
 from tests.support import ssr_measure as M
 from tests.support import ssr_scenes as S
 from tests.support.ssr_frame import Frame
@@ -90,7 +98,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                      epilog="--candidate NAME, --pass-option k=v, --composite-option k=v, "
                                             "--ssr k=v: see the module docstring")
-    parser.add_argument("--scenes", nargs="+", default=list(DEFAULT_SCENES), choices=sorted(S.SSR_SCENES))
+    parser.add_argument("--scenes", nargs="+", default=None, choices=sorted(S.SSR_SCENES),
+                        help=f"the suite's scenes (default: {' '.join(DEFAULT_SCENES)}; none with --pack)")
+    parser.add_argument("--pack", type=Path, help="also measure this baked pack's views")
+    parser.add_argument("--views", nargs="+", help="with --pack: these of its views (default: all)")
     parser.add_argument("--samples", type=int, default=128, help="lobe samples of the glossy reference (≥ 128)")
     parser.add_argument("--pixels", type=int, default=6000, help="most pixels the glossy reference evaluates")
     parser.add_argument("--max-below-horizon", type=float, default=M.MAX_BELOW_HORIZON,
@@ -99,22 +110,36 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--size", type=parse_size, default=S.SIZE, help="frame size of the scenes (default: the tests')")
     parser.add_argument("--sphere-samples", type=int, default=256)
     args = parser.parse_args(rest)
+    if args.scenes is None:
+        args.scenes = [] if args.pack else list(DEFAULT_SCENES)
+    frames = [(name, view, lambda name=name: S.SSR_SCENES[name]()) for name in args.scenes
+              for view in S.SSR_VIEWS[name]]
+    if args.pack:
+        if not args.pack.is_file():
+            parser.error(f"--pack {args.pack}: no such file")
+        with open_pack(args.pack) as pack:
+            baked = load_scene(pack)
+        names = [v.name for v in baked.views]
+        unknown = sorted(set(args.views or ()) - set(names))
+        if unknown:
+            parser.error(f"--views {' '.join(unknown)}: not views of {args.pack} (it has {' '.join(names)})")
+        frames += [(baked.name, view, lambda: baked) for view in (args.views or names)]
 
     ctx = create_context()
     start = time.perf_counter()
     results = {c.name: [] for c in candidates}
-    for scene_name in args.scenes:
-        scene = S.SSR_SCENES[scene_name]()
-        for view in S.SSR_VIEWS[scene_name]:
-            frame = Frame(ctx, scene, view, size=args.size)
-            try:
-                for c in candidates:
-                    results[c.name].append(M.measure_frame(frame, c.settings(), c.pass_options, c.composite_options,
-                                                           samples=args.samples, pixels=args.pixels,
-                                                           scene_name=scene_name, view_name=view,
-                                                           max_below_horizon=args.max_below_horizon))
-            finally:
-                frame.release()
+    scenes = {}
+    for scene_name, view, build in frames:
+        scene = scenes.setdefault(scene_name, build())
+        frame = Frame(ctx, scene, view, size=args.size)
+        try:
+            for c in candidates:
+                results[c.name].append(M.measure_frame(frame, c.settings(), c.pass_options, c.composite_options,
+                                                       samples=args.samples, pixels=args.pixels,
+                                                       scene_name=scene_name, view_name=view,
+                                                       max_below_horizon=args.max_below_horizon))
+        finally:
+            frame.release()
     for c in candidates:
         print(f"\n## {c.name}: reflection error per roughness bin and material\n")
         print(M.glossy_table(results[c.name]))
