@@ -9,6 +9,8 @@
 - spheres under the probe (``bake_room(sun=False)``): SSR on is no worse than SSR off (+0.5 points)
   against the reference that knows the neighbouring spheres, isolated (2.5 m apart) and side by side
   (1 m apart, 0.42 m radius);
+- the baked demo's five views (maps, four lights, a dark probe with its sun extracted), the same bins: where
+  they miss the target, SSR's error stays under half the cube's alone;
 - the lights' re-shade toward the ray on its own: without an environment, each hit of every trace path against
   ``ssr_reference.HitShading`` (≤ 1 % on flat hits, and far better than without it).
 
@@ -99,6 +101,68 @@ def test_mirror_precision_and_recall(measured, scene_name, view):
     mirror = measured(scene_name, view).mirror
     assert mirror is not None and mirror["pixels"] > 300
     assert mirror["precision"] >= M.MIN_PRECISION and mirror["recall"] >= M.MIN_RECALL, mirror
+
+
+# ----------------------------------------------------------------------------- the demo's own views
+
+DEMO_VIEWS = ("main", "sculpture", "curtain", "door", "reflections")
+_DEMO_WHY = ("the demo's reflections are nearly all on screen (its probe is dark: the cube alone is 79-97 % off) "
+             "and high in contrast: a checker floor, lit highlights, a self-occluding gold knot, where 16 rays a "
+             "pixel's lobe (its 4 x 4 block's, or the 4 x 4 half-resolution texels around it) leave "
+             "noise, and the knot's hidden backs are taken for hits (docs/ssr.md, 'Where it stands')")
+#: (view, bin) -> the error measured at 256 x 144 where it is above 5 %
+DEMO_GLOSSY_XFAIL = {
+    ("main", (0.1, 0.2)): "6.6 %", ("main", (0.2, 0.35)): "26.4 %", ("main", (0.35, 0.5)): "24.6 %",
+    ("sculpture", (0.2, 0.35)): "16.8 %", ("curtain", (0.2, 0.35)): "12.4 %",
+    ("door", (0.2, 0.35)): "13.4 %", ("door", (0.35, 0.5)): "34.6 %",
+    ("reflections", (0.1, 0.2)): "8.1 %", ("reflections", (0.2, 0.35)): "26.8 %",
+    ("reflections", (0.35, 0.5)): "30.2 %",
+}
+
+
+def _demo_cases():
+    return [pytest.param(view, b, id=f"{view}-{b[0]}-{b[1]}",
+                         marks=[_xfail(f"{DEMO_GLOSSY_XFAIL[(view, b)]}: {_DEMO_WHY}")]
+                         if (view, b) in DEMO_GLOSSY_XFAIL else [])
+            for view in DEMO_VIEWS for b in M.GLOSSY_BINS]
+
+
+@pytest.fixture(scope="module")
+def demo_measured(ctx, demo_pack):
+    """view -> ssr_measure.ViewMeasurement of the baked demo (maps, lights, the probe and its sun), 256 x 144."""
+    from runtime.pack import open_pack
+    from runtime.scene import load_scene
+
+    with open_pack(demo_pack) as pack:
+        scene = load_scene(pack)
+    made = {}
+
+    def get(view):
+        if view not in made:
+            made[view] = M.measure_view(ctx, scene, view)
+            print("\n" + M.glossy_table([made[view]]))
+        return made[view]
+
+    return get
+
+
+@pytest.mark.parametrize("view,roughness_bin", _demo_cases())
+def test_demo_glossy_bin_error(demo_measured, view, roughness_bin):
+    row = demo_measured(view).bins[roughness_bin]
+    if row.pixels < M.MIN_BIN_PIXELS:
+        pytest.skip(f"{row.pixels} judged pixels")
+    assert row.error_ssr <= M.MAX_GLOSSY_ERROR, row
+
+
+@pytest.mark.parametrize("view", DEMO_VIEWS)
+def test_demo_ssr_halves_the_cube_alone_error(demo_measured, view):
+    """Short of the target, what the demo's reflections hold: in every bin SSR's error is under half the cube's
+    alone (measured: at most 0.38 of it, reflections 0.35-0.5), and where it finds nothing it is the cube."""
+    for b, row in demo_measured(view).bins.items():
+        if row.pixels >= M.MIN_BIN_PIXELS:
+            assert row.error_ssr <= 0.5 * row.error_cube, (b, row)
+        if row.nohit_pixels:
+            assert row.nohit_error <= MAX_NOHIT_ERROR, (b, row)
 
 
 # ----------------------------------------------------------------------------- spheres under the probe
