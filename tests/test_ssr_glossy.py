@@ -109,7 +109,7 @@ DEMO_VIEWS = ("main", "sculpture", "curtain", "door", "reflections")
 _DEMO_WHY = ("the demo's reflections are nearly all on screen (its probe is dark: the cube alone is 79-97 % off) "
              "and high in contrast: a checker floor, lit highlights, a self-occluding gold knot, where 16 rays a "
              "pixel's lobe (its 4 x 4 block's, or the 4 x 4 half-resolution texels around it) leave "
-             "noise, and the knot's hidden backs are taken for hits (docs/ssr.md, 'Where it stands')")
+             "noise, and the knot's hidden backs are taken for hits (docs/ssr.md, 'The demo's own views')")
 #: (view, bin) -> the error measured at 256 x 144 where it is above 5 %
 DEMO_GLOSSY_XFAIL = {
     ("main", (0.1, 0.2)): "6.6 %", ("main", (0.2, 0.35)): "26.4 %", ("main", (0.35, 0.5)): "24.6 %",

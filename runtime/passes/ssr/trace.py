@@ -91,9 +91,9 @@ SAME_NORMAL_COS = hiz.SAME_NORMAL_COS  # a neighbour shows the same surface: on 
 HIZ_STRIDE_PER_ROUGHNESS = 2.0  # the Hi-Z walk's level-0 stride is 1 + roughness × this pixels (≤ 2 px: a wider one skips thin objects)
 #: the most levels the Hi-Z walk climbs after a cell it passes (0 walks level 0 alone, pixel by pixel) ...
 HIZ_UP_LEVELS = 2
-#: ... one level after every passed cell (False), or as many as the cell's exit is a boundary of (True: 0.81-0.92
-#: of the trace's time on the demo, the same traversal; off because the rays that no longer run out of steps take
-#: curved/above 0.35-0.5 from 4.93 to 5.01 %, over issue 18's 5 %: docs/ssr-measurements.md "A cheaper walk")
+#: ... one level after every passed cell (False), or as many as the cell's exit is a boundary of (True: the same
+#: traversal; 0.81-0.92 of the trace's time when measured in "A cheaper walk", within the noise of it on the walk
+#: since the sixth cost pass, the glossy bins within 0.1 point: docs/ssr-measurements.md "The demo's own views")
 HIZ_ALIGNED_CLIMB = False
 LOBE_RAYS = 1  # GGX lobe rays per pixel at roughness ≥ LOBE_ROUGHNESS: 1, or 0 (the mirror ray alone)
 LOBE_ROUGHNESS = 0.1  # pixels at or above it send a lobe ray instead of the mirror ray
