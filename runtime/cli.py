@@ -226,7 +226,7 @@ def _render(args: argparse.Namespace) -> int:
                                     shadows=dict(args.shadow or []), request=request, casters=args.casters,
                                     exposure=args.exposure, ssr=args.ssr, ibl=args.ibl, bloom=args.bloom,
                                     edit_scene=scene_edit(args), ibl_specular=args.ibl_specular,
-                                    ibl_samples=args.ibl_samples)
+                                    ibl_samples=args.ibl_samples, ssr_frames=args.ssr_frames)
     for note in notes:
         print(f"note: {note}", file=sys.stderr)
     for path in files:
@@ -250,6 +250,9 @@ def _add_render(commands: argparse._SubParsersAction) -> None:
     render.add_argument("--casters", choices=("lod", "full"), default="lod",
                         help="draw the reduced-LOD casters (default) or the full-resolution ones")
     add_scene_options(render)
+    render.add_argument("--ssr-frames", type=parse_count, default=1, metavar="N",
+                        help="a still image: the glossy reflections averaged over N frames of moved lobe samples "
+                        "(default 1; 16 to 64 converge, docs/ssr.md)")
     render.add_argument("--out", type=Path, required=True, help="folder for the AOV files")
     render.set_defaults(handler=_render)
 

@@ -74,12 +74,13 @@ def render_to_folder(pack_path: Path, out: Path, *, size: tuple[int, int], aovs:
                      casters: str = "lod", exposure: float = 1.0, ssr: bool | None = None,
                      ctx=None, ibl: bool = True, bloom: bool = True,
                      edit_scene=None, ibl_specular: str | None = None,
-                     ibl_samples: int | None = None) -> tuple[list[Path], list[str]]:
+                     ibl_samples: int | None = None, ssr_frames: int = 1) -> tuple[list[Path], list[str]]:
     """Render one frame and write the requested AOVs; returns (files, notes).
 
     ``ssr``: turn screen-space reflections on or off (None: the scene's ``[render] ssr``).
     ``ibl``/``bloom``: image based lighting and bloom on or off. ``ibl_specular`` / ``ibl_samples``:
-    the environment specular's method and sample count (None: the scene's ``[render]`` ones).
+    the environment specular's method and sample count (None: the scene's ``[render]`` ones). ``ssr_frames``:
+    the glossy reflections averaged over that many frames of moved lobe samples (Renderer.render_still).
     ``edit_scene``: scene -> scene,
     applied after loading (the command line's light options, runtime.demo_controls.edit_lights)."""
     own_context = ctx is None
@@ -102,13 +103,16 @@ def render_to_folder(pack_path: Path, out: Path, *, size: tuple[int, int], aovs:
             if unknown:
                 raise PenumbraError(f"--aov {unknown[0]}: unknown AOV (available: {', '.join(renderer.aov_names())})")
             camera = request.camera(renderer)
-            renderer.render(camera)
+            renderer.render_still(camera, ssr_frames)
+            notes = list(renderer.notes)
+            if ssr_frames > 1 and not renderer.ssr.enabled:
+                notes.append(f"--ssr-frames {ssr_frames}: screen-space reflections are off, so one frame was rendered")
             try:
                 out.mkdir(parents=True, exist_ok=True)
             except OSError as exc:
                 raise PenumbraError(f"{out}: cannot create output folder: {exc.strerror}") from exc
             files = [write_aov(out, name, renderer.aov(name)) for name in aovs]
-            return files, renderer.notes
+            return files, notes
         finally:
             if renderer is not None:
                 renderer.release()

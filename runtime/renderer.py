@@ -42,6 +42,7 @@ from runtime.passes.particles import ParticlePass, particle_lights
 from runtime.passes.shadows import SHADOW_PASSES
 from runtime.passes.skybox import SkyboxPass
 from runtime.passes.ssr import ReflectionCompositePass, SSRPass
+from runtime.passes.ssr.still import run_averaged
 from runtime.passes.tonemap import TonemapPass
 from runtime.scene import SHADOW_METHODS, Scene
 
@@ -330,6 +331,29 @@ class Renderer:
                 run()
             else:
                 timer.measure(name, run)
+        self._camera = camera
+
+    def render_still(self, camera: Camera, ssr_frames: int = 1) -> None:
+        """One frame whose glossy reflections average ``ssr_frames`` frames of the SSR steps and the composite,
+        each with its lobe samples moved (:mod:`runtime.passes.ssr.still`; the passes before the SSR's and after
+        the composite run once). 1, or SSR off: :meth:`render`."""
+        if ssr_frames < 1:
+            raise PenumbraError(f"--ssr-frames {ssr_frames}: expected a whole number >= 1")
+        if ssr_frames == 1 or not self.ssr.enabled:
+            self.render(camera)
+            return
+        if tuple(camera.size) != self.size:
+            raise ValueError(f"camera size {camera.size} != renderer size {self.size}")
+        ssr, composite = self.pass_named("ssr"), self.pass_named("composite")
+        first, last = self.passes.index(ssr), self.passes.index(composite)
+
+        def run(passes):
+            for _, step in (step for frame_pass in passes for step in frame_pass.steps(camera)):
+                step()
+
+        run(self.passes[:first])
+        run_averaged(ssr, composite, lambda: run(self.passes[first:last + 1]), ssr_frames)
+        run(self.passes[last + 1:])
         self._camera = camera
 
     @property

@@ -106,6 +106,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--pixels", type=int, default=6000, help="most pixels the glossy reference evaluates")
     parser.add_argument("--max-below-horizon", type=float, default=M.MAX_BELOW_HORIZON,
                         help="judge the pixels with less of their lobe under the horizon (1: every pixel)")
+    parser.add_argument("--ssr-frames", type=int, default=1, metavar="N",
+                        help="the glossy bins of a still image averaged over N frames of moved lobe samples")
     parser.add_argument("--no-spheres", action="store_true", help="skip the spheres under the probe")
     parser.add_argument("--size", type=parse_size, default=S.SIZE, help="frame size of the scenes (default: the tests')")
     parser.add_argument("--sphere-samples", type=int, default=256)
@@ -137,7 +139,8 @@ def main(argv: list[str] | None = None) -> int:
                 results[c.name].append(M.measure_frame(frame, c.settings(), c.pass_options, c.composite_options,
                                                        samples=args.samples, pixels=args.pixels,
                                                        scene_name=scene_name, view_name=view,
-                                                       max_below_horizon=args.max_below_horizon))
+                                                       max_below_horizon=args.max_below_horizon,
+                                                       ssr_frames=args.ssr_frames))
         finally:
             frame.release()
     for c in candidates:

@@ -230,6 +230,7 @@ def test_render_explicit_camera(demo_pack, tmp_path):
     (["--shadow", "key=raytraced"], "--shadow key=raytraced: unknown method 'raytraced'"),
     (["--aov", "visibility:moon"], "--aov visibility:moon: unknown AOV"),
     (["--view", "attic"], "--view attic: no such view"),
+    (["--ssr-frames", "0"], "--ssr-frames: expected a whole number ≥ 1"),
 ])
 def test_render_errors_are_one_line(demo_pack, tmp_path, args, expected):
     result = penumbra("render", demo_pack, "--size", "32x18", "--out", tmp_path / "x", *args)
@@ -237,6 +238,43 @@ def test_render_errors_are_one_line(demo_pack, tmp_path, args, expected):
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"penumbra: error: {expected}")
     assert not (tmp_path / "x").exists()
+
+
+def test_render_still_averages_frames_of_moved_lobe_samples(gl_context, demo_scene):
+    """``render_still`` (``penumbra render --ssr-frames N``): the composite's ``beauty`` and ``reflection`` are the
+    mean of N frames whose lobe samples the SSR pass moved by runtime.passes.ssr.still's shifts, every pixel
+    traced anew in each, and the passes after the composite (bloom, tonemap) read that mean; one frame is
+    :meth:`render` bit for bit."""
+    from runtime.passes.ssr.still import sample_shifts
+
+    frames = 3
+    renderer = Renderer(gl_context, demo_scene, (128, 72))
+    try:
+        camera = renderer.camera("main")
+        renderer.render(camera)
+        single = {name: renderer.aov(name) for name in ("reflection", "beauty", "ldr")}
+        renderer.render_still(camera, 1)
+        for name, image in single.items():
+            np.testing.assert_array_equal(renderer.aov(name), image)
+        ssr = renderer.pass_named("ssr")
+        shifted = []
+        for shift in sample_shifts(frames):
+            ssr.sample_shift = shift
+            ssr.reset_history()
+            renderer.render(camera)
+            shifted.append({name: renderer.aov(name).astype(np.float64) for name in ("reflection", "beauty")})
+        ssr.sample_shift = (0.0, 0.0)
+        assert sample_shifts(frames)[0] == (0.0, 0.0)
+        assert np.abs(shifted[1]["reflection"] - shifted[0]["reflection"]).max() > 1e-3  # the shift moves samples
+        renderer.render_still(camera, frames)
+        for name in ("reflection", "beauty"):
+            mean = sum(frame[name] for frame in shifted) / frames
+            np.testing.assert_allclose(renderer.aov(name), mean, rtol=1e-5, atol=1e-6)
+        assert not np.array_equal(renderer.aov("ldr"), single["ldr"])
+        renderer.render(camera)  # the next frame is one frame again: shift and history back
+        np.testing.assert_array_equal(renderer.aov("reflection"), single["reflection"])
+    finally:
+        renderer.release()
 
 
 def test_render_of_a_corrupt_pack_is_one_line(demo_pack, tmp_path):

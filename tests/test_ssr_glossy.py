@@ -165,6 +165,39 @@ def test_demo_ssr_halves_the_cube_alone_error(demo_measured, view):
             assert row.nohit_error <= MAX_NOHIT_ERROR, (b, row)
 
 
+#: a still image (``penumbra render --ssr-frames``): frames averaged, and the share of one frame's error it keeps
+STILL_FRAMES, STILL_KEEPS = 16, 0.8
+#: the demo views whose 0.1-0.2 bin a still image brings within the target (measured 2.2-4.1 %; reflections 5.5 %)
+STILL_WITHIN_TARGET = ("main", "sculpture", "curtain", "door")
+
+
+@pytest.mark.parametrize("view", DEMO_VIEWS)
+def test_demo_still_image_converges(ctx, demo_pack, view):
+    """Sixteen frames of moved lobe samples averaged (runtime/passes/ssr/still.py) against one, on the same frame
+    and reference (256 x 144): every bin's error falls to at most 0.8 of one frame's (measured 0.30-0.73) and the
+    0.1-0.2 bin is within 5 % on four views (2.2-4.1 %; reflections 8.1 -> 5.5 %). What stays is not noise: the
+    knot's hidden backs, the box seen from the door (25 %)."""
+    from runtime.pack import open_pack
+    from runtime.scene import load_scene
+    from tests.support.ssr_frame import Frame
+
+    with open_pack(demo_pack) as pack:
+        scene = load_scene(pack)
+    frame = Frame(ctx, scene, view)
+    try:
+        one = M.measure_frame(frame, scene_name="demo", view_name=view)
+        still = M.measure_frame(frame, scene_name="demo", view_name=view, ssr_frames=STILL_FRAMES)
+    finally:
+        frame.release()
+    print("\n" + M.glossy_table([one, still]))
+    for b, row in still.bins.items():
+        if row.pixels < M.MIN_BIN_PIXELS:
+            continue
+        assert row.error_ssr <= STILL_KEEPS * one.bins[b].error_ssr, (b, row, one.bins[b])
+    if view in STILL_WITHIN_TARGET:
+        assert still.bins[M.GLOSSY_BINS[0]].error_ssr <= M.MAX_GLOSSY_ERROR, still.bins[M.GLOSSY_BINS[0]]
+
+
 # ----------------------------------------------------------------------------- spheres under the probe
 
 @pytest.fixture(scope="module")

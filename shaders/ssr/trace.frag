@@ -141,6 +141,7 @@ uniform sampler2D u_light_visibility[LIGHTS];
 #if LOBE
 uniform float u_lobe_roughness; // pixels at or above it send a lobe ray (not the mirror ray)
 uniform float u_lobe_edge_fade; // the lobe rays' edge fade (fraction of W / H)
+uniform vec2 u_sample_shift;    // every lobe sample's point moved by this, mod 1 (0: the fixed set; accumulation)
 #endif
 #ifndef MULTI
 #define MULTI 0
@@ -927,9 +928,9 @@ void main()
             vec3 tx = normalize(cross(up, axis));
             vec3 ty = cross(axis, tx);
 #if MULTI
-            vec2 xi = pixel_sample_k(cell, k);
+            vec2 xi = fract(pixel_sample_k(cell, k) + u_sample_shift);
 #else
-            vec2 xi = pixel_sample(cell);
+            vec2 xi = fract(pixel_sample(cell) + u_sample_shift);
 #endif
             float u = xi.x / (1.0 + a2);
             float cos2 = (1.0 - u) / (1.0 + (a2 - 1.0) * u);

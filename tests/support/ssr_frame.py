@@ -18,6 +18,7 @@ from runtime.passes.gbuffer import GBufferPass
 from runtime.passes.lighting import DEFAULT_AMBIENT, LightingPass, visibility_name
 from runtime.passes.skybox import SkyboxPass
 from runtime.passes.ssr import ReflectionCompositePass, SSRPass
+from runtime.passes.ssr.still import run_averaged
 from tests.support import ssr_reference as R
 from tests.support import ssr_scenes as S
 
@@ -100,8 +101,9 @@ class Frame:
         half = (ray[..., 3] > 0.0) & (value[..., 3] > 0.5)
         return np.concatenate([hit[a[..., 3] > 0.5][:, :3], ray[half][:, :3]])
 
-    def composite(self, ssr_settings: SSRSettings | None, pass_options=None, **options):
-        """(beauty, reflection RGBA: alpha = the SSR mask used) of the composite, with SSR or without.
+    def composite(self, ssr_settings: SSRSettings | None, pass_options=None, ssr_frames: int = 1, **options):
+        """(beauty, reflection RGBA: alpha = the SSR mask used) of the composite, with SSR or without; with
+        ``ssr_frames`` > 1 the mean of that many frames of moved lobe samples (runtime/passes/ssr/still.py).
 
         Built in the renderer's order: the composite before the first frame (it hands the SSR pass
         the environment its missed lobe rays see)."""
@@ -112,9 +114,12 @@ class Frame:
             resources = {**self.resources, **(ssr.resources if ssr else {})}
             composite = ReflectionCompositePass(self.ctx, resources, self.environment, ssr=ssr,
                                                 **{"ambient": self.ambient, **options})
-            if ssr is not None:
-                ssr.run(self.camera)
-            composite.run(self.camera)
+            if ssr is not None and ssr_frames > 1:
+                run_averaged(ssr, composite, lambda: (ssr.run(self.camera), composite.run(self.camera)), ssr_frames)
+            else:
+                if ssr is not None:
+                    ssr.run(self.camera)
+                composite.run(self.camera)
             return (read_output(composite.resources["beauty"], _RGBA),
                     read_output(composite.resources["reflection"], _RGBA))
         finally:

@@ -145,7 +145,7 @@ def _row(label, select, judged, reflection, cube, ref, roughness) -> GlossyRow:
 def measure_frame(frame: Frame, ssr_settings: SSRSettings | None = None, pass_options: dict | None = None,
                   composite_options: dict | None = None, *, samples: int = 128, pixels: int = 6000,
                   scene_name: str = "", view_name: str = "",
-                  max_below_horizon: float = MAX_BELOW_HORIZON) -> ViewMeasurement:
+                  max_below_horizon: float = MAX_BELOW_HORIZON, ssr_frames: int = 1) -> ViewMeasurement:
     """:class:`ViewMeasurement` of a built frame with these SSR settings (default ``SSRSettings()``).
 
     ``pass_options``: keyword arguments of :class:`runtime.passes.ssr.SSRPass` (e.g.
@@ -153,12 +153,14 @@ def measure_frame(frame: Frame, ssr_settings: SSRSettings | None = None, pass_op
     ``{"lod_scale": 1.0}``). The reference and the cube-only reflection are cached on the frame,
     so measuring several candidates on one frame costs one composite (and one mirror trace) each.
     ``max_below_horizon``: the judged pixels keep less than this share of their lobe under the horizon
-    (1.0 or more: every evaluated pixel).
+    (1.0 or more: every evaluated pixel). ``ssr_frames``: the glossy bins of a still image averaged over that
+    many frames of moved lobe samples (runtime/passes/ssr/still.py; the mirror figures are one frame's).
     """
     settings = SSRSettings() if ssr_settings is None else ssr_settings
     ref = frame_reference(frame, samples=samples, pixels=pixels)
     cube = cube_reflection(frame)
-    _, reflection = frame.composite(settings, pass_options=pass_options, **(composite_options or {}))
+    _, reflection = frame.composite(settings, pass_options=pass_options, ssr_frames=ssr_frames,
+                                    **(composite_options or {}))
     roughness = frame.roughness
     judged = ref.evaluated & ((ref.below_horizon_fraction < max_below_horizon) | (max_below_horizon >= 1.0))
     half = 0.5 / 255.0

@@ -183,6 +183,9 @@ class SSRPass(FollowsLights, RenderPass):
         self.half = self.classes = self._clear_fbo = self.multi = self.reuse = None
         self._own_lut = self._own_moments = None
         self._textures = {}
+        #: (2,) every lobe ray's sample point moved by this, mod 1 ((0, 0): the fixed per-pixel set); frames
+        #: averaged with shifts spread over [0, 1)^2 integrate each lobe with more points (still images)
+        self.sample_shift = (0.0, 0.0)
         try:
             defines = {"TRACE_HIZ": int(settings.trace == "hiz"), "LOBE": int(self.lobe_rays > 0), "HALF": 0,
                        "TOWARD_RAY": int(bool(toward_ray)), "LIGHTS": len(self.lights)}
@@ -387,7 +390,8 @@ class SSRPass(FollowsLights, RenderPass):
                        "u_environment_intensity": 1.0 if env is None else float(env.environment.intensity),
                        "u_ambient": self.ambient})
         if self.lobe_rays > 0:
-            values.update({"u_lobe_roughness": self.lobe_roughness, "u_lobe_edge_fade": LOBE_EDGE_FADE})
+            values.update({"u_lobe_roughness": self.lobe_roughness, "u_lobe_edge_fade": LOBE_EDGE_FADE,
+                           "u_sample_shift": tuple(float(c) for c in self.sample_shift)})
         if self.lights:
             values.update(self.light_values(camera))
         set_uniforms(program, values, optional=("u_back", "u_hiz_levels", "u_hiz_stride_per_roughness", "u_specular",
@@ -395,7 +399,7 @@ class SSRPass(FollowsLights, RenderPass):
                                                 "u_specular_levels", "u_environment_intensity", "u_ambient",
                                                 "u_edge_fade", "u_classes", "u_cutoff", "u_brdf_lut",
                                                 "u_env_specular", "u_albedo", "u_dominant_direction", "u_irradiance",
-                                                "u_brdf_moments", "u_half_tiles"))
+                                                "u_brdf_moments", "u_half_tiles", "u_sample_shift"))
         if several:
             self.multi.draw()
         elif half:
