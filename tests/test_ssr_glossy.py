@@ -127,11 +127,19 @@ def _demo_cases():
             for view in DEMO_VIEWS for b in M.GLOSSY_BINS]
 
 
+#: a still image (``penumbra render --ssr-frames``): frames averaged, and the share of one frame's error it keeps
+STILL_FRAMES, STILL_KEEPS = 16, 0.8
+#: the demo views whose 0.1-0.2 bin a still image brings within the target (measured 2.2-4.1 %; reflections 5.5 %)
+STILL_WITHIN_TARGET = ("main", "sculpture", "curtain", "door")
+
+
 @pytest.fixture(scope="module")
 def demo_measured(ctx, demo_pack):
-    """view -> ssr_measure.ViewMeasurement of the baked demo (maps, lights, the probe and its sun), 256 x 144."""
+    """view -> (one frame, a still image of STILL_FRAMES frames): ssr_measure.ViewMeasurement of the baked demo
+    (maps, lights, the probe and its sun) at 256 x 144, both against the same reference."""
     from runtime.pack import open_pack
     from runtime.scene import load_scene
+    from tests.support.ssr_frame import Frame
 
     with open_pack(demo_pack) as pack:
         scene = load_scene(pack)
@@ -139,8 +147,13 @@ def demo_measured(ctx, demo_pack):
 
     def get(view):
         if view not in made:
-            made[view] = M.measure_view(ctx, scene, view)
-            print("\n" + M.glossy_table([made[view]]))
+            frame = Frame(ctx, scene, view)
+            try:
+                made[view] = tuple(M.measure_frame(frame, scene_name="demo", view_name=view, ssr_frames=frames)
+                                   for frames in (1, STILL_FRAMES))
+            finally:
+                frame.release()
+            print("\n" + M.glossy_table(list(made[view])))
         return made[view]
 
     return get
@@ -148,7 +161,7 @@ def demo_measured(ctx, demo_pack):
 
 @pytest.mark.parametrize("view,roughness_bin", _demo_cases())
 def test_demo_glossy_bin_error(demo_measured, view, roughness_bin):
-    row = demo_measured(view).bins[roughness_bin]
+    row = demo_measured(view)[0].bins[roughness_bin]
     if row.pixels < M.MIN_BIN_PIXELS:
         pytest.skip(f"{row.pixels} judged pixels")
     assert row.error_ssr <= M.MAX_GLOSSY_ERROR, row
@@ -158,38 +171,20 @@ def test_demo_glossy_bin_error(demo_measured, view, roughness_bin):
 def test_demo_ssr_halves_the_cube_alone_error(demo_measured, view):
     """Short of the target, what the demo's reflections hold: in every bin SSR's error is under half the cube's
     alone (measured: at most 0.38 of it, reflections 0.35-0.5), and where it finds nothing it is the cube."""
-    for b, row in demo_measured(view).bins.items():
+    for b, row in demo_measured(view)[0].bins.items():
         if row.pixels >= M.MIN_BIN_PIXELS:
             assert row.error_ssr <= 0.5 * row.error_cube, (b, row)
         if row.nohit_pixels:
             assert row.nohit_error <= MAX_NOHIT_ERROR, (b, row)
 
 
-#: a still image (``penumbra render --ssr-frames``): frames averaged, and the share of one frame's error it keeps
-STILL_FRAMES, STILL_KEEPS = 16, 0.8
-#: the demo views whose 0.1-0.2 bin a still image brings within the target (measured 2.2-4.1 %; reflections 5.5 %)
-STILL_WITHIN_TARGET = ("main", "sculpture", "curtain", "door")
-
-
 @pytest.mark.parametrize("view", DEMO_VIEWS)
-def test_demo_still_image_converges(ctx, demo_pack, view):
+def test_demo_still_image_converges(demo_measured, view):
     """Sixteen frames of moved lobe samples averaged (runtime/passes/ssr/still.py) against one, on the same frame
     and reference (256 x 144): every bin's error falls to at most 0.8 of one frame's (measured 0.30-0.73) and the
     0.1-0.2 bin is within 5 % on four views (2.2-4.1 %; reflections 8.1 -> 5.5 %). What stays is not noise: the
     knot's hidden backs, the box seen from the door (25 %)."""
-    from runtime.pack import open_pack
-    from runtime.scene import load_scene
-    from tests.support.ssr_frame import Frame
-
-    with open_pack(demo_pack) as pack:
-        scene = load_scene(pack)
-    frame = Frame(ctx, scene, view)
-    try:
-        one = M.measure_frame(frame, scene_name="demo", view_name=view)
-        still = M.measure_frame(frame, scene_name="demo", view_name=view, ssr_frames=STILL_FRAMES)
-    finally:
-        frame.release()
-    print("\n" + M.glossy_table([one, still]))
+    one, still = demo_measured(view)
     for b, row in still.bins.items():
         if row.pixels < M.MIN_BIN_PIXELS:
             continue
