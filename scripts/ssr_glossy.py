@@ -9,7 +9,7 @@ SSR on vs off against the neighbour-aware path-tracer reference (``--no-spheres`
 ``--pack PATH`` measures a baked pack's views instead of the suite's scenes (``--views`` picks some; add
 ``--scenes`` for both): its maps, lights and environment as the runtime loads them, e.g.
 ``python -m scripts.ssr_glossy --pack assets_built/demo.pack --size 640x360 --samples 256 --no-spheres``
-for the demo (docs/ssr.md, "Where it stands").
+for the demo (docs/ssr.md, "The demo's own views"); ``--ssr-frames N`` measures a still image of N frames.
 
 Candidates: ``--pass-option key=value`` goes to :class:`runtime.passes.ssr.SSRPass`
 (``--pass-option lobe_rays=8``), ``--composite-option key=value`` to
@@ -100,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
                                             "--ssr k=v: see the module docstring")
     parser.add_argument("--scenes", nargs="+", default=None, choices=sorted(S.SSR_SCENES),
                         help=f"the suite's scenes (default: {' '.join(DEFAULT_SCENES)}; none with --pack)")
-    parser.add_argument("--pack", type=Path, help="also measure this baked pack's views")
+    parser.add_argument("--pack", type=Path, help="measure this baked pack's views (with --scenes: as well)")
     parser.add_argument("--views", nargs="+", help="with --pack: these of its views (default: all)")
     parser.add_argument("--samples", type=int, default=128, help="lobe samples of the glossy reference (≥ 128)")
     parser.add_argument("--pixels", type=int, default=6000, help="most pixels the glossy reference evaluates")
