@@ -112,6 +112,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--size", type=parse_size, default=S.SIZE, help="frame size of the scenes (default: the tests')")
     parser.add_argument("--sphere-samples", type=int, default=256)
     args = parser.parse_args(rest)
+    if args.views and not args.pack:
+        parser.error("--views: the views of a --pack (the suite's scenes measure all of theirs)")
     if args.scenes is None:
         args.scenes = [] if args.pack else list(DEFAULT_SCENES)
     frames = [(name, view, lambda name=name: S.SSR_SCENES[name]()) for name in args.scenes
