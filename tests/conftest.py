@@ -153,6 +153,17 @@ def demo_pack(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="session")
+def demo_scene(demo_pack):
+    """The baked demo as the runtime loads it (its pack held open for the session: the arrays may be views of
+    it). Shared read-only: a test that changes the scene works on a ``dataclasses.replace`` copy."""
+    from runtime.pack import open_pack
+    from runtime.scene import load_scene
+
+    with open_pack(demo_pack) as pack:
+        yield load_scene(pack)
+
+
+@pytest.fixture(scope="session")
 def gl_context():
     """One headless OpenGL 4.5 context for the session's render tests."""
     from runtime.gl.context import create_context

@@ -14,9 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from runtime.pack import open_pack
 from runtime.renderer import Renderer
-from runtime.scene import load_scene
 
 SIZE = (240, 135)
 VIEWS = ("main", "sculpture", "curtain", "door", "reflections")
@@ -42,14 +40,8 @@ def contrast(ctx, scene, light: str, view: str, region: str) -> tuple[float, flo
 
 
 @pytest.fixture(scope="module")
-def demo(demo_pack):
-    with open_pack(demo_pack) as pack:
-        return load_scene(pack)
-
-
-@pytest.fixture(scope="module")
-def figures(ctx, demo):
-    table = {(light, view): contrast(ctx, demo, light, view, region)
+def figures(ctx, demo_scene):
+    table = {(light, view): contrast(ctx, demo_scene, light, view, region)
              for light, region in (("key", "shadow"), ("lamp", "penumbra")) for view in VIEWS}
     print("\nlight view          covered  reads")
     for (light, view), (covered, reads) in table.items():
@@ -69,10 +61,10 @@ def test_the_lamps_penumbra_reads_in_ldr(figures):
     assert figures["lamp", "sculpture"][1] >= TARGET, figures
 
 
-def test_both_shadows_on_one_receiver(ctx, demo):
+def test_both_shadows_on_one_receiver(ctx, demo_scene):
     """The sculpture view: the key's hard shadow of the sculpture and the lamp's soft shadow of the
     knot overlap on the floor (a pixel in the key's umbra and the lamp's penumbra)."""
-    renderer = Renderer(ctx, demo, SIZE)
+    renderer = Renderer(ctx, demo_scene, SIZE)
     try:
         renderer.render(renderer.camera("sculpture"))
         key = renderer.aov("visibility:key").reshape(SIZE[1], SIZE[0])

@@ -22,12 +22,6 @@ from tests.support.leaks import live_gl_objects, rss_mb
 SIZE = (256, 144)
 
 
-@pytest.fixture(scope="module")
-def demo_scene(demo_pack):
-    with open_pack(demo_pack) as pack:
-        yield load_scene(pack)
-
-
 def _render(ctx, scene, shadows, view=None, casters="lod", size=SIZE):
     renderer = Renderer(ctx, scene, size, shadows=shadows, casters=casters)
     try:

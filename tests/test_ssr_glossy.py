@@ -134,20 +134,16 @@ STILL_WITHIN_TARGET = ("main", "sculpture", "curtain", "door")
 
 
 @pytest.fixture(scope="module")
-def demo_measured(ctx, demo_pack):
+def demo_measured(ctx, demo_scene):
     """view -> (one frame, a still image of STILL_FRAMES frames): ssr_measure.ViewMeasurement of the baked demo
     (maps, lights, the probe and its sun) at 256 x 144, both against the same reference."""
-    from runtime.pack import open_pack
-    from runtime.scene import load_scene
     from tests.support.ssr_frame import Frame
 
-    with open_pack(demo_pack) as pack:
-        scene = load_scene(pack)
     made = {}
 
     def get(view):
         if view not in made:
-            frame = Frame(ctx, scene, view)
+            frame = Frame(ctx, demo_scene, view)
             try:
                 made[view] = tuple(M.measure_frame(frame, scene_name="demo", view_name=view, ssr_frames=frames)
                                    for frames in (1, STILL_FRAMES))

@@ -333,17 +333,6 @@ def test_reflection_error_bins():
 DEMO_SIZE = (256, 144)
 
 
-@pytest.fixture(scope="module")
-def demo_scene(demo_pack):
-    """The demo as the runtime loads it: base-colour, metallic-roughness and normal maps, a sun the bake took out
-    of the probe as a directional light."""
-    from runtime.pack import open_pack
-    from runtime.scene import load_scene
-
-    with open_pack(demo_pack) as pack:
-        return load_scene(pack)
-
-
 def _demo_frame(ctx, scene, view):
     from tests.support.ssr_frame import Frame
 
