@@ -117,6 +117,9 @@ class SurfaceTextures:
                     else np.tile([1.0, 0.0, 0.0, 1.0], (len(m.positions), 1)) for m in scene.meshes]
         self.tangents = np.concatenate(tangents) if tangents else np.zeros((0, 4))
         self._chains: dict[str, list[np.ndarray]] = {}
+        self.materials = [scene.materials[m.material] for m in scene.meshes]  # per mesh
+        self._has_map = np.array([bool(m.base_color_map or m.metallic_roughness_map or m.normal_map)
+                                  for m in self.materials], bool)
 
     def _chain(self, key: str, slot: str) -> list[np.ndarray]:
         if key not in self._chains:
@@ -125,10 +128,7 @@ class SurfaceTextures:
 
     def mapped(self, tri: np.ndarray) -> np.ndarray:
         """(N,) bool: the triangles ``tri`` (N,) whose material has a map that :meth:`surface` samples."""
-        materials = [self.scene.materials[m.material] for m in self.scene.meshes]
-        has_map = np.array([bool(m.base_color_map or m.metallic_roughness_map or m.normal_map) for m in materials]
-                           + [False])
-        return has_map[self.mesh_of[tri]] if len(self.mesh_of) else np.zeros(len(tri), bool)
+        return self._has_map[self.mesh_of[tri]] if len(self.mesh_of) else np.zeros(len(tri), bool)
 
     def uv_at(self, faces: np.ndarray, bary: np.ndarray) -> np.ndarray:
         """(N, 2) uvs at barycentrics (N, 3) of the triangles' vertex indices ``faces`` (N, 3)."""
@@ -141,7 +141,6 @@ class SurfaceTextures:
         (N,) bool the points seen from behind (their normal negated after the normal map, as the G-buffer's
         two-sided flip), ``footprint`` (N, 2, 2) uv per pixel (:func:`trilinear`)."""
         n = len(tri)
-        materials = [self.scene.materials[m.material] for m in self.scene.meshes]
         mesh = self.mesh_of[tri]
         base = np.zeros((n, 3))
         metallic, roughness = np.zeros(n), np.zeros(n)
@@ -150,7 +149,7 @@ class SurfaceTextures:
         uv = self.uv_at(faces, bary)
         for index in np.unique(mesh):
             at = mesh == index
-            material = materials[index]
+            material = self.materials[index]
             base[at] = material.base_color[:3]
             metallic[at], roughness[at] = material.metallic, material.roughness
             if material.base_color_map:
