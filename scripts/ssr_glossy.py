@@ -116,8 +116,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--views: the views of a --pack (the suite's scenes measure all of theirs)")
     if args.scenes is None:
         args.scenes = [] if args.pack else list(DEFAULT_SCENES)
-    frames = [(name, view, lambda name=name: S.SSR_SCENES[name]()) for name in args.scenes
-              for view in S.SSR_VIEWS[name]]
+    build = {name: S.SSR_SCENES[name] for name in args.scenes}  # scene name -> () -> Scene
+    frames = [(name, view) for name in args.scenes for view in S.SSR_VIEWS[name]]
     if args.pack:
         if not args.pack.is_file():
             parser.error(f"--pack {args.pack}: no such file")
@@ -127,15 +127,17 @@ def main(argv: list[str] | None = None) -> int:
         unknown = sorted(set(args.views or ()) - set(names))
         if unknown:
             parser.error(f"--views {' '.join(unknown)}: not views of {args.pack} (it has {' '.join(names)})")
-        frames += [(baked.name, view, lambda: baked) for view in (args.views or names)]
+        build[baked.name] = lambda: baked
+        frames += [(baked.name, view) for view in (args.views or names)]
 
     ctx = create_context()
     start = time.perf_counter()
     results = {c.name: [] for c in candidates}
     scenes = {}
-    for scene_name, view, build in frames:
-        scene = scenes.setdefault(scene_name, build())
-        frame = Frame(ctx, scene, view, size=args.size)
+    for scene_name, view in frames:
+        if scene_name not in scenes:  # each scene built once, for its first view
+            scenes[scene_name] = build[scene_name]()
+        frame = Frame(ctx, scenes[scene_name], view, size=args.size)
         try:
             for c in candidates:
                 results[c.name].append(M.measure_frame(frame, c.settings(), c.pass_options, c.composite_options,
