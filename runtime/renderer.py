@@ -319,18 +319,23 @@ class Renderer:
             names = ", ".join(v.name for v in self.scene.views)
             raise PenumbraError(f"--view {view_name}: no such view (views: {names})") from None
 
-    def frame(self, camera: Camera) -> list[Step]:
-        """The ordered steps of one frame, as (label, run) pairs (a pass may have several)."""
-        return [step for frame_pass in self.passes for step in frame_pass.steps(camera)]
+    def frame(self, camera: Camera, passes: list[RenderPass] | None = None) -> list[Step]:
+        """The ordered steps of one frame (or of ``passes``, a run of its passes), as (label, run) pairs (a pass
+        may have several)."""
+        return [step for frame_pass in (self.passes if passes is None else passes)
+                for step in frame_pass.steps(camera)]
 
-    def render(self, camera: Camera, timer: PassTimer | None = None) -> None:
+    def _run(self, camera: Camera, passes: list[RenderPass] | None = None, timer: PassTimer | None = None) -> None:
         if tuple(camera.size) != self.size:
             raise ValueError(f"camera size {camera.size} != renderer size {self.size}")
-        for name, run in self.frame(camera):
+        for name, run in self.frame(camera, passes):
             if timer is None:
                 run()
             else:
                 timer.measure(name, run)
+
+    def render(self, camera: Camera, timer: PassTimer | None = None) -> None:
+        self._run(camera, timer=timer)
         self._camera = camera
 
     def render_still(self, camera: Camera, ssr_frames: int = 1) -> None:
@@ -342,18 +347,11 @@ class Renderer:
         if ssr_frames == 1 or not self.ssr.enabled:
             self.render(camera)
             return
-        if tuple(camera.size) != self.size:
-            raise ValueError(f"camera size {camera.size} != renderer size {self.size}")
         ssr, composite = self.pass_named("ssr"), self.pass_named("composite")
         first, last = self.passes.index(ssr), self.passes.index(composite)
-
-        def run(passes):
-            for _, step in (step for frame_pass in passes for step in frame_pass.steps(camera)):
-                step()
-
-        run(self.passes[:first])
-        run_averaged(ssr, composite, lambda: run(self.passes[first:last + 1]), ssr_frames)
-        run(self.passes[last + 1:])
+        self._run(camera, self.passes[:first])
+        run_averaged(ssr, composite, lambda: self._run(camera, self.passes[first:last + 1]), ssr_frames)
+        self._run(camera, self.passes[last + 1:])
         self._camera = camera
 
     @property
