@@ -167,16 +167,23 @@ def test_glossy_at_zero_roughness_is_the_mirror_fetch(mirror_frame):
     assert np.median(err[pure]) < 1e-4 and np.percentile(err[pure], 95) < 1e-3 and err[pure].max() < 4e-2
 
 
-def test_glossy_without_geometry_is_the_constant_environment():
-    """No triangles: every lobe sample misses and sees the constant; nothing is on screen."""
-    cam = Camera.look((0.0, 1.5, 3.0), (0.0, 0.0, 0.0), (64, 36), fov=50.0)
+def _floor_without_triangles(size=(64, 36)):
+    """A G-buffer of the plane y = 0 seen from (0, 1.5, 3) and no triangles: (camera, position, normal, floor)."""
+    cam = Camera.look((0.0, 1.5, 3.0), (0.0, 0.0, 0.0), size, fov=50.0)
     rays = cam.pixel_rays()
     t = -cam.eye[1] / rays[..., 1]
-    position = np.zeros((36, 64, 4), np.float32)
+    position = np.zeros(size[::-1] + (4,), np.float32)
     position[..., :3] = cam.eye + rays * np.where(t > 0, t, 0)[..., None]
     position[..., 3] = t > 0
-    normal = np.zeros((36, 64, 4), np.float32)
+    normal = np.zeros(size[::-1] + (4,), np.float32)
     normal[..., 1] = 1.0
+    return cam, position, normal, t > 0
+
+
+def test_glossy_without_geometry_is_the_constant_environment():
+    """No triangles: every lobe sample misses and sees the constant; nothing is on screen."""
+    cam, position, normal, floor = _floor_without_triangles()
+    t = np.where(floor, 1.0, -1.0)
     rough = np.full((36, 64), 0.3)
     source = np.full((36, 64, 3), 5.0, np.float32)  # never read
     for radiance in (0.7, (0.2, 0.5, 1.25)):
@@ -187,6 +194,55 @@ def test_glossy_without_geometry_is_the_constant_environment():
         assert np.all(glossy.on_screen_fraction[ev] == 0.0)
     glossy = R.glossy_reference(position, normal, rough, cam, [], source, 0.7, samples=64, intensity=2.0)
     np.testing.assert_allclose(glossy.reflection[glossy.evaluated], 1.4, rtol=1e-12)
+
+
+def test_converging_reference_on_a_hot_spot():
+    """A lobe that sees a small, bright source (the demo's: a floor's highlight seen from the box, 0.1 % of the
+    lobe's directions carrying 20 % of it) is a heavy-tailed integrand, which one set of 256 samples leaves
+    noisy (the demo's door view, 0.35-0.5: 16 % against 4096 samples twice). The converging reference (``tolerance``) takes further rounds where, and only where, its own
+    spread, or a neighbour's, says so, and its ``standard_error`` says how far it still is: what
+    ``reference_noise`` reports is within a factor 2 of its actual error against a 65 536-sample evaluation,
+    for one set and converged alike (measured: 4.5 % / 4.6 % and 2.0 % / 1.5 %)."""
+    cam, position, normal, floor = _floor_without_triangles()
+    spot = np.array([0.0, 0.55, -1.0]) / np.linalg.norm([0.0, 0.55, -1.0])  # reflected toward the frame's middle
+    cos_spot = np.cos(np.radians(2.0))
+
+    def sky(d):  # 1 everywhere, 30 within 2° of ``spot``
+        return np.where((d @ spot >= cos_spot)[..., None], 30.0, 1.0) * np.ones(3)
+
+    rough = np.full((36, 64), 0.4)
+    source = np.zeros((36, 64, 3), np.float32)  # never read: nothing is hit
+    pixels = R.pixel_subset(floor, 100)
+
+    def reference(**options):
+        return R.glossy_reference(position, normal, rough, cam, [], source, sky, pixels=pixels, **options)
+
+    truth = reference(samples=65536).reflection[pixels]
+    one = reference(samples=256, seed=1)
+    converged = reference(samples=64, seed=2, tolerance=0.02, max_samples=16384)
+    bins = ((0.0, 1.0),)
+
+    def error(ref):
+        return float(np.abs(ref.reflection[pixels] - truth).sum() / np.abs(truth).sum())
+
+    def noise(ref):
+        return R.reference_noise(ref, rough, pixels, bins=bins)[bins[0]]
+
+    counts = converged.sample_counts[pixels]
+    sees_spot = truth[:, 0] > 1.1  # the spot adds a tenth of the sky or more
+    print(f"\none set of 256: {100 * error(one):.1f} % (its noise {100 * noise(one):.1f} %); converged: "
+          f"{100 * error(converged):.1f} % ({100 * noise(converged):.1f} %), samples {counts[sees_spot].mean():.0f} "
+          f"a pixel that sees the spot ({sees_spot.sum()}), {counts[~sees_spot].mean():.0f} elsewhere")
+    assert sees_spot.sum() >= 10 and (~sees_spot).sum() >= 10
+    assert error(one) > 0.03
+    assert error(converged) < 0.5 * error(one)
+    for ref in (one, converged):
+        assert 0.5 * error(ref) <= noise(ref) <= 2.0 * error(ref)
+    far = truth[:, 0] <= np.percentile(truth[:, 0], 25)  # the quarter of the pixels the spot adds least to
+    print(f"samples of the quarter the spot adds least to: {counts[far].mean():.0f}")
+    assert far.sum() >= 10 and counts[far].mean() < 0.5 * counts[sees_spot].mean()
+    assert counts.min() == R.MIN_ROUNDS * 64  # a flat lobe stops at the fewest rounds
+    assert counts[sees_spot].mean() > 8 * R.MIN_ROUNDS * 64
 
 
 def test_glossy_floor_under_the_sky_is_the_prefiltered_cube(ctx):

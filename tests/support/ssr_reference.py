@@ -48,6 +48,12 @@ HIDDEN_OR_OFFSCREEN = 2  # the first hit exists but is occluded from the eye, be
 DEFAULT_EPS = 1e-4  # metres along N
 DEFAULT_VISIBILITY_TOLERANCE = (1e-3, 1e-4)  # (relative to the eye distance, metres)
 _CHUNK_RAYS = 1 << 18
+#: a converging glossy reference (``tolerance``): the fewest rounds of samples each pixel takes (its standard
+#: error is estimated from their spread), and the most by default
+MIN_ROUNDS = 4
+MAX_ROUNDS = 16
+#: ... and a pixel takes further rounds while any pixel within this many pixels of it still asks for them
+NEIGHBOUR_REACH = 4
 
 
 # ----------------------------------------------------------------------------- geometry and Embree
@@ -650,7 +656,10 @@ class GlossyReference:
     below_horizon_fraction (H, W) float64: the lobe weight with L·N ≤ 0 (N the G-buffer normal);
     evaluated (H, W) bool; samples: per pixel;
     on_screen_radiance (H, W, 3) float64: the on-screen samples' part of ``reflection`` (Σ w·L over them;
-    ``reflection`` minus it is the environment's part), NaN where not evaluated.
+    ``reflection`` minus it is the environment's part), NaN where not evaluated;
+    standard_error (H, W, 3) float64: each evaluated pixel's standard error of ``reflection`` (per channel;
+    see :func:`glossy_reference`'s ``tolerance``), NaN elsewhere; sample_counts (H, W) int64: the lobe samples
+    each pixel took (0 where not evaluated).
     """
 
     reflection: np.ndarray
@@ -659,6 +668,8 @@ class GlossyReference:
     evaluated: np.ndarray
     samples: int
     on_screen_radiance: np.ndarray | None = None
+    standard_error: np.ndarray | None = None
+    sample_counts: np.ndarray | None = None
 
 
 def dominant_direction(n: np.ndarray, r: np.ndarray, roughness: np.ndarray) -> np.ndarray:
@@ -674,7 +685,8 @@ def glossy_reference(position: np.ndarray, normal: np.ndarray, roughness: np.nda
                      ssr_source: np.ndarray, environment, *, samples: int = 256, intensity: float | None = None,
                      pixels=2000, covered: np.ndarray | None = None, seed: int = 0, eps: float = DEFAULT_EPS,
                      visibility_tolerance=DEFAULT_VISIBILITY_TOLERANCE, axis: str | None = None,
-                     below_horizon: str = "environment", hit_radiance=None) -> GlossyReference:
+                     below_horizon: str = "environment", hit_radiance=None, tolerance: float | None = None,
+                     max_samples: int | None = None) -> GlossyReference:
     """Reference for the ``reflection`` AOV: the GGX-lobe mean of the radiance screen space could see.
 
     position (H, W, 4), normal (H, W, >= 3): the G-buffer AOVs; roughness
@@ -709,6 +721,16 @@ def glossy_reference(position: np.ndarray, normal: np.ndarray, roughness: np.nda
     ``hit_radiance``: a callable (q (N, 2), hit points (N, 3), unit directions (N, 3)) → (N, 3) radiance
     of the on-screen hits toward the rays (:class:`HitShading`); None: ssr_source at q (their radiance
     toward the camera).
+
+    Convergence (``tolerance``, a relative standard error): a lobe that sees hot spots or highlights is a
+    heavy-tailed integrand, and one set of ``samples`` points leaves its pixel tens of per cent off (the
+    demo's door view, roughness 0.35–0.5: two 256-sample references differ by 20 % per bin). With a
+    tolerance each pixel takes rounds of ``samples`` points, each set with its own rotation, at least
+    :data:`MIN_ROUNDS`; the spread of its round means gives its standard error, and it takes further rounds
+    while that error, or that of a pixel within :data:`NEIGHBOUR_REACH` pixels of it, exceeds ``tolerance`` ×
+    its mean (over the channels' sum) and its samples are fewer than ``max_samples`` (default 16 rounds). ``standard_error`` then holds each pixel's (per channel);
+    without a tolerance it is the one set's error estimated as if its points were independent (an upper
+    bound for a stratified set).
     """
     if below_horizon not in ("environment", "traced"):
         raise ValueError(f"below_horizon {below_horizon!r}: expected 'environment' or 'traced'")
@@ -724,8 +746,10 @@ def glossy_reference(position: np.ndarray, normal: np.ndarray, roughness: np.nda
     on_radiance = np.full((h, w, 3), np.nan)
     fraction = np.full((h, w), np.nan)
     below = np.full((h, w), np.nan)
+    error = np.full((h, w, 3), np.nan)
+    counts = np.zeros((h, w), np.int64)
     if not evaluated.any():
-        return GlossyReference(reflection, fraction, below, evaluated, samples, on_radiance)
+        return GlossyReference(reflection, fraction, below, evaluated, samples, on_radiance, error, counts)
     p, n, r, origin = _gbuffer_rays(position, normal, camera, evaluated, eps)
     rough = np.asarray(roughness, np.float64)[evaluated]
     if axis is None:
@@ -736,44 +760,116 @@ def glossy_reference(position: np.ndarray, normal: np.ndarray, roughness: np.nda
     if axis == "dominant":
         r = dominant_direction(n, r, rough)
     rng = np.random.default_rng(seed)
-    out_rgb = np.empty((len(p), 3))
-    out_on_rgb = np.empty((len(p), 3))
-    out_frac = np.empty(len(p))
-    out_below = np.empty(len(p))
-    per_chunk = max(1, _CHUNK_RAYS // samples)
-    for start in range(0, len(p), per_chunk):
-        s = slice(start, min(start + per_chunk, len(p)))
-        m = s.stop - s.start
-        l, wt = lobe_directions(r[s], rough[s], samples, rng)
-        o = np.broadcast_to(origin[s, None, :], l.shape).reshape(-1, 3)
-        pp = np.broadcast_to(p[s, None, :], l.shape).reshape(-1, 3)
-        lf = l.reshape(-1, 3)
-        under = np.einsum("pkc,pc->pk", l, n[s]).reshape(-1) <= 0.0
-        t, _ = tracer.first_hit(o, lf, points=pp)
-        if below_horizon == "environment":
-            t[under] = np.inf
-        found = np.isfinite(t)
-        on = np.zeros(len(t), bool)
-        q = np.full((len(t), 2), np.nan)
-        if found.any():
-            on[found], q[found] = visible_on_screen(pp[found] + lf[found] * t[found, None], camera, tracer,
-                                                    visibility_tolerance=visibility_tolerance)
-        radiance = np.empty((len(t), 3))
-        if on.any():
-            radiance[on] = sample_image(source, q[on]) if hit_radiance is None else \
-                hit_radiance(q[on], pp[on] + lf[on] * t[on, None], lf[on])
-        if (~on).any():
-            radiance[~on] = environment_radiance(environment, lf[~on], intensity)
-        radiance = radiance.reshape(m, samples, 3)
-        out_rgb[s] = np.einsum("pk,pkc->pc", wt, radiance)
-        out_on_rgb[s] = np.einsum("pk,pkc->pc", wt * on.reshape(m, samples), radiance)
-        out_frac[s] = (wt * on.reshape(m, samples)).sum(axis=1)
-        out_below[s] = (wt * (np.einsum("pkc,pc->pk", l, n[s]) <= 0.0)).sum(axis=1)
-    reflection[evaluated] = out_rgb
-    on_radiance[evaluated] = out_on_rgb
-    fraction[evaluated] = np.clip(out_frac, 0.0, 1.0)
-    below[evaluated] = np.clip(out_below, 0.0, 1.0)
-    return GlossyReference(reflection, fraction, below, evaluated, samples, on_radiance)
+
+    def lobe_round(index: np.ndarray) -> tuple[np.ndarray, ...]:
+        """One set of ``samples`` points for the pixels ``index`` (into p): (rgb (P, 3), on-screen rgb (P, 3),
+        on-screen weight (P,), weight under the horizon (P,), the set's iid standard error (P, 3))."""
+        out = [np.empty((len(index), 3)), np.empty((len(index), 3)), np.empty(len(index)), np.empty(len(index)),
+               np.empty((len(index), 3))]
+        per_chunk = max(1, _CHUNK_RAYS // samples)
+        for start in range(0, len(index), per_chunk):
+            s = slice(start, min(start + per_chunk, len(index)))
+            px = index[s]
+            m = len(px)
+            l, wt = lobe_directions(r[px], rough[px], samples, rng)
+            o = np.broadcast_to(origin[px, None, :], l.shape).reshape(-1, 3)
+            pp = np.broadcast_to(p[px, None, :], l.shape).reshape(-1, 3)
+            lf = l.reshape(-1, 3)
+            under = np.einsum("pkc,pc->pk", l, n[px]).reshape(-1) <= 0.0
+            t, _ = tracer.first_hit(o, lf, points=pp)
+            if below_horizon == "environment":
+                t[under] = np.inf
+            found = np.isfinite(t)
+            on = np.zeros(len(t), bool)
+            q = np.full((len(t), 2), np.nan)
+            if found.any():
+                on[found], q[found] = visible_on_screen(pp[found] + lf[found] * t[found, None], camera, tracer,
+                                                        visibility_tolerance=visibility_tolerance)
+            radiance = np.empty((len(t), 3))
+            if on.any():
+                radiance[on] = sample_image(source, q[on]) if hit_radiance is None else \
+                    hit_radiance(q[on], pp[on] + lf[on] * t[on, None], lf[on])
+            if (~on).any():
+                radiance[~on] = environment_radiance(environment, lf[~on], intensity)
+            radiance = radiance.reshape(m, samples, 3)
+            on = on.reshape(m, samples)
+            mean = np.einsum("pk,pkc->pc", wt, radiance)
+            out[0][s] = mean
+            out[1][s] = np.einsum("pk,pkc->pc", wt * on, radiance)
+            out[2][s] = (wt * on).sum(axis=1)
+            out[3][s] = (wt * under.reshape(m, samples)).sum(axis=1)
+            # the weighted mean's variance as if the points were independent: Σ w² (L − mean)² · K / (K − 1)
+            spread = np.einsum("pk,pkc->pc", wt * wt, (radiance - mean[:, None, :]) ** 2)
+            out[4][s] = np.sqrt(spread * samples / max(samples - 1, 1))
+        return tuple(out)
+
+    everyone = np.arange(len(p))
+    if tolerance is None:
+        rgb, on_rgb, frac, under_w, se = lobe_round(everyone)
+        rounds = np.ones(len(p), np.int64)
+    else:
+        most = max(MIN_ROUNDS, (max_samples or MAX_ROUNDS * samples) // samples)
+        totals = [np.zeros((len(p), 3)), np.zeros((len(p), 3)), np.zeros(len(p)), np.zeros(len(p))]
+        squares = np.zeros((len(p), 3))  # Σ over rounds of the round mean²
+        iid = np.zeros((len(p), 3))  # Σ over rounds of the round's iid variance
+        rounds = np.zeros(len(p), np.int64)
+        rows, cols = np.nonzero(evaluated)  # the order of p
+        active = everyone
+        while len(active):
+            values = lobe_round(active)
+            for total, value in zip(totals, values[:4]):
+                total[active] += value
+            squares[active] += values[0] ** 2
+            iid[active] += values[4] ** 2
+            rounds[active] += 1
+            se = _round_error(totals[0][active], squares[active], iid[active], rounds[active])
+            relative = np.sqrt((se ** 2).sum(axis=1)) / np.maximum(np.abs(totals[0][active]).sum(axis=1)
+                                                                  / rounds[active], 1e-30)
+            unsettled = np.zeros((h, w), bool)  # the pixels whose own spread asks for more, and their neighbours:
+            unsettled[rows[active[relative > tolerance]], cols[active[relative > tolerance]]] = True
+            # a bright direction that one pixel's rounds found is in its neighbours' lobes too, rarer
+            near = dilate(unsettled, NEIGHBOUR_REACH)[rows, cols]
+            active = everyone[(rounds < MIN_ROUNDS) | (near & (rounds < most))]
+        k = rounds[:, None].astype(np.float64)
+        rgb, on_rgb = totals[0] / k, totals[1] / k
+        frac, under_w = totals[2] / rounds, totals[3] / rounds
+        se = _round_error(totals[0], squares, iid, rounds)
+    reflection[evaluated] = rgb
+    on_radiance[evaluated] = on_rgb
+    fraction[evaluated] = np.clip(frac, 0.0, 1.0)
+    below[evaluated] = np.clip(under_w, 0.0, 1.0)
+    error[evaluated] = se
+    counts[evaluated] = rounds * samples
+    return GlossyReference(reflection, fraction, below, evaluated, samples, on_radiance, error, counts)
+
+
+def _round_error(total: np.ndarray, squares: np.ndarray, iid: np.ndarray, rounds: np.ndarray) -> np.ndarray:
+    """(P, 3) standard error of the mean of ``rounds`` (P,) round means (their sum ``total`` (P, 3), the sum of
+    their squares ``squares``, of their iid variances ``iid``): the larger of the rounds' spread and of the
+    pooled iid estimate. The spread alone misses a rare bright direction that no round has drawn yet, and a
+    round that drew it shows it in its iid variance."""
+    k = rounds[:, None].astype(np.float64)
+    mean = total / k
+    spread = np.maximum(squares / k - mean ** 2, 0.0) / np.maximum(k - 1, 1)
+    return np.sqrt(np.maximum(spread, iid / (k * k)))
+
+
+def reference_noise(reference: "GlossyReference", roughness: np.ndarray, pixels: np.ndarray,
+                    bins=((0.1, 0.2), (0.2, 0.35), (0.35, 0.5))) -> dict:
+    """The reference's own expected share of :func:`reflection_error`, per bin: Σ √(2/π) · standard error
+    (the mean absolute value of a normal error) / Σ |reference|, over the bin's pixels and channels, with
+    the bins and pixels of :func:`reflection_error`. A figure measured against the reference is uncertain by
+    about this much. Returns {(lo, hi): float} (NaN for an empty bin)."""
+    ref = reference.reflection
+    rough = np.asarray(roughness, np.float64)
+    sel = np.asarray(pixels, bool) & np.isfinite(ref).all(axis=-1) & np.isfinite(reference.standard_error).all(axis=-1)
+    half = 0.5 / 255.0
+    out = {}
+    for lo, hi in bins:
+        b = sel & (rough >= lo - half) & (rough < hi - half)
+        out[(lo, hi)] = float(np.sqrt(2.0 / np.pi) * reference.standard_error[b].sum()
+                              / max(np.abs(ref[b]).sum(), 1e-30)) if b.any() else float("nan")
+    return out
 
 
 # ----------------------------------------------------------------------------- glossy error
