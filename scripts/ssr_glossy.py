@@ -10,6 +10,9 @@ SSR on vs off against the neighbour-aware path-tracer reference (``--no-spheres`
 ``--scenes`` for both): its maps, lights and environment as the runtime loads them, e.g.
 ``python -m scripts.ssr_glossy --pack assets_built/demo.pack --size 640x360 --samples 256 --no-spheres``
 for the demo (docs/ssr.md, "The demo's own views"); ``--ssr-frames N`` measures a still image of N frames.
+The demo's lobes see hot spots and highlights that one set of samples does not converge on: add
+``--converge 0.02 --samples 64`` (rounds of 64 samples per pixel until its standard error is within 2 %, at most
+``--max-samples``); the tables' "± ref" column gives the reference's own expected share of each error.
 
 Candidates: ``--pass-option key=value`` goes to :class:`runtime.passes.ssr.SSRPass`
 (``--pass-option lobe_rays=8``), ``--composite-option key=value`` to
@@ -102,8 +105,14 @@ def main(argv: list[str] | None = None) -> int:
                         help=f"the suite's scenes (default: {' '.join(DEFAULT_SCENES)}; none with --pack)")
     parser.add_argument("--pack", type=Path, help="measure this baked pack's views (with --scenes: as well)")
     parser.add_argument("--views", nargs="+", help="with --pack: these of its views (default: all)")
-    parser.add_argument("--samples", type=int, default=128, help="lobe samples of the glossy reference (≥ 128)")
+    parser.add_argument("--samples", type=int, default=128,
+                        help="lobe samples of the glossy reference (≥ 128; with --converge, per round)")
     parser.add_argument("--pixels", type=int, default=6000, help="most pixels the glossy reference evaluates")
+    parser.add_argument("--converge", type=float, default=None, metavar="TOLERANCE",
+                        help="rounds of --samples per pixel until the reference's standard error is within this "
+                             f"share of its value (the demo's lobes need it: {M.CONVERGED['tolerance']})")
+    parser.add_argument("--max-samples", type=int, default=M.CONVERGED["max_samples"],
+                        help="with --converge: the most lobe samples a pixel takes")
     parser.add_argument("--max-below-horizon", type=float, default=M.MAX_BELOW_HORIZON,
                         help="judge the pixels with less of their lobe under the horizon (1: every pixel)")
     parser.add_argument("--ssr-frames", type=int, default=1, metavar="N",
@@ -130,6 +139,7 @@ def main(argv: list[str] | None = None) -> int:
         build[baked.name] = lambda: baked
         frames += [(baked.name, view) for view in (args.views or names)]
 
+    reference = None if args.converge is None else {"tolerance": args.converge, "max_samples": args.max_samples}
     ctx = create_context()
     start = time.perf_counter()
     results = {c.name: [] for c in candidates}
@@ -144,7 +154,7 @@ def main(argv: list[str] | None = None) -> int:
                                                        samples=args.samples, pixels=args.pixels,
                                                        scene_name=scene_name, view_name=view,
                                                        max_below_horizon=args.max_below_horizon,
-                                                       ssr_frames=args.ssr_frames))
+                                                       ssr_frames=args.ssr_frames, reference=reference))
         finally:
             frame.release()
     for c in candidates:

@@ -112,11 +112,11 @@ _DEMO_WHY = ("the demo's reflections are nearly all on screen (its probe is dark
              "noise, and the knot's hidden backs are taken for hits (docs/ssr.md, 'The demo's own views')")
 #: (view, bin) -> the error measured at 256 x 144 where it is above 5 %
 DEMO_GLOSSY_XFAIL = {
-    ("main", (0.1, 0.2)): "6.6 %", ("main", (0.2, 0.35)): "26.4 %", ("main", (0.35, 0.5)): "24.6 %",
-    ("sculpture", (0.2, 0.35)): "16.8 %", ("curtain", (0.2, 0.35)): "12.4 %",
-    ("door", (0.2, 0.35)): "13.4 %", ("door", (0.35, 0.5)): "34.6 %",
-    ("reflections", (0.1, 0.2)): "8.1 %", ("reflections", (0.2, 0.35)): "26.8 %",
-    ("reflections", (0.35, 0.5)): "30.2 %",
+    ("main", (0.1, 0.2)): "6.4 %", ("main", (0.2, 0.35)): "25.7 %", ("main", (0.35, 0.5)): "24.5 %",
+    ("sculpture", (0.2, 0.35)): "16.1 %", ("curtain", (0.2, 0.35)): "12.0 %",
+    ("door", (0.2, 0.35)): "12.1 %", ("door", (0.35, 0.5)): "25.9 % (the reference itself ± 6.3 %)",
+    ("reflections", (0.1, 0.2)): "7.2 %", ("reflections", (0.2, 0.35)): "23.9 %",
+    ("reflections", (0.35, 0.5)): "30.0 %",
 }
 
 
@@ -127,16 +127,19 @@ def _demo_cases():
             for view in DEMO_VIEWS for b in M.GLOSSY_BINS]
 
 
+#: the demo's lobes see hot spots and highlights: its reference converges (ssr_measure.CONVERGED) in rounds of this
+#: many samples
+DEMO_ROUND_SAMPLES = 64
 #: a still image (``penumbra render --ssr-frames``): frames averaged, and the share of one frame's error it keeps
 STILL_FRAMES, STILL_KEEPS = 16, 0.8
-#: the demo views whose 0.1-0.2 bin a still image brings within the target (measured 2.2-4.1 %; reflections 5.5 %)
-STILL_WITHIN_TARGET = ("main", "sculpture", "curtain", "door")
+#: the demo views whose 0.1-0.2 bin a still image brings within the target (measured 2.1-4.5 %)
+STILL_WITHIN_TARGET = DEMO_VIEWS
 
 
 @pytest.fixture(scope="module")
 def demo_measured(ctx, demo_scene):
     """view -> (one frame, a still image of STILL_FRAMES frames): ssr_measure.ViewMeasurement of the baked demo
-    (maps, lights, the probe and its sun) at 256 x 144, both against the same reference."""
+    (maps, lights, the probe and its sun) at 256 x 144, both against the same converged reference."""
     from tests.support.ssr_frame import Frame
 
     made = {}
@@ -145,7 +148,8 @@ def demo_measured(ctx, demo_scene):
         if view not in made:
             frame = Frame(ctx, demo_scene, view)
             try:
-                made[view] = tuple(M.measure_frame(frame, scene_name="demo", view_name=view, ssr_frames=frames)
+                made[view] = tuple(M.measure_frame(frame, scene_name="demo", view_name=view, ssr_frames=frames,
+                                                   samples=DEMO_ROUND_SAMPLES, reference=M.CONVERGED)
                                    for frames in (1, STILL_FRAMES))
             finally:
                 frame.release()
@@ -177,9 +181,9 @@ def test_demo_ssr_halves_the_cube_alone_error(demo_measured, view):
 @pytest.mark.parametrize("view", DEMO_VIEWS)
 def test_demo_still_image_converges(demo_measured, view):
     """Sixteen frames of moved lobe samples averaged (runtime/passes/ssr/still.py) against one, on the same frame
-    and reference (256 x 144): every bin's error falls to at most 0.8 of one frame's (measured 0.30-0.73) and the
-    0.1-0.2 bin is within 5 % on four views (2.2-4.1 %; reflections 8.1 -> 5.5 %). What stays is not noise: the
-    knot's hidden backs, the box seen from the door (25 %)."""
+    and converged reference (256 x 144): every bin's error falls to at most 0.8 of one frame's (measured
+    0.27-0.72) and the 0.1-0.2 bin is within 5 % on every view (2.1-4.5 %). What stays is mostly not noise: the
+    knot's hidden backs (metal 18 % on main), the box seen from the door (10 %, the reference ± 6 % there)."""
     one, still = demo_measured(view)
     for b, row in still.bins.items():
         if row.pixels < M.MIN_BIN_PIXELS:

@@ -39,6 +39,10 @@ MAX_BELOW_HORIZON = 0.05
 MIN_BIN_PIXELS = 20
 #: issue 18's targets, every view: each glossy bin's error, the mirror precision and recall (issue 8's before it)
 MAX_GLOSSY_ERROR = 0.05
+#: a reference converged on high-contrast lobes (the demo's: hot spots, the floor's highlights seen from the box):
+#: rounds of the measurement's ``samples`` until each pixel's standard error is within 2 % of its value, at most
+#: 4096 samples (frame_reference); one set of 256 samples left the demo's door view 16 % off in its 0.35-0.5 bin
+CONVERGED = {"tolerance": 0.02, "max_samples": 4096}
 MIN_PRECISION, MIN_RECALL = 0.98, 0.95
 
 
@@ -50,7 +54,9 @@ class GlossyRow:
     error_cube: relative errors of ``reflection`` with SSR and with the cube alone (NaN when
     ``pixels`` is 0); on_screen: the reference's mean on-screen lobe fraction; mask: the mean SSR
     mask (reflection alpha) on the same pixels; nohit_pixels: every pixel of the bin (not only the
-    judged ones) where the SSR mask is 0; nohit_error: Σ|reflection − cube| / Σ|cube| over them.
+    judged ones) where the SSR mask is 0; nohit_error: Σ|reflection − cube| / Σ|cube| over them;
+    reference_noise: the reference's own expected share of the errors (ssr_reference.reference_noise),
+    the figures' uncertainty.
     """
 
     label: str
@@ -61,6 +67,7 @@ class GlossyRow:
     mask: float
     nohit_pixels: int
     nohit_error: float
+    reference_noise: float = float("nan")
 
 
 @dataclass
@@ -100,13 +107,16 @@ def pixel_materials(frame: Frame) -> np.ndarray:
     return out
 
 
-def frame_reference(frame: Frame, *, samples: int = 128, pixels: int = 6000) -> R.GlossyReference:
+def frame_reference(frame: Frame, *, samples: int = 128, pixels: int = 6000, tolerance: float | None = None,
+                    max_samples: int | None = None) -> R.GlossyReference:
     """The glossy reference of a frame's glossy pixels (roughness in :data:`GLOSSY_BINS`), cached on the frame.
 
     ``samples`` lobe rays per pixel (≥ 128 for the issue's figures), at most ``pixels`` pixels
-    (a lattice, :func:`ssr_reference.pixel_subset`).
+    (a lattice, :func:`ssr_reference.pixel_subset`). ``tolerance``: each pixel takes rounds of ``samples``
+    until its standard error is within that share of its value, or it took ``max_samples``
+    (:func:`ssr_reference.glossy_reference`; what high-contrast lobes need, :data:`CONVERGED`).
     """
-    key = (samples, pixels)
+    key = (samples, pixels, tolerance, max_samples)
     cache = frame.__dict__.setdefault("_glossy_references", {})
     if key not in cache:
         lo, hi = GLOSSY_BINS[0][0], GLOSSY_BINS[-1][1]
@@ -115,7 +125,8 @@ def frame_reference(frame: Frame, *, samples: int = 128, pixels: int = 6000) -> 
         cache[key] = R.glossy_reference(frame.aov["position"], frame.aov["normal"], frame.roughness, frame.camera,
                                         frame.tracer(), frame.aov["lit"], frame.scene.environment,
                                         samples=samples, pixels=pixels, covered=glossy,
-                                        hit_radiance=frame.hit_shading())
+                                        hit_radiance=frame.hit_shading(), tolerance=tolerance,
+                                        max_samples=max_samples)
     return cache[key]
 
 
@@ -129,6 +140,7 @@ def cube_reflection(frame: Frame) -> np.ndarray:
 def _row(label, select, judged, reflection, cube, ref, roughness) -> GlossyRow:
     bins = ((0.0, 2.0),)  # the selection is already made: one bin holding all of it
     sel = judged & select
+    noise = R.reference_noise(ref, roughness, sel, bins=bins)[bins[0]]
     err_ssr = R.reflection_error(reflection, ref, roughness, sel, bins=bins)[bins[0]]
     err_cube = R.reflection_error(cube, ref, roughness, sel, bins=bins)[bins[0]]
     mask = reflection[..., 3]
@@ -139,13 +151,14 @@ def _row(label, select, judged, reflection, cube, ref, roughness) -> GlossyRow:
     count = int(err_ssr["pixels"])
     return GlossyRow(label, count, err_ssr["error"], err_cube["error"],
                      float(ref.on_screen_fraction[sel].mean()) if count else float("nan"),
-                     float(mask[sel].mean()) if count else float("nan"), int(nohit.sum()), nohit_error)
+                     float(mask[sel].mean()) if count else float("nan"), int(nohit.sum()), nohit_error, noise)
 
 
 def measure_frame(frame: Frame, ssr_settings: SSRSettings | None = None, pass_options: dict | None = None,
                   composite_options: dict | None = None, *, samples: int = 128, pixels: int = 6000,
                   scene_name: str = "", view_name: str = "",
-                  max_below_horizon: float = MAX_BELOW_HORIZON, ssr_frames: int = 1) -> ViewMeasurement:
+                  max_below_horizon: float = MAX_BELOW_HORIZON, ssr_frames: int = 1,
+                  reference: dict | None = None) -> ViewMeasurement:
     """:class:`ViewMeasurement` of a built frame with these SSR settings (default ``SSRSettings()``).
 
     ``pass_options``: keyword arguments of :class:`runtime.passes.ssr.SSRPass` (e.g.
@@ -155,9 +168,11 @@ def measure_frame(frame: Frame, ssr_settings: SSRSettings | None = None, pass_op
     ``max_below_horizon``: the judged pixels keep less than this share of their lobe under the horizon
     (1.0 or more: every evaluated pixel). ``ssr_frames``: the glossy bins of a still image averaged over that
     many frames of moved lobe samples (runtime/passes/ssr/still.py; the mirror figures are one frame's).
+    ``reference``: further options of :func:`frame_reference` (``{"tolerance": 0.02, "max_samples": 4096}``,
+    :data:`CONVERGED`).
     """
     settings = SSRSettings() if ssr_settings is None else ssr_settings
-    ref = frame_reference(frame, samples=samples, pixels=pixels)
+    ref = frame_reference(frame, samples=samples, pixels=pixels, **(reference or {}))
     cube = cube_reflection(frame)
     _, reflection = frame.composite(settings, pass_options=pass_options, ssr_frames=ssr_frames,
                                     **(composite_options or {}))
@@ -208,11 +223,12 @@ def _frac(x: float) -> str:
 
 def glossy_table(measurements: list[ViewMeasurement]) -> str:
     """Markdown: one line per (scene, view, roughness bin or material)."""
-    lines = ["| scene/view | bin / material | px | SSR error | cube error | mask | on-screen (ref) | "
-             "no-hit px | no-hit diff |", "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| scene/view | bin / material | px | SSR error | ± ref | cube error | mask | on-screen (ref) | "
+             "no-hit px | no-hit diff |", "|---|---|---|---|---|---|---|---|---|---|"]
     for m in measurements:
         for row in list(m.bins.values()) + list(m.materials.values()):
             lines.append(f"| {m.scene}/{m.view} | {row.label} | {row.pixels} | {_pct(row.error_ssr)} | "
+                         f"{_pct(row.reference_noise)} | "
                          f"{_pct(row.error_cube)} | {_frac(row.mask)} | {_frac(row.on_screen)} | {row.nohit_pixels} | "
                          f"{_pct(row.nohit_error)} |")
     return "\n".join(lines)
@@ -253,6 +269,7 @@ class SphereRow:
     neighbour_share: float
     nohit_pixels: int
     nohit_error: float
+    reference_noise: float = float("nan")
 
 
 def sphere_room(size: int = 64):
