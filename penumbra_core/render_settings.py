@@ -26,6 +26,12 @@ IBL_SPECULAR_METHODS = ("split_sum", "importance")
 IBL_MAX_SAMPLES = 256
 
 
+#: the window's still image (``penumbra demo/view --ssr-frames``, ``Renderer.still_frames``): frames of moved lobe
+#: samples averaged while the camera stands still (docs/ssr.md, "A still image that converges": 16 take the demo's
+#: 0.1-0.2 bin within 5 % on every view)
+WINDOW_STILL_FRAMES = 16
+
+
 @dataclass(frozen=True)
 class SSRSettings:
     """Glossy screen-space reflections (docs/ssr.md).

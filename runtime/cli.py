@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 from penumbra_core.records import SHADOW_METHODS
-from penumbra_core.render_settings import IBL_MAX_SAMPLES, IBL_SPECULAR_METHODS
+from penumbra_core.render_settings import IBL_MAX_SAMPLES, IBL_SPECULAR_METHODS, WINDOW_STILL_FRAMES
 from runtime.errors import PenumbraError
 
 
@@ -281,7 +281,7 @@ def _demo(args: argparse.Namespace) -> int:
         return window.run_window(scene, size=args.size or (1280, 720), shadows=shadows,
                                  max_frames=args.max_frames, screenshot=args.screenshot, debug4=args.debug4, ssr=ssr,
                                  ibl=args.ibl, bloom=args.bloom, exposure=args.exposure,
-                                 overlay=not args.no_overlay,
+                                 overlay=not args.no_overlay, ssr_frames=args.ssr_frames,
                                  ibl_specular=scene.render.ibl.overridden(args.ibl_specular, args.ibl_samples))
 
 
@@ -304,6 +304,9 @@ def add_show_options(parser: argparse.ArgumentParser, *, default_out: Path) -> N
     parser.add_argument("--no-overlay", action="store_true", help="window: start with the ImGui overlay hidden "
                         "(H shows it)")
     parser.add_argument("--max-frames", type=parse_count, help="window: close after this many frames")
+    parser.add_argument("--ssr-frames", type=parse_count, default=WINDOW_STILL_FRAMES, metavar="N",
+                        help="window: while the camera stands still, average up to N frames of moved glossy "
+                             f"reflection samples (default {WINDOW_STILL_FRAMES}; 1: every frame one frame)")
     parser.add_argument("--screenshot", type=Path, help="window: with --max-frames, save the last frame as PNG")
     parser.add_argument("--shadow", nargs="+", action="extend", type=parse_shadow, metavar="LIGHT=METHOD")
     parser.add_argument("--debug4", action="store_true", help="headless: also write debug4_<view>.png, the "

@@ -192,8 +192,9 @@ class DemoControls:
         self.lights_moved = True
 
     def status_line(self, frame_ms: float | None = None, pass_ms: dict[str, float] | None = None,
-                    top: int = 4) -> str:
-        """One line for the overlay / title: frame time, the slowest passes, each light's method, toggles."""
+                    top: int = 4, still: tuple[int, int] | None = None) -> str:
+        """One line for the overlay / title: frame time, the slowest passes, each light's method, toggles;
+        ``still``: (frames averaged, most) of the renderer's still image (``Renderer.still_progress``)."""
         parts = []
         if frame_ms is not None:
             parts.append(f"{frame_ms:.1f} ms ({1000.0 / max(frame_ms, 1e-6):.0f} fps)")
@@ -205,6 +206,7 @@ class DemoControls:
             mark = "*" if index == self.selected else ""
             lights.append(f"{mark}{light.name}={self.methods[light.name]}")
         parts.append(" ".join(lights))
-        parts.append(f"SSR {'on' if self.ssr.enabled else 'off'}, IBL {'on' if self.ibl else 'off'} "
+        averaged = f" ({still[0]}/{still[1]} frames)" if self.ssr.enabled and still and still[1] > 1 else ""
+        parts.append(f"SSR {'on' if self.ssr.enabled else 'off'}{averaged}, IBL {'on' if self.ibl else 'off'} "
                      f"({self.ibl_specular.label()}), bloom {'on' if self.bloom else 'off'}")
         return " | ".join(parts)

@@ -42,7 +42,7 @@ from runtime.passes.particles import ParticlePass, particle_lights
 from runtime.passes.shadows import SHADOW_PASSES
 from runtime.passes.skybox import SkyboxPass
 from runtime.passes.ssr import ReflectionCompositePass, SSRPass
-from runtime.passes.ssr.still import run_averaged
+from runtime.passes.ssr.still import StillAccumulator, run_averaged, sample_shifts
 from runtime.passes.tonemap import TonemapPass
 from runtime.scene import SHADOW_METHODS, Scene
 
@@ -216,9 +216,12 @@ class Renderer:
     def __init__(self, ctx: moderngl.Context, scene: Scene, size: tuple[int, int], *,
                  shadows: dict[str, str] | None = None, casters: str = "lod", exposure: float = 1.0,
                  bloom: float = DEFAULT_STRENGTH, ambient=DEFAULT_AMBIENT, ssr: SSRSettings | None = None,
-                 ibl: bool = True, ibl_specular: IBLSpecularSettings | None = None, instanced: bool = True):
+                 ibl: bool = True, ibl_specular: IBLSpecularSettings | None = None, instanced: bool = True,
+                 still_frames: int = 1):
         if casters not in ("lod", "full"):
             raise ValueError(casters)
+        if still_frames < 1:
+            raise PenumbraError(f"--ssr-frames {still_frames}: expected a whole number >= 1")
         if casters == "full":
             scene = dataclasses.replace(scene, casters=scene.full_casters, caster_instances=scene.full_caster_instances)
         self.ctx = ctx
@@ -235,6 +238,12 @@ class Renderer:
         self.passes: list[RenderPass] = []
         self.resources = ResourceTable(self.size)
         self._camera: Camera | None = None
+        #: while the camera stands still, :meth:`render` averages up to this many frames of moved lobe samples
+        #: (1: every frame is one frame)
+        self.still_frames = int(still_frames)
+        self._accumulator: StillAccumulator | None = None
+        self._still_camera: bytes | None = None  # the camera the accumulated mean is of (None: none yet)
+        self._samples_moved = False  # the SSR pass's shift or history is a still image's
         try:
             self.gpu_scene = GpuScene(ctx, scene)
             if scene.environment is not None and ibl:
@@ -274,6 +283,7 @@ class Renderer:
         for frame_pass in self.passes:
             if hasattr(frame_pass, "set_light"):
                 frame_pass.set_light(light)
+        self._still_camera = None  # the mean is of the old light
 
     def set_shadow_method(self, light_name: str, method: str) -> None:
         """Draw ``light_name``'s shadow with ``method`` from the next frame on, rebuilding only that
@@ -306,6 +316,7 @@ class Renderer:
             if hasattr(frame_pass, "rebind"):
                 frame_pass.rebind(self.resources)
         old.release()
+        self._still_camera = None  # the mean is of the old shadow
 
     def camera(self, view_name: str | None = None) -> Camera:
         """The camera of a named view (default: the scene's first view)."""
@@ -335,23 +346,78 @@ class Renderer:
                 timer.measure(name, run)
 
     def render(self, camera: Camera, timer: PassTimer | None = None) -> None:
-        self._run(camera, timer=timer)
+        """One frame. With :attr:`still_frames` > 1 and SSR on, a frame whose camera is the last frame's (and
+        no light or shadow method changed since) adds one frame of moved lobe samples to the mean of those
+        before it, up to :attr:`still_frames`, and then shows that mean with no SSR steps at all: after
+        ``still_frames`` + 1 frames the image is :meth:`render_still`'s. A frame that moved is one frame, as
+        without (docs/ssr.md, "A still image that converges")."""
+        if self.still_frames > 1 and self.ssr.enabled:
+            self._render_converging(camera, timer)
+        else:
+            self._run(camera, timer=timer)
         self._camera = camera
+
+    @property
+    def still_progress(self) -> tuple[int, int]:
+        """(frames in the shown mean, :attr:`still_frames`); (1, n) on a frame that moved."""
+        frames = self._accumulator.frames if self._accumulator is not None and self._still_camera else 0
+        return max(frames, 1), self.still_frames
+
+    def _ssr_span(self) -> tuple[SSRPass, ReflectionCompositePass, list, list, list]:
+        """(the SSR pass, the composite, the passes before the SSR's, from it through the composite, after)."""
+        ssr, composite = self.pass_named("ssr"), self.pass_named("composite")
+        first, last = self.passes.index(ssr), self.passes.index(composite)
+        return ssr, composite, self.passes[:first], self.passes[first:last + 1], self.passes[last + 1:]
+
+    def _still_accumulator(self, composite: ReflectionCompositePass) -> StillAccumulator:
+        if self._accumulator is None:
+            self._accumulator = StillAccumulator(self.ctx, composite)
+        return self._accumulator
+
+    def _render_converging(self, camera: Camera, timer: PassTimer | None) -> None:
+        ssr, composite, before, steps, after = self._ssr_span()
+        accumulator = self._still_accumulator(composite)
+        key = camera.view.tobytes() + camera.proj.tobytes()
+        if key != self._still_camera:  # moved: one frame, from unmoved samples
+            self._still_camera = key
+            accumulator.reset()
+            if self._samples_moved:
+                ssr.sample_shift = (0.0, 0.0)
+                ssr.reset_history()
+                self._samples_moved = False
+            self._run(camera, timer=timer)
+            return
+        self._run(camera, before, timer)
+        if accumulator.frames < self.still_frames:  # the next frame of the still image, every pixel traced
+            ssr.sample_shift = sample_shifts(self.still_frames)[accumulator.frames]
+            ssr.reset_history()
+            self._samples_moved = True
+            self._run(camera, steps, timer)
+            work, name = accumulator.add, "ssr:accumulate"
+        else:  # converged: the mean again, for the passes after the composite (the particles add to it)
+            work, name = accumulator.restore, "ssr:converged"
+        if timer is None:
+            work()
+        else:
+            timer.measure(name, work)
+        self._run(camera, after, timer)
 
     def render_still(self, camera: Camera, ssr_frames: int = 1) -> None:
         """One frame whose glossy reflections average ``ssr_frames`` frames of the SSR steps and the composite,
         each with its lobe samples moved (:mod:`runtime.passes.ssr.still`; the passes before the SSR's and after
-        the composite run once). 1, or SSR off: :meth:`render`."""
+        the composite run once). 1, or SSR off: one frame, as :attr:`still_frames` 1 renders it."""
         if ssr_frames < 1:
             raise PenumbraError(f"--ssr-frames {ssr_frames}: expected a whole number >= 1")
+        self._still_camera = None  # what follows starts anew
         if ssr_frames == 1 or not self.ssr.enabled:
-            self.render(camera)
+            self._run(camera)
+            self._camera = camera
             return
-        ssr, composite = self.pass_named("ssr"), self.pass_named("composite")
-        first, last = self.passes.index(ssr), self.passes.index(composite)
-        self._run(camera, self.passes[:first])
-        run_averaged(ssr, composite, lambda: self._run(camera, self.passes[first:last + 1]), ssr_frames)
-        self._run(camera, self.passes[last + 1:])
+        ssr, composite, before, steps, after = self._ssr_span()
+        self._run(camera, before)
+        run_averaged(ssr, self._still_accumulator(composite), lambda: self._run(camera, steps), ssr_frames)
+        self._samples_moved = False  # run_averaged put the shift and history back
+        self._run(camera, after)
         self._camera = camera
 
     @property
@@ -384,6 +450,9 @@ class Renderer:
         return writer.read_aov(self.resources.output[resource], self._camera)
 
     def release(self) -> None:
+        if self._accumulator is not None:
+            self._accumulator.release()
+            self._accumulator = None
         for frame_pass in reversed(self.passes):
             frame_pass.release()
         self.passes, self.shadow_passes = [], {}

@@ -105,14 +105,15 @@ def _orbit_camera(scene: Scene, seconds: float) -> FlyCamera:
 def run_window(scene: Scene, *, size=(1280, 720), shadows: dict[str, str] | None = None,
                max_frames: int | None = None, screenshot: Path | None = None, debug4: bool = False,
                ssr: SSRSettings | None = None, ibl: bool = True, bloom: bool = True, exposure: float = 1.0,
-               overlay: bool = True, ibl_specular: IBLSpecularSettings | None = None) -> int:
+               overlay: bool = True, ibl_specular: IBLSpecularSettings | None = None, ssr_frames: int = 1) -> int:
     """Open the window and run until closed (or ``max_frames``, then write ``screenshot`` as PNG).
 
     ``debug4``: start with the four-textures view on (F4 toggles it). ``ssr``: the
     reflection settings to start with (default the scene's; R toggles them). ``ibl``,
     ``bloom``, ``exposure``: the settings to start with (the overlay changes them).
     ``overlay``: start with the ImGui overlay shown (H toggles it). ``ibl_specular``: the
-    environment specular to start with (default the scene's; G toggles the method).
+    environment specular to start with (default the scene's; G toggles the method). ``ssr_frames``: while the
+    camera stands still, average up to that many frames of moved lobe samples (``Renderer.still_frames``).
     """
     import moderngl
 
@@ -141,7 +142,7 @@ def run_window(scene: Scene, *, size=(1280, 720), shadows: dict[str, str] | None
         settings = {"ibl": ibl, "bloom": bloom, "exposure": exposure, "overlay": overlay,
                     "ibl_specular": ibl_specular}
         return _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, PresentPass, images,
-                     debug4, ssr, settings)
+                     debug4, ssr, settings, ssr_frames)
     finally:
         if window is not None:
             glfw.destroy_window(window)
@@ -166,7 +167,7 @@ OVERLAY_PERIOD = 0.5  # seconds between measured frames (and title updates) whil
 
 
 def _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, PresentPass, images,
-          debug4=False, ssr: SSRSettings | None = None, settings: dict | None = None) -> int:
+          debug4=False, ssr: SSRSettings | None = None, settings: dict | None = None, ssr_frames: int = 1) -> int:
     from runtime.demo_controls import LIGHT_SPEED, DemoControls
     from runtime.renderer import PassTimer, default_clock
 
@@ -221,7 +222,7 @@ def _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, P
                 renderer = Renderer(ctx, controls.scene, (width, height), shadows=controls.methods,
                                     ssr=controls.ssr, ibl=controls.ibl, ibl_specular=controls.ibl_specular,
                                     exposure=controls.exposure,
-                                    bloom=controls.bloom_strength)
+                                    bloom=controls.bloom_strength, still_frames=ssr_frames)
                 controls.rebuild = controls.lights_moved = False
                 controls.methods_changed.clear()
                 controls.changed_lights.clear()
@@ -274,7 +275,8 @@ def _loop(glfw, window, ctx, scene, shadows, max_frames, screenshot, Renderer, P
                 renderer.render(camera, timer)
                 ctx.finish()
                 frame_ms, pass_ms, last_measured = (time.perf_counter() - begin) * 1e3, timer.times, now
-                glfw.set_window_title(window, f"Penumbra — {scene.name} — {controls.status_line(frame_ms, pass_ms)}")
+                status = controls.status_line(frame_ms, pass_ms, still=renderer.still_progress)
+                glfw.set_window_title(window, f"Penumbra — {scene.name} — {status}")
             else:
                 renderer.render(camera)
             shown = renderer.display_texture

@@ -271,6 +271,57 @@ def test_render_still_averages_frames_of_moved_lobe_samples(gl_context, demo_sce
         renderer.release()
 
 
+def test_render_converges_while_the_camera_stands_still(gl_context, demo_scene):
+    """``Renderer(still_frames=N)`` (the window's ``--ssr-frames``): a frame that moved is the one frame a plain
+    renderer draws; each frame at the same camera adds one frame of moved lobe samples, so that after N + 1
+    frames the image is ``render_still(camera, N)``'s; a converged frame runs no SSR step and shows the same image
+    (the particles are not added twice); a moved light, or a moved camera, starts again."""
+    import dataclasses
+
+    from runtime.renderer import PassTimer
+
+    frames, size, names = 3, (128, 72), ("reflection", "beauty", "ldr")
+    plain = Renderer(gl_context, demo_scene, size)
+    converging = Renderer(gl_context, demo_scene, size, still_frames=frames)
+    try:
+        camera, other = plain.camera("main"), plain.camera("door")
+
+        def images(renderer):
+            return {name: renderer.aov(name) for name in names}
+
+        def assert_same(a, b):
+            for name in names:
+                np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+
+        plain.render(camera)
+        one = images(plain)
+        plain.render_still(camera, frames)
+        still = images(plain)
+        converging.render(camera)
+        assert_same(images(converging), one)
+        assert converging.still_progress == (1, frames)
+        for k in range(1, frames + 1):
+            converging.render(camera)
+            assert converging.still_progress == (k, frames)
+        assert_same(images(converging), still)
+        timer = PassTimer(gl_context, "wall")
+        converging.render(camera, timer)  # converged: the mean again, no SSR step
+        assert_same(images(converging), still)
+        assert "ssr:converged" in timer.times and not any(name.startswith("ssr:trace") for name in timer.times)
+        plain.render(other)
+        converging.render(other)
+        assert_same(images(converging), images(plain))
+        assert converging.still_progress == (1, frames)
+        converging.render(other)
+        light = demo_scene.lights[0]
+        converging.set_light(dataclasses.replace(light, position=tuple(np.add(light.position, (0.0, 0.1, 0.0)))))
+        converging.render(other)
+        assert converging.still_progress == (1, frames)
+    finally:
+        plain.release()
+        converging.release()
+
+
 def test_render_of_a_corrupt_pack_is_one_line(demo_pack, tmp_path):
     data = bytearray(demo_pack.read_bytes())
     data[len(data) // 2] ^= 0xFF

@@ -57,7 +57,9 @@ WITHOUT_IMGUI = ("import sys; sys.modules['imgui_bundle'] = None; from penumbra_
 @pytest.mark.parametrize("imgui", ["installed", "missing"])
 def test_window_shows_the_headless_frame(x_display, demo_pack, tmp_path, imgui):
     """The window's frame (the --screenshot is taken before the overlay is drawn) is the headless
-    render, with the overlay on; without imgui-bundle the window runs and says so once."""
+    render, with the overlay on; without imgui-bundle the window runs and says so once. The camera stands
+    still, so the window's third frame is a still image of two (its first frame is one frame, each after it
+    adds one of moved lobe samples: ``--ssr-frames``, default 16), ``penumbra render --ssr-frames 2``'s."""
     if imgui == "installed":
         pytest.importorskip("imgui_bundle")
     env = {**os.environ, "DISPLAY": x_display}
@@ -73,13 +75,15 @@ def test_window_shows_the_headless_frame(x_display, demo_pack, tmp_path, imgui):
     else:
         assert not missing, window.stderr
     headless = subprocess.run([sys.executable, "-m", "bake", "render", str(demo_pack), "--size", "160x90",
-                               "--aov", "ldr", "--shadow", "lamp=none", "--out", str(tmp_path / "frame")],
+                               "--aov", "ldr", "--shadow", "lamp=none", "--ssr-frames", "2",
+                               "--out", str(tmp_path / "frame")],
                               capture_output=True, text=True, cwd=REPO, timeout=300)
     assert headless.returncode == 0, headless.stderr
     seen = np.asarray(Image.open(shot), dtype=np.int16)
     expected = np.asarray(Image.open(tmp_path / "frame" / "ldr.png"), dtype=np.int16)
     assert seen.shape == expected.shape == (90, 160, 3)
-    assert np.abs(seen - expected).mean() < 1.0
+    # measured identical; one frame instead of the still image of two differs by 0.21 on average, 49 at most
+    assert np.abs(seen - expected).max() <= 1 and np.abs(seen - expected).mean() < 0.05
 
 
 def _xdotool(display: str, *args: str, timeout: float = 60) -> str:

@@ -18,7 +18,7 @@ from runtime.passes.gbuffer import GBufferPass
 from runtime.passes.lighting import DEFAULT_AMBIENT, LightingPass, visibility_name
 from runtime.passes.skybox import SkyboxPass
 from runtime.passes.ssr import ReflectionCompositePass, SSRPass
-from runtime.passes.ssr.still import run_averaged
+from runtime.passes.ssr.still import StillAccumulator, run_averaged
 from tests.support import ssr_reference as R
 from tests.support import ssr_scenes as S
 
@@ -115,7 +115,12 @@ class Frame:
             composite = ReflectionCompositePass(self.ctx, resources, self.environment, ssr=ssr,
                                                 **{"ambient": self.ambient, **options})
             if ssr is not None and ssr_frames > 1:
-                run_averaged(ssr, composite, lambda: (ssr.run(self.camera), composite.run(self.camera)), ssr_frames)
+                accumulator = StillAccumulator(self.ctx, composite)
+                try:
+                    run_averaged(ssr, accumulator, lambda: (ssr.run(self.camera), composite.run(self.camera)),
+                                 ssr_frames)
+                finally:
+                    accumulator.release()
             else:
                 if ssr is not None:
                     ssr.run(self.camera)

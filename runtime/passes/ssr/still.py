@@ -9,7 +9,10 @@ block keeps holding one point a stratum. Frame 0 is unmoved: one frame is the fr
 
 from __future__ import annotations
 
-import numpy as np
+import moderngl
+
+from runtime.gl.uniforms import set_uniforms
+from runtime.shaderlib import load_compute
 
 #: 1 / φ₂ and 1 / φ₂², φ₂ the plastic number (x³ = x + 1): the R2 sequence's steps
 R2_STEPS = (0.7548776662466927, 0.5698402909980532)
@@ -24,22 +27,62 @@ def sample_shifts(frames: int) -> list[tuple[float, float]]:
     return [((k * R2_STEPS[0]) % 1.0, (k * R2_STEPS[1]) % 1.0) for k in range(frames)]
 
 
-def run_averaged(ssr, composite, run_steps, frames: int) -> None:
+class StillAccumulator:
+    """The running mean of the composite's :data:`AVERAGED_OUTPUTS` over the frames of a still image, on the GPU
+    (``shaders/ssr/accumulate.comp``): :meth:`add` after each frame's composite leaves the mean of the frames so
+    far in the composite's outputs, and :meth:`restore` writes it back there on a frame that adds none.
+
+    ``composite``: the :class:`~runtime.passes.ssr.ReflectionCompositePass` whose outputs (RGBA32F) it averages.
+    ``frames``: how many frames the mean holds."""
+
+    def __init__(self, ctx: moderngl.Context, composite):
+        self.ctx = ctx
+        self.outputs = [composite.resources[name] for name in AVERAGED_OUTPUTS]
+        self.means = [ctx.texture(texture.size, 4, dtype="f4") for texture in self.outputs]
+        self.program = load_compute(ctx, "ssr/accumulate.comp")
+        self.frames = 0
+
+    def reset(self) -> None:
+        """The next :meth:`add` starts a new mean."""
+        self.frames = 0
+
+    def add(self) -> None:
+        """This frame's outputs into the mean; the outputs then hold the mean."""
+        self._run(self.frames)
+        self.frames += 1
+
+    def restore(self) -> None:
+        """The mean back into the outputs (after :meth:`add` at least once)."""
+        if self.frames == 0:
+            raise RuntimeError("StillAccumulator.restore before any frame was added")
+        self._run(-1)
+
+    def _run(self, frames: int) -> None:
+        for output, mean in zip(self.outputs, self.means):
+            width, height = output.size
+            output.bind_to_image(0, read=True, write=True)
+            mean.bind_to_image(1, read=True, write=True)
+            set_uniforms(self.program, {"u_frames": frames, "u_size": (width, height)})
+            self.program.run((width + 7) // 8, (height + 7) // 8)
+        self.ctx.memory_barrier()
+
+    def release(self) -> None:
+        for obj in (*self.means, self.program):
+            obj.release()
+
+
+def run_averaged(ssr, accumulator: StillAccumulator, run_steps, frames: int) -> None:
     """Run ``run_steps()`` (the SSR steps through the composite's) ``frames`` times, each with the next of
     :func:`sample_shifts` on ``ssr`` (an :class:`runtime.passes.ssr.SSRPass`, its history reset so that every
-    pixel traces), then leave the mean of each of :data:`AVERAGED_OUTPUTS` (RGBA32F) in ``composite``'s outputs
+    pixel traces), each frame's outputs added to ``accumulator``'s mean, which the composite's outputs then hold
     for the passes after it; the pass's shift is (0, 0) and its history reset again afterwards."""
-    textures = [composite.resources[name] for name in AVERAGED_OUTPUTS]
-    sums = None
+    accumulator.reset()
     try:
         for shift in sample_shifts(frames):
             ssr.sample_shift = shift
             ssr.reset_history()
             run_steps()
-            images = [np.frombuffer(texture.read(), np.float32).astype(np.float64) for texture in textures]
-            sums = images if sums is None else [total + image for total, image in zip(sums, images)]
+            accumulator.add()
     finally:
         ssr.sample_shift = (0.0, 0.0)
         ssr.reset_history()  # the history holds moved samples: the next frame traces anew
-    for texture, total in zip(textures, sums):
-        texture.write((total / frames).astype(np.float32).tobytes())
