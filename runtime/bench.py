@@ -33,6 +33,10 @@ their group is timed twice more, interleaved alike: with SSR's history dropped b
 :data:`ORBIT_DEG` a frame about its target (``ssr_cost_moving``), each against the SSR-off frames timed
 beside it, each with the same target (the table gives each one's verdict: a still camera alone meeting it
 is not the target met); ``ssr_reused_share`` gives the share of each class's pixels reused (steady, moving).
+The window's still image (``--ssr-frames``, :data:`WINDOW_STILL_FRAMES`) is timed too, without a target:
+``ssr_cost_window_still_accumulating`` while each frame adds one of moved lobe samples (a first frame's SSR
+steps and the running mean), ``ssr_cost_window_still_converged`` once the mean holds them all (the mean put
+back for the passes after the composite, no SSR step).
 """
 
 from __future__ import annotations
@@ -47,7 +51,7 @@ from pathlib import Path
 
 import numpy as np
 
-from penumbra_core.render_settings import SSR_TRACES
+from penumbra_core.render_settings import SSR_TRACES, WINDOW_STILL_FRAMES
 from runtime.camera import Camera
 from runtime.gl.context import create_context
 from runtime.gl.readback import read_texture
@@ -145,6 +149,29 @@ def reset_reuse(renderer: Renderer) -> None:
     """Drop the SSR pass's history (the next frame traces every pixel: the first-frame cost)."""
     if renderer.ssr.enabled:
         renderer.pass_named("ssr").reset_history()
+
+
+def time_window_still(ctx, renderers: list[Renderer], camera, frames: int, clock: str) -> tuple[list, list]:
+    """The window's still image (``Renderer.still_frames`` = :data:`WINDOW_STILL_FRAMES` on the SSR-on
+    renderers): :func:`time_interleaved`'s results over ``frames`` frames that each add one frame of moved lobe
+    samples, and over ``frames`` frames once the mean holds all of them; the renderers' ``still_frames`` are put
+    back."""
+    saved = [renderer.still_frames for renderer in renderers]
+    try:
+        for renderer in renderers:
+            if renderer.ssr.enabled:
+                renderer.still_frames = WINDOW_STILL_FRAMES
+            renderer.render(camera)  # one frame: the next adds the still image's first
+        adding = min(frames, WINDOW_STILL_FRAMES)
+        accumulating = time_interleaved(ctx, renderers, [camera] * adding, clock)
+        for renderer in renderers:
+            for _ in range(WINDOW_STILL_FRAMES - adding):
+                renderer.render(camera)
+        converged = time_interleaved(ctx, renderers, [camera] * frames, clock)
+    finally:
+        for renderer, still_frames in zip(renderers, saved):
+            renderer.still_frames = still_frames
+    return accumulating, converged
 
 
 def configurations(scene) -> list[dict]:
@@ -293,6 +320,7 @@ def bench_render(pack_path: Path, *, size=DEFAULT_SIZE, view: str | None = None,
                         moving = time_interleaved(ctx, renderers, path[reuse:], clock)
                         for share, renderer in zip(shares, renderers):
                             share["moving"] = shares_of(renderer)
+                        accumulating, converged = time_window_still(ctx, renderers, camera, frames, clock)
                     for index, (config, renderer, (frame_ms, per_pass)) in enumerate(zip(group, renderers, timed)):
                         entry = {
                             "configuration": config["name"],
@@ -305,6 +333,7 @@ def bench_render(pack_path: Path, *, size=DEFAULT_SIZE, view: str | None = None,
                         }
                         if first is not None:
                             entry["_first"], entry["_moving"] = first[index], moving[index]
+                            entry["_accumulating"], entry["_converged"] = accumulating[index], converged[index]
                         if renderer.ssr.enabled and renderer.ssr.temporal_frames > 1:
                             entry["ssr_reused_share"] = shares[index]
                         if config.get("lod_light"):
@@ -328,9 +357,12 @@ def bench_render(pack_path: Path, *, size=DEFAULT_SIZE, view: str | None = None,
                                                      "target": SSR_COST_TARGET}
                     entry["ssr_cost_moving"] = {**ssr_cost(entry["_moving"], off["_moving"]),
                                                 "orbit_deg_per_frame": ORBIT_DEG, "target": SSR_COST_TARGET}
+                    for key in ("accumulating", "converged"):
+                        entry[f"ssr_cost_window_still_{key}"] = {**ssr_cost(entry[f"_{key}"], off[f"_{key}"]),
+                                                                 "still_frames": WINDOW_STILL_FRAMES}
         for entry in results:
-            entry.pop("_first", None)
-            entry.pop("_moving", None)
+            for key in ("_first", "_moving", "_accumulating", "_converged"):
+                entry.pop(key, None)
         if "lod" in lod_visibility and "full" in lod_visibility:
             # The LOD casters' shadow error: covered pixels whose shadow class differs from the full casters'.
             covered = lod_visibility["covered"]
@@ -384,12 +416,19 @@ def format_table(result: dict) -> str:
         if "shadow_mismatch_vs_full" in entry:
             lines.append(f"    {'shadow pixels unlike full casters':<34}{entry['shadow_mismatch_vs_full']:>10.2%}")
         for key, label in (("ssr_cost", "camera still"), ("ssr_cost_first_frame", "first frame (no history)"),
-                           ("ssr_cost_moving", f"camera orbiting {ORBIT_DEG:g}°/frame")):
+                           ("ssr_cost_moving", f"camera orbiting {ORBIT_DEG:g}°/frame"),
+                           ("ssr_cost_window_still_accumulating", "window's still image, adding a frame"),
+                           ("ssr_cost_window_still_converged", "window's still image, converged")):
             if key in entry:
                 c = entry[key]
-                verdict = "met" if c["ratio"] <= c["target"] else "not met"
-                lines.append(f"    SSR cost, {label}: {c['ssr_ms']:.1f} ms = {c['ratio']:.2f}× the SSR-off frame "
-                             f"({c['frame_off_ms']:.1f} ms); target ≤ {c['target']:g}× (issue 18): {verdict}")
+                line = (f"    SSR cost, {label}: {c['ssr_ms']:.1f} ms = {c['ratio']:.2f}× the SSR-off frame "
+                        f"({c['frame_off_ms']:.1f} ms)")
+                if "target" in c:
+                    verdict = "met" if c["ratio"] <= c["target"] else "not met"
+                    line += f"; target ≤ {c['target']:g}× (issue 18): {verdict}"
+                else:
+                    line += f" (--ssr-frames {c['still_frames']}: no target)"
+                lines.append(line)
         for when, share in entry.get("ssr_reused_share", {}).items():
             lines.append(f"    SSR pixels reused ({when}): " + ", ".join(
                 f"{name} {value:.0%}" for name, value in share.items()))

@@ -24,6 +24,10 @@ def test_bench_render_reports_ssr_steps_and_the_lod_error(demo_pack):
         assert cost["ratio"] == cost["ssr_ms"] / cost["frame_off_ms"] and cost["target"] == 0.25
         for key in ("ssr_cost_first_frame", "ssr_cost_moving"):  # the same target on a first and a moving frame
             assert entry[key]["target"] == 0.25 and entry[key]["ratio"] > 0.0
+        adding, converged = entry["ssr_cost_window_still_accumulating"], entry["ssr_cost_window_still_converged"]
+        assert {"ssr:trace", "ssr:accumulate"} <= set(adding["steps_ms"])  # a first frame's steps and the mean
+        assert set(converged["steps_ms"]) == {"ssr:converged", "lighting (beyond SSR off)"}  # no SSR step at all
+        assert "target" not in adding and adding["still_frames"] == 16
     assert "ssr_cost" not in off
     lod, full = (entry for name, entry in by_name.items() if name.endswith("casters)"))
     assert lod["casters"] == "lod" and full["casters"] == "full"
@@ -35,6 +39,7 @@ def test_bench_render_reports_ssr_steps_and_the_lod_error(demo_pack):
     for label in ("camera still", "first frame (no history)", "camera orbiting"):  # each with its verdict
         line = next(line for line in table.splitlines() if f"SSR cost, {label}" in line)
         assert line.endswith(": met") or line.endswith(": not met")
+    assert "SSR cost, window's still image, converged" in table
 
 
 def test_config_groups_interleave_only_runs_of_one_key():
