@@ -381,10 +381,7 @@ class Renderer:
         if key != self._still_camera:  # moved: one frame, from unmoved samples
             self._still_camera = key
             accumulator.reset()
-            if self._samples_moved:
-                ssr.sample_shift = (0.0, 0.0)
-                ssr.reset_history()
-                self._samples_moved = False
+            self._unmove_samples()
             self._run(camera, timer=timer)
             return
         self._run(camera, before, timer)
@@ -402,6 +399,14 @@ class Renderer:
             timer.measure(name, work)
         self._run(camera, after, timer)
 
+    def _unmove_samples(self) -> None:
+        """The SSR pass's samples unmoved and its history dropped, if a still image of the window's moved them."""
+        if self._samples_moved:
+            ssr = self.pass_named("ssr")
+            ssr.sample_shift = (0.0, 0.0)
+            ssr.reset_history()
+            self._samples_moved = False
+
     def render_still(self, camera: Camera, ssr_frames: int = 1) -> None:
         """One frame whose glossy reflections average ``ssr_frames`` frames of the SSR steps and the composite,
         each with its lobe samples moved (:mod:`runtime.passes.ssr.still`; the passes before the SSR's and after
@@ -409,6 +414,7 @@ class Renderer:
         if ssr_frames < 1:
             raise PenumbraError(f"--ssr-frames {ssr_frames}: expected a whole number >= 1")
         self._still_camera = None  # what follows starts anew
+        self._unmove_samples()
         if ssr_frames == 1 or not self.ssr.enabled:
             self._run(camera)
             self._camera = camera
@@ -416,7 +422,6 @@ class Renderer:
         ssr, composite, before, steps, after = self._ssr_span()
         self._run(camera, before)
         run_averaged(ssr, self._still_accumulator(composite), lambda: self._run(camera, steps), ssr_frames)
-        self._samples_moved = False  # run_averaged put the shift and history back
         self._run(camera, after)
         self._camera = camera
 

@@ -312,6 +312,11 @@ def test_render_converges_while_the_camera_stands_still(gl_context, demo_scene):
         converging.render(other)
         assert_same(images(converging), images(plain))
         assert converging.still_progress == (1, frames)
+        for _ in range(3):  # moved back, then the still image's first two frames (the second's samples moved)
+            converging.render(camera)
+        converging.render_still(camera, 1)  # one frame from unmoved samples, whatever the window moved
+        assert_same(images(converging), one)
+        converging.render(other)
         converging.render(other)
         light = demo_scene.lights[0]
         converging.set_light(dataclasses.replace(light, position=tuple(np.add(light.position, (0.0, 0.1, 0.0)))))

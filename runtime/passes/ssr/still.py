@@ -32,8 +32,8 @@ class StillAccumulator:
     (``shaders/ssr/accumulate.comp``): :meth:`add` after each frame's composite leaves the mean of the frames so
     far in the composite's outputs, and :meth:`restore` writes it back there on a frame that adds none.
 
-    ``composite``: the :class:`~runtime.passes.ssr.ReflectionCompositePass` whose outputs (RGBA32F) it averages.
-    ``frames``: how many frames the mean holds."""
+    ``composite``: the :class:`~runtime.passes.ssr.ReflectionCompositePass` whose outputs (RGBA32F) it averages;
+    :attr:`frames`: how many frames the mean holds (0 after :meth:`reset`)."""
 
     def __init__(self, ctx: moderngl.Context, composite):
         self.ctx = ctx
