@@ -8,10 +8,10 @@ SSR on vs off against the neighbour-aware path-tracer reference (``--no-spheres`
 
 ``--pack PATH`` measures a baked pack's views instead of the suite's scenes (``--views`` picks some; add
 ``--scenes`` for both): its maps, lights and environment as the runtime loads them, e.g.
-``python -m scripts.ssr_glossy --pack assets_built/demo.pack --size 640x360 --samples 256 --no-spheres``
-for the demo (docs/ssr.md, "The demo's own views"); ``--ssr-frames N`` measures a still image of N frames.
-The demo's lobes see hot spots and highlights that one set of samples does not converge on: add
-``--converge 0.02 --samples 64`` (rounds of 64 samples per pixel until its standard error is within 2 %, at most
+``python -m scripts.ssr_glossy --pack assets_built/demo.pack --size 640x360 --samples 64 --converge 0.02
+--no-spheres`` for the demo (docs/ssr.md, "The demo's own views"); ``--ssr-frames N`` measures a still image of
+N frames. The demo's lobes see hot spots and highlights that one set of samples does not converge on, hence
+``--converge`` (rounds of ``--samples`` per pixel until its standard error is within 2 %, at most
 ``--max-samples``); the tables' "± ref" column gives the reference's own expected share of each error.
 
 Candidates: ``--pass-option key=value`` goes to :class:`runtime.passes.ssr.SSRPass`

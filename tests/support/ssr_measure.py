@@ -120,8 +120,7 @@ def frame_reference(frame: Frame, *, samples: int = 128, pixels: int = 6000, tol
     cache = frame.__dict__.setdefault("_glossy_references", {})
     if key not in cache:
         lo, hi = GLOSSY_BINS[0][0], GLOSSY_BINS[-1][1]
-        half = 0.5 / 255.0
-        glossy = frame.traced & (frame.roughness >= lo - half) & (frame.roughness < hi - half)
+        glossy = frame.traced & R.in_roughness_bin(frame.roughness, lo, hi)
         cache[key] = R.glossy_reference(frame.aov["position"], frame.aov["normal"], frame.roughness, frame.camera,
                                         frame.tracer(), frame.aov["lit"], frame.scene.environment,
                                         samples=samples, pixels=pixels, covered=glossy,
@@ -178,16 +177,15 @@ def measure_frame(frame: Frame, ssr_settings: SSRSettings | None = None, pass_op
                                     **(composite_options or {}))
     roughness = frame.roughness
     judged = ref.evaluated & ((ref.below_horizon_fraction < max_below_horizon) | (max_below_horizon >= 1.0))
-    half = 0.5 / 255.0
     out = ViewMeasurement(scene_name or frame.scene.name, view_name)
     for lo, hi in GLOSSY_BINS:
-        in_bin = frame.traced & (roughness >= lo - half) & (roughness < hi - half)
+        in_bin = frame.traced & R.in_roughness_bin(roughness, lo, hi)
         out.bins[(lo, hi)] = _row(f"{lo:g}–{hi:g}", in_bin, judged, reflection, cube, ref, roughness)
     materials = pixel_materials(frame)
     lo, hi = GLOSSY_BINS[0][0], GLOSSY_BINS[-1][1]
-    glossy = frame.traced & (roughness >= lo - half) & (roughness < hi - half)
+    glossy = frame.traced & R.in_roughness_bin(roughness, lo, hi)
     for name in sorted({m for m in materials[glossy] if m is not None}):
-        if not lo - half <= frame.scene.materials[name].roughness < hi - half:
+        if not R.in_roughness_bin(frame.scene.materials[name].roughness, lo, hi):
             continue  # an edge pixel whose eye ray grazed another mesh than the one the G-buffer shows
         out.materials[name] = _row(name, glossy & (materials == name), judged, reflection, cube, ref, roughness)
     mirror = frame.traced & (roughness < MIRROR_MAX)

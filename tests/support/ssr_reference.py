@@ -726,11 +726,12 @@ def glossy_reference(position: np.ndarray, normal: np.ndarray, roughness: np.nda
     heavy-tailed integrand, and one set of ``samples`` points leaves its pixel tens of per cent off (the
     demo's door view, roughness 0.35–0.5: two 256-sample references differ by 20 % per bin). With a
     tolerance each pixel takes rounds of ``samples`` points, each set with its own rotation, at least
-    :data:`MIN_ROUNDS`; the spread of its round means gives its standard error, and it takes further rounds
-    while that error, or that of a pixel within :data:`NEIGHBOUR_REACH` pixels of it, exceeds ``tolerance`` ×
-    its mean (over the channels' sum) and its samples are fewer than ``max_samples`` (default 16 rounds). ``standard_error`` then holds each pixel's (per channel);
-    without a tolerance it is the one set's error estimated as if its points were independent (an upper
-    bound for a stratified set).
+    :data:`MIN_ROUNDS`. Its standard error is the larger of its round means' spread and its samples' own
+    (iid) variance (:func:`_round_error`), and it takes further rounds while that error, or that of a pixel
+    within :data:`NEIGHBOUR_REACH` pixels of it, exceeds ``tolerance`` × its mean (over the channels' sum)
+    and its samples are fewer than ``max_samples`` (default :data:`MAX_ROUNDS` rounds). ``standard_error``
+    then holds each pixel's (per channel); without a tolerance it is the one set's error estimated as if its
+    points were independent (an upper bound for a stratified set).
     """
     if below_horizon not in ("environment", "traced"):
         raise ValueError(f"below_horizon {below_horizon!r}: expected 'environment' or 'traced'")
@@ -854,6 +855,14 @@ def _round_error(total: np.ndarray, squares: np.ndarray, iid: np.ndarray, rounds
     return np.sqrt(np.maximum(spread, iid / (k * k)))
 
 
+def in_roughness_bin(roughness, lo: float, hi: float):
+    """Whether perceptual ``roughness`` (an array, or one value) lies in the bin (lo, hi): lo − 1/510 ≤ roughness
+    < hi − 1/510, half an 8-bit step below each edge, so that a material roughness equal to lo lands in its bin
+    whichever way the G-buffer rounds it."""
+    half = 0.5 / 255.0
+    return (roughness >= lo - half) & (roughness < hi - half)
+
+
 def reference_noise(reference: "GlossyReference", roughness: np.ndarray, pixels: np.ndarray,
                     bins=((0.1, 0.2), (0.2, 0.35), (0.35, 0.5))) -> dict:
     """The reference's own expected share of :func:`reflection_error`, per bin: Σ √(2/π) · standard error
@@ -863,10 +872,9 @@ def reference_noise(reference: "GlossyReference", roughness: np.ndarray, pixels:
     ref = reference.reflection
     rough = np.asarray(roughness, np.float64)
     sel = np.asarray(pixels, bool) & np.isfinite(ref).all(axis=-1) & np.isfinite(reference.standard_error).all(axis=-1)
-    half = 0.5 / 255.0
     out = {}
     for lo, hi in bins:
-        b = sel & (rough >= lo - half) & (rough < hi - half)
+        b = sel & in_roughness_bin(rough, lo, hi)
         out[(lo, hi)] = float(np.sqrt(2.0 / np.pi) * reference.standard_error[b].sum()
                               / max(np.abs(ref[b]).sum(), 1e-30)) if b.any() else float("nan")
     return out
@@ -881,22 +889,19 @@ def reflection_error(reflection: np.ndarray, reference, roughness: np.ndarray, p
     reflection (H, W, >= 3) linear RGB; reference a :class:`GlossyReference`
     or its (H, W, 3) ``reflection``; roughness (H, W) perceptual (the material
     AOV, 8-bit steps); pixels (H, W) bool, the pixels judged (intersected
-    with the finite reference pixels). A pixel is in bin (lo, hi) when
-    lo − 1/510 ≤ roughness < hi − 1/510 (half an 8-bit step below each edge,
-    so a material roughness equal to lo lands in its bin whichever way the
-    G-buffer rounds it). error = Σ |a − b| / Σ |b| over the bin's pixels and
-    the three channels (a mean absolute error relative to the mean reference,
-    not per pixel); NaN for an empty bin.
+    with the finite reference pixels). A pixel is in bin (lo, hi) as
+    :func:`in_roughness_bin` says. error = Σ |a − b| / Σ |b| over the bin's
+    pixels and the three channels (a mean absolute error relative to the mean
+    reference, not per pixel); NaN for an empty bin.
     Returns {(lo, hi): {"error": float, "pixels": int}}.
     """
     ref = reference.reflection if isinstance(reference, GlossyReference) else np.asarray(reference, np.float64)
     a = np.asarray(reflection, np.float64)[..., :3]
     rough = np.asarray(roughness, np.float64)
     sel = np.asarray(pixels, bool) & np.isfinite(ref).all(axis=-1) & np.isfinite(a).all(axis=-1)
-    half = 0.5 / 255.0
     out = {}
     for lo, hi in bins:
-        b = sel & (rough >= lo - half) & (rough < hi - half)
+        b = sel & in_roughness_bin(rough, lo, hi)
         count = int(b.sum())
         if count:
             err = float(np.abs(a[b] - ref[b]).sum() / max(np.abs(ref[b]).sum(), 1e-30))
