@@ -183,13 +183,12 @@ def _floor_without_triangles(size=(64, 36)):
 def test_glossy_without_geometry_is_the_constant_environment():
     """No triangles: every lobe sample misses and sees the constant; nothing is on screen."""
     cam, position, normal, floor = _floor_without_triangles()
-    t = np.where(floor, 1.0, -1.0)
     rough = np.full((36, 64), 0.3)
     source = np.full((36, 64, 3), 5.0, np.float32)  # never read
     for radiance in (0.7, (0.2, 0.5, 1.25)):
         glossy = R.glossy_reference(position, normal, rough, cam, [], source, radiance, samples=64, pixels=None)
         ev = glossy.evaluated
-        assert ev.sum() == (t > 0).sum()
+        assert ev.sum() == floor.sum()
         np.testing.assert_allclose(glossy.reflection[ev], np.broadcast_to(radiance, (ev.sum(), 3)), rtol=1e-12)
         assert np.all(glossy.on_screen_fraction[ev] == 0.0)
     glossy = R.glossy_reference(position, normal, rough, cam, [], source, 0.7, samples=64, intensity=2.0)
@@ -199,8 +198,8 @@ def test_glossy_without_geometry_is_the_constant_environment():
 def test_converging_reference_on_a_hot_spot():
     """A lobe that sees a small, bright source (the demo's: a floor's highlight seen from the box, 0.1 % of the
     lobe's directions carrying 20 % of it) is a heavy-tailed integrand, which one set of 256 samples leaves
-    noisy (the demo's door view, 0.35-0.5: 16 % against 4096 samples twice). The converging reference (``tolerance``) takes further rounds where, and only where, its own
-    spread, or a neighbour's, says so, and its ``standard_error`` says how far it still is: what
+    noisy (the demo's door view, 0.35-0.5: 16 % against 4096 samples twice). The converging reference
+    (``tolerance``) takes further rounds where, and only where, its own spread, or a neighbour's, says so, and its ``standard_error`` says how far it still is: what
     ``reference_noise`` reports is within a factor 2 of its actual error against a 65 536-sample evaluation,
     for one set and converged alike (measured: 4.5 % / 4.6 % and 2.0 % / 1.5 %)."""
     cam, position, normal, floor = _floor_without_triangles()
